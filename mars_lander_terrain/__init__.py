@@ -1,0 +1,2 @@
+"""Terrain of the landing site: generation (Eq. 10-12), height and normal queries (pure), node."""
+from __future__ import annotations
