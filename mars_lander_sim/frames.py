@@ -1,0 +1,110 @@
+"""Frames and attitude conventions: the one home of the paper <-> REP-103 mapping.
+
+World W is ENU with z up (REP-103). The paper's ground frame O-XYZ has X up and Z north
+(Section 2, Fig. 2), so with Y completing a right-handed triad (Y = Z x X = east):
+
+    paper (X, Y, Z) = ENU (z, x, y)        v_enu = P @ v_paper
+
+The same cyclic permutation maps the paper's body frame O_m-X_mY_mZ_m (X_m on the symmetry
+axis, Y_m parallel to the nozzle of thruster A1) onto our body frame B (z_B on the symmetry
+axis, x_B = Y_m, y_B = Z_m). The control frame C shares the origin and the symmetry axis and is
+rotated +45 deg about it from B (the angle between O_cZ_c and O_mZ_m, Fig. 2).
+
+Attitude (Section 3.1): rotating O-XYZ onto O_c-X_cY_cZ_c by the Z-X-Y sequence gives
+theta_Z, theta_X, theta_Y (intrinsic rotations about the paper's Z, then the new X, then the new
+Y). theta_X is therefore the rotation about the vertical (yaw-like) and theta_Z, theta_Y are
+tilts; the sequence is singular at theta_X = +-90 deg. The rates omega_X, omega_Y, omega_Z are
+the body angular velocity projected on X_c, Y_c, Z_c.
+
+All angles in rad, all arrays with the component axis last. Quaternions are scipy's (x, y, z, w).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.spatial.transform import Rotation
+
+FloatArray = NDArray[np.float64]
+
+#: v_enu = P @ v_paper  (paper X up, Y east, Z north -> ENU x east, y north, z up)
+P_PAPER_TO_ENU: FloatArray = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])
+
+#: Angle from the body frame to the control frame about the symmetry axis, rad (Fig. 2).
+CONTROL_FRAME_ANGLE = np.deg2rad(45.0)
+
+#: R_BC: columns are the control-frame axes (x_C, y_C, z_C) expressed in the body frame.
+R_BODY_FROM_CONTROL: FloatArray = Rotation.from_euler("z", CONTROL_FRAME_ANGLE).as_matrix()
+
+
+def paper_to_enu(v: ArrayLike) -> FloatArray:
+    """Map vectors (..., 3) from paper axes (X up, Y east, Z north) to ENU (x, y, z)."""
+    return np.asarray(v, dtype=float) @ P_PAPER_TO_ENU.T
+
+
+def enu_to_paper(v: ArrayLike) -> FloatArray:
+    """Map vectors (..., 3) from ENU (x, y, z) to paper axes (X up, Y east, Z north)."""
+    return np.asarray(v, dtype=float) @ P_PAPER_TO_ENU
+
+
+def azimuth_unit(beta: ArrayLike) -> FloatArray:
+    """Horizontal unit vector (..., 3) at azimuth beta (rad) from ENU +x towards +y."""
+    b = np.asarray(beta, dtype=float)
+    return np.stack([np.cos(b), np.sin(b), np.zeros_like(b)], axis=-1)
+
+
+def R_world_from_control(theta_z: ArrayLike, theta_x: ArrayLike, theta_y: ArrayLike) -> FloatArray:
+    """Rotation matrices R_WC (..., 3, 3) from the paper's Z-X-Y angles (rad, Section 3.1)."""
+    tz, tx, ty = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (theta_z, theta_x, theta_y)))
+    angles = np.stack([tz, tx, ty], axis=-1).reshape(-1, 3)
+    R_paper = Rotation.from_euler("ZXY", angles).as_matrix()  # control(paper) -> ground(paper)
+    R_wc = P_PAPER_TO_ENU @ R_paper @ P_PAPER_TO_ENU.T
+    return R_wc.reshape(tz.shape + (3, 3))
+
+
+def R_world_from_body_zxy(theta_z: ArrayLike, theta_x: ArrayLike, theta_y: ArrayLike) -> FloatArray:
+    """Body-to-world rotation matrices R_WB (..., 3, 3) from the paper's attitude angles (rad)."""
+    return R_world_from_control(theta_z, theta_x, theta_y) @ R_BODY_FROM_CONTROL.T
+
+
+def control_angles_from_R(R_wb: ArrayLike) -> FloatArray:
+    """Paper attitude (theta_X, theta_Y, theta_Z) in rad, shape (..., 3), from R_WB (..., 3, 3).
+
+    The order is the controller's (X, Y, Z), not the rotation sequence's.
+    """
+    R = np.asarray(R_wb, dtype=float)
+    shape = R.shape[:-2]
+    R_wc = R.reshape(-1, 3, 3) @ R_BODY_FROM_CONTROL
+    R_paper = P_PAPER_TO_ENU.T @ R_wc @ P_PAPER_TO_ENU
+    tz, tx, ty = Rotation.from_matrix(R_paper).as_euler("ZXY").T
+    return np.stack([tx, ty, tz], axis=-1).reshape(shape + (3,))
+
+
+def control_angles_from_quat(quat_xyzw: ArrayLike) -> FloatArray:
+    """Paper attitude (theta_X, theta_Y, theta_Z) in rad from body->world quaternions (..., 4)."""
+    q = np.asarray(quat_xyzw, dtype=float)
+    R = Rotation.from_quat(q.reshape(-1, 4)).as_matrix()
+    return control_angles_from_R(R).reshape(q.shape[:-1] + (3,))
+
+
+def control_rates_from_body(omega_body: ArrayLike) -> FloatArray:
+    """(omega_X, omega_Y, omega_Z) in rad/s: body rates (..., 3) projected on X_c, Y_c, Z_c."""
+    w_c = np.asarray(omega_body, dtype=float) @ R_BODY_FROM_CONTROL  # = R_CB @ w_B
+    return enu_to_paper(w_c)
+
+
+def body_from_control_vectors(v_paper_control: ArrayLike) -> FloatArray:
+    """Map vectors given on the paper's control axes (X_c, Y_c, Z_c) into body-frame (x, y, z)."""
+    return paper_to_enu(v_paper_control) @ R_BODY_FROM_CONTROL.T
+
+
+def quat_from_R(R: ArrayLike) -> FloatArray:
+    """Quaternions (x, y, z, w), shape (..., 4), from rotation matrices (..., 3, 3)."""
+    R = np.asarray(R, dtype=float)
+    return Rotation.from_matrix(R.reshape(-1, 3, 3)).as_quat().reshape(R.shape[:-2] + (4,))
+
+
+def R_from_quat(q: ArrayLike) -> FloatArray:
+    """Rotation matrices (..., 3, 3) from quaternions (x, y, z, w), shape (..., 4)."""
+    q = np.asarray(q, dtype=float)
+    return Rotation.from_quat(q.reshape(-1, 4)).as_matrix().reshape(q.shape[:-1] + (3, 3))
