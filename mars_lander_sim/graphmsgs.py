@@ -1,0 +1,169 @@
+"""Conversions between the core's arrays and the graph's messages (pure, no rclpy).
+
+One home for the mapping of a lander state onto ``LanderState``, ``sensor_msgs/Imu``,
+``geometry_msgs/PoseStamped``, ``PhaseEvent``, ``StabilityObservations`` and back, built as
+rosbags message objects. The dynamics node publishes their CDR bytes (rclpy accepts bytes),
+an in-process run writes the very same messages to a bag, and :func:`trajectory_from_states`
+turns recorded states back into a ``Trajectory`` for ``observations()``. Frames and units:
+docs/icd.md (world ENU m, body rad/s, quaternions body->world x, y, z, w).
+"""
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from mars_lander_sim import bagio
+from mars_lander_sim.errors import BagError
+
+STATE_TYPE = "mars_lander_msgs/msg/LanderState"
+OBS_FIELDS = ("l_min", "h_min", "alpha_e_max", "d_s_max", "a_max", "psi")
+EVENT_NAMES = {1: "first contact", 2: "shutdown command", 3: "engine off",
+               4: "thrusters window over", 5: "at rest", 6: "aborted"}
+
+
+def _t(name: str) -> Any:
+    return bagio.typestore().types[name]
+
+
+def to_ns(t_s: float) -> int:
+    """Simulation time, s -> integer ns (rounded to the nearest ns)."""
+    return int(round(float(t_s) * 1e9))
+
+
+def time_msg(t_ns: int) -> Any:
+    """builtin_interfaces/Time of an integer ns stamp."""
+    return _t("builtin_interfaces/msg/Time")(sec=t_ns // 10**9, nanosec=t_ns % 10**9)
+
+
+def header(t_ns: int, frame_id: str = "world") -> Any:
+    """std_msgs/Header with the stamp ``t_ns`` (ns)."""
+    return _t("std_msgs/msg/Header")(stamp=time_msg(t_ns), frame_id=frame_id)
+
+
+def stamp_ns(hdr: Any) -> int:
+    """Integer ns of a Header (or of a Time)."""
+    st = getattr(hdr, "stamp", hdr)
+    return int(st.sec) * 10**9 + int(st.nanosec)
+
+
+def _vec(name: str, v: np.ndarray) -> Any:
+    return _t(name)(x=float(v[0]), y=float(v[1]), z=float(v[2]))
+
+
+def _quat(q: np.ndarray) -> Any:
+    return _t("geometry_msgs/msg/Quaternion")(x=float(q[0]), y=float(q[1]), z=float(q[2]),
+                                              w=float(q[3]))
+
+
+def clock_msg(t_ns: int) -> Any:
+    """rosgraph_msgs/Clock at ``t_ns``."""
+    return _t("rosgraph_msgs/msg/Clock")(clock=time_msg(t_ns))
+
+
+def state_msg(t_ns: int, seq: int, s: Mapping[str, np.ndarray], i: int = 0) -> Any:
+    """LanderState of sample ``i`` of a snapshot ``s`` (keys and units of ``Trajectory``)."""
+    pose = _t("geometry_msgs/msg/Pose")(position=_vec("geometry_msgs/msg/Point", s["pos"][i]),
+                                        orientation=_quat(s["quat"][i]))
+    twist = _t("geometry_msgs/msg/Twist")(linear=_vec("geometry_msgs/msg/Vector3", s["vel"][i]),
+                                          angular=_vec("geometry_msgs/msg/Vector3", s["omega"][i]))
+    return _t(STATE_TYPE)(
+        header=header(t_ns), sequence=int(seq), pose=pose, twist=twist,
+        accel=_vec("geometry_msgs/msg/Vector3", s["accel"][i]),
+        strut_stroke=np.asarray(s["stroke"][i], dtype=np.float64).reshape(8),
+        buffer_rod_angle=np.asarray(s["alpha_e"][i], dtype=np.float64).reshape(4),
+        buffer_rod_shift=np.asarray(s["shift_e"][i], dtype=np.float64).reshape(4),
+        footpad_position=[_vec("geometry_msgs/msg/Point", p) for p in s["pad_pos"][i]],
+        footpad_force=[_vec("geometry_msgs/msg/Vector3", f) for f in s["pad_force"][i]],
+        main_engine_thrust=float(s["engine"][i]),
+        applied_thrust=np.asarray(s["thrust"][i], dtype=np.float64).reshape(10),
+        phase=int(s["phase"][i]))
+
+
+def imu_msg(t_ns: int, quat: np.ndarray, omega: np.ndarray, f_body: np.ndarray) -> Any:
+    """sensor_msgs/Imu: orientation body->world (xyzw), body rates rad/s, specific force m/s^2.
+
+    Covariances are zero ("known exactly"): the simulation's sensors are ideal.
+    """
+    zero = np.zeros(9)
+    return _t("sensor_msgs/msg/Imu")(
+        header=header(t_ns, "base_link"), orientation=_quat(quat), orientation_covariance=zero,
+        angular_velocity=_vec("geometry_msgs/msg/Vector3", omega),
+        angular_velocity_covariance=zero.copy(),
+        linear_acceleration=_vec("geometry_msgs/msg/Vector3", f_body),
+        linear_acceleration_covariance=zero.copy())
+
+
+def pose_msg(t_ns: int, pos: np.ndarray, quat: np.ndarray) -> Any:
+    """geometry_msgs/PoseStamped of the body in the world frame (for viewers)."""
+    pose = _t("geometry_msgs/msg/Pose")(position=_vec("geometry_msgs/msg/Point", pos),
+                                        orientation=_quat(quat))
+    return _t("geometry_msgs/msg/PoseStamped")(header=header(t_ns), pose=pose)
+
+
+def phase_msg(t_ns: int, event: int, description: str = "") -> Any:
+    """PhaseEvent ``event`` (1..6, see the message constants) at ``t_ns``."""
+    text = description or EVENT_NAMES.get(int(event), "")
+    return _t("mars_lander_msgs/msg/PhaseEvent")(header=header(t_ns), event=int(event),
+                                                 description=text)
+
+
+def thrust_msg(t_ns: int, seq: int, thrust: np.ndarray) -> Any:
+    """ThrusterCommand (ten thrusts, N, A1, A2, B1..B8) answering the stamp ``t_ns``."""
+    return _t("mars_lander_msgs/msg/ThrusterCommand")(
+        header=header(t_ns, "base_link"), sequence=int(seq),
+        thrust=np.asarray(thrust, dtype=np.float64).reshape(10))
+
+
+def observations_msg(t_ns: int, obs: Any, i: int = 0) -> Any:
+    """StabilityObservations of sample ``i`` of an ``Observations`` (SI units)."""
+    vals = {f: float(np.asarray(getattr(obs, f))[i]) for f in OBS_FIELDS}
+    return _t("mars_lander_msgs/msg/StabilityObservations")(
+        header=header(t_ns), stable=bool(np.asarray(obs.stable)[i]),
+        failure_kind=str(np.asarray(obs.failure)[i]), **vals)
+
+
+def observations_dict(msg: Any) -> dict[str, Any]:
+    """Plain dict (six floats, stable, failure) of a StabilityObservations message."""
+    out: dict[str, Any] = {f: float(getattr(msg, f)) for f in OBS_FIELDS}
+    out["stable"] = bool(msg.stable)
+    out["failure"] = str(msg.failure_kind)
+    return out
+
+
+def new_events(old_phase: int, new_phase: int) -> list[int]:
+    """PhaseEvent codes crossed when the phase goes from ``old_phase`` to ``new_phase``."""
+    return list(range(int(old_phase) + 1, int(new_phase) + 1))
+
+
+def trajectory_from_states(states: Sequence[tuple[int, Any]]) -> Any:
+    """``Trajectory`` (N = 1) of recorded ``(t_ns, LanderState)`` pairs in time order."""
+    from mars_lander_sim import Trajectory  # the lead's core; imported late on purpose
+
+    if not states:
+        raise BagError("no LanderState messages to build a trajectory from")
+
+    def v3(v: Any) -> list[float]:
+        return [v.x, v.y, v.z]
+
+    m = [s for _, s in states]
+    arr = {
+        "t": np.array([t for t, _ in states], dtype=np.float64) * 1e-9,
+        "pos": [[v3(s.pose.position) for s in m]],
+        "quat": [[[s.pose.orientation.x, s.pose.orientation.y, s.pose.orientation.z,
+                   s.pose.orientation.w] for s in m]],
+        "vel": [[v3(s.twist.linear) for s in m]],
+        "omega": [[v3(s.twist.angular) for s in m]],
+        "accel": [[v3(s.accel) for s in m]],
+        "stroke": [[np.asarray(s.strut_stroke).reshape(4, 2) for s in m]],
+        "alpha_e": [[s.buffer_rod_angle for s in m]],
+        "shift_e": [[s.buffer_rod_shift for s in m]],
+        "pad_pos": [[[v3(p) for p in s.footpad_position] for s in m]],
+        "pad_force": [[[v3(f) for f in s.footpad_force] for s in m]],
+        "engine": [[s.main_engine_thrust for s in m]],
+        "thrust": [[s.applied_thrust for s in m]],
+    }
+    out = {k: np.asarray(v, dtype=np.float64) for k, v in arr.items()}
+    out["phase"] = np.asarray([[s.phase for s in m]], dtype=np.uint8)
+    return Trajectory(**out)

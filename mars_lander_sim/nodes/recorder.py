@@ -1,0 +1,98 @@
+"""Executable `recorder`: write graph topics to a rosbag2 MCAP bag, raw CDR as received.
+
+Parameters (read once): `bag` (output directory, must not exist), `topics` (list; default
+every topic of ``bagio.TOPIC_TYPES``), `stop_topic` (after a message on it, e.g. the final
+``/lander/observations``, the recorder drains for `drain_s` of silence and exits; empty:
+run until SIGINT/SIGTERM). The bag is closed (MCAP footer, metadata.yaml) on every way out.
+The log time of a message is its own stamp (header.stamp, or Clock.clock) read from the CDR
+bytes, so a bag's times are simulation times independent of delivery jitter.
+"""
+from __future__ import annotations
+
+import sys
+import time
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+
+from mars_lander_sim import bagio
+from mars_lander_sim.errors import BagError
+from mars_lander_sim.nodes.common import SUB_QOS, declare, msg_class
+
+
+class Recorder(Node):
+    """Subscribe with raw=True to each topic and append the bytes to a BagWriter."""
+
+    def __init__(self) -> None:
+        super().__init__("recorder")
+        bag = str(declare(self, "bag", "", "output bag directory (must not exist)"))
+        topics = list(declare(self, "topics", list(bagio.TOPIC_TYPES), "topics to record"))
+        self.stop_topic = str(declare(self, "stop_topic", "/lander/observations",
+                                      "exit after a message on this topic ('' = never)"))
+        self.drain_s = float(declare(self, "drain_s", 0.5,
+                                     "silence before exiting after stop_topic, s", 0.0, 60.0))
+        if not bag:
+            raise BagError("recorder: parameter 'bag' (output directory) is required")
+        unknown = [t for t in topics if t not in bagio.TOPIC_TYPES]
+        if unknown:
+            raise BagError(f"recorder: no known type for topics {unknown}")
+        self.writer = bagio.BagWriter(bag)
+        self.stopped = False
+        self.last_rx = time.monotonic()
+        self.count = 0
+        for topic in topics:
+            msgtype = bagio.TOPIC_TYPES[topic]
+            self.writer.add_topic(topic, msgtype)
+            stamped = bagio.starts_with_stamp(msgtype, self.writer.store)
+            self.create_subscription(msg_class(msgtype), topic, self._callback(topic, stamped),
+                                     SUB_QOS, raw=True)
+        self.get_logger().info(f"recording {len(topics)} topics to {bag}")
+
+    def _callback(self, topic: str, stamped: bool):  # noqa: ANN202 - closure
+        def on_message(data: bytes) -> None:
+            t_ns = bagio.cdr_stamp_ns(data) if stamped else self.get_clock().now().nanoseconds
+            self.writer.write_raw(topic, t_ns, data)
+            self.count += 1
+            self.last_rx = time.monotonic()
+            if topic == self.stop_topic:
+                self.stopped = True
+        return on_message
+
+    def run(self) -> None:
+        """Spin until stop_topic was seen and the graph is quiet for drain_s."""
+        while rclpy.ok():
+            rclpy.spin_once(self, timeout_sec=0.05)
+            if self.stopped and time.monotonic() - self.last_rx > self.drain_s:
+                return
+
+    def close(self) -> None:
+        """Close the bag (idempotent) and log the count."""
+        if not self.writer.closed:
+            self.writer.close()
+            self.get_logger().info(f"bag closed: {self.count} messages")
+
+
+def main(args: list[str] | None = None) -> int:
+    """Jazzy node main; SIGINT and SIGTERM end the spin and the bag is closed in finally."""
+    rclpy.init(args=args)
+    node = None
+    code = 0
+    try:
+        node = Recorder()
+        node.run()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except BagError as err:
+        print(f"recorder: error: {err}", file=sys.stderr)
+        code = 2
+    finally:
+        if node is not None:
+            node.close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

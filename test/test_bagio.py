@@ -1,0 +1,194 @@
+"""bagio: rosbag2 v9 MCAP bags with the Jazzy typestore and embedded custom schemas."""
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+
+from mars_lander_sim import bagio, graphmsgs
+from mars_lander_sim.errors import BagError
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def _snapshot(k: int) -> dict[str, np.ndarray]:
+    """A made-up but fully populated one-sample state, distinct for each k."""
+    rng = np.random.default_rng(k)
+    q = rng.normal(size=4)
+    return {
+        "pos": rng.normal(size=(1, 3)), "quat": (q / np.linalg.norm(q))[None],
+        "vel": rng.normal(size=(1, 3)), "omega": rng.normal(size=(1, 3)),
+        "accel": rng.normal(size=(1, 3)), "stroke": rng.random(size=(1, 4, 2)),
+        "alpha_e": rng.random(size=(1, 4)), "shift_e": rng.random(size=(1, 4)),
+        "pad_pos": rng.normal(size=(1, 4, 3)), "pad_force": rng.normal(size=(1, 4, 3)),
+        "engine": rng.random(size=1) * 3000, "thrust": rng.random(size=(1, 10)) * 20,
+        "phase": np.array([min(k, 5)], dtype=np.uint8),
+    }
+
+
+def _make_bag(path: Path, n: int = 6) -> list[dict[str, np.ndarray]]:
+    snaps = [_snapshot(k) for k in range(n)]
+    with bagio.BagWriter(path) as w:
+        for k, s in enumerate(snaps):
+            t_ns = k * 10_000_000
+            w.write("/clock", t_ns, graphmsgs.clock_msg(t_ns))
+            w.write(bagio.STATE_TOPIC, t_ns, graphmsgs.state_msg(t_ns, k, s))
+            data = w.store.serialize_cdr(graphmsgs.thrust_msg(t_ns, k, s["thrust"][0]),
+                                         bagio.TOPIC_TYPES["/gnc/thrust_cmd"])
+            w.add_topic("/gnc/thrust_cmd", bagio.TOPIC_TYPES["/gnc/thrust_cmd"])
+            w.write_raw("/gnc/thrust_cmd", t_ns, data)
+    return snaps
+
+
+def _digest(path: Path) -> dict[str, str]:
+    return {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in sorted(path.iterdir())}
+
+
+def test_roundtrip_values_and_integer_stamps(tmp_path: Path) -> None:
+    bag = tmp_path / "b"
+    snaps = _make_bag(bag)
+    with bagio.BagReader(bag) as r:
+        assert r.topics["/lander/state"] == "mars_lander_msgs/msg/LanderState"
+        assert r.counts == {"/clock": 6, "/lander/state": 6, "/gnc/thrust_cmd": 6}
+        states = [(t, m) for _, t, m in r.messages([bagio.STATE_TOPIC])]
+        cmds = [m for _, _, m in r.messages(["/gnc/thrust_cmd"])]
+    assert [t for t, _ in states] == [k * 10_000_000 for k in range(6)]
+    for k, (t_ns, m) in enumerate(states):
+        assert graphmsgs.stamp_ns(m.header) == t_ns and m.sequence == k
+        np.testing.assert_array_equal(m.strut_stroke, snaps[k]["stroke"][0].reshape(8))
+        assert m.pose.orientation.w == snaps[k]["quat"][0, 3]
+        assert m.footpad_force[2].y == snaps[k]["pad_force"][0, 2, 1]
+        np.testing.assert_array_equal(cmds[k].thrust, snaps[k]["thrust"][0])
+
+
+def test_custom_type_hash_matches_rosidl() -> None:
+    share = REPO / "install" / "mars_lander_msgs" / "share" / "mars_lander_msgs" / "msg"
+    files = sorted(share.glob("*.json"))
+    if not files:
+        pytest.skip("mars_lander_msgs not built (make setup)")
+    for f in files:
+        rosidl = json.loads(f.read_text())["type_hashes"][0]
+        assert bagio.typestore().hash_rihs01(rosidl["type_name"]) == rosidl["hash_string"]
+
+
+def test_service_types_registered_under_rosidl_names() -> None:
+    store = bagio.typestore()
+    assert "mars_lander_msgs/srv/GetPatch_Request" in store.fielddefs
+    assert "mars_lander_msgs/srv/GetHeights_Response" in store.fielddefs
+
+
+def test_bag_opens_in_mcap_library_with_embedded_schemas(tmp_path: Path) -> None:
+    bag = tmp_path / "b"
+    _make_bag(bag, n=4)
+    (mcap_file,) = bag.glob("*.mcap")
+    with mcap_file.open("rb") as fh:
+        reader = make_reader(fh)
+        summary = reader.get_summary()
+        assert summary is not None
+        schemas = {s.name: s for s in summary.schemas.values()}
+        state = schemas["mars_lander_msgs/msg/LanderState"]
+        assert state.encoding == "ros2msg"
+        # the dependent types travel inside the schema text, so any reader can decode it
+        assert b"MSG: geometry_msgs/Pose" in state.data and b"float64[8] strut_stroke" in state.data
+        assert {c.message_encoding for c in summary.channels.values()} == {"cdr"}
+        seen = [(ch.topic, m.log_time) for _, ch, m in reader.iter_messages()]
+    assert len(seen) == 12 and ("/lander/state", 30_000_000) in seen
+
+
+def test_decodes_without_project_definitions(tmp_path: Path, monkeypatch) -> None:
+    """A reader whose default typestore lacks mars_lander_msgs still decodes (schemas)."""
+    bag = tmp_path / "b"
+    snaps = _make_bag(bag, n=2)
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    with AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as r:
+        conn = next(c for c in r.connections if c.topic == "/lander/state")
+        raw = [d for _, _, d in r.messages([conn])]
+        msg = r.deserialize(raw[1], conn.msgtype)
+    assert msg.applied_thrust[3] == snaps[1]["thrust"][0, 3]
+
+
+def test_cdr_stamp_of_raw_bytes() -> None:
+    t_ns = 3 * 10**9 + 123_456_789
+    store = bagio.typestore()
+    for msg, typ in ((graphmsgs.clock_msg(t_ns), "rosgraph_msgs/msg/Clock"),
+                     (graphmsgs.phase_msg(t_ns, 3), "mars_lander_msgs/msg/PhaseEvent")):
+        assert bagio.starts_with_stamp(typ)
+        assert bagio.cdr_stamp_ns(store.serialize_cdr(msg, typ)) == t_ns
+    with pytest.raises(BagError, match="too short"):
+        bagio.cdr_stamp_ns(b"\x00\x01\x00\x00")
+
+
+def test_reading_never_modifies_the_bag(tmp_path: Path) -> None:
+    bag = tmp_path / "b"
+    _make_bag(bag)
+    before = _digest(bag)
+    bagio.read_messages(bag)
+    bagio.load_states(bag)
+    assert _digest(bag) == before
+
+
+def test_error_path_missing(tmp_path: Path) -> None:
+    with pytest.raises(BagError, match="bag not found"):
+        bagio.BagReader(tmp_path / "nope")
+
+
+def test_error_not_a_bag(tmp_path: Path) -> None:
+    (tmp_path / "d").mkdir()
+    with pytest.raises(BagError, match="no metadata.yaml"):
+        bagio.BagReader(tmp_path / "d")
+    (tmp_path / "x.txt").write_text("hello")
+    with pytest.raises(BagError, match="neither a bag directory"):
+        bagio.BagReader(tmp_path / "x.txt")
+    (tmp_path / "fake.mcap").write_bytes(b"not an mcap file at all")
+    with pytest.raises(BagError, match="does not start with the MCAP magic"):
+        bagio.BagReader(tmp_path / "fake.mcap")
+
+
+def test_error_truncated_mcap(tmp_path: Path) -> None:
+    bag = tmp_path / "b"
+    _make_bag(bag)
+    (mcap_file,) = bag.glob("*.mcap")
+    data = mcap_file.read_bytes()
+    mcap_file.write_bytes(data[: len(data) // 2])
+    with pytest.raises(BagError, match="truncated bag"):
+        bagio.load_states(bag)
+
+
+def test_error_missing_topic(tmp_path: Path) -> None:
+    bag = tmp_path / "b"
+    with bagio.BagWriter(bag) as w:
+        w.write("/clock", 0, graphmsgs.clock_msg(0))
+    with pytest.raises(BagError, match=r"no messages on /lander/state \(topics: /clock\)"):
+        bagio.load_trajectory(bag)
+    with pytest.raises(BagError, match="no messages on /lander/observations"):
+        bagio.load_recorded_observations(bag)
+
+
+def test_error_wrong_type_on_topic(tmp_path: Path) -> None:
+    bag = tmp_path / "b"
+    with bagio.BagWriter(bag) as w:
+        w.write(bagio.STATE_TOPIC, 0, graphmsgs.pose_msg(0, np.zeros(3), np.array([0, 0, 0, 1.0])))
+    with pytest.raises(BagError, match="has type geometry_msgs/msg/PoseStamped, expected"):
+        bagio.load_trajectory(bag)
+
+
+def test_writer_refuses_existing_path_and_type_change(tmp_path: Path) -> None:
+    bag = tmp_path / "b"
+    bag.mkdir()
+    with pytest.raises(BagError, match="exists already"):
+        bagio.BagWriter(bag)
+    with bagio.BagWriter(tmp_path / "c") as w:
+        w.add_topic("/x", "rosgraph_msgs/msg/Clock")
+        with pytest.raises(BagError, match="already has type"):
+            w.add_topic("/x", "sensor_msgs/msg/Imu")
+        with pytest.raises(BagError, match="unknown message type"):
+            w.add_topic("/y", "nope_msgs/msg/Nope")
+        with pytest.raises(BagError, match="integer ns"):
+            w.write_raw("/x", 0.5, b"")  # type: ignore[arg-type]
+
