@@ -141,7 +141,8 @@ def applied_torque(thrusts: ArrayLike, gains: PaperGains) -> FloatArray:
     return f @ (gains.torque_arms()[:, None] * _TORQUE_DIRECTIONS)
 
 
-def _as_n3(x: ArrayLike, name: str) -> FloatArray:
+def as_n3(x: ArrayLike, name: str) -> FloatArray:
+    """`x` as a float array (N, 3) (a single (3,) row is accepted); GncInputError otherwise."""
     arr = np.asarray(x, dtype=float)
     if arr.ndim == 1 and arr.shape == (3,):
         arr = arr[None, :]
@@ -152,8 +153,8 @@ def _as_n3(x: ArrayLike, name: str) -> FloatArray:
 
 def torques_eq3(attitude: ArrayLike, rates: ArrayLike, gains: PaperGains) -> FloatArray:
     """Eq. 3 error torques (N, 3) = (T_X, T_Y, T_Z), N m, from attitude (N, 3) rad and rates (N, 3) rad/s."""
-    th = _as_n3(attitude, "attitude")
-    om = _as_n3(rates, "rates")
+    th = as_n3(attitude, "attitude")
+    om = as_n3(rates, "rates")
     if th.shape != om.shape:
         raise GncInputError(f"attitude {th.shape} and rates {om.shape} differ in shape")
     p = np.array([gains.a, gains.b, gains.b])
@@ -163,7 +164,7 @@ def torques_eq3(attitude: ArrayLike, rates: ArrayLike, gains: PaperGains) -> Flo
 
 def thrusts_eq4(torques: ArrayLike, gains: PaperGains) -> FloatArray:
     """Eq. 4 allocation: thrusts (N, 10) in N (A1, A2, B1..B8) from error torques (N, 3) N m."""
-    T = _as_n3(torques, "torques")
+    T = as_n3(torques, "torques")
     tx, ty, tz = T[:, 0], T[:, 1], T[:, 2]
     fa = np.minimum(np.abs(tx) / gains.l1_m, gains.f_m1_n)
     fy = np.minimum(np.abs(ty) / (2.0 * gains.l2_m), gains.f_m2_n)
@@ -190,8 +191,8 @@ class PaperAttitudeLaw:
         self.gains = gains if gains is not None else load_gnc_config()
 
     def __call__(self, t: float, attitude: ArrayLike, rates: ArrayLike, active: ArrayLike) -> FloatArray:
-        th = _as_n3(attitude, "attitude")
-        om = _as_n3(rates, "rates")
+        th = as_n3(attitude, "attitude")
+        om = as_n3(rates, "rates")
         act = np.asarray(active, dtype=bool).reshape(-1)
         if act.shape[0] != th.shape[0]:
             raise GncInputError(f"active has {act.shape[0]} samples, attitude has {th.shape[0]}")
