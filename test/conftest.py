@@ -1,0 +1,81 @@
+"""Shared fixtures: the project's paths and an isolated ROS 2 environment for subprocesses.
+
+`ros_env` gives each test a dict of environment variables for the processes it starts:
+a ROS_DOMAIN_ID reserved for this test process (domain_coordinator), discovery limited to
+localhost, ROS_LOG_DIR in the test's tmp dir, and the colcon install/ overlay of this repo
+(AMENT_PREFIX_PATH, PYTHONPATH, LD_LIBRARY_PATH), so the tests work with or without
+`source scripts/env.sh`. The pytest process itself never imports rclpy: start nodes with
+subprocess (or multiprocessing spawn), never fork.
+"""
+from __future__ import annotations
+
+import importlib.util
+import itertools
+import os
+import sys
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+INSTALL = REPO / "install"
+OVERLAY_PACKAGES = ("mars_lander", "mars_lander_msgs")
+
+
+def _prepend(paths: list[Path], current: str | None) -> str:
+    parts = [str(p) for p in paths if p.exists()]
+    parts += [p for p in (current or "").split(os.pathsep) if p and p not in parts]
+    return os.pathsep.join(parts)
+
+
+def overlay_env(base: dict[str, str] | None = None) -> dict[str, str]:
+    """A copy of `base` (default os.environ) with this repo's install/ overlay in front."""
+    env = dict(os.environ if base is None else base)
+    pyver = f"python{sys.version_info.major}.{sys.version_info.minor}"
+    prefixes = [INSTALL / pkg for pkg in OVERLAY_PACKAGES]
+    env["AMENT_PREFIX_PATH"] = _prepend(prefixes + [Path(sys.prefix)], env.get("AMENT_PREFIX_PATH"))
+    env["PYTHONPATH"] = _prepend([p / "lib" / pyver / "site-packages" for p in prefixes],
+                                 env.get("PYTHONPATH"))
+    env["LD_LIBRARY_PATH"] = _prepend([p / "lib" for p in prefixes], env.get("LD_LIBRARY_PATH"))
+    return env
+
+
+@pytest.fixture(scope="session")
+def ros_domain_id() -> Iterator[int]:
+    """A ROS_DOMAIN_ID (1..100) reserved for this pytest process while the session lasts."""
+    if importlib.util.find_spec("rclpy") is None or importlib.util.find_spec(
+            "domain_coordinator") is None:
+        pytest.skip("ROS 2 Jazzy wheels not installed in this interpreter: run `make setup`")
+    import domain_coordinator
+
+    # Start the search at a pid-dependent place so parallel sessions rarely probe the same ids.
+    candidates = itertools.count(os.getpid() % 100)
+
+    def selector() -> int:
+        return next(candidates) % 100 + 1
+
+    with domain_coordinator.domain_id(selector) as domain:
+        yield int(domain)
+
+
+@pytest.fixture
+def ros_env(ros_domain_id: int, tmp_path: Path,
+            monkeypatch: pytest.MonkeyPatch) -> dict[str, str]:
+    """Environment for ROS processes started by this test (also applied to os.environ)."""
+    if not (INSTALL / "mars_lander_msgs").is_dir():
+        pytest.fail(f"{INSTALL}/mars_lander_msgs missing: run `make setup` first")
+    log_dir = tmp_path / "ros_log"
+    log_dir.mkdir()
+    settings = {
+        "ROS_DOMAIN_ID": str(ros_domain_id),
+        "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
+        "ROS_LOG_DIR": str(log_dir),
+        "RCUTILS_LOGGING_BUFFERED_STREAM": "0",
+        "PYTHONUNBUFFERED": "1",
+    }
+    env = overlay_env()
+    env.update(settings)
+    for key in ("AMENT_PREFIX_PATH", "PYTHONPATH", "LD_LIBRARY_PATH", *settings):
+        monkeypatch.setenv(key, env[key])
+    return env
