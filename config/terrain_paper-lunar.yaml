@@ -1,0 +1,24 @@
+# The paper's terrain statistics (Dong et al. 2022, Section 4, Eq. 8-9), lunar data of its ref. 30.
+# Default preset. N(D) = cumulative number of features larger than D per m^2.
+name: paper-lunar
+description: "Lunar crater and rock size-frequency laws of the paper (Eq. 8 and Eq. 9)"
+sources:
+  - "Dong et al. 2022, Chinese Journal of Aeronautics 35(11), Section 4, Eq. 8-12, Algorithm 1"
+craters:                    # Eq. 8: N_c = 10^-1 D^-2, D in [0.2, 40] m
+  law:
+    model: power_law
+    pieces:
+      - {log10_coef: -1.0, exponent: 2.0, d_lo: 0.2, d_hi: 40.0}
+  d_min: 0.2                # Section 4: craters below 0.2 m are removed
+  d_max: 40.0
+rocks:                      # Eq. 9, two branches joined at 0.76 m
+  law:
+    model: power_law
+    pieces:
+      - {log10_coef: -2.52, exponent: 2.15, d_lo: 0.05, d_hi: 0.76}
+      - {log10_coef: -2.62, exponent: 3.01, d_lo: 0.76, d_hi: 2.0}
+  d_min: 0.05               # Section 4: rocks below 0.05 m are removed
+  d_max: 2.0
+size_x: 50.0                # l1, m (Section 6.2: 50 m x 50 m)
+size_y: 50.0                # l2, m
+sampler: algorithm1

@@ -1,0 +1,151 @@
+"""Terrain presets: YAML files config/terrain_<name>.yaml loaded into frozen pydantic models.
+
+A preset names a crater law and a rock law (mars_lander_terrain.laws), the smallest kept
+diameter d_min and the upper end d_max of each law's range (used by the exact sampler;
+Algorithm 1 starts from the D with N(D) S = 1), plus default field size and sampler.
+`load_preset("paper-lunar")` reads config/terrain_paper-lunar.yaml; a path to any YAML file of
+the same form also works. Validation errors become one TerrainConfigError line naming the field.
+"""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Annotated, Literal, Union
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from mars_lander_terrain.errors import TerrainConfigError
+from mars_lander_terrain.laws import GolombekRocks, HartmannCraters, PowerLawPieces, _LawBase
+
+DEFAULT_PRESET = "paper-lunar"
+_FROZEN = ConfigDict(frozen=True, extra="forbid")
+
+
+class PowerPiece(BaseModel):
+    """One piece N = 10^log10_coef * D^-exponent per m^2 on [d_lo, d_hi] m (Eq. 8, 9)."""
+
+    model_config = _FROZEN
+    log10_coef: float
+    exponent: float = Field(gt=0.0)
+    d_lo: float = Field(gt=0.0)
+    d_hi: float = Field(gt=0.0)
+
+
+class PowerLawSpec(BaseModel):
+    """Piecewise power-law cumulative law (the paper's lunar statistics)."""
+
+    model_config = _FROZEN
+    model: Literal["power_law"]
+    pieces: tuple[PowerPiece, ...] = Field(min_length=1)
+
+
+class GolombekSpec(BaseModel):
+    """Golombek rock model, cumulative fractional area k exp(-q(k) D)."""
+
+    model_config = _FROZEN
+    model: Literal["golombek"]
+    k: float = Field(gt=0.0, lt=1.0, description="rock abundance (fractional area covered)")
+
+
+class HartmannSpec(BaseModel):
+    """Hartmann & Daubar (2016) Mars crater production at a model age, optional saturation."""
+
+    model_config = _FROZEN
+    model: Literal["hartmann_daubar_2016"]
+    age_ga: float = Field(gt=0.0, le=4.5)
+    saturation: bool = True
+
+
+LawSpec = Annotated[Union[PowerLawSpec, GolombekSpec, HartmannSpec], Field(discriminator="model")]
+
+
+class FeatureSpec(BaseModel):
+    """A feature population: its law and kept diameter range d_min .. d_max (m)."""
+
+    model_config = _FROZEN
+    law: LawSpec
+    d_min: float = Field(gt=0.0, description="smallest kept diameter, m")
+    d_max: float = Field(gt=0.0, description="upper end of the law's range, m (exact sampler)")
+
+    def build(self) -> _LawBase:
+        """The law object of mars_lander_terrain.laws."""
+        spec = self.law
+        if isinstance(spec, PowerLawSpec):
+            return PowerLawPieces(tuple((10.0 ** p.log10_coef, p.exponent, p.d_lo, p.d_hi)
+                                        for p in spec.pieces))
+        if isinstance(spec, GolombekSpec):
+            return GolombekRocks(spec.k, d_lo=self.d_min, d_hi=self.d_max)
+        return HartmannCraters(spec.age_ga, spec.saturation, d_lo=self.d_min, d_hi=self.d_max)
+
+
+class TerrainPreset(BaseModel):
+    """A named terrain statistics preset (frozen)."""
+
+    model_config = _FROZEN
+    name: str
+    description: str
+    sources: tuple[str, ...] = ()
+    craters: FeatureSpec
+    rocks: FeatureSpec
+    size_x: float = Field(default=50.0, gt=0.0, le=1000.0, description="l1, m")
+    size_y: float = Field(default=50.0, gt=0.0, le=1000.0, description="l2, m")
+    sampler: Literal["algorithm1", "exact"] = "algorithm1"
+
+
+def config_dir() -> Path:
+    """config/ of the source tree, or share/mars_lander/config of an install."""
+    here = Path(__file__).resolve()
+    candidates = [here.parents[1] / "config"]
+    candidates += [p / "share" / "mars_lander" / "config" for p in here.parents]
+    candidates.append(Path(sys.prefix) / "share" / "mars_lander" / "config")
+    for c in candidates:
+        if (c / f"terrain_{DEFAULT_PRESET}.yaml").is_file():
+            return c
+    raise TerrainConfigError(f"terrain presets not found (looked in {candidates[0]} and share/mars_lander/config)")
+
+
+def preset_names() -> list[str]:
+    """Names of the presets in config/ (files terrain_<name>.yaml), sorted."""
+    return sorted(p.stem[len("terrain_"):] for p in config_dir().glob("terrain_*.yaml"))
+
+
+def _validation_message(err: ValidationError) -> str:
+    first = err.errors()[0]
+    field = ".".join(str(p) for p in first.get("loc", ())) or "<root>"
+    got = first.get("input")
+    extra = f" (got {got!r})" if not isinstance(got, dict) else ""
+    more = f"; and {err.error_count() - 1} more" if err.error_count() > 1 else ""
+    return f"field '{field}': {first.get('msg', 'invalid')}{extra}{more}"
+
+
+def parse_preset(data: object, source: str) -> TerrainPreset:
+    """Validate a mapping into a TerrainPreset, or raise one TerrainConfigError line."""
+    if not isinstance(data, dict):
+        raise TerrainConfigError(f"{source}: expected a mapping of field: value, got {type(data).__name__}")
+    try:
+        preset = TerrainPreset.model_validate(data)
+    except ValidationError as err:
+        raise TerrainConfigError(f"{source}: {_validation_message(err)}") from err
+    for label, fs in (("craters", preset.craters), ("rocks", preset.rocks)):
+        if not fs.d_max > fs.d_min:
+            raise TerrainConfigError(f"{source}: field '{label}.d_max' must exceed d_min ({fs.d_max} <= {fs.d_min})")
+        try:
+            fs.build()
+        except TerrainConfigError as err:
+            raise TerrainConfigError(f"{source}: field '{label}.law': {err}") from err
+    return preset
+
+
+def load_preset(name_or_path: str | Path = DEFAULT_PRESET) -> TerrainPreset:
+    """A preset by name (config/terrain_<name>.yaml) or by path to a YAML file."""
+    p = Path(name_or_path)
+    if not (p.suffix in (".yaml", ".yml") and p.exists()):
+        p = config_dir() / f"terrain_{name_or_path}.yaml"
+        if not p.is_file():
+            raise TerrainConfigError(f"unknown terrain preset '{name_or_path}' (choose one of {preset_names()})")
+    try:
+        data = yaml.safe_load(p.read_text())
+    except yaml.YAMLError as err:
+        raise TerrainConfigError(f"{p}: not valid YAML ({str(err).splitlines()[0]})") from err
+    return parse_preset(data, str(p))
