@@ -1,0 +1,225 @@
+"""Campaign and dispersion configuration: YAML data -> frozen pydantic models.
+
+`config/campaign.yaml` says what to run (seed, sample count, terrain, batch size, workers);
+`config/dispersions.yaml` says how the touchdown conditions are drawn (Section 6.2: beta_v
+uniform, the other conditions normal; our copy of the paper lacks Table 5, so the numbers are
+ours, each with its reason in docs/assumptions.md).
+
+Units follow the field names: `_deg`, `_dps` (deg/s), `_m`, `_s`; v_h and v_x in m/s.
+Every validation failure becomes one `ConfigError` line naming the field.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from pathlib import Path
+from typing import Any, Literal
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from mars_lander_sim.errors import ConfigError
+
+#: The dispersed touchdown conditions, in the order their random numbers are drawn for a sample.
+#: Changing this order changes every sample: it is part of the config hash (SCHEMA_VERSION).
+DISPERSED_FIELDS: tuple[str, ...] = (
+    "v_h", "beta_v_deg", "v_x",
+    "theta_z_deg", "theta_x_deg", "theta_y_deg",
+    "omega_x_dps", "omega_y_dps", "omega_z_dps",
+)
+
+#: Bump when the way samples are drawn or simulated changes (invalidates old run directories).
+SCHEMA_VERSION = 1
+
+
+class _Frozen(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+
+class Dispersion(_Frozen):
+    """One condition's law: `normal(mean, sigma)` or `uniform(low, high)`, optionally clipped.
+
+    Values in the unit of the field it is attached to (deg, deg/s, m/s).
+    """
+
+    dist: Literal["normal", "uniform"]
+    mean: float | None = None
+    sigma: float | None = Field(default=None, ge=0.0)
+    low: float | None = None
+    high: float | None = None
+    clip_min: float | None = None
+    clip_max: float | None = None
+    reason: str = ""
+
+    @model_validator(mode="after")
+    def _check(self) -> Dispersion:
+        if self.dist == "normal":
+            if self.mean is None or self.sigma is None:
+                raise ValueError("a normal law needs 'mean' and 'sigma'")
+            if self.low is not None or self.high is not None:
+                raise ValueError("a normal law takes 'mean'/'sigma', not 'low'/'high'")
+        else:
+            if self.low is None or self.high is None:
+                raise ValueError("a uniform law needs 'low' and 'high'")
+            if not self.high > self.low:
+                raise ValueError(f"'high' ({self.high}) must exceed 'low' ({self.low})")
+            if self.mean is not None or self.sigma is not None:
+                raise ValueError("a uniform law takes 'low'/'high', not 'mean'/'sigma'")
+        if (self.clip_min is not None and self.clip_max is not None
+                and not self.clip_max > self.clip_min):
+            raise ValueError("'clip_max' must exceed 'clip_min'")
+        return self
+
+
+class Dispersions(_Frozen):
+    """The laws of the nine dispersed touchdown conditions (Section 3.1 groups 2 and 3)."""
+
+    v_h: Dispersion
+    beta_v_deg: Dispersion
+    v_x: Dispersion
+    theta_z_deg: Dispersion
+    theta_x_deg: Dispersion
+    theta_y_deg: Dispersion
+    omega_x_dps: Dispersion
+    omega_y_dps: Dispersion
+    omega_z_dps: Dispersion
+
+    @model_validator(mode="after")
+    def _beta_v_uniform(self) -> Dispersions:
+        if self.beta_v_deg.dist != "uniform":
+            raise ValueError("beta_v_deg must be uniform (Section 6.2)")
+        return self
+
+
+class TerrainSpec(_Frozen):
+    """The campaign field (Section 6.2: 50 m x 50 m, Algorithm 1)."""
+
+    length_m: float = Field(default=50.0, gt=0.0)
+    width_m: float = Field(default=50.0, gt=0.0)
+    seed: int | None = Field(default=None, ge=0, lt=2**63)
+    preset: str = "paper-lunar"
+    sampler: Literal["algorithm1", "exact"] = "algorithm1"
+    alpha_s_deg: float = Field(default=0.0, ge=0.0, lt=45.0)
+    beta_s_deg: float = 0.0
+
+
+class CampaignConfig(_Frozen):
+    """What a campaign runs. Only `physics_dict()` enters the run directory's config hash:
+    the sample count, batch size, workers and report settings may change between resumes."""
+
+    seed: int = Field(ge=0, lt=2**63)
+    samples: int = Field(default=1500, ge=1)
+    paired: bool = True
+    batch_size: int = Field(default=100, ge=1, le=10_000)
+    workers: int = Field(default=2, ge=1, le=256)
+    site_margin_m: float = Field(default=2.0, ge=0.0)
+    t_end_s: float = Field(default=10.0, gt=0.0)
+    lander_config: str | None = None
+    dispersions_file: str = "dispersions.yaml"
+    terrain: TerrainSpec = TerrainSpec()
+    grid_cell_m: float = Field(default=5.0, gt=0.0)
+    worst_samples: int = Field(default=8, ge=0)
+    bootstrap: int = Field(default=2000, ge=100)
+    dispersions: Dispersions | None = None
+
+    @model_validator(mode="after")
+    def _margin(self) -> CampaignConfig:
+        t = self.terrain
+        if 2.0 * self.site_margin_m >= min(t.length_m, t.width_m):
+            raise ValueError("site_margin_m leaves no room for landing sites on the terrain")
+        return self
+
+    @property
+    def terrain_seed(self) -> int:
+        """Seed of Algorithm 1: the terrain's own, else the campaign seed."""
+        return self.seed if self.terrain.seed is None else self.terrain.seed
+
+    def physics_dict(self) -> dict[str, Any]:
+        """The settings that change sample k's numbers (hashed into the run manifest)."""
+        assert self.dispersions is not None
+        return {
+            "schema": SCHEMA_VERSION,
+            "seed": self.seed,
+            "site_margin_m": self.site_margin_m,
+            "t_end_s": self.t_end_s,
+            "terrain": self.terrain.model_dump(mode="json"),
+            "terrain_seed": self.terrain_seed,
+            "dispersions": {k: v.model_dump(mode="json", exclude={"reason"})
+                            for k, v in self.dispersions},
+        }
+
+
+def config_dir() -> Path:
+    """The directory of the shipped YAML files: $MARS_LANDER_CONFIG_DIR, the source tree's
+    config/, or the installed share/mars_lander/config."""
+    env = os.environ.get("MARS_LANDER_CONFIG_DIR")
+    if env:
+        return Path(env)
+    here = Path(__file__).resolve().parents[2] / "config"
+    if (here / "campaign.yaml").is_file():
+        return here
+    try:
+        from ament_index_python.packages import get_package_share_directory
+
+        return Path(get_package_share_directory("mars_lander")) / "config"
+    except Exception:  # noqa: BLE001 - any failure means "not installed through ament"
+        return here
+
+
+def _one_line(err: ValidationError, what: str) -> str:
+    first = err.errors()[0]
+    loc = ".".join(str(p) for p in first["loc"]) or "<root>"
+    return f"{what}: field '{loc}': {first['msg']}"
+
+
+def _read_yaml(path: Path) -> dict[str, Any]:
+    try:
+        data = yaml.safe_load(path.read_text())
+    except FileNotFoundError as err:
+        raise ConfigError(f"config file not found: {path}") from err
+    except yaml.YAMLError as err:
+        raise ConfigError(f"{path}: not valid YAML ({err.__class__.__name__})") from err
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: expected a mapping at the top level")
+    return data
+
+
+def load_dispersions(path: str | os.PathLike[str]) -> Dispersions:
+    """Read a dispersions YAML file into `Dispersions`."""
+    p = Path(path)
+    try:
+        return Dispersions.model_validate(_read_yaml(p))
+    except ValidationError as err:
+        raise ConfigError(_one_line(err, str(p))) from err
+
+
+def load_campaign_config(path: str | os.PathLike[str] | None = None,
+                         **overrides: Any) -> CampaignConfig:
+    """Read config/campaign.yaml (or `path`) and its dispersions file (relative to it).
+
+    `overrides` replace top-level fields (e.g. samples=200, workers=1) before validation.
+    """
+    p = Path(path) if path is not None else config_dir() / "campaign.yaml"
+    data = _read_yaml(p)
+    data.update({k: v for k, v in overrides.items() if v is not None})
+    try:
+        cfg = CampaignConfig.model_validate(data)
+    except ValidationError as err:
+        raise ConfigError(_one_line(err, str(p))) from err
+    if cfg.dispersions is None:
+        dpath = Path(cfg.dispersions_file)
+        if not dpath.is_absolute():
+            dpath = p.parent / dpath
+        cfg = cfg.model_copy(update={"dispersions": load_dispersions(dpath)})
+    if cfg.lander_config is not None and not Path(cfg.lander_config).is_absolute():
+        cfg = cfg.model_copy(update={"lander_config": str((p.parent / cfg.lander_config))})
+    return cfg
+
+
+def config_hash(cfg: CampaignConfig, lander_dump: dict[str, Any]) -> str:
+    """sha256 over the campaign physics settings and the full lander config (hex, 16 chars)."""
+    blob = json.dumps({"campaign": cfg.physics_dict(), "lander": lander_dump},
+                      sort_keys=True, separators=(",", ":"), default=str)
+    return hashlib.sha256(blob.encode()).hexdigest()[:16]

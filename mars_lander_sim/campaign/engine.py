@@ -1,0 +1,166 @@
+"""Worker side of a campaign: build the terrain and lander once per process, run one batch.
+
+This module is the only place where the campaign touches the physics core (`simulate`,
+`observations`, `ConditionsBatch`, `load_lander_config`) and the terrain package (Algorithm 1).
+A batch's samples share one Surface and are stepped together as arrays; the physics of a batch
+does not couple its samples, so batch-of-one equals in-batch (the core guarantees it).
+"""
+
+from __future__ import annotations
+
+import signal
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from mars_lander_sim.campaign.config import CampaignConfig
+from mars_lander_sim.campaign.seeds import draw_samples
+from mars_lander_sim.campaign.table import CONDITION_FIELDS, OUTPUT_FIELDS
+from mars_lander_sim.errors import CampaignError, ConditionsError, PhysicsError
+
+#: Failure kind recorded for a sample whose state diverged (PhysicsError), outputs NaN.
+DIVERGED = "diverged"
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """Everything a worker needs, picklable: the validated config and its hash."""
+
+    cfg: CampaignConfig
+    cfg_hash: str
+
+
+@dataclass(frozen=True)
+class Task:
+    """One batch: these sample indices, with the thrusters on or off."""
+
+    thrusters_on: bool
+    samples: tuple[int, ...]
+
+    @property
+    def key(self) -> str:
+        """A stable name for logs and the Dask task key."""
+        arm = "on" if self.thrusters_on else "off"
+        return f"{arm}-{self.samples[0]:06d}-{len(self.samples)}"
+
+
+_CONTEXT: dict[str, tuple[Any, Any]] = {}
+
+
+def load_lander(cfg: CampaignConfig) -> Any:
+    """The lander config of the campaign (config/lander.yaml unless `lander_config` is set)."""
+    from mars_lander_sim.config import load_lander_config
+
+    return load_lander_config(cfg.lander_config)
+
+
+def build_terrain(cfg: CampaignConfig) -> Any:
+    """The campaign field by Algorithm 1 (seeded, bit for bit the same in every process)."""
+    from mars_lander_terrain.generate import generate_terrain
+
+    t = cfg.terrain
+    return generate_terrain(preset=t.preset, seed=cfg.terrain_seed, size=(t.length_m, t.width_m),
+                            sampler=t.sampler, alpha_s=float(np.radians(t.alpha_s_deg)),
+                            beta_s=float(np.radians(t.beta_s_deg)))
+
+
+def _context(spec: RunSpec) -> tuple[Any, Any]:
+    ctx = _CONTEXT.get(spec.cfg_hash)
+    if ctx is None:
+        _CONTEXT.clear()
+        ctx = (load_lander(spec.cfg), build_terrain(spec.cfg))
+        _CONTEXT[spec.cfg_hash] = ctx
+    return ctx
+
+
+def worker_init() -> None:
+    """Pool initializer: workers ignore Ctrl-C; the parent stops them and keeps what is done."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _simulate(lander: Any, surface: Any, draws: Any, thrusters_on: bool,
+              t_end: float) -> dict[str, np.ndarray]:
+    from mars_lander_sim import observations, simulate
+    from mars_lander_sim.conditions import ConditionsBatch
+
+    batch = ConditionsBatch(**{f: np.asarray(draws.values[f], dtype=float)
+                               for f in CONDITION_FIELDS})
+    traj = simulate(lander, batch, surface, draws.site_xy, controller=None,
+                    thrusters_on=thrusters_on, t_end=t_end)
+    obs = observations(traj, surface, lander)
+    return {
+        "l_min_m": np.asarray(obs.l_min, dtype=float),
+        "h_min_m": np.asarray(obs.h_min, dtype=float),
+        "alpha_e_max_rad": np.asarray(obs.alpha_e_max, dtype=float),
+        "d_s_max_m": np.asarray(obs.d_s_max, dtype=float),
+        "a_max_mps2": np.asarray(obs.a_max, dtype=float),
+        "psi_rad": np.asarray(obs.psi, dtype=float),
+        "stable": np.asarray(obs.stable, dtype=bool),
+        "failure": np.asarray(obs.failure, dtype=object).astype(str),
+    }
+
+
+def _simulate_isolating(lander: Any, surface: Any, draws: Any, thrusters_on: bool,
+                        t_end: float) -> dict[str, np.ndarray]:
+    """Simulate a batch; if it diverges, re-run its samples one by one (identical numbers, the
+    physics does not couple samples) and mark only the diverging ones `diverged`."""
+    try:
+        return _simulate(lander, surface, draws, thrusters_on, t_end)
+    except PhysicsError:
+        if len(draws) == 1:
+            n = 1
+            out: dict[str, np.ndarray] = {f: np.full(n, np.nan) for f in OUTPUT_FIELDS}
+            out["stable"] = np.zeros(n, dtype=bool)
+            out["failure"] = np.array([DIVERGED])
+            return out
+    from mars_lander_sim.campaign.seeds import SampleDraws
+
+    rows = [_simulate_isolating(lander, surface, SampleDraws(
+        index=draws.index[j:j + 1], site_xy=draws.site_xy[j:j + 1],
+        values={f: v[j:j + 1] for f, v in draws.values.items()}), thrusters_on, t_end)
+        for j in range(len(draws))]
+    return {f: np.concatenate([r[f] for r in rows]) for f in rows[0]}
+
+
+def run_task(spec: RunSpec, task: Task) -> dict[str, np.ndarray]:
+    """Run one batch; returns the columns of `table.SCHEMA` as arrays of len(task.samples)."""
+    lander, surface = _context(spec)
+    cfg = spec.cfg
+    draws = draw_samples(cfg, list(task.samples))
+    try:
+        outputs = _simulate_isolating(lander, surface, draws, task.thrusters_on, cfg.t_end_s)
+    except ConditionsError as err:
+        raise CampaignError(f"batch {task.key}: {err}") from err
+    n = len(draws)
+    cols: dict[str, np.ndarray] = {
+        "sample": draws.index,
+        "thrusters_on": np.full(n, task.thrusters_on),
+        "seed_entropy": np.full(n, cfg.seed, dtype=np.int64),
+        "spawn_key": draws.index.copy(),
+        "site_x_m": draws.site_xy[:, 0],
+        "site_y_m": draws.site_xy[:, 1],
+    }
+    cols.update({f: draws.values[f] for f in CONDITION_FIELDS})
+    cols.update(outputs)
+    return cols
+
+
+def terrain_heights(surface: Any, cfg: CampaignConfig,
+                    step_m: float = 0.1) -> tuple[np.ndarray, tuple[float, float, float, float]]:
+    """Height grid (m) of the whole field at `step_m` for the shaded relief, and its extent
+    (x0, x1, y0, y1) in m."""
+    t = cfg.terrain
+    x = np.arange(0.0, t.length_m + 1e-9, step_m)
+    y = np.arange(0.0, t.width_m + 1e-9, step_m)
+    xx, yy = np.meshgrid(x, y)
+    return np.asarray(surface.height(xx, yy)), (0.0, t.length_m, 0.0, t.width_m)
+
+
+def site_statistics(surface: Any, cfg: CampaignConfig,
+                    xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Local slope (deg) and roughness (m) of each site (N, 2) from the terrain package."""
+    from mars_lander_terrain import site_statistics as terrain_site_statistics
+
+    stats = terrain_site_statistics(surface, xy)
+    return np.asarray(stats.slope_deg, dtype=float), np.asarray(stats.roughness_m, dtype=float)

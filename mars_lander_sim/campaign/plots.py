@@ -1,0 +1,152 @@
+"""Figures of the campaign report (matplotlib Agg): the analogues of the paper's Figs. 14-17
+and a failures-by-place plot. Each function writes one PNG and returns its path."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pyarrow as pa  # noqa: E402
+from matplotlib.colors import LightSource  # noqa: E402
+
+from mars_lander_sim.campaign.analysis import OUTPUTS, display  # noqa: E402
+
+DPI = 110
+
+
+def _save(fig: plt.Figure, path: Path) -> Path:
+    fig.savefig(path, dpi=DPI, bbox_inches="tight")
+    plt.close(fig)
+    return path
+
+
+def fig14_histograms(on: pa.Table, path: Path) -> Path:
+    """Fig. 14: histograms of the six outputs (thrusters on) with their Section 6.1 thresholds;
+    each panel says which fraction of samples is on the failing side."""
+    fig, axes = plt.subplots(2, 3, figsize=(13, 7))
+    for ax, (name, col, _f, unit, thr, lower) in zip(axes.ravel(), OUTPUTS):
+        v = display(on, col)
+        v = v[np.isfinite(v)]
+        hi = max(float(np.max(v)) if v.size else thr, thr) * 1.05
+        lo = min(float(np.min(v)) if v.size else 0.0, 0.0)
+        ax.hist(v, bins=40, range=(lo, hi), color="tab:blue", alpha=0.8)
+        ax.axvline(thr, color="tab:red", ls="--", lw=1.5, label=f"threshold {thr:g} {unit}")
+        bad = np.mean(v < thr) if lower else np.mean(v > thr)
+        ax.set_title(f"{name}: {100 * bad:.1f} % {'<' if lower else '>'} {thr:g} {unit}")
+        ax.set_xlabel(f"{name} ({unit})")
+        ax.set_ylabel("samples")
+        ax.legend(fontsize=8)
+    fig.suptitle(f"Fig. 14 analogue: outputs of {on.num_rows} landings, thrusters on")
+    return _save(fig, path)
+
+
+def relief_image(heights: np.ndarray, extent: tuple[float, float, float, float],
+                 ax: plt.Axes) -> None:
+    """Shaded relief of a height grid (m), light from the north-west, heights coloured."""
+    ls = LightSource(azdeg=315, altdeg=35)
+    dx = (extent[1] - extent[0]) / max(heights.shape[1] - 1, 1)
+    rgb = ls.shade(heights, cmap=plt.get_cmap("gist_earth"), vert_exag=3.0, dx=dx, dy=dx,
+                   blend_mode="soft")
+    ax.imshow(rgb, origin="lower", extent=extent, interpolation="bilinear")
+    ax.set_xlabel("x east (m)")
+    ax.set_ylabel("y north (m)")
+
+
+def fig15_sites(on: pa.Table, heights: np.ndarray, extent: tuple[float, float, float, float],
+                grid: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+                path: Path) -> Path:
+    """Fig. 15: (a) landing sites on the shaded terrain, unstable ones marked by failure kind;
+    (b) regional stability on the grid (stable fraction per cell, sample count inside)."""
+    fig, (a, b) = plt.subplots(1, 2, figsize=(14, 6.4))
+    relief_image(heights, extent, a)
+    x = on.column("site_x_m").to_numpy()
+    y = on.column("site_y_m").to_numpy()
+    ok = np.asarray(on.column("stable").to_numpy(zero_copy_only=False), dtype=bool)
+    kinds = np.asarray(on.column("failure").to_pylist())
+    a.scatter(x[ok], y[ok], s=4, c="white", edgecolors="none", alpha=0.7, label="stable")
+    for kind, colour in (("overturning", "red"), ("attitude", "orange"),
+                         ("nozzle_clearance", "magenta")):
+        m = kinds == kind
+        if m.any():
+            a.scatter(x[m], y[m], s=22, c=colour, marker="x", label=f"{kind} ({m.sum()})")
+    rest = ~ok & ~np.isin(kinds, ["overturning", "attitude", "nozzle_clearance"])
+    if rest.any():
+        a.scatter(x[rest], y[rest], s=22, c="yellow", marker="+", label=f"other ({rest.sum()})")
+    a.legend(loc="upper right", fontsize=8, framealpha=0.8)
+    a.set_title("(a) landing sites, thrusters on")
+    xe, ye, frac, count = grid
+    im = b.imshow(100 * frac, origin="lower", extent=(xe[0], xe[-1], ye[0], ye[-1]),
+                  cmap="RdYlGn", vmin=0, vmax=100)
+    for i in range(frac.shape[0]):
+        for j in range(frac.shape[1]):
+            if count[i, j] > 0:
+                b.text((xe[j] + xe[j + 1]) / 2, (ye[i] + ye[i + 1]) / 2,
+                       f"{100 * frac[i, j]:.0f}\n({int(count[i, j])})", ha="center",
+                       va="center", fontsize=6)
+    fig.colorbar(im, ax=b, label="stable (%)")
+    cell = xe[1] - xe[0]
+    b.set_title(f"(b) regional stability, {cell:g} m x {cell:g} m cells (stable %, samples)")
+    b.set_xlabel("x east (m)")
+    b.set_ylabel("y north (m)")
+    return _save(fig, path)
+
+
+def fig16_boxes(on: pa.Table, off: pa.Table, path: Path) -> Path:
+    """Fig. 16: box plots (median, quartiles, 1.5 IQR whiskers, outliers) on versus off."""
+    fig, axes = plt.subplots(1, 6, figsize=(16, 4.5))
+    for ax, (name, col, _f, unit, thr, _lower) in zip(axes, OUTPUTS):
+        data = [d[np.isfinite(d)] for d in (display(on, col), display(off, col))]
+        ax.boxplot(data, tick_labels=["on", "off"], widths=0.6, flierprops={"markersize": 2})
+        ax.axhline(thr, color="tab:red", ls="--", lw=1)
+        ax.set_title(name)
+        ax.set_ylabel(unit)
+    fig.suptitle("Fig. 16 analogue: outputs with attitude thrusters on and off (same samples);"
+                 " red: threshold")
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def fig17_unstable(on: pa.Table, off: pa.Table, heights: np.ndarray,
+                   extent: tuple[float, float, float, float], path: Path) -> Path:
+    """Fig. 17: unstable sites with thrusters on and off, on the shaded terrain."""
+    fig, axes = plt.subplots(1, 2, figsize=(13, 6.2))
+    for ax, t, title in ((axes[0], on, "thrusters on"), (axes[1], off, "thrusters off")):
+        relief_image(heights, extent, ax)
+        ok = np.asarray(t.column("stable").to_numpy(zero_copy_only=False), dtype=bool)
+        x = t.column("site_x_m").to_numpy()
+        y = t.column("site_y_m").to_numpy()
+        ax.scatter(x[~ok], y[~ok], s=26, c="red", marker="x")
+        ax.set_title(f"unstable sites, {title}: {int((~ok).sum())} of {t.num_rows}")
+    fig.suptitle("Fig. 17 analogue")
+    return _save(fig, path)
+
+
+def fig_place(on: pa.Table, slope_deg: np.ndarray, rough_m: np.ndarray, path: Path) -> Path:
+    """Failures by place: each site's local slope (deg) and roughness (m) under the footpads,
+    stable vs unstable, and the unstable fraction by slope class."""
+    fig, (a, b) = plt.subplots(1, 2, figsize=(13, 5))
+    ok = np.asarray(on.column("stable").to_numpy(zero_copy_only=False), dtype=bool)
+    a.scatter(slope_deg[ok], 1e3 * rough_m[ok], s=4, c="tab:green", alpha=0.5, label="stable")
+    a.scatter(slope_deg[~ok], 1e3 * rough_m[~ok], s=24, c="red", marker="x", label="unstable")
+    a.set_xlabel("local slope under the footpads (deg)")
+    a.set_ylabel("local roughness (mm)")
+    a.legend()
+    edges = np.array([0, 2, 4, 6, 8, 10, 12, 15, 20, 25, 90], dtype=float)
+    idx = np.clip(np.digitize(slope_deg, edges) - 1, 0, edges.size - 2)
+    n = np.bincount(idx, minlength=edges.size - 1)
+    bad = np.bincount(idx, weights=(~ok).astype(float), minlength=edges.size - 1)
+    centres = np.arange(edges.size - 1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        b.bar(centres, 100 * np.where(n > 0, bad / np.maximum(n, 1), 0.0), color="tab:red")
+    for c, k in zip(centres, n):
+        b.text(c, 1, str(int(k)), ha="center", fontsize=7)
+    b.set_xticks(centres, [f"{edges[i]:g}-{edges[i + 1]:g}" for i in centres], rotation=45)
+    b.set_xlabel("local slope class (deg); numbers: samples in class")
+    b.set_ylabel("unstable (%)")
+    fig.suptitle("Failures by place (thrusters on)")
+    fig.tight_layout()
+    return _save(fig, path)
