@@ -86,6 +86,8 @@ if ! stamp_ok cmakefix "$fix_hash"; then
 fi
 
 # --- 4. colcon build (isolated install layout: install/<pkg>/lib/<pkg>/<exe>) ---------------
+# Both base paths are named: the repo root is itself a package, and colcon's crawl does not
+# descend below a package it has found, so msg_defs/ would be missed.
 export CMAKE_PREFIX_PATH="$VENV${CMAKE_PREFIX_PATH:+:$CMAKE_PREFIX_PATH}"
 export AMENT_PREFIX_PATH="$VENV${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}"
 export PATH="$VENV/bin:$PATH"
@@ -105,7 +107,7 @@ if [ "${#to_build[@]}" -eq 0 ]; then
     say "colcon build up to date"
 else
     say "colcon build ${to_build[*]} (log: $LOGS/colcon.log)"
-    if ! colcon --log-base "$ROOT/log" build --base-paths "$ROOT" \
+    if ! colcon --log-base "$ROOT/log" build --base-paths "$ROOT" "$ROOT/msg_defs" \
             --build-base "$BUILD" --install-base "$INSTALL" --symlink-install \
             --packages-select "${to_build[@]}" \
             --cmake-args -G Ninja -DPython3_EXECUTABLE="$PY" -DBUILD_TESTING=OFF \
@@ -117,8 +119,10 @@ else
         if [ "$p" = mars_lander_msgs ]; then stamp_set msgs "$msgs_hash"; else stamp_set pkg "$pkg_hash"; fi
     done
 fi
-[ -f "$INSTALL/mars_lander/share/ament_index/resource_index/packages/mars_lander" ] \
-    || die "ament index marker of mars_lander missing under $INSTALL (colcon layout changed?)"
+for p in mars_lander mars_lander_msgs; do
+    [ -f "$INSTALL/$p/share/ament_index/resource_index/packages/$p" ] \
+        || die "ament index marker of $p missing under $INSTALL/$p (see $LOGS/colcon.log)"
+done
 
 # --- 5. the `mars-lander` command in the venv (editable: the same source tree) --------------
 edit_hash="$pkg_hash"
@@ -131,4 +135,4 @@ else
         || die "pip install -e . failed: $(grep -m1 -E '^ +error: ' "$LOGS/pip-editable.log" | sed 's/^ *//' || echo "see $LOGS/pip-editable.log")"
     stamp_set editable "$edit_hash"
 fi
-say "ready: source scripts/env.sh (or use the make targets)"
+say "ready in ${SECONDS} s: source scripts/env.sh (or use the make targets)"
