@@ -163,6 +163,13 @@ class BagWriter:
         self._conns[topic] = self._writer.add_connection(topic, msgtype, typestore=self.store)
         self._types[topic] = msgtype
 
+    def set_custom_data(self, key: str, value: str) -> None:
+        """Store a string in metadata.yaml ``custom_data`` (e.g. the run's lander config)."""
+        try:
+            self._writer.set_custom_data(str(key), str(value))
+        except WriterError as err:
+            raise BagError(f"bag {self.path}: bad custom data {key!r}: {err}") from err
+
     def write_raw(self, topic: str, t_ns: int, data: bytes | memoryview) -> None:
         """Store CDR bytes as received (e.g. from an rclpy ``raw=True`` subscription)."""
         if topic not in self._conns:
@@ -253,6 +260,15 @@ class BagReader:
         out: dict[str, int] = {}
         for c in self._reader.connections:
             out[c.topic] = out.get(c.topic, 0) + c.msgcount
+        return out
+
+    @property
+    def custom_data(self) -> dict[str, str]:
+        """metadata.yaml ``custom_data`` of the bag (empty if none)."""
+        out: dict[str, str] = {}
+        for rd in getattr(self._reader, "readers", []):
+            meta = getattr(getattr(rd, "storage", None), "metadata", None)
+            out.update(getattr(meta, "custom", None) or {})
         return out
 
     def require(self, topic: str, msgtype: str | None = None) -> None:

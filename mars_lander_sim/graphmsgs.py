@@ -132,6 +132,18 @@ def observations_dict(msg: Any) -> dict[str, Any]:
     return out
 
 
+def to_plain(msg: Any) -> Any:
+    """A message as nested dicts/lists of Python scalars (compare by value, dump as JSON)."""
+    if hasattr(msg, "__dataclass_fields__"):
+        return {k: to_plain(getattr(msg, k)) for k in msg.__dataclass_fields__
+                if not k.startswith("_") and not k.isupper()}
+    if isinstance(msg, np.ndarray):
+        return msg.tolist()
+    if isinstance(msg, (list, tuple)):
+        return [to_plain(v) for v in msg]
+    return msg
+
+
 def new_events(old_phase: int, new_phase: int) -> list[int]:
     """PhaseEvent codes crossed when the phase goes from ``old_phase`` to ``new_phase``."""
     return list(range(int(old_phase) + 1, int(new_phase) + 1))
