@@ -25,7 +25,8 @@ One loop tick (every `1/control_rate_hz` s of sim time, anchored at the first ca
    the PWM resolution.
 
 State machine per sample: IDLE (before the window) -> ACTIVE (inside the 2 s window) -> DONE.
-Outside ACTIVE every valve is closed. If the controller is called faster than its loop rate it
+IDLE -> ACTIVE happens at a loop tick; ACTIVE -> DONE at the first call outside the window, which
+closes every valve at once (no held pulse leaks past the window). Outside ACTIVE valves are closed. If the controller is called faster than its loop rate it
 holds the last command (a whole number of calls per tick is not required, but its loop rate
 must not exceed the rate at which it is called, or the hold would stretch the impulse).
 """
@@ -215,19 +216,23 @@ class FlightGnc:
             self.on_times = np.zeros((n, N_THRUSTERS))
         if self._t0 is None:
             self._t0 = t
+        assert self.state is not None and self._held is not None and self.on_times is not None
+        st = self.state
+        st[~act & (st == LoopState.ACTIVE)] = LoopState.DONE  # window over: valves shut at once
         k = math.floor((t - self._t0) / self.cfg.control_period_s + 1e-6)
         if k > self._last_tick:
             self._last_tick = k
             self.tick_time = self._t0 + k * self.cfg.control_period_s
-            self._tick(R_wc, rates, act)
-        assert self._held is not None
+            st[act & (st == LoopState.IDLE)] = LoopState.ACTIVE  # the window opens at a tick
+            self._tick(R_wc, rates)
+        off = st != LoopState.ACTIVE
+        self._held[off] = 0.0
+        self.on_times[off] = 0.0
         return self._held.copy()
 
-    def _tick(self, R_wc: FloatArray, rates: FloatArray, act: np.ndarray) -> None:
+    def _tick(self, R_wc: FloatArray, rates: FloatArray) -> None:
         assert self.state is not None
         st = self.state
-        st[~act & (st == LoopState.ACTIVE)] = LoopState.DONE
-        st[act & (st == LoopState.IDLE)] = LoopState.ACTIVE
         on = np.zeros((st.shape[0], N_THRUSTERS))
         live = st == LoopState.ACTIVE
         if live.any():

@@ -205,3 +205,16 @@ def test_closed_loop_reduces_attitude_error(cfg: FlightGncConfig, averaged: bool
     np.testing.assert_allclose(free, np.abs(attitude_error(R0[None], 0.0)[0]), rtol=1e-9)  # no drift
     assert (free > 2.5 * DEG).all()
     assert (ctl < 0.5 * free).all(), f"error after 2 s {np.rad2deg(ctl)} deg from {th0}"
+
+
+def test_window_end_cuts_held_command_between_ticks(cfg: FlightGncConfig) -> None:
+    gnc = FlightGnc(cfg)  # 50 Hz loop, called at 100 Hz; window ends at an off-tick call
+    att, z = np.array([[0.0, 0.1, 0.0]]), np.zeros((1, 3))
+    assert gnc(0.00, att, z, [True]).any()
+    assert not gnc(0.01, att, z, [False]).any()  # held pulse dropped at once
+    assert gnc.on_times is not None and not gnc.on_times.any()
+    # and a window opening between ticks waits for the next tick
+    gnc2 = FlightGnc(cfg)
+    assert not gnc2(0.00, att, z, [False]).any()
+    assert not gnc2(0.01, att, z, [True]).any()
+    assert gnc2(0.02, att, z, [True]).any()

@@ -1,0 +1,49 @@
+"""`flight_gnc_node`: the flight-like GNC (mars_lander_gnc.flight) as a ROS 2 node (docs/icd.md).
+
+Same contract as gnc_node: /lander/imu + /lander/phase in, one /gnc/thrust_cmd per Imu out,
+stamped as the Imu. The fixed-rate loop (control_rate_hz, default 50 Hz) holds its last
+duty-cycle-averaged command between ticks. Parameters: the fields of config/flight_gnc.yaml;
+none may change at run time (the loop and valve timing are configured at start).
+"""
+
+from __future__ import annotations
+
+import sys
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+
+from mars_lander_gnc.flight import FlightGnc, flight_config_from_mapping, load_flight_config
+from mars_lander_gnc.gnc_base_node import GncNodeBase
+from mars_lander_gnc.runtime import FlightImuCore
+
+
+class FlightGncNode(GncNodeBase):
+    """The flight-like GNC behind the Imu/PhaseEvent/ThrusterCommand contract."""
+
+    def __init__(self, **topics: str) -> None:
+        super().__init__("flight_gnc_node", load_flight_config(), lambda cfg: FlightImuCore(FlightGnc(cfg)),
+                         flight_config_from_mapping, frozenset(), **topics)
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point (Jazzy pattern): init, spin, clean shutdown on Ctrl-C or external shutdown."""
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = FlightGncNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except Exception as err:  # noqa: BLE001 - one clear line, not a traceback
+        print(f"flight_gnc_node: error: {err}", file=sys.stderr)
+        return 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
