@@ -20,6 +20,9 @@ CONSOLE_SCRIPTS = [
     "dynamics_node = mars_lander_sim.nodes.dynamics_node:main",
     "recorder = mars_lander_sim.nodes.recorder:main",
     "player = mars_lander_sim.nodes.player:main",
+    "gnc_node = mars_lander_gnc.gnc_node:main",
+    "flight_gnc_node = mars_lander_gnc.flight_gnc_node:main",
+    "gnc_conformance = mars_lander_gnc.conformance_node:main",
 ]
 
 
