@@ -17,6 +17,7 @@ CONSOLE_SCRIPTS = [
     "smoke_talker = mars_lander_sim.nodes.smoke_talker:main",
     "smoke_listener = mars_lander_gnc.smoke_listener_node:main",
     "smoke_terrain = mars_lander_terrain.smoke_terrain_node:main",
+    "terrain_node = mars_lander_terrain.terrain_node:main",
     "dynamics_node = mars_lander_sim.nodes.dynamics_node:main",
     "recorder = mars_lander_sim.nodes.recorder:main",
     "player = mars_lander_sim.nodes.player:main",
