@@ -1,0 +1,71 @@
+# The lander and the planet as data (paper Table 1, Table 3; the rest: docs/assumptions.md).
+# Lengths m, masses kg, forces N, moments N m, angles deg where the key says _deg.
+format_version: 1
+planet:
+  gravity: 3.72                  # m/s^2, Mars (Section 3.1)
+mass:
+  main_body: 876.0               # Table 3
+  gear_total: 10.5               # Table 3, per landing gear
+  footpad_point: 4.0             # of gear_total, moving with the footpad (pad + primary strut + ball joints)
+  buffer_rod_tip_inertia: 0.09   # kg m^2, outer link of the buffer rod about its revolute joint
+  inertia_diag: [420.0, 420.0, 600.0]  # kg m^2, main body + rigid gear parts about the body CoM (body x, y, z)
+  com_offset: [0.0, 0.0, 0.0]    # m, body frame, shift of the main-body CoM from the symmetry axis
+geometry:
+  footpad_spacing: 2.23          # m, adjacent footpads (Table 3)
+  com_height: 0.879              # m, whole-lander CoM above the footpad soles, standing (Table 3)
+  footpad_area: 0.0314           # m^2, maximum contact area (Table 3): disc of radius 0.1 m
+  leg_azimuth_deg: [0.0, 90.0, 180.0, 270.0]   # legs on +x_B, +y_B, -x_B, -y_B
+  buffer_rod_root: [1.00, 0.10]  # (radial, z) m, body frame, where the rod is fixed to the body
+  buffer_rod_link1: 0.15         # m, root to the pseudo-rigid-body revolute joint
+  buffer_rod_link2: 0.45         # m, revolute joint to the universal joint of the primary strut
+  secondary_attach: [0.80, -0.30, 0.55]  # (radial, z, tangential half spread) m, universal joints on the body
+  nozzle_exit: [0.0, 0.0, 0.45]  # (x, y, height above the footpad soles) m, standing
+  nozzle_radius: 0.20            # m, exit radius used for the clearance H
+secondary_strut:                 # Eq. 1, Fig. 4 (our curve; the paper's data is not in our copy)
+  stroke_mm: [0.0, 0.5, 2.0, 5.0, 15.0, 40.0, 80.0, 100.0, 130.0]
+  force_kN:  [0.0, 3.0, 5.0, 5.6, 6.0, 6.5, 7.5, 9.0, 20.0]
+  structural_damping_ratio: 0.05
+buffer_rod:                      # pseudo-rigid-body model, Fig. 5-6 (our curves)
+  angle_deg:  [0.0, 0.25, 1.0, 2.0, 4.0, 8.0, 15.0, 30.0, 45.0]
+  moment_kNm: [0.0, 2.5, 3.6, 4.0, 4.5, 5.2, 6.0, 7.5, 10.0]
+  shift_mm:   [0.0, 0.0, -0.1, -0.3, -1.2, -4.8, -16.0, -60.0, -130.0]
+  reverse_yield_fraction: 1.0    # reverse bending yields at this fraction of the forward curve
+primary_strut:
+  stiffness: 2.0e7               # N/m, numerical stand-in for the rigid strut
+  damping_ratio: 0.1
+contact:                         # Eq. 2, Table 1
+  K: 4.88e7                      # N m^-eps
+  eps: 3.43
+  mu: 0.41
+  C_n: 3.6e5                     # N s/m
+  c_t: 4.72e6                    # N s/m^2
+  damping_ramp_depth: 0.001      # m, C_n ramps in over this penetration (IMPACT-style)
+  friction_smoothing_speed: 0.01 # m/s, friction mu F_n v/sqrt(v^2 + v0^2)
+  disc_rings: 2                  # sample rings over the footpad disc (1 + 6 + 12 points)
+main_engine:
+  thrust_to_weight: 1.0          # before touchdown, of the whole lander's weight (constant-velocity descent)
+  shutdown_delay: 0.10           # s, contact sensing to valve command
+  tailoff_time: 0.10             # s, linear thrust decay after the delay
+  axis: [0.0, 0.0, 1.0]          # body frame, thrust direction on the lander
+thrusters:                       # Fig. 2 (our layout), positions in the control frame C, m
+  upper_height: 0.55             # z of A1, A2 above the body CoM
+  bottom_height: -0.25           # z of B1..B8
+  pair_half_spread: 0.30         # offset of the two thrusters of a B pair along their lever line
+  window: 2.0                    # s of activity after main-engine cut-off (Section 3.5)
+criteria:                        # Section 6.1
+  l_min: 0.050                   # m, > this
+  h_min: 0.200                   # m, > this
+  alpha_e_max_deg: 30.0          # < this
+  d_s_max: 0.100                 # m, < this
+  a_max: 150.0                   # m/s^2, < this
+  psi_deg: 20.0                  # < this
+  tipped_deg: 60.0               # a body tilt beyond this ends the sample as overturned
+sim:
+  dt: 1.0e-4                     # s, physics step
+  control_period: 0.01           # s, GNC rate 100 Hz (a whole number of steps)
+  output_dt: 0.001               # s, the paper's output step
+  t_end: 10.0                    # s (Section 3.6)
+  initial_clearance: 0.02        # m, lowest footpad point above the ground at t = 0
+  rest_speed: 0.02               # m/s and rad/s below which the lander is at rest
+  rest_time: 0.3                 # s spent below rest_speed to be at rest
+  stop_at_rest: false            # end a sample early once at rest, after the thruster window
