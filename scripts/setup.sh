@@ -49,14 +49,20 @@ PY="$VENV/bin/python"
     || die "$PY is Python $("$PY" -c 'import platform; print(platform.python_version())'); ROS 2 Jazzy wheels need 3.10 to 3.13"
 
 # --- 2. pinned wheels -----------------------------------------------------------------------
+PIP_VERSION=26.3
 PIP_INPUTS=(requirements.txt requirements-lock.txt)
-pip_hash="$(hash_files "${PIP_INPUTS[@]}")-$("$PY" -c 'import sys; print(sys.version)' | sha256sum | cut -c1-12)"
+pip_hash="$PIP_VERSION-$(hash_files "${PIP_INPUTS[@]}")-$("$PY" -c 'import sys; print(sys.version)' | sha256sum | cut -c1-12)"
 if stamp_ok pip "$pip_hash"; then
     say "wheels up to date"
 else
     say "installing pinned wheels into $VENV (log: $LOGS/pip.log)"
+    # A fresh venv carries the interpreter's bundled pip (23.x here), which installs `-e .`
+    # with legacy `setup.py develop` and so honours setup.cfg's script_dir (lib/mars_lander)
+    # instead of putting `mars-lander` in $VENV/bin: use the pinned pip.
+    "$PY" -m pip install --disable-pip-version-check "pip==$PIP_VERSION" >"$LOGS/pip.log" 2>&1 \
+        || die "pip install pip==$PIP_VERSION failed: $(grep -m1 '^ERROR' "$LOGS/pip.log" || echo "see $LOGS/pip.log")"
     if ! "$PY" -m pip install --disable-pip-version-check \
-            -r "$ROOT/requirements.txt" -c "$ROOT/requirements-lock.txt" >"$LOGS/pip.log" 2>&1; then
+            -r "$ROOT/requirements.txt" -c "$ROOT/requirements-lock.txt" >>"$LOGS/pip.log" 2>&1; then
         line="$(grep -E '^ERROR' "$LOGS/pip.log" | head -n 1 || true)"
         die "pip install of requirements.txt failed: ${line:-see $LOGS/pip.log}"
     fi
@@ -112,7 +118,8 @@ else
             --packages-select "${to_build[@]}" \
             --cmake-args -G Ninja -DPython3_EXECUTABLE="$PY" -DBUILD_TESTING=OFF \
             >"$LOGS/colcon.log" 2>&1; then
-        line="$(grep -m1 -E 'CMake Error|error:|Error:|Failed' "$LOGS/colcon.log" || true)"
+        line="$(cat "$ROOT"/log/latest_build/*/stdout_stderr.log 2>/dev/null \
+                | grep -m1 -E 'CMake Error|FAILED:|error:|failed to|Error:' || true)"
         die "colcon build of ${to_build[*]} failed: ${line:-see $LOGS/colcon.log}"
     fi
     for p in "${to_build[@]}"; do
@@ -133,6 +140,7 @@ else
     "$PY" -m pip install --disable-pip-version-check --no-deps --no-build-isolation -e "$ROOT" \
         >"$LOGS/pip-editable.log" 2>&1 \
         || die "pip install -e . failed: $(grep -m1 -E '^ +error: ' "$LOGS/pip-editable.log" | sed 's/^ *//' || echo "see $LOGS/pip-editable.log")"
+    [ -x "$VENV/bin/mars-lander" ] || die "pip install -e . did not create $VENV/bin/mars-lander (see $LOGS/pip-editable.log)"
     stamp_set editable "$edit_hash"
 fi
 say "ready in ${SECONDS} s: source scripts/env.sh (or use the make targets)"
