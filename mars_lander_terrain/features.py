@@ -50,16 +50,6 @@ def rock_height(r: ArrayLike, d: ArrayLike) -> FloatArray:
     return np.where(r_a < 0.5 * d_a, -2.0 * r_a * r_a / d_a + 0.5 * d_a, 0.0)
 
 
-def _crater_f(x: FloatArray) -> FloatArray:
-    """f(x) = (x cos x - sin x) / x^3, with its Taylor series near 0 (dimensionless)."""
-    small = x < _SERIES_X
-    xs = np.where(small, 1.0, x)
-    direct = (xs * np.cos(xs) - np.sin(xs)) / (xs * xs * xs)
-    x2 = x * x
-    series = -1.0 / 3.0 + x2 * (1.0 / 30.0 + x2 * (-1.0 / 840.0 + x2 / 45360.0))
-    return np.where(small, series, direct)
-
-
 class _CellIndex:
     """Uniform-grid bucket index of discs (centres x, y and radii R, m)."""
 
@@ -158,19 +148,34 @@ class FeatureTerrain:
         xf, yf = xa.ravel(), ya.ravel()
         m = xf.size
         pt, feat, dx, dy, r2 = self._touching(xf, yf)
-        d = self._fd[feat]
-        r = np.sqrt(r2)
         is_c = self._kind[feat] == CRATER
-        # Eq. 10 for craters, Eq. 12 for rocks, evaluated pairwise then summed per point
-        zc = -(d / 6.0) * np.sinc(2.0 * r / d)
-        zb = 0.5 * d - 2.0 * r2 / d
-        dz = np.where(is_c, zc, zb)
-        z = np.bincount(pt, weights=dz, minlength=m) + self.plane.height(xf, yf)
+        ci, bi = np.flatnonzero(is_c), np.flatnonzero(~is_c)
+        # craters, Eq. 10: z = -(D/6) sin(u)/u, u = 2 pi r / D (u = 0 -> -D/6)
+        dc = self._fd[feat[ci]]
+        u = (2.0 * math.pi) * np.sqrt(r2[ci]) / dc
+        small = u < _SERIES_X
+        us = np.where(small, 1.0, u)  # safe divisor where the series is used instead
+        sn = np.sin(u)
+        u2 = u * u
+        sinc = np.where(u > 0.0, sn / np.where(u > 0.0, u, 1.0), 1.0)  # no cancellation: exact
+        # rocks, Eq. 12: z = D/2 - 2 r^2 / D
+        db = self._fd[feat[bi]]
+        z = self.plane.height(xf, yf)
+        z += np.bincount(pt[ci], weights=-(dc / 6.0) * sinc, minlength=m)
+        z += np.bincount(pt[bi], weights=0.5 * db - 2.0 * r2[bi] / db, minlength=m)
         if not with_gradient:
             return xa.shape, z, None, None
-        k = np.where(is_c, -(2.0 * math.pi ** 2 / (3.0 * d)) * _crater_f(2.0 * math.pi * r / d), -4.0 / d)
-        gx = np.bincount(pt, weights=k * dx, minlength=m) + self.plane.gx
-        gy = np.bincount(pt, weights=k * dy, minlength=m) + self.plane.gy
+        cs = np.cos(u)
+        f = np.where(small, -1.0 / 3.0 + u2 * (1.0 / 30.0 + u2 * (-1.0 / 840.0 + u2 / 45360.0)),
+                     (u * cs - sn) / (us * us * us))
+        kc = -(2.0 * math.pi ** 2 / 3.0) * f / dc  # grad z_c = kc (dx, dy)
+        kb = -4.0 / db                              # grad z_b = kb (dx, dy)
+        gx = np.bincount(pt[ci], weights=kc * dx[ci], minlength=m)
+        gx += np.bincount(pt[bi], weights=kb * dx[bi], minlength=m)
+        gx += self.plane.gx
+        gy = np.bincount(pt[ci], weights=kc * dy[ci], minlength=m)
+        gy += np.bincount(pt[bi], weights=kb * dy[bi], minlength=m)
+        gy += self.plane.gy
         return xa.shape, z, gx, gy
 
     def height(self, x: ArrayLike, y: ArrayLike) -> FloatArray:

@@ -25,8 +25,8 @@ def test_single_crater_matches_eq10_exactly() -> None:
     d, x0, y0 = 3.0, 1.2, -0.7
     t = _one("crater", x0, y0, d)
     rng = np.random.default_rng(5)
-    x = x0 + rng.uniform(-1.3 * d, 1.3 * d, 2000)
-    y = y0 + rng.uniform(-1.3 * d, 1.3 * d, 2000)
+    x = x0 + np.r_[rng.uniform(-1.3 * d, 1.3 * d, 2000), rng.uniform(-0.02, 0.02, 200)]
+    y = y0 + np.r_[rng.uniform(-1.3 * d, 1.3 * d, 2000), rng.uniform(-0.02, 0.02, 200)]
     r = np.hypot(x - x0, y - y0)  # Eq. 11
     expect = np.where(r < d, -d ** 2 / (12 * math.pi * r) * np.sin(2 * math.pi * r / d), 0.0)  # Eq. 10
     np.testing.assert_allclose(t.height(x, y), expect, rtol=1e-14, atol=1e-15)
