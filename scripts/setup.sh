@@ -67,7 +67,6 @@ else
         die "pip install of requirements.txt failed: ${line:-see $LOGS/pip.log}"
     fi
     stamp_set pip "$pip_hash"
-    rm -f "$STAMPS/cmakefix"
 fi
 
 # --- 3. CMake-path fix (ROS_ENV.md): the wheels' exported CMake files name the build host's
@@ -75,21 +74,21 @@ fi
 py_inc="$("$PY" -c 'import sysconfig; print(sysconfig.get_paths()["include"])')"
 np_inc="$("$PY" -c 'import numpy; print(numpy.get_include())')" || die "numpy does not import in $VENV"
 [ -f "$py_inc/Python.h" ] || die "no Python.h in $py_inc: install the Python headers (Debian: apt-get install python3-dev)"
-fix_hash="$(printf '%s|%s|%s' "$pip_hash" "$py_inc" "$np_inc" | sha256sum | cut -d' ' -f1)"
-if ! stamp_ok cmakefix "$fix_hash"; then
-    mapfile -t bad < <(grep -rlE '/opt/python/cp3[0-9]+' --include='*.cmake' "$VENV/share" 2>/dev/null || true)
-    if [ "${#bad[@]}" -gt 0 ]; then
-        say "re-pointing ${#bad[@]} CMake export files at $py_inc and $np_inc"
-        sed -i -E \
-            -e "s#/opt/python/cp3[0-9]+-cp3[0-9]+t?/lib/python3\.[0-9]+/site-packages/numpy/_core/include#$np_inc#g" \
-            -e "s#/opt/python/cp3[0-9]+-cp3[0-9]+t?/include/python3\.[0-9]+t?#$py_inc#g" \
-            "${bad[@]}" || die "could not rewrite the CMake export files under $VENV/share"
-    fi
+# The grep is cheap (~0.1 s), so it runs every time: a pip reinstall of a ros-* wheel brings
+# the host paths back. The interface build depends only on the ROS pins and these two dirs.
+mapfile -t bad < <(grep -rlE '/opt/python/cp3[0-9]+' --include='*.cmake' "$VENV/share" 2>/dev/null || true)
+if [ "${#bad[@]}" -gt 0 ]; then
+    say "re-pointing ${#bad[@]} CMake export files at $py_inc and $np_inc"
+    sed -i -E \
+        -e "s#/opt/python/cp3[0-9]+-cp3[0-9]+t?/lib/python3\.[0-9]+/site-packages/numpy/_core/include#$np_inc#g" \
+        -e "s#/opt/python/cp3[0-9]+-cp3[0-9]+t?/include/python3\.[0-9]+t?#$py_inc#g" \
+        "${bad[@]}" || die "could not rewrite the CMake export files under $VENV/share"
     if grep -rqE '/opt/python/cp3[0-9]+' --include='*.cmake' "$VENV/share" 2>/dev/null; then
         die "CMake export files under $VENV/share still name /opt/python (unknown layout)"
     fi
-    stamp_set cmakefix "$fix_hash"
 fi
+ros_pins="$(cd "$ROOT" && grep -hiE '^(ros-|colcon|catkin|empy|lark|setuptools|numpy)' requirements.txt requirements-lock.txt | sort)"
+fix_hash="$(printf '%s|%s|%s|%s' "$ros_pins" "$py_inc" "$np_inc" "$PIP_VERSION" | sha256sum | cut -d' ' -f1)"
 
 # --- 4. colcon build (isolated install layout: install/<pkg>/lib/<pkg>/<exe>) ---------------
 # Both base paths are named: the repo root is itself a package, and colcon's crawl does not
@@ -132,7 +131,7 @@ for p in mars_lander mars_lander_msgs; do
 done
 
 # --- 5. the `mars-lander` command in the venv (editable: the same source tree) --------------
-edit_hash="$pkg_hash"
+edit_hash="$(hash_files setup.py setup.cfg)-$pip_hash"
 if stamp_ok editable "$edit_hash" && [ -x "$VENV/bin/mars-lander" ]; then
     say "editable install up to date"
 else
