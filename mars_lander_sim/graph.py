@@ -226,3 +226,77 @@ class Graph:
         bag = next((Path(s.params["bag"]) for s in self.nodes if s.name == "recorder"), None)
         return GraphResult({n: p.returncode for n, p in self.procs.items()}, bag, self.log_dir,
                            time.monotonic() - t0)
+
+
+@dataclass(frozen=True)
+class Landing:
+    """One landing, resolved from a case name and/or condition values (user units).
+
+    cfg: LanderConfig with the case's and the user's overrides; conditions: LandingConditions;
+    thrusters_on; t_end (s); site (x, y) m; plus what was asked (config path, overrides, case)
+    so a bag can carry it in custom_data.
+    """
+
+    cfg: Any
+    conditions: Any
+    thrusters_on: bool
+    t_end: float
+    site: tuple[float, float]
+    config_path: str
+    overrides: dict[str, Any]
+    case: str
+
+    def plane(self) -> Any:
+        """The datum plane of the conditions' slope (alpha_s, beta_s), as the in-process run."""
+        import math
+
+        from mars_lander_terrain.surface import PlaneSurface
+
+        c = self.conditions
+        return PlaneSurface(math.radians(c.alpha_s_deg), math.radians(c.beta_s_deg))
+
+    def custom_data(self) -> dict[str, str]:
+        """The bag metadata keys that let `mars-lander evaluate` rebuild the config."""
+        import json
+
+        return {"mars_lander.config": self.config_path,
+                "mars_lander.overrides": json.dumps(self.overrides, sort_keys=True),
+                "mars_lander.case": self.case, "mars_lander.thrusters_on": str(self.thrusters_on)}
+
+
+def resolve_landing(case: str = "", conditions: Mapping[str, float] | None = None,
+                    config: str = "", overrides: Mapping[str, Any] | None = None,
+                    thrusters: str = "auto", t_end: float = 0.0,
+                    site: tuple[float, float] = (0.0, 0.0)) -> Landing:
+    """Resolve a landing: the case's conditions updated by ``conditions`` (user units).
+
+    ``thrusters``: "auto" (the case's setting, else on), "on" or "off"; ``t_end`` 0: the
+    config's sim.t_end. Overrides: dotted config keys, the case's first, then the user's.
+    """
+    from mars_lander_sim.conditions import LandingConditions, load_cases
+    from mars_lander_sim.config import load_lander_config
+    from mars_lander_sim.errors import ConditionsError
+
+    base: dict[str, Any] = {}
+    over: dict[str, Any] = {}
+    thr = True
+    if case:
+        cases = load_cases()
+        if case not in cases:
+            raise ConditionsError(f"unknown case {case!r}; known: {sorted(cases)}")
+        entry = cases[case]
+        base = dict(entry.get("conditions", {}) or {})
+        over = dict(entry.get("overrides", {}) or {})
+        thr = bool(entry.get("thrusters", True))
+    base.update(conditions or {})
+    over.update(overrides or {})
+    if thrusters not in ("auto", "on", "off"):
+        raise ConditionsError(f"thrusters must be auto, on or off, not {thrusters!r}")
+    if thrusters != "auto":
+        thr = thrusters == "on"
+    cfg = load_lander_config(config or None)
+    if over:
+        cfg = cfg.with_updates(**over)
+    cond = LandingConditions.from_mapping(base, source=f"case {case}" if case else "conditions")
+    return Landing(cfg, cond, thr, float(t_end) if t_end > 0 else float(cfg.sim.t_end),
+                   (float(site[0]), float(site[1])), config, over, case)

@@ -149,9 +149,16 @@ def new_events(old_phase: int, new_phase: int) -> list[int]:
     return list(range(int(old_phase) + 1, int(new_phase) + 1))
 
 
-def trajectory_from_states(states: Sequence[tuple[int, Any]]) -> Any:
-    """``Trajectory`` (N = 1) of recorded ``(t_ns, LanderState)`` pairs in time order."""
-    from mars_lander_sim import Trajectory  # the lead's core; imported late on purpose
+def trajectory_from_states(states: Sequence[tuple[int, Any]], cfg: Any) -> Any:
+    """``Trajectory`` (N = 1) of recorded ``(t_ns, LanderState)`` pairs in time order.
+
+    ``cfg`` (LanderConfig) supplies what a state message does not carry: the geometry
+    (nozzle, masses) and the tipping angle. status is TIPPED when the last attitude is tilted
+    past ``criteria.tipped_deg`` (the kernel's rule, body z . world z < cos tipped_deg, which
+    also stops the run); t_contact is the first instant with phase >= CONTACT (to output_dt).
+    """
+    from mars_lander_sim.model.geometry import build_geometry
+    from mars_lander_sim.trajectory import Trajectory
 
     if not states:
         raise BagError("no LanderState messages to build a trajectory from")
@@ -161,7 +168,6 @@ def trajectory_from_states(states: Sequence[tuple[int, Any]]) -> Any:
 
     m = [s for _, s in states]
     arr = {
-        "t": np.array([t for t, _ in states], dtype=np.float64) * 1e-9,
         "pos": [[v3(s.pose.position) for s in m]],
         "quat": [[[s.pose.orientation.x, s.pose.orientation.y, s.pose.orientation.z,
                    s.pose.orientation.w] for s in m]],
@@ -177,5 +183,47 @@ def trajectory_from_states(states: Sequence[tuple[int, Any]]) -> Any:
         "thrust": [[s.applied_thrust for s in m]],
     }
     out = {k: np.asarray(v, dtype=np.float64) for k, v in arr.items()}
-    out["phase"] = np.asarray([[s.phase for s in m]], dtype=np.uint8)
-    return Trajectory(**out)
+    t = np.array([t for t, _ in states], dtype=np.float64) * 1e-9
+    phase = np.asarray([[s.phase for s in m]], dtype=np.uint8)
+    touched = np.flatnonzero(phase[0] >= 1)
+    q = out["quat"][0, -1]
+    cz = 1.0 - 2.0 * (q[0] ** 2 + q[1] ** 2)
+    tipped = cz < np.cos(np.deg2rad(cfg.criteria.tipped_deg))
+    geo = build_geometry(cfg)
+    return Trajectory(
+        t=t, phase=phase, **out,
+        t_contact=np.array([t[touched[0]] if touched.size else np.inf]),
+        status=np.array([2 if tipped else 0]), sites=out["pos"][:, 0, :2].copy(),
+        out_of_patch=np.array([False]), nozzle_body=geo.nozzle.copy(),
+        nozzle_radius=geo.nozzle_radius, m_body=geo.m_body, m_pad=geo.m_pad)
+
+
+def description_msg(t_ns: int, surface: Any, source: str) -> Any:
+    """TerrainDescription of a plane or feature terrain (what evaluate needs to rebuild it)."""
+    plane = getattr(surface, "plane", surface)
+    feats = {k: np.asarray(getattr(surface, k, np.zeros((0, 3))), dtype=float).reshape(-1, 3)
+             for k in ("craters", "rocks")}
+    return _t("mars_lander_msgs/msg/TerrainDescription")(
+        header=header(t_ns), preset="", seed=0, length_x=0.0, length_y=0.0,
+        slope_alpha=float(getattr(plane, "alpha_s", 0.0)),
+        slope_beta=float(getattr(plane, "beta_s", 0.0)),
+        crater_x=feats["craters"][:, 0].copy(), crater_y=feats["craters"][:, 1].copy(),
+        crater_d=feats["craters"][:, 2].copy(), rock_x=feats["rocks"][:, 0].copy(),
+        rock_y=feats["rocks"][:, 1].copy(), rock_d=feats["rocks"][:, 2].copy(), source=source)
+
+
+def surface_from_description(msg: Any) -> Any:
+    """The Surface a TerrainDescription describes: a plane, or plane + craters + rocks."""
+    from mars_lander_terrain.surface import PlaneSurface
+
+    plane = PlaneSurface(float(msg.slope_alpha), float(msg.slope_beta))
+    if len(msg.crater_d) == 0 and len(msg.rock_d) == 0:
+        return plane
+    from mars_lander_terrain.features import FeatureTerrain
+
+    craters = np.column_stack([msg.crater_x, msg.crater_y, msg.crater_d])
+    rocks = np.column_stack([msg.rock_x, msg.rock_y, msg.rock_d])
+    allx = np.concatenate([craters[:, 0], rocks[:, 0], [0.0, msg.length_x]])
+    ally = np.concatenate([craters[:, 1], rocks[:, 1], [0.0, msg.length_y]])
+    bounds = (float(allx.min()), float(allx.max()), float(ally.min()), float(ally.max()))
+    return FeatureTerrain(plane, craters, rocks, bounds)

@@ -1,8 +1,8 @@
 """Helpers shared by the nodes of mars_lander_sim: QoS profiles, type lookup, parameters.
 
-QoS of the graph (docs/icd.md): every topic is RELIABLE. The dynamics node publishes with
-TRANSIENT_LOCAL durability (a late subscriber of any durability still matches and gets the
-last samples); subscribers use VOLATILE, which matches publishers of either durability.
+QoS of the graph (docs/icd.md): every topic RELIABLE, KEEP_ALL, VOLATILE, except the latched
+/terrain/description (TRANSIENT_LOCAL, depth 1). VOLATILE subscribers match publishers of
+either durability.
 """
 from __future__ import annotations
 
@@ -13,14 +13,18 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-#: Publisher QoS of the dynamics node (depth: samples kept for late joiners).
-PUB_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
-                     reliability=ReliabilityPolicy.RELIABLE,
-                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
-#: Subscriber QoS of the graph (VOLATILE matches both durabilities).
-SUB_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
-                     reliability=ReliabilityPolicy.RELIABLE,
+#: Publisher QoS of the dynamics node: KEEP_ALL so that no sample is dropped while a slow
+#: reader (the recorder) acknowledges; VOLATILE, as the node waits for its peers to match.
+PUB_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.VOLATILE)
+#: Subscriber QoS of the graph (VOLATILE matches both durabilities; KEEP_ALL loses nothing).
+SUB_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.VOLATILE)
+#: Topics published once and latched (TRANSIENT_LOCAL, depth 1), e.g. by terrain_node.
+LATCHED_TOPICS = frozenset({"/terrain/description"})
+LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                         reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 def msg_class(msgtype: str) -> Any:

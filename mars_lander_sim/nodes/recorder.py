@@ -9,6 +9,7 @@ bytes, so a bag's times are simulation times independent of delivery jitter.
 """
 from __future__ import annotations
 
+import json
 import sys
 import time
 
@@ -18,7 +19,7 @@ from rclpy.node import Node
 
 from mars_lander_sim import bagio
 from mars_lander_sim.errors import BagError
-from mars_lander_sim.nodes.common import SUB_QOS, declare, msg_class
+from mars_lander_sim.nodes.common import LATCHED_QOS, LATCHED_TOPICS, SUB_QOS, declare, msg_class
 
 
 class Recorder(Node):
@@ -30,6 +31,8 @@ class Recorder(Node):
         topics = list(declare(self, "topics", list(bagio.TOPIC_TYPES), "topics to record"))
         self.stop_topic = str(declare(self, "stop_topic", "/lander/observations",
                                       "exit after a message on this topic ('' = never)"))
+        custom = str(declare(self, "custom_data", "{}",
+                             "JSON object of strings for metadata.yaml custom_data"))
         self.drain_s = float(declare(self, "drain_s", 0.5,
                                      "silence before exiting after stop_topic, s", 0.0, 60.0))
         if not bag:
@@ -38,6 +41,12 @@ class Recorder(Node):
         if unknown:
             raise BagError(f"recorder: no known type for topics {unknown}")
         self.writer = bagio.BagWriter(bag)
+        try:
+            items = json.loads(custom).items()
+        except (json.JSONDecodeError, AttributeError) as err:
+            raise BagError(f"recorder: custom_data is not a JSON object: {err}") from err
+        for key, value in items:
+            self.writer.set_custom_data(str(key), str(value))
         self.stopped = False
         self.last_rx = time.monotonic()
         self.count = 0
@@ -45,8 +54,11 @@ class Recorder(Node):
             msgtype = bagio.TOPIC_TYPES[topic]
             self.writer.add_topic(topic, msgtype)
             stamped = bagio.starts_with_stamp(msgtype, self.writer.store)
+            # a latched topic (published once, TRANSIENT_LOCAL) is only replayed to a
+            # TRANSIENT_LOCAL subscriber; every other topic is VOLATILE (matches any publisher)
+            qos = LATCHED_QOS if topic in LATCHED_TOPICS else SUB_QOS
             self.create_subscription(msg_class(msgtype), topic, self._callback(topic, stamped),
-                                     SUB_QOS, raw=True)
+                                     qos, raw=True)
         self.get_logger().info(f"recording {len(topics)} topics to {bag}")
 
     def _callback(self, topic: str, stamped: bool):  # noqa: ANN202 - closure

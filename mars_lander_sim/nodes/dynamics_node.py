@@ -1,0 +1,197 @@
+"""Executable `dynamics_node`: the touchdown model as the graph's clock master, in lockstep.
+
+At each control instant t_k it publishes /clock, /lander/imu, /lander/pose, waits for the
+/gnc/thrust_cmd whose header.stamp equals t_k, advances one period and publishes a
+/lander/state per output instant and /lander/phase events; at the end /lander/observations.
+A missing, late or malformed command is handled by `timeout_policy` (docs/icd.md). The logic
+is `mars_lander_sim.lockstep.LockstepRun`; parameters: docs/graph.md.
+"""
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time
+
+import numpy as np
+import rclpy
+from mars_lander_msgs.msg import ThrusterCommand
+from mars_lander_msgs.srv import GetPatch
+from rclpy.duration import Duration
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+
+from mars_lander_sim import bagio, graphmsgs as gm
+from mars_lander_sim.conditions import FIELDS
+from mars_lander_sim.errors import LanderError, PhysicsError
+from mars_lander_sim.graph import resolve_landing
+from mars_lander_sim.lockstep import LockstepRun
+from mars_lander_sim.nodes.common import LATCHED_QOS, PUB_QOS, SUB_QOS, declare, msg_class
+from mars_lander_sim.terrain_patches import FetchingSurface
+from mars_lander_terrain.surface import GridSurface
+
+POLICIES = ("zero", "hold", "abort")
+
+
+class DynamicsNode(Node):
+    """Publishes sensors, waits for the matching command, steps the core."""
+
+    def __init__(self) -> None:
+        super().__init__("dynamics_node")
+        d = lambda *a, **k: declare(self, *a, **k)  # noqa: E731
+        case = d("case", "", "named case of config/cases.yaml ('' = conditions only)")
+        cond = {f: d(f, math.nan, f"landing condition {f} (NaN = the case's value or 0)")
+                for f in FIELDS}
+        self.landing = resolve_landing(
+            case, {k: v for k, v in cond.items() if not math.isnan(v)},
+            d("config", "", "lander config YAML ('' = config/lander.yaml)"),
+            json.loads(d("overrides", "{}", "JSON object of dotted lander-config overrides")),
+            d("thrusters", "auto", "attitude thrusters: auto (the case's), on, off"),
+            d("t_end", 0.0, "end of the run, s (0 = sim.t_end)", 0.0, 600.0),
+            (d("site_x", 0.0, "landing site x, m"), d("site_y", 0.0, "landing site y, m")))
+        self.terrain = d("terrain", "plane", "plane (the conditions' slope) or service")
+        self.timeout_s = d("gnc_timeout_s", 2.0, "wall time to wait for a command, s", 0.001, 600.0)
+        self.policy = d("timeout_policy", "zero", "on a missing or bad command: zero, hold, abort")
+        self.lost_after = d("gnc_lost_after", 5, "consecutive misses before no more waiting", 1, 10**6)
+        self.wait_gnc = d("wait_for_gnc", True, "wait for a GNC on /lander/imu before starting")
+        self.wait_rec = d("wait_for_recorder", False, "wait for a recorder before starting")
+        self.discovery_s = d("discovery_timeout_s", 30.0, "max wait for peers, s", 0.0, 600.0)
+        if self.policy not in POLICIES:
+            raise LanderError(f"timeout_policy must be one of {POLICIES}, not {self.policy!r}")
+        self.store = bagio.typestore()
+        self.pubs = {t: self.create_publisher(msg_class(bagio.TOPIC_TYPES[t]), t,
+                                              LATCHED_QOS if t == "/terrain/description" else PUB_QOS)
+                     for t in ("/clock", "/lander/imu", "/lander/pose", "/lander/state",
+                               "/lander/phase", "/lander/observations", "/terrain/description")}
+        self.cmds: dict[int, np.ndarray] = {}
+        self.create_subscription(ThrusterCommand, "/gnc/thrust_cmd", self._on_cmd, SUB_QOS)
+        if self.terrain == "service":
+            self.patch_client = self.create_client(GetPatch, "/terrain/get_patch")
+            surface = FetchingSurface(self._fetch_patch)
+        elif self.terrain == "plane":
+            surface = self.landing.plane()
+        else:
+            raise LanderError(f"terrain must be plane or service, not {self.terrain!r}")
+        lg = self.landing
+        self.run = LockstepRun(lg.cfg, lg.conditions, surface, lg.site,
+                               thrusters_on=lg.thrusters_on, t_end=lg.t_end)
+        self.misses = self.consecutive = 0
+        self.last = np.zeros(10)
+
+    def _fetch_patch(self, cx: float, cy: float, sx: float, sy: float, res: float) -> GridSurface:
+        if not self.patch_client.wait_for_service(timeout_sec=self.discovery_s):
+            raise LanderError("terrain service /terrain/get_patch not available")
+        req = GetPatch.Request(size_x=sx, size_y=sy, resolution=res)
+        req.center.x, req.center.y = cx, cy
+        fut = self.patch_client.call_async(req)
+        rclpy.spin_until_future_complete(self, fut, timeout_sec=self.discovery_s)
+        rep = fut.result()
+        if rep is None or not rep.success:
+            raise LanderError(f"GetPatch at ({cx:.2f}, {cy:.2f}) failed: "
+                              f"{rep.message if rep else 'no answer'}")
+        z = np.asarray(rep.heights, dtype=float).reshape(rep.ny, rep.nx)
+        return GridSurface(rep.origin_x, rep.origin_y, rep.resolution, rep.resolution, z)
+
+    def _on_cmd(self, msg: ThrusterCommand) -> None:
+        t_ns = gm.stamp_ns(msg.header)
+        if t_ns < self.run.t_ns:
+            self.get_logger().warning(f"late command for t={t_ns * 1e-9:.3f} s ignored")
+            return
+        self.cmds[t_ns] = np.asarray(msg.thrust, dtype=float)
+
+    def publish(self, msgs: list) -> None:
+        """Publish rosbags messages as CDR bytes (one serialiser for bags and topics)."""
+        for topic, msg in msgs:
+            self.pubs[topic].publish(bytes(self.store.serialize_cdr(msg, msg.__msgtype__)))
+
+    def wait_for_peers(self) -> None:
+        """Wait (bounded) until the GNC and the recorder have matched our publishers."""
+        need = [("/lander/imu", self.wait_gnc), ("/lander/observations", self.wait_rec)]
+        deadline = time.monotonic() + self.discovery_s
+        while time.monotonic() < deadline:
+            gnc_ok = not self.wait_gnc or self.count_publishers("/gnc/thrust_cmd") > 0
+            if gnc_ok and all(self.pubs[t].get_subscription_count() > 0 for t, w in need if w):
+                time.sleep(0.3)  # let the other side of each match settle too
+                return
+            rclpy.spin_once(self, timeout_sec=0.05)
+        self.get_logger().warning("peers not all discovered in time; starting anyway")
+
+    def command(self, t_ns: int) -> tuple[np.ndarray | None, str]:
+        """The command answering t_ns, or (None, why) after the timeout."""
+        lost = self.consecutive >= self.lost_after
+        deadline = time.monotonic() + (0.0 if lost else self.timeout_s)
+        while t_ns not in self.cmds:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                return None, "GNC lost" if lost else f"no command within {self.timeout_s} s"
+            rclpy.spin_once(self, timeout_sec=min(left, 0.1))
+        thr = self.cmds.pop(t_ns)
+        for old in [k for k in self.cmds if k < t_ns]:
+            del self.cmds[old]
+        if not np.all(np.isfinite(thr)) or np.any(thr < 0):
+            return None, f"malformed command (NaN or negative thrust): {thr.tolist()}"
+        return thr, ""
+
+    def loop(self) -> None:
+        """The landing: wait for peers, then lockstep until the Stepper is done."""
+        self.wait_for_peers()
+        self.publish(self.run.start())
+        if self.terrain == "plane":
+            self.publish([("/terrain/description",
+                           gm.description_msg(0, self.run.surface, "dynamics_node:plane"))])
+        reason, t0 = "", time.monotonic()
+        try:
+            while not self.run.done:
+                t_ns = self.run.t_ns
+                self.publish(self.run.sensor_messages())
+                thr, why = self.command(t_ns)
+                if thr is None:
+                    self.misses += 1
+                    self.consecutive += 1
+                    if self.consecutive == self.lost_after:
+                        self.get_logger().error(f"GNC lost after {self.lost_after} misses: no more "
+                                                f"waiting, policy '{self.policy}' from now on")
+                    self.get_logger().warning(f"t={t_ns * 1e-9:.3f} s: {why}; policy '{self.policy}'")
+                    if self.policy == "abort":
+                        reason = f"aborted at t={t_ns * 1e-9:.3f} s: {why}"
+                        break
+                    thr = self.last if self.policy == "hold" else np.zeros(10)
+                else:
+                    self.consecutive = 0
+                self.last = thr
+                self.publish(self.run.apply(thr))
+        except PhysicsError as err:
+            reason = f"aborted: {err}"
+        self.publish(self.run.finish(reason))
+        wall = time.monotonic() - t0
+        self.get_logger().info(
+            f"run ended at t={self.run.st.t:.3f} s ({reason or 'complete'}): {self.run.seq} "
+            f"periods, {self.misses} missed commands, {wall:.2f} s wall, "
+            f"{self.run.st.t / max(wall, 1e-9):.2f} sim s per wall s; verdict "
+            f"{'STABLE' if self.run.obs.stable[0] else self.run.obs.failure[0]}")
+        for topic in ("/lander/state", "/lander/phase", "/lander/observations"):
+            self.pubs[topic].wait_for_all_acked(Duration(seconds=5.0))
+
+
+def main(args: list[str] | None = None) -> int:
+    """Jazzy node main: build, run the landing once, clean shutdown; 2 on a bad set-up."""
+    rclpy.init(args=args)
+    node = None
+    code = 0
+    try:
+        node = DynamicsNode()
+        node.loop()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        code = 1
+    except (LanderError, ValueError) as err:
+        print(f"dynamics_node: error: {err}", file=sys.stderr)
+        code = 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())
