@@ -44,10 +44,18 @@ _BISECT_ITERS = 80
 
 
 def _bisect_inverse(fun, n: FloatArray, d_lo: float, d_hi: float) -> FloatArray:
-    """Vectorised bisection in log D for a non-increasing N: D with N(D) = n, clipped."""
-    lo = np.full(n.shape, math.log(d_lo))
-    hi = np.full(n.shape, math.log(d_hi))
-    for _ in range(_BISECT_ITERS):
+    """Vectorised bisection in log D for a non-increasing N: D with N(D) = n, clipped.
+
+    A 2049-node table of N on a log grid gives each root a bracket one table step wide;
+    bisection then halves it _BISECT_ITERS // 2 times (to ~1e-15 relative in D).
+    """
+    grid = np.linspace(math.log(d_lo), math.log(d_hi), 2049)
+    table = fun(np.exp(grid))  # non-increasing
+    k = np.searchsorted(-table, -n, side="left")  # first node with N <= n
+    k = np.clip(k, 1, grid.size - 1)
+    lo = grid[k - 1]
+    hi = grid[k]
+    for _ in range(_BISECT_ITERS // 2):
         mid = 0.5 * (lo + hi)
         above = fun(np.exp(mid)) > n  # still too many larger than mid: the root is right of mid
         lo = np.where(above, mid, lo)

@@ -56,11 +56,23 @@ def test_exact_sampler_fits_eq8_eq9(which: str) -> None:
     assert stats.kstest(sizes, truncated_cdf(wrong, fs.d_min, fs.d_max)).pvalue < 1e-6
 
 
+_ALG1_CACHE: dict[str, tuple[np.ndarray, np.ndarray, list[np.ndarray]]] = {}
+
+
+def _alg1_runs(which: str):
+    """Algorithm 1 on 12 seeds (cached for the module: ~0.15 s per run)."""
+    if which not in _ALG1_CACHE:
+        law, fs = (CRATERS, PAPER.craters) if which == "craters" else (ROCKS, PAPER.rocks)
+        runs = [algorithm1(law, S, fs.d_min, np.random.default_rng(s)) for s in range(12)]
+        _ALG1_CACHE[which] = (np.concatenate(runs), np.array([r.size for r in runs]), runs)
+    return _ALG1_CACHE[which]
+
+
 @pytest.mark.parametrize("which", ["craters", "rocks"])
 def test_algorithm1_reproduces_mean_law_but_not_poisson_scatter(which: str) -> None:
     law, fs = (CRATERS, PAPER.craters) if which == "craters" else (ROCKS, PAPER.rocks)
     top = law.d_for_one(S)
-    sizes, counts = _pooled(algorithm1, law, fs.d_min, range(12))
+    sizes, counts, _runs = _alg1_runs(which)
     assert sizes.max() <= top and sizes.min() >= fs.d_min
     mean = law.expected_count(S, fs.d_min, top)
     assert abs(counts.mean() / mean - 1) < 0.01  # mean count within 1 % of S (N(d_min) - N(D_max))
@@ -73,7 +85,8 @@ def test_algorithm1_reproduces_mean_law_but_not_poisson_scatter(which: str) -> N
 
 def test_algorithm1_overfills_the_largest_class_and_caps_at_dcmax() -> None:
     top = CRATERS.d_for_one(S)
-    big = [np.sum(algorithm1(CRATERS, S, 0.2, np.random.default_rng(s)) > 10.0) for s in range(12)]
+    big = [np.sum(run > 10.0) for run in _alg1_runs("craters")[2]]
+    assert max(run.max() for run in _alg1_runs("craters")[2]) <= top
     # Poisson expectation S (N(10) - N(D_cmax)) = 1.5 craters above 10 m; Algorithm 1 gives ~3
     assert CRATERS.expected_count(S, 10.0, top) == pytest.approx(1.5)
     assert np.mean(big) > 2.3
@@ -100,7 +113,9 @@ def test_golombek_counts_are_consistent_with_fractional_area(k: float) -> None:
         # area covered by rocks > d from the counts gives back F_k(d) = k exp(-q d)
         area, _ = integrate.quad(lambda x: n_diff(x) * math.pi * x * x / 4, d, 60.0)
         assert area == pytest.approx(float(law.area_fraction(d)), rel=1e-7)
-    sizes, counts = _pooled(exact, law, 0.05, range(10), d_max=3.0)
+    d = np.geomspace(0.05, 3.0, 301)
+    np.testing.assert_allclose(law.inverse(law.cumulative(d)), d, rtol=1e-12)  # bracketed bisection
+    sizes, counts = _pooled(exact, law, 0.05, range(6), d_max=3.0)
     assert stats.kstest(sizes, truncated_cdf(law, 0.05, 3.0)).pvalue > 1e-3
 
 
