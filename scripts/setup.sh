@@ -63,7 +63,7 @@ else
         || die "pip install pip==$PIP_VERSION failed: $(grep -m1 '^ERROR' "$LOGS/pip.log" || echo "see $LOGS/pip.log")"
     if ! "$PY" -m pip install --disable-pip-version-check \
             -r "$ROOT/requirements.txt" -c "$ROOT/requirements-lock.txt" >>"$LOGS/pip.log" 2>&1; then
-        line="$(grep -E '^ERROR' "$LOGS/pip.log" | head -n 1 || true)"
+        line="$(grep -E '^ERROR' "$LOGS/pip.log" | tail -n 1 || true)"  # pip's last ERROR names the cause
         die "pip install of requirements.txt failed: ${line:-see $LOGS/pip.log}"
     fi
     stamp_set pip "$pip_hash"
