@@ -160,7 +160,8 @@ class FeatureTerrain:
         sinc = np.where(u > 0.0, sn / np.where(u > 0.0, u, 1.0), 1.0)  # no cancellation: exact
         # rocks, Eq. 12: z = D/2 - 2 r^2 / D
         db = self._fd[feat[bi]]
-        z = self.plane.height(xf, yf)
+        pl = self.plane
+        z = pl.z0 + pl.gx * (xf - pl.x_ref) + pl.gy * (yf - pl.y_ref)
         z += np.bincount(pt[ci], weights=-(dc / 6.0) * sinc, minlength=m)
         z += np.bincount(pt[bi], weights=0.5 * db - 2.0 * r2[bi] / db, minlength=m)
         if not with_gradient:

@@ -32,14 +32,21 @@ class Surface(Protocol):
 
 def as_points(x: ArrayLike, y: ArrayLike) -> tuple[FloatArray, FloatArray]:
     """Broadcast x, y (m) to float64 arrays of one shape."""
-    xa, ya = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
+    xa = np.asarray(x, dtype=float)
+    ya = np.asarray(y, dtype=float)
+    if xa.shape != ya.shape:
+        xa, ya = np.broadcast_arrays(xa, ya)
     return xa, ya
 
 
 def normals_from_gradient(gx: FloatArray, gy: FloatArray) -> FloatArray:
     """Outward unit normals (..., 3) of z(x, y) from its gradient (dz/dx, dz/dy)."""
     inv = 1.0 / np.sqrt(1.0 + gx * gx + gy * gy)
-    return np.stack((-gx * inv, -gy * inv, inv), axis=-1)
+    out = np.empty(np.shape(inv) + (3,))
+    np.multiply(gx, -inv, out=out[..., 0])
+    np.multiply(gy, -inv, out=out[..., 1])
+    out[..., 2] = inv
+    return out
 
 
 class PlaneSurface:
