@@ -300,3 +300,52 @@ def resolve_landing(case: str = "", conditions: Mapping[str, float] | None = Non
     cond = LandingConditions.from_mapping(base, source=f"case {case}" if case else "conditions")
     return Landing(cfg, cond, thr, float(t_end) if t_end > 0 else float(cfg.sim.t_end),
                    (float(site[0]), float(site[1])), config, over, case)
+
+
+def dynamics_params(landing: Landing, **extra: Any) -> dict[str, Any]:
+    """dynamics_node parameters for ``landing`` (the same in launch/landing.launch.py)."""
+    import json
+
+    from mars_lander_sim.conditions import FIELDS
+
+    params: dict[str, Any] = {"case": landing.case, "config": landing.config_path,
+                              "overrides": json.dumps(landing.overrides, sort_keys=True),
+                              "thrusters": "on" if landing.thrusters_on else "off",
+                              "t_end": landing.t_end, "site_x": landing.site[0],
+                              "site_y": landing.site[1]}
+    params.update({f: float(getattr(landing.conditions, f)) for f in FIELDS})
+    params.update(extra)
+    return params
+
+
+def run_landing_graph(landing: Landing, record_dir: Path, *, gnc: str | None = "gnc_node",
+                      gnc_params: Mapping[str, Any] | None = None,
+                      terrain_params: Mapping[str, Any] | None = None,
+                      dynamics_extra: Mapping[str, Any] | None = None,
+                      domain_id: int | None = None, timeout_s: float = 600.0) -> GraphResult:
+    """Run one landing as the node graph, recorded to ``record_dir/bag`` (logs in .../log).
+
+    ``terrain_params``: start terrain_node with these (generated terrain, service mode);
+    otherwise the dynamics uses the conditions' plane. Raises GraphError if a node failed.
+    """
+    import json
+
+    record_dir = Path(record_dir)
+    if record_dir.exists() and any(record_dir.iterdir()):
+        raise GraphError(f"record directory {record_dir} is not empty")
+    bag = record_dir / "bag"
+    dyn = dynamics_params(landing, **dict(dynamics_extra or {}))
+    nodes = landing_nodes(dyn, gnc=gnc, gnc_params=gnc_params, terrain_params=terrain_params,
+                          bag=bag)
+    for spec in nodes:
+        if spec.name == "recorder":
+            spec.params["custom_data"] = json.dumps(landing.custom_data())
+    result = Graph(nodes, record_dir / "log", domain_id=domain_id, timeout_s=timeout_s).run()
+    code = result.returncodes.get("dynamics_node")
+    if code != 0:
+        tail = (record_dir / "log" / "dynamics_node.log").read_text(errors="replace")[-600:]
+        raise GraphError(f"dynamics_node exited with {code}: {tail.strip().splitlines()[-1:]}")
+    if result.returncodes.get("recorder") not in (0, None):
+        raise GraphError(f"recorder exited with {result.returncodes['recorder']} "
+                         f"(log: {record_dir / 'log' / 'recorder.log'})")
+    return result

@@ -160,6 +160,8 @@ class DynamicsNode(Node):
                     self.consecutive = 0
                 self.last = thr
                 self.publish(self.run.apply(thr))
+                if self.run.seq % 50 == 0:
+                    self.get_logger().info(f"t={self.run.st.t:.2f} s, phase {self.run.phase}")
         except PhysicsError as err:
             reason = f"aborted: {err}"
         self.publish(self.run.finish(reason))

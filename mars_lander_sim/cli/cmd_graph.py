@@ -1,0 +1,100 @@
+"""`mars-lander graph`: one landing as the ROS 2 node graph, recorded to an MCAP bag.
+
+Starts dynamics_node, a GNC executable (gnc_node by default), terrain_node (with
+--terrain generated) and recorder as separate processes from <prefix>/lib/mars_lander/ on an
+isolated ROS domain (what `ros2 launch mars_lander landing.launch.py` does on a real Jazzy
+install), waits for the landing to end, stops everything, then evaluates the bag offline and
+prints the six observations and the verdict. Bag: DIR/bag; logs and params: DIR/log.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+from mars_lander_sim.conditions import FIELDS, UNITS
+
+
+def add_landing_arguments(parser: argparse.ArgumentParser) -> None:
+    """--case, one option per landing condition, --thrusters, --t-end, --config, --set."""
+    parser.add_argument("--case", default="", help="named case of config/cases.yaml")
+    for f in FIELDS:
+        parser.add_argument(f"--{f.replace('_', '-')}", dest=f, type=float, default=None,
+                            help=f"landing condition {f} ({UNITS[f]}; default: the case's, else 0)")
+    parser.add_argument("--thrusters", choices=("auto", "on", "off"), default="auto",
+                        help="attitude thrusters (auto: the case's setting, else on)")
+    parser.add_argument("--t-end", type=float, default=0.0, help="end time, s (0: config sim.t_end)")
+    parser.add_argument("--config", default="", help="lander config YAML (default config/lander.yaml)")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="dotted lander-config override, e.g. sim.output_dt=0.01 (repeatable)")
+    parser.add_argument("--site", type=float, nargs=2, default=None, metavar=("X", "Y"),
+                        help="landing site, m (default 0 0; 25 25 on generated terrain)")
+
+
+def landing_from_args(args: argparse.Namespace, site: tuple[float, float] = (0.0, 0.0)) -> Any:
+    """The Landing the options describe."""
+    import yaml
+
+    from mars_lander_sim.errors import ConfigError
+    from mars_lander_sim.graph import resolve_landing
+
+    overrides: dict[str, Any] = {}
+    for item in args.set:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise ConfigError(f"--set expects KEY=VALUE, got {item!r}")
+        overrides[key] = yaml.safe_load(value)
+    cond = {f: getattr(args, f) for f in FIELDS if getattr(args, f) is not None}
+    return resolve_landing(args.case, cond, args.config, overrides, args.thrusters, args.t_end,
+                           tuple(args.site) if args.site else site)
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add the `graph` subcommand."""
+    parser = subparsers.add_parser(
+        "graph", help="run one landing as the ROS 2 node graph and record it",
+        description=__doc__.split("\n\n")[1])
+    add_landing_arguments(parser)
+    parser.add_argument("--gnc", default="gnc_node",
+                        help="GNC executable: a name in lib/mars_lander/ or a path ('none': no GNC)")
+    parser.add_argument("--terrain", choices=("plane", "generated"), default="plane",
+                        help="plane: the conditions' slope; generated: terrain_node's random terrain")
+    parser.add_argument("--terrain-seed", type=int, default=0, help="seed of the generated terrain")
+    parser.add_argument("--terrain-preset", default="paper-lunar", help="terrain preset")
+    parser.add_argument("--timeout-policy", choices=("zero", "hold", "abort"), default="zero",
+                        help="what the dynamics does when a command is missing or malformed")
+    parser.add_argument("--gnc-timeout", type=float, default=2.0,
+                        help="wall seconds the dynamics waits for each command")
+    parser.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: free)")
+    parser.add_argument("--record", required=True, metavar="DIR", help="output directory (new)")
+    parser.add_argument("--json", action="store_true", help="print JSON")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the graph, evaluate its bag; exit 0."""
+    from mars_lander_sim import bagio
+    from mars_lander_sim.graph import run_landing_graph
+
+    generated = args.terrain == "generated"
+    landing = landing_from_args(args, (25.0, 25.0) if generated else (0.0, 0.0))
+    terrain = None
+    if generated:
+        c = landing.conditions
+        terrain = {"seed": args.terrain_seed, "preset": args.terrain_preset,
+                   "slope_deg": c.alpha_s_deg, "slope_azimuth_deg": c.beta_s_deg}
+    result = run_landing_graph(
+        landing, Path(args.record), gnc=None if args.gnc == "none" else args.gnc,
+        terrain_params=terrain, domain_id=args.domain_id,
+        dynamics_extra={"timeout_policy": args.timeout_policy, "gnc_timeout_s": args.gnc_timeout})
+    obs = bagio.evaluate_bag(result.bag, landing.cfg)
+    rec = obs.as_records()[0]
+    if args.json:
+        print(json.dumps({"bag": str(result.bag), "wall_s": result.wall_s,
+                          "returncodes": result.returncodes, "observations": rec}, indent=2))
+    else:
+        print(f"bag: {result.bag}  (graph wall time {result.wall_s:.1f} s, "
+              f"sim {landing.t_end:g} s)")
+        print("\n".join(obs.summary_lines(0)))
+    return 0

@@ -1,0 +1,107 @@
+"""The node graph: every node a separate process on an isolated domain, recorded, evaluated.
+
+1. graph run == in-process run of the same landing (same conditions, same GNC law): the six
+   observations agree to 1e-9 relative (lockstep makes the graph deterministic), and
+   `mars-lander evaluate` of the bag gives the in-process verdict;
+2. the GNC process is killed mid-landing: the dynamics applies its timeout policy (zero
+   thrust, then no more waiting), the run still ends, and the bag opens.
+"""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+
+from mars_lander_sim import bagio
+from mars_lander_sim.graph import Graph, dynamics_params, landing_nodes, resolve_landing
+
+pytestmark = pytest.mark.ros
+
+CASE, T_END = "near-tip", 2.5  # the thruster window (0.21 s .. 2.21 s) lies inside the run
+SIX = ("l_min", "h_min", "alpha_e_max", "d_s_max", "a_max", "psi")
+
+
+def _in_process(case: str, t_end: float) -> dict:
+    from mars_lander_sim.criteria import observations
+    from mars_lander_sim.stepper import simulate
+
+    lg = resolve_landing(case, t_end=t_end)
+    traj = simulate(lg.cfg, lg.conditions, lg.plane(), np.array([lg.site]),
+                    thrusters_on=lg.thrusters_on, t_end=lg.t_end)
+    return observations(traj, lg.plane(), lg.cfg).as_records()[0]
+
+
+def _cli(*argv: str, env: dict[str, str], timeout: float) -> subprocess.CompletedProcess[str]:
+    cmd = [sys.executable, "-m", "mars_lander_sim.cli.main", *argv]
+    return subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=timeout)
+
+
+def _assert_same(got: dict, want: dict) -> None:
+    for key in SIX:
+        assert got[key] == pytest.approx(want[key], rel=1e-9, abs=1e-12), key
+    assert (got["stable"], got["failure"]) == (want["stable"], want["failure"])
+
+
+def test_graph_run_equals_in_process_and_bag_evaluates(tmp_path: Path, ros_env: dict[str, str]) -> None:
+    want = _in_process(CASE, T_END)
+    rec = tmp_path / "run"
+    res = _cli("graph", "--case", CASE, "--t-end", str(T_END), "--record", str(rec), "--json",
+               env=ros_env, timeout=150)
+    assert res.returncode == 0, res.stderr[-2000:]
+    out = json.loads(res.stdout)
+    assert set(out["returncodes"]) == {"recorder", "gnc", "dynamics_node"}
+    assert all(code is not None for code in out["returncodes"].values())  # all processes ended
+    _assert_same(out["observations"], want)
+    # offline evaluation of the bag, and what the dynamics node itself published
+    ev = _cli("evaluate", str(rec / "bag"), "--json", env=ros_env, timeout=60)
+    assert ev.returncode == 0, ev.stderr
+    _assert_same(json.loads(ev.stdout), want)
+    _assert_same(bagio.load_recorded_observations(rec / "bag"), want)
+    with bagio.BagReader(rec / "bag") as reader:
+        counts = reader.counts
+    n_ctrl = round(T_END / 0.01)
+    assert counts["/lander/imu"] == counts["/gnc/thrust_cmd"] == counts["/clock"] == n_ctrl
+    assert counts["/lander/state"] == round(T_END / 0.001) + 1  # every output instant
+    (mcap_file,) = (rec / "bag").glob("*.mcap")
+    with mcap_file.open("rb") as fh:  # and the mcap library reads it
+        assert sum(1 for _ in make_reader(fh).iter_messages()) == sum(counts.values())
+    log = (rec / "log" / "dynamics_node.log").read_text()
+    assert "0 missed commands" in log
+
+
+def test_gnc_killed_mid_landing_policy_zero(tmp_path: Path, ros_env: dict[str, str]) -> None:
+    lg = resolve_landing(CASE, t_end=T_END)
+    dyn = dynamics_params(lg, timeout_policy="zero", gnc_timeout_s=0.5, gnc_lost_after=3)
+    graph = Graph(landing_nodes(dyn, bag=tmp_path / "bag"), tmp_path / "log", timeout_s=120)
+    graph.start()
+    try:
+        deadline = time.monotonic() + 60
+        log = graph.log_path("dynamics_node")
+        while "t=0.50 s" not in log.read_text(errors="replace"):  # inside the thruster window
+            assert time.monotonic() < deadline, "landing did not start"
+            assert graph.procs["dynamics_node"].poll() is None, log.read_text()
+            time.sleep(0.05)
+        os.killpg(graph.procs["gnc"].pid, signal.SIGKILL)
+        graph.wait()
+    finally:
+        graph.stop()
+    text = log.read_text()
+    assert graph.procs["dynamics_node"].returncode == 0, text[-2000:]
+    assert "GNC lost after 3 misses" in text and "policy 'zero'" in text
+    assert f"run ended at t={T_END:.3f} s (complete)" in text
+    with bagio.BagReader(tmp_path / "bag") as reader:  # the bag was closed and opens
+        counts = reader.counts
+    assert counts["/lander/state"] == round(T_END / 0.001) + 1
+    assert 0 < counts["/gnc/thrust_cmd"] < counts["/lander/imu"]
+    obs = bagio.evaluate_bag(tmp_path / "bag")
+    assert obs.as_records()[0]["l_min"] == pytest.approx(
+        bagio.load_recorded_observations(tmp_path / "bag")["l_min"], rel=1e-12)
+    assert all(p.poll() is not None for p in graph.procs.values())
