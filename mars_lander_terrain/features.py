@@ -35,6 +35,7 @@ FloatArray = NDArray[np.float64]
 CRATER, ROCK = 0, 1
 _SERIES_X = 0.05
 MAX_PATCH_NODES = 1_000_000
+_CHUNK = 262_144  # points per internal batch
 
 
 def crater_height(r: ArrayLike, d: ArrayLike) -> FloatArray:
@@ -146,6 +147,17 @@ class FeatureTerrain:
     def _relief(self, x: ArrayLike, y: ArrayLike, with_gradient: bool):
         xa, ya = as_points(x, y)
         xf, yf = xa.ravel(), ya.ravel()
+        if xf.size > _CHUNK:  # bound the memory of the pair arrays (~5 pairs per point)
+            parts = [self._relief_flat(xf[k:k + _CHUNK], yf[k:k + _CHUNK], with_gradient)
+                     for k in range(0, xf.size, _CHUNK)]
+            z = np.concatenate([q[0] for q in parts])
+            if not with_gradient:
+                return xa.shape, z, None, None
+            return xa.shape, z, np.concatenate([q[1] for q in parts]), np.concatenate([q[2] for q in parts])
+        z, gx, gy = self._relief_flat(xf, yf, with_gradient)
+        return xa.shape, z, gx, gy
+
+    def _relief_flat(self, xf: FloatArray, yf: FloatArray, with_gradient: bool):
         m = xf.size
         pt, feat, dx, dy, r2 = self._touching(xf, yf)
         is_c = self._kind[feat] == CRATER
@@ -165,7 +177,7 @@ class FeatureTerrain:
         z += np.bincount(pt[ci], weights=-(dc / 6.0) * sinc, minlength=m)
         z += np.bincount(pt[bi], weights=0.5 * db - 2.0 * r2[bi] / db, minlength=m)
         if not with_gradient:
-            return xa.shape, z, None, None
+            return z, None, None
         cs = np.cos(u)
         f = np.where(small, -1.0 / 3.0 + u2 * (1.0 / 30.0 + u2 * (-1.0 / 840.0 + u2 / 45360.0)),
                      (u * cs - sn) / (us * us * us))
@@ -177,7 +189,7 @@ class FeatureTerrain:
         gy = np.bincount(pt[ci], weights=kc * dy[ci], minlength=m)
         gy += np.bincount(pt[bi], weights=kb * dy[bi], minlength=m)
         gy += self.plane.gy
-        return xa.shape, z, gx, gy
+        return z, gx, gy
 
     def height(self, x: ArrayLike, y: ArrayLike) -> FloatArray:
         """Ground height z(x, y), m, shape of x (Eq. 10-12 superposed on the datum plane)."""

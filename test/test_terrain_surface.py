@@ -147,3 +147,16 @@ def test_grid_surface_bilinear_and_gradient() -> None:
     np.testing.assert_allclose(n, np.vstack([expect, expect]))
     with pytest.raises(TerrainQueryError, match="2-D"):
         GridSurface(0, 0, 1, 1, np.zeros(4))
+
+
+def test_chunked_queries_give_identical_results(monkeypatch: pytest.MonkeyPatch) -> None:
+    from mars_lander_terrain import features
+
+    t = generate_terrain("paper-lunar", seed=6, size=(20.0, 20.0))
+    x, y = np.random.default_rng(3).uniform(0, 20, (2, 3000))
+    z1, n1 = t.height_normal(x, y)
+    monkeypatch.setattr(features, "_CHUNK", 777)
+    z2, n2 = t.height_normal(x, y)
+    np.testing.assert_array_equal(z2, z1)
+    np.testing.assert_array_equal(n2, n1)
+    np.testing.assert_array_equal(t.height(x, y), z1)
