@@ -21,21 +21,29 @@ from mars_lander_terrain.surface import PlaneSurface  # noqa: E402
 
 
 def plot_field(terrain: FeatureTerrain, path: str | Path, resolution: float = 0.05,
-               title: str | None = None) -> Path:
-    """Shaded-relief PNG of the field (heights in m on a colour bar); returns the path."""
+               title: str | None = None, about_datum: bool | None = None) -> Path:
+    """Shaded-relief PNG of the field (heights in m on a colour bar); returns the path.
+
+    about_datum: colour the height above the datum plane instead of the absolute z (default:
+    yes when the datum is sloped, so the craters and rocks stay visible).
+    """
     x0, x1, y0, y1 = terrain.bounds
     nx = int(round((x1 - x0) / resolution)) + 1
     ny = int(round((y1 - y0) / resolution)) + 1
     xs, ys = np.linspace(x0, x1, nx), np.linspace(y0, y1, ny)
     gx, gy = np.meshgrid(xs, ys)
     z = terrain.height(gx, gy)
+    if about_datum is None:
+        about_datum = terrain.plane.alpha_s > 0.0
+    if about_datum:
+        z = z - terrain.plane.height(gx, gy)
     ls = LightSource(azdeg=315, altdeg=35)
     cmap = plt.get_cmap("terrain")
     rgb = ls.shade(z, cmap=cmap, vert_exag=1.0, dx=resolution, dy=resolution, blend_mode="soft")
     fig, ax = plt.subplots(figsize=(8, 7), dpi=120)
     ax.imshow(rgb, origin="lower", extent=(x0, x1, y0, y1))
     sm = plt.cm.ScalarMappable(cmap=cmap, norm=plt.Normalize(float(z.min()), float(z.max())))
-    fig.colorbar(sm, ax=ax, label="height z (m)")
+    fig.colorbar(sm, ax=ax, label="height above the datum plane (m)" if about_datum else "height z (m)")
     m = terrain.metadata
     ax.set_title(title or f"{m.get('preset', '?')}, seed {m.get('seed', '?')}, {m.get('sampler', '?')}: "
                  f"{terrain.n_craters} craters, {terrain.n_rocks} rocks")
