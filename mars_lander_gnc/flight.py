@@ -3,7 +3,8 @@
 Unlike the paper's law (`law.py`, proportional thrust), this controller drives on/off valves:
 each thruster is either closed or open at its fixed level (F_M1 for A1, A2; F_M2 for B1..B8).
 
-One loop tick (every `1/control_rate_hz` s of sim time, anchored at the first call):
+One loop tick (at the sim times k / control_rate_hz, k = 0, 1, ..., whoever calls and when, so the
+in-process run and the ROS node tick at the same instants):
 1. Attitude error, quaternion form: q_e = q_ref^-1 (x) q_WC, with q_WC the control frame's
    attitude and q_ref the reference (level: X_c vertical, rotated `yaw_reference_deg` about the
    vertical). Error vector e = rotation vector of q_e on the control axes (X_c, Y_c, Z_c), rad,
@@ -25,7 +26,9 @@ One loop tick (every `1/control_rate_hz` s of sim time, anchored at the first ca
    the PWM resolution.
 
 State machine per sample: IDLE (before the window) -> ACTIVE (inside the 2 s window) -> DONE.
-IDLE -> ACTIVE happens at a loop tick; ACTIVE -> DONE at the first call outside the window, which
+IDLE -> ACTIVE happens at the first loop tick at or after the first active sample (so a run that
+calls the controller only inside the window ticks exactly as one that calls it always, as the ROS
+node does: in-process and graph runs agree); ACTIVE -> DONE at the first call outside the window, which
 closes every valve at once (no held pulse leaks past the window). Outside ACTIVE valves are closed. If the controller is called faster than its loop rate it
 holds the last command (a whole number of calls per tick is not required, but its loop rate
 must not exceed the rate at which it is called, or the hold would stretch the impulse).
@@ -182,12 +185,13 @@ class FlightGnc:
 
     def reset(self) -> None:
         """Forget the loop's time base, states and held command (a new run)."""
-        self._t0: float | None = None
         self._last_tick = -1
+        self._last_t = -math.inf
         self.tick_time = math.nan
         self.state: np.ndarray | None = None
         self.on_times: FloatArray | None = None  # (N, 10) s, valve on-time of the current period
         self._held: FloatArray | None = None
+        self._t_active = np.zeros(0)
 
     def __call__(self, t: float, attitude: ArrayLike, rates: ArrayLike, active: ArrayLike) -> FloatArray:
         th = as_n3(attitude, "attitude")
@@ -209,21 +213,25 @@ class FlightGnc:
             raise GncInputError(f"active has {act.shape[0]} samples, rates {rates.shape[0]}, attitude {n}")
         if not math.isfinite(t):
             raise GncInputError(f"time {t} is not finite")
-        if self.state is None or self.state.shape[0] != n or (self._t0 is not None and t < self.tick_time - 1e-9):
+        if self.state is None or self.state.shape[0] != n or t < self._last_t:
             self.reset()
             self.state = np.full(n, LoopState.IDLE, dtype=np.uint8)
             self._held = np.zeros((n, N_THRUSTERS))
             self.on_times = np.zeros((n, N_THRUSTERS))
-        if self._t0 is None:
-            self._t0 = t
+            self._t_active = np.full(n, math.inf)
         assert self.state is not None and self._held is not None and self.on_times is not None
+        self._last_t = t
         st = self.state
         st[~act & (st == LoopState.ACTIVE)] = LoopState.DONE  # window over: valves shut at once
-        k = math.floor((t - self._t0) / self.cfg.control_period_s + 1e-6)
+        self._t_active[act & np.isinf(self._t_active)] = t  # first sample seen inside the window
+        k = math.floor(t / self.cfg.control_period_s + 1e-6)
         if k > self._last_tick:
             self._last_tick = k
-            self.tick_time = self._t0 + k * self.cfg.control_period_s
-            st[act & (st == LoopState.IDLE)] = LoopState.ACTIVE  # the window opens at a tick
+            self.tick_time = k * self.cfg.control_period_s
+            # the loop sees the window open at the first tick at or after its first active sample
+            # (a tick executed late, by the first call after it, does not look back)
+            opened = act & (st == LoopState.IDLE) & (self._t_active <= self.tick_time + 1e-9)
+            st[opened] = LoopState.ACTIVE
             self._tick(R_wc, rates)
         off = st != LoopState.ACTIVE
         self._held[off] = 0.0

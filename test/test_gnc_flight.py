@@ -218,3 +218,19 @@ def test_window_end_cuts_held_command_between_ticks(cfg: FlightGncConfig) -> Non
     assert not gnc2(0.00, att, z, [False]).any()
     assert not gnc2(0.01, att, z, [True]).any()
     assert gnc2(0.02, att, z, [True]).any()
+
+
+def test_called_only_inside_the_window_equals_called_always(cfg: FlightGncConfig) -> None:
+    # simulate() calls the controller only while the window is open; the ROS node sees every Imu
+    rng = np.random.default_rng(5)
+    ts = np.arange(0, 60) * 0.01
+    att = rng.normal(scale=0.05, size=(60, 1, 3))
+    act = (ts >= 0.13) & (ts < 0.47)  # window opens between two 50 Hz ticks
+    always, sparse = FlightGnc(cfg), FlightGnc(cfg)
+    for k, t in enumerate(ts):
+        a = always(t, att[k], np.zeros((1, 3)), [act[k]])
+        if act[k]:
+            np.testing.assert_array_equal(sparse(t, att[k], np.zeros((1, 3)), [True]), a)
+        else:
+            assert not a.any()
+    assert not FlightGnc(cfg)(0.13, att[13], np.zeros((1, 3)), [True]).any()  # waits for the 0.14 tick
