@@ -18,7 +18,7 @@ import rclpy
 from mars_lander_msgs.msg import ThrusterCommand
 from mars_lander_msgs.srv import GetPatch
 from rclpy.duration import Duration
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 
 from mars_lander_sim import bagio, graphmsgs as gm
@@ -75,6 +75,8 @@ class DynamicsNode(Node):
         lg = self.landing
         self.run = LockstepRun(lg.cfg, lg.conditions, surface, lg.site,
                                thrusters_on=lg.thrusters_on, t_end=lg.t_end)
+        self.executor_ = SingleThreadedExecutor()  # one executor: rclpy.spin_once re-adds the node
+        self.executor_.add_node(self)
         self.misses = self.consecutive = 0
         self.last = np.zeros(10)
 
@@ -84,7 +86,7 @@ class DynamicsNode(Node):
         req = GetPatch.Request(size_x=sx, size_y=sy, resolution=res)
         req.center.x, req.center.y = cx, cy
         fut = self.patch_client.call_async(req)
-        rclpy.spin_until_future_complete(self, fut, timeout_sec=self.discovery_s)
+        self.executor_.spin_until_future_complete(fut, timeout_sec=self.discovery_s)
         rep = fut.result()
         if rep is None or not rep.success:
             raise LanderError(f"GetPatch at ({cx:.2f}, {cy:.2f}) failed: "
@@ -113,7 +115,7 @@ class DynamicsNode(Node):
             if gnc_ok and all(self.pubs[t].get_subscription_count() > 0 for t, w in need if w):
                 time.sleep(0.3)  # let the other side of each match settle too
                 return
-            rclpy.spin_once(self, timeout_sec=0.05)
+            self.executor_.spin_once(timeout_sec=0.05)
         self.get_logger().warning("peers not all discovered in time; starting anyway")
 
     def command(self, t_ns: int) -> tuple[np.ndarray | None, str]:
@@ -124,7 +126,7 @@ class DynamicsNode(Node):
             left = deadline - time.monotonic()
             if left <= 0:
                 return None, "GNC lost" if lost else f"no command within {self.timeout_s} s"
-            rclpy.spin_once(self, timeout_sec=min(left, 0.1))
+            self.executor_.spin_once(timeout_sec=min(left, 0.1))
         thr = self.cmds.pop(t_ns)
         for old in [k for k in self.cmds if k < t_ns]:
             del self.cmds[old]
