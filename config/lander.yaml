@@ -23,13 +23,16 @@ geometry:
   nozzle_radius: 0.20            # m, exit radius used for the clearance H
 secondary_strut:                 # Eq. 1, Fig. 4 (our curve; the paper's data is not in our copy)
   stroke_mm: [0.0, 0.5, 2.0, 5.0, 15.0, 40.0, 80.0, 100.0, 130.0]
-  force_kN:  [0.0, 3.0, 5.0, 5.6, 6.0, 6.5, 7.5, 9.0, 20.0]
+  force_kN:  [0.0, 3.6, 6.0, 6.7, 7.2, 7.8, 9.0, 10.8, 24.0]
   structural_damping_ratio: 0.05
+  rigid: false                   # true holds the cushion elastic (no crush), for checks
 buffer_rod:                      # pseudo-rigid-body model, Fig. 5-6 (our curves)
   angle_deg:  [0.0, 0.25, 1.0, 2.0, 4.0, 8.0, 15.0, 30.0, 45.0]
   moment_kNm: [0.0, 2.5, 3.6, 4.0, 4.5, 5.2, 6.0, 7.5, 10.0]
   shift_mm:   [0.0, 0.0, -0.1, -0.3, -1.2, -4.8, -16.0, -60.0, -130.0]
-  reverse_yield_fraction: 1.0    # reverse bending yields at this fraction of the forward curve
+  reverse_yield_fraction: 1.0    # reverse bending yields at this fraction of the first curve point
+  damping_ratio: 0.2             # structural damping of the rod link, of critical
+  rigid: false                   # true holds the rod elastic (no yield), for checks
 primary_strut:
   stiffness: 2.0e7               # N/m, numerical stand-in for the rigid strut
   damping_ratio: 0.1

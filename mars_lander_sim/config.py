@@ -84,6 +84,7 @@ class SecondaryStrut(_Frozen):
     stroke_mm: list[float]
     force_kN: list[float]
     structural_damping_ratio: float = Field(ge=0.0, le=2.0)
+    rigid: bool = False  # hold the cushion rigid (elastic, no crush): for conservation checks
 
     @model_validator(mode="after")
     def _curve(self) -> "SecondaryStrut":
@@ -101,6 +102,8 @@ class BufferRod(_Frozen):
     moment_kNm: list[float]
     shift_mm: list[float]
     reverse_yield_fraction: float = Field(gt=0.0, le=10.0)
+    damping_ratio: float = Field(ge=0.0, le=2.0)
+    rigid: bool = False  # hold the rod elastic (no yield): for conservation checks
 
     @model_validator(mode="after")
     def _curves(self) -> "BufferRod":

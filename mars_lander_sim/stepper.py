@@ -71,6 +71,9 @@ def _params(cfg: LanderConfig, geo: LanderGeometry, thrusters_on: bool) -> Float
     ax = np.asarray(cfg.main_engine.axis, dtype=float)
     par[K.P_EAX:K.P_EAZ + 1] = ax / np.linalg.norm(ax)
     par[K.P_THR_ON] = 1.0 if thrusters_on else 0.0
+    par[K.P_STRUT_RIGID] = 1.0 if cfg.secondary_strut.rigid else 0.0
+    par[K.P_ROD_RIGID] = 1.0 if cfg.buffer_rod.rigid else 0.0
+    par[K.P_CROD] = 2 * cfg.buffer_rod.damping_ratio * math.sqrt(geo.rod_k * cfg.mass.buffer_rod_tip_inertia)
     return par
 
 
@@ -139,6 +142,8 @@ class Stepper:
         self.status = np.zeros(N, dtype=np.int64)
         self.rest_clock = np.zeros(N)
         self.out_flag = np.zeros(N, dtype=np.int64)
+        self.work = np.zeros((N, 7))
+        self.energy0 = self.mechanical_energy()
         self.patch_refreshes = 0
         self._build_patches()
         T = n_periods * (self.n_ctrl // self.rec_every) + 1
@@ -222,6 +227,27 @@ class Stepper:
         """(attitude (N,3) theta_X, theta_Y, theta_Z rad; rates (N,3) rad/s; active (N,))."""
         return frames.control_angles_from_quat(self.q), frames.control_rates_from_body(self.w), self.active()
 
+    def mechanical_energy(self) -> FloatArray:
+        """Kinetic + gravitational energy (N,) of body, footpads and rod links, J (z = 0 datum)."""
+        g = self.geo
+        grav = self.cfg.planet.gravity
+        ke = 0.5 * g.m_body * np.sum(self.v**2, axis=1) + 0.5 * np.sum(g.inertia * self.w**2, axis=1)
+        ke += 0.5 * g.m_pad * np.sum(self.pv**2, axis=(1, 2))
+        ke += 0.5 * self.cfg.mass.buffer_rod_tip_inertia * np.sum(self.ald**2, axis=1)
+        pe = grav * (g.m_body * self.r[:, 2] + g.m_pad * self.p[:, :, 2].sum(axis=1))
+        return ke + pe
+
+    def energy_ledger(self) -> dict[str, FloatArray]:
+        """Work-energy ledger (N,) in J: E0 = E + W_struts + W_primary + W_rods + W_soil - W_inputs + residual."""
+        w = self.work
+        E = self.mechanical_energy()
+        inputs = w[:, K.W_ENGINE] + w[:, K.W_THRUSTERS] + w[:, K.W_EXT]
+        absorbed = w[:, K.W_STRUT] + w[:, K.W_PRIMARY] + w[:, K.W_ROD] + w[:, K.W_SOIL]
+        return {"E0": self.energy0.copy(), "E": E, "struts": w[:, K.W_STRUT].copy(), "primary": w[:, K.W_PRIMARY].copy(),
+                "rods": w[:, K.W_ROD].copy(), "soil": w[:, K.W_SOIL].copy(), "engine": w[:, K.W_ENGINE].copy(),
+                "thrusters": w[:, K.W_THRUSTERS].copy(), "extensions": w[:, K.W_EXT].copy(),
+                "residual": self.energy0 - E - absorbed + inputs}
+
     def snapshot(self) -> dict[str, Any]:
         """Current state, keys as the Trajectory channels (shape (N, ...))."""
         shift = np.interp(self.al, np.linspace(0, self.geo.rod_shift.x_max, self.geo.rod_shift.y.size), self.geo.rod_shift.y)
@@ -245,7 +271,7 @@ class Stepper:
             g.thruster_pos, g.thruster_dir, self.H, self.GX, self.GY, self.org, self.res,
             self.r, self.v, self.q, self.w, self.p, self.pv, self.al, self.ald, self.alp, self.dmax,
             self.t_contact, self.status, self.rest_clock, self.out_flag,
-            thrusts, self.ext_F, self.ext_M, self.ext_pad, self.ext_strut, self.ext_engine,
+            thrusts, self.ext_F, self.ext_M, self.ext_pad, self.ext_strut, self.ext_engine, self.work,
             rec_every, self.k_out, o["pos"], o["quat"], o["vel"], o["omega"], o["accel"], o["stroke"],
             o["alpha_e"], o["shift_e"], o["pad_pos"], o["pad_force"], o["engine"], o["thrust"], o["t_contact"])
         self.k_out += n_rec

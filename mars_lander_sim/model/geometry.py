@@ -127,17 +127,20 @@ def build_geometry(cfg: LanderConfig) -> LanderGeometry:
     th = cfg.thrusters
     L1, L2, d = 1.21, 1.15, th.pair_half_spread  # Table 2 force arms
     zu, zb = th.upper_height, th.bottom_height
-    up = np.array([0.0, 0.0, 1.0])
+    down = [0.0, 0.0, -1.0]
     # Positions and force directions in the control frame C (x_C = paper Y_c, y_C = Z_c,
     # z_C = X_c); each gives the applied torque of mars_lander_gnc.law.torque_directions().
+    # The B thrusters push the lander towards the ground (nozzles pointing up, docs/assumptions.md):
+    # for a restoring torque about the CoM they then press the side that is lifting, which is
+    # also a restoring moment about the overturning line of the opposite footpads.
     pos_c = np.array([
         [L1, 0.0, zu], [L1, 0.0, zu],                   # A1, A2: tangential at arm L1
-        [d, -L2, zb], [-d, -L2, zb],                    # B1, B2: -Y_c torque
-        [-L2, d, zb], [-L2, -d, zb],                    # B3, B4: +Z_c torque
-        [d, L2, zb], [-d, L2, zb],                      # B5, B6: +Y_c torque
-        [L2, d, zb], [L2, -d, zb],                      # B7, B8: -Z_c torque
+        [d, L2, zb], [-d, L2, zb],                      # B1, B2: -Y_c torque
+        [L2, d, zb], [L2, -d, zb],                      # B3, B4: +Z_c torque
+        [d, -L2, zb], [-d, -L2, zb],                    # B5, B6: +Y_c torque
+        [-L2, d, zb], [-L2, -d, zb],                    # B7, B8: -Z_c torque
     ])
-    dir_c = np.array([[0.0, 1.0, 0.0], [0.0, -1.0, 0.0]] + [up.tolist()] * 8)
+    dir_c = np.array([[0.0, 1.0, 0.0], [0.0, -1.0, 0.0]] + [down] * 8)
     thruster_pos = pos_c @ R_BODY_FROM_CONTROL.T - off
     thruster_dir = dir_c @ R_BODY_FROM_CONTROL.T
     return LanderGeometry(

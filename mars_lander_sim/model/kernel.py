@@ -35,8 +35,13 @@ from numba import njit
 # indices into the scalar parameter vector `par`
 P_DT, P_G, P_MB, P_MP, P_IX, P_IY, P_IZ, P_J, P_KP, P_CP, P_K, P_EPS, P_MU, P_CN, P_CT, \
     P_RAMP, P_V0, P_KS, P_CS, P_KR, P_REV, P_L2, P_T0, P_DELAY, P_TAIL, P_WIN, P_TIPCOS, \
-    P_REST_V, P_REST_T, P_STOP_REST, P_STRUT_XMAX, P_ROD_XMAX, P_EAX, P_EAY, P_EAZ, P_THR_ON = range(36)
-N_PAR = 36
+    P_REST_V, P_REST_T, P_STOP_REST, P_STRUT_XMAX, P_ROD_XMAX, P_EAX, P_EAY, P_EAZ, P_THR_ON, \
+    P_STRUT_RIGID, P_ROD_RIGID, P_CROD = range(39)
+N_PAR = 39
+
+# columns of the work ledger (J): into secondary struts, primary struts, buffer rods, soil;
+# done by the main engine, the thrusters, the extensions
+W_STRUT, W_PRIMARY, W_ROD, W_SOIL, W_ENGINE, W_THRUSTERS, W_EXT = range(7)
 
 # status flags
 ST_RUNNING, ST_REST, ST_TIPPED, ST_DIVERGED = 0, 1, 2, 3
@@ -104,7 +109,7 @@ def advance(n_steps, t0, par, strut_tab, rod_tab, shift_tab,
             e_r, rod_pivot, sec_attach, prim_len0, sec_len0, disc_off, disc_w, thr_pos, thr_dir,
             H, GX, GY, org, res,
             r, v, q, w, p, pv, al, ald, alp, dmax, t_contact, status, rest_clock, out_flag,
-            thrust, ext_F, ext_M, ext_pad, ext_strut, ext_engine,
+            thrust, ext_F, ext_M, ext_pad, ext_strut, ext_engine, work,
             rec_every, rec_start, o_pos, o_quat, o_vel, o_omega, o_acc, o_stroke, o_alpha, o_shift,
             o_pad, o_padF, o_engine, o_thrust, o_contact):
     """Advance all samples by n_steps; record every rec_every steps from output index rec_start.
@@ -159,6 +164,7 @@ def advance(n_steps, t0, par, strut_tab, rod_tab, shift_tab,
                     u0 = d0 / L; u1 = d1 / L; u2z = d2 / L
                     Ldot = u0 * (pv[n, i, 0] - vEw0) + u1 * (pv[n, i, 1] - vEw1) + u2z * (pv[n, i, 2] - vEw2)
                     fp = par[P_KP] * (prim_len0[i] - L) - par[P_CP] * Ldot
+                    work[n, W_PRIMARY] -= dt * fp * Ldot
                     Fpad[i, 0] = fp * u0; Fpad[i, 1] = fp * u1; Fpad[i, 2] = fp * u2z - mp * g
                     # force on E (world) = -fp u ; generalized force on alpha_E
                     FEb0 = -(R[0, 0] * fp * u0 + R[1, 0] * fp * u1 + R[2, 0] * fp * u2z)
@@ -169,14 +175,21 @@ def advance(n_steps, t0, par, strut_tab, rod_tab, shift_tab,
                     Mtr = par[P_KR] * (a - alp[n, i])
                     Mfw = _table(rod_tab, par[P_ROD_XMAX], a if a > 0.0 else 0.0)
                     Mrv = -par[P_REV]  # reverse yield moment, N m
-                    if Mtr > Mfw and a > 0.0:
+                    if par[P_ROD_RIGID] > 0.5:
+                        pass  # held rigid: elastic, no yield
+                    elif Mtr > Mfw and a > 0.0:
                         alp[n, i] = a - Mfw / par[P_KR]
                         Mtr = Mfw
                     elif Mtr < Mrv:
                         alp[n, i] = a - Mrv / par[P_KR]
                         Mtr = Mrv
-                    cr = 2.0 * 0.2 * math.sqrt(par[P_KR] * par[P_J])
+                    cr = par[P_CROD]
                     acc_a = (Qa - Mtr - cr * ald[n, i]) / par[P_J]
+                    work[n, W_ROD] += dt * (Mtr + cr * ald[n, i]) * (ald[n, i] + 0.5 * dt * acc_a)
+                    # the moment that accelerates the rod link is not passed on to the body:
+                    # axis of alpha_E is e_r x e_z = (e_r1, -e_r0, 0) in the body frame
+                    Mb0 -= par[P_J] * acc_a * e_r[i, 1]
+                    Mb1 += par[P_J] * acc_a * e_r[i, 0]
                     # the body carries the rod: force F_E at E
                     Fb0 += R[0, 0] * FEb0 + R[0, 1] * FEb1 + R[0, 2] * FEb2
                     Fb1 += R[1, 0] * FEb0 + R[1, 1] * FEb1 + R[1, 2] * FEb2
@@ -200,12 +213,16 @@ def advance(n_steps, t0, par, strut_tab, rod_tab, shift_tab,
                         s0 /= Ls; s1 /= Ls; s2 /= Ls
                         Lsd = s0 * (pv[n, i, 0] - vAw0) + s1 * (pv[n, i, 1] - vAw1) + s2 * (pv[n, i, 2] - vAw2)
                         D = sec_len0[i, j] - Ls
-                        if D >= dmax[n, i, j]:
+                        if par[P_STRUT_RIGID] > 0.5:
+                            fs = par[P_KS] * D  # held rigid: elastic both ways, no crush
+                        elif D >= dmax[n, i, j]:
                             dmax[n, i, j] = D
                             fs = _table(strut_tab, par[P_STRUT_XMAX], D)
                         else:
                             fs = _table(strut_tab, par[P_STRUT_XMAX], dmax[n, i, j]) - par[P_KS] * (dmax[n, i, j] - D)
-                        if fs > 0.0:
+                        if par[P_STRUT_RIGID] > 0.5:
+                            fs -= par[P_CS] * Lsd
+                        elif fs > 0.0:
                             fs -= par[P_CS] * Lsd
                             if fs < 0.0:
                                 fs = 0.0
@@ -217,6 +234,7 @@ def advance(n_steps, t0, par, strut_tab, rod_tab, shift_tab,
                         else:
                             fs = 0.0
                         fs += ext_strut[n, i, j]
+                        work[n, W_STRUT] -= dt * fs * Lsd
                         Fpad[i, 0] += fs * s0; Fpad[i, 1] += fs * s1; Fpad[i, 2] += fs * s2
                         Fb0 -= fs * s0; Fb1 -= fs * s1; Fb2 -= fs * s2
                         # moment in body frame: A_b x (R^T (-fs s))
@@ -296,6 +314,10 @@ def advance(n_steps, t0, par, strut_tab, rod_tab, shift_tab,
                     Fcon[i, 1] = Fs1 - (Ceff[1, 0] * nv0 + Ceff[1, 1] * nv1 + Ceff[1, 2] * nv2)
                     Fcon[i, 2] = Fs2 - (Ceff[2, 0] * nv0 + Ceff[2, 1] * nv1 + Ceff[2, 2] * nv2)
                     pv[n, i, 0] = nv0; pv[n, i, 1] = nv1; pv[n, i, 2] = nv2
+                    # work with the step's mean velocity, so the ledger matches the kinetic energy change
+                    mv0 = 0.5 * (nv0 + vx_); mv1 = 0.5 * (nv1 + vy_); mv2 = 0.5 * (nv2 + vz_)
+                    work[n, W_SOIL] -= dt * (Fcon[i, 0] * mv0 + Fcon[i, 1] * mv1 + Fcon[i, 2] * mv2)
+                    work[n, W_EXT] += dt * (ext_pad[n, i, 0] * mv0 + ext_pad[n, i, 1] * mv1 + ext_pad[n, i, 2] * mv2)
                     # the rod angle integrates after its velocity update (symplectic)
                     al[n, i] += dt * ald[n, i]
                 # --- main engine and thrusters
@@ -306,9 +328,11 @@ def advance(n_steps, t0, par, strut_tab, rod_tab, shift_tab,
                 else:
                     Te = engine_thrust(t, t_contact[n], par[P_T0], par[P_DELAY], par[P_TAIL])
                 eax = (par[P_EAX], par[P_EAY], par[P_EAZ])
-                Fb0 += Te * (R[0, 0] * eax[0] + R[0, 1] * eax[1] + R[0, 2] * eax[2])
-                Fb1 += Te * (R[1, 0] * eax[0] + R[1, 1] * eax[1] + R[1, 2] * eax[2])
-                Fb2 += Te * (R[2, 0] * eax[0] + R[2, 1] * eax[1] + R[2, 2] * eax[2])
+                Fe0 = Te * (R[0, 0] * eax[0] + R[0, 1] * eax[1] + R[0, 2] * eax[2])
+                Fe1 = Te * (R[1, 0] * eax[0] + R[1, 1] * eax[1] + R[1, 2] * eax[2])
+                Fe2 = Te * (R[2, 0] * eax[0] + R[2, 1] * eax[1] + R[2, 2] * eax[2])
+                Fb0 += Fe0; Fb1 += Fe1; Fb2 += Fe2
+                Ft0 = 0.0; Ft1 = 0.0; Ft2 = 0.0; Mt0 = 0.0; Mt1 = 0.0; Mt2 = 0.0
                 t_off = t_contact[n] + par[P_DELAY] + par[P_TAIL]
                 window = par[P_THR_ON] > 0.5 and t >= t_off and t < t_off + par[P_WIN]
                 thr_applied = window
@@ -318,16 +342,19 @@ def advance(n_steps, t0, par, strut_tab, rod_tab, shift_tab,
                         if f <= 0.0:
                             continue
                         fx = f * thr_dir[k, 0]; fy = f * thr_dir[k, 1]; fz = f * thr_dir[k, 2]
-                        Fb0 += R[0, 0] * fx + R[0, 1] * fy + R[0, 2] * fz
-                        Fb1 += R[1, 0] * fx + R[1, 1] * fy + R[1, 2] * fz
-                        Fb2 += R[2, 0] * fx + R[2, 1] * fy + R[2, 2] * fz
-                        Mb0 += thr_pos[k, 1] * fz - thr_pos[k, 2] * fy
-                        Mb1 += thr_pos[k, 2] * fx - thr_pos[k, 0] * fz
-                        Mb2 += thr_pos[k, 0] * fy - thr_pos[k, 1] * fx
+                        Ft0 += R[0, 0] * fx + R[0, 1] * fy + R[0, 2] * fz
+                        Ft1 += R[1, 0] * fx + R[1, 1] * fy + R[1, 2] * fz
+                        Ft2 += R[2, 0] * fx + R[2, 1] * fy + R[2, 2] * fz
+                        Mt0 += thr_pos[k, 1] * fz - thr_pos[k, 2] * fy
+                        Mt1 += thr_pos[k, 2] * fx - thr_pos[k, 0] * fz
+                        Mt2 += thr_pos[k, 0] * fy - thr_pos[k, 1] * fx
+                Fb0 += Ft0; Fb1 += Ft1; Fb2 += Ft2
+                Mb0 += Mt0; Mb1 += Mt1; Mb2 += Mt2
                 Fb0 += ext_F[n, 0]; Fb1 += ext_F[n, 1]; Fb2 += ext_F[n, 2]
                 Mb0 += ext_M[n, 0]; Mb1 += ext_M[n, 1]; Mb2 += ext_M[n, 2]
                 # --- rigid body (symplectic Euler; Euler's equations in the body frame)
                 acc0 = Fb0 / mb; acc1 = Fb1 / mb; acc2 = Fb2 / mb
+                vo0 = v[n, 0]; vo1 = v[n, 1]; vo2 = v[n, 2]
                 v[n, 0] += dt * acc0; v[n, 1] += dt * acc1; v[n, 2] += dt * acc2
                 wx = w[n, 0]; wy = w[n, 1]; wz = w[n, 2]
                 w[n, 0] += dt * (Mb0 - (Ib[2] - Ib[1]) * wy * wz) / Ib[0]
@@ -335,6 +362,12 @@ def advance(n_steps, t0, par, strut_tab, rod_tab, shift_tab,
                 w[n, 2] += dt * (Mb2 - (Ib[1] - Ib[0]) * wx * wy) / Ib[2]
                 for k in range(3):
                     r[n, k] += dt * v[n, k]
+                mv0 = 0.5 * (vo0 + v[n, 0]); mv1 = 0.5 * (vo1 + v[n, 1]); mv2 = 0.5 * (vo2 + v[n, 2])
+                mw0 = 0.5 * (wx + w[n, 0]); mw1 = 0.5 * (wy + w[n, 1]); mw2 = 0.5 * (wz + w[n, 2])
+                work[n, W_ENGINE] += dt * (Fe0 * mv0 + Fe1 * mv1 + Fe2 * mv2)
+                work[n, W_THRUSTERS] += dt * (Ft0 * mv0 + Ft1 * mv1 + Ft2 * mv2 + Mt0 * mw0 + Mt1 * mw1 + Mt2 * mw2)
+                work[n, W_EXT] += dt * (ext_F[n, 0] * mv0 + ext_F[n, 1] * mv1 + ext_F[n, 2] * mv2
+                                        + ext_M[n, 0] * mw0 + ext_M[n, 1] * mw1 + ext_M[n, 2] * mw2)
                 # quaternion: q <- q * exp(w dt / 2)
                 wx = w[n, 0]; wy = w[n, 1]; wz = w[n, 2]
                 wn = math.sqrt(wx * wx + wy * wy + wz * wz)
