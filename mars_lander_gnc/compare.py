@@ -20,6 +20,7 @@ import numpy as np
 from mars_lander_gnc.errors import GncError
 from mars_lander_gnc.flight import FlightGnc
 from mars_lander_gnc.law import PaperAttitudeLaw
+from mars_lander_sim.errors import LanderError
 
 
 def compare_case(name: str) -> list[str]:
@@ -56,7 +57,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         for name in args.cases:
             print("\n".join(compare_case(name)))
-    except Exception as err:  # noqa: BLE001 - GncError, LanderError, ...: one line for the user
+    except (GncError, LanderError) as err:
         print(f"compare: error: {err}", file=sys.stderr)
         return 2
     return 0
