@@ -213,17 +213,20 @@ def description_msg(t_ns: int, surface: Any, source: str) -> Any:
 
 
 def surface_from_description(msg: Any) -> Any:
-    """The Surface a TerrainDescription describes: a plane, or plane + craters + rocks."""
+    """The Surface a TerrainDescription describes: a plane, or plane + craters + rocks.
+
+    The field spans (0, length_x) x (0, length_y) and its datum plane passes through z = 0 at
+    the field centre, as ``mars_lander_terrain.generate`` builds it (a description with zero
+    lengths, from the dynamics node's own plane, has its plane through the origin).
+    """
     from mars_lander_terrain.surface import PlaneSurface
 
-    plane = PlaneSurface(float(msg.slope_alpha), float(msg.slope_beta))
+    lx, ly = float(msg.length_x), float(msg.length_y)
+    plane = PlaneSurface(float(msg.slope_alpha), float(msg.slope_beta), 0.0, 0.5 * lx, 0.5 * ly)
     if len(msg.crater_d) == 0 and len(msg.rock_d) == 0:
         return plane
     from mars_lander_terrain.features import FeatureTerrain
 
     craters = np.column_stack([msg.crater_x, msg.crater_y, msg.crater_d])
     rocks = np.column_stack([msg.rock_x, msg.rock_y, msg.rock_d])
-    allx = np.concatenate([craters[:, 0], rocks[:, 0], [0.0, msg.length_x]])
-    ally = np.concatenate([craters[:, 1], rocks[:, 1], [0.0, msg.length_y]])
-    bounds = (float(allx.min()), float(allx.max()), float(ally.min()), float(ally.max()))
-    return FeatureTerrain(plane, craters, rocks, bounds)
+    return FeatureTerrain(plane, craters, rocks, (0.0, lx, 0.0, ly))

@@ -27,11 +27,15 @@ class FetchingSurface:
         resolution: patch grid spacing, m.
         margin: extra border around each box of points, m.
         max_size: largest box side fetched at once, m.
+        plane: the terrain's datum plane (PlaneSurface), if known: the criteria measure psi
+            against it (``criteria.datum_normal`` looks for ``surface.plane``).
     """
 
     def __init__(self, fetch: Fetch, resolution: float = 0.0125, margin: float = 0.25,
-                 max_size: float = 2.5) -> None:
+                 max_size: float = 2.5, plane: Any = None) -> None:
         self.fetch, self.res, self.margin, self.max_size = fetch, resolution, margin, max_size
+        if plane is not None:
+            self.plane = plane
         self.patches: list[Any] = []
 
     def _which(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:

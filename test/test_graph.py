@@ -105,3 +105,21 @@ def test_gnc_killed_mid_landing_policy_zero(tmp_path: Path, ros_env: dict[str, s
     assert obs.as_records()[0]["l_min"] == pytest.approx(
         bagio.load_recorded_observations(tmp_path / "bag")["l_min"], rel=1e-12)
     assert all(p.poll() is not None for p in graph.procs.values())
+
+
+def test_generated_terrain_through_terrain_node_services(tmp_path: Path, ros_env: dict[str, str]) -> None:
+    """terrain_node serves patches (GetPatch); the bag's evaluation matches the run's own."""
+    rec = tmp_path / "run"
+    res = _cli("graph", "--case", CASE, "--t-end", "1.0", "--terrain", "generated",
+               "--terrain-seed", "3", "--record", str(rec), "--json", env=ros_env, timeout=150)
+    assert res.returncode == 0, res.stderr[-2000:]
+    out = json.loads(res.stdout)
+    assert set(out["returncodes"]) == {"terrain_node", "recorder", "gnc", "dynamics_node"}
+    run_own = bagio.load_recorded_observations(rec / "bag")  # on the fetched grid patches
+    offline = out["observations"]  # on the analytic terrain rebuilt from /terrain/description
+    for key in ("l_min", "alpha_e_max", "d_s_max", "a_max", "psi"):
+        assert offline[key] == run_own[key], key
+    assert offline["h_min"] == pytest.approx(run_own["h_min"], abs=1e-3)  # bilinear vs analytic
+    with bagio.BagReader(rec / "bag") as reader:
+        desc = [m for _, _, m in reader.messages(["/terrain/description"])]
+    assert len(desc) == 1 and len(desc[0].crater_d) > 100  # the generated field, latched

@@ -16,7 +16,6 @@ import time
 import numpy as np
 import rclpy
 from mars_lander_msgs.msg import ThrusterCommand
-from mars_lander_msgs.srv import GetPatch
 from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
@@ -27,8 +26,8 @@ from mars_lander_sim.errors import LanderError, PhysicsError
 from mars_lander_sim.graph import resolve_landing
 from mars_lander_sim.lockstep import LockstepRun
 from mars_lander_sim.nodes.common import LATCHED_QOS, PUB_QOS, SUB_QOS, declare, msg_class
-from mars_lander_sim.terrain_patches import FetchingSurface
-from mars_lander_terrain.surface import GridSurface
+from mars_lander_sim.nodes.terrain_client import service_surface
+from mars_lander_terrain.errors import TerrainError
 
 POLICIES = ("zero", "hold", "abort")
 
@@ -63,11 +62,12 @@ class DynamicsNode(Node):
                                               LATCHED_QOS if t == "/terrain/description" else PUB_QOS)
                      for t in ("/clock", "/lander/imu", "/lander/pose", "/lander/state",
                                "/lander/phase", "/lander/observations", "/terrain/description")}
+        self.executor_ = SingleThreadedExecutor()  # one executor: rclpy.spin_once re-adds the node
+        self.executor_.add_node(self)
         self.cmds: dict[int, np.ndarray] = {}
         self.create_subscription(ThrusterCommand, "/gnc/thrust_cmd", self._on_cmd, SUB_QOS)
         if self.terrain == "service":
-            self.patch_client = self.create_client(GetPatch, "/terrain/get_patch")
-            surface = FetchingSurface(self._fetch_patch)
+            surface = service_surface(self, self.executor_, self.discovery_s)
         elif self.terrain == "plane":
             surface = self.landing.plane()
         else:
@@ -75,24 +75,8 @@ class DynamicsNode(Node):
         lg = self.landing
         self.run = LockstepRun(lg.cfg, lg.conditions, surface, lg.site,
                                thrusters_on=lg.thrusters_on, t_end=lg.t_end)
-        self.executor_ = SingleThreadedExecutor()  # one executor: rclpy.spin_once re-adds the node
-        self.executor_.add_node(self)
         self.misses = self.consecutive = 0
         self.last = np.zeros(10)
-
-    def _fetch_patch(self, cx: float, cy: float, sx: float, sy: float, res: float) -> GridSurface:
-        if not self.patch_client.wait_for_service(timeout_sec=self.discovery_s):
-            raise LanderError("terrain service /terrain/get_patch not available")
-        req = GetPatch.Request(size_x=sx, size_y=sy, resolution=res)
-        req.center.x, req.center.y = cx, cy
-        fut = self.patch_client.call_async(req)
-        self.executor_.spin_until_future_complete(fut, timeout_sec=self.discovery_s)
-        rep = fut.result()
-        if rep is None or not rep.success:
-            raise LanderError(f"GetPatch at ({cx:.2f}, {cy:.2f}) failed: "
-                              f"{rep.message if rep else 'no answer'}")
-        z = np.asarray(rep.heights, dtype=float).reshape(rep.ny, rep.nx)
-        return GridSurface(rep.origin_x, rep.origin_y, rep.resolution, rep.resolution, z)
 
     def _on_cmd(self, msg: ThrusterCommand) -> None:
         t_ns = gm.stamp_ns(msg.header)
@@ -187,7 +171,7 @@ def main(args: list[str] | None = None) -> int:
         node.loop()
     except (KeyboardInterrupt, ExternalShutdownException):
         code = 1
-    except (LanderError, ValueError) as err:
+    except (LanderError, TerrainError, ValueError) as err:
         print(f"dynamics_node: error: {err}", file=sys.stderr)
         code = 2
     finally:
