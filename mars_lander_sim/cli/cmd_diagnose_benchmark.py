@@ -1,0 +1,35 @@
+"""`mars-lander diagnose-benchmark`: corpus -> blind diagnosis -> score table."""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add the `diagnose-benchmark` subcommand."""
+    p = subparsers.add_parser(
+        "diagnose-benchmark", help="score the diagnosis blind on a generated concealed-effect corpus",
+        description="Generate a corpus, diagnose every bag without the key, score against the key and print "
+                    "the table (named first, false alarms, parameter error, residual reduction, onset error).")
+    p.add_argument("--n", type=int, default=35, help="recordings (default 35: 5 per kind incl. clean)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", help="keep the corpus in this new directory (default: a temporary one)")
+    p.add_argument("--json", action="store_true", help="print rows and summary as JSON")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run and print the table; exit 0 (the figures are reported, not asserted)."""
+    from mars_lander_sim.diagnose.benchmark import run_benchmark, table
+
+    def progress(row: dict) -> None:
+        print(f"  {row['bag']}: {row['verdict']} ({row['seconds']:.1f} s)", file=sys.stderr, flush=True)
+
+    rows, summ = run_benchmark(args.n, args.seed, args.out, progress=progress)
+    if args.json:
+        print(json.dumps({"rows": rows, "summary": summ}, indent=1, default=float))
+    else:
+        print(table(rows, summ))
+        print(f"corpus generation {summ['corpus_seconds']:.1f} s")
+    return 0

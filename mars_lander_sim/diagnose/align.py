@@ -1,0 +1,210 @@
+"""Time alignment of a recording with its simulation, noise floors, condition estimation.
+
+1. Touchdown in the recording: the first sample where the accelerometer (or, without one, the
+   strokes, the touchdown switches, then the pose) leaves its free-flight level by more than
+   ``k_sigma`` noise floors for ``n_hold`` samples in a row. The same detector runs on the
+   noiseless prediction, so its small lag cancels.
+2. Clock offset c (s): t_recording = t_sim + c, from the two touchdown instants, then refined by
+   a 1-D search (+-``refine_s``) minimising the normalised residual of the first 60 ms of contact.
+3. Resampling: the prediction is interpolated at the recording's own sample times.
+4. Noise floor per signal: sigma = 1.4826 MAD(second difference) / sqrt(6) over the free-flight
+   segment (a smooth signal plus white noise of std sigma has second differences of std
+   sqrt(6) sigma). Bias per signal: the mean residual over the free-flight segment.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mars_lander_sim.diagnose.recording import Recording
+from mars_lander_sim.errors import DiagnoseError
+
+FloatArray = NDArray[np.float64]
+
+#: Order of preference of the channels for touchdown detection.
+DETECT_ORDER = ("accel", "imu", "strokes", "touchdown", "pose")
+
+
+def noise_floor(x: FloatArray) -> FloatArray:
+    """Per-column white-noise std (T, n) -> (n,) from second differences (robust, MAD)."""
+    if x.shape[0] < 8:
+        raise DiagnoseError(f"too few samples ({x.shape[0]}) to estimate a noise floor")
+    d2 = np.diff(x, n=2, axis=0)
+    mad = np.median(np.abs(d2 - np.median(d2, axis=0)), axis=0)
+    return np.maximum(1.4826 * mad / np.sqrt(6.0), 1e-12)
+
+
+def _detect_signal(name: str, sig: FloatArray) -> FloatArray:
+    """The scalar used to detect touchdown on channel ``name`` (T,)."""
+    if name == "accel":
+        return sig[:, 2]
+    if name == "imu":
+        return sig[:, 8]
+    if name == "strokes":
+        return np.nanmax(sig, axis=1)
+    if name == "touchdown":
+        return sig.max(axis=1)
+    return -sig[:, 2]  # pose: minus H_M's second difference is used below
+
+
+def detect_touchdown(name: str, t: FloatArray, sig: FloatArray, sigma: float | None,
+                     t_guess_end: float, k_sigma: float = 6.0, n_hold: int = 3) -> float:
+    """Touchdown time (s, the channel's clock) on channel ``name``.
+
+    The free-flight level is the median of the scalar over the first 10 % of the samples (a
+    recording starts in free flight); ``sigma`` None means noiseless (then a tiny threshold
+    relative to the signal range is used). ``t_guess_end``: no touchdown is searched after it.
+    """
+    x = _detect_signal(name, sig)
+    if name == "pose":
+        x = np.concatenate([[0.0, 0.0], np.diff(sig[:, 2], n=2)])
+    n_ref = max(8, int(0.1 * len(t)))
+    ref = np.median(x[:n_ref])
+    if name == "touchdown":
+        thr = 0.5
+    elif sigma is None:
+        thr = max(1e-9, 1e-4 * float(np.nanmax(np.abs(x - ref))))
+    else:
+        thr = k_sigma * sigma * (np.sqrt(6.0) if name == "pose" else 1.0)
+    over = np.abs(x - ref) > thr
+    run = np.convolve(over.astype(int), np.ones(n_hold, dtype=int), mode="full")[n_hold - 1:]
+    idx = np.flatnonzero(run >= n_hold)
+    idx = idx[(idx >= n_ref) & (t[idx] <= t_guess_end)]
+    if idx.size == 0:
+        raise DiagnoseError(f"no touchdown found on channel {name} (the recording may stop before contact)")
+    return float(t[idx[0]])
+
+
+@dataclass
+class Alignment:
+    """Result of aligning one recording with one prediction.
+
+    Attributes:
+        offset: clock offset c, s (t_recording = t_sim + c).
+        t_touch_rec: touchdown on the recording clock, s; t_touch_sim: on the sim clock, s.
+        sigma: channel -> noise floor per signal (n,).
+        detect_channel: channel used for touchdown detection.
+    """
+
+    offset: float
+    t_touch_rec: float
+    t_touch_sim: float
+    sigma: dict[str, FloatArray] = field(default_factory=dict)
+    detect_channel: str = ""
+
+
+def residuals(rec: Recording, pred: dict[str, tuple[FloatArray, FloatArray]], offset: float,
+              t_touch_rec: float, guard_s: float = 0.005) -> dict[str, FloatArray]:
+    """Channel -> residual (T, n) = recording - prediction resampled at the recording's times,
+    each signal's free-flight mean (before touchdown - guard_s) removed (sensor bias)."""
+    out = {}
+    for name, data in rec.channels.items():
+        if name not in pred or not rec.profile.channels[name].fitted:
+            continue
+        ts, ps = pred[name]
+        t_sim = data.t - offset
+        if t_sim[0] < ts[0] - 1e-9 or t_sim[-1] > ts[-1] + 1e-9:
+            inside = (t_sim >= ts[0]) & (t_sim <= ts[-1])
+        else:
+            inside = np.ones(len(t_sim), dtype=bool)
+        p = np.column_stack([np.interp(t_sim, ts, ps[:, j]) for j in range(ps.shape[1])])
+        r = rec.signals(name) - p
+        r[~inside] = np.nan
+        pre = (data.t < t_touch_rec - guard_s) & inside
+        if pre.sum() >= 3:
+            r = r - np.nanmean(r[pre], axis=0)
+        out[name] = r
+    return out
+
+
+def align(rec: Recording, pred: dict[str, tuple[FloatArray, FloatArray]],
+          refine_s: float = 0.004, window_s: float = 0.06) -> Alignment:
+    """Align ``rec`` with ``pred`` (channel -> (t sim clock, signals)); see the module docstring."""
+    names = [n for n in DETECT_ORDER if n in rec.channels and n in pred]
+    if not names:
+        raise DiagnoseError("the recording shares no channel with the prediction")
+    det = names[0]
+    data = rec.channels[det]
+    sig = rec.signals(det)
+    t_end_guess = data.t[0] + 0.8 * (data.t[-1] - data.t[0])
+    # a first noise estimate on the earliest 20 % (free flight in any sane recording)
+    n_head = max(10, len(data.t) // 5)
+    sig_scalar = _detect_signal(det, sig)[:n_head, None] if det != "pose" else sig[:n_head, 2:3]
+    sigma0 = float(noise_floor(sig_scalar)[0]) if det != "touchdown" else None
+    t_rec = detect_touchdown(det, data.t, sig, sigma0, t_end_guess)
+    ts, ps = pred[det]
+    t_sim = detect_touchdown(det, ts, ps, None, ts[0] + 0.8 * (ts[-1] - ts[0]))
+    # noise floors on the free-flight part
+    sigma: dict[str, FloatArray] = {}
+    for name, d in rec.channels.items():
+        if not rec.profile.channels[name].fitted:
+            continue
+        pre = d.t < t_rec - 0.005
+        if pre.sum() < 8:
+            raise DiagnoseError(
+                f"channel {name} has only {int(pre.sum())} samples before touchdown; need >= 8 to estimate its noise")
+        sigma[name] = noise_floor(rec.signals(name)[pre])
+    c0 = t_rec - t_sim
+    # refine the offset: the early contact is where timing errors show most
+    cands = c0 + np.linspace(-refine_s, refine_s, 33)
+    costs = []
+    for c in cands:
+        res = residuals(rec, pred, c, t_rec)
+        tot = 0.0
+        for name, r in res.items():
+            w = (rec.channels[name].t >= t_rec - 0.005) & (rec.channels[name].t <= t_rec + window_s)
+            tot += float(np.nansum((r[w] / sigma[name]) ** 2))
+        costs.append(tot)
+    costs_a = np.asarray(costs)
+    i = int(np.argmin(costs_a))
+    c_best = float(cands[i])
+    if 0 < i < len(cands) - 1:  # parabolic refinement
+        y0, y1, y2 = costs_a[i - 1], costs_a[i], costs_a[i + 1]
+        den = y0 - 2 * y1 + y2
+        if den > 0:
+            c_best += 0.5 * (y0 - y2) / den * (cands[1] - cands[0])
+    return Alignment(offset=c_best, t_touch_rec=t_rec, t_touch_sim=t_rec - c_best, sigma=sigma,
+                     detect_channel=det)
+
+
+def estimate_conditions(rec: Recording, t_start_rec: float, t_touch_rec: float,
+                        planned: dict[str, float], g: float) -> dict[str, float]:
+    """Touchdown conditions (LandingConditions fields, user units) from the pose's free flight.
+
+    Position: least-squares fit of p(t) = p0 + v t - g t^2 / 2 e_z (world, m) over the free
+    flight, evaluated at ``t_start_rec`` (the recording time of the simulator's start);
+    attitude and rates: straight-line fits of theta_X, theta_Y, theta_Z (rad), small-rate
+    approximation omega ~ d theta / dt. Without a pose channel the planned conditions are used.
+    """
+    out = dict(planned)
+    if "pose" not in rec.channels:
+        return out
+    d = rec.channels["pose"]
+    pre = d.t < t_touch_rec - 0.004
+    if pre.sum() < 10:
+        return out
+    tt = d.t[pre] - t_start_rec
+    A = np.column_stack([np.ones_like(tt), tt])
+    pos = d.raw["pos"][pre].copy()
+    pos[:, 2] += 0.5 * g * tt * tt
+    coef, *_ = np.linalg.lstsq(A, pos, rcond=None)
+    v = coef[1]
+    ang = rec.signals("pose")[pre][:, 3:6]
+    ca, *_ = np.linalg.lstsq(A, ang, rcond=None)
+    out["v_x"] = float(-v[2])
+    out["v_h"] = float(np.hypot(v[0], v[1]))
+    if out["v_h"] > 1e-3:
+        out["beta_v_deg"] = float(np.rad2deg(np.arctan2(v[1], v[0])))
+    out["theta_x_deg"], out["theta_y_deg"], out["theta_z_deg"] = (float(np.rad2deg(a)) for a in ca[0])
+    out["omega_x_dps"], out["omega_y_dps"], out["omega_z_dps"] = (float(np.rad2deg(a)) for a in ca[1])
+    return out
+
+
+def summary(al: Alignment) -> dict[str, Any]:
+    """JSON-ready summary of an alignment."""
+    return {"clock_offset_s": al.offset, "touchdown_recording_s": al.t_touch_rec,
+            "touchdown_sim_s": al.t_touch_sim, "detected_on": al.detect_channel,
+            "noise_floor": {k: v.tolist() for k, v in al.sigma.items()}}

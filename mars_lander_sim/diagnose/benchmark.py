@@ -1,0 +1,116 @@
+"""Blind benchmark: make a concealed-effect corpus, diagnose every bag without the key, score.
+
+Scores (docs/diagnose.md): named-first rate over the affected recordings (the top-ranked
+candidate is the key's answer and the verdict names it), false alarms among the clean ones
+(any verdict other than "none"), median relative error of the fitted primary parameters
+||theta_fit - theta_true|| / ||theta_true|| over correctly named cases, median reduction of the
+residual RMS on the mismatching signals, and the onset error |onset - key onset| (s).
+"""
+from __future__ import annotations
+
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from mars_lander_sim.diagnose.corpus import generate
+from mars_lander_sim.diagnose.fitting import Diagnoser
+from mars_lander_sim.errors import LanderError
+
+TARGETS = {"named_first": 0.85, "false_alarms": 1, "param_error": 0.20, "residual_reduction": 0.50, "onset_s": 0.020}
+
+
+def score_one(entry: dict[str, Any], d: Diagnoser | None, error: str | None, seconds: float) -> dict[str, Any]:
+    """One row of the benchmark table."""
+    row: dict[str, Any] = {"bag": entry["bag"], "answer": entry["answer"], "seconds": seconds, "error": error}
+    if d is None:
+        row.update(verdict="error", top=None, named_first=False)
+        return row
+    top = d.ranking_[0]["name"] if d.ranking_ else None
+    verdict = d.best_["name"] if d.verdict_ == "named" else d.verdict_  # type: ignore[index]
+    row.update(verdict=verdict, top=top, named_first=(verdict == entry["answer"]))
+    if entry["answer"] != "none":
+        prim = entry.get("primary") or []
+        if verdict == entry["answer"] and prim:
+            true = np.array([entry["answer_params"][p] for p in prim])
+            fit = np.array([d.best_["params"][p] for p in prim])  # type: ignore[index]
+            row["param_error"] = float(np.linalg.norm(fit - true) / max(np.linalg.norm(true), 1e-12))
+        row["residual_reduction"] = d.residual_reduction()
+        if d.onset_ is not None and entry.get("onset_recording_s") is not None:
+            row["onset_error_s"] = float(abs(d.onset_ - entry["onset_recording_s"]))
+    return row
+
+
+def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """The benchmark's summary figures."""
+    aff = [r for r in rows if r["answer"] != "none"]
+    clean = [r for r in rows if r["answer"] == "none"]
+    def med(key: str) -> float | None:
+        v = [r[key] for r in aff if r.get(key) is not None]
+        return float(np.median(v)) if v else None
+    onsets = [r["onset_error_s"] for r in aff if r.get("onset_error_s") is not None]
+    return {
+        "n": len(rows), "n_affected": len(aff), "n_clean": len(clean),
+        "named_first": float(np.mean([r["named_first"] for r in aff])) if aff else None,
+        "false_alarms": int(sum(r["verdict"] != "none" for r in clean)),
+        "param_error_median": med("param_error"),
+        "residual_reduction_median": med("residual_reduction"),
+        "onset_error_median_s": float(np.median(onsets)) if onsets else None,
+        "onset_within_20ms": float(np.mean(np.array(onsets) <= 0.020)) if onsets else None,
+        "seconds_per_recording": float(np.mean([r["seconds"] for r in rows])) if rows else None,
+    }
+
+
+def table(rows: list[dict[str, Any]], summ: dict[str, Any]) -> str:
+    """The printed table."""
+    def f(v: Any, p: str = ".3g") -> str:
+        return "-" if v is None else format(v, p)
+    lines = [f"{'bag':14s} {'answer':22s} {'verdict':22s} {'par.err':>8s} {'res.red':>8s} {'onset.err':>9s} {'s':>6s}"]
+    for r in rows:
+        lines.append(f"{Path(r['bag']).name:14s} {r['answer']:22s} {str(r['verdict']):22s} {f(r.get('param_error')):>8s} "
+                     f"{f(r.get('residual_reduction')):>8s} {f(r.get('onset_error_s')):>9s} {r['seconds']:6.1f}")
+    s = summ
+    lines += ["",
+              f"recordings {s['n']} (affected {s['n_affected']}, clean {s['n_clean']})",
+              f"named first          {f(s['named_first'], '.1%')}   (target >= 85 %)",
+              f"false alarms         {s['false_alarms']} of {s['n_clean']} clean   (target <= 1)",
+              f"median param error   {f(s['param_error_median'], '.1%')}   (target <= 20 %)",
+              f"median RMS reduction {f(s['residual_reduction_median'], '.1%')}   (target >= 50 %)",
+              f"median onset error   {f(None if s['onset_error_median_s'] is None else 1000 * s['onset_error_median_s'], '.1f')} ms"
+              f", within 20 ms: {f(s['onset_within_20ms'], '.0%')}   (target <= 20 ms)",
+              f"time per recording   {f(s['seconds_per_recording'], '.1f')} s"]
+    return "\n".join(lines)
+
+
+def run_benchmark(n: int, seed: int, out_dir: str | Path | None = None, diagnoser_kwargs: dict[str, Any] | None = None,
+                  progress: Any = None) -> tuple[list[dict[str, Any]], dict[str, Any]]:
+    """Generate, diagnose blind (the diagnoser sees only the bag path), score."""
+    tmp = None
+    if out_dir is None:
+        tmp = tempfile.TemporaryDirectory(prefix="mars-lander-bench-")
+        out_dir = tmp.name
+    t0 = time.perf_counter()
+    key_path = generate(n, seed, out_dir)
+    t_gen = time.perf_counter() - t0
+    key = yaml.safe_load(key_path.read_text())
+    rows = []
+    for entry in key["recordings"]:
+        bag = Path(out_dir) / entry["bag"]
+        t1 = time.perf_counter()
+        d: Diagnoser | None = None
+        err = None
+        try:
+            d = Diagnoser(**(diagnoser_kwargs or {})).fit(bag)
+        except LanderError as e:
+            err = str(e)
+        rows.append(score_one(entry, d, err, time.perf_counter() - t1))
+        if progress is not None:
+            progress(rows[-1])
+    summ = summarise(rows)
+    summ["corpus_seconds"] = t_gen
+    if tmp is not None:
+        tmp.cleanup()
+    return rows, summ

@@ -1,0 +1,250 @@
+"""The library of candidate physics terms the nominal model may have left out.
+
+Each class is a parameterised model extension (docs/contracts.md "Model extensions"), vectorised
+over N samples with one parameter row per sample, so a whole candidate grid is one batch. Every
+term has its equation in its docstring and is absent when its parameters are zero. The terms are
+the hypotheses of the diagnosis; the corpus' hidden effects live apart, in ``truth.py``, in forms
+that differ in detail from these.
+
+State keys used (current values, shape (N, ...)): pos, quat (body->world xyzw), vel, omega,
+accel (world, gravity excluded: the specific force f = a - g_vec an ideal accelerometer at the
+CoM reads, rotated to world, m/s^2), stroke (N,4,2), alpha_e (N,4), pad_pos (N,4,3),
+pad_force (N,4,3), pad_vel (N,4,3), engine (N,).
+"""
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from mars_lander_sim.diagnose.plugins import (
+    CANDIDATE_GROUP, FloatArray, Param, SimContext, Term, entry_point_terms, load_term,
+)
+from mars_lander_sim.errors import DiagnoseError
+
+
+def _R(s: dict[str, Any]) -> FloatArray:
+    """Body->world rotation matrices (N,3,3) from the state quaternions."""
+    return Rotation.from_quat(np.asarray(s["quat"], dtype=float)).as_matrix()
+
+
+class StrutFriction(Term):
+    """Sliding friction in the secondary struts, Coulomb plus viscous.
+
+    Added to the crush force of Eq. (1) along each strut (+ = resisting compression):
+        F_f = F_c * tanh(v / v_e) + c_v * v,      v = dD_S/dt (m/s), v_e = 0.005 m/s,
+    F_c in N, c_v in N s/m.
+    """
+
+    name = "strut_friction"
+    params = (Param("F_c", "N", 0.0, 3000.0, 500.0), Param("c_v", "N s/m", 0.0, 3.0e4, 3000.0))
+
+    def strut_force(self, t: float, s: dict[str, Any]) -> FloatArray:
+        v = self.rate("stroke", t, np.asarray(s["stroke"], dtype=float))
+        return self.p("F_c")[:, None, None] * np.tanh(v / 0.005) + self.p("c_v")[:, None, None] * v
+
+
+class SoilNoRebound(Term):
+    """Soil unloading without rebound: the normal force collapses while the pad withdraws.
+
+    Eq. (2) is elastic on unloading; a plastic soil gives back only (1 - kappa) of it:
+        dF = -kappa * max(F . n, 0) * n     while d(delta)/dt < 0 (pad leaving the soil),
+    F the contact force on the pad (N), n the plane normal, kappa in [0, 1].
+    """
+
+    name = "soil_no_rebound"
+    params = (Param("kappa", "1", 0.0, 1.0, 0.3),)
+
+    def pad_force(self, t: float, s: dict[str, Any]) -> FloatArray:
+        n = self.ctx.normal
+        F = np.asarray(s["pad_force"], dtype=float)
+        withdrawing = (np.asarray(s["pad_vel"], dtype=float) @ n) > 1e-4  # delta decreasing
+        fn = np.maximum(F @ n, 0.0)
+        k = self.p("kappa")[:, None]
+        return -(k * fn * withdrawing)[..., None] * n
+
+
+class PropellantSlosh(Term):
+    """Propellant slosh: one linear spring-mass mode per horizontal body axis.
+
+    A mass m_s (kg) at height h_s = 0.2 m above the CoM moves relative to the tank with
+        xi'' = -w^2 xi - 2 zeta w xi' - (R^T f)_xy,     w = 2 pi f_s, zeta = 0.05,
+    (f the specific force of the body CoM, world; R^T f in body axes) and pushes the body with
+        F_B = -m_s xi''  (body x, y),  M_B = r_s x F_B,  r_s = (0, 0, h_s).
+    """
+
+    name = "propellant_slosh"
+    params = (Param("m_s", "kg", 0.0, 250.0, 60.0), Param("f_s", "Hz", 0.5, 12.0, 3.0, null=3.0))
+    zeta = 0.05
+    h_s = 0.2
+
+    def __init__(self, theta: Any, ctx: SimContext) -> None:
+        super().__init__(theta, ctx)
+        self.xi = np.zeros((ctx.n_samples, 2))
+        self.xid = np.zeros((ctx.n_samples, 2))
+
+    def body_wrench(self, t: float, s: dict[str, Any]) -> tuple[FloatArray, FloatArray]:
+        R = _R(s)
+        dt = self.step_dt("slosh", t)
+        drive = -np.einsum("nji,nj->ni", R, np.asarray(s["accel"], dtype=float))[:, :2]
+        w = 2.0 * np.pi * np.maximum(self.p("f_s"), 1e-3)[:, None]
+        acc = -w * w * self.xi - 2.0 * self.zeta * w * self.xid + drive
+        if dt > 0.0:
+            self.xid = self.xid + acc * dt
+            self.xi = self.xi + self.xid * dt
+        F_b = np.zeros((self.ctx.n_samples, 3))
+        F_b[:, :2] = -self.p("m_s")[:, None] * acc
+        M_b = np.cross(np.array([0.0, 0.0, self.h_s]), F_b)
+        return np.einsum("nij,nj->ni", R, F_b), M_b
+
+
+class ThrustTailoff(Term):
+    """Engine thrust tail-off: the thrust decays exponentially instead of as modelled.
+
+    From the instant t_c the modelled thrust starts to fall (below 98 % of its last steady
+    value T_c):   T(t) = max(T_nom(t), T_c * exp(-(t - t_c) / tau)),   tau in s.
+    """
+
+    name = "thrust_tailoff"
+    params = (Param("tau", "s", 0.0, 0.5, 0.05),)
+
+    def __init__(self, theta: Any, ctx: SimContext) -> None:
+        super().__init__(theta, ctx)
+        self.t_steady = np.zeros(ctx.n_samples)
+        self.t_c = np.full(ctx.n_samples, np.nan)
+
+    def engine_thrust(self, t: float, s: dict[str, Any], nominal: FloatArray) -> FloatArray:
+        nom = np.asarray(nominal, dtype=float)
+        falling = np.isnan(self.t_c) & (nom < 0.98 * self.t_steady) & (self.t_steady > 0)
+        self.t_c = np.where(falling, t, self.t_c)
+        self.t_steady = np.where(np.isnan(self.t_c), np.maximum(self.t_steady, nom), self.t_steady)
+        tau = np.maximum(self.p("tau"), 1e-9)
+        tail = np.where(np.isnan(self.t_c), 0.0, self.t_steady * np.exp(-np.maximum(t - np.nan_to_num(self.t_c), 0.0) / tau))
+        tail = np.where(self.p("tau") > 0, tail, 0.0)
+        return np.maximum(nom, tail)
+
+
+class ComOffset(Term):
+    """Centre-of-mass offset: the loads act about a CoM shifted by r = (d_x, d_y, 0) (body, m).
+
+    The moment about the true CoM of the external forces (Eq. 7) gains
+        dM_B = -r x R^T (sum_i F_pad,i + T_engine),
+    R the body->world rotation, F_pad the footpad contact forces (N).
+    """
+
+    name = "com_offset"
+    params = (Param("d_x", "m", -0.08, 0.08, 0.01), Param("d_y", "m", -0.08, 0.08, 0.01))
+
+    def body_wrench(self, t: float, s: dict[str, Any]) -> tuple[FloatArray, FloatArray]:
+        R = _R(s)
+        F_w = np.asarray(s["pad_force"], dtype=float).sum(axis=1)
+        F_w = F_w + np.asarray(s["engine"], dtype=float)[:, None] * R[:, :, 2]
+        F_b = np.einsum("nji,nj->ni", R, F_w)
+        r = np.column_stack([self.p("d_x"), self.p("d_y"), np.zeros(self.ctx.n_samples)])
+        return np.zeros((self.ctx.n_samples, 3)), -np.cross(r, F_b)
+
+
+class ThrusterMisalignment(Term):
+    """Main-engine misalignment: the thrust axis is tilted by small angles (g_x, g_y) rad.
+
+    Extra thrust components in body axes and their moment about the CoM (nozzle at r_e):
+        dF_B = T (g_x, g_y, 0),   dM_B = r_e x dF_B,   r_e = (0, 0, -0.45) m.
+    """
+
+    name = "thruster_misalignment"
+    params = (Param("g_x", "rad", -0.05, 0.05, 0.005), Param("g_y", "rad", -0.05, 0.05, 0.005))
+
+    def body_wrench(self, t: float, s: dict[str, Any]) -> tuple[FloatArray, FloatArray]:
+        R = _R(s)
+        T = np.asarray(s["engine"], dtype=float)
+        F_b = np.column_stack([T * self.p("g_x"), T * self.p("g_y"), np.zeros_like(T)])
+        M_b = np.cross(np.array([0.0, 0.0, -0.45]), F_b)
+        return np.einsum("nij,nj->ni", R, F_b), M_b
+
+
+class BufferRodSpringback(Term):
+    """Buffer-rod elastic spring-back: an elastic torsion spring in parallel with the plastic hinge.
+
+    The pseudo-rigid-body rod (Section 3.3, Fig. 5) gains M_el = k_E * alpha_E (N m), which
+    reaches the ground through the footpad as a force along the plane normal n while the pad is
+    loaded:   dF_pad = (k_E * alpha_E / L_2) * n,   L_2 = 0.45 m (buffer_rod_link2).
+    """
+
+    name = "buffer_rod_springback"
+    params = (Param("k_E", "N m/rad", 0.0, 2.0e5, 2.0e4),)
+
+    def pad_force(self, t: float, s: dict[str, Any]) -> FloatArray:
+        n = self.ctx.normal
+        loaded = (np.asarray(s["pad_force"], dtype=float) @ n) > 0.0
+        mag = self.p("k_E")[:, None] * np.asarray(s["alpha_e"], dtype=float) / 0.45 * loaded
+        return mag[..., None] * n
+
+
+class PadFrictionOffset(Term):
+    """A footpad friction coefficient different from Table 1: Eq. (2) gains d_mu * F_n.
+
+        dF_t = -d_mu * F_n * v_t / sqrt(|v_t|^2 + v0^2),   v0 = 0.01 m/s,
+    v_t the tangential pad velocity (m/s), F_n = max(F . n, 0) (N); d_mu may be negative.
+    """
+
+    name = "pad_friction"
+    params = (Param("d_mu", "1", -0.35, 0.6, 0.1),)
+
+    def pad_force(self, t: float, s: dict[str, Any]) -> FloatArray:
+        n = self.ctx.normal
+        F = np.asarray(s["pad_force"], dtype=float)
+        v = np.asarray(s["pad_vel"], dtype=float)
+        v_t = v - (v @ n)[..., None] * n
+        fn = np.maximum(F @ n, 0.0)
+        unit = v_t / np.sqrt((v_t * v_t).sum(-1, keepdims=True) + 1e-4)
+        return -(self.p("d_mu")[:, None] * fn)[..., None] * unit
+
+
+class SoilStiffnessScale(Term):
+    """Soil stiffer or softer than Table 1: the normal contact force scales by (1 + s_K).
+
+        dF = s_K * max(F . n, 0) * n       (Eq. 2: K -> (1 + s_K) K, C_n likewise), s_K in [-0.5, 1].
+    """
+
+    name = "soil_stiffness"
+    params = (Param("s_K", "1", -0.5, 1.0, 0.2),)
+
+    def pad_force(self, t: float, s: dict[str, Any]) -> FloatArray:
+        n = self.ctx.normal
+        fn = np.maximum(np.asarray(s["pad_force"], dtype=float) @ n, 0.0)
+        return (self.p("s_K")[:, None] * fn)[..., None] * n
+
+
+class MassError(Term):
+    """A main-body mass different from Table 3 by dm (kg): its weight and its inertia.
+
+        dF_W = dm * (g_vec - a_W) = -dm * f_W,
+    g_vec = (0, 0, -g), a_W the CoM acceleration, f_W = a_W - g_vec the specific force (world, m/s^2).
+    """
+
+    name = "mass_error"
+    params = (Param("dm", "kg", -150.0, 150.0, 30.0),)
+
+    def body_wrench(self, t: float, s: dict[str, Any]) -> tuple[FloatArray, FloatArray]:
+        F = -self.p("dm")[:, None] * np.asarray(s["accel"], dtype=float)
+        return F, np.zeros_like(F)
+
+
+BUILTIN_CANDIDATES: tuple[type[Term], ...] = (
+    StrutFriction, SoilNoRebound, PropellantSlosh, ThrustTailoff, ComOffset, ThrusterMisalignment,
+    BufferRodSpringback, PadFrictionOffset, SoilStiffnessScale, MassError,
+)
+
+
+def candidate_library(extra: list[str] | None = None, *, entry_points: bool = True) -> dict[str, type[Term]]:
+    """Name -> candidate class: the built-ins, installed entry points, then dotted paths ``extra``."""
+    lib: dict[str, type[Term]] = {c.name: c for c in BUILTIN_CANDIDATES}
+    if entry_points:
+        lib.update(entry_point_terms(CANDIDATE_GROUP))
+    for spec in extra or []:
+        cls = load_term(spec)
+        lib[cls.name] = cls
+    if not lib:
+        raise DiagnoseError("the candidate library is empty")
+    return lib

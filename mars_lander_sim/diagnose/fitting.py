@@ -1,0 +1,415 @@
+"""The diagnosis: align, locate, fit candidate terms by re-simulation, rank them, decide.
+
+``Diagnoser(settings).fit(recording)`` (scikit-learn style: settings in ``__init__``, ``fit``
+returns self, fitted attributes end with ``_``, ``report()`` reads them).
+
+Fitting a candidate = bounded least squares of the normalised residuals
+``z = (recording - prediction(theta)) / sigma`` over every fitted signal from 10 ms before
+touchdown to the end, by re-simulation. All candidates' grid points run as one batch (every
+term is vectorised over samples); the best ``top_k`` are refined together by a
+Levenberg-Marquardt iteration whose finite-difference Jacobians are again one batch per
+iteration. Ranking: BIC = chi^2 + k ln(n) (n residuals, k parameters). A candidate *explains*
+the mismatch when its chi^2 excess over n is at most ``explain_ratio`` of the nominal model's
+and no signal still mismatches above ``residual_threshold`` x the location threshold.
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mars_lander_sim.conditions import LandingConditions
+from mars_lander_sim.diagnose import align as al
+from mars_lander_sim.diagnose.candidates import candidate_library
+from mars_lander_sim.diagnose.locate import SignalMismatch, legs_involved, locate, mismatch_window
+from mars_lander_sim.diagnose.plugins import Term, load_term
+from mars_lander_sim.diagnose.recording import Recording, read_bag
+from mars_lander_sim.diagnose.simchannels import SimRun, predicted_signals, rig_config, run_terms
+from mars_lander_sim.errors import DiagnoseError
+
+FloatArray = NDArray[np.float64]
+
+
+def _grid(cls: type[Term], n1: int) -> list[FloatArray]:
+    """Grid points of a candidate: n1 values per parameter (k = 1) or a 3^k design (k >= 2), null excluded."""
+    axes = []
+    for p in cls.params:
+        vals = np.linspace(p.lo, p.hi, n1 if len(cls.params) == 1 else 3)
+        axes.append(vals)
+    pts = np.array(np.meshgrid(*axes, indexing="ij")).reshape(len(cls.params), -1).T
+    null = np.array([p.null for p in cls.params])
+    keep = [x for x in pts if not np.allclose(x, null)]
+    return keep
+
+
+class Diagnoser:
+    """Sim-versus-real diagnosis of one touchdown recording.
+
+    Args:
+        cfg: LanderConfig (default: config/lander.yaml).
+        candidates: names of library candidates to test (default: all), or dotted paths.
+        extra_candidates: dotted paths ``pkg.module:Class`` of user candidate terms.
+        conditions: LandingConditions fields overriding the bag's (user units).
+        dt: physics step of the diagnosis, s.  output_dt: its output step, s.
+        threshold: window score above which a signal mismatches.  window_s: window, s.
+        grid: grid points per parameter for one-parameter candidates.
+        top_k: candidates refined after the grid.  max_iter: refinement iterations.
+        explain_ratio: chi^2 excess left by a candidate, relative to nominal, to count as explained.
+        residual_threshold: factor on ``threshold`` for what may remain after the fit.
+    """
+
+    def __init__(self, cfg: Any = None, candidates: list[str] | None = None,
+                 extra_candidates: list[str] | None = None, conditions: dict[str, float] | None = None,
+                 dt: float = 1e-4, output_dt: float = 5e-4, threshold: float = 6.0, window_s: float = 0.02,
+                 grid: int = 5, top_k: int = 3, max_iter: int = 5, explain_ratio: float = 0.25,
+                 residual_threshold: float = 2.0) -> None:
+        self.cfg = cfg
+        self.candidates = candidates
+        self.extra_candidates = extra_candidates
+        self.conditions = conditions
+        self.dt = dt
+        self.output_dt = output_dt
+        self.threshold = threshold
+        self.window_s = window_s
+        self.grid = grid
+        self.top_k = top_k
+        self.max_iter = max_iter
+        self.explain_ratio = explain_ratio
+        self.residual_threshold = residual_threshold
+
+    # ------------------------------------------------------------------ set-up
+    def _library(self) -> dict[str, type[Term]]:
+        lib = candidate_library(self.extra_candidates)
+        if self.candidates is None:
+            return lib
+        out = {}
+        for name in self.candidates:
+            if ":" in name:
+                cls = load_term(name)
+                out[cls.name] = cls
+            elif name in lib:
+                out[name] = lib[name]
+            else:
+                raise DiagnoseError(f"unknown candidate {name!r} (library: {', '.join(sorted(lib))})")
+        return out
+
+    def _check_lander(self, rec: Recording, cfg: Any) -> None:
+        lander = rec.setup.get("lander")
+        if not isinstance(lander, dict):
+            return
+        for key, have, unit in (("main_body_kg", cfg.mass.main_body, "kg"),
+                                ("footpad_spacing_m", cfg.geometry.footpad_spacing, "m")):
+            if key in lander and abs(float(lander[key]) - have) > 0.01 * abs(have):
+                raise DiagnoseError(
+                    f"{rec.source or 'recording'} is of a different lander: its setup says {key} = "
+                    f"{float(lander[key]):g} {unit}, the config has {have:g} {unit}; pass that lander's --config")
+
+    # ------------------------------------------------------------------ simulation helpers
+    def _run(self, terms: list[tuple[type[Term], FloatArray]], n: int) -> SimRun:
+        return run_terms(self.cfg_run_, self.cond_, self.plane_, terms, n)
+
+    def _pred(self, run: SimRun, k: int) -> dict[str, tuple[FloatArray, FloatArray]]:
+        """Predicted signals of sample k, step-corrected: + (fine-step - coarse-step nominal)."""
+        pred = predicted_signals(run, k, self.recording_.profile, self.plane_, self.pre_s_)
+        corr = getattr(self, "correction_", None)
+        if corr:
+            pred = {n: (t, v + corr[n]) if n in corr and corr[n].shape == v.shape else (t, v)
+                    for n, (t, v) in pred.items()}
+        return pred
+
+    def _step_uncertainty(self) -> None:
+        """The model's own numerical uncertainty, from a step-halving check of the nominal model.
+
+        delta(t) = pred(dt/2) - pred(dt) is added to every prediction (defect correction) and
+        sigma_m(t) = max over +-5 ms of |delta| is the uncertainty left (for a first-order
+        scheme the error of the dt/2 solution is about |delta|).
+        """
+        self.correction_ = {}
+        coarse = self._pred(self._run([], 1), 0)
+        cfg_c = self.cfg_run_
+        self.cfg_run_ = cfg_c.with_updates(**{"sim.dt": self.dt / 2})
+        fine = self._pred(self._run([], 1), 0)
+        self.cfg_run_ = cfg_c
+        self.correction_ = {n: fine[n][1] - coarse[n][1] for n in coarse if fine[n][1].shape == coarse[n][1].shape}
+        self.sigma_model_grid_ = {}
+        for n, d in self.correction_.items():
+            t = coarse[n][0]
+            half = max(1, int(round(0.005 / float(t[1] - t[0]))))
+            a = np.abs(d)
+            pad = np.pad(a, ((half, half), (0, 0)), mode="edge")
+            mx = np.max(np.lib.stride_tricks.sliding_window_view(pad, 2 * half + 1, axis=0), axis=-1)
+            self.sigma_model_grid_[n] = (t, mx)
+
+    def _sigma_model_at(self, rec: Recording) -> dict[str, FloatArray]:
+        out = {}
+        for n, (t, m) in getattr(self, "sigma_model_grid_", {}).items():
+            if n in rec.channels:
+                ts = rec.channels[n].t - self.alignment_.offset
+                out[n] = np.column_stack([np.interp(ts, t, m[:, j]) for j in range(m.shape[1])])
+        return out
+
+    def _zvec(self, pred: dict[str, tuple[FloatArray, FloatArray]], rec: Recording | None = None) -> FloatArray:
+        rec = rec or self.recording_
+        res = al.residuals(rec, pred, self.alignment_.offset, self.alignment_.t_touch_rec)
+        sm = self.sigma_model_ if rec is self.recording_ else self._sigma_model_at(rec)
+        parts = []
+        for name in sorted(res):
+            w = rec.channels[name].t >= self.alignment_.t_touch_rec - 0.01
+            sd = np.sqrt(self.alignment_.sigma[name] ** 2 + (sm[name][w] ** 2 if name in sm else 0.0))
+            z = res[name][w] / sd
+            parts.append(np.nan_to_num(z, nan=0.0).ravel())
+        return np.concatenate(parts)
+
+    def _batch_z(self, rows: list[tuple[str, FloatArray]]) -> list[FloatArray]:
+        """Normalised residual vectors for rows (candidate name, theta), all in one simulation."""
+        n = len(rows)
+        terms = []
+        for name in sorted({r[0] for r in rows}):
+            cls = self.library_[name]
+            th = np.tile([p.null for p in cls.params], (n, 1)).astype(float)
+            for i, (nm, theta) in enumerate(rows):
+                if nm == name:
+                    th[i] = theta
+            terms.append((cls, th))
+        run = self._run(terms, n)
+        return [self._zvec(self._pred(run, i)) for i in range(n)]
+
+    # ------------------------------------------------------------------ fit
+    def fit(self, recording: Recording | str | Path) -> Diagnoser:
+        """Diagnose one recording (a Recording or a bag path); returns self."""
+        from mars_lander_sim.config import load_lander_config
+
+        rec = recording if isinstance(recording, Recording) else read_bag(recording)
+        self.recording_ = rec
+        cfg = self.cfg if self.cfg is not None else load_lander_config()
+        self._check_lander(rec, cfg)
+        self.library_ = self._library()
+        self.plane_ = rec.plane()
+        self.pre_s_ = rec.profile.pre_s + 0.05
+        planned = dict(rec.setup.get("planned_conditions", {}) or {})
+        planned.update(self.conditions or {})
+        terr = rec.setup.get("terrain", {}) or {}
+        planned["alpha_s_deg"] = float(terr.get("alpha_s_deg", 0.0))
+        planned["beta_s_deg"] = float(terr.get("beta_s_deg", 0.0))
+        if "v_x" not in planned:
+            raise DiagnoseError("no touchdown conditions: the bag's setup has none; pass --conditions")
+        # rough touchdown on the recording to size the simulation
+        det = next(n for n in al.DETECT_ORDER if n in rec.channels)
+        d = rec.channels[det]
+        sig = rec.signals(det)
+        n_head = max(10, len(d.t) // 5)
+        s0 = None if det == "touchdown" else float(al.noise_floor(
+            (al._detect_signal(det, sig)[:n_head, None] if det != "pose" else sig[:n_head, 2:3]))[0])
+        t_td = al.detect_touchdown(det, d.t, sig, s0, d.t[0] + 0.8 * (d.t[-1] - d.t[0]))
+        t_last = max(float(c.t[-1]) for c in rec.channels.values())
+        t_end = math.ceil((t_last - t_td + 0.03) / 0.01) * 0.01
+        self.cfg_run_ = rig_config(cfg, rec.setup, self.dt, self.output_dt, t_end)
+        self.cond_ = LandingConditions(**planned)
+        run = self._run([], 1)
+        self.alignment_ = al.align(rec, self._pred(run, 0))
+        if self.conditions is None and "pose" in rec.channels:
+            est = al.estimate_conditions(rec, self.alignment_.offset, self.alignment_.t_touch_rec, planned,
+                                         float(self.cfg_run_.planet.gravity))
+            self.cond_ = LandingConditions(**est)
+        self._step_uncertainty()
+        run = self._run([], 1)
+        self.alignment_ = al.align(rec, self._pred(run, 0))
+        self.sigma_model_ = self._sigma_model_at(rec)
+        self.conditions_ = {k: float(getattr(self.cond_, k)) for k in planned}
+        self.nominal_pred_ = self._pred(run, 0)
+        self.residuals_before_ = al.residuals(rec, self.nominal_pred_, self.alignment_.offset, self.alignment_.t_touch_rec)
+        self.mismatches_ = self._locate(self.residuals_before_)
+        self.window_ = mismatch_window(self.mismatches_)
+        self.onset_ = None if self.window_ is None else self.window_[0]
+        z0 = self._zvec(self.nominal_pred_)
+        self.n_resid_ = int(z0.size)
+        self.chi2_nominal_ = float(z0 @ z0)
+        self.ranking_: list[dict[str, Any]] = []
+        self.best_: dict[str, Any] | None = None
+        self.residuals_after_: dict[str, FloatArray] | None = None
+        self.sparse_: dict[str, Any] | None = None
+        if not self.mismatches_:
+            self.verdict_ = "none"
+            return self
+        self._fit_candidates()
+        self._decide()
+        return self
+
+    def _locate(self, res: dict[str, FloatArray]) -> list[SignalMismatch]:
+        rec = self.recording_
+        return locate(res, {n: rec.channels[n].t for n in res}, self.alignment_.sigma,
+                      {n: rec.profile.channels[n].signals for n in res}, threshold=self.threshold,
+                      window_s=self.window_s, t_from=self.alignment_.t_touch_rec - 0.02,
+                      sigma_model=self.sigma_model_)
+
+    def _fit_candidates(self) -> None:
+        rows: list[tuple[str, FloatArray]] = []
+        for name, cls in self.library_.items():
+            rows += [(name, x) for x in _grid(cls, self.grid)]
+        zs = self._batch_z(rows)
+        chi = np.array([float(z @ z) for z in zs])
+        best_pt: dict[str, tuple[float, FloatArray]] = {}
+        for (name, x), c in zip(rows, chi):
+            if name not in best_pt or c < best_pt[name][0]:
+                best_pt[name] = (c, x)
+        order = sorted(best_pt, key=lambda k: best_pt[k][0])
+        state = {name: {"theta": best_pt[name][1].copy(), "chi2": best_pt[name][0], "lam": 1e-2,
+                        "J": None, "z": None, "trial": best_pt[name][1].copy()}
+                 for name in order[: self.top_k]}
+        for _ in range(self.max_iter + 1):
+            rows = []
+            for name, st in state.items():
+                cls = self.library_[name]
+                h = np.array([0.02 * (p.hi - p.lo) for p in cls.params])
+                base = st["trial"]
+                rows.append((name, base))
+                for j in range(len(h)):
+                    x = base.copy()
+                    hj = h[j] if base[j] + h[j] <= cls.params[j].hi else -h[j]
+                    x[j] += hj
+                    rows.append((name, x))
+            zs = self._batch_z(rows)
+            i = 0
+            for name, st in state.items():
+                cls = self.library_[name]
+                k = len(cls.params)
+                z = zs[i]
+                zf = zs[i + 1: i + 1 + k]
+                x_try = rows[i][1]
+                J = np.column_stack([(zf[j] - z) / (rows[i + 1 + j][1][j] - x_try[j]) for j in range(k)])
+                i += 1 + k
+                c = float(z @ z)
+                if st["J"] is None or c <= st["chi2"]:
+                    st.update(theta=x_try.copy(), chi2=c, J=J, z=z, lam=st["lam"] / 3.0)
+                else:
+                    st["lam"] *= 4.0
+                Jb, zb = st["J"], st["z"]
+                A = Jb.T @ Jb
+                g = Jb.T @ zb
+                step = -np.linalg.solve(A + st["lam"] * np.diag(np.maximum(np.diag(A), 1e-12)), g)
+                lo = np.array([p.lo for p in cls.params])
+                hi = np.array([p.hi for p in cls.params])
+                st["trial"] = np.clip(st["theta"] + step, lo, hi)
+        n = self.n_resid_
+        for name in order:
+            cls = self.library_[name]
+            k = len(cls.params)
+            if name in state:
+                st = state[name]
+                theta, chi2, J = st["theta"], st["chi2"], st["J"]
+                s2 = max(chi2 / max(n - k, 1), 1.0)
+                try:
+                    cov = s2 * np.linalg.inv(J.T @ J)
+                    std = np.sqrt(np.maximum(np.diag(cov), 0.0))
+                except np.linalg.LinAlgError:
+                    std = np.full(k, np.nan)
+            else:
+                chi2, theta = best_pt[name]
+                std = np.full(k, np.nan)
+            self.ranking_.append({
+                "name": name, "refined": name in state, "chi2": float(chi2), "k": k,
+                "bic": float(chi2 + k * math.log(n)), "aic": float(chi2 + 2 * k),
+                "params": {p.name: float(v) for p, v in zip(cls.params, theta)},
+                "param_std": {p.name: float(s) for p, s in zip(cls.params, std)},
+                "units": {p.name: p.unit for p in cls.params},
+                "equation": (cls.__doc__ or "").strip(),
+            })
+        self.ranking_.sort(key=lambda r: r["bic"])
+
+    def _decide(self) -> None:
+        best = self.ranking_[0]
+        cls = self.library_[best["name"]]
+        theta = np.array([best["params"][p.name] for p in cls.params])
+        run = self._run([(cls, theta[None, :])], 1)
+        pred = self._pred(run, 0)
+        self.best_pred_ = pred
+        self.residuals_after_ = al.residuals(self.recording_, pred, self.alignment_.offset, self.alignment_.t_touch_rec)
+        left = self._locate(self.residuals_after_)
+        n = self.n_resid_
+        excess0 = max(self.chi2_nominal_ - n, 1e-9)
+        ratio = (best["chi2"] - n) / excess0
+        worst_left = max((m.peak_score for m in left), default=0.0)
+        self.explained_ratio_ = float(ratio)
+        self.remaining_mismatches_ = left
+        ok = ratio <= self.explain_ratio and worst_left <= self.residual_threshold * self.threshold
+        self.best_ = best
+        self.verdict_ = "named" if ok else "unexplained"
+        if not ok:
+            from mars_lander_sim.diagnose.sparse import propose_term
+            self.sparse_ = propose_term(self)
+
+    # ------------------------------------------------------------------ outputs
+    def rms_table(self) -> list[dict[str, Any]]:
+        """Per signal: RMS residual (signal units) before and after, over the mismatch window."""
+        rows = []
+        if self.window_ is None:
+            t0, t1 = self.alignment_.t_touch_rec, np.inf
+        else:
+            t0, t1 = self.window_
+        for name, r in self.residuals_before_.items():
+            t = self.recording_.channels[name].t
+            w = (t >= t0) & (t <= t1)
+            ra = None if self.residuals_after_ is None else self.residuals_after_[name]
+            for j, sname in enumerate(self.recording_.profile.channels[name].signals):
+                before = float(np.sqrt(np.nanmean(r[w, j] ** 2))) if w.any() else float("nan")
+                after = None if ra is None or not w.any() else float(np.sqrt(np.nanmean(ra[w, j] ** 2)))
+                flagged = any(m.channel == name and m.signal == sname for m in self.mismatches_)
+                rows.append({"channel": name, "signal": sname, "unit": self.recording_.profile.channels[name].units[j],
+                             "noise": float(self.alignment_.sigma[name][j]), "rms_before": before,
+                             "rms_after": after, "mismatch": flagged})
+        return rows
+
+    def residual_reduction(self) -> float | None:
+        """Median over the mismatching signals of 1 - RMS_after / RMS_before (None if not fitted)."""
+        if self.residuals_after_ is None:
+            return None
+        red = [1 - r["rms_after"] / r["rms_before"] for r in self.rms_table() if r["mismatch"] and r["rms_before"] > 0]
+        return float(np.median(red)) if red else None
+
+    def check(self, recording: Recording | str | Path) -> dict[str, Any]:
+        """Fit on one recording, check on another of the same rig: the fitted term's residual there."""
+        if self.best_ is None:
+            raise DiagnoseError("nothing to check: the fit named no candidate (verdict none)")
+        other = Diagnoser(cfg=self.cfg, candidates=[self.best_["name"]], extra_candidates=self.extra_candidates,
+                          conditions=self.conditions, dt=self.dt, output_dt=self.output_dt,
+                          threshold=self.threshold, window_s=self.window_s)
+        rec = recording if isinstance(recording, Recording) else read_bag(recording)
+        other.fit(rec)
+        cls = self.library_[self.best_["name"]]
+        theta = np.array([self.best_["params"][p.name] for p in cls.params])
+        run = other._run([(cls, theta[None, :])], 1)
+        z_fixed = other._zvec(other._pred(run, 0))
+        return {"recording": rec.source, "candidate": self.best_["name"], "params": self.best_["params"],
+                "chi2_nominal": other.chi2_nominal_, "chi2_with_term": float(z_fixed @ z_fixed),
+                "n": other.n_resid_, "mismatch_nominal": [m.signal for m in other.mismatches_],
+                "improvement": 1.0 - (float(z_fixed @ z_fixed) - other.n_resid_) / max(other.chi2_nominal_ - other.n_resid_, 1e-9)}
+
+    def to_dict(self) -> dict[str, Any]:
+        """The machine-readable verdict (``diagnose --json``)."""
+        t_td = self.alignment_.t_touch_rec
+        out: dict[str, Any] = {
+            "recording": self.recording_.source, "profile": self.recording_.profile.name,
+            "verdict": self.verdict_ if self.verdict_ != "named" else self.best_["name"],  # type: ignore[index]
+            "named": self.best_["name"] if self.verdict_ == "named" else None,  # type: ignore[index]
+            "alignment": al.summary(self.alignment_), "conditions": self.conditions_,
+            "onset_s": self.onset_, "onset_after_touchdown_s": None if self.onset_ is None else self.onset_ - t_td,
+            "window_s": self.window_, "legs": legs_involved(self.mismatches_),
+            "mismatches": [m.as_dict(t_td) for m in self.mismatches_],
+            "chi2_nominal": self.chi2_nominal_, "n_residuals": self.n_resid_,
+            "ranking": [{k: v for k, v in r.items() if k != "equation"} for r in self.ranking_],
+            "residuals": self.rms_table(), "residual_reduction": self.residual_reduction(),
+            "sparse_proposal": self.sparse_,
+        }
+        if self.best_ is not None:
+            out["params"] = self.best_["params"]
+            out["param_std"] = self.best_["param_std"]
+            out["explained_ratio"] = self.explained_ratio_
+        return out
+
+    def report(self) -> str:
+        """A readable report (words and a table)."""
+        from mars_lander_sim.diagnose.report import text_report
+        return text_report(self)

@@ -1,0 +1,153 @@
+"""Reports of a diagnosis: words, a table, a plot, and the improved model as YAML.
+
+The improved model is two files: ``improved_lander.yaml`` (the lander config, loadable by
+``load_lander_config`` and therefore by ``mars-lander simulate/campaign --config``) and
+``model_extensions.yaml`` (the fitted term as ``{plugin: pkg.module:Class, params: {...}}``),
+which :func:`load_extensions` turns into extension objects for ``simulate(..., extensions=...)``.
+"""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from mars_lander_sim.diagnose.plugins import SimContext
+from mars_lander_sim.errors import DiagnoseError
+
+
+def _fmt(v: float | None, unit: str = "") -> str:
+    if v is None or (isinstance(v, float) and not np.isfinite(v)):
+        return "-"
+    return f"{v:.4g}{(' ' + unit) if unit else ''}"
+
+
+def text_report(d: Any) -> str:
+    """The report of a fitted Diagnoser in words and a table."""
+    t_td = d.alignment_.t_touch_rec
+    lines = [f"Recording {d.recording_.source or '(in memory)'} (profile {d.recording_.profile.name}, "
+             f"channels: {', '.join(sorted(d.recording_.channels))})",
+             f"Touchdown at {t_td:.4f} s on the recording clock (detected on {d.alignment_.detect_channel}); "
+             f"clock offset recording - simulation = {d.alignment_.offset:.4f} s."]
+    if d.verdict_ == "none":
+        lines.append("No mismatch above the noise floor: the nominal model explains this recording.")
+    else:
+        w0, w1 = d.window_
+        chans = sorted({m.channel for m in d.mismatches_})
+        legs = sorted({m.leg for m in d.mismatches_ if m.leg is not None})
+        lines.append(
+            f"Mismatch from {w0 - t_td:+.3f} s to {w1 - t_td:+.3f} s after touchdown in {', '.join(chans)}"
+            + (f" (legs {', '.join(map(str, legs))})" if legs else "")
+            + f"; strongest: {max(d.mismatches_, key=lambda m: m.peak_score).signal} at "
+            f"{max(m.peak_score for m in d.mismatches_):.1f} x its noise-and-model floor.")
+        if d.verdict_ == "named":
+            b = d.best_
+            ps = ", ".join(f"{k} = {_fmt(v, b['units'][k])} +- {_fmt(b['param_std'][k])}" for k, v in b["params"].items())
+            lines.append(f"Missing physics: {b['name']} ({ps}). It removes {100 * (1 - d.explained_ratio_):.0f} % "
+                         f"of the excess chi^2 (BIC {b['bic']:.1f} vs nominal {d.chi2_nominal_:.1f}).")
+            lines.append("Equation: " + " ".join(b["equation"].split()))
+        else:
+            lines.append("No candidate of the library explains it (best: "
+                         f"{d.ranking_[0]['name']}, leaves {100 * max(d.explained_ratio_, 0):.0f} % of the excess).")
+            sp = d.sparse_ or {}
+            for term in sp.get("terms", []):
+                lines.append(f"  proposed from the residual: {term['equation']}  (R^2 = {term['r2']:.2f}, "
+                             f"rms {term['rms_force_N']:.1f} N)")
+            if sp.get("status") != "proposed":
+                lines.append(f"  no term proposed: {sp.get('status')}")
+        lines.append("")
+        lines.append(f"{'candidate':24s} {'k':>2s} {'chi2':>12s} {'BIC':>12s}  parameters")
+        for r in d.ranking_:
+            ps = ", ".join(f"{k}={_fmt(v)}" for k, v in r["params"].items())
+            lines.append(f"{r['name']:24s} {r['k']:2d} {r['chi2']:12.1f} {r['bic']:12.1f}  {ps}")
+    lines.append("")
+    lines.append(f"{'channel':8s} {'signal':12s} {'noise':>10s} {'rms before':>11s} {'rms after':>10s}  unit")
+    for r in d.rms_table():
+        mark = " *" if r["mismatch"] else ""
+        lines.append(f"{r['channel']:8s} {r['signal']:12s} {_fmt(r['noise']):>10s} {_fmt(r['rms_before']):>11s} "
+                     f"{_fmt(r['rms_after']):>10s}  {r['unit']}{mark}")
+    lines.append("(* = mismatching signal; rms over the mismatch window)")
+    return "\n".join(lines)
+
+
+def plot(d: Any, path: str | Path) -> Path:
+    """Residual before/after per channel, normalised by the noise floor, mismatch window shaded."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = sorted(d.residuals_before_)
+    fig, axes = plt.subplots(len(names), 1, figsize=(9, 2.6 * len(names)), sharex=True, squeeze=False)
+    t_td = d.alignment_.t_touch_rec
+    for ax, name in zip(axes[:, 0], names):
+        t = d.recording_.channels[name].t - t_td
+        sig = d.alignment_.sigma[name]
+        for j, s in enumerate(d.recording_.profile.channels[name].signals):
+            ax.plot(t, d.residuals_before_[name][:, j] / sig[j], lw=0.7, label=f"{s} before")
+            if d.residuals_after_ is not None:
+                ax.plot(t, d.residuals_after_[name][:, j] / sig[j], lw=0.7, ls="--", label=f"{s} after")
+        if d.window_ is not None:
+            ax.axvspan(d.window_[0] - t_td, d.window_[1] - t_td, color="0.9", zorder=0)
+        ax.set_ylabel(f"{name}\nresidual / noise")
+        ax.legend(fontsize=6, ncol=4, loc="upper right")
+    axes[-1, 0].set_xlabel("time after touchdown, s")
+    title = d.verdict_ if d.verdict_ != "named" else f"named: {d.best_['name']}"
+    fig.suptitle(f"{Path(d.recording_.source).name}: {title}")
+    fig.tight_layout()
+    p = Path(path)
+    fig.savefig(p, dpi=110)
+    plt.close(fig)
+    return p
+
+
+def write_outputs(d: Any, out_dir: str | Path, source: str | Path | None = None) -> dict[str, str]:
+    """Write report.txt, verdict.json, residuals.png and, when a term is named, the improved model.
+
+    Refuses to write into the input bag's directory.
+    """
+    from mars_lander_sim.config import dump_lander_config
+
+    out = Path(out_dir)
+    if source is not None:
+        src = Path(source).resolve()
+        if out.resolve() == src or src in out.resolve().parents:
+            raise DiagnoseError(f"--out {out} is inside the input bag {source}; the tool never writes into its input")
+    out.mkdir(parents=True, exist_ok=True)
+    files = {"report": out / "report.txt", "json": out / "verdict.json", "plot": out / "residuals.png"}
+    files["report"].write_text(d.report() + "\n")
+    files["json"].write_text(json.dumps(d.to_dict(), indent=1, default=float) + "\n")
+    plot(d, files["plot"])
+    if d.verdict_ == "named":
+        cls = d.library_[d.best_["name"]]
+        cfg = d.cfg_run_
+        if hasattr(cls, "config_update"):
+            theta = np.array([d.best_["params"][p.name] for p in cls.params])
+            cfg = cls.config_update(cfg, theta)
+        files["lander"] = dump_lander_config(cfg, out / "improved_lander.yaml")
+        ext = {"format_version": 1, "extensions": [] if hasattr(cls, "config_update") else [
+            {"plugin": f"{cls.__module__}:{cls.__qualname__}", "name": cls.name, "params": d.best_["params"],
+             "param_std": d.best_["param_std"]}]}
+        files["extensions"] = out / "model_extensions.yaml"
+        files["extensions"].write_text(yaml.safe_dump(ext, sort_keys=False))
+    return {k: str(v) for k, v in files.items()}
+
+
+def load_extensions(path: str | Path, cfg: Any, n_samples: int, plane: tuple[float, float] = (0.0, 0.0)) -> list[Any]:
+    """Extension objects (for ``simulate(..., extensions=...)``) from a model_extensions.yaml."""
+    from mars_lander_sim.diagnose.plugins import load_term
+    from mars_lander_sim.diagnose.recording import plane_normal
+
+    try:
+        data = yaml.safe_load(Path(path).read_text())
+    except (OSError, yaml.YAMLError) as err:
+        raise DiagnoseError(f"cannot read model extensions {path}: {err}") from err
+    ctx = SimContext(g=float(cfg.planet.gravity), mass=float(cfg.mass.main_body), normal=plane_normal(*plane),
+                     n_samples=n_samples, cfg=cfg)
+    out = []
+    for item in (data or {}).get("extensions", []):
+        cls = load_term(item["plugin"])
+        theta = np.tile([float(item["params"][p.name]) for p in cls.params], (n_samples, 1))
+        out.append(cls(theta, ctx))
+    return out
