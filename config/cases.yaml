@@ -24,10 +24,13 @@ cases:
                  theta_y_deg: -6.0, theta_z_deg: 6.0}
     thrusters: false
   near-tip:
-    description: "Downhill touchdown near the overturning boundary (thruster effect)"
-    conditions: {alpha_s_deg: 14.0, beta_s_deg: 45.0, v_h: 1.5, beta_v_deg: 45.0, v_x: 2.5,
-                 theta_y_deg: -3.0, theta_z_deg: 3.0, omega_y_dps: -3.0, omega_z_dps: 3.0}
+    description: "Downhill touchdown on a 20 deg slope near the overturning boundary (thruster effect)"
+    conditions: {alpha_s_deg: 20.0, beta_s_deg: 0.0, v_h: 1.75, beta_v_deg: 0.0, v_x: 2.5}
     thrusters: true
+  tip-over:
+    description: "Downhill touchdown on a 20 deg slope that overturns without thrusters"
+    conditions: {alpha_s_deg: 20.0, beta_s_deg: 0.0, v_h: 2.0, beta_v_deg: 0.0, v_x: 2.5}
+    thrusters: false
   slow:
     description: "Slow vertical touchdown on level ground: crushes nothing"
     conditions: {v_x: 0.3}

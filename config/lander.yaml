@@ -64,7 +64,9 @@ criteria:                        # Section 6.1
   psi_deg: 20.0                  # < this
   tipped_deg: 60.0               # a body tilt beyond this ends the sample as overturned
 sim:
-  dt: 1.0e-4                     # s, physics step
+  dt: 1.0e-4                     # s, physics step after the impact
+  dt_impact: 5.0e-5              # s, physics step from t = 0 to impact_window after first contact
+  impact_window: 1.0             # s
   control_period: 0.01           # s, GNC rate 100 Hz (a whole number of steps)
   output_dt: 0.001               # s, the paper's output step
   t_end: 10.0                    # s (Section 3.6)

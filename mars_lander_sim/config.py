@@ -159,7 +159,9 @@ class Criteria(_Frozen):
 
 
 class Sim(_Frozen):
-    dt: float = Field(gt=1e-7, le=1e-2, description="s")
+    dt: float = Field(gt=1e-7, le=1e-2, description="s, physics step after the impact")
+    dt_impact: float = Field(gt=1e-7, le=1e-2, description="s, physics step during the impact")
+    impact_window: float = Field(ge=0.0, le=600.0, description="s after first contact on dt_impact")
     control_period: float = Field(gt=0.0, le=1.0, description="s")
     output_dt: float = Field(gt=0.0, le=1.0, description="s")
     t_end: float = Field(gt=0.0, le=600.0, description="s")
@@ -170,10 +172,10 @@ class Sim(_Frozen):
 
     @model_validator(mode="after")
     def _whole_steps(self) -> "Sim":
-        for name in ("control_period", "output_dt"):
-            ratio = getattr(self, name) / self.dt
+        for step in ("dt", "dt_impact"):
+            ratio = self.output_dt / getattr(self, step)
             if abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 1:
-                raise ValueError(f"sim.{name} must be a whole number of physics steps dt={self.dt}")
+                raise ValueError(f"sim.output_dt must be a whole number of physics steps sim.{step}={getattr(self, step)}")
         ratio = self.control_period / self.output_dt
         if abs(ratio - round(ratio)) > 1e-6:
             raise ValueError("sim.control_period must be a whole number of output steps")

@@ -45,6 +45,8 @@ def _params(cfg: LanderConfig, geo: LanderGeometry, thrusters_on: bool) -> Float
     par = np.zeros(K.N_PAR)
     c = cfg.contact
     par[K.P_DT] = cfg.sim.dt
+    par[K.P_DT_FINE] = cfg.sim.dt_impact
+    par[K.P_FINE_WIN] = cfg.sim.impact_window
     par[K.P_G] = cfg.planet.gravity
     par[K.P_MB] = geo.m_body
     par[K.P_MP] = geo.m_pad
@@ -108,13 +110,13 @@ class Stepper:
         self.sites = sites
         s = cfg.sim
         self.dt = s.dt
-        self.n_ctrl = int(round(s.control_period / s.dt))
-        self.rec_every = int(round(s.output_dt / s.dt))
+        self.out_dt = s.output_dt
+        self.n_ctrl = int(round(s.control_period / s.output_dt))  # output intervals per control period
         self.t_end = float(t_end if t_end is not None else s.t_end)
         n_periods = int(math.ceil(self.t_end / s.control_period - 1e-9))
         self.n_periods = n_periods
         self.t_end = n_periods * s.control_period
-        self.step_index = 0
+        self.interval = 0  # output intervals done
         self.par = _params(cfg, geo, thrusters_on)
 
         c = self.cond
@@ -146,7 +148,7 @@ class Stepper:
         self.energy0 = self.mechanical_energy()
         self.patch_refreshes = 0
         self._build_patches()
-        T = n_periods * (self.n_ctrl // self.rec_every) + 1
+        T = n_periods * self.n_ctrl + 1
         self.out = {
             "pos": np.zeros((N, T, 3)), "quat": np.zeros((N, T, 4)), "vel": np.zeros((N, T, 3)),
             "omega": np.zeros((N, T, 3)), "accel": np.zeros((N, T, 3)), "stroke": np.zeros((N, T, 4, 2)),
@@ -208,11 +210,11 @@ class Stepper:
     # ------------------------------------------------------------------ queries
     @property
     def t(self) -> float:
-        return self.step_index * self.dt
+        return self.interval * self.out_dt
 
     @property
     def done(self) -> bool:
-        return self.step_index >= self.n_periods * self.n_ctrl or bool(np.all(self.status != K.ST_RUNNING))
+        return self.interval >= self.n_periods * self.n_ctrl or bool(np.all(self.status != K.ST_RUNNING))
 
     def engine_off_time(self) -> FloatArray:
         return self.t_contact + self.par[K.P_DELAY] + self.par[K.P_TAIL]
@@ -256,26 +258,20 @@ class Stepper:
                 "pad_vel": self.pv.copy(), "t_contact": self.t_contact.copy(), "status": self.status.copy()}
 
     # ------------------------------------------------------------------ stepping
-    def _kernel(self, n_steps: int, thrusts: FloatArray) -> None:
+    def _kernel(self, n_int: int, thrusts: FloatArray) -> None:
         g = self.geo
         o = self.out
-        rec_every = self.rec_every
-        # record offset so that outputs fall on whole output instants
-        start = self.step_index
-        phase = start % rec_every
-        if phase:
-            raise PhysicsError("internal: kernel calls must start on an output instant")
         n_rec = K.advance(
-            n_steps, self.t, self.par, g.strut.y, g.rod_moment.y, g.rod_shift.y,
+            n_int, self.t, self.out_dt, self.par, g.strut.y, g.rod_moment.y, g.rod_shift.y,
             g.e_r, g.rod_pivot, g.sec_attach, g.primary_len0, g.sec_len0, g.disc_offsets, g.disc_weights,
             g.thruster_pos, g.thruster_dir, self.H, self.GX, self.GY, self.org, self.res,
             self.r, self.v, self.q, self.w, self.p, self.pv, self.al, self.ald, self.alp, self.dmax,
             self.t_contact, self.status, self.rest_clock, self.out_flag,
             thrusts, self.ext_F, self.ext_M, self.ext_pad, self.ext_strut, self.ext_engine, self.work,
-            rec_every, self.k_out, o["pos"], o["quat"], o["vel"], o["omega"], o["accel"], o["stroke"],
+            self.k_out, o["pos"], o["quat"], o["vel"], o["omega"], o["accel"], o["stroke"],
             o["alpha_e"], o["shift_e"], o["pad_pos"], o["pad_force"], o["engine"], o["thrust"], o["t_contact"])
         self.k_out += n_rec
-        self.step_index += n_steps
+        self.interval += n_int
         self._refresh_patches()
         if np.any(self.status == K.ST_DIVERGED):
             k = int(np.flatnonzero(self.status == K.ST_DIVERGED)[0])
@@ -298,9 +294,9 @@ class Stepper:
             self._kernel(self.n_ctrl, thr)
             return
         # with extensions: one output interval at a time, extension forces held over it
-        for _ in range(self.n_ctrl // self.rec_every):
+        for _ in range(self.n_ctrl):
             self._apply_extensions()
-            self._kernel(self.rec_every, thr)
+            self._kernel(1, thr)
 
     def _apply_extensions(self) -> None:
         self._zero_ext()
