@@ -36,6 +36,11 @@ command -v c++ >/dev/null 2>&1 || command -v g++ >/dev/null 2>&1 \
     || die "no C++ compiler (c++/g++) found: install one (Debian: apt-get install build-essential)"
 command -v cmake >/dev/null 2>&1 || die "no cmake found: install it (Debian: apt-get install cmake)"
 mkdir -p "$STAMPS" "$LOGS"
+# One setup at a time per tree (several `make test` may start together): wait for the other.
+if command -v flock >/dev/null 2>&1; then
+    exec 9>"$BUILD/.setup.lock"
+    flock -w 900 9 || die "another scripts/setup.sh has held $BUILD/.setup.lock for 15 min"
+fi
 
 # --- 1. the virtual environment -------------------------------------------------------------
 if [ ! -x "$VENV/bin/python" ]; then
@@ -67,6 +72,7 @@ else
         die "pip install of requirements.txt failed: ${line:-see $LOGS/pip.log}"
     fi
     stamp_set pip "$pip_hash"
+    say "wheels installed (${SECONDS} s so far)"
 fi
 
 # --- 3. CMake-path fix (ROS_ENV.md): the wheels' exported CMake files name the build host's
@@ -124,6 +130,7 @@ else
     for p in "${to_build[@]}"; do
         if [ "$p" = mars_lander_msgs ]; then stamp_set msgs "$msgs_hash"; else stamp_set pkg "$pkg_hash"; fi
     done
+    say "colcon build done (${SECONDS} s so far)"
 fi
 for p in mars_lander mars_lander_msgs; do
     [ -f "$INSTALL/$p/share/ament_index/resource_index/packages/$p" ] \
