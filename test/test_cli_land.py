@@ -1,0 +1,33 @@
+"""`mars-lander land`: named cases, JSON, plots, and one clear line for bad input."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from mars_lander_sim.cli.main import main
+
+
+def test_land_case_json(capsys, tmp_path):
+    png = tmp_path / "h.png"
+    assert main(["land", "--case", "slow", "--json", "--t-end", "2", "--plot", str(png)]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["stable"] is True and out["failure"] == "none"
+    assert set(out["observations"]) == {"l_min_m", "h_min_m", "alpha_e_max_deg", "d_s_max_m", "a_max_m_s2", "psi_deg"}
+    assert png.stat().st_size > 10_000
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["land", "--v-x", "nan"], "v_x is not finite"),
+    (["land", "--case", "table4-1", "--set", "mass.main_body=-5"], "mass.main_body"),
+    (["land", "--case", "table4-1", "--set", "buffer_rod.moment_kNm=[0,2,1,3,4,5,6,7,8]"], "must rise with angle"),
+    (["land", "--case", "no-such-case"], "unknown case"),
+    (["land", "--case", "table4-1", "--set", "sim.nonsense=1"], "unknown config field"),
+    (["land"], "give --case"),
+    (["land", "--case", "table4-1", "--config", "/nonexistent.yaml"], "cannot read lander config"),
+])
+def test_land_bad_input_is_one_line(argv, message, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("mars-lander: error:") and message in err[0]
