@@ -30,6 +30,7 @@
   <exec_depend>python3-pydantic</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
+  <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-rosbags-pip</exec_depend>
   <!-- pyarrow, dask[distributed] and mcap have no rosdep key (rosdistro rosdep/python.yaml):
        install them with `pip install -r requirements.txt` (scripts/setup.sh does). -->
