@@ -109,7 +109,8 @@ msgs_inputs=(msg_defs/CMakeLists.txt msg_defs/package.xml $(ls msg_defs/msg/*.ms
 pkg_inputs=(setup.py setup.cfg package.xml resource/mars_lander)
 data_list="$(find launch config -type f ! -name '.*' 2>/dev/null | sort | tr '\n' ' ')"
 msgs_hash="$(hash_files "${msgs_inputs[@]}")-$fix_hash"
-pkg_hash="$(hash_files "${pkg_inputs[@]}")-$(printf '%s' "$data_list" | sha256sum | cut -c1-16)-$msgs_hash"
+# (the executables' shebang names $PY, so the venv path is an input too)
+pkg_hash="$(hash_files "${pkg_inputs[@]}")-$(printf '%s|%s' "$data_list" "$PY" | sha256sum | cut -c1-16)"
 
 to_build=()
 stamp_ok msgs "$msgs_hash" && [ -d "$INSTALL/mars_lander_msgs" ] || to_build+=(mars_lander_msgs)
@@ -118,6 +119,9 @@ if [ "${#to_build[@]}" -eq 0 ]; then
     say "colcon build up to date"
 else
     say "colcon build ${to_build[*]} (log: $LOGS/colcon.log)"
+    for p in "${to_build[@]}"; do  # a build that fails half-way must not look finished later
+        if [ "$p" = mars_lander_msgs ]; then rm -f "$STAMPS/msgs"; else rm -f "$STAMPS/pkg"; fi
+    done
     if ! colcon --log-base "$ROOT/log" build --base-paths "$ROOT" "$ROOT/msg_defs" \
             --build-base "$BUILD" --install-base "$INSTALL" --symlink-install \
             --packages-select "${to_build[@]}" \
