@@ -131,7 +131,7 @@ def test_parts_consolidate_sorted_and_complete(tmp_path: Path) -> None:
 def test_manifest_refuses_other_config_and_cleans(tmp_path: Path) -> None:
     write_manifest(tmp_path, "abc", {})
     write_manifest(tmp_path, "abc", {})  # same config: resume allowed
-    with pytest.raises(CampaignError, match="made with a different config"):
+    with pytest.raises(CampaignError, match="made with a different config or physics code"):
         write_manifest(tmp_path, "def", {})
     (tmp_path / "parts").mkdir(exist_ok=True)
     (tmp_path / "parts" / ".on-x.parquet.123.tmp").write_text("half")

@@ -218,8 +218,37 @@ def load_campaign_config(path: str | os.PathLike[str] | None = None,
     return cfg
 
 
-def config_hash(cfg: CampaignConfig, lander_dump: dict[str, Any]) -> str:
-    """sha256 over the campaign physics settings and the full lander config (hex, 16 chars)."""
-    blob = json.dumps({"campaign": cfg.physics_dict(), "lander": lander_dump},
+#: Source files that cannot change sample k's numbers (I/O, ROS, report side); everything else
+#: in the three packages is fingerprinted, so a resume after a physics code change is refused.
+_NOT_PHYSICS = ("cli/", "nodes/", "diagnose/", "campaign/report.py", "campaign/plots.py",
+                "campaign/analysis.py", "campaign/stats.py", "campaign/runner.py",
+                "campaign/table.py", "bagio.py", "graph", "plots.py", "io.py", "_node.py",
+                "flight.py", "runtime.py")
+
+
+def code_fingerprint() -> dict[str, str]:
+    """sha256 (16 hex) of the physics source of mars_lander_sim, mars_lander_terrain and
+    mars_lander_gnc, plus the numpy and scipy versions (bit-level results depend on them)."""
+    import numpy
+    import scipy
+
+    root = Path(__file__).resolve().parents[2]
+    h = hashlib.sha256()
+    for pkg in ("mars_lander_sim", "mars_lander_terrain", "mars_lander_gnc"):
+        for f in sorted((root / pkg).rglob("*.py")):
+            rel = f.relative_to(root / pkg).as_posix()
+            if any(tag in rel for tag in _NOT_PHYSICS):
+                continue
+            h.update(f"{pkg}/{rel}\0".encode())
+            h.update(f.read_bytes())
+    return {"source": h.hexdigest()[:16], "numpy": numpy.__version__,
+            "scipy": scipy.__version__}
+
+
+def config_hash(cfg: CampaignConfig, lander_dump: dict[str, Any],
+                code: dict[str, str] | None = None) -> str:
+    """sha256 over the campaign physics settings, the full lander config and the code
+    fingerprint (hex, 16 chars)."""
+    blob = json.dumps({"campaign": cfg.physics_dict(), "lander": lander_dump, "code": code},
                       sort_keys=True, separators=(",", ":"), default=str)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]

@@ -8,7 +8,10 @@ does not couple its samples, so batch-of-one equals in-batch (the core guarantee
 
 from __future__ import annotations
 
+import os
 import signal
+import threading
+import time
 from dataclasses import dataclass
 from typing import Any
 
@@ -75,14 +78,25 @@ def _context(spec: RunSpec) -> tuple[Any, Any]:
 
 
 def worker_init() -> None:
-    """Pool initializer: workers ignore Ctrl-C; the parent stops them and keeps what is done."""
+    """Pool initializer: workers ignore Ctrl-C (the parent stops them and keeps what is done)
+    and exit by themselves if the parent dies (killed with SIGKILL, its pipes left open)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    parent = os.getppid()
+
+    def _watch() -> None:
+        while True:
+            time.sleep(1.0)
+            if os.getppid() != parent:
+                os._exit(1)
+
+    threading.Thread(target=_watch, name="parent-watch", daemon=True).start()
 
 
 def _simulate(lander: Any, surface: Any, draws: Any, thrusters_on: bool,
               t_end: float) -> dict[str, np.ndarray]:
-    from mars_lander_sim import observations, simulate
     from mars_lander_sim.conditions import ConditionsBatch
+    from mars_lander_sim.criteria import observations
+    from mars_lander_sim.stepper import simulate
 
     batch = ConditionsBatch(**{f: np.asarray(draws.values[f], dtype=float)
                                for f in CONDITION_FIELDS})
@@ -157,10 +171,16 @@ def terrain_heights(surface: Any, cfg: CampaignConfig,
     return np.asarray(surface.height(xx, yy)), (0.0, t.length_m, 0.0, t.width_m)
 
 
-def site_statistics(surface: Any, cfg: CampaignConfig,
-                    xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Local slope (deg) and roughness (m) of each site (N, 2) from the terrain package."""
-    from mars_lander_terrain import site_statistics as terrain_site_statistics
+def site_statistics(surface: Any, xy: np.ndarray,
+                    theta_x_deg: np.ndarray) -> dict[str, np.ndarray]:
+    """Place of each site (N, 2) m, from the terrain package's site statistics: the equivalent
+    slope under the four footpads (deg), the four-pad misfit (m) and the RMS roughness within
+    2 m (m). The footpads' azimuths follow the body yaw, theta_X - 45 deg (the control frame
+    is +45 deg from the body frame, Fig. 2)."""
+    from mars_lander_terrain.sitestats import site_stats
 
-    stats = terrain_site_statistics(surface, xy)
-    return np.asarray(stats.slope_deg, dtype=float), np.asarray(stats.roughness_m, dtype=float)
+    yaw = np.radians(np.asarray(theta_x_deg, dtype=float) - 45.0)
+    st = site_stats(surface, xy, yaw=yaw)
+    return {"slope_deg": np.degrees(st.slope), "misfit_m": np.asarray(st.misfit),
+            "roughness_m": np.asarray(st.roughness),
+            "local_slope_deg": np.degrees(st.local_slope)}

@@ -46,10 +46,11 @@ def fig14_histograms(on: pa.Table, path: Path) -> Path:
 
 def relief_image(heights: np.ndarray, extent: tuple[float, float, float, float],
                  ax: plt.Axes) -> None:
-    """Shaded relief of a height grid (m), light from the north-west, heights coloured."""
+    """Shaded relief of a height grid (m) drawn into `ax`, with the light and colours of
+    mars_lander_terrain.plots.plot_field (which draws the stand-alone Fig. 10 analogue)."""
     ls = LightSource(azdeg=315, altdeg=35)
     dx = (extent[1] - extent[0]) / max(heights.shape[1] - 1, 1)
-    rgb = ls.shade(heights, cmap=plt.get_cmap("gist_earth"), vert_exag=3.0, dx=dx, dy=dx,
+    rgb = ls.shade(heights, cmap=plt.get_cmap("terrain"), vert_exag=1.0, dx=dx, dy=dx,
                    blend_mode="soft")
     ax.imshow(rgb, origin="lower", extent=extent, interpolation="bilinear")
     ax.set_xlabel("x east (m)")
@@ -67,7 +68,7 @@ def fig15_sites(on: pa.Table, heights: np.ndarray, extent: tuple[float, float, f
     y = on.column("site_y_m").to_numpy()
     ok = np.asarray(on.column("stable").to_numpy(zero_copy_only=False), dtype=bool)
     kinds = np.asarray(on.column("failure").to_pylist())
-    a.scatter(x[ok], y[ok], s=4, c="white", edgecolors="none", alpha=0.7, label="stable")
+    a.scatter(x[ok], y[ok], s=5, c="black", edgecolors="none", alpha=0.6, label=f"stable ({ok.sum()})")
     for kind, colour in (("overturning", "red"), ("attitude", "orange"),
                          ("nozzle_clearance", "magenta")):
         m = kinds == kind
@@ -89,7 +90,7 @@ def fig15_sites(on: pa.Table, heights: np.ndarray, extent: tuple[float, float, f
                        va="center", fontsize=6)
     fig.colorbar(im, ax=b, label="stable (%)")
     cell = xe[1] - xe[0]
-    b.set_title(f"(b) regional stability, {cell:g} m x {cell:g} m cells (stable %, samples)")
+    b.set_title(f"(b) stable % per {cell:g} m x {cell:g} m cell (samples)")
     b.set_xlabel("x east (m)")
     b.set_ylabel("y north (m)")
     return _save(fig, path)

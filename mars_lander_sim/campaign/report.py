@@ -33,7 +33,8 @@ def _pct(p: float) -> str:
 def _gap(ours: Rate, paper: float) -> str:
     if ours.lo <= paper <= ours.hi:
         return "inside our 95 % CI"
-    return f"{'above' if paper > ours.hi else 'below'} our CI by {100 * abs(paper - ours.p):.1f} pt"
+    return (f"paper {'above' if paper > ours.hi else 'below'} our CI; ours - paper = "
+            f"{100 * (ours.p - paper):+.1f} pt")
 
 
 def _table6(an: Analysis) -> list[str]:
@@ -136,16 +137,18 @@ def _worst(rows: list[dict[str, Any]], out: Path) -> list[str]:
     return lines
 
 
-def _place(on: pa.Table, slope: np.ndarray, rough: np.ndarray) -> list[str]:
+def _place(on: pa.Table, place: dict[str, np.ndarray]) -> list[str]:
+    slope, rough, misfit = place["slope_deg"], place["roughness_m"], place["misfit_m"]
     ok = np.asarray(on.column("stable").to_numpy(zero_copy_only=False), dtype=bool)
     kinds = np.asarray(on.column("failure").to_pylist())
     lines = ["| Group | Samples | Local slope median (deg) | Local slope p90 (deg) | "
-             "Roughness median (mm) |", "|---|---|---|---|---|"]
+             "Roughness median (mm) | Four-pad misfit median abs (mm) |", "|---|---|---|---|---|---|"]
     groups = [("stable", ok)] + [(k, kinds == k) for k in sorted(set(kinds[~ok]))]
     for name, m in groups:
         if m.any():
             lines.append(f"| {name} | {int(m.sum())} | {np.median(slope[m]):.1f} | "
-                         f"{np.quantile(slope[m], 0.9):.1f} | {1e3 * np.median(rough[m]):.0f} |")
+                         f"{np.quantile(slope[m], 0.9):.1f} | {1e3 * np.median(rough[m]):.0f} | "
+                         f"{1e3 * np.median(np.abs(misfit[m])):.0f} |")
     steep = slope > 15.0
     if steep.any():
         lines.append("")
@@ -176,9 +179,13 @@ def write_report(out: str | os.PathLike[str], cfg: CampaignConfig, tbl: pa.Table
     surface = build_terrain(cfg)
     heights, extent = terrain_heights(surface, cfg)
     xy = np.column_stack([on.column("site_x_m").to_numpy(), on.column("site_y_m").to_numpy()])
-    slope, rough = site_statistics(surface, cfg, xy)
+    place = site_statistics(surface, xy, on.column("theta_x_deg").to_numpy())
+    slope, rough = place["slope_deg"], place["roughness_m"]
     grid = regional_grid(on, cfg.terrain.length_m, cfg.terrain.width_m, cfg.grid_cell_m)
-    figs = {"fig14": plots.fig14_histograms(on, outp / "fig14_histograms.png"),
+    from mars_lander_terrain.plots import plot_field
+
+    figs = {"fig10": plot_field(surface, outp / "fig10_terrain.png", resolution=0.1),
+            "fig14": plots.fig14_histograms(on, outp / "fig14_histograms.png"),
             "fig15": plots.fig15_sites(on, heights, extent, grid, outp / "fig15_sites.png"),
             "place": plots.fig_place(on, slope, rough, outp / "fig_place.png")}
     if off.num_rows:
@@ -205,10 +212,12 @@ def write_report(out: str | os.PathLike[str], cfg: CampaignConfig, tbl: pa.Table
         *_runs(outp), "",
         "## Set-up (Fig. 13)", "",
         f"Terrain: {t.length_m:g} m x {t.width_m:g} m by Algorithm 1 (preset `{t.preset}`, sampler "
-        f"`{t.sampler}`, seed {cfg.terrain_seed}, datum slope {t.alpha_s_deg:g} deg). Sites "
+        f"`{t.sampler}`, seed {cfg.terrain_seed}, datum slope {t.alpha_s_deg:g} deg; "
+        f"{surface.n_craters} craters, {surface.n_rocks} rocks, picture below). Sites "
         f"uniform over the field, {cfg.site_margin_m:g} m from each edge. Each landing runs "
         f"{cfg.t_end_s:g} s. Touchdown conditions (beta_v uniform, the rest normal, Section 6.2;"
         " our copy of the paper lacks Table 5, these laws are ours):", "", *disp, "",
+        f"![Terrain (Fig. 10 analogue)]({figs['fig10'].name})", "",
         "## Table 6: stability with thrusters on and off", "", *_table6(an), "",
         "## Paired comparison of the thrusters (Section 6.3)", "", *_paired(an), "",
         "## Medians (Fig. 16 text) and H_min (Section 6.2)", "", *_medians(an), "",
@@ -222,8 +231,9 @@ def write_report(out: str | os.PathLike[str], cfg: CampaignConfig, tbl: pa.Table
                f"![Fig. 17]({figs['fig17'].name})", ""]
     md += ["## Failures explained by place", "",
            "Local slope = the equivalent slope of the plane through the terrain under the four "
-           "footpads at the site; roughness = the spread of the terrain about that plane "
-           "(terrain package site statistics).", "", *_place(on, slope, rough), "",
+           "footpads at the site (legs at the sampled body yaw); misfit = how far the four pad "
+           "points are from one plane; roughness = RMS of the terrain within 2 m about its own "
+           "plane (mars_lander_terrain.sitestats).", "", *_place(on, place), "",
            f"![Failures by place]({figs['place'].name})", "",
            "## Worst samples, and how to re-run each alone", "",
            *_worst(worst_samples(tbl, cfg.worst_samples), outp), ""]

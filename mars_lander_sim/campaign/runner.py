@@ -12,7 +12,9 @@ from __future__ import annotations
 import json
 import multiprocessing
 import os
+import signal
 import sys
+import threading
 import time
 from collections.abc import Callable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -22,13 +24,15 @@ from typing import Any
 
 import pyarrow as pa
 
-from mars_lander_sim.campaign.config import CampaignConfig, config_hash
+from mars_lander_sim.campaign.config import CampaignConfig, code_fingerprint, config_hash
 from mars_lander_sim.campaign.engine import RunSpec, Task, load_lander, run_task, worker_init
 from mars_lander_sim.campaign.table import (clean_temporaries, consolidate, done_samples,
                                             to_table, write_manifest, write_part)
 from mars_lander_sim.errors import CampaignError
 
 RUN_LOG = "runs.jsonl"
+#: Seconds to wait for a Dask scheduler before giving up with one line.
+DASK_CONNECT_TIMEOUT_S = 20.0
 
 
 @dataclass(frozen=True)
@@ -67,8 +71,10 @@ def prepare(cfg: CampaignConfig, out: Path) -> tuple[RunSpec, dict[bool, set[int
     """Hash the config with the lander's, write or check the manifest, clean temporaries."""
     lander = load_lander(cfg)
     lander_dump = lander.model_dump(mode="json") if hasattr(lander, "model_dump") else {}
-    h = config_hash(cfg, lander_dump)
-    write_manifest(out, h, {"campaign": cfg.model_dump(mode="json"), "lander": lander_dump})
+    code = code_fingerprint()
+    h = config_hash(cfg, lander_dump, code)
+    write_manifest(out, h, {"campaign": cfg.model_dump(mode="json"), "lander": lander_dump,
+                            "code": code})
     clean_temporaries(out)
     return RunSpec(cfg=cfg, cfg_hash=h), done_samples(out)
 
@@ -107,7 +113,7 @@ def _run_dask(spec: RunSpec, tasks: list[Task], address: str) -> Iterator[dict[s
     except ImportError as err:
         raise CampaignError("--scheduler needs dask[distributed] installed") from err
     try:
-        client = Client(address, timeout=20)
+        client = Client(address, timeout=DASK_CONNECT_TIMEOUT_S)
     except (OSError, TimeoutError) as err:
         raise CampaignError(f"cannot reach the Dask scheduler at {address}: {err}") from err
     futures = [client.submit(run_task, spec, t, key=f"mars-campaign-{spec.cfg_hash}-{t.key}",
@@ -141,6 +147,10 @@ def run_campaign(cfg: CampaignConfig, out: str | os.PathLike[str], scheduler: st
         stream = _run_pool(spec, tasks, min(cfg.workers, max(len(tasks), 1)))
     t0 = time.perf_counter()
     computed, interrupted = 0, False
+    old_term = None
+    if threading.current_thread() is threading.main_thread():
+        # SIGTERM (a batch system's stop) stops as cleanly as Ctrl-C.
+        old_term = signal.signal(signal.SIGTERM, _raise_interrupt)
     bar = tqdm(total=total, initial=reused, unit="landing", disable=not progress,
                desc="campaign", dynamic_ncols=True, file=sys.stderr, smoothing=0.1)
     try:
@@ -157,12 +167,18 @@ def run_campaign(cfg: CampaignConfig, out: str | os.PathLike[str], scheduler: st
         close = getattr(stream, "close", None)
         if close is not None:
             close()
+        if old_term is not None:
+            signal.signal(signal.SIGTERM, old_term)
     wall = time.perf_counter() - t0
     _log_run(outp, cfg, scheduler, computed, reused, wall, interrupted)
     if interrupted:
         return RunSummary(outp, computed, reused, total, wall, True, None)
     table = consolidate(outp, cfg.samples, arms)
     return RunSummary(outp, computed, reused, total, wall, False, table)
+
+
+def _raise_interrupt(signum: int, frame: Any) -> None:
+    raise KeyboardInterrupt
 
 
 def _log_run(out: Path, cfg: CampaignConfig, scheduler: str | None, computed: int,

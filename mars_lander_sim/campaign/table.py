@@ -155,8 +155,9 @@ def write_manifest(out: Path, cfg_hash: str, resolved: dict[str, Any]) -> None:
             raise CampaignError(f"{path} is corrupt; use a new --out directory") from err
         if old.get("config_hash") != cfg_hash:
             raise CampaignError(
-                f"{out} was made with a different config (hash {old.get('config_hash')}, "
-                f"this run {cfg_hash}); use a new --out directory or delete {out}")
+                f"{out} was made with a different config or physics code (hash "
+                f"{old.get('config_hash')}, this run {cfg_hash}); use a new --out directory "
+                f"or delete {out}")
         return
     if part_files(out):
         raise CampaignError(f"{out} has part files but no manifest; use a new --out directory")
