@@ -63,14 +63,17 @@ class LockstepRun:
         """Thruster window open at the current instant (the core's rule)."""
         return bool(self.thrusters_on and np.any(self.st.sensors()[2]))
 
+    def _instants(self, ks: np.ndarray) -> np.ndarray:
+        """Times (s) of output instants ks exactly as the Stepper computes them (Stepper.t =
+        intervals * output_dt), so phase boundaries agree bit for bit with Stepper.active()."""
+        return ks * self.st.out_dt
+
     def _phases(self, k0: int, k1: int) -> np.ndarray:
         """Phase codes of output instants k0..k1-1 (Trajectory.phase, computed incrementally)."""
         if self.at_rest:
             return np.full(k1 - k0, 5, dtype=np.uint8)
         w0 = max(0, k0 - self.need)
-        # the instants as the Stepper computes them (step_index * dt), so that the phase
-        # boundaries agree bit for bit with Stepper.active() at control instants
-        t = (np.arange(w0, k1) * self.st.rec_every) * self.st.dt
+        t = self._instants(np.arange(w0, k1))
         o = self.st.out
         ph = phases_from(t, self.st.t_contact, self.cfg, o["vel"][:, w0:k1], o["omega"][:, w0:k1])[0]
         ph = ph[k0 - w0:]
@@ -107,7 +110,7 @@ class LockstepRun:
         k0, k1 = self.k_sent, self.st.k_out
         msgs: Messages = []
         for k, ph in zip(range(k0, k1), self._phases(k0, k1)):
-            t_ns = gm.to_ns(k * self.st.rec_every * self.st.dt)
+            t_ns = gm.to_ns(float(self._instants(np.array([k]))[0]))
             for event in gm.new_events(self.phase, int(ph)):
                 msgs.append(("/lander/phase", gm.phase_msg(t_ns, event)))
             self.phase = max(self.phase, int(ph))

@@ -123,3 +123,19 @@ def test_generated_terrain_through_terrain_node_services(tmp_path: Path, ros_env
     with bagio.BagReader(rec / "bag") as reader:
         desc = [m for _, _, m in reader.messages(["/terrain/description"])]
     assert len(desc) == 1 and len(desc[0].crater_d) > 100  # the generated field, latched
+
+
+def test_silent_controller_with_abort_policy_ends_the_run(tmp_path: Path, ros_env: dict[str, str]) -> None:
+    """No GNC at all and timeout_policy abort: one clear log line, an ABORTED event, the
+    observations of the partial landing, and a bag that opens."""
+    lg = resolve_landing(CASE, t_end=T_END)
+    dyn = dynamics_params(lg, timeout_policy="abort", gnc_timeout_s=0.3)
+    graph = Graph(landing_nodes(dyn, gnc=None, bag=tmp_path / "bag"), tmp_path / "log", timeout_s=90)
+    result = graph.run()
+    assert result.returncodes == {"recorder": 0, "dynamics_node": 0}
+    text = graph.log_path("dynamics_node").read_text()
+    assert "t=0.000 s: no command within 0.3 s; policy 'abort'" in text
+    phases = [m for _, _, m in bagio.read_messages(tmp_path / "bag", ["/lander/phase"])]
+    assert phases[-1].event == 6 and "aborted at t=0.000 s" in phases[-1].description
+    assert bagio.load_recorded_observations(tmp_path / "bag")["stable"] in (True, False)
+    assert bagio.BagReader(tmp_path / "bag").counts["/lander/state"] == 1

@@ -34,4 +34,4 @@ def test_launch_generated_terrain_adds_terrain_node() -> None:
     names = [s.name for s in specs]
     assert names == ["terrain_node", "dynamics_node"]
     assert specs[-1].params["terrain"] == "service" and specs[-1].params["wait_for_gnc"] is False
-    assert specs[0].params["slope_deg"] == 14.0
+    assert specs[0].params["slope_deg"] == resolve_landing("near-tip").conditions.alpha_s_deg

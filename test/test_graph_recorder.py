@@ -1,8 +1,10 @@
 """recorder and player as separate processes: a bag replayed and re-recorded keeps its values."""
 from __future__ import annotations
 
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -31,6 +33,18 @@ def _run(name: str, params: list[str], env: dict[str, str]) -> subprocess.Popen[
     return subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
 
 
+def _wait_for_line(proc: subprocess.Popen[bytes], text: str, timeout: float = 30.0) -> None:
+    """Read the process output until a line containing ``text`` (the node is up)."""
+    assert proc.stdout is not None
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        line = proc.stdout.readline().decode(errors="replace")
+        if text in line:
+            return
+        assert line or proc.poll() is None, f"process ended before printing {text!r}"
+    raise AssertionError(f"no {text!r} line within {timeout} s")
+
+
 def test_player_to_recorder_roundtrip(tmp_path: Path, ros_env: dict[str, str]) -> None:
     src, out = tmp_path / "src", tmp_path / "out"
     _source_bag(src)
@@ -55,3 +69,58 @@ def test_player_to_recorder_roundtrip(tmp_path: Path, ros_env: dict[str, str]) -
     assert [key(m) for m in sorted(got, key=key)] == [key(m) for m in sorted(want, key=key)]
     for (_, _, a), (_, _, b) in zip(sorted(got, key=key), sorted(want, key=key)):
         assert graphmsgs.to_plain(a) == graphmsgs.to_plain(b)
+
+
+def test_player_drives_gnc_open_loop_from_a_recording(tmp_path: Path, ros_env: dict[str, str]) -> None:
+    """Replay /lander/imu + /lander/phase (+ /clock) of an example bag into gnc_node: its
+    commands equal, value for value, the ones recorded with the same law in that landing."""
+    src = Path(__file__).resolve().parents[1] / "bags" / "near-tip"
+    out = tmp_path / "out"
+    gnc = subprocess.Popen([str(executable("gnc_node")), "--ros-args", "-p", "use_sim_time:=true"],
+                           env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    rec = _run("recorder", [f"bag:={out}", "stop_topic:=''", "topics:=[/gnc/thrust_cmd]"], ros_env)
+    _wait_for_line(gnc, "ready")
+    _wait_for_line(rec, "publisher seen on /gnc/thrust_cmd")  # recorder and GNC matched
+    play = _run("player", [f"bag:={src}", "rate:=3.0", "topics:=[/lander/phase,/lander/imu]",
+                           "wait_for_topics:=[/gnc/thrust_cmd]", "settle_s:=1.5"], ros_env)
+    try:
+        assert play.wait(timeout=90) == 0, play.stdout.read().decode() if play.stdout else ""
+        time.sleep(1.0)  # let the last answers arrive
+    finally:
+        for p in (rec, gnc, play):
+            if p.poll() is None:
+                p.send_signal(signal.SIGINT)
+        for p in (rec, gnc, play):
+            try:
+                p.wait(timeout=15)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
+    assert rec.returncode == 0  # SIGINT: the bag is closed cleanly
+    want = {t: np.asarray(m.thrust) for _, t, m in bagio.BagReader(src).messages(["/gnc/thrust_cmd"])}
+    got = {t: np.asarray(m.thrust) for _, t, m in bagio.BagReader(out).messages(["/gnc/thrust_cmd"])}
+    logs = {n: p.stdout.read().decode(errors="replace")[-800:] for n, p in
+            (("gnc", gnc), ("recorder", rec), ("player", play)) if p.stdout}
+    assert sorted(got) == sorted(want), logs
+    assert any(v.any() for v in want.values())  # the window opened: real thrusts compared
+    for t in want:
+        np.testing.assert_array_equal(got[t], want[t], err_msg=f"t={t} ns")
+
+
+def test_recorder_closes_the_bag_on_sigterm(tmp_path: Path, ros_env: dict[str, str]) -> None:
+    src, out = tmp_path / "src", tmp_path / "out"
+    _source_bag(src, n=20)
+    rec = _run("recorder", [f"bag:={out}", "stop_topic:=''"], ros_env)
+    play = _run("player", [f"bag:={src}", "rate:=10.0"], ros_env)
+    try:
+        assert play.wait(timeout=60) == 0
+        time.sleep(0.5)
+        rec.send_signal(signal.SIGTERM)
+        assert rec.wait(timeout=20) == 0
+    finally:
+        for p in (rec, play):
+            if p.poll() is None:
+                p.kill()
+                p.wait()
+    with bagio.BagReader(out) as reader:  # footer and metadata.yaml written: it opens
+        assert reader.counts["/lander/imu"] == 20 and reader.counts["/lander/phase"] == 1

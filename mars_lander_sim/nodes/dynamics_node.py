@@ -95,7 +95,8 @@ class DynamicsNode(Node):
         need = [("/lander/imu", self.wait_gnc), ("/lander/observations", self.wait_rec)]
         deadline = time.monotonic() + self.discovery_s
         while time.monotonic() < deadline:
-            gnc_ok = not self.wait_gnc or self.count_publishers("/gnc/thrust_cmd") > 0
+            gnc_ok = not self.wait_gnc or (self.count_publishers("/gnc/thrust_cmd") > 0 and (
+                not self.wait_rec or self.count_subscribers("/gnc/thrust_cmd") > 1))  # + recorder
             if gnc_ok and all(self.pubs[t].get_subscription_count() > 0 for t, w in need if w):
                 time.sleep(0.3)  # let the other side of each match settle too
                 return

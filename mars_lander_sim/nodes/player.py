@@ -5,7 +5,7 @@ Parameters (read once): `bag` (input directory, never modified), `rate` (replay 
 `topics` (list to replay; empty = every topic but /clock), `publish_clock` (publish
 /clock from the bag's log times before each message, so subscribers on sim time follow the
 bag), `wait_subscribers_s` (wait up to this long, wall s, until every replayed topic has a
-subscriber before starting). Driving a GNC node open loop: replay /lander/imu and
+subscriber, and every `wait_for_topics` topic a publisher and a subscriber, then `settle_s`). Driving a GNC node open loop: replay /lander/imu and
 /lander/phase with /clock and record /gnc/thrust_cmd.
 """
 from __future__ import annotations
@@ -38,6 +38,12 @@ class Player(Node):
         self.publish_clock = bool(declare(self, "publish_clock", True, "publish /clock"))
         self.wait_s = float(declare(self, "wait_subscribers_s", 5.0,
                                     "max wall time to wait for subscribers, s", 0.0, 600.0))
+        self.settle_s = float(declare(self, "settle_s", 0.5,
+                                      "wait after subscribers are seen, wall s", 0.0, 60.0))
+        self.wait_topics = [t for t in declare(
+            self, "wait_for_topics", [""],
+            "also wait until these topics have a publisher and a subscriber (e.g. the GNC's "
+            "/gnc/thrust_cmd and its recorder)") if t]
         self.wanted = {t for t in topics if t}
         if not self.bag:
             raise BagError("player: parameter 'bag' (input directory) is required")
@@ -54,7 +60,10 @@ class Player(Node):
     def _wait_for_subscribers(self) -> None:
         deadline = time.monotonic() + self.wait_s
         while time.monotonic() < deadline:
-            if all(p.get_subscription_count() > 0 for p in self.pubs.values()):
+            others = all(self.count_publishers(t) > 0 and self.count_subscribers(t) > 0
+                         for t in self.wait_topics)
+            if others and all(p.get_subscription_count() > 0 for p in self.pubs.values()):
+                time.sleep(self.settle_s)  # the subscriber side of each match settles too
                 return
             rclpy.spin_once(self, timeout_sec=0.05)
         idle = [t for t, p in self.pubs.items() if p.get_subscription_count() == 0]

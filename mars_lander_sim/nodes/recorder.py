@@ -48,6 +48,7 @@ class Recorder(Node):
         for key, value in items:
             self.writer.set_custom_data(str(key), str(value))
         self.stopped = False
+        self.unseen = set(topics)
         self.last_rx = time.monotonic()
         self.count = 0
         for topic in topics:
@@ -75,6 +76,9 @@ class Recorder(Node):
         """Spin until stop_topic was seen and the graph is quiet for drain_s."""
         while rclpy.ok():
             rclpy.spin_once(self, timeout_sec=0.05)
+            for topic in [t for t in self.unseen if self.count_publishers(t) > 0]:
+                self.unseen.discard(topic)  # a line tests and tools can wait for
+                self.get_logger().info(f"publisher seen on {topic}")
             if self.stopped and time.monotonic() - self.last_rx > self.drain_s:
                 return
 
