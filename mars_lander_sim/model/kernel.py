@@ -43,6 +43,9 @@ N_PAR = 41
 # done by the main engine, the thrusters, the extensions
 W_STRUT, W_PRIMARY, W_ROD, W_SOIL, W_ENGINE, W_THRUSTERS, W_EXT = range(7)
 
+#: fast-math flags without nnan/ninf, so the divergence checks stay
+FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
+
 # status flags
 ST_RUNNING, ST_REST, ST_TIPPED, ST_DIVERGED = 0, 1, 2, 3
 
@@ -80,7 +83,7 @@ def _rot(q: np.ndarray, R: np.ndarray) -> None:
     R[2, 0] = 2 * (x * z - y * w); R[2, 1] = 2 * (y * z + x * w); R[2, 2] = 1 - 2 * (x * x + y * y)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", fastmath=FASTMATH)
 def _patch(H, GX, GY, org, res, x, y):
     """Bilinear height and gradient from a patch grid; clamps outside (flag returned)."""
     ny, nx = H.shape
@@ -104,7 +107,7 @@ def _patch(H, GX, GY, org, res, x, y):
     return h, gx, gy, out
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH)
 def advance(n_int, t0, out_dt, par, strut_tab, rod_tab, shift_tab,
             e_r, rod_pivot, sec_attach, prim_len0, sec_len0, disc_off, disc_w, thr_pos, thr_dir,
             H, GX, GY, org, res,
