@@ -192,3 +192,20 @@ def test_writer_refuses_existing_path_and_type_change(tmp_path: Path) -> None:
         with pytest.raises(BagError, match="integer ns"):
             w.write_raw("/x", 0.5, b"")  # type: ignore[arg-type]
 
+
+
+def test_cli_evaluate_and_bag_info(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from mars_lander_sim.cli.main import main
+
+    example = REPO / "bags" / "nominal"
+    assert main(["evaluate", str(example), "--json"]) == 0
+    rec = json.loads(capsys.readouterr().out)
+    assert set(rec) == {"l_min", "h_min", "alpha_e_max", "d_s_max", "a_max", "psi", "stable", "failure"}
+    assert main(["bag", "info", str(example)]) == 0
+    assert "/lander/state" in capsys.readouterr().out
+    assert main(["evaluate", str(tmp_path / "missing")]) == 2
+    assert "mars-lander: error: bag not found" in capsys.readouterr().err
+    bag = tmp_path / "b"
+    _make_bag(bag)  # states but no /terrain/description
+    assert main(["evaluate", str(bag)]) == 2
+    assert "no messages on /terrain/description" in capsys.readouterr().err
