@@ -24,6 +24,23 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--json", action="store_true", help="print the machine-readable verdict")
     p.add_argument("--out", help="directory for report.txt, verdict.json, residuals.png, improved model")
     p.set_defaults(func=run)
+    q = subparsers.add_parser(
+        "import-csv", help="turn a CSV of profile channels into a recording bag",
+        description="Write a rosbag2 MCAP bag following a recording profile from a CSV (columns t and "
+                    "<channel>.<key>_<component>, docs/icd.md 'Recording profiles') and a setup YAML.")
+    q.add_argument("csv", help="input CSV")
+    q.add_argument("bag", help="bag directory to create (must not exist)")
+    q.add_argument("--profile", default="drop_rig", help="drop_rig (default) or flight")
+    q.add_argument("--setup", required=True, help="setup YAML (lander, terrain, environment, planned_conditions)")
+    q.set_defaults(func=run_import)
+
+
+def run_import(args: argparse.Namespace) -> int:
+    """CSV -> bag."""
+    from mars_lander_sim.diagnose.csv_import import import_csv
+
+    print(f"wrote {import_csv(args.csv, args.bag, args.profile, args.setup)}")
+    return 0
 
 
 def parse_conditions(items: list[str] | None) -> dict[str, float] | None:

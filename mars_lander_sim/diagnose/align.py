@@ -5,7 +5,8 @@
    ``k_sigma`` noise floors for ``n_hold`` samples in a row. The same detector runs on the
    noiseless prediction, so its small lag cancels.
 2. Clock offset c (s): t_recording = t_sim + c, from the two touchdown instants, then refined by
-   a 1-D search (+-``refine_s``) minimising the normalised residual of the first 60 ms of contact.
+   a 1-D search (+-``refine_s``) minimising the normalised residual of the first 15 ms of contact
+   (short, so that a missing effect has little time to pull the clock).
 3. Resampling: the prediction is interpolated at the recording's own sample times.
 4. Noise floor per signal: sigma = 1.4826 MAD(second difference) / sqrt(6) over the free-flight
    segment (a smooth signal plus white noise of std sigma has second differences of std
@@ -94,6 +95,7 @@ class Alignment:
     t_touch_sim: float
     sigma: dict[str, FloatArray] = field(default_factory=dict)
     detect_channel: str = ""
+    offset_detect: float = 0.0
 
 
 def residuals(rec: Recording, pred: dict[str, tuple[FloatArray, FloatArray]], offset: float,
@@ -121,7 +123,7 @@ def residuals(rec: Recording, pred: dict[str, tuple[FloatArray, FloatArray]], of
 
 
 def align(rec: Recording, pred: dict[str, tuple[FloatArray, FloatArray]],
-          refine_s: float = 0.004, window_s: float = 0.06) -> Alignment:
+          refine_s: float = 0.0015, window_s: float = 0.015) -> Alignment:
     """Align ``rec`` with ``pred`` (channel -> (t sim clock, signals)); see the module docstring."""
     names = [n for n in DETECT_ORDER if n in rec.channels and n in pred]
     if not names:
@@ -167,7 +169,7 @@ def align(rec: Recording, pred: dict[str, tuple[FloatArray, FloatArray]],
         if den > 0:
             c_best += 0.5 * (y0 - y2) / den * (cands[1] - cands[0])
     return Alignment(offset=c_best, t_touch_rec=t_rec, t_touch_sim=t_rec - c_best, sigma=sigma,
-                     detect_channel=det)
+                     detect_channel=det, offset_detect=c0)
 
 
 def estimate_conditions(rec: Recording, t_start_rec: float, t_touch_rec: float,

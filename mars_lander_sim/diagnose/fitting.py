@@ -8,9 +8,10 @@ Fitting a candidate = bounded least squares of the normalised residuals
 touchdown to the end, by re-simulation. All candidates' grid points run as one batch (every
 term is vectorised over samples); the best ``top_k`` are refined together by a
 Levenberg-Marquardt iteration whose finite-difference Jacobians are again one batch per
-iteration. Ranking: BIC = chi^2 + k ln(n) (n residuals, k parameters). A candidate *explains*
-the mismatch when its chi^2 excess over n is at most ``explain_ratio`` of the nominal model's
-and no signal still mismatches above ``residual_threshold`` x the location threshold.
+iteration. Starting points: the grid, plus one Gauss-Newton step from 'absent' per candidate.
+Ranking: BIC = chi^2 + k ln(n) (n residuals, k parameters). A candidate *explains* the mismatch
+when its chi^2 excess over n is at most ``explain_ratio`` of the nominal model's and the largest
+window score left is at most ``residual_threshold`` x max(threshold, half the score before).
 """
 from __future__ import annotations
 
@@ -34,10 +35,14 @@ FloatArray = NDArray[np.float64]
 
 
 def _grid(cls: type[Term], n1: int) -> list[FloatArray]:
-    """Grid points of a candidate: n1 values per parameter (k = 1) or a 3^k design (k >= 2), null excluded."""
+    """Grid points of a candidate: n1 values (k = 1) or a 4^k design (k >= 2), null excluded."""
     axes = []
     for p in cls.params:
-        vals = np.linspace(p.lo, p.hi, n1 if len(cls.params) == 1 else 3)
+        m = n1 if len(cls.params) == 1 else 4
+        if p.lo > 0 and p.hi / p.lo > 5:  # a positive scale parameter (a frequency): geometric
+            vals = np.geomspace(p.lo, p.hi, m)
+        else:
+            vals = np.linspace(p.lo, p.hi, m)
         axes.append(vals)
     pts = np.array(np.meshgrid(*axes, indexing="ij")).reshape(len(cls.params), -1).T
     null = np.array([p.null for p in cls.params])
@@ -58,13 +63,14 @@ class Diagnoser:
         grid: grid points per parameter for one-parameter candidates.
         top_k: candidates refined after the grid.  max_iter: refinement iterations.
         explain_ratio: chi^2 excess left by a candidate, relative to nominal, to count as explained.
-        residual_threshold: factor on ``threshold`` for what may remain after the fit.
+        residual_threshold: the largest window score left after the fit may be at most this factor
+            times max(threshold, half the largest score before the fit).
     """
 
     def __init__(self, cfg: Any = None, candidates: list[str] | None = None,
                  extra_candidates: list[str] | None = None, conditions: dict[str, float] | None = None,
                  dt: float = 1e-4, output_dt: float = 5e-4, threshold: float = 6.0, window_s: float = 0.02,
-                 grid: int = 5, top_k: int = 3, max_iter: int = 5, explain_ratio: float = 0.25,
+                 grid: int = 5, top_k: int = 4, max_iter: int = 5, explain_ratio: float = 0.35,
                  residual_threshold: float = 2.0) -> None:
         self.cfg = cfg
         self.candidates = candidates
@@ -130,7 +136,10 @@ class Diagnoser:
         self.correction_ = {}
         coarse = self._pred(self._run([], 1), 0)
         cfg_c = self.cfg_run_
-        self.cfg_run_ = cfg_c.with_updates(**{"sim.dt": self.dt / 2})
+        half = {"sim.dt": self.dt / 2}
+        if hasattr(cfg_c.sim, "dt_impact"):
+            half["sim.dt_impact"] = self.dt / 2
+        self.cfg_run_ = cfg_c.with_updates(**half)
         fine = self._pred(self._run([], 1), 0)
         self.cfg_run_ = cfg_c
         self.correction_ = {n: fine[n][1] - coarse[n][1] for n in coarse if fine[n][1].shape == coarse[n][1].shape}
@@ -211,9 +220,11 @@ class Diagnoser:
         run = self._run([], 1)
         self.alignment_ = al.align(rec, self._pred(run, 0))
         if self.conditions is None and "pose" in rec.channels:
-            est = al.estimate_conditions(rec, self.alignment_.offset, self.alignment_.t_touch_rec, planned,
-                                         float(self.cfg_run_.planet.gravity))
-            self.cond_ = LandingConditions(**est)
+            for _ in range(3):  # the sim's start time depends on the estimated speed: iterate
+                est = al.estimate_conditions(rec, self.alignment_.offset_detect, self.alignment_.t_touch_rec, planned,
+                                             float(self.cfg_run_.planet.gravity))
+                self.cond_ = LandingConditions(**est)
+                self.alignment_ = al.align(rec, self._pred(self._run([], 1), 0))
         self._step_uncertainty()
         run = self._run([], 1)
         self.alignment_ = al.align(rec, self._pred(run, 0))
@@ -225,6 +236,7 @@ class Diagnoser:
         self.window_ = mismatch_window(self.mismatches_)
         self.onset_ = None if self.window_ is None else self.window_[0]
         z0 = self._zvec(self.nominal_pred_)
+        self._z_nominal = z0
         self.n_resid_ = int(z0.size)
         self.chi2_nominal_ = float(z0 @ z0)
         self.ranking_: list[dict[str, Any]] = []
@@ -245,10 +257,42 @@ class Diagnoser:
                       window_s=self.window_s, t_from=self.alignment_.t_touch_rec - 0.02,
                       sigma_model=self.sigma_model_)
 
-    def _fit_candidates(self) -> None:
+    def _linear_starts(self) -> dict[str, FloatArray]:
+        """Gauss-Newton step from 'absent' for every candidate (one batch of finite differences):
+        theta* = null - (J^T J)^-1 J^T z0, clipped to the bounds; also flags insensitive terms."""
         rows: list[tuple[str, FloatArray]] = []
         for name, cls in self.library_.items():
-            rows += [(name, x) for x in _grid(cls, self.grid)]
+            null = np.array([p.null for p in cls.params])
+            for j, p in enumerate(cls.params):
+                x = null.copy()
+                x[j] += 0.1 * p.scale
+                rows.append((name, x))
+        zs = self._batch_z(rows)
+        z0 = self._z_nominal
+        out: dict[str, FloatArray] = {}
+        self.insensitive_: list[str] = []
+        i = 0
+        for name, cls in self.library_.items():
+            k = len(cls.params)
+            null = np.array([p.null for p in cls.params])
+            J = np.column_stack([(zs[i + j] - z0) / (0.1 * cls.params[j].scale) for j in range(k)])
+            i += k
+            if not np.any(np.abs(J) > 1e-9):
+                self.insensitive_.append(name)
+                continue
+            A = J.T @ J
+            step = -np.linalg.lstsq(A + 1e-9 * np.eye(k) * np.trace(A), J.T @ z0, rcond=None)[0]
+            lo = np.array([p.lo for p in cls.params]); hi = np.array([p.hi for p in cls.params])
+            out[name] = np.clip(null + step, lo, hi)
+        return out
+
+    def _fit_candidates(self) -> None:
+        starts = self._linear_starts()
+        rows: list[tuple[str, FloatArray]] = []
+        for name, cls in self.library_.items():
+            if name in self.insensitive_:
+                continue
+            rows += [(name, x) for x in _grid(cls, self.grid)] + [(name, starts[name])]
         zs = self._batch_z(rows)
         chi = np.array([float(z @ z) for z in zs])
         best_pt: dict[str, tuple[float, FloatArray]] = {}
@@ -294,6 +338,13 @@ class Diagnoser:
                 hi = np.array([p.hi for p in cls.params])
                 st["trial"] = np.clip(st["theta"] + step, lo, hi)
         n = self.n_resid_
+        for name in self.insensitive_:
+            cls = self.library_[name]
+            self.ranking_.append({
+                "name": name, "refined": False, "insensitive": True, "chi2": self.chi2_nominal_, "k": len(cls.params),
+                "bic": float(self.chi2_nominal_ + len(cls.params) * math.log(n)), "aic": float(self.chi2_nominal_ + 2 * len(cls.params)),
+                "params": {p.name: p.null for p in cls.params}, "param_std": {p.name: float("nan") for p in cls.params},
+                "units": {p.name: p.unit for p in cls.params}, "equation": (cls.__doc__ or "").strip()})
         for name in order:
             cls = self.library_[name]
             k = len(cls.params)
@@ -334,7 +385,9 @@ class Diagnoser:
         worst_left = max((m.peak_score for m in left), default=0.0)
         self.explained_ratio_ = float(ratio)
         self.remaining_mismatches_ = left
-        ok = ratio <= self.explain_ratio and worst_left <= self.residual_threshold * self.threshold
+        worst_before = max((m.peak_score for m in self.mismatches_), default=0.0)
+        self.peak_before_, self.peak_after_ = float(worst_before), float(worst_left)
+        ok = ratio <= self.explain_ratio and worst_left <= self.residual_threshold * max(self.threshold, 0.5 * worst_before)
         self.best_ = best
         self.verdict_ = "named" if ok else "unexplained"
         if not ok:

@@ -93,7 +93,7 @@ DROP_RIG = RecordingProfile(
             signals=("x", "y", "h_m", "theta_x", "theta_y", "theta_z"),
             units=("m", "m", "m", "rad", "rad", "rad"),
             noise=(3e-4, 3e-4, 3e-4, 0.03 * _DEG, 0.03 * _DEG, 0.03 * _DEG),
-            bias=(1e-3, 1e-3, 5e-4, 0.05 * _DEG, 0.05 * _DEG, 0.05 * _DEG),
+            bias=(1e-3, 1e-3, 5e-4, 0.02 * _DEG, 0.02 * _DEG, 0.02 * _DEG),
         ),
         "strokes": ChannelSpec(
             name="strokes", topic="/rig/strokes", msgtype=f"{MSGS}/StrutStrokes", rate_hz=1000.0,

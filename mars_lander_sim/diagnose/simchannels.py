@@ -60,6 +60,8 @@ def rig_config(cfg: Any, setup: dict[str, Any], dt: float, output_dt: float, t_e
     """
     upd: dict[str, Any] = {"sim.dt": dt, "sim.output_dt": output_dt, "sim.t_end": t_end,
                            "sim.control_period": 0.01, "sim.stop_at_rest": False}
+    if hasattr(cfg.sim, "dt_impact"):  # one step throughout: the diagnosis controls its numerics
+        upd["sim.dt_impact"] = dt
     env = setup.get("environment", {}) or {}
     if "gravity" in env:
         upd["planet.gravity"] = float(env["gravity"])

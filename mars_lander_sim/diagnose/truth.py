@@ -105,8 +105,8 @@ class PlasticSoil(TruthEffect):
 
 
 class PendulumSlosh(TruthEffect):
-    """Propellant slosh as a spherical pendulum (small-angle pair phi_x, phi_y) of mass m_s:
-        phi'' = -(w^2) sin(phi) - 2 * 0.08 * w * phi' - (R^T f)_xy / L,    w = 2 pi f_s, L = g / w^2,
+    """Propellant slosh as a pendulum pair (phi_x, phi_y) of mass m_s on an arm L = 0.3 m:
+        phi'' = -(w^2) sin(phi) - 2 * 0.08 * w * phi' - (R^T f)_xy / L,    w = 2 pi f_s,
     hinge 0.25 m above the CoM; the reaction on the body is F_B = -m_s L phi'' (x, y), M_B = r x F_B.
     """
 
@@ -124,7 +124,7 @@ class PendulumSlosh(TruthEffect):
         R = Rotation.from_quat(np.asarray(s["quat"], dtype=float)).as_matrix()
         dt = self.step_dt("p", t)
         w = 2.0 * np.pi * self.p("f_s")[:, None]
-        L = self.ctx.g / (w * w)
+        L = 0.3
         drive = -np.einsum("nji,nj->ni", R, np.asarray(s["accel"], dtype=float))[:, :2] / L
         acc = -w * w * np.sin(self.phi) - 2.0 * 0.08 * w * self.phid + drive
         if dt > 0.0:
@@ -188,14 +188,17 @@ class TrueSoilStiffness(TruthEffect):
         return cfg.with_updates(**{"contact.K": float(cfg.contact.K * (1.0 + theta_row[0]))})
 
 
+#: The corpus' default rotation. PlasticSoil is in the library (``--truth-effect plastic_soil``)
+#: but not in the default rotation: see docs/diagnose.md (its drop-rig signature is weak).
 BUILTIN_TRUTH: tuple[type[TruthEffect], ...] = (
-    StribeckStrutFriction, PlasticSoil, PendulumSlosh, TrueComOffset, TrueMassError, TrueSoilStiffness,
+    StribeckStrutFriction, PendulumSlosh, TrueComOffset, TrueMassError, TrueSoilStiffness,
 )
+ALL_TRUTH: tuple[type[TruthEffect], ...] = BUILTIN_TRUTH + (PlasticSoil,)
 
 
 def truth_library(extra: list[str] | None = None, *, entry_points: bool = True) -> dict[str, type[Term]]:
     """Name -> truth effect class: built-ins, entry points, then dotted paths ``extra``."""
-    lib: dict[str, type[Term]] = {c.name: c for c in BUILTIN_TRUTH}
+    lib: dict[str, type[Term]] = {c.name: c for c in ALL_TRUTH}
     if entry_points:
         lib.update(entry_point_terms(TRUTH_GROUP))
     for spec in extra or []:

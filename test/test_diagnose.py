@@ -1,0 +1,201 @@
+"""Fast tests of the sim-versus-real tool: profiles, bags, CSV, alignment, location, STLSQ,
+plug-ins, error paths. The blind end-to-end runs are in test_diagnose_slow.py."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import yaml
+
+from mars_lander_sim.diagnose import align as al
+from mars_lander_sim.diagnose.candidates import BUILTIN_CANDIDATES, candidate_library
+from mars_lander_sim.diagnose.csv_import import csv_columns, import_csv
+from mars_lander_sim.diagnose.locate import locate
+from mars_lander_sim.diagnose.plugins import SimContext, load_term
+from mars_lander_sim.diagnose.profiles import DROP_RIG, FLIGHT, profile_from_topics
+from mars_lander_sim.diagnose.recording import ChannelData, Recording, read_bag, write_bag
+from mars_lander_sim.diagnose.sparse import stlsq
+from mars_lander_sim.diagnose.truth import ALL_TRUTH
+from mars_lander_sim.errors import BagError, DiagnoseError
+
+SETUP = {"profile": "drop_rig", "lander": {"main_body_kg": 876.0, "footpad_spacing_m": 2.23},
+         "terrain": {"alpha_s_deg": 0.0, "beta_s_deg": 0.0}, "environment": {"gravity": 9.81, "engine": False},
+         "planned_conditions": {"v_x": 2.9, "v_h": 1.0, "beta_v_deg": 0.0, "theta_x_deg": 45.0}}
+
+
+def _recording(n: int = 60, channels: tuple[str, ...] = ("pose", "strokes", "accel")) -> Recording:
+    rng = np.random.default_rng(1)
+    rec = Recording(profile=DROP_RIG, setup=dict(SETUP))
+    t = 100.0 + np.arange(n) * 1e-3
+    if "pose" in channels:
+        rec.channels["pose"] = ChannelData(t=t[::2].copy(), raw={
+            "pos": rng.normal(size=(len(t[::2]), 3)), "quat": np.tile([0.0, 0.0, 0.3826834, 0.9238795], (len(t[::2]), 1))})
+    if "strokes" in channels:
+        rec.channels["strokes"] = ChannelData(t=t.copy(), raw={"stroke": rng.normal(size=(n, 8)) * 1e-3})
+    if "accel" in channels:
+        rec.channels["accel"] = ChannelData(t=t.copy(), raw={"f": rng.normal(size=(n, 3))})
+    return rec
+
+
+def test_profiles_have_the_rig_and_flight_channels() -> None:
+    assert {c.msgtype for c in DROP_RIG.channels.values()} == {
+        "geometry_msgs/msg/PoseStamped", "mars_lander_msgs/msg/StrutStrokes", "sensor_msgs/msg/Imu"}
+    assert DROP_RIG.channels["pose"].rate_hz == 500.0 and DROP_RIG.channels["strokes"].rate_hz == 1000.0
+    assert set(FLIGHT.channels) == {"imu", "touchdown"}
+    assert profile_from_topics({"/rig/pose": "geometry_msgs/msg/PoseStamped"}) is DROP_RIG
+    with pytest.raises(DiagnoseError, match="follows no recording profile"):
+        profile_from_topics({"/elsewhere": "std_msgs/msg/String"})
+
+
+def test_bag_round_trip_keeps_values_and_stamps(tmp_path) -> None:
+    rec = _recording()
+    write_bag(rec, tmp_path / "b")
+    back = read_bag(tmp_path / "b")
+    assert back.profile is DROP_RIG and back.setup["lander"]["main_body_kg"] == 876.0
+    for name, data in rec.channels.items():
+        np.testing.assert_allclose(back.channels[name].t, data.t, atol=1e-9)
+        for key, arr in data.raw.items():
+            np.testing.assert_allclose(back.channels[name].raw[key], arr, atol=1e-12)
+    with pytest.raises(BagError, match="exists already"):
+        write_bag(rec, tmp_path / "b")
+
+
+def test_reader_takes_whichever_channels_a_bag_has(tmp_path) -> None:
+    write_bag(_recording(channels=("strokes",)), tmp_path / "s")
+    assert set(read_bag(tmp_path / "s").channels) == {"strokes"}
+
+
+def test_malformed_truncated_and_empty_bags_get_one_clear_message(tmp_path) -> None:
+    with pytest.raises(BagError, match="bag not found"):
+        read_bag(tmp_path / "nothing")
+    write_bag(_recording(), tmp_path / "b")
+    mcap = next((tmp_path / "b").glob("*.mcap"))
+    data = mcap.read_bytes()
+    mcap.write_bytes(data[: len(data) // 2])
+    with pytest.raises(BagError, match="truncated"):
+        read_bag(tmp_path / "b")
+    (tmp_path / "junk").mkdir()
+    (tmp_path / "junk" / "metadata.yaml").write_text("x: 1\n")
+    (tmp_path / "junk" / "a.mcap").write_bytes(b"not an mcap file at all")
+    with pytest.raises(BagError, match="not an MCAP file"):
+        read_bag(tmp_path / "junk")
+
+
+def test_missing_channels_are_named(tmp_path) -> None:
+    rec = Recording(profile=DROP_RIG, setup=dict(SETUP))
+    write_bag(rec, tmp_path / "e")
+    with pytest.raises(DiagnoseError, match="none of the channels of profile drop_rig"):
+        read_bag(tmp_path / "e")
+
+
+def test_csv_import_builds_the_same_bag(tmp_path) -> None:
+    rec = _recording()
+    cols = csv_columns(DROP_RIG)
+    head = ["t"] + [c for name in ("pose", "strokes", "accel") for c in cols[name]]
+    times = sorted({float(t) for c in rec.channels.values() for t in c.t})
+    lines = [",".join(head)]
+    for t in times:
+        row = [f"{t:.9f}"]
+        for name in ("pose", "strokes", "accel"):
+            d = rec.channels[name]
+            i = np.flatnonzero(np.isclose(d.t, t, rtol=0.0, atol=1e-12))
+            vals = np.concatenate([d.raw[k][i[0]] for k in d.raw]) if i.size else [None] * len(cols[name])
+            row += ["" if v is None else repr(float(v)) for v in vals]
+        lines.append(",".join(row))
+    (tmp_path / "in.csv").write_text("\n".join(lines) + "\n")
+    (tmp_path / "setup.yaml").write_text(yaml.safe_dump(SETUP))
+    import_csv(tmp_path / "in.csv", tmp_path / "bag", "drop_rig", tmp_path / "setup.yaml")
+    back = read_bag(tmp_path / "bag")
+    np.testing.assert_allclose(back.channels["accel"].raw["f"], rec.channels["accel"].raw["f"])
+    np.testing.assert_allclose(back.channels["pose"].t, rec.channels["pose"].t, atol=1e-9)
+    (tmp_path / "bad.csv").write_text("t,accel.f_x,bogus\n0,1,2\n1,1,2\n")
+    with pytest.raises(DiagnoseError, match="unknown column"):
+        import_csv(tmp_path / "bad.csv", tmp_path / "bag2", "drop_rig", SETUP)
+
+
+def test_noise_floor_of_a_smooth_signal_plus_white_noise() -> None:
+    rng = np.random.default_rng(3)
+    t = np.linspace(0, 1, 2000)
+    x = np.column_stack([np.sin(3 * t) + rng.normal(0, 0.01, t.size), t ** 2 + rng.normal(0, 0.2, t.size)])
+    s = al.noise_floor(x)
+    assert s[0] == pytest.approx(0.01, rel=0.1) and s[1] == pytest.approx(0.2, rel=0.1)
+
+
+def test_locate_finds_a_bump_and_not_pure_noise() -> None:
+    rng = np.random.default_rng(4)
+    t = np.arange(0, 1, 1e-3)
+    r = rng.normal(0, 1.0, (t.size, 2))
+    r[:, 1] += 2.0 * ((t > 0.4) & (t < 0.6))
+    found = locate({"accel": r}, {"accel": t}, {"accel": np.ones(2)}, {"accel": ("a", "b")}, threshold=6.0)
+    assert [m.signal for m in found] == ["b"]
+    assert abs(found[0].onset - 0.4) < 0.02 and abs(found[0].end - 0.6) < 0.03
+
+
+def test_stlsq_recovers_a_sparse_law() -> None:
+    rng = np.random.default_rng(5)
+    X = rng.normal(size=(400, 6))
+    y = 3.0 * X[:, 1] - 0.5 * X[:, 4] + rng.normal(0, 0.01, 400)
+    w = stlsq(X, y, threshold=0.1)
+    np.testing.assert_allclose(w, [0, 3.0, 0, 0, -0.5, 0], atol=0.01)
+
+
+def test_library_has_eight_kinds_with_equations_and_absent_at_null() -> None:
+    lib = candidate_library()
+    assert len(lib) >= 8
+    N = 2
+    ctx = SimContext(g=9.81, mass=876.0, normal=np.array([0.0, 0.0, 1.0]), n_samples=N)
+    s = {"pos": np.zeros((N, 3)), "quat": np.tile([0, 0, 0, 1.0], (N, 1)), "vel": np.zeros((N, 3)),
+         "omega": np.zeros((N, 3)), "accel": np.tile([0, 0, 30.0], (N, 1)), "stroke": np.full((N, 4, 2), 0.01),
+         "alpha_e": np.full((N, 4), 0.05), "pad_pos": np.zeros((N, 4, 3)), "pad_vel": np.ones((N, 4, 3)),
+         "pad_force": np.tile([100.0, 0, 5000.0], (N, 4, 1)), "engine": np.full(N, 3000.0)}
+    for cls in BUILTIN_CANDIDATES:
+        assert "=" in (cls.__doc__ or ""), cls.name
+        assert all(p.lo <= p.null <= p.hi for p in cls.params), cls.name
+        term = cls(np.tile([p.null for p in cls.params], (N, 1)), ctx)
+        for hook in ("body_wrench", "pad_force", "strut_force"):
+            if hasattr(term, hook):
+                for t in (0.0, 1e-3):
+                    out = getattr(term, hook)(t, s)
+                    for a in (out if isinstance(out, tuple) else (out,)):
+                        assert np.allclose(a, 0.0), (cls.name, hook)
+    names = {c.name for c in ALL_TRUTH}
+    assert not names & set(lib), "truth effects and candidates must be distinct"
+
+
+def test_plugins_by_dotted_path_and_clear_errors() -> None:
+    cls = load_term("mars_lander_sim.diagnose.candidates:StrutFriction")
+    assert cls.name == "strut_friction"
+    with pytest.raises(DiagnoseError, match="dotted path"):
+        load_term("no_colon_here")
+    with pytest.raises(DiagnoseError, match="cannot load plug-in"):
+        load_term("mars_lander_sim.diagnose.candidates:Nope")
+    assert "strut_friction" in candidate_library(["mars_lander_sim.diagnose.candidates:StrutFriction"])
+
+
+def test_kernel_accel_convention_is_what_the_tool_assumes() -> None:
+    """The tool converts the recorded accel as kinematic (free flight reads -g); catch a change."""
+    from mars_lander_sim.conditions import LandingConditions
+    from mars_lander_sim.config import load_lander_config
+    from mars_lander_sim.diagnose.simchannels import KINEMATIC_ACCEL, rig_config, run_terms, specific_force
+
+    cfg = rig_config(load_lander_config(), {"environment": {"gravity": 9.81, "engine": False}}, 1e-4, 5e-4, 0.02)
+    run = run_terms(cfg, LandingConditions(v_x=2.0), (0.0, 0.0), [], 1)
+    a_free = np.asarray(run.traj.accel[0, 2])
+    assert KINEMATIC_ACCEL and a_free[2] == pytest.approx(-9.81, abs=1e-6)
+    assert specific_force(a_free, 9.81)[2] == pytest.approx(0.0, abs=1e-6)
+
+
+def test_a_recording_of_a_different_lander_is_refused(tmp_path) -> None:
+    from mars_lander_sim.diagnose.fitting import Diagnoser
+
+    rec = _recording()
+    rec.setup["lander"]["main_body_kg"] = 1200.0
+    with pytest.raises(DiagnoseError, match="different lander"):
+        Diagnoser().fit(rec)
+
+
+def test_outputs_never_go_into_the_input_bag(tmp_path) -> None:
+    from mars_lander_sim.diagnose.report import write_outputs
+
+    (tmp_path / "bag").mkdir()
+    with pytest.raises(DiagnoseError, match="never writes into its input"):
+        write_outputs(object(), tmp_path / "bag" / "out", source=tmp_path / "bag")
