@@ -19,6 +19,7 @@ from mars_lander_sim.campaign import plots
 from mars_lander_sim.campaign.analysis import (OUTPUTS, PAPER, Analysis, analyse, arm,
                                                display, regional_grid, worst_samples)
 from mars_lander_sim.campaign.config import CampaignConfig
+from mars_lander_sim.campaign.replay import commands
 from mars_lander_sim.campaign.engine import build_terrain, site_statistics, terrain_heights
 from mars_lander_sim.campaign.stats import Rate
 from mars_lander_sim.campaign.table import read_manifest
@@ -118,23 +119,24 @@ def _medians(an: Analysis) -> list[str]:
     return lines
 
 
-def _worst(rows: list[dict[str, Any]], out: Path) -> list[str]:
+def _worst(rows: list[dict[str, Any]], out: Path, cfg: CampaignConfig) -> list[str]:
     lines = ["| Sample | Thrusters | Site (m) | v_x, v_h (m/s) | L_min (mm) | H_min (mm) | "
-             "psi (deg) | Verdict | Re-run alone | Record through the graph |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+             "psi (deg) | Verdict |", "|---|---|---|---|---|---|---|---|"]
+    blocks: list[str] = []
     for r in rows:
         k, on = r["sample"], r["thrusters_on"]
-        flag = "" if on else " --thrusters off"
-        land = f"`mars-lander land --campaign {out} --sample {k}{flag}`"
-        graph = (f"`mars-lander graph --campaign {out} --sample {k}{flag} "
-                 f"--record {out}/sample-{k}-{'on' if on else 'off'}.mcap`")
         verdict = "stable" if r["stable"] else r["failure"]
         lines.append(
             f"| {k} | {'on' if on else 'off'} | ({r['site_x_m']:.1f}, {r['site_y_m']:.1f}) | "
             f"{r['v_x']:.2f}, {r['v_h']:.2f} | {1e3 * r['l_min_m']:.0f} | "
-            f"{1e3 * r['h_min_m']:.0f} | {np.degrees(r['psi_rad']):.1f} | {verdict} | {land} | "
-            f"{graph} |")
-    return lines
+            f"{1e3 * r['h_min_m']:.0f} | {np.degrees(r['psi_rad']):.1f} | {verdict} |")
+        c = commands(out, cfg, r)
+        blocks += [f"Sample {k}, thrusters {'on' if on else 'off'} ({verdict}):", "", "```bash",
+                   "# alone, by index (the form `land`/`graph` are to support):",
+                   c["land_campaign"], c["graph_campaign"],
+                   "# alone, explicit (works with today's options):", c["land"],
+                   "# through the ROS 2 graph, recorded to MCAP:", c["graph"], "```", ""]
+    return lines + ["", *blocks]
 
 
 def _place(on: pa.Table, place: dict[str, np.ndarray]) -> list[str]:
@@ -236,7 +238,9 @@ def write_report(out: str | os.PathLike[str], cfg: CampaignConfig, tbl: pa.Table
            "plane (mars_lander_terrain.sitestats).", "", *_place(on, place), "",
            f"![Failures by place]({figs['place'].name})", "",
            "## Worst samples, and how to re-run each alone", "",
-           *_worst(worst_samples(tbl, cfg.worst_samples), outp), ""]
+           "Failures first, then the lowest L_min. Each sample re-runs alone from "
+           "`terrain.npz` and the conditions stored in `results.parquet` (full precision).", "",
+           *_worst(worst_samples(tbl, cfg.worst_samples), outp, cfg), ""]
     path = outp / REPORT
     path.write_text("\n".join(md))
     return path

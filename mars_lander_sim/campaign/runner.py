@@ -25,7 +25,9 @@ from typing import Any
 import pyarrow as pa
 
 from mars_lander_sim.campaign.config import CampaignConfig, code_fingerprint, config_hash
-from mars_lander_sim.campaign.engine import RunSpec, Task, load_lander, run_task, worker_init
+from mars_lander_sim.campaign.engine import (RunSpec, Task, build_terrain, load_lander, run_task,
+                                             worker_init)
+from mars_lander_sim.campaign.replay import save_run_terrain
 from mars_lander_sim.campaign.table import (clean_temporaries, consolidate, done_samples,
                                             to_table, write_manifest, write_part)
 from mars_lander_sim.errors import CampaignError
@@ -76,6 +78,7 @@ def prepare(cfg: CampaignConfig, out: Path) -> tuple[RunSpec, dict[bool, set[int
     write_manifest(out, h, {"campaign": cfg.model_dump(mode="json"), "lander": lander_dump,
                             "code": code})
     clean_temporaries(out)
+    save_run_terrain(build_terrain(cfg), out)
     return RunSpec(cfg=cfg, cfg_hash=h), done_samples(out)
 
 
