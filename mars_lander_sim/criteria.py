@@ -9,8 +9,9 @@ From any Trajectory (in-process or read from a bag) and the terrain it landed on
 3. alpha_Emax (< 30 deg): maximum buffer-rod rotation;
 4. D_Smax (< 100 mm): maximum secondary-strut stroke;
 5. A_max (< 150 m/s^2): maximum acceleration magnitude of the main body;
-6. psi (< 20 deg): at the end, the angle between the body Y_m-Z_m plane and the slope (the
-   terrain's datum plane), i.e. between the body symmetry axis and the datum normal.
+6. psi (< 20 deg): at the end, the angle between the body Y_m-Z_m plane and the slope, i.e.
+   between the body symmetry axis and the normal of the local slope (the least-squares plane of
+   the terrain over the lander's footprint; on a plane, the plane itself).
 Failure kinds, the first that applies: overturning (also a body that tipped past
 criteria.tipped_deg), nozzle_clearance, buffer_rod, strut_stroke, acceleration, attitude.
 """
@@ -105,24 +106,26 @@ def h_min(traj: Trajectory, surface: Any, coarse: int = 10) -> FloatArray:
     return out
 
 
-def datum_normal(surface: Any, xy: FloatArray) -> FloatArray:
-    """Outward normal (N,3) of the terrain's datum plane (the slope) at sites xy (N,2)."""
-    plane = getattr(surface, "plane", surface)
-    if hasattr(plane, "alpha_s") and hasattr(plane, "beta_s"):
-        a, b = plane.alpha_s, plane.beta_s
-        n = np.array([np.sin(a) * np.cos(b), np.sin(a) * np.sin(b), np.cos(a)])
-        return np.broadcast_to(n, (xy.shape[0], 3)).copy()
-    # any other surface: least-squares plane over the lander's footprint
-    g = np.linspace(-2.0, 2.0, 21)
+#: radius of the footprint over which the local slope is fitted for psi, m (pads at 1.577 m + disc)
+FOOTPRINT_RADIUS = 1.7
+
+
+def local_slope_normal(surface: Any, xy: FloatArray, radius: float = FOOTPRINT_RADIUS) -> FloatArray:
+    """Outward normal (N,3) of the local slope: the least-squares plane of the terrain over the
+    lander's footprint (a disc of `radius` m around each point xy (N,2)).
+
+    For a plane this is the plane's own normal; on rough terrain it is the slope the lander
+    stands on, without the rock or crater rim under a single footpad.
+    """
+    g = np.linspace(-radius, radius, 25)
     gx, gy = np.meshgrid(g, g)
-    out = np.empty((xy.shape[0], 3))
-    for n, (x0, y0) in enumerate(xy):
-        h = np.asarray(surface.height(x0 + gx, y0 + gy), dtype=float).ravel()
-        A = np.column_stack([gx.ravel(), gy.ravel(), np.ones(h.size)])
-        cx, cy, _ = np.linalg.lstsq(A, h, rcond=None)[0]
-        v = np.array([-cx, -cy, 1.0])
-        out[n] = v / np.linalg.norm(v)
-    return out
+    inside = gx**2 + gy**2 <= radius**2
+    ox, oy = gx[inside], gy[inside]
+    h = np.asarray(surface.height(xy[:, :1] + ox, xy[:, 1:] + oy), dtype=float)  # (N, k)
+    A = np.column_stack([ox, oy, np.ones(ox.size)])
+    coef = np.linalg.lstsq(A, h.T, rcond=None)[0]                                 # (3, N)
+    v = np.column_stack([-coef[0], -coef[1], np.ones(xy.shape[0])])
+    return v / np.linalg.norm(v, axis=1, keepdims=True)
 
 
 def observations(traj: Trajectory, surface: Any, cfg: LanderConfig) -> Observations:
@@ -136,8 +139,8 @@ def observations(traj: Trajectory, surface: Any, cfg: LanderConfig) -> Observati
     a_max = np.linalg.norm(traj.accel, axis=-1).max(axis=1)
     R_end = R_from_quat(traj.quat[:, -1])
     z_body = R_end[:, :, 2]
-    n_datum = datum_normal(surface, traj.pos[:, -1, :2])
-    psi = np.arccos(np.clip(np.sum(z_body * n_datum, axis=1), -1.0, 1.0))
+    n_slope = local_slope_normal(surface, traj.system_com()[:, -1, :2])
+    psi = np.arccos(np.clip(np.sum(z_body * n_slope, axis=1), -1.0, 1.0))
     tipped = np.asarray(traj.status) == ST_TIPPED
     fail = np.full(traj.n, "none", dtype=object)
     checks = [

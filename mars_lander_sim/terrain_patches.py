@@ -27,8 +27,8 @@ class FetchingSurface:
         resolution: patch grid spacing, m.
         margin: extra border around each box of points, m.
         max_size: largest box side fetched at once, m.
-        plane: the terrain's datum plane (PlaneSurface), if known: the criteria measure psi
-            against it (``criteria.datum_normal`` looks for ``surface.plane``).
+        plane: the terrain's datum plane (PlaneSurface), if known (kept as ``surface.plane``
+            for users of the datum; psi uses the local slope, ``criteria.local_slope_normal``).
     """
 
     def __init__(self, fetch: Fetch, resolution: float = 0.0125, margin: float = 0.25,
