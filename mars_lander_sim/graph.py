@@ -230,30 +230,41 @@ class Graph:
 
 @dataclass(frozen=True)
 class Landing:
-    """One landing, resolved from a case name and/or condition values (user units).
-
-    cfg: LanderConfig with the case's and the user's overrides; conditions: LandingConditions;
-    thrusters_on; t_end (s); site (x, y) m; plus what was asked (config path, overrides, case)
-    so a bag can carry it in custom_data.
+    """One landing for the graph: ``mars_lander_sim.landing.setup_landing``'s result (the one
+    place a case name is resolved) plus what was asked (config path, overrides, case, t_end),
+    so that node parameters and a bag's custom_data can rebuild it.
     """
 
-    cfg: Any
-    conditions: Any
-    thrusters_on: bool
+    setup: Any
     t_end: float
-    site: tuple[float, float]
     config_path: str
     overrides: dict[str, Any]
     case: str
+    terrain: str = "plane"
+
+    @property
+    def cfg(self) -> Any:
+        """LanderConfig with the case's and the user's overrides."""
+        return self.setup.cfg
+
+    @property
+    def conditions(self) -> Any:
+        """LandingConditions (user units)."""
+        return self.setup.conditions
+
+    @property
+    def thrusters_on(self) -> bool:
+        """Attitude thrusters on."""
+        return bool(self.setup.thrusters_on)
+
+    @property
+    def site(self) -> tuple[float, float]:
+        """Landing site (x, y), m."""
+        return (float(self.setup.site[0]), float(self.setup.site[1]))
 
     def plane(self) -> Any:
-        """The datum plane of the conditions' slope (alpha_s, beta_s), as the in-process run."""
-        import math
-
-        from mars_lander_terrain.surface import PlaneSurface
-
-        c = self.conditions
-        return PlaneSurface(math.radians(c.alpha_s_deg), math.radians(c.beta_s_deg))
+        """The landing's surface (the conditions' plane, or the terrain file's terrain)."""
+        return self.setup.surface
 
     def custom_data(self) -> dict[str, str]:
         """The bag metadata keys that let `mars-lander evaluate` rebuild the config."""
@@ -266,40 +277,28 @@ class Landing:
 
 def resolve_landing(case: str = "", conditions: Mapping[str, float] | None = None,
                     config: str = "", overrides: Mapping[str, Any] | None = None,
-                    thrusters: str = "auto", t_end: float = 0.0,
-                    site: tuple[float, float] = (0.0, 0.0)) -> Landing:
-    """Resolve a landing: the case's conditions updated by ``conditions`` (user units).
+                    thrusters: str | bool | None = "auto", t_end: float = 0.0,
+                    site: tuple[float, float] = (0.0, 0.0), terrain: str = "plane") -> Landing:
+    """Resolve a landing with ``setup_landing`` (case conditions updated by ``conditions``).
 
-    ``thrusters``: "auto" (the case's setting, else on), "on" or "off"; ``t_end`` 0: the
-    config's sim.t_end. Overrides: dotted config keys, the case's first, then the user's.
+    ``thrusters``: "auto"/None (the case's setting, else on), "on"/True, "off"/False;
+    ``t_end`` 0: the config's sim.t_end; ``terrain``: "plane" or a terrain file (.npz).
     """
-    from mars_lander_sim.conditions import LandingConditions, load_cases
-    from mars_lander_sim.config import load_lander_config
     from mars_lander_sim.errors import ConditionsError
+    from mars_lander_sim.landing import setup_landing
 
-    base: dict[str, Any] = {}
-    over: dict[str, Any] = {}
-    thr = True
-    if case:
-        cases = load_cases()
-        if case not in cases:
-            raise ConditionsError(f"unknown case {case!r}; known: {sorted(cases)}")
-        entry = cases[case]
-        base = dict(entry.get("conditions", {}) or {})
-        over = dict(entry.get("overrides", {}) or {})
-        thr = bool(entry.get("thrusters", True))
-    base.update(conditions or {})
-    over.update(overrides or {})
-    if thrusters not in ("auto", "on", "off"):
+    table = {"auto": None, "on": True, "off": False, None: None, True: True, False: False}
+    if thrusters not in table:
         raise ConditionsError(f"thrusters must be auto, on or off, not {thrusters!r}")
-    if thrusters != "auto":
-        thr = thrusters == "on"
-    cfg = load_lander_config(config or None)
-    if over:
-        cfg = cfg.with_updates(**over)
-    cond = LandingConditions.from_mapping(base, source=f"case {case}" if case else "conditions")
-    return Landing(cfg, cond, thr, float(t_end) if t_end > 0 else float(cfg.sim.t_end),
-                   (float(site[0]), float(site[1])), config, over, case)
+    setup = setup_landing(case or None, dict(overrides or {}), dict(conditions or {}), terrain,
+                          (float(site[0]), float(site[1])), table[thrusters], config or None)
+    over = dict(overrides or {})
+    if case:
+        from mars_lander_sim.conditions import load_cases
+
+        over = {**(load_cases()[case].get("overrides") or {}), **over}
+    return Landing(setup, float(t_end) if t_end > 0 else float(setup.cfg.sim.t_end), config,
+                   over, case, terrain)
 
 
 def dynamics_params(landing: Landing, **extra: Any) -> dict[str, Any]:
@@ -309,6 +308,7 @@ def dynamics_params(landing: Landing, **extra: Any) -> dict[str, Any]:
     from mars_lander_sim.conditions import FIELDS
 
     params: dict[str, Any] = {"case": landing.case, "config": landing.config_path,
+                              "terrain": landing.terrain,
                               "overrides": json.dumps(landing.overrides, sort_keys=True),
                               "thrusters": "on" if landing.thrusters_on else "off",
                               "t_end": landing.t_end, "site_x": landing.site[0],

@@ -203,8 +203,11 @@ def description_msg(t_ns: int, surface: Any, source: str) -> Any:
     plane = getattr(surface, "plane", surface)
     feats = {k: np.asarray(getattr(surface, k, np.zeros((0, 3))), dtype=float).reshape(-1, 3)
              for k in ("craters", "rocks")}
+    bounds = getattr(surface, "bounds", (0.0, 0.0, 0.0, 0.0))  # a field spans (0, l1) x (0, l2)
+    meta = getattr(surface, "metadata", None) or {}
     return _t("mars_lander_msgs/msg/TerrainDescription")(
-        header=header(t_ns), preset="", seed=0, length_x=0.0, length_y=0.0,
+        header=header(t_ns), preset=str(meta.get("preset", "")), seed=int(meta.get("seed", 0)),
+        length_x=float(bounds[1] - bounds[0]), length_y=float(bounds[3] - bounds[2]),
         slope_alpha=float(getattr(plane, "alpha_s", 0.0)),
         slope_beta=float(getattr(plane, "beta_s", 0.0)),
         crater_x=feats["craters"][:, 0].copy(), crater_y=feats["craters"][:, 1].copy(),

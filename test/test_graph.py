@@ -117,9 +117,11 @@ def test_generated_terrain_through_terrain_node_services(tmp_path: Path, ros_env
     assert set(out["returncodes"]) == {"terrain_node", "recorder", "gnc", "dynamics_node"}
     run_own = bagio.load_recorded_observations(rec / "bag")  # on the fetched grid patches
     offline = out["observations"]  # on the analytic terrain rebuilt from /terrain/description
-    for key in ("l_min", "alpha_e_max", "d_s_max", "a_max", "psi"):
+    for key in ("l_min", "alpha_e_max", "d_s_max", "a_max"):  # the trajectory itself
         assert offline[key] == run_own[key], key
-    assert offline["h_min"] == pytest.approx(run_own["h_min"], abs=1e-3)  # bilinear vs analytic
+    # the terrain queries of the criteria: bilinear patches in the run, analytic offline
+    assert offline["h_min"] == pytest.approx(run_own["h_min"], abs=1e-3)
+    assert offline["psi"] == pytest.approx(run_own["psi"], abs=1e-4)
     with bagio.BagReader(rec / "bag") as reader:
         desc = [m for _, _, m in reader.messages(["/terrain/description"])]
     assert len(desc) == 1 and len(desc[0].crater_d) > 100  # the generated field, latched

@@ -16,14 +16,22 @@ from typing import Any
 from mars_lander_sim.conditions import FIELDS, UNITS
 
 
+#: the condition flags of `mars-lander land` (--alpha-s, --v-x, --theta-z, --omega-x, ...)
+FLAGS = {f: "--" + f.removesuffix("_deg").removesuffix("_dps").replace("_", "-") for f in FIELDS}
+
+
 def add_landing_arguments(parser: argparse.ArgumentParser) -> None:
-    """--case, one option per landing condition, --thrusters, --t-end, --config, --set."""
+    """The landing options of `mars-lander land`: --case, conditions, thrusters, config."""
     parser.add_argument("--case", default="", help="named case of config/cases.yaml")
+    group = parser.add_argument_group("landing conditions (override the case's; Section 3.1)")
     for f in FIELDS:
-        parser.add_argument(f"--{f.replace('_', '-')}", dest=f, type=float, default=None,
-                            help=f"landing condition {f} ({UNITS[f]}; default: the case's, else 0)")
-    parser.add_argument("--thrusters", choices=("auto", "on", "off"), default="auto",
-                        help="attitude thrusters (auto: the case's setting, else on)")
+        group.add_argument(FLAGS[f], dest=f, type=float, default=None,
+                           metavar=UNITS[f].upper().replace("/", "_"), help=f"{f} in {UNITS[f]}")
+    thr = parser.add_mutually_exclusive_group()
+    thr.add_argument("--thrusters", dest="thrusters", action="store_true", default=None,
+                     help="attitude thrusters on (default: the case's setting, else on)")
+    thr.add_argument("--no-thrusters", dest="thrusters", action="store_false",
+                     help="attitude thrusters off")
     parser.add_argument("--t-end", type=float, default=0.0, help="end time, s (0: config sim.t_end)")
     parser.add_argument("--config", default="", help="lander config YAML (default config/lander.yaml)")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
@@ -32,8 +40,9 @@ def add_landing_arguments(parser: argparse.ArgumentParser) -> None:
                         help="landing site, m (default 0 0; 25 25 on generated terrain)")
 
 
-def landing_from_args(args: argparse.Namespace, site: tuple[float, float] = (0.0, 0.0)) -> Any:
-    """The Landing the options describe."""
+def landing_from_args(args: argparse.Namespace, site: tuple[float, float] = (0.0, 0.0),
+                      terrain: str = "plane") -> Any:
+    """The Landing the options describe (resolved by mars_lander_sim.landing)."""
     import yaml
 
     from mars_lander_sim.errors import ConfigError
@@ -44,10 +53,10 @@ def landing_from_args(args: argparse.Namespace, site: tuple[float, float] = (0.0
         key, sep, value = item.partition("=")
         if not sep or not key:
             raise ConfigError(f"--set expects KEY=VALUE, got {item!r}")
-        overrides[key] = yaml.safe_load(value)
+        overrides[key.strip()] = yaml.safe_load(value)
     cond = {f: getattr(args, f) for f in FIELDS if getattr(args, f) is not None}
     return resolve_landing(args.case, cond, args.config, overrides, args.thrusters, args.t_end,
-                           tuple(args.site) if args.site else site)
+                           tuple(args.site) if args.site else site, terrain)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -58,8 +67,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_landing_arguments(parser)
     parser.add_argument("--gnc", default="gnc_node",
                         help="GNC executable: a name in lib/mars_lander/ or a path ('none': no GNC)")
-    parser.add_argument("--terrain", choices=("plane", "generated"), default="plane",
-                        help="plane: the conditions' slope; generated: terrain_node's random terrain")
+    parser.add_argument("--terrain", default="plane",
+                        help="plane: the conditions' slope; generated: terrain_node's random "
+                             "terrain (service patches); or a terrain file (.npz)")
     parser.add_argument("--terrain-seed", type=int, default=0, help="seed of the generated terrain")
     parser.add_argument("--terrain-preset", default="paper-lunar", help="terrain preset")
     parser.add_argument("--timeout-policy", choices=("zero", "hold", "abort"), default="zero",
@@ -78,7 +88,8 @@ def run(args: argparse.Namespace) -> int:
     from mars_lander_sim.graph import run_landing_graph
 
     generated = args.terrain == "generated"
-    landing = landing_from_args(args, (25.0, 25.0) if generated else (0.0, 0.0))
+    landing = landing_from_args(args, (25.0, 25.0) if generated else (0.0, 0.0),
+                                "plane" if generated else args.terrain)
     terrain = None
     if generated:
         c = landing.conditions

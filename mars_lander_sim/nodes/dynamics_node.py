@@ -39,6 +39,8 @@ class DynamicsNode(Node):
         super().__init__("dynamics_node")
         d = lambda *a, **k: declare(self, *a, **k)  # noqa: E731
         case = d("case", "", "named case of config/cases.yaml ('' = conditions only)")
+        self.terrain = d("terrain", "plane", "plane (the conditions' slope), service "
+                         "(terrain_node's patches) or a terrain file (.npz)")
         cond = {f: d(f, math.nan, f"landing condition {f} (NaN = the case's value or 0)")
                 for f in FIELDS}
         self.landing = resolve_landing(
@@ -47,8 +49,8 @@ class DynamicsNode(Node):
             json.loads(d("overrides", "{}", "JSON object of dotted lander-config overrides")),
             d("thrusters", "auto", "attitude thrusters: auto (the case's), on, off"),
             d("t_end", 0.0, "end of the run, s (0 = sim.t_end)", 0.0, 600.0),
-            (d("site_x", 0.0, "landing site x, m"), d("site_y", 0.0, "landing site y, m")))
-        self.terrain = d("terrain", "plane", "plane (the conditions' slope) or service")
+            (d("site_x", 0.0, "landing site x, m"), d("site_y", 0.0, "landing site y, m")),
+            "plane" if self.terrain == "service" else self.terrain)
         self.timeout_s = d("gnc_timeout_s", 2.0, "wall time to wait for a command, s", 0.001, 600.0)
         self.policy = d("timeout_policy", "zero", "on a missing or bad command: zero, hold, abort")
         self.lost_after = d("gnc_lost_after", 5, "consecutive misses before no more waiting", 1, 10**6)
@@ -68,10 +70,8 @@ class DynamicsNode(Node):
         self.create_subscription(ThrusterCommand, "/gnc/thrust_cmd", self._on_cmd, SUB_QOS)
         if self.terrain == "service":
             surface = service_surface(self, self.executor_, self.discovery_s)
-        elif self.terrain == "plane":
-            surface = self.landing.plane()
         else:
-            raise LanderError(f"terrain must be plane or service, not {self.terrain!r}")
+            surface = self.landing.plane()
         lg = self.landing
         self.run = LockstepRun(lg.cfg, lg.conditions, surface, lg.site,
                                thrusters_on=lg.thrusters_on, t_end=lg.t_end)
@@ -123,9 +123,9 @@ class DynamicsNode(Node):
         """The landing: wait for peers, then lockstep until the Stepper is done."""
         self.wait_for_peers()
         self.publish(self.run.start())
-        if self.terrain == "plane":
+        if self.terrain != "service":
             self.publish([("/terrain/description",
-                           gm.description_msg(0, self.run.surface, "dynamics_node:plane"))])
+                           gm.description_msg(0, self.run.surface, f"dynamics_node:{self.terrain}"))])
         reason, t0 = "", time.monotonic()
         try:
             while not self.run.done:
