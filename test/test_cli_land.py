@@ -31,3 +31,18 @@ def test_land_bad_input_is_one_line(argv, message, capsys):
     assert main(argv) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("mars-lander: error:") and message in err[0]
+
+
+def test_land_reruns_a_campaign_sample(tmp_path, capsys):
+    """`land --campaign DIR --sample K` reproduces the recorded outcome of sample K."""
+    out = tmp_path / "camp"
+    assert main(["campaign", "--samples", "2", "--workers", "1", "--no-paired", "--out", str(out)]) == 0
+    capsys.readouterr()
+    assert main(["land", "--campaign", str(out), "--sample", "1", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    rec = d["campaign_recorded"]
+    assert d["observations"]["l_min_m"] == pytest.approx(rec["l_min_m"], rel=1e-9)
+    assert d["observations"]["h_min_m"] == pytest.approx(rec["h_min_m"], rel=1e-9)
+    assert d["stable"] == rec["stable"]
+    assert main(["land", "--campaign", str(out), "--sample", "7"]) == 2
+    assert "no sample 7" in capsys.readouterr().err

@@ -20,6 +20,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description="Simulate one touchdown with the in-process paper GNC law and print the six "
                     f"stability observations of Section 6.1. Named cases: {cases}.")
     p.add_argument("--case", help="a named case of config/cases.yaml (e.g. table4-1, table4-2)")
+    p.add_argument("--campaign", metavar="DIR", help="re-run one sample of a campaign run directory (with --sample)")
+    p.add_argument("--sample", type=int, metavar="K", help="the campaign sample index to re-run")
     g = p.add_argument_group("landing conditions (override the case's; paper Section 3.1)")
     for f in FIELDS:
         g.add_argument(_FLAGS[f], dest=f, type=float, metavar=UNITS[f].upper().replace("/", "_"),
@@ -56,13 +58,29 @@ def _overrides(items: list[str]) -> dict[str, object]:
 def run(args: argparse.Namespace) -> int:
     from mars_lander_sim.landing import run_landing, setup_landing
 
+    from mars_lander_sim.errors import ConditionsError
+
     values = {f: getattr(args, f) for f in FIELDS if getattr(args, f) is not None}
-    if args.case is None and "v_x" not in values:
-        from mars_lander_sim.errors import ConditionsError
-        raise ConditionsError("give --case NAME or at least --v-x (see mars-lander land --help)")
-    setup = setup_landing(args.case, _overrides(args.set), values, args.terrain,
-                          tuple(args.site) if args.site else None, args.thrusters, args.config)
-    traj, obs = run_landing(setup, args.t_end)
+    recorded = None
+    if args.campaign is not None or args.sample is not None:
+        if args.campaign is None or args.sample is None or args.case is not None:
+            raise ConditionsError("--campaign DIR and --sample K go together, without --case")
+        from mars_lander_sim.campaign.replay import sample_landing
+
+        inp = sample_landing(args.campaign, args.sample, thrusters_on=args.thrusters is not False)
+        recorded = inp["recorded"]
+        setup = setup_landing(None, _overrides(args.set), {**inp["conditions"], **values}, str(inp["terrain_file"]),
+                              tuple(args.site) if args.site else inp["site_xy"], inp["thrusters_on"],
+                              args.config or inp["lander_config"])
+        setup.name = f"campaign sample {args.sample}"
+        t_end = args.t_end if args.t_end is not None else inp["t_end_s"]
+    else:
+        if args.case is None and "v_x" not in values:
+            raise ConditionsError("give --case NAME or at least --v-x (see mars-lander land --help)")
+        setup = setup_landing(args.case, _overrides(args.set), values, args.terrain,
+                              tuple(args.site) if args.site else None, args.thrusters, args.config)
+        t_end = args.t_end
+    traj, obs = run_landing(setup, t_end)
     rec = obs.as_records()[0]
     out = {"case": setup.name, "thrusters_on": setup.thrusters_on, "site_m": setup.site.tolist(),
            "conditions": {f: getattr(setup.conditions, f) for f in FIELDS},
@@ -72,6 +90,8 @@ def run(args: argparse.Namespace) -> int:
            "stable": bool(rec["stable"]), "failure": rec["failure"],
            "strokes_mm": np.round(traj.stroke[0, -1] * 1e3, 3).tolist(),
            "first_contact_s": float(traj.t_contact[0])}
+    if recorded is not None:
+        out["campaign_recorded"] = {k: recorded[k] for k in ("l_min_m", "h_min_m", "stable", "failure") if k in recorded}
     if args.plot:
         from mars_lander_sim.plots import plot_landing
         plot_landing(traj, setup.surface, args.plot, title=f"{setup.name}: "
