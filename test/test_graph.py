@@ -77,9 +77,10 @@ def test_graph_run_equals_in_process_and_bag_evaluates(tmp_path: Path, ros_env: 
     assert "0 missed commands" in log
 
 
-def test_gnc_killed_mid_landing_policy_zero(tmp_path: Path, ros_env: dict[str, str]) -> None:
+@pytest.mark.parametrize("policy", ["zero", "hold"])
+def test_gnc_killed_mid_landing(policy: str, tmp_path: Path, ros_env: dict[str, str]) -> None:
     lg = resolve_landing(CASE, t_end=T_END)
-    dyn = dynamics_params(lg, timeout_policy="zero", gnc_timeout_s=0.5, gnc_lost_after=3)
+    dyn = dynamics_params(lg, timeout_policy=policy, gnc_timeout_s=0.5, gnc_lost_after=3)
     graph = Graph(landing_nodes(dyn, bag=tmp_path / "bag"), tmp_path / "log", timeout_s=120)
     graph.start()
     try:
@@ -95,12 +96,20 @@ def test_gnc_killed_mid_landing_policy_zero(tmp_path: Path, ros_env: dict[str, s
         graph.stop()
     text = log.read_text()
     assert graph.procs["dynamics_node"].returncode == 0, text[-2000:]
-    assert "GNC lost after 3 misses" in text and "policy 'zero'" in text
+    assert "GNC lost after 3 misses" in text and f"policy '{policy}'" in text
     assert f"run ended at t={T_END:.3f} s (complete)" in text
     with bagio.BagReader(tmp_path / "bag") as reader:  # the bag was closed and opens
         counts = reader.counts
     assert counts["/lander/state"] == round(T_END / 0.001) + 1
     assert 0 < counts["/gnc/thrust_cmd"] < counts["/lander/imu"]
+    # what the lander applied after the last command, inside the window (ends ~2.21 s)
+    cmds = bagio.read_messages(tmp_path / "bag", ["/gnc/thrust_cmd"])
+    t_last, last = cmds[-1][1], np.asarray(cmds[-1][2].thrust)
+    after = [np.asarray(m.applied_thrust) for t, m in bagio.load_states(tmp_path / "bag")
+             if t_last + 20_000_000 < t < 2_100_000_000]
+    assert after and last.any()
+    want = last if policy == "hold" else np.zeros(10)
+    assert all(np.array_equal(a, want) for a in after)
     obs = bagio.evaluate_bag(tmp_path / "bag")
     assert obs.as_records()[0]["l_min"] == pytest.approx(
         bagio.load_recorded_observations(tmp_path / "bag")["l_min"], rel=1e-12)
