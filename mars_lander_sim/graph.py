@@ -206,12 +206,11 @@ class Graph:
                     self.procs[name].wait(timeout=max(0.0, deadline - time.monotonic()))
                 except subprocess.TimeoutExpired:
                     pass
-        for name, proc in self.procs.items():  # a group member may outlive its leader
+        for proc in self.procs.values():  # a group member may outlive its leader
             try:
                 os.killpg(proc.pid, signal.SIGKILL)
             except (ProcessLookupError, PermissionError):
                 pass
-            del name
         for log in self._logs:
             log.close()
 
