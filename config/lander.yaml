@@ -7,7 +7,7 @@ mass:
   main_body: 876.0               # Table 3
   gear_total: 10.5               # Table 3, per landing gear
   footpad_point: 4.0             # of gear_total, moving with the footpad (pad + primary strut + ball joints)
-  buffer_rod_tip_inertia: 0.09   # kg m^2, outer link of the buffer rod about its revolute joint
+  buffer_rod_tip_inertia: 0.30   # kg m^2, outer rod link + upper primary strut about the rod joint
   inertia_diag: [420.0, 420.0, 600.0]  # kg m^2, main body + rigid gear parts about the body CoM (body x, y, z)
   com_offset: [0.0, 0.0, 0.0]    # m, body frame, shift of the main-body CoM from the symmetry axis
 geometry:
@@ -64,7 +64,7 @@ criteria:                        # Section 6.1
   psi_deg: 20.0                  # < this
   tipped_deg: 60.0               # a body tilt beyond this ends the sample as overturned
 sim:
-  dt: 1.0e-4                     # s, physics step after the impact
+  dt: 2.0e-4                     # s, physics step after the impact
   dt_impact: 5.0e-5              # s, physics step from t = 0 to impact_window after first contact
   impact_window: 1.0             # s
   control_period: 0.01           # s, GNC rate 100 Hz (a whole number of steps)
