@@ -70,6 +70,7 @@ def isolated_env(domain_id: int | None, log_dir: Path) -> dict[str, str]:
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env["ROS_LOG_DIR"] = str(log_dir / "ros")
     env["PYTHONUNBUFFERED"] = "1"
+    env["RCUTILS_LOGGING_BUFFERED_STREAM"] = "0"  # log lines reach the log files at once
     return _overlay(env)
 
 
@@ -101,6 +102,8 @@ class NodeSpec:
     name: str
     exe: str
     params: dict[str, Any] = field(default_factory=dict)
+    #: a log line the node prints once ready; the nodes after it start only then
+    ready: str | None = None
 
 
 @dataclass
@@ -132,6 +135,8 @@ def landing_nodes(dynamics: Mapping[str, Any], *, gnc: str | None = "gnc_node",
         nodes.append(NodeSpec("recorder", "recorder", {"bag": str(bag)}))
         dyn["wait_for_recorder"] = True
     if gnc:
+        if bag is not None:  # the recorder must hear the GNC's first command
+            nodes[-1].ready = "publisher seen on /gnc/thrust_cmd"
         nodes.append(NodeSpec("gnc", gnc, {"use_sim_time": True, **dict(gnc_params or {})}))
     dyn["wait_for_gnc"] = bool(gnc)
     nodes.append(NodeSpec("dynamics_node", "dynamics_node", dyn))
@@ -163,12 +168,28 @@ class Graph:
                 cmd = [str(executable(spec.exe)), "--ros-args", "--params-file", str(params)]
                 log = self.log_path(spec.name).open("wb")
                 self._logs.append(log)
+                if spec is self.nodes[-1]:
+                    self._wait_ready()
                 self.procs[spec.name] = subprocess.Popen(
                     cmd, env=self.env, stdout=log, stderr=subprocess.STDOUT,
                     stdin=subprocess.DEVNULL, start_new_session=True)
         except BaseException:
             self.stop()
             raise
+
+    def _wait_ready(self, timeout_s: float = 60.0) -> None:
+        """Wait until every started node with a ``ready`` line has printed it (bounded)."""
+        deadline = time.monotonic() + timeout_s
+        for spec in self.nodes[:-1]:
+            while spec.ready and spec.ready not in self.log_path(spec.name).read_text(
+                    errors="replace"):
+                if self.procs[spec.name].poll() is not None:
+                    raise GraphError(f"{spec.name} exited during start-up "
+                                     f"(log: {self.log_path(spec.name)})")
+                if time.monotonic() > deadline:
+                    raise GraphError(f"{spec.name} not ready within {timeout_s} s "
+                                     f"(no {spec.ready!r} in {self.log_path(spec.name)})")
+                time.sleep(0.05)
 
     def wait(self) -> None:
         """Wait for the dynamics node (the last node) to end, within timeout_s."""
