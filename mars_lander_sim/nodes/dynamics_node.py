@@ -107,6 +107,8 @@ class DynamicsNode(Node):
         """The command answering t_ns, or (None, why) after the timeout."""
         lost = self.consecutive >= self.lost_after
         deadline = time.monotonic() + (0.0 if lost else self.timeout_s)
+        if lost:
+            self.executor_.spin_once(timeout_sec=0.0)  # take what has arrived (a rejoining GNC)
         while t_ns not in self.cmds:
             left = deadline - time.monotonic()
             if left <= 0:
@@ -138,7 +140,8 @@ class DynamicsNode(Node):
                     if self.consecutive == self.lost_after:
                         self.get_logger().error(f"GNC lost after {self.lost_after} misses: no more "
                                                 f"waiting, policy '{self.policy}' from now on")
-                    self.get_logger().warning(f"t={t_ns * 1e-9:.3f} s: {why}; policy '{self.policy}'")
+                    if self.consecutive <= self.lost_after:  # once lost, only the total is logged
+                        self.get_logger().warning(f"t={t_ns * 1e-9:.3f} s: {why}; policy '{self.policy}'")
                     if self.policy == "abort":
                         reason = f"aborted at t={t_ns * 1e-9:.3f} s: {why}"
                         break
