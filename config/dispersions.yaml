@@ -12,7 +12,8 @@ v_h:
     horizontal speed at touchdown; legged Mars landers are designed for under about 1 m/s
     (Phoenix, InSight, Tianwen-1 class), reached here at 2.5 sigma; the paper's drop tests
     (0.99, 1.29 m/s, Table 4) are its severe cases. A negative draw is clipped to 0
-    (0.6 % of draws; beta_v already covers every direction).
+    (0.6 % of draws; beta_v already covers every direction). Calibration kept 0.5: 0.9 m/s
+    raised D_Smax 1.5x and the failure rate without moving L_min.
 beta_v_deg:
   dist: uniform
   low: 0.0
@@ -20,12 +21,14 @@ beta_v_deg:
   reason: horizontal-velocity azimuth, no preferred direction (Section 6.2 says uniform).
 v_x:
   dist: normal
-  mean: 2.5
+  mean: 1.8
   sigma: 0.25
   reason: >-
     vertical speed at the first footpad contact in shutdown-at-touchdown mode (constant-velocity
-    terminal descent); Phoenix and InSight touched down near 2.4 m/s; 3 sigma (3.25 m/s) stays
-    below the paper's drop-test speeds 2.86-3.01 m/s plus margin.
+    terminal descent, typically 1.5-2.5 m/s for legged landers; Phoenix and InSight about
+    2.4 m/s). 1.8 m/s is the calibrated mean (grid v_x 1.8/2.1/2.4 x v_h 0.5/0.9 at 100 samples,
+    docs/campaign.md): it brings the medians of alpha_Emax and D_Smax to the paper's; 3 sigma
+    (2.55 m/s) stays below the paper's drop-test speeds 2.86-3.01 m/s.
 theta_z_deg:
   dist: normal
   mean: 0.0

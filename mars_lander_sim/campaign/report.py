@@ -99,6 +99,39 @@ def _paired(an: Analysis) -> list[str]:
     return lines
 
 
+def _glance(an: Analysis) -> list[str]:
+    """Every number the paper reports beside ours, with the verdict of our 95 % interval."""
+    lines = ["| Paper's number | Paper | Ours [95 % CI] | Verdict |", "|---|---|---|---|"]
+
+    def verdict(paper: float, lo: float, hi: float) -> str:
+        return "reproduced (inside CI)" if lo <= paper <= hi else "gap"
+
+    for a in [x for x in ("on", "off") if x in an.arms]:
+        st = an.arms[a]
+        for row in ("stable", "overturning", "other"):
+            r: Rate = getattr(st, row)
+            lines.append(f"| {row}, thrusters {a} | {_pct(PAPER[a][row])} | {r.pct()} | "
+                         f"{verdict(PAPER[a][row], r.lo, r.hi)} |")
+        for name, _c, _f, unit, _t, _l in OUTPUTS:
+            if name in PAPER[a]:
+                md = st.medians[name]
+                lines.append(f"| median {name} ({unit}), thrusters {a} | {PAPER[a][name]:g} | "
+                             f"{md.value:.2f} [{md.lo:.2f}, {md.hi:.2f}] | "
+                             f"{verdict(PAPER[a][name], md.lo, md.hi)} |")
+    on = an.arms["on"]
+    h = on.h_min_below_200
+    lines.append(f"| H_min < 200 mm, thrusters on | 0.6 % | {h.pct()} | "
+                 f"{verdict(0.006, h.lo, h.hi)} |")
+    h3 = on.h_min_300_500
+    lines.append(f"| H_min in [300, 500] mm ('most') | > 50 % | {h3.pct()} | "
+                 f"{'reproduced' if h3.p > 0.5 else 'gap'} |")
+    m = an.mcnemar
+    if m is not None:
+        lines.append(f"| stable on - off | +3.8 pt | {100 * m.diff:+.2f} pt [{100 * m.diff_lo:+.2f},"
+                     f" {100 * m.diff_hi:+.2f}] | {verdict(0.038, m.diff_lo, m.diff_hi)} |")
+    return lines
+
+
 def _medians(an: Analysis) -> list[str]:
     arms = [a for a in ("on", "off") if a in an.arms]
     lines = ["| Output | " + " | ".join(f"{a}: paper | {a}: ours [95 % bootstrap CI]"
@@ -220,6 +253,7 @@ def write_report(out: str | os.PathLike[str], cfg: CampaignConfig, tbl: pa.Table
         f"{cfg.t_end_s:g} s. Touchdown conditions (beta_v uniform, the rest normal, Section 6.2;"
         " our copy of the paper lacks Table 5, these laws are ours):", "", *disp, "",
         f"![Terrain (Fig. 10 analogue)]({figs['fig10'].name})", "",
+        "## Reproduction at a glance (paper versus ours)", "", *_glance(an), "",
         "## Table 6: stability with thrusters on and off", "", *_table6(an), "",
         "## Paired comparison of the thrusters (Section 6.3)", "", *_paired(an), "",
         "## Medians (Fig. 16 text) and H_min (Section 6.2)", "", *_medians(an), "",
