@@ -31,3 +31,7 @@ class CampaignError(LanderError):
 
 class DiagnoseError(LanderError):
     """The sim-versus-real tool cannot align, fit or report."""
+
+
+class GraphError(LanderError):
+    """The node graph cannot be started, or a node failed."""

@@ -26,14 +26,10 @@ from typing import Any
 
 import yaml
 
-from mars_lander_sim.errors import LanderError
+from mars_lander_sim.errors import GraphError, LanderError
 
 PACKAGE = "mars_lander"
 REPO = Path(__file__).resolve().parents[1]
-
-
-class GraphError(LanderError):
-    """The node graph cannot be started, or a node failed."""
 
 
 def package_lib_dir() -> Path:
