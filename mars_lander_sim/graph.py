@@ -26,7 +26,7 @@ from typing import Any
 
 import yaml
 
-from mars_lander_sim.errors import GraphError, LanderError
+from mars_lander_sim.errors import GraphError
 
 PACKAGE = "mars_lander"
 REPO = Path(__file__).resolve().parents[1]
