@@ -68,6 +68,10 @@ def run(args: argparse.Namespace) -> int:
     from mars_lander_sim.diagnose.fitting import Diagnoser
     from mars_lander_sim.diagnose.report import write_outputs
 
+    from mars_lander_sim.diagnose.report import check_out_dir
+
+    if args.out:
+        check_out_dir(args.out, args.bag)
     cfg = load_lander_config(args.config)
     d = Diagnoser(cfg=cfg, candidates=args.only, extra_candidates=args.candidate,
                   conditions=parse_conditions(args.conditions)).fit(Path(args.bag))

@@ -172,6 +172,34 @@ def align(rec: Recording, pred: dict[str, tuple[FloatArray, FloatArray]],
                      detect_channel=det, offset_detect=c0)
 
 
+#: 1-sigma uncertainty of planned (log-sheet) conditions, user units: the rig's dispersion.
+PLANNED_STD = {"v_x": 0.02 * 3.0, "v_h": 0.03, "beta_v_deg": 2.0, "theta_x_deg": 0.3, "theta_y_deg": 0.3,
+               "theta_z_deg": 0.3, "omega_x_dps": 0.3, "omega_y_dps": 0.3, "omega_z_dps": 0.3}
+
+
+def conditions_std(rec: Recording, t_start_rec: float, t_touch_rec: float, est: dict[str, float]) -> dict[str, float]:
+    """1-sigma uncertainty (user units) of :func:`estimate_conditions`: least-squares covariance
+    of the free-flight fits with the pose noise floors, plus the camera's attitude bias (profile)."""
+    if "pose" not in rec.channels:
+        return dict(PLANNED_STD)
+    d = rec.channels["pose"]
+    pre = d.t < t_touch_rec - 0.004
+    if pre.sum() < 10:
+        return dict(PLANNED_STD)
+    tt = d.t[pre] - t_start_rec
+    A = np.column_stack([np.ones_like(tt), tt])
+    cov = np.linalg.inv(A.T @ A)
+    sig = noise_floor(rec.signals("pose")[pre])
+    bias = np.asarray(rec.profile.channels["pose"].bias)
+    s_pos = float(np.sqrt(cov[1, 1]) * sig[:3].max())
+    out = {"v_x": s_pos, "v_h": s_pos, "beta_v_deg": float(np.rad2deg(s_pos / max(est.get("v_h", 1.0), 0.05)))}
+    for k, j in (("theta_x_deg", 3), ("theta_y_deg", 4), ("theta_z_deg", 5)):
+        out[k] = float(np.rad2deg(np.hypot(np.sqrt(cov[0, 0]) * sig[j], bias[j])))
+    for k, j in (("omega_x_dps", 3), ("omega_y_dps", 4), ("omega_z_dps", 5)):
+        out[k] = float(np.rad2deg(np.sqrt(cov[1, 1]) * sig[j]))
+    return out
+
+
 def estimate_conditions(rec: Recording, t_start_rec: float, t_touch_rec: float,
                         planned: dict[str, float], g: float) -> dict[str, float]:
     """Touchdown conditions (LandingConditions fields, user units) from the pose's free flight.

@@ -2,8 +2,9 @@
 
 Scores (docs/diagnose.md): named-first rate over the affected recordings (the top-ranked
 candidate is the key's answer and the verdict names it), false alarms among the clean ones
-(any verdict other than "none"), median relative error of the fitted primary parameters
-||theta_fit - theta_true|| / ||theta_true|| over correctly named cases, median reduction of the
+(any verdict other than "none"), median relative error of the key's scored quantities (linear
+combinations of the answer's parameters, by default its primary ones)
+||q_fit - q_true|| / ||q_true|| over correctly named cases, median reduction of the
 residual RMS on the mismatching signals, and the onset error |onset - key onset| (s).
 """
 from __future__ import annotations
@@ -33,10 +34,10 @@ def score_one(entry: dict[str, Any], d: Diagnoser | None, error: str | None, sec
     verdict = d.best_["name"] if d.verdict_ == "named" else d.verdict_  # type: ignore[index]
     row.update(verdict=verdict, top=top, named_first=(verdict == entry["answer"]))
     if entry["answer"] != "none":
-        prim = entry.get("primary") or []
-        if verdict == entry["answer"] and prim:
-            true = np.array([entry["answer_params"][p] for p in prim])
-            fit = np.array([d.best_["params"][p] for p in prim])  # type: ignore[index]
+        scored = entry.get("scored") or {p: {p: 1.0} for p in entry.get("primary") or []}
+        if verdict == entry["answer"] and scored:
+            true = np.array([sum(c * entry["answer_params"][p] for p, c in q.items()) for q in scored.values()])
+            fit = np.array([sum(c * d.best_["params"][p] for p, c in q.items()) for q in scored.values()])  # type: ignore[index]
             row["param_error"] = float(np.linalg.norm(fit - true) / max(np.linalg.norm(true), 1e-12))
         row["residual_reduction"] = d.residual_reduction()
         if d.onset_ is not None and entry.get("onset_recording_s") is not None:

@@ -204,11 +204,11 @@ class PadFrictionOffset(Term):
 class SoilStiffnessScale(Term):
     """Soil stiffer or softer than Table 1: the normal contact force scales by (1 + s_K).
 
-        dF = s_K * max(F . n, 0) * n       (Eq. 2: K -> (1 + s_K) K, C_n likewise), s_K in [-0.5, 1].
+        dF = s_K * max(F . n, 0) * n       (Eq. 2: K -> (1 + s_K) K, C_n likewise), s_K in [-0.7, 2.5].
     """
 
     name = "soil_stiffness"
-    params = (Param("s_K", "1", -0.5, 1.0, 0.2),)
+    params = (Param("s_K", "1", -0.7, 2.5, 0.2),)
 
     def pad_force(self, t: float, s: dict[str, Any]) -> FloatArray:
         n = self.ctx.normal

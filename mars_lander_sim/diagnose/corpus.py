@@ -181,6 +181,8 @@ def generate(n: int, seed: int, out_dir: str | Path, cfg: Any = None, profile: R
                 eff.answer_params(it.theta) if hasattr(eff, "answer_params")
                 else {p.name: float(v) for p, v in zip(eff.params, it.theta)}),
             "primary": [] if eff is None else list(getattr(eff, "primary", ())),
+            "scored": {} if eff is None else (dict(getattr(eff, "scored", {}) or {})
+                                              or {p: {p: 1.0} for p in getattr(eff, "primary", ())}),
             "touchdown_recording_s": t_touch + clock,
             "onset_recording_s": None if onset is None else onset + clock,
             "conditions": it.true,

@@ -10,8 +10,9 @@ term is vectorised over samples); the best ``top_k`` are refined together by a
 Levenberg-Marquardt iteration whose finite-difference Jacobians are again one batch per
 iteration. Starting points: the grid, plus one Gauss-Newton step from 'absent' per candidate.
 Ranking: BIC = chi^2 + k ln(n) (n residuals, k parameters). A candidate *explains* the mismatch
-when its chi^2 excess over n is at most ``explain_ratio`` of the nominal model's and the largest
-window score left is at most ``residual_threshold`` x max(threshold, half the score before).
+when its chi^2 excess over the mismatch (the flagged signals inside their windows) is at most
+``explain_ratio`` of the nominal model's there and the largest
+window score left is at most max(``residual_threshold`` x threshold, 1.25 x the score before).
 """
 from __future__ import annotations
 
@@ -63,13 +64,13 @@ class Diagnoser:
         grid: grid points per parameter for one-parameter candidates.
         top_k: candidates refined after the grid.  max_iter: refinement iterations.
         explain_ratio: chi^2 excess left by a candidate, relative to nominal, to count as explained.
-        residual_threshold: the largest window score left after the fit may be at most this factor
-            times max(threshold, half the largest score before the fit).
+        residual_threshold: the largest window score left after the fit may be at most
+            max(residual_threshold x threshold, 1.25 x the largest score before the fit).
     """
 
     def __init__(self, cfg: Any = None, candidates: list[str] | None = None,
                  extra_candidates: list[str] | None = None, conditions: dict[str, float] | None = None,
-                 dt: float = 1e-4, output_dt: float = 5e-4, threshold: float = 6.0, window_s: float = 0.02,
+                 dt: float = 1e-4, output_dt: float = 5e-4, threshold: float = 7.0, window_s: float = 0.02,
                  grid: int = 5, top_k: int = 4, max_iter: int = 5, explain_ratio: float = 0.35,
                  residual_threshold: float = 2.0) -> None:
         self.cfg = cfg
@@ -127,11 +128,12 @@ class Diagnoser:
         return pred
 
     def _step_uncertainty(self) -> None:
-        """The model's own numerical uncertainty, from a step-halving check of the nominal model.
+        """The model's own uncertainty: numerics (step halving) and touchdown conditions.
 
-        delta(t) = pred(dt/2) - pred(dt) is added to every prediction (defect correction) and
-        sigma_m(t) = max over +-5 ms of |delta| is the uncertainty left (for a first-order
-        scheme the error of the dt/2 solution is about |delta|).
+        delta(t) = pred(dt/2) - pred(dt) is added to every prediction (defect correction);
+        sigma_m(t) = max over +-10 ms of sqrt(delta^2 + sum_i (d pred / d c_i sigma_ci)^2), the
+        second term from a 1-sigma perturbation of each estimated condition c_i (one batch).
+        For a first-order scheme the error of the dt/2 solution is about |delta|.
         """
         self.correction_ = {}
         coarse = self._pred(self._run([], 1), 0)
@@ -143,11 +145,25 @@ class Diagnoser:
         fine = self._pred(self._run([], 1), 0)
         self.cfg_run_ = cfg_c
         self.correction_ = {n: fine[n][1] - coarse[n][1] for n in coarse if fine[n][1].shape == coarse[n][1].shape}
+        # conditions uncertainty: 1-sigma perturbation of each condition, one batch
+        std = self.conditions_std_
+        fields = [f for f in std if std[f] > 0]
+        base = {k: float(getattr(self.cond_, k)) for k in
+                ("alpha_s_deg", "beta_s_deg", "v_h", "beta_v_deg", "v_x", "theta_z_deg", "theta_x_deg",
+                 "theta_y_deg", "omega_x_dps", "omega_y_dps", "omega_z_dps")}
+        conds = [self.cond_] + [LandingConditions(**{**base, f: base[f] + std[f]}) for f in fields]
+        run = run_terms(self.cfg_run_, conds, self.plane_, [], len(conds))
+        p0 = self._pred(run, 0)
+        cond_var = {n: np.zeros_like(v) for n, (_t, v) in p0.items()}
+        for i in range(1, len(conds)):
+            pi = self._pred(run, i)
+            for n in cond_var:
+                cond_var[n] += (pi[n][1] - p0[n][1]) ** 2
         self.sigma_model_grid_ = {}
         for n, d in self.correction_.items():
             t = coarse[n][0]
-            half = max(1, int(round(0.005 / float(t[1] - t[0]))))
-            a = np.abs(d)
+            half = max(1, int(round(0.010 / float(t[1] - t[0]))))
+            a = np.sqrt(d ** 2 + cond_var.get(n, 0.0))
             pad = np.pad(a, ((half, half), (0, 0)), mode="edge")
             mx = np.max(np.lib.stride_tricks.sliding_window_view(pad, 2 * half + 1, axis=0), axis=-1)
             self.sigma_model_grid_[n] = (t, mx)
@@ -170,6 +186,21 @@ class Diagnoser:
             sd = np.sqrt(self.alignment_.sigma[name] ** 2 + (sm[name][w] ** 2 if name in sm else 0.0))
             z = res[name][w] / sd
             parts.append(np.nan_to_num(z, nan=0.0).ravel())
+        return np.concatenate(parts)
+
+    def _window_mask(self) -> FloatArray:
+        """Boolean mask over the residual vector: the mismatching signals inside their windows."""
+        rec = self.recording_
+        parts = []
+        for name in sorted(self.residuals_before_):
+            t = rec.channels[name].t
+            t = t[t >= self.alignment_.t_touch_rec - 0.01]
+            sigs = rec.profile.channels[name].signals
+            m = np.zeros((len(t), len(sigs)), dtype=bool)
+            for mm in self.mismatches_:
+                if mm.channel == name:
+                    m[:, sigs.index(mm.signal)] = (t >= mm.onset) & (t <= mm.end)
+            parts.append(m.ravel())
         return np.concatenate(parts)
 
     def _batch_z(self, rows: list[tuple[str, FloatArray]]) -> list[FloatArray]:
@@ -225,6 +256,9 @@ class Diagnoser:
                                              float(self.cfg_run_.planet.gravity))
                 self.cond_ = LandingConditions(**est)
                 self.alignment_ = al.align(rec, self._pred(self._run([], 1), 0))
+        self.conditions_std_ = (dict(al.PLANNED_STD) if self.conditions is not None else
+                                al.conditions_std(rec, self.alignment_.offset_detect, self.alignment_.t_touch_rec,
+                                                  {k: float(getattr(self.cond_, k)) for k in ("v_h",)}))
         self._step_uncertainty()
         run = self._run([], 1)
         self.alignment_ = al.align(rec, self._pred(run, 0))
@@ -379,15 +413,20 @@ class Diagnoser:
         self.best_pred_ = pred
         self.residuals_after_ = al.residuals(self.recording_, pred, self.alignment_.offset, self.alignment_.t_touch_rec)
         left = self._locate(self.residuals_after_)
-        n = self.n_resid_
-        excess0 = max(self.chi2_nominal_ - n, 1e-9)
-        ratio = (best["chi2"] - n) / excess0
+        # the excess chi^2 over the mismatch itself (flagged signals inside their windows)
+        mask = self._window_mask()
+        zb = self._zvec(pred)
+        nm = int(mask.sum())
+        e0 = float(self._z_nominal[mask] @ self._z_nominal[mask]) - nm
+        eb = float(zb[mask] @ zb[mask]) - nm
+        ratio = eb / e0 if e0 > 0 else 1.0
         worst_left = max((m.peak_score for m in left), default=0.0)
         self.explained_ratio_ = float(ratio)
         self.remaining_mismatches_ = left
         worst_before = max((m.peak_score for m in self.mismatches_), default=0.0)
         self.peak_before_, self.peak_after_ = float(worst_before), float(worst_left)
-        ok = ratio <= self.explain_ratio and worst_left <= self.residual_threshold * max(self.threshold, 0.5 * worst_before)
+        ok = ratio <= self.explain_ratio and worst_left <= max(self.residual_threshold * self.threshold,
+                                                               1.25 * worst_before)
         self.best_ = best
         self.verdict_ = "named" if ok else "unexplained"
         if not ok:

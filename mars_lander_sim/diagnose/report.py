@@ -102,6 +102,15 @@ def plot(d: Any, path: str | Path) -> Path:
     return p
 
 
+def check_out_dir(out: str | Path, source: str | Path) -> None:
+    """DiagnoseError when ``out`` is the input bag or inside it (the tool never writes into its input)."""
+    o, src = Path(out).resolve(), Path(source).resolve()
+    if src.is_file():
+        src = src.parent
+    if o == src or src in o.parents:
+        raise DiagnoseError(f"--out {out} is inside the input bag {source}; the tool never writes into its input")
+
+
 def write_outputs(d: Any, out_dir: str | Path, source: str | Path | None = None) -> dict[str, str]:
     """Write report.txt, verdict.json, residuals.png and, when a term is named, the improved model.
 
@@ -111,9 +120,7 @@ def write_outputs(d: Any, out_dir: str | Path, source: str | Path | None = None)
 
     out = Path(out_dir)
     if source is not None:
-        src = Path(source).resolve()
-        if out.resolve() == src or src in out.resolve().parents:
-            raise DiagnoseError(f"--out {out} is inside the input bag {source}; the tool never writes into its input")
+        check_out_dir(out, source)
     out.mkdir(parents=True, exist_ok=True)
     files = {"report": out / "report.txt", "json": out / "verdict.json", "plot": out / "residuals.png"}
     files["report"].write_text(d.report() + "\n")

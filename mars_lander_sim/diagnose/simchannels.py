@@ -91,6 +91,9 @@ def _stepper_class() -> type:
                 if key not in s:
                     s[key] = self.out[key][:, k].copy()
             s["accel"] = specific_force(s["accel"], float(self.cfg.planet.gravity))
+            if self.k_out <= 1:  # nothing recorded yet: free flight, the engine's thrust only
+                R = Rotation.from_quat(s["quat"]).as_matrix()
+                s["accel"] = (s["engine"] / float(self.geo.m_body))[:, None] * R[:, :, 2]
             return s
 
     return DiagnosisStepper

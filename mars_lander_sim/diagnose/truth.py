@@ -65,6 +65,9 @@ class TruthEffect(Term):
         """The candidate parameters this effect corresponds to (default: same names)."""
         return {p.name: float(v) for p, v in zip(cls.params, theta_row)}
 
+    #: Scored quantities as linear combinations of the answer's parameters (default: ``primary``).
+    scored: dict[str, dict[str, float]] = {}
+
 
 class StribeckStrutFriction(TruthEffect):
     """Strut friction with a Stribeck curve (break-away above Coulomb at low speed) plus viscous:
@@ -74,6 +77,8 @@ class StribeckStrutFriction(TruthEffect):
     name = "stribeck_friction"
     answer = "strut_friction"
     primary = ("F_c",)
+    #: the forms differ, so the friction force at a typical crush speed (1 m/s) is what is scored
+    scored = {"F_at_1mps": {"F_c": 1.0, "c_v": 1.0}}
     params = (Param("F_c", "N", 200.0, 1500.0, 500.0), Param("c_v", "N s/m", 0.0, 4000.0, 1000.0))
 
     def strut_force(self, t: float, s: dict[str, Any]) -> FloatArray:
@@ -113,7 +118,7 @@ class PendulumSlosh(TruthEffect):
     name = "pendulum_slosh"
     answer = "propellant_slosh"
     primary = ("m_s",)
-    params = (Param("m_s", "kg", 40.0, 160.0, 60.0), Param("f_s", "Hz", 1.5, 5.0, 3.0, null=3.0))
+    params = (Param("m_s", "kg", 70.0, 160.0, 60.0), Param("f_s", "Hz", 1.5, 5.0, 3.0, null=3.0))
 
     def __init__(self, theta: Any, ctx: SimContext) -> None:
         super().__init__(theta, ctx)
@@ -177,11 +182,11 @@ class TrueSoilStiffness(TruthEffect):
     name = "true_soil_stiffness"
     answer = "soil_stiffness"
     primary = ("s_K",)
-    params = (Param("s_K", "1", -0.6, 1.5, 0.3),)
+    params = (Param("s_K", "1", -0.7, 2.0, 0.3),)
 
     @classmethod
     def draw(cls, rng: np.random.Generator) -> FloatArray:
-        return np.array([rng.choice([-0.5, 1.0]) * rng.uniform(0.6, 1.0)])
+        return np.array([rng.uniform(-0.7, -0.5) if rng.random() < 0.5 else rng.uniform(1.0, 2.0)])
 
     @classmethod
     def config_update(cls, cfg: Any, theta_row: FloatArray) -> Any:

@@ -1,0 +1,98 @@
+"""Blind end-to-end tests of the diagnosis on generated recordings (marker slow, ~2 min)."""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from typing import Any
+
+import numpy as np
+import pytest
+import yaml
+
+from mars_lander_sim import bagio
+from mars_lander_sim.diagnose.corpus import generate
+from mars_lander_sim.diagnose.fitting import Diagnoser
+from mars_lander_sim.diagnose.plugins import Param
+from mars_lander_sim.diagnose.truth import StribeckStrutFriction, TruthEffect
+
+pytestmark = pytest.mark.slow
+
+
+class TetherSnag(TruthEffect):
+    """A rig tether snags: a horizontal pull F = P e_x (world, N) from 50 ms to 150 ms after first contact.
+
+    Not in the candidate library: the diagnosis must call it unexplained and locate it.
+    """
+
+    name = "tether_snag"
+    answer = "unexplained"
+    params = (Param("P", "N", 500.0, 700.0, 600.0),)
+
+    def body_wrench(self, t: float, s: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
+        tc = np.asarray(s["t_contact"], dtype=float)
+        on = (t >= tc + 0.05) & (t < tc + 0.15)
+        F = np.zeros((self.ctx.n_samples, 3))
+        F[:, 0] = np.where(on, self.p("P"), 0.0)
+        self.log(t, np.abs(F[:, 0]))
+        return F, np.zeros_like(F)
+
+
+@pytest.fixture(scope="module")
+def friction_corpus(tmp_path_factory: pytest.TempPathFactory) -> tuple[Any, dict[str, Any]]:
+    out = tmp_path_factory.mktemp("fric")
+    key = yaml.safe_load(generate(2, 11, out, effects=[StribeckStrutFriction]).read_text())
+    return out, key
+
+
+def test_no_trace_of_the_answer_in_the_bags(friction_corpus) -> None:
+    out, key = friction_corpus
+    clean, hidden = (out / r["bag"] for r in key["recordings"])
+    assert key["recordings"][0]["answer"] == "none" and key["recordings"][1]["answer"] == "strut_friction"
+    with bagio.BagReader(clean) as a, bagio.BagReader(hidden) as b:
+        assert a.topics == b.topics
+        sa = yaml.safe_load(next(m for _t, _n, m in a.messages(["/rig/setup"])).data)
+        sb = yaml.safe_load(next(m for _t, _n, m in b.messages(["/rig/setup"])).data)
+    assert sa.keys() == sb.keys() and "friction" not in json.dumps(sb)
+    assert not any((out / "bags").rglob("key*")), "the key must sit outside the bags"
+
+
+def test_clean_is_clean_and_friction_is_named(friction_corpus) -> None:
+    out, key = friction_corpus
+    d0 = Diagnoser().fit(out / key["recordings"][0]["bag"])
+    assert d0.verdict_ == "none"
+    e = key["recordings"][1]
+    d1 = Diagnoser().fit(out / e["bag"])
+    assert d1.verdict_ == "named" and d1.best_["name"] == "strut_friction"
+    assert d1.residual_reduction() > 0.5
+    assert abs(d1.onset_ - e["onset_recording_s"]) < 0.03
+    assert all(np.isfinite(v) for v in d1.best_["param_std"].values())
+
+
+def test_effect_outside_the_library_is_unexplained_and_located(tmp_path) -> None:
+    key = yaml.safe_load(generate(2, 5, tmp_path, effects=[TetherSnag]).read_text())
+    e = key["recordings"][1]
+    d = Diagnoser().fit(tmp_path / e["bag"])
+    assert d.verdict_ == "unexplained", d.report()
+    w0, w1 = d.window_
+    assert w0 <= e["onset_recording_s"] + 0.03 and w1 >= e["onset_recording_s"] + 0.05
+    assert d.sparse_ is not None and d.sparse_["status"] == "proposed"
+    assert "No candidate of the library explains it" in d.report()
+
+
+def test_cli_json_out_and_clear_errors(friction_corpus, tmp_path) -> None:
+    out, key = friction_corpus
+    bag = out / key["recordings"][1]["bag"]
+    before = sorted(p.name for p in bag.iterdir())
+    cmd = [sys.executable, "-m", "mars_lander_sim.cli.main"]
+    res = subprocess.run(cmd + ["diagnose", str(bag), "--json", "--out", str(tmp_path / "o")],
+                         capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0, res.stderr
+    verdict = json.loads(res.stdout)
+    assert verdict["verdict"] == "strut_friction" and verdict["onset_s"] is not None
+    assert (tmp_path / "o" / "improved_lander.yaml").is_file() and (tmp_path / "o" / "residuals.png").is_file()
+    assert sorted(p.name for p in bag.iterdir()) == before
+    res = subprocess.run(cmd + ["diagnose", str(bag), "--out", str(bag / "x")], capture_output=True, text=True, timeout=600)
+    assert res.returncode == 2 and "never writes into its input" in res.stderr
+    res = subprocess.run(cmd + ["diagnose", str(tmp_path / "nope")], capture_output=True, text=True, timeout=60)
+    assert res.returncode == 2 and res.stderr.strip().count("\n") == 0 and "bag not found" in res.stderr
