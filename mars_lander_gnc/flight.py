@@ -52,6 +52,7 @@ from mars_lander_sim.frames import (
     R_BODY_FROM_CONTROL,
     FloatArray,
     R_from_quat,
+    matmul3,
     R_world_from_control,
     control_rates_from_body,
     enu_to_paper,
@@ -203,7 +204,7 @@ class FlightGnc:
         q = np.asarray(quat_body_world, dtype=float).reshape(-1, 4)
         if not np.isfinite(q).all() or (np.linalg.norm(q, axis=1) < 1e-6).any():
             raise GncInputError("quaternion is not finite or has zero norm")
-        R_wc = R_from_quat(q) @ R_BODY_FROM_CONTROL
+        R_wc = matmul3(R_from_quat(q), R_BODY_FROM_CONTROL)
         return self._step(t, R_wc, control_rates_from_body(as_n3(omega_body, "omega_body")), active)
 
     def _step(self, t: float, R_wc: FloatArray, rates: FloatArray, active: ArrayLike) -> FloatArray:

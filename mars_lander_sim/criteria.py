@@ -123,8 +123,10 @@ def local_slope_normal(surface: Any, xy: FloatArray, radius: float = FOOTPRINT_R
     ox, oy = gx[inside], gy[inside]
     h = np.asarray(surface.height(xy[:, :1] + ox, xy[:, 1:] + oy), dtype=float)  # (N, k)
     A = np.column_stack([ox, oy, np.ones(ox.size)])
-    coef = np.linalg.lstsq(A, h.T, rcond=None)[0]                                 # (3, N)
-    v = np.column_stack([-coef[0], -coef[1], np.ones(xy.shape[0])])
+    # per-sample product with the pseudo-inverse (einsum, not a multi-right-hand-side lstsq,
+    # whose LAPACK path depends on N): identical numbers whatever the batch
+    coef = np.einsum("ij,nj->ni", np.linalg.pinv(A), h)                           # (N, 3)
+    v = np.column_stack([-coef[:, 0], -coef[:, 1], np.ones(xy.shape[0])])
     return v / np.linalg.norm(v, axis=1, keepdims=True)
 
 

@@ -37,14 +37,29 @@ CONTROL_FRAME_ANGLE = np.deg2rad(45.0)
 R_BODY_FROM_CONTROL: FloatArray = Rotation.from_euler("z", CONTROL_FRAME_ANGLE).as_matrix()
 
 
+def apply(M: ArrayLike, v: ArrayLike) -> FloatArray:
+    """M @ v for vectors (..., 3) and a matrix (3, 3) or matrices (..., 3, 3).
+
+    Written with einsum rather than `@`: a BLAS matrix product picks its kernel by the number of
+    rows, so the same vector inside a batch of N and alone could differ in the last bit, and a
+    landing must give identical numbers whatever batch it is stepped in.
+    """
+    return np.einsum("...ij,...j->...i", np.asarray(M, dtype=float), np.asarray(v, dtype=float))
+
+
+def matmul3(A: ArrayLike, B: ArrayLike) -> FloatArray:
+    """A @ B for (..., 3, 3) matrices, batch-independent (see `apply`)."""
+    return np.einsum("...ij,...jk->...ik", np.asarray(A, dtype=float), np.asarray(B, dtype=float))
+
+
 def paper_to_enu(v: ArrayLike) -> FloatArray:
     """Map vectors (..., 3) from paper axes (X up, Y east, Z north) to ENU (x, y, z)."""
-    return np.asarray(v, dtype=float) @ P_PAPER_TO_ENU.T
+    return apply(P_PAPER_TO_ENU, v)
 
 
 def enu_to_paper(v: ArrayLike) -> FloatArray:
     """Map vectors (..., 3) from ENU (x, y, z) to paper axes (X up, Y east, Z north)."""
-    return np.asarray(v, dtype=float) @ P_PAPER_TO_ENU
+    return apply(P_PAPER_TO_ENU.T, v)
 
 
 def azimuth_unit(beta: ArrayLike) -> FloatArray:
@@ -58,13 +73,13 @@ def R_world_from_control(theta_z: ArrayLike, theta_x: ArrayLike, theta_y: ArrayL
     tz, tx, ty = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (theta_z, theta_x, theta_y)))
     angles = np.stack([tz, tx, ty], axis=-1).reshape(-1, 3)
     R_paper = Rotation.from_euler("ZXY", angles).as_matrix()  # control(paper) -> ground(paper)
-    R_wc = P_PAPER_TO_ENU @ R_paper @ P_PAPER_TO_ENU.T
+    R_wc = matmul3(matmul3(P_PAPER_TO_ENU, R_paper), P_PAPER_TO_ENU.T)
     return R_wc.reshape(tz.shape + (3, 3))
 
 
 def R_world_from_body_zxy(theta_z: ArrayLike, theta_x: ArrayLike, theta_y: ArrayLike) -> FloatArray:
     """Body-to-world rotation matrices R_WB (..., 3, 3) from the paper's attitude angles (rad)."""
-    return R_world_from_control(theta_z, theta_x, theta_y) @ R_BODY_FROM_CONTROL.T
+    return matmul3(R_world_from_control(theta_z, theta_x, theta_y), R_BODY_FROM_CONTROL.T)
 
 
 def control_angles_from_R(R_wb: ArrayLike) -> FloatArray:
@@ -74,8 +89,8 @@ def control_angles_from_R(R_wb: ArrayLike) -> FloatArray:
     """
     R = np.asarray(R_wb, dtype=float)
     shape = R.shape[:-2]
-    R_wc = R.reshape(-1, 3, 3) @ R_BODY_FROM_CONTROL
-    R_paper = P_PAPER_TO_ENU.T @ R_wc @ P_PAPER_TO_ENU
+    R_wc = matmul3(R.reshape(-1, 3, 3), R_BODY_FROM_CONTROL)
+    R_paper = matmul3(matmul3(P_PAPER_TO_ENU.T, R_wc), P_PAPER_TO_ENU)
     tz, tx, ty = Rotation.from_matrix(R_paper).as_euler("ZXY").T
     return np.stack([tx, ty, tz], axis=-1).reshape(shape + (3,))
 
@@ -89,13 +104,12 @@ def control_angles_from_quat(quat_xyzw: ArrayLike) -> FloatArray:
 
 def control_rates_from_body(omega_body: ArrayLike) -> FloatArray:
     """(omega_X, omega_Y, omega_Z) in rad/s: body rates (..., 3) projected on X_c, Y_c, Z_c."""
-    w_c = np.asarray(omega_body, dtype=float) @ R_BODY_FROM_CONTROL  # = R_CB @ w_B
-    return enu_to_paper(w_c)
+    return enu_to_paper(apply(R_BODY_FROM_CONTROL.T, omega_body))  # R_CB @ w_B
 
 
 def body_from_control_vectors(v_paper_control: ArrayLike) -> FloatArray:
     """Map vectors given on the paper's control axes (X_c, Y_c, Z_c) into body-frame (x, y, z)."""
-    return paper_to_enu(v_paper_control) @ R_BODY_FROM_CONTROL.T
+    return apply(R_BODY_FROM_CONTROL, paper_to_enu(v_paper_control))
 
 
 def quat_from_R(R: ArrayLike) -> FloatArray:

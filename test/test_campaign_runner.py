@@ -119,9 +119,6 @@ def test_ctrl_c_then_kill_then_resume_equals_uninterrupted(reference: tuple[Path
     assert not list((out / "parts").glob(".*.tmp"))
 
 
-@pytest.mark.xfail(strict=True, reason="batch of one differs from in-batch by ~1e-19 rad/s in "
-                   "the initial body rates (frames.body_from_control_vectors uses a BLAS matmul "
-                   "whose kernel depends on the row count); reported to the lead")
 def test_batch_of_one_equals_in_batch(reference: tuple[Path, Path], tmp_path: Path) -> None:
     cfg_path, out = reference
     run_campaign(load_campaign_config(cfg_path, batch_size=1), tmp_path / "b1", progress=False)
