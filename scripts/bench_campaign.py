@@ -45,14 +45,21 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     summary = run_campaign(cfg, out, progress=sys.stderr.isatty())
     wall = time.perf_counter() - t0
-    self_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
-    child_mb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0
+    ru_self = resource.getrusage(resource.RUSAGE_SELF)
+    ru_child = resource.getrusage(resource.RUSAGE_CHILDREN)
+    self_mb = ru_self.ru_maxrss / 1024.0
+    child_mb = ru_child.ru_maxrss / 1024.0
+    cpu = ru_self.ru_utime + ru_self.ru_stime + ru_child.ru_utime + ru_child.ru_stime
     print(f"samples per arm: {cfg.samples} (paired: {cfg.paired}), workers: {cfg.workers}, "
           f"batch size: {cfg.batch_size}, cpus: {os.cpu_count()}")
     print(f"landings computed: {summary.computed} (resumed {summary.reused})")
     print(f"wall time: {wall:.1f} s (runner {summary.wall_s:.1f} s, setup included above)")
     print(f"landings per second: {summary.computed / wall:.2f}")
     print(f"peak memory: parent {self_mb:.0f} MB, largest worker {child_mb:.0f} MB")
+    n_cpu = min(cfg.workers, os.cpu_count() or 1)
+    print(f"cpu time: {cpu:.0f} s ({cpu / max(summary.computed, 1):.2f} s per landing); on "
+          f"{n_cpu} free cores the wall time would be about {cpu / n_cpu:.0f} s "
+          f"(this run shared the machine if that is far below the wall time)")
     if summary.table is not None:
         ok = summary.table.column("stable").to_pylist()
         on = summary.table.column("thrusters_on").to_pylist()

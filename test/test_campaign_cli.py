@@ -70,10 +70,9 @@ def test_explicit_land_command_reproduces_the_sample(small_run: Path) -> None:
     got = json.loads(res.stdout)
     assert got["thrusters_on"] is False
     obs = got["observations"]
-    # batch of one vs in-batch may differ in the last bits (docs/campaign.md)
-    assert obs["l_min_m"] == pytest.approx(row["l_min_m"], rel=1e-9, abs=1e-12)
-    assert obs["h_min_m"] == pytest.approx(row["h_min_m"], rel=1e-9, abs=1e-12)
-    assert obs["d_s_max_m"] == pytest.approx(row["d_s_max_m"], rel=1e-9, abs=1e-12)
+    # bit for bit: batch of one equals in-batch, and terrain.npz round-trips exactly
+    for key in ("l_min_m", "h_min_m", "d_s_max_m"):
+        assert obs[key] == row[key]
     assert got["failure"] == row["failure"]
 
 

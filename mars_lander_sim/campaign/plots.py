@@ -41,6 +41,7 @@ def fig14_histograms(on: pa.Table, path: Path) -> Path:
         ax.set_ylabel("samples")
         ax.legend(fontsize=8)
     fig.suptitle(f"Fig. 14 analogue: outputs of {on.num_rows} landings, thrusters on")
+    fig.subplots_adjust(hspace=0.45, wspace=0.3)
     return _save(fig, path)
 
 
@@ -149,5 +150,5 @@ def fig_place(on: pa.Table, slope_deg: np.ndarray, rough_m: np.ndarray, path: Pa
     b.set_xlabel("local slope class (deg); numbers: samples in class")
     b.set_ylabel("unstable (%)")
     fig.suptitle("Failures by place (thrusters on)")
-    fig.tight_layout()
+    fig.subplots_adjust(bottom=0.22, wspace=0.25)
     return _save(fig, path)

@@ -19,7 +19,7 @@ from mars_lander_sim.campaign import plots
 from mars_lander_sim.campaign.analysis import (OUTPUTS, PAPER, Analysis, analyse, arm,
                                                display, regional_grid, worst_samples)
 from mars_lander_sim.campaign.config import CampaignConfig
-from mars_lander_sim.campaign.replay import commands
+from mars_lander_sim.campaign.replay import TERRAIN_FILE, commands
 from mars_lander_sim.campaign.engine import build_terrain, site_statistics, terrain_heights
 from mars_lander_sim.campaign.stats import Rate
 from mars_lander_sim.campaign.table import read_manifest
@@ -211,7 +211,13 @@ def write_report(out: str | os.PathLike[str], cfg: CampaignConfig, tbl: pa.Table
     outp = Path(out)
     an = analyse(tbl, cfg.seed, cfg.bootstrap)
     on, off = arm(tbl, True), arm(tbl, False)
-    surface = build_terrain(cfg)
+    tfile = outp / TERRAIN_FILE
+    if tfile.is_file():  # the campaign's own terrain, even if the generator changed since
+        from mars_lander_terrain.io import load_terrain
+
+        surface = load_terrain(tfile)
+    else:
+        surface = build_terrain(cfg)
     heights, extent = terrain_heights(surface, cfg)
     xy = np.column_stack([on.column("site_x_m").to_numpy(), on.column("site_y_m").to_numpy()])
     place = site_statistics(surface, xy, on.column("theta_x_deg").to_numpy())
