@@ -96,3 +96,22 @@ def test_cli_json_out_and_clear_errors(friction_corpus, tmp_path) -> None:
     assert res.returncode == 2 and "never writes into its input" in res.stderr
     res = subprocess.run(cmd + ["diagnose", str(tmp_path / "nope")], capture_output=True, text=True, timeout=60)
     assert res.returncode == 2 and res.stderr.strip().count("\n") == 0 and "bag not found" in res.stderr
+
+
+class FixedStribeck(StribeckStrutFriction):
+    """The same rig twice: Stribeck friction with fixed parameters (F_c 800 N, c_v 2000 N s/m)."""
+
+    name = "fixed_stribeck"
+
+    @classmethod
+    def draw(cls, rng: np.random.Generator) -> np.ndarray:
+        return np.array([800.0, 2000.0])
+
+
+def test_fit_on_one_recording_check_on_another(tmp_path) -> None:
+    key = yaml.safe_load(generate(4, 21, tmp_path, effects=[FixedStribeck]).read_text())
+    a, b = (tmp_path / r["bag"] for r in key["recordings"][1::2])
+    d = Diagnoser().fit(a)
+    assert d.best_["name"] == "strut_friction"
+    check = d.check(b)
+    assert check["improvement"] > 0.8, check

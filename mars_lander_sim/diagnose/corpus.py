@@ -31,8 +31,8 @@ from mars_lander_sim.diagnose.simchannels import raw_channels, resample_raw, rig
 from mars_lander_sim.diagnose.truth import BUILTIN_TRUTH, TruthEffect
 from mars_lander_sim.errors import DiagnoseError
 
-#: Numerics of the truth: a finer physics step than the diagnosis' 1e-4 s (and its 5e-5 s check).
-DT_TRUTH = 2.5e-5
+#: Numerics of the truth: a finer physics step than the diagnosis (5e-5 s, and its 2.5e-5 s check).
+DT_TRUTH = 1.25e-5
 OUT_DT_TRUTH = 2.5e-4
 SIM_SPAN = 1.0  # s simulated after the simulator's start (touchdown ~ 7 ms after it)
 ENVIRONMENT = {"gravity": 9.81, "engine": False}

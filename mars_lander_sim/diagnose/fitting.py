@@ -26,7 +26,9 @@ from numpy.typing import NDArray
 from mars_lander_sim.conditions import LandingConditions
 from mars_lander_sim.diagnose import align as al
 from mars_lander_sim.diagnose.candidates import candidate_library
-from mars_lander_sim.diagnose.locate import SignalMismatch, legs_involved, locate, mismatch_window
+from mars_lander_sim.diagnose.locate import (
+    SignalMismatch, corroborated, legs_involved, locate, mismatch_window,
+)
 from mars_lander_sim.diagnose.plugins import Term, load_term
 from mars_lander_sim.diagnose.recording import Recording, read_bag
 from mars_lander_sim.diagnose.simchannels import SimRun, predicted_signals, rig_config, run_terms
@@ -70,7 +72,7 @@ class Diagnoser:
 
     def __init__(self, cfg: Any = None, candidates: list[str] | None = None,
                  extra_candidates: list[str] | None = None, conditions: dict[str, float] | None = None,
-                 dt: float = 1e-4, output_dt: float = 5e-4, threshold: float = 7.0, window_s: float = 0.02,
+                 dt: float = 5e-5, output_dt: float = 5e-4, threshold: float = 7.0, window_s: float = 0.02,
                  grid: int = 5, top_k: int = 4, max_iter: int = 5, explain_ratio: float = 0.35,
                  residual_threshold: float = 2.0) -> None:
         self.cfg = cfg
@@ -266,7 +268,9 @@ class Diagnoser:
         self.conditions_ = {k: float(getattr(self.cond_, k)) for k in planned}
         self.nominal_pred_ = self._pred(run, 0)
         self.residuals_before_ = al.residuals(rec, self.nominal_pred_, self.alignment_.offset, self.alignment_.t_touch_rec)
-        self.mismatches_ = self._locate(self.residuals_before_)
+        found = self._locate(self.residuals_before_)
+        self.weak_mismatches_ = [] if corroborated(found, self.threshold) else found
+        self.mismatches_ = found if corroborated(found, self.threshold) else []
         self.window_ = mismatch_window(self.mismatches_)
         self.onset_ = None if self.window_ is None else self.window_[0]
         z0 = self._zvec(self.nominal_pred_)
@@ -279,6 +283,9 @@ class Diagnoser:
         self.sparse_: dict[str, Any] | None = None
         if not self.mismatches_:
             self.verdict_ = "none"
+            return self
+        if getattr(self, "_locate_only", False):
+            self.verdict_ = "located"
             return self
         self._fit_candidates()
         self._decide()
@@ -469,6 +476,7 @@ class Diagnoser:
                           conditions=self.conditions, dt=self.dt, output_dt=self.output_dt,
                           threshold=self.threshold, window_s=self.window_s)
         rec = recording if isinstance(recording, Recording) else read_bag(recording)
+        other._locate_only = True  # align and locate there; the term keeps the parameters fitted here
         other.fit(rec)
         cls = self.library_[self.best_["name"]]
         theta = np.array([self.best_["params"][p.name] for p in cls.params])
@@ -490,6 +498,7 @@ class Diagnoser:
             "onset_s": self.onset_, "onset_after_touchdown_s": None if self.onset_ is None else self.onset_ - t_td,
             "window_s": self.window_, "legs": legs_involved(self.mismatches_),
             "mismatches": [m.as_dict(t_td) for m in self.mismatches_],
+            "uncorroborated": [m.as_dict(t_td) for m in getattr(self, "weak_mismatches_", [])],
             "chi2_nominal": self.chi2_nominal_, "n_residuals": self.n_resid_,
             "ranking": [{k: v for k, v in r.items() if k != "equation"} for r in self.ranking_],
             "residuals": self.rms_table(), "residual_reduction": self.residual_reduction(),

@@ -6,7 +6,12 @@ windows of ``window_s``; the window score
 (sigma the white-noise floor, sigma_m(t) the model's own numerical uncertainty, fully correlated
 within a window) is about standard normal where the model is right and grows where it misses
 a smooth effect. A signal mismatches where |S| > ``threshold`` in at least ``min_windows``
-consecutive windows; the onset is the start of the first such window, the end that of the last.
+consecutive windows; the onset is the centre of the earliest window of that run whose |S| stays
+above ``low`` (hysteresis), the end that of the last flagged window.
+
+A recording mismatches (:func:`corroborated`) when at least two signals mismatch or one does
+at twice the threshold: a single signal drifting just over it late in the settling is weak
+evidence on a recording whose model has its own long-term uncertainty.
 """
 from __future__ import annotations
 
@@ -66,7 +71,7 @@ def window_scores(t: FloatArray, r: FloatArray, sigma: float, sigma_m: FloatArra
 def locate(res: dict[str, FloatArray], times: dict[str, FloatArray], sigma: dict[str, FloatArray],
            signal_names: dict[str, tuple[str, ...]], threshold: float = 6.0, window_s: float = 0.02,
            min_windows: int = 3, t_from: float = -np.inf,
-           sigma_model: dict[str, FloatArray] | None = None) -> list[SignalMismatch]:
+           sigma_model: dict[str, FloatArray] | None = None, low: float = 3.0) -> list[SignalMismatch]:
     """All mismatching signals, sorted by onset. ``t_from``: ignore windows starting earlier;
     ``sigma_model``: channel -> (T, n) model uncertainty at the samples (default none)."""
     out: list[SignalMismatch] = []
@@ -82,7 +87,12 @@ def locate(res: dict[str, FloatArray], times: dict[str, FloatArray], sigma: dict
             starts = np.flatnonzero(run >= min_windows)
             if starts.size == 0:
                 continue
-            on = float(ts[starts[0]])
+            # hysteresis: back from the first flagged window while |S| stays above `low`;
+            # a window is time-stamped at its centre
+            i0 = int(starts[0])
+            while i0 > 0 and abs(score[i0 - 1]) > low and ts[i0 - 1] >= t_from:
+                i0 -= 1
+            on = float(ts[i0] + 0.5 * window_s)
             last = int(np.flatnonzero(flag)[-1])
             end = float(ts[last] + window_s)
             sel = (t >= on) & (t <= end) & np.isfinite(z)
@@ -93,6 +103,11 @@ def locate(res: dict[str, FloatArray], times: dict[str, FloatArray], sigma: dict
                 leg=_leg_of(sig_name)))
     out.sort(key=lambda m: m.onset)
     return out
+
+
+def corroborated(found: list[SignalMismatch], threshold: float) -> bool:
+    """True when the mismatch is corroborated: >= 2 signals, or one at >= 2 x threshold."""
+    return len(found) >= 2 or any(m.peak_score >= 2.0 * threshold for m in found)
 
 
 def mismatch_window(found: list[SignalMismatch]) -> tuple[float, float] | None:

@@ -33,6 +33,9 @@ def text_report(d: Any) -> str:
              f"clock offset recording - simulation = {d.alignment_.offset:.4f} s."]
     if d.verdict_ == "none":
         lines.append("No mismatch above the noise floor: the nominal model explains this recording.")
+        for m in getattr(d, "weak_mismatches_", []):
+            lines.append(f"  (uncorroborated: {m.channel}/{m.signal} from {m.onset - t_td:+.3f} s to {m.end - t_td:+.3f} s, "
+                         f"score {m.peak_score:.1f}, alone and below twice the threshold)")
     else:
         w0, w1 = d.window_
         chans = sorted({m.channel for m in d.mismatches_})

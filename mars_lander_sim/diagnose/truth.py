@@ -193,12 +193,35 @@ class TrueSoilStiffness(TruthEffect):
         return cfg.with_updates(**{"contact.K": float(cfg.contact.K * (1.0 + theta_row[0]))})
 
 
-#: The corpus' default rotation. PlasticSoil is in the library (``--truth-effect plastic_soil``)
-#: but not in the default rotation: see docs/diagnose.md (its drop-rig signature is weak).
+class TrueSoilFriction(TruthEffect):
+    """The test bed's soil friction differs from Table 1: config contact.mu = 0.41 + d_mu.
+
+    In the kernel this is the smoothed Coulomb law of Eq. (2) plus its depth damping; the
+    candidate pad_friction adds an extension force computed from the lagged pad force instead.
+    """
+
+    name = "true_soil_friction"
+    answer = "pad_friction"
+    primary = ("d_mu",)
+    params = (Param("d_mu", "1", -0.1, 0.1, 0.03),)
+
+    @classmethod
+    def draw(cls, rng: np.random.Generator) -> FloatArray:
+        return np.array([rng.choice([-1.0, 1.0]) * rng.uniform(0.02, 0.05)])
+
+    @classmethod
+    def config_update(cls, cfg: Any, theta_row: FloatArray) -> Any:
+        return cfg.with_updates(**{"contact.mu": float(cfg.contact.mu + theta_row[0])})
+
+
+#: The corpus' default rotation. PlasticSoil and TrueSoilStiffness are in the library
+#: (``--truth-effect NAME``) but not in the rotation: see docs/diagnose.md (the pads hardly
+#: withdraw after the plastic crush, and with Table 1's K the K delta^eps term is ~1 N at the
+#: 5-7 mm sinkage of this model, so a change of K is invisible).
 BUILTIN_TRUTH: tuple[type[TruthEffect], ...] = (
-    StribeckStrutFriction, PendulumSlosh, TrueComOffset, TrueMassError, TrueSoilStiffness,
+    StribeckStrutFriction, PendulumSlosh, TrueComOffset, TrueMassError, TrueSoilFriction,
 )
-ALL_TRUTH: tuple[type[TruthEffect], ...] = BUILTIN_TRUTH + (PlasticSoil,)
+ALL_TRUTH: tuple[type[TruthEffect], ...] = BUILTIN_TRUTH + (PlasticSoil, TrueSoilStiffness)
 
 
 def truth_library(extra: list[str] | None = None, *, entry_points: bool = True) -> dict[str, type[Term]]:
