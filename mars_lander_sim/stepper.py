@@ -25,6 +25,8 @@ from mars_lander_sim.trajectory import Trajectory, phases_from
 #: footpad terrain patch: half size (m) and resolution (m); see docs/model.md
 PATCH_HALF = 0.80
 PATCH_RES = 0.0125
+#: a footpad penetration deeper than this (m) means the state diverged (the static sinkage is 0.04 m)
+RUNAWAY_PENETRATION = 0.5
 #: a patch is re-centred when its footpad comes this close to the edge, m
 PATCH_MARGIN = 0.30
 
@@ -47,6 +49,7 @@ def _params(cfg: LanderConfig, geo: LanderGeometry, thrusters_on: bool) -> Float
     par[K.P_DT] = cfg.sim.dt
     par[K.P_DT_FINE] = cfg.sim.dt_impact
     par[K.P_FINE_WIN] = cfg.sim.impact_window
+    par[K.P_PEN_MAX] = RUNAWAY_PENETRATION
     par[K.P_G] = cfg.planet.gravity
     par[K.P_MB] = geo.m_body
     par[K.P_MP] = geo.m_pad
@@ -275,12 +278,11 @@ class Stepper:
         self._refresh_patches()
         if np.any(self.status == K.ST_DIVERGED):
             k = int(np.flatnonzero(self.status == K.ST_DIVERGED)[0])
-            raise PhysicsError(f"sample {k} diverged (non-finite state) at t = {self.t:.4f} s; "
-                               f"try a smaller sim.dt than {self.dt} s")
-        pen = self.H[:, :, self.H.shape[2] // 2, self.H.shape[3] // 2] - self.p[:, :, 2]
-        if np.any(pen > 0.5):
-            k = int(np.argwhere(pen > 0.5)[0][0])
-            raise PhysicsError(f"sample {k}: runaway footpad penetration {pen.max():.3f} m at t = {self.t:.4f} s")
+            if self.out_flag[k] & K.FLAG_RUNAWAY:
+                raise PhysicsError(f"sample {k}: runaway footpad penetration beyond {RUNAWAY_PENETRATION} m "
+                                   f"by t = {self.t:.4f} s")
+            raise PhysicsError(f"sample {k} diverged (non-finite state) by t = {self.t:.4f} s; "
+                               f"try smaller sim.dt / sim.dt_impact than {self.dt} / {self.cfg.sim.dt_impact} s")
 
     def advance(self, thrusts: Any) -> None:
         """Advance one control period with the given thrusts (N,10) in N (A1, A2, B1..B8)."""
@@ -327,7 +329,7 @@ class Stepper:
                           stroke=o["stroke"], alpha_e=o["alpha_e"], shift_e=o["shift_e"], pad_pos=o["pad_pos"],
                           pad_force=o["pad_force"], engine=o["engine"], thrust=o["thrust"], phase=phase,
                           t_contact=tc.copy(), status=self.status.copy(), sites=self.sites.copy(),
-                          out_of_patch=self.out_flag.astype(bool), nozzle_body=self.geo.nozzle.copy(),
+                          out_of_patch=(self.out_flag & K.FLAG_OUT_OF_PATCH).astype(bool), nozzle_body=self.geo.nozzle.copy(),
                           nozzle_radius=self.geo.nozzle_radius, m_body=self.geo.m_body, m_pad=self.geo.m_pad)
 
 

@@ -124,3 +124,13 @@ def test_hard_tip_case_crushes_hard_and_tips_past_20_deg():
     tilt = np.rad2deg(np.arccos(1 - 2 * (tr.quat[0, :, 0] ** 2 + tr.quat[0, :, 1] ** 2)))
     assert tilt.max() > 20.0
     assert tr.stroke[0].max() > 0.08
+
+
+def test_runaway_penetration_is_a_named_error():
+    """A soil that cannot hold the lander lets the footpads sink without bound: PhysicsError."""
+    from mars_lander_sim.errors import PhysicsError
+
+    cfg = load_lander_config().with_updates(**{"contact.K": 1.0, "contact.C_n": 0.0, "contact.c_t": 0.0})
+    with pytest.raises(PhysicsError, match="runaway footpad penetration"):
+        simulate(cfg, LandingConditions(v_x=2.0), PlaneSurface(0.0, 0.0), thrusters_on=False, t_end=3.0)
+

@@ -36,8 +36,8 @@ from numba import njit
 P_DT, P_G, P_MB, P_MP, P_IX, P_IY, P_IZ, P_J, P_KP, P_CP, P_K, P_EPS, P_MU, P_CN, P_CT, \
     P_RAMP, P_V0, P_KS, P_CS, P_KR, P_REV, P_L2, P_T0, P_DELAY, P_TAIL, P_WIN, P_TIPCOS, \
     P_REST_V, P_REST_T, P_STOP_REST, P_STRUT_XMAX, P_ROD_XMAX, P_EAX, P_EAY, P_EAZ, P_THR_ON, \
-    P_STRUT_RIGID, P_ROD_RIGID, P_CROD, P_DT_FINE, P_FINE_WIN = range(41)
-N_PAR = 41
+    P_STRUT_RIGID, P_ROD_RIGID, P_CROD, P_DT_FINE, P_FINE_WIN, P_PEN_MAX = range(42)
+N_PAR = 42
 
 # columns of the work ledger (J): into secondary struts, primary struts, buffer rods, soil;
 # done by the main engine, the thrusters, the extensions
@@ -45,6 +45,9 @@ W_STRUT, W_PRIMARY, W_ROD, W_SOIL, W_ENGINE, W_THRUSTERS, W_EXT = range(7)
 
 #: fast-math flags without nnan/ninf, so the divergence checks stay
 FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
+
+# bits of out_flag
+FLAG_OUT_OF_PATCH, FLAG_RUNAWAY = 1, 2
 
 # status flags
 ST_RUNNING, ST_REST, ST_TIPPED, ST_DIVERGED = 0, 1, 2, 3
@@ -280,13 +283,16 @@ def advance(n_int, t0, out_dt, par, strut_tab, rod_tab, shift_tab,
                             z = p[n, i, 2] + ox * a2 + oy * b2
                             h, gx, gy, fl = _patch(H[n, i], GX[n, i], GY[n, i], org[n, i], res, x, y)
                             if fl:
-                                out_flag[n] = 1
+                                out_flag[n] |= FLAG_OUT_OF_PATCH
                             gap = z - h
                             if gap >= 0.0:
                                 continue
                             nn = 1.0 / math.sqrt(1.0 + gx * gx + gy * gy)
                             n0 = -gx * nn; n1 = -gy * nn; n2 = nn
                             delta = -gap * n2
+                            if delta > par[P_PEN_MAX]:
+                                out_flag[n] |= FLAG_RUNAWAY  # the state is no longer physical
+                                status[n] = ST_DIVERGED
                             any_contact = True
                             wm = disc_w[m]
                             vn = vx_ * n0 + vy_ * n1 + vz_ * n2
