@@ -81,6 +81,8 @@ def test_calibration_with_law_and_score(small_run: Path) -> None:
     moved = with_law(cfg, {"v_x.mean": 2.0, "v_h.sigma": 0.1})
     assert moved.dispersions.v_x.mean == 2.0 and moved.dispersions.v_h.sigma == 0.1
     assert moved.dispersions.theta_z_deg == cfg.dispersions.theta_z_deg
+    field = with_law(cfg, {"terrain.seed": 7.0, "terrain.sampler": "exact"}).terrain
+    assert (field.seed, field.sampler) == (7, "exact")
     with pytest.raises(CampaignError, match="unknown grid key"):
         with_law(cfg, {"v_q.mean": 1.0})
     res = score(pq.read_table(small_run / "results.parquet"))

@@ -16,6 +16,7 @@ person copies into config/dispersions.yaml (documented there). Nothing is tuned 
 
 Usage: python -m mars_lander_sim.campaign.calibrate --out DIR --samples 200 \
            --grid v_x.mean=2.0,2.5 --grid v_h.mean=0.5,1.0 [--workers 2]
+       (terrain sensitivity: --grid terrain.seed=7,99 or --grid terrain.sampler=exact)
 """
 
 from __future__ import annotations
@@ -39,17 +40,31 @@ MEDIANS = (("L_min", "l_min_m"), ("alpha_Emax", "alpha_e_max_rad"), ("D_Smax", "
 RATE_SCALE = 0.02
 
 
-def with_law(cfg: CampaignConfig, updates: dict[str, float]) -> CampaignConfig:
-    """A copy of cfg whose dispersions take `updates` ({'v_x.mean': 2.0, ...})."""
+def with_law(cfg: CampaignConfig, updates: dict[str, Any]) -> CampaignConfig:
+    """A copy of cfg with dispersion parameters ({'v_x.mean': 2.0, ...}) or terrain settings
+    ({'terrain.seed': 7, 'terrain.sampler': 'exact'}) replaced."""
     assert cfg.dispersions is not None
-    disp = cfg.dispersions
+    disp, terrain = cfg.dispersions, cfg.terrain
     for key, value in updates.items():
         field, _, attr = key.partition(".")
+        if field == "terrain" and attr in type(terrain).model_fields:
+            if attr == "seed":
+                value = int(value)
+            terrain = terrain.model_copy(update={attr: value})
+            continue
         if not hasattr(disp, field) or attr not in ("mean", "sigma", "low", "high"):
-            raise CampaignError(f"calibrate: unknown grid key {key!r} (use e.g. v_x.mean)")
+            raise CampaignError(f"calibrate: unknown grid key {key!r} (use e.g. v_x.mean, "
+                                f"terrain.seed)")
         law = getattr(disp, field).model_copy(update={attr: float(value)})
         disp = disp.model_copy(update={field: law})
-    return cfg.model_copy(update={"dispersions": disp})
+    return cfg.model_copy(update={"dispersions": disp, "terrain": terrain})
+
+
+def _value(text: str) -> float | str:
+    try:
+        return float(text)
+    except ValueError:
+        return text
 
 
 def score(tbl: Any) -> dict[str, float]:
@@ -80,17 +95,18 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--grid", action="append", default=[],
                     help="KEY=V1,V2,... e.g. v_x.mean=2.0,2.5 (repeat for more axes)")
     args = ap.parse_args(argv)
-    axes: list[tuple[str, list[float]]] = []
+    axes: list[tuple[str, list[float | str]]] = []
     for g in args.grid:
         key, _, vals = g.partition("=")
-        axes.append((key, [float(v) for v in vals.split(",") if v]))
+        axes.append((key, [_value(v) for v in vals.split(",") if v]))
     base = load_campaign_config(args.config, samples=args.samples, workers=args.workers,
                                 batch_size=args.batch_size, paired=False)
     out = Path(args.out)
     rows = []
     for combo in itertools.product(*[v for _, v in axes]):
         upd = {k: v for (k, _), v in zip(axes, combo)}
-        tag = "_".join(f"{k}={v:g}" for k, v in upd.items()) or "base"
+        tag = "_".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}"
+                       for k, v in upd.items()) or "base"
         summary = run_campaign(with_law(base, upd), out / tag, progress=False)
         if summary.table is None:
             print("interrupted", file=sys.stderr)
