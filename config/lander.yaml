@@ -19,7 +19,7 @@ geometry:
   buffer_rod_link1: 0.15         # m, root to the pseudo-rigid-body revolute joint
   buffer_rod_link2: 0.45         # m, revolute joint to the universal joint of the primary strut
   secondary_attach: [0.80, -0.30, 0.55]  # (radial, z, tangential half spread) m, universal joints on the body
-  nozzle_exit: [0.0, 0.0, 0.45]  # (x, y, height above the footpad soles) m, standing
+  nozzle_exit: [0.0, 0.0, 0.50]  # (x, y, height above the footpad soles) m, standing
   nozzle_radius: 0.20            # m, exit radius used for the clearance H
 secondary_strut:                 # Eq. 1, Fig. 4 (our curve; the paper's data is not in our copy)
   stroke_mm: [0.0, 0.5, 2.0, 5.0, 15.0, 40.0, 80.0, 100.0, 130.0]
