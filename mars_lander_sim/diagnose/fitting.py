@@ -227,6 +227,7 @@ class Diagnoser:
         rec = recording if isinstance(recording, Recording) else read_bag(recording)
         self.recording_ = rec
         cfg = self.cfg if self.cfg is not None else load_lander_config()
+        self.cfg_base_ = cfg
         self._check_lander(rec, cfg)
         self.library_ = self._library()
         self.plane_ = rec.plane()

@@ -131,7 +131,7 @@ def write_outputs(d: Any, out_dir: str | Path, source: str | Path | None = None)
     plot(d, files["plot"])
     if d.verdict_ == "named":
         cls = d.library_[d.best_["name"]]
-        cfg = d.cfg_run_
+        cfg = getattr(d, "cfg_base_", d.cfg_run_)  # the user's lander, not the rig numerics
         if hasattr(cls, "config_update"):
             theta = np.array([d.best_["params"][p.name] for p in cls.params])
             cfg = cls.config_update(cfg, theta)
