@@ -64,6 +64,8 @@ def text_report(d: Any) -> str:
         lines.append(f"{'candidate':24s} {'k':>2s} {'chi2':>12s} {'BIC':>12s}  parameters")
         for r in d.ranking_:
             ps = ", ".join(f"{k}={_fmt(v)}" for k, v in r["params"].items())
+            if r.get("insensitive"):
+                ps = "(no effect on this recording: not fitted)"
             lines.append(f"{r['name']:24s} {r['k']:2d} {r['chi2']:12.1f} {r['bic']:12.1f}  {ps}")
     lines.append("")
     lines.append(f"{'channel':8s} {'signal':12s} {'noise':>10s} {'rms before':>11s} {'rms after':>10s}  unit")
