@@ -165,8 +165,9 @@ def _worst(rows: list[dict[str, Any]], out: Path, cfg: CampaignConfig) -> list[s
             f"{1e3 * r['h_min_m']:.0f} | {np.degrees(r['psi_rad']):.1f} | {verdict} |")
         c = commands(out, cfg, r)
         blocks += [f"Sample {k}, thrusters {'on' if on else 'off'} ({verdict}):", "", "```bash",
-                   "# alone, by index (the form `land`/`graph` are to support):",
-                   c["land_campaign"], c["graph_campaign"],
+                   "# alone, by index:", c["land_campaign"],
+                   "# through the graph by index (proposed form, `graph` lacks --campaign):",
+                   c["graph_campaign"],
                    "# alone, explicit (works with today's options):", c["land"],
                    "# through the ROS 2 graph, recorded to MCAP:", c["graph"], "```", ""]
     return lines + ["", *blocks]
