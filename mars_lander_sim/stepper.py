@@ -208,6 +208,10 @@ class Stepper:
         o["pos"][:, 0] = self.r; o["quat"][:, 0] = self.q; o["vel"][:, 0] = self.v; o["omega"][:, 0] = self.w
         o["pad_pos"][:, 0] = self.p
         o["engine"][:, 0] = self.par[K.P_T0]
+        # the acceleration at t = 0 (no strut or soil force yet): gravity and the engine
+        axis_w = frames.apply(frames.R_from_quat(self.q), self.par[K.P_EAX:K.P_EAZ + 1])
+        o["accel"][:, 0] = self.par[K.P_T0] / self.geo.m_body * axis_w
+        o["accel"][:, 0, 2] -= self.cfg.planet.gravity
         o["t_contact"][:, 0] = np.inf
 
     # ------------------------------------------------------------------ queries
@@ -254,11 +258,16 @@ class Stepper:
                 "residual": self.energy0 - E - absorbed + inputs}
 
     def snapshot(self) -> dict[str, Any]:
-        """Current state, keys as the Trajectory channels (shape (N, ...))."""
+        """Current state, keys as the Trajectory channels (shape (N, ...)); accel, pad_force, engine
+        and thrust are those of the last output interval (kinematic acceleration, world m/s^2)."""
         shift = np.interp(self.al, np.linspace(0, self.geo.rod_shift.x_max, self.geo.rod_shift.y.size), self.geo.rod_shift.y)
+        k = self.k_out - 1  # the last recorded output instant, = self.t
+        o = self.out
         return {"t": self.t, "pos": self.r.copy(), "quat": self.q.copy(), "vel": self.v.copy(), "omega": self.w.copy(),
                 "stroke": self.dmax.copy(), "alpha_e": self.al.copy(), "shift_e": shift, "pad_pos": self.p.copy(),
-                "pad_vel": self.pv.copy(), "t_contact": self.t_contact.copy(), "status": self.status.copy()}
+                "pad_vel": self.pv.copy(), "t_contact": self.t_contact.copy(), "status": self.status.copy(),
+                "accel": o["accel"][:, k].copy(), "pad_force": o["pad_force"][:, k].copy(),
+                "engine": o["engine"][:, k].copy(), "thrust": o["thrust"][:, k].copy()}
 
     # ------------------------------------------------------------------ stepping
     def _kernel(self, n_int: int, thrusts: FloatArray) -> None:

@@ -15,8 +15,9 @@ geometry_msgs/Pose pose
 # twist.angular: body angular velocity, rad/s, expressed in the body frame.
 geometry_msgs/Twist twist
 
-# CoM acceleration of the main body, m/s^2, world frame, gravity excluded
-# (what an ideal accelerometer at the CoM would read, rotated to world).
+# Kinematic CoM acceleration of the main body, m/s^2, world frame: net force / mass,
+# gravity included (0 at rest, (0, 0, -g) in free fall); the accelerometer reading
+# (specific force) is this minus gravity, and is what /lander/imu carries, in the body frame.
 geometry_msgs/Vector3 accel
 
 # Crush stroke of the secondary struts, m (>= 0 = compressed), leg-major:
