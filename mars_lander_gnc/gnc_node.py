@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import sys
 
-import rclpy
-from rclpy.executors import ExternalShutdownException
+
+from mars_lander_sim.nodes.common import spin_node
 
 from mars_lander_gnc.gnc_base_node import GncNodeBase
 from mars_lander_gnc.law import PaperAttitudeLaw, gains_from_mapping, load_gnc_config
@@ -30,22 +30,8 @@ class GncNode(GncNodeBase):
 
 
 def main(args: list[str] | None = None) -> int:
-    """Entry point (Jazzy pattern): init, spin, clean shutdown on Ctrl-C or external shutdown."""
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = GncNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except Exception as err:  # noqa: BLE001 - one clear line, not a traceback
-        print(f"gnc_node: error: {err}", file=sys.stderr)
-        return 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    """Entry point: the shared Jazzy node main (init, spin, clean shutdown, one-line errors)."""
+    return spin_node(GncNode, "gnc_node", args)
 
 
 if __name__ == "__main__":

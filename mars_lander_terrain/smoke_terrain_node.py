@@ -8,12 +8,12 @@ from __future__ import annotations
 
 import sys
 
-import rclpy
 from geometry_msgs.msg import Vector3
 from mars_lander_msgs.srv import GetHeights
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
+
+from mars_lander_sim.nodes.common import spin_node
 
 
 class SmokeTerrain(Node):
@@ -39,19 +39,8 @@ class SmokeTerrain(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    """Jazzy node main: init, spin, clean shutdown; exit code 0."""
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = SmokeTerrain()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    """Entry point: the shared Jazzy node main (init, spin, clean shutdown, one-line errors)."""
+    return spin_node(SmokeTerrain, "smoke_terrain", args)
 
 
 if __name__ == "__main__":

@@ -12,15 +12,13 @@ from __future__ import annotations
 import sys
 
 import numpy as np
-import rclpy
 from geometry_msgs.msg import Vector3
 from mars_lander_msgs.msg import TerrainDescription
 from mars_lander_msgs.srv import GetHeights, GetPatch
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from mars_lander_sim.nodes.common import declare
+from mars_lander_sim.nodes.common import declare, spin_node
 from mars_lander_terrain import service
 from mars_lander_terrain.errors import TerrainError
 
@@ -85,23 +83,8 @@ class TerrainNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    """Jazzy node main: init, spin, clean shutdown; exit code 0 (2 if the terrain fails)."""
-    rclpy.init(args=args)
-    node = None
-    code = 0
-    try:
-        node = TerrainNode()
-        rclpy.spin(node)
-    except TerrainError as err:
-        print(f"terrain_node: error: {' '.join(str(err).split())}", file=sys.stderr)
-        code = 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    """Entry point: the shared Jazzy node main (init, spin, clean shutdown, one-line errors)."""
+    return spin_node(TerrainNode, "terrain_node", args, errors=(TerrainError,))
 
 
 if __name__ == "__main__":

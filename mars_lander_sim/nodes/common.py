@@ -7,7 +7,12 @@ either durability.
 from __future__ import annotations
 
 import importlib
+import sys
+from collections.abc import Callable
 from typing import Any
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.node import Node
@@ -46,3 +51,29 @@ def declare(node: Node, name: str, default: Any, description: str,
             desc.floating_point_range = [FloatingPointRange(from_value=float(lo),
                                                             to_value=float(hi), step=0.0)]
     return node.declare_parameter(name, default, desc).value
+
+
+def spin_node(factory: Callable[[], Node], name: str, args: list[str] | None = None,
+              errors: tuple[type[BaseException], ...] = (Exception,)) -> int:
+    """The Jazzy node main (docs: STYLE #5), shared by every node that simply spins.
+
+    rclpy.init, build the node with `factory`, spin; Ctrl-C and an external shutdown end it
+    cleanly (exit 0); an error of `errors` while building or spinning prints one line
+    `name: error: ...` and exits 2; the node is destroyed and rclpy shut down in every case.
+    """
+    rclpy.init(args=args)
+    node = None
+    code = 0
+    try:
+        node = factory()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except errors as err:
+        print(f"{name}: error: {' '.join(str(err).split())}", file=sys.stderr)
+        code = 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code

@@ -8,11 +8,11 @@ from __future__ import annotations
 
 import sys
 
-import rclpy
 from mars_lander_msgs.msg import ThrusterCommand
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
+
+from mars_lander_sim.nodes.common import spin_node
 
 
 class SmokeTalker(Node):
@@ -45,19 +45,8 @@ class SmokeTalker(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    """Jazzy node main: init, spin, clean shutdown; exit code 0."""
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = SmokeTalker()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    """Entry point: the shared Jazzy node main (init, spin, clean shutdown, one-line errors)."""
+    return spin_node(SmokeTalker, "smoke_talker", args)
 
 
 if __name__ == "__main__":
