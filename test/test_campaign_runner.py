@@ -91,7 +91,8 @@ def test_ctrl_c_then_kill_then_resume_equals_uninterrupted(reference: tuple[Path
                                                            tmp_path: Path) -> None:
     cfg_path, ref_out = reference
     out = tmp_path / "killed"
-    args = _cli(cfg_path, out, "--batch-size", "2", "--workers", "2")
+    # batches of one landing: enough parts that both interruptions land mid-run on a fast machine
+    args = _cli(cfg_path, out, "--batch-size", "1", "--workers", "2")
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     # Ctrl-C: exits 130 with a one-line message, finished batches kept
     proc = subprocess.Popen(args, env=env, stderr=subprocess.PIPE, text=True, cwd=REPO)
@@ -101,7 +102,7 @@ def test_ctrl_c_then_kill_then_resume_equals_uninterrupted(reference: tuple[Path
     assert proc.returncode == 130
     assert "interrupted" in err and "run the same command again to resume" in err
     kept = len(part_files(out))
-    assert 2 <= kept < SAMPLES
+    assert 2 <= kept <= 2 * SAMPLES - 2
     # SIGKILL of the whole process group, no chance to clean up
     proc = subprocess.Popen(args, env=env, stderr=subprocess.DEVNULL, cwd=REPO,
                             start_new_session=True)
