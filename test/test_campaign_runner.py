@@ -79,6 +79,12 @@ def _cli(cfg_path: Path, out: Path, *extra: str) -> list[str]:
             str(cfg_path), "--out", str(out), "--no-progress", "--no-report", *extra]
 
 
+#: The CLI as a terminal user runs it: SIGINT raises KeyboardInterrupt even when this test
+#: runs under a harness that started it with SIGINT ignored (a shell's background job).
+_INTERACTIVE = ("import signal, sys; signal.signal(signal.SIGINT, signal.default_int_handler); "
+                "from mars_lander_sim.cli.main import main; sys.exit(main(sys.argv[1:]))")
+
+
 def _wait_parts(out: Path, n: int, proc: subprocess.Popen, timeout: float = 90.0) -> None:
     t0 = time.monotonic()
     while len(part_files(out)) < n:
@@ -95,7 +101,8 @@ def test_ctrl_c_then_kill_then_resume_equals_uninterrupted(reference: tuple[Path
     args = _cli(cfg_path, out, "--batch-size", "1", "--workers", "2")
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     # Ctrl-C: exits 130 with a one-line message, finished batches kept
-    proc = subprocess.Popen(args, env=env, stderr=subprocess.PIPE, text=True, cwd=REPO)
+    interactive = [sys.executable, "-c", _INTERACTIVE, *args[3:]]
+    proc = subprocess.Popen(interactive, env=env, stderr=subprocess.PIPE, text=True, cwd=REPO)
     _wait_parts(out, 2, proc)
     proc.send_signal(signal.SIGINT)
     _out, err = proc.communicate(timeout=60)
