@@ -68,16 +68,21 @@ class SoilNoRebound(Term):
 class PropellantSlosh(Term):
     """Propellant slosh: one linear spring-mass mode per horizontal body axis.
 
-    A mass m_s (kg) at height h_s = 0.2 m above the CoM moves relative to the tank with
-        xi'' = -w^2 xi - 2 zeta w xi' - (R^T f)_xy,     w = 2 pi f_s, zeta = 0.05,
+    A mass m_s (kg) at height h_s (m) above the CoM moves relative to the tank with
+        xi'' = -w^2 xi - 2 zeta w xi' - (R^T f)_xy,     w = 2 pi f_s,
     (f the specific force of the body CoM, world; R^T f in body axes) and pushes the body with
         F_B = -m_s xi''  (body x, y),  M_B = r_s x F_B,  r_s = (0, 0, h_s).
+    The damping ratio zeta (1) and h_s are fitted too: baffles make zeta anything from ~1 % to
+    ~20 %, and the mode's height depends on the fill level (held at 0.05 and 0.2 m in the coarse
+    search, refined by the local fit);
+    f_s is a shape parameter: the residual is oscillatory in it (the slosh phase), so the coarse
+    search scans it on a fine geometric grid with m_s solved linearly at each frequency.
     """
 
     name = "propellant_slosh"
-    params = (Param("m_s", "kg", 0.0, 250.0, 60.0), Param("f_s", "Hz", 0.5, 12.0, 3.0, null=3.0))
-    zeta = 0.05
-    h_s = 0.2
+    params = (Param("m_s", "kg", 0.0, 250.0, 60.0), Param("f_s", "Hz", 0.5, 12.0, 3.0, null=3.0, grid=16),
+              Param("zeta", "1", 0.01, 0.25, 0.05, null=0.05, grid=1),
+              Param("h_s", "m", -0.3, 0.6, 0.2, null=0.2, grid=1))
 
     def __init__(self, theta: Any, ctx: SimContext) -> None:
         super().__init__(theta, ctx)
@@ -89,13 +94,13 @@ class PropellantSlosh(Term):
         dt = self.step_dt("slosh", t)
         drive = -np.einsum("nji,nj->ni", R, np.asarray(s["accel"], dtype=float))[:, :2]
         w = 2.0 * np.pi * np.maximum(self.p("f_s"), 1e-3)[:, None]
-        acc = -w * w * self.xi - 2.0 * self.zeta * w * self.xid + drive
+        acc = -w * w * self.xi - 2.0 * self.p("zeta")[:, None] * w * self.xid + drive
         if dt > 0.0:
             self.xid = self.xid + acc * dt
             self.xi = self.xi + self.xid * dt
         F_b = np.zeros((self.ctx.n_samples, 3))
         F_b[:, :2] = -self.p("m_s")[:, None] * acc
-        M_b = np.cross(np.array([0.0, 0.0, self.h_s]), F_b)
+        M_b = np.cross(np.column_stack([np.zeros((self.ctx.n_samples, 2)), self.p("h_s")]), F_b)
         return np.einsum("nij,nj->ni", R, F_b), M_b
 
 

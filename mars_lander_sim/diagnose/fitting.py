@@ -41,16 +41,33 @@ def _grid(cls: type[Term], n1: int) -> list[FloatArray]:
     """Grid points of a candidate: n1 values (k = 1) or a 4^k design (k >= 2), null excluded."""
     axes = []
     for p in cls.params:
-        m = n1 if len(cls.params) == 1 else 4
-        if p.lo > 0 and p.hi / p.lo > 5:  # a positive scale parameter (a frequency): geometric
-            vals = np.geomspace(p.lo, p.hi, m)
-        else:
-            vals = np.linspace(p.lo, p.hi, m)
-        axes.append(vals)
+        axes.append(_axis(p, n1 if len(cls.params) == 1 else 4))
     pts = np.array(np.meshgrid(*axes, indexing="ij")).reshape(len(cls.params), -1).T
     null = np.array([p.null for p in cls.params])
     keep = [x for x in pts if not np.allclose(x, null)]
     return keep
+
+
+def _axis(p: Any, m: int) -> FloatArray:
+    """m grid values of parameter p over [lo, hi]: geometric for a positive scale parameter."""
+    if p.lo > 0 and p.hi / p.lo > 5:  # a positive scale parameter (a frequency): geometric
+        return np.geomspace(p.lo, p.hi, m)
+    return np.linspace(p.lo, p.hi, m)
+
+
+def _shape_points(cls: type[Term]) -> tuple[list[FloatArray], list[int]] | None:
+    """Coarse search by variable projection for a term with shape parameters (``Param.grid``).
+
+    Returns the shape points (shape parameters on their grids, ``grid == 1`` ones and the
+    ordinary ones at null) and the indices of the ordinary (amplitude) parameters, which are
+    solved linearly at each point; None for a term without shape parameters.
+    """
+    grids = [int(getattr(p, "grid", 0) or 0) for p in cls.params]
+    if not any(g > 1 for g in grids):
+        return None
+    axes = [_axis(p, g) if g > 1 else np.array([p.null]) for p, g in zip(cls.params, grids)]
+    pts = np.array(np.meshgrid(*axes, indexing="ij")).reshape(len(cls.params), -1).T
+    return [x.astype(float) for x in pts], [j for j, g in enumerate(grids) if g == 0]
 
 
 class Diagnoser:
@@ -331,14 +348,37 @@ class Diagnoser:
     def _fit_candidates(self) -> None:
         starts = self._linear_starts()
         rows: list[tuple[str, FloatArray]] = []
+        probes: list[tuple[str, FloatArray, int, list[int]]] = []  # (name, shape point, first row, amp idx)
         for name, cls in self.library_.items():
             if name in self.insensitive_:
                 continue
-            rows += [(name, x) for x in _grid(cls, self.grid)] + [(name, starts[name])]
+            vp = _shape_points(cls)
+            if vp is None:
+                rows += [(name, x) for x in _grid(cls, self.grid)]
+            else:  # one probe per amplitude at each shape point: z(a) ~ z0 + J (a - null)
+                pts, amp = vp
+                for x in pts:
+                    probes.append((name, x, len(rows), amp))
+                    for j in amp:
+                        xp = x.copy()
+                        xp[j] += cls.params[j].scale
+                        rows.append((name, xp))
+            rows.append((name, starts[name]))
         zs = self._batch_z(rows)
         chi = np.array([float(z @ z) for z in zs])
         best_pt: dict[str, tuple[float, FloatArray]] = {}
-        for (name, x), c in zip(rows, chi):
+        cand = list(zip(rows, chi))
+        z0 = self._z_nominal
+        for name, x, i0, amp in probes:
+            cls = self.library_[name]
+            J = np.column_stack([(zs[i0 + q] - z0) / cls.params[j].scale for q, j in enumerate(amp)])
+            da = -np.linalg.lstsq(J, z0, rcond=None)[0]
+            xa = x.copy()
+            for q, j in enumerate(amp):
+                xa[j] = float(np.clip(x[j] + da[q], cls.params[j].lo, cls.params[j].hi))
+            zl = z0 + J @ (xa[amp] - x[amp])
+            cand.append(((name, xa), float(zl @ zl)))
+        for (name, x), c in cand:
             if name not in best_pt or c < best_pt[name][0]:
                 best_pt[name] = (c, x)
         order = sorted(best_pt, key=lambda k: best_pt[k][0])

@@ -37,7 +37,13 @@ TRUTH_GROUP = "mars_lander.truth_effects"
 
 @dataclass(frozen=True)
 class Param:
-    """One parameter of a term: name, unit, bounds (lo, hi), typical scale, value meaning 'absent'."""
+    """One parameter of a term: name, unit, bounds (lo, hi), typical scale, value meaning 'absent'.
+
+    ``grid`` (optional) marks a *shape* parameter for the coarse search (docs/diagnose.md, step 4):
+    0 (default) = an ordinary parameter; n > 1 = search n values over [lo, hi] (geometric when
+    lo > 0 and hi/lo > 5) while the term's ordinary parameters are solved linearly at each value;
+    1 = hold at ``null`` during the coarse search (refined only by the local fit).
+    """
 
     name: str
     unit: str
@@ -45,6 +51,7 @@ class Param:
     hi: float
     scale: float
     null: float = 0.0
+    grid: int = 0
 
 
 @dataclass
