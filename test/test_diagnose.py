@@ -199,3 +199,17 @@ def test_outputs_never_go_into_the_input_bag(tmp_path) -> None:
     (tmp_path / "bag").mkdir()
     with pytest.raises(DiagnoseError, match="never writes into its input"):
         write_outputs(object(), tmp_path / "bag" / "out", source=tmp_path / "bag")
+
+
+def test_shape_parameters_get_a_fine_grid_and_linear_amplitudes() -> None:
+    """Variable projection (docs/diagnose.md step 4): slosh f_s on 16 geometric values 0.5-12 Hz,
+    zeta and h_s held at null, m_s (index 0) solved linearly; a term without shape params: None."""
+    from mars_lander_sim.diagnose.fitting import _grid, _shape_points
+    lib = candidate_library()
+    pts, amp = _shape_points(lib["propellant_slosh"])
+    f = np.array([x[1] for x in pts])
+    assert amp == [0] and len(pts) == 16
+    assert f[0] == pytest.approx(0.5) and f[-1] == pytest.approx(12.0)
+    assert np.allclose(f[1:] / f[:-1], (12.0 / 0.5) ** (1 / 15))
+    assert all(x[0] == 0.0 and x[2] == 0.05 and x[3] == 0.2 for x in pts)
+    assert _shape_points(lib["com_offset"]) is None and len(_grid(lib["com_offset"], 5)) == 16
