@@ -213,3 +213,23 @@ def test_shape_parameters_get_a_fine_grid_and_linear_amplitudes() -> None:
     assert np.allclose(f[1:] / f[:-1], (12.0 / 0.5) ** (1 / 15))
     assert all(x[0] == 0.0 and x[2] == 0.05 and x[3] == 0.2 for x in pts)
     assert _shape_points(lib["com_offset"]) is None and len(_grid(lib["com_offset"], 5)) == 16
+
+
+def test_com_offset_moves_the_tracked_point_with_the_attitude() -> None:
+    """The pose channel tracks the CoM: predicted p_CoM = p + R r (candidates.ComOffset)."""
+    from types import SimpleNamespace
+
+    from scipy.spatial.transform import Rotation
+
+    from mars_lander_sim.diagnose.simchannels import SimRun, raw_channels
+    T = 6
+    q = np.tile(Rotation.from_euler("z", 90, degrees=True).as_quat(), (1, T, 1))
+    traj = SimpleNamespace(t=np.arange(T) * 5e-4, pos=np.zeros((1, T, 3)), vel=np.zeros((1, T, 3)), quat=q,
+                           omega=np.zeros((1, T, 3)), accel=np.zeros((1, T, 3)), stroke=np.zeros((1, T, 8)),
+                           pad_force=np.zeros((1, T, 4, 3)))
+    ctx = SimContext(g=9.81, mass=876.0, normal=np.array([0.0, 0.0, 1.0]), n_samples=1, cfg=None)
+    term = candidate_library()["com_offset"](np.array([[0.02, 0.0]]), ctx)
+    plain = raw_channels(SimRun(traj=traj, terms=[], ctx=ctx, t_touch=np.zeros(1)), 0, DROP_RIG, 0.0)
+    moved = raw_channels(SimRun(traj=traj, terms=[term], ctx=ctx, t_touch=np.zeros(1)), 0, DROP_RIG, 0.0)
+    d = moved["pose"].raw["pos"] - plain["pose"].raw["pos"]
+    assert np.allclose(d, [0.0, 0.02, 0.0], atol=1e-12)

@@ -135,10 +135,16 @@ class ComOffset(Term):
 
     The moment about the true CoM of the external forces (Eq. 7) gains
         dM_B = -r x R^T (sum_i F_pad,i + T_engine),
-    R the body->world rotation, F_pad the footpad contact forces (N).
+    R the body->world rotation, F_pad the footpad contact forces (N). The pose channel tracks
+    the CoM (O_m), so its predicted position is p_CoM = p + R r (``tracked_point``): as the body
+    tilts on touchdown, R r moves, e.g. H_M by n . (R - R_0) r, about 3 mm for 0.02 m on 8 deg.
     """
 
     name = "com_offset"
+
+    def tracked_point(self) -> FloatArray:
+        """Body-frame position (N, 3) m of the CoM relative to the model's reference point."""
+        return np.column_stack([self.p("d_x"), self.p("d_y"), np.zeros(self.ctx.n_samples)])
     params = (Param("d_x", "m", -0.08, 0.08, 0.01), Param("d_y", "m", -0.08, 0.08, 0.01))
 
     def body_wrench(self, t: float, s: dict[str, Any]) -> tuple[FloatArray, FloatArray]:
