@@ -8,7 +8,9 @@ Fitting a candidate = bounded least squares of the normalised residuals
 touchdown to the end, by re-simulation. All candidates' grid points run as one batch (every
 term is vectorised over samples); the best ``top_k`` are refined together by a
 Levenberg-Marquardt iteration whose finite-difference Jacobians are again one batch per
-iteration. Starting points: the grid, plus one Gauss-Newton step from 'absent' per candidate.
+iteration. Starting points: the grid (for a term with shape parameters, ``Param.grid``: the
+shape values with the amplitudes solved linearly, variable projection), plus one Gauss-Newton
+step from 'absent' per candidate.
 Ranking: BIC = chi^2 + k ln(n) (n residuals, k parameters). A candidate *explains* the mismatch
 when its chi^2 excess over the mismatch (the flagged signals inside their windows) is at most
 ``explain_ratio`` of the nominal model's there and the largest
