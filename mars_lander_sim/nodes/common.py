@@ -54,26 +54,32 @@ def declare(node: Node, name: str, default: Any, description: str,
 
 
 def spin_node(factory: Callable[[], Node], name: str, args: list[str] | None = None,
-              errors: tuple[type[BaseException], ...] = (Exception,)) -> int:
-    """The Jazzy node main (docs: STYLE #5), shared by every node that simply spins.
+              errors: tuple[type[BaseException], ...] = (Exception,),
+              run: Callable[[Any], None] = rclpy.spin, interrupt_code: int = 0,
+              cleanup: Callable[[Any], None] | None = None) -> int:
+    """The Jazzy node main (docs: STYLE #5), shared by every node of the project.
 
-    rclpy.init, build the node with `factory`, spin; Ctrl-C and an external shutdown end it
-    cleanly (exit 0); an error of `errors` while building or spinning prints one line
-    `name: error: ...` and exits 2; the node is destroyed and rclpy shut down in every case.
+    rclpy.init, build the node with `factory`, `run` it (default rclpy.spin; a node with its
+    own loop passes that); Ctrl-C and an external shutdown end it with `interrupt_code`; an
+    error of `errors` while building or running prints one line `name: error: ...` and exits 2;
+    in every case `cleanup(node)` (e.g. close a bag), then the node is destroyed and rclpy shut
+    down.
     """
     rclpy.init(args=args)
     node = None
     code = 0
     try:
         node = factory()
-        rclpy.spin(node)
+        run(node)
     except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+        code = interrupt_code
     except errors as err:
         print(f"{name}: error: {' '.join(str(err).split())}", file=sys.stderr)
         code = 2
     finally:
         if node is not None:
+            if cleanup is not None:
+                cleanup(node)
             node.destroy_node()
         rclpy.try_shutdown()
     return code

@@ -17,7 +17,7 @@ import numpy as np
 import rclpy
 from mars_lander_msgs.msg import ThrusterCommand
 from rclpy.duration import Duration
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
 from mars_lander_sim import bagio, graphmsgs as gm
@@ -25,7 +25,7 @@ from mars_lander_sim.conditions import FIELDS
 from mars_lander_sim.errors import LanderError, PhysicsError
 from mars_lander_sim.graph import resolve_landing
 from mars_lander_sim.lockstep import LockstepRun
-from mars_lander_sim.nodes.common import LATCHED_QOS, PUB_QOS, SUB_QOS, declare, msg_class
+from mars_lander_sim.nodes.common import LATCHED_QOS, PUB_QOS, SUB_QOS, declare, msg_class, spin_node
 from mars_lander_sim.nodes.terrain_client import service_surface
 from mars_lander_terrain.errors import TerrainError
 
@@ -167,22 +167,8 @@ class DynamicsNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Jazzy node main: build, run the landing once, clean shutdown; 2 on a bad set-up."""
-    rclpy.init(args=args)
-    node = None
-    code = 0
-    try:
-        node = DynamicsNode()
-        node.loop()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        code = 1
-    except (LanderError, TerrainError, ValueError) as err:
-        print(f"dynamics_node: error: {err}", file=sys.stderr)
-        code = 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    return spin_node(DynamicsNode, "dynamics_node", args, errors=(LanderError, TerrainError, ValueError),
+                     run=lambda node: node.loop(), interrupt_code=1)
 
 
 if __name__ == "__main__":

@@ -16,13 +16,12 @@ import time
 import rclpy
 from builtin_interfaces.msg import Time
 from rclpy.duration import Duration
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
 from mars_lander_sim import bagio
 from mars_lander_sim.errors import BagError
-from mars_lander_sim.nodes.common import PUB_QOS, declare, msg_class
+from mars_lander_sim.nodes.common import PUB_QOS, declare, msg_class, spin_node
 
 
 class Player(Node):
@@ -98,22 +97,7 @@ class Player(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Jazzy node main: replay once, then exit 0 (2 on a bag error)."""
-    rclpy.init(args=args)
-    node = None
-    code = 0
-    try:
-        node = Player()
-        node.run()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except BagError as err:
-        print(f"player: error: {err}", file=sys.stderr)
-        code = 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    return spin_node(Player, "player", args, errors=(BagError,), run=lambda node: node.run())
 
 
 if __name__ == "__main__":

@@ -14,12 +14,11 @@ import sys
 import time
 
 import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 from mars_lander_sim import bagio
 from mars_lander_sim.errors import BagError
-from mars_lander_sim.nodes.common import LATCHED_QOS, LATCHED_TOPICS, SUB_QOS, declare, msg_class
+from mars_lander_sim.nodes.common import LATCHED_QOS, LATCHED_TOPICS, SUB_QOS, declare, msg_class, spin_node
 
 
 class Recorder(Node):
@@ -90,24 +89,9 @@ class Recorder(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    """Jazzy node main; SIGINT and SIGTERM end the spin and the bag is closed in finally."""
-    rclpy.init(args=args)
-    node = None
-    code = 0
-    try:
-        node = Recorder()
-        node.run()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except BagError as err:
-        print(f"recorder: error: {err}", file=sys.stderr)
-        code = 2
-    finally:
-        if node is not None:
-            node.close()
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    """Jazzy node main; SIGINT and SIGTERM end the spin and the bag is closed in every case."""
+    return spin_node(Recorder, "recorder", args, errors=(BagError,), run=lambda node: node.run(),
+                     cleanup=lambda node: node.close())
 
 
 if __name__ == "__main__":
