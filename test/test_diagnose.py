@@ -233,3 +233,43 @@ def test_com_offset_moves_the_tracked_point_with_the_attitude() -> None:
     moved = raw_channels(SimRun(traj=traj, terms=[term], ctx=ctx, t_touch=np.zeros(1)), 0, DROP_RIG, 0.0)
     d = moved["pose"].raw["pos"] - plain["pose"].raw["pos"]
     assert np.allclose(d, [0.0, 0.02, 0.0], atol=1e-12)
+
+
+def test_probed_term_acts_alike_and_reports_when_it_starts_to_act() -> None:
+    """onset.probed wraps the hooks of any term; term_onset is the first instant above 5 % of peak."""
+    from mars_lander_sim.diagnose.onset import probed, term_onset
+
+    ctx = SimContext(g=9.81, mass=876.0, normal=np.array([0.0, 0.0, 1.0]), n_samples=2, cfg=None)
+    cls = candidate_library()["strut_friction"]
+    theta = np.array([[800.0, 2000.0], [0.0, 0.0]])
+    plain, probe = cls(theta, ctx), probed(cls)(theta, ctx)
+    assert probe.name == cls.name and probe.params == cls.params
+    for t in np.arange(0.0, 0.3, 1e-3):
+        stroke = np.full((2, 4, 2), 0.05 * max(t - 0.1, 0.0))  # the struts start to move at 0.1 s
+        s = {"stroke": stroke}
+        assert np.array_equal(plain.strut_force(t, s), probe.strut_force(t, {"stroke": stroke.copy()}))
+    assert term_onset(probe, 0) == pytest.approx(0.101, abs=1.5e-3)
+    assert term_onset(probe, 1) is None  # sample 1 has the term absent: no onset
+
+
+def test_free_flight_rates_are_body_rates_at_a_large_heading() -> None:
+    """estimate_conditions fits body rates on the rotation group, not Euler-angle slopes: at
+    theta_X = 40 deg the Z-X-Y angle slopes differ from the body rates by ~0.3 deg/s here."""
+    from scipy.spatial.transform import Rotation
+
+    from mars_lander_sim import frames
+
+    w_c = np.deg2rad([0.4, 0.6, -0.8])  # control-axis rates, rad/s
+    R0 = frames.R_world_from_body_zxy(np.deg2rad(0.3), np.deg2rad(40.0), np.deg2rad(-0.5))
+    w_b = frames.body_from_control_vectors(w_c)
+    t = np.arange(0.0, 0.12, 2e-3)
+    rots = Rotation.from_matrix(R0) * Rotation.from_rotvec(np.outer(t, w_b))
+    rec = Recording(profile=DROP_RIG, setup=dict(SETUP))
+    pos = np.column_stack([t, 0 * t, 1.0 - 2.9 * t - 0.5 * 9.81 * t * t])
+    rec.channels["pose"] = ChannelData(t=t + 50.0, raw={"pos": pos, "quat": rots.as_quat()})
+    est = al.estimate_conditions(rec, 50.0, 50.2, dict(SETUP["planned_conditions"]), 9.81)
+    got = [est["omega_x_dps"], est["omega_y_dps"], est["omega_z_dps"]]
+    assert np.allclose(got, np.rad2deg(w_c), atol=1e-6)
+    assert [est["theta_x_deg"], est["theta_y_deg"], est["theta_z_deg"]] == pytest.approx([40.0, -0.5, 0.3], abs=1e-6)
+    slopes = np.polyfit(t, np.unwrap(frames.control_angles_from_R(rots.as_matrix()), axis=0), 1)[0]
+    assert np.max(np.abs(np.rad2deg(slopes) - np.rad2deg(w_c))) > 0.1  # what the old estimate used

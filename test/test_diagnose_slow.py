@@ -60,10 +60,6 @@ def test_no_trace_of_the_answer_in_the_bags(friction_corpus) -> None:
 def test_clean_is_clean_and_friction_is_named(friction_corpus) -> None:
     out, key = friction_corpus
     d0 = Diagnoser().fit(out / key["recordings"][0]["bag"])
-    if d0.verdict_ != "none" and {m.channel for m in d0.mismatches_} == {"pose"}:
-        # known model issue (docs/diagnose.md "A finding about the model"): the footpads creep
-        # into the soil at ~6 mm/s, so H_M and the attitude drift differently at different steps
-        pytest.xfail("pose-only mismatch on a clean recording: the model's footpad creep")
     assert d0.verdict_ == "none", d0.report()
     e = key["recordings"][1]
     d1 = Diagnoser().fit(out / e["bag"])

@@ -20,7 +20,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from scipy.spatial.transform import Rotation
+
 from mars_lander_sim.diagnose.recording import Recording
+from mars_lander_sim.frames import control_angles_from_R, control_rates_from_body
 from mars_lander_sim.errors import DiagnoseError
 
 FloatArray = NDArray[np.float64]
@@ -205,9 +208,14 @@ def estimate_conditions(rec: Recording, t_start_rec: float, t_touch_rec: float,
     """Touchdown conditions (LandingConditions fields, user units) from the pose's free flight.
 
     Position: least-squares fit of p(t) = p0 + v t - g t^2 / 2 e_z (world, m) over the free
-    flight, evaluated at ``t_start_rec`` (the recording time of the simulator's start);
-    attitude and rates: straight-line fits of theta_X, theta_Y, theta_Z (rad), small-rate
-    approximation omega ~ d theta / dt. Without a pose channel the planned conditions are used.
+    flight, evaluated at ``t_start_rec`` (the recording time of the simulator's start).
+    Attitude and rates on the rotation group: with R_ref the mid-flight pose,
+    log(R_ref^T R(t)) = a + omega_B t (body axes, rad; constant body rate over the ~0.1 s of
+    free flight) is fitted by least squares, R(t_start) = R_ref exp(a); omega_B goes to the
+    control axes. (Straight-line fits of the Z-X-Y angles are not the body rates once
+    theta_X is tens of degrees: on drop-rig recordings with theta_X ~ 40 deg they put
+    omega_Y off by 0.3-0.6 deg/s, ten times its noise, which showed as attitude drift on clean
+    recordings.) Without a pose channel the planned conditions are used.
     """
     out = dict(planned)
     if "pose" not in rec.channels:
@@ -222,14 +230,19 @@ def estimate_conditions(rec: Recording, t_start_rec: float, t_touch_rec: float,
     pos[:, 2] += 0.5 * g * tt * tt
     coef, *_ = np.linalg.lstsq(A, pos, rcond=None)
     v = coef[1]
-    ang = rec.signals("pose")[pre][:, 3:6]
-    ca, *_ = np.linalg.lstsq(A, ang, rcond=None)
+    rots = Rotation.from_quat(d.raw["quat"][pre])
+    ref = rots[len(rots) // 2]
+    rv = (ref.inv() * rots).as_rotvec()
+    ca, *_ = np.linalg.lstsq(A, rv, rcond=None)
+    R0 = (ref * Rotation.from_rotvec(ca[0])).as_matrix()
     out["v_x"] = float(-v[2])
     out["v_h"] = float(np.hypot(v[0], v[1]))
     if out["v_h"] > 1e-3:
         out["beta_v_deg"] = float(np.rad2deg(np.arctan2(v[1], v[0])))
-    out["theta_x_deg"], out["theta_y_deg"], out["theta_z_deg"] = (float(np.rad2deg(a)) for a in ca[0])
-    out["omega_x_dps"], out["omega_y_dps"], out["omega_z_dps"] = (float(np.rad2deg(a)) for a in ca[1])
+    ang = control_angles_from_R(R0)
+    w_c = control_rates_from_body(ca[1])
+    out["theta_x_deg"], out["theta_y_deg"], out["theta_z_deg"] = (float(np.rad2deg(a)) for a in ang)
+    out["omega_x_dps"], out["omega_y_dps"], out["omega_z_dps"] = (float(np.rad2deg(a)) for a in w_c)
     return out
 
 

@@ -5,10 +5,13 @@ candidate is the key's answer and the verdict names it), false alarms among the 
 (any verdict other than "none"), median relative error of the key's scored quantities (linear
 combinations of the answer's parameters, by default its primary ones)
 ||q_fit - q_true|| / ||q_true|| over correctly named cases, median reduction of the
-residual RMS on the mismatching signals, and the onset error |onset - key onset| (s).
+residual RMS on the mismatching signals, and the onset error |onset - key onset| (s), for the
+reported onset (the named term's, onset.py, when one is named) and for the onset located from
+the residual alone. With an ``out_dir`` each verdict is kept as ``verdicts/rec_XXX.json``.
 """
 from __future__ import annotations
 
+import json
 import tempfile
 import time
 from pathlib import Path
@@ -42,6 +45,7 @@ def score_one(entry: dict[str, Any], d: Diagnoser | None, error: str | None, sec
         row["residual_reduction"] = d.residual_reduction()
         if d.onset_ is not None and entry.get("onset_recording_s") is not None:
             row["onset_error_s"] = float(abs(d.onset_ - entry["onset_recording_s"]))
+            row["onset_located_error_s"] = float(abs(d.onset_located_ - entry["onset_recording_s"]))  # type: ignore[operator]
     return row
 
 
@@ -53,6 +57,7 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
         v = [r[key] for r in aff if r.get(key) is not None]
         return float(np.median(v)) if v else None
     onsets = [r["onset_error_s"] for r in aff if r.get("onset_error_s") is not None]
+    located = [r["onset_located_error_s"] for r in aff if r.get("onset_located_error_s") is not None]
     return {
         "n": len(rows), "n_affected": len(aff), "n_clean": len(clean),
         "named_first": float(np.mean([r["named_first"] for r in aff])) if aff else None,
@@ -61,6 +66,8 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
         "residual_reduction_median": med("residual_reduction"),
         "onset_error_median_s": float(np.median(onsets)) if onsets else None,
         "onset_within_20ms": float(np.mean(np.array(onsets) <= 0.020)) if onsets else None,
+        "onset_located_error_median_s": float(np.median(located)) if located else None,
+        "onset_located_within_20ms": float(np.mean(np.array(located) <= 0.020)) if located else None,
         "seconds_per_recording": float(np.mean([r["seconds"] for r in rows])) if rows else None,
     }
 
@@ -82,6 +89,9 @@ def table(rows: list[dict[str, Any]], summ: dict[str, Any]) -> str:
               f"median RMS reduction {f(s['residual_reduction_median'], '.1%')}   (target >= 50 %)",
               f"median onset error   {f(None if s['onset_error_median_s'] is None else 1000 * s['onset_error_median_s'], '.1f')} ms"
               f", within 20 ms: {f(s['onset_within_20ms'], '.0%')}   (target <= 20 ms)",
+              f"  located from the residual alone: median "
+              f"{f(None if s.get('onset_located_error_median_s') is None else 1000 * s['onset_located_error_median_s'], '.1f')} ms"
+              f", within 20 ms: {f(s.get('onset_located_within_20ms'), '.0%')}",
               f"time per recording   {f(s['seconds_per_recording'], '.1f')} s"]
     return "\n".join(lines)
 
@@ -107,6 +117,10 @@ def run_benchmark(n: int, seed: int, out_dir: str | Path | None = None, diagnose
             d = Diagnoser(**(diagnoser_kwargs or {})).fit(bag)
         except LanderError as e:
             err = str(e)
+        if d is not None and tmp is None:  # keep each verdict beside the corpus, for inspection
+            vdir = Path(out_dir) / "verdicts"
+            vdir.mkdir(exist_ok=True)
+            (vdir / f"{Path(entry['bag']).name}.json").write_text(json.dumps(d.to_dict(), indent=1, default=float))
         rows.append(score_one(entry, d, err, time.perf_counter() - t1))
         if progress is not None:
             progress(rows[-1])

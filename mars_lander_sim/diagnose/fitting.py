@@ -31,6 +31,7 @@ from mars_lander_sim.diagnose.candidates import candidate_library
 from mars_lander_sim.diagnose.locate import (
     SignalMismatch, corroborated, legs_involved, locate, mismatch_window,
 )
+from mars_lander_sim.diagnose.onset import probed, term_onset
 from mars_lander_sim.diagnose.plugins import Term, load_term
 from mars_lander_sim.diagnose.recording import Recording, read_bag
 from mars_lander_sim.diagnose.simchannels import SimRun, predicted_signals, rig_config, run_terms
@@ -72,6 +73,10 @@ def _shape_points(cls: type[Term]) -> tuple[list[FloatArray], list[int]] | None:
     return [x.astype(float) for x in pts], [j for j, g in enumerate(grids) if g == 0]
 
 
+#: Seed of the conditions ensemble of the model uncertainty (fixed: a diagnosis is repeatable).
+ENSEMBLE_SEED = 20261212
+
+
 class Diagnoser:
     """Sim-versus-real diagnosis of one touchdown recording.
 
@@ -87,13 +92,14 @@ class Diagnoser:
         explain_ratio: chi^2 excess left by a candidate, relative to nominal, to count as explained.
         residual_threshold: the largest window score left after the fit may be at most
             max(residual_threshold x threshold, 1.25 x the largest score before the fit).
+        ensemble: joint random draws of the estimated conditions in the model-uncertainty batch.
     """
 
     def __init__(self, cfg: Any = None, candidates: list[str] | None = None,
                  extra_candidates: list[str] | None = None, conditions: dict[str, float] | None = None,
                  dt: float = 5e-5, output_dt: float = 5e-4, threshold: float = 7.0, window_s: float = 0.02,
                  grid: int = 5, top_k: int = 4, max_iter: int = 5, explain_ratio: float = 0.35,
-                 residual_threshold: float = 2.0) -> None:
+                 residual_threshold: float = 2.0, ensemble: int = 16) -> None:
         self.cfg = cfg
         self.candidates = candidates
         self.extra_candidates = extra_candidates
@@ -107,6 +113,7 @@ class Diagnoser:
         self.max_iter = max_iter
         self.explain_ratio = explain_ratio
         self.residual_threshold = residual_threshold
+        self.ensemble = ensemble
 
     # ------------------------------------------------------------------ set-up
     def _library(self) -> dict[str, type[Term]]:
@@ -152,8 +159,17 @@ class Diagnoser:
         """The model's own uncertainty: numerics (step halving) and touchdown conditions.
 
         delta(t) = pred(dt/2) - pred(dt) is added to every prediction (defect correction);
-        sigma_m(t) = max over +-10 ms of sqrt(delta^2 + sum_i (d pred / d c_i sigma_ci)^2), the
-        second term from a 1-sigma perturbation of each estimated condition c_i (one batch).
+        sigma_m(t) = max over +-10 ms of sqrt(delta^2 + sum_i max_+- (pred(c_i +- sigma_ci) - pred)^2),
+        the second term from +1 and -1 sigma perturbations of each estimated condition c_i, or,
+        where larger, the mean square deviation of an ensemble of ``ensemble`` joint draws of all
+        conditions (all in one batch). The response is not smooth everywhere: a footpad's
+        micro-slip burst (the tangential force jumping from ~60 to 400-800 N for ~30 ms while
+        the normal load oscillates) happens or not depending on the conditions to within their
+        1 sigma. Measured on a clean recording (benchmark seed 1, rec_000): the recording has
+        such a burst 0.27 s after touchdown (1 m/s^2 in f_x, f_y), the simulation at the
+        estimated conditions has none and neither has any of the 18 single-axis +-1 sigma
+        perturbations, while 3 of 16 joint draws do; without the ensemble that burst was called
+        a mismatch.
         For a first-order scheme the error of the dt/2 solution is about |delta|.
         """
         self.correction_ = {}
@@ -172,14 +188,25 @@ class Diagnoser:
         base = {k: float(getattr(self.cond_, k)) for k in
                 ("alpha_s_deg", "beta_s_deg", "v_h", "beta_v_deg", "v_x", "theta_z_deg", "theta_x_deg",
                  "theta_y_deg", "omega_x_dps", "omega_y_dps", "omega_z_dps")}
-        conds = [self.cond_] + [LandingConditions(**{**base, f: base[f] + std[f]}) for f in fields]
+        conds = [self.cond_] + [LandingConditions(**{**base, f: base[f] + sgn * std[f]})
+                                for f in fields for sgn in (1.0, -1.0)]
+        rng = np.random.default_rng(ENSEMBLE_SEED)
+        conds += [LandingConditions(**{**base, **{f: base[f] + std[f] * rng.standard_normal() for f in fields}})
+                  for _ in range(self.ensemble)]
         run = run_terms(self.cfg_run_, conds, self.plane_, [], len(conds))
         p0 = self._pred(run, 0)
         cond_var = {n: np.zeros_like(v) for n, (_t, v) in p0.items()}
-        for i in range(1, len(conds)):
-            pi = self._pred(run, i)
+        for i in range(len(fields)):
+            pp, pm = self._pred(run, 1 + 2 * i), self._pred(run, 2 + 2 * i)
             for n in cond_var:
-                cond_var[n] += (pi[n][1] - p0[n][1]) ** 2
+                cond_var[n] += np.maximum((pp[n][1] - p0[n][1]) ** 2, (pm[n][1] - p0[n][1]) ** 2)
+        if self.ensemble:
+            ens = {n: np.zeros_like(v) for n, v in cond_var.items()}
+            for i in range(1 + 2 * len(fields), len(conds)):
+                pi = self._pred(run, i)
+                for n in ens:
+                    ens[n] += (pi[n][1] - p0[n][1]) ** 2 / self.ensemble
+            cond_var = {n: np.maximum(v, ens[n]) for n, v in cond_var.items()}
         self.sigma_model_grid_ = {}
         for n, d in self.correction_.items():
             t = coarse[n][0]
@@ -273,13 +300,19 @@ class Diagnoser:
         run = self._run([], 1)
         self.alignment_ = al.align(rec, self._pred(run, 0))
         if self.conditions is None and "pose" in rec.channels:
-            for _ in range(3):  # the sim's start time depends on the estimated speed: iterate
-                est = al.estimate_conditions(rec, self.alignment_.offset_detect, self.alignment_.t_touch_rec, planned,
+            # The sim's start time depends on the estimated speed: iterate. The start on the
+            # recording clock is the refined clock offset, except in the first pass (planned
+            # conditions may pull the refinement): the detected touchdown is quantised by the
+            # 1 kHz sampling phase, and 0.6 ms of clock error is g x 0.6 ms = 6 mm/s of v_x
+            # (measured on a clean recording, corpus seed 11: a false alarm in H_M).
+            for i in range(4):
+                t_start = self.alignment_.offset_detect if i == 0 else self.alignment_.offset
+                est = al.estimate_conditions(rec, t_start, self.alignment_.t_touch_rec, planned,
                                              float(self.cfg_run_.planet.gravity))
                 self.cond_ = LandingConditions(**est)
                 self.alignment_ = al.align(rec, self._pred(self._run([], 1), 0))
         self.conditions_std_ = (dict(al.PLANNED_STD) if self.conditions is not None else
-                                al.conditions_std(rec, self.alignment_.offset_detect, self.alignment_.t_touch_rec,
+                                al.conditions_std(rec, self.alignment_.offset, self.alignment_.t_touch_rec,
                                                   {k: float(getattr(self.cond_, k)) for k in ("v_h",)}))
         self._step_uncertainty()
         run = self._run([], 1)
@@ -293,6 +326,8 @@ class Diagnoser:
         self.mismatches_ = found if corroborated(found, self.threshold) else []
         self.window_ = mismatch_window(self.mismatches_)
         self.onset_ = None if self.window_ is None else self.window_[0]
+        self.onset_located_: float | None = self.onset_
+        self.onset_term_: float | None = None
         z0 = self._zvec(self.nominal_pred_)
         self._z_nominal = z0
         self.n_resid_ = int(z0.size)
@@ -458,7 +493,7 @@ class Diagnoser:
         best = self.ranking_[0]
         cls = self.library_[best["name"]]
         theta = np.array([best["params"][p.name] for p in cls.params])
-        run = self._run([(cls, theta[None, :])], 1)
+        run = self._run([(probed(cls), theta[None, :])], 1)
         pred = self._pred(run, 0)
         self.best_pred_ = pred
         self.residuals_after_ = al.residuals(self.recording_, pred, self.alignment_.offset, self.alignment_.t_touch_rec)
@@ -479,9 +514,25 @@ class Diagnoser:
                                                                1.25 * worst_before)
         self.best_ = best
         self.verdict_ = "named" if ok else "unexplained"
+        self.onset_term_ = self._term_onset(run)
+        if ok and self.onset_term_ is not None:
+            self.onset_ = self.onset_term_
         if not ok:
             from mars_lander_sim.diagnose.sparse import propose_term
             self.sparse_ = propose_term(self)
+
+    def _term_onset(self, run: SimRun) -> float | None:
+        """Recording time at which the fitted (probed) term of ``run`` starts to act (onset.py).
+
+        Only an onset up to 10 ms before touchdown and not after the located one is taken: the
+        term acts before the residual can show it, never after; otherwise None."""
+        t_sim = term_onset(run.terms[0], 0) if run.terms else None
+        if t_sim is None or self.onset_ is None:
+            return None
+        t_rec = t_sim + self.alignment_.offset
+        if t_rec < self.alignment_.t_touch_rec - 0.010 or t_rec > self.onset_:
+            return None
+        return float(t_rec)
 
     # ------------------------------------------------------------------ outputs
     def rms_table(self) -> list[dict[str, Any]]:
@@ -539,6 +590,7 @@ class Diagnoser:
             "named": self.best_["name"] if self.verdict_ == "named" else None,  # type: ignore[index]
             "alignment": al.summary(self.alignment_), "conditions": self.conditions_,
             "onset_s": self.onset_, "onset_after_touchdown_s": None if self.onset_ is None else self.onset_ - t_td,
+            "onset_located_s": self.onset_located_, "onset_term_s": self.onset_term_,
             "window_s": self.window_, "legs": legs_involved(self.mismatches_),
             "mismatches": [m.as_dict(t_td) for m in self.mismatches_],
             "uncorroborated": [m.as_dict(t_td) for m in getattr(self, "weak_mismatches_", [])],
