@@ -10,7 +10,8 @@ batch_size: 50             # samples stepped together as arrays per task (result
 workers: 2                 # local worker processes, spawn start method (1 = in-process)
 site_margin_m: 2.0         # m, sites at least a lander radius (~1.6 m to the footpad rims) from the edges
 t_end_s: 10.0              # s per landing (Section 3.6: 10 s)
-lander_config: null        # null = config/lander.yaml
+lander_config: null        # null = config/lander.yaml (relative paths: to this file)
+extensions: null           # null = none; a model_extensions.yaml (e.g. from mars-lander diagnose --out)
 dispersions_file: dispersions.yaml   # relative to this file
 terrain:
   length_m: 50.0           # Section 6.2: 50 m x 50 m

@@ -6,7 +6,7 @@ their single landing here, so that a case name means the same thing everywhere.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -31,6 +31,7 @@ class LandingSetup:
     thrusters_on: bool
     name: str = "custom"
     terrain_file: str | None = None
+    extensions: list[Any] = field(default_factory=list)  # (term class, params): diagnose/extfile.py
 
 
 def make_surface(conditions: LandingConditions, terrain: str = "plane") -> tuple[Any, str | None]:
@@ -49,10 +50,11 @@ def make_surface(conditions: LandingConditions, terrain: str = "plane") -> tuple
 def setup_landing(case_name: str | None = None, overrides: dict[str, Any] | None = None,
                   conditions: dict[str, float] | None = None, terrain: str = "plane",
                   site: tuple[float, float] | None = None, thrusters: bool | None = None,
-                  config_path: str | None = None) -> LandingSetup:
+                  config_path: str | None = None, extensions_path: str | None = None) -> LandingSetup:
     """Resolve a named case and/or explicit values into a LandingSetup.
 
-    Explicit `conditions` values override the case's; `overrides` are dotted lander-config keys.
+    Explicit `conditions` values override the case's; `overrides` are dotted lander-config keys;
+    `extensions_path` a model_extensions.yaml of terms added to the model (diagnose --out).
     """
     base: dict[str, float] = {}
     ov: dict[str, Any] = {}
@@ -73,12 +75,21 @@ def setup_landing(case_name: str | None = None, overrides: dict[str, Any] | None
     xy = np.zeros(2) if site is None else np.asarray(site, dtype=float)
     if not np.all(np.isfinite(xy)):
         raise ConditionsError(f"landing site {site} is not finite")
+    exts: list[Any] = []
+    if extensions_path is not None:
+        from mars_lander_sim.diagnose.extfile import read_extensions
+        exts = read_extensions(extensions_path)
     return LandingSetup(cfg=cfg, conditions=cond, surface=surface, site=xy,
-                        thrusters_on=thr if thrusters is None else thrusters, name=name, terrain_file=tfile)
+                        thrusters_on=thr if thrusters is None else thrusters, name=name, terrain_file=tfile,
+                        extensions=exts)
 
 
 def run_landing(setup: LandingSetup, t_end: float | None = None) -> tuple[Trajectory, Observations]:
     """Simulate the landing in-process with the paper's GNC law; the trajectory and observations."""
+    exts: list[Any] = []
+    if setup.extensions:
+        from mars_lander_sim.diagnose.extfile import build_extensions
+        exts = build_extensions(setup.extensions, setup.cfg, 1)
     traj = simulate(setup.cfg, setup.conditions, setup.surface, setup.site[None, :],
-                    thrusters_on=setup.thrusters_on, t_end=t_end)
+                    thrusters_on=setup.thrusters_on, t_end=t_end, extensions=exts)
     return traj, observations(traj, setup.surface, setup.cfg)

@@ -117,6 +117,7 @@ class CampaignConfig(_Frozen):
     site_margin_m: float = Field(default=2.0, ge=0.0)
     t_end_s: float = Field(default=10.0, gt=0.0)
     lander_config: str | None = None
+    extensions: str | None = None
     dispersions_file: str = "dispersions.yaml"
     terrain: TerrainSpec = TerrainSpec()
     grid_cell_m: float = Field(default=5.0, gt=0.0)
@@ -213,8 +214,12 @@ def load_campaign_config(path: str | os.PathLike[str] | None = None,
         if not dpath.is_absolute():
             dpath = p.parent / dpath
         cfg = cfg.model_copy(update={"dispersions": load_dispersions(dpath)})
-    if cfg.lander_config is not None and not Path(cfg.lander_config).is_absolute():
-        cfg = cfg.model_copy(update={"lander_config": str((p.parent / cfg.lander_config))})
+    for key in ("lander_config", "extensions"):
+        val = getattr(cfg, key)
+        if val is not None and not Path(val).is_absolute():
+            cfg = cfg.model_copy(update={key: str(p.parent / val)})
+    if cfg.extensions is not None and not Path(cfg.extensions).is_file():
+        raise ConfigError(f"{p}: extensions file {cfg.extensions} does not exist")
     return cfg
 
 
@@ -249,6 +254,10 @@ def config_hash(cfg: CampaignConfig, lander_dump: dict[str, Any],
                 code: dict[str, str] | None = None) -> str:
     """sha256 over the campaign physics settings, the full lander config and the code
     fingerprint (hex, 16 chars)."""
-    blob = json.dumps({"campaign": cfg.physics_dict(), "lander": lander_dump, "code": code},
+    ext = None
+    if cfg.extensions is not None:  # the terms' code lives outside the fingerprinted physics
+        from mars_lander_sim.diagnose.extfile import extensions_fingerprint
+        ext = extensions_fingerprint(cfg.extensions)
+    blob = json.dumps({"campaign": cfg.physics_dict(), "lander": lander_dump, "code": code, "extensions": ext},
                       sort_keys=True, separators=(",", ":"), default=str)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]

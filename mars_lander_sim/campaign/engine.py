@@ -20,7 +20,7 @@ import numpy as np
 from mars_lander_sim.campaign.config import CampaignConfig
 from mars_lander_sim.campaign.seeds import draw_samples
 from mars_lander_sim.campaign.table import CONDITION_FIELDS, OUTPUT_FIELDS
-from mars_lander_sim.errors import CampaignError, ConditionsError, PhysicsError
+from mars_lander_sim.errors import CampaignError, ConditionsError, LanderError, PhysicsError
 
 #: Failure kind recorded for a sample whose state diverged (PhysicsError), outputs NaN.
 DIVERGED = "diverged"
@@ -68,11 +68,23 @@ def build_terrain(cfg: CampaignConfig) -> Any:
                             beta_s=float(np.radians(t.beta_s_deg)))
 
 
-def _context(spec: RunSpec) -> tuple[Any, Any]:
+def load_extension_specs(cfg: CampaignConfig) -> list[tuple[type, dict[str, float]]]:
+    """(term class, params) of the campaign's model extensions (none unless `extensions` is set)."""
+    if cfg.extensions is None:
+        return []
+    from mars_lander_sim.diagnose.extfile import read_extensions
+
+    try:
+        return read_extensions(cfg.extensions)
+    except LanderError as err:
+        raise CampaignError(str(err)) from err
+
+
+def _context(spec: RunSpec) -> tuple[Any, Any, Any]:
     ctx = _CONTEXT.get(spec.cfg_hash)
     if ctx is None:
         _CONTEXT.clear()
-        ctx = (load_lander(spec.cfg), build_terrain(spec.cfg))
+        ctx = (load_lander(spec.cfg), build_terrain(spec.cfg), load_extension_specs(spec.cfg))
         _CONTEXT[spec.cfg_hash] = ctx
     return ctx
 
@@ -93,15 +105,19 @@ def worker_init() -> None:
 
 
 def _simulate(lander: Any, surface: Any, draws: Any, thrusters_on: bool,
-              t_end: float) -> dict[str, np.ndarray]:
+              t_end: float, ext_specs: Any = ()) -> dict[str, np.ndarray]:
     from mars_lander_sim.conditions import ConditionsBatch
     from mars_lander_sim.criteria import observations
     from mars_lander_sim.stepper import simulate
 
     batch = ConditionsBatch(**{f: np.asarray(draws.values[f], dtype=float)
                                for f in CONDITION_FIELDS})
+    exts: list[Any] = []
+    if ext_specs:  # fresh term objects per batch: each carries its own state (rates, slosh)
+        from mars_lander_sim.diagnose.extfile import build_extensions
+        exts = build_extensions(list(ext_specs), lander, len(batch))
     traj = simulate(lander, batch, surface, draws.site_xy, controller=None,
-                    thrusters_on=thrusters_on, t_end=t_end)
+                    thrusters_on=thrusters_on, t_end=t_end, extensions=exts)
     obs = observations(traj, surface, lander)
     return {
         "l_min_m": np.asarray(obs.l_min, dtype=float),
@@ -116,11 +132,11 @@ def _simulate(lander: Any, surface: Any, draws: Any, thrusters_on: bool,
 
 
 def _simulate_isolating(lander: Any, surface: Any, draws: Any, thrusters_on: bool,
-                        t_end: float) -> dict[str, np.ndarray]:
+                        t_end: float, ext_specs: Any = ()) -> dict[str, np.ndarray]:
     """Simulate a batch; if it diverges, re-run its samples one by one (identical numbers, the
     physics does not couple samples) and mark only the diverging ones `diverged`."""
     try:
-        return _simulate(lander, surface, draws, thrusters_on, t_end)
+        return _simulate(lander, surface, draws, thrusters_on, t_end, ext_specs)
     except PhysicsError:
         if len(draws) == 1:
             n = 1
@@ -132,18 +148,18 @@ def _simulate_isolating(lander: Any, surface: Any, draws: Any, thrusters_on: boo
 
     rows = [_simulate_isolating(lander, surface, SampleDraws(
         index=draws.index[j:j + 1], site_xy=draws.site_xy[j:j + 1],
-        values={f: v[j:j + 1] for f, v in draws.values.items()}), thrusters_on, t_end)
+        values={f: v[j:j + 1] for f, v in draws.values.items()}), thrusters_on, t_end, ext_specs)
         for j in range(len(draws))]
     return {f: np.concatenate([r[f] for r in rows]) for f in rows[0]}
 
 
 def run_task(spec: RunSpec, task: Task) -> dict[str, np.ndarray]:
     """Run one batch; returns the columns of `table.SCHEMA` as arrays of len(task.samples)."""
-    lander, surface = _context(spec)
+    lander, surface, ext_specs = _context(spec)
     cfg = spec.cfg
     draws = draw_samples(cfg, list(task.samples))
     try:
-        outputs = _simulate_isolating(lander, surface, draws, task.thrusters_on, cfg.t_end_s)
+        outputs = _simulate_isolating(lander, surface, draws, task.thrusters_on, cfg.t_end_s, ext_specs)
     except ConditionsError as err:
         raise CampaignError(f"batch {task.key}: {err}") from err
     n = len(draws)

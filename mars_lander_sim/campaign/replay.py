@@ -42,7 +42,8 @@ def save_run_terrain(surface: Any, out: Path) -> Path:
 
 def sample_landing(out: str | os.PathLike[str], k: int, thrusters_on: bool = True) -> dict[str, Any]:
     """Inputs of sample k of a finished campaign: conditions (user units), site (m), terrain
-    file, thrusters, t_end (s), lander config path (None = default) and the recorded outcome."""
+    file, thrusters, t_end (s), lander config path (None = default), model extensions file (None =
+    none) and the recorded outcome."""
     outp = Path(out)
     tbl = read_results(outp)
     mask = pc.and_(pc.equal(tbl.column("sample"), k),
@@ -55,7 +56,7 @@ def sample_landing(out: str | os.PathLike[str], k: int, thrusters_on: bool = Tru
     return {"conditions": {f: row[f] for f in CONDITION_FIELDS},
             "site_xy": (row["site_x_m"], row["site_y_m"]), "terrain_file": outp / TERRAIN_FILE,
             "thrusters_on": thrusters_on, "t_end_s": camp["t_end_s"],
-            "lander_config": camp["lander_config"], "recorded": row}
+            "lander_config": camp["lander_config"], "extensions": camp.get("extensions"), "recorded": row}
 
 
 def commands(out: Path, cfg: CampaignConfig, row: dict[str, Any]) -> dict[str, str]:
@@ -66,6 +67,7 @@ def commands(out: Path, cfg: CampaignConfig, row: dict[str, Any]) -> dict[str, s
     cond_graph = " ".join(f"{GRAPH_FLAGS[f]} {row[f]!r}" for f in CONDITION_FIELDS)
     site = f"--site {row['site_x_m']!r} {row['site_y_m']!r}"
     lander = f" --config {cfg.lander_config}" if cfg.lander_config else ""
+    ext = f" --extensions {cfg.extensions}" if cfg.extensions else ""
     t = cfg.terrain
     return {
         "land_campaign": f"mars-lander land --campaign {out} --sample {k}"
@@ -73,7 +75,7 @@ def commands(out: Path, cfg: CampaignConfig, row: dict[str, Any]) -> dict[str, s
         "graph_campaign": f"mars-lander graph --campaign {out} --sample {k} --thrusters {arm} "
                           f"--record {out}/replay-{k}-{arm}",
         "land": f"mars-lander land --terrain {out / TERRAIN_FILE} {site} {cond_land} "
-                f"--{'thrusters' if on else 'no-thrusters'} --t-end {cfg.t_end_s:g}{lander}",
+                f"--{'thrusters' if on else 'no-thrusters'} --t-end {cfg.t_end_s:g}{lander}{ext}",
         "graph": f"mars-lander graph --terrain generated --terrain-seed {cfg.terrain_seed} "
                  f"--terrain-preset {t.preset} {site} {cond_graph} --thrusters {arm} "
                  f"--t-end {cfg.t_end_s:g}{lander} --record {out}/replay-{k}-{arm}",

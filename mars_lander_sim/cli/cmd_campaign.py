@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -31,6 +32,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="Dask distributed scheduler, e.g. tcp://host:8786 (workers need this "
                         "package installed)")
+    p.add_argument("--lander", default=None, metavar="LANDER.yaml",
+                   help="lander config (default from the campaign config: config/lander.yaml), e.g. "
+                        "the improved_lander.yaml of `mars-lander diagnose --out`")
+    p.add_argument("--extensions", default=None, metavar="FILE",
+                   help="model_extensions.yaml of fitted terms to add to the model (from "
+                        "`mars-lander diagnose --out`; docs/diagnose.md)")
     p.add_argument("--no-paired", action="store_true",
                    help="run the thrusters-on arm only (no thrusters-off twin)")
     p.add_argument("--no-report", action="store_true", help="skip report.md and figures")
@@ -51,6 +58,9 @@ def run(args: argparse.Namespace) -> int:
                  "batch_size": args.batch_size, "seed": args.seed}
     if args.no_paired:
         overrides["paired"] = False
+    for key, val in (("lander_config", args.lander), ("extensions", args.extensions)):
+        if val is not None:  # command-line paths are relative to the working directory
+            overrides[key] = str(Path(val).resolve())
     cfg = load_campaign_config(args.config, **overrides)
     if args.report_only:
         path = write_report(args.out, cfg, read_results(args.out))

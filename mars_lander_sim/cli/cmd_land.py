@@ -34,6 +34,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     thr.add_argument("--thrusters", dest="thrusters", action="store_true", default=None, help="attitude thrusters on")
     thr.add_argument("--no-thrusters", dest="thrusters", action="store_false", help="attitude thrusters off")
     p.add_argument("--config", help="lander config YAML (default config/lander.yaml)")
+    p.add_argument("--extensions", metavar="FILE",
+                   help="model_extensions.yaml of fitted terms to add to the model (from `mars-lander diagnose --out`)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a lander-config field, e.g. --set sim.dt=5e-5 (repeatable)")
     p.add_argument("--t-end", type=float, help="simulated time, s (default sim.t_end)")
@@ -71,18 +73,20 @@ def run(args: argparse.Namespace) -> int:
         recorded = inp["recorded"]
         setup = setup_landing(None, _overrides(args.set), {**inp["conditions"], **values}, str(inp["terrain_file"]),
                               tuple(args.site) if args.site else inp["site_xy"], inp["thrusters_on"],
-                              args.config or inp["lander_config"])
+                              args.config or inp["lander_config"], args.extensions or inp["extensions"])
         setup.name = f"campaign sample {args.sample}"
         t_end = args.t_end if args.t_end is not None else inp["t_end_s"]
     else:
         if args.case is None and "v_x" not in values:
             raise ConditionsError("give --case NAME or at least --v-x (see mars-lander land --help)")
         setup = setup_landing(args.case, _overrides(args.set), values, args.terrain,
-                              tuple(args.site) if args.site else None, args.thrusters, args.config)
+                              tuple(args.site) if args.site else None, args.thrusters, args.config,
+                              args.extensions)
         t_end = args.t_end
     traj, obs = run_landing(setup, t_end)
     rec = obs.as_records()[0]
     out = {"case": setup.name, "thrusters_on": setup.thrusters_on, "site_m": setup.site.tolist(),
+           "extensions": [cls.name for cls, _ in setup.extensions],
            "conditions": {f: getattr(setup.conditions, f) for f in FIELDS},
            "observations": {"l_min_m": rec["l_min"], "h_min_m": rec["h_min"],
                             "alpha_e_max_deg": float(np.rad2deg(rec["alpha_e_max"])), "d_s_max_m": rec["d_s_max"],
@@ -102,7 +106,8 @@ def run(args: argparse.Namespace) -> int:
         json.dump(out, sys.stdout, indent=2)
         print()
         return 0
-    print(f"case {setup.name}, thrusters {'on' if setup.thrusters_on else 'off'}, site {setup.site.tolist()} m")
+    print(f"case {setup.name}, thrusters {'on' if setup.thrusters_on else 'off'}, site {setup.site.tolist()} m"
+          + (f", extensions {', '.join(out['extensions'])}" if out["extensions"] else ""))
     print("\n".join(obs.summary_lines()))
     print("final strut strokes [mm] (leg: strut 1, strut 2): " + "; ".join(
         f"{i + 1}: {s[0]:.1f}, {s[1]:.1f}" for i, s in enumerate(out["strokes_mm"])))

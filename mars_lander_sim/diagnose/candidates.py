@@ -1,7 +1,10 @@
 """The library of candidate physics terms the nominal model may have left out.
 
 Each class is a parameterised model extension (docs/contracts.md "Model extensions"), vectorised
-over N samples with one parameter row per sample, so a whole candidate grid is one batch. Every
+over N samples with one parameter row per sample, so a whole candidate grid is one batch. A term
+that stands for a plain change of the lander config (a mass, a CoM offset, a friction
+coefficient) also has ``config_equivalent(cfg, params) -> cfg``: the improved model is then
+written as that config (diagnose/report.py), not as an extension. Every
 term has its equation in its docstring and is absent when its parameters are zero. The terms are
 the hypotheses of the diagnosis; the corpus' hidden effects live apart, in ``truth.py``, in forms
 that differ in detail from these.
@@ -155,6 +158,12 @@ class ComOffset(Term):
         r = np.column_stack([self.p("d_x"), self.p("d_y"), np.zeros(self.ctx.n_samples)])
         return np.zeros((self.ctx.n_samples, 3)), -np.cross(r, F_b)
 
+    @classmethod
+    def config_equivalent(cls, cfg: Any, params: dict[str, float]) -> Any:
+        """The lander config this term stands for: mass.com_offset += (d_x, d_y, 0) m (body)."""
+        c = [float(v) for v in cfg.mass.com_offset]
+        return cfg.with_updates(**{"mass.com_offset": [c[0] + params["d_x"], c[1] + params["d_y"], c[2]]})
+
 
 class ThrusterMisalignment(Term):
     """Main-engine misalignment: the thrust axis is tilted by small angles (g_x, g_y) rad.
@@ -211,6 +220,11 @@ class PadFrictionOffset(Term):
         unit = v_t / np.sqrt((v_t * v_t).sum(-1, keepdims=True) + 1e-4)
         return -(self.p("d_mu")[:, None] * fn)[..., None] * unit
 
+    @classmethod
+    def config_equivalent(cls, cfg: Any, params: dict[str, float]) -> Any:
+        """The lander config this term stands for: contact.mu += d_mu."""
+        return cfg.with_updates(**{"contact.mu": float(cfg.contact.mu + params["d_mu"])})
+
 
 class SoilStiffnessScale(Term):
     """Soil stiffer or softer than Table 1: the normal contact force scales by (1 + s_K).
@@ -240,6 +254,11 @@ class MassError(Term):
     def body_wrench(self, t: float, s: dict[str, Any]) -> tuple[FloatArray, FloatArray]:
         F = -self.p("dm")[:, None] * np.asarray(s["accel"], dtype=float)
         return F, np.zeros_like(F)
+
+    @classmethod
+    def config_equivalent(cls, cfg: Any, params: dict[str, float]) -> Any:
+        """The lander config this term stands for: mass.main_body += dm (kg)."""
+        return cfg.with_updates(**{"mass.main_body": float(cfg.mass.main_body + params["dm"])})
 
 
 BUILTIN_CANDIDATES: tuple[type[Term], ...] = (

@@ -1,9 +1,10 @@
 """Reports of a diagnosis: words, a table, a plot, and the improved model as YAML.
 
 The improved model is two files: ``improved_lander.yaml`` (the lander config, loadable by
-``load_lander_config`` and therefore by ``mars-lander simulate/campaign --config``) and
-``model_extensions.yaml`` (the fitted term as ``{plugin: pkg.module:Class, params: {...}}``),
-which :func:`load_extensions` turns into extension objects for ``simulate(..., extensions=...)``.
+``load_lander_config``, so ``mars-lander land --config`` and ``mars-lander campaign --lander``
+take it; a named term that stands for a plain config change, ``config_equivalent``, is written
+into it) and ``model_extensions.yaml`` (any other named term as ``{plugin: pkg.module:Class,
+params: {...}}``, extfile.py), which ``land`` and ``campaign`` take with ``--extensions``.
 """
 from __future__ import annotations
 
@@ -12,9 +13,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
-from mars_lander_sim.diagnose.plugins import SimContext
+from mars_lander_sim.diagnose.extfile import extension_entry, write_extensions
 from mars_lander_sim.errors import DiagnoseError
 
 
@@ -133,33 +133,11 @@ def write_outputs(d: Any, out_dir: str | Path, source: str | Path | None = None)
     plot(d, files["plot"])
     if d.verdict_ == "named":
         cls = d.library_[d.best_["name"]]
-        cfg = getattr(d, "cfg_base_", d.cfg_run_)  # the user's lander, not the rig numerics
-        if hasattr(cls, "config_update"):
-            theta = np.array([d.best_["params"][p.name] for p in cls.params])
-            cfg = cls.config_update(cfg, theta)
+        cfg = d.cfg_base_  # the user's lander, not the rig numerics
+        as_config = hasattr(cls, "config_equivalent")
+        if as_config:  # the term stands for a plain config change: write it as one
+            cfg = cls.config_equivalent(cfg, d.best_["params"])
         files["lander"] = dump_lander_config(cfg, out / "improved_lander.yaml")
-        ext = {"format_version": 1, "extensions": [] if hasattr(cls, "config_update") else [
-            {"plugin": f"{cls.__module__}:{cls.__qualname__}", "name": cls.name, "params": d.best_["params"],
-             "param_std": d.best_["param_std"]}]}
-        files["extensions"] = out / "model_extensions.yaml"
-        files["extensions"].write_text(yaml.safe_dump(ext, sort_keys=False))
+        entries = [] if as_config else [extension_entry(cls, d.best_["params"], d.best_["param_std"])]
+        files["extensions"] = write_extensions(out / "model_extensions.yaml", entries)
     return {k: str(v) for k, v in files.items()}
-
-
-def load_extensions(path: str | Path, cfg: Any, n_samples: int, plane: tuple[float, float] = (0.0, 0.0)) -> list[Any]:
-    """Extension objects (for ``simulate(..., extensions=...)``) from a model_extensions.yaml."""
-    from mars_lander_sim.diagnose.plugins import load_term
-    from mars_lander_sim.diagnose.recording import plane_normal
-
-    try:
-        data = yaml.safe_load(Path(path).read_text())
-    except (OSError, yaml.YAMLError) as err:
-        raise DiagnoseError(f"cannot read model extensions {path}: {err}") from err
-    ctx = SimContext(g=float(cfg.planet.gravity), mass=float(cfg.mass.main_body), normal=plane_normal(*plane),
-                     n_samples=n_samples, cfg=cfg)
-    out = []
-    for item in (data or {}).get("extensions", []):
-        cls = load_term(item["plugin"])
-        theta = np.tile([float(item["params"][p.name]) for p in cls.params], (n_samples, 1))
-        out.append(cls(theta, ctx))
-    return out
