@@ -27,6 +27,9 @@ UNITS: dict[str, str] = {
     "theta_z_deg": "deg", "theta_x_deg": "deg", "theta_y_deg": "deg",
     "omega_x_dps": "deg/s", "omega_y_dps": "deg/s", "omega_z_dps": "deg/s",
 }
+#: Command-line option of each condition in `mars-lander land` and `graph` (the field minus
+#: _deg / _dps, dashes: --alpha-s, --v-x, --theta-z, --omega-x, ...).
+CLI_FLAGS: dict[str, str] = {f: "--" + f.removesuffix("_deg").removesuffix("_dps").replace("_", "-") for f in FIELDS}
 _LIMITS: dict[str, float] = {"alpha_s_deg": 60.0, "v_h": 50.0, "v_x": 50.0,
                              "theta_z_deg": 80.0, "theta_y_deg": 80.0}
 

@@ -92,3 +92,22 @@ def test_calibration_with_law_and_score(small_run: Path) -> None:
             for m in ("L_min", "alpha_Emax", "D_Smax", "A_max", "psi"))
     j += sum(((res[r] - PAPER["on"][r]) / 0.02) ** 2 for r in ("stable", "overturning", "other"))
     assert res["J"] == pytest.approx(j) and np.isfinite(res["J"])
+
+
+def test_every_printed_rerun_command_parses(small_run: Path) -> None:
+    """The report's commands are real: each parses with the CLI's own parser."""
+    from mars_lander_sim.cli.main import build_parser
+
+    cfg = load_campaign_config(None, t_end_s=1.0)
+    for on in (True, False):
+        row = sample_landing(small_run, 0, thrusters_on=on)["recorded"]
+        for name, line in commands(small_run, cfg, row).items():
+            args = build_parser().parse_args(shlex.split(line)[1:])
+            assert args.command in ("land", "graph"), name
+            assert args.thrusters is (None if name == "land_campaign" and on else on), name
+
+
+def test_graph_campaign_options_are_checked_before_ros(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    assert main(["graph", "--sample", "1", "--record", str(tmp_path / "r")]) == 2
+    assert "--campaign DIR and --sample K go together" in capsys.readouterr().err
+    assert not (tmp_path / "r").exists()

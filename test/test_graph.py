@@ -150,3 +150,32 @@ def test_silent_controller_with_abort_policy_ends_the_run(tmp_path: Path, ros_en
     assert phases[-1].event == 6 and "aborted at t=0.000 s" in phases[-1].description
     assert bagio.load_recorded_observations(tmp_path / "bag")["stable"] in (True, False)
     assert bagio.BagReader(tmp_path / "bag").counts["/lander/state"] == 1
+
+
+def test_graph_reruns_a_campaign_sample_by_index(tmp_path: Path, ros_env: dict[str, str]) -> None:
+    """`graph --campaign DIR --sample K`: the sample's conditions, site and t_end, the campaign
+    field served by terrain_node; the outcome agrees with the campaign's in-process record (the
+    graph's pads see bilinear grid patches, the campaign the analytic field: close, not equal)."""
+    camp = tmp_path / "camp"
+    res = _cli("campaign", "--samples", "1", "--workers", "1", "--no-paired", "--no-report", "--no-progress",
+               "--out", str(camp), env=ros_env, timeout=300)
+    assert res.returncode == 0, res.stderr[-2000:]
+    from mars_lander_sim.campaign.replay import sample_landing
+    want = sample_landing(camp, 0)["recorded"]
+    rec = tmp_path / "run"
+    res = _cli("graph", "--campaign", str(camp), "--sample", "0", "--t-end", "1.5", "--record", str(rec),
+               "--json", env=ros_env, timeout=200)
+    assert res.returncode == 0, res.stderr[-2000:]
+    out = json.loads(res.stdout)
+    assert "terrain_node" in out["returncodes"]
+    assert out["campaign_recorded"]["l_min_m"] == want["l_min_m"]
+    import yaml
+    dyn = yaml.safe_load((rec / "log" / "dynamics_node.params.yaml").read_text())["/**"]["ros__parameters"]
+    assert dyn["terrain"] == "service" and dyn["thrusters"] == "on"
+    assert (dyn["site_x"], dyn["site_y"]) == (want["site_x_m"], want["site_y_m"])
+    assert all(dyn[f] == want[f] for f in ("v_x", "v_h", "beta_v_deg", "theta_x_deg", "omega_y_dps"))
+    tn = yaml.safe_load((rec / "log" / "terrain_node.params.yaml").read_text())["/**"]["ros__parameters"]
+    assert tn["terrain_file"] == str(camp / "terrain.npz")
+    # the first 1.5 s hold the impact. Measured on this sample: 26.5 mm of stroke through the
+    # 12.5 mm bilinear patches against 24.0 mm on the analytic field (docs/graph.md)
+    assert out["observations"]["d_s_max"] == pytest.approx(want["d_s_max_m"], rel=0.2)

@@ -2,9 +2,9 @@
 
 A run directory holds `terrain.npz` (the campaign field, saved by the runner; exact float64
 round trip) and `results.parquet` (every sample's site and conditions at full precision).
-`sample_landing(DIR, k, thrusters_on)` returns what `mars-lander land` needs to re-simulate
-sample k; `commands(...)` gives the command lines, both the `--campaign DIR --sample K` form
-(for `land` and `graph` to support) and the explicit form that works with their options today.
+`sample_landing(DIR, k, thrusters_on)` returns what `mars-lander land` and `graph` need to
+re-simulate sample k; `commands(...)` gives the command lines, both the `--campaign DIR --sample
+K` form and the explicit one (every condition, the site and the terrain file spelled out).
 """
 
 from __future__ import annotations
@@ -17,15 +17,11 @@ import pyarrow.compute as pc
 
 from mars_lander_sim.campaign.config import CampaignConfig
 from mars_lander_sim.campaign.table import CONDITION_FIELDS, read_manifest, read_results
+from mars_lander_sim.conditions import CLI_FLAGS
 from mars_lander_sim.errors import CampaignError
 
 TERRAIN_FILE = "terrain.npz"
 
-#: `mars-lander land` option of each condition (cmd_land: the field minus _deg/_dps).
-LAND_FLAGS = {f: "--" + f.removesuffix("_deg").removesuffix("_dps").replace("_", "-")
-              for f in CONDITION_FIELDS}
-#: `mars-lander graph` option of each condition (cmd_graph: the field name with dashes).
-GRAPH_FLAGS = {f: "--" + f.replace("_", "-") for f in CONDITION_FIELDS}
 
 
 def save_run_terrain(surface: Any, out: Path) -> Path:
@@ -63,20 +59,18 @@ def commands(out: Path, cfg: CampaignConfig, row: dict[str, Any]) -> dict[str, s
     """The command lines that re-run this table row alone (strings, shell-ready)."""
     k, on = row["sample"], row["thrusters_on"]
     arm = "on" if on else "off"
-    cond_land = " ".join(f"{LAND_FLAGS[f]} {row[f]!r}" for f in CONDITION_FIELDS)
-    cond_graph = " ".join(f"{GRAPH_FLAGS[f]} {row[f]!r}" for f in CONDITION_FIELDS)
+    cond = " ".join(f"{CLI_FLAGS[f]} {row[f]!r}" for f in CONDITION_FIELDS)
+    thr = "--thrusters" if on else "--no-thrusters"
     site = f"--site {row['site_x_m']!r} {row['site_y_m']!r}"
     lander = f" --config {cfg.lander_config}" if cfg.lander_config else ""
     ext = f" --extensions {cfg.extensions}" if cfg.extensions else ""
-    t = cfg.terrain
     return {
         "land_campaign": f"mars-lander land --campaign {out} --sample {k}"
                          + ("" if on else " --no-thrusters"),
-        "graph_campaign": f"mars-lander graph --campaign {out} --sample {k} --thrusters {arm} "
+        "graph_campaign": f"mars-lander graph --campaign {out} --sample {k} {thr} "
                           f"--record {out}/replay-{k}-{arm}",
-        "land": f"mars-lander land --terrain {out / TERRAIN_FILE} {site} {cond_land} "
-                f"--{'thrusters' if on else 'no-thrusters'} --t-end {cfg.t_end_s:g}{lander}{ext}",
-        "graph": f"mars-lander graph --terrain generated --terrain-seed {cfg.terrain_seed} "
-                 f"--terrain-preset {t.preset} {site} {cond_graph} --thrusters {arm} "
+        "land": f"mars-lander land --terrain {out / TERRAIN_FILE} {site} {cond} "
+                f"{thr} --t-end {cfg.t_end_s:g}{lander}{ext}",
+        "graph": f"mars-lander graph --terrain {out / TERRAIN_FILE} {site} {cond} {thr} "
                  f"--t-end {cfg.t_end_s:g}{lander} --record {out}/replay-{k}-{arm}",
     }

@@ -166,10 +166,11 @@ def _worst(rows: list[dict[str, Any]], out: Path, cfg: CampaignConfig) -> list[s
         c = commands(out, cfg, r)
         blocks += [f"Sample {k}, thrusters {'on' if on else 'off'} ({verdict}):", "", "```bash",
                    "# alone, by index:", c["land_campaign"],
-                   "# through the graph by index (proposed form, `graph` lacks --campaign):",
+                   "# through the ROS 2 graph by index (terrain_node serves the campaign field), to MCAP:",
                    c["graph_campaign"],
-                   "# alone, explicit (works with today's options):", c["land"],
-                   "# through the ROS 2 graph, recorded to MCAP:", c["graph"], "```", ""]
+                   "# alone, explicit:", c["land"],
+                   "# through the ROS 2 graph, explicit (the dynamics reads the terrain file):", c["graph"],
+                   "```", ""]
     return lines + ["", *blocks]
 
 

@@ -13,11 +13,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from mars_lander_sim.conditions import FIELDS, UNITS
-
-
-#: the condition flags of `mars-lander land` (--alpha-s, --v-x, --theta-z, --omega-x, ...)
-FLAGS = {f: "--" + f.removesuffix("_deg").removesuffix("_dps").replace("_", "-") for f in FIELDS}
+from mars_lander_sim.conditions import CLI_FLAGS, FIELDS, UNITS
 
 
 def add_landing_arguments(parser: argparse.ArgumentParser) -> None:
@@ -25,7 +21,7 @@ def add_landing_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--case", default="", help="named case of config/cases.yaml")
     group = parser.add_argument_group("landing conditions (override the case's; Section 3.1)")
     for f in FIELDS:
-        group.add_argument(FLAGS[f], dest=f, type=float, default=None,
+        group.add_argument(CLI_FLAGS[f], dest=f, type=float, default=None,
                            metavar=UNITS[f].upper().replace("/", "_"), help=f"{f} in {UNITS[f]}")
     thr = parser.add_mutually_exclusive_group()
     thr.add_argument("--thrusters", dest="thrusters", action="store_true", default=None,
@@ -77,6 +73,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--gnc-timeout", type=float, default=2.0,
                         help="wall seconds the dynamics waits for each command")
     parser.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: free)")
+    parser.add_argument("--campaign", metavar="DIR",
+                        help="re-run one sample of a campaign run directory (with --sample): its "
+                             "conditions, site, lander and t_end; terrain_node serves DIR/terrain.npz")
+    parser.add_argument("--sample", type=int, metavar="K", help="the campaign sample index to re-run")
     parser.add_argument("--record", required=True, metavar="DIR", help="output directory (new)")
     parser.add_argument("--json", action="store_true", help="print JSON")
     parser.set_defaults(func=run)
@@ -87,6 +87,62 @@ def run(args: argparse.Namespace) -> int:
     from mars_lander_sim import bagio
     from mars_lander_sim.graph import run_landing_graph
 
+    recorded = None
+    if args.campaign is not None or args.sample is not None:
+        landing, terrain, recorded = campaign_landing(args)
+    else:
+        landing, terrain = _landing_and_terrain(args)
+    result = run_landing_graph(
+        landing, Path(args.record), gnc=None if args.gnc == "none" else args.gnc,
+        terrain_params=terrain, domain_id=args.domain_id,
+        dynamics_extra={"timeout_policy": args.timeout_policy, "gnc_timeout_s": args.gnc_timeout})
+    obs = bagio.evaluate_bag(result.bag, landing.cfg)
+    rec = obs.as_records()[0]
+    if args.json:
+        out = {"bag": str(result.bag), "wall_s": result.wall_s, "returncodes": result.returncodes,
+               "observations": rec}
+        if recorded is not None:
+            out["campaign_recorded"] = recorded
+        print(json.dumps(out, indent=2, default=float))
+    else:
+        print(f"bag: {result.bag}  (graph wall time {result.wall_s:.1f} s, "
+              f"sim {landing.t_end:g} s)")
+        print("\n".join(obs.summary_lines(0)))
+        if recorded is not None:
+            print(f"campaign recorded: L_min {1e3 * recorded['l_min_m']:.0f} mm, H_min "
+                  f"{1e3 * recorded['h_min_m']:.0f} mm, {'stable' if recorded['stable'] else recorded['failure']}")
+    return 0
+
+
+def campaign_landing(args: argparse.Namespace) -> tuple[Any, dict[str, Any], dict[str, Any]]:
+    """(Landing, terrain_node parameters, recorded outcome) of --campaign DIR --sample K; the
+    explicit options (conditions, --site, --t-end, --config) override the sample's."""
+    from mars_lander_sim.campaign.replay import sample_landing
+    from mars_lander_sim.errors import ConditionsError
+
+    if args.campaign is None or args.sample is None or args.case:
+        raise ConditionsError("--campaign DIR and --sample K go together, without --case")
+    if args.terrain != "plane":
+        raise ConditionsError("--campaign uses the campaign's terrain; drop --terrain")
+    inp = sample_landing(args.campaign, args.sample, thrusters_on=args.thrusters is not False)
+    if inp.get("extensions"):
+        raise ConditionsError(f"the campaign ran model extensions ({inp['extensions']}), which the graph's "
+                              "dynamics_node does not load; re-run it with mars-lander land --campaign")
+    for f in FIELDS:
+        if getattr(args, f) is None:
+            setattr(args, f, float(inp["conditions"][f]))
+    args.thrusters = inp["thrusters_on"]
+    if not args.t_end:
+        args.t_end = float(inp["t_end_s"])
+    if not args.config and inp["lander_config"]:
+        args.config = str(inp["lander_config"])
+    terrain_file = str(inp["terrain_file"])
+    landing = landing_from_args(args, tuple(inp["site_xy"]), terrain_file)
+    rec = {k: inp["recorded"][k] for k in ("l_min_m", "h_min_m", "stable", "failure")}
+    return landing, {"terrain_file": terrain_file}, rec
+
+
+def _landing_and_terrain(args: argparse.Namespace) -> tuple[Any, dict[str, Any] | None]:
     generated = args.terrain == "generated"
     landing = landing_from_args(args, (25.0, 25.0) if generated else (0.0, 0.0),
                                 "plane" if generated else args.terrain)
@@ -95,17 +151,4 @@ def run(args: argparse.Namespace) -> int:
         c = landing.conditions
         terrain = {"seed": args.terrain_seed, "preset": args.terrain_preset,
                    "slope_deg": c.alpha_s_deg, "slope_azimuth_deg": c.beta_s_deg}
-    result = run_landing_graph(
-        landing, Path(args.record), gnc=None if args.gnc == "none" else args.gnc,
-        terrain_params=terrain, domain_id=args.domain_id,
-        dynamics_extra={"timeout_policy": args.timeout_policy, "gnc_timeout_s": args.gnc_timeout})
-    obs = bagio.evaluate_bag(result.bag, landing.cfg)
-    rec = obs.as_records()[0]
-    if args.json:
-        print(json.dumps({"bag": str(result.bag), "wall_s": result.wall_s,
-                          "returncodes": result.returncodes, "observations": rec}, indent=2))
-    else:
-        print(f"bag: {result.bag}  (graph wall time {result.wall_s:.1f} s, "
-              f"sim {landing.t_end:g} s)")
-        print("\n".join(obs.summary_lines(0)))
-    return 0
+    return landing, terrain

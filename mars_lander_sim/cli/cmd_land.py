@@ -8,9 +8,7 @@ import sys
 
 import numpy as np
 
-from mars_lander_sim.conditions import FIELDS, UNITS, load_cases
-
-_FLAGS = {f: "--" + f.removesuffix("_deg").removesuffix("_dps").replace("_", "-") for f in FIELDS}
+from mars_lander_sim.conditions import CLI_FLAGS, FIELDS, UNITS, load_cases
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -24,7 +22,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--sample", type=int, metavar="K", help="the campaign sample index to re-run")
     g = p.add_argument_group("landing conditions (override the case's; paper Section 3.1)")
     for f in FIELDS:
-        g.add_argument(_FLAGS[f], dest=f, type=float, metavar=UNITS[f].upper().replace("/", "_"),
+        g.add_argument(CLI_FLAGS[f], dest=f, type=float, metavar=UNITS[f].upper().replace("/", "_"),
                        help=f"{f} in {UNITS[f]}")
     p.add_argument("--terrain", default="plane",
                    help="'plane' (slope from --alpha-s/--beta-s), 'flat', or a terrain file from "
