@@ -6,10 +6,10 @@ import sys
 from pathlib import Path
 from typing import TypeVar
 
-import yaml
-from pydantic import BaseModel, ValidationError
+from pydantic import BaseModel
 
 from mars_lander_gnc.errors import GncConfigError
+from mars_lander_sim.yamlconfig import read_mapping, validate
 
 M = TypeVar("M", bound=BaseModel)
 
@@ -26,34 +26,12 @@ def default_config_path(name: str) -> Path:
     raise GncConfigError(f"config file {name} not found (looked in {candidates[0].parent} and share/mars_lander/config)")
 
 
-def validation_message(err: ValidationError) -> str:
-    """One line naming the first offending field and the rule it broke."""
-    first = err.errors()[0]
-    field = ".".join(str(p) for p in first.get("loc", ())) or "<root>"
-    got = first.get("input")
-    extra = f" (got {got!r})" if not isinstance(got, dict) else ""
-    n = err.error_count()
-    more = f"; and {n - 1} more" if n > 1 else ""
-    return f"field '{field}': {first.get('msg', 'invalid')}{extra}{more}"
-
-
 def build_model(model: type[M], data: object, source: str) -> M:
     """Validate `data` into `model`, turning a ValidationError into one GncConfigError line."""
-    try:
-        return model.model_validate(data)
-    except ValidationError as err:
-        raise GncConfigError(f"{source}: {validation_message(err)}") from err
+    return validate(model, data, source, GncConfigError)
 
 
 def load_yaml_model(model: type[M], path: str | Path | None, default_name: str) -> M:
     """Read a YAML mapping from `path` (default config/<default_name>) into a frozen `model`."""
     p = Path(path) if path is not None else default_config_path(default_name)
-    try:
-        data = yaml.safe_load(p.read_text())
-    except FileNotFoundError as err:
-        raise GncConfigError(f"{p}: file not found") from err
-    except yaml.YAMLError as err:
-        raise GncConfigError(f"{p}: not valid YAML ({str(err).splitlines()[0]})") from err
-    if not isinstance(data, dict):
-        raise GncConfigError(f"{p}: expected a mapping of field: value, got {type(data).__name__}")
-    return build_model(model, data, str(p))
+    return build_model(model, read_mapping(p, GncConfigError, "GNC config"), str(p))

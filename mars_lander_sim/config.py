@@ -15,9 +15,10 @@ from typing import Any
 
 import numpy as np
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from mars_lander_sim.errors import ConfigError
+from mars_lander_sim.yamlconfig import read_mapping, require_mapping, validate
 
 CONFIG_DIR = Path(__file__).resolve().parent.parent / "config"
 DEFAULT_LANDER_CONFIG = CONFIG_DIR / "lander.yaml"
@@ -214,35 +215,15 @@ class LanderConfig(_Frozen):
         return build_lander_config(data, source="updated config")
 
 
-def _first_error(err: ValidationError) -> str:
-    e = err.errors()[0]
-    where = ".".join(str(p) for p in e["loc"]) or "(top level)"
-    msg = e["msg"].removeprefix("Value error, ")
-    return f"{where}: {msg}"
-
-
 def build_lander_config(data: Any, source: str = "config") -> LanderConfig:
     """Validate a mapping into a LanderConfig; any problem is one ConfigError line."""
-    if not isinstance(data, dict):
-        raise ConfigError(f"{source}: expected a mapping at the top level")
-    try:
-        return LanderConfig.model_validate(data)
-    except ValidationError as err:
-        raise ConfigError(f"{source}: {_first_error(err)}") from err
+    return validate(LanderConfig, require_mapping(data, source, ConfigError), source, ConfigError)
 
 
 def load_lander_config(path: str | Path | None = None) -> LanderConfig:
     """Load and validate a lander YAML file (default: config/lander.yaml)."""
     p = Path(path) if path is not None else DEFAULT_LANDER_CONFIG
-    try:
-        text = p.read_text()
-    except OSError as err:
-        raise ConfigError(f"cannot read lander config {p}: {err.strerror}") from err
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as err:
-        raise ConfigError(f"{p}: not valid YAML ({str(err).splitlines()[0]})") from err
-    return build_lander_config(data, source=str(p))
+    return build_lander_config(read_mapping(p, ConfigError, "lander config"), source=str(p))
 
 
 def dump_lander_config(cfg: LanderConfig, path: str | Path) -> Path:

@@ -12,10 +12,10 @@ import sys
 from pathlib import Path
 from typing import Annotated, Literal, Union
 
-import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field
 
 from mars_lander_terrain.errors import TerrainConfigError
+from mars_lander_sim.yamlconfig import read_mapping, require_mapping, validate
 from mars_lander_terrain.laws import GolombekRocks, HartmannCraters, PowerLawPieces, _LawBase
 
 DEFAULT_PRESET = "paper-lunar"
@@ -110,23 +110,9 @@ def preset_names() -> list[str]:
     return sorted(p.stem[len("terrain_"):] for p in config_dir().glob("terrain_*.yaml"))
 
 
-def _validation_message(err: ValidationError) -> str:
-    first = err.errors()[0]
-    field = ".".join(str(p) for p in first.get("loc", ())) or "<root>"
-    got = first.get("input")
-    extra = f" (got {got!r})" if not isinstance(got, dict) else ""
-    more = f"; and {err.error_count() - 1} more" if err.error_count() > 1 else ""
-    return f"field '{field}': {first.get('msg', 'invalid')}{extra}{more}"
-
-
 def parse_preset(data: object, source: str) -> TerrainPreset:
     """Validate a mapping into a TerrainPreset, or raise one TerrainConfigError line."""
-    if not isinstance(data, dict):
-        raise TerrainConfigError(f"{source}: expected a mapping of field: value, got {type(data).__name__}")
-    try:
-        preset = TerrainPreset.model_validate(data)
-    except ValidationError as err:
-        raise TerrainConfigError(f"{source}: {_validation_message(err)}") from err
+    preset = validate(TerrainPreset, require_mapping(data, source, TerrainConfigError), source, TerrainConfigError)
     for label, fs in (("craters", preset.craters), ("rocks", preset.rocks)):
         if not fs.d_max > fs.d_min:
             raise TerrainConfigError(f"{source}: field '{label}.d_max' must exceed d_min ({fs.d_max} <= {fs.d_min})")
@@ -140,12 +126,8 @@ def parse_preset(data: object, source: str) -> TerrainPreset:
 def load_preset(name_or_path: str | Path = DEFAULT_PRESET) -> TerrainPreset:
     """A preset by name (config/terrain_<name>.yaml) or by path to a YAML file."""
     p = Path(name_or_path)
-    if not (p.suffix in (".yaml", ".yml") and p.exists()):
+    if p.suffix not in (".yaml", ".yml"):  # a name; a path to a missing file says "file not found"
         p = config_dir() / f"terrain_{name_or_path}.yaml"
         if not p.is_file():
             raise TerrainConfigError(f"unknown terrain preset '{name_or_path}' (choose one of {preset_names()})")
-    try:
-        data = yaml.safe_load(p.read_text())
-    except yaml.YAMLError as err:
-        raise TerrainConfigError(f"{p}: not valid YAML ({str(err).splitlines()[0]})") from err
-    return parse_preset(data, str(p))
+    return parse_preset(read_mapping(p, TerrainConfigError, "terrain preset"), str(p))

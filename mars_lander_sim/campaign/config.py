@@ -17,10 +17,10 @@ import os
 from pathlib import Path
 from typing import Any, Literal
 
-import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from mars_lander_sim.errors import ConfigError
+from mars_lander_sim.yamlconfig import read_mapping, validate
 
 #: The dispersed touchdown conditions, in the order their random numbers are drawn for a sample.
 #: Changing this order changes every sample: it is part of the config hash (SCHEMA_VERSION).
@@ -169,31 +169,10 @@ def config_dir() -> Path:
         return here
 
 
-def _one_line(err: ValidationError, what: str) -> str:
-    first = err.errors()[0]
-    loc = ".".join(str(p) for p in first["loc"]) or "<root>"
-    return f"{what}: field '{loc}': {first['msg']}"
-
-
-def _read_yaml(path: Path) -> dict[str, Any]:
-    try:
-        data = yaml.safe_load(path.read_text())
-    except FileNotFoundError as err:
-        raise ConfigError(f"config file not found: {path}") from err
-    except yaml.YAMLError as err:
-        raise ConfigError(f"{path}: not valid YAML ({err.__class__.__name__})") from err
-    if not isinstance(data, dict):
-        raise ConfigError(f"{path}: expected a mapping at the top level")
-    return data
-
-
 def load_dispersions(path: str | os.PathLike[str]) -> Dispersions:
     """Read a dispersions YAML file into `Dispersions`."""
     p = Path(path)
-    try:
-        return Dispersions.model_validate(_read_yaml(p))
-    except ValidationError as err:
-        raise ConfigError(_one_line(err, str(p))) from err
+    return validate(Dispersions, read_mapping(p, ConfigError, "dispersions"), str(p), ConfigError)
 
 
 def load_campaign_config(path: str | os.PathLike[str] | None = None,
@@ -203,12 +182,9 @@ def load_campaign_config(path: str | os.PathLike[str] | None = None,
     `overrides` replace top-level fields (e.g. samples=200, workers=1) before validation.
     """
     p = Path(path) if path is not None else config_dir() / "campaign.yaml"
-    data = _read_yaml(p)
+    data = read_mapping(p, ConfigError, "campaign config")
     data.update({k: v for k, v in overrides.items() if v is not None})
-    try:
-        cfg = CampaignConfig.model_validate(data)
-    except ValidationError as err:
-        raise ConfigError(_one_line(err, str(p))) from err
+    cfg = validate(CampaignConfig, data, str(p), ConfigError)
     if cfg.dispersions is None:
         dpath = Path(cfg.dispersions_file)
         if not dpath.is_absolute():
