@@ -74,15 +74,15 @@ class LockstepRun:
             return np.full(k1 - k0, 5, dtype=np.uint8)
         w0 = max(0, k0 - self.need)
         t = self._instants(np.arange(w0, k1))
-        o = self.st.out
-        ph = phases_from(t, self.st.t_contact, self.cfg, o["vel"][:, w0:k1], o["omega"][:, w0:k1])[0]
+        o = self.st.recorded(w0, k1)
+        ph = phases_from(t, self.st.t_contact, self.cfg, o["vel"], o["omega"])[0]
         ph = ph[k0 - w0:]
         if np.any(ph == 5):
             self.at_rest = True
         return ph
 
     def _sample(self, k: int) -> dict[str, np.ndarray]:
-        return {key: v[:, k] for key, v in self.st.out.items()}
+        return dict(self.st.record_at(k))
 
     def start(self) -> Messages:
         """Messages of t = 0: the initial LanderState."""
@@ -91,8 +91,7 @@ class LockstepRun:
     def sensor_messages(self) -> Messages:
         """/clock, /lander/imu, /lander/pose at the current control instant."""
         t_ns = self.t_ns
-        k = self.st.k_out - 1
-        s = self._sample(k)
+        s = self._sample(self.st.n_recorded - 1)
         q, w, a = s["quat"][0], s["omega"][0], s["accel"][0]
         # specific force (what an accelerometer reads): R^T (a - g), g = (0, 0, -gravity)
         f_body = R_from_quat(q).T @ (a + np.array([0.0, 0.0, self.cfg.planet.gravity]))
@@ -107,7 +106,7 @@ class LockstepRun:
         return self._new_outputs()
 
     def _new_outputs(self) -> Messages:
-        k0, k1 = self.k_sent, self.st.k_out
+        k0, k1 = self.k_sent, self.st.n_recorded
         msgs: Messages = []
         for k, ph in zip(range(k0, k1), self._phases(k0, k1)):
             t_ns = gm.to_ns(float(self._instants(np.array([k]))[0]))

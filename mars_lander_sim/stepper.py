@@ -257,6 +257,28 @@ class Stepper:
                 "thrusters": w[:, K.W_THRUSTERS].copy(), "extensions": w[:, K.W_EXT].copy(),
                 "residual": self.energy0 - E - absorbed + inputs}
 
+    @property
+    def n_recorded(self) -> int:
+        """Output instants recorded so far (instant k is at t = k * output_dt)."""
+        return int(self.k_out)
+
+    def recorded(self, k0: int = 0, k1: int | None = None) -> dict[str, FloatArray]:
+        """Read-only views (N, k1 - k0, ...) of the outputs recorded at instants k0..k1-1 (default:
+        all so far), keys as the Trajectory channels; the views change as the stepper records."""
+        k1 = self.k_out if k1 is None else k1
+        if not 0 <= k0 <= k1 <= self.k_out:
+            raise IndexError(f"instants {k0}..{k1} outside the {self.k_out} recorded")
+        out = {}
+        for key, v in self.out.items():
+            view = v[:, k0:k1]
+            view.flags.writeable = False
+            out[key] = view
+        return out
+
+    def record_at(self, k: int) -> dict[str, FloatArray]:
+        """Read-only views (N, ...) of the outputs recorded at instant k."""
+        return {key: v[:, 0] for key, v in self.recorded(k, k + 1).items()}
+
     def snapshot(self) -> dict[str, Any]:
         """Current state, keys as the Trajectory channels (shape (N, ...)); accel, pad_force, engine
         and thrust are those of the last output interval (kinematic acceleration, world m/s^2)."""

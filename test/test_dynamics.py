@@ -134,3 +134,23 @@ def test_runaway_penetration_is_a_named_error():
     with pytest.raises(PhysicsError, match="runaway footpad penetration"):
         simulate(cfg, LandingConditions(v_x=2.0), PlaneSurface(0.0, 0.0), thrusters_on=False, t_end=3.0)
 
+
+
+def test_recorded_outputs_are_read_only_views_of_the_stepper() -> None:
+    """Stepper.recorded / record_at: what lockstep and the diagnosis read, without internals."""
+    cond, over = case("table4-1")
+    cfg = load_lander_config().with_updates(**over) if over else load_lander_config()
+    st = Stepper(cfg, ConditionsBatch.from_conditions([cond]), PlaneSurface(0.0, 0.0), np.zeros((1, 2)),
+                 thrusters_on=False, t_end=0.05)
+    st.advance(np.zeros((1, 10)))
+    n = st.n_recorded
+    assert n == int(round(cfg.sim.control_period / cfg.sim.output_dt)) + 1
+    rec = st.recorded()
+    assert rec["pos"].shape[:2] == (1, n)
+    assert np.array_equal(st.record_at(n - 1)["pos"], rec["pos"][:, -1])
+    with pytest.raises(ValueError):
+        rec["pos"][0, 0, 0] = 1.0  # read-only
+    with pytest.raises(IndexError):
+        st.recorded(0, n + 1)
+    traj_pos = st.trajectory().pos
+    assert np.array_equal(traj_pos[:, :n], rec["pos"])

@@ -86,12 +86,12 @@ def _stepper_class() -> type:
 
         def snapshot(self) -> dict[str, Any]:
             s = super().snapshot()
-            k = max(self.k_out - 1, 0)
+            last = self.record_at(max(self.n_recorded - 1, 0))
             for key in ("accel", "pad_force", "engine"):
                 if key not in s:
-                    s[key] = self.out[key][:, k].copy()
+                    s[key] = last[key].copy()
             s["accel"] = specific_force(s["accel"], float(self.cfg.planet.gravity))
-            if self.k_out <= 1:  # nothing recorded yet: free flight, the engine's thrust only
+            if self.n_recorded <= 1:  # nothing recorded yet: free flight, the engine's thrust only
                 R = Rotation.from_quat(s["quat"]).as_matrix()
                 s["accel"] = (s["engine"] / float(self.geo.m_body))[:, None] * R[:, :, 2]
             return s
