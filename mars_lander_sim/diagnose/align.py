@@ -22,7 +22,7 @@ from numpy.typing import NDArray
 
 from scipy.spatial.transform import Rotation
 
-from mars_lander_sim.diagnose.recording import Recording
+from mars_lander_sim.diagnose.recording import Recording, plane_normal
 from mars_lander_sim.frames import control_angles_from_R, control_rates_from_body
 from mars_lander_sim.errors import DiagnoseError
 
@@ -180,7 +180,8 @@ PLANNED_STD = {"v_x": 0.02 * 3.0, "v_h": 0.03, "beta_v_deg": 2.0, "theta_x_deg":
                "theta_z_deg": 0.3, "omega_x_dps": 0.3, "omega_y_dps": 0.3, "omega_z_dps": 0.3}
 
 
-def conditions_std(rec: Recording, t_start_rec: float, t_touch_rec: float, est: dict[str, float]) -> dict[str, float]:
+def conditions_std(rec: Recording, t_start_rec: float, t_touch_rec: float, est: dict[str, float],
+                   g: float = 9.81) -> dict[str, float]:
     """1-sigma uncertainty (user units) of :func:`estimate_conditions`: least-squares covariance
     of the free-flight fits with the pose noise floors, plus the camera's attitude bias (profile)."""
     if "pose" not in rec.channels:
@@ -195,12 +196,44 @@ def conditions_std(rec: Recording, t_start_rec: float, t_touch_rec: float, est: 
     sig = noise_floor(rec.signals("pose")[pre])
     bias = np.asarray(rec.profile.channels["pose"].bias)
     s_pos = float(np.sqrt(cov[1, 1]) * sig[:3].max())
-    out = {"v_x": s_pos, "v_h": s_pos, "beta_v_deg": float(np.rad2deg(s_pos / max(est.get("v_h", 1.0), 0.05)))}
+    # the start is matched by height (start_at_height): a height bias b_z moves it by b_z / v_x,
+    # i.e. v_x by g b_z / v_x
+    s_vx = float(np.hypot(s_pos, g * bias[2] / max(est.get("v_x", 1.0), 0.1)))
+    out = {"v_x": s_vx, "v_h": s_pos, "beta_v_deg": float(np.rad2deg(s_pos / max(est.get("v_h", 1.0), 0.05)))}
     for k, j in (("theta_x_deg", 3), ("theta_y_deg", 4), ("theta_z_deg", 5)):
         out[k] = float(np.rad2deg(np.hypot(np.sqrt(cov[0, 0]) * sig[j], bias[j])))
     for k, j in (("omega_x_dps", 3), ("omega_y_dps", 4), ("omega_z_dps", 5)):
         out[k] = float(np.rad2deg(np.sqrt(cov[1, 1]) * sig[j]))
     return out
+
+
+def start_at_height(rec: Recording, t_touch_rec: float, g: float, h0: float) -> float | None:
+    """Recording time (s) at which the free-flight CoM is at height h0 (m) above the plane.
+
+    The simulator starts its lander at a fixed clearance above the ground, i.e. at a known
+    height H_M(0) = h0; the recording's free flight, fitted as p(tau) = a + b tau - g tau^2/2 e_z
+    (tau = t - t_touch_rec), passes that height once on the way down: that instant is where the
+    simulator's initial state must be read off the recording. It does not depend on the clock
+    offset (which a missing effect in the first milliseconds of contact can pull, and which the
+    detected touchdown only knows to the 1 ms sampling phase: 1 ms of clock is g x 1 ms =
+    10 mm/s of v_x). None without a usable pose channel.
+    """
+    if "pose" not in rec.channels:
+        return None
+    d = rec.channels["pose"]
+    pre = d.t < t_touch_rec - 0.004
+    if pre.sum() < 10:
+        return None
+    tau = d.t[pre] - t_touch_rec
+    n = plane_normal(*rec.plane())
+    h = d.raw["pos"][pre] @ n + 0.5 * g * n[2] * tau * tau
+    b, a = np.polyfit(tau, h, 1)  # n . p = a + b tau - g n_z tau^2 / 2
+    roots = np.roots([-0.5 * g * n[2], b, a - h0])
+    roots = roots[np.isreal(roots)].real
+    roots = roots[(roots <= 0.05) & (roots >= tau[0] - 1.0)]
+    if roots.size == 0:
+        return None
+    return float(t_touch_rec + roots[np.argmin(np.abs(roots))])
 
 
 def estimate_conditions(rec: Recording, t_start_rec: float, t_touch_rec: float,

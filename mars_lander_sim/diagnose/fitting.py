@@ -298,22 +298,28 @@ class Diagnoser:
         self.cfg_run_ = rig_config(cfg, rec.setup, self.dt, self.output_dt, t_end)
         self.cond_ = LandingConditions(**planned)
         run = self._run([], 1)
-        self.alignment_ = al.align(rec, self._pred(run, 0))
+        pred = self._pred(run, 0)
+        self.alignment_ = al.align(rec, pred)
+        g = float(self.cfg_run_.planet.gravity)
+        t_start = self.alignment_.offset_detect
         if self.conditions is None and "pose" in rec.channels:
-            # The sim's start time depends on the estimated speed: iterate. The start on the
-            # recording clock is the refined clock offset, except in the first pass (planned
-            # conditions may pull the refinement): the detected touchdown is quantised by the
-            # 1 kHz sampling phase, and 0.6 ms of clock error is g x 0.6 ms = 6 mm/s of v_x
-            # (measured on a clean recording, corpus seed 11: a false alarm in H_M).
-            for i in range(4):
-                t_start = self.alignment_.offset_detect if i == 0 else self.alignment_.offset
-                est = al.estimate_conditions(rec, t_start, self.alignment_.t_touch_rec, planned,
-                                             float(self.cfg_run_.planet.gravity))
+            # The simulator's initial state is read off the recording where its free flight
+            # passes the simulator's initial height (al.start_at_height), which depends on the
+            # estimated attitude: iterate. (The clock offset is the wrong anchor: detected, it is
+            # quantised by the 1 kHz sampling phase, 0.6 ms = 6 mm/s of v_x, a false alarm in
+            # H_M on a clean recording; refined against the contact, a missing effect pulls it,
+            # 5 mm/s on a pad-friction recording, which then fitted strut friction better.)
+            for _ in range(3):
+                ts, ps = pred["pose"]
+                t_h = al.start_at_height(rec, self.alignment_.t_touch_rec, g, float(np.interp(0.0, ts, ps[:, 2])))
+                t_start = self.alignment_.offset_detect if t_h is None else t_h
+                est = al.estimate_conditions(rec, t_start, self.alignment_.t_touch_rec, planned, g)
                 self.cond_ = LandingConditions(**est)
-                self.alignment_ = al.align(rec, self._pred(self._run([], 1), 0))
+                pred = self._pred(self._run([], 1), 0)
+            self.alignment_ = al.align(rec, pred)
         self.conditions_std_ = (dict(al.PLANNED_STD) if self.conditions is not None else
-                                al.conditions_std(rec, self.alignment_.offset, self.alignment_.t_touch_rec,
-                                                  {k: float(getattr(self.cond_, k)) for k in ("v_h",)}))
+                                al.conditions_std(rec, t_start, self.alignment_.t_touch_rec,
+                                                  {k: float(getattr(self.cond_, k)) for k in ("v_h", "v_x")}, g))
         self._step_uncertainty()
         run = self._run([], 1)
         self.alignment_ = al.align(rec, self._pred(run, 0))
