@@ -115,3 +115,20 @@ def test_fit_on_one_recording_check_on_another(tmp_path) -> None:
     assert d.best_["name"] == "strut_friction"
     check = d.check(b)
     assert check["improvement"] > 0.8, check
+
+
+def test_flight_profile_clean_recording_and_imu_conditions(tmp_path) -> None:
+    """Flight profile (IMU 200 Hz + touchdown switches, no position sensor): the corpus gives the
+    IMU its noise and bias, the attitude comes from the IMU's estimate, the rates from its gyros,
+    and a clean recording is clean."""
+    from mars_lander_sim.diagnose.profiles import FLIGHT
+
+    key = yaml.safe_load(generate(1, 3, tmp_path, profile=FLIGHT).read_text())
+    e = key["recordings"][0]
+    d = Diagnoser().fit(tmp_path / e["bag"])
+    assert d.verdict_ == "none", d.report()
+    assert float(np.max(d.alignment_.sigma["imu"][3:6])) > 0.001  # the gyro noise is there (0.002 rad/s)
+    for k in ("theta_x_deg", "theta_y_deg", "theta_z_deg"):
+        assert abs(d.conditions_[k] - e["conditions"][k]) < 0.25, k  # log sheet: 0.3 deg
+    for k in ("omega_x_dps", "omega_y_dps", "omega_z_dps"):
+        assert abs(d.conditions_[k] - e["conditions"][k]) < 0.25, k

@@ -10,7 +10,7 @@
 3. Resampling: the prediction is interpolated at the recording's own sample times.
 4. Noise floor per signal: sigma = 1.4826 MAD(second difference) / sqrt(6) over the free-flight
    segment (a smooth signal plus white noise of std sigma has second differences of std
-   sqrt(6) sigma). Bias per signal: the mean residual over the free-flight segment.
+   sqrt(6) sigma), at least a tenth of the profile's stated noise. Bias per signal: the mean residual over the free-flight segment.
 """
 from __future__ import annotations
 
@@ -151,7 +151,10 @@ def align(rec: Recording, pred: dict[str, tuple[FloatArray, FloatArray]],
         if pre.sum() < 8:
             raise DiagnoseError(
                 f"channel {name} has only {int(pre.sum())} samples before touchdown; need >= 8 to estimate its noise")
-        sigma[name] = noise_floor(rec.signals(name)[pre])
+        # never below a tenth of the profile's stated noise: a quantised or noiseless channel has a
+        # zero MAD, and a zero floor turns every model-numerics difference into a mismatch
+        sigma[name] = np.maximum(noise_floor(rec.signals(name)[pre]),
+                                 0.1 * np.asarray(rec.profile.channels[name].noise, dtype=float))
     c0 = t_rec - t_sim
     # refine the offset: the early contact is where timing errors show most
     cands = c0 + np.linspace(-refine_s, refine_s, 33)
@@ -185,7 +188,7 @@ def conditions_std(rec: Recording, t_start_rec: float, t_touch_rec: float, est: 
     """1-sigma uncertainty (user units) of :func:`estimate_conditions`: least-squares covariance
     of the free-flight fits with the pose noise floors, plus the camera's attitude bias (profile)."""
     if "pose" not in rec.channels:
-        return dict(PLANNED_STD)
+        return _imu_conditions_std(rec, t_touch_rec) if "imu" in rec.channels else dict(PLANNED_STD)
     d = rec.channels["pose"]
     pre = d.t < t_touch_rec - 0.004
     if pre.sum() < 10:
@@ -204,6 +207,23 @@ def conditions_std(rec: Recording, t_start_rec: float, t_touch_rec: float, est: 
         out[k] = float(np.rad2deg(np.hypot(np.sqrt(cov[0, 0]) * sig[j], bias[j])))
     for k, j in (("omega_x_dps", 3), ("omega_y_dps", 4), ("omega_z_dps", 5)):
         out[k] = float(np.rad2deg(np.sqrt(cov[1, 1]) * sig[j]))
+    return out
+
+
+def _imu_conditions_std(rec: Recording, t_touch_rec: float) -> dict[str, float]:
+    """Flight profile: planned velocities; attitude and rates from the IMU (noise floor and the
+    profile's bias spread)."""
+    out = dict(PLANNED_STD)
+    d = rec.channels["imu"]
+    pre = d.t < t_touch_rec - 0.004
+    n = int(pre.sum())
+    if n < 10:
+        return out
+    sig = noise_floor(rec.signals("imu")[pre])
+    bias = np.asarray(rec.profile.channels["imu"].bias)
+    for i, ax in enumerate("xyz"):
+        out[f"theta_{ax}_deg"] = float(np.rad2deg(np.hypot(sig[i] / np.sqrt(n / 4), bias[i])))
+        out[f"omega_{ax}_dps"] = float(np.rad2deg(np.hypot(sig[3 + i] / np.sqrt(n), bias[3 + i])))
     return out
 
 
@@ -236,44 +256,57 @@ def start_at_height(rec: Recording, t_touch_rec: float, g: float, h0: float) -> 
     return float(t_touch_rec + roots[np.argmin(np.abs(roots))])
 
 
+def _attitude_fit(quat: FloatArray, tt: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """(R at tt = 0 (3, 3), body rates (3,) rad/s, rotation-vector residuals (T, 3) rad) of
+    log(R_ref^T R(t)) = a + omega_B t fitted by least squares, R_ref the middle sample."""
+    rots = Rotation.from_quat(quat)
+    ref = rots[len(rots) // 2]
+    rv = (ref.inv() * rots).as_rotvec()
+    A = np.column_stack([np.ones_like(tt), tt])
+    ca, *_ = np.linalg.lstsq(A, rv, rcond=None)
+    return (ref * Rotation.from_rotvec(ca[0])).as_matrix(), ca[1], rv - A @ ca
+
+
 def estimate_conditions(rec: Recording, t_start_rec: float, t_touch_rec: float,
                         planned: dict[str, float], g: float) -> dict[str, float]:
-    """Touchdown conditions (LandingConditions fields, user units) from the pose's free flight.
+    """Touchdown conditions (LandingConditions fields, user units) from the free flight.
 
-    Position: least-squares fit of p(t) = p0 + v t - g t^2 / 2 e_z (world, m) over the free
-    flight, evaluated at ``t_start_rec`` (the recording time of the simulator's start).
+    Drop rig (pose channel): position by a least-squares fit of p(t) = p0 + v t - g t^2 / 2 e_z
+    (world, m) evaluated at ``t_start_rec`` (the recording time of the simulator's start).
     Attitude and rates on the rotation group: with R_ref the mid-flight pose,
     log(R_ref^T R(t)) = a + omega_B t (body axes, rad; constant body rate over the ~0.1 s of
     free flight) is fitted by least squares, R(t_start) = R_ref exp(a); omega_B goes to the
     control axes. (Straight-line fits of the Z-X-Y angles are not the body rates once
     theta_X is tens of degrees: on drop-rig recordings with theta_X ~ 40 deg they put
     omega_Y off by 0.3-0.6 deg/s, ten times its noise, which showed as attitude drift on clean
-    recordings.) Without a pose channel the planned conditions are used.
+    recordings.) Flight (IMU, no pose): the attitude the same way from the IMU's attitude
+    estimate, the rates as the mean of its gyros; the velocities stay the planned ones (the
+    flight profile has no position sensor). Without either, the planned conditions are used.
     """
     out = dict(planned)
-    if "pose" not in rec.channels:
+    src = next((n for n in ("pose", "imu") if n in rec.channels), None)
+    if src is None:
         return out
-    d = rec.channels["pose"]
+    d = rec.channels[src]
     pre = d.t < t_touch_rec - 0.004
     if pre.sum() < 10:
         return out
     tt = d.t[pre] - t_start_rec
-    A = np.column_stack([np.ones_like(tt), tt])
-    pos = d.raw["pos"][pre].copy()
-    pos[:, 2] += 0.5 * g * tt * tt
-    coef, *_ = np.linalg.lstsq(A, pos, rcond=None)
-    v = coef[1]
-    rots = Rotation.from_quat(d.raw["quat"][pre])
-    ref = rots[len(rots) // 2]
-    rv = (ref.inv() * rots).as_rotvec()
-    ca, *_ = np.linalg.lstsq(A, rv, rcond=None)
-    R0 = (ref * Rotation.from_rotvec(ca[0])).as_matrix()
-    out["v_x"] = float(-v[2])
-    out["v_h"] = float(np.hypot(v[0], v[1]))
-    if out["v_h"] > 1e-3:
-        out["beta_v_deg"] = float(np.rad2deg(np.arctan2(v[1], v[0])))
+    R0, w_b, _ = _attitude_fit(d.raw["quat"][pre], tt)
+    if src == "imu":
+        w_b = d.raw["w"][pre].mean(axis=0)
+    else:
+        A = np.column_stack([np.ones_like(tt), tt])
+        pos = d.raw["pos"][pre].copy()
+        pos[:, 2] += 0.5 * g * tt * tt
+        coef, *_ = np.linalg.lstsq(A, pos, rcond=None)
+        v = coef[1]
+        out["v_x"] = float(-v[2])
+        out["v_h"] = float(np.hypot(v[0], v[1]))
+        if out["v_h"] > 1e-3:
+            out["beta_v_deg"] = float(np.rad2deg(np.arctan2(v[1], v[0])))
     ang = control_angles_from_R(R0)
-    w_c = control_rates_from_body(ca[1])
+    w_c = control_rates_from_body(w_b)
     out["theta_x_deg"], out["theta_y_deg"], out["theta_z_deg"] = (float(np.rad2deg(a)) for a in ang)
     out["omega_x_dps"], out["omega_y_dps"], out["omega_z_dps"] = (float(np.rad2deg(a)) for a in w_c)
     return out

@@ -136,11 +136,15 @@ class ThrustTailoff(Term):
 class ComOffset(Term):
     """Centre-of-mass offset: the loads act about a CoM shifted by r = (d_x, d_y, 0) (body, m).
 
-    The moment about the true CoM of the external forces (Eq. 7) gains
-        dM_B = -r x R^T (sum_i F_pad,i + T_engine),
-    R the body->world rotation, F_pad the footpad contact forces (N). The pose channel tracks
-    the CoM (O_m), so its predicted position is p_CoM = p + R r (``tracked_point``): as the body
-    tilts on touchdown, R r moves, e.g. H_M by n . (R - R_0) r, about 3 mm for 0.02 m on 8 deg.
+    The model's body point p (where the legs attach as designed) is no longer the CoM c = p + R r.
+    Newton-Euler about the true CoM, written for the model's state (p, R):
+        dM_B = -r x R^T (sum_i F_pad,i + T_engine)                 (moment about c, Eq. 7)
+        dF_W = -m_b d^2(R r)/dt^2 = -m_b R (alpha_B x r + omega_B x (omega_B x r))
+    (m_b the main-body mass, omega_B, alpha_B the body rate and its backward-difference rate),
+    so that m_b c'' = sum F. R the body->world rotation, F_pad the footpad contact forces (N).
+    The pose channel tracks the CoM (O_m), and the accelerometer sits at it: their predictions
+    are p + R r and p'' + d^2(R r)/dt^2 (``tracked_point``; simchannels.raw_channels). As the
+    body tilts on touchdown, R r moves, e.g. H_M by n . (R - R_0) r, about 3 mm for 0.02 m on 8 deg.
     """
 
     name = "com_offset"
@@ -155,8 +159,12 @@ class ComOffset(Term):
         F_w = np.asarray(s["pad_force"], dtype=float).sum(axis=1)
         F_w = F_w + np.asarray(s["engine"], dtype=float)[:, None] * R[:, :, 2]
         F_b = np.einsum("nji,nj->ni", R, F_w)
-        r = np.column_stack([self.p("d_x"), self.p("d_y"), np.zeros(self.ctx.n_samples)])
-        return np.zeros((self.ctx.n_samples, 3)), -np.cross(r, F_b)
+        r = self.tracked_point()
+        w = np.asarray(s["omega"], dtype=float)
+        alpha = self.rate("omega", t, w)
+        acc_b = np.cross(alpha, r) + np.cross(w, np.cross(w, r))
+        F = -self.ctx.mass * np.einsum("nij,nj->ni", R, acc_b)
+        return F, -np.cross(r, F_b)
 
     @classmethod
     def config_equivalent(cls, cfg: Any, params: dict[str, float]) -> Any:

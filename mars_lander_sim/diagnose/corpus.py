@@ -114,6 +114,13 @@ def _sensor_view(truth: dict[str, ChannelData], profile: RecordingProfile, t_tou
             raw["stroke"] = raw["stroke"] + bias + rng.normal(0, noise, size=raw["stroke"].shape)
         elif name == "accel":
             raw["f"] = raw["f"] + bias + rng.normal(0, noise, size=raw["f"].shape)
+        elif name == "imu":  # attitude estimate, gyros, accelerometers
+            rot = Rotation.from_rotvec(bias[:3] + rng.normal(0, noise[:3], size=(len(ts), 3)))
+            raw["quat"] = (Rotation.from_quat(raw["quat"]) * rot).as_quat()
+            raw["w"] = raw["w"] + bias[3:6] + rng.normal(0, noise[3:6], size=raw["w"].shape)
+            raw["f"] = raw["f"] + bias[6:9] + rng.normal(0, noise[6:9], size=raw["f"].shape)
+        elif np.any(noise) or np.any(bias):
+            raise DiagnoseError(f"the corpus has no sensor model for channel {name!r} with noise or bias")
         out[name] = ChannelData(t=np.round((ts + clock) * 1e9) / 1e9, raw=raw)
     return out
 

@@ -302,7 +302,7 @@ class Diagnoser:
         self.alignment_ = al.align(rec, pred)
         g = float(self.cfg_run_.planet.gravity)
         t_start = self.alignment_.offset_detect
-        if self.conditions is None and "pose" in rec.channels:
+        if self.conditions is None and ("pose" in rec.channels or "imu" in rec.channels):
             # The simulator's initial state is read off the recording where its free flight
             # passes the simulator's initial height (al.start_at_height), which depends on the
             # estimated attitude: iterate. (The clock offset is the wrong anchor: detected, it is
@@ -310,8 +310,10 @@ class Diagnoser:
             # H_M on a clean recording; refined against the contact, a missing effect pulls it,
             # 5 mm/s on a pad-friction recording, which then fitted strut friction better.)
             for _ in range(3):
-                ts, ps = pred["pose"]
-                t_h = al.start_at_height(rec, self.alignment_.t_touch_rec, g, float(np.interp(0.0, ts, ps[:, 2])))
+                t_h = None
+                if "pose" in pred:
+                    ts, ps = pred["pose"]
+                    t_h = al.start_at_height(rec, self.alignment_.t_touch_rec, g, float(np.interp(0.0, ts, ps[:, 2])))
                 t_start = self.alignment_.offset_detect if t_h is None else t_h
                 est = al.estimate_conditions(rec, t_start, self.alignment_.t_touch_rec, planned, g)
                 self.cond_ = LandingConditions(**est)

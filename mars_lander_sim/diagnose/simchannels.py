@@ -159,12 +159,15 @@ def raw_channels(run: SimRun, k: int, profile: RecordingProfile, pre_s: float) -
     f_all = np.vstack([np.repeat(f_w[:1], n_pre, axis=0), f_w])
     w_all = np.vstack([np.repeat(omega[:1], n_pre, axis=0), omega])
     R = Rotation.from_quat(quat_all).as_matrix()
+    t_all = np.concatenate([tp, t])
     for term in run.terms:  # a term that moves the tracked point (CoM): p_CoM = p + R r_B
         hook = getattr(term, "tracked_point", None)
         if hook is not None:
-            pos_all = pos_all + np.einsum("tij,j->ti", R, np.asarray(hook(), dtype=float)[k])
+            off = np.einsum("tij,j->ti", R, np.asarray(hook(), dtype=float)[k])
+            pos_all = pos_all + off
+            # and the accelerometer at that point reads p'' + d^2(R r)/dt^2 as well
+            f_all = f_all + np.gradient(np.gradient(off, t_all, axis=0), t_all, axis=0)
     f_body = np.einsum("tji,tj->ti", R, f_all)
-    t_all = np.concatenate([tp, t])
     stroke = np.asarray(tr.stroke[k]).reshape(len(t), 8)
     stroke_all = np.vstack([np.zeros((n_pre, 8)), stroke])
     pf = np.linalg.norm(np.asarray(tr.pad_force[k]), axis=-1)
