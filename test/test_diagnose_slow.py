@@ -90,6 +90,7 @@ def test_cli_json_out_and_clear_errors(friction_corpus, tmp_path) -> None:
     assert res.returncode == 0, res.stderr
     verdict = json.loads(res.stdout)
     assert verdict["verdict"] == "strut_friction" and verdict["onset_s"] is not None
+    assert isinstance(verdict["alternatives"], list) and verdict["onset_located_s"] >= verdict["onset_s"]
     assert (tmp_path / "o" / "improved_lander.yaml").is_file() and (tmp_path / "o" / "residuals.png").is_file()
     assert sorted(p.name for p in bag.iterdir()) == before
     res = subprocess.run(cmd + ["diagnose", str(bag), "--out", str(bag / "x")], capture_output=True, text=True, timeout=600)

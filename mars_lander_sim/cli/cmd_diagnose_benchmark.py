@@ -11,10 +11,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser(
         "diagnose-benchmark", help="score the diagnosis blind on a generated concealed-effect corpus",
         description="Generate a corpus, diagnose every bag without the key, score against the key and print "
-                    "the table (named first, false alarms, parameter error, residual reduction, onset error).")
-    p.add_argument("--n", type=int, default=35, help="recordings (default 35: 5 per kind incl. clean)")
+                    "the table (named first, false alarms, parameter error, residual reduction, onset error of "
+                    "the reported and of the residual-only onset). About 10 min for 30 recordings on one core.")
+    p.add_argument("--n", type=int, default=30,
+                   help="recordings (default 30: 5 of each of the 6 kinds of the rotation, clean included)")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--out", help="keep the corpus in this new directory (default: a temporary one)")
+    p.add_argument("--out", help="keep the corpus, its key and every verdict (verdicts/rec_XXX.json) in this new "
+                                 "directory (default: a temporary one)")
     p.add_argument("--json", action="store_true", help="print rows and summary as JSON")
     p.set_defaults(func=run)
 

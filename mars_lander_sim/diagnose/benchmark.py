@@ -21,7 +21,7 @@ import numpy as np
 import yaml
 
 from mars_lander_sim.diagnose.corpus import generate
-from mars_lander_sim.diagnose.fitting import Diagnoser
+from mars_lander_sim.diagnose.fitting import ALTERNATIVE_RATIO, Diagnoser
 from mars_lander_sim.errors import LanderError
 
 TARGETS = {"named_first": 0.85, "false_alarms": 1, "param_error": 0.20, "residual_reduction": 0.50, "onset_s": 0.020}
@@ -35,7 +35,8 @@ def score_one(entry: dict[str, Any], d: Diagnoser | None, error: str | None, sec
         return row
     top = d.ranking_[0]["name"] if d.ranking_ else None
     verdict = d.best_["name"] if d.verdict_ == "named" else d.verdict_  # type: ignore[index]
-    row.update(verdict=verdict, top=top, named_first=(verdict == entry["answer"]))
+    row.update(verdict=verdict, top=top, named_first=(verdict == entry["answer"]),
+               alternatives=list(d.alternatives_) if d.verdict_ == "named" else [])
     if entry["answer"] != "none":
         scored = entry.get("scored") or {p: {p: 1.0} for p in entry.get("primary") or []}
         if verdict == entry["answer"] and scored:
@@ -68,6 +69,8 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
         "onset_within_20ms": float(np.mean(np.array(onsets) <= 0.020)) if onsets else None,
         "onset_located_error_median_s": float(np.median(located)) if located else None,
         "onset_located_within_20ms": float(np.mean(np.array(located) <= 0.020)) if located else None,
+        "named_with_alternative": int(sum(bool(r.get("alternatives")) for r in aff)),
+        "wrong_name": int(sum(r["verdict"] not in ("none", "unexplained", "error", r["answer"]) for r in aff)),
         "seconds_per_recording": float(np.mean([r["seconds"] for r in rows])) if rows else None,
     }
 
@@ -85,6 +88,8 @@ def table(rows: list[dict[str, Any]], summ: dict[str, Any]) -> str:
               f"recordings {s['n']} (affected {s['n_affected']}, clean {s['n_clean']})",
               f"named first          {f(s['named_first'], '.1%')}   (target >= 85 %)",
               f"false alarms         {s['false_alarms']} of {s['n_clean']} clean   (target <= 1)",
+              f"wrong names          {s['wrong_name']} of {s['n_affected']} affected; named with a near "
+              f"alternative (chi^2 within {ALTERNATIVE_RATIO:g}x): {s['named_with_alternative']}",
               f"median param error   {f(s['param_error_median'], '.1%')}   (target <= 20 %)",
               f"median RMS reduction {f(s['residual_reduction_median'], '.1%')}   (target >= 50 %)",
               f"median onset error   {f(None if s['onset_error_median_s'] is None else 1000 * s['onset_error_median_s'], '.1f')} ms"

@@ -73,6 +73,9 @@ def _shape_points(cls: type[Term]) -> tuple[list[FloatArray], list[int]] | None:
     return [x.astype(float) for x in pts], [j for j, g in enumerate(grids) if g == 0]
 
 
+#: A runner-up whose chi^2 is within this factor of the best's is reported as an alternative.
+ALTERNATIVE_RATIO = 1.25
+
 #: Seed of the conditions ensemble of the model uncertainty (fixed: a diagnosis is repeatable).
 ENSEMBLE_SEED = 20261212
 
@@ -341,6 +344,7 @@ class Diagnoser:
         self.n_resid_ = int(z0.size)
         self.chi2_nominal_ = float(z0 @ z0)
         self.ranking_: list[dict[str, Any]] = []
+        self.alternatives_: list[str] = []
         self.best_: dict[str, Any] | None = None
         self.residuals_after_: dict[str, FloatArray] | None = None
         self.sparse_: dict[str, Any] | None = None
@@ -522,6 +526,11 @@ class Diagnoser:
                                                                1.25 * worst_before)
         self.best_ = best
         self.verdict_ = "named" if ok else "unexplained"
+        # candidates the recording hardly tells apart from the best: their chi^2 within
+        # ALTERNATIVE_RATIO of its own (measured: pad_friction and soil_stiffness both scale the
+        # pad forces, and on 4 benchmark seeds 9 of their pairings were within 1.2, in both orders)
+        self.alternatives_ = [r["name"] for r in self.ranking_[1:]
+                              if r["chi2"] <= ALTERNATIVE_RATIO * max(best["chi2"], 1e-12)]
         self.onset_term_ = self._term_onset(run)
         if ok and self.onset_term_ is not None:
             self.onset_ = self.onset_term_
@@ -605,7 +614,7 @@ class Diagnoser:
             "chi2_nominal": self.chi2_nominal_, "n_residuals": self.n_resid_,
             "ranking": [{k: v for k, v in r.items() if k != "equation"} for r in self.ranking_],
             "residuals": self.rms_table(), "residual_reduction": self.residual_reduction(),
-            "sparse_proposal": self.sparse_,
+            "sparse_proposal": self.sparse_, "alternatives": self.alternatives_,
         }
         if self.best_ is not None:
             out["params"] = self.best_["params"]

@@ -51,6 +51,11 @@ def text_report(d: Any) -> str:
             lines.append(f"Missing physics: {b['name']} ({ps}). It removes {100 * (1 - d.explained_ratio_):.0f} % "
                          f"of the excess chi^2 (BIC {b['bic']:.1f} vs nominal {d.chi2_nominal_:.1f}).")
             lines.append("Equation: " + " ".join(b["equation"].split()))
+            for alt in d.alternatives_:
+                r = next(x for x in d.ranking_ if x["name"] == alt)
+                lines.append(f"Nearly as good: {alt} (chi^2 {r['chi2']:.1f}, {100 * (r['chi2'] / b['chi2'] - 1):+.1f} %): "
+                             "this recording hardly tells the two apart; a second recording (--check) or "
+                             "another channel would.")
         else:
             lines.append("No candidate of the library explains it (best: "
                          f"{d.ranking_[0]['name']}, leaves {100 * max(d.explained_ratio_, 0):.0f} % of the excess).")
