@@ -18,7 +18,7 @@ import pyarrow.compute as pc
 from mars_lander_sim.campaign.config import CampaignConfig
 from mars_lander_sim.campaign.table import CONDITION_FIELDS, read_manifest, read_results
 from mars_lander_sim.conditions import CLI_FLAGS
-from mars_lander_sim.errors import CampaignError
+from mars_lander_sim.errors import CampaignError, ConditionsError
 
 TERRAIN_FILE = "terrain.npz"
 
@@ -53,6 +53,15 @@ def sample_landing(out: str | os.PathLike[str], k: int, thrusters_on: bool = Tru
             "site_xy": (row["site_x_m"], row["site_y_m"]), "terrain_file": outp / TERRAIN_FILE,
             "thrusters_on": thrusters_on, "t_end_s": camp["t_end_s"],
             "lander_config": camp["lander_config"], "extensions": camp.get("extensions"), "recorded": row}
+
+
+def sample_from_options(campaign: str | os.PathLike[str] | None, sample: int | None, case: str | None,
+                        thrusters: bool | None) -> dict[str, Any]:
+    """`sample_landing` for the `--campaign DIR --sample K` options of `land` and `graph`, given
+    when either of the two is (the thrusters-on arm unless `thrusters` is False)."""
+    if campaign is None or sample is None or case:
+        raise ConditionsError("--campaign DIR and --sample K go together, without --case")
+    return sample_landing(campaign, sample, thrusters_on=thrusters is not False)
 
 
 def commands(out: Path, cfg: CampaignConfig, row: dict[str, Any]) -> dict[str, str]:

@@ -89,7 +89,10 @@ def run(args: argparse.Namespace) -> int:
 
     recorded = None
     if args.campaign is not None or args.sample is not None:
-        landing, terrain, recorded = campaign_landing(args)
+        from mars_lander_sim.campaign.replay import sample_from_options  # pyarrow: only when asked
+
+        landing, terrain, recorded = campaign_landing(
+            args, sample_from_options(args.campaign, args.sample, args.case, args.thrusters))
     else:
         landing, terrain = _landing_and_terrain(args)
     result = run_landing_graph(
@@ -114,17 +117,14 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def campaign_landing(args: argparse.Namespace) -> tuple[Any, dict[str, Any], dict[str, Any]]:
-    """(Landing, terrain_node parameters, recorded outcome) of --campaign DIR --sample K; the
-    explicit options (conditions, --site, --t-end, --config) override the sample's."""
-    from mars_lander_sim.campaign.replay import sample_landing
+def campaign_landing(args: argparse.Namespace, inp: dict[str, Any]) -> tuple[Any, dict[str, Any], dict[str, Any]]:
+    """(Landing, terrain_node parameters, recorded outcome) of the campaign sample ``inp``
+    (campaign.replay.sample_from_options); the explicit options (conditions, --site, --t-end, --config)
+    override the sample's."""
     from mars_lander_sim.errors import ConditionsError
 
-    if args.campaign is None or args.sample is None or args.case:
-        raise ConditionsError("--campaign DIR and --sample K go together, without --case")
     if args.terrain != "plane":
         raise ConditionsError("--campaign uses the campaign's terrain; drop --terrain")
-    inp = sample_landing(args.campaign, args.sample, thrusters_on=args.thrusters is not False)
     if inp.get("extensions"):
         raise ConditionsError(f"the campaign ran model extensions ({inp['extensions']}), which the graph's "
                               "dynamics_node does not load; re-run it with mars-lander land --campaign")

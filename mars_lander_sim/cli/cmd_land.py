@@ -56,18 +56,15 @@ def _overrides(items: list[str]) -> dict[str, object]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from mars_lander_sim.landing import run_landing, setup_landing
-
     from mars_lander_sim.errors import ConditionsError
+    from mars_lander_sim.landing import run_landing, setup_landing
 
     values = {f: getattr(args, f) for f in FIELDS if getattr(args, f) is not None}
     recorded = None
     if args.campaign is not None or args.sample is not None:
-        if args.campaign is None or args.sample is None or args.case is not None:
-            raise ConditionsError("--campaign DIR and --sample K go together, without --case")
-        from mars_lander_sim.campaign.replay import sample_landing
+        from mars_lander_sim.campaign.replay import sample_from_options  # pyarrow: only when asked
 
-        inp = sample_landing(args.campaign, args.sample, thrusters_on=args.thrusters is not False)
+        inp = sample_from_options(args.campaign, args.sample, args.case, args.thrusters)
         recorded = inp["recorded"]
         setup = setup_landing(None, _overrides(args.set), {**inp["conditions"], **values}, str(inp["terrain_file"]),
                               tuple(args.site) if args.site else inp["site_xy"], inp["thrusters_on"],
