@@ -256,15 +256,15 @@ def start_at_height(rec: Recording, t_touch_rec: float, g: float, h0: float) -> 
     return float(t_touch_rec + roots[np.argmin(np.abs(roots))])
 
 
-def _attitude_fit(quat: FloatArray, tt: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """(R at tt = 0 (3, 3), body rates (3,) rad/s, rotation-vector residuals (T, 3) rad) of
-    log(R_ref^T R(t)) = a + omega_B t fitted by least squares, R_ref the middle sample."""
+def _attitude_fit(quat: FloatArray, tt: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """(R at tt = 0 (3, 3), body rates (3,) rad/s) of log(R_ref^T R(t)) = a + omega_B t fitted
+    by least squares, R_ref the middle sample."""
     rots = Rotation.from_quat(quat)
     ref = rots[len(rots) // 2]
     rv = (ref.inv() * rots).as_rotvec()
     A = np.column_stack([np.ones_like(tt), tt])
     ca, *_ = np.linalg.lstsq(A, rv, rcond=None)
-    return (ref * Rotation.from_rotvec(ca[0])).as_matrix(), ca[1], rv - A @ ca
+    return (ref * Rotation.from_rotvec(ca[0])).as_matrix(), ca[1]
 
 
 def estimate_conditions(rec: Recording, t_start_rec: float, t_touch_rec: float,
@@ -292,8 +292,8 @@ def estimate_conditions(rec: Recording, t_start_rec: float, t_touch_rec: float,
     if pre.sum() < 10:
         return out
     tt = d.t[pre] - t_start_rec
-    R0, w_b, _ = _attitude_fit(d.raw["quat"][pre], tt)
-    if src == "imu":
+    R0, w_b = _attitude_fit(d.raw["quat"][pre], tt)
+    if src == "imu":  # the gyros measure the body rates directly
         w_b = d.raw["w"][pre].mean(axis=0)
     else:
         A = np.column_stack([np.ones_like(tt), tt])

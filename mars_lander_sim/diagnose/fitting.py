@@ -275,6 +275,7 @@ class Diagnoser:
 
         rec = recording if isinstance(recording, Recording) else read_bag(recording)
         self.recording_ = rec
+        self.correction_ = {}  # a previous fit's step correction must not enter this one
         cfg = self.cfg if self.cfg is not None else load_lander_config()
         self.cfg_base_ = cfg
         self._check_lander(rec, cfg)
@@ -312,7 +313,8 @@ class Diagnoser:
             # quantised by the 1 kHz sampling phase, 0.6 ms = 6 mm/s of v_x, a false alarm in
             # H_M on a clean recording; refined against the contact, a missing effect pulls it,
             # 5 mm/s on a pad-friction recording, which then fitted strut friction better.)
-            for _ in range(3):
+            # Without a pose channel the start stays at the clock and one pass is all there is.
+            for _ in range(3 if "pose" in rec.channels else 1):
                 t_h = None
                 if "pose" in pred:
                     ts, ps = pred["pose"]
@@ -321,7 +323,6 @@ class Diagnoser:
                 est = al.estimate_conditions(rec, t_start, self.alignment_.t_touch_rec, planned, g)
                 self.cond_ = LandingConditions(**est)
                 pred = self._pred(self._run([], 1), 0)
-            self.alignment_ = al.align(rec, pred)
         self.conditions_std_ = (dict(al.PLANNED_STD) if self.conditions is not None else
                                 al.conditions_std(rec, t_start, self.alignment_.t_touch_rec,
                                                   {k: float(getattr(self.cond_, k)) for k in ("v_h", "v_x")}, g))
