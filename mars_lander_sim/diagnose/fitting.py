@@ -35,6 +35,7 @@ from mars_lander_sim.diagnose.onset import probed, term_onset
 from mars_lander_sim.diagnose.plugins import Term, load_term
 from mars_lander_sim.diagnose.recording import Recording, read_bag
 from mars_lander_sim.diagnose.simchannels import SimRun, predicted_signals, rig_config, run_terms
+from mars_lander_sim.diagnose.uncertainty import conditions_variance, local_max, perturbed_conditions
 from mars_lander_sim.errors import DiagnoseError
 
 FloatArray = NDArray[np.float64]
@@ -75,9 +76,6 @@ def _shape_points(cls: type[Term]) -> tuple[list[FloatArray], list[int]] | None:
 
 #: A runner-up whose chi^2 is within this factor of the best's is reported as an alternative.
 ALTERNATIVE_RATIO = 1.25
-
-#: Seed of the conditions ensemble of the model uncertainty (fixed: a diagnosis is repeatable).
-ENSEMBLE_SEED = 20261212
 
 
 class Diagnoser:
@@ -162,17 +160,8 @@ class Diagnoser:
         """The model's own uncertainty: numerics (step halving) and touchdown conditions.
 
         delta(t) = pred(dt/2) - pred(dt) is added to every prediction (defect correction);
-        sigma_m(t) = max over +-10 ms of sqrt(delta^2 + sum_i max_+- (pred(c_i +- sigma_ci) - pred)^2),
-        the second term from +1 and -1 sigma perturbations of each estimated condition c_i, or,
-        where larger, the mean square deviation of an ensemble of ``ensemble`` joint draws of all
-        conditions (all in one batch). The response is not smooth everywhere: a footpad's
-        micro-slip burst (the tangential force jumping from ~60 to 400-800 N for ~30 ms while
-        the normal load oscillates) happens or not depending on the conditions to within their
-        1 sigma. Measured on a clean recording (benchmark seed 1, rec_000): the recording has
-        such a burst 0.27 s after touchdown (1 m/s^2 in f_x, f_y), the simulation at the
-        estimated conditions has none and neither has any of the 18 single-axis +-1 sigma
-        perturbations, while 3 of 16 joint draws do; without the ensemble that burst was called
-        a mismatch.
+        sigma_m(t) = max over +-10 ms of sqrt(delta^2 + var_c), var_c the conditions' variance
+        (uncertainty.py: +-1 sigma per condition and a joint ensemble, one batch).
         For a first-order scheme the error of the dt/2 solution is about |delta|.
         """
         self.correction_ = {}
@@ -185,39 +174,11 @@ class Diagnoser:
         fine = self._pred(self._run([], 1), 0)
         self.cfg_run_ = cfg_c
         self.correction_ = {n: fine[n][1] - coarse[n][1] for n in coarse if fine[n][1].shape == coarse[n][1].shape}
-        # conditions uncertainty: 1-sigma perturbation of each condition, one batch
-        std = self.conditions_std_
-        fields = [f for f in std if std[f] > 0]
-        base = {k: float(getattr(self.cond_, k)) for k in
-                ("alpha_s_deg", "beta_s_deg", "v_h", "beta_v_deg", "v_x", "theta_z_deg", "theta_x_deg",
-                 "theta_y_deg", "omega_x_dps", "omega_y_dps", "omega_z_dps")}
-        conds = [self.cond_] + [LandingConditions(**{**base, f: base[f] + sgn * std[f]})
-                                for f in fields for sgn in (1.0, -1.0)]
-        rng = np.random.default_rng(ENSEMBLE_SEED)
-        conds += [LandingConditions(**{**base, **{f: base[f] + std[f] * rng.standard_normal() for f in fields}})
-                  for _ in range(self.ensemble)]
+        conds, n_fields = perturbed_conditions(self.cond_, self.conditions_std_, self.ensemble)
         run = run_terms(self.cfg_run_, conds, self.plane_, [], len(conds))
-        p0 = self._pred(run, 0)
-        cond_var = {n: np.zeros_like(v) for n, (_t, v) in p0.items()}
-        for i in range(len(fields)):
-            pp, pm = self._pred(run, 1 + 2 * i), self._pred(run, 2 + 2 * i)
-            for n in cond_var:
-                cond_var[n] += np.maximum((pp[n][1] - p0[n][1]) ** 2, (pm[n][1] - p0[n][1]) ** 2)
-        if self.ensemble:
-            ens = {n: np.zeros_like(v) for n, v in cond_var.items()}
-            for i in range(1 + 2 * len(fields), len(conds)):
-                pi = self._pred(run, i)
-                for n in ens:
-                    ens[n] += (pi[n][1] - p0[n][1]) ** 2 / self.ensemble
-            cond_var = {n: np.maximum(v, ens[n]) for n, v in cond_var.items()}
-        self.sigma_model_grid_ = {}
-        for n, d in self.correction_.items():
-            t = coarse[n][0]
-            half = max(1, int(round(0.010 / float(t[1] - t[0]))))
-            a = np.sqrt(d ** 2 + cond_var.get(n, 0.0))
-            pad = np.pad(a, ((half, half), (0, 0)), mode="edge")
-            mx = np.max(np.lib.stride_tricks.sliding_window_view(pad, 2 * half + 1, axis=0), axis=-1)
-            self.sigma_model_grid_[n] = (t, mx)
+        cond_var = conditions_variance([self._pred(run, i) for i in range(len(conds))], n_fields, self.ensemble)
+        self.sigma_model_grid_ = {n: (coarse[n][0], local_max(coarse[n][0], np.sqrt(d ** 2 + cond_var.get(n, 0.0))))
+                                  for n, d in self.correction_.items()}
 
     def _sigma_model_at(self, rec: Recording) -> dict[str, FloatArray]:
         out = {}
