@@ -107,7 +107,12 @@ def test_every_printed_rerun_command_parses(small_run: Path) -> None:
             assert args.thrusters is (None if name == "land_campaign" and on else on), name
 
 
-def test_graph_campaign_options_are_checked_before_ros(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+def test_graph_campaign_options_are_checked_before_ros(small_run: Path, tmp_path: Path,
+                                                       capsys: pytest.CaptureFixture) -> None:
     assert main(["graph", "--sample", "1", "--record", str(tmp_path / "r")]) == 2
     assert "--campaign DIR and --sample K go together" in capsys.readouterr().err
+    assert main(["graph", "--campaign", str(small_run), "--sample", "0", "--terrain", "generated",
+                 "--record", str(tmp_path / "r")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "drop --terrain" in err[0]
     assert not (tmp_path / "r").exists()

@@ -61,7 +61,8 @@ def test_bad_extension_files_get_one_line(tmp_path: Path, text: str, message: st
     assert len(err) == 1 and "bad.yaml" in err[0]
 
 
-def test_campaign_with_extensions_differs_and_refuses_a_changed_file(ext_file: Path, tmp_path: Path) -> None:
+def test_campaign_with_extensions_differs_and_refuses_a_changed_file(ext_file: Path, tmp_path: Path,
+                                                                    capsys: pytest.CaptureFixture) -> None:
     base = dict(samples=2, workers=1, batch_size=2, t_end_s=0.6, paired=False)
     run_campaign(load_campaign_config(None, **base), tmp_path / "plain", progress=False)
     cfg = load_campaign_config(None, extensions=str(ext_file), **base)
@@ -70,6 +71,9 @@ def test_campaign_with_extensions_differs_and_refuses_a_changed_file(ext_file: P
     b = pq.read_table(tmp_path / "ext" / "results.parquet").to_pydict()
     assert a["v_x"] == b["v_x"]  # the same samples
     assert b["d_s_max_m"] != a["d_s_max_m"] and b["d_s_max_m"][0] < a["d_s_max_m"][0] - 0.005
+    # the graph's dynamics_node does not load extensions: re-running a sample there is refused
+    assert main(["graph", "--campaign", str(tmp_path / "ext"), "--sample", "0", "--record", str(tmp_path / "g")]) == 2
+    assert "ran model extensions" in capsys.readouterr().err and not (tmp_path / "g").exists()
     # another fit written over the file: resuming the run directory is refused, nothing mixed
     write_extensions(ext_file, [extension_entry(candidate_library()["strut_friction"], {"F_c": 10.0, "c_v": 0.0})])
     with pytest.raises(CampaignError):

@@ -21,7 +21,9 @@ holds them over it (docs/contracts.md), 1 ms with the default ``sim.output_dt``:
 force. A stiff term is then unstable: a viscous strut friction c_v is stable while
 c_v * output_dt / m_pad stays below about 2 (m_pad = 4 kg here; measured on two campaign samples
 with F_c = 2500 N: c_v = 3000 N s/m halves the 24 mm stroke to 12 mm, c_v = 2e4 N s/m blows it
-up to 0.93 m); lower ``sim.output_dt`` for such a term.
+up to 0.93 m; set-up of test_model_extensions.py: ``run_campaign(load_campaign_config(None,
+samples=2, workers=1, batch_size=2, t_end_s=0.6, paired=False, extensions=FILE), OUT)``, D_Smax
+of sample 0); lower ``sim.output_dt`` for such a term.
 """
 from __future__ import annotations
 
