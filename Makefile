@@ -13,7 +13,7 @@ CAMPAIGN_OUT ?= runs/campaign
 CAMPAIGN_ARGS ?=
 LAND_ARGS ?= --case table4-1
 
-.PHONY: help setup test test-slow test-all campaign run bench clean
+.PHONY: help setup test test-slow test-all check campaign run bench clean
 
 help:
 	@echo "make campaign   paired Monte Carlo campaign + report into $(CAMPAIGN_OUT) (CAMPAIGN_ARGS=...)"
@@ -21,6 +21,7 @@ help:
 	@echo "make test-slow  the slow tests only"
 	@echo "make run        one landing (mars-lander land $(LAND_ARGS))"
 	@echo "make bench      every scripts/bench_*.py benchmark"
+	@echo "make check      the import-layer contract (lint-imports), mypy and ruff"
 	@echo "make setup      prepare .venv, ROS 2 Jazzy wheels and the colcon build only"
 	@echo "make clean      remove build/, install/, log/ (keeps .venv)"
 
@@ -29,6 +30,9 @@ setup:
 
 test: setup
 	@$(ENV) && python -m pytest -m "not slow" $(PYTEST_ARGS)
+
+check: setup
+	@$(ENV) && lint-imports --no-cache && bash scripts/check.sh
 
 test-slow: setup
 	@$(ENV) && python -m pytest -m "slow" $(PYTEST_ARGS)

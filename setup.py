@@ -14,16 +14,16 @@ PACKAGE_NAME = "mars_lander"
 
 CONSOLE_SCRIPTS = [
     "mars-lander = mars_lander_sim.cli.main:main",
-    "smoke_talker = mars_lander_sim.nodes.smoke_talker:main",
-    "smoke_listener = mars_lander_gnc.smoke_listener_node:main",
-    "smoke_terrain = mars_lander_terrain.smoke_terrain_node:main",
-    "terrain_node = mars_lander_terrain.terrain_node:main",
-    "dynamics_node = mars_lander_sim.nodes.dynamics_node:main",
-    "recorder = mars_lander_sim.nodes.recorder:main",
-    "player = mars_lander_sim.nodes.player:main",
-    "gnc_node = mars_lander_gnc.gnc_node:main",
-    "flight_gnc_node = mars_lander_gnc.flight_gnc_node:main",
-    "gnc_conformance = mars_lander_gnc.conformance_node:main",
+    "smoke_talker = mars_lander_sim.ros.nodes.smoke_talker:main",
+    "smoke_listener = mars_lander_sim.ros.nodes.smoke_listener_node:main",
+    "smoke_terrain = mars_lander_sim.ros.nodes.smoke_terrain_node:main",
+    "terrain_node = mars_lander_sim.ros.nodes.terrain_node:main",
+    "dynamics_node = mars_lander_sim.ros.nodes.dynamics_node:main",
+    "recorder = mars_lander_sim.ros.nodes.recorder:main",
+    "player = mars_lander_sim.ros.nodes.player:main",
+    "gnc_node = mars_lander_sim.ros.nodes.gnc_node:main",
+    "flight_gnc_node = mars_lander_sim.ros.nodes.flight_gnc_node:main",
+    "gnc_conformance = mars_lander_sim.ros.nodes.conformance_node:main",
 ]
 
 

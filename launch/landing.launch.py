@@ -3,7 +3,7 @@
 One landing as the node graph on a real ROS 2 Jazzy install: dynamics_node, a GNC executable
 (gnc_node by default), terrain_node (terrain:=generated) and recorder (record:=DIR), with the
 same parameters as `mars-lander graph` (both call `node_specs`, built on
-mars_lander_sim.graph). The launch ends when the recorder has closed the bag (or, without
+mars_lander_sim.ros.graph). The launch ends when the recorder has closed the bag (or, without
 recording, when the dynamics node exits). ros2launch is not installable from PyPI, so here
 `mars-lander graph` runs the same processes; test/test_graph_launch.py checks both agree.
 """
@@ -29,7 +29,7 @@ def node_specs(values: dict[str, str]) -> list[Any]:
     import json
     from pathlib import Path
 
-    from mars_lander_sim.graph import dynamics_params, landing_nodes, resolve_landing
+    from mars_lander_sim.ros.graph import dynamics_params, landing_nodes, resolve_landing
 
     v = {k: values.get(k, d) for k, (d, _) in ARGS.items()}
     generated = v["terrain"] == "generated"

@@ -2,28 +2,28 @@
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 from typing import TypeVar
 
 from pydantic import BaseModel
 
 from mars_lander_gnc.errors import GncConfigError
-from mars_lander_sim.yamlconfig import read_mapping, validate
+from mars_lander_sim.common.errors import ConfigError
+from mars_lander_sim.common.paths import config_file
+from mars_lander_sim.common.yamlconfig import read_mapping, validate
 
 M = TypeVar("M", bound=BaseModel)
 
 
 def default_config_path(name: str) -> Path:
-    """Locate config/<name>: the source tree first, then an install's share/mars_lander/config."""
-    here = Path(__file__).resolve()
-    candidates = [here.parents[1] / "config" / name]
-    candidates += [p / "share" / "mars_lander" / "config" / name for p in here.parents]
-    candidates.append(Path(sys.prefix) / "share" / "mars_lander" / "config" / name)
-    for c in candidates:
-        if c.is_file():
-            return c
-    raise GncConfigError(f"config file {name} not found (looked in {candidates[0].parent} and share/mars_lander/config)")
+    """config/<name> through the one locator (mars_lander_sim.common.paths)."""
+    try:
+        p = config_file(name)
+    except ConfigError as err:
+        raise GncConfigError(str(err)) from err
+    if not p.is_file():
+        raise GncConfigError(f"config file {name} not found in {p.parent}")
+    return p
 
 
 def build_model(model: type[M], data: object, source: str) -> M:

@@ -34,7 +34,7 @@ import numpy as np
 from mars_lander_gnc.errors import ConformanceError
 from mars_lander_gnc.law import THRUSTER_NAMES, PaperGains, torque_directions
 from mars_lander_gnc.runtime import ENGINE_OFF, NS_PER_S, THRUSTERS_WINDOW_OVER
-from mars_lander_sim.frames import FloatArray, R_world_from_body_zxy, body_from_control_vectors, quat_from_R
+from mars_lander_sim.common.frames import FloatArray, R_world_from_body_zxy, body_from_control_vectors, quat_from_R
 
 AXES = ("X", "Y", "Z")
 
@@ -91,7 +91,7 @@ class Violation:
 
 def imu_state(attitude_deg: tuple[float, float, float], rates_dps: tuple[float, float, float]) -> tuple[tuple[float, ...], tuple[float, ...]]:
     """Body->world quaternion (xyzw) and body rates (rad/s) for paper angles (theta_X, theta_Y, theta_Z) deg
-    and control-axis rates (omega_X, omega_Y, omega_Z) deg/s, through `mars_lander_sim.frames`."""
+    and control-axis rates (omega_X, omega_Y, omega_Z) deg/s, through `mars_lander_sim.common.frames`."""
     tx, ty, tz = np.deg2rad(attitude_deg)
     q = quat_from_R(R_world_from_body_zxy(tz, tx, ty))
     w = body_from_control_vectors(np.deg2rad(rates_dps))

@@ -48,7 +48,7 @@ from scipy.spatial.transform import Rotation
 from mars_lander_gnc._config import build_model, load_yaml_model
 from mars_lander_gnc.errors import GncInputError
 from mars_lander_gnc.law import N_THRUSTERS, as_n3, torque_directions
-from mars_lander_sim.frames import (
+from mars_lander_sim.common.frames import (
     R_BODY_FROM_CONTROL,
     FloatArray,
     R_from_quat,

@@ -2,7 +2,7 @@
 
 Dong et al. 2022, Section 3.5. Inputs are the paper's attitude angles of the control frame
 (theta_X, theta_Y, theta_Z) in rad (Z-X-Y sequence, paper X = symmetry axis = vertical, see
-`mars_lander_sim.frames`) and the body rates projected on the control axes (omega_X, omega_Y,
+`mars_lander_sim.common.frames`) and the body rates projected on the control axes (omega_X, omega_Y,
 omega_Z) in rad/s. Output: ten thrusts in N, order A1, A2, B1..B8, each in [0, F_M].
 
 Eq. 3 (error torque, N m):
@@ -37,7 +37,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from mars_lander_gnc._config import build_model, load_yaml_model
 from mars_lander_gnc.errors import GncInputError
-from mars_lander_sim.frames import FloatArray
+from mars_lander_sim.common.frames import FloatArray
 
 #: Thruster names in the order of every thrust array (N, 10).
 THRUSTER_NAMES: tuple[str, ...] = ("A1", "A2", "B1", "B2", "B3", "B4", "B5", "B6", "B7", "B8")

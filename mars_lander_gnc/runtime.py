@@ -18,7 +18,7 @@ from numpy.typing import ArrayLike
 from mars_lander_gnc.errors import GncInputError
 from mars_lander_gnc.flight import FlightGnc
 from mars_lander_gnc.law import PaperAttitudeLaw
-from mars_lander_sim.frames import FloatArray, control_angles_from_quat, control_rates_from_body
+from mars_lander_sim.common.frames import FloatArray, control_angles_from_quat, control_rates_from_body
 
 #: PhaseEvent codes (mars_lander_msgs/msg/PhaseEvent; a ROS test checks they match).
 FIRST_CONTACT, SHUTDOWN_COMMAND, ENGINE_OFF, THRUSTERS_WINDOW_OVER, AT_REST, ABORTED = 1, 2, 3, 4, 5, 6

@@ -8,14 +8,15 @@ the same form also works. Validation errors become one TerrainConfigError line n
 """
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 from typing import Annotated, Literal, Union
 
 from pydantic import BaseModel, ConfigDict, Field
 
 from mars_lander_terrain.errors import TerrainConfigError
-from mars_lander_sim.yamlconfig import read_mapping, require_mapping, validate
+from mars_lander_sim.common.errors import ConfigError
+from mars_lander_sim.common.paths import config_dir as _config_dir
+from mars_lander_sim.common.yamlconfig import read_mapping, require_mapping, validate
 from mars_lander_terrain.laws import GolombekRocks, HartmannCraters, PowerLawPieces, _LawBase
 
 DEFAULT_PRESET = "paper-lunar"
@@ -94,15 +95,11 @@ class TerrainPreset(BaseModel):
 
 
 def config_dir() -> Path:
-    """config/ of the source tree, or share/mars_lander/config of an install."""
-    here = Path(__file__).resolve()
-    candidates = [here.parents[1] / "config"]
-    candidates += [p / "share" / "mars_lander" / "config" for p in here.parents]
-    candidates.append(Path(sys.prefix) / "share" / "mars_lander" / "config")
-    for c in candidates:
-        if (c / f"terrain_{DEFAULT_PRESET}.yaml").is_file():
-            return c
-    raise TerrainConfigError(f"terrain presets not found (looked in {candidates[0]} and share/mars_lander/config)")
+    """The shipped config/ (the one locator, mars_lander_sim.common.paths)."""
+    try:
+        return _config_dir()
+    except ConfigError as err:
+        raise TerrainConfigError(str(err)) from err
 
 
 def preset_names() -> list[str]:

@@ -11,9 +11,9 @@ import time
 
 import numpy as np
 
-from mars_lander_sim.conditions import FIELDS, ConditionsBatch, LandingConditions
-from mars_lander_sim.config import load_lander_config
-from mars_lander_sim.stepper import simulate
+from mars_lander_sim.core.conditions import FIELDS, ConditionsBatch, LandingConditions
+from mars_lander_sim.core.config import load_lander_config
+from mars_lander_sim.core.simulate import simulate
 from mars_lander_terrain.surface import PlaneSurface
 
 

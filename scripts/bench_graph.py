@@ -24,8 +24,8 @@ sys.path.insert(0, str(REPO))
 
 
 def main(argv: list[str] | None = None) -> int:
-    from mars_lander_sim.graph import Graph, dynamics_params, landing_nodes, resolve_landing
-    from mars_lander_sim.stepper import simulate
+    from mars_lander_sim.ros.graph import Graph, dynamics_params, landing_nodes, resolve_landing
+    from mars_lander_sim.core.simulate import simulate
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--case", default="near-tip")

@@ -32,9 +32,9 @@ SMALL = {"sim.output_dt": 0.01}
 def make_bag(name: str, out_dir: Path) -> Path:
     """Write bag ``out_dir/name`` (replacing it); returns its path."""
     from mars_lander_gnc.law import PaperAttitudeLaw
-    from mars_lander_sim import bagio, graphmsgs as gm
-    from mars_lander_sim.graph import resolve_landing
-    from mars_lander_sim.lockstep import LockstepRun, run_in_process
+    from mars_lander_sim.ros import bagio, graphmsgs as gm
+    from mars_lander_sim.ros.graph import resolve_landing
+    from mars_lander_sim.ros.lockstep import LockstepRun, run_in_process
 
     case, t_end, extra = EXAMPLES[name]
     lg = resolve_landing(case, overrides={**SMALL, **extra}, t_end=t_end)

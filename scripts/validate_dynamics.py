@@ -8,11 +8,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from mars_lander_sim.conditions import LandingConditions
-from mars_lander_sim.config import load_lander_config
-from mars_lander_sim.criteria import observations
-from mars_lander_sim.landing import setup_landing
-from mars_lander_sim.stepper import Stepper, simulate
+from mars_lander_sim.core.conditions import LandingConditions
+from mars_lander_sim.core.config import load_lander_config
+from mars_lander_sim.core.criteria import observations
+from mars_lander_sim.core.landing import setup_landing
+from mars_lander_sim.core.stepper import Stepper
+from mars_lander_sim.core.simulate import simulate
 from mars_lander_terrain.surface import PlaneSurface
 
 NAMES = ("L_min mm", "H_min mm", "aE deg", "D_S mm", "A m/s2", "psi deg")

@@ -13,7 +13,7 @@ import json
 
 import numpy as np
 
-from mars_lander_sim.landing import run_landing, setup_landing
+from mars_lander_sim.core.landing import run_landing, setup_landing
 
 PAPER_MEAN_STROKE_MM = 2.80 / 0.105   # implied by 2.80 mm absolute = 10.5 % relative
 PAPER_H_M_MM = 2.17 / 0.0025          # implied by 2.17 mm absolute = 0.25 % relative

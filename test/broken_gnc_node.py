@@ -15,7 +15,7 @@ import numpy as np
 import rclpy
 from rclpy.executors import ExternalShutdownException
 
-from mars_lander_gnc.gnc_node import GncNode
+from mars_lander_sim.ros.nodes.gnc_node import GncNode
 from mars_lander_gnc.law import PaperAttitudeLaw
 
 

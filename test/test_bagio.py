@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from mcap.reader import make_reader
 
-from mars_lander_sim import bagio, graphmsgs
-from mars_lander_sim.errors import BagError
+from mars_lander_sim.ros import bag_eval, bagio, graphmsgs
+from mars_lander_sim.common.errors import BagError
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -165,9 +165,9 @@ def test_error_missing_topic(tmp_path: Path) -> None:
     with bagio.BagWriter(bag) as w:
         w.write("/clock", 0, graphmsgs.clock_msg(0))
     with pytest.raises(BagError, match=r"no messages on /lander/state \(topics: /clock\)"):
-        bagio.load_trajectory(bag)
+        bag_eval.load_trajectory(bag)
     with pytest.raises(BagError, match="no messages on /lander/observations"):
-        bagio.load_recorded_observations(bag)
+        bag_eval.load_recorded_observations(bag)
 
 
 def test_error_wrong_type_on_topic(tmp_path: Path) -> None:
@@ -175,7 +175,7 @@ def test_error_wrong_type_on_topic(tmp_path: Path) -> None:
     with bagio.BagWriter(bag) as w:
         w.write(bagio.STATE_TOPIC, 0, graphmsgs.pose_msg(0, np.zeros(3), np.array([0, 0, 0, 1.0])))
     with pytest.raises(BagError, match="has type geometry_msgs/msg/PoseStamped, expected"):
-        bagio.load_trajectory(bag)
+        bag_eval.load_trajectory(bag)
 
 
 def test_writer_refuses_existing_path_and_type_change(tmp_path: Path) -> None:

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mars_lander_sim import bagio, graphmsgs
+from mars_lander_sim.ros import bag_eval, bagio, graphmsgs
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -47,9 +47,9 @@ def test_rebuilt_example_bag_equals_committed_one(tmp_path: Path) -> None:
 
 
 def test_example_bag_evaluates_like_the_in_process_run() -> None:
-    from mars_lander_sim.criteria import observations
-    from mars_lander_sim.graph import resolve_landing
-    from mars_lander_sim.stepper import simulate
+    from mars_lander_sim.core.criteria import observations
+    from mars_lander_sim.ros.graph import resolve_landing
+    from mars_lander_sim.core.simulate import simulate
 
     mod = _make_bags_module()
     case, t_end, extra = mod.EXAMPLES["near-tip"]
@@ -57,7 +57,7 @@ def test_example_bag_evaluates_like_the_in_process_run() -> None:
     traj = simulate(lg.cfg, lg.conditions, lg.plane(), np.array([lg.site]),
                     thrusters_on=lg.thrusters_on, t_end=lg.t_end)
     want = observations(traj, lg.plane(), lg.cfg).as_records()[0]
-    got = bagio.evaluate_bag(REPO / "bags" / "near-tip").as_records()[0]
+    got = bag_eval.evaluate_bag(REPO / "bags" / "near-tip").as_records()[0]
     for key in ("l_min", "h_min", "alpha_e_max", "d_s_max", "a_max", "psi"):
         assert got[key] == pytest.approx(want[key], rel=1e-9), key
     assert got["failure"] == want["failure"]

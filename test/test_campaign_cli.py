@@ -18,7 +18,7 @@ from mars_lander_sim.campaign.config import config_dir, load_campaign_config
 from mars_lander_sim.campaign.replay import commands, sample_landing
 from mars_lander_sim.campaign.runner import run_campaign
 from mars_lander_sim.cli.main import main
-from mars_lander_sim.errors import CampaignError
+from mars_lander_sim.common.errors import CampaignError
 
 REPO = Path(__file__).resolve().parents[1]
 

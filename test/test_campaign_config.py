@@ -13,7 +13,7 @@ from mars_lander_sim.campaign.config import (DISPERSED_FIELDS, config_dir, confi
 from mars_lander_sim.campaign.seeds import draw_samples, sample_rng
 from mars_lander_sim.campaign.table import (SCHEMA, clean_temporaries, consolidate,
                                             done_samples, to_table, write_manifest, write_part)
-from mars_lander_sim.errors import CampaignError, ConfigError
+from mars_lander_sim.common.errors import CampaignError, ConfigError
 
 
 def _write(tmp: Path, campaign: dict, dispersions: dict | None = None) -> Path:

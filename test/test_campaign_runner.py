@@ -17,7 +17,7 @@ import yaml
 from mars_lander_sim.campaign.config import config_dir, load_campaign_config
 from mars_lander_sim.campaign.runner import run_campaign
 from mars_lander_sim.campaign.table import part_files
-from mars_lander_sim.errors import CampaignError
+from mars_lander_sim.common.errors import CampaignError
 
 REPO = Path(__file__).resolve().parents[1]
 SAMPLES = 6

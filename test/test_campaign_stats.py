@@ -8,7 +8,7 @@ from scipy import stats
 from mars_lander_sim.campaign.stats import (bootstrap_median, mcnemar_exact, mcnemar_power,
                                             mcnemar_sample_size, two_proportion_sample_size,
                                             wilson)
-from mars_lander_sim.errors import CampaignError
+from mars_lander_sim.common.errors import CampaignError
 
 
 @pytest.mark.parametrize("k,n,lo,hi", [(0, 10, 0.0, 0.2775), (5, 10, 0.2366, 0.7634)])

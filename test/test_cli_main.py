@@ -9,7 +9,7 @@ import pytest
 
 from mars_lander_gnc.errors import GncError
 from mars_lander_sim.cli import main as cli
-from mars_lander_sim.errors import ConfigError, LanderError
+from mars_lander_sim.common.errors import ConfigError, LanderError
 from mars_lander_terrain.errors import TerrainError
 
 

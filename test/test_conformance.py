@@ -12,7 +12,7 @@ from mars_lander_gnc import conformance as cf
 from mars_lander_gnc.errors import ConformanceError
 from mars_lander_gnc.law import PaperAttitudeLaw, load_gnc_config
 from mars_lander_gnc.runtime import ThrusterWindow
-from mars_lander_sim import frames
+from mars_lander_sim.common import frames
 
 GAINS = load_gnc_config()
 

@@ -10,12 +10,12 @@ from mars_lander_sim.diagnose import align as al
 from mars_lander_sim.diagnose.candidates import BUILTIN_CANDIDATES, candidate_library
 from mars_lander_sim.diagnose.csv_import import csv_columns, import_csv
 from mars_lander_sim.diagnose.locate import locate
-from mars_lander_sim.diagnose.plugins import SimContext, load_term
+from mars_lander_sim.core.extensions.plugins import SimContext, load_term
 from mars_lander_sim.diagnose.profiles import DROP_RIG, FLIGHT, profile_from_topics
 from mars_lander_sim.diagnose.recording import ChannelData, Recording, read_bag, write_bag
 from mars_lander_sim.diagnose.sparse import stlsq
 from mars_lander_sim.diagnose.truth import ALL_TRUTH
-from mars_lander_sim.errors import BagError, DiagnoseError
+from mars_lander_sim.common.errors import BagError, DiagnoseError
 
 SETUP = {"profile": "drop_rig", "lander": {"main_body_kg": 876.0, "footpad_spacing_m": 2.23},
          "terrain": {"alpha_s_deg": 0.0, "beta_s_deg": 0.0}, "environment": {"gravity": 9.81, "engine": False},
@@ -173,8 +173,8 @@ def test_plugins_by_dotted_path_and_clear_errors() -> None:
 
 def test_kernel_accel_convention_is_what_the_tool_assumes() -> None:
     """The tool converts the recorded accel as kinematic (free flight reads -g); catch a change."""
-    from mars_lander_sim.conditions import LandingConditions
-    from mars_lander_sim.config import load_lander_config
+    from mars_lander_sim.core.conditions import LandingConditions
+    from mars_lander_sim.core.config import load_lander_config
     from mars_lander_sim.diagnose.simchannels import KINEMATIC_ACCEL, rig_config, run_terms, specific_force
 
     cfg = rig_config(load_lander_config(), {"environment": {"gravity": 9.81, "engine": False}}, 1e-4, 5e-4, 0.02)
@@ -257,7 +257,7 @@ def test_free_flight_rates_are_body_rates_at_a_large_heading() -> None:
     theta_X = 40 deg the Z-X-Y angle slopes differ from the body rates by ~0.3 deg/s here."""
     from scipy.spatial.transform import Rotation
 
-    from mars_lander_sim import frames
+    from mars_lander_sim.common import frames
 
     w_c = np.deg2rad([0.4, 0.6, -0.8])  # control-axis rates, rad/s
     R0 = frames.R_world_from_body_zxy(np.deg2rad(0.3), np.deg2rad(40.0), np.deg2rad(-0.5))

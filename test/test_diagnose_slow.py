@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 import yaml
 
-from mars_lander_sim import bagio
+from mars_lander_sim.ros import bagio
 from mars_lander_sim.diagnose.corpus import generate
 from mars_lander_sim.diagnose.fitting import Diagnoser
-from mars_lander_sim.diagnose.plugins import Param
+from mars_lander_sim.core.extensions.plugins import Param
 from mars_lander_sim.diagnose.truth import StribeckStrutFriction, TruthEffect
 
 pytestmark = pytest.mark.slow

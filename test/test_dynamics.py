@@ -5,10 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mars_lander_sim.conditions import ConditionsBatch, LandingConditions, case
-from mars_lander_sim.config import load_lander_config
-from mars_lander_sim.criteria import observations
-from mars_lander_sim.stepper import Stepper, simulate
+from mars_lander_sim.core.conditions import ConditionsBatch, LandingConditions, case
+from mars_lander_sim.core.config import load_lander_config
+from mars_lander_sim.core.criteria import observations
+from mars_lander_sim.core.stepper import Stepper
+from mars_lander_sim.core.simulate import simulate
 from mars_lander_terrain.surface import PlaneSurface
 
 
@@ -128,7 +129,7 @@ def test_hard_tip_case_crushes_hard_and_tips_past_20_deg():
 
 def test_runaway_penetration_is_a_named_error():
     """A soil that cannot hold the lander lets the footpads sink without bound: PhysicsError."""
-    from mars_lander_sim.errors import PhysicsError
+    from mars_lander_sim.common.errors import PhysicsError
 
     cfg = load_lander_config().with_updates(**{"contact.K": 1.0, "contact.C_n": 0.0, "contact.c_t": 0.0})
     with pytest.raises(PhysicsError, match="runaway footpad penetration"):

@@ -1,10 +1,10 @@
-"""`python -m mars_lander_gnc.compare`: off / paper / flight on one named landing."""
+"""`python -m mars_lander_sim.campaign.gnc_compare`: off / paper / flight on one named landing."""
 
 from __future__ import annotations
 
 import pytest
 
-from mars_lander_gnc.compare import main
+from mars_lander_sim.campaign.gnc_compare import main
 
 
 def test_compare_prints_three_controllers(capsys: pytest.CaptureFixture[str]) -> None:

@@ -21,7 +21,7 @@ from mars_lander_gnc.flight import (
     quantise_on_time,
 )
 from mars_lander_gnc.law import torque_directions
-from mars_lander_sim import frames
+from mars_lander_sim.common import frames
 
 DEG = math.pi / 180.0
 

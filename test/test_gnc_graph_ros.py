@@ -13,11 +13,12 @@ import numpy as np
 import pytest
 
 from mars_lander_gnc.flight import FlightGnc, load_flight_config
-from mars_lander_sim.bagio import evaluate_bag, read_messages
-from mars_lander_sim.conditions import ConditionsBatch
-from mars_lander_sim.criteria import observations
-from mars_lander_sim.graph import resolve_landing, run_landing_graph
-from mars_lander_sim.stepper import simulate
+from mars_lander_sim.ros.bag_eval import evaluate_bag
+from mars_lander_sim.ros.bagio import read_messages
+from mars_lander_sim.core.conditions import ConditionsBatch
+from mars_lander_sim.core.criteria import observations
+from mars_lander_sim.ros.graph import resolve_landing, run_landing_graph
+from mars_lander_sim.core.simulate import simulate
 
 pytestmark = pytest.mark.ros
 

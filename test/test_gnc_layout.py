@@ -1,4 +1,4 @@
-"""The dynamics' thruster layout (mars_lander_sim.model.geometry) against the law's sign contract.
+"""The dynamics' thruster layout (mars_lander_sim.core.model.geometry) against the law's sign contract.
 
 For each thruster, the torque of a unit thrust about the main body's centre of mass, r x d, is
 projected on the paper's control axes (X_c, Y_c, Z_c); its component along
@@ -15,9 +15,9 @@ import numpy as np
 import pytest
 
 from mars_lander_gnc.law import PaperAttitudeLaw, load_gnc_config, torque_directions
-from mars_lander_sim import frames
-from mars_lander_sim.config import load_lander_config
-from mars_lander_sim.model.geometry import build_geometry
+from mars_lander_sim.common import frames
+from mars_lander_sim.core.config import load_lander_config
+from mars_lander_sim.core.model.geometry import build_geometry
 
 PAIRS = [(2, 3), (4, 5), (6, 7), (8, 9)]  # B1/B2, B3/B4, B5/B6, B7/B8
 

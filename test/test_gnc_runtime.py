@@ -20,7 +20,7 @@ from mars_lander_gnc.runtime import (
     ThrusterWindow,
     stamp_ns,
 )
-from mars_lander_sim import frames
+from mars_lander_sim.common import frames
 
 S = 1_000_000_000
 

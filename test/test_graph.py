@@ -20,8 +20,8 @@ import numpy as np
 import pytest
 from mcap.reader import make_reader
 
-from mars_lander_sim import bagio
-from mars_lander_sim.graph import Graph, dynamics_params, landing_nodes, resolve_landing
+from mars_lander_sim.ros import bag_eval, bagio
+from mars_lander_sim.ros.graph import Graph, dynamics_params, landing_nodes, resolve_landing
 
 pytestmark = pytest.mark.ros
 
@@ -30,8 +30,8 @@ SIX = ("l_min", "h_min", "alpha_e_max", "d_s_max", "a_max", "psi")
 
 
 def _in_process(case: str, t_end: float) -> dict:
-    from mars_lander_sim.criteria import observations
-    from mars_lander_sim.stepper import simulate
+    from mars_lander_sim.core.criteria import observations
+    from mars_lander_sim.core.simulate import simulate
 
     lg = resolve_landing(case, t_end=t_end)
     traj = simulate(lg.cfg, lg.conditions, lg.plane(), np.array([lg.site]),
@@ -64,7 +64,7 @@ def test_graph_run_equals_in_process_and_bag_evaluates(tmp_path: Path, ros_env: 
     ev = _cli("evaluate", str(rec / "bag"), "--json", env=ros_env, timeout=60)
     assert ev.returncode == 0, ev.stderr
     _assert_same(json.loads(ev.stdout), want)
-    _assert_same(bagio.load_recorded_observations(rec / "bag"), want)
+    _assert_same(bag_eval.load_recorded_observations(rec / "bag"), want)
     with bagio.BagReader(rec / "bag") as reader:
         counts = reader.counts
     n_ctrl = round(T_END / 0.01)
@@ -110,9 +110,9 @@ def test_gnc_killed_mid_landing(policy: str, tmp_path: Path, ros_env: dict[str, 
     assert after and last.any()
     want = last if policy == "hold" else np.zeros(10)
     assert all(np.array_equal(a, want) for a in after)
-    obs = bagio.evaluate_bag(tmp_path / "bag")
+    obs = bag_eval.evaluate_bag(tmp_path / "bag")
     assert obs.as_records()[0]["l_min"] == pytest.approx(
-        bagio.load_recorded_observations(tmp_path / "bag")["l_min"], rel=1e-12)
+        bag_eval.load_recorded_observations(tmp_path / "bag")["l_min"], rel=1e-12)
     assert all(p.poll() is not None for p in graph.procs.values())
 
 
@@ -124,7 +124,7 @@ def test_generated_terrain_through_terrain_node_services(tmp_path: Path, ros_env
     assert res.returncode == 0, res.stderr[-2000:]
     out = json.loads(res.stdout)
     assert set(out["returncodes"]) == {"terrain_node", "recorder", "gnc", "dynamics_node"}
-    run_own = bagio.load_recorded_observations(rec / "bag")  # on the fetched grid patches
+    run_own = bag_eval.load_recorded_observations(rec / "bag")  # on the fetched grid patches
     offline = out["observations"]  # on the analytic terrain rebuilt from /terrain/description
     for key in ("l_min", "alpha_e_max", "d_s_max", "a_max"):  # the trajectory itself
         assert offline[key] == run_own[key], key
@@ -148,7 +148,7 @@ def test_silent_controller_with_abort_policy_ends_the_run(tmp_path: Path, ros_en
     assert "t=0.000 s: no command within 0.3 s; policy 'abort'" in text
     phases = [m for _, _, m in bagio.read_messages(tmp_path / "bag", ["/lander/phase"])]
     assert phases[-1].event == 6 and "aborted at t=0.000 s" in phases[-1].description
-    assert bagio.load_recorded_observations(tmp_path / "bag")["stable"] in (True, False)
+    assert bag_eval.load_recorded_observations(tmp_path / "bag")["stable"] in (True, False)
     assert bagio.BagReader(tmp_path / "bag").counts["/lander/state"] == 1
 
 

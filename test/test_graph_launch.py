@@ -4,7 +4,7 @@ from __future__ import annotations
 import importlib.util
 from pathlib import Path
 
-from mars_lander_sim.graph import dynamics_params, landing_nodes, resolve_landing
+from mars_lander_sim.ros.graph import dynamics_params, landing_nodes, resolve_landing
 
 REPO = Path(__file__).resolve().parents[1]
 

@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mars_lander_sim import bagio, graphmsgs
-from mars_lander_sim.graph import executable
+from mars_lander_sim.ros import bagio, graphmsgs
+from mars_lander_sim.ros.graph import executable
 
 pytestmark = pytest.mark.ros
 

@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from mars_lander_sim.terrain_patches import FetchingSurface
+from mars_lander_sim.ros.terrain_patches import FetchingSurface
 from mars_lander_terrain.surface import GridSurface, PlaneSurface
 
 

@@ -14,10 +14,10 @@ import yaml
 from mars_lander_sim.campaign.config import load_campaign_config
 from mars_lander_sim.campaign.runner import run_campaign
 from mars_lander_sim.cli.main import main
-from mars_lander_sim.config import load_lander_config
+from mars_lander_sim.core.config import load_lander_config
 from mars_lander_sim.diagnose.candidates import candidate_library
-from mars_lander_sim.diagnose.extfile import extension_entry, read_extensions, write_extensions
-from mars_lander_sim.errors import CampaignError, DiagnoseError
+from mars_lander_sim.core.extensions.extfile import extension_entry, read_extensions, write_extensions
+from mars_lander_sim.common.errors import CampaignError, DiagnoseError
 
 # N, N s/m: crushes visibly less. (c_v = 2e4 is unstable with forces held over 1 ms: extfile.py)
 FRICTION = {"F_c": 2500.0, "c_v": 3000.0}

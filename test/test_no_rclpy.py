@@ -55,7 +55,7 @@ def test_pure_modules_import_with_rclpy_blocked() -> None:
     assert result.returncode == 0, result.stderr
     report = json.loads(result.stdout.strip().splitlines()[-1])
     assert not report["failed"], "\n".join(f"{k}:\n{v}" for k, v in report["failed"].items())
-    assert {"mars_lander_sim.errors", "mars_lander_sim.cli.main", "mars_lander_gnc.errors",
+    assert {"mars_lander_sim.common.errors", "mars_lander_sim.cli.main", "mars_lander_gnc.errors",
             "mars_lander_terrain.errors"} <= set(report["imported"])
     assert not any(".nodes" in name or name.endswith("_node") for name in report["imported"])
 

@@ -83,7 +83,7 @@ def test_terrain_service_answers_batch_query_from_another_process(ros_env: dict[
     env = dict(ros_env, PYTHONPATH=str(REPO) + ":" + ros_env.get("PYTHONPATH", ""))
     params = ["seed:=3", "size_x:=20.0", "size_y:=16.0", "preset:=paper-lunar", "sampler:=exact",
               "slope_deg:=5.0", "slope_azimuth_deg:=30.0"]
-    args = [sys.executable, "-m", "mars_lander_terrain.terrain_node", "--ros-args"]
+    args = [sys.executable, "-m", "mars_lander_sim.ros.nodes.terrain_node", "--ros-args"]
     for p in params:
         args += ["-p", p]
     log = open(tmp_path / "terrain_node.log", "wb")  # noqa: SIM115 - closed with the process

@@ -1,5 +1,5 @@
 """Every config loader (lander, campaign, GNC, terrain preset) reports a bad file in the same
-one-line form (mars_lander_sim/yamlconfig.py), with its own error class."""
+one-line form (mars_lander_sim/common/yamlconfig.py), with its own error class."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -9,8 +9,8 @@ import pytest
 from mars_lander_gnc.errors import GncConfigError
 from mars_lander_gnc.flight import load_flight_config
 from mars_lander_sim.campaign.config import load_campaign_config
-from mars_lander_sim.config import load_lander_config
-from mars_lander_sim.errors import ConfigError
+from mars_lander_sim.core.config import load_lander_config
+from mars_lander_sim.common.errors import ConfigError
 from mars_lander_terrain.errors import TerrainConfigError
 from mars_lander_terrain.presets import load_preset
 

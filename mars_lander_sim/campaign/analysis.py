@@ -16,7 +16,7 @@ from mars_lander_sim.campaign.stats import (McNemar, Median, Rate, bootstrap_med
                                             mcnemar_exact, mcnemar_power,
                                             mcnemar_sample_size, two_proportion_sample_size,
                                             wilson)
-from mars_lander_sim.errors import CampaignError
+from mars_lander_sim.common.errors import CampaignError
 
 #: Display name, table column, factor to the display unit, unit, threshold (display unit),
 #: and whether the threshold is a lower bound (criterion passes above it). Section 6.1.

@@ -33,7 +33,7 @@ import numpy as np
 from mars_lander_sim.campaign.analysis import PAPER, arm, display
 from mars_lander_sim.campaign.config import CampaignConfig, load_campaign_config
 from mars_lander_sim.campaign.runner import run_campaign
-from mars_lander_sim.errors import CampaignError
+from mars_lander_sim.common.errors import CampaignError
 
 MEDIANS = (("L_min", "l_min_m"), ("alpha_Emax", "alpha_e_max_rad"), ("D_Smax", "d_s_max_m"),
            ("A_max", "a_max_mps2"), ("psi", "psi_rad"))

@@ -19,8 +19,9 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from mars_lander_sim.errors import ConfigError
-from mars_lander_sim.yamlconfig import read_mapping, validate
+from mars_lander_sim.common.errors import ConfigError
+from mars_lander_sim.common.paths import config_dir
+from mars_lander_sim.common.yamlconfig import read_mapping, validate
 
 #: The dispersed touchdown conditions, in the order their random numbers are drawn for a sample.
 #: Changing this order changes every sample: it is part of the config hash (SCHEMA_VERSION).
@@ -152,23 +153,6 @@ class CampaignConfig(_Frozen):
         }
 
 
-def config_dir() -> Path:
-    """The directory of the shipped YAML files: $MARS_LANDER_CONFIG_DIR, the source tree's
-    config/, or the installed share/mars_lander/config."""
-    env = os.environ.get("MARS_LANDER_CONFIG_DIR")
-    if env:
-        return Path(env)
-    here = Path(__file__).resolve().parents[2] / "config"
-    if (here / "campaign.yaml").is_file():
-        return here
-    try:
-        from ament_index_python.packages import get_package_share_directory
-
-        return Path(get_package_share_directory("mars_lander")) / "config"
-    except Exception:  # noqa: BLE001 - any failure means "not installed through ament"
-        return here
-
-
 def load_dispersions(path: str | os.PathLike[str]) -> Dispersions:
     """Read a dispersions YAML file into `Dispersions`."""
     p = Path(path)
@@ -199,29 +183,38 @@ def load_campaign_config(path: str | os.PathLike[str] | None = None,
     return cfg
 
 
-#: Source files that cannot change sample k's numbers (I/O, ROS, report side); everything else
-#: in the three packages is fingerprinted, so a resume after a physics code change is refused.
-_NOT_PHYSICS = ("cli/", "nodes/", "diagnose/", "campaign/report.py", "campaign/plots.py",
-                "campaign/analysis.py", "campaign/stats.py", "campaign/runner.py",
-                "campaign/table.py", "bagio.py", "graph", "plots.py", "io.py", "_node.py",
-                "flight.py", "runtime.py")
+#: What decides sample k's numbers, by package: the common floor, the physics core (model,
+#: stepper, criteria, extension API), the terrain and GNC cores, and the campaign modules that
+#: draw and run the samples. A resume is refused when any of them changed; the CLI, the ROS layer,
+#: the diagnosis and the report side are outside it by construction (they are other packages).
+PHYSICS_PACKAGES = ("mars_lander_sim.common", "mars_lander_sim.core", "mars_lander_terrain",
+                    "mars_lander_gnc")
+PHYSICS_MODULES = ("mars_lander_sim.campaign.config", "mars_lander_sim.campaign.engine",
+                   "mars_lander_sim.campaign.seeds")
 
 
 def code_fingerprint() -> dict[str, str]:
-    """sha256 (16 hex) of the physics source of mars_lander_sim, mars_lander_terrain and
-    mars_lander_gnc, plus the numpy and scipy versions (bit-level results depend on them)."""
+    """sha256 (16 hex) of the source of PHYSICS_PACKAGES and PHYSICS_MODULES, plus the numpy
+    and scipy versions (bit-level results depend on them)."""
+    import importlib.util
+
     import numpy
     import scipy
 
-    root = Path(__file__).resolve().parents[2]
     h = hashlib.sha256()
-    for pkg in ("mars_lander_sim", "mars_lander_terrain", "mars_lander_gnc"):
-        for f in sorted((root / pkg).rglob("*.py")):
-            rel = f.relative_to(root / pkg).as_posix()
-            if any(tag in rel for tag in _NOT_PHYSICS):
-                continue
-            h.update(f"{pkg}/{rel}\0".encode())
-            h.update(f.read_bytes())
+    files: list[tuple[str, Path]] = []
+    for pkg in PHYSICS_PACKAGES:
+        spec = importlib.util.find_spec(pkg)
+        assert spec is not None and spec.submodule_search_locations, pkg
+        base = Path(next(iter(spec.submodule_search_locations)))
+        files += [(f"{pkg}/{f.relative_to(base).as_posix()}", f) for f in sorted(base.rglob("*.py"))]
+    for mod in PHYSICS_MODULES:
+        spec = importlib.util.find_spec(mod)
+        assert spec is not None and spec.origin, mod
+        files.append((mod, Path(spec.origin)))
+    for name, f in files:
+        h.update(f"{name}\0".encode())
+        h.update(f.read_bytes())
     return {"source": h.hexdigest()[:16], "numpy": numpy.__version__,
             "scipy": scipy.__version__}
 
@@ -232,7 +225,7 @@ def config_hash(cfg: CampaignConfig, lander_dump: dict[str, Any],
     fingerprint (hex, 16 chars)."""
     ext = None
     if cfg.extensions is not None:  # the terms' code lives outside the fingerprinted physics
-        from mars_lander_sim.diagnose.extfile import extensions_fingerprint
+        from mars_lander_sim.core.extensions.extfile import extensions_fingerprint
         ext = extensions_fingerprint(cfg.extensions)
     blob = json.dumps({"campaign": cfg.physics_dict(), "lander": lander_dump, "code": code, "extensions": ext},
                       sort_keys=True, separators=(",", ":"), default=str)

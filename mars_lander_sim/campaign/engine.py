@@ -20,7 +20,7 @@ import numpy as np
 from mars_lander_sim.campaign.config import CampaignConfig
 from mars_lander_sim.campaign.seeds import draw_samples
 from mars_lander_sim.campaign.table import CONDITION_FIELDS, OUTPUT_FIELDS
-from mars_lander_sim.errors import CampaignError, ConditionsError, LanderError, PhysicsError
+from mars_lander_sim.common.errors import CampaignError, ConditionsError, LanderError, PhysicsError
 
 #: Failure kind recorded for a sample whose state diverged (PhysicsError), outputs NaN.
 DIVERGED = "diverged"
@@ -53,7 +53,7 @@ _CONTEXT: dict[str, tuple[Any, Any]] = {}
 
 def load_lander(cfg: CampaignConfig) -> Any:
     """The lander config of the campaign (config/lander.yaml unless `lander_config` is set)."""
-    from mars_lander_sim.config import load_lander_config
+    from mars_lander_sim.core.config import load_lander_config
 
     return load_lander_config(cfg.lander_config)
 
@@ -72,7 +72,7 @@ def load_extension_specs(cfg: CampaignConfig) -> list[tuple[type, dict[str, floa
     """(term class, params) of the campaign's model extensions (none unless `extensions` is set)."""
     if cfg.extensions is None:
         return []
-    from mars_lander_sim.diagnose.extfile import read_extensions
+    from mars_lander_sim.core.extensions.extfile import read_extensions
 
     try:
         return read_extensions(cfg.extensions)
@@ -106,15 +106,15 @@ def worker_init() -> None:
 
 def _simulate(lander: Any, surface: Any, draws: Any, thrusters_on: bool,
               t_end: float, ext_specs: Any = ()) -> dict[str, np.ndarray]:
-    from mars_lander_sim.conditions import ConditionsBatch
-    from mars_lander_sim.criteria import observations
-    from mars_lander_sim.stepper import simulate
+    from mars_lander_sim.core.conditions import ConditionsBatch
+    from mars_lander_sim.core.criteria import observations
+    from mars_lander_sim.core.simulate import simulate
 
     batch = ConditionsBatch(**{f: np.asarray(draws.values[f], dtype=float)
                                for f in CONDITION_FIELDS})
     exts: list[Any] = []
     if ext_specs:  # fresh term objects per batch: each carries its own state (rates, slosh)
-        from mars_lander_sim.diagnose.extfile import build_extensions
+        from mars_lander_sim.core.extensions.extfile import build_extensions
         exts = build_extensions(list(ext_specs), lander, len(batch))
     traj = simulate(lander, batch, surface, draws.site_xy, controller=None,
                     thrusters_on=thrusters_on, t_end=t_end, extensions=exts)

@@ -17,8 +17,8 @@ import pyarrow.compute as pc
 
 from mars_lander_sim.campaign.config import CampaignConfig
 from mars_lander_sim.campaign.table import CONDITION_FIELDS, read_manifest, read_results
-from mars_lander_sim.conditions import CLI_FLAGS
-from mars_lander_sim.errors import CampaignError, ConditionsError
+from mars_lander_sim.core.conditions import CLI_FLAGS
+from mars_lander_sim.common.errors import CampaignError, ConditionsError
 
 TERRAIN_FILE = "terrain.npz"
 

@@ -30,7 +30,7 @@ from mars_lander_sim.campaign.engine import (RunSpec, Task, build_terrain, load_
 from mars_lander_sim.campaign.replay import save_run_terrain
 from mars_lander_sim.campaign.table import (clean_temporaries, consolidate, done_samples,
                                             to_table, write_manifest, write_part)
-from mars_lander_sim.errors import CampaignError
+from mars_lander_sim.common.errors import CampaignError
 
 RUN_LOG = "runs.jsonl"
 #: Seconds to wait for a Dask scheduler before giving up with one line.

@@ -23,7 +23,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from mars_lander_sim.errors import CampaignError
+from mars_lander_sim.common.errors import CampaignError
 
 OUTPUT_FIELDS: tuple[str, ...] = (
     "l_min_m", "h_min_m", "alpha_e_max_rad", "d_s_max_m", "a_max_mps2", "psi_rad")

@@ -23,7 +23,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Print the summary; 2 without an action."""
-    from mars_lander_sim import bagio
+    from mars_lander_sim.ros import bagio
 
     if getattr(args, "bag_command", None) != "info":
         print("mars-lander bag: choose an action: info")

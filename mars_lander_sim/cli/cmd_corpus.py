@@ -22,14 +22,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Generate the corpus; print where the bags and the key are."""
-    from mars_lander_sim.config import load_lander_config
+    from mars_lander_sim.core.config import load_lander_config
     from mars_lander_sim.diagnose.corpus import generate
     from mars_lander_sim.diagnose.truth import truth_library
 
     effects = None
     if args.truth_effect:
         lib = truth_library([s for s in args.truth_effect if ":" in s])
-        from mars_lander_sim.errors import DiagnoseError
+        from mars_lander_sim.common.errors import DiagnoseError
         names = [s if ":" not in s else s for s in args.truth_effect]
         effects = []
         for s in names:

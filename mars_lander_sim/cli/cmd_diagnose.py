@@ -45,8 +45,8 @@ def run_import(args: argparse.Namespace) -> int:
 
 def parse_conditions(items: list[str] | None) -> dict[str, float] | None:
     """FIELD=VALUE strings -> dict (ConditionsError on a bad item)."""
-    from mars_lander_sim.conditions import FIELDS
-    from mars_lander_sim.errors import ConditionsError
+    from mars_lander_sim.core.conditions import FIELDS
+    from mars_lander_sim.common.errors import ConditionsError
 
     if not items:
         return None
@@ -64,7 +64,7 @@ def parse_conditions(items: list[str] | None) -> dict[str, float] | None:
 
 def run(args: argparse.Namespace) -> int:
     """Diagnose; print the report (or JSON); write files with --out."""
-    from mars_lander_sim.config import load_lander_config
+    from mars_lander_sim.core.config import load_lander_config
     from mars_lander_sim.diagnose.fitting import Diagnoser
     from mars_lander_sim.diagnose.report import write_outputs
 

@@ -26,9 +26,9 @@ def run(args: argparse.Namespace) -> int:
     """Evaluate; exit 0 (an unreadable bag: one line, exit 2)."""
     import yaml
 
-    from mars_lander_sim import bagio
-    from mars_lander_sim.config import load_lander_config
-    from mars_lander_sim.errors import ConfigError
+    from mars_lander_sim.ros import bag_eval, bagio
+    from mars_lander_sim.core.config import load_lander_config
+    from mars_lander_sim.common.errors import ConfigError
 
     cfg = None
     if args.config or args.set:
@@ -36,7 +36,7 @@ def run(args: argparse.Namespace) -> int:
             cfg = load_lander_config(args.config)
         else:
             with bagio.BagReader(args.bag) as reader:
-                cfg = bagio.config_from_custom(reader.custom_data)
+                cfg = bag_eval.config_from_custom(reader.custom_data)
         over = {}
         for item in args.set:
             key, sep, value = item.partition("=")
@@ -44,7 +44,7 @@ def run(args: argparse.Namespace) -> int:
                 raise ConfigError(f"--set expects KEY=VALUE, got {item!r}")
             over[key] = yaml.safe_load(value)
         cfg = cfg.with_updates(**over) if over else cfg
-    obs = bagio.evaluate_bag(args.bag, cfg)
+    obs = bag_eval.evaluate_bag(args.bag, cfg)
     if args.json:
         print(json.dumps(obs.as_records()[0], indent=2))
     else:

@@ -1,6 +1,6 @@
 """`mars-lander gnc-check EXECUTABLE [ARGS]`: the GNC conformance check (docs/icd.md).
 
-Runs `gnc_conformance` (mars_lander_gnc.conformance_node) in a child interpreter, so this CLI
+Runs `gnc_conformance` (mars_lander_sim.ros.nodes.conformance_node) in a child interpreter, so this CLI
 process never imports rclpy. Exit 0: the GNC conforms; 1: violations (one line per kind, each
 naming it: no reply, late reply, wrong stamp, NaN / negative / over-limit thrust, thrust outside
 the window, wrong sign of response to a known attitude error or rate, ...); 2: could not run.
@@ -38,4 +38,4 @@ def run(args: argparse.Namespace) -> int:
     if args.log:
         argv += ["--log", args.log]
     argv += [args.executable, *args.gnc_args]  # options first: the GNC's own args come last
-    return subprocess.call([sys.executable, "-m", "mars_lander_gnc.conformance_node", *argv])
+    return subprocess.call([sys.executable, "-m", "mars_lander_sim.ros.nodes.conformance_node", *argv])

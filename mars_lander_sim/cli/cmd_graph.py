@@ -13,7 +13,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from mars_lander_sim.conditions import CLI_FLAGS, FIELDS, UNITS
+from mars_lander_sim.core.conditions import CLI_FLAGS, FIELDS, UNITS
 
 
 def add_landing_arguments(parser: argparse.ArgumentParser) -> None:
@@ -38,11 +38,11 @@ def add_landing_arguments(parser: argparse.ArgumentParser) -> None:
 
 def landing_from_args(args: argparse.Namespace, site: tuple[float, float] = (0.0, 0.0),
                       terrain: str = "plane") -> Any:
-    """The Landing the options describe (resolved by mars_lander_sim.landing)."""
+    """The Landing the options describe (resolved by mars_lander_sim.core.landing)."""
     import yaml
 
-    from mars_lander_sim.errors import ConfigError
-    from mars_lander_sim.graph import resolve_landing
+    from mars_lander_sim.common.errors import ConfigError
+    from mars_lander_sim.ros.graph import resolve_landing
 
     overrides: dict[str, Any] = {}
     for item in args.set:
@@ -84,8 +84,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the graph, evaluate its bag; exit 0."""
-    from mars_lander_sim import bagio
-    from mars_lander_sim.graph import run_landing_graph
+    from mars_lander_sim.ros import bag_eval, bagio
+    from mars_lander_sim.ros.graph import run_landing_graph
 
     recorded = None
     if args.campaign is not None or args.sample is not None:
@@ -99,7 +99,7 @@ def run(args: argparse.Namespace) -> int:
         landing, Path(args.record), gnc=None if args.gnc == "none" else args.gnc,
         terrain_params=terrain, domain_id=args.domain_id,
         dynamics_extra={"timeout_policy": args.timeout_policy, "gnc_timeout_s": args.gnc_timeout})
-    obs = bagio.evaluate_bag(result.bag, landing.cfg)
+    obs = bag_eval.evaluate_bag(result.bag, landing.cfg)
     rec = obs.as_records()[0]
     if args.json:
         out = {"bag": str(result.bag), "wall_s": result.wall_s, "returncodes": result.returncodes,
@@ -121,7 +121,7 @@ def campaign_landing(args: argparse.Namespace, inp: dict[str, Any]) -> tuple[Any
     """(Landing, terrain_node parameters, recorded outcome) of the campaign sample ``inp``
     (campaign.replay.sample_from_options); the explicit options (conditions, --site, --t-end, --config)
     override the sample's."""
-    from mars_lander_sim.errors import ConditionsError
+    from mars_lander_sim.common.errors import ConditionsError
 
     if args.terrain != "plane":
         raise ConditionsError("--campaign uses the campaign's terrain; drop --terrain")

@@ -8,7 +8,7 @@ import sys
 
 import numpy as np
 
-from mars_lander_sim.conditions import CLI_FLAGS, FIELDS, UNITS, load_cases
+from mars_lander_sim.core.conditions import CLI_FLAGS, FIELDS, UNITS, load_cases
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -43,7 +43,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _overrides(items: list[str]) -> dict[str, object]:
-    from mars_lander_sim.errors import ConfigError
+    from mars_lander_sim.common.errors import ConfigError
     import yaml
 
     out: dict[str, object] = {}
@@ -56,8 +56,8 @@ def _overrides(items: list[str]) -> dict[str, object]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from mars_lander_sim.errors import ConditionsError
-    from mars_lander_sim.landing import run_landing, setup_landing
+    from mars_lander_sim.common.errors import ConditionsError
+    from mars_lander_sim.core.landing import run_landing, setup_landing
 
     values = {f: getattr(args, f) for f in FIELDS if getattr(args, f) is not None}
     recorded = None
@@ -92,7 +92,7 @@ def run(args: argparse.Namespace) -> int:
     if recorded is not None:
         out["campaign_recorded"] = {k: recorded[k] for k in ("l_min_m", "h_min_m", "stable", "failure") if k in recorded}
     if args.plot:
-        from mars_lander_sim.plots import plot_landing
+        from mars_lander_sim.core.plots import plot_landing
         plot_landing(traj, setup.surface, args.plot, title=f"{setup.name}: "
                      f"{'stable' if rec['stable'] else 'unstable (' + rec['failure'] + ')'}",
                      thresholds=setup.cfg.criteria)

@@ -20,7 +20,7 @@ EXIT_USER_ERROR = 2
 def _error_bases() -> tuple[type[BaseException], ...]:
     """The package base errors that exist (imported lazily, so a missing one is no failure)."""
     bases: list[type[BaseException]] = []
-    for module_name, class_name in (("mars_lander_sim.errors", "LanderError"),
+    for module_name, class_name in (("mars_lander_sim.common.errors", "LanderError"),
                                     ("mars_lander_terrain.errors", "TerrainError"),
                                     ("mars_lander_gnc.errors", "GncError")):
         try:

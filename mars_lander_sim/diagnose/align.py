@@ -23,8 +23,8 @@ from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
 from mars_lander_sim.diagnose.recording import Recording, plane_normal
-from mars_lander_sim.frames import control_angles_from_R, control_rates_from_body
-from mars_lander_sim.errors import DiagnoseError
+from mars_lander_sim.common.frames import control_angles_from_R, control_rates_from_body
+from mars_lander_sim.common.errors import DiagnoseError
 
 FloatArray = NDArray[np.float64]
 

@@ -22,7 +22,7 @@ import yaml
 
 from mars_lander_sim.diagnose.corpus import generate
 from mars_lander_sim.diagnose.fitting import ALTERNATIVE_RATIO, Diagnoser
-from mars_lander_sim.errors import LanderError
+from mars_lander_sim.common.errors import LanderError
 
 TARGETS = {"named_first": 0.85, "false_alarms": 1, "param_error": 0.20, "residual_reduction": 0.50, "onset_s": 0.020}
 

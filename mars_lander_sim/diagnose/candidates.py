@@ -21,10 +21,10 @@ from typing import Any
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from mars_lander_sim.diagnose.plugins import (
+from mars_lander_sim.core.extensions.plugins import (
     CANDIDATE_GROUP, FloatArray, Param, SimContext, Term, entry_point_terms, load_term,
 )
-from mars_lander_sim.errors import DiagnoseError
+from mars_lander_sim.common.errors import DiagnoseError
 
 
 def _R(s: dict[str, Any]) -> FloatArray:

@@ -23,13 +23,13 @@ import numpy as np
 import yaml
 from scipy.spatial.transform import Rotation
 
-from mars_lander_sim.conditions import LandingConditions
-from mars_lander_sim.diagnose.plugins import Term
+from mars_lander_sim.core.conditions import LandingConditions
+from mars_lander_sim.core.extensions.plugins import Term
 from mars_lander_sim.diagnose.profiles import DROP_RIG, RecordingProfile
 from mars_lander_sim.diagnose.recording import ChannelData, Recording, write_bag
 from mars_lander_sim.diagnose.simchannels import raw_channels, resample_raw, rig_config, run_terms
 from mars_lander_sim.diagnose.truth import BUILTIN_TRUTH, TruthEffect
-from mars_lander_sim.errors import DiagnoseError
+from mars_lander_sim.common.errors import DiagnoseError
 
 #: Numerics of the truth: a finer physics step than the diagnosis (5e-5 s, and its 2.5e-5 s check).
 DT_TRUTH = 1.25e-5
@@ -128,7 +128,7 @@ def _sensor_view(truth: dict[str, ChannelData], profile: RecordingProfile, t_tou
 def generate(n: int, seed: int, out_dir: str | Path, cfg: Any = None, profile: RecordingProfile = DROP_RIG,
              effects: list[type[Term]] | None = None) -> Path:
     """Write ``out_dir/bags/rec_XXX`` and the answer key ``out_dir/key.yaml``; returns the key path."""
-    from mars_lander_sim.config import load_lander_config
+    from mars_lander_sim.core.config import load_lander_config
 
     out = Path(out_dir)
     if (out / "key.yaml").exists() or (out / "bags").exists():

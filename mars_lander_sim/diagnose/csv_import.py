@@ -18,7 +18,7 @@ import yaml
 
 from mars_lander_sim.diagnose.profiles import RecordingProfile, get_profile
 from mars_lander_sim.diagnose.recording import RAW_LAYOUT, ChannelData, Recording, write_bag
-from mars_lander_sim.errors import DiagnoseError
+from mars_lander_sim.common.errors import DiagnoseError
 
 _COMP = {3: ("x", "y", "z"), 4: ("x", "y", "z", "w")}
 

@@ -25,18 +25,18 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from mars_lander_sim.conditions import LandingConditions
+from mars_lander_sim.core.conditions import LandingConditions
 from mars_lander_sim.diagnose import align as al
 from mars_lander_sim.diagnose.candidates import candidate_library
 from mars_lander_sim.diagnose.locate import (
     SignalMismatch, corroborated, legs_involved, locate, mismatch_window,
 )
 from mars_lander_sim.diagnose.onset import probed, term_onset
-from mars_lander_sim.diagnose.plugins import Term, load_term
+from mars_lander_sim.core.extensions.plugins import Term, load_term
 from mars_lander_sim.diagnose.recording import Recording, read_bag
 from mars_lander_sim.diagnose.simchannels import SimRun, predicted_signals, rig_config, run_terms
 from mars_lander_sim.diagnose.uncertainty import conditions_variance, local_max, perturbed_conditions
-from mars_lander_sim.errors import DiagnoseError
+from mars_lander_sim.common.errors import DiagnoseError
 
 FloatArray = NDArray[np.float64]
 
@@ -232,7 +232,7 @@ class Diagnoser:
     # ------------------------------------------------------------------ fit
     def fit(self, recording: Recording | str | Path) -> Diagnoser:
         """Diagnose one recording (a Recording or a bag path); returns self."""
-        from mars_lander_sim.config import load_lander_config
+        from mars_lander_sim.core.config import load_lander_config
 
         rec = recording if isinstance(recording, Recording) else read_bag(recording)
         self.recording_ = rec

@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from mars_lander_sim.diagnose.plugins import FloatArray, Term
+from mars_lander_sim.core.extensions.plugins import FloatArray, Term
 
 HOOKS = ("body_wrench", "pad_force", "strut_force", "engine_thrust")
 

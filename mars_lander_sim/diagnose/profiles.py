@@ -17,7 +17,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from mars_lander_sim.errors import DiagnoseError
+from mars_lander_sim.common.errors import DiagnoseError
 
 MSGS = "mars_lander_msgs/msg"
 

@@ -1,4 +1,4 @@
-"""A recording in memory, its signals, and its bag form (through mars_lander_sim.bagio).
+"""A recording in memory, its signals, and its bag form (through mars_lander_sim.ros.bagio).
 
 A :class:`Recording` holds, per channel, the sample times (s, on the recording's own clock) and
 the raw arrays a message carries (pose: position m and quaternion xyzw; strokes: m; accel:
@@ -21,12 +21,12 @@ import yaml
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
-from mars_lander_sim import bagio
+from mars_lander_sim.ros import bagio
 from mars_lander_sim.diagnose.profiles import (
     ChannelSpec, RecordingProfile, get_profile, profile_from_topics,
 )
-from mars_lander_sim.errors import BagError, DiagnoseError
-from mars_lander_sim.frames import control_angles_from_R
+from mars_lander_sim.common.errors import BagError, DiagnoseError
+from mars_lander_sim.common.frames import control_angles_from_R
 
 FloatArray = NDArray[np.float64]
 

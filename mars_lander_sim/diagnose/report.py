@@ -14,8 +14,8 @@ from typing import Any
 
 import numpy as np
 
-from mars_lander_sim.diagnose.extfile import extension_entry, write_extensions
-from mars_lander_sim.errors import DiagnoseError
+from mars_lander_sim.core.extensions.extfile import extension_entry, write_extensions
+from mars_lander_sim.common.errors import DiagnoseError
 
 
 def _fmt(v: float | None, unit: str = "") -> str:
@@ -126,7 +126,7 @@ def write_outputs(d: Any, out_dir: str | Path, source: str | Path | None = None)
 
     Refuses to write into the input bag's directory.
     """
-    from mars_lander_sim.config import dump_lander_config
+    from mars_lander_sim.core.config import dump_lander_config
 
     out = Path(out_dir)
     if source is not None:

@@ -16,10 +16,10 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
-from mars_lander_sim.diagnose.plugins import SimContext, Term
+from mars_lander_sim.core.extensions.plugins import SimContext, Term
 from mars_lander_sim.diagnose.profiles import RecordingProfile
 from mars_lander_sim.diagnose.recording import ChannelData, channel_signals, plane_normal
-from mars_lander_sim.errors import DiagnoseError
+from mars_lander_sim.common.errors import DiagnoseError
 
 FloatArray = NDArray[np.float64]
 
@@ -77,7 +77,7 @@ def make_context(cfg: Any, plane: tuple[float, float], n: int) -> SimContext:
 
 
 def _stepper_class() -> type:
-    from mars_lander_sim.stepper import Stepper
+    from mars_lander_sim.core.stepper import Stepper
 
     class DiagnosisStepper(Stepper):  # type: ignore[misc, valid-type]
         """The project's Stepper whose snapshot also carries the last recorded accel (as the
@@ -115,7 +115,7 @@ def run_terms(cfg: Any, conditions: Any, plane: tuple[float, float],
 
     ``conditions``: one LandingConditions for all samples, or a list of n.
     """
-    from mars_lander_sim.conditions import ConditionsBatch
+    from mars_lander_sim.core.conditions import ConditionsBatch
     from mars_lander_terrain.surface import PlaneSurface
 
     ctx = make_context(cfg, plane, n)

@@ -6,7 +6,7 @@ curve where the library has Coulomb plus viscous, a smooth withdrawal law where 
 a damped pendulum where it has a linear mode with another damping and lever, true config changes
 where it has extension approximations), and the truth is simulated at a finer step.
 
-Each effect is a :class:`~mars_lander_sim.diagnose.plugins.Term` with, in addition:
+Each effect is a :class:`~mars_lander_sim.core.extensions.plugins.Term` with, in addition:
 
 * ``answer``: the library candidate that names it (what the answer key expects);
 * ``draw(rng) -> theta row``: a magnitude near what the drop-rig channels can detect;
@@ -24,10 +24,10 @@ from typing import Any
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from mars_lander_sim.diagnose.plugins import (
+from mars_lander_sim.core.extensions.plugins import (
     TRUTH_GROUP, FloatArray, Param, SimContext, Term, entry_point_terms, load_term,
 )
-from mars_lander_sim.errors import DiagnoseError
+from mars_lander_sim.common.errors import DiagnoseError
 
 
 class TruthEffect(Term):

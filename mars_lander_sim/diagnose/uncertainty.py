@@ -16,8 +16,8 @@ from __future__ import annotations
 from dataclasses import asdict
 import numpy as np
 
-from mars_lander_sim.conditions import LandingConditions
-from mars_lander_sim.diagnose.plugins import FloatArray
+from mars_lander_sim.core.conditions import LandingConditions
+from mars_lander_sim.core.extensions.plugins import FloatArray
 
 #: Seed of the conditions ensemble (fixed: a diagnosis is repeatable).
 ENSEMBLE_SEED = 20261212

@@ -1,0 +1,159 @@
+"""The six stability observations of Section 6.1 and the verdict: the only home of them.
+
+From any Trajectory (in-process or read from a bag) and the terrain it landed on:
+1. L_min (> 50 mm): minimum over time and over the four overturning planes (vertical planes
+   through adjacent footpad centres) of the signed horizontal distance from the whole lander's
+   centre of mass to the plane, positive inside the support polygon;
+2. H_min (> 200 mm): minimum clearance between the main-engine nozzle exit (a disc) and the
+   terrain below it, rocks included;
+3. alpha_Emax (< 30 deg): maximum buffer-rod rotation;
+4. D_Smax (< 100 mm): maximum secondary-strut stroke;
+5. A_max (< 150 m/s^2): maximum acceleration magnitude of the main body;
+6. psi (< 20 deg): at the end, the angle between the body Y_m-Z_m plane and the slope, i.e.
+   between the body symmetry axis and the normal of the local slope (the least-squares plane of
+   the terrain over the lander's footprint; on a plane, the plane itself).
+Failure kinds, the first that applies: overturning (also a body that tipped past
+criteria.tipped_deg), nozzle_clearance, buffer_rod, strut_stroke, acceleration, attitude.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, asdict
+from typing import Any
+
+import numpy as np
+
+from mars_lander_sim.core.config import LanderConfig
+from mars_lander_sim.common.frames import FloatArray, R_from_quat
+from mars_lander_sim.core.trajectory import Trajectory
+
+FAILURE_KINDS = ("none", "overturning", "nozzle_clearance", "buffer_rod", "strut_stroke", "acceleration", "attitude")
+ST_TIPPED = 2
+
+
+@dataclass
+class Observations:
+    """The six observations (N,) in SI units, the verdict and the failure kind of each sample."""
+
+    l_min: FloatArray        # m
+    h_min: FloatArray        # m
+    alpha_e_max: FloatArray  # rad
+    d_s_max: FloatArray      # m
+    a_max: FloatArray        # m/s^2
+    psi: FloatArray          # rad
+    stable: Any              # (N,) bool
+    failure: Any             # (N,) str
+
+    def as_records(self) -> list[dict[str, Any]]:
+        d = asdict(self)
+        n = len(self.l_min)
+        return [{k: (v[i].item() if hasattr(v[i], "item") else v[i]) for k, v in d.items()} for i in range(n)]
+
+    def summary_lines(self, k: int = 0) -> list[str]:
+        """Human-readable lines for sample k, in the paper's units."""
+        return [
+            f"L_min      {self.l_min[k] * 1e3:9.1f} mm     (> 50 mm)",
+            f"H_min      {self.h_min[k] * 1e3:9.1f} mm     (> 200 mm)",
+            f"alpha_Emax {np.rad2deg(self.alpha_e_max[k]):9.2f} deg    (< 30 deg)",
+            f"D_Smax     {self.d_s_max[k] * 1e3:9.2f} mm     (< 100 mm)",
+            f"A_max      {self.a_max[k]:9.2f} m/s^2  (< 150 m/s^2)",
+            f"psi        {np.rad2deg(self.psi[k]):9.2f} deg    (< 20 deg)",
+            f"verdict    {'STABLE' if self.stable[k] else 'UNSTABLE (' + str(self.failure[k]) + ')'}",
+        ]
+
+
+def overturning_distance(traj: Trajectory) -> FloatArray:
+    """L(t) (N,T): min over the four overturning planes of the signed CoM distance, m."""
+    c = traj.system_com()[..., :2]
+    p = traj.pad_pos[..., :2]
+    q = np.roll(p, -1, axis=2)
+    edge = q - p
+    # legs are numbered counter-clockwise, so the inside is on the left of each edge
+    rel = c[:, :, None, :] - p
+    cross = edge[..., 0] * rel[..., 1] - edge[..., 1] * rel[..., 0]
+    dist = cross / np.linalg.norm(edge, axis=-1)
+    return dist.min(axis=2)
+
+
+def _nozzle_points(traj: Trajectory, idx: Any) -> FloatArray:
+    """Nozzle-exit disc points (N,len(idx),9,3) in the world frame at output instants idx."""
+    r = traj.nozzle_radius
+    ang = np.linspace(0, 2 * np.pi, 8, endpoint=False)
+    off = np.concatenate([np.zeros((1, 3)), np.stack([r * np.cos(ang), r * np.sin(ang), np.zeros(8)], axis=1)])
+    pts_b = traj.nozzle_body[None, :] + off                         # (9,3)
+    R = R_from_quat(traj.quat[:, idx])                              # (N,K,3,3)
+    return traj.pos[:, idx, None, :] + np.einsum("nkij,pj->nkpi", R, pts_b)
+
+
+def nozzle_clearance(traj: Trajectory, surface: Any, idx: Any) -> FloatArray:
+    """H at output instants idx (N,len(idx)): nozzle-disc height above the terrain, m."""
+    pts = _nozzle_points(traj, idx)
+    h = np.asarray(surface.height(pts[..., 0], pts[..., 1]), dtype=float)
+    return (pts[..., 2] - h).min(axis=-1)
+
+
+def h_min(traj: Trajectory, surface: Any, coarse: int = 10) -> FloatArray:
+    """H_min (N,): coarse pass every `coarse` outputs, refined at full rate around each minimum."""
+    T = traj.t.size
+    idx = np.arange(0, T, coarse)
+    Hc = nozzle_clearance(traj, surface, idx)
+    out = np.empty(traj.n)
+    for n in range(traj.n):
+        k = int(idx[np.argmin(Hc[n])])
+        fine = np.arange(max(0, k - coarse), min(T, k + coarse + 1))
+        Hf = nozzle_clearance(traj.sample(n), surface, fine)
+        out[n] = min(float(Hc[n].min()), float(Hf.min()))
+    return out
+
+
+#: radius of the footprint over which the local slope is fitted for psi, m (pads at 1.577 m + disc)
+FOOTPRINT_RADIUS = 1.7
+
+
+def local_slope_normal(surface: Any, xy: FloatArray, radius: float = FOOTPRINT_RADIUS) -> FloatArray:
+    """Outward normal (N,3) of the local slope: the least-squares plane of the terrain over the
+    lander's footprint (a disc of `radius` m around each point xy (N,2)).
+
+    For a plane this is the plane's own normal; on rough terrain it is the slope the lander
+    stands on, without the rock or crater rim under a single footpad.
+    """
+    g = np.linspace(-radius, radius, 25)
+    gx, gy = np.meshgrid(g, g)
+    inside = gx**2 + gy**2 <= radius**2
+    ox, oy = gx[inside], gy[inside]
+    h = np.asarray(surface.height(xy[:, :1] + ox, xy[:, 1:] + oy), dtype=float)  # (N, k)
+    A = np.column_stack([ox, oy, np.ones(ox.size)])
+    # per-sample product with the pseudo-inverse (einsum, not a multi-right-hand-side lstsq,
+    # whose LAPACK path depends on N): identical numbers whatever the batch
+    coef = np.einsum("ij,nj->ni", np.linalg.pinv(A), h)                           # (N, 3)
+    v = np.column_stack([-coef[:, 0], -coef[:, 1], np.ones(xy.shape[0])])
+    return v / np.linalg.norm(v, axis=1, keepdims=True)
+
+
+def observations(traj: Trajectory, surface: Any, cfg: LanderConfig) -> Observations:
+    """The six observations of Section 6.1, the verdict and the failure kind, per sample."""
+    cr = cfg.criteria
+    L = overturning_distance(traj)
+    l_min = L.min(axis=1)
+    hm = h_min(traj, surface)
+    a_e = traj.alpha_e.max(axis=(1, 2))
+    d_s = traj.stroke.max(axis=(1, 2, 3))
+    a_max = np.linalg.norm(traj.accel, axis=-1).max(axis=1)
+    R_end = R_from_quat(traj.quat[:, -1])
+    z_body = R_end[:, :, 2]
+    n_slope = local_slope_normal(surface, traj.system_com()[:, -1, :2])
+    psi = np.arccos(np.clip(np.sum(z_body * n_slope, axis=1), -1.0, 1.0))
+    tipped = np.asarray(traj.status) == ST_TIPPED
+    fail = np.full(traj.n, "none", dtype=object)
+    checks = [
+        ("attitude", psi >= np.deg2rad(cr.psi_deg)),
+        ("acceleration", a_max >= cr.a_max),
+        ("strut_stroke", d_s >= cr.d_s_max),
+        ("buffer_rod", a_e >= np.deg2rad(cr.alpha_e_max_deg)),
+        ("nozzle_clearance", hm <= cr.h_min),
+        ("overturning", (l_min <= cr.l_min) | tipped),
+    ]
+    for name, bad in checks:  # later entries take precedence: overturning first
+        fail[bad] = name
+    return Observations(l_min=l_min, h_min=hm, alpha_e_max=a_e, d_s_max=d_s, a_max=a_max, psi=psi,
+                        stable=fail == "none", failure=fail.astype(str))

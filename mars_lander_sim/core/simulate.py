@@ -1,0 +1,40 @@
+"""`simulate()`: run N touchdowns to the end with an in-process controller.
+
+The stepper itself takes its thrust commands from its caller; this module is where the default
+controller, the paper's attitude law (Eq. 3-4, `mars_lander_gnc.law.PaperAttitudeLaw`), is
+chosen, so the stepper never imports the GNC.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from mars_lander_gnc.law import PaperAttitudeLaw
+from mars_lander_sim.core.config import LanderConfig
+from mars_lander_sim.core.stepper import Controller, Stepper
+from mars_lander_sim.core.trajectory import Trajectory
+
+
+def default_controller() -> Controller:
+    return PaperAttitudeLaw()
+
+
+def simulate(cfg: LanderConfig, conditions: Any, surface: Any, sites_xy: Any = None, *,
+             controller: Controller | None = None, thrusters_on: bool = True, t_end: float | None = None,
+             extensions: Sequence[Any] = (), progress: Callable[[float], None] | None = None) -> Trajectory:
+    """Simulate N touchdowns with the in-process controller (default: the paper's Eq. 3-4)."""
+    st = Stepper(cfg, conditions, surface, sites_xy, thrusters_on=thrusters_on, extensions=extensions, t_end=t_end)
+    ctrl = controller if controller is not None else (default_controller() if thrusters_on else None)
+    zero = np.zeros((st.n, 10))
+    while not st.done:
+        if ctrl is not None and thrusters_on:
+            att, rates, active = st.sensors()
+            thr = ctrl(st.t, att, rates, active) if np.any(active) else zero
+        else:
+            thr = zero
+        st.advance(thr)
+        if progress is not None:
+            progress(st.t)
+    return st.trajectory()

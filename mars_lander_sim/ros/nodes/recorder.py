@@ -1,0 +1,98 @@
+"""Executable `recorder`: write graph topics to a rosbag2 MCAP bag, raw CDR as received.
+
+Parameters (read once): `bag` (output directory, must not exist), `topics` (list; default
+every topic of ``bagio.TOPIC_TYPES``), `stop_topic` (after a message on it, e.g. the final
+``/lander/observations``, the recorder drains for `drain_s` of silence and exits; empty:
+run until SIGINT/SIGTERM). The bag is closed (MCAP footer, metadata.yaml) on every way out.
+The log time of a message is its own stamp (header.stamp, or Clock.clock) read from the CDR
+bytes, so a bag's times are simulation times independent of delivery jitter.
+"""
+from __future__ import annotations
+
+import json
+import sys
+import time
+
+import rclpy
+from rclpy.node import Node
+
+from mars_lander_sim.ros import bagio
+from mars_lander_sim.common.errors import BagError
+from mars_lander_sim.ros.nodes.common import LATCHED_QOS, LATCHED_TOPICS, SUB_QOS, declare, msg_class, spin_node
+
+
+class Recorder(Node):
+    """Subscribe with raw=True to each topic and append the bytes to a BagWriter."""
+
+    def __init__(self) -> None:
+        super().__init__("recorder")
+        bag = str(declare(self, "bag", "", "output bag directory (must not exist)"))
+        topics = list(declare(self, "topics", list(bagio.TOPIC_TYPES), "topics to record"))
+        self.stop_topic = str(declare(self, "stop_topic", "/lander/observations",
+                                      "exit after a message on this topic ('' = never)"))
+        custom = str(declare(self, "custom_data", "{}",
+                             "JSON object of strings for metadata.yaml custom_data"))
+        self.drain_s = float(declare(self, "drain_s", 0.5,
+                                     "silence before exiting after stop_topic, s", 0.0, 60.0))
+        if not bag:
+            raise BagError("recorder: parameter 'bag' (output directory) is required")
+        unknown = [t for t in topics if t not in bagio.TOPIC_TYPES]
+        if unknown:
+            raise BagError(f"recorder: no known type for topics {unknown}")
+        self.writer = bagio.BagWriter(bag)
+        try:
+            items = json.loads(custom).items()
+        except (json.JSONDecodeError, AttributeError) as err:
+            raise BagError(f"recorder: custom_data is not a JSON object: {err}") from err
+        for key, value in items:
+            self.writer.set_custom_data(str(key), str(value))
+        self.stopped = False
+        self.unseen = set(topics)
+        self.last_rx = time.monotonic()
+        self.count = 0
+        for topic in topics:
+            msgtype = bagio.TOPIC_TYPES[topic]
+            self.writer.add_topic(topic, msgtype)
+            stamped = bagio.starts_with_stamp(msgtype, self.writer.store)
+            # a latched topic (published once, TRANSIENT_LOCAL) is only replayed to a
+            # TRANSIENT_LOCAL subscriber; every other topic is VOLATILE (matches any publisher)
+            qos = LATCHED_QOS if topic in LATCHED_TOPICS else SUB_QOS
+            self.create_subscription(msg_class(msgtype), topic, self._callback(topic, stamped),
+                                     qos, raw=True)
+        self.get_logger().info(f"recording {len(topics)} topics to {bag}")
+
+    def _callback(self, topic: str, stamped: bool):  # noqa: ANN202 - closure
+        def on_message(data: bytes) -> None:
+            t_ns = bagio.cdr_stamp_ns(data) if stamped else self.get_clock().now().nanoseconds
+            self.writer.write_raw(topic, t_ns, data)
+            self.count += 1
+            self.last_rx = time.monotonic()
+            if topic == self.stop_topic:
+                self.stopped = True
+        return on_message
+
+    def run(self) -> None:
+        """Spin until stop_topic was seen and the graph is quiet for drain_s."""
+        while rclpy.ok():
+            rclpy.spin_once(self, timeout_sec=0.05)
+            for topic in [t for t in self.unseen if self.count_publishers(t) > 0]:
+                self.unseen.discard(topic)  # a line tests and tools can wait for
+                self.get_logger().info(f"publisher seen on {topic}")
+            if self.stopped and time.monotonic() - self.last_rx > self.drain_s:
+                return
+
+    def close(self) -> None:
+        """Close the bag (idempotent) and log the count."""
+        if not self.writer.closed:
+            self.writer.close()
+            self.get_logger().info(f"bag closed: {self.count} messages")
+
+
+def main(args: list[str] | None = None) -> int:
+    """Jazzy node main; SIGINT and SIGTERM end the spin and the bag is closed in every case."""
+    return spin_node(Recorder, "recorder", args, errors=(BagError,), run=lambda node: node.run(),
+                     cleanup=lambda node: node.close())
+
+
+if __name__ == "__main__":
+    sys.exit(main())
