@@ -22,3 +22,4 @@ rocks:                      # Eq. 9, two branches joined at 0.76 m
 size_x: 50.0                # l1, m (Section 6.2: 50 m x 50 m)
 size_y: 50.0                # l2, m
 sampler: algorithm1
+crater_extent: 1.0         # Eq. 10 applies for r < crater_extent D: 1.0 as printed (bowl + raised rim to r = D), 0.5 the bowl only (docs/fidelity.md)

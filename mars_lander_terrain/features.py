@@ -38,11 +38,12 @@ MAX_PATCH_NODES = 1_000_000
 _CHUNK = 262_144  # points per internal batch
 
 
-def crater_height(r: ArrayLike, d: ArrayLike) -> FloatArray:
-    """Eq. 10: crater relief z_c(r) = -(D/6) sin(x)/x, x = 2 pi r / D, for r < D; else 0 (m)."""
+def crater_height(r: ArrayLike, d: ArrayLike, extent: float = 1.0) -> FloatArray:
+    """Eq. 10: crater relief z_c(r) = -(D/6) sin(x)/x, x = 2 pi r / D, for r < extent D (as
+    printed extent = 1: bowl and rim; 0.5: the bowl only); else 0 (m)."""
     r_a, d_a = np.broadcast_arrays(np.asarray(r, dtype=float), np.asarray(d, dtype=float))
     z = -(d_a / 6.0) * np.sinc(2.0 * r_a / d_a)  # numpy sinc(t) = sin(pi t)/(pi t)
-    return np.where(r_a < d_a, z, 0.0)
+    return np.where(r_a < extent * d_a, z, 0.0)
 
 
 def rock_height(r: ArrayLike, d: ArrayLike) -> FloatArray:
@@ -97,12 +98,14 @@ class FeatureTerrain:
 
     plane: the datum PlaneSurface; craters, rocks: arrays (n, 3) of (x0, y0, D) in m;
     bounds: the field (x_min, x_max, y_min, y_max), m (queries outside it are still answered;
-    the node refuses them); cell: index cell size, m; metadata: free dict saved with the file.
+    the node refuses them); cell: index cell size, m; metadata: free dict saved with the file;
+    crater_extent: Eq. 10 applies for r < crater_extent D (1.0 as printed, 0.5 the bowl only;
+    None: metadata's 'crater_extent', else its preset's, else 1.0), kept in metadata.
     """
 
     def __init__(self, plane: PlaneSurface, craters: ArrayLike, rocks: ArrayLike,
                  bounds: tuple[float, float, float, float], cell: float = 0.25,
-                 metadata: dict[str, Any] | None = None) -> None:
+                 metadata: dict[str, Any] | None = None, crater_extent: float | None = None) -> None:
         c = np.asarray(craters, dtype=float).reshape(-1, 3)
         b = np.asarray(rocks, dtype=float).reshape(-1, 3)
         if not (np.all(np.isfinite(c)) and np.all(np.isfinite(b))):
@@ -117,11 +120,18 @@ class FeatureTerrain:
         self.bounds = tuple(float(v) for v in bounds)
         self.cell = float(cell)
         self.metadata: dict[str, Any] = dict(metadata or {})
+        if crater_extent is None:
+            crater_extent = self.metadata.get(
+                "crater_extent", (self.metadata.get("preset_data") or {}).get("crater_extent", 1.0))
+        if not 0.5 <= float(crater_extent) <= 1.0:
+            raise TerrainQueryError(f"feature terrain: crater_extent must be in [0.5, 1] (got {crater_extent})")
+        self.crater_extent = float(crater_extent)
+        self.metadata["crater_extent"] = self.crater_extent
         self._fx = np.concatenate((c[:, 0], b[:, 0]))
         self._fy = np.concatenate((c[:, 1], b[:, 1]))
         self._fd = np.concatenate((c[:, 2], b[:, 2]))
         self._kind = np.concatenate((np.full(len(c), CRATER, np.int8), np.full(len(b), ROCK, np.int8)))
-        self._radius = np.where(self._kind == CRATER, self._fd, 0.5 * self._fd)
+        self._radius = np.where(self._kind == CRATER, self.crater_extent * self._fd, 0.5 * self._fd)
         self._r2 = self._radius ** 2
         self._index = _CellIndex(self._fx, self._fy, self._radius, self.bounds, self.cell)
 

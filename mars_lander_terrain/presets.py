@@ -92,6 +92,8 @@ class TerrainPreset(BaseModel):
     size_x: float = Field(default=50.0, gt=0.0, le=1000.0, description="l1, m")
     size_y: float = Field(default=50.0, gt=0.0, le=1000.0, description="l2, m")
     sampler: Literal["algorithm1", "exact"] = "algorithm1"
+    crater_extent: float = Field(default=1.0, ge=0.5, le=1.0,
+                                 description="Eq. 10 applies for r < crater_extent D (1: as printed)")
 
 
 def config_dir() -> Path:

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import yaml
@@ -156,6 +156,12 @@ class Criteria(_Frozen):
     a_max: float = Field(gt=0.0)
     psi_deg: float = Field(gt=0.0, le=90.0)
     tipped_deg: float = Field(gt=10.0, le=180.0)
+    # Readings of Section 6.1 the paper leaves open (docs/fidelity.md); defaults = the first reading.
+    psi_plane: Literal["terrain_fit", "horizontal", "footpads"] = "terrain_fit"
+    h_min_window: float | None = Field(default=None, gt=0.0, le=600.0,
+                                       description="s after first contact; None = whole run")
+    a_max_kind: Literal["kinematic", "accelerometer"] = "kinematic"
+    nozzle_counts_as_failure: bool = True
 
 
 class Sim(_Frozen):

@@ -14,6 +14,19 @@ From any Trajectory (in-process or read from a bag) and the terrain it landed on
    the terrain over the lander's footprint; on a plane, the plane itself).
 Failure kinds, the first that applies: overturning (also a body that tipped past
 criteria.tipped_deg), nozzle_clearance, buffer_rod, strut_stroke, acceleration, attitude.
+
+Readings the paper leaves open, each a switch of `criteria:` in config/lander.yaml (the first
+option is the default; evidence in docs/fidelity.md):
+- psi_plane: 'terrain_fit' (the least-squares terrain plane over a 1.7 m footprint),
+  'horizontal' (the local vertical: the datum of a level field), 'footpads' (the plane of the
+  four final footpad centres);
+- h_min_window: None (H_min over the whole run) or T s (over [t_contact, t_contact + T]: the
+  impact, before the soil creep of Eq. 2 lowers the nozzle);
+- a_max_kind: 'kinematic' (|d^2 r/dt^2| of the main body) or 'accelerometer' (the specific
+  force an accelerometer on the body reads, |a - g|, g = (0, 0, -gravity) world);
+- nozzle_counts_as_failure: True, or False (Table 6 lists 0.5 % other failures, equal to the
+  psi failures of Section 6.2, while 0.6 % of H_min are below 200 mm).
+`reading_variants` evaluates every option from one trajectory (the calibration uses it).
 """
 
 from __future__ import annotations
@@ -92,16 +105,26 @@ def nozzle_clearance(traj: Trajectory, surface: Any, idx: Any) -> FloatArray:
     return (pts[..., 2] - h).min(axis=-1)
 
 
-def h_min(traj: Trajectory, surface: Any, coarse: int = 10) -> FloatArray:
-    """H_min (N,): coarse pass every `coarse` outputs, refined at full rate around each minimum."""
+def h_min(traj: Trajectory, surface: Any, coarse: int = 10, window: float | None = None) -> FloatArray:
+    """H_min (N,), m: coarse pass every `coarse` outputs, refined at full rate around each
+    minimum. window: None = the whole run, else only outputs with t_contact <= t <= t_contact +
+    window s (before contact the nozzle only descends; all outputs if it never touched down)."""
     T = traj.t.size
     idx = np.arange(0, T, coarse)
     Hc = nozzle_clearance(traj, surface, idx)
+    if window is not None:
+        tc = np.asarray(traj.t_contact, dtype=float)[:, None]
+        tt = traj.t[idx][None, :]
+        inside = tt <= tc + window  # before contact the nozzle descends; inf: never touched
+        Hc = np.where(inside, Hc, np.inf)
     out = np.empty(traj.n)
     for n in range(traj.n):
         k = int(idx[np.argmin(Hc[n])])
         fine = np.arange(max(0, k - coarse), min(T, k + coarse + 1))
-        Hf = nozzle_clearance(traj.sample(n), surface, fine)
+        if window is not None and np.isfinite(traj.t_contact[n]):
+            t_f = traj.t[fine]
+            fine = fine[t_f <= traj.t_contact[n] + window]
+        Hf = nozzle_clearance(traj.sample(n), surface, fine) if fine.size else np.full((1, 1), np.inf)
         out[n] = min(float(Hc[n].min()), float(Hf.min()))
     return out
 
@@ -130,30 +153,108 @@ def local_slope_normal(surface: Any, xy: FloatArray, radius: float = FOOTPRINT_R
     return v / np.linalg.norm(v, axis=1, keepdims=True)
 
 
-def observations(traj: Trajectory, surface: Any, cfg: LanderConfig) -> Observations:
-    """The six observations of Section 6.1, the verdict and the failure kind, per sample."""
-    cr = cfg.criteria
-    L = overturning_distance(traj)
-    l_min = L.min(axis=1)
-    hm = h_min(traj, surface)
-    a_e = traj.alpha_e.max(axis=(1, 2))
-    d_s = traj.stroke.max(axis=(1, 2, 3))
-    a_max = np.linalg.norm(traj.accel, axis=-1).max(axis=1)
-    R_end = R_from_quat(traj.quat[:, -1])
-    z_body = R_end[:, :, 2]
-    n_slope = local_slope_normal(surface, traj.system_com()[:, -1, :2])
-    psi = np.arccos(np.clip(np.sum(z_body * n_slope, axis=1), -1.0, 1.0))
-    tipped = np.asarray(traj.status) == ST_TIPPED
-    fail = np.full(traj.n, "none", dtype=object)
+def footpad_plane_normal(pad_pos: FloatArray) -> FloatArray:
+    """Upward unit normal (N,3) of the least-squares plane through the four footpad centres
+    pad_pos (N,4,3), m: z = a x + b y + c fitted per sample."""
+    xy = pad_pos[..., :2] - pad_pos[..., :2].mean(axis=1, keepdims=True)
+    z = pad_pos[..., 2] - pad_pos[..., 2].mean(axis=1, keepdims=True)
+    sxx = np.einsum("ni,ni->n", xy[..., 0], xy[..., 0])
+    syy = np.einsum("ni,ni->n", xy[..., 1], xy[..., 1])
+    sxy = np.einsum("ni,ni->n", xy[..., 0], xy[..., 1])
+    sxz = np.einsum("ni,ni->n", xy[..., 0], z)
+    syz = np.einsum("ni,ni->n", xy[..., 1], z)
+    det = sxx * syy - sxy * sxy
+    a = (sxz * syy - syz * sxy) / det
+    b = (syz * sxx - sxz * sxy) / det
+    v = np.column_stack([-a, -b, np.ones_like(a)])
+    return v / np.linalg.norm(v, axis=1, keepdims=True)
+
+
+def psi_angle(traj: Trajectory, surface: Any, plane: str) -> FloatArray:
+    """psi (N,), rad: at the end, angle between the body symmetry axis (normal of Y_m-Z_m) and
+    the normal of the reference plane `plane` (see the module docstring)."""
+    z_body = R_from_quat(traj.quat[:, -1])[:, :, 2]
+    if plane == "terrain_fit":
+        n_ref = local_slope_normal(surface, traj.system_com()[:, -1, :2])
+    elif plane == "horizontal":
+        n_ref = np.tile(np.array([0.0, 0.0, 1.0]), (traj.n, 1))
+    elif plane == "footpads":
+        n_ref = footpad_plane_normal(traj.pad_pos[:, -1])
+    else:
+        raise ValueError(f"unknown psi plane {plane!r}")
+    return np.arccos(np.clip(np.sum(z_body * n_ref, axis=1), -1.0, 1.0))
+
+
+def peak_acceleration(traj: Trajectory, gravity: float, kind: str) -> FloatArray:
+    """A_max (N,), m/s^2: max over time of |a| ('kinematic') or of the specific force |a - g|
+    an accelerometer reads ('accelerometer'; g = (0, 0, -gravity) in the world frame)."""
+    a = traj.accel
+    if kind == "accelerometer":
+        a = a + np.array([0.0, 0.0, gravity])
+    elif kind != "kinematic":
+        raise ValueError(f"unknown A_max kind {kind!r}")
+    return np.linalg.norm(a, axis=-1).max(axis=1)
+
+
+def verdict(l_min: FloatArray, h_min_v: FloatArray, a_e: FloatArray, d_s: FloatArray,
+            a_max: FloatArray, psi: FloatArray, tipped: Any, cr: Any) -> Any:
+    """Failure kind (N,) str of Section 6.1 from the six observations (SI) and the thresholds
+    and readings of `cr` (LanderConfig.criteria); 'none' is stable."""
+    fail = np.full(np.shape(l_min), "none", dtype=object)
     checks = [
         ("attitude", psi >= np.deg2rad(cr.psi_deg)),
         ("acceleration", a_max >= cr.a_max),
         ("strut_stroke", d_s >= cr.d_s_max),
         ("buffer_rod", a_e >= np.deg2rad(cr.alpha_e_max_deg)),
-        ("nozzle_clearance", hm <= cr.h_min),
+        ("nozzle_clearance", (h_min_v <= cr.h_min) & bool(cr.nozzle_counts_as_failure)),
         ("overturning", (l_min <= cr.l_min) | tipped),
     ]
     for name, bad in checks:  # later entries take precedence: overturning first
         fail[bad] = name
+    return fail.astype(str)
+
+
+#: The options of each reading that `reading_variants` evaluates.
+PSI_PLANES = ("terrain_fit", "horizontal", "footpads")
+A_MAX_KINDS = ("kinematic", "accelerometer")
+
+
+def reading_variants(traj: Trajectory, surface: Any, cfg: LanderConfig,
+                     h_windows: tuple[float | None, ...] = (None, 1.0)) -> dict[str, FloatArray]:
+    """Every reading of the observations from one trajectory (SI): l_min, alpha_e_max,
+    d_s_max, tipped, psi_<plane>, a_max_<kind>, h_min_run / h_min_<T>s for each window."""
+    out: dict[str, FloatArray] = {
+        "l_min": overturning_distance(traj).min(axis=1),
+        "alpha_e_max": traj.alpha_e.max(axis=(1, 2)),
+        "d_s_max": traj.stroke.max(axis=(1, 2, 3)),
+        "tipped": (np.asarray(traj.status) == ST_TIPPED).astype(float),
+    }
+    for plane in PSI_PLANES:
+        out[f"psi_{plane}"] = psi_angle(traj, surface, plane)
+    for kind in A_MAX_KINDS:
+        out[f"a_max_{kind}"] = peak_acceleration(traj, cfg.planet.gravity, kind)
+    for w in h_windows:
+        out[h_min_key(w)] = h_min(traj, surface, window=w)
+    return out
+
+
+def h_min_key(window: float | None) -> str:
+    """Column name of H_min over `window` s after contact (None: the whole run)."""
+    return "h_min_run" if window is None else f"h_min_{window:g}s"
+
+
+def observations(traj: Trajectory, surface: Any, cfg: LanderConfig) -> Observations:
+    """The six observations of Section 6.1, the verdict and the failure kind, per sample,
+    under the readings of cfg.criteria."""
+    cr = cfg.criteria
+    L = overturning_distance(traj)
+    l_min = L.min(axis=1)
+    hm = h_min(traj, surface, window=cr.h_min_window)
+    a_e = traj.alpha_e.max(axis=(1, 2))
+    d_s = traj.stroke.max(axis=(1, 2, 3))
+    a_max = peak_acceleration(traj, cfg.planet.gravity, cr.a_max_kind)
+    psi = psi_angle(traj, surface, cr.psi_plane)
+    tipped = np.asarray(traj.status) == ST_TIPPED
+    fail = verdict(l_min, hm, a_e, d_s, a_max, psi, tipped, cr)
     return Observations(l_min=l_min, h_min=hm, alpha_e_max=a_e, d_s_max=d_s, a_max=a_max, psi=psi,
-                        stable=fail == "none", failure=fail.astype(str))
+                        stable=fail == "none", failure=fail)
