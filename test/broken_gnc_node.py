@@ -1,22 +1,33 @@
 #!/usr/bin/env python3
-"""A deliberately broken GNC for the conformance tests: the paper law with the wrong sign.
+"""Deliberately broken GNCs for the conformance and graph fault tests (test-only, never installed).
 
-It answers every Imu on time, stamped correctly, within the thrust limits and only inside the
-window, but feeds Eq. 3-4 the negated attitude and rate, so its torque pushes the lander further
-from level. `gnc_conformance` must fail it with 'wrong sign of response to a known attitude error'.
-Test-only: never installed, no parameter of the real nodes can do this.
+The ROS parameter ``mode`` picks the fault; from sim time ``fault_at_s`` on (default 0.3 s,
+inside the thruster window of near-tip) the node:
+
+- ``wrong-sign`` (default): the paper law fed the negated attitude and rate, so its torque
+  pushes the lander further from level, from the start (`gnc_conformance` must fail it with
+  'wrong sign of response to a known attitude error');
+- ``silent``: stops answering (the process stays up);
+- ``crash``: exits at once with code 3 (``os._exit``: no clean-up, as a crash);
+- ``nan`` / ``inf`` / ``negative`` / ``huge``: answers every Imu on time, but with NaN, +inf,
+  -50 N or 1e7 N on every thruster.
 """
 
 from __future__ import annotations
 
+import os
 import sys
 
 import numpy as np
 import rclpy
 from rclpy.executors import ExternalShutdownException
 
-from mars_lander_sim.ros.nodes.gnc_node import GncNode
 from mars_lander_gnc.law import PaperAttitudeLaw
+from mars_lander_sim.ros.nodes.gnc_node import GncNode
+
+MODES = ("wrong-sign", "silent", "crash", "nan", "inf", "negative", "huge")
+VALUES = {"nan": float("nan"), "inf": float("inf"), "negative": -50.0, "huge": 1.0e7}
+CRASH_CODE = 3
 
 
 class _WrongSignLaw(PaperAttitudeLaw):
@@ -24,12 +35,49 @@ class _WrongSignLaw(PaperAttitudeLaw):
         return super().__call__(t, -np.asarray(attitude), -np.asarray(rates), active)
 
 
+class BrokenGnc(GncNode):
+    """gnc_node with a fault (``mode``) from ``fault_at_s`` of sim time on."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.mode = str(self.declare_parameter("mode", "wrong-sign").value)
+        self.fault_at_ns = int(round(float(self.declare_parameter("fault_at_s", 0.3).value) * 1e9))
+        if self.mode not in MODES:
+            raise SystemExit(f"broken_gnc_node: mode must be one of {MODES}, not {self.mode!r}")
+        if self.mode == "wrong-sign":
+            self.core.law = _WrongSignLaw(self.core.law.gains)
+        elif self.mode in VALUES:
+            compute, value = self.core.compute, VALUES[self.mode]
+
+            def bad(t, q, w, active):  # type: ignore[no-untyped-def]
+                out = compute(t, q, w, active)
+                return [value] * 10 if t * 1e9 >= self.fault_at_ns - 1 else out
+
+            self.core.compute = bad
+        self.get_logger().info(f"broken GNC: mode {self.mode} from t={self.fault_at_ns * 1e-9:g} s")
+
+    def _on_set_parameters(self, params):  # type: ignore[no-untyped-def]
+        from rcl_interfaces.msg import SetParametersResult
+
+        if all(p.name in ("mode", "fault_at_s") for p in params):  # declared here, after the base
+            return SetParametersResult(successful=True)
+        return super()._on_set_parameters(params)
+
+    def _on_imu(self, msg) -> None:  # type: ignore[no-untyped-def]
+        t_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        if t_ns >= self.fault_at_ns and self.mode == "silent":
+            return
+        if t_ns >= self.fault_at_ns and self.mode == "crash":
+            self.get_logger().error(f"crashing at t={t_ns * 1e-9:.3f} s (exit {CRASH_CODE})")
+            os._exit(CRASH_CODE)
+        super()._on_imu(msg)
+
+
 def main() -> int:
     rclpy.init()
     node = None
     try:
-        node = GncNode()
-        node.core.law = _WrongSignLaw(node.core.law.gains)
+        node = BrokenGnc()
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

@@ -20,8 +20,10 @@ import numpy as np
 import pytest
 from mcap.reader import make_reader
 
+from mars_lander_sim.core.landing_spec import LandingSpec
 from mars_lander_sim.ros import bag_eval, bagio
-from mars_lander_sim.ros.graph import Graph, dynamics_params, landing_nodes, resolve_landing
+from mars_lander_sim.ros.graph import Graph, dynamics_params, landing_nodes
+from mars_lander_sim.ros.lockstep import EXIT_ABORTED, EXIT_MISSED
 
 pytestmark = pytest.mark.ros
 
@@ -33,10 +35,10 @@ def _in_process(case: str, t_end: float) -> dict:
     from mars_lander_sim.core.criteria import observations
     from mars_lander_sim.core.simulate import simulate
 
-    lg = resolve_landing(case, t_end=t_end)
-    traj = simulate(lg.cfg, lg.conditions, lg.plane(), np.array([lg.site]),
+    lg = LandingSpec.resolve(case, t_end=t_end)
+    traj = simulate(lg.cfg, lg.conditions, lg.surface, np.array([lg.site]),
                     thrusters_on=lg.thrusters_on, t_end=lg.t_end)
-    return observations(traj, lg.plane(), lg.cfg).as_records()[0]
+    return observations(traj, lg.surface, lg.cfg).as_records()[0]
 
 
 def _cli(*argv: str, env: dict[str, str], timeout: float) -> subprocess.CompletedProcess[str]:
@@ -74,12 +76,15 @@ def test_graph_run_equals_in_process_and_bag_evaluates(tmp_path: Path, ros_env: 
     with mcap_file.open("rb") as fh:  # and the mcap library reads it
         assert sum(1 for _ in make_reader(fh).iter_messages()) == sum(counts.values())
     log = (rec / "log" / "dynamics_node.log").read_text()
-    assert "0 missed commands" in log
+    assert "0 missed commands, 0 rejected commands" in log
+    assert out["exit_code"] == 0 and out["problems"] == [] and out["status"]["periods"] == n_ctrl
+    # the dynamics node built the very landing the CLI resolved (one resolution)
+    assert LandingSpec.from_params(out["status"]["spec"]) == LandingSpec.resolve(CASE, t_end=T_END)
 
 
 @pytest.mark.parametrize("policy", ["zero", "hold"])
 def test_gnc_killed_mid_landing(policy: str, tmp_path: Path, ros_env: dict[str, str]) -> None:
-    lg = resolve_landing(CASE, t_end=T_END)
+    lg = LandingSpec.resolve(CASE, t_end=T_END)
     dyn = dynamics_params(lg, timeout_policy=policy, gnc_timeout_s=0.5, gnc_lost_after=3)
     graph = Graph(landing_nodes(dyn, bag=tmp_path / "bag"), tmp_path / "log", timeout_s=120)
     graph.start()
@@ -95,7 +100,7 @@ def test_gnc_killed_mid_landing(policy: str, tmp_path: Path, ros_env: dict[str, 
     finally:
         graph.stop()
     text = log.read_text()
-    assert graph.procs["dynamics_node"].returncode == 0, text[-2000:]
+    assert graph.procs["dynamics_node"].returncode == EXIT_MISSED, text[-2000:]
     assert "GNC lost after 3 misses" in text and f"policy '{policy}'" in text
     assert f"run ended at t={T_END:.3f} s (complete)" in text
     with bagio.BagReader(tmp_path / "bag") as reader:  # the bag was closed and opens
@@ -139,11 +144,11 @@ def test_generated_terrain_through_terrain_node_services(tmp_path: Path, ros_env
 def test_silent_controller_with_abort_policy_ends_the_run(tmp_path: Path, ros_env: dict[str, str]) -> None:
     """No GNC at all and timeout_policy abort: one clear log line, an ABORTED event, the
     observations of the partial landing, and a bag that opens."""
-    lg = resolve_landing(CASE, t_end=T_END)
+    lg = LandingSpec.resolve(CASE, t_end=T_END)
     dyn = dynamics_params(lg, timeout_policy="abort", gnc_timeout_s=0.3)
     graph = Graph(landing_nodes(dyn, gnc=None, bag=tmp_path / "bag"), tmp_path / "log", timeout_s=90)
     result = graph.run()
-    assert result.returncodes == {"recorder": 0, "dynamics_node": 0}
+    assert result.returncodes == {"recorder": 0, "dynamics_node": EXIT_ABORTED}
     text = graph.log_path("dynamics_node").read_text()
     assert "t=0.000 s: no command within 0.3 s; policy 'abort'" in text
     phases = [m for _, _, m in bagio.read_messages(tmp_path / "bag", ["/lander/phase"])]

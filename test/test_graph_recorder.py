@@ -79,7 +79,7 @@ def test_player_drives_gnc_open_loop_from_a_recording(tmp_path: Path, ros_env: d
                            env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
     rec = _run("recorder", [f"bag:={out}", "stop_topic:=''", "topics:=[/gnc/thrust_cmd]"], ros_env)
     _wait_for_line(gnc, "ready")
-    _wait_for_line(rec, "publisher seen on /gnc/thrust_cmd")  # recorder and GNC matched
+    _wait_for_line(rec, "publisher matched on /gnc/thrust_cmd")  # recorder and GNC matched
     play = _run("player", [f"bag:={src}", "rate:=3.0", "topics:=[/lander/phase,/lander/imu]",
                            "wait_for_topics:=[/gnc/thrust_cmd]", "settle_s:=1.5"], ros_env)
     try:

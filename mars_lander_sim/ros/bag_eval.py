@@ -33,7 +33,13 @@ RUN_KEYS = ("mars_lander.config", "mars_lander.overrides", "mars_lander.case",
 
 
 def config_from_custom(custom: dict[str, str]) -> Any:
-    """The LanderConfig a run used, from its bag's custom_data (config path + JSON overrides)."""
+    """The LanderConfig a run used, from its bag's custom_data: the recorded LandingSpec
+    (``mars_lander.spec``), else the older config path + JSON overrides keys."""
+    from mars_lander_sim.core.landing_spec import LandingSpec
+
+    spec = LandingSpec.from_custom_data(custom)
+    if spec is not None:
+        return spec.cfg
     path = custom.get("mars_lander.config") or None
     try:
         overrides = json.loads(custom.get("mars_lander.overrides") or "{}")
@@ -56,8 +62,21 @@ def evaluate_bag(path: str | Path, cfg: Any = None) -> Any:
         if cfg is None:
             cfg = config_from_custom(reader.custom_data)
         states = [(t, m) for _, t, m in reader.messages([STATE_TOPIC])]
-        desc = [m for _, _, m in reader.messages([desc_topic])][-1]
+        desc = terrain_used([m for _, _, m in reader.messages([desc_topic])], path)
     return observations(trajectory_from_states(states, cfg), surface_from_description(desc), cfg)
+
+
+def terrain_used(descriptions: list[Any], path: Any = "") -> Any:
+    """The TerrainDescription of the terrain the dynamics used: the one whose source the
+    dynamics node labelled ``dynamics_node:...`` (the last such), else the only one."""
+    own = [d for d in descriptions if str(d.source).startswith("dynamics_node")]
+    if own:
+        return own[-1]
+    if len(descriptions) == 1:
+        return descriptions[0]
+    sources = sorted({str(d.source) for d in descriptions})
+    raise BagError(f"bag {path}: {len(descriptions)} terrain descriptions ({', '.join(sources)}) and "
+                   "none from dynamics_node: which terrain the run used is unknown")
 
 
 def load_recorded_observations(path: str | Path, topic: str = OBS_TOPIC) -> dict[str, Any]:

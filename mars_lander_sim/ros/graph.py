@@ -7,13 +7,18 @@ executable that honours docs/icd.md), ``terrain_node`` when the terrain is gener
 own process group, on an isolated ROS domain (``ROS_DOMAIN_ID``, localhost discovery), with
 its parameters in a YAML params file and its log in ``<log_dir>/<name>.log``.
 
+Start: every node at once; the dynamics node itself waits until the GNC and the recorder
+have matched (the recorder's ``/recorder/ready``), so no start order matters.
 End of a run: the dynamics node exits by itself (t_end, at rest or abort) after publishing
-``/lander/observations``; the recorder exits after that message and a quiet drain, closing the
-bag; the others get SIGINT, then SIGTERM, then SIGKILL (bounded waits). No process is left.
-No rclpy here: this module only builds command lines and environments.
+``/lander/observations`` and writing its status file (lockstep.RunStatus); the recorder exits
+after that message and a quiet drain, closing the bag; the others get SIGINT, then SIGTERM,
+then SIGKILL (bounded waits). No process is left. ``GraphResult.exit_code`` says what
+happened (lockstep.EXIT_*: missed, rejected commands, GNC exited, aborted, diverged, a node
+failed). No rclpy here: this module only builds command lines and environments.
 """
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -28,6 +33,8 @@ import yaml
 
 from mars_lander_sim.common.errors import GraphError
 from mars_lander_sim.common.paths import SOURCE_ROOT
+from mars_lander_sim.core.landing_spec import LandingSpec
+from mars_lander_sim.ros.lockstep import (EXIT_GNC_EXITED, EXIT_MEANING, EXIT_NODE_FAILED, EXIT_OK)
 
 PACKAGE = "mars_lander"
 REPO = SOURCE_ROOT
@@ -99,41 +106,89 @@ class NodeSpec:
     name: str
     exe: str
     params: dict[str, Any] = field(default_factory=dict)
-    #: a log line the node prints once ready; the nodes after it start only then
-    ready: str | None = None
 
 
 @dataclass
 class GraphResult:
-    """Exit codes (name -> code), the bag directory (or None), the log directory."""
+    """Exit codes (name -> code), the bag directory (or None), the log directory, the nodes
+    that had ended before the dynamics node did, and the dynamics' status (or None)."""
 
     returncodes: dict[str, int | None]
     bag: Path | None
     log_dir: Path
     wall_s: float
+    ended_early: dict[str, int] = field(default_factory=dict)
+    status: dict[str, Any] | None = None
+
+    @property
+    def gnc_exit(self) -> int | None:
+        """The GNC's exit code if it ended before the landing did, else None."""
+        return self.ended_early.get("gnc")
+
+    @property
+    def exit_code(self) -> int:
+        """What happened (lockstep.EXIT_*): a failed node > diverged > aborted > GNC exited >
+        rejected > missed commands > ok."""
+        dyn = self.returncodes.get("dynamics_node")
+        rec = self.returncodes.get("recorder", 0)
+        if self.status is None or rec not in (0, None):
+            return EXIT_NODE_FAILED
+        code = int(self.status["exit_code"])
+        if code in (EXIT_OK, 3, 4) and self.gnc_exit is not None:
+            return EXIT_GNC_EXITED
+        return code if dyn == code or dyn is None else EXIT_NODE_FAILED
+
+    def problems(self) -> list[str]:
+        """One line per thing that went wrong (empty for a clean run)."""
+        out: list[str] = []
+        st = self.status
+        if st is None:
+            out.append(f"dynamics_node ended with exit code {self.returncodes.get('dynamics_node')} "
+                       f"and no status (log: {self.log_dir / 'dynamics_node.log'})")
+        else:
+            if st["missed"]:
+                out.append(f"{st['missed']} missed commands (first: {st['first_problem']})")
+            if st["rejected"]:
+                out.append(f"{st['rejected']} rejected commands (first: {st['first_problem']})")
+            out += [st[k] for k in ("aborted", "diverged") if st[k]]
+        if self.gnc_exit is not None:
+            out.append(f"the GNC exited during the run with exit code {self.gnc_exit} "
+                       f"(log: {self.log_dir / 'gnc.log'})")
+        rec = self.returncodes.get("recorder")
+        if rec not in (0, None):
+            out.append(f"recorder exited with {rec} (log: {self.log_dir / 'recorder.log'})")
+        return out
+
+    def summary(self) -> str:
+        """``graph: <meaning> (exit N): problem; problem`` or ``graph: ok (exit 0)``."""
+        code = self.exit_code
+        text = "; ".join(self.problems())
+        return f"graph: {EXIT_MEANING[code]} (exit {code})" + (f": {text}" if text else "")
 
 
 def landing_nodes(dynamics: Mapping[str, Any], *, gnc: str | None = "gnc_node",
                   gnc_params: Mapping[str, Any] | None = None,
                   terrain_params: Mapping[str, Any] | None = None,
-                  bag: Path | None = None) -> list[NodeSpec]:
+                  bag: Path | None = None, custom_data: Mapping[str, str] | None = None) -> list[NodeSpec]:
     """The node list of one landing (shared with launch/landing.launch.py).
 
     ``dynamics``: dynamics_node parameters (docs/graph.md); ``gnc``: executable name or path,
     None for no controller (the dynamics applies its timeout policy from the first step);
-    ``terrain_params``: start terrain_node with these (and the dynamics asks its services).
+    ``terrain_params``: start terrain_node with these (and the dynamics asks its services);
+    ``bag``: start the recorder (``custom_data`` in its metadata). Every node runs on the sim
+    clock (``use_sim_time``); the dynamics waits for the recorder's readiness.
     """
     dyn = dict(dynamics)
     nodes: list[NodeSpec] = []
     if terrain_params is not None:
-        nodes.append(NodeSpec("terrain_node", "terrain_node", dict(terrain_params)))
+        nodes.append(NodeSpec("terrain_node", "terrain_node", {"use_sim_time": True, **dict(terrain_params)}))
         dyn["terrain"] = "service"
     if bag is not None:
-        nodes.append(NodeSpec("recorder", "recorder", {"bag": str(bag)}))
+        nodes.append(NodeSpec("recorder", "recorder", {"use_sim_time": True, "bag": str(bag),
+                                                       "custom_data": json.dumps(dict(custom_data or {}),
+                                                                                 sort_keys=True)}))
         dyn["wait_for_recorder"] = True
     if gnc:
-        if bag is not None:  # the recorder must hear the GNC's first command
-            nodes[-1].ready = "publisher seen on /gnc/thrust_cmd"
         nodes.append(NodeSpec("gnc", gnc, {"use_sim_time": True, **dict(gnc_params or {})}))
     dyn["wait_for_gnc"] = bool(gnc)
     nodes.append(NodeSpec("dynamics_node", "dynamics_node", dyn))
@@ -151,6 +206,7 @@ class Graph:
         self.env = isolated_env(domain_id, self.log_dir)
         self.timeout_s = timeout_s
         self.procs: dict[str, subprocess.Popen[bytes]] = {}
+        self.ended_early: dict[str, int] = {}
         self._logs: list[Any] = []
 
     def log_path(self, name: str) -> Path:
@@ -165,28 +221,12 @@ class Graph:
                 cmd = [str(executable(spec.exe)), "--ros-args", "--params-file", str(params)]
                 log = self.log_path(spec.name).open("wb")
                 self._logs.append(log)
-                if spec is self.nodes[-1]:
-                    self._wait_ready()
                 self.procs[spec.name] = subprocess.Popen(
                     cmd, env=self.env, stdout=log, stderr=subprocess.STDOUT,
                     stdin=subprocess.DEVNULL, start_new_session=True)
         except BaseException:
             self.stop()
             raise
-
-    def _wait_ready(self, timeout_s: float = 60.0) -> None:
-        """Wait until every started node with a ``ready`` line has printed it (bounded)."""
-        deadline = time.monotonic() + timeout_s
-        for spec in self.nodes[:-1]:
-            while spec.ready and spec.ready not in self.log_path(spec.name).read_text(
-                    errors="replace"):
-                if self.procs[spec.name].poll() is not None:
-                    raise GraphError(f"{spec.name} exited during start-up "
-                                     f"(log: {self.log_path(spec.name)})")
-                if time.monotonic() > deadline:
-                    raise GraphError(f"{spec.name} not ready within {timeout_s} s "
-                                     f"(no {spec.ready!r} in {self.log_path(spec.name)})")
-                time.sleep(0.05)
 
     def wait(self) -> None:
         """Wait for the dynamics node (the last node) to end, within timeout_s."""
@@ -206,7 +246,12 @@ class Graph:
                 pass
 
     def stop(self, recorder_grace_s: float = 10.0) -> None:
-        """Let the recorder finish (it closes the bag), then stop every other process."""
+        """Let the recorder finish (it closes the bag), then stop every other process; the
+        nodes that had ended by themselves before are kept in ``ended_early``."""
+        main = self.procs.get(self.nodes[-1].name)
+        if main is not None and main.poll() is not None:
+            self.ended_early = {n: p.returncode for n, p in self.procs.items()
+                                if p is not main and n != "recorder" and p.poll() is not None}
         if "recorder" in self.procs:
             try:
                 self.procs["recorder"].wait(timeout=recorder_grace_s)
@@ -241,128 +286,48 @@ class Graph:
         finally:
             self.stop()
         bag = next((Path(s.params["bag"]) for s in self.nodes if s.name == "recorder"), None)
+        status = None
+        status_file = self.nodes[-1].params.get("status_file")
+        if status_file and Path(status_file).is_file():
+            status = json.loads(Path(status_file).read_text())
         return GraphResult({n: p.returncode for n, p in self.procs.items()}, bag, self.log_dir,
-                           time.monotonic() - t0)
-
-
-@dataclass(frozen=True)
-class Landing:
-    """One landing for the graph: ``mars_lander_sim.core.landing.setup_landing``'s result (the one
-    place a case name is resolved) plus what was asked (config path, overrides, case, t_end),
-    so that node parameters and a bag's custom_data can rebuild it.
-    """
-
-    setup: Any
-    t_end: float
-    config_path: str
-    overrides: dict[str, Any]
-    case: str
-    terrain: str = "plane"
-
-    @property
-    def cfg(self) -> Any:
-        """LanderConfig with the case's and the user's overrides."""
-        return self.setup.cfg
-
-    @property
-    def conditions(self) -> Any:
-        """LandingConditions (user units)."""
-        return self.setup.conditions
-
-    @property
-    def thrusters_on(self) -> bool:
-        """Attitude thrusters on."""
-        return bool(self.setup.thrusters_on)
-
-    @property
-    def site(self) -> tuple[float, float]:
-        """Landing site (x, y), m."""
-        return (float(self.setup.site[0]), float(self.setup.site[1]))
-
-    def plane(self) -> Any:
-        """The landing's surface (the conditions' plane, or the terrain file's terrain)."""
-        return self.setup.surface
-
-    def custom_data(self) -> dict[str, str]:
-        """The bag metadata keys that let `mars-lander evaluate` rebuild the config."""
-        import json
-
-        return {"mars_lander.config": self.config_path,
-                "mars_lander.overrides": json.dumps(self.overrides, sort_keys=True),
-                "mars_lander.case": self.case, "mars_lander.thrusters_on": str(self.thrusters_on)}
+                           time.monotonic() - t0, dict(self.ended_early), status)
 
 
 def resolve_landing(case: str = "", conditions: Mapping[str, float] | None = None,
                     config: str = "", overrides: Mapping[str, Any] | None = None,
                     thrusters: str | bool | None = "auto", t_end: float = 0.0,
-                    site: tuple[float, float] = (0.0, 0.0), terrain: str = "plane") -> Landing:
-    """Resolve a landing with ``setup_landing`` (case conditions updated by ``conditions``).
-
-    ``thrusters``: "auto"/None (the case's setting, else on), "on"/True, "off"/False;
-    ``t_end`` 0: the config's sim.t_end; ``terrain``: "plane" or a terrain file (.npz).
-    """
-    from mars_lander_sim.common.errors import ConditionsError
-    from mars_lander_sim.core.landing import setup_landing
-
-    table = {"auto": None, "on": True, "off": False, None: None, True: True, False: False}
-    if thrusters not in table:
-        raise ConditionsError(f"thrusters must be auto, on or off, not {thrusters!r}")
-    setup = setup_landing(case or None, dict(overrides or {}), dict(conditions or {}), terrain,
-                          (float(site[0]), float(site[1])), table[thrusters], config or None)
-    over = dict(overrides or {})
-    if case:
-        from mars_lander_sim.core.conditions import load_cases
-
-        over = {**(load_cases()[case].get("overrides") or {}), **over}
-    return Landing(setup, float(t_end) if t_end > 0 else float(setup.cfg.sim.t_end), config,
-                   over, case, terrain)
+                    site: tuple[float, float] = (0.0, 0.0), terrain: str = "plane") -> LandingSpec:
+    """``LandingSpec.resolve`` with the argument order of the former graph resolver."""
+    return LandingSpec.resolve(case or None, conditions, overrides=overrides, terrain=terrain, site=site,
+                               thrusters=thrusters, config=config or None, t_end=t_end or None)
 
 
-def dynamics_params(landing: Landing, **extra: Any) -> dict[str, Any]:
-    """dynamics_node parameters for ``landing`` (the same in launch/landing.launch.py)."""
-    import json
-
-    from mars_lander_sim.core.conditions import FIELDS
-
-    params: dict[str, Any] = {"case": landing.case, "config": landing.config_path,
-                              "terrain": landing.terrain,
-                              "overrides": json.dumps(landing.overrides, sort_keys=True),
-                              "thrusters": "on" if landing.thrusters_on else "off",
-                              "t_end": landing.t_end, "site_x": landing.site[0],
-                              "site_y": landing.site[1]}
-    params.update({f: float(getattr(landing.conditions, f)) for f in FIELDS})
-    params.update(extra)
-    return params
+def dynamics_params(spec: LandingSpec, **extra: Any) -> dict[str, Any]:
+    """dynamics_node parameters for ``spec`` (``LandingSpec.to_params``) plus ``extra``."""
+    return {**spec.to_params(), **extra}
 
 
-def run_landing_graph(landing: Landing, record_dir: Path, *, gnc: str | None = "gnc_node",
+def run_landing_graph(spec: LandingSpec, record_dir: Path, *, gnc: str | None = "gnc_node",
                       gnc_params: Mapping[str, Any] | None = None,
                       terrain_params: Mapping[str, Any] | None = None,
                       dynamics_extra: Mapping[str, Any] | None = None,
                       domain_id: int | None = None, timeout_s: float = 600.0) -> GraphResult:
     """Run one landing as the node graph, recorded to ``record_dir/bag`` (logs in .../log).
 
-    ``terrain_params``: start terrain_node with these (generated terrain, service mode);
-    otherwise the dynamics uses the conditions' plane. Raises GraphError if a node failed.
+    ``terrain_params``: start terrain_node with these (``spec.terrain`` should be 'service');
+    otherwise the dynamics uses the spec's own terrain. GraphError if the graph cannot start;
+    what happened in the run is ``result.exit_code`` / ``result.summary()``.
     """
-    import json
-
     record_dir = Path(record_dir)
     if record_dir.exists() and any(record_dir.iterdir()):
         raise GraphError(f"record directory {record_dir} is not empty")
-    bag = record_dir / "bag"
-    dyn = dynamics_params(landing, **dict(dynamics_extra or {}))
+    try:
+        (record_dir / "log").mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise GraphError(f"cannot create record directory {record_dir}: {err.strerror or err}") from err
+    dyn = dynamics_params(spec, status_file=str(record_dir / "log" / "dynamics_status.json"),
+                          **dict(dynamics_extra or {}))
     nodes = landing_nodes(dyn, gnc=gnc, gnc_params=gnc_params, terrain_params=terrain_params,
-                          bag=bag)
-    for spec in nodes:
-        if spec.name == "recorder":
-            spec.params["custom_data"] = json.dumps(landing.custom_data())
-    result = Graph(nodes, record_dir / "log", domain_id=domain_id, timeout_s=timeout_s).run()
-    code = result.returncodes.get("dynamics_node")
-    if code != 0:
-        tail = (record_dir / "log" / "dynamics_node.log").read_text(errors="replace")[-600:]
-        raise GraphError(f"dynamics_node exited with {code}: {tail.strip().splitlines()[-1:]}")
-    if result.returncodes.get("recorder") not in (0, None):
-        raise GraphError(f"recorder exited with {result.returncodes['recorder']} "
-                         f"(log: {record_dir / 'log' / 'recorder.log'})")
-    return result
+                          bag=record_dir / "bag", custom_data=spec.to_custom_data())
+    return Graph(nodes, record_dir / "log", domain_id=domain_id, timeout_s=timeout_s).run()

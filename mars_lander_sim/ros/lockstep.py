@@ -20,6 +20,7 @@ graph bag and an in-process bag of a landing hold the same values.
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
@@ -31,17 +32,78 @@ from mars_lander_sim.core.trajectory import phases_from
 
 Messages = list[tuple[str, Any]]
 
+#: Exit codes of a graph run (dynamics_node and `mars-lander graph`; docs/reliability.md).
+EXIT_OK = 0            # every command answered and applied, the run ended normally
+EXIT_USAGE = 2         # bad parameters or options (one line)
+EXIT_MISSED = 3        # commands missing (silent or slow GNC): the timeout policy was applied
+EXIT_REJECTED = 4      # commands rejected (NaN, inf, negative or over-limit thrust)
+EXIT_GNC_EXITED = 5    # the GNC process ended before the landing did (graph only)
+EXIT_ABORTED = 6       # timeout_policy abort stopped the run
+EXIT_DIVERGED = 7      # the state diverged (PhysicsError): the run was stopped
+EXIT_NODE_FAILED = 8   # a node of the graph failed (dynamics or recorder crashed, wall timeout)
+EXIT_MEANING = {EXIT_OK: "ok", EXIT_USAGE: "bad input", EXIT_MISSED: "missed commands",
+                EXIT_REJECTED: "rejected commands", EXIT_GNC_EXITED: "GNC exited during the run",
+                EXIT_ABORTED: "aborted", EXIT_DIVERGED: "diverged", EXIT_NODE_FAILED: "node failed"}
+
+
+@dataclass
+class RunStatus:
+    """What happened in a lockstep run, beyond the landing itself (counts of periods)."""
+
+    periods: int = 0
+    missed: int = 0          # no command for the period within the timeout (or GNC lost)
+    rejected: int = 0        # a command arrived but was malformed
+    aborted: str = ""        # why the run was aborted (timeout policy abort)
+    diverged: str = ""       # the PhysicsError that stopped the run
+    end_t_s: float = 0.0
+    verdict: str = ""
+    first_problem: str = ""  # the first miss or reject, e.g. "t=0.000 s: no command within 2 s"
+
+    def exit_code(self) -> int:
+        """The most severe fault: diverged > aborted > rejected > missed > ok."""
+        if self.diverged:
+            return EXIT_DIVERGED
+        if self.aborted:
+            return EXIT_ABORTED
+        if self.rejected:
+            return EXIT_REJECTED
+        if self.missed:
+            return EXIT_MISSED
+        return EXIT_OK
+
+    def as_dict(self) -> dict[str, Any]:
+        """JSON-ready, with the exit code and its meaning."""
+        code = self.exit_code()
+        return {**asdict(self), "exit_code": code, "meaning": EXIT_MEANING[code]}
+
+
+def check_command(thrust: Any, limits: Any) -> str:
+    """'' if ``thrust`` (10,) N is finite and within [0, limits], else why not (docs/icd.md 5.5)."""
+    thr = np.asarray(thrust, dtype=float)
+    if thr.shape != (10,):
+        return f"command has {thr.size} thrusts, not 10"
+    if not np.all(np.isfinite(thr)):
+        return f"non-finite thrust (NaN or inf): {thr.tolist()}"
+    if np.any(thr < 0):
+        return f"negative thrust: {thr.tolist()}"
+    over = thr > np.asarray(limits, dtype=float) * (1.0 + 1e-9)
+    if np.any(over):
+        i = int(np.argmax(over))
+        return f"over-limit thrust: thruster {i} commands {thr[i]:g} N > {float(np.asarray(limits)[i]):g} N"
+    return ""
+
 
 class LockstepRun:
     """One landing (N = 1) stepped by an outside controller; messages out, thrusts in."""
 
     def __init__(self, cfg: Any, conditions: Any, surface: Any, site_xy: Any = (0.0, 0.0), *,
-                 thrusters_on: bool = True, t_end: float | None = None) -> None:
+                 thrusters_on: bool = True, t_end: float | None = None,
+                 extensions: Any = ()) -> None:
         self.cfg = cfg
         self.surface = surface
         self.thrusters_on = thrusters_on
         self.st = Stepper(cfg, conditions, surface, np.asarray(site_xy, dtype=float).reshape(1, 2),
-                          thrusters_on=thrusters_on, t_end=t_end)
+                          thrusters_on=thrusters_on, t_end=t_end, extensions=extensions)
         self.out_dt = cfg.sim.output_dt
         self.need = max(1, int(round(cfg.sim.rest_time / self.out_dt)))
         self.k_sent = 0          # output instants already turned into LanderState

@@ -12,11 +12,14 @@ from collections.abc import Callable
 from typing import Any
 
 import rclpy
+from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from mars_lander_sim.common.errors import ConfigError, LanderError
 
 #: Publisher QoS of the dynamics node: KEEP_ALL so that no sample is dropped while a slow
 #: reader (the recorder) acknowledges; VOLATILE, as the node waits for its peers to match.
@@ -38,10 +41,18 @@ def msg_class(msgtype: str) -> Any:
     return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
 
 
+_KINDS = {bool: "a boolean", int: "an integer", float: "a double", str: "a string", list: "a list"}
+
+
 def declare(node: Node, name: str, default: Any, description: str,
             lo: float | None = None, hi: float | None = None) -> Any:
-    """Declare a parameter with a descriptor (range when given) and return its value."""
-    desc = ParameterDescriptor(description=description, read_only=True)
+    """Declare a read-only parameter with a descriptor (range when given) and return its value.
+
+    The descriptor allows dynamic typing so that rclpy never raises its type exception; the
+    value is then checked here: an integer given for a double (``-p t_end:=1``) is taken as
+    that double, any other type mismatch or a value out of range is a one-line ConfigError.
+    """
+    desc = ParameterDescriptor(description=description, read_only=True, dynamic_typing=True)
     if lo is not None and hi is not None:
         if isinstance(default, bool) or not isinstance(default, (int, float)):
             raise TypeError(f"range given for non-numeric parameter {name}")
@@ -50,18 +61,38 @@ def declare(node: Node, name: str, default: Any, description: str,
         else:
             desc.floating_point_range = [FloatingPointRange(from_value=float(lo),
                                                             to_value=float(hi), step=0.0)]
-    return node.declare_parameter(name, default, desc).value
+    value = node.declare_parameter(name, default, desc).value
+    return coerce_parameter(name, value, default, lo, hi)
+
+
+def coerce_parameter(name: str, value: Any, default: Any, lo: float | None = None,
+                     hi: float | None = None) -> Any:
+    """``value`` as the type of ``default`` (int -> float allowed), within [lo, hi]."""
+    want = type(default)
+    if want is float and isinstance(value, int) and not isinstance(value, bool):
+        value = float(value)
+    elif want in (list, tuple) and isinstance(value, (list, tuple)):
+        value = list(value)
+    if type(value) is not (list if want is tuple else want):
+        raise ConfigError(f"parameter {name} must be {_KINDS.get(want, want.__name__)}, "
+                          f"got {_KINDS.get(type(value), type(value).__name__)} {value!r}")
+    if lo is not None and hi is not None and not (lo <= value <= hi):
+        raise ConfigError(f"parameter {name}={value!r} is outside [{lo:g}, {hi:g}]")
+    return value
 
 
 def spin_node(factory: Callable[[], Node], name: str, args: list[str] | None = None,
               errors: tuple[type[BaseException], ...] = (Exception,),
-              run: Callable[[Any], None] = rclpy.spin, interrupt_code: int = 0,
+              run: Callable[[Any], int | None] = rclpy.spin,
+              interrupt_code: int | Callable[[Any], int] = 0,
               cleanup: Callable[[Any], None] | None = None) -> int:
     """The Jazzy node main (docs: STYLE #5), shared by every node of the project.
 
     rclpy.init, build the node with `factory`, `run` it (default rclpy.spin; a node with its
-    own loop passes that); Ctrl-C and an external shutdown end it with `interrupt_code`; an
-    error of `errors` while building or running prints one line `name: error: ...` and exits 2;
+    own loop passes that; an int it returns is the exit code); Ctrl-C and an external shutdown
+    end it with `interrupt_code` (or `interrupt_code(node)`); an error of `errors`, a
+    LanderError or an rclpy parameter error while building or running prints one line
+    `name: error: ...` and exits 2;
     in every case `cleanup(node)` (e.g. close a bag), then the node is destroyed and rclpy shut
     down.
     """
@@ -70,11 +101,11 @@ def spin_node(factory: Callable[[], Node], name: str, args: list[str] | None = N
     code = 0
     try:
         node = factory()
-        run(node)
+        code = int(run(node) or 0)
     except (KeyboardInterrupt, ExternalShutdownException):
-        code = interrupt_code
-    except errors as err:
-        print(f"{name}: error: {' '.join(str(err).split())}", file=sys.stderr)
+        code = interrupt_code(node) if callable(interrupt_code) else interrupt_code
+    except (*errors, LanderError, ParameterException) as err:
+        print(f"{name}: error: {' '.join(str(err).split()) or type(err).__name__}", file=sys.stderr)
         code = 2
     finally:
         if node is not None:

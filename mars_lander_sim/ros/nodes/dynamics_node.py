@@ -3,8 +3,11 @@
 At each control instant t_k it publishes /clock, /lander/imu, /lander/pose, waits for the
 /gnc/thrust_cmd whose header.stamp equals t_k, advances one period and publishes a
 /lander/state per output instant and /lander/phase events; at the end /lander/observations.
-A missing, late or malformed command is handled by `timeout_policy` (docs/icd.md). The logic
-is `mars_lander_sim.ros.lockstep.LockstepRun`; parameters: docs/graph.md.
+A missing, late or malformed command is handled by `timeout_policy` (docs/icd.md). The landing
+is a `LandingSpec` built from the parameters (``LandingSpec.from_params``, the same resolver as
+the CLI); the logic is `mars_lander_sim.ros.lockstep.LockstepRun`; parameters: docs/graph.md.
+Exit code: the run's status (lockstep.RunStatus: 0 ok, 3 missed, 4 rejected, 6 aborted,
+7 diverged), 2 on bad parameters, 1 when interrupted before the end.
 """
 from __future__ import annotations
 
@@ -12,24 +15,30 @@ import json
 import math
 import sys
 import time
+from pathlib import Path
+from typing import Any
 
 import numpy as np
-import rclpy
 from mars_lander_msgs.msg import ThrusterCommand
 from rclpy.duration import Duration
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from std_msgs.msg import String
 
-from mars_lander_sim.ros import bagio, graphmsgs as gm
-from mars_lander_sim.core.conditions import FIELDS
+from mars_lander_gnc.law import load_gnc_config
 from mars_lander_sim.common.errors import LanderError, PhysicsError
-from mars_lander_sim.ros.graph import resolve_landing
-from mars_lander_sim.ros.lockstep import LockstepRun
+from mars_lander_sim.core.conditions import FIELDS
+from mars_lander_sim.core.landing_spec import T_END_MAX_S, LandingSpec
+from mars_lander_sim.ros import bagio, graphmsgs as gm
+from mars_lander_sim.ros.lockstep import LockstepRun, RunStatus, check_command
 from mars_lander_sim.ros.nodes.common import LATCHED_QOS, PUB_QOS, SUB_QOS, declare, msg_class, spin_node
 from mars_lander_sim.ros.nodes.terrain_client import service_surface
 from mars_lander_terrain.errors import TerrainError
 
 POLICIES = ("zero", "hold", "abort")
+#: The recorder's latched readiness report (std_msgs/String, JSON; nodes/recorder.py).
+READY_TOPIC = "/recorder/ready"
+CMD_TOPIC = "/gnc/thrust_cmd"
 
 
 class DynamicsNode(Node):
@@ -38,25 +47,34 @@ class DynamicsNode(Node):
     def __init__(self) -> None:
         super().__init__("dynamics_node")
         d = lambda *a, **k: declare(self, *a, **k)  # noqa: E731
-        case = d("case", "", "named case of config/cases.yaml ('' = conditions only)")
-        self.terrain = d("terrain", "plane", "plane (the conditions' slope), service "
-                         "(terrain_node's patches) or a terrain file (.npz)")
-        cond = {f: d(f, math.nan, f"landing condition {f} (NaN = the case's value or 0)")
-                for f in FIELDS}
-        self.landing = resolve_landing(
-            case, {k: v for k, v in cond.items() if not math.isnan(v)},
-            d("config", "", "lander config YAML ('' = config/lander.yaml)"),
-            json.loads(d("overrides", "{}", "JSON object of dotted lander-config overrides")),
-            d("thrusters", "auto", "attitude thrusters: auto (the case's), on, off"),
-            d("t_end", 0.0, "end of the run, s (0 = sim.t_end)", 0.0, 600.0),
-            (d("site_x", 0.0, "landing site x, m"), d("site_y", 0.0, "landing site y, m")),
-            "plane" if self.terrain == "service" else self.terrain)
+        values: dict[str, Any] = {
+            "case": d("case", "", "named case of config/cases.yaml ('' = conditions only)"),
+            "name": d("name", "", "label of the landing ('' = the case name or custom)"),
+            "terrain": d("terrain", "plane", "plane (the conditions' slope), service "
+                         "(terrain_node's patches) or a terrain file (.npz)"),
+            "config": d("config", "", "lander config YAML ('' = config/lander.yaml)"),
+            "overrides": d("overrides", "{}", "JSON object of dotted lander-config overrides"),
+            "extensions": d("extensions", "", "model_extensions.yaml ('' = none)"),
+            "thrusters": d("thrusters", "auto", "attitude thrusters: auto (the case's), on, off"),
+            "t_end": d("t_end", 0.0, "end of the run, s (0 = sim.t_end)", 0.0, T_END_MAX_S),
+            "site_x": d("site_x", 0.0, "landing site x, m"),
+            "site_y": d("site_y", 0.0, "landing site y, m"),
+        }
+        values.update({f: d(f, math.nan, f"landing condition {f} (NaN = the case's value or 0)")
+                       for f in FIELDS})
+        self.spec = LandingSpec.from_params(values)
+        gnc = load_gnc_config()
+        lim_a = d("max_thrust_a_n", float(gnc.f_m1_n), "largest accepted thrust of A1, A2, N", 0.0, 1e6)
+        lim_b = d("max_thrust_b_n", float(gnc.f_m2_n), "largest accepted thrust of B1..B8, N", 0.0, 1e6)
+        self.limits = np.array([lim_a] * 2 + [lim_b] * 8)
         self.timeout_s = d("gnc_timeout_s", 2.0, "wall time to wait for a command, s", 0.001, 600.0)
         self.policy = d("timeout_policy", "zero", "on a missing or bad command: zero, hold, abort")
         self.lost_after = d("gnc_lost_after", 5, "consecutive misses before no more waiting", 1, 10**6)
         self.wait_gnc = d("wait_for_gnc", True, "wait for a GNC on /lander/imu before starting")
-        self.wait_rec = d("wait_for_recorder", False, "wait for a recorder before starting")
+        self.wait_rec = d("wait_for_recorder", False, "wait for a recorder's readiness before "
+                          "starting (also done whenever a recorder is seen)")
         self.discovery_s = d("discovery_timeout_s", 30.0, "max wait for peers, s", 0.0, 600.0)
+        self.status_file = d("status_file", "", "write the run's status (JSON) here at the end")
         if self.policy not in POLICIES:
             raise LanderError(f"timeout_policy must be one of {POLICIES}, not {self.policy!r}")
         self.store = bagio.typestore()
@@ -67,16 +85,24 @@ class DynamicsNode(Node):
         self.executor_ = SingleThreadedExecutor()  # one executor: rclpy.spin_once re-adds the node
         self.executor_.add_node(self)
         self.cmds: dict[int, np.ndarray] = {}
-        self.create_subscription(ThrusterCommand, "/gnc/thrust_cmd", self._on_cmd, SUB_QOS)
-        if self.terrain == "service":
-            surface = service_surface(self, self.executor_, self.discovery_s)
+        self.cmd_sub = self.create_subscription(ThrusterCommand, CMD_TOPIC, self._on_cmd, SUB_QOS)
+        self.ready: dict[str, Any] = {}
+        self.create_subscription(String, READY_TOPIC, self._on_ready, LATCHED_QOS)
+        spec = self.spec
+        if spec.terrain == "service":
+            surface, self.description = service_surface(self, self.executor_, self.discovery_s)
+            self.description.source = f"dynamics_node:service({self.description.source})"
         else:
-            surface = self.landing.plane()
-        lg = self.landing
-        self.run = LockstepRun(lg.cfg, lg.conditions, surface, lg.site,
-                               thrusters_on=lg.thrusters_on, t_end=lg.t_end)
-        self.misses = self.consecutive = 0
+            surface = spec.surface
+            self.description = gm.description_msg(0, surface, f"dynamics_node:{spec.terrain}")
+        self.run = LockstepRun(spec.cfg, spec.conditions, surface, spec.site_xy,
+                               thrusters_on=spec.thrusters_on, t_end=spec.t_end,
+                               extensions=spec.build_extensions(1))
+        self.status = RunStatus()
+        self.consecutive = 0
+        self.ended = False
         self.last = np.zeros(10)
+        self.get_logger().info(f"landing {spec.summary()}")
 
     def _on_cmd(self, msg: ThrusterCommand) -> None:
         t_ns = gm.stamp_ns(msg.header)
@@ -85,26 +111,53 @@ class DynamicsNode(Node):
             return
         self.cmds[t_ns] = np.asarray(msg.thrust, dtype=float)
 
+    def _on_ready(self, msg: String) -> None:
+        try:
+            self.ready = dict(json.loads(msg.data))
+        except (json.JSONDecodeError, TypeError, ValueError):
+            self.get_logger().warning(f"unreadable {READY_TOPIC}: {msg.data[:80]!r}")
+
     def publish(self, msgs: list) -> None:
         """Publish rosbags messages as CDR bytes (one serialiser for bags and topics)."""
         for topic, msg in msgs:
             self.pubs[topic].publish(bytes(self.store.serialize_cdr(msg, msg.__msgtype__)))
 
+    def _gnc_matched(self) -> bool:
+        return (self.pubs["/lander/imu"].get_subscription_count() > 0
+                and self.cmd_sub.get_publisher_count() > 0)
+
+    def _recorder_wanted(self) -> bool:
+        return self.wait_rec or self.count_publishers(READY_TOPIC) > 0
+
+    def _recorder_ready(self) -> bool:
+        """The recorder reports matched publishers on every topic it records that exists here,
+        the GNC's command publisher included (so the bag gets the first command)."""
+        matched, topics = set(self.ready.get("matched", [])), set(self.ready.get("topics", []))
+        need = (set(self.pubs) | ({CMD_TOPIC} if self.wait_gnc else set())) & topics
+        return bool(topics) and need <= matched
+
     def wait_for_peers(self) -> None:
-        """Wait (bounded) until the GNC and the recorder have matched our publishers."""
-        need = [("/lander/imu", self.wait_gnc), ("/lander/observations", self.wait_rec)]
+        """Wait (bounded) until the GNC has matched us and the recorder has matched us and the
+        GNC; LanderError if an expected recorder is not ready in time."""
         deadline = time.monotonic() + self.discovery_s
         while time.monotonic() < deadline:
-            gnc_ok = not self.wait_gnc or (self.count_publishers("/gnc/thrust_cmd") > 0 and (
-                not self.wait_rec or self.count_subscribers("/gnc/thrust_cmd") > 1))  # + recorder
-            if gnc_ok and all(self.pubs[t].get_subscription_count() > 0 for t, w in need if w):
-                time.sleep(0.3)  # let the other side of each match settle too
+            gnc_ok = not self.wait_gnc or self._gnc_matched()
+            rec_ok = not self._recorder_wanted() or self._recorder_ready()
+            if gnc_ok and rec_ok:
+                time.sleep(0.05)  # let the other side of each match settle too
+                self.executor_.spin_once(timeout_sec=0.0)
                 return
-            self.executor_.spin_once(timeout_sec=0.05)
-        self.get_logger().warning("peers not all discovered in time; starting anyway")
+            self.executor_.spin_once(timeout_sec=0.02)
+        if self._recorder_wanted() and not self._recorder_ready():
+            why = ("no recorder seen" if not self.ready else
+                   f"it has matched {sorted(self.ready.get('matched', []))} only")
+            raise LanderError(f"recorder not ready within {self.discovery_s:g} s ({why} on {READY_TOPIC}); "
+                              "start it first, or set wait_for_recorder:=false")
+        self.get_logger().warning(f"no GNC matched /lander/imu and {CMD_TOPIC} within "
+                                  f"{self.discovery_s:g} s; starting anyway (policy '{self.policy}')")
 
-    def command(self, t_ns: int) -> tuple[np.ndarray | None, str]:
-        """The command answering t_ns, or (None, why) after the timeout."""
+    def command(self, t_ns: int) -> tuple[np.ndarray | None, str, str]:
+        """(command answering t_ns, '', '') or (None, 'missed' | 'rejected', why)."""
         lost = self.consecutive >= self.lost_after
         deadline = time.monotonic() + (0.0 if lost else self.timeout_s)
         if lost:
@@ -112,30 +165,32 @@ class DynamicsNode(Node):
         while t_ns not in self.cmds:
             left = deadline - time.monotonic()
             if left <= 0:
-                return None, "GNC lost" if lost else f"no command within {self.timeout_s} s"
+                return None, "missed", "GNC lost" if lost else f"no command within {self.timeout_s:g} s"
             self.executor_.spin_once(timeout_sec=min(left, 0.1))
         thr = self.cmds.pop(t_ns)
         for old in [k for k in self.cmds if k < t_ns]:
             del self.cmds[old]
-        if not np.all(np.isfinite(thr)) or np.any(thr < 0):
-            return None, f"malformed command (NaN or negative thrust): {thr.tolist()}"
-        return thr, ""
+        why = check_command(thr, self.limits)
+        return (None, "rejected", f"rejected command ({why})") if why else (thr, "", "")
 
-    def loop(self) -> None:
-        """The landing: wait for peers, then lockstep until the Stepper is done."""
+    def loop(self) -> int:
+        """The landing: wait for peers, then lockstep until the Stepper is done; the exit code."""
         self.wait_for_peers()
         self.publish(self.run.start())
-        if self.terrain != "service":
-            self.publish([("/terrain/description",
-                           gm.description_msg(0, self.run.surface, f"dynamics_node:{self.terrain}"))])
-        reason, t0 = "", time.monotonic()
+        if self.spec.terrain == "service":  # terrain_node's own message (rclpy), re-labelled
+            self.description.header.stamp.sec, self.description.header.stamp.nanosec = 0, 0
+            self.pubs["/terrain/description"].publish(self.description)
+        else:
+            self.publish([("/terrain/description", self.description)])
+        st, t0 = self.status, time.monotonic()
         try:
             while not self.run.done:
                 t_ns = self.run.t_ns
                 self.publish(self.run.sensor_messages())
-                thr, why = self.command(t_ns)
+                thr, kind, why = self.command(t_ns)
                 if thr is None:
-                    self.misses += 1
+                    setattr(st, kind, getattr(st, kind) + 1)
+                    st.first_problem = st.first_problem or f"t={t_ns * 1e-9:.3f} s: {why}"
                     self.consecutive += 1
                     if self.consecutive == self.lost_after:
                         self.get_logger().error(f"GNC lost after {self.lost_after} misses: no more "
@@ -143,7 +198,7 @@ class DynamicsNode(Node):
                     if self.consecutive <= self.lost_after:  # once lost, only the total is logged
                         self.get_logger().warning(f"t={t_ns * 1e-9:.3f} s: {why}; policy '{self.policy}'")
                     if self.policy == "abort":
-                        reason = f"aborted at t={t_ns * 1e-9:.3f} s: {why}"
+                        st.aborted = f"aborted at t={t_ns * 1e-9:.3f} s: {why}"
                         break
                     thr = self.last if self.policy == "hold" else np.zeros(10)
                 else:
@@ -153,22 +208,42 @@ class DynamicsNode(Node):
                 if self.run.seq % 50 == 0:
                     self.get_logger().info(f"t={self.run.st.t:.2f} s, phase {self.run.phase}")
         except PhysicsError as err:
-            reason = f"aborted: {err}"
+            st.diverged = f"diverged at t={self.run.st.t:.3f} s: {' '.join(str(err).split())}"
+        reason = st.diverged or st.aborted
         self.publish(self.run.finish(reason))
         wall = time.monotonic() - t0
+        st.periods, st.end_t_s = self.run.seq, float(self.run.st.t)
+        st.verdict = "STABLE" if self.run.obs.stable[0] else str(self.run.obs.failure[0])
+        self.ended = True
         self.get_logger().info(
             f"run ended at t={self.run.st.t:.3f} s ({reason or 'complete'}): {self.run.seq} "
-            f"periods, {self.misses} missed commands, {wall:.2f} s wall, "
-            f"{self.run.st.t / max(wall, 1e-9):.2f} sim s per wall s; verdict "
-            f"{'STABLE' if self.run.obs.stable[0] else self.run.obs.failure[0]}")
+            f"periods, {st.missed} missed commands, {st.rejected} rejected commands, {wall:.2f} s "
+            f"wall, {self.run.st.t / max(wall, 1e-9):.2f} sim s per wall s; verdict {st.verdict}")
+        self.write_status(wall)
         for topic in ("/lander/state", "/lander/phase", "/lander/observations"):
             self.pubs[topic].wait_for_all_acked(Duration(seconds=5.0))
+        return st.exit_code()
+
+    def write_status(self, wall_s: float) -> None:
+        """The status JSON (RunStatus, the spec's parameters, wall time) to ``status_file``."""
+        if not self.status_file:
+            return
+        data = {**self.status.as_dict(), "loop_wall_s": wall_s, "spec": self.spec.to_params()}
+        path = Path(self.status_file)
+        tmp = path.with_suffix(".tmp")
+        tmp.write_text(json.dumps(data, indent=1, sort_keys=True))
+        tmp.replace(path)
+
+    def interrupted_code(self) -> int:
+        """Exit code on SIGINT/SIGTERM: the run's status once it has ended, else 1."""
+        return self.status.exit_code() if self.ended else 1
 
 
 def main(args: list[str] | None = None) -> int:
     """Jazzy node main: build, run the landing once, clean shutdown; 2 on a bad set-up."""
     return spin_node(DynamicsNode, "dynamics_node", args, errors=(LanderError, TerrainError, ValueError),
-                     run=lambda node: node.loop(), interrupt_code=1)
+                     run=lambda node: node.loop(),
+                     interrupt_code=lambda node: 1 if node is None else node.interrupted_code())
 
 
 if __name__ == "__main__":

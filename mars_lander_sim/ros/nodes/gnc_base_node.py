@@ -52,6 +52,11 @@ class GncNodeBase(Node):
         super().__init__(name)
         if not self.get_parameter("use_sim_time").value:
             self.set_parameters([Parameter("use_sim_time", Parameter.Type.BOOL, True)])
+            if "use_sim_time" in getattr(self, "_parameter_overrides", {}):  # given explicitly
+                self.get_logger().warning("use_sim_time:=false overridden to true: the GNC runs on "
+                                          "the dynamics' /clock only (docs/icd.md section 4)")
+            else:
+                self.get_logger().info("use_sim_time set to true (the GNC runs on the dynamics' /clock)")
         self._build_cfg, self._make_core, self._runtime = build_cfg, make_core, runtime_fields
         values: dict[str, Any] = {}
         for fname, field in type(defaults).model_fields.items():

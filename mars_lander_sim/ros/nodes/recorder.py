@@ -6,6 +6,12 @@ every topic of ``bagio.TOPIC_TYPES``), `stop_topic` (after a message on it, e.g.
 run until SIGINT/SIGTERM). The bag is closed (MCAP footer, metadata.yaml) on every way out.
 The log time of a message is its own stamp (header.stamp, or Clock.clock) read from the CDR
 bytes, so a bag's times are simulation times independent of delivery jitter.
+
+Readiness: whenever the set of its subscriptions that have matched a publisher changes, the
+recorder publishes ``/recorder/ready`` (std_msgs/String, latched: reliable, transient local,
+depth 1) with JSON ``{"topics": [...recorded], "matched": [...with a matched publisher]}``;
+the dynamics node waits for it to list the GNC's ``/gnc/thrust_cmd`` before its first step,
+so the bag has the first command whoever starts the nodes (docs/graph.md).
 """
 from __future__ import annotations
 
@@ -15,6 +21,7 @@ import time
 
 import rclpy
 from rclpy.node import Node
+from std_msgs.msg import String
 
 from mars_lander_sim.ros import bagio
 from mars_lander_sim.common.errors import BagError
@@ -47,9 +54,12 @@ class Recorder(Node):
         for key, value in items:
             self.writer.set_custom_data(str(key), str(value))
         self.stopped = False
-        self.unseen = set(topics)
+        self.topics = list(topics)
+        self.matched: set[str] = set()
+        self.subs = {}
         self.last_rx = time.monotonic()
         self.count = 0
+        self.ready_pub = self.create_publisher(String, "/recorder/ready", LATCHED_QOS)
         for topic in topics:
             msgtype = bagio.TOPIC_TYPES[topic]
             self.writer.add_topic(topic, msgtype)
@@ -57,9 +67,10 @@ class Recorder(Node):
             # a latched topic (published once, TRANSIENT_LOCAL) is only replayed to a
             # TRANSIENT_LOCAL subscriber; every other topic is VOLATILE (matches any publisher)
             qos = LATCHED_QOS if topic in LATCHED_TOPICS else SUB_QOS
-            self.create_subscription(msg_class(msgtype), topic, self._callback(topic, stamped),
-                                     qos, raw=True)
+            self.subs[topic] = self.create_subscription(
+                msg_class(msgtype), topic, self._callback(topic, stamped), qos, raw=True)
         self.get_logger().info(f"recording {len(topics)} topics to {bag}")
+        self._report(force=True)
 
     def _callback(self, topic: str, stamped: bool):  # noqa: ANN202 - closure
         def on_message(data: bytes) -> None:
@@ -75,11 +86,19 @@ class Recorder(Node):
         """Spin until stop_topic was seen and the graph is quiet for drain_s."""
         while rclpy.ok():
             rclpy.spin_once(self, timeout_sec=0.05)
-            for topic in [t for t in self.unseen if self.count_publishers(t) > 0]:
-                self.unseen.discard(topic)  # a line tests and tools can wait for
-                self.get_logger().info(f"publisher seen on {topic}")
+            self._report()
             if self.stopped and time.monotonic() - self.last_rx > self.drain_s:
                 return
+
+    def _report(self, force: bool = False) -> None:
+        """Publish /recorder/ready (latched) at start and whenever the matched set changes."""
+        matched = {t for t, sub in self.subs.items() if sub.get_publisher_count() > 0}
+        if matched == self.matched and not force:
+            return
+        for topic in sorted(matched - self.matched):  # a line tests and tools can wait for
+            self.get_logger().info(f"publisher matched on {topic}")
+        self.matched = matched
+        self.ready_pub.publish(String(data=json.dumps({"topics": self.topics, "matched": sorted(matched)})))
 
     def close(self) -> None:
         """Close the bag (idempotent) and log the count."""

@@ -17,8 +17,8 @@ from mars_lander_sim.ros.terrain_patches import FetchingSurface
 from mars_lander_terrain.surface import GridSurface
 
 
-def _datum_plane(node: Node, executor: Executor, timeout_s: float) -> Any:
-    """The datum plane of the terrain node's latched /terrain/description."""
+def _description(node: Node, executor: Executor, timeout_s: float) -> tuple[Any, TerrainDescription]:
+    """The datum plane of the terrain node's latched /terrain/description, and the message."""
     got: list[TerrainDescription] = []
     sub = node.create_subscription(TerrainDescription, "/terrain/description", got.append,
                                    LATCHED_QOS)
@@ -29,11 +29,13 @@ def _datum_plane(node: Node, executor: Executor, timeout_s: float) -> Any:
     if not got:
         raise LanderError(f"no /terrain/description from the terrain node within {timeout_s} s")
     surface = gm.surface_from_description(got[-1])
-    return getattr(surface, "plane", surface)
+    return getattr(surface, "plane", surface), got[-1]
 
 
-def service_surface(node: Node, executor: Executor, timeout_s: float) -> FetchingSurface:
-    """A FetchingSurface whose patches come from /terrain/get_patch (bounded waits)."""
+def service_surface(node: Node, executor: Executor,
+                    timeout_s: float) -> tuple[FetchingSurface, TerrainDescription]:
+    """A FetchingSurface whose patches come from /terrain/get_patch (bounded waits), and the
+    terrain node's description of that terrain."""
     client = node.create_client(GetPatch, "/terrain/get_patch")
 
     def fetch(cx: float, cy: float, sx: float, sy: float, res: float) -> GridSurface:
@@ -50,4 +52,5 @@ def service_surface(node: Node, executor: Executor, timeout_s: float) -> Fetchin
         z = np.asarray(rep.heights, dtype=float).reshape(rep.ny, rep.nx)
         return GridSurface(rep.origin_x, rep.origin_y, rep.resolution, rep.resolution, z)
 
-    return FetchingSurface(fetch, plane=_datum_plane(node, executor, timeout_s))
+    plane, desc = _description(node, executor, timeout_s)
+    return FetchingSurface(fetch, plane=plane), desc

@@ -2,7 +2,9 @@
 
 Services: /terrain/get_heights (mars_lander_msgs/srv/GetHeights), /terrain/get_patch
 (mars_lander_msgs/srv/GetPatch). Topic: /terrain/description (TerrainDescription), published
-once, RELIABLE + TRANSIENT_LOCAL (depth 1) so late subscribers get it.
+once, RELIABLE + TRANSIENT_LOCAL (depth 1) so late subscribers get it, stamped t = 0 of the
+simulation clock (the terrain holds from the start of the run; never wall time, so a bag's
+time span is the landing's).
 Parameters (read-only after start): seed, size_x, size_y (m), preset, sampler, slope_deg,
 slope_azimuth_deg, terrain_file (a saved .npz; overrides generation when non-empty),
 max_points, max_patch_nodes. The logic lives in mars_lander_terrain.service (pure).
@@ -55,7 +57,7 @@ class TerrainNode(Node):
         self._pub = self.create_publisher(TerrainDescription, description_topic, DESCRIPTION_QOS)
         msg = TerrainDescription(**service.description_fields(self.terrain, source))
         msg.header.frame_id = "world"
-        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.header.stamp.sec, msg.header.stamp.nanosec = 0, 0  # sim time 0, not wall time
         self._pub.publish(msg)
         self.get_logger().info(f"terrain ready ({source}): {self.terrain.n_craters} craters, "
                                f"{self.terrain.n_rocks} rocks")
