@@ -211,7 +211,7 @@ def build_mjcf(cfg: LanderConfig, settings: PeerSettings = PeerSettings()) -> st
         a2 /= np.linalg.norm(a2)
         x += [f'<body name="rod{i}" pos="{_fmt(geo.rod_pivot[i])}">',
               f'<joint name="alpha{i}" type="hinge" axis="{_fmt(k_ax)}" range="-0.35 {rod_max:.9g}" '
-              f'frictionloss="{me0:.9g}" solreffriction="{fr}" solimpfriction="{fi_imp}"/>',
+              f'frictionloss="{me0:.9g}" solreffriction="{fr}" solimpfriction="{fi_imp}" solreflimit="{fr}"/>',
               f'<inertial pos="{_fmt(0.5 * geo.rod_link2 * e_r)}" mass="{M_ROD}" fullinertia="'
               f'{I_rod[0, 0]:.9g} {I_rod[1, 1]:.9g} {I_rod[2, 2]:.9g} {I_rod[0, 1]:.9g} {I_rod[0, 2]:.9g} {I_rod[1, 2]:.9g}"/>',
               f'<body name="prim{i}" pos="{_fmt(geo.rod_link2 * e_r)}">',
@@ -236,7 +236,7 @@ def build_mjcf(cfg: LanderConfig, settings: PeerSettings = PeerSettings()) -> st
                   f'<inertial pos="0 0 {0.25 * L0:.9g}" mass="{M_OUTER}" diaginertia="{ip:.9g} {ip:.9g} 1e-5"/>',
                   f'<body name="si{i}{j}">',
                   f'<joint name="crush{i}{j}" type="slide" axis="0 0 1" range="{-crush_max:.9g} 0" '
-                  f'frictionloss="{fs0:.9g}" solreffriction="{fr}" solimpfriction="{fi_imp}"/>',
+                  f'frictionloss="{fs0:.9g}" solreffriction="{fr}" solimpfriction="{fi_imp}" solreflimit="{fr}"/>',
                   f'<inertial pos="0 0 {0.75 * L0:.9g}" mass="{M_INNER}" diaginertia="{ii:.9g} {ii:.9g} 1e-5"/>',
                   f'<site name="se{i}{j}" pos="0 0 {L0:.9g}"/>',
                   '</body></body>']
@@ -446,12 +446,15 @@ class MujocoLander:
         thr = np.zeros((N, 10))
         tip_cos = math.cos(math.radians(cfg.criteria.tipped_deg))
         k0, calls = 0, 0
-        chunk = s.chunk_steps if (s.hardening or thrusters_on or cfg.main_engine.thrust_to_weight > 0) else n_steps
+        # open loop after touchdown (no hardening, no thrusters): control periods only until every
+        # sample has touched down (the engine schedule needs its contact time), then one rollout
+        open_loop = not (s.hardening or thrusters_on)
         while k0 < n_steps:
             run = np.flatnonzero(status == ST_RUNNING)
             if run.size == 0:
                 break
-            ns = min(chunk, n_steps - k0)
+            whole = open_loop and bool(np.all(np.isfinite(t_contact[run])))
+            ns = n_steps - k0 if whole else min(s.chunk_steps, n_steps - k0)
             t = (k0 + np.arange(ns)) * s.dt
             ctrl = np.zeros((run.size, ns, 11))
             ctrl[:, :, 0] = self._engine(t, t_contact[run])
