@@ -47,7 +47,7 @@ run: setup
 	@$(ENV) && mars-lander land $(LAND_ARGS)
 
 bench: setup
-	@$(ENV) && shopt -s nullglob && benches=(scripts/bench_*.py) && \
+	@$(ENV) && python -m pip install -q -r requirements-bench.txt && shopt -s nullglob && benches=(scripts/bench_*.py) && \
 	  if [ $${#benches[@]} -eq 0 ]; then echo "make bench: no scripts/bench_*.py yet" >&2; exit 1; fi && \
 	  for b in "$${benches[@]}"; do echo "== $$b"; python "$$b"; done
 
