@@ -23,19 +23,49 @@ exact to the analytic superposition (no approximation is made by the index).
 from __future__ import annotations
 
 import math
+import os
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from mars_lander_terrain.errors import TerrainQueryError
-from mars_lander_terrain.surface import GridSurface, PlaneSurface, as_points, normals_from_gradient
+from mars_lander_terrain.surface import GridSurface, PlaneSurface, as_points, check_sites, normals_from_gradient
 
 FloatArray = NDArray[np.float64]
 CRATER, ROCK = 0, 1
 _SERIES_X = 0.05
 MAX_PATCH_NODES = 1_000_000
 _CHUNK = 262_144  # points per internal batch
+#: Largest spatial index (cells, and feature-cell entries) built without being asked: at 8 bytes
+#: per entry 2e7 cells is 320 MB with counts and starts. A 1000 m x 1000 m field at the default
+#: 0.25 m cell needs 1.6e7 cells. Raise with $MARS_LANDER_MAX_INDEX_CELLS (or use a larger cell).
+MAX_INDEX_CELLS = 20_000_000
+ENV_MAX_INDEX_CELLS = "MARS_LANDER_MAX_INDEX_CELLS"
+
+
+def max_index_cells() -> int:
+    """The index size limit (cells and entries): $MARS_LANDER_MAX_INDEX_CELLS or MAX_INDEX_CELLS."""
+    env = os.environ.get(ENV_MAX_INDEX_CELLS)
+    if not env:
+        return MAX_INDEX_CELLS
+    try:
+        value = int(float(env))
+    except ValueError as err:
+        raise TerrainQueryError(f"{ENV_MAX_INDEX_CELLS}={env!r} is not a number") from err
+    if value <= 0:
+        raise TerrainQueryError(f"{ENV_MAX_INDEX_CELLS}={env!r} must be positive")
+    return value
+
+
+def _sum_by_point(pt: NDArray[np.intp], weights: FloatArray, m: int) -> FloatArray:
+    """Sum of ``weights`` per point index (m,), always float64.
+
+    ``np.bincount`` returns int64 zeros when it is given no pairs (no feature under any of the
+    queried points: a sparse preset, a site off the field, a lander moving up), and adding the
+    plane's float gradient to that in place would fail; the cast keeps one dtype.
+    """
+    return np.bincount(pt, weights=weights, minlength=m).astype(np.float64, copy=False)
 
 
 def crater_height(r: ArrayLike, d: ArrayLike, extent: float = 1.0) -> FloatArray:
@@ -52,6 +82,22 @@ def rock_height(r: ArrayLike, d: ArrayLike) -> FloatArray:
     return np.where(r_a < 0.5 * d_a, -2.0 * r_a * r_a / d_a + 0.5 * d_a, 0.0)
 
 
+def check_index_size(width: float, height: float, grow: float, cell: float) -> tuple[float, float]:
+    """Cells along x and y of the index of a width x height field (m) grown by ``grow`` m.
+
+    TerrainQueryError (before any allocation) when the count exceeds `max_index_cells()`.
+    """
+    fx = (width + 2 * grow) / cell
+    fy = (height + 2 * grow) / cell
+    limit = max_index_cells()
+    if not (fx + 2) * (fy + 2) <= limit:
+        raise TerrainQueryError(
+            f"feature terrain: a field of {width:g} x {height:g} m at {cell:g} m cells needs "
+            f"{(fx + 2) * (fy + 2):.3g} index cells, over the limit {limit:.3g} "
+            f"(use a smaller field or a larger cell, or raise ${ENV_MAX_INDEX_CELLS})")
+    return fx, fy
+
+
 class _CellIndex:
     """Uniform-grid bucket index of discs (centres x, y and radii R, m)."""
 
@@ -61,14 +107,21 @@ class _CellIndex:
         self.x0 = bounds[0] - grow - cell
         self.y0 = bounds[2] - grow - cell
         self.inv = 1.0 / cell
-        self.nx = max(1, int(math.ceil((bounds[1] - bounds[0] + 2 * grow) / cell)) + 2)
-        self.ny = max(1, int(math.ceil((bounds[3] - bounds[2] + 2 * grow) / cell)) + 2)
+        fx, fy = check_index_size(bounds[1] - bounds[0], bounds[3] - bounds[2], grow, cell)
+        limit = max_index_cells()
+        self.nx = max(1, int(math.ceil(fx)) + 2)
+        self.ny = max(1, int(math.ceil(fy)) + 2)
         ix0 = np.clip(np.floor((x - radius - self.x0) * self.inv), 0, self.nx - 1).astype(np.intp)
         ix1 = np.clip(np.floor((x + radius - self.x0) * self.inv), 0, self.nx - 1).astype(np.intp)
         iy0 = np.clip(np.floor((y - radius - self.y0) * self.inv), 0, self.ny - 1).astype(np.intp)
         iy1 = np.clip(np.floor((y + radius - self.y0) * self.inv), 0, self.ny - 1).astype(np.intp)
         wx = ix1 - ix0 + 1
         per = wx * (iy1 - iy0 + 1)
+        entries = int(per.sum())
+        if entries > limit:
+            raise TerrainQueryError(
+                f"feature terrain: {x.size} features cover {entries:.3g} index cells of {cell:g} m, over the "
+                f"limit {limit:.3g} (use a larger cell, or raise ${ENV_MAX_INDEX_CELLS})")
         feat = np.repeat(np.arange(x.size), per)
         k = np.arange(int(per.sum())) - np.repeat(np.cumsum(per) - per, per)
         cells = (iy0[feat] + k // wx[feat]) * self.nx + ix0[feat] + k % wx[feat]
@@ -184,8 +237,8 @@ class FeatureTerrain:
         db = self._fd[feat[bi]]
         pl = self.plane
         z = pl.z0 + pl.gx * (xf - pl.x_ref) + pl.gy * (yf - pl.y_ref)
-        z += np.bincount(pt[ci], weights=-(dc / 6.0) * sinc, minlength=m)
-        z += np.bincount(pt[bi], weights=0.5 * db - 2.0 * r2[bi] / db, minlength=m)
+        z += _sum_by_point(pt[ci], -(dc / 6.0) * sinc, m)
+        z += _sum_by_point(pt[bi], 0.5 * db - 2.0 * r2[bi] / db, m)
         if not with_gradient:
             return z, None, None
         cs = np.cos(u)
@@ -193,11 +246,11 @@ class FeatureTerrain:
                      (u * cs - sn) / (us * us * us))
         kc = -(2.0 * math.pi ** 2 / 3.0) * f / dc  # grad z_c = kc (dx, dy)
         kb = -4.0 / db                              # grad z_b = kb (dx, dy)
-        gx = np.bincount(pt[ci], weights=kc * dx[ci], minlength=m)
-        gx += np.bincount(pt[bi], weights=kb * dx[bi], minlength=m)
+        gx = _sum_by_point(pt[ci], kc * dx[ci], m)
+        gx += _sum_by_point(pt[bi], kb * dx[bi], m)
         gx += self.plane.gx
-        gy = np.bincount(pt[ci], weights=kc * dy[ci], minlength=m)
-        gy += np.bincount(pt[bi], weights=kb * dy[bi], minlength=m)
+        gy = _sum_by_point(pt[ci], kc * dy[ci], m)
+        gy += _sum_by_point(pt[bi], kb * dy[bi], m)
         gy += self.plane.gy
         return z, gx, gy
 
@@ -258,6 +311,10 @@ class FeatureTerrain:
         gx_, gy_ = np.meshgrid(xs, ys)
         z, gx, gy = local.height_gradient(gx_, gy_)
         return GridSurface(xs[0], ys[0], step, step, z, gx, gy)
+
+    def check_sites(self, sites_xy: ArrayLike, reach: float = 0.0) -> None:
+        """TerrainQueryError unless every site's footprint (radius ``reach``, m) is on the field."""
+        check_sites(self, sites_xy, reach)
 
     def in_field(self, x: ArrayLike, y: ArrayLike) -> NDArray[np.bool_]:
         """True where (x, y) is finite and inside the field bounds."""

@@ -94,6 +94,9 @@ class TerrainPreset(BaseModel):
     sampler: Literal["algorithm1", "exact"] = "algorithm1"
     crater_extent: float = Field(default=1.0, ge=0.5, le=1.0,
                                  description="Eq. 10 applies for r < crater_extent D (1: as printed)")
+    max_features: int | None = Field(
+        default=None, gt=0, description="refuse a field expected to hold more features than this "
+        "(default $MARS_LANDER_MAX_FEATURES or 1,000,000; generation.DEFAULT_MAX_FEATURES)")
 
 
 def config_dir() -> Path:

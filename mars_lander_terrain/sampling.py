@@ -41,11 +41,12 @@ MAX_ALG1_ITERATIONS = 5_000_000
 
 
 def algorithm1(law: _LawBase, area: float, d_min: float, rng: np.random.Generator,
-               d_max: float | None = None) -> FloatArray:
+               d_max: float | None = None, progress: Callable[[int], None] | None = None) -> FloatArray:
     """Paper's Algorithm 1, Step 1 (or Step 2 for rocks): diameters (m), sorted ascending.
 
     law: cumulative law N(D) per m^2; area: S = l1 l2 in m^2; d_min: smallest kept diameter (m);
-    d_max: start bound (m), default the solution of N(D) S = 1 (line 5).
+    d_max: start bound (m), default the solution of N(D) S = 1 (line 5); progress: called with
+    the number of accepted draws of at least d_min every 4096 iterations and at the end.
     """
     if area <= 0.0 or d_min <= 0.0:
         raise TerrainSamplerError(f"algorithm1: need area > 0 and d_min > 0 (got {area}, {d_min})")
@@ -57,6 +58,8 @@ def algorithm1(law: _LawBase, area: float, d_min: float, rng: np.random.Generato
         iterations += 1
         if iterations > MAX_ALG1_ITERATIONS:
             raise TerrainSamplerError(f"algorithm1: no convergence after {MAX_ALG1_ITERATIONS} draws")
+        if progress is not None and iterations % 4096 == 0:
+            progress(len(drawn) - bisect.bisect_left(drawn, d_min))
         p = rng.random()                                    # line 7
         d_now = p * d_cmax                                  # line 8
         if d_now <= 0.0:
@@ -69,11 +72,14 @@ def algorithm1(law: _LawBase, area: float, d_min: float, rng: np.random.Generato
         else:
             bisect.insort(drawn, d_now)                     # line 17
     out = np.asarray(drawn, dtype=float)
-    return out[out >= d_min]
+    out = out[out >= d_min]
+    if progress is not None:
+        progress(out.size)
+    return out
 
 
 def exact(law: _LawBase, area: float, d_min: float, rng: np.random.Generator,
-          d_max: float | None = None) -> FloatArray:
+          d_max: float | None = None, progress: Callable[[int], None] | None = None) -> FloatArray:
     """Poisson count and inverse-transform sizes of the law truncated to [d_min, d_max] (m).
 
     d_max defaults to the upper end of the law's stated range (Eq. 8: 40 m, Eq. 9: 2 m).
@@ -90,6 +96,8 @@ def exact(law: _LawBase, area: float, d_min: float, rng: np.random.Generator,
     u = rng.random(count)
     # N(D) = n_lo - u (n_lo - n_hi) is uniform between the bounds: inverse transform
     d = law.inverse(n_lo - u * (n_lo - n_hi))
+    if progress is not None:  # vectorised: one step
+        progress(count)
     return np.sort(np.clip(d, d_min, upper))
 
 

@@ -161,3 +161,43 @@ class GridSurface:
             gx = ((z10 - z00) * (1 - ty) + (z11 - z01) * ty) / self.dx
             gy = ((z01 - z00) * (1 - tx) + (z11 - z10) * tx) / self.dy
         return z, normals_from_gradient(gx, gy)
+
+
+def field_bounds(surface: object) -> tuple[float, float, float, float] | None:
+    """(x_min, x_max, y_min, y_max) in m of a bounded surface, None for an unbounded one.
+
+    FeatureTerrain has ``bounds`` (its generated field), GridSurface an ``extent`` (its
+    nodes); a PlaneSurface extends without limit.
+    """
+    b = getattr(surface, "bounds", None)
+    if b is None and isinstance(surface, GridSurface):
+        b = surface.extent
+    return None if b is None else tuple(float(v) for v in b)  # type: ignore[return-value]
+
+
+def check_sites(surface: object, sites_xy: ArrayLike, reach: float = 0.0, what: str = "landing site") -> None:
+    """Refuse landing sites whose footprint leaves the field of a bounded surface.
+
+    sites_xy: (N, 2) or (2,) world m; reach: the horizontal distance from a site to the
+    farthest point of the lander that touches the ground (footpads), m. Outside the field a
+    FeatureTerrain is the bare datum plane (no crater or rock was generated there), so a
+    landing there would silently ignore the terrain; TerrainQueryError names the first bad
+    site and the allowed range. Unbounded surfaces (planes) accept every finite site.
+    """
+    xy = np.asarray(sites_xy, dtype=float).reshape(-1, 2)
+    if not np.all(np.isfinite(xy)):
+        k = int(np.flatnonzero(~np.all(np.isfinite(xy), axis=1))[0])
+        raise TerrainQueryError(f"{what} {k} ({xy[k, 0]}, {xy[k, 1]}) m is not finite")
+    b = field_bounds(surface)
+    if b is None:
+        return
+    x0, x1, y0, y1 = b
+    r = float(reach)
+    ok = (xy[:, 0] - r >= x0) & (xy[:, 0] + r <= x1) & (xy[:, 1] - r >= y0) & (xy[:, 1] + r <= y1)
+    if not np.all(ok):
+        k = int(np.flatnonzero(~ok)[0])
+        label = f"{what} ({xy[k, 0]:g}, {xy[k, 1]:g}) m" if len(xy) == 1 else f"{what} {k} ({xy[k, 0]:g}, {xy[k, 1]:g}) m"
+        raise TerrainQueryError(
+            f"{label} puts the footpads ({r:.3g} m from the site) off the terrain field "
+            f"[{x0:g}, {x1:g}] x [{y0:g}, {y1:g}] m; choose x in [{x0 + r:g}, {x1 - r:g}], "
+            f"y in [{y0 + r:g}, {y1 - r:g}]")

@@ -8,9 +8,17 @@ D_cmax of Algorithm 1 (15.8 m for the paper's defaults), and the datum slope.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
+import os
+import sys
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
 
 import numpy as np
+
+from mars_lander_terrain.errors import TerrainConfigError
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -28,9 +36,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     gen.add_argument("--slope-deg", type=float, default=0.0, help="datum slope alpha_s, deg")
     gen.add_argument("--slope-azimuth-deg", type=float, default=0.0,
                      help="beta_s, azimuth of steepest descent from +x (east) towards +y, deg")
-    gen.add_argument("--out", required=True, help="output terrain file (.npz)")
+    gen.add_argument("--out", required=True, help="output terrain file (.npz); an existing file is refused")
     gen.add_argument("--png", default=None, help="also write a shaded-relief PNG here")
     gen.add_argument("--closeup-png", default=None, help="also write the crater/rock close-up (Fig. 9)")
+    gen.add_argument("--force", action="store_true", help="overwrite existing --out / --png files")
+    gen.add_argument("--max-features", type=int, default=None, metavar="N",
+                     help="refuse fields expected to hold more craters + rocks than N "
+                          "(default the preset's max_features, $MARS_LANDER_MAX_FEATURES or 1000000)")
+    gen.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
     gen.set_defaults(func=run)
     info = sub.add_parser("info", help="describe a saved terrain file")
     info.add_argument("file", help="terrain file (.npz) written by `terrain generate`")
@@ -94,6 +107,63 @@ def _info(path: str) -> int:
     return 0
 
 
+def _outputs(args: argparse.Namespace) -> Path:
+    """The .npz path to write; refuses existing outputs (unless --force) and non-PNG plot names."""
+    out = Path(args.out)
+    if out.suffix != ".npz":
+        out = out.with_name(out.name + ".npz")
+    for flag, value, suffix in (("--out", out, ".npz"), ("--png", args.png, ".png"),
+                                ("--closeup-png", args.closeup_png, ".png")):
+        if value is None:
+            continue
+        path = Path(value)
+        if path.suffix.lower() != suffix:
+            raise TerrainConfigError(f"{flag} {path}: the file name must end in {suffix}")
+        if path.is_dir():
+            raise TerrainConfigError(f"{flag} {path} is a directory")
+        if path.exists() and not args.force:
+            raise TerrainConfigError(f"{flag} {path} exists already; not overwriting (use --force)")
+        parent = path.parent if str(path.parent) else Path(".")
+        if parent.exists() and not os.access(parent, os.W_OK):
+            raise TerrainConfigError(f"{flag} {path}: the directory {parent} is not writable")
+    return out
+
+
+class _Bar:
+    """tqdm bars per stage (craters, rocks) on stderr; a no-op when disabled."""
+
+    def __init__(self, disabled: bool) -> None:
+        self.disabled = disabled
+        self.bars: dict[str, Any] = {}
+
+    def __call__(self, stage: str, done: int, total: int) -> None:
+        if self.disabled:
+            return
+        from tqdm import tqdm
+
+        bar = self.bars.get(stage)
+        if bar is None:
+            self.close()  # one bar at a time: the previous stage is done
+            bar = self.bars[stage] = tqdm(total=total, desc=f"terrain {stage}", unit=" features",
+                                          file=sys.stderr, leave=False, mininterval=0.5)
+        bar.update(max(0, done - bar.n))
+
+    def close(self) -> None:
+        for bar in self.bars.values():
+            bar.close()
+        self.bars.clear()
+
+
+@contextlib.contextmanager
+def progress_bar(quiet: bool) -> Iterator[_Bar]:
+    """Progress on stderr for terrain generation: off with --quiet or when stderr is no terminal."""
+    bar = _Bar(quiet or not sys.stderr.isatty())
+    try:
+        yield bar
+    finally:
+        bar.close()
+
+
 def run(args: argparse.Namespace) -> int:
     """Dispatch `terrain generate` / `terrain info`; returns the exit code."""
     action = getattr(args, "terrain_command", None)
@@ -105,9 +175,17 @@ def run(args: argparse.Namespace) -> int:
     from mars_lander_terrain.generate import generate_terrain
     from mars_lander_terrain.io import save_terrain
 
-    t = generate_terrain(args.preset, args.seed, tuple(args.size) if args.size else None, args.sampler,
-                         math.radians(args.slope_deg), math.radians(args.slope_azimuth_deg))
-    out = save_terrain(t, args.out)
+    out_path = _outputs(args)
+    for name, value in (("--slope-deg", args.slope_deg), ("--slope-azimuth-deg", args.slope_azimuth_deg)):
+        if not math.isfinite(value):
+            raise TerrainConfigError(f"{name} must be finite (got {value})")
+    if not 0.0 <= args.slope_deg < 90.0:
+        raise TerrainConfigError(f"--slope-deg must be in [0, 90) deg (got {args.slope_deg})")
+    with progress_bar(args.quiet) as bar:
+        t = generate_terrain(args.preset, args.seed, tuple(args.size) if args.size else None, args.sampler,
+                             math.radians(args.slope_deg), math.radians(args.slope_azimuth_deg),
+                             max_features=args.max_features, progress=bar)
+    out = save_terrain(t, out_path)
     print(f"wrote {out}: {t.n_craters} craters, {t.n_rocks} rocks "
           f"(preset {t.metadata['preset']}, seed {args.seed}, sampler {t.metadata['sampler']}, "
           f"D_cmax {t.metadata['d_cmax_alg1']:.2f} m)")
