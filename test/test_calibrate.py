@@ -133,3 +133,27 @@ def test_cli_needs_every_reading_fixed_for_a_stage(tmp_path: Path, capsys) -> No
     assert "--base must fix every discrete reading" in capsys.readouterr().err
     assert cli_main(["calibrate", "discrete", "--out", str(tmp_path), "--base", "nope=1"]) == 2
     assert "unknown reading" in capsys.readouterr().err
+
+
+def test_emulator_finds_the_parameter_that_matters() -> None:
+    d = cal.load_design()
+    keys = list(d.continuous)
+    pts = cal.lhs(14, dict(d.continuous), 3)
+    post = calibfit.post_combos(d)[0]
+    rows = []
+    for v in pts:
+        u = (v[keys[0]] - d.continuous[keys[0]][0]) / (d.continuous[keys[0]][1] - d.continuous[keys[0]][0])
+        s = {"n": 100, "overturning": 0.1 * u, "other": 0.005, "h_below_200": 0.006}
+        s["k"] = {r: s[r] * 100 for r in calibfit.RATES}
+        for m in calibfit.MEDIANS:
+            s[m], s[m + "_se"] = calibfit.PAPER_ON[m] * (1.0 + 0.3 * (u - 0.5)), 1.0
+        rows.append({"post": post, "values": v, "summary": s, "table4": None,
+                     "loglik": calibfit.loglik(s)})
+    em = calibfit.emulate(rows, d, post, n_search=2000, n_sobol=128)
+    st = em["sobol"]["overturning"]["ST"]
+    assert max(st, key=st.get) == keys[0] and st[keys[0]] > 0.8
+    assert em["q2"]["L_min"] > 0.9
+    lo, hi = d.continuous[keys[0]]
+    assert abs(em["best"][keys[0]] - (lo + 0.5 * (hi - lo))) < 0.15 * (hi - lo)  # the paper's point
+    other = em["region_2ll"][keys[1]]
+    assert other[1] - other[0] > 0.5 * (d.continuous[keys[1]][1] - d.continuous[keys[1]][0])  # unidentified

@@ -170,9 +170,25 @@ def analyse_dir(design: Design, out: str | Path, fixed: dict[str, str] | None = 
                          "table4": t4, "loglik": loglik(s, PAPER_ON, t4)})
     prof = profile(rows, design)
     best = max(rows, key=lambda r: r["loglik"]["total"]) if rows else None
-    res = {"rows": rows, "profile": prof, "best": best,
+    paired = {}
+    for cdir, man in candidate_dirs(outp):  # the held-out arm, at the reading set the on arm chose
+        mine = [r for r in rows if r["tag"] == man["tag"]]
+        if mine and load_candidate(cdir, False) is not None:
+            post = max(mine, key=lambda r: r["loglik"]["total"])["post"]
+            paired[man["tag"]] = {"post": post, **paired_summary(cdir, post)}
+    emul = {}
+    cont = [r for r in rows if r["values"] and r["terrain_seed"] == design.terrain_seed
+            and set(r["values"]) == set(design.continuous)]
+    for key in sorted({json.dumps(r["choice"], sort_keys=True) for r in cont}):
+        grp = [r for r in cont if json.dumps(r["choice"], sort_keys=True) == key]
+        post = max(grp, key=lambda r: r["loglik"]["total"])["post"]
+        emul[key] = {"post": post, **emulate(grp, design, post)}
+    res = {"rows": rows, "profile": prof, "best": best, "paired": paired, "emulator": emul,
            "summary": {"candidates": len({r['tag'] for r in rows}), "best": _short(best),
-                       "profile": prof}}
+                       "profile": prof, "paired": {t: _paired_short(v) for t, v in paired.items()},
+                       "emulator": {k: {x: v[x] for x in ("post", "best", "best_loglik", "best_pred",
+                                                           "region_2ll", "q2", "design_best_loglik")
+                                        if x in v} for k, v in emul.items()}}}
     (outp / "fidelity.json").write_text(json.dumps(res, indent=1, default=str))
     return res
 
@@ -184,6 +200,18 @@ def _short(r: dict[str, Any] | None) -> dict[str, Any] | None:
     return {"tag": r["tag"], "post": r["post"], "loglik": round(r["loglik"]["total"], 2),
             **{k: round(s[k], 4) for k in ("stable", "overturning", "other", "h_below_200") + MEDIANS},
             "n": s["n"], "table4": r["table4"]}
+
+
+def _paired_short(p: dict[str, Any]) -> dict[str, Any]:
+    if "arms" not in p:
+        return p
+    out: dict[str, Any] = {"post": p["post"]}
+    for arm, s in p["arms"].items():
+        out[arm] = {k: round(s[k], 4) for k in ("n", "stable", "overturning", "other") + MEDIANS}
+    out["stable_on_minus_off"] = round(p["mcnemar"]["diff"], 4)
+    out["mcnemar"] = {k: p["mcnemar"][k] for k in ("b", "c", "p")}
+    out["loglik_off"] = round(p["loglik_off"]["total"], 2)
+    return out
 
 
 def profile(rows: list[dict[str, Any]], design: Design) -> dict[str, dict[str, float]]:
@@ -215,7 +243,7 @@ def _gp() -> Any:
 
     kern = ConstantKernel(1.0, (1e-3, 1e3)) * Matern(length_scale=0.5, length_scale_bounds=(0.05, 20.0),
                                                      nu=2.5) + WhiteKernel(0.1, (1e-6, 1.0))
-    return GaussianProcessRegressor(kern, normalize_y=True, n_restarts_optimizer=3, random_state=14)
+    return GaussianProcessRegressor(kern, normalize_y=True, n_restarts_optimizer=2, random_state=14)
 
 
 def emulate(rows: list[dict[str, Any]], design: Design, post: dict[str, Any],
@@ -244,7 +272,8 @@ def emulate(rows: list[dict[str, Any]], design: Design, post: dict[str, Any],
         y = np.array([r["summary"][t] for r in sel])
         gp = _gp().fit(X, y)
         models[t] = gp
-        pred = cross_val_predict(clone(gp), X, y, cv=LeaveOneOut())
+        fixed = clone(gp).set_params(kernel=gp.kernel_, optimizer=None)  # LOO at the fitted kernel
+        pred = cross_val_predict(fixed, X, y, cv=LeaveOneOut())
         q2[t] = float(1.0 - np.sum((pred - y) ** 2) / max(np.sum((y - y.mean()) ** 2), 1e-300))
     problem = {"num_vars": len(keys), "names": keys, "bounds": [[0.0, 1.0]] * len(keys)}
     xs = sobol_sa.sample(problem, n_sobol, calc_second_order=False, seed=14)
@@ -259,12 +288,15 @@ def emulate(rows: list[dict[str, Any]], design: Design, post: dict[str, Any],
     pred = {t: gp.predict(U) for t, gp in models.items()}
     se = {m: float(np.mean([r["summary"][m + "_se"] for r in sel])) for m in MEDIANS}
     t4 = sel[0]["table4"]
-    ll = np.empty(U.shape[0])
-    for i in range(U.shape[0]):
-        s = {"n": n, "k": {r: float(np.clip(pred[r][i], 0.0, 1.0)) * n for r in RATES}}
-        for m in MEDIANS:
-            s[m], s[m + "_se"] = float(pred[m][i]), se[m]
-        ll[i] = loglik(s, PAPER_ON, t4)["total"]
+    ll = np.zeros(U.shape[0])  # loglik() vectorised over the search points
+    for r in RATES:
+        k = np.clip(pred[r], 0.0, 1.0) * n
+        ll += stats.betabinom.logpmf(int(round(PAPER_ON[r] * N_PAPER)), N_PAPER, k + 0.5, n - k + 0.5)
+    for m in MEDIANS:
+        sd = np.sqrt(se[m] ** 2 * (1.0 + n / N_PAPER) + (DISCREPANCY * PAPER_ON[m]) ** 2)
+        ll += stats.norm.logpdf(PAPER_ON[m], pred[m], sd)
+    if t4:
+        ll += sum(float(stats.norm.logpdf(tg, t4[key], rel * tg)) for key, (tg, rel) in TABLE4.items())
     ib = int(np.argmax(ll))
     near = U[ll >= ll[ib] - 2.0]
     best = dict(zip(keys, (lo + U[ib] * (hi - lo)).round(4).tolist()))
@@ -274,3 +306,40 @@ def emulate(rows: list[dict[str, Any]], design: Design, post: dict[str, Any],
             "sobol": sens, "best": best, "best_loglik": round(float(ll[ib]), 2),
             "best_pred": {t: round(float(pred[t][ib]), 4) for t in EMULATED},
             "region_2ll": region, "design_best_loglik": round(max(r["loglik"]["total"] for r in sel), 2)}
+
+
+def paired_summary(cdir: Path, post: dict[str, Any], crit: Any | None = None) -> dict[str, Any]:
+    """Both arms of one candidate under one reading set: rates with Wilson intervals, medians,
+    the exact McNemar test of the stable verdicts, and the off arm's likelihood against the
+    paper's off numbers (the held-out check), plus what the missing physics would touch."""
+    from mars_lander_sim.campaign.stats import mcnemar_exact, wilson
+    from mars_lander_sim.core.config import load_lander_config
+
+    crit = crit or load_lander_config(cdir / "lander.yaml").criteria
+    arms: dict[str, Any] = {}
+    verdicts = {}
+    for name, on in (("on", True), ("off", False)):
+        cols = load_candidate(cdir, on)
+        if cols is None:
+            return {"error": f"{cdir}: no {name} arm"}
+        o = outcomes(cols, post, crit)
+        s = summarise(o, np.random.default_rng(14))
+        ok = cols["diverged"] == 0
+        s["wilson"] = {r: [round(x, 4) for x in (w.lo, w.hi)] for r, w in
+                       (("overturning", wilson(s["k"]["overturning"], s["n"])),
+                        ("other", wilson(s["k"]["other"], s["n"])))}
+        s["kinds"] = {str(k): int(np.sum(o["failure"] == k)) for k in set(o["failure"].tolist())}
+        s["nozzle_below_ground"] = float(np.mean(o["H_min"] < 0.0))
+        s["stroke_past_table"] = float(np.mean(o["D_Smax"] > 130.0))
+        if "airborne_s" in cols:
+            s["airborne_50ms"] = float(np.mean(cols["airborne_s"][ok] >= 0.05))
+        arms[name] = s
+        verdicts[name] = (cols["sample"][ok], o["failure"] == "none", o["failure"] == "overturning")
+    common = np.intersect1d(verdicts["on"][0], verdicts["off"][0])
+    pick = {a: np.isin(verdicts[a][0], common) for a in ("on", "off")}
+    m = mcnemar_exact(verdicts["on"][1][pick["on"]], verdicts["off"][1][pick["off"]])
+    mo = mcnemar_exact(~verdicts["on"][2][pick["on"]], ~verdicts["off"][2][pick["off"]])
+    return {"arms": arms, "mcnemar": {"n": m.n, "b": m.b, "c": m.c, "p": m.p_value, "diff": m.diff,
+                                      "diff_ci": [m.diff_lo, m.diff_hi]},
+            "mcnemar_overturning": {"b": mo.b, "c": mo.c, "p": mo.p_value},
+            "loglik_on": loglik(arms["on"], PAPER_ON), "loglik_off": loglik(arms["off"], PAPER_OFF)}

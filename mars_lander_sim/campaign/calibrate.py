@@ -239,6 +239,11 @@ def _simulate_variants(lander: Any, surface: Any, draws: Any, spec: BatchSpec) -
     out = reading_variants(traj, surface, lander, h_windows=spec.h_windows)
     out["diverged"] = np.zeros(traj.n)
     out["t_contact"] = np.asarray(traj.t_contact, dtype=float)
+    # what the missing physics would touch (docs/fidelity.md): time with no footpad force
+    # after first contact (hops), s; the deepest strut stroke is d_s_max, H_min < 0 = the nozzle
+    # inside the ground
+    free = (np.linalg.norm(traj.pad_force, axis=-1).sum(axis=-1) == 0.0) & (traj.t[None, :] > out["t_contact"][:, None])
+    out["airborne_s"] = free.sum(axis=1) * float(traj.t[1] - traj.t[0])
     return out
 
 
