@@ -33,3 +33,72 @@ def test_bad_files_read_alike(tmp_path: Path, load, error, text: str | None, mes
         load(p)
     line = str(info.value)
     assert "\n" not in line and message in line and "c.yaml" in line
+
+
+@pytest.mark.parametrize("load, error", LOADERS)
+def test_binary_file_is_one_line(tmp_path: Path, load, error) -> None:
+    """Issue 11 item 8: a binary file gave a UnicodeDecodeError traceback."""
+    p = tmp_path / "c.yaml"
+    p.write_bytes(b"\x89PNG\r\n\x1a\n" + bytes(range(256)))
+    with pytest.raises(error, match=r"c\.yaml: not a text file \(byte 0x89 at offset 0 is not UTF-8\)"):
+        load(p)
+
+
+def _lander_yaml(tmp_path: Path, edit) -> Path:
+    import yaml
+
+    from mars_lander_sim.common.paths import config_file
+
+    data = yaml.safe_load(config_file("lander.yaml").read_text())
+    edit(data)
+    p = tmp_path / "lander.yaml"
+    p.write_text(yaml.safe_dump(data))
+    return p
+
+
+@pytest.mark.parametrize("edit, message", [
+    (lambda d: d["planet"].__setitem__("gravity", True), r"field 'planet.gravity': a number is needed, got the boolean True"),
+    (lambda d: d["contact"].__setitem__("disc_rings", False), r"field 'contact.disc_rings': a number is needed, got the boolean False"),
+    (lambda d: d["mass"].__setitem__("inertia_diag", [3000.0, True, 3000.0]), r"field 'mass.inertia_diag.1': a number"),
+    (lambda d: d["criteria"].__setitem__("l_min", float("nan")), r"field 'criteria.l_min': must be a finite number, got nan"),
+    (lambda d: d["criteria"].__setitem__("h_min", float("inf")), r"field 'criteria.h_min': must be a finite number, got inf"),
+])
+def test_bool_and_nonfinite_numbers_are_refused(tmp_path: Path, edit, message: str) -> None:
+    """Issue 11 item 9: `gravity: true` ran at 1.0 m/s^2."""
+    with pytest.raises(ConfigError, match=message):
+        load_lander_config(_lander_yaml(tmp_path, edit))
+
+
+def test_a_real_bool_field_still_takes_a_bool(tmp_path: Path) -> None:
+    cfg = load_lander_config(_lander_yaml(tmp_path, lambda d: d["sim"].__setitem__("stop_at_rest", False)))
+    assert cfg.sim.stop_at_rest is False
+
+
+def test_bool_refused_in_terrain_gnc_and_campaign_configs(tmp_path: Path) -> None:
+    import yaml
+
+    from mars_lander_gnc.law import load_gnc_config
+    from mars_lander_sim.common.paths import config_file
+
+    cases = [("terrain_paper-lunar.yaml", lambda d: d.__setitem__("size_x", True), load_preset, TerrainConfigError,
+              "field 'size_x': a number"),
+             ("gnc.yaml", None, load_gnc_config, GncConfigError, "a number is needed, got the boolean True"),
+             ("campaign.yaml", None, load_campaign_config, ConfigError, "a number is needed, got the boolean True")]
+    for name, edit, load, error, message in cases:
+        data = yaml.safe_load(config_file(name).read_text())
+        if edit is None:  # the first numeric leaf of the file
+            node = data
+            while True:
+                key = next(k for k, v in node.items() if isinstance(v, dict) or
+                           (isinstance(v, (int, float)) and not isinstance(v, bool)))
+                if isinstance(node[key], dict):
+                    node = node[key]
+                else:
+                    node[key] = True
+                    break
+        else:
+            edit(data)
+        p = tmp_path / name
+        p.write_text(yaml.safe_dump(data))
+        with pytest.raises(error, match=message):
+            load(p)

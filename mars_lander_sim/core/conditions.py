@@ -12,11 +12,11 @@ from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
-import yaml
 
 from mars_lander_sim.common.errors import ConditionsError
 from mars_lander_sim.common.paths import config_file
 from mars_lander_sim.common.frames import FloatArray
+from mars_lander_sim.common.yamlconfig import read_mapping
 
 FIELDS: tuple[str, ...] = (
     "alpha_s_deg", "beta_s_deg", "v_h", "beta_v_deg", "v_x",
@@ -59,6 +59,9 @@ class LandingConditions:
         unknown = set(data) - set(FIELDS)
         if unknown:
             raise ConditionsError(f"{source}: unknown condition field(s) {sorted(unknown)}; known: {list(FIELDS)}")
+        bools = sorted(k for k, v in data.items() if isinstance(v, bool))
+        if bools:
+            raise ConditionsError(f"{source}: condition {bools[0]} must be a number, got the boolean {data[bools[0]]}")
         try:
             values = {k: float(v) for k, v in data.items()}
         except (TypeError, ValueError) as err:
@@ -131,12 +134,15 @@ class ConditionsBatch:
 def load_cases(path: str | Path | None = None) -> dict[str, dict[str, Any]]:
     """Named cases (conditions plus overrides such as gravity or engine), config/cases.yaml."""
     p = Path(path) if path else config_file("cases.yaml")
-    try:
-        data = yaml.safe_load(p.read_text())
-    except (OSError, yaml.YAMLError) as err:
-        raise ConditionsError(f"cannot read cases file {p}: {err}") from err
-    if not isinstance(data, dict) or not isinstance(data.get("cases"), dict):
+    data = read_mapping(p, ConditionsError, "cases file")
+    if not isinstance(data.get("cases"), dict):
         raise ConditionsError(f"{p}: expected a mapping 'cases:'")
+    for name, entry in data["cases"].items():
+        if not isinstance(entry, dict):
+            raise ConditionsError(f"{p}: case {name!r} must be a mapping (conditions, overrides, thrusters)")
+        for key in ("conditions", "overrides"):
+            if entry.get(key) is not None and not isinstance(entry[key], dict):
+                raise ConditionsError(f"{p}: case {name!r}: '{key}' must be a mapping")
     return data["cases"]
 
 
