@@ -199,8 +199,13 @@ def test_cli_evaluate_and_bag_info(tmp_path: Path, capsys: pytest.CaptureFixture
 
     example = REPO / "bags" / "nominal"
     assert main(["evaluate", str(example), "--json"]) == 0
-    rec = json.loads(capsys.readouterr().out)
-    assert set(rec) == {"l_min", "h_min", "alpha_e_max", "d_s_max", "a_max", "psi", "stable", "failure"}
+    out = json.loads(capsys.readouterr().out)
+    from mars_lander_sim.core.obs_schema import KEYS
+    rec = out["observations"]
+    assert tuple(rec) == KEYS and (out["stable"], out["failure"]) == (rec["stable"], rec["failure"])
+    direct = bag_eval.evaluate_bag(example)
+    assert rec["alpha_e_max_deg"] == pytest.approx(np.rad2deg(direct.alpha_e_max[0]), rel=1e-12)
+    assert rec["l_min_m"] == pytest.approx(direct.l_min[0], rel=1e-12)
     assert main(["bag", "info", str(example)]) == 0
     assert "/lander/state" in capsys.readouterr().out
     assert main(["evaluate", str(tmp_path / "missing")]) == 2
@@ -209,3 +214,99 @@ def test_cli_evaluate_and_bag_info(tmp_path: Path, capsys: pytest.CaptureFixture
     _make_bag(bag)  # states but no /terrain/description
     assert main(["evaluate", str(bag)]) == 2
     assert "no messages on /terrain/description" in capsys.readouterr().err
+
+
+def test_written_bags_carry_crcs_and_read_back_identically(tmp_path: Path) -> None:
+    bag = tmp_path / "b"
+    snaps = _make_bag(bag, n=40)
+    (mcap_file,) = bag.glob("*.mcap")
+    check = bagio.verify_mcap(mcap_file)
+    assert check.verified and check.chunks >= 1 and check.chunks_with_crc == check.chunks
+    with mcap_file.open("rb") as fh:  # the mcap library's own CRC validation agrees
+        assert sum(1 for _ in make_reader(fh, validate_crcs=True).iter_messages()) == 3 * len(snaps)
+    states = bagio.load_states(bag)
+    assert [t for t, _ in states] == [k * 10_000_000 for k in range(40)]
+
+
+def _flip(src: Path, dst: Path, n: int, seed: int, lo: float = 0.0, hi: float = 1.0) -> Path:
+    import shutil
+
+    shutil.copytree(src, dst)
+    (f,) = dst.glob("*.mcap")
+    data = bytearray(f.read_bytes())
+    rng = np.random.default_rng(seed)
+    for i in rng.choice(np.arange(int(lo * len(data)), int(hi * len(data))), n, replace=False):
+        data[i] ^= 0xFF
+    f.write_bytes(bytes(data))
+    return dst
+
+
+def test_corrupted_bag_is_refused_by_name(tmp_path: Path) -> None:
+    """Issue 11 item 9: a bag with 200 flipped bytes evaluated with exit 0 and wrong numbers."""
+    import shutil
+
+    good = tmp_path / "good"
+    shutil.copytree(REPO / "bags" / "nominal", good)
+    (f,) = good.glob("*.mcap")
+    bagio.add_crcs(f)  # the committed example predates the CRCs
+    assert bagio.verify_mcap(f).verified
+    assert bag_eval.evaluate_bag(good).as_records() == bag_eval.evaluate_bag(REPO / "bags" / "nominal").as_records()
+    bad = _flip(good, tmp_path / "bad", 200, seed=0, lo=0.01, hi=0.9)
+    before = _digest(bad)
+    with pytest.raises(BagError, match=r"corrupt bag: .*bad/nominal\.mcap: chunk \d+ \(log time [0-9.]+ \.\. [0-9.]+ s\) "
+                                       r"fails its CRC check"):
+        bag_eval.evaluate_bag(bad)
+    assert _digest(bad) == before  # refused without touching it
+    for k in range(30):  # any single flipped bit anywhere is refused, never read
+        one = tmp_path / f"one{k}"
+        shutil.copytree(good, one)
+        (g,) = one.glob("*.mcap")
+        data = bytearray(g.read_bytes())
+        data[int(np.random.default_rng(k).integers(len(data)))] ^= 1 << (k % 8)
+        g.write_bytes(bytes(data))
+        with pytest.raises(BagError, match=r"nominal\.mcap"):
+            with bagio.BagReader(one) as reader:
+                list(reader.raw_messages())
+
+
+def test_bag_with_an_older_state_layout_is_refused_naming_the_field(tmp_path: Path) -> None:
+    """Issue 11 item 8: an older LanderState schema gave an AttributeError traceback."""
+    import re
+
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_typestore, get_types_from_msg
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    root = bagio.msg_defs_dir()
+    types: dict = {}
+    for p in sorted((root / "msg").glob("*.msg")):
+        text = p.read_text()
+        if p.stem == "LanderState":
+            text = re.sub(r"^float64\[4\] buffer_rod_shift\s*$", "", text, flags=re.M)
+        types.update(get_types_from_msg(text, f"mars_lander_msgs/msg/{p.stem}"))
+    store.register(types)
+    cls = store.types["mars_lander_msgs/msg/LanderState"]
+    assert "buffer_rod_shift" not in cls.__dataclass_fields__
+    full = graphmsgs.state_msg(0, 0, _snapshot(0))
+    old = cls(**{f: getattr(full, f) for f in cls.__dataclass_fields__})
+    bag = tmp_path / "old"
+    with Writer(bag, version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        conn = w.add_connection(bagio.STATE_TOPIC, "mars_lander_msgs/msg/LanderState", typestore=store)
+        w.write(conn, 0, store.serialize_cdr(old, "mars_lander_msgs/msg/LanderState"))
+    with pytest.raises(BagError, match=r"/lander/state was recorded with another mars_lander_msgs/msg/LanderState "
+                                       r"layout \(no field 'buffer_rod_shift'"):
+        bagio.load_states(bag)
+
+
+def test_bag_info_shows_the_span_of_the_messages(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from mars_lander_sim.cli.main import main
+
+    bag = tmp_path / "b"
+    _make_bag(bag, n=301)  # 0 .. 3.0 s
+    assert main(["bag", "info", str(bag), "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert (info["start_ns"], info["end_ns"]) == (0, 3_000_000_000) and info["crc_verified"]
+    assert info["topics"][bagio.STATE_TOPIC]["count"] == 301
+    assert main(["bag", "info", str(bag)]) == 0
+    out = capsys.readouterr().out
+    assert "t = 0.000 .. 3.000 s (3.000 s)" in out and "integrity: CRC-verified" in out

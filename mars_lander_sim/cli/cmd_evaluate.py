@@ -3,6 +3,10 @@
 Reads /lander/state (every output instant) and /terrain/description, rebuilds the trajectory
 and the terrain, and runs the same `criteria.observations` as an in-process landing, with
 the lander config recorded in the bag's metadata (custom_data), or --config / --set.
+
+--json prints {"bag": ..., "observations": {...}, "stable": ..., "failure": ...}, the
+observations under the keys of mars_lander_sim/core/obs_schema.py (units in the names:
+l_min_m, alpha_e_max_deg, ...; null for a value that is not finite), as `land --json` does.
 """
 from __future__ import annotations
 
@@ -18,7 +22,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--config", default=None, help="lander config YAML (default: the bag's)")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                         help="dotted lander-config override (with --config or the bag's)")
-    parser.add_argument("--json", action="store_true", help="print JSON")
+    parser.add_argument("--json", action="store_true",
+                        help="print JSON (keys l_min_m, h_min_m, alpha_e_max_deg, d_s_max_m, a_max_m_s2, psi_deg)")
     parser.set_defaults(func=run)
 
 
@@ -26,9 +31,10 @@ def run(args: argparse.Namespace) -> int:
     """Evaluate; exit 0 (an unreadable bag: one line, exit 2)."""
     import yaml
 
-    from mars_lander_sim.ros import bag_eval, bagio
-    from mars_lander_sim.core.config import load_lander_config
     from mars_lander_sim.common.errors import ConfigError
+    from mars_lander_sim.core.config import load_lander_config
+    from mars_lander_sim.core.obs_schema import observation_record
+    from mars_lander_sim.ros import bag_eval, bagio
 
     cfg = None
     if args.config or args.set:
@@ -40,13 +46,18 @@ def run(args: argparse.Namespace) -> int:
         over = {}
         for item in args.set:
             key, sep, value = item.partition("=")
-            if not sep:
+            if not sep or not key:
                 raise ConfigError(f"--set expects KEY=VALUE, got {item!r}")
-            over[key] = yaml.safe_load(value)
+            try:
+                over[key] = yaml.safe_load(value)
+            except yaml.YAMLError as err:
+                raise ConfigError(f"--set {key}: not a YAML value ({str(err).splitlines()[0]})") from err
         cfg = cfg.with_updates(**over) if over else cfg
     obs = bag_eval.evaluate_bag(args.bag, cfg)
     if args.json:
-        print(json.dumps(obs.as_records()[0], indent=2))
+        rec = observation_record(obs, 0)
+        print(json.dumps({"bag": str(args.bag), "observations": rec, "stable": rec["stable"],
+                          "failure": rec["failure"]}, indent=2, allow_nan=False))
     else:
         print("\n".join(obs.summary_lines(0)))
     return 0

@@ -9,6 +9,15 @@ MCAP schema (encoding ``ros2msg``), so a bag decodes in rosbags, in the `mcap` l
 Foxglove without this project installed. Log times are integer nanoseconds of simulation time.
 
 Reading never writes: the input bag is opened read-only and left untouched.
+
+Integrity: `BagWriter.close` re-encodes the ``.mcap`` with the `mcap` library so that every
+chunk (64 KiB of records) carries the CRC-32 of its data, the DataEnd record the CRC of the
+whole data section and the footer the CRC of the summary. `BagReader` checks all three before
+reading (:func:`verify_mcap`): a bag with flipped bytes is refused with a BagError naming the
+file and the chunk (its number and log-time range). Bags whose writer stored no CRCs (zero,
+"not computed" in the MCAP spec) are read unverified; ``BagReader.integrity`` says which.
+The embedded schema of every ``mars_lander_msgs`` connection must have the fields of the
+installed definition: a bag recorded with an older message layout is refused naming the field.
 """
 
 from __future__ import annotations
@@ -16,6 +25,8 @@ from __future__ import annotations
 import functools
 import os
 import struct
+import zlib
+from dataclasses import dataclass
 from collections.abc import Iterable, Iterator
 from pathlib import Path
 from types import TracebackType
@@ -32,6 +43,9 @@ from mars_lander_sim.common.paths import SOURCE_ROOT
 
 MSGS_PACKAGE = "mars_lander_msgs"
 MCAP_MAGIC = b"\x89MCAP0\r\n"
+#: bytes of records per MCAP chunk written (each chunk has its own CRC; smaller chunks locate
+#: damage more finely, larger ones cost less index)
+CHUNK_BYTES = 64 * 1024
 
 #: Default graph topics and their types (docs/icd.md).
 TOPIC_TYPES: dict[str, str] = {
@@ -186,10 +200,12 @@ class BagWriter:
         self.write_raw(topic, t_ns, self.store.serialize_cdr(msg, msgtype))
 
     def close(self) -> None:
-        """Write the MCAP summary, footer and metadata.yaml (idempotent)."""
+        """Write the MCAP summary, footer and metadata.yaml, then add the CRCs (idempotent)."""
         if not self.closed:
             self.closed = True
             self._writer.close()
+            for file in sorted(self.path.glob("*.mcap")):
+                add_crcs(file)
 
     def __enter__(self) -> BagWriter:
         return self
@@ -198,6 +214,143 @@ class BagWriter:
         self, et: type[BaseException] | None, ev: BaseException | None, tb: TracebackType | None
     ) -> None:
         self.close()
+
+
+def add_crcs(file: Path, chunk_bytes: int = CHUNK_BYTES) -> None:
+    """Rewrite an MCAP file (in place, atomically) with chunk, data-section and summary CRCs.
+
+    Every record is kept: header profile, schemas, channels (with their metadata, e.g. the
+    offered QoS), messages (log and publish time, sequence) and metadata records; chunks are
+    uncompressed, ``chunk_bytes`` long. The `mcap` library computes the CRC-32 values.
+    """
+    from mcap.records import Channel, Header, Message, Metadata, Schema
+    from mcap.stream_reader import StreamReader
+    from mcap.writer import CompressionType, Writer as McapFileWriter
+
+    tmp = file.with_name(file.name + ".crc-tmp")
+    try:
+        with file.open("rb") as src, tmp.open("xb") as dst:
+            out = McapFileWriter(dst, chunk_size=chunk_bytes, compression=CompressionType.NONE,
+                                 enable_crcs=True, enable_data_crcs=True)
+            schema_ids: dict[int, int] = {}
+            channel_ids: dict[int, int] = {}
+            started = False
+            for rec in StreamReader(src, validate_crcs=True).records:
+                if isinstance(rec, Header):
+                    out.start(profile=rec.profile, library=rec.library)
+                    started = True
+                elif isinstance(rec, Schema) and rec.id not in schema_ids:
+                    schema_ids[rec.id] = out.register_schema(rec.name, rec.encoding, rec.data)
+                elif isinstance(rec, Channel) and rec.id not in channel_ids:
+                    channel_ids[rec.id] = out.register_channel(rec.topic, rec.message_encoding,
+                                                               schema_ids.get(rec.schema_id, 0), rec.metadata)
+                elif isinstance(rec, Message):
+                    out.add_message(channel_ids[rec.channel_id], rec.log_time, rec.data, rec.publish_time,
+                                    rec.sequence)
+                elif isinstance(rec, Metadata):
+                    out.add_metadata(rec.name, rec.metadata)
+            if not started:
+                raise BagError(f"cannot add CRCs to {file}: no MCAP header")
+            out.finish()
+        os.replace(tmp, file)
+    except (OSError, ValueError, KeyError) as err:
+        raise BagError(f"cannot add CRCs to {file}: {err}") from err
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+@dataclass(frozen=True)
+class Integrity:
+    """What `verify_mcap` checked in one file."""
+
+    file: Path
+    chunks: int            # chunks in the file
+    chunks_with_crc: int   # of which carry a CRC (all were verified)
+    data_crc: bool         # the data section CRC was present and verified
+    summary_crc: bool      # the summary CRC was present and verified
+
+    @property
+    def verified(self) -> bool:
+        """True when every chunk and both section CRCs were present and matched."""
+        return self.chunks_with_crc == self.chunks and self.data_crc and self.summary_crc
+
+
+_FOOTER_LEN = 1 + 8 + 8 + 8 + 4      # opcode, length, summary_start, summary_offset_start, crc
+_DATA_END_LEN = 1 + 8 + 4            # opcode, length, data_section_crc
+
+
+def _crc_of(fh: Any, start: int, end: int, crc: int = 0) -> int:
+    fh.seek(start)
+    left = end - start
+    while left > 0:
+        block = fh.read(min(left, 1 << 20))
+        if not block:
+            break
+        crc = zlib.crc32(block, crc)
+        left -= len(block)
+    return crc
+
+
+def verify_mcap(file: Path) -> Integrity:
+    """Check the CRCs of an MCAP file; BagError naming the file (and the chunk) on a mismatch.
+
+    Checked: each chunk's CRC-32 of its records (MCAP Chunk.uncompressed_crc), the data
+    section CRC (DataEnd) and the summary CRC (Footer). A zero CRC means "not computed" and is
+    skipped. Also refused: record lengths running past the end of the file.
+    """
+    from mcap.exceptions import McapError
+    from mcap.records import Chunk, DataEnd
+    from mcap.stream_reader import StreamReader, get_chunk_data_stream
+
+    size = file.stat().st_size
+    with file.open("rb") as fh:
+        fh.seek(size - len(MCAP_MAGIC) - _FOOTER_LEN)
+        footer = fh.read(_FOOTER_LEN)
+        if footer[0] != 0x02:
+            raise BagError(f"corrupt bag: {file} has no MCAP footer record before the closing magic")
+        summary_start, summary_offset_start, summary_crc = struct.unpack("<QQI", footer[9:])
+        footer_pos = size - len(MCAP_MAGIC) - _FOOTER_LEN
+        if summary_start > footer_pos or summary_offset_start > footer_pos:
+            raise BagError(f"corrupt bag: {file}: the footer points past the end of the file")
+        chunks = with_crc = 0
+        data_crc_ok = False
+        fh.seek(0)
+        reader = StreamReader(fh, emit_chunks=True, record_size_limit=size)
+        try:
+            for rec in reader.records:
+                if isinstance(rec, Chunk):
+                    chunks += 1
+                    if rec.uncompressed_crc:
+                        with_crc += 1
+                        stream, _length = get_chunk_data_stream(rec, validate_crc=False)
+                        raw = stream.read(rec.uncompressed_size)
+                        if zlib.crc32(raw) != rec.uncompressed_crc or len(raw) != rec.uncompressed_size:
+                            raise BagError(
+                                f"corrupt bag: {file}: chunk {chunks} (log time {rec.message_start_time * 1e-9:.3f}"
+                                f" .. {rec.message_end_time * 1e-9:.3f} s) fails its CRC check")
+                elif isinstance(rec, DataEnd):
+                    if rec.data_section_crc:
+                        end = fh.tell() - _DATA_END_LEN
+                        if _crc_of(fh, 0, end) != rec.data_section_crc:
+                            where = f" after chunk {chunks}" if chunks else ""
+                            raise BagError(f"corrupt bag: {file}: the data section{where} fails its CRC check "
+                                           "(the chunk records are intact: an index record is damaged)")
+                        fh.seek(end + _DATA_END_LEN)
+                        data_crc_ok = True
+                    break
+        except BagError:
+            raise
+        except (McapError, ValueError, struct.error, EOFError, OSError, UnicodeDecodeError) as err:
+            where = f" in or after chunk {chunks}" if chunks else ""
+            raise BagError(f"corrupt bag: {file}: unreadable record{where} ({type(err).__name__}: {err})") from err
+        summary_ok = False
+        if summary_crc and summary_start:
+            got = _crc_of(fh, summary_start, footer_pos + 1 + 8 + 16)
+            if got != summary_crc:
+                raise BagError(f"corrupt bag: {file}: the summary section (bytes {summary_start}-{footer_pos}) "
+                               f"fails its CRC check")
+            summary_ok = True
+    return Integrity(file, chunks, with_crc, data_crc_ok, summary_ok)
 
 
 def _mcap_files(path: Path) -> tuple[Path, list[Path]]:
@@ -244,11 +397,31 @@ class BagReader:
         target, files = _mcap_files(self.path)
         for file in files:
             _check_mcap(file)
+        self.integrity = [verify_mcap(file) for file in files]
         self._reader = AnyReader([target], default_typestore=typestore())
         try:
             self._reader.open()
-        except (AnyReaderError, ReaderError, TypesysError, OSError, ValueError) as err:
+        except (AnyReaderError, ReaderError, TypesysError, OSError, ValueError, KeyError, struct.error) as err:
             raise BagError(f"cannot read bag {self.path}: {err}") from err
+        self._check_schemas()
+
+    def _check_schemas(self) -> None:
+        """Refuse connections of our own types whose recorded layout differs from the installed one."""
+        ours = typestore()
+        theirs = self._reader.typestore
+        for conn in self._reader.connections:
+            name = conn.msgtype
+            if not name.startswith(f"{MSGS_PACKAGE}/") or name not in ours.fielddefs:
+                continue
+            want = [f[0] for f in ours.fielddefs[name][1]]
+            have = [f[0] for f in theirs.fielddefs.get(name, ((), ()))[1]]
+            if want != have:
+                missing = [f for f in want if f not in have]
+                extra = [f for f in have if f not in want]
+                what = (f"no field '{missing[0]}'" if missing else f"an unknown field '{extra[0]}'" if extra
+                        else "its fields in another order")
+                raise BagError(f"bag {self.path}: {conn.topic} was recorded with another {name} layout ({what}; "
+                               f"recorded fields: {', '.join(have) or 'none'}); re-record it with this version")
 
     @property
     def topics(self) -> dict[str, str]:
