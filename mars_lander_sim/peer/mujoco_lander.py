@@ -84,6 +84,9 @@ class PeerSettings:
     friction_solimp: tuple[float, float, float] = (0.99, 0.999, 0.001)
     equality_solref: tuple[float, float] = (0.002, 1.0)
     cone: str = "elliptic"
+    plastic: str = "spring"
+    integrator: str = "discrete"
+    soil_damping: bool = True
     impratio: float = 10.0
     noslip_iterations: int = 0
 
@@ -187,11 +190,22 @@ def build_mjcf(cfg: LanderConfig, settings: PeerSettings = PeerSettings()) -> st
     rod_max = math.radians(cfg.buffer_rod.angle_deg[-1])
     fs0 = strut_force(geo, settings.plateau_mm * 1e-3)
     me0 = rod_moment(geo, math.radians(settings.plateau_deg))
+    if settings.plastic == "friction":  # rigid-plastic: dry friction at the yield force
+        strut_law = f'frictionloss="{fs0:.9g}" solreffriction="{fr}" solimpfriction="{fi_imp}"'
+        rod_law = f'frictionloss="{me0:.9g}" solreffriction="{fr}" solimpfriction="{fi_imp}"'
+    elif settings.plastic == "spring":  # elastic-perfectly-plastic spring (MuJoCo >= 4 springyield)
+        k_s, k_r = geo.strut_k, geo.rod_k
+        c_s = 2 * cfg.secondary_strut.structural_damping_ratio * math.sqrt(k_s * geo.m_pad)
+        c_r = 2 * cfg.buffer_rod.damping_ratio * math.sqrt(k_r * cfg.mass.buffer_rod_tip_inertia)
+        strut_law = f'stiffness="{k_s:.9g}" springyield="{fs0 / k_s:.9g}" damping="{c_s:.9g}"'
+        rod_law = f'stiffness="{k_r:.9g}" springyield="{me0 / k_r:.9g}" damping="{c_r:.9g}"'
+    else:
+        raise PeerError(f"PeerSettings.plastic must be 'friction' or 'spring', not {settings.plastic!r}")
     x = [f'<mujoco model="mars_lander_peer">',
          '<compiler angle="radian" autolimits="true"/>',
-         f'<option timestep="{settings.dt:.9g}" gravity="0 0 {-g:.9g}" integrator="implicitfast" cone="{settings.cone}" impratio="{settings.impratio:.9g}" noslip_iterations="{settings.noslip_iterations}">'
+         f'<option timestep="{settings.dt:.9g}" gravity="0 0 {-g:.9g}" integrator="{settings.integrator}" cone="{settings.cone}" impratio="{settings.impratio:.9g}" noslip_iterations="{settings.noslip_iterations}">'
          '<flag energy="enable"/></option>',
-         '<worldbody>',
+         '<worldbody>', '<site name="soil" pos="0 0 0"/>',
          f'<geom name="ground" type="plane" size="0 0 1" contype="1" conaffinity="2" condim="3" '
          f'friction="{mu:.9g} 0.005 0.0001" solref="{sr}" solimp="{si}"/>',
          '<body name="main" pos="0 0 1">', '<freejoint name="root"/>',
@@ -211,7 +225,7 @@ def build_mjcf(cfg: LanderConfig, settings: PeerSettings = PeerSettings()) -> st
         a2 /= np.linalg.norm(a2)
         x += [f'<body name="rod{i}" pos="{_fmt(geo.rod_pivot[i])}">',
               f'<joint name="alpha{i}" type="hinge" axis="{_fmt(k_ax)}" range="-0.35 {rod_max:.9g}" '
-              f'frictionloss="{me0:.9g}" solreffriction="{fr}" solimpfriction="{fi_imp}" solreflimit="{fr}"/>',
+              f'{rod_law} solreflimit="{fr}"/>',
               f'<inertial pos="{_fmt(0.5 * geo.rod_link2 * e_r)}" mass="{M_ROD}" fullinertia="'
               f'{I_rod[0, 0]:.9g} {I_rod[1, 1]:.9g} {I_rod[2, 2]:.9g} {I_rod[0, 1]:.9g} {I_rod[0, 2]:.9g} {I_rod[1, 2]:.9g}"/>',
               f'<body name="prim{i}" pos="{_fmt(geo.rod_link2 * e_r)}">',
@@ -236,7 +250,7 @@ def build_mjcf(cfg: LanderConfig, settings: PeerSettings = PeerSettings()) -> st
                   f'<inertial pos="0 0 {0.25 * L0:.9g}" mass="{M_OUTER}" diaginertia="{ip:.9g} {ip:.9g} 1e-5"/>',
                   f'<body name="si{i}{j}">',
                   f'<joint name="crush{i}{j}" type="slide" axis="0 0 1" range="{-crush_max:.9g} 0" '
-                  f'frictionloss="{fs0:.9g}" solreffriction="{fr}" solimpfriction="{fi_imp}" solreflimit="{fr}"/>',
+                  f'{strut_law} solreflimit="{fr}"/>',
                   f'<inertial pos="0 0 {0.75 * L0:.9g}" mass="{M_INNER}" diaginertia="{ii:.9g} {ii:.9g} 1e-5"/>',
                   f'<site name="se{i}{j}" pos="0 0 {L0:.9g}"/>',
                   '</body></body>']
@@ -252,6 +266,10 @@ def build_mjcf(cfg: LanderConfig, settings: PeerSettings = PeerSettings()) -> st
     x += ['</equality>', '<actuator>', f'<motor name="engine" site="com" gear="{_fmt(ax)} 0 0 0"/>']
     for k in range(10):
         x.append(f'<motor name="thr{k}" site="thr{k}" gear="{_fmt(geo.thruster_dir[k])} 0 0 0"/>')
+    for i in range(4):  # trapped-pad tangential damping (Eq. 2's c_t delta v_t), gain set per period
+        for a, gear in (("x", "1 0 0 0 0 0"), ("y", "0 1 0 0 0 0")):
+            x.append(f'<general name="soil{i}{a}" site="pad{i}" refsite="soil" gear="{gear}" '
+                     'gaintype="fixed" gainprm="0" biastype="affine" biasprm="0 0 0"/>')
     x += ['</actuator>', '<sensor>',
           '<framepos objtype="site" objname="com"/>', '<framequat objtype="site" objname="com"/>',
           '<framelinvel objtype="site" objname="com"/>', '<gyro site="com"/>', '<accelerometer site="com"/>']
@@ -260,13 +278,14 @@ def build_mjcf(cfg: LanderConfig, settings: PeerSettings = PeerSettings()) -> st
     x += [f'<jointpos joint="shift{i}"/>' for i in range(4)]
     x += [f'<framepos objtype="site" objname="pad{i}"/>' for i in range(4)]
     x += [f'<contact geom1="ground" geom2="pad{i}" data="found force" reduce="netforce"/>' for i in range(4)]
+    x += [f'<contact geom1="ground" geom2="pad{i}" data="dist" reduce="mindist"/>' for i in range(4)]
     x += ['<e_potential/>', '<e_kinetic/>', '</sensor>', '</mujoco>']
     return "\n".join(x)
 
 
 #: sensordata layout: name -> (start, width)
 _SENSORS = [("pos", 3), ("quat", 4), ("vel", 3), ("gyro", 3), ("acc", 3), ("crush", 8), ("alpha", 4),
-            ("shift", 4), ("pad", 12), ("contact", 16), ("epot", 1), ("ekin", 1)]
+            ("shift", 4), ("pad", 12), ("contact", 16), ("dist", 4), ("epot", 1), ("ekin", 1)]
 SENSOR_SLICES: dict[str, slice] = {}
 _o = 0
 for _n, _w in _SENSORS:
@@ -345,7 +364,10 @@ class MujocoLander:
         jid = lambda n: mj.mj_name2id(m, mj.mjtObj.mjOBJ_JOINT, n)  # noqa: E731
         self.crush_dof = np.array([m.jnt_dofadr[jid(f"crush{i}{j}")] for i in range(4) for j in range(2)])
         self.alpha_dof = np.array([m.jnt_dofadr[jid(f"alpha{i}")] for i in range(4)])
+        self.crush_jnt = np.array([jid(f"crush{i}{j}") for i in range(4) for j in range(2)])
+        self.alpha_jnt = np.array([jid(f"alpha{i}") for i in range(4)])
         self.ground = mj.mj_name2id(m, mj.mjtObj.mjOBJ_GEOM, "ground")
+        self.soil_act = np.array([mj.mj_name2id(m, mj.mjtObj.mjOBJ_ACTUATOR, f"soil{i}{a}") for i in range(4) for a in "xy"])
         self.strut_x = np.linspace(0.0, self.geo.strut.x_max, self.geo.strut.y.size)
         self.rod_x = np.linspace(0.0, self.geo.rod_moment.x_max, self.geo.rod_moment.y.size)
         self.plastic0 = (strut_force(self.geo, settings.plateau_mm * 1e-3),
@@ -444,11 +466,13 @@ class MujocoLander:
         d_max = np.zeros((N, 8))
         a_max = np.zeros((N, 4))
         thr = np.zeros((N, 10))
+        depth = np.zeros((N, 4))  # m, deepest contact point of each footpad at the end of a period
+        ct = cfg.contact.c_t
         tip_cos = math.cos(math.radians(cfg.criteria.tipped_deg))
         k0, calls = 0, 0
         # open loop after touchdown (no hardening, no thrusters): control periods only until every
         # sample has touched down (the engine schedule needs its contact time), then one rollout
-        open_loop = not (s.hardening or thrusters_on)
+        open_loop = not (s.hardening or thrusters_on or s.soil_damping)
         while k0 < n_steps:
             run = np.flatnonzero(status == ST_RUNNING)
             if run.size == 0:
@@ -456,22 +480,30 @@ class MujocoLander:
             whole = open_loop and bool(np.all(np.isfinite(t_contact[run])))
             ns = n_steps - k0 if whole else min(s.chunk_steps, n_steps - k0)
             t = (k0 + np.arange(ns)) * s.dt
-            ctrl = np.zeros((run.size, ns, 11))
+            ctrl = np.zeros((run.size, ns, self.model.nu))
             ctrl[:, :, 0] = self._engine(t, t_contact[run])
-            ctrl[:, :, 1:] = thr[run, None, :]
+            ctrl[:, :, 1:11] = thr[run, None, :]
+            if s.soil_damping:  # Eq. 2: C_t = c_t delta, held over the period (implicit in velocity)
+                for jj, n in enumerate(run):
+                    models[n].actuator_biasprm[self.soil_act, 2] = -ct * np.repeat(depth[n], 2)
             if s.hardening:
                 fs = np.interp(d_max[run], self.strut_x, self.geo.strut.y)
                 fs = np.maximum(fs, np.interp(5e-4, self.strut_x, self.geo.strut.y))
                 me = np.maximum(np.interp(a_max[run], self.rod_x, self.geo.rod_moment.y),
                                 np.interp(math.radians(0.25), self.rod_x, self.geo.rod_moment.y))
                 for jj, n in enumerate(run):
-                    models[n].dof_frictionloss[self.crush_dof] = fs[jj]
-                    models[n].dof_frictionloss[self.alpha_dof] = me[jj]
+                    if s.plastic == "friction":
+                        models[n].dof_frictionloss[self.crush_dof] = fs[jj]
+                        models[n].dof_frictionloss[self.alpha_dof] = me[jj]
+                    else:  # yield thresholds are displacements: force / stiffness
+                        models[n].jnt_springyield[self.crush_jnt] = fs[jj] / self.geo.strut_k
+                        models[n].jnt_springyield[self.alpha_jnt] = me[jj] / self.geo.rod_k
             st, sd = rollout.rollout([models[n] for n in run], self.data, states[run], ctrl, nstep=ns)
             calls += 1
             states[run] = st[:, -1]
             rec[run, k0:k0 + ns] = sd
-            ctrl_rec[run, k0:k0 + ns] = ctrl
+            ctrl_rec[run, k0:k0 + ns] = ctrl[:, :, :11]
+            depth[run] = np.maximum(-sd[:, -1, SENSOR_SLICES["dist"]], 0.0)
             self._check(sd, run, k0)
             crush = -sd[:, :, SENSOR_SLICES["crush"]]
             d_max[run] = np.maximum(d_max[run], crush.max(axis=1))
