@@ -10,15 +10,20 @@ Same lander, independent numerics and contact (docs/peer_mujoco.md for the full 
   universal joint (two hinges) at the rod tip; two secondary struts, each an outer cylinder on a
   universal joint at the body and an inner cylinder on a slide joint, closed on the footpad by a
   ball (`connect` equality) - 3 DOF per gear (alpha_E and the two strokes), as in ours;
-* the secondary-strut crush (Eq. 1, Fig. 4) as dry friction (`frictionloss`) on each strut's
-  slide joint equal to the crush force F_S(D_max) of the stroke reached so far (hardening),
-  updated every control period (10 ms); an end stop at the original length (joint limit);
-* the buffer-rod plastic hinge (Fig. 6) the same way: frictionloss M_E(alpha_max);
+* the secondary-strut crush (Eq. 1, Fig. 4) as an elastic-perfectly-plastic spring on each
+  strut's slide joint (MuJoCo's `springyield`): slope k_s of the curve's start, yield force
+  F_S(D_max) of the stroke reached so far (hardening), updated every control period (10 ms);
+  an end stop at the original length (joint limit); `plastic="friction"` instead uses dry
+  friction (`frictionloss`) at F_S(D_max), which creeps under sustained load;
+* the buffer-rod plastic hinge (Fig. 6) the same way: slope k_e, yield M_E(alpha_max);
 * footpads: MuJoCo soft contact (cylinder on plane, Coulomb mu of Table 1, solref/solimp of
-  `PeerSettings`), not Eq. 2;
+  `PeerSettings`) in place of Eq. 2's normal law, plus Eq. 2's trapped-pad tangential damping
+  C_t = c_t delta (delta = the pad's deepest MuJoCo penetration, held over a control period) as
+  two velocity dampers per pad in the plane of the ground;
 * the main engine (shutdown-at-touchdown) and the attitude thrusters (Eq. 3-4, the project's
   default controller called every 10 ms) as actuators at the body's sites;
-* a 1 ms step (the paper's, Section 3.6), `implicitfast` integrator.
+* a 1 ms step (the paper's, Section 3.6), MuJoCo's `discrete` integrator (springs, dampers and
+  constraints implicit in the step).
 
 The whole batch advances with `mujoco.rollout` one control period at a time (open loop within
 the period), one MjModel per sample so each keeps its own plastic state and plane.
