@@ -40,7 +40,11 @@ class BrokenGnc(GncNode):
 
     def __init__(self) -> None:
         super().__init__()
-        self.mode = str(self.declare_parameter("mode", "wrong-sign").value)
+        from rcl_interfaces.msg import ParameterDescriptor
+
+        mode = self.declare_parameter("mode", "wrong-sign", ParameterDescriptor(dynamic_typing=True)).value
+        # a params file turns 'nan' and 'inf' into doubles, even quoted (rcl's YAML parser)
+        self.mode = {"nan": "nan", "inf": "inf"}.get(str(mode).lower(), str(mode))
         self.fault_at_ns = int(round(float(self.declare_parameter("fault_at_s", 0.3).value) * 1e9))
         if self.mode not in MODES:
             raise SystemExit(f"broken_gnc_node: mode must be one of {MODES}, not {self.mode!r}")

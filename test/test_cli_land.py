@@ -46,3 +46,28 @@ def test_land_reruns_a_campaign_sample(tmp_path, capsys):
     assert d["stable"] == rec["stable"]
     assert main(["land", "--campaign", str(out), "--sample", "7"]) == 2
     assert "no sample 7" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["land", "--case", "near-tip", "--t-end", "-1"], "--t-end must be > 0 s, got -1"),
+    (["land", "--case", "near-tip", "--t-end", "1e9"], "t_end must be in (0, 600] s"),
+    (["land", "--case", "near-tip", "--plot", "{tmp}/x.txt"], "unsupported file type '.txt'"),
+    (["land", "--case", "near-tip", "--plot", "/sys/x.png"], "cannot write in /sys"),
+    (["land", "--case", "near-tip", "--plot", "{tmp}/no/such/dir/x.png"], "does not exist"),
+    (["land", "--case", "near-tip", "--plot", "{tmp}"], "is a directory"),
+    (["land", "--case", "near-tip", "--set", "sim.dt"], "--set expects KEY=VALUE"),
+    (["graph", "--case", "near-tip", "--t-end", "-1", "--record", "{tmp}/r"], "--t-end must be > 0 s"),
+    (["graph", "--case", "near-tip", "--record", "/sys/rec"], "cannot write in /sys"),
+    (["graph", "--case", "near-tip", "--record", "{tmp}/full"], "is not empty"),
+    (["graph", "--case", "near-tip", "--record", "{tmp}/afile"], "is a file"),
+    (["graph", "--case", "near-tip", "--gnc-timeout", "0", "--record", "{tmp}/r"], "--gnc-timeout must be > 0"),
+])
+def test_land_and_graph_bad_outputs_are_one_line_and_change_nothing(argv, message, capsys, tmp_path):
+    (tmp_path / "full").mkdir()
+    (tmp_path / "full" / "keep").write_text("keep")
+    (tmp_path / "afile").write_text("keep")
+    before = sorted((p.relative_to(tmp_path), p.stat().st_mtime_ns) for p in tmp_path.rglob("*"))
+    assert main([a.replace("{tmp}", str(tmp_path)) for a in argv]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("mars-lander: error:") and message in err[0], err
+    assert sorted((p.relative_to(tmp_path), p.stat().st_mtime_ns) for p in tmp_path.rglob("*")) == before

@@ -112,13 +112,13 @@ def check_output_file(path: str | Path, option: str, suffixes: Iterable[str] | N
     """Refuse (ConfigError, nothing created) an output file that cannot be written: unsupported
     suffix, missing or unwritable directory, a directory in its place."""
     p = Path(path)
+    if p.is_dir():
+        raise ConfigError(f"{option} {p} is a directory")
     if suffixes is not None:
         allowed = sorted({s.lower().lstrip(".") for s in suffixes})
         if p.suffix.lower().lstrip(".") not in allowed:
             raise ConfigError(f"{option} {p}: unsupported file type {p.suffix or '(none)'!r}; "
                               f"use one of {', '.join('.' + s for s in allowed)}")
-    if p.is_dir():
-        raise ConfigError(f"{option} {p} is a directory")
     _check_writable_dir(p.parent if str(p.parent) else Path("."), option, p)
     return p
 

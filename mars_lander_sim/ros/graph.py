@@ -229,13 +229,22 @@ class Graph:
             raise
 
     def wait(self) -> None:
-        """Wait for the dynamics node (the last node) to end, within timeout_s."""
+        """Wait for the dynamics node (the last node) to end, within timeout_s; stop early when
+        the recorder or terrain_node fails (the dynamics would wait for them in vain)."""
         main = self.procs[self.nodes[-1].name]
-        try:
-            main.wait(timeout=self.timeout_s)
-        except subprocess.TimeoutExpired as err:
-            raise GraphError(f"the landing did not end within {self.timeout_s} s wall "
-                             f"(logs: {self.log_dir})") from err
+        deadline = time.monotonic() + self.timeout_s
+        while main.poll() is None:
+            for name in ("recorder", "terrain_node"):
+                proc = self.procs.get(name)
+                if proc is not None and proc.poll() not in (None, 0):
+                    return
+            if time.monotonic() > deadline:
+                raise GraphError(f"the landing did not end within {self.timeout_s} s wall "
+                                 f"(logs: {self.log_dir})")
+            try:
+                main.wait(timeout=0.1)
+            except subprocess.TimeoutExpired:
+                pass
 
     def _signal(self, name: str, sig: int) -> None:
         proc = self.procs[name]

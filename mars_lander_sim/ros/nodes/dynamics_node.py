@@ -131,14 +131,15 @@ class DynamicsNode(Node):
 
     def _recorder_ready(self) -> bool:
         """The recorder reports matched publishers on every topic it records that exists here,
-        the GNC's command publisher included (so the bag gets the first command)."""
+        the GNC's command publisher included once we see one (so the bag gets its first command)."""
         matched, topics = set(self.ready.get("matched", [])), set(self.ready.get("topics", []))
-        need = (set(self.pubs) | ({CMD_TOPIC} if self.wait_gnc else set())) & topics
+        need = (set(self.pubs) | ({CMD_TOPIC} if self.wait_gnc and self._gnc_matched() else set())) & topics
         return bool(topics) and need <= matched
 
     def wait_for_peers(self) -> None:
         """Wait (bounded) until the GNC has matched us and the recorder has matched us and the
-        GNC; LanderError if an expected recorder is not ready in time."""
+        GNC; LanderError if an expected recorder is not ready in time, a warning (and the
+        timeout policy from the first step) if no GNC came."""
         deadline = time.monotonic() + self.discovery_s
         while time.monotonic() < deadline:
             gnc_ok = not self.wait_gnc or self._gnc_matched()
@@ -191,16 +192,19 @@ class DynamicsNode(Node):
                 if thr is None:
                     setattr(st, kind, getattr(st, kind) + 1)
                     st.first_problem = st.first_problem or f"t={t_ns * 1e-9:.3f} s: {why}"
-                    self.consecutive += 1
-                    if self.consecutive == self.lost_after:
-                        self.get_logger().error(f"GNC lost after {self.lost_after} misses: no more "
-                                                f"waiting, policy '{self.policy}' from now on")
-                    if self.consecutive <= self.lost_after:  # once lost, only the total is logged
+                    if kind == "missed":  # a GNC that answers badly is not lost
+                        self.consecutive += 1
+                        if self.consecutive == self.lost_after:
+                            self.get_logger().error(f"GNC lost after {self.lost_after} misses: no more "
+                                                    f"waiting, policy '{self.policy}' from now on")
+                    if self.consecutive <= self.lost_after and (kind == "missed" or st.rejected <= 5):
                         self.get_logger().warning(f"t={t_ns * 1e-9:.3f} s: {why}; policy '{self.policy}'")
                     if self.policy == "abort":
                         st.aborted = f"aborted at t={t_ns * 1e-9:.3f} s: {why}"
                         break
                     thr = self.last if self.policy == "hold" else np.zeros(10)
+                    if kind == "rejected" and st.rejected == 5:
+                        self.get_logger().warning("further rejected commands are counted, not logged")
                 else:
                     self.consecutive = 0
                 self.last = thr
