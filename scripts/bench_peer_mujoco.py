@@ -10,7 +10,7 @@
    MuJoCo, ...), and their ratio. Ours = mars_lander_sim.core.simulate.simulate on the batch;
    MuJoCo = mujoco.rollout over the batch's initial states (one call per 10 ms control period
    for the plastic hardening and the thrusters; and, as the fastest MuJoCo form, one call for
-   the whole landing with constant crush forces and no thrusters).
+   the whole landing with constant crush forces, Coulomb-only soil and no thrusters).
 
     python scripts/bench_peer_mujoco.py [--n 4] [--repeats 2] [--t-end 10]
 
@@ -47,10 +47,14 @@ def mechanical_energy(tr: Trajectory, inertia: np.ndarray, g: float) -> np.ndarr
     return ke + g * (tr.m_body * tr.pos[..., 2] + tr.m_pad * tr.pad_pos[..., 2].sum(axis=-1))
 
 
-def checks(tr: Trajectory, cfg: Any, normal: np.ndarray) -> list[str]:
-    """Failed physical checks of sample 0 (empty = physical)."""
+def checks(tr: Trajectory, cfg: Any, normal: np.ndarray, energy: np.ndarray | None = None) -> list[str]:
+    """Failed physical checks of sample 0 (empty = physical).
+
+    energy: (T,) J, the simulator's own mechanical energy if it has one (MuJoCo: kinetic plus
+    gravity and spring potential); default: body and footpads from the trajectory.
+    """
     bad = []
-    E = mechanical_energy(tr, np.asarray(cfg.mass.inertia_diag), cfg.planet.gravity)[0]
+    E = mechanical_energy(tr, np.asarray(cfg.mass.inertia_diag), cfg.planet.gravity)[0] if energy is None else energy
     tc = float(tr.t_contact[0])
     if not np.isfinite(tc):
         return ["never touched down"]
@@ -98,8 +102,8 @@ def named_cases(t_end: float, MujocoLander: Any) -> int:
         run = peer.simulate([cond], thrusters_on=thr, t_end=t_end)
         c3 = time.process_time()
         print(f"-- {name} (thrusters {'on' if thr else 'off'}; CPU ours {c1 - c0:.2f} s, MuJoCo {c3 - c2:.2f} s)")
-        for label, tr, o in (("ours", ours, o_ours), ("mujoco", run.traj, run.obs)):
-            bad = checks(tr, cfg, normal)
+        for label, tr, o, en in (("ours", ours, o_ours, None), ("mujoco", run.traj, run.obs, run.energy[0])):
+            bad = checks(tr, cfg, normal, en)
             n_bad += bool(bad)
             print("  " + obs_line(label, o) + ("" if not bad else "  CHECK FAILED: " + "; ".join(bad)))
     return n_bad
@@ -123,7 +127,9 @@ def throughput(n: int, repeats: int, t_end: float, MujocoLander: Any, PeerSettin
     normal = np.array([0.0, 0.0, 1.0])
     arms = [("thrusters on", True), ("thrusters off", False)]
     peer = MujocoLander(cfg)
-    peer_const = MujocoLander(cfg, PeerSettings(hardening=False))
+    # the fastest MuJoCo form: constant crush and rod yield, Coulomb-only soil, no thrusters, so
+    # after the touchdown one open-loop rollout runs the whole landing
+    peer_const = MujocoLander(cfg, PeerSettings(hardening=False, soil_damping=False))
     # warm-up (numba cache load, MuJoCo first rollout) outside the clock
     simulate(cfg, batch.subset([0]), surf, thrusters_on=True, t_end=0.05)
     peer.simulate(batch.subset([0]), thrusters_on=True, t_end=0.05)
@@ -139,15 +145,16 @@ def throughput(n: int, repeats: int, t_end: float, MujocoLander: Any, PeerSettin
             cpu.setdefault(f"ours {arm}", []).append(c1 - c0)
             cpu.setdefault(f"mujoco {arm}", []).append(c2 - c1)
             if r == 0:
-                for label, tr in (("ours", ours), ("mujoco", run.traj)):
-                    bad[f"{label} {arm}"] = sum(bool(checks(tr.sample(k), cfg, normal)) for k in range(n))
+                bad[f"ours {arm}"] = sum(bool(checks(ours.sample(k), cfg, normal)) for k in range(n))
+                bad[f"mujoco {arm}"] = sum(bool(checks(run.traj.sample(k), cfg, normal, run.energy[k]))
+                                           for k in range(n))
         c3 = time.process_time()
         run_c = peer_const.simulate(batch, thrusters_on=False, t_end=t_end)
         c4 = time.process_time()
         cpu.setdefault("mujoco constant crush, 1 rollout", []).append(c4 - c3)
         if r == 0:
             bad["mujoco constant crush, 1 rollout"] = sum(
-                bool(checks(run_c.traj.sample(k), cfg, normal)) for k in range(n))
+                bool(checks(run_c.traj.sample(k), cfg, normal, run_c.energy[k])) for k in range(n))
             print(f"   (constant-crush MuJoCo: {run_c.rollout_calls} rollout call(s) per batch)")
     print(f"\n== throughput: batch of {n} dispersed touchdowns, {t_end:g} s each, {repeats} interleaved repeats")
     rate = {}

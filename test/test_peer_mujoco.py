@@ -64,7 +64,7 @@ def test_closed_loops_hold_in_free_fall(rig_cfg):
 def test_drop_case_is_physical(rig_run):
     tr, o = rig_run.traj, rig_run.obs
     assert np.isfinite(tr.t_contact[0]) and 0.0 < tr.t_contact[0] < 0.02
-    assert rig_run.energy_end[0] < rig_run.energy0[0] - 3000.0  # J: the crush, the rods and the soil dissipate
+    assert rig_run.energy[0, -1] < rig_run.energy[0, 0] - 3000.0  # J: the crush, the rods and the soil dissipate
     assert np.linalg.norm(tr.vel[0, -1]) < 0.05
     assert 0.002 < o.d_s_max[0] < 0.13 and np.deg2rad(1.0) < o.alpha_e_max[0] < np.deg2rad(30.0)
     assert rig_run.max_penetration[0] < 0.05

@@ -98,12 +98,11 @@ class PeerSettings:
 
 @dataclass
 class PeerRun:
-    """A MuJoCo batch: its trajectory (core channels), observations and energy (J, (N,))."""
+    """A MuJoCo batch: its trajectory (core channels), observations and energy (J)."""
 
     traj: Trajectory
     obs: Observations
-    energy0: FloatArray
-    energy_end: FloatArray
+    energy: FloatArray  # (N, T) J, MuJoCo's kinetic + potential (gravity and springs) at the output instants
     max_penetration: FloatArray  # m, deepest footpad sole below the plane over the landing
     rollout_calls: int
 
@@ -586,7 +585,7 @@ class MujocoLander:
         # MuJoCo's potential energy is gravity's in S; the same number as in the world frame
         energy = rec[:, :, sl["epot"]][..., 0] + rec[:, :, sl["ekin"]][..., 0]
         pen = np.maximum(-pad_s[..., 2].min(axis=(1, 2)), 0.0)
-        return PeerRun(traj=traj, obs=obs, energy0=energy[:, 0], energy_end=energy[:, -1],
+        return PeerRun(traj=traj, obs=obs, energy=energy[:, ::every],
                        max_penetration=pen, rollout_calls=calls)
 
 
