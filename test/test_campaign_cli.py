@@ -96,15 +96,24 @@ def test_calibration_with_law_and_score(small_run: Path) -> None:
 
 def test_every_printed_rerun_command_parses(small_run: Path) -> None:
     """The report's commands are real: each parses with the CLI's own parser."""
+    from mars_lander_sim.campaign.table import read_manifest
     from mars_lander_sim.cli.main import build_parser
 
     cfg = load_campaign_config(None, t_end_s=1.0)
+    arms = read_manifest(small_run)["arms"]
     for on in (True, False):
         row = sample_landing(small_run, 0, thrusters_on=on)["recorded"]
-        for name, line in commands(small_run, cfg, row).items():
+        cmds = commands(small_run, cfg, row, arms)
+        assert set(cmds) == {"campaign_rerun", "land_campaign", "land", "graph_campaign", "graph"}
+        for name, line in cmds.items():
             args = build_parser().parse_args(shlex.split(line)[1:])
-            assert args.command in ("land", "graph"), name
+            assert args.command in ("land", "graph", "campaign"), name
+            if args.command == "campaign":
+                assert (args.rerun, args.arm) == (0, "paper" if on else "none")
+                continue
             assert args.thrusters is (None if name == "land_campaign" and on else on), name
+            if args.command == "graph":
+                assert args.gnc == ("gnc_node" if on else "none"), name
 
 
 def test_graph_campaign_options_are_checked_before_ros(small_run: Path, tmp_path: Path,

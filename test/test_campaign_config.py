@@ -1,10 +1,12 @@
 """Campaign config, dispersions, per-sample seeding and the results-table files."""
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
+import pyarrow.parquet  # noqa: F401 - pa.parquet
 import pytest
 import yaml
 
@@ -102,48 +104,55 @@ def test_draws_follow_the_laws() -> None:
     assert np.all(d.values["alpha_s_deg"] == t.alpha_s_deg)
 
 
-def _cols(samples: list[int], on: bool) -> dict:
+def _cols(samples: list[int], arm: str) -> dict:
     n = len(samples)
     cols = {f.name: np.zeros(n) for f in SCHEMA}
-    cols.update(sample=np.array(samples), thrusters_on=np.full(n, on),
+    cols.update(sample=np.array(samples), arm=np.full(n, arm), thrusters_on=np.full(n, arm != "none"),
                 seed_entropy=np.zeros(n, dtype=np.int64), spawn_key=np.array(samples),
-                stable=np.ones(n, dtype=bool), failure=np.array(["none"] * n))
+                stable=np.ones(n, dtype=bool), failure=np.array(["none"] * n),
+                gnc_missed=np.zeros(n, dtype=np.int64), gnc_rejected=np.zeros(n, dtype=np.int64),
+                gnc_exit=np.zeros(n, dtype=np.int64), gnc_status=np.array(["ok"] * n))
     cols["l_min_m"] = np.array(samples, dtype=float)
     return cols
 
 
 def test_parts_consolidate_sorted_and_complete(tmp_path: Path) -> None:
-    write_manifest(tmp_path, "abc", {})
-    write_part(tmp_path, to_table(_cols([2, 3], True)))
-    write_part(tmp_path, to_table(_cols([0, 1], True)))
-    write_part(tmp_path, to_table(_cols([3, 1, 0], False)))
-    assert done_samples(tmp_path) == {True: {0, 1, 2, 3}, False: {0, 1, 3}}
+    write_manifest(tmp_path, "abc", {}, {})
+    write_part(tmp_path, to_table(_cols([2, 3], "flight")))
+    write_part(tmp_path, to_table(_cols([0, 1], "flight")))
+    write_part(tmp_path, to_table(_cols([3, 1, 0], "none")))
+    assert done_samples(tmp_path) == {"flight": {0, 1, 2, 3}, "none": {0, 1, 3}}
     with pytest.raises(CampaignError, match="7 of 8 samples finished"):
-        consolidate(tmp_path, 4, (True, False))
-    write_part(tmp_path, to_table(_cols([2], False)))
-    t = consolidate(tmp_path, 4, (True, False))
+        consolidate(tmp_path, 4, ("flight", "none"))
+    write_part(tmp_path, to_table(_cols([2], "none")))
+    t = consolidate(tmp_path, 4, ("none", "flight"))  # the arms in the order asked
     assert t.column("sample").to_pylist() == [0, 1, 2, 3, 0, 1, 2, 3]
-    assert t.column("thrusters_on").to_pylist() == [True] * 4 + [False] * 4
+    assert t.column("arm").to_pylist() == ["none"] * 4 + ["flight"] * 4
     assert t.schema.equals(SCHEMA)
-    assert consolidate(tmp_path, 2, (True,)).num_rows == 2
+    assert consolidate(tmp_path, 2, ("flight",)).num_rows == 2
 
 
 def test_manifest_refuses_other_config_and_cleans(tmp_path: Path) -> None:
-    write_manifest(tmp_path, "abc", {})
-    write_manifest(tmp_path, "abc", {})  # same config: resume allowed
+    write_manifest(tmp_path, "abc", {}, {"paper": {"hash": "1"}})
+    write_manifest(tmp_path, "abc", {}, {"paper": {"hash": "1"}})  # same config: resume allowed
+    write_manifest(tmp_path, "abc", {}, {"mine": {"hash": "2"}})  # a new arm: added
+    assert set(json.loads((tmp_path / "manifest.json").read_text())["arms"]) == {"paper", "mine"}
     with pytest.raises(CampaignError, match="made with a different config or physics code"):
-        write_manifest(tmp_path, "def", {})
+        write_manifest(tmp_path, "def", {}, {})
+    with pytest.raises(CampaignError, match="arm 'paper' of .* another controller"):
+        write_manifest(tmp_path, "abc", {}, {"paper": {"hash": "3", "controller": "paper"}})
     (tmp_path / "parts").mkdir(exist_ok=True)
     (tmp_path / "parts" / ".on-x.parquet.123.tmp").write_text("half")
     assert clean_temporaries(tmp_path) == 1
 
 
 def test_bad_columns_and_orphan_parts(tmp_path: Path) -> None:
-    cols = _cols([0], True)
+    cols = _cols([0], "paper")
     del cols["psi_rad"]
     with pytest.raises(CampaignError, match="lacks column 'psi_rad'"):
         to_table(cols)
-    write_part(tmp_path, to_table(_cols([0], True)))
+    (tmp_path / "parts").mkdir()
+    pa.parquet.write_table(to_table(_cols([0], "paper")), tmp_path / "parts" / "paper-0.parquet")
     with pytest.raises(CampaignError, match="no manifest"):
-        write_manifest(tmp_path, "abc", {})
-    assert isinstance(to_table(_cols([0], True)), pa.Table)
+        write_manifest(tmp_path, "abc", {}, {})
+    assert isinstance(to_table(_cols([0], "paper")), pa.Table)

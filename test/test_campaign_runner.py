@@ -179,11 +179,11 @@ def test_report_from_the_reference_run(reference: tuple[Path, Path]) -> None:
     cfg_path, out = reference
     path = write_report(out, load_campaign_config(cfg_path), _table(out))
     text = path.read_text()
-    for heading in ("## Table 6", "## Paired comparison", "## Medians", "## Fig. 14",
-                    "## Fig. 15", "## Fig. 16", "## Fig. 17", "## Failures explained by place",
-                    "## Worst samples"):
+    for heading in ("## Arms", "## Table 6", "## Pairwise comparison", "### paper versus none",
+                    "## GNC faults", "## Medians", "## Fig. 14", "## Fig. 15", "## Fig. 16",
+                    "## Fig. 17", "## Failures explained by place", "## Worst samples"):
         assert heading in text
-    assert "mars-lander land --campaign" in text
+    assert "mars-lander land --campaign" in text and "mars-lander campaign --out" in text
     for png in ("fig10_terrain.png", "fig14_histograms.png", "fig15_sites.png",
-                "fig16_boxes.png", "fig17_unstable.png", "fig_place.png"):
+                "fig16_boxes.png", "fig17_unstable.png", "fig_place.png", "fig_pairs.png"):
         assert (out / png).stat().st_size > 10_000

@@ -1,5 +1,6 @@
-"""Numbers of a finished campaign: rates with Wilson intervals, the paired thrusters test,
-medians with bootstrap intervals, the regional stability grid, and the paper's values.
+"""Numbers of a finished campaign: per arm, rates with Wilson intervals and medians with
+bootstrap intervals; per pair of arms, the exact McNemar test and the discordant samples; the
+regional stability grid, and the paper's values.
 
 Input is the consolidated results table (`table.SCHEMA`); display units are mm, deg, m/s^2.
 """
@@ -45,15 +46,49 @@ def display(tbl: pa.Table, column: str) -> np.ndarray:
     return np.asarray(tbl.column(column).to_numpy(zero_copy_only=False), dtype=float) * factor
 
 
-def arm(tbl: pa.Table, thrusters_on: bool) -> pa.Table:
-    """The rows of one thrusters arm, sorted by sample."""
-    mask = np.asarray(tbl.column("thrusters_on").to_numpy(zero_copy_only=False)) == thrusters_on
+#: Which of the paper's two arms an arm of ours reproduces (Table 6's thrusters on / off).
+PAPER_ARMS: dict[str, str] = {"paper": "on", "none": "off"}
+
+
+def arm_names(tbl: pa.Table) -> list[str]:
+    """The arms of a table, in their order in it."""
+    return list(dict.fromkeys(tbl.column("arm").to_pylist()))
+
+
+def arm(tbl: pa.Table, which: str | bool) -> pa.Table:
+    """The rows of one arm (by name), sorted by sample. `True` / `False` (before arms existed:
+    thrusters on / off) select the one arm with thrusters on / off; CampaignError if several."""
+    if isinstance(which, bool):
+        on = np.asarray(tbl.column("thrusters_on").to_numpy(zero_copy_only=False)) == which
+        names = sorted(set(np.asarray(tbl.column("arm").to_pylist(), dtype=object)[on]))
+        if len(names) > 1:
+            raise CampaignError(f"several arms with thrusters {'on' if which else 'off'} "
+                                f"({', '.join(names)}): name one")
+        mask = on
+    else:
+        mask = np.asarray(tbl.column("arm").to_pylist(), dtype=object) == which
     return tbl.filter(pa.array(mask)).sort_by("sample")
 
 
 @dataclass
+class PairStats:
+    """Arm a against arm b on the same samples: exact McNemar (b = stable in a only, c = stable
+    in b only), the same on overturning alone, sample sizes, and the discordant samples."""
+
+    a: str
+    b: str
+    mcnemar: McNemar
+    overturning: McNemar
+    only_a: list[int]
+    only_b: list[int]
+    n_needed: int | None = None
+    power_at_n: float | None = None
+    n_needed_unpaired: int | None = None
+
+
+@dataclass
 class ArmStats:
-    """Rates, failure kinds, medians and H_min fractions of one thrusters arm."""
+    """Rates, failure kinds, medians and H_min fractions of one arm."""
 
     n: int
     stable: Rate
@@ -67,16 +102,22 @@ class ArmStats:
 
 @dataclass
 class Analysis:
-    """Everything the report shows, computed once."""
+    """Everything the report shows, computed once: per arm (by name, table order) and per pair."""
 
     arms: dict[str, ArmStats]
-    mcnemar: McNemar | None = None
-    mcnemar_overturning: McNemar | None = None
-    n_needed: int | None = None
-    n_needed_unpaired: int | None = None
-    power_at_n: float | None = None
+    pairs: list[PairStats] = field(default_factory=list)
     n_needed_paper_nested: int | None = None
     extra: dict[str, Any] = field(default_factory=dict)
+
+    def pair(self, a: str, b: str) -> PairStats | None:
+        """The comparison of arms a and b (in this order), if both ran."""
+        return next((p for p in self.pairs if (p.a, p.b) == (a, b)), None)
+
+    @property
+    def mcnemar(self) -> McNemar | None:
+        """The paper's thrusters test (arms paper versus none), if both ran."""
+        p = self.pair("paper", "none")
+        return None if p is None else p.mcnemar
 
 
 def arm_stats(t: pa.Table, rng: np.random.Generator, n_boot: int) -> ArmStats:
@@ -99,29 +140,37 @@ def arm_stats(t: pa.Table, rng: np.random.Generator, n_boot: int) -> ArmStats:
                     h_min_300_500=wilson(int(np.sum((h >= 300.0) & (h <= 500.0))), n))
 
 
-def analyse(tbl: pa.Table, seed: int, n_boot: int = 2000) -> Analysis:
-    """All statistics of a consolidated table; bootstrap seeded from the campaign seed, so the
-    report is reproducible."""
-    rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(2**32 - 1,)))
-    on, off = arm(tbl, True), arm(tbl, False)
-    res = Analysis(arms={"on": arm_stats(on, rng, n_boot)})
-    if off.num_rows == 0:
-        return res
-    res.arms["off"] = arm_stats(off, rng, n_boot)
-    if not np.array_equal(on.column("sample").to_numpy(), off.column("sample").to_numpy()):
-        raise CampaignError("analysis: the on and off arms do not hold the same samples")
-    ok_on = on.column("stable").to_numpy(zero_copy_only=False)
-    ok_off = off.column("stable").to_numpy(zero_copy_only=False)
-    res.mcnemar = m = mcnemar_exact(ok_on, ok_off)
-    ov_on = np.asarray(on.column("failure").to_pylist()) == "overturning"
-    ov_off = np.asarray(off.column("failure").to_pylist()) == "overturning"
-    res.mcnemar_overturning = mcnemar_exact(~ov_on, ~ov_off)
+def compare(ta: pa.Table, tb: pa.Table, a: str, b: str) -> PairStats:
+    """Paired statistics of two arms' rows (same samples, sorted)."""
+    if not np.array_equal(ta.column("sample").to_numpy(), tb.column("sample").to_numpy()):
+        raise CampaignError(f"analysis: arms {a} and {b} do not hold the same samples")
+    ok_a = np.asarray(ta.column("stable").to_numpy(zero_copy_only=False), dtype=bool)
+    ok_b = np.asarray(tb.column("stable").to_numpy(zero_copy_only=False), dtype=bool)
+    m = mcnemar_exact(ok_a, ok_b)
+    ov_a = np.asarray(ta.column("failure").to_pylist()) == "overturning"
+    ov_b = np.asarray(tb.column("failure").to_pylist()) == "overturning"
+    k = ta.column("sample").to_numpy()
+    res = PairStats(a, b, m, mcnemar_exact(~ov_a, ~ov_b), [int(x) for x in k[ok_a & ~ok_b]],
+                    [int(x) for x in k[~ok_a & ok_b]])
     if m.b != m.c:
         res.n_needed = mcnemar_sample_size(m.b / m.n, m.c / m.n)
         res.power_at_n = mcnemar_power(m.n, m.b / m.n, m.c / m.n)
-    p_on, p_off = res.arms["on"].stable.p, res.arms["off"].stable.p
-    if p_on != p_off:
-        res.n_needed_unpaired = two_proportion_sample_size(p_on, p_off)
+    p_a, p_b = float(ok_a.mean()), float(ok_b.mean())
+    if p_a != p_b:
+        res.n_needed_unpaired = two_proportion_sample_size(p_a, p_b)
+    return res
+
+
+def analyse(tbl: pa.Table, seed: int, n_boot: int = 2000) -> Analysis:
+    """All statistics of a consolidated table: each arm, and every pair of arms (in table
+    order); bootstrap seeded from the campaign seed, so the report is reproducible."""
+    rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(2**32 - 1,)))
+    names = arm_names(tbl)
+    tables = {n: arm(tbl, n) for n in names}
+    res = Analysis(arms={n: arm_stats(tables[n], rng, n_boot) for n in names})
+    for i, a in enumerate(names):
+        for b in names[i + 1:]:
+            res.pairs.append(compare(tables[a], tables[b], a, b))
     # The paper's 94.5 % vs 90.7 % if every failure with thrusters on also fails without
     # them (the fewest discordant pairs its marginals allow): p10 = 3.8 %, p01 = 0.
     res.n_needed_paper_nested = mcnemar_sample_size(0.945 - 0.907, 0.0)

@@ -32,7 +32,8 @@ DISPERSED_FIELDS: tuple[str, ...] = (
 )
 
 #: Bump when the way samples are drawn or simulated changes (invalidates old run directories).
-SCHEMA_VERSION = 1
+#: 2: named controller arms (the table's `arm` column, per-arm fingerprints).
+SCHEMA_VERSION = 2
 
 
 class _Frozen(BaseModel):
@@ -106,6 +107,23 @@ class TerrainSpec(_Frozen):
     beta_s_deg: float = 0.0
 
 
+class ArmConfig(_Frozen):
+    """One arm of the campaign: a controller run over every sample (common random numbers).
+
+    `controller`: `paper` (Eq. 3-4), `flight` (the flight-like GNC), `none` (thrusters off), a
+    Python class `pkg.mod:Class` or the name of a `mars_lander.controllers` entry point (a
+    Controller, docs/gnc.md), or `ros:EXECUTABLE` (a GNC node run through the lockstep graph).
+    `name`: the arm's name in the table (default: derived from the controller). `config`: a
+    YAML file of the controller's parameters (paper: gnc.yaml fields, flight: flight_gnc.yaml
+    fields); `params`: field overrides (paper, flight), constructor keywords (a Python class)
+    or node parameters (ros)."""
+
+    controller: str = Field(min_length=1)
+    name: str | None = Field(default=None, pattern=r"^[A-Za-z0-9_][A-Za-z0-9_.+]*$", max_length=64)
+    config: str | None = None
+    params: dict[str, Any] = Field(default_factory=dict)
+
+
 class CampaignConfig(_Frozen):
     """What a campaign runs. Only `physics_dict()` enters the run directory's config hash:
     the sample count, batch size, workers and report settings may change between resumes."""
@@ -113,6 +131,11 @@ class CampaignConfig(_Frozen):
     seed: int = Field(ge=0, lt=2**63)
     samples: int = Field(default=1500, ge=1)
     paired: bool = True
+    controller: str = Field(default="paper", min_length=1)
+    arms: list[ArmConfig] | None = None
+    gnc_timeout_s: float = Field(default=2.0, gt=0.0, le=600.0)
+    gnc_timeout_policy: Literal["zero", "hold", "abort"] = "zero"
+    graph_timeout_s: float = Field(default=900.0, gt=0.0)
     batch_size: int = Field(default=100, ge=1, le=10_000)
     workers: int = Field(default=2, ge=1, le=256)
     site_margin_m: float = Field(default=2.0, ge=0.0)
@@ -133,6 +156,25 @@ class CampaignConfig(_Frozen):
             raise ValueError("site_margin_m leaves no room for landing sites on the terrain")
         return self
 
+    @model_validator(mode="before")
+    @classmethod
+    def _arm_strings(cls, data: Any) -> Any:
+        """`arms: [paper, flight, none]` or `mine=pkg.mod:Class` strings become ArmConfigs."""
+        if isinstance(data, dict) and isinstance(data.get("arms"), (list, tuple)):
+            data = dict(data)
+            data["arms"] = [parse_arm(a) if isinstance(a, str) else a for a in data["arms"]]
+        return data
+
+    def arm_list(self) -> list[ArmConfig]:
+        """The arms to run: `arms` if given, else `controller` and, when `paired`, `none` (the
+        thrusters-off twin of Section 6.3: today's default is the arms paper, none)."""
+        if self.arms:
+            return list(self.arms)
+        arms = [ArmConfig(controller=self.controller)]
+        if self.paired and self.controller != "none":
+            arms.append(ArmConfig(controller="none"))
+        return arms
+
     @property
     def terrain_seed(self) -> int:
         """Seed of Algorithm 1: the terrain's own, else the campaign seed."""
@@ -151,6 +193,14 @@ class CampaignConfig(_Frozen):
             "dispersions": {k: v.model_dump(mode="json", exclude={"reason"})
                             for k, v in self.dispersions},
         }
+
+
+def parse_arm(text: str) -> dict[str, Any]:
+    """'paper' -> {controller: paper}; 'mine=pkg.mod:Class' -> {name: mine, controller: ...}."""
+    name, sep, ctrl = text.partition("=")
+    if sep and ":" not in name and "/" not in name:
+        return {"name": name.strip(), "controller": ctrl.strip()}
+    return {"controller": text.strip()}
 
 
 def load_dispersions(path: str | os.PathLike[str]) -> Dispersions:
@@ -180,6 +230,10 @@ def load_campaign_config(path: str | os.PathLike[str] | None = None,
             cfg = cfg.model_copy(update={key: str(p.parent / val)})
     if cfg.extensions is not None and not Path(cfg.extensions).is_file():
         raise ConfigError(f"{p}: extensions file {cfg.extensions} does not exist")
+    if cfg.arms and any(a.config and not Path(a.config).is_absolute() for a in cfg.arms):
+        arms = [a.model_copy(update={"config": str(p.parent / a.config)})
+                if a.config and not Path(a.config).is_absolute() else a for a in cfg.arms]
+        cfg = cfg.model_copy(update={"arms": arms})
     return cfg
 
 
@@ -190,7 +244,7 @@ def load_campaign_config(path: str | os.PathLike[str] | None = None,
 PHYSICS_PACKAGES = ("mars_lander_sim.common", "mars_lander_sim.core", "mars_lander_terrain",
                     "mars_lander_gnc")
 PHYSICS_MODULES = ("mars_lander_sim.campaign.config", "mars_lander_sim.campaign.engine",
-                   "mars_lander_sim.campaign.seeds")
+                   "mars_lander_sim.campaign.seeds", "mars_lander_sim.campaign.controllers")
 
 
 def code_fingerprint() -> dict[str, str]:

@@ -13,13 +13,16 @@ import signal
 import threading
 import time
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from mars_lander_sim.campaign.config import CampaignConfig
+from mars_lander_sim.campaign.config import ArmConfig, CampaignConfig
+from mars_lander_sim.campaign.controllers import Arm, make_controller, resolve_arm
 from mars_lander_sim.campaign.seeds import draw_samples
 from mars_lander_sim.campaign.table import CONDITION_FIELDS, OUTPUT_FIELDS
+from mars_lander_gnc.errors import GncError
 from mars_lander_sim.common.errors import CampaignError, ConditionsError, LanderError, PhysicsError
 
 #: Failure kind recorded for a sample whose state diverged (PhysicsError), outputs NaN.
@@ -28,24 +31,42 @@ DIVERGED = "diverged"
 
 @dataclass(frozen=True)
 class RunSpec:
-    """Everything a worker needs, picklable: the validated config and its hash."""
+    """Everything a worker needs, picklable: the validated config, its hash, and the run
+    directory (where graph arms keep each landing's logs; None: a temporary directory)."""
 
     cfg: CampaignConfig
     cfg_hash: str
+    out: str | None = None
 
 
 @dataclass(frozen=True)
 class Task:
-    """One batch: these sample indices, with the thrusters on or off."""
+    """One batch: these sample indices, run by this arm (a resolved `controllers.Arm`; True /
+    False are accepted for the paper's law / thrusters off, as before arms existed)."""
 
-    thrusters_on: bool
+    arm: Arm | bool
     samples: tuple[int, ...]
+
+    def __post_init__(self) -> None:
+        if isinstance(self.arm, bool):
+            name = "paper" if self.arm else "none"
+            object.__setattr__(self, "arm", resolve_arm(ArmConfig(controller=name)))
+
+    @property
+    def arm_spec(self) -> Arm:
+        """The arm (resolved)."""
+        assert isinstance(self.arm, Arm)
+        return self.arm
+
+    @property
+    def thrusters_on(self) -> bool:
+        """False only for the `none` arm."""
+        return self.arm_spec.thrusters_on
 
     @property
     def key(self) -> str:
         """A stable name for logs and the Dask task key."""
-        arm = "on" if self.thrusters_on else "off"
-        return f"{arm}-{self.samples[0]:06d}-{len(self.samples)}"
+        return f"{self.arm_spec.name}-{self.samples[0]:06d}-{len(self.samples)}"
 
 
 _CONTEXT: dict[str, tuple[Any, Any]] = {}
@@ -104,7 +125,7 @@ def worker_init() -> None:
     threading.Thread(target=_watch, name="parent-watch", daemon=True).start()
 
 
-def _simulate(lander: Any, surface: Any, draws: Any, thrusters_on: bool,
+def _simulate(lander: Any, surface: Any, draws: Any, arm: Arm,
               t_end: float, ext_specs: Any = ()) -> dict[str, np.ndarray]:
     from mars_lander_sim.core.conditions import ConditionsBatch
     from mars_lander_sim.core.criteria import observations
@@ -116,8 +137,8 @@ def _simulate(lander: Any, surface: Any, draws: Any, thrusters_on: bool,
     if ext_specs:  # fresh term objects per batch: each carries its own state (rates, slosh)
         from mars_lander_sim.core.extensions.extfile import build_extensions
         exts = build_extensions(list(ext_specs), lander, len(batch))
-    traj = simulate(lander, batch, surface, draws.site_xy, controller=None,
-                    thrusters_on=thrusters_on, t_end=t_end, extensions=exts)
+    traj = simulate(lander, batch, surface, draws.site_xy, controller=make_controller(arm),
+                    thrusters_on=arm.thrusters_on, t_end=t_end, extensions=exts)
     obs = observations(traj, surface, lander)
     return {
         "l_min_m": np.asarray(obs.l_min, dtype=float),
@@ -131,12 +152,12 @@ def _simulate(lander: Any, surface: Any, draws: Any, thrusters_on: bool,
     }
 
 
-def _simulate_isolating(lander: Any, surface: Any, draws: Any, thrusters_on: bool,
+def _simulate_isolating(lander: Any, surface: Any, draws: Any, arm: Arm,
                         t_end: float, ext_specs: Any = ()) -> dict[str, np.ndarray]:
     """Simulate a batch; if it diverges, re-run its samples one by one (identical numbers, the
     physics does not couple samples) and mark only the diverging ones `diverged`."""
     try:
-        return _simulate(lander, surface, draws, thrusters_on, t_end, ext_specs)
+        return _simulate(lander, surface, draws, arm, t_end, ext_specs)
     except PhysicsError:
         if len(draws) == 1:
             n = 1
@@ -148,24 +169,75 @@ def _simulate_isolating(lander: Any, surface: Any, draws: Any, thrusters_on: boo
 
     rows = [_simulate_isolating(lander, surface, SampleDraws(
         index=draws.index[j:j + 1], site_xy=draws.site_xy[j:j + 1],
-        values={f: v[j:j + 1] for f, v in draws.values.items()}), thrusters_on, t_end, ext_specs)
+        values={f: v[j:j + 1] for f, v in draws.values.items()}), arm, t_end, ext_specs)
         for j in range(len(draws))]
     return {f: np.concatenate([r[f] for r in rows]) for f in rows[0]}
+
+
+def _graph_outputs(spec: RunSpec, task: Task, draws: Any) -> dict[str, np.ndarray]:
+    """Run each sample of a `ros` arm through the lockstep graph (mars_lander_sim.ros)."""
+    import tempfile
+
+    from mars_lander_sim.campaign.replay import TERRAIN_FILE, save_run_terrain
+    from mars_lander_sim.ros.graph_campaign import run_graph_landing
+
+    cfg, arm = spec.cfg, task.arm_spec
+    if spec.out is not None:
+        base = Path(spec.out)
+    else:  # e.g. a Dask worker without the run directory
+        base = Path(tempfile.mkdtemp(prefix="mars-campaign-graph-"))
+    tfile = base / TERRAIN_FILE
+    if not tfile.is_file():
+        save_run_terrain(_context(spec)[1], base)
+    rows = []
+    for j, k in enumerate(draws.index):
+        res = run_graph_landing(
+            gnc=arm.target, conditions={f: float(draws.values[f][j]) for f in CONDITION_FIELDS},
+            site_xy=(float(draws.site_xy[j, 0]), float(draws.site_xy[j, 1])),
+            terrain_file=str(tfile), t_end=cfg.t_end_s, work_dir=base / "graph" / arm.name / f"{int(k):06d}",
+            lander_config=cfg.lander_config, gnc_params=arm.params, gnc_timeout_s=cfg.gnc_timeout_s,
+            timeout_policy=cfg.gnc_timeout_policy, wall_timeout_s=cfg.graph_timeout_s)
+        rows.append(res)
+    out: dict[str, np.ndarray] = {
+        col: np.array([r[key] for r in rows], dtype=float)
+        for col, key in zip(OUTPUT_FIELDS, ("l_min", "h_min", "alpha_e_max", "d_s_max", "a_max", "psi"))}
+    out["stable"] = np.array([bool(r["stable"]) for r in rows])
+    out["failure"] = np.array([str(r["failure"]) for r in rows])
+    for f in ("gnc_missed", "gnc_rejected", "gnc_exit"):
+        out[f] = np.array([int(r[f]) for r in rows], dtype=np.int64)
+    out["gnc_status"] = np.array([str(r["gnc_status"]) for r in rows])
+    return out
 
 
 def run_task(spec: RunSpec, task: Task) -> dict[str, np.ndarray]:
     """Run one batch; returns the columns of `table.SCHEMA` as arrays of len(task.samples)."""
     lander, surface, ext_specs = _context(spec)
-    cfg = spec.cfg
+    cfg, arm = spec.cfg, task.arm_spec
     draws = draw_samples(cfg, list(task.samples))
+    n = len(draws)
     try:
-        outputs = _simulate_isolating(lander, surface, draws, task.thrusters_on, cfg.t_end_s, ext_specs)
+        if arm.kind == "ros":
+            outputs = _graph_outputs(spec, task, draws)
+        else:
+            outputs = _simulate_isolating(lander, surface, draws, arm, cfg.t_end_s, ext_specs)
+            outputs.update(gnc_missed=np.zeros(n, dtype=np.int64),
+                           gnc_rejected=np.zeros(n, dtype=np.int64),
+                           gnc_exit=np.zeros(n, dtype=np.int64), gnc_status=np.full(n, "ok"))
     except ConditionsError as err:
         raise CampaignError(f"batch {task.key}: {err}") from err
-    n = len(draws)
+    except GncError as err:
+        raise CampaignError(f"batch {task.key}: controller {arm.spec}: {err}") from err
+    except (LanderError, KeyboardInterrupt):
+        raise
+    except Exception as err:  # noqa: BLE001 - a user's controller may raise anything
+        if arm.kind != "python":
+            raise
+        raise CampaignError(f"batch {task.key}: controller {arm.spec} raised "
+                            f"{type(err).__name__}: {err}") from err
     cols: dict[str, np.ndarray] = {
         "sample": draws.index,
-        "thrusters_on": np.full(n, task.thrusters_on),
+        "arm": np.full(n, arm.name),
+        "thrusters_on": np.full(n, arm.thrusters_on),
         "seed_entropy": np.full(n, cfg.seed, dtype=np.int64),
         "spawn_key": draws.index.copy(),
         "site_x_m": draws.site_xy[:, 0],

@@ -1,10 +1,14 @@
-"""The campaign runner (Fig. 13): plan the missing batches, run them, write parts, consolidate.
+"""The campaign runner (Fig. 13): plan the missing batches of every arm, run them, write parts,
+consolidate.
 
 Executors: in-process (workers = 1), local worker processes with the spawn start method
 (concurrent.futures.ProcessPoolExecutor), or a Dask distributed cluster (`scheduler`). Each
-finished batch is written at once as a part file (atomic rename), so a killed run loses only
-the batches in flight and the same command resumes where it stopped. Ctrl-C stops the workers
-and keeps every finished batch.
+finished batch is written at once as a part file (sha256 in the manifest, atomic rename), so a
+killed run loses only the batches in flight and the same command resumes where it stopped.
+Ctrl-C stops the workers and keeps every finished batch. A worker process that dies (SIGKILL,
+out of memory) breaks the pool: the batches it held are run again in a new pool, at most
+`MAX_RETRIES` times each, then the run stops with one line (`WorkersLost`), keeping what is
+done. Every invocation appends one line to DIR/runs.jsonl, also when interrupted or failed.
 """
 
 from __future__ import annotations
@@ -18,13 +22,15 @@ import threading
 import time
 from collections.abc import Callable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
-from dataclasses import dataclass
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import pyarrow as pa
 
 from mars_lander_sim.campaign.config import CampaignConfig, code_fingerprint, config_hash
+from mars_lander_sim.campaign.controllers import Arm, resolve_arms
 from mars_lander_sim.campaign.engine import (RunSpec, Task, build_terrain, load_lander, run_task,
                                              worker_init)
 from mars_lander_sim.campaign.replay import save_run_terrain
@@ -35,6 +41,12 @@ from mars_lander_sim.common.errors import CampaignError
 RUN_LOG = "runs.jsonl"
 #: Seconds to wait for a Dask scheduler before giving up with one line.
 DASK_CONNECT_TIMEOUT_S = 20.0
+#: How many times a batch is run again after its worker process died, before the run stops.
+MAX_RETRIES = 2
+
+
+class WorkersLost(CampaignError):
+    """A batch lost its worker process more than MAX_RETRIES times (finished batches kept)."""
 
 
 @dataclass(frozen=True)
@@ -48,38 +60,64 @@ class RunSummary:
     wall_s: float
     interrupted: bool
     table: pa.Table | None
+    arms: tuple[str, ...] = ()
+    restarts: int = 0
 
 
-def arms_of(cfg: CampaignConfig) -> tuple[bool, ...]:
-    """Thrusters arms to run: (on, off) for the paired twin of Section 6.3, else (on,)."""
-    return (True, False) if cfg.paired else (True,)
+@dataclass
+class _Stats:
+    restarts: int = 0
+    lost: list[str] = field(default_factory=list)
 
 
-def plan_tasks(cfg: CampaignConfig, done: dict[bool, set[int]]) -> list[Task]:
-    """Batches of the samples not yet done, `batch_size` each, the arms interleaved so that an
-    interrupted run holds both arms of the same samples."""
-    per_arm: dict[bool, list[Task]] = {}
-    for on in arms_of(cfg):
-        missing = [k for k in range(cfg.samples) if k not in done[on]]
-        per_arm[on] = [Task(on, tuple(missing[i:i + cfg.batch_size]))
-                       for i in range(0, len(missing), cfg.batch_size)]
+def arms_of(cfg: CampaignConfig) -> tuple[str, ...]:
+    """Names of the arms to run (CampaignConfig.arm_list, resolved)."""
+    return tuple(a.name for a in resolve_arms(cfg))
+
+
+def plan_tasks(cfg: CampaignConfig, arms: list[Arm], done: dict[str, set[int]]) -> list[Task]:
+    """Batches of the samples not yet done, `batch_size` each (one landing per task for a ROS
+    arm: a graph lands one at a time, and resumes by the landing), the arms interleaved so that
+    an interrupted run holds every arm of the same samples."""
+    per_arm: list[list[Task]] = []
+    for arm in arms:
+        have = done.get(arm.name, set())
+        missing = [k for k in range(cfg.samples) if k not in have]
+        size = 1 if arm.kind == "ros" else cfg.batch_size
+        per_arm.append([Task(arm, tuple(missing[i:i + size])) for i in range(0, len(missing), size)])
     tasks: list[Task] = []
-    for i in range(max(len(v) for v in per_arm.values())):
-        tasks.extend(v[i] for v in per_arm.values() if i < len(v))
+    for i in range(max((len(v) for v in per_arm), default=0)):
+        tasks.extend(v[i] for v in per_arm if i < len(v))
     return tasks
 
 
-def prepare(cfg: CampaignConfig, out: Path) -> tuple[RunSpec, dict[bool, set[int]]]:
-    """Hash the config with the lander's, write or check the manifest, clean temporaries."""
+def check_writable(out: Path) -> None:
+    """One-line CampaignError unless `out` is (or can be made) a writable directory."""
+    if out.exists() and not out.is_dir():
+        raise CampaignError(f"--out {out} is a file, not a directory")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / f".write-probe-{os.getpid()}.tmp"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as err:
+        raise CampaignError(f"cannot write to --out {out}: {err.strerror or err}") from err
+
+
+def prepare(cfg: CampaignConfig, out: Path) -> tuple[RunSpec, list[Arm], dict[str, set[int]]]:
+    """Resolve the arms, hash the config with the lander's, write or check the manifest, clean
+    temporaries, save the terrain."""
+    arms = resolve_arms(cfg)
     lander = load_lander(cfg)
     lander_dump = lander.model_dump(mode="json") if hasattr(lander, "model_dump") else {}
     code = code_fingerprint()
     h = config_hash(cfg, lander_dump, code)
+    check_writable(out)
     write_manifest(out, h, {"campaign": cfg.model_dump(mode="json"), "lander": lander_dump,
-                            "code": code})
+                            "code": code}, {a.name: a.fingerprint for a in arms})
     clean_temporaries(out)
     save_run_terrain(build_terrain(cfg), out)
-    return RunSpec(cfg=cfg, cfg_hash=h), done_samples(out)
+    return RunSpec(cfg=cfg, cfg_hash=h, out=str(out)), arms, done_samples(out)
 
 
 def _run_inline(spec: RunSpec, tasks: list[Task]) -> Iterator[dict[str, Any]]:
@@ -87,27 +125,65 @@ def _run_inline(spec: RunSpec, tasks: list[Task]) -> Iterator[dict[str, Any]]:
         yield run_task(spec, task)
 
 
-def _run_pool(spec: RunSpec, tasks: list[Task], workers: int) -> Iterator[dict[str, Any]]:
+def _terminate(pool: ProcessPoolExecutor) -> None:
+    for proc in list(getattr(pool, "_processes", {}).values()):
+        proc.terminate()
+    pool.shutdown(wait=False, cancel_futures=True)
+
+
+def _run_pool(spec: RunSpec, tasks: list[Task], workers: int,
+              stats: _Stats) -> Iterator[dict[str, Any]]:
     ctx = multiprocessing.get_context("spawn")
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=worker_init)
-    pending: set[Future[dict[str, Any]]] = set()
     queue = list(reversed(tasks))
+    attempts: dict[str, int] = {}
     depth = 2 * workers  # keep every worker busy without pickling the whole plan up front
-    try:
-        while queue or pending:
-            while queue and len(pending) < depth:
-                pending.add(pool.submit(run_task, spec, queue.pop()))
-            finished, pending = wait(pending, return_when=FIRST_COMPLETED)
-            for fut in finished:
-                yield fut.result()
-    except BaseException:
-        # Stop now: batches in flight are lost (they are recomputed on resume), finished ones
-        # are already on disk. terminate() because shutdown() would wait for running batches.
-        for proc in list(getattr(pool, "_processes", {}).values()):
-            proc.terminate()
-        pool.shutdown(wait=False, cancel_futures=True)
-        raise
-    pool.shutdown(wait=True)
+    while queue:
+        pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=worker_init)
+        pending: dict[Future[dict[str, Any]], Task] = {}
+        lost: list[Task] = []
+        try:
+            while (queue or pending) and not lost:
+                while queue and len(pending) < depth:
+                    task = queue.pop()
+                    try:
+                        pending[pool.submit(run_task, spec, task)] = task
+                    except BrokenProcessPool:
+                        lost.append(task)
+                        break
+                if not pending:
+                    break
+                finished, _ = wait(pending, return_when=FIRST_COMPLETED)
+                for fut in finished:
+                    task = pending.pop(fut)
+                    try:
+                        result = fut.result()
+                    except BrokenProcessPool:
+                        lost.append(task)
+                        continue
+                    yield result
+        except BaseException:
+            # Stop now: batches in flight are lost (they are recomputed on resume), finished
+            # ones are already on disk. terminate(): shutdown() would wait for running batches.
+            _terminate(pool)
+            raise
+        if not lost:
+            pool.shutdown(wait=True)
+            continue
+        # a worker died: every batch the pool held is lost with it; run them again
+        lost += list(pending.values())
+        _terminate(pool)
+        stats.restarts += 1
+        for task in lost:
+            attempts[task.key] = attempts.get(task.key, 0) + 1
+            if attempts[task.key] > MAX_RETRIES:
+                raise WorkersLost(f"batch {task.key} lost its worker process {attempts[task.key]} "
+                                  f"times (killed, or out of memory?); the finished batches are "
+                                  f"kept in {spec.out}: run the same command again to resume")
+        stats.lost += [t.key for t in lost]
+        print(f"campaign: a worker process died; running {len(lost)} lost batch(es) again "
+              f"({', '.join(t.key for t in lost[:4])}{', ...' if len(lost) > 4 else ''})",
+              file=sys.stderr)
+        queue.extend(reversed(lost))
 
 
 def _run_dask(spec: RunSpec, tasks: list[Task], address: str) -> Iterator[dict[str, Any]]:
@@ -119,7 +195,8 @@ def _run_dask(spec: RunSpec, tasks: list[Task], address: str) -> Iterator[dict[s
         client = Client(address, timeout=DASK_CONNECT_TIMEOUT_S)
     except (OSError, TimeoutError) as err:
         raise CampaignError(f"cannot reach the Dask scheduler at {address}: {err}") from err
-    futures = [client.submit(run_task, spec, t, key=f"mars-campaign-{spec.cfg_hash}-{t.key}",
+    dspec = RunSpec(cfg=spec.cfg, cfg_hash=spec.cfg_hash, out=None)  # workers: no shared disk
+    futures = [client.submit(run_task, dspec, t, key=f"mars-campaign-{spec.cfg_hash}-{t.key}",
                              pure=False) for t in tasks]
     try:
         for fut in as_completed(futures):
@@ -137,19 +214,20 @@ def run_campaign(cfg: CampaignConfig, out: str | os.PathLike[str], scheduler: st
     from tqdm import tqdm
 
     outp = Path(out)
-    spec, done = prepare(cfg, outp)
-    arms = arms_of(cfg)
+    spec, arms, done = prepare(cfg, outp)
+    names = tuple(a.name for a in arms)
     total = cfg.samples * len(arms)
-    reused = sum(len([k for k in done[on] if k < cfg.samples]) for on in arms)
-    tasks = plan_tasks(cfg, done)
+    reused = sum(len([k for k in done.get(a, set()) if k < cfg.samples]) for a in names)
+    tasks = plan_tasks(cfg, arms, done)
+    stats = _Stats()
     if scheduler:
         stream = _run_dask(spec, tasks, scheduler)
     elif cfg.workers == 1:
         stream = _run_inline(spec, tasks)
     else:
-        stream = _run_pool(spec, tasks, min(cfg.workers, max(len(tasks), 1)))
+        stream = _run_pool(spec, tasks, min(cfg.workers, max(len(tasks), 1)), stats)
     t0 = time.perf_counter()
-    computed, interrupted = 0, False
+    computed, interrupted, status = 0, False, "failed"
     old_term = None
     if threading.current_thread() is threading.main_thread():
         # SIGTERM (a batch system's stop) stops as cleanly as Ctrl-C.
@@ -157,38 +235,85 @@ def run_campaign(cfg: CampaignConfig, out: str | os.PathLike[str], scheduler: st
     bar = tqdm(total=total, initial=reused, unit="landing", disable=not progress,
                desc="campaign", dynamic_ncols=True, file=sys.stderr, smoothing=0.1)
     try:
-        for cols in stream:
-            path = write_part(outp, to_table(cols))
-            computed += len(cols["sample"])
-            bar.update(len(cols["sample"]))
-            if on_part is not None:
-                on_part(path)
-    except KeyboardInterrupt:
-        interrupted = True
+        try:
+            for cols in stream:
+                path = write_part(outp, to_table(cols))
+                computed += len(cols["sample"])
+                bar.update(len(cols["sample"]))
+                if on_part is not None:
+                    on_part(path)
+            status = "complete"
+        except KeyboardInterrupt:
+            interrupted, status = True, "interrupted"
+        except Exception as err:
+            status = f"failed: {type(err).__name__}: {err}"
+            raise
+        finally:
+            bar.close()
+            close = getattr(stream, "close", None)
+            if close is not None:
+                close()
+            if old_term is not None:
+                signal.signal(signal.SIGTERM, old_term)
+        wall = time.perf_counter() - t0
+        if interrupted:
+            return RunSummary(outp, computed, reused, total, wall, True, None, names, stats.restarts)
+        try:
+            table = consolidate(outp, cfg.samples, names)
+        except Exception as err:
+            status = f"failed: {type(err).__name__}: {err}"
+            raise
+        return RunSummary(outp, computed, reused, total, wall, False, table, names, stats.restarts)
     finally:
-        bar.close()
-        close = getattr(stream, "close", None)
-        if close is not None:
-            close()
-        if old_term is not None:
-            signal.signal(signal.SIGTERM, old_term)
-    wall = time.perf_counter() - t0
-    _log_run(outp, cfg, scheduler, computed, reused, wall, interrupted)
-    if interrupted:
-        return RunSummary(outp, computed, reused, total, wall, True, None)
-    table = consolidate(outp, cfg.samples, arms)
-    return RunSummary(outp, computed, reused, total, wall, False, table)
+        _log_run(outp, cfg, scheduler, names, computed, reused, time.perf_counter() - t0,
+                 interrupted, status, stats)
 
 
 def _raise_interrupt(signum: int, frame: Any) -> None:
     raise KeyboardInterrupt
 
 
-def _log_run(out: Path, cfg: CampaignConfig, scheduler: str | None, computed: int,
-             reused: int, wall: float, interrupted: bool) -> None:
+def _log_run(out: Path, cfg: CampaignConfig, scheduler: str | None, arms: tuple[str, ...],
+             computed: int, reused: int, wall: float, interrupted: bool, status: str,
+             stats: _Stats) -> None:
     rec = {"utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "samples": cfg.samples,
-           "paired": cfg.paired, "workers": cfg.workers, "batch_size": cfg.batch_size,
-           "scheduler": scheduler, "computed": computed, "reused": reused,
-           "wall_s": round(wall, 3), "interrupted": interrupted}
-    with open(out / RUN_LOG, "a") as fh:
-        fh.write(json.dumps(rec) + "\n")
+           "arms": list(arms), "paired": cfg.paired, "workers": cfg.workers,
+           "batch_size": cfg.batch_size, "scheduler": scheduler, "computed": computed,
+           "reused": reused, "wall_s": round(wall, 3), "interrupted": interrupted,
+           "status": status[:300], "worker_restarts": stats.restarts, "lost_batches": stats.lost}
+    try:
+        with open(out / RUN_LOG, "a") as fh:
+            fh.write(json.dumps(rec) + "\n")
+    except OSError:
+        pass  # the run directory itself is not writable: the error already says so
+
+
+def rerun_sample(out: str | os.PathLike[str], k: int, arm_name: str) -> dict[str, Any]:
+    """Run sample k of arm `arm_name` of a finished campaign again, alone, as the campaign ran
+    it (in-process, or through the graph for a ros arm). Returns {'recorded': row, 'rerun':
+    row, 'notes': [...]} (notes: what changed since, e.g. the physics code)."""
+    from mars_lander_sim.campaign.config import CampaignConfig
+    from mars_lander_sim.campaign.controllers import resolve_arm
+    from mars_lander_sim.campaign.config import ArmConfig
+    from mars_lander_sim.campaign.replay import sample_landing
+    from mars_lander_sim.campaign.table import read_manifest
+
+    outp = Path(out)
+    recorded = sample_landing(outp, k, arm=arm_name)["recorded"]
+    man = read_manifest(outp)
+    cfg = CampaignConfig.model_validate(man["config"]["campaign"])
+    fp = (man.get("arms") or {}).get(arm_name)
+    if fp is None or "spec" not in fp:
+        raise CampaignError(f"{outp}: the manifest does not describe arm {arm_name!r}")
+    graph = {"gnc_timeout_s": cfg.gnc_timeout_s, "timeout_policy": cfg.gnc_timeout_policy}
+    arm = resolve_arm(ArmConfig(**fp["spec"]), graph)
+    notes = []
+    if arm.fingerprint["hash"] != fp["hash"]:
+        notes.append(f"the controller of arm {arm_name} changed since the campaign ran")
+    if code_fingerprint() != man["config"].get("code"):
+        notes.append("the physics code changed since the campaign ran")
+    spec = RunSpec(cfg=cfg, cfg_hash=man["config_hash"], out=str(outp / "rerun"))
+    (outp / "rerun").mkdir(exist_ok=True)
+    cols = run_task(spec, Task(arm, (int(k),)))
+    row = {c: (v[0].item() if hasattr(v[0], "item") else v[0]) for c, v in cols.items()}
+    return {"recorded": recorded, "rerun": row, "notes": notes}
