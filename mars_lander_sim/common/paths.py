@@ -1,5 +1,9 @@
 """The one locator of the shipped data: config/ (YAML) and msg_defs/ (message definitions).
 
+Lookup order for msg_defs/ (the ``msg/*.msg`` and ``srv/*.srv`` texts of mars_lander_msgs):
+``$MARS_LANDER_MSG_DEFS``; the source tree (``<repo>/msg_defs``); ``share/mars_lander_msgs`` of
+the ament index and of every ``$AMENT_PREFIX_PATH`` prefix (what rosidl installs).
+
 Lookup order for config/: ``$MARS_LANDER_CONFIG_DIR``; the source tree (``<repo>/config``, a
 checkout or a ``--symlink-install``); ``share/mars_lander/config`` of an install, found through
 the ament index (what ``ros2 run`` uses) or beside the running interpreter's prefix and the
@@ -15,22 +19,25 @@ from pathlib import Path
 from mars_lander_sim.common.errors import ConfigError
 
 PACKAGE = "mars_lander"
+MSGS_PACKAGE = "mars_lander_msgs"
 #: the repository root when running from a checkout (three levels above this file)
 SOURCE_ROOT = Path(__file__).resolve().parents[2]
 _MARKER = "lander.yaml"
 
 
-def _share_candidates() -> list[Path]:
-    cands: list[Path] = []
+def _ament_share(package: str) -> list[Path]:
     try:
         from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
-
-        try:
-            cands.append(Path(get_package_share_directory(PACKAGE)) / "config")
-        except PackageNotFoundError:
-            pass
     except ImportError:  # no ROS on the path: a plain pip install
-        pass
+        return []
+    try:
+        return [Path(get_package_share_directory(package))]
+    except (PackageNotFoundError, ValueError, OSError):  # OSError: $AMENT_PREFIX_PATH unset
+        return []
+
+
+def _share_candidates() -> list[Path]:
+    cands: list[Path] = [p / "config" for p in _ament_share(PACKAGE)]
     for prefix in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep):
         if prefix:
             cands.append(Path(prefix) / "share" / PACKAGE / "config")
@@ -58,10 +65,32 @@ def config_dir() -> Path:
     for c in cands:
         if (c / _MARKER).is_file():
             return c
-    raise ConfigError(f"the shipped config/ was not found (looked in {cands[0]} and share/{PACKAGE}/config "
-                      "of the ament index); set MARS_LANDER_CONFIG_DIR")
+    raise ConfigError(f"the shipped config/ was not found (no {_MARKER} in {cands[0]}, share/{PACKAGE}/config "
+                      f"of the ament index, $AMENT_PREFIX_PATH or {cands[-1].parent.parent}); "
+                      "set MARS_LANDER_CONFIG_DIR")
 
 
 def config_file(name: str) -> Path:
     """Path of one shipped YAML file, e.g. ``config_file("lander.yaml")``."""
     return config_dir() / name
+
+
+def msg_defs_candidates() -> list[Path]:
+    """Every directory looked at for the mars_lander_msgs definitions, in order."""
+    cands: list[Path] = []
+    if env := os.environ.get("MARS_LANDER_MSG_DEFS"):
+        cands.append(Path(env))
+    cands.append(SOURCE_ROOT / "msg_defs")
+    cands += _ament_share(MSGS_PACKAGE)
+    for prefix in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep):
+        if prefix:
+            cands.append(Path(prefix) / "share" / MSGS_PACKAGE)
+    return cands
+
+
+def msg_defs_dir() -> Path | None:
+    """The directory holding ``msg/`` of mars_lander_msgs, or None if none is found."""
+    for cand in msg_defs_candidates():
+        if (cand / "msg").is_dir() and any((cand / "msg").glob("*.msg")):
+            return cand
+    return None

@@ -39,7 +39,7 @@ from rosbags.typesys import Stores, TypesysError, get_types_from_msg, get_typest
 from rosbags.typesys.store import Typestore
 
 from mars_lander_sim.common.errors import BagError
-from mars_lander_sim.common.paths import SOURCE_ROOT
+from mars_lander_sim.common import paths
 
 MSGS_PACKAGE = "mars_lander_msgs"
 MCAP_MAGIC = b"\x89MCAP0\r\n"
@@ -63,23 +63,12 @@ _STAMP_TYPES = ("std_msgs/msg/Header", "builtin_interfaces/msg/Time")
 
 
 def msg_defs_dir() -> Path:
-    """Directory holding ``msg/`` and ``srv/`` of mars_lander_msgs.
-
-    Looked up in order: ``$MARS_LANDER_MSG_DEFS``, the source tree (``<repo>/msg_defs``), then
-    ``<prefix>/share/mars_lander_msgs`` for each prefix of ``$AMENT_PREFIX_PATH``.
-    """
-    candidates: list[Path] = []
-    if env := os.environ.get("MARS_LANDER_MSG_DEFS"):
-        candidates.append(Path(env))
-    candidates.append(SOURCE_ROOT / "msg_defs")
-    for prefix in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep):
-        if prefix:
-            candidates.append(Path(prefix) / "share" / MSGS_PACKAGE)
-    for cand in candidates:
-        if (cand / "msg").is_dir():
-            return cand
-    msg = f"cannot find the {MSGS_PACKAGE} definitions (looked in {', '.join(map(str, candidates))})"
-    raise BagError(msg)
+    """Directory holding ``msg/`` and ``srv/`` of mars_lander_msgs (`common.paths.msg_defs_dir`)."""
+    found = paths.msg_defs_dir()
+    if found is None:
+        looked = ", ".join(map(str, paths.msg_defs_candidates()))
+        raise BagError(f"cannot find the {MSGS_PACKAGE} definitions (looked in {looked})")
+    return found
 
 
 def custom_types(defs: Path | None = None) -> dict[str, Any]:
