@@ -16,7 +16,14 @@ readings:
       lander: {geometry.com_height: 1.379}
       reason: >-
         H_cm measured from the lowest plane of the main body, the nozzle exit (0.50 m above the
-        soles in our geometry): CoM 1.379 m above the soles
+        soles in our geometry): CoM 1.379 m above the soles, done by lengthening the legs
+        (geometry.com_height moves the soles down from the body): the gear's kinematics change
+    body_datum:
+      lander: {mass.com_offset: [0.0, 0.0, 0.50]}
+      reason: >-
+        the same datum, done by moving the mass: the main-body CoM 0.50 m above the body frame's
+        origin O_m (every hardpoint, the gear included, keeps its place on the body), so the whole
+        lander's CoM stands about 1.38 m above the soles and the gear is unchanged
   crater_extent:            # Eq. 10 printed for r < D (bowl and raised rim)
     D: {}
     D/2:
@@ -47,5 +54,5 @@ continuous:                 # Table 5 (missing): ranges of the space-filling des
   v_h.sigma: [0.1, 0.5]
   tilt.sigma: [0.5, 5.0]    # deg
   rate.sigma: [0.5, 5.0]    # deg/s
-lhs_points: 16
+lhs_points: 14
 lhs_seed: 14

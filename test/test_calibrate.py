@@ -73,7 +73,8 @@ def test_candidate_configs_write_lander_and_preset(tmp_path: Path) -> None:
     lander = load_lander(cfg)
     for key, value in upd.items():
         sec, field = key.split(".")
-        assert getattr(getattr(lander, sec), field) == value
+        got = getattr(getattr(lander, sec), field)
+        assert (tuple(got) if isinstance(value, list) else got) == (tuple(value) if isinstance(value, list) else value)
     assert cfg.dispersions.v_x.mean == 2.2 and cfg.terrain_seed == d.terrain_seed
     extent = [o.terrain["crater_extent"] for n, o in ((n, d.readings[n][v]) for n, v in choice.items())
               if "crater_extent" in o.terrain]

@@ -115,16 +115,20 @@ def loglik(s: dict[str, Any], paper: dict[str, float] = PAPER_ON,
 
 
 def table4_numbers(lander_yaml: Path) -> dict[str, float]:
-    """Table 4 drop tests with a candidate's lander: mean H_M (min distance of the main-body
-    CoM O_m to the plane, mm) and mean final stroke over the 16 struts (mm)."""
+    """Table 4 drop tests with a candidate's lander: mean H_M (min distance of the body frame's
+    origin O_m to the plane, mm) and mean final stroke over the 16 struts (mm)."""
     from mars_lander_sim.core.landing import run_landing, setup_landing
+
+    from mars_lander_sim.common.frames import R_from_quat
 
     hm, st = [], []
     for name in ("table4-1", "table4-2"):
         spec = setup_landing(name, config_path=str(lander_yaml))
         traj, _ = run_landing(spec)
         pl = spec.surface
-        r = traj.pos[0]
+        # O_m: the body frame's origin, the main-body CoM unless mass.com_offset moves the CoM
+        off = -np.asarray(spec.cfg.mass.com_offset, dtype=float)
+        r = traj.pos[0] + np.einsum("tij,j->ti", R_from_quat(traj.quat[0]), off)
         nz = np.cos(pl.alpha_s)
         hm.append(float(np.min((r[:, 2] - pl.height(r[:, 0], r[:, 1])) * nz)) * 1e3)
         st.append(float(traj.stroke[0, -1].mean()) * 1e3)
@@ -343,3 +347,55 @@ def paired_summary(cdir: Path, post: dict[str, Any], crit: Any | None = None) ->
                                       "diff_ci": [m.diff_lo, m.diff_hi]},
             "mcnemar_overturning": {"b": mo.b, "c": mo.c, "p": mo.p_value},
             "loglik_on": loglik(arms["on"], PAPER_ON), "loglik_off": loglik(arms["off"], PAPER_OFF)}
+
+
+def markdown(res: dict[str, Any], default_post: dict[str, Any] | None = None) -> str:
+    """Tables of an analysis (for docs/fidelity.md): candidates at one reading set, the profile
+    likelihood, emulators, held-out arms."""
+    lines = []
+    rows = res["rows"]
+    if rows:
+        post = default_post or res["best"]["post"]
+        lines += [f"Candidates at the criteria readings {post}:", "",
+                  "| candidate | n | overturning % | other % | H<200 % | L_min | aE | D_S | A | psi "
+                  "| T4 H_M | T4 stroke | logL | logL w/o T4 |", "|" + "---|" * 14]
+        for r in rows:
+            if r["post"] != post:
+                continue
+            s, t = r["summary"], r["table4"] or {"H_M": np.nan, "stroke": np.nan}
+            lines.append(f"| {r['tag']} | {s['n']} | {100 * s['overturning']:.1f} | {100 * s['other']:.1f} | "
+                         f"{100 * s['h_below_200']:.1f} | {s['L_min']:.0f} | {s['alpha_Emax']:.2f} | "
+                         f"{s['D_Smax']:.1f} | {s['A_max']:.1f} | {s['psi']:.2f} | {t['H_M']:.0f} | "
+                         f"{t['stroke']:.1f} | {r['loglik']['total']:.1f} | "
+                         f"{r['loglik']['total_without_table4']:.1f} |")
+        lines += ["", "| reading | option: profile log-likelihood |", "|---|---|"]
+        for name, d in res["profile"].items():
+            lines.append(f"| {name} | " + "; ".join(f"{o}: {v:.1f}" for o, v in d.items()) + " |")
+    for key, e in res.get("emulator", {}).items():
+        if "sobol" not in e:
+            continue
+        lines += ["", f"Emulator at {key}, {e['n_points']} points, readings {e['post']}:", "",
+                  "| target | LOO Q^2 | " + " | ".join(f"ST {k}" for k in e["keys"]) + " |",
+                  "|" + "---|" * (2 + len(e["keys"]))]
+        for t, q in e["q2"].items():
+            st = e["sobol"][t]["ST"]
+            lines.append(f"| {t} | {q:.2f} | " + " | ".join(f"{st[k]:.2f}" for k in e["keys"]) + " |")
+        lines += ["", f"best {e['best']} (emulated logL {e['best_loglik']}, best design point "
+                  f"{e['design_best_loglik']}); predicted {e['best_pred']}",
+                  f"within 2 logL of the best: {e['region_2ll']}"]
+    for tag, p in res.get("paired", {}).items():
+        if "arms" not in p:
+            continue
+        lines += ["", f"Paired {tag}, readings {p['post']}:", "",
+                  "| arm | n | stable % | overturning % [95 %] | other % | L_min | aE | D_S | A | psi | logL |",
+                  "|" + "---|" * 11]
+        for arm, s in p["arms"].items():
+            w = s["wilson"]["overturning"]
+            ll = p["loglik_on" if arm == "on" else "loglik_off"]["total"]
+            lines.append(f"| {arm} | {s['n']} | {100 * s['stable']:.1f} | {100 * s['overturning']:.1f} "
+                         f"[{100 * w[0]:.1f}, {100 * w[1]:.1f}] | {100 * s['other']:.1f} | {s['L_min']:.0f} | "
+                         f"{s['alpha_Emax']:.2f} | {s['D_Smax']:.1f} | {s['A_max']:.1f} | {s['psi']:.2f} | {ll:.1f} |")
+        m = p["mcnemar"]
+        lines.append(f"\nstable on - off {100 * m['diff']:+.1f} pt [{100 * m['diff_ci'][0]:+.1f}, "
+                     f"{100 * m['diff_ci'][1]:+.1f}], b = {m['b']}, c = {m['c']}, exact McNemar p = {m['p']:.2g}")
+    return "\n".join(lines) + "\n"

@@ -55,6 +55,8 @@ def run(args: argparse.Namespace) -> int:
         from mars_lander_sim.campaign import calibfit
 
         res = calibfit.analyse_dir(design, args.out, fixed=base)
+        from pathlib import Path
+        (Path(args.out) / "fidelity.md").write_text(calibfit.markdown(res))
         print(json.dumps(res["summary"], indent=1))
         return 0
     full = cal.discrete_candidates(design, base)
