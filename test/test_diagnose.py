@@ -212,7 +212,7 @@ def test_shape_parameters_get_a_fine_grid_and_linear_amplitudes() -> None:
     assert f[0] == pytest.approx(0.5) and f[-1] == pytest.approx(12.0)
     assert np.allclose(f[1:] / f[:-1], (12.0 / 0.5) ** (1 / 15))
     assert all(x[0] == 0.0 and x[2] == 0.05 and x[3] == 0.2 for x in pts)
-    assert _shape_points(lib["com_offset"]) is None and len(_grid(lib["com_offset"], 5)) == 16
+    assert _shape_points(lib["com_offset"]) is None and len(_grid(lib["com_offset"], 5)) == 8
 
 
 def test_com_offset_moves_the_tracked_point_with_the_attitude() -> None:

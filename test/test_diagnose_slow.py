@@ -76,7 +76,8 @@ def test_effect_outside_the_library_is_unexplained_and_located(tmp_path) -> None
     assert d.verdict_ == "unexplained", d.report()
     w0, w1 = d.window_
     assert w0 <= e["onset_recording_s"] + 0.05 and w1 >= e["onset_recording_s"] + 0.1  # the pull lasts 0.1 s
-    assert d.sparse_ is not None and d.sparse_["status"] == "proposed"
+    assert d.sparse_ is not None and "share_out_of_sample" in d.sparse_
+    assert (d.sparse_["status"] == "proposed") == (d.sparse_["share_out_of_sample"] >= 0.5)
     assert "No candidate of the library explains it" in d.report()
 
 

@@ -65,7 +65,7 @@ def parse_conditions(items: list[str] | None) -> dict[str, float] | None:
 def run(args: argparse.Namespace) -> int:
     """Diagnose; print the report (or JSON); write files with --out."""
     from mars_lander_sim.core.config import load_lander_config
-    from mars_lander_sim.diagnose.fitting import Diagnoser
+    from mars_lander_sim.diagnose.fitting import Diagnoser, strict_json
     from mars_lander_sim.diagnose.report import write_outputs
 
     from mars_lander_sim.diagnose.report import check_out_dir
@@ -81,7 +81,7 @@ def run(args: argparse.Namespace) -> int:
     files = write_outputs(d, args.out, source=args.bag) if args.out else {}
     if args.json:
         result["files"] = files
-        print(json.dumps(result, indent=1, default=float))
+        print(json.dumps(strict_json(result), indent=1, allow_nan=False))
     else:
         print(d.report())
         if args.check:

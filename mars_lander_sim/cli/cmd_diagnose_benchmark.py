@@ -19,6 +19,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--out", help="keep the corpus, its key and every verdict (verdicts/rec_XXX.json) in this new "
                                  "directory (default: a temporary one)")
     p.add_argument("--json", action="store_true", help="print rows and summary as JSON")
+    p.add_argument("--truth-effect", action="append", default=[], metavar="NAME|PKG.MOD:CLASS",
+                   help="rotate over these truth effects instead of the library's (repeatable); e.g. effects "
+                        "written outside the library")
+    p.add_argument("--profile", default="drop_rig", help="recording profile: drop_rig (default) or flight")
     p.set_defaults(func=run)
 
 
@@ -29,7 +33,24 @@ def run(args: argparse.Namespace) -> int:
     def progress(row: dict) -> None:
         print(f"  {row['bag']}: {row['verdict']} ({row['seconds']:.1f} s)", file=sys.stderr, flush=True)
 
-    rows, summ = run_benchmark(args.n, args.seed, args.out, progress=progress)
+    from mars_lander_sim.common.errors import DiagnoseError
+    from mars_lander_sim.core.extensions.plugins import load_term
+    from mars_lander_sim.diagnose.profiles import get_profile
+    from mars_lander_sim.diagnose.truth import truth_library
+
+    effects = None
+    if args.truth_effect:
+        lib = truth_library()
+        effects = []
+        for spec in args.truth_effect:
+            if ":" in spec:
+                effects.append(load_term(spec))
+            elif spec in lib:
+                effects.append(lib[spec])
+            else:
+                raise DiagnoseError(f"--truth-effect {spec!r}: no such truth effect (library: {', '.join(sorted(lib))})")
+    rows, summ = run_benchmark(args.n, args.seed, args.out, progress=progress, effects=effects,
+                               profile=get_profile(args.profile))
     if args.json:
         print(json.dumps({"rows": rows, "summary": summ}, indent=1, default=float))
     else:

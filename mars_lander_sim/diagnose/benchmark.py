@@ -22,6 +22,7 @@ import yaml
 
 from mars_lander_sim.diagnose.corpus import generate
 from mars_lander_sim.diagnose.fitting import ALTERNATIVE_RATIO, Diagnoser
+from mars_lander_sim.diagnose.locate import legs_involved
 from mars_lander_sim.common.errors import LanderError
 
 TARGETS = {"named_first": 0.85, "false_alarms": 1, "param_error": 0.20, "residual_reduction": 0.50, "onset_s": 0.020}
@@ -47,6 +48,20 @@ def score_one(entry: dict[str, Any], d: Diagnoser | None, error: str | None, sec
         if d.onset_ is not None and entry.get("onset_recording_s") is not None:
             row["onset_error_s"] = float(abs(d.onset_ - entry["onset_recording_s"]))
             row["onset_located_error_s"] = float(abs(d.onset_located_ - entry["onset_recording_s"]))  # type: ignore[operator]
+        if entry.get("leg") is not None:
+            legs = legs_involved(d.mismatches_)
+            row["leg_first"] = bool(legs) and legs[0] == entry["leg"]
+        if verdict == entry["answer"] and d.best_ is not None:  # coverage: truth within the reported 1 sigma
+            cov = []
+            for pname, v in entry["answer_params"].items():
+                s = d.best_["param_std"].get(pname)
+                if s is not None and np.isfinite(s) and s > 0 and pname in d.best_["params"]:
+                    cov.append(abs(d.best_["params"][pname] - v) <= s)
+            row["covered"] = cov
+        if entry["answer"] == "unexplained":
+            sp = d.sparse_ or {}
+            row["proposal"] = sp.get("status") == "proposed"
+            row["proposal_share"] = sp.get("share_out_of_sample")
     return row
 
 
@@ -72,7 +87,30 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
         "named_with_alternative": int(sum(bool(r.get("alternatives")) for r in aff)),
         "wrong_name": int(sum(r["verdict"] not in ("none", "unexplained", "error", r["answer"]) for r in aff)),
         "seconds_per_recording": float(np.mean([r["seconds"] for r in rows])) if rows else None,
+        "seconds_median": float(np.median([r["seconds"] for r in rows])) if rows else None,
+        "onset_within_10ms": float(np.mean(np.array(onsets) <= 0.010)) if onsets else None,
+        "coverage_68": (float(np.mean(cv)) if (cv := [c for r in aff for c in r.get("covered", [])]) else None),
+        "leg_first": (float(np.mean(lg)) if (lg := [r["leg_first"] for r in aff if "leg_first" in r]) else None),
+        "per_kind": _per_kind(aff),
     }
+
+
+def _per_kind(aff: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
+    """Per expected answer (leg-local answers pooled): named first, verdicts, median parameter error."""
+    out: dict[str, dict[str, Any]] = {}
+    for r in aff:
+        k = r["answer"].rstrip("1234") if r["answer"].startswith("strut_friction_leg") else r["answer"]
+        o = out.setdefault(k, {"n": 0, "named_first": 0, "verdicts": {}, "param_errors": []})
+        o["n"] += 1
+        o["named_first"] += int(r["named_first"])
+        v = str(r["verdict"])
+        o["verdicts"][v] = o["verdicts"].get(v, 0) + 1
+        if r.get("param_error") is not None:
+            o["param_errors"].append(r["param_error"])
+    for o in out.values():
+        pe = o.pop("param_errors")
+        o["param_error_median"] = float(np.median(pe)) if pe else None
+    return out
 
 
 def table(rows: list[dict[str, Any]], summ: dict[str, Any]) -> str:
@@ -97,19 +135,32 @@ def table(rows: list[dict[str, Any]], summ: dict[str, Any]) -> str:
               f"  located from the residual alone: median "
               f"{f(None if s.get('onset_located_error_median_s') is None else 1000 * s['onset_located_error_median_s'], '.1f')} ms"
               f", within 20 ms: {f(s.get('onset_located_within_20ms'), '.0%')}",
-              f"time per recording   {f(s['seconds_per_recording'], '.1f')} s"]
+              f"  reported onset within 10 ms: {f(s.get('onset_within_10ms'), '.0%')}",
+              f"coverage of the 1-sigma intervals (correctly named, per parameter): {f(s.get('coverage_68'), '.0%')} "
+              "(68 % if honest)",
+              f"right leg first (leg-local effects): {f(s.get('leg_first'), '.0%')}",
+              f"time per recording   {f(s['seconds_per_recording'], '.1f')} s (median {f(s.get('seconds_median'), '.1f')} s)",
+              "", "per kind (answer: named first / n; verdicts; median parameter error)"]
+    for k, o in sorted(s.get("per_kind", {}).items()):
+        vv = ", ".join(f"{v} {c}" for v, c in sorted(o["verdicts"].items()))
+        lines.append(f"  {k:22s} {o['named_first']}/{o['n']}  ({vv}); {f(o['param_error_median'], '.1%')}")
     return "\n".join(lines)
 
 
 def run_benchmark(n: int, seed: int, out_dir: str | Path | None = None, diagnoser_kwargs: dict[str, Any] | None = None,
-                  progress: Any = None) -> tuple[list[dict[str, Any]], dict[str, Any]]:
-    """Generate, diagnose blind (the diagnoser sees only the bag path), score."""
+                  progress: Any = None, effects: list[Any] | None = None,
+                  profile: Any = None) -> tuple[list[dict[str, Any]], dict[str, Any]]:
+    """Generate (effects: truth classes of the rotation, default the library's; profile: a
+    RecordingProfile, default the drop rig), diagnose blind (the diagnoser sees only the bag
+    path), score."""
     tmp = None
     if out_dir is None:
         tmp = tempfile.TemporaryDirectory(prefix="mars-lander-bench-")
         out_dir = tmp.name
     t0 = time.perf_counter()
-    key_path = generate(n, seed, out_dir)
+    from mars_lander_sim.diagnose.profiles import DROP_RIG
+
+    key_path = generate(n, seed, out_dir, effects=effects, profile=profile or DROP_RIG)
     t_gen = time.perf_counter() - t0
     key = yaml.safe_load(key_path.read_text())
     rows = []
@@ -125,7 +176,7 @@ def run_benchmark(n: int, seed: int, out_dir: str | Path | None = None, diagnose
         if d is not None and tmp is None:  # keep each verdict beside the corpus, for inspection
             vdir = Path(out_dir) / "verdicts"
             vdir.mkdir(exist_ok=True)
-            (vdir / f"{Path(entry['bag']).name}.json").write_text(json.dumps(d.to_dict(), indent=1, default=float))
+            (vdir / f"{Path(entry['bag']).name}.json").write_text(json.dumps(d.to_dict(), indent=1, allow_nan=False))
         rows.append(score_one(entry, d, err, time.perf_counter() - t1))
         if progress is not None:
             progress(rows[-1])

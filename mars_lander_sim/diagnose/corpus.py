@@ -182,14 +182,17 @@ def generate(n: int, seed: int, out_dir: str | Path, cfg: Any = None, profile: R
         eff = it.effect
         key["recordings"].append({
             "bag": f"bags/{name}", "effect": None if eff is None else eff.name,
-            "answer": "none" if eff is None else getattr(eff, "answer", "unexplained"),
+            "answer": "none" if eff is None else (eff.answer_for(it.theta) if hasattr(eff, "answer_for")
+                                                  else getattr(eff, "answer", "unexplained")),
             "params": {} if eff is None else {p.name: float(v) for p, v in zip(eff.params, it.theta)},
             "answer_params": {} if eff is None else (
                 eff.answer_params(it.theta) if hasattr(eff, "answer_params")
                 else {p.name: float(v) for p, v in zip(eff.params, it.theta)}),
             "primary": [] if eff is None else list(getattr(eff, "primary", ())),
-            "scored": {} if eff is None else (dict(getattr(eff, "scored", {}) or {})
+            "scored": {} if eff is None else (eff.scored_for(it.theta) if hasattr(eff, "scored_for") else
+                                              dict(getattr(eff, "scored", {}) or {})
                                               or {p: {p: 1.0} for p in getattr(eff, "primary", ())}),
+            "leg": None if eff is None or not hasattr(eff, "leg_for") else int(eff.leg_for(it.theta)),
             "touchdown_recording_s": t_touch + clock,
             "onset_recording_s": None if onset is None else onset + clock,
             "conditions": it.true,

@@ -27,25 +27,33 @@ from numpy.typing import NDArray
 
 from mars_lander_sim.core.conditions import LandingConditions
 from mars_lander_sim.diagnose import align as al
-from mars_lander_sim.diagnose.candidates import candidate_library
+from mars_lander_sim.diagnose.sensors import LEG_CANDIDATES, full_candidate_library
 from mars_lander_sim.diagnose.locate import (
     SignalMismatch, corroborated, legs_involved, locate, mismatch_window,
 )
+from mars_lander_sim.diagnose import verdict
+from mars_lander_sim.diagnose.acceptance import acceptance
+from mars_lander_sim.diagnose.verdict import strict_json  # noqa: F401  (re-exported)
+from mars_lander_sim.diagnose.localfit import BLOCK_S, Problem, robust_std, run_problems
 from mars_lander_sim.diagnose.onset import probed, term_onset
-from mars_lander_sim.core.extensions.plugins import Term, load_term
+from mars_lander_sim.core.extensions.plugins import Term, is_sensor_only, load_term
 from mars_lander_sim.diagnose.recording import Recording, read_bag
-from mars_lander_sim.diagnose.simchannels import SimRun, predicted_signals, rig_config, run_terms
-from mars_lander_sim.diagnose.uncertainty import conditions_variance, local_max, perturbed_conditions
+from mars_lander_sim.diagnose.simchannels import SimRun, make_context, predicted_signals, rig_config, run_terms
+from mars_lander_sim.diagnose.uncertainty import (
+    conditions_variance, interpolation_variance, local_max, perturbed_conditions, uncertainty_basis,
+)
+from mars_lander_sim.diagnose.detect import THRESHOLD as SCAN_THRESHOLD, BoxHit, merge_scan, scan, series_of
 from mars_lander_sim.common.errors import DiagnoseError
 
 FloatArray = NDArray[np.float64]
 
 
 def _grid(cls: type[Term], n1: int) -> list[FloatArray]:
-    """Grid points of a candidate: n1 values (k = 1) or a 4^k design (k >= 2), null excluded."""
+    """Grid points of a candidate: n1 values (k = 1) or a 3^k design (k >= 2), null excluded
+    (coarse: the best two distinct starts of each leading candidate go to the local stage)."""
     axes = []
     for p in cls.params:
-        axes.append(_axis(p, n1 if len(cls.params) == 1 else 4))
+        axes.append(_axis(p, n1 if len(cls.params) == 1 else 3))
     pts = np.array(np.meshgrid(*axes, indexing="ij")).reshape(len(cls.params), -1).T
     null = np.array([p.null for p in cls.params])
     keep = [x for x in pts if not np.allclose(x, null)]
@@ -89,18 +97,20 @@ class Diagnoser:
         dt: physics step of the diagnosis, s.  output_dt: its output step, s.
         threshold: window score above which a signal mismatches.  window_s: window, s.
         grid: grid points per parameter for one-parameter candidates.
-        top_k: candidates refined after the grid.  max_iter: refinement iterations.
+        top_k: candidates refined after the grid.  max_iter: refinement iterations (least_squares
+            gets max_iter + 3 residual evaluations per start).  n_starts: starts per candidate.
         explain_ratio: chi^2 excess left by a candidate, relative to nominal, to count as explained.
         residual_threshold: the largest window score left after the fit may be at most
             max(residual_threshold x threshold, 1.25 x the largest score before the fit).
         ensemble: joint random draws of the estimated conditions in the model-uncertainty batch.
+        scan_threshold: max |Z| of the whitened box scan (detect.py) above which a signal mismatches.
     """
 
     def __init__(self, cfg: Any = None, candidates: list[str] | None = None,
                  extra_candidates: list[str] | None = None, conditions: dict[str, float] | None = None,
                  dt: float = 5e-5, output_dt: float = 5e-4, threshold: float = 7.0, window_s: float = 0.02,
-                 grid: int = 5, top_k: int = 4, max_iter: int = 5, explain_ratio: float = 0.35,
-                 residual_threshold: float = 2.0, ensemble: int = 16) -> None:
+                 grid: int = 5, top_k: int = 3, max_iter: int = 5, explain_ratio: float = 0.35, n_starts: int = 2,
+                 residual_threshold: float = 2.0, ensemble: int = 16, scan_threshold: float = SCAN_THRESHOLD) -> None:
         self.cfg = cfg
         self.candidates = candidates
         self.extra_candidates = extra_candidates
@@ -112,13 +122,15 @@ class Diagnoser:
         self.grid = grid
         self.top_k = top_k
         self.max_iter = max_iter
+        self.n_starts = n_starts
         self.explain_ratio = explain_ratio
         self.residual_threshold = residual_threshold
         self.ensemble = ensemble
+        self.scan_threshold = scan_threshold
 
     # ------------------------------------------------------------------ set-up
     def _library(self) -> dict[str, type[Term]]:
-        lib = candidate_library(self.extra_candidates)
+        lib = full_candidate_library(self.extra_candidates)
         if self.candidates is None:
             return lib
         out = {}
@@ -176,7 +188,9 @@ class Diagnoser:
         self.correction_ = {n: fine[n][1] - coarse[n][1] for n in coarse if fine[n][1].shape == coarse[n][1].shape}
         conds, n_fields = perturbed_conditions(self.cond_, self.conditions_std_, self.ensemble)
         run = run_terms(self.cfg_run_, conds, self.plane_, [], len(conds))
-        cond_var = conditions_variance([self._pred(run, i) for i in range(len(conds))], n_fields, self.ensemble)
+        preds = [self._pred(run, i) for i in range(len(conds))]
+        self._perturbed = (preds, n_fields, coarse)  # the whitened detector's basis (detect.py)
+        cond_var = conditions_variance(preds, n_fields, self.ensemble)
         self.sigma_model_grid_ = {n: (coarse[n][0], local_max(coarse[n][0], np.sqrt(d ** 2 + cond_var.get(n, 0.0))))
                                   for n, d in self.correction_.items()}
 
@@ -215,19 +229,52 @@ class Diagnoser:
             parts.append(m.ravel())
         return np.concatenate(parts)
 
+    def _zblocks(self) -> FloatArray:
+        """Time-block index (localfit.BLOCK_S) of every element of the residual vector (_zvec order)."""
+        rec, t0 = self.recording_, self.alignment_.t_touch_rec - 0.01
+        parts = []
+        for name in sorted(self.residuals_before_):
+            t = rec.channels[name].t
+            t = t[t >= t0]
+            parts.append(np.repeat(np.floor((t - t0) / BLOCK_S), len(rec.profile.channels[name].signals)))
+        return np.concatenate(parts)
+
+    def _zsignals(self) -> list[tuple[str, str]]:
+        """(channel, signal) of every element of the residual vector (_zvec order), as indices
+        into the returned list's order: returns the labels, one per element."""
+        rec, t0 = self.recording_, self.alignment_.t_touch_rec - 0.01
+        out: list[tuple[str, str]] = []
+        for name in sorted(self.residuals_before_):
+            n_t = int((rec.channels[name].t >= t0).sum())
+            sigs = rec.profile.channels[name].signals
+            out += [(name, sg) for _ in range(n_t) for sg in sigs]
+        return out
+
     def _batch_z(self, rows: list[tuple[str, FloatArray]]) -> list[FloatArray]:
-        """Normalised residual vectors for rows (candidate name, theta), all in one simulation."""
-        n = len(rows)
-        terms = []
-        for name in sorted({r[0] for r in rows}):
-            cls = self.library_[name]
-            th = np.tile([p.null for p in cls.params], (n, 1)).astype(float)
-            for i, (nm, theta) in enumerate(rows):
-                if nm == name:
-                    th[i] = theta
-            terms.append((cls, th))
-        run = self._run(terms, n)
-        return [self._zvec(self._pred(run, i)) for i in range(n)]
+        """Normalised residual vectors for rows (candidate name, theta), all in one simulation;
+        rows of sensor-only terms (plugins.is_sensor_only) are read off the nominal simulation."""
+        out: list[FloatArray | None] = [None] * len(rows)
+        phys = [i for i, (nm, _) in enumerate(rows) if not is_sensor_only(self.library_[nm])]
+        for i, (nm, theta) in enumerate(rows):
+            if i not in phys:
+                nom = self.nominal_run_
+                ctx = make_context(self.cfg_run_, self.plane_, 1)
+                term = self.library_[nm](np.asarray(theta, dtype=float)[None, :], ctx)
+                out[i] = self._zvec(self._pred(SimRun(traj=nom.traj, terms=[term], ctx=ctx, t_touch=nom.t_touch), 0))
+        if phys:
+            n = len(phys)
+            terms = []
+            for name in sorted({rows[i][0] for i in phys}):
+                cls = self.library_[name]
+                th = np.tile([p.null for p in cls.params], (n, 1)).astype(float)
+                for q, i in enumerate(phys):
+                    if rows[i][0] == name:
+                        th[q] = rows[i][1]
+                terms.append((cls, th))
+            run = self._run(terms, n)
+            for q, i in enumerate(phys):
+                out[i] = self._zvec(self._pred(run, q))
+        return out  # type: ignore[return-value]
 
     # ------------------------------------------------------------------ fit
     def fit(self, recording: Recording | str | Path) -> Diagnoser:
@@ -289,17 +336,27 @@ class Diagnoser:
                                                   {k: float(getattr(self.cond_, k)) for k in ("v_h", "v_x")}, g))
         self._step_uncertainty()
         run = self._run([], 1)
+        self.nominal_run_ = run
         self.alignment_ = al.align(rec, self._pred(run, 0))
         self.sigma_model_ = self._sigma_model_at(rec)
         self.conditions_ = {k: float(getattr(self.cond_, k)) for k in planned}
         self.nominal_pred_ = self._pred(run, 0)
         self.residuals_before_ = al.residuals(rec, self.nominal_pred_, self.alignment_.offset, self.alignment_.t_touch_rec)
-        found = self._locate(self.residuals_before_)
+        preds, n_fields, coarse = self._perturbed
+        self.interp_var_ = interpolation_variance(self.nominal_pred_, {n: rec.channels[n].t - self.alignment_.offset
+                                                                       for n in self.residuals_before_})
+        self.basis_ = uncertainty_basis(rec, self.alignment_.offset, self.alignment_.t_touch_rec, self.nominal_pred_,
+                                        preds, n_fields, self.ensemble, coarse)
+        self.scan_before_ = self._scan(self.residuals_before_)
+        found = merge_scan(self._locate(self.residuals_before_), self.scan_before_, self.alignment_.t_touch_rec)
         self.weak_mismatches_ = [] if corroborated(found, self.threshold) else found
         self.mismatches_ = found if corroborated(found, self.threshold) else []
         self.window_ = mismatch_window(self.mismatches_)
         self.onset_ = None if self.window_ is None else self.window_[0]
         self.onset_located_: float | None = self.onset_
+        #: what onset_ is: the effect's start located from the residual, or the named term's own
+        #: start (onset.py); never the touchdown instant as such (that is alignment.t_touch_rec)
+        self.onset_kind_: str | None = None if self.onset_ is None else "effect, located from the residual"
         self.onset_term_: float | None = None
         z0 = self._zvec(self.nominal_pred_)
         self._z_nominal = z0
@@ -310,12 +367,16 @@ class Diagnoser:
         self.best_: dict[str, Any] | None = None
         self.residuals_after_: dict[str, FloatArray] | None = None
         self.sparse_: dict[str, Any] | None = None
+        self.acceptance_: dict[str, Any] | None = None
         if not self.mismatches_:
             self.verdict_ = "none"
             return self
         if getattr(self, "_locate_only", False):
             self.verdict_ = "located"
             return self
+        legs = legs_involved(self.mismatches_)
+        if legs:  # leg-local candidates for the leg whose strokes mismatch most (sensors.py)
+            self.library_.update({c.name: c for c in LEG_CANDIDATES[legs[0]]})
         self._fit_candidates()
         self._decide()
         return self
@@ -326,6 +387,14 @@ class Diagnoser:
                       {n: rec.profile.channels[n].signals for n in res}, threshold=self.threshold,
                       window_s=self.window_s, t_from=self.alignment_.t_touch_rec - 0.02,
                       sigma_model=self.sigma_model_)
+
+    def _scan(self, res: dict[str, FloatArray]) -> list[BoxHit]:
+        """The whitened box scan (detect.py) of a residual, from 20 ms before touchdown."""
+        t_td = self.alignment_.t_touch_rec
+        ser = series_of(res, {n: self.recording_.channels[n].t for n in res}, self.alignment_.sigma, self.basis_,
+                        {n: self.recording_.profile.channels[n].signals for n in res}, t_td - 0.05,
+                        self.interp_var_)
+        return scan(ser, t_td - 0.02, threshold=self.scan_threshold)
 
     def _linear_starts(self) -> dict[str, FloatArray]:
         """Gauss-Newton step from 'absent' for every candidate (one batch of finite differences):
@@ -393,43 +462,30 @@ class Diagnoser:
             if name not in best_pt or c < best_pt[name][0]:
                 best_pt[name] = (c, x)
         order = sorted(best_pt, key=lambda k: best_pt[k][0])
-        state = {name: {"theta": best_pt[name][1].copy(), "chi2": best_pt[name][0], "lam": 1e-2,
-                        "J": None, "z": None, "trial": best_pt[name][1].copy()}
-                 for name in order[: self.top_k]}
-        for _ in range(self.max_iter + 1):
-            rows = []
-            for name, st in state.items():
-                cls = self.library_[name]
-                h = np.array([0.02 * (p.hi - p.lo) for p in cls.params])
-                base = st["trial"]
-                rows.append((name, base))
-                for j in range(len(h)):
-                    x = base.copy()
-                    hj = h[j] if base[j] + h[j] <= cls.params[j].hi else -h[j]
-                    x[j] += hj
-                    rows.append((name, x))
-            zs = self._batch_z(rows)
-            i = 0
-            for name, st in state.items():
-                cls = self.library_[name]
-                k = len(cls.params)
-                z = zs[i]
-                zf = zs[i + 1: i + 1 + k]
-                x_try = rows[i][1]
-                J = np.column_stack([(zf[j] - z) / (rows[i + 1 + j][1][j] - x_try[j]) for j in range(k)])
-                i += 1 + k
-                c = float(z @ z)
-                if st["J"] is None or c <= st["chi2"]:
-                    st.update(theta=x_try.copy(), chi2=c, J=J, z=z, lam=st["lam"] / 3.0)
-                else:
-                    st["lam"] *= 4.0
-                Jb, zb = st["J"], st["z"]
-                A = Jb.T @ Jb
-                g = Jb.T @ zb
-                step = -np.linalg.solve(A + st["lam"] * np.diag(np.maximum(np.diag(A), 1e-12)), g)
-                lo = np.array([p.lo for p in cls.params])
-                hi = np.array([p.hi for p in cls.params])
-                st["trial"] = np.clip(st["theta"] + step, lo, hi)
+        # local stage: least_squares from the best grid point and from the best other start
+        # (grid point, linear start or projected point) of each of the top_k candidates
+        problems = []
+        for name in order[: self.top_k]:
+            cls = self.library_[name]
+            lo = np.array([p.lo for p in cls.params]); hi = np.array([p.hi for p in cls.params])
+            h = np.array([0.01 * p.scale for p in cls.params])
+            pts = sorted(((c, x) for (nm, x), c in cand if nm == name), key=lambda cx: cx[0])
+            starts = [pts[0][1]]
+            for _c, x in pts[1:]:
+                if np.max(np.abs(x - starts[0]) / (hi - lo)) > 0.15:
+                    starts.append(x)
+                    break
+            problems += [Problem(name, np.asarray(x, dtype=float).copy(), lo, hi, h) for x in starts[: self.n_starts]]
+        scales = {name: np.array([p.scale for p in self.library_[name].params]) for name in order}
+        run_problems(problems, self._batch_z, scales, max_nfev=self.max_iter + 3)
+        state: dict[str, Problem] = {}
+        self.fit_state_ = state
+        for pr in problems:
+            if pr.x is not None and (pr.name not in state or pr.chi2 < state[pr.name].chi2):
+                state[pr.name] = pr
+        self.starts_ = {name: [(pr.x0.tolist(), None if pr.x is None else pr.x.tolist(), pr.chi2)
+                               for pr in problems if pr.name == name] for name in state}
+        blocks = self._zblocks()
         n = self.n_resid_
         for name in self.insensitive_:
             cls = self.library_[name]
@@ -441,15 +497,13 @@ class Diagnoser:
         for name in order:
             cls = self.library_[name]
             k = len(cls.params)
-            if name in state:
+            if name in state and state[name].chi2 <= best_pt[name][0]:
                 st = state[name]
-                theta, chi2, J = st["theta"], st["chi2"], st["J"]
-                s2 = max(chi2 / max(n - k, 1), 1.0)
-                try:
-                    cov = s2 * np.linalg.inv(J.T @ J)
-                    std = np.sqrt(np.maximum(np.diag(cov), 0.0))
-                except np.linalg.LinAlgError:
-                    std = np.full(k, np.nan)
+                theta, chi2 = st.x, st.chi2
+                std = robust_std(st.J, st.z, blocks)
+            elif name in state:  # the local stage did not improve on its start: keep the start
+                chi2, theta = best_pt[name]
+                std = robust_std(state[name].J, state[name].z, blocks)
             else:
                 chi2, theta = best_pt[name]
                 std = np.full(k, np.nan)
@@ -487,15 +541,18 @@ class Diagnoser:
         ok = ratio <= self.explain_ratio and worst_left <= max(self.residual_threshold * self.threshold,
                                                                1.25 * worst_before)
         self.best_ = best
+        self.acceptance_ = acceptance(self, zb, best["name"], theta)
+        ok = ok and self.acceptance_["ok"]
         self.verdict_ = "named" if ok else "unexplained"
         # candidates the recording hardly tells apart from the best: their chi^2 within
         # ALTERNATIVE_RATIO of its own (measured: pad_friction and soil_stiffness both scale the
         # pad forces, and on 4 benchmark seeds 9 of their pairings were within 1.2, in both orders)
-        self.alternatives_ = [r["name"] for r in self.ranking_[1:]
-                              if r["chi2"] <= ALTERNATIVE_RATIO * max(best["chi2"], 1e-12)]
+        self.alternatives_ = [r["name"] for r in self.ranking_[1:] if r.get("refined")
+                              and r["chi2"] <= ALTERNATIVE_RATIO * max(best["chi2"], 1e-12)]
         self.onset_term_ = self._term_onset(run)
         if ok and self.onset_term_ is not None:
             self.onset_ = self.onset_term_
+            self.onset_kind_ = "effect, when the named term starts to act"
         if not ok:
             from mars_lander_sim.diagnose.sparse import propose_term
             self.sparse_ = propose_term(self)
@@ -506,6 +563,9 @@ class Diagnoser:
         Only an onset up to 10 ms before touchdown and not after the located one is taken: the
         term acts before the residual can show it, never after; otherwise None."""
         t_sim = term_onset(run.terms[0], 0) if run.terms else None
+        after = getattr(type(run.terms[0]), "onset_after_contact", None) if run.terms else None
+        if after is not None:  # a sensor term: it says itself when, after first contact, it acts
+            t_sim = float(run.t_touch[0]) + float(after(run.terms[0].theta[0]))
         if t_sim is None or self.onset_ is None:
             return None
         t_rec = t_sim + self.alignment_.offset
@@ -516,30 +576,11 @@ class Diagnoser:
     # ------------------------------------------------------------------ outputs
     def rms_table(self) -> list[dict[str, Any]]:
         """Per signal: RMS residual (signal units) before and after, over the mismatch window."""
-        rows = []
-        if self.window_ is None:
-            t0, t1 = self.alignment_.t_touch_rec, np.inf
-        else:
-            t0, t1 = self.window_
-        for name, r in self.residuals_before_.items():
-            t = self.recording_.channels[name].t
-            w = (t >= t0) & (t <= t1)
-            ra = None if self.residuals_after_ is None else self.residuals_after_[name]
-            for j, sname in enumerate(self.recording_.profile.channels[name].signals):
-                before = float(np.sqrt(np.nanmean(r[w, j] ** 2))) if w.any() else float("nan")
-                after = None if ra is None or not w.any() else float(np.sqrt(np.nanmean(ra[w, j] ** 2)))
-                flagged = any(m.channel == name and m.signal == sname for m in self.mismatches_)
-                rows.append({"channel": name, "signal": sname, "unit": self.recording_.profile.channels[name].units[j],
-                             "noise": float(self.alignment_.sigma[name][j]), "rms_before": before,
-                             "rms_after": after, "mismatch": flagged})
-        return rows
+        return verdict.rms_table(self)
 
     def residual_reduction(self) -> float | None:
         """Median over the mismatching signals of 1 - RMS_after / RMS_before (None if not fitted)."""
-        if self.residuals_after_ is None:
-            return None
-        red = [1 - r["rms_after"] / r["rms_before"] for r in self.rms_table() if r["mismatch"] and r["rms_before"] > 0]
-        return float(np.median(red)) if red else None
+        return verdict.residual_reduction(self)
 
     def check(self, recording: Recording | str | Path) -> dict[str, Any]:
         """Fit on one recording, check on another of the same rig: the fitted term's residual there."""
@@ -561,28 +602,8 @@ class Diagnoser:
                 "improvement": 1.0 - (float(z_fixed @ z_fixed) - other.n_resid_) / max(other.chi2_nominal_ - other.n_resid_, 1e-9)}
 
     def to_dict(self) -> dict[str, Any]:
-        """The machine-readable verdict (``diagnose --json``)."""
-        t_td = self.alignment_.t_touch_rec
-        out: dict[str, Any] = {
-            "recording": self.recording_.source, "profile": self.recording_.profile.name,
-            "verdict": self.verdict_ if self.verdict_ != "named" else self.best_["name"],  # type: ignore[index]
-            "named": self.best_["name"] if self.verdict_ == "named" else None,  # type: ignore[index]
-            "alignment": al.summary(self.alignment_), "conditions": self.conditions_,
-            "onset_s": self.onset_, "onset_after_touchdown_s": None if self.onset_ is None else self.onset_ - t_td,
-            "onset_located_s": self.onset_located_, "onset_term_s": self.onset_term_,
-            "window_s": self.window_, "legs": legs_involved(self.mismatches_),
-            "mismatches": [m.as_dict(t_td) for m in self.mismatches_],
-            "uncorroborated": [m.as_dict(t_td) for m in getattr(self, "weak_mismatches_", [])],
-            "chi2_nominal": self.chi2_nominal_, "n_residuals": self.n_resid_,
-            "ranking": [{k: v for k, v in r.items() if k != "equation"} for r in self.ranking_],
-            "residuals": self.rms_table(), "residual_reduction": self.residual_reduction(),
-            "sparse_proposal": self.sparse_, "alternatives": self.alternatives_,
-        }
-        if self.best_ is not None:
-            out["params"] = self.best_["params"]
-            out["param_std"] = self.best_["param_std"]
-            out["explained_ratio"] = self.explained_ratio_
-        return out
+        """The machine-readable verdict (``diagnose --json``; strict JSON: null, never NaN)."""
+        return verdict.to_dict(self)
 
     def report(self) -> str:
         """A readable report (words and a table)."""

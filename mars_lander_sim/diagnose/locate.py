@@ -35,12 +35,13 @@ class SignalMismatch:
     peak_score: float
     rms_over_noise: float
     leg: int | None
+    scan_z: float | None = None  # max |Z| of the whitened box scan (detect.py) when it flags this signal
 
     def as_dict(self, t_touch: float) -> dict[str, Any]:
         return {"channel": self.channel, "signal": self.signal, "leg": self.leg,
                 "onset_s": self.onset, "end_s": self.end,
                 "onset_after_touchdown_s": self.onset - t_touch, "end_after_touchdown_s": self.end - t_touch,
-                "peak_score": self.peak_score, "rms_over_noise": self.rms_over_noise}
+                "peak_score": self.peak_score, "rms_over_noise": self.rms_over_noise, "scan_z": self.scan_z}
 
 
 def _leg_of(signal: str) -> int | None:

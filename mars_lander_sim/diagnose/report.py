@@ -61,8 +61,8 @@ def text_report(d: Any) -> str:
                          f"{d.ranking_[0]['name']}, leaves {100 * max(d.explained_ratio_, 0):.0f} % of the excess).")
             sp = d.sparse_ or {}
             for term in sp.get("terms", []):
-                lines.append(f"  proposed from the residual: {term['equation']}  (R^2 = {term['r2']:.2f}, "
-                             f"rms {term['rms_force_N']:.1f} N)")
+                lines.append(f"  proposed from the residual: {term['equation']}  (out of sample "
+                             f"{100 * term['share_out_of_sample']:.0f} % of the excess, rms {term['rms_force_N']:.1f} N)")
             if sp.get("status") != "proposed":
                 lines.append(f"  no term proposed: {sp.get('status')}")
         lines.append("")
@@ -134,12 +134,12 @@ def write_outputs(d: Any, out_dir: str | Path, source: str | Path | None = None)
     out.mkdir(parents=True, exist_ok=True)
     files = {"report": out / "report.txt", "json": out / "verdict.json", "plot": out / "residuals.png"}
     files["report"].write_text(d.report() + "\n")
-    files["json"].write_text(json.dumps(d.to_dict(), indent=1, default=float) + "\n")
+    files["json"].write_text(json.dumps(d.to_dict(), indent=1, allow_nan=False) + "\n")
     plot(d, files["plot"])
     if d.verdict_ == "named":
         cls = d.library_[d.best_["name"]]
         cfg = d.cfg_base_  # the user's lander, not the rig numerics
-        as_config = hasattr(cls, "config_equivalent")
+        as_config = callable(getattr(cls, "config_equivalent", None))
         if as_config:  # the term stands for a plain config change: write it as one
             cfg = cls.config_equivalent(cfg, d.best_["params"])
         files["lander"] = dump_lander_config(cfg, out / "improved_lander.yaml")

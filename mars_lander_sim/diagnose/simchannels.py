@@ -186,6 +186,10 @@ def raw_channels(run: SimRun, k: int, profile: RecordingProfile, pre_s: float) -
             raw = {"contact": contact_all}
         else:
             raise DiagnoseError(f"cannot predict channel {name!r}")
+        for term in run.terms:  # the sensor hook (plugins.py): what this channel reads
+            hook = getattr(term, "sensor", None)
+            if callable(hook):
+                raw = hook(name, t_all, raw, k, float(run.t_touch[k]))
         out[name] = ChannelData(t=t_all, raw=raw)
     return out
 

@@ -1,13 +1,19 @@
-"""Propose a missing term from the residual itself: sparse regression (SINDy-style STLSQ).
+"""Propose a missing term from the residual itself: a sparse law, scored out of sample.
 
 The accelerometer residual is a missing specific force: in world axes the missing force on the
 main body is dF_W = m R df_B (m the main-body mass, kg; R body->world; df_B the accelerometer
-residual, m/s^2). Each component of dF_W is regressed on physically meaningful features of the
-nominal simulation, sampled at the accelerometer's instants: per leg the footpad penetration
-delta_i (m), its rate (m/s), the footpad sliding speed |v_t,i| (m/s), the leg's stroke D_i (m)
-and its rate (m/s), plus the tilt angles (rad), the CoM velocity v_z (m/s) and a constant.
-Sequential thresholded least squares (Brunton et al. 2016): fit, zero every coefficient whose
-standardised magnitude is below ``threshold`` times the largest, refit on the rest, repeat.
+residual, m/s^2; Newton's law, Eq. 7). Each component of dF_W is regressed on a library of
+  * state features of the nominal simulation, per leg: footpad penetration delta_i (m), its rate
+    (m/s), sliding speed |v_t,i| (m/s), stroke D_i (m) and its rate (m/s); tilt (rad), v_z (m/s);
+  * time-local bases: boxes (windows) of 20, 50, 100 and 200 ms and steps, starting every 10 ms
+    from touchdown, and a constant,
+with the Lasso path (scikit-learn ``lasso_path``, standardised columns) and the sparsity chosen
+by blocked cross-validation: 5 folds of contiguous 50 ms blocks (the residual is correlated in
+time; random folds would leak). The reported score is **out of sample**: the share of the
+residual's excess over the accelerometer noise that the cross-validated predictions reproduce,
+    q = 1 - SS(y - y_cv) / (SS(y) - n sigma_F^2),   sigma_F = m sigma_accel (N).
+A law is proposed only when q >= ``MIN_SHARE`` (0.5); otherwise the answer is that nothing
+sensible was found, with the best q. STLSQ (Brunton et al. 2016) is kept for small problems.
 """
 from __future__ import annotations
 
@@ -74,37 +80,101 @@ def features(traj: Any, k: int, t_sim: FloatArray, normal: FloatArray) -> tuple[
     return F, names + ["1"], units + ["1"]
 
 
-def propose_term(diag: Any, threshold: float = 0.15) -> dict[str, Any]:
+#: Least out-of-sample share of the excess residual a proposal must reproduce.
+MIN_SHARE = 0.5
+BOX_S = (0.02, 0.05, 0.1, 0.2)
+
+
+def time_bases(t: FloatArray, t_touch: float, t_end: float) -> tuple[FloatArray, list[str]]:
+    """Boxes and steps (T, p) on the sim clock t, starting every 10 ms from touchdown to t_end."""
+    cols, names = [], []
+    for t0 in np.arange(t_touch, t_end, 0.01):
+        for L in BOX_S:
+            if t0 + L <= t_end + 1e-9:
+                cols.append(((t >= t0) & (t < t0 + L)).astype(float))
+                names.append(f"box[{1000 * (t0 - t_touch):.0f}ms+{1000 * L:.0f}ms]")
+        cols.append((t >= t0).astype(float))
+        names.append(f"step[{1000 * (t0 - t_touch):.0f}ms]")
+    return np.column_stack(cols), names
+
+
+def blocked_lasso(X: FloatArray, y: FloatArray, blocks: FloatArray, n_folds: int = 5) -> tuple[FloatArray, FloatArray, float]:
+    """(coefficients on X's scale, cross-validated predictions, chosen alpha): lasso path with
+    contiguous-block folds; the alpha of least CV error, refitted on all data."""
+    from sklearn.linear_model import lasso_path
+
+    mu, sd = X.mean(axis=0), X.std(axis=0)
+    sd[sd == 0] = 1.0
+    Xs = (X - mu) / sd
+    ym = y.mean()
+    alphas, _, _ = lasso_path(Xs, y - ym, n_alphas=30, eps=1e-3, max_iter=3000)
+    ub = np.unique(blocks)
+    fold = {b: i % n_folds for i, b in enumerate(ub)}
+    f = np.array([fold[b] for b in blocks])
+    err = np.zeros(len(alphas))
+    preds = np.zeros((len(alphas), len(y)))
+    for k in range(n_folds):
+        tr, te = f != k, f == k
+        mu_k, sd_k = X[tr].mean(axis=0), X[tr].std(axis=0)
+        sd_k[sd_k == 0] = 1.0
+        ytr_m = y[tr].mean()
+        _, coefs, _ = lasso_path((X[tr] - mu_k) / sd_k, y[tr] - ytr_m, alphas=alphas, max_iter=3000)
+        P = ((X[te] - mu_k) / sd_k) @ coefs + ytr_m          # (n_te, n_alphas)
+        preds[:, te] = P.T
+        err += ((P - y[te][:, None]) ** 2).sum(axis=0)
+    best = int(np.argmin(err))
+    _, coefs, _ = lasso_path(Xs, y - ym, alphas=alphas[best:best + 1], max_iter=3000)
+    w = coefs[:, 0] / sd
+    return w, preds[best], float(alphas[best])
+
+
+def propose_term(diag: Any) -> dict[str, Any]:
     """A sparse missing-force law from a Diagnoser's accelerometer residual (or why there is none)."""
     rec = diag.recording_
     name = "accel" if "accel" in diag.residuals_before_ else ("imu" if "imu" in diag.residuals_before_ else None)
     if name is None:
         return {"status": "no accelerometer channel: cannot turn the residual into a force"}
     d = rec.channels[name]
-    r = diag.residuals_before_[name]
-    df = r[:, -3:]
-    win = diag.window_ or (diag.alignment_.t_touch_rec, d.t[-1])
+    df = diag.residuals_before_[name][:, -3:]
+    t_td = diag.alignment_.t_touch_rec
+    win = (t_td - 0.01, min(float(d.t[-1]), (diag.window_ or (t_td, d.t[-1]))[1] + 0.05))
     sel = (d.t >= win[0]) & (d.t <= win[1]) & np.isfinite(df).all(axis=1)
-    if sel.sum() < 20:
+    if sel.sum() < 50:
         return {"status": "too few residual samples in the mismatch window for a regression"}
     t_sim = d.t[sel] - diag.alignment_.offset
-    from mars_lander_sim.diagnose.simchannels import run_terms
-    run = run_terms(diag.cfg_run_, diag.cond_, diag.plane_, [], 1)
+    run = diag.nominal_run_
     q = np.column_stack([np.interp(t_sim, np.asarray(run.traj.t), np.asarray(run.traj.quat[0])[:, j]) for j in range(4)])
     R = Rotation.from_quat(q / np.linalg.norm(q, axis=1, keepdims=True)).as_matrix()
     m = float(diag.cfg_run_.mass.main_body)
     dF = m * np.einsum("nij,nj->ni", R, df[sel])
-    X, names, units = features(run.traj, 0, t_sim, plane_normal(*diag.plane_))
+    Xs_, names_s, _ = features(run.traj, 0, t_sim, plane_normal(*diag.plane_))
+    Xt, names_t = time_bases(t_sim, t_td - diag.alignment_.offset, win[1] - diag.alignment_.offset)
+    X = np.column_stack([Xs_[:, :-1], Xt])
+    names = names_s[:-1] + names_t
+    blocks = np.floor((t_sim - t_sim[0]) / 0.05)
+    sig_f = m * float(np.sqrt(np.mean(np.asarray(diag.alignment_.sigma[name][-3:]) ** 2)))
+    n = len(t_sim)
+    ss_res = ss_tot = 0.0
     terms = []
     for j, ax in enumerate("xyz"):
         y = dF[:, j]
-        w = stlsq(X, y, threshold)
-        fit = X @ w
-        r2 = 1.0 - float(np.sum((y - fit) ** 2) / max(np.sum((y - y.mean()) ** 2), 1e-12))
-        parts = [(float(c), n, u) for c, n, u in zip(w, names, units) if c != 0.0]
-        eq = " + ".join(f"{c:.4g}*{n}" if n != "1" else f"{c:.4g}" for c, n, _u in parts) or "0"
-        terms.append({"component": f"dF_{ax}", "unit": "N", "equation": f"dF_{ax} = {eq}", "r2": r2,
-                      "coefficients": {n: c for c, n, _u in parts},
-                      "rms_force_N": float(np.sqrt(np.mean(y ** 2)))})
-    return {"status": "proposed", "window_s": list(win), "terms": terms,
-            "note": "missing force on the main body, world axes, regressed on nominal-simulation features (STLSQ)"}
+        w, y_cv, alpha = blocked_lasso(X, y, blocks)
+        ss_res += float(np.sum((y - y_cv) ** 2))
+        ss_tot += float(np.sum(y ** 2)) - n * sig_f ** 2
+        nz = np.flatnonzero(np.abs(w) > 0)
+        order = nz[np.argsort(-np.abs(w[nz] * X[:, nz].std(axis=0)))][:8]
+        eq = " + ".join(f"{w[i]:.4g}*{names[i]}" for i in order) or "0"
+        share_j = 1.0 - float(np.sum((y - y_cv) ** 2)) / max(float(np.sum(y ** 2)) - n * sig_f ** 2, 1e-9)
+        terms.append({"component": f"dF_{ax}", "unit": "N", "equation": f"dF_{ax} ~ {eq}", "n_terms": int(nz.size),
+                      "share_out_of_sample": share_j, "alpha": alpha, "rms_force_N": float(np.sqrt(np.mean(y ** 2)))})
+    share = 1.0 - ss_res / ss_tot if ss_tot > 0 else 0.0
+    base = {"window_s": list(win), "share_out_of_sample": share, "noise_force_N": sig_f,
+            "note": "missing force on the main body, world axes; lasso path on state features and time-local "
+                    "bases, sparsity by 5-fold blocked (50 ms) cross-validation; share = out-of-sample fraction "
+                    "of the residual's excess over the accelerometer noise"}
+    if ss_tot <= 0:
+        return {**base, "status": "the accelerometer residual does not exceed its noise: nothing to regress", "terms": []}
+    if share < MIN_SHARE:
+        return {**base, "status": f"nothing sensible found: the best sparse law reproduces {100 * share:.0f} % of the "
+                                  f"excess residual out of sample (< {100 * MIN_SHARE:.0f} %)", "terms": []}
+    return {**base, "status": "proposed", "terms": terms}

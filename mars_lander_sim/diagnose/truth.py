@@ -214,14 +214,169 @@ class TrueSoilFriction(TruthEffect):
         return cfg.with_updates(**{"contact.mu": float(cfg.contact.mu + theta_row[0])})
 
 
+def mount_filter(t: FloatArray, f: FloatArray, f_n: float, zeta: float) -> FloatArray:
+    """A second-order mount between body and accelerometer, f (T, c) on a uniform grid t (s):
+        y'' + 2 zeta w y' + w^2 y = w^2 f,   w = 2 pi f_n (Hz),
+    discretised exactly for an input held over each step (zero-order hold, matrix exponential);
+    starts at rest at f[0]."""
+    from scipy.linalg import expm
+
+    dt = float(np.median(np.diff(t)))
+    w = 2.0 * np.pi * f_n
+    A = np.array([[0.0, 1.0], [-w * w, -2.0 * zeta * w]])
+    E = expm(np.block([[A, np.array([[0.0], [w * w]])], [np.zeros((1, 3))]]) * dt)
+    Ad, Bd = E[:2, :2], E[:2, 2]
+    x = np.stack([f[0], np.zeros(f.shape[1])])            # (2, c): y, y'
+    y = np.empty_like(f)
+    for i in range(f.shape[0]):
+        y[i] = x[0]
+        x = Ad @ x + Bd[:, None] * f[i][None, :]
+    return y
+
+
+
+# ---------------------------------------------------------------------- truth effects
+class _SensorTruth(TruthEffect):
+    """A truth effect on a sensor: its onset per sample is where its sensor hook starts to act."""
+
+    def mark(self, k: int, t0: float) -> None:
+        """Remember that sample k's effect starts at t0 (s, sim clock)."""
+        self.__dict__.setdefault("_onsets", {})[k] = float(t0)
+
+    def onset(self, k: int, fraction: float = 0.05) -> float | None:
+        return self.__dict__.get("_onsets", {}).get(k)
+
+
+class TrueAccelScale(_SensorTruth):
+    """The accelerometer's vertical axis is miscalibrated: f_read,z = (1 + s_z) f_z."""
+
+    name = "true_accel_scale"
+    answer = "accel_scale"
+    primary = ("s_z",)
+    params = (Param("s_z", "1", -0.2, 0.2, 0.05),)
+
+    @classmethod
+    def draw(cls, rng: np.random.Generator) -> FloatArray:
+        # near the detection threshold: standing, f_z ~ g, so s_z = 0.08 is ~0.8 m/s^2 over the
+        # last ~0.5 s, a window score ~12 on the one signal (one alone must reach 14: locate.py)
+        return np.array([rng.choice([-1.0, 1.0]) * rng.uniform(0.10, 0.18)])
+
+    @classmethod
+    def answer_params(cls, theta_row: FloatArray) -> dict[str, float]:
+        return {"s_x": 0.0, "s_y": 0.0, "s_z": float(theta_row[0])}
+
+    def sensor(self, channel: str, t: FloatArray, raw: dict[str, FloatArray], k: int, t_touch: float) -> dict[str, FloatArray]:
+        if channel not in ("accel", "imu"):
+            return raw
+        self.mark(k, t_touch)  # a scale factor shows from the first load on
+        f = raw["f"].copy()
+        f[:, 2] *= 1.0 + self.theta[k, 0]
+        return {**raw, "f": f}
+
+
+class TrueAccelMount(_SensorTruth):
+    """The accelerometer sits on a resonant bracket (f_n 60-160 Hz, zeta 0.03-0.10)."""
+
+    name = "true_accel_mount"
+    answer = "accel_mount"
+    primary = ("f_n",)
+    params = (Param("f_n", "Hz", 60.0, 160.0, 100.0), Param("zeta", "1", 0.03, 0.10, 0.05))
+
+    @classmethod
+    def answer_params(cls, theta_row: FloatArray) -> dict[str, float]:
+        return {"a": 1.0, "f_n": float(theta_row[0]), "zeta": float(theta_row[1])}
+
+    def sensor(self, channel: str, t: FloatArray, raw: dict[str, FloatArray], k: int, t_touch: float) -> dict[str, FloatArray]:
+        if channel not in ("accel", "imu") or self.theta[k, 0] <= 0.0:  # null (0 Hz): no mount
+            return raw
+        self.mark(k, t_touch)
+        return {**raw, "f": mount_filter(t, raw["f"], float(self.theta[k, 0]), float(self.theta[k, 1]))}
+
+
+class TrueAccelDrift(_SensorTruth):
+    """The accelerometer's bias drifts from 0.20-0.35 s after touchdown on one axis (well after it),
+    at 2-4 m/s^3 (a single-signal effect must reach a window score of 14: 1 m/s^2 within the
+    record, which ends ~1 s after touchdown; measured, 1.1 m/s^3 from 0.33 s scored 11)."""
+
+    name = "true_accel_drift"
+    answer = "accel_bias_drift"
+    primary = ("rate",)
+    params = (Param("rate", "m/s^3", -4.0, 4.0, 1.0), Param("axis", "1", 0.0, 2.0, 1.0),
+              Param("t_d", "s", 0.2, 0.35, 0.3))
+
+    @classmethod
+    def draw(cls, rng: np.random.Generator) -> FloatArray:
+        return np.array([rng.choice([-1.0, 1.0]) * rng.uniform(2.0, 4.0), float(rng.integers(0, 3)),
+                         rng.uniform(0.2, 0.35)])
+
+    @classmethod
+    def answer_params(cls, theta_row: FloatArray) -> dict[str, float]:
+        r = [0.0, 0.0, 0.0]
+        r[int(theta_row[1])] = float(theta_row[0])
+        return {"r_x": r[0], "r_y": r[1], "r_z": r[2], "t_d": float(theta_row[2])}
+
+    @classmethod
+    def scored_for(cls, theta_row: FloatArray) -> dict[str, dict[str, float]]:
+        """The drifting axis' rate (m/s^3)."""
+        return {"rate": {("r_x", "r_y", "r_z")[int(theta_row[1])]: 1.0}}
+
+    def sensor(self, channel: str, t: FloatArray, raw: dict[str, FloatArray], k: int, t_touch: float) -> dict[str, FloatArray]:
+        if channel not in ("accel", "imu"):
+            return raw
+        t0 = t_touch + float(self.theta[k, 2])
+        self.mark(k, t0)
+        f = raw["f"].copy()
+        f[:, int(self.theta[k, 1])] += float(self.theta[k, 0]) * np.maximum(t - t0, 0.0)
+        return {**raw, "f": f}
+
+
+class OneLegStribeck(TruthEffect):
+    """Stribeck strut friction on one leg only (a damaged or dry strut), legs 1-4 drawn."""
+
+    name = "one_leg_stribeck"
+    answer = "strut_friction_leg"
+    primary = ("F_c",)
+    scored = {"F_at_1mps": {"F_c": 1.0, "c_v": 1.0}}
+    params = (Param("F_c", "N", 400.0, 1500.0, 500.0), Param("c_v", "N s/m", 0.0, 4000.0, 1000.0),
+              Param("leg", "1", 1.0, 4.0, 1.0))
+
+    @classmethod
+    def draw(cls, rng: np.random.Generator) -> FloatArray:
+        return np.array([rng.uniform(600.0, 1500.0), rng.uniform(500.0, 4000.0), float(rng.integers(1, 5))])
+
+    @classmethod
+    def answer_for(cls, theta_row: FloatArray) -> str:
+        return f"strut_friction_leg{int(theta_row[2])}"
+
+    @classmethod
+    def leg_for(cls, theta_row: FloatArray) -> int:
+        return int(theta_row[2])
+
+    @classmethod
+    def answer_params(cls, theta_row: FloatArray) -> dict[str, float]:
+        return {"F_c": float(theta_row[0]), "c_v": float(theta_row[1])}
+
+    def strut_force(self, t: float, s: dict[str, Any]) -> FloatArray:
+        F = StribeckStrutFriction.strut_force(self, t, s)
+        leg = self.theta[:, 2].astype(int)
+        mask = np.zeros(F.shape[:2])
+        mask[np.arange(F.shape[0]), leg - 1] = 1.0
+        F = F * mask[..., None]
+        self.force_log[-1] = (t, np.abs(F).max(axis=(1, 2)))  # the key's onset: that leg's friction
+        return F
+
+
 #: The corpus' default rotation. PlasticSoil and TrueSoilStiffness are in the library
 #: (``--truth-effect NAME``) but not in the rotation: see docs/diagnose.md (the pads hardly
 #: withdraw after the plastic crush, and with Table 1's K the K delta^eps term is ~1 N at the
 #: 5-7 mm sinkage of this model, so a change of K is invisible).
 BUILTIN_TRUTH: tuple[type[TruthEffect], ...] = (
     StribeckStrutFriction, PendulumSlosh, TrueComOffset, TrueMassError, TrueSoilFriction,
+    OneLegStribeck, TrueAccelScale, TrueAccelDrift,
 )
-ALL_TRUTH: tuple[type[TruthEffect], ...] = BUILTIN_TRUTH + (PlasticSoil, TrueSoilStiffness)
+#: TrueAccelMount is not in the rotation: a 60-160 Hz ringing averages out of the 20 ms window
+#: score and the box scan (both test mean shifts), so it is not detected (docs/diagnose.md).
+ALL_TRUTH: tuple[type[TruthEffect], ...] = BUILTIN_TRUTH + (PlasticSoil, TrueSoilStiffness, TrueAccelMount)
 
 
 def truth_library(extra: list[str] | None = None, *, entry_points: bool = True) -> dict[str, type[Term]]:

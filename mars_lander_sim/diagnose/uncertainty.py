@@ -14,6 +14,8 @@ ensemble that burst was called a mismatch.
 from __future__ import annotations
 
 from dataclasses import asdict
+from typing import Any
+
 import numpy as np
 
 from mars_lander_sim.core.conditions import LandingConditions
@@ -60,3 +62,60 @@ def local_max(t: FloatArray, a: FloatArray, half_s: float = 0.010) -> FloatArray
     half = max(1, int(round(half_s / float(t[1] - t[0]))))
     pad = np.pad(a, ((half, half), (0, 0)), mode="edge")
     return np.max(np.lib.stride_tricks.sliding_window_view(pad, 2 * half + 1, axis=0), axis=-1)
+
+
+#: 1-sigma uncertainty of the clock offset after its refinement, s (align.py: a +-1.5 ms search
+#: on a 33-point grid with a parabolic refinement; the detected touchdown is quantised by the
+#: 1 kHz sampling phase, a 0.29 ms standard deviation before the refinement).
+CLOCK_STD_S = 2.5e-4
+
+
+def uncertainty_basis(rec: Any, offset: float, t_touch_rec: float, nominal: Preds, perturbed: list[Preds],
+                      n_fields: int, ensemble: int, uncorrected: Preds | None) -> dict[str, FloatArray]:
+    """The model's own uncertainty as a low-rank basis U (detect.py) on the recording's samples.
+
+    Channel -> (T, n_signals, m): the residual change for +1 and -1 sigma of each estimated
+    condition (each over sqrt 2, so that U U^T is the linearised covariance), every ensemble
+    draw's deviation over sqrt(ensemble), the step-halving correction (its own size: the error
+    of the dt/2 solution is about |delta|) and the clock offset's 1 sigma (``CLOCK_STD_S``).
+    Differences of residuals, so the free-flight bias removal is applied to them alike.
+    """
+    from mars_lander_sim.diagnose.align import residuals
+
+    r0 = residuals(rec, nominal, offset, t_touch_rec)
+    cols: list[dict[str, FloatArray]] = []
+    for i in range(n_fields):
+        for p in (perturbed[1 + 2 * i], perturbed[2 + 2 * i]):
+            cols.append({n: v / np.sqrt(2.0) for n, v in _diff(residuals(rec, p, offset, t_touch_rec), r0).items()})
+    for p in perturbed[1 + 2 * n_fields:]:
+        cols.append({n: v / np.sqrt(max(ensemble, 1)) for n, v in _diff(residuals(rec, p, offset, t_touch_rec), r0).items()})
+    if uncorrected is not None:
+        cols.append(_diff(residuals(rec, uncorrected, offset, t_touch_rec), r0))
+    cols.append(_diff(residuals(rec, nominal, offset + CLOCK_STD_S, t_touch_rec), r0))
+    return {n: np.nan_to_num(np.stack([c[n] for c in cols], axis=-1)) for n in r0}
+
+
+def _diff(a: dict[str, FloatArray], b: dict[str, FloatArray]) -> dict[str, FloatArray]:
+    return {n: a[n] - b[n] for n in b}
+
+
+def interpolation_variance(pred: Preds, t_sim: dict[str, FloatArray]) -> dict[str, FloatArray]:
+    """Channel -> (T, n) variance of the prediction's error between its output samples.
+
+    The prediction is linearly interpolated between output samples h apart (and the truth's
+    between its own); the error of linear interpolation is at most h^2 |p''| / 8 = |Delta^2 p| / 8
+    (Delta^2 the second difference on the output grid). Taken as 1/4 of the larger neighbouring
+    second difference (twice the bound: the recording's own sampling of a sharp transient, the
+    touchdown's ~300 m/s^2 jump in f_z, errs alike), at the recording's times ``t_sim`` (sim clock).
+    """
+    out = {}
+    for n, ts in t_sim.items():
+        if n not in pred:
+            continue
+        t, v = pred[n]
+        d2 = np.abs(np.diff(v, n=2, axis=0))
+        d2 = np.vstack([d2[:1], d2, d2[-1:]])
+        env = np.maximum(d2, np.vstack([d2[1:], d2[-1:]]))
+        idx = np.clip(np.searchsorted(t, ts), 0, len(t) - 1)
+        out[n] = (0.25 * np.maximum(env[idx], env[np.maximum(idx - 1, 0)])) ** 2
+    return out

@@ -8,7 +8,17 @@ A term is a class with
 * any of the model-extension hooks of docs/contracts.md (``body_wrench``, ``pad_force``,
   ``strut_force``, ``engine_thrust``), vectorised over the N samples,
 * optionally ``config_update(cfg, theta_row) -> cfg`` for terms that are plain config changes
-  (then the hooks may be absent; such a term cannot be batched and runs one sample at a time).
+  (then the hooks may be absent; such a term cannot be batched and runs one sample at a time),
+* optionally the **sensor hook** ``sensor(channel, t, raw, k, t_touch) -> raw``: it acts on what
+  one recorded channel reads, not on the physics (a mount resonance, a scale factor or
+  misalignment, an inter-channel delay, a drifting bias). ``channel`` is the profile's channel
+  name ("accel", "strokes", "pose", "imu", "touchdown"), ``t`` (T,) the sample times (s, sim
+  clock), ``raw`` the channel's noiseless raw arrays by key (e.g. ``{"f": (T, 3)}`` m/s^2, body
+  axes), ``k`` the sample index of the batch, ``t_touch`` that sample's first-contact time (s,
+  sim clock). Return the raw arrays as the sensor reports them (a new dict; return ``raw``
+  unchanged for other channels). A term with only this hook is *sensor-only*
+  (:func:`is_sensor_only`): the diagnosis evaluates it on the nominal simulation without
+  re-simulating.
 
 All parameters zero (or ``Param.null``) must mean "no effect".
 
@@ -121,6 +131,16 @@ class Term:
     def describe(cls) -> str:
         """First paragraph of the docstring (the equation is in the rest)."""
         return (cls.__doc__ or cls.name).strip().split("\n\n")[0].replace("\n", " ")
+
+
+#: The physics hooks of docs/contracts.md (a term with none of them and no tracked point only
+#: changes what the sensors read).
+PHYSICS_HOOKS = ("body_wrench", "pad_force", "strut_force", "engine_thrust", "tracked_point", "config_update")
+
+
+def is_sensor_only(cls: type) -> bool:
+    """True when a term class has the sensor hook and no physics hook (module docstring)."""
+    return callable(getattr(cls, "sensor", None)) and not any(callable(getattr(cls, h, None)) for h in PHYSICS_HOOKS)
 
 
 def load_term(spec: str) -> type[Term]:

@@ -1,0 +1,229 @@
+"""A detector matched to the residual's noise and correlation: a whitened multi-scale box scan.
+
+The residual of a recording against its nominal simulation is, where the model is right,
+    r = e + U c,        e ~ N(0, D),   c ~ N(0, I_m),
+with D the diagonal white sensor noise (the free-flight noise floors, sigma^2) and U (n x m) the
+model's own correlated uncertainty written as a low-rank basis over *every* signal at once
+(uncertainty.py): the response to +-1 sigma of each estimated touchdown condition, the joint
+ensemble draws' deviations over sqrt(ensemble), the step-halving difference, and the clock
+uncertainty times each signal's rate. Its covariance is Sigma = D + U U^T, inverted exactly by
+the Woodbury identity,
+    Sigma^-1 x = D^-1 x - D^-1 U M^-1 U^T D^-1 x,      M = I + U^T D^-1 U   (m x m).
+The missing effect is tested as a box of unknown amplitude on one signal, h = 1 on
+[t0, t0 + L) (the generalised likelihood ratio of a mean shift, i.e. a matched filter, the
+CUSUM's fixed-length form): its standardised statistic
+    Z(t0, L) = h^T Sigma^-1 r / sqrt(h^T Sigma^-1 h)
+is N(0, 1) under the model, whatever the correlation U puts into the residual. Every start t0
+(each sample from 20 ms before touchdown) and every length of ``SCALES_S`` (plus "to the end",
+a step) are scanned by cumulative sums: per signal and scale O(T m^2). The recording mismatches
+when max |Z| over all signals, starts and lengths exceeds ``threshold`` (a family-wise
+false-alarm rate: the number of nearly independent tests is about n_signals x sum_L T/L,
+~2e4 here, so a Gaussian max stays below 5.0 with probability ~0.99; the rate actually
+measured on clean recordings is in docs/diagnose.md). Per signal, the box of largest |Z| gives
+the onset (its start: where the effect itself begins, not touchdown), and the end of the last
+significant box the end of the mismatch.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+
+#: Box lengths of the scan, s (a step to the end of the record is scanned as well).
+SCALES_S = (0.005, 0.01, 0.02, 0.05, 0.1, 0.2, 0.4)
+#: Threshold of max |Z| above which a box refines the onset and end of a signal the window
+#: score flags (family-wise rate for a Gaussian residual, see the module docstring).
+THRESHOLD = 6.0
+#: Threshold above which the scan alone flags a signal. Measured on clean recordings (a
+#: 10-recording development corpus, `generate(10, 5, effects=[150 N pulse])`, its 5 clean ones):
+#: max |Z| 4.3, 6.1, 18.0, 20.1, 33.0 (the last two before the interpolation term) - the clean residual has structure the
+#: uncertainty basis does not span (footpad micro-slip bursts that happen or not, 15-18 on the
+#: accelerometer and the strokes, up to 33), so a lower threshold would raise false alarms.
+DETECT_THRESHOLD = 40.0
+
+
+@dataclass
+class SignalSeries:
+    """One signal of the stacked residual: its recording times (s), residual, noise variance and
+    the rows of the low-rank uncertainty basis at its samples (T, m)."""
+
+    channel: str
+    signal: str
+    t: FloatArray
+    r: FloatArray
+    var: FloatArray
+    U: FloatArray
+
+
+@dataclass
+class BoxHit:
+    """The most significant box of one signal: start, end (s, recording clock), statistic Z,
+    amplitude (signal units) and the end of the last box above the threshold."""
+
+    channel: str
+    signal: str
+    t0: float
+    t1: float
+    z: float
+    amplitude: float
+    end: float
+
+
+def _woodbury(series: list[SignalSeries]) -> tuple[FloatArray, FloatArray]:
+    """(Cholesky factor L of M^-1 such that a^T M^-1 a = |L^T a|^2, and M^-1 U^T D^-1 r)."""
+    m = series[0].U.shape[1]
+    M = np.eye(m)
+    b = np.zeros(m)
+    for s in series:
+        Ud = s.U / s.var[:, None]
+        M += s.U.T @ Ud
+        b += Ud.T @ s.r
+    Minv = np.linalg.inv(M)
+    Minv = 0.5 * (Minv + Minv.T)
+    L = np.linalg.cholesky(Minv + 1e-12 * np.eye(m) * np.trace(Minv) / m)
+    return L, Minv @ b
+
+
+def _group_key(s: SignalSeries) -> str:
+    """Signals tested jointly: the three accelerometer axes (a body force has some direction),
+    the two struts of a leg (a leg-local effect), each other signal alone."""
+    if s.signal in ("f_x", "f_y", "f_z"):
+        return f"{s.channel}.f"
+    if s.signal.startswith("stroke_"):
+        return f"{s.channel}.leg{s.signal.split('_')[1]}"
+    return f"{s.channel}.{s.signal}"
+
+
+def _z_equivalent(q: FloatArray, dof: int) -> FloatArray:
+    """The one-sided-normal equivalent |Z| of a chi^2_dof statistic q (same tail probability)."""
+    if dof == 1:
+        return np.sqrt(np.maximum(q, 0.0))
+    from scipy import stats
+    p = stats.chi2.sf(np.maximum(q, 0.0), dof)
+    return np.asarray(stats.norm.isf(np.maximum(p, 1e-300) / 2.0))
+
+
+def scan(series: list[SignalSeries], t_from: float, threshold: float = THRESHOLD,
+         scales_s: tuple[float, ...] = SCALES_S) -> list[BoxHit]:
+    """Per group of signals (``_group_key``), the box of largest statistic (module docstring):
+    the joint GLR b^T A^-1 b of a box of free amplitude on each signal of the group, as its
+    normal-equivalent |Z|; only groups above ``threshold`` are returned (one hit per signal of
+    the group, its own amplitude), strongest first. NaN residual samples get no weight."""
+    series = [SignalSeries(s.channel, s.signal, s.t, np.nan_to_num(s.r), np.where(np.isfinite(s.r), s.var, 1e30),
+                           np.nan_to_num(s.U)) for s in series]
+    L, g = _woodbury(series)
+    groups: dict[str, list[int]] = {}
+    for i, s in enumerate(series):
+        groups.setdefault(_group_key(s), []).append(i)
+    pre = []
+    for s in series:
+        w = (s.r - s.U @ g) / s.var                               # Sigma^-1 r on this signal
+        pre.append((np.concatenate([[0.0], np.cumsum(w)]), np.concatenate([[0.0], np.cumsum(1.0 / s.var)]),
+                    np.vstack([np.zeros((1, s.U.shape[1])), np.cumsum(s.U / s.var[:, None], axis=0) @ L])))
+    hits: list[BoxHit] = []
+    for idx in groups.values():
+        s0 = series[idx[0]]
+        T = len(s0.t)
+        if any(len(series[i].t) != T for i in idx):
+            raise ValueError("signals of one group must share their sample times")
+        dt = float(np.median(np.diff(s0.t)))
+        i_from = int(np.searchsorted(s0.t, t_from))
+        lengths = sorted({max(1, int(round(L_s / dt))) for L_s in scales_s})
+        G = len(idx)
+        best: tuple[float, int, int, FloatArray] = (0.0, 0, 0, np.zeros(G))
+        sig_end = -np.inf
+        for n in lengths + [-1]:
+            i0 = np.arange(i_from, T if n < 0 else T - n + 1)
+            if i0.size == 0:
+                continue
+            i1 = np.full(i0.shape, T) if n < 0 else i0 + n
+            b = np.stack([pre[i][0][i1] - pre[i][0][i0] for i in idx], axis=1)          # (S, G)
+            a = np.stack([pre[i][2][i1] - pre[i][2][i0] for i in idx], axis=1)          # (S, G, m)
+            A = -np.einsum("sgm,shm->sgh", a, a)
+            for q, i in enumerate(idx):
+                A[:, q, q] += pre[i][1][i1] - pre[i][1][i0]
+            A += 1e-12 * np.abs(A).max() * np.eye(G)
+            amp = np.linalg.solve(A, b[..., None])[..., 0]                           # (S, G)
+            z = _z_equivalent(np.einsum("sg,sg->s", b, amp), G)
+            k = int(np.argmax(z))
+            if z[k] > best[0]:
+                best = (float(z[k]), int(i0[k]), int(i1[k]), amp[k].copy())
+            over = z > threshold
+            if over.any():
+                sig_end = max(sig_end, float(s0.t[min(int(i1[over].max()), T) - 1]))
+        if best[0] > threshold:
+            zb, i0b, i1b, amp_b = best
+            for q, i in enumerate(idx):
+                hits.append(BoxHit(series[i].channel, series[i].signal, float(s0.t[i0b]), float(s0.t[i1b - 1]),
+                                   zb, float(amp_b[q]), sig_end))
+    hits.sort(key=lambda h: -abs(h.z))
+    return hits
+
+
+def max_abs_z(series: list[SignalSeries], t_from: float, scales_s: tuple[float, ...] = SCALES_S) -> dict[str, float]:
+    """Signal ('channel.signal') -> max |Z| of the scan (no threshold): for calibration on clean data."""
+    return {f"{h.channel}.{h.signal}": abs(h.z) for h in scan(series, t_from, threshold=0.0, scales_s=scales_s)}
+
+
+def series_of(res: dict[str, FloatArray], times: dict[str, FloatArray], sigma: dict[str, FloatArray],
+              basis: dict[str, FloatArray], signal_names: dict[str, tuple[str, ...]], t_from: float,
+              extra_var: dict[str, FloatArray] | None = None) -> list[SignalSeries]:
+    """The stacked residual as SignalSeries from t_from on (residual and basis per channel);
+    ``extra_var``: channel -> (T, n) variance added to the noise (the prediction's interpolation error)."""
+    out = []
+    for name in sorted(res):
+        w = times[name] >= t_from
+        for j, sig in enumerate(signal_names[name]):
+            var = np.full(int(w.sum()), float(sigma[name][j]) ** 2)
+            if extra_var is not None and name in extra_var:
+                var = var + extra_var[name][w, j]
+            out.append(SignalSeries(name, sig, times[name][w], res[name][w, j], var, basis[name][w, j, :]))
+    return with_drift(out, t_from + 0.05, DRIFT_NOISE_UNITS)
+
+
+#: Prior 1-sigma of each signal's own slow model error after touchdown, in noise floors: a
+#: step and a ramp (to that size at the record's end). Measured on a clean development
+#: recording (seed 0 of a 4-recording pulse corpus, rec_000): H_M 0.23 mm below the model from
+#: touchdown to the end (0.77 noise floors, Z = 11 without these terms: the footpad creep and
+#: the camera's attitude bias are slow errors no condition perturbation spans).
+DRIFT_NOISE_UNITS = 1.0
+
+
+def with_drift(series: list[SignalSeries], t_touch: float, size: float) -> list[SignalSeries]:
+    """The series with two more basis columns per signal (its own step and ramp from t_touch,
+    each ``size`` noise floors), zero on the other signals."""
+    n = len(series)
+    out = []
+    for i, s in enumerate(series):
+        extra = np.zeros((len(s.t), 2 * n))
+        after = s.t >= t_touch
+        span = max(float(s.t[-1] - t_touch), 1e-3)
+        sd = size * np.sqrt(float(np.min(s.var)))
+        extra[:, 2 * i] = sd * after
+        extra[:, 2 * i + 1] = sd * np.clip((s.t - t_touch) / span, 0.0, None)
+        out.append(SignalSeries(s.channel, s.signal, s.t, s.r, s.var, np.hstack([s.U, extra])))
+    return out
+
+
+def merge_scan(found: list, hits: list[BoxHit], t_touch: float, detect_threshold: float = DETECT_THRESHOLD) -> list:
+    """Window-score mismatches (locate.py) merged with the scan's hits: a signal both flag gets
+    the earlier of the two onsets (the scan's is the start of its strongest box: where the effect
+    itself starts, not where a window mean has grown over the threshold; never before 5 ms ahead
+    of touchdown) and the later of the two ends; a signal only the scan flags is added when its
+    |Z| exceeds ``detect_threshold``. Sorted by onset."""
+    from mars_lander_sim.diagnose.locate import SignalMismatch, _leg_of
+
+    by_sig = {(m.channel, m.signal): m for m in found}
+    for h in hits:
+        m = by_sig.get((h.channel, h.signal))
+        if m is None and abs(h.z) > detect_threshold:
+            by_sig[(h.channel, h.signal)] = SignalMismatch(
+                channel=h.channel, signal=h.signal, onset=max(h.t0, t_touch - 0.005), end=h.end,
+                peak_score=abs(h.z), rms_over_noise=0.0, leg=_leg_of(h.signal), scan_z=abs(h.z))
+        elif m is not None:
+            m.onset = min(m.onset, max(h.t0, t_touch - 0.005))
+            m.end, m.scan_z = max(m.end, h.end), abs(h.z)
+    return sorted(by_sig.values(), key=lambda m: m.onset)

@@ -1,0 +1,162 @@
+"""The local stage of the fit: scipy.optimize.least_squares from several starts, batched.
+
+Every start of every candidate is one ``least_squares`` problem (trust-region reflective,
+bounds = the term's ``Param`` bounds, ``x_scale`` = its scales) on the normalised residual
+z(theta) of a re-simulation. The problems run side by side in threads that only ever wait on a
+broker: whenever every live problem is waiting for a residual, all requested parameter rows are
+simulated as one batch (the terms are vectorised over samples), so k problems cost one
+simulation per iteration, not k. Each residual request also simulates the forward-difference
+rows (step ``0.01 x scale``, away from the upper bound), so the Jacobian that
+``least_squares`` asks for at an accepted point is already there.
+
+Uncertainty: the residuals are correlated in time (the model's own errors are smooth), so the
+plain s^2 (J^T J)^-1 is too small. Here the covariance is the block-robust (cluster sandwich)
+form, equivalent in the limit to a block bootstrap of the residuals:
+    C = (J^T J)^-1 [sum_b (J_b^T z_b)(J_b^T z_b)^T] (J^T J)^-1 * B / (B - k),
+the blocks b being ``BLOCK_S`` of time (every signal in that time span together), B of them.
+"""
+from __future__ import annotations
+
+import threading
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.optimize import least_squares
+
+FloatArray = NDArray[np.float64]
+
+#: Length of the time blocks of the robust covariance, s (the model error's correlation time:
+#: the crush lasts ~0.1 s; the ensemble's deviations change sign on ~20-50 ms).
+BLOCK_S = 0.05
+
+
+@dataclass
+class Problem:
+    """One start of one candidate: name, start, bounds, finite-difference steps; results after run."""
+
+    name: str
+    x0: FloatArray
+    lo: FloatArray
+    hi: FloatArray
+    h: FloatArray
+    x: FloatArray | None = None
+    chi2: float = np.inf
+    J: FloatArray | None = None
+    z: FloatArray | None = None
+    nfev: int = 0
+    cache: dict[tuple[float, ...], tuple[FloatArray, FloatArray]] = field(default_factory=dict)
+
+
+class _Broker:
+    """Collects residual requests of the worker threads and evaluates them as one batch."""
+
+    def __init__(self, n_workers: int) -> None:
+        self.cond = threading.Condition()
+        self.pending: list[tuple[list[tuple[str, FloatArray]], list[Any]]] = []
+        self.active = n_workers
+        self.error: BaseException | None = None
+
+    def request(self, rows: list[tuple[str, FloatArray]]) -> list[FloatArray]:
+        slot: list[Any] = []
+        with self.cond:
+            self.pending.append((rows, slot))
+            self.cond.notify_all()
+            while not slot:
+                self.cond.wait()
+        if isinstance(slot[0], BaseException):
+            raise slot[0]
+        return slot[0]
+
+    def done(self) -> None:
+        with self.cond:
+            self.active -= 1
+            self.cond.notify_all()
+
+    def serve(self, evaluate: Callable[[list[tuple[str, FloatArray]]], list[FloatArray]]) -> None:
+        while True:
+            with self.cond:
+                self.cond.wait_for(lambda: self.active == 0 or len(self.pending) >= self.active)
+                if self.active == 0 and not self.pending:
+                    return
+                batch, self.pending = self.pending, []
+            rows = [r for reqs, _ in batch for r in reqs]
+            try:
+                zs: list[Any] = evaluate(rows)
+                out, i = [], 0
+                for reqs, _ in batch:
+                    out.append(zs[i:i + len(reqs)])
+                    i += len(reqs)
+            except BaseException as err:  # delivered to every waiting worker
+                out = [err] * len(batch)
+            with self.cond:
+                for (_, slot), res in zip(batch, out):
+                    slot.append(res)
+                self.cond.notify_all()
+
+
+def _fd_rows(p: Problem, x: FloatArray) -> tuple[list[FloatArray], FloatArray]:
+    steps = np.where(x + p.h <= p.hi, p.h, -p.h)
+    rows = [x.copy()]
+    for j in range(len(x)):
+        xj = x.copy()
+        xj[j] += steps[j]
+        rows.append(xj)
+    return rows, steps
+
+
+def run_problems(problems: list[Problem], evaluate: Callable[[list[tuple[str, FloatArray]]], list[FloatArray]],
+                 scales: dict[str, FloatArray], max_nfev: int = 8) -> list[Problem]:
+    """Solve every problem with least_squares, batching their simulations; returns them solved."""
+    broker = _Broker(len(problems))
+
+    def residual_and_jac(p: Problem, x: FloatArray) -> tuple[FloatArray, FloatArray]:
+        key = tuple(np.round(x, 12))
+        if key not in p.cache:
+            rows, steps = _fd_rows(p, x)
+            zs = broker.request([(p.name, r) for r in rows])
+            J = np.column_stack([(zs[1 + j] - zs[0]) / steps[j] for j in range(len(x))])
+            p.cache[key] = (zs[0], J)
+            p.nfev += 1
+        return p.cache[key]
+
+    def work(p: Problem) -> None:
+        try:
+            x0 = np.clip(p.x0, p.lo, p.hi)
+            x0 = np.where(x0 >= p.hi, p.hi - 1e-9 * (p.hi - p.lo), np.where(x0 <= p.lo, p.lo + 1e-9 * (p.hi - p.lo), x0))
+            sol = least_squares(lambda x: residual_and_jac(p, x)[0], x0, jac=lambda x: residual_and_jac(p, x)[1],
+                                bounds=(p.lo, p.hi), method="trf", x_scale=scales[p.name], max_nfev=max_nfev)
+            z, J = residual_and_jac(p, sol.x)
+            p.x, p.z, p.J, p.chi2 = sol.x.copy(), z, J, float(z @ z)
+        except BaseException:  # the broker's error, or the solver's: keep the start as it was
+            p.x = None
+        finally:
+            broker.done()
+
+    threads = [threading.Thread(target=work, args=(p,), daemon=True) for p in problems]
+    for t in threads:
+        t.start()
+    broker.serve(evaluate)
+    for t in threads:
+        t.join()
+    return problems
+
+
+def robust_std(J: FloatArray, z: FloatArray, blocks: FloatArray) -> FloatArray:
+    """Block-robust standard deviations (module docstring) of the parameters at an optimum."""
+    k = J.shape[1]
+    A = J.T @ J
+    try:
+        Ainv = np.linalg.inv(A)
+    except np.linalg.LinAlgError:
+        return np.full(k, np.nan)
+    ids = np.unique(blocks)
+    S = np.zeros((k, k))
+    for b in ids:
+        sel = blocks == b
+        g = J[sel].T @ z[sel]
+        S += np.outer(g, g)
+    B = len(ids)
+    C = Ainv @ S @ Ainv * (B / max(B - k, 1))
+    return np.sqrt(np.maximum(np.diag(C), 0.0))

@@ -1,0 +1,120 @@
+"""Sensor-side and leg-local terms: candidates and the truth effects they stand for.
+
+"The lander is right, the sensor is not": a sensor candidate has only the sensor hook of the
+plug-in API (core/extensions/plugins.py) and changes what one recorded channel reads; the
+diagnosis evaluates it on the nominal simulation, without re-simulating. Leg-local candidates
+(``strut_friction_leg<i>``, ``pad_friction_leg<i>``) are the library terms confined to one leg
+or footpad; the diagnosis adds them for the leg whose strokes mismatch most (fitting.py).
+
+The truth effects (corpus rotation) differ in form from the candidates where a form can
+differ: the mount is simulated on the truth's finer output grid; the drift starts at a drawn
+instant the candidate must find; one-leg friction is a Stribeck curve against Coulomb + viscous.
+"""
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from mars_lander_sim.core.extensions.plugins import FloatArray, Param, Term
+from mars_lander_sim.diagnose.candidates import PadFrictionOffset, StrutFriction
+from mars_lander_sim.diagnose.truth import mount_filter
+
+
+class AccelScale(Term):
+    """Accelerometer scale factors: each axis reads (1 + s_i) times the specific force.
+
+        f_read,i = (1 + s_i) f_i,   i = x, y, z (body axes), s_i dimensionless.
+    """
+
+    name = "accel_scale"
+    onset_after_contact = staticmethod(lambda theta: 0.0)  # s: it shows from the first load on
+    params = (Param("s_x", "1", -0.2, 0.2, 0.05), Param("s_y", "1", -0.2, 0.2, 0.05),
+              Param("s_z", "1", -0.2, 0.2, 0.05))
+
+    def sensor(self, channel: str, t: FloatArray, raw: dict[str, FloatArray], k: int, t_touch: float) -> dict[str, FloatArray]:
+        if channel not in ("accel", "imu"):
+            return raw
+        return {**raw, "f": raw["f"] * (1.0 + self.theta[k])}
+
+
+class AccelMount(Term):
+    """Accelerometer on a resonant mount: it reads the specific force through a second-order filter,
+        f_read = (1 - a) f + a H(f),   H: y'' + 2 zeta w y' + w^2 y = w^2 f,  w = 2 pi f_n,
+    a in [0, 1] (0 = rigid mount, 1 = the mount's response), f_n Hz, zeta dimensionless.
+    f_n is a shape parameter (searched on a geometric grid, a solved linearly at each value).
+    """
+
+    name = "accel_mount"
+    onset_after_contact = staticmethod(lambda theta: 0.0)
+    params = (Param("a", "1", 0.0, 1.0, 0.5), Param("f_n", "Hz", 20.0, 400.0, 100.0, null=100.0, grid=16),
+              Param("zeta", "1", 0.01, 0.5, 0.05, null=0.05, grid=1))
+
+    def sensor(self, channel: str, t: FloatArray, raw: dict[str, FloatArray], k: int, t_touch: float) -> dict[str, FloatArray]:
+        a = float(self.theta[k, 0])
+        if channel not in ("accel", "imu") or a == 0.0:
+            return raw
+        f = raw["f"]
+        return {**raw, "f": (1.0 - a) * f + a * mount_filter(t, f, float(self.theta[k, 1]), float(self.theta[k, 2]))}
+
+
+class AccelBiasDrift(Term):
+    """Accelerometer bias that starts drifting t_d after touchdown (thermal, a loose mount):
+        f_read,i = f_i + r_i (t - t_touch - t_d)  for t > t_touch + t_d,   r_i m/s^3, t_d s.
+    t_d is a shape parameter (grid), the rates are solved linearly at each value.
+    """
+
+    name = "accel_bias_drift"
+    onset_after_contact = staticmethod(lambda theta: float(theta[3]))  # s: the drift's start t_d
+    params = (Param("r_x", "m/s^3", -3.0, 3.0, 0.5), Param("r_y", "m/s^3", -3.0, 3.0, 0.5),
+              Param("r_z", "m/s^3", -3.0, 3.0, 0.5), Param("t_d", "s", 0.0, 0.9, 0.3, null=0.3, grid=19))
+
+    def sensor(self, channel: str, t: FloatArray, raw: dict[str, FloatArray], k: int, t_touch: float) -> dict[str, FloatArray]:
+        if channel not in ("accel", "imu"):
+            return raw
+        ramp = np.maximum(t - t_touch - self.theta[k, 3], 0.0)[:, None]
+        return {**raw, "f": raw["f"] + ramp * self.theta[k, :3]}
+
+
+def _leg_mask(n: int, leg: int) -> FloatArray:
+    m = np.zeros((n, 4))
+    m[:, leg - 1] = 1.0
+    return m
+
+
+def _leg_classes(base: type[Term], hook: str, label: str) -> list[type[Term]]:
+    """``base`` confined to one leg (its hook's output zero on the other legs), legs 1-4."""
+    out = []
+    for leg in range(1, 5):
+        def masked(self: Any, t: float, s: dict[str, Any], _leg: int = leg, _h: str = hook) -> FloatArray:
+            F = getattr(base, _h)(self, t, s)
+            m = _leg_mask(F.shape[0], _leg)
+            return F * m.reshape(m.shape + (1,) * (F.ndim - 2))
+        cls = type(f"{base.__name__}Leg{leg}", (base,), {
+            hook: masked, "name": f"{base.name}_leg{leg}", "leg": leg, "config_equivalent": None,
+            "__doc__": f"{label} on leg {leg} only (the other legs as modelled).\n\n" + (base.__doc__ or ""),
+            "__module__": __name__})
+        cls.__qualname__ = cls.__name__
+        out.append(cls)
+    return out
+
+
+STRUT_FRICTION_LEG = _leg_classes(StrutFriction, "strut_force", "Strut friction")
+PAD_FRICTION_LEG = _leg_classes(PadFrictionOffset, "pad_force", "Footpad friction offset")
+for _c in STRUT_FRICTION_LEG + PAD_FRICTION_LEG:
+    globals()[_c.__name__] = _c
+
+#: Leg-local candidates by leg (1-4): added by the diagnosis for the leg whose strokes mismatch most.
+LEG_CANDIDATES: dict[int, tuple[type[Term], ...]] = {
+    leg: (STRUT_FRICTION_LEG[leg - 1], PAD_FRICTION_LEG[leg - 1]) for leg in range(1, 5)}
+SENSOR_CANDIDATES: tuple[type[Term], ...] = (AccelScale, AccelMount, AccelBiasDrift)
+
+
+
+def full_candidate_library(extra: list[str] | None = None) -> dict[str, type[Term]]:
+    """The candidate library with the sensor candidates (the leg-local ones are added per recording)."""
+    from mars_lander_sim.diagnose.candidates import candidate_library
+
+    lib = {c.name: c for c in SENSOR_CANDIDATES}
+    lib.update(candidate_library(extra))
+    return lib

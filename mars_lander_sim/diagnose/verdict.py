@@ -1,0 +1,89 @@
+"""The verdict of a fitted Diagnoser as data: the RMS table and the strict-JSON dictionary.
+
+Strict JSON (RFC 8259): NaN and infinities become null; ``params`` and ``param_std`` are in
+every verdict (empty unless a term is named); ``alternatives`` lists only refined candidates;
+``window_s`` runs from the earliest onset to the latest end of the mismatching signals.
+"""
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from mars_lander_sim.diagnose import align as al
+from mars_lander_sim.diagnose.locate import legs_involved
+
+
+def strict_json(obj: Any) -> Any:
+    """A copy of obj that strict JSON takes: NaN and +-inf become None, numpy scalars floats."""
+    if isinstance(obj, dict):
+        return {str(k): strict_json(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [strict_json(v) for v in obj]
+    if isinstance(obj, (bool, np.bool_)):
+        return bool(obj)
+    if isinstance(obj, (int, np.integer)):
+        return int(obj)
+    if isinstance(obj, (float, np.floating)):
+        return float(obj) if math.isfinite(float(obj)) else None
+    if isinstance(obj, np.ndarray):
+        return strict_json(obj.tolist())
+    return obj
+
+
+def rms_table(d: Any) -> list[dict[str, Any]]:
+    """Per signal: RMS residual (signal units) before and after, over the mismatch window."""
+    rows = []
+    if d.window_ is None:
+        t0, t1 = d.alignment_.t_touch_rec, np.inf
+    else:
+        t0, t1 = d.window_
+    for name, r in d.residuals_before_.items():
+        t = d.recording_.channels[name].t
+        w = (t >= t0) & (t <= t1)
+        ra = None if d.residuals_after_ is None else d.residuals_after_[name]
+        for j, sname in enumerate(d.recording_.profile.channels[name].signals):
+            before = float(np.sqrt(np.nanmean(r[w, j] ** 2))) if w.any() else float("nan")
+            after = None if ra is None or not w.any() else float(np.sqrt(np.nanmean(ra[w, j] ** 2)))
+            flagged = any(m.channel == name and m.signal == sname for m in d.mismatches_)
+            rows.append({"channel": name, "signal": sname, "unit": d.recording_.profile.channels[name].units[j],
+                         "noise": float(d.alignment_.sigma[name][j]), "rms_before": before,
+                         "rms_after": after, "mismatch": flagged})
+    return rows
+
+def residual_reduction(d: Any) -> float | None:
+    """Median over the mismatching signals of 1 - RMS_after / RMS_before (None if not fitted)."""
+    if d.residuals_after_ is None:
+        return None
+    red = [1 - r["rms_after"] / r["rms_before"] for r in d.rms_table() if r["mismatch"] and r["rms_before"] > 0]
+    return float(np.median(red)) if red else None
+
+
+def to_dict(d: Any) -> dict[str, Any]:
+    """The machine-readable verdict (``diagnose --json``)."""
+    t_td = d.alignment_.t_touch_rec
+    out: dict[str, Any] = {
+        "recording": d.recording_.source, "profile": d.recording_.profile.name,
+        "verdict": d.verdict_ if d.verdict_ != "named" else d.best_["name"],  # type: ignore[index]
+        "named": d.best_["name"] if d.verdict_ == "named" else None,  # type: ignore[index]
+        "alignment": al.summary(d.alignment_), "conditions": d.conditions_,
+        "onset_s": d.onset_, "onset_after_touchdown_s": None if d.onset_ is None else d.onset_ - t_td,
+        "onset_located_s": d.onset_located_, "onset_term_s": d.onset_term_,
+        "window_s": d.window_, "legs": legs_involved(d.mismatches_),
+        "mismatches": [m.as_dict(t_td) for m in d.mismatches_],
+        "uncorroborated": [m.as_dict(t_td) for m in getattr(d, "weak_mismatches_", [])],
+        "chi2_nominal": d.chi2_nominal_, "n_residuals": d.n_resid_,
+        "ranking": [{k: v for k, v in r.items() if k != "equation"} for r in d.ranking_],
+        "residuals": d.rms_table(), "residual_reduction": d.residual_reduction(),
+        "sparse_proposal": d.sparse_, "alternatives": d.alternatives_,
+        "params": {}, "param_std": {}, "explained_ratio": None, "best_candidate": None,
+        "acceptance": d.acceptance_, "onset_kind": d.onset_kind_,
+    }
+    if d.best_ is not None:
+        out["best_candidate"] = d.best_["name"]
+        out["explained_ratio"] = d.explained_ratio_
+        if d.verdict_ == "named":
+            out["params"] = d.best_["params"]
+            out["param_std"] = d.best_["param_std"]
+    return strict_json(out)

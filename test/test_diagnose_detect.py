@@ -1,0 +1,137 @@
+"""Fast tests of the whitened detector, the batched least_squares stage, the robust covariance,
+the acceptance bookkeeping, the sensor hook and the strict-JSON verdict (issue 16)."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from mars_lander_sim.core.extensions.plugins import SimContext, is_sensor_only
+from mars_lander_sim.diagnose.acceptance import per_signal_chi2
+from mars_lander_sim.diagnose.detect import SignalSeries, merge_scan, scan
+from mars_lander_sim.diagnose.fitting import strict_json
+from mars_lander_sim.diagnose.localfit import Problem, robust_std, run_problems
+from mars_lander_sim.diagnose.locate import SignalMismatch
+from mars_lander_sim.diagnose.sensors import AccelBiasDrift, AccelMount, AccelScale, STRUT_FRICTION_LEG
+from mars_lander_sim.diagnose.truth import mount_filter
+
+
+def _series(rng: np.random.Generator, effect: np.ndarray | None = None, corr_amp: float = 5.0):
+    """Three accelerometer-like signals, 1 kHz, white noise 0.3 plus a large smooth model error
+    along two known directions (the basis U), optionally an effect on f_x."""
+    t = np.arange(0.0, 1.0, 1e-3)
+    u1 = np.exp(-((t - 0.1) / 0.03) ** 2)  # a crush-like bump
+    u2 = np.sin(2 * np.pi * 3 * t) * (t > 0.05)
+    out = []
+    c = rng.standard_normal(2)  # one draw of the model error, seen by every signal
+    for j, sig in enumerate(("f_x", "f_y", "f_z")):
+        U = corr_amp * np.column_stack([u1, u2]) * (1.0 + 0.3 * j)
+        r = rng.normal(0.0, 0.3, t.size) + U @ c
+        if effect is not None and sig == "f_x":
+            r = r + effect
+        out.append(SignalSeries("accel", sig, t, r, np.full(t.size, 0.09), U))
+    return t, out
+
+
+def test_scan_ignores_correlated_model_error_and_finds_a_short_pulse() -> None:
+    rng = np.random.default_rng(7)
+    zmax = []
+    for _ in range(20):  # the model's own (large, correlated) error alone: no detection
+        _, ser = _series(rng)
+        hits = scan(ser, 0.0, threshold=0.0)
+        zmax.append(max(h.z for h in hits))
+    assert max(zmax) < 6.0, zmax
+    t, ser = _series(rng, effect=0.2 * ((np.arange(1000) >= 330) & (np.arange(1000) < 430)))
+    hits = scan(ser, 0.0, threshold=6.0)
+    assert hits, "a 0.2 m/s^2, 100 ms box on 0.3 m/s^2 white noise is ~6.7 sigma"
+    assert abs(hits[0].t0 - 0.330) <= 0.010 and abs(hits[0].t1 - 0.429) <= 0.015
+
+
+def test_merge_scan_takes_the_earlier_onset_and_the_later_end() -> None:
+    from mars_lander_sim.diagnose.detect import BoxHit
+
+    m = SignalMismatch("accel", "f_x", onset=0.06, end=0.10, peak_score=9.0, rms_over_noise=2.0, leg=None)
+    hits = [BoxHit("accel", "f_x", 0.031, 0.13, 8.0, 0.2, 0.14), BoxHit("pose", "x", 0.2, 0.9, 7.0, 1e-3, 0.9)]
+    out = merge_scan([m], hits, t_touch=0.0, detect_threshold=40.0)
+    assert len(out) == 1 and out[0].onset == pytest.approx(0.031) and out[0].end == pytest.approx(0.14)
+    out = merge_scan([], hits, t_touch=0.0, detect_threshold=7.5)
+    assert [x.signal for x in out] == ["f_x"]
+
+
+def test_batched_least_squares_solves_every_start_with_one_evaluation_per_round() -> None:
+    target = {"a": np.array([1.5, -0.5]), "b": np.array([0.3])}
+    calls = []
+
+    def evaluate(rows):
+        calls.append(len(rows))
+        return [np.concatenate([10 * (x - target[n]), [(x[0] - target[n][0]) ** 2]]) for n, x in rows]
+
+    probs = [Problem("a", np.array([0.0, 0.0]), np.array([-5.0, -5.0]), np.array([5.0, 5.0]), np.array([1e-4, 1e-4])),
+             Problem("a", np.array([4.0, 4.0]), np.array([-5.0, -5.0]), np.array([5.0, 5.0]), np.array([1e-4, 1e-4])),
+             Problem("b", np.array([2.0]), np.array([0.0]), np.array([3.0]), np.array([1e-4]))]
+    run_problems(probs, evaluate, {"a": np.ones(2), "b": np.ones(1)}, max_nfev=20)
+    for p in probs:
+        np.testing.assert_allclose(p.x, target[p.name], atol=1e-3)
+    assert max(calls) > 3  # the problems' requests were batched together
+
+
+def test_robust_std_grows_with_correlated_residuals() -> None:
+    rng = np.random.default_rng(2)
+    n = 2000
+    J = np.column_stack([np.ones(n), np.linspace(-1, 1, n)])
+    blocks = np.arange(n) // 50
+    white = rng.standard_normal(n)
+    s_white = robust_std(J, white, blocks)
+    np.testing.assert_allclose(s_white, np.sqrt(np.diag(np.linalg.inv(J.T @ J))), rtol=0.35)
+    corr = np.repeat(rng.standard_normal(n // 50), 50)  # fully correlated within blocks
+    assert robust_std(J, corr, blocks)[0] > 4 * s_white[0]
+
+
+def test_per_signal_chi2_bookkeeping() -> None:
+    z = np.array([1.0, 2.0, 3.0, 4.0])
+    labels = [("a", "x"), ("a", "y"), ("a", "x"), ("a", "y")]
+    assert per_signal_chi2(z, labels) == {("a", "x"): (10.0, 2), ("a", "y"): (20.0, 2)}
+
+
+def test_sensor_terms_act_on_one_channel_only_and_are_sensor_only() -> None:
+    ctx = SimContext(g=9.81, mass=876.0, normal=np.array([0.0, 0.0, 1.0]), n_samples=2)
+    t = np.arange(0.0, 1.0, 5e-4)
+    raw = {"f": np.tile([0.1, 0.2, 10.0], (t.size, 1))}
+    sc = AccelScale(np.array([[0.0, 0.0, 0.05], [0.0, 0.0, 0.0]]), ctx)
+    assert sc.sensor("accel", t, raw, 0, 0.1)["f"][0, 2] == pytest.approx(10.5)
+    assert sc.sensor("accel", t, raw, 1, 0.1)["f"][0, 2] == pytest.approx(10.0)
+    assert sc.sensor("strokes", t, {"stroke": np.zeros((t.size, 8))}, 0, 0.1)["stroke"].sum() == 0.0
+    dr = AccelBiasDrift(np.array([[1.0, 0.0, 0.0, 0.3]] * 2), ctx)
+    f = dr.sensor("accel", t, raw, 0, 0.1)["f"]
+    assert f[np.searchsorted(t, 0.4), 0] == pytest.approx(0.1) and f[-1, 0] == pytest.approx(0.1 + (t[-1] - 0.4))
+    assert all(is_sensor_only(c) for c in (AccelScale, AccelMount, AccelBiasDrift))
+    assert not is_sensor_only(STRUT_FRICTION_LEG[0])
+
+
+def test_mount_filter_passes_dc_and_rings_at_its_frequency() -> None:
+    t = np.arange(0.0, 0.5, 2.5e-4)
+    step = np.column_stack([(t > 0.1).astype(float)] * 2)
+    y = mount_filter(t, step, 80.0, 0.05)
+    assert y[-1, 0] == pytest.approx(1.0, abs=0.02)
+    assert y[:, 0].max() > 1.7  # light damping: ~85 % overshoot
+    tail = y[t > 0.1, 0] - 1.0
+    crossings = np.flatnonzero(np.diff(np.sign(tail)) != 0)
+    period = 2 * np.median(np.diff(crossings)) * 2.5e-4
+    assert 1 / period == pytest.approx(80.0 * np.sqrt(1 - 0.05 ** 2), rel=0.03)
+
+
+def test_leg_candidate_acts_on_its_leg_only() -> None:
+    ctx = SimContext(g=9.81, mass=876.0, normal=np.array([0.0, 0.0, 1.0]), n_samples=1)
+    term = STRUT_FRICTION_LEG[2](np.array([[800.0, 0.0]]), ctx)
+    term.strut_force(0.0, {"stroke": np.zeros((1, 4, 2))})
+    F = term.strut_force(1e-3, {"stroke": np.full((1, 4, 2), 1e-3)})
+    assert np.all(F[0, 2] > 700.0) and np.all(F[0, [0, 1, 3]] == 0.0)
+    assert term.name == "strut_friction_leg3" and term.config_equivalent is None
+
+
+def test_strict_json_has_no_nan() -> None:
+    out = strict_json({"a": float("nan"), "b": [np.float64(np.inf), np.float32(1.5)], "c": {"d": np.int64(3)},
+                       "e": np.array([1.0, np.nan])})
+    text = json.dumps(out, allow_nan=False)
+    assert json.loads(text) == {"a": None, "b": [None, 1.5], "c": {"d": 3}, "e": [1.0, None]}
