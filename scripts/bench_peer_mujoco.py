@@ -2,8 +2,9 @@
 """Peer benchmark: the same lander in our simulator and in MuJoCo, side by side (issue 13).
 
 1. Physical checks on the named cases of config/cases.yaml and a few dispersed campaign
-   conditions (level ground, Mars, Table 5-style draws of config/dispersions.yaml): energy
-   dissipated after engine cut-off, final rest, strokes and rod angles of a sane size, no
+   conditions (level ground, Mars, Table 5-style draws of config/dispersions.yaml): at least
+   half the impact's kinetic energy dissipated, no energy growth after engine cut-off beyond 1 %
+   of it (the soil's elastic energy, which no ledger counts, comes back), final rest, strokes and rod angles of a sane size, no
    runaway footpad penetration, in both simulators; the six observations side by side.
 2. Throughput: landings per core-second (process CPU time) of each simulator on the same
    batch of dispersed touchdowns, measured interleaved in this one process (ours, MuJoCo, ours,
@@ -59,9 +60,14 @@ def checks(tr: Trajectory, cfg: Any, normal: np.ndarray, energy: np.ndarray | No
     if not np.isfinite(tc):
         return ["never touched down"]
     t_off = tc + cfg.main_engine.shutdown_delay + cfg.main_engine.tailoff_time
-    k = int(np.searchsorted(tr.t, t_off))
-    if not E[-1] < E[min(k, E.size - 1)] - 1.0:
-        bad.append(f"energy not dissipated after cut-off ({E[k]:.0f} -> {E[-1]:.0f} J)")
+    kc = int(np.searchsorted(tr.t, tc))
+    k = min(int(np.searchsorted(tr.t, t_off)), E.size - 1)
+    ke_c = 0.5 * (tr.m_body + 4 * tr.m_pad) * float(np.sum(tr.vel[0, kc] ** 2))  # J at first contact
+    if not E[-1] < E[kc] - 0.5 * ke_c:
+        bad.append(f"less than half the impact energy dissipated ({E[kc]:.0f} -> {E[-1]:.0f} J, KE {ke_c:.0f} J)")
+    # after cut-off only the soil's (uncounted) elastic energy may come back: 1 % of the impact's
+    if E[-1] > E[k] + 0.01 * ke_c:
+        bad.append(f"energy grows after cut-off ({E[k]:.0f} -> {E[-1]:.0f} J)")
     v_end, w_end = np.linalg.norm(tr.vel[0, -1]), np.linalg.norm(tr.omega[0, -1])
     tipped = int(tr.status[0]) == 2
     if not tipped and (v_end > 0.05 or w_end > 0.05):
