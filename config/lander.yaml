@@ -64,9 +64,13 @@ criteria:                        # Section 6.1
   psi_deg: 20.0                  # < this
   tipped_deg: 60.0               # a body tilt beyond this ends the sample as overturned
 sim:
-  dt: 2.0e-4                     # s, physics step after the impact
+  dt: 1.0e-3                     # s, physics step after the impact (stiff-implicit gear, docs/model.md)
   dt_impact: 5.0e-5              # s, physics step from t = 0 to impact_window after first contact
-  impact_window: 1.0             # s
+  impact_window: 0.5             # s
+  integrator: stiff_implicit     # gear update after the impact: explicit | stiff_implicit (issue 13)
+  contact_power: table           # delta^eps of Eq. 2: pow | table (16385 points, docs/performance.md)
+  recontact_hold: 0.2            # s on dt_impact after a footpad fell (off the ground) or a strut crushed ...
+  recontact_speed: 0.05          # m/s ... faster than this (a new impact, or the impact goes on)
   control_period: 0.01           # s, GNC rate 100 Hz (a whole number of steps)
   output_dt: 0.001               # s, the paper's output step
   t_end: 10.0                    # s (Section 3.6)

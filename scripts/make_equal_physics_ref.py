@@ -14,6 +14,12 @@ to change (say why in the commit message):
     git worktree add /work/scratch/old f2824c1
     PYTHONPATH=/work/scratch/old nice -n 10 python scripts/make_equal_physics_ref.py \
         --samples 300 --out test/data/equal_physics_ref.npz
+    PYTHONPATH=/work/scratch/old python scripts/make_equal_physics_ref.py --add-fine
+
+The second command adds the named cases run by the same old code with the fine step
+throughout (sim.dt = sim.dt_impact): where the old code's own step error exceeds a tolerance
+(A_max at the second impact of near-tip / tip-over: 1.2 %), the test accepts agreement with
+that finer old result instead.
 
 The script imports whichever `mars_lander_sim` is first on sys.path (old flat layout or the
 layered one) and records that tree's commit in the file. test/test_equal_physics.py compares
@@ -45,20 +51,27 @@ def _imports():
     return setup_landing, run_landing, load_cases
 
 
-def named_cases() -> dict[str, np.ndarray]:
-    """Observations of every named case, thrusters on and off: arrays over (case, arm)."""
+def named_cases(fine: bool = False) -> dict[str, np.ndarray]:
+    """Observations of every named case, thrusters on and off: arrays over (case, arm).
+
+    fine: run with sim.dt = sim.dt_impact (the fine step throughout), which measures the
+    reference's own step error; keys then end in `_fine`."""
     setup_landing, run_landing, load_cases = _imports()
     names, arms, rows, fails = [], [], [], []
     for name in sorted(load_cases()):
         for on in (True, False):
             s = setup_landing(name, thrusters=on)
+            if fine:
+                s = setup_landing(name, thrusters=on, overrides={"sim.dt": s.cfg.sim.dt_impact})
             _, o = run_landing(s)
-            names.append(name); arms.append(on)
+            names.append(name)
+            arms.append(on)
             rows.append([float(o.l_min[0]), float(o.h_min[0]), float(o.alpha_e_max[0]),
                          float(o.d_s_max[0]), float(o.a_max[0]), float(o.psi[0])])
             fails.append(str(o.failure[0]))
+    tag = "_fine" if fine else ""
     return {"case_name": np.array(names), "case_thrusters_on": np.array(arms),
-            "case_obs": np.array(rows), "case_failure": np.array(fails)}
+            f"case_obs{tag}": np.array(rows), f"case_failure{tag}": np.array(fails)}
 
 
 def campaign_samples(samples: int) -> dict[str, np.ndarray]:
@@ -84,7 +97,22 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--samples", type=int, default=300)
     ap.add_argument("--out", default="test/data/equal_physics_ref.npz")
+    ap.add_argument("--add-fine", action="store_true",
+                    help="only add the named cases at the fine step (case_obs_fine) to an existing --out")
     a = ap.parse_args(argv)
+    if a.add_fine:
+        with np.load(a.out, allow_pickle=False) as z:
+            old = {k: z[k] for k in z.files}
+        fine = named_cases(fine=True)
+        assert list(fine["case_name"]) == list(old["case_name"])
+        old.update(case_obs_fine=fine["case_obs_fine"], case_failure_fine=fine["case_failure_fine"])
+        meta = json.loads(str(old["meta"]))
+        meta["fine_commit"] = subprocess.run(["git", "-C", str(Path(__import__("mars_lander_sim").__file__).resolve().parents[1]),
+                                              "rev-parse", "HEAD"], capture_output=True, text=True).stdout.strip()
+        old["meta"] = np.array(json.dumps(meta))
+        np.savez_compressed(a.out, **old)
+        print(json.dumps(meta))
+        return 0
     import mars_lander_sim
 
     tree = Path(mars_lander_sim.__file__).resolve().parents[1]

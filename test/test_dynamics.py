@@ -87,12 +87,16 @@ def test_energy_ledger_closes(name):
     assert abs(ledger["residual"][0]) < 0.01 * ke0
 
 
+_CONSERVATIVE = {
+    "main_engine.thrust_to_weight": 0.0, "contact.C_n": 0.0, "contact.mu": 0.0, "contact.c_t": 0.0,
+    "secondary_strut.rigid": True, "buffer_rod.rigid": True, "secondary_strut.structural_damping_ratio": 0.0,
+    "primary_strut.damping_ratio": 0.0, "buffer_rod.damping_ratio": 0.0}
+
+
 def test_conservative_drop_conserves_energy():
-    """Engine, thrusters, damping and friction off, cushions rigid: energy kept to 0.1 % over the bounces."""
-    cfg = load_lander_config().with_updates(**{
-        "main_engine.thrust_to_weight": 0.0, "contact.C_n": 0.0, "contact.mu": 0.0, "contact.c_t": 0.0,
-        "secondary_strut.rigid": True, "buffer_rod.rigid": True, "secondary_strut.structural_damping_ratio": 0.0,
-        "primary_strut.damping_ratio": 0.0, "buffer_rod.damping_ratio": 0.0})
+    """Engine, thrusters, damping and friction off, cushions rigid: the explicit (impact-phase)
+    scheme keeps the energy to 0.1 % over the bounces (the whole run on the explicit gear)."""
+    cfg = load_lander_config().with_updates(**_CONSERVATIVE, **{"sim.integrator": "explicit", "sim.dt": 2e-4})
     st = Stepper(cfg, LandingConditions(v_x=2.0), PlaneSurface(0.0, 0.0), thrusters_on=False, t_end=3.0)
     bounces = 0
     in_contact = False

@@ -175,6 +175,14 @@ class Sim(_Frozen):
     rest_speed: float = Field(gt=0.0, le=1.0)
     rest_time: float = Field(gt=0.0, le=10.0)
     stop_at_rest: bool
+    integrator: Literal["explicit", "stiff_implicit"] = Field(
+        default="explicit", description="gear update after the impact (docs/model.md, Time stepping)")
+    contact_power: Literal["pow", "table"] = Field(
+        default="pow", description="delta^eps of Eq. 2 by pow() or by a 16385-point table")
+    recontact_hold: float = Field(
+        default=0.0, ge=0.0, le=600.0, description="s on dt_impact after a footpad fell off the ground")
+    recontact_speed: float = Field(
+        default=0.05, ge=0.0, le=100.0, description="m/s, falling speed of an off-ground footpad that re-arms dt_impact")
 
     @model_validator(mode="after")
     def _whole_steps(self) -> "Sim":

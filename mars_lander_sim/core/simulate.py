@@ -29,9 +29,9 @@ def simulate(cfg: LanderConfig, conditions: Any, surface: Any, sites_xy: Any = N
     ctrl = controller if controller is not None else (default_controller() if thrusters_on else None)
     zero = np.zeros((st.n, 10))
     while not st.done:
-        if ctrl is not None and thrusters_on:
-            att, rates, active = st.sensors()
-            thr = ctrl(st.t, att, rates, active) if np.any(active) else zero
+        if ctrl is not None and thrusters_on and np.any(st.active()):
+            att, rates, active = st.sensors()  # only inside a thruster window (attitude sensing is costly)
+            thr = ctrl(st.t, att, rates, active)
         else:
             thr = zero
         st.advance(thr)

@@ -8,8 +8,7 @@ instants, so a ROS run and an in-process run of the same landing give the same n
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
-from typing import Any, Callable, Protocol, Sequence
+from typing import Any, Protocol, Sequence
 
 import numpy as np
 
@@ -20,15 +19,18 @@ from mars_lander_sim.common.errors import PhysicsError
 from mars_lander_sim.common.frames import FloatArray
 from mars_lander_sim.core.model import kernel as K
 from mars_lander_sim.core.model.geometry import LanderGeometry, build_geometry
+from mars_lander_sim.core.model.params import fill as fill_params
 from mars_lander_sim.core.trajectory import Trajectory, phases_from
 
-#: footpad terrain patch: half size (m) and resolution (m); see docs/model.md
-PATCH_HALF = 0.80
+#: footpad terrain patch: half size (m) and resolution (m); see docs/model.md. A re-centred patch
+#: keeps the grid nodes of the footpad's first patch (its corner moves by whole cells).
+PATCH_HALF = 0.30
 PATCH_RES = 0.0125
 #: a footpad penetration deeper than this (m) means the state diverged (the static sinkage is 0.04 m)
 RUNAWAY_PENETRATION = 0.5
-#: a patch is re-centred when its footpad comes this close to the edge, m
-PATCH_MARGIN = 0.30
+#: a patch is re-centred when its footpad centre comes this close to the edge, m: the disc radius
+#: (0.1 m) plus the largest footpad travel over one control period (4 m/s x 10 ms) and a margin
+PATCH_MARGIN = 0.16
 
 
 class Controller(Protocol):
@@ -44,42 +46,8 @@ def _as_batch(conditions: ConditionsBatch | LandingConditions | Sequence[Landing
 
 
 def _params(cfg: LanderConfig, geo: LanderGeometry, thrusters_on: bool) -> FloatArray:
-    par = np.zeros(K.N_PAR)
-    c = cfg.contact
-    par[K.P_DT] = cfg.sim.dt
-    par[K.P_DT_FINE] = cfg.sim.dt_impact
-    par[K.P_FINE_WIN] = cfg.sim.impact_window
-    par[K.P_PEN_MAX] = RUNAWAY_PENETRATION
-    par[K.P_G] = cfg.planet.gravity
-    par[K.P_MB] = geo.m_body
-    par[K.P_MP] = geo.m_pad
-    par[K.P_IX:K.P_IZ + 1] = geo.inertia
-    par[K.P_J] = cfg.mass.buffer_rod_tip_inertia
-    par[K.P_KP] = cfg.primary_strut.stiffness
-    par[K.P_CP] = 2 * cfg.primary_strut.damping_ratio * math.sqrt(cfg.primary_strut.stiffness * geo.m_pad)
-    par[K.P_K], par[K.P_EPS], par[K.P_MU] = c.K, c.eps, c.mu
-    par[K.P_CN], par[K.P_CT] = c.C_n, c.c_t
-    par[K.P_RAMP], par[K.P_V0] = c.damping_ramp_depth, c.friction_smoothing_speed
-    par[K.P_KS] = geo.strut_k
-    par[K.P_CS] = 2 * cfg.secondary_strut.structural_damping_ratio * math.sqrt(geo.strut_k * geo.m_pad)
-    par[K.P_KR] = geo.rod_k
-    par[K.P_REV] = cfg.buffer_rod.reverse_yield_fraction * cfg.buffer_rod.moment_kNm[1] * 1e3
-    par[K.P_L2] = geo.rod_link2
-    par[K.P_T0] = cfg.main_engine.thrust_to_weight * geo.m_total * cfg.planet.gravity
-    par[K.P_DELAY], par[K.P_TAIL] = cfg.main_engine.shutdown_delay, cfg.main_engine.tailoff_time
-    par[K.P_WIN] = cfg.thrusters.window
-    par[K.P_TIPCOS] = math.cos(math.radians(cfg.criteria.tipped_deg))
-    par[K.P_REST_V], par[K.P_REST_T] = cfg.sim.rest_speed, cfg.sim.rest_time
-    par[K.P_STOP_REST] = 1.0 if cfg.sim.stop_at_rest else 0.0
-    par[K.P_STRUT_XMAX] = geo.strut.x_max
-    par[K.P_ROD_XMAX] = geo.rod_moment.x_max
-    ax = np.asarray(cfg.main_engine.axis, dtype=float)
-    par[K.P_EAX:K.P_EAZ + 1] = ax / np.linalg.norm(ax)
-    par[K.P_THR_ON] = 1.0 if thrusters_on else 0.0
-    par[K.P_STRUT_RIGID] = 1.0 if cfg.secondary_strut.rigid else 0.0
-    par[K.P_ROD_RIGID] = 1.0 if cfg.buffer_rod.rigid else 0.0
-    par[K.P_CROD] = 2 * cfg.buffer_rod.damping_ratio * math.sqrt(geo.rod_k * cfg.mass.buffer_rod_tip_inertia)
-    return par
+    """The kernel's parameter vector, filled from the one table (core/model/params.py)."""
+    return fill_params(cfg, geo, thrusters_on, RUNAWAY_PENETRATION)
 
 
 def _disc_points_body(geo: LanderGeometry) -> FloatArray:
@@ -121,6 +89,7 @@ class Stepper:
         self.t_end = n_periods * s.control_period
         self.interval = 0  # output intervals done
         self.par = _params(cfg, geo, thrusters_on)
+        self.pow_tab = K.power_table(cfg.contact.eps)
 
         c = self.cond
         R = frames.R_world_from_body_zxy(np.deg2rad(c.theta_z_deg), np.deg2rad(c.theta_x_deg), np.deg2rad(c.theta_y_deg))
@@ -141,9 +110,12 @@ class Stepper:
         self.p = self.r[:, None, :] + np.einsum("nij,kj->nki", R, pad_b)
         wxr = np.cross(self.w[:, None, :], pad_b[None, :, :])
         self.pv = self.v[:, None, :] + np.einsum("nij,nkj->nki", R, wxr)
-        self.al = np.zeros((N, 4)); self.ald = np.zeros((N, 4)); self.alp = np.zeros((N, 4))
+        self.al = np.zeros((N, 4))
+        self.ald = np.zeros((N, 4))
+        self.alp = np.zeros((N, 4))
         self.dmax = np.zeros((N, 4, 2))
         self.t_contact = np.full(N, np.inf)
+        self.t_fine = np.full(N, -np.inf)  # s, the fine step holds until then (a footpad off the ground)
         self.status = np.zeros(N, dtype=np.int64)
         self.rest_clock = np.zeros(N)
         self.out_flag = np.zeros(N, dtype=np.int64)
@@ -178,6 +150,7 @@ class Stepper:
     def _build_patches(self) -> None:
         """A terrain patch around each footpad (the kernel's bilinear lookup; docs/model.md)."""
         org = self.p[:, :, :2] - PATCH_HALF                                 # (N,4,2)
+        self.org0 = org.copy()
         H, GX, GY = self._patch_grids(org)
         self.H, self.GX, self.GY = (np.ascontiguousarray(a) for a in (H, GX, GY))
         self.org = np.ascontiguousarray(org)
@@ -191,7 +164,8 @@ class Stepper:
         if not np.any(far):
             return
         nn, ii = np.nonzero(far)
-        org = self.p[nn, ii, :2] - PATCH_HALF
+        o0 = self.org0[nn, ii]
+        org = o0 + np.floor((self.p[nn, ii, :2] - PATCH_HALF - o0) / PATCH_RES) * PATCH_RES
         H, GX, GY = self._patch_grids(org)
         self.H[nn, ii], self.GX[nn, ii], self.GY[nn, ii] = H, GX, GY
         self.org[nn, ii] = org
@@ -199,13 +173,18 @@ class Stepper:
 
     def _zero_ext(self) -> None:
         N = self.n
-        self.ext_F = np.zeros((N, 3)); self.ext_M = np.zeros((N, 3))
-        self.ext_pad = np.zeros((N, 4, 3)); self.ext_strut = np.zeros((N, 4, 2))
+        self.ext_F = np.zeros((N, 3))
+        self.ext_M = np.zeros((N, 3))
+        self.ext_pad = np.zeros((N, 4, 3))
+        self.ext_strut = np.zeros((N, 4, 2))
         self.ext_engine = np.full(N, np.nan)
 
     def _record_initial(self) -> None:
         o = self.out
-        o["pos"][:, 0] = self.r; o["quat"][:, 0] = self.q; o["vel"][:, 0] = self.v; o["omega"][:, 0] = self.w
+        o["pos"][:, 0] = self.r
+        o["quat"][:, 0] = self.q
+        o["vel"][:, 0] = self.v
+        o["omega"][:, 0] = self.w
         o["pad_pos"][:, 0] = self.p
         o["engine"][:, 0] = self.par[K.P_T0]
         # the acceleration at t = 0 (no strut or soil force yet): gravity and the engine
@@ -296,11 +275,11 @@ class Stepper:
         g = self.geo
         o = self.out
         n_rec = K.advance(
-            n_int, self.t, self.out_dt, self.par, g.strut.y, g.rod_moment.y, g.rod_shift.y,
+            n_int, self.t, self.out_dt, self.par, g.strut.y, g.rod_moment.y, g.rod_shift.y, self.pow_tab,
             g.e_r, g.rod_pivot, g.sec_attach, g.primary_len0, g.sec_len0, g.disc_offsets, g.disc_weights,
             g.thruster_pos, g.thruster_dir, self.H, self.GX, self.GY, self.org, self.res,
             self.r, self.v, self.q, self.w, self.p, self.pv, self.al, self.ald, self.alp, self.dmax,
-            self.t_contact, self.status, self.rest_clock, self.out_flag,
+            self.t_contact, self.t_fine, self.status, self.rest_clock, self.out_flag,
             thrusts, self.ext_F, self.ext_M, self.ext_pad, self.ext_strut, self.ext_engine, self.work,
             self.k_out, o["pos"], o["quat"], o["vel"], o["omega"], o["accel"], o["stroke"],
             o["alpha_e"], o["shift_e"], o["pad_pos"], o["pad_force"], o["engine"], o["thrust"], o["t_contact"])
@@ -338,7 +317,8 @@ class Stepper:
         for ext in self.extensions:
             if hasattr(ext, "body_wrench"):
                 F, M = ext.body_wrench(t, s)
-                self.ext_F += F; self.ext_M += M
+                self.ext_F += F
+                self.ext_M += M
             if hasattr(ext, "pad_force"):
                 self.ext_pad += ext.pad_force(t, s)
             if hasattr(ext, "strut_force"):

@@ -1,28 +1,35 @@
-"""The compiled physics step (numba): forces of Sections 3.2-3.5 and a semi-implicit stepper.
+"""The compiled physics step (numba): forces of Sections 3.2-3.5 as named functions, one stepper.
 
-One call advances every sample of a batch by `n_steps` physics steps of `dt`; samples never
-interact, so a sample gives bit-identical numbers alone or inside any batch.
+One call advances every sample of a batch by `n_int` output intervals; samples never interact,
+so a sample gives bit-identical numbers alone or inside any batch.
 
-Per step and sample (all SI; world W = ENU, body B, see mars_lander_sim.common.frames):
-- secondary struts (Eq. 1): one-way plastic cushion. Compression D = L0 - L; on the loading
-  branch (D >= D_max) the force is F_S(D) and D_max = D; below it the strut unloads elastically
-  along the initial slope k_s, F = max(0, F_S(D_max) - k_s (D_max - D)); no force in extension
-  within the crushed length, no spring-back of the crush D_max (the stroke D_S we report), and
-  a stiff end stop (slope k_s) against extension beyond the original length (D < 0), the
-  telescope's end, without which an unloaded gear would be a free mechanism;
-- buffer rod (Section 3.3): pseudo-rigid body, revolute angle alpha_E with the elastic-plastic
-  moment M = k_e (alpha - alpha_p) bounded by the curve M_E(alpha) (forward) and by
-  -f M_E(first point) (reverse), and the prismatic shift S_E(alpha_E) of the tip;
-- primary strut: a stiff bar (a numerical stand-in for the rigid strut) from the rod tip to
-  the footpad;
-- footpad-soil contact (Eq. 2) at the disc's sample points: F_n = K delta^eps + C_n s(delta)
-  delta_dot (s ramps 0 -> 1 over the ramp depth, IMPACT-style; F_n >= 0), F_t = mu F_n
-  v_t / sqrt(|v_t|^2 + v0^2) + c_t delta v_t against the local normal;
-- main engine along the body axis, shutdown at first contact after a delay, linear tail-off;
-- attitude thrusters: given thrusts (N) along their directions at their positions.
-Time stepping: semi-implicit (symplectic) Euler; contact damping and friction, which are far
-too stiff for an explicit step on a 4 kg footpad (C_n dt / m ~ 9 at dt = 1e-4 s), are taken
-implicitly in the footpad velocity (a 3x3 linear solve per pad).
+Forces per step and sample (all SI; world W = ENU, body B, see mars_lander_sim.common.frames),
+each a function below that numba inlines into `advance`:
+- `rod_tip`: buffer-rod tip E of the pseudo-rigid body (Section 3.3), link angle alpha_E with
+  the prismatic shift S_E(alpha_E);
+- `primary_strut`: a stiff bar (a numerical stand-in for the rigid strut) from E to the pad;
+- `rod_moment`: elastic-plastic moment M = k_e (alpha - alpha_p) bounded by M_E(alpha)
+  (forward) and -f M_E(first point) (reverse);
+- `secondary_strut` (Eq. 1): one-way plastic cushion; loading branch F_S(D) with D_max = D,
+  elastic unloading along k_s, no force in extension within the crushed length, a stiff end
+  stop (slope k_s) beyond the original length;
+- `contact_disc` (Eq. 2) at the disc's sample points: F_n = K delta^eps + C_n s(delta)
+  delta_dot (s ramps 0 -> 1 over the ramp depth; F_n >= 0), F_t = mu F_n v_t /
+  sqrt(|v_t|^2 + v0^2) + c_t delta v_t against the local normal;
+- `engine_thrust` along the body axis, shut down at first contact after a delay, linear
+  tail-off; `thruster_wrench`: given thrusts along their directions at their positions.
+
+Time stepping (docs/model.md, "Time stepping"): semi-implicit (symplectic) Euler for the main
+body. Each gear (footpad velocity, rod rate) is advanced either
+- `explicit` (the impact phase): contact damping and friction implicit in the footpad
+  velocity (a 3 x 3 solve), every other force explicit; or
+- `stiff_implicit` (after the impact, when par[stiff_implicit] = 1): linearly implicit Euler
+  in the four gear velocities, (M + dt D + dt^2 S) y' = M y + dt F + dt D y, with D and S the
+  damping and tangent stiffness of the primary bar, the two struts, the rod hinge and the
+  soil (a 4 x 4 Cholesky solve per gear), the main body held over the gear solve and
+  given the reactions of the end-of-step gear forces. This removes the explicit limit of the
+  rod / primary-bar mode (3900 rad/s: 5e-4 s diverges explicitly) so the step after the
+  impact can be 1 ms.
 """
 
 from __future__ import annotations
@@ -32,117 +39,87 @@ import math
 import numpy as np
 from numba import njit
 
-# indices into the scalar parameter vector `par`
-P_DT, P_G, P_MB, P_MP, P_IX, P_IY, P_IZ, P_J, P_KP, P_CP, P_K, P_EPS, P_MU, P_CN, P_CT, \
-    P_RAMP, P_V0, P_KS, P_CS, P_KR, P_REV, P_L2, P_T0, P_DELAY, P_TAIL, P_WIN, P_TIPCOS, \
-    P_REST_V, P_REST_T, P_STOP_REST, P_STRUT_XMAX, P_ROD_XMAX, P_EAX, P_EAY, P_EAZ, P_THR_ON, \
-    P_STRUT_RIGID, P_ROD_RIGID, P_CROD, P_DT_FINE, P_FINE_WIN, P_PEN_MAX = range(42)
-N_PAR = 42
-
-# columns of the work ledger (J): into secondary struts, primary struts, buffer rods, soil;
-# done by the main engine, the thrusters, the extensions
-W_STRUT, W_PRIMARY, W_ROD, W_SOIL, W_ENGINE, W_THRUSTERS, W_EXT = range(7)
-
-#: fast-math flags without nnan/ninf, so the divergence checks stay
-FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
-
-# bits of out_flag
-FLAG_OUT_OF_PATCH, FLAG_RUNAWAY = 1, 2
-
-# status flags
-ST_RUNNING, ST_REST, ST_TIPPED, ST_DIVERGED = 0, 1, 2, 3
-
-
-@njit(cache=True, inline="always")
-def _table(tab: np.ndarray, xmax: float, x: float) -> float:
-    """Linear lookup in a uniform table on [0, xmax], linear extrapolation beyond."""
-    n = tab.shape[0] - 1
-    if x <= 0.0:
-        return tab[0] + (tab[1] - tab[0]) * (x / xmax * n)
-    u = x / xmax * n
-    i = int(u)
-    if i >= n:
-        return tab[n] + (tab[n] - tab[n - 1]) * (u - n)
-    f = u - i
-    return tab[i] * (1.0 - f) + tab[i + 1] * f
-
-
-@njit(cache=True)
-def engine_thrust(t: float, t_contact: float, t0: float, delay: float, tail: float) -> float:
-    """Main-engine thrust, N: t0 until t_contact + delay, then linear tail-off over `tail` s."""
-    if t < t_contact + delay:
-        return t0
-    if tail <= 0.0:
-        return 0.0
-    f = 1.0 - (t - t_contact - delay) / tail
-    return t0 * f if f > 0.0 else 0.0
-
-
-@njit(cache=True, inline="always")
-def _rot(q: np.ndarray, R: np.ndarray) -> None:
-    x, y, z, w = q[0], q[1], q[2], q[3]
-    R[0, 0] = 1 - 2 * (y * y + z * z); R[0, 1] = 2 * (x * y - z * w); R[0, 2] = 2 * (x * z + y * w)
-    R[1, 0] = 2 * (x * y + z * w); R[1, 1] = 1 - 2 * (x * x + z * z); R[1, 2] = 2 * (y * z - x * w)
-    R[2, 0] = 2 * (x * z - y * w); R[2, 1] = 2 * (y * z + x * w); R[2, 2] = 1 - 2 * (x * x + y * y)
-
+from mars_lander_sim.core.model.forces import (  # noqa: F401  (slots and flags re-exported)
+    FASTMATH, FLAG_OUT_OF_PATCH, FLAG_RUNAWAY, P_CN, P_CP, P_CROD, P_CS, P_CT, P_DELAY, P_DT, P_DT_FINE,
+    P_EAX, P_EAY, P_EAZ, P_EPS, P_FINE_WIN, P_G, P_HOLD, P_HOLD_V, P_IMPLICIT, P_IX, P_IY, P_IZ, P_J, P_K,
+    P_KP, P_KR, P_KS, P_L2, P_MB, P_MP, P_MU, P_PEN_MAX, P_POW_TABLE, P_RAMP, P_REST_T, P_REST_V, P_REV,
+    P_ROD_RIGID, P_ROD_XMAX, P_STOP_REST, P_STRUT_RIGID, P_STRUT_XMAX, P_T0, P_TAIL, P_THR_ON, P_TIPCOS,
+    P_V0, P_WIN, POW_POINTS, POW_XMAX, ST_DIVERGED, ST_REST, ST_RUNNING, ST_TIPPED, W_ENGINE, W_EXT,
+    W_PRIMARY, W_ROD, W_SOIL, W_STRUT, W_THRUSTERS, _rot, _table, contact_disc, engine_thrust,
+    power_table, primary_strut, rod_moment, rod_tip, secondary_strut, solve3, solve4_spd, thruster_wrench)
+from mars_lander_sim.core.model.params import N_PAR  # noqa: F401
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
-def _patch(H, GX, GY, org, res, x, y):
-    """Bilinear height and gradient from a patch grid; clamps outside (flag returned)."""
-    ny, nx = H.shape
-    u = (x - org[0]) / res
-    v = (y - org[1]) / res
-    out = 0
-    if u < 0.0:
-        u = 0.0; out = 1
-    elif u > nx - 1.000001:
-        u = nx - 1.000001; out = 1
-    if v < 0.0:
-        v = 0.0; out = 1
-    elif v > ny - 1.000001:
-        v = ny - 1.000001; out = 1
-    i = int(u); j = int(v)
-    fu = u - i; fv = v - j
-    w00 = (1 - fu) * (1 - fv); w10 = fu * (1 - fv); w01 = (1 - fu) * fv; w11 = fu * fv
-    h = w00 * H[j, i] + w10 * H[j, i + 1] + w01 * H[j + 1, i] + w11 * H[j + 1, i + 1]
-    gx = w00 * GX[j, i] + w10 * GX[j, i + 1] + w01 * GX[j + 1, i] + w11 * GX[j + 1, i + 1]
-    gy = w00 * GY[j, i] + w10 * GY[j, i + 1] + w01 * GY[j + 1, i] + w11 * GY[j + 1, i + 1]
-    return h, gx, gy, out
+def _ledger_bar_struts(dt, R, G, mv0, mv1, mv2, mw0, mw1, mw2, pv_new, pv_old, sec_attach, work_n):
+    """Work (J) into the primary bars and the struts over a stiff-implicit step, with the mean
+    velocities of the step (the body's and the pads'), so it matches the kinetic energy change."""
+    for i in range(4):
+        pm0 = 0.5 * (pv_new[i, 0] + pv_old[i, 0]); pm1 = 0.5 * (pv_new[i, 1] + pv_old[i, 1])
+        pm2 = 0.5 * (pv_new[i, 2] + pv_old[i, 2])
+        Eb0 = G[i, 4]; Eb1 = G[i, 5]; Eb2 = G[i, 6]; am = G[i, 7]
+        vb0 = mw1 * Eb2 - mw2 * Eb1 + G[i, 16] * am
+        vb1 = mw2 * Eb0 - mw0 * Eb2 + G[i, 17] * am
+        vb2 = mw0 * Eb1 - mw1 * Eb0 + G[i, 18] * am
+        vE0 = mv0 + R[0, 0] * vb0 + R[0, 1] * vb1 + R[0, 2] * vb2
+        vE1 = mv1 + R[1, 0] * vb0 + R[1, 1] * vb1 + R[1, 2] * vb2
+        vE2 = mv2 + R[2, 0] * vb0 + R[2, 1] * vb1 + R[2, 2] * vb2
+        work_n[W_PRIMARY] -= dt * G[i, 0] * (G[i, 1] * (pm0 - vE0) + G[i, 2] * (pm1 - vE1) + G[i, 3] * (pm2 - vE2))
+        for j in range(2):
+            Ab0 = sec_attach[i, j, 0]; Ab1 = sec_attach[i, j, 1]; Ab2 = sec_attach[i, j, 2]
+            va0 = mw1 * Ab2 - mw2 * Ab1; va1 = mw2 * Ab0 - mw0 * Ab2; va2 = mw0 * Ab1 - mw1 * Ab0
+            vA0 = mv0 + R[0, 0] * va0 + R[0, 1] * va1 + R[0, 2] * va2
+            vA1 = mv1 + R[1, 0] * va0 + R[1, 1] * va1 + R[1, 2] * va2
+            vA2 = mv2 + R[2, 0] * va0 + R[2, 1] * va1 + R[2, 2] * va2
+            k = 10 + 3 * j
+            work_n[W_STRUT] -= dt * G[i, 8 + j] * (G[i, k] * (pm0 - vA0) + G[i, k + 1] * (pm1 - vA1)
+                                                   + G[i, k + 2] * (pm2 - vA2))
 
 
 @njit(cache=True, fastmath=FASTMATH)
-def advance(n_int, t0, out_dt, par, strut_tab, rod_tab, shift_tab,
+def advance(n_int, t0, out_dt, par, strut_tab, rod_tab, shift_tab, pow_tab,
             e_r, rod_pivot, sec_attach, prim_len0, sec_len0, disc_off, disc_w, thr_pos, thr_dir,
             H, GX, GY, org, res,
-            r, v, q, w, p, pv, al, ald, alp, dmax, t_contact, status, rest_clock, out_flag,
+            r, v, q, w, p, pv, al, ald, alp, dmax, t_contact, t_fine, status, rest_clock, out_flag,
             thrust, ext_F, ext_M, ext_pad, ext_strut, ext_engine, work,
             rec_start, o_pos, o_quat, o_vel, o_omega, o_acc, o_stroke, o_alpha, o_shift,
             o_pad, o_padF, o_engine, o_thrust, o_contact):
     """Advance all samples by n_int output intervals of out_dt; record each from index rec_start.
 
-    Each interval is integrated with the fine step par[P_DT_FINE] until par[P_FINE_WIN] s after
-    the sample's first contact (the impact), with par[P_DT] afterwards.
+    Each interval is integrated with the fine step par[P_DT_FINE] (explicit gear) until
+    par[P_FINE_WIN] s after the sample's first contact (the impact) and until t_fine[n] (s),
+    which moves to t + par[P_HOLD] whenever, after the first contact, a footpad is off the ground
+    and falling faster than par[P_HOLD_V] (its landing again is a new impact) or a secondary
+    strut crushes faster than par[P_HOLD_V] (the impact goes on); with par[P_DT] otherwise (the stiff-implicit gear if
+    par[P_IMPLICIT] = 1).
 
     Returns the number of records written. Arrays are modified in place (state and outputs).
     """
     N = r.shape[0]
-    P = disc_off.shape[0]
     g = par[P_G]
-    mb = par[P_MB]; mp = par[P_MP]
-    Ib = np.array([par[P_IX], par[P_IY], par[P_IZ]])
+    mb = par[P_MB]; mp = par[P_MP]; J = par[P_J]
+    kp = par[P_KP]; cp = par[P_CP]; ks = par[P_KS]; cs = par[P_CS]; kr = par[P_KR]; cr = par[P_CROD]
+    strut_rigid = par[P_STRUT_RIGID] > 0.5; rod_rigid = par[P_ROD_RIGID] > 0.5
+    Ib0 = par[P_IX]; Ib1 = par[P_IY]; Ib2 = par[P_IZ]
     n_rec = 0
     thr_applied = False
     R = np.empty((3, 3))
-    Fpad = np.zeros((4, 3))
     Ceff = np.zeros((3, 3))
     Fcon = np.zeros((4, 3))
+    A4 = np.zeros((4, 4))
+    b4 = np.zeros(4)
+    sf = np.zeros(2, dtype=np.int64)
+    G = np.zeros((4, 19))
+    pv_old = np.zeros((4, 3))  # per gear, stiff-implicit step: forces and directions for the ledger
     for n in range(N):
         n_rec = 0
         for jint in range(n_int):
-            if t0 + jint * out_dt < t_contact[n] + par[P_FINE_WIN]:
+            implicit = False
+            t_int = t0 + jint * out_dt
+            if t_int < t_contact[n] + par[P_FINE_WIN] or t_int < t_fine[n]:
                 dt = par[P_DT_FINE]
             else:
                 dt = par[P_DT]
+                implicit = par[P_IMPLICIT] > 0.5
             n_sub = int(out_dt / dt + 0.5)
             for sub in range(n_sub):
                 t = t0 + jint * out_dt + sub * dt
@@ -150,69 +127,45 @@ def advance(n_int, t0, out_dt, par, strut_tab, rod_tab, shift_tab,
                     _rot(q[n], R)
                     Fb0 = 0.0; Fb1 = 0.0; Fb2 = -mb * g
                     Mb0 = 0.0; Mb1 = 0.0; Mb2 = 0.0  # body-frame moment
-                    any_contact = False
+                    sf[0] = 0; sf[1] = 0
+                    airborne = False
+                    wx = w[n, 0]; wy = w[n, 1]; wz = w[n, 2]
+                    touched = False
                     for i in range(4):
-                        # --- buffer rod tip E (body frame) and its velocity
+                        sf[1] = 0
+                        # --- buffer rod tip E (body frame) and its velocity, world
                         a = al[n, i]
-                        S = _table(shift_tab, par[P_ROD_XMAX], a)
-                        dS = (_table(shift_tab, par[P_ROD_XMAX], a + 1e-5) - S) / 1e-5
-                        ca = math.cos(a); sa = math.sin(a)
-                        Lr = par[P_L2] + S
-                        u2 = (ca * e_r[i, 0], ca * e_r[i, 1], sa)
-                        du2 = (-sa * e_r[i, 0], -sa * e_r[i, 1], ca)
-                        dE = (Lr * du2[0] + dS * u2[0], Lr * du2[1] + dS * u2[1], Lr * du2[2] + dS * u2[2])
-                        Eb = (rod_pivot[i, 0] + Lr * u2[0], rod_pivot[i, 1] + Lr * u2[1], rod_pivot[i, 2] + Lr * u2[2])
-                        # body-frame velocity of E relative to the body, then world
-                        vrel = (dE[0] * ald[n, i], dE[1] * ald[n, i], dE[2] * ald[n, i])
-                        wx = w[n, 0]; wy = w[n, 1]; wz = w[n, 2]
-                        vb = (wy * Eb[2] - wz * Eb[1] + vrel[0], wz * Eb[0] - wx * Eb[2] + vrel[1], wx * Eb[1] - wy * Eb[0] + vrel[2])
+                        Eb, dE = rod_tip(a, e_r[i], rod_pivot[i], par[P_L2], shift_tab, par[P_ROD_XMAX])
+                        ad = ald[n, i]
+                        vrel0 = dE[0] * ad; vrel1 = dE[1] * ad; vrel2 = dE[2] * ad
+                        vb0 = wy * Eb[2] - wz * Eb[1] + vrel0
+                        vb1 = wz * Eb[0] - wx * Eb[2] + vrel1
+                        vb2 = wx * Eb[1] - wy * Eb[0] + vrel2
                         Ew0 = r[n, 0] + R[0, 0] * Eb[0] + R[0, 1] * Eb[1] + R[0, 2] * Eb[2]
                         Ew1 = r[n, 1] + R[1, 0] * Eb[0] + R[1, 1] * Eb[1] + R[1, 2] * Eb[2]
                         Ew2 = r[n, 2] + R[2, 0] * Eb[0] + R[2, 1] * Eb[1] + R[2, 2] * Eb[2]
-                        vEw0 = v[n, 0] + R[0, 0] * vb[0] + R[0, 1] * vb[1] + R[0, 2] * vb[2]
-                        vEw1 = v[n, 1] + R[1, 0] * vb[0] + R[1, 1] * vb[1] + R[1, 2] * vb[2]
-                        vEw2 = v[n, 2] + R[2, 0] * vb[0] + R[2, 1] * vb[1] + R[2, 2] * vb[2]
+                        vEw0 = v[n, 0] + R[0, 0] * vb0 + R[0, 1] * vb1 + R[0, 2] * vb2
+                        vEw1 = v[n, 1] + R[1, 0] * vb0 + R[1, 1] * vb1 + R[1, 2] * vb2
+                        vEw2 = v[n, 2] + R[2, 0] * vb0 + R[2, 1] * vb1 + R[2, 2] * vb2
+                        # dE/dalpha in the world frame (the rod's column of the bar Jacobian)
+                        cE0 = R[0, 0] * dE[0] + R[0, 1] * dE[1] + R[0, 2] * dE[2]
+                        cE1 = R[1, 0] * dE[0] + R[1, 1] * dE[1] + R[1, 2] * dE[2]
+                        cE2 = R[2, 0] * dE[0] + R[2, 1] * dE[1] + R[2, 2] * dE[2]
+                        px = p[n, i, 0]; py = p[n, i, 1]; pz = p[n, i, 2]
+                        vx_ = pv[n, i, 0]; vy_ = pv[n, i, 1]; vz_ = pv[n, i, 2]
                         # --- primary strut (stiff bar E -> pad)
-                        d0 = p[n, i, 0] - Ew0; d1 = p[n, i, 1] - Ew1; d2 = p[n, i, 2] - Ew2
-                        L = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-                        u0 = d0 / L; u1 = d1 / L; u2z = d2 / L
-                        Ldot = u0 * (pv[n, i, 0] - vEw0) + u1 * (pv[n, i, 1] - vEw1) + u2z * (pv[n, i, 2] - vEw2)
-                        fp = par[P_KP] * (prim_len0[i] - L) - par[P_CP] * Ldot
-                        work[n, W_PRIMARY] -= dt * fp * Ldot
-                        Fpad[i, 0] = fp * u0; Fpad[i, 1] = fp * u1; Fpad[i, 2] = fp * u2z - mp * g
-                        # force on E (world) = -fp u ; generalized force on alpha_E
-                        FEb0 = -(R[0, 0] * fp * u0 + R[1, 0] * fp * u1 + R[2, 0] * fp * u2z)
-                        FEb1 = -(R[0, 1] * fp * u0 + R[1, 1] * fp * u1 + R[2, 1] * fp * u2z)
-                        FEb2 = -(R[0, 2] * fp * u0 + R[1, 2] * fp * u1 + R[2, 2] * fp * u2z)
-                        Qa = FEb0 * dE[0] + FEb1 * dE[1] + FEb2 * dE[2]
-                        # rod elastic-plastic moment
-                        Mtr = par[P_KR] * (a - alp[n, i])
-                        Mfw = _table(rod_tab, par[P_ROD_XMAX], a if a > 0.0 else 0.0)
-                        Mrv = -par[P_REV]  # reverse yield moment, N m
-                        if par[P_ROD_RIGID] > 0.5:
-                            pass  # held rigid: elastic, no yield
-                        elif Mtr > Mfw and a > 0.0:
-                            alp[n, i] = a - Mfw / par[P_KR]
-                            Mtr = Mfw
-                        elif Mtr < Mrv:
-                            alp[n, i] = a - Mrv / par[P_KR]
-                            Mtr = Mrv
-                        cr = par[P_CROD]
-                        acc_a = (Qa - Mtr - cr * ald[n, i]) / par[P_J]
-                        work[n, W_ROD] += dt * (Mtr + cr * ald[n, i]) * (ald[n, i] + 0.5 * dt * acc_a)
-                        # the moment that accelerates the rod link is not passed on to the body:
-                        # axis of alpha_E is e_r x e_z = (e_r1, -e_r0, 0) in the body frame
-                        Mb0 -= par[P_J] * acc_a * e_r[i, 1]
-                        Mb1 += par[P_J] * acc_a * e_r[i, 0]
-                        # the body carries the rod: force F_E at E
-                        Fb0 += R[0, 0] * FEb0 + R[0, 1] * FEb1 + R[0, 2] * FEb2
-                        Fb1 += R[1, 0] * FEb0 + R[1, 1] * FEb1 + R[1, 2] * FEb2
-                        Fb2 += R[2, 0] * FEb0 + R[2, 1] * FEb1 + R[2, 2] * FEb2
-                        Mb0 += Eb[1] * FEb2 - Eb[2] * FEb1
-                        Mb1 += Eb[2] * FEb0 - Eb[0] * FEb2
-                        Mb2 += Eb[0] * FEb1 - Eb[1] * FEb0
-                        ald[n, i] += dt * acc_a
-                        # --- secondary struts (Eq. 1)
+                        fp, u0, u1, u2z, Ldot = primary_strut(kp, cp, prim_len0[i], px - Ew0, py - Ew1, pz - Ew2,
+                                                              vx_ - vEw0, vy_ - vEw1, vz_ - vEw2)
+                        # --- rod elastic-plastic moment
+                        Mtr, alp_new, krt = rod_moment(a, alp[n, i], kr, par[P_REV], rod_rigid, rod_tab, par[P_ROD_XMAX])
+                        alp[n, i] = alp_new
+                        # --- secondary struts (Eq. 1): force, direction, tangent, damping
+                        F0 = fp * u0; F1 = fp * u1; F2 = fp * u2z - mp * g
+                        fs_j = (0.0, 0.0)
+                        s_dir = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+                        kt_j = (0.0, 0.0)
+                        ct_j = (0.0, 0.0)
+                        Lsd_j = (0.0, 0.0)
                         for j in range(2):
                             Ab0 = sec_attach[i, j, 0]; Ab1 = sec_attach[i, j, 1]; Ab2 = sec_attach[i, j, 2]
                             Aw0 = r[n, 0] + R[0, 0] * Ab0 + R[0, 1] * Ab1 + R[0, 2] * Ab2
@@ -222,45 +175,24 @@ def advance(n_int, t0, out_dt, par, strut_tab, rod_tab, shift_tab,
                             vAw0 = v[n, 0] + R[0, 0] * vA0 + R[0, 1] * vA1 + R[0, 2] * vA2
                             vAw1 = v[n, 1] + R[1, 0] * vA0 + R[1, 1] * vA1 + R[1, 2] * vA2
                             vAw2 = v[n, 2] + R[2, 0] * vA0 + R[2, 1] * vA1 + R[2, 2] * vA2
-                            s0 = p[n, i, 0] - Aw0; s1 = p[n, i, 1] - Aw1; s2 = p[n, i, 2] - Aw2
+                            s0 = px - Aw0; s1 = py - Aw1; s2 = pz - Aw2
                             Ls = math.sqrt(s0 * s0 + s1 * s1 + s2 * s2)
                             s0 /= Ls; s1 /= Ls; s2 /= Ls
-                            Lsd = s0 * (pv[n, i, 0] - vAw0) + s1 * (pv[n, i, 1] - vAw1) + s2 * (pv[n, i, 2] - vAw2)
-                            D = sec_len0[i, j] - Ls
-                            if par[P_STRUT_RIGID] > 0.5:
-                                fs = par[P_KS] * D  # held rigid: elastic both ways, no crush
-                            elif D >= dmax[n, i, j]:
-                                dmax[n, i, j] = D
-                                fs = _table(strut_tab, par[P_STRUT_XMAX], D)
+                            Lsd = s0 * (vx_ - vAw0) + s1 * (vy_ - vAw1) + s2 * (vz_ - vAw2)
+                            if sec_len0[i, j] - Ls > dmax[n, i, j] and Lsd < -par[P_HOLD_V]:
+                                airborne = True  # crushing fast: the impact goes on
+                            fs, dm, kt, ct = secondary_strut(sec_len0[i, j] - Ls, dmax[n, i, j], Lsd, ext_strut[n, i, j],
+                                                             ks, cs, strut_rigid, strut_tab, par[P_STRUT_XMAX])
+                            dmax[n, i, j] = dm
+                            F0 += fs * s0; F1 += fs * s1; F2 += fs * s2
+                            if j == 0:
+                                fs_j = (fs, fs_j[1]); s_dir = ((s0, s1, s2), s_dir[1])
+                                kt_j = (kt, kt_j[1]); ct_j = (ct, ct_j[1]); Lsd_j = (Lsd, Lsd_j[1])
                             else:
-                                fs = _table(strut_tab, par[P_STRUT_XMAX], dmax[n, i, j]) - par[P_KS] * (dmax[n, i, j] - D)
-                            if par[P_STRUT_RIGID] > 0.5:
-                                fs -= par[P_CS] * Lsd
-                            elif fs > 0.0:
-                                fs -= par[P_CS] * Lsd
-                                if fs < 0.0:
-                                    fs = 0.0
-                            elif D < 0.0:
-                                # extension stop at the strut's original length (telescope end)
-                                fs = par[P_KS] * D - par[P_CS] * Lsd
-                                if fs > 0.0:
-                                    fs = 0.0
-                            else:
-                                fs = 0.0
-                            fs += ext_strut[n, i, j]
-                            work[n, W_STRUT] -= dt * fs * Lsd
-                            Fpad[i, 0] += fs * s0; Fpad[i, 1] += fs * s1; Fpad[i, 2] += fs * s2
-                            Fb0 -= fs * s0; Fb1 -= fs * s1; Fb2 -= fs * s2
-                            # moment in body frame: A_b x (R^T (-fs s))
-                            fb0 = -(R[0, 0] * s0 + R[1, 0] * s1 + R[2, 0] * s2) * fs
-                            fb1 = -(R[0, 1] * s0 + R[1, 1] * s1 + R[2, 1] * s2) * fs
-                            fb2 = -(R[0, 2] * s0 + R[1, 2] * s1 + R[2, 2] * s2) * fs
-                            Mb0 += Ab1 * fb2 - Ab2 * fb1
-                            Mb1 += Ab2 * fb0 - Ab0 * fb2
-                            Mb2 += Ab0 * fb1 - Ab1 * fb0
-                        for k in range(3):
-                            Fpad[i, k] += ext_pad[n, i, k]
-                        # --- footpad-soil contact (Eq. 2) at the disc points, implicit damping
+                                fs_j = (fs_j[0], fs); s_dir = (s_dir[0], (s0, s1, s2))
+                                kt_j = (kt_j[0], kt); ct_j = (ct_j[0], ct); Lsd_j = (Lsd_j[0], Lsd)
+                        F0 += ext_pad[n, i, 0]; F1 += ext_pad[n, i, 1]; F2 += ext_pad[n, i, 2]
+                        # --- footpad-soil contact (Eq. 2) at the disc points
                         # pad axis along the primary strut (the pad is rigidly joined to it)
                         ax0 = -u0; ax1 = -u1; ax2 = -u2z
                         er0 = R[0, 0] * e_r[i, 0] + R[0, 1] * e_r[i, 1]
@@ -271,65 +203,123 @@ def advance(n_int, t0, out_dt, par, strut_tab, rod_tab, shift_tab,
                         na = math.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
                         a0 /= na; a1 /= na; a2 /= na
                         b0 = ax1 * a2 - ax2 * a1; b1 = ax2 * a0 - ax0 * a2; b2 = ax0 * a1 - ax1 * a0
-                        for k in range(3):
-                            for l in range(3):
-                                Ceff[k, l] = 0.0
-                        Fs0 = 0.0; Fs1 = 0.0; Fs2 = 0.0
-                        vx_ = pv[n, i, 0]; vy_ = pv[n, i, 1]; vz_ = pv[n, i, 2]
-                        for m in range(P):
-                            ox = disc_off[m, 0]; oy = disc_off[m, 1]
-                            x = p[n, i, 0] + ox * a0 + oy * b0
-                            y = p[n, i, 1] + ox * a1 + oy * b1
-                            z = p[n, i, 2] + ox * a2 + oy * b2
-                            h, gx, gy, fl = _patch(H[n, i], GX[n, i], GY[n, i], org[n, i], res, x, y)
-                            if fl:
-                                out_flag[n] |= FLAG_OUT_OF_PATCH
-                            gap = z - h
-                            if gap >= 0.0:
-                                continue
-                            nn = 1.0 / math.sqrt(1.0 + gx * gx + gy * gy)
-                            n0 = -gx * nn; n1 = -gy * nn; n2 = nn
-                            delta = -gap * n2
-                            if delta > par[P_PEN_MAX]:
-                                out_flag[n] |= FLAG_RUNAWAY  # the state is no longer physical
-                                status[n] = ST_DIVERGED
-                            any_contact = True
-                            wm = disc_w[m]
-                            vn = vx_ * n0 + vy_ * n1 + vz_ * n2
-                            fk = wm * par[P_K] * delta ** par[P_EPS]
-                            sr = delta / par[P_RAMP]
-                            sramp = 1.0 if sr >= 1.0 else sr * sr * (3.0 - 2.0 * sr)
-                            cn = wm * par[P_CN] * sramp
-                            fn_old = fk - cn * vn
-                            if fn_old <= 0.0:
-                                cn = 0.0
-                                fn_old = 0.0
-                                if fk <= 0.0:
-                                    continue
-                            # tangential
-                            vt0 = vx_ - vn * n0; vt1 = vy_ - vn * n1; vt2 = vz_ - vn * n2
-                            vt = math.sqrt(vt0 * vt0 + vt1 * vt1 + vt2 * vt2)
-                            cf = par[P_MU] * fn_old / math.sqrt(vt * vt + par[P_V0] * par[P_V0]) + wm * par[P_CT] * delta
-                            nv = (n0, n1, n2)
+                        Fs0, Fs1, Fs2, Sc = contact_disc(par, pow_tab, disc_off, disc_w, H[n, i], GX[n, i], GY[n, i],
+                                                         org[n, i], res, px, py, pz, a0, a1, a2, b0, b1, b2,
+                                                         vx_, vy_, vz_, Ceff, sf)
+                        if sf[1] == 0 and vz_ < -par[P_HOLD_V]:
+                            airborne = True  # off the ground and falling: it will land again
+                        else:
+                            touched = True
+                        if not implicit:
+                            # explicit gear: rod and pad forces at the start of the step, the soil's
+                            # damping and friction implicit in the pad velocity (3 x 3)
+                            acc_a = (-fp * (u0 * cE0 + u1 * cE1 + u2z * cE2) - Mtr - cr * ad) / J
+                            fp_e = fp
+                            fs0 = fs_j[0]; fs1 = fs_j[1]
+                            work[n, W_PRIMARY] -= dt * fp * Ldot
+                            work[n, W_STRUT] -= dt * (fs0 * Lsd_j[0] + fs1 * Lsd_j[1])
+                            work[n, W_ROD] += dt * (Mtr + cr * ad) * (ad + 0.5 * dt * acc_a)
+                            ald[n, i] = ad + dt * acc_a
+                            nv0, nv1, nv2 = solve3(mp, dt, Ceff, mp * vx_ + dt * (F0 + Fs0),
+                                                   mp * vy_ + dt * (F1 + Fs1), mp * vz_ + dt * (F2 + Fs2))
+                            Fcon[i, 0] = Fs0 - (Ceff[0, 0] * nv0 + Ceff[0, 1] * nv1 + Ceff[0, 2] * nv2)
+                            Fcon[i, 1] = Fs1 - (Ceff[1, 0] * nv0 + Ceff[1, 1] * nv1 + Ceff[1, 2] * nv2)
+                            Fcon[i, 2] = Fs2 - (Ceff[2, 0] * nv0 + Ceff[2, 1] * nv1 + Ceff[2, 2] * nv2)
+                        else:
+                            # stiff-implicit gear: (M + dt D + dt^2 S) y' = M y + dt F + dt D y in
+                            # y = (pad velocity, rod rate); D, S of bar, struts, hinge and soil
+                            jb3 = -(u0 * cE0 + u1 * cE1 + u2z * cE2)  # dL/dalpha of the bar, m/rad
+                            jb = (u0, u1, u2z, jb3)
+                            yv = (vx_, vy_, vz_, ad)
+                            cbar = dt * cp; kbar = dt * dt * kp
+                            for k in range(4):
+                                for c in range(4):
+                                    A4[k, c] = (cbar + kbar) * jb[k] * jb[c]
                             for k in range(3):
-                                for l in range(3):
-                                    dkl = 1.0 if k == l else 0.0
-                                    Ceff[k, l] += cn * nv[k] * nv[l] + cf * (dkl - nv[k] * nv[l])
-                            Fs0 += fk * n0; Fs1 += fk * n1; Fs2 += fk * n2
-                        # implicit velocity update: (m I + dt C) v' = m v + dt F
-                        b_0 = mp * vx_ + dt * (Fpad[i, 0] + Fs0)
-                        b_1 = mp * vy_ + dt * (Fpad[i, 1] + Fs1)
-                        b_2 = mp * vz_ + dt * (Fpad[i, 2] + Fs2)
-                        A00 = mp + dt * Ceff[0, 0]; A01 = dt * Ceff[0, 1]; A02 = dt * Ceff[0, 2]
-                        A10 = dt * Ceff[1, 0]; A11 = mp + dt * Ceff[1, 1]; A12 = dt * Ceff[1, 2]
-                        A20 = dt * Ceff[2, 0]; A21 = dt * Ceff[2, 1]; A22 = mp + dt * Ceff[2, 2]
-                        det = A00 * (A11 * A22 - A12 * A21) - A01 * (A10 * A22 - A12 * A20) + A02 * (A10 * A21 - A11 * A20)
-                        nv0 = (b_0 * (A11 * A22 - A12 * A21) - A01 * (b_1 * A22 - A12 * b_2) + A02 * (b_1 * A21 - A11 * b_2)) / det
-                        nv1 = (A00 * (b_1 * A22 - A12 * b_2) - b_0 * (A10 * A22 - A12 * A20) + A02 * (A10 * b_2 - b_1 * A20)) / det
-                        nv2 = (A00 * (A11 * b_2 - b_1 * A21) - A01 * (A10 * b_2 - b_1 * A20) + b_0 * (A10 * A21 - A11 * A20)) / det
-                        Fcon[i, 0] = Fs0 - (Ceff[0, 0] * nv0 + Ceff[0, 1] * nv1 + Ceff[0, 2] * nv2)
-                        Fcon[i, 1] = Fs1 - (Ceff[1, 0] * nv0 + Ceff[1, 1] * nv1 + Ceff[1, 2] * nv2)
-                        Fcon[i, 2] = Fs2 - (Ceff[2, 0] * nv0 + Ceff[2, 1] * nv1 + Ceff[2, 2] * nv2)
+                                for c in range(3):
+                                    A4[k, c] += dt * Ceff[k, c]
+                            for j in range(2):
+                                sd = s_dir[j]
+                                csj = dt * ct_j[j] + dt * dt * kt_j[j]
+                                for k in range(3):
+                                    for c in range(3):
+                                        A4[k, c] += csj * sd[k] * sd[c]
+                            A4[0, 0] += dt * dt * Sc[0] + mp; A4[0, 1] += dt * dt * Sc[1]; A4[0, 2] += dt * dt * Sc[2]
+                            A4[1, 0] += dt * dt * Sc[1]; A4[1, 1] += dt * dt * Sc[3] + mp; A4[1, 2] += dt * dt * Sc[4]
+                            A4[2, 0] += dt * dt * Sc[2]; A4[2, 1] += dt * dt * Sc[4]; A4[2, 2] += dt * dt * Sc[5] + mp
+                            A4[3, 3] += J + dt * cr + dt * dt * krt
+                            # right-hand side: momentum + explicit forces + the damping of the gear
+                            # part of the velocities (bar, struts, hinge; the soil's is not explicit)
+                            jy = jb[0] * yv[0] + jb[1] * yv[1] + jb[2] * yv[2] + jb[3] * yv[3]
+                            F3 = fp * jb3 - Mtr - cr * ad
+                            b4[0] = mp * vx_ + dt * (F0 + Fs0) + dt * cp * jy * jb[0]
+                            b4[1] = mp * vy_ + dt * (F1 + Fs1) + dt * cp * jy * jb[1]
+                            b4[2] = mp * vz_ + dt * (F2 + Fs2) + dt * cp * jy * jb[2]
+                            b4[3] = J * ad + dt * F3 + dt * (cp * jy * jb3 + cr * ad)
+                            for j in range(2):
+                                sd = s_dir[j]
+                                sy = sd[0] * vx_ + sd[1] * vy_ + sd[2] * vz_
+                                for k in range(3):
+                                    b4[k] += dt * ct_j[j] * sy * sd[k]
+                            solve4_spd(A4, b4)
+                            nv0 = b4[0]; nv1 = b4[1]; nv2 = b4[2]; ad_new = b4[3]
+                            # end-of-step element forces (the reactions the body receives)
+                            jy_new = jb[0] * nv0 + jb[1] * nv1 + jb[2] * nv2 + jb3 * ad_new
+                            fp_e = fp - cp * (jy_new - jy) - dt * kp * jy_new
+                            fs0 = 0.0; fs1 = 0.0
+                            for j in range(2):
+                                sd = s_dir[j]
+                                sy = sd[0] * vx_ + sd[1] * vy_ + sd[2] * vz_
+                                sy_new = sd[0] * nv0 + sd[1] * nv1 + sd[2] * nv2
+                                fe = fs_j[j] - ct_j[j] * (sy_new - sy) - dt * kt_j[j] * sy_new
+                                if j == 0:
+                                    fs0 = fe
+                                else:
+                                    fs1 = fe
+                                for k in range(3):
+                                    G[i, 10 + 3 * j + k] = sd[k]
+                            # the bar and strut work needs the body's mean velocity: after its update
+                            G[i, 0] = fp_e; G[i, 1] = u0; G[i, 2] = u1; G[i, 3] = u2z
+                            G[i, 4] = Eb[0]; G[i, 5] = Eb[1]; G[i, 6] = Eb[2]
+                            G[i, 7] = 0.5 * (ad + ad_new); G[i, 8] = fs0; G[i, 9] = fs1
+                            G[i, 16] = dE[0]; G[i, 17] = dE[1]; G[i, 18] = dE[2]
+                            Mrod = Mtr + cr * ad_new + dt * krt * ad_new
+                            acc_a = (ad_new - ad) / dt
+                            work[n, W_ROD] += dt * Mrod * 0.5 * (ad + ad_new)
+                            ald[n, i] = ad_new
+                            Fcon[i, 0] = Fs0 - (Ceff[0, 0] * nv0 + Ceff[0, 1] * nv1 + Ceff[0, 2] * nv2) \
+                                - dt * (Sc[0] * nv0 + Sc[1] * nv1 + Sc[2] * nv2)
+                            Fcon[i, 1] = Fs1 - (Ceff[1, 0] * nv0 + Ceff[1, 1] * nv1 + Ceff[1, 2] * nv2) \
+                                - dt * (Sc[1] * nv0 + Sc[3] * nv1 + Sc[4] * nv2)
+                            Fcon[i, 2] = Fs2 - (Ceff[2, 0] * nv0 + Ceff[2, 1] * nv1 + Ceff[2, 2] * nv2) \
+                                - dt * (Sc[2] * nv0 + Sc[4] * nv1 + Sc[5] * nv2)
+                        # --- reactions on the body: the bar at E, the struts at their joints; the
+                        # moment that accelerates the rod link is not passed on to the body (axis of
+                        # alpha_E is e_r x e_z = (e_r1, -e_r0, 0) in the body frame)
+                        FEb0 = -(R[0, 0] * fp_e * u0 + R[1, 0] * fp_e * u1 + R[2, 0] * fp_e * u2z)
+                        FEb1 = -(R[0, 1] * fp_e * u0 + R[1, 1] * fp_e * u1 + R[2, 1] * fp_e * u2z)
+                        FEb2 = -(R[0, 2] * fp_e * u0 + R[1, 2] * fp_e * u1 + R[2, 2] * fp_e * u2z)
+                        Mb0 -= J * acc_a * e_r[i, 1]
+                        Mb1 += J * acc_a * e_r[i, 0]
+                        Fb0 += R[0, 0] * FEb0 + R[0, 1] * FEb1 + R[0, 2] * FEb2
+                        Fb1 += R[1, 0] * FEb0 + R[1, 1] * FEb1 + R[1, 2] * FEb2
+                        Fb2 += R[2, 0] * FEb0 + R[2, 1] * FEb1 + R[2, 2] * FEb2
+                        Mb0 += Eb[1] * FEb2 - Eb[2] * FEb1
+                        Mb1 += Eb[2] * FEb0 - Eb[0] * FEb2
+                        Mb2 += Eb[0] * FEb1 - Eb[1] * FEb0
+                        for j in range(2):
+                            fs = fs0 if j == 0 else fs1
+                            s0, s1, s2 = s_dir[j]
+                            Ab0 = sec_attach[i, j, 0]; Ab1 = sec_attach[i, j, 1]; Ab2 = sec_attach[i, j, 2]
+                            Fb0 -= fs * s0; Fb1 -= fs * s1; Fb2 -= fs * s2
+                            # moment in body frame: A_b x (R^T (-fs s))
+                            fb0 = -(R[0, 0] * s0 + R[1, 0] * s1 + R[2, 0] * s2) * fs
+                            fb1 = -(R[0, 1] * s0 + R[1, 1] * s1 + R[2, 1] * s2) * fs
+                            fb2 = -(R[0, 2] * s0 + R[1, 2] * s1 + R[2, 2] * s2) * fs
+                            Mb0 += Ab1 * fb2 - Ab2 * fb1
+                            Mb1 += Ab2 * fb0 - Ab0 * fb2
+                            Mb2 += Ab0 * fb1 - Ab1 * fb0
+                        pv_old[i, 0] = vx_; pv_old[i, 1] = vy_; pv_old[i, 2] = vz_
                         pv[n, i, 0] = nv0; pv[n, i, 1] = nv1; pv[n, i, 2] = nv2
                         # work with the step's mean velocity, so the ledger matches the kinetic energy change
                         mv0 = 0.5 * (nv0 + vx_); mv1 = 0.5 * (nv1 + vy_); mv2 = 0.5 * (nv2 + vz_)
@@ -337,34 +327,30 @@ def advance(n_int, t0, out_dt, par, strut_tab, rod_tab, shift_tab,
                         work[n, W_EXT] += dt * (ext_pad[n, i, 0] * mv0 + ext_pad[n, i, 1] * mv1 + ext_pad[n, i, 2] * mv2)
                         # the rod angle integrates after its velocity update (symplectic)
                         al[n, i] += dt * ald[n, i]
-                    # --- main engine and thrusters
-                    if any_contact and t_contact[n] > 1e300:
+                    out_flag[n] |= sf[0]
+                    if sf[0] & FLAG_RUNAWAY:
+                        status[n] = ST_DIVERGED
+                    # --- first contact; a footpad off the ground afterwards keeps the fine step
+                    if touched and t_contact[n] > 1e300:
                         t_contact[n] = t
+                    if airborne and t > t_contact[n]:
+                        t_fine[n] = t + par[P_HOLD]
+                    # --- main engine and thrusters
                     if ext_engine[n] == ext_engine[n]:  # not NaN: an extension sets the thrust
                         Te = ext_engine[n]
                     else:
                         Te = engine_thrust(t, t_contact[n], par[P_T0], par[P_DELAY], par[P_TAIL])
-                    eax = (par[P_EAX], par[P_EAY], par[P_EAZ])
-                    Fe0 = Te * (R[0, 0] * eax[0] + R[0, 1] * eax[1] + R[0, 2] * eax[2])
-                    Fe1 = Te * (R[1, 0] * eax[0] + R[1, 1] * eax[1] + R[1, 2] * eax[2])
-                    Fe2 = Te * (R[2, 0] * eax[0] + R[2, 1] * eax[1] + R[2, 2] * eax[2])
+                    ex = par[P_EAX]; ey = par[P_EAY]; ez = par[P_EAZ]
+                    Fe0 = Te * (R[0, 0] * ex + R[0, 1] * ey + R[0, 2] * ez)
+                    Fe1 = Te * (R[1, 0] * ex + R[1, 1] * ey + R[1, 2] * ez)
+                    Fe2 = Te * (R[2, 0] * ex + R[2, 1] * ey + R[2, 2] * ez)
                     Fb0 += Fe0; Fb1 += Fe1; Fb2 += Fe2
                     Ft0 = 0.0; Ft1 = 0.0; Ft2 = 0.0; Mt0 = 0.0; Mt1 = 0.0; Mt2 = 0.0
                     t_off = t_contact[n] + par[P_DELAY] + par[P_TAIL]
                     window = par[P_THR_ON] > 0.5 and t >= t_off and t < t_off + par[P_WIN]
                     thr_applied = window
                     if window:
-                        for k in range(10):
-                            f = thrust[n, k]
-                            if f <= 0.0:
-                                continue
-                            fx = f * thr_dir[k, 0]; fy = f * thr_dir[k, 1]; fz = f * thr_dir[k, 2]
-                            Ft0 += R[0, 0] * fx + R[0, 1] * fy + R[0, 2] * fz
-                            Ft1 += R[1, 0] * fx + R[1, 1] * fy + R[1, 2] * fz
-                            Ft2 += R[2, 0] * fx + R[2, 1] * fy + R[2, 2] * fz
-                            Mt0 += thr_pos[k, 1] * fz - thr_pos[k, 2] * fy
-                            Mt1 += thr_pos[k, 2] * fx - thr_pos[k, 0] * fz
-                            Mt2 += thr_pos[k, 0] * fy - thr_pos[k, 1] * fx
+                        Ft0, Ft1, Ft2, Mt0, Mt1, Mt2 = thruster_wrench(R, thrust[n], thr_pos, thr_dir)
                     Fb0 += Ft0; Fb1 += Ft1; Fb2 += Ft2
                     Mb0 += Mt0; Mb1 += Mt1; Mb2 += Mt2
                     Fb0 += ext_F[n, 0]; Fb1 += ext_F[n, 1]; Fb2 += ext_F[n, 2]
@@ -373,25 +359,27 @@ def advance(n_int, t0, out_dt, par, strut_tab, rod_tab, shift_tab,
                     acc0 = Fb0 / mb; acc1 = Fb1 / mb; acc2 = Fb2 / mb
                     vo0 = v[n, 0]; vo1 = v[n, 1]; vo2 = v[n, 2]
                     v[n, 0] += dt * acc0; v[n, 1] += dt * acc1; v[n, 2] += dt * acc2
-                    wx = w[n, 0]; wy = w[n, 1]; wz = w[n, 2]
-                    w[n, 0] += dt * (Mb0 - (Ib[2] - Ib[1]) * wy * wz) / Ib[0]
-                    w[n, 1] += dt * (Mb1 - (Ib[0] - Ib[2]) * wz * wx) / Ib[1]
-                    w[n, 2] += dt * (Mb2 - (Ib[1] - Ib[0]) * wx * wy) / Ib[2]
+                    w[n, 0] += dt * (Mb0 - (Ib2 - Ib1) * wy * wz) / Ib0
+                    w[n, 1] += dt * (Mb1 - (Ib0 - Ib2) * wz * wx) / Ib1
+                    w[n, 2] += dt * (Mb2 - (Ib1 - Ib0) * wx * wy) / Ib2
                     for k in range(3):
                         r[n, k] += dt * v[n, k]
                     mv0 = 0.5 * (vo0 + v[n, 0]); mv1 = 0.5 * (vo1 + v[n, 1]); mv2 = 0.5 * (vo2 + v[n, 2])
                     mw0 = 0.5 * (wx + w[n, 0]); mw1 = 0.5 * (wy + w[n, 1]); mw2 = 0.5 * (wz + w[n, 2])
                     work[n, W_ENGINE] += dt * (Fe0 * mv0 + Fe1 * mv1 + Fe2 * mv2)
+                    if implicit:
+                        _ledger_bar_struts(dt, R, G, mv0, mv1, mv2, mw0, mw1, mw2, pv[n], pv_old,
+                                           sec_attach, work[n])
                     work[n, W_THRUSTERS] += dt * (Ft0 * mv0 + Ft1 * mv1 + Ft2 * mv2 + Mt0 * mw0 + Mt1 * mw1 + Mt2 * mw2)
                     work[n, W_EXT] += dt * (ext_F[n, 0] * mv0 + ext_F[n, 1] * mv1 + ext_F[n, 2] * mv2
                                             + ext_M[n, 0] * mw0 + ext_M[n, 1] * mw1 + ext_M[n, 2] * mw2)
                     # quaternion: q <- q * exp(w dt / 2)
-                    wx = w[n, 0]; wy = w[n, 1]; wz = w[n, 2]
-                    wn = math.sqrt(wx * wx + wy * wy + wz * wz)
+                    wx2 = w[n, 0]; wy2 = w[n, 1]; wz2 = w[n, 2]
+                    wn = math.sqrt(wx2 * wx2 + wy2 * wy2 + wz2 * wz2)
                     if wn > 0.0:
                         ha = 0.5 * wn * dt
                         sh = math.sin(ha) / wn
-                        dx = wx * sh; dy = wy * sh; dz = wz * sh; dw = math.cos(ha)
+                        dx = wx2 * sh; dy = wy2 * sh; dz = wz2 * sh; dw = math.cos(ha)
                         x_, y_, z_, w_ = q[n, 0], q[n, 1], q[n, 2], q[n, 3]
                         q[n, 0] = w_ * dx + x_ * dw + y_ * dz - z_ * dy
                         q[n, 1] = w_ * dy - x_ * dz + y_ * dw + z_ * dx

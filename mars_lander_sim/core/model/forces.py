@@ -1,0 +1,306 @@
+"""The force laws of the touchdown model as named functions (numba inlines them into the step).
+
+Each function is one element of Sections 3.2-3.5 (docs/model.md, "Force laws"); `kernel.advance`
+calls them per gear and step. All SI: m, s, kg, N, rad; world W = ENU, body B.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from mars_lander_sim.core.model.params import SLOT
+
+# slots of the parameter vector (the table is mars_lander_sim.core.model.params.PARAMS)
+P_DT, P_G, P_MB, P_MP = SLOT["dt"], SLOT["g"], SLOT["m_body"], SLOT["m_pad"]
+P_IX, P_IY, P_IZ, P_J = SLOT["I_x"], SLOT["I_y"], SLOT["I_z"], SLOT["J_rod"]
+P_KP, P_CP, P_K, P_EPS, P_MU = SLOT["k_primary"], SLOT["c_primary"], SLOT["K"], SLOT["eps"], SLOT["mu"]
+P_CN, P_CT, P_RAMP, P_V0 = SLOT["C_n"], SLOT["c_t"], SLOT["ramp"], SLOT["v0"]
+P_KS, P_CS, P_KR, P_REV, P_L2 = SLOT["k_strut"], SLOT["c_strut"], SLOT["k_rod"], SLOT["M_reverse"], SLOT["rod_link2"]
+P_T0, P_DELAY, P_TAIL, P_WIN = SLOT["thrust0"], SLOT["delay"], SLOT["tailoff"], SLOT["thr_window"]
+P_TIPCOS, P_REST_V, P_REST_T, P_STOP_REST = SLOT["tip_cos"], SLOT["rest_speed"], SLOT["rest_time"], SLOT["stop_at_rest"]
+P_STRUT_XMAX, P_ROD_XMAX = SLOT["strut_xmax"], SLOT["rod_xmax"]
+P_EAX, P_EAY, P_EAZ, P_THR_ON = SLOT["engine_ax_x"], SLOT["engine_ax_y"], SLOT["engine_ax_z"], SLOT["thrusters_on"]
+P_STRUT_RIGID, P_ROD_RIGID, P_CROD = SLOT["strut_rigid"], SLOT["rod_rigid"], SLOT["c_rod"]
+P_DT_FINE, P_FINE_WIN, P_PEN_MAX = SLOT["dt_impact"], SLOT["impact_window"], SLOT["pen_max"]
+P_IMPLICIT, P_POW_TABLE, P_HOLD, P_HOLD_V = SLOT["stiff_implicit"], SLOT["power_table"], SLOT["recontact_hold"], SLOT["recontact_speed"]
+# columns of the work ledger (J): into secondary struts, primary struts, buffer rods, soil;
+# done by the main engine, the thrusters, the extensions
+W_STRUT, W_PRIMARY, W_ROD, W_SOIL, W_ENGINE, W_THRUSTERS, W_EXT = range(7)
+
+#: fast-math flags without nnan/ninf, so the divergence checks stay
+FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
+
+# bits of out_flag
+FLAG_OUT_OF_PATCH, FLAG_RUNAWAY = 1, 2
+
+# status flags
+ST_RUNNING, ST_REST, ST_TIPPED, ST_DIVERGED = 0, 1, 2, 3
+
+#: the penetration table of delta^eps: uniform on [0, POW_XMAX] m, POW_POINTS points
+POW_XMAX, POW_POINTS = 0.25, 16385
+
+
+def power_table(eps: float) -> np.ndarray:
+    """delta^eps (m^eps) on the uniform grid of [0, POW_XMAX] m, for the contact law (Eq. 2)."""
+    return np.linspace(0.0, POW_XMAX, POW_POINTS) ** eps
+
+
+@njit(cache=True, inline="always")
+def _table(tab: np.ndarray, xmax: float, x: float) -> float:
+    """Linear lookup in a uniform table on [0, xmax], linear extrapolation beyond."""
+    n = tab.shape[0] - 1
+    if x <= 0.0:
+        return tab[0] + (tab[1] - tab[0]) * (x / xmax * n)
+    u = x / xmax * n
+    i = int(u)
+    if i >= n:
+        return tab[n] + (tab[n] - tab[n - 1]) * (u - n)
+    f = u - i
+    return tab[i] * (1.0 - f) + tab[i + 1] * f
+
+
+@njit(cache=True, inline="always")
+def _slope(tab: np.ndarray, xmax: float, x: float) -> float:
+    """Slope dy/dx of the piecewise-linear table at x (end slopes beyond the ends)."""
+    n = tab.shape[0] - 1
+    i = int(x / xmax * n)
+    if i < 0:
+        i = 0
+    elif i >= n:
+        i = n - 1
+    return (tab[i + 1] - tab[i]) * n / xmax
+
+
+@njit(cache=True)
+def engine_thrust(t: float, t_contact: float, t0: float, delay: float, tail: float) -> float:
+    """Main-engine thrust, N: t0 until t_contact + delay, then linear tail-off over `tail` s."""
+    if t < t_contact + delay:
+        return t0
+    if tail <= 0.0:
+        return 0.0
+    f = 1.0 - (t - t_contact - delay) / tail
+    return t0 * f if f > 0.0 else 0.0
+
+
+@njit(cache=True, inline="always")
+def _rot(q: np.ndarray, R: np.ndarray) -> None:
+    x, y, z, w = q[0], q[1], q[2], q[3]
+    R[0, 0] = 1 - 2 * (y * y + z * z); R[0, 1] = 2 * (x * y - z * w); R[0, 2] = 2 * (x * z + y * w)
+    R[1, 0] = 2 * (x * y + z * w); R[1, 1] = 1 - 2 * (x * x + z * z); R[1, 2] = 2 * (y * z - x * w)
+    R[2, 0] = 2 * (x * z - y * w); R[2, 1] = 2 * (y * z + x * w); R[2, 2] = 1 - 2 * (x * x + y * y)
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH)
+def _patch(H, GX, GY, org, res, x, y):
+    """Bilinear height and gradient from a patch grid; clamps outside (flag returned)."""
+    ny, nx = H.shape
+    u = (x - org[0]) / res
+    v = (y - org[1]) / res
+    out = 0
+    if u < 0.0:
+        u = 0.0; out = 1
+    elif u > nx - 1.000001:
+        u = nx - 1.000001; out = 1
+    if v < 0.0:
+        v = 0.0; out = 1
+    elif v > ny - 1.000001:
+        v = ny - 1.000001; out = 1
+    i = int(u); j = int(v)
+    fu = u - i; fv = v - j
+    w00 = (1 - fu) * (1 - fv); w10 = fu * (1 - fv); w01 = (1 - fu) * fv; w11 = fu * fv
+    h = w00 * H[j, i] + w10 * H[j, i + 1] + w01 * H[j + 1, i] + w11 * H[j + 1, i + 1]
+    gx = w00 * GX[j, i] + w10 * GX[j, i + 1] + w01 * GX[j + 1, i] + w11 * GX[j + 1, i + 1]
+    gy = w00 * GY[j, i] + w10 * GY[j, i + 1] + w01 * GY[j + 1, i] + w11 * GY[j + 1, i + 1]
+    return h, gx, gy, out
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH)
+def rod_tip(a, e_ri, pivot, L2, shift_tab, xmax):
+    """Rod tip E in the body frame and dE/dalpha_E (m, m/rad) at link angle a (rad), Section 3.3.
+
+    E = pivot + (l2 + S_E(a)) u2(a), u2 = (cos a e_r, sin a) rotated about e_r x e_z."""
+    S = _table(shift_tab, xmax, a)
+    dS = (_table(shift_tab, xmax, a + 1e-5) - S) / 1e-5
+    ca = math.cos(a); sa = math.sin(a)
+    Lr = L2 + S
+    u0 = ca * e_ri[0]; u1 = ca * e_ri[1]; u2 = sa
+    d0 = -sa * e_ri[0]; d1 = -sa * e_ri[1]; d2 = ca
+    dE0 = Lr * d0 + dS * u0; dE1 = Lr * d1 + dS * u1; dE2 = Lr * d2 + dS * u2
+    return (pivot[0] + Lr * u0, pivot[1] + Lr * u1, pivot[2] + Lr * u2), (dE0, dE1, dE2)
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH)
+def primary_strut(kp, cp, L0, d0, d1, d2, dv0, dv1, dv2):
+    """Stiff bar force fp (N, + in compression) along the unit vector u (E -> pad), its length
+    rate Ldot (m/s), from the E -> pad vector d (m) and relative velocity dv (m/s)."""
+    L = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+    u0 = d0 / L; u1 = d1 / L; u2 = d2 / L
+    Ldot = u0 * dv0 + u1 * dv1 + u2 * dv2
+    return kp * (L0 - L) - cp * Ldot, u0, u1, u2, Ldot
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH)
+def rod_moment(a, alp, kr, rev, rigid, rod_tab, xmax):
+    """Elastic-plastic hinge moment M (N m), the new plastic angle alpha_p (rad) and the
+    tangent stiffness dM/dalpha (N m/rad): M = k_e (a - alpha_p) within [-M_rev, M_E(a)]."""
+    Mtr = kr * (a - alp)
+    Mfw = _table(rod_tab, xmax, a if a > 0.0 else 0.0)
+    if rigid:
+        return Mtr, alp, kr
+    if Mtr > Mfw and a > 0.0:
+        return Mfw, a - Mfw / kr, _slope(rod_tab, xmax, a)
+    if Mtr < -rev:
+        return -rev, a + rev / kr, 0.0
+    return Mtr, alp, kr
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH)
+def secondary_strut(D, dmax, Lsd, ext, ks, cs, rigid, strut_tab, xmax):
+    """Eq. 1: axial force fs (N, + pushes the pad away from the body), the new crush D_max (m),
+    the tangent stiffness -dfs/dL (N/m) and the damping coefficient in use (N s/m), from the
+    compression D (m), the length rate Lsd (m/s) and an extension force ext (N)."""
+    kt = ks
+    if rigid:
+        fs = ks * D  # held rigid: elastic both ways, no crush
+    elif D >= dmax:
+        dmax = D
+        fs = _table(strut_tab, xmax, D)
+        kt = _slope(strut_tab, xmax, D)
+    else:
+        fs = _table(strut_tab, xmax, dmax) - ks * (dmax - D)
+    ct = cs
+    if rigid:
+        fs -= cs * Lsd
+    elif fs > 0.0:
+        fs -= cs * Lsd
+        if fs < 0.0:
+            fs = 0.0; kt = 0.0; ct = 0.0
+    elif D < 0.0:
+        # extension stop at the strut's original length (telescope end)
+        fs = ks * D - cs * Lsd
+        kt = ks
+        if fs > 0.0:
+            fs = 0.0; kt = 0.0; ct = 0.0
+    else:
+        fs = 0.0; kt = 0.0; ct = 0.0
+    return fs + ext, dmax, kt, ct
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH)
+def contact_disc(par, pow_tab, disc_off, disc_w, H, GX, GY, org, res, px, py, pz, a0, a1, a2, b0, b1, b2,
+                 vx, vy, vz, C, status_flags):
+    """Eq. 2 over the pad disc: elastic soil force F (N, world), the damping-friction matrix C
+    (3 x 3, N s/m, written into C) and the normal tangent stiffness matrix (6 unique entries,
+    N/m). status_flags[0]: out-of-patch / runaway bits, [1]: 1 if any point touches."""
+    for k in range(3):
+        for c in range(3):
+            C[k, c] = 0.0
+    F0 = 0.0; F1 = 0.0; F2 = 0.0
+    S00 = 0.0; S01 = 0.0; S02 = 0.0; S11 = 0.0; S12 = 0.0; S22 = 0.0
+    K = par[P_K]; eps = par[P_EPS]; use_tab = par[P_POW_TABLE] > 0.5
+    for m in range(disc_off.shape[0]):
+        ox = disc_off[m, 0]; oy = disc_off[m, 1]
+        x = px + ox * a0 + oy * b0
+        y = py + ox * a1 + oy * b1
+        z = pz + ox * a2 + oy * b2
+        h, gx, gy, fl = _patch(H, GX, GY, org, res, x, y)
+        if fl:
+            status_flags[0] |= FLAG_OUT_OF_PATCH
+        gap = z - h
+        if gap >= 0.0:
+            continue
+        nn = 1.0 / math.sqrt(1.0 + gx * gx + gy * gy)
+        n0 = -gx * nn; n1 = -gy * nn; n2 = nn
+        delta = -gap * n2
+        if delta > par[P_PEN_MAX]:
+            status_flags[0] |= FLAG_RUNAWAY  # the state is no longer physical
+        status_flags[1] = 1
+        wm = disc_w[m]
+        vn = vx * n0 + vy * n1 + vz * n2
+        if use_tab and delta < POW_XMAX:
+            u = delta * ((POW_POINTS - 1) / POW_XMAX)
+            iu = int(u)
+            fu = u - iu
+            dpow = pow_tab[iu] * (1.0 - fu) + pow_tab[iu + 1] * fu
+        else:
+            dpow = delta ** eps
+        fk = wm * K * dpow
+        sr = delta / par[P_RAMP]
+        sramp = 1.0 if sr >= 1.0 else sr * sr * (3.0 - 2.0 * sr)
+        cn = wm * par[P_CN] * sramp
+        fn_old = fk - cn * vn
+        if fn_old <= 0.0:
+            cn = 0.0
+            fn_old = 0.0
+            if fk <= 0.0:
+                continue
+        # tangential
+        vt0 = vx - vn * n0; vt1 = vy - vn * n1; vt2 = vz - vn * n2
+        vt = math.sqrt(vt0 * vt0 + vt1 * vt1 + vt2 * vt2)
+        cf = par[P_MU] * fn_old / math.sqrt(vt * vt + par[P_V0] * par[P_V0]) + wm * par[P_CT] * delta
+        nv = (n0, n1, n2)
+        for k in range(3):
+            for c in range(3):
+                dkl = 1.0 if k == c else 0.0
+                C[k, c] += cn * nv[k] * nv[c] + cf * (dkl - nv[k] * nv[c])
+        F0 += fk * n0; F1 += fk * n1; F2 += fk * n2
+        kn = eps * fk / delta  # d(K delta^eps)/d delta, along the normal
+        S00 += kn * n0 * n0; S01 += kn * n0 * n1; S02 += kn * n0 * n2
+        S11 += kn * n1 * n1; S12 += kn * n1 * n2; S22 += kn * n2 * n2
+    return F0, F1, F2, (S00, S01, S02, S11, S12, S22)
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH)
+def solve3(mp, dt, C, b0, b1, b2):
+    """(mp I + dt C) v = b by Cramer's rule (3 x 3)."""
+    A00 = mp + dt * C[0, 0]; A01 = dt * C[0, 1]; A02 = dt * C[0, 2]
+    A10 = dt * C[1, 0]; A11 = mp + dt * C[1, 1]; A12 = dt * C[1, 2]
+    A20 = dt * C[2, 0]; A21 = dt * C[2, 1]; A22 = mp + dt * C[2, 2]
+    det = A00 * (A11 * A22 - A12 * A21) - A01 * (A10 * A22 - A12 * A20) + A02 * (A10 * A21 - A11 * A20)
+    v0 = (b0 * (A11 * A22 - A12 * A21) - A01 * (b1 * A22 - A12 * b2) + A02 * (b1 * A21 - A11 * b2)) / det
+    v1 = (A00 * (b1 * A22 - A12 * b2) - b0 * (A10 * A22 - A12 * A20) + A02 * (A10 * b2 - b1 * A20)) / det
+    v2 = (A00 * (A11 * b2 - b1 * A21) - A01 * (A10 * b2 - b1 * A20) + b0 * (A10 * A21 - A11 * A20)) / det
+    return v0, v1, v2
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH)
+def solve4_spd(A, b):
+    """Solve A x = b for a symmetric positive definite 4 x 4 A (Cholesky, in place in b)."""
+    l00 = math.sqrt(A[0, 0])
+    l10 = A[1, 0] / l00; l20 = A[2, 0] / l00; l30 = A[3, 0] / l00
+    l11 = math.sqrt(A[1, 1] - l10 * l10)
+    l21 = (A[2, 1] - l20 * l10) / l11; l31 = (A[3, 1] - l30 * l10) / l11
+    l22 = math.sqrt(A[2, 2] - l20 * l20 - l21 * l21)
+    l32 = (A[3, 2] - l30 * l20 - l31 * l21) / l22
+    l33 = math.sqrt(A[3, 3] - l30 * l30 - l31 * l31 - l32 * l32)
+    y0 = b[0] / l00
+    y1 = (b[1] - l10 * y0) / l11
+    y2 = (b[2] - l20 * y0 - l21 * y1) / l22
+    y3 = (b[3] - l30 * y0 - l31 * y1 - l32 * y2) / l33
+    b[3] = y3 / l33
+    b[2] = (y2 - l32 * b[3]) / l22
+    b[1] = (y1 - l21 * b[2] - l31 * b[3]) / l11
+    b[0] = (y0 - l10 * b[1] - l20 * b[2] - l30 * b[3]) / l00
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH)
+def thruster_wrench(R, thrust_n, thr_pos, thr_dir):
+    """World force (N) and body-frame moment (N m) of the ten attitude thrusters."""
+    Ft0 = 0.0; Ft1 = 0.0; Ft2 = 0.0; Mt0 = 0.0; Mt1 = 0.0; Mt2 = 0.0
+    for k in range(10):
+        f = thrust_n[k]
+        if f <= 0.0:
+            continue
+        fx = f * thr_dir[k, 0]; fy = f * thr_dir[k, 1]; fz = f * thr_dir[k, 2]
+        Ft0 += R[0, 0] * fx + R[0, 1] * fy + R[0, 2] * fz
+        Ft1 += R[1, 0] * fx + R[1, 1] * fy + R[1, 2] * fz
+        Ft2 += R[2, 0] * fx + R[2, 1] * fy + R[2, 2] * fz
+        Mt0 += thr_pos[k, 1] * fz - thr_pos[k, 2] * fy
+        Mt1 += thr_pos[k, 2] * fx - thr_pos[k, 0] * fz
+        Mt2 += thr_pos[k, 0] * fy - thr_pos[k, 1] * fx
+    return Ft0, Ft1, Ft2, Mt0, Mt1, Mt2
+
+

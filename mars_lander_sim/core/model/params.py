@@ -1,0 +1,126 @@
+"""The kernel's scalar parameters, declared once: slot, name, unit, where the value comes from.
+
+`PARAMS` is the single table the stepper fills the parameter vector from (`fill`), the
+kernel takes its slot constants from (`SLOT`), and docs/model.md prints (`markdown_table`).
+A source is either a dotted config path (read from the LanderConfig as is) or `derived:`
+followed by the formula computed in `fill` (geometry, curves, the thruster arm).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from mars_lander_sim.common.frames import FloatArray
+
+
+class Param(NamedTuple):
+    """One slot of the parameter vector: name, unit, source (config path or `derived: ...`)."""
+
+    name: str
+    unit: str
+    source: str
+
+
+#: the parameter vector, in slot order
+PARAMS: tuple[Param, ...] = (
+    Param("dt", "s", "sim.dt"),
+    Param("g", "m/s^2", "planet.gravity"),
+    Param("m_body", "kg", "derived: mass.main_body + 4 (mass.gear_total - mass.footpad_point)"),
+    Param("m_pad", "kg", "mass.footpad_point"),
+    Param("I_x", "kg m^2", "mass.inertia_diag[0]"),
+    Param("I_y", "kg m^2", "mass.inertia_diag[1]"),
+    Param("I_z", "kg m^2", "mass.inertia_diag[2]"),
+    Param("J_rod", "kg m^2", "mass.buffer_rod_tip_inertia"),
+    Param("k_primary", "N/m", "primary_strut.stiffness"),
+    Param("c_primary", "N s/m", "derived: 2 primary_strut.damping_ratio sqrt(k_primary m_pad)"),
+    Param("K", "N/m^eps", "contact.K"),
+    Param("eps", "-", "contact.eps"),
+    Param("mu", "-", "contact.mu"),
+    Param("C_n", "N s/m", "contact.C_n"),
+    Param("c_t", "N s/m^2", "contact.c_t"),
+    Param("ramp", "m", "contact.damping_ramp_depth"),
+    Param("v0", "m/s", "contact.friction_smoothing_speed"),
+    Param("k_strut", "N/m", "derived: secondary_strut force_kN[1] / stroke_mm[1] (initial slope)"),
+    Param("c_strut", "N s/m", "derived: 2 secondary_strut.structural_damping_ratio sqrt(k_strut m_pad)"),
+    Param("k_rod", "N m/rad", "derived: buffer_rod moment_kNm[1] / angle_deg[1] (initial slope)"),
+    Param("M_reverse", "N m", "derived: buffer_rod.reverse_yield_fraction moment_kNm[1]"),
+    Param("rod_link2", "m", "geometry.buffer_rod_link2"),
+    Param("thrust0", "N", "derived: main_engine.thrust_to_weight m_total g"),
+    Param("delay", "s", "main_engine.shutdown_delay"),
+    Param("tailoff", "s", "main_engine.tailoff_time"),
+    Param("thr_window", "s", "thrusters.window"),
+    Param("tip_cos", "-", "derived: cos(criteria.tipped_deg)"),
+    Param("rest_speed", "m/s, rad/s", "sim.rest_speed"),
+    Param("rest_time", "s", "sim.rest_time"),
+    Param("stop_at_rest", "0/1", "sim.stop_at_rest"),
+    Param("strut_xmax", "m", "derived: last secondary_strut.stroke_mm"),
+    Param("rod_xmax", "rad", "derived: last buffer_rod.angle_deg"),
+    Param("engine_ax_x", "-", "derived: main_engine.axis[0] / |axis|"),
+    Param("engine_ax_y", "-", "derived: main_engine.axis[1] / |axis|"),
+    Param("engine_ax_z", "-", "derived: main_engine.axis[2] / |axis|"),
+    Param("thrusters_on", "0/1", "derived: the arm (run option, not config)"),
+    Param("strut_rigid", "0/1", "secondary_strut.rigid"),
+    Param("rod_rigid", "0/1", "buffer_rod.rigid"),
+    Param("c_rod", "N m s/rad", "derived: 2 buffer_rod.damping_ratio sqrt(k_rod J_rod)"),
+    Param("dt_impact", "s", "sim.dt_impact"),
+    Param("impact_window", "s", "sim.impact_window"),
+    Param("pen_max", "m", "derived: stepper.RUNAWAY_PENETRATION"),
+    Param("stiff_implicit", "0/1", "derived: sim.integrator == 'stiff_implicit'"),
+    Param("power_table", "0/1", "derived: sim.contact_power == 'table'"),
+    Param("recontact_hold", "s", "sim.recontact_hold"),
+    Param("recontact_speed", "m/s", "sim.recontact_speed"),
+)
+
+#: slot of each parameter by name
+SLOT: dict[str, int] = {p.name: i for i, p in enumerate(PARAMS)}
+N_PAR = len(PARAMS)
+
+
+def _path(cfg: Any, path: str) -> float:
+    """The value at a dotted config path, `a.b[i]` indexing a list."""
+    obj = cfg
+    for part in path.split("."):
+        if part.endswith("]"):
+            name, idx = part[:-1].split("[")
+            obj = getattr(obj, name)[int(idx)]
+        else:
+            obj = getattr(obj, part)
+    return float(obj)
+
+
+def fill(cfg: Any, geo: Any, thrusters_on: bool, pen_max: float) -> FloatArray:
+    """The parameter vector (N_PAR,) for a LanderConfig and its LanderGeometry, SI units."""
+    par = np.full(N_PAR, np.nan)
+    derived: dict[str, float] = {
+        "m_body": geo.m_body,
+        "c_primary": 2 * cfg.primary_strut.damping_ratio * math.sqrt(cfg.primary_strut.stiffness * geo.m_pad),
+        "k_strut": geo.strut_k,
+        "c_strut": 2 * cfg.secondary_strut.structural_damping_ratio * math.sqrt(geo.strut_k * geo.m_pad),
+        "k_rod": geo.rod_k,
+        "M_reverse": cfg.buffer_rod.reverse_yield_fraction * cfg.buffer_rod.moment_kNm[1] * 1e3,
+        "thrust0": cfg.main_engine.thrust_to_weight * geo.m_total * cfg.planet.gravity,
+        "tip_cos": math.cos(math.radians(cfg.criteria.tipped_deg)),
+        "strut_xmax": geo.strut.x_max,
+        "rod_xmax": geo.rod_moment.x_max,
+        "thrusters_on": 1.0 if thrusters_on else 0.0,
+        "c_rod": 2 * cfg.buffer_rod.damping_ratio * math.sqrt(geo.rod_k * cfg.mass.buffer_rod_tip_inertia),
+        "pen_max": pen_max,
+        "stiff_implicit": 1.0 if getattr(cfg.sim, "integrator", "explicit") == "stiff_implicit" else 0.0,
+        "power_table": 1.0 if getattr(cfg.sim, "contact_power", "pow") == "table" else 0.0,
+    }
+    ax = np.asarray(cfg.main_engine.axis, dtype=float)
+    ax = ax / np.linalg.norm(ax)
+    derived.update(engine_ax_x=ax[0], engine_ax_y=ax[1], engine_ax_z=ax[2])
+    for i, p in enumerate(PARAMS):
+        par[i] = derived[p.name] if p.source.startswith("derived:") else _path(cfg, p.source)
+    return par
+
+
+def markdown_table() -> str:
+    """The table as Markdown (docs/model.md)."""
+    rows = ["| slot | name | unit | source |", "|---|---|---|---|"]
+    rows += [f"| {i} | `{p.name}` | {p.unit} | `{p.source}` |" for i, p in enumerate(PARAMS)]
+    return "\n".join(rows)

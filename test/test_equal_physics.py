@@ -1,0 +1,162 @@
+"""Equal physics (issue 13): the current code against observations stored from the old code.
+
+test/data/equal_physics_ref.npz holds the six observations and the verdict of the named cases
+(thrusters on and off) and of the first 300 samples of the default paired campaign, computed
+by the code before the speed work (scripts/make_equal_physics_ref.py says how; regenerate it
+only when the physics is meant to change, with the reason in the commit).
+
+Tolerances: L_min, H_min, D_S max within 1 mm; alpha_E max and psi within 0.1 deg; A_max
+within 1 %; the failure verdict identical. For the named cases the file also holds the old code
+run with its fine step throughout (sim.dt = sim.dt_impact); an observation that agrees with
+that instead passes too: the old code's own step error at a second impact (A_max of near-tip
+off and tip-over on: 1.1-1.2 %) is larger than the 1 % tolerance. The default suite runs the named cases and the
+first 30 campaign samples of each arm; the `slow` test runs all 2 x 300.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+REF = Path(__file__).parent / "data" / "equal_physics_ref.npz"
+#: (name, absolute tolerance in SI, relative tolerance) per observation column
+TOLERANCES = (("l_min", 1e-3, 0.0), ("h_min", 1e-3, 0.0), ("alpha_e_max", np.deg2rad(0.1), 0.0),
+              ("d_s_max", 1e-3, 0.0), ("a_max", 0.0, 0.01), ("psi", np.deg2rad(0.1), 0.0))
+
+
+def load_reference(path: Path = REF) -> dict[str, Any]:
+    """The stored arrays and the metadata (commit of the code that made them)."""
+    with np.load(path, allow_pickle=False) as z:
+        data = {k: z[k] for k in z.files}
+    data["meta"] = json.loads(str(data["meta"]))
+    return data
+
+
+def _obs_row(o: Any) -> np.ndarray:
+    return np.column_stack([o.l_min, o.h_min, o.alpha_e_max, o.d_s_max, o.a_max, o.psi])
+
+
+def named_case_observations(names: np.ndarray, arms: np.ndarray,
+                            overrides: dict[str, Any] | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Observations (K, 6) and failures (K,) of named cases with the given thruster arms."""
+    from mars_lander_sim.core.landing import run_landing, setup_landing
+
+    rows, fails = [], []
+    for name, on in zip(names, arms):
+        s = setup_landing(str(name), thrusters=bool(on), overrides=overrides)
+        _, o = run_landing(s)
+        rows.append(_obs_row(o)[0])
+        fails.append(str(o.failure[0]))
+    return np.array(rows), np.array(fails)
+
+
+def campaign_observations(samples: list[int], thrusters_on: bool, overrides: dict[str, Any] | None = None,
+                          batch: int = 50) -> tuple[np.ndarray, np.ndarray]:
+    """Observations (K, 6) and failures (K,) of default-campaign samples, as the engine runs them."""
+    from mars_lander_sim.campaign.config import load_campaign_config
+    from mars_lander_sim.campaign.engine import build_terrain, load_lander
+    from mars_lander_sim.campaign.seeds import draw_samples
+    from mars_lander_sim.campaign.table import CONDITION_FIELDS
+    from mars_lander_sim.core.conditions import ConditionsBatch
+    from mars_lander_sim.core.criteria import observations
+    from mars_lander_sim.core.simulate import simulate
+
+    cfg = load_campaign_config(None, samples=max(samples) + 1, workers=1)
+    lander = load_lander(cfg)
+    if overrides:
+        lander = lander.with_updates(**overrides)
+    surface = _terrain(cfg, build_terrain)
+    rows, fails = [], []
+    for i in range(0, len(samples), batch):
+        d = draw_samples(cfg, samples[i:i + batch])
+        cb = ConditionsBatch(**{f: np.asarray(d.values[f], dtype=float) for f in CONDITION_FIELDS})
+        tr = simulate(lander, cb, surface, d.site_xy, thrusters_on=thrusters_on, t_end=cfg.t_end_s)
+        o = observations(tr, surface, lander)
+        rows.append(_obs_row(o))
+        fails.append(np.asarray(o.failure).astype(str))
+    return np.concatenate(rows), np.concatenate(fails)
+
+
+_TERRAIN: dict[str, Any] = {}
+
+
+def _terrain(cfg: Any, build: Any) -> Any:
+    if "t" not in _TERRAIN:
+        _TERRAIN["t"] = build(cfg)
+    return _TERRAIN["t"]
+
+
+def compare(ref: np.ndarray, new: np.ndarray, ref_fail: np.ndarray, new_fail: np.ndarray,
+            labels: list[str], fine: np.ndarray | None = None, fine_fail: np.ndarray | None = None) -> list[str]:
+    """One line per observation beyond its tolerance and per verdict flip (empty: equal).
+
+    fine, fine_fail: the same old code with the fine step throughout; an observation (verdict)
+    also passes when it agrees with that one, i.e. where the old code's own step error is
+    larger than the tolerance."""
+    bad = []
+    for j, (name, atol, rtol) in enumerate(TOLERANCES):
+        ok = np.abs(new[:, j] - ref[:, j]) <= atol + rtol * np.abs(ref[:, j])
+        if fine is not None:
+            ok |= np.abs(new[:, j] - fine[:, j]) <= atol + rtol * np.abs(fine[:, j])
+        for k in np.flatnonzero(~ok):
+            extra = f" (fine-step old code {fine[k, j]:.6g})" if fine is not None else ""
+            bad.append(f"{labels[k]}: {name} {ref[k, j]:.6g} -> {new[k, j]:.6g}{extra}")
+    flip = ref_fail != new_fail
+    if fine_fail is not None:
+        flip &= fine_fail != new_fail
+    for k in np.flatnonzero(flip):
+        bad.append(f"{labels[k]}: verdict {ref_fail[k]} -> {new_fail[k]}")
+    return bad
+
+
+def worst(ref: np.ndarray, new: np.ndarray) -> dict[str, float]:
+    """Largest deviation per observation (mm, deg or %), for reports."""
+    scale = {"l_min": 1e3, "h_min": 1e3, "alpha_e_max": np.rad2deg(1), "d_s_max": 1e3, "psi": np.rad2deg(1)}
+    out = {}
+    for j, (name, _, rtol) in enumerate(TOLERANCES):
+        d = np.abs(new[:, j] - ref[:, j])
+        out[name] = float(np.nanmax(d / np.abs(ref[:, j]) * 100) if rtol else np.nanmax(d) * scale[name])
+    return out
+
+
+def _check_campaign(n: int) -> None:
+    ref = load_reference()
+    bad: list[str] = []
+    for on in (True, False):
+        sel = np.flatnonzero((ref["mc_thrusters_on"] == on) & (ref["mc_sample"] < n))
+        samples = [int(k) for k in ref["mc_sample"][sel]]
+        new, fail = campaign_observations(samples, on)
+        bad += compare(ref["mc_obs"][sel], new, ref["mc_failure"][sel], fail,
+                       [f"sample {k} {'on' if on else 'off'}" for k in samples])
+    assert not bad, "\n".join(bad)
+
+
+def test_named_cases_equal_the_reference() -> None:
+    ref = load_reference()
+    new, fail = named_case_observations(ref["case_name"], ref["case_thrusters_on"])
+    labels = [f"{n} {'on' if a else 'off'}" for n, a in zip(ref["case_name"], ref["case_thrusters_on"])]
+    bad = compare(ref["case_obs"], new, ref["case_failure"], fail, labels,
+                  ref["case_obs_fine"], ref["case_failure_fine"])
+    assert not bad, "\n".join(bad)
+
+
+def test_campaign_samples_equal_the_reference() -> None:
+    _check_campaign(30)
+
+
+@pytest.mark.slow
+def test_all_reference_campaign_samples_equal_the_reference() -> None:
+    _check_campaign(300)
+
+
+def test_compare_names_a_deviation_and_a_flip() -> None:
+    """The comparison itself can fail: 2 mm on L_min and a changed verdict are reported."""
+    ref = np.zeros((2, 6)) + 1.0
+    new = ref.copy()
+    new[0, 0] += 2e-3
+    bad = compare(ref, new, np.array(["none", "none"]), np.array(["none", "overturning"]), ["a", "b"])
+    assert bad == ["a: l_min 1 -> 1.002", "b: verdict none -> overturning"]
