@@ -115,3 +115,27 @@ def test_peer_recording_has_the_corpus_channels():
     f = rec.signals("accel")
     assert np.median(np.linalg.norm(f[:50], axis=1)) < 1.5  # free fall before touchdown: ~0 specific force
     assert rec.signals("strokes").max() > 0.002
+
+
+def test_missing_mujoco_is_one_clear_error(monkeypatch):
+    import sys
+
+    from mars_lander_sim.peer.mujoco_lander import import_mujoco
+
+    monkeypatch.setitem(sys.modules, "mujoco", None)  # import mujoco now raises ImportError
+    with pytest.raises(PeerError, match=r"pip install -r requirements-bench.txt"):
+        import_mujoco()
+
+
+def test_unknown_plastic_law_is_refused(rig_cfg):
+    with pytest.raises(PeerError, match="plastic must be 'friction' or 'spring'"):
+        MujocoLander(rig_cfg, PeerSettings(plastic="viscous"))
+
+
+def test_a_tipped_sample_stops_and_is_recorded_frozen(rig_cfg):
+    # on a 16 deg slope the body settles tilted ~16 deg: past a 12 deg 'tipped' limit
+    cfg = rig_cfg.with_updates(**{"criteria.tipped_deg": 12.0})
+    run = MujocoLander(cfg).simulate([LandingConditions(alpha_s_deg=16.0, v_x=2.0)], t_end=1.5)
+    tr = run.traj
+    assert int(tr.status[0]) == 2 and run.obs.failure[0] == "overturning"
+    assert np.all(tr.pos[0, -50:] == tr.pos[0, -1])

@@ -159,10 +159,10 @@ def main_body_inertial(cfg: LanderConfig, geo: LanderGeometry) -> tuple[float, F
     I_total = np.diag(geo.inertia)
     m_rest, first = geo.m_body, np.zeros(3)
     I_rest = I_total.copy()
-    for m, c, I in parts:
+    for m, c, inertia in parts:
         m_rest -= m
         first += m * c
-        I_rest -= I + m * (c @ c * np.eye(3) - np.outer(c, c))
+        I_rest -= inertia + m * (c @ c * np.eye(3) - np.outer(c, c))
     com = -first / m_rest
     I_main = I_rest - m_rest * (com @ com * np.eye(3) - np.outer(com, com))
     if np.any(np.linalg.eigvalsh(I_main) <= 0.0):
@@ -205,7 +205,7 @@ def build_mjcf(cfg: LanderConfig, settings: PeerSettings = PeerSettings()) -> st
         rod_law = f'stiffness="{k_r:.9g}" springyield="{me0 / k_r:.9g}" damping="{c_r:.9g}"'
     else:
         raise PeerError(f"PeerSettings.plastic must be 'friction' or 'spring', not {settings.plastic!r}")
-    x = [f'<mujoco model="mars_lander_peer">',
+    x = ['<mujoco model="mars_lander_peer">',
          '<compiler angle="radian" autolimits="true"/>',
          f'<option timestep="{settings.dt:.9g}" gravity="0 0 {-g:.9g}" integrator="{settings.integrator}" cone="{settings.cone}" impratio="{settings.impratio:.9g}" noslip_iterations="{settings.noslip_iterations}">'
          '<flag energy="enable"/></option>',
@@ -434,7 +434,7 @@ class MujocoLander:
         return out
 
     # -------------------------------------------------------------- running
-    def _engine(self, t: FloatArray, t_contact: FloatArray) -> FloatArray:
+    def _engine(self, t: np.ndarray, t_contact: np.ndarray) -> FloatArray:
         """Main-engine thrust (N, len(t)) N: full until contact + delay, then linear tail-off."""
         me = self.cfg.main_engine
         T0 = self.engine_thrust0()
@@ -452,7 +452,7 @@ class MujocoLander:
         """
         from mujoco import rollout
 
-        mj, s, cfg = self.mj, self.settings, self.cfg
+        s, cfg = self.settings, self.cfg
         cond = conditions if isinstance(conditions, ConditionsBatch) else ConditionsBatch.from_conditions(
             [conditions] if isinstance(conditions, LandingConditions) else list(conditions))
         if thrusters_on and controller is None:
@@ -473,7 +473,8 @@ class MujocoLander:
         depth = np.zeros((N, 4))  # m, deepest contact point of each footpad at the end of a period
         ct = cfg.contact.c_t
         tip_cos = math.cos(math.radians(cfg.criteria.tipped_deg))
-        k0, calls = 0, 0
+        k0: int = 0
+        calls = 0
         # open loop after touchdown (no hardening, no thrusters): control periods only until every
         # sample has touched down (the engine schedule needs its contact time), then one rollout
         open_loop = not (s.hardening or thrusters_on or s.soil_damping)
@@ -488,7 +489,7 @@ class MujocoLander:
             ctrl[:, :, 0] = self._engine(t, t_contact[run])
             ctrl[:, :, 1:11] = thr[run, None, :]
             if s.soil_damping:  # Eq. 2: C_t = c_t delta, held over the period (implicit in velocity)
-                for jj, n in enumerate(run):
+                for n in run:
                     models[n].actuator_biasprm[self.soil_act, 2] = -ct * np.repeat(depth[n], 2)
             if s.hardening:
                 fs = np.interp(d_max[run], self.strut_x, self.geo.strut.y)
@@ -523,9 +524,9 @@ class MujocoLander:
             status[run[tipped]] = ST_TIPPED
             k0 += ns
             if tipped.any():  # a tipped sample stops, recorded frozen as in ours
-                for jj in np.flatnonzero(tipped):
-                    rec[run[jj], k0:] = rec[run[jj], k0 - 1]
-                    ctrl_rec[run[jj], k0:] = 0.0
+                for n_tip in run[tipped]:
+                    rec[n_tip, k0:] = rec[n_tip, k0 - 1]
+                    ctrl_rec[n_tip, k0:] = 0.0
             if thrusters_on and k0 < n_steps:
                 thr[:] = 0.0
                 t_now = k0 * s.dt
@@ -540,7 +541,7 @@ class MujocoLander:
                     thr[~active] = 0.0
         return self._result(rec, ctrl_rec, t_contact, status, R_ws, cond, calls)
 
-    def _check(self, sd: FloatArray, run: FloatArray, k0: int) -> None:
+    def _check(self, sd: np.ndarray, run: np.ndarray, k0: int) -> None:
         """PhysicsError on a non-finite or jumping state (MuJoCo resets a diverged data silently)."""
         pos = sd[:, :, SENSOR_SLICES["pos"]]
         bad = ~np.isfinite(sd).all(axis=(1, 2))
@@ -551,7 +552,7 @@ class MujocoLander:
             n = int(run[np.flatnonzero(bad | jump)[0]])
             raise PhysicsError(f"MuJoCo peer: sample {n} diverged near t = {k0 * self.settings.dt:.3f} s")
 
-    def _result(self, rec: FloatArray, ctrl: FloatArray, t_contact: FloatArray, status: FloatArray,
+    def _result(self, rec: FloatArray, ctrl: FloatArray, t_contact: FloatArray, status: np.ndarray,
                 R_ws: FloatArray, cond: ConditionsBatch, calls: int) -> PeerRun:
         """Sensor records (slope frame) -> a world-frame core Trajectory, observations, energy."""
         cfg, geo, s = self.cfg, self.geo, self.settings
@@ -559,7 +560,7 @@ class MujocoLander:
         r = rec[:, ::every]
         ctl = ctrl[:, ::every]
         N, T = r.shape[:2]
-        t = np.arange(T) * cfg.sim.output_dt
+        t: FloatArray = np.arange(T, dtype=np.float64) * cfg.sim.output_dt
         sl = SENSOR_SLICES
         to_w = lambda v: np.einsum("nij,n...j->n...i", R_ws, v)  # noqa: E731  slope -> world
         R_wb = np.einsum("nij,ntjk->ntik", R_ws, frames.R_from_quat(r[:, :, sl["quat"]][..., [1, 2, 3, 0]]))
