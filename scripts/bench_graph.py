@@ -11,6 +11,7 @@ and the whole run's (start-up, discovery, shutdown included), beside the in-proc
 from __future__ import annotations
 
 import argparse
+import json
 import re
 import sys
 import tempfile
@@ -39,10 +40,12 @@ def main(argv: list[str] | None = None) -> int:
     inproc = time.perf_counter() - t0
     with tempfile.TemporaryDirectory() as tmp:
         bag = None if args.no_record else Path(tmp) / "bag"
-        graph = Graph(landing_nodes(dynamics_params(lg), bag=bag), Path(tmp) / "log",
+        status = Path(tmp) / "status.json"
+        graph = Graph(landing_nodes(dynamics_params(lg, status_file=str(status)), bag=bag), Path(tmp) / "log",
                       timeout_s=max(600.0, 60 * args.t_end))
         res = graph.run()
         log = graph.log_path("dynamics_node").read_text(errors="replace")
+        timing = json.loads(status.read_text()).get("timing", {}) if status.is_file() else {}
     m = re.search(r"run ended at t=([\d.]+) s .*?(\d+) missed commands, ([\d.]+) s wall", log)
     if not m or res.returncodes.get("dynamics_node") != 0:
         print(f"graph run failed: {res.returncodes}\n{log[-1500:]}", file=sys.stderr)
@@ -54,6 +57,10 @@ def main(argv: list[str] | None = None) -> int:
           f"({missed} missed commands)")
     print(f"graph whole run (start-up + shutdown): {res.wall_s:.2f} s wall -> "
           f"{sim_t / res.wall_s:.2f} sim s per wall s")
+    if timing:
+        n = max(1, round(sim_t / lg.cfg.sim.control_period))
+        print("lockstep loop by part, ms per control period: " + ", ".join(
+            f"{k.removesuffix('_s')} {1e3 * v / n:.2f}" for k, v in timing.items()))
     print(f"in-process simulate(): {inproc:.2f} s wall -> {sim_t / inproc:.2f} sim s per wall s")
     return 0
 

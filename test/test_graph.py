@@ -21,6 +21,7 @@ import pytest
 from mcap.reader import make_reader
 
 from mars_lander_sim.core.landing_spec import LandingSpec
+from mars_lander_sim.core.obs_schema import si_values
 from mars_lander_sim.ros import bag_eval, bagio
 from mars_lander_sim.ros.graph import Graph, dynamics_params, landing_nodes
 from mars_lander_sim.ros.lockstep import EXIT_ABORTED, EXIT_MISSED
@@ -61,11 +62,12 @@ def test_graph_run_equals_in_process_and_bag_evaluates(tmp_path: Path, ros_env: 
     out = json.loads(res.stdout)
     assert set(out["returncodes"]) == {"recorder", "gnc", "dynamics_node"}
     assert all(code is not None for code in out["returncodes"].values())  # all processes ended
-    _assert_same(out["observations"], want)
+    _assert_same(si_values(out["observations"]), want)
     # offline evaluation of the bag, and what the dynamics node itself published
     ev = _cli("evaluate", str(rec / "bag"), "--json", env=ros_env, timeout=60)
     assert ev.returncode == 0, ev.stderr
-    _assert_same(json.loads(ev.stdout), want)
+    evj = json.loads(ev.stdout)
+    _assert_same(si_values({**evj["observations"], "stable": evj["stable"], "failure": evj["failure"]}), want)
     _assert_same(bag_eval.load_recorded_observations(rec / "bag"), want)
     with bagio.BagReader(rec / "bag") as reader:
         counts = reader.counts
@@ -130,22 +132,25 @@ def test_generated_terrain_through_terrain_node_services(tmp_path: Path, ros_env
     out = json.loads(res.stdout)
     assert set(out["returncodes"]) == {"terrain_node", "recorder", "gnc", "dynamics_node"}
     run_own = bag_eval.load_recorded_observations(rec / "bag")  # on the fetched grid patches
-    offline = out["observations"]  # on the analytic terrain rebuilt from /terrain/description
+    offline = si_values(out["observations"])  # on the analytic terrain rebuilt from the description
     for key in ("l_min", "alpha_e_max", "d_s_max", "a_max"):  # the trajectory itself
-        assert offline[key] == run_own[key], key
+        assert offline[key] == pytest.approx(run_own[key], rel=1e-12), key
     # the terrain queries of the criteria: bilinear patches in the run, analytic offline
     assert offline["h_min"] == pytest.approx(run_own["h_min"], abs=1e-3)
     assert offline["psi"] == pytest.approx(run_own["psi"], abs=1e-4)
     with bagio.BagReader(rec / "bag") as reader:
         desc = [m for _, _, m in reader.messages(["/terrain/description"])]
-    assert len(desc) == 1 and len(desc[0].crater_d) > 100  # the generated field, latched
+    # terrain_node's (latched, stamped t = 0) and the dynamics' own copy, which evaluate uses
+    assert [d.source.startswith("dynamics_node:service(") for d in desc] in ([False, True], [True, False])
+    assert len(desc[0].crater_d) > 100 and list(desc[0].crater_d) == list(desc[1].crater_d)
+    assert all(d.header.stamp.sec == 0 and d.header.stamp.nanosec == 0 for d in desc)
 
 
 def test_silent_controller_with_abort_policy_ends_the_run(tmp_path: Path, ros_env: dict[str, str]) -> None:
     """No GNC at all and timeout_policy abort: one clear log line, an ABORTED event, the
     observations of the partial landing, and a bag that opens."""
     lg = LandingSpec.resolve(CASE, t_end=T_END)
-    dyn = dynamics_params(lg, timeout_policy="abort", gnc_timeout_s=0.3)
+    dyn = dynamics_params(lg, timeout_policy="abort", gnc_timeout_s=0.3, expect_commands=True)
     graph = Graph(landing_nodes(dyn, gnc=None, bag=tmp_path / "bag"), tmp_path / "log", timeout_s=90)
     result = graph.run()
     assert result.returncodes == {"recorder": 0, "dynamics_node": EXIT_ABORTED}
@@ -183,4 +188,4 @@ def test_graph_reruns_a_campaign_sample_by_index(tmp_path: Path, ros_env: dict[s
     assert tn["terrain_file"] == str(camp / "terrain.npz")
     # the first 1.5 s hold the impact. Measured on this sample: 26.5 mm of stroke through the
     # 12.5 mm bilinear patches against 24.0 mm on the analytic field (docs/graph.md)
-    assert out["observations"]["d_s_max"] == pytest.approx(want["d_s_max_m"], rel=0.2)
+    assert out["observations"]["d_s_max_m"] == pytest.approx(want["d_s_max_m"], rel=0.2)

@@ -77,10 +77,17 @@ def test_crashed_gnc_exits_5_with_its_exit_code(tmp_path: Path, ros_env: dict[st
 
 
 def test_abort_policy_exits_6(tmp_path: Path, ros_env: dict[str, str]) -> None:
-    res, out = _graph(tmp_path, ros_env, "--gnc", "none", "--timeout-policy", "abort")
+    res, out = _graph(tmp_path, ros_env, "--gnc", _gnc(tmp_path), "--gnc-set", "mode=silent",
+                      "--gnc-set", "fault_at_s=0.0", "--timeout-policy", "abort")
     assert res.returncode == EXIT_ABORTED
     assert "aborted (exit 6)" in res.stderr and "aborted at t=0.000 s: no command within 0.3 s" in res.stderr
     assert out["status"]["periods"] == 0
+
+
+def test_no_gnc_is_not_a_fault(tmp_path: Path, ros_env: dict[str, str]) -> None:
+    """--gnc none: zero thrust by choice, no waiting, nothing missed, exit 0."""
+    res, out = _graph(tmp_path, ros_env, "--gnc", "none")
+    assert res.returncode == 0 and out["status"]["missed"] == 0 and out["status"]["periods"] == 50
 
 
 def test_diverged_state_exits_7(tmp_path: Path, ros_env: dict[str, str]) -> None:

@@ -75,6 +75,7 @@ def graph_landing(args: argparse.Namespace) -> tuple[Any, dict[str, Any] | None,
 def run(args: argparse.Namespace) -> int:
     """Run the graph, evaluate its bag; the exit code says what happened (EPILOG)."""
     from mars_lander_sim.common.errors import LanderError
+    from mars_lander_sim.core.obs_schema import observation_record
     from mars_lander_sim.ros import bag_eval
     from mars_lander_sim.ros.graph import run_landing_graph
     from mars_lander_sim.ros.lockstep import EXIT_MEANING, EXIT_NODE_FAILED
@@ -92,7 +93,7 @@ def run(args: argparse.Namespace) -> int:
     obs = None
     try:
         obs = bag_eval.evaluate_bag(result.bag, spec.cfg)
-        rec = obs.as_records()[0]
+        rec = observation_record(obs, 0)  # the one schema: l_min_m ... psi_deg, null if not finite
     except LanderError as err:
         problems.append(f"the bag cannot be evaluated: {' '.join(str(err).split())}")
         code = EXIT_NODE_FAILED

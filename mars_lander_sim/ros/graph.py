@@ -191,6 +191,7 @@ def landing_nodes(dynamics: Mapping[str, Any], *, gnc: str | None = "gnc_node",
     if gnc:
         nodes.append(NodeSpec("gnc", gnc, {"use_sim_time": True, **dict(gnc_params or {})}))
     dyn["wait_for_gnc"] = bool(gnc)
+    dyn.setdefault("expect_commands", bool(gnc))  # no GNC: zero thrust, no misses (unless forced)
     nodes.append(NodeSpec("dynamics_node", "dynamics_node", dyn))
     return nodes
 

@@ -1,1 +1,44 @@
-"""ROS 2 nodes of the simulation (the only place in mars_lander_sim that imports rclpy)."""
+"""ROS 2 nodes of the simulation (the only place in mars_lander_sim that imports rclpy).
+
+Importing this package (the first thing every node's console script does) makes a SIGINT or
+SIGTERM that arrives while the node is still importing its modules end the process quietly
+with exit code 0 and one line ("stopped during start-up"), instead of a KeyboardInterrupt
+traceback out of some import: `ros2 launch` stops every node when one fails, often before
+the others have finished importing. ``common.spin_node`` puts the normal handlers back
+before ``rclpy.init``.
+"""
+from __future__ import annotations
+
+import os
+import signal
+import sys
+
+
+def _stopped_during_start_up(signum: int, frame: object) -> None:
+    name = os.path.basename(sys.argv[0]) if sys.argv and sys.argv[0] else "node"
+    print(f"{name}: stopped during start-up ({signal.Signals(signum).name})", file=sys.stderr)
+    sys.stderr.flush()
+    os._exit(0)
+
+
+def install_start_up_handlers() -> None:
+    """Quiet SIGINT/SIGTERM until ``restore_handlers`` (main thread only)."""
+    try:
+        signal.signal(signal.SIGINT, _stopped_during_start_up)
+        signal.signal(signal.SIGTERM, _stopped_during_start_up)
+    except ValueError:  # not the main thread (e.g. imported by a test runner's worker)
+        pass
+
+
+def restore_handlers() -> None:
+    """Python's default SIGINT (KeyboardInterrupt) and SIGTERM handlers."""
+    try:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    except ValueError:
+        pass
+
+
+if os.path.basename(sys.argv[0] if sys.argv else "") in {
+        "dynamics_node", "gnc_node", "flight_gnc_node", "terrain_node", "recorder", "player"}:
+    install_start_up_handlers()

@@ -83,25 +83,29 @@ def coerce_parameter(name: str, value: Any, default: Any, lo: float | None = Non
 
 def spin_node(factory: Callable[[], Node], name: str, args: list[str] | None = None,
               errors: tuple[type[BaseException], ...] = (Exception,),
-              run: Callable[[Any], int | None] = rclpy.spin,
+              run: Callable[[Any], Any] = rclpy.spin,
               interrupt_code: int | Callable[[Any], int] = 0,
               cleanup: Callable[[Any], None] | None = None) -> int:
     """The Jazzy node main (docs: STYLE #5), shared by every node of the project.
 
     rclpy.init, build the node with `factory`, `run` it (default rclpy.spin; a node with its
-    own loop passes that; an int it returns is the exit code); Ctrl-C and an external shutdown
+    own loop passes that; ``node.exit_code``, if the node sets it, is the exit code); Ctrl-C and an external shutdown
     end it with `interrupt_code` (or `interrupt_code(node)`); an error of `errors`, a
     LanderError or an rclpy parameter error while building or running prints one line
     `name: error: ...` and exits 2;
     in every case `cleanup(node)` (e.g. close a bag), then the node is destroyed and rclpy shut
     down.
     """
+    from mars_lander_sim.ros.nodes import restore_handlers
+
+    restore_handlers()  # the quiet start-up handlers end here (nodes/__init__.py)
     rclpy.init(args=args)
     node = None
     code = 0
     try:
         node = factory()
-        code = int(run(node) or 0)
+        run(node)
+        code = int(getattr(node, "exit_code", 0) or 0)  # a node may set its own (dynamics_node)
     except (KeyboardInterrupt, ExternalShutdownException):
         code = interrupt_code(node) if callable(interrupt_code) else interrupt_code
     except (*errors, LanderError, ParameterException) as err:

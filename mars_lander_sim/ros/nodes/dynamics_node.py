@@ -71,6 +71,8 @@ class DynamicsNode(Node):
         self.policy = d("timeout_policy", "zero", "on a missing or bad command: zero, hold, abort")
         self.lost_after = d("gnc_lost_after", 5, "consecutive misses before no more waiting", 1, 10**6)
         self.wait_gnc = d("wait_for_gnc", True, "wait for a GNC on /lander/imu before starting")
+        self.expect = d("expect_commands", True, "false: no GNC in this run; zero thrust (or a "
+                        "command already there), no waiting, nothing counted as missed")
         self.wait_rec = d("wait_for_recorder", False, "wait for a recorder's readiness before "
                           "starting (also done whenever a recorder is seen)")
         self.discovery_s = d("discovery_timeout_s", 30.0, "max wait for peers, s", 0.0, 600.0)
@@ -99,6 +101,9 @@ class DynamicsNode(Node):
                                thrusters_on=spec.thrusters_on, t_end=spec.t_end,
                                extensions=spec.build_extensions(1))
         self.status = RunStatus()
+        #: wall s of the loop by part: building sensor messages, publishing (serialise + DDS),
+        #: waiting for the GNC's command, stepping the core and building the state messages
+        self.timing = {"sense_s": 0.0, "publish_s": 0.0, "wait_s": 0.0, "step_s": 0.0}
         self.consecutive = 0
         self.ended = False
         self.last = np.zeros(10)
@@ -159,6 +164,13 @@ class DynamicsNode(Node):
 
     def command(self, t_ns: int) -> tuple[np.ndarray | None, str, str]:
         """(command answering t_ns, '', '') or (None, 'missed' | 'rejected', why)."""
+        if not self.expect:
+            self.executor_.spin_once(timeout_sec=0.0)
+            thr = self.cmds.pop(t_ns, None)
+            if thr is None:
+                return np.zeros(10), "", ""
+            why = check_command(thr, self.limits)
+            return (None, "rejected", f"rejected command ({why})") if why else (thr, "", "")
         lost = self.consecutive >= self.lost_after
         deadline = time.monotonic() + (0.0 if lost else self.timeout_s)
         if lost:
@@ -187,8 +199,16 @@ class DynamicsNode(Node):
         try:
             while not self.run.done:
                 t_ns = self.run.t_ns
-                self.publish(self.run.sensor_messages())
+                c0 = time.perf_counter()
+                msgs = self.run.sensor_messages()
+                c1 = time.perf_counter()
+                self.publish(msgs)
+                c2 = time.perf_counter()
                 thr, kind, why = self.command(t_ns)
+                c3 = time.perf_counter()
+                self.timing["sense_s"] += c1 - c0
+                self.timing["publish_s"] += c2 - c1
+                self.timing["wait_s"] += c3 - c2
                 if thr is None:
                     setattr(st, kind, getattr(st, kind) + 1)
                     st.first_problem = st.first_problem or f"t={t_ns * 1e-9:.3f} s: {why}"
@@ -208,7 +228,12 @@ class DynamicsNode(Node):
                 else:
                     self.consecutive = 0
                 self.last = thr
-                self.publish(self.run.apply(thr))
+                c4 = time.perf_counter()
+                msgs = self.run.apply(thr)
+                c5 = time.perf_counter()
+                self.publish(msgs)
+                self.timing["step_s"] += c5 - c4
+                self.timing["publish_s"] += time.perf_counter() - c5
                 if self.run.seq % 50 == 0:
                     self.get_logger().info(f"t={self.run.st.t:.2f} s, phase {self.run.phase}")
         except PhysicsError as err:
@@ -232,7 +257,8 @@ class DynamicsNode(Node):
         """The status JSON (RunStatus, the spec's parameters, wall time) to ``status_file``."""
         if not self.status_file:
             return
-        data = {**self.status.as_dict(), "loop_wall_s": wall_s, "spec": self.spec.to_params()}
+        data = {**self.status.as_dict(), "loop_wall_s": wall_s, "timing": self.timing,
+                "spec": self.spec.to_params()}
         path = Path(self.status_file)
         tmp = path.with_suffix(".tmp")
         tmp.write_text(json.dumps(data, indent=1, sort_keys=True))
@@ -246,7 +272,7 @@ class DynamicsNode(Node):
 def main(args: list[str] | None = None) -> int:
     """Jazzy node main: build, run the landing once, clean shutdown; 2 on a bad set-up."""
     return spin_node(DynamicsNode, "dynamics_node", args, errors=(LanderError, TerrainError, ValueError),
-                     run=lambda node: node.loop(),
+                     run=lambda node: setattr(node, "exit_code", node.loop()),
                      interrupt_code=lambda node: 1 if node is None else node.interrupted_code())
 
 
