@@ -1,27 +1,104 @@
 #!/usr/bin/env python3
-"""Benchmark the touchdown dynamics: one 10 s landing at the paper's 1 ms output step, then a
-batch of 100 dispersed landings, each timed in this one run; prints landings per second.
+"""Benchmark the touchdown dynamics.
+
+Default: one 10 s landing at the paper's 1 ms output step, then a batch of dispersed landings
+on a plane, each timed in this one run; prints landings per second.
+
+--levers: the speed levers of issue 13 measured side by side in one run, on the same batch of
+default-campaign samples (real terrain, thrusters on): the old numerics first, then each lever
+added in turn; every configuration runs `--repeat` times interleaved with the others and the
+fastest CPU time (time.process_time, this process only) counts. Prints CPU s per landing, the
+ratio to the old numerics and the largest change of each observation against the old numerics.
 
     python scripts/bench_dynamics.py [--batch 100] [--t-end 10]
+    python scripts/bench_dynamics.py --levers [--batch 20] [--repeat 2]
 """
 from __future__ import annotations
 
 import argparse
+import sys
 import time
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from mars_lander_sim.core.conditions import FIELDS, ConditionsBatch, LandingConditions
-from mars_lander_sim.core.config import load_lander_config
-from mars_lander_sim.core.simulate import simulate
-from mars_lander_terrain.surface import PlaneSurface
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from mars_lander_sim.core import stepper as stepper_module  # noqa: E402
+from mars_lander_sim.core.conditions import FIELDS, ConditionsBatch, LandingConditions  # noqa: E402
+from mars_lander_sim.core.config import load_lander_config  # noqa: E402
+from mars_lander_sim.core.criteria import observations  # noqa: E402
+from mars_lander_sim.core.simulate import simulate  # noqa: E402
+from mars_lander_terrain.surface import PlaneSurface  # noqa: E402
+
+#: the numerics before issue 13 (config/lander.yaml at f2824c1) and the 1.6 m footpad patches
+OLD = {"sim.integrator": "explicit", "sim.dt": 2.0e-4, "sim.impact_window": 1.0, "sim.contact_power": "pow",
+       "sim.recontact_hold": 0.0}
+#: each lever added to the previous ones: (label, config overrides, footpad patch half size m)
+LEVERS: list[tuple[str, dict[str, Any], float]] = [
+    ("old numerics (explicit gear, dt 2e-4, window 1 s, pow, 1.6 m patches)", OLD, 0.80),
+    ("+ 0.6 m footpad patches", OLD, 0.30),
+    ("+ stiff-implicit gear, dt 1e-3", {**OLD, "sim.integrator": "stiff_implicit", "sim.dt": 1e-3}, 0.30),
+    ("+ fine step again after a fall / crush (0.2 s)", {**OLD, "sim.integrator": "stiff_implicit", "sim.dt": 1e-3,
+                                                        "sim.recontact_hold": 0.2}, 0.30),
+    ("+ impact window 1.0 -> 0.5 s", {**OLD, "sim.integrator": "stiff_implicit", "sim.dt": 1e-3,
+                                      "sim.recontact_hold": 0.2, "sim.impact_window": 0.5}, 0.30),
+    ("+ delta^eps table (= config/lander.yaml)", {}, 0.30),
+]
+OBS = ("l_min", "h_min", "alpha_e_max", "d_s_max", "a_max", "psi")
+SCALE = (1e3, 1e3, float(np.rad2deg(1.0)), 1e3, 1.0, float(np.rad2deg(1.0)))
+UNIT = ("mm", "mm", "deg", "mm", "m/s2", "deg")
+
+
+def _campaign_batch(n: int) -> tuple[Any, Any, Any]:
+    """(conditions, sites, surface) of default-campaign samples 0..n-1."""
+    from mars_lander_sim.campaign.config import load_campaign_config
+    from mars_lander_sim.campaign.engine import build_terrain
+    from mars_lander_sim.campaign.seeds import draw_samples
+    from mars_lander_sim.campaign.table import CONDITION_FIELDS
+
+    cfg = load_campaign_config(None, samples=n, workers=1)
+    d = draw_samples(cfg, list(range(n)))
+    cb = ConditionsBatch(**{f: np.asarray(d.values[f], dtype=float) for f in CONDITION_FIELDS})
+    return cb, d.site_xy, build_terrain(cfg)
+
+
+def levers(batch: int, repeat: int) -> None:
+    cond, sites, surface = _campaign_batch(batch)
+    base = load_lander_config()
+    best = [np.inf] * len(LEVERS)
+    obs: list[np.ndarray] = [np.empty(0)] * len(LEVERS)
+    one = ConditionsBatch(**{f: getattr(cond, f)[:1] for f in FIELDS})
+    for _ in range(repeat):
+        for k, (_, over, half) in enumerate(LEVERS):
+            cfg = base.with_updates(**over) if over else base
+            stepper_module.PATCH_HALF = half
+            simulate(cfg, one, surface, sites[:1], t_end=0.05)  # compile / load the kernel cache
+            t0 = time.process_time()
+            tr = simulate(cfg, cond, surface, sites)
+            o = observations(tr, surface, cfg)
+            best[k] = min(best[k], (time.process_time() - t0) / batch)
+            obs[k] = np.column_stack([getattr(o, f) for f in OBS]) * np.asarray(SCALE)
+    stepper_module.PATCH_HALF = 0.30
+    print(f"levers on {batch} default-campaign samples (thrusters on), best of {repeat} interleaved runs, "
+          "CPU s per landing incl. set-up, terrain patches and the observations")
+    for k, (label, _, _) in enumerate(LEVERS):
+        dev = np.nanmax(np.abs(obs[k] - obs[0]), axis=0)
+        devs = ", ".join(f"{n} {d:.3g} {u}" for n, d, u in zip(OBS, dev, UNIT))
+        print(f"{label:70s} {best[k]:.4f} s  x{best[0] / best[k]:.2f}   max change: {devs}")
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--batch", type=int, default=100)
+    ap.add_argument("--batch", type=int, default=None)
     ap.add_argument("--t-end", type=float, default=10.0)
+    ap.add_argument("--levers", action="store_true", help="the issue-13 levers side by side")
+    ap.add_argument("--repeat", type=int, default=2)
     a = ap.parse_args()
+    if a.levers:
+        levers(a.batch or 20, a.repeat)
+        return
     cfg = load_lander_config()
     surf = PlaneSurface(np.deg2rad(5.0), 0.0)
     t0 = time.perf_counter()
@@ -31,7 +108,7 @@ def main() -> None:
     tr = simulate(cfg, LandingConditions(v_h=0.8, v_x=2.2, theta_y_deg=2.0), surf, t_end=a.t_end)
     t_one = time.perf_counter() - t0
     rng = np.random.default_rng(0)
-    n = a.batch
+    n = a.batch or 100
     d = {f: np.zeros(n) for f in FIELDS}
     d.update(v_h=rng.uniform(0, 1.5, n), beta_v_deg=rng.uniform(0, 360, n), v_x=rng.normal(2.2, 0.3, n),
              theta_x_deg=rng.normal(0, 2, n), theta_y_deg=rng.normal(0, 2, n), theta_z_deg=rng.normal(0, 2, n))
@@ -40,8 +117,8 @@ def main() -> None:
     t_batch = time.perf_counter() - t0
     print(f"kernel load/compile: {t_compile:.2f} s")
     print(f"one {a.t_end:g} s landing ({tr.t.size} outputs at {cfg.sim.output_dt * 1e3:g} ms, "
-          f"dt {cfg.sim.dt_impact:g}/{cfg.sim.dt:g} s): {t_one:.2f} s wall = {1 / t_one:.2f} landings/s, "
-          f"{a.t_end / t_one:.1f} sim s per wall s")
+          f"dt {cfg.sim.dt_impact:g}/{cfg.sim.dt:g} s, {cfg.sim.integrator}): {t_one:.2f} s wall = "
+          f"{1 / t_one:.2f} landings/s, {a.t_end / t_one:.1f} sim s per wall s")
     print(f"batch of {n}: {t_batch:.2f} s wall = {n / t_batch:.2f} landings/s on one core "
           f"(ratio batch/one per landing: {t_batch / n / t_one:.2f})")
 

@@ -50,14 +50,16 @@ def main() -> None:
         print(f"{name:9s} E0 {L['E0']:.1f} = E {L['E']:.1f} + struts {L['struts']:.1f} + rods {L['rods']:.1f} "
               f"+ primary {L['primary']:.1f} + soil {L['soil']:.1f} - engine {L['engine']:.1f}; "
               f"residual {L['residual']:.2f} J = {100 * L['residual'] / ke0:.3f} % of KE0 {ke0:.0f} J")
-    cfg = load_lander_config().with_updates(**{
-        "main_engine.thrust_to_weight": 0.0, "contact.C_n": 0.0, "contact.mu": 0.0, "contact.c_t": 0.0,
-        "secondary_strut.rigid": True, "buffer_rod.rigid": True, "secondary_strut.structural_damping_ratio": 0.0,
-        "primary_strut.damping_ratio": 0.0, "buffer_rod.damping_ratio": 0.0})
-    st = run_stepper(Stepper(cfg, LandingConditions(v_x=2.0), PlaneSurface(0, 0), thrusters_on=False, t_end=3.0))
-    ke0 = 0.5 * st.geo.m_total * 4.0
-    print(f"conservative 2 m/s drop, 3 s: energy residual {st.energy_ledger()['residual'][0]:.2f} J = "
-          f"{100 * st.energy_ledger()['residual'][0] / ke0:.3f} % of KE0")
+    for gear in ({"sim.integrator": "explicit", "sim.dt": 2e-4}, {}):
+        cfg = load_lander_config().with_updates(**{
+            "main_engine.thrust_to_weight": 0.0, "contact.C_n": 0.0, "contact.mu": 0.0, "contact.c_t": 0.0,
+            "secondary_strut.rigid": True, "buffer_rod.rigid": True, "secondary_strut.structural_damping_ratio": 0.0,
+            "primary_strut.damping_ratio": 0.0, "buffer_rod.damping_ratio": 0.0, **gear})
+        st = run_stepper(Stepper(cfg, LandingConditions(v_x=2.0), PlaneSurface(0, 0), thrusters_on=False, t_end=3.0))
+        ke0 = 0.5 * st.geo.m_total * 4.0
+        print(f"conservative 2 m/s drop, 3 s, {cfg.sim.integrator} gear after the impact (dt {cfg.sim.dt:g} s): "
+              f"energy residual {st.energy_ledger()['residual'][0]:.2f} J = "
+              f"{100 * st.energy_ledger()['residual'][0] / ke0:.3f} % of KE0")
     cfg = load_lander_config().with_updates(**{"main_engine.thrust_to_weight": 0.0, "sim.initial_clearance": 0.0,
                                                "contact.C_n": 2.0e4})
     st = run_stepper(Stepper(cfg, LandingConditions(), PlaneSurface(0, 0), thrusters_on=False, t_end=4.0))

@@ -118,6 +118,34 @@ def _patch(H, GX, GY, org, res, x, y):
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
+def _patch_h(H, org, res, x, y):
+    """Bilinear height only, and the bilinear weights and cell (for `_patch_grad`)."""
+    ny, nx = H.shape
+    u = (x - org[0]) / res
+    v = (y - org[1]) / res
+    out = 0
+    if u < 0.0:
+        u = 0.0; out = 1
+    elif u > nx - 1.000001:
+        u = nx - 1.000001; out = 1
+    if v < 0.0:
+        v = 0.0; out = 1
+    elif v > ny - 1.000001:
+        v = ny - 1.000001; out = 1
+    i = int(u); j = int(v)
+    fu = u - i; fv = v - j
+    w00 = (1 - fu) * (1 - fv); w10 = fu * (1 - fv); w01 = (1 - fu) * fv; w11 = fu * fv
+    h = w00 * H[j, i] + w10 * H[j, i + 1] + w01 * H[j + 1, i] + w11 * H[j + 1, i + 1]
+    return h, out, i, j, w00, w10, w01, w11
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH)
+def _patch_grad(G, i, j, w00, w10, w01, w11):
+    """Bilinear value of a gradient grid with the weights of `_patch_h`."""
+    return w00 * G[j, i] + w10 * G[j, i + 1] + w01 * G[j + 1, i] + w11 * G[j + 1, i + 1]
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH)
 def rod_tip(a, e_ri, pivot, L2, shift_tab, xmax):
     """Rod tip E in the body frame and dE/dalpha_E (m, m/rad) at link angle a (rad), Section 3.3.
 
@@ -206,12 +234,14 @@ def contact_disc(par, pow_tab, disc_off, disc_w, H, GX, GY, org, res, px, py, pz
         x = px + ox * a0 + oy * b0
         y = py + ox * a1 + oy * b1
         z = pz + ox * a2 + oy * b2
-        h, gx, gy, fl = _patch(H, GX, GY, org, res, x, y)
+        h, fl, ic, jc, w00, w10, w01, w11 = _patch_h(H, org, res, x, y)
         if fl:
             status_flags[0] |= FLAG_OUT_OF_PATCH
         gap = z - h
         if gap >= 0.0:
-            continue
+            continue  # off the ground: the gradients are not needed
+        gx = _patch_grad(GX, ic, jc, w00, w10, w01, w11)
+        gy = _patch_grad(GY, ic, jc, w00, w10, w01, w11)
         nn = 1.0 / math.sqrt(1.0 + gx * gx + gy * gy)
         n0 = -gx * nn; n1 = -gy * nn; n2 = nn
         delta = -gap * n2

@@ -206,10 +206,10 @@ def advance(n_int, t0, out_dt, par, strut_tab, rod_tab, shift_tab, pow_tab,
                         Fs0, Fs1, Fs2, Sc = contact_disc(par, pow_tab, disc_off, disc_w, H[n, i], GX[n, i], GY[n, i],
                                                          org[n, i], res, px, py, pz, a0, a1, a2, b0, b1, b2,
                                                          vx_, vy_, vz_, Ceff, sf)
-                        if sf[1] == 0 and vz_ < -par[P_HOLD_V]:
-                            airborne = True  # off the ground and falling: it will land again
-                        else:
+                        if sf[1] != 0:
                             touched = True
+                        elif vz_ < -par[P_HOLD_V]:
+                            airborne = True  # off the ground and falling: it will land again
                         if not implicit:
                             # explicit gear: rod and pad forces at the start of the step, the soil's
                             # damping and friction implicit in the pad velocity (3 x 3)
