@@ -29,7 +29,7 @@ import numpy as np
 
 from mars_lander_sim.campaign.config import load_campaign_config
 from mars_lander_sim.campaign.seeds import draw_samples
-from mars_lander_sim.core.conditions import ConditionsBatch, LandingConditions, case, load_cases
+from mars_lander_sim.core.conditions import ConditionsBatch, case, load_cases
 from mars_lander_sim.core.config import load_lander_config
 from mars_lander_sim.core.criteria import observations
 from mars_lander_sim.core.simulate import simulate
