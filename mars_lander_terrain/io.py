@@ -46,6 +46,17 @@ def load_terrain(path: str | Path) -> FeatureTerrain:
     """Read a terrain written by save_terrain; TerrainFileError if missing, corrupt or too new."""
     p = Path(path)
     try:
+        with p.open("rb") as fh:
+            magic = fh.read(4)
+    except FileNotFoundError as err:
+        raise TerrainFileError(f"{p}: file not found") from err
+    except IsADirectoryError as err:
+        raise TerrainFileError(f"{p}: is a directory, not a terrain file") from err
+    except OSError as err:
+        raise TerrainFileError(f"{p}: cannot read ({err.strerror or err})") from err
+    if magic != b"PK\x03\x04":  # every .npz is a zip archive
+        raise TerrainFileError(f"{p}: not a terrain file (not an .npz archive)")
+    try:
         with np.load(p, allow_pickle=False) as data:
             if str(data["format"]) != FORMAT:
                 raise TerrainFileError(f"{p}: not a {FORMAT} file (format {data['format']!s})")

@@ -28,8 +28,8 @@ def run(args: argparse.Namespace) -> int:
     from mars_lander_sim.ros import bagio
 
     if getattr(args, "bag_command", None) != "info":
-        print("mars-lander bag: choose an action: info")
-        return 2
+        from mars_lander_sim.common.errors import BagError
+        raise BagError("bag: choose an action: info (see mars-lander bag --help)")
     with bagio.BagReader(args.bag) as reader:
         topics, counts, custom = reader.topics, reader.counts, reader.custom_data
         integrity = reader.integrity

@@ -170,8 +170,7 @@ def run(args: argparse.Namespace) -> int:
     if action == "info":
         return _info(args.file)
     if action != "generate":
-        print("usage: mars-lander terrain {generate,info} ... (see --help)")
-        return 2
+        raise TerrainConfigError("terrain: choose an action: generate, info (see mars-lander terrain --help)")
     from mars_lander_terrain.generate import generate_terrain
     from mars_lander_terrain.io import save_terrain
 
