@@ -310,3 +310,24 @@ def test_bag_info_shows_the_span_of_the_messages(tmp_path: Path, capsys: pytest.
     assert main(["bag", "info", str(bag)]) == 0
     out = capsys.readouterr().out
     assert "t = 0.000 .. 3.000 s (3.000 s)" in out and "integrity: CRC-verified" in out
+
+
+def test_observation_schema_units_and_null() -> None:
+    """Issue 11 item 13: one schema, units in the key names, null (not NaN) for a missing value."""
+    from mars_lander_sim.core.criteria import Observations
+    from mars_lander_sim.core.obs_schema import KEYS, UNITS, observation_record, observation_records, si_values
+
+    obs = Observations(l_min=np.array([0.3, np.nan]), h_min=np.array([0.4, 0.2]),
+                       alpha_e_max=np.array([np.pi / 6, 0.0]), d_s_max=np.array([0.01, 0.0]),
+                       a_max=np.array([70.0, np.inf]), psi=np.array([np.pi / 180, 0.0]),
+                       stable=np.array([True, False]), failure=np.array(["none", "overturning"]))
+    rec = observation_record(obs, 0)
+    assert tuple(rec) == KEYS and UNITS["alpha_e_max_deg"] == "deg" and UNITS["a_max_m_s2"] == "m/s^2"
+    assert rec["alpha_e_max_deg"] == pytest.approx(30.0, rel=1e-12) and rec["psi_deg"] == pytest.approx(1.0)
+    second = observation_records(obs)[1]
+    assert second["l_min_m"] is None and second["a_max_m_s2"] is None
+    text = json.dumps(second, allow_nan=False)  # strict JSON: no bare NaN
+    assert "NaN" not in text and json.loads(text)["failure"] == "overturning"
+    back = si_values(rec)
+    assert back["alpha_e_max"] == pytest.approx(np.pi / 6, rel=1e-12) and back["stable"] is True
+    assert np.isnan(si_values(second)["l_min"])

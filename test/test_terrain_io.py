@@ -62,8 +62,15 @@ def test_load_errors(tmp_path: Path) -> None:
         load_terrain(tmp_path / "none.npz")
     bad = tmp_path / "bad.npz"
     bad.write_bytes(b"not a zip")
-    with pytest.raises(TerrainFileError, match="not a readable terrain file"):
+    with pytest.raises(TerrainFileError, match=r"not a terrain file \(not an \.npz archive\)"):
         load_terrain(bad)
+    cut = tmp_path / "cut.npz"
+    np.savez(cut, format=np.array("mars_lander_terrain"), format_version=np.array(1), craters=np.zeros((50, 3)))
+    cut.write_bytes(cut.read_bytes()[:100])
+    with pytest.raises(TerrainFileError, match="not a readable terrain file"):
+        load_terrain(cut)
+    with pytest.raises(TerrainFileError, match="is a directory"):
+        load_terrain(tmp_path)
     other = tmp_path / "other.npz"
     np.savez(other, format=np.array("something"), format_version=np.array(1))
     with pytest.raises(TerrainFileError, match="not a mars_lander_terrain file"):
