@@ -134,3 +134,46 @@ def test_flight_profile_clean_recording_and_imu_conditions(tmp_path) -> None:
         assert abs(d.conditions_[k] - e["conditions"][k]) < 0.25, k  # log sheet: 0.3 deg
     for k in ("omega_x_dps", "omega_y_dps", "omega_z_dps"):
         assert abs(d.conditions_[k] - e["conditions"][k]) < 0.25, k
+
+
+def _write_csv(rec: Any, path: Any, decimals: int = 6) -> None:
+    """The recording as the import's CSV, every value rounded at 10^-decimals (time kept at 1 ns)."""
+    from mars_lander_sim.diagnose.csv_import import csv_columns
+
+    cols = csv_columns(rec.profile)
+    names = [n for n in rec.profile.channels if n in rec.channels]
+    rows: dict[float, dict[str, str]] = {}
+    for name in names:
+        d = rec.channels[name]
+        vals = np.column_stack([d.raw[k] for k in d.raw])
+        for i, t in enumerate(d.t):
+            row = rows.setdefault(round(float(t), 9), {})
+            for c, v in zip(cols[name], vals[i]):
+                row[c] = f"{round(float(v), decimals):.{decimals}f}"
+    head = ["t"] + [c for n in names for c in cols[n]]
+    lines = [",".join(head)]
+    for t in sorted(rows):
+        lines.append(",".join([f"{t:.9f}"] + [rows[t].get(c, "") for c in head[1:]]))
+    path.write_text("\n".join(lines) + "\n")
+
+
+def test_rounding_the_input_at_1e6_keeps_verdict_and_parameters(friction_corpus, tmp_path) -> None:
+    """Issue 16: re-importing a recording through CSV at 1e-6 moved a friction fit from F_c 2964 N
+    to 1088 N. Global stage + least_squares from several starts: the same verdict, the scored
+    friction F(1 m/s) within 3 %, the chi^2 within 10 %."""
+    from mars_lander_sim.diagnose.csv_import import import_csv
+    from mars_lander_sim.diagnose.recording import read_bag
+
+    out, key = friction_corpus
+    bag = out / key["recordings"][1]["bag"]
+    rec = read_bag(bag)
+    _write_csv(rec, tmp_path / "r.csv")
+    (tmp_path / "setup.yaml").write_text(yaml.safe_dump(rec.setup))
+    import_csv(tmp_path / "r.csv", tmp_path / "bag", rec.profile.name, tmp_path / "setup.yaml")
+    a, b = Diagnoser().fit(bag), Diagnoser().fit(tmp_path / "bag")
+    assert a.verdict_ == b.verdict_ == "named" and a.best_["name"] == b.best_["name"] == "strut_friction"
+    fa = a.best_["params"]["F_c"] + a.best_["params"]["c_v"]
+    fb = b.best_["params"]["F_c"] + b.best_["params"]["c_v"]
+    assert abs(fa - fb) <= 0.03 * fa, (a.best_["params"], b.best_["params"])
+    assert abs(a.best_["chi2"] - b.best_["chi2"]) <= 0.1 * a.best_["chi2"]
+    assert json.loads(json.dumps(b.to_dict(), allow_nan=False))["params"].keys() == {"F_c", "c_v"}

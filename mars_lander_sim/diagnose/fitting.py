@@ -98,7 +98,8 @@ class Diagnoser:
         threshold: window score above which a signal mismatches.  window_s: window, s.
         grid: grid points per parameter for one-parameter candidates.
         top_k: candidates refined after the grid.  max_iter: refinement iterations (least_squares
-            gets max_iter + 3 residual evaluations per start).  n_starts: starts per candidate.
+            gets max_iter + 1 residual evaluations per start).  n_starts: starts of the leading
+            candidate (the others get one).
         explain_ratio: chi^2 excess left by a candidate, relative to nominal, to count as explained.
         residual_threshold: the largest window score left after the fit may be at most
             max(residual_threshold x threshold, 1.25 x the largest score before the fit).
@@ -133,6 +134,7 @@ class Diagnoser:
         lib = full_candidate_library(self.extra_candidates)
         if self.candidates is None:
             return lib
+        lib = {**{c.name: c for cs in LEG_CANDIDATES.values() for c in cs}, **lib}  # by name too
         out = {}
         for name in self.candidates:
             if ":" in name:
@@ -475,9 +477,10 @@ class Diagnoser:
                 if np.max(np.abs(x - starts[0]) / (hi - lo)) > 0.15:
                     starts.append(x)
                     break
-            problems += [Problem(name, np.asarray(x, dtype=float).copy(), lo, hi, h) for x in starts[: self.n_starts]]
+            n_st = self.n_starts if name == order[0] else 1  # a second start for the leading candidate
+            problems += [Problem(name, np.asarray(x, dtype=float).copy(), lo, hi, h) for x in starts[:n_st]]
         scales = {name: np.array([p.scale for p in self.library_[name].params]) for name in order}
-        run_problems(problems, self._batch_z, scales, max_nfev=self.max_iter + 3)
+        run_problems(problems, self._batch_z, scales, max_nfev=self.max_iter + 1)
         state: dict[str, Problem] = {}
         self.fit_state_ = state
         for pr in problems:

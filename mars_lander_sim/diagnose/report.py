@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from mars_lander_sim.core.extensions.extfile import extension_entry, write_extensions
+from mars_lander_sim.core.extensions.plugins import is_sensor_only
 from mars_lander_sim.common.errors import DiagnoseError
 
 
@@ -51,6 +52,9 @@ def text_report(d: Any) -> str:
             lines.append(f"Missing physics: {b['name']} ({ps}). It removes {100 * (1 - d.explained_ratio_):.0f} % "
                          f"of the excess chi^2 (BIC {b['bic']:.1f} vs nominal {d.chi2_nominal_:.1f}).")
             lines.append("Equation: " + " ".join(b["equation"].split()))
+            if is_sensor_only(d.library_[b["name"]]):
+                lines.append("The lander model is right; the sensor is not: this term changes only what a "
+                             "recorded channel reads (its improved model leaves the physics as it is).")
             for alt in d.alternatives_:
                 r = next(x for x in d.ranking_ if x["name"] == alt)
                 lines.append(f"Nearly as good: {alt} (chi^2 {r['chi2']:.1f}, {100 * (r['chi2'] / b['chi2'] - 1):+.1f} %): "

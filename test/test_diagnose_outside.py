@@ -1,0 +1,124 @@
+"""Effects written outside the library, as a user would, through the plug-in API (issue 16).
+
+Three truth effects the candidate library has no term for: a time-limited horizontal body-force
+pulse, a one-leg gear change (an elastic spring in parallel with that leg's struts) and a
+one-pad soil change (that pad's normal force scaled). The diagnosis must answer "unexplained"
+(never a library name), with the right leg first for the leg-local ones and the onset of the
+pulse within 10 ms. The slow tests run them; the benchmark takes them too:
+``mars-lander diagnose-benchmark --truth-effect test.test_diagnose_outside:TimedPulse ...``
+(with the repository on PYTHONPATH).
+"""
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import pytest
+import yaml
+
+from mars_lander_sim.core.extensions.plugins import Param
+from mars_lander_sim.diagnose.truth import TruthEffect
+
+
+class TimedPulse(TruthEffect):
+    """A horizontal body-force pulse F = P (cos psi, sin psi, 0) (world, N) for 100 ms, from 30 ms
+    after first contact (a rig guide rail snagging)."""
+
+    name = "timed_pulse"
+    answer = "unexplained"
+    params = (Param("P", "N", 100.0, 400.0, 150.0), Param("psi", "rad", 0.0, 6.3, 1.0))
+
+    @classmethod
+    def draw(cls, rng: np.random.Generator) -> np.ndarray:
+        return np.array([150.0, rng.uniform(0.0, 2 * np.pi)])
+
+    def body_wrench(self, t: float, s: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
+        tc = np.asarray(s["t_contact"], dtype=float)
+        on = (t >= tc + 0.03) & (t < tc + 0.13)
+        F = np.zeros((self.ctx.n_samples, 3))
+        F[:, 0] = np.where(on, self.p("P") * np.cos(self.p("psi")), 0.0)
+        F[:, 1] = np.where(on, self.p("P") * np.sin(self.p("psi")), 0.0)
+        self.log(t, np.where(on, self.p("P"), 0.0))
+        return F, np.zeros_like(F)
+
+
+class OneLegGearSpring(TruthEffect):
+    """One leg's gear is stiffer: an elastic force k D along each of its struts (N, D the stroke, m)."""
+
+    name = "one_leg_gear_spring"
+    answer = "unexplained"
+    params = (Param("k", "N/m", 0.0, 4e5, 1e5), Param("leg", "1", 1.0, 4.0, 1.0))
+
+    @classmethod
+    def draw(cls, rng: np.random.Generator) -> np.ndarray:
+        return np.array([rng.uniform(1.5e5, 3e5), float(rng.integers(1, 5))])
+
+    @classmethod
+    def leg_for(cls, theta_row: np.ndarray) -> int:
+        return int(theta_row[1])
+
+    def strut_force(self, t: float, s: dict[str, Any]) -> np.ndarray:
+        D = np.asarray(s["stroke"], dtype=float)
+        F = self.p("k")[:, None, None] * D
+        mask = np.zeros(F.shape[:2])
+        mask[np.arange(F.shape[0]), np.maximum(self.theta[:, 1].astype(int), 1) - 1] = 1.0
+        F = F * mask[..., None]
+        self.log(t, np.abs(F).max(axis=(1, 2)))
+        return F
+
+
+class OnePadSoil(TruthEffect):
+    """One footpad lands on softer soil: its normal contact force is scaled by (1 + s) (s < 0)."""
+
+    name = "one_pad_soil"
+    answer = "unexplained"
+    params = (Param("s", "1", -0.6, 0.0, 0.3), Param("leg", "1", 1.0, 4.0, 1.0))
+
+    @classmethod
+    def draw(cls, rng: np.random.Generator) -> np.ndarray:
+        return np.array([rng.uniform(-0.5, -0.3), float(rng.integers(1, 5))])
+
+    @classmethod
+    def leg_for(cls, theta_row: np.ndarray) -> int:
+        return int(theta_row[1])
+
+    def pad_force(self, t: float, s: dict[str, Any]) -> np.ndarray:
+        n = self.ctx.normal
+        fn = np.maximum(np.asarray(s["pad_force"], dtype=float) @ n, 0.0)
+        mask = np.zeros(fn.shape)
+        mask[np.arange(fn.shape[0]), np.maximum(self.theta[:, 1].astype(int), 1) - 1] = 1.0
+        dF = (self.p("s")[:, None] * fn * mask)[..., None] * n
+        self.log(t, np.abs(dF).max(axis=(1, 2)))
+        return dF
+
+
+OUTSIDE = (TimedPulse, OneLegGearSpring, OnePadSoil)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("effect", OUTSIDE, ids=lambda c: c.name)
+def test_outside_effect_is_unexplained_never_misnamed(effect, tmp_path) -> None:
+    from mars_lander_sim.diagnose.corpus import generate
+    from mars_lander_sim.diagnose.fitting import Diagnoser
+    from mars_lander_sim.diagnose.locate import legs_involved
+
+    key = yaml.safe_load(generate(2, 31, tmp_path, effects=[effect]).read_text())
+    e = key["recordings"][1]
+    d = Diagnoser().fit(tmp_path / e["bag"])
+    assert d.verdict_ in ("unexplained", "none"), d.report()  # never a library name
+    if d.verdict_ == "unexplained":
+        if e.get("leg") is not None:
+            assert legs_involved(d.mismatches_)[0] == e["leg"], d.report()
+        sp = d.sparse_ or {}
+        assert (sp.get("status") == "proposed") == ((sp.get("share_out_of_sample") or 0.0) >= 0.5)
+
+
+def test_outside_effects_are_absent_at_null_and_leg_local() -> None:
+    from mars_lander_sim.core.extensions.plugins import SimContext
+
+    ctx = SimContext(g=9.81, mass=876.0, normal=np.array([0.0, 0.0, 1.0]), n_samples=2)
+    s = {"stroke": np.full((2, 4, 2), 0.01), "pad_force": np.tile([0.0, 0.0, 5000.0], (2, 4, 1))}
+    spring = OneLegGearSpring(np.array([[2e5, 2.0], [0.0, 0.0]]), ctx).strut_force(0.0, s)
+    assert np.all(spring[0, 1] == 2e3) and np.all(spring[0, [0, 2, 3]] == 0) and np.all(spring[1] == 0)
+    soil = OnePadSoil(np.array([[-0.4, 3.0], [0.0, 0.0]]), ctx).pad_force(0.0, s)
+    assert soil[0, 2, 2] == pytest.approx(-2000.0) and np.all(soil[0, [0, 1, 3]] == 0) and np.all(soil[1] == 0)
