@@ -170,7 +170,8 @@ class FeatureTerrain:
         self.plane = plane
         self.craters = np.ascontiguousarray(c)
         self.rocks = np.ascontiguousarray(b)
-        self.bounds = tuple(float(v) for v in bounds)
+        self.bounds: tuple[float, float, float, float] = (float(bounds[0]), float(bounds[1]),
+                                                          float(bounds[2]), float(bounds[3]))
         self.cell = float(cell)
         self.metadata: dict[str, Any] = dict(metadata or {})
         if crater_extent is None:
@@ -278,7 +279,7 @@ class FeatureTerrain:
         """Boolean masks (craters, rocks) of features whose influence disc meets the disc."""
         cx, cy = (float(v) for v in np.asarray(center_xy, dtype=float).reshape(2))
         if not (math.isfinite(cx) and math.isfinite(cy) and radius > 0 and math.isfinite(radius)):
-            raise TerrainQueryError(f"local query: need a finite centre and radius > 0 m (got {center_xy}, {radius})")
+            raise TerrainQueryError(f"local query: need a finite centre and radius > 0 m (got {center_xy!r}, {radius})")
         dist = np.hypot(self._fx - cx, self._fy - cy)
         hit = dist < self._radius + radius
         nc = len(self.craters)

@@ -44,12 +44,14 @@ def apply(M: ArrayLike, v: ArrayLike) -> FloatArray:
     rows, so the same vector inside a batch of N and alone could differ in the last bit, and a
     landing must give identical numbers whatever batch it is stepped in.
     """
-    return np.einsum("...ij,...j->...i", np.asarray(M, dtype=float), np.asarray(v, dtype=float))
+    out: FloatArray = np.einsum("...ij,...j->...i", np.asarray(M, dtype=float), np.asarray(v, dtype=float))
+    return out
 
 
 def matmul3(A: ArrayLike, B: ArrayLike) -> FloatArray:
     """A @ B for (..., 3, 3) matrices, batch-independent (see `apply`)."""
-    return np.einsum("...ij,...jk->...ik", np.asarray(A, dtype=float), np.asarray(B, dtype=float))
+    out: FloatArray = np.einsum("...ij,...jk->...ik", np.asarray(A, dtype=float), np.asarray(B, dtype=float))
+    return out
 
 
 def paper_to_enu(v: ArrayLike) -> FloatArray:
@@ -115,10 +117,12 @@ def body_from_control_vectors(v_paper_control: ArrayLike) -> FloatArray:
 def quat_from_R(R: ArrayLike) -> FloatArray:
     """Quaternions (x, y, z, w), shape (..., 4), from rotation matrices (..., 3, 3)."""
     R = np.asarray(R, dtype=float)
-    return Rotation.from_matrix(R.reshape(-1, 3, 3)).as_quat().reshape(R.shape[:-2] + (4,))
+    out: FloatArray = Rotation.from_matrix(R.reshape(-1, 3, 3)).as_quat().reshape(R.shape[:-2] + (4,))
+    return out
 
 
 def R_from_quat(q: ArrayLike) -> FloatArray:
     """Rotation matrices (..., 3, 3) from quaternions (x, y, z, w), shape (..., 4)."""
     q = np.asarray(q, dtype=float)
-    return Rotation.from_quat(q.reshape(-1, 4)).as_matrix().reshape(q.shape[:-1] + (3, 3))
+    out: FloatArray = Rotation.from_quat(q.reshape(-1, 4)).as_matrix().reshape(q.shape[:-1] + (3, 3))
+    return out

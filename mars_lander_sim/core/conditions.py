@@ -143,7 +143,8 @@ def load_cases(path: str | Path | None = None) -> dict[str, dict[str, Any]]:
         for key in ("conditions", "overrides"):
             if entry.get(key) is not None and not isinstance(entry[key], dict):
                 raise ConditionsError(f"{p}: case {name!r}: '{key}' must be a mapping")
-    return data["cases"]
+    cases: dict[str, dict[str, Any]] = data["cases"]
+    return cases
 
 
 def case(name: str, path: str | Path | None = None) -> tuple[LandingConditions, dict[str, Any]]:
