@@ -90,7 +90,7 @@ def load_class(target: str) -> type:
             raise CampaignError(f"controller {target!r}: {mod_name} has no {cls_name}")
     if not callable(obj):
         raise CampaignError(f"controller {target!r} is not callable")
-    return obj  # type: ignore[return-value]
+    return obj
 
 
 def _source_sha256(obj: Any) -> str:

@@ -69,7 +69,7 @@ class Task:
         return f"{self.arm_spec.name}-{self.samples[0]:06d}-{len(self.samples)}"
 
 
-_CONTEXT: dict[str, tuple[Any, Any]] = {}
+_CONTEXT: dict[str, tuple[Any, Any, Any]] = {}
 
 
 def load_lander(cfg: CampaignConfig) -> Any:

@@ -6,6 +6,7 @@ the terrain height (m) and site markers with a dark edge, legible on every colou
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
@@ -70,7 +71,7 @@ def relief_image(heights: np.ndarray, extent: tuple[float, float, float, float],
 KIND_STYLE = {"overturning": ("red", "X"), "attitude": ("orange", "D"),
               "nozzle_clearance": ("magenta", "v"), "strut_stroke": ("cyan", "s"),
               "buffer_rod": ("blue", "P"), "acceleration": ("yellow", "^")}
-_EDGE = {"edgecolors": "black", "linewidths": 0.7}
+_EDGE: dict[str, Any] = {"edgecolors": "black", "linewidths": 0.7}
 
 
 def _sites(ax: plt.Axes, t: pa.Table, stable_too: bool = True) -> None:
@@ -87,7 +88,7 @@ def _sites(ax: plt.Axes, t: pa.Table, stable_too: bool = True) -> None:
         m = kinds == kind
         ax.scatter(x[m], y[m], s=60, c=colour, marker=marker, label=f"{kind} ({m.sum()})", **_EDGE)
     if len(ax.collections):
-        ax.legend(loc="upper right", fontsize=8, framealpha=0.85)
+        ax.legend(loc="best", fontsize=8, framealpha=0.85)
 
 
 def fig15_sites(on: pa.Table, heights: np.ndarray, extent: tuple[float, float, float, float],
@@ -165,7 +166,7 @@ def fig_pairs(pairs: list, tables: dict[str, pa.Table], heights: np.ndarray,
             m = np.isin(k, ks)
             ax.scatter(x[m], y[m], s=80, c=colour, marker=marker, label=f"{label} ({m.sum()})",
                        **_EDGE)
-        ax.legend(loc="upper right", fontsize=8, framealpha=0.85)
+        ax.legend(loc="best", fontsize=8, framealpha=0.85)
         ax.set_title(f"{p.a} vs {p.b}: McNemar p = {p.mcnemar.p_value:.3g}")
     fig.suptitle("Where each arm saves or loses landings (discordant samples)")
     return _save(fig, path)
