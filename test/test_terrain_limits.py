@@ -3,6 +3,7 @@ queried points, sites off the field refused, sizes validated before any work, pr
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -107,3 +108,58 @@ def test_progress_reaches_the_drawn_counts(sampler: str) -> None:
         assert done == sorted(done) and done[-1] == min(n, seen[stage][-1][1])
     if sampler == "algorithm1":
         assert len(seen["craters"]) > 1  # reported during the loop, not only at the end
+
+
+def _generate_on_a_terminal(tmp_path, *extra: str) -> tuple[int, str]:
+    """Run `mars-lander terrain generate` with stderr on a pseudo-terminal (100 columns)."""
+    import fcntl
+    import os
+    import shutil
+    import struct
+    import subprocess
+    import sys
+    import termios
+
+    exe = shutil.which("mars-lander") or str(Path(sys.executable).with_name("mars-lander"))
+    master, slave = os.openpty()
+    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 30, 100, 0, 0))
+    try:
+        res = subprocess.run([exe, "terrain", "generate", "--size", "70", "70", "--seed", "3", "--out",
+                              str(tmp_path / f"t{len(extra)}.npz"), *extra],
+                             stdout=subprocess.PIPE, stderr=slave, timeout=120)
+        os.close(slave)
+        chunks = []
+        while True:
+            try:
+                data = os.read(master, 65536)
+            except OSError:
+                break
+            if not data:
+                break
+            chunks.append(data)
+    finally:
+        os.close(master)
+    return res.returncode, b"".join(chunks).decode(errors="replace")
+
+
+def test_progress_shows_on_a_terminal_and_not_with_quiet(tmp_path) -> None:
+    """Issue 11 item 14: terrain generation showed no progress."""
+    code, err = _generate_on_a_terminal(tmp_path)
+    assert code == 0 and "terrain craters:" in err and "terrain rocks:" in err and "features/s" in err
+    code, err = _generate_on_a_terminal(tmp_path, "--quiet")
+    assert code == 0 and "terrain craters" not in err
+
+
+def test_generate_refuses_an_existing_out_unless_forced(tmp_path, capsys) -> None:
+    """Issue 11 item 12: `terrain generate --out EXISTING` overwrote silently."""
+    from mars_lander_sim.cli.main import main
+
+    out = tmp_path / "t.npz"
+    argv = ["terrain", "generate", "--preset", "mars-k05", "--size", "10", "10", "--out", str(out), "--quiet"]
+    assert main([*argv, "--seed", "1"]) == 0
+    first = out.read_bytes()
+    assert main([*argv, "--seed", "2"]) == 2
+    assert "exists already; not overwriting (use --force)" in capsys.readouterr().err
+    assert out.read_bytes() == first
+    assert main([*argv, "--seed", "2", "--force"]) == 0
+    assert out.read_bytes() != first
