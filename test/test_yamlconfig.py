@@ -102,3 +102,22 @@ def test_bool_refused_in_terrain_gnc_and_campaign_configs(tmp_path: Path) -> Non
         p.write_text(yaml.safe_dump(data))
         with pytest.raises(error, match=message):
             load(p)
+
+
+def test_cases_file_refusals(tmp_path: Path) -> None:
+    from mars_lander_sim.common.errors import ConditionsError
+    from mars_lander_sim.core.conditions import case, load_cases
+
+    p = tmp_path / "cases.yaml"
+    p.write_text("cases:\n  a: {conditions: {v_x: true}}\n  b: [1, 2]\n")
+    with pytest.raises(ConditionsError, match=r"case 'b' must be a mapping"):
+        load_cases(p)
+    p.write_text("cases:\n  a: {conditions: {v_x: true}}\n")
+    with pytest.raises(ConditionsError, match=r"case a: condition v_x must be a number, got the boolean True"):
+        case("a", p)
+    p.write_bytes(b"\xff\xfe\x00binary")
+    with pytest.raises(ConditionsError, match=r"cases\.yaml: not a text file"):
+        load_cases(p)
+    p.write_text("cases:\n  a: {overrides: [planet.gravity]}\n")
+    with pytest.raises(ConditionsError, match=r"case 'a': 'overrides' must be a mapping"):
+        load_cases(p)
