@@ -263,6 +263,9 @@ class Graph:
             self.ended_early = {n: p.returncode for n, p in self.procs.items()
                                 if p is not main and n != "recorder" and p.poll() is not None}
         if "recorder" in self.procs:
+            for name in self.procs:  # the GNC and terrain_node are done: stop them meanwhile
+                if name != "recorder" and self.procs[name] is not main:
+                    self._signal(name, signal.SIGINT)
             try:
                 self.procs["recorder"].wait(timeout=recorder_grace_s)
             except subprocess.TimeoutExpired:

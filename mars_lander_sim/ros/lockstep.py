@@ -123,7 +123,7 @@ class LockstepRun:
 
     def active(self) -> bool:
         """Thruster window open at the current instant (the core's rule)."""
-        return bool(self.thrusters_on and np.any(self.st.sensors()[2]))
+        return bool(self.thrusters_on and np.any(self.st.active()))
 
     def _instants(self, ks: np.ndarray) -> np.ndarray:
         """Times (s) of output instants ks exactly as the Stepper computes them (Stepper.t =

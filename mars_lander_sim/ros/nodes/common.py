@@ -61,6 +61,10 @@ def declare(node: Node, name: str, default: Any, description: str,
         else:
             desc.floating_point_range = [FloatingPointRange(from_value=float(lo),
                                                             to_value=float(hi), step=0.0)]
+    override = getattr(node, "_parameter_overrides", {}).get(name)
+    if override is not None:  # coerce first, so that `ros2 param get` shows a double too
+        value = coerce_parameter(name, override.value, default, lo, hi)
+        return node.declare_parameter(name, value, desc, ignore_override=True).value
     value = node.declare_parameter(name, default, desc).value
     return coerce_parameter(name, value, default, lo, hi)
 

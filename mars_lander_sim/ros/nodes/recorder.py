@@ -20,6 +20,7 @@ import sys
 import time
 
 import rclpy
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from std_msgs.msg import String
 
@@ -83,12 +84,23 @@ class Recorder(Node):
         return on_message
 
     def run(self) -> None:
-        """Spin until stop_topic was seen and the graph is quiet for drain_s."""
-        while rclpy.ok():
-            rclpy.spin_once(self, timeout_sec=0.05)
-            self._report()
-            if self.stopped and time.monotonic() - self.last_rx > self.drain_s:
-                return
+        """Spin until stop_topic was seen and the graph is quiet for drain_s.
+
+        One executor for the whole run (``rclpy.spin_once(node)`` adds and removes the node at
+        every call, once per message here); the readiness report is refreshed every 0.1 s."""
+        executor = SingleThreadedExecutor()
+        executor.add_node(self)
+        next_report = 0.0
+        try:
+            while rclpy.ok():
+                executor.spin_once(timeout_sec=0.05)
+                if time.monotonic() >= next_report:
+                    self._report()
+                    next_report = time.monotonic() + 0.1
+                if self.stopped and time.monotonic() - self.last_rx > self.drain_s:
+                    return
+        finally:
+            executor.remove_node(self)
 
     def _report(self, force: bool = False) -> None:
         """Publish /recorder/ready (latched) at start and whenever the matched set changes."""
