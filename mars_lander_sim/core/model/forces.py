@@ -7,11 +7,18 @@ calls them per gear and step. All SI: m, s, kg, N, rad; world W = ENU, body B.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 from numba import njit
 
 from mars_lander_sim.core.model.params import SLOT
+
+#: array arguments of the compiled functions (float64 or int64, any shape)
+Arr = npt.NDArray[Any]
+Vec3 = tuple[float, float, float]
+Sym6 = tuple[float, float, float, float, float, float]
 
 # slots of the parameter vector (the table is mars_lander_sim.core.model.params.PARAMS)
 P_DT, P_G, P_MB, P_MP = SLOT["dt"], SLOT["g"], SLOT["m_body"], SLOT["m_pad"]
@@ -43,27 +50,27 @@ ST_RUNNING, ST_REST, ST_TIPPED, ST_DIVERGED = 0, 1, 2, 3
 POW_XMAX, POW_POINTS = 0.25, 16385
 
 
-def power_table(eps: float) -> np.ndarray:
+def power_table(eps: float) -> Arr:
     """delta^eps (m^eps) on the uniform grid of [0, POW_XMAX] m, for the contact law (Eq. 2)."""
     return np.linspace(0.0, POW_XMAX, POW_POINTS) ** eps
 
 
 @njit(cache=True, inline="always")
-def _table(tab: np.ndarray, xmax: float, x: float) -> float:
+def _table(tab: Arr, xmax: float, x: float) -> float:
     """Linear lookup in a uniform table on [0, xmax], linear extrapolation beyond."""
     n = tab.shape[0] - 1
     if x <= 0.0:
-        return tab[0] + (tab[1] - tab[0]) * (x / xmax * n)
+        return float(tab[0] + (tab[1] - tab[0]) * (x / xmax * n))
     u = x / xmax * n
     i = int(u)
     if i >= n:
-        return tab[n] + (tab[n] - tab[n - 1]) * (u - n)
+        return float(tab[n] + (tab[n] - tab[n - 1]) * (u - n))
     f = u - i
-    return tab[i] * (1.0 - f) + tab[i + 1] * f
+    return float(tab[i] * (1.0 - f) + tab[i + 1] * f)
 
 
 @njit(cache=True, inline="always")
-def _slope(tab: np.ndarray, xmax: float, x: float) -> float:
+def _slope(tab: Arr, xmax: float, x: float) -> float:
     """Slope dy/dx of the piecewise-linear table at x (end slopes beyond the ends)."""
     n = tab.shape[0] - 1
     i = int(x / xmax * n)
@@ -71,7 +78,7 @@ def _slope(tab: np.ndarray, xmax: float, x: float) -> float:
         i = 0
     elif i >= n:
         i = n - 1
-    return (tab[i + 1] - tab[i]) * n / xmax
+    return float((tab[i + 1] - tab[i]) * n / xmax)
 
 
 @njit(cache=True)
@@ -86,7 +93,7 @@ def engine_thrust(t: float, t_contact: float, t0: float, delay: float, tail: flo
 
 
 @njit(cache=True, inline="always")
-def _rot(q: np.ndarray, R: np.ndarray) -> None:
+def _rot(q: Arr, R: Arr) -> None:
     x, y, z, w = q[0], q[1], q[2], q[3]
     R[0, 0] = 1 - 2 * (y * y + z * z); R[0, 1] = 2 * (x * y - z * w); R[0, 2] = 2 * (x * z + y * w)
     R[1, 0] = 2 * (x * y + z * w); R[1, 1] = 1 - 2 * (x * x + z * z); R[1, 2] = 2 * (y * z - x * w)
@@ -94,7 +101,7 @@ def _rot(q: np.ndarray, R: np.ndarray) -> None:
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
-def _patch(H, GX, GY, org, res, x, y):
+def _patch(H: Arr, GX: Arr, GY: Arr, org: Arr, res: float, x: float, y: float) -> tuple[float, float, float, int]:
     """Bilinear height and gradient from a patch grid; clamps outside (flag returned)."""
     ny, nx = H.shape
     u = (x - org[0]) / res
@@ -118,7 +125,7 @@ def _patch(H, GX, GY, org, res, x, y):
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
-def _patch_h(H, org, res, x, y):
+def _patch_h(H: Arr, org: Arr, res: float, x: float, y: float) -> tuple[float, int, int, int, float, float, float, float]:
     """Bilinear height only, and the bilinear weights and cell (for `_patch_grad`)."""
     ny, nx = H.shape
     u = (x - org[0]) / res
@@ -140,13 +147,13 @@ def _patch_h(H, org, res, x, y):
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
-def _patch_grad(G, i, j, w00, w10, w01, w11):
+def _patch_grad(G: Arr, i: int, j: int, w00: float, w10: float, w01: float, w11: float) -> float:
     """Bilinear value of a gradient grid with the weights of `_patch_h`."""
-    return w00 * G[j, i] + w10 * G[j, i + 1] + w01 * G[j + 1, i] + w11 * G[j + 1, i + 1]
+    return float(w00 * G[j, i] + w10 * G[j, i + 1] + w01 * G[j + 1, i] + w11 * G[j + 1, i + 1])
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
-def rod_tip(a, e_ri, pivot, L2, shift_tab, xmax):
+def rod_tip(a: float, e_ri: Arr, pivot: Arr, L2: float, shift_tab: Arr, xmax: float) -> tuple[Vec3, Vec3]:
     """Rod tip E in the body frame and dE/dalpha_E (m, m/rad) at link angle a (rad), Section 3.3.
 
     E = pivot + (l2 + S_E(a)) u2(a), u2 = (cos a e_r, sin a) rotated about e_r x e_z."""
@@ -161,7 +168,8 @@ def rod_tip(a, e_ri, pivot, L2, shift_tab, xmax):
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
-def primary_strut(kp, cp, L0, d0, d1, d2, dv0, dv1, dv2):
+def primary_strut(kp: float, cp: float, L0: float, d0: float, d1: float, d2: float, dv0: float, dv1: float,
+                  dv2: float) -> tuple[float, float, float, float, float]:
     """Stiff bar force fp (N, + in compression) along the unit vector u (E -> pad), its length
     rate Ldot (m/s), from the E -> pad vector d (m) and relative velocity dv (m/s)."""
     L = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
@@ -171,7 +179,8 @@ def primary_strut(kp, cp, L0, d0, d1, d2, dv0, dv1, dv2):
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
-def rod_moment(a, alp, kr, rev, rigid, rod_tab, xmax):
+def rod_moment(a: float, alp: float, kr: float, rev: float, rigid: bool, rod_tab: Arr,
+               xmax: float) -> tuple[float, float, float]:
     """Elastic-plastic hinge moment M (N m), the new plastic angle alpha_p (rad) and the
     tangent stiffness dM/dalpha (N m/rad): M = k_e (a - alpha_p) within [-M_rev, M_E(a)]."""
     Mtr = kr * (a - alp)
@@ -186,7 +195,8 @@ def rod_moment(a, alp, kr, rev, rigid, rod_tab, xmax):
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
-def secondary_strut(D, dmax, Lsd, ext, ks, cs, rigid, strut_tab, xmax):
+def secondary_strut(D: float, dmax: float, Lsd: float, ext: float, ks: float, cs: float, rigid: bool, strut_tab: Arr,
+                    xmax: float) -> tuple[float, float, float, float]:
     """Eq. 1: axial force fs (N, + pushes the pad away from the body), the new crush D_max (m),
     the tangent stiffness -dfs/dL (N/m) and the damping coefficient in use (N s/m), from the
     compression D (m), the length rate Lsd (m/s) and an extension force ext (N)."""
@@ -218,8 +228,9 @@ def secondary_strut(D, dmax, Lsd, ext, ks, cs, rigid, strut_tab, xmax):
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
-def contact_disc(par, pow_tab, disc_off, disc_w, H, GX, GY, org, res, px, py, pz, a0, a1, a2, b0, b1, b2,
-                 vx, vy, vz, C, status_flags):
+def contact_disc(par: Arr, pow_tab: Arr, disc_off: Arr, disc_w: Arr, H: Arr, GX: Arr, GY: Arr, org: Arr, res: float,
+                 px: float, py: float, pz: float, a0: float, a1: float, a2: float, b0: float, b1: float, b2: float,
+                 vx: float, vy: float, vz: float, C: Arr, status_flags: Arr) -> tuple[float, float, float, Sym6]:
     """Eq. 2 over the pad disc: elastic soil force F (N, world), the damping-friction matrix C
     (3 x 3, N s/m, written into C) and the normal tangent stiffness matrix (6 unique entries,
     N/m). status_flags[0]: out-of-patch / runaway bits, [1]: 1 if any point touches."""
@@ -284,7 +295,7 @@ def contact_disc(par, pow_tab, disc_off, disc_w, H, GX, GY, org, res, px, py, pz
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
-def solve3(mp, dt, C, b0, b1, b2):
+def solve3(mp: float, dt: float, C: Arr, b0: float, b1: float, b2: float) -> Vec3:
     """(mp I + dt C) v = b by Cramer's rule (3 x 3)."""
     A00 = mp + dt * C[0, 0]; A01 = dt * C[0, 1]; A02 = dt * C[0, 2]
     A10 = dt * C[1, 0]; A11 = mp + dt * C[1, 1]; A12 = dt * C[1, 2]
@@ -297,7 +308,7 @@ def solve3(mp, dt, C, b0, b1, b2):
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
-def solve4_spd(A, b):
+def solve4_spd(A: Arr, b: Arr) -> None:
     """Solve A x = b for a symmetric positive definite 4 x 4 A (Cholesky, in place in b)."""
     l00 = math.sqrt(A[0, 0])
     l10 = A[1, 0] / l00; l20 = A[2, 0] / l00; l30 = A[3, 0] / l00
@@ -317,7 +328,8 @@ def solve4_spd(A, b):
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
-def thruster_wrench(R, thrust_n, thr_pos, thr_dir):
+def thruster_wrench(R: Arr, thrust_n: Arr, thr_pos: Arr,
+                    thr_dir: Arr) -> tuple[float, float, float, float, float, float]:
     """World force (N) and body-frame moment (N m) of the ten attitude thrusters."""
     Ft0 = 0.0; Ft1 = 0.0; Ft2 = 0.0; Mt0 = 0.0; Mt1 = 0.0; Mt2 = 0.0
     for k in range(10):

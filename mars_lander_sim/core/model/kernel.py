@@ -35,8 +35,10 @@ body. Each gear (footpad velocity, rod rate) is advanced either
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 from numba import njit
 
 from mars_lander_sim.core.model.forces import (  # noqa: F401  (slots and flags re-exported)
@@ -47,10 +49,14 @@ from mars_lander_sim.core.model.forces import (  # noqa: F401  (slots and flags 
     P_V0, P_WIN, POW_POINTS, POW_XMAX, ST_DIVERGED, ST_REST, ST_RUNNING, ST_TIPPED, W_ENGINE, W_EXT,
     W_PRIMARY, W_ROD, W_SOIL, W_STRUT, W_THRUSTERS, _rot, _table, contact_disc, engine_thrust,
     power_table, primary_strut, rod_moment, rod_tip, secondary_strut, solve3, solve4_spd, thruster_wrench)
-from mars_lander_sim.core.model.params import N_PAR  # noqa: F401
+from mars_lander_sim.core.model.params import N_PAR
+
+__all__ = ["N_PAR", "advance", "FASTMATH", "FLAG_OUT_OF_PATCH", "FLAG_RUNAWAY", "P_CN", "P_CP", "P_CROD", "P_CS", "P_CT", "P_DELAY", "P_DT", "P_DT_FINE", "P_EAX", "P_EAY", "P_EAZ", "P_EPS", "P_FINE_WIN", "P_G", "P_HOLD", "P_HOLD_V", "P_IMPLICIT", "P_IX", "P_IY", "P_IZ", "P_J", "P_K", "P_KP", "P_KR", "P_KS", "P_L2", "P_MB", "P_MP", "P_MU", "P_PEN_MAX", "P_POW_TABLE", "P_RAMP", "P_REST_T", "P_REST_V", "P_REV", "P_ROD_RIGID", "P_ROD_XMAX", "P_STOP_REST", "P_STRUT_RIGID", "P_STRUT_XMAX", "P_T0", "P_TAIL", "P_THR_ON", "P_TIPCOS", "P_V0", "P_WIN", "POW_POINTS", "POW_XMAX", "ST_DIVERGED", "ST_REST", "ST_RUNNING", "ST_TIPPED", "W_ENGINE", "W_EXT", "W_PRIMARY", "W_ROD", "W_SOIL", "W_STRUT", "W_THRUSTERS", "_rot", "_table", "contact_disc", "engine_thrust", "power_table", "primary_strut", "rod_moment", "rod_tip", "secondary_strut", "solve3", "solve4_spd", "thruster_wrench"]
+Arr = npt.NDArray[Any]
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
-def _ledger_bar_struts(dt, R, G, mv0, mv1, mv2, mw0, mw1, mw2, pv_new, pv_old, sec_attach, work_n):
+def _ledger_bar_struts(dt: float, R: Arr, G: Arr, mv0: float, mv1: float, mv2: float, mw0: float, mw1: float,
+                       mw2: float, pv_new: Arr, pv_old: Arr, sec_attach: Arr, work_n: Arr) -> None:
     """Work (J) into the primary bars and the struts over a stiff-implicit step, with the mean
     velocities of the step (the body's and the pads'), so it matches the kinetic energy change."""
     for i in range(4):
@@ -76,13 +82,17 @@ def _ledger_bar_struts(dt, R, G, mv0, mv1, mv2, mw0, mw1, mw2, pv_new, pv_old, s
 
 
 @njit(cache=True, fastmath=FASTMATH)
-def advance(n_int, t0, out_dt, par, strut_tab, rod_tab, shift_tab, pow_tab,
-            e_r, rod_pivot, sec_attach, prim_len0, sec_len0, disc_off, disc_w, thr_pos, thr_dir,
-            H, GX, GY, org, res,
-            r, v, q, w, p, pv, al, ald, alp, dmax, t_contact, t_fine, status, rest_clock, out_flag,
-            thrust, ext_F, ext_M, ext_pad, ext_strut, ext_engine, work,
-            rec_start, o_pos, o_quat, o_vel, o_omega, o_acc, o_stroke, o_alpha, o_shift,
-            o_pad, o_padF, o_engine, o_thrust, o_contact):
+def advance(
+        n_int: int, t0: float, out_dt: float, par: Arr, strut_tab: Arr, rod_tab: Arr,
+        shift_tab: Arr, pow_tab: Arr, e_r: Arr, rod_pivot: Arr, sec_attach: Arr, prim_len0: Arr,
+        sec_len0: Arr, disc_off: Arr, disc_w: Arr, thr_pos: Arr, thr_dir: Arr, H: Arr,
+        GX: Arr, GY: Arr, org: Arr, res: float, r: Arr, v: Arr,
+        q: Arr, w: Arr, p: Arr, pv: Arr, al: Arr, ald: Arr,
+        alp: Arr, dmax: Arr, t_contact: Arr, t_fine: Arr, status: Arr, rest_clock: Arr,
+        out_flag: Arr, thrust: Arr, ext_F: Arr, ext_M: Arr, ext_pad: Arr, ext_strut: Arr,
+        ext_engine: Arr, work: Arr, rec_start: int, o_pos: Arr, o_quat: Arr, o_vel: Arr,
+        o_omega: Arr, o_acc: Arr, o_stroke: Arr, o_alpha: Arr, o_shift: Arr, o_pad: Arr,
+        o_padF: Arr, o_engine: Arr, o_thrust: Arr, o_contact: Arr) -> int:
     """Advance all samples by n_int output intervals of out_dt; record each from index rec_start.
 
     Each interval is integrated with the fine step par[P_DT_FINE] (explicit gear) until
