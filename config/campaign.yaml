@@ -17,7 +17,7 @@ terrain:
   length_m: 50.0           # Section 6.2: 50 m x 50 m
   width_m: 50.0
   seed: null               # null = the campaign seed
-  preset: paper-lunar      # the paper's lunar crater and rock statistics (Eq. 8-9), config/terrain_paper-lunar.yaml
+  preset: paper-lunar-bowl # the paper's lunar crater and rock statistics (Eq. 8-9), Eq. 10 read as r < D/2 (docs/fidelity.md), config/terrain_paper-lunar-bowl.yaml
   sampler: algorithm1      # Algorithm 1 as written ('exact' = Poisson / inverse-transform sampler)
   alpha_s_deg: 0.0         # datum-plane slope (Fig. 10 shows a level field)
   beta_s_deg: 0.0

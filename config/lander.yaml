@@ -63,6 +63,11 @@ criteria:                        # Section 6.1
   a_max: 150.0                   # m/s^2, < this
   psi_deg: 20.0                  # < this
   tipped_deg: 60.0               # a body tilt beyond this ends the sample as overturned
+  # readings of Section 6.1 (docs/fidelity.md has the evidence for each)
+  psi_plane: terrain_fit         # terrain_fit (1.7 m least-squares plane) | horizontal | footpads
+  h_min_window: null             # null = over the whole run | s after first contact
+  a_max_kind: kinematic          # kinematic | accelerometer (|a - g|)
+  nozzle_counts_as_failure: false  # Table 6's other failures (0.5 %) are Section 6.2's psi failures (0.5 %), not the 0.6 % H_min < 200 mm
 sim:
   dt: 1.0e-3                     # s, physics step after the impact (stiff-implicit gear, docs/model.md)
   dt_impact: 5.0e-5              # s, physics step from t = 0 to impact_window after first contact

@@ -78,7 +78,7 @@ def test_observations_follow_the_config_readings(slope_landing) -> None:
 
 
 def test_nozzle_failure_switch() -> None:
-    base = load_lander_config().criteria
+    base = load_lander_config().criteria.model_copy(update={"nozzle_counts_as_failure": True})
     one = np.ones(3)
     args = (one, np.array([0.1, 0.3, 0.1]), 0.01 * one, 0.01 * one, 10.0 * one, 0.01 * one,
             np.array([False, False, True]))
