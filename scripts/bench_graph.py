@@ -46,7 +46,7 @@ def main(argv: list[str] | None = None) -> int:
         res = graph.run()
         log = graph.log_path("dynamics_node").read_text(errors="replace")
         timing = json.loads(status.read_text()).get("timing", {}) if status.is_file() else {}
-    m = re.search(r"run ended at t=([\d.]+) s .*?(\d+) missed commands, ([\d.]+) s wall", log)
+    m = re.search(r"run ended at t=([\d.]+) s .*?(\d+) missed commands, .*?([\d.]+) s wall", log)
     if not m or res.returncodes.get("dynamics_node") != 0:
         print(f"graph run failed: {res.returncodes}\n{log[-1500:]}", file=sys.stderr)
         return 1
