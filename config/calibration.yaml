@@ -1,7 +1,8 @@
 # Fidelity calibration design (issue 14; protocol and results in docs/fidelity.md).
 # Loaded into mars_lander_sim.campaign.calibrate.Design (frozen, extra fields refused).
 # Every reading of the paper that the issue names is an option here; the first option of each
-# is today's behaviour. Lander keys are dotted config/lander.yaml fields, terrain keys fields
+# was the behaviour before issue 14 (the campaign now reads Eq. 10 as r < D/2 and does not
+# count nozzle clearance; both options stay here). Lander keys are dotted config/lander.yaml fields, terrain keys fields
 # of the terrain preset, dispersion keys '<field>.<mean|sigma>' of config/dispersions.yaml
 # ('tilt.sigma' = theta_y and theta_z, 'rate.sigma' = the three body rates).
 terrain_seed: 2022          # fixed before any fitting: the campaign's own seed (config/campaign.yaml)
@@ -25,7 +26,9 @@ readings:
         origin O_m (every hardpoint, the gear included, keeps its place on the body), so the whole
         lander's CoM stands about 1.38 m above the soles and the gear is unchanged
   crater_extent:            # Eq. 10 printed for r < D (bowl and raised rim)
-    D: {}
+    D:
+      terrain: {crater_extent: 1.0}
+      reason: as printed
     D/2:
       terrain: {crater_extent: 0.5}
       reason: the bowl only (the profile crosses the datum at r = D/2); no rims, no ridges
