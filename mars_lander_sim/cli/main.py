@@ -16,7 +16,7 @@ import pkgutil
 import sys
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 PROG = "mars-lander"
 EXIT_USER_ERROR = 2
@@ -75,8 +75,16 @@ def _register(subparsers: Any, module: str) -> None:
     register(subparsers)
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """An argparse parser whose usage errors are one line (`mars-lander land: error: ... (see
+    --help)`, exit 2) instead of the usage block plus the error; subcommands inherit it."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(EXIT_USER_ERROR, f"{self.prog}: error: {' '.join(message.split())} (see {self.prog} --help)\n")
+
+
 def _new_parser() -> tuple[argparse.ArgumentParser, Any]:
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog=PROG,
         description="Touchdown stability of a four-legged Mars lander (Dong et al. 2022): "
                     "landings, terrain, Monte Carlo campaigns, ROS 2 graph, diagnosis.")

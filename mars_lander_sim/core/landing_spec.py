@@ -124,7 +124,12 @@ class LandingSpec:
     def surface(self) -> Any:
         """The surface: the conditions' plane (alpha_s, beta_s) or the terrain file's terrain."""
         if "surface" not in self._cache:
-            self._cache["surface"] = make_surface(self.conditions, self.terrain)
+            surface = make_surface(self.conditions, self.terrain)
+            if self.terrain not in TERRAIN_WORDS:  # a bounded terrain field: the pads must be on it
+                from mars_lander_terrain.surface import check_sites
+
+                check_sites(surface, self.site_xy, footprint_reach(self.cfg))
+            self._cache["surface"] = surface
         return self._cache["surface"]
 
     def plane(self) -> Any:
@@ -250,6 +255,14 @@ SPEC_FIELDS = tuple(f.name for f in fields(LandingSpec) if not f.name.startswith
 def _config(path: str, overrides: Mapping[str, Any]) -> LanderConfig:
     cfg = load_lander_config(path or None)
     return cfg.with_updates(**dict(overrides)) if overrides else cfg
+
+
+def footprint_reach(cfg: LanderConfig) -> float:
+    """Horizontal distance from the landing site (the CoM's ground point) to the outer edge of
+    a footpad, m: d / sqrt(2) for the four pads on a square of side d (Table 3) plus the pad
+    radius sqrt(A_f / pi)."""
+    g = cfg.geometry
+    return float(g.footpad_spacing / math.sqrt(2.0) + math.sqrt(g.footpad_area / math.pi))
 
 
 def make_surface(conditions: LandingConditions, terrain: str = "plane") -> Any:
