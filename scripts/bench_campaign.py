@@ -105,8 +105,11 @@ def _compare(a: Any, b: Any) -> None:
         parts.append(f"{key} {np.nanmax(np.abs(cb[key] - ca[key])) * scale:.3g} {unit}")
     rel = np.abs(cb["a_max_mps2"] - ca["a_max_mps2"]) / np.abs(ca["a_max_mps2"])
     parts.append(f"a_max_mps2 {np.nanmax(rel) * 100:.3g} %")
-    flips = int(np.sum(ca["failure"] != cb["failure"]))
-    print(f"largest change against the baseline: {', '.join(parts)}; verdict flips: {flips} of {len(ca['failure'])}")
+    flip = ca["failure"] != cb["failure"]
+    detail = ", ".join(f"sample {s} {'on' if t else 'off'} {x} -> {y}" for s, t, x, y in
+                       zip(ca["sample"][flip], ca["thrusters_on"][flip], ca["failure"][flip], cb["failure"][flip]))
+    print(f"largest change against the baseline: {', '.join(parts)}; verdict flips: {int(flip.sum())} of "
+          f"{len(ca['failure'])}" + (f" ({detail})" if detail else ""))
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -23,6 +23,12 @@ import numpy as np
 import pytest
 
 REF = Path(__file__).parent / "data" / "equal_physics_ref.npz"
+#: the settings the reference was made with, where the defaults have moved since (issue 14's
+#: readings: campaign terrain preset paper-lunar-bowl, nozzle clearance not a failure): the
+#: test pins them, so that it compares the physics and not the readings
+REF_LANDER = {"criteria.nozzle_counts_as_failure": True, "criteria.psi_plane": "terrain_fit",
+              "criteria.h_min_window": None, "criteria.a_max_kind": "kinematic"}
+REF_TERRAIN_PRESET = "paper-lunar"
 #: (name, absolute tolerance in SI, relative tolerance) per observation column
 TOLERANCES = (("l_min", 1e-3, 0.0), ("h_min", 1e-3, 0.0), ("alpha_e_max", np.deg2rad(0.1), 0.0),
               ("d_s_max", 1e-3, 0.0), ("a_max", 0.0, 0.01), ("psi", np.deg2rad(0.1), 0.0))
@@ -47,7 +53,7 @@ def named_case_observations(names: np.ndarray, arms: np.ndarray,
 
     rows, fails = [], []
     for name, on in zip(names, arms):
-        s = setup_landing(str(name), thrusters=bool(on), overrides=overrides)
+        s = setup_landing(str(name), thrusters=bool(on), overrides={**REF_LANDER, **(overrides or {})})
         _, o = run_landing(s)
         rows.append(_obs_row(o)[0])
         fails.append(str(o.failure[0]))
@@ -66,9 +72,8 @@ def campaign_observations(samples: list[int], thrusters_on: bool, overrides: dic
     from mars_lander_sim.core.simulate import simulate
 
     cfg = load_campaign_config(None, samples=max(samples) + 1, workers=1)
-    lander = load_lander(cfg)
-    if overrides:
-        lander = lander.with_updates(**overrides)
+    cfg = cfg.model_copy(update={"terrain": cfg.terrain.model_copy(update={"preset": REF_TERRAIN_PRESET})})
+    lander = load_lander(cfg).with_updates(**{**REF_LANDER, **(overrides or {})})
     surface = _terrain(cfg, build_terrain)
     rows, fails = [], []
     for i in range(0, len(samples), batch):
