@@ -71,9 +71,7 @@ def test_campaign_with_extensions_differs_and_refuses_a_changed_file(ext_file: P
     b = pq.read_table(tmp_path / "ext" / "results.parquet").to_pydict()
     assert a["v_x"] == b["v_x"]  # the same samples
     assert b["d_s_max_m"] != a["d_s_max_m"] and b["d_s_max_m"][0] < a["d_s_max_m"][0] - 0.005
-    # the graph's dynamics_node does not load extensions: re-running a sample there is refused
-    assert main(["graph", "--campaign", str(tmp_path / "ext"), "--sample", "0", "--record", str(tmp_path / "g")]) == 2
-    assert "ran model extensions" in capsys.readouterr().err and not (tmp_path / "g").exists()
+    # (the graph's dynamics_node loads extensions since the LandingSpec: test_graph_extensions.py)
     # another fit written over the file: resuming the run directory is refused, nothing mixed
     write_extensions(ext_file, [extension_entry(candidate_library()["strut_friction"], {"F_c": 10.0, "c_v": 0.0})])
     with pytest.raises(CampaignError):
