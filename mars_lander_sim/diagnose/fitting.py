@@ -567,8 +567,10 @@ class Diagnoser:
         term acts before the residual can show it, never after; otherwise None."""
         t_sim = term_onset(run.terms[0], 0) if run.terms else None
         after = getattr(type(run.terms[0]), "onset_after_contact", None) if run.terms else None
-        if after is not None:  # a sensor term: it says itself when, after first contact, it acts
-            t_sim = float(run.t_touch[0]) + float(after(run.terms[0].theta[0]))
+        if after is not None:  # a sensor term says itself when, after first contact, it acts: a
+            # slow drift builds up long after its start, so no located onset bounds it
+            t_on = float(self.alignment_.t_touch_rec) + float(after(run.terms[0].theta[0]))
+            return t_on if self.onset_ is not None else None
         if t_sim is None or self.onset_ is None:
             return None
         t_rec = t_sim + self.alignment_.offset
