@@ -93,18 +93,20 @@ def _compare(a: Any, b: Any) -> None:
     """Largest change of each observation (mm, deg, %) and the verdict flips between two tables."""
     import numpy as np
 
+    from mars_lander_sim.campaign.table import normalise
+
     def cols(t: Any) -> dict[str, Any]:
-        d = t.to_pydict()
+        d = normalise(t).to_pydict()  # a baseline from before the one schema gets its columns renamed
         order = np.lexsort((np.asarray(d["sample"]), np.asarray(d["thrusters_on"])))
         return {k: np.asarray(v)[order] for k, v in d.items()}
 
     ca, cb = cols(a), cols(b)
     parts = []
-    for key, scale, unit in (("l_min_m", 1e3, "mm"), ("h_min_m", 1e3, "mm"), ("alpha_e_max_rad", 57.29578, "deg"),
-                             ("d_s_max_m", 1e3, "mm"), ("psi_rad", 57.29578, "deg")):
+    for key, scale, unit in (("l_min_m", 1e3, "mm"), ("h_min_m", 1e3, "mm"), ("alpha_e_max_deg", 1.0, "deg"),
+                             ("d_s_max_m", 1e3, "mm"), ("psi_deg", 1.0, "deg")):
         parts.append(f"{key} {np.nanmax(np.abs(cb[key] - ca[key])) * scale:.3g} {unit}")
-    rel = np.abs(cb["a_max_mps2"] - ca["a_max_mps2"]) / np.abs(ca["a_max_mps2"])
-    parts.append(f"a_max_mps2 {np.nanmax(rel) * 100:.3g} %")
+    rel = np.abs(cb["a_max_m_s2"] - ca["a_max_m_s2"]) / np.abs(ca["a_max_m_s2"])
+    parts.append(f"a_max_m_s2 {np.nanmax(rel) * 100:.3g} %")
     flip = ca["failure"] != cb["failure"]
     detail = ", ".join(f"sample {s} {'on' if t else 'off'} {x} -> {y}" for s, t, x, y in
                        zip(ca["sample"][flip], ca["thrusters_on"][flip], ca["failure"][flip], cb["failure"][flip]))

@@ -148,8 +148,8 @@ def test_manifest_refuses_other_config_and_cleans(tmp_path: Path) -> None:
 
 def test_bad_columns_and_orphan_parts(tmp_path: Path) -> None:
     cols = _cols([0], "paper")
-    del cols["psi_rad"]
-    with pytest.raises(CampaignError, match="lacks column 'psi_rad'"):
+    del cols["psi_deg"]
+    with pytest.raises(CampaignError, match="lacks column 'psi_deg'"):
         to_table(cols)
     (tmp_path / "parts").mkdir()
     pa.parquet.write_table(to_table(_cols([0], "paper")), tmp_path / "parts" / "paper-0.parquet")

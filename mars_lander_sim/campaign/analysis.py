@@ -24,10 +24,10 @@ from mars_lander_sim.common.errors import CampaignError
 OUTPUTS: tuple[tuple[str, str, float, str, float, bool], ...] = (
     ("L_min", "l_min_m", 1e3, "mm", 50.0, True),
     ("H_min", "h_min_m", 1e3, "mm", 200.0, True),
-    ("alpha_Emax", "alpha_e_max_rad", 180.0 / np.pi, "deg", 30.0, False),
+    ("alpha_Emax", "alpha_e_max_deg", 1.0, "deg", 30.0, False),
     ("D_Smax", "d_s_max_m", 1e3, "mm", 100.0, False),
-    ("A_max", "a_max_mps2", 1.0, "m/s^2", 150.0, False),
-    ("psi", "psi_rad", 180.0 / np.pi, "deg", 20.0, False),
+    ("A_max", "a_max_m_s2", 1.0, "m/s^2", 150.0, False),
+    ("psi", "psi_deg", 1.0, "deg", 20.0, False),
 )
 
 #: The paper's Section 6 numbers (Table 6 and the text of 6.2-6.3), thrusters on / off.

@@ -364,8 +364,8 @@ def parse_choice(text: str | None) -> dict[str, str]:
 
 # --- the earlier grid calibration's helpers (kept: scripts and tests use them) ---------------
 
-MEDIANS = (("L_min", "l_min_m"), ("alpha_Emax", "alpha_e_max_rad"), ("D_Smax", "d_s_max_m"),
-           ("A_max", "a_max_mps2"), ("psi", "psi_rad"))
+MEDIANS = (("L_min", "l_min_m"), ("alpha_Emax", "alpha_e_max_deg"), ("D_Smax", "d_s_max_m"),
+           ("A_max", "a_max_m_s2"), ("psi", "psi_deg"))
 RATE_SCALE = 0.02
 
 

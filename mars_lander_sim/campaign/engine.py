@@ -24,6 +24,7 @@ from mars_lander_sim.campaign.seeds import draw_samples
 from mars_lander_sim.campaign.table import CONDITION_FIELDS, OUTPUT_FIELDS
 from mars_lander_gnc.errors import GncError
 from mars_lander_sim.common.errors import CampaignError, ConditionsError, LanderError, PhysicsError
+from mars_lander_sim.core.obs_schema import edge_columns
 
 #: Failure kind recorded for a sample whose state diverged (PhysicsError), outputs NaN.
 DIVERGED = "diverged"
@@ -141,12 +142,7 @@ def _simulate(lander: Any, surface: Any, draws: Any, arm: Arm,
                     thrusters_on=arm.thrusters_on, t_end=t_end, extensions=exts)
     obs = observations(traj, surface, lander)
     return {
-        "l_min_m": np.asarray(obs.l_min, dtype=float),
-        "h_min_m": np.asarray(obs.h_min, dtype=float),
-        "alpha_e_max_rad": np.asarray(obs.alpha_e_max, dtype=float),
-        "d_s_max_m": np.asarray(obs.d_s_max, dtype=float),
-        "a_max_mps2": np.asarray(obs.a_max, dtype=float),
-        "psi_rad": np.asarray(obs.psi, dtype=float),
+        **edge_columns({k: getattr(obs, k) for k in ("l_min", "h_min", "alpha_e_max", "d_s_max", "a_max", "psi")}),
         "stable": np.asarray(obs.stable, dtype=bool),
         "failure": np.asarray(obs.failure, dtype=object).astype(str),
     }
@@ -198,9 +194,9 @@ def _graph_outputs(spec: RunSpec, task: Task, draws: Any) -> dict[str, np.ndarra
             lander_config=cfg.lander_config, gnc_params=arm.params, gnc_timeout_s=cfg.gnc_timeout_s,
             timeout_policy=cfg.gnc_timeout_policy, wall_timeout_s=cfg.graph_timeout_s)
         rows.append(res)
-    out: dict[str, np.ndarray] = {
-        col: np.array([r[key] for r in rows], dtype=float)
-        for col, key in zip(OUTPUT_FIELDS, ("l_min", "h_min", "alpha_e_max", "d_s_max", "a_max", "psi"))}
+    out: dict[str, np.ndarray] = edge_columns(
+        {key: np.array([r[key] for r in rows], dtype=float)
+         for key in ("l_min", "h_min", "alpha_e_max", "d_s_max", "a_max", "psi")})
     out["stable"] = np.array([bool(r["stable"]) for r in rows])
     out["failure"] = np.array([str(r["failure"]) for r in rows])
     for f in ("gnc_missed", "gnc_rejected", "gnc_exit"):

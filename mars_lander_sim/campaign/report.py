@@ -245,7 +245,7 @@ def _worst(rows: list[dict[str, Any]], out: Path, cfg: CampaignConfig,
         lines.append(
             f"| {k} | {name} | ({r['site_x_m']:.1f}, {r['site_y_m']:.1f}) | "
             f"{r['v_x']:.2f}, {r['v_h']:.2f} | {1e3 * r['l_min_m']:.0f} | "
-            f"{1e3 * r['h_min_m']:.0f} | {np.degrees(r['psi_rad']):.1f} | {verdict} |")
+            f"{1e3 * r['h_min_m']:.0f} | {r['psi_deg']:.1f} | {verdict} |")
         c = commands(out, cfg, r, arms_fp)
         blocks += [f"Sample {k}, arm {name} ({verdict}):", "", "```bash"]
         for key, label in labels.items():

@@ -27,9 +27,10 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from mars_lander_sim.common.errors import CampaignError
+from mars_lander_sim.core.obs_schema import LEGACY_COLUMNS, SIX
 
-OUTPUT_FIELDS: tuple[str, ...] = (
-    "l_min_m", "h_min_m", "alpha_e_max_rad", "d_s_max_m", "a_max_mps2", "psi_rad")
+#: the six observations under the one schema's keys (core/obs_schema.py: units in the names)
+OUTPUT_FIELDS: tuple[str, ...] = SIX
 
 CONDITION_FIELDS: tuple[str, ...] = (
     "alpha_s_deg", "beta_s_deg", "v_h", "beta_v_deg", "v_x", "theta_z_deg", "theta_x_deg",
@@ -62,7 +63,7 @@ SCHEMA = pa.schema(
        pa.field("gnc_exit", pa.int64()),
        pa.field("gnc_status", pa.string())],
     metadata={"units": "v_h, v_x m/s (v_x > 0 downwards); *_deg deg; *_dps deg/s; *_m m; "
-                       "*_rad rad; a_max m/s^2; site in world ENU m",
+                       "a_max_m_s2 m/s^2; site in world ENU m",
               "seed": "sample k draws from SeedSequence(seed_entropy, spawn_key=(k,))",
               "arm": "the controller arm (docs/gnc.md); every arm runs the same samples"})
 
@@ -85,6 +86,11 @@ def to_table(columns: dict[str, Any]) -> pa.Table:
 def normalise(table: pa.Table) -> pa.Table:
     """A table in `SCHEMA`; a schema-1 table (no `arm` column) gets arm paper/none from
     `thrusters_on` and fault columns 0 / 'ok' (it was run in-process)."""
+    for old, (key, factor) in LEGACY_COLUMNS.items():  # tables from before the one schema
+        if old in table.column_names and key not in table.column_names:
+            i = table.column_names.index(old)
+            vals = np.asarray(table.column(old).to_numpy(zero_copy_only=False), dtype=float) * factor
+            table = table.set_column(i, key, pa.array(vals, pa.float64()))
     if "arm" in table.column_names:
         return table.select(SCHEMA.names).cast(SCHEMA)
     n = table.num_rows

@@ -102,7 +102,7 @@ def _rerun(args: argparse.Namespace) -> int:
     if args.arm is None:
         raise CampaignError("--rerun K needs --arm NAME (the arms are in DIR/report.md)")
     res = rerun_sample(args.out, args.rerun, args.arm)
-    keys = ("l_min_m", "h_min_m", "alpha_e_max_rad", "d_s_max_m", "a_max_mps2", "psi_rad",
+    keys = ("l_min_m", "h_min_m", "alpha_e_max_deg", "d_s_max_m", "a_max_m_s2", "psi_deg",
             "stable", "failure", "gnc_status")
     if args.json:
         print(json.dumps({"sample": args.rerun, "arm": args.arm, "notes": res["notes"],

@@ -1,15 +1,15 @@
-"""The one schema of the six observations (Section 5) outside the code: JSON, CLI, tables.
+"""The one schema of the six observations (Section 6.1) outside the code: JSON, CLI, tables.
 
 Inside the code the six are SI arrays of `criteria.Observations` (rad for angles). At every
 edge a user or a program reads (``land --json``, ``evaluate --json``, ``graph --json``, the
-campaign's files), they are written under these keys, with the unit in the name::
+campaign's Parquet columns), they are written under these keys, with the unit in the name::
 
     l_min_m          L_min, overturning margin, m
     h_min_m          H_min, nozzle clearance, m
     alpha_e_max_deg  alpha_Emax, largest buffer-rod rotation, deg
-    d_s_max_m        D_Smax, largest buffer-rod shift, m
+    d_s_max_m        D_Smax, largest secondary-strut buffering stroke, m
     a_max_m_s2       A_max, largest main-body acceleration, m/s^2
-    psi_deg          psi, largest attitude change, deg
+    psi_deg          psi, angle between the body Y_m-Z_m plane and the slope after landing, deg
     stable           the verdict, true/false
     failure          the failure kind: none, overturning, nozzle_clearance, buffer_rod,
                      strut_stroke, acceleration, attitude
@@ -24,9 +24,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 
 @dataclass(frozen=True)
@@ -49,7 +51,7 @@ class ObsField:
 
 
 _DEG = 180.0 / math.pi
-#: the six, in the paper's order (Section 5)
+#: the six, in the paper's order (Section 6.1)
 FIELDS: tuple[ObsField, ...] = (
     ObsField("l_min_m", "l_min", "m", 1.0),
     ObsField("h_min_m", "h_min", "m", 1.0),
@@ -102,3 +104,15 @@ def json_safe(value: Any) -> Any:
     if isinstance(value, np.bool_):
         return bool(value)
     return value
+
+
+def edge_columns(si: Mapping[str, Any]) -> dict[str, NDArray[np.float64]]:
+    """Arrays of the six under their `criteria.Observations` names (SI) -> arrays under `SIX`
+    (a table's columns; NaN stays NaN there)."""
+    return {f.key: np.asarray(si[f.attr], dtype=float) * f.scale for f in FIELDS}
+
+
+#: columns of tables written before the one schema: old name -> (key, factor to its unit)
+LEGACY_COLUMNS: dict[str, tuple[str, float]] = {"alpha_e_max_rad": ("alpha_e_max_deg", _DEG),
+                                                "psi_rad": ("psi_deg", _DEG),
+                                                "a_max_mps2": ("a_max_m_s2", 1.0)}
