@@ -14,6 +14,10 @@ campaign's Parquet columns), they are written under these keys, with the unit in
     failure          the failure kind: none, overturning, nozzle_clearance, buffer_rod,
                      strut_stroke, acceleration, attitude
 
+The ROS message ``mars_lander_msgs/StabilityObservations`` carries the same six in SI (rad), as
+REP-103 asks of messages (its field comments name the units); ``graphmsgs.observations_dict``
+reads it back into these SI names.
+
 A value that is not finite (a run that never touched down has no L_min) is written as JSON
 ``null``, never as a bare ``NaN``, which strict JSON parsers refuse.
 
