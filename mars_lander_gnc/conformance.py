@@ -122,7 +122,7 @@ def build_scenarios(rate_hz: float = 100.0, window_s: float = 2.0, error_deg: fl
     """The scripted scenarios: idle, +-attitude error and +-rate per axis, malformed Imu, window end."""
     pre = 5  # inactive Imu before ENGINE_OFF in every run
     out = [_run("idle", f"no ENGINE_OFF, attitude ({error_deg}, {error_deg}, {error_deg}) deg",
-                (error_deg,) * 3, (0.0, 0.0, 0.0), rate_hz, 20, None, window_s)]  # type: ignore[arg-type]
+                (error_deg,) * 3, (0.0, 0.0, 0.0), rate_hz, 20, None, window_s)]
     for kind, unit in (("attitude", "deg"), ("rate", "deg/s")):
         for j, ax in enumerate(AXES):
             for sign in (1.0, -1.0):
@@ -136,12 +136,12 @@ def build_scenarios(rate_hz: float = 100.0, window_s: float = 2.0, error_deg: fl
                 (0.0, 0.0, 0.0), rate_hz, pre + 10, pre, window_s)
     steps = list(base.steps)
     nan = (math.nan,) * 4
-    steps[pre + 5] = Step(steps[pre + 5].t_ns, nan, steps[pre + 5].omega, (), True)  # type: ignore[arg-type]
+    steps[pre + 5] = Step(steps[pre + 5].t_ns, nan, steps[pre + 5].omega, (), True)
     out.append(Scenario(base.name, base.description, tuple(steps)))
     if full_window:
         n = pre + int(round(window_s * rate_hz)) + 10
         out.append(_run("window", f"theta_Y = {error_deg:+g} deg through the {window_s} s window and past its end",
-                        (0.0, error_deg, 0.0), (0.0, 0.0, 0.0), rate_hz, n, pre, window_s, over=True, kind="window"))  # type: ignore[arg-type]
+                        (0.0, error_deg, 0.0), (0.0, 0.0, 0.0), rate_hz, n, pre, window_s, over=True, kind="window"))
     return out
 
 

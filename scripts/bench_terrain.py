@@ -49,7 +49,7 @@ def main() -> int:
               f"({best / args.points * 1e9:.0f} ns/point)")
     for n_land in (1, 100, 1000):
         xs, ys = x[: 37 * n_land], y[: 37 * n_land]
-        best, med = _time(lambda: terrain.height_normal(xs, ys), max(args.repeat, 20))
+        best, med = _time(lambda xs=xs, ys=ys: terrain.height_normal(xs, ys), max(args.repeat, 20))
         print(f"height_normal, {n_land} landings x 37 points: best {best * 1e6:.0f} us, median {med * 1e6:.0f} us")
     local = terrain.local_surface((25.0, 25.0), 3.0)
     xs, ys = 25.0 + rng.uniform(-2, 2, 37), 25.0 + rng.uniform(-2, 2, 37)

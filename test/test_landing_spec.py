@@ -85,7 +85,7 @@ def test_from_params_refuses_bad_overrides_json() -> None:
 
 def test_service_terrain_has_no_local_surface() -> None:
     with pytest.raises(ConditionsError, match="served by terrain_node"):
-        LandingSpec.resolve("near-tip", terrain="service").surface
+        _ = LandingSpec.resolve("near-tip", terrain="service").surface
 
 
 def test_parse_set_is_the_one_set_parser() -> None:

@@ -92,6 +92,7 @@ def run(args: argparse.Namespace) -> int:
     rec: dict[str, Any] | None = None
     obs = None
     try:
+        assert result.bag is not None  # recorded: the caller checked
         obs = bag_eval.evaluate_bag(result.bag, spec.cfg)
         rec = observation_record(obs, 0)  # the one schema: l_min_m ... psi_deg, null if not finite
     except LanderError as err:

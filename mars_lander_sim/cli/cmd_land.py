@@ -60,7 +60,7 @@ def run(args: argparse.Namespace) -> int:
     rec = observation_record(obs)
     out = {"case": setup.name, "thrusters_on": setup.thrusters_on, "controller": ctrl_name,
            "site_m": list(setup.site),
-           "extensions": [cls.name for cls, _ in setup.extension_terms],
+           "extensions": [getattr(cls, "name", cls.__name__) for cls, _ in setup.extension_terms],
            "conditions": {f: getattr(setup.conditions, f) for f in FIELDS},
            "observations": {k: v for k, v in rec.items() if k not in ("stable", "failure")},
            "stable": rec["stable"], "failure": rec["failure"],

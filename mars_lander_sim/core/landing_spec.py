@@ -118,7 +118,8 @@ class LandingSpec:
         """The LanderConfig (config file + overrides), built once."""
         if "cfg" not in self._cache:
             self._cache["cfg"] = _config(self.config, self.overrides_dict)
-        return self._cache["cfg"]
+        cfg: LanderConfig = self._cache["cfg"]
+        return cfg
 
     @property
     def surface(self) -> Any:

@@ -80,7 +80,7 @@ def coerce_parameter(name: str, value: Any, default: Any, lo: float | None = Non
     if type(value) is not (list if want is tuple else want):
         raise ConfigError(f"parameter {name} must be {_KINDS.get(want, want.__name__)}, "
                           f"got {_KINDS.get(type(value), type(value).__name__)} {value!r}")
-    if lo is not None and hi is not None and not (lo <= value <= hi):
+    if lo is not None and hi is not None and isinstance(value, (int, float)) and not (lo <= value <= hi):
         raise ConfigError(f"parameter {name}={value!r} is outside [{lo:g}, {hi:g}]")
     return value
 
@@ -112,7 +112,7 @@ def spin_node(factory: Callable[[], Node], name: str, args: list[str] | None = N
         code = int(getattr(node, "exit_code", 0) or 0)  # a node may set its own (dynamics_node)
     except (KeyboardInterrupt, ExternalShutdownException):
         code = interrupt_code(node) if callable(interrupt_code) else interrupt_code
-    except (*errors, LanderError, ParameterException) as err:
+    except (*errors, LanderError, ParameterException) as err:  # type: ignore[misc]  # rclpy's is untyped
         print(f"{name}: error: {' '.join(str(err).split()) or type(err).__name__}", file=sys.stderr)
         code = 2
     finally:

@@ -9,7 +9,7 @@ none may change at run time (the loop and valve timing are configured at start).
 from __future__ import annotations
 
 import sys
-
+from typing import Any
 
 from mars_lander_sim.ros.nodes.common import spin_node
 
@@ -21,7 +21,7 @@ from mars_lander_gnc.runtime import FlightImuCore
 class FlightGncNode(GncNodeBase):
     """The flight-like GNC behind the Imu/PhaseEvent/ThrusterCommand contract."""
 
-    def __init__(self, **topics: str) -> None:
+    def __init__(self, **topics: Any) -> None:
         super().__init__("flight_gnc_node", load_flight_config(), lambda cfg: FlightImuCore(FlightGnc(cfg)),
                          flight_config_from_mapping, frozenset(), **topics)
 

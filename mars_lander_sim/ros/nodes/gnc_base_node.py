@@ -32,9 +32,9 @@ def _descriptor(field: Any, runtime: bool) -> ParameterDescriptor:
     lo, hi = -1.0e300, 1.0e300
     for m in field.metadata:
         if isinstance(m, (at.Ge, at.Gt)):
-            lo = float(m.ge if isinstance(m, at.Ge) else m.gt)
+            lo = float(m.ge if isinstance(m, at.Ge) else m.gt)  # type: ignore[arg-type]
         elif isinstance(m, (at.Le, at.Lt)):
-            hi = float(m.le if isinstance(m, at.Le) else m.lt)
+            hi = float(m.le if isinstance(m, at.Le) else m.lt)  # type: ignore[arg-type]
     desc = ParameterDescriptor(description=field.description or "", dynamic_typing=True,
                                additional_constraints="" if runtime else "fixed after start")
     if lo > -1.0e300 and hi < 1.0e300:
@@ -45,7 +45,7 @@ def _descriptor(field: Any, runtime: bool) -> ParameterDescriptor:
 class GncNodeBase(Node):
     """A GNC node: builds `core = make_core(cfg)` from parameters, answers each Imu at once."""
 
-    def __init__(self, name: str, defaults: BaseModel, make_core: Callable[[BaseModel], Any],
+    def __init__(self, name: str, defaults: BaseModel, make_core: Callable[[Any], Any],
                  build_cfg: Callable[[dict[str, Any], str], BaseModel], runtime_fields: frozenset[str],
                  *, imu_topic: str = "/lander/imu", phase_topic: str = "/lander/phase",
                  cmd_topic: str = "/gnc/thrust_cmd", qos: QoSProfile = GNC_QOS) -> None:
@@ -63,16 +63,17 @@ class GncNodeBase(Node):
             default = getattr(defaults, fname)
             default = [float(v) for v in default] if isinstance(default, tuple) else default
             values[fname] = self.declare_parameter(fname, default, _descriptor(field, fname in runtime_fields)).value
-        self.cfg = build_cfg(values, f"{name} parameters")  # GncConfigError if out of range
-        self.core = make_core(self.cfg)
-        self.window = ThrusterWindow(float(getattr(self.cfg, "window_s")))
+        cfg: Any = build_cfg(values, f"{name} parameters")  # GncConfigError if out of range
+        self.cfg = cfg
+        self.core = make_core(cfg)
+        self.window = ThrusterWindow(float(cfg.window_s))
         self.sequence = 0
         self._last_t_ns: int | None = None
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._phase_sub = self.create_subscription(PhaseEvent, phase_topic, self._on_phase, qos)  # first
         self._imu_sub = self.create_subscription(Imu, imu_topic, self._on_imu, qos)
         self._pub = self.create_publisher(ThrusterCommand, cmd_topic, qos)
-        self.get_logger().info(f"{name} ready: {imu_topic} + {phase_topic} -> {cmd_topic}, window {self.cfg.window_s} s")
+        self.get_logger().info(f"{name} ready: {imu_topic} + {phase_topic} -> {cmd_topic}, window {cfg.window_s} s")
 
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
         changes: dict[str, Any] = {}
@@ -102,7 +103,7 @@ class GncNodeBase(Node):
     def _on_imu(self, msg: Imu) -> None:
         t_ns = stamp_ns(msg.header.stamp.sec, msg.header.stamp.nanosec)
         if self._last_t_ns is not None and t_ns < self._last_t_ns:  # a new run (docs/icd.md)
-            self.window = ThrusterWindow(float(getattr(self.cfg, "window_s")))
+            self.window = ThrusterWindow(float(self.cfg.window_s))
             self.get_logger().info(f"Imu stamp went back to {t_ns} ns: new run, window reset")
         self._last_t_ns = t_ns
         o, w = msg.orientation, msg.angular_velocity

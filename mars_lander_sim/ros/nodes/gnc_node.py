@@ -9,7 +9,7 @@ the gains and thrust limits and arms may change at run time, window_s and contro
 from __future__ import annotations
 
 import sys
-
+from typing import Any
 
 from mars_lander_sim.ros.nodes.common import spin_node
 
@@ -24,7 +24,7 @@ RUNTIME_FIELDS = frozenset({"a_nm_per_deg", "b_nm_per_deg", "k1_nms_per_deg", "k
 class GncNode(GncNodeBase):
     """The paper GNC: `PaperAttitudeLaw` behind the Imu/PhaseEvent/ThrusterCommand contract."""
 
-    def __init__(self, **topics: str) -> None:
+    def __init__(self, **topics: Any) -> None:
         super().__init__("gnc_node", load_gnc_config(), lambda cfg: PaperImuCore(PaperAttitudeLaw(cfg)),
                          gains_from_mapping, RUNTIME_FIELDS, **topics)
 
