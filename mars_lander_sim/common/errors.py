@@ -35,3 +35,7 @@ class DiagnoseError(LanderError):
 
 class GraphError(LanderError):
     """The node graph cannot be started, or a node failed."""
+
+
+class PeerError(LanderError):
+    """The independent (MuJoCo) peer model cannot be built or run (mars_lander_sim.peer)."""

@@ -8,8 +8,6 @@ Layering: this package imports only mars_lander_sim.common and mars_lander_sim.c
 """
 from __future__ import annotations
 
-from mars_lander_sim.common.errors import LanderError
+from mars_lander_sim.common.errors import PeerError
 
-
-class PeerError(LanderError):
-    """A peer simulator is missing (not installed) or cannot build or run the lander."""
+__all__ = ["PeerError"]
