@@ -12,6 +12,7 @@ ratio to the old numerics and the largest change of each observation against the
 
     python scripts/bench_dynamics.py [--batch 100] [--t-end 10]
     python scripts/bench_dynamics.py --levers [--batch 20] [--repeat 2]
+    NUMBA_DISABLE_CACHING=1 python scripts/bench_dynamics.py --asm
 """
 from __future__ import annotations
 
@@ -89,13 +90,34 @@ def levers(batch: int, repeat: int) -> None:
         print(f"{label:70s} {best[k]:.4f} s  x{best[0] / best[k]:.2f}   max change: {devs}")
 
 
+def asm_counts() -> None:
+    """Instructions of the compiled `advance`: scalar (sd) and packed (pd) double arithmetic."""
+    import re
+
+    from mars_lander_sim.core.model import kernel as K
+
+    simulate(load_lander_config(), LandingConditions(v_x=2.0), PlaneSurface(0.0, 0.0), t_end=0.02)
+    asm = "\n".join(K.advance.inspect_asm().values())
+    ins = re.findall(r"^\s+(v?[a-z0-9]+)\s", asm, re.M)
+    pat = r"v?(add|sub|mul|div|fmadd\w*|fmsub\w*|fnmadd\w*|fnmsub\w*|sqrt|min|max)"
+    scalar = sum(1 for i in ins if re.match(pat + "sd$", i))
+    packed = sum(1 for i in ins if re.match(pat + "pd$", i))
+    print(f"advance: {len(ins)} instructions, scalar double arithmetic {scalar}, packed double arithmetic {packed}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--batch", type=int, default=None)
     ap.add_argument("--t-end", type=float, default=10.0)
     ap.add_argument("--levers", action="store_true", help="the issue-13 levers side by side")
     ap.add_argument("--repeat", type=int, default=2)
+    ap.add_argument("--asm", action="store_true",
+                    help="count scalar and packed double arithmetic in the kernel's machine code "
+                         "(run with NUMBA_DISABLE_CACHING=1: cached code cannot be inspected)")
     a = ap.parse_args()
+    if a.asm:
+        asm_counts()
+        return
     if a.levers:
         levers(a.batch or 20, a.repeat)
         return
