@@ -158,3 +158,16 @@ def test_emulator_finds_the_parameter_that_matters() -> None:
     assert abs(em["best"][keys[0]] - (lo + 0.5 * (hi - lo))) < 0.15 * (hi - lo)  # the paper's point
     other = em["region_2ll"][keys[1]]
     assert other[1] - other[0] > 0.5 * (d.continuous[keys[1]][1] - d.continuous[keys[1]][0])  # unidentified
+
+
+def test_paired_summary_and_tables(tmp_path: Path) -> None:
+    d = _tiny_design(tmp_path, 1.0)
+    cands = cal.discrete_candidates(d, {"com_height": "soles"})
+    out = tmp_path / "pair"
+    assert cal.run_design(d, cands, out, samples=2, arms=(True, False), batch_size=2, progress=False) == 4
+    res = calibfit.analyse_dir(d, out, with_table4=False)
+    p = res["paired"][cands[0].tag]
+    assert p["mcnemar"]["n"] == 2 and set(p["arms"]) == {"on", "off"}
+    assert p["loglik_off"]["total"] < 0 and "h_below_200" not in p["loglik_off"]  # no off-arm H_min target
+    text = calibfit.markdown(res)
+    assert "Paired" in text and "exact McNemar" in text and cands[0].tag in text
