@@ -101,13 +101,23 @@ def time_bases(t: FloatArray, t_touch: float, t_end: float) -> tuple[FloatArray,
 def blocked_lasso(X: FloatArray, y: FloatArray, blocks: FloatArray, n_folds: int = 5) -> tuple[FloatArray, FloatArray, float]:
     """(coefficients on X's scale, cross-validated predictions, chosen alpha): lasso path with
     contiguous-block folds; the alpha of least CV error, refitted on all data."""
+    import warnings
+
+    from sklearn.exceptions import ConvergenceWarning
     from sklearn.linear_model import lasso_path
 
+    with warnings.catch_warnings():  # a path point short of full convergence only costs its CV score
+        warnings.simplefilter("ignore", ConvergenceWarning)
+        return _blocked_lasso(lasso_path, X, y, blocks, n_folds)
+
+
+def _blocked_lasso(lasso_path: Any, X: FloatArray, y: FloatArray, blocks: FloatArray,
+                   n_folds: int) -> tuple[FloatArray, FloatArray, float]:
     mu, sd = X.mean(axis=0), X.std(axis=0)
     sd[sd == 0] = 1.0
     Xs = (X - mu) / sd
     ym = y.mean()
-    alphas, _, _ = lasso_path(Xs, y - ym, n_alphas=30, eps=1e-3, max_iter=3000)
+    alphas, _, _ = lasso_path(Xs, y - ym, alphas=30, eps=1e-3, max_iter=3000)
     ub = np.unique(blocks)
     fold = {b: i % n_folds for i, b in enumerate(ub)}
     f = np.array([fold[b] for b in blocks])
