@@ -135,3 +135,18 @@ def test_strict_json_has_no_nan() -> None:
                        "e": np.array([1.0, np.nan])})
     text = json.dumps(out, allow_nan=False)
     assert json.loads(text) == {"a": None, "b": [None, 1.5], "c": {"d": 3}, "e": [1.0, None]}
+
+
+def test_blocked_lasso_finds_a_sparse_law_and_scores_it_out_of_sample() -> None:
+    from mars_lander_sim.diagnose.sparse import blocked_lasso
+
+    rng = np.random.default_rng(0)
+    X = rng.normal(size=(600, 40))
+    y = 3.0 * X[:, 2] + rng.normal(size=600)
+    w, y_cv, _ = blocked_lasso(X, y, np.arange(600) // 50)
+    assert w[2] == pytest.approx(3.0, abs=0.2) and np.abs(np.delete(w, 2)).max() < 0.2
+    r2_cv = 1 - ((y - y_cv) ** 2).sum() / ((y - y.mean()) ** 2).sum()
+    assert 0.8 < r2_cv < 0.95  # the noise (variance 1 of 10) is not reproduced out of sample
+    noise = rng.normal(size=600)
+    _, y0, _ = blocked_lasso(X, noise, np.arange(600) // 50)
+    assert 1 - ((noise - y0) ** 2).sum() / ((noise - noise.mean()) ** 2).sum() < 0.05  # noise: nothing reproduced
