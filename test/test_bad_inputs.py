@@ -344,11 +344,9 @@ CASES: list[Case] = [
          {"b": _good_bag, "l.yaml": BINARY}),
     # --- CSV imports (import-csv) and recordings (diagnose) ---
     Case("csv-binary", ("import-csv", "r.csv", "out", "--setup", "s.yaml"), r"r\.csv",
-         {"r.csv": BINARY, "s.yaml": SETUP},
-         owner="diagnose/csv_import.py (H7): UnicodeDecodeError of a binary CSV is a traceback"),
+         {"r.csv": BINARY, "s.yaml": SETUP}),
     Case("csv-setup-binary", ("import-csv", "r.csv", "out", "--setup", "s.yaml"), r"s\.yaml",
-         {"r.csv": f"t,{CSV_COL}\n0.0,1.0\n0.1,1.0\n", "s.yaml": BINARY},
-         owner="diagnose/csv_import.py (H7): UnicodeDecodeError of a binary setup YAML is a traceback"),
+         {"r.csv": f"t,{CSV_COL}\n0.0,1.0\n0.1,1.0\n", "s.yaml": BINARY}),
     Case("csv-empty", ("import-csv", "r.csv", "out", "--setup", "s.yaml"), r"r\.csv", {"r.csv": "", "s.yaml": SETUP}),
     Case("csv-text-values", ("import-csv", "r.csv", "out", "--setup", "s.yaml"), r"r\.csv",
          {"r.csv": f"t,{CSV_COL}\n0.0,abc\n0.1,def\n", "s.yaml": SETUP}),

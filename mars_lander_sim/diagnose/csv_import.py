@@ -14,11 +14,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from mars_lander_sim.diagnose.profiles import RecordingProfile, get_profile
 from mars_lander_sim.diagnose.recording import RAW_LAYOUT, ChannelData, Recording, write_bag
 from mars_lander_sim.common.errors import DiagnoseError
+from mars_lander_sim.common.yamlconfig import read_mapping
 
 _COMP = {3: ("x", "y", "z"), 4: ("x", "y", "z", "w")}
 
@@ -46,16 +46,18 @@ def import_csv(csv_path: str | Path, bag_path: str | Path, profile: str, setup: 
     """Write the bag ``bag_path`` (must not exist) from ``csv_path``; returns the bag path."""
     prof = get_profile(profile)
     if not isinstance(setup, dict):
-        try:
-            setup = yaml.safe_load(Path(setup).read_text()) or {}
-        except (OSError, yaml.YAMLError) as err:
-            raise DiagnoseError(f"cannot read the setup YAML {setup}: {err}") from err
+        setup = read_mapping(setup, DiagnoseError, "setup YAML")  # one line for binary, bad YAML, missing
     setup = {**setup, "profile": prof.name}
     try:
         with open(csv_path, newline="") as fh:
             rows = list(csv.reader(fh))
     except OSError as err:
         raise DiagnoseError(f"cannot read CSV {csv_path}: {err.strerror}") from err
+    except UnicodeDecodeError as err:
+        raise DiagnoseError(f"CSV {csv_path}: not a text file (byte 0x{err.object[err.start]:02x} at offset "
+                            f"{err.start} is not UTF-8)") from err
+    except csv.Error as err:
+        raise DiagnoseError(f"CSV {csv_path}: {err}") from err
     if len(rows) < 2:
         raise DiagnoseError(f"CSV {csv_path} has no data rows")
     head = [h.strip() for h in rows[0]]
