@@ -85,7 +85,7 @@ def overturning_distance(traj: Trajectory) -> FloatArray:
     rel = c[:, :, None, :] - p
     cross = edge[..., 0] * rel[..., 1] - edge[..., 1] * rel[..., 0]
     dist = cross / np.linalg.norm(edge, axis=-1)
-    return dist.min(axis=2)
+    return np.asarray(dist.min(axis=2), dtype=np.float64)
 
 
 def _nozzle_points(traj: Trajectory, idx: Any) -> FloatArray:
@@ -95,14 +95,14 @@ def _nozzle_points(traj: Trajectory, idx: Any) -> FloatArray:
     off = np.concatenate([np.zeros((1, 3)), np.stack([r * np.cos(ang), r * np.sin(ang), np.zeros(8)], axis=1)])
     pts_b = traj.nozzle_body[None, :] + off                         # (9,3)
     R = R_from_quat(traj.quat[:, idx])                              # (N,K,3,3)
-    return traj.pos[:, idx, None, :] + np.einsum("nkij,pj->nkpi", R, pts_b)
+    return np.asarray(traj.pos[:, idx, None, :] + np.einsum("nkij,pj->nkpi", R, pts_b), dtype=np.float64)
 
 
 def nozzle_clearance(traj: Trajectory, surface: Any, idx: Any) -> FloatArray:
     """H at output instants idx (N,len(idx)): nozzle-disc height above the terrain, m."""
     pts = _nozzle_points(traj, idx)
     h = np.asarray(surface.height(pts[..., 0], pts[..., 1]), dtype=float)
-    return (pts[..., 2] - h).min(axis=-1)
+    return np.asarray((pts[..., 2] - h).min(axis=-1), dtype=np.float64)
 
 
 def h_min(traj: Trajectory, surface: Any, coarse: int = 10, window: float | None = None) -> FloatArray:
@@ -150,7 +150,7 @@ def local_slope_normal(surface: Any, xy: FloatArray, radius: float = FOOTPRINT_R
     # whose LAPACK path depends on N): identical numbers whatever the batch
     coef = np.einsum("ij,nj->ni", np.linalg.pinv(A), h)                           # (N, 3)
     v = np.column_stack([-coef[:, 0], -coef[:, 1], np.ones(xy.shape[0])])
-    return v / np.linalg.norm(v, axis=1, keepdims=True)
+    return np.asarray(v / np.linalg.norm(v, axis=1, keepdims=True), dtype=np.float64)
 
 
 def footpad_plane_normal(pad_pos: FloatArray) -> FloatArray:
@@ -167,7 +167,7 @@ def footpad_plane_normal(pad_pos: FloatArray) -> FloatArray:
     a = (sxz * syy - syz * sxy) / det
     b = (syz * sxx - sxz * sxy) / det
     v = np.column_stack([-a, -b, np.ones_like(a)])
-    return v / np.linalg.norm(v, axis=1, keepdims=True)
+    return np.asarray(v / np.linalg.norm(v, axis=1, keepdims=True), dtype=np.float64)
 
 
 def psi_angle(traj: Trajectory, surface: Any, plane: str) -> FloatArray:
@@ -182,7 +182,7 @@ def psi_angle(traj: Trajectory, surface: Any, plane: str) -> FloatArray:
         n_ref = footpad_plane_normal(traj.pad_pos[:, -1])
     else:
         raise ValueError(f"unknown psi plane {plane!r}")
-    return np.arccos(np.clip(np.sum(z_body * n_ref, axis=1), -1.0, 1.0))
+    return np.asarray(np.arccos(np.clip(np.sum(z_body * n_ref, axis=1), -1.0, 1.0)), dtype=np.float64)
 
 
 def peak_acceleration(traj: Trajectory, gravity: float, kind: str) -> FloatArray:
@@ -193,7 +193,7 @@ def peak_acceleration(traj: Trajectory, gravity: float, kind: str) -> FloatArray
         a = a + np.array([0.0, 0.0, gravity])
     elif kind != "kinematic":
         raise ValueError(f"unknown A_max kind {kind!r}")
-    return np.linalg.norm(a, axis=-1).max(axis=1)
+    return np.asarray(np.linalg.norm(a, axis=-1).max(axis=1), dtype=np.float64)
 
 
 def verdict(l_min: FloatArray, h_min_v: FloatArray, a_e: FloatArray, d_s: FloatArray,

@@ -14,7 +14,7 @@ from typing import Any
 from mars_lander_sim.core.criteria import Observations, observations
 from mars_lander_sim.core.landing_spec import LandingSpec, make_surface
 from mars_lander_sim.core.simulate import simulate
-from mars_lander_sim.core.stepper import Controller
+from mars_lander_sim.core.protocols import Controller
 from mars_lander_sim.core.trajectory import Trajectory
 
 __all__ = ["LandingSpec", "make_surface", "run_landing", "setup_landing"]

@@ -8,11 +8,12 @@ from typing import Any
 import numpy as np
 
 from mars_lander_sim.core.criteria import nozzle_clearance, overturning_distance
+from mars_lander_sim.core.protocols import Surface
 from mars_lander_sim.common.frames import R_from_quat
 from mars_lander_sim.core.trajectory import Trajectory
 
 
-def plot_landing(traj: Trajectory, surface: Any, path: str | Path, title: str = "", k: int = 0,
+def plot_landing(traj: Trajectory, surface: Surface, path: str | Path, title: str = "", k: int = 0,
                  thresholds: Any = None) -> Path:
     """Six panels: strut strokes, buffer-rod angles, body acceleration, L(t), H(t), attitude."""
     import matplotlib

@@ -13,7 +13,8 @@ import numpy as np
 
 from mars_lander_gnc.law import PaperAttitudeLaw
 from mars_lander_sim.core.config import LanderConfig
-from mars_lander_sim.core.stepper import Controller, Stepper
+from mars_lander_sim.core.protocols import Controller, Extension, Surface
+from mars_lander_sim.core.stepper import Stepper
 from mars_lander_sim.core.trajectory import Trajectory
 
 
@@ -21,9 +22,9 @@ def default_controller() -> Controller:
     return PaperAttitudeLaw()
 
 
-def simulate(cfg: LanderConfig, conditions: Any, surface: Any, sites_xy: Any = None, *,
+def simulate(cfg: LanderConfig, conditions: Any, surface: Surface, sites_xy: Any = None, *,
              controller: Controller | None = None, thrusters_on: bool = True, t_end: float | None = None,
-             extensions: Sequence[Any] = (), progress: Callable[[float], None] | None = None) -> Trajectory:
+             extensions: Sequence[Extension] = (), progress: Callable[[float], None] | None = None) -> Trajectory:
     """Simulate N touchdowns with the in-process controller (default: the paper's Eq. 3-4)."""
     st = Stepper(cfg, conditions, surface, sites_xy, thrusters_on=thrusters_on, extensions=extensions, t_end=t_end)
     ctrl = controller if controller is not None else (default_controller() if thrusters_on else None)

@@ -8,7 +8,7 @@ instants, so a ROS run and an in-process run of the same landing give the same n
 from __future__ import annotations
 
 import math
-from typing import Any, Protocol, Sequence
+from typing import Any, Sequence
 
 import numpy as np
 
@@ -18,6 +18,10 @@ from mars_lander_sim.core.config import LanderConfig
 from mars_lander_sim.common.errors import PhysicsError
 from mars_lander_sim.common.frames import FloatArray
 from mars_lander_sim.core.model import kernel as K
+from mars_lander_sim.core.protocols import (BodyWrenchHook, EngineThrustHook, Extension, PadForceHook,
+                                            StrutForceHook, Surface)
+from mars_lander_sim.core.protocols import BoolArray
+from mars_lander_sim.core.protocols import Controller as Controller  # re-exported: what the caller drives
 from mars_lander_sim.core.model.geometry import LanderGeometry, build_geometry
 from mars_lander_sim.core.model.params import fill as fill_params
 from mars_lander_sim.core.trajectory import Trajectory, phases_from
@@ -31,10 +35,6 @@ RUNAWAY_PENETRATION = 0.5
 #: a patch is re-centred when its footpad centre comes this close to the edge, m: the disc radius
 #: (0.1 m) plus the largest footpad travel over one control period (4 m/s x 10 ms) and a margin
 PATCH_MARGIN = 0.16
-
-
-class Controller(Protocol):
-    def __call__(self, t: float, attitude: FloatArray, rates: FloatArray, active: Any) -> FloatArray: ...
 
 
 def _as_batch(conditions: ConditionsBatch | LandingConditions | Sequence[LandingConditions]) -> ConditionsBatch:
@@ -68,8 +68,8 @@ class Stepper:
     """Steps N independent landings; one landing is the batch of one (bit-identical)."""
 
     def __init__(self, cfg: LanderConfig, conditions: ConditionsBatch | LandingConditions | Sequence[LandingConditions],
-                 surface: Any, sites_xy: Any = None, *, thrusters_on: bool = True,
-                 extensions: Sequence[Any] = (), t_end: float | None = None) -> None:
+                 surface: Surface, sites_xy: Any = None, *, thrusters_on: bool = True,
+                 extensions: Sequence[Extension] = (), t_end: float | None = None) -> None:
         self.cfg = cfg
         self.cond = _as_batch(conditions)
         self.surface = surface
@@ -203,15 +203,16 @@ class Stepper:
         return self.interval >= self.n_periods * self.n_ctrl or bool(np.all(self.status != K.ST_RUNNING))
 
     def engine_off_time(self) -> FloatArray:
-        return self.t_contact + self.par[K.P_DELAY] + self.par[K.P_TAIL]
+        return np.asarray(self.t_contact + self.par[K.P_DELAY] + self.par[K.P_TAIL], dtype=np.float64)
 
-    def active(self) -> FloatArray:
+    def active(self) -> BoolArray:
         """True inside the thruster window (Section 3.5: 2 s after main-engine cut-off)."""
         t_off = self.engine_off_time()
         t = self.t
-        return (self.status == K.ST_RUNNING) & (t >= t_off) & (t < t_off + self.cfg.thrusters.window) & self.thrusters_on
+        return np.asarray((self.status == K.ST_RUNNING) & (t >= t_off) & (t < t_off + self.cfg.thrusters.window)
+                          & self.thrusters_on, dtype=np.bool_)
 
-    def sensors(self) -> tuple[FloatArray, FloatArray, FloatArray]:
+    def sensors(self) -> tuple[FloatArray, FloatArray, BoolArray]:
         """(attitude (N,3) theta_X, theta_Y, theta_Z rad; rates (N,3) rad/s; active (N,))."""
         return frames.control_angles_from_quat(self.q), frames.control_rates_from_body(self.w), self.active()
 
@@ -223,7 +224,7 @@ class Stepper:
         ke += 0.5 * g.m_pad * np.sum(self.pv**2, axis=(1, 2))
         ke += 0.5 * self.cfg.mass.buffer_rod_tip_inertia * np.sum(self.ald**2, axis=1)
         pe = grav * (g.m_body * self.r[:, 2] + g.m_pad * self.p[:, :, 2].sum(axis=1))
-        return ke + pe
+        return np.asarray(ke + pe, dtype=np.float64)
 
     def energy_ledger(self) -> dict[str, FloatArray]:
         """Work-energy ledger (N,) in J: E0 = E + W_struts + W_primary + W_rods + W_soil - W_inputs + residual."""
@@ -315,15 +316,15 @@ class Stepper:
         s = self.snapshot()
         t = self.t
         for ext in self.extensions:
-            if hasattr(ext, "body_wrench"):
+            if isinstance(ext, BodyWrenchHook):
                 F, M = ext.body_wrench(t, s)
                 self.ext_F += F
                 self.ext_M += M
-            if hasattr(ext, "pad_force"):
+            if isinstance(ext, PadForceHook):
                 self.ext_pad += ext.pad_force(t, s)
-            if hasattr(ext, "strut_force"):
+            if isinstance(ext, StrutForceHook):
                 self.ext_strut += ext.strut_force(t, s)
-            if hasattr(ext, "engine_thrust"):
+            if isinstance(ext, EngineThrustHook):
                 nominal = np.array([K.engine_thrust(t, tc, self.par[K.P_T0], self.par[K.P_DELAY], self.par[K.P_TAIL])
                                     for tc in self.t_contact])
                 self.ext_engine = np.asarray(ext.engine_thrust(t, s, nominal), dtype=float)
@@ -331,7 +332,7 @@ class Stepper:
     def trajectory(self) -> Trajectory:
         """Outputs recorded so far as a Trajectory (t at the output instants)."""
         T = self.k_out
-        t = np.arange(T) * self.cfg.sim.output_dt
+        t = np.arange(T, dtype=np.float64) * self.cfg.sim.output_dt
         o = {k: v[:, :T] for k, v in self.out.items()}
         # a stopped sample (tipped, at rest) is recorded frozen by the kernel
         tc = self.t_contact

@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from mars_lander_sim.core.config import LanderConfig
 from mars_lander_sim.common.frames import FloatArray
@@ -36,9 +37,9 @@ class Trajectory:
     pad_force: FloatArray    # (N,T,4,3) soil force on each footpad, world N
     engine: FloatArray       # (N,T) main-engine thrust, N
     thrust: FloatArray       # (N,T,10) applied attitude thrusts, N
-    phase: FloatArray        # (N,T) uint8 phase codes
+    phase: NDArray[np.uint8]  # (N,T) phase codes
     t_contact: FloatArray    # (N,) first-contact time, s (inf: none)
-    status: FloatArray       # (N,) 0 running/ended, 1 at rest (stopped), 2 tipped, 3 diverged
+    status: NDArray[np.int64]  # (N,) 0 running/ended, 1 at rest (stopped), 2 tipped, 3 diverged
     sites: FloatArray        # (N,2) landing site, world m
     out_of_patch: Any = None     # (N,) bool, a footpad left its terrain patch
     nozzle_body: FloatArray = field(default_factory=lambda: np.zeros(3))  # nozzle exit in the body frame, m
@@ -52,7 +53,7 @@ class Trajectory:
 
     def sample(self, k: int) -> "Trajectory":
         """The trajectory of sample k as a batch of one."""
-        kw = {}
+        kw: dict[str, Any] = {}
         for name in self.__dataclass_fields__:
             val = getattr(self, name)
             if isinstance(val, np.ndarray) and val.ndim >= 1 and name not in ("t", "nozzle_body") and val.shape[0] == self.n:
@@ -64,10 +65,11 @@ class Trajectory:
     def system_com(self) -> FloatArray:
         """(N,T,3) centre of mass of the whole lander (main body + footpad masses), world m."""
         mb, mp = self.m_body, self.m_pad
-        return (mb * self.pos + mp * self.pad_pos.sum(axis=2)) / (mb + 4 * mp)
+        return np.asarray((mb * self.pos + mp * self.pad_pos.sum(axis=2)) / (mb + 4 * mp), dtype=np.float64)
 
 
-def phases_from(t: FloatArray, t_contact: FloatArray, cfg: LanderConfig, vel: FloatArray, omega: FloatArray) -> FloatArray:
+def phases_from(t: FloatArray, t_contact: FloatArray, cfg: LanderConfig, vel: FloatArray,
+                omega: FloatArray) -> NDArray[np.uint8]:
     """Phase codes (N,T) from the contact time, the engine timeline and the rest criterion."""
     me = cfg.main_engine
     tc = t_contact[:, None]

@@ -43,7 +43,7 @@ FORMAT_VERSION = 1
 
 def extension_entry(cls: type, params: dict[str, float], param_std: dict[str, float] | None = None) -> dict[str, Any]:
     """One list item of the file for a term class and its fitted parameters."""
-    item: dict[str, Any] = {"plugin": f"{cls.__module__}:{cls.__qualname__}", "name": cls.name,
+    item: dict[str, Any] = {"plugin": f"{cls.__module__}:{cls.__qualname__}", "name": getattr(cls, "name", cls.__name__),
                             "params": {k: float(v) for k, v in params.items()}}
     if param_std is not None:
         item["param_std"] = {k: float(v) for k, v in param_std.items()}
@@ -97,7 +97,8 @@ def build_extensions(specs: list[tuple[type, dict[str, float]]], cfg: Any, n_sam
     """Fresh extension objects for one batch of n_samples (each keeps its own state)."""
     ctx = SimContext(g=float(cfg.planet.gravity), mass=float(cfg.mass.main_body),
                      normal=np.asarray(normal, dtype=float), n_samples=n_samples, cfg=cfg)
-    return [cls(np.tile([params[prm.name] for prm in cls.params], (n_samples, 1)), ctx) for cls, params in specs]
+    return [cls(np.tile([params[prm.name] for prm in cls.params], (n_samples, 1)), ctx)  # type: ignore[attr-defined]
+            for cls, params in specs]
 
 
 def load_extensions(path: str | Path, cfg: Any, n_samples: int, normal: Any = (0.0, 0.0, 1.0)) -> list[Any]:
