@@ -333,7 +333,7 @@ def run_design(design: Design, cands: list[Candidate], out: str | Path, samples:
     try:
         for part, cols in _stream(specs, workers):
             tmp = Path(part + ".tmp.npz")
-            np.savez(tmp, **cols)
+            np.savez(tmp, **cols)  # type: ignore[arg-type]  # numpy's stub types **kwds as bool
             tmp.rename(part)
             computed += len(cols["sample"])
             bar.update(len(cols["sample"]))

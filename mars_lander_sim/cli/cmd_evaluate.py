@@ -29,9 +29,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Evaluate; exit 0 (an unreadable bag: one line, exit 2)."""
-    import yaml
-
-    from mars_lander_sim.common.errors import ConfigError
+    from mars_lander_sim.cli.options import parse_set
     from mars_lander_sim.core.config import load_lander_config
     from mars_lander_sim.core.obs_schema import observation_record
     from mars_lander_sim.ros import bag_eval, bagio
@@ -43,15 +41,7 @@ def run(args: argparse.Namespace) -> int:
         else:
             with bagio.BagReader(args.bag) as reader:
                 cfg = bag_eval.config_from_custom(reader.custom_data)
-        over = {}
-        for item in args.set:
-            key, sep, value = item.partition("=")
-            if not sep or not key:
-                raise ConfigError(f"--set expects KEY=VALUE, got {item!r}")
-            try:
-                over[key] = yaml.safe_load(value)
-            except yaml.YAMLError as err:
-                raise ConfigError(f"--set {key}: not a YAML value ({str(err).splitlines()[0]})") from err
+        over = parse_set(args.set)  # the one --set parser (cli/options.py)
         cfg = cfg.with_updates(**over) if over else cfg
     obs = bag_eval.evaluate_bag(args.bag, cfg)
     if args.json:

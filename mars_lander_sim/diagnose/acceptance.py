@@ -62,7 +62,8 @@ def acceptance(d: Any, z_term: np.ndarray, name: str, theta: np.ndarray) -> dict
         return out
     chan = np.array([c for c, _ in labels])
     cls = d.library_[name]
-    lo = np.array([p.lo for p in cls.params]); hi = np.array([p.hi for p in cls.params])
+    lo = np.array([p.lo for p in cls.params])
+    hi = np.array([p.hi for p in cls.params])
     rows = []
     for c in flagged:
         keep = chan != c

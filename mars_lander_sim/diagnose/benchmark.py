@@ -43,11 +43,11 @@ def score_one(entry: dict[str, Any], d: Diagnoser | None, error: str | None, sec
         if verdict == entry["answer"] and scored:
             true = np.array([sum(c * entry["answer_params"][p] for p, c in q.items()) for q in scored.values()])
             fit = np.array([sum(c * d.best_["params"][p] for p, c in q.items()) for q in scored.values()])  # type: ignore[index]
-            row["param_error"] = float(np.linalg.norm(fit - true) / max(np.linalg.norm(true), 1e-12))
+            row["param_error"] = float(np.linalg.norm(fit - true) / max(float(np.linalg.norm(true)), 1e-12))
         row["residual_reduction"] = d.residual_reduction()
         if d.onset_ is not None and entry.get("onset_recording_s") is not None:
             row["onset_error_s"] = float(abs(d.onset_ - entry["onset_recording_s"]))
-            row["onset_located_error_s"] = float(abs(d.onset_located_ - entry["onset_recording_s"]))  # type: ignore[operator]
+            row["onset_located_error_s"] = float(abs(d.onset_located_ - entry["onset_recording_s"]))
         if entry.get("leg") is not None:
             legs = legs_involved(d.mismatches_)
             row["leg_first"] = bool(legs) and legs[0] == entry["leg"]

@@ -107,6 +107,12 @@ class Diagnoser:
         scan_threshold: max |Z| of the whitened box scan (detect.py) above which a signal mismatches.
     """
 
+    #: set on a copy by ``check``: align and locate only, keep the fitted parameters
+    _locate_only: bool = False
+    cfg_run_: Any
+    cond_: Any
+    conditions_std_: Any
+
     def __init__(self, cfg: Any = None, candidates: list[str] | None = None,
                  extra_candidates: list[str] | None = None, conditions: dict[str, float] | None = None,
                  dt: float = 5e-5, output_dt: float = 5e-4, threshold: float = 7.0, window_s: float = 0.02,
@@ -423,7 +429,8 @@ class Diagnoser:
                 continue
             A = J.T @ J
             step = -np.linalg.lstsq(A + 1e-9 * np.eye(k) * np.trace(A), J.T @ z0, rcond=None)[0]
-            lo = np.array([p.lo for p in cls.params]); hi = np.array([p.hi for p in cls.params])
+            lo = np.array([p.lo for p in cls.params])
+            hi = np.array([p.hi for p in cls.params])
             out[name] = np.clip(null + step, lo, hi)
         return out
 
@@ -469,16 +476,17 @@ class Diagnoser:
         problems = []
         for name in order[: self.top_k]:
             cls = self.library_[name]
-            lo = np.array([p.lo for p in cls.params]); hi = np.array([p.hi for p in cls.params])
+            lo = np.array([p.lo for p in cls.params])
+            hi = np.array([p.hi for p in cls.params])
             h = np.array([0.01 * p.scale for p in cls.params])
-            pts = sorted(((c, x) for (nm, x), c in cand if nm == name), key=lambda cx: cx[0])
-            starts = [pts[0][1]]
-            for _c, x in pts[1:]:
-                if np.max(np.abs(x - starts[0]) / (hi - lo)) > 0.15:
-                    starts.append(x)
+            ranked = sorted(((c, x) for (nm, x), c in cand if nm == name), key=lambda cx: cx[0])
+            x0s = [ranked[0][1]]
+            for _c, x in ranked[1:]:
+                if np.max(np.abs(x - x0s[0]) / (hi - lo)) > 0.15:
+                    x0s.append(x)
                     break
             n_st = self.n_starts if name == order[0] else 1  # a second start for the leading candidate
-            problems += [Problem(name, np.asarray(x, dtype=float).copy(), lo, hi, h) for x in starts[:n_st]]
+            problems += [Problem(name, np.asarray(x, dtype=float).copy(), lo, hi, h) for x in x0s[:n_st]]
         scales = {name: np.array([p.scale for p in self.library_[name].params]) for name in order}
         run_problems(problems, self._batch_z, scales, max_nfev=self.max_iter + 1)
         state: dict[str, Problem] = {}
@@ -502,11 +510,14 @@ class Diagnoser:
             k = len(cls.params)
             if name in state and state[name].chi2 <= best_pt[name][0]:
                 st = state[name]
+                assert st.x is not None and st.J is not None and st.z is not None
                 theta, chi2 = st.x, st.chi2
                 std = robust_std(st.J, st.z, blocks)
             elif name in state:  # the local stage did not improve on its start: keep the start
                 chi2, theta = best_pt[name]
-                std = robust_std(state[name].J, state[name].z, blocks)
+                Jk, zk = state[name].J, state[name].z
+                assert Jk is not None and zk is not None
+                std = robust_std(Jk, zk, blocks)
             else:
                 chi2, theta = best_pt[name]
                 std = np.full(k, np.nan)

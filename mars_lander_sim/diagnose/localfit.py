@@ -89,7 +89,7 @@ class _Broker:
                     out.append(zs[i:i + len(reqs)])
                     i += len(reqs)
             except BaseException as err:  # delivered to every waiting worker
-                out = [err] * len(batch)
+                out = [err] * len(batch)  # type: ignore[list-item]  # each waiting worker re-raises it
             with self.cond:
                 for (_, slot), res in zip(batch, out):
                     slot.append(res)

@@ -79,7 +79,7 @@ def make_context(cfg: Any, plane: tuple[float, float], n: int) -> SimContext:
 def _stepper_class() -> type:
     from mars_lander_sim.core.stepper import Stepper
 
-    class DiagnosisStepper(Stepper):  # type: ignore[misc, valid-type]
+    class DiagnosisStepper(Stepper):
         """The project's Stepper whose snapshot also carries the last recorded accel (as the
         specific force, world, m/s^2), pad_force (N,4,3) N and engine (N,) N, as
         docs/contracts.md lists them."""

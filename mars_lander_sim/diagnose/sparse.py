@@ -71,10 +71,16 @@ def features(traj: Any, k: int, t_sim: FloatArray, normal: FloatArray) -> tuple[
     for i in range(4):
         for arr, nm, u in ((pen, "delta", "m"), (pen_rate, "delta_dot", "m/s"), (slide, "v_slide", "m/s"),
                            (stroke, "D", "m"), (srate, "D_dot", "m/s")):
-            cols.append(arr[:, i]); names.append(f"{nm}_{i + 1}"); units.append(u)
+            cols.append(arr[:, i])
+            names.append(f"{nm}_{i + 1}")
+            units.append(u)
     for j, ax in enumerate("xyz"):
-        cols.append(ang[:, j]); names.append(f"tilt_{ax}"); units.append("rad")
-    cols.append(np.asarray(traj.vel[k])[:, 2]); names.append("v_z"); units.append("m/s")
+        cols.append(ang[:, j])
+        names.append(f"tilt_{ax}")
+        units.append("rad")
+    cols.append(np.asarray(traj.vel[k])[:, 2])
+    names.append("v_z")
+    units.append("m/s")
     F = at(np.column_stack(cols))
     F = np.column_stack([F, np.ones(len(t_sim))])
     return F, names + ["1"], units + ["1"]

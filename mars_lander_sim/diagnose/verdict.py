@@ -65,8 +65,8 @@ def to_dict(d: Any) -> dict[str, Any]:
     t_td = d.alignment_.t_touch_rec
     out: dict[str, Any] = {
         "recording": d.recording_.source, "profile": d.recording_.profile.name,
-        "verdict": d.verdict_ if d.verdict_ != "named" else d.best_["name"],  # type: ignore[index]
-        "named": d.best_["name"] if d.verdict_ == "named" else None,  # type: ignore[index]
+        "verdict": d.verdict_ if d.verdict_ != "named" else d.best_["name"],
+        "named": d.best_["name"] if d.verdict_ == "named" else None,
         "alignment": al.summary(d.alignment_), "conditions": d.conditions_,
         "onset_s": d.onset_, "onset_after_touchdown_s": None if d.onset_ is None else d.onset_ - t_td,
         "onset_located_s": d.onset_located_, "onset_term_s": d.onset_term_,
