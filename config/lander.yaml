@@ -9,7 +9,10 @@ mass:
   footpad_point: 4.0             # of gear_total, moving with the footpad (pad + primary strut + ball joints)
   buffer_rod_tip_inertia: 0.30   # kg m^2, outer rod link + upper primary strut about the rod joint
   inertia_diag: [420.0, 420.0, 600.0]  # kg m^2, main body + rigid gear parts about the body CoM (body x, y, z)
-  com_offset: [0.0, 0.0, 0.0]    # m, body frame, shift of the main-body CoM from the symmetry axis
+  # m, body frame, shift of the main-body CoM from the body datum. z = 0.50 m reads Table 3's H_cm = 0.879 m
+  # above the nozzle-exit plane, not the soles (the gear unchanged): the calibration's choice on the
+  # thrusters-on arm, docs/fidelity.md; [0, 0, 0] is the earlier reading (H_cm above the soles)
+  com_offset: [0.0, 0.0, 0.50]
 geometry:
   footpad_spacing: 2.23          # m, adjacent footpads (Table 3)
   com_height: 0.879              # m, whole-lander CoM above the footpad soles, standing (Table 3)

@@ -26,9 +26,13 @@ REF = Path(__file__).parent / "data" / "equal_physics_ref.npz"
 #: the settings the reference was made with, where the defaults have moved since (issue 14's
 #: readings: campaign terrain preset paper-lunar-bowl, nozzle clearance not a failure): the
 #: test pins them, so that it compares the physics and not the readings
-REF_LANDER = {"criteria.nozzle_counts_as_failure": True, "criteria.psi_plane": "terrain_fit",
+REF_LANDER = {"mass.com_offset": [0.0, 0.0, 0.0], "criteria.nozzle_counts_as_failure": True,
+              "criteria.psi_plane": "terrain_fit",
               "criteria.h_min_window": None, "criteria.a_max_kind": "kinematic"}
 REF_TERRAIN_PRESET = "paper-lunar"
+#: named cases redefined since the reference (near-tip moved to v_h 1.0 m/s to stay near the
+#: boundary after the CoM reading changed): the reference's conditions, pinned
+REF_CASE_CONDITIONS: dict[str, dict[str, float]] = {"near-tip": {"v_h": 1.75}}
 #: (name, absolute tolerance in SI, relative tolerance) per observation column
 TOLERANCES = (("l_min", 1e-3, 0.0), ("h_min", 1e-3, 0.0), ("alpha_e_max", np.deg2rad(0.1), 0.0),
               ("d_s_max", 1e-3, 0.0), ("a_max", 0.0, 0.01), ("psi", np.deg2rad(0.1), 0.0))
@@ -53,7 +57,8 @@ def named_case_observations(names: np.ndarray, arms: np.ndarray,
 
     rows, fails = [], []
     for name, on in zip(names, arms):
-        s = setup_landing(str(name), thrusters=bool(on), overrides={**REF_LANDER, **(overrides or {})})
+        s = setup_landing(str(name), thrusters=bool(on), overrides={**REF_LANDER, **(overrides or {})},
+                          conditions=REF_CASE_CONDITIONS.get(str(name)))
         _, o = run_landing(s)
         rows.append(_obs_row(o)[0])
         fails.append(str(o.failure[0]))

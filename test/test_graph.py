@@ -86,7 +86,9 @@ def test_graph_run_equals_in_process_and_bag_evaluates(tmp_path: Path, ros_env: 
 
 @pytest.mark.parametrize("policy", ["zero", "hold"])
 def test_gnc_killed_mid_landing(policy: str, tmp_path: Path, ros_env: dict[str, str]) -> None:
-    lg = LandingSpec.resolve(CASE, t_end=T_END)
+    # a 14 deg slope: the thrusters fire, and without them the lander still stands (L_min 209 mm
+    # with thrusters off, 443 mm on), so the run goes to its end whatever the policy does
+    lg = LandingSpec.resolve(CASE, {"alpha_s_deg": 14.0}, t_end=T_END)
     dyn = dynamics_params(lg, timeout_policy=policy, gnc_timeout_s=0.5, gnc_lost_after=3)
     graph = Graph(landing_nodes(dyn, bag=tmp_path / "bag"), tmp_path / "log", timeout_s=120)
     graph.start()

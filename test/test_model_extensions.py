@@ -89,7 +89,8 @@ def test_campaign_cli_names_a_missing_extensions_file(tmp_path: Path, capsys: py
 @pytest.mark.parametrize("name, params, key, expect", [
     ("mass_error", {"dm": 42.0}, "mass.main_body", lambda c: c.mass.main_body + 42.0),
     ("pad_friction", {"d_mu": -0.05}, "contact.mu", lambda c: c.contact.mu - 0.05),
-    ("com_offset", {"d_x": 0.02, "d_y": -0.01}, "mass.com_offset", lambda c: [0.02, -0.01, 0.0]),
+    ("com_offset", {"d_x": 0.02, "d_y": -0.01}, "mass.com_offset",
+     lambda c: [c.mass.com_offset[0] + 0.02, c.mass.com_offset[1] - 0.01, c.mass.com_offset[2]]),
 ])
 def test_config_change_terms_are_written_into_the_improved_lander(tmp_path: Path, name: str, params: dict,
                                                                    key: str, expect) -> None:

@@ -5,17 +5,23 @@ rosbag2_bagfile_information:
     mars_lander.case: near-tip
     mars_lander.config: ''
     mars_lander.overrides: '{"sim.output_dt": 0.01}'
+    mars_lander.spec: '{"alpha_s_deg": 20.0, "beta_s_deg": 0.0, "beta_v_deg": 0.0,
+      "case": "near-tip", "config": "", "extensions": "", "name": "near-tip", "omega_x_dps":
+      0.0, "omega_y_dps": 0.0, "omega_z_dps": 0.0, "overrides": "{\"sim.output_dt\":
+      0.01}", "site_x": 0.0, "site_y": 0.0, "t_end": 3.0, "terrain": "plane", "theta_x_deg":
+      0.0, "theta_y_deg": 0.0, "theta_z_deg": 0.0, "thrusters": "on", "v_h": 1.0,
+      "v_x": 2.5}'
     mars_lander.thrusters_on: 'True'
   duration:
     nanoseconds: 3000000000
   files:
   - duration:
       nanoseconds: 3000000000
-    message_count: 1508
+    message_count: 1507
     path: near-tip.mcap
     starting_time:
       nanoseconds_since_epoch: 0
-  message_count: 1508
+  message_count: 1507
   relative_file_paths:
   - near-tip.mcap
   ros_distro: rosbags
@@ -47,7 +53,7 @@ rosbag2_bagfile_information:
       type: mars_lander_msgs/msg/LanderState
       type_description_hash: 
         RIHS01_439ae7082d885b76cceb6fea4c735ae2d24a3dcab293bea9f808c8db1f43e416
-  - message_count: 5
+  - message_count: 4
     topic_metadata:
       name: /lander/phase
       offered_qos_profiles: []

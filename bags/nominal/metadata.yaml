@@ -5,6 +5,12 @@ rosbag2_bagfile_information:
     mars_lander.case: nominal
     mars_lander.config: ''
     mars_lander.overrides: '{"sim.output_dt": 0.01}'
+    mars_lander.spec: '{"alpha_s_deg": 0.0, "beta_s_deg": 0.0, "beta_v_deg": 0.0,
+      "case": "nominal", "config": "", "extensions": "", "name": "nominal", "omega_x_dps":
+      0.0, "omega_y_dps": 0.0, "omega_z_dps": 0.0, "overrides": "{\"sim.output_dt\":
+      0.01}", "site_x": 0.0, "site_y": 0.0, "t_end": 3.0, "terrain": "plane", "theta_x_deg":
+      0.0, "theta_y_deg": 0.0, "theta_z_deg": 0.0, "thrusters": "on", "v_h": 0.5,
+      "v_x": 2.0}'
     mars_lander.thrusters_on: 'True'
   duration:
     nanoseconds: 3000000000

@@ -142,7 +142,7 @@ class PendulumSlosh(TruthEffect):
 
 
 class TrueComOffset(TruthEffect):
-    """The main body's centre of mass is off the symmetry axis: config mass.com_offset = (d_x, d_y, 0) m."""
+    """The main body's centre of mass is off the symmetry axis: config mass.com_offset += (d_x, d_y, 0) m."""
 
     name = "true_com_offset"
     answer = "com_offset"
@@ -156,7 +156,8 @@ class TrueComOffset(TruthEffect):
 
     @classmethod
     def config_update(cls, cfg: Any, theta_row: FloatArray) -> Any:
-        return cfg.with_updates(**{"mass.com_offset": [float(theta_row[0]), float(theta_row[1]), 0.0]})
+        c = [float(v) for v in cfg.mass.com_offset]
+        return cfg.with_updates(**{"mass.com_offset": [c[0] + float(theta_row[0]), c[1] + float(theta_row[1]), c[2]]})
 
 
 class TrueMassError(TruthEffect):
@@ -357,7 +358,7 @@ class OneLegStribeck(TruthEffect):
         return {"F_c": float(theta_row[0]), "c_v": float(theta_row[1])}
 
     def strut_force(self, t: float, s: dict[str, Any]) -> FloatArray:
-        F = StribeckStrutFriction.strut_force(self, t, s)
+        F = StribeckStrutFriction.strut_force(self, t, s)  # type: ignore[arg-type]  # the same state layout
         leg = self.theta[:, 2].astype(int)
         mask = np.zeros(F.shape[:2])
         mask[np.arange(F.shape[0]), leg - 1] = 1.0
