@@ -39,6 +39,7 @@ from mars_lander_sim.campaign.config import (CampaignConfig, code_fingerprint,
 from mars_lander_sim.common.errors import CampaignError, ConfigError, PhysicsError
 from mars_lander_sim.common.paths import config_dir
 from mars_lander_sim.common.yamlconfig import read_mapping, validate
+from mars_lander_sim.core.protocols import Surface
 
 #: continuous keys that move several dispersions together (one physical quantity)
 TIED = {"tilt.sigma": ("theta_y_deg", "theta_z_deg"),
@@ -215,7 +216,7 @@ def run_batch(spec: BatchSpec) -> tuple[str, dict[str, np.ndarray]]:
     return spec.part, cols
 
 
-def _simulate_variants(lander: Any, surface: Any, draws: Any, spec: BatchSpec) -> dict[str, np.ndarray]:
+def _simulate_variants(lander: Any, surface: Surface, draws: Any, spec: BatchSpec) -> dict[str, np.ndarray]:
     from mars_lander_sim.campaign.table import CONDITION_FIELDS
     from mars_lander_sim.core.conditions import ConditionsBatch
     from mars_lander_sim.core.criteria import reading_variants

@@ -25,6 +25,7 @@ from mars_lander_sim.campaign.table import CONDITION_FIELDS, OUTPUT_FIELDS
 from mars_lander_gnc.errors import GncError
 from mars_lander_sim.common.errors import CampaignError, ConditionsError, LanderError, PhysicsError
 from mars_lander_sim.core.obs_schema import edge_columns
+from mars_lander_sim.core.protocols import Surface
 
 #: Failure kind recorded for a sample whose state diverged (PhysicsError), outputs NaN.
 DIVERGED = "diverged"
@@ -126,7 +127,7 @@ def worker_init() -> None:
     threading.Thread(target=_watch, name="parent-watch", daemon=True).start()
 
 
-def _simulate(lander: Any, surface: Any, draws: Any, arm: Arm,
+def _simulate(lander: Any, surface: Surface, draws: Any, arm: Arm,
               t_end: float, ext_specs: Any = ()) -> dict[str, np.ndarray]:
     from mars_lander_sim.core.conditions import ConditionsBatch
     from mars_lander_sim.core.criteria import observations
@@ -148,7 +149,7 @@ def _simulate(lander: Any, surface: Any, draws: Any, arm: Arm,
     }
 
 
-def _simulate_isolating(lander: Any, surface: Any, draws: Any, arm: Arm,
+def _simulate_isolating(lander: Any, surface: Surface, draws: Any, arm: Arm,
                         t_end: float, ext_specs: Any = ()) -> dict[str, np.ndarray]:
     """Simulate a batch; if it diverges, re-run its samples one by one (identical numbers, the
     physics does not couple samples) and mark only the diverging ones `diverged`."""
@@ -244,7 +245,7 @@ def run_task(spec: RunSpec, task: Task) -> dict[str, np.ndarray]:
     return cols
 
 
-def terrain_heights(surface: Any, cfg: CampaignConfig,
+def terrain_heights(surface: Surface, cfg: CampaignConfig,
                     step_m: float = 0.1) -> tuple[np.ndarray, tuple[float, float, float, float]]:
     """Height grid (m) of the whole field at `step_m` for the shaded relief, and its extent
     (x0, x1, y0, y1) in m."""
@@ -255,7 +256,7 @@ def terrain_heights(surface: Any, cfg: CampaignConfig,
     return np.asarray(surface.height(xx, yy)), (0.0, t.length_m, 0.0, t.width_m)
 
 
-def site_statistics(surface: Any, xy: np.ndarray,
+def site_statistics(surface: Surface, xy: np.ndarray,
                     theta_x_deg: np.ndarray) -> dict[str, np.ndarray]:
     """Place of each site (N, 2) m, from the terrain package's site statistics: the equivalent
     slope under the four footpads (deg), the four-pad misfit (m) and the RMS roughness within

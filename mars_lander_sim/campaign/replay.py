@@ -22,13 +22,14 @@ from mars_lander_sim.campaign.config import CampaignConfig
 from mars_lander_sim.campaign.table import CONDITION_FIELDS, read_manifest, read_results
 from mars_lander_sim.core.conditions import CLI_FLAGS
 from mars_lander_sim.common.errors import CampaignError, ConditionsError
+from mars_lander_terrain.features import FeatureTerrain
 
 TERRAIN_FILE = "terrain.npz"
 #: The GNC executable of each in-process controller that has a ROS node twin.
 NODE_OF = {"paper": "gnc_node", "flight": "flight_gnc_node"}
 
 
-def save_run_terrain(surface: Any, out: Path) -> Path:
+def save_run_terrain(surface: FeatureTerrain, out: Path) -> Path:
     """Write the campaign terrain to DIR/terrain.npz once (mars_lander_terrain.io)."""
     path = out / TERRAIN_FILE
     if not path.is_file():

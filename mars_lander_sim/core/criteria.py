@@ -39,6 +39,7 @@ import numpy as np
 from mars_lander_sim.core.config import LanderConfig
 from mars_lander_sim.common.frames import FloatArray, R_from_quat
 from mars_lander_sim.core.trajectory import Trajectory
+from mars_lander_sim.core.protocols import Surface
 
 FAILURE_KINDS = ("none", "overturning", "nozzle_clearance", "buffer_rod", "strut_stroke", "acceleration", "attitude")
 ST_TIPPED = 2
@@ -98,14 +99,14 @@ def _nozzle_points(traj: Trajectory, idx: Any) -> FloatArray:
     return np.asarray(traj.pos[:, idx, None, :] + np.einsum("nkij,pj->nkpi", R, pts_b), dtype=np.float64)
 
 
-def nozzle_clearance(traj: Trajectory, surface: Any, idx: Any) -> FloatArray:
+def nozzle_clearance(traj: Trajectory, surface: Surface, idx: Any) -> FloatArray:
     """H at output instants idx (N,len(idx)): nozzle-disc height above the terrain, m."""
     pts = _nozzle_points(traj, idx)
     h = np.asarray(surface.height(pts[..., 0], pts[..., 1]), dtype=float)
     return np.asarray((pts[..., 2] - h).min(axis=-1), dtype=np.float64)
 
 
-def h_min(traj: Trajectory, surface: Any, coarse: int = 10, window: float | None = None) -> FloatArray:
+def h_min(traj: Trajectory, surface: Surface, coarse: int = 10, window: float | None = None) -> FloatArray:
     """H_min (N,), m: coarse pass every `coarse` outputs, refined at full rate around each
     minimum. window: None = the whole run, else only outputs with t_contact <= t <= t_contact +
     window s (before contact the nozzle only descends; all outputs if it never touched down)."""
@@ -133,7 +134,7 @@ def h_min(traj: Trajectory, surface: Any, coarse: int = 10, window: float | None
 FOOTPRINT_RADIUS = 1.7
 
 
-def local_slope_normal(surface: Any, xy: FloatArray, radius: float = FOOTPRINT_RADIUS) -> FloatArray:
+def local_slope_normal(surface: Surface, xy: FloatArray, radius: float = FOOTPRINT_RADIUS) -> FloatArray:
     """Outward normal (N,3) of the local slope: the least-squares plane of the terrain over the
     lander's footprint (a disc of `radius` m around each point xy (N,2)).
 
@@ -170,7 +171,7 @@ def footpad_plane_normal(pad_pos: FloatArray) -> FloatArray:
     return np.asarray(v / np.linalg.norm(v, axis=1, keepdims=True), dtype=np.float64)
 
 
-def psi_angle(traj: Trajectory, surface: Any, plane: str) -> FloatArray:
+def psi_angle(traj: Trajectory, surface: Surface, plane: str) -> FloatArray:
     """psi (N,), rad: at the end, angle between the body symmetry axis (normal of Y_m-Z_m) and
     the normal of the reference plane `plane` (see the module docstring)."""
     z_body = R_from_quat(traj.quat[:, -1])[:, :, 2]
@@ -219,7 +220,7 @@ PSI_PLANES = ("terrain_fit", "horizontal", "footpads")
 A_MAX_KINDS = ("kinematic", "accelerometer")
 
 
-def reading_variants(traj: Trajectory, surface: Any, cfg: LanderConfig,
+def reading_variants(traj: Trajectory, surface: Surface, cfg: LanderConfig,
                      h_windows: tuple[float | None, ...] = (None, 1.0)) -> dict[str, FloatArray]:
     """Every reading of the observations from one trajectory (SI): l_min, alpha_e_max,
     d_s_max, tipped, psi_<plane>, a_max_<kind>, h_min_run / h_min_<T>s for each window."""
@@ -243,7 +244,7 @@ def h_min_key(window: float | None) -> str:
     return "h_min_run" if window is None else f"h_min_{window:g}s"
 
 
-def observations(traj: Trajectory, surface: Any, cfg: LanderConfig) -> Observations:
+def observations(traj: Trajectory, surface: Surface, cfg: LanderConfig) -> Observations:
     """The six observations of Section 6.1, the verdict and the failure kind, per sample,
     under the readings of cfg.criteria."""
     cr = cfg.criteria

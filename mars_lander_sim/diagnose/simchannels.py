@@ -20,6 +20,7 @@ from mars_lander_sim.core.extensions.plugins import SimContext, Term
 from mars_lander_sim.diagnose.profiles import RecordingProfile
 from mars_lander_sim.diagnose.recording import ChannelData, channel_signals, plane_normal
 from mars_lander_sim.common.errors import DiagnoseError
+from mars_lander_sim.core.protocols import Surface
 
 FloatArray = NDArray[np.float64]
 
@@ -99,7 +100,7 @@ def _stepper_class() -> type:
     return DiagnosisStepper
 
 
-def _simulate(cfg: Any, batch: Any, surface: Any, n: int, exts: list[Any]) -> Any:
+def _simulate(cfg: Any, batch: Any, surface: Surface, n: int, exts: list[Any]) -> Any:
     """Run the thruster-free touchdown (the rig has none; flight thrusters are not modelled here)."""
     st = _stepper_class()(cfg, batch, surface, np.zeros((n, 2)), thrusters_on=False,
                           extensions=exts, t_end=cfg.sim.t_end)

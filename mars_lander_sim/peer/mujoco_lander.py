@@ -324,6 +324,11 @@ class Plane:
         """Height z (m) of the plane n . p = 0 at (x, y) (m)."""
         return -(self.n[0] * np.asarray(x, dtype=float) + self.n[1] * np.asarray(y, dtype=float)) / self.n[2]
 
+    def height_normal(self, x: Any, y: Any) -> tuple[FloatArray, FloatArray]:
+        """Heights (m, shape of x) and the plane's unit normal at every point (shape of x + (3,))."""
+        z = self.height(x, y)
+        return z, np.broadcast_to(self.n / np.linalg.norm(self.n), z.shape + (3,)).copy()
+
 
 def slope_rotations(normal: FloatArray) -> FloatArray:
     """R_WS (N, 3, 3): the shortest rotation taking world z onto each plane normal (N, 3)."""

@@ -16,6 +16,7 @@ import numpy as np
 
 from mars_lander_sim.ros import bagio
 from mars_lander_sim.common.errors import BagError
+from mars_lander_sim.core.protocols import Surface
 
 STATE_TYPE = "mars_lander_msgs/msg/LanderState"
 OBS_FIELDS = ("l_min", "h_min", "alpha_e_max", "d_s_max", "a_max", "psi")
@@ -198,7 +199,7 @@ def trajectory_from_states(states: Sequence[tuple[int, Any]], cfg: Any) -> Any:
         nozzle_radius=geo.nozzle_radius, m_body=geo.m_body, m_pad=geo.m_pad)
 
 
-def description_msg(t_ns: int, surface: Any, source: str) -> Any:
+def description_msg(t_ns: int, surface: Surface, source: str) -> Any:
     """TerrainDescription of a plane or feature terrain (what evaluate needs to rebuild it)."""
     plane = getattr(surface, "plane", surface)
     feats = {k: np.asarray(getattr(surface, k, np.zeros((0, 3))), dtype=float).reshape(-1, 3)

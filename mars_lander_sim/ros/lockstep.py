@@ -29,6 +29,7 @@ from mars_lander_sim.ros import graphmsgs as gm
 from mars_lander_sim.common.frames import R_from_quat
 from mars_lander_sim.core.stepper import Stepper
 from mars_lander_sim.core.trajectory import phases_from
+from mars_lander_sim.core.protocols import Surface
 
 Messages = list[tuple[str, Any]]
 
@@ -96,7 +97,7 @@ def check_command(thrust: Any, limits: Any) -> str:
 class LockstepRun:
     """One landing (N = 1) stepped by an outside controller; messages out, thrusts in."""
 
-    def __init__(self, cfg: Any, conditions: Any, surface: Any, site_xy: Any = (0.0, 0.0), *,
+    def __init__(self, cfg: Any, conditions: Any, surface: Surface, site_xy: Any = (0.0, 0.0), *,
                  thrusters_on: bool = True, t_end: float | None = None,
                  extensions: Any = ()) -> None:
         self.cfg = cfg
