@@ -101,30 +101,6 @@ def _rot(q: Arr, R: Arr) -> None:
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
-def _patch(H: Arr, GX: Arr, GY: Arr, org: Arr, res: float, x: float, y: float) -> tuple[float, float, float, int]:
-    """Bilinear height and gradient from a patch grid; clamps outside (flag returned)."""
-    ny, nx = H.shape
-    u = (x - org[0]) / res
-    v = (y - org[1]) / res
-    out = 0
-    if u < 0.0:
-        u = 0.0; out = 1
-    elif u > nx - 1.000001:
-        u = nx - 1.000001; out = 1
-    if v < 0.0:
-        v = 0.0; out = 1
-    elif v > ny - 1.000001:
-        v = ny - 1.000001; out = 1
-    i = int(u); j = int(v)
-    fu = u - i; fv = v - j
-    w00 = (1 - fu) * (1 - fv); w10 = fu * (1 - fv); w01 = (1 - fu) * fv; w11 = fu * fv
-    h = w00 * H[j, i] + w10 * H[j, i + 1] + w01 * H[j + 1, i] + w11 * H[j + 1, i + 1]
-    gx = w00 * GX[j, i] + w10 * GX[j, i + 1] + w01 * GX[j + 1, i] + w11 * GX[j + 1, i + 1]
-    gy = w00 * GY[j, i] + w10 * GY[j, i + 1] + w01 * GY[j + 1, i] + w11 * GY[j + 1, i + 1]
-    return h, gx, gy, out
-
-
-@njit(cache=True, inline="always", fastmath=FASTMATH)
 def _patch_h(H: Arr, org: Arr, res: float, x: float, y: float) -> tuple[float, int, int, int, float, float, float, float]:
     """Bilinear height only, and the bilinear weights and cell (for `_patch_grad`)."""
     ny, nx = H.shape
