@@ -59,6 +59,11 @@ def _draw_conditions(rng: np.random.Generator) -> tuple[dict[str, float], dict[s
             "theta_y_deg": float(rng.normal(0, 0.4)), "theta_z_deg": float(rng.normal(0, 0.4)),
             "omega_x_dps": float(rng.normal(0, 0.3)), "omega_y_dps": float(rng.normal(0, 0.3)),
             "omega_z_dps": float(rng.normal(0, 0.3))}
+    return true, planned_from(true, rng)
+
+
+def planned_from(true: dict[str, float], rng: np.random.Generator) -> dict[str, float]:
+    """The log sheet of a touchdown: the rig's dispersion on speeds and attitude, rates 0."""
     planned = dict(true)
     planned["v_x"] = round(true["v_x"] * (1 + rng.normal(0, 0.02)), 2)
     planned["v_h"] = round(true["v_h"] * (1 + rng.normal(0, 0.03)), 2)
@@ -66,7 +71,7 @@ def _draw_conditions(rng: np.random.Generator) -> tuple[dict[str, float], dict[s
         planned[k] = round(true[k] + rng.normal(0, 0.3), 2)
     for k in ("omega_x_dps", "omega_y_dps", "omega_z_dps"):
         planned[k] = 0.0
-    return true, planned
+    return planned
 
 
 def plan(n: int, seed: int, effects: list[type[Term]] | None = None) -> list[CorpusItem]:

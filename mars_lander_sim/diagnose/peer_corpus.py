@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from mars_lander_sim.core.conditions import LandingConditions
-from mars_lander_sim.diagnose.corpus import ENVIRONMENT, SIM_SPAN, _sensor_view, setup_dict
+from mars_lander_sim.diagnose.corpus import ENVIRONMENT, SIM_SPAN, _sensor_view, planned_from, setup_dict
 from mars_lander_sim.diagnose.profiles import DROP_RIG, RecordingProfile
 from mars_lander_sim.diagnose.recording import Recording
 from mars_lander_sim.diagnose.simchannels import SimRun, make_context, raw_channels, rig_config
@@ -30,18 +30,6 @@ from mars_lander_sim.common.errors import DiagnoseError
 #: MuJoCo step and output step of the peer truth, s (finer than the 1 ms benchmark step, like
 #: the corpus' truth, so the sensor resampling does not smooth the impact)
 DT_PEER = 2.5e-4
-
-
-def planned_from(true: dict[str, float], rng: np.random.Generator) -> dict[str, float]:
-    """The log sheet of a touchdown: the corpus' rig dispersion on speeds and attitude, rates 0."""
-    planned = dict(true)
-    planned["v_x"] = round(true["v_x"] * (1 + rng.normal(0, 0.02)), 2)
-    planned["v_h"] = round(true["v_h"] * (1 + rng.normal(0, 0.03)), 2)
-    for k in ("theta_x_deg", "theta_y_deg", "theta_z_deg"):
-        planned[k] = round(true[k] + rng.normal(0, 0.3), 2)
-    for k in ("omega_x_dps", "omega_y_dps", "omega_z_dps"):
-        planned[k] = 0.0
-    return planned
 
 
 def peer_recording(cfg: Any, conditions: LandingConditions, profile: RecordingProfile = DROP_RIG,
