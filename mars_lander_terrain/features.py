@@ -44,18 +44,25 @@ MAX_INDEX_CELLS = 20_000_000
 ENV_MAX_INDEX_CELLS = "MARS_LANDER_MAX_INDEX_CELLS"
 
 
-def max_index_cells() -> int:
-    """The index size limit (cells and entries): $MARS_LANDER_MAX_INDEX_CELLS or MAX_INDEX_CELLS."""
-    env = os.environ.get(ENV_MAX_INDEX_CELLS)
+def env_limit(name: str, error: type[Exception]) -> int | None:
+    """A positive size limit from the environment variable ``name`` (None if unset); ``error``
+    with one line naming the variable if it is not a positive number."""
+    env = os.environ.get(name)
     if not env:
-        return MAX_INDEX_CELLS
+        return None
     try:
         value = int(float(env))
     except ValueError as err:
-        raise TerrainQueryError(f"{ENV_MAX_INDEX_CELLS}={env!r} is not a number") from err
+        raise error(f"{name}={env!r} is not a number") from err
     if value <= 0:
-        raise TerrainQueryError(f"{ENV_MAX_INDEX_CELLS}={env!r} must be positive")
+        raise error(f"{name}={env!r} must be positive")
     return value
+
+
+def max_index_cells() -> int:
+    """The index size limit (cells and entries): $MARS_LANDER_MAX_INDEX_CELLS or MAX_INDEX_CELLS."""
+    value = env_limit(ENV_MAX_INDEX_CELLS, TerrainQueryError)
+    return MAX_INDEX_CELLS if value is None else value
 
 
 def _sum_by_point(pt: NDArray[np.intp], weights: FloatArray, m: int) -> FloatArray:

@@ -8,14 +8,13 @@ and changing the sampler of the rocks does not move the craters.
 from __future__ import annotations
 
 import math
-import os
 from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
 from mars_lander_terrain.errors import TerrainConfigError, TerrainQueryError
-from mars_lander_terrain.features import FeatureTerrain, check_index_size
+from mars_lander_terrain.features import FeatureTerrain, check_index_size, env_limit
 from mars_lander_terrain.presets import TerrainPreset, load_preset
 from mars_lander_terrain.sampling import get_sampler
 from mars_lander_terrain.surface import PlaneSurface
@@ -40,16 +39,8 @@ def feature_limit(preset: TerrainPreset, max_features: int | None = None) -> int
         return int(max_features)
     if preset.max_features is not None:
         return preset.max_features
-    env = os.environ.get(ENV_MAX_FEATURES)
-    if env:
-        try:
-            value = int(float(env))
-        except ValueError as err:
-            raise TerrainConfigError(f"{ENV_MAX_FEATURES}={env!r} is not a number") from err
-        if value <= 0:
-            raise TerrainConfigError(f"{ENV_MAX_FEATURES}={env!r} must be positive")
-        return value
-    return DEFAULT_MAX_FEATURES
+    value = env_limit(ENV_MAX_FEATURES, TerrainConfigError)
+    return DEFAULT_MAX_FEATURES if value is None else value
 
 
 def expected_features(preset: TerrainPreset, area: float) -> tuple[float, float]:
