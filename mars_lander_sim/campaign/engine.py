@@ -24,7 +24,7 @@ from mars_lander_sim.campaign.seeds import draw_samples
 from mars_lander_sim.campaign.table import CONDITION_FIELDS, OUTPUT_FIELDS
 from mars_lander_gnc.errors import GncError
 from mars_lander_sim.common.errors import CampaignError, ConditionsError, LanderError, PhysicsError
-from mars_lander_sim.core.obs_schema import edge_columns
+from mars_lander_sim.core.obs_schema import SI_NAMES, edge_columns
 from mars_lander_sim.core.protocols import Surface
 
 #: Failure kind recorded for a sample whose state diverged (PhysicsError), outputs NaN.
@@ -143,7 +143,7 @@ def _simulate(lander: Any, surface: Surface, draws: Any, arm: Arm,
                     thrusters_on=arm.thrusters_on, t_end=t_end, extensions=exts)
     obs = observations(traj, surface, lander)
     return {
-        **edge_columns({k: getattr(obs, k) for k in ("l_min", "h_min", "alpha_e_max", "d_s_max", "a_max", "psi")}),
+        **edge_columns({k: getattr(obs, k) for k in SI_NAMES}),
         "stable": np.asarray(obs.stable, dtype=bool),
         "failure": np.asarray(obs.failure, dtype=object).astype(str),
     }
@@ -197,7 +197,7 @@ def _graph_outputs(spec: RunSpec, task: Task, draws: Any) -> dict[str, np.ndarra
         rows.append(res)
     out: dict[str, np.ndarray] = edge_columns(
         {key: np.array([r[key] for r in rows], dtype=float)
-         for key in ("l_min", "h_min", "alpha_e_max", "d_s_max", "a_max", "psi")})
+         for key in SI_NAMES})
     out["stable"] = np.array([bool(r["stable"]) for r in rows])
     out["failure"] = np.array([str(r["failure"]) for r in rows])
     for f in ("gnc_missed", "gnc_rejected", "gnc_exit"):

@@ -66,6 +66,8 @@ FIELDS: tuple[ObsField, ...] = (
 )
 SIX: tuple[str, ...] = tuple(f.key for f in FIELDS)
 KEYS: tuple[str, ...] = SIX + ("stable", "failure")
+#: the six under their `criteria.Observations` names (SI), in the same order
+SI_NAMES: tuple[str, ...] = tuple(f.attr for f in FIELDS)
 UNITS: dict[str, str] = {f.key: f.unit for f in FIELDS}
 
 

@@ -28,10 +28,11 @@ from typing import Any
 
 from mars_lander_sim.common.errors import BagError, GraphError, LanderError
 from mars_lander_sim.ros.graph import Graph, dynamics_params, landing_nodes, resolve_landing
+from mars_lander_sim.core.obs_schema import SI_NAMES
 
 #: Topics recorded per landing: enough for the verdict and the fault counts (no 1 kHz state).
 TOPICS = ("/lander/imu", "/gnc/thrust_cmd", "/lander/phase", "/lander/observations")
-OUTPUTS = ("l_min", "h_min", "alpha_e_max", "d_s_max", "a_max", "psi")
+OUTPUTS = SI_NAMES  # the six, SI, as criteria.Observations names them
 GNC = "gnc"
 
 _DOMAIN: list[int] = []
