@@ -204,7 +204,7 @@ def test_outputs_never_go_into_the_input_bag(tmp_path) -> None:
 def test_shape_parameters_get_a_fine_grid_and_linear_amplitudes() -> None:
     """Variable projection (docs/diagnose.md step 4): slosh f_s on 16 geometric values 0.5-12 Hz,
     zeta and h_s held at null, m_s (index 0) solved linearly; a term without shape params: None."""
-    from mars_lander_sim.diagnose.fitting import _grid, _shape_points
+    from mars_lander_sim.diagnose.grid import grid_points as _grid, shape_points as _shape_points
     lib = candidate_library()
     pts, amp = _shape_points(lib["propellant_slosh"])
     f = np.array([x[1] for x in pts])

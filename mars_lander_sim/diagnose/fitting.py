@@ -42,44 +42,11 @@ from mars_lander_sim.diagnose.simchannels import SimRun, make_context, predicted
 from mars_lander_sim.diagnose.uncertainty import (
     conditions_variance, interpolation_variance, local_max, perturbed_conditions, uncertainty_basis,
 )
+from mars_lander_sim.diagnose.grid import grid_points, shape_points
 from mars_lander_sim.diagnose.detect import THRESHOLD as SCAN_THRESHOLD, BoxHit, merge_scan, scan, series_of
 from mars_lander_sim.common.errors import DiagnoseError
 
 FloatArray = NDArray[np.float64]
-
-
-def _grid(cls: type[Term], n1: int) -> list[FloatArray]:
-    """Grid points of a candidate: n1 values (k = 1) or a 3^k design (k >= 2), null excluded
-    (coarse: the best two distinct starts of each leading candidate go to the local stage)."""
-    axes = []
-    for p in cls.params:
-        axes.append(_axis(p, n1 if len(cls.params) == 1 else 3))
-    pts = np.array(np.meshgrid(*axes, indexing="ij")).reshape(len(cls.params), -1).T
-    null = np.array([p.null for p in cls.params])
-    keep = [x for x in pts if not np.allclose(x, null)]
-    return keep
-
-
-def _axis(p: Any, m: int) -> FloatArray:
-    """m grid values of parameter p over [lo, hi]: geometric for a positive scale parameter."""
-    if p.lo > 0 and p.hi / p.lo > 5:  # a positive scale parameter (a frequency): geometric
-        return np.geomspace(p.lo, p.hi, m)
-    return np.linspace(p.lo, p.hi, m)
-
-
-def _shape_points(cls: type[Term]) -> tuple[list[FloatArray], list[int]] | None:
-    """Coarse search by variable projection for a term with shape parameters (``Param.grid``).
-
-    Returns the shape points (shape parameters on their grids, ``grid == 1`` ones and the
-    ordinary ones at null) and the indices of the ordinary (amplitude) parameters, which are
-    solved linearly at each point; None for a term without shape parameters.
-    """
-    grids = [int(getattr(p, "grid", 0) or 0) for p in cls.params]
-    if not any(g > 1 for g in grids):
-        return None
-    axes = [_axis(p, g) if g > 1 else np.array([p.null]) for p, g in zip(cls.params, grids)]
-    pts = np.array(np.meshgrid(*axes, indexing="ij")).reshape(len(cls.params), -1).T
-    return [x.astype(float) for x in pts], [j for j, g in enumerate(grids) if g == 0]
 
 
 #: A runner-up whose chi^2 is within this factor of the best's is reported as an alternative.
@@ -441,9 +408,9 @@ class Diagnoser:
         for name, cls in self.library_.items():
             if name in self.insensitive_:
                 continue
-            vp = _shape_points(cls)
+            vp = shape_points(cls)
             if vp is None:
-                rows += [(name, x) for x in _grid(cls, self.grid)]
+                rows += [(name, x) for x in grid_points(cls, self.grid)]
             else:  # one probe per amplitude at each shape point: z(a) ~ z0 + J (a - null)
                 pts, amp = vp
                 for x in pts:
