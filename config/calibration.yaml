@@ -12,7 +12,8 @@ spread_seeds: [7, 99, 123, 456, 789]   # other Algorithm 1 fields, for the sprea
 readings:
   com_height:               # Table 3 H_cm = 0.879 m: above what?
     soles:
-      reason: whole-lander CoM 0.879 m above the footpad soles, standing (today)
+      lander: {mass.com_offset: [0.0, 0.0, 0.0]}
+      reason: whole-lander CoM 0.879 m above the footpad soles, standing (the reading before session 4)
     nozzle_exit:
       lander: {geometry.com_height: 1.379}
       reason: >-
@@ -24,7 +25,7 @@ readings:
       reason: >-
         the same datum, done by moving the mass: the main-body CoM 0.50 m above the body frame's
         origin O_m (every hardpoint, the gear included, keeps its place on the body), so the whole
-        lander's CoM stands about 1.38 m above the soles and the gear is unchanged
+        lander's CoM stands about 1.38 m above the soles and the gear is unchanged (config since 428eb20)
   crater_extent:            # Eq. 10 printed for r < D (bowl and raised rim)
     D:
       terrain: {crater_extent: 1.0}
@@ -45,6 +46,44 @@ readings:
     0s:
       lander: {main_engine.shutdown_delay: 0.0}
       reason: valve command at first contact, thrust tail-off only
+  # --- session 4: the thrusters' efficacy (Section 2, 3.5, Eq. 3-4, Table 2); the off arm does
+  # not depend on any of these (the first option of each is config/lander.yaml's)
+  b_push:                   # which way the B thrusters push (Section 2: "on the bottom of the main body")
+    ground:
+      reason: >-
+        both thrusters of the firing pair push the lander down on the side that lifts (nozzles
+        up); about the line of the two opposite footpads they add 2 F (L2 + 1.115 m)
+    couple:
+      lander: {thrusters.b_push: couple}
+      reason: >-
+        Eq. 4's |T|/2L2 read as a couple: one thruster pushes down on the lifting side, its
+        partner up on the opposite side, at arm L2 each; torque 2 F L2, no net force
+    up:
+      lander: {thrusters.b_push: up}
+      reason: >-
+        nozzles pointing down under the bottom plane (the usual reading of "on the bottom"):
+        both push up on the side that falls; same torque about the CoM, net force up, which
+        about the line of the falling footpads nearly cancels it (1.15 m vs 1.115 m)
+  eq3_reference:            # what theta of Eq. 3 is measured from
+    world:
+      reason: Section 3.1/3.5 as printed, O-XYZ (X against gravity), ideal theta = 0
+    window_start:
+      gnc: {reference: window_start}
+      reason: the attitude at main-engine cut-off (hold the landed attitude, damp the rates)
+    local_slope:
+      gnc: {reference: local_slope}
+      reason: the local slope at the site (1.7 m least-squares plane), the lander's rest attitude
+  thruster_window:          # Section 3.5 "work for two seconds when the main engine has shut down"
+    engine_off:
+      reason: the 2 s open at the end of the tail-off (0.2 s after first contact), today
+    touchdown:
+      lander: {main_engine.shutdown_delay: 0.0, main_engine.tailoff_time: 0.0}
+      gnc: {engine_profile: [0.10, 0.10]}
+      reason: >-
+        the 2 s open at first contact (the shutdown command is the touchdown signal); the
+        engine keeps its 0.1 s delay and 0.1 s tail-off through an engine hook
+# the thrusters-off arm of these is the landing of their first option (calibfit pairs with it)
+on_arm_only: [b_push, eq3_reference]
 post_readings:              # evaluated from each trajectory (no re-run): mars_lander_sim.core.criteria
   psi_plane: [terrain_fit, horizontal, footpads]
   h_min_window: [null, 1.0]           # null = whole run; 1.0 = the 1 s after first contact

@@ -35,8 +35,11 @@ import numpy as np
 from numpy.typing import ArrayLike
 from pydantic import BaseModel, ConfigDict, Field
 
+from scipy.spatial.transform import Rotation
+
 from mars_lander_gnc._config import build_model, load_yaml_model
 from mars_lander_gnc.errors import GncInputError
+from mars_lander_sim.common import frames
 from mars_lander_sim.common.frames import FloatArray
 
 #: Thruster names in the order of every thrust array (N, 10).
@@ -180,15 +183,77 @@ def thrusts_eq4(torques: ArrayLike, gains: PaperGains) -> FloatArray:
     return out
 
 
+def relative_angles(attitude: ArrayLike, reference: ArrayLike) -> FloatArray:
+    """Attitude (N, 3) rad of the control frame relative to a reference control frame (N, 3) rad,
+    both as (theta_X, theta_Y, theta_Z): the Z-X-Y angles of R_ref^T R (Section 3.1's angles with
+    the reference frame in place of O-XYZ). Zero reference = the attitude itself."""
+    th, ref = as_n3(attitude, "attitude"), as_n3(reference, "reference")
+    R = frames.R_world_from_control(th[:, 2], th[:, 0], th[:, 1])
+    R_ref = frames.R_world_from_control(ref[:, 2], ref[:, 0], ref[:, 1])
+    R_rel = frames.matmul3(np.swapaxes(R_ref, -1, -2), R)
+    return frames.control_angles_from_R(frames.matmul3(R_rel, frames.R_BODY_FROM_CONTROL.T))
+
+
+def slope_reference(normals: ArrayLike) -> FloatArray:
+    """Reference attitude (N, 3) rad (theta_X, theta_Y, theta_Z) of a control frame whose symmetry
+    axis is the upward unit normal (N, 3) (world ENU) of the local slope, reached from the level
+    frame by the smallest rotation (no yaw)."""
+    n = np.asarray(normals, dtype=float).reshape(-1, 3)
+    n = n / np.linalg.norm(n, axis=1, keepdims=True)
+    ez = np.array([0.0, 0.0, 1.0])
+    axis = np.cross(ez, n)
+    s = np.linalg.norm(axis, axis=1)
+    ang = np.arctan2(s, n @ ez)
+    rotvec = np.where(s[:, None] > 0.0, axis / np.maximum(s, 1e-300)[:, None] * ang[:, None], 0.0)
+    R_tilt = Rotation.from_rotvec(rotvec).as_matrix()
+    R_wc = frames.matmul3(R_tilt, frames.R_world_from_control(0.0, 0.0, 0.0))
+    return frames.control_angles_from_R(frames.matmul3(R_wc, frames.R_BODY_FROM_CONTROL.T))
+
+
+#: attitude references of Eq. 3 (docs/fidelity.md): the text's ideal theta = 0 in O-XYZ
+REFERENCES = ("world", "window_start")
+
+
 class PaperAttitudeLaw:
     """The paper's law as a `Controller`: Eq. 3 then Eq. 4, zero thrust where not active.
 
     Call: `law(t, attitude (N,3) rad, rates (N,3) rad/s, active (N,) bool) -> thrusts (N,10) N`.
-    Stateless: `t` (s) is accepted for the protocol and not used.
+    `t` (s) is accepted for the protocol and not used.
+
+    `reference` is what Eq. 3's theta is measured from: "world" (the text: the ideal theta = 0
+    of the ground frame O-XYZ, stateless), "window_start" (the attitude each sample has at the
+    first active call, i.e. at main-engine cut-off: the lander holds the attitude it landed in;
+    latched per row, so use a fresh instance per run), or an array (N, 3) rad of reference
+    attitudes, one per sample (e.g. `slope_reference` of the local slope).
     """
 
-    def __init__(self, gains: PaperGains | None = None) -> None:
+    def __init__(self, gains: PaperGains | None = None, reference: str | ArrayLike = "world") -> None:
         self.gains = gains if gains is not None else load_gnc_config()
+        self._latched: FloatArray | None = None
+        self._ref: FloatArray | None = None
+        if isinstance(reference, str):
+            if reference not in REFERENCES:
+                raise GncInputError(f"reference must be one of {REFERENCES} or an (N, 3) array, got {reference!r}")
+            self.reference = reference
+        else:
+            self._ref = as_n3(reference, "reference")
+            self.reference = "array"
+
+    def _error_attitude(self, th: FloatArray, act: FloatArray) -> FloatArray:
+        if self.reference == "world":
+            return th
+        if self.reference == "array":
+            assert self._ref is not None
+            if self._ref.shape[0] != th.shape[0]:
+                raise GncInputError(f"reference has {self._ref.shape[0]} samples, attitude has {th.shape[0]}")
+            ref = self._ref
+        else:
+            if self._latched is None or self._latched.shape[0] != th.shape[0]:
+                self._latched = np.full(th.shape, np.nan)
+            new = act & np.isnan(self._latched[:, 0])
+            self._latched[new] = th[new]
+            ref = np.where(np.isnan(self._latched), th, self._latched)
+        return relative_angles(th, ref)
 
     def __call__(self, t: float, attitude: ArrayLike, rates: ArrayLike, active: ArrayLike) -> FloatArray:
         th = as_n3(attitude, "attitude")
@@ -201,5 +266,6 @@ class PaperAttitudeLaw:
             raise GncInputError(f"non-finite attitude or rate in active sample {int(np.flatnonzero(bad)[0])}")
         out = np.zeros((th.shape[0], N_THRUSTERS))
         if act.any():
-            out[act] = thrusts_eq4(torques_eq3(th[act], om[act], self.gains), self.gains)
+            err = self._error_attitude(th, act)
+            out[act] = thrusts_eq4(torques_eq3(err[act], om[act], self.gains), self.gains)
         return out

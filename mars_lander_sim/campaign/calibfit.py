@@ -175,11 +175,13 @@ def analyse_dir(design: Design, out: str | Path, fixed: dict[str, str] | None = 
     prof = profile(rows, design)
     best = max(rows, key=lambda r: r["loglik"]["total"]) if rows else None
     paired = {}
-    for cdir, man in candidate_dirs(outp):  # the held-out arm, at the reading set the on arm chose
+    dirs = candidate_dirs(outp)
+    for cdir, man in dirs:  # the held-out arm, at the reading set the on arm chose
         mine = [r for r in rows if r["tag"] == man["tag"]]
-        if mine and load_candidate(cdir, False) is not None:
+        off_dir = cdir if load_candidate(cdir, False) is not None else _off_twin(design, man, dirs)
+        if mine and off_dir is not None:
             post = max(mine, key=lambda r: r["loglik"]["total"])["post"]
-            paired[man["tag"]] = {"post": post, **paired_summary(cdir, post)}
+            paired[man["tag"]] = {"post": post, "off_from": off_dir.name, **paired_summary(cdir, post, off_dir=off_dir)}
     emul = {}
     cont = [r for r in rows if r["values"] and r["terrain_seed"] == design.terrain_seed
             and set(r["values"]) == set(design.continuous)]
@@ -195,6 +197,21 @@ def analyse_dir(design: Design, out: str | Path, fixed: dict[str, str] | None = 
                                         if x in v} for k, v in emul.items()}}}
     (outp / "fidelity.json").write_text(json.dumps(res, indent=1, default=str))
     return res
+
+
+def _off_twin(design: Design, man: dict[str, Any], dirs: list[tuple[Path, dict[str, Any]]]) -> Path | None:
+    """The candidate whose thrusters-off arm is this one's: the same choice with every reading
+    of `design.on_arm_only` at its first option (those readings act only through the thrusters,
+    so the off arm is the same landing), same values and field; None if it has no off arm."""
+    want = dict(man["choice"])
+    for name in design.on_arm_only:
+        if name in want:
+            want[name] = next(iter(design.readings[name]))
+    for cdir, m in dirs:
+        if (m["choice"] == want and m["values"] == man["values"]
+                and m.get("terrain_seed") == man.get("terrain_seed") and load_candidate(cdir, False) is not None):
+            return cdir
+    return None
 
 
 def _short(r: dict[str, Any] | None) -> dict[str, Any] | None:
@@ -312,10 +329,12 @@ def emulate(rows: list[dict[str, Any]], design: Design, post: dict[str, Any],
             "region_2ll": region, "design_best_loglik": round(max(r["loglik"]["total"] for r in sel), 2)}
 
 
-def paired_summary(cdir: Path, post: dict[str, Any], crit: Any | None = None) -> dict[str, Any]:
+def paired_summary(cdir: Path, post: dict[str, Any], crit: Any | None = None,
+                   off_dir: Path | None = None) -> dict[str, Any]:
     """Both arms of one candidate under one reading set: rates with Wilson intervals, medians,
     the exact McNemar test of the stable verdicts, and the off arm's likelihood against the
-    paper's off numbers (the held-out check), plus what the missing physics would touch."""
+    paper's off numbers (the held-out check), plus what the missing physics would touch.
+    `off_dir`: the candidate whose off arm to pair with (default cdir; `_off_twin`)."""
     from mars_lander_sim.campaign.stats import mcnemar_exact, wilson
     from mars_lander_sim.core.config import load_lander_config
 
@@ -323,7 +342,7 @@ def paired_summary(cdir: Path, post: dict[str, Any], crit: Any | None = None) ->
     arms: dict[str, Any] = {}
     verdicts = {}
     for name, on in (("on", True), ("off", False)):
-        cols = load_candidate(cdir, on)
+        cols = load_candidate(cdir if on or off_dir is None else off_dir, on)
         if cols is None:
             return {"error": f"{cdir}: no {name} arm"}
         o = outcomes(cols, post, crit)
@@ -337,6 +356,9 @@ def paired_summary(cdir: Path, post: dict[str, Any], crit: Any | None = None) ->
         s["stroke_past_table"] = float(np.mean(o["D_Smax"] > 130.0))
         if "airborne_s" in cols:
             s["airborne_50ms"] = float(np.mean(cols["airborne_s"][ok] >= 0.05))
+        for k in ("l_min_body", "l_min_after", "l_min_end"):
+            if k in cols:
+                s[k] = float(np.median(cols[k][ok])) * 1e3
         arms[name] = s
         verdicts[name] = (cols["sample"][ok], o["failure"] == "none", o["failure"] == "overturning")
     common = np.intersect1d(verdicts["on"][0], verdicts["off"][0])

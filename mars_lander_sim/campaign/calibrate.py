@@ -57,7 +57,41 @@ class Option(_Frozen):
     lander: dict[str, Any] = {}
     terrain: dict[str, Any] = {}
     dispersions: dict[str, float] = {}
+    #: readings of the thrusters' controller and window (`GncReading` fields)
+    gnc: dict[str, Any] = {}
     reason: str = ""
+
+
+class GncReading(_Frozen):
+    """How the thrusters-on arm runs Eq. 3-4 (docs/fidelity.md, readings of Section 3.5).
+
+    reference: what Eq. 3's theta is measured from: 'world' (O-XYZ, the text), 'window_start'
+    (the attitude at main-engine cut-off), 'local_slope' (the 1.7 m least-squares terrain plane
+    at the site, no yaw). engine_profile: (delay, tail-off) s of the main engine, applied by an
+    engine hook while the lander config has delay and tail-off 0, so that the 2 s thruster
+    window opens at touchdown instead of at the end of the tail-off (the engine unchanged).
+    """
+
+    reference: str = Field(default="world", pattern="^(world|window_start|local_slope)$")
+    engine_profile: tuple[float, float] | None = None
+
+
+class EngineProfile:
+    """EngineThrustHook: the main engine's thrust (N) with its own shutdown delay and linear
+    tail-off (s) after each sample's first contact, whatever the lander config's are; the
+    pre-contact thrust is latched from the stepper's nominal value at the first call."""
+
+    def __init__(self, delay: float, tail: float) -> None:
+        self.delay, self.tail = float(delay), float(tail)
+        self._t0: np.ndarray | None = None
+
+    def engine_thrust(self, t: float, s: Any, nominal: np.ndarray) -> np.ndarray:
+        if self._t0 is None:
+            self._t0 = np.asarray(nominal, dtype=float).copy()
+        tc = np.asarray(s["t_contact"], dtype=float)
+        rel = t - tc - self.delay
+        frac = np.where(rel < 0.0, 1.0, np.clip(1.0 - rel / self.tail, 0.0, 1.0) if self.tail > 0 else 0.0)
+        return np.asarray(self._t0 * frac, dtype=float)
 
 
 class PostReadings(_Frozen):
@@ -79,6 +113,8 @@ class Design(_Frozen):
     readings: dict[str, dict[str, Option]]
     post_readings: PostReadings = PostReadings()
     continuous: dict[str, tuple[float, float]] = {}
+    #: readings that act only through the thrusters: their off arm is that of the first option
+    on_arm_only: tuple[str, ...] = ()
     lhs_points: int = Field(default=16, ge=2)
     lhs_seed: int = 14
 
@@ -136,6 +172,14 @@ def _set_dispersion(disp: Any, key: str, value: float) -> Any:
     return disp
 
 
+def candidate_gnc(design: Design, cand: Candidate) -> GncReading:
+    """The controller and window reading of a candidate (merged over its options)."""
+    upd: dict[str, Any] = {}
+    for name, opt in cand.choice:
+        upd.update(design.readings[name][opt].gnc)
+    return validate(GncReading, upd, f"candidate {cand.tag}", ConfigError)
+
+
 def candidate_configs(design: Design, cand: Candidate, base: CampaignConfig,
                       cdir: Path) -> tuple[CampaignConfig, dict[str, Any]]:
     """The campaign config of a candidate (lander and preset files written into cdir) and the
@@ -171,15 +215,18 @@ def candidate_configs(design: Design, cand: Candidate, base: CampaignConfig,
     return cfg, lander_upd
 
 
-def physics_hash(cfg: CampaignConfig, code: dict[str, str]) -> str:
+def physics_hash(cfg: CampaignConfig, code: dict[str, str], gnc: GncReading | None = None) -> str:
     """sha256 (16 hex) over what changes a candidate's numbers: campaign physics, lander,
-    preset, code."""
+    preset, code, and the controller reading when it is not the default."""
     from mars_lander_sim.campaign.engine import load_lander
 
     preset = Path(cfg.terrain.preset)
-    blob = json.dumps({"campaign": cfg.physics_dict(), "lander": load_lander(cfg).model_dump(mode="json"),
-                       "preset": preset.read_text() if preset.is_file() else cfg.terrain.preset,
-                       "code": code}, sort_keys=True, default=str)
+    content: dict[str, Any] = {"campaign": cfg.physics_dict(), "lander": load_lander(cfg).model_dump(mode="json"),
+                               "preset": preset.read_text() if preset.is_file() else cfg.terrain.preset,
+                               "code": code}
+    if gnc is not None and gnc != GncReading():
+        content["gnc"] = gnc.model_dump(mode="json")
+    blob = json.dumps(content, sort_keys=True, default=str)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
@@ -192,6 +239,7 @@ class BatchSpec:
     samples: tuple[int, ...]
     h_windows: tuple[float | None, ...]
     part: str
+    gnc: GncReading = GncReading()
 
 
 _CTX: dict[str, Any] = {}
@@ -223,9 +271,10 @@ def _simulate_variants(lander: Any, surface: Surface, draws: Any, spec: BatchSpe
     from mars_lander_sim.core.simulate import simulate
 
     batch = ConditionsBatch(**{f: np.asarray(draws.values[f], dtype=float) for f in CONDITION_FIELDS})
+    ctrl, exts = _gnc_reading(spec.gnc, surface, draws.site_xy, spec.thrusters_on)
     try:
-        traj = simulate(lander, batch, surface, draws.site_xy, controller=None,
-                        thrusters_on=spec.thrusters_on, t_end=spec.cfg.t_end_s)
+        traj = simulate(lander, batch, surface, draws.site_xy, controller=ctrl,
+                        thrusters_on=spec.thrusters_on, t_end=spec.cfg.t_end_s, extensions=exts)
     except PhysicsError:
         if len(draws) == 1:
             return {"diverged": np.ones(1)}
@@ -238,6 +287,7 @@ def _simulate_variants(lander: Any, surface: Surface, draws: Any, spec: BatchSpe
         return {k: np.concatenate([r.get(k, np.full(1, np.nan if k != "diverged" else 0.0))
                                    for r in rows]) for k in keys}
     out = reading_variants(traj, surface, lander, h_windows=spec.h_windows)
+    out.update(l_min_variants(traj))
     out["diverged"] = np.zeros(traj.n)
     out["t_contact"] = np.asarray(traj.t_contact, dtype=float)
     # what the missing physics would touch (docs/fidelity.md): time with no footpad force
@@ -248,12 +298,45 @@ def _simulate_variants(lander: Any, surface: Surface, draws: Any, spec: BatchSpe
     return out
 
 
+def _gnc_reading(g: GncReading, surface: Surface, sites: np.ndarray,
+                 thrusters_on: bool) -> tuple[Any, tuple[Any, ...]]:
+    """(controller or None for the default, extensions) of a controller reading."""
+    from mars_lander_gnc.law import PaperAttitudeLaw, slope_reference
+    from mars_lander_sim.core.criteria import local_slope_normal
+
+    exts: tuple[Any, ...] = () if g.engine_profile is None else (EngineProfile(*g.engine_profile),)
+    if not thrusters_on or g.reference == "world":
+        return None, exts
+    ref: Any = g.reference
+    if ref == "local_slope":
+        ref = slope_reference(local_slope_normal(surface, np.asarray(sites, dtype=float)))
+    return PaperAttitudeLaw(reference=ref), exts
+
+
+def l_min_variants(traj: Any) -> dict[str, np.ndarray]:
+    """Readings of L_min (Section 6.1, m): 'l_min_body' with the main body's CoM in place of the
+    whole lander's, 'l_min_after' over the outputs after first contact only (the lander on its
+    pads), 'l_min_end' at the last output (the landed margin, no dynamics)."""
+    from mars_lander_sim.core.criteria import overturning_distance
+
+    L = overturning_distance(traj)
+    c = traj.pos[..., :2]
+    p = traj.pad_pos[..., :2]
+    edge = np.roll(p, -1, axis=2) - p
+    rel = c[:, :, None, :] - p
+    Lb = ((edge[..., 0] * rel[..., 1] - edge[..., 1] * rel[..., 0]) / np.linalg.norm(edge, axis=-1)).min(axis=2)
+    after = traj.t[None, :] >= np.asarray(traj.t_contact, dtype=float)[:, None]
+    La = np.where(after, L, np.inf).min(axis=1)
+    return {"l_min_body": Lb.min(axis=1), "l_min_after": np.where(np.isfinite(La), La, L.min(axis=1)),
+            "l_min_end": L[:, -1]}
+
+
 def prepare_candidate(design: Design, cand: Candidate, base: CampaignConfig, out: Path,
                       code: dict[str, str]) -> tuple[CampaignConfig, Path]:
     """Write or check DIR/<tag>/manifest.json; returns the config and the candidate dir."""
     cdir = out / cand.tag
     cfg, lander_upd = candidate_configs(design, cand, base, cdir)
-    h = physics_hash(cfg, code)
+    h = physics_hash(cfg, code, candidate_gnc(design, cand))
     man = cdir / "manifest.json"
     if man.is_file():
         old = json.loads(man.read_text())
@@ -263,7 +346,9 @@ def prepare_candidate(design: Design, cand: Candidate, base: CampaignConfig, out
     else:
         man.write_text(json.dumps({"hash": h, "tag": cand.tag, "choice": dict(cand.choice),
                                    "values": dict(cand.values), "terrain_seed": cfg.terrain_seed,
-                                   "lander_overrides": lander_upd, "code": code}, indent=2))
+                                   "lander_overrides": lander_upd,
+                                   "gnc": candidate_gnc(design, cand).model_dump(mode="json"),
+                                   "code": code}, indent=2))
     (cdir / "parts").mkdir(exist_ok=True)
     return cfg, cdir
 
@@ -277,6 +362,7 @@ def plan(design: Design, cands: list[Candidate], base: CampaignConfig, out: Path
     hw = design.post_readings.h_min_window
     for cand in cands:
         cfg, cdir = prepare_candidate(design, cand, base, out, code)
+        gnc = candidate_gnc(design, cand)
         for on in arms:
             for first in range(0, samples, batch_size):
                 n = min(batch_size, samples - first)
@@ -284,7 +370,7 @@ def plan(design: Design, cands: list[Candidate], base: CampaignConfig, out: Path
                 if part.is_file():
                     done += n
                     continue
-                todo.append(BatchSpec(cfg, on, tuple(range(first, first + n)), hw, str(part)))
+                todo.append(BatchSpec(cfg, on, tuple(range(first, first + n)), hw, str(part), gnc))
     todo.sort(key=lambda b: b.samples[0])  # every candidate's first samples first (CRN early)
     return todo, done
 

@@ -146,6 +146,12 @@ class Thrusters(_Frozen):
     bottom_height: float = Field(ge=-5.0, le=5.0)
     pair_half_spread: float = Field(ge=0.0, le=5.0)
     window: float = Field(ge=0.0, le=60.0, description="s")
+    # Which way the B thrusters push (Section 2 and Eq. 4 leave it open; docs/fidelity.md): each
+    # layout gives the Eq. 4 torque about the CoM; they differ in the net force.
+    # ground: both of a pair push the lander down on the side that lifts (nozzles up);
+    # couple: one pushes down on that side, its partner up on the opposite side (no net force);
+    # up: both push up on the side that falls (nozzles pointing down, under the bottom plane).
+    b_push: Literal["ground", "couple", "up"] = "ground"
 
 
 class Criteria(_Frozen):

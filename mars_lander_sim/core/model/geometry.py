@@ -141,6 +141,11 @@ def build_geometry(cfg: LanderConfig) -> LanderGeometry:
         [-L2, d, zb], [-L2, -d, zb],                    # B7, B8: -Z_c torque
     ])
     dir_c = np.array([[0.0, 1.0, 0.0], [0.0, -1.0, 0.0]] + [down] * 8)
+    # thrusters.b_push: a B thruster mirrored through the axis (x, y -> -x, -y) that pushes up
+    # gives the same torque about the CoM, r x F (the couple flips the second of each pair)
+    flip = {"ground": [], "couple": [3, 5, 7, 9], "up": list(range(2, 10))}[th.b_push]
+    pos_c[flip, :2] *= -1.0
+    dir_c[flip] *= -1.0
     thruster_pos = pos_c @ R_BODY_FROM_CONTROL.T - off
     thruster_dir = dir_c @ R_BODY_FROM_CONTROL.T
     return LanderGeometry(
