@@ -29,6 +29,10 @@ secondary_strut:                 # Eq. 1, Fig. 4 (our curve; the paper's data is
   force_kN:  [0.0, 3.6, 6.0, 6.7, 7.2, 7.8, 9.0, 10.8, 24.0]
   structural_damping_ratio: 0.05
   rigid: false                   # true holds the cushion elastic (no crush), for checks
+  # N/m, the cushion bottoms out at the last stroke point (130 mm): D_S stops there and an elastic
+  # stop of this stiffness (the primary strut's stand-in value) takes the load; 0 = the curve
+  # extrapolated along its last slope, as before issue 14 (a real strut has an end)
+  end_stop_stiffness: 2.0e7
 buffer_rod:                      # pseudo-rigid-body model, Fig. 5-6 (our curves)
   angle_deg:  [0.0, 0.25, 1.0, 2.0, 4.0, 8.0, 15.0, 30.0, 45.0]
   moment_kNm: [0.0, 2.5, 3.6, 4.0, 4.5, 5.2, 6.0, 7.5, 10.0]
@@ -48,6 +52,10 @@ contact:                         # Eq. 2, Table 1
   damping_ramp_depth: 0.001      # m, C_n ramps in over this penetration (IMPACT-style)
   friction_smoothing_speed: 0.01 # m/s, friction mu F_n v/sqrt(v^2 + v0^2)
   disc_rings: 2                  # sample rings over the footpad disc (1 + 6 + 12 points)
+  # the nozzle-exit disc (centre + 8 rim points, H_min's) touches the ground with this law, the
+  # weights of one footpad (false: it passes through rocks, as before issue 14; H_min < 0 in
+  # 10 of the 3000 landings of the 2 x 1500 campaign)
+  nozzle_contact: true
 main_engine:
   thrust_to_weight: 1.0          # before touchdown, of the whole lander's weight (constant-velocity descent)
   shutdown_delay: 0.10           # s, contact sensing to valve command

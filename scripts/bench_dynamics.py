@@ -52,15 +52,16 @@ SCALE = (1e3, 1e3, float(np.rad2deg(1.0)), 1e3, 1.0, float(np.rad2deg(1.0)))
 UNIT = ("mm", "mm", "deg", "mm", "m/s2", "deg")
 
 
-def _campaign_batch(n: int) -> tuple[Any, Any, Any]:
-    """(conditions, sites, surface) of default-campaign samples 0..n-1."""
+def _campaign_batch(n: int, samples: list[int] | None = None) -> tuple[Any, Any, Any]:
+    """(conditions, sites, surface) of default-campaign samples 0..n-1 (or the listed ones)."""
     from mars_lander_sim.campaign.config import load_campaign_config
     from mars_lander_sim.campaign.engine import build_terrain
     from mars_lander_sim.campaign.seeds import draw_samples
     from mars_lander_sim.campaign.table import CONDITION_FIELDS
 
-    cfg = load_campaign_config(None, samples=n, workers=1)
-    d = draw_samples(cfg, list(range(n)))
+    idx = list(range(n)) if samples is None else samples
+    cfg = load_campaign_config(None, samples=max(idx) + 1, workers=1)
+    d = draw_samples(cfg, idx)
     cb = ConditionsBatch(**{f: np.asarray(d.values[f], dtype=float) for f in CONDITION_FIELDS})
     return cb, d.site_xy, build_terrain(cfg)
 
@@ -90,6 +91,55 @@ def levers(batch: int, repeat: int) -> None:
         print(f"{label:70s} {best[k]:.4f} s  x{best[0] / best[k]:.2f}   max change: {devs}")
 
 
+#: the issue-14 physics switches (config/lander.yaml), each alone and both, against both off
+SWITCHES: list[tuple[str, dict[str, Any]]] = [
+    ("both off", {"secondary_strut.end_stop_stiffness": 0.0, "contact.nozzle_contact": False}),
+    ("strut end stop only", {"secondary_strut.end_stop_stiffness": 2.0e7, "contact.nozzle_contact": False}),
+    ("nozzle contact only", {"secondary_strut.end_stop_stiffness": 0.0, "contact.nozzle_contact": True}),
+    ("both on", {"secondary_strut.end_stop_stiffness": 2.0e7, "contact.nozzle_contact": True}),
+]
+TOL = (1.0, 1.0, 0.1, 1.0, 0.01, 0.1)  # the equal-physics tolerances (mm, mm, deg, mm, relative, deg)
+
+
+def switches(n: int, batch: int, samples: list[int] | None = None) -> None:
+    """Where the strut end stop and the nozzle contact act on default-campaign samples 0..n-1,
+    both arms: landings whose observations move beyond the equal-physics tolerances, verdict
+    changes, and the off run's landings past the stroke table / with the nozzle below ground."""
+    cond, sites, surface = _campaign_batch(n, samples)
+    n = len(cond)
+    base = load_lander_config()
+    which = f"0..{n - 1}" if samples is None else str(samples)
+    print(f"issue-14 switches on default-campaign samples {which}, both arms, batches of {batch}")
+    for on in (True, False):
+        res = []
+        for _, over in SWITCHES:
+            cfg = base.with_updates(**over)
+            rows, fails, cpu = [], [], 0.0
+            for i in range(0, n, batch):
+                sl = slice(i, min(n, i + batch))
+                cb = ConditionsBatch(**{f: getattr(cond, f)[sl] for f in FIELDS})
+                t0 = time.process_time()
+                tr = simulate(cfg, cb, surface, sites[sl], thrusters_on=on)
+                o = observations(tr, surface, cfg)
+                cpu += time.process_time() - t0
+                rows.append(np.column_stack([getattr(o, f) for f in OBS]) * np.asarray(SCALE))
+                fails.append(np.asarray(o.failure).astype(str))
+            res.append((np.concatenate(rows), np.concatenate(fails), cpu / n))
+        o0, f0, _ = res[0]
+        past = int(np.sum(o0[:, 3] > 130.0 + 1e-6))
+        below = int(np.sum(o0[:, 1] < 0.0))
+        print(f"thrusters {'on' if on else 'off'}: switches off: {past} landings past 130 mm of stroke, "
+              f"{below} with H_min < 0")
+        for (label, _), (ob, fb, cpu) in zip(SWITCHES, res):
+            d = np.abs(ob - o0)
+            tol = np.asarray(TOL) * np.where(np.arange(6) == 4, np.abs(o0[:, 4:5]), 1.0)
+            moved = np.flatnonzero(np.any(d > tol, axis=1))
+            flips = np.flatnonzero(fb != f0)
+            print(f"  {label:22s} {cpu:.4f} CPU s/landing; beyond tolerance in {moved.size} landings {moved.tolist()}, "
+                  f"verdict changes {[(int(k), f0[k], fb[k]) for k in flips]}; H_min < 0 in {int(np.sum(ob[:, 1] < 0))}; "
+                  f"max D_S {ob[:, 3].max():.1f} mm, min H_min {ob[:, 1].min():.1f} mm")
+
+
 def asm_counts() -> None:
     """Instructions of the compiled `advance`: scalar (sd) and packed (pd) double arithmetic."""
     import re
@@ -114,7 +164,14 @@ def main() -> None:
     ap.add_argument("--asm", action="store_true",
                     help="count scalar and packed double arithmetic in the kernel's machine code "
                          "(run with NUMBA_DISABLE_CACHING=1: cached code cannot be inspected)")
+    ap.add_argument("--switches", type=int, default=0, metavar="N",
+                    help="where the issue-14 switches (strut end stop, nozzle contact) act on N campaign samples")
+    ap.add_argument("--samples", default="", help="with --switches: these campaign samples (comma list) instead")
     a = ap.parse_args()
+    if a.switches or a.samples:
+        listed = [int(x) for x in a.samples.split(",")] if a.samples else None
+        switches(a.switches, a.batch or 25, listed)
+        return
     if a.asm:
         asm_counts()
         return

@@ -24,11 +24,13 @@ import pytest
 
 REF = Path(__file__).parent / "data" / "equal_physics_ref.npz"
 #: the settings the reference was made with, where the defaults have moved since (issue 14's
-#: readings: campaign terrain preset paper-lunar-bowl, nozzle clearance not a failure): the
+#: readings: campaign terrain preset paper-lunar-bowl, nozzle clearance not a failure; its two
+#: pieces of physics the old code lacked: the strut end stop, the nozzle contact): the
 #: test pins them, so that it compares the physics and not the readings
 REF_LANDER = {"mass.com_offset": [0.0, 0.0, 0.0], "criteria.nozzle_counts_as_failure": True,
               "criteria.psi_plane": "terrain_fit",
-              "criteria.h_min_window": None, "criteria.a_max_kind": "kinematic"}
+              "criteria.h_min_window": None, "criteria.a_max_kind": "kinematic",
+              "secondary_strut.end_stop_stiffness": 0.0, "contact.nozzle_contact": False}
 REF_TERRAIN_PRESET = "paper-lunar"
 #: named cases redefined since the reference (near-tip moved to v_h 1.0 m/s to stay near the
 #: boundary after the CoM reading changed): the reference's conditions, pinned

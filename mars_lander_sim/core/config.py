@@ -85,6 +85,9 @@ class SecondaryStrut(_Frozen):
     force_kN: list[float]
     structural_damping_ratio: float = Field(ge=0.0, le=2.0)
     rigid: bool = False  # hold the cushion rigid (elastic, no crush): for conservation checks
+    end_stop_stiffness: float = Field(
+        default=0.0, ge=0.0, le=1e10,
+        description="N/m, elastic end stop past the last stroke point; 0 = the curve extrapolated (issue 14)")
 
     @model_validator(mode="after")
     def _curve(self) -> "SecondaryStrut":
@@ -132,6 +135,8 @@ class Contact(_Frozen):
     damping_ramp_depth: float = Field(gt=0.0, le=0.1, description="m")
     friction_smoothing_speed: float = Field(gt=0.0, le=1.0, description="m/s")
     disc_rings: int = Field(ge=0, le=4)
+    nozzle_contact: bool = Field(
+        default=False, description="the nozzle-exit disc touches the ground with Eq. 2 (issue 14)")
 
 
 class MainEngine(_Frozen):

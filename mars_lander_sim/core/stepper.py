@@ -35,6 +35,13 @@ RUNAWAY_PENETRATION = 0.5
 #: a patch is re-centred when its footpad centre comes this close to the edge, m: the disc radius
 #: (0.1 m) plus the largest footpad travel over one control period (4 m/s x 10 ms) and a margin
 PATCH_MARGIN = 0.16
+#: nozzle-exit terrain patch (contact.nozzle_contact): half size and resolution (m), and the
+#: re-centring margin: the exit radius (0.2 m) plus 4 m/s over a control period and a margin
+NOZZLE_PATCH_HALF = 0.60
+NOZZLE_PATCH_RES = 0.025
+NOZZLE_PATCH_MARGIN = 0.30
+#: nozzle-exit disc points in the exit plane: the centre and this many on the rim (as H_min's)
+NOZZLE_RIM_POINTS = 8
 
 
 def _as_batch(conditions: ConditionsBatch | LandingConditions | Sequence[LandingConditions]) -> ConditionsBatch:
@@ -136,10 +143,14 @@ class Stepper:
         self._zero_ext()
 
     # ------------------------------------------------------------------ set-up
-    def _patch_grids(self, org: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """Heights and gradients on square grids with corners org (..., 2), from the surface."""
-        n1 = int(round(2 * PATCH_HALF / PATCH_RES)) + 1
-        ax = np.arange(n1) * PATCH_RES
+    def _patch_grids(self, org: FloatArray, half: float | None = None,
+                     res: float | None = None) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Heights and gradients on square grids with corners org (..., 2), from the surface;
+        half size and resolution (m) default to the footpad patch's."""
+        half = PATCH_HALF if half is None else half
+        res = PATCH_RES if res is None else res
+        n1 = int(round(2 * half / res)) + 1
+        ax = np.arange(n1) * res
         X = org[..., 0][..., None, None] + ax[None, :]
         Y = org[..., 1][..., None, None] + ax[:, None]
         X, Y = np.broadcast_arrays(X, Y)
@@ -155,6 +166,45 @@ class Stepper:
         self.H, self.GX, self.GY = (np.ascontiguousarray(a) for a in (H, GX, GY))
         self.org = np.ascontiguousarray(org)
         self.res = PATCH_RES
+        self._build_nozzle_patch()
+
+    def _nozzle_xy(self) -> FloatArray:
+        """World x, y (N, 2) of the nozzle-exit centre, m."""
+        R = frames.R_from_quat(self.q)
+        return np.asarray(self.r[:, :2] + np.einsum("nij,j->ni", R, self.geo.nozzle)[:, :2], dtype=np.float64)
+
+    def _build_nozzle_patch(self) -> None:
+        """The nozzle-exit disc's points (body frame) and a terrain patch around it when
+        contact.nozzle_contact is on (a 2 x 2 dummy otherwise; the kernel does not read it)."""
+        ang = np.linspace(0.0, 2 * np.pi, NOZZLE_RIM_POINTS, endpoint=False)
+        rim = self.geo.nozzle_radius * np.stack([np.cos(ang), np.sin(ang), np.zeros_like(ang)], axis=1)
+        self.noz_pts = np.ascontiguousarray(self.geo.nozzle[None, :] + np.concatenate([np.zeros((1, 3)), rim]))
+        if not self.cfg.contact.nozzle_contact:
+            self.Hn = self.GXn = self.GYn = np.zeros((self.n, 2, 2))
+            self.orgn = np.zeros((self.n, 2))
+            self.hn_max = np.full(self.n, -np.inf)
+            return
+        org = self._nozzle_xy() - NOZZLE_PATCH_HALF
+        self.orgn0 = org.copy()
+        H, GX, GY = self._patch_grids(org, NOZZLE_PATCH_HALF, NOZZLE_PATCH_RES)
+        self.Hn, self.GXn, self.GYn = (np.ascontiguousarray(a) for a in (H, GX, GY))
+        self.orgn = np.ascontiguousarray(org)
+        self.hn_max = np.ascontiguousarray(H.max(axis=(1, 2)))
+
+    def _refresh_nozzle_patch(self) -> None:
+        """Re-centre the nozzle patch of a sample whose nozzle came within its margin of the edge."""
+        off = self._nozzle_xy() - (self.orgn + NOZZLE_PATCH_HALF)
+        far = (np.max(np.abs(off), axis=-1) > NOZZLE_PATCH_HALF - NOZZLE_PATCH_MARGIN) & (self.status == K.ST_RUNNING)
+        if not np.any(far):
+            return
+        nn = np.flatnonzero(far)
+        o0 = self.orgn0[nn]
+        org = o0 + np.floor((self._nozzle_xy()[nn] - NOZZLE_PATCH_HALF - o0) / NOZZLE_PATCH_RES) * NOZZLE_PATCH_RES
+        H, GX, GY = self._patch_grids(org, NOZZLE_PATCH_HALF, NOZZLE_PATCH_RES)
+        self.Hn[nn], self.GXn[nn], self.GYn[nn] = H, GX, GY
+        self.orgn[nn] = org
+        self.hn_max[nn] = H.max(axis=(1, 2))
+        self.patch_refreshes += int(nn.size)
 
     def _refresh_patches(self) -> None:
         """Re-centre the patch of any footpad that came within PATCH_MARGIN of its edge."""
@@ -170,6 +220,11 @@ class Stepper:
         self.H[nn, ii], self.GX[nn, ii], self.GY[nn, ii] = H, GX, GY
         self.org[nn, ii] = org
         self.patch_refreshes += int(nn.size)
+
+    def _refresh_all_patches(self) -> None:
+        self._refresh_patches()
+        if self.cfg.contact.nozzle_contact:
+            self._refresh_nozzle_patch()
 
     def _zero_ext(self) -> None:
         N = self.n
@@ -279,6 +334,7 @@ class Stepper:
             n_int, self.t, self.out_dt, self.par, g.strut.y, g.rod_moment.y, g.rod_shift.y, self.pow_tab,
             g.e_r, g.rod_pivot, g.sec_attach, g.primary_len0, g.sec_len0, g.disc_offsets, g.disc_weights,
             g.thruster_pos, g.thruster_dir, self.H, self.GX, self.GY, self.org, self.res,
+            self.noz_pts, self.Hn, self.GXn, self.GYn, self.orgn, NOZZLE_PATCH_RES, self.hn_max,
             self.r, self.v, self.q, self.w, self.p, self.pv, self.al, self.ald, self.alp, self.dmax,
             self.t_contact, self.t_fine, self.status, self.rest_clock, self.out_flag,
             thrusts, self.ext_F, self.ext_M, self.ext_pad, self.ext_strut, self.ext_engine, self.work,
@@ -286,7 +342,7 @@ class Stepper:
             o["alpha_e"], o["shift_e"], o["pad_pos"], o["pad_force"], o["engine"], o["thrust"], o["t_contact"])
         self.k_out += n_rec
         self.interval += n_int
-        self._refresh_patches()
+        self._refresh_all_patches()
         if np.any(self.status == K.ST_DIVERGED):
             k = int(np.flatnonzero(self.status == K.ST_DIVERGED)[0])
             if self.out_flag[k] & K.FLAG_RUNAWAY:

@@ -33,6 +33,7 @@ P_EAX, P_EAY, P_EAZ, P_THR_ON = SLOT["engine_ax_x"], SLOT["engine_ax_y"], SLOT["
 P_STRUT_RIGID, P_ROD_RIGID, P_CROD = SLOT["strut_rigid"], SLOT["rod_rigid"], SLOT["c_rod"]
 P_DT_FINE, P_FINE_WIN, P_PEN_MAX = SLOT["dt_impact"], SLOT["impact_window"], SLOT["pen_max"]
 P_IMPLICIT, P_POW_TABLE, P_HOLD, P_HOLD_V = SLOT["stiff_implicit"], SLOT["power_table"], SLOT["recontact_hold"], SLOT["recontact_speed"]
+P_STOP_K, P_NOZZLE, P_NOZ_R = SLOT["strut_stop_k"], SLOT["nozzle_contact"], SLOT["nozzle_radius"]
 # columns of the work ledger (J): into secondary struts, primary struts, buffer rods, soil;
 # done by the main engine, the thrusters, the extensions
 W_STRUT, W_PRIMARY, W_ROD, W_SOIL, W_ENGINE, W_THRUSTERS, W_EXT = range(7)
@@ -172,13 +173,21 @@ def rod_moment(a: float, alp: float, kr: float, rev: float, rigid: bool, rod_tab
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
 def secondary_strut(D: float, dmax: float, Lsd: float, ext: float, ks: float, cs: float, rigid: bool, strut_tab: Arr,
-                    xmax: float) -> tuple[float, float, float, float]:
+                    xmax: float, stop_k: float) -> tuple[float, float, float, float]:
     """Eq. 1: axial force fs (N, + pushes the pad away from the body), the new crush D_max (m),
     the tangent stiffness -dfs/dL (N/m) and the damping coefficient in use (N s/m), from the
-    compression D (m), the length rate Lsd (m/s) and an extension force ext (N)."""
+    compression D (m), the length rate Lsd (m/s) and an extension force ext (N).
+
+    stop_k > 0 (N/m): the stroke ends at the curve's last point xmax (the cushion bottoms out):
+    past it D_max stays xmax and an elastic end stop adds stop_k (D - xmax); stop_k = 0: the
+    curve extrapolates linearly (its last slope) and D_max follows D."""
     kt = ks
     if rigid:
         fs = ks * D  # held rigid: elastic both ways, no crush
+    elif stop_k > 0.0 and D > xmax:
+        dmax = xmax  # bottomed out: no crush beyond the stroke, the stop is elastic
+        fs = _table(strut_tab, xmax, xmax) + stop_k * (D - xmax)
+        kt = stop_k
     elif D >= dmax:
         dmax = D
         fs = _table(strut_tab, xmax, D)
@@ -268,6 +277,70 @@ def contact_disc(par: Arr, pow_tab: Arr, disc_off: Arr, disc_w: Arr, H: Arr, GX:
         S00 += kn * n0 * n0; S01 += kn * n0 * n1; S02 += kn * n0 * n2
         S11 += kn * n1 * n1; S12 += kn * n1 * n2; S22 += kn * n2 * n2
     return F0, F1, F2, (S00, S01, S02, S11, S12, S22)
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH)
+def nozzle_contact(par: Arr, pow_tab: Arr, noz_pts: Arr, H: Arr, GX: Arr, GY: Arr, org: Arr, res: float,
+                   R: Arr, r0: float, r1: float, r2: float, v0: float, v1: float, v2: float, w0: float, w1: float,
+                   w2: float, status_flags: Arr) -> tuple[float, float, float, float, float, float, float, bool]:
+    """Eq. 2 at the nozzle-exit disc points noz_pts (P,3, body frame, equal weights summing to 1,
+    the footpad's law): the world force F (N), the body-frame moment M about the CoM (N m), the
+    power F . v of the contact (W) and whether a point penetrates faster than par[P_HOLD_V]
+    (m/s, an impact). Explicit in the body state r (m), v (m/s), w (rad/s, body), R (world from body)."""
+    F0 = 0.0; F1 = 0.0; F2 = 0.0; M0 = 0.0; M1 = 0.0; M2 = 0.0; pw = 0.0
+    fast = False
+    K = par[P_K]; eps = par[P_EPS]; use_tab = par[P_POW_TABLE] > 0.5
+    P = noz_pts.shape[0]
+    wm = 1.0 / P
+    for m in range(P):
+        b0 = noz_pts[m, 0]; b1 = noz_pts[m, 1]; b2 = noz_pts[m, 2]
+        x = r0 + R[0, 0] * b0 + R[0, 1] * b1 + R[0, 2] * b2
+        y = r1 + R[1, 0] * b0 + R[1, 1] * b1 + R[1, 2] * b2
+        z = r2 + R[2, 0] * b0 + R[2, 1] * b1 + R[2, 2] * b2
+        h, fl, ic, jc, w00, w10, w01, w11 = _patch_h(H, org, res, x, y)
+        gap = z - h
+        if gap >= 0.0:
+            continue
+        if fl:
+            status_flags[0] |= FLAG_OUT_OF_PATCH
+        gx = _patch_grad(GX, ic, jc, w00, w10, w01, w11)
+        gy = _patch_grad(GY, ic, jc, w00, w10, w01, w11)
+        nn = 1.0 / math.sqrt(1.0 + gx * gx + gy * gy)
+        n0 = -gx * nn; n1 = -gy * nn; n2 = nn
+        delta = -gap * n2
+        if delta > par[P_PEN_MAX]:
+            status_flags[0] |= FLAG_RUNAWAY
+        c0 = w1 * b2 - w2 * b1; c1 = w2 * b0 - w0 * b2; c2 = w0 * b1 - w1 * b0
+        vx = v0 + R[0, 0] * c0 + R[0, 1] * c1 + R[0, 2] * c2
+        vy = v1 + R[1, 0] * c0 + R[1, 1] * c1 + R[1, 2] * c2
+        vz = v2 + R[2, 0] * c0 + R[2, 1] * c1 + R[2, 2] * c2
+        vn = vx * n0 + vy * n1 + vz * n2
+        if use_tab and delta < POW_XMAX:
+            u = delta * ((POW_POINTS - 1) / POW_XMAX)
+            iu = int(u)
+            fu = u - iu
+            dpow = pow_tab[iu] * (1.0 - fu) + pow_tab[iu + 1] * fu
+        else:
+            dpow = delta ** eps
+        fk = wm * K * dpow
+        sr = delta / par[P_RAMP]
+        sramp = 1.0 if sr >= 1.0 else sr * sr * (3.0 - 2.0 * sr)
+        fn = fk - wm * par[P_CN] * sramp * vn
+        if fn <= 0.0:
+            continue
+        if vn < -par[P_HOLD_V]:
+            fast = True
+        vt0 = vx - vn * n0; vt1 = vy - vn * n1; vt2 = vz - vn * n2
+        vt = math.sqrt(vt0 * vt0 + vt1 * vt1 + vt2 * vt2)
+        cf = par[P_MU] * fn / math.sqrt(vt * vt + par[P_V0] * par[P_V0]) + wm * par[P_CT] * delta
+        f0 = fn * n0 - cf * vt0; f1 = fn * n1 - cf * vt1; f2 = fn * n2 - cf * vt2
+        F0 += f0; F1 += f1; F2 += f2
+        pw += f0 * vx + f1 * vy + f2 * vz
+        fb0 = R[0, 0] * f0 + R[1, 0] * f1 + R[2, 0] * f2
+        fb1 = R[0, 1] * f0 + R[1, 1] * f1 + R[2, 1] * f2
+        fb2 = R[0, 2] * f0 + R[1, 2] * f1 + R[2, 2] * f2
+        M0 += b1 * fb2 - b2 * fb1; M1 += b2 * fb0 - b0 * fb2; M2 += b0 * fb1 - b1 * fb0
+    return F0, F1, F2, M0, M1, M2, pw, fast
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)

@@ -12,10 +12,13 @@ each a function below that numba inlines into `advance`:
   (forward) and -f M_E(first point) (reverse);
 - `secondary_strut` (Eq. 1): one-way plastic cushion; loading branch F_S(D) with D_max = D,
   elastic unloading along k_s, no force in extension within the crushed length, a stiff end
-  stop (slope k_s) beyond the original length;
+  stop (slope k_s) beyond the original length, and (secondary_strut.end_stop_stiffness > 0)
+  an elastic stop past the last stroke point, where D_max stops;
 - `contact_disc` (Eq. 2) at the disc's sample points: F_n = K delta^eps + C_n s(delta)
   delta_dot (s ramps 0 -> 1 over the ramp depth; F_n >= 0), F_t = mu F_n v_t /
   sqrt(|v_t|^2 + v0^2) + c_t delta v_t against the local normal;
+- `nozzle_contact` (contact.nozzle_contact): the same law at the nozzle-exit disc (centre and
+  rim points, one footpad's weights), on the main body, explicit; its patch is the fifth;
 - `engine_thrust` along the body axis, shut down at first contact after a delay, linear
   tail-off; `thruster_wrench`: given thrusts along their directions at their positions.
 
@@ -45,10 +48,10 @@ from mars_lander_sim.core.model.forces import (  # noqa: F401  (slots and flags 
     FASTMATH, FLAG_OUT_OF_PATCH, FLAG_RUNAWAY, P_CN, P_CP, P_CROD, P_CS, P_CT, P_DELAY, P_DT, P_DT_FINE,
     P_EAX, P_EAY, P_EAZ, P_EPS, P_FINE_WIN, P_G, P_HOLD, P_HOLD_V, P_IMPLICIT, P_IX, P_IY, P_IZ, P_J, P_K,
     P_KP, P_KR, P_KS, P_L2, P_MB, P_MP, P_MU, P_PEN_MAX, P_POW_TABLE, P_RAMP, P_REST_T, P_REST_V, P_REV,
-    P_ROD_RIGID, P_ROD_XMAX, P_STOP_REST, P_STRUT_RIGID, P_STRUT_XMAX, P_T0, P_TAIL, P_THR_ON, P_TIPCOS,
+    P_NOZ_R, P_NOZZLE, P_ROD_RIGID, P_ROD_XMAX, P_STOP_K, P_STOP_REST, P_STRUT_RIGID, P_STRUT_XMAX, P_T0, P_TAIL, P_THR_ON, P_TIPCOS,
     P_V0, P_WIN, POW_POINTS, POW_XMAX, ST_DIVERGED, ST_REST, ST_RUNNING, ST_TIPPED, W_ENGINE, W_EXT,
     W_PRIMARY, W_ROD, W_SOIL, W_STRUT, W_THRUSTERS, _rot, _table, contact_disc, engine_thrust,
-    power_table, primary_strut, rod_moment, rod_tip, secondary_strut, solve3, solve4_spd, thruster_wrench)
+    nozzle_contact, power_table, primary_strut, rod_moment, rod_tip, secondary_strut, solve3, solve4_spd, thruster_wrench)
 from mars_lander_sim.core.model.params import N_PAR
 
 __all__ = ["N_PAR", "advance", "FASTMATH", "FLAG_OUT_OF_PATCH", "FLAG_RUNAWAY", "P_CN", "P_CP", "P_CROD", "P_CS", "P_CT", "P_DELAY", "P_DT", "P_DT_FINE", "P_EAX", "P_EAY", "P_EAZ", "P_EPS", "P_FINE_WIN", "P_G", "P_HOLD", "P_HOLD_V", "P_IMPLICIT", "P_IX", "P_IY", "P_IZ", "P_J", "P_K", "P_KP", "P_KR", "P_KS", "P_L2", "P_MB", "P_MP", "P_MU", "P_PEN_MAX", "P_POW_TABLE", "P_RAMP", "P_REST_T", "P_REST_V", "P_REV", "P_ROD_RIGID", "P_ROD_XMAX", "P_STOP_REST", "P_STRUT_RIGID", "P_STRUT_XMAX", "P_T0", "P_TAIL", "P_THR_ON", "P_TIPCOS", "P_V0", "P_WIN", "POW_POINTS", "POW_XMAX", "ST_DIVERGED", "ST_REST", "ST_RUNNING", "ST_TIPPED", "W_ENGINE", "W_EXT", "W_PRIMARY", "W_ROD", "W_SOIL", "W_STRUT", "W_THRUSTERS", "_rot", "_table", "contact_disc", "engine_thrust", "power_table", "primary_strut", "rod_moment", "rod_tip", "secondary_strut", "solve3", "solve4_spd", "thruster_wrench"]
@@ -86,7 +89,8 @@ def advance(
         n_int: int, t0: float, out_dt: float, par: Arr, strut_tab: Arr, rod_tab: Arr,
         shift_tab: Arr, pow_tab: Arr, e_r: Arr, rod_pivot: Arr, sec_attach: Arr, prim_len0: Arr,
         sec_len0: Arr, disc_off: Arr, disc_w: Arr, thr_pos: Arr, thr_dir: Arr, H: Arr,
-        GX: Arr, GY: Arr, org: Arr, res: float, r: Arr, v: Arr,
+        GX: Arr, GY: Arr, org: Arr, res: float, noz_pts: Arr, Hn: Arr, GXn: Arr, GYn: Arr, orgn: Arr,
+        resn: float, hn_max: Arr, r: Arr, v: Arr,
         q: Arr, w: Arr, p: Arr, pv: Arr, al: Arr, ald: Arr,
         alp: Arr, dmax: Arr, t_contact: Arr, t_fine: Arr, status: Arr, rest_clock: Arr,
         out_flag: Arr, thrust: Arr, ext_F: Arr, ext_M: Arr, ext_pad: Arr, ext_strut: Arr,
@@ -192,7 +196,8 @@ def advance(
                             if sec_len0[i, j] - Ls > dmax[n, i, j] and Lsd < -par[P_HOLD_V]:
                                 airborne = True  # crushing fast: the impact goes on
                             fs, dm, kt, ct = secondary_strut(sec_len0[i, j] - Ls, dmax[n, i, j], Lsd, ext_strut[n, i, j],
-                                                             ks, cs, strut_rigid, strut_tab, par[P_STRUT_XMAX])
+                                                             ks, cs, strut_rigid, strut_tab, par[P_STRUT_XMAX],
+                                                             par[P_STOP_K])
                             dmax[n, i, j] = dm
                             F0 += fs * s0; F1 += fs * s1; F2 += fs * s2
                             if j == 0:
@@ -337,6 +342,19 @@ def advance(
                         work[n, W_EXT] += dt * (ext_pad[n, i, 0] * mv0 + ext_pad[n, i, 1] * mv1 + ext_pad[n, i, 2] * mv2)
                         # the rod angle integrates after its velocity update (symplectic)
                         al[n, i] += dt * ald[n, i]
+                    # --- nozzle-exit disc on the ground (Eq. 2, explicit in the body state), when
+                    # its lowest point can be below the highest node of its patch
+                    Fz0 = 0.0; Fz1 = 0.0; Fz2 = 0.0; Mz0 = 0.0; Mz1 = 0.0; Mz2 = 0.0
+                    if par[P_NOZZLE] > 0.5:
+                        zc = r[n, 2] + R[2, 0] * noz_pts[0, 0] + R[2, 1] * noz_pts[0, 1] + R[2, 2] * noz_pts[0, 2]
+                        if zc - par[P_NOZ_R] < hn_max[n]:
+                            Fz0, Fz1, Fz2, Mz0, Mz1, Mz2, _pwz, fastz = nozzle_contact(
+                                par, pow_tab, noz_pts, Hn[n], GXn[n], GYn[n], orgn[n], resn, R, r[n, 0], r[n, 1],
+                                r[n, 2], v[n, 0], v[n, 1], v[n, 2], wx, wy, wz, sf)
+                            Fb0 += Fz0; Fb1 += Fz1; Fb2 += Fz2
+                            Mb0 += Mz0; Mb1 += Mz1; Mb2 += Mz2
+                            if fastz:
+                                airborne = True  # the nozzle hits the ground: an impact, the fine step
                     out_flag[n] |= sf[0]
                     if sf[0] & FLAG_RUNAWAY:
                         status[n] = ST_DIVERGED
@@ -377,6 +395,8 @@ def advance(
                     mv0 = 0.5 * (vo0 + v[n, 0]); mv1 = 0.5 * (vo1 + v[n, 1]); mv2 = 0.5 * (vo2 + v[n, 2])
                     mw0 = 0.5 * (wx + w[n, 0]); mw1 = 0.5 * (wy + w[n, 1]); mw2 = 0.5 * (wz + w[n, 2])
                     work[n, W_ENGINE] += dt * (Fe0 * mv0 + Fe1 * mv1 + Fe2 * mv2)
+                    # the nozzle contact's work with the body's mean velocities (F . v_P = F . v + M_B . w)
+                    work[n, W_SOIL] -= dt * (Fz0 * mv0 + Fz1 * mv1 + Fz2 * mv2 + Mz0 * mw0 + Mz1 * mw1 + Mz2 * mw2)
                     if implicit:
                         _ledger_bar_struts(dt, R, G, mv0, mv1, mv2, mw0, mw1, mw2, pv[n], pv_old,
                                            sec_attach, work[n])

@@ -72,6 +72,9 @@ PARAMS: tuple[Param, ...] = (
     Param("power_table", "0/1", "derived: sim.contact_power == 'table'"),
     Param("recontact_hold", "s", "sim.recontact_hold"),
     Param("recontact_speed", "m/s", "sim.recontact_speed"),
+    Param("strut_stop_k", "N/m", "secondary_strut.end_stop_stiffness"),
+    Param("nozzle_contact", "0/1", "contact.nozzle_contact"),
+    Param("nozzle_radius", "m", "geometry.nozzle_radius"),
 )
 
 #: slot of each parameter by name
