@@ -2,12 +2,24 @@
 """Benchmark a paired Monte Carlo campaign: wall time, landings per second, peak memory.
 
 Usage: scripts/bench_campaign.py [SAMPLES] [--workers N] [--batch-size N] [--out DIR]
-       [--report] [--baseline]
+       [--no-report] [--baseline] [--against TREE [--rounds R]] [--profile]
 
 Runs SAMPLES samples (default 1500) with the thrusters on and the same samples off, from an
 empty run directory (a temporary one unless --out is given; an existing --out resumes, and
 only the landings computed now are counted). Peak memory is the maximum resident set size of
 this process and of its largest worker (resource.getrusage, RUSAGE_SELF / RUSAGE_CHILDREN).
+The report (report.md with its figures) is written and timed too, unless --no-report: the
+issue-13 target (2 x 1500 in <= 40 s) counts start-up, terrain, Parquet and the report.
+
+Printed: wall time (runner; and the whole command from this process's start), landings per
+second, CPU seconds per landing, peak memory, and the CPU breakdown by part (kernel,
+observations, control, patches and set-up, trajectory, terrain, start-up, Parquet, report,
+other), summed over every process (mars_lander_sim.campaign.runner.RunSummary.times).
+
+--against TREE: the same campaign with the code of another checkout TREE (e.g. a
+`git worktree add --detach /tmp/old <commit>`), each run a fresh process, alternated
+(old, new, old, new ... for --rounds R), at the same machine load: the wall and CPU ratios
+and whether the two tables' observations are identical.
 
 --baseline: first run the same campaign with the numerics before issue 13 (explicit gear,
 sim.dt 2e-4 s, impact window 1 s, pow(); a temporary copy of config/lander.yaml), then the
@@ -28,6 +40,7 @@ from typing import Any
 
 import yaml
 
+_T_START = time.perf_counter()
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from mars_lander_sim.campaign.config import load_campaign_config  # noqa: E402
@@ -89,8 +102,9 @@ OLD_SIM = {"dt": 2.0e-4, "impact_window": 1.0, "integrator": "explicit", "contac
            "recontact_hold": 0.0}
 
 
-def _compare(a: Any, b: Any) -> None:
-    """Largest change of each observation (mm, deg, %) and the verdict flips between two tables."""
+def _compare(a: Any, b: Any, name: str = "baseline") -> None:
+    """Largest change of each observation (mm, deg, %) and the verdict flips between two tables
+    (`name` is the first one's), and whether every observation is bit for bit the same."""
     import numpy as np
 
     from mars_lander_sim.campaign.table import normalise
@@ -110,24 +124,126 @@ def _compare(a: Any, b: Any) -> None:
     flip = ca["failure"] != cb["failure"]
     detail = ", ".join(f"sample {s} {'on' if t else 'off'} {x} -> {y}" for s, t, x, y in
                        zip(ca["sample"][flip], ca["thrusters_on"][flip], ca["failure"][flip], cb["failure"][flip]))
-    print(f"largest change against the baseline: {', '.join(parts)}; verdict flips: {int(flip.sum())} of "
+    same = all(np.array_equal(ca[k], cb[k], equal_nan=True) for k in
+               ("l_min_m", "h_min_m", "alpha_e_max_deg", "d_s_max_m", "psi_deg", "a_max_m_s2"))
+    print(f"bit for bit the same observations as the {name}: {'yes' if same else 'no'}")
+    print(f"largest change against the {name}: {', '.join(parts)}; verdict flips: {int(flip.sum())} of "
           f"{len(ca['failure'])}" + (f" ({detail})" if detail else ""))
+
+
+#: breakdown lines: (label, keys of RunSummary.times summed into it)
+PARTS = (("kernel (compiled step, patch re-centring)", ("kernel",)),
+         ("observations (criteria)", ("observations",)),
+         ("control (attitude sensing, GNC law)", ("control",)),
+         ("patches and set-up (Stepper: state, patches, outputs)", ("setup",)),
+         ("trajectory (outputs, phases)", ("trajectory",)),
+         ("terrain (Algorithm 1: parent and each worker)", ("terrain", "prepare_terrain")),
+         ("start-up (worker interpreters, imports, configs)", ("startup", "config", "prepare_config")),
+         ("Parquet (parts, consolidation, run files)", ("parquet_parts", "parquet_consolidate", "prepare_files")),
+         ("report", ("report",)))
+
+
+def _breakdown(times: dict[str, float], cpu: float, landings: int) -> None:
+    """Print the CPU seconds by part (all processes), per landing and as a share of `cpu`."""
+    print(f"breakdown, CPU s of every process (total {cpu:.1f} s = {1e3 * cpu / max(landings, 1):.1f} ms per landing):")
+    known = 0.0
+    for label, keys in PARTS + (("bench start-up (this process's imports)", ("bench_startup",)),):
+        t = sum(times.get(k, 0.0) for k in keys)
+        known += t
+        print(f"  {label:56s} {t:8.2f} s {1e3 * t / max(landings, 1):7.2f} ms {100 * t / max(cpu, 1e-9):5.1f} %")
+    rest = cpu - known
+    print(f"  {'other (spawn, pickling, pool, exit; not timed by part)':56s} {rest:8.2f} s "
+          f"{1e3 * rest / max(landings, 1):7.2f} ms {100 * rest / max(cpu, 1e-9):5.1f} %")
+
+
+#: run one campaign in a fresh process with the code of the tree in its working directory
+_TREE_RUN = r"""
+import json, os, resource, sys, tempfile, time
+sys.path.insert(0, os.getcwd())
+t0 = time.perf_counter()
+from mars_lander_sim.campaign.config import load_campaign_config
+from mars_lander_sim.campaign.runner import run_campaign
+a = json.loads(sys.argv[1])
+cfg = load_campaign_config(None, samples=a["samples"], workers=a["workers"], batch_size=a["batch_size"])
+with tempfile.TemporaryDirectory(prefix="bench_against_") as d:
+    t1 = time.perf_counter()
+    s = run_campaign(cfg, d, progress=False)
+    t2 = time.perf_counter()
+    if a["report"]:
+        from mars_lander_sim.campaign.report import write_report
+        write_report(d, cfg, s.table)
+    t3 = time.perf_counter()
+    import pyarrow.parquet as pq
+    pq.write_table(s.table, a["table"])
+ru, rc = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+print("BENCH " + json.dumps({"wall": t3 - t0, "runner": t2 - t1, "report": t3 - t2, "computed": s.computed,
+      "cpu": ru.ru_utime + ru.ru_stime + rc.ru_utime + rc.ru_stime, "worker_mb": rc.ru_maxrss / 1024,
+      "parent_mb": ru.ru_maxrss / 1024}))
+"""
+
+
+def _against(tree: Path, args: argparse.Namespace) -> int:
+    """Alternate the campaign with the code of `tree` (old) and of this checkout (new), each in a
+    fresh process; print each run, the ratios of the medians and the tables' differences."""
+    import json
+    import statistics
+    import subprocess
+
+    import pyarrow.parquet as pq
+
+    here = Path(__file__).resolve().parents[1]
+    cfg = load_campaign_config(None, samples=args.samples, workers=args.workers, batch_size=args.batch_size)
+    res: dict[str, list[dict[str, float]]] = {"old": [], "new": []}
+    tables: dict[str, Any] = {}
+    with tempfile.TemporaryDirectory(prefix="bench_against_tables_") as td:
+        for r in range(args.rounds):
+            for tag, root in (("old", tree), ("new", here)):
+                arg = {"samples": cfg.samples, "workers": cfg.workers, "batch_size": cfg.batch_size,
+                       "report": not args.no_report, "table": str(Path(td) / f"{tag}.parquet")}
+                load = os.getloadavg()[0]
+                proc = subprocess.run([sys.executable, "-c", _TREE_RUN, json.dumps(arg)], cwd=root,
+                                      capture_output=True, text=True, check=False)
+                line = next((x for x in proc.stdout.splitlines() if x.startswith("BENCH ")), None)
+                if proc.returncode != 0 or line is None:
+                    print(f"{tag} ({root}) failed:\n{proc.stderr[-2000:]}")
+                    return 1
+                d = json.loads(line[6:])
+                d["load"] = load
+                res[tag].append(d)
+                print(f"round {r + 1} {tag:3s} ({root}): wall {d['wall']:.1f} s (runner {d['runner']:.1f}, report "
+                      f"{d['report']:.1f}), {d['computed'] / d['wall']:.2f} landings/s, CPU {d['cpu']:.1f} s = "
+                      f"{d['cpu'] / d['computed']:.3f} s per landing, largest worker {d['worker_mb']:.0f} MB, "
+                      f"load {load:.1f}", flush=True)
+                tables[tag] = pq.read_table(Path(td) / f"{tag}.parquet")
+    med = {t: {k: statistics.median(x[k] for x in v) for k in ("wall", "cpu", "worker_mb")} for t, v in res.items()}
+    print(f"old / new (medians of {args.rounds} rounds): wall x{med['old']['wall'] / med['new']['wall']:.2f}, "
+          f"CPU x{med['old']['cpu'] / med['new']['cpu']:.2f}, largest worker "
+          f"{med['old']['worker_mb']:.0f} -> {med['new']['worker_mb']:.0f} MB")
+    _compare(tables["old"], tables["new"], "old tree")
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:
     """Run the benchmark and print one `key: value` line per figure."""
+    cpu_start = time.process_time()  # this process's imports so far (numpy, pyarrow, the runner)
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("samples", nargs="?", type=int, default=1500)
     ap.add_argument("--workers", type=int, default=None)
     ap.add_argument("--batch-size", type=int, default=None)
     ap.add_argument("--out", default=None)
-    ap.add_argument("--report", action="store_true", help="also write report.md (timed apart)")
+    ap.add_argument("--no-report", action="store_true", help="do not write (and time) report.md")
+    ap.add_argument("--report", action="store_true", help=argparse.SUPPRESS)  # the default now
     ap.add_argument("--baseline", action="store_true", help="also run the pre-issue-13 numerics, side by side")
+    ap.add_argument("--against", type=Path, default=None, metavar="TREE",
+                    help="alternate with the code of another checkout TREE, fresh processes, and compare")
+    ap.add_argument("--rounds", type=int, default=2, help="--against: rounds of (old, new)")
     ap.add_argument("--profile", action="store_true",
                     help="instead: cProfile one in-process batch of SAMPLES per arm and print where the time goes")
     args = ap.parse_args(argv)
     if args.profile:
         return _profile(args.samples)
+    if args.against is not None:
+        return _against(args.against.resolve(), args)
     cfg = load_campaign_config(None, samples=args.samples, workers=args.workers,
                                batch_size=args.batch_size)
     base_table = None
@@ -154,36 +270,44 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     summary = run_campaign(cfg, out, progress=sys.stderr.isatty())
     wall = time.perf_counter() - t0
+    times = dict(summary.times)
+    report_wall = 0.0
+    if summary.table is not None and not args.no_report:
+        from mars_lander_sim.campaign.report import write_report
+
+        tr, t1 = time.process_time(), time.perf_counter()
+        path = write_report(out, cfg, summary.table)
+        report_wall = time.perf_counter() - t1
+        times["report"] = time.process_time() - tr
+        print(f"report: {path} ({report_wall:.1f} s wall)")
     ru_self = resource.getrusage(resource.RUSAGE_SELF)
     ru_child = resource.getrusage(resource.RUSAGE_CHILDREN)
     self_mb = ru_self.ru_maxrss / 1024.0
     child_mb = ru_child.ru_maxrss / 1024.0
     cpu = _cpu() - cpu0
+    times["bench_startup"] = cpu_start
+    total = wall + report_wall
     print(f"samples per arm: {cfg.samples} (paired: {cfg.paired}), workers: {cfg.workers}, "
-          f"batch size: {cfg.batch_size}, cpus: {os.cpu_count()}")
+          f"batch size: {cfg.batch_size}, cpus: {os.cpu_count()}, load average {os.getloadavg()[0]:.1f}")
     print(f"landings computed: {summary.computed} (resumed {summary.reused})")
-    print(f"wall time: {wall:.1f} s (runner {summary.wall_s:.1f} s, setup included above)")
-    print(f"landings per second: {summary.computed / wall:.2f}")
+    print(f"wall time: {total:.1f} s (campaign {wall:.1f} s incl. set-up and Parquet, report {report_wall:.1f} s; "
+          f"from the script's imports {time.perf_counter() - _T_START:.1f} s)")
+    print(f"landings per second: {summary.computed / total:.2f}")
     print(f"peak memory: parent {self_mb:.0f} MB, largest worker {child_mb:.0f} MB")
     n_cpu = min(cfg.workers, os.cpu_count() or 1)
-    print(f"cpu time: {cpu:.0f} s ({cpu / max(summary.computed, 1):.2f} s per landing); on "
+    print(f"cpu time: {cpu:.0f} s ({cpu / max(summary.computed, 1):.3f} s per landing); on "
           f"{n_cpu} free cores the wall time would be about {cpu / n_cpu:.0f} s "
           f"(this run shared the machine if that is far below the wall time)")
+    _breakdown(times, cpu + cpu_start, summary.computed)
     if summary.table is not None:
         ok = summary.table.column("stable").to_pylist()
         on = summary.table.column("thrusters_on").to_pylist()
         n_on = sum(on)
         print(f"stable: on {sum(o for o, t in zip(ok, on) if t) / max(n_on, 1):.3f}, off "
               f"{sum(o for o, t in zip(ok, on) if not t) / max(len(on) - n_on, 1):.3f}")
-        if args.report:
-            from mars_lander_sim.campaign.report import write_report
-
-            t1 = time.perf_counter()
-            path = write_report(out, cfg, summary.table)
-            print(f"report: {path} ({time.perf_counter() - t1:.1f} s)")
     if base_table is not None and summary.table is not None:
         print(f"speed-up over the baseline, same samples, one run: x{base_wall / wall:.2f} (wall)")
-        _compare(base_table, summary.table)
+        _compare(base_table, summary.table, "baseline")
     if summary.interrupted:
         print("interrupted")
         return 130

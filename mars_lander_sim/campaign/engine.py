@@ -72,6 +72,23 @@ class Task:
 
 
 _CONTEXT: dict[str, tuple[Any, Any, Any]] = {}
+#: CPU seconds of this worker process before its first task (interpreter, imports), reported once
+_STARTUP: dict[str, float] = {}
+
+
+def no_huge_pages() -> None:
+    """Turn off numpy's transparent-huge-page advice (madvise) for this process's arrays.
+
+    With the kernel's THP defrag set to 'madvise' (this machine), every fault in an advised
+    array may stall on memory compaction: a batch of 50 landings spent more time in the
+    system (stepper set-up 3.3 s, the observations' temporaries 5.1 s) than in the step
+    (docs/performance.md, "numpy huge pages"). Results are unchanged (memory advice only)."""
+    os.environ["NUMPY_MADVISE_HUGEPAGE"] = "0"  # processes started from here
+    from numpy._core import multiarray
+
+    switch = getattr(multiarray, "_set_madvise_hugepage", None)
+    if switch is not None:  # numpy without the switch: nothing to turn off
+        switch(False)
 
 
 def load_lander(cfg: CampaignConfig) -> Any:
@@ -106,15 +123,23 @@ def load_extension_specs(cfg: CampaignConfig) -> list[tuple[type, dict[str, floa
 def _context(spec: RunSpec) -> tuple[Any, Any, Any]:
     ctx = _CONTEXT.get(spec.cfg_hash)
     if ctx is None:
+        no_huge_pages()
         _CONTEXT.clear()
-        ctx = (load_lander(spec.cfg), build_terrain(spec.cfg), load_extension_specs(spec.cfg))
+        t0 = time.process_time()
+        lander = load_lander(spec.cfg)
+        t1 = time.process_time()
+        ctx = (lander, build_terrain(spec.cfg), load_extension_specs(spec.cfg))
         _CONTEXT[spec.cfg_hash] = ctx
+        _STARTUP["config"] = _STARTUP.get("config", 0.0) + t1 - t0
+        _STARTUP["terrain"] = _STARTUP.get("terrain", 0.0) + time.process_time() - t1
     return ctx
 
 
 def worker_init() -> None:
     """Pool initializer: workers ignore Ctrl-C (the parent stops them and keeps what is done)
     and exit by themselves if the parent dies (killed with SIGKILL, its pipes left open)."""
+    _STARTUP["startup"] = time.process_time()
+    no_huge_pages()
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     parent = os.getppid()
 
@@ -128,7 +153,7 @@ def worker_init() -> None:
 
 
 def _simulate(lander: Any, surface: Surface, draws: Any, arm: Arm,
-              t_end: float, ext_specs: Any = ()) -> dict[str, np.ndarray]:
+              t_end: float, ext_specs: Any = (), timing: dict[str, float] | None = None) -> dict[str, np.ndarray]:
     from mars_lander_sim.core.conditions import ConditionsBatch
     from mars_lander_sim.core.criteria import observations
     from mars_lander_sim.core.simulate import simulate
@@ -140,8 +165,11 @@ def _simulate(lander: Any, surface: Surface, draws: Any, arm: Arm,
         from mars_lander_sim.core.extensions.extfile import build_extensions
         exts = build_extensions(list(ext_specs), lander, len(batch))
     traj = simulate(lander, batch, surface, draws.site_xy, controller=make_controller(arm),
-                    thrusters_on=arm.thrusters_on, t_end=t_end, extensions=exts)
+                    thrusters_on=arm.thrusters_on, t_end=t_end, extensions=exts, timing=timing)
+    t0 = time.process_time()
     obs = observations(traj, surface, lander)
+    if timing is not None:
+        timing["observations"] = timing.get("observations", 0.0) + time.process_time() - t0
     return {
         **edge_columns({k: getattr(obs, k) for k in SI_NAMES}),
         "stable": np.asarray(obs.stable, dtype=bool),
@@ -150,11 +178,12 @@ def _simulate(lander: Any, surface: Surface, draws: Any, arm: Arm,
 
 
 def _simulate_isolating(lander: Any, surface: Surface, draws: Any, arm: Arm,
-                        t_end: float, ext_specs: Any = ()) -> dict[str, np.ndarray]:
+                        t_end: float, ext_specs: Any = (),
+                        timing: dict[str, float] | None = None) -> dict[str, np.ndarray]:
     """Simulate a batch; if it diverges, re-run its samples one by one (identical numbers, the
     physics does not couple samples) and mark only the diverging ones `diverged`."""
     try:
-        return _simulate(lander, surface, draws, arm, t_end, ext_specs)
+        return _simulate(lander, surface, draws, arm, t_end, ext_specs, timing)
     except PhysicsError:
         if len(draws) == 1:
             n = 1
@@ -166,7 +195,7 @@ def _simulate_isolating(lander: Any, surface: Surface, draws: Any, arm: Arm,
 
     rows = [_simulate_isolating(lander, surface, SampleDraws(
         index=draws.index[j:j + 1], site_xy=draws.site_xy[j:j + 1],
-        values={f: v[j:j + 1] for f, v in draws.values.items()}), arm, t_end, ext_specs)
+        values={f: v[j:j + 1] for f, v in draws.values.items()}), arm, t_end, ext_specs, timing)
         for j in range(len(draws))]
     return {f: np.concatenate([r[f] for r in rows]) for f in rows[0]}
 
@@ -208,7 +237,17 @@ def _graph_outputs(spec: RunSpec, task: Task, draws: Any) -> dict[str, np.ndarra
 
 def run_task(spec: RunSpec, task: Task) -> dict[str, np.ndarray]:
     """Run one batch; returns the columns of `table.SCHEMA` as arrays of len(task.samples)."""
+    return run_task_timed(spec, task)[0]
+
+
+def run_task_timed(spec: RunSpec, task: Task) -> tuple[dict[str, np.ndarray], dict[str, float]]:
+    """`run_task` and the CPU seconds of its parts in this process: 'setup', 'kernel',
+    'control', 'trajectory' (core.simulate), 'observations', and, once per process, 'startup'
+    (interpreter and imports before the first task), 'config' and 'terrain' (the context)."""
+    timing: dict[str, float] = {}
     lander, surface, ext_specs = _context(spec)
+    timing.update(_STARTUP)
+    _STARTUP.clear()
     cfg, arm = spec.cfg, task.arm_spec
     draws = draw_samples(cfg, list(task.samples))
     n = len(draws)
@@ -216,7 +255,7 @@ def run_task(spec: RunSpec, task: Task) -> dict[str, np.ndarray]:
         if arm.kind == "ros":
             outputs = _graph_outputs(spec, task, draws)
         else:
-            outputs = _simulate_isolating(lander, surface, draws, arm, cfg.t_end_s, ext_specs)
+            outputs = _simulate_isolating(lander, surface, draws, arm, cfg.t_end_s, ext_specs, timing)
             outputs.update(gnc_missed=np.zeros(n, dtype=np.int64),
                            gnc_rejected=np.zeros(n, dtype=np.int64),
                            gnc_exit=np.zeros(n, dtype=np.int64), gnc_status=np.full(n, "ok"))
@@ -242,7 +281,7 @@ def run_task(spec: RunSpec, task: Task) -> dict[str, np.ndarray]:
     }
     cols.update({f: draws.values[f] for f in CONDITION_FIELDS})
     cols.update(outputs)
-    return cols
+    return cols, timing
 
 
 def terrain_heights(surface: Surface, cfg: CampaignConfig,

@@ -32,7 +32,7 @@ import pyarrow as pa
 from mars_lander_sim.campaign.config import CampaignConfig, code_fingerprint, config_hash
 from mars_lander_sim.campaign.controllers import Arm, resolve_arms
 from mars_lander_sim.campaign.engine import (RunSpec, Task, build_terrain, load_lander, run_task,
-                                             worker_init)
+                                             run_task_timed, worker_init)
 from mars_lander_sim.campaign.replay import save_run_terrain
 from mars_lander_sim.campaign.table import (clean_temporaries, consolidate, done_samples,
                                             to_table, write_manifest, write_part)
@@ -62,6 +62,10 @@ class RunSummary:
     table: pa.Table | None
     arms: tuple[str, ...] = ()
     restarts: int = 0
+    #: CPU seconds by part, summed over the workers' batches (engine.run_task_timed: setup,
+    #: kernel, control, trajectory, observations, startup, config, terrain) and this process
+    #: (prepare_* before the batches, parquet_parts, parquet_consolidate); docs/performance.md
+    times: dict[str, float] = field(default_factory=dict)
 
 
 @dataclass
@@ -104,9 +108,13 @@ def check_writable(out: Path) -> None:
         raise CampaignError(f"cannot write to --out {out}: {err.strerror or err}") from err
 
 
-def prepare(cfg: CampaignConfig, out: Path) -> tuple[RunSpec, list[Arm], dict[str, set[int]]]:
+def prepare(cfg: CampaignConfig, out: Path,
+            times: dict[str, float] | None = None) -> tuple[RunSpec, list[Arm], dict[str, set[int]]]:
     """Resolve the arms, hash the config with the lander's, write or check the manifest, clean
-    temporaries, save the terrain."""
+    temporaries, save the terrain (`times`: CPU seconds of prepare_config, prepare_terrain,
+    prepare_files added to it)."""
+    tm = times if times is not None else {}
+    t0 = time.process_time()
     arms = resolve_arms(cfg)
     lander = load_lander(cfg)
     lander_dump = lander.model_dump(mode="json") if hasattr(lander, "model_dump") else {}
@@ -116,13 +124,20 @@ def prepare(cfg: CampaignConfig, out: Path) -> tuple[RunSpec, list[Arm], dict[st
     write_manifest(out, h, {"campaign": cfg.model_dump(mode="json"), "lander": lander_dump,
                             "code": code}, {a.name: a.fingerprint for a in arms})
     clean_temporaries(out)
-    save_run_terrain(build_terrain(cfg), out)
-    return RunSpec(cfg=cfg, cfg_hash=h, out=str(out)), arms, done_samples(out)
+    t1 = time.process_time()
+    surface = build_terrain(cfg)
+    t2 = time.process_time()
+    save_run_terrain(surface, out)
+    done = done_samples(out)
+    t3 = time.process_time()
+    for key, dt in (("prepare_config", t1 - t0), ("prepare_terrain", t2 - t1), ("prepare_files", t3 - t2)):
+        tm[key] = tm.get(key, 0.0) + dt
+    return RunSpec(cfg=cfg, cfg_hash=h, out=str(out)), arms, done
 
 
-def _run_inline(spec: RunSpec, tasks: list[Task]) -> Iterator[dict[str, Any]]:
+def _run_inline(spec: RunSpec, tasks: list[Task]) -> Iterator[tuple[dict[str, Any], dict[str, float]]]:
     for task in tasks:
-        yield run_task(spec, task)
+        yield run_task_timed(spec, task)
 
 
 def _terminate(pool: ProcessPoolExecutor) -> None:
@@ -132,21 +147,21 @@ def _terminate(pool: ProcessPoolExecutor) -> None:
 
 
 def _run_pool(spec: RunSpec, tasks: list[Task], workers: int,
-              stats: _Stats) -> Iterator[dict[str, Any]]:
+              stats: _Stats) -> Iterator[tuple[dict[str, Any], dict[str, float]]]:
     ctx = multiprocessing.get_context("spawn")
     queue = list(reversed(tasks))
     attempts: dict[str, int] = {}
     depth = 2 * workers  # keep every worker busy without pickling the whole plan up front
     while queue:
         pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=worker_init)
-        pending: dict[Future[dict[str, Any]], Task] = {}
+        pending: dict[Future[tuple[dict[str, Any], dict[str, float]]], Task] = {}
         lost: list[Task] = []
         try:
             while (queue or pending) and not lost:
                 while queue and len(pending) < depth:
                     task = queue.pop()
                     try:
-                        pending[pool.submit(run_task, spec, task)] = task
+                        pending[pool.submit(run_task_timed, spec, task)] = task
                     except BrokenProcessPool:
                         lost.append(task)
                         break
@@ -186,7 +201,7 @@ def _run_pool(spec: RunSpec, tasks: list[Task], workers: int,
         queue.extend(reversed(lost))
 
 
-def _run_dask(spec: RunSpec, tasks: list[Task], address: str) -> Iterator[dict[str, Any]]:
+def _run_dask(spec: RunSpec, tasks: list[Task], address: str) -> Iterator[tuple[dict[str, Any], dict[str, float]]]:
     try:
         from distributed import Client, as_completed
     except ImportError as err:
@@ -196,7 +211,7 @@ def _run_dask(spec: RunSpec, tasks: list[Task], address: str) -> Iterator[dict[s
     except (OSError, TimeoutError) as err:
         raise CampaignError(f"cannot reach the Dask scheduler at {address}: {err}") from err
     dspec = RunSpec(cfg=spec.cfg, cfg_hash=spec.cfg_hash, out=None)  # workers: no shared disk
-    futures = [client.submit(run_task, dspec, t, key=f"mars-campaign-{spec.cfg_hash}-{t.key}",
+    futures = [client.submit(run_task_timed, dspec, t, key=f"mars-campaign-{spec.cfg_hash}-{t.key}",
                              pure=False) for t in tasks]
     try:
         for fut in as_completed(futures):
@@ -214,7 +229,8 @@ def run_campaign(cfg: CampaignConfig, out: str | os.PathLike[str], scheduler: st
     from tqdm import tqdm
 
     outp = Path(out)
-    spec, arms, done = prepare(cfg, outp)
+    times: dict[str, float] = {}
+    spec, arms, done = prepare(cfg, outp, times)
     names = tuple(a.name for a in arms)
     total = cfg.samples * len(arms)
     reused = sum(len([k for k in done.get(a, set()) if k < cfg.samples]) for a in names)
@@ -236,8 +252,12 @@ def run_campaign(cfg: CampaignConfig, out: str | os.PathLike[str], scheduler: st
                desc="campaign", dynamic_ncols=True, file=sys.stderr, smoothing=0.1)
     try:
         try:
-            for cols in stream:
+            for cols, task_times in stream:
+                for key, dt in task_times.items():
+                    times[key] = times.get(key, 0.0) + dt
+                tp = time.process_time()
                 path = write_part(outp, to_table(cols))
+                times["parquet_parts"] = times.get("parquet_parts", 0.0) + time.process_time() - tp
                 computed += len(cols["sample"])
                 bar.update(len(cols["sample"]))
                 if on_part is not None:
@@ -257,13 +277,15 @@ def run_campaign(cfg: CampaignConfig, out: str | os.PathLike[str], scheduler: st
                 signal.signal(signal.SIGTERM, old_term)
         wall = time.perf_counter() - t0
         if interrupted:
-            return RunSummary(outp, computed, reused, total, wall, True, None, names, stats.restarts)
+            return RunSummary(outp, computed, reused, total, wall, True, None, names, stats.restarts, times)
         try:
+            tp = time.process_time()
             table = consolidate(outp, cfg.samples, names)
+            times["parquet_consolidate"] = time.process_time() - tp
         except Exception as err:
             status = f"failed: {type(err).__name__}: {err}"
             raise
-        return RunSummary(outp, computed, reused, total, wall, False, table, names, stats.restarts)
+        return RunSummary(outp, computed, reused, total, wall, False, table, names, stats.restarts, times)
     finally:
         _log_run(outp, cfg, scheduler, names, computed, reused, time.perf_counter() - t0,
                  interrupted, status, stats)

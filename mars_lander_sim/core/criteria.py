@@ -36,6 +36,7 @@ from typing import Any
 
 import numpy as np
 
+from mars_lander_sim.core import criteria_kernels as CK
 from mars_lander_sim.core.config import LanderConfig
 from mars_lander_sim.common.frames import FloatArray, R_from_quat
 from mars_lander_sim.core.trajectory import Trajectory
@@ -89,45 +90,75 @@ def overturning_distance(traj: Trajectory) -> FloatArray:
     return np.asarray(dist.min(axis=2), dtype=np.float64)
 
 
+def l_min(traj: Trajectory) -> FloatArray:
+    """L_min (N,), m: min over time of L(t) (`overturning_distance`, the same numbers), without
+    the (N,T) history (core/criteria_kernels.py)."""
+    return CK.l_min(_f64(traj.pos), _f64(traj.pad_pos), float(traj.m_body), float(traj.m_pad))
+
+
+def _f64(a: Any) -> FloatArray:
+    """a as float64 (a view when it is already)."""
+    return np.asarray(a, dtype=np.float64)
+
+
+def _max_over_time(a: Any) -> FloatArray:
+    """max (N,) over time and every component of a (N,T,...) channel (alpha_e, stroke)."""
+    a = _f64(a)
+    return CK.max_last_axes(a.reshape(a.shape[0], a.shape[1], -1))
+
+
+def _nozzle_points_of(pos: FloatArray, quat: FloatArray, nozzle_body: FloatArray, radius: float) -> FloatArray:
+    """Nozzle-exit disc points (N,K,9,3) in the world frame from the body poses pos (N,K,3) m
+    and quat (N,K,4): the exit centre and 8 points on its rim of `radius` m."""
+    ang = np.linspace(0, 2 * np.pi, 8, endpoint=False)
+    off = np.concatenate([np.zeros((1, 3)), np.stack([radius * np.cos(ang), radius * np.sin(ang), np.zeros(8)], axis=1)])
+    pts_b = nozzle_body[None, :] + off                              # (9,3)
+    # compiled (criteria_kernels.rigid_points): the same sums in one fixed order whatever the
+    # batch shape (np.einsum's order depends on the array layout: up to 1 ulp apart)
+    return CK.rigid_points(_f64(pos), R_from_quat(quat), pts_b)  # (N,K,9,3)
+
+
 def _nozzle_points(traj: Trajectory, idx: Any) -> FloatArray:
     """Nozzle-exit disc points (N,len(idx),9,3) in the world frame at output instants idx."""
-    r = traj.nozzle_radius
-    ang = np.linspace(0, 2 * np.pi, 8, endpoint=False)
-    off = np.concatenate([np.zeros((1, 3)), np.stack([r * np.cos(ang), r * np.sin(ang), np.zeros(8)], axis=1)])
-    pts_b = traj.nozzle_body[None, :] + off                         # (9,3)
-    R = R_from_quat(traj.quat[:, idx])                              # (N,K,3,3)
-    return np.asarray(traj.pos[:, idx, None, :] + np.einsum("nkij,pj->nkpi", R, pts_b), dtype=np.float64)
+    return _nozzle_points_of(traj.pos[:, idx], traj.quat[:, idx], traj.nozzle_body, traj.nozzle_radius)
 
 
-def nozzle_clearance(traj: Trajectory, surface: Surface, idx: Any) -> FloatArray:
-    """H at output instants idx (N,len(idx)): nozzle-disc height above the terrain, m."""
-    pts = _nozzle_points(traj, idx)
+def _clearance_of(pts: FloatArray, surface: Surface) -> FloatArray:
+    """min over the disc points (N,K) of the height of pts (N,K,9,3) above the terrain, m."""
     h = np.asarray(surface.height(pts[..., 0], pts[..., 1]), dtype=float)
     return np.asarray((pts[..., 2] - h).min(axis=-1), dtype=np.float64)
 
 
+def nozzle_clearance(traj: Trajectory, surface: Surface, idx: Any) -> FloatArray:
+    """H at output instants idx (N,len(idx)): nozzle-disc height above the terrain, m."""
+    return _clearance_of(_nozzle_points(traj, idx), surface)
+
+
 def h_min(traj: Trajectory, surface: Surface, coarse: int = 10, window: float | None = None) -> FloatArray:
     """H_min (N,), m: coarse pass every `coarse` outputs, refined at full rate around each
-    minimum. window: None = the whole run, else only outputs with t_contact <= t <= t_contact +
-    window s (before contact the nozzle only descends; all outputs if it never touched down)."""
+    minimum (the `coarse` outputs either side of it). window: None = the whole run, else only
+    outputs with t_contact <= t <= t_contact + window s (before contact the nozzle only
+    descends; all outputs if it never touched down).
+
+    Every sample's refinement is evaluated in one terrain query (the points and heights are
+    elementwise, so the numbers are those of one query per sample)."""
     T = traj.t.size
     idx = np.arange(0, T, coarse)
     Hc = nozzle_clearance(traj, surface, idx)
+    tc = np.asarray(traj.t_contact, dtype=float)
     if window is not None:
-        tc = np.asarray(traj.t_contact, dtype=float)[:, None]
-        tt = traj.t[idx][None, :]
-        inside = tt <= tc + window  # before contact the nozzle descends; inf: never touched
+        inside = traj.t[idx][None, :] <= tc[:, None] + window  # before contact the nozzle descends; inf: never touched
         Hc = np.where(inside, Hc, np.inf)
-    out = np.empty(traj.n)
-    for n in range(traj.n):
-        k = int(idx[np.argmin(Hc[n])])
-        fine = np.arange(max(0, k - coarse), min(T, k + coarse + 1))
-        if window is not None and np.isfinite(traj.t_contact[n]):
-            t_f = traj.t[fine]
-            fine = fine[t_f <= traj.t_contact[n] + window]
-        Hf = nozzle_clearance(traj.sample(n), surface, fine) if fine.size else np.full((1, 1), np.inf)
-        out[n] = min(float(Hc[n].min()), float(Hf.min()))
-    return out
+    k = idx[np.argmin(Hc, axis=1)]                                   # (N,) the coarse minimum
+    fine = k[:, None] + np.arange(-coarse, coarse + 1)[None, :]      # (N, 2 coarse + 1)
+    valid = (fine >= 0) & (fine < T)
+    fine = np.clip(fine, 0, T - 1)
+    if window is not None:
+        valid &= ~np.isfinite(tc)[:, None] | (traj.t[fine] <= tc[:, None] + window)
+    rows = np.arange(traj.n)[:, None]
+    pts = _nozzle_points_of(traj.pos[rows, fine], traj.quat[rows, fine], traj.nozzle_body, traj.nozzle_radius)
+    Hf = np.where(valid, _clearance_of(pts, surface), np.inf)
+    return np.asarray(np.minimum(Hc.min(axis=1), Hf.min(axis=1)), dtype=np.float64)
 
 
 #: radius of the footprint over which the local slope is fitted for psi, m (pads at 1.577 m + disc)
@@ -176,7 +207,7 @@ def psi_angle(traj: Trajectory, surface: Surface, plane: str) -> FloatArray:
     the normal of the reference plane `plane` (see the module docstring)."""
     z_body = R_from_quat(traj.quat[:, -1])[:, :, 2]
     if plane == "terrain_fit":
-        n_ref = local_slope_normal(surface, traj.system_com()[:, -1, :2])
+        n_ref = local_slope_normal(surface, traj.system_com_at(-1)[:, :2])
     elif plane == "horizontal":
         n_ref = np.tile(np.array([0.0, 0.0, 1.0]), (traj.n, 1))
     elif plane == "footpads":
@@ -189,12 +220,9 @@ def psi_angle(traj: Trajectory, surface: Surface, plane: str) -> FloatArray:
 def peak_acceleration(traj: Trajectory, gravity: float, kind: str) -> FloatArray:
     """A_max (N,), m/s^2: max over time of |a| ('kinematic') or of the specific force |a - g|
     an accelerometer reads ('accelerometer'; g = (0, 0, -gravity) in the world frame)."""
-    a = traj.accel
-    if kind == "accelerometer":
-        a = a + np.array([0.0, 0.0, gravity])
-    elif kind != "kinematic":
+    if kind not in ("kinematic", "accelerometer"):
         raise ValueError(f"unknown A_max kind {kind!r}")
-    return np.asarray(np.linalg.norm(a, axis=-1).max(axis=1), dtype=np.float64)
+    return CK.norm3_max(_f64(traj.accel), float(gravity) if kind == "accelerometer" else 0.0)
 
 
 def verdict(l_min: FloatArray, h_min_v: FloatArray, a_e: FloatArray, d_s: FloatArray,
@@ -225,9 +253,9 @@ def reading_variants(traj: Trajectory, surface: Surface, cfg: LanderConfig,
     """Every reading of the observations from one trajectory (SI): l_min, alpha_e_max,
     d_s_max, tipped, psi_<plane>, a_max_<kind>, h_min_run / h_min_<T>s for each window."""
     out: dict[str, FloatArray] = {
-        "l_min": overturning_distance(traj).min(axis=1),
-        "alpha_e_max": traj.alpha_e.max(axis=(1, 2)),
-        "d_s_max": traj.stroke.max(axis=(1, 2, 3)),
+        "l_min": l_min(traj),
+        "alpha_e_max": _max_over_time(traj.alpha_e),
+        "d_s_max": _max_over_time(traj.stroke),
         "tipped": (np.asarray(traj.status) == ST_TIPPED).astype(float),
     }
     for plane in PSI_PLANES:
@@ -248,14 +276,13 @@ def observations(traj: Trajectory, surface: Surface, cfg: LanderConfig) -> Obser
     """The six observations of Section 6.1, the verdict and the failure kind, per sample,
     under the readings of cfg.criteria."""
     cr = cfg.criteria
-    L = overturning_distance(traj)
-    l_min = L.min(axis=1)
+    l_min_v = l_min(traj)
     hm = h_min(traj, surface, window=cr.h_min_window)
-    a_e = traj.alpha_e.max(axis=(1, 2))
-    d_s = traj.stroke.max(axis=(1, 2, 3))
+    a_e = _max_over_time(traj.alpha_e)
+    d_s = _max_over_time(traj.stroke)
     a_max = peak_acceleration(traj, cfg.planet.gravity, cr.a_max_kind)
     psi = psi_angle(traj, surface, cr.psi_plane)
     tipped = np.asarray(traj.status) == ST_TIPPED
-    fail = verdict(l_min, hm, a_e, d_s, a_max, psi, tipped, cr)
-    return Observations(l_min=l_min, h_min=hm, alpha_e_max=a_e, d_s_max=d_s, a_max=a_max, psi=psi,
+    fail = verdict(l_min_v, hm, a_e, d_s, a_max, psi, tipped, cr)
+    return Observations(l_min=l_min_v, h_min=hm, alpha_e_max=a_e, d_s_max=d_s, a_max=a_max, psi=psi,
                         stable=fail == "none", failure=fail)

@@ -67,6 +67,11 @@ class Trajectory:
         mb, mp = self.m_body, self.m_pad
         return np.asarray((mb * self.pos + mp * self.pad_pos.sum(axis=2)) / (mb + 4 * mp), dtype=np.float64)
 
+    def system_com_at(self, k: int) -> FloatArray:
+        """(N,3) `system_com` at output instant k alone (the same numbers), world m."""
+        mb, mp = self.m_body, self.m_pad
+        return np.asarray((mb * self.pos[:, k] + mp * self.pad_pos[:, k].sum(axis=1)) / (mb + 4 * mp), dtype=np.float64)
+
 
 def phases_from(t: FloatArray, t_contact: FloatArray, cfg: LanderConfig, vel: FloatArray,
                 omega: FloatArray) -> NDArray[np.uint8]:
@@ -79,14 +84,14 @@ def phases_from(t: FloatArray, t_contact: FloatArray, cfg: LanderConfig, vel: Fl
     t_off = tc + me.shutdown_delay + me.tailoff_time
     ph[t[None, :] >= t_off] = PHASE_ENGINE_OFF
     ph[t[None, :] >= t_off + cfg.thrusters.window] = PHASE_THRUSTERS_DONE
-    slow = (np.linalg.norm(vel, axis=-1) < cfg.sim.rest_speed) & (np.linalg.norm(omega, axis=-1) < cfg.sim.rest_speed)
     dt = float(t[1] - t[0]) if t.size > 1 else 1.0
     need = max(1, int(round(cfg.sim.rest_time / dt)))
-    for n in range(ph.shape[0]):
-        run = 0
-        for k in range(t.size):
-            run = run + 1 if slow[n, k] else 0
-            if run >= need and ph[n, k] >= PHASE_THRUSTERS_DONE:
-                ph[n, k:] = PHASE_AT_REST
-                break
+    # the first output slow (|v|, |omega| < rest_speed) for `need` outputs in a row after the
+    # thruster window, compiled (criteria_kernels.first_rest; numpy's norms to the last bit)
+    from mars_lander_sim.core.criteria_kernels import first_rest
+
+    k_rest = first_rest(np.asarray(vel, dtype=np.float64), np.asarray(omega, dtype=np.float64), ph,
+                        float(cfg.sim.rest_speed), need, PHASE_THRUSTERS_DONE)
+    for n in np.flatnonzero(k_rest >= 0):
+        ph[n, k_rest[n]:] = PHASE_AT_REST
     return ph
