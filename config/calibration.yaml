@@ -82,6 +82,18 @@ readings:
       reason: >-
         the 2 s open at first contact (the shutdown command is the touchdown signal); the
         engine keeps its 0.1 s delay and 0.1 s tail-off through an engine hook
+  gear_unloading:           # the hop: how much the crushed strut and the bent rod spring back
+    elastic_slope:
+      reason: >-
+        unloading along the elastic slope of the first curve point (strut 3.6 kN at 0.5 mm =
+        7.2 MN/m, rod 2.5 kN m at 0.25 deg), today
+    stiff10:
+      lander:
+        secondary_strut.stroke_mm: [0.0, 0.05, 2.0, 5.0, 15.0, 40.0, 80.0, 100.0, 130.0]
+        buffer_rod.angle_deg: [0.0, 0.025, 1.0, 2.0, 4.0, 8.0, 15.0, 30.0, 45.0]
+      reason: >-
+        the elastic slopes x10 (first points at 0.05 mm and 0.025 deg): a tenth of the springback
+        energy F^2/2k, towards Eq. 1's force "only when compressing" (no springback at all)
 # the thrusters-off arm of these is the landing of their first option (calibfit pairs with it)
 on_arm_only: [b_push, eq3_reference]
 post_readings:              # evaluated from each trajectory (no re-run): mars_lander_sim.core.criteria

@@ -109,7 +109,7 @@ def test_gnc_reading_is_validated_and_enters_the_hash(tmp_path: Path) -> None:
     d = cal.load_design()
     assert set(d.on_arm_only) <= set(d.readings)
     base = dict(com_height="body_datum", crater_extent="D/2", contact="si", shutdown_delay="0.1s",
-                b_push="ground", thruster_window="engine_off")
+                b_push="ground", thruster_window="engine_off", gear_unloading="elastic_slope")
     cands = cal.discrete_candidates(d, base)
     assert [dict(c.choice)["eq3_reference"] for c in cands] == ["world", "window_start", "local_slope"]
     assert cal.candidate_gnc(d, cands[2]).reference == "local_slope"
@@ -137,3 +137,9 @@ def test_off_twin_pairs_an_on_arm_only_reading_with_its_first_option(tmp_path: P
     assert calibfit._off_twin(d, dirs[1][1], dirs) == tmp_path / "ground"
     other = dict(dirs[1][1], choice=dict(dirs[1][1]["choice"], contact="mm"))
     assert calibfit._off_twin(d, other, dirs) is None
+
+
+def test_config_post_is_the_lander_configs_criteria_readings() -> None:
+    post = calibfit.config_post()
+    assert post in calibfit.post_combos(cal.load_design())
+    assert set(post) == {"psi_plane", "h_min_window", "a_max_kind", "nozzle_counts_as_failure"}

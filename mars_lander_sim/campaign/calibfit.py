@@ -143,15 +143,25 @@ def candidate_dirs(out: Path) -> list[tuple[Path, dict[str, Any]]]:
     return res
 
 
+def config_post() -> dict[str, Any]:
+    """The criteria readings config/lander.yaml uses (the ones chosen earlier), as a post combo."""
+    from mars_lander_sim.core.config import load_lander_config
+
+    c = load_lander_config().criteria
+    return dict(psi_plane=c.psi_plane, h_min_window=c.h_min_window, a_max_kind=c.a_max_kind,
+                nozzle_counts_as_failure=c.nozzle_counts_as_failure)
+
+
 def analyse_dir(design: Design, out: str | Path, fixed: dict[str, str] | None = None,
-                with_table4: bool = True) -> dict[str, Any]:
-    """Every candidate x every post-reading combination: summary and likelihood (thrusters on);
-    the profile likelihood of each discrete reading option; written to DIR/fidelity.json."""
+                with_table4: bool = True, post: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Every candidate x every post-reading combination (or only `post`, e.g. `config_post()`):
+    summary and likelihood (thrusters on); the profile likelihood of each discrete reading
+    option; written to DIR/fidelity.json."""
     from mars_lander_sim.core.config import load_lander_config
 
     outp = Path(out)
     rows: list[dict[str, Any]] = []
-    combos = post_combos(design)
+    combos = [post] if post is not None else post_combos(design)
     t4cache: dict[str, dict[str, float]] = {}
     for cdir, man in candidate_dirs(outp):
         if fixed and any(man["choice"].get(k) != v for k, v in fixed.items()):

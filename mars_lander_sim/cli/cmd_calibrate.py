@@ -31,6 +31,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="discrete readings held fixed, e.g. com_height=soles,contact=si")
     p.add_argument("--values", default=None, help="continuous values, e.g. v_x.mean=2.1,v_h.mean=0.6")
     p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--post", choices=("all", "config"), default="all",
+                   help="analyse: every criteria reading (all) or only config/lander.yaml's (config)")
     p.set_defaults(func=run)
 
 
@@ -54,7 +56,8 @@ def run(args: argparse.Namespace) -> int:
     if args.stage == "analyse":
         from mars_lander_sim.campaign import calibfit
 
-        res = calibfit.analyse_dir(design, args.out, fixed=base)
+        res = calibfit.analyse_dir(design, args.out, fixed=base,
+                                   post=calibfit.config_post() if args.post == "config" else None)
         from pathlib import Path
         (Path(args.out) / "fidelity.md").write_text(calibfit.markdown(res))
         print(json.dumps(res["summary"], indent=1))
