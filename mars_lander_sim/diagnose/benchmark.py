@@ -51,18 +51,40 @@ def score_one(entry: dict[str, Any], d: Diagnoser | None, error: str | None, sec
         if entry.get("leg") is not None:
             legs = legs_involved(d.mismatches_)
             row["leg_first"] = bool(legs) and legs[0] == entry["leg"]
-        if verdict == entry["answer"] and d.best_ is not None:  # coverage: truth within the reported 1 sigma
-            cov = []
-            for pname, v in entry["answer_params"].items():
-                s = d.best_["param_std"].get(pname)
-                if s is not None and np.isfinite(s) and s > 0 and pname in d.best_["params"]:
-                    cov.append(abs(d.best_["params"][pname] - v) <= s)
-            row["covered"] = cov
+        if verdict == entry["answer"] and d.best_ is not None:
+            row.update(coverage_rows(entry, d.best_, scored))
         if entry["answer"] == "unexplained":
             sp = d.sparse_ or {}
             row["proposal"] = sp.get("status") == "proposed"
             row["proposal_share"] = sp.get("share_out_of_sample")
     return row
+
+
+def coverage_rows(entry: dict[str, Any], best: dict[str, Any], scored: dict[str, dict[str, float]]) -> dict[str, Any]:
+    """Coverage of the reported 1-sigma intervals against the key, for one correctly named case.
+
+    ``covered``: per scored quantity q = sum c_p theta_p (the key's ``scored``, else its primary
+    parameters), |q_fit - q_true| <= sqrt(c^T C c), C the verdict's ``param_cov``; the scored
+    quantity is the physically comparable one where the candidate's form differs from the truth's
+    (Coulomb + viscous against Stribeck: F(1 m/s), not F_c). ``z``: (q_fit - q_true) / sigma_q.
+    ``covered_params``: per parameter of the answer, |theta_fit - theta_true| <= param_std.
+    """
+    names = list(best["params"])
+    C = np.array(best.get("param_cov") or np.full((len(names), len(names)), np.nan), dtype=float)
+    cov, zs = [], []
+    for q in scored.values():
+        c = np.array([q.get(p, 0.0) for p in names])
+        sd = float(np.sqrt(max(float(c @ C @ c), 0.0))) if np.all(np.isfinite(C)) else float("nan")
+        err = sum(w * best["params"][p] for p, w in q.items()) - sum(w * entry["answer_params"][p] for p, w in q.items())
+        if np.isfinite(sd) and sd > 0:
+            cov.append(bool(abs(err) <= sd))
+            zs.append(float(err / sd))
+    per_param = []
+    for pname, v in entry["answer_params"].items():
+        s = best["param_std"].get(pname)
+        if s is not None and np.isfinite(s) and s > 0 and pname in best["params"]:
+            per_param.append(bool(abs(best["params"][pname] - v) <= s))
+    return {"covered": cov, "z": zs, "covered_params": per_param}
 
 
 def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
@@ -90,6 +112,8 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
         "seconds_median": float(np.median([r["seconds"] for r in rows])) if rows else None,
         "onset_within_10ms": float(np.mean(np.array(onsets) <= 0.010)) if onsets else None,
         "coverage_68": (float(np.mean(cv)) if (cv := [c for r in aff for c in r.get("covered", [])]) else None),
+        "coverage_68_params": (float(np.mean(cp)) if (cp := [c for r in aff for c in r.get("covered_params", [])])
+                               else None),
         "leg_first": (float(np.mean(lg)) if (lg := [r["leg_first"] for r in aff if "leg_first" in r]) else None),
         "per_kind": _per_kind(aff),
     }
@@ -100,8 +124,10 @@ def _per_kind(aff: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
     out: dict[str, dict[str, Any]] = {}
     for r in aff:
         k = r["answer"].rstrip("1234") if r["answer"].startswith("strut_friction_leg") else r["answer"]
-        o = out.setdefault(k, {"n": 0, "named_first": 0, "verdicts": {}, "param_errors": []})
+        o = out.setdefault(k, {"n": 0, "named_first": 0, "verdicts": {}, "param_errors": [], "covered": [], "z": []})
         o["n"] += 1
+        o["covered"] += r.get("covered", [])
+        o["z"] += r.get("z", [])
         o["named_first"] += int(r["named_first"])
         v = str(r["verdict"])
         o["verdicts"][v] = o["verdicts"].get(v, 0) + 1
@@ -110,6 +136,9 @@ def _per_kind(aff: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
     for o in out.values():
         pe = o.pop("param_errors")
         o["param_error_median"] = float(np.median(pe)) if pe else None
+        cv, z = o.pop("covered"), o.pop("z")
+        o["coverage_68"] = float(np.mean(cv)) if cv else None
+        o["abs_z_median"] = float(np.median(np.abs(z))) if z else None
     return out
 
 
@@ -136,14 +165,16 @@ def table(rows: list[dict[str, Any]], summ: dict[str, Any]) -> str:
               f"{f(None if s.get('onset_located_error_median_s') is None else 1000 * s['onset_located_error_median_s'], '.1f')} ms"
               f", within 20 ms: {f(s.get('onset_located_within_20ms'), '.0%')}",
               f"  reported onset within 10 ms: {f(s.get('onset_within_10ms'), '.0%')}",
-              f"coverage of the 1-sigma intervals (correctly named, per parameter): {f(s.get('coverage_68'), '.0%')} "
-              "(68 % if honest)",
+              f"coverage of the 1-sigma intervals (correctly named, per scored quantity): {f(s.get('coverage_68'), '.0%')} "
+              f"(68 % if honest; per parameter of the answer: {f(s.get('coverage_68_params'), '.0%')})",
               f"right leg first (leg-local effects): {f(s.get('leg_first'), '.0%')}",
               f"time per recording   {f(s['seconds_per_recording'], '.1f')} s (median {f(s.get('seconds_median'), '.1f')} s)",
-              "", "per kind (answer: named first / n; verdicts; median parameter error)"]
+              "", "per kind (answer: named first / n; verdicts; median parameter error; 1-sigma coverage of the "
+              "scored quantity, median |error| / sigma)"]
     for k, o in sorted(s.get("per_kind", {}).items()):
         vv = ", ".join(f"{v} {c}" for v, c in sorted(o["verdicts"].items()))
-        lines.append(f"  {k:22s} {o['named_first']}/{o['n']}  ({vv}); {f(o['param_error_median'], '.1%')}")
+        lines.append(f"  {k:22s} {o['named_first']}/{o['n']}  ({vv}); {f(o['param_error_median'], '.1%')}; "
+                     f"coverage {f(o.get('coverage_68'), '.0%')}, median |z| {f(o.get('abs_z_median'), '.2g')}")
     return "\n".join(lines)
 
 

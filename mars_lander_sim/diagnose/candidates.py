@@ -19,7 +19,6 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from mars_lander_sim.core.extensions.plugins import (
     CANDIDATE_GROUP, FloatArray, Param, SimContext, Term, entry_point_terms, load_term,
@@ -28,8 +27,33 @@ from mars_lander_sim.common.errors import DiagnoseError
 
 
 def _R(s: dict[str, Any]) -> FloatArray:
-    """Body->world rotation matrices (N,3,3) from the state quaternions."""
-    return Rotation.from_quat(np.asarray(s["quat"], dtype=float)).as_matrix()
+    """Body->world rotation matrices (N,3,3) from the state quaternions (x, y, z, w), normalised
+    (as scipy's Rotation.from_quat; written out: it is called every output interval)."""
+    q = np.asarray(s["quat"], dtype=float)
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    R = np.empty(q.shape[:-1] + (3, 3))
+    R[..., 0, 0] = 1 - 2 * (y * y + z * z)
+    R[..., 0, 1] = 2 * (x * y - z * w)
+    R[..., 0, 2] = 2 * (x * z + y * w)
+    R[..., 1, 0] = 2 * (x * y + z * w)
+    R[..., 1, 1] = 1 - 2 * (x * x + z * z)
+    R[..., 1, 2] = 2 * (y * z - x * w)
+    R[..., 2, 0] = 2 * (x * z - y * w)
+    R[..., 2, 1] = 2 * (y * z + x * w)
+    R[..., 2, 2] = 1 - 2 * (x * x + y * y)
+    return R
+
+
+def _cross(a: FloatArray, b: FloatArray) -> FloatArray:
+    """a x b over the last axis (..., 3), broadcast (np.cross written out: it is called every
+    output interval)."""
+    a, b = np.broadcast_arrays(np.asarray(a, dtype=float), np.asarray(b, dtype=float))
+    out = np.empty(a.shape)
+    out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
+    out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
+    out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+    return out
 
 
 class StrutFriction(Term):
@@ -103,7 +127,7 @@ class PropellantSlosh(Term):
             self.xi = self.xi + self.xid * dt
         F_b = np.zeros((self.ctx.n_samples, 3))
         F_b[:, :2] = -self.p("m_s")[:, None] * acc
-        M_b = np.cross(np.column_stack([np.zeros((self.ctx.n_samples, 2)), self.p("h_s")]), F_b)
+        M_b = _cross(np.column_stack([np.zeros((self.ctx.n_samples, 2)), self.p("h_s")]), F_b)
         return np.einsum("nij,nj->ni", R, F_b), M_b
 
 
@@ -162,9 +186,9 @@ class ComOffset(Term):
         r = self.tracked_point()
         w = np.asarray(s["omega"], dtype=float)
         alpha = self.rate("omega", t, w)
-        acc_b = np.cross(alpha, r) + np.cross(w, np.cross(w, r))
+        acc_b = _cross(alpha, r) + _cross(w, _cross(w, r))
         F = -self.ctx.mass * np.einsum("nij,nj->ni", R, acc_b)
-        return F, -np.cross(r, F_b)
+        return F, -_cross(r, F_b)
 
     @classmethod
     def config_equivalent(cls, cfg: Any, params: dict[str, float]) -> Any:
@@ -187,7 +211,7 @@ class ThrusterMisalignment(Term):
         R = _R(s)
         T = np.asarray(s["engine"], dtype=float)
         F_b = np.column_stack([T * self.p("g_x"), T * self.p("g_y"), np.zeros_like(T)])
-        M_b = np.cross(np.array([0.0, 0.0, -0.45]), F_b)
+        M_b = _cross(np.array([0.0, 0.0, -0.45]), F_b)
         return np.einsum("nij,nj->ni", R, F_b), M_b
 
 

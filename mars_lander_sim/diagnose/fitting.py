@@ -34,7 +34,8 @@ from mars_lander_sim.diagnose.locate import (
 from mars_lander_sim.diagnose import verdict
 from mars_lander_sim.diagnose.acceptance import acceptance
 from mars_lander_sim.diagnose.verdict import strict_json  # noqa: F401  (re-exported)
-from mars_lander_sim.diagnose.localfit import BLOCK_S, Problem, robust_std, run_problems
+from mars_lander_sim.diagnose import zvector
+from mars_lander_sim.diagnose.localfit import Problem, robust_cov, run_problems
 from mars_lander_sim.diagnose.onset import probed, term_onset
 from mars_lander_sim.core.extensions.plugins import Term, is_sensor_only, load_term
 from mars_lander_sim.diagnose.recording import Recording, read_bag
@@ -61,7 +62,11 @@ class Diagnoser:
         candidates: names of library candidates to test (default: all), or dotted paths.
         extra_candidates: dotted paths ``pkg.module:Class`` of user candidate terms.
         conditions: LandingConditions fields overriding the bag's (user units).
-        dt: physics step of the diagnosis, s.  output_dt: its output step, s.
+        dt: physics step of the impact, s (``sim.dt_impact``).  output_dt: the output step, s.
+        dt_after: physics step after the impact, s (``sim.dt``, the config's integrator, impact
+            window and re-contact hold); None: the config's ``sim.dt`` shortened to a whole
+            fraction of ``output_dt`` (5e-4 s with the default config); ``dt`` for one step
+            throughout.
         threshold: window score above which a signal mismatches.  window_s: window, s.
         grid: grid points per parameter for one-parameter candidates.
         top_k: candidates refined after the grid.  max_iter: refinement iterations (least_squares
@@ -83,6 +88,7 @@ class Diagnoser:
     def __init__(self, cfg: Any = None, candidates: list[str] | None = None,
                  extra_candidates: list[str] | None = None, conditions: dict[str, float] | None = None,
                  dt: float = 5e-5, output_dt: float = 5e-4, threshold: float = 7.0, window_s: float = 0.02,
+                 dt_after: float | None = None,
                  grid: int = 5, top_k: int = 3, max_iter: int = 5, explain_ratio: float = 0.35, n_starts: int = 2,
                  residual_threshold: float = 2.0, ensemble: int = 16, scan_threshold: float = SCAN_THRESHOLD) -> None:
         self.cfg = cfg
@@ -90,6 +96,7 @@ class Diagnoser:
         self.extra_candidates = extra_candidates
         self.conditions = conditions
         self.dt = dt
+        self.dt_after = dt_after
         self.output_dt = output_dt
         self.threshold = threshold
         self.window_s = window_s
@@ -131,6 +138,15 @@ class Diagnoser:
                     f"{float(lander[key]):g} {unit}, the config has {have:g} {unit}; pass that lander's --config")
 
     # ------------------------------------------------------------------ simulation helpers
+    def _dt_after(self, cfg: Any) -> float:
+        """The physics step after the impact, s: ``dt_after``, or the config's post-impact step
+        shortened to a whole fraction of the output step (the Stepper needs whole steps per
+        output interval), never shorter than the impact step ``dt``."""
+        if self.dt_after is not None:
+            return float(self.dt_after)
+        k = max(1, round(self.output_dt / float(cfg.sim.dt)))
+        return max(self.output_dt / k, self.dt)
+
     def _run(self, terms: list[tuple[type[Term], FloatArray]], n: int) -> SimRun:
         return run_terms(self.cfg_run_, self.cond_, self.plane_, terms, n)
 
@@ -154,9 +170,9 @@ class Diagnoser:
         self.correction_ = {}
         coarse = self._pred(self._run([], 1), 0)
         cfg_c = self.cfg_run_
-        half = {"sim.dt": self.dt / 2}
+        half = {"sim.dt": float(cfg_c.sim.dt) / 2}
         if hasattr(cfg_c.sim, "dt_impact"):
-            half["sim.dt_impact"] = self.dt / 2
+            half["sim.dt_impact"] = float(cfg_c.sim.dt_impact) / 2
         self.cfg_run_ = cfg_c.with_updates(**half)
         fine = self._pred(self._run([], 1), 0)
         self.cfg_run_ = cfg_c
@@ -178,52 +194,20 @@ class Diagnoser:
         return out
 
     def _zvec(self, pred: dict[str, tuple[FloatArray, FloatArray]], rec: Recording | None = None) -> FloatArray:
-        rec = rec or self.recording_
-        res = al.residuals(rec, pred, self.alignment_.offset, self.alignment_.t_touch_rec)
-        sm = self.sigma_model_ if rec is self.recording_ else self._sigma_model_at(rec)
-        parts = []
-        for name in sorted(res):
-            w = rec.channels[name].t >= self.alignment_.t_touch_rec - 0.01
-            sd = np.sqrt(self.alignment_.sigma[name] ** 2 + (sm[name][w] ** 2 if name in sm else 0.0))
-            z = res[name][w] / sd
-            parts.append(np.nan_to_num(z, nan=0.0).ravel())
-        return np.concatenate(parts)
+        """Normalised residual vector of a prediction (zvector.py)."""
+        return zvector.zvec(self, pred, rec)
 
     def _window_mask(self) -> FloatArray:
-        """Boolean mask over the residual vector: the mismatching signals inside their windows."""
-        rec = self.recording_
-        parts = []
-        for name in sorted(self.residuals_before_):
-            t = rec.channels[name].t
-            t = t[t >= self.alignment_.t_touch_rec - 0.01]
-            sigs = rec.profile.channels[name].signals
-            m = np.zeros((len(t), len(sigs)), dtype=bool)
-            for mm in self.mismatches_:
-                if mm.channel == name:
-                    m[:, sigs.index(mm.signal)] = (t >= mm.onset) & (t <= mm.end)
-            parts.append(m.ravel())
-        return np.concatenate(parts)
+        return zvector.window_mask(self)
 
     def _zblocks(self) -> FloatArray:
-        """Time-block index (localfit.BLOCK_S) of every element of the residual vector (_zvec order)."""
-        rec, t0 = self.recording_, self.alignment_.t_touch_rec - 0.01
-        parts = []
-        for name in sorted(self.residuals_before_):
-            t = rec.channels[name].t
-            t = t[t >= t0]
-            parts.append(np.repeat(np.floor((t - t0) / BLOCK_S), len(rec.profile.channels[name].signals)))
-        return np.concatenate(parts)
+        return zvector.zblocks(self)
+
+    def _zbasis(self) -> FloatArray:
+        return zvector.zbasis(self)
 
     def _zsignals(self) -> list[tuple[str, str]]:
-        """(channel, signal) of every element of the residual vector (_zvec order), as indices
-        into the returned list's order: returns the labels, one per element."""
-        rec, t0 = self.recording_, self.alignment_.t_touch_rec - 0.01
-        out: list[tuple[str, str]] = []
-        for name in sorted(self.residuals_before_):
-            n_t = int((rec.channels[name].t >= t0).sum())
-            sigs = rec.profile.channels[name].signals
-            out += [(name, sg) for _ in range(n_t) for sg in sigs]
-        return out
+        return zvector.zsignals(self)
 
     def _batch_z(self, rows: list[tuple[str, FloatArray]]) -> list[FloatArray]:
         """Normalised residual vectors for rows (candidate name, theta), all in one simulation;
@@ -253,12 +237,23 @@ class Diagnoser:
 
     # ------------------------------------------------------------------ fit
     def fit(self, recording: Recording | str | Path) -> Diagnoser:
-        """Diagnose one recording (a Recording or a bag path); returns self."""
+        """Diagnose one recording (a Recording or a bag path); returns self.
+
+        Linear algebra on one BLAS thread: the residual vectors are ~5e4 long, and OpenBLAS'
+        two threads on a shared two-core machine made one dot product 22 ms instead of 0.03 ms
+        (measured, load average 8); the results are those of the same sums (rounding aside)."""
+        from threadpoolctl import threadpool_limits
+
+        with threadpool_limits(limits=1, user_api="blas"):
+            return self._fit(recording)
+
+    def _fit(self, recording: Recording | str | Path) -> Diagnoser:
         from mars_lander_sim.core.config import load_lander_config
 
         rec = recording if isinstance(recording, Recording) else read_bag(recording)
         self.recording_ = rec
         self.correction_ = {}  # a previous fit's step correction must not enter this one
+        self.velocity_std_: dict[str, float] = {}  # nor its IMU velocity estimate (flightvel.py)
         cfg = self.cfg if self.cfg is not None else load_lander_config()
         self.cfg_base_ = cfg
         self._check_lander(rec, cfg)
@@ -282,7 +277,7 @@ class Diagnoser:
         t_td = al.detect_touchdown(det, d.t, sig, s0, d.t[0] + 0.8 * (d.t[-1] - d.t[0]))
         t_last = max(float(c.t[-1]) for c in rec.channels.values())
         t_end = math.ceil((t_last - t_td + 0.03) / 0.01) * 0.01
-        self.cfg_run_ = rig_config(cfg, rec.setup, self.dt, self.output_dt, t_end)
+        self.cfg_run_ = rig_config(cfg, rec.setup, self.dt, self.output_dt, t_end, self._dt_after(cfg))
         self.cond_ = LandingConditions(**planned)
         run = self._run([], 1)
         pred = self._pred(run, 0)
@@ -306,9 +301,13 @@ class Diagnoser:
                 est = al.estimate_conditions(rec, t_start, self.alignment_.t_touch_rec, planned, g)
                 self.cond_ = LandingConditions(**est)
                 pred = self._pred(self._run([], 1), 0)
+            if "pose" not in rec.channels:  # flight: the velocities from the IMU (flightvel.py)
+                from mars_lander_sim.diagnose import flightvel
+                flightvel.refine(self, planned, est)
         self.conditions_std_ = (dict(al.PLANNED_STD) if self.conditions is not None else
                                 al.conditions_std(rec, t_start, self.alignment_.t_touch_rec,
                                                   {k: float(getattr(self.cond_, k)) for k in ("v_h", "v_x")}, g))
+        self.conditions_std_.update(getattr(self, "velocity_std_", {}) or {})
         self._step_uncertainty()
         run = self._run([], 1)
         self.nominal_run_ = run
@@ -464,6 +463,7 @@ class Diagnoser:
         self.starts_ = {name: [(pr.x0.tolist(), None if pr.x is None else pr.x.tolist(), pr.chi2)
                                for pr in problems if pr.name == name] for name in state}
         blocks = self._zblocks()
+        U = self._zbasis()
         n = self.n_resid_
         for name in self.insensitive_:
             cls = self.library_[name]
@@ -479,20 +479,22 @@ class Diagnoser:
                 st = state[name]
                 assert st.x is not None and st.J is not None and st.z is not None
                 theta, chi2 = st.x, st.chi2
-                std = robust_std(st.J, st.z, blocks)
+                cov = robust_cov(st.J, st.z, blocks, U)
             elif name in state:  # the local stage did not improve on its start: keep the start
                 chi2, theta = best_pt[name]
                 Jk, zk = state[name].J, state[name].z
                 assert Jk is not None and zk is not None
-                std = robust_std(Jk, zk, blocks)
+                cov = robust_cov(Jk, zk, blocks, U)
             else:
                 chi2, theta = best_pt[name]
-                std = np.full(k, np.nan)
+                cov = np.full((k, k), np.nan)
+            std = np.sqrt(np.maximum(np.diag(cov), 0.0))
             self.ranking_.append({
                 "name": name, "refined": name in state, "chi2": float(chi2), "k": k,
                 "bic": float(chi2 + k * math.log(n)), "aic": float(chi2 + 2 * k),
                 "params": {p.name: float(v) for p, v in zip(cls.params, theta)},
                 "param_std": {p.name: float(s) for p, s in zip(cls.params, std)},
+                "param_cov": cov.tolist(),
                 "units": {p.name: p.unit for p in cls.params},
                 "equation": (cls.__doc__ or "").strip(),
             })
@@ -570,7 +572,7 @@ class Diagnoser:
         if self.best_ is None:
             raise DiagnoseError("nothing to check: the fit named no candidate (verdict none)")
         other = Diagnoser(cfg=self.cfg, candidates=[self.best_["name"]], extra_candidates=self.extra_candidates,
-                          conditions=self.conditions, dt=self.dt, output_dt=self.output_dt,
+                          conditions=self.conditions, dt=self.dt, dt_after=self.dt_after, output_dt=self.output_dt,
                           threshold=self.threshold, window_s=self.window_s)
         rec = recording if isinstance(recording, Recording) else read_bag(recording)
         other._locate_only = True  # align and locate there; the term keeps the parameters fitted here

@@ -13,7 +13,8 @@ Uncertainty: the residuals are correlated in time (the model's own errors are sm
 plain s^2 (J^T J)^-1 is too small. Here the covariance is the block-robust (cluster sandwich)
 form, equivalent in the limit to a block bootstrap of the residuals:
     C = (J^T J)^-1 [sum_b (J_b^T z_b)(J_b^T z_b)^T] (J^T J)^-1 * B / (B - k),
-the blocks b being ``BLOCK_S`` of time (every signal in that time span together), B of them.
+the blocks b being ``BLOCK_S`` of time (every signal in that time span together), B of them,
+plus the propagated model uncertainty of the estimated conditions (:func:`robust_cov`).
 """
 from __future__ import annotations
 
@@ -143,14 +144,24 @@ def run_problems(problems: list[Problem], evaluate: Callable[[list[tuple[str, Fl
     return problems
 
 
-def robust_std(J: FloatArray, z: FloatArray, blocks: FloatArray) -> FloatArray:
-    """Block-robust standard deviations (module docstring) of the parameters at an optimum."""
+def robust_cov(J: FloatArray, z: FloatArray, blocks: FloatArray, U: FloatArray | None = None) -> FloatArray:
+    """Covariance (k, k) of the parameters at an optimum, in their units squared.
+
+    The block-robust (cluster sandwich) part of the module docstring, plus, given the model's own
+    uncertainty as a basis U (n, m) of the normalised residual (the +-1 sigma responses of the
+    estimated touchdown conditions, the ensemble's deviations, the step correction and the clock
+    error: uncertainty.uncertainty_basis, so that U U^T is their covariance), its propagation
+    A^-1 (J^T U)(J^T U)^T A^-1 with A = J^T J. The conditions are estimated once and held fixed
+    during the fit, so their error is the same in every time block: at the optimum the block
+    scores sum to zero and the sandwich cannot see it; a linearised least-squares estimate moves
+    by -A^-1 J^T dz for a residual change dz, hence the second term. NaN when A is singular.
+    """
     k = J.shape[1]
     A = J.T @ J
     try:
         Ainv = np.linalg.inv(A)
     except np.linalg.LinAlgError:
-        return np.full(k, np.nan)
+        return np.full((k, k), np.nan)
     ids = np.unique(blocks)
     S = np.zeros((k, k))
     for b in ids:
@@ -159,4 +170,12 @@ def robust_std(J: FloatArray, z: FloatArray, blocks: FloatArray) -> FloatArray:
         S += np.outer(g, g)
     B = len(ids)
     C = Ainv @ S @ Ainv * (B / max(B - k, 1))
-    return np.sqrt(np.maximum(np.diag(C), 0.0))
+    if U is not None and U.size:
+        G = Ainv @ (J.T @ U)
+        C = C + G @ G.T
+    return np.asarray(C, dtype=np.float64)
+
+
+def robust_std(J: FloatArray, z: FloatArray, blocks: FloatArray, U: FloatArray | None = None) -> FloatArray:
+    """Standard deviations of the parameters at an optimum: sqrt(diag(robust_cov)), their units."""
+    return np.sqrt(np.maximum(np.diag(robust_cov(J, z, blocks, U)), 0.0))

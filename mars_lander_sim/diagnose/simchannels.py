@@ -52,16 +52,20 @@ class SimRun:
     t_touch: FloatArray  # (N,) first-contact time of each sample, s (sim clock)
 
 
-def rig_config(cfg: Any, setup: dict[str, Any], dt: float, output_dt: float, t_end: float) -> Any:
+def rig_config(cfg: Any, setup: dict[str, Any], dt: float, output_dt: float, t_end: float,
+               dt_after: float | None = None) -> Any:
     """The lander config for simulating one recording: the test environment and the numerics.
 
-    The setup's ``environment`` gives the gravity (m/s^2; an Earth drop rig has 9.81) and
-    ``engine: false`` for a rig without main engine (paper Section 5: "the effects of the
-    thrusters are not included in the experiment"); the thrust-to-weight is then 0.
+    ``dt`` (s) is the physics step of the impact (``sim.dt_impact``); ``dt_after`` (s) the step
+    after it (``sim.dt``, the config's integrator, impact window and re-contact hold apply), or
+    None for ``dt`` throughout (the corpus' truth). The setup's ``environment`` gives the gravity
+    (m/s^2; an Earth drop rig has 9.81) and ``engine: false`` for a rig without main engine
+    (paper Section 5: "the effects of the thrusters are not included in the experiment"); the
+    thrust-to-weight is then 0.
     """
-    upd: dict[str, Any] = {"sim.dt": dt, "sim.output_dt": output_dt, "sim.t_end": t_end,
-                           "sim.control_period": 0.01, "sim.stop_at_rest": False}
-    if hasattr(cfg.sim, "dt_impact"):  # one step throughout: the diagnosis controls its numerics
+    upd: dict[str, Any] = {"sim.dt": dt if dt_after is None else dt_after, "sim.output_dt": output_dt,
+                           "sim.t_end": t_end, "sim.control_period": 0.01, "sim.stop_at_rest": False}
+    if hasattr(cfg.sim, "dt_impact"):
         upd["sim.dt_impact"] = dt
     env = setup.get("environment", {}) or {}
     if "gravity" in env:
@@ -78,6 +82,8 @@ def make_context(cfg: Any, plane: tuple[float, float], n: int) -> SimContext:
 
 
 def _stepper_class() -> type:
+    from mars_lander_sim.core.model import kernel as K
+    from mars_lander_sim.core.protocols import BodyWrenchHook, EngineThrustHook, PadForceHook, StrutForceHook
     from mars_lander_sim.core.stepper import Stepper
 
     class DiagnosisStepper(Stepper):
@@ -87,15 +93,51 @@ def _stepper_class() -> type:
 
         def snapshot(self) -> dict[str, Any]:
             s = super().snapshot()
-            last = self.record_at(max(self.n_recorded - 1, 0))
-            for key in ("accel", "pad_force", "engine"):
-                if key not in s:
+            missing = [key for key in ("accel", "pad_force", "engine") if key not in s]
+            if missing:  # an older Stepper's snapshot without them
+                last = self.record_at(max(self.n_recorded - 1, 0))
+                for key in missing:
                     s[key] = last[key].copy()
             s["accel"] = specific_force(s["accel"], float(self.cfg.planet.gravity))
             if self.n_recorded <= 1:  # nothing recorded yet: free flight, the engine's thrust only
                 R = Rotation.from_quat(s["quat"]).as_matrix()
                 s["accel"] = (s["engine"] / float(self.geo.m_body))[:, None] * R[:, :, 2]
             return s
+
+        def _refresh_patches(self) -> None:
+            """Re-centre the footpad patches once per control period, as the Stepper does without
+            extensions (its margin, PATCH_MARGIN, is sized for a control period's travel), not
+            after every output interval; on the diagnosis' plane a patch's bilinear heights are
+            the plane's wherever it is centred."""
+            if self.interval % self.n_ctrl == 0 or self.done:
+                super()._refresh_patches()
+
+        def _apply_extensions(self) -> None:
+            """As the Stepper's, with each extension's hooks found once (a runtime-checkable
+            Protocol's isinstance walks its attributes on every call: measured 14 s of a 69 s
+            diagnosis, 346 000 checks); the same hooks in the same order, the same forces."""
+            hooks: list[tuple[Any, bool, bool, bool, bool]] | None = getattr(self, "_hooks", None)
+            if hooks is None:
+                hooks = self._hooks = [(ext, isinstance(ext, BodyWrenchHook), isinstance(ext, PadForceHook),
+                                        isinstance(ext, StrutForceHook), isinstance(ext, EngineThrustHook))
+                                       for ext in self.extensions]
+            self._zero_ext()
+            s = self.snapshot()
+            t = self.t
+            ext: Any
+            for ext, body, pad, strut, engine in hooks:
+                if body:
+                    F, M = ext.body_wrench(t, s)
+                    self.ext_F += F
+                    self.ext_M += M
+                if pad:
+                    self.ext_pad += ext.pad_force(t, s)
+                if strut:
+                    self.ext_strut += ext.strut_force(t, s)
+                if engine:
+                    nominal = np.array([K.engine_thrust(t, tc, self.par[K.P_T0], self.par[K.P_DELAY], self.par[K.P_TAIL])
+                                        for tc in self.t_contact])
+                    self.ext_engine = np.asarray(ext.engine_thrust(t, s, nominal), dtype=float)
 
     return DiagnosisStepper
 

@@ -1,0 +1,103 @@
+"""Fast tests of the diagnosis' fitting numerics (issues 13 and 16): the stepping and the cached
+extension hooks of the diagnosis' Stepper, the written-out rotation and cross product of the
+candidates, the parameter covariance with the model's own uncertainty, the IMU velocity fusion
+of the flight profile and the benchmark's coverage of the scored quantity."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from mars_lander_sim.core.conditions import ConditionsBatch, LandingConditions
+from mars_lander_sim.core.config import load_lander_config
+from mars_lander_sim.diagnose.benchmark import coverage_rows
+from mars_lander_sim.diagnose.candidates import StrutFriction, _cross, _R
+from mars_lander_sim.diagnose.fitting import Diagnoser
+from mars_lander_sim.diagnose.flightvel import fused_velocity
+from mars_lander_sim.diagnose.localfit import robust_cov, robust_std
+from mars_lander_sim.diagnose.simchannels import _stepper_class, make_context, rig_config
+
+ENV = {"environment": {"gravity": 9.81, "engine": False}}
+
+
+def test_default_stepping_after_the_impact_and_one_step_on_request() -> None:
+    cfg = load_lander_config()
+    assert Diagnoser()._dt_after(cfg) == pytest.approx(5e-4)  # 1 ms shortened to the 0.5 ms output
+    assert Diagnoser(dt_after=5e-5)._dt_after(cfg) == pytest.approx(5e-5)
+    run_cfg = rig_config(cfg, ENV, 5e-5, 5e-4, 0.1, 5e-4)
+    assert run_cfg.sim.dt_impact == pytest.approx(5e-5) and run_cfg.sim.dt == pytest.approx(5e-4)
+    assert rig_config(cfg, ENV, 5e-5, 5e-4, 0.1).sim.dt == pytest.approx(5e-5)  # the corpus' truth
+
+
+def test_diagnosis_stepper_with_a_term_matches_the_project_stepper() -> None:
+    """Cached hooks and the once-per-control-period patch refresh: the same landing, every output."""
+    from mars_lander_sim.core.stepper import Stepper
+    from mars_lander_terrain.surface import PlaneSurface
+
+    cfg = rig_config(load_lander_config(), ENV, 5e-5, 5e-4, 0.2, 5e-4)
+    conds = ConditionsBatch.from_conditions([LandingConditions(v_x=3.0, v_h=1.0, beta_v_deg=30.0)] * 2)
+    theta = np.array([[400.0, 2000.0], [0.0, 0.0]])
+    trajs = []
+    for cls in (Stepper, _stepper_class()):
+        term = StrutFriction(theta, make_context(cfg, (0.0, 0.0), 2))
+        st = cls(cfg, conds, PlaneSurface(0.0, 0.0), np.zeros((2, 2)), thrusters_on=False, extensions=[term],
+                 t_end=cfg.sim.t_end)
+        while not st.done:
+            st.advance(np.zeros((2, 10)))
+        trajs.append(st.trajectory())
+    a, b = trajs
+    for key in ("pos", "quat", "stroke", "accel"):
+        np.testing.assert_allclose(getattr(b, key), getattr(a, key), rtol=0, atol=1e-9)
+    assert np.max(np.abs(a.stroke[0] - a.stroke[1])) > 1e-4  # the term acted on sample 0
+
+
+def test_candidate_rotation_and_cross_product_match_scipy_and_numpy() -> None:
+    rng = np.random.default_rng(3)
+    q = rng.normal(size=(6, 4)) * 2.0  # not normalised: scipy normalises, so must _R
+    np.testing.assert_allclose(_R({"quat": q}), Rotation.from_quat(q).as_matrix(), atol=1e-14)
+    a, b = rng.normal(size=(6, 3)), rng.normal(size=3)
+    np.testing.assert_allclose(_cross(a, b), np.cross(a, b), atol=1e-14)
+
+
+def test_covariance_adds_the_model_uncertainty_the_sandwich_cannot_see() -> None:
+    rng = np.random.default_rng(1)
+    n = 2000
+    J = np.column_stack([np.ones(n), np.linspace(0, 1, n)])
+    z = rng.standard_normal(n)
+    z -= J @ np.linalg.lstsq(J, z, rcond=None)[0]  # at the optimum: J^T z = 0
+    blocks = np.floor(np.arange(n) / 100.0)
+    c0 = robust_cov(J, z, blocks)
+    np.testing.assert_allclose(np.sqrt(np.diag(c0)), robust_std(J, z, blocks))
+    u = np.ones((n, 1)) * 0.5  # a condition error that shifts every residual by 0.5 sigma
+    c1 = robust_cov(J, z, blocks, u)
+    # the intercept moves by -0.5 under that error: its variance grows by 0.25, the slope's not
+    assert c1[0, 0] - c0[0, 0] == pytest.approx(0.25, rel=1e-6)
+    assert c1[1, 1] - c0[1, 1] == pytest.approx(0.0, abs=1e-9)
+    assert np.all(np.isnan(robust_cov(np.zeros((n, 2)), z, blocks)))  # singular: NaN, not an error
+
+
+def test_imu_velocity_fused_with_the_log_sheet_by_inverse_variances() -> None:
+    planned = {"v_x": 3.0, "v_h": 1.0, "beta_v_deg": 0.0}
+    # an IMU measurement 0.06 m/s faster downwards with a 0.01 m/s sigma: mostly believed
+    out, sd = fused_velocity(planned, planned, np.array([0.0, 0.0, -0.06]), np.array([0.01, 0.01, 0.01]))
+    w = 0.06 ** 2 / (0.06 ** 2 + 0.01 ** 2)
+    assert out["v_x"] == pytest.approx(3.0 + w * 0.06)
+    assert out["v_h"] == pytest.approx(1.0) and out["beta_v_deg"] == pytest.approx(0.0, abs=1e-9)
+    assert sd["v_x"] == pytest.approx(np.sqrt(0.06 ** 2 * 0.01 ** 2 / (0.06 ** 2 + 0.01 ** 2)))
+    # a useless measurement (huge sigma) leaves the log sheet
+    out2, _ = fused_velocity(planned, planned, np.array([0.5, 0.5, 0.5]), np.array([1e3, 1e3, 1e3]))
+    assert out2["v_x"] == pytest.approx(3.0, abs=1e-5) and out2["v_h"] == pytest.approx(1.0, abs=1e-5)
+
+
+def test_coverage_of_the_scored_quantity_uses_the_covariance() -> None:
+    entry = {"answer_params": {"F_c": 1000.0, "c_v": 1000.0}}
+    scored = {"F_at_1mps": {"F_c": 1.0, "c_v": 1.0}}
+    # F_c and c_v each 300 off, in opposite directions, strongly anti-correlated: F(1 m/s) exact
+    best = {"params": {"F_c": 1300.0, "c_v": 700.0}, "param_std": {"F_c": 100.0, "c_v": 100.0},
+            "param_cov": [[1e4, -0.99e4], [-0.99e4, 1e4]]}
+    out = coverage_rows(entry, best, scored)
+    assert out["covered"] == [True] and out["z"] == [pytest.approx(0.0)]
+    assert out["covered_params"] == [False, False]  # each parameter 3 sigma off
+    best["params"] = {"F_c": 1030.0, "c_v": 1000.0}  # 30 N off against sigma_F = sqrt(200) = 14 N
+    out = coverage_rows(entry, best, scored)
+    assert out["covered"] == [False] and out["z"][0] == pytest.approx(30.0 / np.sqrt(200.0))
