@@ -20,6 +20,8 @@ from matplotlib.colors import LightSource, Normalize  # noqa: E402
 from mars_lander_sim.campaign.analysis import OUTPUTS, display  # noqa: E402
 
 DPI = 110
+#: the last shaded relief (relief_image): its grid, the grid's key and the RGB image
+_SHADED: dict[str, Any] = {}
 
 
 def _save(fig: plt.Figure, path: Path) -> Path:
@@ -54,12 +56,17 @@ def relief_image(heights: np.ndarray, extent: tuple[float, float, float, float],
     """Shaded relief of a height grid (m) drawn into `ax`, with the light and colours of
     mars_lander_terrain.plots.plot_field (which draws the stand-alone Fig. 10 analogue), and a
     colour bar of the height (m) beside it."""
-    ls = LightSource(azdeg=315, altdeg=35)
-    dx = (extent[1] - extent[0]) / max(heights.shape[1] - 1, 1)
     cmap = plt.get_cmap("terrain")
     norm = Normalize(float(np.nanmin(heights)), float(np.nanmax(heights)))
-    rgb = ls.shade(heights, cmap=cmap, norm=norm, vert_exag=1.0, dx=dx, dy=dx, blend_mode="soft")
-    ax.imshow(rgb, origin="lower", extent=extent, interpolation="bilinear")
+    key = (id(heights), heights.shape, tuple(extent))
+    if _SHADED.get("key") != key or _SHADED.get("heights") is not heights:
+        # one shading per height grid: the report draws the same relief under four maps
+        ls = LightSource(azdeg=315, altdeg=35)
+        dx = (extent[1] - extent[0]) / max(heights.shape[1] - 1, 1)
+        rgb = ls.shade(heights, cmap=cmap, norm=norm, vert_exag=1.0, dx=dx, dy=dx, blend_mode="soft")
+        _SHADED.clear()
+        _SHADED.update(key=key, heights=heights, rgb=rgb)
+    ax.imshow(_SHADED["rgb"], origin="lower", extent=extent, interpolation="bilinear")
     if colorbar:
         ax.figure.colorbar(ScalarMappable(norm=norm, cmap=cmap), ax=ax, shrink=0.85, pad=0.02,
                            label="terrain height (m)")

@@ -43,6 +43,8 @@ RUN_LOG = "runs.jsonl"
 DASK_CONNECT_TIMEOUT_S = 20.0
 #: How many times a batch is run again after its worker process died, before the run stops.
 MAX_RETRIES = 2
+#: thread-count variables of the BLAS libraries numpy may use, set to 1 for the workers
+BLAS_THREAD_VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 
 
 class WorkersLost(CampaignError):
@@ -149,6 +151,10 @@ def _terminate(pool: ProcessPoolExecutor) -> None:
 def _run_pool(spec: RunSpec, tasks: list[Task], workers: int,
               stats: _Stats) -> Iterator[tuple[dict[str, Any], dict[str, float]]]:
     ctx = multiprocessing.get_context("spawn")
+    # the workers are the parallelism: one BLAS thread each (read by numpy at import in the
+    # spawned process; a user's own setting is kept)
+    for var in BLAS_THREAD_VARS:
+        os.environ.setdefault(var, "1")
     queue = list(reversed(tasks))
     attempts: dict[str, int] = {}
     depth = 2 * workers  # keep every worker busy without pickling the whole plan up front
