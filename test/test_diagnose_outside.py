@@ -92,18 +92,69 @@ class OnePadSoil(TruthEffect):
         return dF
 
 
-OUTSIDE = (TimedPulse, OneLegGearSpring, OnePadSoil)
+class LatePulse(TruthEffect):
+    """A horizontal body-force pulse F = P (cos psi, sin psi, 0) (world, N) of length L (s) from
+    t_s after first contact (s): a snag well after touchdown, at an instant no grid is aligned to."""
+
+    name = "late_pulse"
+    answer = "unexplained"
+    params = (Param("P", "N", 100.0, 1000.0, 300.0), Param("psi", "rad", 0.0, 6.3, 1.0),
+              Param("t_s", "s", 0.0, 0.4, 0.1), Param("L", "s", 0.0, 0.3, 0.1))
+
+    @classmethod
+    def draw(cls, rng: np.random.Generator) -> np.ndarray:
+        return np.array([rng.uniform(300.0, 600.0), rng.uniform(0.0, 2 * np.pi), rng.uniform(0.08, 0.25),
+                         rng.uniform(0.04, 0.2)])
+
+    def body_wrench(self, t: float, s: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
+        tc = np.asarray(s["t_contact"], dtype=float)
+        on = (t >= tc + self.p("t_s")) & (t < tc + self.p("t_s") + self.p("L"))
+        F = np.zeros((self.ctx.n_samples, 3))
+        F[:, 0] = np.where(on, self.p("P") * np.cos(self.p("psi")), 0.0)
+        F[:, 1] = np.where(on, self.p("P") * np.sin(self.p("psi")), 0.0)
+        self.log(t, np.where(on, self.p("P"), 0.0))
+        return F, np.zeros_like(F)
 
 
-#: issue 16 is open here: measured on this corpus (seed 31, recording 1) the one-pad soil change is
-#: named as a library term (the one-leg pad friction), which this test forbids
-_KNOWN_MISNAMED = {"one_pad_soil": "issue 16 open: a one-pad soil change is named as the one-leg pad-friction term"}
+class OneStrutSpring(TruthEffect):
+    """One secondary strut (of two) of one leg is stiffer: an elastic force k D along it alone (N)."""
+
+    name = "one_strut_spring"
+    answer = "unexplained"
+    params = (Param("k", "N/m", 0.0, 6e5, 1e5), Param("leg", "1", 1.0, 4.0, 1.0), Param("strut", "1", 0.0, 1.0, 1.0))
+
+    @classmethod
+    def draw(cls, rng: np.random.Generator) -> np.ndarray:
+        return np.array([rng.uniform(2e5, 4e5), float(rng.integers(1, 5)), float(rng.integers(0, 2))])
+
+    @classmethod
+    def leg_for(cls, theta_row: np.ndarray) -> int:
+        return int(theta_row[1])
+
+    def strut_force(self, t: float, s: dict[str, Any]) -> np.ndarray:
+        D = np.asarray(s["stroke"], dtype=float)
+        mask = np.zeros(D.shape)
+        idx = np.arange(D.shape[0])
+        mask[idx, np.maximum(self.theta[:, 1].astype(int), 1) - 1, self.theta[:, 2].astype(int)] = 1.0
+        F = self.p("k")[:, None, None] * D * mask
+        self.log(t, np.abs(F).max(axis=(1, 2)))
+        return F
+
+
+OUTSIDE = (TimedPulse, OneLegGearSpring, OnePadSoil, LatePulse, OneStrutSpring)
+
+
+#: What remains open (issue 16), measured: name -> reason (strict xfail). The one-pad soil change
+#: (seed 31, recording 1) was named pad_friction_leg4 before the rival local forms (acceptance.py);
+#: it is now unexplained on leg 4 (the rival soil_stiffness_leg4 holds out better: CV chi^2 18992
+#: against 23158).
+_KNOWN_OPEN: dict[str, str] = {}
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("effect", [
-    pytest.param(c, id=c.name, marks=[pytest.mark.xfail(strict=True, reason=_KNOWN_MISNAMED[c.name])]
-                 if c.name in _KNOWN_MISNAMED else []) for c in OUTSIDE])
+    pytest.param(c, id=c.name, marks=[pytest.mark.xfail(strict=True, reason=_KNOWN_OPEN[c.name])]
+                 if c.name in _KNOWN_OPEN else []) for c in OUTSIDE])
 def test_outside_effect_is_unexplained_never_misnamed(effect, tmp_path) -> None:
     from mars_lander_sim.diagnose.corpus import generate
     from mars_lander_sim.diagnose.fitting import Diagnoser
@@ -118,6 +169,9 @@ def test_outside_effect_is_unexplained_never_misnamed(effect, tmp_path) -> None:
             assert legs_involved(d.mismatches_)[0] == e["leg"], d.report()
         sp = d.sparse_ or {}
         assert (sp.get("status") == "proposed") == ((sp.get("share_out_of_sample") or 0.0) >= 0.5)
+    if effect is LatePulse:  # starts well after contact: detected, and its own onset within 10 ms
+        assert d.verdict_ == "unexplained" and d.onset_ is not None, d.report()
+        assert abs(d.onset_ - e["onset_recording_s"]) <= 0.010, (d.onset_, e["onset_recording_s"], d.force_scan_)
 
 
 def test_outside_effects_are_absent_at_null_and_leg_local() -> None:
@@ -129,3 +183,9 @@ def test_outside_effects_are_absent_at_null_and_leg_local() -> None:
     assert np.all(spring[0, 1] == 2e3) and np.all(spring[0, [0, 2, 3]] == 0) and np.all(spring[1] == 0)
     soil = OnePadSoil(np.array([[-0.4, 3.0], [0.0, 0.0]]), ctx).pad_force(0.0, s)
     assert soil[0, 2, 2] == pytest.approx(-2000.0) and np.all(soil[0, [0, 1, 3]] == 0) and np.all(soil[1] == 0)
+    strut = OneStrutSpring(np.array([[3e5, 4.0, 1.0], [0.0, 1.0, 0.0]]), ctx).strut_force(0.0, s)
+    assert strut[0, 3, 1] == pytest.approx(3e3) and np.count_nonzero(strut) == 1
+    late = LatePulse(np.array([[400.0, 0.0, 0.1, 0.05], [0.0, 0.0, 0.1, 0.05]]), ctx)
+    for t, on in ((0.09, False), (0.11, True), (0.16, False)):
+        F, M = late.body_wrench(t, {"t_contact": np.zeros(2)})
+        assert F[0, 0] == pytest.approx(400.0 if on else 0.0) and np.all(F[1] == 0) and np.all(M == 0)

@@ -20,6 +20,18 @@
    approximate terms leave as little as 2 % of gain there, pad_friction on the pose of the
    same development recording). A term that only fits one channel by bending another's
    physics fails here.
+3. **Rival local forms** (:func:`rivals`). When the named term acts on the legs or pads (a
+   strut_force or pad_force hook) and strokes mismatch, the competing local forms of the leg it
+   acts on (its own leg, else the leg whose strokes mismatch most; sensors.LEG_RIVALS: a gear
+   spring k D, a force proportional to stroke, and that pad's soil scale (1 + s) F_n, a normal
+   force) are fitted too (Gauss-Newton from absent, two iterations, re-simulated), and every
+   model - the named term, each rival - is scored **out of sample** by blocked cross-validation
+   (5 folds of 50 ms time blocks over every signal; per fold one Gauss-Newton step from the
+   full fit on the other folds, linearised with its Jacobian, scored on the held-out blocks).
+   The term is named only when every rival's held-out excess chi^2 (over the sample count) is
+   larger than ``RIVAL_RATIO`` times its own and by more than 5 sqrt(2 n): otherwise the data
+   cannot tell the local forms apart (or the rival is better), and the answer is unexplained
+   with that leg. Rivals are never named: they stand for forms outside the library.
 """
 from __future__ import annotations
 
@@ -31,6 +43,10 @@ import numpy as np
 HOLDOUT_GAIN = 0.0
 #: Largest rise of a signal's RMS residual (in noise-and-model floors) a named term may cause.
 RMS_WORSE = 3.0
+#: A rival local form must leave at least this many times the named term's held-out excess.
+RIVAL_RATIO = 1.25
+#: Cross-validation folds (contiguous time blocks, localfit.BLOCK_S) of the rival comparison.
+CV_FOLDS = 5
 
 
 def per_signal_chi2(z: np.ndarray, labels: list[tuple[str, str]]) -> dict[tuple[str, str], tuple[float, int]]:
@@ -57,6 +73,8 @@ def acceptance(d: Any, z_term: np.ndarray, name: str, theta: np.ndarray) -> dict
     out: dict[str, Any] = {"ok": not worse, "worse_signals": worse, "holdout": []}
     flagged = sorted({m.channel for m in d.mismatches_})
     st = getattr(d, "fit_state_", {}).get(name)
+    out["rival_forms"] = rivals(d, z_term, name)  # reported even when check 1 has already failed
+    out["ok"] = out["ok"] and out["rival_forms"]["ok"]
     if len(flagged) < 2 or st is None or st.J is None:
         out["holdout_note"] = "one channel mismatches (or no Jacobian): no channel to hold out"
         return out
@@ -82,4 +100,129 @@ def acceptance(d: Any, z_term: np.ndarray, name: str, theta: np.ndarray) -> dict
                                "informative": bool(informative)})
         if informative and gain < HOLDOUT_GAIN:
             out["ok"] = False
+    return out
+
+
+def _leg_of_term(d: Any, cls: Any) -> int | None:
+    """The leg a leg/pad-acting term is judged on: its own, else the leading mismatching leg."""
+    from mars_lander_sim.diagnose.locate import legs_involved
+
+    if not (hasattr(cls, "strut_force") or hasattr(cls, "pad_force")):
+        return None
+    if getattr(cls, "leg", None) is not None:
+        return int(cls.leg)
+    legs = legs_involved(d.mismatches_)
+    return legs[0] if legs else None
+
+
+def cv_chi2(J: np.ndarray, z: np.ndarray, blocks: np.ndarray, folds: int = CV_FOLDS) -> float:
+    """Held-out chi^2 of a fitted model (residual z at the fit, Jacobian J): per fold of time
+    blocks, one Gauss-Newton step fitted on the other folds, the linearised residual on the fold."""
+    ub = np.unique(blocks)
+    fold = np.searchsorted(ub, blocks) % folds
+    total = 0.0
+    for k in range(folds):
+        tr, te = fold != k, fold == k
+        if not te.any():
+            continue
+        step = -np.linalg.lstsq(J[tr], z[tr], rcond=None)[0]
+        zt = z[te] + J[te] @ step
+        total += float(zt @ zt)
+    return total
+
+
+def fit_rivals(d: Any, classes: list[Any], iters: int = 2) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """(theta, z, J) per rival term: Gauss-Newton from absent, ``iters`` re-simulated steps with
+    forward differences of 0.1 scale, parameters clipped to the bounds; all rivals in one batch
+    per iteration (``d._batch_z``)."""
+    lo = [np.array([p.lo for p in c.params]) for c in classes]
+    hi = [np.array([p.hi for p in c.params]) for c in classes]
+    h = [np.array([0.1 * p.scale for p in c.params]) for c in classes]
+    theta = [np.array([p.null for p in c.params], dtype=float) for c in classes]
+    z = [d._z_nominal for _ in classes]
+    J = [np.zeros((d._z_nominal.size, len(t))) for t in theta]
+    for it in range(iters + 1):
+        rows, where = [], []
+        for i, c in enumerate(classes):
+            k = len(theta[i])
+            if it > 0:
+                rows.append((c.name, theta[i]))
+            rows += [(c.name, theta[i] + h[i][j] * np.eye(k)[j]) for j in range(k)]
+            where.append((len(rows) - k - (1 if it > 0 else 0), k))
+        zs = d._batch_z(rows)
+        for i, (i0, k) in enumerate(where):
+            if it > 0:
+                z[i] = zs[i0]
+                i0 += 1
+            J[i] = np.column_stack([(zs[i0 + j] - z[i]) / h[i][j] for j in range(k)])
+            if it < iters:
+                theta[i] = np.clip(theta[i] - np.linalg.lstsq(J[i], z[i], rcond=None)[0], lo[i], hi[i])
+    return list(zip(theta, z, J))
+
+
+def box_rival(d: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """The force scan's own answer as a rival (forcescan.py): a free force (world x, y) over the
+    box it detected, linear in its two components (the elementary responses summed over the box):
+    (F N, z at the least-squares F, J (n, 2)); None unless the scan's box is what made the mismatch."""
+    fs_ = getattr(d, "force_scan_", None)
+    tz = getattr(d, "force_templates_z_", None)
+    if not fs_ or not fs_.get("added") or tz is None:
+        return None
+    zk, t_elem, elem_n = tz
+    E = len(t_elem)
+    inside = [e for e in range(E) if fs_["box_s"][0] - 1e-9 <= t_elem[e] < fs_["box_s"][1] - 1e-9]
+    z0 = d._z_nominal
+    J = np.column_stack([sum((zk[ax * E + e] - z0) for e in inside) / elem_n for ax in (0, 1)])
+    F = -np.linalg.lstsq(J, z0, rcond=None)[0]
+    return F, z0 + J @ F, J
+
+
+def rivals(d: Any, z_term: np.ndarray, name: str) -> dict[str, Any]:
+    """Check 3 of the module docstring: ``ok`` (no rival as good), the leg and each rival's fit."""
+    from mars_lander_sim.diagnose.sensors import LEG_RIVALS
+
+    cls = d.library_[name]
+    leg = _leg_of_term(d, cls)
+    st = getattr(d, "fit_state_", {}).get(name)
+    box = box_rival(d)
+    if (leg is None and box is None) or st is None or st.J is None:
+        return {"ok": True, "note": "no rival form (no leg-local question, no force-scan box) or no Jacobian"}
+    blocks = d._zblocks()
+    chan = np.array([c for c, _ in d._zsignals()])
+    cnames, cfold = np.unique(chan, return_inverse=True)
+    n = int(z_term.size)
+    c_named = cv_chi2(st.J, z_term, blocks)
+    c_nom = float(d._z_nominal @ d._z_nominal)
+    out: dict[str, Any] = {"ok": True, "leg": leg, "cv_chi2_named": c_named, "cv_chi2_nominal": c_nom,
+                           "n": n, "rivals": []}
+
+    def judge(c: float, c_ref: float) -> bool:
+        """True when the rival's held-out chi^2 c is not clearly worse than the named term's c_ref."""
+        return not (max(c - n, 0.0) > RIVAL_RATIO * max(c_ref - n, 0.0) and c - c_ref > 5.0 * np.sqrt(2.0 * n))
+
+    if leg is not None:
+        added = {r.name: r for r in LEG_RIVALS[leg]}
+        d.library_.update(added)
+        try:
+            fits = fit_rivals(d, list(LEG_RIVALS[leg]))
+        finally:
+            for k in added:
+                d.library_.pop(k, None)
+        for rc, (th, z, J) in zip(LEG_RIVALS[leg], fits):
+            c = cv_chi2(J, z, blocks)
+            beats = judge(c, c_named)
+            out["rivals"].append({"name": rc.name, "params": {p.name: float(v) for p, v in zip(rc.params, th)},
+                                  "chi2": float(z @ z), "cv_chi2": c, "as_good_or_better": bool(beats)})
+            out["ok"] = out["ok"] and not beats
+    if box is not None:  # a time-local force: judged holding out time blocks and holding out channels
+        F, z, J = box
+        c_t = cv_chi2(J, z, blocks)
+        c_c = cv_chi2(J, z, cfold.astype(float), folds=len(cnames))
+        c_named_c = cv_chi2(st.J, z_term, cfold.astype(float), folds=len(cnames))
+        beats = judge(c_t, c_named) or judge(c_c, c_named_c)
+        out["rivals"].append({"name": "force_box", "params": {"F_x": float(F[0]), "F_y": float(F[1])},
+                              "box_s": d.force_scan_["box_s"], "chi2": float(z @ z), "cv_chi2": c_t,
+                              "cv_chi2_channels": c_c, "cv_chi2_named_channels": c_named_c,
+                              "as_good_or_better": bool(beats)})
+        out["ok"] = out["ok"] and not beats
     return out

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from mars_lander_sim.core.extensions.plugins import FloatArray, Param, Term
-from mars_lander_sim.diagnose.candidates import PadFrictionOffset, StrutFriction
+from mars_lander_sim.diagnose.candidates import PadFrictionOffset, SoilStiffnessScale, StrutFriction
 from mars_lander_sim.diagnose.truth import mount_filter
 
 
@@ -99,15 +99,36 @@ def _leg_classes(base: type[Term], hook: str, label: str) -> list[type[Term]]:
     return out
 
 
+class GearSpring(Term):
+    """An elastic gear force, k times the stroke, along every secondary strut (a rival form, never named):
+        F_s = k D   (N; k N/m, D the strut's stroke m; + resists compression; docs/contracts.md strut_force).
+    Against friction (F_c sign(v)): the same sign while the strut compresses, but it stays when the
+    stroke stops and grows with D, where friction vanishes with the velocity.
+    """
+
+    name = "gear_spring"
+    params = (Param("k", "N/m", -1e6, 1e6, 1e5),)
+
+    def strut_force(self, t: float, s: dict[str, Any]) -> FloatArray:
+        return self.p("k")[:, None, None] * np.asarray(s["stroke"], dtype=float)
+
+
 STRUT_FRICTION_LEG = _leg_classes(StrutFriction, "strut_force", "Strut friction")
 PAD_FRICTION_LEG = _leg_classes(PadFrictionOffset, "pad_force", "Footpad friction offset")
-for _c in STRUT_FRICTION_LEG + PAD_FRICTION_LEG:
+#: Rival leg-local forms (acceptance.py): fitted against a named leg-local term, never named themselves.
+GEAR_SPRING_LEG = _leg_classes(GearSpring, "strut_force", "Gear spring")
+PAD_SOIL_LEG = _leg_classes(SoilStiffnessScale, "pad_force", "Soil stiffness")
+for _c in STRUT_FRICTION_LEG + PAD_FRICTION_LEG + GEAR_SPRING_LEG + PAD_SOIL_LEG:
     globals()[_c.__name__] = _c
 
 #: Leg-local candidates by leg (1-4): added by the diagnosis for the leg whose strokes mismatch most.
 LEG_CANDIDATES: dict[int, tuple[type[Term], ...]] = {
     leg: (STRUT_FRICTION_LEG[leg - 1], PAD_FRICTION_LEG[leg - 1]) for leg in range(1, 5)}
 SENSOR_CANDIDATES: tuple[type[Term], ...] = (AccelScale, AccelMount, AccelBiasDrift)
+#: Rival forms by leg: a leg's extra spring (force proportional to stroke) and its pad's softer or
+#: stiffer soil (normal force scaled), against the leg-local friction terms (acceptance.py).
+LEG_RIVALS: dict[int, tuple[type[Term], ...]] = {
+    leg: (GEAR_SPRING_LEG[leg - 1], PAD_SOIL_LEG[leg - 1]) for leg in range(1, 5)}
 
 
 

@@ -23,7 +23,10 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
+from mars_lander_sim.diagnose.lasso import MIN_SHARE, blocked_lasso
 from mars_lander_sim.diagnose.recording import plane_normal
+
+__all__ = ["MIN_SHARE", "accel_law", "blocked_lasso", "features", "propose_term", "stlsq", "time_bases"]
 
 FloatArray = NDArray[np.float64]
 
@@ -86,8 +89,6 @@ def features(traj: Any, k: int, t_sim: FloatArray, normal: FloatArray) -> tuple[
     return F, names + ["1"], units + ["1"]
 
 
-#: Least out-of-sample share of the excess residual a proposal must reproduce.
-MIN_SHARE = 0.5
 BOX_S = (0.02, 0.05, 0.1, 0.2)
 
 
@@ -104,47 +105,31 @@ def time_bases(t: FloatArray, t_touch: float, t_end: float) -> tuple[FloatArray,
     return np.column_stack(cols), names
 
 
-def blocked_lasso(X: FloatArray, y: FloatArray, blocks: FloatArray, n_folds: int = 5) -> tuple[FloatArray, FloatArray, float]:
-    """(coefficients on X's scale, cross-validated predictions, chosen alpha): lasso path with
-    contiguous-block folds; the alpha of least CV error, refitted on all data."""
-    import warnings
-
-    from sklearn.exceptions import ConvergenceWarning
-    from sklearn.linear_model import lasso_path
-
-    with warnings.catch_warnings():  # a path point short of full convergence only costs its CV score
-        warnings.simplefilter("ignore", ConvergenceWarning)
-        return _blocked_lasso(lasso_path, X, y, blocks, n_folds)
-
-
-def _blocked_lasso(lasso_path: Any, X: FloatArray, y: FloatArray, blocks: FloatArray,
-                   n_folds: int) -> tuple[FloatArray, FloatArray, float]:
-    mu, sd = X.mean(axis=0), X.std(axis=0)
-    sd[sd == 0] = 1.0
-    Xs = (X - mu) / sd
-    ym = y.mean()
-    alphas, _, _ = lasso_path(Xs, y - ym, alphas=30, eps=1e-3, max_iter=3000)
-    ub = np.unique(blocks)
-    fold = {b: i % n_folds for i, b in enumerate(ub)}
-    f = np.array([fold[b] for b in blocks])
-    err = np.zeros(len(alphas))
-    preds = np.zeros((len(alphas), len(y)))
-    for k in range(n_folds):
-        tr, te = f != k, f == k
-        mu_k, sd_k = X[tr].mean(axis=0), X[tr].std(axis=0)
-        sd_k[sd_k == 0] = 1.0
-        ytr_m = y[tr].mean()
-        _, coefs, _ = lasso_path((X[tr] - mu_k) / sd_k, y[tr] - ytr_m, alphas=alphas, max_iter=3000)
-        P = ((X[te] - mu_k) / sd_k) @ coefs + ytr_m          # (n_te, n_alphas)
-        preds[:, te] = P.T
-        err += ((P - y[te][:, None]) ** 2).sum(axis=0)
-    best = int(np.argmin(err))
-    _, coefs, _ = lasso_path(Xs, y - ym, alphas=alphas[best:best + 1], max_iter=3000)
-    w = coefs[:, 0] / sd
-    return w, preds[best], float(alphas[best])
-
-
 def propose_term(diag: Any) -> dict[str, Any]:
+    """The proposal for an unexplained recording: the response-space law over local forms
+    (propose.py) when it reproduces >= MIN_SHARE out of sample, else the accelerometer's
+    missing-force law (:func:`accel_law`) when that does, else "nothing sensible found" with
+    both shares. The other of the two is kept under ``also``."""
+    from mars_lander_sim.diagnose.propose import propose
+
+    resp = propose(diag)
+    acc = accel_law(diag)
+    for first, other in ((resp, acc), (acc, resp)):
+        if first.get("status") == "proposed":
+            return {**first, "also": {k: v for k, v in other.items() if k != "terms"}}
+    shares = [s.get("share_out_of_sample") for s in (resp, acc)]
+    best = max((s for s in shares if s is not None), default=None)
+    return {**resp, "status": f"nothing sensible found: out of sample the local-form law reproduces "
+                              f"{_pct(shares[0])} and the accelerometer force law {_pct(shares[1])} of the excess "
+                              f"residual (< {100 * MIN_SHARE:.0f} %)",
+            "share_out_of_sample": best, "also": {k: v for k, v in acc.items() if k != "terms"}, "terms": []}
+
+
+def _pct(x: float | None) -> str:
+    return "-" if x is None else f"{100 * x:.0f} %"
+
+
+def accel_law(diag: Any) -> dict[str, Any]:
     """A sparse missing-force law from a Diagnoser's accelerometer residual (or why there is none)."""
     rec = diag.recording_
     name = "accel" if "accel" in diag.residuals_before_ else ("imu" if "imu" in diag.residuals_before_ else None)

@@ -79,6 +79,7 @@ def to_dict(d: Any) -> dict[str, Any]:
         "sparse_proposal": d.sparse_, "alternatives": d.alternatives_,
         "params": {}, "param_std": {}, "explained_ratio": None, "best_candidate": None,
         "acceptance": d.acceptance_, "onset_kind": d.onset_kind_,
+        "force_scan": getattr(d, "force_scan_", None),
     }
     if d.best_ is not None:
         out["best_candidate"] = d.best_["name"]

@@ -1,0 +1,403 @@
+"""A matched filter for a missing force on the main body, over every channel at once (issue 16).
+
+The per-signal box scan (detect.py) tests a mean shift of one signal; a short horizontal force
+on the lander does not look like that: it shows on the accelerometer as F/m while it acts, on
+the pose as a displacement that keeps growing after it, and on the strokes through the legs.
+Its *template* is the model's own response, computed by simulation: a batch of elementary
+force boxes (``ELEM_S`` = 10 ms long, ``ELEM_N`` along world x or y, one every 10 ms from 10 ms
+before touchdown to ``SPAN_S`` after it), each sample's residual change h_e (recording - model,
+per newton, every signal on the recording's samples: the model's response to +1 N). A missing
+box of force F (world x, y; N) on [t_a, t_b) leaves, to first order (the force is small against
+the ~10 kN contact forces), the residual
+    r = sum_{e in [a, b)} (F_x h_{e,x} + F_y h_{e,y}) + noise.
+Its generalised likelihood ratio against the model's own noise and uncertainty
+Sigma = D + U U^T (detect.py: the white sensor noise and interpolation error D; U the conditions'
++-1 sigma responses, the ensemble, the step correction, the clock, each signal's step and ramp),
+    q(a, b) = b^T A^-1 b,    b = H^T Sigma^-1 r,    A = H^T Sigma^-1 H      (H = [h_x, h_y] summed),
+is chi^2 with 2 degrees of freedom where the model is right, whatever correlation U puts in the
+residual; every (a, b) with a box of ``MIN_BOX_S``-``MAX_BOX_S`` comes from cumulative sums of
+the per-element b_e and of the Gram matrix H_e^T Sigma^-1 H_e' (Woodbury, one pass).
+
+The clean residual has structure no condition perturbation spans (footpad micro-slip bursts,
+contact-timing transients), so q is not chi^2 on clean recordings: the detection threshold on
+the normal-equivalent Z of max q is **calibrated on clean simulated recordings** (``THRESHOLD``,
+its measurement in docs/diagnose.md, "Detection of small, short effects"), not taken from the
+chi^2 table.
+
+Onset: the start of the box of largest q, refined on the accelerometer alone at its sample rate
+(:func:`refine_onset`: the change point of the accelerometer residual projected on the fitted
+force's direction, within one element of the box start).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from pydantic import BaseModel, ConfigDict, Field
+
+from mars_lander_sim.common.errors import ConfigError
+from mars_lander_sim.common.paths import config_file
+from mars_lander_sim.common.yamlconfig import read_mapping, validate
+from mars_lander_sim.core.extensions.plugins import Param, Term
+from mars_lander_sim.diagnose.detect import SignalSeries, _z_equivalent
+
+FloatArray = NDArray[np.float64]
+
+#: Elementary box length and spacing, s; its force, N (small against the contact forces, large
+#: against the simulation's round-off).
+ELEM_S = 0.01
+ELEM_N = 400.0
+#: Elementary boxes start from 10 ms before the simulated touchdown to SPAN_S after it, s.
+SPAN_S = 0.40
+#: Scanned box lengths, s (multiples of ELEM_S).
+MIN_BOX_S = 0.02
+MAX_BOX_S = 0.30
+
+
+class ForceBoxes(Term):
+    """Elementary force box on the main body (the matched filter's template, not a candidate):
+        F_W = (F_x, F_y, 0) N for t0 <= t < t0 + ELEM_S (sim clock, s), else 0; no moment.
+    """
+
+    name = "force_box"
+    params = (Param("t0", "s", -1.0, 100.0, 1.0, null=-1.0), Param("F_x", "N", -1e4, 1e4, 100.0),
+              Param("F_y", "N", -1e4, 1e4, 100.0))
+
+    def body_wrench(self, t: float, s: dict[str, Any]) -> tuple[FloatArray, FloatArray]:
+        on = (t >= self.theta[:, 0]) & (t < self.theta[:, 0] + ELEM_S)
+        F = np.zeros((self.ctx.n_samples, 3))
+        F[:, 0] = np.where(on, self.theta[:, 1], 0.0)
+        F[:, 1] = np.where(on, self.theta[:, 2], 0.0)
+        return F, np.zeros_like(F)
+
+
+def template_rows(t_touch_sim: float) -> FloatArray:
+    """Parameter rows (2E, 3) of the elementary boxes: E starts, world x then world y."""
+    starts = t_touch_sim + np.arange(-ELEM_S, SPAN_S, ELEM_S)
+    return np.array([[s, ELEM_N, 0.0] for s in starts] + [[s, 0.0, ELEM_N] for s in starts])
+
+
+@dataclass
+class Stacked:
+    """The residual and its covariance Sigma = diag(var) + U U^T stacked over signals (series order)."""
+
+    r: FloatArray
+    var: FloatArray
+    U: FloatArray
+    labels: list[tuple[str, str]]
+    t: FloatArray
+
+    @classmethod
+    def of(cls, series: list[SignalSeries]) -> Stacked:
+        r = np.concatenate([np.nan_to_num(s.r) for s in series])
+        var = np.concatenate([np.where(np.isfinite(s.r), s.var, 1e30) for s in series])
+        U = np.vstack([np.nan_to_num(s.U) for s in series])
+        labels = [(s.channel, s.signal) for s in series for _ in range(len(s.t))]
+        return cls(r, var, U, labels, np.concatenate([s.t for s in series]))
+
+    def solve(self, X: FloatArray) -> FloatArray:
+        """Sigma^-1 X (Woodbury): D^-1 X - D^-1 U (I + U^T D^-1 U)^-1 U^T D^-1 X."""
+        Dx = X / (self.var if X.ndim == 1 else self.var[:, None])
+        Ud = self.U / self.var[:, None]
+        M = np.eye(self.U.shape[1]) + self.U.T @ Ud
+        return Dx - Ud @ np.linalg.solve(M, self.U.T @ Dx)
+
+
+def stack_like(series: list[SignalSeries], per_channel: dict[str, FloatArray], times: dict[str, FloatArray],
+               signal_names: dict[str, tuple[str, ...]]) -> FloatArray:
+    """A channel -> (T, n) array on the recording's samples, stacked in ``series`` order."""
+    parts = []
+    for s in series:
+        j = signal_names[s.channel].index(s.signal)
+        w = np.isin(times[s.channel], s.t)
+        parts.append(np.nan_to_num(per_channel[s.channel][w, j]))
+    return np.concatenate(parts)
+
+
+def element_stats(series: list[SignalSeries], H: list[dict[str, FloatArray]], times: dict[str, FloatArray],
+                  signal_names: dict[str, tuple[str, ...]], channels: tuple[str, ...] | None = None
+                  ) -> tuple[FloatArray, FloatArray]:
+    """(b (E, 2), G (E, 2, E, 2)): h_e^T Sigma^-1 r and h_e^T Sigma^-1 h_e' per element and
+    direction (world x, y), over the signals of ``channels`` (default all). ``H``: 2E residual
+    changes per newton (channel -> (T, n); E along x, then E along y)."""
+    ser = [s for s in series if channels is None or s.channel in channels]
+    st = Stacked.of(ser)
+    E = len(H) // 2
+    Hs = np.column_stack([stack_like(ser, h, times, signal_names) for h in H])          # (n, 2E)
+    Hs = Hs.reshape(len(st.r), 2, E).transpose(0, 2, 1).reshape(len(st.r), 2 * E)        # (n, [e, dir])
+    SiH = st.solve(Hs)
+    return (SiH.T @ st.r).reshape(E, 2), (Hs.T @ SiH).reshape(E, 2, E, 2)
+
+
+def box_estimates(b: FloatArray, G: FloatArray, min_len: int, max_len: int) -> tuple[FloatArray, FloatArray]:
+    """Per box [a, a + L) of elements: the least-squares force F (E, max_len + 1, 2), N, and its
+    covariance under Sigma, A^-1 (E, max_len + 1, 2, 2), N^2; NaN where no such box fits."""
+    E = b.shape[0]
+    cb = np.vstack([np.zeros((1, 2)), np.cumsum(b, axis=0)])
+    Gf = G.reshape(E, 2, E, 2).transpose(1, 3, 0, 2)                       # (2, 2, E, E)
+    C = np.zeros((2, 2, E + 1, E + 1))
+    C[:, :, 1:, 1:] = np.cumsum(np.cumsum(Gf, axis=2), axis=3)
+    F = np.full((E, max_len + 1, 2), np.nan)
+    V = np.full((E, max_len + 1, 2, 2), np.nan)
+    for L in range(min_len, min(max_len, E) + 1):
+        a = np.arange(0, E - L + 1)
+        e = a + L
+        A = (C[:, :, e, e] - C[:, :, a, e] - C[:, :, e, a] + C[:, :, a, a]).transpose(2, 0, 1)  # (S, 2, 2)
+        A = A + 1e-12 * np.abs(A).max() * np.eye(2)
+        Ai = np.linalg.inv(A)
+        F[a, L] = np.einsum("sij,sj->si", Ai, cb[e] - cb[a])
+        V[a, L] = Ai
+    return F, V
+
+
+def floor_variance(estimates: list[tuple[FloatArray, FloatArray]], smooth: int = 5) -> FloatArray:
+    """The clean model floor per box, s^2(a, L) (N^2 per axis), from clean recordings' box
+    estimates: mean |F|^2 / 2 less the statistical part tr(A^-1) / 2, floored at 0, averaged over
+    starts within +-``smooth`` elements (the floor's bursts come at no fixed instant)."""
+    import warnings
+
+    F = np.stack([f for f, _ in estimates])
+    V = np.stack([v for _, v in estimates])
+    with warnings.catch_warnings():  # boxes that run past the last element are NaN in every recording
+        warnings.simplefilter("ignore", RuntimeWarning)
+        raw = np.nanmean((F ** 2).sum(-1) / 2.0 - np.trace(V, axis1=-2, axis2=-1) / 2.0, axis=0)
+        raw = np.where(np.isfinite(raw), np.maximum(raw, 0.0), np.nan)
+        out = np.full_like(raw, np.nan)
+        for i in range(raw.shape[0]):
+            out[i] = np.nanmean(raw[max(0, i - smooth): i + smooth + 1], axis=0)
+    return out
+
+
+def box_q(F: FloatArray, V: FloatArray, s2: FloatArray) -> FloatArray:
+    """q(a, L) = F^T (s^2 I + A^-1)^-1 F: chi^2 with 2 degrees of freedom under the clean floor."""
+    C = V + s2[..., None, None] * np.eye(2)
+    C = np.where(np.isfinite(C), C, np.eye(2) * 1e30)
+    Fz = np.nan_to_num(F)
+    return np.einsum("...i,...i->...", Fz, np.linalg.solve(C, Fz[..., None])[..., 0])
+
+
+@dataclass
+class ForceHit:
+    """The most significant force box: start and end (s, recording clock), Z, force (world x, y; N)."""
+
+    t0: float
+    t1: float
+    z: float
+    force_n: tuple[float, float]
+    onset: float
+    z_accel: float
+
+
+class NullTable(BaseModel):
+    """The clean model floor of the force boxes (config/diagnose_force_null.yaml), calibrated by
+    ``scripts/calibrate_forcescan.py`` on clean simulated recordings.
+
+    ``s2[a]``: the floor variance (N^2 per axis) of the boxes starting at element a, for lengths
+    min_len, min_len + 1, ... elements (ragged: boxes end by the last element); ``threshold``:
+    the normal-equivalent Z of max q above which a recording mismatches."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    elem_s: float = Field(gt=0)
+    span_s: float = Field(gt=0)
+    min_len: int = Field(ge=1)
+    max_len: int = Field(ge=1)
+    threshold: float = Field(gt=0)
+    s2: list[list[float]]
+    calibration: str = ""
+
+    def table(self) -> FloatArray:
+        """s2 as (E, max_len + 1) with NaN where no box."""
+        E = len(self.s2)
+        out = np.full((E, self.max_len + 1), np.nan)
+        for a, row in enumerate(self.s2):
+            out[a, self.min_len:self.min_len + len(row)] = row
+        return out
+
+
+NULL_FILE = "diagnose_force_null.yaml"
+
+
+def load_null(path: str | Path | None = None) -> NullTable:
+    """The calibrated floor (default: the shipped config/diagnose_force_null.yaml)."""
+    p = Path(path) if path is not None else config_file(NULL_FILE)
+    return validate(NullTable, read_mapping(p, ConfigError, "force-scan floor"), str(p), ConfigError)
+
+
+def null_from(s2: FloatArray, threshold: float, min_len: int, max_len: int, calibration: str) -> NullTable:
+    """A NullTable of a floor variance (E, max_len + 1) (NaN = no box; an uncalibrated box gets
+    the largest floor of its length)."""
+    import warnings
+
+    E = s2.shape[0]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        fill = np.nanmax(s2, axis=0)
+    rows = []
+    for a in range(E):
+        Ls = range(min_len, min(max_len, E - a) + 1)
+        rows.append([float(s2[a, L]) if np.isfinite(s2[a, L]) else float(fill[L]) for L in Ls])
+    return NullTable(elem_s=ELEM_S, span_s=SPAN_S, min_len=min_len, max_len=max_len, threshold=threshold,
+                     s2=rows, calibration=calibration)
+
+
+def best_box(F: FloatArray, V: FloatArray, s2: FloatArray) -> tuple[int, int, float]:
+    """(start element, length, normal-equivalent Z) of the box of largest q (``box_q``)."""
+    q = box_q(F, V, s2)
+    a, L = np.unravel_index(int(np.argmax(q)), q.shape)
+    return int(a), int(L), float(_z_equivalent(np.array([q[a, L]]), 2)[0])
+
+
+def locate_box(F: FloatArray, V: FloatArray, s2: FloatArray, threshold: float) -> tuple[int, int]:
+    """The detected box's location: among the boxes significant against the clean floor (their
+    normal-equivalent Z above ``threshold``), the one of largest *statistical* q (against Sigma
+    alone); without any, the floor's best. Detection uses the floor, location the noise: the
+    floor falls faster with the box length than a white residual's (s^2 ~ L^-1.8 in the shipped
+    table: the floor is short bursts) and is smallest late in the record, so the floor-weighted
+    maximum prefers boxes longer than the effect or late ones its response lingers in (measured
+    by injection: a 100 ms box at 30 ms found as [10, 140] ms, or as a 20 ms box at 380 ms).
+    Returns (start element, length)."""
+    q_floor = box_q(F, V, s2)
+    z = _z_equivalent(q_floor.ravel(), 2).reshape(q_floor.shape)
+    sig = (z > threshold) & np.isfinite(F[..., 0])
+    if not sig.any():
+        a, L = np.unravel_index(int(np.argmax(q_floor)), q_floor.shape)
+        return int(a), int(L)
+    q0 = np.where(sig, box_q(F, V, np.zeros(F.shape[:2])), -np.inf)
+    a, L = np.unravel_index(int(np.argmax(q0)), q0.shape)
+    return int(a), int(L)
+
+
+def scan_force(series: list[SignalSeries], H: list[dict[str, FloatArray]], times: dict[str, FloatArray],
+               signal_names: dict[str, tuple[str, ...]], t_elem_rec: FloatArray, null: NullTable,
+               accel: str | None = "accel") -> ForceHit:
+    """The matched-filter scan (module doc) against the calibrated floor ``null``. ``H``: 2E
+    residual changes per newton (channel -> (T, n); E along world x, then E along y);
+    ``t_elem_rec`` (E,): element starts, recording clock."""
+    b, G = element_stats(series, H, times, signal_names)
+    F, V = box_estimates(b, G, null.min_len, null.max_len)
+    s2 = null.table()
+    E = min(s2.shape[0], F.shape[0])
+    a, L, z = best_box(F[:E], V[:E], s2[:E])
+    a, L = locate_box(F[:E], V[:E], s2[:E], null.threshold)
+    Fb = F[a, L]
+    t0 = float(t_elem_rec[a])
+    onset, z_acc = t0, 0.0
+    if accel is not None and any(s.channel == accel for s in series):
+        onset, z_acc = refine_onset([s for s in series if s.channel == accel], H, times, signal_names,
+                                    t_elem_rec, a, L, Fb, accel)
+    return ForceHit(t0=t0, t1=t0 + L * ELEM_S, z=z, force_n=(float(Fb[0]), float(Fb[1])), onset=onset,
+                    z_accel=z_acc)
+
+
+def accel_channel(d: Any) -> str | None:
+    """The recording's accelerometer channel ("accel", else "imu"), or None."""
+    return "accel" if "accel" in d.residuals_before_ else ("imu" if "imu" in d.residuals_before_ else None)
+
+
+def templates(d: Any) -> tuple[list[SignalSeries], list[dict[str, FloatArray]], dict[str, FloatArray],
+                               dict[str, tuple[str, ...]], FloatArray]:
+    """The scan's inputs for a Diagnoser ``d`` after its model uncertainty: the residual series
+    (detect.series_of, with the drift terms), the 2E elementary responses per newton (one batch),
+    times and signal names per channel, and the element starts (recording clock, s). Keeps the
+    elementary runs' normalised residual vectors in ``d.force_templates_z_`` (propose.py)."""
+    from mars_lander_sim.diagnose import align as al
+    from mars_lander_sim.diagnose.detect import series_of
+
+    rec = d.recording_
+    rows = template_rows(float(d.nominal_run_.t_touch[0]))
+    run = d._run([(ForceBoxes, rows)], len(rows))
+    r0 = d.residuals_before_
+    H, zk = [], []
+    for k in range(len(rows)):
+        pk = d._pred(run, k)
+        rk = al.residuals(rec, pk, d.alignment_.offset, d.alignment_.t_touch_rec)
+        H.append({n: (r0[n] - rk[n]) / ELEM_N for n in r0})
+        zk.append(d._zvec(pk))
+    t_elem = rows[: len(rows) // 2, 0] + d.alignment_.offset
+    d.force_templates_z_ = (zk, t_elem, ELEM_N)  # the proposal's time-local bases (propose.py)
+    times = {n: rec.channels[n].t for n in r0}
+    names = {n: rec.profile.channels[n].signals for n in r0}
+    ser = series_of(r0, times, d.alignment_.sigma, d.basis_, names, d.alignment_.t_touch_rec - 0.05, d.interp_var_)
+    return ser, H, times, names, t_elem
+
+
+def detect(d: Any, found: list[Any]) -> list[Any]:
+    """The force scan of a Diagnoser ``d`` (after its model uncertainty, before locating): the
+    elementary boxes simulated in one batch, the scan against the shipped floor; when its Z
+    exceeds the floor's threshold and the other detectors found no corroborated mismatch, the
+    accelerometer's horizontal signals are added to (or have their onset moved earlier in) the
+    mismatches ``found``, with the box as their window (two signals: corroborated).
+    ``d.force_scan_`` keeps the hit. Skipped (``found`` returned) when ``d.force_scan`` is False
+    or the recording has no accelerometer."""
+    from mars_lander_sim.diagnose.locate import SignalMismatch, corroborated
+
+    d.force_scan_ = None
+    rec = d.recording_
+    acc = accel_channel(d)
+    if not getattr(d, "force_scan", True) or acc is None:
+        return found
+    null = load_null()
+    ser, H, times, names, t_elem = templates(d)
+    hit = scan_force(ser, H, times, names, t_elem, null, accel=acc)
+    d.force_scan_ = {"z": hit.z, "threshold": null.threshold, "box_s": [hit.t0, hit.t1], "onset_s": hit.onset,
+                     "force_world_n": list(hit.force_n), "z_accel": hit.z_accel, "detected": hit.z > null.threshold,
+                     "added": False}
+    if hit.z <= null.threshold or corroborated(found, d.threshold):
+        return found  # the other detectors' corroborated mismatch stands as it is
+    d.force_scan_["added"] = True
+    t_on = max(hit.onset, d.alignment_.t_touch_rec - 0.005)
+    by_sig = {(m.channel, m.signal): m for m in found}
+    for sig in rec.profile.channels[acc].signals[-3:-1]:  # the horizontal body axes (f_x, f_y)
+        m = by_sig.get((acc, sig))
+        if m is None:
+            by_sig[(acc, sig)] = SignalMismatch(channel=acc, signal=sig, onset=t_on, end=hit.t1,
+                                                peak_score=hit.z, rms_over_noise=0.0, leg=None, scan_z=hit.z)
+        else:
+            m.onset, m.end, m.scan_z = min(m.onset, t_on), max(m.end, hit.t1), hit.z
+    return sorted(by_sig.values(), key=lambda m: m.onset)
+
+
+def refine_onset(acc: list[SignalSeries], H: list[dict[str, FloatArray]], times: dict[str, FloatArray],
+                 signal_names: dict[str, tuple[str, ...]], t_elem_rec: FloatArray, a: int, L: int,
+                 F: FloatArray, accel: str) -> tuple[float, float]:
+    """The box's start located on the accelerometer alone, at its sample rate: the template is the
+    model's accelerometer response to the fitted force F over the box, its first element cut at a
+    trial start t_s and its last at a trial end t_e (element responses taken on [t_s, t_e) only,
+    the elements outside dropped): exact for the direct part F/m, first order for the legs'
+    response. t_s runs over every sample, t_e over every second one, within one element either
+    side of the box's ends; the start of the largest GLR against the accelerometer's own Sigma
+    is returned, with that GLR's |Z|."""
+    st = Stacked.of(acc)
+    E = len(t_elem_rec)
+    per_e = [stack_like(acc, H[e], times, signal_names) * F[0] + stack_like(acc, H[E + e], times, signal_names) * F[1]
+             for e in range(E)]
+    t = st.t
+    dt = float(np.median(np.diff(acc[0].t)))
+    t_a, t_b = float(t_elem_rec[a]), float(t_elem_rec[a]) + L * ELEM_S
+    best = (-np.inf, t_a)
+    ends = np.arange(t_b - ELEM_S, t_b + ELEM_S + dt / 2, 2 * dt)
+    for t_s in np.arange(t_a - ELEM_S, t_a + ELEM_S + dt / 2, dt):
+        for t_e in ends:
+            e0 = int(np.clip(np.searchsorted(t_elem_rec, t_s, side="right") - 1, 0, E - 1))
+            e1 = int(np.clip(np.searchsorted(t_elem_rec, t_e, side="left") - 1, 0, E - 1))
+            if e1 < e0 or t_e - t_s < 2 * dt:
+                continue
+            h = np.zeros(len(t))
+            for e in range(e0, e1 + 1):
+                cut = np.ones(len(t), dtype=bool)
+                if e == e0:
+                    cut &= t >= t_s
+                if e == e1:
+                    cut &= t < t_e + (0.0 if e1 + 1 < E else np.inf)
+                h = h + per_e[e] * cut
+            Sh = st.solve(h)
+            den = float(Sh @ h)
+            if den <= 0:
+                continue
+            qz = float(Sh @ st.r) ** 2 / den
+            if qz > best[0]:
+                best = (qz, float(t_s))
+    return best[1], float(np.sqrt(max(best[0], 0.0)))

@@ -1,0 +1,166 @@
+"""Propose a missing term in the model's own response space: a sparse law over local forms, scored
+out of sample (issue 16).
+
+The residual z (every signal, normalised by its noise-and-model floor, from 10 ms before
+touchdown) is regressed on the responses of a library of *local* basis terms, each simulated
+once at its scale (forward differences, one batch): z(w) ~ z0 + J w, w the basis weights.
+The bases are
+  * per leg whose strokes mismatch (the two leading legs, locate.legs_involved): Coulomb
+    friction F_c tanh(v / v_e) and viscous c_v v along its struts, an elastic k D along its
+    struts (sensors.GearSpring), its pad's normal force scaled s F_n, its pad's friction
+    d_mu F_n against sliding (candidates.StrutFriction, SoilStiffnessScale, PadFrictionOffset,
+    each confined to that leg);
+  * time-local body forces: the force scan's elementary 10 ms boxes along world x and y
+    (forcescan.py), when the scan has run: a pulse, a window or a step is a run of them.
+The sparsity path is scikit-learn's lasso (lasso.blocked_lasso: standardised columns,
+30 alphas, the sparsest law whose cross-validated error is within ``SPARSER`` of the excess of
+the least). The folds are the recorded **channels** (accelerometer, pose, strokes): the law
+fitted on the other channels must predict each one. Time blocks would not do for time-local
+bases: a 10 ms box's column lives in one block, so holding that block out leaves its weight
+unfitted and the out-of-sample score of a real pulse near 0 (with one channel only, 5 folds of
+50 ms blocks are used). A real force shows consistently on every channel; a basis that only
+bends one channel's fit does not. The score is **out of sample**: the share of the residual's
+excess over its noise (z is in noise units, so the noise's expected sum of squares is n) that
+the held-out predictions reproduce,
+    q = 1 - SS(z0 + J w_cv) / (SS(z0) - n).
+The law is proposed only when q >= lasso.MIN_SHARE (0.5); its linearised in-sample share is
+reported beside. No intercept: a constant over every signal is no physics.
+"""
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mars_lander_sim.core.extensions.plugins import Term
+
+FloatArray = NDArray[np.float64]
+
+#: The proposal's basis weights smaller than this share of the largest standardised weight are dropped.
+KEEP = 0.05
+#: The sparsest law of the path whose cross-validated error is within this share of the excess
+#: residual of the least is taken (the lasso's least-error alpha keeps many small weights: on a
+#: one-pad soil recording 5 terms at 99.4 %, each leg form a little).
+SPARSER = 0.02
+
+
+def _leg_bases(leg: int) -> list[tuple[type[Term], int, str, str]]:
+    """(class, parameter index, label, unit of the weight) of the leg-local bases of one leg."""
+    from mars_lander_sim.diagnose.sensors import (
+        GEAR_SPRING_LEG, PAD_FRICTION_LEG, PAD_SOIL_LEG, STRUT_FRICTION_LEG,
+    )
+    i = leg - 1
+    return [(STRUT_FRICTION_LEG[i], 0, f"strut force leg {leg} = F_c tanh(v/v_e)", "N"),
+            (STRUT_FRICTION_LEG[i], 1, f"strut force leg {leg} = c_v v", "N s/m"),
+            (GEAR_SPRING_LEG[i], 0, f"strut force leg {leg} = k D", "N/m"),
+            (PAD_SOIL_LEG[i], 0, f"pad {leg} normal force x (1 + s)", "1"),
+            (PAD_FRICTION_LEG[i], 0, f"pad {leg} friction + d_mu F_n", "1")]
+
+
+def response_columns(d: Any, legs: list[int]) -> tuple[FloatArray, list[dict[str, Any]]]:
+    """(J (n, p) responses per unit weight, basis descriptions): the leg bases by one batch of
+    forward differences, the force scan's body-force boxes from its stored responses."""
+    bases = [b for leg in legs for b in _leg_bases(leg)]
+    rows, info = [], []
+    added = {}
+    for cls, j, label, unit in bases:
+        x = np.array([p.null for p in cls.params], dtype=float)
+        x[j] += cls.params[j].scale
+        rows.append((cls.name, x))
+        added[cls.name] = cls
+        info.append({"kind": "leg", "label": label, "unit": unit, "class": cls.name, "param": j,
+                     "scale": cls.params[j].scale})
+    cols = []
+    if rows:
+        lib_before = dict(d.library_)
+        d.library_.update(added)
+        try:
+            zs = d._batch_z(rows)
+        finally:
+            d.library_.clear()
+            d.library_.update(lib_before)
+        cols += [(z - d._z_nominal) / b["scale"] for z, b in zip(zs, info)]
+    fz = getattr(d, "force_templates_z_", None)
+    if fz is not None:
+        zt, t_elem, elem_n = fz
+        E = len(t_elem)
+        for k, z in enumerate(zt):
+            axis = "xy"[k // E]
+            t0 = float(t_elem[k % E] - d.alignment_.t_touch_rec)
+            cols.append((z - d._z_nominal) / elem_n)
+            info.append({"kind": "box", "label": f"body force {axis} on [{1e3 * t0:.0f}, {1e3 * (t0 + 0.01):.0f}] ms",
+                         "unit": "N", "axis": axis, "t0_after_touchdown_s": t0})
+    J = np.column_stack(cols) if cols else np.zeros((d._z_nominal.size, 0))
+    return J, info
+
+
+def _merge_boxes(terms: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Runs of adjacent body-force boxes on one axis (10 ms apart) reported as one window with
+    their mean force."""
+    legs = [t for t in terms if t["kind"] != "box"]
+    out = []
+    for axis in "xy":
+        bx = sorted((t for t in terms if t["kind"] == "box" and t["axis"] == axis), key=lambda t: t["t0_after_touchdown_s"])
+        run: list[dict[str, Any]] = []
+        for t in [*bx, None]:
+            if t is not None and run and abs(t["t0_after_touchdown_s"] - run[-1]["t0_after_touchdown_s"] - 0.01) < 1e-6 \
+                    and np.sign(t["weight"]) == np.sign(run[-1]["weight"]):
+                run.append(t)
+                continue
+            if run:
+                t0 = run[0]["t0_after_touchdown_s"]
+                t1 = run[-1]["t0_after_touchdown_s"] + 0.01
+                w = float(np.mean([r["weight"] for r in run]))
+                out.append({"kind": "window", "axis": axis, "weight": w, "unit": "N",
+                            "label": f"body force {axis} = {w:.4g} N on [{1e3 * t0:.0f}, {1e3 * t1:.0f}] ms after touchdown",
+                            "t0_after_touchdown_s": t0, "t1_after_touchdown_s": t1})
+            run = [] if t is None else [t]
+    return legs + out
+
+
+def propose(d: Any) -> dict[str, Any]:
+    """The response-space proposal of a Diagnoser whose best term was not accepted (module doc)."""
+    from mars_lander_sim.diagnose.locate import legs_involved
+    from mars_lander_sim.diagnose.lasso import MIN_SHARE, blocked_lasso
+
+    legs = legs_involved(d.mismatches_)[:2]
+    J, info = response_columns(d, legs)
+    if J.shape[1] == 0:
+        return {"status": "no local bases (no mismatching leg, no force scan)", "share_out_of_sample": None, "terms": []}
+    z0 = d._z_nominal
+    n = z0.size
+    excess = float(z0 @ z0) - n
+    base = {"space": "response: every signal in noise units", "bases": len(info), "legs": legs,
+            "note": "lasso path over leg-local forms and 10 ms body-force boxes, sparsity by cross-validation "
+                    "holding out each channel; share = out-of-sample fraction of the residual's excess over its noise"}
+    if excess <= 0:
+        return {**base, "status": "the residual does not exceed its noise: nothing to regress", "share_out_of_sample": 0.0,
+                "terms": []}
+    chan = np.array([c for c, _ in d._zsignals()])
+    names, folds = np.unique(chan, return_inverse=True)
+    if len(names) >= 2:  # hold out channels: the law fitted on the others must predict each
+        w, z_cv, alpha = blocked_lasso(J, -z0, folds.astype(float), n_folds=len(names), intercept=False,
+                                       tol=SPARSER * excess)
+        held = "channels (" + ", ".join(str(c) for c in names) + ")"
+    else:
+        w, z_cv, alpha = blocked_lasso(J, -z0, d._zblocks(), intercept=False, tol=SPARSER * excess)
+        held = "5 folds of 50 ms time blocks"
+    share = 1.0 - (float((z0 + z_cv) @ (z0 + z_cv)) - n) / excess
+    sd = J.std(axis=0) * np.abs(w)
+    keep = np.flatnonzero(sd > KEEP * sd.max()) if sd.max() > 0 else np.array([], dtype=int)
+    terms = [{**info[i], "weight": float(w[i])} for i in keep]
+    out = {**base, "share_out_of_sample": share, "held_out": held, "alpha": alpha, "n_terms": int(keep.size)}
+    if share < MIN_SHARE or keep.size == 0:
+        return {**out, "status": f"nothing sensible found: the best sparse law over local forms reproduces "
+                                 f"{100 * share:.0f} % of the excess residual out of sample (< {100 * MIN_SHARE:.0f} %)",
+                "terms": []}
+    z_lin = z0 + J[:, keep] @ w[keep]
+    out["share_in_sample_linear"] = 1.0 - (float(z_lin @ z_lin) - n) / excess
+    for t in _merge_boxes(terms):
+        t["equation"] = t["label"] if t["kind"] == "window" else f"{t['label']}, weight {t['weight']:.4g} {t['unit']}"
+        t["share_out_of_sample"] = share
+        t["rms_force_N"] = float("nan")
+        out.setdefault("terms", []).append(t)
+    out["status"] = "proposed"
+    return out
