@@ -14,7 +14,7 @@ from mars_lander_sim.diagnose.benchmark import coverage_rows
 from mars_lander_sim.diagnose.candidates import StrutFriction, _cross, _R
 from mars_lander_sim.diagnose.fitting import Diagnoser
 from mars_lander_sim.diagnose.flightvel import fused_velocity
-from mars_lander_sim.diagnose.localfit import robust_cov, robust_std
+from mars_lander_sim.diagnose.localfit import group_jackknife_cov, robust_cov, robust_std
 from mars_lander_sim.diagnose.simchannels import _stepper_class, make_context, rig_config
 
 ENV = {"environment": {"gravity": 9.81, "engine": False}}
@@ -101,3 +101,24 @@ def test_coverage_of_the_scored_quantity_uses_the_covariance() -> None:
     best["params"] = {"F_c": 1030.0, "c_v": 1000.0}  # 30 N off against sigma_F = sqrt(200) = 14 N
     out = coverage_rows(entry, best, scored)
     assert out["covered"] == [False] and out["z"][0] == pytest.approx(30.0 / np.sqrt(200.0))
+
+
+def test_group_jackknife_sees_groups_that_disagree() -> None:
+    """Three signal groups fit one slope; when one group's data follow another slope (a model
+    form the candidate cannot express), the jackknife spread is large, otherwise near noise."""
+    rng = np.random.default_rng(5)
+    x = np.tile(np.linspace(-1, 1, 300), 3)
+    groups = np.repeat([0.0, 1.0, 2.0], 300)
+    J = x[:, None]
+    def z_at_opt(y: np.ndarray) -> np.ndarray:
+        a = float(J[:, 0] @ y / (J[:, 0] @ J[:, 0]))
+        return a * J[:, 0] - y  # z = model - data at the least-squares slope
+    y_ok = 2.0 * x + rng.standard_normal(x.size)
+    y_bad = y_ok + np.where(groups == 2, 1.5 * x, 0.0)
+    c_ok, c_bad = group_jackknife_cov(J, z_at_opt(y_ok), groups), group_jackknife_cov(J, z_at_opt(y_bad), groups)
+    assert c_ok is not None and c_bad is not None
+    s_ok, s_bad = float(np.sqrt(c_ok[0, 0])), float(np.sqrt(c_bad[0, 0]))
+    s_noise = float(np.sqrt(1.0 / (J[:, 0] @ J[:, 0])))
+    assert s_ok < 3 * s_noise < s_bad
+    assert s_bad == pytest.approx(1.5 / 3, rel=0.35)  # the groups' slopes 2, 2, 3.5: spread of the mean
+    assert group_jackknife_cov(J, z_at_opt(y_ok), np.zeros(x.size)) is None  # one group: no replicate

@@ -110,6 +110,8 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
         "wrong_name": int(sum(r["verdict"] not in ("none", "unexplained", "error", r["answer"]) for r in aff)),
         "seconds_per_recording": float(np.mean([r["seconds"] for r in rows])) if rows else None,
         "seconds_median": float(np.median([r["seconds"] for r in rows])) if rows else None,
+        "cpu_seconds_median": (float(np.median(cs)) if (cs := [r["cpu_seconds"] for r in rows if "cpu_seconds" in r])
+                               else None),
         "onset_within_10ms": float(np.mean(np.array(onsets) <= 0.010)) if onsets else None,
         "coverage_68": (float(np.mean(cv)) if (cv := [c for r in aff for c in r.get("covered", [])]) else None),
         "coverage_68_params": (float(np.mean(cp)) if (cp := [c for r in aff for c in r.get("covered_params", [])])
@@ -168,7 +170,8 @@ def table(rows: list[dict[str, Any]], summ: dict[str, Any]) -> str:
               f"coverage of the 1-sigma intervals (correctly named, per scored quantity): {f(s.get('coverage_68'), '.0%')} "
               f"(68 % if honest; per parameter of the answer: {f(s.get('coverage_68_params'), '.0%')})",
               f"right leg first (leg-local effects): {f(s.get('leg_first'), '.0%')}",
-              f"time per recording   {f(s['seconds_per_recording'], '.1f')} s (median {f(s.get('seconds_median'), '.1f')} s)",
+              f"time per recording   {f(s['seconds_per_recording'], '.1f')} s wall (median {f(s.get('seconds_median'), '.1f')} s;"
+              f" CPU median {f(s.get('cpu_seconds_median'), '.1f')} s)",
               "", "per kind (answer: named first / n; verdicts; median parameter error; 1-sigma coverage of the "
               "scored quantity, median |error| / sigma)"]
     for k, o in sorted(s.get("per_kind", {}).items()):
@@ -197,7 +200,7 @@ def run_benchmark(n: int, seed: int, out_dir: str | Path | None = None, diagnose
     rows = []
     for entry in key["recordings"]:
         bag = Path(out_dir) / entry["bag"]
-        t1 = time.perf_counter()
+        t1, c1 = time.perf_counter(), time.process_time()
         d: Diagnoser | None = None
         err = None
         try:
@@ -209,6 +212,7 @@ def run_benchmark(n: int, seed: int, out_dir: str | Path | None = None, diagnose
             vdir.mkdir(exist_ok=True)
             (vdir / f"{Path(entry['bag']).name}.json").write_text(json.dumps(d.to_dict(), indent=1, allow_nan=False))
         rows.append(score_one(entry, d, err, time.perf_counter() - t1))
+        rows[-1]["cpu_seconds"] = time.process_time() - c1
         if progress is not None:
             progress(rows[-1])
     summ = summarise(rows)

@@ -77,6 +77,8 @@ class Diagnoser:
             max(residual_threshold x threshold, 1.25 x the largest score before the fit).
         ensemble: joint random draws of the estimated conditions in the model-uncertainty batch.
         scan_threshold: max |Z| of the whitened box scan (detect.py) above which a signal mismatches.
+        imu_velocity: without a pose channel, fuse the log-sheet velocities with the IMU integral
+            (flightvel.py; off: no better than the log sheet, docs/diagnose.md "Flight profile").
     """
 
     #: set on a copy by ``check``: align and locate only, keep the fitted parameters
@@ -90,7 +92,8 @@ class Diagnoser:
                  dt: float = 5e-5, output_dt: float = 5e-4, threshold: float = 7.0, window_s: float = 0.02,
                  dt_after: float | None = None,
                  grid: int = 5, top_k: int = 3, max_iter: int = 5, explain_ratio: float = 0.35, n_starts: int = 2,
-                 residual_threshold: float = 2.0, ensemble: int = 16, scan_threshold: float = SCAN_THRESHOLD) -> None:
+                 residual_threshold: float = 2.0, ensemble: int = 16, scan_threshold: float = SCAN_THRESHOLD,
+                 imu_velocity: bool = False) -> None:
         self.cfg = cfg
         self.candidates = candidates
         self.extra_candidates = extra_candidates
@@ -108,6 +111,7 @@ class Diagnoser:
         self.residual_threshold = residual_threshold
         self.ensemble = ensemble
         self.scan_threshold = scan_threshold
+        self.imu_velocity = imu_velocity
 
     # ------------------------------------------------------------------ set-up
     def _library(self) -> dict[str, type[Term]]:
@@ -237,11 +241,8 @@ class Diagnoser:
 
     # ------------------------------------------------------------------ fit
     def fit(self, recording: Recording | str | Path) -> Diagnoser:
-        """Diagnose one recording (a Recording or a bag path); returns self.
-
-        Linear algebra on one BLAS thread: the residual vectors are ~5e4 long, and OpenBLAS'
-        two threads on a shared two-core machine made one dot product 22 ms instead of 0.03 ms
-        (measured, load average 8); the results are those of the same sums (rounding aside)."""
+        """Diagnose one recording (a Recording or a bag path); returns self. One BLAS thread:
+        OpenBLAS' two on the shared 2-core machine took 22 ms per 5e4-long dot, not 0.03 ms."""
         from threadpoolctl import threadpool_limits
 
         with threadpool_limits(limits=1, user_api="blas"):
@@ -301,7 +302,7 @@ class Diagnoser:
                 est = al.estimate_conditions(rec, t_start, self.alignment_.t_touch_rec, planned, g)
                 self.cond_ = LandingConditions(**est)
                 pred = self._pred(self._run([], 1), 0)
-            if "pose" not in rec.channels:  # flight: the velocities from the IMU (flightvel.py)
+            if "pose" not in rec.channels and self.imu_velocity:  # flight: the IMU's integral (flightvel.py)
                 from mars_lander_sim.diagnose import flightvel
                 flightvel.refine(self, planned, est)
         self.conditions_std_ = (dict(al.PLANNED_STD) if self.conditions is not None else
@@ -323,8 +324,6 @@ class Diagnoser:
                                         preds, n_fields, self.ensemble, coarse)
         self.scan_before_ = self._scan(self.residuals_before_)
         found = merge_scan(self._locate(self.residuals_before_), self.scan_before_, self.alignment_.t_touch_rec)
-        from mars_lander_sim.diagnose.forcescan import detect as force_detect
-        found = force_detect(self, found)  # the matched body-force filter (forcescan.py)
         self.weak_mismatches_ = [] if corroborated(found, self.threshold) else found
         self.mismatches_ = found if corroborated(found, self.threshold) else []
         self.window_ = mismatch_window(self.mismatches_)
@@ -465,7 +464,7 @@ class Diagnoser:
         self.starts_ = {name: [(pr.x0.tolist(), None if pr.x is None else pr.x.tolist(), pr.chi2)
                                for pr in problems if pr.name == name] for name in state}
         blocks = self._zblocks()
-        U = self._zbasis()
+        U, groups = self._zbasis(), zvector.zgroups(self)
         n = self.n_resid_
         for name in self.insensitive_:
             cls = self.library_[name]
@@ -481,12 +480,12 @@ class Diagnoser:
                 st = state[name]
                 assert st.x is not None and st.J is not None and st.z is not None
                 theta, chi2 = st.x, st.chi2
-                cov = robust_cov(st.J, st.z, blocks, U)
+                cov = robust_cov(st.J, st.z, blocks, U, groups)
             elif name in state:  # the local stage did not improve on its start: keep the start
                 chi2, theta = best_pt[name]
                 Jk, zk = state[name].J, state[name].z
                 assert Jk is not None and zk is not None
-                cov = robust_cov(Jk, zk, blocks, U)
+                cov = robust_cov(Jk, zk, blocks, U, groups)
             else:
                 chi2, theta = best_pt[name]
                 cov = np.full((k, k), np.nan)

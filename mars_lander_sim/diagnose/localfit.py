@@ -144,7 +144,8 @@ def run_problems(problems: list[Problem], evaluate: Callable[[list[tuple[str, Fl
     return problems
 
 
-def robust_cov(J: FloatArray, z: FloatArray, blocks: FloatArray, U: FloatArray | None = None) -> FloatArray:
+def robust_cov(J: FloatArray, z: FloatArray, blocks: FloatArray, U: FloatArray | None = None,
+               groups: FloatArray | None = None) -> FloatArray:
     """Covariance (k, k) of the parameters at an optimum, in their units squared.
 
     The block-robust (cluster sandwich) part of the module docstring, plus, given the model's own
@@ -154,7 +155,9 @@ def robust_cov(J: FloatArray, z: FloatArray, blocks: FloatArray, U: FloatArray |
     A^-1 (J^T U)(J^T U)^T A^-1 with A = J^T J. The conditions are estimated once and held fixed
     during the fit, so their error is the same in every time block: at the optimum the block
     scores sum to zero and the sandwich cannot see it; a linearised least-squares estimate moves
-    by -A^-1 J^T dz for a residual change dz, hence the second term. NaN when A is singular.
+    by -A^-1 J^T dz for a residual change dz, hence the second term. Given signal ``groups``, the
+    third term is their delete-one-group jackknife (:func:`group_jackknife_cov`): the form error.
+    NaN when A is singular.
     """
     k = J.shape[1]
     A = J.T @ J
@@ -173,7 +176,40 @@ def robust_cov(J: FloatArray, z: FloatArray, blocks: FloatArray, U: FloatArray |
     if U is not None and U.size:
         G = Ainv @ (J.T @ U)
         C = C + G @ G.T
+    if groups is not None:  # the spread between signal groups: the candidate's form (below)
+        Cj = group_jackknife_cov(J, z, groups)
+        if Cj is not None:
+            C = C + Cj
     return np.asarray(C, dtype=np.float64)
+
+
+def group_jackknife_cov(J: FloatArray, z: FloatArray, groups: FloatArray, max_cond: float = 1e8) -> FloatArray | None:
+    """Delete-one-group jackknife covariance (k, k) of the parameters at an optimum, or None.
+
+    Groups are sets of signals (a channel, or one leg's strokes). Without group g the optimum
+    moves by one Gauss-Newton step d_g = -(A - J_g^T J_g)^-1 J_-g^T z_-g; C = (G - 1) / G sum_g (d_g - mean d)(d_g - mean d)^T over the
+    G groups whose removal leaves the parameters determined (condition number below max_cond).
+    If the candidate's form is right, the groups agree to within their noise; a form that
+    differs from the truth (Coulomb + viscous against Stribeck, an extension against a config
+    change) is fitted differently by the pose, the accelerometer and each leg's strokes, and
+    that spread is what the block sandwich, which sees one joint optimum, cannot show."""
+    A = J.T @ J
+    grad = J.T @ z
+    ds = []
+    for g in np.unique(groups):
+        sel = groups == g
+        Jg = J[sel]
+        Am = A - Jg.T @ Jg
+        sc = np.sqrt(np.maximum(np.diag(A), 1e-300))  # the condition of the unit-free matrix
+        if not np.all(np.isfinite(Am)) or np.linalg.cond(Am / np.outer(sc, sc)) > max_cond:
+            continue
+        ds.append(-np.linalg.solve(Am, grad - Jg.T @ z[sel]))
+    if len(ds) < 2:
+        return None
+    D = np.array(ds)
+    D = D - D.mean(axis=0)
+    G = len(ds)
+    return np.asarray((G - 1) / G * D.T @ D, dtype=np.float64)
 
 
 def robust_std(J: FloatArray, z: FloatArray, blocks: FloatArray, U: FloatArray | None = None) -> FloatArray:

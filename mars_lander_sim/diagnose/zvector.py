@@ -86,3 +86,11 @@ def zsignals(d: Any) -> list[tuple[str, str]]:
         sigs = rec.profile.channels[name].signals
         out += [(name, sg) for _ in range(n_t) for sg in sigs]
     return out
+
+
+def zgroups(d: Any) -> FloatArray:
+    """Signal-group index of every element of the residual vector (zvec order): one group per
+    channel, the strokes one per leg (localfit.group_jackknife_cov)."""
+    keys = [c if c != "strokes" else f"strokes_leg{sg.split('_')[1]}" for c, sg in zsignals(d)]
+    ids = {k: i for i, k in enumerate(dict.fromkeys(keys))}
+    return np.array([ids[k] for k in keys], dtype=float)
