@@ -19,13 +19,13 @@ cases:
     conditions: {v_h: 0.5, beta_v_deg: 0.0, v_x: 2.0}
     thrusters: true
   hard-tip:
-    description: "Hard downhill touchdown on a 16 deg slope: crushes struts hard; with the CoM at the body datum it overturns without thrusters and stands with them (the thrusters' effect)"
-    conditions: {alpha_s_deg: 16.0, beta_s_deg: 45.0, v_h: 2.0, beta_v_deg: 45.0, v_x: 4.0,
+    description: "Hard downhill touchdown on a 16 deg slope: crushes struts hard; with the CoM at the body datum it overturns without thrusters and stands with them (the thrusters' effect; v_h 2.0 m/s before the B thrusters became a couple, docs/fidelity.md)"
+    conditions: {alpha_s_deg: 16.0, beta_s_deg: 45.0, v_h: 1.6, beta_v_deg: 45.0, v_x: 4.0,
                  theta_y_deg: -6.0, theta_z_deg: 6.0}
     thrusters: false
   near-tip:
-    description: "Downhill touchdown on a 20 deg slope near the overturning boundary (thruster effect; v_h 1.75 m/s before the CoM moved to the body datum, docs/fidelity.md)"
-    conditions: {alpha_s_deg: 20.0, beta_s_deg: 0.0, v_h: 1.0, beta_v_deg: 0.0, v_x: 2.5}
+    description: "Downhill touchdown on a 20 deg slope near the overturning boundary (thruster effect; v_h 1.75 m/s before the CoM moved to the body datum, 1.0 before the B thrusters became a couple, docs/fidelity.md)"
+    conditions: {alpha_s_deg: 20.0, beta_s_deg: 0.0, v_h: 0.6, beta_v_deg: 0.0, v_x: 2.5}
     thrusters: true
   tip-over:
     description: "Downhill touchdown on a 20 deg slope that overturns without thrusters"

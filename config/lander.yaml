@@ -66,6 +66,11 @@ thrusters:                       # Fig. 2 (our layout), positions in the control
   bottom_height: -0.25           # z of B1..B8
   pair_half_spread: 0.30         # offset of the two thrusters of a B pair along their lever line
   window: 2.0                    # s of activity after main-engine cut-off (Section 3.5)
+  # which way the B thrusters push (ground | couple | up; the same Eq. 4 torque about the CoM):
+  # couple = one of each pair pushes down on the lifting side, its partner up on the other side
+  # (Eq. 4's |T|/2L2: two thrusters at arm L2, no net force). Issue 14's thrusters-on likelihood
+  # prefers it to ground by 4.1 log units at 600 samples (docs/fidelity.md, session 4)
+  b_push: couple
 criteria:                        # Section 6.1
   l_min: 0.050                   # m, > this
   h_min: 0.200                   # m, > this

@@ -135,6 +135,9 @@ def test_off_twin_pairs_an_on_arm_only_reading_with_its_first_option(tmp_path: P
             np.savez(cdir / "parts" / f"{arm}-000000-1.npz", sample=np.zeros(1))
         dirs.append((cdir, {"choice": c, "values": {}, "terrain_seed": 2022}))
     assert calibfit._off_twin(d, dirs[1][1], dirs) == tmp_path / "ground"
+    only_up = [dirs[1], (tmp_path / "ground", {**dirs[0][1], "choice": dict(choice, b_push="couple")})]
+    (tmp_path / "ground" / "parts" / "on-000000-1.npz").unlink()
+    assert calibfit._off_twin(d, dirs[1][1], only_up) == tmp_path / "ground"   # any sibling's off arm
     other = dict(dirs[1][1], choice=dict(dirs[1][1]["choice"], contact="mm"))
     assert calibfit._off_twin(d, other, dirs) is None
 

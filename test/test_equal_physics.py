@@ -30,11 +30,12 @@ REF = Path(__file__).parent / "data" / "equal_physics_ref.npz"
 REF_LANDER = {"mass.com_offset": [0.0, 0.0, 0.0], "criteria.nozzle_counts_as_failure": True,
               "criteria.psi_plane": "terrain_fit",
               "criteria.h_min_window": None, "criteria.a_max_kind": "kinematic",
-              "secondary_strut.end_stop_stiffness": 0.0, "contact.nozzle_contact": False}
+              "secondary_strut.end_stop_stiffness": 0.0, "contact.nozzle_contact": False,
+              "thrusters.b_push": "ground"}
 REF_TERRAIN_PRESET = "paper-lunar"
 #: named cases redefined since the reference (near-tip moved to v_h 1.0 m/s to stay near the
 #: boundary after the CoM reading changed): the reference's conditions, pinned
-REF_CASE_CONDITIONS: dict[str, dict[str, float]] = {"near-tip": {"v_h": 1.75}}
+REF_CASE_CONDITIONS: dict[str, dict[str, float]] = {"near-tip": {"v_h": 1.75}, "hard-tip": {"v_h": 2.0}}
 #: (name, absolute tolerance in SI, relative tolerance) per observation column
 TOLERANCES = (("l_min", 1e-3, 0.0), ("h_min", 1e-3, 0.0), ("alpha_e_max", np.deg2rad(0.1), 0.0),
               ("d_s_max", 1e-3, 0.0), ("a_max", 0.0, 0.01), ("psi", np.deg2rad(0.1), 0.0))

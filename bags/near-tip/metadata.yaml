@@ -9,7 +9,7 @@ rosbag2_bagfile_information:
       "case": "near-tip", "config": "", "extensions": "", "name": "near-tip", "omega_x_dps":
       0.0, "omega_y_dps": 0.0, "omega_z_dps": 0.0, "overrides": "{\"sim.output_dt\":
       0.01}", "site_x": 0.0, "site_y": 0.0, "t_end": 3.0, "terrain": "plane", "theta_x_deg":
-      0.0, "theta_y_deg": 0.0, "theta_z_deg": 0.0, "thrusters": "on", "v_h": 1.0,
+      0.0, "theta_y_deg": 0.0, "theta_z_deg": 0.0, "thrusters": "on", "v_h": 0.6,
       "v_x": 2.5}'
     mars_lander.thrusters_on: 'True'
   duration:

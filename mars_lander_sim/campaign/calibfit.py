@@ -210,18 +210,19 @@ def analyse_dir(design: Design, out: str | Path, fixed: dict[str, str] | None = 
 
 
 def _off_twin(design: Design, man: dict[str, Any], dirs: list[tuple[Path, dict[str, Any]]]) -> Path | None:
-    """The candidate whose thrusters-off arm is this one's: the same choice with every reading
-    of `design.on_arm_only` at its first option (those readings act only through the thrusters,
-    so the off arm is the same landing), same values and field; None if it has no off arm."""
-    want = dict(man["choice"])
-    for name in design.on_arm_only:
-        if name in want:
-            want[name] = next(iter(design.readings[name]))
-    for cdir, m in dirs:
-        if (m["choice"] == want and m["values"] == man["values"]
-                and m.get("terrain_seed") == man.get("terrain_seed") and load_candidate(cdir, False) is not None):
-            return cdir
-    return None
+    """A candidate whose thrusters-off arm is this one's: the same choice except for readings of
+    `design.on_arm_only` (those act only through the thrusters, so the off arm is the same
+    landing), same values and field, with an off arm on disk (the one with those readings at
+    their first options preferred); None if there is none."""
+    def key(choice: dict[str, Any]) -> dict[str, Any]:
+        return {k: v for k, v in choice.items() if k not in design.on_arm_only}
+
+    first = {n: next(iter(design.readings[n])) for n in design.on_arm_only if n in man["choice"]}
+    hits = [(cdir, m) for cdir, m in dirs
+            if key(m["choice"]) == key(man["choice"]) and m["values"] == man["values"]
+            and m.get("terrain_seed") == man.get("terrain_seed") and load_candidate(cdir, False) is not None]
+    hits.sort(key=lambda h: any(h[1]["choice"].get(n) != o for n, o in first.items()))
+    return hits[0][0] if hits else None
 
 
 def _short(r: dict[str, Any] | None) -> dict[str, Any] | None:
