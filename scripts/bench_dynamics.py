@@ -30,6 +30,7 @@ from mars_lander_sim.core import stepper as stepper_module  # noqa: E402
 from mars_lander_sim.core.conditions import FIELDS, ConditionsBatch, LandingConditions  # noqa: E402
 from mars_lander_sim.core.config import load_lander_config  # noqa: E402
 from mars_lander_sim.core.criteria import observations  # noqa: E402
+from mars_lander_sim.core import simulate as simulate_module  # noqa: E402
 from mars_lander_sim.core.simulate import simulate  # noqa: E402
 from mars_lander_terrain.surface import PlaneSurface  # noqa: E402
 
@@ -37,7 +38,7 @@ from mars_lander_terrain.surface import PlaneSurface  # noqa: E402
 OLD = {"sim.integrator": "explicit", "sim.dt": 2.0e-4, "sim.impact_window": 1.0, "sim.contact_power": "pow",
        "sim.recontact_hold": 0.0}
 #: each lever added to the previous ones: (label, config overrides, footpad patch half size m)
-LEVERS: list[tuple[str, dict[str, Any], float]] = [
+LEVERS_ALL: list[tuple[str, dict[str, Any], float]] = [
     ("old numerics (explicit gear, dt 2e-4, window 1 s, pow, 1.6 m patches)", OLD, 0.80),
     ("+ 0.6 m footpad patches", OLD, 0.30),
     ("+ stiff-implicit gear, dt 1e-3", {**OLD, "sim.integrator": "stiff_implicit", "sim.dt": 1e-3}, 0.30),
@@ -46,6 +47,21 @@ LEVERS: list[tuple[str, dict[str, Any], float]] = [
     ("+ impact window 1.0 -> 0.5 s", {**OLD, "sim.integrator": "stiff_implicit", "sim.dt": 1e-3,
                                       "sim.recontact_hold": 0.2, "sim.impact_window": 0.5}, 0.30),
     ("+ delta^eps table (= config/lander.yaml)", {}, 0.30),
+]
+#: issue 13, this session: the fine step only while an impact goes on (a footpad falling or
+#: penetrating faster than sim.recontact_speed, a strut crushing or a rod yielding that fast),
+#: for sim.recontact_hold after the last such instant; the fixed window after first contact shortened
+LA = {"sim.recontact_lookahead": 0.02}
+IMP = {"sim.impact_integrator": "stiff_implicit"}
+S0 = {"sim.dt_settled": 0.0}
+NEW_LEVERS: list[tuple[str, dict[str, Any], float]] = [
+    ("old numerics (explicit gear, dt 2e-4, window 1 s, pow, 1.6 m patches)", OLD, 0.80),
+    ("session 4 start (no settled step)", S0, 0.30),
+    ("+ settled step 5 ms (config/lander.yaml)", {}, 0.30),
+    ("  settled step 10 ms (rejected: a burst in one sample)", {"sim.dt_settled": 0.01}, 0.30),
+    ("  + impact rule with look-ahead 0.02 s", LA, 0.30),
+    ("  + look-ahead, window 0.3 s, hold 0.1 s", {**LA, "sim.impact_window": 0.3, "sim.recontact_hold": 0.1}, 0.30),
+    ("  + look-ahead, window 0.2 s, hold 0.1 s", {**LA, "sim.impact_window": 0.2, "sim.recontact_hold": 0.1}, 0.30),
 ]
 OBS = ("l_min", "h_min", "alpha_e_max", "d_s_max", "a_max", "psi")
 SCALE = (1e3, 1e3, float(np.rad2deg(1.0)), 1e3, 1.0, float(np.rad2deg(1.0)))
@@ -66,11 +82,27 @@ def _campaign_batch(n: int, samples: list[int] | None = None) -> tuple[Any, Any,
     return cb, d.site_xy, build_terrain(cfg)
 
 
-def levers(batch: int, repeat: int) -> None:
+class _Counted(stepper_module.Stepper):
+    """The stepper, remembering its instances (for the physics steps each took)."""
+
+    made: list[Any] = []
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        _Counted.made.append(self)
+
+
+simulate_module.Stepper = _Counted  # type: ignore[misc]
+
+
+def levers(batch: int, repeat: int, table: list[tuple[str, dict[str, Any], float]] | None = None,
+           arm: bool = True) -> None:
+    LEVERS = LEVERS_ALL if table is None else table
     cond, sites, surface = _campaign_batch(batch)
     base = load_lander_config()
     best = [np.inf] * len(LEVERS)
     obs: list[np.ndarray] = [np.empty(0)] * len(LEVERS)
+    steps: list[np.ndarray] = [np.zeros(3)] * len(LEVERS)
     one = ConditionsBatch(**{f: getattr(cond, f)[:1] for f in FIELDS})
     for _ in range(repeat):
         for k, (_, over, half) in enumerate(LEVERS):
@@ -78,17 +110,20 @@ def levers(batch: int, repeat: int) -> None:
             stepper_module.PATCH_HALF = half
             simulate(cfg, one, surface, sites[:1], t_end=0.05)  # compile / load the kernel cache
             t0 = time.process_time()
-            tr = simulate(cfg, cond, surface, sites)
+            _Counted.made.clear()
+            tr = simulate(cfg, cond, surface, sites, thrusters_on=arm)
+            steps[k] = _Counted.made[-1].n_steps.mean(axis=0)
             o = observations(tr, surface, cfg)
             best[k] = min(best[k], (time.process_time() - t0) / batch)
             obs[k] = np.column_stack([getattr(o, f) for f in OBS]) * np.asarray(SCALE)
     stepper_module.PATCH_HALF = 0.30
-    print(f"levers on {batch} default-campaign samples (thrusters on), best of {repeat} interleaved runs, "
+    print(f"levers on {batch} default-campaign samples (thrusters {'on' if arm else 'off'}), best of {repeat} interleaved runs, "
           "CPU s per landing incl. set-up, terrain patches and the observations")
     for k, (label, _, _) in enumerate(LEVERS):
         dev = np.nanmax(np.abs(obs[k] - obs[0]), axis=0)
         devs = ", ".join(f"{n} {d:.3g} {u}" for n, d, u in zip(OBS, dev, UNIT))
-        print(f"{label:70s} {best[k]:.4f} s  x{best[0] / best[k]:.2f}   max change: {devs}")
+        print(f"{label:70s} {best[k]:.4f} s  x{best[0] / best[k]:.2f}  steps {steps[k][0]:.0f} fine + "
+              f"{steps[k][1]:.0f} + {steps[k][2]:.0f} settled   max change: {devs}")
 
 
 #: the issue-14 physics switches (config/lander.yaml), each alone and both, against both off
@@ -161,6 +196,9 @@ def main() -> None:
     ap.add_argument("--t-end", type=float, default=10.0)
     ap.add_argument("--levers", action="store_true", help="the issue-13 levers side by side")
     ap.add_argument("--repeat", type=int, default=2)
+    ap.add_argument("--set", choices=("all", "new"), default="all",
+                    help="with --levers: all levers since the old code, or the old, the current and this session's")
+    ap.add_argument("--off", action="store_true", help="with --levers: the thrusters-off arm")
     ap.add_argument("--asm", action="store_true",
                     help="count scalar and packed double arithmetic in the kernel's machine code "
                          "(run with NUMBA_DISABLE_CACHING=1: cached code cannot be inspected)")
@@ -176,7 +214,7 @@ def main() -> None:
         asm_counts()
         return
     if a.levers:
-        levers(a.batch or 20, a.repeat)
+        levers(a.batch or 20, a.repeat, None if a.set == "all" else NEW_LEVERS, not a.off)
         return
     cfg = load_lander_config()
     surf = PlaneSurface(np.deg2rad(5.0), 0.0)

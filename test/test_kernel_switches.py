@@ -71,3 +71,11 @@ def test_nozzle_contact_keeps_the_nozzle_out_of_a_rock() -> None:
         assert abs(st.energy_ledger()["residual"][0]) < 0.01 * ke0
     assert out[False] < -0.04
     assert out[True] > -0.02
+
+
+def test_settled_step_must_be_whole_output_steps() -> None:
+    """sim.dt_settled spans whole output intervals (the outputs inside one repeat its end state)."""
+    from mars_lander_sim.common.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="dt_settled"):
+        load_lander_config().with_updates(**{"sim.dt_settled": 0.0025})

@@ -194,6 +194,14 @@ class Sim(_Frozen):
         default=0.0, ge=0.0, le=600.0, description="s on dt_impact after a footpad fell off the ground")
     recontact_speed: float = Field(
         default=0.05, ge=0.0, le=100.0, description="m/s, falling speed of an off-ground footpad that re-arms dt_impact")
+    impact_integrator: Literal["explicit", "stiff_implicit"] = Field(
+        default="explicit", description="gear update on dt_impact (docs/model.md, Time stepping)")
+    dt_settled: float = Field(
+        default=0.0, ge=0.0, le=0.1, description="s, one step after the thruster window when slow (0 = sim.dt)")
+    settled_speed: float = Field(
+        default=0.05, gt=0.0, le=10.0, description="m/s and rad/s below which the settled step is taken")
+    recontact_lookahead: float = Field(
+        default=1e300, ge=0.0, description="s, a falling footpad re-arms dt_impact only this close to landing")
 
     @model_validator(mode="after")
     def _whole_steps(self) -> "Sim":
@@ -204,6 +212,9 @@ class Sim(_Frozen):
         ratio = self.control_period / self.output_dt
         if abs(ratio - round(ratio)) > 1e-6:
             raise ValueError("sim.control_period must be a whole number of output steps")
+        ratio = self.dt_settled / self.output_dt
+        if self.dt_settled > 0 and (abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 1):
+            raise ValueError(f"sim.dt_settled={self.dt_settled} must be 0 or a whole number of sim.output_dt")
         return self
 
 

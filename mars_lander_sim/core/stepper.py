@@ -96,6 +96,8 @@ class Stepper:
         self.t_end = n_periods * s.control_period
         self.interval = 0  # output intervals done
         self.par = _params(cfg, geo, thrusters_on)
+        if self.extensions:
+            self.par[K.P_DT_SET] = 0.0  # extensions act per output interval: no settled steps across them
         self.pow_tab = K.power_table(cfg.contact.eps)
 
         c = self.cond
@@ -123,6 +125,8 @@ class Stepper:
         self.dmax = np.zeros((N, 4, 2))
         self.t_contact = np.full(N, np.inf)
         self.t_fine = np.full(N, -np.inf)  # s, the fine step holds until then (a footpad off the ground)
+        self.n_steps = np.zeros((N, 3), dtype=np.int64)  # physics steps taken: fine, coarse, settled
+        self.skip = np.zeros(N, dtype=np.int64)  # output intervals still covered by a settled step
         self.status = np.zeros(N, dtype=np.int64)
         self.rest_clock = np.zeros(N)
         self.out_flag = np.zeros(N, dtype=np.int64)
@@ -336,7 +340,7 @@ class Stepper:
             g.thruster_pos, g.thruster_dir, self.H, self.GX, self.GY, self.org, self.res,
             self.noz_pts, self.Hn, self.GXn, self.GYn, self.orgn, NOZZLE_PATCH_RES, self.hn_max,
             self.r, self.v, self.q, self.w, self.p, self.pv, self.al, self.ald, self.alp, self.dmax,
-            self.t_contact, self.t_fine, self.status, self.rest_clock, self.out_flag,
+            self.t_contact, self.t_fine, self.n_steps, self.skip, self.status, self.rest_clock, self.out_flag,
             thrusts, self.ext_F, self.ext_M, self.ext_pad, self.ext_strut, self.ext_engine, self.work,
             self.k_out, o["pos"], o["quat"], o["vel"], o["omega"], o["accel"], o["stroke"],
             o["alpha_e"], o["shift_e"], o["pad_pos"], o["pad_force"], o["engine"], o["thrust"], o["t_contact"])

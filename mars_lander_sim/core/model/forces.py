@@ -34,6 +34,8 @@ P_STRUT_RIGID, P_ROD_RIGID, P_CROD = SLOT["strut_rigid"], SLOT["rod_rigid"], SLO
 P_DT_FINE, P_FINE_WIN, P_PEN_MAX = SLOT["dt_impact"], SLOT["impact_window"], SLOT["pen_max"]
 P_IMPLICIT, P_POW_TABLE, P_HOLD, P_HOLD_V = SLOT["stiff_implicit"], SLOT["power_table"], SLOT["recontact_hold"], SLOT["recontact_speed"]
 P_STOP_K, P_NOZZLE, P_NOZ_R = SLOT["strut_stop_k"], SLOT["nozzle_contact"], SLOT["nozzle_radius"]
+P_LOOKAHEAD, P_IMPL_FINE = SLOT["recontact_lookahead"], SLOT["impact_implicit"]
+P_DT_SET, P_SET_V = SLOT["dt_settled"], SLOT["settled_speed"]
 # columns of the work ledger (J): into secondary struts, primary struts, buffer rods, soil;
 # done by the main engine, the thrusters, the extensions
 W_STRUT, W_PRIMARY, W_ROD, W_SOIL, W_ENGINE, W_THRUSTERS, W_EXT = range(7)
@@ -215,16 +217,21 @@ def secondary_strut(D: float, dmax: float, Lsd: float, ext: float, ks: float, cs
 @njit(cache=True, inline="always", fastmath=FASTMATH)
 def contact_disc(par: Arr, pow_tab: Arr, disc_off: Arr, disc_w: Arr, H: Arr, GX: Arr, GY: Arr, org: Arr, res: float,
                  px: float, py: float, pz: float, a0: float, a1: float, a2: float, b0: float, b1: float, b2: float,
-                 vx: float, vy: float, vz: float, C: Arr, status_flags: Arr) -> tuple[float, float, float, Sym6]:
+                 vx: float, vy: float, vz: float, C: Arr,
+                 status_flags: Arr) -> tuple[float, float, float, Sym6, float, float]:
     """Eq. 2 over the pad disc: elastic soil force F (N, world), the damping-friction matrix C
-    (3 x 3, N s/m, written into C) and the normal tangent stiffness matrix (6 unique entries,
-    N/m). status_flags[0]: out-of-patch / runaway bits, [1]: 1 if any point touches."""
+    (3 x 3, N s/m, written into C), the normal tangent stiffness matrix (6 unique entries,
+    N/m), the smallest vertical gap of a disc point above the ground (m, < 0 touching) and the
+    rate it closes at, -d(gap)/dt = -(v_z - grad h . v_xy) at that point (m/s, > 0 approaching).
+    status_flags[0]: out-of-patch / runaway bits, [1]: 1 if any point touches."""
     for k in range(3):
         for c in range(3):
             C[k, c] = 0.0
     F0 = 0.0; F1 = 0.0; F2 = 0.0
     S00 = 0.0; S01 = 0.0; S02 = 0.0; S11 = 0.0; S12 = 0.0; S22 = 0.0
     K = par[P_K]; eps = par[P_EPS]; use_tab = par[P_POW_TABLE] > 0.5
+    gmin = 1e300
+    lw0 = 0.0; lw1 = 0.0; lw2 = 0.0; lw3 = 0.0; li = 0; lj = 0
     for m in range(disc_off.shape[0]):
         ox = disc_off[m, 0]; oy = disc_off[m, 1]
         x = px + ox * a0 + oy * b0
@@ -234,6 +241,8 @@ def contact_disc(par: Arr, pow_tab: Arr, disc_off: Arr, disc_w: Arr, H: Arr, GX:
         if fl:
             status_flags[0] |= FLAG_OUT_OF_PATCH
         gap = z - h
+        if gap < gmin:
+            gmin = gap; li = ic; lj = jc; lw0 = w00; lw1 = w10; lw2 = w01; lw3 = w11
         if gap >= 0.0:
             continue  # off the ground: the gradients are not needed
         gx = _patch_grad(GX, ic, jc, w00, w10, w01, w11)
@@ -276,7 +285,9 @@ def contact_disc(par: Arr, pow_tab: Arr, disc_off: Arr, disc_w: Arr, H: Arr, GX:
         kn = eps * fk / delta  # d(K delta^eps)/d delta, along the normal
         S00 += kn * n0 * n0; S01 += kn * n0 * n1; S02 += kn * n0 * n2
         S11 += kn * n1 * n1; S12 += kn * n1 * n2; S22 += kn * n2 * n2
-    return F0, F1, F2, (S00, S01, S02, S11, S12, S22)
+    gx = _patch_grad(GX, li, lj, lw0, lw1, lw2, lw3)
+    gy = _patch_grad(GY, li, lj, lw0, lw1, lw2, lw3)
+    return F0, F1, F2, (S00, S01, S02, S11, S12, S22), gmin, gx * vx + gy * vy - vz
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
@@ -374,6 +385,73 @@ def solve4_spd(A: Arr, b: Arr) -> None:
     b[2] = (y2 - l32 * b[3]) / l22
     b[1] = (y1 - l21 * b[2] - l31 * b[3]) / l11
     b[0] = (y0 - l10 * b[1] - l20 * b[2] - l30 * b[3]) / l00
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH)
+def solve_spd(A: Arr, b: Arr) -> None:
+    """Solve A x = b for a symmetric positive definite n x n A (Cholesky; A and b overwritten, x in b)."""
+    n = b.shape[0]
+    for j in range(n):
+        d = A[j, j]
+        for k in range(j):
+            d -= A[j, k] * A[j, k]
+        d = math.sqrt(d)
+        A[j, j] = d
+        for i in range(j + 1, n):
+            x = A[i, j]
+            for k in range(j):
+                x -= A[i, k] * A[j, k]
+            A[i, j] = x / d
+    for i in range(n):
+        x = b[i]
+        for k in range(i):
+            x -= A[i, k] * b[k]
+        b[i] = x / A[i, i]
+    for i in range(n - 1, -1, -1):
+        x = b[i]
+        for k in range(i + 1, n):
+            x -= A[k, i] * b[k]
+        b[i] = x / A[i, i]
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH)
+def add_pad_damping(D6: Arr, R: Arr, C: Arr, Sc: Sym6, dt: float, r0: float, r1: float, r2: float) -> None:
+    """Add to the body's 6 x 6 damping matrix D6 (body frame, (v_B, w_B), N s/m ...) one footpad's
+    soil damping C + dt S (world, 3 x 3) as if the pad at the world offset r (m) from the CoM were
+    rigidly fixed to the body: G^T R^T (C + dt S) R G with G = [I, -[rho]x], rho = R^T r."""
+    X = np.empty((3, 3))
+    Y = np.empty((3, 3))
+    for k in range(3):  # C + dt S, world
+        for c in range(3):
+            Y[k, c] = C[k, c]
+    Y[0, 0] += dt * Sc[0]; Y[0, 1] += dt * Sc[1]; Y[0, 2] += dt * Sc[2]
+    Y[1, 0] += dt * Sc[1]; Y[1, 1] += dt * Sc[3]; Y[1, 2] += dt * Sc[4]
+    Y[2, 0] += dt * Sc[2]; Y[2, 1] += dt * Sc[4]; Y[2, 2] += dt * Sc[5]
+    for k in range(3):  # X = R^T Y R (body frame)
+        for c in range(3):
+            x = 0.0
+            for a in range(3):
+                for b in range(3):
+                    x += R[a, k] * Y[a, b] * R[b, c]
+            X[k, c] = x
+    p0 = R[0, 0] * r0 + R[1, 0] * r1 + R[2, 0] * r2
+    p1 = R[0, 1] * r0 + R[1, 1] * r1 + R[2, 1] * r2
+    p2 = R[0, 2] * r0 + R[1, 2] * r1 + R[2, 2] * r2
+    # G = [I, -P] with P = [rho]x; D += [[X, -X P], [-P^T X, P^T X P]] = [[X, -X P], [P X, -P X P]]
+    P = np.empty((3, 3))
+    P[0, 0] = 0.0; P[0, 1] = -p2; P[0, 2] = p1
+    P[1, 0] = p2; P[1, 1] = 0.0; P[1, 2] = -p0
+    P[2, 0] = -p1; P[2, 1] = p0; P[2, 2] = 0.0
+    XP = np.empty((3, 3))
+    for k in range(3):
+        for c in range(3):
+            XP[k, c] = X[k, 0] * P[0, c] + X[k, 1] * P[1, c] + X[k, 2] * P[2, c]
+    for k in range(3):
+        for c in range(3):
+            D6[k, c] += X[k, c]
+            D6[k, 3 + c] -= XP[k, c]
+            D6[3 + c, k] -= XP[k, c]
+            D6[3 + k, 3 + c] -= P[k, 0] * XP[0, c] + P[k, 1] * XP[1, c] + P[k, 2] * XP[2, c]
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)

@@ -48,10 +48,10 @@ from mars_lander_sim.core.model.forces import (  # noqa: F401  (slots and flags 
     FASTMATH, FLAG_OUT_OF_PATCH, FLAG_RUNAWAY, P_CN, P_CP, P_CROD, P_CS, P_CT, P_DELAY, P_DT, P_DT_FINE,
     P_EAX, P_EAY, P_EAZ, P_EPS, P_FINE_WIN, P_G, P_HOLD, P_HOLD_V, P_IMPLICIT, P_IX, P_IY, P_IZ, P_J, P_K,
     P_KP, P_KR, P_KS, P_L2, P_MB, P_MP, P_MU, P_PEN_MAX, P_POW_TABLE, P_RAMP, P_REST_T, P_REST_V, P_REV,
-    P_NOZ_R, P_NOZZLE, P_ROD_RIGID, P_ROD_XMAX, P_STOP_K, P_STOP_REST, P_STRUT_RIGID, P_STRUT_XMAX, P_T0, P_TAIL, P_THR_ON, P_TIPCOS,
+    P_DT_SET, P_IMPL_FINE, P_LOOKAHEAD, P_SET_V, P_NOZ_R, P_NOZZLE, P_ROD_RIGID, P_ROD_XMAX, P_STOP_K, P_STOP_REST, P_STRUT_RIGID, P_STRUT_XMAX, P_T0, P_TAIL, P_THR_ON, P_TIPCOS,
     P_V0, P_WIN, POW_POINTS, POW_XMAX, ST_DIVERGED, ST_REST, ST_RUNNING, ST_TIPPED, W_ENGINE, W_EXT,
     W_PRIMARY, W_ROD, W_SOIL, W_STRUT, W_THRUSTERS, _rot, _table, contact_disc, engine_thrust,
-    nozzle_contact, power_table, primary_strut, rod_moment, rod_tip, secondary_strut, solve3, solve4_spd, thruster_wrench)
+    add_pad_damping, nozzle_contact, power_table, solve_spd, primary_strut, rod_moment, rod_tip, secondary_strut, solve3, solve4_spd, thruster_wrench)
 from mars_lander_sim.core.model.params import N_PAR
 
 __all__ = ["N_PAR", "advance", "FASTMATH", "FLAG_OUT_OF_PATCH", "FLAG_RUNAWAY", "P_CN", "P_CP", "P_CROD", "P_CS", "P_CT", "P_DELAY", "P_DT", "P_DT_FINE", "P_EAX", "P_EAY", "P_EAZ", "P_EPS", "P_FINE_WIN", "P_G", "P_HOLD", "P_HOLD_V", "P_IMPLICIT", "P_IX", "P_IY", "P_IZ", "P_J", "P_K", "P_KP", "P_KR", "P_KS", "P_L2", "P_MB", "P_MP", "P_MU", "P_PEN_MAX", "P_POW_TABLE", "P_RAMP", "P_REST_T", "P_REST_V", "P_REV", "P_ROD_RIGID", "P_ROD_XMAX", "P_STOP_REST", "P_STRUT_RIGID", "P_STRUT_XMAX", "P_T0", "P_TAIL", "P_THR_ON", "P_TIPCOS", "P_V0", "P_WIN", "POW_POINTS", "POW_XMAX", "ST_DIVERGED", "ST_REST", "ST_RUNNING", "ST_TIPPED", "W_ENGINE", "W_EXT", "W_PRIMARY", "W_ROD", "W_SOIL", "W_STRUT", "W_THRUSTERS", "_rot", "_table", "contact_disc", "engine_thrust", "power_table", "primary_strut", "rod_moment", "rod_tip", "secondary_strut", "solve3", "solve4_spd", "thruster_wrench"]
@@ -84,6 +84,18 @@ def _ledger_bar_struts(dt: float, R: Arr, G: Arr, mv0: float, mv1: float, mv2: f
                                                    + G[i, k + 2] * (pm2 - vA2))
 
 
+@njit(cache=True, inline="always")
+def _repeat_record(k: int, n: int, o_pos: Arr, o_quat: Arr, o_vel: Arr, o_omega: Arr, o_acc: Arr, o_stroke: Arr,
+                   o_alpha: Arr, o_shift: Arr, o_pad: Arr, o_padF: Arr, o_engine: Arr, o_thrust: Arr,
+                   o_contact: Arr) -> None:
+    """Output instant k of sample n = instant k - 1 (inside a settled step: its end state)."""
+    o_pos[n, k] = o_pos[n, k - 1]; o_quat[n, k] = o_quat[n, k - 1]; o_vel[n, k] = o_vel[n, k - 1]
+    o_omega[n, k] = o_omega[n, k - 1]; o_acc[n, k] = o_acc[n, k - 1]; o_stroke[n, k] = o_stroke[n, k - 1]
+    o_alpha[n, k] = o_alpha[n, k - 1]; o_shift[n, k] = o_shift[n, k - 1]; o_pad[n, k] = o_pad[n, k - 1]
+    o_padF[n, k] = o_padF[n, k - 1]; o_engine[n, k] = o_engine[n, k - 1]; o_thrust[n, k] = o_thrust[n, k - 1]
+    o_contact[n, k] = o_contact[n, k - 1]
+
+
 @njit(cache=True, fastmath=FASTMATH)
 def advance(
         n_int: int, t0: float, out_dt: float, par: Arr, strut_tab: Arr, rod_tab: Arr,
@@ -92,7 +104,7 @@ def advance(
         GX: Arr, GY: Arr, org: Arr, res: float, noz_pts: Arr, Hn: Arr, GXn: Arr, GYn: Arr, orgn: Arr,
         resn: float, hn_max: Arr, r: Arr, v: Arr,
         q: Arr, w: Arr, p: Arr, pv: Arr, al: Arr, ald: Arr,
-        alp: Arr, dmax: Arr, t_contact: Arr, t_fine: Arr, status: Arr, rest_clock: Arr,
+        alp: Arr, dmax: Arr, t_contact: Arr, t_fine: Arr, n_steps: Arr, skip: Arr, status: Arr, rest_clock: Arr,
         out_flag: Arr, thrust: Arr, ext_F: Arr, ext_M: Arr, ext_pad: Arr, ext_strut: Arr,
         ext_engine: Arr, work: Arr, rec_start: int, o_pos: Arr, o_quat: Arr, o_vel: Arr,
         o_omega: Arr, o_acc: Arr, o_stroke: Arr, o_alpha: Arr, o_shift: Arr, o_pad: Arr,
@@ -113,6 +125,7 @@ def advance(
     mb = par[P_MB]; mp = par[P_MP]; J = par[P_J]
     kp = par[P_KP]; cp = par[P_CP]; ks = par[P_KS]; cs = par[P_CS]; kr = par[P_KR]; cr = par[P_CROD]
     strut_rigid = par[P_STRUT_RIGID] > 0.5; rod_rigid = par[P_ROD_RIGID] > 0.5
+    new_rule = par[P_LOOKAHEAD] < 1e299  # the impact rule with a look-ahead (else: any falling footpad)
     Ib0 = par[P_IX]; Ib1 = par[P_IY]; Ib2 = par[P_IZ]
     n_rec = 0
     thr_applied = False
@@ -124,17 +137,41 @@ def advance(
     sf = np.zeros(2, dtype=np.int64)
     G = np.zeros((4, 19))
     pv_old = np.zeros((4, 3))  # per gear, stiff-implicit step: forces and directions for the ledger
+    D6 = np.zeros((6, 6))  # settled step: the body's soil damping (body frame), and its system
+    b6 = np.zeros(6)
+    k_set = int(par[P_DT_SET] / out_dt + 0.5)  # output intervals per settled step (< 2: none)
     for n in range(N):
         n_rec = 0
         for jint in range(n_int):
             implicit = False
+            settled = False
             t_int = t0 + jint * out_dt
-            if t_int < t_contact[n] + par[P_FINE_WIN] or t_int < t_fine[n]:
-                dt = par[P_DT_FINE]
-            else:
+            if skip[n] > 0:
+                skip[n] -= 1  # inside the last settled step: its end state is recorded again
                 dt = par[P_DT]
-                implicit = par[P_IMPLICIT] > 0.5
-            n_sub = int(out_dt / dt + 0.5)
+                n_sub = 0
+            else:
+                if t_int < t_contact[n] + par[P_FINE_WIN] or t_int < t_fine[n]:
+                    dt = par[P_DT_FINE]
+                    implicit = par[P_IMPL_FINE] > 0.5
+                else:
+                    dt = par[P_DT]
+                    implicit = par[P_IMPLICIT] > 0.5
+                    # settled: after the thruster window, slow; one step of k_set output intervals
+                    if k_set > 1 and implicit and t_int > t_contact[n] + par[P_DELAY] + par[P_TAIL] + par[P_WIN]:
+                        sp2 = v[n, 0] ** 2 + v[n, 1] ** 2 + v[n, 2] ** 2
+                        om2 = w[n, 0] ** 2 + w[n, 1] ** 2 + w[n, 2] ** 2
+                        if sp2 < par[P_SET_V] ** 2 and om2 < par[P_SET_V] ** 2:
+                            settled = True
+                            dt = k_set * out_dt
+                            skip[n] = k_set - 1
+                n_sub = 1 if settled else int(out_dt / dt + 0.5)
+            if status[n] == ST_RUNNING and n_sub > 0:
+                n_steps[n, 0 if dt == par[P_DT_FINE] else (2 if settled else 1)] += n_sub
+            if settled:
+                for k in range(6):
+                    for c in range(6):
+                        D6[k, c] = 0.0
             for sub in range(n_sub):
                 t = t0 + jint * out_dt + sub * dt
                 if status[n] == ST_RUNNING:
@@ -172,6 +209,8 @@ def advance(
                                                               vx_ - vEw0, vy_ - vEw1, vz_ - vEw2)
                         # --- rod elastic-plastic moment
                         Mtr, alp_new, krt = rod_moment(a, alp[n, i], kr, par[P_REV], rod_rigid, rod_tab, par[P_ROD_XMAX])
+                        if new_rule and alp_new != alp[n, i] and abs(ad) * par[P_L2] > par[P_HOLD_V]:
+                            airborne = True  # the rod yields fast: the impact goes on
                         alp[n, i] = alp_new
                         # --- secondary struts (Eq. 1): force, direction, tangent, damping
                         F0 = fp * u0; F1 = fp * u1; F2 = fp * u2z - mp * g
@@ -218,12 +257,15 @@ def advance(
                         na = math.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
                         a0 /= na; a1 /= na; a2 /= na
                         b0 = ax1 * a2 - ax2 * a1; b1 = ax2 * a0 - ax0 * a2; b2 = ax0 * a1 - ax1 * a0
-                        Fs0, Fs1, Fs2, Sc = contact_disc(par, pow_tab, disc_off, disc_w, H[n, i], GX[n, i], GY[n, i],
+                        Fs0, Fs1, Fs2, Sc, gap_min, v_app = contact_disc(par, pow_tab, disc_off, disc_w, H[n, i], GX[n, i], GY[n, i],
                                                          org[n, i], res, px, py, pz, a0, a1, a2, b0, b1, b2,
                                                          vx_, vy_, vz_, Ceff, sf)
                         if sf[1] != 0:
                             touched = True
-                        elif vz_ < -par[P_HOLD_V]:
+                        if new_rule:
+                            if v_app > par[P_HOLD_V] and gap_min < v_app * par[P_LOOKAHEAD]:
+                                airborne = True  # landing within the look-ahead, or penetrating fast: an impact
+                        elif sf[1] == 0 and vz_ < -par[P_HOLD_V]:
                             airborne = True  # off the ground and falling: it will land again
                         if not implicit:
                             # explicit gear: rod and pad forces at the start of the step, the soil's
@@ -277,6 +319,8 @@ def advance(
                                 for k in range(3):
                                     b4[k] += dt * ct_j[j] * sy * sd[k]
                             solve4_spd(A4, b4)
+                            if settled:
+                                add_pad_damping(D6, R, Ceff, Sc, dt, px - r[n, 0], py - r[n, 1], pz - r[n, 2])
                             nv0 = b4[0]; nv1 = b4[1]; nv2 = b4[2]; ad_new = b4[3]
                             # end-of-step element forces (the reactions the body receives)
                             jy_new = jb[0] * nv0 + jb[1] * nv1 + jb[2] * nv2 + jb3 * ad_new
@@ -384,12 +428,35 @@ def advance(
                     Fb0 += ext_F[n, 0]; Fb1 += ext_F[n, 1]; Fb2 += ext_F[n, 2]
                     Mb0 += ext_M[n, 0]; Mb1 += ext_M[n, 1]; Mb2 += ext_M[n, 2]
                     # --- rigid body (symplectic Euler; Euler's equations in the body frame)
-                    acc0 = Fb0 / mb; acc1 = Fb1 / mb; acc2 = Fb2 / mb
                     vo0 = v[n, 0]; vo1 = v[n, 1]; vo2 = v[n, 2]
-                    v[n, 0] += dt * acc0; v[n, 1] += dt * acc1; v[n, 2] += dt * acc2
-                    w[n, 0] += dt * (Mb0 - (Ib2 - Ib1) * wy * wz) / Ib0
-                    w[n, 1] += dt * (Mb1 - (Ib0 - Ib2) * wz * wx) / Ib1
-                    w[n, 2] += dt * (Mb2 - (Ib1 - Ib0) * wx * wy) / Ib2
+                    if settled:
+                        # linearly implicit in the body velocity (body frame): (M + dt D) dV = dt F,
+                        # D the soil damping of the pads as if fixed to the body (a W-matrix: the
+                        # step stays first-order consistent, the body-on-soil mode is damped)
+                        b6[0] = dt * (R[0, 0] * Fb0 + R[1, 0] * Fb1 + R[2, 0] * Fb2)
+                        b6[1] = dt * (R[0, 1] * Fb0 + R[1, 1] * Fb1 + R[2, 1] * Fb2)
+                        b6[2] = dt * (R[0, 2] * Fb0 + R[1, 2] * Fb1 + R[2, 2] * Fb2)
+                        b6[3] = dt * (Mb0 - (Ib2 - Ib1) * wy * wz)
+                        b6[4] = dt * (Mb1 - (Ib0 - Ib2) * wz * wx)
+                        b6[5] = dt * (Mb2 - (Ib1 - Ib0) * wx * wy)
+                        for k in range(6):
+                            for c in range(6):
+                                D6[k, c] *= dt
+                        D6[0, 0] += mb; D6[1, 1] += mb; D6[2, 2] += mb
+                        D6[3, 3] += Ib0; D6[4, 4] += Ib1; D6[5, 5] += Ib2
+                        solve_spd(D6, b6)
+                        dv0 = R[0, 0] * b6[0] + R[0, 1] * b6[1] + R[0, 2] * b6[2]
+                        dv1 = R[1, 0] * b6[0] + R[1, 1] * b6[1] + R[1, 2] * b6[2]
+                        dv2 = R[2, 0] * b6[0] + R[2, 1] * b6[1] + R[2, 2] * b6[2]
+                        acc0 = dv0 / dt; acc1 = dv1 / dt; acc2 = dv2 / dt
+                        v[n, 0] += dv0; v[n, 1] += dv1; v[n, 2] += dv2
+                        w[n, 0] += b6[3]; w[n, 1] += b6[4]; w[n, 2] += b6[5]
+                    else:
+                        acc0 = Fb0 / mb; acc1 = Fb1 / mb; acc2 = Fb2 / mb
+                        v[n, 0] += dt * acc0; v[n, 1] += dt * acc1; v[n, 2] += dt * acc2
+                        w[n, 0] += dt * (Mb0 - (Ib2 - Ib1) * wy * wz) / Ib0
+                        w[n, 1] += dt * (Mb1 - (Ib0 - Ib2) * wz * wx) / Ib1
+                        w[n, 2] += dt * (Mb2 - (Ib1 - Ib0) * wx * wy) / Ib2
                     for k in range(3):
                         r[n, k] += dt * v[n, k]
                     mv0 = 0.5 * (vo0 + v[n, 0]); mv1 = 0.5 * (vo1 + v[n, 1]); mv2 = 0.5 * (vo2 + v[n, 2])
@@ -449,7 +516,10 @@ def advance(
                             Fcon[i, k] = 0.0
             # --- record at the end of the interval (the state at t0 + (jint + 1) out_dt)
             k_o = rec_start + n_rec
-            if k_o < o_pos.shape[1]:
+            if n_sub == 0 and k_o < o_pos.shape[1]:
+                _repeat_record(k_o, n, o_pos, o_quat, o_vel, o_omega, o_acc, o_stroke, o_alpha, o_shift, o_pad,
+                               o_padF, o_engine, o_thrust, o_contact)
+            elif k_o < o_pos.shape[1]:
                 for k in range(3):
                     o_pos[n, k_o, k] = r[n, k]; o_vel[n, k_o, k] = v[n, k]; o_omega[n, k_o, k] = w[n, k]
                 o_acc[n, k_o, 0] = o_acc_now0; o_acc[n, k_o, 1] = o_acc_now1; o_acc[n, k_o, 2] = o_acc_now2

@@ -75,6 +75,10 @@ PARAMS: tuple[Param, ...] = (
     Param("strut_stop_k", "N/m", "secondary_strut.end_stop_stiffness"),
     Param("nozzle_contact", "0/1", "contact.nozzle_contact"),
     Param("nozzle_radius", "m", "geometry.nozzle_radius"),
+    Param("recontact_lookahead", "s", "sim.recontact_lookahead"),
+    Param("impact_implicit", "0/1", "derived: sim.impact_integrator == 'stiff_implicit'"),
+    Param("dt_settled", "s", "derived: sim.dt_settled (0 with extensions: they act per output step)"),
+    Param("settled_speed", "m/s, rad/s", "sim.settled_speed"),
 )
 
 #: slot of each parameter by name
@@ -111,7 +115,9 @@ def fill(cfg: Any, geo: Any, thrusters_on: bool, pen_max: float) -> FloatArray:
         "thrusters_on": 1.0 if thrusters_on else 0.0,
         "c_rod": 2 * cfg.buffer_rod.damping_ratio * math.sqrt(geo.rod_k * cfg.mass.buffer_rod_tip_inertia),
         "pen_max": pen_max,
+        "dt_settled": float(getattr(cfg.sim, "dt_settled", 0.0)),
         "stiff_implicit": 1.0 if getattr(cfg.sim, "integrator", "explicit") == "stiff_implicit" else 0.0,
+        "impact_implicit": 1.0 if getattr(cfg.sim, "impact_integrator", "explicit") == "stiff_implicit" else 0.0,
         "power_table": 1.0 if getattr(cfg.sim, "contact_power", "pow") == "table" else 0.0,
     }
     ax = np.asarray(cfg.main_engine.axis, dtype=float)
