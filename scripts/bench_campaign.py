@@ -56,29 +56,32 @@ def _cpu() -> float:
 
 #: profile groups: (label, substrings of "file:function" of the functions whose own time counts)
 GROUPS = (("kernel (numba step)", ("kernel.py:",)), ("terrain patches / queries", ("features.py", "surface.py")),
-          ("observations (criteria)", ("criteria.py",)), ("attitude sensing (frames, scipy)", ("frames.py", "_rotation")),
+          ("observations (criteria)", ("criteria.py", "criteria_kernels.py")), ("attitude sensing (frames, scipy)", ("frames.py", "_rotation")),
           ("trajectory phases", ("trajectory.py",)))
 
 
 def _profile(n: int) -> int:
-    """cProfile one batch of n samples per arm (in-process, after a warm-up batch of one)."""
+    """cProfile one batch of n samples per arm (in-process, after a warm-up batch of one), and
+    the CPU seconds by part of the same batches (engine.run_task_timed)."""
     import cProfile
     import pstats
 
     from mars_lander_sim.campaign.config import config_hash
-    from mars_lander_sim.campaign.engine import RunSpec, Task, _context, run_task
+    from mars_lander_sim.campaign.engine import RunSpec, Task, _context, run_task_timed
 
     cfg = load_campaign_config(None, samples=n, workers=1, batch_size=n)
     spec = RunSpec(cfg, config_hash(cfg, {}, {}))
     _context(spec)
-    run_task(spec, Task(True, (0,)))  # kernel cache, terrain
+    run_task_timed(spec, Task(True, (0,)))  # kernel cache, terrain
     prof = cProfile.Profile()
-    t0 = time.perf_counter()
+    parts: dict[str, float] = {}
+    t0, c0, s0 = time.perf_counter(), time.process_time(), os.times().system
     prof.enable()
     for on in (True, False):
-        run_task(spec, Task(on, tuple(range(n))))
+        for key, dt in run_task_timed(spec, Task(on, tuple(range(n))))[1].items():
+            parts[key] = parts.get(key, 0.0) + dt
     prof.disable()
-    wall = time.perf_counter() - t0
+    wall, cpu, sys_cpu = time.perf_counter() - t0, time.process_time() - c0, os.times().system - s0
     st = pstats.Stats(prof)
     own: dict[str, float] = {}
     other: list[tuple[float, str]] = []
@@ -90,10 +93,14 @@ def _profile(n: int) -> int:
         own[label] = own.get(label, 0.0) + tt
         if label == "other":
             other.append((tt, key))
-    print(f"profile of 2 x {n} landings in one process: {wall:.1f} s wall, {wall / (2 * n):.3f} s per landing")
+    print(f"profile of 2 x {n} landings in one process: {wall:.1f} s wall, {wall / (2 * n):.3f} s per landing; "
+          f"CPU {cpu:.1f} s (system {sys_cpu:.1f} s), load average {os.getloadavg()[0]:.1f}, numpy huge pages "
+          f"{'on' if os.environ.get('MARS_LANDER_NUMPY_HUGEPAGES') == '1' else 'off'}")
     for label, t in sorted(own.items(), key=lambda kv: -kv[1]):
         print(f"  {label:36s} {t:7.2f} s  {100 * t / total:5.1f} %")
     print("  largest in 'other': " + ", ".join(f"{k} {t:.2f} s" for t, k in sorted(other, reverse=True)[:5]))
+    print("CPU by part (profiler overhead included): " + ", ".join(
+        f"{k} {v:.2f} s ({1e3 * v / (2 * n):.1f} ms per landing)" for k, v in sorted(parts.items(), key=lambda kv: -kv[1])))
     return 0
 
 

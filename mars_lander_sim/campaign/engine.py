@@ -82,7 +82,10 @@ def no_huge_pages() -> None:
     With the kernel's THP defrag set to 'madvise' (this machine), every fault in an advised
     array may stall on memory compaction: a batch of 50 landings spent more time in the
     system (stepper set-up 3.3 s, the observations' temporaries 5.1 s) than in the step
-    (docs/performance.md, "numpy huge pages"). Results are unchanged (memory advice only)."""
+    (docs/performance.md, "numpy huge pages"). Results are unchanged (memory advice only).
+    MARS_LANDER_NUMPY_HUGEPAGES=1 keeps numpy's default (to measure the difference)."""
+    if os.environ.get("MARS_LANDER_NUMPY_HUGEPAGES") == "1":
+        return
     os.environ["NUMPY_MADVISE_HUGEPAGE"] = "0"  # processes started from here
     from numpy._core import multiarray
 
