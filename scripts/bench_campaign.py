@@ -145,7 +145,7 @@ PARTS = (("kernel (compiled step, patch re-centring)", ("kernel",)),
          ("patches and set-up (Stepper: state, patches, outputs)", ("setup",)),
          ("trajectory (outputs, phases)", ("trajectory",)),
          ("terrain (Algorithm 1: parent and each worker)", ("terrain", "prepare_terrain")),
-         ("start-up (worker interpreters, imports, configs)", ("startup", "config", "prepare_config")),
+         ("start-up (worker interpreters, imports, configs)", ("startup", "imports", "config", "prepare_config")),
          ("Parquet (parts, consolidation, run files)", ("parquet_parts", "parquet_consolidate", "prepare_files")),
          ("report", ("report",)))
 

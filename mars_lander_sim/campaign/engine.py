@@ -123,17 +123,27 @@ def load_extension_specs(cfg: CampaignConfig) -> list[tuple[type, dict[str, floa
         raise CampaignError(str(err)) from err
 
 
+def _import_physics() -> None:
+    """Import the simulation modules a batch needs (numba, the kernel, the GNC law, scipy),
+    so that their start-up cost is counted once as 'imports', not in the first batch."""
+    import mars_lander_sim.core.criteria  # noqa: F401
+    import mars_lander_sim.core.simulate  # noqa: F401
+
+
 def _context(spec: RunSpec) -> tuple[Any, Any, Any]:
     ctx = _CONTEXT.get(spec.cfg_hash)
     if ctx is None:
         no_huge_pages()
         _CONTEXT.clear()
         t0 = time.process_time()
+        _import_physics()
+        ti = time.process_time()
         lander = load_lander(spec.cfg)
         t1 = time.process_time()
         ctx = (lander, build_terrain(spec.cfg), load_extension_specs(spec.cfg))
         _CONTEXT[spec.cfg_hash] = ctx
-        _STARTUP["config"] = _STARTUP.get("config", 0.0) + t1 - t0
+        _STARTUP["imports"] = _STARTUP.get("imports", 0.0) + ti - t0
+        _STARTUP["config"] = _STARTUP.get("config", 0.0) + t1 - ti
         _STARTUP["terrain"] = _STARTUP.get("terrain", 0.0) + time.process_time() - t1
     return ctx
 
@@ -246,7 +256,8 @@ def run_task(spec: RunSpec, task: Task) -> dict[str, np.ndarray]:
 def run_task_timed(spec: RunSpec, task: Task) -> tuple[dict[str, np.ndarray], dict[str, float]]:
     """`run_task` and the CPU seconds of its parts in this process: 'setup', 'kernel',
     'control', 'trajectory' (core.simulate), 'observations', and, once per process, 'startup'
-    (interpreter and imports before the first task), 'config' and 'terrain' (the context)."""
+    (interpreter and imports before the first task), 'imports' (the simulation modules),
+    'config' and 'terrain' (the context)."""
     timing: dict[str, float] = {}
     lander, surface, ext_specs = _context(spec)
     timing.update(_STARTUP)

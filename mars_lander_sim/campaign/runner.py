@@ -65,7 +65,7 @@ class RunSummary:
     arms: tuple[str, ...] = ()
     restarts: int = 0
     #: CPU seconds by part, summed over the workers' batches (engine.run_task_timed: setup,
-    #: kernel, control, trajectory, observations, startup, config, terrain) and this process
+    #: kernel, control, trajectory, observations, startup, imports, config, terrain) and this process
     #: (prepare_* before the batches, parquet_parts, parquet_consolidate); docs/performance.md
     times: dict[str, float] = field(default_factory=dict)
 
