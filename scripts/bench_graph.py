@@ -15,11 +15,16 @@ from the dynamics node's own status: the loop only) without and with the recorde
 from the command's run), the whole command's wall time and real-time factor, the in-process
 time, and the loop's wall time by part per control period.
 
-    python scripts/bench_graph.py [--case NAME] [--t-end S] [--rounds N]
+    python scripts/bench_graph.py [--case NAME] [--t-end S] [--rounds N] [--baseline DIR]
+
+``--baseline DIR``: a second source tree (e.g. ``git worktree add /work/scratch/base <rev>``)
+measured in the same rounds, alternating with this one (its packages first on PYTHONPATH, for
+this script and for every node process), so that before and after share the machine's load.
 """
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import os
 import shutil
@@ -34,7 +39,10 @@ from typing import Any
 import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
+if "--tree" in sys.argv:  # a child measuring another source tree: import from it
+    sys.path.insert(0, sys.argv[sys.argv.index("--tree") + 1])
+else:
+    sys.path.insert(0, str(REPO))
 
 
 def _cli() -> list[str]:
@@ -85,41 +93,81 @@ def per_period(timing: dict[str, float], periods: int) -> str:
     return " / ".join(f"{k.removesuffix('_s')} {1e3 * v / n:.2f}" for k, v in timing.items())
 
 
-def main(argv: list[str] | None = None) -> int:
+def one_round(case: str, t_end: float, domain: int) -> dict[str, Any]:
+    """One set of measurements (this process's source tree)."""
     from mars_lander_sim.ros.graph import resolve_landing
 
+    lg = resolve_landing(case, t_end=t_end)
+    in_process(resolve_landing(case, t_end=0.2))  # compile / load the kernel first
+    with tempfile.TemporaryDirectory() as tmp:
+        ip = in_process(lg)
+        nr = graph_no_record(lg, Path(tmp) / "norec", domain)
+        wc = whole_command(case, lg.t_end, Path(tmp) / "cmd", domain)
+    sim_t = float(wc["end_t_s"])
+    return {"sim_t": sim_t, "inproc_s": ip, "norec": nr, "cmd": wc, "load": os.getloadavg()[0],
+            "control_period": lg.cfg.sim.control_period, "output_dt": lg.cfg.sim.output_dt,
+            "inproc": sim_t / ip, "loop_norec": float(nr["end_t_s"]) / nr["loop_wall_s"],
+            "loop_rec": sim_t / wc["loop_wall_s"], "cmd_wall": wc["wall_s"], "cmd_rtf": sim_t / wc["wall_s"]}
+
+
+def run_child(tree: Path, args: argparse.Namespace, domain: int) -> dict[str, Any]:
+    """one_round in a fresh interpreter importing from ``tree`` (children too: PYTHONPATH)."""
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join([str(tree), *[p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p]])
+    cmd = [sys.executable, str(Path(__file__).resolve()), "--tree", str(tree), "--case", args.case,
+           "--t-end", f"{args.t_end:g}", "--domain-id", str(domain)]
+    with tempfile.TemporaryDirectory() as cwd:
+        proc = subprocess.run(cmd, env=env, cwd=cwd, capture_output=True, text=True, timeout=1800)
+    if proc.returncode != 0:
+        raise SystemExit(f"measuring {tree} failed:\n{proc.stdout[-2000:]}\n{proc.stderr[-2000:]}")
+    return dict(json.loads(proc.stdout.strip().splitlines()[-1]))
+
+
+def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=(__doc__ or "").split("\n\n")[0])
     parser.add_argument("--case", default="near-tip")
     parser.add_argument("--t-end", type=float, default=10.0)
     parser.add_argument("--rounds", type=int, default=2, help="interleaved rounds (default 2)")
+    parser.add_argument("--baseline", type=Path, default=None, help="another source tree, measured alternately")
+    parser.add_argument("--tree", type=Path, default=None, help=argparse.SUPPRESS)  # child mode
+    parser.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: from the pid)")
     args = parser.parse_args(argv)
-    lg = resolve_landing(args.case, t_end=args.t_end)
-    domain = int(os.environ.get("ROS_DOMAIN_ID", "") or (os.getpid() % 90 + 5))
-    in_process(resolve_landing(args.case, t_end=0.2))  # compile / load the kernel first
-    print(f"case {args.case}, t_end {lg.t_end:g} s, control period {lg.cfg.sim.control_period} s, "
-          f"output step {lg.cfg.sim.output_dt} s, ROS_DOMAIN_ID {domain}, load {os.getloadavg()[0]:.1f}")
-    rows: dict[str, list[float]] = {k: [] for k in ("inproc", "loop_norec", "loop_rec", "cmd_wall", "cmd_rtf")}
+    if args.tree is not None:
+        print(json.dumps(one_round(args.case, args.t_end, args.domain_id), default=float))
+        return 0
+    if args.domain_id is not None:
+        return measure(args, args.domain_id)
+    import domain_coordinator  # reserve a ROS_DOMAIN_ID no other session uses meanwhile (as the tests do)
+
+    start = itertools.count(os.getpid() % 100)
+    with domain_coordinator.domain_id(lambda: next(start) % 100 + 1) as domain:
+        return measure(args, int(domain))
+
+
+def measure(args: argparse.Namespace, domain: int) -> int:
+    """The interleaved rounds on ``domain``; prints each and the medians."""
+    trees = [("this", REPO)] + ([("baseline", args.baseline.resolve())] if args.baseline else [])
+    rows: dict[str, list[dict[str, Any]]] = {name: [] for name, _ in trees}
+    print(f"case {args.case}, t_end {args.t_end:g} s, ROS_DOMAIN_ID {domain}; trees: "
+          + ", ".join(f"{n} = {t}" for n, t in trees))
     for r in range(args.rounds):
-        with tempfile.TemporaryDirectory() as tmp:
-            ip = in_process(lg)
-            nr = graph_no_record(lg, Path(tmp) / "norec", domain)
-            wc = whole_command(args.case, lg.t_end, Path(tmp) / "cmd", domain)
-        sim_t = float(wc["end_t_s"])
-        vals = {"inproc": sim_t / ip, "loop_norec": float(nr["end_t_s"]) / nr["loop_wall_s"],
-                "loop_rec": sim_t / wc["loop_wall_s"], "cmd_wall": wc["wall_s"], "cmd_rtf": sim_t / wc["wall_s"]}
-        for k, v in vals.items():
-            rows[k].append(v)
-        print(f"round {r + 1}: sim {sim_t:g} s | in-process {ip:.2f} s ({vals['inproc']:.1f}x) | "
-              f"loop, no recorder {nr['loop_wall_s']:.2f} s ({vals['loop_norec']:.2f}x, "
-              f"{nr['missed']} missed) | loop, recorder {wc['loop_wall_s']:.2f} s ({vals['loop_rec']:.2f}x, "
-              f"{wc['missed']} missed) | whole command {wc['wall_s']:.2f} s ({vals['cmd_rtf']:.2f}x) | "
-              f"load {os.getloadavg()[0]:.1f}")
-        print(f"  ms per control period, no recorder: {per_period(nr.get('timing', {}), nr['periods'])}; "
-              f"recorder: {per_period(wc.get('timing', {}), wc['periods'])}")
-    med = {k: statistics.median(v) for k, v in rows.items()}
-    print(f"median of {args.rounds}: lockstep loop {med['loop_norec']:.2f}x without the recorder, "
-          f"{med['loop_rec']:.2f}x with it; whole `mars-lander graph` {med['cmd_wall']:.2f} s wall = "
-          f"{med['cmd_rtf']:.2f}x; in-process {med['inproc']:.1f}x real time")
+        for name, tree in trees:
+            v = run_child(tree, args, domain)
+            rows[name].append(v)
+            nr, wc = v["norec"], v["cmd"]
+            print(f"round {r + 1} {name:8s}: sim {v['sim_t']:g} s | in-process {v['inproc_s']:.2f} s "
+                  f"({v['inproc']:.1f}x) | loop, no recorder {nr['loop_wall_s']:.2f} s ({v['loop_norec']:.2f}x, "
+                  f"{nr['missed']} missed) | loop, recorder {wc['loop_wall_s']:.2f} s ({v['loop_rec']:.2f}x, "
+                  f"{wc['missed']} missed) | whole command {wc['wall_s']:.2f} s ({v['cmd_rtf']:.2f}x) | "
+                  f"load {v['load']:.1f}")
+            print(f"  ms per control period, no recorder: {per_period(nr.get('timing', {}), nr['periods'])}; "
+                  f"recorder: {per_period(wc.get('timing', {}), wc['periods'])}")
+    for name, _ in trees:
+        med = {k: statistics.median(v[k] for v in rows[name])
+               for k in ("loop_norec", "loop_rec", "cmd_wall", "cmd_rtf", "inproc")}
+        print(f"median of {args.rounds}, {name}: lockstep loop {med['loop_norec']:.2f}x without the recorder, "
+              f"{med['loop_rec']:.2f}x with it; whole `mars-lander graph` {med['cmd_wall']:.2f} s wall = "
+              f"{med['cmd_rtf']:.2f}x; in-process {med['inproc']:.1f}x real time")
     return 0
 
 

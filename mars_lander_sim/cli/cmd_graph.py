@@ -72,22 +72,37 @@ def graph_landing(args: argparse.Namespace) -> tuple[Any, dict[str, Any] | None,
     return spec, None, None
 
 
+def _import_evaluation() -> None:
+    """Import what evaluating the bag needs (run in a thread during the landing)."""
+    import mars_lander_sim.core.model.geometry  # noqa: F401
+    import mars_lander_sim.core.obs_schema  # noqa: F401
+    import mars_lander_sim.ros.bag_eval  # noqa: F401
+
+
 def run(args: argparse.Namespace) -> int:
     """Run the graph, evaluate its bag; the exit code says what happened (EPILOG)."""
+    import threading
+
     from mars_lander_sim.common.errors import LanderError
-    from mars_lander_sim.core.obs_schema import observation_record
-    from mars_lander_sim.ros import bag_eval
+    from mars_lander_sim.ros.exitcodes import EXIT_MEANING, EXIT_NODE_FAILED
     from mars_lander_sim.ros.graph import run_landing_graph
-    from mars_lander_sim.ros.lockstep import EXIT_MEANING, EXIT_NODE_FAILED
 
     if not args.gnc_timeout > 0:
         raise LanderError(f"--gnc-timeout must be > 0 s, got {args.gnc_timeout:g}")
     check_output_dir(args.record, "--record")
     spec, terrain, recorded = graph_landing(args)
+    # the offline evaluation's modules (the core, scipy) load while the nodes run, not before
+    # they start nor after the landing: the CLI only waits on the processes meanwhile
+    preload = threading.Thread(target=_import_evaluation, daemon=True)
+    preload.start()
     result = run_landing_graph(
         spec, Path(args.record), gnc=None if args.gnc == "none" else args.gnc,
         gnc_params=parse_set(args.gnc_set), terrain_params=terrain, domain_id=args.domain_id,
         dynamics_extra={"timeout_policy": args.timeout_policy, "gnc_timeout_s": args.gnc_timeout})
+    preload.join()
+    from mars_lander_sim.core.obs_schema import observation_record
+    from mars_lander_sim.ros import bag_eval
+
     code, problems = result.exit_code, result.problems()
     rec: dict[str, Any] | None = None
     obs = None

@@ -13,7 +13,8 @@ from mars_lander_sim.common.errors import BagError
 from mars_lander_sim.core.config import load_lander_config
 from mars_lander_sim.core.criteria import observations
 from mars_lander_sim.ros.bagio import OBS_TOPIC, STATE_TOPIC, TOPIC_TYPES, BagReader, load_states
-from mars_lander_sim.ros.graphmsgs import observations_dict, surface_from_description, trajectory_from_states
+from mars_lander_sim.ros.graphmsgs import (observations_dict, surface_from_description, trajectory_from_cdr,
+                                           trajectory_from_states)
 
 
 def load_trajectory(path: str | Path, cfg: Any = None, topic: str = STATE_TOPIC) -> Any:
@@ -61,9 +62,10 @@ def evaluate_bag(path: str | Path, cfg: Any = None) -> Any:
         reader.require(desc_topic, TOPIC_TYPES[desc_topic])
         if cfg is None:
             cfg = config_from_custom(reader.custom_data)
-        states = [(t, m) for _, t, m in reader.messages([STATE_TOPIC])]
+        states = [(t, data) for _, _, t, data in reader.raw_messages([STATE_TOPIC])]
         desc = terrain_used([m for _, _, m in reader.messages([desc_topic])], path)
-    return observations(trajectory_from_states(states, cfg), surface_from_description(desc), cfg)
+        traj = trajectory_from_cdr(states, cfg, reader.decoder(TOPIC_TYPES[STATE_TOPIC]))
+    return observations(traj, surface_from_description(desc), cfg)
 
 
 def terrain_used(descriptions: list[Any], path: Any = "") -> Any:

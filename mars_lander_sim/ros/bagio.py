@@ -457,6 +457,15 @@ class BagReader:
         except (ReaderError, AnyReaderError, OSError, ValueError, struct.error) as err:
             raise BagError(f"bag {self.path} is corrupt: {err}") from err
 
+    def decoder(self, msgtype: str) -> Any:
+        """A function CDR bytes -> ``msgtype`` message, with the bag's own schemas (BagError)."""
+        def decode(data: bytes) -> Any:
+            try:
+                return self._reader.typestore.deserialize_cdr(data, msgtype)
+            except (SerdeError, TypesysError, ValueError, struct.error) as err:
+                raise BagError(f"bag {self.path}: cannot decode a {msgtype}: {err}") from err
+        return decode
+
     def messages(self, topics: Iterable[str] | None = None) -> Iterator[tuple[str, int, Any]]:
         """Yield (topic, t_ns, decoded message) in log-time order."""
         for topic, msgtype, t_ns, data in self.raw_messages(topics):

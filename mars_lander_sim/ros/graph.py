@@ -13,7 +13,7 @@ End of a run: the dynamics node exits by itself (t_end, at rest or abort) after 
 ``/lander/observations`` and writing its status file (lockstep.RunStatus); the recorder exits
 after that message and a quiet drain, closing the bag; the others get SIGINT, then SIGTERM,
 then SIGKILL (bounded waits). No process is left. ``GraphResult.exit_code`` says what
-happened (lockstep.EXIT_*: missed, rejected commands, GNC exited, aborted, diverged, a node
+happened (exitcodes.EXIT_*: missed, rejected commands, GNC exited, aborted, diverged, a node
 failed). No rclpy here: this module only builds command lines and environments.
 """
 from __future__ import annotations
@@ -34,7 +34,7 @@ import yaml
 from mars_lander_sim.common.errors import GraphError
 from mars_lander_sim.common.paths import SOURCE_ROOT
 from mars_lander_sim.core.landing_spec import LandingSpec
-from mars_lander_sim.ros.lockstep import (EXIT_GNC_EXITED, EXIT_MEANING, EXIT_NODE_FAILED, EXIT_OK)
+from mars_lander_sim.ros.exitcodes import EXIT_GNC_EXITED, EXIT_MEANING, EXIT_NODE_FAILED, EXIT_OK
 
 PACKAGE = "mars_lander"
 REPO = SOURCE_ROOT
@@ -127,7 +127,7 @@ class GraphResult:
 
     @property
     def exit_code(self) -> int:
-        """What happened (lockstep.EXIT_*): a failed node > diverged > aborted > GNC exited >
+        """What happened (exitcodes.EXIT_*): a failed node > diverged > aborted > GNC exited >
         rejected > missed commands > ok."""
         dyn = self.returncodes.get("dynamics_node")
         rec = self.returncodes.get("recorder", 0)

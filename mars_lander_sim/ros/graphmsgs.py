@@ -9,7 +9,7 @@ docs/icd.md (world ENU m, body rad/s, quaternions body->world x, y, z, w).
 """
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -158,9 +158,6 @@ def trajectory_from_states(states: Sequence[tuple[int, Any]], cfg: Any) -> Any:
     past ``criteria.tipped_deg`` (the kernel's rule, body z . world z < cos tipped_deg, which
     also stops the run); t_contact is the first instant with phase >= CONTACT (to output_dt).
     """
-    from mars_lander_sim.core.model.geometry import build_geometry
-    from mars_lander_sim.core.trajectory import Trajectory
-
     if not states:
         raise BagError("no LanderState messages to build a trajectory from")
 
@@ -184,8 +181,36 @@ def trajectory_from_states(states: Sequence[tuple[int, Any]], cfg: Any) -> Any:
         "thrust": [[s.applied_thrust for s in m]],
     }
     out = {k: np.asarray(v, dtype=np.float64) for k, v in arr.items()}
-    t = np.array([t for t, _ in states], dtype=np.float64) * 1e-9
+    t = np.array([t for t, _ in states], dtype=np.int64)
     phase = np.asarray([[s.phase for s in m]], dtype=np.uint8)
+    return _trajectory(out, t, phase, cfg)
+
+
+def trajectory_from_cdr(states: Sequence[tuple[int, bytes]], cfg: Any, decode: Callable[[bytes], Any]) -> Any:
+    """``trajectory_from_states`` of raw ``(t_ns, CDR bytes)`` LanderStates, decoded in bulk.
+
+    States of this project's layout (frame ``world``, cdrpack) are read with one
+    ``np.frombuffer`` (10 000 states in about 20 ms instead of about 1 s through rosbags);
+    any other bytes go through ``decode`` (e.g. the bag's own rosbags typestore) one by one.
+    """
+    from mars_lander_sim.ros.cdrpack import packers, state_channels
+
+    if not states:
+        raise BagError("no LanderState messages to build a trajectory from")
+    arr = packers().state_layout.decode([b for _, b in states])
+    if arr is None:
+        return trajectory_from_states([(t, decode(b)) for t, b in states], cfg)
+    out = {k: np.ascontiguousarray(v) for k, v in state_channels(arr).items()}
+    t = np.array([t for t, _ in states], dtype=np.int64)
+    return _trajectory(out, t, arr["phase"].astype(np.uint8).reshape(1, -1), cfg)
+
+
+def _trajectory(out: dict[str, np.ndarray], t_ns: np.ndarray, phase: np.ndarray, cfg: Any) -> Any:
+    """The Trajectory (N = 1) of channels ``out`` (1, K, ...) at log times ``t_ns`` (K,)."""
+    from mars_lander_sim.core.model.geometry import build_geometry
+    from mars_lander_sim.core.trajectory import Trajectory
+
+    t = np.asarray(t_ns, dtype=np.float64) * 1e-9
     touched = np.flatnonzero(phase[0] >= 1)
     q = out["quat"][0, -1]
     cz = 1.0 - 2.0 * (q[0] ** 2 + q[1] ** 2)

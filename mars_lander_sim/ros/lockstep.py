@@ -26,25 +26,17 @@ from typing import Any
 import numpy as np
 
 from mars_lander_sim.ros import graphmsgs as gm
+from mars_lander_sim.ros.cdrpack import packers
 from mars_lander_sim.common.frames import R_from_quat
 from mars_lander_sim.core.stepper import Stepper
 from mars_lander_sim.core.trajectory import phases_from
 from mars_lander_sim.core.protocols import Surface
+# the exit codes of a graph run: their one home is exitcodes.py (importable without the core)
+from mars_lander_sim.ros.exitcodes import (EXIT_ABORTED, EXIT_DIVERGED, EXIT_GNC_EXITED,  # noqa: F401
+                                           EXIT_MEANING, EXIT_MISSED, EXIT_NODE_FAILED, EXIT_OK,
+                                           EXIT_REJECTED, EXIT_USAGE)
 
 Messages = list[tuple[str, Any]]
-
-#: Exit codes of a graph run (dynamics_node and `mars-lander graph`; docs/reliability.md).
-EXIT_OK = 0            # every command answered and applied, the run ended normally
-EXIT_USAGE = 2         # bad parameters or options (one line)
-EXIT_MISSED = 3        # commands missing (silent or slow GNC): the timeout policy was applied
-EXIT_REJECTED = 4      # commands rejected (NaN, inf, negative or over-limit thrust)
-EXIT_GNC_EXITED = 5    # the GNC process ended before the landing did (graph only)
-EXIT_ABORTED = 6       # timeout_policy abort stopped the run
-EXIT_DIVERGED = 7      # the state diverged (PhysicsError): the run was stopped
-EXIT_NODE_FAILED = 8   # a node of the graph failed (dynamics or recorder crashed, wall timeout)
-EXIT_MEANING = {EXIT_OK: "ok", EXIT_USAGE: "bad input", EXIT_MISSED: "missed commands",
-                EXIT_REJECTED: "rejected commands", EXIT_GNC_EXITED: "GNC exited during the run",
-                EXIT_ABORTED: "aborted", EXIT_DIVERGED: "diverged", EXIT_NODE_FAILED: "node failed"}
 
 
 @dataclass
@@ -99,8 +91,11 @@ class LockstepRun:
 
     def __init__(self, cfg: Any, conditions: Any, surface: Surface, site_xy: Any = (0.0, 0.0), *,
                  thrusters_on: bool = True, t_end: float | None = None,
-                 extensions: Any = ()) -> None:
+                 extensions: Any = (), raw: bool = False) -> None:
         self.cfg = cfg
+        #: raw: /clock, /lander/imu, /lander/pose and /lander/state come as CDR bytes (the
+        #: same bytes rosbags would serialise, cdrpack), the rest as rosbags messages
+        self.packers = packers() if raw else None
         self.surface = surface
         self.thrusters_on = thrusters_on
         self.st = Stepper(cfg, conditions, surface, np.asarray(site_xy, dtype=float).reshape(1, 2),
@@ -158,6 +153,10 @@ class LockstepRun:
         q, w, a = s["quat"][0], s["omega"][0], s["accel"][0]
         # specific force (what an accelerometer reads): R^T (a - g), g = (0, 0, -gravity)
         f_body = R_from_quat(q).T @ (a + np.array([0.0, 0.0, self.cfg.planet.gravity]))
+        if self.packers is not None:
+            pk = self.packers
+            return [("/clock", pk.clock(t_ns)), ("/lander/imu", pk.imu(t_ns, q, w, f_body)),
+                    ("/lander/pose", pk.pose(t_ns, s["pos"][0], q))]
         return [("/clock", gm.clock_msg(t_ns)), ("/lander/imu", gm.imu_msg(t_ns, q, w, f_body)),
                 ("/lander/pose", gm.pose_msg(t_ns, s["pos"][0], q))]
 
@@ -171,6 +170,8 @@ class LockstepRun:
     def _new_outputs(self) -> Messages:
         k0, k1 = self.k_sent, self.st.n_recorded
         msgs: Messages = []
+        if self.packers is not None:
+            return self._new_outputs_raw(k0, k1)
         for k, ph in zip(range(k0, k1), self._phases(k0, k1)):
             t_ns = gm.to_ns(float(self._instants(np.array([k]))[0]))
             for event in gm.new_events(self.phase, int(ph)):
@@ -179,6 +180,24 @@ class LockstepRun:
             s = self._sample(k)
             s["phase"] = np.array([ph])
             msgs.append(("/lander/state", gm.state_msg(t_ns, k, s)))
+        self.k_sent = k1
+        return msgs
+
+    def _new_outputs_raw(self, k0: int, k1: int) -> Messages:
+        """As _new_outputs, the states encoded in one batch (cdrpack.Packers.states)."""
+        assert self.packers is not None
+        if k1 <= k0:
+            return []
+        ks = np.arange(k0, k1)
+        phases = self._phases(k0, k1)
+        t_ns = np.round(self._instants(ks) * 1e9).astype(np.int64)
+        states = self.packers.states(t_ns, ks, self.st.recorded(k0, k1), phases)
+        msgs: Messages = []
+        for i, ph in enumerate(phases):
+            for event in gm.new_events(self.phase, int(ph)):
+                msgs.append(("/lander/phase", gm.phase_msg(int(t_ns[i]), event)))
+            self.phase = max(self.phase, int(ph))
+            msgs.append(("/lander/state", states[i]))
         self.k_sent = k1
         return msgs
 

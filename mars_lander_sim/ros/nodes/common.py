@@ -85,6 +85,47 @@ def coerce_parameter(name: str, value: Any, default: Any, lo: float | None = Non
     return value
 
 
+#: Environment variable choosing the executor of the graph's busy nodes (dynamics, GNC, recorder):
+#: ``events`` (default: rclpy.experimental.EventsExecutor, callbacks dispatched from C++) or
+#: ``single`` (rclpy's SingleThreadedExecutor, the Python wait-set loop).
+EXECUTOR_ENV = "MARS_LANDER_ROS_EXECUTOR"
+
+
+def make_executor() -> Any:
+    """The executor named by ``$MARS_LANDER_ROS_EXECUTOR`` (docs/graph.md, "Throughput").
+
+    The events executor handles one callback in about a tenth of the Python executor's time
+    (scripts/bench_graph.py); ``single`` is kept as the fallback of a rclpy without it.
+    """
+    import os
+
+    choice = os.environ.get(EXECUTOR_ENV, "events").strip().lower() or "events"
+    if choice not in ("events", "single"):
+        raise ConfigError(f"{EXECUTOR_ENV} must be 'events' or 'single', not {choice!r}")
+    if choice == "events":
+        try:
+            from rclpy.experimental import EventsExecutor
+        except ImportError:
+            choice = "single"
+        else:
+            return EventsExecutor()
+    from rclpy.executors import SingleThreadedExecutor
+
+    return SingleThreadedExecutor()
+
+
+def spin_loop(node: Node) -> None:
+    """Spin ``node`` on ``make_executor()`` until shutdown, returning to Python every 0.1 s
+    (so that SIGINT and SIGTERM are handled: the events executor's own ``spin`` blocks them)."""
+    executor = make_executor()
+    executor.add_node(node)
+    try:
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+    finally:
+        executor.remove_node(node)
+
+
 def spin_node(factory: Callable[[], Node], name: str, args: list[str] | None = None,
               errors: tuple[type[BaseException], ...] = (Exception,),
               run: Callable[[Any], Any] = rclpy.spin,

@@ -21,7 +21,6 @@ from typing import Any
 import numpy as np
 from mars_lander_msgs.msg import ThrusterCommand
 from rclpy.duration import Duration
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from std_msgs.msg import String
 
@@ -31,7 +30,7 @@ from mars_lander_sim.core.conditions import FIELDS
 from mars_lander_sim.core.landing_spec import T_END_MAX_S, LandingSpec
 from mars_lander_sim.ros import bagio, graphmsgs as gm
 from mars_lander_sim.ros.lockstep import LockstepRun, RunStatus, check_command
-from mars_lander_sim.ros.nodes.common import LATCHED_QOS, PUB_QOS, SUB_QOS, declare, msg_class, spin_node
+from mars_lander_sim.ros.nodes.common import LATCHED_QOS, PUB_QOS, SUB_QOS, declare, make_executor, msg_class, spin_node
 from mars_lander_sim.ros.nodes.terrain_client import service_surface
 from mars_lander_terrain.errors import TerrainError
 
@@ -84,7 +83,7 @@ class DynamicsNode(Node):
                                               LATCHED_QOS if t == "/terrain/description" else PUB_QOS)
                      for t in ("/clock", "/lander/imu", "/lander/pose", "/lander/state",
                                "/lander/phase", "/lander/observations", "/terrain/description")}
-        self.executor_ = SingleThreadedExecutor()  # one executor: rclpy.spin_once re-adds the node
+        self.executor_ = make_executor()  # one executor: rclpy.spin_once re-adds the node
         self.executor_.add_node(self)
         self.cmds: dict[int, np.ndarray] = {}
         self.cmd_sub = self.create_subscription(ThrusterCommand, CMD_TOPIC, self._on_cmd, SUB_QOS)
@@ -99,7 +98,7 @@ class DynamicsNode(Node):
             self.description = gm.description_msg(0, surface, f"dynamics_node:{spec.terrain}")
         self.run = LockstepRun(spec.cfg, spec.conditions, surface, spec.site_xy,
                                thrusters_on=spec.thrusters_on, t_end=spec.t_end,
-                               extensions=spec.build_extensions(1))
+                               extensions=spec.build_extensions(1), raw=True)
         self.status = RunStatus()
         #: wall s of the loop by part: building sensor messages, publishing (serialise + DDS),
         #: waiting for the GNC's command, stepping the core and building the state messages
@@ -123,9 +122,11 @@ class DynamicsNode(Node):
             self.get_logger().warning(f"unreadable {READY_TOPIC}: {msg.data[:80]!r}")
 
     def publish(self, msgs: list) -> None:
-        """Publish rosbags messages as CDR bytes (one serialiser for bags and topics)."""
+        """Publish CDR bytes (cdrpack's, or rosbags messages serialised: one serialiser for bags
+        and topics)."""
         for topic, msg in msgs:
-            self.pubs[topic].publish(bytes(self.store.serialize_cdr(msg, msg.__msgtype__)))
+            data = msg if isinstance(msg, bytes) else bytes(self.store.serialize_cdr(msg, msg.__msgtype__))
+            self.pubs[topic].publish(data)
 
     def _gnc_matched(self) -> bool:
         return (self.pubs["/lander/imu"].get_subscription_count() > 0

@@ -11,7 +11,7 @@ from __future__ import annotations
 import sys
 from typing import Any
 
-from mars_lander_sim.ros.nodes.common import spin_node
+from mars_lander_sim.ros.nodes.common import spin_loop, spin_node
 
 from mars_lander_gnc.flight import FlightGnc, flight_config_from_mapping, load_flight_config
 from mars_lander_sim.ros.nodes.gnc_base_node import GncNodeBase
@@ -28,7 +28,7 @@ class FlightGncNode(GncNodeBase):
 
 def main(args: list[str] | None = None) -> int:
     """Entry point: the shared Jazzy node main (init, spin, clean shutdown, one-line errors)."""
-    return spin_node(FlightGncNode, "flight_gnc_node", args)
+    return spin_node(FlightGncNode, "flight_gnc_node", args, run=spin_loop)
 
 
 if __name__ == "__main__":

@@ -2,8 +2,8 @@
 
 Parameters (read once): `bag` (output directory, must not exist), `topics` (list; default
 every topic of ``bagio.TOPIC_TYPES``), `stop_topic` (after a message on it, e.g. the final
-``/lander/observations``, the recorder drains for `drain_s` of silence and exits; empty:
-run until SIGINT/SIGTERM). The bag is closed (MCAP footer, metadata.yaml) on every way out.
+``/lander/observations``, the recorder drains for `drain_s` of silence, or for 0.05 s once
+no publisher is left on any recorded topic, and exits; empty: run until SIGINT/SIGTERM). The bag is closed (MCAP footer, metadata.yaml) on every way out.
 The log time of a message is its own stamp (header.stamp, or Clock.clock) read from the CDR
 bytes, so a bag's times are simulation times independent of delivery jitter.
 
@@ -20,13 +20,12 @@ import sys
 import time
 
 import rclpy
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from std_msgs.msg import String
 
 from mars_lander_sim.ros import bagio
 from mars_lander_sim.common.errors import BagError
-from mars_lander_sim.ros.nodes.common import LATCHED_QOS, LATCHED_TOPICS, SUB_QOS, declare, msg_class, spin_node
+from mars_lander_sim.ros.nodes.common import LATCHED_QOS, LATCHED_TOPICS, SUB_QOS, declare, make_executor, msg_class, spin_node
 
 
 class Recorder(Node):
@@ -84,11 +83,11 @@ class Recorder(Node):
         return on_message
 
     def run(self) -> None:
-        """Spin until stop_topic was seen and the graph is quiet for drain_s.
+        """Spin until stop_topic was seen and the graph is quiet (``_drained``).
 
         One executor for the whole run (``rclpy.spin_once(node)`` adds and removes the node at
         every call, once per message here); the readiness report is refreshed every 0.1 s."""
-        executor = SingleThreadedExecutor()
+        executor = make_executor()
         executor.add_node(self)
         next_report = 0.0
         try:
@@ -97,10 +96,19 @@ class Recorder(Node):
                 if time.monotonic() >= next_report:
                     self._report()
                     next_report = time.monotonic() + 0.1
-                if self.stopped and time.monotonic() - self.last_rx > self.drain_s:
+                if self.stopped and self._drained():
                     return
         finally:
             executor.remove_node(self)
+
+    def _drained(self) -> bool:
+        """After stop_topic: quiet for drain_s, or quiet for 0.05 s with no publisher left on
+        any recorded topic (the dynamics exits only once its messages are acknowledged, so
+        everything it sent is in hand; nobody else can still send)."""
+        quiet = time.monotonic() - self.last_rx
+        if quiet > self.drain_s:
+            return True
+        return quiet > min(0.05, self.drain_s) and all(sub.get_publisher_count() == 0 for sub in self.subs.values())
 
     def _report(self, force: bool = False) -> None:
         """Publish /recorder/ready (latched) at start and whenever the matched set changes."""
