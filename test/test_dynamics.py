@@ -93,10 +93,13 @@ _CONSERVATIVE = {
     "primary_strut.damping_ratio": 0.0, "buffer_rod.damping_ratio": 0.0}
 
 
-def test_conservative_drop_conserves_energy():
-    """Engine, thrusters, damping and friction off, cushions rigid: the explicit (impact-phase)
-    scheme keeps the energy to 0.1 % over the bounces (the whole run on the explicit gear)."""
-    cfg = load_lander_config().with_updates(**_CONSERVATIVE, **{"sim.integrator": "explicit", "sim.dt": 2e-4})
+@pytest.mark.parametrize("gear", [{"sim.integrator": "explicit", "sim.dt": 2e-4}, {}])
+def test_conservative_drop_conserves_energy(gear):
+    """Engine, thrusters, damping and friction off, cushions rigid: the work ledger closes to 0.1 %
+    over the bounces, with the explicit gear throughout and with the default steps (the fine step
+    in flight, the stiff-implicit gear and the settled step between; the fine-step bar and strut
+    work at the start-of-step rates drifted by 8.5 % of KE0 on the persisting undamped bar mode)."""
+    cfg = load_lander_config().with_updates(**_CONSERVATIVE, **gear)
     st = Stepper(cfg, LandingConditions(v_x=2.0), PlaneSurface(0.0, 0.0), thrusters_on=False, t_end=3.0)
     bounces = 0
     in_contact = False

@@ -273,8 +273,16 @@ def advance(
                             acc_a = (-fp * (u0 * cE0 + u1 * cE1 + u2z * cE2) - Mtr - cr * ad) / J
                             fp_e = fp
                             fs0 = fs_j[0]; fs1 = fs_j[1]
-                            work[n, W_PRIMARY] -= dt * fp * Ldot
-                            work[n, W_STRUT] -= dt * (fs0 * Lsd_j[0] + fs1 * Lsd_j[1])
+                            # bar and strut work with the step's mean velocities (after the body
+                            # update, as for the stiff-implicit gear): the start-of-step rates
+                            # biased the ledger by dt^2 f^2 / m per step of a bar vibration
+                            G[i, 0] = fp; G[i, 1] = u0; G[i, 2] = u1; G[i, 3] = u2z
+                            G[i, 4] = Eb[0]; G[i, 5] = Eb[1]; G[i, 6] = Eb[2]
+                            G[i, 7] = ad + 0.5 * dt * acc_a; G[i, 8] = fs0; G[i, 9] = fs1
+                            G[i, 16] = dE[0]; G[i, 17] = dE[1]; G[i, 18] = dE[2]
+                            for j in range(2):
+                                for k in range(3):
+                                    G[i, 10 + 3 * j + k] = s_dir[j][k]
                             work[n, W_ROD] += dt * (Mtr + cr * ad) * (ad + 0.5 * dt * acc_a)
                             ald[n, i] = ad + dt * acc_a
                             nv0, nv1, nv2 = solve3(mp, dt, Ceff, mp * vx_ + dt * (F0 + Fs0),
@@ -464,9 +472,7 @@ def advance(
                     work[n, W_ENGINE] += dt * (Fe0 * mv0 + Fe1 * mv1 + Fe2 * mv2)
                     # the nozzle contact's work with the body's mean velocities (F . v_P = F . v + M_B . w)
                     work[n, W_SOIL] -= dt * (Fz0 * mv0 + Fz1 * mv1 + Fz2 * mv2 + Mz0 * mw0 + Mz1 * mw1 + Mz2 * mw2)
-                    if implicit:
-                        _ledger_bar_struts(dt, R, G, mv0, mv1, mv2, mw0, mw1, mw2, pv[n], pv_old,
-                                           sec_attach, work[n])
+                    _ledger_bar_struts(dt, R, G, mv0, mv1, mv2, mw0, mw1, mw2, pv[n], pv_old, sec_attach, work[n])
                     work[n, W_THRUSTERS] += dt * (Ft0 * mv0 + Ft1 * mv1 + Ft2 * mv2 + Mt0 * mw0 + Mt1 * mw1 + Mt2 * mw2)
                     work[n, W_EXT] += dt * (ext_F[n, 0] * mv0 + ext_F[n, 1] * mv1 + ext_F[n, 2] * mv2
                                             + ext_M[n, 0] * mw0 + ext_M[n, 1] * mw1 + ext_M[n, 2] * mw2)
