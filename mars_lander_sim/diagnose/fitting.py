@@ -52,6 +52,9 @@ FloatArray = NDArray[np.float64]
 
 #: A runner-up whose chi^2 is within this factor of the best's is reported as an alternative.
 ALTERNATIVE_RATIO = 1.25
+#: Beyond top_k, candidates within this factor of the best coarse chi^2 are refined too (up to
+#: 2 top_k; a strong Stribeck friction was 4th on the coarse grid and never refined: docs).
+REFINE_RATIO = 4.0
 
 
 class Diagnoser:
@@ -143,9 +146,8 @@ class Diagnoser:
 
     # ------------------------------------------------------------------ simulation helpers
     def _dt_after(self, cfg: Any) -> float:
-        """The physics step after the impact, s: ``dt_after``, or the config's post-impact step
-        shortened to a whole fraction of the output step (the Stepper needs whole steps per
-        output interval), never shorter than the impact step ``dt``."""
+        """Physics step after the impact, s: ``dt_after``, or the config's shortened to a whole
+        fraction of the output step (whole steps per output interval), at least ``dt``."""
         if self.dt_after is not None:
             return float(self.dt_after)
         k = max(1, round(self.output_dt / float(cfg.sim.dt)))
@@ -198,8 +200,7 @@ class Diagnoser:
         return out
 
     def _zvec(self, pred: dict[str, tuple[FloatArray, FloatArray]], rec: Recording | None = None) -> FloatArray:
-        """Normalised residual vector of a prediction (zvector.py)."""
-        return zvector.zvec(self, pred, rec)
+        return zvector.zvec(self, pred, rec)  # the normalised residual vector of a prediction
 
     def _window_mask(self) -> FloatArray:
         return zvector.window_mask(self)
@@ -441,7 +442,9 @@ class Diagnoser:
         # local stage: least_squares from the best grid point and from the best other start
         # (grid point, linear start or projected point) of each of the top_k candidates
         problems = []
-        for name in order[: self.top_k]:
+        c_top = best_pt[order[0]][0] if order else 0.0
+        for name in order[: self.top_k] + [nm for nm in order[self.top_k: 2 * self.top_k]
+                                           if best_pt[nm][0] <= REFINE_RATIO * c_top]:
             cls = self.library_[name]
             lo = np.array([p.lo for p in cls.params])
             hi = np.array([p.hi for p in cls.params])
