@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import ast
 import importlib
+import os
 import pkgutil
 import sys
 from collections.abc import Sequence
@@ -124,6 +125,9 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of `mars-lander`; returns the exit code (0 ok, 2 user error)."""
+    # numpy's huge-page advice stalls on this machine kind's THP defrag (docs/performance.md,
+    # "The campaign pipeline"); read by numpy when a subcommand first imports it
+    os.environ.setdefault("NUMPY_MADVISE_HUGEPAGE", "0")
     bases = _error_bases()
     try:
         global _REQUESTED
