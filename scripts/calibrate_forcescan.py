@@ -1,6 +1,6 @@
 """Calibrate the force scan's clean floor (config/diagnose_force_null.yaml) on clean recordings.
 
-    python scripts/calibrate_forcescan.py stats CORPUS_DIR [CORPUS_DIR ...]   # per recording: STATS
+    python scripts/calibrate_forcescan.py stats CORPUS_DIR [CORPUS_DIR ...] [--clean-only] [--tag T]
     python scripts/calibrate_forcescan.py fit --cal DIR... [--held-out DIR...] [--write]
     python scripts/calibrate_forcescan.py inject --cal DIR... --held-out DIR...
 
@@ -29,14 +29,14 @@ import yaml
 from mars_lander_sim.diagnose import forcescan as fs
 
 
-def cmd_stats(dirs: list[str]) -> None:
+def cmd_stats(dirs: list[str], clean_only: bool = False, tag: str = "") -> None:
     from mars_lander_sim.diagnose.fitting import Diagnoser
 
     for dd in dirs:
         key = yaml.safe_load((Path(dd) / "key.yaml").read_text())
         for e in key["recordings"]:
-            out = Path(dd) / f"stats_{Path(e['bag']).name}.npz"
-            if out.exists():
+            out = Path(dd) / f"stats{tag}_{Path(e['bag']).name}.npz"
+            if out.exists() or (clean_only and e["effect"] is not None):
                 continue
             d = Diagnoser()
             d._locate_only = True
@@ -50,10 +50,10 @@ def cmd_stats(dirs: list[str]) -> None:
             print(out, flush=True)
 
 
-def load(dirs: list[str]) -> list[dict]:
+def load(dirs: list[str], tag: str = "") -> list[dict]:
     out = []
     for dd in dirs:
-        for p in sorted(Path(dd).glob("stats_rec_*.npz")):
+        for p in sorted(Path(dd).glob(f"stats{tag}_rec_*.npz")):
             z = np.load(p)
             out.append({"path": str(p), "b": z["b"], "G": z["G"], "ba": z["ba"], "Ga": z["Ga"],
                         "t_elem": z["t_elem"], "t_td": float(z["t_td"]), "key": yaml.safe_load(str(z["key"]))})
@@ -71,7 +71,7 @@ def _rounded(data: dict) -> dict:
 
 def cmd_fit(a: argparse.Namespace) -> None:
     lo, hi = int(round(fs.MIN_BOX_S / fs.ELEM_S)), int(round(fs.MAX_BOX_S / fs.ELEM_S))
-    cal = [s for s in load(a.cal) if s["key"]["effect"] is None]
+    cal = [s for s in load(a.cal, a.tag) if s["key"]["effect"] is None]
     est = estimates(cal, lo, hi)
     loo = []
     for i in range(len(cal)):
@@ -82,7 +82,7 @@ def cmd_fit(a: argparse.Namespace) -> None:
     print(f"calibration: {len(cal)} clean recordings, leave-one-out max Z: "
           + ", ".join(f"{z:.2f}" for z in sorted(loo)) + f"; threshold {thr:.2f}")
     if a.held_out:
-        H = load(a.held_out)
+        H = load(a.held_out, a.tag)
         fa, det = [], []
         for s, (F, V) in zip(H, estimates(H, lo, hi)):
             aa, L, z = fs.best_box(F, V, s2)
@@ -109,7 +109,7 @@ def cmd_fit(a: argparse.Namespace) -> None:
 def cmd_inject(a: argparse.Namespace) -> None:
     nt = fs.load_null()
     s2 = nt.table()
-    clean = [s for s in load(a.held_out) if s["key"]["effect"] is None]
+    clean = [s for s in load(a.held_out, a.tag) if s["key"]["effect"] is None]
     amps = [100, 200, 400, 800, 1600, 3200]
     print(f"{len(clean)} held-out clean recordings x (world x, world y), threshold {nt.threshold:.2f}: share "
           "detected (Z > threshold) / detected with the box start within 10 ms, per force P (N)")
@@ -141,16 +141,20 @@ def main(argv: list[str] | None = None) -> None:
     sub = ap.add_subparsers(dest="cmd", required=True)
     p = sub.add_parser("stats")
     p.add_argument("dirs", nargs="+")
+    p.add_argument("--clean-only", action="store_true")
+    p.add_argument("--tag", default="", help="file-name tag of the stats (several code versions side by side)")
     p = sub.add_parser("fit")
+    p.add_argument("--tag", default="")
     p.add_argument("--cal", nargs="+", required=True)
     p.add_argument("--held-out", nargs="*", default=[])
     p.add_argument("--margin", type=float, default=1.0)
     p.add_argument("--write", action="store_true")
     p = sub.add_parser("inject")
     p.add_argument("--held-out", nargs="+", required=True)
+    p.add_argument("--tag", default="")
     a = ap.parse_args(argv)
     if a.cmd == "stats":
-        cmd_stats(a.dirs)
+        cmd_stats(a.dirs, a.clean_only, a.tag)
     elif a.cmd == "fit":
         cmd_fit(a)
     else:
