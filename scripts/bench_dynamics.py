@@ -190,6 +190,128 @@ def asm_counts() -> None:
     print(f"advance: {len(ins)} instructions, scalar double arithmetic {scalar}, packed double arithmetic {packed}")
 
 
+def _arith_counts(fn: Any) -> str:
+    """Scalar (sd) and packed (pd) double arithmetic, gathers and ymm/zmm use in fn's machine code."""
+    import re
+
+    asm = "\n".join(fn.inspect_asm().values())
+    ins = re.findall(r"^\s+(v?[a-z0-9]+)\s", asm, re.M)
+    pat = r"v?(add|sub|mul|div|fmadd\w*|fmsub\w*|fnmadd\w*|fnmsub\w*|sqrt|min|max)"
+    scalar = sum(1 for i in ins if re.match(pat + "sd$", i))
+    packed = sum(1 for i in ins if re.match(pat + "pd$", i))
+    gathers = sum(1 for i in ins if "gather" in i)
+    return (f"{len(ins)} instructions, scalar {scalar}, packed {packed}, gathers {gathers}, "
+            f"ymm {len(re.findall('%ymm', asm))}, zmm {len(re.findall('%zmm', asm))}")
+
+
+def simd() -> None:
+    """Lever 3: can numba/LLVM pack the 19-point disc? Three forms of its two passes, timed in a
+    compiled loop (ns per 19-point pass) with their instruction counts: the bilinear height pass
+    as in the kernel (branches), branch-free (min/max clamps, flat index, no early exit), and
+    the Eq. 2 elastic pass over all 19 points with masks (exp/log) against the kernel's
+    branch-and-pow form over the touching points only."""
+    import math
+
+    from numba import njit
+
+    from mars_lander_sim.core.model.forces import FASTMATH as FM
+
+    @njit(fastmath=FM)
+    def heights_branchy(n: int, H: Any, org: Any, res: float, off: Any, out: Any) -> float:
+        ny, nx = H.shape
+        s = 0.0
+        for r in range(n):
+            px = 0.3 + 1e-6 * (r % 7)
+            for m in range(off.shape[0]):
+                u = (px + off[m, 0] - org[0]) / res
+                v = (0.3 + off[m, 1] - org[1]) / res
+                if u < 0.0:
+                    u = 0.0
+                elif u > nx - 1.000001:
+                    u = nx - 1.000001
+                if v < 0.0:
+                    v = 0.0
+                elif v > ny - 1.000001:
+                    v = ny - 1.000001
+                i = int(u)
+                j = int(v)
+                fu = u - i
+                fv = v - j
+                h = ((1 - fu) * (1 - fv) * H[j, i] + fu * (1 - fv) * H[j, i + 1] + (1 - fu) * fv * H[j + 1, i]
+                     + fu * fv * H[j + 1, i + 1])
+                out[m] = -h
+                if h > 0.0:
+                    s += h
+        return s
+
+    @njit(fastmath=FM)
+    def heights_branch_free(n: int, Hf: Any, nx: int, org: Any, res: float, ox: Any, oy: Any, out: Any) -> float:
+        s = 0.0
+        umax = nx - 1.000001
+        for r in range(n):
+            px = 0.3 + 1e-6 * (r % 7)
+            for m in range(ox.shape[0]):
+                u = min(max((px + ox[m] - org[0]) / res, 0.0), umax)
+                v = min(max((0.3 + oy[m] - org[1]) / res, 0.0), umax)
+                i = int(u)
+                j = int(v)
+                fu = u - i
+                fv = v - j
+                k = j * nx + i
+                h = (1 - fu) * ((1 - fv) * Hf[k] + fv * Hf[k + nx]) + fu * ((1 - fv) * Hf[k + 1] + fv * Hf[k + nx + 1])
+                out[m] = -h
+                s += max(h, 0.0)
+        return s
+
+    @njit(fastmath=FM)
+    def elastic_masks(n: int, gap: Any, w: Any, out: Any) -> float:
+        s = 0.0
+        for r in range(n):
+            gap[0] = -1e-3 * (r % 5)
+            for m in range(gap.shape[0]):
+                d = max(-gap[m], 0.0)
+                f = w[m] * 4.88e7 * math.exp(3.43 * math.log(d + 1e-300))
+                out[m] = f
+                s += f
+        return s
+
+    @njit(fastmath=FM)
+    def elastic_branchy(n: int, gap: Any, w: Any, out: Any) -> float:
+        s = 0.0
+        for r in range(n):
+            gap[0] = -1e-3 * (r % 5)
+            for m in range(gap.shape[0]):
+                d = -gap[m]
+                if d <= 0.0:
+                    continue
+                f = w[m] * 4.88e7 * d ** 3.43
+                out[m] = f
+                s += f
+        return s
+
+    geo = stepper_module.build_geometry(load_lander_config())
+    off = np.ascontiguousarray(geo.disc_offsets)
+    rng = np.random.default_rng(0)
+    H = rng.normal(0.0, 0.01, (49, 49))
+    org = np.zeros(2)
+    out = np.zeros(off.shape[0])
+    gap = -np.abs(rng.normal(0.0, 0.01, off.shape[0]))
+    w = np.ascontiguousarray(geo.disc_weights)
+    n = 2_000_000
+    runs = (("heights, as in the kernel (branches)", heights_branchy, (H, org, 0.0125, off, out)),
+            ("heights, branch-free, flat index", heights_branch_free,
+             (H.ravel().copy(), 49, org, 0.0125, off[:, 0].copy(), off[:, 1].copy(), out)),
+            ("Eq. 2 elastic, all points, masks", elastic_masks, (gap.copy(), w, out)),
+            ("Eq. 2 elastic, touching points, pow", elastic_branchy, (gap.copy(), w, out)))
+    print(f"19-point disc passes, compiled loop of {n} passes (process CPU time)")
+    for label, fn, args in runs:
+        fn(10, *args)
+        t0 = time.process_time()
+        fn(n, *args)
+        ns = (time.process_time() - t0) / n * 1e9
+        print(f"  {label:40s} {ns:6.1f} ns/pass   {_arith_counts(fn)}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--batch", type=int, default=None)
@@ -205,7 +327,11 @@ def main() -> None:
     ap.add_argument("--switches", type=int, default=0, metavar="N",
                     help="where the issue-14 switches (strut end stop, nozzle contact) act on N campaign samples")
     ap.add_argument("--samples", default="", help="with --switches: these campaign samples (comma list) instead")
+    ap.add_argument("--simd", action="store_true", help="lever 3: packed arithmetic in the disc passes")
     a = ap.parse_args()
+    if a.simd:
+        simd()
+        return
     if a.switches or a.samples:
         listed = [int(x) for x in a.samples.split(",")] if a.samples else None
         switches(a.switches, a.batch or 25, listed)
