@@ -22,7 +22,10 @@ unfitted and the out-of-sample score of a real pulse near 0 (with one channel on
 bends one channel's fit does not. The score is **out of sample**: the share of the residual's
 excess over its noise (z is in noise units, so the noise's expected sum of squares is n) that
 the held-out predictions reproduce,
-    q = 1 - SS(z0 + J w_cv) / (SS(z0) - n).
+    q = min(1, 1 - (SS(z0 + J w_cv) - n) / (SS(z0) - n)),
+computed only when the excess SS(z0) - n exceeds 5 sqrt(2 n), the spread of a chi^2 of n
+(below it the share is noise: measured, a 150 N pulse recording with an excess of 764 over
+n = 14025 gave q = 1.53).
 The law is proposed only when q >= lasso.MIN_SHARE (0.5); its linearised in-sample share is
 reported beside. No intercept: a constant over every signal is no physics.
 """
@@ -134,9 +137,10 @@ def propose(d: Any) -> dict[str, Any]:
     base = {"space": "response: every signal in noise units", "bases": len(info), "legs": legs,
             "note": "lasso path over leg-local forms and 10 ms body-force boxes, sparsity by cross-validation "
                     "holding out each channel; share = out-of-sample fraction of the residual's excess over its noise"}
-    if excess <= 0:
-        return {**base, "status": "the residual does not exceed its noise: nothing to regress", "share_out_of_sample": 0.0,
-                "terms": []}
+    if excess <= 5.0 * np.sqrt(2.0 * n):  # within the spread of a chi^2 of n: a share of it means nothing
+        return {**base, "status": f"the residual's excess over its noise ({excess:.0f}) is within the noise's own "
+                                  f"spread (5 sqrt(2n) = {5.0 * np.sqrt(2.0 * n):.0f}): nothing to regress",
+                "share_out_of_sample": None, "terms": []}
     chan = np.array([c for c, _ in d._zsignals()])
     names, folds = np.unique(chan, return_inverse=True)
     if len(names) >= 2:  # hold out channels: the law fitted on the others must predict each
@@ -146,7 +150,7 @@ def propose(d: Any) -> dict[str, Any]:
     else:
         w, z_cv, alpha = blocked_lasso(J, -z0, d._zblocks(), intercept=False, tol=SPARSER * excess)
         held = "5 folds of 50 ms time blocks"
-    share = 1.0 - (float((z0 + z_cv) @ (z0 + z_cv)) - n) / excess
+    share = min(1.0, 1.0 - (float((z0 + z_cv) @ (z0 + z_cv)) - n) / excess)  # below the noise: all of it
     sd = J.std(axis=0) * np.abs(w)
     keep = np.flatnonzero(sd > KEEP * sd.max()) if sd.max() > 0 else np.array([], dtype=int)
     terms = [{**info[i], "weight": float(w[i])} for i in keep]
@@ -156,7 +160,7 @@ def propose(d: Any) -> dict[str, Any]:
                                  f"{100 * share:.0f} % of the excess residual out of sample (< {100 * MIN_SHARE:.0f} %)",
                 "terms": []}
     z_lin = z0 + J[:, keep] @ w[keep]
-    out["share_in_sample_linear"] = 1.0 - (float(z_lin @ z_lin) - n) / excess
+    out["share_in_sample_linear"] = min(1.0, 1.0 - (float(z_lin @ z_lin) - n) / excess)
     for t in _merge_boxes(terms):
         t["equation"] = t["label"] if t["kind"] == "window" else f"{t['label']}, weight {t['weight']:.4g} {t['unit']}"
         t["share_out_of_sample"] = share
