@@ -1,5 +1,9 @@
 """Before a term is named: it must not make any signal worse, and it must hold out of sample.
 
+0. **Supported at all**: the term must lower the whole residual's chi^2 by more than
+   5 sqrt(2 n) (n residuals), the spread of a chi^2 of n. (Measured: a late 448 N pulse seen
+   on the pose alone was "explained" by pad_friction at d_mu = -0.001, a gain of 746 against
+   838, because the flagged window's excess was itself within the noise.)
 1. **Every signal** (not only the flagged ones). Per signal s, over the fitted span (from 10 ms
    before touchdown), chi^2_s = sum z^2 with z the residual over its noise-and-model floor. A
    term is rejected when, on any signal, both
@@ -24,7 +28,8 @@
    strut_force or pad_force hook) and strokes mismatch, the competing local forms of the leg it
    acts on (its own leg, else the leg whose strokes mismatch most; sensors.LEG_RIVALS: a gear
    spring k D, a force proportional to stroke, and that pad's soil scale (1 + s) F_n, a normal
-   force) are fitted too (Gauss-Newton from absent, two iterations, re-simulated), and every
+   force) are fitted too (Gauss-Newton from absent, two iterations, re-simulated, then the
+   candidates' own least_squares stage, ``RIVAL_NFEV`` evaluations), and every
    model - the named term, each rival - is scored **out of sample** by blocked cross-validation
    (5 folds of 50 ms time blocks over every signal; per fold one Gauss-Newton step from the
    full fit on the other folds, linearised with its Jacobian, scored on the held-out blocks).
@@ -47,6 +52,8 @@ RMS_WORSE = 3.0
 RIVAL_RATIO = 1.25
 #: Cross-validation folds (contiguous time blocks, localfit.BLOCK_S) of the rival comparison.
 CV_FOLDS = 5
+#: Residual evaluations of the rivals' local stage (after two Gauss-Newton steps from absent).
+RIVAL_NFEV = 8
 
 
 def per_signal_chi2(z: np.ndarray, labels: list[tuple[str, str]]) -> dict[tuple[str, str], tuple[float, int]]:
@@ -65,12 +72,16 @@ def acceptance(d: Any, z_term: np.ndarray, name: str, theta: np.ndarray) -> dict
     labels = d._zsignals()
     before = per_signal_chi2(d._z_nominal, labels)
     after = per_signal_chi2(z_term, labels)
+    n_all = int(z_term.size)
+    gain = float(d._z_nominal @ d._z_nominal) - float(z_term @ z_term)
+    supported = gain > 5.0 * np.sqrt(2.0 * n_all)
     worse = []
     for key, (c0, n) in before.items():
         c1 = after[key][0]
         if c1 - c0 > 5.0 * np.sqrt(2.0 * n) and np.sqrt(c1 / n) - np.sqrt(c0 / n) > RMS_WORSE:
             worse.append({"channel": key[0], "signal": key[1], "chi2_nominal": c0, "chi2_term": c1, "n": n})
-    out: dict[str, Any] = {"ok": not worse, "worse_signals": worse, "holdout": []}
+    out: dict[str, Any] = {"ok": not worse and supported, "worse_signals": worse, "holdout": [],
+                           "chi2_gain": gain, "supported": bool(supported)}
     flagged = sorted({m.channel for m in d.mismatches_})
     st = getattr(d, "fit_state_", {}).get(name)
     out["rival_forms"] = rivals(d, z_term, name)  # reported even when check 1 has already failed
@@ -160,6 +171,27 @@ def fit_rivals(d: Any, classes: list[Any], iters: int = 2) -> list[tuple[np.ndar
     return list(zip(theta, z, J))
 
 
+def refine_rivals(d: Any, classes: list[Any], fits: list[tuple[np.ndarray, np.ndarray, np.ndarray]],
+                  max_nfev: int = RIVAL_NFEV) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """The rivals' Gauss-Newton fits refined by the candidates' own local stage (localfit:
+    least_squares, trust-region reflective within the bounds, all rivals batched), kept where
+    they improve. Two Gauss-Newton steps from absent are not enough for a large effect: a one-pad
+    soil change (s = -0.40) stopped at s_K = -0.29 with 4x the chi^2 of the wrong-form named term."""
+    from mars_lander_sim.diagnose.localfit import Problem, run_problems
+
+    probs = [Problem(c.name, np.asarray(th, dtype=float).copy(), np.array([p.lo for p in c.params]),
+                     np.array([p.hi for p in c.params]), np.array([0.01 * p.scale for p in c.params]))
+             for c, (th, _z, _J) in zip(classes, fits)]
+    run_problems(probs, d._batch_z, {c.name: np.array([p.scale for p in c.params]) for c in classes}, max_nfev=max_nfev)
+    out = []
+    for pr, (th, z, J) in zip(probs, fits):
+        if pr.x is not None and pr.z is not None and pr.J is not None and pr.chi2 < float(z @ z):
+            out.append((pr.x, pr.z, pr.J))
+        else:
+            out.append((th, z, J))
+    return out
+
+
 def box_rival(d: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     """The force scan's own answer as a rival (forcescan.py): a free force (world x, y) over the
     box it detected, linear in its two components (the elementary responses summed over the box):
@@ -204,7 +236,7 @@ def rivals(d: Any, z_term: np.ndarray, name: str) -> dict[str, Any]:
         added = {r.name: r for r in LEG_RIVALS[leg]}
         d.library_.update(added)
         try:
-            fits = fit_rivals(d, list(LEG_RIVALS[leg]))
+            fits = refine_rivals(d, list(LEG_RIVALS[leg]), fit_rivals(d, list(LEG_RIVALS[leg])))
         finally:
             for k in added:
                 d.library_.pop(k, None)

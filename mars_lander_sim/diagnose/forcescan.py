@@ -327,9 +327,10 @@ def templates(d: Any) -> tuple[list[SignalSeries], list[dict[str, FloatArray]], 
 def detect(d: Any, found: list[Any]) -> list[Any]:
     """The force scan of a Diagnoser ``d`` (after its model uncertainty, before locating): the
     elementary boxes simulated in one batch, the scan against the shipped floor; when its Z
-    exceeds the floor's threshold and the other detectors found no corroborated mismatch, the
-    accelerometer's horizontal signals are added to (or have their onset moved earlier in) the
-    mismatches ``found``, with the box as their window (two signals: corroborated).
+    exceeds the floor's threshold and the other detectors found no corroborated mismatch on the
+    accelerometer, its horizontal signals are added to (or have their onset moved earlier in)
+    the mismatches ``found``, with the box as their window (two signals: corroborated). (A late
+    448 N pulse was flagged on the pose alone, 83 ms after it started, and the box was left out.)
     ``d.force_scan_`` keeps the hit. Skipped (``found`` returned) when ``d.force_scan`` is False
     or the recording has no accelerometer."""
     from mars_lander_sim.diagnose.locate import SignalMismatch, corroborated
@@ -345,8 +346,8 @@ def detect(d: Any, found: list[Any]) -> list[Any]:
     d.force_scan_ = {"z": hit.z, "threshold": null.threshold, "box_s": [hit.t0, hit.t1], "onset_s": hit.onset,
                      "force_world_n": list(hit.force_n), "z_accel": hit.z_accel, "detected": hit.z > null.threshold,
                      "added": False}
-    if hit.z <= null.threshold or corroborated(found, d.threshold):
-        return found  # the other detectors' corroborated mismatch stands as it is
+    if hit.z <= null.threshold or (corroborated(found, d.threshold) and any(m.channel == acc for m in found)):
+        return found  # the other detectors' corroborated mismatch, on the accelerometer too, stands as it is
     d.force_scan_["added"] = True
     t_on = max(hit.onset, d.alignment_.t_touch_rec - 0.005)
     by_sig = {(m.channel, m.signal): m for m in found}
