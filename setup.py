@@ -43,7 +43,7 @@ setup(
     packages=find_packages(
         include=["mars_lander_sim", "mars_lander_sim.*", "mars_lander_gnc", "mars_lander_gnc.*",
                  "mars_lander_terrain", "mars_lander_terrain.*"]),
-    package_data={"": ["py.typed"]},
+    package_data={"": ["py.typed"], "mars_lander_sim.ros": ["fastdds_graph.xml"]},
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + PACKAGE_NAME]),
         ("share/" + PACKAGE_NAME, ["package.xml"]),

@@ -25,8 +25,10 @@ from __future__ import annotations
 
 import argparse
 import itertools
+import resource
 import json
 import os
+import re
 import shutil
 import statistics
 import subprocess
@@ -60,6 +62,12 @@ def in_process(lg: Any) -> float:
     return time.perf_counter() - t0
 
 
+def _children_cpu() -> float:
+    """CPU s (user + system) of every reaped descendant so far (node processes included)."""
+    ru = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return ru.ru_utime + ru.ru_stime
+
+
 def graph_no_record(lg: Any, tmp: Path, domain: int) -> dict[str, Any]:
     """The graph without recorder: the dynamics' status (loop_wall_s, end_t_s, timing) + wall."""
     from mars_lander_sim.ros.graph import Graph, dynamics_params, landing_nodes
@@ -67,11 +75,13 @@ def graph_no_record(lg: Any, tmp: Path, domain: int) -> dict[str, Any]:
     status = tmp / "status.json"
     graph = Graph(landing_nodes(dynamics_params(lg, status_file=str(status)), bag=None), tmp / "log",
                   domain_id=domain, timeout_s=max(600.0, 60 * lg.t_end))
+    cpu0 = _children_cpu()
     res = graph.run()
+    cpu = _children_cpu() - cpu0
     if res.status is None or res.exit_code != 0:
         log = graph.log_path("dynamics_node").read_text(errors="replace")
         raise SystemExit(f"graph run failed: {res.returncodes}\n{log[-1500:]}")
-    return {**res.status, "wall_s": res.wall_s}
+    return {**res.status, "wall_s": res.wall_s, "cpu_s": cpu}
 
 
 def whole_command(case: str, t_end: float, tmp: Path, domain: int) -> dict[str, Any]:
@@ -79,13 +89,28 @@ def whole_command(case: str, t_end: float, tmp: Path, domain: int) -> dict[str, 
     rec = tmp / "run"
     cmd = [*_cli(), "graph", "--case", case, "--t-end", f"{t_end:g}", "--record", str(rec),
            "--domain-id", str(domain)]
-    t0 = time.perf_counter()
+    t0, cpu0, epoch0 = time.perf_counter(), _children_cpu(), time.time()
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=max(600.0, 60 * t_end))
-    wall = time.perf_counter() - t0
+    wall, cpu = time.perf_counter() - t0, _children_cpu() - cpu0
     if proc.returncode != 0:
         raise SystemExit(f"{' '.join(cmd)} exited {proc.returncode}:\n{proc.stdout[-1500:]}\n{proc.stderr[-1500:]}")
     status = json.loads((rec / "log" / "dynamics_status.json").read_text())
-    return {**status, "wall_s": wall}
+    return {**status, "wall_s": wall, "cpu_s": cpu, "timeline": timeline(rec / "log", epoch0, status)}
+
+
+def timeline(log: Path, epoch0: float, status: dict[str, Any]) -> dict[str, float]:
+    """Wall s after the command's launch of: each node up (its first log line), the loop's
+    start and end (dynamics), the bag closed (recorder), from the nodes' log stamps."""
+    def stamp(name: str, pattern: str) -> float:
+        path = log / f"{name}.log"
+        text = path.read_text(errors="replace") if path.is_file() else ""
+        m = re.search(r"\[(\d+\.\d+)\] \[[^\]]+\]: " + pattern, text)
+        return float(m.group(1)) - epoch0 if m else float("nan")
+
+    end = stamp("dynamics_node", "run ended")
+    return {"recorder up": stamp("recorder", "recording"), "gnc up": stamp("gnc", ".*ready"),
+            "dynamics up": stamp("dynamics_node", "landing"), "loop start": end - status["loop_wall_s"],
+            "loop end": end, "bag closed": stamp("recorder", "bag closed")}
 
 
 def per_period(timing: dict[str, float], periods: int) -> str:
@@ -107,7 +132,8 @@ def one_round(case: str, t_end: float, domain: int) -> dict[str, Any]:
     return {"sim_t": sim_t, "inproc_s": ip, "norec": nr, "cmd": wc, "load": os.getloadavg()[0],
             "control_period": lg.cfg.sim.control_period, "output_dt": lg.cfg.sim.output_dt,
             "inproc": sim_t / ip, "loop_norec": float(nr["end_t_s"]) / nr["loop_wall_s"],
-            "loop_rec": sim_t / wc["loop_wall_s"], "cmd_wall": wc["wall_s"], "cmd_rtf": sim_t / wc["wall_s"]}
+            "loop_rec": sim_t / wc["loop_wall_s"], "cmd_wall": wc["wall_s"], "cmd_rtf": sim_t / wc["wall_s"],
+            "cpu_norec": nr["cpu_s"], "cpu_cmd": wc["cpu_s"]}
 
 
 def run_child(tree: Path, args: argparse.Namespace, domain: int) -> dict[str, Any]:
@@ -160,14 +186,18 @@ def measure(args: argparse.Namespace, domain: int) -> int:
                   f"{nr['missed']} missed) | loop, recorder {wc['loop_wall_s']:.2f} s ({v['loop_rec']:.2f}x, "
                   f"{wc['missed']} missed) | whole command {wc['wall_s']:.2f} s ({v['cmd_rtf']:.2f}x) | "
                   f"load {v['load']:.1f}")
+            print(f"  CPU s of all processes: graph without recorder {v['cpu_norec']:.2f}, whole command "
+                  f"{v['cpu_cmd']:.2f}; whole command, s after launch: "
+                  + ", ".join(f"{k} {x:.2f}" for k, x in wc["timeline"].items()) + f", exit {wc['wall_s']:.2f}")
             print(f"  ms per control period, no recorder: {per_period(nr.get('timing', {}), nr['periods'])}; "
                   f"recorder: {per_period(wc.get('timing', {}), wc['periods'])}")
     for name, _ in trees:
         med = {k: statistics.median(v[k] for v in rows[name])
-               for k in ("loop_norec", "loop_rec", "cmd_wall", "cmd_rtf", "inproc")}
+               for k in ("loop_norec", "loop_rec", "cmd_wall", "cmd_rtf", "inproc", "cpu_norec", "cpu_cmd")}
         print(f"median of {args.rounds}, {name}: lockstep loop {med['loop_norec']:.2f}x without the recorder, "
               f"{med['loop_rec']:.2f}x with it; whole `mars-lander graph` {med['cmd_wall']:.2f} s wall = "
-              f"{med['cmd_rtf']:.2f}x; in-process {med['inproc']:.1f}x real time")
+              f"{med['cmd_rtf']:.2f}x; in-process {med['inproc']:.1f}x real time; CPU s (all processes) "
+              f"{med['cpu_norec']:.1f} without the recorder, {med['cpu_cmd']:.1f} whole command")
     return 0
 
 

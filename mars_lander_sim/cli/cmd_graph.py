@@ -73,10 +73,13 @@ def graph_landing(args: argparse.Namespace) -> tuple[Any, dict[str, Any] | None,
 
 
 def _import_evaluation() -> None:
-    """Import what evaluating the bag needs (run in a thread during the landing)."""
+    """Import and build what evaluating the bag needs (run in a thread during the landing)."""
     import mars_lander_sim.core.model.geometry  # noqa: F401
     import mars_lander_sim.core.obs_schema  # noqa: F401
     import mars_lander_sim.ros.bag_eval  # noqa: F401
+    from mars_lander_sim.ros import bagio, cdrpack
+
+    cdrpack.packers(bagio.typestore())  # the typestore (rosbags' stores, the .msg files): ~0.6 s
 
 
 def run(args: argparse.Namespace) -> int:

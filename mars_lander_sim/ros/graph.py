@@ -38,6 +38,8 @@ from mars_lander_sim.ros.exitcodes import EXIT_GNC_EXITED, EXIT_MEANING, EXIT_NO
 
 PACKAGE = "mars_lander"
 REPO = SOURCE_ROOT
+#: Fast DDS profile given to the graph's processes (writer heartbeat 50 ms; the file says why)
+FASTDDS_PROFILE = Path(__file__).with_name("fastdds_graph.xml")
 
 
 def package_lib_dir() -> Path:
@@ -75,6 +77,10 @@ def isolated_env(domain_id: int | None, log_dir: Path) -> dict[str, str]:
     env["ROS_LOG_DIR"] = str(log_dir / "ros")
     env["PYTHONUNBUFFERED"] = "1"
     env["RCUTILS_LOGGING_BUFFERED_STREAM"] = "0"  # log lines reach the log files at once
+    if FASTDDS_PROFILE.is_file() and not (env.get("FASTRTPS_DEFAULT_PROFILES_FILE")
+                                          or env.get("FASTDDS_DEFAULT_PROFILES_FILE")):
+        # 50 ms writer heartbeats: the dynamics' final wait for acknowledgements (fastdds_graph.xml)
+        env["FASTRTPS_DEFAULT_PROFILES_FILE"] = env["FASTDDS_DEFAULT_PROFILES_FILE"] = str(FASTDDS_PROFILE)
     return _overlay(env)
 
 

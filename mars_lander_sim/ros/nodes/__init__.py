@@ -39,6 +39,34 @@ def restore_handlers() -> None:
         pass
 
 
-if os.path.basename(sys.argv[0] if sys.argv else "") in {
-        "dynamics_node", "gnc_node", "flight_gnc_node", "terrain_node", "recorder", "player"}:
+#: The node executables (console scripts) of the graph.
+EXECUTABLES = frozenset({"dynamics_node", "gnc_node", "flight_gnc_node", "terrain_node", "recorder", "player"})
+
+
+def running_as_executable() -> bool:
+    """True in a node's own process (started as one of EXECUTABLES), not when imported."""
+    return os.path.basename(sys.argv[0] if sys.argv else "") in EXECUTABLES
+
+
+def fast_exit(code: int) -> None:
+    """End the process now with ``code``: Python's and C's buffers flushed, no interpreter
+    teardown. Measured: the teardown of a node process (numba, LLVM, rclpy, scipy modules)
+    takes 1.4 s after its work is done, on the graph's critical path (the dynamics' exit ends
+    the landing). Called by ``common.spin_node`` only after the node's clean-up (bag closed,
+    status written, node destroyed, rclpy shut down), and only in a node's own process."""
+    import ctypes
+
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError, AttributeError):
+            pass
+    try:
+        ctypes.CDLL(None).fflush(None)  # C stdio (rcutils' log lines)
+    except (OSError, AttributeError):
+        pass
+    os._exit(code)
+
+
+if running_as_executable():
     install_start_up_handlers()

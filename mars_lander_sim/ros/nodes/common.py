@@ -162,4 +162,8 @@ def spin_node(factory: Callable[[], Node], name: str, args: list[str] | None = N
                 cleanup(node)
             node.destroy_node()
         rclpy.try_shutdown()
+    from mars_lander_sim.ros.nodes import fast_exit, running_as_executable
+
+    if running_as_executable():
+        fast_exit(code)  # skip the 1.4 s interpreter teardown (nodes/__init__.py)
     return code

@@ -142,6 +142,21 @@ class DynamicsNode(Node):
         need = (set(self.pubs) | ({CMD_TOPIC} if self.wait_gnc and self._gnc_matched() else set())) & topics
         return bool(topics) and need <= matched
 
+    def warm_up(self) -> None:
+        """Load the compiled kernel and criteria (numba caches, ~1 s) before the loop, while
+        discovery goes on: one control period of a throwaway run on the terrain's datum plane,
+        and its observations. The landing's own run is not touched."""
+        spec, plane = self.spec, getattr(self.run.surface, "plane", self.run.surface)
+        try:
+            run = LockstepRun(spec.cfg, spec.conditions, plane, spec.site_xy, thrusters_on=spec.thrusters_on,
+                              t_end=spec.cfg.sim.control_period, extensions=spec.build_extensions(1), raw=True)
+            run.start()
+            run.sensor_messages()
+            run.apply(np.zeros(10))
+            run.finish()
+        except Exception as err:  # noqa: BLE001 - a warm-up never stops the node; the real run reports its own errors
+            self.get_logger().warning(f"warm-up run failed ({' '.join(str(err).split())}); continuing")
+
     def wait_for_peers(self) -> None:
         """Wait (bounded) until the GNC has matched us and the recorder has matched us and the
         GNC; LanderError if an expected recorder is not ready in time, a warning (and the
@@ -189,6 +204,7 @@ class DynamicsNode(Node):
 
     def loop(self) -> int:
         """The landing: wait for peers, then lockstep until the Stepper is done; the exit code."""
+        self.warm_up()
         self.wait_for_peers()
         self.publish(self.run.start())
         if self.spec.terrain == "service":  # terrain_node's own message (rclpy), re-labelled
@@ -196,7 +212,7 @@ class DynamicsNode(Node):
             self.pubs["/terrain/description"].publish(self.description)
         else:
             self.publish([("/terrain/description", self.description)])
-        st, t0 = self.status, time.monotonic()
+        st, t0, cpu0 = self.status, time.monotonic(), time.process_time()
         try:
             while not self.run.done:
                 t_ns = self.run.t_ns
@@ -242,6 +258,7 @@ class DynamicsNode(Node):
         reason = st.diverged or st.aborted
         self.publish(self.run.finish(reason))
         wall = time.monotonic() - t0
+        self.timing["loop_cpu_s"] = time.process_time() - cpu0  # this process's CPU in the loop
         st.periods, st.end_t_s = self.run.seq, float(self.run.st.t)
         st.verdict = "STABLE" if self.run.obs.stable[0] else str(self.run.obs.failure[0])
         self.ended = True
