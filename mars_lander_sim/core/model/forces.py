@@ -217,12 +217,13 @@ def secondary_strut(D: float, dmax: float, Lsd: float, ext: float, ks: float, cs
 @njit(cache=True, inline="always", fastmath=FASTMATH)
 def contact_disc(par: Arr, pow_tab: Arr, disc_off: Arr, disc_w: Arr, H: Arr, GX: Arr, GY: Arr, org: Arr, res: float,
                  px: float, py: float, pz: float, a0: float, a1: float, a2: float, b0: float, b1: float, b2: float,
-                 vx: float, vy: float, vz: float, C: Arr,
-                 status_flags: Arr) -> tuple[float, float, float, Sym6, float, float]:
+                 vx: float, vy: float, vz: float, C: Arr, status_flags: Arr,
+                 track: bool) -> tuple[float, float, float, Sym6, float, float]:
     """Eq. 2 over the pad disc: elastic soil force F (N, world), the damping-friction matrix C
     (3 x 3, N s/m, written into C), the normal tangent stiffness matrix (6 unique entries,
     N/m), the smallest vertical gap of a disc point above the ground (m, < 0 touching) and the
-    rate it closes at, -d(gap)/dt = -(v_z - grad h . v_xy) at that point (m/s, > 0 approaching).
+    rate it closes at, -d(gap)/dt = -(v_z - grad h . v_xy) at that point (m/s, > 0 approaching);
+    those two only if track (else 1e300 and 0: the fine-step rule without look-ahead needs neither).
     status_flags[0]: out-of-patch / runaway bits, [1]: 1 if any point touches."""
     for k in range(3):
         for c in range(3):
@@ -241,7 +242,7 @@ def contact_disc(par: Arr, pow_tab: Arr, disc_off: Arr, disc_w: Arr, H: Arr, GX:
         if fl:
             status_flags[0] |= FLAG_OUT_OF_PATCH
         gap = z - h
-        if gap < gmin:
+        if track and gap < gmin:
             gmin = gap; li = ic; lj = jc; lw0 = w00; lw1 = w10; lw2 = w01; lw3 = w11
         if gap >= 0.0:
             continue  # off the ground: the gradients are not needed
@@ -285,6 +286,8 @@ def contact_disc(par: Arr, pow_tab: Arr, disc_off: Arr, disc_w: Arr, H: Arr, GX:
         kn = eps * fk / delta  # d(K delta^eps)/d delta, along the normal
         S00 += kn * n0 * n0; S01 += kn * n0 * n1; S02 += kn * n0 * n2
         S11 += kn * n1 * n1; S12 += kn * n1 * n2; S22 += kn * n2 * n2
+    if not track:
+        return F0, F1, F2, (S00, S01, S02, S11, S12, S22), gmin, 0.0
     gx = _patch_grad(GX, li, lj, lw0, lw1, lw2, lw3)
     gy = _patch_grad(GY, li, lj, lw0, lw1, lw2, lw3)
     return F0, F1, F2, (S00, S01, S02, S11, S12, S22), gmin, gx * vx + gy * vy - vz
