@@ -225,11 +225,9 @@ def contact_disc(par: Arr, pow_tab: Arr, disc_off: Arr, disc_w: Arr, H: Arr, GX:
     rate it closes at, -d(gap)/dt = -(v_z - grad h . v_xy) at that point (m/s, > 0 approaching);
     those two only if track (else 1e300 and 0: the fine-step rule without look-ahead needs neither).
     status_flags[0]: out-of-patch / runaway bits, [1]: 1 if any point touches."""
-    for k in range(3):
-        for c in range(3):
-            C[k, c] = 0.0
     F0 = 0.0; F1 = 0.0; F2 = 0.0
     S00 = 0.0; S01 = 0.0; S02 = 0.0; S11 = 0.0; S12 = 0.0; S22 = 0.0
+    C00 = 0.0; C01 = 0.0; C02 = 0.0; C11 = 0.0; C12 = 0.0; C22 = 0.0; cfs = 0.0
     K = par[P_K]; eps = par[P_EPS]; use_tab = par[P_POW_TABLE] > 0.5
     gmin = 1e300
     lw0 = 0.0; lw1 = 0.0; lw2 = 0.0; lw3 = 0.0; li = 0; lj = 0
@@ -275,17 +273,20 @@ def contact_disc(par: Arr, pow_tab: Arr, disc_off: Arr, disc_w: Arr, H: Arr, GX:
                 continue
         # tangential
         vt0 = vx - vn * n0; vt1 = vy - vn * n1; vt2 = vz - vn * n2
-        vt = math.sqrt(vt0 * vt0 + vt1 * vt1 + vt2 * vt2)
-        cf = par[P_MU] * fn_old / math.sqrt(vt * vt + par[P_V0] * par[P_V0]) + wm * par[P_CT] * delta
-        nv = (n0, n1, n2)
-        for k in range(3):
-            for c in range(3):
-                dkl = 1.0 if k == c else 0.0
-                C[k, c] += cn * nv[k] * nv[c] + cf * (dkl - nv[k] * nv[c])
+        vt2s = vt0 * vt0 + vt1 * vt1 + vt2 * vt2
+        cf = par[P_MU] * fn_old / math.sqrt(vt2s + par[P_V0] * par[P_V0]) + wm * par[P_CT] * delta
+        # C += cn n n^T + cf (I - n n^T) = cf I + (cn - cf) n n^T: the scalar and 6 unique sums
+        cfs += cf
+        dc = cn - cf
+        C00 += dc * n0 * n0; C01 += dc * n0 * n1; C02 += dc * n0 * n2
+        C11 += dc * n1 * n1; C12 += dc * n1 * n2; C22 += dc * n2 * n2
         F0 += fk * n0; F1 += fk * n1; F2 += fk * n2
         kn = eps * fk / delta  # d(K delta^eps)/d delta, along the normal
         S00 += kn * n0 * n0; S01 += kn * n0 * n1; S02 += kn * n0 * n2
         S11 += kn * n1 * n1; S12 += kn * n1 * n2; S22 += kn * n2 * n2
+    C[0, 0] = C00 + cfs; C[0, 1] = C01; C[0, 2] = C02
+    C[1, 0] = C01; C[1, 1] = C11 + cfs; C[1, 2] = C12
+    C[2, 0] = C02; C[2, 1] = C12; C[2, 2] = C22 + cfs
     if not track:
         return F0, F1, F2, (S00, S01, S02, S11, S12, S22), gmin, 0.0
     gx = _patch_grad(GX, li, lj, lw0, lw1, lw2, lw3)
