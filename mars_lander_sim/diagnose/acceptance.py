@@ -240,11 +240,15 @@ def rivals(d: Any, z_term: np.ndarray, name: str) -> dict[str, Any]:
         finally:
             for k in added:
                 d.library_.pop(k, None)
+        c_named_c = cv_chi2(st.J, z_term, cfold.astype(float), folds=len(cnames))
+        out["cv_chi2_named_channels"] = c_named_c
         for rc, (th, z, J) in zip(LEG_RIVALS[leg], fits):
             c = cv_chi2(J, z, blocks)
-            beats = judge(c, c_named)
+            c_c = cv_chi2(J, z, cfold.astype(float), folds=len(cnames))
+            beats = judge(c, c_named) or judge(c_c, c_named_c)
             out["rivals"].append({"name": rc.name, "params": {p.name: float(v) for p, v in zip(rc.params, th)},
-                                  "chi2": float(z @ z), "cv_chi2": c, "as_good_or_better": bool(beats)})
+                                  "chi2": float(z @ z), "cv_chi2": c, "cv_chi2_channels": c_c,
+                                  "as_good_or_better": bool(beats)})
             out["ok"] = out["ok"] and not beats
     if box is not None:  # a time-local force: judged holding out time blocks and holding out channels
         F, z, J = box
