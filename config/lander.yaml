@@ -93,7 +93,8 @@ sim:
   recontact_hold: 0.2            # s on dt_impact after a footpad fell (off the ground) or a strut crushed ...
   recontact_speed: 0.05          # m/s ... faster than this (a new impact, or the impact goes on)
   # s, one step after the thruster window while the body moves slower than settled_speed (m/s,
-  # rad/s): the creep on the soil, linearly implicit in the body velocity too (docs/model.md)
+  # rad/s): the creep on the soil, linearly implicit in the body velocity too (docs/model.md);
+  # the whole number of output_dt that fits in it (below two output steps: no settled step)
   dt_settled: 0.005
   settled_speed: 0.05
   control_period: 0.01           # s, GNC rate 100 Hz (a whole number of steps)

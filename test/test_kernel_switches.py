@@ -73,9 +73,24 @@ def test_nozzle_contact_keeps_the_nozzle_out_of_a_rock() -> None:
     assert out[True] > -0.02
 
 
-def test_settled_step_must_be_whole_output_steps() -> None:
-    """sim.dt_settled spans whole output intervals (the outputs inside one repeat its end state)."""
-    from mars_lander_sim.common.errors import ConfigError
+def test_settled_step_takes_whole_output_steps_of_any_output_dt() -> None:
+    """sim.dt_settled is an upper bound: the kernel's step spans the whole output intervals that
+    fit in it (the outputs inside one repeat its end state), so no output_dt is refused."""
+    from mars_lander_sim.core.model.forces import P_DT_SET
+    from mars_lander_sim.core.model.params import fill, settled_step
 
-    with pytest.raises(ConfigError, match="dt_settled"):
-        load_lander_config().with_updates(**{"sim.dt_settled": 0.0025})
+    for upd, expected in (({"sim.dt_settled": 0.0025}, 0.002), ({"sim.output_dt": 0.01}, 0.0)):
+        cfg = load_lander_config().with_updates(**upd)
+        assert settled_step(cfg.sim) == pytest.approx(expected, abs=1e-15)
+        assert fill(cfg, build_geometry(cfg), True, 0.1)[P_DT_SET] == pytest.approx(expected, abs=1e-15)
+
+
+@pytest.mark.parametrize(("dt_settled", "output_dt", "expected"), [
+    (0.005, 0.001, 0.005), (0.005, 0.002, 0.004), (0.005, 0.0025, 0.005), (0.005, 0.005, 0.0),
+    (0.005, 0.01, 0.0), (0.0, 0.001, 0.0)])
+def test_settled_step_is_the_whole_output_steps_that_fit(dt_settled, output_dt, expected) -> None:
+    from types import SimpleNamespace
+
+    from mars_lander_sim.core.model.params import settled_step
+
+    assert settled_step(SimpleNamespace(dt_settled=dt_settled, output_dt=output_dt)) == pytest.approx(expected, abs=1e-15)

@@ -21,9 +21,10 @@ All angles in rad, all arrays with the component axis last. Quaternions are scip
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.spatial.transform import Rotation
 
 FloatArray = NDArray[np.float64]
 
@@ -34,7 +35,20 @@ P_PAPER_TO_ENU: FloatArray = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0
 CONTROL_FRAME_ANGLE = np.deg2rad(45.0)
 
 #: R_BC: columns are the control-frame axes (x_C, y_C, z_C) expressed in the body frame.
-R_BODY_FROM_CONTROL: FloatArray = Rotation.from_euler("z", CONTROL_FRAME_ANGLE).as_matrix()
+#: Written from the half-angle quaternion, as scipy's Rotation.from_euler("z", angle).as_matrix()
+#: forms it (bit for bit: test_frames), so importing this module does not import scipy (0.9 s).
+_c, _s = np.cos(CONTROL_FRAME_ANGLE / 2), np.sin(CONTROL_FRAME_ANGLE / 2)
+R_BODY_FROM_CONTROL: FloatArray = np.array([[1.0 - 2.0 * _s * _s, -2.0 * _s * _c, 0.0],
+                                            [2.0 * _s * _c, 1.0 - 2.0 * _s * _s, 0.0],
+                                            [0.0, 0.0, 1.0]])
+del _c, _s
+
+
+def _rotation() -> Any:
+    """scipy's Rotation class, imported on first use (it costs 0.9 s of start-up)."""
+    from scipy.spatial.transform import Rotation
+
+    return Rotation
 
 
 def apply(M: ArrayLike, v: ArrayLike) -> FloatArray:
@@ -74,7 +88,7 @@ def R_world_from_control(theta_z: ArrayLike, theta_x: ArrayLike, theta_y: ArrayL
     """Rotation matrices R_WC (..., 3, 3) from the paper's Z-X-Y angles (rad, Section 3.1)."""
     tz, tx, ty = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (theta_z, theta_x, theta_y)))
     angles = np.stack([tz, tx, ty], axis=-1).reshape(-1, 3)
-    R_paper = Rotation.from_euler("ZXY", angles).as_matrix()  # control(paper) -> ground(paper)
+    R_paper = _rotation().from_euler("ZXY", angles).as_matrix()  # control(paper) -> ground(paper)
     R_wc = matmul3(matmul3(P_PAPER_TO_ENU, R_paper), P_PAPER_TO_ENU.T)
     return R_wc.reshape(tz.shape + (3, 3))
 
@@ -93,14 +107,14 @@ def control_angles_from_R(R_wb: ArrayLike) -> FloatArray:
     shape = R.shape[:-2]
     R_wc = matmul3(R.reshape(-1, 3, 3), R_BODY_FROM_CONTROL)
     R_paper = matmul3(matmul3(P_PAPER_TO_ENU.T, R_wc), P_PAPER_TO_ENU)
-    tz, tx, ty = Rotation.from_matrix(R_paper).as_euler("ZXY").T
+    tz, tx, ty = _rotation().from_matrix(R_paper).as_euler("ZXY").T
     return np.stack([tx, ty, tz], axis=-1).reshape(shape + (3,))
 
 
 def control_angles_from_quat(quat_xyzw: ArrayLike) -> FloatArray:
     """Paper attitude (theta_X, theta_Y, theta_Z) in rad from body->world quaternions (..., 4)."""
     q = np.asarray(quat_xyzw, dtype=float)
-    R = Rotation.from_quat(q.reshape(-1, 4)).as_matrix()
+    R = _rotation().from_quat(q.reshape(-1, 4)).as_matrix()
     return control_angles_from_R(R).reshape(q.shape[:-1] + (3,))
 
 
@@ -117,12 +131,12 @@ def body_from_control_vectors(v_paper_control: ArrayLike) -> FloatArray:
 def quat_from_R(R: ArrayLike) -> FloatArray:
     """Quaternions (x, y, z, w), shape (..., 4), from rotation matrices (..., 3, 3)."""
     R = np.asarray(R, dtype=float)
-    out: FloatArray = Rotation.from_matrix(R.reshape(-1, 3, 3)).as_quat().reshape(R.shape[:-2] + (4,))
+    out: FloatArray = _rotation().from_matrix(R.reshape(-1, 3, 3)).as_quat().reshape(R.shape[:-2] + (4,))
     return out
 
 
 def R_from_quat(q: ArrayLike) -> FloatArray:
     """Rotation matrices (..., 3, 3) from quaternions (x, y, z, w), shape (..., 4)."""
     q = np.asarray(q, dtype=float)
-    out: FloatArray = Rotation.from_quat(q.reshape(-1, 4)).as_matrix().reshape(q.shape[:-1] + (3, 3))
+    out: FloatArray = _rotation().from_quat(q.reshape(-1, 4)).as_matrix().reshape(q.shape[:-1] + (3, 3))
     return out

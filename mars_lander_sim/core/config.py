@@ -197,7 +197,7 @@ class Sim(_Frozen):
     impact_integrator: Literal["explicit", "stiff_implicit"] = Field(
         default="explicit", description="gear update on dt_impact (docs/model.md, Time stepping)")
     dt_settled: float = Field(
-        default=0.0, ge=0.0, le=0.1, description="s, one step after the thruster window when slow (0 or < 2 sim.output_dt: none, sim.dt)")
+        default=0.0, ge=0.0, le=0.1, description="s, at most one step after the thruster window when slow: the whole number of sim.output_dt that fits (< 2 of them: none, sim.dt)")
     settled_speed: float = Field(
         default=0.05, gt=0.0, le=10.0, description="m/s and rad/s below which the settled step is taken")
     recontact_lookahead: float = Field(
@@ -212,11 +212,6 @@ class Sim(_Frozen):
         ratio = self.control_period / self.output_dt
         if abs(ratio - round(ratio)) > 1e-6:
             raise ValueError("sim.control_period must be a whole number of output steps")
-        # a settled step spans whole output intervals; below two of them there is none (the
-        # kernel then keeps sim.dt), e.g. with a coarse sim.output_dt
-        ratio = self.dt_settled / self.output_dt
-        if ratio >= 2.0 - 1e-6 and abs(ratio - round(ratio)) > 1e-6:
-            raise ValueError(f"sim.dt_settled={self.dt_settled} must be 0 or a whole number of sim.output_dt")
         return self
 
 

@@ -98,6 +98,13 @@ def _path(cfg: Any, path: str) -> float:
     return float(obj)
 
 
+def settled_step(sim: Any) -> float:
+    """s, the settled step the kernel takes: the whole number of sim.output_dt that fits in
+    sim.dt_settled (never longer, the stability limit of docs/model.md); 0 (none) below two."""
+    k = math.floor(float(getattr(sim, "dt_settled", 0.0)) / sim.output_dt + 1e-6)
+    return k * sim.output_dt if k >= 2 else 0.0
+
+
 def fill(cfg: Any, geo: Any, thrusters_on: bool, pen_max: float) -> FloatArray:
     """The parameter vector (N_PAR,) for a LanderConfig and its LanderGeometry, SI units."""
     par = np.full(N_PAR, np.nan)
@@ -115,7 +122,7 @@ def fill(cfg: Any, geo: Any, thrusters_on: bool, pen_max: float) -> FloatArray:
         "thrusters_on": 1.0 if thrusters_on else 0.0,
         "c_rod": 2 * cfg.buffer_rod.damping_ratio * math.sqrt(geo.rod_k * cfg.mass.buffer_rod_tip_inertia),
         "pen_max": pen_max,
-        "dt_settled": float(getattr(cfg.sim, "dt_settled", 0.0)),
+        "dt_settled": settled_step(cfg.sim),
         "stiff_implicit": 1.0 if getattr(cfg.sim, "integrator", "explicit") == "stiff_implicit" else 0.0,
         "impact_implicit": 1.0 if getattr(cfg.sim, "impact_integrator", "explicit") == "stiff_implicit" else 0.0,
         "power_table": 1.0 if getattr(cfg.sim, "contact_power", "pow") == "table" else 0.0,
