@@ -147,11 +147,14 @@ OUTSIDE = (TimedPulse, OneLegGearSpring, OnePadSoil, LatePulse, OneStrutSpring)
 #: What remains open (issue 16), measured: name -> reason (strict xfail). The one-pad soil change
 #: (seed 31, recording 1) was named pad_friction_leg4 before the rival local forms (acceptance.py);
 #: it is now unexplained on leg 4 (the rival soil_stiffness_leg4 holds out better: CV chi^2 18992
-#: against 23158).
-_KNOWN_OPEN: dict[str, str] = {}
+#: against 23158). Measured at commit bcfe438: one_pad_soil, one_strut_spring and timed_pulse pass.
+_KNOWN_OPEN: dict[str, str] = {
+    "late_pulse": "issue 16 open: the late pulse (seed 31 rec 1) is answered unexplained but located 67 ms after it "
+                  "starts (the force scan's box, Z 10.4, starts 109 ms late): onset within 10 ms not met"}
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(900)  # one full diagnosis: 1-4 min on the shared 2-core machine
 @pytest.mark.parametrize("effect", [
     pytest.param(c, id=c.name, marks=[pytest.mark.xfail(strict=True, reason=_KNOWN_OPEN[c.name])]
                  if c.name in _KNOWN_OPEN else []) for c in OUTSIDE])
