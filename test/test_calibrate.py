@@ -171,3 +171,30 @@ def test_paired_summary_and_tables(tmp_path: Path) -> None:
     assert p["loglik_off"]["total"] < 0 and "h_below_200" not in p["loglik_off"]  # no off-arm H_min target
     text = calibfit.markdown(res)
     assert "Paired" in text and "exact McNemar" in text and cands[0].tag in text
+
+
+def test_run_design_on_a_dask_cluster_writes_the_same_parts(tmp_path: Path) -> None:
+    distributed = pytest.importorskip("distributed")
+    d = _tiny_design(tmp_path, 1.0)
+    cands = cal.discrete_candidates(d, {"com_height": "raised"})
+    local, dask = tmp_path / "local", tmp_path / "dask"
+    assert cal.run_design(d, cands, local, samples=2, batch_size=1, progress=False) == 2
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:
+        assert cal.run_design(d, cands, dask, samples=2, batch_size=1, progress=False,
+                              scheduler=cluster.scheduler_address) == 2
+    a, b = cal.load_candidate(local / cands[0].tag), cal.load_candidate(dask / cands[0].tag)
+    assert a is not None and b is not None and a.keys() == b.keys()
+    for key in a:
+        np.testing.assert_array_equal(a[key], b[key], err_msg=key)
+
+
+def test_unreachable_scheduler_is_one_campaign_error(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    pytest.importorskip("distributed")
+    import mars_lander_sim.campaign.runner as runner
+
+    monkeypatch.setattr(runner, "DASK_CONNECT_TIMEOUT_S", 1.0)
+    d = _tiny_design(tmp_path, 1.0)
+    with pytest.raises(CampaignError, match="cannot reach the Dask scheduler"):
+        cal.run_design(d, cal.discrete_candidates(d, {"com_height": "raised"}), tmp_path / "x", samples=2,
+                       progress=False, scheduler="tcp://127.0.0.1:9")

@@ -375,7 +375,27 @@ def plan(design: Design, cands: list[Candidate], base: CampaignConfig, out: Path
     return todo, done
 
 
-def _stream(specs: list[BatchSpec], workers: int) -> Iterator[tuple[str, dict[str, np.ndarray]]]:
+def _stream_dask(specs: list[BatchSpec], address: str) -> Iterator[tuple[str, dict[str, np.ndarray]]]:
+    """The batches on a Dask cluster; the parent writes every part (workers need no shared disk)."""
+    from distributed import as_completed
+
+    from mars_lander_sim.campaign.runner import dask_client
+
+    client = dask_client(address)
+    futures = [client.submit(run_batch, s, key=f"mars-calibrate-{Path(s.part).parent.parent.name}-{Path(s.part).name}",
+                             pure=False) for s in specs]
+    try:
+        for fut in as_completed(futures):
+            yield fut.result()
+    finally:
+        client.cancel(futures)
+        client.close()
+
+
+def _stream(specs: list[BatchSpec], workers: int, scheduler: str | None = None) -> Iterator[tuple[str, dict[str, np.ndarray]]]:
+    if scheduler:
+        yield from _stream_dask(specs, scheduler)
+        return
     if workers <= 1:
         for s in specs:
             yield run_batch(s)
@@ -403,9 +423,10 @@ def _stream(specs: list[BatchSpec], workers: int) -> Iterator[tuple[str, dict[st
 
 def run_design(design: Design, cands: list[Candidate], out: str | Path, samples: int,
                arms: tuple[bool, ...] = (True,), workers: int = 1, batch_size: int | None = None,
-               progress: bool = True, config: str | None = None) -> int:
+               progress: bool = True, config: str | None = None, scheduler: str | None = None) -> int:
     """Run (or resume) every candidate; returns the number of landings computed now.
-    KeyboardInterrupt propagates after the finished batches are on disk."""
+    scheduler: a Dask scheduler address (tcp://host:port) to run the batches on instead of
+    local workers. KeyboardInterrupt propagates after the finished batches are on disk."""
     from tqdm import tqdm
 
     outp = Path(out)
@@ -418,7 +439,7 @@ def run_design(design: Design, cands: list[Candidate], out: str | Path, samples:
                file=sys.stderr, dynamic_ncols=True)
     computed = 0
     try:
-        for part, cols in _stream(specs, workers):
+        for part, cols in _stream(specs, workers, scheduler):
             tmp = Path(part + ".tmp.npz")
             np.savez(tmp, **cols)  # type: ignore[arg-type]  # numpy's stub types **kwds as bool
             tmp.rename(part)

@@ -207,15 +207,22 @@ def _run_pool(spec: RunSpec, tasks: list[Task], workers: int,
         queue.extend(reversed(lost))
 
 
-def _run_dask(spec: RunSpec, tasks: list[Task], address: str) -> Iterator[tuple[dict[str, Any], dict[str, float]]]:
+def dask_client(address: str) -> Any:
+    """A distributed.Client on the scheduler at address, or CampaignError in one line."""
     try:
-        from distributed import Client, as_completed
+        from distributed import Client
     except ImportError as err:
         raise CampaignError("--scheduler needs dask[distributed] installed") from err
     try:
-        client = Client(address, timeout=DASK_CONNECT_TIMEOUT_S)
+        return Client(address, timeout=DASK_CONNECT_TIMEOUT_S)
     except (OSError, TimeoutError) as err:
         raise CampaignError(f"cannot reach the Dask scheduler at {address}: {err}") from err
+
+
+def _run_dask(spec: RunSpec, tasks: list[Task], address: str) -> Iterator[tuple[dict[str, Any], dict[str, float]]]:
+    from distributed import as_completed
+
+    client = dask_client(address)
     dspec = RunSpec(cfg=spec.cfg, cfg_hash=spec.cfg_hash, out=None)  # workers: no shared disk
     futures = [client.submit(run_task_timed, dspec, t, key=f"mars-campaign-{spec.cfg_hash}-{t.key}",
                              pure=False) for t in tasks]

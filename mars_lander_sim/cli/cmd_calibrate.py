@@ -25,7 +25,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--design", default=None, help="design YAML (default config/calibration.yaml)")
     p.add_argument("--config", default=None, help="campaign YAML (default config/campaign.yaml)")
     p.add_argument("--samples", type=int, default=None, help="samples per candidate (design's default)")
-    p.add_argument("--workers", type=int, default=1)
+    p.add_argument("--workers", type=int, default=1, help="local worker processes (spawn)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="run the batches on a Dask cluster, e.g. tcp://host:8786 (instead of --workers)")
     p.add_argument("--batch-size", type=int, default=None)
     p.add_argument("--base", default=None,
                    help="discrete readings held fixed, e.g. com_height=soles,contact=si")
@@ -84,7 +86,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         n = cal.run_design(design, cands, args.out, samples, arms=arms, workers=args.workers,
                            batch_size=args.batch_size, progress=not args.no_progress,
-                           config=args.config)
+                           config=args.config, scheduler=args.scheduler)
     except KeyboardInterrupt:
         print("mars-lander calibrate: interrupted (finished batches kept)", file=sys.stderr)
         return 130
