@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """The paper's two drop tests (Table 4, Section 5): per-leg strokes D_S and H_M beside the
-paper's summary (mean stroke error 2.80 mm = 10.5 % relative, so a mean stroke near 26.7 mm;
+paper's summary (H_M: the body frame's origin O_m, core.criteria.h_m; mean stroke error 2.80 mm = 10.5 % relative, so a mean stroke near 26.7 mm;
 H_M error 2.17 mm = 0.25 %, so H_M near 868 mm). Our copy of the paper has no per-leg values
 (Fig. 12's data), so only the implied means can be compared.
 
@@ -13,20 +13,11 @@ import json
 
 import numpy as np
 
+from mars_lander_sim.core.criteria import h_m
 from mars_lander_sim.core.landing import run_landing, setup_landing
 
 PAPER_MEAN_STROKE_MM = 2.80 / 0.105   # implied by 2.80 mm absolute = 10.5 % relative
 PAPER_H_M_MM = 2.17 / 0.0025          # implied by 2.17 mm absolute = 0.25 % relative
-
-
-def h_m(traj, surface) -> float:
-    """Minimum distance from O_m (the main-body CoM) to the landing plane, m."""
-    plane = surface
-    n = np.array([np.sin(plane.alpha_s) * np.cos(plane.beta_s), np.sin(plane.alpha_s) * np.sin(plane.beta_s),
-                  np.cos(plane.alpha_s)])
-    r = traj.pos[0]
-    z0 = plane.height(r[:, 0], r[:, 1])
-    return float(np.min((r[:, 2] - z0) * n[2]))
 
 
 def main() -> None:
@@ -39,7 +30,7 @@ def main() -> None:
         traj, obs = run_landing(s)
         strokes = traj.stroke[0, -1] * 1e3
         rows[name] = {"strokes_mm": np.round(strokes, 2).tolist(), "mean_stroke_mm": float(strokes.mean()),
-                      "leg_mean_mm": np.round(strokes.mean(axis=1), 2).tolist(), "H_M_mm": h_m(traj, s.surface) * 1e3,
+                      "leg_mean_mm": np.round(strokes.mean(axis=1), 2).tolist(), "H_M_mm": float(h_m(traj, s.surface, s.cfg.mass.com_offset)[0]) * 1e3,
                       "alpha_e_max_deg": float(np.rad2deg(obs.alpha_e_max[0])), "a_max": float(obs.a_max[0])}
     both = np.mean([r["mean_stroke_mm"] for r in rows.values()])
     hm = np.mean([r["H_M_mm"] for r in rows.values()])

@@ -93,3 +93,18 @@ def test_bad_reading_is_one_config_line() -> None:
         cfg.with_updates(**{"criteria.psi_plane": "sky"})
     with pytest.raises(ConfigError, match="h_min_window"):
         cfg.with_updates(**{"criteria.h_min_window": -1.0})
+
+
+def test_h_m_is_the_body_origins_clearance_not_the_raised_coms() -> None:
+    """Table 4's H_M: O_m = CoM - R com_offset; a level plane at z = 0, an upright body."""
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from mars_lander_sim.core.criteria import h_m
+
+    traj = SimpleNamespace(pos=np.array([[[0.0, 0.0, 1.5], [0.0, 0.0, 1.3], [0.0, 0.0, 1.4]]]),
+                           quat=np.tile([0.0, 0.0, 0.0, 1.0], (1, 3, 1)))
+    plane = SimpleNamespace(alpha_s=0.0, height=lambda x, y: np.zeros_like(x))
+    assert h_m(traj, plane, [0.0, 0.0, 0.0]) == pytest.approx([1.3])
+    assert h_m(traj, plane, [0.0, 0.0, 0.5]) == pytest.approx([0.8])

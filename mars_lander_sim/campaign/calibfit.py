@@ -117,20 +117,14 @@ def loglik(s: dict[str, Any], paper: dict[str, float] = PAPER_ON,
 def table4_numbers(lander_yaml: Path) -> dict[str, float]:
     """Table 4 drop tests with a candidate's lander: mean H_M (min distance of the body frame's
     origin O_m to the plane, mm) and mean final stroke over the 16 struts (mm)."""
+    from mars_lander_sim.core.criteria import h_m
     from mars_lander_sim.core.landing import run_landing, setup_landing
-
-    from mars_lander_sim.common.frames import R_from_quat
 
     hm, st = [], []
     for name in ("table4-1", "table4-2"):
         spec = setup_landing(name, config_path=str(lander_yaml))
         traj, _ = run_landing(spec)
-        pl = spec.surface
-        # O_m: the body frame's origin, the main-body CoM unless mass.com_offset moves the CoM
-        off = -np.asarray(spec.cfg.mass.com_offset, dtype=float)
-        r = traj.pos[0] + np.einsum("tij,j->ti", R_from_quat(traj.quat[0]), off)
-        nz = np.cos(pl.alpha_s)
-        hm.append(float(np.min((r[:, 2] - pl.height(r[:, 0], r[:, 1])) * nz)) * 1e3)
+        hm.append(float(h_m(traj, spec.surface, spec.cfg.mass.com_offset)[0]) * 1e3)
         st.append(float(traj.stroke[0, -1].mean()) * 1e3)
     return {"H_M": float(np.mean(hm)), "stroke": float(np.mean(st))}
 

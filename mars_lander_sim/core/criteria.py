@@ -225,6 +225,16 @@ def peak_acceleration(traj: Trajectory, gravity: float, kind: str) -> FloatArray
     return CK.norm3_max(_f64(traj.accel), float(gravity) if kind == "accelerometer" else 0.0)
 
 
+def h_m(traj: Trajectory, surface: Any, com_offset: Any) -> FloatArray:
+    """m, per sample: the minimum distance of the body frame's origin O_m to a plane surface
+    (Table 4's H_M; `surface` has height(x, y) and alpha_s, rad). O_m is the main-body CoM
+    unless mass.com_offset (m, body frame) moves the CoM away from it."""
+    off = -np.asarray(com_offset, dtype=float)
+    r = traj.pos + np.einsum("ntij,j->nti", R_from_quat(traj.quat), off)
+    gap = (r[..., 2] - surface.height(r[..., 0], r[..., 1])) * np.cos(surface.alpha_s)
+    return _f64(np.min(gap, axis=1))
+
+
 def verdict(l_min: FloatArray, h_min_v: FloatArray, a_e: FloatArray, d_s: FloatArray,
             a_max: FloatArray, psi: FloatArray, tipped: Any, cr: Any) -> Any:
     """Failure kind (N,) str of Section 6.1 from the six observations (SI) and the thresholds
