@@ -108,3 +108,25 @@ def test_graph_campaign_resumes_without_recomputing(tmp_path: Path, ros_env: dic
     assert (more.computed, more.reused) == (1, 1)
     after = pq.read_table(out / "results.parquet")
     assert after.slice(0, 1).equals(before)
+
+
+def test_gnc_node_arm_runs_the_campaigns_model_extensions(tmp_path: Path, ros_env: dict[str, str]) -> None:
+    """A campaign with model extensions: the graph's dynamics_node loads the same file, so the
+    ros: arm gives the in-process paper arm's numbers with the term acting in both."""
+    from mars_lander_sim.core.extensions.extfile import extension_entry, write_extensions
+    from mars_lander_sim.diagnose.candidates import candidate_library
+
+    ext = write_extensions(tmp_path / "model_extensions.yaml",
+                           [extension_entry(candidate_library()["strut_friction"], {"F_c": 400.0, "c_v": 0.0})])
+    kw = dict(samples=1, t_end_s=T_END, batch_size=1, workers=1)
+    plain = tmp_path / "plain"
+    run_campaign(load_campaign_config(None, arms=["paper"], **kw), plain, progress=False)
+    out = tmp_path / "ext"
+    summary = run_campaign(load_campaign_config(None, arms=["paper", "ros:gnc_node"], extensions=str(ext), **kw),
+                           out, progress=False)
+    assert summary.arms == ("paper", "gnc_node")
+    (p,), (g,), (q,) = _rows(out, "paper"), _rows(out, "gnc_node"), _rows(plain, "paper")
+    assert p["d_s_max_m"] != pytest.approx(q["d_s_max_m"], rel=1e-3)  # the term acts
+    for f in OUTPUT_FIELDS:
+        assert g[f] == pytest.approx(p[f], rel=1e-9, abs=1e-12), f
+    assert g["gnc_status"] == "ok"

@@ -167,9 +167,6 @@ def resolve_arms(cfg: CampaignConfig) -> list[Arm]:
     """The campaign's arms, resolved; CampaignError if two have the same name."""
     graph = {"gnc_timeout_s": cfg.gnc_timeout_s, "timeout_policy": cfg.gnc_timeout_policy}
     arms = [resolve_arm(a, graph) for a in cfg.arm_list()]
-    if cfg.extensions and any(a.kind == "ros" for a in arms):
-        raise CampaignError("the campaign has model extensions, which the graph's dynamics_node "
-                            "does not load: a ros: arm cannot run it")
     seen: set[str] = set()
     for arm in arms:
         if arm.name in seen:

@@ -235,7 +235,8 @@ def _graph_outputs(spec: RunSpec, task: Task, draws: Any) -> dict[str, np.ndarra
             site_xy=(float(draws.site_xy[j, 0]), float(draws.site_xy[j, 1])),
             terrain_file=str(tfile), t_end=cfg.t_end_s, work_dir=base / "graph" / arm.name / f"{int(k):06d}",
             lander_config=cfg.lander_config, gnc_params=arm.params, gnc_timeout_s=cfg.gnc_timeout_s,
-            timeout_policy=cfg.gnc_timeout_policy, wall_timeout_s=cfg.graph_timeout_s)
+            timeout_policy=cfg.gnc_timeout_policy, wall_timeout_s=cfg.graph_timeout_s,
+            extensions=cfg.extensions)
         rows.append(res)
     out: dict[str, np.ndarray] = edge_columns(
         {key: np.array([r[key] for r in rows], dtype=float)

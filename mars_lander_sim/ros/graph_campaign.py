@@ -27,8 +27,9 @@ from pathlib import Path
 from typing import Any
 
 from mars_lander_sim.common.errors import BagError, GraphError, LanderError
-from mars_lander_sim.ros.graph import Graph, dynamics_params, landing_nodes, resolve_landing
+from mars_lander_sim.core.landing_spec import LandingSpec
 from mars_lander_sim.core.obs_schema import SI_NAMES
+from mars_lander_sim.ros.graph import Graph, dynamics_params, landing_nodes
 
 #: Topics recorded per landing: enough for the verdict and the fault counts (no 1 kHz state).
 TOPICS = ("/lander/imu", "/gnc/thrust_cmd", "/lander/phase", "/lander/observations")
@@ -97,7 +98,7 @@ def run_graph_landing(*, gnc: str, conditions: Mapping[str, float], site_xy: tup
                       lander_config: str | None = None, thrusters_on: bool = True,
                       gnc_params: Mapping[str, Any] | None = None, gnc_timeout_s: float = 2.0,
                       timeout_policy: str = "zero", wall_timeout_s: float = 900.0,
-                      keep_bag: bool = False) -> dict[str, Any]:
+                      keep_bag: bool = False, extensions: str | None = None) -> dict[str, Any]:
     """One landing through the graph with the GNC executable `gnc` (name in lib/mars_lander or
     a path). Returns the six observations (SI: l_min, h_min m, alpha_e_max rad, d_s_max m,
     a_max m/s^2, psi rad), stable, failure, gnc_missed, gnc_rejected (control periods), gnc_exit
@@ -109,8 +110,9 @@ def run_graph_landing(*, gnc: str, conditions: Mapping[str, float], site_xy: tup
         shutil.rmtree(work)  # a landing lost in a killed run: start it again from nothing
     (work / "log").mkdir(parents=True)
     t0 = time.monotonic()
-    spec = resolve_landing("", dict(conditions), lander_config or "", {},
-                           "on" if thrusters_on else "off", t_end, site_xy, terrain_file)
+    spec = LandingSpec.resolve(None, dict(conditions), overrides={}, terrain=terrain_file, site=site_xy,
+                               thrusters="on" if thrusters_on else "off", config=lander_config or None,
+                               t_end=t_end, extensions=extensions)  # the dynamics_node loads the extensions
     status_file = work / "log" / "dynamics_status.json"
     dyn = dynamics_params(spec, status_file=str(status_file), timeout_policy=timeout_policy,
                           gnc_timeout_s=gnc_timeout_s)
