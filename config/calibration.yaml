@@ -94,6 +94,28 @@ readings:
       reason: >-
         the elastic slopes x10 (first points at 0.05 mm and 0.025 deg): a tenth of the springback
         energy F^2/2k, towards Eq. 1's force "only when compressing" (no springback at all)
+  # --- gear strength (issue 14, Figs. 4 and 6 missing; our curves, docs/assumptions.md): the
+  # force/moment lists of config/lander.yaml (secondary_strut.force_kN, buffer_rod.moment_kNm)
+  # multiplied by the factor, every point (stroke and angle lists kept, so the elastic slopes
+  # scale too), written out in full; x1.0 = config's lists. Recompute if config's lists change.
+  strut_scale:              # Fig. 4: the secondary strut's crush force
+    x1.0:
+      reason: config/lander.yaml's force_kN [0, 3.6, 6.0, 6.7, 7.2, 7.8, 9.0, 10.8, 24.0]
+    x1.15:
+      lander: {secondary_strut.force_kN: [0.0, 4.14, 6.9, 7.705, 8.28, 8.97, 10.35, 12.42, 27.6]}
+      reason: config's force_kN x 1.15
+    x1.3:
+      lander: {secondary_strut.force_kN: [0.0, 4.68, 7.8, 8.71, 9.36, 10.14, 11.7, 14.04, 31.2]}
+      reason: config's force_kN x 1.3 (the issue's probe)
+  rod_scale:                # Fig. 6: the buffer rod's bending moment
+    x1.0:
+      reason: config/lander.yaml's moment_kNm [0, 2.5, 3.6, 4.0, 4.5, 5.2, 6.0, 7.5, 10.0]
+    x1.15:
+      lander: {buffer_rod.moment_kNm: [0.0, 2.875, 4.14, 4.6, 5.175, 5.98, 6.9, 8.625, 11.5]}
+      reason: config's moment_kNm x 1.15
+    x1.3:
+      lander: {buffer_rod.moment_kNm: [0.0, 3.25, 4.68, 5.2, 5.85, 6.76, 7.8, 9.75, 13.0]}
+      reason: config's moment_kNm x 1.3 (the issue's probe)
 # the thrusters-off arm of these is the landing of their first option (calibfit pairs with it)
 on_arm_only: [b_push, eq3_reference]
 post_readings:              # evaluated from each trajectory (no re-run): mars_lander_sim.core.criteria
