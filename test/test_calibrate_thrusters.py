@@ -109,7 +109,8 @@ def test_gnc_reading_is_validated_and_enters_the_hash(tmp_path: Path) -> None:
     d = cal.load_design()
     assert set(d.on_arm_only) <= set(d.readings)
     base = dict(com_height="body_datum", crater_extent="D/2", contact="si", shutdown_delay="0.1s",
-                b_push="ground", thruster_window="engine_off", gear_unloading="elastic_slope")
+                b_push="ground", thruster_window="engine_off", gear_unloading="elastic_slope",
+                strut_scale="x1.0", rod_scale="x1.0")
     cands = cal.discrete_candidates(d, base)
     assert [dict(c.choice)["eq3_reference"] for c in cands] == ["world", "window_start", "local_slope"]
     assert cal.candidate_gnc(d, cands[2]).reference == "local_slope"
