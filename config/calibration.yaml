@@ -94,6 +94,22 @@ readings:
       reason: >-
         the elastic slopes x10 (first points at 0.05 mm and 0.025 deg): a tenth of the springback
         energy F^2/2k, towards Eq. 1's force "only when compressing" (no springback at all)
+  unloading:                # the hop, the kernel's own switch (not the curves): unloading slope of
+    # the crushed strut and the bent rod, x their curve's initial slope (the loading curves unchanged)
+    x1:
+      reason: >-
+        springback along the curves' initial slopes (strut 7.2 MN/m, rod 573 kN m/rad), the
+        physics before the switch (config/lander.yaml default 1)
+    x10:
+      lander: {secondary_strut.unloading_stiffness_factor: 10.0, buffer_rod.unloading_stiffness_factor: 10.0}
+      reason: >-
+        a tenth of the springback energy F^2/2k on both; the loading curves of Fig. 4 and 6 kept
+    eq1:
+      lander: {secondary_strut.unloading_stiffness_factor: 100.0, buffer_rod.unloading_stiffness_factor: 100.0}
+      reason: >-
+        Eq. 1 literally: the cushion's force "only capable when compression", "unidirectional
+        plastic deformation" (no springback: 1 % of the elastic energy is left), and the
+        pseudo-rigid-body rod (Section 3.3) taken as rigid-plastic likewise
 # the thrusters-off arm of these is the landing of their first option (calibfit pairs with it)
 on_arm_only: [b_push, eq3_reference]
 post_readings:              # evaluated from each trajectory (no re-run): mars_lander_sim.core.criteria

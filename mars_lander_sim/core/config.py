@@ -88,6 +88,11 @@ class SecondaryStrut(_Frozen):
     end_stop_stiffness: float = Field(
         default=0.0, ge=0.0, le=1e10,
         description="N/m, elastic end stop past the last stroke point; 0 = the curve extrapolated (issue 14)")
+    unloading_stiffness_factor: float = Field(
+        default=1.0, ge=1.0, le=1e4,
+        description="-, unloading slope of the crushed cushion (D < D_max) as a multiple of the curve's "
+                    "initial slope k_s: 1 = elastic springback along k_s; large = Eq. 1's force 'only "
+                    "when compressing' (no springback); the loading curve is unchanged (issue 14)")
 
     @model_validator(mode="after")
     def _curve(self) -> "SecondaryStrut":
@@ -107,6 +112,11 @@ class BufferRod(_Frozen):
     reverse_yield_fraction: float = Field(gt=0.0, le=10.0)
     damping_ratio: float = Field(ge=0.0, le=2.0)
     rigid: bool = False  # hold the rod elastic (no yield): for conservation checks
+    unloading_stiffness_factor: float = Field(
+        default=1.0, ge=1.0, le=1e4,
+        description="-, elastic slope of the bent rod below its yield curve (unloading, reverse bend) "
+                    "as a multiple of the curve's initial slope k_r: 1 = today's springback; the "
+                    "loading curve M_E(alpha_E) of Fig. 6 is unchanged (issue 14)")
 
     @model_validator(mode="after")
     def _curves(self) -> "BufferRod":

@@ -36,6 +36,7 @@ P_IMPLICIT, P_POW_TABLE, P_HOLD, P_HOLD_V = SLOT["stiff_implicit"], SLOT["power_
 P_STOP_K, P_NOZZLE, P_NOZ_R = SLOT["strut_stop_k"], SLOT["nozzle_contact"], SLOT["nozzle_radius"]
 P_LOOKAHEAD, P_IMPL_FINE = SLOT["recontact_lookahead"], SLOT["impact_implicit"]
 P_DT_SET, P_SET_V = SLOT["dt_settled"], SLOT["settled_speed"]
+P_STRUT_UNL, P_ROD_UNL = SLOT["strut_unload"], SLOT["rod_unload"]
 # columns of the work ledger (J): into secondary struts, primary struts, buffer rods, soil;
 # done by the main engine, the thrusters, the extensions
 W_STRUT, W_PRIMARY, W_ROD, W_SOIL, W_ENGINE, W_THRUSTERS, W_EXT = range(7)
@@ -159,30 +160,45 @@ def primary_strut(kp: float, cp: float, L0: float, d0: float, d1: float, d2: flo
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
 def rod_moment(a: float, alp: float, kr: float, rev: float, rigid: bool, rod_tab: Arr,
-               xmax: float) -> tuple[float, float, float]:
+               xmax: float, unload: float = 1.0) -> tuple[float, float, float]:
     """Elastic-plastic hinge moment M (N m), the new plastic angle alpha_p (rad) and the
-    tangent stiffness dM/dalpha (N m/rad): M = k_e (a - alpha_p) within [-M_rev, M_E(a)]."""
-    Mtr = kr * (a - alp)
+    tangent stiffness dM/dalpha (N m/rad) of the pseudo-rigid-body rod (Section 3.3, Fig. 5-6):
+    M = k_u (a - alpha_p) within [-M_rev, M_E(a)], with the elastic (unloading) slope
+    k_u = unload k_r (unload >= 1, -; 1 = the curve's initial slope). On yield alpha_p =
+    a - M_L(a) / k_u on the loading curve M_L(a) = min(M_E(a), k_r a): the virgin rod loads along
+    k_r up to Fig. 6's curve for every unload factor (the monotone-cubic M_E rises above the secant
+    k_r a inside its first segment). At unload = 1 the k_r a bound is implied by the elastic branch
+    (alpha_p >= 0) and is not applied, so the reverse-yield corner (alpha_p < 0) stays as before."""
+    kru = unload * kr
+    Mtr = kru * (a - alp)
     Mfw = _table(rod_tab, xmax, a if a > 0.0 else 0.0)
     if rigid:
-        return Mtr, alp, kr
+        return kr * (a - alp), alp, kr
+    kfw = 0.0
+    if unload > 1.0 and kr * a < Mfw:
+        Mfw = kr * a; kfw = kr
     if Mtr > Mfw and a > 0.0:
-        return Mfw, a - Mfw / kr, _slope(rod_tab, xmax, a)
+        return Mfw, a - Mfw / kru, kfw if kfw > 0.0 else _slope(rod_tab, xmax, a)
     if Mtr < -rev:
-        return -rev, a + rev / kr, 0.0
-    return Mtr, alp, kr
+        return -rev, a + rev / kru, 0.0
+    return Mtr, alp, kru
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
 def secondary_strut(D: float, dmax: float, Lsd: float, ext: float, ks: float, cs: float, rigid: bool, strut_tab: Arr,
-                    xmax: float, stop_k: float) -> tuple[float, float, float, float]:
+                    xmax: float, stop_k: float, unload: float = 1.0) -> tuple[float, float, float, float]:
     """Eq. 1: axial force fs (N, + pushes the pad away from the body), the new crush D_max (m),
     the tangent stiffness -dfs/dL (N/m) and the damping coefficient in use (N s/m), from the
     compression D (m), the length rate Lsd (m/s) and an extension force ext (N).
 
     stop_k > 0 (N/m): the stroke ends at the curve's last point xmax (the cushion bottoms out):
     past it D_max stays xmax and an elastic end stop adds stop_k (D - xmax); stop_k = 0: the
-    curve extrapolates linearly (its last slope) and D_max follows D."""
+    curve extrapolates linearly (its last slope) and D_max follows D.
+
+    Below D_max (unloading, reloading) the cushion is elastic with the slope k_u = unload ks
+    (unload >= 1, -): fs = F_S(D_max) - k_u (D_max - D), Eq. 1's "unidirectional plastic
+    deformation"; unload = 1 springs back along the curve's initial slope, unload -> inf gives
+    Eq. 1's force "only capable when compression" (no springback). The loading curve is unchanged."""
     kt = ks
     if rigid:
         fs = ks * D  # held rigid: elastic both ways, no crush
@@ -195,7 +211,9 @@ def secondary_strut(D: float, dmax: float, Lsd: float, ext: float, ks: float, cs
         fs = _table(strut_tab, xmax, D)
         kt = _slope(strut_tab, xmax, D)
     else:
-        fs = _table(strut_tab, xmax, dmax) - ks * (dmax - D)
+        ku = unload * ks
+        fs = _table(strut_tab, xmax, dmax) - ku * (dmax - D)
+        kt = ku
     ct = cs
     if rigid:
         fs -= cs * Lsd

@@ -48,13 +48,13 @@ from mars_lander_sim.core.model.forces import (  # noqa: F401  (slots and flags 
     FASTMATH, FLAG_OUT_OF_PATCH, FLAG_RUNAWAY, P_CN, P_CP, P_CROD, P_CS, P_CT, P_DELAY, P_DT, P_DT_FINE,
     P_EAX, P_EAY, P_EAZ, P_EPS, P_FINE_WIN, P_G, P_HOLD, P_HOLD_V, P_IMPLICIT, P_IX, P_IY, P_IZ, P_J, P_K,
     P_KP, P_KR, P_KS, P_L2, P_MB, P_MP, P_MU, P_PEN_MAX, P_POW_TABLE, P_RAMP, P_REST_T, P_REST_V, P_REV,
-    P_DT_SET, P_IMPL_FINE, P_LOOKAHEAD, P_SET_V, P_NOZ_R, P_NOZZLE, P_ROD_RIGID, P_ROD_XMAX, P_STOP_K, P_STOP_REST, P_STRUT_RIGID, P_STRUT_XMAX, P_T0, P_TAIL, P_THR_ON, P_TIPCOS,
+    P_DT_SET, P_IMPL_FINE, P_LOOKAHEAD, P_SET_V, P_NOZ_R, P_NOZZLE, P_ROD_RIGID, P_ROD_XMAX, P_STOP_K, P_STOP_REST, P_STRUT_UNL, P_ROD_UNL, P_STRUT_RIGID, P_STRUT_XMAX, P_T0, P_TAIL, P_THR_ON, P_TIPCOS,
     P_V0, P_WIN, POW_POINTS, POW_XMAX, ST_DIVERGED, ST_REST, ST_RUNNING, ST_TIPPED, W_ENGINE, W_EXT,
     W_PRIMARY, W_ROD, W_SOIL, W_STRUT, W_THRUSTERS, _rot, _table, contact_disc, engine_thrust,
     add_pad_damping, nozzle_contact, power_table, solve_spd, primary_strut, rod_moment, rod_tip, secondary_strut, solve3, solve4_spd, thruster_wrench)
 from mars_lander_sim.core.model.params import N_PAR
 
-__all__ = ["N_PAR", "advance", "P_DT_SET", "P_SET_V", "P_IMPL_FINE", "P_LOOKAHEAD", "P_NOZ_R", "P_NOZZLE", "P_STOP_K", "add_pad_damping", "nozzle_contact", "solve_spd", "FASTMATH", "FLAG_OUT_OF_PATCH", "FLAG_RUNAWAY", "P_CN", "P_CP", "P_CROD", "P_CS", "P_CT", "P_DELAY", "P_DT", "P_DT_FINE", "P_EAX", "P_EAY", "P_EAZ", "P_EPS", "P_FINE_WIN", "P_G", "P_HOLD", "P_HOLD_V", "P_IMPLICIT", "P_IX", "P_IY", "P_IZ", "P_J", "P_K", "P_KP", "P_KR", "P_KS", "P_L2", "P_MB", "P_MP", "P_MU", "P_PEN_MAX", "P_POW_TABLE", "P_RAMP", "P_REST_T", "P_REST_V", "P_REV", "P_ROD_RIGID", "P_ROD_XMAX", "P_STOP_REST", "P_STRUT_RIGID", "P_STRUT_XMAX", "P_T0", "P_TAIL", "P_THR_ON", "P_TIPCOS", "P_V0", "P_WIN", "POW_POINTS", "POW_XMAX", "ST_DIVERGED", "ST_REST", "ST_RUNNING", "ST_TIPPED", "W_ENGINE", "W_EXT", "W_PRIMARY", "W_ROD", "W_SOIL", "W_STRUT", "W_THRUSTERS", "_rot", "_table", "contact_disc", "engine_thrust", "power_table", "primary_strut", "rod_moment", "rod_tip", "secondary_strut", "solve3", "solve4_spd", "thruster_wrench"]
+__all__ = ["N_PAR", "advance", "P_DT_SET", "P_SET_V", "P_IMPL_FINE", "P_LOOKAHEAD", "P_NOZ_R", "P_NOZZLE", "P_STOP_K", "P_STRUT_UNL", "P_ROD_UNL", "add_pad_damping", "nozzle_contact", "solve_spd", "FASTMATH", "FLAG_OUT_OF_PATCH", "FLAG_RUNAWAY", "P_CN", "P_CP", "P_CROD", "P_CS", "P_CT", "P_DELAY", "P_DT", "P_DT_FINE", "P_EAX", "P_EAY", "P_EAZ", "P_EPS", "P_FINE_WIN", "P_G", "P_HOLD", "P_HOLD_V", "P_IMPLICIT", "P_IX", "P_IY", "P_IZ", "P_J", "P_K", "P_KP", "P_KR", "P_KS", "P_L2", "P_MB", "P_MP", "P_MU", "P_PEN_MAX", "P_POW_TABLE", "P_RAMP", "P_REST_T", "P_REST_V", "P_REV", "P_ROD_RIGID", "P_ROD_XMAX", "P_STOP_REST", "P_STRUT_RIGID", "P_STRUT_XMAX", "P_T0", "P_TAIL", "P_THR_ON", "P_TIPCOS", "P_V0", "P_WIN", "POW_POINTS", "POW_XMAX", "ST_DIVERGED", "ST_REST", "ST_RUNNING", "ST_TIPPED", "W_ENGINE", "W_EXT", "W_PRIMARY", "W_ROD", "W_SOIL", "W_STRUT", "W_THRUSTERS", "_rot", "_table", "contact_disc", "engine_thrust", "power_table", "primary_strut", "rod_moment", "rod_tip", "secondary_strut", "solve3", "solve4_spd", "thruster_wrench"]
 Arr = npt.NDArray[Any]
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
@@ -208,7 +208,8 @@ def advance(
                         fp, u0, u1, u2z, Ldot = primary_strut(kp, cp, prim_len0[i], px - Ew0, py - Ew1, pz - Ew2,
                                                               vx_ - vEw0, vy_ - vEw1, vz_ - vEw2)
                         # --- rod elastic-plastic moment
-                        Mtr, alp_new, krt = rod_moment(a, alp[n, i], kr, par[P_REV], rod_rigid, rod_tab, par[P_ROD_XMAX])
+                        Mtr, alp_new, krt = rod_moment(a, alp[n, i], kr, par[P_REV], rod_rigid, rod_tab, par[P_ROD_XMAX],
+                                                     par[P_ROD_UNL])
                         if new_rule and alp_new != alp[n, i] and abs(ad) * par[P_L2] > par[P_HOLD_V]:
                             airborne = True  # the rod yields fast: the impact goes on
                         alp[n, i] = alp_new
@@ -236,7 +237,7 @@ def advance(
                                 airborne = True  # crushing fast: the impact goes on
                             fs, dm, kt, ct = secondary_strut(sec_len0[i, j] - Ls, dmax[n, i, j], Lsd, ext_strut[n, i, j],
                                                              ks, cs, strut_rigid, strut_tab, par[P_STRUT_XMAX],
-                                                             par[P_STOP_K])
+                                                             par[P_STOP_K], par[P_STRUT_UNL])
                             dmax[n, i, j] = dm
                             F0 += fs * s0; F1 += fs * s1; F2 += fs * s2
                             if j == 0:

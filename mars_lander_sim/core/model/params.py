@@ -79,6 +79,8 @@ PARAMS: tuple[Param, ...] = (
     Param("impact_implicit", "0/1", "derived: sim.impact_integrator == 'stiff_implicit'"),
     Param("dt_settled", "s", "derived: sim.dt_settled (0 with extensions: they act per output step)"),
     Param("settled_speed", "m/s, rad/s", "sim.settled_speed"),
+    Param("strut_unload", "-", "secondary_strut.unloading_stiffness_factor"),
+    Param("rod_unload", "-", "buffer_rod.unloading_stiffness_factor"),
 )
 
 #: slot of each parameter by name
