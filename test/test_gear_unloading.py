@@ -25,11 +25,11 @@ def _strut_cycle(unload: float, d_peak: float = 0.020, n: int = 4001) -> tuple[f
     up = np.linspace(0.0, d_peak, n)
     f_up = np.empty(n)
     for k, D in enumerate(up):
-        f_up[k], dmax, _, _ = secondary_strut(D, dmax, 0.0, 0.0, ks, 0.0, False, tab, xmax, 2.0e7, unload)
+        f_up[k], dmax, _, _ = secondary_strut(D, dmax, 0.0, 0.0, ks, 0.0, False, tab, xmax, 2.0e7, unload * ks)
     down = up[::-1]
     f_dn = np.empty(n)
     for k, D in enumerate(down):
-        f_dn[k], dmax, _, _ = secondary_strut(D, dmax, 0.0, 0.0, ks, 0.0, False, tab, xmax, 2.0e7, unload)
+        f_dn[k], dmax, _, _ = secondary_strut(D, dmax, 0.0, 0.0, ks, 0.0, False, tab, xmax, 2.0e7, unload * ks)
     w_in = float(np.sum(0.5 * (f_up[1:] + f_up[:-1]) * np.diff(up)))
     w_out = float(np.sum(0.5 * (f_dn[1:] + f_dn[:-1]) * -np.diff(down)))
     return w_in, w_out, float(f_up[-1])
@@ -54,12 +54,12 @@ def test_strut_factor_one_is_the_old_formula() -> None:
     geo = build_geometry(load_lander_config())
     tab, xmax, ks = geo.strut.y, geo.strut.x_max, geo.strut_k
     for D, dmax in ((0.0199, 0.02), (0.0396, 0.04), (0.1, 0.1)):
-        fs, dm, kt, _ = secondary_strut(D, dmax, 0.0, 0.0, ks, 0.0, False, tab, xmax, 0.0, 1.0)
+        fs, dm, kt, _ = secondary_strut(D, dmax, 0.0, 0.0, ks, 0.0, False, tab, xmax, 0.0, 1.0 * ks)
         old = _table(tab, xmax, dmax) - ks * (dmax - D) if D < dmax else _table(tab, xmax, D)
         assert fs == pytest.approx(old, rel=1e-15, abs=1e-9) and dm == dmax  # fastmath: last ulp
         assert kt == pytest.approx(ks if D < dmax else _slope(tab, xmax, D), rel=1e-15)
         assert (fs, dm, kt) == secondary_strut(D, dmax, 0.0, 0.0, ks, 0.0, False, tab, xmax, 0.0)[:3]
-    fs30, _, kt30, _ = secondary_strut(0.0399999, 0.04, 0.0, 0.0, ks, 0.0, False, tab, xmax, 0.0, 30.0)
+    fs30, _, kt30, _ = secondary_strut(0.0399999, 0.04, 0.0, 0.0, ks, 0.0, False, tab, xmax, 0.0, 30.0 * ks)
     assert kt30 == 30.0 * ks
     assert fs30 == pytest.approx(_table(tab, xmax, 0.04) - 30.0 * ks * 1e-7, rel=1e-12)
 
@@ -75,7 +75,7 @@ def test_rod_unloading_slope_and_unchanged_loading_curve() -> None:
     for f in (1.0, 10.0):
         alp, m_up = 0.0, []
         for a in a_up:
-            M, alp, _ = rod_moment(float(a), alp, kr, rev, False, tab, xmax, f)
+            M, alp, _ = rod_moment(float(a), alp, kr, rev, False, tab, xmax, f * kr)
             m_up.append(M)
         out[f] = (m_up, alp)
         a_peak = float(a_up[-1])
@@ -83,14 +83,15 @@ def test_rod_unloading_slope_and_unchanged_loading_curve() -> None:
         assert m_up[-1] == pytest.approx(m_peak, rel=1e-12)
         assert alp == pytest.approx(a_peak - m_peak / (f * kr), rel=1e-12)
         # unloading by 0.01 deg: the elastic slope is f k_r, the tangent too
-        M, alp2, kt = rod_moment(a_peak - np.radians(0.01), alp, kr, rev, False, tab, xmax, f)
+        M, alp2, kt = rod_moment(a_peak - np.radians(0.01), alp, kr, rev, False, tab, xmax, f * kr)
         assert alp2 == alp and kt == f * kr
         assert M == pytest.approx(m_peak - f * kr * np.radians(0.01), rel=1e-9)
         if f == 1.0:
             assert M == kr * (a_peak - np.radians(0.01) - alp)  # the old formula, exactly
     assert np.allclose(out[1.0][0], out[10.0][0], rtol=1e-12, atol=1e-9)  # loading curve unchanged
     # springback angle (rod back to M = 0): 1/factor of the elastic one
-    spring1 = a_up[-1] - out[1.0][1]; spring10 = a_up[-1] - out[10.0][1]
+    spring1 = a_up[-1] - out[1.0][1]
+    spring10 = a_up[-1] - out[10.0][1]
     assert spring10 == pytest.approx(spring1 / 10.0, rel=1e-9)
 
 

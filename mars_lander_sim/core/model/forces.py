@@ -160,22 +160,23 @@ def primary_strut(kp: float, cp: float, L0: float, d0: float, d1: float, d2: flo
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
 def rod_moment(a: float, alp: float, kr: float, rev: float, rigid: bool, rod_tab: Arr,
-               xmax: float, unload: float = 1.0) -> tuple[float, float, float]:
+               xmax: float, k_unload: float = -1.0) -> tuple[float, float, float]:
     """Elastic-plastic hinge moment M (N m), the new plastic angle alpha_p (rad) and the
     tangent stiffness dM/dalpha (N m/rad) of the pseudo-rigid-body rod (Section 3.3, Fig. 5-6):
     M = k_u (a - alpha_p) within [-M_rev, M_E(a)], with the elastic (unloading) slope
-    k_u = unload k_r (unload >= 1, -; 1 = the curve's initial slope). On yield alpha_p =
+    k_u = k_unload (N m/rad, = buffer_rod.unloading_stiffness_factor x k_r; < 0: k_r, the curve's
+    initial slope). On yield alpha_p =
     a - M_L(a) / k_u on the loading curve M_L(a) = min(M_E(a), k_r a): the virgin rod loads along
-    k_r up to Fig. 6's curve for every unload factor (the monotone-cubic M_E rises above the secant
-    k_r a inside its first segment). At unload = 1 the k_r a bound is implied by the elastic branch
+    k_r up to Fig. 6's curve for every k_u (the monotone-cubic M_E rises above the secant k_r a
+    inside its first segment). At k_u = k_r the k_r a bound is implied by the elastic branch
     (alpha_p >= 0) and is not applied, so the reverse-yield corner (alpha_p < 0) stays as before."""
-    kru = unload * kr
+    kru = k_unload if k_unload > 0.0 else kr
     Mtr = kru * (a - alp)
     Mfw = _table(rod_tab, xmax, a if a > 0.0 else 0.0)
     if rigid:
         return kr * (a - alp), alp, kr
     kfw = 0.0
-    if unload > 1.0 and kr * a < Mfw:
+    if kru > kr and kr * a < Mfw:
         Mfw = kr * a; kfw = kr
     if Mtr > Mfw and a > 0.0:
         return Mfw, a - Mfw / kru, kfw if kfw > 0.0 else _slope(rod_tab, xmax, a)
@@ -186,7 +187,7 @@ def rod_moment(a: float, alp: float, kr: float, rev: float, rigid: bool, rod_tab
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
 def secondary_strut(D: float, dmax: float, Lsd: float, ext: float, ks: float, cs: float, rigid: bool, strut_tab: Arr,
-                    xmax: float, stop_k: float, unload: float = 1.0) -> tuple[float, float, float, float]:
+                    xmax: float, stop_k: float, k_unload: float = -1.0) -> tuple[float, float, float, float]:
     """Eq. 1: axial force fs (N, + pushes the pad away from the body), the new crush D_max (m),
     the tangent stiffness -dfs/dL (N/m) and the damping coefficient in use (N s/m), from the
     compression D (m), the length rate Lsd (m/s) and an extension force ext (N).
@@ -195,9 +196,10 @@ def secondary_strut(D: float, dmax: float, Lsd: float, ext: float, ks: float, cs
     past it D_max stays xmax and an elastic end stop adds stop_k (D - xmax); stop_k = 0: the
     curve extrapolates linearly (its last slope) and D_max follows D.
 
-    Below D_max (unloading, reloading) the cushion is elastic with the slope k_u = unload ks
-    (unload >= 1, -): fs = F_S(D_max) - k_u (D_max - D), Eq. 1's "unidirectional plastic
-    deformation"; unload = 1 springs back along the curve's initial slope, unload -> inf gives
+    Below D_max (unloading, reloading) the cushion is elastic with the slope k_u = k_unload (N/m,
+    = secondary_strut.unloading_stiffness_factor x ks; < 0: ks): fs = F_S(D_max) - k_u (D_max - D),
+    Eq. 1's "unidirectional plastic deformation"; k_u = ks springs back along the curve's initial
+    slope, k_u -> inf gives
     Eq. 1's force "only capable when compression" (no springback). The loading curve is unchanged."""
     kt = ks
     if rigid:
@@ -211,7 +213,7 @@ def secondary_strut(D: float, dmax: float, Lsd: float, ext: float, ks: float, cs
         fs = _table(strut_tab, xmax, D)
         kt = _slope(strut_tab, xmax, D)
     else:
-        ku = unload * ks
+        ku = k_unload if k_unload > 0.0 else ks
         fs = _table(strut_tab, xmax, dmax) - ku * (dmax - D)
         kt = ku
     ct = cs

@@ -125,6 +125,7 @@ def advance(
     mb = par[P_MB]; mp = par[P_MP]; J = par[P_J]
     kp = par[P_KP]; cp = par[P_CP]; ks = par[P_KS]; cs = par[P_CS]; kr = par[P_KR]; cr = par[P_CROD]
     strut_rigid = par[P_STRUT_RIGID] > 0.5; rod_rigid = par[P_ROD_RIGID] > 0.5
+    ku_s = par[P_STRUT_UNL] * ks; ku_r = par[P_ROD_UNL] * kr  # unloading slopes, N/m and N m/rad
     new_rule = par[P_LOOKAHEAD] < 1e299  # the impact rule with a look-ahead (else: any falling footpad)
     Ib0 = par[P_IX]; Ib1 = par[P_IY]; Ib2 = par[P_IZ]
     n_rec = 0
@@ -209,7 +210,7 @@ def advance(
                                                               vx_ - vEw0, vy_ - vEw1, vz_ - vEw2)
                         # --- rod elastic-plastic moment
                         Mtr, alp_new, krt = rod_moment(a, alp[n, i], kr, par[P_REV], rod_rigid, rod_tab, par[P_ROD_XMAX],
-                                                     par[P_ROD_UNL])
+                                                     ku_r)
                         if new_rule and alp_new != alp[n, i] and abs(ad) * par[P_L2] > par[P_HOLD_V]:
                             airborne = True  # the rod yields fast: the impact goes on
                         alp[n, i] = alp_new
@@ -237,7 +238,7 @@ def advance(
                                 airborne = True  # crushing fast: the impact goes on
                             fs, dm, kt, ct = secondary_strut(sec_len0[i, j] - Ls, dmax[n, i, j], Lsd, ext_strut[n, i, j],
                                                              ks, cs, strut_rigid, strut_tab, par[P_STRUT_XMAX],
-                                                             par[P_STOP_K], par[P_STRUT_UNL])
+                                                             par[P_STOP_K], ku_s)
                             dmax[n, i, j] = dm
                             F0 += fs * s0; F1 += fs * s1; F2 += fs * s2
                             if j == 0:
