@@ -104,7 +104,8 @@ def test_factor_below_one_is_refused(field: str) -> None:
 
 
 def test_default_is_one() -> None:
-    """config/lander.yaml: factor 1 on both (today's physics) unless the evaluation chose otherwise."""
+    """config/lander.yaml keeps factor 1 on both (the old physics): the thrusters-on likelihood
+    preferred x10 by 0.4 units only at 600 samples, below the protocol's 2 (docs/fidelity.md)."""
     cfg = load_lander_config()
-    assert cfg.secondary_strut.unloading_stiffness_factor >= 1.0
-    assert cfg.buffer_rod.unloading_stiffness_factor >= 1.0
+    assert cfg.secondary_strut.unloading_stiffness_factor == 1.0
+    assert cfg.buffer_rod.unloading_stiffness_factor == 1.0
