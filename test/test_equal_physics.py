@@ -140,8 +140,13 @@ def worst(ref: np.ndarray, new: np.ndarray) -> dict[str, float]:
 #: docs/performance.md): the only lines `compare` may report for the campaign, verdicts unchanged.
 #: Sample 117 stands on two footpads (a see-saw); which way it settles at 7.5-10 s is decided by
 #: rounding (the old code itself moves L_min 10 mm and psi 0.64 deg from 2e-4 to 5e-5 s).
+#: sample 94 off (a landing whose L_min and H_min respond to rounding): its h_min joined in session 4
+#: when 34acc1d rewrote the pads' damping-friction matrix at rounding level (cf I + (cn - cf) n n^T):
+#: fresh compiles before / after it give L_min 643.63 / 645.15 mm, H_min 458.83 / 459.60 mm
+#: (reference 644.55 / 458.25 mm); every other sample of the 2 x 300 stays within the tolerances.
 KNOWN = ("sample 117 on: l_min", "sample 117 on: h_min", "sample 117 on: psi", "sample 117 off: l_min",
-         "sample 117 off: h_min", "sample 117 off: psi", "sample 94 off: l_min", "sample 147 on: a_max")
+         "sample 117 off: h_min", "sample 117 off: psi", "sample 94 off: l_min", "sample 94 off: h_min",
+         "sample 147 on: a_max")
 
 
 def _check_campaign(n: int) -> None:
