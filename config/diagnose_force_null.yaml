@@ -6,6 +6,7 @@ span_s: 0.4
 min_len: 2
 max_len: 30
 threshold: 5.551
+profile: drop_rig    # the recording profile of the clean calibration recordings (the scan runs only for it)
 s2:
 - [5503.0, 2847.0, 1982.0, 1460.0, 1134.0, 898.7, 720.7, 582.4, 460.2, 375.4, 318.8, 286.5, 264.2, 247.2, 234.0, 219.7, 206.3,
   193.2, 180.6, 168.3, 157.0, 147.5, 140.3, 135.0, 130.4, 126.8, 123.1, 119.0, 114.6]

@@ -206,6 +206,9 @@ class NullTable(BaseModel):
     max_len: int = Field(ge=1)
     threshold: float = Field(gt=0)
     s2: list[list[float]]
+    #: the recording profile whose clean recordings set the floor: the scan is calibrated, and
+    #: run, only for it (a 200 Hz flight IMU has another noise and model floor)
+    profile: str = "drop_rig"
     calibration: str = ""
 
     def table(self) -> FloatArray:
@@ -331,8 +334,9 @@ def detect(d: Any, found: list[Any]) -> list[Any]:
     accelerometer, its horizontal signals are added to (or have their onset moved earlier in)
     the mismatches ``found``, with the box as their window (two signals: corroborated). (A late
     448 N pulse was flagged on the pose alone, 83 ms after it started, and the box was left out.)
-    ``d.force_scan_`` keeps the hit. Skipped (``found`` returned) when ``d.force_scan`` is False
-    or the recording has no accelerometer."""
+    ``d.force_scan_`` keeps the hit. Skipped (``found`` returned) when ``d.force_scan`` is False,
+    the recording has no accelerometer, or its profile is not the one the floor was calibrated on
+    (a clean flight-profile recording crossed the drop-rig floor: 9.4 x on f_x)."""
     from mars_lander_sim.diagnose.locate import SignalMismatch, corroborated
 
     d.force_scan_ = None
@@ -341,6 +345,9 @@ def detect(d: Any, found: list[Any]) -> list[Any]:
     if not getattr(d, "force_scan", True) or acc is None:
         return found
     null = load_null()
+    if rec.profile.name != null.profile:  # no floor for this profile: the scan would be uncalibrated
+        d.force_scan_ = {"skipped": f"floor calibrated on profile {null.profile}, not {rec.profile.name}"}
+        return found
     ser, H, times, names, t_elem = templates(d)
     hit = scan_force(ser, H, times, names, t_elem, null, accel=acc)
     d.force_scan_ = {"z": hit.z, "threshold": null.threshold, "box_s": [hit.t0, hit.t1], "onset_s": hit.onset,
