@@ -377,19 +377,10 @@ def plan(design: Design, cands: list[Candidate], base: CampaignConfig, out: Path
 
 def _stream_dask(specs: list[BatchSpec], address: str) -> Iterator[tuple[str, dict[str, np.ndarray]]]:
     """The batches on a Dask cluster; the parent writes every part (workers need no shared disk)."""
-    from distributed import as_completed
+    from mars_lander_sim.campaign.runner import dask_results
 
-    from mars_lander_sim.campaign.runner import dask_client
-
-    client = dask_client(address)
-    futures = [client.submit(run_batch, s, key=f"mars-calibrate-{Path(s.part).parent.parent.name}-{Path(s.part).name}",
-                             pure=False) for s in specs]
-    try:
-        for fut in as_completed(futures):
-            yield fut.result()
-    finally:
-        client.cancel(futures)
-        client.close()
+    yield from dask_results(address, run_batch, [
+        (f"mars-calibrate-{Path(s.part).parent.parent.name}-{Path(s.part).name}", (s,)) for s in specs])
 
 
 def _stream(specs: list[BatchSpec], workers: int, scheduler: str | None = None) -> Iterator[tuple[str, dict[str, np.ndarray]]]:

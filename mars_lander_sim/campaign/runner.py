@@ -219,19 +219,25 @@ def dask_client(address: str) -> Any:
         raise CampaignError(f"cannot reach the Dask scheduler at {address}: {err}") from err
 
 
-def _run_dask(spec: RunSpec, tasks: list[Task], address: str) -> Iterator[tuple[dict[str, Any], dict[str, float]]]:
+def dask_results(address: str, fn: Any, jobs: list[tuple[str, tuple[Any, ...]]]) -> Iterator[Any]:
+    """fn(*args) of every (key, args) job on the Dask scheduler at address, in the order they
+    finish; the rest are cancelled when the caller stops early (CampaignError if unreachable)."""
     from distributed import as_completed
 
     client = dask_client(address)
-    dspec = RunSpec(cfg=spec.cfg, cfg_hash=spec.cfg_hash, out=None)  # workers: no shared disk
-    futures = [client.submit(run_task_timed, dspec, t, key=f"mars-campaign-{spec.cfg_hash}-{t.key}",
-                             pure=False) for t in tasks]
+    futures = [client.submit(fn, *args, key=key, pure=False) for key, args in jobs]
     try:
         for fut in as_completed(futures):
             yield fut.result()
     finally:
         client.cancel(futures)
         client.close()
+
+
+def _run_dask(spec: RunSpec, tasks: list[Task], address: str) -> Iterator[tuple[dict[str, Any], dict[str, float]]]:
+    dspec = RunSpec(cfg=spec.cfg, cfg_hash=spec.cfg_hash, out=None)  # workers: no shared disk
+    yield from dask_results(address, run_task_timed,
+                            [(f"mars-campaign-{spec.cfg_hash}-{t.key}", (dspec, t)) for t in tasks])
 
 
 def run_campaign(cfg: CampaignConfig, out: str | os.PathLike[str], scheduler: str | None = None,
