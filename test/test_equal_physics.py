@@ -11,6 +11,17 @@ run with its fine step throughout (sim.dt = sim.dt_impact); an observation that 
 that instead passes too: the old code's own step error at a second impact (A_max of near-tip
 off and tip-over on: 1.1-1.2 %) is larger than the 1 % tolerance. The default suite runs the named cases and the
 first 30 campaign samples of each arm; the `slow` test runs all 2 x 300.
+
+The second criterion (issue 13, session 5) compares against a CONVERGED solution of the same
+physics instead: test/data/equal_physics_converged.npz (scripts/make_converged_ref.py: the
+current code at sim.dt_impact 1.25e-5 s, checked against 2.5e-5 s), which also stores the old
+integrator's own error |old - converged| per observation and landing. An observation passes
+when it is no farther from the converged value than the old integrator was, plus the tolerance
+(|new - conv| <= |old - conv| + tol: whatever passed the old test passes this one, by the
+triangle inequality, and a result that moved towards the converged solution passes too); a
+verdict must equal the converged one wherever the old code's verdict did; and, overall, no
+more (landing, observation) pairs may lie beyond the tolerance of the converged solution than
+the old integrator's.
 """
 
 from __future__ import annotations
@@ -23,6 +34,7 @@ import numpy as np
 import pytest
 
 REF = Path(__file__).parent / "data" / "equal_physics_ref.npz"
+CONV = Path(__file__).parent / "data" / "equal_physics_converged.npz"
 #: the settings the reference was made with, where the defaults have moved since (issue 14's
 #: readings: campaign terrain preset paper-lunar-bowl, nozzle clearance not a failure; its two
 #: pieces of physics the old code lacked: the strut end stop, the nozzle contact): the
@@ -66,6 +78,17 @@ def named_case_observations(names: np.ndarray, arms: np.ndarray,
         rows.append(_obs_row(o)[0])
         fails.append(str(o.failure[0]))
     return np.array(rows), np.array(fails)
+
+
+_OBS_CACHE: dict[tuple[tuple[int, ...], bool], tuple[np.ndarray, np.ndarray]] = {}
+
+
+def current_campaign_observations(samples: list[int], thrusters_on: bool) -> tuple[np.ndarray, np.ndarray]:
+    """campaign_observations at the current config, computed once per process (both criteria use them)."""
+    key = (tuple(samples), bool(thrusters_on))
+    if key not in _OBS_CACHE:
+        _OBS_CACHE[key] = campaign_observations(samples, thrusters_on)
+    return _OBS_CACHE[key]
 
 
 def campaign_observations(samples: list[int], thrusters_on: bool, overrides: dict[str, Any] | None = None,
@@ -155,7 +178,7 @@ def _check_campaign(n: int) -> None:
     for on in (True, False):
         sel = np.flatnonzero((ref["mc_thrusters_on"] == on) & (ref["mc_sample"] < n))
         samples = [int(k) for k in ref["mc_sample"][sel]]
-        new, fail = campaign_observations(samples, on)
+        new, fail = current_campaign_observations(samples, on)
         bad += compare(ref["mc_obs"][sel], new, ref["mc_failure"][sel], fail,
                        [f"sample {k} {'on' if on else 'off'}" for k in samples])
     unknown = [b for b in bad if not b.startswith(KNOWN)]
@@ -190,3 +213,105 @@ def test_compare_names_a_deviation_and_a_flip() -> None:
     new[0, 0] += 2e-3
     bad = compare(ref, new, np.array(["none", "none"]), np.array(["none", "overturning"]), ["a", "b"])
     assert bad == ["a: l_min 1 -> 1.002", "b: verdict none -> overturning"]
+
+
+# ----------------------------------------------------------------------------- the converged criterion
+def load_converged(path: Path = CONV) -> dict[str, Any]:
+    """The converged solution, its half-step twin and the old integrator's error (SI)."""
+    return load_reference(path)
+
+
+def tolerance(obs: np.ndarray) -> np.ndarray:
+    """Per element of obs (K, 6): the absolute tolerance atol + rtol |obs| (SI)."""
+    return np.column_stack([atol + rtol * np.abs(obs[:, j]) for j, (_, atol, rtol) in enumerate(TOLERANCES)])
+
+
+def compare_converged(conv: np.ndarray, new: np.ndarray, old_err: np.ndarray, conv_fail: np.ndarray,
+                      new_fail: np.ndarray, old_fail: np.ndarray, labels: list[str]) -> tuple[list[str], int, int]:
+    """The converged criterion: (lines beyond it, pairs beyond tol of conv: new, old).
+
+    An observation fails when |new - conv| > |old - conv| + tol(conv); a verdict fails when it
+    differs from the converged one where the old verdict equals it. The two counts are the
+    (landing, observation) pairs beyond tol(conv) of the new and of the old integrator."""
+    tol = tolerance(conv)
+    err = np.abs(new - conv)
+    bad = []
+    for j, (name, _, _) in enumerate(TOLERANCES):
+        for k in np.flatnonzero(~(err[:, j] <= old_err[:, j] + tol[:, j])):
+            bad.append(f"{labels[k]}: {name} converged {conv[k, j]:.6g}, new {new[k, j]:.6g} "
+                       f"(|new - conv| {err[k, j]:.3g} > old error {old_err[k, j]:.3g} + tol {tol[k, j]:.3g})")
+    for k in np.flatnonzero((new_fail != conv_fail) & (old_fail == conv_fail)):
+        bad.append(f"{labels[k]}: verdict converged {conv_fail[k]} (old {old_fail[k]}) -> {new_fail[k]}")
+    return bad, int(np.sum(err > tol)), int(np.sum(old_err > tol))
+
+
+def _check_converged(n: int) -> None:
+    ref, conv = load_reference(), load_converged()
+    assert np.array_equal(conv["mc_sample"], ref["mc_sample"])
+    bad: list[str] = []
+    counts = []
+    for on in (True, False):
+        sel = np.flatnonzero((conv["mc_thrusters_on"] == on) & (conv["mc_sample"] < n))
+        samples = [int(k) for k in conv["mc_sample"][sel]]
+        new, fail = current_campaign_observations(samples, on)
+        b, c_new, c_old = compare_converged(conv["mc_obs"][sel], new, conv["mc_old_err"][sel], conv["mc_failure"][sel],
+                                            fail, ref["mc_failure"][sel],
+                                            [f"sample {k} {'on' if on else 'off'}" for k in samples])
+        bad += b
+        counts.append((on, c_new, c_old))
+    bad += [f"thrusters {'on' if on else 'off'}: {c_new} observations beyond tol of the converged solution, "
+            f"the old integrator {c_old}" for on, c_new, c_old in counts if c_new > c_old]
+    assert not bad, "\n".join(bad)
+
+
+@pytest.mark.timeout(900)
+def test_named_cases_converged_criterion() -> None:
+    ref, conv = load_reference(), load_converged()
+    assert list(conv["case_name"]) == list(ref["case_name"])
+    new, fail = named_case_observations(conv["case_name"], conv["case_thrusters_on"])
+    labels = [f"{n} {'on' if a else 'off'}" for n, a in zip(conv["case_name"], conv["case_thrusters_on"])]
+    bad, c_new, c_old = compare_converged(conv["case_obs"], new, conv["case_old_err"], conv["case_failure"], fail,
+                                          ref["case_failure"], labels)
+    if c_new > c_old:
+        bad.append(f"{c_new} observations beyond tol of the converged solution, the old integrator {c_old}")
+    assert not bad, "\n".join(bad)
+
+
+@pytest.mark.timeout(900)
+def test_campaign_samples_converged_criterion() -> None:
+    _check_converged(30)
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(3600)
+def test_all_campaign_samples_converged_criterion() -> None:
+    _check_converged(300)
+
+
+def test_converged_reference_is_converged() -> None:
+    """The stored solution at 1.25e-5 s against its 2.5e-5 s twin: most observations agree within
+    the tolerance (first order: the error left at 1.25e-5 s is about |conv - half|)."""
+    conv = load_converged()
+    within = np.abs(conv["mc_obs"] - conv["mc_obs_half"]) <= tolerance(conv["mc_obs"])
+    old_within = conv["mc_old_err"] <= tolerance(conv["mc_obs"])
+    assert within.mean() > old_within.mean()
+    assert conv["meta"]["converged_overrides"]["sim.dt_impact"] == pytest.approx(1.25e-5)
+
+
+def test_compare_converged_can_fail() -> None:
+    """The converged criterion reports an observation farther than the old error + tol, a verdict
+    flip where the old code agreed with the converged one, and counts pairs beyond tol."""
+    conv = np.ones((3, 6))
+    old_err = np.zeros((3, 6))
+    old_err[0, 0] = 0.5e-3                      # the old code was 0.5 mm off on L_min of landing a
+    new = conv.copy()
+    new[0, 0] += 1.4e-3                         # within 0.5 + 1 mm: passes
+    new[1, 0] += 1.6e-3                         # landing b: old error 0, 1.6 mm > 1 mm: fails
+    new[2, 4] *= 1.02                           # landing c: A_max 2 % > 1 %: fails
+    conv_fail = np.array(["none", "none", "acceleration"])
+    old_fail = np.array(["none", "overturning", "acceleration"])
+    new_fail = np.array(["attitude", "overturning", "acceleration"])
+    bad, c_new, c_old = compare_converged(conv, new, old_err, conv_fail, new_fail, old_fail, ["a", "b", "c"])
+    assert [b.split(" (")[0] for b in bad] == ["b: l_min converged 1, new 1.0016", "c: a_max converged 1, new 1.02",
+                                               "a: verdict converged none"]
+    assert (c_new, c_old) == (3, 0)
