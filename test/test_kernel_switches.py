@@ -94,3 +94,56 @@ def test_settled_step_is_the_whole_output_steps_that_fit(dt_settled, output_dt, 
     from mars_lander_sim.core.model.params import settled_step
 
     assert settled_step(SimpleNamespace(dt_settled=dt_settled, output_dt=output_dt)) == pytest.approx(expected, abs=1e-15)
+
+
+def _soil_points(n_pts: int) -> tuple[np.ndarray, np.ndarray]:
+    """par and n_pts loaded disc points on level ground (normal +z), 80 mm deep (F_n ~ 8.5 kN in
+    all), equal weights: the rows `contact_disc` stores."""
+    from mars_lander_sim.core.model.forces import P_CN, P_EPS, P_K
+    from mars_lander_sim.core.model.params import fill
+
+    cfg = load_lander_config()
+    par = fill(cfg, build_geometry(cfg), False, 0.1)
+    pts = np.zeros((n_pts, 7))
+    pts[:, 2] = 1.0                       # normal
+    pts[:, 5] = 1.0 / n_pts               # weight
+    pts[:, 6] = 0.08                      # penetration, m
+    pts[:, 3] = par[P_K] * pts[:, 5] * 0.08 ** par[P_EPS]   # elastic force wm K delta^eps, N (Eq. 2)
+    pts[:, 4] = par[P_CN] * pts[:, 5]     # normal damping wm C_n (past the ramp), N s/m
+    return par, pts
+
+
+def test_implicit_friction_solves_the_end_of_step_equation() -> None:
+    """The footpad update with the soil's damping and friction at the END-of-step velocity
+    (sim.impact_friction 'implicit'): v' satisfies m v' + dt D(v') = b to rounding, and the
+    friction in D(v') is Eq. 2's mu F_n v_t / sqrt(|v_t|^2 + v0^2) + c_t delta v_t at v'."""
+    from mars_lander_sim.core.model.forces import P_CT, P_MU, P_V0, implicit_friction, soil_damping_force
+
+    par, pts = _soil_points(19)
+    mp, dt = 4.0, 2e-4
+    b = (mp * 1.0, mp * 0.2, mp * -0.3 + dt * 1.0e4)  # a pad sliding at 1 m/s, pushed down
+    J = np.zeros((3, 3))
+    v = implicit_friction(par, pts, 19, mp, dt, *b, 0.0, 0.0, 0.0, J)
+    x, D = np.array(v[:3]), np.array(v[3:])
+    assert np.allclose(mp * x + dt * D, b, rtol=0, atol=1e-9)
+    R = np.array(soil_damping_force(par, pts, 19, *x, J))
+    assert np.allclose(R, D, rtol=1e-12)
+    fn = pts[:, 3] - pts[:, 4] * x[2]
+    vt = np.array([x[0], x[1], 0.0])
+    fric = (par[P_MU] * fn.sum() / np.sqrt(vt @ vt + par[P_V0] ** 2) + par[P_CT] * 0.08) * vt
+    assert np.allclose(D[:2], fric[:2], rtol=1e-9)
+    assert D[2] == pytest.approx(pts[:, 4].sum() * x[2], rel=1e-9)
+    assert 0.0 < x[0] < 1.0 and fn.min() > 0.0   # friction brakes the sliding pad, still loaded
+
+
+def test_implicit_friction_sticks_a_pad_that_friction_can_hold() -> None:
+    """A small tangential push on a loaded pad: the end-of-step solution creeps at far below the
+    smoothing speed v0 (stick), the friction balancing the push."""
+    from mars_lander_sim.core.model.forces import P_V0, implicit_friction
+
+    par, pts = _soil_points(7)
+    mp, dt, push = 4.0, 1e-4, 50.0       # N, far below mu F_n
+    J = np.zeros((3, 3))
+    v = implicit_friction(par, pts, 7, mp, dt, dt * push, 0.0, 0.0, 0.0, 0.0, 0.0, J)
+    assert 0.0 < v[0] < 0.1 * par[P_V0]
+    assert v[3] == pytest.approx(push, rel=0.15)   # the friction carries the push (inertia: the rest)

@@ -37,6 +37,7 @@ P_STOP_K, P_NOZZLE, P_NOZ_R = SLOT["strut_stop_k"], SLOT["nozzle_contact"], SLOT
 P_LOOKAHEAD, P_IMPL_FINE = SLOT["recontact_lookahead"], SLOT["impact_implicit"]
 P_DT_SET, P_SET_V = SLOT["dt_settled"], SLOT["settled_speed"]
 P_STRUT_UNL, P_ROD_UNL = SLOT["strut_unload"], SLOT["rod_unload"]
+P_FRIC_IMPL = SLOT["impact_friction"]
 # columns of the work ledger (J): into secondary struts, primary struts, buffer rods, soil;
 # done by the main engine, the thrusters, the extensions
 W_STRUT, W_PRIMARY, W_ROD, W_SOIL, W_ENGINE, W_THRUSTERS, W_EXT = range(7)
@@ -235,20 +236,43 @@ def secondary_strut(D: float, dmax: float, Lsd: float, ext: float, ks: float, cs
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
+def soil_normal(par: Arr, pow_tab: Arr, eps: float, use_tab: bool, delta: float) -> tuple[float, float]:
+    """Eq. 2's normal law at a penetration delta (m) > 0, the two factors its callers scale by
+    the point's weight: delta^eps (m^eps; from the table below POW_XMAX if use_tab, linear
+    interpolation, by pow otherwise) and the damping ramp s(delta) in [0, 1] (smoothstep over
+    the ramp depth). The elastic force is then wm K delta^eps (N), the damping coefficient
+    wm C_n s (N s/m); the callers form those products themselves, so their compiled
+    arithmetic (fast-math reassociation, fused multiply-adds) stays what it was."""
+    if use_tab and delta < POW_XMAX:
+        u = delta * ((POW_POINTS - 1) / POW_XMAX)
+        iu = int(u)
+        fu = u - iu
+        dpow = pow_tab[iu] * (1.0 - fu) + pow_tab[iu + 1] * fu
+    else:
+        dpow = delta ** eps
+    sr = delta / par[P_RAMP]
+    return dpow, 1.0 if sr >= 1.0 else sr * sr * (3.0 - 2.0 * sr)
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH)
 def contact_disc(par: Arr, pow_tab: Arr, disc_off: Arr, disc_w: Arr, H: Arr, GX: Arr, GY: Arr, org: Arr, res: float,
                  px: float, py: float, pz: float, a0: float, a1: float, a2: float, b0: float, b1: float, b2: float,
                  vx: float, vy: float, vz: float, C: Arr, status_flags: Arr,
-                 track: bool) -> tuple[float, float, float, Sym6, float, float]:
+                 track: bool, pts: Arr, store: bool) -> tuple[float, float, float, Sym6, float, float, int]:
     """Eq. 2 over the pad disc: elastic soil force F (N, world), the damping-friction matrix C
     (3 x 3, N s/m, written into C), the normal tangent stiffness matrix (6 unique entries,
     N/m), the smallest vertical gap of a disc point above the ground (m, < 0 touching) and the
     rate it closes at, -d(gap)/dt = -(v_z - grad h . v_xy) at that point (m/s, > 0 approaching);
     those two only if track (else 1e300 and 0: the fine-step rule without look-ahead needs neither).
-    status_flags[0]: out-of-patch / runaway bits, [1]: 1 if any point touches."""
+    status_flags[0]: out-of-patch / runaway bits, [1]: 1 if any point touches.
+    store: each point that carries load is written to a row of pts (normal n, elastic force fk N,
+    normal damping cn N s/m, weight wm, penetration delta m), their number returned last (0 if
+    not store), for `implicit_friction`."""
     F0 = 0.0; F1 = 0.0; F2 = 0.0
     S00 = 0.0; S01 = 0.0; S02 = 0.0; S11 = 0.0; S12 = 0.0; S22 = 0.0
     C00 = 0.0; C01 = 0.0; C02 = 0.0; C11 = 0.0; C12 = 0.0; C22 = 0.0; cfs = 0.0
     K = par[P_K]; eps = par[P_EPS]; use_tab = par[P_POW_TABLE] > 0.5
+    npt = 0
     gmin = 1e300
     lw0 = 0.0; lw1 = 0.0; lw2 = 0.0; lw3 = 0.0; li = 0; lj = 0
     for m in range(disc_off.shape[0]):
@@ -274,16 +298,8 @@ def contact_disc(par: Arr, pow_tab: Arr, disc_off: Arr, disc_w: Arr, H: Arr, GX:
         status_flags[1] = 1
         wm = disc_w[m]
         vn = vx * n0 + vy * n1 + vz * n2
-        if use_tab and delta < POW_XMAX:
-            u = delta * ((POW_POINTS - 1) / POW_XMAX)
-            iu = int(u)
-            fu = u - iu
-            dpow = pow_tab[iu] * (1.0 - fu) + pow_tab[iu + 1] * fu
-        else:
-            dpow = delta ** eps
+        dpow, sramp = soil_normal(par, pow_tab, eps, use_tab, delta)
         fk = wm * K * dpow
-        sr = delta / par[P_RAMP]
-        sramp = 1.0 if sr >= 1.0 else sr * sr * (3.0 - 2.0 * sr)
         cn = wm * par[P_CN] * sramp
         fn_old = fk - cn * vn
         if fn_old <= 0.0:
@@ -295,6 +311,10 @@ def contact_disc(par: Arr, pow_tab: Arr, disc_off: Arr, disc_w: Arr, H: Arr, GX:
         vt0 = vx - vn * n0; vt1 = vy - vn * n1; vt2 = vz - vn * n2
         vt2s = vt0 * vt0 + vt1 * vt1 + vt2 * vt2
         cf = par[P_MU] * fn_old / math.sqrt(vt2s + par[P_V0] * par[P_V0]) + wm * par[P_CT] * delta
+        if store:  # only values the law above uses more than once (no new products: the same fused arithmetic)
+            pts[npt, 0] = n0; pts[npt, 1] = n1; pts[npt, 2] = n2
+            pts[npt, 3] = fk; pts[npt, 4] = cn; pts[npt, 5] = wm; pts[npt, 6] = delta
+            npt += 1
         # C += cn n n^T + cf (I - n n^T) = cf I + (cn - cf) n n^T: the scalar and 6 unique sums
         cfs += cf
         dc = cn - cf
@@ -308,10 +328,10 @@ def contact_disc(par: Arr, pow_tab: Arr, disc_off: Arr, disc_w: Arr, H: Arr, GX:
     C[1, 0] = C01; C[1, 1] = C11 + cfs; C[1, 2] = C12
     C[2, 0] = C02; C[2, 1] = C12; C[2, 2] = C22 + cfs
     if not track:
-        return F0, F1, F2, (S00, S01, S02, S11, S12, S22), gmin, 0.0
+        return F0, F1, F2, (S00, S01, S02, S11, S12, S22), gmin, 0.0, npt
     gx = _patch_grad(GX, li, lj, lw0, lw1, lw2, lw3)
     gy = _patch_grad(GY, li, lj, lw0, lw1, lw2, lw3)
-    return F0, F1, F2, (S00, S01, S02, S11, S12, S22), gmin, gx * vx + gy * vy - vz
+    return F0, F1, F2, (S00, S01, S02, S11, S12, S22), gmin, gx * vx + gy * vy - vz, npt
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
@@ -350,16 +370,8 @@ def nozzle_contact(par: Arr, pow_tab: Arr, noz_pts: Arr, H: Arr, GX: Arr, GY: Ar
         vy = v1 + R[1, 0] * c0 + R[1, 1] * c1 + R[1, 2] * c2
         vz = v2 + R[2, 0] * c0 + R[2, 1] * c1 + R[2, 2] * c2
         vn = vx * n0 + vy * n1 + vz * n2
-        if use_tab and delta < POW_XMAX:
-            u = delta * ((POW_POINTS - 1) / POW_XMAX)
-            iu = int(u)
-            fu = u - iu
-            dpow = pow_tab[iu] * (1.0 - fu) + pow_tab[iu + 1] * fu
-        else:
-            dpow = delta ** eps
+        dpow, sramp = soil_normal(par, pow_tab, eps, use_tab, delta)
         fk = wm * K * dpow
-        sr = delta / par[P_RAMP]
-        sramp = 1.0 if sr >= 1.0 else sr * sr * (3.0 - 2.0 * sr)
         fn = fk - wm * par[P_CN] * sramp * vn
         if fn <= 0.0:
             continue
@@ -389,6 +401,62 @@ def solve3(mp: float, dt: float, C: Arr, b0: float, b1: float, b2: float) -> Vec
     v1 = (A00 * (b1 * A22 - A12 * b2) - b0 * (A10 * A22 - A12 * A20) + A02 * (A10 * b2 - b1 * A20)) / det
     v2 = (A00 * (A11 * b2 - b1 * A21) - A01 * (A10 * b2 - b1 * A20) + b0 * (A10 * A21 - A11 * A20)) / det
     return v0, v1, v2
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH)
+def soil_damping_force(par: Arr, pts: Arr, npt: int, v0: float, v1: float, v2: float, J: Arr) -> Vec3:
+    """The soil's velocity-dependent force on a footpad moving at v (m/s), N, as a resistance
+    (the force is minus it): per loaded point of `contact_disc` (pts rows) the normal damping
+    cn (v . n) n and Eq. 2's regularized Coulomb friction mu F_n v_t / sqrt(|v_t|^2 + v0^2) plus
+    c_t delta v_t, F_n = fk - cn (v . n) >= 0 at this velocity. Its Jacobian d/dv (N s/m) into J."""
+    mu = par[P_MU]; vs2 = par[P_V0] * par[P_V0]
+    R0 = 0.0; R1 = 0.0; R2 = 0.0
+    for a in range(3):
+        for b in range(3):
+            J[a, b] = 0.0
+    for m in range(npt):
+        n0 = pts[m, 0]; n1 = pts[m, 1]; n2 = pts[m, 2]
+        fk = pts[m, 3]; cn = pts[m, 4]; ctd = pts[m, 5] * par[P_CT] * pts[m, 6]
+        vn = v0 * n0 + v1 * n1 + v2 * n2
+        t0 = v0 - vn * n0; t1 = v1 - vn * n1; t2 = v2 - vn * n2
+        sq = math.sqrt(t0 * t0 + t1 * t1 + t2 * t2 + vs2)
+        fn = fk - cn * vn
+        dfn = cn  # -dF_n/d(v . n)
+        if fn < 0.0:
+            fn = 0.0; dfn = 0.0
+        cf = mu * fn / sq + ctd
+        R0 += cn * vn * n0 + cf * t0; R1 += cn * vn * n1 + cf * t1; R2 += cn * vn * n2 + cf * t2
+        # d/dv: cn n n^T + cf (I - n n^T) - mu F_n / sq^3 t t^T - mu dfn / sq t n^T
+        g = mu * fn / (sq * sq * sq); h = mu * dfn / sq
+        d = cn - cf
+        J[0, 0] += cf + d * n0 * n0 - g * t0 * t0 - h * t0 * n0
+        J[0, 1] += d * n0 * n1 - g * t0 * t1 - h * t0 * n1
+        J[0, 2] += d * n0 * n2 - g * t0 * t2 - h * t0 * n2
+        J[1, 0] += d * n1 * n0 - g * t1 * t0 - h * t1 * n0
+        J[1, 1] += cf + d * n1 * n1 - g * t1 * t1 - h * t1 * n1
+        J[1, 2] += d * n1 * n2 - g * t1 * t2 - h * t1 * n2
+        J[2, 0] += d * n2 * n0 - g * t2 * t0 - h * t2 * n0
+        J[2, 1] += d * n2 * n1 - g * t2 * t1 - h * t2 * n1
+        J[2, 2] += cf + d * n2 * n2 - g * t2 * t2 - h * t2 * n2
+    return R0, R1, R2
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH)
+def implicit_friction(par: Arr, pts: Arr, npt: int, mp: float, dt: float, b0: float, b1: float, b2: float,
+                      x0: float, x1: float, x2: float, J: Arr) -> tuple[float, float, float, float, float, float]:
+    """Backward Euler for a footpad's velocity with the soil's damping and friction taken at the
+    END-of-step velocity: mp v' + dt D(v') = b (b = mp v + dt F_explicit, N s), D the resistance
+    of `soil_damping_force`, by Newton's method from x (m/s, the solution with the friction
+    coefficient frozen at the start of the step). Returns v' (m/s) and D(v') (N)."""
+    R0, R1, R2 = soil_damping_force(par, pts, npt, x0, x1, x2, J)
+    for _it in range(12):
+        r0 = mp * x0 + dt * R0 - b0; r1 = mp * x1 + dt * R1 - b1; r2 = mp * x2 + dt * R2 - b2
+        d0, d1, d2 = solve3(mp, dt, J, -r0, -r1, -r2)
+        x0 += d0; x1 += d1; x2 += d2
+        R0, R1, R2 = soil_damping_force(par, pts, npt, x0, x1, x2, J)
+        if abs(d0) + abs(d1) + abs(d2) < 1e-10:
+            break
+    return x0, x1, x2, R0, R1, R2
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)

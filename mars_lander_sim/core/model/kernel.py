@@ -25,7 +25,11 @@ each a function below that numba inlines into `advance`:
 Time stepping (docs/model.md, "Time stepping"): semi-implicit (symplectic) Euler for the main
 body. Each gear (footpad velocity, rod rate) is advanced either
 - `explicit` (the impact phase): contact damping and friction implicit in the footpad
-  velocity (a 3 x 3 solve), every other force explicit; or
+  velocity (a 3 x 3 solve), every other force explicit; the friction coefficient
+  mu F_n / sqrt(|v_t|^2 + v0^2) frozen at the start of the step, or (par[impact_friction] = 1)
+  the damping and friction taken at the end-of-step velocity, solved by Newton's method
+  (`forces.implicit_friction`: the frozen coefficient is the first-order error behind D_S's
+  step dependence, docs/performance.md "The kernel, session 5"); or
 - `stiff_implicit` (after the impact, when par[stiff_implicit] = 1): linearly implicit Euler
   in the four gear velocities, (M + dt D + dt^2 S) y' = M y + dt F + dt D y, with D and S the
   damping and tangent stiffness of the primary bar, the two struts, the rod hinge and the
@@ -49,12 +53,12 @@ from mars_lander_sim.core.model.forces import (  # noqa: F401  (slots and flags 
     P_EAX, P_EAY, P_EAZ, P_EPS, P_FINE_WIN, P_G, P_HOLD, P_HOLD_V, P_IMPLICIT, P_IX, P_IY, P_IZ, P_J, P_K,
     P_KP, P_KR, P_KS, P_L2, P_MB, P_MP, P_MU, P_PEN_MAX, P_POW_TABLE, P_RAMP, P_REST_T, P_REST_V, P_REV,
     P_DT_SET, P_IMPL_FINE, P_LOOKAHEAD, P_SET_V, P_NOZ_R, P_NOZZLE, P_ROD_RIGID, P_ROD_XMAX, P_STOP_K, P_STOP_REST, P_STRUT_UNL, P_ROD_UNL, P_STRUT_RIGID, P_STRUT_XMAX, P_T0, P_TAIL, P_THR_ON, P_TIPCOS,
-    P_V0, P_WIN, POW_POINTS, POW_XMAX, ST_DIVERGED, ST_REST, ST_RUNNING, ST_TIPPED, W_ENGINE, W_EXT,
+    P_FRIC_IMPL, P_V0, P_WIN, POW_POINTS, POW_XMAX, ST_DIVERGED, ST_REST, ST_RUNNING, ST_TIPPED, W_ENGINE, W_EXT,
     W_PRIMARY, W_ROD, W_SOIL, W_STRUT, W_THRUSTERS, _rot, _table, contact_disc, engine_thrust,
-    add_pad_damping, nozzle_contact, power_table, solve_spd, primary_strut, rod_moment, rod_tip, secondary_strut, solve3, solve4_spd, thruster_wrench)
+    add_pad_damping, implicit_friction, nozzle_contact, power_table, solve_spd, primary_strut, rod_moment, rod_tip, secondary_strut, solve3, solve4_spd, thruster_wrench)
 from mars_lander_sim.core.model.params import N_PAR
 
-__all__ = ["N_PAR", "advance", "P_DT_SET", "P_SET_V", "P_IMPL_FINE", "P_LOOKAHEAD", "P_NOZ_R", "P_NOZZLE", "P_STOP_K", "P_STRUT_UNL", "P_ROD_UNL", "add_pad_damping", "nozzle_contact", "solve_spd", "FASTMATH", "FLAG_OUT_OF_PATCH", "FLAG_RUNAWAY", "P_CN", "P_CP", "P_CROD", "P_CS", "P_CT", "P_DELAY", "P_DT", "P_DT_FINE", "P_EAX", "P_EAY", "P_EAZ", "P_EPS", "P_FINE_WIN", "P_G", "P_HOLD", "P_HOLD_V", "P_IMPLICIT", "P_IX", "P_IY", "P_IZ", "P_J", "P_K", "P_KP", "P_KR", "P_KS", "P_L2", "P_MB", "P_MP", "P_MU", "P_PEN_MAX", "P_POW_TABLE", "P_RAMP", "P_REST_T", "P_REST_V", "P_REV", "P_ROD_RIGID", "P_ROD_XMAX", "P_STOP_REST", "P_STRUT_RIGID", "P_STRUT_XMAX", "P_T0", "P_TAIL", "P_THR_ON", "P_TIPCOS", "P_V0", "P_WIN", "POW_POINTS", "POW_XMAX", "ST_DIVERGED", "ST_REST", "ST_RUNNING", "ST_TIPPED", "W_ENGINE", "W_EXT", "W_PRIMARY", "W_ROD", "W_SOIL", "W_STRUT", "W_THRUSTERS", "_rot", "_table", "contact_disc", "engine_thrust", "power_table", "primary_strut", "rod_moment", "rod_tip", "secondary_strut", "solve3", "solve4_spd", "thruster_wrench"]
+__all__ = ["N_PAR", "advance", "P_FRIC_IMPL", "implicit_friction", "P_DT_SET", "P_SET_V", "P_IMPL_FINE", "P_LOOKAHEAD", "P_NOZ_R", "P_NOZZLE", "P_STOP_K", "P_STRUT_UNL", "P_ROD_UNL", "add_pad_damping", "nozzle_contact", "solve_spd", "FASTMATH", "FLAG_OUT_OF_PATCH", "FLAG_RUNAWAY", "P_CN", "P_CP", "P_CROD", "P_CS", "P_CT", "P_DELAY", "P_DT", "P_DT_FINE", "P_EAX", "P_EAY", "P_EAZ", "P_EPS", "P_FINE_WIN", "P_G", "P_HOLD", "P_HOLD_V", "P_IMPLICIT", "P_IX", "P_IY", "P_IZ", "P_J", "P_K", "P_KP", "P_KR", "P_KS", "P_L2", "P_MB", "P_MP", "P_MU", "P_PEN_MAX", "P_POW_TABLE", "P_RAMP", "P_REST_T", "P_REST_V", "P_REV", "P_ROD_RIGID", "P_ROD_XMAX", "P_STOP_REST", "P_STRUT_RIGID", "P_STRUT_XMAX", "P_T0", "P_TAIL", "P_THR_ON", "P_TIPCOS", "P_V0", "P_WIN", "POW_POINTS", "POW_XMAX", "ST_DIVERGED", "ST_REST", "ST_RUNNING", "ST_TIPPED", "W_ENGINE", "W_EXT", "W_PRIMARY", "W_ROD", "W_SOIL", "W_STRUT", "W_THRUSTERS", "_rot", "_table", "contact_disc", "engine_thrust", "power_table", "primary_strut", "rod_moment", "rod_tip", "secondary_strut", "solve3", "solve4_spd", "thruster_wrench"]
 Arr = npt.NDArray[Any]
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
@@ -138,6 +142,9 @@ def advance(
     sf = np.zeros(2, dtype=np.int64)
     G = np.zeros((4, 19))
     pv_old = np.zeros((4, 3))  # per gear, stiff-implicit step: forces and directions for the ledger
+    fric_impl = par[P_FRIC_IMPL] > 0.5  # the fine step's friction at the end-of-step velocity (Newton)
+    cpts = np.zeros((disc_off.shape[0], 7))  # the loaded disc points of one pad (contact_disc's store)
+    Jf = np.zeros((3, 3))
     D6 = np.zeros((6, 6))  # settled step: the body's soil damping (body frame), and its system
     b6 = np.zeros(6)
     k_set = int(par[P_DT_SET] / out_dt + 0.5)  # output intervals per settled step (< 2: none)
@@ -259,9 +266,10 @@ def advance(
                         na = math.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
                         a0 /= na; a1 /= na; a2 /= na
                         b0 = ax1 * a2 - ax2 * a1; b1 = ax2 * a0 - ax0 * a2; b2 = ax0 * a1 - ax1 * a0
-                        Fs0, Fs1, Fs2, Sc, gap_min, v_app = contact_disc(par, pow_tab, disc_off, disc_w, H[n, i], GX[n, i], GY[n, i],
-                                                         org[n, i], res, px, py, pz, a0, a1, a2, b0, b1, b2,
-                                                         vx_, vy_, vz_, Ceff, sf, new_rule)
+                        store = fric_impl and not implicit
+                        Fs0, Fs1, Fs2, Sc, gap_min, v_app, npt = contact_disc(
+                            par, pow_tab, disc_off, disc_w, H[n, i], GX[n, i], GY[n, i], org[n, i], res, px, py, pz,
+                            a0, a1, a2, b0, b1, b2, vx_, vy_, vz_, Ceff, sf, new_rule, cpts, store)
                         if sf[1] != 0:
                             touched = True
                         if new_rule:
@@ -289,9 +297,19 @@ def advance(
                             ald[n, i] = ad + dt * acc_a
                             nv0, nv1, nv2 = solve3(mp, dt, Ceff, mp * vx_ + dt * (F0 + Fs0),
                                                    mp * vy_ + dt * (F1 + Fs1), mp * vz_ + dt * (F2 + Fs2))
-                            Fcon[i, 0] = Fs0 - (Ceff[0, 0] * nv0 + Ceff[0, 1] * nv1 + Ceff[0, 2] * nv2)
-                            Fcon[i, 1] = Fs1 - (Ceff[1, 0] * nv0 + Ceff[1, 1] * nv1 + Ceff[1, 2] * nv2)
-                            Fcon[i, 2] = Fs2 - (Ceff[2, 0] * nv0 + Ceff[2, 1] * nv1 + Ceff[2, 2] * nv2)
+                            if store and npt > 0:
+                                # the soil's damping and friction at the end-of-step velocity (Newton,
+                                # from the frozen-coefficient solution above): the frozen coefficient
+                                # mu F_n / |v_t| of the start of the step is a first-order error
+                                # whenever the sliding speed changes within the step
+                                nv0, nv1, nv2, Dr0, Dr1, Dr2 = implicit_friction(
+                                    par, cpts, npt, mp, dt, mp * vx_ + dt * (F0 + Fs0), mp * vy_ + dt * (F1 + Fs1),
+                                    mp * vz_ + dt * (F2 + Fs2), nv0, nv1, nv2, Jf)
+                                Fcon[i, 0] = Fs0 - Dr0; Fcon[i, 1] = Fs1 - Dr1; Fcon[i, 2] = Fs2 - Dr2
+                            else:
+                                Fcon[i, 0] = Fs0 - (Ceff[0, 0] * nv0 + Ceff[0, 1] * nv1 + Ceff[0, 2] * nv2)
+                                Fcon[i, 1] = Fs1 - (Ceff[1, 0] * nv0 + Ceff[1, 1] * nv1 + Ceff[1, 2] * nv2)
+                                Fcon[i, 2] = Fs2 - (Ceff[2, 0] * nv0 + Ceff[2, 1] * nv1 + Ceff[2, 2] * nv2)
                         else:
                             # stiff-implicit gear: (M + dt D + dt^2 S) y' = M y + dt F + dt D y in
                             # y = (pad velocity, rod rate); D, S of bar, struts, hinge and soil

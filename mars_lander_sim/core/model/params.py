@@ -81,6 +81,7 @@ PARAMS: tuple[Param, ...] = (
     Param("settled_speed", "m/s, rad/s", "sim.settled_speed"),
     Param("strut_unload", "-", "secondary_strut.unloading_stiffness_factor"),
     Param("rod_unload", "-", "buffer_rod.unloading_stiffness_factor"),
+    Param("impact_friction", "0/1", "derived: sim.impact_friction == 'implicit' (absent: 'lagged')"),
 )
 
 #: slot of each parameter by name
@@ -128,6 +129,7 @@ def fill(cfg: Any, geo: Any, thrusters_on: bool, pen_max: float) -> FloatArray:
         "stiff_implicit": 1.0 if getattr(cfg.sim, "integrator", "explicit") == "stiff_implicit" else 0.0,
         "impact_implicit": 1.0 if getattr(cfg.sim, "impact_integrator", "explicit") == "stiff_implicit" else 0.0,
         "power_table": 1.0 if getattr(cfg.sim, "contact_power", "pow") == "table" else 0.0,
+        "impact_friction": 1.0 if getattr(cfg.sim, "impact_friction", "lagged") == "implicit" else 0.0,
     }
     ax = np.asarray(cfg.main_engine.axis, dtype=float)
     ax = ax / np.linalg.norm(ax)
