@@ -63,6 +63,19 @@ NEW_LEVERS: list[tuple[str, dict[str, Any], float]] = [
     ("  + look-ahead, window 0.3 s, hold 0.1 s", {**LA, "sim.impact_window": 0.3, "sim.recontact_hold": 0.1}, 0.30),
     ("  + look-ahead, window 0.2 s, hold 0.1 s", {**LA, "sim.impact_window": 0.2, "sim.recontact_hold": 0.1}, 0.30),
 ]
+#: session 5: the impact step against a converged solution (docs/performance.md, "The kernel,
+#: session 5"); "par.impact_friction" sets the kernel slot directly (its config field,
+#: sim.impact_friction, is proposed, not in core/config.py yet)
+FRIC = {"par.impact_friction": 1.0}
+S5_LEVERS: list[tuple[str, dict[str, Any], float]] = [
+    ("current (explicit gear, frozen friction, dt_impact 5e-5)", {}, 0.30),
+    ("  dt_impact 1e-4", {"sim.dt_impact": 1e-4}, 0.30),
+    ("  dt_impact 2e-4", {"sim.dt_impact": 2e-4}, 0.30),
+    ("  recontact look-ahead 0.02 s", LA, 0.30),
+    ("end-of-step friction (Newton), dt_impact 5e-5", FRIC, 0.30),
+    ("end-of-step friction, dt_impact 1e-4", {**FRIC, "sim.dt_impact": 1e-4}, 0.30),
+    ("end-of-step friction, dt_impact 2e-4", {**FRIC, "sim.dt_impact": 2e-4}, 0.30),
+]
 OBS = ("l_min", "h_min", "alpha_e_max", "d_s_max", "a_max", "psi")
 SCALE = (1e3, 1e3, float(np.rad2deg(1.0)), 1e3, 1.0, float(np.rad2deg(1.0)))
 UNIT = ("mm", "mm", "deg", "mm", "m/s2", "deg")
@@ -86,9 +99,14 @@ class _Counted(stepper_module.Stepper):
     """The stepper, remembering its instances (for the physics steps each took)."""
 
     made: list[Any] = []
+    par_over: dict[str, float] = {}  # kernel slots set directly ("par.NAME" in a lever's overrides)
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
+        from mars_lander_sim.core.model.params import SLOT
+
+        for name, val in _Counted.par_over.items():
+            self.par[SLOT[name]] = val
         _Counted.made.append(self)
 
 
@@ -105,7 +123,9 @@ def levers(batch: int, repeat: int, table: list[tuple[str, dict[str, Any], float
     steps: list[np.ndarray] = [np.zeros(3)] * len(LEVERS)
     one = ConditionsBatch(**{f: getattr(cond, f)[:1] for f in FIELDS})
     for _ in range(repeat):
-        for k, (_, over, half) in enumerate(LEVERS):
+        for k, (_, over_all, half) in enumerate(LEVERS):
+            over = {key: v for key, v in over_all.items() if not key.startswith("par.")}
+            _Counted.par_over = {key[4:]: v for key, v in over_all.items() if key.startswith("par.")}
             cfg = base.with_updates(**over) if over else base
             stepper_module.PATCH_HALF = half
             simulate(cfg, one, surface, sites[:1], t_end=0.05)  # compile / load the kernel cache
@@ -117,6 +137,7 @@ def levers(batch: int, repeat: int, table: list[tuple[str, dict[str, Any], float
             best[k] = min(best[k], (time.process_time() - t0) / batch)
             obs[k] = np.column_stack([getattr(o, f) for f in OBS]) * np.asarray(SCALE)
     stepper_module.PATCH_HALF = 0.30
+    _Counted.par_over = {}
     print(f"levers on {batch} default-campaign samples (thrusters {'on' if arm else 'off'}), best of {repeat} interleaved runs, "
           "CPU s per landing incl. set-up, terrain patches and the observations")
     for k, (label, _, _) in enumerate(LEVERS):
@@ -318,7 +339,7 @@ def main() -> None:
     ap.add_argument("--t-end", type=float, default=10.0)
     ap.add_argument("--levers", action="store_true", help="the issue-13 levers side by side")
     ap.add_argument("--repeat", type=int, default=2)
-    ap.add_argument("--set", choices=("all", "new"), default="all",
+    ap.add_argument("--set", choices=("all", "new", "s5"), default="all",
                     help="with --levers: all levers since the old code, or the old, the current and this session's")
     ap.add_argument("--off", action="store_true", help="with --levers: the thrusters-off arm")
     ap.add_argument("--asm", action="store_true",
@@ -340,7 +361,7 @@ def main() -> None:
         asm_counts()
         return
     if a.levers:
-        levers(a.batch or 20, a.repeat, None if a.set == "all" else NEW_LEVERS, not a.off)
+        levers(a.batch or 20, a.repeat, {"all": None, "new": NEW_LEVERS, "s5": S5_LEVERS}[a.set], not a.off)
         return
     cfg = load_lander_config()
     surf = PlaneSurface(np.deg2rad(5.0), 0.0)

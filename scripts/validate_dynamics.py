@@ -3,10 +3,18 @@
 work-energy ledger, a conservative drop, static sinkage (Eq. 2), tipping and the thruster effect.
 
     python scripts/validate_dynamics.py
+    python scripts/validate_dynamics.py --par impact_friction=1 --impact-scale 4   # a candidate step
+
+--par NAME=VALUE sets a kernel slot (core/model/params.py) in every run; --impact-scale F multiplies
+the fine step sim.dt_impact of every run (the halving check halves the scaled step).
 """
 from __future__ import annotations
 
+import argparse
+
 import numpy as np
+
+from mars_lander_sim.core import stepper as stepper_module
 
 from mars_lander_sim.core.conditions import LandingConditions
 from mars_lander_sim.core.config import load_lander_config
@@ -30,7 +38,30 @@ def run_stepper(st):
     return st
 
 
+def _patch_params(slots: dict[str, float], impact_scale: float) -> None:
+    """Every Stepper's parameter vector with the given slots set and the fine step scaled."""
+    from mars_lander_sim.core.model.params import SLOT
+
+    orig = stepper_module._params
+
+    def params(cfg, geo, thrusters_on):  # type: ignore[no-untyped-def]
+        par = orig(cfg, geo, thrusters_on)
+        for name, val in slots.items():
+            par[SLOT[name]] = val
+        par[SLOT["dt_impact"]] *= impact_scale
+        return par
+
+    stepper_module._params = params  # type: ignore[assignment]
+
+
 def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--par", action="append", default=[], metavar="NAME=VALUE", help="set a kernel slot")
+    ap.add_argument("--impact-scale", type=float, default=1.0, help="factor on sim.dt_impact (kernel slot)")
+    a = ap.parse_args()
+    if a.par or a.impact_scale != 1.0:
+        _patch_params({k: float(v) for k, v in (x.split("=") for x in a.par)}, a.impact_scale)
+        print(f"kernel slots {a.par}, dt_impact x {a.impact_scale:g}")
     print("== convergence: observations at (dt_impact, dt) and at half of both")
     for name in ("table4-1", "table4-2", "hard-tip"):
         s = setup_landing(name)
