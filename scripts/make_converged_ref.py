@@ -15,11 +15,14 @@ step and stores, per observation and landing:
 - `*_steps`: physics steps per landing (fine, coarse, settled) of the converged run.
 
 The post-impact steps (1 ms stiff-implicit, 5 ms settled) are the current code's; shrinking them
-(sim.dt 2.5e-4, no settled step, impact window 1 s) moved no observation beyond the tolerances
-on samples 0-19 of both arms (docs/performance.md, "The kernel, session 5"; `--check-post`).
+(sim.dt 2.5e-4, no settled step, impact window 1 s: the `post` run below) moved no observation
+beyond the tolerances on samples 0-19 of both arms nor the named cases (docs/performance.md,
+"The kernel, session 5").
 
     PYTHONPATH=. nice -n 10 python scripts/make_converged_ref.py run --dt-impact 1.25e-5 --tag conv
     PYTHONPATH=. nice -n 10 python scripts/make_converged_ref.py run --dt-impact 2.5e-5 --tag half
+    PYTHONPATH=. nice -n 10 python scripts/make_converged_ref.py run --dt-impact 1.25e-5 --dt 2.5e-4 \
+        --dt-settled 0 --window 1.0 --tag post --samples 20 --batch 20      # the post-impact check
     PYTHONPATH=. python scripts/make_converged_ref.py assemble --out test/data/equal_physics_converged.npz
 
 `run` writes one part per arm and per batch under --work (resumable: parts already there are
