@@ -447,16 +447,29 @@ def implicit_friction(par: Arr, pts: Arr, npt: int, mp: float, dt: float, b0: fl
     """Backward Euler for a footpad's velocity with the soil's damping and friction taken at the
     END-of-step velocity: mp v' + dt D(v') = b (b = mp v + dt F_explicit, N s), D the resistance
     of `soil_damping_force`, by Newton's method from x (m/s, the solution with the friction
-    coefficient frozen at the start of the step). Returns v' (m/s) and D(v') (N)."""
+    coefficient frozen at the start of the step), each step halved until the residual |r| drops
+    (the regularized Coulomb law bends sharply within v0 of rest, where a full Newton step can
+    overshoot). Returns v' (m/s) and the soil resistance (b - mp v') / dt (N): the force that
+    changed the pad's momentum, D(v') once converged, so the work ledger stays exact."""
     R0, R1, R2 = soil_damping_force(par, pts, npt, x0, x1, x2, J)
-    for _it in range(12):
-        r0 = mp * x0 + dt * R0 - b0; r1 = mp * x1 + dt * R1 - b1; r2 = mp * x2 + dt * R2 - b2
+    r0 = mp * x0 + dt * R0 - b0; r1 = mp * x1 + dt * R1 - b1; r2 = mp * x2 + dt * R2 - b2
+    nr = r0 * r0 + r1 * r1 + r2 * r2
+    for _it in range(20):
         d0, d1, d2 = solve3(mp, dt, J, -r0, -r1, -r2)
-        x0 += d0; x1 += d1; x2 += d2
-        R0, R1, R2 = soil_damping_force(par, pts, npt, x0, x1, x2, J)
-        if abs(d0) + abs(d1) + abs(d2) < 1e-10:
+        lam = 1.0
+        for _ls in range(10):
+            y0 = x0 + lam * d0; y1 = x1 + lam * d1; y2 = x2 + lam * d2
+            R0, R1, R2 = soil_damping_force(par, pts, npt, y0, y1, y2, J)
+            q0 = mp * y0 + dt * R0 - b0; q1 = mp * y1 + dt * R1 - b1; q2 = mp * y2 + dt * R2 - b2
+            nq = q0 * q0 + q1 * q1 + q2 * q2
+            if nq < nr:
+                break
+            lam *= 0.5
+        step = lam * (abs(d0) + abs(d1) + abs(d2))
+        x0 = y0; x1 = y1; x2 = y2; r0 = q0; r1 = q1; r2 = q2; nr = nq
+        if step < 1e-10:
             break
-    return x0, x1, x2, R0, R1, R2
+    return x0, x1, x2, (b0 - mp * x0) / dt, (b1 - mp * x1) / dt, (b2 - mp * x2) / dt
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
