@@ -65,6 +65,17 @@ def _obs_row(o: Any) -> np.ndarray:
     return np.column_stack([o.l_min, o.h_min, o.alpha_e_max, o.d_s_max, o.a_max, o.psi])
 
 
+_CASE_CACHE: dict[tuple[tuple[str, ...], tuple[bool, ...]], tuple[np.ndarray, np.ndarray]] = {}
+
+
+def current_case_observations(names: np.ndarray, arms: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """named_case_observations at the current config, computed once per process (both criteria use them)."""
+    key = (tuple(str(n) for n in names), tuple(bool(a) for a in arms))
+    if key not in _CASE_CACHE:
+        _CASE_CACHE[key] = named_case_observations(names, arms)
+    return _CASE_CACHE[key]
+
+
 def named_case_observations(names: np.ndarray, arms: np.ndarray,
                             overrides: dict[str, Any] | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Observations (K, 6) and failures (K,) of named cases with the given thruster arms."""
@@ -188,7 +199,7 @@ def _check_campaign(n: int) -> None:
 @pytest.mark.timeout(900)
 def test_named_cases_equal_the_reference() -> None:
     ref = load_reference()
-    new, fail = named_case_observations(ref["case_name"], ref["case_thrusters_on"])
+    new, fail = current_case_observations(ref["case_name"], ref["case_thrusters_on"])
     labels = [f"{n} {'on' if a else 'off'}" for n, a in zip(ref["case_name"], ref["case_thrusters_on"])]
     bad = compare(ref["case_obs"], new, ref["case_failure"], fail, labels,
                   ref["case_obs_fine"], ref["case_failure_fine"])
@@ -279,7 +290,7 @@ def _check_converged(n: int) -> None:
 def test_named_cases_converged_criterion() -> None:
     ref, conv = load_reference(), load_converged()
     assert list(conv["case_name"]) == list(ref["case_name"])
-    new, fail = named_case_observations(conv["case_name"], conv["case_thrusters_on"])
+    new, fail = current_case_observations(conv["case_name"], conv["case_thrusters_on"])
     labels = [f"{n} {'on' if a else 'off'}" for n, a in zip(conv["case_name"], conv["case_thrusters_on"])]
     bad, c_new, c_old = compare_converged(conv["case_obs"], new, conv["case_old_err"], conv["case_failure"], fail,
                                           ref["case_failure"], labels)
