@@ -272,7 +272,7 @@ def contact_disc(par: Arr, pow_tab: Arr, disc_off: Arr, disc_w: Arr, H: Arr, GX:
     S00 = 0.0; S01 = 0.0; S02 = 0.0; S11 = 0.0; S12 = 0.0; S22 = 0.0
     C00 = 0.0; C01 = 0.0; C02 = 0.0; C11 = 0.0; C12 = 0.0; C22 = 0.0; cfs = 0.0
     K = par[P_K]; eps = par[P_EPS]; use_tab = par[P_POW_TABLE] > 0.5
-    npt = 0
+    n_load = 0
     gmin = 1e300
     lw0 = 0.0; lw1 = 0.0; lw2 = 0.0; lw3 = 0.0; li = 0; lj = 0
     for m in range(disc_off.shape[0]):
@@ -312,9 +312,9 @@ def contact_disc(par: Arr, pow_tab: Arr, disc_off: Arr, disc_w: Arr, H: Arr, GX:
         vt2s = vt0 * vt0 + vt1 * vt1 + vt2 * vt2
         cf = par[P_MU] * fn_old / math.sqrt(vt2s + par[P_V0] * par[P_V0]) + wm * par[P_CT] * delta
         if store:  # only values the law above uses more than once (no new products: the same fused arithmetic)
-            pts[npt, 0] = n0; pts[npt, 1] = n1; pts[npt, 2] = n2
-            pts[npt, 3] = fk; pts[npt, 4] = cn; pts[npt, 5] = wm; pts[npt, 6] = delta
-            npt += 1
+            pts[n_load, 0] = n0; pts[n_load, 1] = n1; pts[n_load, 2] = n2
+            pts[n_load, 3] = fk; pts[n_load, 4] = cn; pts[n_load, 5] = wm; pts[n_load, 6] = delta
+            n_load += 1
         # C += cn n n^T + cf (I - n n^T) = cf I + (cn - cf) n n^T: the scalar and 6 unique sums
         cfs += cf
         dc = cn - cf
@@ -328,10 +328,10 @@ def contact_disc(par: Arr, pow_tab: Arr, disc_off: Arr, disc_w: Arr, H: Arr, GX:
     C[1, 0] = C01; C[1, 1] = C11 + cfs; C[1, 2] = C12
     C[2, 0] = C02; C[2, 1] = C12; C[2, 2] = C22 + cfs
     if not track:
-        return F0, F1, F2, (S00, S01, S02, S11, S12, S22), gmin, 0.0, npt
+        return F0, F1, F2, (S00, S01, S02, S11, S12, S22), gmin, 0.0, n_load
     gx = _patch_grad(GX, li, lj, lw0, lw1, lw2, lw3)
     gy = _patch_grad(GY, li, lj, lw0, lw1, lw2, lw3)
-    return F0, F1, F2, (S00, S01, S02, S11, S12, S22), gmin, gx * vx + gy * vy - vz, npt
+    return F0, F1, F2, (S00, S01, S02, S11, S12, S22), gmin, gx * vx + gy * vy - vz, n_load
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
@@ -404,7 +404,7 @@ def solve3(mp: float, dt: float, C: Arr, b0: float, b1: float, b2: float) -> Vec
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
-def soil_damping_force(par: Arr, pts: Arr, npt: int, v0: float, v1: float, v2: float, J: Arr) -> Vec3:
+def soil_damping_force(par: Arr, pts: Arr, n_load: int, v0: float, v1: float, v2: float, J: Arr) -> Vec3:
     """The soil's velocity-dependent force on a footpad moving at v (m/s), N, as a resistance
     (the force is minus it): per loaded point of `contact_disc` (pts rows) the normal damping
     cn (v . n) n and Eq. 2's regularized Coulomb friction mu F_n v_t / sqrt(|v_t|^2 + v0^2) plus
@@ -414,7 +414,7 @@ def soil_damping_force(par: Arr, pts: Arr, npt: int, v0: float, v1: float, v2: f
     for a in range(3):
         for b in range(3):
             J[a, b] = 0.0
-    for m in range(npt):
+    for m in range(n_load):
         n0 = pts[m, 0]; n1 = pts[m, 1]; n2 = pts[m, 2]
         fk = pts[m, 3]; cn = pts[m, 4]; ctd = pts[m, 5] * par[P_CT] * pts[m, 6]
         vn = v0 * n0 + v1 * n1 + v2 * n2
@@ -442,7 +442,7 @@ def soil_damping_force(par: Arr, pts: Arr, npt: int, v0: float, v1: float, v2: f
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
-def implicit_friction(par: Arr, pts: Arr, npt: int, mp: float, dt: float, b0: float, b1: float, b2: float,
+def implicit_friction(par: Arr, pts: Arr, n_load: int, mp: float, dt: float, b0: float, b1: float, b2: float,
                       x0: float, x1: float, x2: float, J: Arr) -> tuple[float, float, float, float, float, float]:
     """Backward Euler for a footpad's velocity with the soil's damping and friction taken at the
     END-of-step velocity: mp v' + dt D(v') = b (b = mp v + dt F_explicit, N s), D the resistance
@@ -451,7 +451,7 @@ def implicit_friction(par: Arr, pts: Arr, npt: int, mp: float, dt: float, b0: fl
     (the regularized Coulomb law bends sharply within v0 of rest, where a full Newton step can
     overshoot). Returns v' (m/s) and the soil resistance (b - mp v') / dt (N): the force that
     changed the pad's momentum, D(v') once converged, so the work ledger stays exact."""
-    R0, R1, R2 = soil_damping_force(par, pts, npt, x0, x1, x2, J)
+    R0, R1, R2 = soil_damping_force(par, pts, n_load, x0, x1, x2, J)
     r0 = mp * x0 + dt * R0 - b0; r1 = mp * x1 + dt * R1 - b1; r2 = mp * x2 + dt * R2 - b2
     nr = r0 * r0 + r1 * r1 + r2 * r2
     for _it in range(20):
@@ -459,7 +459,7 @@ def implicit_friction(par: Arr, pts: Arr, npt: int, mp: float, dt: float, b0: fl
         lam = 1.0
         for _ls in range(10):
             y0 = x0 + lam * d0; y1 = x1 + lam * d1; y2 = x2 + lam * d2
-            R0, R1, R2 = soil_damping_force(par, pts, npt, y0, y1, y2, J)
+            R0, R1, R2 = soil_damping_force(par, pts, n_load, y0, y1, y2, J)
             q0 = mp * y0 + dt * R0 - b0; q1 = mp * y1 + dt * R1 - b1; q2 = mp * y2 + dt * R2 - b2
             nq = q0 * q0 + q1 * q1 + q2 * q2
             if nq < nr:

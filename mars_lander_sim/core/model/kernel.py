@@ -267,7 +267,7 @@ def advance(
                         a0 /= na; a1 /= na; a2 /= na
                         b0 = ax1 * a2 - ax2 * a1; b1 = ax2 * a0 - ax0 * a2; b2 = ax0 * a1 - ax1 * a0
                         store = fric_impl and not implicit
-                        Fs0, Fs1, Fs2, Sc, gap_min, v_app, npt = contact_disc(
+                        Fs0, Fs1, Fs2, Sc, gap_min, v_app, n_load = contact_disc(
                             par, pow_tab, disc_off, disc_w, H[n, i], GX[n, i], GY[n, i], org[n, i], res, px, py, pz,
                             a0, a1, a2, b0, b1, b2, vx_, vy_, vz_, Ceff, sf, new_rule, cpts, store)
                         if sf[1] != 0:
@@ -297,13 +297,13 @@ def advance(
                             ald[n, i] = ad + dt * acc_a
                             nv0, nv1, nv2 = solve3(mp, dt, Ceff, mp * vx_ + dt * (F0 + Fs0),
                                                    mp * vy_ + dt * (F1 + Fs1), mp * vz_ + dt * (F2 + Fs2))
-                            if store and npt > 0:
+                            if store and n_load > 0:
                                 # the soil's damping and friction at the end-of-step velocity (Newton,
                                 # from the frozen-coefficient solution above): the frozen coefficient
                                 # mu F_n / |v_t| of the start of the step is a first-order error
                                 # whenever the sliding speed changes within the step
                                 nv0, nv1, nv2, Dr0, Dr1, Dr2 = implicit_friction(
-                                    par, cpts, npt, mp, dt, mp * vx_ + dt * (F0 + Fs0), mp * vy_ + dt * (F1 + Fs1),
+                                    par, cpts, n_load, mp, dt, mp * vx_ + dt * (F0 + Fs0), mp * vy_ + dt * (F1 + Fs1),
                                     mp * vz_ + dt * (F2 + Fs2), nv0, nv1, nv2, Jf)
                                 Fcon[i, 0] = Fs0 - Dr0; Fcon[i, 1] = Fs1 - Dr1; Fcon[i, 2] = Fs2 - Dr2
                             else:
