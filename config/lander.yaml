@@ -89,6 +89,7 @@ sim:
   dt_impact: 5.0e-5              # s, physics step from t = 0 to impact_window after first contact
   impact_window: 0.5             # s
   integrator: stiff_implicit     # gear update after the impact: explicit | stiff_implicit (issue 13)
+  impact_friction: lagged        # soil friction on the fine step: lagged | implicit (measured, off: docs/performance.md)
   contact_power: table           # delta^eps of Eq. 2: pow | table (16385 points, docs/performance.md)
   recontact_hold: 0.2            # s on dt_impact after a footpad fell (off the ground) or a strut crushed ...
   recontact_speed: 0.05          # m/s ... faster than this (a new impact, or the impact goes on)

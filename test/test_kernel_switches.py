@@ -147,3 +147,16 @@ def test_implicit_friction_sticks_a_pad_that_friction_can_hold() -> None:
     v = implicit_friction(par, pts, 7, mp, dt, dt * push, 0.0, 0.0, 0.0, 0.0, 0.0, J)
     assert 0.0 < v[0] < 0.1 * par[P_V0]
     assert v[3] == pytest.approx(push, rel=0.15)   # the friction carries the push (inertia: the rest)
+
+
+def test_impact_friction_switch_from_config() -> None:
+    """sim.impact_friction selects the kernel slot; an unknown reading is one ConfigError naming the field."""
+    from mars_lander_sim.common.errors import ConfigError
+    from mars_lander_sim.core.model.forces import P_FRIC_IMPL
+    from mars_lander_sim.core.model.params import fill
+
+    for reading, slot in (("lagged", 0.0), ("implicit", 1.0)):
+        cfg = load_lander_config().with_updates(**{"sim.impact_friction": reading})
+        assert fill(cfg, build_geometry(cfg), True, 0.1)[P_FRIC_IMPL] == slot
+    with pytest.raises(ConfigError, match="impact_friction"):
+        load_lander_config().with_updates(**{"sim.impact_friction": "newton"})

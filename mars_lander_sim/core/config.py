@@ -208,6 +208,10 @@ class Sim(_Frozen):
         default=0.05, ge=0.0, le=100.0, description="m/s, falling speed of an off-ground footpad that re-arms dt_impact")
     impact_integrator: Literal["explicit", "stiff_implicit"] = Field(
         default="explicit", description="gear update on dt_impact (docs/model.md, Time stepping)")
+    impact_friction: Literal["lagged", "implicit"] = Field(
+        default="lagged", description="soil damping and friction on the explicit dt_impact gear: the coefficient "
+        "of the step's start (lagged) or at the end-of-step velocity by Newton (implicit; docs/performance.md, "
+        "The kernel, session 5)")
     dt_settled: float = Field(
         default=0.0, ge=0.0, le=0.1, description="s, at most one step after the thruster window when slow: the whole number of sim.output_dt that fits (< 2 of them: none, sim.dt)")
     settled_speed: float = Field(
