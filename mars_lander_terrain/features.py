@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import math
 import os
+import sys
 from typing import Any
 
 import numpy as np
@@ -207,7 +208,17 @@ class FeatureTerrain:
         return len(self.rocks)
 
     def _touching(self, xf: FloatArray, yf: FloatArray):
-        """Pairs (point, feature) with the point strictly inside the feature's influence disc."""
+        """Pairs (point, feature) with the point strictly inside the feature's influence disc.
+
+        Compiled (index_kernels.touching_pairs, the same arrays) when numba is already imported
+        in this process, so that a process without numba does not pay its import here."""
+        if "numba" in sys.modules:
+            from mars_lander_terrain.index_kernels import touching_pairs
+
+            ix = self._index
+            return touching_pairs(np.ascontiguousarray(xf, dtype=np.float64), np.ascontiguousarray(yf, dtype=np.float64),
+                                  ix.x0, ix.y0, ix.inv, ix.nx, ix.ny, ix.counts, ix.starts, ix.items,
+                                  self._fx, self._fy, self._r2)
         pt, feat = self._index.pairs(xf, yf)
         dx = xf[pt] - self._fx[feat]
         dy = yf[pt] - self._fy[feat]

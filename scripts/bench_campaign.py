@@ -145,7 +145,8 @@ PARTS = (("kernel (compiled step, patch re-centring)", ("kernel",)),
          ("patches and set-up (Stepper: state, patches, outputs)", ("setup",)),
          ("trajectory (outputs, phases)", ("trajectory",)),
          ("terrain (Algorithm 1: parent and each worker)", ("terrain", "prepare_terrain")),
-         ("start-up (worker interpreters, imports, configs)", ("startup", "imports", "config", "prepare_config")),
+         ("start-up (forkserver warm-up, worker imports, configs)",
+          ("startup", "imports", "config", "prepare_config", "forkserver")),
          ("Parquet (parts, consolidation, run files)", ("parquet_parts", "parquet_consolidate", "prepare_files")),
          ("report", ("report",)))
 
@@ -184,7 +185,8 @@ with tempfile.TemporaryDirectory(prefix="bench_against_") as d:
     pq.write_table(s.table, a["table"])
 ru, rc = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
 print("BENCH " + json.dumps({"wall": t3 - t0, "runner": t2 - t1, "report": t3 - t2, "computed": s.computed,
-      "cpu": ru.ru_utime + ru.ru_stime + rc.ru_utime + rc.ru_stime, "worker_mb": rc.ru_maxrss / 1024,
+      "cpu": ru.ru_utime + ru.ru_stime + rc.ru_utime + rc.ru_stime + getattr(s, "detached_cpu_s", 0.0),
+      "worker_mb": max(rc.ru_maxrss / 1024, getattr(s, "worker_max_rss_mb", 0.0)),
       "parent_mb": ru.ru_maxrss / 1024}))
 """
 
@@ -290,9 +292,12 @@ def main(argv: list[str] | None = None) -> int:
     ru_self = resource.getrusage(resource.RUSAGE_SELF)
     ru_child = resource.getrusage(resource.RUSAGE_CHILDREN)
     self_mb = ru_self.ru_maxrss / 1024.0
-    child_mb = ru_child.ru_maxrss / 1024.0
-    cpu = _cpu() - cpu0
+    child_mb = max(ru_child.ru_maxrss / 1024.0, summary.worker_max_rss_mb)
+    # the forkserver and its workers are not this process's children: their CPU comes from
+    # /proc (runner.RunSummary.detached_cpu_s)
+    cpu = _cpu() - cpu0 + summary.detached_cpu_s
     times["bench_startup"] = cpu_start
+    times["forkserver"] = summary.forkserver_cpu_s
     total = wall + report_wall
     print(f"samples per arm: {cfg.samples} (paired: {cfg.paired}), workers: {cfg.workers}, "
           f"batch size: {cfg.batch_size}, cpus: {os.cpu_count()}, load average {os.getloadavg()[0]:.1f}")
@@ -306,6 +311,11 @@ def main(argv: list[str] | None = None) -> int:
           f"{n_cpu} free cores the wall time would be about {cpu / n_cpu:.0f} s "
           f"(this run shared the machine if that is far below the wall time)")
     _breakdown(times, cpu + cpu_start, summary.computed)
+    idle = n_cpu * total - (cpu + cpu_start)
+    print(f"idle: {idle:.1f} core-s of {n_cpu} x {total:.1f} s wall not used by this run "
+          f"({100 * idle / max(n_cpu * total, 1e-9):.0f} %; start-up, the tail of the last batches, "
+          f"the serial report - or other sessions' jobs on a shared machine: load average "
+          f"{os.getloadavg()[0]:.1f})")
     if summary.table is not None:
         ok = summary.table.column("stable").to_pylist()
         on = summary.table.column("thrusters_on").to_pylist()

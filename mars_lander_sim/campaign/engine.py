@@ -8,7 +8,9 @@ does not couple its samples, so batch-of-one equals in-batch (the core guarantee
 
 from __future__ import annotations
 
+import json
 import os
+import resource
 import signal
 import threading
 import time
@@ -72,6 +74,11 @@ class Task:
 
 
 _CONTEXT: dict[str, tuple[Any, Any, Any]] = {}
+#: the pid of this process once it is a pool worker (worker_init): its batches report its
+#: peak memory as the reading '_rss_mb:<pid>' (keys with '_' are readings, not CPU parts)
+_WORKER: list[int] = []
+#: the campaign fields built in this process, by `terrain_key`
+_TERRAIN: dict[str, Any] = {}
 #: CPU seconds of this worker process before its first task (interpreter, imports), reported once
 _STARTUP: dict[str, float] = {}
 
@@ -101,14 +108,75 @@ def load_lander(cfg: CampaignConfig) -> Any:
     return load_lander_config(cfg.lander_config)
 
 
-def build_terrain(cfg: CampaignConfig) -> Any:
-    """The campaign field by Algorithm 1 (seeded, bit for bit the same in every process)."""
+def terrain_params(cfg: CampaignConfig) -> dict[str, Any]:
+    """The arguments of Algorithm 1 for the campaign field (`build_terrain`): JSON-able."""
+    t = cfg.terrain
+    return {"preset": t.preset, "seed": int(cfg.terrain_seed), "size": [t.length_m, t.width_m],
+            "sampler": t.sampler, "alpha_s": float(np.radians(t.alpha_s_deg)),
+            "beta_s": float(np.radians(t.beta_s_deg))}
+
+
+def terrain_key(cfg: CampaignConfig) -> str:
+    """What the campaign field depends on (`terrain_params`), as one JSON string."""
+    return json.dumps(terrain_params(cfg), sort_keys=True)
+
+
+def build_terrain_from(params: dict[str, Any]) -> Any:
+    """The field by Algorithm 1 from `terrain_params` (seeded: bit for bit the same in every
+    process)."""
     from mars_lander_terrain.generate import generate_terrain
 
-    t = cfg.terrain
-    return generate_terrain(preset=t.preset, seed=cfg.terrain_seed, size=(t.length_m, t.width_m),
-                            sampler=t.sampler, alpha_s=float(np.radians(t.alpha_s_deg)),
-                            beta_s=float(np.radians(t.beta_s_deg)))
+    p = dict(params)
+    p["size"] = tuple(p["size"])
+    return generate_terrain(**p)
+
+
+def build_terrain(cfg: CampaignConfig) -> Any:
+    """The campaign field by Algorithm 1 (seeded, bit for bit the same in every process)."""
+    return build_terrain_from(terrain_params(cfg))
+
+
+def _terrain_of(cfg: CampaignConfig) -> Any:
+    """`build_terrain`, once per process and field (a worker forked from a warm forkserver finds
+    the field the server built, `warm_process`)."""
+    key = terrain_key(cfg)
+    surface = _TERRAIN.get(key)
+    if surface is None:
+        surface = _TERRAIN[key] = build_terrain(cfg)
+    return surface
+
+
+#: environment variable: `terrain_key` of a field the forkserver builds while it warms up
+WARM_TERRAIN_ENV = "MARS_LANDER_WARM_TERRAIN"
+
+
+def warm_process() -> None:
+    """Make this process ready to run batches before it is asked to: import the physics, load
+    every compiled function of a batch from the numba caches (kernel, patch gate, terrain
+    index, observations) by a 0.1 s landing of one sample on a small field, and build the
+    campaign field named by $MARS_LANDER_WARM_TERRAIN (a `terrain_key`), if set.
+
+    The runner's forkserver runs this once (`mars_lander_sim.campaign.forkwarm`), in parallel
+    with the parent's preparation; every worker forked from it starts warm. No result depends
+    on it: a cold process loads and builds the same things on its first batch."""
+    no_huge_pages()
+    _import_physics()
+    from mars_lander_sim.core.config import load_lander_config
+    from mars_lander_sim.core.conditions import ConditionsBatch
+    from mars_lander_sim.core.criteria import observations
+    from mars_lander_sim.core.simulate import simulate
+    from mars_lander_terrain.features import FeatureTerrain
+    from mars_lander_terrain.surface import PlaneSurface
+
+    lander = load_lander_config()
+    field = FeatureTerrain(PlaneSurface(0.0, 0.0), np.array([[5.0, 5.0, 2.0]]), np.array([[4.0, 6.0, 0.4]]),
+                           (0.0, 10.0, 0.0, 10.0))
+    cond = ConditionsBatch(**{f: np.zeros(1) for f in CONDITION_FIELDS})
+    traj = simulate(lander, cond, field, np.array([[5.0, 5.0]]), t_end=0.1)
+    observations(traj, field, lander)
+    key = os.environ.get(WARM_TERRAIN_ENV)
+    if key:
+        _TERRAIN[key] = build_terrain_from(json.loads(key))
 
 
 def load_extension_specs(cfg: CampaignConfig) -> list[tuple[type, dict[str, float]]]:
@@ -140,7 +208,7 @@ def _context(spec: RunSpec) -> tuple[Any, Any, Any]:
         ti = time.process_time()
         lander = load_lander(spec.cfg)
         t1 = time.process_time()
-        ctx = (lander, build_terrain(spec.cfg), load_extension_specs(spec.cfg))
+        ctx = (lander, _terrain_of(spec.cfg), load_extension_specs(spec.cfg))
         _CONTEXT[spec.cfg_hash] = ctx
         _STARTUP["imports"] = _STARTUP.get("imports", 0.0) + ti - t0
         _STARTUP["config"] = _STARTUP.get("config", 0.0) + t1 - ti
@@ -152,6 +220,7 @@ def worker_init() -> None:
     """Pool initializer: workers ignore Ctrl-C (the parent stops them and keeps what is done)
     and exit by themselves if the parent dies (killed with SIGKILL, its pipes left open)."""
     _STARTUP["startup"] = time.process_time()
+    _WORKER.append(os.getpid())
     no_huge_pages()
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     parent = os.getppid()
@@ -296,6 +365,8 @@ def run_task_timed(spec: RunSpec, task: Task) -> tuple[dict[str, np.ndarray], di
     }
     cols.update({f: draws.values[f] for f in CONDITION_FIELDS})
     cols.update(outputs)
+    if _WORKER and _WORKER[-1] == os.getpid():
+        timing[f"_rss_mb:{os.getpid()}"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     return cols, timing
 
 

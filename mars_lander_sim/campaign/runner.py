@@ -27,14 +27,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pyarrow as pa
 
 from mars_lander_sim.campaign.config import CampaignConfig, code_fingerprint, config_hash
 from mars_lander_sim.campaign.controllers import Arm, resolve_arms
-from mars_lander_sim.campaign.engine import (RunSpec, Task, build_terrain, load_lander, run_task,
-                                             run_task_timed, worker_init)
+from mars_lander_sim.campaign.engine import (WARM_TERRAIN_ENV, RunSpec, Task, build_terrain, load_lander,
+                                             run_task, run_task_timed, terrain_key, worker_init)
 from mars_lander_sim.campaign.replay import save_run_terrain
-from mars_lander_sim.campaign.table import (clean_temporaries, consolidate, done_samples,
+from mars_lander_sim.campaign.table import (RESULTS, clean_temporaries, consolidate, done_samples,
                                             to_table, write_manifest, write_part)
 from mars_lander_sim.common.errors import CampaignError
 
@@ -45,6 +46,9 @@ DASK_CONNECT_TIMEOUT_S = 20.0
 MAX_RETRIES = 2
 #: thread-count variables of the BLAS libraries numpy may use, set to 1 for the workers
 BLAS_THREAD_VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+#: environment variable: 'spawn' starts the local workers as fresh interpreters (the default
+#: is a warm forkserver where the platform has one, `start_workers`)
+START_METHOD_ENV = "MARS_LANDER_START_METHOD"
 
 
 class WorkersLost(CampaignError):
@@ -68,6 +72,14 @@ class RunSummary:
     #: kernel, control, trajectory, observations, startup, imports, config, terrain) and this process
     #: (prepare_* before the batches, parquet_parts, parquet_consolidate); docs/performance.md
     times: dict[str, float] = field(default_factory=dict)
+    #: CPU seconds of processes that are not children of this one (the forkserver and the
+    #: workers forked from it): getrusage(RUSAGE_CHILDREN) misses them; 0 with spawn
+    detached_cpu_s: float = 0.0
+    #: the forkserver's own CPU seconds in this run (its warm-up: imports, compiled functions,
+    #: the field), part of detached_cpu_s
+    forkserver_cpu_s: float = 0.0
+    #: largest peak resident set of a local worker, MB (the workers' own getrusage)
+    worker_max_rss_mb: float = 0.0
 
 
 @dataclass
@@ -81,16 +93,42 @@ def arms_of(cfg: CampaignConfig) -> tuple[str, ...]:
     return tuple(a.name for a in resolve_arms(cfg))
 
 
-def plan_tasks(cfg: CampaignConfig, arms: list[Arm], done: dict[str, set[int]]) -> list[Task]:
+#: the smallest batch of the shrinking tail (`batch_sizes`), as a fraction of batch_size
+TAIL_FRACTION = 0.2
+
+
+def batch_sizes(n: int, size: int, workers: int) -> list[int]:
+    """Sizes of the batches of n samples of one arm: `size` each; with several workers the last
+    ones shrink (each at most the remaining samples / (2 workers), down to TAIL_FRACTION of
+    `size`; not for a `size` under 10), so that the workers finish together instead of one of them running a whole last
+    batch alone (the numbers of a sample do not depend on its batch)."""
+    out: list[int] = []
+    low = max(1, int(size * TAIL_FRACTION))
+    shrink = workers > 1 and low >= 2  # batches of a few samples: nothing to gain
+    rem = n
+    while rem > 0:
+        k = max(low, -(-rem // (2 * workers))) if shrink else size
+        k = min(k, size, rem)
+        if 0 < rem - k < low and rem <= size:  # no remnant smaller than the tail's batches
+            k = rem
+        out.append(k)
+        rem -= k
+    return out
+
+
+def plan_tasks(cfg: CampaignConfig, arms: list[Arm], done: dict[str, set[int]],
+               workers: int = 1) -> list[Task]:
     """Batches of the samples not yet done, `batch_size` each (one landing per task for a ROS
-    arm: a graph lands one at a time, and resumes by the landing), the arms interleaved so that
-    an interrupted run holds every arm of the same samples."""
+    arm: a graph lands one at a time, and resumes by the landing) and a shrinking tail with
+    several local workers (`batch_sizes`), the arms interleaved so that an interrupted run
+    holds every arm of the same samples."""
     per_arm: list[list[Task]] = []
     for arm in arms:
         have = done.get(arm.name, set())
         missing = [k for k in range(cfg.samples) if k not in have]
-        size = 1 if arm.kind == "ros" else cfg.batch_size
-        per_arm.append([Task(arm, tuple(missing[i:i + size])) for i in range(0, len(missing), size)])
+        sizes = [1] * len(missing) if arm.kind == "ros" else batch_sizes(len(missing), cfg.batch_size, workers)
+        bounds = np.concatenate([[0], np.cumsum(sizes, dtype=np.int64)]).tolist()
+        per_arm.append([Task(arm, tuple(missing[a:b])) for a, b in zip(bounds[:-1], bounds[1:])])
     tasks: list[Task] = []
     for i in range(max((len(v) for v in per_arm), default=0)):
         tasks.extend(v[i] for v in per_arm if i < len(v))
@@ -148,13 +186,87 @@ def _terminate(pool: ProcessPoolExecutor) -> None:
     pool.shutdown(wait=False, cancel_futures=True)
 
 
-def _run_pool(spec: RunSpec, tasks: list[Task], workers: int,
-              stats: _Stats) -> Iterator[tuple[dict[str, Any], dict[str, float]]]:
-    ctx = multiprocessing.get_context("spawn")
-    # the workers are the parallelism: one BLAS thread each (read by numpy at import in the
-    # spawned process; a user's own setting is kept)
-    for var in BLAS_THREAD_VARS:
+def start_method() -> str:
+    """'forkserver' where the platform has it (unless $MARS_LANDER_START_METHOD says 'spawn'),
+    else 'spawn'."""
+    want = os.environ.get(START_METHOD_ENV, "")
+    if want == "spawn" or "forkserver" not in multiprocessing.get_all_start_methods():
+        return "spawn"
+    return "forkserver"
+
+
+def _forkserver_pid() -> int | None:
+    """pid of this process's multiprocessing forkserver, None if none is running."""
+    import multiprocessing.forkserver
+
+    fs = getattr(multiprocessing.forkserver, "_forkserver", None)
+    pid = getattr(fs, "_forkserver_pid", None)
+    return int(pid) if pid else None
+
+
+def _proc_cpu(pid: int | None) -> tuple[float, float]:
+    """(own, reaped children's) CPU seconds of process pid from /proc (0, 0 if unreadable)."""
+    if pid is None:
+        return 0.0, 0.0
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except (OSError, IndexError):
+        return 0.0, 0.0
+    tick = float(os.sysconf("SC_CLK_TCK"))
+    # after the ')' of the name: state is field 3 of stat(5), so utime (14) is index 11 here
+    own = (int(fields[11]) + int(fields[12])) / tick
+    return own, (int(fields[13]) + int(fields[14])) / tick
+
+
+@dataclass
+class _Workers:
+    """How the local workers are started: the multiprocessing context, and for a forkserver
+    its pid and CPU seconds (own, reaped workers') when this run began using it."""
+
+    ctx: Any
+    method: str
+    fs_pid: int | None = None
+    fs_cpu0: tuple[float, float] = (0.0, 0.0)
+
+    def detached_cpu(self) -> tuple[float, float]:
+        """CPU seconds since the start of this run of the forkserver itself (its warm-up) and of
+        the workers it forked and reaped (neither is a child of this process, so getrusage's
+        RUSAGE_CHILDREN does not hold them); (0, 0) with spawn."""
+        if self.method != "forkserver":
+            return 0.0, 0.0
+        own, kids = _proc_cpu(self.fs_pid)
+        return max(own - self.fs_cpu0[0], 0.0), max(kids - self.fs_cpu0[1], 0.0)
+
+
+def start_workers(cfg: CampaignConfig) -> _Workers:
+    """Get the local workers' start ready before the run's preparation: one BLAS thread per
+    worker (a user's own setting is kept) and, with the forkserver, the server started now so
+    that it warms up (mars_lander_sim.campaign.forkwarm: imports, compiled functions, the
+    campaign field) while this process prepares the run directory; every worker forked from
+    it then starts warm, and exits without interpreter teardown."""
+    for var in BLAS_THREAD_VARS:  # read by numpy at import in the server / spawned workers
         os.environ.setdefault(var, "1")
+    method = start_method()
+    ctx = multiprocessing.get_context(method)
+    if method != "forkserver":
+        return _Workers(ctx, method)
+    from multiprocessing import forkserver
+
+    started = _forkserver_pid() is not None
+    if not started:
+        ctx.set_forkserver_preload(["mars_lander_sim.campaign.forkwarm"])
+        os.environ[WARM_TERRAIN_ENV] = terrain_key(cfg)
+        try:
+            forkserver.ensure_running()
+        finally:
+            os.environ.pop(WARM_TERRAIN_ENV, None)
+    pid = _forkserver_pid()
+    return _Workers(ctx, method, pid, _proc_cpu(pid) if started else (0.0, 0.0))
+
+
+def _run_pool(spec: RunSpec, tasks: list[Task], workers: int, stats: _Stats,
+              start: _Workers) -> Iterator[tuple[dict[str, Any], dict[str, float]]]:
+    ctx = start.ctx
     queue = list(reversed(tasks))
     attempts: dict[str, int] = {}
     depth = 2 * workers  # keep every worker busy without pickling the whole plan up front
@@ -249,19 +361,24 @@ def run_campaign(cfg: CampaignConfig, out: str | os.PathLike[str], scheduler: st
 
     outp = Path(out)
     times: dict[str, float] = {}
+    local_pool = not scheduler and cfg.workers > 1
+    # start (and warm) the workers' forkserver first: it works while this process prepares
+    start = start_workers(cfg) if local_pool and not (outp / RESULTS).is_file() else None
     spec, arms, done = prepare(cfg, outp, times)
     names = tuple(a.name for a in arms)
     total = cfg.samples * len(arms)
     reused = sum(len([k for k in done.get(a, set()) if k < cfg.samples]) for a in names)
-    tasks = plan_tasks(cfg, arms, done)
+    tasks = plan_tasks(cfg, arms, done, cfg.workers if local_pool else 1)
     stats = _Stats()
     if scheduler:
         stream = _run_dask(spec, tasks, scheduler)
     elif cfg.workers == 1:
         stream = _run_inline(spec, tasks)
     else:
-        stream = _run_pool(spec, tasks, min(cfg.workers, max(len(tasks), 1)), stats)
+        start = start or start_workers(cfg)
+        stream = _run_pool(spec, tasks, min(cfg.workers, max(len(tasks), 1)), stats, start)
     t0 = time.perf_counter()
+    readings: dict[str, float] = {}
     computed, interrupted, status = 0, False, "failed"
     old_term = None
     if threading.current_thread() is threading.main_thread():
@@ -273,7 +390,10 @@ def run_campaign(cfg: CampaignConfig, out: str | os.PathLike[str], scheduler: st
         try:
             for cols, task_times in stream:
                 for key, dt in task_times.items():
-                    times[key] = times.get(key, 0.0) + dt
+                    if key.startswith("_"):  # a worker's running reading (engine.PROCESS_KEYS)
+                        readings[key] = max(readings.get(key, 0.0), dt)
+                    else:
+                        times[key] = times.get(key, 0.0) + dt
                 tp = time.process_time()
                 path = write_part(outp, to_table(cols))
                 times["parquet_parts"] = times.get("parquet_parts", 0.0) + time.process_time() - tp
@@ -295,8 +415,10 @@ def run_campaign(cfg: CampaignConfig, out: str | os.PathLike[str], scheduler: st
             if old_term is not None:
                 signal.signal(signal.SIGTERM, old_term)
         wall = time.perf_counter() - t0
+        extra = _process_figures(readings, start)
         if interrupted:
-            return RunSummary(outp, computed, reused, total, wall, True, None, names, stats.restarts, times)
+            return RunSummary(outp, computed, reused, total, wall, True, None, names, stats.restarts, times,
+                              **extra)
         try:
             tp = time.process_time()
             table = consolidate(outp, cfg.samples, names)
@@ -304,10 +426,21 @@ def run_campaign(cfg: CampaignConfig, out: str | os.PathLike[str], scheduler: st
         except Exception as err:
             status = f"failed: {type(err).__name__}: {err}"
             raise
-        return RunSummary(outp, computed, reused, total, wall, False, table, names, stats.restarts, times)
+        return RunSummary(outp, computed, reused, total, wall, False, table, names, stats.restarts, times,
+                          **extra)
     finally:
         _log_run(outp, cfg, scheduler, names, computed, reused, time.perf_counter() - t0,
                  interrupted, status, stats)
+
+
+def _process_figures(readings: dict[str, float], start: _Workers | None) -> dict[str, float]:
+    """RunSummary's detached_cpu_s and worker_max_rss_mb from the workers' readings and the
+    forkserver (whose warm-up also enters `times` as 'forkserver')."""
+    rss = max((v for k, v in readings.items() if k.startswith("_rss_mb:")), default=0.0)
+    if start is None:
+        return {"detached_cpu_s": 0.0, "worker_max_rss_mb": rss}
+    own, kids = start.detached_cpu()
+    return {"detached_cpu_s": own + kids, "worker_max_rss_mb": rss, "forkserver_cpu_s": own}
 
 
 def _raise_interrupt(signum: int, frame: Any) -> None:

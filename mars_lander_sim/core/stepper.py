@@ -18,6 +18,7 @@ from mars_lander_sim.core.config import LanderConfig
 from mars_lander_sim.common.errors import PhysicsError
 from mars_lander_sim.common.frames import FloatArray
 from mars_lander_sim.core.model import kernel as K
+from mars_lander_sim.core import patch_gate
 from mars_lander_sim.core.protocols import (BodyWrenchHook, EngineThrustHook, Extension, PadForceHook,
                                             StrutForceHook, Surface)
 from mars_lander_sim.core.protocols import BoolArray
@@ -226,6 +227,11 @@ class Stepper:
         self.patch_refreshes += int(nn.size)
 
     def _refresh_all_patches(self) -> None:
+        if patch_gate.all_well_inside(self.p, self.org, PATCH_HALF, PATCH_HALF - PATCH_MARGIN, self.status,
+                                      K.ST_RUNNING, bool(self.cfg.contact.nozzle_contact), self.r, self.q,
+                                      self.geo.nozzle, self.orgn, NOZZLE_PATCH_HALF,
+                                      NOZZLE_PATCH_HALF - NOZZLE_PATCH_MARGIN):
+            return  # nothing near a patch edge: the exact tests below would re-centre nothing
         self._refresh_patches()
         if self.cfg.contact.nozzle_contact:
             self._refresh_nozzle_patch()
