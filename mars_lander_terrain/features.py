@@ -195,6 +195,7 @@ class FeatureTerrain:
         self._kind = np.concatenate((np.full(len(c), CRATER, np.int8), np.full(len(b), ROCK, np.int8)))
         self._radius = np.where(self._kind == CRATER, self.crater_extent * self._fd, 0.5 * self._fd)
         self._r2 = self._radius ** 2
+        self._is_crater: NDArray[np.bool_] | None = None  # built on the first compiled query
         self._index = _CellIndex(self._fx, self._fy, self._radius, self.bounds, self.cell)
 
     @property
@@ -242,6 +243,8 @@ class FeatureTerrain:
     def _relief_flat(self, xf: FloatArray, yf: FloatArray, with_gradient: bool):
         m = xf.size
         pt, feat, dx, dy, r2 = self._touching(xf, yf)
+        if "numba" in sys.modules:  # the same arithmetic compiled, sin and cos still numpy's
+            return self._relief_compiled(xf, yf, pt, feat, dx, dy, r2, with_gradient)
         is_c = self._kind[feat] == CRATER
         ci, bi = np.flatnonzero(is_c), np.flatnonzero(~is_c)
         # craters, Eq. 10: z = -(D/6) sin(u)/u, u = 2 pi r / D (u = 0 -> -D/6)
@@ -272,6 +275,23 @@ class FeatureTerrain:
         gy += _sum_by_point(pt[bi], kb * dy[bi], m)
         gy += self.plane.gy
         return z, gx, gy
+
+    def _relief_compiled(self, xf: FloatArray, yf: FloatArray, pt: NDArray[np.intp], feat: NDArray[np.intp],
+                         dx: FloatArray, dy: FloatArray, r2: FloatArray, with_gradient: bool):
+        """`_relief_flat`'s sums by index_kernels.relief_sums: the same numbers (its docstring)."""
+        from mars_lander_terrain.index_kernels import crater_u, relief_sums
+
+        if self._is_crater is None:
+            self._is_crater = np.ascontiguousarray(self._kind == CRATER)
+        u = crater_u(feat, r2, self._is_crater, self._fd, 2.0 * math.pi)
+        sn = np.sin(u)
+        cs = np.cos(u) if with_gradient else sn
+        pl = self.plane
+        z, gx, gy = relief_sums(np.ascontiguousarray(xf, dtype=np.float64), np.ascontiguousarray(yf, dtype=np.float64),
+                                pt, feat, dx, dy, r2, u, sn, cs, self._is_crater, self._fd, pl.z0, pl.gx, pl.gy,
+                                pl.x_ref, pl.y_ref, with_gradient, _SERIES_X, -(2.0 * math.pi ** 2 / 3.0),
+                                -1.0 / 3.0, 1.0 / 30.0, -1.0 / 840.0)
+        return (z, gx, gy) if with_gradient else (z, None, None)
 
     def height(self, x: ArrayLike, y: ArrayLike) -> FloatArray:
         """Ground height z(x, y), m, shape of x (Eq. 10-12 superposed on the datum plane)."""

@@ -20,12 +20,15 @@ from matplotlib.colors import LightSource, Normalize  # noqa: E402
 from mars_lander_sim.campaign.analysis import OUTPUTS, display  # noqa: E402
 
 DPI = 110
+#: zlib level of the PNGs (PIL's default 6 spent a quarter of the report's CPU compressing;
+#: level 1: the same pixels, files ~1.3x larger)
+PNG_COMPRESS_LEVEL = 1
 #: the last shaded relief (relief_image): its grid, the grid's key and the RGB image
 _SHADED: dict[str, Any] = {}
 
 
 def _save(fig: plt.Figure, path: Path) -> Path:
-    fig.savefig(path, dpi=DPI, bbox_inches="tight")
+    fig.savefig(path, dpi=DPI, bbox_inches="tight", pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL})
     plt.close(fig)
     return path
 
