@@ -80,3 +80,38 @@ def test_a_layout_needs_every_string_and_no_sequences() -> None:
     with pytest.raises(BagError, match="is a sequence; no fixed layout"):
         FixedLayout(store, "mars_lander_msgs/msg/TerrainDescription", {"header.frame_id": "world", "preset": "",
                                                                           "source": ""})
+
+
+@pytest.mark.parametrize("little", [True, False])
+@pytest.mark.parametrize("frame_id", ["", "base_link", "imu_link_of_another_vendor"])
+def test_imu_and_command_fields_read_from_any_frame_id_and_byte_order(frame_id: str, little: bool) -> None:
+    """The GNC's and the dynamics' hot path (decode_imu, decode_thrust_command) read the fields
+    rosbags wrote, whatever the frame_id's length (alignment) and byte order."""
+    from mars_lander_sim.ros.cdrpack import decode_imu, decode_thrust_command
+
+    store = bagio.typestore()
+    t_ns = 3 * 10**9 + 140_000_000
+    quat, omega = np.array([0.1, -0.2, 0.3, 0.92]), np.array([1.5, -2.5, 3.5])
+    imu = gm.imu_msg(t_ns, quat, omega, np.array([0.0, 0.0, 3.7]))
+    imu.header.frame_id = frame_id
+    imu.orientation_covariance[:] = 7.0  # a field between orientation and rates
+    got = decode_imu(bytes(store.serialize_cdr(imu, imu.__msgtype__, little_endian=little)))
+    assert got == (t_ns, tuple(quat), tuple(omega))
+    cmd = gm.thrust_msg(t_ns, 12345, np.linspace(0.5, 20.0, 10))
+    cmd.header.frame_id = frame_id
+    t, seq, thrust = decode_thrust_command(bytes(store.serialize_cdr(cmd, cmd.__msgtype__, little_endian=little)))
+    assert (t, seq) == (t_ns, 12345) and np.array_equal(thrust, np.linspace(0.5, 20.0, 10))
+
+
+def test_command_encoding_is_rosbags_bytes_and_other_bytes_are_refused() -> None:
+    """encode_thrust_command (the GNC nodes' answer) gives rosbags' bytes of the same
+    ThrusterCommand; what is not plain CDR (too short, XCDR2 encapsulation) decodes to None,
+    so the nodes fall back to rclpy's deserialisation."""
+    from mars_lander_sim.ros.cdrpack import decode_imu, decode_thrust_command, encode_thrust_command
+
+    store = bagio.typestore()
+    thrust = np.array([0.0, 20.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 200.0])
+    want = bytes(store.serialize_cdr(gm.thrust_msg(7 * 10**9 + 5, 42, thrust), bagio.TOPIC_TYPES["/gnc/thrust_cmd"]))
+    assert encode_thrust_command(7, 5, 42, thrust) == want
+    assert decode_thrust_command(want[:60]) is None and decode_imu(want[:10]) is None
+    assert decode_thrust_command(b"\x00\x07" + want[2:]) is None  # not CDR little/big endian

@@ -16,6 +16,7 @@ recorder's type) is read through rosbags instead (``decode`` returns None).
 """
 from __future__ import annotations
 
+import struct
 from collections.abc import Mapping
 from typing import Any
 
@@ -236,3 +237,63 @@ def state_channels(arr: np.ndarray) -> dict[str, np.ndarray]:
         out[key] = block[:, col:col + n].reshape(1, k, *shapes[key])
         col += n
     return out
+
+
+# --- messages of a variable frame_id, field by field (the lockstep's hot path, no rclpy objects) ---
+
+_ENDIAN = {0: ">", 1: "<"}  # encapsulation byte 1: 0 CDR big-endian, 1 CDR little-endian (options 0)
+
+
+def _header(data: bytes | memoryview) -> tuple[str, int, int] | None:
+    """(struct byte order, stamp ns, offset of the first byte after ``header.frame_id``) of a
+    CDR message that starts with a std_msgs/Header, or None if ``data`` is not plain CDR."""
+    if len(data) < 16 or data[0] != 0 or data[1] not in _ENDIAN:
+        return None
+    order = _ENDIAN[data[1]]
+    sec, nsec, n = struct.unpack_from(order + "iII", data, 4)
+    if nsec >= 10**9 or 16 + n > len(data):
+        return None
+    return order, sec * 10**9 + nsec, 16 + n
+
+
+def _aligned(off: int, size: int) -> int:
+    """``off`` (absolute) rounded up to a multiple of ``size`` relative to the encapsulation."""
+    return off + (-(off - 4)) % size
+
+
+def decode_imu(data: bytes | memoryview) -> tuple[int, tuple[float, ...], tuple[float, ...]] | None:
+    """(stamp ns, orientation (x, y, z, w), angular_velocity (x, y, z) rad/s) of a CDR
+    sensor_msgs/Imu with any frame_id and either byte order; None if not plain CDR."""
+    head = _header(data)
+    if head is None:
+        return None
+    order, t_ns, off = head
+    off = _aligned(off, 8)
+    if off + 8 * 16 > len(data):  # orientation 4 + covariance 9 + angular_velocity 3
+        return None
+    vals = struct.unpack_from(order + "16d", data, off)
+    return t_ns, vals[0:4], vals[13:16]
+
+
+def decode_thrust_command(data: bytes | memoryview) -> tuple[int, int, np.ndarray] | None:
+    """(stamp ns, sequence, thrust (10,) N) of a CDR mars_lander_msgs/ThrusterCommand with any
+    frame_id and either byte order; None if not plain CDR."""
+    head = _header(data)
+    if head is None:
+        return None
+    order, t_ns, off = head
+    off = _aligned(off, 8)
+    if off + 8 * 11 > len(data):
+        return None
+    (seq,) = struct.unpack_from(order + "Q", data, off)
+    thrust = np.frombuffer(data, dtype=order + "f8", count=10, offset=off + 8).astype(np.float64)
+    return t_ns, int(seq), thrust
+
+
+_CMD = struct.Struct("<4siII10s2xQ10d")  # ThrusterCommand with frame_id "base_link" (docs/icd.md 3)
+
+
+def encode_thrust_command(sec: int, nanosec: int, sequence: int, thrust: Any) -> bytes:
+    """CDR bytes of a ThrusterCommand stamped (sec, nanosec), frame_id ``base_link`` (what
+    rclpy would send for the same message, padding zero)."""
+    return _CMD.pack(ENCAPSULATION, sec, nanosec, 10, b"base_link\x00", sequence, *map(float, thrust))

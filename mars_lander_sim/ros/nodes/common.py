@@ -126,6 +126,51 @@ def spin_loop(node: Node) -> None:
         executor.remove_node(node)
 
 
+class Inbox:
+    """Raw subscriptions read through one rcl wait set, without an executor (the lockstep's
+    hot path: docs/graph.md "Throughput").
+
+    ``poll(timeout_s)`` waits (GIL released) until a message is on any of the subscriptions, a
+    SIGINT arrives or the timeout passes, then takes every message waiting on each ready
+    subscription (a burst in one wake-up) and hands its CDR bytes to that subscription's
+    handler; it returns the number of messages taken. The subscriptions must not also be spun
+    by an executor meanwhile (``Executor.remove_node`` first): both would take the messages.
+    ``ExternalShutdownException`` once the context is shut down (SIGINT, SIGTERM).
+    """
+
+    def __init__(self, node: Node, handlers: list[tuple[Any, Callable[[bytes], None]]]) -> None:
+        from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+        from rclpy.signals import SignalHandlerGuardCondition
+
+        if not all(sub.raw for sub, _ in handlers):
+            raise TypeError("Inbox takes raw=True subscriptions only")
+        self.context = node.context
+        self.handlers = list(handlers)
+        self._sigint = SignalHandlerGuardCondition(context=node.context)
+        self._ws = _rclpy.WaitSet(len(handlers), 1, 0, 0, 0, 0, node.context.handle)
+
+    def poll(self, timeout_s: float) -> int:
+        """Wait up to ``timeout_s`` s (0: do not wait) and take everything that has arrived."""
+        ws = self._ws
+        ws.clear_entities()
+        index = [ws.add_subscription(sub.handle) for sub, _ in self.handlers]
+        ws.add_guard_condition(self._sigint.handle)
+        ws.wait(max(0, int(timeout_s * 1e9)))
+        taken = 0
+        for i, (sub, handle) in zip(index, self.handlers):
+            if ws.is_ready("subscription", i):
+                while (got := sub.handle.take_message(sub.msg_type, True)) is not None:
+                    handle(got[0])
+                    taken += 1
+        if not self.context.ok():
+            raise ExternalShutdownException()
+        return taken
+
+    def destroy(self) -> None:
+        """Unregister the SIGINT guard condition."""
+        self._sigint.destroy()
+
+
 def spin_node(factory: Callable[[], Node], name: str, args: list[str] | None = None,
               errors: tuple[type[BaseException], ...] = (Exception,),
               run: Callable[[Any], Any] = rclpy.spin,

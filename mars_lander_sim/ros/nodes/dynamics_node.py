@@ -22,6 +22,7 @@ import numpy as np
 from mars_lander_msgs.msg import ThrusterCommand
 from rclpy.duration import Duration
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 from std_msgs.msg import String
 
 from mars_lander_gnc.law import load_gnc_config
@@ -29,8 +30,10 @@ from mars_lander_sim.common.errors import LanderError, PhysicsError
 from mars_lander_sim.core.conditions import FIELDS
 from mars_lander_sim.core.landing_spec import T_END_MAX_S, LandingSpec
 from mars_lander_sim.ros import bagio, graphmsgs as gm
+from mars_lander_sim.ros.cdrpack import decode_thrust_command
 from mars_lander_sim.ros.lockstep import LockstepRun, RunStatus, check_command
-from mars_lander_sim.ros.nodes.common import LATCHED_QOS, PUB_QOS, SUB_QOS, declare, make_executor, msg_class, spin_node
+from mars_lander_sim.ros.nodes.common import (LATCHED_QOS, PUB_QOS, SUB_QOS, Inbox, declare, make_executor, msg_class,
+                                              spin_node)
 from mars_lander_sim.ros.nodes.terrain_client import service_surface
 from mars_lander_terrain.errors import TerrainError
 
@@ -86,7 +89,9 @@ class DynamicsNode(Node):
         self.executor_ = make_executor()  # one executor: rclpy.spin_once re-adds the node
         self.executor_.add_node(self)
         self.cmds: dict[int, np.ndarray] = {}
-        self.cmd_sub = self.create_subscription(ThrusterCommand, CMD_TOPIC, self._on_cmd, SUB_QOS)
+        # raw: the command's CDR bytes decoded field by field (cdrpack), no rclpy message object
+        self.cmd_sub = self.create_subscription(ThrusterCommand, CMD_TOPIC, self._on_cmd, SUB_QOS, raw=True)
+        self.inbox: Inbox | None = None  # the loop's wait set on cmd_sub (loop())
         self.ready: dict[str, Any] = {}
         self.create_subscription(String, READY_TOPIC, self._on_ready, LATCHED_QOS)
         spec = self.spec
@@ -108,12 +113,17 @@ class DynamicsNode(Node):
         self.last = np.zeros(10)
         self.get_logger().info(f"landing {spec.summary()}")
 
-    def _on_cmd(self, msg: ThrusterCommand) -> None:
-        t_ns = gm.stamp_ns(msg.header)
+    def _on_cmd(self, data: bytes) -> None:
+        got = decode_thrust_command(data)
+        if got is None:  # not plain CDR (another encapsulation): rclpy's own deserialisation
+            msg = deserialize_message(data, ThrusterCommand)
+            t_ns, thrust = gm.stamp_ns(msg.header), np.asarray(msg.thrust, dtype=float)
+        else:
+            t_ns, _, thrust = got
         if t_ns < self.run.t_ns:
             self.get_logger().warning(f"late command for t={t_ns * 1e-9:.3f} s ignored")
             return
-        self.cmds[t_ns] = np.asarray(msg.thrust, dtype=float)
+        self.cmds[t_ns] = thrust
 
     def _on_ready(self, msg: String) -> None:
         try:
@@ -181,7 +191,7 @@ class DynamicsNode(Node):
     def command(self, t_ns: int) -> tuple[np.ndarray | None, str, str]:
         """(command answering t_ns, '', '') or (None, 'missed' | 'rejected', why)."""
         if not self.expect:
-            self.executor_.spin_once(timeout_sec=0.0)
+            self._poll(0.0)
             thr = self.cmds.pop(t_ns, None)
             if thr is None:
                 return np.zeros(10), "", ""
@@ -190,17 +200,25 @@ class DynamicsNode(Node):
         lost = self.consecutive >= self.lost_after
         deadline = time.monotonic() + (0.0 if lost else self.timeout_s)
         if lost:
-            self.executor_.spin_once(timeout_sec=0.0)  # take what has arrived (a rejoining GNC)
+            self._poll(0.0)  # take what has arrived (a rejoining GNC)
         while t_ns not in self.cmds:
             left = deadline - time.monotonic()
             if left <= 0:
                 return None, "missed", "GNC lost" if lost else f"no command within {self.timeout_s:g} s"
-            self.executor_.spin_once(timeout_sec=min(left, 0.1))
+            self._poll(min(left, 0.1))
         thr = self.cmds.pop(t_ns)
         for old in [k for k in self.cmds if k < t_ns]:
             del self.cmds[old]
         why = check_command(thr, self.limits)
         return (None, "rejected", f"rejected command ({why})") if why else (thr, "", "")
+
+    def _poll(self, timeout_s: float) -> None:
+        """Take the commands that have arrived, waiting up to ``timeout_s`` for one: the loop's
+        wait set once the loop runs, the executor before."""
+        if self.inbox is not None:
+            self.inbox.poll(timeout_s)
+        else:
+            self.executor_.spin_once(timeout_sec=timeout_s)
 
     def loop(self) -> int:
         """The landing: wait for peers, then lockstep until the Stepper is done; the exit code."""
@@ -212,12 +230,17 @@ class DynamicsNode(Node):
             self.pubs["/terrain/description"].publish(self.description)
         else:
             self.publish([("/terrain/description", self.description)])
+        # from here on the commands come through one wait set (Inbox), not the executor; the
+        # executor (parameter services, terrain_node's patches) is spun every 50 periods and by
+        # a patch fetch; a command it would take after the Inbox did is simply not there
+        self.inbox = Inbox(self, [(self.cmd_sub, self._on_cmd)])
         st, t0, cpu0 = self.status, time.monotonic(), time.process_time()
+        sensed = False  # this instant's sensor messages went out at the end of the last period
         try:
             while not self.run.done:
                 t_ns = self.run.t_ns
                 c0 = time.perf_counter()
-                msgs = self.run.sensor_messages()
+                msgs = [] if sensed else self.run.sensor_messages()
                 c1 = time.perf_counter()
                 self.publish(msgs)
                 c2 = time.perf_counter()
@@ -248,16 +271,27 @@ class DynamicsNode(Node):
                 c4 = time.perf_counter()
                 msgs = self.run.apply(thr)
                 c5 = time.perf_counter()
-                self.publish(msgs)
+                # the period's phase events, then the next instant's sensors (the GNC computes its
+                # answer while) this period's states go out (docs/icd.md 9, step 5)
+                self.publish([m for m in msgs if m[0] != "/lander/state"])
+                c6 = time.perf_counter()
+                sensed = not self.run.done
+                nxt = self.run.sensor_messages() if sensed else []
+                c7 = time.perf_counter()
+                self.publish(nxt)
+                self.publish([m for m in msgs if m[0] == "/lander/state"])
                 self.timing["step_s"] += c5 - c4
-                self.timing["publish_s"] += time.perf_counter() - c5
+                self.timing["sense_s"] += c7 - c6
+                self.timing["publish_s"] += (c6 - c5) + (time.perf_counter() - c7)
                 if self.run.seq % 50 == 0:
                     self.get_logger().info(f"t={self.run.st.t:.2f} s, phase {self.run.phase}")
+                    self.executor_.spin_once(timeout_sec=0.0)
         except PhysicsError as err:
             st.diverged = f"diverged at t={self.run.st.t:.3f} s: {' '.join(str(err).split())}"
         reason = st.diverged or st.aborted
         self.publish(self.run.finish(reason))
         wall = time.monotonic() - t0
+        self.inbox.destroy()
         self.timing["loop_cpu_s"] = time.process_time() - cpu0  # this process's CPU in the loop
         st.periods, st.end_t_s = self.run.seq, float(self.run.st.t)
         st.verdict = "STABLE" if self.run.obs.stable[0] else str(self.run.obs.failure[0])

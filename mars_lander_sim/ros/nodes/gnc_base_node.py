@@ -18,10 +18,12 @@ from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParam
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import Imu
 
 from mars_lander_gnc.errors import GncError
 from mars_lander_gnc.runtime import ThrusterWindow, stamp_ns
+from mars_lander_sim.ros.cdrpack import decode_imu, encode_thrust_command
 
 #: RELIABLE, KEEP_LAST, VOLATILE: matches publishers of either durability (docs/icd.md).
 GNC_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
@@ -71,7 +73,11 @@ class GncNodeBase(Node):
         self._last_t_ns: int | None = None
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._phase_sub = self.create_subscription(PhaseEvent, phase_topic, self._on_phase, qos)  # first
-        self._imu_sub = self.create_subscription(Imu, imu_topic, self._on_imu, qos)
+        # raw: the Imu's CDR bytes read field by field (cdrpack), no rclpy message object on the
+        # lockstep's path (docs/graph.md "Throughput"); a subclass overriding _on_imu gets messages
+        raw = type(self)._on_imu is GncNodeBase._on_imu
+        self._imu_sub = self.create_subscription(Imu, imu_topic, self._on_imu_cdr if raw else self._on_imu,
+                                                 qos, raw=raw)
         self._pub = self.create_publisher(ThrusterCommand, cmd_topic, qos)
         self.get_logger().info(f"{name} ready: {imu_topic} + {phase_topic} -> {cmd_topic}, window {cfg.window_s} s")
 
@@ -101,21 +107,30 @@ class GncNodeBase(Node):
         self.window.on_event(int(msg.event), stamp_ns(msg.header.stamp.sec, msg.header.stamp.nanosec))
 
     def _on_imu(self, msg: Imu) -> None:
-        t_ns = stamp_ns(msg.header.stamp.sec, msg.header.stamp.nanosec)
+        """Answer one Imu message (rclpy object)."""
+        o, w = msg.orientation, msg.angular_velocity
+        self._answer(stamp_ns(msg.header.stamp.sec, msg.header.stamp.nanosec), (o.x, o.y, o.z, o.w), (w.x, w.y, w.z))
+
+    def _on_imu_cdr(self, data: bytes) -> None:
+        """Answer one Imu given as CDR bytes (the raw subscription)."""
+        got = decode_imu(data)
+        if got is None:  # not plain CDR (another encapsulation): rclpy's own deserialisation
+            self._on_imu(deserialize_message(data, Imu))
+        else:
+            self._answer(*got)
+
+    def _answer(self, t_ns: int, quat: tuple[float, ...], rates: tuple[float, ...]) -> None:
+        """Publish the ThrusterCommand for the Imu stamped ``t_ns`` (orientation x, y, z, w; body
+        rates rad/s) as CDR bytes (cdrpack.encode_thrust_command: rclpy's bytes for that message)."""
         if self._last_t_ns is not None and t_ns < self._last_t_ns:  # a new run (docs/icd.md)
             self.window = ThrusterWindow(float(self.cfg.window_s))
             self.get_logger().info(f"Imu stamp went back to {t_ns} ns: new run, window reset")
         self._last_t_ns = t_ns
-        o, w = msg.orientation, msg.angular_velocity
         try:
-            thrust = self.core.compute(t_ns * 1e-9, [o.x, o.y, o.z, o.w], [w.x, w.y, w.z], self.window.active(t_ns))
+            thrust = self.core.compute(t_ns * 1e-9, list(quat), list(rates), self.window.active(t_ns))
         except GncError as err:  # malformed input: answer with zero thrust, never stay silent
             self.get_logger().error(f"Imu at {t_ns} ns rejected, zero thrust sent: {err}")
             thrust = [0.0] * 10
-        cmd = ThrusterCommand()
-        cmd.header.stamp = msg.header.stamp
-        cmd.header.frame_id = "base_link"
-        cmd.sequence = self.sequence
-        cmd.thrust = [float(f) for f in thrust]
-        self._pub.publish(cmd)
+        sec, nanosec = divmod(t_ns, 10**9)  # the Imu's header.stamp (docs/icd.md 5)
+        self._pub.publish(encode_thrust_command(sec, nanosec, self.sequence, thrust))
         self.sequence += 1
