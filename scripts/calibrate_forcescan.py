@@ -10,8 +10,9 @@ elementary force boxes (forcescan.templates) and stores per recording ``stats_re
 b, G over all channels and over the accelerometer alone, the element starts, touchdown and the
 key's row. ``fit`` takes the clean recordings of the --cal corpora: the floor s^2(a, L) from all
 of them; the threshold = the largest leave-one-out max Z (each clean recording scanned against
-the floor of the others) times ``--margin``; then the false-alarm rate on the clean recordings
-of --held-out and the detections of its affected ones. ``inject`` adds the model's response to
+the floor of the others) or the Gumbel ``--quantile`` of those maxima, the larger, times
+``--margin``, for each of the two branches (every channel; the accelerometer alone); then the
+false-alarm rate on the clean recordings of --held-out and the detections of its affected ones. ``inject`` adds the model's response to
 a force box of P newtons (world x or y, linear in P) to the held-out clean recordings and
 reports the smallest P detected with its box start within 10 ms in >= 90 % of them per box length
 and start: the detectable amplitude curve (linear injection: optimistic where the model's own
@@ -66,52 +67,98 @@ def estimates(S: list[dict], min_len: int, max_len: int, accel: bool = False) ->
 
 def _rounded(data: dict) -> dict:
     """The table's variances to 4 significant digits (the floor is known to a few per cent at best)."""
-    return {**data, "s2": [[float(f"{v:.4g}") for v in row] for row in data["s2"]], "threshold": round(data["threshold"], 3)}
+    out = {**data, "s2": [[float(f"{v:.4g}") for v in row] for row in data["s2"]], "threshold": round(data["threshold"], 3)}
+    if data.get("s2_accel"):
+        out["s2_accel"] = [[float(f"{v:.4g}") for v in row] for row in data["s2_accel"]]
+        out["threshold_accel"] = round(data["threshold_accel"], 3)
+    return out
+
+
+def gumbel_quantile(x: np.ndarray, p: float) -> float:
+    """The p-quantile of a Gumbel law fitted by moments to maxima x (the clean recordings' largest
+    Z: a maximum over many nearly independent boxes): mu - beta ln(-ln p), beta = s sqrt(6) / pi,
+    mu = mean - 0.5772 beta."""
+    beta = float(np.std(x, ddof=1)) * np.sqrt(6.0) / np.pi
+    return float(np.mean(x)) - 0.5772 * beta - beta * float(np.log(-np.log(p)))
+
+
+def _branch(cal: list[dict], lo: int, hi: int, accel: bool, quantile: float, margin: float
+            ) -> tuple[np.ndarray, float, np.ndarray]:
+    """(floor, threshold, leave-one-out max Z) of one branch on the clean calibration recordings:
+    the threshold is the larger of the largest leave-one-out max Z and the Gumbel ``quantile`` of
+    them, times ``margin``."""
+    est = estimates(cal, lo, hi, accel=accel)
+    loo = []
+    for i in range(len(cal)):
+        s2 = fs.floor_variance([e for j, e in enumerate(est) if j != i])
+        loo.append(fs.best_box(*est[i], s2)[2])
+    z = np.array(loo)
+    return fs.floor_variance(est), float(max(z.max(), gumbel_quantile(z, quantile)) * margin), z
 
 
 def cmd_fit(a: argparse.Namespace) -> None:
     lo, hi = int(round(fs.MIN_BOX_S / fs.ELEM_S)), int(round(fs.MAX_BOX_S / fs.ELEM_S))
     cal = [s for s in load(a.cal, a.tag) if s["key"]["effect"] is None]
-    est = estimates(cal, lo, hi)
-    loo = []
-    for i in range(len(cal)):
-        s2 = fs.floor_variance([e for j, e in enumerate(est) if j != i])
-        loo.append(fs.best_box(*est[i], s2)[2])
-    s2 = fs.floor_variance(est)
-    thr = float(max(loo) * a.margin)
-    print(f"calibration: {len(cal)} clean recordings, leave-one-out max Z: "
-          + ", ".join(f"{z:.2f}" for z in sorted(loo)) + f"; threshold {thr:.2f}")
+    s2, thr, loo = _branch(cal, lo, hi, False, a.quantile, a.margin)
+    s2a, thra, looa = _branch(cal, lo, hi, True, a.quantile, a.margin)
+    for nm, z, t in (("all channels", loo, thr), ("accelerometer", looa, thra)):
+        print(f"{nm}: {len(cal)} clean recordings, leave-one-out max Z: " + ", ".join(f"{v:.2f}" for v in sorted(z))
+              + f"; threshold {t:.2f}")
     if a.held_out:
         H = load(a.held_out, a.tag)
         fa, det = [], []
-        for s, (F, V) in zip(H, estimates(H, lo, hi)):
-            aa, L, z = fs.best_box(F, V, s2)
-            aa, L = fs.locate_box(F, V, s2, thr)
+        for s, (F, V), (Fa, Va) in zip(H, estimates(H, lo, hi), estimates(H, lo, hi, accel=True)):
+            _, _, z = fs.best_box(F, V, s2)
+            _, _, za = fs.best_box(Fa, Va, s2a)
+            acc_branch = za / thra > z / thr
+            aa, L = fs.locate_box(Fa, Va, s2a, thra) if acc_branch else fs.locate_box(F, V, s2, thr)
             e = s["key"]
             t0 = s["t_elem"][aa] - s["t_td"]
             on = None if e.get("onset_recording_s") is None else e["onset_recording_s"] - s["t_td"]
-            (fa if e["effect"] is None else det).append(z > thr)
-            print(f"  {Path(s['path']).name} {e['effect']}: Z {z:.2f} box [{1e3 * t0:.0f}, {1e3 * (t0 + L * fs.ELEM_S):.0f}] ms"
+            hit = bool(z > thr or za > thra)
+            (fa if e["effect"] in (None, "no_effect") else det).append(hit)
+            print(f"  {Path(s['path']).name} {e['effect']}: Z {z:.2f} / accel {za:.2f} {'DETECTED' if hit else ''} "
+                  f"box [{1e3 * t0:.0f}, {1e3 * (t0 + L * fs.ELEM_S):.0f}] ms"
                   + ("" if on is None else f", truth onset {1e3 * on:.1f} ms {e['params']}"))
         print(f"held out: false alarms {sum(fa)} of {len(fa)} clean, detected {sum(det)} of {len(det)} affected")
     if a.write:
         nt = fs.null_from(s2, thr, lo, hi, f"scripts/calibrate_forcescan.py fit --cal {' '.join(a.cal)} "
-                                           f"--margin {a.margin}: {len(cal)} clean recordings, leave-one-out "
-                                           f"max Z {max(loo):.2f}")
+                                           f"--quantile {a.quantile} --margin {a.margin}: {len(cal)} clean recordings, "
+                                           f"leave-one-out max Z {loo.max():.2f} (all channels), {looa.max():.2f} "
+                                           f"(accelerometer); thresholds max(largest, Gumbel {a.quantile} quantile)",
+                          s2_accel=s2a, threshold_accel=thra)
         path = Path(__file__).resolve().parents[1] / "config" / fs.NULL_FILE
         path.write_text("# The force scan's clean floor (mars_lander_sim/diagnose/forcescan.py); written by\n"
                         "# scripts/calibrate_forcescan.py fit --write. s2[a]: N^2 per axis, boxes starting at\n"
-                        "# element a, lengths min_len, min_len + 1, ... elements of elem_s.\n"
+                        "# element a, lengths min_len, min_len + 1, ... elements of elem_s; s2_accel: the same\n"
+                        "# for the boxes fitted on the accelerometer alone (its own threshold_accel).\n"
                         + yaml.safe_dump(_rounded(nt.model_dump()), sort_keys=False, width=120, default_flow_style=None))
         print("wrote", path)
+
+
+def _injected(s: dict, nt: fs.NullTable, s2: np.ndarray, a0: int, L: int, Fv: np.ndarray) -> tuple[bool, int]:
+    """(detected, located start element) of a clean recording's stats with the model's response to a
+    force Fv (N, world x, y) over elements [a0, a0 + L) added linearly, both branches (forcescan.scan_force)."""
+    out = []
+    for bk, Gk, table, thr in (("b", "G", s2, nt.threshold), ("ba", "Ga", nt.table(accel=True), nt.threshold_accel)):
+        if thr is None or (bk == "ba" and not nt.s2_accel):
+            continue
+        b = s[bk] + np.einsum("eiwj,wj->ei", s[Gk][:, :, a0:a0 + L, :], np.tile(Fv, (L, 1)))
+        F, V = fs.box_estimates(b, s[Gk], nt.min_len, nt.max_len)
+        E = min(table.shape[0], F.shape[0])
+        z = fs.best_box(F[:E], V[:E], table[:E])[2]
+        out.append((z / thr, z > thr, fs.locate_box(F[:E], V[:E], table[:E], thr)[0]))
+    best = max(out)
+    return any(o[1] for o in out), best[2]
 
 
 def cmd_inject(a: argparse.Namespace) -> None:
     nt = fs.load_null()
     s2 = nt.table()
-    clean = [s for s in load(a.held_out, a.tag) if s["key"]["effect"] is None]
+    clean = [s for s in load(a.held_out, a.tag) if s["key"]["effect"] in (None, "no_effect")]
     amps = [100, 200, 400, 800, 1600, 3200]
-    print(f"{len(clean)} held-out clean recordings x (world x, world y), threshold {nt.threshold:.2f}: share "
+    print(f"{len(clean)} held-out clean recordings x (world x, world y), thresholds {nt.threshold:.2f} (all channels), "
+          f"{nt.threshold_accel} (accelerometer): share "
           "detected (Z > threshold) / detected with the box start within 10 ms, per force P (N)")
     print("  start  length  " + "  ".join(f"{P:>9d}" for P in amps))
     for start_ms in (30, 150):
@@ -125,12 +172,9 @@ def cmd_inject(a: argparse.Namespace) -> None:
                 for s in clean:
                     for psi in (0.0, np.pi / 2):
                         Fv = P * np.array([np.cos(psi), np.sin(psi)])
-                        b = s["b"] + np.einsum("eiwj,wj->ei", s["G"][:, :, a0:a0 + L, :], np.tile(Fv, (L, 1)))
-                        F, V = fs.box_estimates(b, s["G"], nt.min_len, nt.max_len)
-                        aa, LL, z = fs.best_box(F, V, s2)
-                        aa, LL = fs.locate_box(F, V, s2, nt.threshold)
-                        det += z > nt.threshold
-                        loc += z > nt.threshold and abs(aa - a0) <= 1
+                        hit, aa = _injected(s, nt, s2, a0, L, Fv)
+                        det += hit
+                        loc += hit and abs(aa - a0) <= 1
                 n = 2 * len(clean)
                 cells.append(f"{det / n:4.0%}/{loc / n:4.0%}")
             print(f"  {start_ms:4d}ms {L_ms:5d}ms  " + "  ".join(f"{c:>9s}" for c in cells))
@@ -148,6 +192,9 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--cal", nargs="+", required=True)
     p.add_argument("--held-out", nargs="*", default=[])
     p.add_argument("--margin", type=float, default=1.0)
+    p.add_argument("--quantile", type=float, default=0.975,
+                   help="each branch's threshold: at least this Gumbel quantile of the leave-one-out max Z "
+                        "(two branches: the false-alarm rates add)")
     p.add_argument("--write", action="store_true")
     p = sub.add_parser("inject")
     p.add_argument("--held-out", nargs="+", required=True)

@@ -150,3 +150,46 @@ def test_blocked_lasso_finds_a_sparse_law_and_scores_it_out_of_sample() -> None:
     noise = rng.normal(size=600)
     _, y0, _ = blocked_lasso(X, noise, np.arange(600) // 50)
     assert 1 - ((noise - y0) ** 2).sum() / ((noise - noise.mean()) ** 2).sum() < 0.05  # noise: nothing reproduced
+
+
+def _onset_series(rng: np.random.Generator, t0: float, p: int, amp: float, corr_amp: float = 5.0):
+    """One 1 kHz signal: white noise 0.3, a large smooth model error along a known basis U, and an
+    effect amp ((t - t0)_+ / 0.05)^p from t0 (s)."""
+    t = np.arange(-0.05, 0.5, 1e-3)
+    U = corr_amp * np.column_stack([np.exp(-((t - 0.1) / 0.03) ** 2), np.sin(2 * np.pi * 3 * t) * (t > 0.0)])
+    r = rng.normal(0.0, 0.3, t.size) + U @ rng.standard_normal(2)
+    r = r + amp * np.where(t >= t0, np.clip(t - t0, 0.0, None) / 0.05, 0.0) ** p * (t >= t0)
+    return SignalSeries("accel", "f_x", t, r, np.full(t.size, 0.09), U)
+
+
+def test_changepoint_finds_the_start_of_a_step_a_ramp_and_a_parabola_not_the_threshold_crossing() -> None:
+    from mars_lander_sim.diagnose.onset import changepoint
+
+    for p, amp in ((0, 0.6), (1, 1.0), (2, 2.0)):
+        errs, lags = [], []
+        for seed in range(6):
+            rng = np.random.default_rng(100 * p + seed)
+            t0 = rng.uniform(0.05, 0.25)
+            s = _onset_series(rng, t0, p, amp)
+            # the alarm: where a 20 ms mean of the effect alone first exceeds 3 noise floors of it
+            grow = amp * (np.arange(0, 0.2, 1e-3) / 0.05) ** p
+            lag = 0.01 + float(np.argmax(np.convolve(grow, np.ones(20) / 20, "valid") > 3 * 0.3 / np.sqrt(20))) * 1e-3
+            est, _, _ = changepoint([s], -0.02, [t0 + lag])
+            errs.append(abs(est - t0))
+            lags.append(lag)
+        assert np.median(errs) <= 0.004 and max(errs) <= 0.012, (p, errs)
+        assert np.median(errs) < np.median(lags), (p, errs, lags)  # earlier than the crossing
+
+
+def test_changepoint_on_several_signals_shares_one_onset() -> None:
+    from mars_lander_sim.diagnose.onset import changepoint
+
+    rng = np.random.default_rng(3)
+    errs = []
+    for _ in range(5):
+        t0 = rng.uniform(0.05, 0.2)
+        ser = [_onset_series(rng, t0, p, 0.5) for p in (0, 1)]  # each alone is weak
+        est, grid, total = changepoint(ser, -0.02, [t0 + 0.02, t0 + 0.03])
+        errs.append(abs(est - t0))
+        assert grid.size == total.size and est <= t0 + 0.02 + 0.005
+    assert np.median(errs) <= 0.005, errs

@@ -36,7 +36,7 @@ from mars_lander_sim.diagnose.acceptance import acceptance
 from mars_lander_sim.diagnose.verdict import strict_json  # noqa: F401  (re-exported)
 from mars_lander_sim.diagnose import zvector
 from mars_lander_sim.diagnose.localfit import Problem, robust_cov, run_problems
-from mars_lander_sim.diagnose.onset import probed, term_onset
+from mars_lander_sim.diagnose.onset import effect_onset, probed, term_onset
 from mars_lander_sim.core.extensions.plugins import Term, is_sensor_only, load_term
 from mars_lander_sim.diagnose.recording import Recording, read_bag
 from mars_lander_sim.diagnose.simchannels import SimRun, make_context, predicted_signals, rig_config, run_terms
@@ -330,7 +330,8 @@ class Diagnoser:
         self.weak_mismatches_ = [] if corroborated(found, self.threshold) else found
         self.mismatches_ = found if corroborated(found, self.threshold) else []
         self.window_ = mismatch_window(self.mismatches_)
-        self.onset_ = None if self.window_ is None else self.window_[0]
+        # the effect's start: a change point on the whitened residual (onset.py), not a crossing
+        self.onset_ = None if self.window_ is None else effect_onset(self, self.mismatches_)
         self.onset_located_: float | None = self.onset_
         #: what onset_ is: the effect's start located from the residual, or the named term's own
         #: start (onset.py); never the touchdown instant as such (that is alignment.t_touch_rec)

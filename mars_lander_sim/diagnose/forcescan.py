@@ -189,6 +189,11 @@ class ForceHit:
     force_n: tuple[float, float]
     onset: float
     z_accel: float
+    #: the accelerometer branch: max Z of the boxes fitted on the accelerometer alone against its
+    #: own clean floor (NaN without that floor), and whether the hit clears either threshold
+    z_acc_floor: float = float("nan")
+    detected: bool = False
+    branch: str = "all"
 
 
 class NullTable(BaseModel):
@@ -210,12 +215,17 @@ class NullTable(BaseModel):
     #: run, only for it (a 200 Hz flight IMU has another noise and model floor)
     profile: str = "drop_rig"
     calibration: str = ""
+    #: the accelerometer branch (boxes fitted on the accelerometer alone): its floor, same layout,
+    #: and its threshold; empty / None: no such branch
+    s2_accel: list[list[float]] = []
+    threshold_accel: float | None = None
 
-    def table(self) -> FloatArray:
-        """s2 as (E, max_len + 1) with NaN where no box."""
-        E = len(self.s2)
+    def table(self, accel: bool = False) -> FloatArray:
+        """s2 (or ``s2_accel``) as (E, max_len + 1) with NaN where no box."""
+        rows = self.s2_accel if accel else self.s2
+        E = len(rows)
         out = np.full((E, self.max_len + 1), np.nan)
-        for a, row in enumerate(self.s2):
+        for a, row in enumerate(rows):
             out[a, self.min_len:self.min_len + len(row)] = row
         return out
 
@@ -229,9 +239,19 @@ def load_null(path: str | Path | None = None) -> NullTable:
     return validate(NullTable, read_mapping(p, ConfigError, "force-scan floor"), str(p), ConfigError)
 
 
-def null_from(s2: FloatArray, threshold: float, min_len: int, max_len: int, calibration: str) -> NullTable:
+def null_from(s2: FloatArray, threshold: float, min_len: int, max_len: int, calibration: str,
+              s2_accel: FloatArray | None = None, threshold_accel: float | None = None) -> NullTable:
     """A NullTable of a floor variance (E, max_len + 1) (NaN = no box; an uncalibrated box gets
-    the largest floor of its length)."""
+    the largest floor of its length), optionally with the accelerometer branch's."""
+    return NullTable(elem_s=ELEM_S, span_s=SPAN_S, min_len=min_len, max_len=max_len, threshold=threshold,
+                     s2=_ragged(s2, min_len, max_len), calibration=calibration,
+                     s2_accel=[] if s2_accel is None else _ragged(s2_accel, min_len, max_len),
+                     threshold_accel=threshold_accel)
+
+
+def _ragged(s2: FloatArray, min_len: int, max_len: int) -> list[list[float]]:
+    """The rows of a floor (E, max_len + 1) as stored: boxes that end by the last element; an
+    uncalibrated box gets the largest floor of its length."""
     import warnings
 
     E = s2.shape[0]
@@ -242,8 +262,7 @@ def null_from(s2: FloatArray, threshold: float, min_len: int, max_len: int, cali
     for a in range(E):
         Ls = range(min_len, min(max_len, E - a) + 1)
         rows.append([float(s2[a, L]) if np.isfinite(s2[a, L]) else float(fill[L]) for L in Ls])
-    return NullTable(elem_s=ELEM_S, span_s=SPAN_S, min_len=min_len, max_len=max_len, threshold=threshold,
-                     s2=rows, calibration=calibration)
+    return rows
 
 
 def best_box(F: FloatArray, V: FloatArray, s2: FloatArray) -> tuple[int, int, float]:
@@ -278,21 +297,41 @@ def scan_force(series: list[SignalSeries], H: list[dict[str, FloatArray]], times
                accel: str | None = "accel") -> ForceHit:
     """The matched-filter scan (module doc) against the calibrated floor ``null``. ``H``: 2E
     residual changes per newton (channel -> (T, n); E along world x, then E along y);
-    ``t_elem_rec`` (E,): element starts, recording clock."""
+    ``t_elem_rec`` (E,): element starts, recording clock.
+
+    Two branches, each against its own clean floor and threshold: the boxes fitted on every
+    channel, and (when ``null`` has the accelerometer's floor) on the accelerometer alone - the
+    one sensor that reads a body force directly, F/m while it acts, where the pose and strokes
+    respond through the contact, non-additively (docs/diagnose.md). The hit is detected when
+    either branch clears its threshold (false-alarm rates add: each threshold is set for half the
+    rate, scripts/calibrate_forcescan.py); the box is located by the branch that clears its
+    threshold by the larger ratio."""
     b, G = element_stats(series, H, times, signal_names)
     F, V = box_estimates(b, G, null.min_len, null.max_len)
     s2 = null.table()
     E = min(s2.shape[0], F.shape[0])
-    a, L, z = best_box(F[:E], V[:E], s2[:E])
-    a, L = locate_box(F[:E], V[:E], s2[:E], null.threshold)
-    Fb = F[a, L]
+    _, _, z = best_box(F[:E], V[:E], s2[:E])
+    branch, Fs, Vs, s2s, thr = "all", F, V, s2, null.threshold
+    z_af = float("nan")
+    has_acc = accel is not None and any(s.channel == accel for s in series)
+    if has_acc and null.s2_accel and null.threshold_accel:
+        ba, Ga = element_stats(series, H, times, signal_names, channels=(accel,))  # type: ignore[arg-type]
+        Fa, Va = box_estimates(ba, Ga, null.min_len, null.max_len)
+        s2a = null.table(accel=True)
+        Ea = min(s2a.shape[0], Fa.shape[0])
+        _, _, z_af = best_box(Fa[:Ea], Va[:Ea], s2a[:Ea])
+        if z_af / null.threshold_accel > z / null.threshold:
+            branch, Fs, Vs, s2s, thr, E = "accel", Fa, Va, s2a, null.threshold_accel, Ea
+    a, L = locate_box(Fs[:E], Vs[:E], s2s[:E], thr)
+    Fb = Fs[a, L]
     t0 = float(t_elem_rec[a])
     onset, z_acc = t0, 0.0
-    if accel is not None and any(s.channel == accel for s in series):
+    if has_acc:
         onset, z_acc = refine_onset([s for s in series if s.channel == accel], H, times, signal_names,
-                                    t_elem_rec, a, L, Fb, accel)
+                                    t_elem_rec, a, L, Fb, accel)  # type: ignore[arg-type]
+    detected = bool(z > null.threshold or (np.isfinite(z_af) and z_af > (null.threshold_accel or np.inf)))
     return ForceHit(t0=t0, t1=t0 + L * ELEM_S, z=z, force_n=(float(Fb[0]), float(Fb[1])), onset=onset,
-                    z_accel=z_acc)
+                    z_accel=z_acc, z_acc_floor=z_af, detected=detected, branch=branch)
 
 
 def accel_channel(d: Any) -> str | None:
@@ -351,61 +390,67 @@ def detect(d: Any, found: list[Any]) -> list[Any]:
     ser, H, times, names, t_elem = templates(d)
     hit = scan_force(ser, H, times, names, t_elem, null, accel=acc)
     d.force_scan_ = {"z": hit.z, "threshold": null.threshold, "box_s": [hit.t0, hit.t1], "onset_s": hit.onset,
-                     "force_world_n": list(hit.force_n), "z_accel": hit.z_accel, "detected": hit.z > null.threshold,
-                     "added": False}
-    if hit.z <= null.threshold or (corroborated(found, d.threshold) and any(m.channel == acc for m in found)):
+                     "force_world_n": list(hit.force_n), "z_accel": hit.z_accel, "detected": hit.detected,
+                     "z_accel_floor": None if not np.isfinite(hit.z_acc_floor) else hit.z_acc_floor,
+                     "threshold_accel": null.threshold_accel, "branch": hit.branch, "added": False}
+    if not hit.detected or (corroborated(found, d.threshold) and any(m.channel == acc for m in found)):
         return found  # the other detectors' corroborated mismatch, on the accelerometer too, stands as it is
     d.force_scan_["added"] = True
     t_on = max(hit.onset, d.alignment_.t_touch_rec - 0.005)
+    z_peak = hit.z if hit.branch == "all" else hit.z_acc_floor
     by_sig = {(m.channel, m.signal): m for m in found}
     for sig in rec.profile.channels[acc].signals[-3:-1]:  # the horizontal body axes (f_x, f_y)
         m = by_sig.get((acc, sig))
         if m is None:
             by_sig[(acc, sig)] = SignalMismatch(channel=acc, signal=sig, onset=t_on, end=hit.t1,
-                                                peak_score=hit.z, rms_over_noise=0.0, leg=None, scan_z=hit.z)
+                                                peak_score=z_peak, rms_over_noise=0.0, leg=None, scan_z=z_peak)
         else:
-            m.onset, m.end, m.scan_z = min(m.onset, t_on), max(m.end, hit.t1), hit.z
+            m.onset, m.end, m.scan_z = min(m.onset, t_on), max(m.end, hit.t1), z_peak
     return sorted(by_sig.values(), key=lambda m: m.onset)
 
 
 def refine_onset(acc: list[SignalSeries], H: list[dict[str, FloatArray]], times: dict[str, FloatArray],
                  signal_names: dict[str, tuple[str, ...]], t_elem_rec: FloatArray, a: int, L: int,
-                 F: FloatArray, accel: str) -> tuple[float, float]:
+                 F: FloatArray, accel: str, before_s: float = 0.12, after_s: float = ELEM_S) -> tuple[float, float]:
     """The box's start located on the accelerometer alone, at its sample rate: the template is the
-    model's accelerometer response to the fitted force F over the box, its first element cut at a
-    trial start t_s and its last at a trial end t_e (element responses taken on [t_s, t_e) only,
-    the elements outside dropped): exact for the direct part F/m, first order for the legs'
-    response. t_s runs over every sample, t_e over every second one, within one element either
-    side of the box's ends; the start of the largest GLR against the accelerometer's own Sigma
-    is returned, with that GLR's |Z|."""
+    model's accelerometer response to the fitted force F from a trial start t_s to a trial end t_e
+    (the element responses on [t_s, t_e) only, the elements outside dropped; elements before the
+    box get the box's force): exact for the direct part F/m, first order for the legs' response.
+    t_e runs over every second sample within one element either side of the box's end; t_s over
+    every sample from ``before_s`` ahead of the box's start to min(``after_s``, half the box)
+    after it: the located box can be the part of a longer effect that stands out most against the
+    clean floor (a 155 ms pulse from 115 ms was located as the box [220, 260] ms), and its
+    template's start is where the effect starts. (Later starts, ``after_s`` 20 ms instead of one
+    element, put 3 of 16 toy pulses 14-18 ms late: test_diagnose_detect_force's rig.) The start of
+    the largest GLR against the accelerometer's own Sigma is returned, with that GLR's |Z|."""
     st = Stacked.of(acc)
     E = len(t_elem_rec)
-    per_e = [stack_like(acc, H[e], times, signal_names) * F[0] + stack_like(acc, H[E + e], times, signal_names) * F[1]
-             for e in range(E)]
+    per_e = np.stack([stack_like(acc, H[e], times, signal_names) * F[0] + stack_like(acc, H[E + e], times, signal_names) * F[1]
+                      for e in range(E)])                                       # (E, n)
+    P = np.vstack([np.zeros((1, per_e.shape[1])), np.cumsum(per_e, axis=0)])      # P[k] = sum_{e < k}
+    Ud = st.U / st.var[:, None]
+    Minv = np.linalg.inv(np.eye(st.U.shape[1]) + st.U.T @ Ud)
+    Sr = st.r / st.var - Ud @ (Minv @ (Ud.T @ st.r))                              # Sigma^-1 r
     t = st.t
     dt = float(np.median(np.diff(acc[0].t)))
     t_a, t_b = float(t_elem_rec[a]), float(t_elem_rec[a]) + L * ELEM_S
     best = (-np.inf, t_a)
     ends = np.arange(t_b - ELEM_S, t_b + ELEM_S + dt / 2, 2 * dt)
-    for t_s in np.arange(t_a - ELEM_S, t_a + ELEM_S + dt / 2, dt):
+    for t_s in np.arange(max(t_a - before_s, float(t_elem_rec[0])), t_a + min(after_s, 0.5 * L * ELEM_S) + dt / 2, dt):
+        e0 = int(np.clip(np.searchsorted(t_elem_rec, t_s, side="right") - 1, 0, E - 1))
+        head = per_e[e0] * (t < t_s)
         for t_e in ends:
-            e0 = int(np.clip(np.searchsorted(t_elem_rec, t_s, side="right") - 1, 0, E - 1))
             e1 = int(np.clip(np.searchsorted(t_elem_rec, t_e, side="left") - 1, 0, E - 1))
             if e1 < e0 or t_e - t_s < 2 * dt:
                 continue
-            h = np.zeros(len(t))
-            for e in range(e0, e1 + 1):
-                cut = np.ones(len(t), dtype=bool)
-                if e == e0:
-                    cut &= t >= t_s
-                if e == e1:
-                    cut &= t < t_e + (0.0 if e1 + 1 < E else np.inf)
-                h = h + per_e[e] * cut
-            Sh = st.solve(h)
-            den = float(Sh @ h)
+            h = P[e1 + 1] - P[e0] - head
+            if e1 + 1 < E:
+                h = h - per_e[e1] * (t >= t_e)
+            hd = h / st.var
+            den = float(hd @ h - (Ud.T @ h) @ (Minv @ (Ud.T @ h)))
             if den <= 0:
                 continue
-            qz = float(Sh @ st.r) ** 2 / den
+            qz = float(h @ Sr) ** 2 / den
             if qz > best[0]:
                 best = (qz, float(t_s))
     return best[1], float(np.sqrt(max(best[0], 0.0)))

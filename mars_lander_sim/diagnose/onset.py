@@ -76,3 +76,111 @@ def term_onset(term: Any, k: int = 0, fraction: float = 0.05) -> float | None:
             t0 = float(t[np.argmax(m[:, j] > fraction * peak)])
             best = t0 if best is None else min(best, t0)
     return best
+
+
+# ---------------------------------------------------------------------------------------------
+# The effect's onset from the residual itself: a change point on the whitened residual (issue 16)
+# ---------------------------------------------------------------------------------------------
+
+#: Shapes of the change-point template, h(t) = ((t - t0) / W)^p for t >= t0, 0 before: a step
+#: (p = 0: a force seen directly, an accelerometer), a ramp (p = 1: a rate, a stroke that an extra
+#: force slows) and a parabola (p = 2: a position that an extra force displaces).
+POWERS = (0, 1, 2)
+#: Resolution of the change-point grid, s (the fastest channels are sampled at 1 kHz).
+CP_STEP_S = 5e-4
+#: Data used after each signal's alarm (its located onset), s: enough to see the template's shape,
+#: short enough that the polynomial still describes the growth.
+CP_AFTER_S = 0.05
+#: Signals whose alarms lie within this of the earliest alarm share one change point, s.
+CP_GROUP_S = 0.03
+
+
+def _woodbury_solver(var: FloatArray, U: FloatArray) -> Any:
+    """X -> Sigma^-1 X for Sigma = diag(var) + U U^T (Woodbury; X (T,) or (T, c))."""
+    Ud = U / var[:, None]
+    M = np.eye(U.shape[1]) + U.T @ Ud
+
+    def solve(X: FloatArray) -> FloatArray:
+        Dx = X / (var if X.ndim == 1 else var[:, None])
+        return Dx - Ud @ np.linalg.solve(M, U.T @ Dx)
+
+    return solve
+
+
+def glr_curve(t: FloatArray, r: FloatArray, var: FloatArray, U: FloatArray, grid: FloatArray,
+              t_end: float, powers: tuple[int, ...] = POWERS) -> FloatArray:
+    """The generalised likelihood ratio of a change at each t0 of ``grid`` (s) on one signal,
+        GLR(t0) = max_p (h_p^T Sigma^-1 r)^2 / (h_p^T Sigma^-1 h_p),   h_p = ((t - t0)_+ / W)^p,
+    over the samples t <= t_end (s), Sigma = diag(var) + U U^T (the white noise and the model's own
+    uncertainty basis, detect.py): the log-likelihood gain (x 2) of a change of free amplitude and
+    shape p at t0 against none; NaN residual samples carry no weight."""
+    w = t <= t_end
+    t, r, var, U = t[w], r[w], var[w], U[w]
+    good = np.isfinite(r)
+    r, var, U = np.where(good, r, 0.0), np.where(good, var, 1e30), np.where(good[:, None], np.nan_to_num(U), 0.0)
+    solve = _woodbury_solver(var, U)
+    Sr = solve(r)
+    W = max(float(t_end - grid.min()), 1e-3)
+    tau = t[:, None] - grid[None, :]                                     # (T, G)
+    out = np.zeros(grid.size)
+    for p in powers:
+        H = np.where(tau >= 0.0, np.clip(tau, 0.0, None) / W, 0.0) ** p * (tau >= 0.0)
+        den = np.einsum("tg,tg->g", H, solve(H))
+        num = H.T @ Sr
+        with np.errstate(invalid="ignore", divide="ignore"):
+            g = np.where(den > 0.0, num ** 2 / den, 0.0)
+        out = np.maximum(out, g)
+    return out
+
+
+def changepoint(series: list[Any], t_lo: float, t_alarm: list[float], after_s: float = CP_AFTER_S,
+                step_s: float = CP_STEP_S) -> tuple[float, FloatArray, FloatArray]:
+    """One change point shared by several signals (detect.SignalSeries, recording clock): t0 in
+    [t_lo, min(alarm) + 5 ms] maximising the sum over the signals of ``glr_curve`` (each signal its
+    own amplitude and shape, fitted on its samples up to its alarm + ``after_s``). The matched
+    template's start, not a threshold crossing: a crossing lags the start by the time the effect
+    needs to grow over the threshold. Returns (t0, grid, summed GLR)."""
+    hi = min(t_alarm) + 0.005
+    grid = np.arange(t_lo, max(hi, t_lo + step_s) + step_s / 2, step_s)
+    total = np.zeros(grid.size)
+    for s, ta in zip(series, t_alarm):
+        total += glr_curve(s.t, s.r, s.var, s.U, grid, ta + after_s)
+    return float(grid[int(np.argmax(total))]), grid, total
+
+
+def effect_onset(d: Any, found: list[Any]) -> float | None:
+    """The effect's onset (s, recording clock) from change points on the whitened residual of a
+    Diagnoser ``d`` (after its model uncertainty; ``found`` its corroborated mismatches,
+    locate.SignalMismatch, left unchanged): the signals whose window-score alarms (locate.py) lie
+    within ``CP_GROUP_S`` of the earliest share one change point (``changepoint``), searched from
+    20 ms before touchdown to the earliest alarm + 5 ms, and never reported before 5 ms ahead of
+    touchdown. A signal only the force scan flagged (forcescan.detect) keeps the onset of its
+    template's start, and the earlier of the two is the onset. Without any window-score signal:
+    the earliest onset in ``found``. ``d.onset_changepoint_`` keeps the change point, its signals
+    and the earliest alarm. None when nothing mismatches."""
+    from mars_lander_sim.diagnose.detect import series_of
+
+    d.onset_changepoint_ = None
+    if not found:
+        return None
+    rec = d.recording_
+    res = d.residuals_before_
+    t_td = float(d.alignment_.t_touch_rec)
+    alarm = {(m.channel, m.signal): m.onset for m in d._locate(res)}
+    cands = [m for m in found if (m.channel, m.signal) in alarm]
+    others = [m.onset for m in found if (m.channel, m.signal) not in alarm and m.channel in ("accel", "imu")
+              and getattr(m, "rms_over_noise", 1.0) == 0.0 and getattr(m, "scan_z", None) is not None
+              and (getattr(d, "force_scan_", None) or {}).get("added")]
+    if not cands:
+        return min(m.onset for m in found)
+    times = {n: rec.channels[n].t for n in res}
+    names = {n: rec.profile.channels[n].signals for n in res}
+    ser = {(s.channel, s.signal): s for s in series_of(res, times, d.alignment_.sigma, d.basis_, names,
+                                                        t_td - 0.05, d.interp_var_)}
+    first = min(alarm[(m.channel, m.signal)] for m in cands)
+    group = [m for m in cands if alarm[(m.channel, m.signal)] <= first + CP_GROUP_S and (m.channel, m.signal) in ser]
+    t0, _, _ = changepoint([ser[(m.channel, m.signal)] for m in group], t_td - 0.02,
+                           [alarm[(m.channel, m.signal)] for m in group])
+    t0 = max(min(t0, first), t_td - 0.005)
+    d.onset_changepoint_ = {"t0_s": t0, "first_alarm_s": first, "signals": [f"{m.channel}.{m.signal}" for m in group]}
+    return float(min([t0] + others))
