@@ -280,14 +280,17 @@ def main(argv: list[str] | None = None) -> int:
     summary = run_campaign(cfg, out, progress=sys.stderr.isatty())
     wall = time.perf_counter() - t0
     times = dict(summary.times)
-    report_wall = 0.0
+    report_wall = report_detached = 0.0
     if summary.table is not None and not args.no_report:
         from mars_lander_sim.campaign.report import write_report
 
-        tr, t1 = time.process_time(), time.perf_counter()
+        from mars_lander_sim.campaign.runner import forkserver_cpu
+
+        tr, t1, fs0 = time.process_time(), time.perf_counter(), forkserver_cpu()
         path = write_report(out, cfg, summary.table)
         report_wall = time.perf_counter() - t1
-        times["report"] = time.process_time() - tr
+        report_detached = forkserver_cpu() - fs0  # figures drawn in processes forked from the forkserver
+        times["report"] = time.process_time() - tr + report_detached
         print(f"report: {path} ({report_wall:.1f} s wall)")
     ru_self = resource.getrusage(resource.RUSAGE_SELF)
     ru_child = resource.getrusage(resource.RUSAGE_CHILDREN)
@@ -295,7 +298,7 @@ def main(argv: list[str] | None = None) -> int:
     child_mb = max(ru_child.ru_maxrss / 1024.0, summary.worker_max_rss_mb)
     # the forkserver and its workers are not this process's children: their CPU comes from
     # /proc (runner.RunSummary.detached_cpu_s)
-    cpu = _cpu() - cpu0 + summary.detached_cpu_s
+    cpu = _cpu() - cpu0 + summary.detached_cpu_s + report_detached
     times["bench_startup"] = cpu_start
     times["forkserver"] = summary.forkserver_cpu_s
     total = wall + report_wall

@@ -218,6 +218,18 @@ def _proc_cpu(pid: int | None) -> tuple[float, float]:
     return own, (int(fields[13]) + int(fields[14])) / tick
 
 
+def forkserver_running() -> bool:
+    """True when this process's multiprocessing forkserver is up (a campaign started it)."""
+    return start_method() == "forkserver" and _forkserver_pid() is not None
+
+
+def forkserver_cpu() -> float:
+    """CPU seconds so far of this process's forkserver and of the processes it forked and
+    reaped (0 without one): neither is in this process's getrusage(RUSAGE_CHILDREN)."""
+    own, kids = _proc_cpu(_forkserver_pid()) if forkserver_running() else (0.0, 0.0)
+    return own + kids
+
+
 @dataclass
 class _Workers:
     """How the local workers are started: the multiprocessing context, and for a forkserver
