@@ -73,6 +73,9 @@ class RunStatus:
 def check_command(thrust: Any, limits: Any) -> str:
     """'' if ``thrust`` (10,) N is finite and within [0, limits], else why not (docs/icd.md 5.5)."""
     thr = np.asarray(thrust, dtype=float)
+    lim = np.asarray(limits, dtype=float)
+    if thr.shape == (10,) and (thr >= 0.0).all() and (thr <= lim * (1.0 + 1e-9)).all():
+        return ""  # the every-period case in two comparisons (NaN fails both: the checks below)
     if thr.shape != (10,):
         return f"command has {thr.size} thrusts, not 10"
     if not np.all(np.isfinite(thr)):

@@ -236,8 +236,9 @@ class DynamicsNode(Node):
         self.inbox = Inbox(self, [(self.cmd_sub, self._on_cmd)])
         st, t0, cpu0 = self.status, time.monotonic(), time.process_time()
         sensed = False  # this instant's sensor messages went out at the end of the last period
+        done = self.run.done
         try:
-            while not self.run.done:
+            while not done:
                 t_ns = self.run.t_ns
                 c0 = time.perf_counter()
                 msgs = [] if sensed else self.run.sensor_messages()
@@ -275,7 +276,8 @@ class DynamicsNode(Node):
                 # answer while) this period's states go out (docs/icd.md 9, step 5)
                 self.publish([m for m in msgs if m[0] != "/lander/state"])
                 c6 = time.perf_counter()
-                sensed = not self.run.done
+                done = self.run.done
+                sensed = not done
                 nxt = self.run.sensor_messages() if sensed else []
                 c7 = time.perf_counter()
                 self.publish(nxt)

@@ -7,6 +7,14 @@ no publisher is left on any recorded topic, and exits; empty: run until SIGINT/S
 The log time of a message is its own stamp (header.stamp, or Clock.clock) read from the CDR
 bytes, so a bag's times are simulation times independent of delivery jitter.
 
+Throughput (docs/graph.md "Throughput"): the recorded topics are read through one rcl wait set
+(``nodes.common.Inbox``: every message waiting on a topic taken in one wake-up, no executor
+dispatch; after a take the recorder sleeps `batch_s`, default 10 ms, so that it wakes about once
+per 10 ms instead of once per burst of the lockstep), and the messages are kept in memory and written to the bag in batches of
+`buffer_messages` (default 50 000, ~25 MB: a 10 s landing is written after its last message),
+so the recorder's share of the two cores during the lockstep loop is its reading only. The
+executor (parameter services) is spun with the readiness report, every 0.1 s.
+
 Readiness: whenever the set of its subscriptions that have matched a publisher changes, the
 recorder publishes ``/recorder/ready`` (std_msgs/String, latched: reliable, transient local,
 depth 1) with JSON ``{"topics": [...recorded], "matched": [...with a matched publisher]}``;
@@ -25,7 +33,8 @@ from std_msgs.msg import String
 
 from mars_lander_sim.ros import bagio
 from mars_lander_sim.common.errors import BagError
-from mars_lander_sim.ros.nodes.common import LATCHED_QOS, LATCHED_TOPICS, SUB_QOS, declare, make_executor, msg_class, spin_node
+from mars_lander_sim.ros.nodes.common import (LATCHED_QOS, LATCHED_TOPICS, SUB_QOS, Inbox, declare, make_executor,
+                                              msg_class, spin_node)
 
 
 class Recorder(Node):
@@ -41,6 +50,10 @@ class Recorder(Node):
                              "JSON object of strings for metadata.yaml custom_data"))
         self.drain_s = float(declare(self, "drain_s", 0.5,
                                      "silence before exiting after stop_topic, s", 0.0, 60.0))
+        self.buffer_messages = int(declare(self, "buffer_messages", 50_000, "messages kept in memory "
+                                           "before they are written to the bag (1 = each at once)", 1, 10**7))
+        self.batch_s = float(declare(self, "batch_s", 0.01, "after taking messages, wait this long so that the "
+                                     "next ones are taken in one batch (fewer wake-ups), s", 0.0, 1.0))
         if not bag:
             raise BagError("recorder: parameter 'bag' (output directory) is required")
         unknown = [t for t in topics if t not in bagio.TOPIC_TYPES]
@@ -57,6 +70,8 @@ class Recorder(Node):
         self.topics = list(topics)
         self.matched: set[str] = set()
         self.subs = {}
+        self.handlers: list = []
+        self.pending: list[tuple[str, int, bytes]] = []  # (topic, log time ns, CDR) not yet written
         self.last_rx = time.monotonic()
         self.count = 0
         self.ready_pub = self.create_publisher(String, "/recorder/ready", LATCHED_QOS)
@@ -67,39 +82,54 @@ class Recorder(Node):
             # a latched topic (published once, TRANSIENT_LOCAL) is only replayed to a
             # TRANSIENT_LOCAL subscriber; every other topic is VOLATILE (matches any publisher)
             qos = LATCHED_QOS if topic in LATCHED_TOPICS else SUB_QOS
-            self.subs[topic] = self.create_subscription(
-                msg_class(msgtype), topic, self._callback(topic, stamped), qos, raw=True)
+            on_message = self._callback(topic, stamped)
+            self.subs[topic] = self.create_subscription(msg_class(msgtype), topic, on_message, qos, raw=True)
+            self.handlers.append((self.subs[topic], on_message))
         self.get_logger().info(f"recording {len(topics)} topics to {bag}")
         self._report(force=True)
 
     def _callback(self, topic: str, stamped: bool):  # noqa: ANN202 - closure
         def on_message(data: bytes) -> None:
             t_ns = bagio.cdr_stamp_ns(data) if stamped else self.get_clock().now().nanoseconds
-            self.writer.write_raw(topic, t_ns, data)
+            self.pending.append((topic, t_ns, data))
             self.count += 1
             self.last_rx = time.monotonic()
+            if len(self.pending) >= self.buffer_messages:
+                self.flush()
             if topic == self.stop_topic:
                 self.stopped = True
         return on_message
 
+    def flush(self) -> None:
+        """Write the messages kept in memory to the bag, in arrival order."""
+        pending, self.pending = self.pending, []
+        write = self.writer.write_raw
+        for topic, t_ns, data in pending:
+            write(topic, t_ns, data)
+
     def run(self) -> None:
         """Spin until stop_topic was seen and the graph is quiet (``_drained``).
 
-        One executor for the whole run (``rclpy.spin_once(node)`` adds and removes the node at
-        every call, once per message here); the readiness report is refreshed every 0.1 s."""
+        The messages come through the Inbox (a message the executor would take after the Inbox
+        did is simply not there: the same callback either way); the executor, for the parameter
+        services, is spun with the readiness report every 0.1 s."""
+        inbox = Inbox(self, self.handlers)
         executor = make_executor()
         executor.add_node(self)
         next_report = 0.0
         try:
             while rclpy.ok():
-                executor.spin_once(timeout_sec=0.05)
+                if inbox.poll(0.05) and self.batch_s > 0 and not self.stopped:
+                    time.sleep(self.batch_s)  # a lockstep period's burst, and the next ones, in one take
                 if time.monotonic() >= next_report:
+                    executor.spin_once(timeout_sec=0.0)
                     self._report()
                     next_report = time.monotonic() + 0.1
                 if self.stopped and self._drained():
                     return
         finally:
             executor.remove_node(self)
+            inbox.destroy()
 
     def _drained(self) -> bool:
         """After stop_topic: quiet for drain_s, or quiet for 0.05 s with no publisher left on
@@ -123,6 +153,7 @@ class Recorder(Node):
     def close(self) -> None:
         """Close the bag (idempotent) and log the count."""
         if not self.writer.closed:
+            self.flush()
             self.writer.close()
             self.get_logger().info(f"bag closed: {self.count} messages")
 
