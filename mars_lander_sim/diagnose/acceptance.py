@@ -19,11 +19,18 @@
    right answers.)
 2. **Held out.** When the mismatch shows on two or more channels, each of them in turn is held
    out: the term is refitted on the other channels (one Gauss-Newton step from the fitted
-   parameters with the fit's own Jacobian, clipped to the bounds), re-simulated, and the held-out
-   channel's excess chi^2 over its sample count must not grow (``HOLDOUT_GAIN`` = 0: the
-   approximate terms leave as little as 2 % of gain there, pad_friction on the pose of the
-   same development recording). A term that only fits one channel by bending another's
-   physics fails here.
+   parameters with the fit's own Jacobian, clipped to the bounds) and re-simulated. A channel c
+   judges the term only when the full fit explains part of it in sample (chi^2_c falls by more
+   than 5 sqrt(2 n_c)); the term fails when the refit without c predicts c worse than the
+   nominal model by more than c's allowance,
+       chi^2_c(held out) - chi^2_c(nominal) > 5 sqrt(2 n_c) + tr(J_c C_-c J_c^T),
+   the noise's spread of a chi^2 of n_c plus the rise the parameters' uncertainty allows when
+   they are fitted without c (C_-c the block-robust covariance with the model uncertainty,
+   localfit.robust_cov, on the other channels). (Before: any rise over the nominal failed, a
+   fraction of the channel's excess; measured on benchmark seed 4's CoM offset, rec_003, after
+   the polish: the true offset itself makes the pose 54 % worse than the nominal, 9787 against
+   6357 at n = 3012, so the pose cannot judge that term, and the rule rejected it.) A term that
+   fits one channel by bending another's physics still fails here, or in check 1.
 3. **Rival local forms** (:func:`rivals`). When the named term acts on the legs or pads (a
    strut_force or pad_force hook) and strokes mismatch, the competing local forms of the leg it
    acts on (its own leg, else the leg whose strokes mismatch most; sensors.LEG_RIVALS: a gear
@@ -44,8 +51,6 @@ from typing import Any
 
 import numpy as np
 
-#: Share of a held-out channel's excess chi^2 the term fitted without it must remove.
-HOLDOUT_GAIN = 0.0
 #: Largest rise of a signal's RMS residual (in noise-and-model floors) a named term may cause.
 RMS_WORSE = 3.0
 #: A rival local form must leave at least this many times the named term's held-out excess.
@@ -100,16 +105,28 @@ def acceptance(d: Any, z_term: np.ndarray, name: str, theta: np.ndarray) -> dict
         step = -np.linalg.lstsq(J, z, rcond=None)[0]
         rows.append((name, np.clip(np.asarray(theta, dtype=float) + step, lo, hi)))
     zs = d._batch_z(rows)
+    blocks, U = d._zblocks(), d._zbasis()
     for c, (_, th), zh in zip(flagged, rows, zs):
         sel = chan == c
         n = int(sel.sum())
-        e0 = float(d._z_nominal[sel] @ d._z_nominal[sel]) - n
-        eh = float(zh[sel] @ zh[sel]) - n
-        informative = e0 > 5.0 * np.sqrt(2.0 * n)  # else the channel has too little excess to judge
-        gain = 1.0 - eh / e0 if e0 > 0 else 0.0
+        c0 = float(d._z_nominal[sel] @ d._z_nominal[sel])
+        cf = float(z_term[sel] @ z_term[sel])
+        ch = float(zh[sel] @ zh[sel])
+        e0 = c0 - n
+        noise = 5.0 * np.sqrt(2.0 * n)
+        # the rise of chi^2_c that the parameters' own uncertainty, fitted without c, allows:
+        # tr(J_c C_-c J_c^T), C_-c the block-robust covariance with the model uncertainty
+        from mars_lander_sim.diagnose.localfit import robust_cov
+        keep = ~sel
+        C = robust_cov(st.J[keep], st.z[keep], blocks[keep], U[keep])
+        q = float(np.trace(st.J[sel] @ C @ st.J[sel].T)) if np.all(np.isfinite(C)) else 0.0
+        informative = c0 - cf > noise  # the term explains part of c in sample: c can judge it
+        gain = 1.0 - (ch - n) / e0 if e0 > 0 else 0.0
+        failed = informative and ch - c0 > noise + q
         out["holdout"].append({"held_out": c, "params": [float(v) for v in th], "gain": gain,
-                               "informative": bool(informative)})
-        if informative and gain < HOLDOUT_GAIN:
+                               "informative": bool(informative), "chi2_nominal": c0, "chi2_fit": cf,
+                               "chi2_held_out": ch, "allowance": noise + q, "failed": bool(failed)})
+        if failed:
             out["ok"] = False
     return out
 
@@ -261,4 +278,62 @@ def rivals(d: Any, z_term: np.ndarray, name: str) -> dict[str, Any]:
                               "cv_chi2_channels": c_c, "cv_chi2_named_channels": c_named_c,
                               "as_good_or_better": bool(beats)})
         out["ok"] = out["ok"] and not beats
+    return out
+
+
+#: Near alternatives are separated when their held-out chi^2 is worse than the named term's by
+#: more than this many standard errors of the paired block-wise difference.
+SEPARATION_Z = 2.0
+
+
+def cv_blocks(J: np.ndarray, z: np.ndarray, blocks: np.ndarray, folds: int = CV_FOLDS) -> dict[float, float]:
+    """Held-out chi^2 per time block (the folds of :func:`cv_chi2`): block id -> chi^2."""
+    ub = np.unique(blocks)
+    fold = np.searchsorted(ub, blocks) % folds
+    out: dict[float, float] = {}
+    for k in range(folds):
+        tr, te = fold != k, fold == k
+        if not te.any():
+            continue
+        step = -np.linalg.lstsq(J[tr], z[tr], rcond=None)[0]
+        zt = z[te] + J[te] @ step
+        for b in np.unique(blocks[te]):
+            sel = blocks[te] == b
+            out[float(b)] = float(zt[sel] @ zt[sel])
+    return out
+
+
+def separation(d: Any, name: str, z_term: np.ndarray, alternatives: list[str]) -> dict[str, Any]:
+    """Can the recording tell the named term from its near alternatives, out of sample?
+
+    Each model (the named term at its fit, each alternative at its own) is scored by blocked
+    cross-validation (:func:`cv_blocks`: 5 folds of 50 ms time blocks, one Gauss-Newton step per
+    fold fitted on the others). Per block b the paired difference
+    delta_b = chi^2_b(alternative) - chi^2_b(named); the alternative is *separated* when
+    sum delta_b > ``SEPARATION_Z`` x sqrt(B) sd(delta_b) (B blocks): clearly worse out of sample,
+    beyond the block-to-block spread. (In sample the two can be within 1 %: pad_friction and
+    soil_stiffness, both scaling the pad forces, came within 1.25x of each other 9 times on four
+    benchmark seeds, in both orders, and once the wrong one was named.) ``tied``: the
+    alternatives not separated; the verdict is then ``ambiguous`` (both named as possible,
+    neither confidently)."""
+    st = getattr(d, "fit_state_", {})
+    blocks = d._zblocks()
+    if name not in st or st[name].J is None:
+        return {"tied": [], "note": "no Jacobian for the named term"}
+    base = cv_blocks(st[name].J, z_term, blocks)
+    out: dict[str, Any] = {"cv_chi2_named": float(sum(base.values())), "alternatives": [], "tied": []}
+    for alt in alternatives:
+        sa = st.get(alt)
+        if sa is None or sa.J is None or sa.z is None:
+            continue
+        cb = cv_blocks(sa.J, sa.z, blocks)
+        keys = sorted(set(cb) & set(base))
+        delta = np.array([cb[k] - base[k] for k in keys])
+        total = float(delta.sum())
+        se = float(np.sqrt(len(delta)) * delta.std(ddof=1)) if len(delta) > 1 else float("inf")
+        sep = bool(total > SEPARATION_Z * se)
+        out["alternatives"].append({"name": alt, "cv_chi2": float(sum(cb.values())), "delta": total,
+                                    "se": se, "separated": sep})
+        if not sep:
+            out["tied"].append(alt)
     return out

@@ -37,7 +37,8 @@ def score_one(entry: dict[str, Any], d: Diagnoser | None, error: str | None, sec
     top = d.ranking_[0]["name"] if d.ranking_ else None
     verdict = d.best_["name"] if d.verdict_ == "named" else d.verdict_  # type: ignore[index]
     row.update(verdict=verdict, top=top, named_first=(verdict == entry["answer"]),
-               alternatives=list(d.alternatives_) if d.verdict_ == "named" else [])
+               alternatives=list(d.alternatives_) if d.verdict_ == "named" else [],
+               ambiguous=list(getattr(d, "ambiguous_", [])))
     if entry["answer"] != "none":
         scored = entry.get("scored") or {p: {p: 1.0} for p in entry.get("primary") or []}
         if verdict == entry["answer"] and scored:
@@ -107,7 +108,11 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
         "onset_located_error_median_s": float(np.median(located)) if located else None,
         "onset_located_within_20ms": float(np.mean(np.array(located) <= 0.020)) if located else None,
         "named_with_alternative": int(sum(bool(r.get("alternatives")) for r in aff)),
-        "wrong_name": int(sum(r["verdict"] not in ("none", "unexplained", "error", r["answer"]) for r in aff)),
+        "wrong_name": int(sum(r["verdict"] not in ("none", "unexplained", "ambiguous", "error", r["answer"]) for r in aff)),
+        # "ambiguous": the answer among the terms the recording could not tell apart, or not
+        "ambiguous": int(sum(r["verdict"] == "ambiguous" for r in aff)),
+        "ambiguous_with_answer": int(sum(r["verdict"] == "ambiguous" and r["answer"] in r.get("ambiguous", [])
+                                         for r in aff)),
         "seconds_per_recording": float(np.mean([r["seconds"] for r in rows])) if rows else None,
         "seconds_median": float(np.median([r["seconds"] for r in rows])) if rows else None,
         "cpu_seconds_median": (float(np.median(cs)) if (cs := [r["cpu_seconds"] for r in rows if "cpu_seconds" in r])
@@ -158,7 +163,9 @@ def table(rows: list[dict[str, Any]], summ: dict[str, Any]) -> str:
               f"named first          {f(s['named_first'], '.1%')}   (target >= 85 %)",
               f"false alarms         {s['false_alarms']} of {s['n_clean']} clean   (target <= 1)",
               f"wrong names          {s['wrong_name']} of {s['n_affected']} affected; named with a near "
-              f"alternative (chi^2 within {ALTERNATIVE_RATIO:g}x): {s['named_with_alternative']}",
+              f"alternative (chi^2 within {ALTERNATIVE_RATIO:g}x): {s['named_with_alternative']}; ambiguous "
+              f"(near terms not separated out of sample): {s['ambiguous']}, the answer among them in "
+              f"{s['ambiguous_with_answer']}",
               f"median param error   {f(s['param_error_median'], '.1%')}   (target <= 20 %)",
               f"median RMS reduction {f(s['residual_reduction_median'], '.1%')}   (target >= 50 %)",
               f"median onset error   {f(None if s['onset_error_median_s'] is None else 1000 * s['onset_error_median_s'], '.1f')} ms"

@@ -218,6 +218,16 @@ class Diagnoser:
         """Normalised residual vectors for rows (candidate name, theta), all in one simulation;
         rows of sensor-only terms (plugins.is_sensor_only) are read off the nominal simulation."""
         out: list[FloatArray | None] = [None] * len(rows)
+        exact = getattr(self, "config_form_", set())  # candidates refitted as config changes
+        if exact and any(nm in exact for nm, _ in rows):  # simulated one by one (configfit.py)
+            from mars_lander_sim.diagnose import configfit
+            ex = [i for i, (nm, _) in enumerate(rows) if nm in exact]
+            for i, z in zip(ex, configfit.config_z(self, [rows[i] for i in ex])):
+                out[i] = z
+            rest = [i for i in range(len(rows)) if i not in ex]
+            for i, z in zip(rest, self._batch_z([rows[i] for i in rest]) if rest else []):
+                out[i] = z
+            return out  # type: ignore[return-value]
         phys = [i for i, (nm, _) in enumerate(rows) if not is_sensor_only(self.library_[nm])]
         for i, (nm, theta) in enumerate(rows):
             if i not in phys:
@@ -255,6 +265,7 @@ class Diagnoser:
         rec = recording if isinstance(recording, Recording) else read_bag(recording)
         self.recording_ = rec
         self.correction_ = {}  # a previous fit's step correction must not enter this one
+        self.config_form_ = set()  # nor its exact config forms (configfit.py)
         self.velocity_std_: dict[str, float] = {}  # nor its IMU velocity estimate (flightvel.py)
         cfg = self.cfg if self.cfg is not None else load_lander_config()
         self.cfg_base_ = cfg
@@ -343,6 +354,7 @@ class Diagnoser:
         self.chi2_nominal_ = float(z0 @ z0)
         self.ranking_: list[dict[str, Any]] = []
         self.alternatives_: list[str] = []
+        self.ambiguous_: list[str] = []  # verdict "ambiguous": the terms it cannot tell apart
         self.best_: dict[str, Any] | None = None
         self.residuals_after_: dict[str, FloatArray] | None = None
         self.sparse_: dict[str, Any] | None = None
@@ -508,10 +520,15 @@ class Diagnoser:
         self.ranking_.sort(key=lambda r: r["bic"])
 
     def _decide(self) -> None:
+        from mars_lander_sim.diagnose import configfit
+
+        self.config_form_: set[str] = set()
+        configfit.refine(self)  # the leading config-equivalent terms in their exact form
         best = self.ranking_[0]
         cls = self.library_[best["name"]]
         theta = np.array([best["params"][p.name] for p in cls.params])
-        run = self._run([(probed(cls), theta[None, :])], 1)
+        exact = best["name"] in self.config_form_
+        run = configfit.config_run(self, best["name"], theta) if exact else self._run([(probed(cls), theta[None, :])], 1)
         pred = self._pred(run, 0)
         self.best_pred_ = pred
         self.residuals_after_ = al.residuals(self.recording_, pred, self.alignment_.offset, self.alignment_.t_touch_rec)
@@ -539,11 +556,22 @@ class Diagnoser:
         # pad forces, and on 4 benchmark seeds 9 of their pairings were within 1.2, in both orders)
         self.alternatives_ = [r["name"] for r in self.ranking_[1:] if r.get("refined")
                               and r["chi2"] <= ALTERNATIVE_RATIO * max(best["chi2"], 1e-12)]
-        self.onset_term_ = self._term_onset(run)
+        # ... and whether it can tell them apart out of sample (acceptance.separation): if not,
+        # the verdict names them all as possible ("ambiguous"), never one of them confidently
+        self.ambiguous_: list[str] = []
+        if ok and self.alternatives_:
+            from mars_lander_sim.diagnose.acceptance import separation
+            self.acceptance_["separation"] = sep = separation(self, best["name"], zb, self.alternatives_)
+            if sep["tied"]:
+                self.ambiguous_ = [best["name"], *sep["tied"]]
+                self.verdict_ = "ambiguous"
+                ok = False
+        # a config change acts from first contact; an extension from when its hooks start to act
+        self.onset_term_ = float(self.alignment_.t_touch_rec) if exact and self.onset_ is not None else self._term_onset(run)
         if ok and self.onset_term_ is not None:
             self.onset_ = self.onset_term_
             self.onset_kind_ = "effect, when the named term starts to act"
-        if not ok:
+        if not ok and self.verdict_ != "ambiguous":
             from mars_lander_sim.diagnose.sparse import propose_term
             self.sparse_ = propose_term(self)
 
@@ -586,7 +614,11 @@ class Diagnoser:
         other.fit(rec)
         cls = self.library_[self.best_["name"]]
         theta = np.array([self.best_["params"][p.name] for p in cls.params])
-        run = other._run([(cls, theta[None, :])], 1)
+        if self.best_["name"] in getattr(self, "config_form_", set()):  # the exact config form
+            from mars_lander_sim.diagnose import configfit
+            run = configfit.config_run(other, self.best_["name"], theta)
+        else:
+            run = other._run([(cls, theta[None, :])], 1)
         z_fixed = other._zvec(other._pred(run, 0))
         return {"recording": rec.source, "candidate": self.best_["name"], "params": self.best_["params"],
                 "chi2_nominal": other.chi2_nominal_, "chi2_with_term": float(z_fixed @ z_fixed),

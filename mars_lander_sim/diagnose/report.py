@@ -60,6 +60,11 @@ def text_report(d: Any) -> str:
                 lines.append(f"Nearly as good: {alt} (chi^2 {r['chi2']:.1f}, {100 * (r['chi2'] / b['chi2'] - 1):+.1f} %): "
                              "this recording hardly tells the two apart; a second recording (--check) or "
                              "another channel would.")
+        elif d.verdict_ == "ambiguous":
+            names = ", ".join(getattr(d, "ambiguous_", []))
+            lines.append(f"Ambiguous: {names} each explain it, and the recording cannot tell them apart "
+                         "out of sample (held-out time blocks); none is named. A second recording "
+                         "(--check) or another channel would.")
         else:
             lines.append("No candidate of the library explains it (best: "
                          f"{d.ranking_[0]['name']}, leaves {100 * max(d.explained_ratio_, 0):.0f} % of the excess).")

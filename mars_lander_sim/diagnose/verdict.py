@@ -2,7 +2,8 @@
 
 Strict JSON (RFC 8259): NaN and infinities become null; ``params`` and ``param_std`` are in
 every verdict (empty unless a term is named); ``alternatives`` lists only refined candidates;
-``window_s`` runs from the earliest onset to the latest end of the mismatching signals.
+``window_s`` runs from the earliest onset to the latest end of the mismatching signals;
+``ambiguous`` lists the terms (with their fits) when the verdict is "ambiguous".
 """
 from __future__ import annotations
 
@@ -80,6 +81,10 @@ def to_dict(d: Any) -> dict[str, Any]:
         "params": {}, "param_std": {}, "explained_ratio": None, "best_candidate": None,
         "acceptance": d.acceptance_, "onset_kind": d.onset_kind_,
         "force_scan": getattr(d, "force_scan_", None),
+        # verdict "ambiguous": the near-degenerate terms the recording cannot tell apart out of
+        # sample (acceptance.separation), each with its fit; none of them is named
+        "ambiguous": [{"name": r["name"], "params": r["params"], "param_std": r["param_std"]}
+                      for nm in getattr(d, "ambiguous_", []) for r in d.ranking_ if r["name"] == nm],
     }
     if d.best_ is not None:
         out["best_candidate"] = d.best_["name"]
