@@ -273,3 +273,138 @@ def test_free_flight_rates_are_body_rates_at_a_large_heading() -> None:
     assert [est["theta_x_deg"], est["theta_y_deg"], est["theta_z_deg"]] == pytest.approx([40.0, -0.5, 0.3], abs=1e-6)
     slopes = np.polyfit(t, np.unwrap(frames.control_angles_from_R(rots.as_matrix()), axis=0), 1)[0]
     assert np.max(np.abs(np.rad2deg(slopes) - np.rad2deg(w_c))) > 0.1  # what the old estimate used
+
+
+# ---------------------------------------------------------------------- the decision (issue 16)
+class _Lin:
+    """A one-parameter candidate for the decision tests (no hooks: no leg, no rival form)."""
+
+    name = "lin"
+    from mars_lander_sim.core.extensions.plugins import Param as _P
+    params = (_P("a", "1", -5.0, 5.0, 1.0),)
+
+
+def _fake_diagnoser(z0: np.ndarray, labels: list[tuple[str, str]], simulate, J: np.ndarray, z_fit: np.ndarray):
+    """The attributes acceptance() reads, over a toy 'simulator' simulate(theta) -> z."""
+    from types import SimpleNamespace
+
+    n = z0.size
+    chans = sorted({c for c, _ in labels})
+    return SimpleNamespace(
+        _zsignals=lambda: labels, _z_nominal=z0, library_={"lin": _Lin},
+        mismatches_=[SimpleNamespace(channel=c, leg=None) for c in chans],
+        fit_state_={"lin": SimpleNamespace(J=J, z=z_fit)},
+        _batch_z=lambda rows: [simulate(np.asarray(th, dtype=float)) for _nm, th in rows],
+        _zblocks=lambda: np.floor(np.arange(n) / 50.0), _zbasis=lambda: np.zeros((n, 1)))
+
+
+def test_holdout_judges_a_channel_against_its_allowance_only_where_the_term_explains_it() -> None:
+    """acceptance check 2: a channel the term does not explain in sample (the true CoM offset
+    makes the pose worse than the nominal, benchmark seed 4) cannot reject it; a channel it
+    explains in sample, predicted by the refit without it far worse than the nominal, does."""
+    from mars_lander_sim.diagnose.acceptance import acceptance
+
+    rng = np.random.default_rng(3)
+    na, nb = 400, 400
+    labels = [("a", "s")] * na + [("b", "s")] * nb
+    ja = np.concatenate([np.ones(na), np.zeros(nb)])
+    jb = np.concatenate([np.zeros(na), np.full(nb, 0.01)])
+    noise = rng.normal(size=na + nb)
+    # (1) b is made worse by the term (bias it cannot explain): still named
+    z0 = noise - 1.0 * ja + 0.5 * np.concatenate([np.zeros(na), (-1.0) ** np.arange(nb)])  # b: not the term's
+    sim = lambda th: z0 + th[0] * (ja + 30.0 * jb)  # noqa: E731
+    th = np.array([1.0])
+    out = acceptance(_fake_diagnoser(z0, labels, sim, (ja + 30.0 * jb)[:, None], sim(th)), sim(th), "lin", th)
+    hb = next(h for h in out["holdout"] if h["held_out"] == "b")
+    assert hb["chi2_fit"] > hb["chi2_nominal"] and not hb["informative"] and out["ok"]
+    # (2) b explained in sample at the joint fit, but any other value of the parameter spoils it
+    th_fit = np.array([0.9])
+    z0 = noise - 1.0 * ja + 3.0 * np.concatenate([np.zeros(na), np.ones(nb)])
+
+    def sim2(t: np.ndarray) -> np.ndarray:
+        z = z0 + t[0] * ja
+        z[na:] = noise[na:] + 0.5 + 50.0 * abs(t[0] - th_fit[0])
+        return z
+    out = acceptance(_fake_diagnoser(z0, labels, sim2, (ja + jb)[:, None], sim2(th_fit)), sim2(th_fit), "lin", th_fit)
+    hb = next(h for h in out["holdout"] if h["held_out"] == "b")
+    assert hb["informative"] and hb["failed"] and not out["ok"]
+    assert hb["chi2_held_out"] - hb["chi2_nominal"] > hb["allowance"]
+
+
+def test_near_alternatives_tied_out_of_sample_make_the_verdict_ambiguous() -> None:
+    """acceptance.separation: two forms that fit alike out of sample are tied; a form that is
+    clearly worse on the held-out time blocks is separated."""
+    from types import SimpleNamespace
+
+    from mars_lander_sim.diagnose.acceptance import separation
+
+    rng = np.random.default_rng(5)
+    n = 2000
+    t = np.linspace(0.0, 1.0, n)
+    zn = rng.normal(size=n)
+    J1 = np.sin(8 * t)[:, None]
+    J2 = (np.sin(8 * t) + 0.02 * np.cos(3 * t))[:, None]  # nearly the same response
+    J3 = np.cos(23 * t)[:, None]                          # another one
+    z_fit = zn.copy()
+    st = {"one": SimpleNamespace(J=J1, z=z_fit), "two": SimpleNamespace(J=J2, z=zn + 0.02 * rng.normal(size=n)),
+          "three": SimpleNamespace(J=J3, z=zn + 2.0 * np.sin(8 * t))}
+    d = SimpleNamespace(fit_state_=st, _zblocks=lambda: np.floor(t / 0.05))
+    out = separation(d, "one", z_fit, ["two", "three"])
+    assert out["tied"] == ["two"]
+    assert [a["separated"] for a in out["alternatives"]] == [False, True]
+
+
+def test_benchmark_counts_an_ambiguous_verdict_as_no_name_and_not_as_a_wrong_one() -> None:
+    from mars_lander_sim.diagnose.benchmark import summarise
+
+    rows = [{"answer": "pad_friction", "verdict": "ambiguous", "ambiguous": ["soil_stiffness", "pad_friction"],
+             "named_first": False, "seconds": 1.0},
+            {"answer": "mass_error", "verdict": "com_offset", "named_first": False, "seconds": 1.0},
+            {"answer": "none", "verdict": "none", "named_first": True, "seconds": 1.0}]
+    s = summarise(rows)
+    assert s["wrong_name"] == 1 and s["ambiguous"] == 1 and s["ambiguous_with_answer"] == 1
+    assert s["named_first"] == 0.0 and s["false_alarms"] == 0
+
+
+def test_polish_steps_over_small_scale_chatter() -> None:
+    """polish.py: on a residual with chatter at 1 % of a scale (the contact's micro-slip bursts),
+    wide central differences reach the optimum of the smooth part."""
+    from mars_lander_sim.diagnose.polish import polish
+
+    class Two:
+        from mars_lander_sim.core.extensions.plugins import Param as _P
+        params = (_P("x", "m", -0.08, 0.08, 0.01), _P("y", "m", -0.08, 0.08, 0.01))
+
+    rng = np.random.default_rng(2)
+    A = rng.normal(size=(500, 2)) * 1000.0  # 5 mm off: ~5 noise units per element
+    base = rng.normal(size=500)
+    truth = np.array([-0.0186, -0.0188])
+    wiggle = rng.normal(size=500)
+
+    def evaluate(rows):
+        # chatter of period 0.2 mm (0.02 scale): its slope, 1.5e4 per m, swamps A's at 0.1 mm steps
+        return [base + A @ (th - truth) + 0.5 * np.sin(3.0e4 * (th[0] + 0.7 * th[1])) * wiggle for _nm, th in rows]
+    x, z, J, c = polish("two", Two, np.array([-0.0155, -0.0121]), evaluate)
+    assert np.max(np.abs(x - truth)) < 5e-4  # 0.05 scale; start 6.7 mm off
+    z_start = evaluate([("two", np.array([-0.0155, -0.0121]))])[0]
+    assert c < 0.2 * float(z_start @ z_start)
+    assert J.shape == (500, 2) and np.linalg.norm(J - A) < 0.2 * np.linalg.norm(A)  # 0.01-scale steps: ~15x off
+
+
+def test_config_equivalent_candidates_have_an_exact_config_form() -> None:
+    """configfit: mass_error, com_offset and pad_friction stand for config changes; the exact form
+    is that config (the leg-local and the other terms have none)."""
+    from types import SimpleNamespace
+
+    from mars_lander_sim.core.config import load_lander_config
+    from mars_lander_sim.diagnose.configfit import config_cfg, has_config_form
+    from mars_lander_sim.diagnose.sensors import full_candidate_library, LEG_CANDIDATES
+
+    lib = {**full_candidate_library(), **{c.name: c for cs in LEG_CANDIDATES.values() for c in cs}}
+    assert sorted(n for n, c in lib.items() if has_config_form(c)) == ["com_offset", "mass_error", "pad_friction"]
+    cfg = load_lander_config()
+    d = SimpleNamespace(library_=lib, cfg_run_=cfg)
+    c = config_cfg(d, "com_offset", np.array([0.01, -0.02]))
+    assert list(c.mass.com_offset)[:2] == pytest.approx([cfg.mass.com_offset[0] + 0.01, cfg.mass.com_offset[1] - 0.02])
+    assert config_cfg(d, "mass_error", np.array([30.0])).mass.main_body == pytest.approx(cfg.mass.main_body + 30.0)
+    assert config_cfg(d, "pad_friction", np.array([-0.03])).contact.mu == pytest.approx(cfg.contact.mu - 0.03)
