@@ -1,60 +1,114 @@
 #!/usr/bin/env python3
-"""Time the diagnosis of a few generated recordings, optionally side by side with another checkout.
+"""Time the diagnosis of a fixed corpus, optionally side by side with another checkout.
 
-    python scripts/bench_diagnose.py [--n 3] [--seed 0] [--baseline /path/to/other/checkout]
+    python scripts/bench_diagnose.py [--n 9] [--seed 1] [--bags DIR] [--baseline /path/to/other/checkout]
+                                     [--only rec_001 ...] [--json OUT.json]
 
 Generates a corpus with this checkout (`generate(n, seed)`: clean, Stribeck friction, slosh, ...
-in rotation), then diagnoses each bag in a fresh process, this checkout and the baseline
-alternating, one process at a time (so both see the same machine load), and prints the wall
-time of each and the ratio. Each process pays its own imports and numba cache load.
+in rotation; or takes the bags of ``--bags DIR``), then diagnoses each bag in a fresh process,
+this checkout and the baseline alternating, one process at a time (so both see the same machine
+load). Each process first loads the kernel (one short simulation, untimed), then times
+``Diagnoser().fit(bag)`` with ``time.process_time`` (CPU s of the process, all its threads) and
+``time.perf_counter`` (wall s). Prints, per bag, the CPU s, the verdict, the best candidate and
+its parameters +- param_std of each checkout, and the median CPU s.
 """
 from __future__ import annotations
 
 import argparse
+import json
 import os
+import statistics
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
+from typing import Any
 
 ROOT = Path(__file__).resolve().parents[1]
-CODE = "import sys; from mars_lander_sim.diagnose.fitting import Diagnoser; print(Diagnoser().fit(sys.argv[1]).verdict_)"
+CODE = """
+import json, sys, time
+import numpy as np
+from mars_lander_sim.core.config import load_lander_config
+from mars_lander_sim.core.conditions import LandingConditions
+from mars_lander_sim.diagnose.simchannels import rig_config, run_terms
+from mars_lander_sim.diagnose.fitting import Diagnoser
+cfg = rig_config(load_lander_config(), {"environment": {"gravity": 9.81, "engine": False}}, 5e-5, 5e-4, 0.05, 5e-4)
+try:
+    run_terms(cfg, LandingConditions(v_x=3.0), (0.0, 0.0), [], 1)  # load the kernel, untimed
+except Exception:
+    pass
+c0, w0 = time.process_time(), time.perf_counter()
+d = Diagnoser().fit(sys.argv[1])
+cpu, wall = time.process_time() - c0, time.perf_counter() - w0
+b = d.best_ or {}
+print(json.dumps({"cpu_s": cpu, "wall_s": wall, "verdict": d.verdict_, "best": b.get("name"),
+                  "params": b.get("params", {}), "param_std": b.get("param_std", {}),
+                  "named": d.verdict_ == "named"}, default=float))
+"""
 
 
-def timed(checkout: Path, bag: Path) -> tuple[float, str]:
+def timed(checkout: Path, bag: Path) -> dict[str, Any]:
+    """One fresh process of ``checkout`` diagnosing ``bag``: its JSON line (cpu_s, wall_s, verdict, ...)."""
     env = {**os.environ, "PYTHONPATH": str(checkout)}
-    t0 = time.perf_counter()
     res = subprocess.run([sys.executable, "-c", CODE, str(bag)], cwd=checkout, env=env,
-                         capture_output=True, text=True, timeout=900)
-    dt = time.perf_counter() - t0
+                         capture_output=True, text=True, timeout=1800)
     if res.returncode != 0:
         raise SystemExit(f"bench_diagnose: {checkout} failed on {bag}: {res.stderr.strip().splitlines()[-1]}")
-    return dt, res.stdout.strip().splitlines()[-1]
+    out: dict[str, Any] = json.loads(res.stdout.strip().splitlines()[-1])
+    return out
+
+
+def label(r: dict[str, Any]) -> str:
+    """The verdict as the docs' table gives it: the named term, or none / unexplained."""
+    return str(r["best"]) if r["named"] else str(r["verdict"])
+
+
+def params_text(r: dict[str, Any]) -> str:
+    if not r["named"]:
+        return ""
+    return ", ".join(f"{k} {v:.5g} (+-{r['param_std'].get(k, float('nan')):.2g})" for k, v in r["params"].items())
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--n", type=int, default=3, help="recordings (default 3)")
-    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--n", type=int, default=9, help="recordings (default 9)")
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--bags", type=Path, help="diagnose the bags of this directory instead of a new corpus")
+    ap.add_argument("--only", nargs="*", default=None, help="bag names to run (default: all)")
     ap.add_argument("--baseline", type=Path, help="another checkout of this project to compare with")
+    ap.add_argument("--json", type=Path, help="write every row here")
     args = ap.parse_args()
     sys.path.insert(0, str(ROOT))
-    from mars_lander_sim.diagnose.corpus import generate
 
     with tempfile.TemporaryDirectory(prefix="bench-diagnose-") as tmp:
-        t0 = time.perf_counter()
-        generate(args.n, args.seed, tmp)
-        print(f"corpus of {args.n}: {time.perf_counter() - t0:.1f} s")
-        print(f"{'bag':10s} {'this s':>8s} {'verdict':16s}" + (f" {'baseline s':>10s} {'verdict':16s} {'ratio':>6s}"
-                                                               if args.baseline else ""))
-        for bag in sorted((Path(tmp) / "bags").iterdir()):
-            t_new, v_new = timed(ROOT, bag)
-            line = f"{bag.name:10s} {t_new:8.1f} {v_new:16s}"
-            if args.baseline:
-                t_old, v_old = timed(args.baseline.resolve(), bag)
-                line += f" {t_old:10.1f} {v_old:16s} {t_new / t_old:6.2f}"
+        if args.bags is None:
+            from mars_lander_sim.diagnose.corpus import generate
+
+            generate(args.n, args.seed, tmp)
+            bags_dir = Path(tmp) / "bags"
+        else:
+            bags_dir = args.bags
+        bags = sorted(p for p in bags_dir.iterdir() if args.only is None or p.name in args.only)
+        rows: list[dict[str, Any]] = []
+        for bag in bags:
+            new = timed(ROOT, bag)
+            old = timed(args.baseline.resolve(), bag) if args.baseline else None
+            rows.append({"bag": bag.name, "new": new, "old": old})
+            line = f"| {bag.name} | {label(new)} | {new['cpu_s']:.1f} | {params_text(new)} |"
+            if old is not None:
+                line = (f"| {bag.name} | {label(old)} | {label(new)} | {old['cpu_s']:.1f} | {new['cpu_s']:.1f} "
+                        f"| {params_text(old)} / {params_text(new)} |")
             print(line, flush=True)
+        med_new = statistics.median(r["new"]["cpu_s"] for r in rows)
+        text = f"median CPU s per recording: {med_new:.1f}"
+        if args.baseline:
+            med_old = statistics.median(r["old"]["cpu_s"] for r in rows)
+            same = sum(label(r["old"]) == label(r["new"]) for r in rows)
+            text = (f"median CPU s per recording: baseline {med_old:.1f}, this {med_new:.1f} "
+                    f"({med_old / med_new:.2f}x); verdicts identical {same}/{len(rows)}")
+        print(text)
+        if args.json:
+            args.json.write_text(json.dumps(rows, indent=1))
     return 0
 
 

@@ -122,3 +122,81 @@ def test_group_jackknife_sees_groups_that_disagree() -> None:
     assert s_ok < 3 * s_noise < s_bad
     assert s_bad == pytest.approx(1.5 / 3, rel=0.35)  # the groups' slopes 2, 2, 3.5: spread of the mean
     assert group_jackknife_cov(J, z_at_opt(y_ok), np.zeros(x.size)) is None  # one group: no replicate
+
+
+def test_chunked_batch_gives_the_trajectories_of_one_batch() -> None:
+    """run_terms' chunks (grouped by active term, packed, put back in order) change nothing."""
+    from mars_lander_sim.diagnose.candidates import MassError
+    from mars_lander_sim.diagnose.simchannels import run_terms
+
+    cfg = rig_config(load_lander_config(), ENV, 5e-5, 5e-4, 0.15, 5e-4)
+    cond = LandingConditions(v_x=3.0, v_h=1.0, beta_v_deg=30.0)
+    th_f = np.array([[400.0, 2000.0], [0.0, 0.0], [900.0, 0.0], [0.0, 0.0], [0.0, 0.0], [300.0, 500.0], [0.0, 0.0]])
+    th_m = np.array([[0.0], [30.0], [0.0], [-20.0], [0.0], [10.0], [0.0]])
+    terms = [(StrutFriction, th_f), (MassError, th_m)]
+    one = run_terms(cfg, cond, (0.0, 0.0), terms, 7, chunk=0)
+    chunked = run_terms(cfg, cond, (0.0, 0.0), terms, 7, chunk=3)
+    for key in ("pos", "quat", "stroke", "accel", "pad_force"):
+        np.testing.assert_allclose(getattr(chunked.traj, key), getattr(one.traj, key), rtol=0, atol=1e-9)
+    np.testing.assert_array_equal(chunked.t_touch, one.t_touch)
+    assert [t.theta.shape[0] for t in chunked.terms] == [7, 7]  # the full batch's parameters
+    assert np.max(np.abs(one.traj.stroke[0] - one.traj.stroke[4])) > 1e-4  # the terms acted
+
+
+def test_chunks_group_samples_by_their_active_terms() -> None:
+    from mars_lander_sim.diagnose.candidates import MassError
+    from mars_lander_sim.diagnose.simchannels import _chunks
+
+    th_f = np.zeros((10, 2))
+    th_f[:6] = [500.0, 0.0]
+    th_m = np.zeros((10, 1))
+    th_m[6:9] = 20.0  # sample 9: every term absent
+    out = _chunks([(StrutFriction, th_f), (MassError, th_m)], [th_f, th_m], 10, 4)
+    assert sorted(int(i) for _, idx in out for i in idx) == list(range(10))
+    assert all(len(idx) <= 4 for _, idx in out)
+    on = {tuple(int(i) for i in idx): tuple(o) for o, idx in out}
+    assert on[(0, 1, 2)] == (True, False) and on[(3, 4, 5)] == (True, False)  # 6 split evenly
+    assert on[(6, 7, 8, 9)] == (False, True)  # the absent sample packed with the next group
+
+
+def test_diagnosis_snapshot_is_the_stepper_snapshot() -> None:
+    from mars_lander_sim.core.stepper import Stepper
+    from mars_lander_terrain.surface import PlaneSurface
+
+    cfg = rig_config(load_lander_config(), ENV, 5e-5, 5e-4, 0.2, 5e-4)
+    conds = ConditionsBatch.from_conditions([LandingConditions(v_x=3.0, v_h=1.0)] * 2)
+    term = StrutFriction(np.array([[400.0, 2000.0], [0.0, 0.0]]), make_context(cfg, (0.0, 0.0), 2))
+    st = _stepper_class()(cfg, conds, PlaneSurface(0.0, 0.0), np.zeros((2, 2)), thrusters_on=False,
+                          extensions=[term], t_end=cfg.sim.t_end)
+    for _ in range(8):  # into the crush: rod angles and shifts non-zero
+        st.advance(np.zeros((2, 10)))
+    mine, theirs = st._base_snapshot(), Stepper.snapshot(st)
+    assert set(mine) == set(theirs)
+    for key in theirs:
+        np.testing.assert_array_equal(mine[key], theirs[key])
+    assert np.max(np.abs(theirs["shift_e"])) > 0.0
+
+
+def test_local_stage_stops_when_the_gain_is_below_the_noise() -> None:
+    """A start stops once two evaluations gained less than sqrt(2 n): its best point is the fit;
+    without the rule least_squares goes on to the same optimum."""
+    from mars_lander_sim.diagnose.localfit import Problem, run_problems
+
+    rng = np.random.default_rng(2)
+    t = np.linspace(0.0, 1.0, 2000)
+    data = 3.0 * np.exp(-2.0 * t) + rng.standard_normal(t.size)
+
+    def evaluate(rows: list[tuple[str, np.ndarray]]) -> list[np.ndarray]:
+        return [x[0] * np.exp(-x[1] * t) - data for _, x in rows]
+
+    def solve(stop: float | None) -> Problem:
+        p = Problem("decay", np.array([1.0, 0.5]), np.array([0.0, 0.0]), np.array([10.0, 10.0]), np.array([1e-3, 1e-3]))
+        run_problems([p], evaluate, {"decay": np.array([1.0, 1.0])}, max_nfev=20, stop_gain=stop)
+        return p
+
+    fast, full = solve(1.0), solve(None)
+    assert fast.stopped and not full.stopped and fast.nfev < full.nfev
+    assert fast.x is not None and full.x is not None and fast.z is not None
+    assert fast.chi2 == pytest.approx(float(fast.z @ fast.z))
+    assert fast.chi2 - full.chi2 < np.sqrt(2 * t.size)  # within the noise of the optimum
+    assert fast.chi2 == min(fast.best)

@@ -32,6 +32,13 @@ FloatArray = NDArray[np.float64]
 #: the crush lasts ~0.1 s; the ensemble's deviations change sign on ~20-50 ms).
 BLOCK_S = 0.05
 
+#: A start stops once its best chi^2 has gained less than STOP_GAIN x sqrt(2 n) over its last two
+#: residual evaluations (n residuals; sqrt(2 n) is the spread of a chi^2 of n, so a smaller gain
+#: cannot change a comparison between models): its best point so far is the fit. Measured on
+#: rec_001 of generate(9, 1): the rival forms (8 evaluations allowed) had stopped improving after
+#: 3, and the leading candidate still gained 1468 and 432 (sqrt(2 n) = 168) in its last two.
+STOP_GAIN = 1.0
+
 
 @dataclass
 class Problem:
@@ -48,6 +55,12 @@ class Problem:
     z: FloatArray | None = None
     nfev: int = 0
     cache: dict[tuple[float, ...], tuple[FloatArray, FloatArray]] = field(default_factory=dict)
+    best: list[float] = field(default_factory=list)  # best chi^2 after each new evaluation
+    stopped: bool = False  # stopped by the gain rule (STOP_GAIN), not by least_squares
+
+
+class _Converged(Exception):
+    """Raised inside least_squares' residual call when a start's gain fell below the noise."""
 
 
 class _Broker:
@@ -108,8 +121,12 @@ def _fd_rows(p: Problem, x: FloatArray) -> tuple[list[FloatArray], FloatArray]:
 
 
 def run_problems(problems: list[Problem], evaluate: Callable[[list[tuple[str, FloatArray]]], list[FloatArray]],
-                 scales: dict[str, FloatArray], max_nfev: int = 8) -> list[Problem]:
-    """Solve every problem with least_squares, batching their simulations; returns them solved."""
+                 scales: dict[str, FloatArray], max_nfev: int = 8, stop_gain: float | None = STOP_GAIN) -> list[Problem]:
+    """Solve every problem with least_squares, batching their simulations; returns them solved.
+
+    ``stop_gain`` (None: off): a problem stops when its best chi^2 improved by less than
+    stop_gain x sqrt(2 n) over its last two evaluations (``STOP_GAIN``); its result is then its
+    best evaluated point (the one least_squares would keep: it accepts only improving steps)."""
     broker = _Broker(len(problems))
 
     def residual_and_jac(p: Problem, x: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -120,16 +137,30 @@ def run_problems(problems: list[Problem], evaluate: Callable[[list[tuple[str, Fl
             J = np.column_stack([(zs[1 + j] - zs[0]) / steps[j] for j in range(len(x))])
             p.cache[key] = (zs[0], J)
             p.nfev += 1
+            c = float(zs[0] @ zs[0])
+            p.best.append(min(c, p.best[-1]) if p.best else c)
         return p.cache[key]
+
+    def fun(p: Problem, x: FloatArray) -> FloatArray:
+        z = residual_and_jac(p, x)[0]
+        if stop_gain is not None and len(p.best) >= 3 and p.best[-3] - p.best[-1] < stop_gain * np.sqrt(2.0 * z.size):
+            p.stopped = True
+            raise _Converged
+        return z
 
     def work(p: Problem) -> None:
         try:
             x0 = np.clip(p.x0, p.lo, p.hi)
             x0 = np.where(x0 >= p.hi, p.hi - 1e-9 * (p.hi - p.lo), np.where(x0 <= p.lo, p.lo + 1e-9 * (p.hi - p.lo), x0))
-            sol = least_squares(lambda x: residual_and_jac(p, x)[0], x0, jac=lambda x: residual_and_jac(p, x)[1],
-                                bounds=(p.lo, p.hi), method="trf", x_scale=scales[p.name], max_nfev=max_nfev)
-            z, J = residual_and_jac(p, sol.x)
-            p.x, p.z, p.J, p.chi2 = sol.x.copy(), z, J, float(z @ z)
+            try:
+                sol = least_squares(lambda x: fun(p, x), x0, jac=lambda x: residual_and_jac(p, x)[1],
+                                    bounds=(p.lo, p.hi), method="trf", x_scale=scales[p.name], max_nfev=max_nfev)
+                x_end = sol.x
+            except _Converged:  # the gain rule: the best point evaluated so far
+                key = min(p.cache, key=lambda k: float(p.cache[k][0] @ p.cache[k][0]))
+                x_end = np.array(key, dtype=float)
+            z, J = residual_and_jac(p, x_end)
+            p.x, p.z, p.J, p.chi2 = np.asarray(x_end, dtype=float).copy(), z, J, float(z @ z)
         except BaseException:  # the broker's error, or the solver's: keep the start as it was
             p.x = None
         finally:

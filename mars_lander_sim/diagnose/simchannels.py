@@ -31,6 +31,19 @@ FloatArray = NDArray[np.float64]
 #: the free-flight reading so that a change of convention is caught.
 KINEMATIC_ACCEL = True
 
+#: The diagnosis Stepper's own snapshot (the rod-shift abscissae built once); False: the Stepper's.
+_FAST_SNAPSHOT = True
+
+#: A batch of one touchdown re-simulated with terms (one LandingConditions for all samples) is
+#: stepped in chunks of at most this many samples. With extensions the kernel is called once per
+#: 0.5 ms output interval for every sample in turn, so each sample's state and terrain patches
+#: (4 x 49 x 49 x 3 doubles, 230 kB) leave the cache between its intervals: the 82 force-scan
+#: templates took 6.3-9.7 s CPU in one batch, 4.8-5.4 s in chunks of 21 and 5.0-5.1 s in chunks
+#: of 11 (rec_001 of generate(9, 1), load 10; docs/diagnose.md "Speed"). Samples are
+#: independent (the kernel integrates each alone; the terms are row-wise), so the trajectories
+#: are those of one batch (test_diagnose_fit.py).
+CHUNK = 16
+
 
 def specific_force(accel: FloatArray, g: float) -> FloatArray:
     """Specific force f = a - g_vec (world, m/s^2) from the recorded ``accel`` (..., 3)."""
@@ -91,8 +104,25 @@ def _stepper_class() -> type:
         specific force, world, m/s^2), pad_force (N,4,3) N and engine (N,) N, as
         docs/contracts.md lists them."""
 
+        def _base_snapshot(self) -> dict[str, Any]:
+            """Stepper.snapshot with the rod-shift table's abscissae built once, not on every
+            output interval (np.linspace was a third of the snapshot's cost); the same keys and
+            values (test_diagnose_fit.py compares them with the Stepper's)."""
+            grid = getattr(self, "_shift_grid", None)
+            if grid is None:
+                tab = self.geo.rod_shift
+                grid = self._shift_grid = np.linspace(0, tab.x_max, tab.y.size)
+            k = self.k_out - 1  # the last recorded output instant, = self.t
+            o = self.out
+            return {"t": self.t, "pos": self.r.copy(), "quat": self.q.copy(), "vel": self.v.copy(),
+                    "omega": self.w.copy(), "stroke": self.dmax.copy(), "alpha_e": self.al.copy(),
+                    "shift_e": np.interp(self.al, grid, self.geo.rod_shift.y), "pad_pos": self.p.copy(),
+                    "pad_vel": self.pv.copy(), "t_contact": self.t_contact.copy(), "status": self.status.copy(),
+                    "accel": o["accel"][:, k].copy(), "pad_force": o["pad_force"][:, k].copy(),
+                    "engine": o["engine"][:, k].copy(), "thrust": o["thrust"][:, k].copy()}
+
         def snapshot(self) -> dict[str, Any]:
-            s = super().snapshot()
+            s = self._base_snapshot() if _FAST_SNAPSHOT else super().snapshot()
             missing = [key for key in ("accel", "pad_force", "engine") if key not in s]
             if missing:  # an older Stepper's snapshot without them
                 last = self.record_at(max(self.n_recorded - 1, 0))
@@ -104,13 +134,23 @@ def _stepper_class() -> type:
                 s["accel"] = (s["engine"] / float(self.geo.m_body))[:, None] * R[:, :, 2]
             return s
 
-        def _refresh_patches(self) -> None:
-            """Re-centre the footpad patches once per control period, as the Stepper does without
-            extensions (its margin, PATCH_MARGIN, is sized for a control period's travel), not
-            after every output interval; on the diagnosis' plane a patch's bilinear heights are
-            the plane's wherever it is centred."""
+        def _refresh_all_patches(self) -> None:
+            """Re-centre the footpad and nozzle patches once per control period, as the Stepper
+            does without extensions (its margins, PATCH_MARGIN and NOZZLE_PATCH_MARGIN, are sized
+            for a control period's travel), not after every output interval; on the diagnosis'
+            plane a patch's bilinear heights are the plane's wherever it is centred."""
             if self.interval % self.n_ctrl == 0 or self.done:
-                super()._refresh_patches()
+                super()._refresh_all_patches()
+
+        def _zero_ext(self) -> None:
+            """The extension inputs zeroed in place (the hooks add into them) after the first
+            interval; the engine's override is a new array each time (a hook returns it)."""
+            if getattr(self, "ext_F", None) is None or self.ext_F.shape[0] != self.n:
+                super()._zero_ext()
+                return
+            for a in (self.ext_F, self.ext_M, self.ext_pad, self.ext_strut):
+                a.fill(0.0)
+            self.ext_engine = np.full(self.n, np.nan)
 
         def _apply_extensions(self) -> None:
             """As the Stepper's, with each extension's hooks found once (a runtime-checkable
@@ -153,21 +193,39 @@ def _simulate(cfg: Any, batch: Any, surface: Surface, n: int, exts: list[Any]) -
 
 
 def run_terms(cfg: Any, conditions: Any, plane: tuple[float, float],
-              terms: list[tuple[type[Term], FloatArray]], n: int) -> SimRun:
+              terms: list[tuple[type[Term], FloatArray]], n: int, chunk: int | None = None) -> SimRun:
     """Simulate n samples; term i gets parameter rows ``terms[i][1]`` (n, k_i).
 
-    ``conditions``: one LandingConditions for all samples, or a list of n.
+    ``conditions``: one LandingConditions for all samples, or a list of n. With one
+    LandingConditions, terms and more than ``chunk`` samples (default ``CHUNK``; 0: never) the
+    batch is stepped in chunks (module docstring of ``CHUNK``); the SimRun's terms are then fresh
+    objects of the full batch's parameters that never stepped (what the predictions read of them,
+    ``tracked_point`` and the sensor hook, depends on the parameters only). A list of conditions
+    (the ensemble, the corpus' truth, whose effects log what they did) is one batch.
     """
     from mars_lander_sim.core.conditions import ConditionsBatch
     from mars_lander_terrain.surface import PlaneSurface
 
     ctx = make_context(cfg, plane, n)
-    objs = [cls(np.asarray(theta, dtype=float).reshape(n, len(cls.params)), ctx) for cls, theta in terms]
-    conds = list(conditions) if isinstance(conditions, (list, tuple)) else [conditions] * n
+    thetas = [np.asarray(theta, dtype=float).reshape(n, len(cls.params)) for cls, theta in terms]
+    objs = [cls(th, ctx) for (cls, _), th in zip(terms, thetas)]
+    single = not isinstance(conditions, (list, tuple))
+    conds = [conditions] * n if single else list(conditions)
     if len(conds) != n:
         raise DiagnoseError(f"{len(conds)} conditions for {n} samples")
-    batch = ConditionsBatch.from_conditions(conds)
-    traj = _simulate(cfg, batch, PlaneSurface(*plane), n, objs)
+    size = CHUNK if chunk is None else int(chunk)
+    if single and terms and 0 < size < n:
+        parts = []
+        chunks = _chunks(terms, thetas, n, size)
+        for on, idx in chunks:
+            sub_ctx = make_context(cfg, plane, len(idx))
+            sub = [cls(th[idx], sub_ctx) for (cls, _), th, o in zip(terms, thetas, on) if o]
+            parts.append(_simulate(cfg, ConditionsBatch.from_conditions([conds[i] for i in idx]), PlaneSurface(*plane),
+                                   len(idx), sub))
+        order = np.concatenate([idx for _, idx in chunks])
+        traj = _concat(parts, np.argsort(order, kind="stable"))
+    else:
+        traj = _simulate(cfg, ConditionsBatch.from_conditions(conds), PlaneSurface(*plane), n, objs)
     fn = np.linalg.norm(np.asarray(traj.pad_force), axis=-1).max(axis=-1)  # (N, T)
     touched = fn > 0.0
     if not touched.any(axis=1).all():
@@ -175,6 +233,53 @@ def run_terms(cfg: Any, conditions: Any, plane: tuple[float, float],
     t = np.asarray(traj.t)
     t_touch = t[np.argmax(touched, axis=1)]
     return SimRun(traj=traj, terms=objs, ctx=ctx, t_touch=t_touch)
+
+
+def _chunks(terms: list[tuple[type[Term], FloatArray]], thetas: list[FloatArray], n: int,
+            size: int) -> list[tuple[list[bool], NDArray[np.intp]]]:
+    """The chunks of a batch: (which terms it carries, its sample indices), at most ``size`` samples.
+
+    Samples are grouped by the terms active in their row (a row at the term's ``null`` is absent:
+    its hooks add exact zeros, the plug-in contract), so that a chunk steps only the hooks of its
+    own candidates (in a grid batch every sample has one of ~10); groups larger than ``size``
+    are split evenly, smaller ones packed in order into chunks of up to ``size``. A chunk keeps
+    one term even if none is active, so that it is stepped as with extensions (per interval)."""
+    nulls = [np.array([p.null for p in cls.params], dtype=float) for cls, _ in terms]
+    groups: dict[tuple[bool, ...], list[int]] = {}
+    for i in range(n):
+        groups.setdefault(tuple(not np.array_equal(th[i], nl) for th, nl in zip(thetas, nulls)), []).append(i)
+    pieces: list[tuple[tuple[bool, ...], list[int]]] = []
+    for sig, idx in groups.items():
+        k = -(-len(idx) // size)
+        cuts = [round(j * len(idx) / k) for j in range(k + 1)]
+        pieces += [(sig, idx[a:b]) for a, b in zip(cuts[:-1], cuts[1:])]
+    out: list[tuple[list[bool], list[int]]] = []
+    for sig, idx in pieces:
+        if out and len(out[-1][1]) + len(idx) <= size:
+            out[-1] = ([a or b for a, b in zip(out[-1][0], sig)], out[-1][1] + idx)
+        else:
+            out.append((list(sig), list(idx)))
+    for on, _ in out:
+        if not any(on):
+            on[0] = True
+    return [(on, np.array(idx, dtype=np.intp)) for on, idx in out]
+
+
+def _concat(parts: list[Any], inverse: NDArray[np.intp]) -> Any:
+    """One Trajectory of the samples of several (same times): per-sample fields concatenated,
+    then put back in the batch's order (``inverse``: the position of each sample's row)."""
+    from dataclasses import fields
+
+    first = parts[0]
+    kw: dict[str, Any] = {}
+    for f in fields(first):
+        val = getattr(first, f.name)
+        if (isinstance(val, np.ndarray) and val.ndim >= 1 and f.name not in ("t", "nozzle_body")
+                and val.shape[0] == first.n):
+            kw[f.name] = np.concatenate([getattr(p, f.name) for p in parts], axis=0)[inverse]
+        else:
+            kw[f.name] = val
+    return type(first)(**kw)
 
 
 def raw_channels(run: SimRun, k: int, profile: RecordingProfile, pre_s: float) -> dict[str, ChannelData]:
