@@ -15,11 +15,16 @@ from the dynamics node's own status: the loop only) without and with the recorde
 from the command's run), the whole command's wall time and real-time factor, the in-process
 time, and the loop's wall time by part per control period.
 
-    python scripts/bench_graph.py [--case NAME] [--t-end S] [--rounds N] [--baseline DIR]
+    python scripts/bench_graph.py [--case NAME] [--t-end S] [--rounds N] [--baseline DIR|REV]
 
 ``--baseline DIR``: a second source tree (e.g. ``git worktree add /work/scratch/base <rev>``)
 measured in the same rounds, alternating with this one (its packages first on PYTHONPATH, for
 this script and for every node process), so that before and after share the machine's load.
+``--baseline REV`` (a git revision, not a directory): the same with a temporary worktree of
+that revision, removed at the end. The node executables and the message package are this
+tree's install/ (``make setup``) in both cases: only the Python sources differ.
+The whole command's rows also give, per control period of its loop, each node's CPU and its
+context switches (wake-ups, and preemptions) from /proc.
 """
 from __future__ import annotations
 
@@ -34,6 +39,7 @@ import statistics
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -84,18 +90,68 @@ def graph_no_record(lg: Any, tmp: Path, domain: int) -> dict[str, Any]:
     return {**res.status, "wall_s": res.wall_s, "cpu_s": cpu}
 
 
+class NodeSampler(threading.Thread):
+    """Every 20 ms: CPU s and context switches (all threads) of each node process whose command
+    line names ``marker`` (the run's record dir), from /proc; Linux only (else no samples)."""
+
+    def __init__(self, marker: str) -> None:
+        super().__init__(daemon=True)
+        self.marker, self.stop = marker, threading.Event()
+        self.samples: list[tuple[float, dict[str, tuple[float, int, int]]]] = []
+        self.tick = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
+
+    def scan(self) -> dict[str, tuple[float, int, int]]:
+        out: dict[str, tuple[float, int, int]] = {}
+        for pid in (p for p in os.listdir("/proc") if p.isdigit()):
+            try:
+                cmdline = Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+                m = re.search(r"lib/mars_lander/(\w+) --ros-args", cmdline)
+                if not m or self.marker not in cmdline:
+                    continue
+                fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+                vol = inv = 0
+                for task in os.listdir(f"/proc/{pid}/task"):
+                    text = Path(f"/proc/{pid}/task/{task}/status").read_text()
+                    vol += int(re.search(r"^voluntary_ctxt_switches:\s+(\d+)", text, re.M).group(1))  # type: ignore[union-attr]
+                    inv += int(re.search(r"^nonvoluntary_ctxt_switches:\s+(\d+)", text, re.M).group(1))  # type: ignore[union-attr]
+                out[m.group(1)] = ((int(fields[11]) + int(fields[12])) / self.tick, vol, inv)
+            except (OSError, AttributeError, IndexError, ValueError):
+                continue
+        return out
+
+    def run(self) -> None:
+        while not self.stop.is_set() and os.path.isdir("/proc"):
+            self.samples.append((time.time(), self.scan()))
+            self.stop.wait(0.02)
+
+    def window(self, t0: float, t1: float) -> dict[str, tuple[float, int, int]]:
+        """Per node: (CPU s, voluntary, involuntary context switches) between epoch t0 and t1."""
+        if not self.samples:
+            return {}
+        a = min(self.samples, key=lambda s: abs(s[0] - t0))[1]
+        b = min(self.samples, key=lambda s: abs(s[0] - t1))[1]
+        zero = (0.0, 0, 0)
+        return {n: (b[n][0] - a.get(n, zero)[0], b[n][1] - a.get(n, zero)[1], b[n][2] - a.get(n, zero)[2]) for n in b}
+
+
 def whole_command(case: str, t_end: float, tmp: Path, domain: int) -> dict[str, Any]:
-    """`mars-lander graph --record` as a subprocess: its wall time and the dynamics' status."""
+    """`mars-lander graph --record` as a subprocess: its wall time, the dynamics' status, and
+    each node's CPU and context switches during the lockstep loop."""
     rec = tmp / "run"
     cmd = [*_cli(), "graph", "--case", case, "--t-end", f"{t_end:g}", "--record", str(rec),
            "--domain-id", str(domain)]
+    sampler = NodeSampler(str(rec))
+    sampler.start()
     t0, cpu0, epoch0 = time.perf_counter(), _children_cpu(), time.time()
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=max(600.0, 60 * t_end))
     wall, cpu = time.perf_counter() - t0, _children_cpu() - cpu0
+    sampler.stop.set()
     if proc.returncode != 0:
         raise SystemExit(f"{' '.join(cmd)} exited {proc.returncode}:\n{proc.stdout[-1500:]}\n{proc.stderr[-1500:]}")
     status = json.loads((rec / "log" / "dynamics_status.json").read_text())
-    return {**status, "wall_s": wall, "cpu_s": cpu, "timeline": timeline(rec / "log", epoch0, status)}
+    tl = timeline(rec / "log", epoch0, status)
+    nodes = sampler.window(epoch0 + tl["loop start"], epoch0 + tl["loop end"])
+    return {**status, "wall_s": wall, "cpu_s": cpu, "timeline": tl, "nodes": nodes}
 
 
 def timeline(log: Path, epoch0: float, status: dict[str, Any]) -> dict[str, float]:
@@ -154,7 +210,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--case", default="near-tip")
     parser.add_argument("--t-end", type=float, default=10.0)
     parser.add_argument("--rounds", type=int, default=2, help="interleaved rounds (default 2)")
-    parser.add_argument("--baseline", type=Path, default=None, help="another source tree, measured alternately")
+    parser.add_argument("--baseline", default=None, help="another source tree or a git revision, measured alternately")
     parser.add_argument("--tree", type=Path, default=None, help=argparse.SUPPRESS)  # child mode
     parser.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: from the pid)")
     args = parser.parse_args(argv)
@@ -172,7 +228,17 @@ def main(argv: list[str] | None = None) -> int:
 
 def measure(args: argparse.Namespace, domain: int) -> int:
     """The interleaved rounds on ``domain``; prints each and the medians."""
-    trees = [("this", REPO)] + ([("baseline", args.baseline.resolve())] if args.baseline else [])
+    if args.baseline and not Path(args.baseline).is_dir():
+        with tempfile.TemporaryDirectory(prefix="bench-graph-") as tmp:
+            tree = Path(tmp) / "tree"
+            subprocess.run(["git", "-C", str(REPO), "worktree", "add", "--detach", str(tree), args.baseline],
+                           check=True, capture_output=True)
+            try:
+                return measure(argparse.Namespace(**{**vars(args), "baseline": str(tree)}), domain)
+            finally:
+                subprocess.run(["git", "-C", str(REPO), "worktree", "remove", "--force", str(tree)],
+                               capture_output=True)
+    trees = [("this", REPO)] + ([("baseline", Path(args.baseline).resolve())] if args.baseline else [])
     rows: dict[str, list[dict[str, Any]]] = {name: [] for name, _ in trees}
     print(f"case {args.case}, t_end {args.t_end:g} s, ROS_DOMAIN_ID {domain}; trees: "
           + ", ".join(f"{n} = {t}" for n, t in trees))
@@ -191,6 +257,10 @@ def measure(args: argparse.Namespace, domain: int) -> int:
                   + ", ".join(f"{k} {x:.2f}" for k, x in wc["timeline"].items()) + f", exit {wc['wall_s']:.2f}")
             print(f"  ms per control period, no recorder: {per_period(nr.get('timing', {}), nr['periods'])}; "
                   f"recorder: {per_period(wc.get('timing', {}), wc['periods'])}")
+            n = max(1, wc["periods"])
+            print("  whole command's loop, per control period: " + "; ".join(
+                f"{name} CPU {1e3 * c / n:.2f} ms, wake-ups {v / n:.1f} (+{i / n:.1f} preempted)"
+                for name, (c, v, i) in sorted(wc.get("nodes", {}).items())))
     for name, _ in trees:
         med = {k: statistics.median(v[k] for v in rows[name])
                for k in ("loop_norec", "loop_rec", "cmd_wall", "cmd_rtf", "inproc", "cpu_norec", "cpu_cmd")}
