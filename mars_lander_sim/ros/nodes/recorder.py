@@ -125,6 +125,8 @@ class Recorder(Node):
                     executor.spin_once(timeout_sec=0.0)
                     self._report()
                     next_report = time.monotonic() + 0.1
+                if self.stopped and self.pending:
+                    self.flush()  # write while the drain waits for stragglers
                 if self.stopped and self._drained():
                     return
         finally:
