@@ -99,15 +99,17 @@ TAIL_FRACTION = 0.2
 
 def batch_sizes(n: int, size: int, workers: int) -> list[int]:
     """Sizes of the batches of n samples of one arm: `size` each; with several workers the last
-    ones shrink (each at most the remaining samples / (2 workers), down to TAIL_FRACTION of
-    `size`; not for a `size` under 10), so that the workers finish together instead of one of them running a whole last
-    batch alone (the numbers of a sample do not depend on its batch)."""
+    ones shrink (each at most the arm's remaining samples / workers, down to TAIL_FRACTION of
+    `size`; not for a `size` under 10), so that the workers finish together instead of one of
+    them running a whole last batch alone (the numbers of a sample do not depend on its batch).
+    Every extra batch costs its per-period overhead again (the controller's is ~45 ms per
+    batch): halving the remainder adds ~3 batches per arm (docs/performance.md)."""
     out: list[int] = []
     low = max(1, int(size * TAIL_FRACTION))
     shrink = workers > 1 and low >= 2  # batches of a few samples: nothing to gain
     rem = n
     while rem > 0:
-        k = max(low, -(-rem // (2 * workers))) if shrink else size
+        k = max(low, -(-rem // workers)) if shrink else size
         k = min(k, size, rem)
         if 0 < rem - k < low and rem <= size:  # no remnant smaller than the tail's batches
             k = rem
