@@ -4,6 +4,8 @@ candidates, the parameter covariance with the model's own uncertainty, the IMU v
 of the flight profile and the benchmark's coverage of the scored quantity."""
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
@@ -200,3 +202,41 @@ def test_local_stage_stops_when_the_gain_is_below_the_noise() -> None:
     assert fast.chi2 == pytest.approx(float(fast.z @ fast.z))
     assert fast.chi2 - full.chi2 < np.sqrt(2 * t.size)  # within the noise of the optimum
     assert fast.chi2 == min(fast.best)
+
+
+def test_chunks_started_from_the_shared_prefix_give_the_full_runs() -> None:
+    """prefix.py: a chunk started from the nominal's state where its terms start to act (a force
+    box at 60 ms, friction at first contact) has the trajectory of the run from t = 0."""
+    from mars_lander_sim.diagnose import simchannels as sc
+    from mars_lander_sim.diagnose.forcescan import ForceBoxes
+
+    cfg = rig_config(load_lander_config(), ENV, 5e-5, 5e-4, 0.15, 5e-4)
+    cond = LandingConditions(v_x=3.0, v_h=1.0, beta_v_deg=30.0)
+    boxes = np.array([[0.06, 400.0, 0.0], [0.08, 0.0, 400.0], [0.11, 400.0, 0.0], [0.0, 0.0, 0.0]])
+    fric = np.array([[0.0, 0.0]] * 3 + [[500.0, 1000.0]])
+    terms = [(ForceBoxes, boxes), (StrutFriction, fric)]
+    from mars_lander_sim.diagnose import prefix
+
+    full = sc.run_terms(cfg, cond, (0.0, 0.0), terms, 4, chunk=0)
+    old, started = sc.PREFIX, []
+    real = prefix.start_from
+
+    def spy(nom: Any, st: Any, c: int) -> bool:
+        ok = real(nom, st, c)
+        started.append((c, ok))
+        return ok
+    try:
+        sc.PREFIX, prefix.start_from = True, spy
+        fast = sc.run_terms(cfg, cond, (0.0, 0.0), terms, 4, chunk=2)
+        nom = sc._nominal(cfg, cond, (0.0, 0.0))
+    finally:
+        sc.PREFIX, prefix.start_from = old, real
+    assert (120, True) in started  # boxes 1, 2 (60, 80 ms) from the nominal's state at 60 ms
+    for key in ("pos", "quat", "vel", "omega", "stroke", "accel", "pad_force", "alpha_e"):
+        np.testing.assert_array_equal(getattr(fast.traj, key), getattr(full.traj, key))
+    ctx = make_context(cfg, (0.0, 0.0), 4)
+    first = prefix.row_starts(nom, [ForceBoxes(boxes, ctx), StrutFriction(fric, ctx)], 4)
+    assert list(first[:3]) == [120, 160, 220]  # the boxes' starts, 0.5 ms intervals
+    assert 0 < first[3] < 120  # the friction from the first strut motion after contact
+    assert prefix.period_start(nom, 130) == 120  # a control period is 20 intervals
+    assert np.max(np.abs(full.traj.pos[0] - full.traj.pos[3])) > 1e-4  # the terms acted

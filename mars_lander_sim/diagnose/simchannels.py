@@ -44,6 +44,9 @@ _FAST_SNAPSHOT = True
 #: are those of one batch (test_diagnose_fit.py).
 CHUNK = 16
 
+#: A chunk starts from the nominal's state where its terms start to act (prefix.py); False: t = 0.
+PREFIX = True
+
 
 def specific_force(accel: FloatArray, g: float) -> FloatArray:
     """Specific force f = a - g_vec (world, m/s^2) from the recorded ``accel`` (..., 3)."""
@@ -163,6 +166,9 @@ def _stepper_class() -> type:
                                        for ext in self.extensions]
             self._zero_ext()
             s = self.snapshot()
+            rec = getattr(self, "_record_snapshots", None)
+            if rec is not None:  # the nominal of prefix.py keeps every interval's snapshot
+                rec.append(s)
             t = self.t
             ext: Any
             for ext, body, pad, strut, engine in hooks:
@@ -182,14 +188,38 @@ def _stepper_class() -> type:
     return DiagnosisStepper
 
 
-def _simulate(cfg: Any, batch: Any, surface: Surface, n: int, exts: list[Any]) -> Any:
-    """Run the thruster-free touchdown (the rig has none; flight thrusters are not modelled here)."""
+def _simulate(cfg: Any, batch: Any, surface: Surface, n: int, exts: list[Any], start: int = 0,
+              nominal: Any = None) -> Any:
+    """Run the thruster-free touchdown (the rig has none; flight thrusters are not modelled here);
+    from output interval ``start`` (a control period's) of ``nominal`` (prefix.py) when > 0."""
+    from mars_lander_sim.diagnose import prefix
+
     st = _stepper_class()(cfg, batch, surface, np.zeros((n, 2)), thrusters_on=False,
                           extensions=exts, t_end=cfg.sim.t_end)
+    if start > 0 and nominal is not None and prefix.start_from(nominal, st, start):
+        if prefix.first_active(nominal, exts, n, start) < start:  # cannot be: the probe was the same
+            raise DiagnoseError("the shared prefix of a batch acted before its start (prefix.py)")
     zero = np.zeros((n, 10))
     while not st.done:
         st.advance(zero)
     return st.trajectory()
+
+
+_NOMINAL: list[Any] = []  # [(cfg, conditions repr, plane, prefix.Nominal)]: the last one
+
+
+def _nominal(cfg: Any, cond: Any, plane: tuple[float, float]) -> Any:
+    """The prefix.Nominal of one touchdown, kept for the next batch of the same one."""
+    from mars_lander_sim.core.conditions import ConditionsBatch
+    from mars_lander_sim.diagnose import prefix
+    from mars_lander_terrain.surface import PlaneSurface
+
+    key = (repr(cond), tuple(float(a) for a in plane))
+    if _NOMINAL and _NOMINAL[0][0] is cfg and _NOMINAL[0][1] == key:
+        return _NOMINAL[0][2]
+    nom = prefix.Nominal(_stepper_class(), cfg, ConditionsBatch.from_conditions([cond]), PlaneSurface(*plane))
+    _NOMINAL[:] = [(cfg, key, nom)]
+    return nom
 
 
 def run_terms(cfg: Any, conditions: Any, plane: tuple[float, float],
@@ -204,6 +234,7 @@ def run_terms(cfg: Any, conditions: Any, plane: tuple[float, float],
     (the ensemble, the corpus' truth, whose effects log what they did) is one batch.
     """
     from mars_lander_sim.core.conditions import ConditionsBatch
+    from mars_lander_sim.diagnose import prefix
     from mars_lander_terrain.surface import PlaneSurface
 
     ctx = make_context(cfg, plane, n)
@@ -216,12 +247,15 @@ def run_terms(cfg: Any, conditions: Any, plane: tuple[float, float],
     size = CHUNK if chunk is None else int(chunk)
     if single and terms and 0 < size < n:
         parts = []
-        chunks = _chunks(terms, thetas, n, size)
+        nom = _nominal(cfg, conditions, plane) if PREFIX else None
+        first = None if nom is None else prefix.row_starts(nom, [cls(th, ctx) for (cls, _), th in zip(terms, thetas)], n)
+        chunks = _chunks(terms, thetas, n, size, first)
         for on, idx in chunks:
+            c = 0 if nom is None or first is None else prefix.period_start(nom, int(first[idx].min()))
             sub_ctx = make_context(cfg, plane, len(idx))
             sub = [cls(th[idx], sub_ctx) for (cls, _), th, o in zip(terms, thetas, on) if o]
             parts.append(_simulate(cfg, ConditionsBatch.from_conditions([conds[i] for i in idx]), PlaneSurface(*plane),
-                                   len(idx), sub))
+                                   len(idx), sub, start=c, nominal=nom))
         order = np.concatenate([idx for _, idx in chunks])
         traj = _concat(parts, np.argsort(order, kind="stable"))
     else:
@@ -236,20 +270,24 @@ def run_terms(cfg: Any, conditions: Any, plane: tuple[float, float],
 
 
 def _chunks(terms: list[tuple[type[Term], FloatArray]], thetas: list[FloatArray], n: int,
-            size: int) -> list[tuple[list[bool], NDArray[np.intp]]]:
+            size: int, first: NDArray[np.intp] | None = None) -> list[tuple[list[bool], NDArray[np.intp]]]:
     """The chunks of a batch: (which terms it carries, its sample indices), at most ``size`` samples.
 
     Samples are grouped by the terms active in their row (a row at the term's ``null`` is absent:
     its hooks add exact zeros, the plug-in contract), so that a chunk steps only the hooks of its
     own candidates (in a grid batch every sample has one of ~10); groups larger than ``size``
     are split evenly, smaller ones packed in order into chunks of up to ``size``. A chunk keeps
-    one term even if none is active, so that it is stepped as with extensions (per interval)."""
+    one term even if none is active, so that it is stepped as with extensions (per interval).
+    ``first`` (n,): the interval each sample's terms start to act (prefix.row_starts); a group is
+    then split in that order, so that a chunk's samples start together (prefix.py)."""
     nulls = [np.array([p.null for p in cls.params], dtype=float) for cls, _ in terms]
     groups: dict[tuple[bool, ...], list[int]] = {}
     for i in range(n):
         groups.setdefault(tuple(not np.array_equal(th[i], nl) for th, nl in zip(thetas, nulls)), []).append(i)
     pieces: list[tuple[tuple[bool, ...], list[int]]] = []
     for sig, idx in groups.items():
+        if first is not None:
+            idx = sorted(idx, key=lambda i: (int(first[i]), i))
         k = -(-len(idx) // size)
         cuts = [round(j * len(idx) / k) for j in range(k + 1)]
         pieces += [(sig, idx[a:b]) for a, b in zip(cuts[:-1], cuts[1:])]
