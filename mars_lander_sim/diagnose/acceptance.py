@@ -36,7 +36,8 @@
    acts on (its own leg, else the leg whose strokes mismatch most; sensors.LEG_RIVALS: a gear
    spring k D, a force proportional to stroke, and that pad's soil scale (1 + s) F_n, a normal
    force) are fitted too (Gauss-Newton from absent, two iterations, re-simulated, then the
-   candidates' own least_squares stage, ``RIVAL_NFEV`` evaluations), and every
+   candidates' own least_squares stage, ``RIVAL_NFEV`` evaluations, then polished as the named
+   term is, :func:`polish_rivals`), and every
    model - the named term, each rival - is scored **out of sample** by blocked cross-validation
    (5 folds of 50 ms time blocks over every signal; per fold one Gauss-Newton step from the
    full fit on the other folds, linearised with its Jacobian, scored on the held-out blocks).
@@ -209,6 +210,18 @@ def refine_rivals(d: Any, classes: list[Any], fits: list[tuple[np.ndarray, np.nd
     return out
 
 
+def polish_rivals(d: Any, classes: list[Any], fits: list[tuple[np.ndarray, np.ndarray, np.ndarray]]
+                  ) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """The rivals polished as the named term was (polish.py: wide central differences, the
+    final stage of configfit.refine), kept where they improve: a named term polished against
+    rivals that are not would be favoured by the fit's numerics, not by the data."""
+    from mars_lander_sim.diagnose.polish import polish_all
+
+    res = polish_all([(c.name, c, np.asarray(th, dtype=float)) for c, (th, _z, _J) in zip(classes, fits)], d._batch_z)
+    return [(x, z, J) if c < float(z0 @ z0) else (th, z0, J0)
+            for (x, z, J, c), (th, z0, J0) in zip(res, fits)]
+
+
 def box_rival(d: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     """The force scan's own answer as a rival (forcescan.py): a free force (world x, y) over the
     box it detected, linear in its two components (the elementary responses summed over the box):
@@ -254,6 +267,7 @@ def rivals(d: Any, z_term: np.ndarray, name: str) -> dict[str, Any]:
         d.library_.update(added)
         try:
             fits = refine_rivals(d, list(LEG_RIVALS[leg]), fit_rivals(d, list(LEG_RIVALS[leg])))
+            fits = polish_rivals(d, list(LEG_RIVALS[leg]), fits)
         finally:
             for k in added:
                 d.library_.pop(k, None)
