@@ -21,6 +21,7 @@ All angles in rad, all arrays with the component axis last. Quaternions are scip
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -111,11 +112,72 @@ def control_angles_from_R(R_wb: ArrayLike) -> FloatArray:
     return np.stack([tx, ty, tz], axis=-1).reshape(shape + (3,))
 
 
+#: sin and cos of half the control-frame angle: q_BC = (0, 0, sin, cos), R_BODY_FROM_CONTROL's quaternion
+_QBC_S, _QBC_C = float(np.sin(CONTROL_FRAME_ANGLE / 2)), float(np.cos(CONTROL_FRAME_ANGLE / 2))
+
+#: |theta_X| above which the Z-X-Y sequence is taken as locked, rad: scipy's test (its half-angle
+#: form's second angle within 1e-7 rad of 0 or pi), so both put the whole yaw-tilt in theta_Z there
+_GIMBAL_X = np.pi / 2 - 1e-7
+
+
 def control_angles_from_quat(quat_xyzw: ArrayLike) -> FloatArray:
-    """Paper attitude (theta_X, theta_Y, theta_Z) in rad from body->world quaternions (..., 4)."""
+    """Paper attitude (theta_X, theta_Y, theta_Z) in rad, shape (..., 3), from body->world
+    quaternions (x, y, z, w) (..., 4), any norm > 0 (zero gives NaN): Section 3.1's Z-X-Y angles.
+
+    No scipy on this path (it is the GNC's per-call sensing, and the stepper's every period):
+      1. q_WC = q_WB (x) q_BC, the Hamilton product with q_BC = (0, 0, sin 22.5 deg, cos 22.5 deg)
+         (R_WC = R_WB R_BC, the control frame +45 deg about the symmetry axis, Fig. 2);
+      2. in paper axes the vector part permutes, (X, Y, Z) = (z, x, y) (R_paper = P^T R_WC P, P a
+         proper rotation), the scalar part stays;
+      3. with R_paper = R_Z(theta_Z) R_X(theta_X) R_Y(theta_Y) (intrinsic Z-X-Y) and its entries
+         from the unit quaternion (x, y, z, w):
+           theta_X = atan2(R_21, hypot(R_20, R_22))    R_21 = 2 (y z + w x)
+           theta_Z = atan2(-R_01, R_11)                R_01 = 2 (x y - w z), R_11 = 1 - 2 (x^2 + z^2)
+           theta_Y = atan2(-R_20, R_22)                R_20 = 2 (x z - w y), R_22 = 1 - 2 (x^2 + y^2)
+         (theta_X from atan2, not asin, keeps full precision near +-90 deg). Within 1e-7 rad of
+         the lock (|theta_X| >= pi/2 - 1e-7) theta_Y = 0 and theta_Z = atan2(R_10, R_00), as scipy
+         does; every angle wrapped to [-pi, pi) as scipy wraps it.
+    The same numbers as scipy's Rotation chain (`control_angles_from_R`) to rounding: test_frames
+    compares 1e5 random and edge-case quaternions.
+    """
     q = np.asarray(quat_xyzw, dtype=float)
-    R = _rotation().from_quat(q.reshape(-1, 4)).as_matrix()
-    return control_angles_from_R(R).reshape(q.shape[:-1] + (3,))
+    if q.size == 4:  # one sample (the GNC node's call): the same formulas on Python floats, ~10x faster
+        return np.array(_angles_one(*q.reshape(4).tolist())).reshape(q.shape[:-1] + (3,))
+    qx, qy, qz, qw = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    n = np.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
+    qx, qy, qz, qw = qx / n, qy / n, qz / n, qw / n
+    s, c = _QBC_S, _QBC_C  # q_WC = q_WB (x) (0, 0, s, c), in ENU components
+    ex, ey, ez, ew = qx * c + qy * s, qy * c - qx * s, qz * c + qw * s, qw * c - qz * s
+    x, y, z, w = ez, ex, ey, ew  # paper axes: X = z_ENU, Y = x_ENU, Z = y_ENU
+    r20, r22 = 2.0 * (x * z - w * y), 1.0 - 2.0 * (x * x + y * y)
+    th_x = np.arctan2(2.0 * (y * z + w * x), np.hypot(r20, r22))
+    th_z = np.arctan2(-2.0 * (x * y - w * z), 1.0 - 2.0 * (x * x + z * z))
+    th_y = np.arctan2(-r20, r22)
+    locked = np.abs(th_x) >= _GIMBAL_X
+    if np.any(locked):
+        th_z = np.where(locked, np.arctan2(2.0 * (x * y + w * z), 1.0 - 2.0 * (y * y + z * z)), th_z)
+        th_y = np.where(locked, 0.0, th_y)
+    out = np.stack([th_x, th_y, th_z], axis=-1)
+    wrapped: FloatArray = (out + np.pi) % (2.0 * np.pi) - np.pi
+    return wrapped
+
+
+def _angles_one(qx: float, qy: float, qz: float, qw: float) -> tuple[float, float, float]:
+    """`control_angles_from_quat` of one quaternion (x, y, z, w): (theta_X, theta_Y, theta_Z) rad,
+    step for step the array form's formulas (test_frames: both agree with each other and scipy)."""
+    n = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
+    qx, qy, qz, qw = qx / n, qy / n, qz / n, qw / n
+    s, c = _QBC_S, _QBC_C
+    x, y, z, w = qz * c + qw * s, qx * c + qy * s, qy * c - qx * s, qw * c - qz * s  # paper axes
+    r20, r22 = 2.0 * (x * z - w * y), 1.0 - 2.0 * (x * x + y * y)
+    th_x = math.atan2(2.0 * (y * z + w * x), math.hypot(r20, r22))
+    if abs(th_x) >= _GIMBAL_X:
+        th_z, th_y = math.atan2(2.0 * (x * y + w * z), 1.0 - 2.0 * (y * y + z * z)), 0.0
+    else:
+        th_z, th_y = math.atan2(-2.0 * (x * y - w * z), 1.0 - 2.0 * (x * x + z * z)), math.atan2(-r20, r22)
+    two_pi = 2.0 * math.pi
+    return ((th_x + math.pi) % two_pi - math.pi, (th_y + math.pi) % two_pi - math.pi,
+            (th_z + math.pi) % two_pi - math.pi)
 
 
 def control_rates_from_body(omega_body: ArrayLike) -> FloatArray:
