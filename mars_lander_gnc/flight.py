@@ -43,7 +43,6 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike
 from pydantic import BaseModel, ConfigDict, Field, model_validator
-from scipy.spatial.transform import Rotation
 
 from mars_lander_gnc._config import build_model, load_yaml_model
 from mars_lander_gnc.errors import GncInputError
@@ -129,6 +128,8 @@ def attitude_error(R_wc: ArrayLike, yaw_reference: float) -> FloatArray:
     q_e = q_ref^-1 (x) q_WC with q_ref level and rotated `yaw_reference` (rad) about the vertical;
     e = 2 atan2(|v|, |w|) sign(w) v / |v| with q_e = (v, w), i.e. the shortest rotation vector.
     """
+    from scipy.spatial.transform import Rotation  # here only: importing the GNC stays scipy-free
+
     R = np.asarray(R_wc, dtype=float).reshape(-1, 3, 3)
     q_ref = Rotation.from_matrix(R_world_from_control(0.0, yaw_reference, 0.0))
     q_e = (q_ref.inv() * Rotation.from_matrix(R)).as_quat()  # (x, y, z, w), body-side error

@@ -35,8 +35,6 @@ import numpy as np
 from numpy.typing import ArrayLike
 from pydantic import BaseModel, ConfigDict, Field
 
-from scipy.spatial.transform import Rotation
-
 from mars_lander_gnc._config import build_model, load_yaml_model
 from mars_lander_gnc.errors import GncInputError
 from mars_lander_sim.common import frames
@@ -205,6 +203,8 @@ def slope_reference(normals: ArrayLike) -> FloatArray:
     s = np.linalg.norm(axis, axis=1)
     ang = np.arctan2(s, n @ ez)
     rotvec = np.where(s[:, None] > 0.0, axis / np.maximum(s, 1e-300)[:, None] * ang[:, None], 0.0)
+    from scipy.spatial.transform import Rotation  # here only: importing the law stays scipy-free (0.7-1.6 s)
+
     R_tilt = Rotation.from_rotvec(rotvec).as_matrix()
     R_wc = frames.matmul3(R_tilt, frames.R_world_from_control(0.0, 0.0, 0.0))
     return frames.control_angles_from_R(frames.matmul3(R_wc, frames.R_BODY_FROM_CONTROL.T))

@@ -168,3 +168,23 @@ def test_config_errors_name_the_field(tmp_path: Path) -> None:
 def test_gains_frozen(gains: PaperGains) -> None:
     with pytest.raises(Exception, match="frozen"):
         gains.a_nm_per_deg = 1.0  # type: ignore[misc]
+
+
+def test_the_gnc_imports_and_answers_an_imu_sample_without_scipy() -> None:
+    """scipy (0.7-1.6 s of a node's start-up) is imported only where a function needs it
+    (slope_reference, the flight GNC's attitude_error), not by loading the GNC nor on the
+    paper law's per-Imu path (frames.control_angles_from_quat is written out)."""
+    import subprocess
+    import sys
+
+    code = ("import sys\n"
+            "import mars_lander_gnc.law as law, mars_lander_gnc.flight, mars_lander_gnc.runtime as rt, "
+            "mars_lander_gnc.conformance\n"
+            "assert 'scipy' not in sys.modules, 'scipy imported by loading the GNC'\n"
+            "core = rt.PaperImuCore(law.PaperAttitudeLaw(law.load_gnc_config()))\n"
+            "f = core.compute(1.0, [0.0, 0.1, 0.0, 0.995], [0.0, 0.0, 0.0], True)\n"
+            "assert f.shape == (10,) and f.max() > 0.0\n"
+            "assert 'scipy' not in sys.modules, 'scipy imported by the per-Imu path'\n"
+            "law.slope_reference([[0.1, 0.0, 0.99]])\n"
+            "assert 'scipy.spatial' in sys.modules\n")
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=120)
