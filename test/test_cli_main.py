@@ -82,3 +82,52 @@ def test_console_script_error_exit_code() -> None:
     assert result.returncode == 2
     assert "unrecognized arguments: --no-such-option" in result.stderr
     assert issubclass(ConfigError, LanderError)
+
+
+def test_graph_reserves_a_free_ros_domain_id_unless_one_is_given(monkeypatch: pytest.MonkeyPatch) -> None:
+    from mars_lander_sim.cli import cmd_graph
+
+    first, held = cmd_graph.reserve_domain_id()
+    try:
+        assert 1 <= first <= 100
+        second, other = cmd_graph.reserve_domain_id(first)  # searched from `first`, which is held
+        other.close()
+        assert second == first % 100 + 1
+        monkeypatch.delenv("ROS_DOMAIN_ID", raising=False)
+        domain, sock = cmd_graph._graph_domain(None)
+        assert sock is not None and domain is not None and domain != first
+        sock.close()
+        assert cmd_graph._graph_domain(7) == (7, None)  # --domain-id: as given
+        monkeypatch.setenv("ROS_DOMAIN_ID", "42")
+        assert cmd_graph._graph_domain(None) == (None, None)  # the environment's: graph.py uses it
+    finally:
+        held.close()
+
+
+def test_graph_names_the_case_of_no_free_domain_id(monkeypatch: pytest.MonkeyPatch) -> None:
+    import socket
+
+    from mars_lander_sim.cli import cmd_graph
+
+    def bound(self: socket.socket, address: object) -> None:
+        raise OSError("address in use")
+
+    monkeypatch.setattr(socket.socket, "bind", bound)
+    with pytest.raises(LanderError, match="no free ROS_DOMAIN_ID in 1..100"):
+        cmd_graph.reserve_domain_id()
+
+
+def test_graph_ends_without_teardown_only_as_the_command(monkeypatch: pytest.MonkeyPatch) -> None:
+    from mars_lander_sim.cli import cmd_graph
+
+    assert not cmd_graph._started_as_the_cli()  # pytest: main() returns, the process lives on
+    cmd_graph._end_now(0)
+    monkeypatch.setattr(sys, "argv", ["/some/bin/mars-lander", "graph"])
+    assert cmd_graph._started_as_the_cli()
+    code = ("import sys; from mars_lander_sim.cli import cmd_graph; sys.argv = ['mars-lander']\n"
+            "print('written before the end', end='')\n"
+            "import atexit; atexit.register(lambda: print('teardown ran'))\n"
+            "cmd_graph._end_now(3)\n"
+            "print('not reached')\n")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 3 and done.stdout == "written before the end"
