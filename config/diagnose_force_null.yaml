@@ -142,3 +142,5 @@ s2_accel:
 - [3117.0]
 - []
 threshold_accel: 4.923
+# off: held out (clean generate(12, 61)), the branch raised 1 false alarm in 6 and located worse (docs/diagnose.md)
+accel_branch: false

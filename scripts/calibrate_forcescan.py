@@ -41,6 +41,7 @@ def cmd_stats(dirs: list[str], clean_only: bool = False, tag: str = "") -> None:
                 continue
             d = Diagnoser()
             d._locate_only = True
+            d.force_scan = False  # the templates are simulated once, below
             d.fit(Path(dd) / e["bag"])
             ser, H, times, names, t_elem = fs.templates(d)
             b, G = fs.element_stats(ser, H, times, names)

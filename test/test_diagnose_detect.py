@@ -193,3 +193,33 @@ def test_changepoint_on_several_signals_shares_one_onset() -> None:
         errs.append(abs(est - t0))
         assert grid.size == total.size and est <= t0 + 0.02 + 0.005
     assert np.median(errs) <= 0.005, errs
+
+
+def test_effect_onset_from_window_and_scan_alarms_and_the_force_scans_own() -> None:
+    """effect_onset: a change point over the earliest-alarmed signals, a scan-only signal's box start
+    as its alarm, a force-scan-added signal's template start kept."""
+    from types import SimpleNamespace as NS
+
+    from mars_lander_sim.diagnose.locate import SignalMismatch, locate
+    from mars_lander_sim.diagnose.onset import effect_onset
+
+    rng = np.random.default_rng(5)
+    t = np.arange(-0.1, 0.6, 1e-3)
+    t0 = 0.18
+    r = np.column_stack([rng.normal(0, 0.3, t.size) + 0.6 * ((t - t0).clip(0) / 0.05) * (t >= t0),
+                         rng.normal(0, 0.3, t.size)])
+    res, times, sigma, names = {"accel": r}, {"accel": t}, {"accel": np.array([0.3, 0.3])}, {"accel": ("f_x", "f_y")}
+    d = NS(recording_=NS(channels={"accel": NS(t=t)}, profile=NS(channels={"accel": NS(signals=names["accel"])})),
+           residuals_before_=res, alignment_=NS(t_touch_rec=0.0, sigma=sigma),
+           basis_={"accel": np.zeros((t.size, 2, 1))}, interp_var_={"accel": np.zeros((t.size, 2))}, force_scan_=None)
+    d._locate = lambda rr: locate(rr, times, sigma, names, threshold=7.0, t_from=-0.02)
+    found = d._locate(res)
+    assert found and found[0].signal == "f_x" and found[0].onset > t0 + 0.015  # the crossing lags
+    on = effect_onset(d, found)
+    assert abs(on - t0) <= 0.008 and on < found[0].onset - 0.01 and d.onset_changepoint_["signals"] == ["accel.f_x"]
+    scan_only = SignalMismatch("accel", "f_y", onset=0.1, end=0.5, peak_score=45.0, rms_over_noise=0.0, leg=None, scan_z=45.0)
+    assert effect_onset(d, found + [scan_only]) < t0 - 0.01  # its box start is an alarm: the earliest group
+    d.force_scan_ = {"added": True}
+    forced = SignalMismatch("accel", "f_y", onset=0.05, end=0.2, peak_score=6.0, rms_over_noise=0.0, leg=None, scan_z=6.0)
+    assert effect_onset(d, found + [forced]) == pytest.approx(0.05)  # the force scan's template start kept
+    assert effect_onset(d, []) is None

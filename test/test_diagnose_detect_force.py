@@ -199,7 +199,8 @@ def test_sparser_lasso_keeps_fewer_terms_for_little_loss() -> None:
 
 def test_onset_refinement_reaches_back_from_a_late_part_of_a_long_force() -> None:
     """The located box can be the tail of a longer force (a 155 ms pulse found as [220, 260] ms on
-    a benchmark recording): the template's start is searched up to 120 ms before the box."""
+    a benchmark recording): with ``before_s`` the template's start is searched further back (off
+    by default: on recordings the early crush's floor pulls it, forcescan.refine_onset)."""
     errs = []
     for seed in range(6):
         rng = np.random.default_rng(50 + seed)
@@ -208,8 +209,8 @@ def test_onset_refinement_reaches_back_from_a_late_part_of_a_long_force() -> Non
         a = int(np.searchsorted(t_elem, t0 + 0.09))  # a 40 ms box well inside the force
         acc = [s for s in ser if s.channel == "accel"]
         F = np.array([300.0, 100.0])
-        on_near, _ = fs.refine_onset(acc, H, times, names, t_elem, a, 4, F, "accel", before_s=fs.ELEM_S)
-        on, z = fs.refine_onset(acc, H, times, names, t_elem, a, 4, F, "accel")
+        on_near, _ = fs.refine_onset(acc, H, times, names, t_elem, a, 4, F, "accel")  # the default: one element
+        on, z = fs.refine_onset(acc, H, times, names, t_elem, a, 4, F, "accel", before_s=0.12)
         assert on_near >= t0 + 0.07 and z > 5.0  # within one element of the box: far too late
         errs.append(abs(on - t0))
     assert np.median(errs) <= 0.004 and max(errs) <= 0.010, errs
@@ -222,8 +223,9 @@ def test_accelerometer_branch_detects_what_the_all_channel_floor_hides(tmp_path)
     lo, hi = int(round(fs.MIN_BOX_S / fs.ELEM_S)), int(round(fs.MAX_BOX_S / fs.ELEM_S))
     big, small = np.full((E, hi + 1), 1e8), np.full((E, hi + 1), 10.0)
     both = fs.null_from(big, 5.0, lo, hi, "test", s2_accel=small, threshold_accel=5.0)
+    assert not both.accel_branch  # off unless asked for
     p = tmp_path / "null.yaml"
-    p.write_text(yaml.safe_dump(both.model_dump()))
+    p.write_text(yaml.safe_dump({**both.model_dump(), "accel_branch": True}))
     both = fs.load_null(p)
     assert both.threshold_accel == 5.0 and np.nanmax(both.table(accel=True)) == pytest.approx(10.0)
     alone = fs.null_from(big, 5.0, lo, hi, "test")
@@ -234,3 +236,4 @@ def test_accelerometer_branch_detects_what_the_all_channel_floor_hides(tmp_path)
     assert abs(hit.onset - 0.12) <= 0.010
     miss = fs.scan_force(ser, H, times, names, t_elem, alone)
     assert not miss.detected and np.isnan(miss.z_acc_floor)
+

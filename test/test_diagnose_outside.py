@@ -149,8 +149,10 @@ OUTSIDE = (TimedPulse, OneLegGearSpring, OnePadSoil, LatePulse, OneStrutSpring)
 #: it is now unexplained on leg 4 (the rival soil_stiffness_leg4 holds out better: CV chi^2 18992
 #: against 23158). Measured at commit bcfe438: one_pad_soil, one_strut_spring and timed_pulse pass.
 _KNOWN_OPEN: dict[str, str] = {
-    "late_pulse": "issue 16 open: the late pulse (seed 31 rec 1) is answered unexplained but located 67 ms after it "
-                  "starts (the force scan's box, Z 10.4, starts 109 ms late): onset within 10 ms not met"}
+    "late_pulse": "issue 16 open: the late pulse (seed 31 rec 1, 525 N for 189 ms from 131 ms) is answered unexplained "
+                  "but located 23 ms after it starts (session 5: the change point on the pose x, which the whitened scan "
+                  "flags from 198 ms; the force scan's box, Z 10.4, starts 109 ms late; before: 67 ms): onset within "
+                  "10 ms not met"}
 
 
 @pytest.mark.slow

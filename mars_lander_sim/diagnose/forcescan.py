@@ -219,6 +219,9 @@ class NullTable(BaseModel):
     #: and its threshold; empty / None: no such branch
     s2_accel: list[list[float]] = []
     threshold_accel: float | None = None
+    #: run the accelerometer branch (off in the shipped file: held out, it raised 1 false alarm in
+    #: 6 clean recordings and located detected forces worse than the all-channel branch)
+    accel_branch: bool = False
 
     def table(self, accel: bool = False) -> FloatArray:
         """s2 (or ``s2_accel``) as (E, max_len + 1) with NaN where no box."""
@@ -302,10 +305,14 @@ def scan_force(series: list[SignalSeries], H: list[dict[str, FloatArray]], times
     Two branches, each against its own clean floor and threshold: the boxes fitted on every
     channel, and (when ``null`` has the accelerometer's floor) on the accelerometer alone - the
     one sensor that reads a body force directly, F/m while it acts, where the pose and strokes
-    respond through the contact, non-additively (docs/diagnose.md). The hit is detected when
-    either branch clears its threshold (false-alarm rates add: each threshold is set for half the
-    rate, scripts/calibrate_forcescan.py); the box is located by the branch that clears its
-    threshold by the larger ratio."""
+    respond through the contact, non-additively (docs/diagnose.md). Its templates are the
+    elements' whole accelerometer responses: cut 20 ms after each element (the direct part only),
+    bursts mimic a body force better - two of 14 clean recordings then reached Z 9.7 and 9.9.
+    The hit is detected when either branch clears its threshold (false-alarm rates add: each
+    threshold is set for half the rate, scripts/calibrate_forcescan.py); the box is located by
+    the all-channel branch when it clears its threshold (the accelerometer's box was the worse
+    one: a 150 N pulse from 29 ms located at 129 ms against 39 ms), else by the accelerometer's.
+    The branch runs only when ``null.accel_branch``."""
     b, G = element_stats(series, H, times, signal_names)
     F, V = box_estimates(b, G, null.min_len, null.max_len)
     s2 = null.table()
@@ -314,13 +321,13 @@ def scan_force(series: list[SignalSeries], H: list[dict[str, FloatArray]], times
     branch, Fs, Vs, s2s, thr = "all", F, V, s2, null.threshold
     z_af = float("nan")
     has_acc = accel is not None and any(s.channel == accel for s in series)
-    if has_acc and null.s2_accel and null.threshold_accel:
+    if has_acc and null.accel_branch and null.s2_accel and null.threshold_accel:
         ba, Ga = element_stats(series, H, times, signal_names, channels=(accel,))  # type: ignore[arg-type]
         Fa, Va = box_estimates(ba, Ga, null.min_len, null.max_len)
         s2a = null.table(accel=True)
         Ea = min(s2a.shape[0], Fa.shape[0])
         _, _, z_af = best_box(Fa[:Ea], Va[:Ea], s2a[:Ea])
-        if z_af / null.threshold_accel > z / null.threshold:
+        if z <= null.threshold and z_af > null.threshold_accel:  # the accelerometer alone detects
             branch, Fs, Vs, s2s, thr, E = "accel", Fa, Va, s2a, null.threshold_accel, Ea
     a, L = locate_box(Fs[:E], Vs[:E], s2s[:E], thr)
     Fb = Fs[a, L]
@@ -411,17 +418,18 @@ def detect(d: Any, found: list[Any]) -> list[Any]:
 
 def refine_onset(acc: list[SignalSeries], H: list[dict[str, FloatArray]], times: dict[str, FloatArray],
                  signal_names: dict[str, tuple[str, ...]], t_elem_rec: FloatArray, a: int, L: int,
-                 F: FloatArray, accel: str, before_s: float = 0.12, after_s: float = ELEM_S) -> tuple[float, float]:
+                 F: FloatArray, accel: str, before_s: float = ELEM_S, after_s: float = ELEM_S) -> tuple[float, float]:
     """The box's start located on the accelerometer alone, at its sample rate: the template is the
     model's accelerometer response to the fitted force F from a trial start t_s to a trial end t_e
     (the element responses on [t_s, t_e) only, the elements outside dropped; elements before the
     box get the box's force): exact for the direct part F/m, first order for the legs' response.
     t_e runs over every second sample within one element either side of the box's end; t_s over
     every sample from ``before_s`` ahead of the box's start to min(``after_s``, half the box)
-    after it: the located box can be the part of a longer effect that stands out most against the
-    clean floor (a 155 ms pulse from 115 ms was located as the box [220, 260] ms), and its
-    template's start is where the effect starts. (Later starts, ``after_s`` 20 ms instead of one
-    element, put 3 of 16 toy pulses 14-18 ms late: test_diagnose_detect_force's rig.) The start of
+    after it (default one element either side). Reaching further back finds the start of a longer
+    force whose tail was located (test_diagnose_detect_force), but on recordings it is pulled into
+    the early crush, where the clean accelerometer residual has most structure against Sigma (a
+    late 530 N gust from 247 ms, located as [119, 399] ms: refined to 2 ms with 120 ms of
+    reach-back); later starts (``after_s`` 20 ms) put 3 of 16 toy pulses 14-18 ms late. The start of
     the largest GLR against the accelerometer's own Sigma is returned, with that GLR's |Z|."""
     st = Stacked.of(acc)
     E = len(t_elem_rec)

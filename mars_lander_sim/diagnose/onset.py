@@ -154,9 +154,12 @@ def effect_onset(d: Any, found: list[Any]) -> float | None:
     locate.SignalMismatch, left unchanged): the signals whose window-score alarms (locate.py) lie
     within ``CP_GROUP_S`` of the earliest share one change point (``changepoint``), searched from
     20 ms before touchdown to the earliest alarm + 5 ms, and never reported before 5 ms ahead of
-    touchdown. A signal only the force scan flagged (forcescan.detect) keeps the onset of its
-    template's start, and the earlier of the two is the onset. Without any window-score signal:
-    the earliest onset in ``found``. ``d.onset_changepoint_`` keeps the change point, its signals
+    touchdown. A signal only the whitened box scan flagged (detect.merge_scan) takes its box's
+    start as its alarm; one only the force scan flagged (forcescan.detect) keeps the onset of its
+    template's start, and the earlier of the two is the onset - unless strokes are among the
+    earliest-alarmed signals: the effect is then a leg's, the body-force template's start means
+    nothing (a rock face under one pad from 79 ms: the force scan's box from 20 ms, the change
+    point on that leg's strokes at 82 ms). ``d.onset_changepoint_`` keeps the change point, its signals
     and the earliest alarm. None when nothing mismatches."""
     from mars_lander_sim.diagnose.detect import series_of
 
@@ -167,10 +170,14 @@ def effect_onset(d: Any, found: list[Any]) -> float | None:
     res = d.residuals_before_
     t_td = float(d.alignment_.t_touch_rec)
     alarm = {(m.channel, m.signal): m.onset for m in d._locate(res)}
+    fs_added = bool((getattr(d, "force_scan_", None) or {}).get("added"))
+    by_force = [m for m in found if (m.channel, m.signal) not in alarm and m.channel in ("accel", "imu")
+                and m.rms_over_noise == 0.0 and fs_added]
+    others = [m.onset for m in by_force]
+    for m in found:  # a signal the whitened box scan alone flagged: its box's start is its alarm
+        if (m.channel, m.signal) not in alarm and all(m is not f for f in by_force):
+            alarm[(m.channel, m.signal)] = m.onset
     cands = [m for m in found if (m.channel, m.signal) in alarm]
-    others = [m.onset for m in found if (m.channel, m.signal) not in alarm and m.channel in ("accel", "imu")
-              and getattr(m, "rms_over_noise", 1.0) == 0.0 and getattr(m, "scan_z", None) is not None
-              and (getattr(d, "force_scan_", None) or {}).get("added")]
     if not cands:
         return min(m.onset for m in found)
     times = {n: rec.channels[n].t for n in res}
@@ -183,4 +190,6 @@ def effect_onset(d: Any, found: list[Any]) -> float | None:
                            [alarm[(m.channel, m.signal)] for m in group])
     t0 = max(min(t0, first), t_td - 0.005)
     d.onset_changepoint_ = {"t0_s": t0, "first_alarm_s": first, "signals": [f"{m.channel}.{m.signal}" for m in group]}
+    if any(m.signal.startswith("stroke_") for m in group):  # a leg's strokes alarm first: not a body force
+        return t0
     return float(min([t0] + others))
