@@ -194,3 +194,32 @@ def test_outside_effects_are_absent_at_null_and_leg_local() -> None:
     for t, on in ((0.09, False), (0.11, True), (0.16, False)):
         F, M = late.body_wrench(t, {"t_contact": np.zeros(2)})
         assert F[0, 0] == pytest.approx(400.0 if on else 0.0) and np.all(F[1] == 0) and np.all(M == 0)
+
+
+def test_development_effects_are_absent_at_null_and_act_where_they_say() -> None:
+    """The four development kinds of test/outside_dev_effects.py (session 5): zero at their null
+    parameters, and each acts on its own leg, pad or channel only."""
+    import outside_dev_effects as dev
+
+    from mars_lander_sim.core.extensions.plugins import SimContext
+
+    ctx = SimContext(g=3.71, mass=876.0, normal=np.array([0.0, 0.0, 1.0]), n_samples=2)
+    s = {"stroke": np.full((2, 4, 2), 0.01), "pad_force": np.tile([0.0, 0.0, 5000.0], (2, 4, 1)), "t_contact": np.zeros(2)}
+    st = dev.HingeStiction(np.array([[3000.0, 2.0], [0.0, 1.0]]), ctx)
+    st.strut_force(0.0, s)
+    F = st.strut_force(1e-3, {**s, "stroke": np.full((2, 4, 2), 0.01) + 1e-5})  # 10 mm/s: the stiction holds
+    assert np.all(F[0, 1] > 2500.0) and np.all(F[0, [0, 2, 3]] == 0) and np.all(F[1] == 0)
+    F = st.strut_force(2e-3, {**s, "stroke": np.full((2, 4, 2), 0.01) + 1e-3})  # 1 m/s: it slides freely
+    assert np.all(np.abs(F) < 1.0)
+    rock = dev.RockFacePad(np.array([[0.2, 0.0, 3.0], [0.0, 0.0, 1.0]]), ctx).pad_force(0.0, s)
+    assert rock[0, 2, 0] == pytest.approx(1000.0) and np.count_nonzero(rock) == 1
+    gust = dev.LateGust(np.array([[400.0, 0.0, 0.2, 0.1], [0.0, 0.0, 0.0, 0.0]]), ctx)
+    assert gust.body_wrench(0.25, s)[0][0, 0] == pytest.approx(400.0) and np.all(gust.body_wrench(0.25, s)[0][1] == 0)
+    assert np.all(gust.body_wrench(0.1, s)[0] == 0) and np.all(gust.body_wrench(0.0, s)[0] == 0)
+    t = np.arange(0.0, 0.3, 1e-3)
+    f = np.column_stack([np.zeros(t.size), np.zeros(t.size), np.where(t > 0.1, 30.0, 3.7)])
+    mount = dev.AccelCrossMount(np.array([[0.1, 60.0, 0.05, 1.0], [0.0, 60.0, 0.05, 0.0]]), ctx)
+    out = mount.sensor("accel", t, {"f": f}, 0, 0.1)["f"]
+    assert np.abs(out[:, 1]).max() > 1.0 and np.all(out[:, [0, 2]] == f[:, [0, 2]])  # rings on y only
+    assert np.allclose(mount.sensor("accel", t, {"f": f}, 1, 0.1)["f"], f)
+    assert mount.sensor("pose", t, {"f": f}, 0, 0.1)["f"] is f
