@@ -88,6 +88,9 @@ class Diagnoser:
     _locate_only: bool = False
     cfg_run_: Any
     cond_: Any
+    #: candidates refitted in their exact config form (configfit.py); names of an ambiguous verdict
+    config_form_: set[str]
+    ambiguous_: list[str]
     conditions_std_: Any
 
     def __init__(self, cfg: Any = None, candidates: list[str] | None = None,
@@ -218,7 +221,7 @@ class Diagnoser:
         """Normalised residual vectors for rows (candidate name, theta), all in one simulation;
         rows of sensor-only terms (plugins.is_sensor_only) are read off the nominal simulation."""
         out: list[FloatArray | None] = [None] * len(rows)
-        exact = getattr(self, "config_form_", set())  # candidates refitted as config changes
+        exact: set[str] = getattr(self, "config_form_", set())  # candidates refitted as config changes
         if exact and any(nm in exact for nm, _ in rows):  # simulated one by one (configfit.py)
             from mars_lander_sim.diagnose import configfit
             ex = [i for i, (nm, _) in enumerate(rows) if nm in exact]
@@ -354,7 +357,7 @@ class Diagnoser:
         self.chi2_nominal_ = float(z0 @ z0)
         self.ranking_: list[dict[str, Any]] = []
         self.alternatives_: list[str] = []
-        self.ambiguous_: list[str] = []  # verdict "ambiguous": the terms it cannot tell apart
+        self.ambiguous_ = []  # verdict "ambiguous": the terms it cannot tell apart
         self.best_: dict[str, Any] | None = None
         self.residuals_after_: dict[str, FloatArray] | None = None
         self.sparse_: dict[str, Any] | None = None
@@ -522,7 +525,7 @@ class Diagnoser:
     def _decide(self) -> None:
         from mars_lander_sim.diagnose import configfit
 
-        self.config_form_: set[str] = set()
+        self.config_form_ = set()
         configfit.refine(self)  # the leading config-equivalent terms in their exact form
         best = self.ranking_[0]
         cls = self.library_[best["name"]]
@@ -558,7 +561,7 @@ class Diagnoser:
                               and r["chi2"] <= ALTERNATIVE_RATIO * max(best["chi2"], 1e-12)]
         # ... and whether it can tell them apart out of sample (acceptance.separation): if not,
         # the verdict names them all as possible ("ambiguous"), never one of them confidently
-        self.ambiguous_: list[str] = []
+        self.ambiguous_ = []
         if ok and self.alternatives_:
             from mars_lander_sim.diagnose.acceptance import separation
             self.acceptance_["separation"] = sep = separation(self, best["name"], zb, self.alternatives_)
