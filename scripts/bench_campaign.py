@@ -12,9 +12,13 @@ The report (report.md with its figures) is written and timed too, unless --no-re
 issue-13 target (2 x 1500 in <= 40 s) counts start-up, terrain, Parquet and the report.
 
 Printed: wall time (runner; and the whole command from this process's start), landings per
-second, CPU seconds per landing, peak memory, and the CPU breakdown by part (kernel,
+second, CPU seconds per landing, peak memory, the CPU breakdown by part (kernel,
 observations, control, patches and set-up, trajectory, terrain, start-up, Parquet, report,
-other), summed over every process (mars_lander_sim.campaign.runner.RunSummary.times).
+other), summed over every process (mars_lander_sim.campaign.runner.RunSummary.times), and the
+idle core-seconds (cpus x wall - CPU: start-up, the tail, the serial report, or other jobs).
+The CPU includes the forkserver and the workers forked from it, which are not children of
+this process (RunSummary.detached_cpu_s, read from /proc; docs/performance.md, "Campaign
+overheads, session 5").
 
 --against TREE: the same campaign with the code of another checkout TREE (e.g. a
 `git worktree add --detach /tmp/old <commit>`), each run a fresh process, alternated

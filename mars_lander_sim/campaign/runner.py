@@ -1,8 +1,9 @@
 """The campaign runner (Fig. 13): plan the missing batches of every arm, run them, write parts,
 consolidate.
 
-Executors: in-process (workers = 1), local worker processes with the spawn start method
-(concurrent.futures.ProcessPoolExecutor), or a Dask distributed cluster (`scheduler`). Each
+Executors: in-process (workers = 1), local worker processes (concurrent.futures.ProcessPoolExecutor)
+forked from a warm forkserver (`start_workers`; the spawn start method where there is no
+forkserver, or with MARS_LANDER_START_METHOD=spawn), or a Dask distributed cluster (`scheduler`). Each
 finished batch is written at once as a part file (sha256 in the manifest, atomic rename), so a
 killed run loses only the batches in flight and the same command resumes where it stopped.
 Ctrl-C stops the workers and keeps every finished batch. A worker process that dies (SIGKILL,
