@@ -70,7 +70,8 @@ def test_batched_least_squares_solves_every_start_with_one_evaluation_per_round(
     probs = [Problem("a", np.array([0.0, 0.0]), np.array([-5.0, -5.0]), np.array([5.0, 5.0]), np.array([1e-4, 1e-4])),
              Problem("a", np.array([4.0, 4.0]), np.array([-5.0, -5.0]), np.array([5.0, 5.0]), np.array([1e-4, 1e-4])),
              Problem("b", np.array([2.0]), np.array([0.0]), np.array([3.0]), np.array([1e-4]))]
-    run_problems(probs, evaluate, {"a": np.ones(2), "b": np.ones(1)}, max_nfev=20)
+    # stop_gain=None: to convergence (the default gain rule of localfit stops a toy this small early)
+    run_problems(probs, evaluate, {"a": np.ones(2), "b": np.ones(1)}, max_nfev=20, stop_gain=None)
     for p in probs:
         np.testing.assert_allclose(p.x, target[p.name], atol=1e-3)
     assert max(calls) > 3  # the problems' requests were batched together
