@@ -408,3 +408,15 @@ def test_config_equivalent_candidates_have_an_exact_config_form() -> None:
     assert list(c.mass.com_offset)[:2] == pytest.approx([cfg.mass.com_offset[0] + 0.01, cfg.mass.com_offset[1] - 0.02])
     assert config_cfg(d, "mass_error", np.array([30.0])).mass.main_body == pytest.approx(cfg.mass.main_body + 30.0)
     assert config_cfg(d, "pad_friction", np.array([-0.03])).contact.mu == pytest.approx(cfg.contact.mu - 0.03)
+
+
+def test_a_rival_clearly_worse_out_of_sample_does_not_tie_even_below_n() -> None:
+    """acceptance.rival_as_good: fresh seed 19 rec_006 (one-leg friction 3921, gear-spring rival
+    9097, n = 14031) is not a tie; a rival within 1.25x of the excess or 5 sqrt(2n) is."""
+    from mars_lander_sim.diagnose.acceptance import rival_as_good
+
+    assert not rival_as_good(9097.0, 3921.0, 14031)
+    assert rival_as_good(4300.0, 3921.0, 14031)               # within 5 sqrt(2n) = 838
+    assert rival_as_good(22000.0, 21000.0, 14031)             # excess 7969 < 1.25 x 6969
+    assert not rival_as_good(30000.0, 21000.0, 14031)
+    assert rival_as_good(11719.0, 597200.0, 14031)            # the rival better (outside seed 41)

@@ -239,6 +239,19 @@ def box_rival(d: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     return F, z0 + J @ F, J
 
 
+def rival_as_good(c: float, c_ref: float, n: int) -> bool:
+    """True when a rival's held-out chi^2 c is not clearly worse than the named term's c_ref
+    (n residuals): clearly worse = its excess over the floor min(n, c_ref) above ``RIVAL_RATIO``
+    times the named term's, and by more than 5 sqrt(2 n).
+
+    The floor: with the model uncertainty in the weights a good fit's chi^2 is below n, and
+    excesses over n alone were then both 0, so any rival "tied" (found on fresh benchmark seed
+    19 rec_006: a one-leg friction held out at 3921, the gear-spring rival at 9097, n = 14031,
+    and the verdict was unexplained)."""
+    floor = min(float(n), c_ref)
+    return not (c - floor > RIVAL_RATIO * (c_ref - floor) and c - c_ref > 5.0 * np.sqrt(2.0 * n))
+
+
 def rivals(d: Any, z_term: np.ndarray, name: str) -> dict[str, Any]:
     """Check 3 of the module docstring: ``ok`` (no rival as good), the leg and each rival's fit."""
     from mars_lander_sim.diagnose.sensors import LEG_RIVALS
@@ -259,14 +272,7 @@ def rivals(d: Any, z_term: np.ndarray, name: str) -> dict[str, Any]:
                            "n": n, "rivals": []}
 
     def judge(c: float, c_ref: float) -> bool:
-        """True when the rival's held-out chi^2 c is not clearly worse than the named term's c_ref.
-
-        Excesses over the floor min(n, c_ref): with the model uncertainty in the weights a good
-        fit's chi^2 is below n, and excesses over n alone were then both 0, so any rival "tied"
-        (found on fresh benchmark seed 19 rec_006: a one-leg friction held out at 3921, the
-        gear-spring rival at 9097, n = 14031, and the verdict was unexplained)."""
-        floor = min(float(n), c_ref)
-        return not (c - floor > RIVAL_RATIO * (c_ref - floor) and c - c_ref > 5.0 * np.sqrt(2.0 * n))
+        return rival_as_good(c, c_ref, n)
 
     if leg is not None:
         added = {r.name: r for r in LEG_RIVALS[leg]}
