@@ -78,6 +78,8 @@ class PaperImuCore:
     def compute(self, t: float, quat_xyzw: ArrayLike, omega_body: ArrayLike, active: bool) -> FloatArray:
         """Thrusts (10,) N at time t (s) from the body->world quaternion and body rates (rad/s)."""
         q, w = _imu_arrays(quat_xyzw, omega_body)
+        if not active:  # the law's output and state for an inactive sample: zeros, nothing latched
+            return np.zeros(10)
         att = control_angles_from_quat(q)
         return self.law(t, att, control_rates_from_body(w), np.array([active]))[0]
 

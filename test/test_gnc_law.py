@@ -188,3 +188,20 @@ def test_the_gnc_imports_and_answers_an_imu_sample_without_scipy() -> None:
             "law.slope_reference([[0.1, 0.0, 0.99]])\n"
             "assert 'scipy.spatial' in sys.modules\n")
     subprocess.run([sys.executable, "-c", code], check=True, timeout=120)
+
+
+def test_imu_core_outside_the_window_is_the_laws_zero_and_latches_nothing(gains: PaperGains) -> None:
+    """PaperImuCore skips the sensing when inactive: the same zeros the law gives, the input still
+    checked, and a window_start law latches at its first active call as before."""
+    from mars_lander_gnc.runtime import PaperImuCore
+
+    q, w = [0.0, 0.2, 0.0, math.sqrt(1.0 - 0.04)], [0.1, -0.2, 0.05]
+    core = PaperImuCore(PaperAttitudeLaw(gains, reference="window_start"))
+    assert np.array_equal(core.compute(0.0, q, w, False), np.zeros(10))
+    with pytest.raises(GncInputError, match="not a unit quaternion"):
+        core.compute(0.0, [0.0, 0.0, 0.0, 2.0], w, False)
+    assert core.law._latched is None  # nothing latched while inactive
+    fresh = PaperImuCore(PaperAttitudeLaw(gains, reference="window_start"))
+    assert np.array_equal(core.compute(0.01, q, w, True), fresh.compute(0.01, q, w, True))
+    world = PaperImuCore(PaperAttitudeLaw(gains))
+    assert world.compute(0.0, q, w, True).max() > 0.0
