@@ -168,3 +168,40 @@ def test_config_errors_name_the_field(tmp_path: Path) -> None:
 def test_gains_frozen(gains: PaperGains) -> None:
     with pytest.raises(Exception, match="frozen"):
         gains.a_nm_per_deg = 1.0  # type: ignore[misc]
+
+
+def test_the_gnc_imports_and_answers_an_imu_sample_without_scipy() -> None:
+    """scipy (0.7-1.6 s of a node's start-up) is imported only where a function needs it
+    (slope_reference, the flight GNC's attitude_error), not by loading the GNC nor on the
+    paper law's per-Imu path (frames.control_angles_from_quat is written out)."""
+    import subprocess
+    import sys
+
+    code = ("import sys\n"
+            "import mars_lander_gnc.law as law, mars_lander_gnc.flight, mars_lander_gnc.runtime as rt, "
+            "mars_lander_gnc.conformance\n"
+            "assert 'scipy' not in sys.modules, 'scipy imported by loading the GNC'\n"
+            "core = rt.PaperImuCore(law.PaperAttitudeLaw(law.load_gnc_config()))\n"
+            "f = core.compute(1.0, [0.0, 0.1, 0.0, 0.995], [0.0, 0.0, 0.0], True)\n"
+            "assert f.shape == (10,) and f.max() > 0.0\n"
+            "assert 'scipy' not in sys.modules, 'scipy imported by the per-Imu path'\n"
+            "law.slope_reference([[0.1, 0.0, 0.99]])\n"
+            "assert 'scipy.spatial' in sys.modules\n")
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=120)
+
+
+def test_imu_core_outside_the_window_is_the_laws_zero_and_latches_nothing(gains: PaperGains) -> None:
+    """PaperImuCore skips the sensing when inactive: the same zeros the law gives, the input still
+    checked, and a window_start law latches at its first active call as before."""
+    from mars_lander_gnc.runtime import PaperImuCore
+
+    q, w = [0.0, 0.2, 0.0, math.sqrt(1.0 - 0.04)], [0.1, -0.2, 0.05]
+    core = PaperImuCore(PaperAttitudeLaw(gains, reference="window_start"))
+    assert np.array_equal(core.compute(0.0, q, w, False), np.zeros(10))
+    with pytest.raises(GncInputError, match="not a unit quaternion"):
+        core.compute(0.0, [0.0, 0.0, 0.0, 2.0], w, False)
+    assert core.law._latched is None  # nothing latched while inactive
+    fresh = PaperImuCore(PaperAttitudeLaw(gains, reference="window_start"))
+    assert np.array_equal(core.compute(0.01, q, w, True), fresh.compute(0.01, q, w, True))
+    world = PaperImuCore(PaperAttitudeLaw(gains))
+    assert world.compute(0.0, q, w, True).max() > 0.0

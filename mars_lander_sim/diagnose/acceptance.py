@@ -19,17 +19,25 @@
    right answers.)
 2. **Held out.** When the mismatch shows on two or more channels, each of them in turn is held
    out: the term is refitted on the other channels (one Gauss-Newton step from the fitted
-   parameters with the fit's own Jacobian, clipped to the bounds), re-simulated, and the held-out
-   channel's excess chi^2 over its sample count must not grow (``HOLDOUT_GAIN`` = 0: the
-   approximate terms leave as little as 2 % of gain there, pad_friction on the pose of the
-   same development recording). A term that only fits one channel by bending another's
-   physics fails here.
+   parameters with the fit's own Jacobian, clipped to the bounds) and re-simulated. A channel c
+   judges the term only when the full fit explains part of it in sample (chi^2_c falls by more
+   than 5 sqrt(2 n_c)); the term fails when the refit without c predicts c worse than the
+   nominal model by more than c's allowance,
+       chi^2_c(held out) - chi^2_c(nominal) > 5 sqrt(2 n_c) + tr(J_c C_-c J_c^T),
+   the noise's spread of a chi^2 of n_c plus the rise the parameters' uncertainty allows when
+   they are fitted without c (C_-c the block-robust covariance with the model uncertainty,
+   localfit.robust_cov, on the other channels). (Before: any rise over the nominal failed, a
+   fraction of the channel's excess; measured on benchmark seed 4's CoM offset, rec_003, after
+   the polish: the true offset itself makes the pose 54 % worse than the nominal, 9787 against
+   6357 at n = 3012, so the pose cannot judge that term, and the rule rejected it.) A term that
+   fits one channel by bending another's physics still fails here, or in check 1.
 3. **Rival local forms** (:func:`rivals`). When the named term acts on the legs or pads (a
    strut_force or pad_force hook) and strokes mismatch, the competing local forms of the leg it
    acts on (its own leg, else the leg whose strokes mismatch most; sensors.LEG_RIVALS: a gear
    spring k D, a force proportional to stroke, and that pad's soil scale (1 + s) F_n, a normal
    force) are fitted too (Gauss-Newton from absent, two iterations, re-simulated, then the
-   candidates' own least_squares stage, ``RIVAL_NFEV`` evaluations), and every
+   candidates' own least_squares stage, ``RIVAL_NFEV`` evaluations, then polished as the named
+   term is, :func:`polish_rivals`), and every
    model - the named term, each rival - is scored **out of sample** by blocked cross-validation
    (5 folds of 50 ms time blocks over every signal; per fold one Gauss-Newton step from the
    full fit on the other folds, linearised with its Jacobian, scored on the held-out blocks).
@@ -44,8 +52,6 @@ from typing import Any
 
 import numpy as np
 
-#: Share of a held-out channel's excess chi^2 the term fitted without it must remove.
-HOLDOUT_GAIN = 0.0
 #: Largest rise of a signal's RMS residual (in noise-and-model floors) a named term may cause.
 RMS_WORSE = 3.0
 #: A rival local form must leave at least this many times the named term's held-out excess.
@@ -100,16 +106,28 @@ def acceptance(d: Any, z_term: np.ndarray, name: str, theta: np.ndarray) -> dict
         step = -np.linalg.lstsq(J, z, rcond=None)[0]
         rows.append((name, np.clip(np.asarray(theta, dtype=float) + step, lo, hi)))
     zs = d._batch_z(rows)
+    blocks, U = d._zblocks(), d._zbasis()
     for c, (_, th), zh in zip(flagged, rows, zs):
         sel = chan == c
         n = int(sel.sum())
-        e0 = float(d._z_nominal[sel] @ d._z_nominal[sel]) - n
-        eh = float(zh[sel] @ zh[sel]) - n
-        informative = e0 > 5.0 * np.sqrt(2.0 * n)  # else the channel has too little excess to judge
-        gain = 1.0 - eh / e0 if e0 > 0 else 0.0
+        c0 = float(d._z_nominal[sel] @ d._z_nominal[sel])
+        cf = float(z_term[sel] @ z_term[sel])
+        ch = float(zh[sel] @ zh[sel])
+        e0 = c0 - n
+        noise = 5.0 * np.sqrt(2.0 * n)
+        # the rise of chi^2_c that the parameters' own uncertainty, fitted without c, allows:
+        # tr(J_c C_-c J_c^T), C_-c the block-robust covariance with the model uncertainty
+        from mars_lander_sim.diagnose.localfit import robust_cov
+        keep = ~sel
+        C = robust_cov(st.J[keep], st.z[keep], blocks[keep], U[keep])
+        q = float(np.trace(st.J[sel] @ C @ st.J[sel].T)) if np.all(np.isfinite(C)) else 0.0
+        informative = c0 - cf > noise  # the term explains part of c in sample: c can judge it
+        gain = 1.0 - (ch - n) / e0 if e0 > 0 else 0.0
+        failed = informative and ch - c0 > noise + q
         out["holdout"].append({"held_out": c, "params": [float(v) for v in th], "gain": gain,
-                               "informative": bool(informative)})
-        if informative and gain < HOLDOUT_GAIN:
+                               "informative": bool(informative), "chi2_nominal": c0, "chi2_fit": cf,
+                               "chi2_held_out": ch, "allowance": noise + q, "failed": bool(failed)})
+        if failed:
             out["ok"] = False
     return out
 
@@ -192,6 +210,18 @@ def refine_rivals(d: Any, classes: list[Any], fits: list[tuple[np.ndarray, np.nd
     return out
 
 
+def polish_rivals(d: Any, classes: list[Any], fits: list[tuple[np.ndarray, np.ndarray, np.ndarray]]
+                  ) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """The rivals polished as the named term was (polish.py: wide central differences, the
+    final stage of configfit.refine), kept where they improve: a named term polished against
+    rivals that are not would be favoured by the fit's numerics, not by the data."""
+    from mars_lander_sim.diagnose.polish import polish_all
+
+    res = polish_all([(c.name, c, np.asarray(th, dtype=float)) for c, (th, _z, _J) in zip(classes, fits)], d._batch_z)
+    return [(x, z, J) if c < float(z0 @ z0) else (th, z0, J0)
+            for (x, z, J, c), (th, z0, J0) in zip(res, fits)]
+
+
 def box_rival(d: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     """The force scan's own answer as a rival (forcescan.py): a free force (world x, y) over the
     box it detected, linear in its two components (the elementary responses summed over the box):
@@ -207,6 +237,19 @@ def box_rival(d: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     J = np.column_stack([sum((zk[ax * E + e] - z0) for e in inside) / elem_n for ax in (0, 1)])
     F = -np.linalg.lstsq(J, z0, rcond=None)[0]
     return F, z0 + J @ F, J
+
+
+def rival_as_good(c: float, c_ref: float, n: int) -> bool:
+    """True when a rival's held-out chi^2 c is not clearly worse than the named term's c_ref
+    (n residuals): clearly worse = its excess over the floor min(n, c_ref) above ``RIVAL_RATIO``
+    times the named term's, and by more than 5 sqrt(2 n).
+
+    The floor: with the model uncertainty in the weights a good fit's chi^2 is below n, and
+    excesses over n alone were then both 0, so any rival "tied" (found on fresh benchmark seed
+    19 rec_006: a one-leg friction held out at 3921, the gear-spring rival at 9097, n = 14031,
+    and the verdict was unexplained)."""
+    floor = min(float(n), c_ref)
+    return not (c - floor > RIVAL_RATIO * (c_ref - floor) and c - c_ref > 5.0 * np.sqrt(2.0 * n))
 
 
 def rivals(d: Any, z_term: np.ndarray, name: str) -> dict[str, Any]:
@@ -229,14 +272,14 @@ def rivals(d: Any, z_term: np.ndarray, name: str) -> dict[str, Any]:
                            "n": n, "rivals": []}
 
     def judge(c: float, c_ref: float) -> bool:
-        """True when the rival's held-out chi^2 c is not clearly worse than the named term's c_ref."""
-        return not (max(c - n, 0.0) > RIVAL_RATIO * max(c_ref - n, 0.0) and c - c_ref > 5.0 * np.sqrt(2.0 * n))
+        return rival_as_good(c, c_ref, n)
 
     if leg is not None:
         added = {r.name: r for r in LEG_RIVALS[leg]}
         d.library_.update(added)
         try:
             fits = refine_rivals(d, list(LEG_RIVALS[leg]), fit_rivals(d, list(LEG_RIVALS[leg])))
+            fits = polish_rivals(d, list(LEG_RIVALS[leg]), fits)
         finally:
             for k in added:
                 d.library_.pop(k, None)
@@ -261,4 +304,62 @@ def rivals(d: Any, z_term: np.ndarray, name: str) -> dict[str, Any]:
                               "cv_chi2_channels": c_c, "cv_chi2_named_channels": c_named_c,
                               "as_good_or_better": bool(beats)})
         out["ok"] = out["ok"] and not beats
+    return out
+
+
+#: Near alternatives are separated when their held-out chi^2 is worse than the named term's by
+#: more than this many standard errors of the paired block-wise difference.
+SEPARATION_Z = 2.0
+
+
+def cv_blocks(J: np.ndarray, z: np.ndarray, blocks: np.ndarray, folds: int = CV_FOLDS) -> dict[float, float]:
+    """Held-out chi^2 per time block (the folds of :func:`cv_chi2`): block id -> chi^2."""
+    ub = np.unique(blocks)
+    fold = np.searchsorted(ub, blocks) % folds
+    out: dict[float, float] = {}
+    for k in range(folds):
+        tr, te = fold != k, fold == k
+        if not te.any():
+            continue
+        step = -np.linalg.lstsq(J[tr], z[tr], rcond=None)[0]
+        zt = z[te] + J[te] @ step
+        for b in np.unique(blocks[te]):
+            sel = blocks[te] == b
+            out[float(b)] = float(zt[sel] @ zt[sel])
+    return out
+
+
+def separation(d: Any, name: str, z_term: np.ndarray, alternatives: list[str]) -> dict[str, Any]:
+    """Can the recording tell the named term from its near alternatives, out of sample?
+
+    Each model (the named term at its fit, each alternative at its own) is scored by blocked
+    cross-validation (:func:`cv_blocks`: 5 folds of 50 ms time blocks, one Gauss-Newton step per
+    fold fitted on the others). Per block b the paired difference
+    delta_b = chi^2_b(alternative) - chi^2_b(named); the alternative is *separated* when
+    sum delta_b > ``SEPARATION_Z`` x sqrt(B) sd(delta_b) (B blocks): clearly worse out of sample,
+    beyond the block-to-block spread. (In sample the two can be within 1 %: pad_friction and
+    soil_stiffness, both scaling the pad forces, came within 1.25x of each other 9 times on four
+    benchmark seeds, in both orders, and once the wrong one was named.) ``tied``: the
+    alternatives not separated; the verdict is then ``ambiguous`` (both named as possible,
+    neither confidently)."""
+    st = getattr(d, "fit_state_", {})
+    blocks = d._zblocks()
+    if name not in st or st[name].J is None:
+        return {"tied": [], "note": "no Jacobian for the named term"}
+    base = cv_blocks(st[name].J, z_term, blocks)
+    out: dict[str, Any] = {"cv_chi2_named": float(sum(base.values())), "alternatives": [], "tied": []}
+    for alt in alternatives:
+        sa = st.get(alt)
+        if sa is None or sa.J is None or sa.z is None:
+            continue
+        cb = cv_blocks(sa.J, sa.z, blocks)
+        keys = sorted(set(cb) & set(base))
+        delta = np.array([cb[k] - base[k] for k in keys])
+        total = float(delta.sum())
+        se = float(np.sqrt(len(delta)) * delta.std(ddof=1)) if len(delta) > 1 else float("inf")
+        sep = bool(total > SEPARATION_Z * se)
+        out["alternatives"].append({"name": alt, "cv_chi2": float(sum(cb.values())), "delta": total,
+                                    "se": se, "separated": sep})
+        if not sep:
+            out["tied"].append(alt)
     return out
