@@ -1,0 +1,93 @@
+"""Outside-effect evaluation of the diagnosis (issue 16): diagnose a corpus blind, then score it.
+
+    python scripts/diagnose_outside_eval.py run CORPUS OUT [I,J,...]   # one verdict JSON per bag in OUT
+    python scripts/diagnose_outside_eval.py summary CORPUS OUT         # per recording and per kind
+
+CORPUS is a directory written by `mars-lander corpus` (bags/ and key.yaml, e.g. with
+`--truth-effect pkg.mod:Class` for effects outside the library). `summary` prints, per recording,
+the verdict, the legs, the onset error (the verdict's onset_s minus the key's onset, ms), the
+force scan's score and the proposal's out-of-sample share; per kind the counts of unexplained,
+right leg first, onset within 10 ms, all three, and proposals. Runs already in OUT are skipped.
+"""
+from __future__ import annotations
+
+import json
+import sys
+import time
+from collections import defaultdict
+from pathlib import Path
+
+import yaml
+
+
+def run(corpus: Path, out: Path, which: str | None) -> None:
+    from mars_lander_sim.diagnose.fitting import Diagnoser
+
+    out.mkdir(parents=True, exist_ok=True)
+    key = yaml.safe_load((corpus / "key.yaml").read_text())
+    idx = [int(x) for x in which.split(",")] if which else range(len(key["recordings"]))
+    for i in idx:
+        e = key["recordings"][i]
+        p = out / f"{Path(e['bag']).name}.json"
+        if p.exists():
+            continue
+        t, c = time.time(), time.process_time()
+        d = Diagnoser().fit(corpus / e["bag"])
+        v = d.to_dict()
+        v["_eval"] = {"wall_s": time.time() - t, "cpu_s": time.process_time() - c,
+                    "onset_changepoint": getattr(d, "onset_changepoint_", None)}
+        p.write_text(json.dumps(v, indent=1, allow_nan=False, default=str))
+        print(i, e["effect"], v["verdict"], "%.0f s wall %.0f s cpu" % (time.time() - t, time.process_time() - c), flush=True)
+
+
+def summary(corpus: Path, vd: Path) -> None:
+    key = yaml.safe_load((corpus / "key.yaml").read_text())
+    kinds = defaultdict(lambda: defaultdict(int))
+    for e in key["recordings"]:
+        p = vd / (Path(e["bag"]).name + ".json")
+        if not p.exists():
+            continue
+        v = json.loads(p.read_text())
+        k = e["effect"] or "clean"
+        td = e["touchdown_recording_s"]
+        on_t = e.get("onset_recording_s")
+        err = None if (v["onset_s"] is None or on_t is None) else 1e3 * (v["onset_s"] - on_t)
+        sp = v.get("sparse_proposal") or {}
+        share = sp.get("share_out_of_sample")
+        legs = v.get("legs") or []
+        right_leg = None if e.get("leg") is None else (bool(legs) and legs[0] == e["leg"])
+        unexpl = v["verdict"] == "unexplained"
+        named = v["verdict"] not in ("unexplained", "none")
+        ok = unexpl and (right_leg is not False) and err is not None and abs(err) <= 10.0
+        K = kinds[k]
+        K["n"] += 1
+        K["unexplained"] += unexpl
+        K["named"] += named
+        K["none"] += v["verdict"] == "none"
+        K["ok_all"] += ok
+        K["onset10"] += (err is not None and abs(err) <= 10)
+        K["right_leg"] += bool(right_leg)
+        K["leg_n"] += right_leg is not None
+        K["proposed"] += sp.get("status") == "proposed"
+        fsd = v.get("force_scan") or {}
+        print(f'{Path(e["bag"]).name} {k:20s} leg {str(e.get("leg")):4s} -> {v["verdict"]:20s} legs {str(legs):12s} onset err '
+              f'{"-" if err is None else f"{err:+.1f}"} ms (truth {"-" if on_t is None else f"{1e3 * (on_t - td):.0f}"} ms, {v.get("onset_kind")}) '
+              f'fs Z {fsd.get("z", float("nan")):.1f}/{fsd.get("z_accel_floor") or float("nan"):.1f} {fsd.get("branch", "")} added {fsd.get("added")} '
+              f'proposal {sp.get("status", "-")[:12]} {"" if share is None else f"{share:.2f}"} cpu {v.get("_eval", {}).get("cpu_s", float("nan")):.0f}')
+    print()
+    tot = defaultdict(int)
+    for k, K in kinds.items():
+        print(f'{k:20s} n {K["n"]} unexplained {K["unexplained"]} named {K["named"]} none {K["none"]} right-leg {K["right_leg"]}/{K["leg_n"]} onset<=10ms {K["onset10"]} all-three {K["ok_all"]} proposed {K["proposed"]}')
+        if k != "clean":
+            for q in K:
+                tot[q] += K[q]
+    print('affected total', dict(tot))
+
+
+if __name__ == "__main__":
+    if len(sys.argv) < 4 or sys.argv[1] not in ("run", "summary"):
+        sys.exit(__doc__)
+    if sys.argv[1] == "run":
+        run(Path(sys.argv[2]), Path(sys.argv[3]), sys.argv[4] if len(sys.argv) > 4 else None)
+    else:
+        summary(Path(sys.argv[2]), Path(sys.argv[3]))
