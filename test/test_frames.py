@@ -79,11 +79,14 @@ def test_control_angles_from_quat_edge_cases() -> None:
     assert np.allclose(frames.control_angles_from_quat([0.0, 0.0, 0.0, 1.0]), [np.pi / 4, 0.0, 0.0], atol=1e-15)
 
 
-def test_control_angles_one_sample_path_equals_the_array_path_and_keeps_shapes() -> None:
+def test_control_angles_one_sample_equals_the_same_sample_in_a_batch_and_keeps_shapes() -> None:
+    """Bit for bit: a batch of one (the GNC node's call, a one-sample landing) gives the numbers
+    of the same sample inside a batch (the in-process controller's call)."""
     q = np.random.default_rng(11).normal(size=(2000, 4))
     batch = frames.control_angles_from_quat(q)
     one = np.array([frames.control_angles_from_quat(qi) for qi in q])
-    assert _angle_gap(one, batch).max() < 1e-15 * 8
+    assert np.array_equal(one, batch)
+    assert np.array_equal(np.concatenate([frames.control_angles_from_quat(q[i:i + 1]) for i in range(50)]), batch[:50])
     assert frames.control_angles_from_quat(q[0]).shape == (3,)
     assert frames.control_angles_from_quat(q[:1]).shape == (1, 3)
     assert frames.control_angles_from_quat(q[:10].reshape(2, 5, 4)).shape == (2, 5, 3)

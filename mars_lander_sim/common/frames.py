@@ -21,7 +21,6 @@ All angles in rad, all arrays with the component axis last. Quaternions are scip
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
@@ -141,8 +140,9 @@ def control_angles_from_quat(quat_xyzw: ArrayLike) -> FloatArray:
     compares 1e5 random and edge-case quaternions.
     """
     q = np.asarray(quat_xyzw, dtype=float)
-    if q.size == 4:  # one sample (the GNC node's call): the same formulas on Python floats, ~10x faster
-        return np.array(_angles_one(*q.reshape(4).tolist())).reshape(q.shape[:-1] + (3,))
+    # one path for any number of samples (numpy's ufuncs): a Python-float path for one sample
+    # (math.atan2, libm) differed from numpy's by an ulp, so a batch of one was not bit-identical
+    # to the same sample inside a batch, nor a GNC node's call to the in-process controller's
     qx, qy, qz, qw = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
     n = np.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
     qx, qy, qz, qw = qx / n, qy / n, qz / n, qw / n
@@ -160,24 +160,6 @@ def control_angles_from_quat(quat_xyzw: ArrayLike) -> FloatArray:
     out = np.stack([th_x, th_y, th_z], axis=-1)
     wrapped: FloatArray = (out + np.pi) % (2.0 * np.pi) - np.pi
     return wrapped
-
-
-def _angles_one(qx: float, qy: float, qz: float, qw: float) -> tuple[float, float, float]:
-    """`control_angles_from_quat` of one quaternion (x, y, z, w): (theta_X, theta_Y, theta_Z) rad,
-    step for step the array form's formulas (test_frames: both agree with each other and scipy)."""
-    n = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
-    qx, qy, qz, qw = qx / n, qy / n, qz / n, qw / n
-    s, c = _QBC_S, _QBC_C
-    x, y, z, w = qz * c + qw * s, qx * c + qy * s, qy * c - qx * s, qw * c - qz * s  # paper axes
-    r20, r22 = 2.0 * (x * z - w * y), 1.0 - 2.0 * (x * x + y * y)
-    th_x = math.atan2(2.0 * (y * z + w * x), math.hypot(r20, r22))
-    if abs(th_x) >= _GIMBAL_X:
-        th_z, th_y = math.atan2(2.0 * (x * y + w * z), 1.0 - 2.0 * (y * y + z * z)), 0.0
-    else:
-        th_z, th_y = math.atan2(-2.0 * (x * y - w * z), 1.0 - 2.0 * (x * x + z * z)), math.atan2(-r20, r22)
-    two_pi = 2.0 * math.pi
-    return ((th_x + math.pi) % two_pi - math.pi, (th_y + math.pi) % two_pi - math.pi,
-            (th_z + math.pi) % two_pi - math.pi)
 
 
 def control_rates_from_body(omega_body: ArrayLike) -> FloatArray:
