@@ -11,6 +11,8 @@ from __future__ import annotations
 import sys
 from typing import Any
 
+import scipy.spatial.transform  # noqa: F401  (the flight law's attitude error needs it on every Imu: loaded at start, not
+# on the first Imu, whose reply would otherwise be ~0.5 s late: test_conformance_ros)
 from mars_lander_sim.ros.nodes.common import spin_loop, spin_node
 
 from mars_lander_gnc.flight import FlightGnc, flight_config_from_mapping, load_flight_config
