@@ -29,6 +29,7 @@ import time
 
 import rclpy
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 
 from mars_lander_sim.ros import bagio
@@ -36,6 +37,15 @@ from mars_lander_sim.common.errors import BagError
 from mars_lander_sim.ros.nodes.common import (LATCHED_QOS, LATCHED_TOPICS, SUB_QOS, Inbox, declare, make_executor,
                                               msg_class, spin_node)
 
+
+
+#: the recorder's subscription to a latched topic: TRANSIENT_LOCAL like its publishers, but a
+#: deeper history than their depth 1, because several nodes latch one each on the same topic
+#: (terrain_node's /terrain/description and the dynamics' own copy) and the recorder takes its
+#: messages in batches (batch_s): with depth 1 the second arrival replaced the first before it was
+#: taken (a fresh-clone CI run lost terrain_node's description: test_graph)
+LATCHED_SUB_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=64, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 class Recorder(Node):
     """Subscribe with raw=True to each topic and append the bytes to a BagWriter."""
@@ -81,7 +91,7 @@ class Recorder(Node):
             stamped = bagio.starts_with_stamp(msgtype, self.writer.store)
             # a latched topic (published once, TRANSIENT_LOCAL) is only replayed to a
             # TRANSIENT_LOCAL subscriber; every other topic is VOLATILE (matches any publisher)
-            qos = LATCHED_QOS if topic in LATCHED_TOPICS else SUB_QOS
+            qos = LATCHED_SUB_QOS if topic in LATCHED_TOPICS else SUB_QOS
             on_message = self._callback(topic, stamped)
             self.subs[topic] = self.create_subscription(msg_class(msgtype), topic, on_message, qos, raw=True)
             self.handlers.append((self.subs[topic], on_message))
