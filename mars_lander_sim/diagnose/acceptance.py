@@ -48,6 +48,7 @@
 """
 from __future__ import annotations
 
+from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
@@ -144,18 +145,24 @@ def _leg_of_term(d: Any, cls: Any) -> int | None:
     return legs[0] if legs else None
 
 
-def cv_chi2(J: np.ndarray, z: np.ndarray, blocks: np.ndarray, folds: int = CV_FOLDS) -> float:
-    """Held-out chi^2 of a fitted model (residual z at the fit, Jacobian J): per fold of time
-    blocks, one Gauss-Newton step fitted on the other folds, the linearised residual on the fold."""
+def _cv_folds(J: np.ndarray, z: np.ndarray, blocks: np.ndarray, folds: int) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+    """Per fold of time blocks (block ids assigned to folds in turn): the fold's mask and its
+    linearised residual after one Gauss-Newton step fitted on the other folds."""
     ub = np.unique(blocks)
     fold = np.searchsorted(ub, blocks) % folds
-    total = 0.0
     for k in range(folds):
         tr, te = fold != k, fold == k
         if not te.any():
             continue
         step = -np.linalg.lstsq(J[tr], z[tr], rcond=None)[0]
-        zt = z[te] + J[te] @ step
+        yield te, z[te] + J[te] @ step
+
+
+def cv_chi2(J: np.ndarray, z: np.ndarray, blocks: np.ndarray, folds: int = CV_FOLDS) -> float:
+    """Held-out chi^2 of a fitted model (residual z at the fit, Jacobian J): per fold of time
+    blocks, one Gauss-Newton step fitted on the other folds, the linearised residual on the fold."""
+    total = 0.0
+    for _te, zt in _cv_folds(J, z, blocks, folds):
         total += float(zt @ zt)
     return total
 
@@ -314,15 +321,8 @@ SEPARATION_Z = 2.0
 
 def cv_blocks(J: np.ndarray, z: np.ndarray, blocks: np.ndarray, folds: int = CV_FOLDS) -> dict[float, float]:
     """Held-out chi^2 per time block (the folds of :func:`cv_chi2`): block id -> chi^2."""
-    ub = np.unique(blocks)
-    fold = np.searchsorted(ub, blocks) % folds
     out: dict[float, float] = {}
-    for k in range(folds):
-        tr, te = fold != k, fold == k
-        if not te.any():
-            continue
-        step = -np.linalg.lstsq(J[tr], z[tr], rcond=None)[0]
-        zt = z[te] + J[te] @ step
+    for te, zt in _cv_folds(J, z, blocks, folds):
         for b in np.unique(blocks[te]):
             sel = blocks[te] == b
             out[float(b)] = float(zt[sel] @ zt[sel])

@@ -72,17 +72,28 @@ def first_active(nom: Nominal, terms: list[Any], m: int, upto: int | None = None
     (default: the number of intervals) if none does."""
     n = len(nom.snaps) if upto is None else int(upto)
     for j, s in enumerate(nom.snaps[:n]):
-        st = _tiled(s, m)
-        for term in terms:
-            for hook in _HOOKS:
-                fn = getattr(term, hook, None)
-                if not callable(fn):
-                    continue
-                out = fn(st["t"], st)
-                for a in (out if isinstance(out, tuple) else (out,)):
-                    if np.any(np.asarray(a, dtype=float) != 0.0):
-                        return j
+        if _rows_hit(terms, _tiled(s, m), m).any():
+            return j
     return n
+
+
+def _rows_hit(terms: list[Any], st: Any, m: int) -> NDArray[np.bool_]:
+    """Per row (m,), whether any hook of ``terms`` returns a non-zero value on the snapshot ``st``
+    (an output with a leading axis of m is read per row; any other non-zero output hits every row)."""
+    hit = np.zeros(m, dtype=bool)
+    for term in terms:
+        for hook in _HOOKS:
+            fn = getattr(term, hook, None)
+            if not callable(fn):
+                continue
+            out = fn(st["t"], st)
+            for a in (out if isinstance(out, tuple) else (out,)):
+                arr = np.asarray(a, dtype=float)
+                if arr.ndim and arr.shape[0] == m:
+                    hit |= np.any(arr.reshape(m, -1) != 0.0, axis=1)
+                elif np.any(arr != 0.0):
+                    hit[:] = True
+    return hit
 
 
 def start_from(nom: Nominal, st: Any, c: int) -> bool:
@@ -128,20 +139,7 @@ def row_starts(nom: Nominal, terms: list[Any], m: int) -> NDArray[np.intp]:
         return np.zeros(m, dtype=np.intp)
     live = np.ones(m, dtype=bool)
     for j, s in enumerate(nom.snaps):
-        st = _tiled(s, m)
-        hit = np.zeros(m, dtype=bool)
-        for term in terms:
-            for hook in _HOOKS:
-                fn = getattr(term, hook, None)
-                if not callable(fn):
-                    continue
-                out = fn(st["t"], st)
-                for a in (out if isinstance(out, tuple) else (out,)):
-                    arr = np.asarray(a, dtype=float)
-                    if arr.ndim and arr.shape[0] == m:
-                        hit |= np.any(arr.reshape(m, -1) != 0.0, axis=1)
-                    elif np.any(arr != 0.0):
-                        hit[:] = True
+        hit = _rows_hit(terms, _tiled(s, m), m)
         start[hit & live] = j
         live &= ~hit
         if not live.any():
