@@ -167,7 +167,11 @@ class Inbox:
         return taken
 
     def destroy(self) -> None:
-        """Unregister the SIGINT guard condition."""
+        """Unregister the SIGINT guard condition and release the wait set, before the node's
+        subscriptions are destroyed (the wait set holds their handles between polls; rclpy's
+        own executors build theirs per wait, inside the entities' use)."""
+        self._ws.clear_entities()
+        self._ws.destroy_when_not_in_use()
         self._sigint.destroy()
 
 
