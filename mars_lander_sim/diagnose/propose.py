@@ -26,8 +26,9 @@ the held-out predictions reproduce,
 computed only when the excess SS(z0) - n exceeds 5 sqrt(2 n), the spread of a chi^2 of n
 (below it the share is noise: measured, a 150 N pulse recording with an excess of 764 over
 n = 14025 gave q = 1.53).
-The law is proposed only when q >= lasso.MIN_SHARE (0.5); its linearised in-sample share is
-reported beside. No intercept: a constant over every signal is no physics.
+The law is proposed only when q >= lasso.MIN_SHARE (0.5), q the smaller of the lasso path point's
+held-out share and that of the reported law alone (its kept terms refitted per fold by least
+squares, ``kept_law_share``); its linearised in-sample share is reported beside. No intercept: a constant over every signal is no physics.
 """
 from __future__ import annotations
 
@@ -122,6 +123,32 @@ def _merge_boxes(terms: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return legs + out
 
 
+def kept_law_share(Jk: FloatArray, z0: FloatArray, folds: FloatArray, n: int, alpha: float) -> float:
+    """Out-of-sample share of the excess residual reproduced by the reported law, its kept columns
+    Jk (n, p) alone: per fold (a channel, or a time block) its weights by the same lasso (the
+    chosen ``alpha``, standardised columns, no intercept) on the other folds, its prediction on the
+    fold; share = 1 - (SS(z0 + J w_cv) - n) / (SS(z0) - n), at most 1. (The path point's share
+    scores every weight, small ones included; the terms below ``KEEP`` are dropped from what is
+    reported, so the reported law is scored by itself.)"""
+    import warnings
+
+    from sklearn.exceptions import ConvergenceWarning
+    from sklearn.linear_model import Lasso
+
+    pred = np.zeros_like(z0)
+    for f in np.unique(folds):
+        te = folds == f
+        sd = Jk[~te].std(axis=0)
+        sd[sd == 0] = 1.0
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", ConvergenceWarning)
+            m = Lasso(alpha=alpha, fit_intercept=False, max_iter=3000).fit(Jk[~te] / sd, -z0[~te])
+        pred[te] = (Jk[te] / sd) @ m.coef_
+    excess = float(z0 @ z0) - n
+    res = z0 + pred
+    return min(1.0, 1.0 - (float(res @ res) - n) / excess)
+
+
 def propose(d: Any) -> dict[str, Any]:
     """The response-space proposal of a Diagnoser whose best term was not accepted (module doc)."""
     from mars_lander_sim.diagnose.locate import legs_involved
@@ -154,7 +181,13 @@ def propose(d: Any) -> dict[str, Any]:
     sd = J.std(axis=0) * np.abs(w)
     keep = np.flatnonzero(sd > KEEP * sd.max()) if sd.max() > 0 else np.array([], dtype=int)
     terms = [{**info[i], "weight": float(w[i])} for i in keep]
-    out = {**base, "share_out_of_sample": share, "held_out": held, "alpha": alpha, "n_terms": int(keep.size)}
+    if keep.size:  # the law reported is the law scored: its kept terms alone, refitted per fold
+        share_kept = kept_law_share(J[:, keep], z0, folds if len(names) >= 2 else d._zblocks(), n, alpha)
+        share_lasso, share = share, min(share, share_kept)
+    else:
+        share_lasso = share
+    out = {**base, "share_out_of_sample": share, "share_out_of_sample_lasso": share_lasso, "held_out": held,
+           "alpha": alpha, "n_terms": int(keep.size)}
     if share < MIN_SHARE or keep.size == 0:
         return {**out, "status": f"nothing sensible found: the best sparse law over local forms reproduces "
                                  f"{100 * share:.0f} % of the excess residual out of sample (< {100 * MIN_SHARE:.0f} %)",
