@@ -16,7 +16,18 @@
    cost a little elsewhere; measured on a development corpus, `generate(6, 0)`: pad_friction on
    a soil-friction recording raises H_M from RMS 1.3 to 3.1 floors, com_offset on a CoM
    recording a stroke from 0.65 to 1.37; so a chi^2 rule alone, or a margin under 2, rejects
-   right answers.)
+   right answers.) Since session 6 a signal whose chi^2 rises by more than 5 sqrt(2 n_s) is also
+   rejected when the rise stays with the touchdown conditions re-estimated within their
+   uncertainty (:func:`conditions_adjusted`: the residual under the covariance I + U U^T the
+   model-uncertainty basis U leaves, jointly over every signal, for the term and for the
+   nominal alike): a rise the conditions' own error explains is the model's uncertainty, one
+   they cannot explain is the term bending physics. (Measured: a true CoM offset, benchmark
+   seed 4 rec_003, makes the pose worse in sample, 6357 -> 8117 at n = 3012, with every pose
+   signal better once the conditions are re-estimated, 13 382 -> 1354 for the channel; the
+   tether snag of test_diagnose_slow, outside the library, named com_offset in session 5,
+   makes stroke_3_2 worse 393 -> 7964 at n = 1003 (RMS +2.2 floors, below the RMS rule) and
+   still worse re-estimated, +453 against 5 sqrt(2 n) = 224, with stroke_2_1 +3905 and
+   stroke_4_1 +624: rejected.)
 2. **Held out.** When the mismatch shows on two or more channels, each of them in turn is held
    out: the term is refitted on the other channels (one Gauss-Newton step from the fitted
    parameters with the fit's own Jacobian, clipped to the bounds) and re-simulated. A channel c
@@ -40,7 +51,9 @@
    term is, :func:`polish_rivals`), and every
    model - the named term, each rival - is scored **out of sample** by blocked cross-validation
    (5 folds of 50 ms time blocks over every signal; per fold one Gauss-Newton step from the
-   full fit on the other folds, linearised with its Jacobian, scored on the held-out blocks).
+   full fit on the other folds, linearised with its Jacobian, scored on the held-out blocks)
+   and holding out each channel in turn (the step fitted on the other channels, re-simulated:
+   :func:`channel_cv`; the force box, linear in its force, exactly by its Jacobian).
    The term is named only when every rival's held-out excess chi^2 (over the sample count) is
    larger than ``RIVAL_RATIO`` times its own and by more than 5 sqrt(2 n): otherwise the data
    cannot tell the local forms apart (or the rival is better), and the answer is unexplained
@@ -74,24 +87,53 @@ def per_signal_chi2(z: np.ndarray, labels: list[tuple[str, str]]) -> dict[tuple[
     return {k: (v[0], int(v[1])) for k, v in out.items()}
 
 
-def acceptance(d: Any, z_term: np.ndarray, name: str, theta: np.ndarray) -> dict[str, Any]:
-    """The two checks of the module docstring for the fitted Diagnoser ``d``; ``ok`` and why."""
+def conditions_adjusted(z: np.ndarray, U: np.ndarray) -> np.ndarray:
+    """The residual left once the estimated touchdown conditions (and the step and clock) are
+    re-estimated within their uncertainty, jointly over every signal: r = z - U eta with
+    eta = (I + U^T U)^-1 U^T z, the maximum a posteriori shift of the model-uncertainty basis U
+    (zvector.zbasis, 1-sigma columns, prior eta ~ N(0, I)). Then z^T (I + U U^T)^-1 z =
+    r^T r + eta^T eta (Woodbury): r is the residual under the covariance the model uncertainty
+    leaves, per element."""
+    if U is None or not U.size:
+        return z
+    M = np.eye(U.shape[1]) + U.T @ U
+    return np.asarray(z - U @ np.linalg.solve(M, U.T @ z), dtype=np.float64)
+
+
+def worse_signals(d: Any, z_term: np.ndarray) -> list[dict[str, Any]]:
+    """Check 1 of the module docstring: the signals a term makes worse than their noise allows."""
     labels = d._zsignals()
     before = per_signal_chi2(d._z_nominal, labels)
     after = per_signal_chi2(z_term, labels)
-    n_all = int(z_term.size)
-    gain = float(d._z_nominal @ d._z_nominal) - float(z_term @ z_term)
-    supported = gain > 5.0 * np.sqrt(2.0 * n_all)
+    U = d._zbasis()
+    adj0 = per_signal_chi2(conditions_adjusted(d._z_nominal, U), labels)
+    adj1 = per_signal_chi2(conditions_adjusted(z_term, U), labels)
     worse = []
     for key, (c0, n) in before.items():
         c1 = after[key][0]
-        if c1 - c0 > 5.0 * np.sqrt(2.0 * n) and np.sqrt(c1 / n) - np.sqrt(c0 / n) > RMS_WORSE:
-            worse.append({"channel": key[0], "signal": key[1], "chi2_nominal": c0, "chi2_term": c1, "n": n})
+        noise = 5.0 * np.sqrt(2.0 * n)
+        a0, a1 = adj0[key][0], adj1[key][0]
+        rms = np.sqrt(c1 / n) - np.sqrt(c0 / n) > RMS_WORSE
+        adjusted = a1 - a0 > noise
+        if c1 - c0 > noise and (rms or adjusted):
+            worse.append({"channel": key[0], "signal": key[1], "chi2_nominal": c0, "chi2_term": c1, "n": n,
+                          "chi2_nominal_adjusted": a0, "chi2_term_adjusted": a1,
+                          "rule": "rms" if rms else "conditions re-estimated"})
+    return worse
+
+
+def acceptance(d: Any, z_term: np.ndarray, name: str, theta: np.ndarray) -> dict[str, Any]:
+    """The three checks of the module docstring for the fitted Diagnoser ``d``; ``ok`` and why."""
+    labels = d._zsignals()
+    n_all = int(z_term.size)
+    gain = float(d._z_nominal @ d._z_nominal) - float(z_term @ z_term)
+    supported = gain > 5.0 * np.sqrt(2.0 * n_all)
+    worse = worse_signals(d, z_term)
     out: dict[str, Any] = {"ok": not worse and supported, "worse_signals": worse, "holdout": [],
                            "chi2_gain": gain, "supported": bool(supported)}
     flagged = sorted({m.channel for m in d.mismatches_})
     st = getattr(d, "fit_state_", {}).get(name)
-    out["rival_forms"] = rivals(d, z_term, name)  # reported even when check 1 has already failed
+    out["rival_forms"] = rivals(d, z_term, name, theta)  # reported even when check 1 has already failed
     out["ok"] = out["ok"] and out["rival_forms"]["ok"]
     if len(flagged) < 2 or st is None or st.J is None:
         out["holdout_note"] = "one channel mismatches (or no Jacobian): no channel to hold out"
@@ -259,7 +301,45 @@ def rival_as_good(c: float, c_ref: float, n: int) -> bool:
     return not (c - floor > RIVAL_RATIO * (c_ref - floor) and c - c_ref > 5.0 * np.sqrt(2.0 * n))
 
 
-def rivals(d: Any, z_term: np.ndarray, name: str) -> dict[str, Any]:
+def channel_cv(d: Any, items: list[tuple[str, np.ndarray, np.ndarray, np.ndarray]]) -> list[float]:
+    """Held-out chi^2 over channels, **re-simulated**, per model (name, theta, J, z at theta): per
+    channel c, one Gauss-Newton step fitted on the other channels (clipped to the bounds), the
+    model re-simulated there (all models and channels in one batch, ``d._batch_z``), chi^2 on c;
+    summed over the channels.
+
+    Not the linearised residual z_c + J_c step of :func:`cv_chi2`: without a channel the
+    parameters of a two-parameter friction are hardly determined (F_c against c_v), the step is
+    large and the linearisation is wrong. Measured on fresh seed 20 rec_006 (one-leg friction):
+    linearised, the accelerometer held out was predicted at 15 505 (in sample 1936), the named
+    term's channel hold-out at 23 636 against the gear-spring rival's 20 652, a "tie"; re-simulated
+    it is 1940 (in sample 1936) and 10 009 in all."""
+    chan = np.array([c for c, _ in d._zsignals()])
+    cnames = list(np.unique(chan))
+    rows: list[tuple[str, np.ndarray]] = []
+    where: list[int] = []
+    for name, theta, J, z in items:
+        cls = d.library_[name]
+        lo = np.array([p.lo for p in cls.params])
+        hi = np.array([p.hi for p in cls.params])
+        for c in cnames:
+            keep = chan != c
+            step = -np.linalg.lstsq(J[keep], z[keep], rcond=None)[0]
+            where.append(len(rows))
+            rows.append((name, np.clip(np.asarray(theta, dtype=float) + step, lo, hi)))
+    zs = d._batch_z(rows) if rows else []
+    out, i = [], 0
+    for _item in items:
+        tot = 0.0
+        for c in cnames:
+            sel = chan == c
+            zh = zs[where[i]]
+            tot += float(zh[sel] @ zh[sel])
+            i += 1
+        out.append(tot)
+    return out
+
+
+def rivals(d: Any, z_term: np.ndarray, name: str, theta: np.ndarray | None = None) -> dict[str, Any]:
     """Check 3 of the module docstring: ``ok`` (no rival as good), the leg and each rival's fit."""
     from mars_lander_sim.diagnose.sensors import LEG_RIVALS
 
@@ -269,6 +349,7 @@ def rivals(d: Any, z_term: np.ndarray, name: str) -> dict[str, Any]:
     box = box_rival(d)
     if (leg is None and box is None) or st is None or st.J is None:
         return {"ok": True, "note": "no rival form (no leg-local question, no force-scan box) or no Jacobian"}
+    theta = np.asarray(st.x if theta is None else theta, dtype=float)
     blocks = d._zblocks()
     chan = np.array([c for c, _ in d._zsignals()])
     cnames, cfold = np.unique(chan, return_inverse=True)
@@ -281,30 +362,34 @@ def rivals(d: Any, z_term: np.ndarray, name: str) -> dict[str, Any]:
     def judge(c: float, c_ref: float) -> bool:
         return rival_as_good(c, c_ref, n)
 
+    rival_fits: list[tuple[Any, tuple[np.ndarray, np.ndarray, np.ndarray]]] = []
     if leg is not None:
         added = {r.name: r for r in LEG_RIVALS[leg]}
         d.library_.update(added)
         try:
             fits = refine_rivals(d, list(LEG_RIVALS[leg]), fit_rivals(d, list(LEG_RIVALS[leg])))
             fits = polish_rivals(d, list(LEG_RIVALS[leg]), fits)
+            rival_fits = list(zip(LEG_RIVALS[leg], fits))
+            # the channel hold-out of the named term and of every leg rival, one batch
+            ccv = channel_cv(d, [(name, theta, st.J, z_term)] + [(rc.name, th, J, z) for rc, (th, z, J) in rival_fits])
         finally:
             for k in added:
                 d.library_.pop(k, None)
-        c_named_c = cv_chi2(st.J, z_term, cfold.astype(float), folds=len(cnames))
-        out["cv_chi2_named_channels"] = c_named_c
-        for rc, (th, z, J) in zip(LEG_RIVALS[leg], fits):
-            c = cv_chi2(J, z, blocks)
-            c_c = cv_chi2(J, z, cfold.astype(float), folds=len(cnames))
-            beats = judge(c, c_named) or judge(c_c, c_named_c)
-            out["rivals"].append({"name": rc.name, "params": {p.name: float(v) for p, v in zip(rc.params, th)},
-                                  "chi2": float(z @ z), "cv_chi2": c, "cv_chi2_channels": c_c,
-                                  "as_good_or_better": bool(beats)})
-            out["ok"] = out["ok"] and not beats
+    else:
+        ccv = channel_cv(d, [(name, theta, st.J, z_term)])
+    c_named_c = ccv[0]
+    out["cv_chi2_named_channels"] = c_named_c
+    for (rc, (th, z, J)), c_c in zip(rival_fits, ccv[1:]):
+        c = cv_chi2(J, z, blocks)
+        beats = judge(c, c_named) or judge(c_c, c_named_c)
+        out["rivals"].append({"name": rc.name, "params": {p.name: float(v) for p, v in zip(rc.params, th)},
+                              "chi2": float(z @ z), "cv_chi2": c, "cv_chi2_channels": c_c,
+                              "as_good_or_better": bool(beats)})
+        out["ok"] = out["ok"] and not beats
     if box is not None:  # a time-local force: judged holding out time blocks and holding out channels
-        F, z, J = box
+        F, z, J = box  # linear in F: the linearised hold-out is exact
         c_t = cv_chi2(J, z, blocks)
         c_c = cv_chi2(J, z, cfold.astype(float), folds=len(cnames))
-        c_named_c = cv_chi2(st.J, z_term, cfold.astype(float), folds=len(cnames))
         beats = judge(c_t, c_named) or judge(c_c, c_named_c)
         out["rivals"].append({"name": "force_box", "params": {"F_x": float(F[0]), "F_y": float(F[1])},
                               "box_s": d.force_scan_["box_s"], "chi2": float(z @ z), "cv_chi2": c_t,

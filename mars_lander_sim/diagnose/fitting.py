@@ -6,15 +6,13 @@ returns self, fitted attributes end with ``_``, ``report()`` reads them).
 Fitting a candidate = bounded least squares of the normalised residuals
 ``z = (recording - prediction(theta)) / sigma`` over every fitted signal from 10 ms before
 touchdown to the end, by re-simulation. All candidates' grid points run as one batch (every
-term is vectorised over samples); the best ``top_k`` are refined together by a
-Levenberg-Marquardt iteration whose finite-difference Jacobians are again one batch per
-iteration. Starting points: the grid (for a term with shape parameters, ``Param.grid``: the
-shape values with the amplitudes solved linearly, variable projection), plus one Gauss-Newton
+term is vectorised over samples); the best ``top_k`` are refined together by
+``scipy.optimize.least_squares`` (localfit.py) whose finite-difference Jacobians are again one
+batch per iteration. Starting points: the grid (for a term with shape parameters, ``Param.grid``:
+the shape values with the amplitudes solved linearly, variable projection), plus one Gauss-Newton
 step from 'absent' per candidate.
-Ranking: BIC = chi^2 + k ln(n) (n residuals, k parameters). A candidate *explains* the mismatch
-when its chi^2 excess over the mismatch (the flagged signals inside their windows) is at most
-``explain_ratio`` of the nominal model's there and the largest
-window score left is at most max(``residual_threshold`` x threshold, 1.25 x the score before).
+Ranking: BIC = chi^2 + k ln(n) (n residuals, k parameters). The decision (named, unexplained,
+ambiguous) is decide.py's.
 """
 from __future__ import annotations
 
@@ -32,11 +30,12 @@ from mars_lander_sim.diagnose.locate import (
     SignalMismatch, corroborated, legs_involved, locate, mismatch_window,
 )
 from mars_lander_sim.diagnose import verdict
-from mars_lander_sim.diagnose.acceptance import acceptance
+from mars_lander_sim.diagnose import decide
+from mars_lander_sim.diagnose.decide import ALTERNATIVE_RATIO  # noqa: F401  (re-exported)
 from mars_lander_sim.diagnose.verdict import strict_json  # noqa: F401  (re-exported)
 from mars_lander_sim.diagnose import zvector
 from mars_lander_sim.diagnose.localfit import Problem, robust_cov, run_problems
-from mars_lander_sim.diagnose.onset import effect_onset, probed, term_onset
+from mars_lander_sim.diagnose.onset import effect_onset
 from mars_lander_sim.core.extensions.plugins import Term, is_sensor_only, load_term
 from mars_lander_sim.diagnose.recording import Recording, read_bag
 from mars_lander_sim.diagnose.simchannels import SimRun, make_context, predicted_signals, rig_config, run_terms
@@ -50,8 +49,6 @@ from mars_lander_sim.common.errors import DiagnoseError
 FloatArray = NDArray[np.float64]
 
 
-#: A runner-up whose chi^2 is within this factor of the best's is reported as an alternative.
-ALTERNATIVE_RATIO = 1.25
 #: Beyond top_k, candidates within this factor of the best coarse chi^2 are refined too (up to
 #: 2 top_k; a strong Stribeck friction was 4th on the coarse grid and never refined: docs).
 REFINE_RATIO = 4.0
@@ -523,78 +520,7 @@ class Diagnoser:
         self.ranking_.sort(key=lambda r: r["bic"])
 
     def _decide(self) -> None:
-        from mars_lander_sim.diagnose import configfit
-
-        self.config_form_ = set()
-        configfit.refine(self)  # the leading config-equivalent terms in their exact form
-        best = self.ranking_[0]
-        cls = self.library_[best["name"]]
-        theta = np.array([best["params"][p.name] for p in cls.params])
-        exact = best["name"] in self.config_form_
-        run = configfit.config_run(self, best["name"], theta) if exact else self._run([(probed(cls), theta[None, :])], 1)
-        pred = self._pred(run, 0)
-        self.best_pred_ = pred
-        self.residuals_after_ = al.residuals(self.recording_, pred, self.alignment_.offset, self.alignment_.t_touch_rec)
-        left = self._locate(self.residuals_after_)
-        # the excess chi^2 over the mismatch itself (flagged signals inside their windows)
-        mask = self._window_mask()
-        zb = self._zvec(pred)
-        nm = int(mask.sum())
-        e0 = float(self._z_nominal[mask] @ self._z_nominal[mask]) - nm
-        eb = float(zb[mask] @ zb[mask]) - nm
-        ratio = eb / e0 if e0 > 0 else 1.0
-        worst_left = max((m.peak_score for m in left), default=0.0)
-        self.explained_ratio_ = float(ratio)
-        self.remaining_mismatches_ = left
-        worst_before = max((m.peak_score for m in self.mismatches_), default=0.0)
-        self.peak_before_, self.peak_after_ = float(worst_before), float(worst_left)
-        ok = ratio <= self.explain_ratio and worst_left <= max(self.residual_threshold * self.threshold,
-                                                               1.25 * worst_before)
-        self.best_ = best
-        self.acceptance_ = acceptance(self, zb, best["name"], theta)
-        ok = ok and self.acceptance_["ok"]
-        self.verdict_ = "named" if ok else "unexplained"
-        # candidates the recording hardly tells apart from the best: their chi^2 within
-        # ALTERNATIVE_RATIO of its own (measured: pad_friction and soil_stiffness both scale the
-        # pad forces, and on 4 benchmark seeds 9 of their pairings were within 1.2, in both orders)
-        self.alternatives_ = [r["name"] for r in self.ranking_[1:] if r.get("refined")
-                              and r["chi2"] <= ALTERNATIVE_RATIO * max(best["chi2"], 1e-12)]
-        # ... and whether it can tell them apart out of sample (acceptance.separation): if not,
-        # the verdict names them all as possible ("ambiguous"), never one of them confidently
-        self.ambiguous_ = []
-        if ok and self.alternatives_:
-            from mars_lander_sim.diagnose.acceptance import separation
-            self.acceptance_["separation"] = sep = separation(self, best["name"], zb, self.alternatives_)
-            if sep["tied"]:
-                self.ambiguous_ = [best["name"], *sep["tied"]]
-                self.verdict_ = "ambiguous"
-                ok = False
-        # a config change acts from first contact; an extension from when its hooks start to act
-        self.onset_term_ = float(self.alignment_.t_touch_rec) if exact and self.onset_ is not None else self._term_onset(run)
-        if ok and self.onset_term_ is not None:
-            self.onset_ = self.onset_term_
-            self.onset_kind_ = "effect, when the named term starts to act"
-        if not ok and self.verdict_ != "ambiguous":
-            from mars_lander_sim.diagnose.sparse import propose_term
-            self.sparse_ = propose_term(self)
-
-    def _term_onset(self, run: SimRun) -> float | None:
-        """Recording time at which the fitted (probed) term of ``run`` starts to act (onset.py).
-
-        Only an onset up to 10 ms before touchdown and not after the located one is taken: the
-        term acts before the residual can show it, never after; otherwise None."""
-        t_sim = term_onset(run.terms[0], 0) if run.terms else None
-        after = getattr(type(run.terms[0]), "onset_after_contact", None) if run.terms else None
-        if after is not None:  # a sensor term says itself when, after first contact, it acts: a
-            # slow drift builds up long after its start, so no located onset bounds it
-            t_on = float(self.alignment_.t_touch_rec) + float(after(run.terms[0].theta[0]))
-            return t_on if self.onset_ is not None else None
-        if t_sim is None or self.onset_ is None:
-            return None
-        t_rec = t_sim + self.alignment_.offset
-        if t_rec < self.alignment_.t_touch_rec - 0.010 or t_rec > self.onset_:
-            return None
-        return float(t_rec)
+        decide.decide(self)  # the decision (decide.py): explained, accepted, separated from its rivals
 
     # ------------------------------------------------------------------ outputs
     def rms_table(self) -> list[dict[str, Any]]:
@@ -607,26 +533,7 @@ class Diagnoser:
 
     def check(self, recording: Recording | str | Path) -> dict[str, Any]:
         """Fit on one recording, check on another of the same rig: the fitted term's residual there."""
-        if self.best_ is None:
-            raise DiagnoseError("nothing to check: the fit named no candidate (verdict none)")
-        other = Diagnoser(cfg=self.cfg, candidates=[self.best_["name"]], extra_candidates=self.extra_candidates,
-                          conditions=self.conditions, dt=self.dt, dt_after=self.dt_after, output_dt=self.output_dt,
-                          threshold=self.threshold, window_s=self.window_s)
-        rec = recording if isinstance(recording, Recording) else read_bag(recording)
-        other._locate_only = True  # align and locate there; the term keeps the parameters fitted here
-        other.fit(rec)
-        cls = self.library_[self.best_["name"]]
-        theta = np.array([self.best_["params"][p.name] for p in cls.params])
-        if self.best_["name"] in getattr(self, "config_form_", set()):  # the exact config form
-            from mars_lander_sim.diagnose import configfit
-            run = configfit.config_run(other, self.best_["name"], theta)
-        else:
-            run = other._run([(cls, theta[None, :])], 1)
-        z_fixed = other._zvec(other._pred(run, 0))
-        return {"recording": rec.source, "candidate": self.best_["name"], "params": self.best_["params"],
-                "chi2_nominal": other.chi2_nominal_, "chi2_with_term": float(z_fixed @ z_fixed),
-                "n": other.n_resid_, "mismatch_nominal": [m.signal for m in other.mismatches_],
-                "improvement": 1.0 - (float(z_fixed @ z_fixed) - other.n_resid_) / max(other.chi2_nominal_ - other.n_resid_, 1e-9)}
+        return decide.check(self, recording)
 
     def to_dict(self) -> dict[str, Any]:
         """The machine-readable verdict (``diagnose --json``; strict JSON: null, never NaN)."""

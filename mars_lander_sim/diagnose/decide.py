@@ -1,0 +1,125 @@
+"""The decision of a fitted Diagnoser: is the best candidate named, and can it be told from its rivals?
+
+``decide(d)`` runs after the candidates are fitted and ranked (fitting.py, ``_fit_candidates``):
+the final stage of the leading fits (configfit.refine: polish, exact config forms), the best
+candidate's re-simulation, the explained share of the mismatch (``explain_ratio``, the window
+score left), the acceptance (acceptance.py: every signal, the channel hold-out, the rival local
+forms), the near alternatives (separated out of sample, else ``ambiguous``), the onset and, when
+nothing is named, the sparse proposal. ``check(d, other)``: the named term, with the parameters
+fitted on one recording, simulated for another of the same rig.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mars_lander_sim.common.errors import DiagnoseError
+from mars_lander_sim.diagnose import align as al
+from mars_lander_sim.diagnose.acceptance import acceptance
+from mars_lander_sim.diagnose.onset import probed, term_onset
+from mars_lander_sim.diagnose.recording import Recording, read_bag
+from mars_lander_sim.diagnose.simchannels import SimRun
+
+#: A runner-up whose chi^2 is within this factor of the best's is reported as an alternative.
+ALTERNATIVE_RATIO = 1.25
+
+
+def decide(d: Any) -> None:
+    from mars_lander_sim.diagnose import configfit
+
+    d.config_form_ = set()
+    configfit.refine(d)  # the leading config-equivalent terms in their exact form
+    best = d.ranking_[0]
+    cls = d.library_[best["name"]]
+    theta = np.array([best["params"][p.name] for p in cls.params])
+    exact = best["name"] in d.config_form_
+    run = configfit.config_run(d, best["name"], theta) if exact else d._run([(probed(cls), theta[None, :])], 1)
+    pred = d._pred(run, 0)
+    d.best_pred_ = pred
+    d.residuals_after_ = al.residuals(d.recording_, pred, d.alignment_.offset, d.alignment_.t_touch_rec)
+    left = d._locate(d.residuals_after_)
+    # the excess chi^2 over the mismatch itself (flagged signals inside their windows)
+    mask = d._window_mask()
+    zb = d._zvec(pred)
+    nm = int(mask.sum())
+    e0 = float(d._z_nominal[mask] @ d._z_nominal[mask]) - nm
+    eb = float(zb[mask] @ zb[mask]) - nm
+    ratio = eb / e0 if e0 > 0 else 1.0
+    worst_left = max((m.peak_score for m in left), default=0.0)
+    d.explained_ratio_ = float(ratio)
+    d.remaining_mismatches_ = left
+    worst_before = max((m.peak_score for m in d.mismatches_), default=0.0)
+    d.peak_before_, d.peak_after_ = float(worst_before), float(worst_left)
+    ok = ratio <= d.explain_ratio and worst_left <= max(d.residual_threshold * d.threshold, 1.25 * worst_before)
+    d.best_ = best
+    d.acceptance_ = acceptance(d, zb, best["name"], theta)
+    ok = ok and d.acceptance_["ok"]
+    d.verdict_ = "named" if ok else "unexplained"
+    # candidates the recording hardly tells apart from the best: their chi^2 within
+    # ALTERNATIVE_RATIO of its own (measured: pad_friction and soil_stiffness both scale the
+    # pad forces, and on 4 benchmark seeds 9 of their pairings were within 1.2, in both orders)
+    d.alternatives_ = [r["name"] for r in d.ranking_[1:] if r.get("refined")
+                       and r["chi2"] <= ALTERNATIVE_RATIO * max(best["chi2"], 1e-12)]
+    # ... and whether it can tell them apart out of sample (acceptance.separation): if not,
+    # the verdict names them all as possible ("ambiguous"), never one of them confidently
+    d.ambiguous_ = []
+    if ok and d.alternatives_:
+        from mars_lander_sim.diagnose.acceptance import separation
+        d.acceptance_["separation"] = sep = separation(d, best["name"], zb, d.alternatives_)
+        if sep["tied"]:
+            d.ambiguous_ = [best["name"], *sep["tied"]]
+            d.verdict_ = "ambiguous"
+            ok = False
+    # a config change acts from first contact; an extension from when its hooks start to act
+    d.onset_term_ = float(d.alignment_.t_touch_rec) if exact and d.onset_ is not None else term_onset_rec(d, run)
+    if ok and d.onset_term_ is not None:
+        d.onset_ = d.onset_term_
+        d.onset_kind_ = "effect, when the named term starts to act"
+    if not ok and d.verdict_ != "ambiguous":
+        from mars_lander_sim.diagnose.sparse import propose_term
+        d.sparse_ = propose_term(d)
+
+
+def term_onset_rec(d: Any, run: SimRun) -> float | None:
+    """Recording time at which the fitted (probed) term of ``run`` starts to act (onset.py).
+
+    Only an onset up to 10 ms before touchdown and not after the located one is taken: the
+    term acts before the residual can show it, never after; otherwise None."""
+    t_sim = term_onset(run.terms[0], 0) if run.terms else None
+    after = getattr(type(run.terms[0]), "onset_after_contact", None) if run.terms else None
+    if after is not None:  # a sensor term says itself when, after first contact, it acts: a
+        # slow drift builds up long after its start, so no located onset bounds it
+        t_on = float(d.alignment_.t_touch_rec) + float(after(run.terms[0].theta[0]))
+        return t_on if d.onset_ is not None else None
+    if t_sim is None or d.onset_ is None:
+        return None
+    t_rec = t_sim + d.alignment_.offset
+    if t_rec < d.alignment_.t_touch_rec - 0.010 or t_rec > d.onset_:
+        return None
+    return float(t_rec)
+
+
+def check(d: Any, recording: Recording | str | Path) -> dict[str, Any]:
+    """Fit on one recording, check on another of the same rig: the fitted term's residual there."""
+    if d.best_ is None:
+        raise DiagnoseError("nothing to check: the fit named no candidate (verdict none)")
+    other = type(d)(cfg=d.cfg, candidates=[d.best_["name"]], extra_candidates=d.extra_candidates,
+                    conditions=d.conditions, dt=d.dt, dt_after=d.dt_after, output_dt=d.output_dt,
+                    threshold=d.threshold, window_s=d.window_s)
+    rec = recording if isinstance(recording, Recording) else read_bag(recording)
+    other._locate_only = True  # align and locate there; the term keeps the parameters fitted here
+    other.fit(rec)
+    cls = d.library_[d.best_["name"]]
+    theta = np.array([d.best_["params"][p.name] for p in cls.params])
+    if d.best_["name"] in getattr(d, "config_form_", set()):  # the exact config form
+        from mars_lander_sim.diagnose import configfit
+        run = configfit.config_run(other, d.best_["name"], theta)
+    else:
+        run = other._run([(cls, theta[None, :])], 1)
+    z_fixed = other._zvec(other._pred(run, 0))
+    return {"recording": rec.source, "candidate": d.best_["name"], "params": d.best_["params"],
+            "chi2_nominal": other.chi2_nominal_, "chi2_with_term": float(z_fixed @ z_fixed),
+            "n": other.n_resid_, "mismatch_nominal": [m.signal for m in other.mismatches_],
+            "improvement": 1.0 - (float(z_fixed @ z_fixed) - other.n_resid_) / max(other.chi2_nominal_ - other.n_resid_, 1e-9)}
