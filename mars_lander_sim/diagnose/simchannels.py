@@ -215,15 +215,16 @@ def _nominal(cfg: Any, cond: Any, plane: tuple[float, float]) -> Any:
     from mars_lander_terrain.surface import PlaneSurface
 
     key = (repr(cond), tuple(float(a) for a in plane))
-    if _NOMINAL and _NOMINAL[0][0] is cfg and _NOMINAL[0][1] == key:
-        return _NOMINAL[0][2]
+    if _NOMINAL and _NOMINAL[0][1] == key and (_NOMINAL[0][0] is cfg or _NOMINAL[0][0] == cfg):
+        return _NOMINAL[0][2]  # (equal, not the same object: a config sent to simpool's worker)
     nom = prefix.Nominal(_stepper_class(), cfg, ConditionsBatch.from_conditions([cond]), PlaneSurface(*plane))
     _NOMINAL[:] = [(cfg, key, nom)]
     return nom
 
 
 def run_terms(cfg: Any, conditions: Any, plane: tuple[float, float],
-              terms: list[tuple[type[Term], FloatArray]], n: int, chunk: int | None = None) -> SimRun:
+              terms: list[tuple[type[Term], FloatArray]], n: int, chunk: int | None = None,
+              parallel: bool = True) -> SimRun:
     """Simulate n samples; term i gets parameter rows ``terms[i][1]`` (n, k_i).
 
     ``conditions``: one LandingConditions for all samples, or a list of n. With one
@@ -231,11 +232,11 @@ def run_terms(cfg: Any, conditions: Any, plane: tuple[float, float],
     batch is stepped in chunks (module docstring of ``CHUNK``); the SimRun's terms are then fresh
     objects of the full batch's parameters that never stepped (what the predictions read of them,
     ``tracked_point`` and the sensor hook, depends on the parameters only). A list of conditions
-    (the ensemble, the corpus' truth, whose effects log what they did) is one batch.
+    (the ensemble, the corpus' truth, whose effects log what they did) is one batch. With
+    ``simpool.workers() > 1`` (and ``parallel``) the chunks, or a batch's two halves, are shared
+    with a worker process (simpool.py; the same trajectories).
     """
-    from mars_lander_sim.core.conditions import ConditionsBatch
-    from mars_lander_sim.diagnose import prefix
-    from mars_lander_terrain.surface import PlaneSurface
+    from mars_lander_sim.diagnose import prefix, simpool
 
     ctx = make_context(cfg, plane, n)
     thetas = [np.asarray(theta, dtype=float).reshape(n, len(cls.params)) for cls, theta in terms]
@@ -244,22 +245,31 @@ def run_terms(cfg: Any, conditions: Any, plane: tuple[float, float],
     conds = [conditions] * n if single else list(conditions)
     if len(conds) != n:
         raise DiagnoseError(f"{len(conds)} conditions for {n} samples")
+    two = parallel and simpool.pool(warm_kernel) is not None and n > 1  # (the pool starts with the first run)
     size = CHUNK if chunk is None else int(chunk)
+    if two and size > 0 and terms and single:
+        size = min(size, -(-n // 2))  # at least two chunks to share
     if single and terms and 0 < size < n:
-        parts = []
         nom = _nominal(cfg, conditions, plane) if PREFIX else None
         first = None if nom is None else prefix.row_starts(nom, [cls(th, ctx) for (cls, _), th in zip(terms, thetas)], n)
         chunks = _chunks(terms, thetas, n, size, first)
+        jobs, costs = [], []
         for on, idx in chunks:
             c = 0 if nom is None or first is None else prefix.period_start(nom, int(first[idx].min()))
-            sub_ctx = make_context(cfg, plane, len(idx))
-            sub = [cls(th[idx], sub_ctx) for (cls, _), th, o in zip(terms, thetas, on) if o]
-            parts.append(_simulate(cfg, ConditionsBatch.from_conditions([conds[i] for i in idx]), PlaneSurface(*plane),
-                                   len(idx), sub, start=c, nominal=nom))
+            sub = [(cls, th[idx]) for (cls, _), th, o in zip(terms, thetas, on) if o]
+            jobs.append((cfg, [conds[i] for i in idx], plane, sub, c))
+            n_int = len(nom.snaps) if nom is not None else 1
+            costs.append(len(idx) * (1.0 - c / max(n_int, 1)) + 0.1)
+        parts = simpool.run_jobs(jobs, costs, run_chunk) if two else [run_chunk(*job) for job in jobs]
         order = np.concatenate([idx for _, idx in chunks])
         traj = _concat(parts, np.argsort(order, kind="stable"))
+    elif two and not terms:  # no terms: the batch's two halves, one in the worker
+        h = n // 2
+        halves = [(0, h), (h, n)]
+        jobs = [(cfg, conds[a:b], plane, [(cls, th[a:b]) for (cls, _), th in zip(terms, thetas)], 0) for a, b in halves]
+        traj = _concat(simpool.run_jobs(jobs, [float(h), float(n - h)], run_chunk), np.arange(n))
     else:
-        traj = _simulate(cfg, ConditionsBatch.from_conditions(conds), PlaneSurface(*plane), n, objs)
+        traj = _simulate(cfg, _batch_of(conds), _plane_surface(plane), n, objs)
     fn = np.linalg.norm(np.asarray(traj.pad_force), axis=-1).max(axis=-1)  # (N, T)
     touched = fn > 0.0
     if not touched.any(axis=1).all():
@@ -267,6 +277,43 @@ def run_terms(cfg: Any, conditions: Any, plane: tuple[float, float],
     t = np.asarray(traj.t)
     t_touch = t[np.argmax(touched, axis=1)]
     return SimRun(traj=traj, terms=objs, ctx=ctx, t_touch=t_touch)
+
+
+def _batch_of(conds: list[Any]) -> Any:
+    """The ConditionsBatch of a list of LandingConditions."""
+    from mars_lander_sim.core.conditions import ConditionsBatch
+
+    return ConditionsBatch.from_conditions(conds)
+
+
+def _plane_surface(plane: tuple[float, float]) -> Any:
+    from mars_lander_terrain.surface import PlaneSurface
+
+    return PlaneSurface(*plane)
+
+
+def warm_kernel() -> None:
+    """Load the kernel with one short nominal (simpool's worker, before its first chunk)."""
+    from mars_lander_sim.core.conditions import LandingConditions
+    from mars_lander_sim.core.config import load_lander_config
+
+    cfg = rig_config(load_lander_config(), {"environment": {"gravity": 9.81, "engine": False}}, 5e-5, 5e-4, 0.05, 5e-4)
+    try:
+        run_terms(cfg, LandingConditions(v_x=3.0), (0.0, 0.0), [], 1, parallel=False)
+    except DiagnoseError:  # a 50 ms run may end before contact: the kernel is loaded all the same
+        pass
+
+
+def run_chunk(cfg: Any, conds: list[Any], plane: tuple[float, float],
+              terms: list[tuple[type[Term], FloatArray]], start: int) -> Any:
+    """The Trajectory of one chunk: samples of ``conds`` (one touchdown when ``start`` > 0) with
+    the term rows ``terms`` [(class, theta (m, k))], from the nominal's state at output interval
+    ``start`` (prefix.py; 0: from t = 0). Here or in simpool's worker: the same trajectory."""
+    m = len(conds)
+    sub_ctx = make_context(cfg, plane, m)
+    sub = [cls(np.asarray(th, dtype=float), sub_ctx) for cls, th in terms]
+    nom = _nominal(cfg, conds[0], plane) if start > 0 else None
+    return _simulate(cfg, _batch_of(conds), _plane_surface(plane), m, sub, start=start, nominal=nom)
 
 
 def _chunks(terms: list[tuple[type[Term], FloatArray]], thetas: list[FloatArray], n: int,

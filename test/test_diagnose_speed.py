@@ -1,0 +1,85 @@
+"""The diagnosis' speed levers change no trajectory (issue 13): simpool's two processes, the row cache."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mars_lander_sim.core.conditions import LandingConditions
+from mars_lander_sim.core.config import load_lander_config
+from mars_lander_sim.diagnose import simpool
+from mars_lander_sim.diagnose.candidates import MassError, StrutFriction
+from mars_lander_sim.diagnose.forcescan import ForceBoxes
+from mars_lander_sim.diagnose.simchannels import rig_config, run_terms
+
+ENV = {"environment": {"gravity": 9.81, "engine": False}}
+KEYS = ("pos", "quat", "vel", "omega", "stroke", "accel", "pad_force", "alpha_e", "t_contact", "status")
+
+
+@pytest.fixture
+def two_processes() -> object:
+    simpool.set_workers(2)
+    try:
+        yield simpool
+    finally:
+        simpool.shutdown()
+        simpool.set_workers(None)
+
+
+def test_split_balances_the_cost() -> None:
+    mine, theirs = simpool.split([5.0, 1.0, 4.0, 2.0, 2.0])
+    assert sorted(mine + theirs) == [0, 1, 2, 3, 4]
+    assert abs(sum([5.0, 1.0, 4.0, 2.0, 2.0][i] for i in mine) - sum([5.0, 1.0, 4.0, 2.0, 2.0][i] for i in theirs)) <= 1.0
+
+
+def test_workers_from_the_environment(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv(simpool.ENV, "2")
+    assert simpool.workers() == 2
+    monkeypatch.setenv(simpool.ENV, "x")
+    assert simpool.workers() == 1
+    simpool.set_workers(3)
+    try:
+        assert simpool.workers() == 3
+    finally:
+        simpool.set_workers(None)
+
+
+def test_two_processes_give_the_serial_trajectories(two_processes: object) -> None:
+    """Chunks with terms (from the shared prefix too) and a batch without terms, half of each in
+    the spawned worker: the trajectories of the serial run, bit for bit; the worker reports CPU."""
+    cfg = rig_config(load_lander_config(), ENV, 5e-5, 5e-4, 0.15, 5e-4)
+    cond = LandingConditions(v_x=3.0, v_h=1.0, beta_v_deg=30.0)
+    boxes = np.array([[0.06, 400.0, 0.0], [0.08, 0.0, 400.0], [0.11, 400.0, 0.0]] + [[-1.0, 0.0, 0.0]] * 3)
+    fric = np.array([[0.0, 0.0]] * 3 + [[500.0, 1000.0], [0.0, 0.0], [900.0, 0.0]])
+    mass = np.array([[0.0]] * 4 + [[25.0], [0.0]])
+    terms = [(ForceBoxes, boxes), (StrutFriction, fric), (MassError, mass)]
+    simpool.set_workers(1)
+    serial = run_terms(cfg, cond, (0.0, 0.0), terms, 6)
+    conds = [LandingConditions(v_x=v, v_h=1.0) for v in (2.8, 3.0, 3.2)]
+    serial_list = run_terms(cfg, conds, (0.0, 0.0), [], 3)
+    simpool.set_workers(2)
+    cpu0 = simpool.worker_cpu_s()
+    both = run_terms(cfg, cond, (0.0, 0.0), terms, 6)
+    both_list = run_terms(cfg, conds, (0.0, 0.0), [], 3)
+    for a, b in ((serial, both), (serial_list, both_list)):
+        for key in KEYS:
+            np.testing.assert_array_equal(getattr(b.traj, key), getattr(a.traj, key))
+        np.testing.assert_array_equal(b.t_touch, a.t_touch)
+    assert [t.theta.shape[0] for t in both.terms] == [6, 6, 6]
+    assert np.max(np.abs(serial.traj.stroke[3] - serial.traj.stroke[4])) > 1e-4  # the terms acted
+    assert simpool.worker_cpu_s() > cpu0  # the worker stepped its share
+
+
+def test_a_term_the_worker_cannot_take_is_stepped_here(two_processes: object) -> None:
+    """A term class defined in a function does not pickle: its chunks run in this process."""
+
+    class LocalFriction(StrutFriction):
+        name = "local_friction"
+
+    cfg = rig_config(load_lander_config(), ENV, 5e-5, 5e-4, 0.1, 5e-4)
+    cond = LandingConditions(v_x=3.0)
+    th = np.array([[400.0, 0.0], [0.0, 0.0], [800.0, 100.0], [0.0, 0.0]])
+    simpool.set_workers(1)
+    ref = run_terms(cfg, cond, (0.0, 0.0), [(LocalFriction, th)], 4)
+    simpool.set_workers(2)
+    got = run_terms(cfg, cond, (0.0, 0.0), [(LocalFriction, th)], 4)
+    np.testing.assert_array_equal(got.traj.stroke, ref.traj.stroke)
