@@ -198,7 +198,7 @@ def test_changepoint_on_several_signals_shares_one_onset() -> None:
 
 def test_effect_onset_from_window_and_scan_alarms_and_the_force_scans_own() -> None:
     """effect_onset: a change point over the earliest-alarmed signals, a scan-only signal's box start
-    as its alarm, a force-scan-added signal's template start kept."""
+    as its alarm only without window-score alarms, a force-scan-added signal's template start kept."""
     from types import SimpleNamespace as NS
 
     from mars_lander_sim.diagnose.locate import SignalMismatch, locate
@@ -219,7 +219,10 @@ def test_effect_onset_from_window_and_scan_alarms_and_the_force_scans_own() -> N
     on = effect_onset(d, found)
     assert abs(on - t0) <= 0.008 and on < found[0].onset - 0.01 and d.onset_changepoint_["signals"] == ["accel.f_x"]
     scan_only = SignalMismatch("accel", "f_y", onset=0.1, end=0.5, peak_score=45.0, rms_over_noise=0.0, leg=None, scan_z=45.0)
-    assert effect_onset(d, found + [scan_only]) < t0 - 0.01  # its box start is an alarm: the earliest group
+    # with a window-score alarm the box start is no alarm (a box often starts at the earliest instant
+    # allowed); alone, it is, and the change point is searched up to it
+    assert abs(effect_onset(d, found + [scan_only]) - on) <= 1e-9
+    assert effect_onset(d, [scan_only]) <= 0.1 + 0.005
     d.force_scan_ = {"added": True}
     forced = SignalMismatch("accel", "f_y", onset=0.05, end=0.2, peak_score=6.0, rms_over_noise=0.0, leg=None, scan_z=6.0)
     assert effect_onset(d, found + [forced]) == pytest.approx(0.05)  # the force scan's template start kept

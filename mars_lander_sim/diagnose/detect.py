@@ -26,6 +26,7 @@ significant box the end of the mismatch.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -37,12 +38,14 @@ SCALES_S = (0.005, 0.01, 0.02, 0.05, 0.1, 0.2, 0.4)
 #: Threshold of max |Z| above which a box refines the onset and end of a signal the window
 #: score flags (family-wise rate for a Gaussian residual, see the module docstring).
 THRESHOLD = 6.0
-#: Threshold above which the scan alone flags a signal. Measured on clean recordings (a
-#: 10-recording development corpus, `generate(10, 5, effects=[150 N pulse])`, its 5 clean ones):
-#: max |Z| 4.3, 6.1, 18.0, 20.1, 33.0 (the last two before the interpolation term) - the clean residual has structure the
-#: uncertainty basis does not span (footpad micro-slip bursts that happen or not, 15-18 on the
-#: accelerometer and the strokes, up to 33), so a lower threshold would raise false alarms.
-DETECT_THRESHOLD = 40.0
+#: Threshold above which the scan alone flags a signal, calibrated on clean recordings
+#: (scripts/calibrate_scan.py fit, session 6): 1.1 x the largest of 18 clean recordings' max |Z|
+#: (44.5: a leg's strokes in the crush; the accelerometer reached 41.4 in the settling), leave-one-out
+#: 0 of 18 over it (one-sided 95 % bound 15 % per recording). The clean residual has structure the
+#: uncertainty basis does not span (footpad micro-slip bursts in the crush, the settling), so a lower
+#: threshold raises false alarms. (Session 5's 40 was set when a joint group's Z saturated at 37.1:
+#: with the saturation removed, 2 of these 18 clean recordings exceed 40.)
+DETECT_THRESHOLD = 49.0
 
 
 @dataclass
@@ -70,6 +73,7 @@ class BoxHit:
     z: float
     amplitude: float
     end: float
+    group: str = ""  # the group key (``_group_key``) the hit belongs to
 
 
 def _woodbury(series: list[SignalSeries]) -> tuple[FloatArray, FloatArray]:
@@ -98,20 +102,25 @@ def _group_key(s: SignalSeries) -> str:
 
 
 def _z_equivalent(q: FloatArray, dof: int) -> FloatArray:
-    """The one-sided-normal equivalent |Z| of a chi^2_dof statistic q (same tail probability)."""
+    """The two-sided-normal equivalent |Z| of a chi^2_dof statistic q (same tail probability),
+    computed in log space: log P = log Q(dof/2, q/2), and where scipy's chi2.logsf underflows
+    (q > ~1400) its asymptotic form (a - 1) ln x - x - ln Gamma(a), a = dof/2, x = q/2; then
+    Z = -Phi^-1(P/2) from log P (scipy.special.ndtri_exp). (Before session 6 the tail was clipped
+    at P = 1e-300, so every Z of a joint group saturated at 37.1 and the scan-alone threshold of 40
+    could never be reached by a leg's strokes or the accelerometer.)"""
     if dof == 1:
         return np.sqrt(np.maximum(q, 0.0))
-    from scipy import stats
-    p = stats.chi2.sf(np.maximum(q, 0.0), dof)
-    return np.asarray(stats.norm.isf(np.maximum(p, 1e-300) / 2.0))
+    from scipy import special, stats
+    q = np.maximum(np.asarray(q, dtype=float), 0.0)
+    lp = stats.chi2.logsf(q, dof)
+    a, x = 0.5 * dof, np.maximum(0.5 * q, 1e-300)
+    lp = np.where(np.isfinite(lp), lp, (a - 1.0) * np.log(x) - x - special.gammaln(a))
+    return np.asarray(np.maximum(-special.ndtri_exp(np.minimum(lp, 0.0) - np.log(2.0)), 0.0))
 
 
-def scan(series: list[SignalSeries], t_from: float, threshold: float = THRESHOLD,
-         scales_s: tuple[float, ...] = SCALES_S) -> list[BoxHit]:
-    """Per group of signals (``_group_key``), the box of largest statistic (module docstring):
-    the joint GLR b^T A^-1 b of a box of free amplitude on each signal of the group, as its
-    normal-equivalent |Z|; only groups above ``threshold`` are returned (one hit per signal of
-    the group, its own amplitude), strongest first. NaN residual samples get no weight."""
+def _prepare(series: list[SignalSeries]) -> tuple[list[SignalSeries], dict[str, list[int]], list[tuple[FloatArray, FloatArray, FloatArray]]]:
+    """NaN-safe series, the groups (``_group_key``) and per signal the cumulative sums of
+    Sigma^-1 r, of 1/var and of D^-1 U L (Woodbury) the box statistics are built from."""
     series = [SignalSeries(s.channel, s.signal, s.t, np.nan_to_num(s.r), np.where(np.isfinite(s.r), s.var, 1e30),
                            np.nan_to_num(s.U)) for s in series]
     L, g = _woodbury(series)
@@ -123,31 +132,50 @@ def scan(series: list[SignalSeries], t_from: float, threshold: float = THRESHOLD
         w = (s.r - s.U @ g) / s.var                               # Sigma^-1 r on this signal
         pre.append((np.concatenate([[0.0], np.cumsum(w)]), np.concatenate([[0.0], np.cumsum(1.0 / s.var)]),
                     np.vstack([np.zeros((1, s.U.shape[1])), np.cumsum(s.U / s.var[:, None], axis=0) @ L])))
+    return series, groups, pre
+
+
+def _group_boxes(series: list[SignalSeries], idx: list[int], pre: list[tuple[FloatArray, FloatArray, FloatArray]],
+                 t_from: float, scales_s: tuple[float, ...]) -> Any:
+    """For one group, per box length (and the step to the end): (start indices, end indices,
+    normal-equivalent Z (S,), amplitudes (S, G))."""
+    s0 = series[idx[0]]
+    T = len(s0.t)
+    if any(len(series[i].t) != T for i in idx):
+        raise ValueError("signals of one group must share their sample times")
+    dt = float(np.median(np.diff(s0.t)))
+    i_from = int(np.searchsorted(s0.t, t_from))
+    lengths = sorted({max(1, int(round(L_s / dt))) for L_s in scales_s})
+    G = len(idx)
+    for n in lengths + [-1]:
+        i0 = np.arange(i_from, T if n < 0 else T - n + 1)
+        if i0.size == 0:
+            continue
+        i1 = np.full(i0.shape, T) if n < 0 else i0 + n
+        b = np.stack([pre[i][0][i1] - pre[i][0][i0] for i in idx], axis=1)          # (S, G)
+        a = np.stack([pre[i][2][i1] - pre[i][2][i0] for i in idx], axis=1)          # (S, G, m)
+        A = -np.einsum("sgm,shm->sgh", a, a)
+        for q, i in enumerate(idx):
+            A[:, q, q] += pre[i][1][i1] - pre[i][1][i0]
+        A += 1e-12 * np.abs(A).max() * np.eye(G)
+        amp = np.linalg.solve(A, b[..., None])[..., 0]                           # (S, G)
+        yield i0, i1, _z_equivalent(np.einsum("sg,sg->s", b, amp), G), amp
+
+
+def scan(series: list[SignalSeries], t_from: float, threshold: float = THRESHOLD,
+         scales_s: tuple[float, ...] = SCALES_S) -> list[BoxHit]:
+    """Per group of signals (``_group_key``), the box of largest statistic (module docstring):
+    the joint GLR b^T A^-1 b of a box of free amplitude on each signal of the group, as its
+    normal-equivalent |Z|; only groups above ``threshold`` are returned (one hit per signal of
+    the group, its own amplitude), strongest first. NaN residual samples get no weight."""
+    series, groups, pre = _prepare(series)
     hits: list[BoxHit] = []
     for idx in groups.values():
         s0 = series[idx[0]]
         T = len(s0.t)
-        if any(len(series[i].t) != T for i in idx):
-            raise ValueError("signals of one group must share their sample times")
-        dt = float(np.median(np.diff(s0.t)))
-        i_from = int(np.searchsorted(s0.t, t_from))
-        lengths = sorted({max(1, int(round(L_s / dt))) for L_s in scales_s})
-        G = len(idx)
-        best: tuple[float, int, int, FloatArray] = (0.0, 0, 0, np.zeros(G))
+        best: tuple[float, int, int, FloatArray] = (0.0, 0, 0, np.zeros(len(idx)))
         sig_end = -np.inf
-        for n in lengths + [-1]:
-            i0 = np.arange(i_from, T if n < 0 else T - n + 1)
-            if i0.size == 0:
-                continue
-            i1 = np.full(i0.shape, T) if n < 0 else i0 + n
-            b = np.stack([pre[i][0][i1] - pre[i][0][i0] for i in idx], axis=1)          # (S, G)
-            a = np.stack([pre[i][2][i1] - pre[i][2][i0] for i in idx], axis=1)          # (S, G, m)
-            A = -np.einsum("sgm,shm->sgh", a, a)
-            for q, i in enumerate(idx):
-                A[:, q, q] += pre[i][1][i1] - pre[i][1][i0]
-            A += 1e-12 * np.abs(A).max() * np.eye(G)
-            amp = np.linalg.solve(A, b[..., None])[..., 0]                           # (S, G)
-            z = _z_equivalent(np.einsum("sg,sg->s", b, amp), G)
+        for i0, i1, z, amp in _group_boxes(series, idx, pre, t_from, scales_s):
             k = int(np.argmax(z))
             if z[k] > best[0]:
                 best = (float(z[k]), int(i0[k]), int(i1[k]), amp[k].copy())
@@ -158,9 +186,26 @@ def scan(series: list[SignalSeries], t_from: float, threshold: float = THRESHOLD
             zb, i0b, i1b, amp_b = best
             for q, i in enumerate(idx):
                 hits.append(BoxHit(series[i].channel, series[i].signal, float(s0.t[i0b]), float(s0.t[i1b - 1]),
-                                   zb, float(amp_b[q]), sig_end))
+                                   zb, float(amp_b[q]), sig_end, _group_key(series[i])))
     hits.sort(key=lambda h: -abs(h.z))
     return hits
+
+
+def scan_profile(series: list[SignalSeries], t_from: float, scales_s: tuple[float, ...] = SCALES_S
+                 ) -> dict[str, tuple[FloatArray, FloatArray]]:
+    """Group key -> (box start times (s, recording clock), max |Z| over the box lengths of the
+    boxes starting there): the scan's statistic resolved in time, for its calibration on clean
+    recordings by class and time after touchdown (scripts/calibrate_scan.py)."""
+    series, groups, pre = _prepare(series)
+    out = {}
+    for key, idx in groups.items():
+        s0 = series[idx[0]]
+        zmax = np.zeros(len(s0.t))
+        for i0, _, z, _ in _group_boxes(series, idx, pre, t_from, scales_s):
+            np.maximum.at(zmax, i0, z)
+        i_from = int(np.searchsorted(s0.t, t_from))
+        out[key] = (s0.t[i_from:], zmax[i_from:])
+    return out
 
 
 def max_abs_z(series: list[SignalSeries], t_from: float, scales_s: tuple[float, ...] = SCALES_S) -> dict[str, float]:
@@ -227,3 +272,16 @@ def merge_scan(found: list, hits: list[BoxHit], t_touch: float, detect_threshold
             m.onset = min(m.onset, max(h.t0, t_touch - 0.005))
             m.end, m.scan_z = max(m.end, h.end), abs(h.z)
     return sorted(by_sig.values(), key=lambda m: m.onset)
+
+
+def group_class(group: str) -> str | None:
+    """The class of a scan group key for the calibration by class and time (scripts/calibrate_scan.py):
+    "accel" (the accelerometer's axes), "pose_pos", "pose_att", "strokes" (a leg's two), else None."""
+    ch, _, sig = group.partition(".")
+    if ch == "accel":
+        return "accel"
+    if ch == "pose":
+        return "pose_att" if sig.startswith("theta") else "pose_pos"
+    if ch == "strokes":
+        return "strokes"
+    return None

@@ -107,13 +107,30 @@ def _woodbury_solver(var: FloatArray, U: FloatArray) -> Any:
     return solve
 
 
+#: Shape sets of the change point (onset.glr_curve): each single shape, and all of them jointly.
+SHAPE_SETS = ((0,), (1,), (2,), (0, 1, 2))
+
+
 def glr_curve(t: FloatArray, r: FloatArray, var: FloatArray, U: FloatArray, grid: FloatArray,
-              t_end: float, powers: tuple[int, ...] = POWERS) -> FloatArray:
-    """The generalised likelihood ratio of a change at each t0 of ``grid`` (s) on one signal,
-        GLR(t0) = max_p (h_p^T Sigma^-1 r)^2 / (h_p^T Sigma^-1 h_p),   h_p = ((t - t0)_+ / W)^p,
+              t_end: float, powers: tuple[int, ...] = POWERS,
+              sets: tuple[tuple[int, ...], ...] | None = None) -> FloatArray:
+    """The generalised likelihood ratio of a change at each t0 of ``grid`` (s) on one signal, for a
+    set S of shapes fitted jointly,
+        GLR_S(t0) = b^T A^-1 b,   b = H^T Sigma^-1 r,   A = H^T Sigma^-1 H,   H = [h_p, p in S],
+        h_p = ((t - t0)_+ / W)^p,
     over the samples t <= t_end (s), Sigma = diag(var) + U U^T (the white noise and the model's own
-    uncertainty basis, detect.py): the log-likelihood gain (x 2) of a change of free amplitude and
-    shape p at t0 against none; NaN residual samples carry no weight."""
+    uncertainty basis, detect.py); NaN residual samples carry no weight. The sets are ``sets``
+    (default ``SHAPE_SETS`` restricted to ``powers``: each single shape - a step for a force the
+    accelerometer reads, a ramp, a parabola - and all jointly, a polynomial of free coefficients in
+    (t - t0)_+); each set's GLR is converted to the squared normal equivalent of its chi^2 with |S|
+    degrees of freedom (detect._z_equivalent), so that sets of different sizes compare at equal
+    tail probability, and the largest is returned. (Until session 6 only the single shapes: where
+    the residual grows far above the noise, neither a pure ramp nor a pure parabola follows it over
+    the fitted span and the misfit moved t0 to the alarm - a crust collapse under one pad from
+    60.7 ms located at 78.5 ms on its strokes; the joint set alone, without the single shapes,
+    misplaced weak ramps by 30-80 ms.)"""
+    from mars_lander_sim.diagnose.detect import _z_equivalent
+
     w = t <= t_end
     t, r, var, U = t[w], r[w], var[w], U[w]
     good = np.isfinite(r)
@@ -122,14 +139,21 @@ def glr_curve(t: FloatArray, r: FloatArray, var: FloatArray, U: FloatArray, grid
     Sr = solve(r)
     W = max(float(t_end - grid.min()), 1e-3)
     tau = t[:, None] - grid[None, :]                                     # (T, G)
+    Hs = {p: np.where(tau >= 0.0, np.clip(tau, 0.0, None) / W, 0.0) ** p * (tau >= 0.0) for p in powers}
+    SH = {p: solve(H) for p, H in Hs.items()}
+    A = {(p, q): np.einsum("tg,tg->g", Hs[p], SH[q]) for p in powers for q in powers}
+    b = {p: Hs[p].T @ Sr for p in powers}
+    use = [S for S in (SHAPE_SETS if sets is None else sets) if all(p in powers for p in S)] or [(p,) for p in powers]
     out = np.zeros(grid.size)
-    for p in powers:
-        H = np.where(tau >= 0.0, np.clip(tau, 0.0, None) / W, 0.0) ** p * (tau >= 0.0)
-        den = np.einsum("tg,tg->g", H, solve(H))
-        num = H.T @ Sr
-        with np.errstate(invalid="ignore", divide="ignore"):
-            g = np.where(den > 0.0, num ** 2 / den, 0.0)
-        out = np.maximum(out, g)
+    for S in use:
+        AS = np.stack([np.stack([A[(p, q)] for q in S], axis=-1) for p in S], axis=-2)   # (G, k, k)
+        bS = np.stack([b[p] for p in S], axis=-1)                                         # (G, k)
+        ok = np.all(np.diagonal(AS, axis1=1, axis2=2) > 0.0, axis=1)
+        g = np.zeros(grid.size)
+        if ok.any():
+            Ak = AS[ok] + 1e-10 * np.abs(AS[ok]).max() * np.eye(len(S))
+            g[ok] = np.einsum("gp,gp->g", bS[ok], np.linalg.solve(Ak, bS[ok][..., None])[..., 0])
+        out = np.maximum(out, _z_equivalent(g, len(S)) ** 2)
     return out
 
 
@@ -148,14 +172,35 @@ def changepoint(series: list[Any], t_lo: float, t_alarm: list[float], after_s: f
     return float(grid[int(np.argmax(total))]), grid, total
 
 
+def _first_corroborated(cands: list[Any], alarm: dict[tuple[str, str], float], peak: dict[tuple[str, str], float],
+                        evidence: list[float], strong: float) -> float | None:
+    """The earliest alarm (s) that is corroborated on its own: its window score reached ``strong``
+    (twice the threshold, locate.corroborated), or another signal's alarm, or a detector's onset
+    in ``evidence`` (the force scan's, the box scan's), lies within ``CP_GROUP_S`` of it. A lone weak
+    alarm far ahead of the rest is the clean residual's structure, not the effect's start (a late
+    side jet from 235 ms: pose theta_z alone at a window score of 7.6 from 50 ms). None if none."""
+    keys = sorted(((m.channel, m.signal) for m in cands), key=lambda k: alarm[k])
+    for k in keys:
+        ta = alarm[k]
+        near = any(abs(alarm[j] - ta) <= CP_GROUP_S for j in keys if j != k) or \
+            any(abs(e - ta) <= CP_GROUP_S for e in evidence)
+        if peak.get(k, strong) >= strong or near:
+            return ta
+    return None
+
+
 def effect_onset(d: Any, found: list[Any]) -> float | None:
     """The effect's onset (s, recording clock) from change points on the whitened residual of a
     Diagnoser ``d`` (after its model uncertainty; ``found`` its corroborated mismatches,
     locate.SignalMismatch, left unchanged): the signals whose window-score alarms (locate.py) lie
     within ``CP_GROUP_S`` of the earliest share one change point (``changepoint``), searched from
     20 ms before touchdown to the earliest alarm + 5 ms, and never reported before 5 ms ahead of
-    touchdown. A signal only the whitened box scan flagged (detect.merge_scan) takes its box's
-    start as its alarm; one only the force scan flagged (forcescan.detect) keeps the onset of its
+    touchdown; the earliest alarm is the earliest *corroborated* one (``_first_corroborated``: a lone
+    weak alarm far ahead of the rest is skipped; with none corroborated, the force scan's onset,
+    else the earliest alarm). A signal only the whitened box scan flagged (detect.merge_scan) takes
+    its box's start as its alarm when no window score alarms at all (the box scan's strongest box
+    often starts at the earliest instant allowed: a pose h_m box from 5 ms before touchdown on a
+    recording whose effect, a stroke sensor's lag, starts at 104 ms); one only the force scan flagged (forcescan.detect) keeps the onset of its
     template's start, and the earlier of the two is the onset - unless strokes are among the
     earliest-alarmed signals: the effect is then a leg's, the body-force template's start means
     nothing (a rock face under one pad from 79 ms: the force scan's box from 20 ms, the change
@@ -169,13 +214,16 @@ def effect_onset(d: Any, found: list[Any]) -> float | None:
     rec = d.recording_
     res = d.residuals_before_
     t_td = float(d.alignment_.t_touch_rec)
-    alarm = {(m.channel, m.signal): m.onset for m in d._locate(res)}
+    located = d._locate(res)
+    alarm = {(m.channel, m.signal): m.onset for m in located}
+    peak = {(m.channel, m.signal): m.peak_score for m in located}
     fs_added = bool((getattr(d, "force_scan_", None) or {}).get("added"))
     by_force = [m for m in found if (m.channel, m.signal) not in alarm and m.channel in ("accel", "imu")
                 and m.rms_over_noise == 0.0 and fs_added]
     others = [m.onset for m in by_force]
-    for m in found:  # a signal the whitened box scan alone flagged: its box's start is its alarm
-        if (m.channel, m.signal) not in alarm and all(m is not f for f in by_force):
+    scan_only = [m for m in found if (m.channel, m.signal) not in alarm and all(m is not f for f in by_force)]
+    if not any((m.channel, m.signal) in alarm for m in found):
+        for m in scan_only:  # only the whitened box scan flagged: its box's start is the alarm
             alarm[(m.channel, m.signal)] = m.onset
     cands = [m for m in found if (m.channel, m.signal) in alarm]
     if not cands:
@@ -184,7 +232,13 @@ def effect_onset(d: Any, found: list[Any]) -> float | None:
     names = {n: rec.profile.channels[n].signals for n in res}
     ser = {(s.channel, s.signal): s for s in series_of(res, times, d.alignment_.sigma, d.basis_, names,
                                                         t_td - 0.05, d.interp_var_)}
-    first = min(alarm[(m.channel, m.signal)] for m in cands)
+    first = _first_corroborated(cands, alarm, peak, others + [m.onset for m in scan_only],
+                               2.0 * float(getattr(d, "threshold", 7.0)))
+    if first is None:  # no alarm is corroborated: the force scan's calibrated detection, else the earliest
+        if others:
+            d.onset_changepoint_ = {"t0_s": None, "first_alarm_s": None, "signals": ["force scan"]}
+            return float(max(min(others), t_td - 0.005))
+        first = min(alarm[(m.channel, m.signal)] for m in cands)
     group = [m for m in cands if alarm[(m.channel, m.signal)] <= first + CP_GROUP_S and (m.channel, m.signal) in ser]
     t0, _, _ = changepoint([ser[(m.channel, m.signal)] for m in group], t_td - 0.02,
                            [alarm[(m.channel, m.signal)] for m in group])

@@ -182,7 +182,8 @@ def propose(d: Any) -> dict[str, Any]:
     keep = np.flatnonzero(sd > KEEP * sd.max()) if sd.max() > 0 else np.array([], dtype=int)
     terms = [{**info[i], "weight": float(w[i])} for i in keep]
     if keep.size:  # the law reported is the law scored: its kept terms alone, refitted per fold
-        share_kept = kept_law_share(J[:, keep], z0, folds if len(names) >= 2 else d._zblocks(), n, alpha)
+        fold_ids = folds.astype(float) if len(names) >= 2 else d._zblocks()
+        share_kept = kept_law_share(J[:, keep], z0, fold_ids, n, alpha)
         share_lasso, share = share, min(share, share_kept)
     else:
         share_lasso = share
