@@ -83,3 +83,30 @@ def test_a_term_the_worker_cannot_take_is_stepped_here(two_processes: object) ->
     simpool.set_workers(2)
     got = run_terms(cfg, cond, (0.0, 0.0), [(LocalFriction, th)], 4)
     np.testing.assert_array_equal(got.traj.stroke, ref.traj.stroke)
+
+
+def test_row_starts_probes_only_terms_of_rows_still_to_start() -> None:
+    """prefix.row_starts skips the hooks of terms whose rows have all started: the same starts as
+    probing every hook on every snapshot (a row that never acts, rows at null, two terms)."""
+    from mars_lander_sim.diagnose import prefix
+    from mars_lander_sim.diagnose import simchannels as sc
+    from mars_lander_sim.diagnose.simchannels import make_context
+
+    cfg = rig_config(load_lander_config(), ENV, 5e-5, 5e-4, 0.12, 5e-4)
+    cond = LandingConditions(v_x=3.0, v_h=1.0)
+    nom = sc._nominal(cfg, cond, (0.0, 0.0))
+    boxes = np.array([[0.03, 400.0, 0.0], [5.0, 0.0, 400.0], [-1.0, 0.0, 0.0], [-1.0, 0.0, 0.0], [0.09, 0.0, 400.0]])
+    fric = np.array([[0.0, 0.0], [0.0, 0.0], [600.0, 0.0], [0.0, 0.0], [0.0, 0.0]])
+    ctx = make_context(cfg, (0.0, 0.0), 5)
+
+    def fresh() -> list[object]:
+        return [ForceBoxes(boxes, ctx), StrutFriction(fric, ctx)]
+
+    got = prefix.row_starts(nom, fresh(), 5)
+    terms, want = fresh(), np.full(5, len(nom.snaps))
+    for j, s in enumerate(nom.snaps):  # every hook on every snapshot
+        hit = prefix._rows_hit(terms, prefix._tiled(s, 5), 5)
+        want[hit & (want == len(nom.snaps))] = j
+    np.testing.assert_array_equal(got, want)
+    assert got[0] == 60 and got[4] == 180 and 0 < got[2] < 60  # boxes at 30, 90 ms; friction at contact
+    assert got[1] == got[3] == len(nom.snaps)  # a box after the end; every term at null

@@ -138,13 +138,30 @@ def row_starts(nom: Nominal, terms: list[Any], m: int) -> NDArray[np.intp]:
     if any(callable(getattr(t, "engine_thrust", None)) for t in terms):
         return np.zeros(m, dtype=np.intp)
     live = np.ones(m, dtype=bool)
+    act = [_active_rows(t, m) for t in terms]
     for j, s in enumerate(nom.snaps):
-        hit = _rows_hit(terms, _tiled(s, m), m)
+        # only the terms active in a row still to start: a term at its null adds exact zeros
+        # (the plug-in contract), so the others cannot start one (a grid row that never acts,
+        # e.g. a thruster term on a rig without thrusters, kept every hook probed to the end)
+        use = [t for t, a in zip(terms, act) if (a & live).any()]
+        if not use:
+            break
+        hit = _rows_hit(use, _tiled(s, m), m)
         start[hit & live] = j
         live &= ~hit
         if not live.any():
             break
     return start
+
+
+def _active_rows(term: Any, m: int) -> NDArray[np.bool_]:
+    """Rows (m,) in which ``term`` is not at its null (every row if that cannot be read)."""
+    th = getattr(term, "theta", None)
+    params = getattr(type(term), "params", None)
+    if not isinstance(th, np.ndarray) or th.shape[0] != m or params is None or th.ndim != 2 or th.shape[1] != len(params):
+        return np.ones(m, dtype=bool)
+    null = np.array([float(p.null) for p in params])
+    return np.asarray(np.any(th != null, axis=1), dtype=bool)
 
 
 def period_start(nom: Nominal, first: int) -> int:

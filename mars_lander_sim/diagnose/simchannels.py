@@ -352,16 +352,23 @@ def _chunks(terms: list[tuple[type[Term], FloatArray]], thetas: list[FloatArray]
 
 def _concat(parts: list[Any], inverse: NDArray[np.intp]) -> Any:
     """One Trajectory of the samples of several (same times): per-sample fields concatenated,
-    then put back in the batch's order (``inverse``: the position of each sample's row)."""
+    then put back in the batch's order (``inverse``: the position of each sample's row), each
+    written once into its place (not concatenated, then copied again in order)."""
     from dataclasses import fields
 
     first = parts[0]
+    order = np.empty_like(inverse)
+    order[inverse] = np.arange(inverse.size)  # the batch row of each concatenated row
+    sizes = np.cumsum([0] + [int(p.n) for p in parts])
     kw: dict[str, Any] = {}
     for f in fields(first):
         val = getattr(first, f.name)
         if (isinstance(val, np.ndarray) and val.ndim >= 1 and f.name not in ("t", "nozzle_body")
                 and val.shape[0] == first.n):
-            kw[f.name] = np.concatenate([getattr(p, f.name) for p in parts], axis=0)[inverse]
+            out = np.empty((int(sizes[-1]),) + val.shape[1:], dtype=val.dtype)
+            for p, a, b in zip(parts, sizes[:-1], sizes[1:]):
+                out[order[a:b]] = getattr(p, f.name)
+            kw[f.name] = out
         else:
             kw[f.name] = val
     return type(first)(**kw)
