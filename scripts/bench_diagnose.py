@@ -2,7 +2,7 @@
 """Time the diagnosis of a fixed corpus, optionally side by side with another checkout.
 
     python scripts/bench_diagnose.py [--n 9] [--seed 1] [--bags DIR] [--baseline /path/to/other/checkout]
-                                     [--only rec_001 ...] [--json OUT.json]
+                                     [--only rec_001 ...] [--json OUT.json] [--workers 2]
 
 Generates a corpus with this checkout (`generate(n, seed)`: clean, Stribeck friction, slosh, ...
 in rotation; or takes the bags of ``--bags DIR``), then diagnoses each bag in a fresh process,
@@ -10,7 +10,12 @@ this checkout and the baseline alternating, one process at a time (so both see t
 load). Each process first loads the kernel (one short simulation, untimed), then times
 ``Diagnoser().fit(bag)`` with ``time.process_time`` (CPU s of the process, all its threads) and
 ``time.perf_counter`` (wall s). Prints, per bag, the CPU s, the verdict, the best candidate and
-its parameters +- param_std of each checkout, and the median CPU s.
+its parameters +- param_std of each checkout, and the median CPU s and wall s.
+
+``--workers 2`` runs each diagnosis with one worker process (simpool.py,
+``MARS_LANDER_DIAGNOSE_WORKERS``; a checkout without simpool runs serially): the worker is
+started and warmed before the clock starts (as the kernel is), and the CPU s printed is this
+process' plus the worker's during the fit (``cpu_s`` = total, ``main_cpu_s``, ``worker_cpu_s``).
 """
 from __future__ import annotations
 
@@ -37,19 +42,28 @@ try:
     run_terms(cfg, LandingConditions(v_x=3.0), (0.0, 0.0), [], 1)  # load the kernel, untimed
 except Exception:
     pass
+try:
+    from mars_lander_sim.diagnose import simpool
+    simpool.ready()  # the worker started and warm (imports, kernel), untimed like the kernel load
+    k0 = simpool.worker_cpu_s()
+except ImportError:
+    simpool, k0 = None, 0.0
 c0, w0 = time.process_time(), time.perf_counter()
 d = Diagnoser().fit(sys.argv[1])
 cpu, wall = time.process_time() - c0, time.perf_counter() - w0
+wk = simpool.worker_cpu_s() - k0 if simpool is not None else 0.0
 b = d.best_ or {}
-print(json.dumps({"cpu_s": cpu, "wall_s": wall, "verdict": d.verdict_, "best": b.get("name"),
+print(json.dumps({"cpu_s": cpu + wk, "main_cpu_s": cpu, "worker_cpu_s": wk, "wall_s": wall,
+                  "verdict": d.verdict_, "best": b.get("name"),
                   "params": b.get("params", {}), "param_std": b.get("param_std", {}),
                   "named": d.verdict_ == "named"}, default=float))
 """
 
 
-def timed(checkout: Path, bag: Path) -> dict[str, Any]:
-    """One fresh process of ``checkout`` diagnosing ``bag``: its JSON line (cpu_s, wall_s, verdict, ...)."""
-    env = {**os.environ, "PYTHONPATH": str(checkout)}
+def timed(checkout: Path, bag: Path, workers: int = 1) -> dict[str, Any]:
+    """One fresh process of ``checkout`` diagnosing ``bag`` with ``workers`` processes: its JSON
+    line (cpu_s, wall_s, verdict, ...)."""
+    env = {**os.environ, "PYTHONPATH": str(checkout), "MARS_LANDER_DIAGNOSE_WORKERS": str(workers)}
     res = subprocess.run([sys.executable, "-c", CODE, str(bag)], cwd=checkout, env=env,
                          capture_output=True, text=True, timeout=1800)
     if res.returncode != 0:
@@ -77,6 +91,7 @@ def main() -> int:
     ap.add_argument("--only", nargs="*", default=None, help="bag names to run (default: all)")
     ap.add_argument("--baseline", type=Path, help="another checkout of this project to compare with")
     ap.add_argument("--json", type=Path, help="write every row here")
+    ap.add_argument("--workers", type=int, default=1, help="processes per diagnosis (simpool.py; default 1)")
     args = ap.parse_args()
     sys.path.insert(0, str(ROOT))
 
@@ -91,21 +106,24 @@ def main() -> int:
         bags = sorted(p for p in bags_dir.iterdir() if args.only is None or p.name in args.only)
         rows: list[dict[str, Any]] = []
         for bag in bags:
-            new = timed(ROOT, bag)
-            old = timed(args.baseline.resolve(), bag) if args.baseline else None
+            new = timed(ROOT, bag, args.workers)
+            old = timed(args.baseline.resolve(), bag, args.workers) if args.baseline else None
             rows.append({"bag": bag.name, "new": new, "old": old})
-            line = f"| {bag.name} | {label(new)} | {new['cpu_s']:.1f} | {params_text(new)} |"
+            line = f"| {bag.name} | {label(new)} | {new['cpu_s']:.1f} | {new['wall_s']:.1f} | {params_text(new)} |"
             if old is not None:
                 line = (f"| {bag.name} | {label(old)} | {label(new)} | {old['cpu_s']:.1f} | {new['cpu_s']:.1f} "
-                        f"| {params_text(old)} / {params_text(new)} |")
+                        f"| {old['wall_s']:.1f} | {new['wall_s']:.1f} | {params_text(old)} / {params_text(new)} |")
             print(line, flush=True)
         med_new = statistics.median(r["new"]["cpu_s"] for r in rows)
-        text = f"median CPU s per recording: {med_new:.1f}"
+        wall_new = statistics.median(r["new"]["wall_s"] for r in rows)
+        text = f"median per recording ({args.workers} process(es)): CPU {med_new:.1f} s, wall {wall_new:.1f} s"
         if args.baseline:
             med_old = statistics.median(r["old"]["cpu_s"] for r in rows)
+            wall_old = statistics.median(r["old"]["wall_s"] for r in rows)
             same = sum(label(r["old"]) == label(r["new"]) for r in rows)
-            text = (f"median CPU s per recording: baseline {med_old:.1f}, this {med_new:.1f} "
-                    f"({med_old / med_new:.2f}x); verdicts identical {same}/{len(rows)}")
+            text = (f"median per recording ({args.workers} process(es)): CPU baseline {med_old:.1f} s, this "
+                    f"{med_new:.1f} s ({med_old / med_new:.2f}x); wall baseline {wall_old:.1f} s, this {wall_new:.1f} s "
+                    f"({wall_old / wall_new:.2f}x); verdicts identical {same}/{len(rows)}")
         print(text)
         if args.json:
             args.json.write_text(json.dumps(rows, indent=1))
