@@ -23,6 +23,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--check", metavar="OTHER_BAG", help="check the fitted term on another recording of the same rig")
     p.add_argument("--json", action="store_true", help="print the machine-readable verdict")
     p.add_argument("--out", help="directory for report.txt, verdict.json, residuals.png, improved model")
+    p.add_argument("--workers", type=int, metavar="N",
+                   help="processes for the re-simulations: 2 uses both cores where the diagnosis runs alone "
+                        "(the same verdict; default $MARS_LANDER_DIAGNOSE_WORKERS, else 1)")
     p.set_defaults(func=run)
     q = subparsers.add_parser(
         "import-csv", help="turn a CSV of profile channels into a recording bag",
@@ -73,6 +76,9 @@ def run(args: argparse.Namespace) -> int:
     if args.out:
         check_out_dir(args.out, args.bag)
     cfg = load_lander_config(args.config)
+    if getattr(args, "workers", None) is not None:
+        from mars_lander_sim.diagnose import simpool
+        simpool.set_workers(args.workers)
     d = Diagnoser(cfg=cfg, candidates=args.only, extra_candidates=args.candidate,
                   conditions=parse_conditions(args.conditions)).fit(Path(args.bag))
     result = d.to_dict()
