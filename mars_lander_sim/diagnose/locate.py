@@ -119,9 +119,13 @@ def mismatch_window(found: list[SignalMismatch]) -> tuple[float, float] | None:
 
 
 def legs_involved(found: list[SignalMismatch]) -> list[int]:
-    """Legs whose stroke signals mismatch, ordered by their peak score."""
-    best: dict[int, float] = {}
+    """Legs whose stroke signals mismatch: those the window score flags first, ordered by their
+    peak window score, then those only the whitened box scan flags (rms_over_noise 0), by their
+    scan |Z| - the two scores are on different scales (a leg's joint box |Z| of 256 beside the
+    effect's own leg at a window score of 32 and a |Z| of 1109, on a buffer-rod recording)."""
+    best: dict[int, tuple[bool, float]] = {}
     for m in found:
         if m.leg is not None:
-            best[m.leg] = max(best.get(m.leg, 0.0), m.peak_score)
-    return sorted(best, key=lambda k: -best[k])
+            key = (m.rms_over_noise > 0.0, m.peak_score)
+            best[m.leg] = max(best.get(m.leg, key), key)
+    return sorted(best, key=lambda k: (not best[k][0], -best[k][1]))
