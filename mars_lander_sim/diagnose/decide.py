@@ -72,6 +72,7 @@ def decide(d: Any) -> None:
             d.ambiguous_ = [best["name"], *sep["tied"]]
             d.verdict_ = "ambiguous"
             ok = False
+    d.reason_ = reason(d, best["name"], ratio, worst_left, worst_before)
     # a config change acts from first contact; an extension from when its hooks start to act
     d.onset_term_ = float(d.alignment_.t_touch_rec) if exact and d.onset_ is not None else term_onset_rec(d, run)
     if ok and d.onset_term_ is not None:
@@ -80,6 +81,34 @@ def decide(d: Any) -> None:
     if not ok and d.verdict_ != "ambiguous":
         from mars_lander_sim.diagnose.sparse import propose_term
         d.sparse_ = propose_term(d)
+
+
+def reason(d: Any, name: str, ratio: float, worst_left: float, worst_before: float) -> str:
+    """Why the verdict is what it is, in words (the verdict's ``reason``)."""
+    if d.verdict_ == "named":
+        return f"{name} explains the mismatch (leaves {100 * ratio:.0f} % of its excess) and holds out of sample"
+    if d.verdict_ == "ambiguous":
+        return (f"{', '.join(d.ambiguous_)} fit alike and are not separated out of sample (blocked cross-validation): "
+                "none of them is named")
+    why = []
+    if ratio > d.explain_ratio:
+        why.append(f"leaves {100 * ratio:.0f} % of the mismatch's excess (at most {100 * d.explain_ratio:.0f} %)")
+    if worst_left > max(d.residual_threshold * d.threshold, 1.25 * worst_before):
+        why.append(f"a window score of {worst_left:.1f} is left")
+    a = d.acceptance_ or {}
+    if not a.get("supported", True):
+        why.append("the whole residual's chi^2 falls by less than its noise")
+    if a.get("worse_signals"):
+        why.append("makes " + ", ".join(w["signal"] for w in a["worse_signals"]) + " worse than their noise allows"
+                   + (" (also with the touchdown conditions re-estimated)"
+                      if any(w.get("rule") == "conditions re-estimated" for w in a["worse_signals"]) else ""))
+    failed = [h["held_out"] for h in a.get("holdout", []) if h.get("failed")]
+    if failed:
+        why.append("fitted without " + ", ".join(failed) + " it predicts them worse than the nominal model")
+    riv = [r["name"] for r in (a.get("rival_forms") or {}).get("rivals", []) if r.get("as_good_or_better")]
+    if riv:
+        why.append("a form outside the library (" + ", ".join(riv) + ") holds out as well or better")
+    return f"the best candidate, {name}, " + ("; ".join(why) if why else "is not accepted")
 
 
 def term_onset_rec(d: Any, run: SimRun) -> float | None:

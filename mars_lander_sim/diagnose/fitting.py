@@ -359,6 +359,7 @@ class Diagnoser:
         self.residuals_after_: dict[str, FloatArray] | None = None
         self.sparse_: dict[str, Any] | None = None
         self.acceptance_: dict[str, Any] | None = None
+        self.reason_: str | None = None  # why the verdict (decide.reason)
         if not self.mismatches_:
             self.verdict_ = "none"
             return self

@@ -80,6 +80,8 @@ def to_dict(d: Any) -> dict[str, Any]:
         "sparse_proposal": d.sparse_, "alternatives": d.alternatives_,
         "params": {}, "param_std": {}, "explained_ratio": None, "best_candidate": None,
         "acceptance": d.acceptance_, "onset_kind": d.onset_kind_,
+        # why the verdict (decide.reason): what the best candidate explains, or which check it failed
+        "reason": getattr(d, "reason_", None),
         "force_scan": getattr(d, "force_scan_", None),
         # verdict "ambiguous": the near-degenerate terms the recording cannot tell apart out of
         # sample (acceptance.separation), each with its fit; none of them is named
