@@ -19,7 +19,7 @@ graph bag and an in-process bag of a landing hold the same values.
 """
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import asdict, dataclass
 from typing import Any
 
@@ -87,6 +87,33 @@ def check_command(thrust: Any, limits: Any) -> str:
         i = int(np.argmax(over))
         return f"over-limit thrust: thruster {i} commands {thr[i]:g} N > {float(np.asarray(limits)[i]):g} N"
     return ""
+
+
+def recorder_missing(report: Mapping[str, Any], need_matched: Iterable[str],
+                     need_received: Iterable[str] = ()) -> str:
+    """What the recorder's readiness report still lacks before the first step ('' = nothing).
+
+    ``report``: the JSON of its latched ``/recorder/ready`` (``{"topics": [...recorded],
+    "matched": [...with a matched publisher], "received": {latched topic: messages taken}}``,
+    nodes/recorder.py; {} if none seen). ``need_matched``: topics that must have a matched
+    publisher (those the dynamics publishes, the GNC's command); ``need_received``: latched
+    topics another node published before the run whose message must already be in the
+    recorder's hands: terrain_node's ``/terrain/description``. A matched publisher on it proves
+    nothing, since the dynamics' own publisher on that topic matches too, and the recorder may
+    discover terrain_node only at its next discovery announcement (up to ~3 s after it started),
+    after a short landing and the drain (docs/graph.md). Only recorded topics are required.
+    """
+    if not report:
+        return "no recorder seen"
+    topics = set(report.get("topics", []))
+    missing = sorted((set(need_matched) & topics) - set(report.get("matched", [])))
+    received = report.get("received", {})
+    unreceived = sorted(t for t in set(need_received) & topics
+                        if not (isinstance(received, Mapping) and int(received.get(t, 0)) > 0))
+    why = [f"no publisher matched on {missing}"] if missing else []
+    if unreceived:
+        why.append(f"nothing received yet on the latched {unreceived} of the terrain node")
+    return "; ".join(why) if topics else "it records no topics"
 
 
 class LockstepRun:

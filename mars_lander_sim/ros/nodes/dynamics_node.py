@@ -31,7 +31,7 @@ from mars_lander_sim.core.conditions import FIELDS
 from mars_lander_sim.core.landing_spec import T_END_MAX_S, LandingSpec
 from mars_lander_sim.ros import bagio, graphmsgs as gm
 from mars_lander_sim.ros.cdrpack import decode_thrust_command
-from mars_lander_sim.ros.lockstep import LockstepRun, RunStatus, check_command
+from mars_lander_sim.ros.lockstep import LockstepRun, RunStatus, check_command, recorder_missing
 from mars_lander_sim.ros.nodes.common import (LATCHED_QOS, PUB_QOS, SUB_QOS, Inbox, declare, make_executor, msg_class,
                                               spin_node)
 from mars_lander_sim.ros.nodes.terrain_client import service_surface
@@ -41,6 +41,7 @@ POLICIES = ("zero", "hold", "abort")
 #: The recorder's latched readiness report (std_msgs/String, JSON; nodes/recorder.py).
 READY_TOPIC = "/recorder/ready"
 CMD_TOPIC = "/gnc/thrust_cmd"
+DESCRIPTION_TOPIC = "/terrain/description"
 
 
 class DynamicsNode(Node):
@@ -145,12 +146,17 @@ class DynamicsNode(Node):
     def _recorder_wanted(self) -> bool:
         return self.wait_rec or self.count_publishers(READY_TOPIC) > 0
 
+    def _recorder_missing(self) -> str:
+        """What the recorder still lacks ('' = ready): a matched publisher on every topic it
+        records that this node publishes, and on the GNC's command once we see a GNC (so the bag
+        gets the first command); with terrain_node's terrain, that node's latched description
+        received (lockstep.recorder_missing: it is published once, before the run, and a
+        recorder that discovers terrain_node late would otherwise stop before it arrives)."""
+        need = set(self.pubs) | ({CMD_TOPIC} if self.wait_gnc and self._gnc_matched() else set())
+        return recorder_missing(self.ready, need, [DESCRIPTION_TOPIC] if self.spec.terrain == "service" else [])
+
     def _recorder_ready(self) -> bool:
-        """The recorder reports matched publishers on every topic it records that exists here,
-        the GNC's command publisher included once we see one (so the bag gets its first command)."""
-        matched, topics = set(self.ready.get("matched", [])), set(self.ready.get("topics", []))
-        need = (set(self.pubs) | ({CMD_TOPIC} if self.wait_gnc and self._gnc_matched() else set())) & topics
-        return bool(topics) and need <= matched
+        return not self._recorder_missing()
 
     def warm_up(self) -> None:
         """Load the compiled kernel and criteria (numba caches, ~1 s) before the loop, while
@@ -180,10 +186,9 @@ class DynamicsNode(Node):
                 self.executor_.spin_once(timeout_sec=0.0)
                 return
             self.executor_.spin_once(timeout_sec=0.02)
-        if self._recorder_wanted() and not self._recorder_ready():
-            why = ("no recorder seen" if not self.ready else
-                   f"it has matched {sorted(self.ready.get('matched', []))} only")
-            raise LanderError(f"recorder not ready within {self.discovery_s:g} s ({why} on {READY_TOPIC}); "
+        if self._recorder_wanted() and (why := self._recorder_missing()):
+            why = f"{why} on {READY_TOPIC}" if not self.ready else f"{READY_TOPIC} says: {why}"
+            raise LanderError(f"recorder not ready within {self.discovery_s:g} s ({why}); "
                               "start it first, or set wait_for_recorder:=false")
         self.get_logger().warning(f"no GNC matched /lander/imu and {CMD_TOPIC} within "
                                   f"{self.discovery_s:g} s; starting anyway (policy '{self.policy}')")
@@ -303,7 +308,7 @@ class DynamicsNode(Node):
             f"periods, {st.missed} missed commands, {st.rejected} rejected commands, {wall:.2f} s "
             f"wall, {self.run.st.t / max(wall, 1e-9):.2f} sim s per wall s; verdict {st.verdict}")
         self.write_status(wall)
-        for topic in ("/lander/state", "/lander/phase", "/lander/observations"):
+        for topic in ("/lander/state", "/lander/phase", "/lander/observations", DESCRIPTION_TOPIC):
             self.pubs[topic].wait_for_all_acked(Duration(seconds=5.0))
         return st.exit_code()
 

@@ -15,11 +15,13 @@ per 10 ms instead of once per burst of the lockstep), and the messages are kept 
 so the recorder's share of the two cores during the lockstep loop is its reading only. The
 executor (parameter services) is spun with the readiness report, every 0.1 s.
 
-Readiness: whenever the set of its subscriptions that have matched a publisher changes, the
-recorder publishes ``/recorder/ready`` (std_msgs/String, latched: reliable, transient local,
-depth 1) with JSON ``{"topics": [...recorded], "matched": [...with a matched publisher]}``;
-the dynamics node waits for it to list the GNC's ``/gnc/thrust_cmd`` before its first step,
-so the bag has the first command whoever starts the nodes (docs/graph.md).
+Readiness: whenever the set of its subscriptions that have matched a publisher changes, or a
+latched message arrives, the recorder publishes ``/recorder/ready`` (std_msgs/String, latched:
+reliable, transient local, depth 1) with JSON ``{"topics": [...recorded], "matched": [...with a
+matched publisher], "received": {latched topic: messages taken}}``; the dynamics node waits for
+it to list the GNC's ``/gnc/thrust_cmd`` and, with terrain_node's terrain, to have received that
+node's ``/terrain/description`` before its first step, so the bag has the first command and the
+terrain node's description whoever starts the nodes (docs/graph.md, lockstep.recorder_missing).
 """
 from __future__ import annotations
 
@@ -42,8 +44,10 @@ from mars_lander_sim.ros.nodes.common import (LATCHED_QOS, LATCHED_TOPICS, SUB_Q
 #: the recorder's subscription to a latched topic: TRANSIENT_LOCAL like its publishers, but a
 #: deeper history than their depth 1, because several nodes latch one each on the same topic
 #: (terrain_node's /terrain/description and the dynamics' own copy) and the recorder takes its
-#: messages in batches (batch_s): with depth 1 the second arrival replaced the first before it was
-#: taken (a fresh-clone CI run lost terrain_node's description: test_graph)
+#: messages in batches (batch_s): with depth 1 a second arrival could replace the first before it
+#: was taken. (The fresh-clone CI's lost description of terrain_node was another cause: a recorder
+#: that discovered terrain_node late, after the landing; the dynamics now waits until the recorder
+#: reports that message received: lockstep.recorder_missing.)
 LATCHED_SUB_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=64, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
@@ -79,6 +83,9 @@ class Recorder(Node):
         self.stopped = False
         self.topics = list(topics)
         self.matched: set[str] = set()
+        #: messages taken per latched topic (reported: the dynamics waits for terrain_node's)
+        self.received = {t: 0 for t in topics if t in LATCHED_TOPICS}
+        self._reported_received: dict[str, int] = {}
         self.subs = {}
         self.handlers: list = []
         self.pending: list[tuple[str, int, bytes]] = []  # (topic, log time ns, CDR) not yet written
@@ -92,7 +99,8 @@ class Recorder(Node):
             # a latched topic (published once, TRANSIENT_LOCAL) is only replayed to a
             # TRANSIENT_LOCAL subscriber; every other topic is VOLATILE (matches any publisher)
             qos = LATCHED_SUB_QOS if topic in LATCHED_TOPICS else SUB_QOS
-            on_message = self._callback(topic, stamped)
+            on_message = self._latched_callback(topic, stamped) if topic in self.received else \
+                self._callback(topic, stamped)
             self.subs[topic] = self.create_subscription(msg_class(msgtype), topic, on_message, qos, raw=True)
             self.handlers.append((self.subs[topic], on_message))
         self.get_logger().info(f"recording {len(topics)} topics to {bag}")
@@ -109,6 +117,17 @@ class Recorder(Node):
             if topic == self.stop_topic:
                 self.stopped = True
         return on_message
+
+    def _latched_callback(self, topic: str, stamped: bool):  # noqa: ANN202 - closure
+        """The callback of a latched topic: also counted for the readiness report, and logged
+        (one message per publisher and run)."""
+        record = self._callback(topic, stamped)
+
+        def on_latched(data: bytes) -> None:
+            record(data)
+            self.received[topic] += 1
+            self.get_logger().info(f"received latched {topic} ({len(data)} bytes, {self.received[topic]} so far)")
+        return on_latched
 
     def flush(self) -> None:
         """Write the messages kept in memory to the bag, in arrival order."""
@@ -138,6 +157,7 @@ class Recorder(Node):
                 if self.stopped and self.pending:
                     self.flush()  # write while the drain waits for stragglers
                 if self.stopped and self._drained():
+                    inbox.poll(0.0)  # anything that came between the last take and this check
                     return
         finally:
             executor.remove_node(self)
@@ -153,14 +173,16 @@ class Recorder(Node):
         return quiet > min(0.05, self.drain_s) and all(sub.get_publisher_count() == 0 for sub in self.subs.values())
 
     def _report(self, force: bool = False) -> None:
-        """Publish /recorder/ready (latched) at start and whenever the matched set changes."""
+        """Publish /recorder/ready (latched) at start and whenever the matched set or the
+        counts of latched messages received change."""
         matched = {t for t, sub in self.subs.items() if sub.get_publisher_count() > 0}
-        if matched == self.matched and not force:
+        if matched == self.matched and self.received == self._reported_received and not force:
             return
         for topic in sorted(matched - self.matched):  # a line tests and tools can wait for
             self.get_logger().info(f"publisher matched on {topic}")
-        self.matched = matched
-        self.ready_pub.publish(String(data=json.dumps({"topics": self.topics, "matched": sorted(matched)})))
+        self.matched, self._reported_received = matched, dict(self.received)
+        self.ready_pub.publish(String(data=json.dumps({"topics": self.topics, "matched": sorted(matched),
+                                                       "received": self.received})))
 
     def close(self) -> None:
         """Close the bag (idempotent) and log the count."""
