@@ -1,13 +1,17 @@
 """Outside-effect evaluation of the diagnosis (issue 16): diagnose a corpus blind, then score it.
 
-    python scripts/diagnose_outside_eval.py run CORPUS OUT [I,J,...]   # one verdict JSON per bag in OUT
-    python scripts/diagnose_outside_eval.py summary CORPUS OUT         # per recording and per kind
+    python scripts/diagnose_outside_eval.py run CORPUS OUT [I,J,...]     # one verdict JSON per bag in OUT
+    python scripts/diagnose_outside_eval.py locate CORPUS OUT [I,J,...]  # the detection stage only (~10 s CPU each)
+    python scripts/diagnose_outside_eval.py summary CORPUS OUT           # per recording and per kind
 
 CORPUS is a directory written by `mars-lander corpus` (bags/ and key.yaml, e.g. with
 `--truth-effect pkg.mod:Class` for effects outside the library). `summary` prints, per recording,
 the verdict, the legs, the onset error (the verdict's onset_s minus the key's onset, ms), the
 force scan's score and the proposal's out-of-sample share; per kind the counts of unexplained,
 right leg first, onset within 10 ms, all three, and proposals. Runs already in OUT are skipped.
+``locate`` stops after the located onset (``Diagnoser._locate_only``: verdict "located" or "none",
+no fit, no proposal); ``summary`` then counts "detected" (not "none") with the right leg and the
+onset within 10 ms.
 """
 from __future__ import annotations
 
@@ -20,8 +24,9 @@ from pathlib import Path
 import yaml
 
 
-def run(corpus: Path, out: Path, which: str | None) -> None:
+def run(corpus: Path, out: Path, which: str | None, locate_only: bool = False) -> None:
     from mars_lander_sim.diagnose.fitting import Diagnoser
+    from mars_lander_sim.diagnose.locate import legs_involved
 
     out.mkdir(parents=True, exist_ok=True)
     key = yaml.safe_load((corpus / "key.yaml").read_text())
@@ -32,8 +37,13 @@ def run(corpus: Path, out: Path, which: str | None) -> None:
         if p.exists():
             continue
         t, c = time.time(), time.process_time()
-        d = Diagnoser().fit(corpus / e["bag"])
-        v = d.to_dict()
+        d = Diagnoser()
+        d._locate_only = locate_only
+        d.fit(corpus / e["bag"])
+        v = d.to_dict() if not locate_only else {
+            "verdict": d.verdict_, "legs": legs_involved(d.mismatches_), "onset_s": d.onset_,
+            "onset_kind": d.onset_kind_, "force_scan": d.force_scan_, "sparse_proposal": None,
+            "mismatches": [m.as_dict(d.alignment_.t_touch_rec) for m in d.mismatches_]}
         v["_eval"] = {"wall_s": time.time() - t, "cpu_s": time.process_time() - c,
                     "onset_changepoint": getattr(d, "onset_changepoint_", None)}
         p.write_text(json.dumps(v, indent=1, allow_nan=False, default=str))
@@ -57,14 +67,16 @@ def summary(corpus: Path, vd: Path) -> None:
         legs = v.get("legs") or []
         right_leg = None if e.get("leg") is None else (bool(legs) and legs[0] == e["leg"])
         unexpl = v["verdict"] == "unexplained"
-        named = v["verdict"] not in ("unexplained", "none")
+        named = v["verdict"] not in ("unexplained", "none", "located")
         ok = unexpl and (right_leg is not False) and err is not None and abs(err) <= 10.0
+        det_ok = v["verdict"] != "none" and (right_leg is not False) and err is not None and abs(err) <= 10.0
         K = kinds[k]
         K["n"] += 1
         K["unexplained"] += unexpl
         K["named"] += named
         K["none"] += v["verdict"] == "none"
         K["ok_all"] += ok
+        K["detected_leg_onset"] += det_ok
         K["onset10"] += (err is not None and abs(err) <= 10)
         K["right_leg"] += bool(right_leg)
         K["leg_n"] += right_leg is not None
@@ -77,7 +89,7 @@ def summary(corpus: Path, vd: Path) -> None:
     print()
     tot = defaultdict(int)
     for k, K in kinds.items():
-        print(f'{k:20s} n {K["n"]} unexplained {K["unexplained"]} named {K["named"]} none {K["none"]} right-leg {K["right_leg"]}/{K["leg_n"]} onset<=10ms {K["onset10"]} all-three {K["ok_all"]} proposed {K["proposed"]}')
+        print(f'{k:20s} n {K["n"]} unexplained {K["unexplained"]} named {K["named"]} none {K["none"]} right-leg {K["right_leg"]}/{K["leg_n"]} onset<=10ms {K["onset10"]} all-three {K["ok_all"]} detected+leg+onset {K["detected_leg_onset"]} proposed {K["proposed"]}')
         if k != "clean":
             for q in K:
                 tot[q] += K[q]
@@ -85,9 +97,9 @@ def summary(corpus: Path, vd: Path) -> None:
 
 
 if __name__ == "__main__":
-    if len(sys.argv) < 4 or sys.argv[1] not in ("run", "summary"):
+    if len(sys.argv) < 4 or sys.argv[1] not in ("run", "locate", "summary"):
         sys.exit(__doc__)
-    if sys.argv[1] == "run":
-        run(Path(sys.argv[2]), Path(sys.argv[3]), sys.argv[4] if len(sys.argv) > 4 else None)
+    if sys.argv[1] in ("run", "locate"):
+        run(Path(sys.argv[2]), Path(sys.argv[3]), sys.argv[4] if len(sys.argv) > 4 else None, sys.argv[1] == "locate")
     else:
         summary(Path(sys.argv[2]), Path(sys.argv[3]))

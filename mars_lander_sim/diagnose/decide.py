@@ -50,7 +50,8 @@ def decide(d: Any) -> None:
     worst_left = max((m.peak_score for m in left), default=0.0)
     d.explained_ratio_ = float(ratio)
     d.remaining_mismatches_ = left
-    worst_before = max((m.peak_score for m in d.mismatches_), default=0.0)
+    worst_before = max((m.peak_score for m in d.mismatches_  # a leg's box-scan-only |Z| is no window score
+                        if not (getattr(m, "source", "window") == "scan" and m.leg is not None)), default=0.0)
     d.peak_before_, d.peak_after_ = float(worst_before), float(worst_left)
     ok = ratio <= d.explain_ratio and worst_left <= max(d.residual_threshold * d.threshold, 1.25 * worst_before)
     d.best_ = best

@@ -267,7 +267,7 @@ def merge_scan(found: list, hits: list[BoxHit], t_touch: float, detect_threshold
         if m is None and abs(h.z) > detect_threshold:
             by_sig[(h.channel, h.signal)] = SignalMismatch(
                 channel=h.channel, signal=h.signal, onset=max(h.t0, t_touch - 0.005), end=h.end,
-                peak_score=abs(h.z), rms_over_noise=0.0, leg=_leg_of(h.signal), scan_z=abs(h.z))
+                peak_score=abs(h.z), rms_over_noise=0.0, leg=_leg_of(h.signal), scan_z=abs(h.z), source="scan")
         elif m is not None:
             m.onset = min(m.onset, max(h.t0, t_touch - 0.005))
             m.end, m.scan_z = max(m.end, h.end), abs(h.z)

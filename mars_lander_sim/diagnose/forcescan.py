@@ -410,7 +410,8 @@ def detect(d: Any, found: list[Any]) -> list[Any]:
         m = by_sig.get((acc, sig))
         if m is None:
             by_sig[(acc, sig)] = SignalMismatch(channel=acc, signal=sig, onset=t_on, end=hit.t1,
-                                                peak_score=z_peak, rms_over_noise=0.0, leg=None, scan_z=z_peak)
+                                                peak_score=z_peak, rms_over_noise=0.0, leg=None, scan_z=z_peak,
+                                                source="force")
         else:
             m.onset, m.end, m.scan_z = min(m.onset, t_on), max(m.end, hit.t1), z_peak
     return sorted(by_sig.values(), key=lambda m: m.onset)

@@ -36,6 +36,9 @@ class SignalMismatch:
     rms_over_noise: float
     leg: int | None
     scan_z: float | None = None  # max |Z| of the whitened box scan (detect.py) when it flags this signal
+    #: which detector flagged it: "window" (the window score), "scan" (the whitened box scan alone,
+    #: detect.merge_scan) or "force" (the force scan, forcescan.detect)
+    source: str = "window"
 
     def as_dict(self, t_touch: float) -> dict[str, Any]:
         return {"channel": self.channel, "signal": self.signal, "leg": self.leg,

@@ -35,7 +35,12 @@ def zvec(d: Any, pred: dict[str, tuple[FloatArray, FloatArray]], rec: Recording 
 
 
 def window_mask(d: Any) -> FloatArray:
-    """Boolean mask over the residual vector: the mismatching signals inside their windows."""
+    """Boolean mask over the residual vector: the mismatching signals inside their windows, except
+    a leg's strokes only the whitened box scan flagged (``source`` "scan"): they locate the leg and
+    the onset, but their window (to the end of the scan's last box over 6) is no measure of the
+    mismatch a term must explain. (Once a leg group's |Z| no longer saturated, strut_break rec_004
+    of seed 53 gained its leg 4 strokes from 20 ms to the end and a 6 mm com_offset then "explained"
+    the window: ambiguous with mass_error, where it had been unexplained.)"""
     rec = d.recording_
     parts = []
     for name in sorted(d.residuals_before_):
@@ -44,7 +49,7 @@ def window_mask(d: Any) -> FloatArray:
         sigs = rec.profile.channels[name].signals
         m = np.zeros((len(t), len(sigs)), dtype=bool)
         for mm in d.mismatches_:
-            if mm.channel == name:
+            if mm.channel == name and not (getattr(mm, "source", "window") == "scan" and mm.leg is not None):
                 m[:, sigs.index(mm.signal)] = (t >= mm.onset) & (t <= mm.end)
         parts.append(m.ravel())
     return np.concatenate(parts)
