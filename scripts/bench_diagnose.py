@@ -3,6 +3,7 @@
 
     python scripts/bench_diagnose.py [--n 9] [--seed 1] [--bags DIR] [--baseline /path/to/other/checkout]
                                      [--only rec_001 ...] [--json OUT.json] [--workers 2]
+                                     [--verdicts DIR]
 
 Generates a corpus with this checkout (`generate(n, seed)`: clean, Stribeck friction, slosh, ...
 in rotation; or takes the bags of ``--bags DIR``), then diagnoses each bag in a fresh process,
@@ -16,6 +17,9 @@ its parameters +- param_std of each checkout, and the median CPU s and wall s.
 ``MARS_LANDER_DIAGNOSE_WORKERS``; a checkout without simpool runs serially): the worker is
 started and warmed before the clock starts (as the kernel is), and the CPU s printed is this
 process' plus the worker's during the fit (``cpu_s`` = total, ``main_cpu_s``, ``worker_cpu_s``).
+``--verdicts DIR`` writes each bag's full verdict JSON (``Diagnoser.to_dict``, with its timing
+under ``_timing``) as DIR/new/<bag>.json (and DIR/old/ for the baseline), for
+``scripts/check_diagnose_verdicts.py``.
 """
 from __future__ import annotations
 
@@ -53,6 +57,11 @@ d = Diagnoser().fit(sys.argv[1])
 cpu, wall = time.process_time() - c0, time.perf_counter() - w0
 wk = simpool.worker_cpu_s() - k0 if simpool is not None else 0.0
 b = d.best_ or {}
+if len(sys.argv) > 2:  # the full verdict, for scripts/check_diagnose_verdicts.py
+    from mars_lander_sim.diagnose.verdict import strict_json
+    out = strict_json(d.to_dict())
+    out["_timing"] = {"cpu_s": cpu, "worker_cpu_s": wk, "wall_s": wall}
+    open(sys.argv[2], "w").write(json.dumps(out, indent=1))
 print(json.dumps({"cpu_s": cpu + wk, "main_cpu_s": cpu, "worker_cpu_s": wk, "wall_s": wall,
                   "verdict": d.verdict_, "best": b.get("name"),
                   "params": b.get("params", {}), "param_std": b.get("param_std", {}),
@@ -60,11 +69,12 @@ print(json.dumps({"cpu_s": cpu + wk, "main_cpu_s": cpu, "worker_cpu_s": wk, "wal
 """
 
 
-def timed(checkout: Path, bag: Path, workers: int = 1) -> dict[str, Any]:
+def timed(checkout: Path, bag: Path, workers: int = 1, verdict: Path | None = None) -> dict[str, Any]:
     """One fresh process of ``checkout`` diagnosing ``bag`` with ``workers`` processes: its JSON
-    line (cpu_s, wall_s, verdict, ...)."""
+    line (cpu_s, wall_s, verdict, ...); the full verdict JSON written to ``verdict`` if given."""
     env = {**os.environ, "PYTHONPATH": str(checkout), "MARS_LANDER_DIAGNOSE_WORKERS": str(workers)}
-    res = subprocess.run([sys.executable, "-c", CODE, str(bag)], cwd=checkout, env=env,
+    extra = [] if verdict is None else [str(verdict)]
+    res = subprocess.run([sys.executable, "-c", CODE, str(bag), *extra], cwd=checkout, env=env,
                          capture_output=True, text=True, timeout=1800)
     if res.returncode != 0:
         raise SystemExit(f"bench_diagnose: {checkout} failed on {bag}: {res.stderr.strip().splitlines()[-1]}")
@@ -92,6 +102,7 @@ def main() -> int:
     ap.add_argument("--baseline", type=Path, help="another checkout of this project to compare with")
     ap.add_argument("--json", type=Path, help="write every row here")
     ap.add_argument("--workers", type=int, default=1, help="processes per diagnosis (simpool.py; default 1)")
+    ap.add_argument("--verdicts", type=Path, help="write each full verdict JSON under DIR/new (DIR/old: baseline)")
     args = ap.parse_args()
     sys.path.insert(0, str(ROOT))
 
@@ -106,8 +117,13 @@ def main() -> int:
         bags = sorted(p for p in bags_dir.iterdir() if args.only is None or p.name in args.only)
         rows: list[dict[str, Any]] = []
         for bag in bags:
-            new = timed(ROOT, bag, args.workers)
-            old = timed(args.baseline.resolve(), bag, args.workers) if args.baseline else None
+            vdir = {}
+            if args.verdicts is not None:
+                for side in ("new", "old"):
+                    (args.verdicts / side).mkdir(parents=True, exist_ok=True)
+                    vdir[side] = args.verdicts / side / f"{bag.name}.json"
+            new = timed(ROOT, bag, args.workers, vdir.get("new"))
+            old = timed(args.baseline.resolve(), bag, args.workers, vdir.get("old")) if args.baseline else None
             rows.append({"bag": bag.name, "new": new, "old": old})
             line = f"| {bag.name} | {label(new)} | {new['cpu_s']:.1f} | {new['wall_s']:.1f} | {params_text(new)} |"
             if old is not None:
