@@ -117,6 +117,7 @@ _SLOW_CASES: dict[int, tuple[str, str | None]] = {
     2: ("crust_pocket", None),
     3: ("late_side_jet", "not detected (measured at 4bf8158): the accelerometer's box |Z| 15-16 and the pose's 17-21 are "
                          "within what clean recordings reach in the settling (up to 41), the force scan's Z 5.3 < 5.82"),
+    4: ("strut_break", None),
     5: ("stroke_lag", None),
 }
 
