@@ -169,6 +169,7 @@ class Stepper:
         self.org0 = org.copy()
         H, GX, GY = self._patch_grids(org)
         self.H, self.GX, self.GY = (np.ascontiguousarray(a) for a in (H, GX, GY))
+        self.Hb = np.ascontiguousarray(K.block_max(self.H))  # block maxima: the kernel skips discs clear of them
         self.org = np.ascontiguousarray(org)
         self.res = PATCH_RES
         self._build_nozzle_patch()
@@ -223,6 +224,7 @@ class Stepper:
         org = o0 + np.floor((self.p[nn, ii, :2] - PATCH_HALF - o0) / PATCH_RES) * PATCH_RES
         H, GX, GY = self._patch_grids(org)
         self.H[nn, ii], self.GX[nn, ii], self.GY[nn, ii] = H, GX, GY
+        self.Hb[nn, ii] = K.block_max(H)
         self.org[nn, ii] = org
         self.patch_refreshes += int(nn.size)
 
@@ -343,7 +345,7 @@ class Stepper:
         n_rec = K.advance(
             n_int, self.t, self.out_dt, self.par, g.strut.y, g.rod_moment.y, g.rod_shift.y, self.pow_tab,
             g.e_r, g.rod_pivot, g.sec_attach, g.primary_len0, g.sec_len0, g.disc_offsets, g.disc_weights,
-            g.thruster_pos, g.thruster_dir, self.H, self.GX, self.GY, self.org, self.res,
+            g.thruster_pos, g.thruster_dir, self.H, self.GX, self.GY, self.Hb, self.org, self.res,
             self.noz_pts, self.Hn, self.GXn, self.GYn, self.orgn, NOZZLE_PATCH_RES, self.hn_max,
             self.r, self.v, self.q, self.w, self.p, self.pv, self.al, self.ald, self.alp, self.dmax,
             self.t_contact, self.t_fine, self.n_steps, self.skip, self.status, self.rest_clock, self.out_flag,

@@ -53,6 +53,8 @@ ST_RUNNING, ST_REST, ST_TIPPED, ST_DIVERGED = 0, 1, 2, 3
 
 #: the penetration table of delta^eps: uniform on [0, POW_XMAX] m, POW_POINTS points
 POW_XMAX, POW_POINTS = 0.25, 16385
+#: cells per side of the blocks of a patch's block maxima (`block_max`, `disc_clear`)
+PATCH_BLOCK = 4
 
 
 def power_table(eps: float) -> Arr:
@@ -250,14 +252,16 @@ def soil_normal(par: Arr, pow_tab: Arr, eps: float, use_tab: bool, delta: float)
         dpow = pow_tab[iu] * (1.0 - fu) + pow_tab[iu + 1] * fu
     else:
         dpow = delta ** eps
+    if delta >= par[P_RAMP]:
+        return dpow, 1.0  # past the ramp (nearly every touching point): the same 1.0, no division
     sr = delta / par[P_RAMP]
     return dpow, 1.0 if sr >= 1.0 else sr * sr * (3.0 - 2.0 * sr)
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
-def contact_disc(par: Arr, pow_tab: Arr, disc_off: Arr, disc_w: Arr, H: Arr, GX: Arr, GY: Arr, org: Arr, res: float,
-                 px: float, py: float, pz: float, a0: float, a1: float, a2: float, b0: float, b1: float, b2: float,
-                 vx: float, vy: float, vz: float, C: Arr, status_flags: Arr,
+def contact_disc(par: Arr, pow_tab: Arr, disc_off: Arr, disc_w: Arr, H: Arr, GX: Arr, GY: Arr, Hb: Arr, org: Arr,
+                 res: float, disc_r: float, px: float, py: float, pz: float, a0: float, a1: float, a2: float,
+                 b0: float, b1: float, b2: float, vx: float, vy: float, vz: float, C: Arr, status_flags: Arr,
                  track: bool, pts: Arr, store: bool) -> tuple[float, float, float, Sym6, float, float, int]:
     """Eq. 2 over the pad disc: elastic soil force F (N, world), the damping-friction matrix C
     (3 x 3, N s/m, written into C), the normal tangent stiffness matrix (6 unique entries,
@@ -267,7 +271,15 @@ def contact_disc(par: Arr, pow_tab: Arr, disc_off: Arr, disc_w: Arr, H: Arr, GX:
     status_flags[0]: out-of-patch / runaway bits, [1]: 1 if any point touches.
     store: each point that carries load is written to a row of pts (normal n, elastic force fk N,
     normal damping cn N s/m, weight wm, penetration delta m), their number returned last (0 if
-    not store), for `implicit_friction`."""
+    not store), for `implicit_friction`.
+    Hb, disc_r: the patch's block maxima (`block_max`, m) and the disc radius (m): a disc that
+    `disc_clear` shows off the ground returns no force without visiting its points (exact: the
+    same zeros; not while track, which needs the smallest gap)."""
+    if not track and disc_clear(disc_r, Hb, org, res, H.shape[1], H.shape[0], px, py, pz, a0, a1, a2, b0, b1, b2):
+        for k in range(3):
+            for c in range(3):
+                C[k, c] = 0.0
+        return 0.0, 0.0, 0.0, (0.0, 0.0, 0.0, 0.0, 0.0, 0.0), 1e300, 0.0, 0
     F0 = 0.0; F1 = 0.0; F2 = 0.0
     S00 = 0.0; S01 = 0.0; S02 = 0.0; S11 = 0.0; S12 = 0.0; S22 = 0.0
     C00 = 0.0; C01 = 0.0; C02 = 0.0; C11 = 0.0; C12 = 0.0; C22 = 0.0; cfs = 0.0
@@ -332,6 +344,43 @@ def contact_disc(par: Arr, pow_tab: Arr, disc_off: Arr, disc_w: Arr, H: Arr, GX:
     gx = _patch_grad(GX, li, lj, lw0, lw1, lw2, lw3)
     gy = _patch_grad(GY, li, lj, lw0, lw1, lw2, lw3)
     return F0, F1, F2, (S00, S01, S02, S11, S12, S22), gmin, gx * vx + gy * vy - vz, n_load
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH)
+def disc_clear(disc_r: float, Hb: Arr, org: Arr, res: float, nx: int, ny: int, px: float, py: float, pz: float,
+               a0: float, a1: float, a2: float, b0: float, b1: float, b2: float) -> bool:
+    """True if no point of a footpad disc (radius disc_r, m; centre p, unit in-plane axes a, b)
+    can touch the ground: its lowest point is above the highest node of every block of
+    PATCH_BLOCK x PATCH_BLOCK cells (Hb, `block_max`) its bounding box covers, the box a cell
+    inside the patch (so no point is clamped). A bilinear height never exceeds its cell's nodes,
+    so every point of such a disc is off the ground and Eq. 2 gives no force (the cull is exact)."""
+    rz = disc_r * math.sqrt(a2 * a2 + b2 * b2)
+    rx = disc_r * math.sqrt(a0 * a0 + b0 * b0)
+    ry = disc_r * math.sqrt(a1 * a1 + b1 * b1)
+    u0 = (px - rx - org[0]) / res - 1.0; u1 = (px + rx - org[0]) / res + 1.0
+    v0 = (py - ry - org[1]) / res - 1.0; v1 = (py + ry - org[1]) / res + 1.0
+    if not (u0 >= 0.0 and v0 >= 0.0 and u1 < nx - 1.0 and v1 < ny - 1.0):
+        return False
+    zlo = pz - rz - 1e-9  # 1 nm below: the rounding of the points' z is ~1e-16 m
+    for bj in range(int(v0) // PATCH_BLOCK, int(v1) // PATCH_BLOCK + 1):
+        for bi in range(int(u0) // PATCH_BLOCK, int(u1) // PATCH_BLOCK + 1):
+            if Hb[bj, bi] >= zlo:
+                return False
+    return True
+
+
+def block_max(H: Arr) -> Arr:
+    """Highest node (m) of each block of PATCH_BLOCK x PATCH_BLOCK cells of the height grids H
+    (..., ny, nx): block (bj, bi) holds nodes PATCH_BLOCK bj .. PATCH_BLOCK (bj + 1), both ends
+    (a bilinear height in any of its cells is at most that), for `disc_clear`."""
+    B = PATCH_BLOCK
+    ny, nx = H.shape[-2:]
+    nbj = (ny - 2) // B + 1; nbi = (nx - 2) // B + 1
+    out = np.empty(H.shape[:-2] + (nbj, nbi))
+    for bj in range(nbj):
+        for bi in range(nbi):
+            out[..., bj, bi] = H[..., B * bj:B * bj + B + 1, B * bi:B * bi + B + 1].max(axis=(-2, -1))
+    return out
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)

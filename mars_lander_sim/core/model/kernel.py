@@ -54,11 +54,11 @@ from mars_lander_sim.core.model.forces import (  # noqa: F401  (slots and flags 
     P_KP, P_KR, P_KS, P_L2, P_MB, P_MP, P_MU, P_PEN_MAX, P_POW_TABLE, P_RAMP, P_REST_T, P_REST_V, P_REV,
     P_DT_SET, P_IMPL_FINE, P_LOOKAHEAD, P_SET_V, P_NOZ_R, P_NOZZLE, P_ROD_RIGID, P_ROD_XMAX, P_STOP_K, P_STOP_REST, P_STRUT_UNL, P_ROD_UNL, P_STRUT_RIGID, P_STRUT_XMAX, P_T0, P_TAIL, P_THR_ON, P_TIPCOS,
     P_FRIC_IMPL, P_V0, P_WIN, POW_POINTS, POW_XMAX, ST_DIVERGED, ST_REST, ST_RUNNING, ST_TIPPED, W_ENGINE, W_EXT,
-    W_PRIMARY, W_ROD, W_SOIL, W_STRUT, W_THRUSTERS, _rot, _table, contact_disc, engine_thrust,
+    W_PRIMARY, W_ROD, W_SOIL, W_STRUT, W_THRUSTERS, _rot, _table, block_max, contact_disc, disc_clear, engine_thrust,
     add_pad_damping, implicit_friction, nozzle_contact, power_table, solve_spd, primary_strut, rod_moment, rod_tip, secondary_strut, solve3, solve4_spd, thruster_wrench)
 from mars_lander_sim.core.model.params import N_PAR
 
-__all__ = ["N_PAR", "advance", "P_FRIC_IMPL", "implicit_friction", "P_DT_SET", "P_SET_V", "P_IMPL_FINE", "P_LOOKAHEAD", "P_NOZ_R", "P_NOZZLE", "P_STOP_K", "P_STRUT_UNL", "P_ROD_UNL", "add_pad_damping", "nozzle_contact", "solve_spd", "FASTMATH", "FLAG_OUT_OF_PATCH", "FLAG_RUNAWAY", "P_CN", "P_CP", "P_CROD", "P_CS", "P_CT", "P_DELAY", "P_DT", "P_DT_FINE", "P_EAX", "P_EAY", "P_EAZ", "P_EPS", "P_FINE_WIN", "P_G", "P_HOLD", "P_HOLD_V", "P_IMPLICIT", "P_IX", "P_IY", "P_IZ", "P_J", "P_K", "P_KP", "P_KR", "P_KS", "P_L2", "P_MB", "P_MP", "P_MU", "P_PEN_MAX", "P_POW_TABLE", "P_RAMP", "P_REST_T", "P_REST_V", "P_REV", "P_ROD_RIGID", "P_ROD_XMAX", "P_STOP_REST", "P_STRUT_RIGID", "P_STRUT_XMAX", "P_T0", "P_TAIL", "P_THR_ON", "P_TIPCOS", "P_V0", "P_WIN", "POW_POINTS", "POW_XMAX", "ST_DIVERGED", "ST_REST", "ST_RUNNING", "ST_TIPPED", "W_ENGINE", "W_EXT", "W_PRIMARY", "W_ROD", "W_SOIL", "W_STRUT", "W_THRUSTERS", "_rot", "_table", "contact_disc", "engine_thrust", "power_table", "primary_strut", "rod_moment", "rod_tip", "secondary_strut", "solve3", "solve4_spd", "thruster_wrench"]
+__all__ = ["N_PAR", "advance", "block_max", "disc_clear", "P_FRIC_IMPL", "implicit_friction", "P_DT_SET", "P_SET_V", "P_IMPL_FINE", "P_LOOKAHEAD", "P_NOZ_R", "P_NOZZLE", "P_STOP_K", "P_STRUT_UNL", "P_ROD_UNL", "add_pad_damping", "nozzle_contact", "solve_spd", "FASTMATH", "FLAG_OUT_OF_PATCH", "FLAG_RUNAWAY", "P_CN", "P_CP", "P_CROD", "P_CS", "P_CT", "P_DELAY", "P_DT", "P_DT_FINE", "P_EAX", "P_EAY", "P_EAZ", "P_EPS", "P_FINE_WIN", "P_G", "P_HOLD", "P_HOLD_V", "P_IMPLICIT", "P_IX", "P_IY", "P_IZ", "P_J", "P_K", "P_KP", "P_KR", "P_KS", "P_L2", "P_MB", "P_MP", "P_MU", "P_PEN_MAX", "P_POW_TABLE", "P_RAMP", "P_REST_T", "P_REST_V", "P_REV", "P_ROD_RIGID", "P_ROD_XMAX", "P_STOP_REST", "P_STRUT_RIGID", "P_STRUT_XMAX", "P_T0", "P_TAIL", "P_THR_ON", "P_TIPCOS", "P_V0", "P_WIN", "POW_POINTS", "POW_XMAX", "ST_DIVERGED", "ST_REST", "ST_RUNNING", "ST_TIPPED", "W_ENGINE", "W_EXT", "W_PRIMARY", "W_ROD", "W_SOIL", "W_STRUT", "W_THRUSTERS", "_rot", "_table", "contact_disc", "engine_thrust", "power_table", "primary_strut", "rod_moment", "rod_tip", "secondary_strut", "solve3", "solve4_spd", "thruster_wrench"]
 Arr = npt.NDArray[Any]
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
@@ -105,7 +105,7 @@ def advance(
         n_int: int, t0: float, out_dt: float, par: Arr, strut_tab: Arr, rod_tab: Arr,
         shift_tab: Arr, pow_tab: Arr, e_r: Arr, rod_pivot: Arr, sec_attach: Arr, prim_len0: Arr,
         sec_len0: Arr, disc_off: Arr, disc_w: Arr, thr_pos: Arr, thr_dir: Arr, H: Arr,
-        GX: Arr, GY: Arr, org: Arr, res: float, noz_pts: Arr, Hn: Arr, GXn: Arr, GYn: Arr, orgn: Arr,
+        GX: Arr, GY: Arr, Hb: Arr, org: Arr, res: float, noz_pts: Arr, Hn: Arr, GXn: Arr, GYn: Arr, orgn: Arr,
         resn: float, hn_max: Arr, r: Arr, v: Arr,
         q: Arr, w: Arr, p: Arr, pv: Arr, al: Arr, ald: Arr,
         alp: Arr, dmax: Arr, t_contact: Arr, t_fine: Arr, n_steps: Arr, skip: Arr, status: Arr, rest_clock: Arr,
@@ -121,6 +121,9 @@ def advance(
     and falling faster than par[P_HOLD_V] (its landing again is a new impact) or a secondary
     strut crushes faster than par[P_HOLD_V] (the impact goes on); with par[P_DT] otherwise (the stiff-implicit gear if
     par[P_IMPLICIT] = 1).
+
+    H, GX, GY (N, 4, ny, nx): each footpad's terrain patch (height, m; gradient); Hb: its block
+    maxima (`forces.block_max`, m), with which a footpad disc clear of the ground skips its points.
 
     Returns the number of records written. Arrays are modified in place (state and outputs).
     """
@@ -148,6 +151,9 @@ def advance(
     D6 = np.zeros((6, 6))  # settled step: the body's soil damping (body frame), and its system
     b6 = np.zeros(6)
     k_set = int(par[P_DT_SET] / out_dt + 0.5)  # output intervals per settled step (< 2: none)
+    disc_r = 0.0  # m, the footpad disc's radius (its farthest sample point)
+    for m in range(disc_off.shape[0]):
+        disc_r = max(disc_r, math.sqrt(disc_off[m, 0] ** 2 + disc_off[m, 1] ** 2))
     for n in range(N):
         n_rec = 0
         for jint in range(n_int):
@@ -268,7 +274,8 @@ def advance(
                         b0 = ax1 * a2 - ax2 * a1; b1 = ax2 * a0 - ax0 * a2; b2 = ax0 * a1 - ax1 * a0
                         store = fric_impl and not implicit
                         Fs0, Fs1, Fs2, Sc, gap_min, v_app, n_load = contact_disc(
-                            par, pow_tab, disc_off, disc_w, H[n, i], GX[n, i], GY[n, i], org[n, i], res, px, py, pz,
+                            par, pow_tab, disc_off, disc_w, H[n, i], GX[n, i], GY[n, i], Hb[n, i], org[n, i], res,
+                            disc_r, px, py, pz,
                             a0, a1, a2, b0, b1, b2, vx_, vy_, vz_, Ceff, sf, new_rule, cpts, store)
                         if sf[1] != 0:
                             touched = True
