@@ -107,6 +107,15 @@ def _rot(q: Arr, R: Arr) -> None:
     R[2, 0] = 2 * (x * z - y * w); R[2, 1] = 2 * (y * z + x * w); R[2, 2] = 1 - 2 * (x * x + y * y)
 
 
+@njit(cache=True, inline="always")
+def _rot_at(q: Arr, n: int, R: Arr) -> None:
+    """`_rot` of row n of a (N, 4) quaternion array, indexed in place (no array view)."""
+    x, y, z, w = q[n, 0], q[n, 1], q[n, 2], q[n, 3]
+    R[0, 0] = 1 - 2 * (y * y + z * z); R[0, 1] = 2 * (x * y - z * w); R[0, 2] = 2 * (x * z + y * w)
+    R[1, 0] = 2 * (x * y + z * w); R[1, 1] = 1 - 2 * (x * x + z * z); R[1, 2] = 2 * (y * z - x * w)
+    R[2, 0] = 2 * (x * z - y * w); R[2, 1] = 2 * (y * z + x * w); R[2, 2] = 1 - 2 * (x * x + y * y)
+
+
 @njit(cache=True, inline="always", fastmath=FASTMATH)
 def _patch_h(H: Arr, org: Arr, res: float, x: float, y: float) -> tuple[float, int, int, int, float, float, float, float]:
     """Bilinear height only, and the bilinear weights and cell (for `_patch_grad`)."""
@@ -136,18 +145,49 @@ def _patch_grad(G: Arr, i: int, j: int, w00: float, w10: float, w01: float, w11:
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
-def rod_tip(a: float, e_ri: Arr, pivot: Arr, L2: float, shift_tab: Arr, xmax: float) -> tuple[Vec3, Vec3]:
-    """Rod tip E in the body frame and dE/dalpha_E (m, m/rad) at link angle a (rad), Section 3.3.
+def _patch_h_at(H: Arr, n: int, k: int, o0: float, o1: float, res: float, x: float,
+                y: float) -> tuple[float, int, int, int, float, float, float, float]:
+    """`_patch_h` on patch H[n, k] of a (N, 4, ny, nx) stack with corner (o0, o1) m, indexed in
+    place: no array view is made (a view costs a reference-count increment and decrement)."""
+    ny = H.shape[2]; nx = H.shape[3]
+    u = (x - o0) / res
+    v = (y - o1) / res
+    out = 0
+    if u < 0.0:
+        u = 0.0; out = 1
+    elif u > nx - 1.000001:
+        u = nx - 1.000001; out = 1
+    if v < 0.0:
+        v = 0.0; out = 1
+    elif v > ny - 1.000001:
+        v = ny - 1.000001; out = 1
+    i = int(u); j = int(v)
+    fu = u - i; fv = v - j
+    w00 = (1 - fu) * (1 - fv); w10 = fu * (1 - fv); w01 = (1 - fu) * fv; w11 = fu * fv
+    h = w00 * H[n, k, j, i] + w10 * H[n, k, j, i + 1] + w01 * H[n, k, j + 1, i] + w11 * H[n, k, j + 1, i + 1]
+    return h, out, i, j, w00, w10, w01, w11
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH)
+def _patch_grad_at(G: Arr, n: int, k: int, i: int, j: int, w00: float, w10: float, w01: float, w11: float) -> float:
+    """`_patch_grad` on grid G[n, k] of a (N, 4, ny, nx) stack, indexed in place."""
+    return float(w00 * G[n, k, j, i] + w10 * G[n, k, j, i + 1] + w01 * G[n, k, j + 1, i] + w11 * G[n, k, j + 1, i + 1])
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH)
+def rod_tip(a: float, e_r: Arr, pivot: Arr, i: int, L2: float, shift_tab: Arr, xmax: float) -> tuple[Vec3, Vec3]:
+    """Rod tip E of gear i in the body frame and dE/dalpha_E (m, m/rad) at link angle a (rad),
+    Section 3.3 (e_r, pivot: the (4, 3) radial directions and rod pivots, indexed in place).
 
     E = pivot + (l2 + S_E(a)) u2(a), u2 = (cos a e_r, sin a) rotated about e_r x e_z."""
     S = _table(shift_tab, xmax, a)
     dS = (_table(shift_tab, xmax, a + 1e-5) - S) / 1e-5
     ca = math.cos(a); sa = math.sin(a)
     Lr = L2 + S
-    u0 = ca * e_ri[0]; u1 = ca * e_ri[1]; u2 = sa
-    d0 = -sa * e_ri[0]; d1 = -sa * e_ri[1]; d2 = ca
+    u0 = ca * e_r[i, 0]; u1 = ca * e_r[i, 1]; u2 = sa
+    d0 = -sa * e_r[i, 0]; d1 = -sa * e_r[i, 1]; d2 = ca
     dE0 = Lr * d0 + dS * u0; dE1 = Lr * d1 + dS * u1; dE2 = Lr * d2 + dS * u2
-    return (pivot[0] + Lr * u0, pivot[1] + Lr * u1, pivot[2] + Lr * u2), (dE0, dE1, dE2)
+    return (pivot[i, 0] + Lr * u0, pivot[i, 1] + Lr * u1, pivot[i, 2] + Lr * u2), (dE0, dE1, dE2)
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
@@ -260,10 +300,11 @@ def soil_normal(par: Arr, pow_tab: Arr, eps: float, use_tab: bool, delta: float)
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
 def contact_disc(par: Arr, pow_tab: Arr, disc_off: Arr, disc_w: Arr, H: Arr, GX: Arr, GY: Arr, Hb: Arr, org: Arr,
-                 res: float, disc_r: float, px: float, py: float, pz: float, a0: float, a1: float, a2: float,
+                 n: int, ip: int, res: float, disc_r: float, px: float, py: float, pz: float, a0: float, a1: float, a2: float,
                  b0: float, b1: float, b2: float, vx: float, vy: float, vz: float, C: Arr, status_flags: Arr,
                  track: bool, pts: Arr, store: bool) -> tuple[float, float, float, Sym6, float, float, int]:
-    """Eq. 2 over the pad disc: elastic soil force F (N, world), the damping-friction matrix C
+    """Eq. 2 over the disc of footpad ip of sample n (H, GX, GY, Hb, org: the (N, 4, ...) patch
+    stacks, indexed in place): elastic soil force F (N, world), the damping-friction matrix C
     (3 x 3, N s/m, written into C), the normal tangent stiffness matrix (6 unique entries,
     N/m), the smallest vertical gap of a disc point above the ground (m, < 0 touching) and the
     rate it closes at, -d(gap)/dt = -(v_z - grad h . v_xy) at that point (m/s, > 0 approaching);
@@ -275,7 +316,8 @@ def contact_disc(par: Arr, pow_tab: Arr, disc_off: Arr, disc_w: Arr, H: Arr, GX:
     Hb, disc_r: the patch's block maxima (`block_max`, m) and the disc radius (m): a disc that
     `disc_clear` shows off the ground returns no force without visiting its points (exact: the
     same zeros; not while track, which needs the smallest gap)."""
-    if not track and disc_clear(disc_r, Hb, org, res, H.shape[1], H.shape[0], px, py, pz, a0, a1, a2, b0, b1, b2):
+    if not track and disc_clear(disc_r, Hb, n, ip, org[n, ip, 0], org[n, ip, 1], res, H.shape[3], H.shape[2], px, py, pz,
+                                    a0, a1, a2, b0, b1, b2):
         for k in range(3):
             for c in range(3):
                 C[k, c] = 0.0
@@ -292,7 +334,7 @@ def contact_disc(par: Arr, pow_tab: Arr, disc_off: Arr, disc_w: Arr, H: Arr, GX:
         x = px + ox * a0 + oy * b0
         y = py + ox * a1 + oy * b1
         z = pz + ox * a2 + oy * b2
-        h, fl, ic, jc, w00, w10, w01, w11 = _patch_h(H, org, res, x, y)
+        h, fl, ic, jc, w00, w10, w01, w11 = _patch_h_at(H, n, ip, org[n, ip, 0], org[n, ip, 1], res, x, y)
         if fl:
             status_flags[0] |= FLAG_OUT_OF_PATCH
         gap = z - h
@@ -300,8 +342,8 @@ def contact_disc(par: Arr, pow_tab: Arr, disc_off: Arr, disc_w: Arr, H: Arr, GX:
             gmin = gap; li = ic; lj = jc; lw0 = w00; lw1 = w10; lw2 = w01; lw3 = w11
         if gap >= 0.0:
             continue  # off the ground: the gradients are not needed
-        gx = _patch_grad(GX, ic, jc, w00, w10, w01, w11)
-        gy = _patch_grad(GY, ic, jc, w00, w10, w01, w11)
+        gx = _patch_grad_at(GX, n, ip, ic, jc, w00, w10, w01, w11)
+        gy = _patch_grad_at(GY, n, ip, ic, jc, w00, w10, w01, w11)
         nn = 1.0 / math.sqrt(1.0 + gx * gx + gy * gy)
         n0 = -gx * nn; n1 = -gy * nn; n2 = nn
         delta = -gap * n2
@@ -341,30 +383,31 @@ def contact_disc(par: Arr, pow_tab: Arr, disc_off: Arr, disc_w: Arr, H: Arr, GX:
     C[2, 0] = C02; C[2, 1] = C12; C[2, 2] = C22 + cfs
     if not track:
         return F0, F1, F2, (S00, S01, S02, S11, S12, S22), gmin, 0.0, n_load
-    gx = _patch_grad(GX, li, lj, lw0, lw1, lw2, lw3)
-    gy = _patch_grad(GY, li, lj, lw0, lw1, lw2, lw3)
+    gx = _patch_grad_at(GX, n, ip, li, lj, lw0, lw1, lw2, lw3)
+    gy = _patch_grad_at(GY, n, ip, li, lj, lw0, lw1, lw2, lw3)
     return F0, F1, F2, (S00, S01, S02, S11, S12, S22), gmin, gx * vx + gy * vy - vz, n_load
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
-def disc_clear(disc_r: float, Hb: Arr, org: Arr, res: float, nx: int, ny: int, px: float, py: float, pz: float,
-               a0: float, a1: float, a2: float, b0: float, b1: float, b2: float) -> bool:
+def disc_clear(disc_r: float, Hb: Arr, n: int, ip: int, o0: float, o1: float, res: float, nx: int, ny: int,
+               px: float, py: float, pz: float, a0: float, a1: float, a2: float, b0: float, b1: float, b2: float) -> bool:
     """True if no point of a footpad disc (radius disc_r, m; centre p, unit in-plane axes a, b)
     can touch the ground: its lowest point is above the highest node of every block of
     PATCH_BLOCK x PATCH_BLOCK cells (Hb, `block_max`) its bounding box covers, the box a cell
     inside the patch (so no point is clamped). A bilinear height never exceeds its cell's nodes,
-    so every point of such a disc is off the ground and Eq. 2 gives no force (the cull is exact)."""
+    so every point of such a disc is off the ground and Eq. 2 gives no force (the cull is exact).
+    Hb: the (N, 4, nbj, nbi) stack, footpad ip of sample n; (o0, o1): its patch corner, m."""
     rz = disc_r * math.sqrt(a2 * a2 + b2 * b2)
     rx = disc_r * math.sqrt(a0 * a0 + b0 * b0)
     ry = disc_r * math.sqrt(a1 * a1 + b1 * b1)
-    u0 = (px - rx - org[0]) / res - 1.0; u1 = (px + rx - org[0]) / res + 1.0
-    v0 = (py - ry - org[1]) / res - 1.0; v1 = (py + ry - org[1]) / res + 1.0
+    u0 = (px - rx - o0) / res - 1.0; u1 = (px + rx - o0) / res + 1.0
+    v0 = (py - ry - o1) / res - 1.0; v1 = (py + ry - o1) / res + 1.0
     if not (u0 >= 0.0 and v0 >= 0.0 and u1 < nx - 1.0 and v1 < ny - 1.0):
         return False
     zlo = pz - rz - 1e-9  # 1 nm below: the rounding of the points' z is ~1e-16 m
     for bj in range(int(v0) // PATCH_BLOCK, int(v1) // PATCH_BLOCK + 1):
         for bi in range(int(u0) // PATCH_BLOCK, int(u1) // PATCH_BLOCK + 1):
-            if Hb[bj, bi] >= zlo:
+            if Hb[n, ip, bj, bi] >= zlo:
                 return False
     return True
 

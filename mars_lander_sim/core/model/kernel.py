@@ -54,7 +54,7 @@ from mars_lander_sim.core.model.forces import (  # noqa: F401  (slots and flags 
     P_KP, P_KR, P_KS, P_L2, P_MB, P_MP, P_MU, P_PEN_MAX, P_POW_TABLE, P_RAMP, P_REST_T, P_REST_V, P_REV,
     P_DT_SET, P_IMPL_FINE, P_LOOKAHEAD, P_SET_V, P_NOZ_R, P_NOZZLE, P_ROD_RIGID, P_ROD_XMAX, P_STOP_K, P_STOP_REST, P_STRUT_UNL, P_ROD_UNL, P_STRUT_RIGID, P_STRUT_XMAX, P_T0, P_TAIL, P_THR_ON, P_TIPCOS,
     P_FRIC_IMPL, P_V0, P_WIN, POW_POINTS, POW_XMAX, ST_DIVERGED, ST_REST, ST_RUNNING, ST_TIPPED, W_ENGINE, W_EXT,
-    W_PRIMARY, W_ROD, W_SOIL, W_STRUT, W_THRUSTERS, _rot, _table, block_max, contact_disc, disc_clear, engine_thrust,
+    W_PRIMARY, W_ROD, W_SOIL, W_STRUT, W_THRUSTERS, _rot, _rot_at, _table, block_max, contact_disc, disc_clear, engine_thrust,
     add_pad_damping, implicit_friction, nozzle_contact, power_table, solve_spd, primary_strut, rod_moment, rod_tip, secondary_strut, solve3, solve4_spd, thruster_wrench)
 from mars_lander_sim.core.model.params import N_PAR
 
@@ -63,12 +63,13 @@ Arr = npt.NDArray[Any]
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
 def _ledger_bar_struts(dt: float, R: Arr, G: Arr, mv0: float, mv1: float, mv2: float, mw0: float, mw1: float,
-                       mw2: float, pv_new: Arr, pv_old: Arr, sec_attach: Arr, work_n: Arr) -> None:
+                       mw2: float, pv_new: Arr, n: int, pv_old: Arr, sec_attach: Arr, work: Arr) -> None:
     """Work (J) into the primary bars and the struts over a stiff-implicit step, with the mean
-    velocities of the step (the body's and the pads'), so it matches the kinetic energy change."""
+    velocities of the step (the body's and the pads'), so it matches the kinetic energy change;
+    pv_new (N, 4, 3) and work (N, 7): sample n's rows, indexed in place (no array views)."""
     for i in range(4):
-        pm0 = 0.5 * (pv_new[i, 0] + pv_old[i, 0]); pm1 = 0.5 * (pv_new[i, 1] + pv_old[i, 1])
-        pm2 = 0.5 * (pv_new[i, 2] + pv_old[i, 2])
+        pm0 = 0.5 * (pv_new[n, i, 0] + pv_old[i, 0]); pm1 = 0.5 * (pv_new[n, i, 1] + pv_old[i, 1])
+        pm2 = 0.5 * (pv_new[n, i, 2] + pv_old[i, 2])
         Eb0 = G[i, 4]; Eb1 = G[i, 5]; Eb2 = G[i, 6]; am = G[i, 7]
         vb0 = mw1 * Eb2 - mw2 * Eb1 + G[i, 16] * am
         vb1 = mw2 * Eb0 - mw0 * Eb2 + G[i, 17] * am
@@ -76,7 +77,7 @@ def _ledger_bar_struts(dt: float, R: Arr, G: Arr, mv0: float, mv1: float, mv2: f
         vE0 = mv0 + R[0, 0] * vb0 + R[0, 1] * vb1 + R[0, 2] * vb2
         vE1 = mv1 + R[1, 0] * vb0 + R[1, 1] * vb1 + R[1, 2] * vb2
         vE2 = mv2 + R[2, 0] * vb0 + R[2, 1] * vb1 + R[2, 2] * vb2
-        work_n[W_PRIMARY] -= dt * G[i, 0] * (G[i, 1] * (pm0 - vE0) + G[i, 2] * (pm1 - vE1) + G[i, 3] * (pm2 - vE2))
+        work[n, W_PRIMARY] -= dt * G[i, 0] * (G[i, 1] * (pm0 - vE0) + G[i, 2] * (pm1 - vE1) + G[i, 3] * (pm2 - vE2))
         for j in range(2):
             Ab0 = sec_attach[i, j, 0]; Ab1 = sec_attach[i, j, 1]; Ab2 = sec_attach[i, j, 2]
             va0 = mw1 * Ab2 - mw2 * Ab1; va1 = mw2 * Ab0 - mw0 * Ab2; va2 = mw0 * Ab1 - mw1 * Ab0
@@ -84,7 +85,7 @@ def _ledger_bar_struts(dt: float, R: Arr, G: Arr, mv0: float, mv1: float, mv2: f
             vA1 = mv1 + R[1, 0] * va0 + R[1, 1] * va1 + R[1, 2] * va2
             vA2 = mv2 + R[2, 0] * va0 + R[2, 1] * va1 + R[2, 2] * va2
             k = 10 + 3 * j
-            work_n[W_STRUT] -= dt * G[i, 8 + j] * (G[i, k] * (pm0 - vA0) + G[i, k + 1] * (pm1 - vA1)
+            work[n, W_STRUT] -= dt * G[i, 8 + j] * (G[i, k] * (pm0 - vA0) + G[i, k + 1] * (pm1 - vA1)
                                                    + G[i, k + 2] * (pm2 - vA2))
 
 
@@ -189,7 +190,7 @@ def advance(
             for sub in range(n_sub):
                 t = t0 + jint * out_dt + sub * dt
                 if status[n] == ST_RUNNING:
-                    _rot(q[n], R)
+                    _rot_at(q, n, R)
                     Fb0 = 0.0; Fb1 = 0.0; Fb2 = -mb * g
                     Mb0 = 0.0; Mb1 = 0.0; Mb2 = 0.0  # body-frame moment
                     sf[0] = 0; sf[1] = 0
@@ -200,7 +201,7 @@ def advance(
                         sf[1] = 0
                         # --- buffer rod tip E (body frame) and its velocity, world
                         a = al[n, i]
-                        Eb, dE = rod_tip(a, e_r[i], rod_pivot[i], par[P_L2], shift_tab, par[P_ROD_XMAX])
+                        Eb, dE = rod_tip(a, e_r, rod_pivot, i, par[P_L2], shift_tab, par[P_ROD_XMAX])
                         ad = ald[n, i]
                         vrel0 = dE[0] * ad; vrel1 = dE[1] * ad; vrel2 = dE[2] * ad
                         vb0 = wy * Eb[2] - wz * Eb[1] + vrel0
@@ -274,8 +275,7 @@ def advance(
                         b0 = ax1 * a2 - ax2 * a1; b1 = ax2 * a0 - ax0 * a2; b2 = ax0 * a1 - ax1 * a0
                         store = fric_impl and not implicit
                         Fs0, Fs1, Fs2, Sc, gap_min, v_app, n_load = contact_disc(
-                            par, pow_tab, disc_off, disc_w, H[n, i], GX[n, i], GY[n, i], Hb[n, i], org[n, i], res,
-                            disc_r, px, py, pz,
+                            par, pow_tab, disc_off, disc_w, H, GX, GY, Hb, org, n, i, res, disc_r, px, py, pz,
                             a0, a1, a2, b0, b1, b2, vx_, vy_, vz_, Ceff, sf, new_rule, cpts, store)
                         if sf[1] != 0:
                             touched = True
@@ -499,7 +499,7 @@ def advance(
                     work[n, W_ENGINE] += dt * (Fe0 * mv0 + Fe1 * mv1 + Fe2 * mv2)
                     # the nozzle contact's work with the body's mean velocities (F . v_P = F . v + M_B . w)
                     work[n, W_SOIL] -= dt * (Fz0 * mv0 + Fz1 * mv1 + Fz2 * mv2 + Mz0 * mw0 + Mz1 * mw1 + Mz2 * mw2)
-                    _ledger_bar_struts(dt, R, G, mv0, mv1, mv2, mw0, mw1, mw2, pv[n], pv_old, sec_attach, work[n])
+                    _ledger_bar_struts(dt, R, G, mv0, mv1, mv2, mw0, mw1, mw2, pv, n, pv_old, sec_attach, work)
                     work[n, W_THRUSTERS] += dt * (Ft0 * mv0 + Ft1 * mv1 + Ft2 * mv2 + Mt0 * mw0 + Mt1 * mw1 + Mt2 * mw2)
                     work[n, W_EXT] += dt * (ext_F[n, 0] * mv0 + ext_F[n, 1] * mv1 + ext_F[n, 2] * mv2
                                             + ext_M[n, 0] * mw0 + ext_M[n, 1] * mw1 + ext_M[n, 2] * mw2)
