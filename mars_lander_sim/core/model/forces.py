@@ -14,6 +14,8 @@ import numpy.typing as npt
 from numba import njit
 
 from mars_lander_sim.core.model.params import SLOT
+from mars_lander_sim.core.model.patch import FASTMATH as FASTMATH  # re-exported: the kernel's flags
+from mars_lander_sim.core.model.patch import _patch_grad, _patch_grad_at, _patch_h, _patch_h_at, disc_clear
 
 #: array arguments of the compiled functions (float64 or int64, any shape)
 Arr = npt.NDArray[Any]
@@ -42,8 +44,6 @@ P_FRIC_IMPL = SLOT["impact_friction"]
 # done by the main engine, the thrusters, the extensions
 W_STRUT, W_PRIMARY, W_ROD, W_SOIL, W_ENGINE, W_THRUSTERS, W_EXT = range(7)
 
-#: fast-math flags without nnan/ninf, so the divergence checks stay
-FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
 
 # bits of out_flag
 FLAG_OUT_OF_PATCH, FLAG_RUNAWAY = 1, 2
@@ -105,47 +105,29 @@ def _rot(q: Arr, R: Arr) -> None:
     R[2, 0] = 2 * (x * z - y * w); R[2, 1] = 2 * (y * z + x * w); R[2, 2] = 1 - 2 * (x * x + y * y)
 
 
-@njit(cache=True, inline="always", fastmath=FASTMATH)
-def _patch_h(H: Arr, org: Arr, res: float, x: float, y: float) -> tuple[float, int, int, int, float, float, float, float]:
-    """Bilinear height only, and the bilinear weights and cell (for `_patch_grad`)."""
-    ny, nx = H.shape
-    u = (x - org[0]) / res
-    v = (y - org[1]) / res
-    out = 0
-    if u < 0.0:
-        u = 0.0; out = 1
-    elif u > nx - 1.000001:
-        u = nx - 1.000001; out = 1
-    if v < 0.0:
-        v = 0.0; out = 1
-    elif v > ny - 1.000001:
-        v = ny - 1.000001; out = 1
-    i = int(u); j = int(v)
-    fu = u - i; fv = v - j
-    w00 = (1 - fu) * (1 - fv); w10 = fu * (1 - fv); w01 = (1 - fu) * fv; w11 = fu * fv
-    h = w00 * H[j, i] + w10 * H[j, i + 1] + w01 * H[j + 1, i] + w11 * H[j + 1, i + 1]
-    return h, out, i, j, w00, w10, w01, w11
+@njit(cache=True, inline="always")
+def _rot_at(q: Arr, n: int, R: Arr) -> None:
+    """`_rot` of row n of a (N, 4) quaternion array, indexed in place (no array view)."""
+    x, y, z, w = q[n, 0], q[n, 1], q[n, 2], q[n, 3]
+    R[0, 0] = 1 - 2 * (y * y + z * z); R[0, 1] = 2 * (x * y - z * w); R[0, 2] = 2 * (x * z + y * w)
+    R[1, 0] = 2 * (x * y + z * w); R[1, 1] = 1 - 2 * (x * x + z * z); R[1, 2] = 2 * (y * z - x * w)
+    R[2, 0] = 2 * (x * z - y * w); R[2, 1] = 2 * (y * z + x * w); R[2, 2] = 1 - 2 * (x * x + y * y)
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
-def _patch_grad(G: Arr, i: int, j: int, w00: float, w10: float, w01: float, w11: float) -> float:
-    """Bilinear value of a gradient grid with the weights of `_patch_h`."""
-    return float(w00 * G[j, i] + w10 * G[j, i + 1] + w01 * G[j + 1, i] + w11 * G[j + 1, i + 1])
-
-
-@njit(cache=True, inline="always", fastmath=FASTMATH)
-def rod_tip(a: float, e_ri: Arr, pivot: Arr, L2: float, shift_tab: Arr, xmax: float) -> tuple[Vec3, Vec3]:
-    """Rod tip E in the body frame and dE/dalpha_E (m, m/rad) at link angle a (rad), Section 3.3.
+def rod_tip(a: float, e_r: Arr, pivot: Arr, i: int, L2: float, shift_tab: Arr, xmax: float) -> tuple[Vec3, Vec3]:
+    """Rod tip E of gear i in the body frame and dE/dalpha_E (m, m/rad) at link angle a (rad),
+    Section 3.3 (e_r, pivot: the (4, 3) radial directions and rod pivots, indexed in place).
 
     E = pivot + (l2 + S_E(a)) u2(a), u2 = (cos a e_r, sin a) rotated about e_r x e_z."""
     S = _table(shift_tab, xmax, a)
     dS = (_table(shift_tab, xmax, a + 1e-5) - S) / 1e-5
     ca = math.cos(a); sa = math.sin(a)
     Lr = L2 + S
-    u0 = ca * e_ri[0]; u1 = ca * e_ri[1]; u2 = sa
-    d0 = -sa * e_ri[0]; d1 = -sa * e_ri[1]; d2 = ca
+    u0 = ca * e_r[i, 0]; u1 = ca * e_r[i, 1]; u2 = sa
+    d0 = -sa * e_r[i, 0]; d1 = -sa * e_r[i, 1]; d2 = ca
     dE0 = Lr * d0 + dS * u0; dE1 = Lr * d1 + dS * u1; dE2 = Lr * d2 + dS * u2
-    return (pivot[0] + Lr * u0, pivot[1] + Lr * u1, pivot[2] + Lr * u2), (dE0, dE1, dE2)
+    return (pivot[i, 0] + Lr * u0, pivot[i, 1] + Lr * u1, pivot[i, 2] + Lr * u2), (dE0, dE1, dE2)
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
@@ -250,16 +232,19 @@ def soil_normal(par: Arr, pow_tab: Arr, eps: float, use_tab: bool, delta: float)
         dpow = pow_tab[iu] * (1.0 - fu) + pow_tab[iu + 1] * fu
     else:
         dpow = delta ** eps
+    if delta >= par[P_RAMP]:
+        return dpow, 1.0  # past the ramp (nearly every touching point): the same 1.0, no division
     sr = delta / par[P_RAMP]
     return dpow, 1.0 if sr >= 1.0 else sr * sr * (3.0 - 2.0 * sr)
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
-def contact_disc(par: Arr, pow_tab: Arr, disc_off: Arr, disc_w: Arr, H: Arr, GX: Arr, GY: Arr, org: Arr, res: float,
-                 px: float, py: float, pz: float, a0: float, a1: float, a2: float, b0: float, b1: float, b2: float,
-                 vx: float, vy: float, vz: float, C: Arr, status_flags: Arr,
+def contact_disc(par: Arr, pow_tab: Arr, disc_off: Arr, disc_w: Arr, H: Arr, GX: Arr, GY: Arr, Hb: Arr, org: Arr,
+                 n: int, ip: int, res: float, disc_r: float, px: float, py: float, pz: float, a0: float, a1: float, a2: float,
+                 b0: float, b1: float, b2: float, vx: float, vy: float, vz: float, C: Arr, status_flags: Arr,
                  track: bool, pts: Arr, store: bool) -> tuple[float, float, float, Sym6, float, float, int]:
-    """Eq. 2 over the pad disc: elastic soil force F (N, world), the damping-friction matrix C
+    """Eq. 2 over the disc of footpad ip of sample n (H, GX, GY, Hb, org: the (N, 4, ...) patch
+    stacks, indexed in place): elastic soil force F (N, world), the damping-friction matrix C
     (3 x 3, N s/m, written into C), the normal tangent stiffness matrix (6 unique entries,
     N/m), the smallest vertical gap of a disc point above the ground (m, < 0 touching) and the
     rate it closes at, -d(gap)/dt = -(v_z - grad h . v_xy) at that point (m/s, > 0 approaching);
@@ -267,7 +252,16 @@ def contact_disc(par: Arr, pow_tab: Arr, disc_off: Arr, disc_w: Arr, H: Arr, GX:
     status_flags[0]: out-of-patch / runaway bits, [1]: 1 if any point touches.
     store: each point that carries load is written to a row of pts (normal n, elastic force fk N,
     normal damping cn N s/m, weight wm, penetration delta m), their number returned last (0 if
-    not store), for `implicit_friction`."""
+    not store), for `implicit_friction`.
+    Hb, disc_r: the patch's block maxima (`block_max`, m) and the disc radius (m): a disc that
+    `disc_clear` shows off the ground returns no force without visiting its points (exact: the
+    same zeros; not while track, which needs the smallest gap)."""
+    if not track and disc_clear(disc_r, Hb, n, ip, org[n, ip, 0], org[n, ip, 1], res, H.shape[3], H.shape[2], px, py, pz,
+                                    a0, a1, a2, b0, b1, b2):
+        for k in range(3):
+            for c in range(3):
+                C[k, c] = 0.0
+        return 0.0, 0.0, 0.0, (0.0, 0.0, 0.0, 0.0, 0.0, 0.0), 1e300, 0.0, 0
     F0 = 0.0; F1 = 0.0; F2 = 0.0
     S00 = 0.0; S01 = 0.0; S02 = 0.0; S11 = 0.0; S12 = 0.0; S22 = 0.0
     C00 = 0.0; C01 = 0.0; C02 = 0.0; C11 = 0.0; C12 = 0.0; C22 = 0.0; cfs = 0.0
@@ -280,7 +274,7 @@ def contact_disc(par: Arr, pow_tab: Arr, disc_off: Arr, disc_w: Arr, H: Arr, GX:
         x = px + ox * a0 + oy * b0
         y = py + ox * a1 + oy * b1
         z = pz + ox * a2 + oy * b2
-        h, fl, ic, jc, w00, w10, w01, w11 = _patch_h(H, org, res, x, y)
+        h, fl, ic, jc, w00, w10, w01, w11 = _patch_h_at(H, n, ip, org[n, ip, 0], org[n, ip, 1], res, x, y)
         if fl:
             status_flags[0] |= FLAG_OUT_OF_PATCH
         gap = z - h
@@ -288,8 +282,8 @@ def contact_disc(par: Arr, pow_tab: Arr, disc_off: Arr, disc_w: Arr, H: Arr, GX:
             gmin = gap; li = ic; lj = jc; lw0 = w00; lw1 = w10; lw2 = w01; lw3 = w11
         if gap >= 0.0:
             continue  # off the ground: the gradients are not needed
-        gx = _patch_grad(GX, ic, jc, w00, w10, w01, w11)
-        gy = _patch_grad(GY, ic, jc, w00, w10, w01, w11)
+        gx = _patch_grad_at(GX, n, ip, ic, jc, w00, w10, w01, w11)
+        gy = _patch_grad_at(GY, n, ip, ic, jc, w00, w10, w01, w11)
         nn = 1.0 / math.sqrt(1.0 + gx * gx + gy * gy)
         n0 = -gx * nn; n1 = -gy * nn; n2 = nn
         delta = -gap * n2
@@ -329,8 +323,8 @@ def contact_disc(par: Arr, pow_tab: Arr, disc_off: Arr, disc_w: Arr, H: Arr, GX:
     C[2, 0] = C02; C[2, 1] = C12; C[2, 2] = C22 + cfs
     if not track:
         return F0, F1, F2, (S00, S01, S02, S11, S12, S22), gmin, 0.0, n_load
-    gx = _patch_grad(GX, li, lj, lw0, lw1, lw2, lw3)
-    gy = _patch_grad(GY, li, lj, lw0, lw1, lw2, lw3)
+    gx = _patch_grad_at(GX, n, ip, li, lj, lw0, lw1, lw2, lw3)
+    gy = _patch_grad_at(GY, n, ip, li, lj, lw0, lw1, lw2, lw3)
     return F0, F1, F2, (S00, S01, S02, S11, S12, S22), gmin, gx * vx + gy * vy - vz, n_load
 
 
