@@ -21,7 +21,8 @@ import numpy as np
 import yaml
 
 from mars_lander_sim.diagnose.corpus import generate
-from mars_lander_sim.diagnose.fitting import ALTERNATIVE_RATIO, Diagnoser
+from mars_lander_sim.diagnose.decide import ALTERNATIVE_RATIO
+from mars_lander_sim.diagnose.fitting import Diagnoser
 from mars_lander_sim.diagnose.locate import legs_involved
 from mars_lander_sim.common.errors import LanderError
 
