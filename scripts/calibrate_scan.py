@@ -30,7 +30,7 @@ import numpy as np
 import yaml
 
 BINS_MS = (-20.0, 50.0, 150.0, 300.0, 5000.0)
-CLASSES = ("accel", "pose_pos", "pose_att", "strokes")
+CLASSES = ("accel", "pose_pos", "pose_att", "strokes", "imu")
 
 
 def binned_maxima(d: object) -> dict[str, list[float]]:
@@ -94,7 +94,7 @@ def _name(row: dict) -> str:
 def cmd_fit(dirs: list[str], margin: float, alpha: float) -> None:
     files = sorted(p for dd in dirs for p in Path(dd).glob("scan_*.json"))
     rows = [json.loads(p.read_text()) for p in files]
-    M = np.array([[r["max_z"][c] for c in CLASSES] for r in rows])      # (n, classes, bins)
+    M = np.array([[r["max_z"].get(c, [0.0] * (len(BINS_MS) - 1)) for c in CLASSES] for r in rows])  # (n, classes, bins)
     n = len(rows)
     if n < 3:
         sys.exit(f"{n} clean recordings: too few to calibrate")

@@ -227,3 +227,17 @@ def test_effect_onset_from_window_and_scan_alarms_and_the_force_scans_own() -> N
     forced = SignalMismatch("accel", "f_y", onset=0.05, end=0.2, peak_score=6.0, rms_over_noise=0.0, leg=None, scan_z=6.0)
     assert effect_onset(d, found + [forced]) == pytest.approx(0.05)  # the force scan's template start kept
     assert effect_onset(d, []) is None
+
+
+def test_the_scan_alone_threshold_is_the_profiles() -> None:
+    """A box the scan alone finds flags the signal on the drop rig (threshold 49) but not on the
+    flight profile, whose clean IMU residual reaches |Z| 381 (profiles.FLIGHT: scan alone off)."""
+    import math
+
+    from mars_lander_sim.diagnose.detect import DETECT_THRESHOLD, BoxHit
+    from mars_lander_sim.diagnose.profiles import DROP_RIG, FLIGHT
+
+    assert DROP_RIG.scan_threshold == DETECT_THRESHOLD and math.isinf(FLIGHT.scan_threshold)
+    hit = BoxHit(channel="accel", signal="f_x", t0=0.05, t1=0.15, z=194.0, amplitude=1.0, end=0.2, group="accel.f")
+    assert [m.signal for m in merge_scan([], [hit], t_touch=0.0, detect_threshold=DROP_RIG.scan_threshold)] == ["f_x"]
+    assert merge_scan([], [hit], t_touch=0.0, detect_threshold=FLIGHT.scan_threshold) == []

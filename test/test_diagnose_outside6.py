@@ -90,7 +90,7 @@ def test_a_legs_joint_scan_reaches_the_calibrated_threshold() -> None:
                       t_touch=0.0) == []                                   # Z ~ 20 alone: not flagged
     tp, zp = scan_profile(ser, -0.02)["strokes.leg4"]
     assert abs(tp[int(np.argmax(zp))] - 0.10) <= 0.005
-    assert group_class("strokes.leg3") == "strokes" and group_class("pose.theta_x") == "pose_att" and group_class("imu.f") is None
+    assert group_class("strokes.leg3") == "strokes" and group_class("pose.theta_x") == "pose_att" and group_class("imu.f") == "imu"
 
 
 def test_joint_change_point_nests_the_single_shapes_and_finds_a_step() -> None:

@@ -45,7 +45,7 @@ THRESHOLD = 6.0
 #: uncertainty basis does not span (footpad micro-slip bursts in the crush, the settling), so a lower
 #: threshold raises false alarms. (Session 5's 40 was set when a joint group's Z saturated at 37.1:
 #: with the saturation removed, 2 of these 18 clean recordings exceed 40.)
-DETECT_THRESHOLD = 49.0
+DETECT_THRESHOLD = 49.0  # the drop rig's (profiles.DROP_RIG.scan_threshold); per profile in profiles.py
 
 
 @dataclass
@@ -276,10 +276,13 @@ def merge_scan(found: list, hits: list[BoxHit], t_touch: float, detect_threshold
 
 def group_class(group: str) -> str | None:
     """The class of a scan group key for the calibration by class and time (scripts/calibrate_scan.py):
-    "accel" (the accelerometer's axes), "pose_pos", "pose_att", "strokes" (a leg's two), else None."""
+    "accel" (the accelerometer's axes), "pose_pos", "pose_att", "strokes" (a leg's two), "imu" (the
+    flight profile's IMU: attitude, rates, specific force), else None."""
     ch, _, sig = group.partition(".")
     if ch == "accel":
         return "accel"
+    if ch == "imu":
+        return "imu"
     if ch == "pose":
         return "pose_att" if sig.startswith("theta") else "pose_pos"
     if ch == "strokes":

@@ -335,7 +335,8 @@ class Diagnoser:
         self.basis_ = uncertainty_basis(rec, self.alignment_.offset, self.alignment_.t_touch_rec, self.nominal_pred_,
                                         preds, n_fields, self.ensemble, coarse)
         self.scan_before_ = self._scan(self.residuals_before_)
-        found = merge_scan(self._locate(self.residuals_before_), self.scan_before_, self.alignment_.t_touch_rec)
+        found = merge_scan(self._locate(self.residuals_before_), self.scan_before_, self.alignment_.t_touch_rec,
+                           rec.profile.scan_threshold)
         from mars_lander_sim.diagnose.forcescan import detect as force_detect
         found = force_detect(self, found)  # the matched body-force filter (forcescan.py)
         self.weak_mismatches_ = [] if corroborated(found, self.threshold) else found

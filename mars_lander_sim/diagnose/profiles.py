@@ -68,6 +68,10 @@ class RecordingProfile:
         channels: the channels, keyed by their name.
         setup_topic: topic of the one setup message (lander id, slope, planned conditions).
         pre_s: recorded time before touchdown, s; post_s: after touchdown, s.
+        scan_threshold: normal-equivalent |Z| above which the whitened box scan alone flags a
+            signal group (detect.merge_scan), calibrated per profile on clean recordings with
+            scripts/calibrate_scan.py (docs/assumptions.md, "scan-alone threshold per profile");
+            inf = the scan only refines what the window score flags.
     """
 
     name: str
@@ -75,6 +79,7 @@ class RecordingProfile:
     setup_topic: str = "/rig/setup"
     pre_s: float = 0.25
     post_s: float = 1.35
+    scan_threshold: float = 49.0
 
     def by_topic(self) -> dict[str, ChannelSpec]:
         """Topic -> channel."""
@@ -111,6 +116,10 @@ DROP_RIG = RecordingProfile(
 FLIGHT = RecordingProfile(
     name="flight",
     setup_topic="/lander/setup",
+    # 14 clean flight recordings (generate(14, 71, profile=FLIGHT)): the IMU group's max |Z| spreads
+    # 17-381 (its 0.05 m/s^2 noise is 6x the rig accelerometer's), leave-one-out 1 of 14 over
+    # 1.1 x the others' max: no threshold controls the rate, so the scan alone flags nothing here.
+    scan_threshold=float("inf"),
     channels={
         "imu": ChannelSpec(
             name="imu", topic="/lander/imu", msgtype="sensor_msgs/msg/Imu", rate_hz=200.0,
