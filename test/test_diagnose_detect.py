@@ -241,3 +241,34 @@ def test_the_scan_alone_threshold_is_the_profiles() -> None:
     hit = BoxHit(channel="accel", signal="f_x", t0=0.05, t1=0.15, z=194.0, amplitude=1.0, end=0.2, group="accel.f")
     assert [m.signal for m in merge_scan([], [hit], t_touch=0.0, detect_threshold=DROP_RIG.scan_threshold)] == ["f_x"]
     assert merge_scan([], [hit], t_touch=0.0, detect_threshold=FLIGHT.scan_threshold) == []
+
+
+def test_scan_flags_a_late_accelerometer_drift_the_slow_error_prior_hides_from_boxes() -> None:
+    """A bias drift of 2.5 m/s^3 on f_y from 0.30 s (truth.true_accel_drift's form) on 0.3 m/s^2
+    white noise at 1 kHz, with every signal's own slow-error step and ramp in the basis
+    (detect.with_drift, as series_of builds it): the ramp to the end, tested without the signal's
+    own ramp prior, flags it above the drop rig's calibrated scan-alone threshold at its start;
+    the boxes and the step alone stay below it (the session-6 miss); noise alone flags nothing."""
+    from mars_lander_sim.diagnose.detect import (DETECT_THRESHOLD, DRIFT_NOISE_UNITS, SCALES_S, _group_boxes,
+                                                 _prepare, with_drift)
+
+    t = np.arange(0.0, 1.0, 1e-3)
+    rng = np.random.default_rng(11)
+
+    def make(drift: float) -> list[SignalSeries]:
+        out = []
+        for sig in ("f_x", "f_y", "f_z"):
+            r = rng.normal(0.0, 0.3, t.size) + (drift * np.clip(t - 0.30, 0.0, None) if sig == "f_y" else 0.0)
+            out.append(SignalSeries("accel", sig, t, r, np.full(t.size, 0.09), np.zeros((t.size, 1))))
+        return with_drift(out, 0.05, DRIFT_NOISE_UNITS)
+
+    ser = make(2.5)
+    hits = scan(ser, 0.0, threshold=DETECT_THRESHOLD)
+    assert hits and {h.signal for h in hits} == {"f_x", "f_y", "f_z"}, [(h.signal, h.z) for h in hits]
+    fy = next(h for h in hits if h.signal == "f_y")
+    assert abs(fy.t0 - 0.30) <= 0.05 and fy.amplitude == pytest.approx(2.5, rel=0.3)
+    prepared, groups, pre = _prepare(ser)
+    boxes = list(_group_boxes(prepared, groups["accel.f"], pre, 0.0, SCALES_S))[:-1]  # all but the ramp
+    assert max(float(z.max()) for _, _, z, _ in boxes) < DETECT_THRESHOLD
+    for _ in range(5):
+        assert max(h.z for h in scan(make(0.0), 0.0, threshold=0.0)) < 6.0

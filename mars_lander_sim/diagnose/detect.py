@@ -15,7 +15,9 @@ CUSUM's fixed-length form): its standardised statistic
     Z(t0, L) = h^T Sigma^-1 r / sqrt(h^T Sigma^-1 h)
 is N(0, 1) under the model, whatever the correlation U puts into the residual. Every start t0
 (each sample from 20 ms before touchdown) and every length of ``SCALES_S`` (plus "to the end",
-a step) are scanned by cumulative sums: per signal and scale O(T m^2). The recording mismatches
+a step, and a ramp to the end, h = (t - t0) for t >= t0: a sensor bias drifting from t0, tested
+without the signal's own slow-error ramp in U, see ``_without_own_ramp``) are scanned by
+cumulative sums: per signal and scale O(T m^2). The recording mismatches
 when max |Z| over all signals, starts and lengths exceeds ``threshold`` (a family-wise
 false-alarm rate: the number of nearly independent tests is about n_signals x sum_L T/L,
 ~2e4 here, so a Gaussian max stays below 5.0 with probability ~0.99; the rate actually
@@ -43,7 +45,8 @@ THRESHOLD = 6.0
 #: (44.5: a leg's strokes in the crush; the accelerometer reached 41.4 in the settling), leave-one-out
 #: 0 of 18 over it (one-sided 95 % bound 15 % per recording). The clean residual has structure the
 #: uncertainty basis does not span (footpad micro-slip bursts in the crush, the settling), so a lower
-#: threshold raises false alarms. (Session 5's 40 was set when a joint group's Z saturated at 37.1:
+#: threshold raises false alarms. Re-run with the ramp to the end in the scan on 26 clean recordings
+#: (the 18, 8 more of generate(8, 72)): largest 44.5 unchanged, leave-one-out 0 of 26. (Session 5's 40 was set when a joint group's Z saturated at 37.1:
 #: with the saturation removed, 2 of these 18 clean recordings exceed 40.)
 DETECT_THRESHOLD = 49.0  # the drop rig's (profiles.DROP_RIG.scan_threshold); per profile in profiles.py
 
@@ -59,6 +62,8 @@ class SignalSeries:
     r: FloatArray
     var: FloatArray
     U: FloatArray
+    #: the column of U that is this signal's own slow-error ramp (``with_drift``), -1 if none
+    ramp_col: int = -1
 
 
 @dataclass
@@ -76,8 +81,8 @@ class BoxHit:
     group: str = ""  # the group key (``_group_key``) the hit belongs to
 
 
-def _woodbury(series: list[SignalSeries]) -> tuple[FloatArray, FloatArray]:
-    """(Cholesky factor L of M^-1 such that a^T M^-1 a = |L^T a|^2, and M^-1 U^T D^-1 r)."""
+def _woodbury_mb(series: list[SignalSeries]) -> tuple[FloatArray, FloatArray]:
+    """(M = I + U^T D^-1 U, U^T D^-1 r) summed over the signals."""
     m = series[0].U.shape[1]
     M = np.eye(m)
     b = np.zeros(m)
@@ -85,6 +90,13 @@ def _woodbury(series: list[SignalSeries]) -> tuple[FloatArray, FloatArray]:
         Ud = s.U / s.var[:, None]
         M += s.U.T @ Ud
         b += Ud.T @ s.r
+    return M, b
+
+
+def _woodbury(series: list[SignalSeries], mb: tuple[FloatArray, FloatArray] | None = None) -> tuple[FloatArray, FloatArray]:
+    """(Cholesky factor L of M^-1 such that a^T M^-1 a = |L^T a|^2, and M^-1 U^T D^-1 r)."""
+    M, b = _woodbury_mb(series) if mb is None else mb
+    m = M.shape[0]
     Minv = np.linalg.inv(M)
     Minv = 0.5 * (Minv + Minv.T)
     L = np.linalg.cholesky(Minv + 1e-12 * np.eye(m) * np.trace(Minv) / m)
@@ -118,27 +130,39 @@ def _z_equivalent(q: FloatArray, dof: int) -> FloatArray:
     return np.asarray(np.maximum(-special.ndtri_exp(np.minimum(lp, 0.0) - np.log(2.0)), 0.0))
 
 
-def _prepare(series: list[SignalSeries]) -> tuple[list[SignalSeries], dict[str, list[int]], list[tuple[FloatArray, FloatArray, FloatArray]]]:
+def _cumsum0(x: FloatArray) -> FloatArray:
+    return np.concatenate([np.zeros((1,) + x.shape[1:]), np.cumsum(x, axis=0)])
+
+
+def _sums(s: SignalSeries, L: FloatArray, g: FloatArray, ramp: bool = False) -> tuple[FloatArray, ...]:
+    """One signal's cumulative sums of Sigma^-1 r, 1/var and D^-1 U L; with ``ramp`` also those
+    weighted by tau = t - t_first (s) and tau^2 the ramp to the end is built from."""
+    w = (s.r - s.U @ g) / s.var                               # Sigma^-1 r on this signal
+    uL = (s.U / s.var[:, None]) @ L
+    if not ramp:
+        return _cumsum0(w), _cumsum0(1.0 / s.var), _cumsum0(uL)
+    tau = s.t - s.t[0]
+    return (_cumsum0(w), _cumsum0(1.0 / s.var), _cumsum0(uL), _cumsum0(tau * w), _cumsum0(tau / s.var),
+            _cumsum0(tau ** 2 / s.var), _cumsum0(tau[:, None] * uL))
+
+
+def _prepare(series: list[SignalSeries]) -> tuple[list[SignalSeries], dict[str, list[int]], list[tuple[FloatArray, ...]]]:
     """NaN-safe series, the groups (``_group_key``) and per signal the cumulative sums of
     Sigma^-1 r, of 1/var and of D^-1 U L (Woodbury) the box statistics are built from."""
     series = [SignalSeries(s.channel, s.signal, s.t, np.nan_to_num(s.r), np.where(np.isfinite(s.r), s.var, 1e30),
-                           np.nan_to_num(s.U)) for s in series]
+                           np.nan_to_num(s.U), s.ramp_col) for s in series]
     L, g = _woodbury(series)
     groups: dict[str, list[int]] = {}
     for i, s in enumerate(series):
         groups.setdefault(_group_key(s), []).append(i)
-    pre = []
-    for s in series:
-        w = (s.r - s.U @ g) / s.var                               # Sigma^-1 r on this signal
-        pre.append((np.concatenate([[0.0], np.cumsum(w)]), np.concatenate([[0.0], np.cumsum(1.0 / s.var)]),
-                    np.vstack([np.zeros((1, s.U.shape[1])), np.cumsum(s.U / s.var[:, None], axis=0) @ L])))
-    return series, groups, pre
+    return series, groups, [_sums(s, L, g) for s in series]
 
 
-def _group_boxes(series: list[SignalSeries], idx: list[int], pre: list[tuple[FloatArray, FloatArray, FloatArray]],
-                 t_from: float, scales_s: tuple[float, ...]) -> Any:
-    """For one group, per box length (and the step to the end): (start indices, end indices,
-    normal-equivalent Z (S,), amplitudes (S, G))."""
+def _group_boxes(series: list[SignalSeries], idx: list[int], pre: list[tuple[FloatArray, ...]],
+                 t_from: float, scales_s: tuple[float, ...], mb: tuple[FloatArray, FloatArray] | None = None) -> Any:
+    """For one group, per box length, the step to the end and the ramp to the end: (start indices,
+    end indices, normal-equivalent Z (S,), amplitudes (S, G); a ramp's amplitude is its slope,
+    signal units per s). ``mb``: ``_woodbury_mb(series)``, computed once per scan."""
     s0 = series[idx[0]]
     T = len(s0.t)
     if any(len(series[i].t) != T for i in idx):
@@ -160,6 +184,54 @@ def _group_boxes(series: list[SignalSeries], idx: list[int], pre: list[tuple[Flo
         A += 1e-12 * np.abs(A).max() * np.eye(G)
         amp = np.linalg.solve(A, b[..., None])[..., 0]                           # (S, G)
         yield i0, i1, _z_equivalent(np.einsum("sg,sg->s", b, amp), G), amp
+    yield _ramp_boxes(series, _without_own_ramp(series, idx, _woodbury_mb(series) if mb is None else mb), idx, i_from, T)
+
+
+def _without_own_ramp(series: list[SignalSeries], idx: list[int], mb: tuple[FloatArray, FloatArray]
+                      ) -> dict[int, tuple[FloatArray, ...]]:
+    """The group's cumulative sums (with the ramp's) with the group's own slow-error ramps
+    (``with_drift``) taken out of the uncertainty basis: a ramp tested against a covariance that
+    already holds a ramp of the same signal reads only its departure from that ramp (a late
+    drift's hinge), so the ramp to the end is tested against the rest of Sigma (zeroing column c
+    of U sets row and column c of M to the identity's, entry c of U^T D^-1 r to 0); what the
+    model's own slow error does on clean recordings is bounded by the clean calibration of the
+    threshold (scripts/calibrate_scan.py)."""
+    cols = [series[i].ramp_col for i in idx if series[i].ramp_col >= 0]
+    M, b = mb[0].copy(), mb[1].copy()
+    M[cols, :] = 0.0
+    M[:, cols] = 0.0
+    M[cols, cols] = 1.0
+    b[cols] = 0.0
+    L, g = _woodbury(series, (M, b))
+    out = {}
+    for i in idx:
+        s = series[i]
+        U = s.U.copy()
+        U[:, cols] = 0.0
+        out[i] = _sums(SignalSeries(s.channel, s.signal, s.t, s.r, s.var, U, s.ramp_col), L, g, ramp=True)
+    return out
+
+
+def _ramp_boxes(series: list[SignalSeries], pre: dict[int, tuple[FloatArray, ...]], idx: list[int], i_from: int, T: int
+                ) -> tuple[Any, Any, FloatArray, FloatArray]:
+    """The ramp to the end, h_k = (t_k - t0) for t_k >= t0 (0 before): the physical form of a
+    sensor bias drifting at a constant rate from t0 (a rate of signal units per s), tested like a
+    box, b = h^T Sigma^-1 r, A = h^T Sigma^-1 h (Woodbury), from the tau-weighted cumulative sums:
+    sum_{k>=i0} (tau_k - tau_0) x_k = (C[tau x]_T - C[tau x]_i0) - tau_0 (C[x]_T - C[x]_i0)."""
+    i0 = np.arange(i_from, max(i_from, T - 1))
+    tau0 = series[idx[0]].t[i0] - series[idx[0]].t[0]
+    G = len(idx)
+
+    def tail(c: FloatArray) -> FloatArray:
+        return c[T] - c[i0] if c.ndim == 1 else c[T][None, :] - c[i0]
+    b = np.stack([tail(pre[i][3]) - tau0 * tail(pre[i][0]) for i in idx], axis=1)                     # (S, G)
+    a = np.stack([tail(pre[i][6]) - tau0[:, None] * tail(pre[i][2]) for i in idx], axis=1)             # (S, G, m)
+    A = -np.einsum("sgm,shm->sgh", a, a)
+    for q, i in enumerate(idx):
+        A[:, q, q] += tail(pre[i][5]) - 2.0 * tau0 * tail(pre[i][4]) + tau0 ** 2 * tail(pre[i][1])
+    A += 1e-12 * np.abs(A).max() * np.eye(G) + 1e-300 * np.eye(G)
+    amp = np.linalg.solve(A, b[..., None])[..., 0]
+    return i0, np.full(i0.shape, T), _z_equivalent(np.einsum("sg,sg->s", b, amp), G), amp
 
 
 def scan(series: list[SignalSeries], t_from: float, threshold: float = THRESHOLD,
@@ -169,13 +241,14 @@ def scan(series: list[SignalSeries], t_from: float, threshold: float = THRESHOLD
     normal-equivalent |Z|; only groups above ``threshold`` are returned (one hit per signal of
     the group, its own amplitude), strongest first. NaN residual samples get no weight."""
     series, groups, pre = _prepare(series)
+    mb = _woodbury_mb(series)
     hits: list[BoxHit] = []
     for idx in groups.values():
         s0 = series[idx[0]]
         T = len(s0.t)
         best: tuple[float, int, int, FloatArray] = (0.0, 0, 0, np.zeros(len(idx)))
         sig_end = -np.inf
-        for i0, i1, z, amp in _group_boxes(series, idx, pre, t_from, scales_s):
+        for i0, i1, z, amp in _group_boxes(series, idx, pre, t_from, scales_s, mb):
             k = int(np.argmax(z))
             if z[k] > best[0]:
                 best = (float(z[k]), int(i0[k]), int(i1[k]), amp[k].copy())
@@ -197,11 +270,12 @@ def scan_profile(series: list[SignalSeries], t_from: float, scales_s: tuple[floa
     boxes starting there): the scan's statistic resolved in time, for its calibration on clean
     recordings by class and time after touchdown (scripts/calibrate_scan.py)."""
     series, groups, pre = _prepare(series)
+    mb = _woodbury_mb(series)
     out = {}
     for key, idx in groups.items():
         s0 = series[idx[0]]
         zmax = np.zeros(len(s0.t))
-        for i0, _, z, _ in _group_boxes(series, idx, pre, t_from, scales_s):
+        for i0, _, z, _ in _group_boxes(series, idx, pre, t_from, scales_s, mb):
             np.maximum.at(zmax, i0, z)
         i_from = int(np.searchsorted(s0.t, t_from))
         out[key] = (s0.t[i_from:], zmax[i_from:])
@@ -249,7 +323,7 @@ def with_drift(series: list[SignalSeries], t_touch: float, size: float) -> list[
         sd = size * np.sqrt(float(np.min(s.var)))
         extra[:, 2 * i] = sd * after
         extra[:, 2 * i + 1] = sd * np.clip((s.t - t_touch) / span, 0.0, None)
-        out.append(SignalSeries(s.channel, s.signal, s.t, s.r, s.var, np.hstack([s.U, extra])))
+        out.append(SignalSeries(s.channel, s.signal, s.t, s.r, s.var, np.hstack([s.U, extra]), s.U.shape[1] + 2 * i + 1))
     return out
 
 
