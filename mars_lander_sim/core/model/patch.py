@@ -26,11 +26,9 @@ PATCH_BLOCK = 4
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
-def _patch_h(H: Arr, org: Arr, res: float, x: float, y: float) -> tuple[float, int, int, int, float, float, float, float]:
-    """Bilinear height only, and the bilinear weights and cell (for `_patch_grad`)."""
-    ny, nx = H.shape
-    u = (x - org[0]) / res
-    v = (y - org[1]) / res
+def _cell(u: float, v: float, nx: int, ny: int) -> tuple[int, int, int, float, float, float, float]:
+    """Grid coordinates (u, v) (cells) clamped into an (ny, nx) grid: (out = 1 if clamped, cell
+    i, j, bilinear weights w00, w10, w01, w11), shared by `_patch_h` and `_patch_h_at`."""
     out = 0
     if u < 0.0:
         u = 0.0; out = 1
@@ -43,6 +41,16 @@ def _patch_h(H: Arr, org: Arr, res: float, x: float, y: float) -> tuple[float, i
     i = int(u); j = int(v)
     fu = u - i; fv = v - j
     w00 = (1 - fu) * (1 - fv); w10 = fu * (1 - fv); w01 = (1 - fu) * fv; w11 = fu * fv
+    return out, i, j, w00, w10, w01, w11
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH)
+def _patch_h(H: Arr, org: Arr, res: float, x: float, y: float) -> tuple[float, int, int, int, float, float, float, float]:
+    """Bilinear height only, and the bilinear weights and cell (for `_patch_grad`)."""
+    ny, nx = H.shape
+    u = (x - org[0]) / res
+    v = (y - org[1]) / res
+    out, i, j, w00, w10, w01, w11 = _cell(u, v, nx, ny)
     h = w00 * H[j, i] + w10 * H[j, i + 1] + w01 * H[j + 1, i] + w11 * H[j + 1, i + 1]
     return h, out, i, j, w00, w10, w01, w11
 
@@ -61,18 +69,7 @@ def _patch_h_at(H: Arr, n: int, k: int, o0: float, o1: float, res: float, x: flo
     ny = H.shape[2]; nx = H.shape[3]
     u = (x - o0) / res
     v = (y - o1) / res
-    out = 0
-    if u < 0.0:
-        u = 0.0; out = 1
-    elif u > nx - 1.000001:
-        u = nx - 1.000001; out = 1
-    if v < 0.0:
-        v = 0.0; out = 1
-    elif v > ny - 1.000001:
-        v = ny - 1.000001; out = 1
-    i = int(u); j = int(v)
-    fu = u - i; fv = v - j
-    w00 = (1 - fu) * (1 - fv); w10 = fu * (1 - fv); w01 = (1 - fu) * fv; w11 = fu * fv
+    out, i, j, w00, w10, w01, w11 = _cell(u, v, nx, ny)
     h = w00 * H[n, k, j, i] + w10 * H[n, k, j, i + 1] + w01 * H[n, k, j + 1, i] + w11 * H[n, k, j + 1, i + 1]
     return h, out, i, j, w00, w10, w01, w11
 
