@@ -131,3 +131,17 @@ def test_graph_ends_without_teardown_only_as_the_command(monkeypatch: pytest.Mon
             "print('not reached')\n")
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert done.returncode == 3 and done.stdout == "written before the end"
+
+
+@pytest.mark.parametrize("argv", [["diagnose", "rec.mcap", "--workers", "0"],
+                                  ["campaign", "--out", "never_made", "--workers", "-1"],
+                                  ["calibrate", "paired", "--out", "never_made", "--workers", "two"]])
+def test_a_process_count_below_one_is_one_line_exit_2(argv: list[str], capsys: pytest.CaptureFixture[str],
+                                                       tmp_path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(SystemExit) as exc:
+        cli.main(argv)
+    assert exc.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(f"mars-lander {argv[0]}: error: argument --workers: ")
+    assert not (tmp_path / "never_made").exists()

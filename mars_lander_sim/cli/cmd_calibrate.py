@@ -14,6 +14,8 @@ import argparse
 import json
 import sys
 
+from mars_lander_sim.cli.argtypes import positive_int
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the `calibrate` subcommand."""
@@ -25,7 +27,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--design", default=None, help="design YAML (default config/calibration.yaml)")
     p.add_argument("--config", default=None, help="campaign YAML (default config/campaign.yaml)")
     p.add_argument("--samples", type=int, default=None, help="samples per candidate (design's default)")
-    p.add_argument("--workers", type=int, default=1, help="local worker processes (spawn)")
+    p.add_argument("--workers", type=positive_int, default=1, help="local worker processes (spawn)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="run the batches on a Dask cluster, e.g. tcp://host:8786 (instead of --workers)")
     p.add_argument("--batch-size", type=int, default=None)

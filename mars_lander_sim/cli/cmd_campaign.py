@@ -15,6 +15,8 @@ import json
 import sys
 from pathlib import Path
 
+from mars_lander_sim.cli.argtypes import positive_int
+
 EXIT_WORKERS_LOST = 3
 
 
@@ -32,7 +34,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--out", required=True, metavar="DIR", help="run directory")
     p.add_argument("--samples", type=int, default=None, metavar="N",
                    help="samples per arm (default from the config: 1500)")
-    p.add_argument("--workers", type=int, default=None, metavar="N",
+    p.add_argument("--workers", type=positive_int, default=None, metavar="N",
                    help="local worker processes, spawn start method (1 = in this process); for "
                         "a ROS arm, N graphs in parallel, each on its own ROS_DOMAIN_ID")
     p.add_argument("--batch-size", type=int, default=None, metavar="N",

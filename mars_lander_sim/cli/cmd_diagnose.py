@@ -5,6 +5,8 @@ import argparse
 import json
 from pathlib import Path
 
+from mars_lander_sim.cli.argtypes import positive_int
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the `diagnose` subcommand."""
@@ -23,7 +25,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--check", metavar="OTHER_BAG", help="check the fitted term on another recording of the same rig")
     p.add_argument("--json", action="store_true", help="print the machine-readable verdict")
     p.add_argument("--out", help="directory for report.txt, verdict.json, residuals.png, improved model")
-    p.add_argument("--workers", type=int, metavar="N",
+    p.add_argument("--workers", type=positive_int, metavar="N",
                    help="processes for the re-simulations: 2 uses both cores where the diagnosis runs alone "
                         "(the same verdict; default $MARS_LANDER_DIAGNOSE_WORKERS, else 1)")
     p.set_defaults(func=run)
