@@ -12,6 +12,8 @@ from __future__ import annotations
 import importlib.util
 import itertools
 import os
+import signal
+import subprocess
 import sys
 from collections.abc import Iterator
 from pathlib import Path
@@ -79,3 +81,19 @@ def ros_env(ros_domain_id: int, tmp_path: Path,
     for key in ("AMENT_PREFIX_PATH", "PYTHONPATH", "LD_LIBRARY_PATH", *settings):
         monkeypatch.setenv(key, env[key])
     return env
+
+
+@pytest.fixture
+def node_groups() -> Iterator[dict[str, subprocess.Popen[bytes]]]:
+    """Hand-started node processes (each its own session, `start_new_session=True`), by name: at
+    teardown each still running gets SIGINT on its process group, then SIGKILL after 10 s."""
+    procs: dict[str, subprocess.Popen[bytes]] = {}
+    yield procs
+    for p in procs.values():
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGINT)
+            try:
+                p.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                os.killpg(p.pid, signal.SIGKILL)
+                p.wait()

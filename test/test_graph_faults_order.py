@@ -4,8 +4,6 @@ dynamics waits for the recorder's /recorder/ready to list /gnc/thrust_cmd. And a
 told to wait for a recorder that never comes stops with one line."""
 from __future__ import annotations
 
-import os
-import signal
 import subprocess
 import time
 from pathlib import Path
@@ -26,25 +24,17 @@ def _start(name: str, params: dict, tmp_path: Path, env: dict[str, str]) -> subp
                             stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
 
 
-def test_hand_started_in_the_worst_order_records_every_command(tmp_path: Path, ros_env: dict[str, str]) -> None:
+def test_hand_started_in_the_worst_order_records_every_command(
+        tmp_path: Path, ros_env: dict[str, str], node_groups: dict[str, subprocess.Popen[bytes]]) -> None:
     spec = LandingSpec.resolve("near-tip", t_end=0.5)
-    procs = {}
-    try:
-        procs["dyn"] = _start("dynamics_node", dynamics_params(spec, wait_for_recorder=True), tmp_path, ros_env)
-        time.sleep(1.0)
-        procs["gnc"] = _start("gnc_node", {"use_sim_time": True}, tmp_path, ros_env)
-        time.sleep(2.0)
-        procs["rec"] = _start("recorder", {"bag": str(tmp_path / "bag")}, tmp_path, ros_env)
-        assert procs["dyn"].wait(timeout=90) == 0, (tmp_path / "dynamics_node.log").read_text()[-1500:]
-        assert procs["rec"].wait(timeout=30) == 0
-    finally:
-        for p in procs.values():
-            if p.poll() is None:
-                os.killpg(p.pid, signal.SIGINT)
-                try:
-                    p.wait(timeout=10)
-                except subprocess.TimeoutExpired:
-                    os.killpg(p.pid, signal.SIGKILL)
+    procs = node_groups
+    procs["dyn"] = _start("dynamics_node", dynamics_params(spec, wait_for_recorder=True), tmp_path, ros_env)
+    time.sleep(1.0)
+    procs["gnc"] = _start("gnc_node", {"use_sim_time": True}, tmp_path, ros_env)
+    time.sleep(2.0)
+    procs["rec"] = _start("recorder", {"bag": str(tmp_path / "bag")}, tmp_path, ros_env)
+    assert procs["dyn"].wait(timeout=90) == 0, (tmp_path / "dynamics_node.log").read_text()[-1500:]
+    assert procs["rec"].wait(timeout=30) == 0
     with bagio.BagReader(tmp_path / "bag") as reader:
         counts = reader.counts
     assert counts["/gnc/thrust_cmd"] == counts["/lander/imu"] == 50

@@ -9,8 +9,6 @@ message received.
 """
 from __future__ import annotations
 
-import os
-import signal
 import subprocess
 import sys
 import time
@@ -74,43 +72,34 @@ except BaseException:
 
 
 @pytest.mark.ros
-def test_dynamics_waits_for_the_terrain_description_in_the_recorder(tmp_path: Path,
-                                                                    ros_env: dict[str, str]) -> None:
+def test_dynamics_waits_for_the_terrain_description_in_the_recorder(
+        tmp_path: Path, ros_env: dict[str, str], node_groups: dict[str, subprocess.Popen[bytes]]) -> None:
     """Real terrain_node and dynamics_node (terrain: service), a recorder whose report lacks the
     description: the dynamics does not start the landing and stops with one line."""
     spec = LandingSpec.resolve("near-tip", terrain="service", site=(25.0, 25.0), t_end=0.2)
     params = dynamics_params(spec, wait_for_recorder=True, wait_for_gnc=False, expect_commands=False,
                              discovery_timeout_s=10.0)
-    procs: dict[str, subprocess.Popen[bytes]] = {}
+
+    procs = node_groups
 
     def start(name: str, cmd: list[str]) -> None:
         log = (tmp_path / f"{name}.log").open("wb")
         procs[name] = subprocess.Popen(cmd, env=ros_env, stdout=log, stderr=subprocess.STDOUT,
                                        stdin=subprocess.DEVNULL, start_new_session=True)
 
-    try:
-        start("recorder", [sys.executable, "-c", FAKE_RECORDER])
-        start("terrain_node", [str(executable("terrain_node")), "--ros-args", "--params-file",
-                               str(write_params(tmp_path / "t.yaml", {"seed": 3, "slope_deg": 20.0}))])
-        # the dynamics' own wait for the description shares discovery_timeout_s: start it once the
-        # terrain is built, so that under load only the recorder's report can make it stop
-        deadline = time.monotonic() + 60.0
-        while "terrain ready" not in (tmp_path / "terrain_node.log").read_text(errors="replace"):
-            assert time.monotonic() < deadline and procs["terrain_node"].poll() is None, \
-                (tmp_path / "terrain_node.log").read_text(errors="replace")[-1500:]
-            time.sleep(0.1)
-        start("dynamics_node", [str(executable("dynamics_node")), "--ros-args", "--params-file",
-                                str(write_params(tmp_path / "d.yaml", params))])
-        assert procs["dynamics_node"].wait(timeout=90) == 2, (tmp_path / "dynamics_node.log").read_text()[-1500:]
-    finally:
-        for p in procs.values():
-            if p.poll() is None:
-                os.killpg(p.pid, signal.SIGINT)
-                try:
-                    p.wait(timeout=10)
-                except subprocess.TimeoutExpired:
-                    os.killpg(p.pid, signal.SIGKILL)
-                    p.wait()
+    start("recorder", [sys.executable, "-c", FAKE_RECORDER])
+    start("terrain_node", [str(executable("terrain_node")), "--ros-args", "--params-file",
+                           str(write_params(tmp_path / "t.yaml", {"seed": 3, "slope_deg": 20.0}))])
+    # the dynamics' own wait for the description shares discovery_timeout_s: start it once the
+    # terrain is built, so that under load only the recorder's report can make it stop
+    deadline = time.monotonic() + 60.0
+    while "terrain ready" not in (tmp_path / "terrain_node.log").read_text(errors="replace"):
+        assert time.monotonic() < deadline and procs["terrain_node"].poll() is None, \
+            (tmp_path / "terrain_node.log").read_text(errors="replace")[-1500:]
+        time.sleep(0.1)
+    start("dynamics_node", [str(executable("dynamics_node")), "--ros-args", "--params-file",
+                            str(write_params(tmp_path / "d.yaml", params))])
+    assert procs["dynamics_node"].wait(timeout=90) == 2, (tmp_path / "dynamics_node.log").read_text()[-1500:]
     text = (tmp_path / "dynamics_node.log").read_text()
     assert ("dynamics_node: error: recorder not ready within 10 s (/recorder/ready says: nothing received "
             "yet on the latched ['/terrain/description'] of the terrain node)") in text, text[-1500:]
