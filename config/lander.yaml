@@ -93,6 +93,17 @@ sim:
   contact_power: table           # delta^eps of Eq. 2: pow | table (16385 points, docs/performance.md)
   recontact_hold: 0.2            # s on dt_impact after a footpad fell (off the ground) or a strut crushed ...
   recontact_speed: 0.05          # m/s ... faster than this (a new impact, or the impact goes on)
+  # session 7, measured and off (docs/performance.md, "The fine steps, session 7"): the rest of the
+  # window past impact_fine_window (s; null: none) and the holds on recontact_dt (s; 0: dt_impact)
+  # with recontact_integrator / recontact_friction (explicit | stiff_implicit, lagged | implicit); a
+  # strut crushing (sink_fine: or a footpad sinking) faster than recontact_speed back on dt_impact
+  # for crush_fine_hold s
+  impact_fine_window: null
+  recontact_dt: 0.0
+  recontact_integrator: explicit
+  recontact_friction: lagged
+  crush_fine_hold: 0.0
+  sink_fine: false
   # s, one step after the thruster window while the body moves slower than settled_speed (m/s,
   # rad/s): the creep on the soil, linearly implicit in the body velocity too (docs/model.md);
   # the whole number of output_dt that fits in it (below two output steps: no settled step)

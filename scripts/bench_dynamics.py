@@ -76,6 +76,14 @@ S5_LEVERS: list[tuple[str, dict[str, Any], float]] = [
     ("end-of-step friction, dt_impact 1e-4", {**FRIC, "sim.dt_impact": 1e-4}, 0.30),
     ("end-of-step friction, dt_impact 2e-4", {**FRIC, "sim.dt_impact": 2e-4}, 0.30),
 ]
+#: session 7: the recontact holds on a longer step (docs/performance.md, "The fine steps, session 7")
+HOLD2 = {"sim.recontact_dt": 2e-4}
+T3 = {**HOLD2, "sim.recontact_friction": "implicit", "sim.crush_fine_hold": 0.02, "sim.sink_fine": True}
+S7_LEVERS: list[tuple[str, dict[str, Any], float]] = [
+    ("current (session 6 stepping)", {}, 0.30),
+    ("  holds on explicit 2e-4 s (fails 100-299)", HOLD2, 0.30),
+    ("  T3: + end-of-step friction, fine step re-armed on crush / sinking 0.02 s", T3, 0.30),
+]
 OBS = ("l_min", "h_min", "alpha_e_max", "d_s_max", "a_max", "psi")
 SCALE = (1e3, 1e3, float(np.rad2deg(1.0)), 1e3, 1.0, float(np.rad2deg(1.0)))
 UNIT = ("mm", "mm", "deg", "mm", "m/s2", "deg")
@@ -120,7 +128,7 @@ def levers(batch: int, repeat: int, table: list[tuple[str, dict[str, Any], float
     base = load_lander_config()
     best = [np.inf] * len(LEVERS)
     obs: list[np.ndarray] = [np.empty(0)] * len(LEVERS)
-    steps: list[np.ndarray] = [np.zeros(3)] * len(LEVERS)
+    steps: list[np.ndarray] = [np.zeros(4)] * len(LEVERS)
     one = ConditionsBatch(**{f: getattr(cond, f)[:1] for f in FIELDS})
     for _ in range(repeat):
         for k, (_, over_all, half) in enumerate(LEVERS):
@@ -144,7 +152,7 @@ def levers(batch: int, repeat: int, table: list[tuple[str, dict[str, Any], float
         dev = np.nanmax(np.abs(obs[k] - obs[0]), axis=0)
         devs = ", ".join(f"{n} {d:.3g} {u}" for n, d, u in zip(OBS, dev, UNIT))
         print(f"{label:70s} {best[k]:.4f} s  x{best[0] / best[k]:.2f}  steps {steps[k][0]:.0f} fine + "
-              f"{steps[k][1]:.0f} + {steps[k][2]:.0f} settled   max change: {devs}")
+              f"{steps[k][1]:.0f} + {steps[k][2]:.0f} settled + {steps[k][3]:.0f} recontact   max change: {devs}")
 
 
 #: the issue-14 physics switches (config/lander.yaml), each alone and both, against both off
@@ -339,7 +347,7 @@ def main() -> None:
     ap.add_argument("--t-end", type=float, default=10.0)
     ap.add_argument("--levers", action="store_true", help="the issue-13 levers side by side")
     ap.add_argument("--repeat", type=int, default=2)
-    ap.add_argument("--set", choices=("all", "new", "s5"), default="all",
+    ap.add_argument("--set", choices=("all", "new", "s5", "s7"), default="all",
                     help="with --levers: all levers since the old code, or the old, the current and this session's")
     ap.add_argument("--off", action="store_true", help="with --levers: the thrusters-off arm")
     ap.add_argument("--asm", action="store_true",
@@ -361,7 +369,7 @@ def main() -> None:
         asm_counts()
         return
     if a.levers:
-        levers(a.batch or 20, a.repeat, {"all": None, "new": NEW_LEVERS, "s5": S5_LEVERS}[a.set], not a.off)
+        levers(a.batch or 20, a.repeat, {"all": None, "new": NEW_LEVERS, "s5": S5_LEVERS, "s7": S7_LEVERS}[a.set], not a.off)
         return
     cfg = load_lander_config()
     surf = PlaneSurface(np.deg2rad(5.0), 0.0)

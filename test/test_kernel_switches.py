@@ -160,3 +160,76 @@ def test_impact_friction_switch_from_config() -> None:
         assert fill(cfg, build_geometry(cfg), True, 0.1)[P_FRIC_IMPL] == slot
     with pytest.raises(ConfigError, match="impact_friction"):
         load_lander_config().with_updates(**{"sim.impact_friction": "newton"})
+
+
+def test_recontact_step_switches_from_config() -> None:
+    """sim.impact_fine_window, sim.recontact_dt and sim.recontact_integrator fill their kernel
+    slots; the defaults are the fine step itself (the session-6 stepping); a step that does not
+    divide sim.output_dt or an unknown integrator is one ConfigError naming the field."""
+    from mars_lander_sim.common.errors import ConfigError
+    from mars_lander_sim.core.model.forces import (P_CRUSH_HOLD, P_DT_FINE, P_DT_HOLD, P_FINE_WIN, P_FINE_WIN2,
+                                                   P_FRIC_HOLD, P_IMPL_HOLD, P_SINK_FINE)
+    from mars_lander_sim.core.model.params import fill
+
+    cfg = load_lander_config()
+    par = fill(cfg, build_geometry(cfg), True, 0.1)
+    assert par[P_FINE_WIN2] == par[P_FINE_WIN] and par[P_DT_HOLD] == par[P_DT_FINE] and par[P_IMPL_HOLD] == 0.0
+    assert (par[P_CRUSH_HOLD], par[P_SINK_FINE], par[P_FRIC_HOLD]) == (0.0, 0.0, 0.0)
+    cfg = cfg.with_updates(**{"sim.impact_fine_window": 0.2, "sim.recontact_dt": 2.5e-4,
+                              "sim.recontact_integrator": "stiff_implicit", "sim.crush_fine_hold": 0.05,
+                              "sim.sink_fine": True, "sim.recontact_friction": "implicit"})
+    par = fill(cfg, build_geometry(cfg), True, 0.1)
+    assert (par[P_FINE_WIN2], par[P_DT_HOLD], par[P_IMPL_HOLD]) == (0.2, 2.5e-4, 1.0)
+    assert (par[P_CRUSH_HOLD], par[P_SINK_FINE], par[P_FRIC_HOLD]) == (0.05, 1.0, 1.0)
+    with pytest.raises(ConfigError, match="recontact_dt"):
+        load_lander_config().with_updates(**{"sim.recontact_dt": 3e-4})
+    with pytest.raises(ConfigError, match="recontact_integrator"):
+        load_lander_config().with_updates(**{"sim.recontact_integrator": "rk4"})
+    with pytest.raises(ConfigError, match="recontact_friction"):
+        load_lander_config().with_updates(**{"sim.recontact_friction": "newton"})
+
+
+def _drop(updates: dict[str, Any]) -> tuple[Stepper, Any]:
+    from mars_lander_sim.core.conditions import case
+
+    cond, ov = case("table4-1")
+    cfg = load_lander_config().with_updates(**ov, **updates)
+    from mars_lander_terrain.surface import PlaneSurface
+
+    st = Stepper(cfg, cond, PlaneSurface(np.deg2rad(cond.alpha_s_deg), np.deg2rad(cond.beta_s_deg)),
+                 thrusters_on=False, t_end=1.5)
+    while not st.done:
+        st.advance(np.zeros((1, 10)))
+    return st, cond
+
+
+def test_recontact_step_takes_the_rest_of_the_window() -> None:
+    """With sim.impact_fine_window 0.1 s and sim.recontact_dt 2.5e-4 s (stiff-implicit) the fine
+    step covers the first 0.1 s after first contact only (its count drops by the 0.4 s of window
+    it no longer takes), the rest of the window runs on 2.5e-4 s (n_steps column 3), and the work
+    ledger still closes to 1 % of the initial kinetic energy; at the defaults column 3 stays 0."""
+    base, cond = _drop({})
+    new, _ = _drop({"sim.impact_fine_window": 0.1, "sim.recontact_dt": 2.5e-4,
+                    "sim.recontact_integrator": "stiff_implicit"})
+    assert base.n_steps[0, 3] == 0
+    assert base.n_steps[0, 0] - new.n_steps[0, 0] >= 0.4 / 5e-5 - 20
+    assert new.n_steps[0, 3] >= 0.4 / 2.5e-4 - 4
+    ke0 = 0.5 * new.geo.m_total * (cond.v_x ** 2 + cond.v_h ** 2)
+    assert abs(new.energy_ledger()["residual"][0]) < 0.01 * ke0
+
+
+def test_crush_and_sink_rearm_the_fine_step() -> None:
+    """On the recontact step past a 0.05 s fine window, sim.crush_fine_hold (a strut crushing
+    faster than sim.recontact_speed) and sim.sink_fine (a footpad on the ground sinking that fast)
+    put the table4-1 drop back on dt_impact: more fine steps, fewer recontact steps, the ledger
+    still closed to 1 %; and the implicit friction on that step (sim.recontact_friction) moves the
+    crush by less than 1 mm."""
+    short = {"sim.impact_fine_window": 0.05, "sim.recontact_dt": 2e-4}
+    off, cond = _drop(short)
+    on, _ = _drop({**short, "sim.crush_fine_hold": 0.05, "sim.sink_fine": True})
+    fric, _ = _drop({**short, "sim.recontact_friction": "implicit"})
+    assert on.n_steps[0, 0] > off.n_steps[0, 0] + 200 and on.n_steps[0, 3] < off.n_steps[0, 3]
+    ke0 = 0.5 * on.geo.m_total * (cond.v_x ** 2 + cond.v_h ** 2)
+    for st in (on, fric):
+        assert abs(st.energy_ledger()["residual"][0]) < 0.01 * ke0
+    assert abs(fric.dmax.max() - off.dmax.max()) < 1e-3

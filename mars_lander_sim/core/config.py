@@ -218,10 +218,29 @@ class Sim(_Frozen):
         default=0.05, gt=0.0, le=10.0, description="m/s and rad/s below which the settled step is taken")
     recontact_lookahead: float = Field(
         default=1e300, ge=0.0, description="s, a falling footpad re-arms dt_impact only this close to landing")
+    impact_fine_window: float | None = Field(
+        default=None, ge=0.0, le=600.0, description="s after first contact on dt_impact itself (null: all of "
+        "impact_window); the rest of impact_window on recontact_dt (docs/performance.md, The fine steps, session 7)")
+    recontact_dt: float = Field(
+        default=0.0, ge=0.0, le=1e-2, description="s, the step of the recontact holds and of impact_window past "
+        "impact_fine_window (0: dt_impact)")
+    recontact_integrator: Literal["explicit", "stiff_implicit"] = Field(
+        default="explicit", description="gear update on recontact_dt when it differs from dt_impact")
+    crush_fine_hold: float = Field(
+        default=0.0, ge=0.0, le=600.0, description="s on dt_impact itself after a secondary strut crushed faster "
+        "than recontact_speed (0: off; the crush goes on the recontact step like a fall)")
+    sink_fine: bool = Field(
+        default=False, description="a footpad on the ground sinking faster than recontact_speed starts "
+        "crush_fine_hold too (a second impact)")
+    recontact_friction: Literal["lagged", "implicit"] = Field(
+        default="lagged", description="soil damping and friction on the explicit recontact step: as "
+        "impact_friction, for that step only")
 
     @model_validator(mode="after")
     def _whole_steps(self) -> "Sim":
-        for step in ("dt", "dt_impact"):
+        for step in ("dt", "dt_impact", "recontact_dt"):
+            if step == "recontact_dt" and self.recontact_dt == 0.0:
+                continue
             ratio = self.output_dt / getattr(self, step)
             if abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 1:
                 raise ValueError(f"sim.output_dt must be a whole number of physics steps sim.{step}={getattr(self, step)}")

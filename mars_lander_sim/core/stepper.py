@@ -125,8 +125,10 @@ class Stepper:
         self.alp = np.zeros((N, 4))
         self.dmax = np.zeros((N, 4, 2))
         self.t_contact = np.full(N, np.inf)
-        self.t_fine = np.full(N, -np.inf)  # s, the fine step holds until then (a footpad off the ground)
-        self.n_steps = np.zeros((N, 3), dtype=np.int64)  # physics steps taken: fine, coarse, settled
+        # s, until then: [:, 0] the recontact step (a footpad fell, a strut crushed), [:, 1] the fine
+        # step itself (a strut crushed, sim.crush_fine_hold)
+        self.t_fine = np.full((N, 2), -np.inf)
+        self.n_steps = np.zeros((N, 4), dtype=np.int64)  # physics steps: fine, coarse, settled, sim.recontact_dt
         self.skip = np.zeros(N, dtype=np.int64)  # output intervals still covered by a settled step
         self.status = np.zeros(N, dtype=np.int64)
         self.rest_clock = np.zeros(N)

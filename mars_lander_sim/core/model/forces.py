@@ -40,6 +40,9 @@ P_LOOKAHEAD, P_IMPL_FINE = SLOT["recontact_lookahead"], SLOT["impact_implicit"]
 P_DT_SET, P_SET_V = SLOT["dt_settled"], SLOT["settled_speed"]
 P_STRUT_UNL, P_ROD_UNL = SLOT["strut_unload"], SLOT["rod_unload"]
 P_FRIC_IMPL = SLOT["impact_friction"]
+P_FINE_WIN2, P_DT_HOLD, P_IMPL_HOLD = SLOT["impact_fine_window"], SLOT["recontact_dt"], SLOT["recontact_implicit"]
+P_CRUSH_HOLD, P_SINK_FINE = SLOT["crush_fine_hold"], SLOT["sink_fine"]
+P_FRIC_HOLD = SLOT["recontact_friction"]
 # columns of the work ledger (J): into secondary struts, primary struts, buffer rods, soil;
 # done by the main engine, the thrusters, the extensions
 W_STRUT, W_PRIMARY, W_ROD, W_SOIL, W_ENGINE, W_THRUSTERS, W_EXT = range(7)

@@ -53,7 +53,7 @@ from mars_lander_sim.core.model.forces import (  # noqa: F401  (slots and flags 
     P_EAX, P_EAY, P_EAZ, P_EPS, P_FINE_WIN, P_G, P_HOLD, P_HOLD_V, P_IMPLICIT, P_IX, P_IY, P_IZ, P_J, P_K,
     P_KP, P_KR, P_KS, P_L2, P_MB, P_MP, P_MU, P_PEN_MAX, P_POW_TABLE, P_RAMP, P_REST_T, P_REST_V, P_REV,
     P_DT_SET, P_IMPL_FINE, P_LOOKAHEAD, P_SET_V, P_NOZ_R, P_NOZZLE, P_ROD_RIGID, P_ROD_XMAX, P_STOP_K, P_STOP_REST, P_STRUT_UNL, P_ROD_UNL, P_STRUT_RIGID, P_STRUT_XMAX, P_T0, P_TAIL, P_THR_ON, P_TIPCOS,
-    P_FRIC_IMPL, P_V0, P_WIN, POW_POINTS, POW_XMAX, ST_DIVERGED, ST_REST, ST_RUNNING, ST_TIPPED, W_ENGINE, W_EXT,
+    P_FRIC_IMPL, P_CRUSH_HOLD, P_SINK_FINE, P_FRIC_HOLD, P_FINE_WIN2, P_DT_HOLD, P_IMPL_HOLD, P_V0, P_WIN, POW_POINTS, POW_XMAX, ST_DIVERGED, ST_REST, ST_RUNNING, ST_TIPPED, W_ENGINE, W_EXT,
     W_PRIMARY, W_ROD, W_SOIL, W_STRUT, W_THRUSTERS, _rot, _rot_at, _table, contact_disc, engine_thrust,
     add_pad_damping, implicit_friction, nozzle_contact, power_table, solve_spd, primary_strut, rod_moment, rod_tip, secondary_strut, solve3, solve4_spd, thruster_wrench)
 from mars_lander_sim.core.model.params import N_PAR
@@ -118,11 +118,15 @@ def advance(
     """Advance all samples by n_int output intervals of out_dt; record each from index rec_start.
 
     Each interval is integrated with the fine step par[P_DT_FINE] (explicit gear) until
-    par[P_FINE_WIN] s after the sample's first contact (the impact) and until t_fine[n] (s),
+    par[P_FINE_WIN] s after the sample's first contact (the impact) and until t_fine[n, 0] (s),
     which moves to t + par[P_HOLD] whenever, after the first contact, a footpad is off the ground
     and falling faster than par[P_HOLD_V] (its landing again is a new impact) or a secondary
     strut crushes faster than par[P_HOLD_V] (the impact goes on); with par[P_DT] otherwise (the stiff-implicit gear if
-    par[P_IMPLICIT] = 1).
+    par[P_IMPLICIT] = 1). Session 7 switches (all off by default: the stepping above exactly): past
+    par[P_FINE_WIN2] s after first contact the rest of the window and the holds run on the recontact
+    step par[P_DT_HOLD] (gear par[P_IMPL_HOLD], end-of-step friction par[P_FRIC_HOLD]), and a strut
+    crushing (or, par[P_SINK_FINE], a footpad on the ground sinking) that fast puts the sample back on
+    the fine step until t_fine[n, 1] = t + par[P_CRUSH_HOLD]; n_steps[:, 3] counts the recontact steps.
 
     H, GX, GY (N, 4, ny, nx): each footpad's terrain patch (height, m; gradient); Hb: its block
     maxima (`forces.block_max`, m), with which a footpad disc clear of the ground skips its points.
@@ -147,6 +151,8 @@ def advance(
     sf = np.zeros(2, dtype=np.int64)
     G = np.zeros((4, 19))
     pv_old = np.zeros((4, 3))  # per gear, stiff-implicit step: forces and directions for the ledger
+    sink_fine = par[P_SINK_FINE] > 0.5  # a footpad sinking fast re-arms the fine step too (sim.sink_fine)
+    fric_hold = par[P_FRIC_HOLD] > 0.5  # the same on the recontact step only (sim.recontact_friction)
     fric_impl = par[P_FRIC_IMPL] > 0.5  # the fine step's friction at the end-of-step velocity (Newton)
     cpts = np.zeros((disc_off.shape[0], 7))  # the loaded disc points of one pad (contact_disc's store)
     Jf = np.zeros((3, 3))
@@ -161,15 +167,22 @@ def advance(
         for jint in range(n_int):
             implicit = False
             settled = False
+            held = False
             t_int = t0 + jint * out_dt
             if skip[n] > 0:
                 skip[n] -= 1  # inside the last settled step: its end state is recorded again
                 dt = par[P_DT]
                 n_sub = 0
             else:
-                if t_int < t_contact[n] + par[P_FINE_WIN] or t_int < t_fine[n]:
-                    dt = par[P_DT_FINE]
+                if t_int < t_contact[n] + par[P_FINE_WIN2] or t_int < t_fine[n, 1]:
+                    dt = par[P_DT_FINE]  # the impact (before the first contact too: t_contact = 1e300)
                     implicit = par[P_IMPL_FINE] > 0.5
+                elif t_int < t_contact[n] + par[P_FINE_WIN] or t_int < t_fine[n, 0]:
+                    # the rest of the window and the recontact holds: the recontact step (when it is
+                    # the fine step itself, the fine step's gear: the session-6 stepping exactly)
+                    dt = par[P_DT_HOLD]
+                    held = True
+                    implicit = (par[P_IMPL_HOLD] > 0.5) if dt != par[P_DT_FINE] else (par[P_IMPL_FINE] > 0.5)
                 else:
                     dt = par[P_DT]
                     implicit = par[P_IMPLICIT] > 0.5
@@ -183,7 +196,7 @@ def advance(
                             skip[n] = k_set - 1
                 n_sub = 1 if settled else int(out_dt / dt + 0.5)
             if status[n] == ST_RUNNING and n_sub > 0:
-                n_steps[n, 0 if dt == par[P_DT_FINE] else (2 if settled else 1)] += n_sub
+                n_steps[n, 0 if dt == par[P_DT_FINE] else (3 if held else (2 if settled else 1))] += n_sub
             if settled:
                 for k in range(6):
                     for c in range(6):
@@ -196,6 +209,7 @@ def advance(
                     Mb0 = 0.0; Mb1 = 0.0; Mb2 = 0.0  # body-frame moment
                     sf[0] = 0; sf[1] = 0
                     airborne = False
+                    crushing = False  # a strut crushing fast this step (sim.crush_fine_hold)
                     wx = w[n, 0]; wy = w[n, 1]; wz = w[n, 2]
                     touched = False
                     for i in range(4):
@@ -251,6 +265,7 @@ def advance(
                             Lsd = s0 * (vx_ - vAw0) + s1 * (vy_ - vAw1) + s2 * (vz_ - vAw2)
                             if sec_len0[i, j] - Ls > dmax[n, i, j] and Lsd < -par[P_HOLD_V]:
                                 airborne = True  # crushing fast: the impact goes on
+                                crushing = True
                             fs, dm, kt, ct = secondary_strut(sec_len0[i, j] - Ls, dmax[n, i, j], Lsd, ext_strut[n, i, j],
                                                              ks, cs, strut_rigid, strut_tab, par[P_STRUT_XMAX],
                                                              par[P_STOP_K], ku_s)
@@ -274,12 +289,14 @@ def advance(
                         na = math.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
                         a0 /= na; a1 /= na; a2 /= na
                         b0 = ax1 * a2 - ax2 * a1; b1 = ax2 * a0 - ax0 * a2; b2 = ax0 * a1 - ax1 * a0
-                        store = fric_impl and not implicit
+                        store = (fric_impl or (held and fric_hold)) and not implicit
                         Fs0, Fs1, Fs2, Sc, gap_min, v_app, n_load = contact_disc(
                             par, pow_tab, disc_off, disc_w, H, GX, GY, Hb, org, n, i, res, disc_r, px, py, pz,
                             a0, a1, a2, b0, b1, b2, vx_, vy_, vz_, Ceff, sf, new_rule, cpts, store)
                         if sf[1] != 0:
                             touched = True
+                            if sink_fine and vz_ < -par[P_HOLD_V]:
+                                crushing = True  # a footpad sinks into the soil fast: an impact (sim.sink_fine)
                         if new_rule:
                             if v_app > par[P_HOLD_V] and gap_min < v_app * par[P_LOOKAHEAD]:
                                 airborne = True  # landing within the look-ahead, or penetrating fast: an impact
@@ -442,7 +459,9 @@ def advance(
                     if touched and t_contact[n] > 1e300:
                         t_contact[n] = t
                     if airborne and t > t_contact[n]:
-                        t_fine[n] = t + par[P_HOLD]
+                        t_fine[n, 0] = t + par[P_HOLD]
+                    if crushing and t > t_contact[n] and par[P_CRUSH_HOLD] > 0.0:
+                        t_fine[n, 1] = t + par[P_CRUSH_HOLD]
                     # --- main engine and thrusters
                     if ext_engine[n] == ext_engine[n]:  # not NaN: an extension sets the thrust
                         Te = ext_engine[n]

@@ -82,6 +82,12 @@ PARAMS: tuple[Param, ...] = (
     Param("strut_unload", "-", "secondary_strut.unloading_stiffness_factor"),
     Param("rod_unload", "-", "buffer_rod.unloading_stiffness_factor"),
     Param("impact_friction", "0/1", "derived: sim.impact_friction == 'implicit' (absent: 'lagged')"),
+    Param("impact_fine_window", "s", "derived: sim.impact_fine_window (null: sim.impact_window)"),
+    Param("recontact_dt", "s", "derived: sim.recontact_dt (0: sim.dt_impact)"),
+    Param("recontact_implicit", "0/1", "derived: sim.recontact_integrator == 'stiff_implicit'"),
+    Param("crush_fine_hold", "s", "derived: sim.crush_fine_hold (absent: 0)"),
+    Param("sink_fine", "0/1", "derived: sim.sink_fine (absent: false)"),
+    Param("recontact_friction", "0/1", "derived: sim.recontact_friction == 'implicit' (absent: 'lagged')"),
 )
 
 #: slot of each parameter by name
@@ -130,6 +136,13 @@ def fill(cfg: Any, geo: Any, thrusters_on: bool, pen_max: float) -> FloatArray:
         "impact_implicit": 1.0 if getattr(cfg.sim, "impact_integrator", "explicit") == "stiff_implicit" else 0.0,
         "power_table": 1.0 if getattr(cfg.sim, "contact_power", "pow") == "table" else 0.0,
         "impact_friction": 1.0 if getattr(cfg.sim, "impact_friction", "lagged") == "implicit" else 0.0,
+        "impact_fine_window": (cfg.sim.impact_window if getattr(cfg.sim, "impact_fine_window", None) is None
+                               else min(cfg.sim.impact_fine_window, cfg.sim.impact_window)),
+        "recontact_dt": float(getattr(cfg.sim, "recontact_dt", 0.0)) or cfg.sim.dt_impact,
+        "recontact_implicit": 1.0 if getattr(cfg.sim, "recontact_integrator", "explicit") == "stiff_implicit" else 0.0,
+        "crush_fine_hold": float(getattr(cfg.sim, "crush_fine_hold", 0.0)),
+        "sink_fine": 1.0 if getattr(cfg.sim, "sink_fine", False) else 0.0,
+        "recontact_friction": 1.0 if getattr(cfg.sim, "recontact_friction", "lagged") == "implicit" else 0.0,
     }
     ax = np.asarray(cfg.main_engine.axis, dtype=float)
     ax = ax / np.linalg.norm(ax)
