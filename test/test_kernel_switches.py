@@ -233,3 +233,13 @@ def test_crush_and_sink_rearm_the_fine_step() -> None:
     for st in (on, fric):
         assert abs(st.energy_ledger()["residual"][0]) < 0.01 * ke0
     assert abs(fric.dmax.max() - off.dmax.max()) < 1e-3
+
+
+def test_the_parameter_table_of_docs_model_md_is_the_declared_one() -> None:
+    """docs/model.md shows `params.markdown_table()` verbatim: a slot added without the docs fails here."""
+    from pathlib import Path
+
+    from mars_lander_sim.core.model.params import markdown_table
+
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "model.md").read_text()
+    assert markdown_table().strip() in doc
