@@ -1,5 +1,7 @@
 """Before a term is named: it must not make any signal worse, and it must hold out of sample.
 
+(Check 4, the time before the residual's own onset held out, is timeholdout.py.)
+
 0. **Supported at all**: the term must lower the whole residual's chi^2 by more than
    5 sqrt(2 n) (n residuals), the spread of a chi^2 of n. (Measured: a late 448 N pulse seen
    on the pose alone was "explained" by pad_friction at d_mu = -0.001, a gain of 746 against
@@ -66,6 +68,10 @@ from typing import Any
 
 import numpy as np
 
+from mars_lander_sim.diagnose.zvector import conditions_adjusted
+
+__all__ = ["conditions_adjusted"]  # re-exported: it lives in zvector.py (timeholdout.py uses it too)
+
 #: Largest rise of a signal's RMS residual (in noise-and-model floors) a named term may cause.
 RMS_WORSE = 3.0
 #: A rival local form must leave at least this many times the named term's held-out excess.
@@ -85,19 +91,6 @@ def per_signal_chi2(z: np.ndarray, labels: list[tuple[str, str]]) -> dict[tuple[
         c, s = str(key).split("\x00")
         out[(c, s)] = [float(z[sel] @ z[sel]), int(sel.sum())]
     return {k: (v[0], int(v[1])) for k, v in out.items()}
-
-
-def conditions_adjusted(z: np.ndarray, U: np.ndarray) -> np.ndarray:
-    """The residual left once the estimated touchdown conditions (and the step and clock) are
-    re-estimated within their uncertainty, jointly over every signal: r = z - U eta with
-    eta = (I + U^T U)^-1 U^T z, the maximum a posteriori shift of the model-uncertainty basis U
-    (zvector.zbasis, 1-sigma columns, prior eta ~ N(0, I)). Then z^T (I + U U^T)^-1 z =
-    r^T r + eta^T eta (Woodbury): r is the residual under the covariance the model uncertainty
-    leaves, per element."""
-    if U is None or not U.size:
-        return z
-    M = np.eye(U.shape[1]) + U.T @ U
-    return np.asarray(z - U @ np.linalg.solve(M, U.T @ z), dtype=np.float64)
 
 
 def worse_signals(d: Any, z_term: np.ndarray) -> list[dict[str, Any]]:
@@ -131,6 +124,9 @@ def acceptance(d: Any, z_term: np.ndarray, name: str, theta: np.ndarray) -> dict
     worse = worse_signals(d, z_term)
     out: dict[str, Any] = {"ok": not worse and supported, "worse_signals": worse, "holdout": [],
                            "chi2_gain": gain, "supported": bool(supported)}
+    from mars_lander_sim.diagnose.timeholdout import before_onset
+    out["time_holdout"] = before_onset(d, z_term, name, theta)  # check 4: the time before the onset
+    out["ok"] = out["ok"] and out["time_holdout"]["ok"]
     flagged = sorted({m.channel for m in d.mismatches_})
     st = getattr(d, "fit_state_", {}).get(name)
     out["rival_forms"] = rivals(d, z_term, name, theta)  # reported even when check 1 has already failed

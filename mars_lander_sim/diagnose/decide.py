@@ -106,6 +106,11 @@ def reason(d: Any, name: str, ratio: float, worst_left: float, worst_before: flo
     failed = [h["held_out"] for h in a.get("holdout", []) if h.get("failed")]
     if failed:
         why.append("fitted without " + ", ".join(failed) + " it predicts them worse than the nominal model")
+    th = a.get("time_holdout") or {}
+    if th.get("worse"):
+        why.append(f"acts before the mismatch starts ({1e3 * th['t_split_after_touchdown_s']:.0f} ms after touchdown): "
+                   "it makes the time before it worse on " + ", ".join(w["group"] for w in th["worse"])
+                   + " than the noise allows (also with the touchdown conditions re-estimated)")
     riv = [r["name"] for r in (a.get("rival_forms") or {}).get("rivals", []) if r.get("as_good_or_better")]
     if riv:
         why.append("a form outside the library (" + ", ".join(riv) + ") holds out as well or better")

@@ -79,6 +79,9 @@ class BoxHit:
     amplitude: float
     end: float
     group: str = ""  # the group key (``_group_key``) the hit belongs to
+    #: when the ramp to the end is the strongest box but a step to the end, tested on the same
+    #: footing (``_step_against_ramp``), is stronger still: that step's start (s), else None
+    t_step: float | None = None
 
 
 def _woodbury_mb(series: list[SignalSeries]) -> tuple[FloatArray, FloatArray]:
@@ -234,6 +237,26 @@ def _ramp_boxes(series: list[SignalSeries], pre: dict[int, tuple[FloatArray, ...
     return i0, np.full(i0.shape, T), _z_equivalent(np.einsum("sg,sg->s", b, amp), G), amp
 
 
+def _step_against_ramp(series: list[SignalSeries], idx: list[int], i_from: int, T: int,
+                       mb: tuple[FloatArray, FloatArray]) -> tuple[Any, FloatArray, FloatArray]:
+    """The step to the end tested on the same footing as the ramp to the end (against Sigma without
+    the group's own slow-error ramps, ``_without_own_ramp``): (start indices, |Z|, amplitudes).
+    Used only to say *where* a group's change starts when the ramp wins the scan: against the full
+    Sigma a late step loses part of its statistic to the signal's own ramp prior, which the ramp's
+    test does not have, and the ramp from the first instant then "wins" (a stroke transducer's
+    0.5 mm step at 283 ms after touchdown: step 73.2, ramp from -17.5 ms 83.2)."""
+    pre = _without_own_ramp(series, idx, mb)
+    i0 = np.arange(i_from, max(i_from, T - 1))
+    b = np.stack([pre[i][0][T] - pre[i][0][i0] for i in idx], axis=1)
+    a = np.stack([pre[i][2][T] - pre[i][2][i0] for i in idx], axis=1)
+    A = -np.einsum("sgm,shm->sgh", a, a)
+    for q, i in enumerate(idx):
+        A[:, q, q] += pre[i][1][T] - pre[i][1][i0]
+    A += 1e-12 * np.abs(A).max() * np.eye(len(idx)) + 1e-300 * np.eye(len(idx))
+    amp = np.linalg.solve(A, b[..., None])[..., 0]
+    return i0, _z_equivalent(np.einsum("sg,sg->s", b, amp), len(idx)), amp
+
+
 def scan(series: list[SignalSeries], t_from: float, threshold: float = THRESHOLD,
          scales_s: tuple[float, ...] = SCALES_S) -> list[BoxHit]:
     """Per group of signals (``_group_key``), the box of largest statistic (module docstring):
@@ -248,18 +271,27 @@ def scan(series: list[SignalSeries], t_from: float, threshold: float = THRESHOLD
         T = len(s0.t)
         best: tuple[float, int, int, FloatArray] = (0.0, 0, 0, np.zeros(len(idx)))
         sig_end = -np.inf
-        for i0, i1, z, amp in _group_boxes(series, idx, pre, t_from, scales_s, mb):
-            k = int(np.argmax(z))
-            if z[k] > best[0]:
+        j_best = j = -1
+        for j, (i0, i1, z, amp) in enumerate(_group_boxes(series, idx, pre, t_from, scales_s, mb)):
+            k = int(np.argmax(z)) if z.size else 0
+            if z.size and z[k] > best[0]:
                 best = (float(z[k]), int(i0[k]), int(i1[k]), amp[k].copy())
+                j_best = j
             over = z > threshold
             if over.any():
                 sig_end = max(sig_end, float(s0.t[min(int(i1[over].max()), T) - 1]))
+        by_ramp = j_best == j >= 0  # the last item of _group_boxes is the ramp to the end
+        if best[0] > threshold and by_ramp:  # where does it start: a step or a ramp, on equal footing
+            i0s, zs, amps = _step_against_ramp(series, idx, int(np.searchsorted(s0.t, t_from)), T, mb)
+            k = int(np.argmax(zs)) if zs.size else 0
+            t_step = float(s0.t[int(i0s[k])]) if zs.size and zs[k] > best[0] else None
+        else:
+            t_step = None
         if best[0] > threshold:
             zb, i0b, i1b, amp_b = best
             for q, i in enumerate(idx):
                 hits.append(BoxHit(series[i].channel, series[i].signal, float(s0.t[i0b]), float(s0.t[i1b - 1]),
-                                   zb, float(amp_b[q]), sig_end, _group_key(series[i])))
+                                   zb, float(amp_b[q]), sig_end, _group_key(series[i]), t_step))
     hits.sort(key=lambda h: -abs(h.z))
     return hits
 
@@ -341,7 +373,8 @@ def merge_scan(found: list, hits: list[BoxHit], t_touch: float, detect_threshold
         if m is None and abs(h.z) > detect_threshold:
             by_sig[(h.channel, h.signal)] = SignalMismatch(
                 channel=h.channel, signal=h.signal, onset=max(h.t0, t_touch - 0.005), end=h.end,
-                peak_score=abs(h.z), rms_over_noise=0.0, leg=_leg_of(h.signal), scan_z=abs(h.z), source="scan")
+                peak_score=abs(h.z), rms_over_noise=0.0, leg=_leg_of(h.signal), scan_z=abs(h.z), source="scan",
+                scan_t_step=None if h.t_step is None else max(h.t_step, t_touch - 0.005))
         elif m is not None:
             m.onset = min(m.onset, max(h.t0, t_touch - 0.005))
             m.end, m.scan_z = max(m.end, h.end), abs(h.z)

@@ -39,6 +39,9 @@ class SignalMismatch:
     #: which detector flagged it: "window" (the window score), "scan" (the whitened box scan alone,
     #: detect.merge_scan) or "force" (the force scan, forcescan.detect)
     source: str = "window"
+    #: a scan-only signal whose strongest box is the ramp to the end from where a step to the end,
+    #: on the same footing, is stronger still: that step's start (s; detect.BoxHit.t_step), else None
+    scan_t_step: float | None = None
 
     def as_dict(self, t_touch: float) -> dict[str, Any]:
         return {"channel": self.channel, "signal": self.signal, "leg": self.leg,

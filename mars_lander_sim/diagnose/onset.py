@@ -223,8 +223,10 @@ def effect_onset(d: Any, found: list[Any]) -> float | None:
     others = [m.onset for m in by_force]
     scan_only = [m for m in found if (m.channel, m.signal) not in alarm and all(m is not f for f in by_force)]
     if not any((m.channel, m.signal) in alarm for m in found):
-        for m in scan_only:  # only the whitened box scan flagged: its box's start is the alarm
-            alarm[(m.channel, m.signal)] = m.onset
+        for m in scan_only:  # only the whitened box scan flagged: its box's start is the alarm (a step's
+            # start where the ramp from the first instant won only against a Sigma without the own ramp)
+            t_step = getattr(m, "scan_t_step", None)
+            alarm[(m.channel, m.signal)] = m.onset if t_step is None else t_step
     cands = [m for m in found if (m.channel, m.signal) in alarm]
     if not cands:
         return min(m.onset for m in found)

@@ -66,6 +66,17 @@ def zblocks(d: Any) -> FloatArray:
     return np.concatenate(parts)
 
 
+def ztimes(d: Any) -> FloatArray:
+    """Recording time (s) of every element of the residual vector (_zvec order)."""
+    rec, t0 = d.recording_, d.alignment_.t_touch_rec - 0.01
+    parts = []
+    for name in sorted(d.residuals_before_):
+        t = rec.channels[name].t
+        t = t[t >= t0]
+        parts.append(np.repeat(t, len(rec.profile.channels[name].signals)))
+    return np.concatenate(parts)
+
+
 def zbasis(d: Any) -> FloatArray:
     """The model-uncertainty basis (uncertainty.uncertainty_basis) normalised as the residual
     vector (_zvec order and weights): (n_resid, m), so that U U^T is the covariance of z that
@@ -99,3 +110,16 @@ def zgroups(d: Any) -> FloatArray:
     keys = [c if c != "strokes" else f"strokes_leg{sg.split('_')[1]}" for c, sg in zsignals(d)]
     ids = {k: i for i, k in enumerate(dict.fromkeys(keys))}
     return np.array([ids[k] for k in keys], dtype=float)
+
+
+def conditions_adjusted(z: FloatArray, U: FloatArray | None) -> FloatArray:
+    """The residual left once the estimated touchdown conditions (and the step and clock) are
+    re-estimated within their uncertainty, jointly over every signal: r = z - U eta with
+    eta = (I + U^T U)^-1 U^T z, the maximum a posteriori shift of the model-uncertainty basis U
+    (zbasis, 1-sigma columns, prior eta ~ N(0, I)). Then z^T (I + U U^T)^-1 z =
+    r^T r + eta^T eta (Woodbury): r is the residual under the covariance the model uncertainty
+    leaves, per element."""
+    if U is None or not U.size:
+        return z
+    M = np.eye(U.shape[1]) + U.T @ U
+    return np.asarray(z - U @ np.linalg.solve(M, U.T @ z), dtype=np.float64)
