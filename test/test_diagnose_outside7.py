@@ -107,7 +107,16 @@ def test_scan_says_a_late_step_starts_late_when_the_ramp_wins_only_against_less_
 
 # ------------------------------------------------------------------------------------------ slow
 #: recording index of generate(10, 55, effects=NEW7) -> (kind, reason it stays open or None)
-_SLOW_CASES: dict[int, tuple[str, str | None]] = {}
+_SLOW_CASES: dict[int, tuple[str, str | None]] = {
+    2: ("pad_ice_patch", "right kind of answer, wrong leg (measured at 3029d68): the slick pad's own strokes do not "
+                         "mismatch (its leg has finished its crush), the body's slide crushes legs 3, 4, 1 further; "
+                         "legs [3, 4, 1], onset +17.6 ms"),
+    4: ("stroke_cable_slip", None),
+    6: ("tapered_bore", None),
+    7: ("pad_ice_patch", None),
+    8: ("safety_line_taut", "unexplained, onset +57.3 ms (measured at 3029d68): the line's force grows from zero as a "
+                            "spring, and the residual's change point is found where it has grown (85 ms against 28 ms)"),
+}
 
 
 @pytest.mark.slow

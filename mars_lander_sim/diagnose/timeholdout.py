@@ -22,10 +22,13 @@ lags it - a friction acting from touchdown on every leg, located 8 ms later, who
 term still differs in form from the truth in those 8 ms; such a group cannot judge):
 
 (a) as fitted (the full fit, which already compromises the early time against the late), and
-(b) with the touchdown conditions re-estimated within their uncertainty (zvector.
-    conditions_adjusted, jointly over every signal and all the time, for the term and the nominal
-    alike): a rise the conditions' own error can produce is the model's uncertainty (check 1's
-    rule), one they cannot is the term acting where the recording says nothing acts.
+(b) with the touchdown conditions re-estimated within their uncertainty on the time before t_on
+    alone (zvector.conditions_adjusted on those elements, jointly over every signal, for the term
+    and the nominal alike; the residual part r of z^T (I + U U^T)^-1 z = r^T r + eta^T eta, as in
+    check 1): a rise the conditions' own error can produce is the model's uncertainty, one they
+    cannot is the term acting where the recording says nothing acts. (Re-estimated over all the
+    time instead, the nominal's conditions bend to the late effect itself and its early residual
+    grows by thousands: a tapered bore's nominal accelerometer before the onset 244 -> 4929.)
 
 Also reported, not judged (``refit``): the term refitted on t >= t_on alone (one Gauss-Newton
 step from the fit with its Jacobian, clipped to the bounds, re-simulated) and its prediction of
@@ -58,7 +61,8 @@ def judge(z0: np.ndarray, z_term: np.ndarray, U: np.ndarray | None, t: np.ndarra
     if pre.any():  # the conditions re-estimated on the time before the onset alone, per model
         Up = None if U is None or not U.size else U[pre]
         a0[pre], a1[pre] = conditions_adjusted(z0[pre], Up), conditions_adjusted(z_term[pre], Up)
-        # and the prior's price of each re-estimate (z^T (I + U U^T)^-1 z = r^T r + eta^T eta, Woodbury)
+        # the prior's price of the two re-estimates (z^T (I + U U^T)^-1 z = r^T r + eta^T eta,
+        # Woodbury): joint over the groups, so reported, not added to any one group's rise
         prior = _prior_cost(z_term[pre], Up) - _prior_cost(z0[pre], Up)
     g = np.asarray(groups)
     rows, worse = [], []
@@ -73,7 +77,7 @@ def judge(z0: np.ndarray, z_term: np.ndarray, U: np.ndarray | None, t: np.ndarra
         change = float(np.sqrt(dz @ dz))  # |Delta|: how far the term moves the prediction there
         row: dict[str, Any] = {
             "group": name, "n": n, "chi2_nominal": c0, "rise": float(z_term[sel] @ z_term[sel]) - c0,
-            "rise_adjusted": float(a1[sel] @ a1[sel] - a0[sel] @ a0[sel]) + prior, "allowance": float(allow),
+            "rise_adjusted": float(a1[sel] @ a1[sel] - a0[sel] @ a0[sel]), "prior_rise": prior, "allowance": float(allow),
             "change": change, "support": float(-(dz @ z0[sel]) / max(change, 1e-12)),  # the residual along it
             # the group witnesses "nothing acts before the onset" only where the nominal model fits
             # it to its noise there; an excess means the effect has already begun (the onset lags it)
