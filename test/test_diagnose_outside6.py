@@ -111,9 +111,7 @@ def test_joint_change_point_nests_the_single_shapes_and_finds_a_step() -> None:
 # ------------------------------------------------------------------------------------------ slow
 #: recording index of generate(12, 53, effects=NEW6) -> (kind, reason it stays open or None)
 _SLOW_CASES: dict[int, tuple[str, str | None]] = {
-    1: ("buffer_rod_stick", "named strut_friction_leg2 (measured at 563150f): leg 2 strokes for 38 ms and its rods stick "
-                            "for 26 of them, so a Coulomb friction over the stroke reproduces it to the noise (held-out "
-                            "chi^2 14819 for n = 14031)"),
+    1: ("buffer_rod_stick", None),  # named strut_friction_leg2 until session 7's time hold-out (timeholdout.py)
     2: ("crust_pocket", None),
     3: ("late_side_jet", "not detected (measured at 4bf8158): the accelerometer's box |Z| 15-16 and the pose's 17-21 are "
                          "within what clean recordings reach in the settling (up to 41), the force scan's Z 5.3 < 5.82"),
