@@ -82,10 +82,12 @@ def summary(corpus: Path, vd: Path) -> None:
         K["leg_n"] += right_leg is not None
         K["proposed"] += sp.get("status") == "proposed"
         fsd = v.get("force_scan") or {}
+        th = (v.get("acceptance") or {}).get("time_holdout") or {}
+        th_s = f' time hold-out rejected {v.get("best_candidate")}' if th.get("worse") else ""
         print(f'{Path(e["bag"]).name} {k:20s} leg {str(e.get("leg")):4s} -> {v["verdict"]:20s} legs {str(legs):12s} onset err '
               f'{"-" if err is None else f"{err:+.1f}"} ms (truth {"-" if on_t is None else f"{1e3 * (on_t - td):.0f}"} ms, {v.get("onset_kind")}) '
               f'fs Z {fsd.get("z", float("nan")):.1f}/{fsd.get("z_accel_floor") or float("nan"):.1f} {fsd.get("branch", "")} added {fsd.get("added")} '
-              f'proposal {sp.get("status", "-")[:12]} {"" if share is None else f"{share:.2f}"} cpu {v.get("_eval", {}).get("cpu_s", float("nan")):.0f}')
+              f'proposal {sp.get("status", "-")[:12]} {"" if share is None else f"{share:.2f}"} cpu {v.get("_eval", {}).get("cpu_s", float("nan")):.0f}{th_s}')
     print()
     tot = defaultdict(int)
     for k, K in kinds.items():
