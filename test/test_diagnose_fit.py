@@ -240,3 +240,72 @@ def test_chunks_started_from_the_shared_prefix_give_the_full_runs() -> None:
     assert 0 < first[3] < 120  # the friction from the first strut motion after contact
     assert prefix.period_start(nom, 130) == 120  # a control period is 20 intervals
     assert np.max(np.abs(full.traj.pos[0] - full.traj.pos[3])) > 1e-4  # the terms acted
+
+
+def test_slosh_frequency_grid_resolves_the_phase_over_the_record() -> None:
+    """grid.frequency_axis: neighbouring frequencies slip by at most PHASE_STEP_CYCLES over the
+    mode's effective duration min(T, 1/(2 pi zeta f)); uniform at low f, geometric at high f;
+    shape_points uses it for a Hz parameter given the record's duration, the old grid without."""
+    from mars_lander_sim.diagnose.candidates import PropellantSlosh
+    from mars_lander_sim.diagnose.grid import PHASE_STEP_CYCLES, frequency_axis, shape_points
+
+    p = PropellantSlosh.params[1]
+    f = frequency_axis(p, 0.95, 0.05)
+    assert f[0] == pytest.approx(p.lo) and f[-1] == pytest.approx(p.hi) and np.all(np.diff(f) > 0)
+    t_eff = np.minimum(0.95, 1.0 / (2 * np.pi * 0.05 * f[:-1]))
+    assert np.all(np.diff(f) * t_eff <= PHASE_STEP_CYCLES + 1e-9)
+    assert np.diff(f)[0] == pytest.approx(PHASE_STEP_CYCLES / 0.95)  # uniform at low frequency
+    assert f[-2] / f[-3] == pytest.approx(1 + 2 * np.pi * 0.05 * PHASE_STEP_CYCLES)  # geometric above
+    assert len(frequency_axis(p, 2 * 0.95, 0.05)) > len(f)  # a longer record needs a finer grid
+    pts, amp = shape_points(PropellantSlosh, 0.95)
+    assert amp == [0] and np.allclose([x[1] for x in pts], f)
+    assert len(shape_points(PropellantSlosh)[0]) == 16  # without a duration: Param.grid values
+
+
+def test_strut_friction_is_scored_at_its_work_weighted_crush_speed() -> None:
+    """benchmark.crush_scored: F(1 m/s) replaced by F_c + c_v v_w, v_w = sum v^2 / sum |v| of the
+    named model's predicted strokes of the answer's leg after touchdown; other keys unchanged."""
+    from types import SimpleNamespace
+
+    from mars_lander_sim.diagnose.benchmark import crush_scored, crush_speed, score_one
+
+    t = np.arange(0.0, 1.0, 5e-4)
+    S = np.zeros((len(t), 8))
+    # leg 2's struts: 0.4 m/s for 50 ms after touchdown (t = 0.1), then 0.1 m/s for 100 ms, then rest
+    v = np.where((t >= 0.1) & (t < 0.15), 0.4, np.where((t >= 0.15) & (t < 0.25), 0.1, 0.0))
+    S[:, 2] = S[:, 3] = np.cumsum(v) * 5e-4
+    S[:, 0] = np.cumsum(np.where((t >= 0.1) & (t < 0.2), 2.0, 0.0)) * 5e-4  # leg 1 crushes fast
+    d = SimpleNamespace(best_pred_={"strokes": (t, S)}, alignment_=SimpleNamespace(t_touch_rec=100.1, offset=100.0))
+    expect = (0.4 ** 2 * 0.05 + 0.1 ** 2 * 0.1) / (0.4 * 0.05 + 0.1 * 0.1)  # 0.3 m/s
+    assert crush_speed(d, [2]) == pytest.approx(expect, rel=0.05)
+    assert crush_speed(d, [1, 2]) > 1.0  # leg 1's fast crush dominates the pooled work
+    key = {"F_at_1mps": {"F_c": 1.0, "c_v": 1.0}}
+    out = crush_scored({"leg": 2}, d, key)
+    assert set(out) == {"F_at_crush"} and out["F_at_crush"]["c_v"] == pytest.approx(expect, rel=0.05)
+    other = {"d_x": {"d_x": 1.0}}
+    assert crush_scored({"leg": 2}, d, other) is other
+    assert crush_scored({"leg": 2}, SimpleNamespace(best_pred_=None), key) is key
+    # a fit that trades F_c for c_v along F_c + c_v v_w = const: exact at the crush, 50 % off at 1 m/s
+    entry = {"bag": "b", "answer": "strut_friction_leg2", "answer_params": {"F_c": 1000.0, "c_v": 2000.0},
+             "scored": key, "leg": 2}
+    c_v = 2000.0 + 0.5 * 3000.0 / (1.0 - expect)
+    fit = {"name": "strut_friction_leg2", "params": {"F_c": 1600.0 - c_v * expect, "c_v": c_v},
+           "param_std": {"F_c": 1.0, "c_v": 1.0}, "param_cov": [[1.0, 0.0], [0.0, 1.0]]}
+    d2 = SimpleNamespace(**vars(d), ranking_=[fit], verdict_="named", best_=fit, alternatives_=[], ambiguous_=[],
+                         residual_reduction=lambda: 0.5, onset_=None, mismatches_=[], sparse_=None)
+    row = score_one(entry, d2, None, 1.0)  # type: ignore[arg-type]
+    assert row["param_error"] == pytest.approx(0.0, abs=0.02) and row["param_error_key"] == pytest.approx(0.5, rel=0.05)
+
+
+def test_second_start_is_taken_in_another_basin_of_the_projection_profile() -> None:
+    """grid.profile_minima / other_basin: local minima lowest first; the second start skips the
+    first start's own basin (its grid point and neighbours) and takes the best other minimum."""
+    from mars_lander_sim.diagnose.grid import other_basin, profile_minima
+
+    chis = [9.0, 7.0, 8.0, 6.5, 3.0, 4.0, 5.0, 2.0, 2.5, 9.0]
+    assert profile_minima(chis) == [7, 4, 1]
+    prof = [(c, np.array([10.0, f])) for c, f in zip(chis, np.linspace(1.0, 10.0, 10))]
+    assert other_basin(prof, 1, np.array([10.0, 8.1]))[1] == pytest.approx(5.0)  # not 7 or 8 (same basin)
+    assert other_basin(prof, 1, np.array([10.0, 5.0]))[1] == pytest.approx(8.0)
+    assert other_basin(prof[:2], 1, np.array([10.0, 1.0])) is None
+    assert other_basin([(c, np.array([f])) for c, f in [(3.0, 1.0), (2.0, 2.0), (1.0, 3.0)]], 0, np.array([3.0])) is None

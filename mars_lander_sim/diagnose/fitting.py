@@ -42,7 +42,7 @@ from mars_lander_sim.diagnose.simchannels import SimRun, make_context, predicted
 from mars_lander_sim.diagnose.uncertainty import (
     conditions_variance, interpolation_variance, local_max, perturbed_conditions, uncertainty_basis,
 )
-from mars_lander_sim.diagnose.grid import grid_points, shape_points
+from mars_lander_sim.diagnose.grid import grid_points, other_basin, shape_points
 from mars_lander_sim.diagnose.detect import THRESHOLD as SCAN_THRESHOLD, BoxHit, merge_scan, scan, series_of
 from mars_lander_sim.common.errors import DiagnoseError
 
@@ -419,6 +419,11 @@ class Diagnoser:
             out[name] = np.clip(null + step, lo, hi)
         return out
 
+    def _record_after_touchdown(self) -> float:
+        """Length of the recording after touchdown, s (the slosh frequency grid: grid.py)."""
+        t_last = max(float(c.t[-1]) for c in self.recording_.channels.values())
+        return t_last - float(self.alignment_.t_touch_rec)
+
     def _fit_candidates(self) -> None:
         starts = self._linear_starts()
         rows: list[tuple[str, FloatArray]] = []
@@ -426,7 +431,7 @@ class Diagnoser:
         for name, cls in self.library_.items():
             if name in self.insensitive_:
                 continue
-            vp = shape_points(cls)
+            vp = shape_points(cls, self._record_after_touchdown())
             if vp is None:
                 rows += [(name, x) for x in grid_points(cls, self.grid)]
             else:  # one probe per amplitude at each shape point: z(a) ~ z0 + J (a - null)
@@ -443,6 +448,7 @@ class Diagnoser:
         best_pt: dict[str, tuple[float, FloatArray]] = {}
         cand = list(zip(rows, chi))
         z0 = self._z_nominal
+        profiles: dict[str, list[tuple[float, FloatArray]]] = {}  # variable projection, in grid order
         for name, x, i0, amp in probes:
             cls = self.library_[name]
             J = np.column_stack([(zs[i0 + q] - z0) / cls.params[j].scale for q, j in enumerate(amp)])
@@ -452,6 +458,7 @@ class Diagnoser:
                 xa[j] = float(np.clip(x[j] + da[q], cls.params[j].lo, cls.params[j].hi))
             zl = z0 + J @ (xa[amp] - x[amp])
             cand.append(((name, xa), float(zl @ zl)))
+            profiles.setdefault(name, []).append((float(zl @ zl), xa))
         for (name, x), c in cand:
             if name not in best_pt or c < best_pt[name][0]:
                 best_pt[name] = (c, x)
@@ -468,7 +475,11 @@ class Diagnoser:
             h = np.array([0.01 * p.scale for p in cls.params])
             ranked = sorted(((c, x) for (nm, x), c in cand if nm == name), key=lambda cx: cx[0])
             x0s = [ranked[0][1]]
-            for _c, x in ranked[1:]:
+            shape = [j for j, p in enumerate(cls.params) if int(getattr(p, "grid", 0) or 0) > 1]
+            x2 = other_basin(profiles[name], shape[0], x0s[0]) if len(shape) == 1 and name in profiles else None
+            if x2 is not None:  # one shape parameter: the second start in another basin of its profile
+                x0s.append(x2)
+            for _c, x in ranked[1:] if x2 is None else []:
                 if np.max(np.abs(x - x0s[0]) / (hi - lo)) > 0.15:
                     x0s.append(x)
                     break

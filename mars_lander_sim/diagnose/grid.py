@@ -36,16 +36,84 @@ def axis_values(p: Any, m: int) -> FloatArray:
     return np.linspace(p.lo, p.hi, m)
 
 
-def shape_points(cls: type[Term]) -> tuple[list[FloatArray], list[int]] | None:
+#: Largest phase slip between neighbouring frequency grid points over the response's effective
+#: duration, cycles: the nearest grid point is then at most 1/8 cycle off at the end, so the
+#: linearly solved amplitude still correlates with the true response by sin(pi/4)/(pi/4) = 0.9.
+PHASE_STEP_CYCLES = 0.25
+
+
+def frequency_axis(p: Any, duration_s: float, zeta: float) -> FloatArray:
+    """Frequency grid (Hz) over [p.lo, p.hi] fine enough for the phase of a damped mode.
+
+    A mode of frequency f and damping ratio zeta rings for T_eff = min(T, 1 / (2 pi zeta f))
+    (T = ``duration_s``, the record after touchdown); a frequency error df slips its phase by
+    df T_eff cycles at the end. Steps df(f) = PHASE_STEP_CYCLES / T_eff(f): uniform
+    (PHASE_STEP_CYCLES / T Hz) at low frequency, geometric (ratio 1 + 2 pi zeta PHASE_STEP_CYCLES)
+    above 1 / (2 pi zeta T). Reason: the residual is oscillatory in f (docs/diagnose.md, step 4);
+    the fixed 16-point geometric grid (22 % apart: 1 Hz at 4.5 Hz, a third of a cycle over the
+    ~0.7 s the mode rings) left the local stage in the wrong part of the basin (seed 21 rec_002:
+    4.28 Hz fitted, chi^2 13 326, against 11 412 at the truth's 4.83 Hz)."""
+    lo, hi = float(p.lo), float(p.hi)
+    T = max(float(duration_s), 1e-3)
+    out = [lo]
+    while out[-1] < hi:
+        f = out[-1]
+        t_eff = min(T, 1.0 / (2.0 * np.pi * max(zeta, 1e-6) * f))
+        out.append(f + PHASE_STEP_CYCLES / t_eff)
+    out[-1] = hi
+    return np.array(out)
+
+
+def shape_points(cls: type[Term], duration_s: float | None = None) -> tuple[list[FloatArray], list[int]] | None:
     """Coarse search by variable projection for a term with shape parameters (``Param.grid``).
 
     Returns the shape points (shape parameters on their grids, ``grid == 1`` ones and the
     ordinary ones at null) and the indices of the ordinary (amplitude) parameters, which are
-    solved linearly at each point; None for a term without shape parameters.
+    solved linearly at each point; None for a term without shape parameters. Given the record's
+    duration after touchdown (``duration_s``), a frequency (unit Hz) gets the phase-resolved
+    :func:`frequency_axis` (with the term's damping ratio ``zeta`` at its null, if it has one)
+    instead of ``Param.grid`` values.
     """
     grids = [int(getattr(p, "grid", 0) or 0) for p in cls.params]
     if not any(g > 1 for g in grids):
         return None
-    axes = [axis_values(p, g) if g > 1 else np.array([p.null]) for p, g in zip(cls.params, grids)]
+    zeta = next((float(p.null) for p in cls.params if p.name == "zeta"), 0.05)
+
+    def axis(p: Any, g: int) -> FloatArray:
+        if g <= 1:
+            return np.array([p.null])
+        if duration_s is not None and p.unit == "Hz":
+            return frequency_axis(p, duration_s, zeta)
+        return axis_values(p, g)
+
+    axes = [axis(p, g) for p, g in zip(cls.params, grids)]
     pts = np.array(np.meshgrid(*axes, indexing="ij")).reshape(len(cls.params), -1).T
     return [x.astype(float) for x in pts], [j for j, g in enumerate(grids) if g == 0]
+
+
+def profile_minima(chis: list[float] | FloatArray) -> list[int]:
+    """Indices of the local minima of a 1-D profile chi^2(shape) (each no higher than its
+    neighbours), lowest first: the distinct basins of an oscillatory residual."""
+    c = np.asarray(chis, dtype=float)
+    if c.size == 0:
+        return []
+    left = np.concatenate([[np.inf], c[:-1]])
+    right = np.concatenate([c[1:], [np.inf]])
+    idx = np.flatnonzero((c <= left) & (c <= right))
+    return [int(i) for i in idx[np.argsort(c[idx], kind="stable")]]
+
+
+def other_basin(profile: list[tuple[float, FloatArray]], shape_idx: int, x_first: FloatArray) -> FloatArray | None:
+    """The best start in another basin of a variable-projection profile (grid order: (chi^2, point)
+    per shape value of parameter ``shape_idx``): the lowest local minimum more than one grid step
+    from the first start ``x_first``'s shape value; None if there is none. The multi-start of the
+    local stage for a term with one shape parameter: the best other grid point (fitting.py) is
+    usually the neighbour of the first, in the same basin, or far off in chi^2."""
+    if len(profile) < 3:
+        return None
+    s = np.array([x[shape_idx] for _c, x in profile])
+    i0 = int(np.argmin(np.abs(s - x_first[shape_idx])))
+    for i in profile_minima([c for c, _x in profile]):
+        if abs(i - i0) > 1:
+            return profile[i][1]
+    return None
