@@ -309,3 +309,14 @@ def test_second_start_is_taken_in_another_basin_of_the_projection_profile() -> N
     assert other_basin(prof, 1, np.array([10.0, 5.0]))[1] == pytest.approx(8.0)
     assert other_basin(prof[:2], 1, np.array([10.0, 1.0])) is None
     assert other_basin([(c, np.array([f])) for c, f in [(3.0, 1.0), (2.0, 2.0), (1.0, 3.0)]], 0, np.array([3.0])) is None
+
+
+def test_the_fit_takes_the_record_after_touchdown_for_the_slosh_grid() -> None:
+    """Diagnoser._record_after_touchdown: the latest channel sample minus the recording's touchdown (s),
+    the T of grid.frequency_axis."""
+    from types import SimpleNamespace
+
+    rec = SimpleNamespace(channels={"pose": SimpleNamespace(t=np.array([10.0, 10.5, 11.2])),
+                                    "accel": SimpleNamespace(t=np.array([10.0, 11.4]))})
+    d = SimpleNamespace(recording_=rec, alignment_=SimpleNamespace(t_touch_rec=10.45))
+    assert Diagnoser._record_after_touchdown(d) == pytest.approx(0.95)  # type: ignore[arg-type]
