@@ -297,6 +297,25 @@ def test_strut_friction_is_scored_at_its_work_weighted_crush_speed() -> None:
     assert row["param_error"] == pytest.approx(0.0, abs=0.02) and row["param_error_key"] == pytest.approx(0.5, rel=0.05)
 
 
+def test_the_key_s_own_crush_speed_is_preferred_to_the_model_s() -> None:
+    """A key written by the corpus holds the truth's own v_w (``crush_speed_mps``, from its
+    noiseless strokes): the scoring uses it, not the named model's prediction."""
+    from types import SimpleNamespace
+
+    from mars_lander_sim.diagnose.benchmark import crush_scored
+    from mars_lander_sim.diagnose.corpus import work_weighted_speed
+
+    t = np.arange(0.0, 1.0, 1e-3)
+    S = np.zeros((len(t), 8))
+    S[:, 6] = S[:, 7] = np.cumsum(np.where((t >= 0.2) & (t < 0.3), 0.5, 0.0)) * 1e-3  # leg 4 at 0.5 m/s
+    assert work_weighted_speed(t, S, 0.2, [4]) == pytest.approx(0.5, rel=0.05)
+    assert work_weighted_speed(t, S, 0.2, [1]) is None  # no travel
+    key = {"F_at_1mps": {"F_c": 1.0, "c_v": 1.0}}
+    d = SimpleNamespace(best_pred_={"strokes": (t, 2.0 * S)}, alignment_=SimpleNamespace(t_touch_rec=0.2, offset=0.0))
+    assert crush_scored({"leg": 4, "crush_speed_mps": 0.5}, d, key)["F_at_crush"]["c_v"] == 0.5
+    assert crush_scored({"leg": 4}, d, key)["F_at_crush"]["c_v"] == pytest.approx(1.0, rel=0.05)  # older key
+
+
 def test_second_start_is_taken_in_another_basin_of_the_projection_profile() -> None:
     """grid.profile_minima / other_basin: local minima lowest first; the second start skips the
     first start's own basin (its grid point and neighbours) and takes the best other minimum."""

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from mars_lander_sim.diagnose.corpus import generate
+from mars_lander_sim.diagnose.corpus import generate, work_weighted_speed
 from mars_lander_sim.diagnose.decide import ALTERNATIVE_RATIO
 from mars_lander_sim.diagnose.fitting import Diagnoser
 from mars_lander_sim.diagnose.locate import legs_involved
@@ -65,10 +65,6 @@ def score_one(entry: dict[str, Any], d: Diagnoser | None, error: str | None, sec
     return row
 
 
-#: Central-difference span of the predicted strokes for the crush speed, s.
-CRUSH_DIFF_S = 0.010
-
-
 def _rel_error(entry: dict[str, Any], best: dict[str, Any], scored: dict[str, dict[str, float]]) -> float:
     """||q_fit - q_true|| / ||q_true|| over the scored quantities q = sum c_p theta_p."""
     true = np.array([sum(c * entry["answer_params"][p] for p, c in q.items()) for q in scored.values()])
@@ -77,39 +73,30 @@ def _rel_error(entry: dict[str, Any], best: dict[str, Any], scored: dict[str, di
 
 
 def crush_speed(d: Any, legs: list[int]) -> float | None:
-    """Work-weighted stroke speed v_w = sum v^2 / sum |v| (m/s) of the named model's predicted
-    strokes on ``legs`` (both struts each), after touchdown; None without strokes.
-
-    For a strut friction F(v) the energy it dissipates is W = sum F(v) |v| dt, so its mean force
-    over the travel is F_bar = W / sum |v| dt; for Coulomb + viscous F_c + c_v |v| that is
-    F_c + c_v v_w, for the truth's Stribeck curve the same to within its break-away, which acts
-    only below 0.03 m/s. The prediction is the named model's (noiseless; the verdict reproduces
-    the recorded strokes to within their noise), so noise does not inflate sum |v|."""
+    """Work-weighted stroke speed v_w (m/s, corpus.work_weighted_speed) of the named model's
+    predicted strokes on ``legs`` after touchdown, for keys written before the corpus stored the
+    truth's own (``crush_speed_mps``); None without strokes. The prediction is noiseless (the
+    verdict reproduces the recorded strokes to within their noise)."""
     pred = getattr(d, "best_pred_", None) or {}
     if "strokes" not in pred:
         return None
     t, S = pred["strokes"]
-    S = np.asarray(S, dtype=float).reshape(len(t), -1)
-    t_td = float(d.alignment_.t_touch_rec - d.alignment_.offset)
-    keep = t >= t_td
-    t, S = t[keep], S[keep][:, [2 * (leg - 1) + k for leg in legs for k in (0, 1)]]
-    h = max(1, int(round(CRUSH_DIFF_S / float(t[1] - t[0]))))
-    v = (S[h:] - S[:-h]) / (t[h:] - t[:-h])[:, None]
-    travel = float(np.abs(v).sum())
-    return float((v * v).sum() / travel) if travel > 0 else None
+    return work_weighted_speed(t, S, float(d.alignment_.t_touch_rec - d.alignment_.offset), legs)
 
 
 def crush_scored(entry: dict[str, Any], d: Any, scored: dict[str, dict[str, float]]) -> dict[str, dict[str, float]]:
     """The scored quantity of a strut friction whose form differs from the truth's: the key's
     F(1 m/s) = F_c + c_v replaced by the mean friction force over the crush, F_c + c_v v_w
-    (:func:`crush_speed`, the answer's leg or all four): 1 m/s is not a speed these struts crush
+    (v_w the key's ``crush_speed_mps``, the truth's own on the answer's leg or all four; for older
+    keys :func:`crush_speed` of the named model): 1 m/s is not a speed these struts crush
     at (v_w 0.2-0.8 m/s, measured), and there a Coulomb + viscous fit trades F_c against c_v
     along the line F_c + c_v v_w = const, so F(1 m/s) scores the extrapolation, not the friction
     the recording saw. Other keys are returned unchanged (the same object)."""
     if set(scored) != {"F_at_1mps"}:
         return scored
-    legs = [int(entry["leg"])] if entry.get("leg") is not None else [1, 2, 3, 4]
-    v_w = crush_speed(d, legs)
+    v_w = entry.get("crush_speed_mps")  # the truth's own, from its noiseless strokes (corpus.py)
+    if v_w is None:
+        v_w = crush_speed(d, [int(entry["leg"])] if entry.get("leg") is not None else [1, 2, 3, 4])
     return scored if v_w is None else {"F_at_crush": {"F_c": 1.0, "c_v": v_w}}
 
 

@@ -130,6 +130,38 @@ def _sensor_view(truth: dict[str, ChannelData], profile: RecordingProfile, t_tou
     return out
 
 
+#: Central-difference span of the strokes for the crush speed, s.
+CRUSH_DIFF_S = 0.010
+
+
+def work_weighted_speed(t: Any, strokes: Any, t_touch: float, legs: list[int]) -> float | None:
+    """Work-weighted stroke speed v_w = sum v^2 / sum |v| (m/s) of ``strokes`` (T, 8: both struts
+    of legs 1-4, m, at times ``t`` s) on ``legs`` after ``t_touch`` (s); None without travel.
+
+    A strut friction F(v) dissipates W = sum F(v) |v| dt, so its mean force over the travel is
+    W / sum |v| dt: for Coulomb + viscous F_c + c_v |v| that is F_c + c_v v_w."""
+    t = np.asarray(t, dtype=float)
+    S = np.asarray(strokes, dtype=float).reshape(len(t), -1)
+    keep = t >= t_touch
+    t, S = t[keep], S[keep][:, [2 * (leg - 1) + j for leg in legs for j in (0, 1)]]
+    if len(t) < 3:
+        return None
+    h = max(1, int(round(CRUSH_DIFF_S / float(t[1] - t[0]))))
+    v = (S[h:] - S[:-h]) / (t[h:] - t[:-h])[:, None]
+    travel = float(np.abs(v).sum())
+    return float((v * v).sum() / travel) if travel > 0 else None
+
+
+def _crush_speed(scored: dict[str, Any], run: Any, k: int, t_touch: float, leg: int | None) -> float | None:
+    """The truth's own work-weighted crush speed (noiseless strokes) for a strut friction scored
+    as F(1 m/s) (key ``scored`` {"F_at_1mps": ...}), else None (benchmark.crush_scored reads it)."""
+    if set(scored) != {"F_at_1mps"}:
+        return None
+    tr = run.traj
+    return work_weighted_speed(tr.t, np.asarray(tr.stroke[k]).reshape(len(tr.t), 8), t_touch,
+                               [leg] if leg is not None else [1, 2, 3, 4])
+
+
 def generate(n: int, seed: int, out_dir: str | Path, cfg: Any = None, profile: RecordingProfile = DROP_RIG,
              effects: list[type[Term]] | None = None) -> Path:
     """Write ``out_dir/bags/rec_XXX`` and the answer key ``out_dir/key.yaml``; returns the key path."""
@@ -185,6 +217,10 @@ def generate(n: int, seed: int, out_dir: str | Path, cfg: Any = None, profile: R
             onset = obj.onset(k) if obj is not None else t_touch  # config changes act from first contact
             onset = t_touch if onset is None else onset
         eff = it.effect
+        scored = {} if eff is None else (eff.scored_for(it.theta) if hasattr(eff, "scored_for") else
+                                         dict(getattr(eff, "scored", {}) or {})
+                                         or {p: {p: 1.0} for p in getattr(eff, "primary", ())})
+        leg = None if eff is None or not hasattr(eff, "leg_for") else int(eff.leg_for(it.theta))
         key["recordings"].append({
             "bag": f"bags/{name}", "effect": None if eff is None else eff.name,
             "answer": "none" if eff is None else (eff.answer_for(it.theta) if hasattr(eff, "answer_for")
@@ -194,10 +230,9 @@ def generate(n: int, seed: int, out_dir: str | Path, cfg: Any = None, profile: R
                 eff.answer_params(it.theta) if hasattr(eff, "answer_params")
                 else {p.name: float(v) for p, v in zip(eff.params, it.theta)}),
             "primary": [] if eff is None else list(getattr(eff, "primary", ())),
-            "scored": {} if eff is None else (eff.scored_for(it.theta) if hasattr(eff, "scored_for") else
-                                              dict(getattr(eff, "scored", {}) or {})
-                                              or {p: {p: 1.0} for p in getattr(eff, "primary", ())}),
-            "leg": None if eff is None or not hasattr(eff, "leg_for") else int(eff.leg_for(it.theta)),
+            "scored": scored,
+            "leg": leg,
+            "crush_speed_mps": None if eff is None else _crush_speed(scored, run, k, t_touch, leg),
             "touchdown_recording_s": t_touch + clock,
             "onset_recording_s": None if onset is None else onset + clock,
             "conditions": it.true,

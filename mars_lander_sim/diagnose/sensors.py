@@ -66,8 +66,8 @@ class AccelBiasDrift(Term):
 
     name = "accel_bias_drift"
     onset_after_contact = staticmethod(lambda theta: float(theta[3]))  # s: the drift's start t_d
-    params = (Param("r_x", "m/s^3", -3.0, 3.0, 0.5), Param("r_y", "m/s^3", -3.0, 3.0, 0.5),
-              Param("r_z", "m/s^3", -3.0, 3.0, 0.5), Param("t_d", "s", 0.0, 0.9, 0.3, null=0.3, grid=19))
+    params = (Param("r_x", "m/s^3", -6.0, 6.0, 0.5), Param("r_y", "m/s^3", -6.0, 6.0, 0.5),
+              Param("r_z", "m/s^3", -6.0, 6.0, 0.5), Param("t_d", "s", 0.0, 0.9, 0.3, null=0.3, grid=19))
 
     def sensor(self, channel: str, t: FloatArray, raw: dict[str, FloatArray], k: int, t_touch: float) -> dict[str, FloatArray]:
         if channel not in ("accel", "imu"):
