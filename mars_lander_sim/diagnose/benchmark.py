@@ -203,17 +203,17 @@ def table(rows: list[dict[str, Any]], summ: dict[str, Any]) -> str:
     s = summ
     lines += ["",
               f"recordings {s['n']} (affected {s['n_affected']}, clean {s['n_clean']})",
-              f"named first          {f(s['named_first'], '.1%')}   (target >= 85 %)",
-              f"false alarms         {s['false_alarms']} of {s['n_clean']} clean   (target <= 1)",
+              f"named first          {f(s['named_first'], '.1%')}   (issue 16: >= 95 %)",
+              f"false alarms         {s['false_alarms']} of {s['n_clean']} clean   (issue 16: 0)",
               f"wrong names          {s['wrong_name']} of {s['n_affected']} affected; named with a near "
               f"alternative (chi^2 within {ALTERNATIVE_RATIO:g}x): {s['named_with_alternative']}; ambiguous "
               f"(near terms not separated out of sample): {s['ambiguous']}, the answer among them in "
               f"{s['ambiguous_with_answer']}",
-              f"median param error   {f(s['param_error_median'], '.1%')}   (target <= 20 %; strut friction scored "
+              f"median param error   {f(s['param_error_median'], '.1%')}   (issue 16: <= 5 %; strut friction scored "
               f"at its crush speed; at the key's 1 m/s: {f(s.get('param_error_key_median'), '.1%')})",
-              f"median RMS reduction {f(s['residual_reduction_median'], '.1%')}   (target >= 50 %)",
+              f"median RMS reduction {f(s['residual_reduction_median'], '.1%')}   (first round: >= 50 %)",
               f"median onset error   {f(None if s['onset_error_median_s'] is None else 1000 * s['onset_error_median_s'], '.1f')} ms"
-              f", within 20 ms: {f(s['onset_within_20ms'], '.0%')}   (target <= 20 ms)",
+              f", within 20 ms: {f(s['onset_within_20ms'], '.0%')}   (issue 16: onset within 10 ms)",
               f"  located from the residual alone: median "
               f"{f(None if s.get('onset_located_error_median_s') is None else 1000 * s['onset_located_error_median_s'], '.1f')} ms"
               f", within 20 ms: {f(s.get('onset_located_within_20ms'), '.0%')}",
