@@ -272,3 +272,41 @@ def test_scan_flags_a_late_accelerometer_drift_the_slow_error_prior_hides_from_b
     assert max(float(z.max()) for _, _, z, _ in boxes) < DETECT_THRESHOLD
     for _ in range(5):
         assert max(h.z for h in scan(make(0.0), 0.0, threshold=0.0)) < 6.0
+
+
+def test_conditions_batch_runs_at_the_corrected_nominals_own_step() -> None:
+    """The model-uncertainty batch (uncertainty.conditions_batch) is simulated at half the
+    physics steps, where the diagnosis' step-corrected nominal coarse + (fine - coarse) lives:
+    its nominal equals that prediction to rounding and its +-1 sigma pair differs from it (the
+    coarse-step batch's own step error made its directions partly numerical noise, session 7)."""
+    from types import SimpleNamespace
+
+    from mars_lander_sim.core.conditions import LandingConditions
+    from mars_lander_sim.core.config import load_lander_config
+    from mars_lander_sim.diagnose.profiles import DROP_RIG
+    from mars_lander_sim.diagnose.simchannels import predicted_signals, rig_config, run_terms
+    from mars_lander_sim.diagnose.uncertainty import conditions_batch, fine_step_config
+
+    cfg = rig_config(load_lander_config(), {"environment": {"gravity": 9.81, "engine": False}}, 5e-5, 5e-4, 0.08, 5e-4)
+    fine_cfg = fine_step_config(cfg)
+    assert (fine_cfg.sim.dt, fine_cfg.sim.dt_impact) == pytest.approx((2.5e-4, 2.5e-5))
+    cond, plane = LandingConditions(v_x=3.0, v_h=0.8), (0.0, 0.0)
+    d = SimpleNamespace(cond_=cond, conditions_std_={"v_x": 0.01, "v_h": 0.0}, ensemble=0, cfg_run_=cfg,
+                        plane_=plane, recording_=SimpleNamespace(profile=DROP_RIG), pre_s_=DROP_RIG.pre_s + 0.05)
+    preds, n_fields = conditions_batch(d)
+    assert n_fields == 1 and len(preds) == 3
+    coarse = predicted_signals(run_terms(cfg, cond, plane, [], 1), 0, DROP_RIG, plane, d.pre_s_)
+    fine = predicted_signals(run_terms(fine_cfg, cond, plane, [], 1), 0, DROP_RIG, plane, d.pre_s_)
+    for n in ("strokes", "accel"):
+        corrected = coarse[n][1] + (fine[n][1] - coarse[n][1])
+        np.testing.assert_allclose(preds[0][n][1], corrected, rtol=0, atol=1e-9 * np.abs(corrected).max())
+    assert np.abs(coarse["accel"][1] - fine["accel"][1]).max() > 1e-6  # the steps do differ
+    assert np.abs(preds[1]["strokes"][1] - preds[0]["strokes"][1]).max() > 1e-6  # +1 sigma of v_x acts
+
+
+def test_step_batch_must_match_the_conditions_batch() -> None:
+    from mars_lander_sim.common.errors import DiagnoseError
+    from mars_lander_sim.diagnose.uncertainty import uncertainty_basis
+
+    with pytest.raises(DiagnoseError, match="step_batch has 2 predictions, the conditions batch 3"):
+        uncertainty_basis(None, 0.0, 0.0, {}, [{}, {}, {}], 1, 0, None, step_batch=[{}, {}])

@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from mars_lander_sim.common.errors import DiagnoseError
 from mars_lander_sim.core.conditions import LandingConditions
 from mars_lander_sim.core.extensions.plugins import FloatArray
 
@@ -38,6 +39,33 @@ def perturbed_conditions(cond: LandingConditions, std: dict[str, float],
     conds += [LandingConditions(**{**base, **{f: base[f] + std[f] * rng.standard_normal() for f in fields}})
               for _ in range(ensemble)]
     return conds, len(fields)
+
+
+def fine_step_config(cfg: Any) -> Any:
+    """The config at half the physics steps (``sim.dt`` and ``sim.dt_impact``, s): the step the
+    diagnosis' nominal prediction is corrected to (fitting.Diagnoser._step_uncertainty)."""
+    half = {"sim.dt": float(cfg.sim.dt) / 2}
+    if hasattr(cfg.sim, "dt_impact"):
+        half["sim.dt_impact"] = float(cfg.sim.dt_impact) / 2
+    return cfg.with_updates(**half)
+
+
+def conditions_batch(d: Any) -> tuple[list[Preds], int]:
+    """The predictions of :func:`perturbed_conditions` (``d.cond_``, ``d.conditions_std_``,
+    ``d.ensemble``) for a Diagnoser ``d``, simulated at the nominal's own corrected step
+    (:func:`fine_step_config` of ``d.cfg_run_``), and the number of perturbed fields.
+
+    Why not at the coarse step with the nominal's correction added: at the crush the step error
+    is not asymptotic (a strut's final stroke off by 0.35 mm at 5e-5 s and -0.006 mm at
+    2.5e-5 s, against the truth's 1.25e-5 s), so each coarse-step draw carries its own step
+    error of the size of its response to the conditions, and the basis' directions were
+    (partly) numerical noise the recording does not have (docs/diagnose.md, "Session 7: false
+    alarms from the model's own step"). preds[0] is the step-corrected nominal itself."""
+    from mars_lander_sim.diagnose.simchannels import predicted_signals, run_terms
+
+    conds, n_fields = perturbed_conditions(d.cond_, d.conditions_std_, d.ensemble)
+    run = run_terms(fine_step_config(d.cfg_run_), conds, d.plane_, [], len(conds))
+    return [predicted_signals(run, i, d.recording_.profile, d.plane_, d.pre_s_) for i in range(len(conds))], n_fields
 
 
 def conditions_variance(preds: list[Preds], n_fields: int, ensemble: int) -> dict[str, FloatArray]:
@@ -71,7 +99,8 @@ CLOCK_STD_S = 2.5e-4
 
 
 def uncertainty_basis(rec: Any, offset: float, t_touch_rec: float, nominal: Preds, perturbed: list[Preds],
-                      n_fields: int, ensemble: int, uncorrected: Preds | None) -> dict[str, FloatArray]:
+                      n_fields: int, ensemble: int, uncorrected: Preds | None,
+                      step_batch: list[Preds] | None = None) -> dict[str, FloatArray]:
     """The model's own uncertainty as a low-rank basis U (detect.py) on the recording's samples.
 
     Channel -> (T, n_signals, m): the residual change for +1 and -1 sigma of each estimated
@@ -79,9 +108,22 @@ def uncertainty_basis(rec: Any, offset: float, t_touch_rec: float, nominal: Pred
     draw's deviation over sqrt(ensemble), the step-halving correction (its own size: the error
     of the dt/2 solution is about |delta|) and the clock offset's 1 sigma (``CLOCK_STD_S``).
     Differences of residuals, so the free-flight bias removal is applied to them alike.
+
+    ``step_batch``: the same conditions as ``perturbed`` (which is then :func:`conditions_batch`,
+    at the corrected nominal's own step) simulated at the coarse step with the nominal's
+    step correction added (fitting.Diagnoser._step_uncertainty's batch). Each of its draws i >= 1
+    adds the column (pred_fine_i - pred_coarse_i - delta_0) / sqrt(K), K the number of draws,
+    delta_0 the nominal's step-halving difference: the ensemble of the step error's departures
+    from the nominal's own Richardson estimate over the conditions' uncertainty. At the crush the
+    step error is not asymptotic (a strut's final stroke off by +0.35 mm at 5e-5 s and
+    -0.006 mm at 2.5e-5 s; docs/diagnose.md, "Session 7: false alarms from the model's own
+    step"), so one rigid column ``uncorrected`` cannot carry it; the spread of delta over nearby
+    conditions measures how erratic it is.
     """
     from mars_lander_sim.diagnose.align import residuals
 
+    if step_batch is not None and len(step_batch) != len(perturbed):
+        raise DiagnoseError(f"step_batch has {len(step_batch)} predictions, the conditions batch {len(perturbed)}")
     r0 = residuals(rec, nominal, offset, t_touch_rec)
     cols: list[dict[str, FloatArray]] = []
     for i in range(n_fields):
@@ -92,6 +134,11 @@ def uncertainty_basis(rec: Any, offset: float, t_touch_rec: float, nominal: Pred
     if uncorrected is not None:
         cols.append(_diff(residuals(rec, uncorrected, offset, t_touch_rec), r0))
     cols.append(_diff(residuals(rec, nominal, offset + CLOCK_STD_S, t_touch_rec), r0))
+    if step_batch is not None:
+        k = max(len(perturbed) - 1, 1)
+        for pc, pf in zip(step_batch[1:], perturbed[1:]):
+            cols.append({n: v / np.sqrt(k) for n, v in _diff(residuals(rec, pc, offset, t_touch_rec),
+                                                             residuals(rec, pf, offset, t_touch_rec)).items()})
     return {n: np.nan_to_num(np.stack([c[n] for c in cols], axis=-1)) for n in r0}
 
 
