@@ -40,7 +40,8 @@ from mars_lander_sim.core.extensions.plugins import Term, is_sensor_only, load_t
 from mars_lander_sim.diagnose.recording import Recording, read_bag
 from mars_lander_sim.diagnose.simchannels import SimRun, make_context, predicted_signals, rig_config, run_terms
 from mars_lander_sim.diagnose.uncertainty import (
-    conditions_variance, interpolation_variance, local_max, perturbed_conditions, uncertainty_basis,
+    conditions_batch, conditions_variance, interpolation_variance, local_max, perturbed_conditions,
+    uncertainty_basis,
 )
 from mars_lander_sim.diagnose.grid import grid_points, other_basin, shape_points
 from mars_lander_sim.diagnose.detect import THRESHOLD as SCAN_THRESHOLD, BoxHit, merge_scan, scan, series_of
@@ -186,7 +187,9 @@ class Diagnoser:
         conds, n_fields = perturbed_conditions(self.cond_, self.conditions_std_, self.ensemble)
         run = run_terms(self.cfg_run_, conds, self.plane_, [], len(conds))
         preds = [self._pred(run, i) for i in range(len(conds))]
-        self._perturbed = (preds, n_fields, coarse)  # the whitened detector's basis (detect.py)
+        # the detector's basis (detect.py): the conditions at the corrected nominal's own step, and
+        # the coarse batch's step-error ensemble (uncertainty.conditions_batch, uncertainty_basis)
+        self._perturbed = (conditions_batch(self)[0], n_fields, coarse, preds)
         cond_var = conditions_variance(preds, n_fields, self.ensemble)
         self.sigma_model_grid_ = {n: (coarse[n][0], local_max(coarse[n][0], np.sqrt(d ** 2 + cond_var.get(n, 0.0))))
                                   for n, d in self.correction_.items()}
@@ -329,11 +332,11 @@ class Diagnoser:
         self.conditions_ = {k: float(getattr(self.cond_, k)) for k in planned}
         self.nominal_pred_ = self._pred(run, 0)
         self.residuals_before_ = al.residuals(rec, self.nominal_pred_, self.alignment_.offset, self.alignment_.t_touch_rec)
-        preds, n_fields, coarse = self._perturbed
+        preds, n_fields, coarse, step_batch = self._perturbed
         self.interp_var_ = interpolation_variance(self.nominal_pred_, {n: rec.channels[n].t - self.alignment_.offset
                                                                        for n in self.residuals_before_})
         self.basis_ = uncertainty_basis(rec, self.alignment_.offset, self.alignment_.t_touch_rec, self.nominal_pred_,
-                                        preds, n_fields, self.ensemble, coarse)
+                                        preds, n_fields, self.ensemble, coarse, step_batch)
         self.scan_before_ = self._scan(self.residuals_before_)
         found = merge_scan(self._locate(self.residuals_before_), self.scan_before_, self.alignment_.t_touch_rec,
                            rec.profile.scan_threshold)
