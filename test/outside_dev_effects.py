@@ -31,10 +31,6 @@ class HingeStiction(TruthEffect):
     def draw(cls, rng: np.random.Generator) -> np.ndarray:
         return np.array([rng.uniform(2000.0, 4000.0), float(rng.integers(1, 5))])
 
-    @classmethod
-    def leg_for(cls, theta_row: np.ndarray) -> int:
-        return int(theta_row[1])
-
     def strut_force(self, t: float, s: dict[str, Any]) -> np.ndarray:
         v = self.rate("stroke", t, np.asarray(s["stroke"], dtype=float))
         F = self.p("F_s")[:, None, None] * np.tanh(v / 0.002) * np.exp(-((v / 0.05) ** 2))
@@ -54,10 +50,6 @@ class RockFacePad(TruthEffect):
     @classmethod
     def draw(cls, rng: np.random.Generator) -> np.ndarray:
         return np.array([np.tan(np.radians(rng.uniform(8.0, 16.0))), rng.uniform(0, 2 * np.pi), float(rng.integers(1, 5))])
-
-    @classmethod
-    def leg_for(cls, theta_row: np.ndarray) -> int:
-        return int(theta_row[2])
 
     def pad_force(self, t: float, s: dict[str, Any]) -> np.ndarray:
         n = self.ctx.normal

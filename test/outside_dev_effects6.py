@@ -15,7 +15,7 @@ stiction, a rock face, a gust, a ringing mount):
 * ``StrokeLag``: one leg's two stroke transducers read through a signal conditioner's time lag
   (a first-order filter of time constant tau): the lander is right, the sensor is not.
 
-Each gives the leg (``leg_for``) where one is local, and logs |effect| so the key's onset is the
+Each gives the leg (``leg_for``, from its ``leg`` parameter) where one is local, and logs |effect| so the key's onset is the
 first instant the effect exceeds 5 % of its peak (truth.TruthEffect.onset). Corpus:
 ``generate(12, 53, effects=list(NEW6))`` (test/ on PYTHONPATH), 2 of each and 2 clean.
 """
@@ -61,10 +61,6 @@ class BufferRodStick(_LegClock):
     def draw(cls, rng: np.random.Generator) -> np.ndarray:
         return np.array([rng.uniform(1500.0, 3000.0), rng.uniform(0.015, 0.035), float(rng.integers(1, 5))])
 
-    @classmethod
-    def leg_for(cls, theta_row: np.ndarray) -> int:
-        return int(theta_row[2])
-
     def strut_force(self, t: float, s: dict[str, Any]) -> np.ndarray:
         tl = self.leg_contact_time(t, s)
         v = self.rate("stroke", t, np.asarray(s["stroke"], dtype=float))
@@ -87,10 +83,6 @@ class CrustPocket(_LegClock):
     @classmethod
     def draw(cls, rng: np.random.Generator) -> np.ndarray:
         return np.array([rng.uniform(0.35, 0.6), rng.uniform(0.02, 0.08), float(rng.integers(1, 5))])
-
-    @classmethod
-    def leg_for(cls, theta_row: np.ndarray) -> int:
-        return int(theta_row[2])
 
     def pad_force(self, t: float, s: dict[str, Any]) -> np.ndarray:
         n = self.ctx.normal
@@ -150,10 +142,6 @@ class StrutBreak(_LegClock):
         return np.array([rng.uniform(1500.0, 3000.0), rng.uniform(0.01, 0.05), float(rng.integers(1, 5)),
                          float(rng.integers(0, 2))])
 
-    @classmethod
-    def leg_for(cls, theta_row: np.ndarray) -> int:
-        return int(theta_row[2])
-
     def strut_force(self, t: float, s: dict[str, Any]) -> np.ndarray:
         tl = self.leg_contact_time(t, s)
         v = self.rate("stroke", t, np.asarray(s["stroke"], dtype=float))
@@ -177,10 +165,6 @@ class StrokeLag(_SensorTruth):
     @classmethod
     def draw(cls, rng: np.random.Generator) -> np.ndarray:
         return np.array([rng.uniform(0.003, 0.008), float(rng.integers(1, 5))])
-
-    @classmethod
-    def leg_for(cls, theta_row: np.ndarray) -> int:
-        return int(theta_row[1])
 
     def sensor(self, channel: str, t: np.ndarray, raw: dict[str, np.ndarray], k: int, t_touch: float) -> dict[str, np.ndarray]:
         tau = float(self.theta[k, 0])

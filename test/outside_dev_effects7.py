@@ -17,7 +17,7 @@ answer:
   its reading steps by -delta (over 2 ms) and stays (a late sensor step on one signal).
 
 Each logs |effect| (the key's onset: the first instant the effect exceeds 5 % of its peak,
-truth.TruthEffect.onset) and gives its leg (``leg_for``) where it is local. Corpus:
+truth.TruthEffect.onset) and gives its leg (``leg_for``, from its ``leg`` parameter) where it is local. Corpus:
 ``generate(9, 55, effects=list(NEW7))`` (test/ on PYTHONPATH): 2 of each kind and 1 clean.
 """
 from __future__ import annotations
@@ -51,10 +51,6 @@ class TaperedBore(TruthEffect):
     def draw(cls, rng: np.random.Generator) -> np.ndarray:
         return np.array([rng.uniform(1.0e5, 2.0e5), rng.uniform(0.005, 0.012), float(rng.integers(1, 5))])
 
-    @classmethod
-    def leg_for(cls, theta_row: np.ndarray) -> int:
-        return int(theta_row[2])
-
     def strut_force(self, t: float, s: dict[str, Any]) -> np.ndarray:
         D = np.asarray(s["stroke"], dtype=float)                               # (N, 4, 2) m
         v = self.rate("stroke", t, D)
@@ -76,10 +72,6 @@ class PadIcePatch(TruthEffect):
     @classmethod
     def draw(cls, rng: np.random.Generator) -> np.ndarray:
         return np.array([rng.uniform(0.5, 0.8), rng.uniform(0.02, 0.06), float(rng.integers(1, 5))])
-
-    @classmethod
-    def leg_for(cls, theta_row: np.ndarray) -> int:
-        return int(theta_row[2])
 
     def pad_force(self, t: float, s: dict[str, Any]) -> np.ndarray:
         n = self.ctx.normal
@@ -134,10 +126,6 @@ class StrokeCableSlip(_SensorTruth):
     def draw(cls, rng: np.random.Generator) -> np.ndarray:
         return np.array([rng.uniform(0.0004, 0.0010), rng.uniform(0.08, 0.35), float(rng.integers(1, 5)),
                          float(rng.integers(0, 2))])
-
-    @classmethod
-    def leg_for(cls, theta_row: np.ndarray) -> int:
-        return int(theta_row[2])
 
     def sensor(self, channel: str, t: np.ndarray, raw: dict[str, np.ndarray], k: int, t_touch: float) -> dict[str, np.ndarray]:
         delta, t_j = float(self.theta[k, 0]), float(self.theta[k, 1])

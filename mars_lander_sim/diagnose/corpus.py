@@ -220,7 +220,9 @@ def generate(n: int, seed: int, out_dir: str | Path, cfg: Any = None, profile: R
         scored = {} if eff is None else (eff.scored_for(it.theta) if hasattr(eff, "scored_for") else
                                          dict(getattr(eff, "scored", {}) or {})
                                          or {p: {p: 1.0} for p in getattr(eff, "primary", ())})
-        leg = None if eff is None or not hasattr(eff, "leg_for") else int(eff.leg_for(it.theta))
+        leg_of = None if eff is None else getattr(eff, "leg_for", None)  # TruthEffect: its ``leg`` parameter
+        leg = None if leg_of is None else leg_of(it.theta)
+        leg = None if leg is None else int(leg)
         key["recordings"].append({
             "bag": f"bags/{name}", "effect": None if eff is None else eff.name,
             "answer": "none" if eff is None else (eff.answer_for(it.theta) if hasattr(eff, "answer_for")

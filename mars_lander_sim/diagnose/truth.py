@@ -61,6 +61,12 @@ class TruthEffect(Term):
         return np.array([rng.uniform(p.lo, p.hi) for p in cls.params])
 
     @classmethod
+    def leg_for(cls, theta_row: FloatArray) -> int | None:
+        """The leg (1-4) a one-leg effect acts on: its parameter ``leg``; None without one."""
+        names = [p.name for p in cls.params]
+        return int(theta_row[names.index("leg")]) if "leg" in names else None
+
+    @classmethod
     def answer_params(cls, theta_row: FloatArray) -> dict[str, float]:
         """The candidate parameters this effect corresponds to (default: same names)."""
         return {p.name: float(v) for p, v in zip(cls.params, theta_row)}
@@ -348,10 +354,6 @@ class OneLegStribeck(TruthEffect):
     @classmethod
     def answer_for(cls, theta_row: FloatArray) -> str:
         return f"strut_friction_leg{int(theta_row[2])}"
-
-    @classmethod
-    def leg_for(cls, theta_row: FloatArray) -> int:
-        return int(theta_row[2])
 
     @classmethod
     def answer_params(cls, theta_row: FloatArray) -> dict[str, float]:

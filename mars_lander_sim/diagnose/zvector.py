@@ -55,17 +55,6 @@ def window_mask(d: Any) -> FloatArray:
     return np.concatenate(parts)
 
 
-def zblocks(d: Any) -> FloatArray:
-    """Time-block index (localfit.BLOCK_S) of every element of the residual vector (_zvec order)."""
-    rec, t0 = d.recording_, d.alignment_.t_touch_rec - 0.01
-    parts = []
-    for name in sorted(d.residuals_before_):
-        t = rec.channels[name].t
-        t = t[t >= t0]
-        parts.append(np.repeat(np.floor((t - t0) / BLOCK_S), len(rec.profile.channels[name].signals)))
-    return np.concatenate(parts)
-
-
 def ztimes(d: Any) -> FloatArray:
     """Recording time (s) of every element of the residual vector (_zvec order)."""
     rec, t0 = d.recording_, d.alignment_.t_touch_rec - 0.01
@@ -75,6 +64,11 @@ def ztimes(d: Any) -> FloatArray:
         t = t[t >= t0]
         parts.append(np.repeat(t, len(rec.profile.channels[name].signals)))
     return np.concatenate(parts)
+
+
+def zblocks(d: Any) -> FloatArray:
+    """Time-block index (localfit.BLOCK_S) of every element of the residual vector (_zvec order)."""
+    return np.floor((ztimes(d) - (d.alignment_.t_touch_rec - 0.01)) / BLOCK_S)
 
 
 def zbasis(d: Any) -> FloatArray:
