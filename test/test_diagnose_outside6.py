@@ -11,9 +11,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-import yaml
 
 import outside_dev_effects6 as dev6
+from outside_check import check_outside_case
 from mars_lander_sim.core.extensions.plugins import SimContext
 from mars_lander_sim.diagnose.detect import (
     DETECT_THRESHOLD, SignalSeries, _z_equivalent, group_class, merge_scan, scan, scan_profile,
@@ -124,23 +124,8 @@ _SLOW_CASES: dict[int, tuple[str, str | None]] = {
 @pytest.mark.timeout(1200)
 @pytest.mark.parametrize("k", sorted(_SLOW_CASES), ids=[f"rec{k:03d}_{_SLOW_CASES[k][0]}" for k in sorted(_SLOW_CASES)])
 def test_session6_outside_effect_unexplained_right_leg_onset(k: int, tmp_path, request) -> None:
-    from mars_lander_sim.diagnose.corpus import generate
-    from mars_lander_sim.diagnose.fitting import Diagnoser
-    from mars_lander_sim.diagnose.locate import legs_involved
-
     kind, reason = _SLOW_CASES[k]
-    if reason is not None:
-        request.applymarker(pytest.mark.xfail(strict=True, reason=reason))
-    key = yaml.safe_load(generate(k + 1, 53, tmp_path, effects=list(dev6.NEW6)).read_text())
-    e = key["recordings"][k]
-    assert e["effect"] == kind
-    d = Diagnoser().fit(tmp_path / e["bag"])
-    assert d.verdict_ == "unexplained", d.report()
-    if e.get("leg") is not None:
-        assert legs_involved(d.mismatches_)[:1] == [e["leg"]], d.report()
-    assert d.onset_ is not None and abs(d.onset_ - e["onset_recording_s"]) <= 0.010, (d.onset_, e["onset_recording_s"])
-    sp = d.sparse_ or {}
-    assert (sp.get("status") == "proposed") == ((sp.get("share_out_of_sample") or 0.0) >= 0.5)
+    check_outside_case(k, 53, list(dev6.NEW6), kind, reason, tmp_path, request)
 
 
 def test_a_lone_weak_alarm_far_ahead_is_not_the_onset() -> None:

@@ -11,9 +11,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-import yaml
 
 import outside_dev_effects7 as dev7
+from outside_check import check_outside_case
 from mars_lander_sim.core.extensions.plugins import SimContext
 from mars_lander_sim.diagnose.timeholdout import judge
 
@@ -123,20 +123,5 @@ _SLOW_CASES: dict[int, tuple[str, str | None]] = {
 @pytest.mark.timeout(1200)
 @pytest.mark.parametrize("k", sorted(_SLOW_CASES), ids=[f"rec{k:03d}_{_SLOW_CASES[k][0]}" for k in sorted(_SLOW_CASES)])
 def test_session7_outside_effect_never_named_right_leg_onset(k: int, tmp_path, request) -> None:
-    from mars_lander_sim.diagnose.corpus import generate
-    from mars_lander_sim.diagnose.fitting import Diagnoser
-    from mars_lander_sim.diagnose.locate import legs_involved
-
     kind, reason = _SLOW_CASES[k]
-    if reason is not None:
-        request.applymarker(pytest.mark.xfail(strict=True, reason=reason))
-    key = yaml.safe_load(generate(k + 1, 55, tmp_path, effects=list(dev7.NEW7)).read_text())
-    e = key["recordings"][k]
-    assert e["effect"] == kind
-    d = Diagnoser().fit(tmp_path / e["bag"])
-    assert d.verdict_ == "unexplained", d.report()
-    if e.get("leg") is not None:
-        assert legs_involved(d.mismatches_)[:1] == [e["leg"]], d.report()
-    assert d.onset_ is not None and abs(d.onset_ - e["onset_recording_s"]) <= 0.010, (d.onset_, e["onset_recording_s"])
-    sp = d.sparse_ or {}
-    assert (sp.get("status") == "proposed") == ((sp.get("share_out_of_sample") or 0.0) >= 0.5)
+    check_outside_case(k, 55, list(dev7.NEW7), kind, reason, tmp_path, request)
