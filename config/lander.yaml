@@ -104,6 +104,12 @@ sim:
   recontact_friction: lagged
   crush_fine_hold: 0.0
   sink_fine: false
+  # session 8 (docs/performance.md, "The fine step, session 8"): the explicit-gear steps as
+  # euler (kick, then drift: the session-7 stepping) | verlet (drift half a step, forces there, kick,
+  # drift half a step); recontact_tol (m/s; 0: off): a recontact interval on recontact_dt only when
+  # the last interval's estimated local footpad-velocity error per step, scaled to it, is below this
+  fine_scheme: euler
+  recontact_tol: 0.0
   # s, one step after the thruster window while the body moves slower than settled_speed (m/s,
   # rad/s): the creep on the soil, linearly implicit in the body velocity too (docs/model.md);
   # the whole number of output_dt that fits in it (below two output steps: no settled step)

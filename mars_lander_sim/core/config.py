@@ -235,6 +235,14 @@ class Sim(_Frozen):
     recontact_friction: Literal["lagged", "implicit"] = Field(
         default="lagged", description="soil damping and friction on the explicit recontact step: as "
         "impact_friction, for that step only")
+    fine_scheme: Literal["euler", "verlet"] = Field(
+        default="euler", description="the explicit-gear steps (dt_impact, recontact_dt): semi-implicit Euler "
+        "(kick, drift) or drift-kick-drift (positions half a step on, forces there, kick, half a step on; "
+        "docs/performance.md, The fine step, session 8)")
+    recontact_tol: float = Field(
+        default=0.0, ge=0.0, le=10.0, description="m/s, a recontact interval runs on recontact_dt only when the "
+        "last interval's estimated local footpad-velocity error per step, scaled to recontact_dt, is below this "
+        "(0: off, always recontact_dt)")
 
     @model_validator(mode="after")
     def _whole_steps(self) -> "Sim":

@@ -126,8 +126,10 @@ class Stepper:
         self.dmax = np.zeros((N, 4, 2))
         self.t_contact = np.full(N, np.inf)
         # s, until then: [:, 0] the recontact step (a footpad fell, a strut crushed), [:, 1] the fine
-        # step itself (a strut crushed, sim.crush_fine_hold)
-        self.t_fine = np.full((N, 2), -np.inf)
+        # step itself (a strut crushed, sim.crush_fine_hold); [:, 2] (m/s^3, not a time) the last
+        # interval's footpad step-error rate |d2v| / (2 dt^2) for sim.recontact_tol (1e300: unknown)
+        self.t_fine = np.full((N, 3), -np.inf)
+        self.t_fine[:, 2] = 1e300
         self.n_steps = np.zeros((N, 4), dtype=np.int64)  # physics steps: fine, coarse, settled, sim.recontact_dt
         self.skip = np.zeros(N, dtype=np.int64)  # output intervals still covered by a settled step
         self.status = np.zeros(N, dtype=np.int64)

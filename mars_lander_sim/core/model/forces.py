@@ -43,6 +43,7 @@ P_FRIC_IMPL = SLOT["impact_friction"]
 P_FINE_WIN2, P_DT_HOLD, P_IMPL_HOLD = SLOT["impact_fine_window"], SLOT["recontact_dt"], SLOT["recontact_implicit"]
 P_CRUSH_HOLD, P_SINK_FINE = SLOT["crush_fine_hold"], SLOT["sink_fine"]
 P_FRIC_HOLD = SLOT["recontact_friction"]
+P_VERLET, P_HOLD_TOL = SLOT["fine_scheme"], SLOT["recontact_tol"]
 # columns of the work ledger (J): into secondary struts, primary struts, buffer rods, soil;
 # done by the main engine, the thrusters, the extensions
 W_STRUT, W_PRIMARY, W_ROD, W_SOIL, W_ENGINE, W_THRUSTERS, W_EXT = range(7)

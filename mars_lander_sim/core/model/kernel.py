@@ -53,13 +53,13 @@ from mars_lander_sim.core.model.forces import (  # noqa: F401  (slots and flags 
     P_EAX, P_EAY, P_EAZ, P_EPS, P_FINE_WIN, P_G, P_HOLD, P_HOLD_V, P_IMPLICIT, P_IX, P_IY, P_IZ, P_J, P_K,
     P_KP, P_KR, P_KS, P_L2, P_MB, P_MP, P_MU, P_PEN_MAX, P_POW_TABLE, P_RAMP, P_REST_T, P_REST_V, P_REV,
     P_DT_SET, P_IMPL_FINE, P_LOOKAHEAD, P_SET_V, P_NOZ_R, P_NOZZLE, P_ROD_RIGID, P_ROD_XMAX, P_STOP_K, P_STOP_REST, P_STRUT_UNL, P_ROD_UNL, P_STRUT_RIGID, P_STRUT_XMAX, P_T0, P_TAIL, P_THR_ON, P_TIPCOS,
-    P_FRIC_IMPL, P_CRUSH_HOLD, P_SINK_FINE, P_FRIC_HOLD, P_FINE_WIN2, P_DT_HOLD, P_IMPL_HOLD, P_V0, P_WIN, POW_POINTS, POW_XMAX, ST_DIVERGED, ST_REST, ST_RUNNING, ST_TIPPED, W_ENGINE, W_EXT,
+    P_FRIC_IMPL, P_VERLET, P_HOLD_TOL, P_CRUSH_HOLD, P_SINK_FINE, P_FRIC_HOLD, P_FINE_WIN2, P_DT_HOLD, P_IMPL_HOLD, P_V0, P_WIN, POW_POINTS, POW_XMAX, ST_DIVERGED, ST_REST, ST_RUNNING, ST_TIPPED, W_ENGINE, W_EXT,
     W_PRIMARY, W_ROD, W_SOIL, W_STRUT, W_THRUSTERS, _rot, _rot_at, _table, contact_disc, engine_thrust,
     add_pad_damping, implicit_friction, nozzle_contact, power_table, solve_spd, primary_strut, rod_moment, rod_tip, secondary_strut, solve3, solve4_spd, thruster_wrench)
 from mars_lander_sim.core.model.params import N_PAR
 from mars_lander_sim.core.model.patch import block_max, disc_clear
 
-__all__ = ["N_PAR", "advance", "block_max", "disc_clear", "P_FRIC_IMPL", "implicit_friction", "P_DT_SET", "P_SET_V", "P_IMPL_FINE", "P_LOOKAHEAD", "P_NOZ_R", "P_NOZZLE", "P_STOP_K", "P_STRUT_UNL", "P_ROD_UNL", "add_pad_damping", "nozzle_contact", "solve_spd", "FASTMATH", "FLAG_OUT_OF_PATCH", "FLAG_RUNAWAY", "P_CN", "P_CP", "P_CROD", "P_CS", "P_CT", "P_DELAY", "P_DT", "P_DT_FINE", "P_EAX", "P_EAY", "P_EAZ", "P_EPS", "P_FINE_WIN", "P_G", "P_HOLD", "P_HOLD_V", "P_IMPLICIT", "P_IX", "P_IY", "P_IZ", "P_J", "P_K", "P_KP", "P_KR", "P_KS", "P_L2", "P_MB", "P_MP", "P_MU", "P_PEN_MAX", "P_POW_TABLE", "P_RAMP", "P_REST_T", "P_REST_V", "P_REV", "P_ROD_RIGID", "P_ROD_XMAX", "P_STOP_REST", "P_STRUT_RIGID", "P_STRUT_XMAX", "P_T0", "P_TAIL", "P_THR_ON", "P_TIPCOS", "P_V0", "P_WIN", "POW_POINTS", "POW_XMAX", "ST_DIVERGED", "ST_REST", "ST_RUNNING", "ST_TIPPED", "W_ENGINE", "W_EXT", "W_PRIMARY", "W_ROD", "W_SOIL", "W_STRUT", "W_THRUSTERS", "_rot", "_table", "contact_disc", "engine_thrust", "power_table", "primary_strut", "rod_moment", "rod_tip", "secondary_strut", "solve3", "solve4_spd", "thruster_wrench"]
+__all__ = ["N_PAR", "advance", "P_VERLET", "P_HOLD_TOL", "block_max", "disc_clear", "P_FRIC_IMPL", "implicit_friction", "P_DT_SET", "P_SET_V", "P_IMPL_FINE", "P_LOOKAHEAD", "P_NOZ_R", "P_NOZZLE", "P_STOP_K", "P_STRUT_UNL", "P_ROD_UNL", "add_pad_damping", "nozzle_contact", "solve_spd", "FASTMATH", "FLAG_OUT_OF_PATCH", "FLAG_RUNAWAY", "P_CN", "P_CP", "P_CROD", "P_CS", "P_CT", "P_DELAY", "P_DT", "P_DT_FINE", "P_EAX", "P_EAY", "P_EAZ", "P_EPS", "P_FINE_WIN", "P_G", "P_HOLD", "P_HOLD_V", "P_IMPLICIT", "P_IX", "P_IY", "P_IZ", "P_J", "P_K", "P_KP", "P_KR", "P_KS", "P_L2", "P_MB", "P_MP", "P_MU", "P_PEN_MAX", "P_POW_TABLE", "P_RAMP", "P_REST_T", "P_REST_V", "P_REV", "P_ROD_RIGID", "P_ROD_XMAX", "P_STOP_REST", "P_STRUT_RIGID", "P_STRUT_XMAX", "P_T0", "P_TAIL", "P_THR_ON", "P_TIPCOS", "P_V0", "P_WIN", "POW_POINTS", "POW_XMAX", "ST_DIVERGED", "ST_REST", "ST_RUNNING", "ST_TIPPED", "W_ENGINE", "W_EXT", "W_PRIMARY", "W_ROD", "W_SOIL", "W_STRUT", "W_THRUSTERS", "_rot", "_table", "contact_disc", "engine_thrust", "power_table", "primary_strut", "rod_moment", "rod_tip", "secondary_strut", "solve3", "solve4_spd", "thruster_wrench"]
 Arr = npt.NDArray[Any]
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
@@ -88,6 +88,25 @@ def _ledger_bar_struts(dt: float, R: Arr, G: Arr, mv0: float, mv1: float, mv2: f
             k = 10 + 3 * j
             work[n, W_STRUT] -= dt * G[i, 8 + j] * (G[i, k] * (pm0 - vA0) + G[i, k + 1] * (pm1 - vA1)
                                                    + G[i, k + 2] * (pm2 - vA2))
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH)
+def _quat_drift(q: Arr, n: int, wx: float, wy: float, wz: float, h: float) -> None:
+    """q[n] <- q[n] * exp(w h / 2), renormalised: the attitude drift by the body rate w (rad/s,
+    body frame) over h (s)."""
+    wn = math.sqrt(wx * wx + wy * wy + wz * wz)
+    if wn > 0.0:
+        ha = 0.5 * wn * h
+        sh = math.sin(ha) / wn
+        dx = wx * sh; dy = wy * sh; dz = wz * sh; dw = math.cos(ha)
+        x_, y_, z_, w_ = q[n, 0], q[n, 1], q[n, 2], q[n, 3]
+        q[n, 0] = w_ * dx + x_ * dw + y_ * dz - z_ * dy
+        q[n, 1] = w_ * dy - x_ * dz + y_ * dw + z_ * dx
+        q[n, 2] = w_ * dz + x_ * dy - y_ * dx + z_ * dw
+        q[n, 3] = w_ * dw - x_ * dx - y_ * dy - z_ * dz
+        qn = math.sqrt(q[n, 0] ** 2 + q[n, 1] ** 2 + q[n, 2] ** 2 + q[n, 3] ** 2)
+        for k in range(4):
+            q[n, k] /= qn
 
 
 @njit(cache=True, inline="always")
@@ -154,6 +173,9 @@ def advance(
     sink_fine = par[P_SINK_FINE] > 0.5  # a footpad sinking fast re-arms the fine step too (sim.sink_fine)
     fric_hold = par[P_FRIC_HOLD] > 0.5  # the same on the recontact step only (sim.recontact_friction)
     fric_impl = par[P_FRIC_IMPL] > 0.5  # the fine step's friction at the end-of-step velocity (Newton)
+    scheme_verlet = par[P_VERLET] > 0.5  # the explicit-gear steps drift-kick-drift (sim.fine_scheme)
+    hold_tol = par[P_HOLD_TOL]  # m/s, the recontact step's local pad-velocity error bound (0: off)
+    dvp = np.zeros((4, 3))  # each footpad's velocity change over the previous step (m/s)
     cpts = np.zeros((disc_off.shape[0], 7))  # the loaded disc points of one pad (contact_disc's store)
     Jf = np.zeros((3, 3))
     D6 = np.zeros((6, 6))  # settled step: the body's soil damping (body frame), and its system
@@ -182,6 +204,8 @@ def advance(
                     # the fine step itself, the fine step's gear: the session-6 stepping exactly)
                     dt = par[P_DT_HOLD]
                     held = True
+                    if hold_tol > 0.0 and t_fine[n, 2] * dt * dt > hold_tol:
+                        dt = par[P_DT_FINE]  # the last interval's error rate: the long step's error above tol
                     implicit = (par[P_IMPL_HOLD] > 0.5) if dt != par[P_DT_FINE] else (par[P_IMPL_FINE] > 0.5)
                 else:
                     dt = par[P_DT]
@@ -201,9 +225,26 @@ def advance(
                 for k in range(6):
                     for c in range(6):
                         D6[k, c] = 0.0
+            verlet = scheme_verlet and not implicit and not settled
+            est = hold_tol > 0.0 and n_sub > 1 and not implicit and not settled  # the step-error rate
+            est_max = 0.0
             for sub in range(n_sub):
                 t = t0 + jint * out_dt + sub * dt
                 if status[n] == ST_RUNNING:
+                    tf = t  # s, the time the forces are taken at (verlet: the middle of the step)
+                    dth = dt  # s, the drift after the kick (verlet: half of it, the other half before)
+                    if verlet:
+                        # drift-kick-drift (sim.fine_scheme verlet): positions half a step on with the
+                        # start-of-step velocities; the forces below at these positions
+                        dth = 0.5 * dt
+                        tf = t + dth
+                        for k in range(3):
+                            r[n, k] += dth * v[n, k]
+                        _quat_drift(q, n, w[n, 0], w[n, 1], w[n, 2], dth)
+                        for i in range(4):
+                            al[n, i] += dth * ald[n, i]
+                            for k in range(3):
+                                p[n, i, k] += dth * pv[n, i, k]
                     _rot_at(q, n, R)
                     Fb0 = 0.0; Fb1 = 0.0; Fb2 = -mb * g
                     Mb0 = 0.0; Mb1 = 0.0; Mb2 = 0.0  # body-frame moment
@@ -433,12 +474,19 @@ def advance(
                             Mb2 += Ab0 * fb1 - Ab1 * fb0
                         pv_old[i, 0] = vx_; pv_old[i, 1] = vy_; pv_old[i, 2] = vz_
                         pv[n, i, 0] = nv0; pv[n, i, 1] = nv1; pv[n, i, 2] = nv2
+                        if est:
+                            # local velocity error of the step ~ dt^2 |dv/dt''| / 2 ~ |dv_k - dv_k-1| / 2
+                            # (the second difference of successive steps), kept as a rate per dt^2
+                            e0 = nv0 - vx_ - dvp[i, 0]; e1 = nv1 - vy_ - dvp[i, 1]; e2 = nv2 - vz_ - dvp[i, 2]
+                            if sub > 0:
+                                est_max = max(est_max, 0.5 * math.sqrt(e0 * e0 + e1 * e1 + e2 * e2) / (dt * dt))
+                            dvp[i, 0] = nv0 - vx_; dvp[i, 1] = nv1 - vy_; dvp[i, 2] = nv2 - vz_
                         # work with the step's mean velocity, so the ledger matches the kinetic energy change
                         mv0 = 0.5 * (nv0 + vx_); mv1 = 0.5 * (nv1 + vy_); mv2 = 0.5 * (nv2 + vz_)
                         work[n, W_SOIL] -= dt * (Fcon[i, 0] * mv0 + Fcon[i, 1] * mv1 + Fcon[i, 2] * mv2)
                         work[n, W_EXT] += dt * (ext_pad[n, i, 0] * mv0 + ext_pad[n, i, 1] * mv1 + ext_pad[n, i, 2] * mv2)
                         # the rod angle integrates after its velocity update (symplectic)
-                        al[n, i] += dt * ald[n, i]
+                        al[n, i] += dth * ald[n, i]
                     # --- nozzle-exit disc on the ground (Eq. 2, explicit in the body state), when
                     # its lowest point can be below the highest node of its patch
                     Fz0 = 0.0; Fz1 = 0.0; Fz2 = 0.0; Mz0 = 0.0; Mz1 = 0.0; Mz2 = 0.0
@@ -457,16 +505,16 @@ def advance(
                         status[n] = ST_DIVERGED
                     # --- first contact; a footpad off the ground afterwards keeps the fine step
                     if touched and t_contact[n] > 1e300:
-                        t_contact[n] = t
-                    if airborne and t > t_contact[n]:
-                        t_fine[n, 0] = t + par[P_HOLD]
-                    if crushing and t > t_contact[n] and par[P_CRUSH_HOLD] > 0.0:
-                        t_fine[n, 1] = t + par[P_CRUSH_HOLD]
+                        t_contact[n] = tf
+                    if airborne and tf > t_contact[n]:
+                        t_fine[n, 0] = tf + par[P_HOLD]
+                    if crushing and tf > t_contact[n] and par[P_CRUSH_HOLD] > 0.0:
+                        t_fine[n, 1] = tf + par[P_CRUSH_HOLD]
                     # --- main engine and thrusters
                     if ext_engine[n] == ext_engine[n]:  # not NaN: an extension sets the thrust
                         Te = ext_engine[n]
                     else:
-                        Te = engine_thrust(t, t_contact[n], par[P_T0], par[P_DELAY], par[P_TAIL])
+                        Te = engine_thrust(tf, t_contact[n], par[P_T0], par[P_DELAY], par[P_TAIL])
                     ex = par[P_EAX]; ey = par[P_EAY]; ez = par[P_EAZ]
                     Fe0 = Te * (R[0, 0] * ex + R[0, 1] * ey + R[0, 2] * ez)
                     Fe1 = Te * (R[1, 0] * ex + R[1, 1] * ey + R[1, 2] * ez)
@@ -474,7 +522,7 @@ def advance(
                     Fb0 += Fe0; Fb1 += Fe1; Fb2 += Fe2
                     Ft0 = 0.0; Ft1 = 0.0; Ft2 = 0.0; Mt0 = 0.0; Mt1 = 0.0; Mt2 = 0.0
                     t_off = t_contact[n] + par[P_DELAY] + par[P_TAIL]
-                    window = par[P_THR_ON] > 0.5 and t >= t_off and t < t_off + par[P_WIN]
+                    window = par[P_THR_ON] > 0.5 and tf >= t_off and tf < t_off + par[P_WIN]
                     thr_applied = window
                     if window:
                         Ft0, Ft1, Ft2, Mt0, Mt1, Mt2 = thruster_wrench(R, thrust[n], thr_pos, thr_dir)
@@ -513,7 +561,7 @@ def advance(
                         w[n, 1] += dt * (Mb1 - (Ib0 - Ib2) * wz * wx) / Ib1
                         w[n, 2] += dt * (Mb2 - (Ib1 - Ib0) * wx * wy) / Ib2
                     for k in range(3):
-                        r[n, k] += dt * v[n, k]
+                        r[n, k] += dth * v[n, k]
                     mv0 = 0.5 * (vo0 + v[n, 0]); mv1 = 0.5 * (vo1 + v[n, 1]); mv2 = 0.5 * (vo2 + v[n, 2])
                     mw0 = 0.5 * (wx + w[n, 0]); mw1 = 0.5 * (wy + w[n, 1]); mw2 = 0.5 * (wz + w[n, 2])
                     work[n, W_ENGINE] += dt * (Fe0 * mv0 + Fe1 * mv1 + Fe2 * mv2)
@@ -523,24 +571,11 @@ def advance(
                     work[n, W_THRUSTERS] += dt * (Ft0 * mv0 + Ft1 * mv1 + Ft2 * mv2 + Mt0 * mw0 + Mt1 * mw1 + Mt2 * mw2)
                     work[n, W_EXT] += dt * (ext_F[n, 0] * mv0 + ext_F[n, 1] * mv1 + ext_F[n, 2] * mv2
                                             + ext_M[n, 0] * mw0 + ext_M[n, 1] * mw1 + ext_M[n, 2] * mw2)
-                    # quaternion: q <- q * exp(w dt / 2)
-                    wx2 = w[n, 0]; wy2 = w[n, 1]; wz2 = w[n, 2]
-                    wn = math.sqrt(wx2 * wx2 + wy2 * wy2 + wz2 * wz2)
-                    if wn > 0.0:
-                        ha = 0.5 * wn * dt
-                        sh = math.sin(ha) / wn
-                        dx = wx2 * sh; dy = wy2 * sh; dz = wz2 * sh; dw = math.cos(ha)
-                        x_, y_, z_, w_ = q[n, 0], q[n, 1], q[n, 2], q[n, 3]
-                        q[n, 0] = w_ * dx + x_ * dw + y_ * dz - z_ * dy
-                        q[n, 1] = w_ * dy - x_ * dz + y_ * dw + z_ * dx
-                        q[n, 2] = w_ * dz + x_ * dy - y_ * dx + z_ * dw
-                        q[n, 3] = w_ * dw - x_ * dx - y_ * dy - z_ * dz
-                        qn = math.sqrt(q[n, 0] ** 2 + q[n, 1] ** 2 + q[n, 2] ** 2 + q[n, 3] ** 2)
-                        for k in range(4):
-                            q[n, k] /= qn
+                    # quaternion: q <- q * exp(w h / 2), h = dt (the second half-drift of the verlet step: dt / 2)
+                    _quat_drift(q, n, w[n, 0], w[n, 1], w[n, 2], dth)
                     for i in range(4):
                         for k in range(3):
-                            p[n, i, k] += dt * pv[n, i, k]
+                            p[n, i, k] += dth * pv[n, i, k]
                     # --- status: diverged, tipped, at rest
                     bad = not (math.isfinite(r[n, 2]) and math.isfinite(w[n, 0]) and math.isfinite(q[n, 3]))
                     if bad:
@@ -567,6 +602,8 @@ def advance(
                     for i in range(4):
                         for k in range(3):
                             Fcon[i, k] = 0.0
+            if hold_tol > 0.0:
+                t_fine[n, 2] = est_max if est else 1e300  # unknown after a coarse or settled interval
             # --- record at the end of the interval (the state at t0 + (jint + 1) out_dt)
             k_o = rec_start + n_rec
             if n_sub == 0 and k_o < o_pos.shape[1]:
