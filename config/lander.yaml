@@ -106,8 +106,8 @@ sim:
   sink_fine: false
   # session 8 (docs/performance.md, "The fine step, session 8"): the explicit-gear steps as
   # euler (kick, then drift: the session-7 stepping) | verlet (drift half a step, forces there, kick,
-  # drift half a step); recontact_tol (m/s; 0: off): a recontact interval on recontact_dt only when
-  # the last interval's estimated local footpad-velocity error per step, scaled to it, is below this
+  # drift half a step); recontact_tol (m/s; 0: off): the bound on the recontact step's estimated
+  # local error of the body's velocity; above it the recontact holds go back on dt_impact
   fine_scheme: euler
   recontact_tol: 0.0
   # s, one step after the thruster window while the body moves slower than settled_speed (m/s,

@@ -240,9 +240,10 @@ class Sim(_Frozen):
         "(kick, drift) or drift-kick-drift (positions half a step on, forces there, kick, half a step on; "
         "docs/performance.md, The fine step, session 8)")
     recontact_tol: float = Field(
-        default=0.0, ge=0.0, le=10.0, description="m/s, a recontact interval runs on recontact_dt only when the "
-        "last interval's estimated local footpad-velocity error per step, scaled to recontact_dt, is below this "
-        "(0: off, always recontact_dt)")
+        default=0.0, ge=0.0, le=10.0, description="m/s, bound on the recontact step's local error of the body's "
+        "velocity (centre plus the farthest rod pivot x rate; from the second difference of successive steps): a "
+        "recontact interval starts on recontact_dt only when the last interval's estimate scaled to it is below "
+        "this, a step above it puts the rest of the interval on dt_impact (0: off, always recontact_dt)")
 
     @model_validator(mode="after")
     def _whole_steps(self) -> "Sim":

@@ -146,6 +146,14 @@ def advance(
     step par[P_DT_HOLD] (gear par[P_IMPL_HOLD], end-of-step friction par[P_FRIC_HOLD]), and a strut
     crushing (or, par[P_SINK_FINE], a footpad on the ground sinking) that fast puts the sample back on
     the fine step until t_fine[n, 1] = t + par[P_CRUSH_HOLD]; n_steps[:, 3] counts the recontact steps.
+    Session 8 switches (off by default): par[P_VERLET] = 1 makes every explicit-gear step
+    drift-kick-drift (positions half a step on, the forces there at t + dt / 2, the kick, the other
+    half-drift with the new velocities); par[P_HOLD_TOL] > 0 (m/s) bounds the recontact step's local
+    error: each explicit step estimates it from the body's second velocity difference (centre plus
+    the farthest rod pivot times the rate's), t_fine[n, 2] keeps the interval's largest as a rate
+    (m/s^3, 1e300 after a coarse interval); a recontact interval starts on par[P_DT_HOLD] only when
+    that rate times its square is below the bound, and a step above it puts the rest of the
+    interval on the fine step.
 
     H, GX, GY (N, 4, ny, nx): each footpad's terrain patch (height, m; gradient); Hb: its block
     maxima (`forces.block_max`, m), with which a footpad disc clear of the ground skips its points.
@@ -174,8 +182,11 @@ def advance(
     fric_hold = par[P_FRIC_HOLD] > 0.5  # the same on the recontact step only (sim.recontact_friction)
     fric_impl = par[P_FRIC_IMPL] > 0.5  # the fine step's friction at the end-of-step velocity (Newton)
     scheme_verlet = par[P_VERLET] > 0.5  # the explicit-gear steps drift-kick-drift (sim.fine_scheme)
-    hold_tol = par[P_HOLD_TOL]  # m/s, the recontact step's local pad-velocity error bound (0: off)
-    dvp = np.zeros((4, 3))  # each footpad's velocity change over the previous step (m/s)
+    hold_tol = par[P_HOLD_TOL]  # m/s, the recontact step's local body-velocity error bound (0: off)
+    b_max = 0.0  # m, the farthest rod pivot from the centre of mass (the error of a body point)
+    for i in range(4):
+        b_max = max(b_max, math.sqrt(rod_pivot[i, 0] ** 2 + rod_pivot[i, 1] ** 2 + rod_pivot[i, 2] ** 2))
+    dvb0 = 0.0; dvb1 = 0.0; dvb2 = 0.0; dwb0 = 0.0; dwb1 = 0.0; dwb2 = 0.0
     cpts = np.zeros((disc_off.shape[0], 7))  # the loaded disc points of one pad (contact_disc's store)
     Jf = np.zeros((3, 3))
     D6 = np.zeros((6, 6))  # settled step: the body's soil damping (body frame), and its system
@@ -228,380 +239,404 @@ def advance(
             verlet = scheme_verlet and not implicit and not settled
             est = hold_tol > 0.0 and n_sub > 1 and not implicit and not settled  # the step-error rate
             est_max = 0.0
-            for sub in range(n_sub):
-                t = t0 + jint * out_dt + sub * dt
-                if status[n] == ST_RUNNING:
-                    tf = t  # s, the time the forces are taken at (verlet: the middle of the step)
-                    dth = dt  # s, the drift after the kick (verlet: half of it, the other half before)
-                    if verlet:
-                        # drift-kick-drift (sim.fine_scheme verlet): positions half a step on with the
-                        # start-of-step velocities; the forces below at these positions
-                        dth = 0.5 * dt
-                        tf = t + dth
-                        for k in range(3):
-                            r[n, k] += dth * v[n, k]
-                        _quat_drift(q, n, w[n, 0], w[n, 1], w[n, 2], dth)
-                        for i in range(4):
-                            al[n, i] += dth * ald[n, i]
+            seg_t0 = t0 + jint * out_dt  # s, the start of the steps of length dt (a switch: a second segment)
+            n_seg = n_sub
+            k_rest = 0  # steps of length dt left when the bound put the rest of the interval on the fine step
+            for seg in range(2):
+                if seg == 1:
+                    if k_rest == 0:
+                        break
+                    ratio = int(dt / par[P_DT_FINE] + 0.5)
+                    n_steps[n, 3] -= k_rest
+                    n_steps[n, 0] += k_rest * ratio
+                    seg_t0 = seg_t0 + n_seg * dt
+                    n_seg = k_rest * ratio
+                    dt = par[P_DT_FINE]
+                for sub in range(n_seg):
+                    t = seg_t0 + sub * dt
+                    if status[n] == ST_RUNNING:
+                        tf = t  # s, the time the forces are taken at (verlet: the middle of the step)
+                        dth = dt  # s, the drift after the kick (verlet: half of it, the other half before)
+                        if verlet:
+                            # drift-kick-drift (sim.fine_scheme verlet): positions half a step on with the
+                            # start-of-step velocities; the forces below at these positions
+                            dth = 0.5 * dt
+                            tf = t + dth
                             for k in range(3):
-                                p[n, i, k] += dth * pv[n, i, k]
-                    _rot_at(q, n, R)
-                    Fb0 = 0.0; Fb1 = 0.0; Fb2 = -mb * g
-                    Mb0 = 0.0; Mb1 = 0.0; Mb2 = 0.0  # body-frame moment
-                    sf[0] = 0; sf[1] = 0
-                    airborne = False
-                    crushing = False  # a strut crushing fast this step (sim.crush_fine_hold)
-                    wx = w[n, 0]; wy = w[n, 1]; wz = w[n, 2]
-                    touched = False
-                    for i in range(4):
-                        sf[1] = 0
-                        # --- buffer rod tip E (body frame) and its velocity, world
-                        a = al[n, i]
-                        Eb, dE = rod_tip(a, e_r, rod_pivot, i, par[P_L2], shift_tab, par[P_ROD_XMAX])
-                        ad = ald[n, i]
-                        vrel0 = dE[0] * ad; vrel1 = dE[1] * ad; vrel2 = dE[2] * ad
-                        vb0 = wy * Eb[2] - wz * Eb[1] + vrel0
-                        vb1 = wz * Eb[0] - wx * Eb[2] + vrel1
-                        vb2 = wx * Eb[1] - wy * Eb[0] + vrel2
-                        Ew0 = r[n, 0] + R[0, 0] * Eb[0] + R[0, 1] * Eb[1] + R[0, 2] * Eb[2]
-                        Ew1 = r[n, 1] + R[1, 0] * Eb[0] + R[1, 1] * Eb[1] + R[1, 2] * Eb[2]
-                        Ew2 = r[n, 2] + R[2, 0] * Eb[0] + R[2, 1] * Eb[1] + R[2, 2] * Eb[2]
-                        vEw0 = v[n, 0] + R[0, 0] * vb0 + R[0, 1] * vb1 + R[0, 2] * vb2
-                        vEw1 = v[n, 1] + R[1, 0] * vb0 + R[1, 1] * vb1 + R[1, 2] * vb2
-                        vEw2 = v[n, 2] + R[2, 0] * vb0 + R[2, 1] * vb1 + R[2, 2] * vb2
-                        # dE/dalpha in the world frame (the rod's column of the bar Jacobian)
-                        cE0 = R[0, 0] * dE[0] + R[0, 1] * dE[1] + R[0, 2] * dE[2]
-                        cE1 = R[1, 0] * dE[0] + R[1, 1] * dE[1] + R[1, 2] * dE[2]
-                        cE2 = R[2, 0] * dE[0] + R[2, 1] * dE[1] + R[2, 2] * dE[2]
-                        px = p[n, i, 0]; py = p[n, i, 1]; pz = p[n, i, 2]
-                        vx_ = pv[n, i, 0]; vy_ = pv[n, i, 1]; vz_ = pv[n, i, 2]
-                        # --- primary strut (stiff bar E -> pad)
-                        fp, u0, u1, u2z, Ldot = primary_strut(kp, cp, prim_len0[i], px - Ew0, py - Ew1, pz - Ew2,
-                                                              vx_ - vEw0, vy_ - vEw1, vz_ - vEw2)
-                        # --- rod elastic-plastic moment
-                        Mtr, alp_new, krt = rod_moment(a, alp[n, i], kr, par[P_REV], rod_rigid, rod_tab, par[P_ROD_XMAX],
-                                                     ku_r)
-                        if new_rule and alp_new != alp[n, i] and abs(ad) * par[P_L2] > par[P_HOLD_V]:
-                            airborne = True  # the rod yields fast: the impact goes on
-                        alp[n, i] = alp_new
-                        # --- secondary struts (Eq. 1): force, direction, tangent, damping
-                        F0 = fp * u0; F1 = fp * u1; F2 = fp * u2z - mp * g
-                        fs_j = (0.0, 0.0)
-                        s_dir = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
-                        kt_j = (0.0, 0.0)
-                        ct_j = (0.0, 0.0)
-                        Lsd_j = (0.0, 0.0)
-                        for j in range(2):
-                            Ab0 = sec_attach[i, j, 0]; Ab1 = sec_attach[i, j, 1]; Ab2 = sec_attach[i, j, 2]
-                            Aw0 = r[n, 0] + R[0, 0] * Ab0 + R[0, 1] * Ab1 + R[0, 2] * Ab2
-                            Aw1 = r[n, 1] + R[1, 0] * Ab0 + R[1, 1] * Ab1 + R[1, 2] * Ab2
-                            Aw2 = r[n, 2] + R[2, 0] * Ab0 + R[2, 1] * Ab1 + R[2, 2] * Ab2
-                            vA0 = wy * Ab2 - wz * Ab1; vA1 = wz * Ab0 - wx * Ab2; vA2 = wx * Ab1 - wy * Ab0
-                            vAw0 = v[n, 0] + R[0, 0] * vA0 + R[0, 1] * vA1 + R[0, 2] * vA2
-                            vAw1 = v[n, 1] + R[1, 0] * vA0 + R[1, 1] * vA1 + R[1, 2] * vA2
-                            vAw2 = v[n, 2] + R[2, 0] * vA0 + R[2, 1] * vA1 + R[2, 2] * vA2
-                            s0 = px - Aw0; s1 = py - Aw1; s2 = pz - Aw2
-                            Ls = math.sqrt(s0 * s0 + s1 * s1 + s2 * s2)
-                            s0 /= Ls; s1 /= Ls; s2 /= Ls
-                            Lsd = s0 * (vx_ - vAw0) + s1 * (vy_ - vAw1) + s2 * (vz_ - vAw2)
-                            if sec_len0[i, j] - Ls > dmax[n, i, j] and Lsd < -par[P_HOLD_V]:
-                                airborne = True  # crushing fast: the impact goes on
-                                crushing = True
-                            fs, dm, kt, ct = secondary_strut(sec_len0[i, j] - Ls, dmax[n, i, j], Lsd, ext_strut[n, i, j],
-                                                             ks, cs, strut_rigid, strut_tab, par[P_STRUT_XMAX],
-                                                             par[P_STOP_K], ku_s)
-                            dmax[n, i, j] = dm
-                            F0 += fs * s0; F1 += fs * s1; F2 += fs * s2
-                            if j == 0:
-                                fs_j = (fs, fs_j[1]); s_dir = ((s0, s1, s2), s_dir[1])
-                                kt_j = (kt, kt_j[1]); ct_j = (ct, ct_j[1]); Lsd_j = (Lsd, Lsd_j[1])
-                            else:
-                                fs_j = (fs_j[0], fs); s_dir = (s_dir[0], (s0, s1, s2))
-                                kt_j = (kt_j[0], kt); ct_j = (ct_j[0], ct); Lsd_j = (Lsd_j[0], Lsd)
-                        F0 += ext_pad[n, i, 0]; F1 += ext_pad[n, i, 1]; F2 += ext_pad[n, i, 2]
-                        # --- footpad-soil contact (Eq. 2) at the disc points
-                        # pad axis along the primary strut (the pad is rigidly joined to it)
-                        ax0 = -u0; ax1 = -u1; ax2 = -u2z
-                        er0 = R[0, 0] * e_r[i, 0] + R[0, 1] * e_r[i, 1]
-                        er1 = R[1, 0] * e_r[i, 0] + R[1, 1] * e_r[i, 1]
-                        er2 = R[2, 0] * e_r[i, 0] + R[2, 1] * e_r[i, 1]
-                        dd = er0 * ax0 + er1 * ax1 + er2 * ax2
-                        a0 = er0 - dd * ax0; a1 = er1 - dd * ax1; a2 = er2 - dd * ax2
-                        na = math.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
-                        a0 /= na; a1 /= na; a2 /= na
-                        b0 = ax1 * a2 - ax2 * a1; b1 = ax2 * a0 - ax0 * a2; b2 = ax0 * a1 - ax1 * a0
-                        store = (fric_impl or (held and fric_hold)) and not implicit
-                        Fs0, Fs1, Fs2, Sc, gap_min, v_app, n_load = contact_disc(
-                            par, pow_tab, disc_off, disc_w, H, GX, GY, Hb, org, n, i, res, disc_r, px, py, pz,
-                            a0, a1, a2, b0, b1, b2, vx_, vy_, vz_, Ceff, sf, new_rule, cpts, store)
-                        if sf[1] != 0:
-                            touched = True
-                            if sink_fine and vz_ < -par[P_HOLD_V]:
-                                crushing = True  # a footpad sinks into the soil fast: an impact (sim.sink_fine)
-                        if new_rule:
-                            if v_app > par[P_HOLD_V] and gap_min < v_app * par[P_LOOKAHEAD]:
-                                airborne = True  # landing within the look-ahead, or penetrating fast: an impact
-                        elif sf[1] == 0 and vz_ < -par[P_HOLD_V]:
-                            airborne = True  # off the ground and falling: it will land again
-                        if not implicit:
-                            # explicit gear: rod and pad forces at the start of the step, the soil's
-                            # damping and friction implicit in the pad velocity (3 x 3)
-                            acc_a = (-fp * (u0 * cE0 + u1 * cE1 + u2z * cE2) - Mtr - cr * ad) / J
-                            fp_e = fp
-                            fs0 = fs_j[0]; fs1 = fs_j[1]
-                            # bar and strut work with the step's mean velocities (after the body
-                            # update, as for the stiff-implicit gear): the start-of-step rates
-                            # biased the ledger by dt^2 f^2 / m per step of a bar vibration
-                            G[i, 0] = fp; G[i, 1] = u0; G[i, 2] = u1; G[i, 3] = u2z
-                            G[i, 4] = Eb[0]; G[i, 5] = Eb[1]; G[i, 6] = Eb[2]
-                            G[i, 7] = ad + 0.5 * dt * acc_a; G[i, 8] = fs0; G[i, 9] = fs1
-                            G[i, 16] = dE[0]; G[i, 17] = dE[1]; G[i, 18] = dE[2]
-                            for j in range(2):
+                                r[n, k] += dth * v[n, k]
+                            _quat_drift(q, n, w[n, 0], w[n, 1], w[n, 2], dth)
+                            for i in range(4):
+                                al[n, i] += dth * ald[n, i]
                                 for k in range(3):
-                                    G[i, 10 + 3 * j + k] = s_dir[j][k]
-                            work[n, W_ROD] += dt * (Mtr + cr * ad) * (ad + 0.5 * dt * acc_a)
-                            ald[n, i] = ad + dt * acc_a
-                            nv0, nv1, nv2 = solve3(mp, dt, Ceff, mp * vx_ + dt * (F0 + Fs0),
-                                                   mp * vy_ + dt * (F1 + Fs1), mp * vz_ + dt * (F2 + Fs2))
-                            if store and n_load > 0:
-                                # the soil's damping and friction at the end-of-step velocity (Newton,
-                                # from the frozen-coefficient solution above): the frozen coefficient
-                                # mu F_n / |v_t| of the start of the step is a first-order error
-                                # whenever the sliding speed changes within the step
-                                nv0, nv1, nv2, Dr0, Dr1, Dr2 = implicit_friction(
-                                    par, cpts, n_load, mp, dt, mp * vx_ + dt * (F0 + Fs0), mp * vy_ + dt * (F1 + Fs1),
-                                    mp * vz_ + dt * (F2 + Fs2), nv0, nv1, nv2, Jf)
-                                Fcon[i, 0] = Fs0 - Dr0; Fcon[i, 1] = Fs1 - Dr1; Fcon[i, 2] = Fs2 - Dr2
-                            else:
-                                Fcon[i, 0] = Fs0 - (Ceff[0, 0] * nv0 + Ceff[0, 1] * nv1 + Ceff[0, 2] * nv2)
-                                Fcon[i, 1] = Fs1 - (Ceff[1, 0] * nv0 + Ceff[1, 1] * nv1 + Ceff[1, 2] * nv2)
-                                Fcon[i, 2] = Fs2 - (Ceff[2, 0] * nv0 + Ceff[2, 1] * nv1 + Ceff[2, 2] * nv2)
-                        else:
-                            # stiff-implicit gear: (M + dt D + dt^2 S) y' = M y + dt F + dt D y in
-                            # y = (pad velocity, rod rate); D, S of bar, struts, hinge and soil
-                            jb3 = -(u0 * cE0 + u1 * cE1 + u2z * cE2)  # dL/dalpha of the bar, m/rad
-                            jb = (u0, u1, u2z, jb3)
-                            yv = (vx_, vy_, vz_, ad)
-                            cbar = dt * cp; kbar = dt * dt * kp
-                            for k in range(4):
-                                for c in range(4):
-                                    A4[k, c] = (cbar + kbar) * jb[k] * jb[c]
-                            for k in range(3):
-                                for c in range(3):
-                                    A4[k, c] += dt * Ceff[k, c]
+                                    p[n, i, k] += dth * pv[n, i, k]
+                        _rot_at(q, n, R)
+                        Fb0 = 0.0; Fb1 = 0.0; Fb2 = -mb * g
+                        Mb0 = 0.0; Mb1 = 0.0; Mb2 = 0.0  # body-frame moment
+                        sf[0] = 0; sf[1] = 0
+                        airborne = False
+                        crushing = False  # a strut crushing fast this step (sim.crush_fine_hold)
+                        wx = w[n, 0]; wy = w[n, 1]; wz = w[n, 2]
+                        touched = False
+                        for i in range(4):
+                            sf[1] = 0
+                            # --- buffer rod tip E (body frame) and its velocity, world
+                            a = al[n, i]
+                            Eb, dE = rod_tip(a, e_r, rod_pivot, i, par[P_L2], shift_tab, par[P_ROD_XMAX])
+                            ad = ald[n, i]
+                            vrel0 = dE[0] * ad; vrel1 = dE[1] * ad; vrel2 = dE[2] * ad
+                            vb0 = wy * Eb[2] - wz * Eb[1] + vrel0
+                            vb1 = wz * Eb[0] - wx * Eb[2] + vrel1
+                            vb2 = wx * Eb[1] - wy * Eb[0] + vrel2
+                            Ew0 = r[n, 0] + R[0, 0] * Eb[0] + R[0, 1] * Eb[1] + R[0, 2] * Eb[2]
+                            Ew1 = r[n, 1] + R[1, 0] * Eb[0] + R[1, 1] * Eb[1] + R[1, 2] * Eb[2]
+                            Ew2 = r[n, 2] + R[2, 0] * Eb[0] + R[2, 1] * Eb[1] + R[2, 2] * Eb[2]
+                            vEw0 = v[n, 0] + R[0, 0] * vb0 + R[0, 1] * vb1 + R[0, 2] * vb2
+                            vEw1 = v[n, 1] + R[1, 0] * vb0 + R[1, 1] * vb1 + R[1, 2] * vb2
+                            vEw2 = v[n, 2] + R[2, 0] * vb0 + R[2, 1] * vb1 + R[2, 2] * vb2
+                            # dE/dalpha in the world frame (the rod's column of the bar Jacobian)
+                            cE0 = R[0, 0] * dE[0] + R[0, 1] * dE[1] + R[0, 2] * dE[2]
+                            cE1 = R[1, 0] * dE[0] + R[1, 1] * dE[1] + R[1, 2] * dE[2]
+                            cE2 = R[2, 0] * dE[0] + R[2, 1] * dE[1] + R[2, 2] * dE[2]
+                            px = p[n, i, 0]; py = p[n, i, 1]; pz = p[n, i, 2]
+                            vx_ = pv[n, i, 0]; vy_ = pv[n, i, 1]; vz_ = pv[n, i, 2]
+                            # --- primary strut (stiff bar E -> pad)
+                            fp, u0, u1, u2z, Ldot = primary_strut(kp, cp, prim_len0[i], px - Ew0, py - Ew1, pz - Ew2,
+                                                                  vx_ - vEw0, vy_ - vEw1, vz_ - vEw2)
+                            # --- rod elastic-plastic moment
+                            Mtr, alp_new, krt = rod_moment(a, alp[n, i], kr, par[P_REV], rod_rigid, rod_tab, par[P_ROD_XMAX],
+                                                         ku_r)
+                            if new_rule and alp_new != alp[n, i] and abs(ad) * par[P_L2] > par[P_HOLD_V]:
+                                airborne = True  # the rod yields fast: the impact goes on
+                            alp[n, i] = alp_new
+                            # --- secondary struts (Eq. 1): force, direction, tangent, damping
+                            F0 = fp * u0; F1 = fp * u1; F2 = fp * u2z - mp * g
+                            fs_j = (0.0, 0.0)
+                            s_dir = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+                            kt_j = (0.0, 0.0)
+                            ct_j = (0.0, 0.0)
+                            Lsd_j = (0.0, 0.0)
                             for j in range(2):
-                                sd = s_dir[j]
-                                csj = dt * ct_j[j] + dt * dt * kt_j[j]
+                                Ab0 = sec_attach[i, j, 0]; Ab1 = sec_attach[i, j, 1]; Ab2 = sec_attach[i, j, 2]
+                                Aw0 = r[n, 0] + R[0, 0] * Ab0 + R[0, 1] * Ab1 + R[0, 2] * Ab2
+                                Aw1 = r[n, 1] + R[1, 0] * Ab0 + R[1, 1] * Ab1 + R[1, 2] * Ab2
+                                Aw2 = r[n, 2] + R[2, 0] * Ab0 + R[2, 1] * Ab1 + R[2, 2] * Ab2
+                                vA0 = wy * Ab2 - wz * Ab1; vA1 = wz * Ab0 - wx * Ab2; vA2 = wx * Ab1 - wy * Ab0
+                                vAw0 = v[n, 0] + R[0, 0] * vA0 + R[0, 1] * vA1 + R[0, 2] * vA2
+                                vAw1 = v[n, 1] + R[1, 0] * vA0 + R[1, 1] * vA1 + R[1, 2] * vA2
+                                vAw2 = v[n, 2] + R[2, 0] * vA0 + R[2, 1] * vA1 + R[2, 2] * vA2
+                                s0 = px - Aw0; s1 = py - Aw1; s2 = pz - Aw2
+                                Ls = math.sqrt(s0 * s0 + s1 * s1 + s2 * s2)
+                                s0 /= Ls; s1 /= Ls; s2 /= Ls
+                                Lsd = s0 * (vx_ - vAw0) + s1 * (vy_ - vAw1) + s2 * (vz_ - vAw2)
+                                if sec_len0[i, j] - Ls > dmax[n, i, j] and Lsd < -par[P_HOLD_V]:
+                                    airborne = True  # crushing fast: the impact goes on
+                                    crushing = True
+                                fs, dm, kt, ct = secondary_strut(sec_len0[i, j] - Ls, dmax[n, i, j], Lsd, ext_strut[n, i, j],
+                                                                 ks, cs, strut_rigid, strut_tab, par[P_STRUT_XMAX],
+                                                                 par[P_STOP_K], ku_s)
+                                dmax[n, i, j] = dm
+                                F0 += fs * s0; F1 += fs * s1; F2 += fs * s2
+                                if j == 0:
+                                    fs_j = (fs, fs_j[1]); s_dir = ((s0, s1, s2), s_dir[1])
+                                    kt_j = (kt, kt_j[1]); ct_j = (ct, ct_j[1]); Lsd_j = (Lsd, Lsd_j[1])
+                                else:
+                                    fs_j = (fs_j[0], fs); s_dir = (s_dir[0], (s0, s1, s2))
+                                    kt_j = (kt_j[0], kt); ct_j = (ct_j[0], ct); Lsd_j = (Lsd_j[0], Lsd)
+                            F0 += ext_pad[n, i, 0]; F1 += ext_pad[n, i, 1]; F2 += ext_pad[n, i, 2]
+                            # --- footpad-soil contact (Eq. 2) at the disc points
+                            # pad axis along the primary strut (the pad is rigidly joined to it)
+                            ax0 = -u0; ax1 = -u1; ax2 = -u2z
+                            er0 = R[0, 0] * e_r[i, 0] + R[0, 1] * e_r[i, 1]
+                            er1 = R[1, 0] * e_r[i, 0] + R[1, 1] * e_r[i, 1]
+                            er2 = R[2, 0] * e_r[i, 0] + R[2, 1] * e_r[i, 1]
+                            dd = er0 * ax0 + er1 * ax1 + er2 * ax2
+                            a0 = er0 - dd * ax0; a1 = er1 - dd * ax1; a2 = er2 - dd * ax2
+                            na = math.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
+                            a0 /= na; a1 /= na; a2 /= na
+                            b0 = ax1 * a2 - ax2 * a1; b1 = ax2 * a0 - ax0 * a2; b2 = ax0 * a1 - ax1 * a0
+                            store = (fric_impl or (held and fric_hold)) and not implicit
+                            Fs0, Fs1, Fs2, Sc, gap_min, v_app, n_load = contact_disc(
+                                par, pow_tab, disc_off, disc_w, H, GX, GY, Hb, org, n, i, res, disc_r, px, py, pz,
+                                a0, a1, a2, b0, b1, b2, vx_, vy_, vz_, Ceff, sf, new_rule, cpts, store)
+                            if sf[1] != 0:
+                                touched = True
+                                if sink_fine and vz_ < -par[P_HOLD_V]:
+                                    crushing = True  # a footpad sinks into the soil fast: an impact (sim.sink_fine)
+                            if new_rule:
+                                if v_app > par[P_HOLD_V] and gap_min < v_app * par[P_LOOKAHEAD]:
+                                    airborne = True  # landing within the look-ahead, or penetrating fast: an impact
+                            elif sf[1] == 0 and vz_ < -par[P_HOLD_V]:
+                                airborne = True  # off the ground and falling: it will land again
+                            if not implicit:
+                                # explicit gear: rod and pad forces at the start of the step, the soil's
+                                # damping and friction implicit in the pad velocity (3 x 3)
+                                acc_a = (-fp * (u0 * cE0 + u1 * cE1 + u2z * cE2) - Mtr - cr * ad) / J
+                                fp_e = fp
+                                fs0 = fs_j[0]; fs1 = fs_j[1]
+                                # bar and strut work with the step's mean velocities (after the body
+                                # update, as for the stiff-implicit gear): the start-of-step rates
+                                # biased the ledger by dt^2 f^2 / m per step of a bar vibration
+                                G[i, 0] = fp; G[i, 1] = u0; G[i, 2] = u1; G[i, 3] = u2z
+                                G[i, 4] = Eb[0]; G[i, 5] = Eb[1]; G[i, 6] = Eb[2]
+                                G[i, 7] = ad + 0.5 * dt * acc_a; G[i, 8] = fs0; G[i, 9] = fs1
+                                G[i, 16] = dE[0]; G[i, 17] = dE[1]; G[i, 18] = dE[2]
+                                for j in range(2):
+                                    for k in range(3):
+                                        G[i, 10 + 3 * j + k] = s_dir[j][k]
+                                work[n, W_ROD] += dt * (Mtr + cr * ad) * (ad + 0.5 * dt * acc_a)
+                                ald[n, i] = ad + dt * acc_a
+                                nv0, nv1, nv2 = solve3(mp, dt, Ceff, mp * vx_ + dt * (F0 + Fs0),
+                                                       mp * vy_ + dt * (F1 + Fs1), mp * vz_ + dt * (F2 + Fs2))
+                                if store and n_load > 0:
+                                    # the soil's damping and friction at the end-of-step velocity (Newton,
+                                    # from the frozen-coefficient solution above): the frozen coefficient
+                                    # mu F_n / |v_t| of the start of the step is a first-order error
+                                    # whenever the sliding speed changes within the step
+                                    nv0, nv1, nv2, Dr0, Dr1, Dr2 = implicit_friction(
+                                        par, cpts, n_load, mp, dt, mp * vx_ + dt * (F0 + Fs0), mp * vy_ + dt * (F1 + Fs1),
+                                        mp * vz_ + dt * (F2 + Fs2), nv0, nv1, nv2, Jf)
+                                    Fcon[i, 0] = Fs0 - Dr0; Fcon[i, 1] = Fs1 - Dr1; Fcon[i, 2] = Fs2 - Dr2
+                                else:
+                                    Fcon[i, 0] = Fs0 - (Ceff[0, 0] * nv0 + Ceff[0, 1] * nv1 + Ceff[0, 2] * nv2)
+                                    Fcon[i, 1] = Fs1 - (Ceff[1, 0] * nv0 + Ceff[1, 1] * nv1 + Ceff[1, 2] * nv2)
+                                    Fcon[i, 2] = Fs2 - (Ceff[2, 0] * nv0 + Ceff[2, 1] * nv1 + Ceff[2, 2] * nv2)
+                            else:
+                                # stiff-implicit gear: (M + dt D + dt^2 S) y' = M y + dt F + dt D y in
+                                # y = (pad velocity, rod rate); D, S of bar, struts, hinge and soil
+                                jb3 = -(u0 * cE0 + u1 * cE1 + u2z * cE2)  # dL/dalpha of the bar, m/rad
+                                jb = (u0, u1, u2z, jb3)
+                                yv = (vx_, vy_, vz_, ad)
+                                cbar = dt * cp; kbar = dt * dt * kp
+                                for k in range(4):
+                                    for c in range(4):
+                                        A4[k, c] = (cbar + kbar) * jb[k] * jb[c]
                                 for k in range(3):
                                     for c in range(3):
-                                        A4[k, c] += csj * sd[k] * sd[c]
-                            A4[0, 0] += dt * dt * Sc[0] + mp; A4[0, 1] += dt * dt * Sc[1]; A4[0, 2] += dt * dt * Sc[2]
-                            A4[1, 0] += dt * dt * Sc[1]; A4[1, 1] += dt * dt * Sc[3] + mp; A4[1, 2] += dt * dt * Sc[4]
-                            A4[2, 0] += dt * dt * Sc[2]; A4[2, 1] += dt * dt * Sc[4]; A4[2, 2] += dt * dt * Sc[5] + mp
-                            A4[3, 3] += J + dt * cr + dt * dt * krt
-                            # right-hand side: momentum + explicit forces + the damping of the gear
-                            # part of the velocities (bar, struts, hinge; the soil's is not explicit)
-                            jy = jb[0] * yv[0] + jb[1] * yv[1] + jb[2] * yv[2] + jb[3] * yv[3]
-                            F3 = fp * jb3 - Mtr - cr * ad
-                            b4[0] = mp * vx_ + dt * (F0 + Fs0) + dt * cp * jy * jb[0]
-                            b4[1] = mp * vy_ + dt * (F1 + Fs1) + dt * cp * jy * jb[1]
-                            b4[2] = mp * vz_ + dt * (F2 + Fs2) + dt * cp * jy * jb[2]
-                            b4[3] = J * ad + dt * F3 + dt * (cp * jy * jb3 + cr * ad)
+                                        A4[k, c] += dt * Ceff[k, c]
+                                for j in range(2):
+                                    sd = s_dir[j]
+                                    csj = dt * ct_j[j] + dt * dt * kt_j[j]
+                                    for k in range(3):
+                                        for c in range(3):
+                                            A4[k, c] += csj * sd[k] * sd[c]
+                                A4[0, 0] += dt * dt * Sc[0] + mp; A4[0, 1] += dt * dt * Sc[1]; A4[0, 2] += dt * dt * Sc[2]
+                                A4[1, 0] += dt * dt * Sc[1]; A4[1, 1] += dt * dt * Sc[3] + mp; A4[1, 2] += dt * dt * Sc[4]
+                                A4[2, 0] += dt * dt * Sc[2]; A4[2, 1] += dt * dt * Sc[4]; A4[2, 2] += dt * dt * Sc[5] + mp
+                                A4[3, 3] += J + dt * cr + dt * dt * krt
+                                # right-hand side: momentum + explicit forces + the damping of the gear
+                                # part of the velocities (bar, struts, hinge; the soil's is not explicit)
+                                jy = jb[0] * yv[0] + jb[1] * yv[1] + jb[2] * yv[2] + jb[3] * yv[3]
+                                F3 = fp * jb3 - Mtr - cr * ad
+                                b4[0] = mp * vx_ + dt * (F0 + Fs0) + dt * cp * jy * jb[0]
+                                b4[1] = mp * vy_ + dt * (F1 + Fs1) + dt * cp * jy * jb[1]
+                                b4[2] = mp * vz_ + dt * (F2 + Fs2) + dt * cp * jy * jb[2]
+                                b4[3] = J * ad + dt * F3 + dt * (cp * jy * jb3 + cr * ad)
+                                for j in range(2):
+                                    sd = s_dir[j]
+                                    sy = sd[0] * vx_ + sd[1] * vy_ + sd[2] * vz_
+                                    for k in range(3):
+                                        b4[k] += dt * ct_j[j] * sy * sd[k]
+                                solve4_spd(A4, b4)
+                                if settled:
+                                    add_pad_damping(D6, R, Ceff, Sc, dt, px - r[n, 0], py - r[n, 1], pz - r[n, 2])
+                                nv0 = b4[0]; nv1 = b4[1]; nv2 = b4[2]; ad_new = b4[3]
+                                # end-of-step element forces (the reactions the body receives)
+                                jy_new = jb[0] * nv0 + jb[1] * nv1 + jb[2] * nv2 + jb3 * ad_new
+                                fp_e = fp - cp * (jy_new - jy) - dt * kp * jy_new
+                                fs0 = 0.0; fs1 = 0.0
+                                for j in range(2):
+                                    sd = s_dir[j]
+                                    sy = sd[0] * vx_ + sd[1] * vy_ + sd[2] * vz_
+                                    sy_new = sd[0] * nv0 + sd[1] * nv1 + sd[2] * nv2
+                                    fe = fs_j[j] - ct_j[j] * (sy_new - sy) - dt * kt_j[j] * sy_new
+                                    if j == 0:
+                                        fs0 = fe
+                                    else:
+                                        fs1 = fe
+                                    for k in range(3):
+                                        G[i, 10 + 3 * j + k] = sd[k]
+                                # the bar and strut work needs the body's mean velocity: after its update
+                                G[i, 0] = fp_e; G[i, 1] = u0; G[i, 2] = u1; G[i, 3] = u2z
+                                G[i, 4] = Eb[0]; G[i, 5] = Eb[1]; G[i, 6] = Eb[2]
+                                G[i, 7] = 0.5 * (ad + ad_new); G[i, 8] = fs0; G[i, 9] = fs1
+                                G[i, 16] = dE[0]; G[i, 17] = dE[1]; G[i, 18] = dE[2]
+                                Mrod = Mtr + cr * ad_new + dt * krt * ad_new
+                                acc_a = (ad_new - ad) / dt
+                                work[n, W_ROD] += dt * Mrod * 0.5 * (ad + ad_new)
+                                ald[n, i] = ad_new
+                                Fcon[i, 0] = Fs0 - (Ceff[0, 0] * nv0 + Ceff[0, 1] * nv1 + Ceff[0, 2] * nv2) \
+                                    - dt * (Sc[0] * nv0 + Sc[1] * nv1 + Sc[2] * nv2)
+                                Fcon[i, 1] = Fs1 - (Ceff[1, 0] * nv0 + Ceff[1, 1] * nv1 + Ceff[1, 2] * nv2) \
+                                    - dt * (Sc[1] * nv0 + Sc[3] * nv1 + Sc[4] * nv2)
+                                Fcon[i, 2] = Fs2 - (Ceff[2, 0] * nv0 + Ceff[2, 1] * nv1 + Ceff[2, 2] * nv2) \
+                                    - dt * (Sc[2] * nv0 + Sc[4] * nv1 + Sc[5] * nv2)
+                            # --- reactions on the body: the bar at E, the struts at their joints; the
+                            # moment that accelerates the rod link is not passed on to the body (axis of
+                            # alpha_E is e_r x e_z = (e_r1, -e_r0, 0) in the body frame)
+                            FEb0 = -(R[0, 0] * fp_e * u0 + R[1, 0] * fp_e * u1 + R[2, 0] * fp_e * u2z)
+                            FEb1 = -(R[0, 1] * fp_e * u0 + R[1, 1] * fp_e * u1 + R[2, 1] * fp_e * u2z)
+                            FEb2 = -(R[0, 2] * fp_e * u0 + R[1, 2] * fp_e * u1 + R[2, 2] * fp_e * u2z)
+                            Mb0 -= J * acc_a * e_r[i, 1]
+                            Mb1 += J * acc_a * e_r[i, 0]
+                            Fb0 += R[0, 0] * FEb0 + R[0, 1] * FEb1 + R[0, 2] * FEb2
+                            Fb1 += R[1, 0] * FEb0 + R[1, 1] * FEb1 + R[1, 2] * FEb2
+                            Fb2 += R[2, 0] * FEb0 + R[2, 1] * FEb1 + R[2, 2] * FEb2
+                            Mb0 += Eb[1] * FEb2 - Eb[2] * FEb1
+                            Mb1 += Eb[2] * FEb0 - Eb[0] * FEb2
+                            Mb2 += Eb[0] * FEb1 - Eb[1] * FEb0
                             for j in range(2):
-                                sd = s_dir[j]
-                                sy = sd[0] * vx_ + sd[1] * vy_ + sd[2] * vz_
-                                for k in range(3):
-                                    b4[k] += dt * ct_j[j] * sy * sd[k]
-                            solve4_spd(A4, b4)
-                            if settled:
-                                add_pad_damping(D6, R, Ceff, Sc, dt, px - r[n, 0], py - r[n, 1], pz - r[n, 2])
-                            nv0 = b4[0]; nv1 = b4[1]; nv2 = b4[2]; ad_new = b4[3]
-                            # end-of-step element forces (the reactions the body receives)
-                            jy_new = jb[0] * nv0 + jb[1] * nv1 + jb[2] * nv2 + jb3 * ad_new
-                            fp_e = fp - cp * (jy_new - jy) - dt * kp * jy_new
-                            fs0 = 0.0; fs1 = 0.0
-                            for j in range(2):
-                                sd = s_dir[j]
-                                sy = sd[0] * vx_ + sd[1] * vy_ + sd[2] * vz_
-                                sy_new = sd[0] * nv0 + sd[1] * nv1 + sd[2] * nv2
-                                fe = fs_j[j] - ct_j[j] * (sy_new - sy) - dt * kt_j[j] * sy_new
-                                if j == 0:
-                                    fs0 = fe
-                                else:
-                                    fs1 = fe
-                                for k in range(3):
-                                    G[i, 10 + 3 * j + k] = sd[k]
-                            # the bar and strut work needs the body's mean velocity: after its update
-                            G[i, 0] = fp_e; G[i, 1] = u0; G[i, 2] = u1; G[i, 3] = u2z
-                            G[i, 4] = Eb[0]; G[i, 5] = Eb[1]; G[i, 6] = Eb[2]
-                            G[i, 7] = 0.5 * (ad + ad_new); G[i, 8] = fs0; G[i, 9] = fs1
-                            G[i, 16] = dE[0]; G[i, 17] = dE[1]; G[i, 18] = dE[2]
-                            Mrod = Mtr + cr * ad_new + dt * krt * ad_new
-                            acc_a = (ad_new - ad) / dt
-                            work[n, W_ROD] += dt * Mrod * 0.5 * (ad + ad_new)
-                            ald[n, i] = ad_new
-                            Fcon[i, 0] = Fs0 - (Ceff[0, 0] * nv0 + Ceff[0, 1] * nv1 + Ceff[0, 2] * nv2) \
-                                - dt * (Sc[0] * nv0 + Sc[1] * nv1 + Sc[2] * nv2)
-                            Fcon[i, 1] = Fs1 - (Ceff[1, 0] * nv0 + Ceff[1, 1] * nv1 + Ceff[1, 2] * nv2) \
-                                - dt * (Sc[1] * nv0 + Sc[3] * nv1 + Sc[4] * nv2)
-                            Fcon[i, 2] = Fs2 - (Ceff[2, 0] * nv0 + Ceff[2, 1] * nv1 + Ceff[2, 2] * nv2) \
-                                - dt * (Sc[2] * nv0 + Sc[4] * nv1 + Sc[5] * nv2)
-                        # --- reactions on the body: the bar at E, the struts at their joints; the
-                        # moment that accelerates the rod link is not passed on to the body (axis of
-                        # alpha_E is e_r x e_z = (e_r1, -e_r0, 0) in the body frame)
-                        FEb0 = -(R[0, 0] * fp_e * u0 + R[1, 0] * fp_e * u1 + R[2, 0] * fp_e * u2z)
-                        FEb1 = -(R[0, 1] * fp_e * u0 + R[1, 1] * fp_e * u1 + R[2, 1] * fp_e * u2z)
-                        FEb2 = -(R[0, 2] * fp_e * u0 + R[1, 2] * fp_e * u1 + R[2, 2] * fp_e * u2z)
-                        Mb0 -= J * acc_a * e_r[i, 1]
-                        Mb1 += J * acc_a * e_r[i, 0]
-                        Fb0 += R[0, 0] * FEb0 + R[0, 1] * FEb1 + R[0, 2] * FEb2
-                        Fb1 += R[1, 0] * FEb0 + R[1, 1] * FEb1 + R[1, 2] * FEb2
-                        Fb2 += R[2, 0] * FEb0 + R[2, 1] * FEb1 + R[2, 2] * FEb2
-                        Mb0 += Eb[1] * FEb2 - Eb[2] * FEb1
-                        Mb1 += Eb[2] * FEb0 - Eb[0] * FEb2
-                        Mb2 += Eb[0] * FEb1 - Eb[1] * FEb0
-                        for j in range(2):
-                            fs = fs0 if j == 0 else fs1
-                            s0, s1, s2 = s_dir[j]
-                            Ab0 = sec_attach[i, j, 0]; Ab1 = sec_attach[i, j, 1]; Ab2 = sec_attach[i, j, 2]
-                            Fb0 -= fs * s0; Fb1 -= fs * s1; Fb2 -= fs * s2
-                            # moment in body frame: A_b x (R^T (-fs s))
-                            fb0 = -(R[0, 0] * s0 + R[1, 0] * s1 + R[2, 0] * s2) * fs
-                            fb1 = -(R[0, 1] * s0 + R[1, 1] * s1 + R[2, 1] * s2) * fs
-                            fb2 = -(R[0, 2] * s0 + R[1, 2] * s1 + R[2, 2] * s2) * fs
-                            Mb0 += Ab1 * fb2 - Ab2 * fb1
-                            Mb1 += Ab2 * fb0 - Ab0 * fb2
-                            Mb2 += Ab0 * fb1 - Ab1 * fb0
-                        pv_old[i, 0] = vx_; pv_old[i, 1] = vy_; pv_old[i, 2] = vz_
-                        pv[n, i, 0] = nv0; pv[n, i, 1] = nv1; pv[n, i, 2] = nv2
+                                fs = fs0 if j == 0 else fs1
+                                s0, s1, s2 = s_dir[j]
+                                Ab0 = sec_attach[i, j, 0]; Ab1 = sec_attach[i, j, 1]; Ab2 = sec_attach[i, j, 2]
+                                Fb0 -= fs * s0; Fb1 -= fs * s1; Fb2 -= fs * s2
+                                # moment in body frame: A_b x (R^T (-fs s))
+                                fb0 = -(R[0, 0] * s0 + R[1, 0] * s1 + R[2, 0] * s2) * fs
+                                fb1 = -(R[0, 1] * s0 + R[1, 1] * s1 + R[2, 1] * s2) * fs
+                                fb2 = -(R[0, 2] * s0 + R[1, 2] * s1 + R[2, 2] * s2) * fs
+                                Mb0 += Ab1 * fb2 - Ab2 * fb1
+                                Mb1 += Ab2 * fb0 - Ab0 * fb2
+                                Mb2 += Ab0 * fb1 - Ab1 * fb0
+                            pv_old[i, 0] = vx_; pv_old[i, 1] = vy_; pv_old[i, 2] = vz_
+                            pv[n, i, 0] = nv0; pv[n, i, 1] = nv1; pv[n, i, 2] = nv2
+
+                            # work with the step's mean velocity, so the ledger matches the kinetic energy change
+                            mv0 = 0.5 * (nv0 + vx_); mv1 = 0.5 * (nv1 + vy_); mv2 = 0.5 * (nv2 + vz_)
+                            work[n, W_SOIL] -= dt * (Fcon[i, 0] * mv0 + Fcon[i, 1] * mv1 + Fcon[i, 2] * mv2)
+                            work[n, W_EXT] += dt * (ext_pad[n, i, 0] * mv0 + ext_pad[n, i, 1] * mv1 + ext_pad[n, i, 2] * mv2)
+                            # the rod angle integrates after its velocity update (symplectic)
+                            al[n, i] += dth * ald[n, i]
+                        # --- nozzle-exit disc on the ground (Eq. 2, explicit in the body state), when
+                        # its lowest point can be below the highest node of its patch
+                        Fz0 = 0.0; Fz1 = 0.0; Fz2 = 0.0; Mz0 = 0.0; Mz1 = 0.0; Mz2 = 0.0
+                        if par[P_NOZZLE] > 0.5:
+                            zc = r[n, 2] + R[2, 0] * noz_pts[0, 0] + R[2, 1] * noz_pts[0, 1] + R[2, 2] * noz_pts[0, 2]
+                            if zc - par[P_NOZ_R] < hn_max[n]:
+                                Fz0, Fz1, Fz2, Mz0, Mz1, Mz2, _pwz, fastz = nozzle_contact(
+                                    par, pow_tab, noz_pts, Hn[n], GXn[n], GYn[n], orgn[n], resn, R, r[n, 0], r[n, 1],
+                                    r[n, 2], v[n, 0], v[n, 1], v[n, 2], wx, wy, wz, sf)
+                                Fb0 += Fz0; Fb1 += Fz1; Fb2 += Fz2
+                                Mb0 += Mz0; Mb1 += Mz1; Mb2 += Mz2
+                                if fastz:
+                                    airborne = True  # the nozzle hits the ground: an impact, the fine step
+                        out_flag[n] |= sf[0]
+                        if sf[0] & FLAG_RUNAWAY:
+                            status[n] = ST_DIVERGED
+                        # --- first contact; a footpad off the ground afterwards keeps the fine step
+                        if touched and t_contact[n] > 1e300:
+                            t_contact[n] = tf
+                        if airborne and tf > t_contact[n]:
+                            t_fine[n, 0] = tf + par[P_HOLD]
+                        if crushing and tf > t_contact[n] and par[P_CRUSH_HOLD] > 0.0:
+                            t_fine[n, 1] = tf + par[P_CRUSH_HOLD]
+                        # --- main engine and thrusters
+                        if ext_engine[n] == ext_engine[n]:  # not NaN: an extension sets the thrust
+                            Te = ext_engine[n]
+                        else:
+                            Te = engine_thrust(tf, t_contact[n], par[P_T0], par[P_DELAY], par[P_TAIL])
+                        ex = par[P_EAX]; ey = par[P_EAY]; ez = par[P_EAZ]
+                        Fe0 = Te * (R[0, 0] * ex + R[0, 1] * ey + R[0, 2] * ez)
+                        Fe1 = Te * (R[1, 0] * ex + R[1, 1] * ey + R[1, 2] * ez)
+                        Fe2 = Te * (R[2, 0] * ex + R[2, 1] * ey + R[2, 2] * ez)
+                        Fb0 += Fe0; Fb1 += Fe1; Fb2 += Fe2
+                        Ft0 = 0.0; Ft1 = 0.0; Ft2 = 0.0; Mt0 = 0.0; Mt1 = 0.0; Mt2 = 0.0
+                        t_off = t_contact[n] + par[P_DELAY] + par[P_TAIL]
+                        window = par[P_THR_ON] > 0.5 and tf >= t_off and tf < t_off + par[P_WIN]
+                        thr_applied = window
+                        if window:
+                            Ft0, Ft1, Ft2, Mt0, Mt1, Mt2 = thruster_wrench(R, thrust[n], thr_pos, thr_dir)
+                        Fb0 += Ft0; Fb1 += Ft1; Fb2 += Ft2
+                        Mb0 += Mt0; Mb1 += Mt1; Mb2 += Mt2
+                        Fb0 += ext_F[n, 0]; Fb1 += ext_F[n, 1]; Fb2 += ext_F[n, 2]
+                        Mb0 += ext_M[n, 0]; Mb1 += ext_M[n, 1]; Mb2 += ext_M[n, 2]
+                        # --- rigid body (symplectic Euler; Euler's equations in the body frame)
+                        vo0 = v[n, 0]; vo1 = v[n, 1]; vo2 = v[n, 2]
+                        if settled:
+                            # linearly implicit in the body velocity (body frame): (M + dt D) dV = dt F,
+                            # D the soil damping of the pads as if fixed to the body (a W-matrix: the
+                            # step stays first-order consistent, the body-on-soil mode is damped)
+                            b6[0] = dt * (R[0, 0] * Fb0 + R[1, 0] * Fb1 + R[2, 0] * Fb2)
+                            b6[1] = dt * (R[0, 1] * Fb0 + R[1, 1] * Fb1 + R[2, 1] * Fb2)
+                            b6[2] = dt * (R[0, 2] * Fb0 + R[1, 2] * Fb1 + R[2, 2] * Fb2)
+                            b6[3] = dt * (Mb0 - (Ib2 - Ib1) * wy * wz)
+                            b6[4] = dt * (Mb1 - (Ib0 - Ib2) * wz * wx)
+                            b6[5] = dt * (Mb2 - (Ib1 - Ib0) * wx * wy)
+                            for k in range(6):
+                                for c in range(6):
+                                    D6[k, c] *= dt
+                            D6[0, 0] += mb; D6[1, 1] += mb; D6[2, 2] += mb
+                            D6[3, 3] += Ib0; D6[4, 4] += Ib1; D6[5, 5] += Ib2
+                            solve_spd(D6, b6)
+                            dv0 = R[0, 0] * b6[0] + R[0, 1] * b6[1] + R[0, 2] * b6[2]
+                            dv1 = R[1, 0] * b6[0] + R[1, 1] * b6[1] + R[1, 2] * b6[2]
+                            dv2 = R[2, 0] * b6[0] + R[2, 1] * b6[1] + R[2, 2] * b6[2]
+                            acc0 = dv0 / dt; acc1 = dv1 / dt; acc2 = dv2 / dt
+                            v[n, 0] += dv0; v[n, 1] += dv1; v[n, 2] += dv2
+                            w[n, 0] += b6[3]; w[n, 1] += b6[4]; w[n, 2] += b6[5]
+                        else:
+                            acc0 = Fb0 / mb; acc1 = Fb1 / mb; acc2 = Fb2 / mb
+                            v[n, 0] += dt * acc0; v[n, 1] += dt * acc1; v[n, 2] += dt * acc2
+                            w[n, 0] += dt * (Mb0 - (Ib2 - Ib1) * wy * wz) / Ib0
+                            w[n, 1] += dt * (Mb1 - (Ib0 - Ib2) * wz * wx) / Ib1
+                            w[n, 2] += dt * (Mb2 - (Ib1 - Ib0) * wx * wy) / Ib2
                         if est:
-                            # local velocity error of the step ~ dt^2 |dv/dt''| / 2 ~ |dv_k - dv_k-1| / 2
-                            # (the second difference of successive steps), kept as a rate per dt^2
-                            e0 = nv0 - vx_ - dvp[i, 0]; e1 = nv1 - vy_ - dvp[i, 1]; e2 = nv2 - vz_ - dvp[i, 2]
+                            # the step's local velocity error ~ dt^2 |da/dt| / 2 ~ |dv_k - dv_k-1| / 2 (the
+                            # second difference of two steps of the same length), of the body's centre plus
+                            # b_max times that of its rate (a bound for its gear attachments), m/s
+                            e0 = v[n, 0] - vo0 - dvb0; e1 = v[n, 1] - vo1 - dvb1; e2 = v[n, 2] - vo2 - dvb2
+                            f0 = w[n, 0] - wx - dwb0; f1 = w[n, 1] - wy - dwb1; f2 = w[n, 2] - wz - dwb2
+                            dvb0 = v[n, 0] - vo0; dvb1 = v[n, 1] - vo1; dvb2 = v[n, 2] - vo2
+                            dwb0 = w[n, 0] - wx; dwb1 = w[n, 1] - wy; dwb2 = w[n, 2] - wz
                             if sub > 0:
-                                est_max = max(est_max, 0.5 * math.sqrt(e0 * e0 + e1 * e1 + e2 * e2) / (dt * dt))
-                            dvp[i, 0] = nv0 - vx_; dvp[i, 1] = nv1 - vy_; dvp[i, 2] = nv2 - vz_
-                        # work with the step's mean velocity, so the ledger matches the kinetic energy change
-                        mv0 = 0.5 * (nv0 + vx_); mv1 = 0.5 * (nv1 + vy_); mv2 = 0.5 * (nv2 + vz_)
-                        work[n, W_SOIL] -= dt * (Fcon[i, 0] * mv0 + Fcon[i, 1] * mv1 + Fcon[i, 2] * mv2)
-                        work[n, W_EXT] += dt * (ext_pad[n, i, 0] * mv0 + ext_pad[n, i, 1] * mv1 + ext_pad[n, i, 2] * mv2)
-                        # the rod angle integrates after its velocity update (symplectic)
-                        al[n, i] += dth * ald[n, i]
-                    # --- nozzle-exit disc on the ground (Eq. 2, explicit in the body state), when
-                    # its lowest point can be below the highest node of its patch
-                    Fz0 = 0.0; Fz1 = 0.0; Fz2 = 0.0; Mz0 = 0.0; Mz1 = 0.0; Mz2 = 0.0
-                    if par[P_NOZZLE] > 0.5:
-                        zc = r[n, 2] + R[2, 0] * noz_pts[0, 0] + R[2, 1] * noz_pts[0, 1] + R[2, 2] * noz_pts[0, 2]
-                        if zc - par[P_NOZ_R] < hn_max[n]:
-                            Fz0, Fz1, Fz2, Mz0, Mz1, Mz2, _pwz, fastz = nozzle_contact(
-                                par, pow_tab, noz_pts, Hn[n], GXn[n], GYn[n], orgn[n], resn, R, r[n, 0], r[n, 1],
-                                r[n, 2], v[n, 0], v[n, 1], v[n, 2], wx, wy, wz, sf)
-                            Fb0 += Fz0; Fb1 += Fz1; Fb2 += Fz2
-                            Mb0 += Mz0; Mb1 += Mz1; Mb2 += Mz2
-                            if fastz:
-                                airborne = True  # the nozzle hits the ground: an impact, the fine step
-                    out_flag[n] |= sf[0]
-                    if sf[0] & FLAG_RUNAWAY:
-                        status[n] = ST_DIVERGED
-                    # --- first contact; a footpad off the ground afterwards keeps the fine step
-                    if touched and t_contact[n] > 1e300:
-                        t_contact[n] = tf
-                    if airborne and tf > t_contact[n]:
-                        t_fine[n, 0] = tf + par[P_HOLD]
-                    if crushing and tf > t_contact[n] and par[P_CRUSH_HOLD] > 0.0:
-                        t_fine[n, 1] = tf + par[P_CRUSH_HOLD]
-                    # --- main engine and thrusters
-                    if ext_engine[n] == ext_engine[n]:  # not NaN: an extension sets the thrust
-                        Te = ext_engine[n]
-                    else:
-                        Te = engine_thrust(tf, t_contact[n], par[P_T0], par[P_DELAY], par[P_TAIL])
-                    ex = par[P_EAX]; ey = par[P_EAY]; ez = par[P_EAZ]
-                    Fe0 = Te * (R[0, 0] * ex + R[0, 1] * ey + R[0, 2] * ez)
-                    Fe1 = Te * (R[1, 0] * ex + R[1, 1] * ey + R[1, 2] * ez)
-                    Fe2 = Te * (R[2, 0] * ex + R[2, 1] * ey + R[2, 2] * ez)
-                    Fb0 += Fe0; Fb1 += Fe1; Fb2 += Fe2
-                    Ft0 = 0.0; Ft1 = 0.0; Ft2 = 0.0; Mt0 = 0.0; Mt1 = 0.0; Mt2 = 0.0
-                    t_off = t_contact[n] + par[P_DELAY] + par[P_TAIL]
-                    window = par[P_THR_ON] > 0.5 and tf >= t_off and tf < t_off + par[P_WIN]
-                    thr_applied = window
-                    if window:
-                        Ft0, Ft1, Ft2, Mt0, Mt1, Mt2 = thruster_wrench(R, thrust[n], thr_pos, thr_dir)
-                    Fb0 += Ft0; Fb1 += Ft1; Fb2 += Ft2
-                    Mb0 += Mt0; Mb1 += Mt1; Mb2 += Mt2
-                    Fb0 += ext_F[n, 0]; Fb1 += ext_F[n, 1]; Fb2 += ext_F[n, 2]
-                    Mb0 += ext_M[n, 0]; Mb1 += ext_M[n, 1]; Mb2 += ext_M[n, 2]
-                    # --- rigid body (symplectic Euler; Euler's equations in the body frame)
-                    vo0 = v[n, 0]; vo1 = v[n, 1]; vo2 = v[n, 2]
-                    if settled:
-                        # linearly implicit in the body velocity (body frame): (M + dt D) dV = dt F,
-                        # D the soil damping of the pads as if fixed to the body (a W-matrix: the
-                        # step stays first-order consistent, the body-on-soil mode is damped)
-                        b6[0] = dt * (R[0, 0] * Fb0 + R[1, 0] * Fb1 + R[2, 0] * Fb2)
-                        b6[1] = dt * (R[0, 1] * Fb0 + R[1, 1] * Fb1 + R[2, 1] * Fb2)
-                        b6[2] = dt * (R[0, 2] * Fb0 + R[1, 2] * Fb1 + R[2, 2] * Fb2)
-                        b6[3] = dt * (Mb0 - (Ib2 - Ib1) * wy * wz)
-                        b6[4] = dt * (Mb1 - (Ib0 - Ib2) * wz * wx)
-                        b6[5] = dt * (Mb2 - (Ib1 - Ib0) * wx * wy)
-                        for k in range(6):
-                            for c in range(6):
-                                D6[k, c] *= dt
-                        D6[0, 0] += mb; D6[1, 1] += mb; D6[2, 2] += mb
-                        D6[3, 3] += Ib0; D6[4, 4] += Ib1; D6[5, 5] += Ib2
-                        solve_spd(D6, b6)
-                        dv0 = R[0, 0] * b6[0] + R[0, 1] * b6[1] + R[0, 2] * b6[2]
-                        dv1 = R[1, 0] * b6[0] + R[1, 1] * b6[1] + R[1, 2] * b6[2]
-                        dv2 = R[2, 0] * b6[0] + R[2, 1] * b6[1] + R[2, 2] * b6[2]
-                        acc0 = dv0 / dt; acc1 = dv1 / dt; acc2 = dv2 / dt
-                        v[n, 0] += dv0; v[n, 1] += dv1; v[n, 2] += dv2
-                        w[n, 0] += b6[3]; w[n, 1] += b6[4]; w[n, 2] += b6[5]
-                    else:
-                        acc0 = Fb0 / mb; acc1 = Fb1 / mb; acc2 = Fb2 / mb
-                        v[n, 0] += dt * acc0; v[n, 1] += dt * acc1; v[n, 2] += dt * acc2
-                        w[n, 0] += dt * (Mb0 - (Ib2 - Ib1) * wy * wz) / Ib0
-                        w[n, 1] += dt * (Mb1 - (Ib0 - Ib2) * wz * wx) / Ib1
-                        w[n, 2] += dt * (Mb2 - (Ib1 - Ib0) * wx * wy) / Ib2
-                    for k in range(3):
-                        r[n, k] += dth * v[n, k]
-                    mv0 = 0.5 * (vo0 + v[n, 0]); mv1 = 0.5 * (vo1 + v[n, 1]); mv2 = 0.5 * (vo2 + v[n, 2])
-                    mw0 = 0.5 * (wx + w[n, 0]); mw1 = 0.5 * (wy + w[n, 1]); mw2 = 0.5 * (wz + w[n, 2])
-                    work[n, W_ENGINE] += dt * (Fe0 * mv0 + Fe1 * mv1 + Fe2 * mv2)
-                    # the nozzle contact's work with the body's mean velocities (F . v_P = F . v + M_B . w)
-                    work[n, W_SOIL] -= dt * (Fz0 * mv0 + Fz1 * mv1 + Fz2 * mv2 + Mz0 * mw0 + Mz1 * mw1 + Mz2 * mw2)
-                    _ledger_bar_struts(dt, R, G, mv0, mv1, mv2, mw0, mw1, mw2, pv, n, pv_old, sec_attach, work)
-                    work[n, W_THRUSTERS] += dt * (Ft0 * mv0 + Ft1 * mv1 + Ft2 * mv2 + Mt0 * mw0 + Mt1 * mw1 + Mt2 * mw2)
-                    work[n, W_EXT] += dt * (ext_F[n, 0] * mv0 + ext_F[n, 1] * mv1 + ext_F[n, 2] * mv2
-                                            + ext_M[n, 0] * mw0 + ext_M[n, 1] * mw1 + ext_M[n, 2] * mw2)
-                    # quaternion: q <- q * exp(w h / 2), h = dt (the second half-drift of the verlet step: dt / 2)
-                    _quat_drift(q, n, w[n, 0], w[n, 1], w[n, 2], dth)
-                    for i in range(4):
+                                err = 0.5 * (math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
+                                             + b_max * math.sqrt(f0 * f0 + f1 * f1 + f2 * f2))
+                                est_max = max(est_max, err / (dt * dt))
+                                if held and seg == 0 and dt != par[P_DT_FINE] and err > hold_tol and sub < n_seg - 1:
+                                    k_rest = n_seg - 1 - sub  # above the bound: the rest of the interval on the fine step
                         for k in range(3):
-                            p[n, i, k] += dth * pv[n, i, k]
-                    # --- status: diverged, tipped, at rest
-                    bad = not (math.isfinite(r[n, 2]) and math.isfinite(w[n, 0]) and math.isfinite(q[n, 3]))
-                    if bad:
-                        status[n] = ST_DIVERGED
+                            r[n, k] += dth * v[n, k]
+                        mv0 = 0.5 * (vo0 + v[n, 0]); mv1 = 0.5 * (vo1 + v[n, 1]); mv2 = 0.5 * (vo2 + v[n, 2])
+                        mw0 = 0.5 * (wx + w[n, 0]); mw1 = 0.5 * (wy + w[n, 1]); mw2 = 0.5 * (wz + w[n, 2])
+                        work[n, W_ENGINE] += dt * (Fe0 * mv0 + Fe1 * mv1 + Fe2 * mv2)
+                        # the nozzle contact's work with the body's mean velocities (F . v_P = F . v + M_B . w)
+                        work[n, W_SOIL] -= dt * (Fz0 * mv0 + Fz1 * mv1 + Fz2 * mv2 + Mz0 * mw0 + Mz1 * mw1 + Mz2 * mw2)
+                        _ledger_bar_struts(dt, R, G, mv0, mv1, mv2, mw0, mw1, mw2, pv, n, pv_old, sec_attach, work)
+                        work[n, W_THRUSTERS] += dt * (Ft0 * mv0 + Ft1 * mv1 + Ft2 * mv2 + Mt0 * mw0 + Mt1 * mw1 + Mt2 * mw2)
+                        work[n, W_EXT] += dt * (ext_F[n, 0] * mv0 + ext_F[n, 1] * mv1 + ext_F[n, 2] * mv2
+                                                + ext_M[n, 0] * mw0 + ext_M[n, 1] * mw1 + ext_M[n, 2] * mw2)
+                        # quaternion: q <- q * exp(w h / 2), h = dt (the second half-drift of the verlet step: dt / 2)
+                        _quat_drift(q, n, w[n, 0], w[n, 1], w[n, 2], dth)
+                        for i in range(4):
+                            for k in range(3):
+                                p[n, i, k] += dth * pv[n, i, k]
+                        # --- status: diverged, tipped, at rest
+                        bad = not (math.isfinite(r[n, 2]) and math.isfinite(w[n, 0]) and math.isfinite(q[n, 3]))
+                        if bad:
+                            status[n] = ST_DIVERGED
+                        else:
+                            cz = 1.0 - 2.0 * (q[n, 0] ** 2 + q[n, 1] ** 2)  # body z . world z
+                            if cz < par[P_TIPCOS]:
+                                status[n] = ST_TIPPED
+                            elif t > t_off + par[P_WIN]:
+                                sp = math.sqrt(v[n, 0] ** 2 + v[n, 1] ** 2 + v[n, 2] ** 2)
+                                om = math.sqrt(w[n, 0] ** 2 + w[n, 1] ** 2 + w[n, 2] ** 2)
+                                if sp < par[P_REST_V] and om < par[P_REST_V]:
+                                    rest_clock[n] += dt
+                                else:
+                                    rest_clock[n] = 0.0
+                                if rest_clock[n] >= par[P_REST_T] and par[P_STOP_REST] > 0.5:
+                                    status[n] = ST_REST
+                        o_acc_now0 = acc0; o_acc_now1 = acc1; o_acc_now2 = acc2
+                        o_eng_now = Te
                     else:
-                        cz = 1.0 - 2.0 * (q[n, 0] ** 2 + q[n, 1] ** 2)  # body z . world z
-                        if cz < par[P_TIPCOS]:
-                            status[n] = ST_TIPPED
-                        elif t > t_off + par[P_WIN]:
-                            sp = math.sqrt(v[n, 0] ** 2 + v[n, 1] ** 2 + v[n, 2] ** 2)
-                            om = math.sqrt(w[n, 0] ** 2 + w[n, 1] ** 2 + w[n, 2] ** 2)
-                            if sp < par[P_REST_V] and om < par[P_REST_V]:
-                                rest_clock[n] += dt
-                            else:
-                                rest_clock[n] = 0.0
-                            if rest_clock[n] >= par[P_REST_T] and par[P_STOP_REST] > 0.5:
-                                status[n] = ST_REST
-                    o_acc_now0 = acc0; o_acc_now1 = acc1; o_acc_now2 = acc2
-                    o_eng_now = Te
-                else:
-                    o_acc_now0 = 0.0; o_acc_now1 = 0.0; o_acc_now2 = 0.0
-                    o_eng_now = 0.0
-                    thr_applied = False
-                    for i in range(4):
-                        for k in range(3):
-                            Fcon[i, k] = 0.0
+                        o_acc_now0 = 0.0; o_acc_now1 = 0.0; o_acc_now2 = 0.0
+                        o_eng_now = 0.0
+                        thr_applied = False
+                        for i in range(4):
+                            for k in range(3):
+                                Fcon[i, k] = 0.0
+                    if k_rest > 0 and seg == 0:
+                        n_seg = sub + 1
+                        break
             if hold_tol > 0.0:
                 t_fine[n, 2] = est_max if est else 1e300  # unknown after a coarse or settled interval
             # --- record at the end of the interval (the state at t0 + (jint + 1) out_dt)
