@@ -97,3 +97,27 @@ def node_groups() -> Iterator[dict[str, subprocess.Popen[bytes]]]:
             except subprocess.TimeoutExpired:
                 os.killpg(p.pid, signal.SIGKILL)
                 p.wait()
+
+
+def pytest_collection_finish(session: pytest.Session) -> None:
+    """Compile the numba kernels into their on-disk cache once, before the first test, outside
+    every test's timeout (pytest.ini: 120 s): on a fresh clone the first compile of the stepper's
+    `advance` takes 1-3 min on this 2-core machine under load, and it would otherwise fall inside
+    whichever test happens to run first. A clean subprocess (the pytest process stays free of numba
+    and never forks after rclpy); with a warm cache it takes about a second. A failure is reported
+    and left to the tests themselves to show."""
+    if session.config.option.collectonly or not session.items:
+        return
+    import time
+
+    t0 = time.monotonic()
+    code = "from mars_lander_sim.campaign.engine import warm_process; warm_process()"
+    try:
+        r = subprocess.run([sys.executable, "-c", code], env=overlay_env(), capture_output=True, text=True, timeout=1800)
+        ok, why = r.returncode == 0, (r.stderr.strip().splitlines() or ["?"])[-1]
+    except subprocess.TimeoutExpired:
+        ok, why = False, "timed out after 1800 s"
+    reporter = session.config.pluginmanager.get_plugin("terminalreporter")
+    msg = f"numba kernels ready in {time.monotonic() - t0:.0f} s" if ok else f"warning: kernel warm-up failed: {why}"
+    if reporter is not None:
+        reporter.write_line(msg)
