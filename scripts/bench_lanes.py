@@ -21,7 +21,7 @@ L samples in lockstep (issue 13; docs/performance.md, "Lanes of samples, measure
    sums are the same but fused differently); the generated code is inspected (packed ...pd
    against scalar ...sd arithmetic, gathers).
 
-    python scripts/bench_lanes.py [--samples 6] [--rounds 7] [--reps 20] [--save SNAP.npz | --load SNAP.npz]
+    python scripts/bench_lanes.py [--samples 6] [--rounds 7] [--reps 20] [--save SNAP.npz | --load SNAP.npz] [--zmm]
 """
 # ruff: noqa: E702, E741
 from __future__ import annotations
@@ -36,7 +36,14 @@ from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
-from numba import njit
+
+if "--zmm" in sys.argv:  # before numba is imported: let LLVM use 512-bit vectors (rocketlake prefers 256)
+    import os
+
+    import llvmlite.binding as _llvm
+    os.environ["NUMBA_CPU_FEATURES"] = _llvm.get_host_cpu_features().flatten() + ",-prefer-256-bit"
+
+from numba import njit  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
@@ -190,23 +197,25 @@ def make_lanes(L: int, noalias: bool = False) -> tuple[Callable[..., None], Call
         K = par[F.P_K]; eps = par[F.P_EPS]; CN = par[F.P_CN]; MU = par[F.P_MU]; CT = par[F.P_CT]
         ramp = par[F.P_RAMP]; pen_max = par[F.P_PEN_MAX]; v02 = par[F.P_V0] * par[F.P_V0]
         umax = nx - 1.000001; vmax = ny - 1.000001
-        PL = disc_off.shape[0] * L  # the (point, lane) pairs, k = m L + l
-        for k in range(PL):  # packed: the points, their cells and bilinear weights (affine accesses only)
-            m = k // L; l = k % L
-            ox = disc_off[m, 0]; oy = disc_off[m, 1]
-            x = XL[0, l] + ox * XL[6, l] + oy * XL[9, l]
-            y = XL[1, l] + ox * XL[7, l] + oy * XL[10, l]
-            sc[0, k] = XL[2, l] + ox * XL[8, l] + oy * XL[11, l]
-            u = (x - sc[16, l]) / res
-            v = (y - sc[17, l]) / res
-            isc[2, k] = 1 if (u < 0.0) | (u > umax) | (v < 0.0) | (v > vmax) else 0
-            u = min(max(u, 0.0), umax)
-            v = min(max(v, 0.0), vmax)
-            i = int(u); j = int(v)
-            fu = u - i; fv = v - j
-            sc[1, k] = (1 - fu) * (1 - fv); sc[2, k] = fu * (1 - fv); sc[3, k] = (1 - fu) * fv; sc[4, k] = fu * fv
-            isc[0, k] = (isc[3, l] * ny + j) * nx + i
-        for k in range(PL):  # the corner loads (indirect: LLVM keeps them scalar), bilinear h, grad h
+        P = disc_off.shape[0]
+        PL = P * L  # the (point, lane) pairs, k = m L + l
+        for m in range(P):  # packed: the points, their cells and bilinear weights (affine accesses only)
+            for l in range(L):  # inner: the lanes, contiguous
+                k = m * L + l
+                ox = disc_off[m, 0]; oy = disc_off[m, 1]
+                x = XL[0, l] + ox * XL[6, l] + oy * XL[9, l]
+                y = XL[1, l] + ox * XL[7, l] + oy * XL[10, l]
+                sc[0, k] = XL[2, l] + ox * XL[8, l] + oy * XL[11, l]
+                u = (x - sc[16, l]) / res
+                v = (y - sc[17, l]) / res
+                isc[2, k] = 1 if (u < 0.0) | (u > umax) | (v < 0.0) | (v > vmax) else 0
+                u = min(max(u, 0.0), umax)
+                v = min(max(v, 0.0), vmax)
+                i = int(u); j = int(v)
+                fu = u - i; fv = v - j
+                sc[1, k] = (1 - fu) * (1 - fv); sc[2, k] = fu * (1 - fv); sc[3, k] = (1 - fu) * fv; sc[4, k] = fu * fv
+                isc[0, k] = (isc[3, l] * ny + j) * nx + i
+        for k in range(PL):  # the corner loads (indirect: scalar loads, gathers if noalias), bilinear h, grad h
             b = isc[0, k]
             w00 = sc[1, k]; w10 = sc[2, k]; w01 = sc[3, k]; w11 = sc[4, k]
             sc[5, k] = sc[0, k] - (w00 * Hf[b] + w10 * Hf[b + 1] + w01 * Hf[b + nx] + w11 * Hf[b + nx + 1])
@@ -226,39 +235,40 @@ def make_lanes(L: int, noalias: bool = False) -> tuple[Callable[..., None], Call
             iu = int(uu)
             sc[12, k] = uu - iu
             isc[0, k] = iu
-        for k in range(PL):  # the table loads (indirect: scalar)
+        for k in range(PL):  # the table loads (indirect: scalar, or gathers)
             iu = isc[0, k]; fu2 = sc[12, k]
             sc[13, k] = pow_tab[iu] * (1.0 - fu2) + pow_tab[iu + 1] * fu2
-        for k in range(PL):  # packed: Eq. 2, every branch of contact_disc a select
-            m = k // L; l = k % L
-            wm = disc_w[m]
-            delta = sc[11, k]; n0 = sc[8, k]; n1 = sc[9, k]; n2 = sc[10, k]
-            t = sc[5, k] < 0.0
-            sr = delta / ramp
-            sramp = 1.0 if delta >= ramp else sr * sr * (3.0 - 2.0 * sr)
-            vx = XL[3, l]; vy = XL[4, l]; vz = XL[5, l]
-            vn = vx * n0 + vy * n1 + vz * n2
-            fk = wm * K * sc[13, k]
-            cn = wm * CN * sramp
-            fn_old = fk - cn * vn
-            neg = fn_old <= 0.0
-            cn = 0.0 if neg else cn
-            fn_old = 0.0 if neg else fn_old
-            live = t & (fk > 0.0)
-            vt0 = vx - vn * n0; vt1 = vy - vn * n1; vt2 = vz - vn * n2
-            vt2s = vt0 * vt0 + vt1 * vt1 + vt2 * vt2
-            cf = MU * fn_old / math.sqrt(vt2s + v02) + wm * CT * delta
-            dc = cn - cf
-            kn = eps * fk / (delta if live else 1.0)
-            cf = cf if live else 0.0
-            dc = dc if live else 0.0
-            fk = fk if live else 0.0
-            kn = kn if live else 0.0
-            ct[0, k] = fk * n0; ct[1, k] = fk * n1; ct[2, k] = fk * n2
-            ct[3, k] = kn * n0 * n0; ct[4, k] = kn * n0 * n1; ct[5, k] = kn * n0 * n2
-            ct[6, k] = kn * n1 * n1; ct[7, k] = kn * n1 * n2; ct[8, k] = kn * n2 * n2
-            ct[9, k] = dc * n0 * n0 + cf; ct[10, k] = dc * n0 * n1; ct[11, k] = dc * n0 * n2
-            ct[12, k] = dc * n1 * n1 + cf; ct[13, k] = dc * n1 * n2; ct[14, k] = dc * n2 * n2 + cf
+        for m in range(P):  # packed: Eq. 2, every branch of contact_disc a select
+            for l in range(L):  # inner: the lanes, contiguous
+                k = m * L + l
+                wm = disc_w[m]
+                delta = sc[11, k]; n0 = sc[8, k]; n1 = sc[9, k]; n2 = sc[10, k]
+                t = sc[5, k] < 0.0
+                sr = delta / ramp
+                sramp = 1.0 if delta >= ramp else sr * sr * (3.0 - 2.0 * sr)
+                vx = XL[3, l]; vy = XL[4, l]; vz = XL[5, l]
+                vn = vx * n0 + vy * n1 + vz * n2
+                fk = wm * K * sc[13, k]
+                cn = wm * CN * sramp
+                fn_old = fk - cn * vn
+                neg = fn_old <= 0.0
+                cn = 0.0 if neg else cn
+                fn_old = 0.0 if neg else fn_old
+                live = t & (fk > 0.0)
+                vt0 = vx - vn * n0; vt1 = vy - vn * n1; vt2 = vz - vn * n2
+                vt2s = vt0 * vt0 + vt1 * vt1 + vt2 * vt2
+                cf = MU * fn_old / math.sqrt(vt2s + v02) + wm * CT * delta
+                dc = cn - cf
+                kn = eps * fk / (delta if live else 1.0)
+                cf = cf if live else 0.0
+                dc = dc if live else 0.0
+                fk = fk if live else 0.0
+                kn = kn if live else 0.0
+                ct[0, k] = fk * n0; ct[1, k] = fk * n1; ct[2, k] = fk * n2
+                ct[3, k] = kn * n0 * n0; ct[4, k] = kn * n0 * n1; ct[5, k] = kn * n0 * n2
+                ct[6, k] = kn * n1 * n1; ct[7, k] = kn * n1 * n2; ct[8, k] = kn * n2 * n2
+                ct[9, k] = dc * n0 * n0 + cf; ct[10, k] = dc * n0 * n1; ct[11, k] = dc * n0 * n2
+                ct[12, k] = dc * n1 * n1 + cf; ct[13, k] = dc * n1 * n2; ct[14, k] = dc * n2 * n2 + cf
         for m in range(disc_off.shape[0]):  # packed over lanes: the sums in contact_disc's point order
             for c in range(N_OUT):
                 for l in range(L):
@@ -454,6 +464,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--reps", type=int, default=20, help="calls in a row per footpad (the fine sub-steps)")
     ap.add_argument("--save", help="write the captured snapshots to this .npz")
     ap.add_argument("--load", help="read snapshots from this .npz instead of capturing")
+    ap.add_argument("--zmm", action="store_true", help="NUMBA_CPU_FEATURES without prefer-256-bit (zmm registers)")
     ap.add_argument("--disc-share", type=float, default=0.40, help="the disc's share of the kernel (docs: ~40 %%)")
     a = ap.parse_args(argv)
     t0 = time.perf_counter()
