@@ -480,11 +480,15 @@ def main(argv: list[str] | None = None) -> None:
     ns = b.time(a.rounds, a.reps)
     report(b, ns, dev, f"all {b.M} fine-phase footpad calls, lanes in lockstep order (best of {a.rounds}, x{a.reps} calls)")
     _, fl = b.forms["scalar"](1)
-    on_snap = subset({k: (v[b.order] if k in PER_SNAPSHOT else v) for k, v in snap.items()}, np.flatnonzero(fl[:, 1]))
-    b_on = Bench(on_snap)
-    dev_on = b_on.check()
-    ns_on = b_on.time(a.rounds, a.reps)
-    report(b_on, ns_on, dev_on, f"only the {b_on.M} calls on the ground (every lane touching: no divergence, the lanes' best case)")
+    ordered = {k: (v[b.order] if k in PER_SNAPSHOT else v) for k, v in snap.items()}
+    ns_on: dict[str, float] = {}
+    for label, sel in (("on", fl[:, 1] != 0), ("off", fl[:, 1] == 0)):
+        b_sub = Bench(subset(ordered, np.flatnonzero(sel)))
+        dev_sub = b_sub.check()
+        ns_sub = b_sub.time(a.rounds, a.reps)
+        ns_on = ns_sub if label == "on" else ns_on
+        report(b_sub, ns_sub, dev_sub, f"only the {b_sub.M} calls {label} the ground (no divergence: every lane "
+               + ("touching, the lanes' best case)" if label == "on" else "clear or nearly, the scalar cull's best case)"))
     f = a.disc_share
     print()
     for k, v in ns.items():
