@@ -55,6 +55,8 @@ Arr = Any
 X_FIELDS = ("px", "py", "pz", "vx", "vy", "vz", "a0", "a1", "a2", "b0", "b1", "b2")
 #: the 15 outputs compared: F0..F2 (N), S00 S01 S02 S11 S12 S22 (N/m), C00 C01 C02 C11 C12 C22 (N s/m)
 N_OUT = 15
+#: the sample state recorded with each snapshot (row S): r, v (3), q (4), w (3), p, pv (4, 3), al, ald, alp (4), dmax (4, 2)
+STATE_FIELDS = ("r", "v", "q", "w", "p", "pv", "al", "ald", "alp", "dmax")
 
 
 # ---------------------------------------------------------------------------------- capture
@@ -101,6 +103,7 @@ def capture(n_samples: int, every: int = 4) -> dict[str, Arr]:
     d = draw_samples(cfg, list(range(n_samples)))
     cb = ConditionsBatch(**{f: np.asarray(d.values[f], dtype=float) for f in CONDITION_FIELDS})
     rows: list[Arr] = []
+    states: list[Arr] = []  # the sample's whole state (for the gear benchmark, bench_lanes_gear.py)
     keys: list[tuple[int, int, int, int]] = []
     grids: dict[str, list[Arr]] = {"H": [], "GX": [], "GY": [], "Hb": [], "org": []}
     buf = np.zeros((4, 12))
@@ -125,13 +128,18 @@ def capture(n_samples: int, every: int = 4) -> dict[str, Arr]:
                 if st.status[n] != 0 or st.n_steps[n, 0] - fine0[n] == 0:
                     continue
                 _pad_axes(st.par, g.rod_shift.y, g.e_r, g.rod_pivot, st.q[n], st.r[n], st.p[n], st.pv[n], st.al[n], buf)
+                state = np.concatenate([np.ravel(getattr(st, k)[n]) for k in STATE_FIELDS])
                 for i in range(4):
                     rows.append(buf[i].copy())
+                    states.append(state)
                     keys.append((arm, i, period, n))
                     for name in grids:
                         grids[name].append(getattr(st, name)[n, i].copy())
     assert st is not None
     snap: dict[str, Arr] = {k: np.ascontiguousarray(np.array(v)[:, None]) for k, v in grids.items()}  # pad index 0
+    g = st.geo
+    snap.update(S=np.array(states), strut_tab=g.strut.y, rod_tab=g.rod_moment.y, shift_tab=g.rod_shift.y, e_r=g.e_r,
+                rod_pivot=g.rod_pivot, sec_attach=g.sec_attach, prim_len0=g.primary_len0, sec_len0=g.sec_len0)
     snap.update(X=np.array(rows), keys=np.array(keys, dtype=np.int64), par=st.par.copy(), pow_tab=st.pow_tab,
                 disc_off=np.ascontiguousarray(st.geo.disc_offsets), disc_w=np.ascontiguousarray(st.geo.disc_weights),
                 res=np.float64(st.res))
@@ -345,7 +353,7 @@ class Bench:
         M = len(order) if limit is None else min(limit, len(order))
         M -= M % lmax
         self.order = order[:M]
-        s = {k: (np.ascontiguousarray(v[self.order]) if k in ("X", "keys", "H", "GX", "GY", "Hb", "org") else v)
+        s = {k: (np.ascontiguousarray(v[self.order]) if k in PER_SNAPSHOT else v)
              for k, v in snap.items()}
         self.s = s
         self.M = M
@@ -438,7 +446,7 @@ def touch_stats(b: Bench, L: int) -> tuple[float, float]:
     return float(t.mean()), float(np.mean(t.any(axis=1) & ~t.all(axis=1)))
 
 
-PER_SNAPSHOT = ("X", "keys", "H", "GX", "GY", "Hb", "org")
+PER_SNAPSHOT = ("X", "S", "keys", "H", "GX", "GY", "Hb", "org")
 
 
 def subset(snap: dict[str, Arr], idx: Arr) -> dict[str, Arr]:
