@@ -101,3 +101,151 @@ def test_channel_hold_out_is_resimulated_where_the_linearisation_fails() -> None
         lin += float(zl @ zl)
     assert np.isclose(cv, expect)
     assert abs(lin - cv) > 0.5 * cv  # the linearised hold-out is far off: it is not what is used
+
+
+# ---------------------------------------------------------------- session 8: the state hold-out, the bases
+class _Strut:
+    """A toy strut term: a constant force F along every strut (N), + resists compression."""
+
+    name = "toy_strut"
+    params = (Param("F", "N", 0.0, 5000.0, 500.0),)
+
+    def __init__(self, theta: np.ndarray, ctx: Any = None) -> None:
+        self.theta = np.atleast_2d(np.asarray(theta, dtype=float))
+
+    def strut_force(self, t: float, s: dict[str, Any]) -> np.ndarray:
+        return self.theta[:, 0][:, None, None] * np.ones_like(np.asarray(s["stroke"], dtype=float))
+
+
+def _toy_state_diag(a_low: float, a_high: float, seed: int = 3) -> tuple[Any, np.ndarray, Any]:
+    """A fake Diagnoser whose residual is linear in the strut force's two parts (below / above each
+    split): the recording holds a_low of the low part and a_high of the high part, the term both.
+    Returns (d, z_term, run)."""
+    from mars_lander_sim.diagnose.stateholdout import SPLITS_M
+
+    rng = np.random.default_rng(seed)
+    n = 3000
+    t = np.arange(n) * 1e-3
+    g = {s: (np.sin(2 * np.pi * (t - 0.1 * k) * (2 + k)) * np.exp(-t), np.cos(2 * np.pi * t * (1 + k)) * np.exp(-t / 2))
+         for k, s in enumerate(SPLITS_M)}
+    s_true = SPLITS_M[2]
+    glo, ghi = 8.0 * g[s_true][0], 8.0 * g[s_true][1]
+    z0 = -(a_low * glo + a_high * ghi) + rng.normal(size=n)  # recording minus the nominal model
+
+    def batch(rows: list[tuple[str, np.ndarray]]) -> list[np.ndarray]:
+        out = []
+        for _name, th in rows:
+            lo, hi = (8.0 * g[float(th[-2])][0], 8.0 * g[float(th[-2])][1]) if float(th[-2]) != s_true else (glo, ghi)
+            out.append(z0 + (hi if th[-1] > 0.5 else lo))  # part 1: the high part only; 0: the low part only
+        return out
+
+    lo_all = {s: 8.0 * g[s][0] for s in SPLITS_M}
+    z_term = z0 + glo + ghi
+    d = SimpleNamespace(library_={"toy_strut": _Strut}, _batch_z=batch, _zbasis=lambda: np.zeros((n, 0)),
+                        _zblocks=lambda: np.floor(t / 0.05), _lo=lo_all)
+    run = SimpleNamespace(traj=SimpleNamespace(stroke=[np.full((10, 4, 2), 0.02)]))
+    return d, z_term, run
+
+
+def test_state_holdout_rejects_a_force_absent_below_a_stroke_and_keeps_a_right_one() -> None:
+    """Check 5 (stateholdout.stroke_holdout): a term whose force the recording holds only above a
+    stroke (a binding: a_low = 0) fails on the split where the low part is measured; the same term
+    held by the recording over the whole stroke (a_low = a_high = 1) passes, and so does a right
+    term of the wrong size over part of the range (a_low = 0.7: a Stribeck friction's low-speed
+    rise against a Coulomb fit, measured 0.65-1.29 on the library's recordings)."""
+    from mars_lander_sim.diagnose.stateholdout import SPLITS_M, stroke_holdout
+
+    d, zt, run = _toy_state_diag(0.0, 1.0)
+    out = stroke_holdout(d, "toy_strut", np.array([1000.0]), zt, run)
+    assert not out["ok"] and "below" in out["why"]
+    sp = {s["D_s_m"]: s for s in out["splits"]}[SPLITS_M[2]]
+    assert sp["failed"] == ["below"] and abs(sp["a"][0]) < 0.1 and abs(sp["a"][1] - 1.0) < 0.1
+    for a_low in (1.0, 0.7):
+        d, zt, run = _toy_state_diag(a_low, 1.0)
+        out = stroke_holdout(d, "toy_strut", np.array([1000.0]), zt, run)
+        assert out["ok"], out
+    # a term that never reaches the splits cannot be judged in stroke
+    d, zt, run = _toy_state_diag(0.0, 1.0)
+    run.traj.stroke = [np.full((10, 4, 2), 0.001)]
+    assert stroke_holdout(d, "toy_strut", np.array([1000.0]), zt, run)["ok"]
+
+
+def test_state_holdout_split_parts_add_up_to_the_term() -> None:
+    """stateholdout.split_class: below + above = the term's own force, per strut by its own stroke;
+    the part below D_s vanishes 0.25 mm above D_s and the part above 0.25 mm below it."""
+    from mars_lander_sim.diagnose.stateholdout import split_class
+
+    sc = split_class(_Strut)  # type: ignore[arg-type]
+    D = np.linspace(0.0, 0.02, 41)
+    s = {"stroke": np.tile(D, (2, 1)).reshape(2, 41, 1)[:, :4 * 10, :].reshape(2, 4, 10)[:, :, :2]}
+    lo = sc(np.array([[800.0, 0.006, 0.0]])).strut_force(0.0, s)
+    hi = sc(np.array([[800.0, 0.006, 1.0]])).strut_force(0.0, s)
+    assert np.allclose(lo[0] + hi[0], 800.0)
+    Dm = s["stroke"][0]
+    assert np.all(lo[0][Dm >= 0.00625] == 0.0) and np.all(hi[0][Dm <= 0.00575] == 0.0)
+
+
+def test_stroke_window_force_acts_in_its_window_on_its_leg_only() -> None:
+    """sensors.StrokeWindowForce: F_w tanh(v / v_e) inside [D_lo, D_hi] (0.5 mm edges), zero outside
+    it and on the other legs; its sign follows the strut's motion."""
+    from mars_lander_sim.diagnose.sensors import StrokeWindowForce
+
+    term = StrokeWindowForce(np.array([[1000.0, 0.004, 0.007, 2.0]]), SimpleNamespace(n_samples=1))  # type: ignore[arg-type]
+    D1 = np.array([0.002, 0.0055, 0.009, 0.0055, 0.0055, 0.0055, 0.0055, 0.0055]).reshape(1, 4, 2)
+    term.strut_force(0.0, {"stroke": D1 - 1e-3})
+    F = term.strut_force(0.01, {"stroke": D1})  # compressing at 0.1 m/s: tanh(20) = 1
+    assert np.allclose(F[0, 1], [0.0, 1000.0])  # leg 2: 9 mm is outside, 5.5 mm inside the window
+    assert np.allclose(F[0, 0], 0.0) and np.allclose(F[0, 2:], 0.0)  # the other legs, also at 5.5 mm
+    F = term.strut_force(0.02, {"stroke": D1 - 1e-3})  # extending: the force turns
+    assert F[0, 1, 1] < -900.0
+
+
+def test_accel_delay_and_cross_axis_bases() -> None:
+    """sensors.AccelDelay reads f(t - tau) (on a ramp: f - tau slope); AccelCrossAxis adds m_ij f_j;
+    neither touches another channel."""
+    from mars_lander_sim.diagnose.sensors import AccelCrossAxis, AccelDelay
+
+    t = np.arange(0.0, 0.1, 5e-4)
+    f = np.column_stack([2.0 * t, -3.0 * t, 9.0 + 100.0 * t])
+    out = AccelDelay(np.array([[0.004]]), SimpleNamespace(n_samples=1)).sensor("accel", t, {"f": f}, 0, 0.0)["f"]  # type: ignore[arg-type]
+    assert np.allclose(out[20:], f[20:] - 0.004 * np.array([2.0, -3.0, 100.0]))
+    th = np.zeros((1, 6))
+    th[0, 1] = 0.03  # m_xz: f_x reads + 0.03 f_z
+    g = AccelCrossAxis(th, SimpleNamespace(n_samples=1)).sensor("accel", t, {"f": f}, 0, 0.0)["f"]  # type: ignore[arg-type]
+    assert np.allclose(g[:, 0], f[:, 0] + 0.03 * f[:, 2]) and np.allclose(g[:, 1:], f[:, 1:])
+    raw = {"stroke": np.zeros((3, 8))}
+    assert AccelDelay(np.array([[0.004]]), SimpleNamespace(n_samples=1)).sensor("strokes", t[:3], raw, 0, 0.0) is raw  # type: ignore[arg-type]
+
+
+def _sensor_diag(z0: np.ndarray, cols: dict[str, np.ndarray], labels: list[tuple[str, str]]) -> Any:
+    """A fake Diagnoser for propose.propose_sensor: the sensor bases' residuals given per class name
+    (the response at each basis' scale = the column), every other one zero."""
+    def batch(rows: list[tuple[str, np.ndarray]]) -> list[np.ndarray]:
+        out = []
+        for name, th in rows:
+            key = f"{name}:{int(np.flatnonzero(np.asarray(th))[0])}" if np.any(th) else name
+            out.append(z0 + cols.get(key, np.zeros_like(z0)))
+        return out
+    t = np.repeat(np.arange(len(z0) // 3) * 1e-3, 3)
+    return SimpleNamespace(_zsignals=lambda: labels, _z_nominal=z0, library_={}, _batch_z=batch,
+                           _zblocks=lambda: np.floor(t / 0.05))
+
+
+def test_sensor_proposal_finds_a_delay_and_not_noise() -> None:
+    """propose.propose_sensor: an accelerometer residual that is a delay's response (-tau df/dt, here
+    a given column) plus noise is proposed as a delay of the right size, scored by held-out time
+    blocks; pure noise is not proposed ("nothing sensible found")."""
+    from mars_lander_sim.diagnose.propose import propose_sensor
+
+    rng = np.random.default_rng(5)
+    T = 1500
+    labels = [("accel", a) for _ in range(T) for a in ("f_x", "f_y", "f_z")]
+    tt = np.arange(T) * 1e-3
+    dfdt = np.column_stack([np.sin(2 * np.pi * 7 * tt), np.cos(2 * np.pi * 5 * tt), np.sin(2 * np.pi * 3 * tt + 1)]) * np.exp(-tt / 0.3)[:, None]
+    col = (20.0 * dfdt).ravel()           # the response of a 2 ms delay, in noise units
+    z0 = -2.0 * col + rng.normal(size=3 * T)   # the recording reads 4 ms late: twice the basis' scale
+    out = propose_sensor(_sensor_diag(z0, {"accel_delay_basis:0": col}, labels))
+    assert out["status"] == "proposed" and out["share_out_of_sample"] > 0.9
+    assert out["terms"][0]["class"] == "accel_delay_basis" and abs(out["terms"][0]["weight"] - 0.004) < 0.0005
+    noise = propose_sensor(_sensor_diag(rng.normal(size=3 * T) * 1.2, {"accel_delay_basis:0": col}, labels))
+    assert noise["status"] != "proposed"

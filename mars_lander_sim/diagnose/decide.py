@@ -4,7 +4,8 @@
 the final stage of the leading fits (configfit.refine: polish, exact config forms), the best
 candidate's re-simulation, the explained share of the mismatch (``explain_ratio``, the window
 score left), the acceptance (acceptance.py: every signal, the channel hold-out, the rival local
-forms), the near alternatives (separated out of sample, else ``ambiguous``), the onset and, when
+forms), the state hold-out of a strut term (stateholdout.py), the near alternatives (separated out of
+sample, else ``ambiguous``), the onset and, when
 nothing is named, the sparse proposal. ``check(d, other)``: the named term, with the parameters
 fitted on one recording, simulated for another of the same rig.
 """
@@ -21,6 +22,7 @@ from mars_lander_sim.diagnose.acceptance import acceptance
 from mars_lander_sim.diagnose.onset import probed, term_onset
 from mars_lander_sim.diagnose.recording import Recording, read_bag
 from mars_lander_sim.diagnose.simchannels import SimRun
+from mars_lander_sim.diagnose.stateholdout import applies, stroke_holdout
 
 #: A runner-up whose chi^2 is within this factor of the best's is reported as an alternative.
 ALTERNATIVE_RATIO = 1.25
@@ -57,6 +59,9 @@ def decide(d: Any) -> None:
     d.best_ = best
     d.acceptance_ = acceptance(d, zb, best["name"], theta)
     ok = ok and d.acceptance_["ok"]
+    if ok and applies(cls):  # check 5: a strut term's force held out in state (stateholdout.py)
+        d.acceptance_["state_holdout"] = sh = stroke_holdout(d, best["name"], theta, zb, run)
+        ok = bool(sh["ok"])
     d.verdict_ = "named" if ok else "unexplained"
     # candidates the recording hardly tells apart from the best: their chi^2 within
     # ALTERNATIVE_RATIO of its own (measured: pad_friction and soil_stiffness both scale the
@@ -111,6 +116,9 @@ def reason(d: Any, name: str, ratio: float, worst_left: float, worst_before: flo
         why.append(f"acts before the mismatch starts ({1e3 * th['t_split_after_touchdown_s']:.0f} ms after touchdown): "
                    "it makes the time before it worse on " + ", ".join(w["group"] for w in th["worse"])
                    + " than the noise allows (also with the touchdown conditions re-estimated)")
+    sh = a.get("state_holdout") or {}
+    if not sh.get("ok", True):
+        why.append("held out in state it fails: " + str(sh.get("why", "a stroke range")) + " (stateholdout.py)")
     riv = [r["name"] for r in (a.get("rival_forms") or {}).get("rivals", []) if r.get("as_good_or_better")]
     if riv:
         why.append("a form outside the library (" + ", ".join(riv) + ") holds out as well or better")

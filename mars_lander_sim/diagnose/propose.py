@@ -37,7 +37,6 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from mars_lander_sim.core.extensions.plugins import Term
 
 FloatArray = NDArray[np.float64]
 
@@ -49,42 +48,72 @@ KEEP = 0.05
 SPARSER = 0.02
 
 
-def _leg_bases(leg: int) -> list[tuple[type[Term], int, str, str]]:
-    """(class, parameter index, label, unit of the weight) of the leg-local bases of one leg."""
+#: Stroke windows of the per-leg stroke-windowed strut force bases (m; sensors.StrokeWindowForce):
+#: geometric edges, the first from below zero (the struts' motion before the pad loads them).
+STROKE_EDGES_M = (-1.0, 0.002, 0.004, 0.007, 0.011, 0.017, 0.027, 0.045, 1.0)
+
+
+def _leg_bases(leg: int, d_max: float = np.inf) -> list[dict[str, Any]]:
+    """The leg-local bases of one leg, each {cls, x (its parameters: null plus one at its scale),
+    scale, label, unit}: friction, viscous, spring, pad soil and pad friction, and the strut force
+    over each stroke window of ``STROKE_EDGES_M`` that the leg's struts reach (d_max, m)."""
     from mars_lander_sim.diagnose.sensors import (
-        GEAR_SPRING_LEG, PAD_FRICTION_LEG, PAD_SOIL_LEG, STRUT_FRICTION_LEG,
+        GEAR_SPRING_LEG, PAD_FRICTION_LEG, PAD_SOIL_LEG, STRUT_FRICTION_LEG, StrokeWindowForce,
     )
     i = leg - 1
-    return [(STRUT_FRICTION_LEG[i], 0, f"strut force leg {leg} = F_c tanh(v/v_e)", "N"),
-            (STRUT_FRICTION_LEG[i], 1, f"strut force leg {leg} = c_v v", "N s/m"),
-            (GEAR_SPRING_LEG[i], 0, f"strut force leg {leg} = k D", "N/m"),
-            (PAD_SOIL_LEG[i], 0, f"pad {leg} normal force x (1 + s)", "1"),
-            (PAD_FRICTION_LEG[i], 0, f"pad {leg} friction + d_mu F_n", "1")]
+    out = []
+    for cls, j, label, unit in ((STRUT_FRICTION_LEG[i], 0, f"strut force leg {leg} = F_c tanh(v/v_e)", "N"),
+                                (STRUT_FRICTION_LEG[i], 1, f"strut force leg {leg} = c_v v", "N s/m"),
+                                (GEAR_SPRING_LEG[i], 0, f"strut force leg {leg} = k D", "N/m"),
+                                (PAD_SOIL_LEG[i], 0, f"pad {leg} normal force x (1 + s)", "1"),
+                                (PAD_FRICTION_LEG[i], 0, f"pad {leg} friction + d_mu F_n", "1")):
+        x = np.array([p.null for p in cls.params], dtype=float)
+        x[j] += cls.params[j].scale
+        out.append({"cls": cls, "x": x, "scale": cls.params[j].scale, "label": label, "unit": unit, "param": j})
+    sc = StrokeWindowForce.params[0].scale
+    for lo, hi in zip(STROKE_EDGES_M[:-1], STROKE_EDGES_M[1:]):
+        if lo >= d_max:
+            break
+        a, b = max(lo, 0.0), min(hi, d_max)
+        out.append({"cls": StrokeWindowForce, "x": np.array([sc, lo, hi, float(leg)]), "scale": sc, "unit": "N",
+                    "label": f"strut force leg {leg} = F tanh(v/v_e) for D in [{1e3 * a:.0f}, {1e3 * b:.0f}] mm",
+                    "stroke_window_m": [a, b], "leg": leg, "param": 0})
+    return out
+
+
+def _leg_max_stroke(d: Any, leg: int) -> float:
+    """The nominal run's largest stroke of a leg's struts (m); inf when unknown."""
+    try:
+        return float(np.nanmax(np.asarray(d.nominal_run_.traj.stroke[0], dtype=float)[:, leg - 1]))
+    except (AttributeError, IndexError, TypeError, ValueError):
+        return float("inf")
+
+
+def _responses(d: Any, bases: list[dict[str, Any]]) -> list[FloatArray]:
+    """Response columns (z(base at its scale) - z_nominal) / scale of bases, one batch (sensor-only
+    bases read off the nominal simulation: fitting._batch_z)."""
+    if not bases:
+        return []
+    rows = [(b["cls"].name, b["x"]) for b in bases]
+    lib_before = dict(d.library_)
+    d.library_.update({b["cls"].name: b["cls"] for b in bases})
+    try:
+        zs = d._batch_z(rows)
+    finally:
+        d.library_.clear()
+        d.library_.update(lib_before)
+    return [(z - d._z_nominal) / b["scale"] for z, b in zip(zs, bases)]
 
 
 def response_columns(d: Any, legs: list[int]) -> tuple[FloatArray, list[dict[str, Any]]]:
-    """(J (n, p) responses per unit weight, basis descriptions): the leg bases by one batch of
-    forward differences, the force scan's body-force boxes from its stored responses."""
-    bases = [b for leg in legs for b in _leg_bases(leg)]
-    rows, info = [], []
-    added = {}
-    for cls, j, label, unit in bases:
-        x = np.array([p.null for p in cls.params], dtype=float)
-        x[j] += cls.params[j].scale
-        rows.append((cls.name, x))
-        added[cls.name] = cls
-        info.append({"kind": "leg", "label": label, "unit": unit, "class": cls.name, "param": j,
-                     "scale": cls.params[j].scale})
-    cols = []
-    if rows:
-        lib_before = dict(d.library_)
-        d.library_.update(added)
-        try:
-            zs = d._batch_z(rows)
-        finally:
-            d.library_.clear()
-            d.library_.update(lib_before)
-        cols += [(z - d._z_nominal) / b["scale"] for z, b in zip(zs, info)]
+    """(J (n, p) responses per unit weight, basis descriptions): the leg bases (stroke windows
+    included) by one batch of forward differences, the force scan's body-force boxes from its
+    stored responses."""
+    bases = [b for leg in legs for b in _leg_bases(leg, _leg_max_stroke(d, leg))]
+    cols = _responses(d, bases)
+    info = [{"kind": "leg", "label": b["label"], "unit": b["unit"], "class": b["cls"].name, "param": b["param"],
+             "scale": b["scale"], **({"stroke_window_m": b["stroke_window_m"], "leg": b["leg"]}
+                                     if "stroke_window_m" in b else {})} for b in bases]
     fz = getattr(d, "force_templates_z_", None)
     if fz is not None:
         zt, t_elem, elem_n = fz
@@ -200,5 +229,77 @@ def propose(d: Any) -> dict[str, Any]:
         t["share_out_of_sample"] = share
         t["rms_force_N"] = float("nan")
         out.setdefault("terms", []).append(t)
+    out["status"] = "proposed"
+    return out
+
+
+def sensor_bases() -> list[dict[str, Any]]:
+    """The sensor-side bases on the accelerometer channel itself (sensors.py, sensor-only terms read
+    off the nominal simulation): its delay (first order -tau df/dt: the channel's own derivative),
+    each axis' scale (the channel itself), each axis reading part of another (misalignment,
+    cross-coupling: the other axes)."""
+    from mars_lander_sim.diagnose.sensors import CROSS_PAIRS, AccelCrossAxis, AccelDelay, AccelScale
+    out = [{"cls": AccelDelay, "x": np.array([AccelDelay.params[0].scale]), "scale": AccelDelay.params[0].scale,
+            "label": "accelerometer reads late: f(t - tau)", "unit": "s", "param": 0}]
+    for q, p in enumerate(AccelScale.params):
+        x = np.zeros(len(AccelScale.params))
+        x[q] = p.scale
+        out.append({"cls": AccelScale, "x": x, "scale": p.scale, "param": q, "unit": "1",
+                    "label": f"accelerometer f_{'xyz'[q]} reads (1 + s) f_{'xyz'[q]}"})
+    for q, (i, j) in enumerate(CROSS_PAIRS):
+        x = np.zeros(len(CROSS_PAIRS))
+        x[q] = AccelCrossAxis.params[q].scale
+        out.append({"cls": AccelCrossAxis, "x": x, "scale": AccelCrossAxis.params[q].scale, "param": q, "unit": "1",
+                    "label": f"accelerometer f_{'xyz'[i]} reads + m f_{'xyz'[j]} (misalignment)"})
+    return out
+
+
+def propose_sensor(d: Any) -> dict[str, Any]:
+    """A sensor-side law for an unexplained recording: the residual of every signal regressed on the
+    accelerometer's own sensor bases (:func:`sensor_bases`; they change the accelerometer channel
+    only), lasso path, sparsity and score by **5 folds of 50 ms time blocks** (a delay, a scale or a
+    misalignment acts over the whole record, so time blocks can judge it; holding out the channel
+    could not: the bases are zero on every other channel). The share is that of the whole residual's
+    excess over its noise (the other channels' excess counts as unexplained), the kept law scored by
+    itself (``kept_law_share``); proposed at >= lasso.MIN_SHARE."""
+    from mars_lander_sim.diagnose.lasso import MIN_SHARE, blocked_lasso
+
+    chan = np.array([c for c, _ in d._zsignals()])
+    acc = np.isin(chan, ("accel", "imu"))
+    base = {"space": "sensor: the accelerometer channel's own delay, scale and cross-axis bases",
+            "note": "lasso path, sparsity and score by 5 folds of 50 ms time blocks; share = out-of-sample fraction "
+                    "of the whole residual's excess over its noise"}
+    if not acc.any():
+        return {**base, "status": "no accelerometer channel", "share_out_of_sample": None, "terms": []}
+    z0 = d._z_nominal
+    n = z0.size
+    excess = float(z0 @ z0) - n
+    if excess <= 5.0 * np.sqrt(2.0 * n):
+        return {**base, "status": "the residual's excess is within the noise's own spread", "share_out_of_sample": None,
+                "terms": []}
+    bases = sensor_bases()
+    J = np.column_stack(_responses(d, bases))
+    J[~acc] = 0.0  # a sensor term changes its own channel only (exactly: the hook sees nothing else)
+    blocks = d._zblocks()
+    w, z_cv, alpha = blocked_lasso(J, -z0, blocks, n_folds=5, intercept=False, tol=SPARSER * excess)
+    share = min(1.0, 1.0 - (float((z0 + z_cv) @ (z0 + z_cv)) - n) / excess)
+    sd = J.std(axis=0) * np.abs(w)
+    keep = np.flatnonzero(sd > KEEP * sd.max()) if sd.max() > 0 else np.array([], dtype=int)
+    share_lasso = share
+    if keep.size:
+        share = min(share, kept_law_share(J[:, keep], z0, blocks, n, alpha))
+    out = {**base, "bases": len(bases), "share_out_of_sample": share, "share_out_of_sample_lasso": share_lasso,
+           "held_out": "5 folds of 50 ms time blocks", "alpha": alpha, "n_terms": int(keep.size)}
+    if share < MIN_SHARE or keep.size == 0:
+        return {**out, "status": f"nothing sensible found: the best sparse sensor-side law reproduces "
+                                 f"{100 * share:.0f} % of the excess residual out of sample (< {100 * MIN_SHARE:.0f} %)",
+                "terms": []}
+    z_lin = z0 + J[:, keep] @ w[keep]
+    out["share_in_sample_linear"] = min(1.0, 1.0 - (float(z_lin @ z_lin) - n) / excess)
+    out["terms"] = [{"kind": "sensor", "label": bases[i]["label"], "unit": bases[i]["unit"], "weight": float(w[i]),
+                     "class": bases[i]["cls"].name, "param": bases[i]["param"],
+                     "equation": f"{bases[i]['label']}, {'tau' if bases[i]['unit'] == 's' else 's' if bases[i]['cls'].name == 'accel_scale' else 'm'}"
+                                 f" = {w[i]:.4g} {bases[i]['unit']}",
+                     "share_out_of_sample": share, "rms_force_N": float("nan")} for i in keep]
     out["status"] = "proposed"
     return out

@@ -76,6 +76,69 @@ class AccelBiasDrift(Term):
         return {**raw, "f": raw["f"] + ramp * self.theta[k, :3]}
 
 
+class AccelDelay(Term):
+    """The accelerometer reads late by tau on all three axes (a proposal basis, never named):
+        f_read(t) = f(t - tau)   (linear interpolation on the sim output grid; tau s, < 0 reads early),
+    to first order f_read - f = -tau df/dt: the time derivative of the channel itself.
+    """
+
+    name = "accel_delay_basis"
+    params = (Param("tau", "s", -0.02, 0.02, 0.002),)
+
+    def sensor(self, channel: str, t: FloatArray, raw: dict[str, FloatArray], k: int, t_touch: float) -> dict[str, FloatArray]:
+        tau = float(self.theta[k, 0])
+        if channel not in ("accel", "imu") or tau == 0.0:
+            return raw
+        f = raw["f"]
+        return {**raw, "f": np.column_stack([np.interp(t - tau, t, f[:, j]) for j in range(f.shape[1])])}
+
+
+#: The off-diagonal pairs (i reads part of j) of :class:`AccelCrossAxis`, body axes x, y, z = 0, 1, 2.
+CROSS_PAIRS = ((0, 1), (0, 2), (1, 0), (1, 2), (2, 0), (2, 1))
+
+
+class AccelCrossAxis(Term):
+    """Accelerometer axis misalignment or cross-coupling (a proposal basis, never named):
+        f_read,i = f_i + sum_j m_ij f_j   (i != j, dimensionless; a small rotation eps about an axis
+    is m_ij = -m_ji = eps), body axes."""
+
+    name = "accel_cross_axis"
+    params = tuple(Param(f"m_{'xyz'[i]}{'xyz'[j]}", "1", -0.2, 0.2, 0.02) for i, j in CROSS_PAIRS)
+
+    def sensor(self, channel: str, t: FloatArray, raw: dict[str, FloatArray], k: int, t_touch: float) -> dict[str, FloatArray]:
+        if channel not in ("accel", "imu") or not np.any(self.theta[k]):
+            return raw
+        f = raw["f"]
+        g = f.copy()
+        for q, (i, j) in enumerate(CROSS_PAIRS):
+            g[:, i] = g[:, i] + self.theta[k, q] * f[:, j]
+        return {**raw, "f": g}
+
+
+class StrokeWindowForce(Term):
+    """A friction-like strut force on one leg's struts over a stroke window (a proposal basis, never named):
+        F = F_w tanh(v / 0.005) b(D),   b(D) = clip((D - D_lo) / 0.5 mm + 1/2, 0, 1) clip((D_hi - D) / 0.5 mm + 1/2, 0, 1)
+    (N, + resists compression, Eq. (1)'s crush force plus this; F_w N, D the strut's stroke m, v = dD/dt
+    m/s); a sum of windows is any force-versus-stroke profile that follows the motion's sign: a binding
+    past a stroke, a crush-force peak over a stroke range.
+    """
+
+    name = "stroke_window_force"
+    params = (Param("F_w", "N", -1e4, 1e4, 500.0), Param("D_lo", "m", 0.0, 1.0, 0.005),
+              Param("D_hi", "m", 0.0, 1.0, 0.005), Param("leg", "1", 0.0, 4.0, 1.0))
+
+    def strut_force(self, t: float, s: dict[str, Any]) -> FloatArray:
+        D = np.asarray(s["stroke"], dtype=float)                          # (N, 4, 2) m
+        v = self.rate("stroke", t, D)
+        lo, hi = self.p("D_lo")[:, None, None], self.p("D_hi")[:, None, None]
+        b = np.clip((D - lo) / 0.0005 + 0.5, 0.0, 1.0) * np.clip((hi - D) / 0.0005 + 0.5, 0.0, 1.0)
+        legs = np.zeros(D.shape[:2])
+        leg = self.p("leg").astype(int)
+        ok = (leg >= 1) & (leg <= 4)
+        legs[np.flatnonzero(ok), leg[ok] - 1] = 1.0
+        return self.p("F_w")[:, None, None] * np.tanh(v / 0.005) * b * legs[..., None]
+
+
 def _leg_mask(n: int, leg: int) -> FloatArray:
     m = np.zeros((n, 4))
     m[:, leg - 1] = 1.0

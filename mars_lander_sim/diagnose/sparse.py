@@ -106,23 +106,29 @@ def time_bases(t: FloatArray, t_touch: float, t_end: float) -> tuple[FloatArray,
 
 
 def propose_term(diag: Any) -> dict[str, Any]:
-    """The proposal for an unexplained recording: the response-space law over local forms
-    (propose.py) when it reproduces >= MIN_SHARE out of sample, else the accelerometer's
-    missing-force law (:func:`accel_law`) when that does, else "nothing sensible found" with
-    both shares. The other of the two is kept under ``also``."""
-    from mars_lander_sim.diagnose.propose import propose
+    """The proposal for an unexplained recording, from three families scored out of sample: the
+    response-space law over local forms (propose.propose: leg forms, stroke-windowed strut forces,
+    body-force boxes; channels held out), the sensor-side law on the accelerometer channel itself
+    (propose.propose_sensor: its delay, scale, cross-axis; time blocks held out) and the
+    accelerometer's missing-force law (:func:`accel_law`; time blocks). Of those reproducing
+    >= MIN_SHARE of the excess residual out of sample the one with the largest share is proposed,
+    the others summarised under ``also`` (a list); none: "nothing sensible found" with every share."""
+    from mars_lander_sim.diagnose.propose import propose, propose_sensor
 
-    resp = propose(diag)
-    acc = accel_law(diag)
-    for first, other in ((resp, acc), (acc, resp)):
-        if first.get("status") == "proposed":
-            return {**first, "also": {k: v for k, v in other.items() if k != "terms"}}
-    shares = [s.get("share_out_of_sample") for s in (resp, acc)]
+    fams = [("local forms", propose(diag)), ("sensor", propose_sensor(diag)), ("accelerometer force", accel_law(diag))]
+    def summary(f: str, r: dict[str, Any]) -> dict[str, Any]:
+        return {"family": f, **{k: v for k, v in r.items() if k != "terms"}}
+    made = sorted((r for r in fams if r[1].get("status") == "proposed"), key=lambda r: -float(r[1]["share_out_of_sample"]))
+    if made:
+        fam, first = made[0]
+        return {**first, "family": fam, "also": [summary(f, r) for f, r in fams if f != fam]}
+    shares = [r.get("share_out_of_sample") for _, r in fams]
     best = max((s for s in shares if s is not None), default=None)
-    return {**resp, "status": f"nothing sensible found: out of sample the local-form law reproduces "
-                              f"{_pct(shares[0])} and the accelerometer force law {_pct(shares[1])} of the excess "
-                              f"residual (< {100 * MIN_SHARE:.0f} %)",
-            "share_out_of_sample": best, "also": {k: v for k, v in acc.items() if k != "terms"}, "terms": []}
+    return {**fams[0][1], "family": None,
+            "status": "nothing sensible found: out of sample " + ", ".join(
+                f"the {f} law reproduces {_pct(s)}" for (f, _), s in zip(fams, shares))
+            + f" of the excess residual (< {100 * MIN_SHARE:.0f} %)",
+            "share_out_of_sample": best, "also": [summary(f, r) for f, r in fams[1:]], "terms": []}
 
 
 def _pct(x: float | None) -> str:
