@@ -238,9 +238,11 @@ def sensor_bases() -> list[dict[str, Any]]:
     off the nominal simulation): its delay (first order -tau df/dt: the channel's own derivative),
     each axis' scale (the channel itself), each axis reading part of another (misalignment,
     cross-coupling: the other axes)."""
-    from mars_lander_sim.diagnose.sensors import CROSS_PAIRS, AccelCrossAxis, AccelDelay, AccelScale
+    from mars_lander_sim.diagnose.sensors import CROSS_PAIRS, AccelCrossAxis, AccelDelay, AccelScale, ClockShift
     out = [{"cls": AccelDelay, "x": np.array([AccelDelay.params[0].scale]), "scale": AccelDelay.params[0].scale,
-            "label": "accelerometer reads late: f(t - tau)", "unit": "s", "param": 0}]
+            "label": "accelerometer reads late against the other channels: f(t - tau)", "unit": "s", "param": 0},
+           {"cls": ClockShift, "x": np.array([ClockShift.params[0].scale]), "scale": ClockShift.params[0].scale,
+            "label": "every channel reads late (the clock offset): y(t - tau)", "unit": "s", "param": 0}]
     for q, p in enumerate(AccelScale.params):
         x = np.zeros(len(AccelScale.params))
         x[q] = p.scale
@@ -255,32 +257,38 @@ def sensor_bases() -> list[dict[str, Any]]:
 
 
 def propose_sensor(d: Any) -> dict[str, Any]:
-    """A sensor-side law for an unexplained recording: the residual of every signal regressed on the
-    accelerometer's own sensor bases (:func:`sensor_bases`; they change the accelerometer channel
-    only), lasso path, sparsity and score by **5 folds of 50 ms time blocks** (a delay, a scale or a
-    misalignment acts over the whole record, so time blocks can judge it; holding out the channel
-    could not: the bases are zero on every other channel). The share is that of the whole residual's
-    excess over its noise (the other channels' excess counts as unexplained), the kept law scored by
-    itself (``kept_law_share``); proposed at >= lasso.MIN_SHARE."""
+    """A sensor-side law for an unexplained recording: the residual regressed on the accelerometer's
+    own sensor bases (:func:`sensor_bases`: its delay against the other channels with the clock
+    offset, its axes' scales and cross-axis terms; read off the nominal simulation), lasso path,
+    sparsity and score by **5 folds of 50 ms time blocks** (a delay, a scale or a misalignment acts
+    over the whole record, so time blocks can judge it; holding out a channel could not: most bases
+    are zero on every other channel). Regressed and scored on the **mismatching channels** (the
+    residual to explain; the whole record's excess is mostly the other channels' noise), the share
+    that of their excess over the noise, the kept law scored by itself (``kept_law_share``); and
+    the kept law may not make another channel worse in sample by more than 5 sqrt(2 n_c) (a clock
+    shift acts on every channel). Proposed at >= lasso.MIN_SHARE."""
     from mars_lander_sim.diagnose.lasso import MIN_SHARE, blocked_lasso
 
     chan = np.array([c for c, _ in d._zsignals()])
-    acc = np.isin(chan, ("accel", "imu"))
-    base = {"space": "sensor: the accelerometer channel's own delay, scale and cross-axis bases",
-            "note": "lasso path, sparsity and score by 5 folds of 50 ms time blocks; share = out-of-sample fraction "
-                    "of the whole residual's excess over its noise"}
-    if not acc.any():
+    base = {"space": "sensor: the accelerometer's delay against the other channels, the clock offset, its axes' "
+                     "scales and cross-axis terms",
+            "note": "lasso path, sparsity and score by 5 folds of 50 ms time blocks over the mismatching channels; "
+                    "share = out-of-sample fraction of their excess over the noise"}
+    if not np.isin(chan, ("accel", "imu")).any():
         return {**base, "status": "no accelerometer channel", "share_out_of_sample": None, "terms": []}
-    z0 = d._z_nominal
-    n = z0.size
+    flagged = sorted({m.channel for m in getattr(d, "mismatches_", [])}) or sorted(set(chan))
+    sel = np.isin(chan, flagged)
+    z0 = d._z_nominal[sel]
+    n = int(sel.sum())
     excess = float(z0 @ z0) - n
+    base["channels"] = flagged
     if excess <= 5.0 * np.sqrt(2.0 * n):
-        return {**base, "status": "the residual's excess is within the noise's own spread", "share_out_of_sample": None,
-                "terms": []}
+        return {**base, "status": "the mismatching channels' excess is within the noise's own spread",
+                "share_out_of_sample": None, "terms": []}
     bases = sensor_bases()
-    J = np.column_stack(_responses(d, bases))
-    J[~acc] = 0.0  # a sensor term changes its own channel only (exactly: the hook sees nothing else)
-    blocks = d._zblocks()
+    Jall = np.column_stack(_responses(d, bases))
+    J = Jall[sel]
+    blocks = d._zblocks()[sel]
     w, z_cv, alpha = blocked_lasso(J, -z0, blocks, n_folds=5, intercept=False, tol=SPARSER * excess)
     share = min(1.0, 1.0 - (float((z0 + z_cv) @ (z0 + z_cv)) - n) / excess)
     sd = J.std(axis=0) * np.abs(w)
@@ -290,10 +298,22 @@ def propose_sensor(d: Any) -> dict[str, Any]:
         share = min(share, kept_law_share(J[:, keep], z0, blocks, n, alpha))
     out = {**base, "bases": len(bases), "share_out_of_sample": share, "share_out_of_sample_lasso": share_lasso,
            "held_out": "5 folds of 50 ms time blocks", "alpha": alpha, "n_terms": int(keep.size)}
-    if share < MIN_SHARE or keep.size == 0:
-        return {**out, "status": f"nothing sensible found: the best sparse sensor-side law reproduces "
-                                 f"{100 * share:.0f} % of the excess residual out of sample (< {100 * MIN_SHARE:.0f} %)",
-                "terms": []}
+    worse = []
+    if keep.size:  # the kept law on the channels it was not fitted on: no worse than their noise allows
+        zf = d._z_nominal + Jall[:, keep] @ w[keep]
+        for c in sorted(set(chan) - set(flagged)):
+            m = chan == c
+            rise = float(zf[m] @ zf[m] - d._z_nominal[m] @ d._z_nominal[m])
+            if rise > 5.0 * np.sqrt(2.0 * m.sum()):
+                worse.append(c)
+    out["worse_elsewhere"] = worse
+    if share < MIN_SHARE or keep.size == 0 or worse:
+        why = f"makes {', '.join(worse)} worse than their noise allows" if worse and share >= MIN_SHARE else (
+            f"reproduces {100 * share:.0f} % of the excess residual out of sample (< {100 * MIN_SHARE:.0f} %)")
+        return {**out, "status": f"nothing sensible found: the best sparse sensor-side law {why}", "terms": []}
+    # the reported values: the kept terms refitted by least squares (the lasso's weights are shrunk)
+    w = np.zeros_like(w)
+    w[keep] = np.linalg.lstsq(J[:, keep], -z0, rcond=None)[0]
     z_lin = z0 + J[:, keep] @ w[keep]
     out["share_in_sample_linear"] = min(1.0, 1.0 - (float(z_lin @ z_lin) - n) / excess)
     out["terms"] = [{"kind": "sensor", "label": bases[i]["label"], "unit": bases[i]["unit"], "weight": float(w[i]),

@@ -93,6 +93,26 @@ class AccelDelay(Term):
         return {**raw, "f": np.column_stack([np.interp(t - tau, t, f[:, j]) for j in range(f.shape[1])])}
 
 
+class ClockShift(Term):
+    """Every channel reads late by tau against the model (a proposal basis, never named): the clock
+    offset of the alignment off by tau (align.py takes the touchdown from the accelerometer, so an
+    accelerometer that reads late shifts every other channel early against the model):
+        y_read(t) = y(t - tau)   for every channel (simchannels.resample_raw; tau s).
+    With :class:`AccelDelay` it spans a delay between the accelerometer and the other channels."""
+
+    name = "clock_shift_basis"
+    params = (Param("tau", "s", -0.02, 0.02, 0.002),)
+
+    def sensor(self, channel: str, t: FloatArray, raw: dict[str, FloatArray], k: int, t_touch: float) -> dict[str, FloatArray]:
+        from mars_lander_sim.diagnose.recording import ChannelData
+        from mars_lander_sim.diagnose.simchannels import resample_raw
+
+        tau = float(self.theta[k, 0])
+        if tau == 0.0:
+            return raw
+        return resample_raw(ChannelData(t=t, raw=raw), t - tau)
+
+
 #: The off-diagonal pairs (i reads part of j) of :class:`AccelCrossAxis`, body axes x, y, z = 0, 1, 2.
 CROSS_PAIRS = ((0, 1), (0, 2), (1, 0), (1, 2), (2, 0), (2, 1))
 

@@ -104,6 +104,13 @@ def _gls(J: FloatArray, z: FloatArray, U: FloatArray | None, blocks: FloatArray)
     return b, Ainv @ S @ Ainv * (B / max(B - k, 1))
 
 
+def _wchi2(z: FloatArray, U: FloatArray | None) -> float:
+    """z^T (I + U U^T)^-1 z (Woodbury): chi^2 with the conditions re-estimated, their prior included."""
+    if U is None or not U.size:
+        return float(z @ z)
+    return float(z @ z - (U.T @ z) @ np.linalg.solve(np.eye(U.shape[1]) + U.T @ U, U.T @ z))
+
+
 def judge_split(a: FloatArray, sd: FloatArray) -> list[str]:
     """The parts ("below", "above") whose factor fails the rule of the module docstring."""
     return [part for part, ai, si in zip(("below", "above"), a, sd)
@@ -145,7 +152,12 @@ def stroke_holdout(d: Any, name: str, theta: FloatArray, z_term: FloatArray, run
         a = 1.0 + b
         sd = np.sqrt(np.clip(np.diag(C), 0.0, None))
         failed = judge_split(a, sd)
+        # re-simulated, not linearised: the chi^2 (conditions re-estimated) the term gains by dropping
+        # its force below (above) D_s; > 0 means the recording prefers no force there
+        c_t = _wchi2(z_term, U)
+        gain = [c_t - _wchi2(z_hi, U), c_t - _wchi2(z_lo, U)]
         out["splits"].append({"D_s_m": s, "a": [float(x) for x in a], "sd": [float(x) for x in sd],
+                              "chi2_gain_dropping": [float(x) for x in gain],
                               "size": [float(np.linalg.norm(J[:, 0])), float(np.linalg.norm(J[:, 1]))],
                               "failed": failed})
         if failed:
