@@ -118,32 +118,26 @@ class _Strut:
 
 
 def _toy_state_diag(a_low: float, a_high: float, seed: int = 3) -> tuple[Any, np.ndarray, Any]:
-    """A fake Diagnoser whose residual is linear in the strut force's two parts (below / above each
-    split): the recording holds a_low of the low part and a_high of the high part, the term both.
-    Returns (d, z_term, run)."""
+    """A fake Diagnoser whose residual is linear in the strut force's parts over the stroke bins of
+    stateholdout (edges -1, SPLITS_M, 1 m): the recording holds a_low of each part below the third
+    split (6 mm) and a_high of each part above it, the term all of them. Returns (d, z_term, run)."""
     from mars_lander_sim.diagnose.stateholdout import SPLITS_M
 
     rng = np.random.default_rng(seed)
     n = 3000
     t = np.arange(n) * 1e-3
-    g = {s: (np.sin(2 * np.pi * (t - 0.1 * k) * (2 + k)) * np.exp(-t), np.cos(2 * np.pi * t * (1 + k)) * np.exp(-t / 2))
-         for k, s in enumerate(SPLITS_M)}
-    s_true = SPLITS_M[2]
-    glo, ghi = 8.0 * g[s_true][0], 8.0 * g[s_true][1]
-    z0 = -(a_low * glo + a_high * ghi) + rng.normal(size=n)  # recording minus the nominal model
+    edges = [-1.0, *SPLITS_M, 1.0]
+    g = [8.0 * np.sin(2 * np.pi * (t - 0.07 * k) * (1.5 + k)) * np.exp(-t / (0.3 + 0.1 * k)) for k in range(len(edges) - 1)]
+    a = [a_low if k < 3 else a_high for k in range(len(g))]
+    z0 = -sum(ak * gk for ak, gk in zip(a, g)) + rng.normal(size=n)  # recording minus the nominal model
+    z_term = z0 + sum(g)
 
     def batch(rows: list[tuple[str, np.ndarray]]) -> list[np.ndarray]:
-        out = []
-        for _name, th in rows:
-            lo, hi = (8.0 * g[float(th[-2])][0], 8.0 * g[float(th[-2])][1]) if float(th[-2]) != s_true else (glo, ghi)
-            out.append(z0 + (hi if th[-1] > 0.5 else lo))  # part 1: the high part only; 0: the low part only
-        return out
+        return [z_term - g[edges.index(float(th[-2]))] for _name, th in rows]  # the term without one bin
 
-    lo_all = {s: 8.0 * g[s][0] for s in SPLITS_M}
-    z_term = z0 + glo + ghi
     d = SimpleNamespace(library_={"toy_strut": _Strut}, _batch_z=batch, _zbasis=lambda: np.zeros((n, 0)),
-                        _zblocks=lambda: np.floor(t / 0.05), _lo=lo_all)
-    run = SimpleNamespace(traj=SimpleNamespace(stroke=[np.full((10, 4, 2), 0.02)]))
+                        _zblocks=lambda: np.floor(t / 0.05))
+    run = SimpleNamespace(traj=SimpleNamespace(stroke=[np.full((10, 4, 2), 0.03)]))
     return d, z_term, run
 
 
@@ -160,6 +154,7 @@ def test_state_holdout_rejects_a_force_absent_below_a_stroke_and_keeps_a_right_o
     assert not out["ok"] and "below" in out["why"]
     sp = {s["D_s_m"]: s for s in out["splits"]}[SPLITS_M[2]]
     assert sp["failed"] == ["below"] and abs(sp["a"][0]) < 0.1 and abs(sp["a"][1] - 1.0) < 0.1
+    assert all(abs(s["a"][0]) < 0.1 for s in out["splits"][:3])  # every split under the binding
     for a_low in (1.0, 0.7):
         d, zt, run = _toy_state_diag(a_low, 1.0)
         out = stroke_holdout(d, "toy_strut", np.array([1000.0]), zt, run)
@@ -170,19 +165,17 @@ def test_state_holdout_rejects_a_force_absent_below_a_stroke_and_keeps_a_right_o
     assert stroke_holdout(d, "toy_strut", np.array([1000.0]), zt, run)["ok"]
 
 
-def test_state_holdout_split_parts_add_up_to_the_term() -> None:
-    """stateholdout.split_class: below + above = the term's own force, per strut by its own stroke;
-    the part below D_s vanishes 0.25 mm above D_s and the part above 0.25 mm below it."""
-    from mars_lander_sim.diagnose.stateholdout import split_class
+def test_state_holdout_bin_removes_the_force_over_its_stroke_range_only() -> None:
+    """stateholdout.bin_class: the term without its force over [D_lo, D_hi) (0.5 mm ramps), per
+    strut by its own stroke; elsewhere the term's own force."""
+    from mars_lander_sim.diagnose.stateholdout import bin_class
 
-    sc = split_class(_Strut)  # type: ignore[arg-type]
-    D = np.linspace(0.0, 0.02, 41)
-    s = {"stroke": np.tile(D, (2, 1)).reshape(2, 41, 1)[:, :4 * 10, :].reshape(2, 4, 10)[:, :, :2]}
-    lo = sc(np.array([[800.0, 0.006, 0.0]])).strut_force(0.0, s)
-    hi = sc(np.array([[800.0, 0.006, 1.0]])).strut_force(0.0, s)
-    assert np.allclose(lo[0] + hi[0], 800.0)
-    Dm = s["stroke"][0]
-    assert np.all(lo[0][Dm >= 0.00625] == 0.0) and np.all(hi[0][Dm <= 0.00575] == 0.0)
+    bc = bin_class(_Strut)  # type: ignore[arg-type]
+    D = np.linspace(0.0, 0.0155, 32).reshape(1, 4, 8)[:, :, :2]
+    F = bc(np.array([[800.0, 0.004, 0.008]])).strut_force(0.0, {"stroke": D})
+    inside = (D >= 0.00425) & (D <= 0.00775)
+    outside = (D <= 0.00375) | (D >= 0.00825)
+    assert np.all(F[inside] == 0.0) and np.allclose(F[outside], 800.0)
 
 
 def test_stroke_window_force_acts_in_its_window_on_its_leg_only() -> None:

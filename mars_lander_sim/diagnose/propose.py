@@ -179,24 +179,44 @@ def kept_law_share(Jk: FloatArray, z0: FloatArray, folds: FloatArray, n: int, al
 
 
 def propose(d: Any) -> dict[str, Any]:
-    """The response-space proposal of a Diagnoser whose best term was not accepted (module doc)."""
+    """The response-space proposal of a Diagnoser whose best term was not accepted (module doc):
+    the lasso law over the leg forms and boxes, and over the same with the stroke-windowed strut
+    forces (a richer basis can lose out of sample: its kept terms, refitted per held-out channel,
+    are less stable); the one with the larger out-of-sample share is reported, the other's share
+    beside it (``share_other_basis``)."""
     from mars_lander_sim.diagnose.locate import legs_involved
-    from mars_lander_sim.diagnose.lasso import MIN_SHARE, blocked_lasso
 
     legs = legs_involved(d.mismatches_)[:2]
     J, info = response_columns(d, legs)
     if J.shape[1] == 0:
         return {"status": "no local bases (no mismatching leg, no force scan)", "share_out_of_sample": None, "terms": []}
+    win = np.array(["stroke_window_m" in i for i in info])
+    plain = _law(d, J[:, ~win], [i for i, w in zip(info, win) if not w], legs, "leg-local forms and 10 ms body-force boxes")
+    if not win.any():
+        return plain
+    rich = _law(d, J, info, legs, "leg-local forms, stroke-windowed strut forces and 10 ms body-force boxes")
+    sp, sr = plain.get("share_out_of_sample"), rich.get("share_out_of_sample")
+    if sr is not None and (sp is None or sr > sp):
+        return {**rich, "share_other_basis": sp}
+    return {**plain, "share_other_basis": sr}
+
+
+def _law(d: Any, J: FloatArray, info: list[dict[str, Any]], legs: list[int], what: str) -> dict[str, Any]:
+    """The lasso law of :func:`propose` over the columns J (described by info), scored out of sample."""
+    from mars_lander_sim.diagnose.lasso import MIN_SHARE, blocked_lasso
+
     z0 = d._z_nominal
     n = z0.size
     excess = float(z0 @ z0) - n
     base = {"space": "response: every signal in noise units", "bases": len(info), "legs": legs,
-            "note": "lasso path over leg-local forms and 10 ms body-force boxes, sparsity by cross-validation "
+            "note": f"lasso path over {what}, sparsity by cross-validation "
                     "holding out each channel; share = out-of-sample fraction of the residual's excess over its noise"}
     if excess <= 5.0 * np.sqrt(2.0 * n):  # within the spread of a chi^2 of n: a share of it means nothing
         return {**base, "status": f"the residual's excess over its noise ({excess:.0f}) is within the noise's own "
                                   f"spread (5 sqrt(2n) = {5.0 * np.sqrt(2.0 * n):.0f}): nothing to regress",
                 "share_out_of_sample": None, "terms": []}
+    if J.shape[1] == 0:
+        return {**base, "status": "no bases", "share_out_of_sample": None, "terms": []}
     chan = np.array([c for c, _ in d._zsignals()])
     names, folds = np.unique(chan, return_inverse=True)
     if len(names) >= 2:  # hold out channels: the law fitted on the others must predict each

@@ -11,18 +11,21 @@ onset). The stroke itself is the better split: a right strut term must be right 
 stroke range, so its force restricted to the range below a stroke D_s, and the part above it, must
 each be what the recording asks for.
 
-For a named term T with the strut_force hook, fitted at theta, and each split stroke D_s of
-``SPLITS_M`` that the term's own run crosses clearly (max stroke of its struts >= ``MIN_OVER`` D_s),
-the term is cut in two by the state (:class:`StrokeSplit`, the strut's own stroke D in the hook):
-    F_low = F_T w(D),   F_high = F_T (1 - w(D)),   w(D) = clip((D_s - D) / 0.5 mm + 1/2, 0, 1),
-and the residual is written, to first order about the fit, as
-    z(a_l, a_h) = z_T + (a_l - 1) J_l + (a_h - 1) J_h,
-    J_l = z_T - z(T high only),   J_h = z_T - z(T low only)   (one batch of 2 rows per split),
-(z the residual over the noise-and-model floors, zvector). The factors a = (a_l, a_h) (1 = the term
-as fitted, 0 = nothing there) are estimated by generalised least squares with the touchdown
-conditions re-estimated jointly (weight (I + U U^T)^-1, U the model-uncertainty basis: the residual
-part of check 1), and their standard errors by the block-robust sandwich over 50 ms time blocks
-(the residual is correlated in time; localfit.BLOCK_S).
+For a named term T with the strut_force hook, fitted at theta, the stroke is cut into bins at the
+split strokes of ``SPLITS_M`` that the term's own run crosses clearly (max stroke of its struts >=
+``MIN_OVER`` D_s), the first bin from below zero (the struts' motion before their pad loads them),
+the last to any stroke; the term is simulated once without each bin's part of its force
+(:func:`bin_class`, the strut's own stroke D in the hook, 0.5 mm ramps; one batch), and the
+residual is written, to first order about the fit, as
+    z(a) = z_T + sum_k (a_k - 1) J_k,   J_k = z_T - z(T without bin k),
+(z the residual over the noise-and-model floors, zvector): a_k = 1 is the term as fitted over bin k,
+0 nothing there. At each split D_s the **part below** is one common factor a_l for the bins under
+D_s with the bins above it free (so a wrong shape above cannot lend itself to the part below), and
+the **part above** alike (a_h common above, the bins below free). The factors are estimated by
+generalised least squares with the touchdown conditions re-estimated jointly (weight
+(I + U U^T)^-1, U the model-uncertainty basis: the residual part of check 1), their standard errors
+by the block-robust sandwich over 50 ms time blocks (the residual is correlated in time;
+localfit.BLOCK_S).
 
 The term **fails** when, at some split, one part is measured (sigma <= ``MAX_SIGMA``) and is
 significantly less than half of what the term puts there: a + ``K_SIGMA`` sigma < ``A_MIN``.
@@ -59,22 +62,22 @@ def applies(cls: type) -> bool:
     return callable(getattr(cls, "strut_force", None))
 
 
-def split_class(cls: type[Term]) -> type[Term]:
-    """``cls`` with two more parameters, D_s (m) and part (0: only below D_s, 1: only above it):
-    its strut force times w(D) or 1 - w(D) of the module docstring, per strut by its own stroke."""
+def bin_class(cls: type[Term]) -> type[Term]:
+    """``cls`` with two more parameters, D_lo and D_hi (m): its strut force with the part over the
+    stroke bin [D_lo, D_hi) removed, F_T (1 - b(D)), b(D) = clip((D - D_lo) / RAMP_M + 1/2, 0, 1)
+    clip((D_hi - D) / RAMP_M + 1/2, 0, 1), per strut by its own stroke."""
     k = len(cls.params)
 
     def strut_force(self: Any, t: float, s: dict[str, Any]) -> FloatArray:
         F = cls.strut_force(self, t, s)  # type: ignore[attr-defined]
         D = np.asarray(s["stroke"], dtype=float)                          # (N, 4, 2) m
-        ds = self.theta[:, k][:, None, None]
-        w = np.clip((ds - D) / RAMP_M + 0.5, 0.0, 1.0)
-        part = self.theta[:, k + 1][:, None, None]
-        return F * np.where(part > 0.5, 1.0 - w, w)
+        lo, hi = self.theta[:, k][:, None, None], self.theta[:, k + 1][:, None, None]
+        b = np.clip((D - lo) / RAMP_M + 0.5, 0.0, 1.0) * np.clip((hi - D) / RAMP_M + 0.5, 0.0, 1.0)
+        return F * (1.0 - b)
 
-    return type(f"StrokeSplit{cls.__name__}", (cls,), {
-        "name": f"{cls.name}__stroke_split", "strut_force": strut_force, "config_equivalent": None,
-        "params": (*cls.params, Param("D_s", "m", 0.0, 1.0, 0.005), Param("part", "1", 0.0, 1.0, 1.0)),
+    return type(f"StrokeBin{cls.__name__}", (cls,), {
+        "name": f"{cls.name}__stroke_bin", "strut_force": strut_force, "config_equivalent": None,
+        "params": (*cls.params, Param("D_lo", "m", -1.0, 1.0, 0.005), Param("D_hi", "m", -1.0, 1.0, 0.005)),
         "__module__": __name__})
 
 
@@ -133,33 +136,36 @@ def stroke_holdout(d: Any, name: str, theta: FloatArray, z_term: FloatArray, run
     splits = [s for s in SPLITS_M if d_max >= MIN_OVER * s]
     if not splits:
         return {"ok": True, "note": f"the struts reach {1e3 * d_max:.1f} mm only: no stroke to split", "max_stroke_m": d_max}
-    sc = split_class(cls)
-    rows = [(sc.name, np.r_[np.asarray(theta, dtype=float), s, part]) for s in splits for part in (1.0, 0.0)]
+    edges = [-1.0, *splits, 1.0]  # bins [e_k, e_k+1): the first from below zero, the last to any stroke
+    bc = bin_class(cls)
+    rows = [(bc.name, np.r_[np.asarray(theta, dtype=float), lo, hi]) for lo, hi in zip(edges[:-1], edges[1:])]
     before = dict(d.library_)
-    d.library_[sc.name] = sc
+    d.library_[bc.name] = bc
     try:
         zs = d._batch_z(rows)
     finally:
         d.library_.clear()
         d.library_.update(before)
     U, blocks = d._zbasis(), d._zblocks()
-    out: dict[str, Any] = {"ok": True, "max_stroke_m": d_max, "splits": [], "rule": (
-        f"a part fails when measured (sd <= {MAX_SIGMA}) and a + {K_SIGMA:g} sd < {A_MIN}")}
-    for i, s in enumerate(splits):
-        z_hi, z_lo = zs[2 * i], zs[2 * i + 1]
-        J = np.column_stack([z_term - z_hi, z_term - z_lo])
-        b, C = _gls(J, z_term, U, blocks)
-        a = 1.0 + b
-        sd = np.sqrt(np.clip(np.diag(C), 0.0, None))
+    Jb = np.column_stack([z_term - z for z in zs])  # the term's part over each bin, to first order
+    c_t = _wchi2(z_term, U)
+    out: dict[str, Any] = {"ok": True, "max_stroke_m": d_max, "splits": [], "bins_m": edges, "rule": (
+        f"a part fails when measured (sd <= {MAX_SIGMA}) and a + {K_SIGMA:g} sd < {A_MIN}"),
+        "chi2_gain_dropping_bin": [float(c_t - _wchi2(z, U)) for z in zs]}
+    K = Jb.shape[1]
+    for j, s in enumerate(splits, start=1):
+        # below: one common factor for the bins under D_s, the bins over it free (their shape is
+        # the recording's, so a wrong shape above cannot lend itself to the part below); above: alike
+        Jlo = np.column_stack([Jb[:, :j].sum(axis=1), Jb[:, j:]])
+        Jhi = np.column_stack([Jb[:, :j], Jb[:, j:].sum(axis=1)])
+        b_lo, C_lo = _gls(Jlo, z_term, U, blocks)
+        b_hi, C_hi = _gls(Jhi, z_term, U, blocks)
+        a = 1.0 + np.array([b_lo[0], b_hi[-1]])
+        sd = np.sqrt(np.clip([C_lo[0, 0], C_hi[-1, -1]], 0.0, None))
         failed = judge_split(a, sd)
-        # re-simulated, not linearised: the chi^2 (conditions re-estimated) the term gains by dropping
-        # its force below (above) D_s; > 0 means the recording prefers no force there
-        c_t = _wchi2(z_term, U)
-        gain = [c_t - _wchi2(z_hi, U), c_t - _wchi2(z_lo, U)]
         out["splits"].append({"D_s_m": s, "a": [float(x) for x in a], "sd": [float(x) for x in sd],
-                              "chi2_gain_dropping": [float(x) for x in gain],
-                              "size": [float(np.linalg.norm(J[:, 0])), float(np.linalg.norm(J[:, 1]))],
-                              "failed": failed})
+                              "size": [float(np.linalg.norm(Jb[:, :j].sum(axis=1))), float(np.linalg.norm(Jb[:, j:].sum(axis=1)))],
+                              "bins_free": K - 1, "failed": failed})
         if failed:
             out["ok"] = False
     bad = [sp for sp in out["splits"] if sp["failed"]]
