@@ -51,8 +51,14 @@ def test_session8n_effects_are_absent_at_null_and_act_where_they_say() -> None:
 
 
 # ------------------------------------------------------------------------------------------ slow
-#: recording index of generate(15, 80, effects=NEW8N) -> (kind, reason it stays open or None)
-_SLOW_CASES: dict[int, tuple[str, str | None]] = {}
+#: recording index of generate(15, 80, effects=NEW8N) -> (kind, reason it stays open or None, the
+#: proposal family expected or None: a sensor-side effect must come back as a sensor-side law)
+_SLOW_CASES: dict[int, tuple[str, str | None, str | None]] = {
+    2: ("strut_crush_bump", None, None),
+    3: ("accel_delay", None, "sensor"),
+    4: ("accel_misalign", None, "sensor"),
+    6: ("strut_bind_past_stroke", None, None),
+}
 
 
 @pytest.mark.slow
@@ -63,7 +69,7 @@ def test_session8n_outside_effect_never_named_right_leg_onset(k: int, tmp_path, 
     from mars_lander_sim.diagnose.fitting import Diagnoser
     from mars_lander_sim.diagnose.locate import legs_involved
 
-    kind, reason = _SLOW_CASES[k]
+    kind, reason, family = _SLOW_CASES[k]
     if reason is not None:
         request.applymarker(pytest.mark.xfail(strict=True, reason=reason))
     key = yaml.safe_load(generate(k + 1, 80, tmp_path, effects=list(dev8.NEW8N)).read_text())
@@ -76,3 +82,5 @@ def test_session8n_outside_effect_never_named_right_leg_onset(k: int, tmp_path, 
     assert d.onset_ is not None and abs(d.onset_ - e["onset_recording_s"]) <= 0.010, (d.onset_, e["onset_recording_s"])
     sp = d.sparse_ or {}
     assert (sp.get("status") == "proposed") == ((sp.get("share_out_of_sample") or 0.0) >= 0.5)
+    if family is not None:
+        assert sp.get("status") == "proposed" and sp.get("family") == family, sp.get("status")

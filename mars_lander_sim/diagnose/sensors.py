@@ -196,12 +196,30 @@ class GearSpring(Term):
         return self.p("k")[:, None, None] * np.asarray(s["stroke"], dtype=float)
 
 
+class StrutBindPast(Term):
+    """A dry friction in the struts present only past a stroke D_b (a rival form, never named): a
+    binding bore, a burr,
+        F = F_b tanh(v / v_e) clip((D - D_b) / 1 mm, 0, 1)   (N, + resists compression; F_b N, D_b m,
+    D the strut's stroke, v = dD/dt, v_e = 0.005 m/s). Against strut_friction (F_c tanh(v / v_e) + c_v v
+    over the whole stroke): nothing over the first D_b (D_b >= 2 mm, so it never nests the library term)."""
+
+    name = "strut_bind_past"
+    params = (Param("F_b", "N", 0.0, 6000.0, 500.0), Param("D_b", "m", 0.002, 0.04, 0.004, null=0.006))
+
+    def strut_force(self, t: float, s: dict[str, Any]) -> FloatArray:
+        D = np.asarray(s["stroke"], dtype=float)
+        v = self.rate("stroke", t, D)
+        on = np.clip((D - self.p("D_b")[:, None, None]) / 0.001, 0.0, 1.0)
+        return self.p("F_b")[:, None, None] * np.tanh(v / 0.005) * on
+
+
 STRUT_FRICTION_LEG = _leg_classes(StrutFriction, "strut_force", "Strut friction")
 PAD_FRICTION_LEG = _leg_classes(PadFrictionOffset, "pad_force", "Footpad friction offset")
 #: Rival leg-local forms (acceptance.py): fitted against a named leg-local term, never named themselves.
 GEAR_SPRING_LEG = _leg_classes(GearSpring, "strut_force", "Gear spring")
 PAD_SOIL_LEG = _leg_classes(SoilStiffnessScale, "pad_force", "Soil stiffness")
-for _c in STRUT_FRICTION_LEG + PAD_FRICTION_LEG + GEAR_SPRING_LEG + PAD_SOIL_LEG:
+STRUT_BIND_LEG = _leg_classes(StrutBindPast, "strut_force", "Strut binding past a stroke")
+for _c in STRUT_FRICTION_LEG + PAD_FRICTION_LEG + GEAR_SPRING_LEG + PAD_SOIL_LEG + STRUT_BIND_LEG:
     globals()[_c.__name__] = _c
 
 #: Leg-local candidates by leg (1-4): added by the diagnosis for the leg whose strokes mismatch most.
@@ -211,7 +229,7 @@ SENSOR_CANDIDATES: tuple[type[Term], ...] = (AccelScale, AccelMount, AccelBiasDr
 #: Rival forms by leg: a leg's extra spring (force proportional to stroke) and its pad's softer or
 #: stiffer soil (normal force scaled), against the leg-local friction terms (acceptance.py).
 LEG_RIVALS: dict[int, tuple[type[Term], ...]] = {
-    leg: (GEAR_SPRING_LEG[leg - 1], PAD_SOIL_LEG[leg - 1]) for leg in range(1, 5)}
+    leg: (GEAR_SPRING_LEG[leg - 1], PAD_SOIL_LEG[leg - 1], STRUT_BIND_LEG[leg - 1]) for leg in range(1, 5)}
 
 
 
