@@ -138,7 +138,7 @@ def test_rival_forms_are_leg_local() -> None:
     assert np.all(F[0, 1] == pytest.approx(2e3)) and np.all(F[0, [0, 2, 3]] == 0)
     P = PAD_SOIL_LEG[3](np.array([[-0.5]]), ctx).pad_force(0.0, s)
     assert P[0, 3, 2] == pytest.approx(-2500.0) and np.all(P[0, :3] == 0)
-    assert [c.name for c in LEG_RIVALS[2]] == ["gear_spring_leg2", "soil_stiffness_leg2"]
+    assert [c.name for c in LEG_RIVALS[2]] == ["gear_spring_leg2", "soil_stiffness_leg2", "strut_bind_past_leg2"]
 
 
 def _fake_diagnoser(rng: np.random.Generator, force_n: float, t0_idx: int, n_el: int):

@@ -290,7 +290,7 @@ def propose_sensor(d: Any) -> dict[str, Any]:
     from mars_lander_sim.diagnose.lasso import MIN_SHARE, blocked_lasso
 
     chan = np.array([c for c, _ in d._zsignals()])
-    base = {"space": "sensor: the accelerometer's delay against the other channels, the clock offset, its axes' "
+    base: dict[str, Any] = {"space": "sensor: the accelerometer's delay against the other channels, the clock offset, its axes' "
                      "scales and cross-axis terms",
             "note": "lasso path, sparsity and score by 5 folds of 50 ms time blocks over the mismatching channels; "
                     "share = out-of-sample fraction of their excess over the noise"}
