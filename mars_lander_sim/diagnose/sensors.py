@@ -76,6 +76,89 @@ class AccelBiasDrift(Term):
         return {**raw, "f": raw["f"] + ramp * self.theta[k, :3]}
 
 
+class AccelDelay(Term):
+    """The accelerometer reads late by tau on all three axes (a proposal basis, never named):
+        f_read(t) = f(t - tau)   (linear interpolation on the sim output grid; tau s, < 0 reads early),
+    to first order f_read - f = -tau df/dt: the time derivative of the channel itself.
+    """
+
+    name = "accel_delay_basis"
+    params = (Param("tau", "s", -0.02, 0.02, 0.002),)
+
+    def sensor(self, channel: str, t: FloatArray, raw: dict[str, FloatArray], k: int, t_touch: float) -> dict[str, FloatArray]:
+        tau = float(self.theta[k, 0])
+        if channel not in ("accel", "imu") or tau == 0.0:
+            return raw
+        f = raw["f"]
+        return {**raw, "f": np.column_stack([np.interp(t - tau, t, f[:, j]) for j in range(f.shape[1])])}
+
+
+class ClockShift(Term):
+    """Every channel reads late by tau against the model (a proposal basis, never named): the clock
+    offset of the alignment off by tau (align.py takes the touchdown from the accelerometer, so an
+    accelerometer that reads late shifts every other channel early against the model):
+        y_read(t) = y(t - tau)   for every channel (simchannels.resample_raw; tau s).
+    With :class:`AccelDelay` it spans a delay between the accelerometer and the other channels."""
+
+    name = "clock_shift_basis"
+    params = (Param("tau", "s", -0.02, 0.02, 0.002),)
+
+    def sensor(self, channel: str, t: FloatArray, raw: dict[str, FloatArray], k: int, t_touch: float) -> dict[str, FloatArray]:
+        from mars_lander_sim.diagnose.recording import ChannelData
+        from mars_lander_sim.diagnose.simchannels import resample_raw
+
+        tau = float(self.theta[k, 0])
+        if tau == 0.0:
+            return raw
+        return resample_raw(ChannelData(t=t, raw=raw), t - tau)
+
+
+#: The off-diagonal pairs (i reads part of j) of :class:`AccelCrossAxis`, body axes x, y, z = 0, 1, 2.
+CROSS_PAIRS = ((0, 1), (0, 2), (1, 0), (1, 2), (2, 0), (2, 1))
+
+
+class AccelCrossAxis(Term):
+    """Accelerometer axis misalignment or cross-coupling (a proposal basis, never named):
+        f_read,i = f_i + sum_j m_ij f_j   (i != j, dimensionless; a small rotation eps about an axis
+    is m_ij = -m_ji = eps), body axes."""
+
+    name = "accel_cross_axis"
+    params = tuple(Param(f"m_{'xyz'[i]}{'xyz'[j]}", "1", -0.2, 0.2, 0.02) for i, j in CROSS_PAIRS)
+
+    def sensor(self, channel: str, t: FloatArray, raw: dict[str, FloatArray], k: int, t_touch: float) -> dict[str, FloatArray]:
+        if channel not in ("accel", "imu") or not np.any(self.theta[k]):
+            return raw
+        f = raw["f"]
+        g = f.copy()
+        for q, (i, j) in enumerate(CROSS_PAIRS):
+            g[:, i] = g[:, i] + self.theta[k, q] * f[:, j]
+        return {**raw, "f": g}
+
+
+class StrokeWindowForce(Term):
+    """A friction-like strut force on one leg's struts over a stroke window (a proposal basis, never named):
+        F = F_w tanh(v / 0.005) b(D),   b(D) = clip((D - D_lo) / 0.5 mm + 1/2, 0, 1) clip((D_hi - D) / 0.5 mm + 1/2, 0, 1)
+    (N, + resists compression, Eq. (1)'s crush force plus this; F_w N, D the strut's stroke m, v = dD/dt
+    m/s); a sum of windows is any force-versus-stroke profile that follows the motion's sign: a binding
+    past a stroke, a crush-force peak over a stroke range.
+    """
+
+    name = "stroke_window_force"
+    params = (Param("F_w", "N", -1e4, 1e4, 500.0), Param("D_lo", "m", 0.0, 1.0, 0.005),
+              Param("D_hi", "m", 0.0, 1.0, 0.005), Param("leg", "1", 0.0, 4.0, 1.0))
+
+    def strut_force(self, t: float, s: dict[str, Any]) -> FloatArray:
+        D = np.asarray(s["stroke"], dtype=float)                          # (N, 4, 2) m
+        v = self.rate("stroke", t, D)
+        lo, hi = self.p("D_lo")[:, None, None], self.p("D_hi")[:, None, None]
+        b = np.clip((D - lo) / 0.0005 + 0.5, 0.0, 1.0) * np.clip((hi - D) / 0.0005 + 0.5, 0.0, 1.0)
+        legs = np.zeros(D.shape[:2])
+        leg = self.p("leg").astype(int)
+        ok = (leg >= 1) & (leg <= 4)
+        legs[np.flatnonzero(ok), leg[ok] - 1] = 1.0
+        return self.p("F_w")[:, None, None] * np.tanh(v / 0.005) * b * legs[..., None]
+
+
 def _leg_mask(n: int, leg: int) -> FloatArray:
     m = np.zeros((n, 4))
     m[:, leg - 1] = 1.0
@@ -113,12 +196,30 @@ class GearSpring(Term):
         return self.p("k")[:, None, None] * np.asarray(s["stroke"], dtype=float)
 
 
+class StrutBindPast(Term):
+    """A dry friction in the struts present only past a stroke D_b (a rival form, never named): a
+    binding bore, a burr,
+        F = F_b tanh(v / v_e) clip((D - D_b) / 1 mm, 0, 1)   (N, + resists compression; F_b N, D_b m,
+    D the strut's stroke, v = dD/dt, v_e = 0.005 m/s). Against strut_friction (F_c tanh(v / v_e) + c_v v
+    over the whole stroke): nothing over the first D_b (D_b >= 2 mm, so it never nests the library term)."""
+
+    name = "strut_bind_past"
+    params = (Param("F_b", "N", 0.0, 6000.0, 500.0), Param("D_b", "m", 0.002, 0.04, 0.004, null=0.006))
+
+    def strut_force(self, t: float, s: dict[str, Any]) -> FloatArray:
+        D = np.asarray(s["stroke"], dtype=float)
+        v = self.rate("stroke", t, D)
+        on = np.clip((D - self.p("D_b")[:, None, None]) / 0.001, 0.0, 1.0)
+        return self.p("F_b")[:, None, None] * np.tanh(v / 0.005) * on
+
+
 STRUT_FRICTION_LEG = _leg_classes(StrutFriction, "strut_force", "Strut friction")
 PAD_FRICTION_LEG = _leg_classes(PadFrictionOffset, "pad_force", "Footpad friction offset")
 #: Rival leg-local forms (acceptance.py): fitted against a named leg-local term, never named themselves.
 GEAR_SPRING_LEG = _leg_classes(GearSpring, "strut_force", "Gear spring")
 PAD_SOIL_LEG = _leg_classes(SoilStiffnessScale, "pad_force", "Soil stiffness")
-for _c in STRUT_FRICTION_LEG + PAD_FRICTION_LEG + GEAR_SPRING_LEG + PAD_SOIL_LEG:
+STRUT_BIND_LEG = _leg_classes(StrutBindPast, "strut_force", "Strut binding past a stroke")
+for _c in STRUT_FRICTION_LEG + PAD_FRICTION_LEG + GEAR_SPRING_LEG + PAD_SOIL_LEG + STRUT_BIND_LEG:
     globals()[_c.__name__] = _c
 
 #: Leg-local candidates by leg (1-4): added by the diagnosis for the leg whose strokes mismatch most.
@@ -128,7 +229,7 @@ SENSOR_CANDIDATES: tuple[type[Term], ...] = (AccelScale, AccelMount, AccelBiasDr
 #: Rival forms by leg: a leg's extra spring (force proportional to stroke) and its pad's softer or
 #: stiffer soil (normal force scaled), against the leg-local friction terms (acceptance.py).
 LEG_RIVALS: dict[int, tuple[type[Term], ...]] = {
-    leg: (GEAR_SPRING_LEG[leg - 1], PAD_SOIL_LEG[leg - 1]) for leg in range(1, 5)}
+    leg: (GEAR_SPRING_LEG[leg - 1], PAD_SOIL_LEG[leg - 1], STRUT_BIND_LEG[leg - 1]) for leg in range(1, 5)}
 
 
 
