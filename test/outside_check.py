@@ -15,8 +15,9 @@ import yaml
 
 
 def check_outside_case(k: int, seed: int, effects: list[Any], kind: str, reason: str | None,
-                       tmp_path: Path, request: Any) -> None:
-    """Generate, diagnose and assert case k (see the module docstring); ``reason`` -> strict xfail."""
+                       tmp_path: Path, request: Any) -> Any:
+    """Generate, diagnose and assert case k (see the module docstring); ``reason`` -> strict xfail.
+    Returns the fitted Diagnoser, for a caller's own further checks."""
     from mars_lander_sim.diagnose.corpus import generate
     from mars_lander_sim.diagnose.fitting import Diagnoser
     from mars_lander_sim.diagnose.locate import legs_involved
@@ -33,3 +34,4 @@ def check_outside_case(k: int, seed: int, effects: list[Any], kind: str, reason:
     assert d.onset_ is not None and abs(d.onset_ - e["onset_recording_s"]) <= 0.010, (d.onset_, e["onset_recording_s"])
     sp = d.sparse_ or {}
     assert (sp.get("status") == "proposed") == ((sp.get("share_out_of_sample") or 0.0) >= 0.5)
+    return d

@@ -12,9 +12,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-import yaml
 
 import outside_dev_effects8n as dev8
+from outside_check import check_outside_case
 from mars_lander_sim.core.extensions.plugins import SimContext
 
 
@@ -65,22 +65,8 @@ _SLOW_CASES: dict[int, tuple[str, str | None, str | None]] = {
 @pytest.mark.timeout(1200)
 @pytest.mark.parametrize("k", sorted(_SLOW_CASES), ids=[f"rec{k:03d}_{_SLOW_CASES[k][0]}" for k in sorted(_SLOW_CASES)])
 def test_session8n_outside_effect_never_named_right_leg_onset(k: int, tmp_path, request) -> None:
-    from mars_lander_sim.diagnose.corpus import generate
-    from mars_lander_sim.diagnose.fitting import Diagnoser
-    from mars_lander_sim.diagnose.locate import legs_involved
-
     kind, reason, family = _SLOW_CASES[k]
-    if reason is not None:
-        request.applymarker(pytest.mark.xfail(strict=True, reason=reason))
-    key = yaml.safe_load(generate(k + 1, 80, tmp_path, effects=list(dev8.NEW8N)).read_text())
-    e = key["recordings"][k]
-    assert e["effect"] == kind
-    d = Diagnoser().fit(tmp_path / e["bag"])
-    assert d.verdict_ == "unexplained", d.report()
-    if e.get("leg") is not None:
-        assert legs_involved(d.mismatches_)[:1] == [e["leg"]], d.report()
-    assert d.onset_ is not None and abs(d.onset_ - e["onset_recording_s"]) <= 0.010, (d.onset_, e["onset_recording_s"])
+    d = check_outside_case(k, 80, list(dev8.NEW8N), kind, reason, tmp_path, request)
     sp = d.sparse_ or {}
-    assert (sp.get("status") == "proposed") == ((sp.get("share_out_of_sample") or 0.0) >= 0.5)
     if family is not None:
         assert sp.get("status") == "proposed" and sp.get("family") == family, sp.get("status")
