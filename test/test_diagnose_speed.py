@@ -110,3 +110,56 @@ def test_row_starts_probes_only_terms_of_rows_still_to_start() -> None:
     np.testing.assert_array_equal(got, want)
     assert got[0] == 60 and got[4] == 180 and 0 < got[2] < 60  # boxes at 30, 90 ms; friction at contact
     assert got[1] == got[3] == len(nom.snaps)  # a box after the end; every term at null
+
+
+def test_a_row_does_not_depend_on_its_batch() -> None:
+    """What the session-8 caches rest on (fitting.Diagnoser._batch_z, _run; uncertainty.conditions_batch):
+    a row simulated alone and the same row inside a batch of others (chunked, from the shared
+    prefix) give the same trajectory to the bit; so do a list-of-conditions batch's rows and
+    each condition simulated alone."""
+    cfg = rig_config(load_lander_config(), ENV, 5e-5, 5e-4, 0.12, 5e-4)
+    cond = LandingConditions(v_x=3.0, v_h=1.0)
+    fric = np.array([[0.0, 0.0], [700.0, 300.0], [0.0, 0.0], [300.0, 0.0]])
+    boxes = np.array([[0.05, 400.0, 0.0], [-1.0, 0.0, 0.0], [-1.0, 0.0, 0.0], [-1.0, 0.0, 0.0]])
+    batch = run_terms(cfg, cond, (0.0, 0.0), [(StrutFriction, fric), (ForceBoxes, boxes)], 4, chunk=2)
+    alone = run_terms(cfg, cond, (0.0, 0.0), [(StrutFriction, fric[1:2])], 1)
+    for key in KEYS:
+        np.testing.assert_array_equal(getattr(batch.traj, key)[1], getattr(alone.traj, key)[0])
+    assert np.max(np.abs(batch.traj.stroke[1] - batch.traj.stroke[2])) > 1e-4  # the friction acted
+    conds = [LandingConditions(v_x=v, v_h=1.0) for v in (2.8, 3.0)]
+    both = run_terms(cfg, conds, (0.0, 0.0), [], 2)
+    one = run_terms(cfg, conds[1], (0.0, 0.0), [], 1)
+    for key in KEYS:
+        np.testing.assert_array_equal(getattr(both.traj, key)[1], getattr(one.traj, key)[0])
+
+
+def test_batch_z_simulates_a_row_once() -> None:
+    """Diagnoser._batch_z's cache: a row repeated (in one call or a later one) is simulated once,
+    its vector handed out as a copy; the same parameters in the exact config form are another
+    row; without the cache (before the fit's inputs are fixed) every row is simulated."""
+    from mars_lander_sim.diagnose.fitting import Diagnoser
+
+    d = Diagnoser()
+    simulated: list[tuple[str, tuple[float, ...]]] = []
+
+    def fake(rows: list[tuple[str, np.ndarray]]) -> list[np.ndarray]:
+        simulated.extend((nm, tuple(th)) for nm, th in rows)
+        return [np.array([len(simulated) - len(rows) + i, float(th[0])]) for i, (nm, th) in enumerate(rows)]
+
+    d._batch_z_sim = fake  # type: ignore[method-assign]
+    d.config_form_ = set()
+    d._zcache = None
+    d._batch_z([("a", np.array([1.0])), ("a", np.array([1.0]))])
+    assert len(simulated) == 2  # no cache yet
+    d._zcache = {}
+    simulated.clear()
+    z1 = d._batch_z([("a", np.array([1.0])), ("b", np.array([1.0])), ("a", np.array([1.0]))])
+    assert simulated == [("a", (1.0,)), ("b", (1.0,))]
+    np.testing.assert_array_equal(z1[0], z1[2])
+    z1[0][:] = -5.0  # a caller's change does not reach the cache
+    z2 = d._batch_z([("a", np.array([1.0])), ("a", np.array([1.0 + 1e-15]))])
+    assert simulated[2:] == [("a", (1.0 + 1e-15,))]
+    assert z2[0][0] == 0.0 and z2[0][1] == 1.0
+    d.config_form_ = {"a"}
+    d._batch_z([("a", np.array([1.0]))])
+    assert simulated[3:] == [("a", (1.0,))]  # the exact form is another row

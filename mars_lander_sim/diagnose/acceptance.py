@@ -159,7 +159,8 @@ def acceptance(d: Any, z_term: np.ndarray, name: str, theta: np.ndarray) -> dict
         from mars_lander_sim.diagnose.localfit import robust_cov
         keep = ~sel
         C = robust_cov(st.J[keep], st.z[keep], blocks[keep], U[keep])
-        q = float(np.trace(st.J[sel] @ C @ st.J[sel].T)) if np.all(np.isfinite(C)) else 0.0
+        Jc = st.J[sel]  # tr(J_c C J_c^T) without forming the n_c x n_c matrix (2.5 s of a diagnosis)
+        q = float(np.einsum("ij,ij->", Jc @ C, Jc)) if np.all(np.isfinite(C)) else 0.0
         informative = c0 - cf > noise  # the term explains part of c in sample: c can judge it
         gain = 1.0 - (ch - n) / e0 if e0 > 0 else 0.0
         failed = informative and ch - c0 > noise + q

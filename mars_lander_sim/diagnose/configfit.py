@@ -56,8 +56,20 @@ def config_run(d: Any, name: str, theta: np.ndarray) -> SimRun:
 
 def config_z(d: Any, rows: list[tuple[str, np.ndarray]]) -> list[np.ndarray]:
     """Normalised residual vectors (Diagnoser._zvec) of exact-form rows (name, theta), one
-    simulation each."""
-    return [d._zvec(d._pred(config_run(d, name, np.asarray(th, dtype=float)), 0)) for name, th in rows]
+    simulation each; a row this fit has already simulated in its exact form is read from the
+    Diagnoser's cache (``_zcache``, the key Diagnoser._batch_z gives an exact-form row)."""
+    cache = getattr(d, "_zcache", None)
+    out = []
+    for name, th in rows:
+        th = np.asarray(th, dtype=float)
+        key = (name, True, th.tobytes())
+        z = None if cache is None else cache.get(key)
+        if z is None:
+            z = d._zvec(d._pred(config_run(d, name, th), 0))
+            if cache is not None:
+                cache[key] = z
+        out.append(z.copy())
+    return out
 
 
 def _entry_update(d: Any, r: dict[str, Any], x: np.ndarray, z: np.ndarray, J: np.ndarray, chi2: float,

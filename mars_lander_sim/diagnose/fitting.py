@@ -84,6 +84,10 @@ class Diagnoser:
 
     #: set on a copy by ``check``: align and locate only, keep the fitted parameters
     _locate_only: bool = False
+    #: this fit's residual vectors by row (_batch_z; None until the fit's inputs are fixed)
+    _zcache: dict[Any, FloatArray] | None = None
+    #: this fit's nominal runs (_run): (config object, conditions and plane, run)
+    _nominal_cache: list[tuple[Any, Any, SimRun]] = []
     cfg_run_: Any
     cond_: Any
     #: candidates refitted in their exact config form (configfit.py); names of an ambiguous verdict
@@ -155,7 +159,20 @@ class Diagnoser:
         return max(self.output_dt / k, self.dt)
 
     def _run(self, terms: list[tuple[type[Term], FloatArray]], n: int) -> SimRun:
-        return run_terms(self.cfg_run_, self.cond_, self.plane_, terms, n)
+        """Simulate n samples of the diagnosis' touchdown with term rows. The nominal (no terms,
+        one sample) of the same config object, conditions and plane is simulated once: the
+        alignment's last pass, the step correction's coarse run and the fit's nominal are the
+        same run."""
+        if terms or n != 1:
+            return run_terms(self.cfg_run_, self.cond_, self.plane_, terms, n)
+        key = (repr(self.cond_), tuple(float(a) for a in self.plane_))
+        kept = self._nominal_cache
+        for cfg, k, run in kept:
+            if cfg is self.cfg_run_ and k == key:
+                return run
+        run = run_terms(self.cfg_run_, self.cond_, self.plane_, terms, n)
+        self._nominal_cache = [(self.cfg_run_, key, run)] + kept[:2]  # the coarse and the fine step's
+        return run
 
     def _pred(self, run: SimRun, k: int) -> dict[str, tuple[FloatArray, FloatArray]]:
         """Predicted signals of sample k, step-corrected: + (fine-step - coarse-step nominal)."""
@@ -185,11 +202,15 @@ class Diagnoser:
         self.cfg_run_ = cfg_c
         self.correction_ = {n: fine[n][1] - coarse[n][1] for n in coarse if fine[n][1].shape == coarse[n][1].shape}
         conds, n_fields = perturbed_conditions(self.cond_, self.conditions_std_, self.ensemble)
-        run = run_terms(self.cfg_run_, conds, self.plane_, [], len(conds))
-        preds = [self._pred(run, i) for i in range(len(conds))]
+        # conds[0] is the nominal: its coarse run is the one above (a sample of a batch is
+        # integrated alone, so the batch's first row would be that run to the bit)
+        preds = [self._pred(self._run([], 1), 0)]
+        if len(conds) > 1:
+            run = run_terms(self.cfg_run_, conds[1:], self.plane_, [], len(conds) - 1)
+            preds += [self._pred(run, i) for i in range(len(conds) - 1)]
         # the detector's basis (detect.py): the conditions at the corrected nominal's own step, and
         # the coarse batch's step-error ensemble (uncertainty.conditions_batch, uncertainty_basis)
-        self._perturbed = (conditions_batch(self)[0], n_fields, coarse, preds)
+        self._perturbed = (conditions_batch(self, fine)[0], n_fields, coarse, preds)
         cond_var = conditions_variance(preds, n_fields, self.ensemble)
         self.sigma_model_grid_ = {n: (coarse[n][0], local_max(coarse[n][0], np.sqrt(d ** 2 + cond_var.get(n, 0.0))))
                                   for n, d in self.correction_.items()}
@@ -219,7 +240,31 @@ class Diagnoser:
 
     def _batch_z(self, rows: list[tuple[str, FloatArray]]) -> list[FloatArray]:
         """Normalised residual vectors for rows (candidate name, theta), all in one simulation;
-        rows of sensor-only terms (plugins.is_sensor_only) are read off the nominal simulation."""
+        rows of sensor-only terms (plugins.is_sensor_only) are read off the nominal simulation.
+
+        A row already simulated in this fit (same name, the same parameters to the bit, the same
+        form: extension or exact config, configfit.py) is not simulated again: its vector is a
+        copy of the first one's. Exact: a sample is integrated alone (the kernel, and the terms,
+        row by row) and a chunk's shared prefix is the nominal's to the last bit (prefix.py), so
+        a row's trajectory does not depend on the batch it is in; everything else the vector
+        depends on (config, conditions, plane, step correction, alignment, noise) is fixed
+        before the first row (docs/diagnose.md, "Session 8: diagnosis speed")."""
+        cache = self._zcache
+        if cache is None:
+            return self._batch_z_sim(rows)
+        exact: set[str] = getattr(self, "config_form_", set())
+        keys = [(nm, nm in exact, np.asarray(th, dtype=float).tobytes()) for nm, th in rows]
+        todo: dict[Any, int] = {}
+        for i, key in enumerate(keys):
+            if key not in cache and key not in todo:
+                todo[key] = i
+        if todo:
+            for key, z in zip(todo, self._batch_z_sim([rows[i] for i in todo.values()])):
+                cache[key] = z
+        return [cache[key].copy() for key in keys]
+
+    def _batch_z_sim(self, rows: list[tuple[str, FloatArray]]) -> list[FloatArray]:
+        """_batch_z's simulation (no cache)."""
         out: list[FloatArray | None] = [None] * len(rows)
         exact: set[str] = getattr(self, "config_form_", set())  # candidates refitted as config changes
         if exact and any(nm in exact for nm, _ in rows):  # simulated one by one (configfit.py)
@@ -228,7 +273,7 @@ class Diagnoser:
             for i, z in zip(ex, configfit.config_z(self, [rows[i] for i in ex])):
                 out[i] = z
             rest = [i for i in range(len(rows)) if i not in ex]
-            for i, z in zip(rest, self._batch_z([rows[i] for i in rest]) if rest else []):
+            for i, z in zip(rest, self._batch_z_sim([rows[i] for i in rest]) if rest else []):
                 out[i] = z
             return out  # type: ignore[return-value]
         phys = [i for i, (nm, _) in enumerate(rows) if not is_sensor_only(self.library_[nm])]
@@ -269,6 +314,8 @@ class Diagnoser:
         self.recording_ = rec
         self.correction_ = {}  # a previous fit's step correction must not enter this one
         self.config_form_ = set()  # nor its exact config forms (configfit.py)
+        self._zcache = None  # nor its residual vectors (_batch_z; on once the fit's inputs are fixed)
+        self._nominal_cache = []  # nor its nominal runs (_run)
         self.velocity_std_: dict[str, float] = {}  # nor its IMU velocity estimate (flightvel.py)
         cfg = self.cfg if self.cfg is not None else load_lander_config()
         self.cfg_base_ = cfg
@@ -354,6 +401,7 @@ class Diagnoser:
         self.onset_term_: float | None = None
         z0 = self._zvec(self.nominal_pred_)
         self._z_nominal = z0
+        self._zcache = {}  # from here on every residual vector depends on its row only (_batch_z)
         self.n_resid_ = int(z0.size)
         self.chi2_nominal_ = float(z0 @ z0)
         self.ranking_: list[dict[str, Any]] = []

@@ -50,7 +50,7 @@ def fine_step_config(cfg: Any) -> Any:
     return cfg.with_updates(**half)
 
 
-def conditions_batch(d: Any) -> tuple[list[Preds], int]:
+def conditions_batch(d: Any, nominal_fine: Preds | None = None) -> tuple[list[Preds], int]:
     """The predictions of :func:`perturbed_conditions` (``d.cond_``, ``d.conditions_std_``,
     ``d.ensemble``) for a Diagnoser ``d``, simulated at the nominal's own corrected step
     (:func:`fine_step_config` of ``d.cfg_run_``), and the number of perturbed fields.
@@ -60,12 +60,18 @@ def conditions_batch(d: Any) -> tuple[list[Preds], int]:
     2.5e-5 s, against the truth's 1.25e-5 s), so each coarse-step draw carries its own step
     error of the size of its response to the conditions, and the basis' directions were
     (partly) numerical noise the recording does not have (docs/diagnose.md, "Session 7: false
-    alarms from the model's own step"). preds[0] is the step-corrected nominal itself."""
+    alarms from the model's own step"). preds[0] is the step-corrected nominal itself: given as
+    ``nominal_fine`` (the nominal's prediction at that step, already simulated) it is not
+    simulated again (a sample of a batch is integrated alone: the same prediction to the bit)."""
     from mars_lander_sim.diagnose.simchannels import predicted_signals, run_terms
 
     conds, n_fields = perturbed_conditions(d.cond_, d.conditions_std_, d.ensemble)
-    run = run_terms(fine_step_config(d.cfg_run_), conds, d.plane_, [], len(conds))
-    return [predicted_signals(run, i, d.recording_.profile, d.plane_, d.pre_s_) for i in range(len(conds))], n_fields
+    todo = conds if nominal_fine is None else conds[1:]
+    preds = [] if nominal_fine is None else [nominal_fine]
+    if todo:
+        run = run_terms(fine_step_config(d.cfg_run_), todo, d.plane_, [], len(todo))
+        preds += [predicted_signals(run, i, d.recording_.profile, d.plane_, d.pre_s_) for i in range(len(todo))]
+    return preds, n_fields
 
 
 def conditions_variance(preds: list[Preds], n_fields: int, ensemble: int) -> dict[str, FloatArray]:
