@@ -125,7 +125,8 @@ def main() -> int:
         s[2] += time.process_time() - c0
         return out
 
-    for modname in ("mars_lander_sim.diagnose.fitting", "mars_lander_sim.diagnose.configfit",
+    for modname in ("mars_lander_sim.diagnose.simchannels", "mars_lander_sim.diagnose.fitting",
+                    "mars_lander_sim.diagnose.configfit",
                     "mars_lander_sim.diagnose.decide", "mars_lander_sim.diagnose.acceptance"):
         try:
             m = importlib.import_module(modname)
