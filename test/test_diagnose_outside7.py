@@ -82,6 +82,24 @@ def test_time_holdout_rejects_a_term_acting_before_the_onset_and_passes_a_local_
     assert worse == [] and not rows[0]["quiet"] and rows[1]["quiet"]
 
 
+def test_time_holdout_does_not_judge_an_onset_within_10_ms_of_touchdown(monkeypatch) -> None:
+    """An onset located 5.5 ms after touchdown is the onset's own precision, not an effect that
+    starts after touchdown: check 4 passes with a note instead of judging those 5.5 ms; at 12 ms it
+    goes on to the residuals (here too few of them, so it says that instead)."""
+    from types import SimpleNamespace as NS
+
+    from mars_lander_sim.diagnose import timeholdout, zvector
+
+    monkeypatch.setattr(zvector, "ztimes", lambda d: np.arange(300.0, 300.02, 1e-3))
+    d = NS(onset_located_=300.0055, alignment_=NS(t_touch_rec=300.0))
+    out = timeholdout.before_onset(d, np.zeros(20), "strut_friction_leg1", np.zeros(2))
+    assert out["ok"] and "within the onset's own precision" in out["note"] and out["worse"] == []
+    assert out["t_split_after_touchdown_s"] == pytest.approx(0.0055)
+    d.onset_located_ = 300.012
+    out = timeholdout.before_onset(d, np.zeros(20), "strut_friction_leg1", np.zeros(2))
+    assert out["ok"] and out["note"] == "too few residuals before (or after) the onset" and 0 < out["n_pre"] < timeholdout.MIN_PRE
+
+
 def test_scan_says_a_late_step_starts_late_when_the_ramp_wins_only_against_less_covariance() -> None:
     """A stroke transducer's step of 4 floors at 280 ms on one strut: the ramp to the end from the
     first instant wins the scan (tested without the signal's own slow-error ramp in Sigma, which the

@@ -9,7 +9,9 @@ starts there is nothing for it to explain, so it may not move the prediction the
 the noise allows.
 
 The split is the located onset t_on (onset.effect_onset: the change point of the residual itself,
-found before any term is fitted; never the named term's own onset). Over the elements of the
+found before any term is fitted; never the named term's own onset). An onset located less than
+MIN_AFTER_TOUCHDOWN (10 ms, the onset's own precision) after touchdown is not judged: such an
+effect cannot be told to start after touchdown. Over the elements of the
 residual vector z (zvector: recording minus model over the noise-and-model floor, from 10 ms
 before touchdown) with t < t_on, per signal group g (each channel, each leg's two strokes;
 zvector.zgroups), the rise
@@ -42,6 +44,12 @@ import numpy as np
 
 #: A pre-onset group judges the term only with at least this many residual elements.
 MIN_PRE = 20
+#: s: an onset located closer than this to touchdown is not "after touchdown" - it is the onset's
+#: own precision (issue 16 asks for the onset within 10 ms), so there is no time to hold out. Found
+#: on the lead's blind library seed 34 (rec_006, a one-leg Stribeck strut friction, onset located
+#: 5.5 ms after touchdown: the right term spoiled those 5.5 ms of accelerometer by 74 against 49 and
+#: was rejected); of every check-4 rejection on record in session 8 it was the only one below 10 ms.
+MIN_AFTER_TOUCHDOWN = 0.010
 
 
 def judge(z0: np.ndarray, z_term: np.ndarray, U: np.ndarray | None, t: np.ndarray, groups: list[str],
@@ -110,10 +118,14 @@ def before_onset(d: Any, z_term: np.ndarray, name: str, theta: np.ndarray) -> di
     t_on = getattr(d, "onset_located_", None)
     if t_on is None:
         return {"ok": True, "note": "no located onset: nothing to hold out in time"}
+    after = float(t_on) - float(d.alignment_.t_touch_rec)
+    if after < MIN_AFTER_TOUCHDOWN:
+        return {"ok": True, "t_split_s": float(t_on), "t_split_after_touchdown_s": after, "worse": [], "groups": [],
+                "note": f"the onset is {after * 1e3:.1f} ms after touchdown, within the onset's own precision "
+                        f"({MIN_AFTER_TOUCHDOWN * 1e3:.0f} ms): nothing to hold out in time"}
     t = zvector.ztimes(d)
     pre = t < float(t_on)
-    out: dict[str, Any] = {"ok": True, "t_split_s": float(t_on),
-                           "t_split_after_touchdown_s": float(t_on) - float(d.alignment_.t_touch_rec),
+    out: dict[str, Any] = {"ok": True, "t_split_s": float(t_on), "t_split_after_touchdown_s": after,
                            "n_pre": int(pre.sum()), "worse": [], "groups": []}
     if pre.sum() < MIN_PRE or (~pre).sum() < MIN_PRE:
         out["note"] = "too few residuals before (or after) the onset"
