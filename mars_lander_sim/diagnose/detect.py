@@ -82,6 +82,10 @@ class BoxHit:
     #: when the ramp to the end is the strongest box but a step to the end, tested on the same
     #: footing (``_step_against_ramp``), is stronger still: that step's start (s), else None
     t_step: float | None = None
+    #: per shape family (``SHAPES``: finite boxes, the step to the end, the ramp to the end) the
+    #: group's largest |Z| and that box's start (s, recording clock): the late-shape rule of
+    #: ``merge_scan`` judges each against its own clean-calibrated threshold
+    z_shape: dict[str, tuple[float, float]] | None = None
 
 
 def _woodbury_mb(series: list[SignalSeries]) -> tuple[FloatArray, FloatArray]:
@@ -272,8 +276,15 @@ def scan(series: list[SignalSeries], t_from: float, threshold: float = THRESHOLD
         best: tuple[float, int, int, FloatArray] = (0.0, 0, 0, np.zeros(len(idx)))
         sig_end = -np.inf
         j_best = j = -1
-        for j, (i0, i1, z, amp) in enumerate(_group_boxes(series, idx, pre, t_from, scales_s, mb)):
+        items = list(_group_boxes(series, idx, pre, t_from, scales_s, mb))
+        z_shape: dict[str, tuple[float, float]] = {}
+        for j, (i0, i1, z, amp) in enumerate(items):
             k = int(np.argmax(z)) if z.size else 0
+            fam = _shape_family(j, len(items))
+            zf = _family_z(fam, z, s0.t, i0)
+            kf = int(np.argmax(zf)) if zf.size else 0
+            if zf.size and zf[kf] > z_shape.get(fam, (0.0, 0.0))[0]:
+                z_shape[fam] = (float(zf[kf]), float(s0.t[int(i0[kf])]))
             if z.size and z[k] > best[0]:
                 best = (float(z[k]), int(i0[k]), int(i1[k]), amp[k].copy())
                 j_best = j
@@ -291,9 +302,33 @@ def scan(series: list[SignalSeries], t_from: float, threshold: float = THRESHOLD
             zb, i0b, i1b, amp_b = best
             for q, i in enumerate(idx):
                 hits.append(BoxHit(series[i].channel, series[i].signal, float(s0.t[i0b]), float(s0.t[i1b - 1]),
-                                   zb, float(amp_b[q]), sig_end, _group_key(series[i]), t_step))
+                                   zb, float(amp_b[q]), sig_end, _group_key(series[i]), t_step, z_shape))
     hits.sort(key=lambda h: -abs(h.z))
     return hits
+
+
+#: Shape families of the scan (``_group_boxes`` yields the finite boxes, then the step to the end,
+#: then the ramp to the end).
+SHAPES = ("box", "step", "ramp")
+
+
+def _shape_family(j: int, n_items: int) -> str:
+    """The shape family of the j-th of ``n_items`` items ``_group_boxes`` yields."""
+    return "ramp" if j == n_items - 1 else "step" if j == n_items - 2 else "box"
+
+
+#: Shortest ramp to the end the late-shape rule counts, s: a ramp starting in the record's last
+#: ~20 ms is a short box tested without the signal's own slow-error prior (on a clean recording the
+#: accelerometer's ramp from 972 ms read |Z| 16.6), not a drift.
+RAMP_MIN_S = 0.1
+
+
+def _family_z(fam: str, z: FloatArray, t: FloatArray, i0: FloatArray) -> FloatArray:
+    """A shape family's |Z| per start as the late-shape rule counts it: ramps shorter than
+    ``RAMP_MIN_S`` get 0."""
+    if fam != "ramp" or not z.size:
+        return z
+    return np.where(t[np.asarray(i0, dtype=int)] <= t[-1] - RAMP_MIN_S, z, 0.0)
 
 
 def scan_profile(series: list[SignalSeries], t_from: float, scales_s: tuple[float, ...] = SCALES_S
@@ -311,6 +346,26 @@ def scan_profile(series: list[SignalSeries], t_from: float, scales_s: tuple[floa
             np.maximum.at(zmax, i0, z)
         i_from = int(np.searchsorted(s0.t, t_from))
         out[key] = (s0.t[i_from:], zmax[i_from:])
+    return out
+
+
+def scan_profile_shapes(series: list[SignalSeries], t_from: float, scales_s: tuple[float, ...] = SCALES_S
+                        ) -> dict[str, dict[str, tuple[FloatArray, FloatArray]]]:
+    """Group key -> shape family (``SHAPES``) -> (box start times (s, recording clock), max |Z| of
+    that family's boxes starting there): ``scan_profile`` resolved by shape, for the calibration of
+    the late-shape thresholds (scripts/calibrate_scan.py)."""
+    series, groups, pre = _prepare(series)
+    mb = _woodbury_mb(series)
+    out: dict[str, dict[str, tuple[FloatArray, FloatArray]]] = {}
+    for key, idx in groups.items():
+        s0 = series[idx[0]]
+        items = list(_group_boxes(series, idx, pre, t_from, scales_s, mb))
+        i_from = int(np.searchsorted(s0.t, t_from))
+        fam: dict[str, FloatArray] = {f: np.zeros(len(s0.t)) for f in SHAPES}
+        for j, (i0, _, z, _) in enumerate(items):
+            f = _shape_family(j, len(items))
+            np.maximum.at(fam[f], i0, _family_z(f, z, s0.t, i0))
+        out[key] = {f: (s0.t[i_from:], zz[i_from:]) for f, zz in fam.items()}
     return out
 
 
@@ -359,25 +414,71 @@ def with_drift(series: list[SignalSeries], t_touch: float, size: float) -> list[
     return out
 
 
-def merge_scan(found: list, hits: list[BoxHit], t_touch: float, detect_threshold: float = DETECT_THRESHOLD) -> list:
+#: Thresholds of the late shapes (docs/diagnose.md, "Session 8: late changes"): per (scan class,
+#: shape family), the |Z| of that family above which the scan alone flags a group. A late change (a
+#: pad's soil giving way, a late push, an accelerometer bias drifting) is absorbed by every signal's
+#: own slow-error step and ramp prior (``with_drift``, one noise floor each: boxes and steps read it
+#: in prior sigmas); only the ramp to the end, tested without the own ramp (``_without_own_ramp``),
+#: reads its size, and its clean maxima are far below the crush's box statistics that set
+#: ``DETECT_THRESHOLD``. Calibrated by ``scripts/calibrate_scan.py fit-shapes --margin 2.0`` on 29
+#: clean drop-rig recordings (generate(16, 57) and (8, 72) with NoEffect, seed 53's 2, seed 80's 3
+#: of test/outside_dev_effects8.py): per cell the larger of 2 x the largest clean maximum (12.8,
+#: 12.3, 13.5) and the 1 - 0.05/3 Gumbel quantile of the log maxima; leave-one-out 0 of 29 over the
+#: whole rule (this and the 49), one-sided 95 % bound 10 % per recording.
+SHAPE_THRESHOLDS: dict[tuple[str, str], float] = {("accel", "ramp"): 25.5, ("pose_pos", "ramp"): 26.9,
+                                                  ("pose_att", "ramp"): 27.1}
+
+
+def scan_flags(h: BoxHit, detect_threshold: float,
+               shape_thresholds: dict[tuple[str, str], float] | None = None) -> tuple[bool, float | None]:
+    """(does the scan alone flag this hit's group, the start (s) of the late shape that flagged it,
+    None when the overall |Z| did): |Z| over ``detect_threshold``, or a shape family's |Z| over its
+    class's threshold in ``shape_thresholds`` (default ``SHAPE_THRESHOLDS``; only where
+    ``detect_threshold`` is finite: a profile without a calibrated scan has none)."""
+    if abs(h.z) > detect_threshold:
+        return True, None
+    if not np.isfinite(detect_threshold) or not h.z_shape:
+        return False, None
+    table = SHAPE_THRESHOLDS if shape_thresholds is None else shape_thresholds
+    cls = group_class(h.group)
+    for fam, (z, t0) in h.z_shape.items():
+        thr = table.get((cls or "", fam))
+        if thr is not None and z > thr:
+            return True, t0
+    return False, None
+
+
+def merge_scan(found: list, hits: list[BoxHit], t_touch: float, detect_threshold: float = DETECT_THRESHOLD,
+               shape_thresholds: dict[tuple[str, str], float] | None = None) -> list:
     """Window-score mismatches (locate.py) merged with the scan's hits: a signal both flag gets
     the earlier of the two onsets (the scan's is the start of its strongest box: where the effect
     itself starts, not where a window mean has grown over the threshold; never before 5 ms ahead
-    of touchdown) and the later of the two ends; a signal only the scan flags is added when its
-    |Z| exceeds ``detect_threshold``. Sorted by onset."""
+    of touchdown) and the later of the two ends, and when the scan would flag it alone
+    (``scan_flags``) its peak score becomes at least the scan's |Z| (a lone weak window alarm with
+    a scan |Z| far over its threshold was uncorroborated, locate.corroborated, while the same scan
+    hit without the window alarm counts); a signal only the scan flags is added when ``scan_flags``
+    says so (its |Z| over ``detect_threshold``, or a late shape over its own threshold). Sorted by
+    onset."""
     from mars_lander_sim.diagnose.locate import SignalMismatch, _leg_of
 
     by_sig = {(m.channel, m.signal): m for m in found}
     for h in hits:
         m = by_sig.get((h.channel, h.signal))
-        if m is None and abs(h.z) > detect_threshold:
+        flag, t_late = scan_flags(h, detect_threshold, shape_thresholds)
+        if m is None and flag:
+            z = abs(h.z) if t_late is None else max(z for z, _ in (h.z_shape or {}).values())
+            t_step = h.t_step if t_late is None else None
             by_sig[(h.channel, h.signal)] = SignalMismatch(
-                channel=h.channel, signal=h.signal, onset=max(h.t0, t_touch - 0.005), end=h.end,
-                peak_score=abs(h.z), rms_over_noise=0.0, leg=_leg_of(h.signal), scan_z=abs(h.z), source="scan",
-                scan_t_step=None if h.t_step is None else max(h.t_step, t_touch - 0.005))
+                channel=h.channel, signal=h.signal, onset=max(h.t0 if t_late is None else t_late, t_touch - 0.005),
+                end=h.end, peak_score=z, rms_over_noise=0.0, leg=_leg_of(h.signal), scan_z=z, source="scan",
+                scan_t_step=None if t_step is None else max(t_step, t_touch - 0.005),
+                scan_late_t=None if t_late is None else max(t_late, t_touch - 0.005))
         elif m is not None:
             m.onset = min(m.onset, max(h.t0, t_touch - 0.005))
             m.end, m.scan_z = max(m.end, h.end), abs(h.z)
+            if flag:  # the scan would flag it alone: a weak window alarm on it must not make it count less
+                m.peak_score = max(m.peak_score, abs(h.z) if t_late is None else max(z for z, _ in (h.z_shape or {}).values()))
+                m.scan_late_t = None if t_late is None else max(t_late, t_touch - 0.005)
     return sorted(by_sig.values(), key=lambda m: m.onset)
 
 

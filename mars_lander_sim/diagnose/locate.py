@@ -42,6 +42,9 @@ class SignalMismatch:
     #: a scan-only signal whose strongest box is the ramp to the end from where a step to the end,
     #: on the same footing, is stronger still: that step's start (s; detect.BoxHit.t_step), else None
     scan_t_step: float | None = None
+    #: the start (s) of the late shape (detect.scan_flags: the ramp to the end over its class's own
+    #: threshold) that flagged this signal, else None: the onset's change point takes it as an alarm
+    scan_late_t: float | None = None
 
     def as_dict(self, t_touch: float) -> dict[str, Any]:
         return {"channel": self.channel, "signal": self.signal, "leg": self.leg,
