@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from mars_lander_sim.core.extensions.plugins import Param
-from mars_lander_sim.diagnose.truth import TruthEffect
+from mars_lander_sim.diagnose.truth import TrueAccelDrift, TruthEffect
 
 
 def _leg_onehot(leg: np.ndarray, n_legs: int = 4) -> np.ndarray:
@@ -120,3 +120,18 @@ class LatePadSettle(TruthEffect):
 
 
 NEW8 = (LateSoilShear, LateBodyPush, LatePadSettle)
+
+
+class WeakLateDrift(TrueAccelDrift):
+    """The library's late accelerometer drift (truth.TrueAccelDrift) at the weak corner of its drawing
+    range: 2.0-2.5 m/s^3 on a horizontal axis (x or y) from 0.30-0.35 s after touchdown - the case the
+    single scan-alone threshold missed (its ramp |Z| under 49) and the window score does not always
+    catch (a development stand-in for the blind misses of the session-7 benchmark seeds; same answer,
+    accel_bias_drift)."""
+
+    name = "weak_late_drift"
+
+    @classmethod
+    def draw(cls, rng: np.random.Generator) -> np.ndarray:
+        return np.array([rng.choice([-1.0, 1.0]) * rng.uniform(2.0, 2.5), float(rng.integers(0, 2)),
+                         rng.uniform(0.30, 0.35)])
