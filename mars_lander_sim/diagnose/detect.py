@@ -454,9 +454,10 @@ def merge_scan(found: list, hits: list[BoxHit], t_touch: float, detect_threshold
     the earlier of the two onsets (the scan's is the start of its strongest box: where the effect
     itself starts, not where a window mean has grown over the threshold; never before 5 ms ahead
     of touchdown) and the later of the two ends, and when the scan would flag it alone
-    (``scan_flags``) its peak score becomes at least the scan's |Z| (a lone weak window alarm with
-    a scan |Z| far over its threshold was uncorroborated, locate.corroborated, while the same scan
-    hit without the window alarm counts); a signal only the scan flags is added when ``scan_flags``
+    (``scan_flags``) it is marked ``scan_flagged``, which locate.corroborated counts (a lone weak
+    window alarm with a scan |Z| far over its threshold was uncorroborated, while the same scan hit
+    without the window alarm counted; its peak score, on the window score's scale, is kept: the
+    legs are ordered by it); a signal only the scan flags is added when ``scan_flags``
     says so (its |Z| over ``detect_threshold``, or a late shape over its own threshold). Sorted by
     onset."""
     from mars_lander_sim.diagnose.locate import SignalMismatch, _leg_of
@@ -472,12 +473,12 @@ def merge_scan(found: list, hits: list[BoxHit], t_touch: float, detect_threshold
                 channel=h.channel, signal=h.signal, onset=max(h.t0 if t_late is None else t_late, t_touch - 0.005),
                 end=h.end, peak_score=z, rms_over_noise=0.0, leg=_leg_of(h.signal), scan_z=z, source="scan",
                 scan_t_step=None if t_step is None else max(t_step, t_touch - 0.005),
-                scan_late_t=None if t_late is None else max(t_late, t_touch - 0.005))
+                scan_late_t=None if t_late is None else max(t_late, t_touch - 0.005), scan_flagged=True)
         elif m is not None:
             m.onset = min(m.onset, max(h.t0, t_touch - 0.005))
             m.end, m.scan_z = max(m.end, h.end), abs(h.z)
             if flag:  # the scan would flag it alone: a weak window alarm on it must not make it count less
-                m.peak_score = max(m.peak_score, abs(h.z) if t_late is None else max(z for z, _ in (h.z_shape or {}).values()))
+                m.scan_flagged = True
                 m.scan_late_t = None if t_late is None else max(t_late, t_touch - 0.005)
     return sorted(by_sig.values(), key=lambda m: m.onset)
 

@@ -45,6 +45,8 @@ class SignalMismatch:
     #: the start (s) of the late shape (detect.scan_flags: the ramp to the end over its class's own
     #: threshold) that flagged this signal, else None: the onset's change point takes it as an alarm
     scan_late_t: float | None = None
+    #: the whitened box scan would flag this signal on its own (detect.scan_flags): corroborated
+    scan_flagged: bool = False
 
     def as_dict(self, t_touch: float) -> dict[str, Any]:
         return {"channel": self.channel, "signal": self.signal, "leg": self.leg,
@@ -116,8 +118,9 @@ def locate(res: dict[str, FloatArray], times: dict[str, FloatArray], sigma: dict
 
 
 def corroborated(found: list[SignalMismatch], threshold: float) -> bool:
-    """True when the mismatch is corroborated: >= 2 signals, or one at >= 2 x threshold."""
-    return len(found) >= 2 or any(m.peak_score >= 2.0 * threshold for m in found)
+    """True when the mismatch is corroborated: >= 2 signals, or one at >= 2 x threshold, or one the
+    whitened box scan flags on its own (``scan_flagged``: its own calibrated threshold)."""
+    return len(found) >= 2 or any(m.peak_score >= 2.0 * threshold or getattr(m, "scan_flagged", False) for m in found)
 
 
 def mismatch_window(found: list[SignalMismatch]) -> tuple[float, float] | None:

@@ -227,11 +227,11 @@ def effect_onset(d: Any, found: list[Any]) -> float | None:
             # start where the ramp from the first instant won only against a Sigma without the own ramp)
             t_step = getattr(m, "scan_t_step", None)
             alarm[(m.channel, m.signal)] = m.onset if t_step is None else t_step
-    for m in found:  # a late shape's start (detect.scan_flags) is an alarm too, the earlier one
+    for m in found:  # a signal only a late shape flagged (detect.scan_flags): its start is its alarm
         t_late = getattr(m, "scan_late_t", None)
-        if t_late is not None:
-            alarm[(m.channel, m.signal)] = min(alarm.get((m.channel, m.signal), np.inf), t_late)
-            peak[(m.channel, m.signal)] = max(peak.get((m.channel, m.signal), 0.0), m.peak_score)
+        if t_late is not None and (m.channel, m.signal) not in alarm:
+            alarm[(m.channel, m.signal)] = t_late
+            peak[(m.channel, m.signal)] = m.peak_score
     cands = [m for m in found if (m.channel, m.signal) in alarm]
     if not cands:
         return min(m.onset for m in found)
