@@ -242,3 +242,22 @@ def test_sensor_proposal_finds_a_delay_and_not_noise() -> None:
     assert out["terms"][0]["class"] == "accel_delay_basis" and abs(out["terms"][0]["weight"] - 0.004) < 0.0005
     noise = propose_sensor(_sensor_diag(rng.normal(size=3 * T) * 1.2, {"accel_delay_basis:0": col}, labels))
     assert noise["status"] != "proposed"
+
+
+def test_check6_a_term_within_2_sigma_of_absent_on_every_parameter_is_not_significant() -> None:
+    """significance(): the largest |theta - null| / std; 1.36 (the hard-pan recording named
+    com_offset) is below the 2-sigma level, a parameter 2.5 sigma from its null (not from 0: the
+    slosh frequency's null is 3 Hz) is above it, and no finite std gives None (not judged)."""
+    from types import SimpleNamespace as NS
+
+    import pytest
+
+    from mars_lander_sim.diagnose.decide import SIGNIFICANCE_Z, significance
+
+    cls = NS(params=(NS(name="d_x", null=0.0), NS(name="d_y", null=0.0)))
+    best = {"params": {"d_x": -0.0063764, "d_y": 0.0048580}, "param_std": {"d_x": 0.0056950, "d_y": 0.0035614}}
+    assert significance(best, cls) == pytest.approx(1.364, abs=1e-3) and significance(best, cls) < SIGNIFICANCE_Z
+    slosh = NS(params=(NS(name="m_s", null=0.0), NS(name="f_s", null=3.0)))
+    b2 = {"params": {"m_s": 10.0, "f_s": 3.5}, "param_std": {"m_s": 20.0, "f_s": 0.2}}
+    assert significance(b2, slosh) == pytest.approx(2.5)
+    assert significance({"params": {"d_x": 1.0, "d_y": 1.0}, "param_std": {"d_x": float("nan"), "d_y": 0.0}}, cls) is None

@@ -26,6 +26,20 @@ from mars_lander_sim.diagnose.stateholdout import applies, stroke_holdout
 
 #: A runner-up whose chi^2 is within this factor of the best's is reported as an alternative.
 ALTERNATIVE_RATIO = 1.25
+#: Check 6: a term is named only if some parameter is at least this many of its standard
+#: deviations (the block-robust ones the verdict reports) from the value that means "absent"
+#: (Param.null): the two-sided 95 % level. Found on the lead's blind outside corpus of session 8
+#: (a hard soil layer under one pad named com_offset with d_x -6.4 +- 5.7 mm, d_y 4.9 +- 3.6 mm,
+#: largest 1.36); over the 211 named verdicts on record then, the next lowest was 2.04 (a right
+#: strut_friction_leg3), so the level is close to right terms too: a miss, never a wrong name.
+SIGNIFICANCE_Z = 2.0
+
+
+def significance(best: dict[str, Any], cls: Any) -> float | None:
+    """Largest |theta - null| / std over the term's parameters (None when no std is finite)."""
+    zs = [abs(best["params"][p.name] - p.null) / best["param_std"][p.name] for p in cls.params
+          if np.isfinite(best["param_std"].get(p.name, np.nan)) and best["param_std"][p.name] > 0]
+    return max(zs) if zs else None
 
 
 def decide(d: Any) -> None:
@@ -62,6 +76,10 @@ def decide(d: Any) -> None:
     if ok and applies(cls):  # check 5: a strut term's force held out in state (stateholdout.py)
         d.acceptance_["state_holdout"] = sh = stroke_holdout(d, best["name"], theta, zb, run)
         ok = bool(sh["ok"])
+    zmax = significance(best, cls)
+    d.acceptance_["significance"] = {"max_abs_z": zmax, "threshold": SIGNIFICANCE_Z}
+    if ok and zmax is not None and zmax < SIGNIFICANCE_Z:  # check 6: indistinguishable from absent
+        ok = False
     d.verdict_ = "named" if ok else "unexplained"
     # candidates the recording hardly tells apart from the best: their chi^2 within
     # ALTERNATIVE_RATIO of its own (measured: pad_friction and soil_stiffness both scale the
@@ -119,6 +137,10 @@ def reason(d: Any, name: str, ratio: float, worst_left: float, worst_before: flo
     sh = a.get("state_holdout") or {}
     if not sh.get("ok", True):
         why.append("held out in state it fails: " + str(sh.get("why", "a stroke range")) + " (stateholdout.py)")
+    sg = a.get("significance") or {}
+    if sg.get("max_abs_z") is not None and sg["max_abs_z"] < sg["threshold"]:
+        why.append(f"is fitted within {sg['threshold']:.0f} standard deviations of absent on every parameter "
+                   f"(at most {sg['max_abs_z']:.2f})")
     riv = [r["name"] for r in (a.get("rival_forms") or {}).get("rivals", []) if r.get("as_good_or_better")]
     if riv:
         why.append("a form outside the library (" + ", ".join(riv) + ") holds out as well or better")
