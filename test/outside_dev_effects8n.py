@@ -28,13 +28,7 @@ import numpy as np
 
 from mars_lander_sim.core.extensions.plugins import Param
 from mars_lander_sim.diagnose.truth import TruthEffect, _SensorTruth
-
-
-def _leg_onehot(leg: np.ndarray, n_legs: int = 4) -> np.ndarray:
-    """(N, 4) one-hot of leg numbers 1..4 (float)."""
-    m = np.zeros((leg.shape[0], n_legs))
-    m[np.arange(leg.shape[0]), np.clip(leg.astype(int), 1, 4) - 1] = 1.0
-    return m
+from outside_dev_effects6 import _leg_onehot  # (N, 4) one-hot of leg numbers 1..4
 
 
 class StrutBindPastStroke(TruthEffect):

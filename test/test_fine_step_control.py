@@ -4,14 +4,13 @@ sim.recontact_tol (m/s: the recontact step's local error bound on the body's vel
 
 from __future__ import annotations
 
-from typing import Any
 
 import numpy as np
 import pytest
 
 from mars_lander_sim.core.config import load_lander_config
 from mars_lander_sim.core.model.geometry import build_geometry
-from mars_lander_sim.core.stepper import Stepper
+from test_kernel_switches import _drop  # the table4-1 drop with config updates, 1.5 s
 
 
 def test_fine_step_switches_fill_their_slots() -> None:
@@ -31,19 +30,6 @@ def test_fine_step_switches_fill_their_slots() -> None:
         load_lander_config().with_updates(**{"sim.fine_scheme": "rk4"})
     with pytest.raises(ConfigError, match="recontact_tol"):
         load_lander_config().with_updates(**{"sim.recontact_tol": -1e-5})
-
-
-def _drop(updates: dict[str, Any]) -> tuple[Stepper, Any]:
-    from mars_lander_sim.core.conditions import case
-    from mars_lander_terrain.surface import PlaneSurface
-
-    cond, ov = case("table4-1")
-    cfg = load_lander_config().with_updates(**ov, **updates)
-    st = Stepper(cfg, cond, PlaneSurface(np.deg2rad(cond.alpha_s_deg), np.deg2rad(cond.beta_s_deg)),
-                 thrusters_on=False, t_end=1.5)
-    while not st.done:
-        st.advance(np.zeros((1, 10)))
-    return st, cond
 
 
 #: a recontact step four fine steps long on the rest of the window past 0.05 s (table4-1)
