@@ -119,14 +119,15 @@ def before_onset(d: Any, z_term: np.ndarray, name: str, theta: np.ndarray) -> di
     if t_on is None:
         return {"ok": True, "note": "no located onset: nothing to hold out in time"}
     after = float(t_on) - float(d.alignment_.t_touch_rec)
+    out: dict[str, Any] = {"ok": True, "t_split_s": float(t_on), "t_split_after_touchdown_s": after,
+                           "worse": [], "groups": []}
     if after < MIN_AFTER_TOUCHDOWN:
-        return {"ok": True, "t_split_s": float(t_on), "t_split_after_touchdown_s": after, "worse": [], "groups": [],
-                "note": f"the onset is {after * 1e3:.1f} ms after touchdown, within the onset's own precision "
-                        f"({MIN_AFTER_TOUCHDOWN * 1e3:.0f} ms): nothing to hold out in time"}
+        out["note"] = (f"the onset is {after * 1e3:.1f} ms after touchdown, within the onset's own precision "
+                       f"({MIN_AFTER_TOUCHDOWN * 1e3:.0f} ms): nothing to hold out in time")
+        return out
     t = zvector.ztimes(d)
     pre = t < float(t_on)
-    out: dict[str, Any] = {"ok": True, "t_split_s": float(t_on), "t_split_after_touchdown_s": after,
-                           "n_pre": int(pre.sum()), "worse": [], "groups": []}
+    out["n_pre"] = int(pre.sum())
     if pre.sum() < MIN_PRE or (~pre).sum() < MIN_PRE:
         out["note"] = "too few residuals before (or after) the onset"
         return out
