@@ -56,6 +56,7 @@ from mars_lander_sim.core.model.forces import (  # noqa: F401  (slots and flags 
     P_FRIC_IMPL, P_VERLET, P_HOLD_TOL, P_CRUSH_HOLD, P_SINK_FINE, P_FRIC_HOLD, P_FINE_WIN2, P_DT_HOLD, P_IMPL_HOLD, P_V0, P_WIN, POW_POINTS, POW_XMAX, ST_DIVERGED, ST_REST, ST_RUNNING, ST_TIPPED, W_ENGINE, W_EXT,
     W_PRIMARY, W_ROD, W_SOIL, W_STRUT, W_THRUSTERS, _rot, _rot_at, _table, contact_disc, engine_thrust,
     add_pad_damping, implicit_friction, nozzle_contact, power_table, solve_spd, primary_strut, rod_moment, rod_tip, secondary_strut, solve3, solve4_spd, thruster_wrench)
+from mars_lander_sim.core.model.kick import extrapolate, sdirk2_pad
 from mars_lander_sim.core.model.params import N_PAR
 from mars_lander_sim.core.model.patch import block_max, disc_clear
 
@@ -182,6 +183,9 @@ def advance(
     fric_hold = par[P_FRIC_HOLD] > 0.5  # the same on the recontact step only (sim.recontact_friction)
     fric_impl = par[P_FRIC_IMPL] > 0.5  # the fine step's friction at the end-of-step velocity (Newton)
     scheme_verlet = par[P_VERLET] > 0.5  # the explicit-gear steps drift-kick-drift (sim.fine_scheme)
+    scheme_kick2 = par[P_VERLET] > 1.5  # ... with the second-order kick (sdirk2; core/model/kick.py)
+    k_start = np.zeros(18)  # sdirk2: the start-of-step velocities (body v, w, pads) and the last step's
+    k_prev = np.zeros(18)
     hold_tol = par[P_HOLD_TOL]  # m/s, the recontact step's local body-velocity error bound (0: off)
     b_max = 0.0  # m, the farthest rod pivot from the centre of mass (the error of a body point)
     for i in range(4):
@@ -197,6 +201,8 @@ def advance(
         disc_r = max(disc_r, math.sqrt(disc_off[m, 0] ** 2 + disc_off[m, 1] ** 2))
     for n in range(N):
         n_rec = 0
+        k_ok = False  # sdirk2: the last step was one (its velocities extrapolate); k_dt its length, s
+        k_dt = 1.0
         for jint in range(n_int):
             implicit = False
             settled = False
@@ -269,6 +275,9 @@ def advance(
                                 al[n, i] += dth * ald[n, i]
                                 for k in range(3):
                                     p[n, i, k] += dth * pv[n, i, k]
+                        kick2 = verlet and scheme_kick2
+                        if kick2:  # the forces below at the mid-step velocities (extrapolated), the bases kept
+                            extrapolate(n, v, w, pv, 0.5 * dt / k_dt if k_ok else 0.0, k_start, k_prev)
                         _rot_at(q, n, R)
                         Fb0 = 0.0; Fb1 = 0.0; Fb2 = -mb * g
                         Mb0 = 0.0; Mb1 = 0.0; Mb2 = 0.0  # body-frame moment
@@ -385,21 +394,29 @@ def advance(
                                         G[i, 10 + 3 * j + k] = s_dir[j][k]
                                 work[n, W_ROD] += dt * (Mtr + cr * ad) * (ad + 0.5 * dt * acc_a)
                                 ald[n, i] = ad + dt * acc_a
-                                nv0, nv1, nv2 = solve3(mp, dt, Ceff, mp * vx_ + dt * (F0 + Fs0),
-                                                       mp * vy_ + dt * (F1 + Fs1), mp * vz_ + dt * (F2 + Fs2))
-                                if store and n_load > 0:
-                                    # the soil's damping and friction at the end-of-step velocity (Newton,
-                                    # from the frozen-coefficient solution above): the frozen coefficient
-                                    # mu F_n / |v_t| of the start of the step is a first-order error
-                                    # whenever the sliding speed changes within the step
-                                    nv0, nv1, nv2, Dr0, Dr1, Dr2 = implicit_friction(
-                                        par, cpts, n_load, mp, dt, mp * vx_ + dt * (F0 + Fs0), mp * vy_ + dt * (F1 + Fs1),
-                                        mp * vz_ + dt * (F2 + Fs2), nv0, nv1, nv2, Jf)
-                                    Fcon[i, 0] = Fs0 - Dr0; Fcon[i, 1] = Fs1 - Dr1; Fcon[i, 2] = Fs2 - Dr2
+                                if kick2:
+                                    # the two-stage L-stable kick in the soil's damping and friction, from the
+                                    # start-of-step velocity (the forces took the extrapolated one)
+                                    vx_ = k_start[6 + 3 * i]; vy_ = k_start[7 + 3 * i]; vz_ = k_start[8 + 3 * i]
+                                    nv0, nv1, nv2, fc0, fc1, fc2 = sdirk2_pad(par, cpts, n_load, store, mp, dt, Ceff, Jf, vx_,
+                                                                              vy_, vz_, F0, F1, F2, Fs0, Fs1, Fs2)
+                                    Fcon[i, 0] = fc0; Fcon[i, 1] = fc1; Fcon[i, 2] = fc2
                                 else:
-                                    Fcon[i, 0] = Fs0 - (Ceff[0, 0] * nv0 + Ceff[0, 1] * nv1 + Ceff[0, 2] * nv2)
-                                    Fcon[i, 1] = Fs1 - (Ceff[1, 0] * nv0 + Ceff[1, 1] * nv1 + Ceff[1, 2] * nv2)
-                                    Fcon[i, 2] = Fs2 - (Ceff[2, 0] * nv0 + Ceff[2, 1] * nv1 + Ceff[2, 2] * nv2)
+                                    nv0, nv1, nv2 = solve3(mp, dt, Ceff, mp * vx_ + dt * (F0 + Fs0),
+                                                           mp * vy_ + dt * (F1 + Fs1), mp * vz_ + dt * (F2 + Fs2))
+                                    if store and n_load > 0:
+                                        # the soil's damping and friction at the end-of-step velocity (Newton,
+                                        # from the frozen-coefficient solution above): the frozen coefficient
+                                        # mu F_n / |v_t| of the start of the step is a first-order error
+                                        # whenever the sliding speed changes within the step
+                                        nv0, nv1, nv2, Dr0, Dr1, Dr2 = implicit_friction(
+                                            par, cpts, n_load, mp, dt, mp * vx_ + dt * (F0 + Fs0), mp * vy_ + dt * (F1 + Fs1),
+                                            mp * vz_ + dt * (F2 + Fs2), nv0, nv1, nv2, Jf)
+                                        Fcon[i, 0] = Fs0 - Dr0; Fcon[i, 1] = Fs1 - Dr1; Fcon[i, 2] = Fs2 - Dr2
+                                    else:
+                                        Fcon[i, 0] = Fs0 - (Ceff[0, 0] * nv0 + Ceff[0, 1] * nv1 + Ceff[0, 2] * nv2)
+                                        Fcon[i, 1] = Fs1 - (Ceff[1, 0] * nv0 + Ceff[1, 1] * nv1 + Ceff[1, 2] * nv2)
+                                        Fcon[i, 2] = Fs2 - (Ceff[2, 0] * nv0 + Ceff[2, 1] * nv1 + Ceff[2, 2] * nv2)
                             else:
                                 # stiff-implicit gear: (M + dt D + dt^2 S) y' = M y + dt F + dt D y in
                                 # y = (pad velocity, rod rate); D, S of bar, struts, hinge and soil
@@ -549,6 +566,14 @@ def advance(
                         Fb0 += ext_F[n, 0]; Fb1 += ext_F[n, 1]; Fb2 += ext_F[n, 2]
                         Mb0 += ext_M[n, 0]; Mb1 += ext_M[n, 1]; Mb2 += ext_M[n, 2]
                         # --- rigid body (symplectic Euler; Euler's equations in the body frame)
+                        if kick2:  # from the start-of-step velocities (the forces took the extrapolated ones;
+                            # the gyroscopic term takes the start-of-step rate: the ledger's mean rate needs it)
+                            for k in range(3):
+                                v[n, k] = k_start[k]; w[n, k] = k_start[3 + k]
+                            wx = k_start[3]; wy = k_start[4]; wz = k_start[5]
+                            k_ok = True; k_dt = dt
+                        else:
+                            k_ok = False
                         vo0 = v[n, 0]; vo1 = v[n, 1]; vo2 = v[n, 2]
                         if settled:
                             # linearly implicit in the body velocity (body frame): (M + dt D) dV = dt F,
