@@ -4,7 +4,8 @@
 the final stage of the leading fits (configfit.refine: polish, exact config forms), the best
 candidate's re-simulation, the explained share of the mismatch (``explain_ratio``, the window
 score left), the acceptance (acceptance.py: every signal, the channel hold-out, the rival local
-forms), the state hold-out of a strut term (stateholdout.py), the near alternatives (separated out of
+forms), the state hold-out of a strut term (stateholdout.py), a sensor law's linearity
+(levelsplit.py), the near alternatives (separated out of
 sample, else ``ambiguous``), the onset and, when
 nothing is named, the sparse proposal. ``check(d, other)``: the named term, with the parameters
 fitted on one recording, simulated for another of the same rig.
@@ -22,6 +23,7 @@ from mars_lander_sim.diagnose.acceptance import acceptance
 from mars_lander_sim.diagnose.onset import probed, term_onset
 from mars_lander_sim.diagnose.recording import Recording, read_bag
 from mars_lander_sim.diagnose.simchannels import SimRun
+from mars_lander_sim.diagnose.levelsplit import applies as sensor_term, sensor_levels
 from mars_lander_sim.diagnose.stateholdout import applies, stroke_holdout
 
 #: A runner-up whose chi^2 is within this factor of the best's is reported as an alternative.
@@ -80,6 +82,9 @@ def decide(d: Any) -> None:
     d.acceptance_["significance"] = {"max_abs_z": zmax, "threshold": SIGNIFICANCE_Z}
     if ok and zmax is not None and zmax < SIGNIFICANCE_Z:  # check 6: indistinguishable from absent
         ok = False
+    if ok and sensor_term(cls):  # check 7: a sensor law's constants alike at high and low levels (levelsplit.py)
+        d.acceptance_["level_split"] = ls = sensor_levels(d, best["name"])
+        ok = bool(ls["ok"])
     d.verdict_ = "named" if ok else "unexplained"
     # candidates the recording hardly tells apart from the best: their chi^2 within
     # ALTERNATIVE_RATIO of its own (measured: pad_friction and soil_stiffness both scale the
@@ -141,6 +146,12 @@ def reason(d: Any, name: str, ratio: float, worst_left: float, worst_before: flo
     if sg.get("max_abs_z") is not None and sg["max_abs_z"] < sg["threshold"]:
         why.append(f"is fitted within {sg['threshold']:.0f} standard deviations of absent on every parameter "
                    f"(at most {sg['max_abs_z']:.2f})")
+    ls = a.get("level_split") or {}
+    if not ls.get("ok", True):
+        worst = max(ls["params"].items(), key=lambda kv: abs(kv[1]["z"]))
+        why.append(f"is a sensor law whose {worst[0]} fitted on the high-level half of its information differs "
+                   f"from the low-level half by {abs(worst[1]['z']):.1f} sd (more than {ls['threshold']:.0f}): "
+                   "the sensor is not linear (levelsplit.py)")
     riv = [r["name"] for r in (a.get("rival_forms") or {}).get("rivals", []) if r.get("as_good_or_better")]
     if riv:
         why.append("a form outside the library (" + ", ".join(riv) + ") holds out as well or better")
