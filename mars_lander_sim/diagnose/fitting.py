@@ -40,8 +40,7 @@ from mars_lander_sim.core.extensions.plugins import Term, is_sensor_only, load_t
 from mars_lander_sim.diagnose.recording import Recording, read_bag
 from mars_lander_sim.diagnose.simchannels import SimRun, make_context, predicted_signals, rig_config, run_terms
 from mars_lander_sim.diagnose.uncertainty import (
-    conditions_batch, conditions_variance, interpolation_variance, local_max, perturbed_conditions,
-    uncertainty_basis,
+    interpolation_variance, sigma_model_at, step_uncertainty, uncertainty_basis,
 )
 from mars_lander_sim.diagnose.grid import grid_points, other_basin, shape_points
 from mars_lander_sim.diagnose.detect import THRESHOLD as SCAN_THRESHOLD, BoxHit, merge_scan, scan, series_of
@@ -90,6 +89,10 @@ class Diagnoser:
     _nominal_cache: list[tuple[Any, Any, SimRun]] = []
     cfg_run_: Any
     cond_: Any
+    #: the step correction (uncertainty.step_uncertainty): channel -> pred(dt/2) - pred(dt)
+    correction_: dict[str, FloatArray]
+    #: the detector's inputs from the model-uncertainty batches (uncertainty.step_uncertainty)
+    _perturbed: tuple[Any, int, Any, Any]
     #: candidates refitted in their exact config form (configfit.py); names of an ambiguous verdict
     config_form_: set[str]
     ambiguous_: list[str]
@@ -184,44 +187,12 @@ class Diagnoser:
         return pred
 
     def _step_uncertainty(self) -> None:
-        """The model's own uncertainty: numerics (step halving) and touchdown conditions.
-
-        delta(t) = pred(dt/2) - pred(dt) is added to every prediction (defect correction);
-        sigma_m(t) = max over +-10 ms of sqrt(delta^2 + var_c), var_c the conditions' variance
-        (uncertainty.py: +-1 sigma per condition and a joint ensemble, one batch).
-        For a first-order scheme the error of the dt/2 solution is about |delta|.
-        """
-        self.correction_ = {}
-        coarse = self._pred(self._run([], 1), 0)
-        cfg_c = self.cfg_run_
-        half = {"sim.dt": float(cfg_c.sim.dt) / 2}
-        if hasattr(cfg_c.sim, "dt_impact"):
-            half["sim.dt_impact"] = float(cfg_c.sim.dt_impact) / 2
-        self.cfg_run_ = cfg_c.with_updates(**half)
-        fine = self._pred(self._run([], 1), 0)
-        self.cfg_run_ = cfg_c
-        self.correction_ = {n: fine[n][1] - coarse[n][1] for n in coarse if fine[n][1].shape == coarse[n][1].shape}
-        conds, n_fields = perturbed_conditions(self.cond_, self.conditions_std_, self.ensemble)
-        # conds[0] is the nominal: its coarse run is the one above (a sample of a batch is
-        # integrated alone, so the batch's first row would be that run to the bit)
-        preds = [self._pred(self._run([], 1), 0)]
-        if len(conds) > 1:
-            run = run_terms(self.cfg_run_, conds[1:], self.plane_, [], len(conds) - 1)
-            preds += [self._pred(run, i) for i in range(len(conds) - 1)]
-        # the detector's basis (detect.py): the conditions at the corrected nominal's own step, and
-        # the coarse batch's step-error ensemble (uncertainty.conditions_batch, uncertainty_basis)
-        self._perturbed = (conditions_batch(self, fine)[0], n_fields, coarse, preds)
-        cond_var = conditions_variance(preds, n_fields, self.ensemble)
-        self.sigma_model_grid_ = {n: (coarse[n][0], local_max(coarse[n][0], np.sqrt(d ** 2 + cond_var.get(n, 0.0))))
-                                  for n, d in self.correction_.items()}
+        """The model's own uncertainty: numerics (step halving) and touchdown conditions
+        (uncertainty.step_uncertainty: the step correction, sigma_model_grid_, the batches)."""
+        step_uncertainty(self)
 
     def _sigma_model_at(self, rec: Recording) -> dict[str, FloatArray]:
-        out = {}
-        for n, (t, m) in getattr(self, "sigma_model_grid_", {}).items():
-            if n in rec.channels:
-                ts = rec.channels[n].t - self.alignment_.offset
-                out[n] = np.column_stack([np.interp(ts, t, m[:, j]) for j in range(m.shape[1])])
-        return out
+        return sigma_model_at(self, rec)  # the model's sigma on a recording's samples
 
     def _zvec(self, pred: dict[str, tuple[FloatArray, FloatArray]], rec: Recording | None = None) -> FloatArray:
         return zvector.zvec(self, pred, rec)  # the normalised residual vector of a prediction

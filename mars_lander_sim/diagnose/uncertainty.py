@@ -43,7 +43,7 @@ def perturbed_conditions(cond: LandingConditions, std: dict[str, float],
 
 def fine_step_config(cfg: Any) -> Any:
     """The config at half the physics steps (``sim.dt`` and ``sim.dt_impact``, s): the step the
-    diagnosis' nominal prediction is corrected to (fitting.Diagnoser._step_uncertainty)."""
+    diagnosis' nominal prediction is corrected to (:func:`step_uncertainty`)."""
     half = {"sim.dt": float(cfg.sim.dt) / 2}
     if hasattr(cfg.sim, "dt_impact"):
         half["sim.dt_impact"] = float(cfg.sim.dt_impact) / 2
@@ -117,7 +117,7 @@ def uncertainty_basis(rec: Any, offset: float, t_touch_rec: float, nominal: Pred
 
     ``step_batch``: the same conditions as ``perturbed`` (which is then :func:`conditions_batch`,
     at the corrected nominal's own step) simulated at the coarse step with the nominal's
-    step correction added (fitting.Diagnoser._step_uncertainty's batch). Each of its draws i >= 1
+    step correction added (:func:`step_uncertainty`'s batch). Each of its draws i >= 1
     adds the column (pred_fine_i - pred_coarse_i - delta_0) / sqrt(K), K the number of draws,
     delta_0 the nominal's step-halving difference: the ensemble of the step error's departures
     from the nominal's own Richardson estimate over the conditions' uncertainty. At the crush the
@@ -171,4 +171,51 @@ def interpolation_variance(pred: Preds, t_sim: dict[str, FloatArray]) -> dict[st
         env = np.maximum(d2, np.vstack([d2[1:], d2[-1:]]))
         idx = np.clip(np.searchsorted(t, ts), 0, len(t) - 1)
         out[n] = (0.25 * np.maximum(env[idx], env[np.maximum(idx - 1, 0)])) ** 2
+    return out
+
+
+def step_uncertainty(d: Any) -> None:
+    """The model's own uncertainty for a Diagnoser ``d`` (fitting.Diagnoser._step_uncertainty):
+    numerics (step halving) and touchdown conditions.
+
+    delta(t) = pred(dt/2) - pred(dt) is added to every prediction (defect correction,
+    ``d.correction_``); sigma_m(t) = max over +-10 ms of sqrt(delta^2 + var_c), var_c the
+    conditions' variance (+-1 sigma per condition and a joint ensemble, one batch:
+    :func:`conditions_variance`), kept as ``d.sigma_model_grid_``. For a first-order scheme the
+    error of the dt/2 solution is about |delta|. ``d._perturbed``: the detector's inputs
+    (:func:`conditions_batch` at the corrected step, the number of fields, the uncorrected
+    nominal, the coarse batch).
+    """
+    from mars_lander_sim.diagnose.simchannels import run_terms
+
+    d.correction_ = {}
+    coarse = d._pred(d._run([], 1), 0)
+    cfg_c = d.cfg_run_
+    d.cfg_run_ = fine_step_config(cfg_c)
+    fine = d._pred(d._run([], 1), 0)
+    d.cfg_run_ = cfg_c
+    d.correction_ = {n: fine[n][1] - coarse[n][1] for n in coarse if fine[n][1].shape == coarse[n][1].shape}
+    conds, n_fields = perturbed_conditions(d.cond_, d.conditions_std_, d.ensemble)
+    # conds[0] is the nominal: its coarse run is the one above (a sample of a batch is
+    # integrated alone, so the batch's first row would be that run to the bit)
+    preds = [d._pred(d._run([], 1), 0)]
+    if len(conds) > 1:
+        run = run_terms(d.cfg_run_, conds[1:], d.plane_, [], len(conds) - 1)
+        preds += [d._pred(run, i) for i in range(len(conds) - 1)]
+    # the detector's basis (detect.py): the conditions at the corrected nominal's own step, and
+    # the coarse batch's step-error ensemble (conditions_batch, uncertainty_basis)
+    d._perturbed = (conditions_batch(d, fine)[0], n_fields, coarse, preds)
+    cond_var = conditions_variance(preds, n_fields, d.ensemble)
+    d.sigma_model_grid_ = {n: (coarse[n][0], local_max(coarse[n][0], np.sqrt(dl ** 2 + cond_var.get(n, 0.0))))
+                           for n, dl in d.correction_.items()}
+
+
+def sigma_model_at(d: Any, rec: Any) -> dict[str, FloatArray]:
+    """Channel -> the model's sigma (T, n) of a Diagnoser ``d`` at a recording's samples
+    (``d.sigma_model_grid_`` interpolated at the recording's times on the sim clock)."""
+    out = {}
+    for n, (t, m) in getattr(d, "sigma_model_grid_", {}).items():
+        if n in rec.channels:
+            ts = rec.channels[n].t - d.alignment_.offset
+            out[n] = np.column_stack([np.interp(ts, t, m[:, j]) for j in range(m.shape[1])])
     return out
