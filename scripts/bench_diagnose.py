@@ -3,7 +3,7 @@
 
     python scripts/bench_diagnose.py [--n 9] [--seed 1] [--bags DIR] [--baseline /path/to/other/checkout]
                                      [--only rec_001 ...] [--json OUT.json] [--workers 2]
-                                     [--verdicts DIR]
+                                     [--verdicts DIR] [--kw NAME=VALUE ...]
 
 Generates a corpus with this checkout (`generate(n, seed)`: clean, Stribeck friction, slosh, ...
 in rotation; or takes the bags of ``--bags DIR``), then diagnoses each bag in a fresh process,
@@ -17,7 +17,8 @@ its parameters +- param_std of each checkout, and the median CPU s and wall s.
 ``MARS_LANDER_DIAGNOSE_WORKERS``; a checkout without simpool runs serially): the worker is
 started and warmed before the clock starts (as the kernel is), and the CPU s printed is this
 process' plus the worker's during the fit (``cpu_s`` = total, ``main_cpu_s``, ``worker_cpu_s``).
-``--verdicts DIR`` writes each bag's full verdict JSON (``Diagnoser.to_dict``, with its timing
+``--kw dt=1e-4`` passes Diagnoser keyword arguments (numbers) to this checkout's runs only (a
+setting measured against the baseline's defaults). ``--verdicts DIR`` writes each bag's full verdict JSON (``Diagnoser.to_dict``, with its timing
 under ``_timing``) as DIR/new/<bag>.json (and DIR/old/ for the baseline), for
 ``scripts/check_diagnose_verdicts.py``.
 """
@@ -53,7 +54,8 @@ try:
 except ImportError:
     simpool, k0 = None, 0.0
 c0, w0 = time.process_time(), time.perf_counter()
-d = Diagnoser().fit(sys.argv[1])
+import os
+d = Diagnoser(**json.loads(os.environ.get("BENCH_DIAGNOSER_KW", "{}"))).fit(sys.argv[1])
 cpu, wall = time.process_time() - c0, time.perf_counter() - w0
 wk = simpool.worker_cpu_s() - k0 if simpool is not None else 0.0
 b = d.best_ or {}
@@ -69,16 +71,30 @@ print(json.dumps({"cpu_s": cpu + wk, "main_cpu_s": cpu, "worker_cpu_s": wk, "wal
 """
 
 
-def timed(checkout: Path, bag: Path, workers: int = 1, verdict: Path | None = None) -> dict[str, Any]:
-    """One fresh process of ``checkout`` diagnosing ``bag`` with ``workers`` processes: its JSON
-    line (cpu_s, wall_s, verdict, ...); the full verdict JSON written to ``verdict`` if given."""
-    env = {**os.environ, "PYTHONPATH": str(checkout), "MARS_LANDER_DIAGNOSE_WORKERS": str(workers)}
+def timed(checkout: Path, bag: Path, workers: int = 1, verdict: Path | None = None,
+          kw: dict[str, Any] | None = None) -> dict[str, Any]:
+    """One fresh process of ``checkout`` diagnosing ``bag`` with ``workers`` processes and the
+    Diagnoser keyword arguments ``kw``: its JSON line (cpu_s, wall_s, verdict, ...); the full
+    verdict JSON written to ``verdict`` if given."""
+    env = {**os.environ, "PYTHONPATH": str(checkout), "MARS_LANDER_DIAGNOSE_WORKERS": str(workers),
+           "BENCH_DIAGNOSER_KW": json.dumps(kw or {})}
     extra = [] if verdict is None else [str(verdict)]
     res = subprocess.run([sys.executable, "-c", CODE, str(bag), *extra], cwd=checkout, env=env,
                          capture_output=True, text=True, timeout=1800)
     if res.returncode != 0:
         raise SystemExit(f"bench_diagnose: {checkout} failed on {bag}: {res.stderr.strip().splitlines()[-1]}")
     out: dict[str, Any] = json.loads(res.stdout.strip().splitlines()[-1])
+    return out
+
+
+def parse_kw(items: list[str]) -> dict[str, Any]:
+    """``--kw`` items NAME=VALUE as Diagnoser keyword arguments: integers as int, else float."""
+    out: dict[str, Any] = {}
+    for item in items:
+        name, sep, value = item.partition("=")
+        if not sep or not name:
+            raise SystemExit(f"bench_diagnose: --kw {item!r} is not NAME=VALUE")
+        out[name] = int(value) if value.lstrip("-").isdigit() else float(value)
     return out
 
 
@@ -102,9 +118,12 @@ def main() -> int:
     ap.add_argument("--baseline", type=Path, help="another checkout of this project to compare with")
     ap.add_argument("--json", type=Path, help="write every row here")
     ap.add_argument("--workers", type=int, default=1, help="processes per diagnosis (simpool.py; default 1)")
+    ap.add_argument("--kw", nargs="*", default=[], metavar="NAME=VALUE",
+                    help="Diagnoser keyword arguments of this checkout's runs (numbers), e.g. dt=1e-4")
     ap.add_argument("--verdicts", type=Path, help="write each full verdict JSON under DIR/new (DIR/old: baseline)")
     args = ap.parse_args()
     sys.path.insert(0, str(ROOT))
+    kw = parse_kw(args.kw)
 
     with tempfile.TemporaryDirectory(prefix="bench-diagnose-") as tmp:
         if args.bags is None:
@@ -122,7 +141,7 @@ def main() -> int:
                 for side in ("new", "old"):
                     (args.verdicts / side).mkdir(parents=True, exist_ok=True)
                     vdir[side] = args.verdicts / side / f"{bag.name}.json"
-            new = timed(ROOT, bag, args.workers, vdir.get("new"))
+            new = timed(ROOT, bag, args.workers, vdir.get("new"), kw)
             old = timed(args.baseline.resolve(), bag, args.workers, vdir.get("old")) if args.baseline else None
             rows.append({"bag": bag.name, "new": new, "old": old})
             line = f"| {bag.name} | {label(new)} | {new['cpu_s']:.1f} | {new['wall_s']:.1f} | {params_text(new)} |"
