@@ -14,6 +14,15 @@ delta = -(J^T J + lambda D)^-1 J^T z bounded to ``MAX_STEP`` scales per paramete
 the bounds, and keeps the best point seen (a step that raises chi^2 is not taken; the step is
 halved and the next iteration starts from the best point). Shape parameters (``Param.grid``,
 e.g. a slosh frequency, whose residual oscillates in them) get a 10x narrower step.
+
+A candidate stops once its best chi^2 has gained less than ``POLISH_STOP_GAIN`` x sqrt(2 n) over its
+last two iterations (the local stage's rule, localfit.STOP_GAIN: sqrt(2 n) is the spread of a
+chi^2 of n residuals, so a smaller gain cannot change a comparison between models); its result is
+its best point so far and the Jacobian of its last stencil, as at the end of the iterations.
+Measured (session 9, `generate(9, 1)`): every polish of rec_001 and rec_002 gained less than
+sqrt(2 n) = 168 in every iteration (strut_friction 9 then 0; the three rival forms 0; the slosh 8
+then 0; mass_error 23, 3, 11), so the last stencil and the final evaluation changed nothing but
+their cost (docs/diagnose.md, "Session 9: diagnosis speed").
 """
 from __future__ import annotations
 
@@ -21,12 +30,16 @@ from typing import Any, Callable
 
 import numpy as np
 
+from mars_lander_sim.diagnose.localfit import STOP_GAIN
+
 #: Central-difference half-width, in parameter scales (the chatter's scale is ~0.01 scale).
 H_WIDE = 0.15
 #: Largest step per iteration, in parameter scales.
 MAX_STEP = 1.5
 #: Iterations (each one batch of 2k + 2 rows).
 ITERATIONS = 4
+#: The gain rule's factor (module docstring; None: off, every iteration is run).
+POLISH_STOP_GAIN: float | None = STOP_GAIN
 
 
 class _Polish:
@@ -44,10 +57,12 @@ class _Polish:
         self.best_x, self.best_z, self.best_c = self.x, np.zeros(0), np.inf
         self.J = np.zeros((0, len(sc)))
         self._rows: list[np.ndarray] = []
+        self.history: list[float] = []  # best chi^2 after each iteration
+        self.stopped = False  # by the gain rule (STOP_GAIN)
 
     @property
     def done(self) -> bool:
-        return self.it > self.iterations
+        return self.it > self.iterations or self.stopped
 
     def rows(self) -> list[np.ndarray]:
         x, rows = self.x, [self.x.copy()]
@@ -69,11 +84,17 @@ class _Polish:
             if c < self.best_c:
                 self.best_x, self.best_z, self.best_c = r.copy(), z, c
         self.it += 1
+        self.history.append(self.best_c)
         if self.done:
             return
         k = len(self.x)
         self.J = np.column_stack([(zs[1 + 2 * j] - zs[2 + 2 * j]) / max(rows[1 + 2 * j][j] - rows[2 + 2 * j][j], 1e-300)
                                   for j in range(k)])
+        h = self.history
+        gain = POLISH_STOP_GAIN
+        if gain is not None and len(h) >= 3 and h[-3] - h[-1] < gain * np.sqrt(2.0 * zs[0].size):
+            self.stopped = True  # the gain rule: the best point and this stencil's Jacobian are the result
+            return
         A = self.J.T @ self.J
         lam = 1e-6 * float(np.diag(A).max(initial=1e-300))
         step = -np.linalg.solve(A + lam * np.eye(k), self.J.T @ self.best_z)  # linearised at the best point
