@@ -1,4 +1,4 @@
-"""Session 9's diagnosis-speed levers (issue 13): the polish's gain rule, the bench's settings."""
+"""Session 9's diagnosis-speed levers (issue 13): the polish's gain rule (measured, off by default), the bench's settings."""
 from __future__ import annotations
 
 import numpy as np

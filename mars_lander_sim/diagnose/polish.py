@@ -15,14 +15,17 @@ the bounds, and keeps the best point seen (a step that raises chi^2 is not taken
 halved and the next iteration starts from the best point). Shape parameters (``Param.grid``,
 e.g. a slosh frequency, whose residual oscillates in them) get a 10x narrower step.
 
-A candidate stops once its best chi^2 has gained less than ``POLISH_STOP_GAIN`` x sqrt(2 n) over its
-last two iterations (the local stage's rule, localfit.STOP_GAIN: sqrt(2 n) is the spread of a
-chi^2 of n residuals, so a smaller gain cannot change a comparison between models); its result is
-its best point so far and the Jacobian of its last stencil, as at the end of the iterations.
-Measured (session 9, `generate(9, 1)`): every polish of rec_001 and rec_002 gained less than
-sqrt(2 n) = 168 in every iteration (strut_friction 9 then 0; the three rival forms 0; the slosh 8
-then 0; mass_error 23, 3, 11), so the last stencil and the final evaluation changed nothing but
-their cost (docs/diagnose.md, "Session 9: diagnosis speed").
+With ``POLISH_STOP_GAIN`` set (off by default: measured and rejected, session 9), a candidate
+stops once its best chi^2 has gained less than POLISH_STOP_GAIN x sqrt(2 n) over its last two
+iterations (the local stage's rule, localfit.STOP_GAIN); its result is its best point so far
+and the Jacobian of its last stencil. Measured on `generate(9, 1)`: every polish of rec_001 and
+rec_002 gained less than sqrt(2 n) = 168 per iteration (strut_friction 9 then 0, the three rival
+forms 0, the slosh 8 then 0, mass_error 23, 3, 11), but the rule changed rec_008's verdict JSON:
+the config-form polish of pad_friction lost its final step's gain of 80 (chi^2 2721.9 -> 2801.9),
+so two more candidates came within ALTERNATIVE_RATIO (the alternatives) and the acceptance's
+``ok`` flipped; and the last stencil's Jacobian moved reported uncertainties (rec_002 zeta
++-0.0095 -> +-0.0013). A gain below the noise still moves threshold rules with candidates near
+their boundary (docs/diagnose.md, "Session 9: diagnosis speed").
 """
 from __future__ import annotations
 
@@ -30,7 +33,6 @@ from typing import Any, Callable
 
 import numpy as np
 
-from mars_lander_sim.diagnose.localfit import STOP_GAIN
 
 #: Central-difference half-width, in parameter scales (the chatter's scale is ~0.01 scale).
 H_WIDE = 0.15
@@ -38,8 +40,9 @@ H_WIDE = 0.15
 MAX_STEP = 1.5
 #: Iterations (each one batch of 2k + 2 rows).
 ITERATIONS = 4
-#: The gain rule's factor (module docstring; None: off, every iteration is run).
-POLISH_STOP_GAIN: float | None = STOP_GAIN
+#: The gain rule's factor (module docstring; None, the default: off, every iteration is run;
+#: localfit.STOP_GAIN = 1.0 is the measured, rejected setting).
+POLISH_STOP_GAIN: float | None = None
 
 
 class _Polish:
