@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from mars_lander_sim.core.extensions.plugins import FloatArray, Term
+from mars_lander_sim.core.extensions.plugins import FloatArray, Param, Term
 
 HOOKS = ("body_wrench", "pad_force", "strut_force", "engine_thrust")
 
@@ -200,7 +200,12 @@ def effect_onset(d: Any, found: list[Any]) -> float | None:
     else the earliest alarm). A signal only the whitened box scan flagged (detect.merge_scan) takes
     its box's start as its alarm when no window score alarms at all (the box scan's strongest box
     often starts at the earliest instant allowed: a pose h_m box from 5 ms before touchdown on a
-    recording whose effect, a stroke sensor's lag, starts at 104 ms); one only the force scan flagged (forcescan.detect) keeps the onset of its
+    recording whose effect, a stroke sensor's lag, starts at 104 ms); one only a late shape flagged
+    (detect.scan_flags) takes that shape's start as its alarm, but only while the window score's own
+    alarms among ``found`` are not corroborated (session 9: a pose y ramp from 23 ms after touchdown
+    over the late-shape threshold, model structure on a recording whose effect is a stroke sensor's
+    lag from 99 ms, set the onset 76.6 ms early although leg 4's strokes alarmed at 98 ms with a
+    window score of 18.4); one only the force scan flagged (forcescan.detect) keeps the onset of its
     template's start, and the earlier of the two is the onset - unless strokes are among the
     earliest-alarmed signals: the effect is then a leg's, the body-force template's start means
     nothing (a rock face under one pad from 79 ms: the force scan's box from 20 ms, the change
@@ -209,6 +214,7 @@ def effect_onset(d: Any, found: list[Any]) -> float | None:
     from mars_lander_sim.diagnose.detect import series_of
 
     d.onset_changepoint_ = None
+    d.onset_pad_ = None
     if not found:
         return None
     rec = d.recording_
@@ -227,11 +233,16 @@ def effect_onset(d: Any, found: list[Any]) -> float | None:
             # start where the ramp from the first instant won only against a Sigma without the own ramp)
             t_step = getattr(m, "scan_t_step", None)
             alarm[(m.channel, m.signal)] = m.onset if t_step is None else t_step
-    for m in found:  # a signal only a late shape flagged (detect.scan_flags): its start is its alarm
-        t_late = getattr(m, "scan_late_t", None)
-        if t_late is not None and (m.channel, m.signal) not in alarm:
-            alarm[(m.channel, m.signal)] = t_late
-            peak[(m.channel, m.signal)] = m.peak_score
+    strong = 2.0 * float(getattr(d, "threshold", 7.0))
+    evidence = others + [m.onset for m in scan_only]
+    windowed = [m for m in found if (m.channel, m.signal) in {(w.channel, w.signal) for w in located}]
+    if _first_corroborated(windowed, alarm, peak, evidence, strong) is None:
+        for m in found:  # a signal only a late shape flagged (detect.scan_flags): its start is its alarm,
+            # unless the window score's own alarms are corroborated (late_alarms_count)
+            t_late = getattr(m, "scan_late_t", None)
+            if t_late is not None and (m.channel, m.signal) not in alarm:
+                alarm[(m.channel, m.signal)] = t_late
+                peak[(m.channel, m.signal)] = m.peak_score
     cands = [m for m in found if (m.channel, m.signal) in alarm]
     if not cands:
         return min(m.onset for m in found)
@@ -239,8 +250,7 @@ def effect_onset(d: Any, found: list[Any]) -> float | None:
     names = {n: rec.profile.channels[n].signals for n in res}
     ser = {(s.channel, s.signal): s for s in series_of(res, times, d.alignment_.sigma, d.basis_, names,
                                                         t_td - 0.05, d.interp_var_)}
-    first = _first_corroborated(cands, alarm, peak, others + [m.onset for m in scan_only],
-                               2.0 * float(getattr(d, "threshold", 7.0)))
+    first = _first_corroborated(cands, alarm, peak, evidence, strong)
     if first is None:  # no alarm is corroborated: the force scan's calibrated detection, else the earliest
         if others:
             d.onset_changepoint_ = {"t0_s": None, "first_alarm_s": None, "signals": ["force scan"]}
@@ -253,4 +263,205 @@ def effect_onset(d: Any, found: list[Any]) -> float | None:
     d.onset_changepoint_ = {"t0_s": t0, "first_alarm_s": first, "signals": [f"{m.channel}.{m.signal}" for m in group]}
     if any(m.signal.startswith("stroke_") for m in group):  # a leg's strokes alarm first: not a body force
         return t0
+    late = _late_pad_onset(d, found, first, t_td)
+    if late is not None:
+        return late
     return float(min([t0] + others))
+
+
+def _late_pad_onset(d: Any, found: list[Any], first: float, t_td: float) -> float | None:
+    """The onset from the late pad template (``late_pad``) when no stroke mismatches (no leg from
+    the strokes: after the crush a pad's change hardly moves them) and the earliest corroborated
+    alarm ``first`` (s) comes ``PAD_LATE_S`` or more after touchdown ``t_td`` (s); the located pad's
+    leg is given to every non-stroke signal of ``found`` (locate.legs_involved then names it).
+    ``d.onset_pad_`` keeps the result. None when it does not apply."""
+    d.onset_pad_ = None
+    if any(m.signal.startswith("stroke_") for m in found) or first < t_td + PAD_LATE_S:
+        return None
+    r = late_pad(pad_templates(d), first, t_td)
+    d.onset_pad_ = {k: v for k, v in r.items()}
+    d.onset_pad_["kind"] = str(r["kind"])
+    if r["leg"] is not None:
+        for m in found:
+            m.leg = r["leg"]
+    return float(max(r["t0"], t_td - 0.005))
+
+
+# ---------------------------------------------------------------------------------------------
+# A late change at one pad: its leg and onset from the body's response (issue 16, session 9)
+# ---------------------------------------------------------------------------------------------
+
+#: Force of the template steps, N (small against a pad's ~800 N static share, large against
+#: round-off), and the spacing of their reference starts after the simulated touchdown, s.
+PAD_STEP_N = 200.0
+#: The pad template's step is a fraction of that pad's own normal force (a change of its soil's
+#: bearing: nothing while the pad is off the ground), 1.
+PAD_STEP_FRAC = 0.2
+PAD_REF_S = (0.05, 0.15, 0.25, 0.35, 0.45, 0.55, 0.7)
+#: Change-point grid of the pad template, s: from PAD_FROM_S after touchdown to PAD_TAIL_S before
+#: the record's end, every PAD_GRID_S.
+PAD_FROM_S = 0.03
+PAD_TAIL_S = 0.08
+PAD_GRID_S = 0.002
+
+
+class PadStep(Term):
+    """A template step (not a candidate): an extra force F at pad ``leg`` from t0 on (sim clock, s),
+    along the plane's normal (``dir`` 0) or world x / y on the body (``dir`` 1 / 2: the rival
+    body-force template), N."""
+
+    name = "pad_step"
+    params = (Param("t0", "s", -1.0, 100.0, 1.0, null=-1.0), Param("leg", "1", 0.0, 4.0, 1.0),
+              Param("F", "N", -1e4, 1e4, 100.0), Param("dir", "1", 0.0, 2.0, 1.0))
+
+    def _on(self, t: float) -> FloatArray:
+        return np.where(t >= self.theta[:, 0], self.theta[:, 2], 0.0)
+
+    def pad_force(self, t: float, s: dict[str, Any]) -> FloatArray:
+        F = np.zeros((self.ctx.n_samples, 4, 3))
+        leg = self.theta[:, 1].astype(int)
+        pad = (self.theta[:, 3] == 0) & (leg >= 1)
+        idx = np.flatnonzero(pad)
+        fn = np.maximum(np.asarray(s["pad_force"], dtype=float) @ self.ctx.normal, 0.0)   # (N, 4) N
+        F[idx, leg[idx] - 1, :] = ((self._on(t)[idx] * fn[idx, leg[idx] - 1])[:, None] * self.ctx.normal[None, :])
+        return F
+
+    def body_wrench(self, t: float, s: dict[str, Any]) -> tuple[FloatArray, FloatArray]:
+        F = np.zeros((self.ctx.n_samples, 3))
+        on = self._on(t)
+        for j in (1, 2):
+            sel = self.theta[:, 3] == j
+            F[sel, j - 1] = on[sel]
+        return F, np.zeros_like(F)
+
+
+def pad_templates(d: Any) -> dict[str, Any]:
+    """The template responses of a Diagnoser ``d`` (after its model uncertainty), one batch: per
+    pad (legs 1-4) and reference start (``PAD_REF_S`` after the simulated touchdown) the residual
+    change per newton of a step of normal force at that pad, and the same for a horizontal step on
+    the body (world x, y: the rival). Returns {"series": detect.series_of of the residual, "H":
+    {(kind, ref index): channel -> (T, n) per newton}, "refs": reference starts (recording clock,
+    s), "times", "names"}; kind is 1-4 (a pad) or "x", "y"."""
+    from mars_lander_sim.diagnose import align as al
+    from mars_lander_sim.diagnose.detect import series_of
+
+    rec = d.recording_
+    t_sim = float(d.nominal_run_.t_touch[0])
+    kinds: list[Any] = [1, 2, 3, 4, "x", "y"]
+    rows, labels = [], []
+    for j, dt in enumerate(PAD_REF_S):
+        for kd in kinds:
+            leg, direction = (kd, 0) if isinstance(kd, int) else (0, 1 if kd == "x" else 2)
+            rows.append([t_sim + dt, leg, PAD_STEP_FRAC if direction == 0 else PAD_STEP_N, direction])
+            labels.append((kd, j))
+    run = d._run([(PadStep, np.array(rows, dtype=float))], len(rows))
+    r0 = d.residuals_before_
+    H = {}
+    for k, lab in enumerate(labels):
+        rk = al.residuals(rec, d._pred(run, k), d.alignment_.offset, d.alignment_.t_touch_rec)
+        H[lab] = {n: np.nan_to_num(r0[n] - rk[n]) / (PAD_STEP_FRAC if isinstance(lab[0], int) else PAD_STEP_N) for n in r0}
+    times = {n: rec.channels[n].t for n in r0}
+    names = {n: rec.profile.channels[n].signals for n in r0}
+    ser = series_of(r0, times, d.alignment_.sigma, d.basis_, names, d.alignment_.t_touch_rec - 0.05, d.interp_var_)
+    refs = np.array([t_sim + dt for dt in PAD_REF_S]) + d.alignment_.offset
+    return {"series": ser, "H": H, "refs": refs, "times": times, "names": names}
+
+
+def _shifted(h: FloatArray, t: FloatArray, delta: float, ramp: bool) -> FloatArray:
+    """A template (T,) on sample times t (s) delayed by ``delta`` s; with ``ramp`` its running
+    integral (the response to a force ramp of 1 N/s, from the step's: superposition in time)."""
+    if ramp:
+        h = np.concatenate([[0.0], np.cumsum(0.5 * (h[1:] + h[:-1]) * np.diff(t))])
+    return np.interp(t - delta, t, h, left=0.0)
+
+
+def pad_scan(tm: dict[str, Any], t_lo: float, t_hi: float, step_s: float = PAD_GRID_S,
+             window: tuple[float, float] | None = None) -> dict[str, Any]:
+    """The change point of a force at one pad (or on the body) in the whitened residual: for every
+    t0 of a grid on [t_lo, t_hi] (s, recording clock) and every kind (pads 1-4; the body's world
+    x, y jointly), the GLR of the templates of a step of force from t0, alone and jointly with a
+    ramp of force from t0 (``pad_templates``, the nearest earlier reference start delayed to t0),
+    against Sigma = D + U U^T (detect.py), each as the normal-equivalent |Z| of its chi^2 (1 and 2
+    degrees of freedom for a pad, 2 and 4 for the body), the larger kept (as glr_curve's sets: the
+    joint set alone let a ramp from earlier mimic a step's rise, 10 ms early at |Z| 27 on a
+    synthetic step response). Returns {"grid", "z": kind -> (G,) |Z|, "best": (kind, t0, |Z|)}."""
+    from mars_lander_sim.diagnose.detect import SignalSeries, _z_equivalent
+    from mars_lander_sim.diagnose.forcescan import Stacked
+
+    ser = tm["series"]
+    if window is not None:  # the data in the window only: the marginal of Sigma there is exact
+        ser = [SignalSeries(s.channel, s.signal, s.t[w], s.r[w], s.var[w], s.U[w], s.ramp_col)
+               for s in ser for w in [(s.t >= window[0]) & (s.t <= window[1])] if w.any()]
+    st = Stacked.of(ser)
+    Sr = st.solve(st.r)
+    refs = tm["refs"]
+    grid = np.arange(t_lo, max(t_hi, t_lo + step_s) + step_s / 2, step_s)
+    sel = [(s, np.isin(tm["times"][s.channel], s.t), tm["names"][s.channel].index(s.signal)) for s in ser]
+    per_sig = {lab: [h[s.channel][w, c] for s, w, c in sel] for lab, h in tm["H"].items()}
+    zs: dict[Any, FloatArray] = {}
+    for kd in (1, 2, 3, 4, "xy"):
+        parts = ["x", "y"] if kd == "xy" else [kd]
+        z = np.zeros(grid.size)
+        for g0 in range(0, grid.size, 40):
+            cols = []
+            for t0 in grid[g0:g0 + 40]:
+                j = max(0, int(np.searchsorted(refs, t0, side="right")) - 1)
+                delta = float(t0 - refs[j])
+                for part in parts:
+                    for ramp in (False, True):
+                        cols.append(np.concatenate([_shifted(h, s.t, delta, ramp)
+                                                    for h, s in zip(per_sig[(part, j)], ser)]))
+            Hm = np.column_stack(cols)
+            SH = st.solve(Hm)
+            k = 2 * len(parts)
+            n_t = Hm.shape[1] // k
+            for q in range(n_t):
+                best = 0.0
+                for cols_q in (list(range(q * k, (q + 1) * k, 2)), list(range(q * k, (q + 1) * k))):
+                    A = Hm[:, cols_q].T @ SH[:, cols_q]    # the step alone (a step of force), then with the ramp
+                    b = Hm[:, cols_q].T @ Sr
+                    A = A + 1e-10 * np.abs(A).max() * np.eye(len(cols_q)) if np.abs(A).max() > 0 else np.eye(len(cols_q))
+                    best = max(best, float(_z_equivalent(np.array([b @ np.linalg.solve(A, b)]), len(cols_q))[0]))
+                z[g0 + q] = best
+        zs[kd] = z
+    kbest = max((1, 2, 3, 4), key=lambda kd: float(zs[kd].max()))
+    i = int(np.argmax(zs[kbest]))
+    return {"grid": grid, "z": zs, "best": (kbest, float(grid[i]), float(zs[kbest][i]))}
+
+
+
+#: The late pad template's search (``late_pad``), s: change points from PAD_LO_S before to PAD_HI_S
+#: after the earliest corroborated alarm (never earlier than PAD_FROM_S after touchdown: the crush's
+#: own model structure reads high on every template), on the data from PAD_WIN_S[0] before that
+#: alarm to PAD_WIN_S[1] after it; the leg from the data PAD_LEG_WIN_S[0] before to PAD_LEG_WIN_S[1]
+#: after the located change point.
+PAD_LO_S = 0.15
+PAD_HI_S = 0.15
+PAD_WIN_S = (0.2, 0.35)
+PAD_LEG_WIN_S = (0.1, 0.2)
+#: The earliest corroborated alarm must come this long after touchdown for the late pad template to
+#: run, s (an effect that alarms within the crush has its own change point and, at a leg, strokes).
+PAD_LATE_S = 0.03
+
+
+def late_pad(tm: dict[str, Any], t_alarm: float, t_touch: float) -> dict[str, Any]:
+    """Onset and leg of a late change at one pad from the body's response (``pad_templates``,
+    ``pad_scan``): (1) the change point t0 of the best kind (a pad 1-4, or the body's horizontal
+    force: a late push) on the window around the earliest corroborated alarm ``t_alarm`` (s,
+    recording clock; ``PAD_LO_S``, ``PAD_HI_S``, ``PAD_WIN_S``), 4 ms grid refined at 0.5 ms;
+    (2) the leg: the pad of largest |Z| on the data just around t0 (``PAD_LEG_WIN_S``), given only
+    when it beats the body's horizontal force there (at equal tail probability, 2 against 4 degrees
+    of freedom). Returns {"t0", "kind", "z", "leg", "z_leg": kind -> |Z|}."""
+    lo = max(t_alarm - PAD_LO_S, t_touch + PAD_FROM_S)
+    win = (t_alarm - PAD_WIN_S[0], t_alarm + PAD_WIN_S[1])
+    ps = pad_scan(tm, lo, max(lo, t_alarm + PAD_HI_S), 4 * PAD_GRID_S, window=win)
+    kind = max(ps["z"], key=lambda k: float(ps["z"][k].max()))
+    t0 = float(ps["grid"][int(np.argmax(ps["z"][kind]))])
+    ps = pad_scan(tm, max(lo, t0 - 4 * PAD_GRID_S), t0 + 4 * PAD_GRID_S, 5e-4, window=win)
+    z = ps["z"][kind]
+    t0, zb = float(ps["grid"][int(np.argmax(z))]), float(z.max())
+    ps = pad_scan(tm, t0, t0, 5e-4, window=(t0 - PAD_LEG_WIN_S[0], t0 + PAD_LEG_WIN_S[1]))
+    per = {k: float(v.max()) for k, v in ps["z"].items()}
+    leg = max((1, 2, 3, 4), key=lambda k: per[k])
+    return {"t0": t0, "kind": kind, "z": zb, "leg": leg if per[leg] > per["xy"] else None,
+            "z_leg": {str(k): v for k, v in per.items()}}
