@@ -60,7 +60,7 @@ def test_pad_step_template_scales_with_the_pads_own_load_and_the_rival_is_on_the
 #: directions of the synthetic templates in (x, theta_x, h_m): a pad's response tilts the body
 #: towards it and lowers it; the body's horizontal force moves it without tilt or sinkage
 _DIRS = {1: (1.0, 0.0, 1.0), 2: (0.0, 1.0, 1.0), 3: (-1.0, 0.0, 1.0), 4: (0.0, -1.0, 1.0),
-         "x": (1.0, 0.3, 0.0), "y": (0.0, 0.3, 0.0)}
+         "x": (1.0, 0.0, 0.0), "y": (0.0, 0.2, 0.0)}
 
 
 def _tm(r: np.ndarray, t: np.ndarray) -> dict:
@@ -90,6 +90,6 @@ def test_late_pad_finds_the_pad_and_its_onset_in_a_synthetic_residual() -> None:
     assert out["leg"] == 3 and out["kind"] == 3 and abs(out["t0"] - 0.412) <= 0.005, out
     noise = pad_scan(_tm(rng.normal(size=(t.size, 3)), t), 0.3, 0.5, 0.004, window=(0.25, 0.8))
     assert max(float(z.max()) for z in noise["z"].values()) < 4.5
-    body = 0.5 * np.where(t >= 0.412, 1.0 - np.exp(-tau / 0.03), 0.0)[:, None] * np.asarray(_DIRS["y"])[None, :]
+    body = 0.5 * np.where(t >= 0.412, 1.0 - np.exp(-tau / 0.03), 0.0)[:, None] * np.asarray(_DIRS["x"])[None, :]
     out = late_pad(_tm(body + rng.normal(size=(t.size, 3)), t), t_alarm=0.45, t_touch=0.0)
-    assert out["leg"] is None and out["kind"] == "xy"                       # a body push gets no leg
+    assert out["leg"] is None and out["z_leg"]["xy"] > max(out["z_leg"][str(k)] for k in (1, 2, 3, 4))  # a push: no leg

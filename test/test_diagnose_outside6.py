@@ -116,9 +116,7 @@ _SLOW_CASES: dict[int, tuple[str, str | None]] = {
     3: ("late_side_jet", "not detected (measured at 4bf8158): the accelerometer's box |Z| 15-16 and the pose's 17-21 are "
                          "within what clean recordings reach in the settling (up to 41), the force scan's Z 5.3 < 5.82"),
     4: ("strut_break", None),
-    5: ("stroke_lag", "onset 76.6 ms early (measured at c69502c, locate stage; -1.7 ms at 3b0f8b5): session 8's late-shape "
-                      "threshold for the pose position (26.9) flags pose y (ramp |Z| 43.8, no physical change there: the "
-                      "effect is on the stroke sensor), and its start 909.877 s becomes the first corroborated alarm"),
+    5: ("stroke_lag", None),  # 76.6 ms early in session 8 (a late shape's start from 23 ms); onset.effect_onset, session 9
 }
 
 

@@ -446,16 +446,18 @@ PAD_LATE_S = 0.03
 
 def late_pad(tm: dict[str, Any], t_alarm: float, t_touch: float) -> dict[str, Any]:
     """Onset and leg of a late change at one pad from the body's response (``pad_templates``,
-    ``pad_scan``): (1) the change point t0 of the best kind (a pad 1-4, or the body's horizontal
-    force: a late push) on the window around the earliest corroborated alarm ``t_alarm`` (s,
-    recording clock; ``PAD_LO_S``, ``PAD_HI_S``, ``PAD_WIN_S``), 4 ms grid refined at 0.5 ms;
+    ``pad_scan``): (1) the change point t0 of the best pad (1-4) on the window around the earliest
+    corroborated alarm ``t_alarm`` (s, recording clock; ``PAD_LO_S``, ``PAD_HI_S``, ``PAD_WIN_S``),
+    4 ms grid refined at 0.5 ms (the body's horizontal force is not a candidate here: on the wide
+    window it out-scored every pad on 4 of 4 development recordings of late pad changes - the truth's
+    response holds horizontal motion the model's pad step does not - and its t0 was 44-320 ms off);
     (2) the leg: the pad of largest |Z| on the data just around t0 (``PAD_LEG_WIN_S``), given only
     when it beats the body's horizontal force there (at equal tail probability, 2 against 4 degrees
     of freedom). Returns {"t0", "kind", "z", "leg", "z_leg": kind -> |Z|}."""
     lo = max(t_alarm - PAD_LO_S, t_touch + PAD_FROM_S)
     win = (t_alarm - PAD_WIN_S[0], t_alarm + PAD_WIN_S[1])
     ps = pad_scan(tm, lo, max(lo, t_alarm + PAD_HI_S), 4 * PAD_GRID_S, window=win)
-    kind = max(ps["z"], key=lambda k: float(ps["z"][k].max()))
+    kind = max((1, 2, 3, 4), key=lambda k: float(ps["z"][k].max()))
     t0 = float(ps["grid"][int(np.argmax(ps["z"][kind]))])
     ps = pad_scan(tm, max(lo, t0 - 4 * PAD_GRID_S), t0 + 4 * PAD_GRID_S, 5e-4, window=win)
     z = ps["z"][kind]
