@@ -271,19 +271,24 @@ def effect_onset(d: Any, found: list[Any]) -> float | None:
 
 def _late_pad_onset(d: Any, found: list[Any], first: float, t_td: float) -> float | None:
     """The onset from the late pad template (``late_pad``) when no stroke mismatches (no leg from
-    the strokes: after the crush a pad's change hardly moves them) and the earliest corroborated
-    alarm ``first`` (s) comes ``PAD_LATE_S`` or more after touchdown ``t_td`` (s); the located pad's
-    leg is given to every non-stroke signal of ``found`` (locate.legs_involved then names it).
-    ``d.onset_pad_`` keeps the result. None when it does not apply."""
+    the strokes: after the crush a pad's change hardly moves them), the pose does (a pad's change
+    tilts the body; the accelerometer reads it at 1.5 noise floors at most, session 8) and the
+    earliest corroborated alarm ``first`` (s) comes ``PAD_LATE_S`` or more after touchdown ``t_td``
+    (s); used only when a pad beats the body's horizontal force (``late_pad``'s leg): then the pad's
+    leg is given to every signal of ``found`` (locate.legs_involved names it) and its change point
+    is the onset. ``d.onset_pad_`` keeps the result. None when it does not apply (a late body push
+    kept -37.5 ms instead of -132.6 ms on seed 80 rec_002)."""
     d.onset_pad_ = None
-    if any(m.signal.startswith("stroke_") for m in found) or first < t_td + PAD_LATE_S:
+    if any(m.signal.startswith("stroke_") for m in found) or first < t_td + PAD_LATE_S or \
+            not any(m.channel == "pose" for m in found):  # a pad's change tilts the body: the pose sees it
         return None
     r = late_pad(pad_templates(d), first, t_td)
     d.onset_pad_ = {k: v for k, v in r.items()}
     d.onset_pad_["kind"] = str(r["kind"])
-    if r["leg"] is not None:
-        for m in found:
-            m.leg = r["leg"]
+    if r["leg"] is None:  # the body's horizontal force reads higher: not a pad's change, the onset stands
+        return None
+    for m in found:
+        m.leg = r["leg"]
     return float(max(r["t0"], t_td - 0.005))
 
 
