@@ -421,27 +421,36 @@ def separation(d: Any, name: str, z_term: np.ndarray, alternatives: list[str]) -
     sum delta_b > ``SEPARATION_Z`` x sqrt(B) sd(delta_b) (B blocks): clearly worse out of sample,
     beyond the block-to-block spread. (In sample the two can be within 1 %: pad_friction and
     soil_stiffness, both scaling the pad forces, came within 1.25x of each other 9 times on four
-    benchmark seeds, in both orders, and once the wrong one was named.) ``tied``: the
-    alternatives not separated; the verdict is then ``ambiguous`` (both named as possible,
-    neither confidently)."""
+    benchmark seeds, in both orders, and once the wrong one was named.) Since session 9 the same
+    test runs on the residuals whitened by the detector's joint covariance D + U U^T as well
+    (decide.JointWhitener); an alternative separated in either form is separated: under the
+    fits' diagonal floor a late accelerometer drift weighs ~0.45 per sample and com_offset tied
+    with it (benchmark seed 34; dev seed 92 rec_008: diagonal delta 1875 +- 1612, joint
+    6421 +- 1477). ``tied``: the alternatives not separated in either form; the verdict is then
+    ``ambiguous`` (both named as possible, neither confidently)."""
+    from mars_lander_sim.diagnose.decide import JointWhitener, paired_blocks
+
     st = getattr(d, "fit_state_", {})
     blocks = d._zblocks()
     if name not in st or st[name].J is None:
         return {"tied": [], "note": "no Jacobian for the named term"}
     base = cv_blocks(st[name].J, z_term, blocks)
-    out: dict[str, Any] = {"cv_chi2_named": float(sum(base.values())), "alternatives": [], "tied": []}
+    jw = JointWhitener(d)
+    base_j = cv_blocks(jw.white(st[name].J), jw.white(z_term), blocks)
+    out: dict[str, Any] = {"cv_chi2_named": float(sum(base.values())), "cv_chi2_named_joint": float(sum(base_j.values())),
+                           "alternatives": [], "tied": []}
     for alt in alternatives:
         sa = st.get(alt)
         if sa is None or sa.J is None or sa.z is None:
             continue
         cb = cv_blocks(sa.J, sa.z, blocks)
-        keys = sorted(set(cb) & set(base))
-        delta = np.array([cb[k] - base[k] for k in keys])
-        total = float(delta.sum())
-        se = float(np.sqrt(len(delta)) * delta.std(ddof=1)) if len(delta) > 1 else float("inf")
-        sep = bool(total > SEPARATION_Z * se)
+        total, se = paired_blocks(base, cb)
+        cj = cv_blocks(jw.white(sa.J), jw.white(sa.z), blocks)
+        total_j, se_j = paired_blocks(base_j, cj)
+        sep = bool(total > SEPARATION_Z * se) or bool(total_j > SEPARATION_Z * se_j)
         out["alternatives"].append({"name": alt, "cv_chi2": float(sum(cb.values())), "delta": total,
-                                    "se": se, "separated": sep})
+                                    "se": se, "cv_chi2_joint": float(sum(cj.values())), "delta_joint": total_j,
+                                    "se_joint": se_j, "separated": sep})
         if not sep:
             out["tied"].append(alt)
     return out

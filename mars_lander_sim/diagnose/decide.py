@@ -1,7 +1,8 @@
 """The decision of a fitted Diagnoser: is the best candidate named, and can it be told from its rivals?
 
 ``decide(d)`` runs after the candidates are fitted and ranked (fitting.py, ``_fit_candidates``):
-the final stage of the leading fits (configfit.refine: polish, exact config forms), the best
+the final stage of the leading fits (configfit.refine: polish, exact config forms), the near
+rivals re-ordered under the detector's joint covariance (``joint_order``, session 9), the best
 candidate's re-simulation, the explained share of the mismatch (``explain_ratio``, the window
 score left), the acceptance (acceptance.py: every signal, the channel hold-out, the rival local
 forms), the state hold-out of a strut term (stateholdout.py), the near alternatives (separated out of
@@ -42,11 +43,119 @@ def significance(best: dict[str, Any], cls: Any) -> float | None:
     return max(zs) if zs else None
 
 
+def noise_weights(d: Any) -> np.ndarray:
+    """Per element of the residual vector (zvector.zvec order): s / sigma (1), s = sqrt(sigma^2 +
+    sigma_m^2) the fits' per-sample floor, sigma the channel's noise alone; z * w is the residual
+    over the noise alone."""
+    rec, t0 = d.recording_, d.alignment_.t_touch_rec - 0.01
+    parts = []
+    for name in sorted(d.residuals_before_):
+        w = rec.channels[name].t >= t0
+        sg = np.asarray(d.alignment_.sigma[name], dtype=float)
+        sm = d.sigma_model_.get(name)
+        s = np.sqrt(sg ** 2 + (sm[w] ** 2 if sm is not None else 0.0))
+        parts.append(np.nan_to_num(s / sg, nan=1.0).ravel())
+    return np.concatenate(parts)
+
+
+class JointWhitener:
+    """The residual under the detector's joint covariance C = D + U U^T (detect.py's box scan:
+    D the noise, U the model-uncertainty basis, uncertainty.uncertainty_basis), instead of the
+    fits' diagonal floor diag(sigma^2 + sigma_m^2).
+
+    With e = z w the residual over the noise (``noise_weights``) and V = U / sigma the basis in
+    the same units, thin SVD V = Q S P^T: C^-1/2 = I + Q ((1 + S^2)^-1/2 - 1) Q^T (symmetric), so
+    ``white(z) = C^-1/2 e`` has identity covariance where the model (nominal or with a term) is
+    right, its square sum is e^T C^-1 e, and element k stays the sample k up to a low-rank mix:
+    the time blocks of the cross-validation still apply. The fits' diagonal floor sigma_m is the
+    conditions' marginal spread, 4-12 noise floors on the accelerometer late (docs/diagnose.md,
+    "Session 8: late changes"): it weighs a slow drift at ~0.45 per sample, where the joint form
+    charges only the part of a residual the conditions' correlated responses cannot make."""
+
+    def __init__(self, d: Any) -> None:
+        self.w = noise_weights(d)
+        V = d._zbasis() * self.w[:, None]
+        keep = np.isfinite(V).all(axis=0) & (np.abs(V).sum(axis=0) > 0)
+        Q, S, _ = np.linalg.svd(V[:, keep], full_matrices=False) if keep.any() else (np.zeros((len(self.w), 0)), np.zeros(0), None)
+        self.Q, self.f = Q, 1.0 / np.sqrt(1.0 + S ** 2) - 1.0
+
+    def white(self, z: np.ndarray) -> np.ndarray:
+        """C^-1/2 (z w) for a residual vector (n,) or a Jacobian (n, k) in z units."""
+        e = z * (self.w if z.ndim == 1 else self.w[:, None])
+        return np.asarray(e + self.Q @ (self.f[:, None] * (self.Q.T @ e)) if e.ndim == 2
+                          else e + self.Q @ (self.f * (self.Q.T @ e)), dtype=np.float64)
+
+
+def joint_chi2(jw: JointWhitener, z: np.ndarray, J: np.ndarray | None) -> float:
+    """e^T C^-1 e of a candidate's residual z (zvec units) after one Gauss-Newton step under C
+    (its Jacobian J, z units; the fit minimised the diagonal form), 1."""
+    ew = jw.white(z)
+    if J is None or not np.all(np.isfinite(J)):
+        return float(ew @ ew)
+    Jw = jw.white(np.asarray(J, dtype=float))
+    step = np.linalg.lstsq(Jw, ew, rcond=None)[0]
+    r = ew - Jw @ step
+    return float(r @ r)
+
+
+def paired_blocks(base: dict[float, float], other: dict[float, float]) -> tuple[float, float]:
+    """(sum over the common blocks of other_b - base_b, its standard error sqrt(B) sd), 1."""
+    keys = sorted(set(base) & set(other))
+    delta = np.array([other[k] - base[k] for k in keys])
+    se = float(np.sqrt(len(delta)) * delta.std(ddof=1)) if len(delta) > 1 else float("inf")
+    return float(delta.sum()), se
+
+
+def joint_order(d: Any) -> dict[str, Any] | None:
+    """Re-order the leading candidates by the joint covariance (:class:`JointWhitener`).
+
+    Among the refined candidates whose diagonal chi^2 is within ``ALTERNATIVE_RATIO`` of the
+    best's (the near rivals the decision would otherwise weigh), each gets its joint chi^2
+    (:func:`joint_chi2`). When another than the diagonal best has the lowest, and the diagonal
+    best is worse than it out of sample under the joint form (whitened blocked cross-validation,
+    acceptance.cv_blocks, by more than ``SEPARATION_Z`` standard errors of the paired block
+    difference), it moves to the front of ``d.ranking_``: the decision then judges it. Its
+    parameters stay its own fit's (diagonal form). Returns what was compared (None: nothing near)."""
+    from mars_lander_sim.diagnose.acceptance import SEPARATION_Z, cv_blocks
+
+    if not d.ranking_:
+        return None
+    best = d.ranking_[0]
+    st = getattr(d, "fit_state_", {})
+
+    def usable(r: dict[str, Any]) -> bool:
+        s = st.get(r["name"])
+        return bool(r.get("refined")) and s is not None and s.z is not None and s.J is not None
+
+    near = [r for r in d.ranking_ if usable(r) and r["chi2"] <= ALTERNATIVE_RATIO * max(best["chi2"], 1e-12)]
+    if len(near) < 2 or not usable(best):
+        return None
+    jw = JointWhitener(d)
+    chi = {r["name"]: joint_chi2(jw, st[r["name"]].z, st[r["name"]].J) for r in near}
+    out: dict[str, Any] = {"joint_chi2": chi, "joint_chi2_nominal": joint_chi2(jw, d._z_nominal, None),
+                           "diagonal_best": best["name"]}
+    top = min(near, key=lambda r: chi[r["name"]])
+    if top is best:
+        return out
+    blocks = d._zblocks()
+
+    def cvj(name: str) -> dict[float, float]:
+        return cv_blocks(jw.white(st[name].J), jw.white(st[name].z), blocks)
+
+    delta, se = paired_blocks(cvj(top["name"]), cvj(best["name"]))
+    out.update(joint_best=top["name"], delta_cv=delta, se=se, moved=bool(delta > SEPARATION_Z * se))
+    if out["moved"]:
+        d.ranking_.remove(top)
+        d.ranking_.insert(0, top)
+    return out
+
+
 def decide(d: Any) -> None:
     from mars_lander_sim.diagnose import configfit
 
     d.config_form_ = set()
     configfit.refine(d)  # the leading config-equivalent terms in their exact form
+    d.joint_order_ = joint_order(d)  # the near rivals under the detector's joint covariance
     best = d.ranking_[0]
     cls = d.library_[best["name"]]
     theta = np.array([best["params"][p.name] for p in cls.params])
@@ -63,6 +172,14 @@ def decide(d: Any) -> None:
     e0 = float(d._z_nominal[mask] @ d._z_nominal[mask]) - nm
     eb = float(zb[mask] @ zb[mask]) - nm
     ratio = eb / e0 if e0 > 0 else 1.0
+    d.explained_ratio_joint_ = None
+    if e0 <= 0:  # the diagonal floor hides the whole mismatch (a late drift under sigma_m): its
+        # excess measured as the detector saw it, under the joint covariance (JointWhitener)
+        jw = JointWhitener(d)
+        w0, wb = jw.white(d._z_nominal)[mask], jw.white(zb)[mask]
+        e0j, ebj = float(w0 @ w0) - nm, float(wb @ wb) - nm
+        if e0j > 0:
+            d.explained_ratio_joint_ = ratio = ebj / e0j
     worst_left = max((m.peak_score for m in left), default=0.0)
     d.explained_ratio_ = float(ratio)
     d.remaining_mismatches_ = left

@@ -83,6 +83,9 @@ def to_dict(d: Any) -> dict[str, Any]:
         # why the verdict (decide.reason): what the best candidate explains, or which check it failed
         "reason": getattr(d, "reason_", None),
         "force_scan": getattr(d, "force_scan_", None),
+        # the near rivals under the detector's joint covariance (decide.joint_order): their joint
+        # chi^2 and whether the diagonal best was moved behind the joint one
+        "joint_order": getattr(d, "joint_order_", None),
         # verdict "ambiguous": the near-degenerate terms the recording cannot tell apart out of
         # sample (acceptance.separation), each with its fit; none of them is named
         "ambiguous": [{"name": r["name"], "params": r["params"], "param_std": r["param_std"]}
