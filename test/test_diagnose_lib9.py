@@ -132,3 +132,27 @@ def test_joint_order_ignores_rivals_far_in_the_diagonal_form() -> None:
     d.ranking_[1]["chi2"] = 10.0 * d.ranking_[0]["chi2"]  # not a near rival: never compared
     assert D.joint_order(d) is None
     assert d.ranking_[0]["name"] == "offset"
+
+
+def test_explained_share_falls_back_to_the_joint_form_only_when_the_diagonal_sees_nothing() -> None:
+    d, _c0, _c1 = _case(late_floor=6.0)
+    t = d._t
+    late = t >= 0.5
+    rng = np.random.default_rng(11)
+    s = np.sqrt(1.0 + d.sigma_model_["accel"][:, 0] ** 2)
+    ramp = np.where(late, 4.0 * (t - 0.5) / 0.5, 0.0)  # a late drift, 4 noise floors at the end
+    d._z_nominal = (rng.normal(0.0, 1.0, N) + ramp) / s  # under the floor 6: no diagonal excess
+    zb = rng.normal(0.0, 1.0, N) / s  # the term takes the ramp away
+    mask = late
+    nm = int(mask.sum())
+    assert float(d._z_nominal[mask] @ d._z_nominal[mask]) - nm < 0
+    share, joint = D.explained_share(d, zb, mask)
+    assert joint is not None and share == joint and share < 0.35
+    # a term that leaves the ramp is not explained in the joint form either
+    share_bad, _ = D.explained_share(d, d._z_nominal * 1.0, mask)
+    assert share_bad == pytest.approx(1.0)
+    # with a visible diagonal excess the diagonal share is kept (no joint number)
+    d2, _a, _b = _case(late_floor=0.0)
+    d2._z_nominal = (rng.normal(0.0, 1.0, N) + ramp)
+    share2, joint2 = D.explained_share(d2, rng.normal(0.0, 1.0, N), mask)
+    assert joint2 is None and share2 < 0.35

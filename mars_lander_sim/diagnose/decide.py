@@ -150,6 +150,26 @@ def joint_order(d: Any) -> dict[str, Any] | None:
     return out
 
 
+def explained_share(d: Any, zb: np.ndarray, mask: np.ndarray) -> tuple[float, float | None]:
+    """(share of the mismatch's excess chi^2 a term leaves, the joint form's share or None), 1.
+
+    Over the flagged signals inside their windows (``mask``, n elements), excess = chi^2 - n of
+    the fits' diagonal z, the term's over the nominal's. When the nominal's excess there is not
+    positive - the diagonal floor sigma_m hides the whole mismatch, as for a late accelerometer
+    drift (dev seed 91 rec_008: flagged by the box scan at |Z| 81 on the accelerometer from
+    358 ms, no diagonal excess) - the share is taken under the detector's joint covariance
+    (:class:`JointWhitener`), the form the mismatch was seen in; 1.0 when neither sees one."""
+    nm = int(mask.sum())
+    e0 = float(d._z_nominal[mask] @ d._z_nominal[mask]) - nm
+    eb = float(zb[mask] @ zb[mask]) - nm
+    if e0 > 0:
+        return eb / e0, None
+    jw = JointWhitener(d)
+    w0, wb = jw.white(d._z_nominal)[mask], jw.white(zb)[mask]
+    e0j, ebj = float(w0 @ w0) - nm, float(wb @ wb) - nm
+    return (ebj / e0j, ebj / e0j) if e0j > 0 else (1.0, None)
+
+
 def decide(d: Any) -> None:
     from mars_lander_sim.diagnose import configfit
 
@@ -168,18 +188,7 @@ def decide(d: Any) -> None:
     # the excess chi^2 over the mismatch itself (flagged signals inside their windows)
     mask = d._window_mask()
     zb = d._zvec(pred)
-    nm = int(mask.sum())
-    e0 = float(d._z_nominal[mask] @ d._z_nominal[mask]) - nm
-    eb = float(zb[mask] @ zb[mask]) - nm
-    ratio = eb / e0 if e0 > 0 else 1.0
-    d.explained_ratio_joint_ = None
-    if e0 <= 0:  # the diagonal floor hides the whole mismatch (a late drift under sigma_m): its
-        # excess measured as the detector saw it, under the joint covariance (JointWhitener)
-        jw = JointWhitener(d)
-        w0, wb = jw.white(d._z_nominal)[mask], jw.white(zb)[mask]
-        e0j, ebj = float(w0 @ w0) - nm, float(wb @ wb) - nm
-        if e0j > 0:
-            d.explained_ratio_joint_ = ratio = ebj / e0j
+    ratio, d.explained_ratio_joint_ = explained_share(d, zb, mask)
     worst_left = max((m.peak_score for m in left), default=0.0)
     d.explained_ratio_ = float(ratio)
     d.remaining_mismatches_ = left
