@@ -1,5 +1,5 @@
 """Session 9 (issue 16, the library misses): the near rivals judged under the detector's joint
-covariance D + U U^T (decide.JointWhitener, joint_chi2, joint_order; acceptance.separation).
+covariance D + U U^T (acceptance.JointWhitener, joint_chi2; decide.joint_order, explained_share; acceptance.separation).
 
 Synthetic residual vectors only (no simulation): one channel of n samples, noise 1, a model floor
 sigma_m on the late half, a one-column model-uncertainty basis on the early half."""
@@ -10,6 +10,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
+from mars_lander_sim.diagnose import acceptance as A
 from mars_lander_sim.diagnose import decide as D
 
 N = 400
@@ -68,7 +69,7 @@ def _case(late_floor: float, seed: int = 0) -> tuple[FakeDiagnoser, float, float
 
 def test_whitened_square_sum_is_the_joint_chi2() -> None:
     d, c_offset, c_drift = _case(late_floor=6.0)
-    jw = D.JointWhitener(d)
+    jw = A.JointWhitener(d)
     for name, exact in (("offset", c_offset), ("drift", c_drift)):
         ew = jw.white(d.fit_state_[name].z)
         assert float(ew @ ew) == pytest.approx(exact, rel=1e-9)
@@ -79,7 +80,7 @@ def test_whitened_square_sum_is_the_joint_chi2() -> None:
 
 def test_joint_chi2_gauss_newton_step_is_the_gls_minimum() -> None:
     d, _c0, _c1 = _case(late_floor=6.0, seed=3)
-    jw = D.JointWhitener(d)
+    jw = A.JointWhitener(d)
     st = d.fit_state_["offset"]
     rng = np.random.default_rng(1)
     J = rng.normal(size=(N, 2))
@@ -88,8 +89,8 @@ def test_joint_chi2_gauss_newton_step_is_the_gls_minimum() -> None:
     Ci = np.linalg.inv(np.eye(N) + d._basis @ d._basis.T)
     step = np.linalg.solve(Je.T @ Ci @ Je, Je.T @ Ci @ e)
     r = e - Je @ step
-    assert D.joint_chi2(jw, st.z, J) == pytest.approx(float(r @ Ci @ r), rel=1e-9)
-    assert D.joint_chi2(jw, st.z, J) < D.joint_chi2(jw, st.z, None)
+    assert A.joint_chi2(jw, st.z, J) == pytest.approx(float(r @ Ci @ r), rel=1e-9)
+    assert A.joint_chi2(jw, st.z, J) < A.joint_chi2(jw, st.z, None)
 
 
 def test_joint_order_moves_the_rival_the_joint_covariance_prefers() -> None:

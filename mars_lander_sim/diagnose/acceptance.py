@@ -423,13 +423,11 @@ def separation(d: Any, name: str, z_term: np.ndarray, alternatives: list[str]) -
     soil_stiffness, both scaling the pad forces, came within 1.25x of each other 9 times on four
     benchmark seeds, in both orders, and once the wrong one was named.) Since session 9 the same
     test runs on the residuals whitened by the detector's joint covariance D + U U^T as well
-    (decide.JointWhitener); an alternative separated in either form is separated: under the
+    (:class:`JointWhitener`); an alternative separated in either form is separated: under the
     fits' diagonal floor a late accelerometer drift weighs ~0.45 per sample and com_offset tied
     with it (benchmark seed 34; dev seed 92 rec_008: diagonal delta 1875 +- 1612, joint
     6421 +- 1477). ``tied``: the alternatives not separated in either form; the verdict is then
     ``ambiguous`` (both named as possible, neither confidently)."""
-    from mars_lander_sim.diagnose.decide import JointWhitener, paired_blocks
-
     st = getattr(d, "fit_state_", {})
     blocks = d._zblocks()
     if name not in st or st[name].J is None:
@@ -454,3 +452,66 @@ def separation(d: Any, name: str, z_term: np.ndarray, alternatives: list[str]) -
         if not sep:
             out["tied"].append(alt)
     return out
+
+
+def noise_weights(d: Any) -> np.ndarray:
+    """Per element of the residual vector (zvector.zvec order): s / sigma (1), s = sqrt(sigma^2 +
+    sigma_m^2) the fits' per-sample floor, sigma the channel's noise alone; z * w is the residual
+    over the noise alone."""
+    rec, t0 = d.recording_, d.alignment_.t_touch_rec - 0.01
+    parts = []
+    for name in sorted(d.residuals_before_):
+        w = rec.channels[name].t >= t0
+        sg = np.asarray(d.alignment_.sigma[name], dtype=float)
+        sm = d.sigma_model_.get(name)
+        s = np.sqrt(sg ** 2 + (sm[w] ** 2 if sm is not None else 0.0))
+        parts.append(np.nan_to_num(s / sg, nan=1.0).ravel())
+    return np.concatenate(parts)
+
+
+class JointWhitener:
+    """The residual under the detector's joint covariance C = D + U U^T (detect.py's box scan:
+    D the noise, U the model-uncertainty basis, uncertainty.uncertainty_basis), instead of the
+    fits' diagonal floor diag(sigma^2 + sigma_m^2).
+
+    With e = z w the residual over the noise (``noise_weights``) and V = U / sigma the basis in
+    the same units, thin SVD V = Q S P^T: C^-1/2 = I + Q ((1 + S^2)^-1/2 - 1) Q^T (symmetric), so
+    ``white(z) = C^-1/2 e`` has identity covariance where the model (nominal or with a term) is
+    right, its square sum is e^T C^-1 e, and element k stays the sample k up to a low-rank mix:
+    the time blocks of the cross-validation still apply. The fits' diagonal floor sigma_m is the
+    conditions' marginal spread, 4-12 noise floors on the accelerometer late (docs/diagnose.md,
+    "Session 8: late changes"): it weighs a slow drift at ~0.45 per sample, where the joint form
+    charges only the part of a residual the conditions' correlated responses cannot make."""
+
+    def __init__(self, d: Any) -> None:
+        self.w = noise_weights(d)
+        V = d._zbasis() * self.w[:, None]
+        keep = np.isfinite(V).all(axis=0) & (np.abs(V).sum(axis=0) > 0)
+        Q, S, _ = np.linalg.svd(V[:, keep], full_matrices=False) if keep.any() else (np.zeros((len(self.w), 0)), np.zeros(0), None)
+        self.Q, self.f = Q, 1.0 / np.sqrt(1.0 + S ** 2) - 1.0
+
+    def white(self, z: np.ndarray) -> np.ndarray:
+        """C^-1/2 (z w) for a residual vector (n,) or a Jacobian (n, k) in z units."""
+        e = z * (self.w if z.ndim == 1 else self.w[:, None])
+        return np.asarray(e + self.Q @ (self.f[:, None] * (self.Q.T @ e)) if e.ndim == 2
+                          else e + self.Q @ (self.f * (self.Q.T @ e)), dtype=np.float64)
+
+
+def joint_chi2(jw: JointWhitener, z: np.ndarray, J: np.ndarray | None) -> float:
+    """e^T C^-1 e of a candidate's residual z (zvec units) after one Gauss-Newton step under C
+    (its Jacobian J, z units; the fit minimised the diagonal form), 1."""
+    ew = jw.white(z)
+    if J is None or not np.all(np.isfinite(J)):
+        return float(ew @ ew)
+    Jw = jw.white(np.asarray(J, dtype=float))
+    step = np.linalg.lstsq(Jw, ew, rcond=None)[0]
+    r = ew - Jw @ step
+    return float(r @ r)
+
+
+def paired_blocks(base: dict[float, float], other: dict[float, float]) -> tuple[float, float]:
+    """(sum over the common blocks of other_b - base_b, its standard error sqrt(B) sd), 1."""
+    keys = sorted(set(base) & set(other))
+    delta = np.array([other[k] - base[k] for k in keys])
+    se = float(np.sqrt(len(delta)) * delta.std(ddof=1)) if len(delta) > 1 else float("inf")
+    return float(delta.sum()), se
