@@ -157,3 +157,15 @@ def test_explained_share_falls_back_to_the_joint_form_only_when_the_diagonal_see
     d2._z_nominal = (rng.normal(0.0, 1.0, N) + ramp)
     share2, joint2 = D.explained_share(d2, rng.normal(0.0, 1.0, N), mask)
     assert joint2 is None and share2 < 0.35
+
+
+def test_separation_in_the_joint_form_separates_what_the_diagonal_ties() -> None:
+    d, _c0, _c1 = _case(late_floor=6.0)
+    sep = A.separation(d, "drift", d.fit_state_["drift"].z, ["offset"])
+    alt = sep["alternatives"][0]
+    assert alt["delta"] <= 2.0 * alt["se"]  # the diagonal form alone would tie (or prefer the offset)
+    assert alt["delta_joint"] > 2.0 * alt["se_joint"] and alt["separated"]
+    assert sep["tied"] == []
+    # the other way round the joint form does not separate the drift from the offset
+    sep2 = A.separation(d, "offset", d.fit_state_["offset"].z, ["drift"])
+    assert sep2["alternatives"][0]["delta_joint"] < 0
