@@ -6,6 +6,7 @@ sigma_m on the late half, a one-column model-uncertainty basis on the early half
 from __future__ import annotations
 
 from types import SimpleNamespace
+from typing import Any
 
 import numpy as np
 import pytest
@@ -35,7 +36,7 @@ class FakeDiagnoser:
         self._basis = basis  # (N, m) in the noise's units (sigma = 1)
         self._z_nominal = z_nominal
         self.fit_state_ = {k: SimpleNamespace(z=z, J=J) for k, (z, J) in states.items()}
-        self.ranking_ = sorted(({"name": k, "refined": True, "chi2": float(z @ z)} for k, (z, _J) in states.items()),
+        self.ranking_: list[dict[str, Any]] = sorted(({"name": k, "refined": True, "chi2": float(z @ z)} for k, (z, _J) in states.items()),
                                key=lambda r: r["chi2"])
         self._t = t
 
