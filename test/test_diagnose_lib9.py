@@ -129,11 +129,14 @@ def test_joint_order_needs_separation_to_move() -> None:
     assert d.ranking_[0]["name"] == first
 
 
-def test_joint_order_ignores_rivals_far_in_the_diagonal_form() -> None:
+def test_joint_order_compares_rivals_far_in_the_diagonal_form_too() -> None:
     d, _c0, _c1 = _case(late_floor=6.0)
-    d.ranking_[1]["chi2"] = 10.0 * d.ranking_[0]["chi2"]  # not a near rival: never compared
+    d.ranking_[1]["chi2"] = 10.0 * d.ranking_[0]["chi2"]  # far in the diagonal form: still compared
+    out = D.joint_order(d)
+    assert out is not None and out["moved"] and d.ranking_[0]["name"] == "drift"
+    d.ranking_[1]["refined"] = False  # an unrefined candidate (no local fit) is never compared
+    d.ranking_.reverse()
     assert D.joint_order(d) is None
-    assert d.ranking_[0]["name"] == "offset"
 
 
 def test_explained_share_falls_back_to_the_joint_form_only_when_the_diagonal_sees_nothing() -> None:

@@ -44,15 +44,18 @@ def significance(best: dict[str, Any], cls: Any) -> float | None:
 
 
 def joint_order(d: Any) -> dict[str, Any] | None:
-    """Re-order the leading candidates by the joint covariance (:class:`JointWhitener`).
+    """Re-order the refined candidates by the joint covariance (:class:`JointWhitener`).
 
-    Among the refined candidates whose diagonal chi^2 is within ``ALTERNATIVE_RATIO`` of the
-    best's (the near rivals the decision would otherwise weigh), each gets its joint chi^2
-    (:func:`joint_chi2`). When another than the diagonal best has the lowest, and the diagonal
-    best is worse than it out of sample under the joint form (whitened blocked cross-validation,
-    acceptance.cv_blocks, by more than ``SEPARATION_Z`` standard errors of the paired block
-    difference), it moves to the front of ``d.ranking_``: the decision then judges it. Its
-    parameters stay its own fit's (diagonal form). Returns what was compared (None: nothing near)."""
+    Every candidate the local stage refined (with its residual and Jacobian) gets its joint
+    chi^2 (:func:`joint_chi2`). When another than the diagonal best has the lowest, and the
+    diagonal best is worse than it out of sample under the joint form (whitened blocked
+    cross-validation, acceptance.cv_blocks, by more than ``SEPARATION_Z`` standard errors of the
+    paired block difference), it moves to the front of ``d.ranking_``: the decision then judges
+    it (every acceptance check as before). Its parameters stay its own fit's (diagonal form).
+    Not only the near ones (within ``ALTERNATIVE_RATIO``): dev seed 92 rec_005, a soil friction,
+    had pad_friction at 1.55x soil_stiffness's diagonal chi^2 (35 437 against 22 803) and named
+    soil_stiffness; joint 67 358 against 147 773, 4.7 standard errors. Returns what was compared
+    (None: fewer than two refined candidates)."""
     from mars_lander_sim.diagnose.acceptance import SEPARATION_Z, cv_blocks
 
     if not d.ranking_:
@@ -64,7 +67,7 @@ def joint_order(d: Any) -> dict[str, Any] | None:
         s = st.get(r["name"])
         return bool(r.get("refined")) and s is not None and s.z is not None and s.J is not None
 
-    near = [r for r in d.ranking_ if usable(r) and r["chi2"] <= ALTERNATIVE_RATIO * max(best["chi2"], 1e-12)]
+    near = [r for r in d.ranking_ if usable(r)]
     if len(near) < 2 or not usable(best):
         return None
     jw = JointWhitener(d)
