@@ -433,9 +433,11 @@ def separation(d: Any, name: str, z_term: np.ndarray, alternatives: list[str]) -
     if name not in st or st[name].J is None:
         return {"tied": [], "note": "no Jacobian for the named term"}
     base = cv_blocks(st[name].J, z_term, blocks)
-    jw = JointWhitener(d)
-    base_j = cv_blocks(jw.white(st[name].J), jw.white(z_term), blocks)
-    out: dict[str, Any] = {"cv_chi2_named": float(sum(base.values())), "cv_chi2_named_joint": float(sum(base_j.values())),
+    # the joint form needs the recording's noise and basis (a bare fit state: the diagonal form only)
+    jw = JointWhitener(d) if all(hasattr(d, a) for a in ("recording_", "sigma_model_", "_zbasis")) else None
+    base_j = cv_blocks(jw.white(st[name].J), jw.white(z_term), blocks) if jw is not None else {}
+    out: dict[str, Any] = {"cv_chi2_named": float(sum(base.values())),
+                           "cv_chi2_named_joint": float(sum(base_j.values())) if jw is not None else None,
                            "alternatives": [], "tied": []}
     for alt in alternatives:
         sa = st.get(alt)
@@ -443,12 +445,13 @@ def separation(d: Any, name: str, z_term: np.ndarray, alternatives: list[str]) -
             continue
         cb = cv_blocks(sa.J, sa.z, blocks)
         total, se = paired_blocks(base, cb)
-        cj = cv_blocks(jw.white(sa.J), jw.white(sa.z), blocks)
-        total_j, se_j = paired_blocks(base_j, cj)
-        sep = bool(total > SEPARATION_Z * se) or bool(total_j > SEPARATION_Z * se_j)
+        cj = cv_blocks(jw.white(sa.J), jw.white(sa.z), blocks) if jw is not None else {}
+        total_j, se_j = paired_blocks(base_j, cj) if jw is not None else (float("nan"), float("nan"))
+        sep = bool(total > SEPARATION_Z * se) or (jw is not None and bool(total_j > SEPARATION_Z * se_j))
         out["alternatives"].append({"name": alt, "cv_chi2": float(sum(cb.values())), "delta": total,
-                                    "se": se, "cv_chi2_joint": float(sum(cj.values())), "delta_joint": total_j,
-                                    "se_joint": se_j, "separated": sep})
+                                    "se": se, "cv_chi2_joint": float(sum(cj.values())) if jw is not None else None,
+                                    "delta_joint": total_j if jw is not None else None,
+                                    "se_joint": se_j if jw is not None else None, "separated": sep})
         if not sep:
             out["tied"].append(alt)
     return out
