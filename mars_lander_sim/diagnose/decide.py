@@ -1,7 +1,8 @@
 """The decision of a fitted Diagnoser: is the best candidate named, and can it be told from its rivals?
 
 ``decide(d)`` runs after the candidates are fitted and ranked (fitting.py, ``_fit_candidates``):
-the final stage of the leading fits (configfit.refine: polish, exact config forms), the best
+the final stage of the leading fits (configfit.refine: polish, exact config forms), the near
+rivals re-ordered under the detector's joint covariance (``joint_order``, session 9), the best
 candidate's re-simulation, the explained share of the mismatch (``explain_ratio``, the window
 score left), the acceptance (acceptance.py: every signal, the channel hold-out, the rival local
 forms), the state hold-out of a strut term (stateholdout.py), a sensor law's linearity
@@ -19,7 +20,7 @@ import numpy as np
 
 from mars_lander_sim.common.errors import DiagnoseError
 from mars_lander_sim.diagnose import align as al
-from mars_lander_sim.diagnose.acceptance import acceptance
+from mars_lander_sim.diagnose.acceptance import JointWhitener, acceptance, joint_chi2, paired_blocks
 from mars_lander_sim.diagnose.onset import probed, term_onset
 from mars_lander_sim.diagnose.recording import Recording, read_bag
 from mars_lander_sim.diagnose.simchannels import SimRun
@@ -44,11 +45,79 @@ def significance(best: dict[str, Any], cls: Any) -> float | None:
     return max(zs) if zs else None
 
 
+def joint_order(d: Any) -> dict[str, Any] | None:
+    """Re-order the refined candidates by the joint covariance (:class:`JointWhitener`).
+
+    Every candidate the local stage refined (with its residual and Jacobian) gets its joint
+    chi^2 (:func:`joint_chi2`). When another than the diagonal best has the lowest, and the
+    diagonal best is worse than it out of sample under the joint form (whitened blocked
+    cross-validation, acceptance.cv_blocks, by more than ``SEPARATION_Z`` standard errors of the
+    paired block difference), it moves to the front of ``d.ranking_``: the decision then judges
+    it (every acceptance check as before). Its parameters stay its own fit's (diagonal form).
+    Not only the near ones (within ``ALTERNATIVE_RATIO``): dev seed 92 rec_005, a soil friction,
+    had pad_friction at 1.55x soil_stiffness's diagonal chi^2 (35 437 against 22 803) and named
+    soil_stiffness; joint 67 358 against 147 773, 4.7 standard errors. Returns what was compared
+    (None: fewer than two refined candidates)."""
+    from mars_lander_sim.diagnose.acceptance import SEPARATION_Z, cv_blocks
+
+    if not d.ranking_:
+        return None
+    best = d.ranking_[0]
+    st = getattr(d, "fit_state_", {})
+
+    def usable(r: dict[str, Any]) -> bool:
+        s = st.get(r["name"])
+        return bool(r.get("refined")) and s is not None and s.z is not None and s.J is not None
+
+    near = [r for r in d.ranking_ if usable(r)]
+    if len(near) < 2 or not usable(best):
+        return None
+    jw = JointWhitener(d)
+    chi = {r["name"]: joint_chi2(jw, st[r["name"]].z, st[r["name"]].J) for r in near}
+    out: dict[str, Any] = {"joint_chi2": chi, "joint_chi2_nominal": joint_chi2(jw, d._z_nominal, None),
+                           "diagonal_best": best["name"]}
+    top = min(near, key=lambda r: chi[r["name"]])
+    if top is best:
+        return out
+    blocks = d._zblocks()
+
+    def cvj(name: str) -> dict[float, float]:
+        return cv_blocks(jw.white(st[name].J), jw.white(st[name].z), blocks)
+
+    delta, se = paired_blocks(cvj(top["name"]), cvj(best["name"]))
+    out.update(joint_best=top["name"], delta_cv=delta, se=se, moved=bool(delta > SEPARATION_Z * se))
+    if out["moved"]:
+        d.ranking_.remove(top)
+        d.ranking_.insert(0, top)
+    return out
+
+
+def explained_share(d: Any, zb: np.ndarray, mask: np.ndarray) -> tuple[float, float | None]:
+    """(share of the mismatch's excess chi^2 a term leaves, the joint form's share or None), 1.
+
+    Over the flagged signals inside their windows (``mask``, n elements), excess = chi^2 - n of
+    the fits' diagonal z, the term's over the nominal's. When the nominal's excess there is not
+    positive - the diagonal floor sigma_m hides the whole mismatch, as for a late accelerometer
+    drift (dev seed 91 rec_008: flagged by the box scan at |Z| 81 on the accelerometer from
+    358 ms, no diagonal excess) - the share is taken under the detector's joint covariance
+    (:class:`JointWhitener`), the form the mismatch was seen in; 1.0 when neither sees one."""
+    nm = int(mask.sum())
+    e0 = float(d._z_nominal[mask] @ d._z_nominal[mask]) - nm
+    eb = float(zb[mask] @ zb[mask]) - nm
+    if e0 > 0:
+        return eb / e0, None
+    jw = JointWhitener(d)
+    w0, wb = jw.white(d._z_nominal)[mask], jw.white(zb)[mask]
+    e0j, ebj = float(w0 @ w0) - nm, float(wb @ wb) - nm
+    return (ebj / e0j, ebj / e0j) if e0j > 0 else (1.0, None)
+
+
 def decide(d: Any) -> None:
     from mars_lander_sim.diagnose import configfit
 
     d.config_form_ = set()
     configfit.refine(d)  # the leading config-equivalent terms in their exact form
+    d.joint_order_ = joint_order(d)  # the near rivals under the detector's joint covariance
     best = d.ranking_[0]
     cls = d.library_[best["name"]]
     theta = np.array([best["params"][p.name] for p in cls.params])
@@ -61,10 +130,7 @@ def decide(d: Any) -> None:
     # the excess chi^2 over the mismatch itself (flagged signals inside their windows)
     mask = d._window_mask()
     zb = d._zvec(pred)
-    nm = int(mask.sum())
-    e0 = float(d._z_nominal[mask] @ d._z_nominal[mask]) - nm
-    eb = float(zb[mask] @ zb[mask]) - nm
-    ratio = eb / e0 if e0 > 0 else 1.0
+    ratio, d.explained_ratio_joint_ = explained_share(d, zb, mask)
     worst_left = max((m.peak_score for m in left), default=0.0)
     d.explained_ratio_ = float(ratio)
     d.remaining_mismatches_ = left
