@@ -39,6 +39,7 @@ from numpy.typing import NDArray
 
 
 FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
 
 #: The proposal's basis weights smaller than this share of the largest standardised weight are dropped.
 KEEP = 0.05
@@ -153,6 +154,11 @@ def _merge_boxes(terms: list[dict[str, Any]]) -> list[dict[str, Any]]:
 
 
 def kept_law_share(Jk: FloatArray, z0: FloatArray, folds: FloatArray, n: int, alpha: float) -> float:
+    """The out-of-sample share of :func:`kept_law_cv` alone."""
+    return kept_law_cv(Jk, z0, folds, n, alpha)[0]
+
+
+def kept_law_cv(Jk: FloatArray, z0: FloatArray, folds: FloatArray, n: int, alpha: float) -> tuple[float, FloatArray]:
     """Out-of-sample share of the excess residual reproduced by the reported law, its kept columns
     Jk (n, p) alone: per fold (a channel, or a time block) its weights by the same lasso (the
     chosen ``alpha``, standardised columns, no intercept) on the other folds, its prediction on the
@@ -175,7 +181,7 @@ def kept_law_share(Jk: FloatArray, z0: FloatArray, folds: FloatArray, n: int, al
         pred[te] = (Jk[te] / sd) @ m.coef_
     excess = float(z0 @ z0) - n
     res = z0 + pred
-    return min(1.0, 1.0 - (float(res @ res) - n) / excess)
+    return min(1.0, 1.0 - (float(res @ res) - n) / excess), pred
 
 
 def propose(d: Any) -> dict[str, Any]:
@@ -287,8 +293,6 @@ def propose_sensor(d: Any) -> dict[str, Any]:
     that of their excess over the noise, the kept law scored by itself (``kept_law_share``); and
     the kept law may not make another channel worse in sample by more than 5 sqrt(2 n_c) (a clock
     shift acts on every channel). Proposed at >= lasso.MIN_SHARE."""
-    from mars_lander_sim.diagnose.lasso import MIN_SHARE, blocked_lasso
-
     chan = np.array([c for c, _ in d._zsignals()])
     base: dict[str, Any] = {"space": "sensor: the accelerometer's delay against the other channels, the clock offset, its axes' "
                      "scales and cross-axis terms",
@@ -296,18 +300,69 @@ def propose_sensor(d: Any) -> dict[str, Any]:
                     "share = out-of-sample fraction of their excess over the noise"}
     if not np.isin(chan, ("accel", "imu")).any():
         return {**base, "status": "no accelerometer channel", "share_out_of_sample": None, "terms": []}
+    bases = sensor_bases()
+    return sensor_law(d, bases, lambda: np.column_stack(_responses(d, bases)), base)
+
+
+def noise_ratio(d: Any) -> FloatArray:
+    """Per element of the residual vector (zvector order) sqrt(noise^2 + sigma_model^2) / noise: z
+    times it is the residual in units of the sensor noise alone (zvector.zvec's normalisation)."""
+    rec, t0 = d.recording_, d.alignment_.t_touch_rec - 0.01
+    sm = d.sigma_model_
+    parts = []
+    for name in sorted(d.residuals_before_):
+        w = rec.channels[name].t >= t0
+        sig = np.asarray(d.alignment_.sigma[name], dtype=float)
+        sd = np.sqrt(sig ** 2 + (sm[name][w] ** 2 if name in sm else 0.0)) * np.ones((int(w.sum()), sig.size))
+        parts.append((sd / sig).ravel())
+    return np.concatenate(parts)
+
+
+def whitened(d: Any, sel: BoolArray, z: FloatArray, J: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """(z, J) over the elements ``sel`` whitened by the residual's covariance where the model is right,
+    Sigma = D + U U^T (D the white sensor noise, U the model's own correlated uncertainty: the touchdown
+    conditions, the step, the clock; zvector.zbasis, the detector's covariance, detect.py):
+    x -> Sigma^-1/2 x in noise units, Sigma^-1/2 = D^-1/2 (I + Q ((1 + S^2)^-1/2 - 1) Q^T) with
+    Q S the thin SVD of D^-1/2 U. Under the model the whitened noise is N(0, I): its expected sum of
+    squares is the number of elements. (z normalised by sqrt(noise^2 + sigma_model^2) alone counts
+    the model's uncertainty as noise: a stroke lag's 1.5 mm over ~10 ms against sigma_model 0.3 mm
+    left the stroke channel's sum of squares below its count, seed 88 rec_002.)"""
+    r = noise_ratio(d)[sel]
+    U = d._zbasis()[sel] * r[:, None]
+    zn, Jn = z * r, J * r[:, None]
+    if not U.size:
+        return zn, Jn
+    Q, S, _ = np.linalg.svd(U, full_matrices=False)
+    f = 1.0 / np.sqrt(1.0 + S ** 2) - 1.0
+    return zn + Q @ (f * (Q.T @ zn)), Jn + Q @ (f[:, None] * (Q.T @ Jn))
+
+
+def sensor_law(d: Any, bases: list[dict[str, Any]], columns: Any, base: dict[str, Any],
+               whiten: bool = False) -> dict[str, Any]:
+    """The sensor-side lasso law of :func:`propose_sensor` and :func:`propose_stroke_sensor` over
+    ``bases`` (their response columns (n, p) over the whole residual vector from ``columns()``),
+    fitted and scored on the mismatching channels; ``whiten``: in the whitened residual
+    (:func:`whitened`), else in z (noise and model uncertainty per element)."""
+    from mars_lander_sim.diagnose.lasso import MIN_SHARE, blocked_lasso
+
+    chan = np.array([c for c, _ in d._zsignals()])
     flagged = sorted({m.channel for m in getattr(d, "mismatches_", [])}) or sorted(set(chan))
     sel = np.isin(chan, flagged)
-    z0 = d._z_nominal[sel]
+    base = {**base, "channels": flagged}
+    Jall = None
+    if whiten:
+        Jall = columns()
+        z0, J = whitened(d, sel, d._z_nominal[sel], Jall[sel])
+    else:
+        z0 = d._z_nominal[sel]
     n = int(sel.sum())
     excess = float(z0 @ z0) - n
-    base["channels"] = flagged
     if excess <= 5.0 * np.sqrt(2.0 * n):
         return {**base, "status": "the mismatching channels' excess is within the noise's own spread",
                 "share_out_of_sample": None, "terms": []}
-    bases = sensor_bases()
-    Jall = np.column_stack(_responses(d, bases))
-    J = Jall[sel]
+    if Jall is None:
+        Jall = columns()
+        J = Jall[sel]
     blocks = d._zblocks()[sel]
     w, z_cv, alpha = blocked_lasso(J, -z0, blocks, n_folds=5, intercept=False, tol=SPARSER * excess)
     share = min(1.0, 1.0 - (float((z0 + z_cv) @ (z0 + z_cv)) - n) / excess)
@@ -338,8 +393,170 @@ def propose_sensor(d: Any) -> dict[str, Any]:
     out["share_in_sample_linear"] = min(1.0, 1.0 - (float(z_lin @ z_lin) - n) / excess)
     out["terms"] = [{"kind": "sensor", "label": bases[i]["label"], "unit": bases[i]["unit"], "weight": float(w[i]),
                      "class": bases[i]["cls"].name, "param": bases[i]["param"],
-                     "equation": f"{bases[i]['label']}, {'tau' if bases[i]['unit'] == 's' else 's' if bases[i]['cls'].name == 'accel_scale' else 'm'}"
-                                 f" = {w[i]:.4g} {bases[i]['unit']}",
+                     **{k: bases[i][k] for k in ("strut", "leg", "t_s_after_touchdown", "lag_tau_s") if k in bases[i]},
+                     "equation": f"{bases[i]['label']}, {bases[i].get('symbol', _symbol(bases[i]))} = {w[i]:.4g} {bases[i]['unit']}",
                      "share_out_of_sample": share, "rms_force_N": float("nan")} for i in keep]
     out["status"] = "proposed"
     return out
+
+
+def _symbol(b: dict[str, Any]) -> str:
+    """The accelerometer bases' parameter symbol (tau, s or m)."""
+    return "tau" if b["unit"] == "s" else "s" if b["cls"].name == "accel_scale" else "m"
+
+
+#: Step times of the stroke offset-step bases (s after touchdown): every STEP_DT_S from touchdown
+#: to STEP_END_S before the record's end.
+STEP_DT_S = 0.01
+STEP_END_S = 0.05
+
+
+#: First-order lag time constants tried per flagged strut (s; :func:`lag_taus`), geometric.
+LAG_GRID_S = tuple(float(x) for x in np.geomspace(0.0005, 0.016, 11))
+
+
+def lag_taus(d: Any, struts: list[int], sel: BoolArray) -> dict[int, float]:
+    """Per strut of ``struts`` (1-8) the time constant tau (s) of the first-order lag
+    (sensors.StrokeLag, the exact filter) whose response alone best removes the whitened residual
+    over the elements ``sel`` (:func:`whitened`): least sum of squares over ``LAG_GRID_S``, refined by
+    a parabola in log tau through the best grid point and its neighbours. (The lag's response is
+    not linear in tau once tau is comparable with the stroke's rise: with the first-order basis
+    -tau dD/dt alone seed 88 rec_002's 4.9 ms lag came out 2.4 ms plus four offset steps.) One
+    sensor-hook evaluation per grid value: a strut's lag changes that strut's signal only."""
+    from mars_lander_sim.diagnose.profiles import STROKE_SIGNALS
+    from mars_lander_sim.diagnose.sensors import StrokeLag
+
+    if not struts:
+        return {}
+    sig = np.array([f"{c}/{s}" for c, s in d._zsignals()])
+    masks = [sig == f"strokes/{STROKE_SIGNALS[j - 1]}" for j in struts]
+    ss = np.zeros((len(LAG_GRID_S), len(struts)))
+    z0 = d._z_nominal
+    for g, tau in enumerate(LAG_GRID_S):
+        x = np.zeros(8)
+        x[np.asarray(struts) - 1] = tau
+        col = _responses(d, [{"cls": StrokeLag, "x": x, "scale": 1.0}])[0]
+        C = np.column_stack([col * m for m in masks])
+        zw, Cw = whitened(d, sel, z0[sel], C[sel])
+        ss[g] = ((zw[:, None] + Cw) ** 2).sum(axis=0)
+    out = {}
+    lg = np.log(LAG_GRID_S)
+    for q, j in enumerate(struts):
+        b = int(np.argmin(ss[:, q]))
+        tau = LAG_GRID_S[b]
+        if 0 < b < len(LAG_GRID_S) - 1:
+            y0, y1, y2 = ss[b - 1:b + 2, q]
+            den = y0 - 2.0 * y1 + y2
+            if den > 0:
+                h = lg[b] - lg[b - 1]
+                tau = float(np.exp(lg[b] + 0.5 * h * (y0 - y2) / den))
+        out[j] = tau
+    return out
+
+
+def stroke_sensor_bases(step_struts: list[int], t_steps: FloatArray,
+                        lag_tau: dict[int, float] | None = None) -> list[dict[str, Any]]:
+    """The stroke transducers' sensor-side bases (sensors.py; read off the nominal simulation): per
+    strut j = 1-8 its gain (StrokeScale: s D_j) and its lag (for a strut of ``lag_tau`` the exact
+    first-order lag at its tau, StrokeLag, weight a tau: a = 1 is that lag; otherwise StrokeDelay, to
+    first order -tau dD_j/dt), and for the struts ``step_struts`` an offset step b at each time of
+    ``t_steps`` (s after touchdown; StrokeStep, its column derived from the step at touchdown,
+    :func:`stroke_columns`)."""
+    from mars_lander_sim.diagnose.sensors import StrokeDelay, StrokeLag, StrokeScale, StrokeStep
+    lag_tau = lag_tau or {}
+    out: list[dict[str, Any]] = []
+    for j in range(1, 9):
+        leg, k = (j - 1) // 2 + 1, (j - 1) % 2 + 1
+        x = np.zeros(8)
+        x[j - 1] = StrokeScale.params[j - 1].scale
+        out.append({"cls": StrokeScale, "x": x, "scale": StrokeScale.params[j - 1].scale, "param": j - 1, "unit": "1",
+                    "symbol": "s", "strut": j, "leg": leg, "label": f"stroke transducer {leg}_{k} reads (1 + s) D_{leg}_{k} (gain)"})
+        x = np.zeros(8)
+        if j in lag_tau:
+            x[j - 1] = tau = lag_tau[j]
+            out.append({"cls": StrokeLag, "x": x, "scale": tau, "param": j - 1, "unit": "s", "symbol": "a tau",
+                        "strut": j, "leg": leg, "lag_tau_s": tau,
+                        "label": f"stroke transducer {leg}_{k} reads D_{leg}_{k} through a first-order lag "
+                                 f"tau dy/dt + y = D, tau = {1e3 * tau:.2f} ms (response x a)"})
+        else:
+            x[j - 1] = StrokeDelay.params[j - 1].scale
+            out.append({"cls": StrokeDelay, "x": x, "scale": StrokeDelay.params[j - 1].scale, "param": j - 1,
+                        "unit": "s", "symbol": "tau", "strut": j, "leg": leg,
+                        "label": f"stroke transducer {leg}_{k} reads D_{leg}_{k}(t - tau) (lag, first order)"})
+    for j in step_struts:
+        leg, k = (j - 1) // 2 + 1, (j - 1) % 2 + 1
+        x = np.zeros(len(StrokeStep.params))
+        x[j - 1] = StrokeStep.params[j - 1].scale
+        for t_s in t_steps:
+            out.append({"cls": StrokeStep, "x": x, "scale": StrokeStep.params[j - 1].scale, "param": j - 1,
+                        "unit": "m", "symbol": "b", "strut": j, "leg": leg, "t_s_after_touchdown": float(t_s),
+                        "label": f"stroke transducer {leg}_{k} reads D + b from {1e3 * t_s:.0f} ms after touchdown (offset step)"})
+    return out
+
+
+def stroke_columns(d: Any, bases: list[dict[str, Any]]) -> FloatArray:
+    """Response columns (n, p) of :func:`stroke_sensor_bases`: the gains and lags by the sensor hook on
+    the nominal simulation; each strut's offset steps from its step at touchdown, zeroed on the
+    residual's elements before touchdown + t_s (the step's column is b / sd on that strut's
+    elements from then on: exact up to the sim grid's interpolation at the edge)."""
+    from mars_lander_sim.diagnose.zvector import ztimes
+
+    direct = [i for i, b in enumerate(bases) if "t_s_after_touchdown" not in b]
+    steps = [i for i, b in enumerate(bases) if "t_s_after_touchdown" in b]
+    first: dict[int, int] = {}
+    for i in steps:
+        first.setdefault(bases[i]["strut"], i)
+    hooked = direct + list(first.values())
+    cols = dict(zip(hooked, _responses(d, [bases[i] for i in hooked])))
+    if steps:
+        t_after = ztimes(d) - d.alignment_.t_touch_rec
+        for i in steps:
+            cols[i] = cols[first[bases[i]["strut"]]] * (t_after >= bases[i]["t_s_after_touchdown"] - 1e-9)
+    return np.column_stack([cols[i] for i in range(len(bases))])
+
+
+def propose_stroke_sensor(d: Any) -> dict[str, Any]:
+    """A sensor-side law on the stroke transducers for an unexplained recording (the lander is right,
+    the stroke reading is not). A stroke transducer moves no other channel: when another mismatching
+    channel's own residual (z: noise and model uncertainty) exceeds its noise by more than
+    5 sqrt(2 n_c), nothing is proposed (a physical change moves the accelerometer and the pose too).
+    Otherwise the whitened residual of the mismatching channels (:func:`whitened`) is regressed on
+    :func:`stroke_sensor_bases`: every strut's gain and first-order lag; on the two struts of the
+    leading leg (locate.legs_involved) the exact first-order lag at its fitted tau (:func:`lag_taus`)
+    and an offset step every STEP_DT_S; lasso path, sparsity and score by 5 folds of 50 ms time blocks
+    (``sensor_law``: the share of the mismatching channels' excess over the noise reproduced out of
+    sample, the kept law by itself)."""
+    from mars_lander_sim.diagnose.locate import legs_involved
+
+    chan = np.array([c for c, _ in d._zsignals()])
+    base: dict[str, Any] = {"space": "stroke sensor: per strut its transducer's gain, lag and offset steps",
+                            "note": "lasso path, sparsity and score by 5 folds of 50 ms time blocks over the mismatching "
+                                    "channels; share = out-of-sample fraction of their excess over the noise"}
+    if "strokes" not in chan:
+        return {**base, "status": "no stroke channel", "share_out_of_sample": None, "terms": []}
+    chans = sorted({m.channel for m in getattr(d, "mismatches_", [])}) or sorted(set(chan))
+    if "strokes" not in chans:
+        return {**base, "status": "the strokes do not mismatch", "share_out_of_sample": None, "terms": []}
+    z = d._z_nominal
+    by_itself = {}
+    for c in chans:  # a stroke transducer cannot move another channel: one that mismatches by itself rules it out
+        m = chan == c
+        ex = float(z[m] @ z[m]) - int(m.sum())
+        if c != "strokes" and ex > 5.0 * np.sqrt(2.0 * m.sum()):
+            by_itself[c] = ex
+    base["excess_other_channels"] = by_itself
+    if by_itself:
+        return {**base, "channels": chans, "share_out_of_sample": None, "terms": [],
+                "status": "nothing sensible found: the " + ", ".join(f"{c} (excess {ex:.0f} over its noise and model "
+                          f"uncertainty, > {5.0 * np.sqrt(2.0 * (chan == c).sum()):.0f})" for c, ex in by_itself.items())
+                          + " mismatch by themselves: a stroke transducer cannot move them (a physical change?)"}
+    legs = [leg for leg in legs_involved(d.mismatches_) if 1 <= leg <= 4][:1]
+    local = [2 * leg - 1 for leg in legs] + [2 * leg for leg in legs]
+    t_after = d.recording_.channels["strokes"].t[-1] - d.alignment_.t_touch_rec
+    t_steps = np.arange(0.0, max(t_after - STEP_END_S, 0.0) + 1e-9, STEP_DT_S)
+    taus = lag_taus(d, local, np.isin(chan, chans))
+    bases = stroke_sensor_bases(local, t_steps, taus)
+    out = sensor_law(d, bases, lambda: stroke_columns(d, bases), base, whiten=True)
+    return {**out, "step_struts": local}
+
+

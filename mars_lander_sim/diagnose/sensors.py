@@ -159,6 +159,101 @@ class StrokeWindowForce(Term):
         return self.p("F_w")[:, None, None] * np.tanh(v / 0.005) * b * legs[..., None]
 
 
+def _strut_columns(raw: dict[str, FloatArray], theta: FloatArray) -> tuple[FloatArray, list[int]]:
+    """(a copy of the stroke reading (T, 8) m, the struts (0-7) whose parameter is non-zero)."""
+    return raw["stroke"].copy(), [int(j) for j in np.flatnonzero(theta)]
+
+
+class StrokeScale(Term):
+    """A stroke transducer's gain error, per strut (a proposal basis, never named):
+        D_read,j = (1 + s_j) D_j   (about the stroke zero; s_j dimensionless, D_j m; struts j = 1-8
+    leg-major, leg i's struts 2i - 1 and 2i, the stroke channel's columns j - 1)."""
+
+    name = "stroke_scale_basis"
+    params = tuple(Param(f"s_{j}", "1", -0.5, 0.5, 0.05) for j in range(1, 9))
+
+    def sensor(self, channel: str, t: FloatArray, raw: dict[str, FloatArray], k: int, t_touch: float) -> dict[str, FloatArray]:
+        if channel != "strokes":
+            return raw
+        D, on = _strut_columns(raw, self.theta[k])
+        for j in on:
+            D[:, j] = (1.0 + self.theta[k, j]) * raw["stroke"][:, j]
+        return {**raw, "stroke": D}
+
+
+class StrokeDelay(Term):
+    """A stroke transducer reads late, per strut (a proposal basis, never named):
+        D_read,j(t) = D_j(t - tau_j)   (linear interpolation on the sim output grid; tau_j s),
+    to first order D_read - D = -tau dD/dt, which is also a first-order lag tau dy/dt + y = D's
+    (a signal conditioner's) to first order in tau."""
+
+    name = "stroke_delay_basis"
+    params = tuple(Param(f"tau_{j}", "s", -0.02, 0.02, 0.002) for j in range(1, 9))
+
+    def sensor(self, channel: str, t: FloatArray, raw: dict[str, FloatArray], k: int, t_touch: float) -> dict[str, FloatArray]:
+        if channel != "strokes":
+            return raw
+        D, on = _strut_columns(raw, self.theta[k])
+        for j in on:
+            D[:, j] = np.interp(t - self.theta[k, j], t, raw["stroke"][:, j])
+        return {**raw, "stroke": D}
+
+
+def first_order_lag(t: FloatArray, x: FloatArray, tau: float) -> FloatArray:
+    """x (T,) read through a first-order lag tau dy/dt + y = x (tau s > 0; exact for a sample-held
+    input on the grid t, s; y starts at x[0])."""
+    dt = np.diff(t)
+    if dt.size and np.allclose(dt, dt[0], rtol=1e-9, atol=0.0):  # a uniform grid: the same recursion as a filter
+        from scipy.signal import lfilter
+
+        e = float(np.exp(-dt[0] / tau))
+        return np.asarray(x[0] + lfilter([0.0, 1.0 - e], [1.0, -e], x - x[0]), dtype=float)
+    y = np.empty_like(x)
+    y[0] = x[0]
+    ed = np.exp(-dt / tau)
+    for i in range(1, len(t)):
+        y[i] = ed[i - 1] * y[i - 1] + (1.0 - ed[i - 1]) * x[i - 1]
+    return y
+
+
+class StrokeLag(Term):
+    """A stroke transducer reads through a first-order lag, per strut (a proposal basis, never named):
+        tau_j dy_j/dt + y_j = D_j   (a signal conditioner; tau_j s >= 0, 0 = no lag; exact for a
+    sample-held input on the sim output grid). To first order in tau it is :class:`StrokeDelay`'s
+    -tau dD/dt; at a tau comparable with the stroke's rise (a few ms at touchdown) it is not."""
+
+    name = "stroke_lag_basis"
+    params = tuple(Param(f"tau_{j}", "s", 0.0, 0.05, 0.002) for j in range(1, 9))
+
+    def sensor(self, channel: str, t: FloatArray, raw: dict[str, FloatArray], k: int, t_touch: float) -> dict[str, FloatArray]:
+        if channel != "strokes":
+            return raw
+        D, on = _strut_columns(raw, np.maximum(self.theta[k], 0.0))
+        for j in on:
+            D[:, j] = first_order_lag(t, raw["stroke"][:, j], float(self.theta[k, j]))
+        return {**raw, "stroke": D}
+
+
+class StrokeStep(Term):
+    """A stroke transducer's zero steps by b_j at t_s after touchdown and stays, per strut (a
+    proposal basis, never named): D_read,j = D_j + b_j H(t - t_touch - t_s)   (b_j m, t_s s >= 0;
+    the free-flight mean is removed from every residual (align.residuals), so an offset present
+    before touchdown is no mismatch)."""
+
+    name = "stroke_step_basis"
+    params = (*(Param(f"b_{j}", "m", -0.01, 0.01, 0.0005) for j in range(1, 9)),
+              Param("t_s", "s", 0.0, 2.0, 0.05, null=0.0))
+
+    def sensor(self, channel: str, t: FloatArray, raw: dict[str, FloatArray], k: int, t_touch: float) -> dict[str, FloatArray]:
+        if channel != "strokes":
+            return raw
+        D, on = _strut_columns(raw, self.theta[k, :8])
+        step = (t >= t_touch + self.theta[k, 8]).astype(float)
+        for j in on:
+            D[:, j] = raw["stroke"][:, j] + self.theta[k, j] * step
+        return {**raw, "stroke": D}
+
+
 def _leg_mask(n: int, leg: int) -> FloatArray:
     m = np.zeros((n, 4))
     m[:, leg - 1] = 1.0
