@@ -327,13 +327,24 @@ def whitened(d: Any, sel: BoolArray, z: FloatArray, J: FloatArray) -> tuple[Floa
     squares is the number of elements. (z normalised by sqrt(noise^2 + sigma_model^2) alone counts
     the model's uncertainty as noise: a stroke lag's 1.5 mm over ~10 ms against sigma_model 0.3 mm
     left the stroke channel's sum of squares below its count, seed 88 rec_002.)"""
-    r = noise_ratio(d)[sel]
-    U = d._zbasis()[sel] * r[:, None]
+    import hashlib
+
+    key = hashlib.sha1(np.packbits(sel).tobytes() + np.asarray(d._z_nominal).tobytes()).hexdigest()
+    cached = d.__dict__.get("_whiten_op")
+    if cached is None or cached[0] != key:  # (r, Q, f) once per fitted recording and selection
+        r = noise_ratio(d)[sel]
+        U = d._zbasis()[sel] * r[:, None]
+        if U.size:  # Q S from the eigenvectors of U^T U (m x m; an SVD of the n x m U took 4.5 s)
+            S2, V = np.linalg.eigh(U.T @ U)
+            ok = S2 > 1e-12 * max(float(S2.max()), 1e-300)
+            Q = (U @ V[:, ok]) / np.sqrt(S2[ok])
+            f = 1.0 / np.sqrt(1.0 + S2[ok]) - 1.0
+        else:
+            Q, f = np.zeros((int(sel.sum()), 0)), np.zeros(0)
+        cached = (key, r, Q, f)
+        d.__dict__["_whiten_op"] = cached
+    _, r, Q, f = cached
     zn, Jn = z * r, J * r[:, None]
-    if not U.size:
-        return zn, Jn
-    Q, S, _ = np.linalg.svd(U, full_matrices=False)
-    f = 1.0 / np.sqrt(1.0 + S ** 2) - 1.0
     return zn + Q @ (f * (Q.T @ zn)), Jn + Q @ (f[:, None] * (Q.T @ Jn))
 
 
