@@ -154,11 +154,6 @@ def _merge_boxes(terms: list[dict[str, Any]]) -> list[dict[str, Any]]:
 
 
 def kept_law_share(Jk: FloatArray, z0: FloatArray, folds: FloatArray, n: int, alpha: float) -> float:
-    """The out-of-sample share of :func:`kept_law_cv` alone."""
-    return kept_law_cv(Jk, z0, folds, n, alpha)[0]
-
-
-def kept_law_cv(Jk: FloatArray, z0: FloatArray, folds: FloatArray, n: int, alpha: float) -> tuple[float, FloatArray]:
     """Out-of-sample share of the excess residual reproduced by the reported law, its kept columns
     Jk (n, p) alone: per fold (a channel, or a time block) its weights by the same lasso (the
     chosen ``alpha``, standardised columns, no intercept) on the other folds, its prediction on the
@@ -181,7 +176,7 @@ def kept_law_cv(Jk: FloatArray, z0: FloatArray, folds: FloatArray, n: int, alpha
         pred[te] = (Jk[te] / sd) @ m.coef_
     excess = float(z0 @ z0) - n
     res = z0 + pred
-    return min(1.0, 1.0 - (float(res @ res) - n) / excess), pred
+    return min(1.0, 1.0 - (float(res @ res) - n) / excess)
 
 
 def propose(d: Any) -> dict[str, Any]:
