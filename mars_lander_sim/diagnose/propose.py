@@ -325,8 +325,9 @@ def whitened(d: Any, sel: BoolArray, z: FloatArray, J: FloatArray) -> tuple[Floa
     import hashlib
 
     key = hashlib.sha1(np.packbits(sel).tobytes() + np.asarray(d._z_nominal).tobytes()).hexdigest()
-    cached = d.__dict__.get("_whiten_op")
-    if cached is None or cached[0] != key:  # (r, Q, f) once per fitted recording and selection
+    ops = d.__dict__.setdefault("_whiten_ops", {})
+    cached = ops.get(key)
+    if cached is None:  # (r, Q, f) once per fitted recording and selection
         r = noise_ratio(d)[sel]
         U = d._zbasis()[sel] * r[:, None]
         if U.size:  # Q S from the eigenvectors of U^T U (m x m; an SVD of the n x m U took 4.5 s)
@@ -336,9 +337,8 @@ def whitened(d: Any, sel: BoolArray, z: FloatArray, J: FloatArray) -> tuple[Floa
             f = 1.0 / np.sqrt(1.0 + S2[ok]) - 1.0
         else:
             Q, f = np.zeros((int(sel.sum()), 0)), np.zeros(0)
-        cached = (key, r, Q, f)
-        d.__dict__["_whiten_op"] = cached
-    _, r, Q, f = cached
+        cached = ops[key] = (r, Q, f)
+    r, Q, f = cached
     zn, Jn = z * r, J * r[:, None]
     return zn + Q @ (f * (Q.T @ zn)), Jn + Q @ (f[:, None] * (Q.T @ Jn))
 
@@ -416,6 +416,13 @@ def _symbol(b: dict[str, Any]) -> str:
 STEP_DT_S = 0.01
 STEP_END_S = 0.05
 
+
+#: Whitened excess per element (each channel alone, :func:`whitened`) above which a channel other than
+#: the strokes "mismatches by itself" and rules out a stroke-transducer law: twice the largest of 9
+#: clean development recordings (seeds 88, 89 rec_000/005, session 8's 80 rec_000/005/010, 81 and 82
+#: rec_000: accelerometer 7281 / 3012 elements, pose 722 / 3006; docs/diagnose.md, session 9). Any
+#: other channel: 5 sqrt(2 n_c), the spread of a chi^2 of n_c.
+OTHER_CHANNEL_EXCESS = {"accel": 2.0 * 7281.0 / 3012.0, "pose": 2.0 * 722.0 / 3006.0}
 
 #: First-order lag time constants tried per flagged strut (s; :func:`lag_taus`), geometric.
 LAG_GRID_S = tuple(float(x) for x in np.geomspace(0.0005, 0.016, 11))
@@ -524,8 +531,9 @@ def stroke_columns(d: Any, bases: list[dict[str, Any]]) -> FloatArray:
 def propose_stroke_sensor(d: Any) -> dict[str, Any]:
     """A sensor-side law on the stroke transducers for an unexplained recording (the lander is right,
     the stroke reading is not). A stroke transducer moves no other channel: when another mismatching
-    channel's own residual (z: noise and model uncertainty) exceeds its noise by more than
-    5 sqrt(2 n_c), nothing is proposed (a physical change moves the accelerometer and the pose too).
+    channel's own whitened residual (that channel alone, :func:`whitened`) exceeds its noise by more
+    than ``OTHER_CHANNEL_EXCESS`` per element, nothing is proposed (a physical change moves the
+    accelerometer and the pose too).
     Otherwise the whitened residual of the mismatching channels (:func:`whitened`) is regressed on
     :func:`stroke_sensor_bases`: every strut's gain and first-order lag; on the two struts of the
     leading leg (locate.legs_involved) the exact first-order lag at its fitted tau (:func:`lag_taus`)
@@ -543,18 +551,23 @@ def propose_stroke_sensor(d: Any) -> dict[str, Any]:
     chans = sorted({m.channel for m in getattr(d, "mismatches_", [])}) or sorted(set(chan))
     if "strokes" not in chans:
         return {**base, "status": "the strokes do not mismatch", "share_out_of_sample": None, "terms": []}
-    z = d._z_nominal
-    by_itself = {}
+    by_itself, excess_other = {}, {}
     for c in chans:  # a stroke transducer cannot move another channel: one that mismatches by itself rules it out
+        if c == "strokes":
+            continue
         m = chan == c
-        ex = float(z[m] @ z[m]) - int(m.sum())
-        if c != "strokes" and ex > 5.0 * np.sqrt(2.0 * m.sum()):
-            by_itself[c] = ex
-    base["excess_other_channels"] = by_itself
+        n_c = int(m.sum())
+        zc = whitened(d, m, d._z_nominal[m], np.zeros((n_c, 0)))[0]
+        ex = float(zc @ zc) - n_c
+        lim = OTHER_CHANNEL_EXCESS[c] * n_c if c in OTHER_CHANNEL_EXCESS else 5.0 * np.sqrt(2.0 * n_c)
+        excess_other[c] = ex
+        if ex > lim:
+            by_itself[c] = (ex, lim)
+    base["excess_other_channels"] = excess_other
     if by_itself:
         return {**base, "channels": chans, "share_out_of_sample": None, "terms": [],
-                "status": "nothing sensible found: the " + ", ".join(f"{c} (excess {ex:.0f} over its noise and model "
-                          f"uncertainty, > {5.0 * np.sqrt(2.0 * (chan == c).sum()):.0f})" for c, ex in by_itself.items())
+                "status": "nothing sensible found: the " + ", ".join(f"{c} (whitened excess {ex:.0f} over its noise, "
+                          f"> {lim:.0f})" for c, (ex, lim) in by_itself.items())
                           + " mismatch by themselves: a stroke transducer cannot move them (a physical change?)"}
     legs = [leg for leg in legs_involved(d.mismatches_) if 1 <= leg <= 4][:1]
     local = [2 * leg - 1 for leg in legs] + [2 * leg for leg in legs]
