@@ -159,12 +159,27 @@ class StrokeWindowForce(Term):
         return self.p("F_w")[:, None, None] * np.tanh(v / 0.005) * b * legs[..., None]
 
 
-def _strut_columns(raw: dict[str, FloatArray], theta: FloatArray) -> tuple[FloatArray, list[int]]:
-    """(a copy of the stroke reading (T, 8) m, the struts (0-7) whose parameter is non-zero)."""
-    return raw["stroke"].copy(), [int(j) for j in np.flatnonzero(theta)]
+class _StrokeSensor(Term):
+    """A per-strut law of the stroke transducers (the proposal bases below): each strut j (0-7, the
+    stroke channel's columns) whose parameter is non-zero reads ``_column`` of its true stroke."""
+
+    def _struts(self, k: int) -> FloatArray:
+        """Sample k's per-strut parameters (8,) whose non-zero entries select the struts."""
+        return self.theta[k, :8]
+
+    def _column(self, t: FloatArray, x: FloatArray, p: float, k: int, t_touch: float) -> FloatArray:
+        raise NotImplementedError
+
+    def sensor(self, channel: str, t: FloatArray, raw: dict[str, FloatArray], k: int, t_touch: float) -> dict[str, FloatArray]:
+        if channel != "strokes":
+            return raw
+        D = raw["stroke"].copy()
+        for j in np.flatnonzero(self._struts(k)):
+            D[:, j] = self._column(t, raw["stroke"][:, j], float(self.theta[k, j]), k, t_touch)
+        return {**raw, "stroke": D}
 
 
-class StrokeScale(Term):
+class StrokeScale(_StrokeSensor):
     """A stroke transducer's gain error, per strut (a proposal basis, never named):
         D_read,j = (1 + s_j) D_j   (about the stroke zero; s_j dimensionless, D_j m; struts j = 1-8
     leg-major, leg i's struts 2i - 1 and 2i, the stroke channel's columns j - 1)."""
@@ -172,16 +187,11 @@ class StrokeScale(Term):
     name = "stroke_scale_basis"
     params = tuple(Param(f"s_{j}", "1", -0.5, 0.5, 0.05) for j in range(1, 9))
 
-    def sensor(self, channel: str, t: FloatArray, raw: dict[str, FloatArray], k: int, t_touch: float) -> dict[str, FloatArray]:
-        if channel != "strokes":
-            return raw
-        D, on = _strut_columns(raw, self.theta[k])
-        for j in on:
-            D[:, j] = (1.0 + self.theta[k, j]) * raw["stroke"][:, j]
-        return {**raw, "stroke": D}
+    def _column(self, t: FloatArray, x: FloatArray, p: float, k: int, t_touch: float) -> FloatArray:
+        return (1.0 + p) * x
 
 
-class StrokeDelay(Term):
+class StrokeDelay(_StrokeSensor):
     """A stroke transducer reads late, per strut (a proposal basis, never named):
         D_read,j(t) = D_j(t - tau_j)   (linear interpolation on the sim output grid; tau_j s),
     to first order D_read - D = -tau dD/dt, which is also a first-order lag tau dy/dt + y = D's
@@ -190,13 +200,8 @@ class StrokeDelay(Term):
     name = "stroke_delay_basis"
     params = tuple(Param(f"tau_{j}", "s", -0.02, 0.02, 0.002) for j in range(1, 9))
 
-    def sensor(self, channel: str, t: FloatArray, raw: dict[str, FloatArray], k: int, t_touch: float) -> dict[str, FloatArray]:
-        if channel != "strokes":
-            return raw
-        D, on = _strut_columns(raw, self.theta[k])
-        for j in on:
-            D[:, j] = np.interp(t - self.theta[k, j], t, raw["stroke"][:, j])
-        return {**raw, "stroke": D}
+    def _column(self, t: FloatArray, x: FloatArray, p: float, k: int, t_touch: float) -> FloatArray:
+        return np.interp(t - p, t, x)
 
 
 def first_order_lag(t: FloatArray, x: FloatArray, tau: float) -> FloatArray:
@@ -216,7 +221,7 @@ def first_order_lag(t: FloatArray, x: FloatArray, tau: float) -> FloatArray:
     return y
 
 
-class StrokeLag(Term):
+class StrokeLag(_StrokeSensor):
     """A stroke transducer reads through a first-order lag, per strut (a proposal basis, never named):
         tau_j dy_j/dt + y_j = D_j   (a signal conditioner; tau_j s >= 0, 0 = no lag; exact for a
     sample-held input on the sim output grid). To first order in tau it is :class:`StrokeDelay`'s
@@ -225,16 +230,14 @@ class StrokeLag(Term):
     name = "stroke_lag_basis"
     params = tuple(Param(f"tau_{j}", "s", 0.0, 0.05, 0.002) for j in range(1, 9))
 
-    def sensor(self, channel: str, t: FloatArray, raw: dict[str, FloatArray], k: int, t_touch: float) -> dict[str, FloatArray]:
-        if channel != "strokes":
-            return raw
-        D, on = _strut_columns(raw, np.maximum(self.theta[k], 0.0))
-        for j in on:
-            D[:, j] = first_order_lag(t, raw["stroke"][:, j], float(self.theta[k, j]))
-        return {**raw, "stroke": D}
+    def _struts(self, k: int) -> FloatArray:
+        return np.maximum(self.theta[k], 0.0)
+
+    def _column(self, t: FloatArray, x: FloatArray, p: float, k: int, t_touch: float) -> FloatArray:
+        return first_order_lag(t, x, p)
 
 
-class StrokeStep(Term):
+class StrokeStep(_StrokeSensor):
     """A stroke transducer's zero steps by b_j at t_s after touchdown and stays, per strut (a
     proposal basis, never named): D_read,j = D_j + b_j H(t - t_touch - t_s)   (b_j m, t_s s >= 0;
     the free-flight mean is removed from every residual (align.residuals), so an offset present
@@ -244,14 +247,8 @@ class StrokeStep(Term):
     params = (*(Param(f"b_{j}", "m", -0.01, 0.01, 0.0005) for j in range(1, 9)),
               Param("t_s", "s", 0.0, 2.0, 0.05, null=0.0))
 
-    def sensor(self, channel: str, t: FloatArray, raw: dict[str, FloatArray], k: int, t_touch: float) -> dict[str, FloatArray]:
-        if channel != "strokes":
-            return raw
-        D, on = _strut_columns(raw, self.theta[k, :8])
-        step = (t >= t_touch + self.theta[k, 8]).astype(float)
-        for j in on:
-            D[:, j] = raw["stroke"][:, j] + self.theta[k, j] * step
-        return {**raw, "stroke": D}
+    def _column(self, t: FloatArray, x: FloatArray, p: float, k: int, t_touch: float) -> FloatArray:
+        return x + p * (t >= t_touch + self.theta[k, 8]).astype(float)
 
 
 def _leg_mask(n: int, leg: int) -> FloatArray:
