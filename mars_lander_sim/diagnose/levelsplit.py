@@ -32,6 +32,8 @@ from typing import Any
 
 import numpy as np
 
+from mars_lander_sim.diagnose.localfit import robust_cov
+
 #: |z| of a parameter's high-minus-low difference above which a sensor term fails (docs/assumptions.md).
 LEVEL_Z = 5.0
 
@@ -41,13 +43,11 @@ def _part(j: np.ndarray, z: np.ndarray, U: np.ndarray | None, blocks: np.ndarray
     a = float(j @ j)
     d = -float(j @ z) / a
     r = z + j * d                                          # the part's residual after its own step
-    ids = np.unique(blocks)
-    s = sum(float(j[blocks == b] @ r[blocks == b]) ** 2 for b in ids)
-    B = len(ids)
     g = None if U is None or not U.size else (j @ U) / a
-    # never below the white-noise variance 1 / a (z is in noise floors): a part inside one or two
-    # blocks (an impact's peak) has a sandwich of ~0, its residual being orthogonal to j by construction
-    return d, max(s / a ** 2 * (B / max(B - 1, 1)), 1.0 / a), g
+    # the block sandwich of the 1-parameter fit, never below the white-noise variance 1 / a (z is in
+    # noise floors): a part inside one or two blocks (an impact's peak) has a sandwich of ~0, its
+    # residual being orthogonal to j by construction
+    return d, max(float(robust_cov(j[:, None], r, blocks)[0, 0]), 1.0 / a), g
 
 
 def level_check(J: np.ndarray, z: np.ndarray, blocks: np.ndarray, U: np.ndarray | None,
