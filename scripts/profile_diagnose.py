@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Stage-by-stage profile of one diagnosis: wall and CPU s per stage, and its re-simulations.
 
-    python scripts/profile_diagnose.py BAG [--cprofile OUT.prof] [--workers 2]
+    python scripts/profile_diagnose.py BAG [--cprofile OUT.prof] [--workers 2] [--kw NAME=VALUE ...]
 
 Loads the kernel (one short simulation, untimed), then runs ``Diagnoser().fit(BAG)`` with the
 stages wrapped by timers (exclusive: a stage's time excludes the stages it calls): the model
@@ -10,7 +10,10 @@ grid, the local stage, and the decision's parts. Every ``run_terms`` call is cou
 the stage it runs in (calls, samples, CPU s), the kernel's own CPU s (``kernel.advance``) in
 total, and rows that repeat an earlier row exactly (same config object, conditions, plane and
 active parameters). Prints a Markdown table. Wrapping by name: a stage renamed or moved by a
-later change is simply not listed (its time then counts as "other").
+later change is simply not listed (its time then counts as "other"). ``--kw``: Diagnoser keyword
+arguments (numbers, as scripts/bench_diagnose.py's), e.g. ``screen_dt=0`` (no screening model);
+the samples run on the screening model (grid.screen_z: a config whose fine scheme is
+grid.SCREEN_SCHEME while the diagnosis' own is another) are counted in their own column.
 """
 from __future__ import annotations
 
@@ -48,7 +51,12 @@ def main() -> int:
     ap.add_argument("bag", type=Path)
     ap.add_argument("--cprofile", type=Path, help="also write a cProfile (process time) here")
     ap.add_argument("--workers", type=int, default=1, help="processes (simpool.py; default 1)")
+    ap.add_argument("--kw", nargs="*", default=[], metavar="NAME=VALUE", help="Diagnoser keyword arguments (numbers)")
     args = ap.parse_args()
+    kw: dict[str, Any] = {}
+    for item in args.kw:
+        name, _, value = item.partition("=")
+        kw[name] = int(value) if value.lstrip("-").isdigit() else float(value)
     sys.path.insert(0, str(ROOT))
     os.environ["MARS_LANDER_DIAGNOSE_WORKERS"] = str(args.workers)
 
@@ -73,7 +81,7 @@ def main() -> int:
 
     stack = ["other"]
     stages: dict[str, list[float]] = collections.OrderedDict()  # label -> [wall, cpu]
-    sims: dict[str, list[float]] = collections.defaultdict(lambda: [0, 0, 0.0])  # label -> [calls, samples, cpu]
+    sims: dict[str, list[float]] = collections.defaultdict(lambda: [0, 0, 0.0, 0])  # label -> [calls, samples, cpu, screening]
     seen: dict[Any, str] = {}
     dups: collections.Counter[str] = collections.Counter()
     kern = [0.0, 0]
@@ -106,6 +114,8 @@ def main() -> int:
             setattr(owner, name, timer(getattr(owner, name), label))
 
     real_rt = sc.run_terms
+    from mars_lander_sim.diagnose.grid import SCREEN_SCHEME as screen_scheme
+    d_scheme = load_lander_config().sim.fine_scheme
 
     def run_terms(cfg: Any, conditions: Any, plane: Any, terms: Any, n: int, *a: Any, **k: Any) -> Any:
         single = not isinstance(conditions, (list, tuple))
@@ -123,6 +133,8 @@ def main() -> int:
         s[0] += 1
         s[1] += n
         s[2] += time.process_time() - c0
+        if getattr(cfg.sim, "fine_scheme", None) == screen_scheme != d_scheme:
+            s[3] += n
         return out
 
     for modname in ("mars_lander_sim.diagnose.simchannels", "mars_lander_sim.diagnose.fitting",
@@ -153,7 +165,7 @@ def main() -> int:
     w0, c0 = time.perf_counter(), time.process_time()
     if prof is not None:
         prof.enable()
-    d = fitting.Diagnoser().fit(args.bag)
+    d = fitting.Diagnoser(**kw).fit(args.bag)
     if prof is not None:
         prof.disable()
         prof.dump_stats(str(args.cprofile))
@@ -162,13 +174,13 @@ def main() -> int:
     book("other", W - sum(v[0] for v in stages.values()), C - sum(v[1] for v in stages.values()))
     print(f"{args.bag}: verdict {d.verdict_}, best {(d.best_ or {}).get('name')}; wall {W:.1f} s, CPU {C:.1f} s "
           f"(+ worker {wk:.1f} s); kernel.advance {kern[0]:.1f} CPU s in {kern[1]} calls (this process)")
-    print("| stage | wall s | CPU s | re-simulations | samples | their CPU s | repeated rows |")
-    print("|---|---|---|---|---|---|---|")
+    print("| stage | wall s | CPU s | re-simulations | samples | of them screening | their CPU s | repeated rows |")
+    print("|---|---|---|---|---|---|---|---|")
     for label, (w, c) in stages.items():
-        s = sims.get(label, [0, 0, 0.0])
-        print(f"| {label} | {w:.2f} | {c:.2f} | {int(s[0])} | {int(s[1])} | {s[2]:.2f} | {dups.get(label, 0)} |")
-    tot = [sum(v[i] for v in sims.values()) for i in range(3)]
-    print(f"| all | {W:.2f} | {C:.2f} | {int(tot[0])} | {int(tot[1])} | {tot[2]:.2f} | {sum(dups.values())} |")
+        s = sims.get(label, [0, 0, 0.0, 0])
+        print(f"| {label} | {w:.2f} | {c:.2f} | {int(s[0])} | {int(s[1])} | {int(s[3])} | {s[2]:.2f} | {dups.get(label, 0)} |")
+    tot = [sum(v[i] for v in sims.values()) for i in range(4)]
+    print(f"| all | {W:.2f} | {C:.2f} | {int(tot[0])} | {int(tot[1])} | {int(tot[3])} | {tot[2]:.2f} | {sum(dups.values())} |")
     return 0
 
 
