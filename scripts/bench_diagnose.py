@@ -3,7 +3,7 @@
 
     python scripts/bench_diagnose.py [--n 9] [--seed 1] [--bags DIR] [--baseline /path/to/other/checkout]
                                      [--only rec_001 ...] [--json OUT.json] [--workers 2]
-                                     [--verdicts DIR] [--kw NAME=VALUE ...]
+                                     [--verdicts DIR] [--kw NAME=VALUE ...] [--baseline-workers N]
 
 Generates a corpus with this checkout (`generate(n, seed)`: clean, Stribeck friction, slosh, ...
 in rotation; or takes the bags of ``--bags DIR``), then diagnoses each bag in a fresh process,
@@ -17,6 +17,8 @@ its parameters +- param_std of each checkout, and the median CPU s and wall s.
 ``MARS_LANDER_DIAGNOSE_WORKERS``; a checkout without simpool runs serially): the worker is
 started and warmed before the clock starts (as the kernel is), and the CPU s printed is this
 process' plus the worker's during the fit (``cpu_s`` = total, ``main_cpu_s``, ``worker_cpu_s``).
+``--baseline-workers N``: the baseline's processes (default: ``--workers``), e.g. the same
+checkout as baseline with ``--workers 2 --baseline-workers 1`` for the wall time of a worker.
 ``--kw dt=1e-4`` passes Diagnoser keyword arguments (numbers) to this checkout's runs only (a
 setting measured against the baseline's defaults). ``--verdicts DIR`` writes each bag's full verdict JSON (``Diagnoser.to_dict``, with its timing
 under ``_timing``) as DIR/new/<bag>.json (and DIR/old/ for the baseline), for
@@ -116,6 +118,7 @@ def main() -> int:
     ap.add_argument("--bags", type=Path, help="diagnose the bags of this directory instead of a new corpus")
     ap.add_argument("--only", nargs="*", default=None, help="bag names to run (default: all)")
     ap.add_argument("--baseline", type=Path, help="another checkout of this project to compare with")
+    ap.add_argument("--baseline-workers", type=int, default=None, help="the baseline's processes (default: --workers)")
     ap.add_argument("--json", type=Path, help="write every row here")
     ap.add_argument("--workers", type=int, default=1, help="processes per diagnosis (simpool.py; default 1)")
     ap.add_argument("--kw", nargs="*", default=[], metavar="NAME=VALUE",
@@ -142,7 +145,8 @@ def main() -> int:
                     (args.verdicts / side).mkdir(parents=True, exist_ok=True)
                     vdir[side] = args.verdicts / side / f"{bag.name}.json"
             new = timed(ROOT, bag, args.workers, vdir.get("new"), kw)
-            old = timed(args.baseline.resolve(), bag, args.workers, vdir.get("old")) if args.baseline else None
+            bw = args.workers if args.baseline_workers is None else args.baseline_workers
+            old = timed(args.baseline.resolve(), bag, bw, vdir.get("old")) if args.baseline else None
             rows.append({"bag": bag.name, "new": new, "old": old})
             line = f"| {bag.name} | {label(new)} | {new['cpu_s']:.1f} | {new['wall_s']:.1f} | {params_text(new)} |"
             if old is not None:
@@ -156,7 +160,7 @@ def main() -> int:
             med_old = statistics.median(r["old"]["cpu_s"] for r in rows)
             wall_old = statistics.median(r["old"]["wall_s"] for r in rows)
             same = sum(label(r["old"]) == label(r["new"]) for r in rows)
-            text = (f"median per recording ({args.workers} process(es)): CPU baseline {med_old:.1f} s, this "
+            text = (f"median per recording ({args.workers} process(es), baseline {bw}): CPU baseline {med_old:.1f} s, this "
                     f"{med_new:.1f} s ({med_old / med_new:.2f}x); wall baseline {wall_old:.1f} s, this {wall_new:.1f} s "
                     f"({wall_old / wall_new:.2f}x); verdicts identical {same}/{len(rows)}")
         print(text)

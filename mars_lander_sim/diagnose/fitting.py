@@ -42,7 +42,7 @@ from mars_lander_sim.diagnose.simchannels import SimRun, make_context, predicted
 from mars_lander_sim.diagnose.uncertainty import (
     interpolation_variance, sigma_model_at, step_uncertainty, uncertainty_basis,
 )
-from mars_lander_sim.diagnose.grid import grid_points, other_basin, shape_points
+from mars_lander_sim.diagnose.grid import grid_points, other_basin, screen_z, shape_points
 from mars_lander_sim.diagnose.detect import THRESHOLD as SCAN_THRESHOLD, BoxHit, merge_scan, scan, series_of
 from mars_lander_sim.common.errors import DiagnoseError
 
@@ -79,6 +79,10 @@ class Diagnoser:
         scan_threshold: max |Z| of the whitened box scan (detect.py) above which a signal mismatches.
         imu_velocity: without a pose channel, fuse the log-sheet velocities with the IMU integral
             (flightvel.py; off: no better than the log sheet, docs/diagnose.md "Flight profile").
+        screen_dt: impact step of a screening model of the linear starts and the grid, s
+            (grid.screen_z: sdirk2, shifted onto the full model by its nominal); 0 (default):
+            the full model. Measured and not adopted (docs/diagnose.md, "Session 10: diagnosis
+            speed": 1.01x, and a weak recording's refined set changed).
     """
 
     #: set on a copy by ``check``: align and locate only, keep the fitted parameters
@@ -87,6 +91,10 @@ class Diagnoser:
     _zcache: dict[Any, FloatArray] | None = None
     #: this fit's nominal runs (_run): (config object, conditions and plane, run)
     _nominal_cache: list[tuple[Any, Any, SimRun]] = []
+    #: the screening model's residual vectors by row, its config and shift (grid.screen_z)
+    _zscreen: dict[Any, FloatArray] = {}
+    _screen_cfg: Any = None
+    _screen_shift: Any = None
     cfg_run_: Any
     cond_: Any
     #: the step correction (uncertainty.step_uncertainty): channel -> pred(dt/2) - pred(dt)
@@ -104,7 +112,7 @@ class Diagnoser:
                  dt_after: float | None = None,
                  grid: int = 5, top_k: int = 3, max_iter: int = 5, explain_ratio: float = 0.35, n_starts: int = 2,
                  residual_threshold: float = 2.0, ensemble: int = 16, scan_threshold: float = SCAN_THRESHOLD,
-                 imu_velocity: bool = False) -> None:
+                 imu_velocity: bool = False, screen_dt: float = 0.0) -> None:
         self.cfg = cfg
         self.candidates = candidates
         self.extra_candidates = extra_candidates
@@ -123,6 +131,7 @@ class Diagnoser:
         self.ensemble = ensemble
         self.scan_threshold = scan_threshold
         self.imu_velocity = imu_velocity
+        self.screen_dt = screen_dt
 
     # ------------------------------------------------------------------ set-up
     def _library(self) -> dict[str, type[Term]]:
@@ -233,6 +242,10 @@ class Diagnoser:
             for key, z in zip(todo, self._batch_z_sim([rows[i] for i in todo.values()])):
                 cache[key] = z
         return [cache[key].copy() for key in keys]
+
+    def _screen_z(self, rows: list[tuple[str, FloatArray]]) -> list[FloatArray]:
+        """_batch_z on the screening model (grid.screen_z), or _batch_z with screen_dt 0."""
+        return screen_z(self, rows) if self.screen_dt else self._batch_z(rows)
 
     def _batch_z_sim(self, rows: list[tuple[str, FloatArray]]) -> list[FloatArray]:
         """_batch_z's simulation (no cache)."""
@@ -373,6 +386,7 @@ class Diagnoser:
         z0 = self._zvec(self.nominal_pred_)
         self._z_nominal = z0
         self._zcache = {}  # from here on every residual vector depends on its row only (_batch_z)
+        self._zscreen, self._screen_cfg, self._screen_shift = {}, None, None  # (grid.screen_z)
         self.n_resid_ = int(z0.size)
         self.chi2_nominal_ = float(z0 @ z0)
         self.ranking_: list[dict[str, Any]] = []
@@ -421,7 +435,7 @@ class Diagnoser:
                 x = null.copy()
                 x[j] += 0.1 * p.scale
                 rows.append((name, x))
-        zs = self._batch_z(rows)
+        zs = self._screen_z(rows)
         z0 = self._z_nominal
         out: dict[str, FloatArray] = {}
         self.insensitive_: list[str] = []
@@ -465,7 +479,7 @@ class Diagnoser:
                         xp[j] += cls.params[j].scale
                         rows.append((name, xp))
             rows.append((name, starts[name]))
-        zs = self._batch_z(rows)
+        zs = self._screen_z(rows)
         chi = np.array([float(z @ z) for z in zs])
         best_pt: dict[str, tuple[float, FloatArray]] = {}
         cand = list(zip(rows, chi))
@@ -509,6 +523,11 @@ class Diagnoser:
             problems += [Problem(name, np.asarray(x, dtype=float).copy(), lo, hi, h) for x in x0s[:n_st]]
         scales = {name: np.array([p.scale for p in self.library_[name].params]) for name in order}
         run_problems(problems, self._batch_z, scales, max_nfev=self.max_iter + 1)
+        for name in {pr.name for pr in problems} if self.screen_dt else ():  # a simulated grid
+            c, x = best_pt[name]  # point's chi^2 on the full model (least_squares' first row)
+            if (name, np.asarray(x, dtype=float).tobytes()) in self._zscreen:
+                z = self._batch_z([(name, x)])[0]
+                best_pt[name] = (float(z @ z), x)
         state: dict[str, Problem] = {}
         self.fit_state_ = state
         for pr in problems:

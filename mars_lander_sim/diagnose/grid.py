@@ -117,3 +117,73 @@ def other_basin(profile: list[tuple[float, FloatArray]], shape_idx: int, x_first
         if abs(i - i0) > 1:
             return profile[i][1]
     return None
+
+
+#: The screening model's fine scheme (multi-fidelity, docs/diagnose.md "Session 10: diagnosis
+#: speed"; off by default, ``Diagnoser.screen_dt`` 0): with ``screen_dt`` (e.g. 1e-4 s: half the
+#: impact steps of the 5e-5 s euler model) the linear starts and the grid run on
+#: ``sim.fine_scheme: sdirk2`` and are shifted onto the full model by its nominal (below); the
+#: local stage, the polish, the acceptance and the model uncertainty stay on the full model.
+#: Not adopted: the shift is not enough for a weak mismatch (generate(9, 1) rec_008: four physical
+#: candidates' best grid chi^2 6198-6706 on it against 2722-3487 refined on the full model, the
+#: nominal 3587, so they were not refined and the best candidate changed).
+SCREEN_SCHEME = "sdirk2"
+
+
+def screen_config(cfg: Any, dt: float) -> Any:
+    """The screening model of a diagnosis config: ``sim.dt_impact`` = dt (s), the fine scheme
+    SCREEN_SCHEME; everything else (output step, horizon, the step after the impact) the same."""
+    return cfg.with_updates(**{"sim.dt_impact": float(dt), "sim.fine_scheme": SCREEN_SCHEME})
+
+
+def screen_z(d: Any, rows: list[tuple[str, FloatArray]]) -> list[FloatArray]:
+    """Normalised residual vectors of rows (candidate name, theta) on the screening model of a
+    Diagnoser ``d`` (``d.screen_dt`` s), shifted onto the full model additively:
+    z(row) = z_s(row) + (z(nominal) - z_s(nominal)), z_s on the screening model (the
+    screening nominal: the first screened row's term at its null, in the first screened batch). So a row without effect gives the full model's nominal vector exactly, and a
+    difference of two rows (the linear starts' finite differences) is the screening model's.
+    Rows of sensor-only terms (no simulation) and of exact config forms go through
+    ``d._batch_z`` (the full model) unchanged. Screened vectors are kept in ``d._zscreen`` by
+    row, apart from the full model's cache. The shift's error is second order: the term's effect
+    times the models' difference (measured in docs/diagnose.md)."""
+    from mars_lander_sim.core.extensions.plugins import is_sensor_only
+
+    exact: set[str] = getattr(d, "config_form_", set())
+    full = [i for i, (nm, _) in enumerate(rows) if nm in exact or is_sensor_only(d.library_[nm])]
+    out: list[FloatArray | None] = [None] * len(rows)
+    for i, z in zip(full, d._batch_z([rows[i] for i in full]) if full else []):
+        out[i] = z
+    cache: dict[Any, FloatArray] = d._zscreen
+    keys = {i: (rows[i][0], np.asarray(rows[i][1], dtype=float).tobytes()) for i in range(len(rows)) if i not in full}
+    todo: dict[Any, int] = {}
+    for i, key in keys.items():
+        if key not in cache and key not in todo:
+            todo[key] = i
+    if todo:
+        cfg_full = d.cfg_run_
+        if getattr(d, "_screen_cfg", None) is None:
+            d._screen_cfg = screen_config(cfg_full, d.screen_dt)
+        d.cfg_run_ = d._screen_cfg
+        batch = [rows[i] for i in todo.values()]
+        key0 = None
+        if getattr(d, "_screen_shift", None) is None:  # the screening nominal: a null row, stepped per
+            nm = batch[0][0]  # output interval as every row with a term is (the sdirk2 kick's
+            null = np.array([p.null for p in d.library_[nm].params], dtype=float)  # extrapolation
+            key0 = (nm, null.tobytes())  # restarts at each kernel call, and a run without terms is
+            if key0 not in todo:  # stepped per control period: 1.4 noise units off on rec_001 of
+                batch = [(nm, null)] + batch  # generate(9, 1))
+        try:
+            zs = d._batch_z_sim(batch)
+        finally:
+            d.cfg_run_ = cfg_full
+        if key0 is not None:
+            if len(zs) > len(todo):
+                z_null, zs = zs[0], zs[1:]
+            else:
+                z_null = zs[list(todo).index(key0)]
+            d._screen_shift = z_null
+        for key, z in zip(todo, zs):
+            cache[key] = d._z_nominal + (z - d._screen_shift)  # (a row without effect: the nominal exactly)
+    for i, key in keys.items():
+        out[i] = cache[key].copy()
+    return out  # type: ignore[return-value]
