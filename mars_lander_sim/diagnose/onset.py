@@ -209,14 +209,19 @@ def effect_onset(d: Any, found: list[Any]) -> float | None:
     template's start, and the earlier of the two is the onset - unless strokes are among the
     earliest-alarmed signals: the effect is then a leg's, the body-force template's start means
     nothing (a rock face under one pad from 79 ms: the force scan's box from 20 ms, the change
-    point on that leg's strokes at 82 ms). ``d.onset_changepoint_`` keeps the change point, its signals
-    and the earliest alarm. None when nothing mismatches."""
+    point on that leg's strokes at 82 ms). When the pad scan made or placed the mismatch
+    (padforce.detect, ``d.pad_scan_["used"]``), its box's start is the onset. ``d.onset_changepoint_``
+    keeps the change point, its signals and the earliest alarm. None when nothing mismatches."""
     from mars_lander_sim.diagnose.detect import series_of
 
     d.onset_changepoint_ = None
     d.onset_pad_ = None
     if not found:
         return None
+    pad = getattr(d, "pad_scan_", None)
+    if pad and pad.get("used"):  # the pad scan's box made (or placed) the mismatch: its start (padforce.detect)
+        d.onset_changepoint_ = {"t0_s": None, "first_alarm_s": None, "signals": ["pad scan"]}
+        return float(pad["box_s"][0])
     rec = d.recording_
     res = d.residuals_before_
     t_td = float(d.alignment_.t_touch_rec)

@@ -1,0 +1,354 @@
+"""A matched filter for a late, time-limited ground-tangent force at ONE footpad (issue 16, session 10).
+
+A pad that snags on a rock edge or ploughs into a rut 50-300 ms after touchdown feels a
+ground-tangent force of a few hundred newtons for 40-150 ms. It reaches the body only through
+that pad's gear (the struts, the rod) and only while the pad presses on the ground: a pad in the
+air, or one whose friction still holds it, passes little or nothing on. Its *template* is the
+model's own response, simulated like the force scan's (forcescan.py), but at the pad: per pad
+(legs 1-4), per ground-tangent axis (e_1 the world x projected on the ground plane, e_2 = n x e_1)
+and per reference start (``REF_S`` after the simulated touchdown) one elementary box of ``ELEM_N``
+newtons and ``ELEM_S`` long, applied only while that pad presses (normal force > ``PRESS_N``)
+- one batch of 4 x 2 x len(REF_S) simulations. The element's response at any start t_0 is the
+nearest earlier reference's, delayed (the gear's state changes slowly against 20 ms), and a box
+[t_0, t_0 + L) is the sum of L / ELEM_S consecutive elements. To first order the residual is
+    r = sum_k (F_1 h_{1,k} + F_2 h_{2,k}) + noise,
+and its generalised likelihood ratio against the detector's own covariance Sigma = D + U U^T
+(detect.py: white noise, interpolation error, the model's uncertainty basis, each signal's own
+step and ramp),
+    q(p, t_0, L) = b^T A^-1 b,   b = H^T Sigma^-1 r,   A = H^T Sigma^-1 H,   H = [h_1, h_2] summed,
+is chi^2 with 2 degrees of freedom where the model is right; every (t_0, L) comes from the
+per-grid-start b and Gram matrix of the element columns (one Woodbury solve per pad).
+
+The clean residual has structure the basis does not span, so the detection threshold on the
+normal-equivalent Z of max q is calibrated on clean recordings (``THRESHOLD``; docs/diagnose.md,
+"Session 10: late pad-local forces"), and the pad's box is compared with the same box of force
+on the main body (world x, y: the force scan's rival) - a pad-local answer needs the pad to read
+higher.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mars_lander_sim.core.extensions.plugins import Param, Term
+from mars_lander_sim.diagnose.detect import SignalSeries, _z_equivalent
+
+FloatArray = NDArray[np.float64]
+
+#: Elementary box of the templates: length (s) and force (N: the effects' size, small against the
+#: ~10 kN crush forces; a pad whose friction holds it passes such a force on only in part).
+ELEM_S = 0.02
+ELEM_N = 300.0
+#: A pad presses on the ground (the template force acts) above this normal force, N.
+PRESS_N = 50.0
+#: Reference starts of the elements after the simulated touchdown, s: one every ELEM_S, so that a
+#: box's elements are each simulated where they act (a pad's contact comes and goes within 50 ms
+#: while the lander rocks: with references 50 ms apart a pad that lands between two of them had a
+#: zero template from the earlier one; development seed 99 rec_005).
+REF_S = tuple(round(0.03 + ELEM_S * k, 3) for k in range(24))
+#: Box starts scanned, s after touchdown, on a grid of GRID_S; box lengths (multiples of ELEM_S), s.
+START_S = (0.03, 0.35)
+GRID_S = 0.002
+LENGTHS_S = (0.04, 0.06, 0.08, 0.10, 0.12, 0.16)
+
+
+class PadTangentBox(Term):
+    """An elementary box of ground-tangent force at one pad (the template, not a candidate):
+        F_W = F e_j  at pad ``leg`` for t0 <= t < t0 + ELEM_S while it presses (N, world),
+    e_1 the world x axis projected on the ground plane, e_2 = n x e_1 (``dir`` 1, 2)."""
+
+    name = "pad_tangent_box"
+    params = (Param("t0", "s", -1.0, 100.0, 1.0, null=-1.0), Param("leg", "1", 0.0, 4.0, 1.0),
+              Param("F", "N", -1e4, 1e4, 100.0), Param("dir", "1", 0.0, 2.0, 1.0))
+
+    def pad_force(self, t: float, s: dict[str, Any]) -> FloatArray:
+        n = np.asarray(self.ctx.normal, dtype=float)
+        e1, e2 = tangent_axes(n)
+        F = np.zeros((self.ctx.n_samples, 4, 3))
+        th = self.theta
+        leg = th[:, 1].astype(int)
+        fn = np.asarray(s["pad_force"], dtype=float) @ n                               # (N, 4) N
+        on = (t >= th[:, 0]) & (t < th[:, 0] + ELEM_S) & (leg >= 1)
+        idx = np.flatnonzero(on)
+        if idx.size:
+            press = fn[idx, leg[idx] - 1] > PRESS_N
+            e = np.where((th[idx, 3] == 2)[:, None], e2[None, :], e1[None, :])
+            F[idx, leg[idx] - 1, :] = (th[idx, 2] * press)[:, None] * e
+        return F
+
+
+def tangent_axes(n: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """The ground plane's tangent axes: e_1 the world x projected on the plane (unit), e_2 = n x e_1."""
+    x = np.array([1.0, 0.0, 0.0])
+    e1 = x - (x @ n) * n
+    e1 = e1 / np.linalg.norm(e1)
+    return e1, np.cross(n, e1)
+
+
+def template_rows(t_touch_sim: float) -> tuple[FloatArray, list[tuple[int, int, int]]]:
+    """Parameter rows (4 x 2 x len(REF_S), 4) of the elements and their labels (leg, dir, ref index)."""
+    rows, labels = [], []
+    for j, dt in enumerate(REF_S):
+        for leg in (1, 2, 3, 4):
+            for dr in (1, 2):
+                rows.append([t_touch_sim + dt, leg, ELEM_N, dr])
+                labels.append((leg, dr, j))
+    return np.array(rows, dtype=float), labels
+
+
+def templates(d: Any) -> dict[str, Any]:
+    """The element responses of a Diagnoser ``d`` (after its model uncertainty), one batch:
+    {"H": {(leg, dir, ref): channel -> (T, n) residual change per newton}, "refs": reference starts
+    (recording clock, s), "Z": {label: the element run's normalised residual vector (fitting._zvec)},
+    "series": detect.series_of of the residual, "times", "names", "t_touch"}."""
+    from mars_lander_sim.diagnose import align as al
+    from mars_lander_sim.diagnose.detect import series_of
+
+    rec = d.recording_
+    rows, labels = template_rows(float(d.nominal_run_.t_touch[0]))
+    run = d._run([(PadTangentBox, rows)], len(rows))
+    r0 = d.residuals_before_
+    H, Z = {}, {}
+    for k, lab in enumerate(labels):
+        pk = d._pred(run, k)
+        rk = al.residuals(rec, pk, d.alignment_.offset, d.alignment_.t_touch_rec)
+        H[lab] = {n: np.nan_to_num(r0[n] - rk[n]) / ELEM_N for n in r0}
+        Z[lab] = d._zvec(pk)  # the proposal's pad-local bases (``propose_pad``)
+    times = {n: rec.channels[n].t for n in r0}
+    names = {n: rec.profile.channels[n].signals for n in r0}
+    t_td = float(d.alignment_.t_touch_rec)
+    ser = series_of(r0, times, d.alignment_.sigma, d.basis_, names, t_td - 0.05, d.interp_var_)
+    refs = rows[::8, 0] + d.alignment_.offset  # 8 rows per reference (4 pads x 2 axes)
+    return {"H": H, "Z": Z, "refs": refs, "series": ser, "times": times, "names": names, "t_touch": t_td}
+
+
+def _shifted(h: FloatArray, t: FloatArray, delta: float) -> FloatArray:
+    """A template (T,) on sample times t (s) delayed by ``delta`` s (0 before its start)."""
+    return np.interp(t - delta, t, h, left=0.0)
+
+
+@dataclass
+class PadHit:
+    """The pad scan's result: per pad its best box (start, length, s; |Z|; force along e_1, e_2, N)."""
+
+    z: dict[int, float]
+    box: dict[int, tuple[float, float]]
+    force: dict[int, tuple[float, float]]
+    leg: int
+    t0: float
+    length: float
+
+    @property
+    def z_max(self) -> float:
+        return max(self.z.values())
+
+
+def element_columns(tm: dict[str, Any], leg: int, grid: FloatArray, series: list[SignalSeries]) -> FloatArray:
+    """(n, G, 2) stacked responses (per newton) of an element starting at each grid time (s, recording
+    clock) along e_1, e_2 at pad ``leg``: the nearest earlier reference's, delayed."""
+    refs = tm["refs"]
+    sel = [(s, np.isin(tm["times"][s.channel], s.t), tm["names"][s.channel].index(s.signal)) for s in series]
+    n = sum(len(s.t) for s in series)
+    out = np.zeros((n, grid.size, 2))
+    for gi, t0 in enumerate(grid):
+        j = max(0, int(np.searchsorted(refs, t0, side="right")) - 1)
+        delta = float(t0 - refs[j])
+        for dr in (1, 2):
+            h = tm["H"][(leg, dr, j)]
+            out[:, gi, dr - 1] = np.concatenate([_shifted(h[s.channel][w, c], s.t, delta) for s, w, c in sel])
+    return out
+
+
+def scan(tm: dict[str, Any], start_s: tuple[float, float] = START_S, lengths_s: tuple[float, ...] = LENGTHS_S,
+         grid_s: float = GRID_S) -> PadHit:
+    """Per pad, the box of ground-tangent force (start on a ``grid_s`` grid over ``start_s`` after
+    touchdown, length in ``lengths_s``) of largest GLR (module doc), as its normal-equivalent |Z|
+    with 2 degrees of freedom."""
+    from mars_lander_sim.diagnose.forcescan import Stacked
+
+    ser = tm["series"]
+    st = Stacked.of(ser)
+    Sr = st.solve(st.r)
+    t_td = tm["t_touch"]
+    step = int(round(ELEM_S / grid_s))
+    Ls = [int(round(L / ELEM_S)) for L in lengths_s]
+    starts = t_td + np.arange(start_s[0], start_s[1] + grid_s / 2, grid_s)
+    grid = t_td + np.arange(start_s[0], start_s[1] + max(Ls) * ELEM_S + grid_s / 2, grid_s)
+    z, box, force = {}, {}, {}
+    for leg in (1, 2, 3, 4):
+        C = element_columns(tm, leg, grid, ser)                                 # (n, G, 2)
+        G = grid.size
+        Cf = C.reshape(C.shape[0], 2 * G)
+        SC = st.solve(Cf)
+        b = (Cf.T @ Sr).reshape(G, 2)
+        Gm = (Cf.T @ SC).reshape(G, 2, G, 2)
+        best = (-1.0, 0.0, 0.0, (0.0, 0.0))
+        for L in Ls:
+            for a in range(starts.size):
+                ks = a + step * np.arange(L)
+                if ks[-1] >= G:
+                    break
+                bb = b[ks].sum(axis=0)
+                A = Gm[ks][:, :, ks, :].sum(axis=(0, 2))
+                if not np.all(np.isfinite(A)) or np.abs(A).max() <= 0:
+                    continue
+                A = A + 1e-10 * np.abs(A).max() * np.eye(2)
+                F = np.linalg.solve(A, bb)
+                q = float(bb @ F)
+                if q > best[0]:
+                    best = (q, float(starts[a]), L * ELEM_S, (float(F[0]), float(F[1])))
+        z[leg] = float(_z_equivalent(np.array([max(best[0], 0.0)]), 2)[0])
+        box[leg] = (best[1], best[2])
+        force[leg] = best[3]
+    leg = max(z, key=lambda k: z[k])
+    return PadHit(z=z, box=box, force=force, leg=leg, t0=box[leg][0], length=box[leg][1])
+
+
+def body_rival(body: tuple[Any, ...], t_touch: float, start_s: tuple[float, float] = START_S,
+               lengths_s: tuple[float, ...] = LENGTHS_S) -> float:
+    """The largest normal-equivalent |Z| (2 degrees of freedom, against Sigma alone, like ``scan``) of a
+    box of horizontal force on the main body (world x, y) over the same starts and lengths, from the
+    force scan's elementary responses ``body`` = (series, H, times, names, element starts; forcescan.
+    templates): the rival of a pad-local answer."""
+    from mars_lander_sim.diagnose import forcescan as fsc
+
+    ser, H, times, names, t_elem = body
+    b, G = fsc.element_stats(ser, H, times, names)
+    Ls = [int(round(L / fsc.ELEM_S)) for L in lengths_s]
+    F, V = fsc.box_estimates(b, G, min(Ls), max(Ls))
+    q = fsc.box_q(F, V, np.zeros(F.shape[:2]))
+    a = np.asarray(t_elem) - t_touch
+    ok_a = (a >= start_s[0] - 0.5 * fsc.ELEM_S) & (a <= start_s[1] + 0.5 * fsc.ELEM_S)
+    ok_L = np.zeros(q.shape[1], dtype=bool)
+    ok_L[Ls] = True
+    qq = np.where(ok_a[:, None] & ok_L[None, :] & np.isfinite(q), q, 0.0)
+    return float(_z_equivalent(np.array([qq.max()]), 2)[0])
+
+
+#: Detection threshold of the pad scan's max |Z| (2 degrees of freedom) over pads, starts and lengths,
+#: calibrated on clean recordings (docs/diagnose.md, "Session 10: late pad-local forces").
+THRESHOLD = 20.0
+
+
+def detect(d: Any, found: list[Any], body: tuple[Any, ...] | None = None) -> list[Any]:
+    """The pad scan of a Diagnoser ``d`` (after the force scan, forcescan.detect; ``found`` its mismatches,
+    ``body`` the force scan's templates for the body rival). Runs only where no other detector has a
+    corroborated mismatch, or where the force scan's box is the only one (``found`` all from it): a
+    recording the window score or the box scan already explains keeps its mismatches, legs and onset.
+    When its |Z| clears ``THRESHOLD``: with nothing corroborated, the accelerometer's f_x, f_y are
+    added as mismatching over the pad's box (two signals: corroborated), with the pad's leg when the
+    pad reads higher than the body's horizontal force (``body_rival``), else no leg; with the force
+    scan's box alone, its signals get the pad's leg and box when the pad reads higher. The result is
+    kept in ``d.force_scan_["pad"]`` (and ``d.pad_scan_``, with the templates for ``propose_pad``);
+    ``used`` says the pad's box start is the onset (onset.effect_onset)."""
+    from mars_lander_sim.diagnose.locate import SignalMismatch, corroborated
+
+    d.pad_scan_ = None
+    fs = getattr(d, "force_scan_", None)
+    if not isinstance(fs, dict) or "z" not in fs:  # no calibrated force scan for this profile
+        return found
+    only_force = bool(found) and all(getattr(m, "source", "") == "force" for m in found)
+    if corroborated(found, d.threshold) and not only_force:
+        return found
+    tm = templates(d)
+    hit = scan(tm)
+    t_td = float(d.alignment_.t_touch_rec)
+    zb = body_rival(body, t_td) if body is not None else float("nan")
+    detected = hit.z_max > THRESHOLD
+    local = detected and not (np.isfinite(zb) and zb >= hit.z_max)
+    t0 = max(hit.t0, t_td - 0.005)
+    info = {"z": hit.z_max, "threshold": THRESHOLD, "z_per_leg": {str(k): v for k, v in hit.z.items()},
+            "leg": hit.leg if local else None, "box_s": [t0, t0 + hit.length],
+            "force_tangent_n": list(hit.force[hit.leg]), "z_body": zb, "detected": detected, "added": False,
+            "used": False}
+    d.pad_scan_ = {**info, "tm": tm}
+    fs["pad"] = info
+    if not detected:
+        return found
+    leg = hit.leg if local else None
+    acc = "accel" if "accel" in d.residuals_before_ else "imu"
+    by_sig = {(m.channel, m.signal): m for m in found}
+    if not corroborated(found, d.threshold):
+        for sig in d.recording_.profile.channels[acc].signals[-3:-1]:  # the horizontal body axes
+            by_sig[(acc, sig)] = SignalMismatch(channel=acc, signal=sig, onset=t0, end=t0 + hit.length,
+                                                peak_score=hit.z_max, rms_over_noise=0.0, leg=leg,
+                                                scan_z=hit.z_max, source="pad")
+        info["added"] = info["used"] = True
+    elif local:  # the force scan's box alone: the pad reads higher, its leg and box stand for it
+        for m in by_sig.values():
+            m.leg, m.onset, m.end = leg, t0, max(m.end, t0 + hit.length)
+        info["used"] = True
+    d.pad_scan_.update(info)
+    return sorted(by_sig.values(), key=lambda m: m.onset)
+
+
+#: The proposal's window after the pad's box, s: a tangent force displaces the body, which stays
+#: displaced (the pose) after the force ends.
+PROPOSE_AFTER_S = 0.25
+
+
+def propose_pad(d: Any) -> dict[str, Any]:
+    """A pad-local law for an unexplained recording whose pad scan detected a box (``detect``): a
+    constant ground-tangent force (F_1, F_2) at that pad over the box the scan located,
+        z ~ z0 + F_1 h_1 + F_2 h_2,   h_j = sum of the pad's 20 ms element responses on the box
+    (the template runs' normalised residual vectors, fitting._zvec, per newton), fitted by least
+    squares on the residual vector's elements from 50 ms before the box to ``PROPOSE_AFTER_S`` after
+    it, scored **out of sample** with each recorded channel held out (the law fitted on the others
+    predicts it): share = 1 - (SS(z0 + J F_cv) - n) / (SS(z0) - n) on that window, n its length (z is in
+    noise units); proposed only when the window's excess SS(z0) - n exceeds 5 sqrt(2 n) and the share
+    reaches lasso.MIN_SHARE (50 %). The box's start and length come from the scan over every channel."""
+    from mars_lander_sim.diagnose.lasso import MIN_SHARE
+
+    ps = getattr(d, "pad_scan_", None)
+    if not ps or not ps.get("detected") or ps.get("leg") is None:
+        return {"status": "no pad-local box detected", "share_out_of_sample": None, "terms": []}
+    tm, leg = ps["tm"], int(ps["leg"])
+    t0, t1 = ps["box_s"]
+    z0 = d._z_nominal
+    refs = np.asarray(tm["refs"])
+    use = [j for j, tr in enumerate(refs) if t0 - 0.5 * ELEM_S <= tr < t1 - 0.5 * ELEM_S]
+    if not use or any(tm["Z"][(leg, dr, j)].shape != z0.shape for j in use for dr in (1, 2)):
+        return {"status": "no pad-local bases", "share_out_of_sample": None, "terms": []}
+    J = np.column_stack([sum((tm["Z"][(leg, dr, j)] - z0) for j in use) / ELEM_N for dr in (1, 2)])
+    from mars_lander_sim.diagnose import zvector
+
+    tz = zvector.ztimes(d)
+    win = (tz >= t0 - 0.05) & (tz <= t1 + PROPOSE_AFTER_S)
+    chan = np.array([c for c, _ in d._zsignals()])[win]
+    zw, Jw = z0[win], J[win]
+    n = int(zw.size)
+    excess = float(zw @ zw) - n
+    base = {"space": "response: every signal in noise units", "legs": [leg], "bases": 2, "held_out": "channels",
+            "window_s": [t0 - 0.05, t1 + PROPOSE_AFTER_S],
+            "note": f"a constant ground-tangent force at pad {leg} over the pad scan's box, least squares, "
+                    "each channel held out; share = out-of-sample fraction of the window's excess over its noise"}
+    if excess <= 5.0 * np.sqrt(2.0 * n):
+        return {**base, "status": f"the window's excess over its noise ({excess:.0f}) is within the noise's own spread "
+                                  f"(5 sqrt(2n) = {5.0 * np.sqrt(2.0 * n):.0f}): nothing to regress",
+                "share_out_of_sample": None, "terms": []}
+    pred = np.zeros(n)
+    names = sorted(set(chan))
+    for c in names:
+        te = chan == c
+        if len(names) < 2 or not np.any(Jw[~te]):
+            continue
+        F = np.linalg.lstsq(Jw[~te], -zw[~te], rcond=None)[0]
+        pred[te] = Jw[te] @ F
+    res = zw + pred
+    share = min(1.0, 1.0 - (float(res @ res) - n) / excess)
+    F_all = np.linalg.lstsq(Jw, -zw, rcond=None)[0]
+    a, b = t0 - tm["t_touch"], t1 - tm["t_touch"]
+    label = (f"pad {leg} ground-tangent force ({F_all[0]:.4g}, {F_all[1]:.4g}) N along (e_1, e_2) on "
+             f"[{1e3 * a:.0f}, {1e3 * b:.0f}] ms after touchdown")
+    out = {**base, "share_out_of_sample": share, "force_tangent_n": [float(F_all[0]), float(F_all[1])],
+           "box_after_touchdown_s": [float(a), float(b)]}
+    if share < MIN_SHARE:
+        return {**out, "status": f"nothing sensible found: a pad {leg} tangent-force box reproduces {100 * share:.0f} % "
+                                 f"of the window's excess residual out of sample (< {100 * MIN_SHARE:.0f} %)", "terms": []}
+    term = {"kind": "pad_window", "label": label, "equation": label, "leg": leg, "unit": "N",
+            "weight": float(np.hypot(*F_all)), "t0_after_touchdown_s": float(a), "t1_after_touchdown_s": float(b),
+            "share_out_of_sample": share}
+    return {**out, "status": "proposed", "terms": [term]}
