@@ -115,10 +115,12 @@ def propose_term(diag: Any) -> dict[str, Any]:
     time blocks). Of those reproducing
     >= MIN_SHARE of the excess residual out of sample the one with the largest share is proposed,
     the others summarised under ``also`` (a list); none: "nothing sensible found" with every share."""
+    from mars_lander_sim.diagnose.padforce import propose_pad
     from mars_lander_sim.diagnose.propose import propose, propose_sensor, propose_stroke_sensor
 
     fams = [("local forms", propose(diag)), ("sensor", propose_sensor(diag)),
-            ("stroke sensor", propose_stroke_sensor(diag)), ("accelerometer force", accel_law(diag))]
+            ("stroke sensor", propose_stroke_sensor(diag)), ("accelerometer force", accel_law(diag)),
+            ("pad force", propose_pad(diag))]
     def summary(f: str, r: dict[str, Any]) -> dict[str, Any]:
         return {"family": f, **{k: v for k, v in r.items() if k != "terms"}}
     made = sorted((r for r in fams if r[1].get("status") == "proposed"), key=lambda r: -float(r[1]["share_out_of_sample"]))
