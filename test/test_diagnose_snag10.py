@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+import outside_dev_effects10 as dev10
 from mars_lander_sim.core.extensions.plugins import SimContext
 from mars_lander_sim.diagnose import padforce as P
 from mars_lander_sim.diagnose.detect import SignalSeries
@@ -39,6 +40,33 @@ def test_pad_tangent_box_acts_at_its_pad_while_it_presses_along_the_ground() -> 
     assert np.linalg.norm(F[1, 1]) == pytest.approx(300.0) and F[1, 1] @ n == pytest.approx(0.0, abs=1e-9)
     assert F[0, 2] @ F[1, 1] == pytest.approx(0.0, abs=1e-6)                 # e_1 and e_2 are orthogonal
     assert np.all(term.pad_force(0.11, _state(10.0)) == 0)                   # a pad in the air: nothing
+
+
+def _eff_state(fn: float, t: float) -> dict:
+    pad = np.zeros((2, 4, 3))
+    pad[..., 2] = fn
+    vel = np.zeros((2, 4, 3))
+    vel[..., 0] = 0.3
+    vel[..., 2] = -0.1
+    return {"pad_force": pad, "pad_vel": vel, "t": t}
+
+
+@pytest.mark.parametrize("cls", dev10.SNAG10)
+def test_session10_effects_act_late_at_their_pad_while_it_presses_and_not_at_null(cls) -> None:
+    ctx = _ctx(np.array([0.0, 0.0, 1.0]))
+    th = np.vstack([cls.draw(np.random.default_rng(3)), [p.null for p in cls.params]])
+    names = [p.name for p in cls.params]
+    th[0, names.index("t_s")], th[0, names.index("T")], th[0, names.index("leg")] = 0.1, 0.08, 3.0
+    eff = cls(th, ctx)
+    assert np.all(eff.pad_force(0.0, _eff_state(800.0, 0.0)) == 0)          # touchdown at t = 0
+    assert np.all(eff.pad_force(0.05, _eff_state(800.0, 0.05)) == 0)        # before t_s
+    F = eff.pad_force(0.14, _eff_state(800.0, 0.14))                         # mid-window
+    assert np.all(np.isfinite(F))
+    assert np.count_nonzero(np.abs(F[0]).sum(-1)) == 1 and np.abs(F[0, 2]).sum() > 0   # pad 3 only
+    assert abs(F[0, 2, 2]) < 1e-9                                            # ground-tangent
+    assert np.all(F[1] == 0)                                                 # null: no effect
+    assert np.all(eff.pad_force(0.15, _eff_state(10.0, 0.15)) == 0)          # pad not pressing
+    assert np.all(eff.pad_force(0.25, _eff_state(800.0, 0.25)) == 0)         # after the window
 
 
 def _synthetic(rng: np.random.Generator, inject: tuple[int, float, float, tuple[float, float]] | None):

@@ -163,43 +163,44 @@ def element_columns(tm: dict[str, Any], leg: int, grid: FloatArray, series: list
 
 
 def scan(tm: dict[str, Any], start_s: tuple[float, float] = START_S, lengths_s: tuple[float, ...] = LENGTHS_S,
-         grid_s: float = GRID_S) -> PadHit:
-    """Per pad, the box of ground-tangent force (start on a ``grid_s`` grid over ``start_s`` after
-    touchdown, length in ``lengths_s``) of largest GLR (module doc), as its normal-equivalent |Z|
-    with 2 degrees of freedom."""
-    from mars_lander_sim.diagnose.forcescan import Stacked
+         grid_s: float = GRID_S, channels: tuple[str, ...] | None = None, legs: tuple[int, ...] = (1, 2, 3, 4),
+         t_range: tuple[float, float] | None = None) -> PadHit:
+    """Per pad (``legs``), the box of ground-tangent force (start on a ``grid_s`` grid over ``start_s``
+    after touchdown, or over ``t_range`` on the recording clock, s; length in ``lengths_s``) of largest
+    GLR (module doc) on the signals of ``channels`` (default all: the marginal of Sigma on them is
+    exact), as its normal-equivalent |Z| with 2 degrees of freedom. Boxes are sums of elements one
+    ELEM_S apart, so per residue of the grid modulo an element the box statistics come from the
+    cumulative sums of forcescan.box_estimates."""
+    from mars_lander_sim.diagnose.forcescan import Stacked, box_estimates, box_q
 
-    ser = tm["series"]
+    ser = [s for s in tm["series"] if channels is None or s.channel in channels]
     st = Stacked.of(ser)
     Sr = st.solve(st.r)
     t_td = tm["t_touch"]
     step = int(round(ELEM_S / grid_s))
     Ls = [int(round(L / ELEM_S)) for L in lengths_s]
-    starts = t_td + np.arange(start_s[0], start_s[1] + grid_s / 2, grid_s)
-    grid = t_td + np.arange(start_s[0], start_s[1] + max(Ls) * ELEM_S + grid_s / 2, grid_s)
+    lo, hi = (t_td + start_s[0], t_td + start_s[1]) if t_range is None else t_range
+    n_start = int(np.floor((hi - lo) / grid_s + 1e-9)) + 1
+    grid = lo + grid_s * np.arange(n_start + step * max(Ls))
     z, box, force = {}, {}, {}
-    for leg in (1, 2, 3, 4):
+    for leg in legs:
         C = element_columns(tm, leg, grid, ser)                                 # (n, G, 2)
         G = grid.size
         Cf = C.reshape(C.shape[0], 2 * G)
-        SC = st.solve(Cf)
         b = (Cf.T @ Sr).reshape(G, 2)
-        Gm = (Cf.T @ SC).reshape(G, 2, G, 2)
+        Gm = (Cf.T @ st.solve(Cf)).reshape(G, 2, G, 2)
         best = (-1.0, 0.0, 0.0, (0.0, 0.0))
-        for L in Ls:
-            for a in range(starts.size):
-                ks = a + step * np.arange(L)
-                if ks[-1] >= G:
-                    break
-                bb = b[ks].sum(axis=0)
-                A = Gm[ks][:, :, ks, :].sum(axis=(0, 2))
-                if not np.all(np.isfinite(A)) or np.abs(A).max() <= 0:
+        for r in range(min(step, G)):
+            idx = np.arange(r, G, step)
+            F, V = box_estimates(b[idx], Gm[idx][:, :, idx, :], min(Ls), max(Ls))
+            q = box_q(F, V, np.zeros(F.shape[:2]))
+            for L in Ls:
+                ok = (idx < n_start) & np.isfinite(F[:, L, 0])
+                if not ok.any():
                     continue
-                A = A + 1e-10 * np.abs(A).max() * np.eye(2)
-                F = np.linalg.solve(A, bb)
-                q = float(bb @ F)
-                if q > best[0]:
-                    best = (q, float(starts[a]), L * ELEM_S, (float(F[0]), float(F[1])))
+                m = int(np.flatnonzero(ok)[np.argmax(q[ok, L])])
+                if q[m, L] > best[0]:
+                    best = (float(q[m, L]), float(grid[idx[m]]), L * ELEM_S, (float(F[m, L, 0]), float(F[m, L, 1])))
         z[leg] = float(_z_equivalent(np.array([max(best[0], 0.0)]), 2)[0])
         box[leg] = (best[1], best[2])
         force[leg] = best[3]
@@ -208,14 +209,15 @@ def scan(tm: dict[str, Any], start_s: tuple[float, float] = START_S, lengths_s: 
 
 
 def body_rival(body: tuple[Any, ...], t_touch: float, start_s: tuple[float, float] = START_S,
-               lengths_s: tuple[float, ...] = LENGTHS_S) -> float:
+               lengths_s: tuple[float, ...] = LENGTHS_S, channels: tuple[str, ...] | None = None) -> float:
     """The largest normal-equivalent |Z| (2 degrees of freedom, against Sigma alone, like ``scan``) of a
     box of horizontal force on the main body (world x, y) over the same starts and lengths, from the
     force scan's elementary responses ``body`` = (series, H, times, names, element starts; forcescan.
-    templates): the rival of a pad-local answer."""
+    templates), on the signals of ``channels`` (default all): the rival of a pad-local answer."""
     from mars_lander_sim.diagnose import forcescan as fsc
 
     ser, H, times, names, t_elem = body
+    ser = [s for s in ser if channels is None or s.channel in channels]
     b, G = fsc.element_stats(ser, H, times, names)
     Ls = [int(round(L / fsc.ELEM_S)) for L in lengths_s]
     F, V = fsc.box_estimates(b, G, min(Ls), max(Ls))
@@ -228,9 +230,23 @@ def body_rival(body: tuple[Any, ...], t_touch: float, start_s: tuple[float, floa
     return float(_z_equivalent(np.array([qq.max()]), 2)[0])
 
 
-#: Detection threshold of the pad scan's max |Z| (2 degrees of freedom) over pads, starts and lengths,
-#: calibrated on clean recordings (docs/diagnose.md, "Session 10: late pad-local forces").
-THRESHOLD = 20.0
+#: Detection threshold of the pad scan's max |Z| (2 degrees of freedom) over pads, starts and lengths
+#: **on the pose alone**, calibrated on clean recordings (docs/diagnose.md, "Session 10: late pad-local
+#: forces"). The pose, not every channel: on clean development recordings the all-channel scan read up
+#: to 17.8 (the accelerometer's late model structure, which every pad's template matches alike), the
+#: pose alone at most 4.1. The rule of the late shapes (detect.SHAPE_THRESHOLDS): the larger of 1.5 x
+#: the largest clean maximum and the 99 % Gumbel quantile of the log maxima, on 12 clean recordings
+#: (generate(12, 99, [NoEffect]): maxima 1.87-4.07, median 2.52; Gumbel 99 % 4.90; 1.5 x 4.07 = 6.10),
+#: leave-one-out 0 of 12 over it (1 of 12 with 1.25 x).
+THRESHOLD = 6.1
+#: The window after the pad's box (the mismatch's and the proposal's), s: a tangent force displaces
+#: the body, which stays displaced (the pose) after the force ends.
+PROPOSE_AFTER_S = 0.25
+#: The channels the detection and the leg use.
+DETECT_CHANNELS = ("pose",)
+#: The onset: the box start of the all-channel scan of the detected pad within this window around the
+#: pose's box start, s (the pose responds to a force by its double integral: its box start is coarse).
+ONSET_WIN_S = (0.06, 0.03)
 
 
 def detect(d: Any, found: list[Any], body: tuple[Any, ...] | None = None) -> list[Any]:
@@ -238,12 +254,14 @@ def detect(d: Any, found: list[Any], body: tuple[Any, ...] | None = None) -> lis
     ``body`` the force scan's templates for the body rival). Runs only where no other detector has a
     corroborated mismatch, or where the force scan's box is the only one (``found`` all from it): a
     recording the window score or the box scan already explains keeps its mismatches, legs and onset.
-    When its |Z| clears ``THRESHOLD``: with nothing corroborated, the accelerometer's f_x, f_y are
-    added as mismatching over the pad's box (two signals: corroborated), with the pad's leg when the
-    pad reads higher than the body's horizontal force (``body_rival``), else no leg; with the force
-    scan's box alone, its signals get the pad's leg and box when the pad reads higher. The result is
-    kept in ``d.force_scan_["pad"]`` (and ``d.pad_scan_``, with the templates for ``propose_pad``);
-    ``used`` says the pad's box start is the onset (onset.effect_onset)."""
+    The pose-only scan (``DETECT_CHANNELS``) detects when its |Z| clears ``THRESHOLD``; its pad is the
+    leg when it reads higher than a box of horizontal force on the body on the same channels
+    (``body_rival``), else no leg is given; the onset is the start of the all-channel scan's box for
+    that pad within ``ONSET_WIN_S`` of the pose's box start. With nothing corroborated the pose's x and
+    y are added as mismatching from the onset to the pose box's end + ``PROPOSE_AFTER_S`` (two signals:
+    corroborated), with the leg; with the force scan's box alone, its signals get the leg and onset when
+    the pad reads higher. The result is kept in ``d.force_scan_["pad"]`` (and ``d.pad_scan_``, with the
+    templates for ``propose_pad``); ``used`` says the onset is the pad scan's (onset.effect_onset)."""
     from mars_lander_sim.diagnose.locate import SignalMismatch, corroborated
 
     d.pad_scan_ = None
@@ -253,41 +271,40 @@ def detect(d: Any, found: list[Any], body: tuple[Any, ...] | None = None) -> lis
     only_force = bool(found) and all(getattr(m, "source", "") == "force" for m in found)
     if corroborated(found, d.threshold) and not only_force:
         return found
+    chans = tuple(c for c in DETECT_CHANNELS if c in d.residuals_before_)
+    if not chans:
+        return found
     tm = templates(d)
-    hit = scan(tm)
+    hp = scan(tm, channels=chans)
     t_td = float(d.alignment_.t_touch_rec)
-    zb = body_rival(body, t_td) if body is not None else float("nan")
-    detected = hit.z_max > THRESHOLD
-    local = detected and not (np.isfinite(zb) and zb >= hit.z_max)
-    t0 = max(hit.t0, t_td - 0.005)
-    info = {"z": hit.z_max, "threshold": THRESHOLD, "z_per_leg": {str(k): v for k, v in hit.z.items()},
-            "leg": hit.leg if local else None, "box_s": [t0, t0 + hit.length],
-            "force_tangent_n": list(hit.force[hit.leg]), "z_body": zb, "detected": detected, "added": False,
-            "used": False}
+    zb = body_rival(body, t_td, channels=chans) if body is not None else float("nan")
+    detected = hp.z_max > THRESHOLD
+    local = not (np.isfinite(zb) and zb >= hp.z_max)
+    ha = scan(tm, legs=(hp.leg,), t_range=(max(hp.t0 - ONSET_WIN_S[0], t_td + START_S[0]), hp.t0 + ONSET_WIN_S[1]))
+    t0 = max(ha.t0, t_td - 0.005)
+    t1 = max(t0 + ha.length, hp.t0 + hp.length)
+    info = {"z": hp.z_max, "threshold": THRESHOLD, "channels": list(chans), "z_per_leg": {str(k): v for k, v in hp.z.items()},
+            "leg": hp.leg if local else None, "best_pad": hp.leg, "box_s": [t0, t0 + ha.length],
+            "box_pose_s": [hp.t0, hp.t0 + hp.length], "z_all_channels": ha.z[hp.leg],
+            "force_tangent_n": list(ha.force[hp.leg]), "z_body": zb, "detected": detected, "added": False, "used": False}
     d.pad_scan_ = {**info, "tm": tm}
     fs["pad"] = info
     if not detected:
         return found
-    leg = hit.leg if local else None
-    acc = "accel" if "accel" in d.residuals_before_ else "imu"
+    leg = hp.leg if local else None
     by_sig = {(m.channel, m.signal): m for m in found}
     if not corroborated(found, d.threshold):
-        for sig in d.recording_.profile.channels[acc].signals[-3:-1]:  # the horizontal body axes
-            by_sig[(acc, sig)] = SignalMismatch(channel=acc, signal=sig, onset=t0, end=t0 + hit.length,
-                                                peak_score=hit.z_max, rms_over_noise=0.0, leg=leg,
-                                                scan_z=hit.z_max, source="pad")
+        for sig in ("x", "y"):  # the pose's horizontal position: where the detection is
+            by_sig[("pose", sig)] = SignalMismatch(channel="pose", signal=sig, onset=t0, end=t1 + PROPOSE_AFTER_S,
+                                                   peak_score=hp.z_max, rms_over_noise=0.0, leg=leg,
+                                                   scan_z=hp.z_max, source="pad")
         info["added"] = info["used"] = True
-    elif local:  # the force scan's box alone: the pad reads higher, its leg and box stand for it
+    elif local:  # the force scan's box alone: the pad reads higher, its leg and onset stand for it
         for m in by_sig.values():
-            m.leg, m.onset, m.end = leg, t0, max(m.end, t0 + hit.length)
+            m.leg, m.onset, m.end = leg, t0, max(m.end, t1)
         info["used"] = True
     d.pad_scan_.update(info)
     return sorted(by_sig.values(), key=lambda m: m.onset)
-
-
-#: The proposal's window after the pad's box, s: a tangent force displaces the body, which stays
-#: displaced (the pose) after the force ends.
-PROPOSE_AFTER_S = 0.25
 
 
 def propose_pad(d: Any) -> dict[str, Any]:
