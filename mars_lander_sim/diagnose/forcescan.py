@@ -382,22 +382,13 @@ def detect(d: Any, found: list[Any]) -> list[Any]:
     448 N pulse was flagged on the pose alone, 83 ms after it started, and the box was left out.)
     ``d.force_scan_`` keeps the hit. Skipped (``found`` returned) when ``d.force_scan`` is False,
     the recording has no accelerometer, or its profile is not the one the floor was calibrated on
-    (a clean flight-profile recording crossed the drop-rig floor: 9.4 x on f_x). Then the pad scan
-    (padforce.detect: a late ground-tangent force at one pad) where nothing else is corroborated, or
-    where this scan's box is the only evidence; ``d.pad_scan = False`` skips it."""
-    from mars_lander_sim.diagnose import padforce
-
-    body: list[Any] = []
-    found = _detect_body(d, found, body)
-    # a late ground-tangent force at one pad (padforce.py): where nothing else is corroborated
-    return padforce.detect(d, found, tuple(body[0]) if body else None) if getattr(d, "pad_scan", True) else found
-
-
-def _detect_body(d: Any, found: list[Any], keep: list[Any]) -> list[Any]:
-    """The body-force part of ``detect``; appends the scan's templates to ``keep``."""
+    (a clean flight-profile recording crossed the drop-rig floor: 9.4 x on f_x). Keeps the templates
+    in ``d.force_templates_`` (series, H, times, names, element starts) for the pad scan's body rival
+    (padforce.detect, which runs after this)."""
     from mars_lander_sim.diagnose.locate import SignalMismatch, corroborated
 
     d.force_scan_ = None
+    d.force_templates_ = None
     rec = d.recording_
     acc = accel_channel(d)
     if not getattr(d, "force_scan", True) or acc is None:
@@ -407,7 +398,7 @@ def _detect_body(d: Any, found: list[Any], keep: list[Any]) -> list[Any]:
         d.force_scan_ = {"skipped": f"floor calibrated on profile {null.profile}, not {rec.profile.name}"}
         return found
     ser, H, times, names, t_elem = templates(d)
-    keep.append((ser, H, times, names, t_elem))
+    d.force_templates_ = (ser, H, times, names, t_elem)  # the pad scan's body rival (padforce.detect)
     hit = scan_force(ser, H, times, names, t_elem, null, accel=acc)
     d.force_scan_ = {"z": hit.z, "threshold": null.threshold, "box_s": [hit.t0, hit.t1], "onset_s": hit.onset,
                      "force_world_n": list(hit.force_n), "z_accel": hit.z_accel, "detected": hit.detected,

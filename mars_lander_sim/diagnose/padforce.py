@@ -184,7 +184,7 @@ def scan(tm: dict[str, Any], start_s: tuple[float, float] = START_S, lengths_s: 
     grid = lo + grid_s * np.arange(n_start + step * max(Ls))
     z, box, force = {}, {}, {}
     for leg in legs:
-        C = element_columns(tm, leg, grid, ser)                                 # (n, G, 2)
+        C = element_columns(tm, leg, np.asarray(grid, dtype=float), ser)        # (n, G, 2)
         G = grid.size
         Cf = C.reshape(C.shape[0], 2 * G)
         b = (Cf.T @ Sr).reshape(G, 2)
@@ -251,7 +251,8 @@ ONSET_WIN_S = (0.06, 0.03)
 
 def detect(d: Any, found: list[Any], body: tuple[Any, ...] | None = None) -> list[Any]:
     """The pad scan of a Diagnoser ``d`` (after the force scan, forcescan.detect; ``found`` its mismatches,
-    ``body`` the force scan's templates for the body rival). Runs only where no other detector has a
+    ``body`` the force scan's templates for the body rival, default ``d.force_templates_``; ``d.pad_scan
+    = False`` skips it). Runs only where no other detector has a
     corroborated mismatch, or where the force scan's box is the only one (``found`` all from it): a
     recording the window score or the box scan already explains keeps its mismatches, legs and onset.
     The pose-only scan (``DETECT_CHANNELS``) detects when its |Z| clears ``THRESHOLD``; its pad is the
@@ -266,8 +267,9 @@ def detect(d: Any, found: list[Any], body: tuple[Any, ...] | None = None) -> lis
 
     d.pad_scan_ = None
     fs = getattr(d, "force_scan_", None)
-    if not isinstance(fs, dict) or "z" not in fs:  # no calibrated force scan for this profile
-        return found
+    if not getattr(d, "pad_scan", True) or not isinstance(fs, dict) or "z" not in fs:
+        return found  # switched off, or no calibrated force scan for this profile
+    body = body if body is not None else getattr(d, "force_templates_", None)
     only_force = bool(found) and all(getattr(m, "source", "") == "force" for m in found)
     if corroborated(found, d.threshold) and not only_force:
         return found
