@@ -360,6 +360,8 @@ class Diagnoser:
                            rec.profile.scan_threshold)
         from mars_lander_sim.diagnose.forcescan import detect as force_detect
         found = force_detect(self, found)  # the matched body-force filter (forcescan.py)
+        from mars_lander_sim.diagnose.padforce import detect as pad_detect
+        found = pad_detect(self, found)  # a late ground-tangent force at one pad (padforce.py)
         self.weak_mismatches_ = [] if corroborated(found, self.threshold) else found
         self.mismatches_ = found if corroborated(found, self.threshold) else []
         self.window_ = mismatch_window(self.mismatches_)
