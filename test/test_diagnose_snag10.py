@@ -86,7 +86,7 @@ def _synthetic(rng: np.random.Generator, inject: tuple[int, float, float, tuple[
             for dr in (1, 2):
                 a = resp(leg, dr, t - tr) - resp(leg, dr, t - tr - P.ELEM_S)
                 b = resp(leg, 3 - dr, t - tr) * 0.5 - resp(leg, 3 - dr, t - tr - P.ELEM_S) * 0.5
-                H[(leg, dr, j)] = {"sig": np.column_stack([a, b])}
+                H[(leg, dr, j)] = {"a": a[:, None], "b": b[:, None]}
     sd = 0.02
     r = rng.normal(0.0, sd, size=(t.size, 2))
     if inject is not None:
@@ -96,11 +96,12 @@ def _synthetic(rng: np.random.Generator, inject: tuple[int, float, float, tuple[
             for kk in k:
                 ts = t_td + a0 + kk * P.ELEM_S
                 j = max(0, int(np.searchsorted(refs, ts, side="right")) - 1)
-                h = H[(leg, dr, j)]["sig"]
+                h = np.column_stack([H[(leg, dr, j)]["a"][:, 0], H[(leg, dr, j)]["b"][:, 0]])
                 r += f * np.column_stack([np.interp(t - (ts - refs[j]), t, h[:, c], left=0.0) for c in (0, 1)])
-    ser = [SignalSeries("sig", s, t, r[:, c], np.full(t.size, sd ** 2), np.zeros((t.size, 1)))
+    ser = [SignalSeries(s, s, t, r[:, c], np.full(t.size, sd ** 2), np.zeros((t.size, 1)))
            for c, s in enumerate(("a", "b"))]
-    return {"H": H, "refs": refs, "series": ser, "times": {"sig": t}, "names": {"sig": ("a", "b")}, "t_touch": t_td}
+    return {"H": H, "refs": refs, "series": ser, "times": {"a": t, "b": t}, "names": {"a": ("a",), "b": ("b",)},
+            "t_touch": t_td}
 
 
 def test_scan_finds_the_injected_pad_and_start_and_noise_stays_low() -> None:
@@ -113,6 +114,18 @@ def test_scan_finds_the_injected_pad_and_start_and_noise_stays_low() -> None:
     assert hit.force[3][0] == pytest.approx(40.0, rel=0.25) and hit.force[3][1] == pytest.approx(-25.0, rel=0.25)
     zs = [P.scan(_synthetic(np.random.default_rng(s), None)).z_max for s in range(3)]
     assert max(zs) < 6.0                                                      # white noise: a chi^2_2 maximum
+
+
+def test_pad_law_reproduces_an_injected_box_out_of_sample_and_not_noise() -> None:
+    tm = _synthetic(np.random.default_rng(11), (2, 0.15, 0.1, (60.0, 30.0)))
+    box = (tm["t_touch"] + 0.15, tm["t_touch"] + 0.25)
+    law = P.pad_law(tm, 2, box)
+    assert law["share"] is not None and law["share"] > 0.8                  # each channel predicted from the other
+    assert law["force_n"][0] == pytest.approx(60.0, rel=0.2) and law["force_n"][1] == pytest.approx(30.0, rel=0.2)
+    wrong = P.pad_law(tm, 4, box)                                             # another pad's law does not transfer
+    assert wrong["share"] is None or wrong["share"] < law["share"] - 0.3
+    noise = P.pad_law(_synthetic(np.random.default_rng(12), None), 2, box)
+    assert noise["share"] is None                                            # excess within the noise's spread
 
 
 class _D:

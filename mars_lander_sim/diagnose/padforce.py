@@ -309,16 +309,58 @@ def detect(d: Any, found: list[Any], body: tuple[Any, ...] | None = None) -> lis
     return sorted(by_sig.values(), key=lambda m: m.onset)
 
 
+def pad_law(tm: dict[str, Any], leg: int, box: tuple[float, float], after_s: float = PROPOSE_AFTER_S) -> dict[str, Any]:
+    """The pad-local law's out-of-sample score in the detector's own metric: a constant ground-tangent
+    force (F_1, F_2) at pad ``leg`` over ``box`` (s, recording clock), r ~ H F, H the sum of the pad's
+    elements on the box (``element_columns``), on the detector's series (``tm["series"]``) from 50 ms
+    before the box to ``after_s`` after it; per recorded channel c held out, F by generalised least
+    squares on the others against their marginal Sigma (D + U U^T, exact), and the held-out channel's
+    energy e_c^T Sigma_cc^-1 e_c, e_c = r_c - H_c F_-c. share = 1 - (sum_c SS_c - n) / (sum_c SS0_c - n),
+    SS0_c = r_c^T Sigma_cc^-1 r_c, n the number of samples (their expectation where the model is right).
+    Returns {"share", "excess", "n", "force_n" (all channels), "per_channel"}."""
+    from mars_lander_sim.diagnose.detect import SignalSeries
+    from mars_lander_sim.diagnose.forcescan import Stacked
+
+    t0, t1 = box
+    lo, hi = t0 - 0.05, t1 + after_s
+    ser = [SignalSeries(x.channel, x.signal, x.t[w], x.r[w], x.var[w], x.U[w], x.ramp_col)
+           for x in tm["series"] for w in [(x.t >= lo) & (x.t <= hi)] if w.any()]
+    starts = t0 + ELEM_S * np.arange(max(1, int(round((t1 - t0) / ELEM_S))))
+    H = element_columns(tm, leg, np.asarray(starts, dtype=float), ser).sum(axis=1)        # (n, 2)
+    chans = sorted({x.channel for x in ser})
+    if len(chans) < 2:
+        return {"share": None, "excess": float("nan"), "n": 0, "force_n": [float("nan")] * 2, "per_channel": {}}
+
+    def part(sel: list[bool]) -> tuple[Any, FloatArray]:
+        sub = [x for x, k in zip(ser, sel) if k]
+        rows = np.concatenate([np.full(len(x.t), k) for x, k in zip(ser, sel)])
+        return Stacked.of(sub), H[rows]
+
+    ss, ss0, n, per = 0.0, 0.0, 0, {}
+    for c in chans:
+        st_o, H_o = part([x.channel != c for x in ser])
+        st_c, H_c = part([x.channel == c for x in ser])
+        A = H_o.T @ st_o.solve(H_o)
+        F = np.linalg.lstsq(A + 1e-12 * np.abs(A).max() * np.eye(2), H_o.T @ st_o.solve(st_o.r), rcond=None)[0]
+        e = st_c.r - H_c @ F
+        a, b = float(e @ st_c.solve(e)), float(st_c.r @ st_c.solve(st_c.r))
+        ss, ss0, n = ss + a, ss0 + b, n + st_c.r.size
+        per[c] = {"before": b, "after": a, "n": int(st_c.r.size)}
+    st, _ = part([True] * len(ser))
+    A = H.T @ st.solve(H)
+    F_all = np.linalg.lstsq(A + 1e-12 * np.abs(A).max() * np.eye(2), H.T @ st.solve(st.r), rcond=None)[0]
+    excess = ss0 - n
+    share = None if excess <= 5.0 * np.sqrt(2.0 * n) else min(1.0, 1.0 - (ss - n) / excess)
+    return {"share": share, "excess": excess, "n": n, "force_n": [float(F_all[0]), float(F_all[1])], "per_channel": per}
+
+
 def propose_pad(d: Any) -> dict[str, Any]:
-    """A pad-local law for an unexplained recording whose pad scan detected a box (``detect``): a
-    constant ground-tangent force (F_1, F_2) at that pad over the box the scan located,
-        z ~ z0 + F_1 h_1 + F_2 h_2,   h_j = sum of the pad's 20 ms element responses on the box
-    (the template runs' normalised residual vectors, fitting._zvec, per newton), fitted by least
-    squares on the residual vector's elements from 50 ms before the box to ``PROPOSE_AFTER_S`` after
-    it, scored **out of sample** with each recorded channel held out (the law fitted on the others
-    predicts it): share = 1 - (SS(z0 + J F_cv) - n) / (SS(z0) - n) on that window, n its length (z is in
-    noise units); proposed only when the window's excess SS(z0) - n exceeds 5 sqrt(2 n) and the share
-    reaches lasso.MIN_SHARE (50 %). The box's start and length come from the scan over every channel."""
+    """A pad-local law for an unexplained recording whose pad scan detected a box with a leg (``detect``):
+    a constant ground-tangent force at that pad over the box, scored out of sample with each recorded
+    channel held out in the detector's own metric (``pad_law``: the fits' residual vector, divided by
+    sqrt(sigma^2 + sigma_m^2), holds less than its noise there - seed 99 rec_005's window excess was
+    -3190 - while the detector's joint covariance sees the effect); proposed when the share reaches
+    lasso.MIN_SHARE (50 %). The box's start and length come from the scan over every channel."""
     from mars_lander_sim.diagnose.lasso import MIN_SHARE
 
     ps = getattr(d, "pad_scan_", None)
@@ -326,48 +368,24 @@ def propose_pad(d: Any) -> dict[str, Any]:
         return {"status": "no pad-local box detected", "share_out_of_sample": None, "terms": []}
     tm, leg = ps["tm"], int(ps["leg"])
     t0, t1 = ps["box_s"]
-    z0 = d._z_nominal
-    refs = np.asarray(tm["refs"])
-    use = [j for j, tr in enumerate(refs) if t0 - 0.5 * ELEM_S <= tr < t1 - 0.5 * ELEM_S]
-    if not use or any(tm["Z"][(leg, dr, j)].shape != z0.shape for j in use for dr in (1, 2)):
-        return {"status": "no pad-local bases", "share_out_of_sample": None, "terms": []}
-    J = np.column_stack([sum((tm["Z"][(leg, dr, j)] - z0) for j in use) / ELEM_N for dr in (1, 2)])
-    from mars_lander_sim.diagnose import zvector
-
-    tz = zvector.ztimes(d)
-    win = (tz >= t0 - 0.05) & (tz <= t1 + PROPOSE_AFTER_S)
-    chan = np.array([c for c, _ in d._zsignals()])[win]
-    zw, Jw = z0[win], J[win]
-    n = int(zw.size)
-    excess = float(zw @ zw) - n
-    base = {"space": "response: every signal in noise units", "legs": [leg], "bases": 2, "held_out": "channels",
-            "window_s": [t0 - 0.05, t1 + PROPOSE_AFTER_S],
-            "note": f"a constant ground-tangent force at pad {leg} over the pad scan's box, least squares, "
-                    "each channel held out; share = out-of-sample fraction of the window's excess over its noise"}
-    if excess <= 5.0 * np.sqrt(2.0 * n):
-        return {**base, "status": f"the window's excess over its noise ({excess:.0f}) is within the noise's own spread "
-                                  f"(5 sqrt(2n) = {5.0 * np.sqrt(2.0 * n):.0f}): nothing to regress",
-                "share_out_of_sample": None, "terms": []}
-    pred = np.zeros(n)
-    names = sorted(set(chan))
-    for c in names:
-        te = chan == c
-        if len(names) < 2 or not np.any(Jw[~te]):
-            continue
-        F = np.linalg.lstsq(Jw[~te], -zw[~te], rcond=None)[0]
-        pred[te] = Jw[te] @ F
-    res = zw + pred
-    share = min(1.0, 1.0 - (float(res @ res) - n) / excess)
-    F_all = np.linalg.lstsq(Jw, -zw, rcond=None)[0]
+    law = pad_law(tm, leg, (t0, t1))
     a, b = t0 - tm["t_touch"], t1 - tm["t_touch"]
-    label = (f"pad {leg} ground-tangent force ({F_all[0]:.4g}, {F_all[1]:.4g}) N along (e_1, e_2) on "
+    F = law["force_n"]
+    base = {"space": "the detector's: Sigma = D + U U^T (detect.py)", "legs": [leg], "bases": 2,
+            "held_out": "channels", "window_s": [t0 - 0.05, t1 + PROPOSE_AFTER_S], "force_tangent_n": F,
+            "box_after_touchdown_s": [float(a), float(b)], "share_out_of_sample": law["share"],
+            "note": f"a constant ground-tangent force at pad {leg} over the pad scan's box, generalised least "
+                    "squares, each channel held out; share = out-of-sample fraction of the window's excess"}
+    share = law["share"]
+    if share is None:
+        return {**base, "status": f"the window's excess over its noise ({law['excess']:.0f}) is within the noise's "
+                                  f"own spread: nothing to regress", "terms": []}
+    label = (f"pad {leg} ground-tangent force ({F[0]:.4g}, {F[1]:.4g}) N along (e_1, e_2) on "
              f"[{1e3 * a:.0f}, {1e3 * b:.0f}] ms after touchdown")
-    out = {**base, "share_out_of_sample": share, "force_tangent_n": [float(F_all[0]), float(F_all[1])],
-           "box_after_touchdown_s": [float(a), float(b)]}
     if share < MIN_SHARE:
-        return {**out, "status": f"nothing sensible found: a pad {leg} tangent-force box reproduces {100 * share:.0f} % "
-                                 f"of the window's excess residual out of sample (< {100 * MIN_SHARE:.0f} %)", "terms": []}
+        return {**base, "status": f"nothing sensible found: a pad {leg} tangent-force box reproduces {100 * share:.0f} % "
+                                  f"of the window's excess out of sample (< {100 * MIN_SHARE:.0f} %)", "terms": []}
     term = {"kind": "pad_window", "label": label, "equation": label, "leg": leg, "unit": "N",
-            "weight": float(np.hypot(*F_all)), "t0_after_touchdown_s": float(a), "t1_after_touchdown_s": float(b),
+            "weight": float(np.hypot(*F)), "t0_after_touchdown_s": float(a), "t1_after_touchdown_s": float(b),
             "share_out_of_sample": share}
-    return {**out, "status": "proposed", "terms": [term]}
+    return {**base, "status": "proposed", "terms": [term]}
