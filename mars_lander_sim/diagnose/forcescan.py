@@ -382,10 +382,13 @@ def detect(d: Any, found: list[Any]) -> list[Any]:
     448 N pulse was flagged on the pose alone, 83 ms after it started, and the box was left out.)
     ``d.force_scan_`` keeps the hit. Skipped (``found`` returned) when ``d.force_scan`` is False,
     the recording has no accelerometer, or its profile is not the one the floor was calibrated on
-    (a clean flight-profile recording crossed the drop-rig floor: 9.4 x on f_x)."""
+    (a clean flight-profile recording crossed the drop-rig floor: 9.4 x on f_x). Keeps the templates
+    in ``d.force_templates_`` (series, H, times, names, element starts) for the pad scan's body rival
+    (padforce.detect, which runs after this)."""
     from mars_lander_sim.diagnose.locate import SignalMismatch, corroborated
 
     d.force_scan_ = None
+    d.force_templates_ = None
     rec = d.recording_
     acc = accel_channel(d)
     if not getattr(d, "force_scan", True) or acc is None:
@@ -395,6 +398,7 @@ def detect(d: Any, found: list[Any]) -> list[Any]:
         d.force_scan_ = {"skipped": f"floor calibrated on profile {null.profile}, not {rec.profile.name}"}
         return found
     ser, H, times, names, t_elem = templates(d)
+    d.force_templates_ = (ser, H, times, names, t_elem)  # the pad scan's body rival (padforce.detect)
     hit = scan_force(ser, H, times, names, t_elem, null, accel=acc)
     d.force_scan_ = {"z": hit.z, "threshold": null.threshold, "box_s": [hit.t0, hit.t1], "onset_s": hit.onset,
                      "force_world_n": list(hit.force_n), "z_accel": hit.z_accel, "detected": hit.detected,
