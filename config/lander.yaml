@@ -108,6 +108,7 @@ sim:
   # euler (kick, then drift: the session-7 stepping) | verlet (drift half a step, forces there, kick,
   # drift half a step) | sdirk2 (session 9, "The fine kick, session 9": verlet with the forces at
   # extrapolated mid-step velocities and the pads' soil damping by a two-stage L-stable SDIRK kick);
+  # sdirk2w (session 10, "The fine step, session 10": sdirk2 with the gear's stiff modes implicit in the stages);
   # recontact_tol (m/s; 0: off): the bound on the recontact step's estimated
   # local error of the body's velocity; above it the recontact holds go back on dt_impact
   fine_scheme: euler

@@ -7,8 +7,8 @@
 drop: the table4-1 drop (flat plane, thrusters off, 1.5 s); sample: one default-campaign sample
 with test_equal_physics's pins (REF_LANDER, terrain paper-lunar), 10 s. Every step of the fine
 phase on sim.dt_impact = 5e-5, 1e-4, 2e-4, 4e-4 s for each scheme, against euler at 5e-5 / 16 s;
-sim.output_dt 2 ms for every run (4e-4 s must divide it), so the sampled observables are those of
-2 ms outputs. Prints per scheme and step the error of each observable (drop: the largest strut
+sim.output_dt 2 ms for every run (4e-4 s must divide it; --output-dt 1.6e-3 for 8e-4 s), so the sampled
+observables are those of 2 ms outputs. Prints per scheme and step the error of each observable (drop: the largest strut
 crush D_S mm, the lowest body height mm, the largest sampled body acceleration m/s^2, and over
 all outputs the largest body-position and strut-crush deviation, mm; sample: test_equal_physics's
 six observations) and the observed order log2(e(2 dt) / e(dt)) of the trajectory deviations.
@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 
 DTS = (5e-5, 1e-4, 2e-4, 4e-4)
-OUT = {"sim.output_dt": 2e-3}
+OUT: dict[str, float] = {"sim.output_dt": 2e-3}
 PAR: dict[str, float] = {}  # kernel slots set after the config (--par, diagnosis only)
 
 
@@ -82,7 +82,10 @@ def main() -> None:
     ap.add_argument("--par", default="{}", help="JSON kernel slots for every run but the reference (drop)")
     ap.add_argument("--check-ref", action="store_true", help="also euler at dt/8 against the reference")
     ap.add_argument("--dts", default=",".join(str(d) for d in DTS))
+    ap.add_argument("--output-dt", type=float, default=2e-3, help="s, sim.output_dt of every run (sim.dt half of "
+                    "it, sim.control_period 5x it; 1.6e-3 lets 8e-4 s divide it)")
     a = ap.parse_args()
+    OUT.update({"sim.output_dt": a.output_dt, "sim.dt": a.output_dt / 2, "sim.control_period": 5 * a.output_dt})
     from mars_lander_sim.common.errors import PhysicsError
     extra = json.loads(a.extra)
     par = json.loads(a.par)

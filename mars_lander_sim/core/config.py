@@ -235,12 +235,13 @@ class Sim(_Frozen):
     recontact_friction: Literal["lagged", "implicit"] = Field(
         default="lagged", description="soil damping and friction on the explicit recontact step: as "
         "impact_friction, for that step only")
-    fine_scheme: Literal["euler", "verlet", "sdirk2"] = Field(
+    fine_scheme: Literal["euler", "verlet", "sdirk2", "sdirk2w"] = Field(
         default="euler", description="the explicit-gear steps (dt_impact, recontact_dt): semi-implicit Euler "
         "(kick, drift) or drift-kick-drift (positions half a step on, forces there, kick, half a step on; "
         "docs/performance.md, The fine step, session 8); sdirk2: drift-kick-drift with the second-order kick "
         "(forces at extrapolated mid-step velocities, the pads' soil damping by a two-stage L-stable SDIRK; "
-        "core/model/kick.py, docs/performance.md, The fine kick, session 9)")
+        "core/model/kick.py, docs/performance.md, The fine kick, session 9); sdirk2w: sdirk2 with the gear's stiff "
+        "modes (bar, struts, rod hinge, soil) implicit in its two stages (docs/performance.md, The fine step, session 10)")
     recontact_tol: float = Field(
         default=0.0, ge=0.0, le=10.0, description="m/s, bound on the recontact step's local error of the body's "
         "velocity (centre plus the farthest rod pivot x rate; from the second difference of successive steps): a "

@@ -37,11 +37,15 @@ body. Each gear (footpad velocity, rod rate) is advanced either
   given the reactions of the end-of-step gear forces. This removes the explicit limit of the
   rod / primary-bar mode (3900 rad/s: 5e-4 s diverges explicitly) so the step after the
   impact can be 1 ms.
+The explicit gear's schemes (sim.fine_scheme): euler, verlet (drift-kick-drift), sdirk2 (its
+second-order kick, core/model/kick.py) and sdirk2w (sdirk2 with the gear's stiff modes implicit in
+the two SDIRK stages, `kick.w_gear`; compiled separately as `advance_w`).
 """
 
 from __future__ import annotations
 
 import math
+import types
 from typing import Any
 
 import numpy as np
@@ -56,74 +60,15 @@ from mars_lander_sim.core.model.forces import (  # noqa: F401  (slots and flags 
     P_FRIC_IMPL, P_VERLET, P_HOLD_TOL, P_CRUSH_HOLD, P_SINK_FINE, P_FRIC_HOLD, P_FINE_WIN2, P_DT_HOLD, P_IMPL_HOLD, P_V0, P_WIN, POW_POINTS, POW_XMAX, ST_DIVERGED, ST_REST, ST_RUNNING, ST_TIPPED, W_ENGINE, W_EXT,
     W_PRIMARY, W_ROD, W_SOIL, W_STRUT, W_THRUSTERS, _rot, _rot_at, _table, contact_disc, engine_thrust,
     add_pad_damping, implicit_friction, nozzle_contact, power_table, solve_spd, primary_strut, rod_moment, rod_tip, secondary_strut, solve3, solve4_spd, thruster_wrench)
-from mars_lander_sim.core.model.kick import extrapolate, sdirk2_pad
+from mars_lander_sim.core.model.kick import extrapolate, sdirk2_pad, w_gear_step
+from mars_lander_sim.core.model.stepparts import ledger_bar_struts, quat_drift, repeat_record
 from mars_lander_sim.core.model.params import N_PAR
 from mars_lander_sim.core.model.patch import block_max, disc_clear
 
 __all__ = ["N_PAR", "advance", "P_VERLET", "P_HOLD_TOL", "block_max", "disc_clear", "P_FRIC_IMPL", "implicit_friction", "P_DT_SET", "P_SET_V", "P_IMPL_FINE", "P_LOOKAHEAD", "P_NOZ_R", "P_NOZZLE", "P_STOP_K", "P_STRUT_UNL", "P_ROD_UNL", "add_pad_damping", "nozzle_contact", "solve_spd", "FASTMATH", "FLAG_OUT_OF_PATCH", "FLAG_RUNAWAY", "P_CN", "P_CP", "P_CROD", "P_CS", "P_CT", "P_DELAY", "P_DT", "P_DT_FINE", "P_EAX", "P_EAY", "P_EAZ", "P_EPS", "P_FINE_WIN", "P_G", "P_HOLD", "P_HOLD_V", "P_IMPLICIT", "P_IX", "P_IY", "P_IZ", "P_J", "P_K", "P_KP", "P_KR", "P_KS", "P_L2", "P_MB", "P_MP", "P_MU", "P_PEN_MAX", "P_POW_TABLE", "P_RAMP", "P_REST_T", "P_REST_V", "P_REV", "P_ROD_RIGID", "P_ROD_XMAX", "P_STOP_REST", "P_STRUT_RIGID", "P_STRUT_XMAX", "P_T0", "P_TAIL", "P_THR_ON", "P_TIPCOS", "P_V0", "P_WIN", "POW_POINTS", "POW_XMAX", "ST_DIVERGED", "ST_REST", "ST_RUNNING", "ST_TIPPED", "W_ENGINE", "W_EXT", "W_PRIMARY", "W_ROD", "W_SOIL", "W_STRUT", "W_THRUSTERS", "_rot", "_table", "contact_disc", "engine_thrust", "power_table", "primary_strut", "rod_moment", "rod_tip", "secondary_strut", "solve3", "solve4_spd", "thruster_wrench"]
 Arr = npt.NDArray[Any]
 
-@njit(cache=True, inline="always", fastmath=FASTMATH)
-def _ledger_bar_struts(dt: float, R: Arr, G: Arr, mv0: float, mv1: float, mv2: float, mw0: float, mw1: float,
-                       mw2: float, pv_new: Arr, n: int, pv_old: Arr, sec_attach: Arr, work: Arr) -> None:
-    """Work (J) into the primary bars and the struts over a stiff-implicit step, with the mean
-    velocities of the step (the body's and the pads'), so it matches the kinetic energy change;
-    pv_new (N, 4, 3) and work (N, 7): sample n's rows, indexed in place (no array views)."""
-    for i in range(4):
-        pm0 = 0.5 * (pv_new[n, i, 0] + pv_old[i, 0]); pm1 = 0.5 * (pv_new[n, i, 1] + pv_old[i, 1])
-        pm2 = 0.5 * (pv_new[n, i, 2] + pv_old[i, 2])
-        Eb0 = G[i, 4]; Eb1 = G[i, 5]; Eb2 = G[i, 6]; am = G[i, 7]
-        vb0 = mw1 * Eb2 - mw2 * Eb1 + G[i, 16] * am
-        vb1 = mw2 * Eb0 - mw0 * Eb2 + G[i, 17] * am
-        vb2 = mw0 * Eb1 - mw1 * Eb0 + G[i, 18] * am
-        vE0 = mv0 + R[0, 0] * vb0 + R[0, 1] * vb1 + R[0, 2] * vb2
-        vE1 = mv1 + R[1, 0] * vb0 + R[1, 1] * vb1 + R[1, 2] * vb2
-        vE2 = mv2 + R[2, 0] * vb0 + R[2, 1] * vb1 + R[2, 2] * vb2
-        work[n, W_PRIMARY] -= dt * G[i, 0] * (G[i, 1] * (pm0 - vE0) + G[i, 2] * (pm1 - vE1) + G[i, 3] * (pm2 - vE2))
-        for j in range(2):
-            Ab0 = sec_attach[i, j, 0]; Ab1 = sec_attach[i, j, 1]; Ab2 = sec_attach[i, j, 2]
-            va0 = mw1 * Ab2 - mw2 * Ab1; va1 = mw2 * Ab0 - mw0 * Ab2; va2 = mw0 * Ab1 - mw1 * Ab0
-            vA0 = mv0 + R[0, 0] * va0 + R[0, 1] * va1 + R[0, 2] * va2
-            vA1 = mv1 + R[1, 0] * va0 + R[1, 1] * va1 + R[1, 2] * va2
-            vA2 = mv2 + R[2, 0] * va0 + R[2, 1] * va1 + R[2, 2] * va2
-            k = 10 + 3 * j
-            work[n, W_STRUT] -= dt * G[i, 8 + j] * (G[i, k] * (pm0 - vA0) + G[i, k + 1] * (pm1 - vA1)
-                                                   + G[i, k + 2] * (pm2 - vA2))
-
-
-@njit(cache=True, inline="always", fastmath=FASTMATH)
-def _quat_drift(q: Arr, n: int, wx: float, wy: float, wz: float, h: float) -> None:
-    """q[n] <- q[n] * exp(w h / 2), renormalised: the attitude drift by the body rate w (rad/s,
-    body frame) over h (s)."""
-    wn = math.sqrt(wx * wx + wy * wy + wz * wz)
-    if wn > 0.0:
-        ha = 0.5 * wn * h
-        sh = math.sin(ha) / wn
-        dx = wx * sh; dy = wy * sh; dz = wz * sh; dw = math.cos(ha)
-        x_, y_, z_, w_ = q[n, 0], q[n, 1], q[n, 2], q[n, 3]
-        q[n, 0] = w_ * dx + x_ * dw + y_ * dz - z_ * dy
-        q[n, 1] = w_ * dy - x_ * dz + y_ * dw + z_ * dx
-        q[n, 2] = w_ * dz + x_ * dy - y_ * dx + z_ * dw
-        q[n, 3] = w_ * dw - x_ * dx - y_ * dy - z_ * dz
-        qn = math.sqrt(q[n, 0] ** 2 + q[n, 1] ** 2 + q[n, 2] ** 2 + q[n, 3] ** 2)
-        for k in range(4):
-            q[n, k] /= qn
-
-
-@njit(cache=True, inline="always")
-def _repeat_record(k: int, n: int, o_pos: Arr, o_quat: Arr, o_vel: Arr, o_omega: Arr, o_acc: Arr, o_stroke: Arr,
-                   o_alpha: Arr, o_shift: Arr, o_pad: Arr, o_padF: Arr, o_engine: Arr, o_thrust: Arr,
-                   o_contact: Arr) -> None:
-    """Output instant k of sample n = instant k - 1 (inside a settled step: its end state)."""
-    o_pos[n, k] = o_pos[n, k - 1]; o_quat[n, k] = o_quat[n, k - 1]; o_vel[n, k] = o_vel[n, k - 1]
-    o_omega[n, k] = o_omega[n, k - 1]; o_acc[n, k] = o_acc[n, k - 1]; o_stroke[n, k] = o_stroke[n, k - 1]
-    o_alpha[n, k] = o_alpha[n, k - 1]; o_shift[n, k] = o_shift[n, k - 1]; o_pad[n, k] = o_pad[n, k - 1]
-    o_padF[n, k] = o_padF[n, k - 1]; o_engine[n, k] = o_engine[n, k - 1]; o_thrust[n, k] = o_thrust[n, k - 1]
-    o_contact[n, k] = o_contact[n, k - 1]
-
-
-@njit(cache=True, fastmath=FASTMATH)
-def advance(
+def _advance(
         n_int: int, t0: float, out_dt: float, par: Arr, strut_tab: Arr, rod_tab: Arr,
         shift_tab: Arr, pow_tab: Arr, e_r: Arr, rod_pivot: Arr, sec_attach: Arr, prim_len0: Arr,
         sec_len0: Arr, disc_off: Arr, disc_w: Arr, thr_pos: Arr, thr_dir: Arr, H: Arr,
@@ -134,7 +79,7 @@ def advance(
         out_flag: Arr, thrust: Arr, ext_F: Arr, ext_M: Arr, ext_pad: Arr, ext_strut: Arr,
         ext_engine: Arr, work: Arr, rec_start: int, o_pos: Arr, o_quat: Arr, o_vel: Arr,
         o_omega: Arr, o_acc: Arr, o_stroke: Arr, o_alpha: Arr, o_shift: Arr, o_pad: Arr,
-        o_padF: Arr, o_engine: Arr, o_thrust: Arr, o_contact: Arr) -> int:
+        o_padF: Arr, o_engine: Arr, o_thrust: Arr, o_contact: Arr, w_scheme: bool = False) -> int:
     """Advance all samples by n_int output intervals of out_dt; record each from index rec_start.
 
     Each interval is integrated with the fine step par[P_DT_FINE] (explicit gear) until
@@ -161,6 +106,16 @@ def advance(
 
     Returns the number of records written. Arrays are modified in place (state and outputs).
     """
+    if not w_scheme and par[P_VERLET] > 2.5:
+        # sdirk2w: its own compiled copy of this function (`advance_w`, w_scheme a literal True); in
+        # `advance` (w_scheme omitted) numba prunes its branches, so the other schemes compile exactly
+        # as without it (a branch of it compiled in changed the default step's fast-math arithmetic)
+        return advance_w(  # type: ignore[no-any-return]  # a numba dispatcher
+            n_int, t0, out_dt, par, strut_tab, rod_tab, shift_tab, pow_tab, e_r, rod_pivot, sec_attach, prim_len0,
+            sec_len0, disc_off, disc_w, thr_pos, thr_dir, H, GX, GY, Hb, org, res, noz_pts, Hn, GXn, GYn, orgn, resn,
+            hn_max, r, v, q, w, p, pv, al, ald, alp, dmax, t_contact, t_fine, n_steps, skip, status, rest_clock,
+            out_flag, thrust, ext_F, ext_M, ext_pad, ext_strut, ext_engine, work, rec_start, o_pos, o_quat, o_vel,
+            o_omega, o_acc, o_stroke, o_alpha, o_shift, o_pad, o_padF, o_engine, o_thrust, o_contact, True)
     N = r.shape[0]
     g = par[P_G]
     mb = par[P_MB]; mp = par[P_MP]; J = par[P_J]
@@ -270,7 +225,7 @@ def advance(
                             tf = t + dth
                             for k in range(3):
                                 r[n, k] += dth * v[n, k]
-                            _quat_drift(q, n, w[n, 0], w[n, 1], w[n, 2], dth)
+                            quat_drift(q, n, w[n, 0], w[n, 1], w[n, 2], dth)
                             for i in range(4):
                                 al[n, i] += dth * ald[n, i]
                                 for k in range(3):
@@ -376,7 +331,15 @@ def advance(
                                     airborne = True  # landing within the look-ahead, or penetrating fast: an impact
                             elif sf[1] == 0 and vz_ < -par[P_HOLD_V]:
                                 airborne = True  # off the ground and falling: it will land again
-                            if not implicit:
+                            if w_scheme and kick2:
+                                # sdirk2w (kick.w_gear_step): the gear's stiff modes implicit in the two SDIRK stages,
+                                # from the start-of-step velocities (the forces above took the extrapolated pad ones)
+                                vx_ = k_start[6 + 3 * i]; vy_ = k_start[7 + 3 * i]; vz_ = k_start[8 + 3 * i]
+                                nv0, nv1, nv2, fp_e, fs0, fs1, acc_a = w_gear_step(
+                                    A4, (dt, mp, J, kp, cp, krt, cr), (fp, Ldot, Mtr), (u0, u1, u2z), (cE0, cE1, cE2), s_dir,
+                                    fs_j, kt_j, ct_j, Lsd_j, Sc, Ceff, (Fs0, Fs1, Fs2), (F0, F1, F2), (vx_, vy_, vz_, ad),
+                                    n, i, p, pv, al, ald, Fcon, G, work, Eb, dE)
+                            elif not implicit:
                                 # explicit gear: rod and pad forces at the start of the step, the soil's
                                 # damping and friction implicit in the pad velocity (3 x 3)
                                 acc_a = (-fp * (u0 * cE0 + u1 * cE1 + u2z * cE2) - Mtr - cr * ad) / J
@@ -624,12 +587,12 @@ def advance(
                         work[n, W_ENGINE] += dt * (Fe0 * mv0 + Fe1 * mv1 + Fe2 * mv2)
                         # the nozzle contact's work with the body's mean velocities (F . v_P = F . v + M_B . w)
                         work[n, W_SOIL] -= dt * (Fz0 * mv0 + Fz1 * mv1 + Fz2 * mv2 + Mz0 * mw0 + Mz1 * mw1 + Mz2 * mw2)
-                        _ledger_bar_struts(dt, R, G, mv0, mv1, mv2, mw0, mw1, mw2, pv, n, pv_old, sec_attach, work)
+                        ledger_bar_struts(dt, R, G, mv0, mv1, mv2, mw0, mw1, mw2, pv, n, pv_old, sec_attach, work)
                         work[n, W_THRUSTERS] += dt * (Ft0 * mv0 + Ft1 * mv1 + Ft2 * mv2 + Mt0 * mw0 + Mt1 * mw1 + Mt2 * mw2)
                         work[n, W_EXT] += dt * (ext_F[n, 0] * mv0 + ext_F[n, 1] * mv1 + ext_F[n, 2] * mv2
                                                 + ext_M[n, 0] * mw0 + ext_M[n, 1] * mw1 + ext_M[n, 2] * mw2)
                         # quaternion: q <- q * exp(w h / 2), h = dt (the second half-drift of the verlet step: dt / 2)
-                        _quat_drift(q, n, w[n, 0], w[n, 1], w[n, 2], dth)
+                        quat_drift(q, n, w[n, 0], w[n, 1], w[n, 2], dth)
                         for i in range(4):
                             for k in range(3):
                                 p[n, i, k] += dth * pv[n, i, k]
@@ -667,7 +630,7 @@ def advance(
             # --- record at the end of the interval (the state at t0 + (jint + 1) out_dt)
             k_o = rec_start + n_rec
             if n_sub == 0 and k_o < o_pos.shape[1]:
-                _repeat_record(k_o, n, o_pos, o_quat, o_vel, o_omega, o_acc, o_stroke, o_alpha, o_shift, o_pad,
+                repeat_record(k_o, n, o_pos, o_quat, o_vel, o_omega, o_acc, o_stroke, o_alpha, o_shift, o_pad,
                                o_padF, o_engine, o_thrust, o_contact)
             elif k_o < o_pos.shape[1]:
                 for k in range(3):
@@ -687,3 +650,17 @@ def advance(
                 o_contact[n, k_o] = t_contact[n]
             n_rec += 1
     return n_rec
+
+
+def _named(fn: Any, name: str) -> Any:
+    """A copy of the function fn under another name (numba caches a function under its name)."""
+    out = types.FunctionType(fn.__code__.replace(co_name=name, co_qualname=name), fn.__globals__, name,
+                             fn.__defaults__)
+    out.__qualname__ = name
+    out.__doc__ = fn.__doc__
+    return out
+
+
+#: sdirk2w's compilation of the step (`_advance` with w_scheme = True); `advance` calls it for that scheme
+advance_w = njit(cache=True, fastmath=FASTMATH)(_named(_advance, "advance_w"))
+advance = njit(cache=True, fastmath=FASTMATH)(_named(_advance, "advance"))

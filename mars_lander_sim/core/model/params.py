@@ -88,7 +88,7 @@ PARAMS: tuple[Param, ...] = (
     Param("crush_fine_hold", "s", "derived: sim.crush_fine_hold (absent: 0)"),
     Param("sink_fine", "0/1", "derived: sim.sink_fine (absent: false)"),
     Param("recontact_friction", "0/1", "derived: sim.recontact_friction == 'implicit' (absent: 'lagged')"),
-    Param("fine_scheme", "0/1/2", "derived: sim.fine_scheme: euler 0, verlet 1, sdirk2 2 (absent: euler)"),
+    Param("fine_scheme", "0/1/2/3", "derived: sim.fine_scheme: euler 0, verlet 1, sdirk2 2, sdirk2w 3 (absent: euler)"),
     Param("recontact_tol", "m/s", "derived: sim.recontact_tol (absent: 0, off)"),
 )
 
@@ -145,7 +145,7 @@ def fill(cfg: Any, geo: Any, thrusters_on: bool, pen_max: float) -> FloatArray:
         "crush_fine_hold": float(getattr(cfg.sim, "crush_fine_hold", 0.0)),
         "sink_fine": 1.0 if getattr(cfg.sim, "sink_fine", False) else 0.0,
         "recontact_friction": 1.0 if getattr(cfg.sim, "recontact_friction", "lagged") == "implicit" else 0.0,
-        "fine_scheme": {"verlet": 1.0, "sdirk2": 2.0}.get(getattr(cfg.sim, "fine_scheme", "euler"), 0.0),
+        "fine_scheme": {"verlet": 1.0, "sdirk2": 2.0, "sdirk2w": 3.0}.get(getattr(cfg.sim, "fine_scheme", "euler"), 0.0),
         "recontact_tol": float(getattr(cfg.sim, "recontact_tol", 0.0)),
     }
     ax = np.asarray(cfg.main_engine.axis, dtype=float)
