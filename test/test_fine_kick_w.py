@@ -101,7 +101,7 @@ def test_sdirk2w_drop_ledger_and_order() -> None:
     """On the table4-1 drop the sdirk2w step's work ledger closes to 2e-5 of the initial kinetic
     energy (euler's: 1.6e-4 at 5e-5 s) at 2e-4 and 1e-4 s, and halving its step moves the largest
     crush > 3x less each time (2e-4 -> 1e-4 -> 5e-5 s: a second-order step's changes fall ~4x, a
-    first-order one's ~2x; measured 0.82 then 0.16 mm)."""
+    first-order one's ~2x; fine_kick_order.py at 1.6 ms outputs: crush errors 0.98 / 0.17 / 0.005 mm)."""
     crush = []
     for dt in (2e-4, 1e-4, 5e-5):
         st, cond = _drop({"sim.dt_impact": dt, "sim.fine_scheme": "sdirk2w"})
@@ -115,7 +115,8 @@ def test_sdirk2w_drop_ledger_and_order() -> None:
 def test_sdirk2w_is_stable_where_the_explicit_gear_diverges() -> None:
     """At dt_impact 4e-4 s (omega dt ~ 1.7 for the rod / bar mode) euler's drop crushes the strut to
     its end (> 100 mm, the explicit limit); sdirk2w's lands within 3 mm of its own 5e-5 s crush
-    (measured 1.5 mm) with its ledger within 1e-3 of the initial kinetic energy (2 ms outputs)."""
+    (fine_kick_order.py: 1.2-1.5 mm from the
+    converged crush at 2 / 1.6 ms outputs) with its ledger within 1e-3 of the initial kinetic energy (2 ms outputs)."""
     out = {"sim.output_dt": 2e-3, "sim.dt_impact": 4e-4}
     eu, _ = _drop({**out, "sim.fine_scheme": "euler"})
     assert eu.dmax.max() > 0.1
