@@ -111,14 +111,17 @@ def propose_term(diag: Any) -> dict[str, Any]:
     body-force boxes; channels held out), the sensor-side law on the accelerometer channel itself
     (propose.propose_sensor: its delay, scale, cross-axis; time blocks held out), the sensor-side
     law on the stroke transducers (propose.propose_stroke_sensor: per strut its gain, lag, offset
-    steps; time blocks held out) and the accelerometer's missing-force law (:func:`accel_law`;
-    time blocks). Of those reproducing
+    steps; time blocks held out), the accelerometer's missing-force law (:func:`accel_law`;
+    time blocks) and a non-linear law of one flagged sensor signal (lawpropose.propose_sensor_law:
+    saturation, dead band, cubic or asymmetric gain; equal-excess time segments held out). Of those reproducing
     >= MIN_SHARE of the excess residual out of sample the one with the largest share is proposed,
     the others summarised under ``also`` (a list); none: "nothing sensible found" with every share."""
+    from mars_lander_sim.diagnose.lawpropose import propose_sensor_law
     from mars_lander_sim.diagnose.propose import propose, propose_sensor, propose_stroke_sensor
 
     fams = [("local forms", propose(diag)), ("sensor", propose_sensor(diag)),
-            ("stroke sensor", propose_stroke_sensor(diag)), ("accelerometer force", accel_law(diag))]
+            ("stroke sensor", propose_stroke_sensor(diag)), ("accelerometer force", accel_law(diag)),
+            ("sensor law", propose_sensor_law(diag))]
     def summary(f: str, r: dict[str, Any]) -> dict[str, Any]:
         return {"family": f, **{k: v for k, v in r.items() if k != "terms"}}
     made = sorted((r for r in fams if r[1].get("status") == "proposed"), key=lambda r: -float(r[1]["share_out_of_sample"]))
