@@ -193,6 +193,45 @@ def other_channels(d: Any, law_channel: str) -> tuple[dict[str, float], dict[str
     return excess, over
 
 
+def _law_columns(d: Any, sel: Any, sp: dict[str, Any],
+                 columns: Callable[[Any, type, list[FloatArray]], FloatArray]) -> tuple[FloatArray, Any]:
+    """A law's whitened columns over the elements sel, the linear scale's last: (n, q + 1) for a
+    shape law at its q grid values, (n, 2) for a linear law (its column per unit weight first)."""
+    from mars_lander_sim.diagnose.propose import whitened
+
+    scls, srow = sp["scale_row"]
+    s_col = columns(d, scls, [srow])[:, 0] / float(srow[sp["index"]])
+    if sp["values"] is None:
+        C = columns(d, sp["cls"], sp["rows"])[:, :1] / float(sp["linear_scale"])
+    else:
+        C = columns(d, sp["cls"], list(sp["rows"]))
+    n = int(np.asarray(sel).sum())
+    return whitened(d, sel, d._z_nominal[sel], np.column_stack([C[sel], s_col[sel]]))[1], n
+
+
+def law_fits(d: Any, columns: Callable[[Any, type, list[FloatArray]], FloatArray] = _hook_columns) -> list[dict[str, Any]]:
+    """Every law of :func:`law_specs` fitted on the whole record in the flagged channels' whitened
+    residual: {kind, channel, signal, value, ss (its whitened sum of squares)}."""
+    from mars_lander_sim.diagnose.propose import whitened
+
+    chan = np.array([c for c, _ in d._zsignals()])
+    sel = np.isin(chan, sorted({m.channel for m in getattr(d, "mismatches_", [])}))
+    z0 = whitened(d, sel, d._z_nominal[sel], np.zeros((int(sel.sum()), 0)))[0]
+    out = []
+    for sp in law_specs(d):
+        W, _ = _law_columns(d, sel, sp, columns)
+        if sp["values"] is None:
+            L = W[:, 0]
+            a = float(L @ L)
+            w = -float(L @ z0) / a if a > 0 else 0.0
+            zl, value = z0 + w * L, w
+        else:
+            g, ss = _fit(z0, W[:, :-1], np.ones(z0.size, dtype=bool))
+            zl, value = z0 + W[:, g], _refine(sp["values"], ss, g)
+        out.append({"kind": sp["kind"], "channel": sp["channel"], "signal": sp["signal"], "value": value, "ss": float(zl @ zl)})
+    return out
+
+
 def propose_sensor_law(d: Any, columns: Callable[[Any, type, list[FloatArray]], FloatArray] = _hook_columns) -> dict[str, Any]:
     """The sensor-law proposal of an unexplained recording (module docstring). ``columns`` gives the
     response columns of a sensor-only class at theta rows (default: the sensor hook on the nominal)."""
@@ -227,16 +266,11 @@ def propose_sensor_law(d: Any, columns: Callable[[Any, type, list[FloatArray]], 
             ruled[sp["channel"]] = {"excess_other_channels": ex, "by_itself": over}
         if ruled[sp["channel"]]["by_itself"]:
             continue
-        scls, srow = sp["scale_row"]
-        s_col = columns(d, scls, [srow])[:, 0] / float(srow[sp["index"]])
-        if sp["values"] is None:  # a linear law: its column per unit weight, and the linear scale's
-            L = columns(d, sp["cls"], sp["rows"])[:, 0] / float(sp["linear_scale"])
-            W = whitened(d, sel, d._z_nominal[sel], np.column_stack([L[sel], s_col[sel]]))[1]
+        W, _ = _law_columns(d, sel, sp, columns)
+        if sp["values"] is None:
             r = score_law(z0, None, W[:, 0], seg)
             value = r["weight"]
         else:
-            cols = columns(d, sp["cls"], list(sp["rows"]))
-            W = whitened(d, sel, d._z_nominal[sel], np.column_stack([cols[sel], s_col[sel]]))[1]
             r = score_law(z0, W[:, :-1], None, seg)
             value = _refine(sp["values"], r["ss_grid"], r["g"])
         lin = score_law(z0, None, W[:, -1], seg)  # the linear scale alone, the same folds
