@@ -150,3 +150,23 @@ def test_stroke_saturation_is_proposed_on_its_strut() -> None:
     term = out["terms"][0]
     assert (term["law"], term["signal"]) == ("stroke_clip", "stroke_3_1")
     assert term["value"] == pytest.approx(c, rel=0.02)
+
+
+def test_law_z_sees_a_clip_beside_a_fitted_scale_and_not_a_right_scale() -> None:
+    """Check 7's second statistic (levelsplit.law_z) on arrays: f_z read 10 % high (a right scale,
+    fitted) leaves noise, and the clip columns added to the scale stay under LAW_Z; f_z clipped at
+    45 m/s^2 with the scale fitted over it gives a clip weight far above LAW_Z (one-sided)."""
+    from mars_lander_sim.diagnose.levelsplit import LAW_Z, law_z
+
+    rng = np.random.default_rng(3)
+    f = _model_f()[:, 2]
+    levels = np.linspace(0.3, 0.99, 24) * f.max()
+    R = np.column_stack([(np.clip(f, -c, c) - f) / SIG_F for c in levels])   # the clip's response columns
+    J = (f / SIG_F)[:, None]                                                 # the scale's, per unit s
+    blocks = np.floor(TT / 0.05)
+    for read, big in ((1.1 * f, False), (np.clip(f, -45.0, 45.0), True)):
+        y = (read + SIG_F * rng.normal(size=f.size) - f) / SIG_F
+        s = float(J[:, 0] @ y) / float(J[:, 0] @ J[:, 0])
+        z = y - J[:, 0] * s                                                   # the residual at the fitted scale
+        zq, q, step = law_z(J, -z, R, blocks, None, one_sided=True)
+        assert (zq > 4 * LAW_Z) if big else (zq < LAW_Z), (zq, q, step)

@@ -45,8 +45,9 @@ DEADBAND_FRACTIONS = tuple(float(x) for x in np.geomspace(0.003, 0.2, 31))
 LEFTOVER_RATIO = 0.5
 #: Whitened excess per element of a channel OTHER than the law's own above which it "mismatches by
 #: itself" (rule 1): accelerometer and pose as session 9's (propose.OTHER_CHANNEL_EXCESS); strokes:
-#: twice the largest of the clean development recordings (docs/assumptions.md, session 10).
-OTHER_LIMIT: dict[str, float] = {"accel": 2.0 * 7281.0 / 3012.0, "pose": 2.0 * 722.0 / 3006.0, "strokes": 2.0 * 0.5}
+#: twice the largest of 10 clean development recordings (seeds 88, 89 rec_000/005, 102 and 103
+#: rec_000/004/008: 1049 over 8024 elements, seed 102 rec_004; docs/assumptions.md, session 10).
+OTHER_LIMIT: dict[str, float] = {"accel": 2.0 * 7281.0 / 3012.0, "pose": 2.0 * 722.0 / 3006.0, "strokes": 2.0 * 1049.0 / 8024.0}
 
 
 def _labels(kind: str, sig: str) -> tuple[str, str, str]:

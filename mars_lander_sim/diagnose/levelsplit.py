@@ -25,6 +25,21 @@ localfit.robust_cov's second term, taken on the difference). The term fails when
 |d_hi - d_lo| / sd exceeds LEVEL_Z (module constant below, with its calibration).
 
 No new simulation: it reads the fit's Jacobian and residual.
+
+The second statistic (session 10, :func:`law_check`): the non-linear sensor laws of the term's
+flagged accelerometer axes (sensorlaws.py: saturation clip(f, -c, c) and dead band over their grids
+of lawpropose.law_specs, cubic and asymmetric gain) as one added column r on top of the fitted
+term, each made orthogonal to the term's own Jacobian (its parameters refitted with it: the law
+against the linear scale, Frisch-Waugh), its weight's one Gauss-Newton step from the fit judged
+by the same variance as a level-split part (:func:`_part`: block sandwich, never below white noise,
+plus the touchdown conditions' error |g|^2). A weight of 1 is the law itself; the saturation and the
+dead band count only with a positive weight (the law, not its inverse). The largest z over the laws
+and their grids is the likelihood-ratio-like statistic; the term fails when it exceeds ``LAW_Z``.
+A law may also stand INSTEAD of the term, not beside it (a dead band's offset after touchdown is
+fitted by a bias drift's ramp, and what is left is orthogonal to nothing the law adds):
+:func:`law_instead` compares the best law alone with the term in the flagged channels' whitened
+residual, and the term fails when the law leaves less than ``LAW_RATIO`` of its excess.
+It reads the law's columns off the nominal simulation (the sensor hook), no re-simulation.
 """
 from __future__ import annotations
 
@@ -36,6 +51,15 @@ from mars_lander_sim.diagnose.localfit import robust_cov
 
 #: |z| of a parameter's high-minus-low difference above which a sensor term fails (docs/assumptions.md).
 LEVEL_Z = 5.0
+#: z of the best non-linear law's weight on top of the fitted term above which a sensor term fails
+#: (:func:`law_check`). Calibrated on right linear sensor terms, the term fitted on its own recording
+#: (development seeds 102 and 103, `--truth-effect true_accel_scale/true_accel_drift/TrueAccelMount`):
+#: largest 2.54 (docs/diagnose.md, "Session 10: sensor-law proposals"); the level split's 5.
+LAW_Z = 5.0
+#: The law INSTEAD of the term (:func:`law_instead`): a sensor term fails when the best law alone
+#: leaves less than this share of the term's own whitened excess (and that excess is above the
+#: noise's spread).
+LAW_RATIO = 0.5
 
 
 def _part(j: np.ndarray, z: np.ndarray, U: np.ndarray | None, blocks: np.ndarray) -> tuple[float, float, np.ndarray | None]:
@@ -94,8 +118,90 @@ def applies(cls: Any) -> bool:
 
 
 def sensor_levels(d: Any, name: str) -> dict[str, Any]:
-    """Check 7 for the fitted Diagnoser ``d`` and its sensor term ``name`` (fit state's J and z)."""
+    """Check 7 for the fitted Diagnoser ``d`` and its sensor term ``name`` (fit state's J and z):
+    the level split and, beside it (``law``), the non-linear laws' statistic (:func:`law_check`);
+    ``ok`` only when both pass."""
     st = getattr(d, "fit_state_", {}).get(name)
     if st is None or st.J is None or st.z is None:
         return {"ok": True, "note": "no Jacobian: not judged"}
-    return level_check(st.J, st.z, d._zblocks(), d._zbasis(), [p.name for p in d.library_[name].params])
+    out = level_check(st.J, st.z, d._zblocks(), d._zbasis(), [p.name for p in d.library_[name].params])
+    out["level_ok"] = out["ok"]
+    out["law"] = law = law_check(d, name)
+    out["ok"] = bool(out["ok"] and law["ok"])
+    return out
+
+
+def law_z(J: np.ndarray, z: np.ndarray, R: np.ndarray, blocks: np.ndarray, U: np.ndarray | None,
+          one_sided: bool) -> tuple[float, int, float]:
+    """The largest z of a law column of R (n, q) added to a fit (J (n, k), residual z): (z, column,
+    step). Each column is made orthogonal to J, then :func:`_part`'s step and variance; one-sided:
+    only a positive step counts."""
+    Q = np.linalg.qr(J)[0] if J.size else np.zeros((z.size, 0))
+    Rp = R - Q @ (Q.T @ R)
+    best = (0.0, -1, 0.0)
+    for q in range(Rp.shape[1]):
+        r = Rp[:, q]
+        if not float(r @ r) > 0:
+            continue
+        d, v, g = _part(r, z, U, blocks)
+        sd = float(np.sqrt(v + (0.0 if g is None else float(g @ g))))
+        zq = d / sd if sd > 0 else 0.0
+        if (zq if one_sided else abs(zq)) > abs(best[0]):
+            best = (zq, q, d)
+    return best
+
+
+def law_instead(d: Any, z_fit: np.ndarray) -> dict[str, Any]:
+    """The best non-linear law alone against the fitted term (non-nested: a dead band against a bias
+    drift, which a nested test cannot judge: the drift's ramp fits the dead band's offset), both in
+    the flagged channels' whitened residual (propose.whitened, as lawpropose.propose_sensor_law):
+    E = SS - n of the term's residual z_fit and of the law's, fitted on the whole record
+    (lawpropose.law_fits). ``ok`` False when E_term > 5 sqrt(2 n) and E_law < LAW_RATIO E_term."""
+    from mars_lander_sim.diagnose.lawpropose import law_fits
+    from mars_lander_sim.diagnose.propose import whitened
+
+    chan = np.array([c for c, _ in d._zsignals()])
+    sel = np.isin(chan, sorted({m.channel for m in getattr(d, "mismatches_", [])}))
+    n = int(sel.sum())
+    zt = whitened(d, sel, np.asarray(z_fit, dtype=float)[sel], np.zeros((n, 0)))[0]
+    e_term = float(zt @ zt) - n
+    fits = [f for f in law_fits(d) if f["channel"] in ("accel", "imu")]
+    out: dict[str, Any] = {"excess_term": e_term, "ratio": LAW_RATIO, "n": n, "ok": True}
+    if not fits:
+        return out
+    best = min(fits, key=lambda f: f["ss"])
+    out.update(excess_law=best["ss"] - n, law=f"{best['kind']} {best['signal']}", value=best["value"])
+    out["ok"] = not (e_term > 5.0 * np.sqrt(2.0 * n) and best["ss"] - n < LAW_RATIO * e_term)
+    return out
+
+
+def law_check(d: Any, name: str) -> dict[str, Any]:
+    """The second statistic of check 7 (module docstring) for the fitted sensor term ``name``:
+    per law kind and flagged accelerometer axis its largest z; ``ok`` False when the largest
+    exceeds ``LAW_Z``."""
+    from mars_lander_sim.diagnose.lawpropose import _hook_columns, law_specs
+
+    st = getattr(d, "fit_state_", {}).get(name)
+    out: dict[str, Any] = {"ok": True, "threshold": LAW_Z, "max_z": None, "laws": {}}
+    if st is None or st.J is None or st.z is None:
+        out["note"] = "no Jacobian: not judged"
+        return out
+    J, z = np.asarray(st.J, dtype=float), np.asarray(st.z, dtype=float)
+    blocks, U = d._zblocks(), d._zbasis()
+    zs = []
+    for sp in law_specs(d):
+        if sp["channel"] not in ("accel", "imu"):
+            continue
+        R = _hook_columns(d, sp["cls"], list(sp["rows"]))
+        zq, q, step = law_z(J, z, R, blocks, U, one_sided=sp["values"] is not None)
+        key = f"{sp['kind']} {sp['signal']}"
+        out["laws"][key] = {"z": zq, "step": step,
+                            "value": None if sp["values"] is None or q < 0 else float(sp["values"][q])}
+        zs.append(zq if sp["values"] is not None else abs(zq))
+    if zs:
+        out["max_z"] = float(max(zs))
+        out["instead"] = ins = law_instead(d, z)
+        out["ok"] = bool(max(zs) <= LAW_Z and ins["ok"])
+    else:
+        out["note"] = "no flagged accelerometer axis"
+    return out
