@@ -213,11 +213,22 @@ def reason(d: Any, name: str, ratio: float, worst_left: float, worst_before: flo
         why.append(f"is fitted within {sg['threshold']:.0f} standard deviations of absent on every parameter "
                    f"(at most {sg['max_abs_z']:.2f})")
     ls = a.get("level_split") or {}
-    if not ls.get("ok", True):
+    if not ls.get("level_ok", ls.get("ok", True)) and ls.get("params"):
         worst = max(ls["params"].items(), key=lambda kv: abs(kv[1]["z"]))
         why.append(f"is a sensor law whose {worst[0]} fitted on the high-level half of its information differs "
                    f"from the low-level half by {abs(worst[1]['z']):.1f} sd (more than {ls['threshold']:.0f}): "
                    "the sensor is not linear (levelsplit.py)")
+    lw = ls.get("law") or {}
+    if not lw.get("ok", True) and (lw.get("max_z") or 0.0) > lw["threshold"]:
+        key, top = max(lw["laws"].items(), key=lambda kv: kv[1]["z"] if kv[1]["value"] is not None else abs(kv[1]["z"]))
+        at = "" if top["value"] is None else f" at {top['value']:.3g}"
+        why.append(f"is a linear sensor law, but a non-linear one ({key}{at}) added to it is {abs(top['z']):.1f} sd "
+                   f"from absent (more than {lw['threshold']:.0f}): the sensor is not linear (levelsplit.law_check)")
+    ins = lw.get("instead") or {}
+    if not ins.get("ok", True):
+        why.append(f"is a linear sensor law, but a non-linear one alone ({ins['law']}, {ins['value']:.4g}) leaves "
+                   f"{ins['excess_law']:.0f} of the flagged channels' whitened excess against its {ins['excess_term']:.0f} "
+                   f"(less than {100 * ins['ratio']:.0f} %): the sensor is not linear (levelsplit.law_instead)")
     riv = [r["name"] for r in (a.get("rival_forms") or {}).get("rivals", []) if r.get("as_good_or_better")]
     if riv:
         why.append("a form outside the library (" + ", ".join(riv) + ") holds out as well or better")
