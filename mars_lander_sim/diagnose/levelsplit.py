@@ -53,7 +53,7 @@ from mars_lander_sim.diagnose.localfit import robust_cov
 LEVEL_Z = 5.0
 #: z of the best non-linear law's weight on top of the fitted term above which a sensor term fails
 #: (:func:`law_check`). Calibrated on right linear sensor terms, the term fitted on its own recording
-#: (development seeds 102 and 103, `--truth-effect true_accel_scale/true_accel_drift/TrueAccelMount`):
+#: (development seed 102 with `--truth-effect true_accel_scale/true_accel_drift/TrueAccelMount`, 8 named):
 #: largest 2.54 (docs/diagnose.md, "Session 10: sensor-law proposals"); the level split's 5.
 LAW_Z = 5.0
 #: The law INSTEAD of the term (:func:`law_instead`): a sensor term fails when the best law alone
