@@ -346,7 +346,7 @@ class Stepper:
     def _kernel(self, n_int: int, thrusts: FloatArray) -> None:
         g = self.geo
         o = self.out
-        n_rec = K.advance(
+        n_rec = K.step_function(self.par)(
             n_int, self.t, self.out_dt, self.par, g.strut.y, g.rod_moment.y, g.rod_shift.y, self.pow_tab,
             g.e_r, g.rod_pivot, g.sec_attach, g.primary_len0, g.sec_len0, g.disc_offsets, g.disc_weights,
             g.thruster_pos, g.thruster_dir, self.H, self.GX, self.GY, self.Hb, self.org, self.res,

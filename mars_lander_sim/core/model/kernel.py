@@ -65,7 +65,7 @@ from mars_lander_sim.core.model.stepparts import ledger_bar_struts, quat_drift, 
 from mars_lander_sim.core.model.params import N_PAR
 from mars_lander_sim.core.model.patch import block_max, disc_clear
 
-__all__ = ["N_PAR", "advance", "P_VERLET", "P_HOLD_TOL", "block_max", "disc_clear", "P_FRIC_IMPL", "implicit_friction", "P_DT_SET", "P_SET_V", "P_IMPL_FINE", "P_LOOKAHEAD", "P_NOZ_R", "P_NOZZLE", "P_STOP_K", "P_STRUT_UNL", "P_ROD_UNL", "add_pad_damping", "nozzle_contact", "solve_spd", "FASTMATH", "FLAG_OUT_OF_PATCH", "FLAG_RUNAWAY", "P_CN", "P_CP", "P_CROD", "P_CS", "P_CT", "P_DELAY", "P_DT", "P_DT_FINE", "P_EAX", "P_EAY", "P_EAZ", "P_EPS", "P_FINE_WIN", "P_G", "P_HOLD", "P_HOLD_V", "P_IMPLICIT", "P_IX", "P_IY", "P_IZ", "P_J", "P_K", "P_KP", "P_KR", "P_KS", "P_L2", "P_MB", "P_MP", "P_MU", "P_PEN_MAX", "P_POW_TABLE", "P_RAMP", "P_REST_T", "P_REST_V", "P_REV", "P_ROD_RIGID", "P_ROD_XMAX", "P_STOP_REST", "P_STRUT_RIGID", "P_STRUT_XMAX", "P_T0", "P_TAIL", "P_THR_ON", "P_TIPCOS", "P_V0", "P_WIN", "POW_POINTS", "POW_XMAX", "ST_DIVERGED", "ST_REST", "ST_RUNNING", "ST_TIPPED", "W_ENGINE", "W_EXT", "W_PRIMARY", "W_ROD", "W_SOIL", "W_STRUT", "W_THRUSTERS", "_rot", "_table", "contact_disc", "engine_thrust", "power_table", "primary_strut", "rod_moment", "rod_tip", "secondary_strut", "solve3", "solve4_spd", "thruster_wrench"]
+__all__ = ["N_PAR", "advance", "advance_w", "step_function", "P_VERLET", "P_HOLD_TOL", "block_max", "disc_clear", "P_FRIC_IMPL", "implicit_friction", "P_DT_SET", "P_SET_V", "P_IMPL_FINE", "P_LOOKAHEAD", "P_NOZ_R", "P_NOZZLE", "P_STOP_K", "P_STRUT_UNL", "P_ROD_UNL", "add_pad_damping", "nozzle_contact", "solve_spd", "FASTMATH", "FLAG_OUT_OF_PATCH", "FLAG_RUNAWAY", "P_CN", "P_CP", "P_CROD", "P_CS", "P_CT", "P_DELAY", "P_DT", "P_DT_FINE", "P_EAX", "P_EAY", "P_EAZ", "P_EPS", "P_FINE_WIN", "P_G", "P_HOLD", "P_HOLD_V", "P_IMPLICIT", "P_IX", "P_IY", "P_IZ", "P_J", "P_K", "P_KP", "P_KR", "P_KS", "P_L2", "P_MB", "P_MP", "P_MU", "P_PEN_MAX", "P_POW_TABLE", "P_RAMP", "P_REST_T", "P_REST_V", "P_REV", "P_ROD_RIGID", "P_ROD_XMAX", "P_STOP_REST", "P_STRUT_RIGID", "P_STRUT_XMAX", "P_T0", "P_TAIL", "P_THR_ON", "P_TIPCOS", "P_V0", "P_WIN", "POW_POINTS", "POW_XMAX", "ST_DIVERGED", "ST_REST", "ST_RUNNING", "ST_TIPPED", "W_ENGINE", "W_EXT", "W_PRIMARY", "W_ROD", "W_SOIL", "W_STRUT", "W_THRUSTERS", "_rot", "_table", "contact_disc", "engine_thrust", "power_table", "primary_strut", "rod_moment", "rod_tip", "secondary_strut", "solve3", "solve4_spd", "thruster_wrench"]
 Arr = npt.NDArray[Any]
 
 def _advance(
@@ -106,16 +106,6 @@ def _advance(
 
     Returns the number of records written. Arrays are modified in place (state and outputs).
     """
-    if not w_scheme and par[P_VERLET] > 2.5:
-        # sdirk2w: its own compiled copy of this function (`advance_w`, w_scheme a literal True); in
-        # `advance` (w_scheme omitted) numba prunes its branches, so the other schemes compile exactly
-        # as without it (a branch of it compiled in changed the default step's fast-math arithmetic)
-        return advance_w(  # type: ignore[no-any-return]  # a numba dispatcher
-            n_int, t0, out_dt, par, strut_tab, rod_tab, shift_tab, pow_tab, e_r, rod_pivot, sec_attach, prim_len0,
-            sec_len0, disc_off, disc_w, thr_pos, thr_dir, H, GX, GY, Hb, org, res, noz_pts, Hn, GXn, GYn, orgn, resn,
-            hn_max, r, v, q, w, p, pv, al, ald, alp, dmax, t_contact, t_fine, n_steps, skip, status, rest_clock,
-            out_flag, thrust, ext_F, ext_M, ext_pad, ext_strut, ext_engine, work, rec_start, o_pos, o_quat, o_vel,
-            o_omega, o_acc, o_stroke, o_alpha, o_shift, o_pad, o_padF, o_engine, o_thrust, o_contact, True)
     N = r.shape[0]
     g = par[P_G]
     mb = par[P_MB]; mp = par[P_MP]; J = par[P_J]
@@ -661,6 +651,16 @@ def _named(fn: Any, name: str) -> Any:
     return out
 
 
-#: sdirk2w's compilation of the step (`_advance` with w_scheme = True); `advance` calls it for that scheme
+#: sdirk2w's compilation of the step (`_advance` with w_scheme = True), called by `step_function` for
+#: that scheme only: `advance` does not reference it, so a default run never compiles it (a cold
+#: compile of both took ~200 CPU s)
 advance_w = njit(cache=True, fastmath=FASTMATH)(_named(_advance, "advance_w"))
 advance = njit(cache=True, fastmath=FASTMATH)(_named(_advance, "advance"))
+
+
+def step_function(par: Any) -> Any:
+    """The compiled step for this parameter vector: `advance`, or for `sim.fine_scheme: sdirk2w`
+    (par[P_VERLET] = 3) `advance_w` with its trailing w_scheme argument True bound."""
+    if par[P_VERLET] > 2.5:
+        return lambda *args: advance_w(*args, True)
+    return advance
