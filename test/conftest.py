@@ -111,7 +111,18 @@ def pytest_collection_finish(session: pytest.Session) -> None:
     import time
 
     t0 = time.monotonic()
-    code = "from mars_lander_sim.campaign.engine import warm_process; warm_process()"
+    # and the sdirk2w copy of the step (`kernel.advance_w`), which a default run never compiles but
+    # test_fine_kick_w.py does (its cold compile alone is 1-2 min here)
+    code = ("from mars_lander_sim.campaign.engine import warm_process, CONDITION_FIELDS; warm_process()\n"
+            "import numpy as np\n"
+            "from mars_lander_sim.core.config import load_lander_config\n"
+            "from mars_lander_sim.core.conditions import ConditionsBatch\n"
+            "from mars_lander_sim.core.simulate import simulate\n"
+            "from mars_lander_terrain.features import FeatureTerrain\n"
+            "from mars_lander_terrain.surface import PlaneSurface\n"
+            "cfg = load_lander_config().with_updates(**{'sim.fine_scheme': 'sdirk2w'})\n"
+            "field = FeatureTerrain(PlaneSurface(0.0, 0.0), np.zeros((0, 3)), np.zeros((0, 3)), (0.0, 10.0, 0.0, 10.0))\n"
+            "simulate(cfg, ConditionsBatch(**{f: np.zeros(1) for f in CONDITION_FIELDS}), field, np.array([[5.0, 5.0]]), t_end=0.02)\n")
     try:
         r = subprocess.run([sys.executable, "-c", code], env=overlay_env(), capture_output=True, text=True, timeout=1800)
         ok, why = r.returncode == 0, (r.stderr.strip().splitlines() or ["?"])[-1]
