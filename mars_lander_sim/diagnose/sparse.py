@@ -134,7 +134,7 @@ def propose_term(diag: Any) -> dict[str, Any]:
     best = max((s for s in shares if s is not None), default=None)
     return {**fams[0][1], "family": None,
             "status": "nothing sensible found: out of sample " + ", ".join(
-                f"the {f} law reproduces {_pct(s)}" for (f, _), s in zip(fams, shares))
+                f"the {f if f.endswith('law') else f + ' law'} reproduces {_pct(s)}" for (f, _), s in zip(fams, shares))
             + f" of the excess residual (< {100 * MIN_SHARE:.0f} %)",
             "share_out_of_sample": best, "also": [summary(f, r) for f, r in fams[1:]], "terms": []}
 
