@@ -13,10 +13,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
 
 import outside_dev_effects8 as dev8
 from mars_lander_sim.core.extensions.plugins import SimContext
+from diagnose_locate import locate
 
 
 def _ctx(n: int = 2) -> SimContext:
@@ -52,14 +52,7 @@ def corpus(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return out
 
 
-def _locate(corpus: Path, i: int) -> tuple[object, dict]:
-    from mars_lander_sim.diagnose.fitting import Diagnoser
-
-    key = yaml.safe_load((corpus / "key.yaml").read_text())["recordings"][i]
-    d = Diagnoser()
-    d._locate_only = True
-    d.fit(corpus / key["bag"])
-    return d, key
+_locate = locate
 
 
 @pytest.mark.slow

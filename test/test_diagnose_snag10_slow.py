@@ -9,9 +9,9 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
-import yaml
 
 import outside_dev_effects10 as dev10
+from diagnose_locate import locate
 
 
 @pytest.fixture(scope="module")
@@ -23,14 +23,7 @@ def corpus(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return out
 
 
-def _locate(corpus: Path, i: int) -> tuple[object, dict]:
-    from mars_lander_sim.diagnose.fitting import Diagnoser
-
-    key = yaml.safe_load((corpus / "key.yaml").read_text())["recordings"][i]
-    d = Diagnoser()
-    d._locate_only = True
-    d.fit(corpus / key["bag"])
-    return d, key
+_locate = locate
 
 
 @pytest.mark.slow
