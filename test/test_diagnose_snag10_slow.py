@@ -27,6 +27,7 @@ _locate = locate
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(900)  # two locate-only diagnoses with the pad scan: 88 s alone, over 120 s under load
 def test_a_late_pad_snag_is_detected_by_the_pad_scan_with_its_leg_and_the_clean_one_is_not(corpus: Path) -> None:
     from mars_lander_sim.diagnose.locate import legs_involved
 
