@@ -35,6 +35,7 @@ from mars_lander_sim.common.errors import GraphError
 from mars_lander_sim.common.paths import SOURCE_ROOT
 from mars_lander_sim.core.landing_spec import LandingSpec
 from mars_lander_sim.ros.exitcodes import EXIT_GNC_EXITED, EXIT_MEANING, EXIT_NODE_FAILED, EXIT_OK
+from mars_lander_sim.ros.nodes import WATCH_PARENT_ENV
 
 PACKAGE = "mars_lander"
 REPO = SOURCE_ROOT
@@ -77,6 +78,7 @@ def isolated_env(domain_id: int | None, log_dir: Path) -> dict[str, str]:
     env["ROS_LOG_DIR"] = str(log_dir / "ros")
     env["PYTHONUNBUFFERED"] = "1"
     env["RCUTILS_LOGGING_BUFFERED_STREAM"] = "0"  # log lines reach the log files at once
+    env[WATCH_PARENT_ENV] = "1"  # a node ends when its graph's process is gone (no orphans)
     if FASTDDS_PROFILE.is_file() and not (env.get("FASTRTPS_DEFAULT_PROFILES_FILE")
                                           or env.get("FASTDDS_DEFAULT_PROFILES_FILE")):
         # 50 ms writer heartbeats: the dynamics' final wait for acknowledgements (fastdds_graph.xml)

@@ -39,6 +39,39 @@ def restore_handlers() -> None:
         pass
 
 
+#: Set to "1" by the graph (ros/graph.py) in its children's environment: such a node ends itself
+#: when the process that started it is gone (a SIGKILLed campaign worker, a test runner that timed
+#: out), instead of living on as an orphan that holds its domain and a core
+#: (``watch_parent``).
+WATCH_PARENT_ENV = "MARS_LANDER_WATCH_PARENT"
+
+
+def watch_parent(name: str, period_s: float = 0.5, grace_s: float = 5.0) -> bool:
+    """If WATCH_PARENT_ENV is "1": a daemon thread that checks every ``period_s`` s whether this
+    process's parent has changed (it died and the process was re-parented); then it prints one
+    line ``name: error: ...``, sends this process SIGINT (the graph's own stop signal: the node's
+    normal clean-up runs) and, if the process still runs ``grace_s`` s later, exits with code 3.
+    Returns whether the watch runs."""
+    if os.environ.get(WATCH_PARENT_ENV, "") != "1":
+        return False
+    import threading
+    import time
+
+    ppid = os.getppid()
+
+    def watch() -> None:
+        while os.getppid() == ppid:
+            time.sleep(period_s)
+        print(f"{name}: error: the process that started it (pid {ppid}) is gone; stopping",
+              file=sys.stderr, flush=True)
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(grace_s)
+        os._exit(3)
+
+    threading.Thread(target=watch, name="watch-parent", daemon=True).start()
+    return True
+
+
 #: The node executables (console scripts) of the graph.
 EXECUTABLES = frozenset({"dynamics_node", "gnc_node", "flight_gnc_node", "terrain_node", "recorder", "player"})
 

@@ -190,10 +190,11 @@ def spin_node(factory: Callable[[], Node], name: str, args: list[str] | None = N
     in every case `cleanup(node)` (e.g. close a bag), then the node is destroyed and rclpy shut
     down.
     """
-    from mars_lander_sim.ros.nodes import restore_handlers
+    from mars_lander_sim.ros.nodes import restore_handlers, watch_parent
 
     restore_handlers()  # the quiet start-up handlers end here (nodes/__init__.py)
     rclpy.init(args=args)
+    watch_parent(name)  # a graph's child ends with its parent (nodes/__init__.py)
     node = None
     code = 0
     try:
