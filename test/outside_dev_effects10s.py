@@ -42,7 +42,30 @@ def _mark(eff: _SensorTruth, k: int, t: np.ndarray, before: np.ndarray, after: n
     eff.mark(k, float(t[on[0]]) if on.size else t_touch)
 
 
-class AccelSat(_SensorTruth):
+class _AccelZLaw(_SensorTruth):
+    """A law on the accelerometer's f_z: ``law(f_z, p, t, t_touch)`` with p this sample's one
+    parameter; no effect where ``off(p)``; the level logged when ``level`` is set."""
+
+    def off(self, p: float) -> bool:
+        raise NotImplementedError
+
+    def law(self, fz: np.ndarray, p: float, t: np.ndarray, t_touch: float) -> tuple[np.ndarray, float | None]:
+        """(the reading, the absolute level to log or None)."""
+        raise NotImplementedError
+
+    def sensor(self, channel: str, t: np.ndarray, raw: dict[str, np.ndarray], k: int, t_touch: float) -> dict[str, np.ndarray]:
+        p = float(self.theta[k, 0])
+        if channel not in ("accel", "imu") or self.off(p):
+            return raw
+        f = raw["f"].copy()
+        f[:, 2], level = self.law(f[:, 2], p, t, t_touch)
+        _mark(self, k, t, raw["f"][:, 2], f[:, 2], t_touch)
+        if level is not None:
+            _log(self.name, self.theta[k], level)
+        return {**raw, "f": f}
+
+
+class AccelSat(_AccelZLaw):
     """f_z clipped at +-c, c = frac * max |f_z| after touchdown (m/s^2)."""
 
     name = "accel_sat"
@@ -53,19 +76,15 @@ class AccelSat(_SensorTruth):
     def draw(cls, rng: np.random.Generator) -> np.ndarray:
         return np.array([rng.uniform(0.55, 0.85)])
 
-    def sensor(self, channel: str, t: np.ndarray, raw: dict[str, np.ndarray], k: int, t_touch: float) -> dict[str, np.ndarray]:
-        frac = float(self.theta[k, 0])
-        if channel not in ("accel", "imu") or frac >= 1.0:
-            return raw
-        f = raw["f"].copy()
-        c = frac * float(np.abs(f[t >= t_touch, 2]).max())
-        f[:, 2] = np.clip(f[:, 2], -c, c)
-        _mark(self, k, t, raw["f"][:, 2], f[:, 2], t_touch)
-        _log(self.name, self.theta[k], c)
-        return {**raw, "f": f}
+    def off(self, p: float) -> bool:
+        return p >= 1.0
+
+    def law(self, fz: np.ndarray, p: float, t: np.ndarray, t_touch: float) -> tuple[np.ndarray, float | None]:
+        c = p * float(np.abs(fz[t >= t_touch]).max())
+        return np.clip(fz, -c, c), c
 
 
-class AccelDeadband(_SensorTruth):
+class AccelDeadband(_AccelZLaw):
     """f_z reads sign(f) max(|f| - b, 0) (b m/s^2)."""
 
     name = "accel_deadband"
@@ -76,18 +95,14 @@ class AccelDeadband(_SensorTruth):
     def draw(cls, rng: np.random.Generator) -> np.ndarray:
         return np.array([rng.uniform(1.5, 4.0)])
 
-    def sensor(self, channel: str, t: np.ndarray, raw: dict[str, np.ndarray], k: int, t_touch: float) -> dict[str, np.ndarray]:
-        b = float(self.theta[k, 0])
-        if channel not in ("accel", "imu") or b <= 0.0:
-            return raw
-        f = raw["f"].copy()
-        f[:, 2] = np.sign(f[:, 2]) * np.maximum(np.abs(f[:, 2]) - b, 0.0)
-        _mark(self, k, t, raw["f"][:, 2], f[:, 2], t_touch)
-        _log(self.name, self.theta[k], b)
-        return {**raw, "f": f}
+    def off(self, p: float) -> bool:
+        return p <= 0.0
+
+    def law(self, fz: np.ndarray, p: float, t: np.ndarray, t_touch: float) -> tuple[np.ndarray, float | None]:
+        return np.sign(fz) * np.maximum(np.abs(fz) - p, 0.0), p
 
 
-class AccelCubic(_SensorTruth):
+class AccelCubic(_AccelZLaw):
     """f_z reads f + k3 f^3 / F_REF^2, F_REF = 50 m/s^2 (k3 dimensionless)."""
 
     name = "accel_cubic"
@@ -99,14 +114,11 @@ class AccelCubic(_SensorTruth):
     def draw(cls, rng: np.random.Generator) -> np.ndarray:
         return np.array([rng.choice([-1.0, 1.0]) * rng.uniform(0.05, 0.12)])
 
-    def sensor(self, channel: str, t: np.ndarray, raw: dict[str, np.ndarray], k: int, t_touch: float) -> dict[str, np.ndarray]:
-        k3 = float(self.theta[k, 0])
-        if channel not in ("accel", "imu") or k3 == 0.0:
-            return raw
-        f = raw["f"].copy()
-        f[:, 2] = f[:, 2] + k3 * f[:, 2] ** 3 / self.F_REF ** 2
-        _mark(self, k, t, raw["f"][:, 2], f[:, 2], t_touch)
-        return {**raw, "f": f}
+    def off(self, p: float) -> bool:
+        return p == 0.0
+
+    def law(self, fz: np.ndarray, p: float, t: np.ndarray, t_touch: float) -> tuple[np.ndarray, float | None]:
+        return fz + p * fz ** 3 / self.F_REF ** 2, None
 
 
 class StrokeSat(_SensorTruth):
