@@ -136,6 +136,10 @@ class Stepper:
         self.rest_clock = np.zeros(N)
         self.out_flag = np.zeros(N, dtype=np.int64)
         self.work = np.zeros((N, 7))
+        # sdirk2's velocity history (kernel.advance's kick_hist): state, carried across kernel calls so
+        # that a trajectory does not depend on how time is chunked into calls (and copied with the rest
+        # of the state by a checkpoint, diagnose/prefix.py)
+        self.kick_hist = np.zeros((N, 20))
         self.energy0 = self.mechanical_energy()
         self.patch_refreshes = 0
         self._build_patches()
@@ -354,7 +358,7 @@ class Stepper:
             self.r, self.v, self.q, self.w, self.p, self.pv, self.al, self.ald, self.alp, self.dmax,
             self.t_contact, self.t_fine, self.n_steps, self.skip, self.status, self.rest_clock, self.out_flag,
             thrusts, self.ext_F, self.ext_M, self.ext_pad, self.ext_strut, self.ext_engine, self.work,
-            self.k_out, o["pos"], o["quat"], o["vel"], o["omega"], o["accel"], o["stroke"],
+            self.kick_hist, self.k_out, o["pos"], o["quat"], o["vel"], o["omega"], o["accel"], o["stroke"],
             o["alpha_e"], o["shift_e"], o["pad_pos"], o["pad_force"], o["engine"], o["thrust"], o["t_contact"])
         self.k_out += n_rec
         self.interval += n_int

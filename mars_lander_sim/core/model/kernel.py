@@ -77,7 +77,7 @@ def _advance(
         q: Arr, w: Arr, p: Arr, pv: Arr, al: Arr, ald: Arr,
         alp: Arr, dmax: Arr, t_contact: Arr, t_fine: Arr, n_steps: Arr, skip: Arr, status: Arr, rest_clock: Arr,
         out_flag: Arr, thrust: Arr, ext_F: Arr, ext_M: Arr, ext_pad: Arr, ext_strut: Arr,
-        ext_engine: Arr, work: Arr, rec_start: int, o_pos: Arr, o_quat: Arr, o_vel: Arr,
+        ext_engine: Arr, work: Arr, kick_hist: Arr, rec_start: int, o_pos: Arr, o_quat: Arr, o_vel: Arr,
         o_omega: Arr, o_acc: Arr, o_stroke: Arr, o_alpha: Arr, o_shift: Arr, o_pad: Arr,
         o_padF: Arr, o_engine: Arr, o_thrust: Arr, o_contact: Arr, w_scheme: bool = False) -> int:
     """Advance all samples by n_int output intervals of out_dt; record each from index rec_start.
@@ -103,6 +103,11 @@ def _advance(
 
     H, GX, GY (N, 4, ny, nx): each footpad's terrain patch (height, m; gradient); Hb: its block
     maxima (`forces.block_max`, m), with which a footpad disc clear of the ground skips its points.
+
+    kick_hist (N, 20): sdirk2's velocity history per sample, carried from one call to the next (state,
+    like r and v): [:, :18] the last step's start-of-step body velocity (m/s), rate (rad/s) and
+    footpad velocities (m/s), [:, 18] its length (s), [:, 19] 1 if it was an sdirk2 step (its
+    velocities extrapolate to the middle of the next), else 0; zeros for a fresh sample.
 
     Returns the number of records written. Arrays are modified in place (state and outputs).
     """
@@ -146,8 +151,13 @@ def _advance(
         disc_r = max(disc_r, math.sqrt(disc_off[m, 0] ** 2 + disc_off[m, 1] ** 2))
     for n in range(N):
         n_rec = 0
-        k_ok = False  # sdirk2: the last step was one (its velocities extrapolate); k_dt its length, s
-        k_dt = 1.0
+        # sdirk2: the last step was one (its velocities extrapolate), k_dt its length (s), k_prev its
+        # start-of-step velocities: the sample's history from its last call (kick_hist), so that the
+        # trajectory does not depend on how the caller chunks time into calls
+        k_ok = kick_hist[n, 19] > 0.5
+        k_dt = kick_hist[n, 18]
+        for k in range(18):
+            k_prev[k] = kick_hist[n, k]
         for jint in range(n_int):
             implicit = False
             settled = False
@@ -639,6 +649,10 @@ def _advance(
                     o_thrust[n, k_o, k] = thrust[n, k] if thr_applied else 0.0
                 o_contact[n, k_o] = t_contact[n]
             n_rec += 1
+        for k in range(18):
+            kick_hist[n, k] = k_prev[k]
+        kick_hist[n, 18] = k_dt
+        kick_hist[n, 19] = 1.0 if k_ok else 0.0
     return n_rec
 
 

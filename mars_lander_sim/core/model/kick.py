@@ -8,9 +8,11 @@ footpad's soil damping by backward Euler. This kick, on the same drift-kick-drif
 
 - takes every force at velocities extrapolated to the middle of the step from the last two
   steps, v + (dt / 2) (v - v_prev) / dt_prev (`extrapolate`; a second-order estimate of v(t + dt/2)
-  for a smooth motion; none on the first step of a call to `advance` or after a step of another
-  gear). Measured on the table4-1 drop, the footpads' extrapolation is what turns the step's
-  crush error from first to second order (the body's and the rods' alone do not);
+  for a smooth motion; none on a sample's first step or after a step of another gear; the history
+  is the Stepper's state `kick_hist`, carried across calls of `advance` since session 11, so the
+  trajectory does not depend on how the caller chunks time). Measured on the table4-1 drop, the
+  footpads' extrapolation is what turns the step's crush error from first to second order (the
+  body's and the rods' alone do not);
 - advances each footpad's velocity by the two-stage, L-stable, stiffly accurate SDIRK rule
   (Alexander 1977; gamma = 1 - 1/sqrt(2)) in the soil's damping-friction resistance, the pad's
   other forces (bar, struts, weight, the soil's elastic force) held at their mid-step value
@@ -48,7 +50,8 @@ def extrapolate(n: int, v: Arr, w: Arr, pv: Arr, fx: float, start: Arr, prev: Ar
     """The velocities of sample n at the middle of the step, in place: each of the body velocity v
     (m/s), rate w (rad/s) and footpad velocities pv (m/s) becomes x + fx (x - x_prev),
     fx = (dt / 2) / dt_prev (0: no history, x unchanged). The start-of-step values are kept in
-    start (18,) and become prev (18,) for the next step."""
+    start (18,) and become prev (18,) for the next step (`kernel.advance` loads prev from and
+    stores it to the sample's kick_hist row at the start and end of each call)."""
     for k in range(3):
         start[k] = v[n, k]
         start[3 + k] = w[n, k]
