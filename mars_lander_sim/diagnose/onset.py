@@ -212,10 +212,12 @@ def effect_onset(d: Any, found: list[Any]) -> float | None:
     point on that leg's strokes at 82 ms). When the pad scan made or placed the mismatch
     (padforce.detect, ``d.pad_scan_["used"]``), its box's start is the onset. ``d.onset_changepoint_``
     keeps the change point, its signals and the earliest alarm. None when nothing mismatches."""
+    from mars_lander_sim.diagnose.accelbox import accel_box
     from mars_lander_sim.diagnose.detect import series_of
 
     d.onset_changepoint_ = None
     d.onset_pad_ = None
+    d.accel_box_ = None
     if not found:
         return None
     pad = getattr(d, "pad_scan_", None)
@@ -256,9 +258,13 @@ def effect_onset(d: Any, found: list[Any]) -> float | None:
     ser = {(s.channel, s.signal): s for s in series_of(res, times, d.alignment_.sigma, d.basis_, names,
                                                         t_td - 0.05, d.interp_var_)}
     first = _first_corroborated(cands, alarm, peak, evidence, strong)
+    ab = d.accel_box_ = accel_box(d)  # a detected body force's start on the accelerometer (session 11)
     if first is None:  # no alarm is corroborated: the force scan's calibrated detection, else the earliest
         if others:
             d.onset_changepoint_ = {"t0_s": None, "first_alarm_s": None, "signals": ["force scan"]}
+            if ab is not None:
+                d.onset_changepoint_["signals"] = ["force scan", "accelerometer box"]
+                return float(max(ab["t0_s"], t_td - 0.005))
             return float(max(min(others), t_td - 0.005))
         first = min(alarm[(m.channel, m.signal)] for m in cands)
     group = [m for m in cands if alarm[(m.channel, m.signal)] <= first + CP_GROUP_S and (m.channel, m.signal) in ser]
@@ -266,12 +272,29 @@ def effect_onset(d: Any, found: list[Any]) -> float | None:
                            [alarm[(m.channel, m.signal)] for m in group])
     t0 = max(min(t0, first), t_td - 0.005)
     d.onset_changepoint_ = {"t0_s": t0, "first_alarm_s": first, "signals": [f"{m.channel}.{m.signal}" for m in group]}
-    if any(m.signal.startswith("stroke_") for m in group):  # a leg's strokes alarm first: not a body force
+    if any(m.signal.startswith("stroke_") for m in group):  # a leg's strokes alarm first: not a body force,
+        if ab is not None and body_level(group, ab["t0_s"], first):  # unless the legs' strokes answer a body's
+            d.onset_changepoint_["accel_box_s"] = ab["t0_s"]
+            return float(max(ab["t0_s"], t_td - 0.005))
         return t0
     late = _late_pad_onset(d, found, first, t_td)
     if late is not None:
         return late
+    if ab is not None:  # no stroke among the first alarms, no pad: the body force's own start
+        d.onset_changepoint_["accel_box_s"] = ab["t0_s"]
+        return float(max(ab["t0_s"], t_td - 0.005))
     return float(min([t0] + others))
+
+
+def body_level(group: list[Any], t_acc: float, first: float) -> bool:
+    """Whether stroke alarms among the earliest ``group`` (locate.SignalMismatch) still leave a detected
+    body force's accelerometer start ``t_acc`` (s) as the effect's: the strokes of two or more legs alarm
+    (a force on the body loads every leg; a leg's own change alarms on its own struts), or the box starts
+    after the earliest alarm ``first`` (s) by more than ``CP_GROUP_S`` (the strokes' alarm cannot be that
+    force's answer). A single leg's strokes alarming at or after the box's start is a leg's change (a rock
+    face under one pad from 79 ms: the force scan's box from 20 ms, the strokes at 82 ms)."""
+    legs = {m.signal.split("_")[1] for m in group if m.signal.startswith("stroke_")}
+    return len(legs) >= 2 or t_acc > first + CP_GROUP_S
 
 
 def _late_pad_onset(d: Any, found: list[Any], first: float, t_td: float) -> float | None:
