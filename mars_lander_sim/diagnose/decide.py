@@ -175,7 +175,8 @@ def decide(d: Any) -> None:
         d.onset_kind_ = "effect, when the named term starts to act"
     if not ok and d.verdict_ != "ambiguous":
         from mars_lander_sim.diagnose.sparse import propose_term
-        d.sparse_ = propose_term(d)
+        from mars_lander_sim.diagnose.boxpropose import with_box  # a late body-force box (session 11, box11)
+        d.sparse_ = with_box(d, propose_term(d))
 
 
 def reason(d: Any, name: str, ratio: float, worst_left: float, worst_before: float) -> str:
