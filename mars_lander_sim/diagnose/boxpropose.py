@@ -118,7 +118,7 @@ def propose_box(d: Any) -> dict[str, Any]:
     from mars_lander_sim.diagnose.lasso import MIN_SHARE
     from mars_lander_sim.diagnose.localfit import Problem, robust_cov, run_problems
 
-    none = {"status": "", "share_out_of_sample": None, "terms": []}
+    none: dict[str, Any] = {"status": "", "share_out_of_sample": None, "terms": []}
     if not is_body_level(d):
         return {**none, "status": "not body-level: the located mismatch starts on a leg's strokes or at a pad"}
     box = start_box(d)

@@ -258,7 +258,9 @@ def effect_onset(d: Any, found: list[Any]) -> float | None:
     ser = {(s.channel, s.signal): s for s in series_of(res, times, d.alignment_.sigma, d.basis_, names,
                                                         t_td - 0.05, d.interp_var_)}
     first = _first_corroborated(cands, alarm, peak, evidence, strong)
-    ab = d.accel_box_ = accel_box(d)  # a detected body force's start on the accelerometer (session 11)
+    ab = d.accel_box_ = accel_box(d)  # a detected body force's start on the accelerometer (session 11),
+    if ab is not None and ab["t0_s"] < t_td + LATE_BODY_S:  # used for a late one only (LATE_BODY_S)
+        ab = None
     if first is None:  # no alarm is corroborated: the force scan's calibrated detection, else the earliest
         if others:
             d.onset_changepoint_ = {"t0_s": None, "first_alarm_s": None, "signals": ["force scan"]}
@@ -284,6 +286,13 @@ def effect_onset(d: Any, found: list[Any]) -> float | None:
         d.onset_changepoint_["accel_box_s"] = ab["t0_s"]
         return float(max(ab["t0_s"], t_td - 0.005))
     return float(min([t0] + others))
+
+
+#: The accelerometer box's start is the onset only when it comes this long after touchdown, s: within
+#: the first 20 ms of the crush the library's changes from first contact act on every leg at once (a
+#: Stribeck friction on all four legs, generate(9, 1) rec_001: the box from 8 ms moved the located onset
+#: from -5.0 to +8.0 ms), and the accelerometer's model structure is largest there.
+LATE_BODY_S = 0.02
 
 
 def body_level(group: list[Any], t_acc: float, first: float) -> bool:
