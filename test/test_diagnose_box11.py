@@ -108,12 +108,10 @@ def _m(signal: str, channel: str = "strokes") -> NS:
 
 
 def test_body_level_rule() -> None:
-    one_leg = [_m("stroke_3_1"), _m("stroke_3_2")]
+    one_leg = [_m("stroke_3_1"), _m("stroke_3_2"), _m("x", "pose")]
     two_legs = [_m("stroke_3_1"), _m("stroke_4_2"), _m("x", "pose")]
-    assert body_level(two_legs, 0.10, 0.14)            # the strokes of two legs answer a body force
-    assert not body_level(one_leg, 0.02, 0.08)         # a leg's own change: its strokes, the box earlier
-    assert not body_level(one_leg, 0.09, 0.08)         # the box within the group's reach: the leg's
-    assert body_level(one_leg, 0.12, 0.017)            # the box 100 ms after that leg's alarm: not its answer
+    assert body_level(two_legs)       # the strokes of two legs may answer a body force
+    assert not body_level(one_leg)    # one leg's strokes: a leg's own change
 
 
 def test_body_force_box_term_is_a_box_with_5ms_edges_and_absent_at_null() -> None:

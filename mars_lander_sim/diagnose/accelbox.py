@@ -56,6 +56,8 @@ def accel_box_glr(acc: list[Any], t0_grid: FloatArray, lengths: FloatArray) -> t
     for j, L in enumerate(lengths):
         i1 = np.searchsorted(t, t0_grid + L - 0.5 * dt)
         ok = (i1 > i0) & (t0_grid + L <= t[-1])
+        if not ok.any():
+            continue
         a, e = i0[ok], i1[ok]
         b = (cy[:, e] - cy[:, a]).T                                                   # (S, 3)
         P = (W[:, e] - W[:, a]).transpose(1, 2, 0)                                    # (S, m, 3)

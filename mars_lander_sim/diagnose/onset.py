@@ -266,8 +266,7 @@ def effect_onset(d: Any, found: list[Any]) -> float | None:
             d.onset_changepoint_ = {"t0_s": None, "first_alarm_s": None, "signals": ["force scan"]}
             if ab is not None:
                 d.onset_changepoint_["signals"] = ["force scan", "accelerometer box"]
-                return float(max(ab["t0_s"], t_td - 0.005))
-            return float(max(min(others), t_td - 0.005))
+            return float(max(min(others + ([] if ab is None else [ab["t0_s"]])), t_td - 0.005))
         first = min(alarm[(m.channel, m.signal)] for m in cands)
     group = [m for m in cands if alarm[(m.channel, m.signal)] <= first + CP_GROUP_S and (m.channel, m.signal) in ser]
     t0, _, _ = changepoint([ser[(m.channel, m.signal)] for m in group], t_td - 0.02,
@@ -275,35 +274,35 @@ def effect_onset(d: Any, found: list[Any]) -> float | None:
     t0 = max(min(t0, first), t_td - 0.005)
     d.onset_changepoint_ = {"t0_s": t0, "first_alarm_s": first, "signals": [f"{m.channel}.{m.signal}" for m in group]}
     if any(m.signal.startswith("stroke_") for m in group):  # a leg's strokes alarm first: not a body force,
-        if ab is not None and body_level(group, ab["t0_s"], first):  # unless the legs' strokes answer a body's
+        if ab is not None and body_level(group):  # unless the legs' strokes answer a body force
             d.onset_changepoint_["accel_box_s"] = ab["t0_s"]
-            return float(max(ab["t0_s"], t_td - 0.005))
+            return float(max(min(t0, ab["t0_s"]), t_td - 0.005))
         return t0
     late = _late_pad_onset(d, found, first, t_td)
     if late is not None:
         return late
-    if ab is not None:  # no stroke among the first alarms, no pad: the body force's own start
+    if ab is not None:  # no stroke among the first alarms, no pad: the body force's own start, when earlier
         d.onset_changepoint_["accel_box_s"] = ab["t0_s"]
-        return float(max(ab["t0_s"], t_td - 0.005))
+        return float(max(min(t0, ab["t0_s"]), t_td - 0.005))
     return float(min([t0] + others))
 
 
-#: The accelerometer box's start is the onset only when it comes this long after touchdown, s: within
+#: The accelerometer box's start replaces the located change point only when it is earlier (a change
+#: point on the alarms lags a late body force: the threshold's crossing, the pose's double integral; an
+#: effect from first contact that the force scan also sees had its box at 72 ms, generate(9, 1) rec_004's
+#: mass error, located at 0 ms) and comes this long after touchdown, s: within
 #: the first 20 ms of the crush the library's changes from first contact act on every leg at once (a
 #: Stribeck friction on all four legs, generate(9, 1) rec_001: the box from 8 ms moved the located onset
 #: from -5.0 to +8.0 ms), and the accelerometer's model structure is largest there.
 LATE_BODY_S = 0.02
 
 
-def body_level(group: list[Any], t_acc: float, first: float) -> bool:
-    """Whether stroke alarms among the earliest ``group`` (locate.SignalMismatch) still leave a detected
-    body force's accelerometer start ``t_acc`` (s) as the effect's: the strokes of two or more legs alarm
-    (a force on the body loads every leg; a leg's own change alarms on its own struts), or the box starts
-    after the earliest alarm ``first`` (s) by more than ``CP_GROUP_S`` (the strokes' alarm cannot be that
-    force's answer). A single leg's strokes alarming at or after the box's start is a leg's change (a rock
-    face under one pad from 79 ms: the force scan's box from 20 ms, the strokes at 82 ms)."""
-    legs = {m.signal.split("_")[1] for m in group if m.signal.startswith("stroke_")}
-    return len(legs) >= 2 or t_acc > first + CP_GROUP_S
+def body_level(group: list[Any]) -> bool:
+    """Whether stroke alarms among the earliest ``group`` (locate.SignalMismatch) may still be a body
+    force's answer: the strokes of two or more legs alarm (a force on the body loads every leg; a leg's
+    own change alarms on its own struts: a rock face under one pad from 79 ms, the force scan's box from
+    20 ms, that leg's strokes at 82 ms)."""
+    return len({m.signal.split("_")[1] for m in group if m.signal.startswith("stroke_")}) >= 2
 
 
 def _late_pad_onset(d: Any, found: list[Any], first: float, t_td: float) -> float | None:
