@@ -232,7 +232,8 @@ def _result(d: Any, x: FloatArray, sd: FloatArray, share: float | None, share_in
         return {**base, "status": f"nothing sensible found: a body-force box reproduces {100 * share:.0f} % of the "
                                   f"window's excess out of sample (< {100 * min_share:.0f} %)", "terms": []}
     term = {"kind": "body_force_box", "label": label, "equation": label, "unit": "N",
-            "weight": float(np.linalg.norm(x[:3])), "t0_after_touchdown_s": float(a), "t1_after_touchdown_s": float(b),
+            "weight": float(np.linalg.norm(x[:3])), "rms_force_N": float(np.linalg.norm(x[:3])),  # |F| on the box
+            "t0_after_touchdown_s": float(a), "t1_after_touchdown_s": float(b),
             "share_out_of_sample": share}
     return {**base, "status": "proposed", "terms": [term]}
 
