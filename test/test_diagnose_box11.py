@@ -166,6 +166,10 @@ def test_with_box_merges_by_out_of_sample_share(monkeypatch: pytest.MonkeyPatch)
                           "terms": [], "also": []})
     assert out["family"] is None and out["also"][-1]["share_out_of_sample"] == 0.3
     json.dumps(out, allow_nan=False)
+    monkeypatch.setattr(bp, "propose_box", lambda d: {"status": "proposed", "share_out_of_sample": 0.9, "terms": [3]})
+    out = with_box(None, {"status": "nothing sensible found", "family": None, "share_out_of_sample": 0.1,
+                          "terms": [], "also": [{"family": "sensor"}]})
+    assert out["family"] == "body force box" and [a["family"] for a in out["also"]] == ["local forms", "sensor"]
 
     def boom(d: object) -> dict[str, object]:
         raise np.linalg.LinAlgError("singular")

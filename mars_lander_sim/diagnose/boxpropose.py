@@ -255,7 +255,9 @@ def with_box(d: Any, sparse: dict[str, Any]) -> dict[str, Any]:
     entry = {"family": "body force box", **{k: v for k, v in box.items() if k != "terms"}}
     cur = float(sparse.get("share_out_of_sample") or -np.inf) if sparse.get("status") == "proposed" else -np.inf
     if box.get("status") == "proposed" and float(box["share_out_of_sample"]) > cur:
-        prev = {"family": sparse.get("family"), **{k: v for k, v in sparse.items() if k not in ("terms", "also")}}
-        also = [prev] + list(sparse.get("also") or []) if sparse.get("family") else list(sparse.get("also") or [])
-        return {**box, "family": "body force box", "also": also}
+        # the previous answer first (a proposed family's entry, or the "nothing sensible" summary, whose
+        # fields are the response-space law's, sparse.propose_term)
+        prev = {"family": sparse.get("family") or "local forms",
+                **{k: v for k, v in sparse.items() if k not in ("terms", "also", "family")}}
+        return {**box, "family": "body force box", "also": [prev] + list(sparse.get("also") or [])}
     return {**sparse, "also": list(sparse.get("also") or []) + [entry]}
