@@ -143,6 +143,8 @@ def test_start_box_and_gate() -> None:
     d = NS(accel_box_=None, force_scan_={"detected": True, "box_s": [1.1, 1.4], "onset_s": 1.15})
     assert start_box(d) == (1.15, 1.4)
     assert start_box(NS(accel_box_=None, force_scan_={"detected": False})) is None
+    assert start_box(NS(accel_box_=None, force_scan_={"detected": False},
+                        pad_scan_={"used": True, "box_s": [1.0, 1.1]})) == (1.0, 1.1)
     assert is_body_level(NS(onset_changepoint_={"signals": ["pose.x", "accel.f_x"]}, pad_scan_=None))
     assert not is_body_level(NS(onset_changepoint_={"signals": ["strokes.stroke_2_1"], "accel_box_s": None},
                                 pad_scan_=None))

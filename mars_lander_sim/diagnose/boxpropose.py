@@ -90,13 +90,18 @@ def _row(F: FloatArray, M: FloatArray, t0: float, T: float) -> FloatArray:
 
 def start_box(d: Any) -> tuple[float, float] | None:
     """The start box (t_0, t_1) on the recording clock, s: the accelerometer change point's box
-    (onset.accel_box, ``d.accel_box_``), else the force scan's detected box, else None."""
+    (accelbox.accel_box, ``d.accel_box_``), else the force scan's detected box, else the pad scan's box
+    where it placed the mismatch (padforce.detect; seed 105 rec_009, a 361 N box off the CoM: pad scan,
+    no leg), else None."""
     ab = getattr(d, "accel_box_", None)
     if ab and ab.get("detected"):
         return float(ab["t0_s"]), float(ab["t1_s"])
     fs = getattr(d, "force_scan_", None) or {}
     if fs.get("detected") and fs.get("box_s"):
         return float(fs.get("onset_s", fs["box_s"][0])), float(fs["box_s"][1])
+    pad = getattr(d, "pad_scan_", None) or {}
+    if pad.get("used") and pad.get("box_s"):  # the pad scan placed it (no leg: is_body_level)
+        return float(pad["box_s"][0]), float(pad["box_s"][1])
     return None
 
 
