@@ -23,6 +23,9 @@ force scan's 10 ms horizontal elements (propose.py) or as a regression of the ac
    channel's residual compared with the nominal's on the scoring window [t_0 - 50 ms, t_0 + T +
    ``AFTER_S``]:
        share = 1 - sum_c (SS_c(held-out fit) - n_c) / sum_c (SS_c(nominal) - n_c),
+   SS_c in noise units under the detector's covariance I + U U^T restricted to the window's samples of
+   channel c (``gls_ss``; the fits' z divides by the model's marginal uncertainty as well, and there a
+   525 N pulse's window held less than its noise),
    computed only where the window's excess exceeds 5 sqrt(2 n) (a chi^2's spread). Time blocks
    cannot judge a time-local box (its column lives in one block), so channels are held out, as in
    propose.py.
@@ -167,18 +170,22 @@ def propose_box(d: Any) -> dict[str, Any]:
             rows.append((NAME, np.clip(x + np.concatenate([step, [0.0, 0.0]]), lo, hi)))
             held.append(g)
         zh = d._batch_z(rows) if rows else []
+        ratio = _noise_ratio(d)                      # z -> noise units, per element
+        Ub = d._zbasis() * ratio[:, None]            # the model-uncertainty basis in noise units
         ss_cv = ss0 = n = 0.0
         per = {}
         for g, zc in zip(held, zh):
             sel = win & (grp == g)
-            ss_cv += float(zc[sel] @ zc[sel])
-            ss0 += float(z0[sel] @ z0[sel])
+            a0, ac = gls_ss(z0[sel] * ratio[sel], Ub[sel]), gls_ss(zc[sel] * ratio[sel], Ub[sel])
+            ss_cv += ac
+            ss0 += a0
             n += float(sel.sum())
             per[["accelerometer", "pose", "strokes", "other"][int(g)]] = {
-                "ss_nominal": float(z0[sel] @ z0[sel]), "ss_held_out_fit": float(zc[sel] @ zc[sel]), "n": int(sel.sum())}
+                "ss_nominal": a0, "ss_held_out_fit": ac, "n": int(sel.sum()),
+                "ss_nominal_z": float(z0[sel] @ z0[sel]), "ss_held_out_fit_z": float(zc[sel] @ zc[sel])}
         excess = ss0 - n
         share = None if excess <= 5.0 * np.sqrt(2.0 * max(n, 1.0)) else min(1.0, 1.0 - (ss_cv - n) / excess)
-        in_win = float(z[win] @ z[win])
+        in_win = sum(gls_ss(z[win & (grp == g)] * ratio[win & (grp == g)], Ub[win & (grp == g)]) for g in held)
         share_in = None if excess <= 0 else min(1.0, 1.0 - (in_win - n) / excess)
         from mars_lander_sim.diagnose.zvector import zgroups
         C = robust_cov(J, z, d._zblocks(), d._zbasis(), groups=zgroups(d))  # with the form error (group jackknife)
@@ -186,6 +193,31 @@ def propose_box(d: Any) -> dict[str, Any]:
     finally:
         d.library_.pop(NAME, None)
     return _result(d, x, sd, share, share_in, excess, n, per, MIN_SHARE, t_td, off)
+
+
+def gls_ss(e: FloatArray, U: FloatArray) -> float:
+    """e^T (I + U U^T)^-1 e (Woodbury): the sum of squares of a residual e in noise units under the
+    detector's covariance (white noise plus the model's own uncertainty basis U in noise units,
+    detect.py), whose expectation is about len(e) where the model is right."""
+    if not U.size:
+        return float(e @ e)
+    b = U.T @ e
+    return float(e @ e - b @ np.linalg.solve(np.eye(U.shape[1]) + U.T @ U, b))
+
+
+def _noise_ratio(d: Any) -> FloatArray:
+    """sqrt(sigma^2 + sigma_m^2) / sigma per element of z (zvector.zvec order): z times it is the residual
+    in noise units (the fits' z divides by the model's marginal uncertainty too, which hid a 525 N
+    pulse: seed 31 rec_001 of test_diagnose_outside's late_pulse, window excess -2689 over n = 8271)."""
+    rec, t0 = d.recording_, d.alignment_.t_touch_rec - 0.01
+    sm = d.sigma_model_
+    parts = []
+    for name in sorted(d.residuals_before_):
+        w = rec.channels[name].t >= t0
+        sig = np.asarray(d.alignment_.sigma[name], dtype=float)
+        sd = np.sqrt(sig ** 2 + (sm[name][w] ** 2 if name in sm else 0.0)) * np.ones((int(w.sum()), sig.size))
+        parts.append((sd / np.where(sig > 0, sig, 1.0)).ravel())
+    return np.concatenate(parts)
 
 
 def _ztimes(d: Any) -> FloatArray:
@@ -217,7 +249,8 @@ def _result(d: Any, x: FloatArray, sd: FloatArray, share: float | None, share_in
     vals["t_0"] = float(x[6] + off - t_td)
     stds = {k: (float(v) if np.isfinite(v) else None) for k, v in zip(names, sd)}
     a, b = vals["t_0"], vals["t_0"] + vals["T"]
-    base = {"space": "the fits' normalised residual (zvector.zvec)", "held_out": "channels", "bases": 8,
+    base = {"space": "fitted on the fits' normalised residual (zvector.zvec); scored in noise units under the "
+                     "detector's covariance I + U U^T (gls_ss)", "held_out": "channels", "bases": 8,
             "params": vals, "param_std": stds, "param_units": {p.name: p.unit for p in BodyForceBoxTerm.params},
             "t_0_meaning": "box start after touchdown, s (recording's touchdown)",
             "force_body_n": [float(v) for v in Fb], "application_point_body_m": [float(v) for v in r_perp],
