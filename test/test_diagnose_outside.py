@@ -148,11 +148,9 @@ OUTSIDE = (TimedPulse, OneLegGearSpring, OnePadSoil, LatePulse, OneStrutSpring)
 #: (seed 31, recording 1) was named pad_friction_leg4 before the rival local forms (acceptance.py);
 #: it is now unexplained on leg 4 (the rival soil_stiffness_leg4 holds out better: CV chi^2 18992
 #: against 23158). Measured at commit bcfe438: one_pad_soil, one_strut_spring and timed_pulse pass.
-_KNOWN_OPEN: dict[str, str] = {
-    "late_pulse": "issue 16 open: the late pulse (seed 31 rec 1, 525 N for 189 ms from 131 ms) is answered unexplained "
-                  "but located 23 ms after it starts (session 5: the change point on the pose x, which the whitened scan "
-                  "flags from 198 ms; the force scan's box, Z 10.4, starts 109 ms late; before: 67 ms): onset within "
-                  "10 ms not met"}
+#: (session 11: the late pulse is located within 10 ms now, -2.8 ms: diagnose/accelbox.py; its entry
+#: removed, the strict xfail had turned into an XPASS)
+_KNOWN_OPEN: dict[str, str] = {}
 
 
 @pytest.mark.slow
