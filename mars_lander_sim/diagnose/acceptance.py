@@ -493,6 +493,15 @@ class JointWhitener:
         Q, S, _ = np.linalg.svd(V[:, keep], full_matrices=False) if keep.any() else (np.zeros((len(self.w), 0)), np.zeros(0), None)
         self.Q, self.f = Q, 1.0 / np.sqrt(1.0 + S ** 2) - 1.0
 
+    def unwhite(self, e: np.ndarray) -> np.ndarray:
+        """The inverse of :meth:`white`: z (n,) or (n, k) in z units from C^-1/2 (z w);
+        (I + Q diag(f) Q^T)^-1 = I + Q diag(1 / (1 + f) - 1) Q^T (Q orthonormal, 1 + f > 0)."""
+        g = 1.0 / (1.0 + self.f) - 1.0
+        y = (e + self.Q @ (g[:, None] * (self.Q.T @ e))) if e.ndim == 2 else e + self.Q @ (g * (self.Q.T @ e))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            out = y / (self.w if y.ndim == 1 else self.w[:, None])
+        return np.asarray(np.where(np.isfinite(out), out, 0.0), dtype=np.float64)
+
     def white(self, z: np.ndarray) -> np.ndarray:
         """C^-1/2 (z w) for a residual vector (n,) or a Jacobian (n, k) in z units."""
         e = z * (self.w if z.ndim == 1 else self.w[:, None])

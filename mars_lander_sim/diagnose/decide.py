@@ -22,6 +22,7 @@ from mars_lander_sim.common.errors import DiagnoseError
 from mars_lander_sim.diagnose import align as al
 from mars_lander_sim.diagnose.acceptance import JointWhitener, acceptance, joint_chi2, paired_blocks
 from mars_lander_sim.diagnose.onset import probed, term_onset
+from mars_lander_sim.diagnose.polish import joint_refine
 from mars_lander_sim.diagnose.recording import Recording, read_bag
 from mars_lander_sim.diagnose.simchannels import SimRun
 from mars_lander_sim.diagnose.levelsplit import applies as sensor_term, sensor_levels
@@ -43,6 +44,30 @@ def significance(best: dict[str, Any], cls: Any) -> float | None:
     zs = [abs(best["params"][p.name] - p.null) / best["param_std"][p.name] for p in cls.params
           if np.isfinite(best["param_std"].get(p.name, np.nan)) and best["param_std"][p.name] > 0]
     return max(zs) if zs else None
+
+
+def naming_mask(d: Any) -> np.ndarray:
+    """Boolean mask over the residual vector (zvector.zvec order): the mismatching signals inside
+    their windows, except a leg's *strokes* only the whitened box scan flagged (``source`` "scan"):
+    they locate the leg and the onset, but their window is no measure of the mismatch a term must
+    explain (zvector.window_mask's reason). zvector.window_mask tells those strokes by ``leg is not
+    None``; since session 9 the late pad template (onset._late_pad_onset) writes its pad's leg on
+    every non-stroke mismatch too, and then every scan-flagged pose and accelerometer signal fell
+    out: benchmark seed 111 rec_002 (a slosh; pose x and the accelerometer flagged by the box scan,
+    leg 3 from the pad template) had an empty window, so its explained share was the "no excess
+    seen" fallback 1.0 whatever the fit ("leaves 100 %"). Here the strokes are told by channel."""
+    rec = d.recording_
+    parts = []
+    for name in sorted(d.residuals_before_):
+        t = rec.channels[name].t
+        t = t[t >= d.alignment_.t_touch_rec - 0.01]
+        sigs = rec.profile.channels[name].signals
+        m = np.zeros((len(t), len(sigs)), dtype=bool)
+        for mm in d.mismatches_:
+            if mm.channel == name and not (getattr(mm, "source", "window") == "scan" and mm.channel == "strokes"):
+                m[:, sigs.index(mm.signal)] = (t >= mm.onset) & (t <= mm.end)
+        parts.append(m.ravel())
+    return np.concatenate(parts)
 
 
 def joint_order(d: Any) -> dict[str, Any] | None:
@@ -117,6 +142,10 @@ def decide(d: Any) -> None:
 
     d.config_form_ = set()
     configfit.refine(d)  # the leading config-equivalent terms in their exact form
+    mask = d._window_mask()  # the flagged signals inside their windows (the naming rule's excess)
+    # where the fits' floor hides the mismatch (only the joint form sees it), the leading fits
+    # polished in that form too (polish.joint_refine)
+    d.joint_refined_ = joint_refine(d, mask)
     d.joint_order_ = joint_order(d)  # the near rivals under the detector's joint covariance
     best = d.ranking_[0]
     cls = d.library_[best["name"]]
@@ -127,8 +156,7 @@ def decide(d: Any) -> None:
     d.best_pred_ = pred
     d.residuals_after_ = al.residuals(d.recording_, pred, d.alignment_.offset, d.alignment_.t_touch_rec)
     left = d._locate(d.residuals_after_)
-    # the excess chi^2 over the mismatch itself (flagged signals inside their windows)
-    mask = d._window_mask()
+    # the excess chi^2 over the mismatch itself (flagged signals inside their windows: mask)
     zb = d._zvec(pred)
     ratio, d.explained_ratio_joint_ = explained_share(d, zb, mask)
     worst_left = max((m.peak_score for m in left), default=0.0)
