@@ -115,3 +115,35 @@ def test_joint_refine_moves_a_fit_to_the_joint_optimum(monkeypatch: pytest.Monke
     # where the diagonal form sees an excess the fits are left alone
     d._z_nominal = np.full(n, 3.0)
     assert polish.joint_refine(d, mask) == []
+
+
+def test_channel_cv_profiles_the_touchdown_conditions() -> None:
+    """A right linear model whose data carry a conditions error (a column of the basis U, shared by
+    every channel): fitted on two channels without the conditions the parameters absorb it and the
+    third channel is predicted badly; with them profiled it is predicted to its noise."""
+    rng = np.random.default_rng(7)
+    n_c = 200
+    chans = ["accel"] * n_c + ["pose"] * n_c + ["strokes"] * n_c
+    n = len(chans)
+    H = rng.normal(size=(n, 2))
+    H[:n_c] *= 0.1  # the accelerometer hardly sees the term
+    u = rng.normal(size=(n, 1))
+    u[: 2 * n_c] += 3.0 * H[: 2 * n_c, :1]  # on two channels the conditions look like the term
+    theta_true = np.array([0.8, -0.5])
+    y = H @ theta_true + 4.0 * u[:, 0] + rng.normal(size=n)
+
+    def batch_z(rows: list[tuple[str, np.ndarray]]) -> list[np.ndarray]:
+        return [y - H @ np.asarray(th, dtype=float) for _nm, th in rows]
+
+    x_fit = np.linalg.lstsq(H, y, rcond=None)[0]
+    z = batch_z([("lin", x_fit)])[0]
+    d = SimpleNamespace(_zsignals=lambda: [(c, "s") for c in chans], _zbasis=lambda: u, library_={"lin": _Lin},
+                        _batch_z=batch_z)
+    got = acceptance.channel_cv(d, [("lin", x_fit, -H, z)])[0]
+    plain = 0.0
+    for c in ("accel", "pose", "strokes"):
+        keep = np.array(chans) != c
+        th = x_fit + np.linalg.lstsq(H[keep], z[keep], rcond=None)[0]
+        r = (y - H @ th)[~keep]
+        plain += float(r @ r)
+    assert got < 1.5 * n < plain  # profiled: about the noise; without: the conditions' error
