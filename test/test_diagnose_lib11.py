@@ -120,7 +120,8 @@ def test_joint_refine_moves_a_fit_to_the_joint_optimum(monkeypatch: pytest.Monke
 def test_channel_cv_profiles_the_touchdown_conditions() -> None:
     """A right linear model whose data carry a conditions error (a column of the basis U, shared by
     every channel): fitted on two channels without the conditions the parameters absorb it and the
-    third channel is predicted badly; with them profiled it is predicted to its noise."""
+    third channel is predicted badly; with them profiled in the training fit the parameters stay
+    near the truth and the held-out channels are predicted about as the true parameters predict them."""
     rng = np.random.default_rng(7)
     n_c = 200
     chans = ["accel"] * n_c + ["pose"] * n_c + ["strokes"] * n_c
@@ -146,4 +147,5 @@ def test_channel_cv_profiles_the_touchdown_conditions() -> None:
         th = x_fit + np.linalg.lstsq(H[keep], z[keep], rcond=None)[0]
         r = (y - H @ th)[~keep]
         plain += float(r @ r)
-    assert got < 1.5 * n < plain  # profiled: about the noise; without: the conditions' error
+    oracle = float((y - H @ theta_true) @ (y - H @ theta_true))  # the true parameters on every channel
+    assert got < 1.1 * oracle < plain  # profiled: about the truth's; without: the absorbed conditions' error

@@ -311,23 +311,25 @@ def channel_cv(d: Any, items: list[tuple[str, np.ndarray, np.ndarray, np.ndarray
     term's channel hold-out at 23 636 against the gear-spring rival's 20 652, a "tie"; re-simulated
     it is 1940 (in sample 1936) and 10 009 in all.
 
-    The touchdown conditions are fitted with the step (session 11): the estimated conditions'
-    error is a nuisance shared by every channel (U, the model-uncertainty basis in z units,
-    Diagnoser._zbasis, with its unit prior), so the step on the other channels is
-    min ||z_k + J_k d + U_k a||^2 + ||a||^2 over (d, a), and the held-out channel is predicted
-    with both, z_c(theta + d) + U_c a. Without them the term's parameters absorb the training
-    channels' conditions error: benchmark seed 111 rec_006 (a one-leg Stribeck friction), fitted on
-    the accelerometer and the pose alone, strut_friction_leg2 took c_v +1088 N s/m to fit the pose's
-    own structure and predicted the strokes at 122 296 (in sample 3115), so the rival binding
-    (13 846) "held out as well"; with the conditions profiled 10 417 (the rival 15 809), in all
-    13 905 against the rival's 61 294 (docs/diagnose.md, "Session 11")."""
+    The touchdown conditions are fitted with the step (session 11), as nuisances of the training
+    channels only: the estimated conditions' error is shared by every channel (U, the
+    model-uncertainty basis in z units, Diagnoser._zbasis, with its unit prior), so the step on the
+    other channels is min ||z_k + J_k d + U_k a||^2 + ||a||^2 over (d, a); the held-out channel is
+    then predicted by the term alone, z_c(theta + d). Without a the term's parameters absorb the
+    training channels' conditions error: benchmark seed 111 rec_006 (a one-leg Stribeck friction),
+    fitted on the accelerometer and the pose alone, strut_friction_leg2 took c_v +1088 N s/m to fit
+    the pose's own structure and predicted the strokes at 122 296 (in sample 3115), so the rival
+    binding (13 846) "held out as well"; with a, 9457, in all 15 069 against the rival's 19 774.
+    Predicting the held-out channel with U_c a as well was tried and rejected: the fitted a
+    (|a| 9-11 prior sd) does not carry over between channels (generate(9, 1) rec_002, a slosh:
+    the strokes held out 2364 without it, 18 806 with it; docs/diagnose.md, "Session 11")."""
     chan = np.array([c for c, _ in d._zsignals()])
     cnames = list(np.unique(chan))
     U = np.asarray(d._zbasis(), dtype=float)
     U = np.where(np.isfinite(U), U, 0.0)
     m = U.shape[1]
     rows: list[tuple[str, np.ndarray]] = []
-    where: list[tuple[int, np.ndarray]] = []
+    where: list[int] = []
     for name, theta, J, z in items:
         cls = d.library_[name]
         lo = np.array([p.lo for p in cls.params])
@@ -337,7 +339,7 @@ def channel_cv(d: Any, items: list[tuple[str, np.ndarray, np.ndarray, np.ndarray
             keep = chan != c
             A = np.vstack([np.hstack([J[keep], U[keep]]), np.hstack([np.zeros((m, k)), np.eye(m)])])
             sol = np.linalg.lstsq(A, -np.concatenate([z[keep], np.zeros(m)]), rcond=None)[0]
-            where.append((len(rows), sol[k:]))
+            where.append(len(rows))
             rows.append((name, np.clip(np.asarray(theta, dtype=float) + sol[:k], lo, hi)))
     zs = d._batch_z(rows) if rows else []
     out, i = [], 0
@@ -345,8 +347,7 @@ def channel_cv(d: Any, items: list[tuple[str, np.ndarray, np.ndarray, np.ndarray
         tot = 0.0
         for c in cnames:
             sel = chan == c
-            j, a = where[i]
-            zh = zs[j][sel] + U[sel] @ a
+            zh = zs[where[i]][sel]
             tot += float(zh @ zh)
             i += 1
         out.append(tot)
