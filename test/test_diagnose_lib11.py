@@ -9,9 +9,8 @@ import numpy as np
 import pytest
 
 from mars_lander_sim.core.extensions.plugins import Param
-from mars_lander_sim.diagnose import acceptance, polish, zvector
+from mars_lander_sim.diagnose import acceptance, decide, zvector
 from mars_lander_sim.diagnose.acceptance import JointWhitener
-from mars_lander_sim.diagnose.decide import naming_mask
 from mars_lander_sim.diagnose.locate import SignalMismatch
 
 
@@ -50,7 +49,7 @@ def test_naming_mask_keeps_scan_flagged_body_signals_that_carry_a_pad_leg() -> N
     stroke = SignalMismatch("strokes", "stroke_1_2", 0.3, 0.9, 60.0, 0.0, 1, source="scan")
     win = SignalMismatch("strokes", "stroke_1_1", 0.3, 0.5, 20.0, 3.0, 1, source="window")
     d = _fake_d([pose, acc, stroke, win])
-    m = naming_mask(d)
+    m = decide.naming_mask(d)
     t = np.arange(0.0, 1.0, 0.01)
     t = t[t >= 0.19]
     grid = {k: m_.reshape(len(t), -1) for k, m_ in zip(("accel", "pose", "strokes"), np.split(m, np.cumsum([3 * len(t), 2 * len(t)])))}
@@ -67,10 +66,10 @@ def test_floor_hides_only_without_a_diagonal_excess() -> None:
     mask = np.zeros(100, dtype=bool)
     mask[10:60] = True
     d = SimpleNamespace(_z_nominal=np.full(100, 0.5))
-    assert polish.floor_hides(d, mask)
+    assert decide.floor_hides(d, mask)
     d._z_nominal = np.full(100, 1.5)
-    assert not polish.floor_hides(d, mask)
-    assert not polish.floor_hides(d, np.zeros(100, dtype=bool))  # no window: nothing to judge
+    assert not decide.floor_hides(d, mask)
+    assert not decide.floor_hides(d, np.zeros(100, dtype=bool))  # no window: nothing to judge
 
 
 class _Lin:
@@ -105,7 +104,7 @@ def test_joint_refine_moves_a_fit_to_the_joint_optimum(monkeypatch: pytest.Monke
     monkeypatch.setattr(zvector, "zgroups", lambda _d: np.repeat(np.arange(3), n // 3))
     mask = np.zeros(n, dtype=bool)
     mask[:50] = True
-    assert polish.joint_refine(d, mask) == ["lin"]
+    assert decide.joint_refine(d, mask) == ["lin"]
     r = d.ranking_[0]
     got = np.array([r["params"]["a"], r["params"]["b"]])
     assert np.linalg.norm(got - x_joint) < 0.1 * np.linalg.norm(x_diag - x_joint)
@@ -114,7 +113,7 @@ def test_joint_refine_moves_a_fit_to_the_joint_optimum(monkeypatch: pytest.Monke
     assert np.all(np.isfinite(list(r["param_std"].values())))
     # where the diagonal form sees an excess the fits are left alone
     d._z_nominal = np.full(n, 3.0)
-    assert polish.joint_refine(d, mask) == []
+    assert decide.joint_refine(d, mask) == []
 
 
 def test_channel_cv_profiles_the_touchdown_conditions() -> None:

@@ -13,6 +13,7 @@ fitted on one recording, simulated for another of the same rig.
 """
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any
 
@@ -22,7 +23,6 @@ from mars_lander_sim.common.errors import DiagnoseError
 from mars_lander_sim.diagnose import align as al
 from mars_lander_sim.diagnose.acceptance import JointWhitener, acceptance, joint_chi2, paired_blocks
 from mars_lander_sim.diagnose.onset import probed, term_onset
-from mars_lander_sim.diagnose.polish import joint_refine
 from mars_lander_sim.diagnose.recording import Recording, read_bag
 from mars_lander_sim.diagnose.simchannels import SimRun
 from mars_lander_sim.diagnose.levelsplit import applies as sensor_term, sensor_levels
@@ -44,6 +44,81 @@ def significance(best: dict[str, Any], cls: Any) -> float | None:
     zs = [abs(best["params"][p.name] - p.null) / best["param_std"][p.name] for p in cls.params
           if np.isfinite(best["param_std"].get(p.name, np.nan)) and best["param_std"][p.name] > 0]
     return max(zs) if zs else None
+
+
+#: Joint-form polish (:func:`joint_refine`): at most this many leading candidates ...
+JOINT_MAX = 3
+#: ... those whose chi^2 is within this factor of the best (configfit.POLISH_RATIO's rule).
+JOINT_RATIO = 4.0
+
+
+def floor_hides(d: Any, mask: np.ndarray) -> bool:
+    """True when the nominal's diagonal excess chi^2 over the naming window (``mask``, the
+    flagged signals inside their windows) is not positive: the fits' floor sigma_m hides the
+    mismatch, which only the detector's joint covariance sees (decide.explained_share then judges
+    the share in the joint form)."""
+    nm = int(mask.sum())
+    z0 = d._z_nominal
+    return nm > 0 and float(z0[mask] @ z0[mask]) - nm <= 0.0
+
+
+def joint_refine(d: Any, mask: np.ndarray) -> list[str]:
+    """Polish the leading refined candidates under the detector's joint covariance where the
+    floor hides the mismatch (:func:`floor_hides`); returns the names refitted.
+
+    Reason: the local stage and the polish minimise the diagonal chi^2 (z = r / sqrt(sigma^2 +
+    sigma_m^2)), but where the nominal's diagonal excess over the window is not positive the
+    mismatch is seen, and its share judged (decide.explained_share), only in the joint form
+    e^T C^-1 e (acceptance.JointWhitener). There the diagonal optimum fits the floor, not the
+    effect: benchmark seed 111 rec_002 (a pendulum slosh, 138.2 kg at 3.87 Hz) was fitted at
+    142.4 kg, 4.51 Hz (diagonal chi^2 4958, the truth's 5179), leaving 37 % of the joint excess,
+    the truth's parameters 27 % (docs/diagnose.md, "Session 11"). Each candidate is polished
+    (polish.polish_all, the same wide central differences) on the whitened residual
+    C^-1/2 (z w) from its current fit; its entry gets the joint optimum (``form`` unchanged,
+    ``fit_metric`` "joint", ``chi2_joint``, ``chi2_diagonal_fit`` the diagonal fit's chi^2, and
+    ``chi2`` the diagonal chi^2 at the new point), and the covariance is the block-robust one in
+    the whitened metric (localfit.robust_cov on the whitened Jacobian, residual and basis: the
+    GLS estimator's)."""
+    from mars_lander_sim.diagnose import acceptance as acc, zvector
+    from mars_lander_sim.diagnose.localfit import Problem, robust_cov
+    from mars_lander_sim.diagnose.polish import polish_all
+
+    if not d.ranking_ or not floor_hides(d, mask):
+        return []
+    best = min(r["chi2"] for r in d.ranking_)
+    st = getattr(d, "fit_state_", {})
+    lead = [r for r in sorted(d.ranking_, key=lambda r: r["chi2"])
+            if r.get("refined") and r["name"] in st and r["chi2"] <= JOINT_RATIO * max(best, 1e-12)][:JOINT_MAX]
+    if not lead:
+        return []
+    jw = acc.JointWhitener(d)
+    starts = [(r["name"], d.library_[r["name"]], np.array([r["params"][p.name] for p in d.library_[r["name"]].params]))
+              for r in lead]
+    res = polish_all(starts, lambda rows: [jw.white(z) for z in d._batch_z(rows)])
+    blocks, groups = d._zblocks(), zvector.zgroups(d)
+    Uw = jw.white(d._zbasis())
+    n = d.n_resid_
+    out = []
+    for r, (name, cls, x0), (x, w, Jw, cw) in zip(lead, starts, res):
+        if np.allclose(x, x0) or Jw.size == 0:
+            continue
+        z = d._batch_z([(name, x)])[0]
+        J = jw.unwhite(Jw)
+        cov = robust_cov(Jw, w, blocks, Uw, groups)
+        std = np.sqrt(np.maximum(np.diag(cov), 0.0))
+        k = len(cls.params)
+        c = float(z @ z)
+        r.update(chi2_diagonal_fit=float(r["chi2"]), chi2=c, bic=float(c + k * math.log(n)), aic=float(c + 2 * k),
+                 chi2_joint=float(cw), fit_metric="joint",
+                 params={p.name: float(v) for p, v in zip(cls.params, x)},
+                 param_std={p.name: float(s) for p, s in zip(cls.params, std)}, param_cov=cov.tolist())
+        pr = Problem(name, x.copy(), np.array([p.lo for p in cls.params]), np.array([p.hi for p in cls.params]),
+                     np.array([0.01 * p.scale for p in cls.params]))
+        pr.x, pr.z, pr.J, pr.chi2 = x.copy(), z, J, c
+        st[name] = pr
+        out.append(name)
+    d.ranking_.sort(key=lambda r: r["bic"])
+    return out
 
 
 def naming_mask(d: Any) -> np.ndarray:
@@ -144,7 +219,7 @@ def decide(d: Any) -> None:
     configfit.refine(d)  # the leading config-equivalent terms in their exact form
     mask = d._window_mask()  # the flagged signals inside their windows (the naming rule's excess)
     # where the fits' floor hides the mismatch (only the joint form sees it), the leading fits
-    # polished in that form too (polish.joint_refine)
+    # polished in that form too (joint_refine)
     d.joint_refined_ = joint_refine(d, mask)
     d.joint_order_ = joint_order(d)  # the near rivals under the detector's joint covariance
     best = d.ranking_[0]
