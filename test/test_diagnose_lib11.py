@@ -148,3 +148,29 @@ def test_channel_cv_profiles_the_touchdown_conditions() -> None:
         plain += float(r @ r)
     oracle = float((y - H @ theta_true) @ (y - H @ theta_true))  # the true parameters on every channel
     assert got < 1.1 * oracle < plain  # profiled: about the truth's; without: the absorbed conditions' error
+
+
+class _One:
+    name = "one"
+    params = (Param("a", "1", -10.0, 10.0, 1.0),)
+
+
+def test_joint_order_moves_a_refined_term_over_an_unrefined_grid_point(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Where the floor hides the mismatch and the diagonal best was never refined, the refined term
+    of lowest joint chi^2 leads only when it beats the grid point by more than 5 sqrt(2 n)."""
+    n = 400
+    rng = np.random.default_rng(9)
+    ident = SimpleNamespace(white=lambda z: z)
+    monkeypatch.setattr(decide, "JointWhitener", lambda _d: ident)
+    monkeypatch.setattr(decide, "floor_hides", lambda _d, _m: True)
+    monkeypatch.setattr(decide, "naming_mask", lambda _d: np.ones(n, dtype=bool))
+    z_grid = rng.normal(size=n) * 3.0  # the unrefined grid point: chi^2 ~ 9 n
+    for z_ref, moves in ((rng.normal(size=n), True), (0.99 * z_grid, False)):  # 9 n better / within the spread
+        st = SimpleNamespace(z=z_ref, J=rng.normal(size=(n, 1)) * 1e-3, x=np.zeros(1))
+        grid = {"name": "grid", "refined": False, "chi2": 1.0, "params": {"a": 0.5}}
+        ref = {"name": "one", "refined": True, "chi2": 2.0, "params": {"a": 0.0}}
+        d = SimpleNamespace(ranking_=[grid, ref], fit_state_={"one": st}, library_={"grid": _One, "one": _One},
+                            _batch_z=lambda rows: [z_grid for _ in rows], _z_nominal=np.zeros(n))
+        out = decide.joint_order(d)
+        assert out is not None and out["moved"] is moves
+        assert (d.ranking_[0]["name"] == "one") is moves

@@ -170,6 +170,8 @@ def joint_order(d: Any) -> dict[str, Any] | None:
         return bool(r.get("refined")) and s is not None and s.z is not None and s.J is not None
 
     near = [r for r in d.ranking_ if usable(r)]
+    if near and not usable(best) and floor_hides(d, naming_mask(d)):
+        return _joint_over_unrefined(d, best, near)
     if len(near) < 2 or not usable(best):
         return None
     jw = JointWhitener(d)
@@ -190,6 +192,29 @@ def joint_order(d: Any) -> dict[str, Any] | None:
         d.ranking_.remove(top)
         d.ranking_.insert(0, top)
     return out
+
+
+def _joint_over_unrefined(d: Any, best: dict[str, Any], near: list[dict[str, Any]]) -> dict[str, Any]:
+    """joint_order where the diagonal best was never refined (its grid point leads the BIC) and the
+    floor hides the mismatch: the refined candidate of lowest joint chi^2 (one Gauss-Newton step
+    under C, :func:`joint_chi2`) moves to the front when it beats the unrefined best's grid point
+    under C by more than the noise's spread 5 sqrt(2 n) (no cross-validation: the grid point has
+    no Jacobian). Found on generate(9, 1) rec_008 (an accelerometer drift): pad_friction's grid
+    point (diagonal 2722, never refined) led the ranking after the joint grid order refined
+    accel_bias_drift (docs/diagnose.md, "Session 11")."""
+    st = d.fit_state_
+    jw = JointWhitener(d)
+    chi = {r["name"]: joint_chi2(jw, st[r["name"]].z, st[r["name"]].J) for r in near}
+    cls = d.library_[best["name"]]
+    zb = d._batch_z([(best["name"], np.array([best["params"][p.name] for p in cls.params], dtype=float))])[0]
+    c_best = joint_chi2(jw, zb, None)
+    top = min(near, key=lambda r: chi[r["name"]])
+    moved = bool(chi[top["name"]] < c_best - 5.0 * np.sqrt(2.0 * zb.size))
+    if moved:
+        d.ranking_.remove(top)
+        d.ranking_.insert(0, top)
+    return {"joint_chi2": chi, "joint_chi2_nominal": joint_chi2(jw, d._z_nominal, None), "diagonal_best": best["name"],
+            "diagonal_best_unrefined_joint_chi2": c_best, "joint_best": top["name"], "moved": moved}
 
 
 def explained_share(d: Any, zb: np.ndarray, mask: np.ndarray) -> tuple[float, float | None]:

@@ -487,6 +487,7 @@ class Diagnoser:
         cand = list(zip(rows, chi))
         z0 = self._z_nominal
         profiles: dict[str, list[tuple[float, FloatArray]]] = {}  # variable projection, in grid order
+        zlin: list[tuple[str, FloatArray]] = []  # the projected points' linearised residuals
         for name, x, i0, amp in probes:
             cls = self.library_[name]
             J = np.column_stack([(zs[i0 + q] - z0) / cls.params[j].scale for q, j in enumerate(amp)])
@@ -496,11 +497,13 @@ class Diagnoser:
                 xa[j] = float(np.clip(x[j] + da[q], cls.params[j].lo, cls.params[j].hi))
             zl = z0 + J @ (xa[amp] - x[amp])
             cand.append(((name, xa), float(zl @ zl)))
+            zlin.append((name, zl))
             profiles.setdefault(name, []).append((float(zl @ zl), xa))
         for (name, x), c in cand:
             if name not in best_pt or c < best_pt[name][0]:
                 best_pt[name] = (c, x)
         order = sorted(best_pt, key=lambda k: best_pt[k][0])
+        order = self._joint_grid_order(order, [(nm, z) for (nm, _x), z in zip(rows, zs)] + zlin)  # (session 11)
         # local stage: least_squares from the best grid point and from the best other start
         # (grid point, linear start or projected point) of each of the top_k candidates
         problems = []
@@ -574,6 +577,27 @@ class Diagnoser:
                 "equation": (cls.__doc__ or "").strip(),
             })
         self.ranking_.sort(key=lambda r: r["bic"])
+
+    def _joint_grid_order(self, order: list[str], zcand: list[tuple[str, FloatArray]]) -> list[str]:
+        """The candidates' order for the local stage: by their best grid chi^2 (``order``), unless
+        the fits' floor hides the mismatch (decide.floor_hides: the nominal's diagonal excess over
+        the naming window is not positive), then by the joint chi^2 (acceptance.JointWhitener) of
+        each candidate's best grid point (``zcand``: (name, residual vector) of every grid row and
+        projected point), the form the mismatch is seen and judged in. Reason: generate(9, 1)
+        rec_008 (an accelerometer drift) never refined accel_bias_drift - its best diagonal grid
+        chi^2, 3552, was about the nominal's, above six physical terms fitting the floor
+        (docs/diagnose.md, "Session 11"; session 9's open point)."""
+        if not order or not decide.floor_hides(self, decide.naming_mask(self)):
+            return order
+        from mars_lander_sim.diagnose.acceptance import JointWhitener
+
+        jw = JointWhitener(self)
+        best: dict[str, float] = {}
+        for name, z in zcand:
+            w = jw.white(z)
+            best[name] = min(best.get(name, np.inf), float(w @ w))
+        self.joint_grid_ = dict(best)
+        return sorted(order, key=lambda k: best.get(k, np.inf))
 
     def _decide(self) -> None:
         decide.decide(self)  # the decision (decide.py): explained, accepted, separated from its rivals
