@@ -170,7 +170,7 @@ def test_joint_order_moves_a_refined_term_over_an_unrefined_grid_point(monkeypat
         grid = {"name": "grid", "refined": False, "chi2": 1.0, "params": {"a": 0.5}}
         ref = {"name": "one", "refined": True, "chi2": 2.0, "params": {"a": 0.0}}
         d = SimpleNamespace(ranking_=[grid, ref], fit_state_={"one": st}, library_={"grid": _One, "one": _One},
-                            _batch_z=lambda rows: [z_grid for _ in rows], _z_nominal=np.zeros(n))
+                            _batch_z=lambda rows: [z_grid for _ in rows], _z_nominal=np.zeros(n), mismatches_=[object()])
         out = decide.joint_order(d)
         assert out is not None and out["moved"] is moves
         assert (d.ranking_[0]["name"] == "one") is moves

@@ -170,7 +170,7 @@ def joint_order(d: Any) -> dict[str, Any] | None:
         return bool(r.get("refined")) and s is not None and s.z is not None and s.J is not None
 
     near = [r for r in d.ranking_ if usable(r)]
-    if near and not usable(best) and floor_hides(d, naming_mask(d)):
+    if near and not usable(best) and getattr(d, "mismatches_", None) and floor_hides(d, naming_mask(d)):
         return _joint_over_unrefined(d, best, near)
     if len(near) < 2 or not usable(best):
         return None
