@@ -309,28 +309,46 @@ def channel_cv(d: Any, items: list[tuple[str, np.ndarray, np.ndarray, np.ndarray
     large and the linearisation is wrong. Measured on fresh seed 20 rec_006 (one-leg friction):
     linearised, the accelerometer held out was predicted at 15 505 (in sample 1936), the named
     term's channel hold-out at 23 636 against the gear-spring rival's 20 652, a "tie"; re-simulated
-    it is 1940 (in sample 1936) and 10 009 in all."""
+    it is 1940 (in sample 1936) and 10 009 in all.
+
+    The touchdown conditions are fitted with the step (session 11), as nuisances of the training
+    channels only: the estimated conditions' error is shared by every channel (U, the
+    model-uncertainty basis in z units, Diagnoser._zbasis, with its unit prior), so the step on the
+    other channels is min ||z_k + J_k d + U_k a||^2 + ||a||^2 over (d, a); the held-out channel is
+    then predicted by the term alone, z_c(theta + d). Without a the term's parameters absorb the
+    training channels' conditions error: benchmark seed 111 rec_006 (a one-leg Stribeck friction),
+    fitted on the accelerometer and the pose alone, strut_friction_leg2 took c_v +1088 N s/m to fit
+    the pose's own structure and predicted the strokes at 122 296 (in sample 3115), so the rival
+    binding (13 846) "held out as well"; with a, 9457, in all 15 069 against the rival's 19 774.
+    Predicting the held-out channel with U_c a as well was tried and rejected: the fitted a
+    (|a| 9-11 prior sd) does not carry over between channels (generate(9, 1) rec_002, a slosh:
+    the strokes held out 2364 without it, 18 806 with it; docs/diagnose.md, "Session 11")."""
     chan = np.array([c for c, _ in d._zsignals()])
     cnames = list(np.unique(chan))
+    U = np.asarray(d._zbasis(), dtype=float)
+    U = np.where(np.isfinite(U), U, 0.0)
+    m = U.shape[1]
     rows: list[tuple[str, np.ndarray]] = []
     where: list[int] = []
     for name, theta, J, z in items:
         cls = d.library_[name]
         lo = np.array([p.lo for p in cls.params])
         hi = np.array([p.hi for p in cls.params])
+        k = J.shape[1]
         for c in cnames:
             keep = chan != c
-            step = -np.linalg.lstsq(J[keep], z[keep], rcond=None)[0]
+            A = np.vstack([np.hstack([J[keep], U[keep]]), np.hstack([np.zeros((m, k)), np.eye(m)])])
+            sol = np.linalg.lstsq(A, -np.concatenate([z[keep], np.zeros(m)]), rcond=None)[0]
             where.append(len(rows))
-            rows.append((name, np.clip(np.asarray(theta, dtype=float) + step, lo, hi)))
+            rows.append((name, np.clip(np.asarray(theta, dtype=float) + sol[:k], lo, hi)))
     zs = d._batch_z(rows) if rows else []
     out, i = [], 0
     for _item in items:
         tot = 0.0
         for c in cnames:
             sel = chan == c
-            zh = zs[where[i]]
-            tot += float(zh[sel] @ zh[sel])
+            zh = zs[where[i]][sel]
+            tot += float(zh @ zh)
             i += 1
         out.append(tot)
     return out
@@ -492,6 +510,15 @@ class JointWhitener:
         keep = np.isfinite(V).all(axis=0) & (np.abs(V).sum(axis=0) > 0)
         Q, S, _ = np.linalg.svd(V[:, keep], full_matrices=False) if keep.any() else (np.zeros((len(self.w), 0)), np.zeros(0), None)
         self.Q, self.f = Q, 1.0 / np.sqrt(1.0 + S ** 2) - 1.0
+
+    def unwhite(self, e: np.ndarray) -> np.ndarray:
+        """The inverse of :meth:`white`: z (n,) or (n, k) in z units from C^-1/2 (z w);
+        (I + Q diag(f) Q^T)^-1 = I + Q diag(1 / (1 + f) - 1) Q^T (Q orthonormal, 1 + f > 0)."""
+        g = 1.0 / (1.0 + self.f) - 1.0
+        y = (e + self.Q @ (g[:, None] * (self.Q.T @ e))) if e.ndim == 2 else e + self.Q @ (g * (self.Q.T @ e))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            out = y / (self.w if y.ndim == 1 else self.w[:, None])
+        return np.asarray(np.where(np.isfinite(out), out, 0.0), dtype=np.float64)
 
     def white(self, z: np.ndarray) -> np.ndarray:
         """C^-1/2 (z w) for a residual vector (n,) or a Jacobian (n, k) in z units."""

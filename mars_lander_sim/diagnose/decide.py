@@ -13,6 +13,7 @@ fitted on one recording, simulated for another of the same rig.
 """
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any
 
@@ -45,6 +46,105 @@ def significance(best: dict[str, Any], cls: Any) -> float | None:
     return max(zs) if zs else None
 
 
+#: Joint-form polish (:func:`joint_refine`): at most this many leading candidates ...
+JOINT_MAX = 3
+#: ... those whose chi^2 is within this factor of the best (configfit.POLISH_RATIO's rule).
+JOINT_RATIO = 4.0
+
+
+def floor_hides(d: Any, mask: np.ndarray) -> bool:
+    """True when the nominal's diagonal excess chi^2 over the naming window (``mask``, the
+    flagged signals inside their windows) is not positive: the fits' floor sigma_m hides the
+    mismatch, which only the detector's joint covariance sees (decide.explained_share then judges
+    the share in the joint form)."""
+    nm = int(mask.sum())
+    z0 = d._z_nominal
+    return nm > 0 and float(z0[mask] @ z0[mask]) - nm <= 0.0
+
+
+def joint_refine(d: Any, mask: np.ndarray) -> list[str]:
+    """Polish the leading refined candidates under the detector's joint covariance where the
+    floor hides the mismatch (:func:`floor_hides`); returns the names refitted.
+
+    Reason: the local stage and the polish minimise the diagonal chi^2 (z = r / sqrt(sigma^2 +
+    sigma_m^2)), but where the nominal's diagonal excess over the window is not positive the
+    mismatch is seen, and its share judged (decide.explained_share), only in the joint form
+    e^T C^-1 e (acceptance.JointWhitener). There the diagonal optimum fits the floor, not the
+    effect: benchmark seed 111 rec_002 (a pendulum slosh, 138.2 kg at 3.87 Hz) was fitted at
+    142.4 kg, 4.51 Hz (diagonal chi^2 4958, the truth's 5179), leaving 37 % of the joint excess,
+    the truth's parameters 27 % (docs/diagnose.md, "Session 11"). Each candidate is polished
+    (polish.polish_all, the same wide central differences) on the whitened residual
+    C^-1/2 (z w) from its current fit; its entry gets the joint optimum (``form`` unchanged,
+    ``fit_metric`` "joint", ``chi2_joint``, ``chi2_diagonal_fit`` the diagonal fit's chi^2, and
+    ``chi2`` the diagonal chi^2 at the new point), and the covariance is the block-robust one in
+    the whitened metric (localfit.robust_cov on the whitened Jacobian, residual and basis: the
+    GLS estimator's)."""
+    from mars_lander_sim.diagnose import acceptance as acc, zvector
+    from mars_lander_sim.diagnose.localfit import Problem, robust_cov
+    from mars_lander_sim.diagnose.polish import polish_all
+
+    if not d.ranking_ or not floor_hides(d, mask):
+        return []
+    best = min(r["chi2"] for r in d.ranking_)
+    st = getattr(d, "fit_state_", {})
+    lead = [r for r in sorted(d.ranking_, key=lambda r: r["chi2"])
+            if r.get("refined") and r["name"] in st and r["chi2"] <= JOINT_RATIO * max(best, 1e-12)][:JOINT_MAX]
+    if not lead:
+        return []
+    jw = acc.JointWhitener(d)
+    starts = [(r["name"], d.library_[r["name"]], np.array([r["params"][p.name] for p in d.library_[r["name"]].params]))
+              for r in lead]
+    res = polish_all(starts, lambda rows: [jw.white(z) for z in d._batch_z(rows)])
+    blocks, groups = d._zblocks(), zvector.zgroups(d)
+    Uw = jw.white(d._zbasis())
+    n = d.n_resid_
+    out = []
+    for r, (name, cls, x0), (x, w, Jw, cw) in zip(lead, starts, res):
+        if np.allclose(x, x0) or Jw.size == 0:
+            continue
+        z = d._batch_z([(name, x)])[0]
+        J = jw.unwhite(Jw)
+        cov = robust_cov(Jw, w, blocks, Uw, groups)
+        std = np.sqrt(np.maximum(np.diag(cov), 0.0))
+        k = len(cls.params)
+        c = float(z @ z)
+        r.update(chi2_diagonal_fit=float(r["chi2"]), chi2=c, bic=float(c + k * math.log(n)), aic=float(c + 2 * k),
+                 chi2_joint=float(cw), fit_metric="joint",
+                 params={p.name: float(v) for p, v in zip(cls.params, x)},
+                 param_std={p.name: float(s) for p, s in zip(cls.params, std)}, param_cov=cov.tolist())
+        pr = Problem(name, x.copy(), np.array([p.lo for p in cls.params]), np.array([p.hi for p in cls.params]),
+                     np.array([0.01 * p.scale for p in cls.params]))
+        pr.x, pr.z, pr.J, pr.chi2 = x.copy(), z, J, c
+        st[name] = pr
+        out.append(name)
+    d.ranking_.sort(key=lambda r: r["bic"])
+    return out
+
+
+def naming_mask(d: Any) -> np.ndarray:
+    """Boolean mask over the residual vector (zvector.zvec order): the mismatching signals inside
+    their windows, except a leg's *strokes* only the whitened box scan flagged (``source`` "scan"):
+    they locate the leg and the onset, but their window is no measure of the mismatch a term must
+    explain (zvector.window_mask's reason). zvector.window_mask tells those strokes by ``leg is not
+    None``; since session 9 the late pad template (onset._late_pad_onset) writes its pad's leg on
+    every non-stroke mismatch too, and then every scan-flagged pose and accelerometer signal fell
+    out: benchmark seed 111 rec_002 (a slosh; pose x and the accelerometer flagged by the box scan,
+    leg 3 from the pad template) had an empty window, so its explained share was the "no excess
+    seen" fallback 1.0 whatever the fit ("leaves 100 %"). Here the strokes are told by channel."""
+    rec = d.recording_
+    parts = []
+    for name in sorted(d.residuals_before_):
+        t = rec.channels[name].t
+        t = t[t >= d.alignment_.t_touch_rec - 0.01]
+        sigs = rec.profile.channels[name].signals
+        m = np.zeros((len(t), len(sigs)), dtype=bool)
+        for mm in d.mismatches_:
+            if mm.channel == name and not (getattr(mm, "source", "window") == "scan" and mm.channel == "strokes"):
+                m[:, sigs.index(mm.signal)] = (t >= mm.onset) & (t <= mm.end)
+        parts.append(m.ravel())
+    return np.concatenate(parts)
+
+
 def joint_order(d: Any) -> dict[str, Any] | None:
     """Re-order the refined candidates by the joint covariance (:class:`JointWhitener`).
 
@@ -70,6 +170,8 @@ def joint_order(d: Any) -> dict[str, Any] | None:
         return bool(r.get("refined")) and s is not None and s.z is not None and s.J is not None
 
     near = [r for r in d.ranking_ if usable(r)]
+    if near and not usable(best) and getattr(d, "mismatches_", None) and floor_hides(d, naming_mask(d)):
+        return _joint_over_unrefined(d, best, near)
     if len(near) < 2 or not usable(best):
         return None
     jw = JointWhitener(d)
@@ -90,6 +192,29 @@ def joint_order(d: Any) -> dict[str, Any] | None:
         d.ranking_.remove(top)
         d.ranking_.insert(0, top)
     return out
+
+
+def _joint_over_unrefined(d: Any, best: dict[str, Any], near: list[dict[str, Any]]) -> dict[str, Any]:
+    """joint_order where the diagonal best was never refined (its grid point leads the BIC) and the
+    floor hides the mismatch: the refined candidate of lowest joint chi^2 (one Gauss-Newton step
+    under C, :func:`joint_chi2`) moves to the front when it beats the unrefined best's grid point
+    under C by more than the noise's spread 5 sqrt(2 n) (no cross-validation: the grid point has
+    no Jacobian). Found on generate(9, 1) rec_008 (an accelerometer drift): pad_friction's grid
+    point (diagonal 2722, never refined) led the ranking after the joint grid order refined
+    accel_bias_drift (docs/diagnose.md, "Session 11")."""
+    st = d.fit_state_
+    jw = JointWhitener(d)
+    chi = {r["name"]: joint_chi2(jw, st[r["name"]].z, st[r["name"]].J) for r in near}
+    cls = d.library_[best["name"]]
+    zb = d._batch_z([(best["name"], np.array([best["params"][p.name] for p in cls.params], dtype=float))])[0]
+    c_best = joint_chi2(jw, zb, None)
+    top = min(near, key=lambda r: chi[r["name"]])
+    moved = bool(chi[top["name"]] < c_best - 5.0 * np.sqrt(2.0 * zb.size))
+    if moved:
+        d.ranking_.remove(top)
+        d.ranking_.insert(0, top)
+    return {"joint_chi2": chi, "joint_chi2_nominal": joint_chi2(jw, d._z_nominal, None), "diagonal_best": best["name"],
+            "diagonal_best_unrefined_joint_chi2": c_best, "joint_best": top["name"], "moved": moved}
 
 
 def explained_share(d: Any, zb: np.ndarray, mask: np.ndarray) -> tuple[float, float | None]:
@@ -117,6 +242,10 @@ def decide(d: Any) -> None:
 
     d.config_form_ = set()
     configfit.refine(d)  # the leading config-equivalent terms in their exact form
+    mask = d._window_mask()  # the flagged signals inside their windows (the naming rule's excess)
+    # where the fits' floor hides the mismatch (only the joint form sees it), the leading fits
+    # polished in that form too (joint_refine)
+    d.joint_refined_ = joint_refine(d, mask)
     d.joint_order_ = joint_order(d)  # the near rivals under the detector's joint covariance
     best = d.ranking_[0]
     cls = d.library_[best["name"]]
@@ -127,8 +256,7 @@ def decide(d: Any) -> None:
     d.best_pred_ = pred
     d.residuals_after_ = al.residuals(d.recording_, pred, d.alignment_.offset, d.alignment_.t_touch_rec)
     left = d._locate(d.residuals_after_)
-    # the excess chi^2 over the mismatch itself (flagged signals inside their windows)
-    mask = d._window_mask()
+    # the excess chi^2 over the mismatch itself (flagged signals inside their windows: mask)
     zb = d._zvec(pred)
     ratio, d.explained_ratio_joint_ = explained_share(d, zb, mask)
     worst_left = max((m.peak_score for m in left), default=0.0)

@@ -127,3 +127,4 @@ def polish(name: str, cls: Any, x0: np.ndarray, evaluate: Callable[[list[tuple[s
            iterations: int = ITERATIONS) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
     """:func:`polish_all` for one candidate."""
     return polish_all([(name, cls, x0)], evaluate, iterations)[0]
+
