@@ -57,9 +57,7 @@ def test_naming_mask_keeps_scan_flagged_body_signals_that_carry_a_pad_leg() -> N
     assert grid["accel"][:, 1].sum() == ((t >= 0.45) & (t <= 0.9)).sum()
     assert grid["strokes"][:, 1].sum() == 0  # a leg's strokes only the box scan flagged: out
     assert grid["strokes"][:, 0].sum() == ((t >= 0.3) & (t <= 0.5)).sum()
-    # the old rule (a leg on a scan-flagged signal) drops the pose and accelerometer entirely
-    old = zvector.window_mask(d)
-    assert old.sum() == grid["strokes"][:, 0].sum() < m.sum()
+    # (the old rule, a leg on a scan-flagged signal, dropped the pose and accelerometer entirely)
 
 
 def test_floor_hides_only_without_a_diagonal_excess() -> None:

@@ -43,6 +43,7 @@ from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
 from mars_lander_sim.core.extensions.plugins import Param, Term
+from mars_lander_sim.diagnose.propose import noise_ratio
 
 FloatArray = NDArray[np.float64]
 
@@ -170,7 +171,9 @@ def propose_box(d: Any) -> dict[str, Any]:
             rows.append((NAME, np.clip(x + np.concatenate([step, [0.0, 0.0]]), lo, hi)))
             held.append(g)
         zh = d._batch_z(rows) if rows else []
-        ratio = _noise_ratio(d)                      # z -> noise units, per element
+        ratio = noise_ratio(d)                       # z -> noise units, per element (the fits' z divides by
+        # the model's marginal uncertainty too, which hid a 525 N pulse: seed 31 rec_001 of
+        # test_diagnose_outside's late_pulse, window excess -2689 over n = 8271)
         Ub = d._zbasis() * ratio[:, None]            # the model-uncertainty basis in noise units
         ss_cv = ss0 = n = 0.0
         per = {}
@@ -203,21 +206,6 @@ def gls_ss(e: FloatArray, U: FloatArray) -> float:
         return float(e @ e)
     b = U.T @ e
     return float(e @ e - b @ np.linalg.solve(np.eye(U.shape[1]) + U.T @ U, b))
-
-
-def _noise_ratio(d: Any) -> FloatArray:
-    """sqrt(sigma^2 + sigma_m^2) / sigma per element of z (zvector.zvec order): z times it is the residual
-    in noise units (the fits' z divides by the model's marginal uncertainty too, which hid a 525 N
-    pulse: seed 31 rec_001 of test_diagnose_outside's late_pulse, window excess -2689 over n = 8271)."""
-    rec, t0 = d.recording_, d.alignment_.t_touch_rec - 0.01
-    sm = d.sigma_model_
-    parts = []
-    for name in sorted(d.residuals_before_):
-        w = rec.channels[name].t >= t0
-        sig = np.asarray(d.alignment_.sigma[name], dtype=float)
-        sd = np.sqrt(sig ** 2 + (sm[name][w] ** 2 if name in sm else 0.0)) * np.ones((int(w.sum()), sig.size))
-        parts.append((sd / np.where(sig > 0, sig, 1.0)).ravel())
-    return np.concatenate(parts)
 
 
 def _ztimes(d: Any) -> FloatArray:

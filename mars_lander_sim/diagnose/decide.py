@@ -123,26 +123,11 @@ def joint_refine(d: Any, mask: np.ndarray) -> list[str]:
 
 def naming_mask(d: Any) -> np.ndarray:
     """Boolean mask over the residual vector (zvector.zvec order): the mismatching signals inside
-    their windows, except a leg's *strokes* only the whitened box scan flagged (``source`` "scan"):
-    they locate the leg and the onset, but their window is no measure of the mismatch a term must
-    explain (zvector.window_mask's reason). zvector.window_mask tells those strokes by ``leg is not
-    None``; since session 9 the late pad template (onset._late_pad_onset) writes its pad's leg on
-    every non-stroke mismatch too, and then every scan-flagged pose and accelerometer signal fell
-    out: benchmark seed 111 rec_002 (a slosh; pose x and the accelerometer flagged by the box scan,
-    leg 3 from the pad template) had an empty window, so its explained share was the "no excess
-    seen" fallback 1.0 whatever the fit ("leaves 100 %"). Here the strokes are told by channel."""
-    rec = d.recording_
-    parts = []
-    for name in sorted(d.residuals_before_):
-        t = rec.channels[name].t
-        t = t[t >= d.alignment_.t_touch_rec - 0.01]
-        sigs = rec.profile.channels[name].signals
-        m = np.zeros((len(t), len(sigs)), dtype=bool)
-        for mm in d.mismatches_:
-            if mm.channel == name and not (getattr(mm, "source", "window") == "scan" and mm.channel == "strokes"):
-                m[:, sigs.index(mm.signal)] = (t >= mm.onset) & (t <= mm.end)
-        parts.append(m.ravel())
-    return np.concatenate(parts)
+    their windows that a term must explain (:func:`zvector.window_mask`: a leg's strokes only the
+    box scan flagged are out)."""
+    from mars_lander_sim.diagnose import zvector
+
+    return zvector.window_mask(d)
 
 
 def joint_order(d: Any) -> dict[str, Any] | None:

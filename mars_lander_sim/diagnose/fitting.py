@@ -207,7 +207,7 @@ class Diagnoser:
         return zvector.zvec(self, pred, rec)  # the normalised residual vector of a prediction
 
     def _window_mask(self) -> FloatArray:
-        return decide.naming_mask(self)  # (zvector.window_mask, the strokes told by channel)
+        return decide.naming_mask(self)  # (zvector.window_mask)
 
     def _zblocks(self) -> FloatArray:
         return zvector.zblocks(self)

@@ -309,7 +309,7 @@ def noise_ratio(d: Any) -> FloatArray:
         w = rec.channels[name].t >= t0
         sig = np.asarray(d.alignment_.sigma[name], dtype=float)
         sd = np.sqrt(sig ** 2 + (sm[name][w] ** 2 if name in sm else 0.0)) * np.ones((int(w.sum()), sig.size))
-        parts.append((sd / sig).ravel())
+        parts.append((sd / np.where(sig > 0, sig, 1.0)).ravel())  # (a noiseless signal: no scaling)
     return np.concatenate(parts)
 
 

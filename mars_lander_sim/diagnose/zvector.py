@@ -36,11 +36,17 @@ def zvec(d: Any, pred: dict[str, tuple[FloatArray, FloatArray]], rec: Recording 
 
 def window_mask(d: Any) -> FloatArray:
     """Boolean mask over the residual vector: the mismatching signals inside their windows, except
-    a leg's strokes only the whitened box scan flagged (``source`` "scan"): they locate the leg and
-    the onset, but their window (to the end of the scan's last box over 6) is no measure of the
+    a leg's *strokes* only the whitened box scan flagged (``source`` "scan"): they locate the leg
+    and the onset, but their window (to the end of the scan's last box over 6) is no measure of the
     mismatch a term must explain. (Once a leg group's |Z| no longer saturated, strut_break rec_004
     of seed 53 gained its leg 4 strokes from 20 ms to the end and a 6 mm com_offset then "explained"
-    the window: ambiguous with mass_error, where it had been unexplained.)"""
+    the window: ambiguous with mass_error, where it had been unexplained.) The strokes are told by
+    channel (session 11): the rule was ``leg is not None``, but since session 9 the late pad
+    template (onset._late_pad_onset) writes its pad's leg on every non-stroke mismatch too, and then
+    every scan-flagged pose and accelerometer signal fell out: benchmark seed 111 rec_002 (a slosh;
+    pose x and the accelerometer flagged by the box scan, leg 3 from the pad template) had an empty
+    window, so its explained share was the "no excess seen" fallback 1.0 whatever the fit ("leaves
+    100 %")."""
     rec = d.recording_
     parts = []
     for name in sorted(d.residuals_before_):
@@ -49,7 +55,7 @@ def window_mask(d: Any) -> FloatArray:
         sigs = rec.profile.channels[name].signals
         m = np.zeros((len(t), len(sigs)), dtype=bool)
         for mm in d.mismatches_:
-            if mm.channel == name and not (getattr(mm, "source", "window") == "scan" and mm.leg is not None):
+            if mm.channel == name and not (getattr(mm, "source", "window") == "scan" and mm.channel == "strokes"):
                 m[:, sigs.index(mm.signal)] = (t >= mm.onset) & (t <= mm.end)
         parts.append(m.ravel())
     return np.concatenate(parts)
