@@ -82,6 +82,8 @@ def main() -> None:
     ap.add_argument("--par", default="{}", help="JSON kernel slots for every run but the reference (drop)")
     ap.add_argument("--check-ref", action="store_true", help="also euler at dt/8 against the reference")
     ap.add_argument("--dts", default=",".join(str(d) for d in DTS))
+    ap.add_argument("--ref", default="", help="an .npz file: the reference is loaded from it if it exists, else "
+                    "computed and saved there (the same case, sample, arm, first step and output step)")
     ap.add_argument("--output-dt", type=float, default=2e-3, help="s, sim.output_dt of every run (sim.dt half of "
                     "it, sim.control_period 5x it; 1.6e-3 lets 8e-4 s divide it)")
     a = ap.parse_args()
@@ -92,7 +94,12 @@ def main() -> None:
     run = (lambda u: drop(u)) if a.case == "drop" else (lambda u: sample(u, a.k, a.on))
     t = time.process_time()
     dts = [float(x) for x in a.dts.split(",")]
-    ref = run({"sim.dt_impact": dts[0] / 16, "sim.fine_scheme": "euler"})
+    if a.ref and Path(a.ref).exists():
+        ref = dict(np.load(a.ref))
+    else:
+        ref = run({"sim.dt_impact": dts[0] / 16, "sim.fine_scheme": "euler"})
+        if a.ref:
+            np.savez(a.ref, **ref)
     print(f"reference: euler at {dts[0] / 16:.4g} s ({time.process_time() - t:.0f} CPU s): "
           + ", ".join(f"{k} {float(v):.4f}" for k, v in ref.items() if v.ndim == 0 and v.dtype.kind == "f"))
     if a.check_ref:  # the reference's own error: euler at twice its step against it

@@ -129,6 +129,9 @@ def _advance(
     fric_impl = par[P_FRIC_IMPL] > 0.5  # the fine step's friction at the end-of-step velocity (Newton)
     scheme_verlet = par[P_VERLET] > 0.5  # the explicit-gear steps drift-kick-drift (sim.fine_scheme)
     scheme_kick2 = par[P_VERLET] > 1.5  # ... with the second-order kick (sdirk2; core/model/kick.py)
+    # sdirk2w's return mapping (kick.w_gear): on, and the laws' constants
+    w_laws = (True, (kr, par[P_REV], rod_rigid, par[P_ROD_XMAX], ku_r),
+              (ks, cs, strut_rigid, par[P_STRUT_XMAX], par[P_STOP_K], ku_s))
     k_start = np.zeros(18)  # sdirk2: the start-of-step velocities (body v, w, pads) and the last step's
     k_prev = np.zeros(18)
     hold_tol = par[P_HOLD_TOL]  # m/s, the recontact step's local body-velocity error bound (0: off)
@@ -261,6 +264,8 @@ def _advance(
                                                          ku_r)
                             if new_rule and alp_new != alp[n, i] and abs(ad) * par[P_L2] > par[P_HOLD_V]:
                                 airborne = True  # the rod yields fast: the impact goes on
+                            if w_scheme:
+                                b4[0] = alp[n, i]  # sdirk2w: the start-of-step state for the return mapping
                             alp[n, i] = alp_new
                             # --- secondary struts (Eq. 1): force, direction, tangent, damping
                             F0 = fp * u0; F1 = fp * u1; F2 = fp * u2z - mp * g
@@ -288,6 +293,8 @@ def _advance(
                                 fs, dm, kt, ct = secondary_strut(sec_len0[i, j] - Ls, dmax[n, i, j], Lsd, ext_strut[n, i, j],
                                                                  ks, cs, strut_rigid, strut_tab, par[P_STRUT_XMAX],
                                                                  par[P_STOP_K], ku_s)
+                                if w_scheme:  # sdirk2w: the start-of-step crush and the compression here
+                                    b4[1 + j] = dmax[n, i, j]; Fcon[i, j] = sec_len0[i, j] - Ls
                                 dmax[n, i, j] = dm
                                 F0 += fs * s0; F1 += fs * s1; F2 += fs * s2
                                 if j == 0:
@@ -328,7 +335,8 @@ def _advance(
                                 nv0, nv1, nv2, fp_e, fs0, fs1, acc_a = w_gear_step(
                                     A4, (dt, mp, J, kp, cp, krt, cr), (fp, Ldot, Mtr), (u0, u1, u2z), (cE0, cE1, cE2), s_dir,
                                     fs_j, kt_j, ct_j, Lsd_j, Sc, Ceff, (Fs0, Fs1, Fs2), (F0, F1, F2), (vx_, vy_, vz_, ad),
-                                    n, i, p, pv, al, ald, Fcon, G, work, Eb, dE)
+                                    n, i, p, pv, al, ald, Fcon, G, work, Eb, dE, a, w_laws,
+                                    (rod_tab, strut_tab, ext_strut, alp, dmax, b4))
                             elif not implicit:
                                 # explicit gear: rod and pad forces at the start of the step, the soil's
                                 # damping and friction implicit in the pad velocity (3 x 3)

@@ -1,6 +1,7 @@
 """Pieces of `kernel.advance`'s step that are not forces (moved out of kernel.py unchanged in
 session 10): the stiff-implicit / explicit gear's bar and strut work for the energy ledger, the
-attitude drift, and the repeated record inside a settled step."""
+attitude drift, and the repeated record inside a settled step; and (session 11) the hinge's and the
+struts' laws with their branch, for sdirk2w's return mapping (`kick.w_gear`)."""
 
 # ruff: noqa: E702  (short component updates on one line, as in kernel.py and forces.py)
 from __future__ import annotations
@@ -11,7 +12,7 @@ from typing import Any
 import numpy.typing as npt
 from numba import njit
 
-from mars_lander_sim.core.model.forces import W_PRIMARY, W_STRUT
+from mars_lander_sim.core.model.forces import W_PRIMARY, W_STRUT, rod_moment, secondary_strut
 from mars_lander_sim.core.model.patch import FASTMATH
 
 Arr = npt.NDArray[Any]
@@ -74,3 +75,55 @@ def repeat_record(k: int, n: int, o_pos: Arr, o_quat: Arr, o_vel: Arr, o_omega: 
     o_alpha[n, k] = o_alpha[n, k - 1]; o_shift[n, k] = o_shift[n, k - 1]; o_pad[n, k] = o_pad[n, k - 1]
     o_padF[n, k] = o_padF[n, k - 1]; o_engine[n, k] = o_engine[n, k - 1]; o_thrust[n, k] = o_thrust[n, k - 1]
     o_contact[n, k] = o_contact[n, k - 1]
+
+
+# --- sdirk2w's return mapping (session 11): the hinge's and the struts' laws at a stage's point, with
+# the branch each is on, so that a stage that leaves the branch of its linearisation is re-solved on
+# the branch it reaches (kick.w_gear)
+
+#: branches of the rod hinge (`rod_law`): elastic, forward yield on M_E, reverse yield, forward on the k_r a bound
+ROD_ELASTIC, ROD_YIELD, ROD_REVERSE, ROD_BOUND = 0, 1, 2, 3
+#: branches of a secondary strut (`strut_law`): elastic (unloading / reloading), crushing on F_S, bottomed
+#: out on the end stop, no force (slack, or its damping would pull), extension stop, held rigid
+ST_ELASTIC, ST_CRUSH, ST_STOP, ST_FREE, ST_EXTEND, ST_RIGID = 0, 1, 2, 3, 4, 5
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH)
+def rod_law(a: float, alp0: float, kr: float, rev: float, rigid: bool, rod_tab: Arr, xmax: float,
+            ku: float) -> tuple[float, float, float, int]:
+    """The hinge law `forces.rod_moment` (Section 3.3, Fig. 5-6) at link angle a (rad) from the
+    start-of-step plastic angle alp0 (rad): the moment M (N m), its tangent dM/da (N m/rad), the
+    new plastic angle (rad) and the branch (ROD_*)."""
+    M, alp, k = rod_moment(a, alp0, kr, rev, rigid, rod_tab, xmax, ku)
+    br = ROD_ELASTIC
+    if alp != alp0:
+        if M < 0.0:
+            br = ROD_REVERSE
+        elif (ku if ku > 0.0 else kr) > kr and k == kr:
+            br = ROD_BOUND
+        else:
+            br = ROD_YIELD
+    return M, k, alp, br
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH)
+def strut_law(D: float, dmax0: float, Lsd: float, ext: float, ks: float, cs: float, rigid: bool, strut_tab: Arr,
+              xmax: float, stop_k: float, ku: float) -> tuple[float, float, float, float, int]:
+    """The strut law `forces.secondary_strut` (Eq. 1) at compression D (m) and length rate Lsd (m/s)
+    from the start-of-step crush dmax0 (m): the force fs (N, with the extension force ext), the
+    tangent dfs/dD (N/m), the damping in use (N s/m), the new crush (m) and the branch (ST_*),
+    decided by the same tests as secondary_strut's."""
+    fs, dm, kt, ct = secondary_strut(D, dmax0, Lsd, ext, ks, cs, rigid, strut_tab, xmax, stop_k, ku)
+    if rigid:
+        br = ST_RIGID
+    elif kt == 0.0 and ct == 0.0:
+        br = ST_FREE
+    elif stop_k > 0.0 and D > xmax:
+        br = ST_STOP
+    elif D < 0.0 and D < dmax0:
+        br = ST_EXTEND
+    elif D >= dmax0:
+        br = ST_CRUSH
+    else:
+        br = ST_ELASTIC
+    return fs, kt, ct, dm, br
