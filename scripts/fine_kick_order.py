@@ -99,7 +99,7 @@ def main() -> None:
     else:
         ref = run({"sim.dt_impact": dts[0] / 16, "sim.fine_scheme": "euler"})
         if a.ref:
-            np.savez(a.ref, **ref)
+            np.savez(a.ref, **ref)  # type: ignore[arg-type]
     print(f"reference: euler at {dts[0] / 16:.4g} s ({time.process_time() - t:.0f} CPU s): "
           + ", ".join(f"{k} {float(v):.4f}" for k, v in ref.items() if v.ndim == 0 and v.dtype.kind == "f"))
     if a.check_ref:  # the reference's own error: euler at twice its step against it

@@ -38,7 +38,7 @@ class Rig:
         cfg = load_lander_config()
         geo = build_geometry(cfg)
         par = fill(cfg, geo, True, 0.1)
-        c = {k: float(par[SLOT[k]]) for k in ("m_pad", "J_rod", "k_primary", "c_primary", "k_strut", "c_strut",
+        c: dict[str, Any] = {k: float(par[SLOT[k]]) for k in ("m_pad", "J_rod", "k_primary", "c_primary", "k_strut", "c_strut",
                                               "k_rod", "c_rod", "M_reverse", "strut_xmax", "rod_xmax",
                                               "strut_stop_k", "strut_unload", "rod_unload", "rod_link2")}
         c.update(e_r=geo.e_r, pivot=geo.rod_pivot, A=geo.sec_attach[0].copy(), L0=float(geo.primary_len0[0]),
