@@ -186,18 +186,26 @@ def _stiff_times(jb: Tup4, kp: float, s_dir: Any, kt_j: Any, Sc: Any, krt: float
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
-def _w_stage(A4: Arr, st2: bool, dt: float, mp: float, Jr: float, jb: Tup4, kp: float, cp: float, s_dir: Any,
-             Sc: Any, C: Arr, cr: float, gb: Tup4, Pb: Tup4, sy: Any, Lsd_j: Any, f_j: Any, k_j: Any, c_j: Any,
-             Mr: float, krt: float, y: Tup4, Y1: Tup4) -> Tup4:
+def _w_factor(A4: Arr, dt: float, mp: float, Jr: float, jb: Tup4, kp: float, cp: float, s_dir: Any, Sc: Any, C: Arr,
+              cr: float, k_j: Any, c_j: Any, krt: float) -> Any:
+    """The Cholesky factor of the stage matrix M + gamma dt D + (gamma dt)^2 S (`gear_matrix`) with the
+    struts' and the hinge's tangents k_j, c_j, krt of the stage's forms."""
+    hg = GAMMA * dt
+    gear_matrix(A4, hg, hg * hg, mp, Jr, jb, cp, kp, C, s_dir, c_j, k_j, Sc, cr, krt)
+    return _chol4(A4)
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH)
+def _w_stage(L: Any, st2: bool, dt: float, mp: float, Jr: float, jb: Tup4, kp: float, s_dir: Any, Sc: Any,
+             gb: Tup4, Pb: Tup4, sy: Any, Lsd_j: Any, f_j: Any, k_j: Any, c_j: Any, Mr: float, krt: float, y: Tup4,
+             Y1: Tup4) -> Tup4:
     """One SDIRK stage of `w_gear` (st2: the second, else the first) with the struts' and the hinge's
     linear forms f_j + k_j (D - D_m) - c_j (Lsd - Lsd_m) (N; N/m, N s/m) and Mr + krt (a - a_m) (N m;
-    N m/rad): gb, Pb the rest of the force at the linearisation point (N, N m) and of its time
-    forcing (N/s), sy the struts' rates at it (m/s), y the start-of-step velocities, Y1 stage 1's.
-    Returns the stage velocity Y (m/s, rad/s)."""
+    N m/rad) and L the factor of their stage matrix (`_w_factor`): gb, Pb the rest of the force at the
+    linearisation point (N, N m) and of its time forcing (N/s), sy the struts' rates at it (m/s), y
+    the start-of-step velocities, Y1 stage 1's. Returns the stage velocity Y (m/s, rad/s)."""
     hg = GAMMA * dt
     h2 = 0.5 * dt
-    gear_matrix(A4, hg, hg * hg, mp, Jr, jb, cp, kp, C, s_dir, c_j, k_j, Sc, cr, krt)
-    L = _chol4(A4)
     g0, g1, g2, g3 = gb
     P0, P1, P2, P3 = Pb
     g3 -= Mr
@@ -295,7 +303,7 @@ def w_gear(A4: Arr, dt: float, mp: float, Jr: float, jb: Tup4, kp: float, cp: fl
     link angle a_m rad and compressions D_m m at z_m; rod_law_c = (k_r, M_rev, rigid, x_max, k_u),
     strut_c = (k_s, c_s, rigid, x_max, k_stop, k_u), ext_j the struts' extension forces, N); a law on
     another branch replaces its form by its linearisation at the stage's point and the stage is
-    solved again (at most W_MAP_ITER times): the stage's force is then the law's at the stage
+    solved again (at most W_MAP_ITER times; the stage matrix refactored): the stage's force is then the law's at the stage
     (clipped to the yield / crush curve, on the plastic tangent), as a fully implicit stage would
     take it; a step without a change of branch is the session-10 step. rm False: the forms at z_m
     throughout (session 10).
@@ -343,8 +351,9 @@ def w_gear(A4: Arr, dt: float, mp: float, Jr: float, jb: Tup4, kp: float, cp: fl
                           strut_c[3], strut_c[4], strut_c[5])[4],
                 strut_law(D_m[1], dmax0[1], Lsd_j[1], ext_j[1], strut_c[0], strut_c[1], strut_c[2], strut_tab,
                           strut_c[3], strut_c[4], strut_c[5])[4])
-    Y1 = _w_stage(A4, False, dt, mp, Jr, jb, kp, cp, s_dir, Sc, C, cr, gb, Pb, syj, Lsd_j, f_j, k_j, c_j, Mr, kM, y,
-                  y)
+    # one factor for both stages unless the return mapping changes a form (session 10: always one)
+    L = _w_factor(A4, dt, mp, Jr, jb, kp, cp, s_dir, Sc, C, cr, k_j, c_j, kM)
+    Y1 = _w_stage(L, False, dt, mp, Jr, jb, kp, s_dir, Sc, gb, Pb, syj, Lsd_j, f_j, k_j, c_j, Mr, kM, y, y)
     f1j = f_j; k1j = k_j; c1j = c_j; Mr1 = Mr; kM1 = kM
     if rm:
         for _ in range(W_MAP_ITER):
@@ -354,12 +363,11 @@ def w_gear(A4: Arr, dt: float, mp: float, Jr: float, jb: Tup4, kp: float, cp: fl
                 f1j, k1j, c1j, br_j, Mr1, kM1, br_r)
             if not changed:
                 break
-            Y1 = _w_stage(A4, False, dt, mp, Jr, jb, kp, cp, s_dir, Sc, C, cr, gb, Pb, syj, Lsd_j, f1j, k1j, c1j, Mr1,
-                          kM1, y, y)
+            L = _w_factor(A4, dt, mp, Jr, jb, kp, cp, s_dir, Sc, C, cr, k1j, c1j, kM1)
+            Y1 = _w_stage(L, False, dt, mp, Jr, jb, kp, s_dir, Sc, gb, Pb, syj, Lsd_j, f1j, k1j, c1j, Mr1, kM1, y, y)
     # stage 2 starts on stage 1's forms when they changed, else on z_m's
     f2j = f1j; k2j = k1j; c2j = c1j; Mr2 = Mr1; kM2 = kM1
-    Y2 = _w_stage(A4, True, dt, mp, Jr, jb, kp, cp, s_dir, Sc, C, cr, gb, Pb, syj, Lsd_j, f2j, k2j, c2j, Mr2, kM2, y,
-                  Y1)
+    Y2 = _w_stage(L, True, dt, mp, Jr, jb, kp, s_dir, Sc, gb, Pb, syj, Lsd_j, f2j, k2j, c2j, Mr2, kM2, y, Y1)
     if rm:
         # the last pass only maps (its forms are kept if it still changes one: a law at a corner); the
         # states are those the laws reach at the stage's final point
@@ -372,8 +380,8 @@ def w_gear(A4: Arr, dt: float, mp: float, Jr: float, jb: Tup4, kp: float, cp: fl
             if not changed or it == W_MAP_ITER:
                 break
             f2j = g2j; k2j = l2j; c2j = e2j; br_j = b2j; Mr2 = Mq; kM2 = kq; br_r = bq
-            Y2 = _w_stage(A4, True, dt, mp, Jr, jb, kp, cp, s_dir, Sc, C, cr, gb, Pb, syj, Lsd_j, f2j, k2j, c2j, Mr2,
-                          kM2, y, Y1)
+            L = _w_factor(A4, dt, mp, Jr, jb, kp, cp, s_dir, Sc, C, cr, k2j, c2j, kM2)
+            Y2 = _w_stage(L, True, dt, mp, Jr, jb, kp, s_dir, Sc, gb, Pb, syj, Lsd_j, f2j, k2j, c2j, Mr2, kM2, y, Y1)
     a0, a1, a2, a3 = Y1
     x0, x1, x2, x3 = Y2
     # each stage's displacement from z_m and the element forces there (the time forcing enters the
