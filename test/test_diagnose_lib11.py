@@ -43,13 +43,13 @@ def _fake_d(mismatches: list[SignalMismatch]) -> SimpleNamespace:
                            alignment_=SimpleNamespace(t_touch_rec=0.2), mismatches_=mismatches)
 
 
-def test_naming_mask_keeps_scan_flagged_body_signals_that_carry_a_pad_leg() -> None:
+def test_window_mask_keeps_scan_flagged_body_signals_that_carry_a_pad_leg() -> None:
     pose = SignalMismatch("pose", "x", 0.4, 0.9, 50.0, 0.0, 3, source="scan")  # leg from the pad template
     acc = SignalMismatch("accel", "f_y", 0.45, 0.9, 57.0, 0.0, 3, source="scan")
     stroke = SignalMismatch("strokes", "stroke_1_2", 0.3, 0.9, 60.0, 0.0, 1, source="scan")
     win = SignalMismatch("strokes", "stroke_1_1", 0.3, 0.5, 20.0, 3.0, 1, source="window")
     d = _fake_d([pose, acc, stroke, win])
-    m = decide.naming_mask(d)
+    m = zvector.window_mask(d)
     t = np.arange(0.0, 1.0, 0.01)
     t = t[t >= 0.19]
     grid = {k: m_.reshape(len(t), -1) for k, m_ in zip(("accel", "pose", "strokes"), np.split(m, np.cumsum([3 * len(t), 2 * len(t)])))}
@@ -161,7 +161,7 @@ def test_joint_order_moves_a_refined_term_over_an_unrefined_grid_point(monkeypat
     ident = SimpleNamespace(white=lambda z: z)
     monkeypatch.setattr(decide, "JointWhitener", lambda _d: ident)
     monkeypatch.setattr(decide, "floor_hides", lambda _d, _m: True)
-    monkeypatch.setattr(decide, "naming_mask", lambda _d: np.ones(n, dtype=bool))
+    monkeypatch.setattr(zvector, "window_mask", lambda _d: np.ones(n, dtype=bool))
     z_grid = rng.normal(size=n) * 3.0  # the unrefined grid point: chi^2 ~ 9 n
     for z_ref, moves in ((rng.normal(size=n), True), (0.99 * z_grid, False)):  # 9 n better / within the spread
         st = SimpleNamespace(z=z_ref, J=rng.normal(size=(n, 1)) * 1e-3, x=np.zeros(1))

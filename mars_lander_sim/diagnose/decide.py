@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from mars_lander_sim.common.errors import DiagnoseError
-from mars_lander_sim.diagnose import align as al
+from mars_lander_sim.diagnose import align as al, zvector
 from mars_lander_sim.diagnose.acceptance import JointWhitener, acceptance, joint_chi2, paired_blocks
 from mars_lander_sim.diagnose.onset import probed, term_onset
 from mars_lander_sim.diagnose.recording import Recording, read_bag
@@ -79,7 +79,7 @@ def joint_refine(d: Any, mask: np.ndarray) -> list[str]:
     ``chi2`` the diagonal chi^2 at the new point), and the covariance is the block-robust one in
     the whitened metric (localfit.robust_cov on the whitened Jacobian, residual and basis: the
     GLS estimator's)."""
-    from mars_lander_sim.diagnose import acceptance as acc, zvector
+    from mars_lander_sim.diagnose import acceptance as acc
     from mars_lander_sim.diagnose.localfit import Problem, robust_cov
     from mars_lander_sim.diagnose.polish import polish_all
 
@@ -121,15 +121,6 @@ def joint_refine(d: Any, mask: np.ndarray) -> list[str]:
     return out
 
 
-def naming_mask(d: Any) -> np.ndarray:
-    """Boolean mask over the residual vector (zvector.zvec order): the mismatching signals inside
-    their windows that a term must explain (:func:`zvector.window_mask`: a leg's strokes only the
-    box scan flagged are out)."""
-    from mars_lander_sim.diagnose import zvector
-
-    return zvector.window_mask(d)
-
-
 def joint_order(d: Any) -> dict[str, Any] | None:
     """Re-order the refined candidates by the joint covariance (:class:`JointWhitener`).
 
@@ -155,7 +146,7 @@ def joint_order(d: Any) -> dict[str, Any] | None:
         return bool(r.get("refined")) and s is not None and s.z is not None and s.J is not None
 
     near = [r for r in d.ranking_ if usable(r)]
-    if near and not usable(best) and getattr(d, "mismatches_", None) and floor_hides(d, naming_mask(d)):
+    if near and not usable(best) and getattr(d, "mismatches_", None) and floor_hides(d, zvector.window_mask(d)):
         return _joint_over_unrefined(d, best, near)
     if len(near) < 2 or not usable(best):
         return None
@@ -390,3 +381,23 @@ def check(d: Any, recording: Recording | str | Path) -> dict[str, Any]:
             "chi2_nominal": other.chi2_nominal_, "chi2_with_term": float(z_fixed @ z_fixed),
             "n": other.n_resid_, "mismatch_nominal": [m.signal for m in other.mismatches_],
             "improvement": 1.0 - (float(z_fixed @ z_fixed) - other.n_resid_) / max(other.chi2_nominal_ - other.n_resid_, 1e-9)}
+
+
+def joint_grid_order(d: Any, order: list[str], zcand: list[tuple[str, np.ndarray]]) -> list[str]:
+    """The candidates' order for the local stage: by their best grid chi^2 (``order``), unless
+    the fits' floor hides the mismatch (:func:`floor_hides`: the nominal's diagonal excess over
+    the naming window is not positive), then by the joint chi^2 (acceptance.JointWhitener) of
+    each candidate's best grid point (``zcand``: (name, residual vector) of every grid row and
+    projected point), the form the mismatch is seen and judged in; the joint values are kept in
+    ``d.joint_grid_``. Reason: generate(9, 1) rec_008 (an accelerometer drift) never refined
+    accel_bias_drift - its best diagonal grid chi^2, 3552, was about the nominal's, above six
+    physical terms fitting the floor (docs/diagnose.md, "Session 11"; session 9's open point)."""
+    if not order or not floor_hides(d, zvector.window_mask(d)):
+        return order
+    jw = JointWhitener(d)
+    best: dict[str, float] = {}
+    for name, z in zcand:
+        w = jw.white(z)
+        best[name] = min(best.get(name, np.inf), float(w @ w))
+    d.joint_grid_ = dict(best)
+    return sorted(order, key=lambda k: best.get(k, np.inf))

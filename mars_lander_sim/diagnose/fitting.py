@@ -207,7 +207,7 @@ class Diagnoser:
         return zvector.zvec(self, pred, rec)  # the normalised residual vector of a prediction
 
     def _window_mask(self) -> FloatArray:
-        return decide.naming_mask(self)  # (zvector.window_mask)
+        return zvector.window_mask(self)
 
     def _zblocks(self) -> FloatArray:
         return zvector.zblocks(self)
@@ -503,7 +503,7 @@ class Diagnoser:
             if name not in best_pt or c < best_pt[name][0]:
                 best_pt[name] = (c, x)
         order = sorted(best_pt, key=lambda k: best_pt[k][0])
-        order = self._joint_grid_order(order, [(nm, z) for (nm, _x), z in zip(rows, zs)] + zlin)  # (session 11)
+        order = decide.joint_grid_order(self, order, [(nm, z) for (nm, _x), z in zip(rows, zs)] + zlin)  # (session 11)
         # local stage: least_squares from the best grid point and from the best other start
         # (grid point, linear start or projected point) of each of the top_k candidates
         problems = []
@@ -577,27 +577,6 @@ class Diagnoser:
                 "equation": (cls.__doc__ or "").strip(),
             })
         self.ranking_.sort(key=lambda r: r["bic"])
-
-    def _joint_grid_order(self, order: list[str], zcand: list[tuple[str, FloatArray]]) -> list[str]:
-        """The candidates' order for the local stage: by their best grid chi^2 (``order``), unless
-        the fits' floor hides the mismatch (decide.floor_hides: the nominal's diagonal excess over
-        the naming window is not positive), then by the joint chi^2 (acceptance.JointWhitener) of
-        each candidate's best grid point (``zcand``: (name, residual vector) of every grid row and
-        projected point), the form the mismatch is seen and judged in. Reason: generate(9, 1)
-        rec_008 (an accelerometer drift) never refined accel_bias_drift - its best diagonal grid
-        chi^2, 3552, was about the nominal's, above six physical terms fitting the floor
-        (docs/diagnose.md, "Session 11"; session 9's open point)."""
-        if not order or not decide.floor_hides(self, decide.naming_mask(self)):
-            return order
-        from mars_lander_sim.diagnose.acceptance import JointWhitener
-
-        jw = JointWhitener(self)
-        best: dict[str, float] = {}
-        for name, z in zcand:
-            w = jw.white(z)
-            best[name] = min(best.get(name, np.inf), float(w @ w))
-        self.joint_grid_ = dict(best)
-        return sorted(order, key=lambda k: best.get(k, np.inf))
 
     def _decide(self) -> None:
         decide.decide(self)  # the decision (decide.py): explained, accepted, separated from its rivals
