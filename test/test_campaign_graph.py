@@ -59,7 +59,9 @@ def test_gnc_node_arm_equals_the_in_process_paper_arm(tmp_path: Path, ros_env: d
 def _faulty_config(tmp: Path) -> Path:
     data = yaml.safe_load((config_dir() / "campaign.yaml").read_text())
     exe = f"ros:{BROKEN}"
-    data.update(samples=2, t_end_s=0.6, batch_size=2, workers=2, gnc_timeout_s=0.3,
+    # 1 s, not less: a NaN-answering node on a loaded 2-core machine must not miss a period (it
+    # did once at 0.3 s in CI); the silent arm still costs only gnc_lost_after x 1 s per landing
+    data.update(samples=2, t_end_s=0.6, batch_size=2, workers=2, gnc_timeout_s=1.0,
                 dispersions_file=str(config_dir() / "dispersions.yaml"),
                 arms=[{"name": "silent", "controller": exe, "params": {"mode": "silent", "fault_at_s": 0.0}},
                       {"name": "nan", "controller": exe, "params": {"mode": "nan", "fault_at_s": 0.0}},
@@ -89,7 +91,7 @@ def test_faulty_gnc_nodes_are_recorded_per_sample_and_never_stall(tmp_path: Path
         assert r["l_min_m"] == pytest.approx(none[r["sample"]]["l_min_m"], abs=1e-9)
     for r in _rows(out, "crash"):
         assert "crashed" in r["gnc_status"] and r["gnc_exit"] == 3 and r["gnc_missed"] > 0
-    # five misses of 0.3 s and then no more waiting (gnc_lost_after): bounded, never stalled
+    # five misses of 1 s and then no more waiting (gnc_lost_after): bounded, never stalled
     assert wall < 300, wall
     from mars_lander_sim.campaign.report import write_report
 

@@ -209,6 +209,11 @@ class DynamicsNode(Node):
         while t_ns not in self.cmds:
             left = deadline - time.monotonic()
             if left <= 0:
+                # a last take of what has arrived: this process may have been descheduled past
+                # the deadline (a loaded machine) while the GNC's answer sat in the queue
+                self._poll(0.0)
+                if t_ns in self.cmds:
+                    break
                 return None, "missed", "GNC lost" if lost else f"no command within {self.timeout_s:g} s"
             self._poll(min(left, 0.1))
         thr = self.cmds.pop(t_ns)
