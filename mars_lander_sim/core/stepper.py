@@ -139,7 +139,7 @@ class Stepper:
         # sdirk2's velocity history (kernel.advance's kick_hist): state, carried across kernel calls so
         # that a trajectory does not depend on how time is chunked into calls (and copied with the rest
         # of the state by a checkpoint, diagnose/prefix.py)
-        self.kick_hist = np.zeros((N, 20))
+        self.kick_hist = np.zeros((N, K.KICK_HIST))
         self.energy0 = self.mechanical_energy()
         self.patch_refreshes = 0
         self._build_patches()

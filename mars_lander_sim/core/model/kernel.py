@@ -60,13 +60,16 @@ from mars_lander_sim.core.model.forces import (  # noqa: F401  (slots and flags 
     P_FRIC_IMPL, P_VERLET, P_HOLD_TOL, P_CRUSH_HOLD, P_SINK_FINE, P_FRIC_HOLD, P_FINE_WIN2, P_DT_HOLD, P_IMPL_HOLD, P_V0, P_WIN, POW_POINTS, POW_XMAX, ST_DIVERGED, ST_REST, ST_RUNNING, ST_TIPPED, W_ENGINE, W_EXT,
     W_PRIMARY, W_ROD, W_SOIL, W_STRUT, W_THRUSTERS, _rot, _rot_at, _table, contact_disc, engine_thrust,
     add_pad_damping, implicit_friction, nozzle_contact, power_table, solve_spd, primary_strut, rod_moment, rod_tip, secondary_strut, solve3, solve4_spd, thruster_wrench)
-from mars_lander_sim.core.model.kick import extrapolate, sdirk2_pad, w_gear_step
+from mars_lander_sim.core.model.kick import KICK_HIST, extrapolate, limit_pads, sdirk2_pad, w_gear_step
 from mars_lander_sim.core.model.stepparts import ledger_bar_struts, quat_drift, repeat_record
-from mars_lander_sim.core.model.params import N_PAR
+from mars_lander_sim.core.model.params import N_PAR, SLOT
 from mars_lander_sim.core.model.patch import block_max, disc_clear
 
-__all__ = ["N_PAR", "advance", "advance_w", "step_function", "P_VERLET", "P_HOLD_TOL", "block_max", "disc_clear", "P_FRIC_IMPL", "implicit_friction", "P_DT_SET", "P_SET_V", "P_IMPL_FINE", "P_LOOKAHEAD", "P_NOZ_R", "P_NOZZLE", "P_STOP_K", "P_STRUT_UNL", "P_ROD_UNL", "add_pad_damping", "nozzle_contact", "solve_spd", "FASTMATH", "FLAG_OUT_OF_PATCH", "FLAG_RUNAWAY", "P_CN", "P_CP", "P_CROD", "P_CS", "P_CT", "P_DELAY", "P_DT", "P_DT_FINE", "P_EAX", "P_EAY", "P_EAZ", "P_EPS", "P_FINE_WIN", "P_G", "P_HOLD", "P_HOLD_V", "P_IMPLICIT", "P_IX", "P_IY", "P_IZ", "P_J", "P_K", "P_KP", "P_KR", "P_KS", "P_L2", "P_MB", "P_MP", "P_MU", "P_PEN_MAX", "P_POW_TABLE", "P_RAMP", "P_REST_T", "P_REST_V", "P_REV", "P_ROD_RIGID", "P_ROD_XMAX", "P_STOP_REST", "P_STRUT_RIGID", "P_STRUT_XMAX", "P_T0", "P_TAIL", "P_THR_ON", "P_TIPCOS", "P_V0", "P_WIN", "POW_POINTS", "POW_XMAX", "ST_DIVERGED", "ST_REST", "ST_RUNNING", "ST_TIPPED", "W_ENGINE", "W_EXT", "W_PRIMARY", "W_ROD", "W_SOIL", "W_STRUT", "W_THRUSTERS", "_rot", "_table", "contact_disc", "engine_thrust", "power_table", "primary_strut", "rod_moment", "rod_tip", "secondary_strut", "solve3", "solve4_spd", "thruster_wrench"]
+__all__ = ["N_PAR", "KICK_HIST", "advance", "advance_w", "step_function", "P_VERLET", "P_HOLD_TOL", "block_max", "disc_clear", "P_FRIC_IMPL", "implicit_friction", "P_DT_SET", "P_SET_V", "P_IMPL_FINE", "P_LOOKAHEAD", "P_NOZ_R", "P_NOZZLE", "P_STOP_K", "P_STRUT_UNL", "P_ROD_UNL", "add_pad_damping", "nozzle_contact", "solve_spd", "FASTMATH", "FLAG_OUT_OF_PATCH", "FLAG_RUNAWAY", "P_CN", "P_CP", "P_CROD", "P_CS", "P_CT", "P_DELAY", "P_DT", "P_DT_FINE", "P_EAX", "P_EAY", "P_EAZ", "P_EPS", "P_FINE_WIN", "P_G", "P_HOLD", "P_HOLD_V", "P_IMPLICIT", "P_IX", "P_IY", "P_IZ", "P_J", "P_K", "P_KP", "P_KR", "P_KS", "P_L2", "P_MB", "P_MP", "P_MU", "P_PEN_MAX", "P_POW_TABLE", "P_RAMP", "P_REST_T", "P_REST_V", "P_REV", "P_ROD_RIGID", "P_ROD_XMAX", "P_STOP_REST", "P_STRUT_RIGID", "P_STRUT_XMAX", "P_T0", "P_TAIL", "P_THR_ON", "P_TIPCOS", "P_V0", "P_WIN", "POW_POINTS", "POW_XMAX", "ST_DIVERGED", "ST_REST", "ST_RUNNING", "ST_TIPPED", "W_ENGINE", "W_EXT", "W_PRIMARY", "W_ROD", "W_SOIL", "W_STRUT", "W_THRUSTERS", "_rot", "_table", "contact_disc", "engine_thrust", "power_table", "primary_strut", "rod_moment", "rod_tip", "secondary_strut", "solve3", "solve4_spd", "thruster_wrench"]
 Arr = npt.NDArray[Any]
+#: sim.fine_pad_velocity (kick.limit_pads)
+P_PAD_MID = SLOT["fine_pad_velocity"]
+
 
 def _advance(
         n_int: int, t0: float, out_dt: float, par: Arr, strut_tab: Arr, rod_tab: Arr,
@@ -104,10 +107,12 @@ def _advance(
     H, GX, GY (N, 4, ny, nx): each footpad's terrain patch (height, m; gradient); Hb: its block
     maxima (`forces.block_max`, m), with which a footpad disc clear of the ground skips its points.
 
-    kick_hist (N, 20): sdirk2's velocity history per sample, carried from one call to the next (state,
-    like r and v): [:, :18] the last step's start-of-step body velocity (m/s), rate (rad/s) and
+    kick_hist (N, KICK_HIST): sdirk2's velocity history per sample, carried from one call to the next
+    (state, like r and v): [:, :18] the last step's start-of-step body velocity (m/s), rate (rad/s) and
     footpad velocities (m/s), [:, 18] its length (s), [:, 19] 1 if it was an sdirk2 step (its
-    velocities extrapolate to the middle of the next), else 0; zeros for a fresh sample.
+    velocities extrapolate to the middle of the next), else 0; [:, 20:32] the footpads' last velocity
+    slopes (m/s^2) and [:, 32] 1 if they are valid (sim.fine_pad_velocity limited, `kick.limit_pads`);
+    zeros for a fresh sample.
 
     Returns the number of records written. Arrays are modified in place (state and outputs).
     """
@@ -139,6 +144,8 @@ def _advance(
               (ks, cs, strut_rigid, par[P_STRUT_XMAX], par[P_STOP_K], ku_s))
     k_start = np.zeros(18)  # sdirk2: the start-of-step velocities (body v, w, pads) and the last step's
     k_prev = np.zeros(18)
+    pad_mid = int(par[P_PAD_MID] + 0.5)  # sim.fine_pad_velocity: 0 extrapolated, 1 limited, 2 start
+    k_slope = np.zeros(13)  # the footpads' last velocity slopes (m/s^2) and their validity (kick.limit_pads)
     hold_tol = par[P_HOLD_TOL]  # m/s, the recontact step's local body-velocity error bound (0: off)
     b_max = 0.0  # m, the farthest rod pivot from the centre of mass (the error of a body point)
     for i in range(4):
@@ -161,6 +168,8 @@ def _advance(
         k_dt = kick_hist[n, 18]
         for k in range(18):
             k_prev[k] = kick_hist[n, k]
+        for k in range(13):
+            k_slope[k] = kick_hist[n, 20 + k]
         for jint in range(n_int):
             implicit = False
             settled = False
@@ -236,6 +245,8 @@ def _advance(
                         kick2 = verlet and scheme_kick2
                         if kick2:  # the forces below at the mid-step velocities (extrapolated), the bases kept
                             extrapolate(n, v, w, pv, 0.5 * dt / k_dt if k_ok else 0.0, k_start, k_prev)
+                            if pad_mid > 0:  # the footpads' increments limited or none (sim.fine_pad_velocity)
+                                limit_pads(n, pv, pad_mid, dt, k_ok, k_start, k_slope)
                         _rot_at(q, n, R)
                         Fb0 = 0.0; Fb1 = 0.0; Fb2 = -mb * g
                         Mb0 = 0.0; Mb1 = 0.0; Mb2 = 0.0  # body-frame moment
@@ -661,6 +672,8 @@ def _advance(
             kick_hist[n, k] = k_prev[k]
         kick_hist[n, 18] = k_dt
         kick_hist[n, 19] = 1.0 if k_ok else 0.0
+        for k in range(13):
+            kick_hist[n, 20 + k] = k_slope[k]
     return n_rec
 
 

@@ -69,6 +69,52 @@ def extrapolate(n: int, v: Arr, w: Arr, pv: Arr, fx: float, start: Arr, prev: Ar
         prev[k] = start[k]
 
 
+#: sim.fine_pad_velocity: the footpads' mid-step velocity of sdirk2 / sdirk2w (`limit_pads`; 0 extrapolated, the
+#: session-9 kick, untouched)
+PAD_MID = {"extrapolated": 0.0, "limited": 1.0, "start": 2.0}
+#: kick_hist columns (`kernel.advance`): 18 last start-of-step velocities, its length, its flag; then the
+#: footpads' last velocity slopes (12, m/s^2) and whether they are valid (`limit_pads`)
+KICK_HIST = 33
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH)
+def limit_pads(n: int, pv: Arr, mode: int, dt: float, ok: bool, start: Arr, slope: Arr) -> None:
+    """The footpads' mid-step velocities of sample n after `extrapolate`, in place (sim.fine_pad_velocity).
+
+    A footpad on the soil is slaved: its soil damping (C_n = 3.6e5 N s/m on 4 kg, and the friction's
+    mu F_n / v0) relaxes its velocity to the force balance within ~1e-5 s, far inside a fine step, so
+    its velocity follows the forces step by step, and a change of them (a disc point loading, a
+    strut's branch, stick to slip) shows as a jump of the pad's velocity within one step. The
+    extrapolation x + (dt / 2) (x - x_prev) / dt_prev reads that jump as a rate that goes on and adds
+    half of it again at the next step's middle, where the slaved pad has already settled.
+
+    mode 1 (limited): each component's increment to the middle of the step is the minmod of the
+    last step's, (dt / 2) (x - x_prev) / dt_prev, and the one the step before predicted,
+    (dt / 2) s_old (s_old its slope, m/s^2, kept in slope[:12]): the smaller of the two if they
+    have the same sign, else none (the slope limiter of TVD schemes, van Leer 1979). A resolved,
+    smooth motion has two successive slopes that agree to O(dt), so it keeps the second-order
+    increment; a one-step jump (the second slope far larger than the first) or a step-to-step
+    oscillation (opposite signs) is not carried to the next step's forces. No increment on the
+    first two steps of a run of sdirk2 steps (ok False or no valid slope: slope[12] 0).
+    mode 2 (start): no increment (the footpads' forces at their start-of-step velocities; the
+    scheme is first order in them). start: `extrapolate`'s start-of-step values (18,); ok: the last
+    step was an sdirk2 step (its increment is meaningful)."""
+    h = 0.5 * dt
+    valid = slope[12] > 0.5
+    for i in range(4):
+        for k in range(3):
+            s0 = start[6 + 3 * i + k]
+            inc = pv[n, i, k] - s0  # the extrapolation's increment to the middle of the step, m/s
+            lim = 0.0
+            if mode == 1 and ok and valid:
+                old = h * slope[3 * i + k]
+                if inc * old > 0.0:
+                    lim = inc if abs(inc) < abs(old) else old
+            slope[3 * i + k] = inc / h if ok else 0.0
+            pv[n, i, k] = s0 + lim
+    slope[12] = 1.0 if ok else 0.0
+
+
 @njit(cache=True, inline="always", fastmath=FASTMATH)
 def sdirk2_pad(par: Arr, pts: Arr, n_load: int, newton: bool, mp: float, dt: float, C: Arr, J: Arr,
                u0: float, u1: float, u2: float, f0: float, f1: float, f2: float,
