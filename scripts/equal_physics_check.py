@@ -15,7 +15,8 @@ lander-config overrides, and prints per arm (campaign thrusters on / off, and th
 - the largest |new - converged| per observation (mm, deg, %), the physics steps per landing
   (fine, coarse, settled, recontact) and the kernel's CPU seconds per landing (kernel.advance /
   advance_w only: terrain patches, observations and the rest excluded; process time, so
-  a loaded machine inflates it less than wall time).
+  a loaded machine inflates it less than wall time; the first run after an edit of
+  core/model/ includes the kernel's compile, minutes: run once before timing).
 
     PYTHONPATH=. python scripts/equal_physics_check.py --named                 # the default, named cases
     PYTHONPATH=. python scripts/equal_physics_check.py --samples 0:30 --named  # what the default suite checks
