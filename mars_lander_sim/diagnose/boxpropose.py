@@ -123,16 +123,28 @@ def is_body_level(d: Any) -> bool:
 
 
 def propose_box(d: Any) -> dict[str, Any]:
-    """The force-box proposal of an unexplained Diagnoser ``d`` (module doc), or why there is none."""
-    from mars_lander_sim.diagnose.lasso import MIN_SHARE
-    from mars_lander_sim.diagnose.localfit import Problem, robust_cov, run_problems
-
+    """The force-box proposal of an unexplained Diagnoser ``d`` (module doc), or why there is none. A late
+    body force found behind a leg's alarm (latebody.revise, ``d.late_body_``) brings its own fit."""
     none: dict[str, Any] = {"status": "", "share_out_of_sample": None, "terms": []}
+    lb = getattr(d, "late_body_", None) or {}
+    if lb.get("accepted") and lb.get("_fit") is not None:
+        return dict(lb["_fit"])
     if not is_body_level(d):
         return {**none, "status": "not body-level: the located mismatch starts on a leg's strokes or at a pad"}
     box = start_box(d)
     if box is None:
         return {**none, "status": "no body-force box located (accelerometer change point, force scan)"}
+    return fit_box(d, box)
+
+
+def fit_box(d: Any, box: tuple[float, float], keep_z: bool = False) -> dict[str, Any]:
+    """The force-box fit and its out-of-sample score (module doc, steps 1-3) from a start box (t_0, t_1)
+    (recording clock, s). With ``keep_z`` the fitted residual vector (zvector order) is kept under "_z"
+    (not JSON: latebody.py pops it)."""
+    from mars_lander_sim.diagnose.lasso import MIN_SHARE
+    from mars_lander_sim.diagnose.localfit import Problem, robust_cov, run_problems
+
+    none: dict[str, Any] = {"status": "", "share_out_of_sample": None, "terms": []}
     off = float(d.alignment_.offset)
     t_td = float(d.alignment_.t_touch_rec)
     t0s, T0 = box[0] - off, float(np.clip(box[1] - box[0], 0.02, T_MAX_S))
@@ -195,7 +207,10 @@ def propose_box(d: Any) -> dict[str, Any]:
         sd = np.sqrt(np.clip(np.diag(C), 0.0, None))
     finally:
         d.library_.pop(NAME, None)
-    return _result(d, x, sd, share, share_in, excess, n, per, MIN_SHARE, t_td, off)
+    out = _result(d, x, sd, share, share_in, excess, n, per, MIN_SHARE, t_td, off)
+    if keep_z:
+        out["_z"] = z
+    return out
 
 
 def gls_ss(e: FloatArray, U: FloatArray) -> float:
@@ -273,11 +288,20 @@ def with_box(d: Any, sparse: dict[str, Any]) -> dict[str, Any]:
     import time
 
     c0 = time.process_time()
+    lb = None
+    if getattr(d, "alignment_", None) is not None:  # a late body force behind a leg's alarm (latebody.py)
+        from mars_lander_sim.diagnose.latebody import public, revise
+        try:
+            lb = public(revise(d))
+        except (LanderError, np.linalg.LinAlgError, ValueError) as e:
+            d.late_body_ = lb = {"accepted": False, "why": f"the late body check failed: {e}"}
     try:
         box = propose_box(d)
     except (LanderError, np.linalg.LinAlgError, ValueError) as e:
         box = {"status": f"the box fit failed: {e}", "share_out_of_sample": None, "terms": []}
     box["cpu_s"] = time.process_time() - c0
+    if lb is not None:
+        box["late_body"] = lb
     entry = {"family": "body force box", **{k: v for k, v in box.items() if k != "terms"}}
     cur = float(sparse.get("share_out_of_sample") or -np.inf) if sparse.get("status") == "proposed" else -np.inf
     if box.get("status") == "proposed" and float(box["share_out_of_sample"]) > cur:
