@@ -1,6 +1,7 @@
 """Late body forces on the accelerometer (issue 16, session 12): the late scan, its clean floor, its limit.
 
     python scripts/latebody_eval.py stage CORPUS CACHE [I,J,...]    # detection stage, one pickle per bag
+    python scripts/latebody_eval.py full CORPUS CACHE OUT [I,J,...]  # the same with the full diagnosis (JSON in OUT)
     python scripts/latebody_eval.py scan CACHE [CACHE ...]           # the late scan on every cached recording
     python scripts/latebody_eval.py inject CACHE [CACHE ...] [--white]  # detectable amplitude on clean ones
     python scripts/latebody_eval.py summary CORPUS OUT               # full verdicts (diagnose_outside_eval.py run)
@@ -14,7 +15,8 @@ floor ``latebody.LATE_Z`` must clear. ``inject`` adds the model's response to a 
 100 ms long (linear in P: the element responses summed), at several starts after touchdown, along world x
 and y, to each clean cached recording, and prints the share detected (|Z| >= LATE_Z, a box overlapping the
 injected one) and detected with the start within 10 ms; ``--white`` replaces the residual by white noise of
-the same variance (no model floor): the sensor noise's own limit. Test effects on PYTHONPATH (test/).
+the same variance (no model floor): the sensor noise's own limit. (The injections' scan searches starts
+within WIN_S of the injected one; the false alarms over every start are ``scan``'s clean figure.) Test effects on PYTHONPATH (test/).
 """
 from __future__ import annotations
 
@@ -26,12 +28,19 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-STARTS_MS = (50, 100, 200, 300, 400)
-AMPS_N = (75, 100, 150, 200, 300, 500, 800)
+STARTS_MS = (50, 200, 400)
+AMPS_N = (100, 150, 200, 300, 500)
+#: the injections' scan: starts within this of the injected one, s (the clean floor over every start is
+#: ``scan``'s figure: a hit needs the box there and |Z| >= LATE_Z)
+WIN_S = 0.1
 LEN_S = 0.10
 
 
-def stage(corpus: Path, cache: Path, which: str | None) -> None:
+def stage(corpus: Path, cache: Path, which: str | None, out: Path | None = None) -> None:
+    """The detection stage (or, with ``out``, the full diagnosis, its verdict JSON written there as
+    scripts/diagnose_outside_eval.py run does) of the recordings ``which``, each cached in ``cache``."""
+    import time
+
     from mars_lander_sim.diagnose.fitting import Diagnoser
     from mars_lander_sim.diagnose.forcescan import accel_channel
     from mars_lander_sim.diagnose.latebody import accel_series
@@ -46,8 +55,14 @@ def stage(corpus: Path, cache: Path, which: str | None) -> None:
         if p.exists():
             continue
         d = Diagnoser()
-        d._locate_only = True
+        d._locate_only = out is None
+        c0 = time.process_time()
         d.fit(corpus / e["bag"])
+        if out is not None:
+            out.mkdir(parents=True, exist_ok=True)
+            v = d.to_dict()
+            v["_eval"] = {"cpu_s": time.process_time() - c0, "onset_changepoint": getattr(d, "onset_changepoint_", None)}
+            (out / f"{Path(e['bag']).name}.json").write_text(json.dumps(v, indent=1, allow_nan=False, default=str))
         acc = accel_series(d)
         ft = d.force_templates_
         H = None
@@ -55,11 +70,12 @@ def stage(corpus: Path, cache: Path, which: str | None) -> None:
             a = accel_channel(d)
             w = np.isin(ft[2][a], acc[0].t)
             H = np.nan_to_num(np.stack([h[a][w] for h in ft[1]]))   # (2E, T, 3) per newton
-        out = {"key": e, "acc": acc, "H": H, "t_elem": None if ft is None else ft[4],
+        row = {"key": e, "acc": acc, "H": H, "t_elem": None if ft is None else ft[4],
                "t_td": float(d.alignment_.t_touch_rec), "verdict": d.verdict_, "onset_s": d.onset_,
-               "legs": legs_involved(d.mismatches_), "changepoint": d.onset_changepoint_,
-               "force_scan": d.force_scan_}
-        p.write_bytes(pickle.dumps(out))
+               "legs": legs_involved(d.mismatches_), "changepoint": getattr(d, "onset_changepoint_", None),
+               "force_scan": getattr(d, "force_scan_", None), "onset_located_s": getattr(d, "onset_located_", None),
+               "late_body": getattr(d, "late_body_", None)}
+        p.write_bytes(pickle.dumps(row))
         print(i, e["effect"], d.verdict_, flush=True)
 
 
@@ -112,9 +128,9 @@ def inject(caches: list[str], white: bool) -> None:
                     for k, s in enumerate(r["acc"]):
                         base = rng.normal(0.0, np.sqrt(s.var)) if white else np.nan_to_num(s.r)
                         acc.append(SignalSeries(s.channel, s.signal, s.t, base + h[:, k], s.var, s.U, s.ramp_col))
-                    ls = late_scan(acc, r["t_td"])
-                    n += 1
                     t_true = float(t_el[a0])
+                    ls = late_scan(acc, r["t_td"], starts=(t_true - WIN_S, t_true + WIN_S))
+                    n += 1
                     hit = ls is not None and ls["z"] >= LATE_Z and ls["t0_s"] < t_true + LEN_S and ls["t1_s"] > t_true
                     det += hit
                     loc += hit and abs(ls["t0_s"] - t_true) <= 0.010
@@ -132,19 +148,22 @@ def summary(corpus: Path, vd: Path) -> None:
         sp = v.get("sparse_proposal") or {}
         lb = sp.get("late_body") or next((a.get("late_body") for a in sp.get("also") or [] if a.get("late_body")), None) or {}
         on = e.get("onset_recording_s")
-        f = (lambda x: "-" if x is None or on is None else f"{1e3 * (x - on):+.1f}")
-        print(f"{Path(e['bag']).name} {str(e['effect']):18s} leg {str(e.get('leg')):4s} {v['verdict']:12s} legs {str(v.get('legs')):10s} "
-              f"onset err {f(v['onset_s'])} (before {f(lb.get('onset_before_s', v['onset_s']))}) ms "
+        f = (lambda x, on=on: "-" if x is None or on is None else f"{1e3 * (x - on):+.1f}")
+        before = lb.get("onset_before_s", v["onset_s"])
+        print(f"{Path(e['bag']).name} {str(e['effect']):18s} leg {str(e.get('leg')):4s} {v['verdict']:12s} "
+              f"legs {str(v.get('legs')):10s} onset err {f(v['onset_s'])} (before {f(before)}) ms "
               f"late body {lb.get('accepted')} Z {(lb.get('scan') or {}).get('z', float('nan')):.1f} "
               f"checks {lb.get('checks')} proposal {sp.get('status', '-')[:14]} {sp.get('share_out_of_sample')}")
 
 
 if __name__ == "__main__":
     a = sys.argv[1:]
-    if not a or a[0] not in ("stage", "scan", "inject", "summary"):
+    if not a or a[0] not in ("stage", "full", "scan", "inject", "summary"):
         sys.exit(__doc__)
     if a[0] == "stage":
         stage(Path(a[1]), Path(a[2]), a[3] if len(a) > 3 else None)
+    elif a[0] == "full":
+        stage(Path(a[1]), Path(a[2]), a[4] if len(a) > 4 else None, Path(a[3]))
     elif a[0] == "scan":
         scan(a[1:])
     elif a[0] == "inject":

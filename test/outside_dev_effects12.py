@@ -80,7 +80,7 @@ class LateThrustPulse(_LateBody):
     def body_wrench(self, t: float, s: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
         tau = self._tau(t, s)
         g = np.where(tau < RISE_S, np.clip(tau / RISE_S, 0.0, 1.0),
-                     np.exp(-np.clip(tau - RISE_S, 0.0, None) / self.p("tau_d")))
+                     np.exp(-np.clip(tau - RISE_S, 0.0, None) / np.maximum(self.p("tau_d"), 1e-6)))
         mag = self.p("P") * g * (tau >= 0.0) * (tau < self.p("T"))
         d, a = self.p("tilt"), self.p("az")
         u = np.column_stack([np.sin(d) * np.cos(a), np.sin(d) * np.sin(a), np.cos(d)])
@@ -127,7 +127,7 @@ class LateRampForce(_Directed):
 
     def shape(self, tau: np.ndarray) -> np.ndarray:
         T = self.p("T")
-        up = np.clip(tau / T, 0.0, 1.0) * (tau < T)
+        up = np.clip(tau / np.maximum(T, 1e-6), 0.0, 1.0) * (tau < T)
         down = np.clip(1.0 - (tau - T) / EDGE_S, 0.0, 1.0) * (tau >= T)
         return up + down
 

@@ -106,7 +106,7 @@ def test_revise_moves_the_onset_only_when_every_check_holds(monkeypatch: pytest.
         monkeypatch.setattr(bp, "fit_box", lambda d, box, keep_z=False, f=fit: dict(f))
         d = _d(**kw)
         out = lb.revise(d)
-        assert not out["accepted"] and d.onset_ == 0.05 and not out["checks"][failed], (failed, out["checks"])
+        assert not out["accepted"] and d.onset_ == 0.05 and not out["tries"][0]["checks"][failed], (failed, out)
     import mars_lander_sim.diagnose.acceptance as acc_mod
     monkeypatch.setattr(bp, "fit_box", lambda d, box, keep_z=False: _fit())
     monkeypatch.setattr(acc_mod, "worse_signals", lambda d, z: [{"signal": "stroke_1_1"}])

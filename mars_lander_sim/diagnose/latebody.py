@@ -15,10 +15,13 @@ can never change a verdict, a name or a parameter - only the reported onset and 
    lengths 20-300 ms; independent of the force scan (world x, y only: a mostly vertical thrust is
    outside it). Its start is refined by a change point with a step and a ramp (onset.glr_curve) on the
    axes projected on the box's direction (a force that ramps up is placed at its ramp's start, not
-   inside it). It must reach ``LATE_Z`` (normal-equivalent |Z|; measured on clean recordings,
-   docs/diagnose.md "Late body forces, session 12").
-2. The force box (boxpropose.fit_box: 8 parameters by re-simulation, each channel held out) from that
-   start. It is taken as the mismatch's explanation only when every one of these holds:
+   inside it). Its candidates are the earliest boxes reaching ``LATE_Z`` (normal-equivalent |Z|;
+   measured on clean recordings, docs/diagnose.md "Late body forces, session 12"), in time order, at
+   most ``MAX_CANDIDATES`` (the earliest, not the largest: an effect's consequences can outgrow it).
+2. The force box (boxpropose.fit_box: 8 parameters by re-simulation, each channel held out) from each
+   candidate's start in turn; the first one taken is the mismatch's explanation, and a candidate is
+   taken only when every one of these holds (the crush's own model structure, where one leg's strokes
+   alarm, fails them):
    (a) it reproduces at least lasso.MIN_SHARE of the scoring window's excess out of sample;
    (b) the strokes, held out, are reproduced by the box fitted on the other channels (their own
        out-of-sample share >= MIN_SHARE, where their window excess exceeds the noise's spread
@@ -74,31 +77,67 @@ def project(acc: list[Any], u: FloatArray) -> tuple[FloatArray, FloatArray, Floa
     return t, np.asarray(r), np.asarray(var), np.asarray(U)
 
 
-def late_scan(acc: list[Any], t_td: float, from_s: float = FROM_S) -> dict[str, Any] | None:
+def late_scan(acc: list[Any], t_td: float, from_s: float = FROM_S,
+              starts: tuple[float, float] | None = None, threshold: float | None = None) -> dict[str, Any] | None:
     """The late accelerometer box (module doc, step 1) on the series ``acc`` (the three axes, one clock;
-    t_td touchdown, recording clock, s): {"t0_s", "t1_s", "z", "c" (m/s^2 per axis), "t_box_s" (the
-    box's own start), "t_cp_s" (the change point)}; None without data."""
-    from mars_lander_sim.diagnose.accelbox import ACC_L_S, ACC_L_STEP_S, ACC_T0_STEP_S, _amp, accel_box_glr
-    from mars_lander_sim.diagnose.onset import glr_curve
+    t_td touchdown, recording clock, s), its starts from ``from_s`` after touchdown to ``TAIL_S`` before the
+    end (or only within ``starts``, recording clock, s: scripts/latebody_eval.py's injections):
+    {"t0_s", "t1_s", "z", "c" (m/s^2 per axis), "t_box_s" (the box's own start), "t_cp_s" (the change
+    point), "candidates": [the same for each candidate, time order]}; the top level is the box of largest
+    |Z|. Candidates (with ``threshold``, default LATE_Z): the starts whose best box reaches it and is the
+    largest within +-``PEAK_S`` (local maxima over the starts: a box starting before a strong force still
+    reaches the threshold, diluted, up to the longest length ahead of it), the earliest
+    ``MAX_CANDIDATES``. The earliest, not the largest: an effect's consequences can outgrow its direct part (seed 141
+    rec_009: a 478 N thrust pulse from 289 ms, its direct part |Z| 6.8, the accelerometer residual 0.55-1 s
+    later up to 4 m/s^2, |Z| 54). None without data."""
+    from mars_lander_sim.diagnose.accelbox import ACC_L_S, ACC_L_STEP_S, ACC_T0_STEP_S, accel_box_glr
 
     if len(acc) != 3 or acc[0].t.size < 50:
         return None
     t = acc[0].t
-    grid = np.arange(t_td + from_s, t[-1] - TAIL_S, ACC_T0_STEP_S)
+    lo, hi = t_td + from_s, t[-1] - TAIL_S
+    if starts is not None:
+        lo, hi = max(lo, starts[0]), min(hi, starts[1])
+    grid = np.arange(lo, hi, ACC_T0_STEP_S)
     if grid.size < 2:
         return None
     lengths = np.arange(ACC_L_S[0], ACC_L_S[1] + 1e-9, ACC_L_STEP_S)
     _, z = accel_box_glr(acc, grid, lengths)
     i, j = np.unravel_index(int(np.argmax(z)), z.shape)
-    t0, L = float(grid[i]), float(lengths[j])
+    out = _located(acc, t_td + from_s, float(grid[i]), float(lengths[j]), float(z[i, j]))
+    thr = LATE_Z if threshold is None else threshold
+    zm, jm = z.max(axis=1), z.argmax(axis=1)
+    w = max(1, int(round(PEAK_S / ACC_T0_STEP_S)))
+    cands = []
+    for b in range(grid.size):  # local maxima of the best |Z| over the starts (+-PEAK_S), in time order
+        if zm[b] >= thr and zm[b] >= zm[max(0, b - w): b + w + 1].max() and \
+                not (b > 0 and zm[b - 1] == zm[b]):
+            cands.append(_located(acc, t_td + from_s, float(grid[b]), float(lengths[jm[b]]), float(zm[b])))
+            if len(cands) == MAX_CANDIDATES:
+                break
+    out["candidates"] = cands
+    return out
+
+
+#: Candidates of the late scan (``late_scan``): at most this many, local maxima over +-PEAK_S of starts, s.
+MAX_CANDIDATES = 3
+PEAK_S = 0.05
+
+
+def _located(acc: list[Any], t_lo: float, t0: float, L: float, z: float) -> dict[str, Any]:
+    """A box [t0, t0 + L) (s) of |Z| z with its specific force (m/s^2 per axis) and its start refined by a
+    step-and-ramp change point (onset.glr_curve) on the axes projected on the box's direction, searched
+    from CP_BACK_S before t0 (never before t_lo) to half the box."""
+    from mars_lander_sim.diagnose.accelbox import _amp
+    from mars_lander_sim.diagnose.onset import glr_curve
+
     c = _amp(acc, t0, L)
     u = c / max(float(np.linalg.norm(c)), 1e-12)
     tt, r, var, U = project(acc, u if c @ c > 0 else np.array([1.0, 0.0, 0.0]))
-    cgrid = np.arange(max(t_td + from_s, t0 - CP_BACK_S), t0 + 0.5 * L + 1e-9, CP_STEP_S)
+    cgrid = np.arange(max(t_lo, t0 - CP_BACK_S), t0 + 0.5 * L + 1e-9, CP_STEP_S)
     g = glr_curve(tt, r, var, U, cgrid, t0 + L, powers=(0, 1), sets=((0,), (1,), (0, 1)))
     t_cp = float(cgrid[int(np.argmax(g))])
-    return {"t0_s": min(t_cp, t0), "t1_s": t0 + L, "z": float(z[i, j]), "c": [float(v) for v in c],
-            "t_box_s": t0, "t_cp_s": t_cp}
+    return {"t0_s": min(t_cp, t0), "t1_s": t0 + L, "z": z, "c": [float(v) for v in c], "t_box_s": t0, "t_cp_s": t_cp}
 
 
 def applies(d: Any) -> bool:
@@ -135,11 +174,37 @@ def revise(d: Any) -> dict[str, Any]:
     if ls is None:
         out["why"] = "no accelerometer"
         return out
-    out["scan"] = {**ls, "threshold": LATE_Z}
-    if ls["z"] < LATE_Z:
+    out["scan"] = {**{k: v for k, v in ls.items() if k != "candidates"}, "threshold": LATE_Z,
+                   "candidates": ls["candidates"]}
+    if not ls["candidates"]:
         out["why"] = f"no late accelerometer box above |Z| {LATE_Z:g} (at most {ls['z']:.1f})"
         return out
-    fit = fit_box(d, (ls["t0_s"], ls["t1_s"]), keep_z=True)
+    tries = []
+    for cand in ls["candidates"]:  # the earliest first: the first that every check accepts is the effect's
+        r = _judge(d, cand, MIN_SHARE, fit_box, worse_signals)
+        tries.append({k: v for k, v in r.items() if k != "_fit"})
+        if all(r["checks"].values()):
+            out.update(r)
+            out["accepted"] = True
+            cp = getattr(d, "onset_changepoint_", None) or {}
+            leg_first = any(str(s).startswith("strokes.") for s in cp.get("signals") or [])
+            # behind a leg's alarm the scan's start replaces the leg's change point; on a body-level mismatch
+            # (no stroke first) it only moves the onset earlier (accelbox's rule: a change point lags)
+            t0 = float(cand["t0_s"])
+            d.onset_ = t0 if leg_first or d.onset_ is None else min(float(d.onset_), t0)
+            out["replaced"] = "the strokes' change point" if leg_first else "the located change point, when later"
+            d.onset_kind_ = ONSET_KIND
+            out["why"] = "a late body force explains the mismatch better than the leg (every check held)"
+            break
+    out["tries"] = tries
+    if not out["accepted"]:
+        out["why"] = "kept the located onset: no candidate passed every check (tries)"
+    return out
+
+
+def _judge(d: Any, cand: dict[str, Any], min_share: float, fit_box: Any, worse_signals: Any) -> dict[str, Any]:
+    """The checks (a)-(d) of the module doc for the force box fitted from one late-scan candidate."""
+    fit = fit_box(d, (cand["t0_s"], cand["t1_s"]), keep_z=True)
     z = fit.pop("_z", None)
     share = fit.get("share_out_of_sample")
     st = (fit.get("per_channel") or {}).get("strokes")
@@ -153,21 +218,13 @@ def revise(d: Any) -> dict[str, Any]:
     bic_box = None if z is None else float(z @ z) + 8 * math.log(n)
     best = (d.ranking_ or [{}])[0]
     bic_best = best.get("bic")
-    checks = {"share": share is not None and share >= MIN_SHARE,
-              "strokes_held_out": st is None or s_share is None or s_share >= MIN_SHARE,
+    checks = {"share": share is not None and share >= min_share,
+              "strokes_held_out": st is None or s_share is None or s_share >= min_share,
               "no_worse_signal": z is not None and not worse,
               "beats_best_candidate": bic_box is not None and (bic_best is None or bic_box < float(bic_best))}
-    out.update(share_out_of_sample=share, strokes_share_out_of_sample=s_share, worse_signals=worse,
-               bic_box=bic_box, bic_best_candidate=bic_best, best_candidate=best.get("name"), checks=checks)
-    out["_fit"] = fit
-    if all(checks.values()):
-        out["accepted"] = True
-        d.onset_ = float(ls["t0_s"])
-        d.onset_kind_ = ONSET_KIND
-        out["why"] = "a late body force explains the mismatch better than the leg (every check held)"
-    else:
-        out["why"] = "kept the located onset: " + ", ".join(k for k, v in checks.items() if not v) + " failed"
-    return out
+    return {"candidate": cand, "share_out_of_sample": share, "strokes_share_out_of_sample": s_share,
+            "worse_signals": worse, "bic_box": bic_box, "bic_best_candidate": bic_best,
+            "best_candidate": best.get("name"), "checks": checks, "_fit": fit}
 
 
 def public(lb: dict[str, Any] | None) -> dict[str, Any] | None:
