@@ -3,7 +3,7 @@
     python scripts/latebody_eval.py stage CORPUS CACHE [I,J,...]    # detection stage, one pickle per bag
     python scripts/latebody_eval.py full CORPUS CACHE OUT [I,J,...]  # the same with the full diagnosis (JSON in OUT)
     python scripts/latebody_eval.py scan CACHE [CACHE ...]           # the late scan on every cached recording
-    python scripts/latebody_eval.py inject CACHE [CACHE ...] [--white]  # detectable amplitude on clean ones
+    python scripts/latebody_eval.py inject CACHE [CACHE ...] [--white] [--direct]  # detectable amplitude (clean)
     python scripts/latebody_eval.py summary CORPUS OUT               # full verdicts (diagnose_outside_eval.py run)
 
 ``stage`` runs ``Diagnoser`` up to the located onset (``_locate_only``) and keeps, as plain data, what the
@@ -15,7 +15,9 @@ floor ``latebody.LATE_Z`` must clear. ``inject`` adds the model's response to a 
 100 ms long (linear in P: the element responses summed), at several starts after touchdown, along world x
 and y, to each clean cached recording, and prints the share detected (|Z| >= LATE_Z, a box overlapping the
 injected one) and detected with the start within 10 ms; ``--white`` replaces the residual by white noise of
-the same variance (no model floor): the sensor noise's own limit. (The injections' scan searches starts
+the same variance (no model floor): the sensor noise's own limit; ``--direct`` injects only the direct part
+P / m of the force (Eq. 7) along the body axis instead of the model's whole response (which holds the
+contact transients' shifts, tens of m/s^2 for 300 N: not additive). (The injections' scan searches starts
 within WIN_S of the injected one; the false alarms over every start are ``scan``'s clean figure.) Test effects on PYTHONPATH (test/).
 """
 from __future__ import annotations
@@ -28,12 +30,14 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-STARTS_MS = (50, 200, 400)
+STARTS_MS = (50, 200, 300)
 AMPS_N = (100, 150, 200, 300, 500)
 #: the injections' scan: starts within this of the injected one, s (the clean floor over every start is
 #: ``scan``'s figure: a hit needs the box there and |Z| >= LATE_Z)
 WIN_S = 0.1
 LEN_S = 0.10
+#: the lander's mass for the direct part of an injected force, kg (config/lander.yaml main body)
+MASS_KG = 876.0
 
 
 def stage(corpus: Path, cache: Path, which: str | None, out: Path | None = None) -> None:
@@ -102,13 +106,14 @@ def scan(caches: list[str]) -> None:
         print(f"clean: {len(zc)} recordings, late |Z| max {max(zc):.2f}, median {np.median(zc):.2f} (LATE_Z {LATE_Z})")
 
 
-def inject(caches: list[str], white: bool) -> None:
+def inject(caches: list[str], white: bool, direct: bool = False) -> None:
     from mars_lander_sim.diagnose.detect import SignalSeries
     from mars_lander_sim.diagnose.latebody import LATE_Z, late_scan
 
     clean = [r for r in _load(caches) if r["key"]["effect"] in (None, "no_effect") and r["H"] is not None]
     rng = np.random.default_rng(0)
-    print(f"{len(clean)} clean recordings x (world x, world y), {'white noise' if white else 'the recorded residual'}; "
+    print(f"{len(clean)} clean recordings x (world x, world y), {'white noise' if white else 'the recorded residual'}, "
+          f"{'the direct part P / m' if direct else 'the model response'}; "
           f"share detected (|Z| >= {LATE_Z}) / detected with the start within 10 ms, per P (N), 100 ms box")
     print("  start  " + "  ".join(f"{P:>9d}" for P in AMPS_N))
     for s_ms in STARTS_MS:
@@ -123,7 +128,12 @@ def inject(caches: list[str], white: bool) -> None:
                 if a0 + 10 > E:
                     continue
                 for axis in (0, 1):
-                    h = P * r["H"][axis * E + a0: axis * E + a0 + 10].sum(axis=0)     # (T, 3)
+                    if direct:  # the direct part alone: P / m along the body axis (Eq. 7), 5 ms edges
+                        tau = r["acc"][0].t - float(t_el[a0])
+                        h = np.zeros((tau.size, 3))
+                        h[:, axis] = P / MASS_KG * np.clip(np.minimum(tau, LEN_S - tau) / 0.005, 0.0, 1.0)
+                    else:
+                        h = P * r["H"][axis * E + a0: axis * E + a0 + 10].sum(axis=0)     # (T, 3)
                     acc = []
                     for k, s in enumerate(r["acc"]):
                         base = rng.normal(0.0, np.sqrt(s.var)) if white else np.nan_to_num(s.r)
@@ -167,6 +177,6 @@ if __name__ == "__main__":
     elif a[0] == "scan":
         scan(a[1:])
     elif a[0] == "inject":
-        inject([x for x in a[1:] if x != "--white"], "--white" in a)
+        inject([x for x in a[1:] if not x.startswith("--")], "--white" in a, "--direct" in a)
     else:
         summary(Path(a[1]), Path(a[2]))

@@ -93,37 +93,31 @@ def late_acc(monkeypatch: pytest.MonkeyPatch) -> None:
 
 
 def test_revise_moves_the_onset_only_when_every_check_holds(monkeypatch: pytest.MonkeyPatch, late_acc: None) -> None:
-    import mars_lander_sim.diagnose.boxpropose as bp
-
-    monkeypatch.setattr(bp, "fit_box", lambda d, box, keep_z=False: _fit())
     d = _d()
-    out = lb.revise(d)
+    out = lb.revise(d, lambda d, box, keep_z=False: _fit())
     assert out["accepted"] and abs(d.onset_ - 0.3) <= 0.005 and d.onset_kind_ == lb.ONSET_KIND
     assert out["onset_before_s"] == 0.05
     json.dumps(lb.public(out), allow_nan=False, default=float)
     for fit, kw, failed in ((_fit(share=0.4), {}, "share"), (_fit(s_ss=2500.0), {}, "strokes_held_out"),
                             (_fit(), {"bic": 100.0}, "beats_best_candidate")):
-        monkeypatch.setattr(bp, "fit_box", lambda d, box, keep_z=False, f=fit: dict(f))
         d = _d(**kw)
-        out = lb.revise(d)
+        out = lb.revise(d, lambda d, box, keep_z=False, f=fit: dict(f))
         assert not out["accepted"] and d.onset_ == 0.05 and not out["tries"][0]["checks"][failed], (failed, out)
     import mars_lander_sim.diagnose.acceptance as acc_mod
-    monkeypatch.setattr(bp, "fit_box", lambda d, box, keep_z=False: _fit())
     monkeypatch.setattr(acc_mod, "worse_signals", lambda d, z: [{"signal": "stroke_1_1"}])
     d = _d()
-    assert not lb.revise(d)["accepted"] and d.onset_ == 0.05
+    assert not lb.revise(d, lambda d, box, keep_z=False: _fit())["accepted"] and d.onset_ == 0.05
 
 
 def test_revise_is_not_looked_for_at_a_pad_or_with_the_accelerometer_box(monkeypatch: pytest.MonkeyPatch,
                                                                         late_acc: None) -> None:
-    import mars_lander_sim.diagnose.boxpropose as bp
-
-    monkeypatch.setattr(bp, "fit_box", lambda d, box, keep_z=False: _fit())
+    def fit(d: Any, box: Any, keep_z: bool = False) -> dict[str, Any]:
+        return _fit()
     for d in (_d(pad={"used": True, "leg": 3}), _d(cp={"signals": ["pose.x"], "accel_box_s": 0.31})):
-        assert not lb.revise(d)["accepted"] and d.onset_ == 0.05
+        assert not lb.revise(d, fit)["accepted"] and d.onset_ == 0.05
     d = _d()
     d.onset_pad_ = {"leg": 2}
-    assert not lb.revise(d)["accepted"]
+    assert not lb.revise(d, fit)["accepted"]
 
 
 def test_late_effects_are_absent_at_null_and_start_late() -> None:

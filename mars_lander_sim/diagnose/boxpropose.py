@@ -292,7 +292,7 @@ def with_box(d: Any, sparse: dict[str, Any]) -> dict[str, Any]:
     if getattr(d, "alignment_", None) is not None:  # a late body force behind a leg's alarm (latebody.py)
         from mars_lander_sim.diagnose.latebody import public, revise
         try:
-            lb = public(revise(d))
+            lb = public(revise(d, fit_box))
         except (LanderError, np.linalg.LinAlgError, ValueError) as e:
             d.late_body_ = lb = {"accepted": False, "why": f"the late body check failed: {e}"}
     try:

@@ -157,11 +157,11 @@ def applies(d: Any) -> bool:
     return True
 
 
-def revise(d: Any) -> dict[str, Any]:
-    """The late body force's check of an unexplained Diagnoser ``d`` (module doc); sets ``d.late_body_``
-    and, when accepted, ``d.onset_`` and ``d.onset_kind_``. Returns ``d.late_body_``."""
+def revise(d: Any, fit_box: Any) -> dict[str, Any]:
+    """The late body force's check of an unexplained Diagnoser ``d`` (module doc) with the box fit
+    ``fit_box`` (boxpropose.fit_box, passed in: boxpropose calls this module); sets ``d.late_body_`` and,
+    when accepted, ``d.onset_`` and ``d.onset_kind_``. Returns ``d.late_body_``."""
     from mars_lander_sim.diagnose.acceptance import worse_signals
-    from mars_lander_sim.diagnose.boxpropose import fit_box
     from mars_lander_sim.diagnose.lasso import MIN_SHARE
 
     out: dict[str, Any] = {"accepted": False, "onset_before_s": d.onset_, "_fit": None}
