@@ -1,6 +1,6 @@
 """Calibrate the pad scan's detection threshold (padforce.THRESHOLD) on clean recordings, check it held out.
 
-    python scripts/calibrate_padscan.py stats CORPUS_DIR [CORPUS_DIR ...] --out STATS_DIR [--only rec_006,...]
+    python scripts/calibrate_padscan.py stats CORPUS_DIR [...] --out STATS_DIR [--only rec_006,...] [--statistic-only] [--affected]
     python scripts/calibrate_padscan.py fit --cal STATS_DIR [...] [--held-out STATS_DIR ...]
                                             [--alpha 0.01] [--margin 1.1] [--threshold T]
 
@@ -14,7 +14,9 @@ the pose |Z| per pad, its max, the best pad's box (s after touchdown), the body 
 (padforce.body_rival), whether the other detectors already hold a corroborated mismatch
 (``others_located``) and whether the shipped diagnosis runs the pad scan at all (``pad_scan_runs``),
 the CPU time. Resumable (a recording whose file exists is skipped; files are written whole), with a
-progress bar on stderr.
+progress bar on stderr. ``--statistic-only`` skips the other detectors (their fields None): the same
+statistic for ~11 s less CPU per recording (38 s instead of 49 on seed 117 rec_006, load 5). ``--affected``
+takes every recording (the detections of effects: their files must never go into ``fit``).
 
 ``fit`` - the protocol, fixed before any statistic of session 12 was seen (docs/diagnose.md, "Pad
 scan threshold, session 12"): the recording's statistic is M = max over pads of the pose |Z|; on
@@ -47,11 +49,11 @@ import yaml
 CLEAN = (None, "no_effect")
 
 
-def _clean_entries(corpus: Path, only: set[str] | None) -> list[dict[str, Any]]:
+def _entries(corpus: Path, only: set[str] | None, affected: bool = False) -> list[dict[str, Any]]:
     key = yaml.safe_load((corpus / "key.yaml").read_text())
     out = []
     for e in key["recordings"]:
-        if e["effect"] in CLEAN and (only is None or Path(e["bag"]).name in only):
+        if (affected or e["effect"] in CLEAN) and (only is None or Path(e["bag"]).name in only):
             out.append({**e, "seed": key["seed"]})
     return out
 
@@ -61,17 +63,36 @@ def stat_file(out: Path, corpus: Path, e: dict[str, Any]) -> Path:
     return out / f"pad_{corpus.name}_s{e['seed']}_{Path(e['bag']).name}.json"
 
 
-def pad_stat(bag: Path) -> dict[str, Any]:
-    """The pad scan's statistic of one recording (module doc, ``stats``): pose |Z| per pad etc."""
+def _statistic_only() -> Any:
+    """A Diagnoser whose other detectors (window score, box scan, force scan) find nothing: the fit
+    stops after its model uncertainty, all the pad scan's statistic needs (``--statistic-only``)."""
+    from mars_lander_sim.diagnose.fitting import Diagnoser
+
+    class _Only(Diagnoser):
+        def _locate(self, res: Any) -> list[Any]:
+            return []
+
+        def _scan(self, res: Any) -> list[Any]:
+            return []
+
+    d = _Only()
+    d.force_scan = False  # type: ignore[attr-defined]
+    return d
+
+
+def pad_stat(bag: Path, statistic_only: bool = False) -> dict[str, Any]:
+    """The pad scan's statistic of one recording (module doc, ``stats``): pose |Z| per pad etc. With
+    ``statistic_only`` the other detectors are not run (``others_located``, ``pad_scan_runs`` and
+    ``z_body`` are None): the same statistic, ~11 s less CPU."""
     from mars_lander_sim.diagnose import padforce as pf
     from mars_lander_sim.diagnose.fitting import Diagnoser
     from mars_lander_sim.diagnose.locate import corroborated
 
     c0 = time.process_time()
-    d = Diagnoser()
+    d: Any = _statistic_only() if statistic_only else Diagnoser()
     d._locate_only = True
     # the pad scan is run below on every recording, whether the diagnosis would run it or not
-    d.pad_scan = False  # type: ignore[attr-defined]
+    d.pad_scan = False
     d.fit(bag)
     found = d.mismatches_ if d.mismatches_ else d.weak_mismatches_
     only_force = bool(found) and all(getattr(m, "source", "") == "force" for m in found)
@@ -84,24 +105,25 @@ def pad_stat(bag: Path) -> dict[str, Any]:
     zb = pf.body_rival(body, t_td, channels=chans) if body is not None else None
     return {"bag": str(bag), "z_per_pad": {str(k): v for k, v in hp.z.items()}, "z_max": hp.z_max,
             "best_pad": hp.leg, "box_after_touchdown_s": [hp.t0 - t_td, hp.t0 - t_td + hp.length],
-            "z_body": zb, "others_located": others, "pad_scan_runs": (not others) or only_force,
+            "z_body": zb, "others_located": None if statistic_only else others,
+            "pad_scan_runs": None if statistic_only else (not others) or only_force,
             "verdict_others": d.verdict_, "channels": list(chans), "cpu_s": time.process_time() - c0}
 
 
-def cmd_stats(dirs: list[str], out: str, only: str | None) -> None:
+def cmd_stats(dirs: list[str], out: str, only: str | None, statistic_only: bool = False, affected: bool = False) -> None:
     from tqdm import tqdm
 
     od = Path(out)
     od.mkdir(parents=True, exist_ok=True)
     sel = None if not only else set(only.split(","))
-    todo = [(Path(dd), e) for dd in dirs for e in _clean_entries(Path(dd), sel)]
+    todo = [(Path(dd), e) for dd in dirs for e in _entries(Path(dd), sel, affected)]
     bar = tqdm(todo, desc="pad-scan stats", unit="rec", file=sys.stderr)
     for corpus, e in bar:
         p = stat_file(od, corpus, e)
         if p.exists():
             continue
         bar.set_postfix_str(f"{corpus.name}/{Path(e['bag']).name}")
-        s = pad_stat(corpus / e["bag"])
+        s = pad_stat(corpus / e["bag"], statistic_only)
         s.update({"corpus": str(corpus), "seed": e["seed"], "rec": Path(e["bag"]).name, "effect": e["effect"]})
         tmp = p.with_suffix(".tmp")
         tmp.write_text(json.dumps(s, indent=1, allow_nan=False))
@@ -166,6 +188,8 @@ def _name(s: dict[str, Any]) -> str:
 
 def cmd_fit(a: argparse.Namespace) -> None:
     cal = load(a.cal)
+    if any(s["effect"] not in CLEAN for s in cal):
+        sys.exit("the calibration set holds affected recordings (stats --affected): clean ones only")
     names = {_name(s) for s in cal}
     if len(cal) < 10:
         sys.exit(f"{len(cal)} calibration recordings: too few to calibrate")
@@ -181,26 +205,27 @@ def cmd_fit(a: argparse.Namespace) -> None:
     print("  quantile check (plotting position: observed / fitted): " + ", ".join(
         f"{pp[i]:.3f}: {x:.2f}/{frechet_quantile(parts['mu'], parts['beta'], pp[i]):.2f}"
         for i, x in enumerate(np.sort(M)) if i in (len(M) // 2, int(0.9 * len(M)), len(M) - 2, len(M) - 1)))
-    runs = sum(bool(s["pad_scan_runs"]) for s in cal)
-    print(f"  the shipped diagnosis runs the pad scan on {runs} of {len(cal)} (others located on "
-          f"{sum(bool(s['others_located']) for s in cal)})")
+    known = [s for s in cal if s["pad_scan_runs"] is not None]  # not --statistic-only
+    print(f"  the shipped diagnosis runs the pad scan on {sum(bool(s['pad_scan_runs']) for s in known)} of "
+          f"{len(known)} with the other detectors run (others located on {sum(bool(s['others_located']) for s in known)})")
     loo = [_name(cal[i]) for i in range(len(cal)) if M[i] > threshold(np.delete(M, i), a.alpha, a.margin)[0]]
     print(f"THRESHOLD = {T:.2f} (alpha {a.alpha}, margin {a.margin}); model false-alarm rate there "
           f"{frechet_sf(parts['mu'], parts['beta'], T):.2e}; leave-one-out over it {len(loo)} of {len(cal)} {loo}")
     if not a.held_out:
         return
     T_h = a.threshold if a.threshold is not None else T
-    H = load(a.held_out)
+    H = [s for s in load(a.held_out) if s["effect"] in CLEAN]
     dup = [_name(s) for s in H if _name(s) in names]
     if dup:
         sys.exit(f"held-out recordings also in the calibration set: {dup}")
     fa = [s for s in H if s["z_max"] > T_h]
-    fa_run = [s for s in fa if s["pad_scan_runs"]]
+    fa_run = [s for s in fa if s["pad_scan_runs"]]  # None (statistic only): not counted as run
     Mh = np.array([s["z_max"] for s in H])
     print(f"held out: {len(H)} clean recordings (seeds {sorted({s['seed'] for s in H})}), pose max |Z| "
           f"median {np.median(Mh):.2f}, max {Mh.max():.2f}; at T = {T_h:.2f}: over it {len(fa)} of {len(H)} "
           f"(one-sided 95 % bound {100 * cp_upper(len(fa), len(H)):.1f} % per recording); where the shipped "
-          f"diagnosis runs the pad scan {len(fa_run)} of {sum(bool(s['pad_scan_runs']) for s in H)}")
+          f"diagnosis runs the pad scan {len(fa_run)} of {sum(bool(s['pad_scan_runs']) for s in H)} "
+          f"(known on {sum(s['pad_scan_runs'] is not None for s in H)})")
     for s in sorted(H, key=lambda s: -s["z_max"])[:5]:
         print(f"  {_name(s)}: {s['z_max']:.2f} pad {s['best_pad']} runs {s['pad_scan_runs']}"
               f"{'  OVER' if s['z_max'] > T_h else ''}")
@@ -213,6 +238,10 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("dirs", nargs="+")
     p.add_argument("--out", required=True)
     p.add_argument("--only", default=None, help="comma-separated recording names (rec_006,...)")
+    p.add_argument("--statistic-only", action="store_true",
+                   help="skip the other detectors (window score, box scan, force scan): the statistic alone")
+    p.add_argument("--affected", action="store_true",
+                   help="every recording, not only the clean ones (the detections' side; never for fit)")
     p = sub.add_parser("fit")
     p.add_argument("--cal", nargs="+", required=True)
     p.add_argument("--held-out", nargs="*", default=[])
@@ -221,7 +250,7 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--threshold", type=float, default=None, help="score the held-out set at this T instead")
     a = ap.parse_args(argv)
     if a.cmd == "stats":
-        cmd_stats(a.dirs, a.out, a.only)
+        cmd_stats(a.dirs, a.out, a.only, a.statistic_only, a.affected)
     else:
         cmd_fit(a)
 

@@ -66,7 +66,10 @@ class PadTangentBox(Term):
 
     def pad_force(self, t: float, s: dict[str, Any]) -> FloatArray:
         n = np.asarray(self.ctx.normal, dtype=float)
-        e1, e2 = tangent_axes(n)
+        ax = getattr(self, "_axes", None)
+        if ax is None or not np.array_equal(ax[0], n):  # one plane per run: the axes once, not every step
+            ax = self._axes = (n, *tangent_axes(n))
+        e1, e2 = ax[1], ax[2]
         F = np.zeros((self.ctx.n_samples, 4, 3))
         th = self.theta
         leg = th[:, 1].astype(int)
