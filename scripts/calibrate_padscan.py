@@ -19,8 +19,11 @@ statistic for ~11 s less CPU per recording (38 s instead of 49 on seed 117 rec_0
 takes every recording (the detections of effects: their files must never go into ``fit``).
 
 ``fit`` - the protocol, fixed before any statistic of session 12 was seen (docs/diagnose.md, "Pad
-scan threshold, session 12"): the recording's statistic is M = max over pads of the pose |Z|; on
-the n clean recordings of --cal only,
+scan threshold, session 12"), with one amendment after the fifth (below): the recording's
+statistic is M = max over pads of the pose |Z|; on the n clean recordings of --cal only on which
+the shipped diagnosis runs the pad scan (``pad_scan_runs``: no other detector located a mismatch;
+the amendment - seed 121 rec_004 read 48.7 on a recording another detector had already located,
+where the pad scan never runs and cannot alarm),
     T = max(margin x max_i M_i,  q_95(Q_{1-alpha})),
 Q_{1-alpha} the 1 - alpha quantile of a Frechet law (a Gumbel fitted to log M by the method of
 moments: the maximum of many correlated box statistics, heavy-tailed on clean recordings), and
@@ -187,9 +190,15 @@ def _name(s: dict[str, Any]) -> str:
 
 
 def cmd_fit(a: argparse.Namespace) -> None:
-    cal = load(a.cal)
-    if any(s["effect"] not in CLEAN for s in cal):
+    allc = load(a.cal)
+    if any(s["effect"] not in CLEAN for s in allc):
         sys.exit("the calibration set holds affected recordings (stats --affected): clean ones only")
+    if any(s["pad_scan_runs"] is None for s in allc):
+        sys.exit("the calibration set needs the other detectors' result (stats without --statistic-only)")
+    cal = [s for s in allc if s["pad_scan_runs"]]  # the population the pad scan can alarm on
+    print(f"{len(allc)} clean calibration recordings; the shipped diagnosis runs the pad scan on {len(cal)}; "
+          "the others (another detector already located a mismatch there, the pad scan cannot change it): "
+          + (", ".join(f"{_name(s)} ({s['z_max']:.2f})" for s in allc if not s["pad_scan_runs"]) or "none"))
     names = {_name(s) for s in cal}
     if len(cal) < 10:
         sys.exit(f"{len(cal)} calibration recordings: too few to calibrate")
@@ -205,9 +214,6 @@ def cmd_fit(a: argparse.Namespace) -> None:
     print("  quantile check (plotting position: observed / fitted): " + ", ".join(
         f"{pp[i]:.3f}: {x:.2f}/{frechet_quantile(parts['mu'], parts['beta'], pp[i]):.2f}"
         for i, x in enumerate(np.sort(M)) if i in (len(M) // 2, int(0.9 * len(M)), len(M) - 2, len(M) - 1)))
-    known = [s for s in cal if s["pad_scan_runs"] is not None]  # not --statistic-only
-    print(f"  the shipped diagnosis runs the pad scan on {sum(bool(s['pad_scan_runs']) for s in known)} of "
-          f"{len(known)} with the other detectors run (others located on {sum(bool(s['others_located']) for s in known)})")
     loo = [_name(cal[i]) for i in range(len(cal)) if M[i] > threshold(np.delete(M, i), a.alpha, a.margin)[0]]
     print(f"THRESHOLD = {T:.2f} (alpha {a.alpha}, margin {a.margin}); model false-alarm rate there "
           f"{frechet_sf(parts['mu'], parts['beta'], T):.2e}; leave-one-out over it {len(loo)} of {len(cal)} {loo}")
@@ -218,15 +224,19 @@ def cmd_fit(a: argparse.Namespace) -> None:
     dup = [_name(s) for s in H if _name(s) in names]
     if dup:
         sys.exit(f"held-out recordings also in the calibration set: {dup}")
-    fa = [s for s in H if s["z_max"] > T_h]
-    fa_run = [s for s in fa if s["pad_scan_runs"]]  # None (statistic only): not counted as run
-    Mh = np.array([s["z_max"] for s in H])
-    print(f"held out: {len(H)} clean recordings (seeds {sorted({s['seed'] for s in H})}), pose max |Z| "
-          f"median {np.median(Mh):.2f}, max {Mh.max():.2f}; at T = {T_h:.2f}: over it {len(fa)} of {len(H)} "
-          f"(one-sided 95 % bound {100 * cp_upper(len(fa), len(H)):.1f} % per recording); where the shipped "
-          f"diagnosis runs the pad scan {len(fa_run)} of {sum(bool(s['pad_scan_runs']) for s in H)} "
-          f"(known on {sum(s['pad_scan_runs'] is not None for s in H)})")
-    for s in sorted(H, key=lambda s: -s["z_max"])[:5]:
+    # a false alarm of the pad scan: over T where the shipped diagnosis runs it; where that is unknown
+    # (stats --statistic-only) it is counted as one (rerun stats without the flag on those recordings)
+    over = [s for s in H if s["z_max"] > T_h]
+    fa = [s for s in over if s["pad_scan_runs"] is not False]
+    runs_h = [s for s in H if s["pad_scan_runs"] is not False]
+    Mh = np.array([s["z_max"] for s in runs_h])
+    print(f"held out: {len(H)} clean recordings (seeds {sorted({s['seed'] for s in H})}); the pad scan runs on "
+          f"{len(runs_h)} (or is not known not to: {sum(s['pad_scan_runs'] is None for s in H)}); their pose max |Z| "
+          f"median {np.median(Mh):.2f}, max {Mh.max():.2f}; at T = {T_h:.2f}: false alarms {len(fa)} of {len(runs_h)} "
+          f"(one-sided 95 % bound {100 * cp_upper(len(fa), len(runs_h)):.1f} % per recording; unknown whether it runs: "
+          f"{[_name(s) for s in fa if s['pad_scan_runs'] is None]}); over T where another detector had located: "
+          f"{len(over) - len(fa)}")
+    for s in sorted(H, key=lambda s: -s["z_max"])[:6]:
         print(f"  {_name(s)}: {s['z_max']:.2f} pad {s['best_pad']} runs {s['pad_scan_runs']}"
               f"{'  OVER' if s['z_max'] > T_h else ''}")
 
