@@ -234,14 +234,20 @@ def body_rival(body: tuple[Any, ...], t_touch: float, start_s: tuple[float, floa
 
 
 #: Detection threshold of the pad scan's max |Z| (2 degrees of freedom) over pads, starts and lengths
-#: **on the pose alone**, calibrated on clean recordings (docs/diagnose.md, "Session 10: late pad-local
-#: forces"). The pose, not every channel: on clean development recordings the all-channel scan read up
-#: to 17.8 (the accelerometer's late model structure, which every pad's template matches alike), the
-#: pose alone at most 4.1. The rule of the late shapes (detect.SHAPE_THRESHOLDS): the larger of 1.5 x
-#: the largest clean maximum and the 99 % Gumbel quantile of the log maxima, on 12 clean recordings
-#: (generate(12, 99, [NoEffect]): maxima 1.87-4.07, median 2.52; Gumbel 99 % 4.90; 1.5 x 4.07 = 6.10),
-#: leave-one-out 0 of 12 over it (1 of 12 with 1.25 x).
-THRESHOLD = 6.1
+#: **on the pose alone** (the pose, not every channel: on clean development recordings the all-channel
+#: scan read up to 17.8, the accelerometer's late model structure, which every pad's template matches
+#: alike). Session 12 (docs/diagnose.md, "Pad scan threshold, session 12 (pad12)"): the threshold of
+#: session 10 (6.1, from 12 clean recordings of seed 99) was crossed by clean recordings (seed 117
+#: rec_006: 7.97; seed 121 rec_003 7.01, rec_017 6.15). Protocol (scripts/calibrate_padscan.py fit,
+#: fixed before the data): on the clean recordings where the shipped diagnosis runs the pad scan,
+#: T = max(1.1 x the largest, the one-sided 95 % parametric-bootstrap upper bound of the 99 % quantile
+#: of a Frechet law fitted to the maxima) - a 1 % per-recording false-alarm target. Calibration:
+#: generate(20, 121, [NoEffect]), 19 of 20 where the pad scan runs (rec_004, 48.7, already located by
+#: another detector), maxima 1.46-7.01 (median 2.84); Frechet Q_0.99 10.75, its 95 % bound 18.91
+#: (1.1 x 7.01 = 7.71); the fitted law's false-alarm rate at the old 6.1: 6 % per recording. Held out:
+#: docs/diagnose.md. At 18.91 the pad scan detects none of the development effects of session 10
+#: (their pose |Z| 6.3-9.4): its detection is, in effect, off until a better calibrated statistic exists.
+THRESHOLD = 18.91
 #: The window after the pad's box (the mismatch's and the proposal's), s: a tangent force displaces
 #: the body, which stays displaced (the pose) after the force ends.
 PROPOSE_AFTER_S = 0.25
