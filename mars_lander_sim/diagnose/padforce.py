@@ -21,7 +21,7 @@ per-grid-start b and Gram matrix of the element columns (one Woodbury solve per 
 
 The clean residual has structure the basis does not span, so the detection threshold on the
 normal-equivalent Z of max q is calibrated on clean recordings (``THRESHOLD``; docs/diagnose.md,
-"Session 10: late pad-local forces"), and the pad's box is compared with the same box of force
+"Session 10: late pad-local forces" and "Pad scan threshold, session 12 (pad12)"), and the pad's box is compared with the same box of force
 on the main body (world x, y: the force scan's rival) - a pad-local answer needs the pad to read
 higher.
 """
