@@ -102,8 +102,11 @@ def test_player_drives_gnc_open_loop_from_a_recording(tmp_path: Path, ros_env: d
             (("gnc", gnc), ("recorder", rec), ("player", play)) if p.stdout}
     assert sorted(got) == sorted(want), logs
     assert any(v.any() for v in want.values())  # the window opened: real thrusts compared
+    # the example bag was recorded on another CPU (an Intel Xeon): the law's numpy / libm arithmetic
+    # differs in the last bits across CPUs (4 ulp at 198 N on an AMD EPYC, session 12), so "value
+    # for value" is to round-off: 1e-12 relative, far below any physical thrust difference
     for t in want:
-        np.testing.assert_array_equal(got[t], want[t], err_msg=f"t={t} ns")
+        np.testing.assert_allclose(got[t], want[t], rtol=1e-12, atol=1e-9, err_msg=f"t={t} ns")
 
 
 def test_recorder_closes_the_bag_on_sigterm(tmp_path: Path, ros_env: dict[str, str]) -> None:
