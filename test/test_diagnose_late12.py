@@ -138,3 +138,14 @@ def test_late_effects_are_absent_at_null_and_start_late() -> None:
         t_on = ts[np.argmax(mag > 0.05 * mag.max())]
         assert t_on >= th[0, 1] - 1e-9 and t_on <= th[0, 1] + 0.02, (cls.name, t_on, th[0, 1])
         assert eff.onset(0) == pytest.approx(t_on)
+
+
+def test_revise_on_a_body_level_mismatch_keeps_an_earlier_onset_and_its_kind(late_acc: None) -> None:
+    """Body-level (no stroke first): the scan's start only moves the onset earlier; when the located
+    onset is already earlier, the number and its kind both stay (the kind names the number's source)."""
+    d = _d(onset=0.2, cp={"signals": ["pose.x"]})
+    out = lb.revise(d, lambda d, box, keep_z=False: _fit())
+    assert out["accepted"] and d.onset_ == 0.2 and d.onset_kind_ == "effect, located from the residual"
+    d = _d(onset=0.5, cp={"signals": ["pose.x"]})
+    assert lb.revise(d, lambda d, box, keep_z=False: _fit())["accepted"]
+    assert abs(d.onset_ - 0.3) <= 0.005 and d.onset_kind_ == lb.ONSET_KIND

@@ -191,9 +191,11 @@ def revise(d: Any, fit_box: Any) -> dict[str, Any]:
             # behind a leg's alarm the scan's start replaces the leg's change point; on a body-level mismatch
             # (no stroke first) it only moves the onset earlier (accelbox's rule: a change point lags)
             t0 = float(cand["t0_s"])
-            d.onset_ = t0 if leg_first or d.onset_ is None else min(float(d.onset_), t0)
-            out["replaced"] = "the strokes' change point" if leg_first else "the located change point, when later"
-            d.onset_kind_ = ONSET_KIND
+            moved = leg_first or d.onset_ is None or t0 < float(d.onset_)
+            if moved:  # the kind names where the reported number comes from: only when it moved
+                d.onset_, d.onset_kind_ = t0, ONSET_KIND
+            out["replaced"] = ("the strokes' change point" if leg_first else
+                               "the located change point, when later" if moved else "nothing (the located onset is earlier)")
             out["why"] = "a late body force explains the mismatch better than the leg (every check held)"
             break
     out["tries"] = tries
