@@ -69,9 +69,6 @@ def extrapolate(n: int, v: Arr, w: Arr, pv: Arr, fx: float, start: Arr, prev: Ar
         prev[k] = start[k]
 
 
-#: sim.fine_pad_velocity: the footpads' mid-step velocity of sdirk2 / sdirk2w (`limit_pads`; 0 extrapolated, the
-#: session-9 kick, untouched)
-PAD_MID = {"extrapolated": 0.0, "limited": 1.0, "start": 2.0}
 #: kick_hist columns (`kernel.advance`): 18 last start-of-step velocities, its length, its flag; then the
 #: footpads' last velocity slopes (12, m/s^2) and whether they are valid (`limit_pads`)
 KICK_HIST = 33

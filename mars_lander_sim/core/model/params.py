@@ -149,6 +149,7 @@ def fill(cfg: Any, geo: Any, thrusters_on: bool, pen_max: float) -> FloatArray:
         "recontact_friction": 1.0 if getattr(cfg.sim, "recontact_friction", "lagged") == "implicit" else 0.0,
         "fine_scheme": {"verlet": 1.0, "sdirk2": 2.0, "sdirk2w": 3.0}.get(getattr(cfg.sim, "fine_scheme", "euler"), 0.0),
         "recontact_tol": float(getattr(cfg.sim, "recontact_tol", 0.0)),
+        # the footpads' mid-step velocity of sdirk2 / sdirk2w (kick.limit_pads; 0 extrapolated: session 9's kick)
         "fine_pad_velocity": {"limited": 1.0, "start": 2.0}.get(getattr(cfg.sim, "fine_pad_velocity", "extrapolated"),
                                                                 0.0),
     }
