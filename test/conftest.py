@@ -99,36 +99,66 @@ def node_groups() -> Iterator[dict[str, subprocess.Popen[bytes]]]:
                 p.wait()
 
 
+# The two warm-ups run as two processes at once (each compiles into the shared on-disk cache;
+# numba writes each cache file to a temporary name and renames it, so concurrent writers are safe):
+# on a fresh clone of this 2-core machine the two kernel copies take about 7 min each, one after
+# the other 13 min (docs/performance.md, "Session 13").
+_WARM_DEFAULT = "from mars_lander_sim.campaign.engine import warm_process; warm_process()\n"
+# the sdirk2w copy of the step (`kernel.advance_w`), which a default run never compiles but
+# test_fine_kick_w.py does
+_WARM_SDIRK2W = (
+    "import numpy as np\n"
+    "from mars_lander_sim.campaign.engine import CONDITION_FIELDS\n"
+    "from mars_lander_sim.core.config import load_lander_config\n"
+    "from mars_lander_sim.core.conditions import ConditionsBatch\n"
+    "from mars_lander_sim.core.simulate import simulate\n"
+    "from mars_lander_terrain.features import FeatureTerrain\n"
+    "from mars_lander_terrain.surface import PlaneSurface\n"
+    "cfg = load_lander_config().with_updates(**{'sim.fine_scheme': 'sdirk2w'})\n"
+    "field = FeatureTerrain(PlaneSurface(0.0, 0.0), np.zeros((0, 3)), np.zeros((0, 3)), (0.0, 10.0, 0.0, 10.0))\n"
+    "simulate(cfg, ConditionsBatch(**{f: np.zeros(1) for f in CONDITION_FIELDS}), field, np.array([[5.0, 5.0]]), t_end=0.02)\n")
+WARM_TIMEOUT_S = 1800.0
+
+
 def pytest_collection_finish(session: pytest.Session) -> None:
     """Compile the numba kernels into their on-disk cache once, before the first test, outside
     every test's timeout (pytest.ini: 120 s): on a fresh clone the first compile of the stepper's
-    `advance` takes 1-3 min on this 2-core machine under load, and it would otherwise fall inside
-    whichever test happens to run first. A clean subprocess (the pytest process stays free of numba
-    and never forks after rclpy); with a warm cache it takes about a second. A failure is reported
-    and left to the tests themselves to show."""
+    `advance` takes several minutes on this 2-core machine, and it would otherwise fall inside
+    whichever test happens to run first. Clean subprocesses (the pytest process stays free of numba
+    and never forks after rclpy), the default kernel and the sdirk2w copy in parallel; with a warm
+    cache it takes a few seconds. A failure is reported and left to the tests themselves to show."""
     if session.config.option.collectonly or not session.items:
         return
+    import tempfile
     import time
 
     t0 = time.monotonic()
-    # and the sdirk2w copy of the step (`kernel.advance_w`), which a default run never compiles but
-    # test_fine_kick_w.py does (its cold compile alone is 1-2 min here)
-    code = ("from mars_lander_sim.campaign.engine import warm_process, CONDITION_FIELDS; warm_process()\n"
-            "import numpy as np\n"
-            "from mars_lander_sim.core.config import load_lander_config\n"
-            "from mars_lander_sim.core.conditions import ConditionsBatch\n"
-            "from mars_lander_sim.core.simulate import simulate\n"
-            "from mars_lander_terrain.features import FeatureTerrain\n"
-            "from mars_lander_terrain.surface import PlaneSurface\n"
-            "cfg = load_lander_config().with_updates(**{'sim.fine_scheme': 'sdirk2w'})\n"
-            "field = FeatureTerrain(PlaneSurface(0.0, 0.0), np.zeros((0, 3)), np.zeros((0, 3)), (0.0, 10.0, 0.0, 10.0))\n"
-            "simulate(cfg, ConditionsBatch(**{f: np.zeros(1) for f in CONDITION_FIELDS}), field, np.array([[5.0, 5.0]]), t_end=0.02)\n")
-    try:
-        r = subprocess.run([sys.executable, "-c", code], env=overlay_env(), capture_output=True, text=True, timeout=1800)
-        ok, why = r.returncode == 0, (r.stderr.strip().splitlines() or ["?"])[-1]
-    except subprocess.TimeoutExpired:
-        ok, why = False, "timed out after 1800 s"
+    env = overlay_env()
+    logs = {name: tempfile.TemporaryFile("w+") for name in ("default", "sdirk2w")}  # not a pipe: never blocks
+    procs = {name: subprocess.Popen([sys.executable, "-c", code], env=env, stdout=subprocess.DEVNULL,
+                                    stderr=logs[name], text=True)
+             for name, code in (("default", _WARM_DEFAULT), ("sdirk2w", _WARM_SDIRK2W))}
+    failures: list[str] = []
+    took: dict[str, float] = {}
+    while len(took) < len(procs) and time.monotonic() - t0 < WARM_TIMEOUT_S:
+        for name, p in procs.items():
+            if name not in took and p.poll() is not None:
+                took[name] = time.monotonic() - t0
+                if p.returncode != 0:
+                    logs[name].seek(0)
+                    err = logs[name].read()
+                    failures.append(f"{name}: {(err.strip().splitlines() or ['?'])[-1]}")
+        time.sleep(0.2)
+    for name, p in procs.items():
+        if name not in took:
+            p.kill()
+            p.wait()
+            failures.append(f"{name}: timed out after {WARM_TIMEOUT_S:.0f} s")
+    for log in logs.values():
+        log.close()
     reporter = session.config.pluginmanager.get_plugin("terminalreporter")
-    msg = f"numba kernels ready in {time.monotonic() - t0:.0f} s" if ok else f"warning: kernel warm-up failed: {why}"
+    each = ", ".join(f"{k} {v:.0f} s" for k, v in took.items())
+    msg = (f"numba kernels ready in {time.monotonic() - t0:.0f} s ({each})" if not failures
+           else "warning: kernel warm-up failed: " + "; ".join(failures))
     if reporter is not None:
         reporter.write_line(msg)
