@@ -6,7 +6,7 @@ rivals re-ordered under the detector's joint covariance (``joint_order``, sessio
 candidate's re-simulation, the explained share of the mismatch (``explain_ratio``, the window
 score left), the acceptance (acceptance.py: every signal, the channel hold-out, the rival local
 forms), the state hold-out of a strut term (stateholdout.py), a sensor law's linearity
-(levelsplit.py), the near alternatives (separated out of
+(levelsplit.py), no parameter held at the edge of its range (bounds.py), the near alternatives (separated out of
 sample, else ``ambiguous``), the onset and, when
 nothing is named, the sparse proposal. ``check(d, other)``: the named term, with the parameters
 fitted on one recording, simulated for another of the same rig.
@@ -22,6 +22,7 @@ import numpy as np
 from mars_lander_sim.common.errors import DiagnoseError
 from mars_lander_sim.diagnose import align as al, zvector
 from mars_lander_sim.diagnose.acceptance import JointWhitener, acceptance, joint_chi2, paired_blocks
+from mars_lander_sim.diagnose.bounds import bound_check
 from mars_lander_sim.diagnose.onset import probed, term_onset
 from mars_lander_sim.diagnose.recording import Recording, read_bag
 from mars_lander_sim.diagnose.simchannels import SimRun
@@ -252,6 +253,9 @@ def decide(d: Any) -> None:
     d.acceptance_["significance"] = {"max_abs_z": zmax, "threshold": SIGNIFICANCE_Z}
     if ok and zmax is not None and zmax < SIGNIFICANCE_Z:  # check 6: indistinguishable from absent
         ok = False
+    d.acceptance_["bounds"] = bc = bound_check(d, best, cls)  # check 8: no parameter held at its range's edge
+    if ok and not bc["ok"]:
+        ok = False
     if ok and sensor_term(cls):  # check 7: a sensor law's constants alike at high and low levels (levelsplit.py)
         d.acceptance_["level_split"] = ls = sensor_levels(d, best["name"])
         ok = bool(ls["ok"])
@@ -317,6 +321,10 @@ def reason(d: Any, name: str, ratio: float, worst_left: float, worst_before: flo
     if sg.get("max_abs_z") is not None and sg["max_abs_z"] < sg["threshold"]:
         why.append(f"is fitted within {sg['threshold']:.0f} standard deviations of absent on every parameter "
                    f"(at most {sg['max_abs_z']:.2f})")
+    for b in [b for b in (a.get("bounds") or {}).get("at_bound", []) if b.get("held")]:
+        sd = "" if b.get("sd") is None or not math.isfinite(b["sd"]) else f" +- {b['sd']:.2g}"
+        why.append(f"is held at the bound of its range on {b['param']} ({b['value']:.4g}{sd} at {b['bound']:.4g}): "
+                   "the data want what the term cannot express (bounds.py)")
     ls = a.get("level_split") or {}
     if not ls.get("level_ok", ls.get("ok", True)) and ls.get("params"):
         worst = max(ls["params"].items(), key=lambda kv: abs(kv[1]["z"]))
