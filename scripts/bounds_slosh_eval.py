@@ -60,7 +60,7 @@ def fit(corpus: Path, cache: Path, out: Path, which: str | None) -> None:
             continue
         c = time.process_time()
         d = Diagnoser()
-        d._decide = lambda: None  # deferred: pickled before
+        setattr(d, "_decide", lambda: None)  # deferred: pickled before
         d.fit(corpus / e["bag"])
         del d._decide
         if d.mismatches_:  # else the verdict is "none", nothing to decide
@@ -74,7 +74,10 @@ def redecide(corpus: Path, cache: Path, out: Path, without_bounds: bool) -> None
 
     out.mkdir(parents=True, exist_ok=True)
     if without_bounds:
-        decide.bound_check = lambda d, best, cls: {"ok": True, "at_bound": [], "skipped": True}  # type: ignore[assignment]
+        def skipped(d: Any, best: dict[str, Any], cls: Any, lin: Any = None) -> dict[str, Any]:
+            return {"ok": True, "at_bound": [], "skipped": True}
+
+        decide.bound_check = skipped
     for e in _key(corpus):
         name = Path(e["bag"]).name
         p = cache / f"{name}.pkl"

@@ -29,6 +29,6 @@ def test_late_oscillating_force_is_not_named_slosh_at_its_frequency_bound(tmp_pa
     d = Diagnoser().fit(tmp_path / "c" / e["bag"])
     assert d.verdict_ != "named", d.report()
     if d.best_ is not None and d.best_["name"] == "propellant_slosh":
-        rows = d.acceptance_["bounds"]["at_bound"]
-        assert any(r["param"] == "f_s" and r["pulled_out"] for r in rows), rows
-        assert "bound of its range" in d.reason_
+        rows = (d.acceptance_ or {})["bounds"]["at_bound"]
+        assert any(r["param"] == "f_s" and r["held"] for r in rows), rows
+        assert "bound of its range" in str(d.reason_)
