@@ -60,7 +60,7 @@ def fit(corpus: Path, cache: Path, out: Path, which: str | None) -> None:
             continue
         c = time.process_time()
         d = Diagnoser()
-        setattr(d, "_decide", lambda: None)  # deferred: pickled before
+        d._decide = lambda: None  # type: ignore[method-assign]  # deferred: pickled before
         d.fit(corpus / e["bag"])
         del d._decide
         if d.mismatches_:  # else the verdict is "none", nothing to decide
