@@ -10,8 +10,9 @@ the decision deferred, pickles the fitted Diagnoser (CACHE/rec_XXX.pkl), then de
 the code on PYTHONPATH) and writes the verdict JSON (OUT/rec_XXX.json, with the benchmark's score
 row under ``_eval``). ``decide`` re-decides the pickles (the fit stage is not re-run: what changes
 is decide.py and what it calls); ``--without-bounds`` skips check 8 (bounds.bound_check returns
-ok), i.e. the decision as it was before session 13. ``table`` prints, per recording, the key's
-answer, each OUT's verdict, top candidate and parameter error. ``slosh`` evaluates the pickled
+ok), i.e. the decision as it was before session 13. ``table`` prints the benchmark's summary
+(benchmark.summarise of the score rows present) per OUT, then per recording the key's answer, each
+OUT's verdict, top candidate and parameter error. ``slosh`` evaluates the pickled
 fit's propellant_slosh against the key's pendulum: chi^2 (diagonal, and joint where the floor
 hides the mismatch) at the fit, at the truth's mode (m_s, f_s, the pendulum's zeta 0.08 and hinge
 h_s 0.25 m), and a frequency profile (m_s solved linearly at each f_s, zeta and h_s at the
@@ -90,6 +91,12 @@ def redecide(corpus: Path, cache: Path, out: Path, without_bounds: bool) -> None
 
 
 def table(corpus: Path, outs: list[Path]) -> None:
+    from mars_lander_sim.diagnose.benchmark import summarise
+
+    for o in outs:  # the benchmark's summary over the recordings present in each OUT
+        rows = [json.loads(p.read_text())["_eval"]["score"] for p in sorted(o.glob("rec_*.json"))]
+        sm = summarise(rows) if rows else {}
+        print(o, {k: v for k, v in sm.items() if not isinstance(v, (dict, list))})
     for e in _key(corpus):
         name = Path(e["bag"]).name
         cells = []
