@@ -22,6 +22,8 @@ lander-config overrides, and prints per arm (campaign thrusters on / off, and th
     PYTHONPATH=. python scripts/equal_physics_check.py --samples 0:30 --named  # what the default suite checks
     PYTHONPATH=. nice -n 10 python scripts/equal_physics_check.py --samples 0:300 --named \\
         --overrides '{"sim.fine_scheme":"sdirk2","sim.dt_impact":1.25e-4}'     # a candidate, 2 x 300 + named
+    PYTHONPATH=. python scripts/equal_physics_check.py --samples 154,269 --arms on \\
+        --overrides '{"sim.fine_scheme":"sdirk2w","sim.dt_impact":2e-4}'      # the heavy-yield landings
     PYTHONPATH=. python scripts/equal_physics_check.py --samples 0:20 --named --save /work/scratch/me/base
     PYTHONPATH=. python scripts/equal_physics_check.py --samples 0:20 --named --against /work/scratch/me/base
 
@@ -175,7 +177,8 @@ def report(arm: str, run: dict[str, Any], res: dict[str, Any], verbose: bool) ->
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--overrides", default="{}", help="JSON lander-config updates (dotted keys)")
-    ap.add_argument("--samples", default="", help="campaign samples lo:hi of each arm (of the reference's 0:300)")
+    ap.add_argument("--samples", default="", help="campaign samples lo:hi of each arm (of the reference's 0:300), "
+                    "or a list k1,k2,...")
     ap.add_argument("--arms", default="on,off", help="campaign arms to run (on, off)")
     ap.add_argument("--named", action="store_true", help="the named cases (both thruster arms)")
     ap.add_argument("--save", default="", help="a directory: store each arm's observations there")
@@ -184,9 +187,11 @@ def main(argv: list[str] | None = None) -> int:
     a = ap.parse_args(argv)
     overrides = json.loads(a.overrides)
     samples: list[int] = []
-    if a.samples:
+    if a.samples and ":" in a.samples:
         lo, hi = (int(x) for x in a.samples.split(":"))
         samples = list(range(lo, hi))
+    elif a.samples:
+        samples = [int(x) for x in a.samples.split(",")]
     arms = (["named"] if a.named else []) + ([x for x in a.arms.split(",") if x] if samples else [])
     if not arms:
         ap.error("nothing to run: give --samples and / or --named")
