@@ -2,7 +2,8 @@
 `limit_pads`; docs/performance.md, "The fine step, session 12 (kern12)").
 
 extrapolated (the default, session 9's kick) is untouched; limited takes the minmod of the last
-two steps' slopes as the increment to the middle of the step, start none. The limiter's history
+two steps' slopes as the increment to the middle of the step, start none; limited2 (session 13) the
+minmod of the last slope and twice the older, vanleer their harmonic mean. The limiter's history
 is the Stepper's kick_hist like the rest of sdirk2's (a trajectory does not depend on how the
 caller chunks time into kernel calls).
 """
@@ -55,10 +56,34 @@ def test_limited_keeps_a_smooth_motion_and_drops_a_jump() -> None:
     assert _limit(2, True, 1.0, 1.0 - 10 * dt, -10.0, True, dt)[0] == 1.0 - 10 * dt
 
 
+def test_limited2_lets_a_slope_double_and_vanleer_takes_the_harmonic_mean() -> None:
+    dt = 1e-4
+    h = 0.5 * dt
+    for mode in (3, 4):  # a smooth deceleration (equal slopes): the full second-order increment
+        mid, s = _limit(mode, True, 1.0, 1.0 - 10 * dt, -10.0, True, dt)
+        assert mid == pytest.approx(1.0 - 10 * dt - h * 10.0, abs=1e-15) and s == pytest.approx(-10.0)
+    # limited2: a slope growing 1.5x keeps its increment (minmod would take the older one) ...
+    mid, _ = _limit(3, True, 1.0, 1.0 - 15 * dt, -10.0, True, dt)
+    assert mid == pytest.approx(1.0 - 15 * dt - h * 15.0, abs=1e-15)
+    assert _limit(1, True, 1.0, 1.0 - 15 * dt, -10.0, True, dt)[0] == pytest.approx(1.0 - 15 * dt - h * 10.0, abs=1e-15)
+    # ... a slope growing 4x: twice the older increment; vanleer 2 (4 x 1) / (4 + 1) = 1.6 times it
+    mid, _ = _limit(3, True, 1.0, 1.0 - 40 * dt, -10.0, True, dt)
+    assert mid == pytest.approx(1.0 - 40 * dt - h * 20.0, abs=1e-15)
+    mid, _ = _limit(4, True, 1.0, 1.0 - 40 * dt, -10.0, True, dt)
+    assert mid == pytest.approx(1.0 - 40 * dt - h * 16.0, abs=1e-15)
+    for mode in (3, 4):
+        # a slaved footpad's one-step jump after a still step, an oscillation, no valid slope: none
+        assert _limit(mode, True, 0.0, -0.2, 0.0, True, dt)[0] == -0.2
+        assert _limit(mode, True, 0.0, 0.05, -300.0, True, dt)[0] == 0.05
+        assert _limit(mode, True, 1.0, 1.0 - 10 * dt, -10.0, False, dt)[0] == 1.0 - 10 * dt
+        mid, s = _limit(mode, False, 0.0, 0.3, -10.0, True, dt)
+        assert mid == 0.3 and s == 0.0
+
+
 def test_config_value_is_its_slot() -> None:
     from mars_lander_sim.core.model.geometry import build_geometry
 
-    for name, val in (("extrapolated", 0.0), ("limited", 1.0), ("start", 2.0)):
+    for name, val in (("extrapolated", 0.0), ("limited", 1.0), ("start", 2.0), ("limited2", 3.0), ("vanleer", 4.0)):
         cfg = load_lander_config().with_updates(**{"sim.fine_pad_velocity": name})
         assert fill(cfg, build_geometry(cfg), False, 1.0)[SLOT["fine_pad_velocity"]] == val
     assert load_lander_config().sim.fine_pad_velocity == "extrapolated"

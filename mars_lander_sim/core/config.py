@@ -242,11 +242,12 @@ class Sim(_Frozen):
         "(forces at extrapolated mid-step velocities, the pads' soil damping by a two-stage L-stable SDIRK; "
         "core/model/kick.py, docs/performance.md, The fine kick, session 9); sdirk2w: sdirk2 with the gear's stiff "
         "modes (bar, struts, rod hinge, soil) implicit in its two stages (docs/performance.md, The fine step, session 10)")
-    fine_pad_velocity: Literal["extrapolated", "limited", "start"] = Field(
+    fine_pad_velocity: Literal["extrapolated", "limited", "start", "limited2", "vanleer"] = Field(
         default="extrapolated", description="sdirk2 / sdirk2w: the footpads' velocity for the mid-step forces: "
         "extrapolated from the last two steps (session 9), limited (the increment the minmod of the last two "
-        "steps' slopes: a slaved footpad's one-step jump is not carried on) or start (the start-of-step one; "
-        "core/model/kick.py limit_pads, docs/performance.md, The fine step, session 12)")
+        "steps' slopes: a slaved footpad's one-step jump is not carried on), start (the start-of-step one; "
+        "core/model/kick.py limit_pads, docs/performance.md, The fine step, session 12), limited2 (minmod of the "
+        "last slope and twice the older) or vanleer (their harmonic mean; session 13)")
     recontact_tol: float = Field(
         default=0.0, ge=0.0, le=10.0, description="m/s, bound on the recontact step's local error of the body's "
         "velocity (centre plus the farthest rod pivot x rate; from the second difference of successive steps): a "

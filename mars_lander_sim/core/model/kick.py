@@ -93,6 +93,13 @@ def limit_pads(n: int, pv: Arr, mode: int, dt: float, ok: bool, start: Arr, slop
     increment; a one-step jump (the second slope far larger than the first) or a step-to-step
     oscillation (opposite signs) is not carried to the next step's forces. No increment on the
     first two steps of a run of sdirk2 steps (ok False or no valid slope: slope[12] 0).
+    mode 3 (limited2): as mode 1 with the older increment doubled, minmod(inc, 2 old): a slope may
+    double from one step to the next and keep its full increment (the onset of an impact, where the
+    footpad's deceleration grows several-fold per step, keeps more of it), a larger growth is bounded
+    by twice the older increment, and a jump after a quiet step or an oscillation still carries
+    nothing on. mode 4 (vanleer): the harmonic mean 2 inc old / (inc + old) of the two increments
+    when they have the same sign (van Leer's limiter: inc for a smooth motion, at most 2 old), else
+    none.
     mode 2 (start): no increment (the footpads' forces at their start-of-step velocities; the
     scheme is first order in them). start: `extrapolate`'s start-of-step values (18,); ok: the last
     step was an sdirk2 step (its increment is meaningful)."""
@@ -107,6 +114,14 @@ def limit_pads(n: int, pv: Arr, mode: int, dt: float, ok: bool, start: Arr, slop
                 old = h * slope[3 * i + k]
                 if inc * old > 0.0:
                     lim = inc if abs(inc) < abs(old) else old
+            elif mode == 3 and ok and valid:
+                old = 2.0 * h * slope[3 * i + k]  # the bound: twice the older increment
+                if inc * old > 0.0:
+                    lim = inc if abs(inc) < abs(old) else old
+            elif mode == 4 and ok and valid:
+                old = h * slope[3 * i + k]
+                if inc * old > 0.0:
+                    lim = 2.0 * inc * old / (inc + old)  # their harmonic mean (van Leer)
             slope[3 * i + k] = inc / h if ok else 0.0
             pv[n, i, k] = s0 + lim
     slope[12] = 1.0 if ok else 0.0

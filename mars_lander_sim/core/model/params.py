@@ -90,8 +90,8 @@ PARAMS: tuple[Param, ...] = (
     Param("recontact_friction", "0/1", "derived: sim.recontact_friction == 'implicit' (absent: 'lagged')"),
     Param("fine_scheme", "0/1/2/3", "derived: sim.fine_scheme: euler 0, verlet 1, sdirk2 2, sdirk2w 3 (absent: euler)"),
     Param("recontact_tol", "m/s", "derived: sim.recontact_tol (absent: 0, off)"),
-    Param("fine_pad_velocity", "0/1/2", "derived: sim.fine_pad_velocity: extrapolated 0, limited 1, start 2 "
-          "(absent: extrapolated)"),
+    Param("fine_pad_velocity", "0-4", "derived: sim.fine_pad_velocity: extrapolated 0, limited 1, start 2, "
+          "limited2 3, vanleer 4 (absent: extrapolated)"),
 )
 
 #: slot of each parameter by name
@@ -150,7 +150,7 @@ def fill(cfg: Any, geo: Any, thrusters_on: bool, pen_max: float) -> FloatArray:
         "fine_scheme": {"verlet": 1.0, "sdirk2": 2.0, "sdirk2w": 3.0}.get(getattr(cfg.sim, "fine_scheme", "euler"), 0.0),
         "recontact_tol": float(getattr(cfg.sim, "recontact_tol", 0.0)),
         # the footpads' mid-step velocity of sdirk2 / sdirk2w (kick.limit_pads; 0 extrapolated: session 9's kick)
-        "fine_pad_velocity": {"limited": 1.0, "start": 2.0}.get(getattr(cfg.sim, "fine_pad_velocity", "extrapolated"),
+        "fine_pad_velocity": {"limited": 1.0, "start": 2.0, "limited2": 3.0, "vanleer": 4.0}.get(getattr(cfg.sim, "fine_pad_velocity", "extrapolated"),
                                                                 0.0),
     }
     ax = np.asarray(cfg.main_engine.axis, dtype=float)
