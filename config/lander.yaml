@@ -113,7 +113,8 @@ sim:
   # local error of the body's velocity; above it the recontact holds go back on dt_impact
   fine_scheme: euler
   # sdirk2 / sdirk2w only: the footpads' velocity for the mid-step forces: extrapolated (session 9) |
-  # limited (minmod of the last two steps' slopes) | start (session 12, "The fine step, session 12 (kern12)")
+  # limited (minmod of the last two steps' slopes) | start (session 12, "The fine step, session 12 (kern12)") |
+  # limited2 (minmod of the last slope and twice the older) | vanleer (session 13, "... session 13 (kern13)")
   fine_pad_velocity: extrapolated
   recontact_tol: 0.0
   # s, one step after the thruster window while the body moves slower than settled_speed (m/s,
