@@ -144,7 +144,7 @@ def _advance(
               (ks, cs, strut_rigid, par[P_STRUT_XMAX], par[P_STOP_K], ku_s))
     k_start = np.zeros(18)  # sdirk2: the start-of-step velocities (body v, w, pads) and the last step's
     k_prev = np.zeros(18)
-    pad_mid = int(par[P_PAD_MID] + 0.5)  # sim.fine_pad_velocity: 0 extrapolated, 1 limited, 2 start
+    pad_mid = int(par[P_PAD_MID] + 0.5)  # sim.fine_pad_velocity: 0 extrapolated, 1 limited, 2 start, 3 limited2, 4 vanleer
     k_slope = np.zeros(13)  # the footpads' last velocity slopes (m/s^2) and their validity (kick.limit_pads)
     hold_tol = par[P_HOLD_TOL]  # m/s, the recontact step's local body-velocity error bound (0: off)
     b_max = 0.0  # m, the farthest rod pivot from the centre of mass (the error of a body point)
