@@ -57,6 +57,13 @@ def test_no_trace_of_the_answer_in_the_bags(friction_corpus) -> None:
     assert not any((out / "bags").rglob("key*")), "the key must sit outside the bags"
 
 
+#: s, a hang guard for the tests that run two full diagnoses in process (pytest.ini's 120 s is one
+#: diagnosis's budget): on the AMD EPYC of sessions 12-13 a diagnosis takes 30-90 CPU s, and session
+#: 13's slow run stopped both at 120 s (timeouts, not assertions)
+TWO_DIAGNOSES_S = 600
+
+
+@pytest.mark.timeout(TWO_DIAGNOSES_S)
 def test_clean_is_clean_and_friction_is_named(friction_corpus) -> None:
     out, key = friction_corpus
     d0 = Diagnoser().fit(out / key["recordings"][0]["bag"])
@@ -157,6 +164,7 @@ def _write_csv(rec: Any, path: Any, decimals: int = 6) -> None:
     path.write_text("\n".join(lines) + "\n")
 
 
+@pytest.mark.timeout(TWO_DIAGNOSES_S)
 def test_rounding_the_input_at_1e6_keeps_verdict_and_parameters(friction_corpus, tmp_path) -> None:
     """Issue 16: re-importing a recording through CSV at 1e-6 moved a friction fit from F_c 2964 N
     to 1088 N. Global stage + least_squares from several starts: the same verdict, the scored

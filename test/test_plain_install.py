@@ -93,10 +93,17 @@ def test_code_and_config_come_from_the_install(plain_install: dict, ament: bool)
     assert {"paper-lunar", "mars-k05"} <= set(got["presets"])
 
 
-@pytest.mark.slow  # ~50 s: the first landing of a fresh install compiles the numba kernel (cold cache)
+#: s, the first landing of a fresh install compiles the numba kernel on a cold cache: ~50 s on the
+#: Intel machine of sessions 1-11, 350 s for both kernel copies at once on the AMD EPYC of session 13
+#: (the fresh-clone CI's warm-up); session 13's slow run failed this test on the 120 s default
+COLD_COMPILE_S = 1500
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(COLD_COMPILE_S + 300)
 def test_a_landing_and_a_terrain_from_the_install_alone(plain_install: dict) -> None:
     exe = str(plain_install["prefix"] / "lib" / "mars_lander" / "mars-lander")
-    res = _run(plain_install, exe, "land", "--case", "table4-1", "--t-end", "0.5", "--json")
+    res = _run(plain_install, exe, "land", "--case", "table4-1", "--t-end", "0.5", "--json", timeout=COLD_COMPILE_S)
     assert res.returncode == 0, res.stderr
     out = json.loads(res.stdout)
     assert out["case"] == "table4-1" and set(out["observations"]) >= {"l_min_m", "h_min_m", "alpha_e_max_deg"}
