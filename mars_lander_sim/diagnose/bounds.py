@@ -51,16 +51,19 @@ from typing import Any
 
 import numpy as np
 
+from mars_lander_sim.diagnose.grid import geometric
+
 #: "At the bound": within this fraction of the parameter's range from it (grid metric).
 BOUND_TOL = 0.01
-#: "Held there": the bound this many sd from the null, or the unconstrained optimum this many sd
-#: past it (decide.SIGNIFICANCE_Z's two-sided 95 % level; repeated here to keep the import one-way).
+#: Check 6: a term is named only if some parameter is at least this many of its standard
+#: deviations (the block-robust ones the verdict reports) from the value that means "absent"
+#: (Param.null): the two-sided 95 % level. Found on the lead's blind outside corpus of session 8
+#: (a hard soil layer under one pad named com_offset with d_x -6.4 +- 5.7 mm, d_y 4.9 +- 3.6 mm,
+#: largest 1.36); over the 211 named verdicts on record then, the next lowest was 2.04 (a right
+#: strut_friction_leg3), so the level is close to right terms too: a miss, never a wrong name.
+#: Check 8 uses the same level for "held there": the bound this many sd from the null, or the
+#: unconstrained optimum this many sd past it. Defined here, the lower module, and imported by decide.py.
 SIGNIFICANCE_Z = 2.0
-
-
-def _log_metric(p: Any) -> bool:
-    """True for a positive scale parameter over more than 5x (grid.axis_values: geometric)."""
-    return bool(p.lo > 0 and p.hi / p.lo > 5)
 
 
 def near_bound(p: Any, x: float, tol: float = BOUND_TOL) -> float | None:
@@ -69,7 +72,7 @@ def near_bound(p: Any, x: float, tol: float = BOUND_TOL) -> float | None:
     lo, hi = float(p.lo), float(p.hi)
     if not (np.isfinite(lo) and np.isfinite(hi)) or hi <= lo:
         return None
-    if _log_metric(p):
+    if geometric(p):
         u, ulo, uhi = np.log(max(x, lo)), np.log(lo), np.log(hi)
     else:
         u, ulo, uhi = x, lo, hi

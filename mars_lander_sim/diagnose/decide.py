@@ -22,7 +22,7 @@ import numpy as np
 from mars_lander_sim.common.errors import DiagnoseError
 from mars_lander_sim.diagnose import align as al, zvector
 from mars_lander_sim.diagnose.acceptance import JointWhitener, acceptance, joint_chi2, paired_blocks
-from mars_lander_sim.diagnose.bounds import bound_check
+from mars_lander_sim.diagnose.bounds import SIGNIFICANCE_Z, bound_check  # check 6's level (defined there, shared by check 8)
 from mars_lander_sim.diagnose.onset import probed, term_onset
 from mars_lander_sim.diagnose.recording import Recording, read_bag
 from mars_lander_sim.diagnose.simchannels import SimRun
@@ -31,13 +31,6 @@ from mars_lander_sim.diagnose.stateholdout import applies, stroke_holdout
 
 #: A runner-up whose chi^2 is within this factor of the best's is reported as an alternative.
 ALTERNATIVE_RATIO = 1.25
-#: Check 6: a term is named only if some parameter is at least this many of its standard
-#: deviations (the block-robust ones the verdict reports) from the value that means "absent"
-#: (Param.null): the two-sided 95 % level. Found on the lead's blind outside corpus of session 8
-#: (a hard soil layer under one pad named com_offset with d_x -6.4 +- 5.7 mm, d_y 4.9 +- 3.6 mm,
-#: largest 1.36); over the 211 named verdicts on record then, the next lowest was 2.04 (a right
-#: strut_friction_leg3), so the level is close to right terms too: a miss, never a wrong name.
-SIGNIFICANCE_Z = 2.0
 
 
 def significance(best: dict[str, Any], cls: Any) -> float | None:

@@ -29,9 +29,14 @@ def grid_points(cls: type[Term], n1: int) -> list[FloatArray]:
     return keep
 
 
+def geometric(p: Any) -> bool:
+    """True for a positive scale parameter over more than 5x (a frequency): its metric is the logarithm."""
+    return bool(p.lo > 0 and p.hi / p.lo > 5)
+
+
 def axis_values(p: Any, m: int) -> FloatArray:
     """m grid values of parameter p over [lo, hi]: geometric for a positive scale parameter."""
-    if p.lo > 0 and p.hi / p.lo > 5:  # a positive scale parameter (a frequency): geometric
+    if geometric(p):
         return np.geomspace(p.lo, p.hi, m)
     return np.linspace(p.lo, p.hi, m)
 
