@@ -101,8 +101,8 @@ def node_groups() -> Iterator[dict[str, subprocess.Popen[bytes]]]:
 
 # The two warm-ups run as two processes at once (each compiles into the shared on-disk cache;
 # numba writes each cache file to a temporary name and renames it, so concurrent writers are safe):
-# on a fresh clone of this 2-core machine the two kernel copies take about 7 min each, one after
-# the other 13 min (docs/performance.md, "Session 13").
+# in session 13's fresh clone on this 2-core machine both were ready in 354 s, where session 12's,
+# one after the other, took 801 s (docs/performance.md, "Session 13").
 _WARM_DEFAULT = "from mars_lander_sim.campaign.engine import warm_process; warm_process()\n"
 # the sdirk2w copy of the step (`kernel.advance_w`), which a default run never compiles but
 # test_fine_kick_w.py does
