@@ -174,28 +174,65 @@ def report(arm: str, run: dict[str, Any], res: dict[str, Any], verbose: bool) ->
             print("   OLD  " + b)
 
 
+#: samples per arm in the stored reference (test/data: the fixed 2 x 300 campaign sample)
+N_REFERENCE = 300
+
+
+def _samples(text: str) -> list[int]:
+    """``lo:hi`` or ``k1,k2,...``, each a sample of the reference's 0:N_REFERENCE (argparse type)."""
+    try:
+        if ":" in text:
+            lo, hi = (int(x) for x in text.split(":"))
+            ks = list(range(lo, hi))
+        else:
+            ks = [int(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not lo:hi or k1,k2,... of whole numbers") from None
+    bad = [k for k in ks if not 0 <= k < N_REFERENCE]
+    if not ks or bad:
+        raise argparse.ArgumentTypeError(f"{text!r}: samples must lie in 0:{N_REFERENCE} (the reference's)"
+                                         + (f"; out of range: {bad[:5]}" if bad else "; none given"))
+    return ks
+
+
+def _overrides(text: str) -> dict[str, Any]:
+    """A JSON object of dotted lander-config keys (argparse type)."""
+    try:
+        obj = json.loads(text)
+    except json.JSONDecodeError as e:
+        raise argparse.ArgumentTypeError(f"not JSON ({e.msg} at character {e.pos}): {text!r}") from None
+    if not isinstance(obj, dict):
+        raise argparse.ArgumentTypeError(f"must be a JSON object of dotted keys, got {type(obj).__name__}")
+    return obj
+
+
+def _arms(text: str) -> list[str]:
+    """A comma list of on / off (argparse type)."""
+    arms = [x for x in text.split(",") if x]
+    bad = [x for x in arms if x not in ("on", "off")]
+    if bad or not arms:
+        raise argparse.ArgumentTypeError(f"{text!r}: arms are on and / or off")
+    return arms
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--overrides", default="{}", help="JSON lander-config updates (dotted keys)")
-    ap.add_argument("--samples", default="", help="campaign samples lo:hi of each arm (of the reference's 0:300), "
-                    "or a list k1,k2,...")
-    ap.add_argument("--arms", default="on,off", help="campaign arms to run (on, off)")
+    ap.add_argument("--overrides", default={}, type=_overrides, help="JSON lander-config updates (dotted keys)")
+    ap.add_argument("--samples", default=[], type=_samples, help="campaign samples lo:hi of each arm (of the "
+                    f"reference's 0:{N_REFERENCE}), or a list k1,k2,...")
+    ap.add_argument("--arms", default="on,off", type=_arms, help="campaign arms to run (on, off)")
     ap.add_argument("--named", action="store_true", help="the named cases (both thruster arms)")
     ap.add_argument("--save", default="", help="a directory: store each arm's observations there")
     ap.add_argument("--against", default="", help="a directory of --save: compare this run with it")
     ap.add_argument("--verbose", action="store_true", help="print the old-reference criterion's lines too")
     a = ap.parse_args(argv)
-    overrides = json.loads(a.overrides)
-    samples: list[int] = []
-    if a.samples and ":" in a.samples:
-        lo, hi = (int(x) for x in a.samples.split(":"))
-        samples = list(range(lo, hi))
-    elif a.samples:
-        samples = [int(x) for x in a.samples.split(",")]
-    arms = (["named"] if a.named else []) + ([x for x in a.arms.split(",") if x] if samples else [])
+    overrides: dict[str, Any] = a.overrides
+    samples: list[int] = a.samples
+    arms = (["named"] if a.named else []) + (a.arms if samples else [])
     if not arms:
         ap.error("nothing to run: give --samples and / or --named")
-    print(f"overrides {json.dumps(overrides)}; samples {a.samples or '-'}; arms {', '.join(arms)}", flush=True)
+    shown = ",".join(str(k) for k in samples) if len(samples) < 8 else f"{samples[0]}..{samples[-1]} ({len(samples)})"
+    print(f"overrides {json.dumps(overrides)}; samples {shown or '-'}; arms {', '.join(arms)}", flush=True)
     ok = True
     for arm in arms:
         t = time.time()
