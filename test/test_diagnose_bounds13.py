@@ -126,3 +126,29 @@ def test_reason_names_the_parameter_and_its_bound() -> None:
                                                               "held": True}]}})
     why = reason(d, "propellant_slosh", 0.03, 5.0, 30.0)
     assert "f_s (0.5 +- 0.016 at 0.5)" in why and "cannot express" in why
+
+
+def test_an_attainable_edge_is_an_answer_not_a_refusal() -> None:
+    """accel_mount's a = 1 (the whole reading through the mount, truth.TrueAccelMount) and
+    soil_no_rebound's kappa = 1 (a wholly plastic soil) are values the physics takes exactly
+    (Param.attainable): a fit held there passes check 8; the other edge of the same parameter is
+    still checked, and a term without the declaration is still refused at that value."""
+    from dataclasses import replace
+
+    from mars_lander_sim.diagnose.candidates import SoilNoRebound
+    from mars_lander_sim.diagnose.sensors import AccelMount
+
+    cls = AccelMount
+    a = cls.params[0]
+    assert a.attainable == (1.0,) and near_bound(a, 0.999) is None
+    lo, hi = np.array([p.lo for p in cls.params]), np.array([p.hi for p in cls.params])
+    x_c, J, z = _linear_fit(lo, hi, np.array([1.3, 120.0, 0.05]))  # the data want a past 1
+    assert x_c[0] == 1.0
+    res = bound_check(None, _best(cls, x_c, np.array([0.004, 2.0, 0.01])), cls, lin=(J, z))
+    assert res["ok"] and not res["at_bound"]
+    undeclared = SimpleNamespace(name=cls.name, params=(replace(a, attainable=()),) + cls.params[1:])
+    res = bound_check(None, _best(undeclared, x_c, np.array([0.004, 2.0, 0.01])), undeclared, lin=(J, z))
+    assert not res["ok"] and res["at_bound"][0]["param"] == "a"
+    k = SoilNoRebound.params[0]
+    assert near_bound(k, 1.0) is None and near_bound(k, 0.0) is None  # 1 attainable, 0 its null
+    assert near_bound(replace(k, attainable=()), 1.0) == 1.0

@@ -35,10 +35,11 @@ Why not the score test alone (the first version): on seed 141 rec_003 the slosh 
 near the mode's degenerate limit (a mass that does not follow the body horizontally over the
 ~1 s record, F_B ~ m_s (R^T f)_xy), and its linearised optimum sat on the bound itself: the
 unconstrained step went 0.0016 Hz past it (z_past 0.10, sd 0.016 Hz, joint metric), so "pulled
-out" did not fire, while |0.5 - 3.0| Hz is 150 sd: determined at the bound. The price: a truth exactly at an attainable edge of a range (an
-accelerometer mount the whole reading passes through, accel_mount a = 1; truth.TrueAccelMount, not
-in the corpus' rotation) is determined there too and is answered unexplained - a miss, never a
-wrong name; such a term's range should extend past the edge.
+out" did not fire, while |0.5 - 3.0| Hz is 150 sd: determined at the bound. A truth exactly at an
+edge the physics can reach (an accelerometer mount the whole reading passes through, accel_mount
+a = 1; truth.TrueAccelMount) would be determined there too and answered unexplained, a miss: such
+an edge is declared ``Param.attainable`` and not checked (session 14; a range is never extended
+past its physics to get round the check).
 
 When J is not available at the fitted point (an unrefined grid point) only the first test is
 made; without a finite sd the parameter counts as determined. The term is then not named: the
@@ -68,7 +69,9 @@ SIGNIFICANCE_Z = 2.0
 
 def near_bound(p: Any, x: float, tol: float = BOUND_TOL) -> float | None:
     """The bound of parameter ``p`` (lo or hi) that ``x`` lies within ``tol`` of its range from,
-    None if neither (or the range is not finite); a bound equal to ``p.null`` does not count."""
+    None if neither (or the range is not finite); a bound equal to ``p.null`` or one of
+    ``p.attainable`` (a value the physics takes exactly, Param) does not count."""
+    reachable = tuple(float(v) for v in getattr(p, "attainable", ()))
     lo, hi = float(p.lo), float(p.hi)
     if not (np.isfinite(lo) and np.isfinite(hi)) or hi <= lo:
         return None
@@ -78,7 +81,7 @@ def near_bound(p: Any, x: float, tol: float = BOUND_TOL) -> float | None:
         u, ulo, uhi = x, lo, hi
     span = uhi - ulo
     for b, ub in ((lo, ulo), (hi, uhi)):
-        if abs(u - ub) <= tol * span and not np.isclose(b, float(p.null)):
+        if abs(u - ub) <= tol * span and not np.isclose(b, float(p.null)) and not any(np.isclose(b, v) for v in reachable):
             return b
     return None
 

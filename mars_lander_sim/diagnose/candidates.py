@@ -81,7 +81,7 @@ class SoilNoRebound(Term):
     """
 
     name = "soil_no_rebound"
-    params = (Param("kappa", "1", 0.0, 1.0, 0.3),)
+    params = (Param("kappa", "1", 0.0, 1.0, 0.3, attainable=(1.0,)),)  # 1: a wholly plastic soil, a value not an edge
 
     def pad_force(self, t: float, s: dict[str, Any]) -> FloatArray:
         n = self.ctx.normal

@@ -47,7 +47,8 @@ class AccelMount(Term):
 
     name = "accel_mount"
     onset_after_contact = staticmethod(lambda theta: 0.0)
-    params = (Param("a", "1", 0.0, 1.0, 0.5), Param("f_n", "Hz", 20.0, 400.0, 100.0, null=100.0, grid=16),
+    # a = 1 is the whole reading through the mount (truth.TrueAccelMount): a value, not an edge
+    params = (Param("a", "1", 0.0, 1.0, 0.5, attainable=(1.0,)), Param("f_n", "Hz", 20.0, 400.0, 100.0, null=100.0, grid=16),
               Param("zeta", "1", 0.01, 0.5, 0.05, null=0.05, grid=1))
 
     def sensor(self, channel: str, t: FloatArray, raw: dict[str, FloatArray], k: int, t_touch: float) -> dict[str, FloatArray]:

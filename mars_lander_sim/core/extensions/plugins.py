@@ -53,6 +53,11 @@ class Param:
     0 (default) = an ordinary parameter; n > 1 = search n values over [lo, hi] (geometric when
     lo > 0 and hi/lo > 5) while the term's ordinary parameters are solved linearly at each value;
     1 = hold at ``null`` during the coarse search (refined only by the local fit).
+
+    ``attainable`` (optional): the bounds the physics itself can take exactly, not only approach
+    (an accelerometer read wholly through its mount: accel_mount's a = 1). A fit resting on such a
+    bound is an answer, not a sign that the data want another term (the decision's check 8,
+    diagnose/bounds.py, skips it as it skips ``null``).
     """
 
     name: str
@@ -62,6 +67,7 @@ class Param:
     scale: float
     null: float = 0.0
     grid: int = 0
+    attainable: tuple[float, ...] = ()
 
 
 @dataclass
