@@ -12,9 +12,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "diagnose-benchmark", help="score the diagnosis blind on a generated concealed-effect corpus",
         description="Generate a corpus, diagnose every bag without the key, score against the key and print "
                     "the table (named first, false alarms, parameter error, residual reduction, onset error of "
-                    "the reported and of the residual-only onset). About 10 min for 30 recordings on one core.")
+                    "the reported and of the residual-only onset). Each recording's diagnosis takes about 0.5-1.5 "
+                    "CPU min (measured in sessions 12-13 on a 2-core AMD EPYC; docs/diagnose.md).")
     p.add_argument("--n", type=int, default=30,
-                   help="recordings (default 30: 5 of each of the 6 kinds of the rotation, clean included)")
+                   help="recordings (default 30): clean and each of the library's truth effects in turn "
+                        "(docs/diagnose.md, 'The corpus and the benchmark')")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", help="keep the corpus, its key and every verdict (verdicts/rec_XXX.json) in this new "
                                  "directory (default: a temporary one)")
