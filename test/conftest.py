@@ -117,7 +117,21 @@ _WARM_SDIRK2W = (
     "cfg = load_lander_config().with_updates(**{'sim.fine_scheme': 'sdirk2w'})\n"
     "field = FeatureTerrain(PlaneSurface(0.0, 0.0), np.zeros((0, 3)), np.zeros((0, 3)), (0.0, 10.0, 0.0, 10.0))\n"
     "simulate(cfg, ConditionsBatch(**{f: np.zeros(1) for f in CONDITION_FIELDS}), field, np.array([[5.0, 5.0]]), t_end=0.02)\n")
+# A warm-up is stopped when its process has used WARM_TIMEOUT_S of CPU (a compile that hangs burns
+# CPU), or at WARM_WALL_S whatever it used: session 14's first fresh clone, run while two helpers'
+# compiles and runs shared the 2 cores (load 7-9), was stopped by a 1800 s wall bound with only
+# ~520 CPU s used by each compile, and every test that compiled after it failed.
 WARM_TIMEOUT_S = 1800.0
+WARM_WALL_S = 3600.0
+
+
+def _cpu_s(pid: int) -> float | None:
+    """User + system CPU s of a live process (Linux /proc), None where that cannot be read."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    except (OSError, ValueError, IndexError):
+        return None
 
 
 def pytest_collection_finish(session: pytest.Session) -> None:
@@ -140,20 +154,27 @@ def pytest_collection_finish(session: pytest.Session) -> None:
              for name, code in (("default", _WARM_DEFAULT), ("sdirk2w", _WARM_SDIRK2W))}
     failures: list[str] = []
     took: dict[str, float] = {}
-    while len(took) < len(procs) and time.monotonic() - t0 < WARM_TIMEOUT_S:
+    while len(took) < len(procs):
+        wall = time.monotonic() - t0
         for name, p in procs.items():
-            if name not in took and p.poll() is not None:
+            if name in took:
+                continue
+            if p.poll() is not None:
                 took[name] = time.monotonic() - t0
                 if p.returncode != 0:
                     logs[name].seek(0)
                     err = logs[name].read()
                     failures.append(f"{name}: {(err.strip().splitlines() or ['?'])[-1]}")
+                continue
+            cpu = _cpu_s(p.pid)
+            if wall > WARM_WALL_S or (cpu if cpu is not None else wall) > WARM_TIMEOUT_S:
+                p.kill()
+                p.wait()
+                took[name] = wall
+                used = "" if cpu is None else f", {cpu:.0f} CPU s"
+                failures.append(f"{name}: stopped after {wall:.0f} s{used} (bounds {WARM_TIMEOUT_S:.0f} CPU s, "
+                                f"{WARM_WALL_S:.0f} s)")
         time.sleep(0.2)
-    for name, p in procs.items():
-        if name not in took:
-            p.kill()
-            p.wait()
-            failures.append(f"{name}: timed out after {WARM_TIMEOUT_S:.0f} s")
     for log in logs.values():
         log.close()
     reporter = session.config.pluginmanager.get_plugin("terminalreporter")
