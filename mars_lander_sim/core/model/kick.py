@@ -110,12 +110,8 @@ def limit_pads(n: int, pv: Arr, mode: int, dt: float, ok: bool, start: Arr, slop
             s0 = start[6 + 3 * i + k]
             inc = pv[n, i, k] - s0  # the extrapolation's increment to the middle of the step, m/s
             lim = 0.0
-            if mode == 1 and ok and valid:
-                old = h * slope[3 * i + k]
-                if inc * old > 0.0:
-                    lim = inc if abs(inc) < abs(old) else old
-            elif mode == 3 and ok and valid:
-                old = 2.0 * h * slope[3 * i + k]  # the bound: twice the older increment
+            if (mode == 1 or mode == 3) and ok and valid:
+                old = (2.0 if mode == 3 else 1.0) * h * slope[3 * i + k]  # limited2: twice the older increment
                 if inc * old > 0.0:
                     lim = inc if abs(inc) < abs(old) else old
             elif mode == 4 and ok and valid:
