@@ -23,20 +23,9 @@ each a function below that numba inlines into `advance`:
   tail-off; `thruster_wrench`: given thrusts along their directions at their positions.
 
 Time stepping (docs/model.md, "Time stepping"): semi-implicit (symplectic) Euler for the main
-body. Each gear (footpad velocity, rod rate) is advanced either
-- `explicit` (the impact phase): contact damping and friction implicit in the footpad
-  velocity (a 3 x 3 solve), every other force explicit; the friction coefficient
-  mu F_n / sqrt(|v_t|^2 + v0^2) frozen at the start of the step, or (par[impact_friction] = 1)
-  the damping and friction taken at the end-of-step velocity, solved by Newton's method
-  (`forces.implicit_friction`: the frozen coefficient is the first-order error behind D_S's
-  step dependence, docs/performance.md "The kernel, session 5"); or
-- `stiff_implicit` (after the impact, when par[stiff_implicit] = 1): linearly implicit Euler
-  in the four gear velocities, (M + dt D + dt^2 S) y' = M y + dt F + dt D y, with D and S the
-  damping and tangent stiffness of the primary bar, the two struts, the rod hinge and the
-  soil (a 4 x 4 Cholesky solve per gear), the main body held over the gear solve and
-  given the reactions of the end-of-step gear forces. This removes the explicit limit of the
-  rod / primary-bar mode (3900 rad/s: 5e-4 s diverges explicitly) so the step after the
-  impact can be 1 ms.
+body. Each gear (footpad velocity, rod rate) is advanced either `explicit` (the impact phase) or
+`stiff_implicit` (after the impact, when par[stiff_implicit] = 1), each one function of
+core/model/gears.py (its docstring: the two updates).
 The explicit gear's schemes (sim.fine_scheme): euler, verlet (drift-kick-drift), sdirk2 (its
 second-order kick, core/model/kick.py) and sdirk2w (sdirk2 with the gear's stiff modes implicit in
 the two SDIRK stages, `kick.w_gear`; compiled separately as `advance_w`).
@@ -60,8 +49,10 @@ from mars_lander_sim.core.model.forces import (  # noqa: F401  (slots and flags 
     P_FRIC_IMPL, P_VERLET, P_HOLD_TOL, P_CRUSH_HOLD, P_SINK_FINE, P_FRIC_HOLD, P_FINE_WIN2, P_DT_HOLD, P_IMPL_HOLD, P_V0, P_WIN, POW_POINTS, POW_XMAX, ST_DIVERGED, ST_REST, ST_RUNNING, ST_TIPPED, W_ENGINE, W_EXT,
     W_PRIMARY, W_ROD, W_SOIL, W_STRUT, W_THRUSTERS, _rot, _rot_at, _table, contact_disc, engine_thrust,
     add_pad_damping, implicit_friction, nozzle_contact, power_table, solve_spd, primary_strut, rod_moment, rod_tip, secondary_strut, solve3, solve4_spd, thruster_wrench)
-from mars_lander_sim.core.model.kick import KICK_HIST, extrapolate, limit_pads, sdirk2_pad, w_gear_step
-from mars_lander_sim.core.model.stepparts import ledger_bar_struts, quat_drift, repeat_record
+from mars_lander_sim.core.model.gears import explicit_gear, stiff_gear
+from mars_lander_sim.core.model.kick import KICK_HIST, extrapolate, limit_pads, w_gear_step
+from mars_lander_sim.core.model.record import record_interval
+from mars_lander_sim.core.model.stepparts import ledger_bar_struts, quat_drift
 from mars_lander_sim.core.model.params import N_PAR, SLOT
 from mars_lander_sim.core.model.patch import block_max, disc_clear
 
@@ -359,116 +350,19 @@ def _advance(
                                     n, i, p, pv, al, ald, Fcon, G, work, Eb, dE, a, w_laws,
                                     (rod_tab, strut_tab, ext_strut, alp, dmax, b4))
                             elif not implicit:
-                                # explicit gear: rod and pad forces at the start of the step, the soil's
-                                # damping and friction implicit in the pad velocity (3 x 3)
-                                acc_a = (-fp * (u0 * cE0 + u1 * cE1 + u2z * cE2) - Mtr - cr * ad) / J
-                                fp_e = fp
-                                fs0 = fs_j[0]; fs1 = fs_j[1]
-                                # bar and strut work with the step's mean velocities (after the body
-                                # update, as for the stiff-implicit gear): the start-of-step rates
-                                # biased the ledger by dt^2 f^2 / m per step of a bar vibration
-                                G[i, 0] = fp; G[i, 1] = u0; G[i, 2] = u1; G[i, 3] = u2z
-                                G[i, 4] = Eb[0]; G[i, 5] = Eb[1]; G[i, 6] = Eb[2]
-                                G[i, 7] = ad + 0.5 * dt * acc_a; G[i, 8] = fs0; G[i, 9] = fs1
-                                G[i, 16] = dE[0]; G[i, 17] = dE[1]; G[i, 18] = dE[2]
-                                for j in range(2):
-                                    for k in range(3):
-                                        G[i, 10 + 3 * j + k] = s_dir[j][k]
-                                work[n, W_ROD] += dt * (Mtr + cr * ad) * (ad + 0.5 * dt * acc_a)
-                                ald[n, i] = ad + dt * acc_a
-                                if kick2:
-                                    # the two-stage L-stable kick in the soil's damping and friction, from the
-                                    # start-of-step velocity (the forces took the extrapolated one)
-                                    vx_ = k_start[6 + 3 * i]; vy_ = k_start[7 + 3 * i]; vz_ = k_start[8 + 3 * i]
-                                    nv0, nv1, nv2, fc0, fc1, fc2 = sdirk2_pad(par, cpts, n_load, store, mp, dt, Ceff, Jf, vx_,
-                                                                              vy_, vz_, F0, F1, F2, Fs0, Fs1, Fs2)
-                                    Fcon[i, 0] = fc0; Fcon[i, 1] = fc1; Fcon[i, 2] = fc2
-                                else:
-                                    nv0, nv1, nv2 = solve3(mp, dt, Ceff, mp * vx_ + dt * (F0 + Fs0),
-                                                           mp * vy_ + dt * (F1 + Fs1), mp * vz_ + dt * (F2 + Fs2))
-                                    if store and n_load > 0:
-                                        # the soil's damping and friction at the end-of-step velocity (Newton,
-                                        # from the frozen-coefficient solution above): the frozen coefficient
-                                        # mu F_n / |v_t| of the start of the step is a first-order error
-                                        # whenever the sliding speed changes within the step
-                                        nv0, nv1, nv2, Dr0, Dr1, Dr2 = implicit_friction(
-                                            par, cpts, n_load, mp, dt, mp * vx_ + dt * (F0 + Fs0), mp * vy_ + dt * (F1 + Fs1),
-                                            mp * vz_ + dt * (F2 + Fs2), nv0, nv1, nv2, Jf)
-                                        Fcon[i, 0] = Fs0 - Dr0; Fcon[i, 1] = Fs1 - Dr1; Fcon[i, 2] = Fs2 - Dr2
-                                    else:
-                                        Fcon[i, 0] = Fs0 - (Ceff[0, 0] * nv0 + Ceff[0, 1] * nv1 + Ceff[0, 2] * nv2)
-                                        Fcon[i, 1] = Fs1 - (Ceff[1, 0] * nv0 + Ceff[1, 1] * nv1 + Ceff[1, 2] * nv2)
-                                        Fcon[i, 2] = Fs2 - (Ceff[2, 0] * nv0 + Ceff[2, 1] * nv1 + Ceff[2, 2] * nv2)
+                                # explicit gear: rod and pad forces at the start of the step, the soil's damping
+                                # and friction implicit in the pad velocity (gears.explicit_gear)
+                                nv0, nv1, nv2, fp_e, fs0, fs1, acc_a, vx_, vy_, vz_ = explicit_gear(
+                                    n, i, (dt, mp, J, cr), (fp, Mtr, ad), (u0, u1, u2z), (cE0, cE1, cE2), fs_j, s_dir, Eb, dE,
+                                    (F0, F1, F2), (Fs0, Fs1, Fs2), (vx_, vy_, vz_), kick2, store, n_load, par, cpts, Ceff, Jf, k_start,
+                                    G, work, ald, Fcon)
                             else:
-                                # stiff-implicit gear: (M + dt D + dt^2 S) y' = M y + dt F + dt D y in
-                                # y = (pad velocity, rod rate); D, S of bar, struts, hinge and soil
-                                jb3 = -(u0 * cE0 + u1 * cE1 + u2z * cE2)  # dL/dalpha of the bar, m/rad
-                                jb = (u0, u1, u2z, jb3)
-                                yv = (vx_, vy_, vz_, ad)
-                                cbar = dt * cp; kbar = dt * dt * kp
-                                for k in range(4):
-                                    for c in range(4):
-                                        A4[k, c] = (cbar + kbar) * jb[k] * jb[c]
-                                for k in range(3):
-                                    for c in range(3):
-                                        A4[k, c] += dt * Ceff[k, c]
-                                for j in range(2):
-                                    sd = s_dir[j]
-                                    csj = dt * ct_j[j] + dt * dt * kt_j[j]
-                                    for k in range(3):
-                                        for c in range(3):
-                                            A4[k, c] += csj * sd[k] * sd[c]
-                                A4[0, 0] += dt * dt * Sc[0] + mp; A4[0, 1] += dt * dt * Sc[1]; A4[0, 2] += dt * dt * Sc[2]
-                                A4[1, 0] += dt * dt * Sc[1]; A4[1, 1] += dt * dt * Sc[3] + mp; A4[1, 2] += dt * dt * Sc[4]
-                                A4[2, 0] += dt * dt * Sc[2]; A4[2, 1] += dt * dt * Sc[4]; A4[2, 2] += dt * dt * Sc[5] + mp
-                                A4[3, 3] += J + dt * cr + dt * dt * krt
-                                # right-hand side: momentum + explicit forces + the damping of the gear
-                                # part of the velocities (bar, struts, hinge; the soil's is not explicit)
-                                jy = jb[0] * yv[0] + jb[1] * yv[1] + jb[2] * yv[2] + jb[3] * yv[3]
-                                F3 = fp * jb3 - Mtr - cr * ad
-                                b4[0] = mp * vx_ + dt * (F0 + Fs0) + dt * cp * jy * jb[0]
-                                b4[1] = mp * vy_ + dt * (F1 + Fs1) + dt * cp * jy * jb[1]
-                                b4[2] = mp * vz_ + dt * (F2 + Fs2) + dt * cp * jy * jb[2]
-                                b4[3] = J * ad + dt * F3 + dt * (cp * jy * jb3 + cr * ad)
-                                for j in range(2):
-                                    sd = s_dir[j]
-                                    sy = sd[0] * vx_ + sd[1] * vy_ + sd[2] * vz_
-                                    for k in range(3):
-                                        b4[k] += dt * ct_j[j] * sy * sd[k]
-                                solve4_spd(A4, b4)
-                                if settled:
-                                    add_pad_damping(D6, R, Ceff, Sc, dt, px - r[n, 0], py - r[n, 1], pz - r[n, 2])
-                                nv0 = b4[0]; nv1 = b4[1]; nv2 = b4[2]; ad_new = b4[3]
-                                # end-of-step element forces (the reactions the body receives)
-                                jy_new = jb[0] * nv0 + jb[1] * nv1 + jb[2] * nv2 + jb3 * ad_new
-                                fp_e = fp - cp * (jy_new - jy) - dt * kp * jy_new
-                                fs0 = 0.0; fs1 = 0.0
-                                for j in range(2):
-                                    sd = s_dir[j]
-                                    sy = sd[0] * vx_ + sd[1] * vy_ + sd[2] * vz_
-                                    sy_new = sd[0] * nv0 + sd[1] * nv1 + sd[2] * nv2
-                                    fe = fs_j[j] - ct_j[j] * (sy_new - sy) - dt * kt_j[j] * sy_new
-                                    if j == 0:
-                                        fs0 = fe
-                                    else:
-                                        fs1 = fe
-                                    for k in range(3):
-                                        G[i, 10 + 3 * j + k] = sd[k]
-                                # the bar and strut work needs the body's mean velocity: after its update
-                                G[i, 0] = fp_e; G[i, 1] = u0; G[i, 2] = u1; G[i, 3] = u2z
-                                G[i, 4] = Eb[0]; G[i, 5] = Eb[1]; G[i, 6] = Eb[2]
-                                G[i, 7] = 0.5 * (ad + ad_new); G[i, 8] = fs0; G[i, 9] = fs1
-                                G[i, 16] = dE[0]; G[i, 17] = dE[1]; G[i, 18] = dE[2]
-                                Mrod = Mtr + cr * ad_new + dt * krt * ad_new
-                                acc_a = (ad_new - ad) / dt
-                                work[n, W_ROD] += dt * Mrod * 0.5 * (ad + ad_new)
-                                ald[n, i] = ad_new
-                                Fcon[i, 0] = Fs0 - (Ceff[0, 0] * nv0 + Ceff[0, 1] * nv1 + Ceff[0, 2] * nv2) \
-                                    - dt * (Sc[0] * nv0 + Sc[1] * nv1 + Sc[2] * nv2)
-                                Fcon[i, 1] = Fs1 - (Ceff[1, 0] * nv0 + Ceff[1, 1] * nv1 + Ceff[1, 2] * nv2) \
-                                    - dt * (Sc[1] * nv0 + Sc[3] * nv1 + Sc[4] * nv2)
-                                Fcon[i, 2] = Fs2 - (Ceff[2, 0] * nv0 + Ceff[2, 1] * nv1 + Ceff[2, 2] * nv2) \
-                                    - dt * (Sc[2] * nv0 + Sc[4] * nv1 + Sc[5] * nv2)
+                                # stiff-implicit gear: (M + dt D + dt^2 S) y' = M y + dt F + dt D y in y = (pad
+                                # velocity, rod rate); D, S of bar, struts, hinge and soil (gears.stiff_gear)
+                                nv0, nv1, nv2, fp_e, fs0, fs1, acc_a = stiff_gear(
+                                    n, i, (dt, mp, J, cr, kp, cp, krt), (fp, Mtr, ad), (u0, u1, u2z), (cE0, cE1, cE2), fs_j, s_dir,
+                                    kt_j, ct_j, Sc, Eb, dE, (F0, F1, F2), (Fs0, Fs1, Fs2), (vx_, vy_, vz_), settled, (px, py, pz), r,
+                                    R, A4, b4, Ceff, D6, G, work, ald, Fcon)
                             # --- reactions on the body: the bar at E, the struts at their joints; the
                             # moment that accelerates the rod link is not passed on to the body (axis of
                             # alpha_E is e_r x e_z = (e_r1, -e_r0, 0) in the body frame)
@@ -648,25 +542,10 @@ def _advance(
                 t_fine[n, 2] = est_max if est else 1e300  # unknown after a coarse or settled interval
             # --- record at the end of the interval (the state at t0 + (jint + 1) out_dt)
             k_o = rec_start + n_rec
-            if n_sub == 0 and k_o < o_pos.shape[1]:
-                repeat_record(k_o, n, o_pos, o_quat, o_vel, o_omega, o_acc, o_stroke, o_alpha, o_shift, o_pad,
-                               o_padF, o_engine, o_thrust, o_contact)
-            elif k_o < o_pos.shape[1]:
-                for k in range(3):
-                    o_pos[n, k_o, k] = r[n, k]; o_vel[n, k_o, k] = v[n, k]; o_omega[n, k_o, k] = w[n, k]
-                o_acc[n, k_o, 0] = o_acc_now0; o_acc[n, k_o, 1] = o_acc_now1; o_acc[n, k_o, 2] = o_acc_now2
-                for k in range(4):
-                    o_quat[n, k_o, k] = q[n, k]
-                for i in range(4):
-                    o_stroke[n, k_o, i, 0] = dmax[n, i, 0]; o_stroke[n, k_o, i, 1] = dmax[n, i, 1]
-                    o_alpha[n, k_o, i] = al[n, i]
-                    o_shift[n, k_o, i] = _table(shift_tab, par[P_ROD_XMAX], al[n, i])
-                    for k in range(3):
-                        o_pad[n, k_o, i, k] = p[n, i, k]; o_padF[n, k_o, i, k] = Fcon[i, k]
-                o_engine[n, k_o] = o_eng_now
-                for k in range(10):
-                    o_thrust[n, k_o, k] = thrust[n, k] if thr_applied else 0.0
-                o_contact[n, k_o] = t_contact[n]
+            record_interval(k_o, n, n_sub, (r, v, w, q, al, dmax, p, Fcon), (o_acc_now0, o_acc_now1, o_acc_now2),
+                            o_eng_now, thr_applied, thrust, t_contact, par, shift_tab,
+                            (o_pos, o_quat, o_vel, o_omega, o_acc, o_stroke, o_alpha, o_shift, o_pad, o_padF,
+                             o_engine, o_thrust, o_contact))
             n_rec += 1
         for k in range(18):
             kick_hist[n, k] = k_prev[k]
