@@ -19,7 +19,7 @@ from scipy.spatial.transform import Rotation
 from mars_lander_sim.core.extensions.plugins import SimContext, Term
 from mars_lander_sim.diagnose.profiles import RecordingProfile
 from mars_lander_sim.diagnose.recording import ChannelData, channel_signals, plane_normal
-from mars_lander_sim.common.errors import DiagnoseError
+from mars_lander_sim.common.errors import DiagnoseError, PhysicsError
 from mars_lander_sim.core.protocols import Surface
 
 FloatArray = NDArray[np.float64]
@@ -101,6 +101,7 @@ def _stepper_class() -> type:
     from mars_lander_sim.core.model import kernel as K
     from mars_lander_sim.core.protocols import BodyWrenchHook, EngineThrustHook, PadForceHook, StrutForceHook
     from mars_lander_sim.core.stepper import Stepper
+    from mars_lander_sim.diagnose import fastlaws
 
     class DiagnosisStepper(Stepper):
         """The project's Stepper whose snapshot also carries the last recorded accel (as the
@@ -131,11 +132,15 @@ def _stepper_class() -> type:
                 last = self.record_at(max(self.n_recorded - 1, 0))
                 for key in missing:
                     s[key] = last[key].copy()
-            s["accel"] = specific_force(s["accel"], float(self.cfg.planet.gravity))
-            if self.n_recorded <= 1:  # nothing recorded yet: free flight, the engine's thrust only
-                R = Rotation.from_quat(s["quat"]).as_matrix()
-                s["accel"] = (s["engine"] / float(self.geo.m_body))[:, None] * R[:, :, 2]
+            s["accel"] = self._specific_force(s["accel"], s["quat"], s["engine"])
             return s
+
+        def _specific_force(self, accel: FloatArray, quat: FloatArray, engine: FloatArray) -> FloatArray:
+            """The snapshot's accel: the last recorded one as the specific force (world, m/s^2)."""
+            if self.n_recorded <= 1:  # nothing recorded yet: free flight, the engine's thrust only
+                R = Rotation.from_quat(quat).as_matrix()
+                return np.asarray((engine / float(self.geo.m_body))[:, None] * R[:, :, 2], dtype=float)
+            return specific_force(accel, float(self.cfg.planet.gravity))
 
         def _refresh_all_patches(self) -> None:
             """Re-centre the footpad and nozzle patches once per control period, as the Stepper
@@ -144,6 +149,36 @@ def _stepper_class() -> type:
             plane a patch's bilinear heights are the plane's wherever it is centred."""
             if self.interval % self.n_ctrl == 0 or self.done:
                 super()._refresh_all_patches()
+
+        def advance(self, thrusts: Any) -> None:
+            """As the Stepper's; once every compiled law of the run adds exact zeros from now on
+            (fastlaws.quiet_from: the force scan's boxes after the last one ended), the rest is
+            stepped per control period (one kernel call for its output intervals, as a run without
+            extensions, settled steps still off): the same kernel on the same inputs (zero
+            extension forces), the trajectory of per-interval stepping (test_diagnose_fastlaws.py)."""
+            quiet = getattr(self, "_quiet_from", None)
+            if quiet is None:
+                if getattr(self, "_laws", self) is self:
+                    self._find_laws()
+                quiet = self._quiet_from = fastlaws.quiet_from(self._laws)
+            if self.t < quiet or self.interval % self.n_ctrl or self.done:
+                super().advance(thrusts)
+                return
+            if not getattr(self, "_quiet", False):
+                for a in (self.ext_F, self.ext_M, self.ext_pad, self.ext_strut):
+                    a.fill(0.0)
+                self._quiet = True
+            thr = np.ascontiguousarray(np.broadcast_to(np.asarray(thrusts, dtype=float), (self.n, 10)))
+            if not np.all(np.isfinite(thr)):
+                raise PhysicsError("thrust command is not finite")
+            self._kernel(self.n_ctrl, np.maximum(thr, 0.0))
+
+        def _find_laws(self) -> None:
+            """The run's compiled laws (fastlaws.laws_for; None: the hooks), found once, at its first
+            interval (prefix.py may have fed the terms the nominal's snapshots before)."""
+            laws = fastlaws.laws_for(self) if getattr(self, "_record_snapshots", None) is None else None
+            self._laws = laws
+            self._laws_body = laws is not None and any(law.body for law in laws)
 
         def _zero_ext(self) -> None:
             """The extension inputs zeroed in place (the hooks add into them) after the first
@@ -159,6 +194,12 @@ def _stepper_class() -> type:
             """As the Stepper's, with each extension's hooks found once (a runtime-checkable
             Protocol's isinstance walks its attributes on every call: measured 14 s of a 69 s
             diagnosis, 346 000 checks); the same hooks in the same order, the same forces."""
+            if getattr(self, "_laws", self) is self:
+                self._find_laws()
+            laws = self._laws
+            if laws is not None:
+                self._apply_laws(laws)
+                return
             hooks: list[tuple[Any, bool, bool, bool, bool]] | None = getattr(self, "_hooks", None)
             if hooks is None:
                 hooks = self._hooks = [(ext, isinstance(ext, BodyWrenchHook), isinstance(ext, PadForceHook),
@@ -184,6 +225,21 @@ def _stepper_class() -> type:
                     nominal = np.array([K.engine_thrust(t, tc, self.par[K.P_T0], self.par[K.P_DELAY], self.par[K.P_TAIL])
                                         for tc in self.t_contact])
                     self.ext_engine = np.asarray(ext.engine_thrust(t, s, nominal), dtype=float)
+
+        def _apply_laws(self, laws: list[Any]) -> None:
+            """The fast path (fastlaws.py): the library terms' compiled laws read the state arrays
+            (no snapshot) and add into the extension inputs, zeroed in place, in the hooks' order.
+            No engine hook is among them: ext_engine stays NaN (the kernel's nominal thrust)."""
+            for a in (self.ext_F, self.ext_M, self.ext_pad, self.ext_strut):
+                a.fill(0.0)
+            acc = None
+            if self._laws_body:
+                k = self.k_out - 1
+                o = self.out
+                acc = self._specific_force(o["accel"][:, k].copy(), self.q.copy(), o["engine"][:, k].copy())
+            t = self.t
+            for law in laws:
+                law.apply(self, t, acc)
 
     return DiagnosisStepper
 

@@ -1,0 +1,352 @@
+"""The library terms' force laws compiled (numba), for the diagnosis Stepper's output intervals.
+
+With extensions the diagnosis Stepper calls the kernel once per output interval (0.5 ms) and,
+before each call, builds a snapshot of the state (a dict of ~16 array copies) and calls every
+term's numpy hook (simchannels.DiagnosisStepper._apply_extensions). For the library's own terms
+(candidates.py, their leg-local forms in sensors.py, the force scan's boxes) this module is the
+fast path: one compiled call per term per interval, reading the Stepper's arrays directly (no
+snapshot), adding into its extension inputs in the same order as the hooks would. The laws are
+the terms' own (the equations in their docstrings, candidates.py; paper Eqs. 1-2, 7 as cited
+there); each compiled law repeats its hook's arithmetic, so the forces agree with the hooks' to
+round-off (test/test_diagnose_fastlaws.py checks every term, interval by interval, against the
+generic path, and whole trajectories). Term state (a backward-difference rate's history, the
+slosh mode) is read from the term object when the fast path starts (prefix.py may have fed it the
+nominal's snapshots) and kept here from then on.
+
+Any other extension (a plug-in, a truth effect, an ``engine_thrust`` hook, a subclass of a library
+term) makes the Stepper take the generic path for the whole run: the plug-in API is unchanged.
+Units: SI (N, N m, m, m/s, s); arrays (N, ...) per sample as in docs/contracts.md.
+"""
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from numba import njit
+
+import mars_lander_sim.core.model  # noqa: F401  (the numba cache directory, keyed by the model's sources)
+
+#: The fast path on (False: every run takes the generic path, the hooks; for checks).
+ENABLED = True
+
+_jit: Any = njit(cache=True)  # (typed Any: mypy does not see a compiled function's signature)
+_V_E = 0.005  # m/s, StrutFriction's / StrutBindPast's tanh velocity scale (candidates.py)
+
+
+@_jit
+def _rate(t: float, x: Any, hist: Any, prev: Any, r: Any) -> None:
+    """Term.rate in place: r = (x - prev) / (t - t_prev) (unit/s); hist = [t_prev, known (0/1)].
+    The first call stores x and gives zeros; a call at the same t (<= 1e-12 s on) keeps r."""
+    if hist[1] < 0.5:
+        for idx in np.ndindex(x.shape):
+            prev[idx] = x[idx]
+            r[idx] = 0.0
+        hist[0] = t
+        hist[1] = 1.0
+        return
+    if t - hist[0] <= 1e-12:
+        return
+    d = t - hist[0]
+    for idx in np.ndindex(x.shape):
+        r[idx] = (x[idx] - prev[idx]) / d
+        prev[idx] = x[idx]
+    hist[0] = t
+
+
+@_jit
+def _strut_friction(t: float, dmax: Any, th: Any, leg: int, hist: Any, prev: Any, r: Any, out: Any) -> None:
+    """StrutFriction (+ its one-leg forms): F_f = F_c tanh(v / v_e) + c_v v along each secondary
+    strut (N), v the stroke's backward-difference rate (m/s); ``leg`` 0-3 or -1 for every leg."""
+    _rate(t, dmax, hist, prev, r)
+    for n in range(dmax.shape[0]):
+        for i in range(4):
+            if leg >= 0 and i != leg:
+                continue
+            for j in range(2):
+                v = r[n, i, j]
+                out[n, i, j] += th[n, 0] * math.tanh(v / _V_E) + th[n, 1] * v
+
+
+@_jit
+def _gear_spring(dmax: Any, th: Any, leg: int, out: Any) -> None:
+    """GearSpring (one leg): F_s = k D (N), D the stroke (m)."""
+    for n in range(dmax.shape[0]):
+        for i in range(4):
+            if leg >= 0 and i != leg:
+                continue
+            for j in range(2):
+                out[n, i, j] += th[n, 0] * dmax[n, i, j]
+
+
+@_jit
+def _strut_bind(t: float, dmax: Any, th: Any, leg: int, hist: Any, prev: Any, r: Any, out: Any) -> None:
+    """StrutBindPast (one leg): F = F_b tanh(v / v_e) clip((D - D_b) / 1 mm, 0, 1) (N)."""
+    _rate(t, dmax, hist, prev, r)
+    for n in range(dmax.shape[0]):
+        for i in range(4):
+            if leg >= 0 and i != leg:
+                continue
+            for j in range(2):
+                on = min(max((dmax[n, i, j] - th[n, 1]) / 0.001, 0.0), 1.0)
+                out[n, i, j] += th[n, 0] * math.tanh(r[n, i, j] / _V_E) * on
+
+
+@_jit
+def _pad_law(kind: int, nrm: Any, F: Any, pv: Any, al: Any, th: Any, leg: int, out: Any) -> None:
+    """The footpad terms (N, world), F the last recorded contact forces (N), n the plane normal:
+    0 SoilNoRebound -kappa max(F.n, 0) n while the pad withdraws (pv.n > 1e-4 m/s);
+    1 BufferRodSpringback (k_E alpha_E / 0.45 m) n while loaded (F.n > 0);
+    2 PadFrictionOffset -d_mu max(F.n, 0) v_t / sqrt(|v_t|^2 + v0^2), v0 = 0.01 m/s;
+    3 SoilStiffnessScale s_K max(F.n, 0) n.  ``leg`` 0-3 (one pad) or -1."""
+    n0, n1, n2 = nrm[0], nrm[1], nrm[2]
+    for n in range(F.shape[0]):
+        for i in range(4):
+            if leg >= 0 and i != leg:
+                continue
+            fdn = F[n, i, 0] * n0 + F[n, i, 1] * n1 + F[n, i, 2] * n2
+            if kind == 0:
+                wd = 1.0 if pv[n, i, 0] * n0 + pv[n, i, 1] * n1 + pv[n, i, 2] * n2 > 1e-4 else 0.0
+                mag = -(th[n, 0] * max(fdn, 0.0) * wd)
+            elif kind == 1:
+                mag = th[n, 0] * al[n, i] / 0.45 * (1.0 if fdn > 0.0 else 0.0)
+            elif kind == 3:
+                mag = th[n, 0] * max(fdn, 0.0)
+            else:
+                vdn = pv[n, i, 0] * n0 + pv[n, i, 1] * n1 + pv[n, i, 2] * n2
+                t0 = pv[n, i, 0] - vdn * n0
+                t1 = pv[n, i, 1] - vdn * n1
+                t2 = pv[n, i, 2] - vdn * n2
+                den = math.sqrt(t0 * t0 + t1 * t1 + t2 * t2 + 1e-4)
+                a = th[n, 0] * max(fdn, 0.0)
+                out[n, i, 0] += -a * (t0 / den)
+                out[n, i, 1] += -a * (t1 / den)
+                out[n, i, 2] += -a * (t2 / den)
+                continue
+            out[n, i, 0] += mag * n0
+            out[n, i, 1] += mag * n1
+            out[n, i, 2] += mag * n2
+
+
+@_jit
+def _rot(q: Any, n: int, R: Any) -> None:
+    """candidates._R for sample n: body->world rotation of the normalised quaternion (x, y, z, w)."""
+    nq = math.sqrt(q[n, 0] * q[n, 0] + q[n, 1] * q[n, 1] + q[n, 2] * q[n, 2] + q[n, 3] * q[n, 3])
+    x, y, z, w = q[n, 0] / nq, q[n, 1] / nq, q[n, 2] / nq, q[n, 3] / nq
+    R[0, 0] = 1 - 2 * (y * y + z * z)
+    R[0, 1] = 2 * (x * y - z * w)
+    R[0, 2] = 2 * (x * z + y * w)
+    R[1, 0] = 2 * (x * y + z * w)
+    R[1, 1] = 1 - 2 * (x * x + z * z)
+    R[1, 2] = 2 * (y * z - x * w)
+    R[2, 0] = 2 * (x * z - y * w)
+    R[2, 1] = 2 * (y * z + x * w)
+    R[2, 2] = 1 - 2 * (x * x + y * y)
+
+
+@_jit
+def _slosh(t: float, q: Any, acc: Any, th: Any, xi: Any, xid: Any, clock: Any, outF: Any, outM: Any) -> None:
+    """PropellantSlosh: xi'' = -w^2 xi - 2 zeta w xi' - (R^T f)_xy, w = 2 pi f_s (explicit Euler over
+    the interval since the last call); F_B = -m_s xi'', M_B = (0, 0, h_s) x F_B; F world (N), M body
+    (N m); acc the specific force (world, m/s^2); clock = [t_last, known (0/1)]."""
+    dt = 0.0 if clock[1] < 0.5 else max(0.0, t - clock[0])
+    clock[0] = t
+    clock[1] = 1.0
+    R = np.empty((3, 3))
+    for n in range(q.shape[0]):
+        _rot(q, n, R)
+        w = 2.0 * np.pi * max(th[n, 1], 1e-3)
+        a = np.empty(2)
+        for k in range(2):
+            drive = -(R[0, k] * acc[n, 0] + R[1, k] * acc[n, 1] + R[2, k] * acc[n, 2])
+            a[k] = -w * w * xi[n, k] - 2.0 * th[n, 2] * w * xid[n, k] + drive
+        if dt > 0.0:
+            for k in range(2):
+                xid[n, k] = xid[n, k] + a[k] * dt
+                xi[n, k] = xi[n, k] + xid[n, k] * dt
+        fb0 = -th[n, 0] * a[0]
+        fb1 = -th[n, 0] * a[1]
+        for k in range(3):
+            outF[n, k] += R[k, 0] * fb0 + R[k, 1] * fb1 + R[k, 2] * 0.0
+        outM[n, 0] += 0.0 * 0.0 - th[n, 3] * fb1
+        outM[n, 1] += th[n, 3] * fb0 - 0.0 * 0.0
+        outM[n, 2] += 0.0 * fb1 - 0.0 * fb0
+
+
+@_jit
+def _com_offset(t: float, q: Any, padF: Any, eng: Any, om: Any, th: Any, mass: float, hist: Any, prev: Any,
+                r: Any, outF: Any, outM: Any) -> None:
+    """ComOffset: dM_B = -r x R^T (sum F_pad + T e_z), dF_W = -m_b R (alpha x r + omega x (omega x r)),
+    r = (d_x, d_y, 0) m body, alpha the body rate's backward-difference rate (rad/s^2)."""
+    _rate(t, om, hist, prev, r)
+    R = np.empty((3, 3))
+    for n in range(q.shape[0]):
+        _rot(q, n, R)
+        fw = np.empty(3)
+        for k in range(3):
+            fw[k] = ((padF[n, 0, k] + padF[n, 1, k]) + padF[n, 2, k]) + padF[n, 3, k]
+            fw[k] = fw[k] + eng[n] * R[k, 2]
+        fb = np.empty(3)
+        for k in range(3):
+            fb[k] = R[0, k] * fw[0] + R[1, k] * fw[1] + R[2, k] * fw[2]
+        rx, ry, rz = th[n, 0], th[n, 1], 0.0
+        al0, al1, al2 = r[n, 0], r[n, 1], r[n, 2]
+        w0, w1, w2 = om[n, 0], om[n, 1], om[n, 2]
+        c0, c1, c2 = w1 * rz - w2 * ry, w2 * rx - w0 * rz, w0 * ry - w1 * rx  # omega x r
+        ab0 = (al1 * rz - al2 * ry) + (w1 * c2 - w2 * c1)
+        ab1 = (al2 * rx - al0 * rz) + (w2 * c0 - w0 * c2)
+        ab2 = (al0 * ry - al1 * rx) + (w0 * c1 - w1 * c0)
+        for k in range(3):
+            outF[n, k] += -mass * (R[k, 0] * ab0 + R[k, 1] * ab1 + R[k, 2] * ab2)
+        outM[n, 0] += -(ry * fb[2] - rz * fb[1])
+        outM[n, 1] += -(rz * fb[0] - rx * fb[2])
+        outM[n, 2] += -(rx * fb[1] - ry * fb[0])
+
+
+@_jit
+def _misalignment(q: Any, eng: Any, th: Any, outF: Any, outM: Any) -> None:
+    """ThrusterMisalignment: dF_B = T (g_x, g_y, 0), dM_B = (0, 0, -0.45 m) x dF_B; F world (N)."""
+    R = np.empty((3, 3))
+    for n in range(q.shape[0]):
+        _rot(q, n, R)
+        fb0 = eng[n] * th[n, 0]
+        fb1 = eng[n] * th[n, 1]
+        fb2 = 0.0
+        for k in range(3):
+            outF[n, k] += R[k, 0] * fb0 + R[k, 1] * fb1 + R[k, 2] * fb2
+        outM[n, 0] += 0.0 * fb2 - -0.45 * fb1
+        outM[n, 1] += -0.45 * fb0 - 0.0 * fb2
+        outM[n, 2] += 0.0 * fb1 - 0.0 * fb0
+
+
+@_jit
+def _mass_error(acc: Any, th: Any, outF: Any) -> None:
+    """MassError: dF_W = -dm f_W (N), f_W the specific force (world, m/s^2)."""
+    for n in range(acc.shape[0]):
+        for k in range(3):
+            outF[n, k] += -th[n, 0] * acc[n, k]
+
+
+@_jit
+def _force_box(t: float, th: Any, elem: float, outF: Any) -> None:
+    """forcescan.ForceBoxes: F_W = (F_x, F_y, 0) N for t0 <= t < t0 + elem (s), else 0."""
+    for n in range(th.shape[0]):
+        if t >= th[n, 0] and t < th[n, 0] + elem:
+            outF[n, 0] += th[n, 1]
+            outF[n, 1] += th[n, 2]
+
+
+class _Law:
+    """One extension's compiled law: ``apply(st, t, acc)`` adds its forces into the Stepper ``st``'s
+    extension inputs (``acc``: the snapshot's specific force, world m/s^2, for the body terms)."""
+
+    def __init__(self, ext: Any, kind: str, n: int) -> None:
+        self.ext = ext
+        self.kind = kind
+        self.th = np.ascontiguousarray(ext.theta, dtype=np.float64)
+        self.leg = int(getattr(type(ext), "leg", 0)) - 1  # -1: every leg
+        self.nrm = np.ascontiguousarray(ext.ctx.normal, dtype=np.float64)
+        self.pad = _PAD_KIND.get(kind, -1)
+        self.body = kind in ("slosh", "mass")  # reads the specific force
+        self.quiet = math.inf  # s: from this time on the law adds exact zeros (inf: not known)
+        self.state: tuple[Any, ...] = ()
+        if kind in ("strut_friction", "strut_bind"):
+            self.state = self._hist("stroke", (n, 4, 2))
+        elif kind == "com":
+            self.state = self._hist("omega", (n, 3))
+        elif kind == "slosh":
+            last = ext._tlast.get("slosh")
+            self.state = (np.array(ext.xi, dtype=float).copy(), np.array(ext.xid, dtype=float).copy(),
+                          np.array([0.0 if last is None else last, 0.0 if last is None else 1.0]))
+        elif kind == "box":
+            self.quiet = float(np.max(self.th[:, 0] + _ELEM_S)) if n else -math.inf  # every box over
+
+    def _hist(self, key: str, shape: tuple[int, ...]) -> tuple[Any, Any, Any]:
+        """The term's Term.rate history of ``key`` as arrays ([t_prev, known], prev value, rate)."""
+        h = self.ext._hist.get(key)
+        if h is None:
+            return np.zeros(2), np.zeros(shape), np.zeros(shape)
+        return np.array([h[0], 1.0]), np.array(h[1], dtype=float).copy(), np.array(h[2], dtype=float).copy()
+
+    def apply(self, s: Any, t: float, acc: Any) -> None:
+        kind = self.kind
+        if self.pad >= 0:
+            _pad_law(self.pad, self.nrm, s.out["pad_force"][:, s.k_out - 1], s.pv, s.al, self.th, self.leg, s.ext_pad)
+        elif kind == "strut_friction":
+            _strut_friction(t, s.dmax, self.th, self.leg, *self.state, s.ext_strut)
+        elif kind == "box":
+            _force_box(t, self.th, _ELEM_S, s.ext_F)
+        elif kind == "slosh":
+            _slosh(t, s.q, acc, self.th, *self.state, s.ext_F, s.ext_M)
+        elif kind == "com":
+            k = s.k_out - 1
+            _com_offset(t, s.q, s.out["pad_force"][:, k], s.out["engine"][:, k], s.w, self.th, float(self.ext.ctx.mass),
+                        *self.state, s.ext_F, s.ext_M)
+        elif kind == "mass":
+            _mass_error(acc, self.th, s.ext_F)
+        elif kind == "misalignment":
+            _misalignment(s.q, s.out["engine"][:, s.k_out - 1], self.th, s.ext_F, s.ext_M)
+        elif kind == "gear_spring":
+            _gear_spring(s.dmax, self.th, self.leg, s.ext_strut)
+        else:
+            _strut_bind(t, s.dmax, self.th, self.leg, *self.state, s.ext_strut)
+
+
+_PAD_KIND = {"soil_no_rebound": 0, "springback": 1, "pad_friction": 2, "soil_stiffness": 3}
+_ELEM_S = 0.01  # s, forcescan.ELEM_S (checked equal in _kinds)
+_KINDS: dict[Any, str] | None = None
+
+
+def _kinds() -> dict[Any, str]:
+    """Term class -> its compiled law's kind: the library's terms and their one-leg forms, exactly
+    (a subclass is a plug-in: its hooks may differ)."""
+    global _KINDS
+    if _KINDS is not None:
+        return _KINDS
+    from mars_lander_sim.diagnose import candidates as C
+    from mars_lander_sim.diagnose import forcescan, sensors
+
+    if forcescan.ELEM_S != _ELEM_S:
+        raise AssertionError("fastlaws._ELEM_S differs from forcescan.ELEM_S")
+    base = {C.StrutFriction: "strut_friction", C.SoilNoRebound: "soil_no_rebound", C.PropellantSlosh: "slosh",
+            C.ComOffset: "com", C.ThrusterMisalignment: "misalignment", C.BufferRodSpringback: "springback",
+            C.PadFrictionOffset: "pad_friction", C.SoilStiffnessScale: "soil_stiffness", C.MassError: "mass",
+            sensors.GearSpring: "gear_spring", sensors.StrutBindPast: "strut_bind", forcescan.ForceBoxes: "box"}
+    kinds: dict[Any, str] = dict(base)
+    for cls, group in ((C.StrutFriction, sensors.STRUT_FRICTION_LEG), (C.PadFrictionOffset, sensors.PAD_FRICTION_LEG),
+                       (C.SoilStiffnessScale, sensors.PAD_SOIL_LEG), (sensors.GearSpring, sensors.GEAR_SPRING_LEG),
+                       (sensors.StrutBindPast, sensors.STRUT_BIND_LEG)):
+        for leg_cls in group:
+            kinds[leg_cls] = base[cls]
+    _KINDS = kinds
+    return kinds
+
+
+def _make(ext: Any, st: Any) -> _Law | None:
+    """The compiled law of one extension of the Stepper ``st``, or None (the generic path then)."""
+    kind = _kinds().get(type(ext))
+    th = getattr(ext, "theta", None)
+    if kind is None or not isinstance(th, np.ndarray) or th.ndim != 2 or th.shape[0] != st.n:
+        return None
+    return _Law(ext, kind, st.n)
+
+
+def laws_for(st: Any) -> list[_Law] | None:
+    """The compiled laws of every extension of the Stepper ``st``, in its order; None when the
+    fast path is off or any extension has no compiled law (the generic path for the run)."""
+    if not ENABLED or not st.extensions:
+        return None
+    out = []
+    for ext in st.extensions:
+        law = _make(ext, st)
+        if law is None:
+            return None
+        out.append(law)
+    return out
+
+
+def quiet_from(laws: list[_Law] | None) -> float:
+    """The time (s, sim clock) from which every law of a run adds exact zeros (inf: never known)."""
+    if not laws:
+        return math.inf
+    return max(law.quiet for law in laws)
