@@ -204,3 +204,8 @@ def test_force_boxes_tail_per_period_is_exact(monkeypatch: pytest.MonkeyPatch) -
         if isinstance(b, np.ndarray):
             assert np.array_equal(a, b), f.name
     assert not np.array_equal(np.asarray(slow.pos)[0], np.asarray(slow.pos)[-1])  # the boxes acted
+
+
+def test_the_box_length_is_the_force_scan_s() -> None:
+    assert fastlaws._ELEM_S == forcescan.ELEM_S
+    assert all(vars(cls).get("fast_law") in fastlaws.KINDS for cls in FAST)

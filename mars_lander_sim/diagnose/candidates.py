@@ -65,6 +65,7 @@ class StrutFriction(Term):
     """
 
     name = "strut_friction"
+    fast_law = "strut_friction"  # its compiled law (fastlaws.py; this class only, not a subclass)
     params = (Param("F_c", "N", 0.0, 3000.0, 500.0), Param("c_v", "N s/m", 0.0, 3.0e4, 3000.0))
 
     def strut_force(self, t: float, s: dict[str, Any]) -> FloatArray:
@@ -81,6 +82,7 @@ class SoilNoRebound(Term):
     """
 
     name = "soil_no_rebound"
+    fast_law = "soil_no_rebound"  # its compiled law (fastlaws.py; this class only, not a subclass)
     params = (Param("kappa", "1", 0.0, 1.0, 0.3),)
 
     def pad_force(self, t: float, s: dict[str, Any]) -> FloatArray:
@@ -107,6 +109,7 @@ class PropellantSlosh(Term):
     """
 
     name = "propellant_slosh"
+    fast_law = "slosh"  # its compiled law (fastlaws.py; this class only, not a subclass)
     params = (Param("m_s", "kg", 0.0, 250.0, 60.0), Param("f_s", "Hz", 0.5, 12.0, 3.0, null=3.0, grid=16),
               Param("zeta", "1", 0.01, 0.25, 0.05, null=0.05, grid=1),
               Param("h_s", "m", -0.3, 0.6, 0.2, null=0.2, grid=1))
@@ -172,6 +175,7 @@ class ComOffset(Term):
     """
 
     name = "com_offset"
+    fast_law = "com"  # its compiled law (fastlaws.py; this class only, not a subclass)
 
     def tracked_point(self) -> FloatArray:
         """Body-frame position (N, 3) m of the CoM relative to the model's reference point."""
@@ -205,6 +209,7 @@ class ThrusterMisalignment(Term):
     """
 
     name = "thruster_misalignment"
+    fast_law = "misalignment"  # its compiled law (fastlaws.py; this class only, not a subclass)
     params = (Param("g_x", "rad", -0.05, 0.05, 0.005), Param("g_y", "rad", -0.05, 0.05, 0.005))
 
     def body_wrench(self, t: float, s: dict[str, Any]) -> tuple[FloatArray, FloatArray]:
@@ -224,6 +229,7 @@ class BufferRodSpringback(Term):
     """
 
     name = "buffer_rod_springback"
+    fast_law = "springback"  # its compiled law (fastlaws.py; this class only, not a subclass)
     params = (Param("k_E", "N m/rad", 0.0, 2.0e5, 2.0e4),)
 
     def pad_force(self, t: float, s: dict[str, Any]) -> FloatArray:
@@ -241,6 +247,7 @@ class PadFrictionOffset(Term):
     """
 
     name = "pad_friction"
+    fast_law = "pad_friction"  # its compiled law (fastlaws.py; this class only, not a subclass)
     params = (Param("d_mu", "1", -0.35, 0.6, 0.1),)
 
     def pad_force(self, t: float, s: dict[str, Any]) -> FloatArray:
@@ -265,6 +272,7 @@ class SoilStiffnessScale(Term):
     """
 
     name = "soil_stiffness"
+    fast_law = "soil_stiffness"  # its compiled law (fastlaws.py; this class only, not a subclass)
     params = (Param("s_K", "1", -0.7, 2.5, 0.2),)
 
     def pad_force(self, t: float, s: dict[str, Any]) -> FloatArray:
@@ -281,6 +289,7 @@ class MassError(Term):
     """
 
     name = "mass_error"
+    fast_law = "mass"  # its compiled law (fastlaws.py; this class only, not a subclass)
     params = (Param("dm", "kg", -150.0, 150.0, 30.0),)
 
     def body_wrench(self, t: float, s: dict[str, Any]) -> tuple[FloatArray, FloatArray]:

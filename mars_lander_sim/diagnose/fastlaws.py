@@ -293,40 +293,19 @@ class _Law:
 
 
 _PAD_KIND = {"soil_no_rebound": 0, "springback": 1, "pad_friction": 2, "soil_stiffness": 3}
-_ELEM_S = 0.01  # s, forcescan.ELEM_S (checked equal in _kinds)
-_KINDS: dict[Any, str] | None = None
-
-
-def _kinds() -> dict[Any, str]:
-    """Term class -> its compiled law's kind: the library's terms and their one-leg forms, exactly
-    (a subclass is a plug-in: its hooks may differ)."""
-    global _KINDS
-    if _KINDS is not None:
-        return _KINDS
-    from mars_lander_sim.diagnose import candidates as C
-    from mars_lander_sim.diagnose import forcescan, sensors
-
-    if forcescan.ELEM_S != _ELEM_S:
-        raise AssertionError("fastlaws._ELEM_S differs from forcescan.ELEM_S")
-    base = {C.StrutFriction: "strut_friction", C.SoilNoRebound: "soil_no_rebound", C.PropellantSlosh: "slosh",
-            C.ComOffset: "com", C.ThrusterMisalignment: "misalignment", C.BufferRodSpringback: "springback",
-            C.PadFrictionOffset: "pad_friction", C.SoilStiffnessScale: "soil_stiffness", C.MassError: "mass",
-            sensors.GearSpring: "gear_spring", sensors.StrutBindPast: "strut_bind", forcescan.ForceBoxes: "box"}
-    kinds: dict[Any, str] = dict(base)
-    for cls, group in ((C.StrutFriction, sensors.STRUT_FRICTION_LEG), (C.PadFrictionOffset, sensors.PAD_FRICTION_LEG),
-                       (C.SoilStiffnessScale, sensors.PAD_SOIL_LEG), (sensors.GearSpring, sensors.GEAR_SPRING_LEG),
-                       (sensors.StrutBindPast, sensors.STRUT_BIND_LEG)):
-        for leg_cls in group:
-            kinds[leg_cls] = base[cls]
-    _KINDS = kinds
-    return kinds
+_ELEM_S = 0.01  # s, forcescan.ELEM_S (test_diagnose_fastlaws.py checks it)
+#: the kinds a term class may name by its own ``fast_law`` attribute (candidates.py, sensors.py,
+#: forcescan.py set it on the library's classes; read from the class itself, so a subclass, whose
+#: hooks may differ, takes the generic path unless it sets it again)
+KINDS = ("strut_friction", "soil_no_rebound", "slosh", "com", "misalignment", "springback", "pad_friction",
+         "soil_stiffness", "mass", "gear_spring", "strut_bind", "box")
 
 
 def _make(ext: Any, st: Any) -> _Law | None:
     """The compiled law of one extension of the Stepper ``st``, or None (the generic path then)."""
-    kind = _kinds().get(type(ext))
+    kind = vars(type(ext)).get("fast_law")
     th = getattr(ext, "theta", None)
-    if kind is None or not isinstance(th, np.ndarray) or th.ndim != 2 or th.shape[0] != st.n:
+    if kind not in KINDS or not isinstance(th, np.ndarray) or th.ndim != 2 or th.shape[0] != st.n:
         return None
     return _Law(ext, kind, st.n)
 

@@ -63,6 +63,7 @@ class ForceBoxes(Term):
     """
 
     name = "force_box"
+    fast_law = "box"  # its compiled law (fastlaws.py; this class only, not a subclass)
     params = (Param("t0", "s", -1.0, 100.0, 1.0, null=-1.0), Param("F_x", "N", -1e4, 1e4, 100.0),
               Param("F_y", "N", -1e4, 1e4, 100.0))
 

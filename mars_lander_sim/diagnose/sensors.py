@@ -267,6 +267,7 @@ def _leg_classes(base: type[Term], hook: str, label: str) -> list[type[Term]]:
             return F * m.reshape(m.shape + (1,) * (F.ndim - 2))
         cls = type(f"{base.__name__}Leg{leg}", (base,), {
             hook: masked, "name": f"{base.name}_leg{leg}", "leg": leg, "config_equivalent": None,
+            "fast_law": vars(base).get("fast_law"),  # the base's compiled law on one leg (fastlaws.py)
             "__doc__": f"{label} on leg {leg} only (the other legs as modelled).\n\n" + (base.__doc__ or ""),
             "__module__": __name__})
         cls.__qualname__ = cls.__name__
@@ -282,6 +283,7 @@ class GearSpring(Term):
     """
 
     name = "gear_spring"
+    fast_law = "gear_spring"  # its compiled law (fastlaws.py; this class only, not a subclass)
     params = (Param("k", "N/m", -1e6, 1e6, 1e5),)
 
     def strut_force(self, t: float, s: dict[str, Any]) -> FloatArray:
@@ -296,6 +298,7 @@ class StrutBindPast(Term):
     over the whole stroke): nothing over the first D_b (D_b >= 2 mm, so it never nests the library term)."""
 
     name = "strut_bind_past"
+    fast_law = "strut_bind"  # its compiled law (fastlaws.py; this class only, not a subclass)
     params = (Param("F_b", "N", 0.0, 6000.0, 500.0), Param("D_b", "m", 0.002, 0.04, 0.004, null=0.006))
 
     def strut_force(self, t: float, s: dict[str, Any]) -> FloatArray:
