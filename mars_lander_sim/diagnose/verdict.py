@@ -61,6 +61,13 @@ def residual_reduction(d: Any) -> float | None:
     return float(np.median(red)) if red else None
 
 
+def late_onset_public(lo: dict[str, Any] | None) -> dict[str, Any] | None:
+    """``d.late_onset_`` (lateonset.refine) for the verdict JSON: its summary, without the coarse pass."""
+    if lo is None:
+        return None
+    return {k: v for k, v in lo.items() if k != "coarse"}
+
+
 def to_dict(d: Any) -> dict[str, Any]:
     """The machine-readable verdict (``diagnose --json``)."""
     t_td = d.alignment_.t_touch_rec
@@ -80,6 +87,9 @@ def to_dict(d: Any) -> dict[str, Any]:
         "sparse_proposal": d.sparse_, "alternatives": d.alternatives_,
         "params": {}, "param_std": {}, "explained_ratio": None, "best_candidate": None,
         "acceptance": d.acceptance_, "onset_kind": d.onset_kind_,
+        # the late change's onset fitted with the model's response (lateonset.py, unexplained verdicts):
+        # its model, shape, |Z|, the 68 % interval of the 5 % point and whether it was taken
+        "onset_late": late_onset_public(getattr(d, "late_onset_", None)),
         # why the verdict (decide.reason): what the best candidate explains, or which check it failed
         "reason": getattr(d, "reason_", None),
         "force_scan": getattr(d, "force_scan_", None),
