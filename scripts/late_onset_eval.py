@@ -7,7 +7,7 @@
 scripts/diagnose_outside_eval.py ``locate``) and the template batch of lateonset.templates (70
 re-simulations), and pickles what the onset stage needs (OUT/rec_XXX.pkl: the templates, touchdown, the
 located onset and its kind, the earliest alarm, the verdict, the legs); runs already in OUT are skipped.
-``onset`` applies lateonset's gates and fit (``lateonset.locate_late``) to each pickle and prints, per
+``onset`` applies lateonset's fit and gates (``lateonset.locate_late``, ``judge``) to each pickle and prints, per
 recording, the key's onset after touchdown, the located onset's error before (effect_onset: the shipped
 onset of a located-only run) and after (the reported onset with lateonset's rule), the model, shape,
 |Z| and 68 % interval, then per kind the count within 10 ms before and after and the median |error|.
@@ -71,19 +71,18 @@ def onset(corpus: Path, out: Path) -> None:
         on_t = e.get("onset_recording_s")
         td = row["t_td"]
         before, after, info = row["onset_s"], row["onset_s"], "-"
-        if row["tm"] is not None and row["first_alarm_s"] is not None and row["first_alarm_s"] >= td + lo.LATE_ALARM_S:
+        if row["tm"] is not None:
             c = time.process_time()
-            b = lo.locate_late(row["tm"], row["first_alarm_s"])
-            taken = b["z"] >= lo.MIN_Z and b["onset_s"] >= td + lo.LATE_ONSET_S
-            if taken:
+            b = lo.judge(lo.locate_late(row["tm"]), td)
+            if b["taken"]:
                 after = b["onset_s"]
-            iv = b["interval_s"]
-            info = (f'{"TAKEN" if taken else "kept"} {b["model"]}, {b["shape"]} Z {b["z"]:.1f} '
-                    f'68% [{1e3 * (iv[0] - b["onset_s"]):+.1f}, {1e3 * (iv[1] - b["onset_s"]):+.1f}] ms '
-                    f'({time.process_time() - c:.0f} s)')
-        elif row["tm"] is not None:
-            info = f'not looked for (first alarm {1e3 * (row["first_alarm_s"] - td):.0f} ms)'
-
+            if "onset_s" in b:
+                iv = b["interval_s"]
+                info = (f'{"TAKEN" if b["taken"] else "kept"} cross {1e3 * (b["local_crossing_s"] - td):.0f} ms '
+                        f'{b["model"]}, {b["shape"]} Z {b["z"]:.1f} 68% [{1e3 * (iv[0] - b["onset_s"]):+.1f}, '
+                        f'{1e3 * (iv[1] - b["onset_s"]):+.1f}] ms ({time.process_time() - c:.0f} s cpu)')
+            else:
+                info = b["why"]
         eb, ea = (None if x is None or on_t is None else 1e3 * (x - on_t) for x in (before, after))
         kinds[k]["before"].append(np.nan if eb is None else eb)
         kinds[k]["after"].append(np.nan if ea is None else ea)

@@ -69,7 +69,8 @@ def test_ramp_onset_within_a_few_ms(seed: int) -> None:
     tm = _tm(rng, t_s, A, T_r)
     truth = t_s + 0.05 * T_r  # the key's 5 % point
     alarm = t_s + 0.12  # where a threshold crossing sees it
-    b = lo.locate_late(tm, alarm)
+    b = lo.judge(lo.locate_late(tm), T_TD)
+    assert b["taken"], b["why"]
     assert b["model"].startswith("body"), b["z_models"]
     assert abs(b["onset_s"] - truth) < 0.004, (b["onset_s"] - truth, b["shape"])
     assert b["interval_s"][0] <= b["onset_s"] <= b["interval_s"][1]
@@ -84,10 +85,15 @@ def test_shapes_five_percent_points() -> None:
     assert lo.five_pct("step", 0.0) < 2e-4
 
 
-def test_refine_not_looked_for_near_touchdown() -> None:
-    d = SimpleNamespace(onset_=T_TD + 0.01, onset_kind_="effect, located from the residual",
-                        onset_changepoint_={"first_alarm_s": T_TD + 0.01},
-                        alignment_=SimpleNamespace(t_touch_rec=T_TD))
+def test_refine_not_looked_for_without_onset() -> None:
+    d = SimpleNamespace(onset_=None, onset_kind_=None, alignment_=SimpleNamespace(t_touch_rec=T_TD))
     out = lo.refine(d)
     assert not out["taken"] and "not looked for" in out["why"]
-    assert d.onset_ == T_TD + 0.01 and d.late_onset_ is out
+    assert d.onset_ is None and d.late_onset_ is out
+
+
+def test_judge_keeps_an_early_change() -> None:
+    b = {"local_crossing_s": T_TD + 0.01, "z": 50.0, "onset_s": T_TD + 0.05}
+    out = lo.judge(b, T_TD)
+    assert not out["taken"] and "not late" in out["why"]
+    assert lo.judge(None, T_TD)["taken"] is False

@@ -27,8 +27,8 @@ truth.TruthEffect.onset, onset.term_onset), and its 68 % interval is the profile
 
 ``refine(d)`` runs after the decision on an unexplained verdict only (from latebody.revise, itself from
 boxpropose.with_box), so it can change neither a verdict, a name nor a parameter - only ``onset_``,
-``onset_kind_`` and the verdict's ``late_onset`` entry. It applies when the located mismatch starts late
-(its earliest alarm ``LATE_ALARM_S`` or more after touchdown) and is taken when the best model's 5 % point
+``onset_kind_`` and the verdict's ``late_onset`` entry. It is taken when the change becomes visible late
+(its local crossing ``LATE_CROSS_S`` or more after touchdown, ``local_crossing``) and the best model's 5 % point
 lies ``LATE_ONSET_S`` or more after touchdown and its |Z| reaches ``MIN_Z``.
 """
 from __future__ import annotations
@@ -50,20 +50,32 @@ STEP_N = 200.0
 STEP_NM = 100.0
 #: Template kinds: pads 1-4, world force x, y, z, body moment x, y, z.
 KINDS = (1, 2, 3, 4, "Fx", "Fy", "Fz", "Mx", "My", "Mz")
+#: The largest physical size of each kind's amplitude: a fraction of a pad's bearing (1), a force (N),
+#: a moment (N m); a fit beyond it is not that model (``fit``).
+AMP_MAX = np.array([1.0] * 4 + [5000.0] * 3 + [5000.0] * 3)
 #: The models compared (the columns of KINDS fitted jointly) and their names.
 MODELS = {"pad 1": (0,), "pad 2": (1,), "pad 3": (2,), "pad 4": (3,), "body horizontal force": (4, 5),
           "body force": (4, 5, 6), "body force and moment": (4, 5, 6, 7, 8, 9)}
 #: Grid of t0 (s) and its refinement (s).
 GRID_S = 0.004
 FINE_S = 0.0005
-#: Search of t0: from SEARCH_FROM_S after touchdown to the earliest alarm + SEARCH_AFTER_S; the data from
-#: DATA_BEFORE_S before the search's start to DATA_AFTER_S after its end, s.
+#: The local scan (``local_crossing``): t0 from SEARCH_FROM_S to LOCAL_END_S after touchdown every
+#: LOCAL_STEP_S, on the data from DATA_BEFORE_S before to LOCAL_S after t0 (s), its models and shapes and
+#: its level Z_LOCAL (normal-equivalent |Z|); the change point is then searched from BACK_S before the
+#: crossing to LOCAL_S after it (s).
 SEARCH_FROM_S = 0.015
-SEARCH_AFTER_S = 0.03
+LOCAL_END_S = 0.6
+LOCAL_STEP_S = 0.006
+LOCAL_S = 0.12
 DATA_BEFORE_S = 0.03
-DATA_AFTER_S = 0.25
-#: refine's gates (module doc): the earliest alarm and the fitted 5 % point after touchdown, s; |Z|.
-LATE_ALARM_S = 0.03
+BACK_S = 0.15
+#: The change point's data end this long after its search's end, s.
+DATA_AFTER_S = 0.03
+Z_LOCAL = 6.0
+LOCAL_MODELS = ("body horizontal force", "pad 1", "pad 2", "pad 3", "pad 4")
+LOCAL_SHAPES: tuple[tuple[str, float], ...] = (("step", 0.0), ("ramp", 0.1), ("bump", 0.06))
+#: refine's gates (module doc): the local crossing and the fitted 5 % point after touchdown, s; |Z|.
+LATE_CROSS_S = 0.03
 LATE_ONSET_S = 0.02
 MIN_Z = 6.0
 ONSET_KIND = "effect, the 5 % point of a late change fitted with the model's response (lateonset.py)"
@@ -256,16 +268,19 @@ def fit(tm: dict[str, Any], t_lo: float, t_hi: float, window: tuple[float, float
                 ok = np.all(np.diagonal(A, axis1=2, axis2=3) > 0.0, axis=2)
                 reg = 1e-10 * np.abs(A).max(axis=(2, 3), keepdims=True) * np.eye(len(cl))
                 sol = np.linalg.solve(A + reg + (~ok)[..., None, None] * np.eye(len(cl)), bb[..., None])[..., 0]
+                # a physical size only: a pad cannot lose more than its whole bearing, nor a body force
+                # exceed AMP_MAX (a template near zero - a pad off the ground - fits noise at any size)
+                ok &= np.all(np.abs(sol) <= AMP_MAX[cl][None, None, :], axis=2)
                 q[m][ix] = np.where(ok, np.einsum("gak,gak->ga", bb, sol), 0.0)
     z = {m: np.asarray(_z_equivalent(v.ravel(), len(MODELS[m]))).reshape(v.shape) for m, v in q.items()}
-    return {"grid": grid, "shapes": names, "z": z, "q": q}
+    return {"grid": grid, "shapes": names, "z": z, "q": q, "rSr": float(st.r @ Sr), "n": int(st.r.size)}
 
 
 def best_of(f: dict[str, Any], model: str | None = None) -> dict[str, Any]:
     """The best (model, shape, t0) of a ``fit`` at equal tail probability (or of ``model``), its 5 %
     point (s) and the profile likelihood's 68 % interval of that point: the t0 whose GLR, maximised
     over the shapes, is within 1 of the maximum (chi^2 with 1 degree of freedom), each with its own
-    best shape's 5 % point."""
+    best shape's 5 % point; the drop of 1 is scaled by the dispersion of the residual left (``phi``)."""
     m = model or max(f["z"], key=lambda k: float(f["z"][k].max()))
     z = f["z"][m]
     g, k = np.unravel_index(int(np.argmax(z)), z.shape)
@@ -273,36 +288,61 @@ def best_of(f: dict[str, Any], model: str | None = None) -> dict[str, Any]:
     lags = np.array([five_pct(*x) for x in f["shapes"]])
     q = f["q"][m]
     prof, arg = q.max(axis=1), q.argmax(axis=1)
-    inside = prof >= prof.max() - 1.0
+    # the residual left after the best fit, per degree of freedom: > 1 where the window holds model
+    # structure; the profile's 1-sd drop is scaled by it (a quasi-likelihood's dispersion)
+    phi = max(1.0, (f["rSr"] - float(q[g, k])) / max(f["n"] - len(MODELS[m]) - 1, 1))
+    inside = prof >= prof.max() - phi
     pts = f["grid"][inside] + lags[arg[inside]]
     t0 = float(f["grid"][g])
     return {"model": m, "shape": _name(sh), "family": sh[0], "duration_s": float(sh[1]), "t0_s": t0,
-            "onset_s": t0 + float(lags[k]), "z": float(z[g, k]), "chi2": float(q[g, k]),
+            "onset_s": t0 + float(lags[k]), "z": float(z[g, k]), "chi2": float(q[g, k]), "dispersion": phi,
             "interval_s": [float(pts.min()), float(pts.max())],
             "z_models": {mm: float(v.max()) for mm, v in f["z"].items()}}
 
 
-def locate_late(tm: dict[str, Any], first_alarm: float) -> dict[str, Any]:
-    """The late change's model, shape and onset (``fit``, ``best_of``): t0 on the coarse grid over
-    [touchdown + SEARCH_FROM_S, first_alarm + SEARCH_AFTER_S] (s, recording clock) with the coarse
-    shapes, the data from DATA_BEFORE_S before to DATA_AFTER_S after it; then, for the best model, its
-    shape's family at the durations FINE_T x the best's, t0 at FINE_S within 2 coarse steps."""
+def local_crossing(tm: dict[str, Any], z_local: float = Z_LOCAL) -> tuple[float | None, float]:
+    """The first t0 (s, recording clock; every LOCAL_STEP_S from touchdown + SEARCH_FROM_S to
+    touchdown + LOCAL_END_S) at which a change from t0 - a pad's (1 amplitude) or a horizontal body
+    force (2) of the ``LOCAL_SHAPES`` - reaches ``z_local`` on the data [t0 - DATA_BEFORE_S, t0 +
+    LOCAL_S] alone: where the change becomes visible, before its later consequences (contact events
+    shifted in time, not linear in the force) dominate a wide window. Returns (t0 or None, the largest
+    local |Z| seen)."""
     t_td = float(tm["t_td"])
-    lo = t_td + SEARCH_FROM_S
-    hi = max(lo, first_alarm + SEARCH_AFTER_S)
+    zmax = 0.0
+    for t0 in np.arange(t_td + SEARCH_FROM_S, t_td + LOCAL_END_S, LOCAL_STEP_S):
+        f = fit(tm, float(t0), float(t0), (float(t0) - DATA_BEFORE_S, float(t0) + LOCAL_S), 1.0, LOCAL_SHAPES)
+        z = max(float(f["z"][m].max()) for m in LOCAL_MODELS)
+        zmax = max(zmax, z)
+        if z >= z_local:
+            return float(t0), zmax
+    return None, zmax
+
+
+def locate_late(tm: dict[str, Any]) -> dict[str, Any] | None:
+    """The late change's model, shape and onset (``fit``, ``best_of``), anchored at the first local
+    crossing (``local_crossing``, t_c): t0 on the coarse grid over [max(touchdown + SEARCH_FROM_S, t_c -
+    BACK_S), t_c + LOCAL_S] with every model and the coarse shapes, the data from DATA_BEFORE_S before
+    that search to DATA_AFTER_S after it; then, for the best model, its shape's family at the durations
+    FINE_T x the best's, t0 at FINE_S within 2 coarse steps. None without a local crossing."""
+    t_td = float(tm["t_td"])
+    t_c, zmax = local_crossing(tm)
+    if t_c is None:
+        return None
+    lo = max(t_td + SEARCH_FROM_S, t_c - BACK_S)
+    hi = t_c + LOCAL_S
     win = (lo - DATA_BEFORE_S, hi + DATA_AFTER_S)
-    b = best_of(fit(tm, lo, hi, win))
+    f1 = fit(tm, lo, hi, win)
+    b = best_of(f1)
     fam, T = b["family"], b["duration_s"]
     fine = ((fam, 0.0),) if fam == "step" else tuple((fam, T * x) for x in FINE_T)
     f2 = fit(tm, max(lo, b["t0_s"] - 2 * GRID_S), min(hi, b["t0_s"] + 2 * GRID_S), win, FINE_S, fine)
     b2 = best_of(f2, b["model"])
     b2["coarse"] = b
-    b2["search_s"] = [lo, hi]
-    b2["window_s"] = list(win)
+    b2.update({"local_crossing_s": t_c, "search_s": [lo, hi], "window_s": list(win)})
     return b2
 
 
-def first_alarm(d: Any) -> float | None:
+def first_alarm(d: Any) -> float | None:  # kept for the evaluation script
     """The located mismatch's earliest corroborated alarm (onset.effect_onset's), else its onset (s)."""
     cp = getattr(d, "onset_changepoint_", None) or {}
     if cp.get("first_alarm_s") is not None:
@@ -315,17 +355,26 @@ def refine(d: Any) -> dict[str, Any]:
     ``d.late_onset_`` and, when taken, ``d.onset_`` and ``d.onset_kind_``. Returns ``d.late_onset_``."""
     out: dict[str, Any] = {"taken": False, "onset_before_s": d.onset_, "kind_before": d.onset_kind_}
     d.late_onset_ = out
-    fa = first_alarm(d)
-    t_td = float(d.alignment_.t_touch_rec)
-    if fa is None or fa < t_td + LATE_ALARM_S:
-        out["why"] = f"not looked for: the earliest alarm is within {1e3 * LATE_ALARM_S:.0f} ms of touchdown"
+    if d.onset_ is None:
+        out["why"] = "not looked for: nothing located"
         return out
-    b = locate_late(templates(d), fa)
-    out.update(b)
-    if b["z"] < MIN_Z or b["onset_s"] < t_td + LATE_ONSET_S:
+    b = locate_late(templates(d))
+    out.update(judge(b, float(d.alignment_.t_touch_rec)))
+    if out["taken"]:
+        d.onset_, d.onset_kind_ = out["onset_s"], ONSET_KIND
+    return out
+
+
+def judge(b: dict[str, Any] | None, t_td: float) -> dict[str, Any]:
+    """``locate_late``'s result with refine's gates (module doc): {"taken", "why", ...b}."""
+    if b is None:
+        return {"taken": False, "why": f"kept: no local change reaches |Z| {Z_LOCAL:g}"}
+    out = {**b, "taken": False}
+    if b["local_crossing_s"] < t_td + LATE_CROSS_S:
+        out["why"] = f"kept: the change is visible within {1e3 * LATE_CROSS_S:.0f} ms of touchdown (not late)"
+    elif b["z"] < MIN_Z or b["onset_s"] < t_td + LATE_ONSET_S:
         out["why"] = f"kept: |Z| {b['z']:.1f} (at least {MIN_Z:g}) or the 5 % point within {1e3 * LATE_ONSET_S:.0f} ms of touchdown"
-        return out
-    out["taken"] = True
-    d.onset_, d.onset_kind_ = b["onset_s"], ONSET_KIND
-    out["why"] = f"{b['model']}, {b['shape']}: the 5 % point of the fitted change"
+    else:
+        out["taken"] = True
+        out["why"] = f"{b['model']}, {b['shape']}: the 5 % point of the fitted change"
     return out
