@@ -5,8 +5,10 @@ a change point of polynomial shapes ((t - t0)_+^p, p = 0, 1, 2) fitted to each a
 alarm + 50 ms, searched no later than the earliest alarm + 5 ms. For a force that ramps up over 0.1-0.3 s
 the alarm itself comes late, the pose's response is a cubic (a ramp of force integrated twice) that no
 p <= 2 follows, and after the crush the legs take part of the force, so the accelerometer's reading is not
-the force's shape either. The change point then lands where the residual becomes visible, not where the
-force starts (docs/diagnose.md, "Late onsets, session 14").
+the force's shape either. And the earliest alarm is often not the effect's at all: on development seed
+191 it came 75 ms *before* a late step (model structure), at touchdown for a pad sag 144 ms later, and
+280 ms after a slow ramp's start; a search tied to it cannot reach the change (docs/diagnose.md, "Late
+onsets, session 14").
 
 Here the model itself says how a late change shows in every channel. One batch of re-simulations
 (``templates``) gives the residual change per unit of a step at ``REF_S`` reference starts after the
@@ -15,15 +17,23 @@ is off the ground; pads 1-4), of a body force (world x, y, z) and of a body mome
 superposition in time the response to a change of shape g (piecewise linear in time, g(s) = sum_k c_k
 (s - s_k)_+) starting at t0 is sum_k c_k I(t - t0 - s_k), I the running integral of the step response
 (the nearest earlier reference start delayed to t0). The shapes (``SHAPES``): a step, ramps to a hold of
-10-350 ms (a gust building up), boxes of 30-200 ms (a pulse), sin^2 bumps of 25-140 ms (a soil pocket
-giving way, then bearing again). ``fit`` is the GLR of each model (one pad: 1 amplitude; the body: a
+25-350 ms (a gust building up), boxes of 30-100 ms (a pulse), sin^2 bumps of 30-120 ms (a soil pocket
+giving way, then bearing again), each duration refined by x 0.7-1.4 (``FINE_T``). ``fit`` is the GLR of each model (one pad: 1 amplitude; the body: a
 horizontal force, 2; any force, 3; a force and a moment, 6) against Sigma = D + U U^T (the detector's
 white noise and the model's own uncertainty basis, all channels jointly: the combination across channels
 is the joint likelihood), over a grid of t0 and the shapes; sets of different sizes are compared at equal
 tail probability (detect._z_equivalent). The onset reported is the fitted shape's **5 % point**
 (t0 + the time g needs to reach 5 % of its peak: the rule of the answer key and of the named term's onset,
 truth.TruthEffect.onset, onset.term_onset), and its 68 % interval is the profile likelihood's
-(every t0 whose best GLR is within 1 of the maximum; optimistic where the residual holds model structure).
+(every t0 whose best GLR is within 1 x the dispersion of the residual left of the maximum; still far too
+narrow where the residual holds model structure: 0-5 ms wide against errors of 20-55 ms on seed 191).
+
+Where: ``local_crossing`` first finds the earliest t0 at which a change from t0 (a pad, or a horizontal
+body force; a step, a 100 ms ramp, a 60 ms bump) reaches |Z| ``Z_LOCAL`` on only the 150 ms of data around
+it - where the change becomes visible, before its later consequences (contact events shifted in time,
+not linear in the force: a pad's re-landing 430 ms after touchdown on seed 191 rec_001) dominate a wide
+window. The change point is then searched from ``BACK_S`` before to ``LOCAL_S`` after that crossing, on
+the data of that span only.
 
 ``refine(d)`` runs after the decision on an unexplained verdict only (from latebody.revise, itself from
 boxpropose.with_box), so it can change neither a verdict, a name nor a parameter - only ``onset_``,
