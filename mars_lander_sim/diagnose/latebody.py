@@ -160,11 +160,12 @@ def applies(d: Any) -> bool:
 def revise(d: Any, fit_box: Any) -> dict[str, Any]:
     """The late body force's check of an unexplained Diagnoser ``d`` (module doc) with the box fit
     ``fit_box`` (boxpropose.fit_box, passed in: boxpropose calls this module); sets ``d.late_body_`` and,
-    when accepted, ``d.onset_`` and ``d.onset_kind_``. When it is not accepted, the late change's onset
-    fitted with the model's own response (lateonset.refine, session 14) may set them instead; its entry
-    is ``d.late_onset_``. Returns ``d.late_body_``."""
+    when accepted, ``d.onset_`` and ``d.onset_kind_``. When it is not accepted and lateonset.ENABLED
+    (shipped off), the late change's onset fitted with the model's own response (lateonset.refine,
+    session 14) may set them instead; its entry is ``d.late_onset_``. Returns ``d.late_body_``."""
     out = _revise(d, fit_box)
-    if not out.get("accepted"):
+    from mars_lander_sim.diagnose import lateonset
+    if not out.get("accepted") and lateonset.ENABLED:  # off: not better held out (lateonset.ENABLED)
         from mars_lander_sim.common.errors import LanderError
         from mars_lander_sim.diagnose.lateonset import refine
         try:

@@ -36,7 +36,7 @@ window. The change point is then searched from ``BACK_S`` before to ``LOCAL_S`` 
 the data of that span only.
 
 ``refine(d)`` runs after the decision on an unexplained verdict only (from latebody.revise, itself from
-boxpropose.with_box), so it can change neither a verdict, a name nor a parameter - only ``onset_``,
+boxpropose.with_box, when ``ENABLED``: shipped off, see there), so it can change neither a verdict, a name nor a parameter - only ``onset_``,
 ``onset_kind_`` and the verdict's ``late_onset`` entry. It is taken when the change becomes visible late
 (its local crossing ``LATE_CROSS_S`` or more after touchdown, ``local_crossing``) and the best model's 5 % point
 lies ``LATE_ONSET_S`` or more after touchdown and its |Z| reaches ``MIN_Z``.
@@ -88,6 +88,12 @@ LOCAL_SHAPES: tuple[tuple[str, float], ...] = (("step", 0.0), ("ramp", 0.1), ("b
 LATE_CROSS_S = 0.03
 LATE_ONSET_S = 0.02
 MIN_Z = 6.0
+#: Whether latebody.revise calls ``refine`` in a diagnosis. Shipped **off**: on development seed 191 it
+#: brought the onset error of five late changes from a median |error| of 132.8 to 19.3 ms, but on the
+#: held-out seed 201 (run once) it did not improve: 1 of 4 within 10 ms before and after, median |error|
+#: 32.3 -> 34.5 ms on the gust steps, one step moved from +29.5 to -46.9 ms (docs/diagnose.md, "Late
+#: onsets, session 14"). scripts/late_onset_eval.py runs the rule on stored stages regardless.
+ENABLED = False
 ONSET_KIND = "effect, the 5 % point of a late change fitted with the model's response (lateonset.py)"
 
 
