@@ -375,10 +375,7 @@ class Stepper:
         """Advance one control period with the given thrusts (N,10) in N (A1, A2, B1..B8)."""
         if self.done:
             return
-        thr = np.ascontiguousarray(np.broadcast_to(np.asarray(thrusts, dtype=float), (self.n, 10)))
-        if not np.all(np.isfinite(thr)):
-            raise PhysicsError("thrust command is not finite")
-        thr = np.maximum(thr, 0.0)
+        thr = self._thrusts(thrusts)
         if not self.extensions:
             self._kernel(self.n_ctrl, thr)
             return
@@ -386,6 +383,13 @@ class Stepper:
         for _ in range(self.n_ctrl):
             self._apply_extensions()
             self._kernel(1, thr)
+
+    def _thrusts(self, thrusts: Any) -> FloatArray:
+        """The thrust command as (N, 10) contiguous N, negative parts cut; PhysicsError if not finite."""
+        thr = np.ascontiguousarray(np.broadcast_to(np.asarray(thrusts, dtype=float), (self.n, 10)))
+        if not np.all(np.isfinite(thr)):
+            raise PhysicsError("thrust command is not finite")
+        return np.asarray(np.maximum(thr, 0.0), dtype=float)
 
     def _apply_extensions(self) -> None:
         self._zero_ext()

@@ -19,7 +19,7 @@ from scipy.spatial.transform import Rotation
 from mars_lander_sim.core.extensions.plugins import SimContext, Term
 from mars_lander_sim.diagnose.profiles import RecordingProfile
 from mars_lander_sim.diagnose.recording import ChannelData, channel_signals, plane_normal
-from mars_lander_sim.common.errors import DiagnoseError, PhysicsError
+from mars_lander_sim.common.errors import DiagnoseError
 from mars_lander_sim.core.protocols import Surface
 
 FloatArray = NDArray[np.float64]
@@ -165,13 +165,9 @@ def _stepper_class() -> type:
                 super().advance(thrusts)
                 return
             if not getattr(self, "_quiet", False):
-                for a in (self.ext_F, self.ext_M, self.ext_pad, self.ext_strut):
-                    a.fill(0.0)
+                self._zero_forces()
                 self._quiet = True
-            thr = np.ascontiguousarray(np.broadcast_to(np.asarray(thrusts, dtype=float), (self.n, 10)))
-            if not np.all(np.isfinite(thr)):
-                raise PhysicsError("thrust command is not finite")
-            self._kernel(self.n_ctrl, np.maximum(thr, 0.0))
+            self._kernel(self.n_ctrl, self._thrusts(thrusts))
 
         def _find_laws(self) -> None:
             """The run's compiled laws (fastlaws.laws_for; None: the hooks), found once, at its first
@@ -186,9 +182,13 @@ def _stepper_class() -> type:
             if getattr(self, "ext_F", None) is None or self.ext_F.shape[0] != self.n:
                 super()._zero_ext()
                 return
+            self._zero_forces()
+            self.ext_engine = np.full(self.n, np.nan)
+
+        def _zero_forces(self) -> None:
+            """The extension forces and moments zeroed in place (the engine's override left as it is)."""
             for a in (self.ext_F, self.ext_M, self.ext_pad, self.ext_strut):
                 a.fill(0.0)
-            self.ext_engine = np.full(self.n, np.nan)
 
         def _apply_extensions(self) -> None:
             """As the Stepper's, with each extension's hooks found once (a runtime-checkable
@@ -230,8 +230,7 @@ def _stepper_class() -> type:
             """The fast path (fastlaws.py): the library terms' compiled laws read the state arrays
             (no snapshot) and add into the extension inputs, zeroed in place, in the hooks' order.
             No engine hook is among them: ext_engine stays NaN (the kernel's nominal thrust)."""
-            for a in (self.ext_F, self.ext_M, self.ext_pad, self.ext_strut):
-                a.fill(0.0)
+            self._zero_forces()
             acc = None
             if self._laws_body:
                 k = self.k_out - 1
