@@ -59,7 +59,10 @@
    The term is named only when every rival's held-out excess chi^2 (over the sample count) is
    larger than ``RIVAL_RATIO`` times its own and by more than 5 sqrt(2 n): otherwise the data
    cannot tell the local forms apart (or the rival is better), and the answer is unexplained
-   with that leg. Rivals are never named: they stand for forms outside the library.
+   with that leg. Rivals are never named: they stand for forms outside the library, so a rival
+   fitted at the edge of its range where it becomes the library's own form (its ``library_limit``:
+   strut_bind_past at D_b = 2 mm is a strut friction with c_v = 0) is reported
+   (``at_library_limit``) but refuses nothing (:func:`rival_at_library_limit`).
 """
 from __future__ import annotations
 
@@ -68,6 +71,7 @@ from typing import Any
 
 import numpy as np
 
+from mars_lander_sim.diagnose.bounds import within_range_tol
 from mars_lander_sim.diagnose.zvector import conditions_adjusted
 
 __all__ = ["conditions_adjusted"]  # re-exported: it lives in zvector.py (timeholdout.py uses it too)
@@ -298,6 +302,26 @@ def rival_as_good(c: float, c_ref: float, n: int) -> bool:
     return not (c - floor > RIVAL_RATIO * (c_ref - floor) and c - c_ref > 5.0 * np.sqrt(2.0 * n))
 
 
+def rival_at_library_limit(rc: Any, theta: np.ndarray) -> str | None:
+    """The parameter of rival class ``rc`` fitted at the edge of its range where the rival becomes
+    the library form it stands against (the class's ``library_limit``, name -> value; within
+    bounds.BOUND_TOL of the range, grid metric), None if none. Such a fit is not a form outside the
+    library, so it never refuses the named term (check 3).
+
+    Found on three one-leg Stribeck frictions (the answer strut_friction_legN), each answered
+    unexplained because strut_bind_past_legN "holds out as well or better" with D_b at its 2 mm
+    lower bound: blind library seed 42 rec_006 (D_b 2.000 mm), development seeds 161 rec_006
+    (2.000 mm) and 1 rec_006 (2.03 mm). The outside bindings it was added for (from 3-8 mm; seed 80
+    rec_006) and the stored outside verdicts it refused (seed 68 rec_009, D_b 13.3 mm; seed 31
+    rec_001, 7.4 mm) fit D_b away from the bound (docs/diagnose.md, "Rival forms at the library's
+    limit, session 15")."""
+    lim = getattr(rc, "library_limit", None) or {}
+    for j, p in enumerate(rc.params):
+        if p.name in lim and within_range_tol(p, float(theta[j]), float(lim[p.name])):
+            return str(p.name)
+    return None
+
+
 def channel_cv(d: Any, items: list[tuple[str, np.ndarray, np.ndarray, np.ndarray]]) -> list[float]:
     """Held-out chi^2 over channels, **re-simulated**, per model (name, theta, J, z at theta): per
     channel c, one Gauss-Newton step fitted on the other channels (clipped to the bounds), the
@@ -397,10 +421,11 @@ def rivals(d: Any, z_term: np.ndarray, name: str, theta: np.ndarray | None = Non
     for (rc, (th, z, J)), c_c in zip(rival_fits, ccv[1:]):
         c = cv_chi2(J, z, blocks)
         beats = judge(c, c_named) or judge(c_c, c_named_c)
+        at_lim = rival_at_library_limit(rc, th)
         out["rivals"].append({"name": rc.name, "params": {p.name: float(v) for p, v in zip(rc.params, th)},
                               "chi2": float(z @ z), "cv_chi2": c, "cv_chi2_channels": c_c,
-                              "as_good_or_better": bool(beats)})
-        out["ok"] = out["ok"] and not beats
+                              "as_good_or_better": bool(beats), "at_library_limit": at_lim})
+        out["ok"] = out["ok"] and not (beats and at_lim is None)
     if box is not None:  # a time-local force: judged holding out time blocks and holding out channels
         F, z, J = box  # linear in F: the linearised hold-out is exact
         c_t = cv_chi2(J, z, blocks)

@@ -86,6 +86,18 @@ def near_bound(p: Any, x: float, tol: float = BOUND_TOL) -> float | None:
     return None
 
 
+def within_range_tol(p: Any, x: float, b: float, tol: float = BOUND_TOL) -> bool:
+    """True when ``x`` lies within ``tol`` of parameter ``p``'s range from the value ``b``, in the
+    parameter's grid metric (the logarithm for a geometric parameter, grid.geometric; linear
+    otherwise): the distance :func:`near_bound` measures, for any value of the range."""
+    lo, hi = float(p.lo), float(p.hi)
+    if not (np.isfinite(lo) and np.isfinite(hi)) or hi <= lo:
+        return False
+    if geometric(p):
+        return bool(abs(np.log(max(x, lo)) - np.log(max(b, lo))) <= tol * (np.log(hi) - np.log(lo)))
+    return bool(abs(x - b) <= tol * (hi - lo))
+
+
 def unconstrained_step(J: np.ndarray, z: np.ndarray) -> np.ndarray:
     """Gauss-Newton step -(J^T J)^+ J^T z (pseudo-inverse: a zero column moves nothing)."""
     return -np.linalg.lstsq(J, z, rcond=None)[0]

@@ -301,6 +301,11 @@ class StrutBindPast(Term):
     name = "strut_bind_past"
     fast_law = "strut_bind"  # its compiled law (fastlaws.py; this class only, not a subclass)
     params = (Param("F_b", "N", 0.0, 6000.0, 500.0), Param("D_b", "m", 0.002, 0.04, 0.004, null=0.006))
+    #: Where this rival becomes the library form it stands against (acceptance.rival_at_library_limit):
+    #: at D_b = 2 mm, its lower bound, it is a dry friction over all but the first 2 mm of the stroke
+    #: (reached ~7 ms into a 0.3 m/s crush), i.e. the library's strut_friction with c_v = 0: a form
+    #: inside the library, not one outside it.
+    library_limit = {"D_b": 0.002}
 
     def strut_force(self, t: float, s: dict[str, Any]) -> FloatArray:
         D = np.asarray(s["stroke"], dtype=float)
