@@ -335,10 +335,12 @@ def reason(d: Any, name: str, ratio: float, worst_left: float, worst_before: flo
         why.append(f"is a linear sensor law, but a non-linear one alone ({ins['law']}, {ins['value']:.4g}) leaves "
                    f"{ins['excess_law']:.0f} of the flagged channels' whitened excess against its {ins['excess_term']:.0f} "
                    f"(less than {100 * ins['ratio']:.0f} %): the sensor is not linear (levelsplit.law_instead)")
-    riv = [r["name"] for r in (a.get("rival_forms") or {}).get("rivals", [])
-           if r.get("as_good_or_better") and r.get("at_library_limit") is None]
-    if riv:
-        why.append("a form outside the library (" + ", ".join(riv) + ") holds out as well or better")
+    rv = [r for r in (a.get("rival_forms") or {}).get("rivals", []) if r.get("as_good_or_better")]
+    if rv:
+        why.append("a form outside the library (" + ", ".join(r["name"] for r in rv) + ") holds out as well or better")
+    for r in [r for r in rv if r.get("at_library_limit")]:
+        why.append(f"{r['name']} does so at the library limit of its {r['at_library_limit']} (acceptance."
+                   "rival_at_library_limit): the data cannot tell it from the library's own form")
     return f"the best candidate, {name}, " + ("; ".join(why) if why else "is not accepted")
 
 
