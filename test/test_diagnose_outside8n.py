@@ -54,6 +54,7 @@ def test_session8n_effects_are_absent_at_null_and_act_where_they_say() -> None:
 #: recording index of generate(15, 80, effects=NEW8N) -> (kind, reason it stays open or None, the
 #: proposal family expected or None: a sensor-side effect must come back as a sensor-side law)
 _SLOW_CASES: dict[int, tuple[str, str | None, str | None]] = {
+    1: ("strut_bind_past_stroke", None, None),  # a binding from 3.5 mm, strokes 4.4 mm: the rival's starts (session 15)
     2: ("strut_crush_bump", None, None),
     3: ("accel_delay", None, "sensor"),
     4: ("accel_misalign", None, "sensor"),
