@@ -3,6 +3,7 @@
     python scripts/calibrate_padscan.py stats CORPUS_DIR [...] --out STATS_DIR [--only rec_006,...] [--statistic-only] [--affected]
     python scripts/calibrate_padscan.py fit --cal STATS_DIR [...] [--held-out STATS_DIR ...]
                                             [--alpha 0.01] [--margin 1.1] [--threshold T]
+    python scripts/calibrate_padscan.py margin --cal STATS_DIR [...] [--margin 1.1]   # padlocal.MARGIN_Q
 
 ``stats`` runs the diagnosis on every clean recording (key effect None or ``no_effect``) of each
 corpus (``mars-lander corpus`` / ``corpus.generate``) only as far as the pad scan needs: up to the
@@ -241,6 +242,32 @@ def cmd_fit(a: argparse.Namespace) -> None:
               f"{'  OVER' if s['z_max'] > T_h else ''}")
 
 
+def cmd_margin(a: argparse.Namespace) -> None:
+    """padlocal.MARGIN_Q: on the clean recordings of the stats files (one per recording; the pose |Z| per
+    pad and the body rival's), the margin m = q_best - max(q of every other pad, q_body), q the chi^2_2 of
+    each |Z| (padlocal._q_from_z), where no other detector located a mismatch (the model's own pose
+    structure; ``others_located`` True excluded: those are located mismatches of the model itself);
+    MARGIN_Q = margin x max m (session 15: docs/diagnose.md, "Late pad-local forces, session 15")."""
+    from mars_lander_sim.diagnose.padlocal import _q_from_z
+
+    by: dict[str, dict[str, Any]] = {}
+    for st in load(a.cal):
+        if st["effect"] in CLEAN and st.get("z_per_pad") and (by.get(_name(st)) is None or st.get("others_located") is not None):
+            by[_name(st)] = st
+    ms, excl = [], []
+    for nm, st in sorted(by.items()):
+        q = {k: _q_from_z(z) for k, z in st["z_per_pad"].items()}
+        best = max(q, key=lambda k: q[k])
+        qb = _q_from_z(st["z_body"]) if st.get("z_body") is not None else 0.0
+        m = q[best] - max([v for k, v in q.items() if k != best] + [qb])
+        (excl if st.get("others_located") else ms).append((m, nm, best))
+    M = np.array([m for m, _, _ in ms])
+    print(f"{len(ms)} clean recordings (another detector located {len(excl)}: "
+          + ", ".join(f"{nm} pad {b} m {m:.1f}" for m, nm, b in excl) + ")")
+    print("  sorted margins (2 ln LR): " + " ".join(f"{x:.1f}" for x in np.sort(M)))
+    print(f"MARGIN_Q = {a.margin} x max = {a.margin * M.max():.1f} (max {M.max():.1f}, {max(ms)[1]})")
+
+
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=(__doc__ or "").split("\n")[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -258,8 +285,13 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--alpha", type=float, default=0.01, help="target per-recording false-alarm rate")
     p.add_argument("--margin", type=float, default=1.1)
     p.add_argument("--threshold", type=float, default=None, help="score the held-out set at this T instead")
+    p = sub.add_parser("margin")
+    p.add_argument("--cal", nargs="+", required=True)
+    p.add_argument("--margin", type=float, default=1.1)
     a = ap.parse_args(argv)
-    if a.cmd == "stats":
+    if a.cmd == "margin":
+        cmd_margin(a)
+    elif a.cmd == "stats":
         cmd_stats(a.dirs, a.out, a.only, a.statistic_only, a.affected)
     else:
         cmd_fit(a)

@@ -275,6 +275,8 @@ def decide(d: Any) -> None:
         d.onset_ = d.onset_term_
         d.onset_kind_ = "effect, when the named term starts to act"
     if not ok and d.verdict_ != "ambiguous":
+        from mars_lander_sim.diagnose.padlocal import refine as pad_local  # a pad's leg and onset (session 15)
+        pad_local(d)
         from mars_lander_sim.diagnose.sparse import propose_term
         from mars_lander_sim.diagnose.boxpropose import with_box  # a late body-force box (session 11, box11)
         d.sparse_ = with_box(d, propose_term(d))

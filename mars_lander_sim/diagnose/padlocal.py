@@ -34,9 +34,13 @@ FloatArray = NDArray[np.float64]
 ONSET_LENGTHS = tuple(range(2, 9))
 #: The onset's window around the pose box's start, s (before, after).
 ONSET_WIN_S = (0.08, 0.04)
-#: The margin (2 ln LR) by which the best pad must beat every other pad and the body's box. A
-#: placeholder until measured (docs/diagnose.md, "Late pad-local forces, session 15").
-MARGIN_Q = 9.21
+#: The margin (2 ln LR) by which the best pad must beat every other pad and the body's box: 1.1 x the
+#: largest margin on 31 clean recordings where no detector located a mismatch (the model's own pose
+#: structure, which a chi^2 quantile would ignore: margins up to 27.5 there), from session 12's stats
+#: files (`python scripts/calibrate_padscan.py margin --cal /work/scratch/pad12/st_cal
+#: /work/scratch/pad12/st_held /work/scratch/pad12/st_statonly`; seeds 117, 121, 131, none an effect of
+#: this session); fixed before any development effect of session 15 was scanned.
+MARGIN_Q = 30.2
 
 
 def _q_from_z(z: float) -> float:

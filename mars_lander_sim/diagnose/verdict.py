@@ -78,7 +78,7 @@ def to_dict(d: Any) -> dict[str, Any]:
         "alignment": al.summary(d.alignment_), "conditions": d.conditions_,
         "onset_s": d.onset_, "onset_after_touchdown_s": None if d.onset_ is None else d.onset_ - t_td,
         "onset_located_s": d.onset_located_, "onset_term_s": d.onset_term_,
-        "window_s": d.window_, "legs": legs_involved(d.mismatches_),
+        "window_s": d.window_, "legs": getattr(d, "legs_", None) or legs_involved(d.mismatches_),
         "mismatches": [m.as_dict(t_td) for m in d.mismatches_],
         "uncorroborated": [m.as_dict(t_td) for m in getattr(d, "weak_mismatches_", [])],
         "chi2_nominal": d.chi2_nominal_, "n_residuals": d.n_resid_,
@@ -93,6 +93,8 @@ def to_dict(d: Any) -> dict[str, Any]:
         # why the verdict (decide.reason): what the best candidate explains, or which check it failed
         "reason": getattr(d, "reason_", None),
         "force_scan": getattr(d, "force_scan_", None),
+        # an unexplained verdict's pad-local leg and onset (padlocal.refine, session 15): the pad scan's evidence
+        "pad_local": getattr(d, "pad_local_", None),
         # the near rivals under the detector's joint covariance (decide.joint_order): their joint
         # chi^2 and whether the diagonal best was moved behind the joint one
         "joint_order": getattr(d, "joint_order_", None),
