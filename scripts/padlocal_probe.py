@@ -5,13 +5,13 @@
     python scripts/padlocal_probe.py show CORPUS OUT            # the table, from OUT's files
 
 ``run``: per recording the Diagnoser up to its located mismatches (``Diagnoser._locate_only``, as
-scripts/diagnose_outside_eval.py locate), then the pad scan's templates (padforce.templates, 192
-simulations, whether or not the shipped diagnosis would run the pad scan there) and padlocal.localise
+scripts/diagnose_outside_eval.py locate), then the pad scan's templates (padforce.templates at each force of
+padlocal.TEMPLATE_N, 192 simulations each, whether or not the shipped diagnosis would run the pad scan there) and padlocal.localise
 (the leg and onset an unexplained verdict would get). Stores OUT/<bag>.pkl (the templates, the body
 rival's templates, the touchdown, the located legs and onset: enough to re-run the scan offline) and
 OUT/<bag>.json (the numbers). ~30-60 s CPU per recording on this machine. ``show`` prints, per
 recording: the key's kind, leg and onset (ms after touchdown), the located legs and onset error
-(the shipped locate stage, ms), the pad scan's |Z| per pad on the pose and on all channels, the body
+(the shipped locate stage, ms), the pad scan's pose |Z| per pad (best over the template sets, then per set), the body
 rival, and padlocal's leg, onset error and onset kind. Runs already in OUT are skipped.
 """
 from __future__ import annotations
@@ -44,15 +44,15 @@ def run(corpus: Path, out: Path, which: str | None) -> None:
         d._locate_only = True
         d.fit(corpus / e["bag"])
         ps = getattr(d, "pad_scan_", None)
-        tm = ps["tm"] if ps else padforce.templates(d)
+        tms = [ps["tm"] if ps and n == padforce.ELEM_N else padforce.templates(d, n) for n in padlocal.TEMPLATE_N]
         body = getattr(d, "force_templates_", None)
         t_td = float(d.alignment_.t_touch_rec)
-        loc = padlocal.localise(tm, body, t_td)
+        loc = padlocal.localise(tms, body, t_td)
         v: dict[str, Any] = {"verdict": d.verdict_, "legs": legs_involved(d.mismatches_), "onset_s": d.onset_,
                              "t_touch_s": t_td, "pad_scan_ran": ps is not None, "padlocal": loc,
                              "cpu_s": time.process_time() - c}
         with open(out / f"{name}.pkl", "wb") as f:
-            pickle.dump({"tm": tm, "body": body, "t_touch": t_td, "v": v}, f)
+            pickle.dump({"tms": tms, "body": body, "t_touch": t_td, "v": v}, f)
         (out / f"{name}.json").write_text(json.dumps(v, indent=1, default=str))
         print(i, e["effect"], d.verdict_, "%.0f s cpu" % v["cpu_s"], flush=True)
 
@@ -70,10 +70,10 @@ def show(corpus: Path, out: Path) -> None:
         def err(t: float | None, on: float | None = on) -> str:
             return "-" if t is None or on is None else f"{1e3 * (t - on):+.0f}"
         zp = "/".join(f"{loc['z_pose'][str(k)]:.1f}" for k in (1, 2, 3, 4))
-        za = "/".join(f"{loc['z_all'][str(k)]:.1f}" for k in (1, 2, 3, 4))
+        za = " | ".join("/".join(f"{z[str(k)]:.1f}" for k in (1, 2, 3, 4)) for z in loc.get("z_pose_per_set", []))
         print(f"{Path(e['bag']).name} {str(e['effect'] or 'clean'):16s} leg {str(e.get('leg')):4s} on "
               f"{'-' if on is None else f'{1e3 * (on - td):.0f}':>4s} | {v['verdict']:8s} legs {str(v['legs']):12s} "
-              f"err {err(v['onset_s']):>5s} | pose {zp} all {za} body {loc['z_body']:.1f} | leg {loc['leg']} "
+              f"err {err(v['onset_s']):>5s} | pose {zp} (per set {za}) body {loc['z_body']:.1f} | leg {loc['leg']} "
               f"err {err(loc['onset_s'])} {loc['profile']} sig {loc['significant']}")
 
 

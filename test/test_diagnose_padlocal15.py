@@ -52,14 +52,17 @@ def _diag(tm: dict, legs: list[int], used: bool = False) -> SimpleNamespace:
                            onset_kind_="effect, located from the residual", force_templates_=None)
 
 
-def test_refine_puts_the_pad_first_and_takes_its_onset_only_when_significant() -> None:
+def test_refine_puts_the_pad_first_and_takes_its_onset_only_when_significant(monkeypatch: pytest.MonkeyPatch) -> None:
     tm = _synthetic(np.random.default_rng(7), (4, 0.15, 0.1, (60.0, 30.0)))
+    cur = {"tm": tm}
+    monkeypatch.setattr(PL.pf, "templates", lambda d, elem_n=300.0: cur["tm"])  # the second force's set: the same
     d = _diag(tm, [1, 2, 4])
     loc = PL.refine(d)
     assert loc is not None and loc["taken"] and d.legs_ == [4, 1, 2]
     assert abs(d.onset_ - (tm["t_touch"] + 0.15)) <= 0.004 and "pad 4" in d.onset_kind_
     assert d.pad_scan_["leg"] == 4 and d.pad_scan_["detected"]             # the proposal's pad law (propose_pad)
     noise = _synthetic(np.random.default_rng(1), None)
+    cur["tm"] = noise
     d = _diag(noise, [1, 2])
     loc = PL.refine(d)
     assert loc is not None and not loc["taken"] and not hasattr(d, "legs_")

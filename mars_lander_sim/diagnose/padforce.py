@@ -91,19 +91,21 @@ def tangent_axes(n: FloatArray) -> tuple[FloatArray, FloatArray]:
     return e1, np.cross(n, e1)
 
 
-def template_rows(t_touch_sim: float) -> tuple[FloatArray, list[tuple[int, int, int]]]:
-    """Parameter rows (4 x 2 x len(REF_S), 4) of the elements and their labels (leg, dir, ref index)."""
+def template_rows(t_touch_sim: float, elem_n: float = ELEM_N) -> tuple[FloatArray, list[tuple[int, int, int]]]:
+    """Parameter rows (4 x 2 x len(REF_S), 4) of the elements (force ``elem_n``, N) and their labels (leg, dir, ref index)."""
     rows, labels = [], []
     for j, dt in enumerate(REF_S):
         for leg in (1, 2, 3, 4):
             for dr in (1, 2):
-                rows.append([t_touch_sim + dt, leg, ELEM_N, dr])
+                rows.append([t_touch_sim + dt, leg, elem_n, dr])
                 labels.append((leg, dr, j))
     return np.array(rows, dtype=float), labels
 
 
-def templates(d: Any) -> dict[str, Any]:
-    """The element responses of a Diagnoser ``d`` (after its model uncertainty), one batch:
+def templates(d: Any, elem_n: float = ELEM_N) -> dict[str, Any]:
+    """The element responses of a Diagnoser ``d`` (after its model uncertainty) to elements of ``elem_n``
+    newtons (a pad that friction holds passes a small force on in part only: the response per newton
+    depends on the element's size), one batch:
     {"H": {(leg, dir, ref): channel -> (T, n) residual change per newton}, "refs": reference starts
     (recording clock, s), "Z": {label: the element run's normalised residual vector (fitting._zvec)},
     "series": detect.series_of of the residual, "times", "names", "t_touch"}."""
@@ -111,21 +113,21 @@ def templates(d: Any) -> dict[str, Any]:
     from mars_lander_sim.diagnose.detect import series_of
 
     rec = d.recording_
-    rows, labels = template_rows(float(d.nominal_run_.t_touch[0]))
+    rows, labels = template_rows(float(d.nominal_run_.t_touch[0]), elem_n)
     run = d._run([(PadTangentBox, rows)], len(rows))
     r0 = d.residuals_before_
     H, Z = {}, {}
     for k, lab in enumerate(labels):
         pk = d._pred(run, k)
         rk = al.residuals(rec, pk, d.alignment_.offset, d.alignment_.t_touch_rec)
-        H[lab] = {n: np.nan_to_num(r0[n] - rk[n]) / ELEM_N for n in r0}
+        H[lab] = {n: np.nan_to_num(r0[n] - rk[n]) / elem_n for n in r0}
         Z[lab] = d._zvec(pk)  # the proposal's pad-local bases (``propose_pad``)
     times = {n: rec.channels[n].t for n in r0}
     names = {n: rec.profile.channels[n].signals for n in r0}
     t_td = float(d.alignment_.t_touch_rec)
     ser = series_of(r0, times, d.alignment_.sigma, d.basis_, names, t_td - 0.05, d.interp_var_)
     refs = rows[::8, 0] + d.alignment_.offset  # 8 rows per reference (4 pads x 2 axes)
-    return {"H": H, "Z": Z, "refs": refs, "series": ser, "times": times, "names": names, "t_touch": t_td}
+    return {"H": H, "Z": Z, "refs": refs, "series": ser, "times": times, "names": names, "t_touch": t_td, "elem_n": elem_n}
 
 
 def _shifted(h: FloatArray, t: FloatArray, delta: float) -> FloatArray:

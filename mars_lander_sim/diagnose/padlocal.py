@@ -30,6 +30,9 @@ from mars_lander_sim.diagnose import padforce as pf
 
 FloatArray = NDArray[np.float64]
 
+#: The template sets' element forces, N: padforce's own (300) and one that makes a held pad slide (900;
+#: the effects of interest are 200-1200 N: docs/diagnose.md, "Late pad-local forces, session 15").
+TEMPLATE_N = (pf.ELEM_N, 900.0)
 #: Profile lengths scanned for the onset, in elements of padforce.ELEM_S (40-160 ms).
 ONSET_LENGTHS = tuple(range(2, 9))
 #: The onset's window around the pose box's start, s (before, after).
@@ -88,32 +91,40 @@ def profile_scan(tm: dict[str, Any], leg: int, t_range: tuple[float, float], len
     return best
 
 
-def localise(tm: dict[str, Any], body: tuple[Any, ...] | None, t_touch: float) -> dict[str, Any]:
-    """The pad scan's per-pad evidence on a recording (templates ``tm`` = padforce.templates, ``body`` the
-    force scan's templates for the body rival or None, ``t_touch`` the recording's touchdown, s): the
-    pose |Z| and q per pad, the all-channel |Z| per pad, the body rival, the leg order, whether the best
-    pad is significant (module doc), and the onset of its best profile (s, recording clock)."""
-    chans: tuple[str, ...] | None = tuple(c for c in pf.DETECT_CHANNELS if any(s.channel == c for s in tm["series"]))
+def localise(tms: dict[str, Any] | list[dict[str, Any]], body: tuple[Any, ...] | None, t_touch: float) -> dict[str, Any]:
+    """The pad scan's per-pad evidence on a recording (``tms``: one or more template sets, padforce.templates
+    at different element forces - a pad that friction holds passes a small force on in part only, a
+    large one makes it slide: the response is not linear in the force, so each pad's q is its best over
+    the sets; ``body`` the force scan's templates for the body rival or None; ``t_touch`` the recording's
+    touchdown, s): the pose |Z| and q per pad, the all-channel |Z| per pad, the body rival, the leg order,
+    whether the best pad is significant (module doc), and the onset of its best profile (s, recording clock)."""
+    tms = [tms] if isinstance(tms, dict) else list(tms)
+    chans: tuple[str, ...] | None = tuple(c for c in pf.DETECT_CHANNELS if any(s.channel == c for s in tms[0]["series"]))
     chans = chans or None  # no pose: every channel
-    hp = pf.scan(tm, channels=chans)
-    ha = pf.scan(tm)
+    hits = [pf.scan(tm, channels=chans) for tm in tms]
+    qp, src = {}, {}
+    for i, hp in enumerate(hits):
+        for k, z in hp.z.items():
+            if k not in qp or _q_from_z(z) > qp[k]:
+                qp[k], src[k] = _q_from_z(z), i
     zb = pf.body_rival(body, t_touch, channels=chans) if body is not None else float("nan")
-    qp = {k: _q_from_z(z) for k, z in hp.z.items()}
     qb = _q_from_z(zb) if np.isfinite(zb) else 0.0
     order = sorted(qp, key=lambda k: -qp[k])
     leg = order[0]
     rival = max([qp[k] for k in order[1:]] + [qb])
     significant = bool(qp[leg] - rival >= MARGIN_Q)
+    tm, hp = tms[src[leg]], hits[src[leg]]
     t0p = hp.box[leg][0]
     lo = max(t0p - ONSET_WIN_S[0], t_touch + pf.START_S[0])
     prof = profile_scan(tm, leg, (lo, t0p + ONSET_WIN_S[1]))
-    return {"z_pose": {str(k): v for k, v in hp.z.items()}, "q_pose": {str(k): v for k, v in qp.items()},
-            "z_all": {str(k): v for k, v in ha.z.items()}, "z_body": zb, "q_body": qb,
-            "box_pose_s": {str(k): list(v) for k, v in hp.box.items()}, "order": order, "leg": leg,
-            "margin_q": qp[leg] - rival, "significant": significant, "onset_s": prof["t0"],
-            "profile": f"{prof['shape']} {1e3 * prof['length_s']:.0f} ms", "profile_q": prof["q"],
-            "profile_length_s": prof["length_s"],
-            "force_n": prof["force_n"],
+    return {"z_pose": {str(k): hits[src[k]].z[k] for k in qp}, "q_pose": {str(k): v for k, v in qp.items()},
+            "elem_n_per_pad": {str(k): tms[src[k]].get("elem_n", pf.ELEM_N) for k in qp},
+            "z_pose_per_set": [{str(k): v for k, v in h.z.items()} for h in hits],
+            "z_body": zb, "q_body": qb, "box_pose_s": {str(k): list(hits[src[k]].box[k]) for k in qp},
+            "order": order, "leg": leg, "margin_q": qp[leg] - rival, "significant": significant,
+            "onset_s": prof["t0"], "profile": f"{prof['shape']} {1e3 * prof['length_s']:.0f} ms",
+            "profile_q": prof["q"], "profile_length_s": prof["length_s"], "force_n": prof["force_n"],
+            "template_set": src[leg],
             "onset_kind": f"effect, the start of the pad scan's ground-tangent force profile at pad {leg}"}
 
 
@@ -137,9 +148,10 @@ def refine(d: Any) -> dict[str, Any] | None:
         return None
     if "pose" not in d.residuals_before_:
         return None  # the pose carries the leg (module doc): a flight recording has none
-    tm = ps.get("tm") or pf.templates(d)
+    tms = [ps["tm"] if ps.get("tm") is not None and n == pf.ELEM_N else pf.templates(d, n) for n in TEMPLATE_N]
     t_td = float(d.alignment_.t_touch_rec)
-    loc = localise(tm, getattr(d, "force_templates_", None), t_td)
+    loc = localise(tms, getattr(d, "force_templates_", None), t_td)
+    tm = tms[loc["template_set"]]
     before = legs_involved(d.mismatches_)
     loc.update({"legs_located": before, "onset_located_s": d.onset_, "taken": False, "margin_threshold": MARGIN_Q})
     d.pad_local_ = loc
