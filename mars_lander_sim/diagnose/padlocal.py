@@ -102,7 +102,8 @@ def localise(tms: dict[str, Any] | list[dict[str, Any]], body: tuple[Any, ...] |
     chans: tuple[str, ...] | None = tuple(c for c in pf.DETECT_CHANNELS if any(s.channel == c for s in tms[0]["series"]))
     chans = chans or None  # no pose: every channel
     hits = [pf.scan(tm, channels=chans) for tm in tms]
-    qp, src = {}, {}
+    qp: dict[int, float] = {}
+    src: dict[int, int] = {}
     for i, hp in enumerate(hits):
         for k, z in hp.z.items():
             if k not in qp or _q_from_z(z) > qp[k]:
