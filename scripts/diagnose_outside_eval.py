@@ -7,7 +7,8 @@
 CORPUS is a directory written by `mars-lander corpus` (bags/ and key.yaml, e.g. with
 `--truth-effect pkg.mod:Class` for effects outside the library). `summary` prints, per recording,
 the verdict, the legs, the onset error (the verdict's onset_s minus the key's onset, ms), the
-force scan's score and the proposal's out-of-sample share; per kind the counts of unexplained,
+force scan's score and the proposal's out-of-sample share, and the pad-local evidence of an unexplained
+verdict (padlocal.refine: the best pad, its margin, taken or not, the located legs); per kind the counts of unexplained,
 right leg first, onset within 10 ms, all three, and proposals. Runs already in OUT are skipped.
 ``locate`` stops after the located onset (``Diagnoser._locate_only``: verdict "located" or "none",
 no fit, no proposal); ``summary`` then counts "detected" (not "none") with the right leg and the
@@ -84,6 +85,10 @@ def summary(corpus: Path, vd: Path) -> None:
         fsd = v.get("force_scan") or {}
         th = (v.get("acceptance") or {}).get("time_holdout") or {}
         th_s = f' time hold-out rejected {v.get("best_candidate")}' if th.get("worse") else ""
+        pl = v.get("pad_local") or {}  # padlocal.refine (session 15): the pad scan's leg and onset, when taken
+        if pl:
+            th_s += (f' pad-local pad {pl.get("leg")} margin {pl.get("margin_q") or float("nan"):.1f} '
+                     f'{"taken" if pl.get("taken") else "not taken"} (located legs {pl.get("legs_located")})')
         print(f'{Path(e["bag"]).name} {k:20s} leg {str(e.get("leg")):4s} -> {v["verdict"]:20s} legs {str(legs):12s} onset err '
               f'{"-" if err is None else f"{err:+.1f}"} ms (truth {"-" if on_t is None else f"{1e3 * (on_t - td):.0f}"} ms, {v.get("onset_kind")}) '
               f'fs Z {fsd.get("z", float("nan")):.1f}/{fsd.get("z_accel_floor") or float("nan"):.1f} {fsd.get("branch", "")} added {fsd.get("added")} '
