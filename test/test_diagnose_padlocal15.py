@@ -61,6 +61,11 @@ def test_refine_puts_the_pad_first_and_takes_its_onset_only_when_significant(mon
     assert loc is not None and loc["taken"] and d.legs_ == [4, 1, 2]
     assert abs(d.onset_ - (tm["t_touch"] + 0.15)) <= 0.004 and "pad 4" in d.onset_kind_
     assert d.pad_scan_["leg"] == 4 and d.pad_scan_["detected"]             # the proposal's pad law (propose_pad)
+    d = _diag(tm, [1, 2])                                                   # the strokes name other legs
+    loc = PL.refine(d)
+    assert loc is not None and loc["significant"] and not loc["taken"] and not hasattr(d, "legs_")
+    d = _diag(tm, [])                                                       # no stroke flagged: the pad fills the gap
+    assert PL.refine(d)["taken"] and d.legs_ == [4]
     noise = _synthetic(np.random.default_rng(1), None)
     cur["tm"] = noise
     d = _diag(noise, [1, 2])

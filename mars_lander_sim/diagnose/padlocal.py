@@ -14,7 +14,11 @@ H = sum_k w_k [h_1, h_2](t_0 + k ELEM_S) the profile's elements (w = 1: a box; w
 pads' q on the pose (padforce.DETECT_CHANNELS: the channel whose clean statistic is small,
 docs/diagnose.md "Session 10: late pad-local forces") when the best pad is *significant*: its q
 exceeds every other pad's and a box of horizontal force on the body (padforce.body_rival) by at least
-``MARGIN_Q`` (the log likelihood ratio of two non-nested 2-parameter models, 2 ln LR; see ``MARGIN_Q``).
+``MARGIN_Q`` (the log likelihood ratio of two non-nested 2-parameter models, 2 ln LR; see ``MARGIN_Q``),
+and it does not contradict the strokes: where the window score flagged some legs' strokes, the pad
+must be one of them (then it goes first); where it flagged none, the pad fills the gap. (At |Z| ~ 44
+two pads' q differ by ~80 from the templates' own error: development seed 216 rec_006, pad 1 over the
+strokes' right leg 4; docs/diagnose.md, "Late pad-local forces, session 15".)
 Its onset is the start of the best profile on every channel for that pad within ``ONSET_WIN_S`` of
 the pose's box (the accelerometer times the force; the pose, its double integral, is coarse):
 ``onset_kind`` "effect, the start of the pad scan's ground-tangent force profile at pad p".
@@ -161,6 +165,10 @@ def refine(d: Any) -> dict[str, Any] | None:
                       f"(2 ln LR) < {MARGIN_Q:g}: the located legs and onset stand")
         return loc
     leg = int(loc["leg"])
+    if before and leg not in before:  # the strokes' window score names other legs: two detectors disagree
+        loc["why"] = (f"pad {leg} is not among the legs whose strokes mismatch ({before}): the located legs "
+                      "and onset stand")
+        return loc
     d.legs_ = [leg] + [k for k in before if k != leg]
     d.onset_ = float(loc["onset_s"])
     d.onset_kind_ = loc["onset_kind"]
