@@ -12,7 +12,8 @@ rival's templates, the touchdown, the located legs and onset: enough to re-run t
 OUT/<bag>.json (the numbers). ~30-60 s CPU per recording on this machine. ``show`` prints, per
 recording: the key's kind, leg and onset (ms after touchdown), the located legs and onset error
 (the shipped locate stage, ms), the pad scan's pose |Z| per pad (best over the template sets, then per set), the body
-rival, and padlocal's leg, onset error and onset kind. Runs already in OUT are skipped.
+rival, and padlocal's leg, onset error, profile, margin, significance and whether refine would take it
+(significant and one of the located legs, or none located). Runs already in OUT are skipped.
 """
 from __future__ import annotations
 
@@ -66,6 +67,8 @@ def show(corpus: Path, out: Path) -> None:
         v = json.loads(p.read_text())
         td, on = e["touchdown_recording_s"], e.get("onset_recording_s")
         loc = v["padlocal"]
+        # padlocal.refine's rule: significant, and not against the strokes' legs (one of them, or none flagged)
+        taken = loc["significant"] and (not v["legs"] or loc["leg"] in v["legs"])
 
         def err(t: float | None, on: float | None = on) -> str:
             return "-" if t is None or on is None else f"{1e3 * (t - on):+.0f}"
@@ -74,7 +77,7 @@ def show(corpus: Path, out: Path) -> None:
         print(f"{Path(e['bag']).name} {str(e['effect'] or 'clean'):16s} leg {str(e.get('leg')):4s} on "
               f"{'-' if on is None else f'{1e3 * (on - td):.0f}':>4s} | {v['verdict']:8s} legs {str(v['legs']):12s} "
               f"err {err(v['onset_s']):>5s} | pose {zp} (per set {za}) body {loc['z_body']:.1f} | leg {loc['leg']} "
-              f"err {err(loc['onset_s'])} {loc['profile']} sig {loc['significant']}")
+              f"err {err(loc['onset_s'])} {loc['profile']} margin {loc['margin_q']:.0f} sig {loc['significant']} taken {taken}")
 
 
 if __name__ == "__main__":
