@@ -57,6 +57,8 @@ def test_refine_puts_the_pad_first_and_takes_its_onset_only_when_significant(mon
     cur = {"tm": tm}
     monkeypatch.setattr(PL.pf, "templates", lambda d, elem_n=300.0: cur["tm"])  # the second force's set: the same
     d = _diag(tm, [1, 2, 4])
+    assert PL.refine(d) is None and not hasattr(d, "legs_")                 # shipped off: nothing changes
+    monkeypatch.setattr(PL, "ENABLED", True)
     loc = PL.refine(d)
     assert loc is not None and loc["taken"] and d.legs_ == [4, 1, 2]
     assert abs(d.onset_ - (tm["t_touch"] + 0.15)) <= 0.004 and "pad 4" in d.onset_kind_

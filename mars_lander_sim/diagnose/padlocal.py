@@ -133,8 +133,12 @@ def localise(tms: dict[str, Any] | list[dict[str, Any]], body: tuple[Any, ...] |
             "onset_kind": f"effect, the start of the pad scan's ground-tangent force profile at pad {leg}"}
 
 
-#: Whether decide.decide calls ``refine`` on an unexplained verdict.
-ENABLED = True
+#: Whether ``refine`` acts (decide.decide calls it on every unexplained verdict). Shipped **off**: it did
+#: not hold out - held-out seed 226 rec_001 (a 1015 N half-sine at pad 4, no stroke flagged) took pad 2,
+#: and the library's generate(9, 1) rec_006 (one-leg Stribeck friction at leg 3, strokes [3, 2, 1, 4])
+#: became [1, 3, 2, 4] (docs/diagnose.md, "Late pad-local forces, session 15"). Off, a diagnosis is
+#: unchanged (refine returns at once: no template, no leg, no onset).
+ENABLED = False
 
 
 def refine(d: Any) -> dict[str, Any] | None:
