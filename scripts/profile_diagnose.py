@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Stage-by-stage profile of one diagnosis: wall and CPU s per stage, and its re-simulations.
 
-    python scripts/profile_diagnose.py BAG [--cprofile OUT.prof] [--workers 2] [--kw NAME=VALUE ...]
+    python scripts/profile_diagnose.py BAG [--cprofile OUT.prof] [--workers 2] [--kw NAME=VALUE ...] [--json OUT]
 
 Loads the kernel (one short simulation, untimed), then runs ``Diagnoser().fit(BAG)`` with the
 stages wrapped by timers (exclusive: a stage's time excludes the stages it calls): the model
@@ -10,7 +10,9 @@ grid, the local stage, and the decision's parts. Every ``run_terms`` call is cou
 the stage it runs in (calls, samples, CPU s), the kernel's own CPU s (``kernel.advance``) in
 total, and rows that repeat an earlier row exactly (same config object, conditions, plane and
 active parameters). Prints a Markdown table. Wrapping by name: a stage renamed or moved by a
-later change is simply not listed (its time then counts as "other"). ``--kw``: Diagnoser keyword
+later change is simply not listed (its time then counts as "other"). A second table (simcount.py)
+gives per stage what it stepped: batches, samples, sample-seconds, physics steps, kernel calls,
+samples on the generic (hook) path, and the sample-seconds past the recording's end. ``--kw``: Diagnoser keyword
 arguments (numbers, as scripts/bench_diagnose.py's), e.g. ``screen_dt=0`` (no screening model);
 the samples run on the screening model (grid.screen_z: a config whose fine scheme is
 grid.SCREEN_SCHEME while the diagnosis' own is another) are counted in their own column.
@@ -51,6 +53,7 @@ def main() -> int:
     ap.add_argument("bag", type=Path)
     ap.add_argument("--cprofile", type=Path, help="also write a cProfile (process time) here")
     ap.add_argument("--workers", type=int, default=1, help="processes (simpool.py; default 1)")
+    ap.add_argument("--json", type=Path, help="also write the figures (both tables) here as JSON")
     ap.add_argument("--kw", nargs="*", default=[], metavar="NAME=VALUE", help="Diagnoser keyword arguments (numbers)")
     args = ap.parse_args()
     kw: dict[str, Any] = {}
@@ -158,6 +161,10 @@ def main() -> int:
 
     K.advance = advance
 
+    from mars_lander_sim.diagnose.simcount import SimCount
+
+    counter = SimCount(lambda: stack[-1])
+    counter.__enter__()
     prof = None
     if args.cprofile:
         import cProfile
@@ -170,6 +177,7 @@ def main() -> int:
         prof.disable()
         prof.dump_stats(str(args.cprofile))
     W, C = time.perf_counter() - w0, time.process_time() - c0
+    counter.__exit__()
     wk = simpool.worker_cpu_s() - k0 if simpool is not None else 0.0
     book("other", W - sum(v[0] for v in stages.values()), C - sum(v[1] for v in stages.values()))
     print(f"{args.bag}: verdict {d.verdict_}, best {(d.best_ or {}).get('name')}; wall {W:.1f} s, CPU {C:.1f} s "
@@ -181,7 +189,37 @@ def main() -> int:
         print(f"| {label} | {w:.2f} | {c:.2f} | {int(s[0])} | {int(s[1])} | {int(s[3])} | {s[2]:.2f} | {dups.get(label, 0)} |")
     tot = [sum(v[i] for v in sims.values()) for i in range(4)]
     print(f"| all | {W:.2f} | {C:.2f} | {int(tot[0])} | {int(tot[1])} | {int(tot[3])} | {tot[2]:.2f} | {sum(dups.values())} |")
+    print_steps(counter, d)
+    if args.json:
+        import json
+        args.json.write_text(json.dumps({"bag": str(args.bag), "cpu_s": C, "wall_s": W, "kernel_s": kern[0],
+                                         "kernel_calls": kern[1], "stages": {k: v[1] for k, v in stages.items()},
+                                         "steps": {k: vars(v) for k, v in counter.tally.items()}}, indent=1))
     return 0
+
+
+def print_steps(counter: Any, d: Any) -> None:
+    """The second table: per stage what it stepped (simcount.py), and the time past the record."""
+    t_read = max(float(c.t[-1]) for c in d.recording_.channels.values()) - float(d.alignment_.offset)
+    past = counter.past(t_read)
+    print(f"\nstepped (simcount.py; the record ends at t = {t_read:.4f} s on the simulation clock)")
+    print("| stage | batches | samples | median batch | sample-s | before contact | fine steps | coarse steps "
+          "| kernel calls | kernel CPU s | forces CPU s | generic samples | CPU s stepping | us per fine step "
+          "| sample-s past the record |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    tot = [0.0] * 11
+    for label, t in counter.tally.items():
+        row = [t.batches, t.samples, t.sample_s, t.pre_contact_s, t.fine_steps, t.coarse_steps, t.kernel_calls,
+               t.kernel_s, t.forces_s, t.generic_samples, t.cpu_s]
+        tot = [a + b for a, b in zip(tot, row)]
+        med = sorted(t.sizes)[len(t.sizes) // 2] if t.sizes else 0
+        us = 1e6 * t.cpu_s / max(t.fine_steps, 1)
+        print(f"| {label} | {t.batches} | {t.samples} | {med} | {t.sample_s:.1f} | {t.pre_contact_s:.2f} | {t.fine_steps} "
+              f"| {t.coarse_steps} | {t.kernel_calls} | {t.kernel_s:.2f} | {t.forces_s:.2f} | {t.generic_samples} "
+              f"| {t.cpu_s:.2f} | {us:.1f} | {past.get(label, 0.0):.2f} |")
+    us = 1e6 * tot[10] / max(tot[4], 1)
+    print(f"| all | {int(tot[0])} | {int(tot[1])} | | {tot[2]:.1f} | {tot[3]:.2f} | {int(tot[4])} | {int(tot[5])} "
+          f"| {int(tot[6])} | {tot[7]:.2f} | {tot[8]:.2f} | {int(tot[9])} | {tot[10]:.2f} | {us:.1f} | {sum(past.values()):.2f} |")
 
 
 if __name__ == "__main__":

@@ -301,6 +301,13 @@ KINDS = ("strut_friction", "soil_no_rebound", "slosh", "com", "misalignment", "s
          "soil_stiffness", "mass", "gear_spring", "strut_bind", "box")
 
 
+def has_law(cls: type) -> bool:
+    """Whether a term class has a compiled law of its own (its class dict's ``fast_law``, as
+    :func:`_make` reads it); a run of any other class takes the generic path (simchannels._chunks
+    keeps such rows out of the chunks of classes that have one)."""
+    return vars(cls).get("fast_law") in KINDS
+
+
 def _make(ext: Any, st: Any) -> _Law | None:
     """The compiled law of one extension of the Stepper ``st``, or None (the generic path then)."""
     kind = vars(type(ext)).get("fast_law")

@@ -47,6 +47,12 @@ CHUNK = 16
 #: A chunk starts from the nominal's state where its terms start to act (prefix.py); False: t = 0.
 PREFIX = True
 
+#: Rows of terms without a compiled law in chunks of their own (_chunks); False: packed with any.
+SEPARATE_GENERIC = True
+
+#: The opt-in instrument's hook (simcount.SimCount): called after every stepped batch; None: off.
+COUNT: Any = None
+
 
 def specific_force(accel: FloatArray, g: float) -> FloatArray:
     """Specific force f = a - g_vec (world, m/s^2) from the recorded ``accel`` (..., 3)."""
@@ -255,8 +261,30 @@ def _simulate(cfg: Any, batch: Any, surface: Surface, n: int, exts: list[Any], s
         if prefix.first_active(nominal, exts, n, start) < start:  # cannot be: the probe was the same
             raise DiagnoseError("the shared prefix of a batch acted before its start (prefix.py)")
     zero = np.zeros((n, 10))
+    count = COUNT
+    if count is not None:  # the opt-in instrument (simcount.py): reads the Stepper after its run
+        from mars_lander_sim.diagnose.simcount import clock
+
+        t0, steps0, c0, calls = float(st.t), st.n_steps.copy(), clock(), [0, 0.0, 0.0]
+        kernel, apply = st._kernel, st._apply_extensions
+
+        def counted(*a: Any) -> None:
+            calls[0] += 1
+            k0 = clock()
+            kernel(*a)
+            calls[1] += clock() - k0
+
+        def applied() -> None:
+            k0 = clock()
+            apply()
+            calls[2] += clock() - k0
+
+        st._kernel = counted
+        st._apply_extensions = applied
     while not st.done:
         st.advance(zero)
+    if count is not None:
+        count(st, t0, steps0, int(calls[0]), clock() - c0, calls[1], calls[2])
     return st.trajectory()
 
 
@@ -380,8 +408,14 @@ def _chunks(terms: list[tuple[type[Term], FloatArray]], thetas: list[FloatArray]
     own candidates (in a grid batch every sample has one of ~10); groups larger than ``size``
     are split evenly, smaller ones packed in order into chunks of up to ``size``. A chunk keeps
     one term even if none is active, so that it is stepped as with extensions (per interval).
+    Rows of a term without a compiled law (fastlaws.has_law: an ``engine_thrust`` hook, a plug-in)
+    are packed only with each other (``SEPARATE_GENERIC``): one such row made its whole chunk take
+    the generic path (rec_001's linear starts: 16 of 19 samples at 27 us per physics step, against
+    ~9 on the compiled laws; docs/diagnose.md, "Diagnosis speed, session 15").
     ``first`` (n,): the interval each sample's terms start to act (prefix.row_starts); a group is
     then split in that order, so that a chunk's samples start together (prefix.py)."""
+    from mars_lander_sim.diagnose import fastlaws
+
     nulls = [np.array([p.null for p in cls.params], dtype=float) for cls, _ in terms]
     groups: dict[tuple[bool, ...], list[int]] = {}
     for i in range(n):
@@ -393,15 +427,19 @@ def _chunks(terms: list[tuple[type[Term], FloatArray]], thetas: list[FloatArray]
         k = -(-len(idx) // size)
         cuts = [round(j * len(idx) / k) for j in range(k + 1)]
         pieces += [(sig, idx[a:b]) for a, b in zip(cuts[:-1], cuts[1:])]
+    lawful = [fastlaws.has_law(cls) for cls, _ in terms]
     out: list[tuple[list[bool], list[int]]] = []
+    kinds: list[bool] = []  # per chunk: whether it takes the generic path (SEPARATE_GENERIC)
     for sig, idx in pieces:
-        if out and len(out[-1][1]) + len(idx) <= size:
+        generic = SEPARATE_GENERIC and any(s and not ok for s, ok in zip(sig, lawful))
+        if out and len(out[-1][1]) + len(idx) <= size and kinds[-1] == generic:
             out[-1] = ([a or b for a, b in zip(out[-1][0], sig)], out[-1][1] + idx)
         else:
             out.append((list(sig), list(idx)))
+            kinds.append(generic)
     for on, _ in out:
-        if not any(on):
-            on[0] = True
+        if not any(on):  # no term acts in the chunk: carry one (with a compiled law if there is one)
+            on[lawful.index(True) if SEPARATE_GENERIC and any(lawful) else 0] = True
     return [(on, np.array(idx, dtype=np.intp)) for on, idx in out]
 
 
