@@ -220,6 +220,10 @@ def print_steps(counter: Any, d: Any) -> None:
     us = 1e6 * tot[10] / max(tot[4], 1)
     print(f"| all | {int(tot[0])} | {int(tot[1])} | | {tot[2]:.1f} | {tot[3]:.2f} | {int(tot[4])} | {int(tot[5])} "
           f"| {int(tot[6])} | {tot[7]:.2f} | {tot[8]:.2f} | {int(tot[9])} | {tot[10]:.2f} | {us:.1f} | {sum(past.values()):.2f} |")
+    print("\n| stage | term classes stepped | samples | sample-s |\n|---|---|---|---|")
+    for label, t in counter.tally.items():
+        for names, (k, ss) in sorted(t.classes.items(), key=lambda kv: -kv[1][1]):
+            print(f"| {label} | {names or '(none)'} | {int(k)} | {ss:.1f} |")
 
 
 if __name__ == "__main__":

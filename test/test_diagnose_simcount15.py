@@ -82,3 +82,44 @@ def test_rows_without_a_compiled_law_get_chunks_of_their_own() -> None:
     null = np.array([tail_null] * 2)
     assert [on for on, _ in _chunks([(ThrustTailoff, null), (StrutFriction, np.zeros((2, 2)))],
                                     [null, np.zeros((2, 2))], 2, 2)] == [[False, True]]
+
+
+def test_a_small_batch_starts_where_its_rows_act_to_the_bit(monkeypatch: object) -> None:
+    """PREFIX_SMALL: a batch of one chunk (a late body-force box proposal's rows; a probed row,
+    whose log decide.term_onset_rec reads) starts from the nominal's state at the
+    control period before its rows act: every trajectory field and the probed term's log (the
+    zeros before its box included) are those of the run from t = 0, with fewer sample-seconds."""
+    import pytest
+
+    from mars_lander_sim.diagnose.boxpropose import BodyForceBoxTerm
+    from mars_lander_sim.diagnose.onset import probed, term_onset
+
+    mp = pytest.MonkeyPatch()
+    cfg = rig_config(load_lander_config(), ENV, 5e-5, 5e-4, 0.12, 5e-4)
+    cond = LandingConditions(v_x=3.0, v_h=0.5)
+    box = np.array([[300.0, 0.0, 0.0, 0.0, 50.0, 0.0, 0.055, 0.03],
+                    [0.0, -200.0, 100.0, 20.0, 0.0, 0.0, 0.072, 0.02],
+                    [0.0] * 6 + [0.0, 0.1]])
+    cls = probed(BodyForceBoxTerm)
+    runs = {}
+    for on in (False, True):
+        mp.setattr(simchannels, "PREFIX_SMALL", on)
+        with SimCount() as sc:
+            runs[on] = (run_terms(cfg, cond, (0.0, 0.0), [(BodyForceBoxTerm, box)], 3),
+                        run_terms(cfg, cond, (0.0, 0.0), [(cls, box[1:2])], 1), sc)
+    mp.undo()
+    for a, b in zip(runs[False][:2], runs[True][:2]):
+        for key in KEYS:
+            np.testing.assert_array_equal(getattr(b.traj, key), getattr(a.traj, key))
+    la, lb = runs[False][1].terms[0].probe_log, runs[True][1].terms[0].probe_log
+    assert la.keys() == lb.keys() and all(len(la[h]) == len(lb[h]) for h in la)
+    for h in la:
+        for (ta, ma), (tb, mb) in zip(la[h], lb[h]):
+            assert ta == tb
+            np.testing.assert_array_equal(ma, mb)
+    assert term_onset(runs[True][1].terms[0], 0) == term_onset(runs[False][1].terms[0], 0) is not None
+    full, short = runs[False][2].tally["all"], runs[True][2].tally["all"]
+    t_end = float(np.asarray(runs[True][0].traj.t)[-1])
+    assert abs(full.sample_s - 4 * t_end) < 1e-9
+    assert abs(short.sample_s - (3 * (t_end - 0.05) + t_end - 0.07)) < 1e-9  # from t = 0.05 s and 0.07 s
+    assert np.max(np.abs(runs[True][0].traj.pos[0] - runs[True][0].traj.pos[2])) > 1e-5  # the box acted

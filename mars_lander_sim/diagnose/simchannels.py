@@ -47,6 +47,12 @@ CHUNK = 16
 #: A chunk starts from the nominal's state where its terms start to act (prefix.py); False: t = 0.
 PREFIX = True
 
+#: A batch of one chunk (at most CHUNK samples, one touchdown, terms) starts from the nominal's
+#: state where its rows start to act, as a chunk of a larger batch does (prefix.py); its own term
+#: objects are stepped and fed the nominal's snapshots before that (so that what a caller reads of
+#: them, a probed term's log, is a full run's); False: from t = 0.
+PREFIX_SMALL = True
+
 #: Rows of terms without a compiled law in chunks of their own (_chunks); False: packed with any.
 SEPARATE_GENERIC = True
 
@@ -312,10 +318,12 @@ def run_terms(cfg: Any, conditions: Any, plane: tuple[float, float],
 
     ``conditions``: one LandingConditions for all samples, or a list of n. With one
     LandingConditions, terms and more than ``chunk`` samples (default ``CHUNK``; 0: never) the
-    batch is stepped in chunks (module docstring of ``CHUNK``); the SimRun's terms are then fresh
+    batch is stepped in chunks (module docstring of ``CHUNK``), a smaller one as one chunk from where
+    its rows start to act (``PREFIX_SMALL``; ``chunk`` 0: from t = 0); the SimRun's terms are then fresh
     objects of the full batch's parameters that never stepped (what the predictions read of them,
     ``tracked_point`` and the sensor hook, depends on the parameters only). A list of conditions
-    (the ensemble, the corpus' truth, whose effects log what they did) is one batch. With
+    (the ensemble, the corpus' truth, whose effects log what they did) is one batch. (In the one-chunk
+    case the SimRun's terms are the objects stepped.) With
     ``simpool.workers() > 1`` (and ``parallel``) the chunks, or a batch's two halves, are shared
     with a worker process (simpool.py; the same trajectories).
     """
@@ -352,7 +360,12 @@ def run_terms(cfg: Any, conditions: Any, plane: tuple[float, float],
         jobs = [(cfg, conds[a:b], plane, [(cls, th[a:b]) for (cls, _), th in zip(terms, thetas)], 0) for a, b in halves]
         traj = _concat(simpool.run_jobs(jobs, [float(h), float(n - h)], run_chunk), np.arange(n))
     else:
-        traj = _simulate(cfg, _batch_of(conds), _plane_surface(plane), n, objs)
+        c, nom = 0, None
+        if single and terms and size > 0 and PREFIX and PREFIX_SMALL:  # one chunk: from where its rows act
+            nom = _nominal(cfg, conditions, plane)
+            first = prefix.row_starts(nom, [cls(th, ctx) for (cls, _), th in zip(terms, thetas)], n)
+            c = prefix.period_start(nom, int(first.min()))
+        traj = _simulate(cfg, _batch_of(conds), _plane_surface(plane), n, objs, start=c, nominal=nom)
     fn = np.linalg.norm(np.asarray(traj.pad_force), axis=-1).max(axis=-1)  # (N, T)
     touched = fn > 0.0
     if not touched.any(axis=1).all():

@@ -37,6 +37,8 @@ class Tally:
     generic_samples: int = 0  # samples stepped through the terms' numpy hooks
     cpu_s: float = 0.0
     sizes: list[int] = field(default_factory=list)  # samples per stepped batch
+    #: term classes stepped (their names, "" for none) -> [samples, sample-seconds]
+    classes: dict[str, list[float]] = field(default_factory=dict)
 
 
 @dataclass
@@ -97,6 +99,10 @@ class SimCount:
             ta.generic_samples += n
         ta.cpu_s += cpu_s
         ta.sizes.append(n)
+        names = "+".join(sorted({type(e).__name__ for e in getattr(st, "extensions", [])}))
+        c = ta.classes.setdefault(names, [0, 0.0])
+        c[0] += n
+        c[1] += n * (t_end - t0)
         self.records.append(Record(label, n, float(t0), t_end, cpu_s))
 
     def past(self, t_read: float) -> dict[str, float]:
