@@ -2,6 +2,7 @@
 """Stage-by-stage profile of one diagnosis: wall and CPU s per stage, and its re-simulations.
 
     python scripts/profile_diagnose.py BAG [--cprofile OUT.prof] [--workers 2] [--kw NAME=VALUE ...] [--json OUT]
+    python scripts/profile_diagnose.py --compare BEFORE.json AFTER.json
 
 Loads the kernel (one short simulation, untimed), then runs ``Diagnoser().fit(BAG)`` with the
 stages wrapped by timers (exclusive: a stage's time excludes the stages it calls): the model
@@ -50,12 +51,19 @@ STAGES = (  # (module, attribute, label); a missing one is skipped
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("bag", type=Path)
+    ap.add_argument("bag", type=Path, nargs="?")
+    ap.add_argument("--compare", type=Path, nargs=2, metavar=("BEFORE", "AFTER"),
+                    help="print two --json outputs side by side (no diagnosis)")
     ap.add_argument("--cprofile", type=Path, help="also write a cProfile (process time) here")
     ap.add_argument("--workers", type=int, default=1, help="processes (simpool.py; default 1)")
     ap.add_argument("--json", type=Path, help="also write the figures (both tables) here as JSON")
     ap.add_argument("--kw", nargs="*", default=[], metavar="NAME=VALUE", help="Diagnoser keyword arguments (numbers)")
     args = ap.parse_args()
+    if args.compare:
+        compare(*args.compare)
+        return 0
+    if args.bag is None:
+        ap.error("a BAG (or --compare BEFORE AFTER)")
     kw: dict[str, Any] = {}
     for item in args.kw:
         name, _, value = item.partition("=")
@@ -224,6 +232,22 @@ def print_steps(counter: Any, d: Any) -> None:
     for label, t in counter.tally.items():
         for names, (k, ss) in sorted(t.classes.items(), key=lambda kv: -kv[1][1]):
             print(f"| {label} | {names or '(none)'} | {int(k)} | {ss:.1f} |")
+
+
+def compare(before: Path, after: Path) -> None:
+    """Two ``--json`` profiles side by side: per stage CPU s, samples, sample-seconds, generic samples."""
+    import json
+
+    a, b = json.loads(before.read_text()), json.loads(after.read_text())
+    print(f"{a['bag']}: CPU {a['cpu_s']:.1f} / {b['cpu_s']:.1f} s; kernel.advance {a['kernel_s']:.1f} / {b['kernel_s']:.1f} s "
+          f"in {a['kernel_calls']} / {b['kernel_calls']} calls (before / after)")
+    print("| stage | CPU s | samples | sample-s | generic samples | CPU s stepping |\n|---|---|---|---|---|---|")
+    for label in dict.fromkeys(list(a["stages"]) + list(b["stages"])):
+        sa, sb = a["steps"].get(label, {}), b["steps"].get(label, {})
+        cells = [f"{a['stages'].get(label, 0.0):.2f} / {b['stages'].get(label, 0.0):.2f}"]
+        for key, fmt in (("samples", "{:.0f}"), ("sample_s", "{:.1f}"), ("generic_samples", "{:.0f}"), ("cpu_s", "{:.2f}")):
+            cells.append(f"{fmt.format(sa.get(key, 0))} / {fmt.format(sb.get(key, 0))}")
+        print(f"| {label} | " + " | ".join(cells) + " |")
 
 
 if __name__ == "__main__":
