@@ -269,7 +269,7 @@ def _simulate(cfg: Any, batch: Any, surface: Surface, n: int, exts: list[Any], s
     zero = np.zeros((n, 10))
     count = COUNT
     if count is not None:  # the opt-in instrument (simcount.py): reads the Stepper after its run
-        from mars_lander_sim.diagnose.simcount import clock
+        from time import process_time as clock
 
         t0, steps0, c0, calls = float(st.t), st.n_steps.copy(), clock(), [0, 0.0, 0.0]
         kernel, apply = st._kernel, st._apply_extensions

@@ -16,7 +16,6 @@ reads the Stepper after its run). Times in s, CPU in s of ``time.process_time``.
 from __future__ import annotations
 
 import collections
-import time
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
@@ -111,8 +110,3 @@ class SimCount:
         for r in self.records:
             out[r.label] += r.n * max(0.0, r.t_end - max(r.t0, t_read))
         return dict(out)
-
-
-def clock() -> float:
-    """The instrument's CPU clock (s)."""
-    return time.process_time()
