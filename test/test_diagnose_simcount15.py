@@ -123,3 +123,37 @@ def test_a_small_batch_starts_where_its_rows_act_to_the_bit(monkeypatch: object)
     assert abs(full.sample_s - 4 * t_end) < 1e-9
     assert abs(short.sample_s - (3 * (t_end - 0.05) + t_end - 0.07)) < 1e-9  # from t = 0.05 s and 0.07 s
     assert np.max(np.abs(runs[True][0].traj.pos[0] - runs[True][0].traj.pos[2])) > 1e-5  # the box acted
+
+
+def test_the_body_force_box_law_is_its_hook_to_the_bit() -> None:
+    """fastlaws' law of boxpropose.BodyForceBoxTerm (fastlaws.EXTERNAL): the trajectory of the
+    generic path (the term's numpy hook) to the bit, on the compiled law with the tail after every
+    box stepped per control period (fewer kernel calls); a subclass (onset.probed's) keeps the hooks."""
+    import pytest
+
+    from mars_lander_sim.diagnose import boxpropose, fastlaws
+    from mars_lander_sim.diagnose.boxpropose import BodyForceBoxTerm
+    from mars_lander_sim.diagnose.onset import probed
+
+    assert fastlaws._EDGE_S == boxpropose.EDGE_S
+    assert fastlaws.has_law(BodyForceBoxTerm) and not fastlaws.has_law(probed(BodyForceBoxTerm))
+    cfg = rig_config(load_lander_config(), ENV, 5e-5, 5e-4, 0.16, 5e-4)
+    cond = LandingConditions(v_x=3.0, v_h=0.5)
+    box = np.array([[300.0, -120.0, 80.0, 10.0, 50.0, -5.0, 0.021, 0.03],
+                    [-250.0, 0.0, 100.0, 0.0, -40.0, 20.0, 0.043, 0.062],
+                    [0.0] * 6 + [0.0, 0.1],
+                    [0.0, 400.0, -300.0, -60.0, 0.0, 0.0, 0.0123, 0.0117]])
+    mp = pytest.MonkeyPatch()
+    runs = {}
+    for on in (False, True):
+        mp.setattr(fastlaws, "ENABLED", on)
+        with SimCount() as sc:
+            runs[on] = (run_terms(cfg, cond, (0.0, 0.0), [(BodyForceBoxTerm, box)], 4, chunk=0), sc.tally["all"])
+    mp.undo()
+    for key in KEYS:
+        np.testing.assert_array_equal(getattr(runs[True][0].traj, key), getattr(runs[False][0].traj, key))
+    hooks, law = runs[False][1], runs[True][1]
+    assert hooks.generic_samples == 4 and law.generic_samples == 0
+    # per output interval up to the last box's end (0.105 s), per control period after it
+    assert hooks.kernel_calls == 320 and law.kernel_calls == 220 + 5
+    assert np.max(np.abs(runs[True][0].traj.pos[0] - runs[True][0].traj.pos[2])) > 1e-5  # the boxes acted

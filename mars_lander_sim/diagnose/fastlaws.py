@@ -236,6 +236,18 @@ def _force_box(t: float, th: Any, elem: float, outF: Any) -> None:
             outF[n, 1] += th[n, 2]
 
 
+@_jit
+def _body_box(t: float, th: Any, edge: float, outF: Any, outM: Any) -> None:
+    """boxpropose.BodyForceBoxTerm: F_W = (F_x, F_y, F_z) w (N, world), M_B = (M_x, M_y, M_z) w
+    (N m, body), w = clip(min(tau, T - tau) / edge, 0, 1), tau = t - t_0 (s); theta (n, 8)."""
+    for n in range(th.shape[0]):
+        tau = t - th[n, 6]
+        w = min(max(min(tau, th[n, 7] - tau) / edge, 0.0), 1.0)
+        for k in range(3):
+            outF[n, k] += th[n, k] * w
+            outM[n, k] += th[n, 3 + k] * w
+
+
 class _Law:
     """One extension's compiled law: ``apply(st, t, acc)`` adds its forces into the Stepper ``st``'s
     extension inputs (``acc``: the snapshot's specific force, world m/s^2, for the body terms)."""
@@ -260,6 +272,8 @@ class _Law:
                           np.array([0.0 if last is None else last, 0.0 if last is None else 1.0]))
         elif kind == "box":
             self.quiet = float(np.max(self.th[:, 0] + _ELEM_S)) if n else -math.inf  # every box over
+        elif kind == "body_box":  # w = 0 from tau >= T on
+            self.quiet = float(np.max(self.th[:, 6] + self.th[:, 7])) if n else -math.inf
 
     def _hist(self, key: str, shape: tuple[int, ...]) -> tuple[Any, Any, Any]:
         """The term's Term.rate history of ``key`` as arrays ([t_prev, known], prev value, rate)."""
@@ -286,6 +300,8 @@ class _Law:
             _mass_error(acc, self.th, s.ext_F)
         elif kind == "misalignment":
             _misalignment(s.q, s.out["engine"][:, s.k_out - 1], self.th, s.ext_F, s.ext_M)
+        elif kind == "body_box":
+            _body_box(t, self.th, _EDGE_S, s.ext_F, s.ext_M)
         elif kind == "gear_spring":
             _gear_spring(s.dmax, self.th, self.leg, s.ext_strut)
         else:
@@ -294,23 +310,35 @@ class _Law:
 
 _PAD_KIND = {"soil_no_rebound": 0, "springback": 1, "pad_friction": 2, "soil_stiffness": 3}
 _ELEM_S = 0.01  # s, forcescan.ELEM_S (test_diagnose_fastlaws.py checks it)
+_EDGE_S = 0.005  # s, boxpropose.EDGE_S (test_diagnose_simcount15.py checks it)
 #: the kinds a term class may name by its own ``fast_law`` attribute (candidates.py, sensors.py,
 #: forcescan.py set it on the library's classes; read from the class itself, so a subclass, whose
 #: hooks may differ, takes the generic path unless it sets it again)
 KINDS = ("strut_friction", "soil_no_rebound", "slosh", "com", "misalignment", "springback", "pad_friction",
-         "soil_stiffness", "mass", "gear_spring", "strut_bind", "box")
+         "soil_stiffness", "mass", "gear_spring", "strut_bind", "box", "body_box")
+#: classes of the decision's own modules given a law here, by their exact module and qualified name
+#: (the same rule as the class dict's: a subclass, e.g. onset.probed's, keeps the generic path); the
+#: proposal's late body-force box took 34.6 of rec_006's 126 CPU s on the hooks (docs/diagnose.md,
+#: "Diagnosis speed, session 15")
+EXTERNAL = {("mars_lander_sim.diagnose.boxpropose", "BodyForceBoxTerm"): "body_box"}
+
+
+def _kind(cls: type) -> Any:
+    """The compiled law's kind of a term class (its class dict's ``fast_law``, else ``EXTERNAL``), or None."""
+    kind = vars(cls).get("fast_law")
+    return kind if kind is not None else EXTERNAL.get((cls.__module__, cls.__qualname__))
 
 
 def has_law(cls: type) -> bool:
-    """Whether a term class has a compiled law of its own (its class dict's ``fast_law``, as
-    :func:`_make` reads it); a run of any other class takes the generic path (simchannels._chunks
+    """Whether a term class has a compiled law of its own (its class dict's ``fast_law`` or
+    ``EXTERNAL``, as :func:`_make` reads it); a run of any other class takes the generic path (simchannels._chunks
     keeps such rows out of the chunks of classes that have one)."""
-    return vars(cls).get("fast_law") in KINDS
+    return _kind(cls) in KINDS
 
 
 def _make(ext: Any, st: Any) -> _Law | None:
     """The compiled law of one extension of the Stepper ``st``, or None (the generic path then)."""
-    kind = vars(type(ext)).get("fast_law")
+    kind = _kind(type(ext))
     th = getattr(ext, "theta", None)
     if kind not in KINDS or not isinstance(th, np.ndarray) or th.ndim != 2 or th.shape[0] != st.n:
         return None
