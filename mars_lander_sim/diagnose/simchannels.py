@@ -362,9 +362,11 @@ def run_terms(cfg: Any, conditions: Any, plane: tuple[float, float],
     else:
         c, nom = 0, None
         if single and terms and size > 0 and PREFIX and PREFIX_SMALL:  # one chunk: from where its rows act
-            nom = _nominal(cfg, conditions, plane)
-            first = prefix.row_starts(nom, [cls(th, ctx) for (cls, _), th in zip(terms, thetas)], n)
-            c = prefix.period_start(nom, int(first.min()))
+            probe = [cls(th, ctx) for (cls, _), th in zip(terms, thetas)]
+            if not any(callable(getattr(t, "engine_thrust", None)) for t in probe) and any(
+                    prefix._active_rows(t, n).any() for t in probe):  # (rows at null never act: t = 0)
+                nom = _nominal(cfg, conditions, plane)  # the first interval any row acts: the rows' min
+                c = prefix.period_start(nom, prefix.first_active(nom, probe, n))
         traj = _simulate(cfg, _batch_of(conds), _plane_surface(plane), n, objs, start=c, nominal=nom)
     fn = np.linalg.norm(np.asarray(traj.pad_force), axis=-1).max(axis=-1)  # (N, T)
     touched = fn > 0.0
