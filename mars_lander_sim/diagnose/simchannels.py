@@ -47,6 +47,18 @@ CHUNK = 16
 #: A chunk starts from the nominal's state where its terms start to act (prefix.py); False: t = 0.
 PREFIX = True
 
+#: A batch of one chunk (at most CHUNK samples, one touchdown, terms) starts from the nominal's
+#: state where its rows start to act, as a chunk of a larger batch does (prefix.py); its own term
+#: objects are stepped and fed the nominal's snapshots before that (so that what a caller reads of
+#: them, a probed term's log, is a full run's); False: from t = 0.
+PREFIX_SMALL = True
+
+#: Rows of terms without a compiled law in chunks of their own (_chunks); False: packed with any.
+SEPARATE_GENERIC = True
+
+#: The opt-in instrument's hook (simcount.SimCount): called after every stepped batch; None: off.
+COUNT: Any = None
+
 
 def specific_force(accel: FloatArray, g: float) -> FloatArray:
     """Specific force f = a - g_vec (world, m/s^2) from the recorded ``accel`` (..., 3)."""
@@ -255,8 +267,30 @@ def _simulate(cfg: Any, batch: Any, surface: Surface, n: int, exts: list[Any], s
         if prefix.first_active(nominal, exts, n, start) < start:  # cannot be: the probe was the same
             raise DiagnoseError("the shared prefix of a batch acted before its start (prefix.py)")
     zero = np.zeros((n, 10))
+    count = COUNT
+    if count is not None:  # the opt-in instrument (simcount.py): reads the Stepper after its run
+        from time import process_time as clock
+
+        t0, steps0, c0, calls = float(st.t), st.n_steps.copy(), clock(), [0, 0.0, 0.0]
+        kernel, apply = st._kernel, st._apply_extensions
+
+        def counted(*a: Any) -> None:
+            calls[0] += 1
+            k0 = clock()
+            kernel(*a)
+            calls[1] += clock() - k0
+
+        def applied() -> None:
+            k0 = clock()
+            apply()
+            calls[2] += clock() - k0
+
+        st._kernel = counted
+        st._apply_extensions = applied
     while not st.done:
         st.advance(zero)
+    if count is not None:
+        count(st, t0, steps0, int(calls[0]), clock() - c0, calls[1], calls[2])
     return st.trajectory()
 
 
@@ -284,10 +318,12 @@ def run_terms(cfg: Any, conditions: Any, plane: tuple[float, float],
 
     ``conditions``: one LandingConditions for all samples, or a list of n. With one
     LandingConditions, terms and more than ``chunk`` samples (default ``CHUNK``; 0: never) the
-    batch is stepped in chunks (module docstring of ``CHUNK``); the SimRun's terms are then fresh
+    batch is stepped in chunks (module docstring of ``CHUNK``), a smaller one as one chunk from where
+    its rows start to act (``PREFIX_SMALL``; ``chunk`` 0: from t = 0); the SimRun's terms are then fresh
     objects of the full batch's parameters that never stepped (what the predictions read of them,
     ``tracked_point`` and the sensor hook, depends on the parameters only). A list of conditions
-    (the ensemble, the corpus' truth, whose effects log what they did) is one batch. With
+    (the ensemble, the corpus' truth, whose effects log what they did) is one batch. (In the one-chunk
+    case the SimRun's terms are the objects stepped.) With
     ``simpool.workers() > 1`` (and ``parallel``) the chunks, or a batch's two halves, are shared
     with a worker process (simpool.py; the same trajectories).
     """
@@ -324,7 +360,14 @@ def run_terms(cfg: Any, conditions: Any, plane: tuple[float, float],
         jobs = [(cfg, conds[a:b], plane, [(cls, th[a:b]) for (cls, _), th in zip(terms, thetas)], 0) for a, b in halves]
         traj = _concat(simpool.run_jobs(jobs, [float(h), float(n - h)], run_chunk), np.arange(n))
     else:
-        traj = _simulate(cfg, _batch_of(conds), _plane_surface(plane), n, objs)
+        c, nom = 0, None
+        if single and terms and size > 0 and PREFIX and PREFIX_SMALL:  # one chunk: from where its rows act
+            probe = [cls(th, ctx) for (cls, _), th in zip(terms, thetas)]
+            if not any(callable(getattr(t, "engine_thrust", None)) for t in probe) and any(
+                    prefix._active_rows(t, n).any() for t in probe):  # (rows at null never act: t = 0)
+                nom = _nominal(cfg, conditions, plane)  # the first interval any row acts: the rows' min
+                c = prefix.period_start(nom, prefix.first_active(nom, probe, n))
+        traj = _simulate(cfg, _batch_of(conds), _plane_surface(plane), n, objs, start=c, nominal=nom)
     fn = np.linalg.norm(np.asarray(traj.pad_force), axis=-1).max(axis=-1)  # (N, T)
     touched = fn > 0.0
     if not touched.any(axis=1).all():
@@ -380,8 +423,14 @@ def _chunks(terms: list[tuple[type[Term], FloatArray]], thetas: list[FloatArray]
     own candidates (in a grid batch every sample has one of ~10); groups larger than ``size``
     are split evenly, smaller ones packed in order into chunks of up to ``size``. A chunk keeps
     one term even if none is active, so that it is stepped as with extensions (per interval).
+    Rows of a term without a compiled law (fastlaws.has_law: an ``engine_thrust`` hook, a plug-in)
+    are packed only with each other (``SEPARATE_GENERIC``): one such row made its whole chunk take
+    the generic path (rec_001's linear starts: 16 of 19 samples at 27 us per physics step, against
+    ~9 on the compiled laws; docs/diagnose.md, "Diagnosis speed, session 15").
     ``first`` (n,): the interval each sample's terms start to act (prefix.row_starts); a group is
     then split in that order, so that a chunk's samples start together (prefix.py)."""
+    from mars_lander_sim.diagnose import fastlaws
+
     nulls = [np.array([p.null for p in cls.params], dtype=float) for cls, _ in terms]
     groups: dict[tuple[bool, ...], list[int]] = {}
     for i in range(n):
@@ -393,15 +442,19 @@ def _chunks(terms: list[tuple[type[Term], FloatArray]], thetas: list[FloatArray]
         k = -(-len(idx) // size)
         cuts = [round(j * len(idx) / k) for j in range(k + 1)]
         pieces += [(sig, idx[a:b]) for a, b in zip(cuts[:-1], cuts[1:])]
+    lawful = [fastlaws.has_law(cls) for cls, _ in terms]
     out: list[tuple[list[bool], list[int]]] = []
+    kinds: list[bool] = []  # per chunk: whether it takes the generic path (SEPARATE_GENERIC)
     for sig, idx in pieces:
-        if out and len(out[-1][1]) + len(idx) <= size:
+        generic = SEPARATE_GENERIC and any(s and not ok for s, ok in zip(sig, lawful))
+        if out and len(out[-1][1]) + len(idx) <= size and kinds[-1] == generic:
             out[-1] = ([a or b for a, b in zip(out[-1][0], sig)], out[-1][1] + idx)
         else:
             out.append((list(sig), list(idx)))
+            kinds.append(generic)
     for on, _ in out:
-        if not any(on):
-            on[0] = True
+        if not any(on):  # no term acts in the chunk: carry one (with a compiled law if there is one)
+            on[lawful.index(True) if SEPARATE_GENERIC and any(lawful) else 0] = True
     return [(on, np.array(idx, dtype=np.intp)) for on, idx in out]
 
 
