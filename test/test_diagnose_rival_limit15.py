@@ -1,6 +1,6 @@
-"""Fast tests of the rival forms' fits and library limit (session 15): acceptance.rival_starts (a
+"""Fast tests of the rival forms' fits and library limit (session 15): rivalfit.rival_starts (a
 binding deeper than the strokes reached is found from the further starts) and
-acceptance.rival_at_library_limit (a rival fitted where it becomes the library's own form is
+rivalfit.rival_at_library_limit (a rival fitted where it becomes the library's own form is
 reported and said in the reason; it still refuses). No simulation: the classes, synthetic
 residuals and a verdict's acceptance record."""
 from __future__ import annotations
@@ -10,7 +10,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from mars_lander_sim.diagnose.acceptance import rival_at_library_limit
+from mars_lander_sim.diagnose.rivalfit import rival_at_library_limit
 from mars_lander_sim.diagnose.bounds import BOUND_TOL, within_range_tol
 from mars_lander_sim.diagnose.sensors import GEAR_SPRING_LEG, LEG_RIVALS, PAD_SOIL_LEG, STRUT_BIND_LEG
 
@@ -78,7 +78,7 @@ def test_a_binding_the_data_do_not_place_away_from_the_limit_is_at_it() -> None:
     """With the rival's Jacobian: D_b = 2.27 mm (4 % of its logarithmic range from the limit) is at
     the limit when its sd is 0.2 mm (1.35 sd away), not when it is 0.05 mm (5.4 sd): the white-noise
     sd of (J^T J)^-1, one column per parameter."""
-    from mars_lander_sim.diagnose.acceptance import library_limit_z
+    from mars_lander_sim.diagnose.rivalfit import library_limit_z
 
     cls = STRUT_BIND_LEG[3]
     th = np.array([3750.0, 0.00227])
@@ -97,7 +97,7 @@ def test_a_binding_deeper_than_the_strokes_is_found_from_the_further_starts() ->
     binding F_b = 1800 N past 3.5 mm (seed 80 rec_001's case). From absent at D_b = 6 mm alone the
     force and its Jacobian are zero and Gauss-Newton never moves; with the further starts (3 and
     12 mm) the fit finds the binding."""
-    from mars_lander_sim.diagnose.acceptance import fit_rivals, rival_starts
+    from mars_lander_sim.diagnose.rivalfit import fit_rivals, rival_starts
 
     cls = STRUT_BIND_LEG[2]
     t = np.linspace(0.0, 0.03, 300)
@@ -114,3 +114,11 @@ def test_a_binding_deeper_than_the_strokes_is_found_from_the_further_starts() ->
     bare = type("Bare", (cls,), {"starts": {}})
     (th_b, z_b, _J), = fit_rivals(d, [bare], iters=4)
     assert list(th_b) == [0.0, 0.006] and float(z_b @ z_b) == float(z0 @ z0)
+
+
+def test_the_limit_level_is_the_checks_significance_level() -> None:
+    """rivalfit.LIMIT_Z is bounds.SIGNIFICANCE_Z (kept apart only to avoid an import cycle)."""
+    from mars_lander_sim.diagnose.bounds import SIGNIFICANCE_Z
+    from mars_lander_sim.diagnose.rivalfit import LIMIT_Z
+
+    assert LIMIT_Z == SIGNIFICANCE_Z

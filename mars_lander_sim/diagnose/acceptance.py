@@ -50,8 +50,8 @@
    spring k D, a force proportional to stroke, and that pad's soil scale (1 + s) F_n, a normal
    force) are fitted too (Gauss-Newton from absent and the class's further ``starts``, two
    iterations, re-simulated, the best start kept, then the
-   candidates' own least_squares stage, ``RIVAL_NFEV`` evaluations, then polished as the named
-   term is, :func:`polish_rivals`), and every
+   candidates' own least_squares stage, ``rivalfit.RIVAL_NFEV`` evaluations, then polished as the named
+   term is, rivalfit.polish_rivals), and every
    model - the named term, each rival - is scored **out of sample** by blocked cross-validation
    (5 folds of 50 ms time blocks over every signal; per fold one Gauss-Newton step from the
    full fit on the other folds, linearised with its Jacobian, scored on the held-out blocks)
@@ -63,7 +63,7 @@
    with that leg. Rivals are never named: they stand for forms outside the library. A rival
    fitted at the edge of its range where it becomes the library's own form (its ``library_limit``:
    strut_bind_past at D_b = 2 mm is a strut friction with c_v = 0) is reported
-   (``at_library_limit``, :func:`rival_at_library_limit`) and said in the reason, and still
+   (``at_library_limit``, rivalfit.rival_at_library_limit) and said in the reason, and still
    refuses: a binding on a short stroke fits there too (session 15, seed 80 rec_001).
 """
 from __future__ import annotations
@@ -73,7 +73,8 @@ from typing import Any
 
 import numpy as np
 
-from mars_lander_sim.diagnose.bounds import SIGNIFICANCE_Z, within_range_tol
+from mars_lander_sim.diagnose.rivalfit import (fit_rivals, library_limit_z, polish_rivals, refine_rivals,
+                                               rival_at_library_limit)
 from mars_lander_sim.diagnose.zvector import conditions_adjusted
 
 __all__ = ["conditions_adjusted"]  # re-exported: it lives in zvector.py (timeholdout.py uses it too)
@@ -84,8 +85,6 @@ RMS_WORSE = 3.0
 RIVAL_RATIO = 1.25
 #: Cross-validation folds (contiguous time blocks, localfit.BLOCK_S) of the rival comparison.
 CV_FOLDS = 5
-#: Residual evaluations of the rivals' local stage (after two Gauss-Newton steps from absent).
-RIVAL_NFEV = 8
 
 
 def per_signal_chi2(z: np.ndarray, labels: list[tuple[str, str]]) -> dict[tuple[str, str], tuple[float, int]]:
@@ -212,101 +211,6 @@ def cv_chi2(J: np.ndarray, z: np.ndarray, blocks: np.ndarray, folds: int = CV_FO
     return total
 
 
-def rival_starts(c: Any) -> list[np.ndarray]:
-    """Where rival class ``c``'s Gauss-Newton starts: absent (every ``Param.null``), and absent with
-    one parameter moved to each value of the class's ``starts`` (name -> values), for a parameter
-    the law's derivative vanishes beyond: a binding past a stroke D_b deeper than the leg's strokes
-    has no force and no Jacobian, so from D_b = 6 mm alone it never moved on a leg whose strokes
-    reached 4.4 mm (seed 80 rec_001, a binding from 3.5 mm, named strut_friction_leg3). A start
-    must keep the term absent (its amplitude at null): the first step's base residual is the
-    nominal's."""
-    th0 = np.array([p.null for p in c.params], dtype=float)
-    out = [th0]
-    names = [p.name for p in c.params]
-    for name, vals in (getattr(c, "starts", None) or {}).items():
-        for v in vals:
-            t = th0.copy()
-            t[names.index(name)] = float(v)
-            out.append(t)
-    return out
-
-
-def fit_rivals(d: Any, classes: list[Any], iters: int = 2) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
-    """(theta, z, J) per rival term: Gauss-Newton from each of its starts (:func:`rival_starts`),
-    ``iters`` re-simulated steps with forward differences of 0.1 scale, parameters clipped to the
-    bounds, the start of least chi^2 kept; all rivals and starts in one batch per iteration
-    (``d._batch_z``)."""
-    starts = [rival_starts(c) for c in classes]
-    owner = [i for i, st in enumerate(starts) for _ in st]
-    fits = _gauss_newton_rivals(d, [classes[i] for i in owner], [t for st in starts for t in st], iters)
-    best: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
-    for i, f in zip(owner, fits):
-        if i not in best or float(f[1] @ f[1]) < float(best[i][1] @ best[i][1]):
-            best[i] = f
-    return [best[i] for i in range(len(classes))]
-
-
-def _gauss_newton_rivals(d: Any, classes: list[Any], theta: list[np.ndarray], iters: int
-                         ) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
-    """fit_rivals' Gauss-Newton, one item per (class, start ``theta``)."""
-    lo = [np.array([p.lo for p in c.params]) for c in classes]
-    hi = [np.array([p.hi for p in c.params]) for c in classes]
-    h = [np.array([0.1 * p.scale for p in c.params]) for c in classes]
-    theta = [np.asarray(t, dtype=float).copy() for t in theta]
-    z = [d._z_nominal for _ in classes]
-    J = [np.zeros((d._z_nominal.size, len(t))) for t in theta]
-    for it in range(iters + 1):
-        rows, where = [], []
-        for i, c in enumerate(classes):
-            k = len(theta[i])
-            if it > 0:
-                rows.append((c.name, theta[i]))
-            rows += [(c.name, theta[i] + h[i][j] * np.eye(k)[j]) for j in range(k)]
-            where.append((len(rows) - k - (1 if it > 0 else 0), k))
-        zs = d._batch_z(rows)
-        for i, (i0, k) in enumerate(where):
-            if it > 0:
-                z[i] = zs[i0]
-                i0 += 1
-            J[i] = np.column_stack([(zs[i0 + j] - z[i]) / h[i][j] for j in range(k)])
-            if it < iters:
-                theta[i] = np.clip(theta[i] - np.linalg.lstsq(J[i], z[i], rcond=None)[0], lo[i], hi[i])
-    return list(zip(theta, z, J))
-
-
-def refine_rivals(d: Any, classes: list[Any], fits: list[tuple[np.ndarray, np.ndarray, np.ndarray]],
-                  max_nfev: int = RIVAL_NFEV) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
-    """The rivals' Gauss-Newton fits refined by the candidates' own local stage (localfit:
-    least_squares, trust-region reflective within the bounds, all rivals batched), kept where
-    they improve. Two Gauss-Newton steps from absent are not enough for a large effect: a one-pad
-    soil change (s = -0.40) stopped at s_K = -0.29 with 4x the chi^2 of the wrong-form named term."""
-    from mars_lander_sim.diagnose.localfit import Problem, run_problems
-
-    probs = [Problem(c.name, np.asarray(th, dtype=float).copy(), np.array([p.lo for p in c.params]),
-                     np.array([p.hi for p in c.params]), np.array([0.01 * p.scale for p in c.params]))
-             for c, (th, _z, _J) in zip(classes, fits)]
-    run_problems(probs, d._batch_z, {c.name: np.array([p.scale for p in c.params]) for c in classes}, max_nfev=max_nfev)
-    out = []
-    for pr, (th, z, J) in zip(probs, fits):
-        if pr.x is not None and pr.z is not None and pr.J is not None and pr.chi2 < float(z @ z):
-            out.append((pr.x, pr.z, pr.J))
-        else:
-            out.append((th, z, J))
-    return out
-
-
-def polish_rivals(d: Any, classes: list[Any], fits: list[tuple[np.ndarray, np.ndarray, np.ndarray]]
-                  ) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
-    """The rivals polished as the named term was (polish.py: wide central differences, the
-    final stage of configfit.refine), kept where they improve: a named term polished against
-    rivals that are not would be favoured by the fit's numerics, not by the data."""
-    from mars_lander_sim.diagnose.polish import polish_all
-
-    res = polish_all([(c.name, c, np.asarray(th, dtype=float)) for c, (th, _z, _J) in zip(classes, fits)], d._batch_z)
-    return [(x, z, J) if c < float(z0 @ z0) else (th, z0, J0)
-            for (x, z, J, c), (th, z0, J0) in zip(res, fits)]
-
-
 def box_rival(d: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     """The force scan's own answer as a rival (forcescan.py): a free force (world x, y) over the
     box it detected, linear in its two components (the elementary responses summed over the box):
@@ -335,46 +239,6 @@ def rival_as_good(c: float, c_ref: float, n: int) -> bool:
     and the verdict was unexplained)."""
     floor = min(float(n), c_ref)
     return not (c - floor > RIVAL_RATIO * (c_ref - floor) and c - c_ref > 5.0 * np.sqrt(2.0 * n))
-
-
-def rival_at_library_limit(rc: Any, theta: np.ndarray, J: np.ndarray | None = None) -> str | None:
-    """The parameter of rival class ``rc`` fitted at the edge of its range where the rival becomes
-    the library form it stands against (the class's ``library_limit``, name -> value), None if
-    none: within bounds.BOUND_TOL of the range from it (grid metric), or, given the rival's
-    Jacobian ``J`` at ``theta`` (of its whitened residual), fewer than bounds.SIGNIFICANCE_Z of its
-    standard deviations from it ((J^T J)^-1: the white-noise sd, smaller than the block-robust one,
-    so this side errs towards refusing). Such a fit is not a form outside the library - the data
-    do not place it away from the library's form -: reported with the rival and in the verdict's
-    reason, not a decision.
-
-    Found on three one-leg Stribeck frictions (the answer strut_friction_legN), each answered
-    unexplained because strut_bind_past_legN "holds out as well or better" with D_b at its 2 mm
-    lower bound: blind library seed 42 rec_006 (D_b 2.000 mm), development seeds 161 rec_006
-    (2.000 mm) and 1 rec_006 (2.03 mm). Letting such a rival refuse nothing named those three, but
-    also named strut_friction_leg3 for an outside binding from 3.5 mm on a leg whose strokes reach
-    4.4 mm (seed 80 rec_001: the rival, fitted from its further starts, at D_b = 2.000 mm, F_b 656 N),
-    a wrong name; and the one-leg Stribeck of fresh seed 43 rec_006 was refused by a rival at
-    2.27 mm, 22.6 sd from the limit, which no such rule reaches. So the limit decides nothing: the
-    data cannot tell the two forms apart there, and the answer stays unexplained (docs/diagnose.md,
-    "Rival forms at the library's limit, session 15")."""
-    lim = getattr(rc, "library_limit", None) or {}
-    zs = library_limit_z(rc, theta, J)
-    for j, p in enumerate(rc.params):
-        if p.name in lim and (within_range_tol(p, float(theta[j]), float(lim[p.name]))
-                              or zs.get(p.name, np.inf) < SIGNIFICANCE_Z):
-            return str(p.name)
-    return None
-
-
-def library_limit_z(rc: Any, theta: np.ndarray, J: np.ndarray | None) -> dict[str, float]:
-    """|x - limit| / sd per ``library_limit`` parameter of rival class ``rc`` (sd from (J^T J)^-1,
-    the white-noise one); empty without a usable ``J``."""
-    lim = getattr(rc, "library_limit", None) or {}
-    if not lim or J is None or not np.size(J) or not np.all(np.isfinite(J)):
-        return {}
-    sd = np.sqrt(np.abs(np.diag(np.linalg.pinv(J.T @ J))))
-    return {p.name: (float(abs(float(theta[j]) - float(lim[p.name])) / sd[j]) if sd[j] > 0 else float("inf"))
-            for j, p in enumerate(rc.params) if p.name in lim}
 
 
 def channel_cv(d: Any, items: list[tuple[str, np.ndarray, np.ndarray, np.ndarray]]) -> list[float]:

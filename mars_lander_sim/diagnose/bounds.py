@@ -52,10 +52,11 @@ from typing import Any
 
 import numpy as np
 
-from mars_lander_sim.diagnose.grid import geometric
+from mars_lander_sim.diagnose.grid import BOUND_TOL, geometric, within_range_tol
 
-#: "At the bound": within this fraction of the parameter's range from it (grid metric).
-BOUND_TOL = 0.01
+#: re-exported: they live in grid.py, below acceptance.py, so rivalfit.py takes them without a cycle
+__all__ = ["BOUND_TOL", "within_range_tol"]
+
 #: Check 6: a term is named only if some parameter is at least this many of its standard
 #: deviations (the block-robust ones the verdict reports) from the value that means "absent"
 #: (Param.null): the two-sided 95 % level. Found on the lead's blind outside corpus of session 8
@@ -84,18 +85,6 @@ def near_bound(p: Any, x: float, tol: float = BOUND_TOL) -> float | None:
         if abs(u - ub) <= tol * span and not np.isclose(b, float(p.null)) and not any(np.isclose(b, v) for v in reachable):
             return b
     return None
-
-
-def within_range_tol(p: Any, x: float, b: float, tol: float = BOUND_TOL) -> bool:
-    """True when ``x`` lies within ``tol`` of parameter ``p``'s range from the value ``b``, in the
-    parameter's grid metric (the logarithm for a geometric parameter, grid.geometric; linear
-    otherwise): the distance :func:`near_bound` measures, for any value of the range."""
-    lo, hi = float(p.lo), float(p.hi)
-    if not (np.isfinite(lo) and np.isfinite(hi)) or hi <= lo:
-        return False
-    if geometric(p):
-        return bool(abs(np.log(max(x, lo)) - np.log(max(b, lo))) <= tol * (np.log(hi) - np.log(lo)))
-    return bool(abs(x - b) <= tol * (hi - lo))
 
 
 def unconstrained_step(J: np.ndarray, z: np.ndarray) -> np.ndarray:

@@ -341,7 +341,7 @@ def reason(d: Any, name: str, ratio: float, worst_left: float, worst_before: flo
     if rv:
         why.append("a form outside the library (" + ", ".join(r["name"] for r in rv) + ") holds out as well or better")
     for r in [r for r in rv if r.get("at_library_limit")]:
-        why.append(f"{r['name']} does so at the library limit of its {r['at_library_limit']} (acceptance."
+        why.append(f"{r['name']} does so at the library limit of its {r['at_library_limit']} (rivalfit."
                    "rival_at_library_limit): the data cannot tell it from the library's own form")
     return f"the best candidate, {name}, " + ("; ".join(why) if why else "is not accepted")
 

@@ -34,6 +34,23 @@ def geometric(p: Any) -> bool:
     return bool(p.lo > 0 and p.hi / p.lo > 5)
 
 
+#: "At the bound" (bounds.py, check 8) and "at the library limit" (rivalfit.py): within this
+#: fraction of the parameter's range from it, in the grid metric of :func:`within_range_tol`.
+BOUND_TOL = 0.01
+
+
+def within_range_tol(p: Any, x: float, b: float, tol: float = BOUND_TOL) -> bool:
+    """True when ``x`` lies within ``tol`` of parameter ``p``'s range from the value ``b``, in the
+    parameter's grid metric (the logarithm for a geometric parameter, grid.geometric; linear
+    otherwise): the distance bounds.near_bound measures, for any value of the range."""
+    lo, hi = float(p.lo), float(p.hi)
+    if not (np.isfinite(lo) and np.isfinite(hi)) or hi <= lo:
+        return False
+    if geometric(p):
+        return bool(abs(np.log(max(x, lo)) - np.log(max(b, lo))) <= tol * (np.log(hi) - np.log(lo)))
+    return bool(abs(x - b) <= tol * (hi - lo))
+
+
 def axis_values(p: Any, m: int) -> FloatArray:
     """m grid values of parameter p over [lo, hi]: geometric for a positive scale parameter."""
     if geometric(p):

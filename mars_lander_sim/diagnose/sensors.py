@@ -301,12 +301,12 @@ class StrutBindPast(Term):
     name = "strut_bind_past"
     fast_law = "strut_bind"  # its compiled law (fastlaws.py; this class only, not a subclass)
     params = (Param("F_b", "N", 0.0, 6000.0, 500.0), Param("D_b", "m", 0.002, 0.04, 0.004, null=0.006))
-    #: Where this rival becomes the library form it stands against (acceptance.rival_at_library_limit):
+    #: Where this rival becomes the library form it stands against (rivalfit.rival_at_library_limit):
     #: at D_b = 2 mm, its lower bound, it is a dry friction over all but the first 2 mm of the stroke
     #: (reached ~7 ms into a 0.3 m/s crush), i.e. the library's strut_friction with c_v = 0: reported
-    #: with the rival and in the reason, not a decision (acceptance.rival_at_library_limit says why).
+    #: with the rival and in the reason, not a decision (rivalfit.rival_at_library_limit says why).
     library_limit = {"D_b": 0.002}
-    #: Further starts of the rival's fit (acceptance.rival_starts): a binding deeper than the strokes
+    #: Further starts of the rival's fit (rivalfit.rival_starts): a binding deeper than the strokes
     #: reached has no force and no Jacobian, so the depth starts at 3, 6 (null) and 12 mm, a factor
     #: 2 apart over the crush strokes (2-40 mm range).
     starts = {"D_b": (0.003, 0.012)}
