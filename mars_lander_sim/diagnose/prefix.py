@@ -135,7 +135,7 @@ def row_starts(nom: Nominal, terms: list[Any], m: int) -> NDArray[np.intp]:
     has an ``engine_thrust`` hook (its nominal input is the Stepper's, not fed here)."""
     n_int = len(nom.snaps)
     start = np.full(m, n_int, dtype=np.intp)
-    if any(callable(getattr(t, "engine_thrust", None)) for t in terms):
+    if _drives_engine(terms):
         return np.zeros(m, dtype=np.intp)
     live = np.ones(m, dtype=bool)
     act = [_active_rows(t, m) for t in terms]
@@ -152,6 +152,19 @@ def row_starts(nom: Nominal, terms: list[Any], m: int) -> NDArray[np.intp]:
         if not live.any():
             break
     return start
+
+
+def _drives_engine(terms: list[Any]) -> bool:
+    """Whether a term has an ``engine_thrust`` hook: its nominal input is the Stepper's, not fed
+    here, so its batch is simulated from t = 0."""
+    return any(callable(getattr(t, "engine_thrust", None)) for t in terms)
+
+
+def may_start_late(terms: list[Any], m: int) -> bool:
+    """Whether a batch of ``terms`` (fresh objects of m rows) can start later than t = 0: no term
+    drives the engine and some row is away from its null (a row at its null adds exact zeros, the
+    plug-in contract, so a batch of such rows never acts: it is stepped from t = 0, no nominal needed)."""
+    return not _drives_engine(terms) and any(_active_rows(t, m).any() for t in terms)
 
 
 def _active_rows(term: Any, m: int) -> NDArray[np.bool_]:

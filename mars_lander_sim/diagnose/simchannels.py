@@ -363,8 +363,7 @@ def run_terms(cfg: Any, conditions: Any, plane: tuple[float, float],
         c, nom = 0, None
         if single and terms and size > 0 and PREFIX and PREFIX_SMALL:  # one chunk: from where its rows act
             probe = [cls(th, ctx) for (cls, _), th in zip(terms, thetas)]
-            if not any(callable(getattr(t, "engine_thrust", None)) for t in probe) and any(
-                    prefix._active_rows(t, n).any() for t in probe):  # (rows at null never act: t = 0)
+            if prefix.may_start_late(probe, n):
                 nom = _nominal(cfg, conditions, plane)  # the first interval any row acts: the rows' min
                 c = prefix.period_start(nom, prefix.first_active(nom, probe, n))
         traj = _simulate(cfg, _batch_of(conds), _plane_surface(plane), n, objs, start=c, nominal=nom)
