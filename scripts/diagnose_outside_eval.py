@@ -12,7 +12,8 @@ verdict (padlocal.refine: the best pad, its margin, taken or not, the located le
 right leg first, onset within 10 ms, all three, and proposals. Runs already in OUT are skipped.
 ``locate`` stops after the located onset (``Diagnoser._locate_only``: verdict "located" or "none",
 no fit, no proposal); ``summary`` then counts "detected" (not "none") with the right leg and the
-onset within 10 ms.
+onset within 10 ms. With CORPUS/visibility.json (`scripts/effect_visibility.py CORPUS --json
+CORPUS/visibility.json`) each recording also shows its effect's matched-filter SNR (an upper bound).
 """
 from __future__ import annotations
 
@@ -54,6 +55,8 @@ def run(corpus: Path, out: Path, which: str | None, locate_only: bool = False) -
 def summary(corpus: Path, vd: Path) -> None:
     key = yaml.safe_load((corpus / "key.yaml").read_text())
     kinds = defaultdict(lambda: defaultdict(int))
+    vis_p = corpus / "visibility.json"  # scripts/effect_visibility.py --json: the effect's own SNR upper bound
+    vis = {f"rec_{r['index']:03d}": r for r in json.loads(vis_p.read_text())} if vis_p.is_file() else {}
     for e in key["recordings"]:
         p = vd / (Path(e["bag"]).name + ".json")
         if not p.exists():
@@ -85,6 +88,8 @@ def summary(corpus: Path, vd: Path) -> None:
         fsd = v.get("force_scan") or {}
         th = (v.get("acceptance") or {}).get("time_holdout") or {}
         th_s = f' time hold-out rejected {v.get("best_candidate")}' if th.get("worse") else ""
+        if Path(e["bag"]).name in vis:
+            th_s += f' SNR {vis[Path(e["bag"]).name]["snr"]:.0f}'
         pl = v.get("pad_local") or {}  # padlocal.refine (session 15): the pad scan's leg and onset, when taken
         if pl:
             th_s += (f' pad-local pad {pl.get("leg")} margin {pl.get("margin_q") or float("nan"):.1f} '
