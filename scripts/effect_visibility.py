@@ -5,10 +5,11 @@
 CORPUS: a directory written by `mars-lander corpus`; pass the same --truth-effect list, in the same
 order, that made it (none: the library's built-in rotation). Prints per affected recording the
 matched-filter SNR of the effect's exact signature in white sensor noise (an upper bound on any
-detector: diagnose/visibility.py), per channel, the best signal, and the first time after touchdown
+detector: diagnose/visibility.py), the same against the log sheet's dispersion of the touchdown
+conditions as well (what no error in them can mimic), per channel, the best signal, and the first time after touchdown
 a signal departs by more than 3 sigma against the key's onset. With --json the rows are written too
 (scripts/diagnose_outside_eval.py summary shows them when OUT is CORPUS/visibility.json).
-Cost: two truth simulations per affected recording (~2-4 CPU s each).
+Cost: one batch of 11 truth simulations per affected recording (~5-10 CPU s).
 """
 from __future__ import annotations
 
@@ -52,7 +53,7 @@ def main(argv: list[str] | None = None) -> int:
         ch = " ".join(f"{k} {v:.1f}" for k, v in r["snr_channels"].items())
         fv = "-" if r["first_visible_s"] is None else f"{1e3 * r['first_visible_s']:.0f}"
         ko = "-" if r["key_onset_s"] is None else f"{1e3 * r['key_onset_s']:.0f}"
-        print(f"rec_{r['index']:03d} {r['effect']:<22} SNR {r['snr']:8.1f}  ({ch})  best {r['best_signal']} "
+        print(f"rec_{r['index']:03d} {r['effect']:<22} SNR {r['snr']:8.1f}  given conditions {r['snr_given_conditions']:8.1f}  ({ch})  best {r['best_signal']} "
               f"{r['best_signal_snr']:.1f}  visible from {fv} ms (key onset {ko} ms)")
     if args.json:
         args.json.write_text(json.dumps(rows, indent=1, allow_nan=False))

@@ -3,7 +3,7 @@
 A late vertical body-force box written through the plug-in API, at 2000 N and at 2 N, in one small
 corpus: the bound must see the large one far above white noise, scale about linearly with the force
 (the touchdown dynamics are nearly linear in a small extra force), start to show after the box
-starts, and refuse a wrong effect list or a directory that is no corpus.
+starts, stay mostly visible against the conditions' dispersion, and refuse a wrong effect list or a directory that is no corpus.
 """
 from __future__ import annotations
 
@@ -63,6 +63,8 @@ def test_visibility_sees_the_box_and_scales_with_it(corpus: Any) -> None:
     assert big["snr_channels"]["accel"] > 0.0
     assert big["first_visible_s"] is not None and big["first_visible_s"] >= 0.14  # not before the box
     assert abs(big["key_onset_s"] - 0.15) < 0.01
+    # a late box is not something an error in the touchdown conditions can mimic: most of it stays
+    assert 0.5 * big["snr"] < big["snr_given_conditions"] <= big["snr"] * (1 + 1e-9)
 
 
 def test_visibility_refuses_a_wrong_effect_list(corpus: Any, tmp_path: Any) -> None:

@@ -12,6 +12,11 @@ SNR is the matched-filter signal-to-noise ratio of the effect's exact signature 
 noise: an UPPER bound on what any detector can reach. The diagnosis does not know the true
 conditions (it fits them from a dispersed log sheet) nor the effect's form, so its floor is higher;
 an effect with SNR below a few units is invisible on this rig whatever the method.
+``snr_given_conditions``: the same signature measured against white noise PLUS the log-sheet
+dispersion of the touchdown conditions (align.PLANNED_STD; their Jacobian by forward differences of
+a tenth of it, nine more truth runs in the same batch): what is left of the effect that no error in
+the conditions can mimic. The diagnosis estimates the conditions from the free flight, better than
+the log sheet, so its own floor lies between the two numbers.
 ``first_visible_s``: the first time after touchdown (s) that any signal's |d| exceeds 3 sigma.
 """
 from __future__ import annotations
@@ -25,6 +30,7 @@ import yaml
 from mars_lander_sim.common.errors import DiagnoseError
 from mars_lander_sim.core.conditions import LandingConditions
 from mars_lander_sim.core.extensions.plugins import Term
+from mars_lander_sim.diagnose.align import PLANNED_STD
 from mars_lander_sim.diagnose.corpus import DT_TRUTH, ENVIRONMENT, OUT_DT_TRUTH, SIM_SPAN, plan
 from mars_lander_sim.diagnose.profiles import get_profile
 from mars_lander_sim.diagnose.recording import channel_signals
@@ -32,6 +38,8 @@ from mars_lander_sim.diagnose.simchannels import raw_channels, resample_raw, rig
 
 #: |d| / sigma above which a signal counts as visible for ``first_visible_s``.
 VISIBLE_SIGMA = 3.0
+#: Forward-difference step of the conditions' Jacobian, in units of their log-sheet dispersion.
+NUDGE = 0.1
 
 
 def _signals(run: Any, k: int, profile: Any, plane: tuple[float, float], t_touch: float) -> dict[str, np.ndarray]:
@@ -44,6 +52,38 @@ def _signals(run: Any, k: int, profile: Any, plane: tuple[float, float], t_touch
         ts = ts[(ts >= raw[name].t[0]) & (ts <= raw[name].t[-1])]
         out[name] = np.column_stack([ts, channel_signals(spec, resample_raw(raw[name], ts), plane)])
     return out
+
+
+def _nudged(true: dict[str, float]) -> list[dict[str, float]]:
+    """The true conditions with one log-sheet quantity moved by a tenth of its dispersion each."""
+    out = []
+    for k, sd in PLANNED_STD.items():
+        c = dict(true)
+        c[k] = c[k] + NUDGE * sd
+        out.append(c)
+    return out
+
+
+def _whitened(sig: dict[str, np.ndarray], profile: Any) -> np.ndarray:
+    """Every fitted channel's signals over sigma, one vector (channels in profile order)."""
+    parts = []
+    for name, spec in profile.channels.items():
+        if name in sig:
+            s = np.asarray(spec.noise, dtype=float)
+            parts.append((sig[name][:, 1:][:, s > 0] / s[s > 0]).ravel())
+    return np.concatenate(parts)
+
+
+def _marginal_snr(w: list[np.ndarray]) -> float:
+    """sqrt(d^T (I + J C J^T)^-1 d): the signature d = w_effect - w_null in white noise plus the
+    log-sheet dispersion C of the conditions (their whitened Jacobian J by forward differences)."""
+    n = min(len(x) for x in w)
+    d = w[0][:n] - w[1][:n]
+    J = np.column_stack([(x[:n] - w[1][:n]) / (NUDGE * sd) for x, sd in zip(w[2:], PLANNED_STD.values())])
+    P = np.diag([1.0 / sd ** 2 for sd in PLANNED_STD.values()])
+    Jd = J.T @ d
+    q = float(d @ d - Jd @ np.linalg.solve(P + J.T @ J, Jd))
+    return float(np.sqrt(max(q, 0.0)))
 
 
 def effect_visibility(corpus: str | Path, effects: list[type[Term]] | None = None,
@@ -65,25 +105,28 @@ def effect_visibility(corpus: str | Path, effects: list[type[Term]] | None = Non
                                 f"{it.effect.name!r}: pass the corpus' effects in the order it was made with")
         eff = it.effect
         plane = (float(np.deg2rad(it.true["alpha_s_deg"])), float(np.deg2rad(it.true["beta_s_deg"])))
-        conds = [LandingConditions(**it.true)] * 2
+        conds = [LandingConditions(**it.true)] + [LandingConditions(**c) for c in _nudged(it.true)]
+        nulls = [p.null for p in eff.params]
         if hasattr(eff, "config_update"):
-            runs = [(run_terms(eff.config_update(base, it.theta), conds[:1], plane, [], 1), 0),
-                    (run_terms(base, conds[:1], plane, [], 1), 0)]
+            r_eff = run_terms(eff.config_update(base, it.theta), conds[:1], plane, [], 1)
+            r_null = run_terms(base, conds, plane, [], len(conds))
+            rows = [(r_eff, 0)] + [(r_null, j) for j in range(len(conds))]
         else:
-            th = np.vstack([it.theta, [p.null for p in eff.params]])
-            r = run_terms(base, conds, plane, [(eff, th)], 2)
-            runs = [(r, 0), (r, 1)]
-        t_touch = float(runs[1][0].t_touch[runs[1][1]])
-        sw, s0 = (_signals(r, k, profile, plane, t_touch) for r, k in runs)
+            th = np.vstack([it.theta] + [nulls] * len(conds))
+            r = run_terms(base, conds[:1] + conds, plane, [(eff, th)], len(conds) + 1)
+            rows = [(r, j) for j in range(len(conds) + 1)]
+        t_touch = float(rows[1][0].t_touch[rows[1][1]])
+        sig = [_signals(r, k, profile, plane, t_touch) for r, k in rows]
+        sw, s0 = sig[0], sig[1]
         per: dict[str, float] = {}
         best, best_snr, first = "", 0.0, np.inf
         for name, spec in profile.channels.items():
             if name not in s0:
                 continue
             n = min(len(sw[name]), len(s0[name]))
-            sig = np.asarray(spec.noise, dtype=float)
-            use = sig > 0
-            z = (sw[name][:n, 1:] - s0[name][:n, 1:])[:, use] / sig[use]
+            sd = np.asarray(spec.noise, dtype=float)
+            use = sd > 0
+            z = (sw[name][:n, 1:] - s0[name][:n, 1:])[:, use] / sd[use]
             per[name] = float(np.sqrt((z ** 2).sum()))
             col = np.sqrt((z ** 2).sum(axis=0))
             if col.size and col.max() > best_snr:
@@ -92,7 +135,9 @@ def effect_visibility(corpus: str | Path, effects: list[type[Term]] | None = Non
             after = s0[name][:n, 0] >= t_touch
             if (hit & after).any():
                 first = min(first, float(s0[name][:n, 0][hit & after][0] - t_touch))
+        snr_c = _marginal_snr([_whitened(x, profile) for x in sig])
         out.append({"index": it.index, "effect": eff.name, "snr": float(np.sqrt(sum(v * v for v in per.values()))),
+                    "snr_given_conditions": snr_c,
                     "snr_channels": per, "best_signal": best, "best_signal_snr": best_snr,
                     "first_visible_s": None if not np.isfinite(first) else first,
                     "key_onset_s": None if rec.get("onset_recording_s") is None
