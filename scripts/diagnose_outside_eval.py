@@ -13,7 +13,9 @@ right leg first, onset within 10 ms, all three, and proposals. Runs already in O
 ``locate`` stops after the located onset (``Diagnoser._locate_only``: verdict "located" or "none",
 no fit, no proposal); ``summary`` then counts "detected" (not "none") with the right leg and the
 onset within 10 ms. With CORPUS/visibility.json (`scripts/effect_visibility.py CORPUS --json
-CORPUS/visibility.json`) each recording also shows its effect's matched-filter SNR (an upper bound).
+CORPUS/visibility.json`) each recording also shows its effect's matched-filter SNR (an upper bound), the time its signature first departs by 3 sigma, and the onset error against that
+time as well ("onset10_visible" per kind: an effect that builds up slowly shows in the data later
+than its force starts, and no method can place it earlier).
 """
 from __future__ import annotations
 
@@ -88,8 +90,14 @@ def summary(corpus: Path, vd: Path) -> None:
         fsd = v.get("force_scan") or {}
         th = (v.get("acceptance") or {}).get("time_holdout") or {}
         th_s = f' time hold-out rejected {v.get("best_candidate")}' if th.get("worse") else ""
-        if Path(e["bag"]).name in vis:
-            th_s += f' SNR {vis[Path(e["bag"]).name]["snr"]:.0f}'
+        vr = vis.get(Path(e["bag"]).name)
+        if vr is not None:  # the first 3-sigma departure of the effect's own signature: the data's onset
+            fv = vr.get("first_visible_s")
+            err_v = None if (v["onset_s"] is None or fv is None) else 1e3 * (v["onset_s"] - (td + fv))
+            K["onset10_visible"] += err_v is not None and abs(err_v) <= 10.0
+            th_s += (f' SNR {vr["snr"]:.0f} ({vr.get("snr_given_conditions", float("nan")):.0f} given conditions), '
+                     f'visible from {"-" if fv is None else f"{1e3 * fv:.0f}"} ms, onset err vs visible '
+                     f'{"-" if err_v is None else f"{err_v:+.1f}"} ms')
         pl = v.get("pad_local") or {}  # padlocal.refine (session 15): the pad scan's leg and onset, when taken
         if pl:
             th_s += (f' pad-local pad {pl.get("leg")} margin {pl.get("margin_q") or float("nan"):.1f} '
