@@ -20,6 +20,8 @@ from pathlib import Path
 
 import pytest
 
+from cpu_bound import cpu_s  # test/ is on sys.path (the rootdir conftest)
+
 REPO = Path(__file__).resolve().parents[1]
 INSTALL = REPO / "install"
 OVERLAY_PACKAGES = ("mars_lander", "mars_lander_msgs")
@@ -125,15 +127,6 @@ WARM_TIMEOUT_S = 1800.0
 WARM_WALL_S = 3600.0
 
 
-def _cpu_s(pid: int) -> float | None:
-    """User + system CPU s of a live process (Linux /proc), None where that cannot be read."""
-    try:
-        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
-    except (OSError, ValueError, IndexError):
-        return None
-
-
 def pytest_collection_finish(session: pytest.Session) -> None:
     """Compile the numba kernels into their on-disk cache once, before the first test, outside
     every test's timeout (pytest.ini: 120 s): on a fresh clone the first compile of the stepper's
@@ -166,7 +159,7 @@ def pytest_collection_finish(session: pytest.Session) -> None:
                     err = logs[name].read()
                     failures.append(f"{name}: {(err.strip().splitlines() or ['?'])[-1]}")
                 continue
-            cpu = _cpu_s(p.pid)
+            cpu = cpu_s(p.pid)
             if wall > WARM_WALL_S or (cpu if cpu is not None else wall) > WARM_TIMEOUT_S:
                 p.kill()
                 p.wait()

@@ -19,6 +19,8 @@ from pathlib import Path
 
 import pytest
 
+from cpu_bound import run_cpu_bounded
+
 REPO = Path(__file__).resolve().parents[1]
 SITECUSTOMIZE = f'''
 import sys
@@ -95,15 +97,19 @@ def test_code_and_config_come_from_the_install(plain_install: dict, ament: bool)
 
 #: s, the first landing of a fresh install compiles the numba kernel on a cold cache: ~50 s on the
 #: Intel machine of sessions 1-11, 350 s for both kernel copies at once on the AMD EPYC of session 13
-#: (the fresh-clone CI's warm-up); session 13's slow run failed this test on the 120 s default
+#: (the fresh-clone CI's warm-up); session 13's slow run failed this test on the 120 s default, and
+#: session 16's on a 1500 s wall bound at load 8 (two helpers running): the bound is CPU time now
+#: (cpu_bound.py), with the wall clock only as a backstop
 COLD_COMPILE_S = 1500
+COLD_COMPILE_WALL_S = 4 * COLD_COMPILE_S
 
 
 @pytest.mark.slow
-@pytest.mark.timeout(COLD_COMPILE_S + 300)
+@pytest.mark.timeout(COLD_COMPILE_WALL_S + 300)
 def test_a_landing_and_a_terrain_from_the_install_alone(plain_install: dict) -> None:
     exe = str(plain_install["prefix"] / "lib" / "mars_lander" / "mars-lander")
-    res = _run(plain_install, exe, "land", "--case", "table4-1", "--t-end", "0.5", "--json", timeout=COLD_COMPILE_S)
+    res = run_cpu_bounded([exe, "land", "--case", "table4-1", "--t-end", "0.5", "--json"], COLD_COMPILE_S,
+                          COLD_COMPILE_WALL_S, cwd=plain_install["work"], env=plain_install["env"])
     assert res.returncode == 0, res.stderr
     out = json.loads(res.stdout)
     assert out["case"] == "table4-1" and set(out["observations"]) >= {"l_min_m", "h_min_m", "alpha_e_max_deg"}
