@@ -126,9 +126,19 @@ def acceptance(d: Any, z_term: np.ndarray, name: str, theta: np.ndarray) -> dict
     n_all = int(z_term.size)
     gain = float(d._z_nominal @ d._z_nominal) - float(z_term @ z_term)
     supported = gain > 5.0 * np.sqrt(2.0 * n_all)
+    gain_joint = None
+    if not supported and getattr(d, "explained_ratio_joint_", None) is not None:
+        # the fits' diagonal floor hid the mismatch, whose share was judged in the joint form
+        # (decide.explained_share): the gain is judged in the form it was seen in too (session 16:
+        # generate(9, 1) rec_008 and fresh seed 44 rec_008, accelerometer drifts, were refused at a
+        # diagonal gain of 33 / 27 against 838 while their signature's SNR is 89 noise units)
+        jw = JointWhitener(d)
+        w0, wb = jw.white(d._z_nominal), jw.white(z_term)
+        gain_joint = float(w0 @ w0) - float(wb @ wb)
+        supported = gain_joint > 5.0 * np.sqrt(2.0 * n_all)
     worse = worse_signals(d, z_term)
     out: dict[str, Any] = {"ok": not worse and supported, "worse_signals": worse, "holdout": [],
-                           "chi2_gain": gain, "supported": bool(supported)}
+                           "chi2_gain": gain, "chi2_gain_joint": gain_joint, "supported": bool(supported)}
     from mars_lander_sim.diagnose.timeholdout import before_onset
     out["time_holdout"] = before_onset(d, z_term, name, theta)  # check 4: the time before the onset
     out["ok"] = out["ok"] and out["time_holdout"]["ok"]

@@ -214,12 +214,25 @@ def robust_cov(J: FloatArray, z: FloatArray, blocks: FloatArray, U: FloatArray |
     return np.asarray(C, dtype=np.float64)
 
 
+#: A group whose removal leaves any parameter less than this share of its information (diagonal of
+#: J^T J) is not deleted by the jackknife: the rest cannot estimate that parameter, and the
+#: delete-one step is noise, not form spread. Measured (session 16, fresh seed 44 rec_008, an
+#: accelerometer drift polished in the joint form): without the accelerometer 5.7e-4 of the
+#: information was left (the whitening's leakage into the other channels), and that one step put
+#: the drift's std at 19.5 m/s^3 against 0.16 from the sandwich. Over the 28 jackknifes of three
+#: recordings of that seed (rec_005, 006, 008) the smallest share left otherwise was 0.015 (a
+#: one-parameter candidate without leg 4's strokes, on a leg-4 friction), then 0.048. The bound is
+#: a tenfold loss of precision (the rest's std > 10x the full fit's), not a value fitted to these.
+MIN_INFO_SHARE = 0.01
+
+
 def group_jackknife_cov(J: FloatArray, z: FloatArray, groups: FloatArray, max_cond: float = 1e8) -> FloatArray | None:
     """Delete-one-group jackknife covariance (k, k) of the parameters at an optimum, or None.
 
     Groups are sets of signals (a channel, or one leg's strokes). Without group g the optimum
     moves by one Gauss-Newton step d_g = -(A - J_g^T J_g)^-1 J_-g^T z_-g; C = (G - 1) / G sum_g (d_g - mean d)(d_g - mean d)^T over the
-    G groups whose removal leaves the parameters determined (condition number below max_cond).
+    G groups whose removal leaves the parameters determined (condition number below max_cond, and
+    every parameter at least ``MIN_INFO_SHARE`` of its information).
     If the candidate's form is right, the groups agree to within their noise; a form that
     differs from the truth (Coulomb + viscous against Stribeck, an extension against a config
     change) is fitted differently by the pose, the accelerometer and each leg's strokes, and
@@ -233,6 +246,8 @@ def group_jackknife_cov(J: FloatArray, z: FloatArray, groups: FloatArray, max_co
         Am = A - Jg.T @ Jg
         sc = np.sqrt(np.maximum(np.diag(A), 1e-300))  # the condition of the unit-free matrix
         if not np.all(np.isfinite(Am)) or np.linalg.cond(Am / np.outer(sc, sc)) > max_cond:
+            continue
+        if np.min(np.diag(Am) / sc ** 2) < MIN_INFO_SHARE:  # g carries (nearly) all of a parameter
             continue
         ds.append(-np.linalg.solve(Am, grad - Jg.T @ z[sel]))
     if len(ds) < 2:
