@@ -60,7 +60,12 @@
    The term is named only when every rival's held-out excess chi^2 (over the sample count) is
    larger than ``RIVAL_RATIO`` times its own and by more than 5 sqrt(2 n): otherwise the data
    cannot tell the local forms apart (or the rival is better), and the answer is unexplained
-   with that leg. Rivals are never named: they stand for forms outside the library. A rival
+   with that leg. Since session 16 a leg rival that holds out as well under the fits' diagonal floor
+   must also do so under the joint covariance D + U U^T (the noise and the model-uncertainty basis:
+   the touchdown conditions' error; rivalfit.joint_rival_scores, both hold-outs): a static offset
+   the conditions' error makes is not evidence for one local form over another (fresh seed 43
+   rec_006, a one-leg Stribeck refused by a binding whose whole advantage was a pose/h_m offset).
+   Rivals are never named: they stand for forms outside the library. A rival
    fitted at the edge of its range where it becomes the library's own form (its ``library_limit``:
    strut_bind_past at D_b = 2 mm is a strut friction with c_v = 0) is reported
    (``at_library_limit``, rivalfit.rival_at_library_limit) and said in the reason, and still
@@ -73,8 +78,8 @@ from typing import Any
 
 import numpy as np
 
-from mars_lander_sim.diagnose.rivalfit import (fit_rivals, library_limit_z, polish_rivals, refine_rivals,
-                                               rival_at_library_limit)
+from mars_lander_sim.diagnose.rivalfit import (fit_rivals, joint_rival_scores, library_limit_z, polish_rivals,
+                                               refine_rivals, rival_at_library_limit)
 from mars_lander_sim.diagnose.zvector import conditions_adjusted
 
 __all__ = ["conditions_adjusted"]  # re-exported: it lives in zvector.py (timeholdout.py uses it too)
@@ -241,7 +246,8 @@ def rival_as_good(c: float, c_ref: float, n: int) -> bool:
     return not (c - floor > RIVAL_RATIO * (c_ref - floor) and c - c_ref > 5.0 * np.sqrt(2.0 * n))
 
 
-def channel_cv(d: Any, items: list[tuple[str, np.ndarray, np.ndarray, np.ndarray]]) -> list[float]:
+def channel_cv(d: Any, items: list[tuple[str, np.ndarray, np.ndarray, np.ndarray]],
+               parts: list[list[np.ndarray]] | None = None) -> list[float]:
     """Held-out chi^2 over channels, **re-simulated**, per model (name, theta, J, z at theta): per
     channel c, one Gauss-Newton step fitted on the other channels (clipped to the bounds), the
     model re-simulated there (all models and channels in one batch, ``d._batch_z``), chi^2 on c;
@@ -288,12 +294,16 @@ def channel_cv(d: Any, items: list[tuple[str, np.ndarray, np.ndarray, np.ndarray
     out, i = [], 0
     for _item in items:
         tot = 0.0
+        held = []
         for c in cnames:
             sel = chan == c
             zh = zs[where[i]][sel]
             tot += float(zh @ zh)
+            held.append(zh)
             i += 1
         out.append(tot)
+        if parts is not None:  # each model's held-out residual per channel (rivalfit.joint_rival_scores)
+            parts.append(held)
     return out
 
 
@@ -321,6 +331,7 @@ def rivals(d: Any, z_term: np.ndarray, name: str, theta: np.ndarray | None = Non
         return rival_as_good(c, c_ref, n)
 
     rival_fits: list[tuple[Any, tuple[np.ndarray, np.ndarray, np.ndarray]]] = []
+    held: list[list[np.ndarray]] = []
     if leg is not None:
         added = {r.name: r for r in LEG_RIVALS[leg]}
         d.library_.update(added)
@@ -329,7 +340,8 @@ def rivals(d: Any, z_term: np.ndarray, name: str, theta: np.ndarray | None = Non
             fits = polish_rivals(d, list(LEG_RIVALS[leg]), fits)
             rival_fits = list(zip(LEG_RIVALS[leg], fits))
             # the channel hold-out of the named term and of every leg rival, one batch
-            ccv = channel_cv(d, [(name, theta, st.J, z_term)] + [(rc.name, th, J, z) for rc, (th, z, J) in rival_fits])
+            ccv = channel_cv(d, [(name, theta, st.J, z_term)] + [(rc.name, th, J, z) for rc, (th, z, J) in rival_fits],
+                             parts=held)
         finally:
             for k in added:
                 d.library_.pop(k, None)
@@ -337,12 +349,24 @@ def rivals(d: Any, z_term: np.ndarray, name: str, theta: np.ndarray | None = Non
         ccv = channel_cv(d, [(name, theta, st.J, z_term)])
     c_named_c = ccv[0]
     out["cv_chi2_named_channels"] = c_named_c
-    for (rc, (th, z, J)), c_c in zip(rival_fits, ccv[1:]):
+    # the same two hold-outs under the joint covariance D + U U^T (rivalfit.joint_rival_scores, session 16)
+    jw = JointWhitener(d) if rival_fits and all(hasattr(d, a) for a in ("recording_", "sigma_model_", "_zbasis")) else None
+    joint = (joint_rival_scores(jw, np.asarray(d._zbasis(), dtype=float), chan, blocks, cv_chi2,
+                                [(st.J, z_term)] + [(J, z) for _rc, (_th, z, J) in rival_fits], held)
+             if jw is not None and len(held) == len(rival_fits) + 1 else [])
+    if joint:
+        out["cv_chi2_named_joint"], out["cv_chi2_named_channels_joint"] = joint[0]
+    for i, ((rc, (th, z, J)), c_c) in enumerate(zip(rival_fits, ccv[1:])):
         c = cv_chi2(J, z, blocks)
-        beats = judge(c, c_named) or judge(c_c, c_named_c)
+        beats_diag = judge(c, c_named) or judge(c_c, c_named_c)
+        # as good under the fits' diagonal floor: it must hold out as well under the joint covariance too
+        beats = beats_diag and (not joint or judge(joint[i + 1][0], joint[0][0]) or judge(joint[i + 1][1], joint[0][1]))
         at_lim = rival_at_library_limit(rc, th, J)
         out["rivals"].append({"name": rc.name, "params": {p.name: float(v) for p, v in zip(rc.params, th)},
                               "chi2": float(z @ z), "cv_chi2": c, "cv_chi2_channels": c_c,
+                              "cv_chi2_joint": joint[i + 1][0] if joint else None,
+                              "cv_chi2_channels_joint": joint[i + 1][1] if joint else None,
+                              "as_good_diagonal": bool(beats_diag),
                               "as_good_or_better": bool(beats), "at_library_limit": at_lim,
                               "library_limit_z": library_limit_z(rc, th, J)})
         out["ok"] = out["ok"] and not beats

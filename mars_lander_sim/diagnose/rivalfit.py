@@ -1,7 +1,7 @@
 """The rival local forms' fits (check 3 of acceptance.py): where each rival starts, its Gauss-Newton
 from absent, the candidates' least_squares stage and polish, and where a fitted rival sits at the
-limit at which it becomes the library's own form. acceptance.rivals scores them out of sample.
-Moved out of acceptance.py in session 15 (no behaviour change)."""
+limit at which it becomes the library's own form. acceptance.rivals scores them out of sample, also
+under the joint covariance (joint_rival_scores, session 16). Moved out of acceptance.py in session 15."""
 from __future__ import annotations
 
 from typing import Any
@@ -152,3 +152,38 @@ def library_limit_z(rc: Any, theta: np.ndarray, J: np.ndarray | None) -> dict[st
     sd = np.sqrt(np.abs(np.diag(np.linalg.pinv(J.T @ J))))
     return {p.name: (float(abs(float(theta[j]) - float(lim[p.name])) / sd[j]) if sd[j] > 0 else float("inf"))
             for j, p in enumerate(rc.params) if p.name in lim}
+
+
+def joint_rival_scores(jw: Any, U: np.ndarray, chan: np.ndarray, blocks: np.ndarray, cv: Any,
+                       items: list[tuple[np.ndarray, np.ndarray]], held: list[list[np.ndarray]]) -> list[tuple[float, float]]:
+    """The rival comparison's two hold-outs under the joint covariance C = D + U U^T (acceptance.JointWhitener:
+    D the noise, U the model-uncertainty basis: the estimated touchdown conditions, the step, the clock),
+    per model: (time-block cross-validation ``cv`` of the whitened z and J, the held-out channels'
+    chi^2 each under its own C_c = D_c + U_c U_c^T), 1. ``items``: (J, z) per model; ``held``: per model
+    the re-simulated held-out residual (z units) of each channel in ``np.unique(chan)`` order
+    (acceptance.channel_cv). The channel is scored under its own block of C (Woodbury:
+    e^T e - b^T (I + V^T V)^-1 b, e = z w, V = U_c w, b = V^T e): the conditions' error is not
+    carried from the training channels (measured not to carry, docs/diagnose.md "Session 11"), only
+    its spread on the held-out channel is allowed for.
+
+    Why: under the fits' diagonal floor a static offset the conditions' error makes counts as every
+    sample's own evidence. Fresh seed 43 rec_006 (a one-leg Stribeck, leg 4): the rival binding's whole
+    in-sample advantage, 22 422 against 19 950 at n = 14 028, is pose/h_m (16 214 against 13 181), a
+    height offset of +6 noise-and-model floors from 40 ms after touchdown to the end that neither form,
+    nor the truth's own law at the key's parameters (16 326), explains; with the conditions re-estimated
+    within their uncertainty (zvector.conditions_adjusted) the named friction leaves 3758 and the
+    binding 5070 (docs/diagnose.md, "The one-leg friction, session 16")."""
+    cnames = list(np.unique(chan))
+    w = jw.w
+    out = []
+    for (J, z), hz in zip(items, held):
+        c_t = float(cv(jw.white(J), jw.white(z), blocks))
+        c_c = 0.0
+        for c, zh in zip(cnames, hz):
+            sel = chan == c
+            e = zh * w[sel]
+            V = np.where(np.isfinite(U[sel]), U[sel], 0.0) * w[sel][:, None]
+            b = V.T @ e
+            c_c += float(e @ e - b @ np.linalg.solve(np.eye(V.shape[1]) + V.T @ V, b))
+        out.append((c_t, c_c))
+    return out
