@@ -349,15 +349,18 @@ def rivals(d: Any, z_term: np.ndarray, name: str, theta: np.ndarray | None = Non
         ccv = channel_cv(d, [(name, theta, st.J, z_term)])
     c_named_c = ccv[0]
     out["cv_chi2_named_channels"] = c_named_c
-    # the same two hold-outs under the joint covariance D + U U^T (rivalfit.joint_rival_scores, session 16)
-    jw = JointWhitener(d) if rival_fits and all(hasattr(d, a) for a in ("recording_", "sigma_model_", "_zbasis")) else None
+    diag = [(cv_chi2(J, z, blocks), c_c) for (_rc, (_th, z, J)), c_c in zip(rival_fits, ccv[1:])]
+    # the same two hold-outs under the joint covariance D + U U^T (rivalfit.joint_rival_scores, session 16),
+    # computed only when some rival holds out as well under the diagonal floor (~4 CPU s at n = 14 000)
+    as_good = any(judge(c, c_named) or judge(c_c, c_named_c) for c, c_c in diag)
+    jw = (JointWhitener(d) if as_good and all(hasattr(d, a) for a in ("recording_", "sigma_model_", "_zbasis"))
+          else None)
     joint = (joint_rival_scores(jw, np.asarray(d._zbasis(), dtype=float), chan, blocks, cv_chi2,
                                 [(st.J, z_term)] + [(J, z) for _rc, (_th, z, J) in rival_fits], held)
              if jw is not None and len(held) == len(rival_fits) + 1 else [])
     if joint:
         out["cv_chi2_named_joint"], out["cv_chi2_named_channels_joint"] = joint[0]
-    for i, ((rc, (th, z, J)), c_c) in enumerate(zip(rival_fits, ccv[1:])):
-        c = cv_chi2(J, z, blocks)
+    for i, ((rc, (th, z, J)), (c, c_c)) in enumerate(zip(rival_fits, diag)):
         beats_diag = judge(c, c_named) or judge(c_c, c_named_c)
         # as good under the fits' diagonal floor: it must hold out as well under the joint covariance too
         beats = beats_diag and (not joint or judge(joint[i + 1][0], joint[0][0]) or judge(joint[i + 1][1], joint[0][1]))
