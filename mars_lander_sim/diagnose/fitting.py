@@ -42,7 +42,7 @@ from mars_lander_sim.diagnose.simchannels import SimRun, make_context, predicted
 from mars_lander_sim.diagnose.uncertainty import (
     interpolation_variance, sigma_model_at, step_uncertainty, uncertainty_basis,
 )
-from mars_lander_sim.diagnose.grid import grid_points, other_basin, screen_z, shape_points
+from mars_lander_sim.diagnose.grid import grid_points, other_basin, screen_z, shape_points, simulate_linear_starts
 from mars_lander_sim.diagnose.detect import THRESHOLD as SCAN_THRESHOLD, BoxHit, merge_scan, scan, series_of
 from mars_lander_sim.common.errors import DiagnoseError
 
@@ -528,6 +528,7 @@ class Diagnoser:
             problems += [Problem(name, np.asarray(x, dtype=float).copy(), lo, hi, h) for x in x0s[:n_st]]
         scales = {name: np.array([p.scale for p in self.library_[name].params]) for name in order}
         run_problems(problems, self._batch_z, scales, max_nfev=self.max_iter + 1)
+        simulate_linear_starts(best_pt, cand[len(rows):], {pr.name for pr in problems}, self._batch_z)
         for name in {pr.name for pr in problems} if self.screen_dt else ():  # a simulated grid
             c, x = best_pt[name]  # point's chi^2 on the full model (least_squares' first row)
             if (name, np.asarray(x, dtype=float).tobytes()) in self._zscreen:

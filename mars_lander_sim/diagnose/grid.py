@@ -209,3 +209,22 @@ def screen_z(d: Any, rows: list[tuple[str, FloatArray]]) -> list[FloatArray]:
     for i, key in keys.items():
         out[i] = cache[key].copy()
     return out  # type: ignore[return-value]
+
+
+def simulate_linear_starts(best_pt: dict[str, tuple[float, FloatArray]], projected: list[tuple[tuple[str, FloatArray], float]],
+                           refined: set[str], batch_z: Any) -> None:
+    """Give a refined candidate whose best start is a projected point (variable projection: its
+    chi^2 is the linear model's) the simulated chi^2 of that point, in place in ``best_pt``, before
+    the local stage's result is compared with it. ``projected``: the projected ((name, x), linear
+    chi^2) entries; ``batch_z``: rows -> residual vectors (Diagnoser._batch_z, one batch).
+
+    Found on fresh seed 44 rec_002 (session 16, a pendulum slosh 112.9 kg at 1.90 Hz): the slosh's
+    projected start had a linear chi^2 of 20 359 and a simulated one of 35 031; the local stage
+    reached 23 710, "worse" than the linear figure, so the ranking kept the start, and the verdict,
+    reading its prediction, found the accelerometer made worse than the nominal."""
+    lin = {(nm, np.asarray(x, dtype=float).tobytes()) for (nm, x), _c in projected}
+    redo = sorted(nm for nm in refined if (nm, np.asarray(best_pt[nm][1], dtype=float).tobytes()) in lin)
+    if not redo:
+        return
+    for nm, z in zip(redo, batch_z([(nm, best_pt[nm][1]) for nm in redo])):
+        best_pt[nm] = (float(z @ z), best_pt[nm][1])
