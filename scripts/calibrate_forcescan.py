@@ -3,6 +3,8 @@
     python scripts/calibrate_forcescan.py stats CORPUS_DIR [CORPUS_DIR ...] [--clean-only] [--tag T]
     python scripts/calibrate_forcescan.py fit --cal DIR... [--held-out DIR...] [--write]
     python scripts/calibrate_forcescan.py inject --cal DIR... --held-out DIR...
+    python scripts/calibrate_forcescan.py stats CORPUS_DIR... --vertical-only [--clean-only]
+    python scripts/calibrate_forcescan.py fit-z --cal DIR... [--held-out DIR...] [--quantile P] [--write]
 
 ``stats`` runs the diagnosis up to its model uncertainty (``Diagnoser`` with ``_locate_only``)
 on every recording of a corpus (``mars-lander corpus`` or ``corpus.generate``), simulates the
@@ -17,6 +19,14 @@ a force box of P newtons (world x or y, linear in P) to the held-out clean recor
 reports the smallest P detected with its box start within 10 ms in >= 90 % of them per box length
 and start: the detectable amplitude curve (linear injection: optimistic where the model's own
 response to a small force is not additive, see docs/diagnose.md).
+
+The vertical branch (forcevert.py, session 16) has its own floor and threshold: ``stats --vertical-only``
+stores per recording ``statsz_rec_XXX.npz`` (b_z, G_z over all channels from the vertical elements,
+forcevert.templates_z; no horizontal run), and ``fit-z`` computes the floor s_z^2(a, L) and the
+threshold by the same rule as ``fit`` (largest leave-one-out max Z or the Gumbel ``--quantile`` of them,
+the larger, times ``--margin``; 1 degree of freedom), reports the false alarms of --held-out's clean
+recordings and the detections of its affected ones, and with ``--write`` replaces only the vertical
+fields (span_z_s, s2_z, threshold_z, calibration_z) of config/diagnose_force_null.yaml.
 """
 from __future__ import annotations
 
@@ -30,19 +40,27 @@ import yaml
 from mars_lander_sim.diagnose import forcescan as fs
 
 
-def cmd_stats(dirs: list[str], clean_only: bool = False, tag: str = "") -> None:
+def cmd_stats(dirs: list[str], clean_only: bool = False, tag: str = "", vertical_only: bool = False) -> None:
+    from mars_lander_sim.diagnose import forcevert as fv
     from mars_lander_sim.diagnose.fitting import Diagnoser
 
     for dd in dirs:
         key = yaml.safe_load((Path(dd) / "key.yaml").read_text())
         for e in key["recordings"]:
-            out = Path(dd) / f"stats{tag}_{Path(e['bag']).name}.npz"
+            out = Path(dd) / f"stats{'z' if vertical_only else ''}{tag}_{Path(e['bag']).name}.npz"
             if out.exists() or (clean_only and e["effect"] is not None):
                 continue
             d = Diagnoser()
             d._locate_only = True
             d.force_scan = False  # the templates are simulated once, below
             d.fit(Path(dd) / e["bag"])
+            if vertical_only:
+                ser, times, names = fs.scan_inputs(d)
+                Hz, _, t_elz = fv.templates_z(d)
+                bz, Gz = fs.element_stats(ser, Hz, times, names, axes=1)
+                np.savez(out, b=bz, G=Gz, t_elem=t_elz, t_td=d.alignment_.t_touch_rec, key=yaml.safe_dump(e))
+                print(out, flush=True)
+                continue
             ser, H, times, names, t_elem = fs.templates(d)
             b, G = fs.element_stats(ser, H, times, names)
             acc = fs.accel_channel(d)
@@ -137,6 +155,64 @@ def cmd_fit(a: argparse.Namespace) -> None:
         print("wrote", path)
 
 
+def load_z(dirs: list[str], tag: str = "") -> list[dict]:
+    """The vertical stats (``stats --vertical-only``) of the corpora ``dirs``."""
+    out = []
+    for dd in dirs:
+        for p in sorted(Path(dd).glob(f"statsz{tag}_rec_*.npz")):
+            z = np.load(p)
+            out.append({"path": str(p), "b": z["b"], "G": z["G"], "t_elem": z["t_elem"], "t_td": float(z["t_td"]),
+                        "key": yaml.safe_load(str(z["key"]))})
+    return out
+
+
+def cmd_fit_z(a: argparse.Namespace) -> None:
+    """The vertical branch's floor and threshold (module doc), its held-out check, and ``--write``."""
+    from mars_lander_sim.diagnose import forcevert as fv
+
+    lo, hi = int(round(fs.MIN_BOX_S / fs.ELEM_S)), int(round(fs.MAX_BOX_S / fs.ELEM_S))
+    cal = [s for s in load_z(a.cal, a.tag) if s["key"]["effect"] is None]
+    s2, thr, loo = _branch(cal, lo, hi, False, a.quantile, a.margin)
+    print(f"vertical: {len(cal)} clean recordings, leave-one-out max Z: " + ", ".join(f"{v:.2f}" for v in sorted(loo))
+          + f"; Gumbel {a.quantile} quantile {gumbel_quantile(loo, a.quantile):.2f}; threshold {thr:.2f}")
+    with np.errstate(invalid="ignore"):
+        for L in (2, 5, 10, 30):
+            col = s2[:, L]
+            print(f"  floor s_z (N, sqrt of s2) of {10 * L} ms boxes, from element 0 (-10 ms) every 50 ms: "
+                  + ", ".join(f"{np.sqrt(v):.0f}" for v in col[::5] if np.isfinite(v)))
+    if a.held_out:
+        H = load_z(a.held_out, a.tag)
+        fa, det = [], []
+        for s, (F, V) in zip(H, estimates(H, lo, hi)):
+            E = min(s2.shape[0], F.shape[0])
+            z = fs.best_box(F[:E], V[:E], s2[:E])[2]
+            aa, L = fs.locate_box(F[:E], V[:E], s2[:E], thr)
+            e = s["key"]
+            t0 = s["t_elem"][aa] - s["t_td"]
+            on = None if e.get("onset_recording_s") is None else e["onset_recording_s"] - s["t_td"]
+            hit = bool(z > thr)
+            (fa if e["effect"] in (None, "no_effect") else det).append(hit)
+            print(f"  {Path(s['path']).name} {e['effect']}: Z {z:.2f} {'DETECTED' if hit else ''} "
+                  f"box [{1e3 * t0:.0f}, {1e3 * (t0 + L * fs.ELEM_S):.0f}] ms F_z {F[aa, L, 0]:.0f} N"
+                  + ("" if on is None else f", truth onset {1e3 * on:.1f} ms {e['params']}"))
+        print(f"held out: false alarms {sum(fa)} of {len(fa)} clean, detected {sum(det)} of {len(det)} affected")
+    if a.write:
+        path = Path(__file__).resolve().parents[1] / "config" / fs.NULL_FILE
+        nt = fs.load_null(path)
+        rows = fs._ragged(s2, lo, hi)
+        upd = {"span_z_s": fv.SPAN_Z_S, "s2_z": [[float(f"{v:.4g}") for v in row] for row in rows],
+               "threshold_z": round(thr, 3),
+               "calibration_z": f"scripts/calibrate_forcescan.py fit-z --cal {' '.join(a.cal)} --quantile {a.quantile} "
+                                f"--margin {a.margin}: {len(cal)} clean recordings, leave-one-out max Z {loo.max():.2f}; "
+                                f"threshold max(largest, Gumbel {a.quantile} quantile) x margin"}
+        text = path.read_text()
+        head = text[: text.index("elem_s:")]
+        data = {k: v for k, v in nt.model_dump().items() if k not in upd}
+        body = yaml.safe_dump(data, sort_keys=False, width=120, default_flow_style=None)
+        path.write_text(head + body + yaml.safe_dump(upd, sort_keys=False, width=120, default_flow_style=None))
+        print("wrote", path)
+
+
 def _injected(s: dict, nt: fs.NullTable, s2: np.ndarray, a0: int, L: int, Fv: np.ndarray) -> tuple[bool, int]:
     """(detected, located start element) of a clean recording's stats with the model's response to a
     force Fv (N, world x, y) over elements [a0, a0 + L) added linearly, both branches (forcescan.scan_force)."""
@@ -187,6 +263,7 @@ def main(argv: list[str] | None = None) -> None:
     p = sub.add_parser("stats")
     p.add_argument("dirs", nargs="+")
     p.add_argument("--clean-only", action="store_true")
+    p.add_argument("--vertical-only", action="store_true", help="only the vertical elements (statsz_*.npz)")
     p.add_argument("--tag", default="", help="file-name tag of the stats (several code versions side by side)")
     p = sub.add_parser("fit")
     p.add_argument("--tag", default="")
@@ -197,14 +274,23 @@ def main(argv: list[str] | None = None) -> None:
                    help="each branch's threshold: at least this Gumbel quantile of the leave-one-out max Z "
                         "(two branches: the false-alarm rates add)")
     p.add_argument("--write", action="store_true")
+    p = sub.add_parser("fit-z", help="the vertical branch's floor and threshold (forcevert.py)")
+    p.add_argument("--tag", default="")
+    p.add_argument("--cal", nargs="+", required=True)
+    p.add_argument("--held-out", nargs="*", default=[])
+    p.add_argument("--margin", type=float, default=1.0)
+    p.add_argument("--quantile", type=float, default=0.99)
+    p.add_argument("--write", action="store_true")
     p = sub.add_parser("inject")
     p.add_argument("--held-out", nargs="+", required=True)
     p.add_argument("--tag", default="")
     a = ap.parse_args(argv)
     if a.cmd == "stats":
-        cmd_stats(a.dirs, a.clean_only, a.tag)
+        cmd_stats(a.dirs, a.clean_only, a.tag, a.vertical_only)
     elif a.cmd == "fit":
         cmd_fit(a)
+    elif a.cmd == "fit-z":
+        cmd_fit_z(a)
     else:
         cmd_inject(a)
 

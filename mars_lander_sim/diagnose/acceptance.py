@@ -214,8 +214,13 @@ def cv_chi2(J: np.ndarray, z: np.ndarray, blocks: np.ndarray, folds: int = CV_FO
 def box_rival(d: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     """The force scan's own answer as a rival (forcescan.py): a free force (world x, y) over the
     box it detected, linear in its two components (the elementary responses summed over the box):
-    (F N, z at the least-squares F, J (n, 2)); None unless the scan's box is what made the mismatch."""
+    (F N, z at the least-squares F, J (n, 2)); None unless the scan's box is what made the mismatch.
+    When the scan's detection is its vertical branch (forcevert.py, session 16): a free F_z over its box
+    (F (1,), J (n, 1)), whoever found the mismatch (forcevert.box_rival)."""
     fs_ = getattr(d, "force_scan_", None)
+    if fs_ and fs_.get("branch") == "vertical":
+        from mars_lander_sim.diagnose.forcevert import box_rival as vertical_rival
+        return vertical_rival(d)
     tz = getattr(d, "force_templates_z_", None)
     if not fs_ or not fs_.get("added") or tz is None:
         return None
@@ -351,7 +356,8 @@ def rivals(d: Any, z_term: np.ndarray, name: str, theta: np.ndarray | None = Non
         c_t = cv_chi2(J, z, blocks)
         c_c = cv_chi2(J, z, cfold.astype(float), folds=len(cnames))
         beats = judge(c_t, c_named) or judge(c_c, c_named_c)
-        out["rivals"].append({"name": "force_box", "params": {"F_x": float(F[0]), "F_y": float(F[1])},
+        out["rivals"].append({"name": "force_box", "params": dict(zip(("F_z",) if F.size == 1 else ("F_x", "F_y"),
+                                                                      (float(v) for v in F))),
                               "box_s": d.force_scan_["box_s"], "chi2": float(z @ z), "cv_chi2": c_t,
                               "cv_chi2_channels": c_c, "cv_chi2_named_channels": c_named_c,
                               "as_good_or_better": bool(beats)})

@@ -119,35 +119,37 @@ def stack_like(series: list[SignalSeries], per_channel: dict[str, FloatArray], t
 
 
 def element_stats(series: list[SignalSeries], H: list[dict[str, FloatArray]], times: dict[str, FloatArray],
-                  signal_names: dict[str, tuple[str, ...]], channels: tuple[str, ...] | None = None
-                  ) -> tuple[FloatArray, FloatArray]:
-    """(b (E, 2), G (E, 2, E, 2)): h_e^T Sigma^-1 r and h_e^T Sigma^-1 h_e' per element and
-    direction (world x, y), over the signals of ``channels`` (default all). ``H``: 2E residual
-    changes per newton (channel -> (T, n); E along x, then E along y)."""
+                  signal_names: dict[str, tuple[str, ...]], channels: tuple[str, ...] | None = None,
+                  axes: int = 2) -> tuple[FloatArray, FloatArray]:
+    """(b (E, k), G (E, k, E, k)): h_e^T Sigma^-1 r and h_e^T Sigma^-1 h_e' per element and
+    direction, over the signals of ``channels`` (default all). ``H``: k E residual changes per
+    newton (channel -> (T, n); E along the first direction, then E along the next, ...; k = ``axes``:
+    2 = world x, y, the horizontal scan; 1 = world z, the vertical one, forcevert.py)."""
     ser = [s for s in series if channels is None or s.channel in channels]
     st = Stacked.of(ser)
-    E = len(H) // 2
-    Hs = np.column_stack([stack_like(ser, h, times, signal_names) for h in H])          # (n, 2E)
-    Hs = Hs.reshape(len(st.r), 2, E).transpose(0, 2, 1).reshape(len(st.r), 2 * E)        # (n, [e, dir])
+    E = len(H) // axes
+    Hs = np.column_stack([stack_like(ser, h, times, signal_names) for h in H])          # (n, kE)
+    Hs = Hs.reshape(len(st.r), axes, E).transpose(0, 2, 1).reshape(len(st.r), axes * E)  # (n, [e, dir])
     SiH = st.solve(Hs)
-    return (SiH.T @ st.r).reshape(E, 2), (Hs.T @ SiH).reshape(E, 2, E, 2)
+    return (SiH.T @ st.r).reshape(E, axes), (Hs.T @ SiH).reshape(E, axes, E, axes)
 
 
 def box_estimates(b: FloatArray, G: FloatArray, min_len: int, max_len: int) -> tuple[FloatArray, FloatArray]:
-    """Per box [a, a + L) of elements: the least-squares force F (E, max_len + 1, 2), N, and its
-    covariance under Sigma, A^-1 (E, max_len + 1, 2, 2), N^2; NaN where no such box fits."""
-    E = b.shape[0]
-    cb = np.vstack([np.zeros((1, 2)), np.cumsum(b, axis=0)])
-    Gf = G.reshape(E, 2, E, 2).transpose(1, 3, 0, 2)                       # (2, 2, E, E)
-    C = np.zeros((2, 2, E + 1, E + 1))
+    """Per box [a, a + L) of elements: the least-squares force F (E, max_len + 1, k), N, and its
+    covariance under Sigma, A^-1 (E, max_len + 1, k, k), N^2; NaN where no such box fits
+    (k = b.shape[1] directions: 2 horizontal, 1 vertical)."""
+    E, k = b.shape
+    cb = np.vstack([np.zeros((1, k)), np.cumsum(b, axis=0)])
+    Gf = G.reshape(E, k, E, k).transpose(1, 3, 0, 2)                       # (k, k, E, E)
+    C = np.zeros((k, k, E + 1, E + 1))
     C[:, :, 1:, 1:] = np.cumsum(np.cumsum(Gf, axis=2), axis=3)
-    F = np.full((E, max_len + 1, 2), np.nan)
-    V = np.full((E, max_len + 1, 2, 2), np.nan)
+    F = np.full((E, max_len + 1, k), np.nan)
+    V = np.full((E, max_len + 1, k, k), np.nan)
     for L in range(min_len, min(max_len, E) + 1):
         a = np.arange(0, E - L + 1)
         e = a + L
-        A = (C[:, :, e, e] - C[:, :, a, e] - C[:, :, e, a] + C[:, :, a, a]).transpose(2, 0, 1)  # (S, 2, 2)
-        A = A + 1e-12 * np.abs(A).max() * np.eye(2)
+        A = (C[:, :, e, e] - C[:, :, a, e] - C[:, :, e, a] + C[:, :, a, a]).transpose(2, 0, 1)  # (S, k, k)
+        A = A + 1e-12 * np.abs(A).max() * np.eye(k)
         Ai = np.linalg.inv(A)
         F[a, L] = np.einsum("sij,sj->si", Ai, cb[e] - cb[a])
         V[a, L] = Ai
@@ -156,15 +158,17 @@ def box_estimates(b: FloatArray, G: FloatArray, min_len: int, max_len: int) -> t
 
 def floor_variance(estimates: list[tuple[FloatArray, FloatArray]], smooth: int = 5) -> FloatArray:
     """The clean model floor per box, s^2(a, L) (N^2 per axis), from clean recordings' box
-    estimates: mean |F|^2 / 2 less the statistical part tr(A^-1) / 2, floored at 0, averaged over
-    starts within +-``smooth`` elements (the floor's bursts come at no fixed instant)."""
+    estimates: mean |F|^2 / k less the statistical part tr(A^-1) / k (k directions: 2 horizontal,
+    1 vertical), floored at 0, averaged over starts within +-``smooth`` elements (the floor's bursts
+    come at no fixed instant)."""
     import warnings
 
     F = np.stack([f for f, _ in estimates])
     V = np.stack([v for _, v in estimates])
     with warnings.catch_warnings():  # boxes that run past the last element are NaN in every recording
         warnings.simplefilter("ignore", RuntimeWarning)
-        raw = np.nanmean((F ** 2).sum(-1) / 2.0 - np.trace(V, axis1=-2, axis2=-1) / 2.0, axis=0)
+        k = float(F.shape[-1])
+        raw = np.nanmean((F ** 2).sum(-1) / k - np.trace(V, axis1=-2, axis2=-1) / k, axis=0)
         raw = np.where(np.isfinite(raw), np.maximum(raw, 0.0), np.nan)
         out = np.full_like(raw, np.nan)
         for i in range(raw.shape[0]):
@@ -173,9 +177,11 @@ def floor_variance(estimates: list[tuple[FloatArray, FloatArray]], smooth: int =
 
 
 def box_q(F: FloatArray, V: FloatArray, s2: FloatArray) -> FloatArray:
-    """q(a, L) = F^T (s^2 I + A^-1)^-1 F: chi^2 with 2 degrees of freedom under the clean floor."""
-    C = V + s2[..., None, None] * np.eye(2)
-    C = np.where(np.isfinite(C), C, np.eye(2) * 1e30)
+    """q(a, L) = F^T (s^2 I + A^-1)^-1 F: chi^2 with k degrees of freedom under the clean floor
+    (k = F.shape[-1] directions)."""
+    k = F.shape[-1]
+    C = V + s2[..., None, None] * np.eye(k)
+    C = np.where(np.isfinite(C), C, np.eye(k) * 1e30)
     Fz = np.nan_to_num(F)
     return np.einsum("...i,...i->...", Fz, np.linalg.solve(C, Fz[..., None])[..., 0])
 
@@ -223,10 +229,18 @@ class NullTable(BaseModel):
     #: run the accelerometer branch (off in the shipped file: held out, it raised 1 false alarm in
     #: 6 clean recordings and located detected forces worse than the all-channel branch)
     accel_branch: bool = False
+    #: the vertical branch (world z, forcevert.py; scripts/calibrate_forcescan.py fit-z): its elements'
+    #: span after touchdown (s), its floor (N^2, same layout; far larger than s2 at contact, where the
+    #: touchdown impulse is vertical) and threshold (normal-equivalent Z, 1 degree of freedom); None /
+    #: empty: no vertical branch
+    span_z_s: float | None = None
+    s2_z: list[list[float]] = []
+    threshold_z: float | None = None
+    calibration_z: str = ""
 
-    def table(self, accel: bool = False) -> FloatArray:
-        """s2 (or ``s2_accel``) as (E, max_len + 1) with NaN where no box."""
-        rows = self.s2_accel if accel else self.s2
+    def table(self, accel: bool = False, vertical: bool = False) -> FloatArray:
+        """s2 (or ``s2_accel``, or ``s2_z``) as (E, max_len + 1) with NaN where no box."""
+        rows = self.s2_z if vertical else (self.s2_accel if accel else self.s2)
         E = len(rows)
         out = np.full((E, self.max_len + 1), np.nan)
         for a, row in enumerate(rows):
@@ -273,7 +287,7 @@ def best_box(F: FloatArray, V: FloatArray, s2: FloatArray) -> tuple[int, int, fl
     """(start element, length, normal-equivalent Z) of the box of largest q (``box_q``)."""
     q = box_q(F, V, s2)
     a, L = np.unravel_index(int(np.argmax(q)), q.shape)
-    return int(a), int(L), float(_z_equivalent(np.array([q[a, L]]), 2)[0])
+    return int(a), int(L), float(_z_equivalent(np.array([q[a, L]]), F.shape[-1])[0])
 
 
 def locate_box(F: FloatArray, V: FloatArray, s2: FloatArray, threshold: float) -> tuple[int, int]:
@@ -286,7 +300,7 @@ def locate_box(F: FloatArray, V: FloatArray, s2: FloatArray, threshold: float) -
     by injection: a 100 ms box at 30 ms found as [10, 140] ms, or as a 20 ms box at 380 ms).
     Returns (start element, length)."""
     q_floor = box_q(F, V, s2)
-    z = _z_equivalent(q_floor.ravel(), 2).reshape(q_floor.shape)
+    z = _z_equivalent(q_floor.ravel(), F.shape[-1]).reshape(q_floor.shape)
     sig = (z > threshold) & np.isfinite(F[..., 0])
     if not sig.any():
         a, L = np.unravel_index(int(np.argmax(q_floor)), q_floor.shape)
@@ -354,7 +368,6 @@ def templates(d: Any) -> tuple[list[SignalSeries], list[dict[str, FloatArray]], 
     times and signal names per channel, and the element starts (recording clock, s). Keeps the
     elementary runs' normalised residual vectors in ``d.force_templates_z_`` (propose.py)."""
     from mars_lander_sim.diagnose import align as al
-    from mars_lander_sim.diagnose.detect import series_of
 
     rec = d.recording_
     rows = template_rows(float(d.nominal_run_.t_touch[0]))
@@ -368,10 +381,21 @@ def templates(d: Any) -> tuple[list[SignalSeries], list[dict[str, FloatArray]], 
         zk.append(d._zvec(pk))
     t_elem = rows[: len(rows) // 2, 0] + d.alignment_.offset
     d.force_templates_z_ = (zk, t_elem, ELEM_N)  # the proposal's time-local bases (propose.py)
+    ser, times, names = scan_inputs(d)
+    return ser, H, times, names, t_elem
+
+
+def scan_inputs(d: Any) -> tuple[list[SignalSeries], dict[str, FloatArray], dict[str, tuple[str, ...]]]:
+    """The residual series of a Diagnoser ``d`` after its model uncertainty (detect.series_of, with the
+    drift terms, from 50 ms before touchdown), times and signal names per channel: the scan's inputs."""
+    from mars_lander_sim.diagnose.detect import series_of
+
+    rec = d.recording_
+    r0 = d.residuals_before_
     times = {n: rec.channels[n].t for n in r0}
     names = {n: rec.profile.channels[n].signals for n in r0}
     ser = series_of(r0, times, d.alignment_.sigma, d.basis_, names, d.alignment_.t_touch_rec - 0.05, d.interp_var_)
-    return ser, H, times, names, t_elem
+    return ser, times, names
 
 
 def detect(d: Any, found: list[Any]) -> list[Any]:
@@ -405,18 +429,29 @@ def detect(d: Any, found: list[Any]) -> list[Any]:
                      "force_world_n": list(hit.force_n), "z_accel": hit.z_accel, "detected": hit.detected,
                      "z_accel_floor": None if not np.isfinite(hit.z_acc_floor) else hit.z_acc_floor,
                      "threshold_accel": null.threshold_accel, "branch": hit.branch, "added": False}
+    from mars_lander_sim.diagnose import forcevert
+    vz = forcevert.run(d, ser, times, names, null)  # the vertical axis (session 16), None without its floor
+    d.force_scan_["vertical"] = vz
+    if vz is not None and vz["detected"] and not hit.detected:  # the vertical branch is the scan's detection
+        d.force_scan_.update(box_s_horizontal=d.force_scan_["box_s"], box_s=list(vz["box_s"]), onset_s=vz["box_s"][0],
+                             force_world_n=[0.0, 0.0, vz["force_z_n"]], detected=True, branch="vertical")
+        hit = ForceHit(t0=vz["box_s"][0], t1=vz["box_s"][1], z=vz["z"], force_n=(0.0, 0.0), onset=vz["box_s"][0],
+                       z_accel=0.0, detected=True, branch="vertical")
     if not hit.detected or (corroborated(found, d.threshold) and any(m.channel == acc for m in found)):
         return found  # the other detectors' corroborated mismatch, on the accelerometer too, stands as it is
     d.force_scan_["added"] = True
     t_on = max(hit.onset, d.alignment_.t_touch_rec - 0.005)
-    z_peak = hit.z if hit.branch == "all" else hit.z_acc_floor
+    z_peak = hit.z if hit.branch in ("all", "vertical") else hit.z_acc_floor
     by_sig = {(m.channel, m.signal): m for m in found}
-    for sig in rec.profile.channels[acc].signals[-3:-1]:  # the horizontal body axes (f_x, f_y)
+    sigs = rec.profile.channels[acc].signals
+    # the horizontal body axes (f_x, f_y: two signals, corroborated), or the vertical one (f_z, flagged
+    # against the vertical branch's own calibrated threshold: corroborated as a scan's flag is)
+    for sig in (sigs[-1:] if hit.branch == "vertical" else sigs[-3:-1]):
         m = by_sig.get((acc, sig))
         if m is None:
             by_sig[(acc, sig)] = SignalMismatch(channel=acc, signal=sig, onset=t_on, end=hit.t1,
                                                 peak_score=z_peak, rms_over_noise=0.0, leg=None, scan_z=z_peak,
-                                                source="force")
+                                                source="force", scan_flagged=hit.branch == "vertical")
         else:
             m.onset, m.end, m.scan_z = min(m.onset, t_on), max(m.end, hit.t1), z_peak
     return sorted(by_sig.values(), key=lambda m: m.onset)
