@@ -204,7 +204,7 @@ def cmd_fit_z(a: argparse.Namespace) -> None:
                "threshold_z": round(thr, 3),
                "calibration_z": f"scripts/calibrate_forcescan.py fit-z --cal {' '.join(a.cal)} --quantile {a.quantile} "
                                 f"--margin {a.margin}: {len(cal)} clean recordings, leave-one-out max Z {loo.max():.2f}; "
-                                f"threshold max(largest, Gumbel {a.quantile} quantile) x margin"}
+                                f"threshold max(largest, Gumbel {a.quantile} quantile) x margin" + (f" ({a.note})" if a.note else "")}
         text = path.read_text()
         head = text[: text.index("elem_s:")]
         data = {k: v for k, v in nt.model_dump().items() if k not in upd}
@@ -280,6 +280,7 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--held-out", nargs="*", default=[])
     p.add_argument("--margin", type=float, default=1.0)
     p.add_argument("--quantile", type=float, default=0.99)
+    p.add_argument("--note", default="", help="what the --cal corpora are (kept in calibration_z)")
     p.add_argument("--write", action="store_true")
     p = sub.add_parser("inject")
     p.add_argument("--held-out", nargs="+", required=True)

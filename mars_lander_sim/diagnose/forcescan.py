@@ -27,6 +27,10 @@ chi^2 table.
 Onset: the start of the box of largest q, refined on the accelerometer alone at its sample rate
 (:func:`refine_onset`: the change point of the accelerometer residual projected on the fitted
 force's direction, within one element of the box start).
+
+The vertical axis (world z, session 16) is a separate branch with its own templates, floor and
+threshold (forcevert.py): the same box sums with one direction (``element_stats(..., axes=1)``,
+``box_estimates`` for any number of directions), run after the horizontal scan in :func:`detect`.
 """
 from __future__ import annotations
 
@@ -409,7 +413,13 @@ def detect(d: Any, found: list[Any]) -> list[Any]:
     the recording has no accelerometer, or its profile is not the one the floor was calibrated on
     (a clean flight-profile recording crossed the drop-rig floor: 9.4 x on f_x). Keeps the templates
     in ``d.force_templates_`` (series, H, times, names, element starts) for the pad scan's body rival
-    (padforce.detect, which runs after this)."""
+    (padforce.detect, which runs after this).
+
+    The vertical branch (forcevert.run, when the floor has one) runs after it; its result is
+    ``d.force_scan_["vertical"]``. When the horizontal scan does not detect and the vertical one does,
+    the scan's detection is the vertical box (``branch`` "vertical", ``box_s``, ``onset_s``; the
+    horizontal box kept as ``box_s_horizontal``) and, on the same rule, the accelerometer's f_z is
+    added (flagged against the vertical branch's calibrated threshold: ``scan_flagged``)."""
     from mars_lander_sim.diagnose.locate import SignalMismatch, corroborated
 
     d.force_scan_ = None
