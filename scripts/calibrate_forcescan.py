@@ -182,7 +182,8 @@ def cmd_fit_z(a: argparse.Namespace) -> None:
                   + ", ".join(f"{np.sqrt(v):.0f}" for v in col[::5] if np.isfinite(v)))
     if a.held_out:
         H = load_z(a.held_out, a.tag)
-        fa, det = [], []
+        fa: list[bool] = []
+        det: list[bool] = []
         for s, (F, V) in zip(H, estimates(H, lo, hi)):
             E = min(s2.shape[0], F.shape[0])
             z = fs.best_box(F[:E], V[:E], s2[:E])[2]

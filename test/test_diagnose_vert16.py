@@ -11,7 +11,7 @@ import pytest
 from mars_lander_sim.core.extensions.plugins import SimContext
 from mars_lander_sim.diagnose import forcescan as fs
 from mars_lander_sim.diagnose import forcevert as fv
-from mars_lander_sim.diagnose.boxpropose import BodyForceBoxTerm
+from mars_lander_sim.diagnose.boxpropose import EDGE_S, BodyForceBoxTerm
 
 
 def _wrench(rows: np.ndarray, t: float) -> np.ndarray:
@@ -21,7 +21,13 @@ def _wrench(rows: np.ndarray, t: float) -> np.ndarray:
 
 
 def test_vertical_elements_sum_to_a_box_with_the_horizontal_impulse() -> None:
+    from mars_lander_sim.diagnose import fastlaws
+
+    assert fv.EDGE_S == EDGE_S == fastlaws._EDGE_S and fv.VerticalBoxes.fast_law == "body_box"
+    assert [p.name for p in fv.VerticalBoxes.params] == [p.name for p in BodyForceBoxTerm.params]
     rows = fv.template_rows_z(0.007)
+    ctx = SimContext(g=3.71, mass=800.0, normal=np.array([0.0, 0.0, 1.0]), n_samples=len(rows))
+    assert np.array_equal(fv.VerticalBoxes(rows, ctx).body_wrench(0.05, {})[0], _wrench(rows, 0.05))
     starts = fv.element_starts(rows)
     assert rows.shape == (int(round((fv.SPAN_Z_S + fs.ELEM_S) / fs.ELEM_S)), 8)
     assert np.allclose(np.diff(starts), fs.ELEM_S) and np.isclose(starts[0], 0.007 - fs.ELEM_S)

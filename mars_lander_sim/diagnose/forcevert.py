@@ -8,14 +8,14 @@ after touchdown was named ``propellant_slosh``). This module is the same matched
 * the template is the model's own response to a vertical force, simulated like the horizontal
   elements (one batch of ``E_z`` elementary boxes, 10 ms apart, from 10 ms before the simulated
   touchdown to ``SPAN_Z_S`` after it, ``ELEM_N`` newtons each). An element is a trapezoid of
-  boxpropose.BodyForceBoxTerm (F_W = (0, 0, ELEM_N) w(t - t_0; T), w with EDGE_S = 5 ms linear edges,
+  ``VerticalBoxes`` (boxpropose.BodyForceBoxTerm's form: F_W = (0, 0, ELEM_N) w(t - t_0; T), w with EDGE_S = 5 ms linear edges,
   t_0 = s_e - EDGE_S / 2, T = ELEM_S + EDGE_S, s_e the element's start): consecutive trapezoids sum to
   a box of 5 ms edges, the same impulse ELEM_N ELEM_S as the horizontal element, and the term has a
   compiled law (fastlaws "body_box"), so the batch runs at the fast path's speed. The force acts
   through the same contact and gear dynamics as any body force (Newton-Euler, the paper's Eq. 7-8).
 * a box of F_z on [t_a, t_b) leaves r = F_z sum_{e in [a, b)} h_{e,z} + noise to first order; its
   least-squares F_z and variance come from forcescan.element_stats / box_estimates with one
-  direction (k = 1), and q(a, L) = F_z^2 / (s_z^2(a, L) + A^-1) is chi^2 with 1 degree of freedom
+  direction (k = 1, boxsums.py), and q(a, L) = F_z^2 / (s_z^2(a, L) + A^-1) is chi^2 with 1 degree of freedom
   under the clean floor s_z^2 (N^2), **calibrated separately** on clean recordings
   (scripts/calibrate_forcescan.py stats --vertical-only, fit-z): the vertical residual holds the
   touchdown impulse, and its floor at contact is far above the horizontal one (docs/diagnose.md,
@@ -37,9 +37,33 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from mars_lander_sim.diagnose.forcescan import ELEM_N, ELEM_S, NullTable, box_estimates, best_box, element_stats, locate_box
+from mars_lander_sim.core.extensions.plugins import Param, Term
+from mars_lander_sim.diagnose.boxsums import ELEM_N, ELEM_S, best_box, box_estimates, element_stats, locate_box
 
 FloatArray = NDArray[np.float64]
+
+#: The elements' linear edges, s: boxpropose.EDGE_S (the compiled "body_box" law's edge, fastlaws._EDGE_S;
+#: test_diagnose_vert16.py checks both; not imported: boxpropose reaches forcescan, which calls this module).
+EDGE_S = 0.005
+
+
+class VerticalBoxes(Term):
+    """The vertical elements (module doc; not a candidate): boxpropose.BodyForceBoxTerm's form and
+    parameter layout, F_W = (F_x, F_y, F_z) w(t - t_0; T) N (world), M_B = (M_x, M_y, M_z) w N m (body),
+    w = clip(min(tau, T - tau) / EDGE_S, 0, 1), tau = t - t_0 (sim clock, s); its compiled law is the
+    same ("body_box", fastlaws.py)."""
+
+    name = "vertical_boxes"
+    fast_law = "body_box"
+    params = (Param("F_x", "N", -5000.0, 5000.0, 100.0), Param("F_y", "N", -5000.0, 5000.0, 100.0),
+              Param("F_z", "N", -5000.0, 5000.0, 100.0), Param("M_x", "N m", -8000.0, 8000.0, 100.0),
+              Param("M_y", "N m", -8000.0, 8000.0, 100.0), Param("M_z", "N m", -8000.0, 8000.0, 100.0),
+              Param("t_0", "s", -1.0, 1e4, 0.01, null=0.0), Param("T", "s", 0.01, 0.6, 0.02, null=0.1))
+
+    def body_wrench(self, t: float, s: dict[str, Any]) -> tuple[FloatArray, FloatArray]:
+        tau = t - self.theta[:, 6]
+        w = np.clip(np.minimum(tau, self.theta[:, 7] - tau) / EDGE_S, 0.0, 1.0)
+        return self.theta[:, 0:3] * w[:, None], self.theta[:, 3:6] * w[:, None]
 
 #: Elementary vertical boxes start from 10 ms before the simulated touchdown to SPAN_Z_S after it, s
 #: (longer than the horizontal SPAN_S: a late slam from 400 ms lasts up to 120 ms).
@@ -47,10 +71,8 @@ SPAN_Z_S = 0.50
 
 
 def template_rows_z(t_touch_sim: float) -> FloatArray:
-    """Parameter rows (E_z, 8) of boxpropose.BodyForceBoxTerm for the vertical elements (module doc):
+    """Parameter rows (E_z, 8) of ``VerticalBoxes`` for the vertical elements (module doc):
     F = (0, 0, ELEM_N) N, M = 0, t_0 = s_e - EDGE_S / 2 (sim clock, s), T = ELEM_S + EDGE_S (s)."""
-    from mars_lander_sim.diagnose.boxpropose import EDGE_S
-
     starts = t_touch_sim + np.arange(-ELEM_S, SPAN_Z_S - 1e-9, ELEM_S)
     rows = np.zeros((starts.size, 8))
     rows[:, 2] = ELEM_N
@@ -61,8 +83,6 @@ def template_rows_z(t_touch_sim: float) -> FloatArray:
 
 def element_starts(rows: FloatArray) -> FloatArray:
     """The elements' starts s_e (sim clock, s) of ``template_rows_z`` rows."""
-    from mars_lander_sim.diagnose.boxpropose import EDGE_S
-
     return rows[:, 6] + 0.5 * EDGE_S
 
 
@@ -71,11 +91,10 @@ def templates_z(d: Any) -> tuple[list[dict[str, FloatArray]], list[FloatArray], 
     (H_z: E_z residual changes per newton, channel -> (T, n); their normalised residual vectors z_k
     (zvector order, for the rival); element starts, recording clock, s)."""
     from mars_lander_sim.diagnose import align as al
-    from mars_lander_sim.diagnose.boxpropose import BodyForceBoxTerm
 
     rec = d.recording_
     rows = template_rows_z(float(d.nominal_run_.t_touch[0]))
-    run = d._run([(BodyForceBoxTerm, rows)], len(rows))
+    run = d._run([(VerticalBoxes, rows)], len(rows))
     r0 = d.residuals_before_
     H, zk = [], []
     for k in range(len(rows)):
@@ -87,7 +106,7 @@ def templates_z(d: Any) -> tuple[list[dict[str, FloatArray]], list[FloatArray], 
 
 
 def scan_z(series: list[Any], Hz: list[dict[str, FloatArray]], times: dict[str, FloatArray],
-           signal_names: dict[str, tuple[str, ...]], t_elem_rec: FloatArray, null: NullTable) -> dict[str, Any]:
+           signal_names: dict[str, tuple[str, ...]], t_elem_rec: FloatArray, null: Any) -> dict[str, Any]:
     """The vertical scan against the calibrated floor ``null.s2_z`` and ``null.threshold_z``:
     {"z", "threshold", "box_s" (recording clock), "force_z_n" (N, world z), "detected"}."""
     b, G = element_stats(series, Hz, times, signal_names, axes=1)
@@ -103,7 +122,7 @@ def scan_z(series: list[Any], Hz: list[dict[str, FloatArray]], times: dict[str, 
 
 
 def run(d: Any, series: list[Any], times: dict[str, FloatArray], names: dict[str, tuple[str, ...]],
-        null: NullTable) -> dict[str, Any] | None:
+        null: Any) -> dict[str, Any] | None:
     """The vertical branch of forcescan.detect on a Diagnoser ``d`` (series, times, names: the scan's
     inputs, forcescan.templates), or None when the floor has no vertical branch. Keeps the elements'
     normalised residual vectors in ``d.force_templates_zv_`` = (z_k, element starts, ELEM_N) for the
