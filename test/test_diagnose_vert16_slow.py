@@ -15,6 +15,7 @@ import yaml
 pytestmark = pytest.mark.slow
 
 
+@pytest.mark.timeout(1800)  # a corpus of 3 at the truth's step and one whole diagnosis: ~90 CPU s, 5-10 min at load 8
 def test_a_late_vertical_box_is_detected_on_z_and_not_named(tmp_path: Path) -> None:
     from outside_dev_effects16 import NEW16
 
