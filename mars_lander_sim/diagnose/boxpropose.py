@@ -42,14 +42,12 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
-from mars_lander_sim.core.extensions.plugins import Param, Term
+from mars_lander_sim.diagnose.boxterm import EDGE_S as EDGE_S  # re-exported: the term lives in boxterm.py
+from mars_lander_sim.diagnose.boxterm import NAME, BodyForceBoxTerm
 from mars_lander_sim.diagnose.propose import noise_ratio
 
 FloatArray = NDArray[np.float64]
 
-#: Edge of the proposed box, s: a smooth start for the finite differences in t_0 and T over the
-#: model's 0.5 ms step after the impact window (a sharper edge moves the response in steps).
-EDGE_S = 0.005
 #: The scoring window runs this long after the box's end, s (the pose's displacement lingers).
 AFTER_S = 0.25
 #: least_squares evaluations of the box fit (each one batch of 9 rows).
@@ -62,23 +60,6 @@ T_MAX_S = 0.30
 #: held-out channel constrains).
 UNIT = 400.0
 PRIOR_SD = 2000.0
-NAME = "body_force_box"
-
-
-class BodyForceBoxTerm(Term):
-    """The proposal's form (module doc), never named: F_W = F w(t - t_0; T) (N, world),
-    M_B = M w(t - t_0; T) (N m, body); t_0 sim clock, s; T s. F = M = 0 is absent."""
-
-    name = NAME
-    params = (Param("F_x", "N", -5000.0, 5000.0, 100.0), Param("F_y", "N", -5000.0, 5000.0, 100.0),
-              Param("F_z", "N", -5000.0, 5000.0, 100.0), Param("M_x", "N m", -8000.0, 8000.0, 100.0),
-              Param("M_y", "N m", -8000.0, 8000.0, 100.0), Param("M_z", "N m", -8000.0, 8000.0, 100.0),
-              Param("t_0", "s", -1.0, 1e4, 0.01, null=0.0), Param("T", "s", 0.01, 0.6, 0.02, null=0.1))
-
-    def body_wrench(self, t: float, s: dict[str, Any]) -> tuple[FloatArray, FloatArray]:
-        tau = t - self.theta[:, 6]
-        w = np.clip(np.minimum(tau, self.theta[:, 7] - tau) / EDGE_S, 0.0, 1.0)
-        return self.theta[:, 0:3] * w[:, None], self.theta[:, 3:6] * w[:, None]
 
 
 def channel_groups(d: Any) -> FloatArray:

@@ -8,6 +8,7 @@ share them without importing each other (the import contract forbids cycles).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -152,3 +153,22 @@ def locate_box(F: FloatArray, V: FloatArray, s2: FloatArray, threshold: float) -
     q0 = np.where(sig, box_q(F, V, np.zeros(F.shape[:2])), -np.inf)
     a, L = np.unravel_index(int(np.argmax(q0)), q0.shape)
     return int(a), int(L)
+
+
+def element_responses(d: Any, cls: Any, rows: FloatArray) -> tuple[list[dict[str, FloatArray]], list[FloatArray]]:
+    """The elementary boxes of term class ``cls`` at parameter rows ``rows`` for a Diagnoser ``d``,
+    simulated in one batch (the force scan's horizontal elements, forcescan.py, and its vertical ones,
+    forcevert.py): per element the residual change per newton, channel -> (r_nominal - r_element) /
+    ELEM_N (T, n), and the element run's normalised residual vector (zvector order)."""
+    from mars_lander_sim.diagnose import align as al
+
+    rec = d.recording_
+    run = d._run([(cls, rows)], len(rows))
+    r0 = d.residuals_before_
+    H, zk = [], []
+    for k in range(len(rows)):
+        pk = d._pred(run, k)
+        rk = al.residuals(rec, pk, d.alignment_.offset, d.alignment_.t_touch_rec)
+        H.append({n: (r0[n] - rk[n]) / ELEM_N for n in r0})
+        zk.append(d._zvec(pk))
+    return H, zk

@@ -238,7 +238,7 @@ def _force_box(t: float, th: Any, elem: float, outF: Any) -> None:
 
 @_jit
 def _body_box(t: float, th: Any, edge: float, outF: Any, outM: Any) -> None:
-    """boxpropose.BodyForceBoxTerm: F_W = (F_x, F_y, F_z) w (N, world), M_B = (M_x, M_y, M_z) w
+    """boxterm.BodyForceBoxTerm: F_W = (F_x, F_y, F_z) w (N, world), M_B = (M_x, M_y, M_z) w
     (N m, body), w = clip(min(tau, T - tau) / edge, 0, 1), tau = t - t_0 (s); theta (n, 8)."""
     for n in range(th.shape[0]):
         tau = t - th[n, 6]
@@ -310,7 +310,7 @@ class _Law:
 
 _PAD_KIND = {"soil_no_rebound": 0, "springback": 1, "pad_friction": 2, "soil_stiffness": 3}
 _ELEM_S = 0.01  # s, forcescan.ELEM_S (test_diagnose_fastlaws.py checks it)
-_EDGE_S = 0.005  # s, boxpropose.EDGE_S (test_diagnose_simcount15.py checks it)
+_EDGE_S = 0.005  # s, boxterm.EDGE_S (test_diagnose_simcount15.py checks it)
 #: the kinds a term class may name by its own ``fast_law`` attribute (candidates.py, sensors.py,
 #: forcescan.py set it on the library's classes; read from the class itself, so a subclass, whose
 #: hooks may differ, takes the generic path unless it sets it again)
@@ -320,7 +320,7 @@ KINDS = ("strut_friction", "soil_no_rebound", "slosh", "com", "misalignment", "s
 #: (the same rule as the class dict's: a subclass, e.g. onset.probed's, keeps the generic path); the
 #: proposal's late body-force box took 34.6 of rec_006's 126 CPU s on the hooks (docs/diagnose.md,
 #: "Diagnosis speed, session 15")
-EXTERNAL = {("mars_lander_sim.diagnose.boxpropose", "BodyForceBoxTerm"): "body_box"}
+EXTERNAL = {("mars_lander_sim.diagnose.boxterm", "BodyForceBoxTerm"): "body_box"}
 
 
 def _kind(cls: type) -> Any:

@@ -46,7 +46,7 @@ from mars_lander_sim.common.errors import ConfigError
 from mars_lander_sim.common.paths import config_file
 from mars_lander_sim.common.yamlconfig import read_mapping, validate
 from mars_lander_sim.core.extensions.plugins import Param, Term
-from mars_lander_sim.diagnose.boxsums import (ELEM_N, ELEM_S, Stacked, best_box, box_estimates, box_q,
+from mars_lander_sim.diagnose.boxsums import (ELEM_N, ELEM_S, Stacked, best_box, box_estimates, box_q, element_responses,
                                               element_stats, floor_variance, locate_box, stack_like)
 from mars_lander_sim.diagnose.detect import SignalSeries
 
@@ -241,18 +241,8 @@ def templates(d: Any) -> tuple[list[SignalSeries], list[dict[str, FloatArray]], 
     (detect.series_of, with the drift terms), the 2E elementary responses per newton (one batch),
     times and signal names per channel, and the element starts (recording clock, s). Keeps the
     elementary runs' normalised residual vectors in ``d.force_templates_z_`` (propose.py)."""
-    from mars_lander_sim.diagnose import align as al
-
-    rec = d.recording_
     rows = template_rows(float(d.nominal_run_.t_touch[0]))
-    run = d._run([(ForceBoxes, rows)], len(rows))
-    r0 = d.residuals_before_
-    H, zk = [], []
-    for k in range(len(rows)):
-        pk = d._pred(run, k)
-        rk = al.residuals(rec, pk, d.alignment_.offset, d.alignment_.t_touch_rec)
-        H.append({n: (r0[n] - rk[n]) / ELEM_N for n in r0})
-        zk.append(d._zvec(pk))
+    H, zk = element_responses(d, ForceBoxes, rows)
     t_elem = rows[: len(rows) // 2, 0] + d.alignment_.offset
     d.force_templates_z_ = (zk, t_elem, ELEM_N)  # the proposal's time-local bases (propose.py)
     ser, times, names = scan_inputs(d)

@@ -8,7 +8,7 @@ after touchdown was named ``propellant_slosh``). This module is the same matched
 * the template is the model's own response to a vertical force, simulated like the horizontal
   elements (one batch of ``E_z`` elementary boxes, 10 ms apart, from 10 ms before the simulated
   touchdown to ``SPAN_Z_S`` after it, ``ELEM_N`` newtons each). An element is a trapezoid of
-  ``VerticalBoxes`` (boxpropose.BodyForceBoxTerm's form: F_W = (0, 0, ELEM_N) w(t - t_0; T), w with EDGE_S = 5 ms linear edges,
+  ``VerticalBoxes`` (boxterm.BodyForceBoxTerm's form: F_W = (0, 0, ELEM_N) w(t - t_0; T), w with EDGE_S = 5 ms linear edges,
   t_0 = s_e - EDGE_S / 2, T = ELEM_S + EDGE_S, s_e the element's start): consecutive trapezoids sum to
   a box of 5 ms edges, the same impulse ELEM_N ELEM_S as the horizontal element, and the term has a
   compiled law (fastlaws "body_box"), so the batch runs at the fast path's speed. The force acts
@@ -17,9 +17,9 @@ after touchdown was named ``propellant_slosh``). This module is the same matched
   least-squares F_z and variance come from forcescan.element_stats / box_estimates with one
   direction (k = 1, boxsums.py), and q(a, L) = F_z^2 / (s_z^2(a, L) + A^-1) is chi^2 with 1 degree of freedom
   under the clean floor s_z^2 (N^2), **calibrated separately** on clean recordings
-  (scripts/calibrate_forcescan.py stats --vertical-only, fit-z): the vertical residual holds the
-  touchdown impulse, and its floor at contact is far above the horizontal one (docs/diagnose.md,
-  "Vertical body forces, session 16").
+  (scripts/calibrate_forcescan.py stats --vertical-only, fit-z). Measured, its floor is not larger
+  at contact than the horizontal one (29 N at touchdown rising to ~95 N at 400 ms for 20 ms boxes,
+  against a flat 66-80 N; docs/diagnose.md, "Vertical body forces, session 16").
 * the branch detects when max Z over its boxes exceeds ``threshold_z`` (config/diagnose_force_null.yaml);
   its box is located like the horizontal one (forcescan.locate_box).
 
@@ -37,33 +37,21 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from mars_lander_sim.core.extensions.plugins import Param, Term
-from mars_lander_sim.diagnose.boxsums import ELEM_N, ELEM_S, best_box, box_estimates, element_stats, locate_box
+from mars_lander_sim.diagnose.boxterm import EDGE_S, BodyForceBoxTerm
+from mars_lander_sim.diagnose.boxsums import (ELEM_N, ELEM_S, best_box, box_estimates, element_responses, element_stats,
+                                              locate_box)
 
 FloatArray = NDArray[np.float64]
 
-#: The elements' linear edges, s: boxpropose.EDGE_S (the compiled "body_box" law's edge, fastlaws._EDGE_S;
-#: test_diagnose_vert16.py checks both; not imported: boxpropose reaches forcescan, which calls this module).
-EDGE_S = 0.005
-
-
-class VerticalBoxes(Term):
-    """The vertical elements (module doc; not a candidate): boxpropose.BodyForceBoxTerm's form and
+class VerticalBoxes(BodyForceBoxTerm):
+    """The vertical elements (module doc; not a candidate): boxterm.BodyForceBoxTerm's form and
     parameter layout, F_W = (F_x, F_y, F_z) w(t - t_0; T) N (world), M_B = (M_x, M_y, M_z) w N m (body),
     w = clip(min(tau, T - tau) / EDGE_S, 0, 1), tau = t - t_0 (sim clock, s); its compiled law is the
-    same ("body_box", fastlaws.py)."""
+    same ("body_box", fastlaws.py; set again: a subclass takes the generic path otherwise)."""
 
     name = "vertical_boxes"
     fast_law = "body_box"
-    params = (Param("F_x", "N", -5000.0, 5000.0, 100.0), Param("F_y", "N", -5000.0, 5000.0, 100.0),
-              Param("F_z", "N", -5000.0, 5000.0, 100.0), Param("M_x", "N m", -8000.0, 8000.0, 100.0),
-              Param("M_y", "N m", -8000.0, 8000.0, 100.0), Param("M_z", "N m", -8000.0, 8000.0, 100.0),
-              Param("t_0", "s", -1.0, 1e4, 0.01, null=0.0), Param("T", "s", 0.01, 0.6, 0.02, null=0.1))
 
-    def body_wrench(self, t: float, s: dict[str, Any]) -> tuple[FloatArray, FloatArray]:
-        tau = t - self.theta[:, 6]
-        w = np.clip(np.minimum(tau, self.theta[:, 7] - tau) / EDGE_S, 0.0, 1.0)
-        return self.theta[:, 0:3] * w[:, None], self.theta[:, 3:6] * w[:, None]
 
 #: Elementary vertical boxes start from 10 ms before the simulated touchdown to SPAN_Z_S after it, s
 #: (longer than the horizontal SPAN_S: a late slam from 400 ms lasts up to 120 ms).
@@ -90,18 +78,8 @@ def templates_z(d: Any) -> tuple[list[dict[str, FloatArray]], list[FloatArray], 
     """The vertical elements of a Diagnoser ``d`` after its model uncertainty, simulated in one batch:
     (H_z: E_z residual changes per newton, channel -> (T, n); their normalised residual vectors z_k
     (zvector order, for the rival); element starts, recording clock, s)."""
-    from mars_lander_sim.diagnose import align as al
-
-    rec = d.recording_
     rows = template_rows_z(float(d.nominal_run_.t_touch[0]))
-    run = d._run([(VerticalBoxes, rows)], len(rows))
-    r0 = d.residuals_before_
-    H, zk = [], []
-    for k in range(len(rows)):
-        pk = d._pred(run, k)
-        rk = al.residuals(rec, pk, d.alignment_.offset, d.alignment_.t_touch_rec)
-        H.append({n: (r0[n] - rk[n]) / ELEM_N for n in r0})
-        zk.append(d._zvec(pk))
+    H, zk = element_responses(d, VerticalBoxes, rows)
     return H, zk, element_starts(rows) + d.alignment_.offset
 
 

@@ -1,0 +1,35 @@
+"""The body-force box term: the late body-force box's form (boxpropose.py's proposal, acceptance's
+box rivals) and the force scan's vertical elements (forcevert.VerticalBoxes) share it; kept here,
+below both, so that neither has to import the other (forcescan -> forcevert -> boxpropose -> latebody
+-> forcescan was an import cycle)."""
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mars_lander_sim.core.extensions.plugins import Param, Term
+
+FloatArray = NDArray[np.float64]
+
+#: Edge of the proposed box, s: a smooth start for the finite differences in t_0 and T over the
+#: model's 0.5 ms step after the impact window (a sharper edge moves the response in steps).
+EDGE_S = 0.005
+NAME = "body_force_box"
+
+
+class BodyForceBoxTerm(Term):
+    """The proposal's form (module doc), never named: F_W = F w(t - t_0; T) (N, world),
+    M_B = M w(t - t_0; T) (N m, body); t_0 sim clock, s; T s. F = M = 0 is absent."""
+
+    name = NAME
+    params = (Param("F_x", "N", -5000.0, 5000.0, 100.0), Param("F_y", "N", -5000.0, 5000.0, 100.0),
+              Param("F_z", "N", -5000.0, 5000.0, 100.0), Param("M_x", "N m", -8000.0, 8000.0, 100.0),
+              Param("M_y", "N m", -8000.0, 8000.0, 100.0), Param("M_z", "N m", -8000.0, 8000.0, 100.0),
+              Param("t_0", "s", -1.0, 1e4, 0.01, null=0.0), Param("T", "s", 0.01, 0.6, 0.02, null=0.1))
+
+    def body_wrench(self, t: float, s: dict[str, Any]) -> tuple[FloatArray, FloatArray]:
+        tau = t - self.theta[:, 6]
+        w = np.clip(np.minimum(tau, self.theta[:, 7] - tau) / EDGE_S, 0.0, 1.0)
+        return self.theta[:, 0:3] * w[:, None], self.theta[:, 3:6] * w[:, None]
