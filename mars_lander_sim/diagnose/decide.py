@@ -98,7 +98,7 @@ def joint_refine(d: Any, mask: np.ndarray) -> list[str]:
             continue
         z = d._batch_z([(name, x)])[0]
         J = jw.unwhite(Jw)
-        cov = robust_cov(Jw, w, blocks, Uw, groups)
+        cov = robust_cov(Jw, w, blocks, Uw, groups, J_raw=J)
         std = np.sqrt(np.maximum(np.diag(cov), 0.0))
         k = len(cls.params)
         c = float(z @ z)

@@ -176,7 +176,7 @@ def run_problems(problems: list[Problem], evaluate: Callable[[list[tuple[str, Fl
 
 
 def robust_cov(J: FloatArray, z: FloatArray, blocks: FloatArray, U: FloatArray | None = None,
-               groups: FloatArray | None = None) -> FloatArray:
+               groups: FloatArray | None = None, J_raw: FloatArray | None = None) -> FloatArray:
     """Covariance (k, k) of the parameters at an optimum, in their units squared.
 
     The block-robust (cluster sandwich) part of the module docstring, plus, given the model's own
@@ -187,8 +187,8 @@ def robust_cov(J: FloatArray, z: FloatArray, blocks: FloatArray, U: FloatArray |
     during the fit, so their error is the same in every time block: at the optimum the block
     scores sum to zero and the sandwich cannot see it; a linearised least-squares estimate moves
     by -A^-1 J^T dz for a residual change dz, hence the second term. Given signal ``groups``, the
-    third term is their delete-one-group jackknife (:func:`group_jackknife_cov`): the form error.
-    NaN when A is singular.
+    third term is their delete-one-group jackknife (:func:`group_jackknife_cov`): the form error;
+    ``J_raw``: the unwhitened Jacobian where J is whitened (decide.joint_refine). NaN when A is singular.
     """
     k = J.shape[1]
     A = J.T @ J
@@ -208,31 +208,34 @@ def robust_cov(J: FloatArray, z: FloatArray, blocks: FloatArray, U: FloatArray |
         G = Ainv @ (J.T @ U)
         C = C + G @ G.T
     if groups is not None:  # the spread between signal groups: the candidate's form (below)
-        Cj = group_jackknife_cov(J, z, groups)
+        Cj = group_jackknife_cov(J, z, groups, J_raw=J_raw)
         if Cj is not None:
             C = C + Cj
     return np.asarray(C, dtype=np.float64)
 
 
-#: A group whose removal leaves any parameter less than this share of its information (diagonal of
-#: J^T J) is not deleted by the jackknife: the rest cannot estimate that parameter, and the
-#: delete-one step is noise, not form spread. Measured (session 16, fresh seed 44 rec_008, an
-#: accelerometer drift polished in the joint form): without the accelerometer 5.7e-4 of the
-#: information was left (the whitening's leakage into the other channels), and that one step put
-#: the drift's std at 19.5 m/s^3 against 0.16 from the sandwich. Over the 28 jackknifes of three
-#: recordings of that seed (rec_005, 006, 008) the smallest share left otherwise was 0.015 (a
-#: one-parameter candidate without leg 4's strokes, on a leg-4 friction), then 0.048. The bound is
-#: a tenfold loss of precision (the rest's std > 10x the full fit's), not a value fitted to these.
-MIN_INFO_SHARE = 0.01
+#: A group outside which a term does not act at all (its unwhitened Jacobian holds less than this
+#: share of the information of some parameter outside the group: a sensor term on one channel) is
+#: not deleted by the jackknife of a whitened fit: what is left there is the whitening's leakage
+#: into the other channels, and that delete-one step is noise, not form spread. Measured (session
+#: 16, fresh seed 44 rec_008, an accelerometer drift polished in the joint form): without the
+#: accelerometer 5.7e-4 of the whitened information was left, and that one step put the drift's std
+#: at 19.5 m/s^3 against 0.16 from the sandwich. Judged on the whitened Jacobian instead, the rule
+#: also skipped a leg friction's own strokes (0.65-0.70 % of its information is in the body's
+#: motion, fresh seed 45 rec_006), which left the friction's covariance a line (correlation -1.000)
+#: and its force at the crush speed at +-0.5 N against a 28 N error: real, if small, information.
+NO_ACTION_SHARE = 1e-9
 
 
-def group_jackknife_cov(J: FloatArray, z: FloatArray, groups: FloatArray, max_cond: float = 1e8) -> FloatArray | None:
+def group_jackknife_cov(J: FloatArray, z: FloatArray, groups: FloatArray, max_cond: float = 1e8,
+                        J_raw: FloatArray | None = None) -> FloatArray | None:
     """Delete-one-group jackknife covariance (k, k) of the parameters at an optimum, or None.
 
     Groups are sets of signals (a channel, or one leg's strokes). Without group g the optimum
     moves by one Gauss-Newton step d_g = -(A - J_g^T J_g)^-1 J_-g^T z_-g; C = (G - 1) / G sum_g (d_g - mean d)(d_g - mean d)^T over the
-    G groups whose removal leaves the parameters determined (condition number below max_cond, and
-    every parameter at least ``MIN_INFO_SHARE`` of its information).
+    G groups whose removal leaves the parameters determined (condition number below max_cond) and,
+    given the unwhitened ``J_raw`` of a whitened J, where the term acts outside the group at all
+    (``NO_ACTION_SHARE``).
     If the candidate's form is right, the groups agree to within their noise; a form that
     differs from the truth (Coulomb + viscous against Stribeck, an extension against a config
     change) is fitted differently by the pose, the accelerometer and each leg's strokes, and
@@ -247,8 +250,11 @@ def group_jackknife_cov(J: FloatArray, z: FloatArray, groups: FloatArray, max_co
         sc = np.sqrt(np.maximum(np.diag(A), 1e-300))  # the condition of the unit-free matrix
         if not np.all(np.isfinite(Am)) or np.linalg.cond(Am / np.outer(sc, sc)) > max_cond:
             continue
-        if np.min(np.diag(Am) / sc ** 2) < MIN_INFO_SHARE:  # g carries (nearly) all of a parameter
-            continue
+        if J_raw is not None:  # the term acts on this group only: the rest is the whitening's leakage
+            Jr = J_raw[sel]
+            Ar = J_raw.T @ J_raw
+            if np.min(np.diag(Ar - Jr.T @ Jr) / np.maximum(np.diag(Ar), 1e-300)) < NO_ACTION_SHARE:
+                continue
         ds.append(-np.linalg.solve(Am, grad - Jg.T @ z[sel]))
     if len(ds) < 2:
         return None
