@@ -245,9 +245,11 @@ def test_sensor_proposal_finds_a_delay_and_not_noise() -> None:
 
 
 def test_check6_a_term_within_2_sigma_of_absent_on_every_parameter_is_not_significant() -> None:
-    """significance(): the largest |theta - null| / std; 1.36 (the hard-pan recording named
-    com_offset) is below the 2-sigma level, a parameter 2.5 sigma from its null (not from 0: the
-    slosh frequency's null is 3 Hz) is above it, and no finite std gives None (not judged)."""
+    """significance(): the largest |theta - null| / std over the amplitude parameters; 1.36 (the
+    hard-pan recording named com_offset) is below the 2-sigma level; a slosh whose frequency is 2.5
+    sigma from its 3 Hz placeholder but whose mass is 0.5 sigma from 0 is not significant (session
+    16: the frequency is a shape parameter, ``grid``; seed 69 rec_003's slam was named so), while a
+    term without shape parameters is judged on all of them; no finite std gives None (not judged)."""
     from types import SimpleNamespace as NS
 
     import pytest
@@ -257,7 +259,11 @@ def test_check6_a_term_within_2_sigma_of_absent_on_every_parameter_is_not_signif
     cls = NS(params=(NS(name="d_x", null=0.0), NS(name="d_y", null=0.0)))
     best = {"params": {"d_x": -0.0063764, "d_y": 0.0048580}, "param_std": {"d_x": 0.0056950, "d_y": 0.0035614}}
     assert significance(best, cls) == pytest.approx(1.364, abs=1e-3) and significance(best, cls) < SIGNIFICANCE_Z
-    slosh = NS(params=(NS(name="m_s", null=0.0), NS(name="f_s", null=3.0)))
+    slosh = NS(params=(NS(name="m_s", null=0.0, grid=0), NS(name="f_s", null=3.0, grid=16)))
     b2 = {"params": {"m_s": 10.0, "f_s": 3.5}, "param_std": {"m_s": 20.0, "f_s": 0.2}}
-    assert significance(b2, slosh) == pytest.approx(2.5)
+    assert significance(b2, slosh) == pytest.approx(0.5)
+    b3 = {"params": {"m_s": 60.0, "f_s": 3.5}, "param_std": {"m_s": 20.0, "f_s": 0.2}}
+    assert significance(b3, slosh) == pytest.approx(3.0)
+    no_shape = NS(params=(NS(name="a", null=0.0), NS(name="b", null=3.0)))
+    assert significance(b2 | {"params": {"a": 10.0, "b": 3.5}, "param_std": {"a": 20.0, "b": 0.2}}, no_shape) == pytest.approx(2.5)
     assert significance({"params": {"d_x": 1.0, "d_y": 1.0}, "param_std": {"d_x": float("nan"), "d_y": 0.0}}, cls) is None

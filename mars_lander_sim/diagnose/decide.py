@@ -33,9 +33,21 @@ from mars_lander_sim.diagnose.stateholdout import applies, stroke_holdout
 ALTERNATIVE_RATIO = 1.25
 
 
+def amplitude_params(cls: Any) -> list[Any]:
+    """The parameters whose nulls make the term absent: all but its shape parameters (``Param.grid``
+    set: a slosh's f_s, zeta and h_s, a mount's f_n and zeta, a drift's t_d, whose nulls are only
+    placeholders), or every parameter of a term that has no other."""
+    amp = [p for p in cls.params if int(getattr(p, "grid", 0) or 0) == 0]
+    return amp or list(cls.params)
+
+
 def significance(best: dict[str, Any], cls: Any) -> float | None:
-    """Largest |theta - null| / std over the term's parameters (None when no std is finite)."""
-    zs = [abs(best["params"][p.name] - p.null) / best["param_std"][p.name] for p in cls.params
+    """Largest |theta - null| / std over the term's amplitude parameters (:func:`amplitude_params`;
+    None when no std is finite). Over every parameter, a slosh of m_s 19.7 +- 16.3 kg (1.2 sd from
+    absent) passed on its frequency, 5.5 sd from the placeholder 3 Hz: session 15's blind slam (seed
+    69 rec_003, a late vertical body force) named propellant_slosh. Over the 35 correctly named
+    verdicts of library seeds 1, 42-45 the amplitude-only value is >= 2.8 (session 16)."""
+    zs = [abs(best["params"][p.name] - p.null) / best["param_std"][p.name] for p in amplitude_params(cls)
           if np.isfinite(best["param_std"].get(p.name, np.nan)) and best["param_std"][p.name] > 0]
     return max(zs) if zs else None
 
@@ -314,7 +326,7 @@ def reason(d: Any, name: str, ratio: float, worst_left: float, worst_before: flo
         why.append("held out in state it fails: " + str(sh.get("why", "a stroke range")) + " (stateholdout.py)")
     sg = a.get("significance") or {}
     if sg.get("max_abs_z") is not None and sg["max_abs_z"] < sg["threshold"]:
-        why.append(f"is fitted within {sg['threshold']:.0f} standard deviations of absent on every parameter "
+        why.append(f"is fitted within {sg['threshold']:.0f} standard deviations of absent on every amplitude parameter "
                    f"(at most {sg['max_abs_z']:.2f})")
     for b in [b for b in (a.get("bounds") or {}).get("at_bound", []) if b.get("held")]:
         sd = "" if b.get("sd") is None or not math.isfinite(b["sd"]) else f" +- {b['sd']:.2g}"
