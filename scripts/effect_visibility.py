@@ -29,21 +29,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", type=Path, default=None, metavar="OUT", help="write the rows as JSON")
     args = ap.parse_args(argv)
     from mars_lander_sim.common.errors import DiagnoseError
-    from mars_lander_sim.diagnose.truth import truth_library
+    from mars_lander_sim.diagnose.truth import truth_effects
     from mars_lander_sim.diagnose.visibility import effect_visibility
 
     try:
         if not (args.corpus / "key.yaml").is_file():
             raise DiagnoseError(f"{args.corpus} holds no key.yaml: not a corpus directory")
-        effects = None
-        if args.truth_effect:
-            lib = truth_library([s for s in args.truth_effect if ":" in s])
-            effects = []
-            for s in args.truth_effect:
-                cls = next((c for c in lib.values() if s in (c.name, f"{c.__module__}:{c.__qualname__}")), None)
-                if cls is None:
-                    raise DiagnoseError(f"unknown truth effect {s!r} (known: {', '.join(sorted(lib))})")
-                effects.append(cls)
+        effects = truth_effects(args.truth_effect) if args.truth_effect else None
         only = [int(x) for x in args.only.split(",")] if args.only else None
         rows = effect_visibility(args.corpus, effects, only)
     except (DiagnoseError, ValueError) as err:

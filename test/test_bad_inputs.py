@@ -360,6 +360,10 @@ CASES: list[Case] = [
     # --- corpus ---
     Case("corpus-n-zero", ("corpus", "--n", "0", "--out", "c"), r"--n must be between 1 and"),
     Case("corpus-out-file", ("corpus", "--n", "1", "--out", "c"), r"--out c is a file", {"c": "x"}),
+    Case("corpus-truth-effect-unknown", ("corpus", "--n", "1", "--out", "c", "--truth-effect", "no_such"),
+         r"--truth-effect 'no_such': no such truth effect \(library: "),
+    Case("benchmark-truth-effect-unknown", ("diagnose-benchmark", "--n", "1", "--out", "b", "--truth-effect", "no_such"),
+         r"--truth-effect 'no_such': no such truth effect \(library: "),
 ]
 
 

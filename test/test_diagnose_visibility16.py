@@ -75,3 +75,5 @@ def test_visibility_refuses_a_wrong_effect_list(corpus: Any, tmp_path: Any) -> N
     script = Path(__file__).resolve().parents[1] / "scripts" / "effect_visibility.py"
     r = subprocess.run([sys.executable, str(script), str(tmp_path)], capture_output=True, text=True)
     assert r.returncode == 2 and "no key.yaml" in r.stderr
+    r = subprocess.run([sys.executable, str(script), str(corpus), "--truth-effect", "no_such"], capture_output=True, text=True)
+    assert r.returncode == 2 and r.stderr.strip().count("\n") == 0 and "'no_such': no such truth effect" in r.stderr

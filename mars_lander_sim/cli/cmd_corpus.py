@@ -65,7 +65,7 @@ def run(args: argparse.Namespace) -> int:
     from mars_lander_sim.common.errors import DiagnoseError
     from mars_lander_sim.core.config import load_lander_config
     from mars_lander_sim.diagnose.corpus import generate
-    from mars_lander_sim.diagnose.truth import truth_library
+    from mars_lander_sim.diagnose.truth import truth_effects
 
     if not 1 <= args.n <= MAX_RECORDINGS:
         raise DiagnoseError(f"--n must be between 1 and {MAX_RECORDINGS} recordings (got {args.n})")
@@ -76,16 +76,7 @@ def run(args: argparse.Namespace) -> int:
         raise DiagnoseError(f"--out {out} is a file, not a directory")
     cfg = load_lander_config(args.config)
 
-    effects = None
-    if args.truth_effect:
-        lib = truth_library([s for s in args.truth_effect if ":" in s])
-        names = [s if ":" not in s else s for s in args.truth_effect]
-        effects = []
-        for s in names:
-            cls = next((c for c in lib.values() if s in (c.name, f"{c.__module__}:{c.__qualname__}")), None)
-            if cls is None:
-                raise DiagnoseError(f"unknown truth effect {s!r} (known: {', '.join(sorted(lib))})")
-            effects.append(cls)
+    effects = truth_effects(args.truth_effect) if args.truth_effect else None
     with watch_recordings(out / "bags", args.n, args.quiet):
         key = generate(args.n, args.seed, args.out, cfg=cfg, effects=effects)
     print(f"wrote {args.n} recordings under {key.parent / 'bags'} and the answer key {key}")

@@ -35,22 +35,10 @@ def run(args: argparse.Namespace) -> int:
     def progress(row: dict) -> None:
         print(f"  {row['bag']}: {row['verdict']} ({row['seconds']:.1f} s)", file=sys.stderr, flush=True)
 
-    from mars_lander_sim.common.errors import DiagnoseError
-    from mars_lander_sim.core.extensions.plugins import load_term
     from mars_lander_sim.diagnose.profiles import get_profile
-    from mars_lander_sim.diagnose.truth import truth_library
+    from mars_lander_sim.diagnose.truth import truth_effects
 
-    effects = None
-    if args.truth_effect:
-        lib = truth_library()
-        effects = []
-        for spec in args.truth_effect:
-            if ":" in spec:
-                effects.append(load_term(spec))
-            elif spec in lib:
-                effects.append(lib[spec])
-            else:
-                raise DiagnoseError(f"--truth-effect {spec!r}: no such truth effect (library: {', '.join(sorted(lib))})")
+    effects = truth_effects(args.truth_effect) if args.truth_effect else None
     rows, summ = run_benchmark(args.n, args.seed, args.out, progress=progress, effects=effects,
                                profile=get_profile(args.profile))
     if args.json:

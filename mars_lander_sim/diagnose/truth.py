@@ -393,3 +393,19 @@ def truth_library(extra: list[str] | None = None, *, entry_points: bool = True) 
     if not lib:
         raise DiagnoseError("the truth-effect library is empty")
     return lib
+
+
+def truth_effects(specs: list[str]) -> list[type[Term]]:
+    """The truth effect classes ``specs`` name, in order: a library name (:func:`truth_library`) or a
+    plug-in PKG.MOD:CLASS (loaded); DiagnoseError naming an unknown name and the library. The one
+    reading of ``--truth-effect`` (mars-lander corpus, diagnose-benchmark, scripts/effect_visibility.py)."""
+    lib = truth_library()
+    out: list[type[Term]] = []
+    for spec in specs:
+        if ":" in spec:
+            out.append(load_term(spec))
+        elif spec in lib:
+            out.append(lib[spec])
+        else:
+            raise DiagnoseError(f"--truth-effect {spec!r}: no such truth effect (library: {', '.join(sorted(lib))})")
+    return out
