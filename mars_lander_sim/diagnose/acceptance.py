@@ -78,6 +78,7 @@ from typing import Any
 
 import numpy as np
 
+from mars_lander_sim.diagnose.boxsums import box_fit
 from mars_lander_sim.diagnose.rivalfit import (fit_rivals, joint_rival_scores, library_limit_z, polish_rivals,
                                                refine_rivals, rival_at_library_limit)
 from mars_lander_sim.diagnose.zvector import conditions_adjusted
@@ -240,12 +241,7 @@ def box_rival(d: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     if not fs_ or not fs_.get("added") or tz is None:
         return None
     zk, t_elem, elem_n = tz
-    E = len(t_elem)
-    inside = [e for e in range(E) if fs_["box_s"][0] - 1e-9 <= t_elem[e] < fs_["box_s"][1] - 1e-9]
-    z0 = d._z_nominal
-    J = np.column_stack([sum((zk[ax * E + e] - z0) for e in inside) / elem_n for ax in (0, 1)])
-    F = -np.linalg.lstsq(J, z0, rcond=None)[0]
-    return F, z0 + J @ F, J
+    return box_fit(zk, t_elem, elem_n, fs_["box_s"], d._z_nominal, axes=2)
 
 
 def rival_as_good(c: float, c_ref: float, n: int) -> bool:

@@ -172,3 +172,20 @@ def element_responses(d: Any, cls: Any, rows: FloatArray) -> tuple[list[dict[str
         H.append({n: (r0[n] - rk[n]) / ELEM_N for n in r0})
         zk.append(d._zvec(pk))
     return H, zk
+
+
+def box_fit(zk: list[FloatArray], t_elem: FloatArray, elem_n: float, box_s: list[float], z0: FloatArray,
+            axes: int) -> tuple[FloatArray, FloatArray, FloatArray] | None:
+    """A free force over a detected box, linear in its ``axes`` components, from the elementary runs'
+    normalised residual vectors ``zk`` (axis-major: the E elements of axis 0, then of axis 1, ...;
+    ``t_elem`` their E starts, recording clock, s; ``elem_n`` their force, N) summed over the elements
+    inside ``box_s``: (F (axes,) N, z0 + J F, J (n, axes)) at the least-squares F against the nominal
+    ``z0``; None when no element lies in the box. The force scan's own answer as a rival
+    (acceptance.box_rival, forcevert.box_rival)."""
+    E = len(t_elem)
+    inside = [e for e in range(E) if box_s[0] - 1e-9 <= t_elem[e] < box_s[1] - 1e-9]
+    if not inside:
+        return None
+    J = np.column_stack([sum(zk[ax * E + e] - z0 for e in inside) / elem_n for ax in range(axes)])
+    F = -np.linalg.lstsq(J, z0, rcond=None)[0]
+    return F, z0 + J @ F, J

@@ -38,8 +38,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mars_lander_sim.diagnose.boxterm import EDGE_S, BodyForceBoxTerm
-from mars_lander_sim.diagnose.boxsums import (ELEM_N, ELEM_S, best_box, box_estimates, element_responses, element_stats,
-                                              locate_box)
+from mars_lander_sim.diagnose.boxsums import (ELEM_N, ELEM_S, best_box, box_estimates, box_fit, element_responses,
+                                              element_stats, locate_box)
 
 FloatArray = NDArray[np.float64]
 
@@ -122,11 +122,4 @@ def box_rival(d: Any) -> tuple[FloatArray, FloatArray, FloatArray] | None:
     if fs_.get("branch") != "vertical" or not fs_.get("detected") or tz is None:
         return None
     zk, t_elem, elem_n = tz
-    b0, b1 = fs_["box_s"]
-    inside = [e for e in range(len(t_elem)) if b0 - 1e-9 <= t_elem[e] < b1 - 1e-9]
-    if not inside:
-        return None
-    z0 = d._z_nominal
-    J = (sum(zk[e] - z0 for e in inside) / elem_n)[:, None]
-    F = -np.linalg.lstsq(J, z0, rcond=None)[0]
-    return F, z0 + J @ F, J
+    return box_fit(zk, t_elem, elem_n, fs_["box_s"], d._z_nominal, axes=1)
