@@ -70,12 +70,14 @@ def cmd_stats(dirs: list[str], clean_only: bool = False, tag: str = "", vertical
             print(out, flush=True)
 
 
-def load(dirs: list[str], tag: str = "") -> list[dict]:
+def load(dirs: list[str], tag: str = "", prefix: str = "stats") -> list[dict]:
+    """The saved stats of the corpora ``dirs`` (``stats``; ``prefix`` "statsz": ``stats --vertical-only``,
+    which has no accelerometer branch ``ba`` / ``Ga``)."""
     out = []
     for dd in dirs:
-        for p in sorted(Path(dd).glob(f"stats{tag}_rec_*.npz")):
+        for p in sorted(Path(dd).glob(f"{prefix}{tag}_rec_*.npz")):
             z = np.load(p)
-            out.append({"path": str(p), "b": z["b"], "G": z["G"], "ba": z["ba"], "Ga": z["Ga"],
+            out.append({"path": str(p), **{k: z[k] for k in ("b", "G", "ba", "Ga") if k in z.files},
                         "t_elem": z["t_elem"], "t_td": float(z["t_td"]), "key": yaml.safe_load(str(z["key"]))})
     return out
 
@@ -84,11 +86,16 @@ def estimates(S: list[dict], min_len: int, max_len: int, accel: bool = False) ->
     return [fs.box_estimates(s["ba" if accel else "b"], s["Ga" if accel else "G"], min_len, max_len) for s in S]
 
 
+def _g4(rows: list[list[float]]) -> list[list[float]]:
+    """A table's variances to 4 significant digits (the floor is known to a few per cent at best)."""
+    return [[float(f"{v:.4g}") for v in row] for row in rows]
+
+
 def _rounded(data: dict) -> dict:
-    """The table's variances to 4 significant digits (the floor is known to a few per cent at best)."""
-    out = {**data, "s2": [[float(f"{v:.4g}") for v in row] for row in data["s2"]], "threshold": round(data["threshold"], 3)}
+    """The table's variances to 4 significant digits (:func:`_g4`), its thresholds to 3 decimals."""
+    out = {**data, "s2": _g4(data["s2"]), "threshold": round(data["threshold"], 3)}
     if data.get("s2_accel"):
-        out["s2_accel"] = [[float(f"{v:.4g}") for v in row] for row in data["s2_accel"]]
+        out["s2_accel"] = _g4(data["s2_accel"])
         out["threshold_accel"] = round(data["threshold_accel"], 3)
     return out
 
@@ -155,23 +162,12 @@ def cmd_fit(a: argparse.Namespace) -> None:
         print("wrote", path)
 
 
-def load_z(dirs: list[str], tag: str = "") -> list[dict]:
-    """The vertical stats (``stats --vertical-only``) of the corpora ``dirs``."""
-    out = []
-    for dd in dirs:
-        for p in sorted(Path(dd).glob(f"statsz{tag}_rec_*.npz")):
-            z = np.load(p)
-            out.append({"path": str(p), "b": z["b"], "G": z["G"], "t_elem": z["t_elem"], "t_td": float(z["t_td"]),
-                        "key": yaml.safe_load(str(z["key"]))})
-    return out
-
-
 def cmd_fit_z(a: argparse.Namespace) -> None:
     """The vertical branch's floor and threshold (module doc), its held-out check, and ``--write``."""
     from mars_lander_sim.diagnose import forcevert as fv
 
     lo, hi = int(round(fs.MIN_BOX_S / fs.ELEM_S)), int(round(fs.MAX_BOX_S / fs.ELEM_S))
-    cal = [s for s in load_z(a.cal, a.tag) if s["key"]["effect"] is None]
+    cal = [s for s in load(a.cal, a.tag, "statsz") if s["key"]["effect"] is None]
     s2, thr, loo = _branch(cal, lo, hi, False, a.quantile, a.margin)
     print(f"vertical: {len(cal)} clean recordings, leave-one-out max Z: " + ", ".join(f"{v:.2f}" for v in sorted(loo))
           + f"; Gumbel {a.quantile} quantile {gumbel_quantile(loo, a.quantile):.2f}; threshold {thr:.2f}")
@@ -181,7 +177,7 @@ def cmd_fit_z(a: argparse.Namespace) -> None:
             print(f"  floor s_z (N, sqrt of s2) of {10 * L} ms boxes, from element 0 (-10 ms) every 50 ms: "
                   + ", ".join(f"{np.sqrt(v):.0f}" for v in col[::5] if np.isfinite(v)))
     if a.held_out:
-        H = load_z(a.held_out, a.tag)
+        H = load(a.held_out, a.tag, "statsz")
         fa: list[bool] = []
         det: list[bool] = []
         for s, (F, V) in zip(H, estimates(H, lo, hi)):
@@ -201,7 +197,7 @@ def cmd_fit_z(a: argparse.Namespace) -> None:
         path = Path(__file__).resolve().parents[1] / "config" / fs.NULL_FILE
         nt = fs.load_null(path)
         rows = fs._ragged(s2, lo, hi)
-        upd = {"span_z_s": fv.SPAN_Z_S, "s2_z": [[float(f"{v:.4g}") for v in row] for row in rows],
+        upd = {"span_z_s": fv.SPAN_Z_S, "s2_z": _g4(rows),
                "threshold_z": round(thr, 3),
                "calibration_z": f"scripts/calibrate_forcescan.py fit-z --cal {' '.join(a.cal)} --quantile {a.quantile} "
                                 f"--margin {a.margin}: {len(cal)} clean recordings, leave-one-out max Z {loo.max():.2f}; "

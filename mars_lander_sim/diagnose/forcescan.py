@@ -131,9 +131,9 @@ class NullTable(BaseModel):
     #: 6 clean recordings and located detected forces worse than the all-channel branch)
     accel_branch: bool = False
     #: the vertical branch (world z, forcevert.py; scripts/calibrate_forcescan.py fit-z): its elements'
-    #: span after touchdown (s), its floor (N^2, same layout; far larger than s2 at contact, where the
-    #: touchdown impulse is vertical) and threshold (normal-equivalent Z, 1 degree of freedom); None /
-    #: empty: no vertical branch
+    #: span after touchdown (s), its floor (N^2, same layout; measured not larger than s2 at contact:
+    #: 29 N at touchdown rising to ~95 N at 400 ms for 20 ms boxes, against a flat 66-80 N) and threshold
+    #: (normal-equivalent Z, 1 degree of freedom); None / empty: no vertical branch
     span_z_s: float | None = None
     s2_z: list[list[float]] = []
     threshold_z: float | None = None
