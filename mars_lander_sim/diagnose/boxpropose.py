@@ -60,6 +60,8 @@ T_MAX_S = 0.30
 #: held-out channel constrains).
 UNIT = 400.0
 PRIOR_SD = 2000.0
+#: Whether with_box also fits a force that holds to the end of the record (holdpropose.py, session 17).
+HOLD_ENABLED = True
 
 
 def channel_groups(d: Any) -> FloatArray:
@@ -123,7 +125,7 @@ def fit_box(d: Any, box: tuple[float, float], keep_z: bool = False) -> dict[str,
     (recording clock, s). With ``keep_z`` the fitted residual vector (zvector order) is kept under "_z"
     (not JSON: latebody.py pops it)."""
     from mars_lander_sim.diagnose.lasso import MIN_SHARE
-    from mars_lander_sim.diagnose.localfit import Problem, robust_cov, run_problems
+    from mars_lander_sim.diagnose.localfit import Problem, run_problems
 
     none: dict[str, Any] = {"status": "", "share_out_of_sample": None, "terms": []}
     off = float(d.alignment_.offset)
@@ -152,46 +154,61 @@ def fit_box(d: Any, box: tuple[float, float], keep_z: bool = False) -> dict[str,
         if prob.x is None or prob.J is None or prob.z is None:
             return {**none, "status": "the box fit failed (least_squares)"}
         x, J, z = prob.x, prob.J, prob.z
-        grp = channel_groups(d)
         t_el = _ztimes(d)
         win = (t_el >= x[6] + off - 0.05) & (t_el <= x[6] + off + x[7] + AFTER_S)
-        rows, held = [], []
-        ridge = np.diag(1.0 / np.full(6, PRIOR_SD))
-        for g in np.unique(grp[win]):  # the amplitudes refitted without channel g (the box's timing kept)
-            keep = grp != g
-            A = np.vstack([J[keep, :6], ridge])
-            step = -np.linalg.lstsq(A, np.concatenate([z[keep], np.zeros(6)]), rcond=None)[0]
-            rows.append((NAME, np.clip(x + np.concatenate([step, [0.0, 0.0]]), lo, hi)))
-            held.append(g)
-        zh = d._batch_z(rows) if rows else []
-        ratio = noise_ratio(d)                       # z -> noise units, per element (the fits' z divides by
-        # the model's marginal uncertainty too, which hid a 525 N pulse: seed 31 rec_001 of
-        # test_diagnose_outside's late_pulse, window excess -2689 over n = 8271)
-        Ub = d._zbasis() * ratio[:, None]            # the model-uncertainty basis in noise units
-        ss_cv = ss0 = n = 0.0
-        per = {}
-        for g, zc in zip(held, zh):
-            sel = win & (grp == g)
-            a0, ac = gls_ss(z0[sel] * ratio[sel], Ub[sel]), gls_ss(zc[sel] * ratio[sel], Ub[sel])
-            ss_cv += ac
-            ss0 += a0
-            n += float(sel.sum())
-            per[["accelerometer", "pose", "strokes", "other"][int(g)]] = {
-                "ss_nominal": a0, "ss_held_out_fit": ac, "n": int(sel.sum()),
-                "ss_nominal_z": float(z0[sel] @ z0[sel]), "ss_held_out_fit_z": float(zc[sel] @ zc[sel])}
-        excess = ss0 - n
-        share = None if excess <= 5.0 * np.sqrt(2.0 * max(n, 1.0)) else min(1.0, 1.0 - (ss_cv - n) / excess)
-        in_win = sum(gls_ss(z[win & (grp == g)] * ratio[win & (grp == g)], Ub[win & (grp == g)]) for g in held)
-        share_in = None if excess <= 0 else min(1.0, 1.0 - (in_win - n) / excess)
-        from mars_lander_sim.diagnose.zvector import zgroups
-        C = robust_cov(J, z, d._zblocks(), d._zbasis(), groups=zgroups(d))  # with the form error (group jackknife)
-        sd = np.sqrt(np.clip(np.diag(C), 0.0, None))
+        share, share_in, excess, n, per, sd = score_held_out(d, NAME, x, J, z, z0, lo, hi, win)
     finally:
         d.library_.pop(NAME, None)
     out = _result(d, x, sd, share, share_in, excess, n, per, MIN_SHARE, t_td, off)
     if keep_z:
         out["_z"] = z
     return out
+
+
+def score_held_out(d: Any, name: str, x: FloatArray, J: FloatArray, z: FloatArray, z0: FloatArray, lo: FloatArray,
+                   hi: FloatArray, win: FloatArray) -> tuple[float | None, float | None, float, float, dict[str, Any],
+                                                          FloatArray]:
+    """Step 3 of the module doc for a fitted body-force row ``x`` of term ``name`` (six amplitudes F, M
+    first, then its timing; ``J``, ``z`` the fit's Jacobian and residual, ``z0`` the nominal's, zvec
+    order) on the scoring window ``win`` (a mask over z): each channel held out, the amplitudes refitted
+    without it (the timing kept), re-simulated, its SS in noise units (``gls_ss``). Returns (share out
+    of sample or None where the window's excess is within the noise's spread, share in sample, the
+    excess, n, per channel, the block-robust sd of x)."""
+    from mars_lander_sim.diagnose.localfit import robust_cov
+
+    grp = channel_groups(d)
+    rows, held = [], []
+    ridge = np.diag(1.0 / np.full(6, PRIOR_SD))
+    for g in np.unique(grp[win]):  # the amplitudes refitted without channel g (the box's timing kept)
+        keep = grp != g
+        A = np.vstack([J[keep, :6], ridge])
+        step = -np.linalg.lstsq(A, np.concatenate([z[keep], np.zeros(6)]), rcond=None)[0]
+        rows.append((name, np.clip(x + np.concatenate([step, [0.0, 0.0]]), lo, hi)))
+        held.append(g)
+    zh = d._batch_z(rows) if rows else []
+    ratio = noise_ratio(d)                       # z -> noise units, per element (the fits' z divides by
+    # the model's marginal uncertainty too, which hid a 525 N pulse: seed 31 rec_001 of
+    # test_diagnose_outside's late_pulse, window excess -2689 over n = 8271)
+    Ub = d._zbasis() * ratio[:, None]            # the model-uncertainty basis in noise units
+    ss_cv = ss0 = n = 0.0
+    per = {}
+    for g, zc in zip(held, zh):
+        sel = win & (grp == g)
+        a0, ac = gls_ss(z0[sel] * ratio[sel], Ub[sel]), gls_ss(zc[sel] * ratio[sel], Ub[sel])
+        ss_cv += ac
+        ss0 += a0
+        n += float(sel.sum())
+        per[["accelerometer", "pose", "strokes", "other"][int(g)]] = {
+            "ss_nominal": a0, "ss_held_out_fit": ac, "n": int(sel.sum()),
+            "ss_nominal_z": float(z0[sel] @ z0[sel]), "ss_held_out_fit_z": float(zc[sel] @ zc[sel])}
+    excess = ss0 - n
+    share = None if excess <= 5.0 * np.sqrt(2.0 * max(n, 1.0)) else min(1.0, 1.0 - (ss_cv - n) / excess)
+    in_win = sum(gls_ss(z[win & (grp == g)] * ratio[win & (grp == g)], Ub[win & (grp == g)]) for g in held)
+    share_in = None if excess <= 0 else min(1.0, 1.0 - (in_win - n) / excess)
+    from mars_lander_sim.diagnose.zvector import zgroups
+    C = robust_cov(J, z, d._zblocks(), d._zbasis(), groups=zgroups(d))  # with the form error (group jackknife)
+    sd = np.sqrt(np.clip(np.diag(C), 0.0, None))
+    return share, share_in, excess, n, per, sd
 
 
 def gls_ss(e: FloatArray, U: FloatArray) -> float:
@@ -283,12 +300,32 @@ def with_box(d: Any, sparse: dict[str, Any]) -> dict[str, Any]:
     box["cpu_s"] = time.process_time() - c0
     if lb is not None:
         box["late_body"] = lb
-    entry = {"family": "body force box", **{k: v for k, v in box.items() if k != "terms"}}
+    out = _better(sparse, {**box, "family": "body force box"})
+    if HOLD_ENABLED:  # a force that holds to the end (holdpropose.py, session 17)
+        from mars_lander_sim.diagnose.holdpropose import fit_hold, take_onset
+        c1 = time.process_time()
+        try:
+            hold = fit_hold(d)
+        except (LanderError, np.linalg.LinAlgError, ValueError) as e:
+            hold = {"family": "held body force", "status": f"the held-force fit failed: {e}",
+                    "share_out_of_sample": None, "terms": []}
+        hold["cpu_s"] = time.process_time() - c1
+        out = _better(out, hold)
+        if out.get("family") == "held body force":
+            out["onset_taken"] = take_onset(d, out)
+    return out
+
+
+def _better(sparse: dict[str, Any], fam: dict[str, Any]) -> dict[str, Any]:
+    """The proposal ``sparse`` with a family's result ``fam`` (its "family" named) added: ``fam`` becomes
+    the proposal when it is proposed with a larger out-of-sample share than the one there, else it is
+    listed under ``also``."""
+    entry = {"family": fam.get("family"), **{k: v for k, v in fam.items() if k != "terms"}}
     cur = float(sparse.get("share_out_of_sample") or -np.inf) if sparse.get("status") == "proposed" else -np.inf
-    if box.get("status") == "proposed" and float(box["share_out_of_sample"]) > cur:
+    if fam.get("status") == "proposed" and float(fam["share_out_of_sample"]) > cur:
         # the previous answer first (a proposed family's entry, or the "nothing sensible" summary, whose
         # fields are the response-space law's, sparse.propose_term)
         prev = {"family": sparse.get("family") or "local forms",
                 **{k: v for k, v in sparse.items() if k not in ("terms", "also", "family")}}
-        return {**box, "family": "body force box", "also": [prev] + list(sparse.get("also") or [])}
+        return {**fam, "also": [prev] + list(sparse.get("also") or [])}
     return {**sparse, "also": list(sparse.get("also") or []) + [entry]}

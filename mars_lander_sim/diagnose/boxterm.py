@@ -33,3 +33,24 @@ class BodyForceBoxTerm(Term):
         tau = t - self.theta[:, 6]
         w = np.clip(np.minimum(tau, self.theta[:, 7] - tau) / EDGE_S, 0.0, 1.0)
         return self.theta[:, 0:3] * w[:, None], self.theta[:, 3:6] * w[:, None]
+
+
+HOLD_NAME = "body_force_hold"
+
+
+class BodyForceHoldTerm(Term):
+    """A late body force that holds (a gust; boxpropose's hold family, session 17), never named:
+    F_W = F h(t - t_0; T) (N, world), M_B = M h(t - t_0; T) (N m, body), h(tau; T) = clip(tau / T, 0, 1):
+    a linear rise over T (s) from t_0 (sim clock, s), then held to the end of the record (the body's
+    Newton-Euler equations take it as any body wrench, the paper's Eq. 7-8). T >= EDGE_S (a step's
+    rise: smooth over the model's step for the finite differences in t_0). F = M = 0 is absent."""
+
+    name = HOLD_NAME
+    params = (Param("F_x", "N", -5000.0, 5000.0, 100.0), Param("F_y", "N", -5000.0, 5000.0, 100.0),
+              Param("F_z", "N", -5000.0, 5000.0, 100.0), Param("M_x", "N m", -8000.0, 8000.0, 100.0),
+              Param("M_y", "N m", -8000.0, 8000.0, 100.0), Param("M_z", "N m", -8000.0, 8000.0, 100.0),
+              Param("t_0", "s", -1.0, 1e4, 0.01, null=0.0), Param("T", "s", EDGE_S, 0.6, 0.02, null=0.1))
+
+    def body_wrench(self, t: float, s: dict[str, Any]) -> tuple[FloatArray, FloatArray]:
+        w = np.clip((t - self.theta[:, 6]) / np.maximum(self.theta[:, 7], EDGE_S), 0.0, 1.0)
+        return self.theta[:, 0:3] * w[:, None], self.theta[:, 3:6] * w[:, None]
