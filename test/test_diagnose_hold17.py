@@ -91,3 +91,31 @@ def test_dev_effects_shapes() -> None:
     for cls in e.NEW17:
         th = cls.draw(np.random.default_rng(0))
         assert len(th) == len(cls.params) and 0.03 <= th[1] <= 0.40 and 150.0 <= th[0] <= 600.0
+
+
+class _Quadratic:
+    """A fake Diagnoser whose held-force response is quadratic in the force (like the pads' friction, a
+    half-size gust removing far less than half the excess): z(a) = y - M (a |a| / 300), y = z(a_true) + 0."""
+
+    def __init__(self, a_true: np.ndarray) -> None:
+        rng = np.random.default_rng(5)
+        self.M = rng.normal(size=(40, 2))
+        self.y = self._g(a_true)
+
+    def _g(self, a: np.ndarray) -> np.ndarray:
+        return self.M @ (a * np.linalg.norm(a) / 300.0)
+
+    def _batch_z(self, rows: list) -> list:
+        return [self.y - self._g(np.asarray(th)[:2]) for _, th in rows]
+
+
+def test_gauss_newton_follows_a_nonlinear_response_where_one_linear_step_does_not() -> None:
+    a_true = np.array([180.0, -120.0])
+    d = _Quadratic(a_true)
+    W = object.__new__(hp._Gls)
+    W.ratio, W.U, W.Minv = np.ones(40), np.zeros((40, 0)), np.zeros((0, 0))
+    one = hp._gauss_newton(d, W, [(np.zeros(6), 10.0, 0.03)], (0, 1), 1)[0]
+    many = hp._gauss_newton(d, W, [(np.zeros(6), 10.0, 0.03)], (0, 1), 8)[0]
+    assert many[0] < 1e-3 * W.ss(d.y) and many[1][:2] == pytest.approx(a_true, rel=0.02)
+    assert not np.allclose(one[1][:2], a_true, rtol=0.1)
+    assert many[2] == 10.0 and many[3] == 0.03 and not many[1][2:].any()   # timing kept, other amplitudes 0

@@ -11,15 +11,20 @@ law). A held force is one simple term:
     F_W(t) = F h(t - t_0; T),  M_B(t) = M h(t - t_0; T),  h(tau; T) = clip(tau / T, 0, 1)   (N, N m)
 
 (boxterm.BodyForceHoldTerm: a linear rise over T, then held; Newton-Euler, the paper's Eq. 7-8), fitted
-on the fits' normalised residual z by re-simulation:
+by re-simulation (``fit_hold``):
 
-1. t_0 by variable projection (the six amplitudes linear for each (t_0, T), unit runs of
-   boxpropose.UNIT): a coarse pass, t_0 every ``COARSE_STEP_S`` from ``FROM_S`` to ``TO_S`` after
-   touchdown with a rise of ``COARSE_T_S``; then rises ``T_GRID_S`` at the best t_0 and its neighbours
-   (+-``COARSE_STEP_S`` / 2).
-2. scipy.optimize.least_squares over all eight parameters from that start (t_0 within +-``T0_BOUND_S``).
+1. The timing, searched in the detector's own metric (noise units under I + U U^T, the one the score
+   uses, ``_Gls``; the fits' z divides by the model's uncertainty too and there the linear projection
+   chose t_0 5 ms after touchdown for a gust from 278 ms, seed 252 rec_001): t_0 every
+   ``COARSE_STEP_S`` from ``FROM_S`` to ``TO_S`` after touchdown with a rise of ``COARSE_T_S``, the
+   horizontal amplitudes (``SEARCH_COLS``) by ``COARSE_ITERS`` damped Gauss-Newton steps each
+   (``_gauss_newton``: the response is not linear in the force - a 217 N gust at half its size removed
+   13 % of the excess, at full size 75 %); then t_0 + ``FINE_DT_S`` x rises ``T_GRID_S``
+   (``FINE_ITERS`` steps); then all six amplitudes (F, M) at the best timing (``FULL_ITERS`` steps).
+2. The Jacobian at that optimum by forward differences (eight columns).
 3. Out of sample exactly as the box (boxpropose.score_held_out: each channel held out, the amplitudes
-   refitted without it, re-simulated, scored in noise units on the window [t_0 - 50 ms, end of record]).
+   refitted without it by one step from the optimum, the timing kept - a leak of two parameters, as the
+   box's - re-simulated, scored in noise units on the window [t_0 - 50 ms, end of record]).
 
 Proposed when its share reaches lasso.MIN_SHARE (50 %, the project's rule), and then it becomes the
 proposal if its share beats the one there (boxpropose.with_box). Only then the reported onset becomes the
@@ -41,13 +46,22 @@ FloatArray = NDArray[np.float64]
 #: The coarse t_0 pass: from FROM_S to TO_S after touchdown every COARSE_STEP_S, rise COARSE_T_S (s).
 FROM_S = 0.02
 TO_S = 0.47
-COARSE_STEP_S = 0.03
+COARSE_STEP_S = 0.04
 COARSE_T_S = 0.03
-#: Rises of the second pass (s) and the least-squares bound on t_0 about the start (s).
+#: The amplitudes searched over t_0 and T: the horizontal force (world x, y); the last pass adds F_z and
+#: the moment at the found timing. With F_z in the search a 217 N horizontal gust from 278 ms (seed 252
+#: rec_001) was fitted as 323 N up plus 156 N horizontal from 160 ms, within 2 % of the truth's metric.
+SEARCH_COLS = (0, 1)
+#: Shifts of t_0 (s) and rises (s) of the second pass.
+FINE_DT_S = (-0.02, -0.01, 0.0, 0.01, 0.02)
 T_GRID_S = (0.005, 0.03, 0.1, 0.25)
-T0_BOUND_S = 0.03
-#: least_squares evaluations (each one batch of 9 rows).
-MAX_NFEV = 6
+#: Gauss-Newton re-linearisations of the coarse pass, the fine pass (forces) and the last (forces and
+#: moments); the forward-difference step and the largest step, N (N m).
+COARSE_ITERS = 5
+FINE_ITERS = 2
+FULL_ITERS = 2
+STEP_N = 50.0
+MAX_STEP_N = 300.0
 #: The onset is taken from the term when its 5 % point is this late after touchdown, s.
 LATE_ONSET_S = 0.02
 ONSET_KIND = "effect, the 5 % point of the proposed held body force (holdpropose.py)"
@@ -57,48 +71,96 @@ def _row(a: FloatArray, t0: float, T: float) -> FloatArray:
     return np.array([*a, t0, T], dtype=float)
 
 
-def _project(d: Any, z0: FloatArray, starts: list[tuple[float, float]], unit: float) -> list[tuple[float, float, float, FloatArray]]:
-    """Variable projection at each (t_0 sim clock s, T s): (SS of z, t_0, T, the six amplitudes)."""
-    rows = [(HOLD_NAME, _row(u, t0, T)) for t0, T in starts for u in np.eye(6) * unit]
-    zs = d._batch_z(rows)
-    out = []
-    for i, (t0, T) in enumerate(starts):
-        Jt = np.column_stack([(z - z0) / unit for z in zs[6 * i: 6 * i + 6]])
-        a = np.linalg.lstsq(Jt, -z0, rcond=None)[0]
-        out.append((float(np.sum((z0 + Jt @ a) ** 2)), t0, T, a))
-    return out
+class _Gls:
+    """The detector's metric in noise units: r = ratio z, ||r||^2 under I + U U^T (boxpropose.gls_ss)."""
+
+    def __init__(self, d: Any) -> None:
+        from mars_lander_sim.diagnose.boxpropose import noise_ratio
+        self.ratio = noise_ratio(d)
+        self.U = d._zbasis() * self.ratio[:, None]
+        self.Minv = np.linalg.inv(np.eye(self.U.shape[1]) + self.U.T @ self.U)
+
+    def solve(self, V: FloatArray) -> FloatArray:
+        """(I + U U^T)^-1 V (Woodbury)."""
+        return V - self.U @ (self.Minv @ (self.U.T @ V))
+
+    def ss(self, z: FloatArray) -> float:
+        r = z * self.ratio
+        return float(r @ self.solve(r))
+
+
+def _gauss_newton(d: Any, W: _Gls, starts: list[tuple[FloatArray, float, float]], cols: tuple[int, ...],
+                  iters: int) -> list[tuple[float, FloatArray, float, float, FloatArray]]:
+    """Damped Gauss-Newton in the detector's metric (``_Gls``) on the amplitudes ``cols`` (of F_x..M_z)
+    of each start (amplitudes, t_0 sim clock s, T s), all starts in one batch per iteration (forward
+    differences of STEP_N N / N m). The response of a held force is not linear in it (a 217 N gust
+    reduced the window's excess 13 % at half its size and 75 % at full: seed 252 rec_001; the pads'
+    friction), so the amplitudes are re-linearised ``iters`` times; a step is at most MAX_STEP_N.
+    Returns per start the best (gls SS, amplitudes, t_0, T, its z) seen."""
+    cur = [np.array(a, dtype=float) for a, _, _ in starts]
+    best: list[Any] = [None] * len(starts)
+    for it in range(iters + 1):
+        rows = []
+        for a, (_, t0, T) in zip(cur, starts):
+            rows.append((HOLD_NAME, _row(a, t0, T)))
+            if it < iters:
+                rows += [(HOLD_NAME, _row(a + STEP_N * np.eye(6)[j], t0, T)) for j in cols]
+        zs = d._batch_z(rows)
+        k = 0
+        for i, (a, (_, t0, T)) in enumerate(zip(cur, starts)):
+            z = zs[k]
+            g = W.ss(z)
+            if best[i] is None or g < best[i][0]:
+                best[i] = (g, a.copy(), t0, T, z)
+            if it < iters:
+                J = np.column_stack([(zs[k + 1 + q] - z) / STEP_N for q in range(len(cols))]) * W.ratio[:, None]
+                r = z * W.ratio
+                SJ = W.solve(J)
+                A = J.T @ SJ
+                step = np.linalg.solve(A + 1e-6 * np.trace(A) / len(cols) * np.eye(len(cols)), -SJ.T @ r)
+                step *= min(1.0, MAX_STEP_N / max(float(np.linalg.norm(step)), 1e-12))
+                a0 = best[i][1]                                   # from the best point seen
+                cur[i] = a0.copy()
+                cur[i][list(cols)] += step
+                k += 1 + len(cols)
+            else:
+                k += 1
+    return best
 
 
 def fit_hold(d: Any) -> dict[str, Any]:
     """The held-force fit of an unexplained Diagnoser ``d`` and its out-of-sample score (module doc)."""
-    from mars_lander_sim.diagnose.boxpropose import UNIT, _ztimes, score_held_out
+    from mars_lander_sim.diagnose.boxpropose import _ztimes, score_held_out
     from mars_lander_sim.diagnose.lasso import MIN_SHARE
-    from mars_lander_sim.diagnose.localfit import Problem, run_problems
 
     off = float(d.alignment_.offset)
     t_td = float(d.alignment_.t_touch_rec)
     d.library_[HOLD_NAME] = BodyForceHoldTerm
     try:
         z0 = d._z_nominal
+        W = _Gls(d)
         td_sim = t_td - off
-        coarse = [(td_sim + s, COARSE_T_S) for s in np.arange(FROM_S, TO_S + 1e-9, COARSE_STEP_S)]
-        best = min(_project(d, z0, coarse, UNIT), key=lambda f: f[0])
-        fine = [(best[1] + dt, T) for dt in (-0.5 * COARSE_STEP_S, 0.0, 0.5 * COARSE_STEP_S) for T in T_GRID_S]
-        _, t0s, T1, a1 = min([best, *_project(d, z0, fine, UNIT)], key=lambda f: f[0])
+        zero = np.zeros(6)
+        coarse = [(zero, td_sim + s, COARSE_T_S) for s in np.arange(FROM_S, TO_S + 1e-9, COARSE_STEP_S)]
+        b = min(_gauss_newton(d, W, coarse, SEARCH_COLS, COARSE_ITERS), key=lambda f: f[0])
+        fine = [(b[1], b[2] + dt, T) for dt in FINE_DT_S for T in T_GRID_S]
+        b = min([b, *_gauss_newton(d, W, fine, SEARCH_COLS, FINE_ITERS)], key=lambda f: f[0])
+        b = min([b, *_gauss_newton(d, W, [(b[1], b[2], b[3])], tuple(range(6)), FULL_ITERS)], key=lambda f: f[0])
+        x = _row(b[1], b[2], b[3])
+        z = b[4]
         lo = np.array([p.lo for p in BodyForceHoldTerm.params])
         hi = np.array([p.hi for p in BodyForceHoldTerm.params])
-        lo[6], hi[6] = t0s - T0_BOUND_S, t0s + T0_BOUND_S
-        scale = np.array([p.scale for p in BodyForceHoldTerm.params])
-        prob = Problem(HOLD_NAME, _row(a1, t0s, T1), lo, hi, 0.01 * scale)
-        run_problems([prob], d._batch_z, {HOLD_NAME: scale}, max_nfev=MAX_NFEV)
-        if prob.x is None or prob.J is None or prob.z is None:
-            return {"status": "the held-force fit failed (least_squares)", "share_out_of_sample": None, "terms": []}
-        x, J, z = prob.x, prob.J, prob.z
+        # the Jacobian at the optimum (forward differences; the timing's too, for the robust covariance)
+        hs = np.array([STEP_N] * 6 + [0.002, 0.005])
+        zs = d._batch_z([(HOLD_NAME, x + hs[j] * np.eye(8)[j]) for j in range(8)])
+        J = np.column_stack([(zj - z) / hs[j] for j, zj in enumerate(zs)])
         win = _ztimes(d) >= x[6] + off - 0.05
         share, share_in, excess, n, per, sd = score_held_out(d, HOLD_NAME, x, J, z, z0, lo, hi, win)
     finally:
         d.library_.pop(HOLD_NAME, None)
-    return result(x, sd, share, share_in, excess, n, per, MIN_SHARE, t_td, off)
+    out = result(x, sd, share, share_in, excess, n, per, MIN_SHARE, t_td, off)
+    out["gls_nominal"], out["gls_fit"] = W.ss(z0), float(b[0])
+    return out
 
 
 def result(x: FloatArray, sd: FloatArray, share: float | None, share_in: float | None, excess: float, n: float,
