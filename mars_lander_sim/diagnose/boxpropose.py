@@ -305,7 +305,7 @@ def with_box(d: Any, sparse: dict[str, Any]) -> dict[str, Any]:
         from mars_lander_sim.diagnose.holdpropose import fit_hold, take_onset
         c1 = time.process_time()
         try:
-            hold = fit_hold(d)
+            hold = fit_hold(d, score_held_out)
         except (LanderError, np.linalg.LinAlgError, ValueError) as e:
             hold = {"family": "held body force", "status": f"the held-force fit failed: {e}",
                     "share_out_of_sample": None, "terms": []}

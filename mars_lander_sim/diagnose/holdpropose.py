@@ -75,7 +75,7 @@ class _Gls:
     """The detector's metric in noise units: r = ratio z, ||r||^2 under I + U U^T (boxpropose.gls_ss)."""
 
     def __init__(self, d: Any) -> None:
-        from mars_lander_sim.diagnose.boxpropose import noise_ratio
+        from mars_lander_sim.diagnose.propose import noise_ratio
         self.ratio = noise_ratio(d)
         self.U = d._zbasis() * self.ratio[:, None]
         self.Minv = np.linalg.inv(np.eye(self.U.shape[1]) + self.U.T @ self.U)
@@ -128,10 +128,11 @@ def _gauss_newton(d: Any, W: _Gls, starts: list[tuple[FloatArray, float, float]]
     return best
 
 
-def fit_hold(d: Any) -> dict[str, Any]:
-    """The held-force fit of an unexplained Diagnoser ``d`` and its out-of-sample score (module doc)."""
-    from mars_lander_sim.diagnose.boxpropose import _ztimes, score_held_out
+def fit_hold(d: Any, score_held_out: Any) -> dict[str, Any]:
+    """The held-force fit of an unexplained Diagnoser ``d`` and its out-of-sample score (module doc);
+    ``score_held_out`` is boxpropose.score_held_out (passed in: boxpropose calls this module)."""
     from mars_lander_sim.diagnose.lasso import MIN_SHARE
+    from mars_lander_sim.diagnose.zvector import ztimes
 
     off = float(d.alignment_.offset)
     t_td = float(d.alignment_.t_touch_rec)
@@ -154,7 +155,7 @@ def fit_hold(d: Any) -> dict[str, Any]:
         hs = np.array([STEP_N] * 6 + [0.002, 0.005])
         zs = d._batch_z([(HOLD_NAME, x + hs[j] * np.eye(8)[j]) for j in range(8)])
         J = np.column_stack([(zj - z) / hs[j] for j, zj in enumerate(zs)])
-        win = _ztimes(d) >= x[6] + off - 0.05
+        win = ztimes(d) >= x[6] + off - 0.05
         share, share_in, excess, n, per, sd = score_held_out(d, HOLD_NAME, x, J, z, z0, lo, hi, win)
     finally:
         d.library_.pop(HOLD_NAME, None)
