@@ -301,7 +301,7 @@ def with_box(d: Any, sparse: dict[str, Any]) -> dict[str, Any]:
     if lb is not None:
         box["late_body"] = lb
     out = _better(sparse, {**box, "family": "body force box"})
-    if HOLD_ENABLED:  # a force that holds to the end (holdpropose.py, session 17)
+    if HOLD_ENABLED and getattr(d, "alignment_", None) is not None:  # a force that holds (holdpropose.py, s17)
         from mars_lander_sim.diagnose.holdpropose import fit_hold, take_onset
         c1 = time.process_time()
         try:
