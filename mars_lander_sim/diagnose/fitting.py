@@ -375,6 +375,8 @@ class Diagnoser:
         found = force_detect(self, found)  # the matched body-force filter (forcescan.py)
         from mars_lander_sim.diagnose.padforce import detect as pad_detect
         found = pad_detect(self, found)  # a late ground-tangent force at one pad (padforce.py)
+        from mars_lander_sim.diagnose import sensorscan
+        found = sensorscan.detect(self, found)  # a short glitch confined to one recorded signal (sensorscan.py)
         self.weak_mismatches_ = [] if corroborated(found, self.threshold) else found
         self.mismatches_ = found if corroborated(found, self.threshold) else []
         self.window_ = mismatch_window(self.mismatches_)
@@ -401,6 +403,8 @@ class Diagnoser:
         self.reason_: str | None = None  # why the verdict (decide.reason)
         if not self.mismatches_:
             self.verdict_ = "none"
+            return self
+        if sensorscan.verdict_if_only(self):  # the sensor-local scan alone: unexplained, sensor-side
             return self
         if getattr(self, "_locate_only", False):
             self.verdict_ = "located"

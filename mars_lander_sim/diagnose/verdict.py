@@ -93,6 +93,9 @@ def to_dict(d: Any) -> dict[str, Any]:
         # why the verdict (decide.reason): what the best candidate explains, or which check it failed
         "reason": getattr(d, "reason_", None),
         "force_scan": getattr(d, "force_scan_", None),
+        # the sensor-local glitch scan (sensorscan.py, session 17): the strongest one-signal glitch, its score
+        # against the clean floor and, when detected, whether a body wrench over its window explains it
+        "sensor_scan": getattr(d, "sensor_scan_", None),
         # an unexplained verdict's pad-local leg and onset (padlocal.refine, session 15): the pad scan's evidence
         "pad_local": getattr(d, "pad_local_", None),
         # the near rivals under the detector's joint covariance (decide.joint_order): their joint
