@@ -3,6 +3,7 @@
     python scripts/calibrate_sensorscan.py stats CORPUS_DIR [CORPUS_DIR ...] [--clean-only]
     python scripts/calibrate_sensorscan.py fit --cal DIR... [--held-out DIR...] [--margin 1.1] [--write]
     python scripts/calibrate_sensorscan.py show DIR...       # per recording: the strongest glitch, its score
+    python scripts/calibrate_sensorscan.py score CORPUS:OUT ...  # verdicts of diagnose_outside_eval.py run|locate
 
 ``stats`` runs the diagnosis up to its model uncertainty (``Diagnoser`` with ``_locate_only``, the force
 scan off) on every recording of a corpus (``mars-lander corpus``) and stores per recording
@@ -188,6 +189,46 @@ def cmd_show(dirs: list[str]) -> None:
               f"L {1e3 * h.get('L', 0):.0f} ms z {h.get('z', 0):.1f} {err} expected {_expected_signal(e)}")
 
 
+def cmd_score(pairs: list[str]) -> None:
+    """Per recording of each CORPUS:OUT (OUT: ``scripts/diagnose_outside_eval.py run|locate CORPUS OUT``):
+    the effect, the verdict, whether the sensor scan made it (its reason), the signals flagged, the
+    expected signal, the onset error (ms); then per effect: detected (not none), sensor-made, right
+    signal among the flagged, onset within 10 ms, and the clean recordings' false alarms."""
+    from collections import defaultdict
+
+    tally: dict[str, dict[str, int]] = defaultdict(lambda: defaultdict(int))
+    for pair in pairs:
+        corpus, out = pair.split(":")
+        key = yaml.safe_load((Path(corpus) / "key.yaml").read_text())
+        for e in key["recordings"]:
+            p = Path(out) / f"{Path(e['bag']).name}.json"
+            if not p.exists():
+                continue
+            v = json.loads(p.read_text())
+            eff = e["effect"] or "clean"
+            flagged = [f"{m['channel']}.{m['signal']}" for m in v.get("mismatches") or []]
+            # the sensor scan's own verdict: its reason (run), or "unexplained" from ``locate`` (which
+            # otherwise answers "located": sensorscan.verdict_if_only returns before it)
+            sensor = (str(v.get("reason") or "").startswith("a short sensor-side glitch")
+                      or ("reason" not in v and v["verdict"] == "unexplained"))
+            exp = _expected_signal(e)
+            on, t = e.get("onset_recording_s"), v.get("onset_s")
+            err = None if on is None or t is None else 1e3 * (t - on)
+            det = v["verdict"] != "none"
+            k = tally[eff]
+            k["n"] += 1
+            k["detected"] += det
+            k["sensor_made"] += sensor
+            k["right_signal"] += bool(det and exp is not None and exp in flagged)
+            k["onset10"] += bool(det and err is not None and abs(err) <= 10.0)
+            print(f"{p}: {eff:12s} {v['verdict']:12s} {'sensor' if sensor else '':6s} expected {exp} "
+                  f"flagged {','.join(flagged[:4])}{'...' if len(flagged) > 4 else ''} "
+                  f"onset err {'' if err is None else f'{err:+.1f} ms'}")
+    for eff, k in sorted(tally.items()):
+        print(f"{eff:12s} n {k['n']}  detected {k['detected']}  by the sensor scan {k['sensor_made']}  "
+              f"right signal {k['right_signal']}  onset within 10 ms {k['onset10']}")
+
+
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -201,11 +242,15 @@ def main(argv: list[str] | None = None) -> None:
     f.add_argument("--write", action="store_true")
     s = sub.add_parser("show")
     s.add_argument("dirs", nargs="+")
+    sc = sub.add_parser("score")
+    sc.add_argument("pairs", nargs="+")
     args = ap.parse_args(argv)
     if args.cmd == "stats":
         cmd_stats(args.dirs, args.clean_only)
     elif args.cmd == "fit":
         cmd_fit(args.cal, args.held_out, args.margin, args.write)
+    elif args.cmd == "score":
+        cmd_score(args.pairs)
     else:
         cmd_show(args.dirs)
 

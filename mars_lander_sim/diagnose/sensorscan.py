@@ -315,8 +315,8 @@ def rival_columns(d: Any, series: list[SignalSeries], hits: list[GlitchHit]) -> 
 
 def candidates(prof: dict[str, list[GlitchHit]], null: SensorNull, min_score: float = 1.0,
                most: int = 6) -> list[GlitchHit]:
-    """The signals' strongest glitches (one per signal: its bin of largest score) with a score above
-    ``min_score`` against ``null``, strongest first, at most ``most``."""
+    """The signals' glitches over ``min_score`` against ``null`` (one per signal: of its bins over the
+    threshold, the one of largest |Z|), strongest score first, at most ``most``."""
     out = []
     for hits in prof.values():
         scored = []
@@ -325,10 +325,10 @@ def candidates(prof: dict[str, list[GlitchHit]], null: SensorNull, min_score: fl
             if thr is not None and h.bin < len(thr):
                 h.score = abs(h.z) / thr[h.bin]
                 scored.append(h)
-        if scored:
-            top = max(scored, key=lambda g: g.score)
-            if top.score > min_score:
-                out.append(top)
+        over = [g for g in scored if g.score > min_score]
+        if over:  # detected by its score; located by |Z| among the bins over their threshold (a hold from
+            # 225 ms was placed at 195 ms, in the bin before, whose threshold is lower)
+            out.append(max(over, key=lambda g: abs(g.z)))
     return sorted(out, key=lambda g: -g.score)[:most]
 
 
