@@ -1,6 +1,6 @@
 """Calibrate the sensor-local glitch scan's clean floor (config/diagnose_sensor_null.yaml) on clean recordings.
 
-    python scripts/calibrate_sensorscan.py stats CORPUS_DIR [CORPUS_DIR ...] [--clean-only]
+    python scripts/calibrate_sensorscan.py stats CORPUS_DIR [CORPUS_DIR ...] [--clean-only] [--only I,J]
     python scripts/calibrate_sensorscan.py fit --cal DIR... [--held-out DIR...] [--margin 1.1] [--write]
     python scripts/calibrate_sensorscan.py show DIR...       # per recording: the strongest glitch, its score
     python scripts/calibrate_sensorscan.py score CORPUS:OUT ...  # verdicts of diagnose_outside_eval.py run|locate
@@ -33,15 +33,16 @@ import yaml
 from mars_lander_sim.diagnose import sensorscan as ss
 
 
-def cmd_stats(dirs: list[str], clean_only: bool = False) -> None:
+def cmd_stats(dirs: list[str], clean_only: bool = False, only: str | None = None) -> None:
     from mars_lander_sim.diagnose.fitting import Diagnoser
     from mars_lander_sim.diagnose.forcescan import scan_inputs
 
     for dd in dirs:
         key = yaml.safe_load((Path(dd) / "key.yaml").read_text())
-        for e in key["recordings"]:
+        keep = None if only is None else {int(x) for x in only.split(",")}
+        for i, e in enumerate(key["recordings"]):
             out = Path(dd) / f"sstats_{Path(e['bag']).name}.json"
-            if out.exists() or (clean_only and e["effect"] is not None):
+            if out.exists() or (clean_only and e["effect"] is not None) or (keep is not None and i not in keep):
                 continue
             d = Diagnoser()
             d._locate_only = True
@@ -235,6 +236,7 @@ def main(argv: list[str] | None = None) -> None:
     a = sub.add_parser("stats")
     a.add_argument("dirs", nargs="+")
     a.add_argument("--clean-only", action="store_true")
+    a.add_argument("--only", default=None, metavar="I,J", help="only these recording indices")
     f = sub.add_parser("fit")
     f.add_argument("--cal", nargs="+", required=True)
     f.add_argument("--held-out", nargs="*", default=[])
@@ -246,7 +248,7 @@ def main(argv: list[str] | None = None) -> None:
     sc.add_argument("pairs", nargs="+")
     args = ap.parse_args(argv)
     if args.cmd == "stats":
-        cmd_stats(args.dirs, args.clean_only)
+        cmd_stats(args.dirs, args.clean_only, args.only)
     elif args.cmd == "fit":
         cmd_fit(args.cal, args.held_out, args.margin, args.write)
     elif args.cmd == "score":

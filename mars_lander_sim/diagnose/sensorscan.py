@@ -29,11 +29,12 @@ Sensor-side or physical. A glitch has no counterpart on the OTHER channels; a bo
 over the same window does (the accelerometer reads the CoM's specific force, the pose integrates
 it twice, the strokes respond through the legs: simchannels.raw_channels). The rival: a body
 force and moment box on the glitch's window (:class:`GlitchRival`, six columns F_x, F_y, F_z,
-M_x, M_y, M_z: the model's own responses, simulated in one batch, per newton / newton metre). With
+M_x, M_y, M_z, and the same over the 50 ms before the window: the model's own responses, simulated in
+one batch, per newton / newton metre). With
 q(X) = (X^T Sigma^-1 r)^T (X^T Sigma^-1 X)^-1 X^T Sigma^-1 r the GLR of the columns X:
 
     z_g|f = sqrt(q([g, F]) - q(F))       (what the one-signal glitch adds beyond the wrench),
-    z_f|g = Z-equivalent of q([g, F]) - q(g), 7 dof   (what the wrench adds beyond the glitch),
+    z_f|g = Z-equivalent of q([g, F]) - q(g), 13 dof   (what the wrench adds beyond the glitch),
 
 plus a local timing error of the model on every signal over the window (:func:`timing_column`: a
 contact event simulated a little early or late), sensor-side when z_g|f >= SIDE_KEEP x |Z_g| (the wrench leaves most of the glitch unexplained) and
@@ -269,6 +270,10 @@ RIVAL_N = 400.0  # the rival's elementary force, N, and moment, N m (small again
 #: [t_0, t_0 + T) at the 1 kHz samples from one sample after t_0 (a 2 ms box at +1, +2 ms, measured
 #: on cal270 rec_008: scratch dbg2.py), where a sensor glitch starts at its own first sample.
 RIVAL_LEAD_S = 0.001
+#: The rival's second box: the same wrench over this long before the glitch, s (a 20-60 ms body kick
+#: from 166 ms, development seed 260 rec_005, left a "glitch" on f_x at 211-261 ms that the wrench over
+#: that window alone did not explain: z_g|f 19.3 of 18.3, sensor-side).
+RIVAL_PRE_S = 0.05
 
 
 def glitch_template(series: list[SignalSeries], ys: list[FloatArray], h: GlitchHit) -> FloatArray:
@@ -290,18 +295,21 @@ def glitch_template(series: list[SignalSeries], ys: list[FloatArray], h: GlitchH
 
 
 def rival_columns(d: Any, series: list[SignalSeries], hits: list[GlitchHit]) -> list[FloatArray]:
-    """Per glitch, the rival's six columns (stacked residual change per N / N m: F_x, F_y, F_z, M_x,
-    M_y, M_z on the glitch's window), all glitches' in one simulated batch of 6 runs each."""
+    """Per glitch, the rival's twelve columns (stacked residual change per N / N m: F_x, F_y, F_z, M_x,
+    M_y, M_z on the glitch's window, then the same on the RIVAL_PRE_S before it: a force that ended
+    before the window leaves the legs' response in it), all glitches' in one simulated batch."""
     from mars_lander_sim.diagnose import align as al
     from mars_lander_sim.diagnose.boxsums import stack_like
 
     off = d.alignment_.offset
-    rows = np.zeros((6 * len(hits), 8))
+    nk = 12
+    rows = np.zeros((nk * len(hits), 8))
     for i, h in enumerate(hits):
-        for k in range(6):
-            rows[6 * i + k, k] = RIVAL_N
-        rows[6 * i:6 * i + 6, 6] = h.t0 - off - RIVAL_LEAD_S  # the accelerometer shows a force one sample later
-        rows[6 * i:6 * i + 6, 7] = h.t1 - h.t0
+        t_a = h.t0 - off - RIVAL_LEAD_S  # the accelerometer shows a force one sample later
+        for k in range(nk):
+            rows[nk * i + k, k % 6] = RIVAL_N
+        rows[nk * i:nk * i + 6, 6], rows[nk * i:nk * i + 6, 7] = t_a, h.t1 - h.t0
+        rows[nk * i + 6:nk * i + 12, 6], rows[nk * i + 6:nk * i + 12, 7] = t_a - RIVAL_PRE_S, RIVAL_PRE_S
     run = d._run([(GlitchRival, rows)], len(rows))
     rec, r0 = d.recording_, d.residuals_before_
     times = {n: rec.channels[n].t for n in r0}
@@ -310,7 +318,7 @@ def rival_columns(d: Any, series: list[SignalSeries], hits: list[GlitchHit]) -> 
     for k in range(len(rows)):
         rk = al.residuals(rec, d._pred(run, k), off, d.alignment_.t_touch_rec)
         cols.append(stack_like(series, {n: np.nan_to_num(rk[n] - r0[n]) / RIVAL_N for n in r0}, times, names))
-    return [np.column_stack(cols[6 * i:6 * i + 6]) for i in range(len(hits))]
+    return [np.column_stack(cols[nk * i:nk * i + nk]) for i in range(len(hits))]
 
 
 def candidates(prof: dict[str, list[GlitchHit]], null: SensorNull, min_score: float = 1.0,
