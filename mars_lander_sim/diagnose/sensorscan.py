@@ -38,8 +38,9 @@ q(X) = (X^T Sigma^-1 r)^T (X^T Sigma^-1 X)^-1 X^T Sigma^-1 r the GLR of the colu
 
 plus a local timing error of the model on every signal over the window (:func:`timing_column`: a
 contact event simulated a little early or late), sensor-side when z_g|f >= SIDE_KEEP x |Z_g| (the wrench leaves most of the glitch unexplained) and
-z_g|f > z_f|g and, on an accelerometer axis, the glitch's own time course has |Z| < SIBLING_Z on
-each other axis (:func:`sibling_z`: a body force shows on the axes its direction has); else physical.
+z_g|f > z_f|g and, on an accelerometer axis or a strut, the glitch's own time course has |Z| <
+SIBLING_Z on each other axis or the leg's other strut (:func:`sibling_z`: a body force shows on the
+axes its direction has, a leg-local change on both struts); else physical.
 """
 from __future__ import annotations
 
@@ -376,25 +377,31 @@ def judge(d: Any, series: list[SignalSeries], ys: list[FloatArray], hits: list[G
         h.extra = {**test, "sensor_side": bool(sensor_side(test))}
 
 
-#: The largest |Z| of the glitch's own time course on another accelerometer axis for it to be
-#: sensor-side: a force of any direction but along one body axis shows on two or three axes at once
+#: The largest |Z| of the glitch's own time course on a sibling signal (another accelerometer axis, the
+#: leg's other strut) for it to be sensor-side: a force of any direction but along one body axis shows
+#: on two or three axes at once
 #: (clean recordings' 2 ms transients did, on all three, unexplained by the body wrench), a one-axis
 #: glitch on one. Two N(0, 1) siblings exceed 4 with probability 1.3e-4.
 SIBLING_Z = 4.0
 
 
 def sibling_z(series: list[SignalSeries], st: Any, g: FloatArray, h: GlitchHit) -> float:
-    """The largest |Z| of the glitch's stacked template ``g`` moved onto each other accelerometer axis
-    (its values on the glitch's samples put on the sibling's samples of the same times), 0 when the
-    glitch is not on an accelerometer axis."""
-    if signal_class(h.channel, h.signal) != "accel":
+    """The largest |Z| of the glitch's stacked template ``g`` moved onto each sibling signal (its values
+    on the glitch's samples put on the sibling's samples of the same times): the other accelerometer
+    axes, or the other strut of a stroke's leg (a leg-local physical change - a pad force, a strut's
+    friction - moves both struts of the leg: generate(9, 1)'s strut friction showed on stroke_3_1 as a
+    ramp the body wrench left unexplained, sensor-side, score 42); 0 on another signal."""
+    cls = signal_class(h.channel, h.signal)
+    if cls not in ("accel", "stroke"):
         return 0.0
     offs = np.cumsum([0] + [len(s.t) for s in series])
     i = next(k for k, s in enumerate(series) if (s.channel, s.signal) == (h.channel, h.signal))
     own = g[offs[i]:offs[i + 1]]
+    leg = h.signal.split("_")[1] if cls == "stroke" else ""
     best = 0.0
     for k, s in enumerate(series):
-        if k == i or s.channel != h.channel or not s.signal.startswith("f_"):
+        sib = s.signal.startswith("f_") if cls == "accel" else s.signal.startswith(f"stroke_{leg}_")
+        if k == i or s.channel != h.channel or not sib:
             continue
         x = np.zeros_like(g)
         x[offs[k]:offs[k + 1]] = np.interp(s.t, series[i].t, own, left=0.0, right=0.0)
