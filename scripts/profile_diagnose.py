@@ -37,7 +37,8 @@ STAGES = (  # (module, attribute, label); a missing one is skipped
     ("mars_lander_sim.diagnose.fitting", "Diagnoser._scan", "whitened box scan"),
     ("mars_lander_sim.diagnose.forcescan", "detect", "force scan (82 templates + scan)"),
     ("mars_lander_sim.diagnose.fitting", "effect_onset", "effect onset"),
-    ("mars_lander_sim.diagnose.fitting", "Diagnoser._linear_starts", "linear starts (finite differences)"),
+    ("mars_lander_sim.diagnose.fitting", "linear_starts", "linear starts (finite differences)"),
+    ("mars_lander_sim.diagnose.sensorscan", "detect", "sensor glitch scan (sensorscan.py)"),
     ("mars_lander_sim.diagnose.fitting", "Diagnoser._fit_candidates", "grid"),
     ("mars_lander_sim.diagnose.fitting", "run_problems", "local stage (least_squares)"),
     ("mars_lander_sim.diagnose.configfit", "refine", "decide: polish + exact config forms"),
@@ -45,6 +46,7 @@ STAGES = (  # (module, attribute, label); a missing one is skipped
     ("mars_lander_sim.diagnose.decide", "acceptance", "decide: acceptance"),
     ("mars_lander_sim.diagnose.acceptance", "separation", "decide: separation"),
     ("mars_lander_sim.diagnose.sparse", "propose_term", "decide: proposal"),
+    ("mars_lander_sim.diagnose.holdpropose", "fit_hold", "decide: held-force proposal (holdpropose.py)"),
     ("mars_lander_sim.diagnose.fitting", "Diagnoser._decide", "decide: the rest"),
 )
 

@@ -109,10 +109,11 @@ def test_bad_floor_file(tmp_path) -> None:
 
 
 @pytest.mark.slow
-def test_accel_hold_is_unexplained_and_sensor_side(tmp_path) -> None:
+def test_accel_hold_is_unexplained_and_found_by_the_scan(tmp_path) -> None:
     """One whole diagnosis: an accelerometer f_y hold of 40 ms from 150 ms after touchdown (development
     seed 260, recording 1 of a clean / hold corpus) is answered unexplained, and the sensor scan finds
-    it sensor-side, a hold on accel.f_y, its start within 10 ms (~75 CPU s)."""
+    a hold on accel.f_y, its start within 10 ms (~60 CPU s). At this size the other detectors flag it
+    too, so the scan's sensor-side test (12 runs) is not run: the verdict does not rest on it."""
     import yaml
 
     from mars_lander_sim.diagnose.corpus import generate
@@ -132,7 +133,8 @@ def test_accel_hold_is_unexplained_and_sensor_side(tmp_path) -> None:
     v = d.to_dict()
     assert v["verdict"] == "unexplained"
     sc = v["sensor_scan"]
-    assert sc["sensor_side"] and (sc["channel"], sc["signal"]) == ("accel", "f_y") and sc["shape"] == "hold"
+    assert (sc["channel"], sc["signal"]) == ("accel", "f_y") and sc["shape"] == "hold" and sc["detected"]
+    assert sc["sensor_side"] is None and "not_judged" in sc and not sc["added"]
     # the scan's own start; at this size (|Z| 93) the other detectors flag all three axes too, so the
     # verdict is the fit's and its onset onset.py's (+14 ms, measured): the scan only annotates it
     t_td = d.alignment_.t_touch_rec

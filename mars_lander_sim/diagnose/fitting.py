@@ -42,7 +42,9 @@ from mars_lander_sim.diagnose.simchannels import SimRun, make_context, predicted
 from mars_lander_sim.diagnose.uncertainty import (
     interpolation_variance, sigma_model_at, step_uncertainty, uncertainty_basis,
 )
-from mars_lander_sim.diagnose.grid import grid_points, other_basin, screen_z, shape_points, simulate_linear_starts
+from mars_lander_sim.diagnose.grid import (
+    grid_points, linear_starts, other_basin, screen_z, shape_points, simulate_linear_starts,
+)
 from mars_lander_sim.diagnose.detect import THRESHOLD as SCAN_THRESHOLD, BoxHit, merge_scan, scan, series_of
 from mars_lander_sim.common.errors import DiagnoseError
 
@@ -431,43 +433,13 @@ class Diagnoser:
                         self.interp_var_)
         return scan(ser, t_td - 0.02, threshold=self.scan_threshold)
 
-    def _linear_starts(self) -> dict[str, FloatArray]:
-        """Gauss-Newton step from 'absent' for every candidate (one batch of finite differences):
-        theta* = null - (J^T J)^-1 J^T z0, clipped to the bounds; also flags insensitive terms."""
-        rows: list[tuple[str, FloatArray]] = []
-        for name, cls in self.library_.items():
-            null = np.array([p.null for p in cls.params])
-            for j, p in enumerate(cls.params):
-                x = null.copy()
-                x[j] += 0.1 * p.scale
-                rows.append((name, x))
-        zs = self._screen_z(rows)
-        z0 = self._z_nominal
-        out: dict[str, FloatArray] = {}
-        self.insensitive_: list[str] = []
-        i = 0
-        for name, cls in self.library_.items():
-            k = len(cls.params)
-            null = np.array([p.null for p in cls.params])
-            J = np.column_stack([(zs[i + j] - z0) / (0.1 * cls.params[j].scale) for j in range(k)])
-            i += k
-            if not np.any(np.abs(J) > 1e-9):
-                self.insensitive_.append(name)
-                continue
-            A = J.T @ J
-            step = -np.linalg.lstsq(A + 1e-9 * np.eye(k) * np.trace(A), J.T @ z0, rcond=None)[0]
-            lo = np.array([p.lo for p in cls.params])
-            hi = np.array([p.hi for p in cls.params])
-            out[name] = np.clip(null + step, lo, hi)
-        return out
-
     def _record_after_touchdown(self) -> float:
         """Length of the recording after touchdown, s (the slosh frequency grid: grid.py)."""
         t_last = max(float(c.t[-1]) for c in self.recording_.channels.values())
         return t_last - float(self.alignment_.t_touch_rec)
 
     def _fit_candidates(self) -> None:
-        starts = self._linear_starts()
+        starts = linear_starts(self)
         rows: list[tuple[str, FloatArray]] = []
         probes: list[tuple[str, FloatArray, int, list[int]]] = []  # (name, shape point, first row, amp idx)
         for name, cls in self.library_.items():

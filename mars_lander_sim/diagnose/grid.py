@@ -228,3 +228,34 @@ def simulate_linear_starts(best_pt: dict[str, tuple[float, FloatArray]], project
         return
     for nm, z in zip(redo, batch_z([(nm, best_pt[nm][1]) for nm in redo])):
         best_pt[nm] = (float(z @ z), best_pt[nm][1])
+
+
+def linear_starts(d: Any) -> dict[str, FloatArray]:
+    """Gauss-Newton step from 'absent' for every candidate of a Diagnoser ``d`` (one batch of finite differences):
+    theta* = null - (J^T J)^-1 J^T z0, clipped to the bounds; also flags insensitive terms."""
+    rows: list[tuple[str, FloatArray]] = []
+    for name, cls in d.library_.items():
+        null = np.array([p.null for p in cls.params])
+        for j, p in enumerate(cls.params):
+            x = null.copy()
+            x[j] += 0.1 * p.scale
+            rows.append((name, x))
+    zs = d._screen_z(rows)
+    z0 = d._z_nominal
+    out: dict[str, FloatArray] = {}
+    d.insensitive_: list[str] = []
+    i = 0
+    for name, cls in d.library_.items():
+        k = len(cls.params)
+        null = np.array([p.null for p in cls.params])
+        J = np.column_stack([(zs[i + j] - z0) / (0.1 * cls.params[j].scale) for j in range(k)])
+        i += k
+        if not np.any(np.abs(J) > 1e-9):
+            d.insensitive_.append(name)
+            continue
+        A = J.T @ J
+        step = -np.linalg.lstsq(A + 1e-9 * np.eye(k) * np.trace(A), J.T @ z0, rcond=None)[0]
+        lo = np.array([p.lo for p in cls.params])
+        hi = np.array([p.hi for p in cls.params])
+        out[name] = np.clip(null + step, lo, hi)
+    return out

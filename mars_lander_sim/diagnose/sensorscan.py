@@ -468,7 +468,9 @@ def detect(d: Any, found: list[Any]) -> list[Any]:
     if top is None:
         return found
     cands = candidates(prof, null)
-    judge(d, series, ys, cands)
+    other = corroborated(found, d.threshold)
+    if not other:  # the rival's 12 runs only where the verdict can rest on the scan (it only annotates otherwise)
+        judge(d, series, ys, cands)
     side = [h for h in cands if h.extra.get("sensor_side")]
     h = side[0] if side else (cands[0] if cands else top)
     info: dict[str, Any] = {"channel": h.channel, "signal": h.signal, "shape": h.shape, "box_s": [h.t0, h.t1],
@@ -476,8 +478,11 @@ def detect(d: Any, found: list[Any]) -> list[Any]:
                             "score": h.score, "detected": bool(h.score > 1.0), "sensor_side": h.extra.get("sensor_side"),
                             "added": False, **{k: v for k, v in h.extra.items() if k != "sensor_side"},
                             "n_over_threshold": len(cands), "n_physical": len(cands) - len(side)}
+    if other:
+        info["sensor_side"] = None
+        info["not_judged"] = "another detector found a corroborated mismatch: the verdict does not rest on the scan"
     d.sensor_scan_ = info
-    if not side or corroborated(found, d.threshold):
+    if not side or other:
         return found
     leg = int(h.signal.split("_")[1]) if h.signal.startswith("stroke_") else None
     m = SignalMismatch(channel=h.channel, signal=h.signal, onset=h.t0, end=h.t1, peak_score=h.score,
