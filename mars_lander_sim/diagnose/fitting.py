@@ -439,6 +439,7 @@ class Diagnoser:
         return t_last - float(self.alignment_.t_touch_rec)
 
     def _fit_candidates(self) -> None:
+        self.insensitive_: list[str] = []  # set by linear_starts: terms the recording cannot see
         starts = linear_starts(self)
         rows: list[tuple[str, FloatArray]] = []
         probes: list[tuple[str, FloatArray, int, list[int]]] = []  # (name, shape point, first row, amp idx)

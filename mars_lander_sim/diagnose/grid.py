@@ -243,7 +243,7 @@ def linear_starts(d: Any) -> dict[str, FloatArray]:
     zs = d._screen_z(rows)
     z0 = d._z_nominal
     out: dict[str, FloatArray] = {}
-    d.insensitive_: list[str] = []
+    d.insensitive_ = []
     i = 0
     for name, cls in d.library_.items():
         k = len(cls.params)
