@@ -109,6 +109,7 @@ def test_bad_floor_file(tmp_path) -> None:
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(1800)  # a corpus of 2 at the truth's step and one whole diagnosis: ~60 CPU s, minutes at load
 def test_accel_hold_is_unexplained_and_found_by_the_scan(tmp_path) -> None:
     """One whole diagnosis: an accelerometer f_y hold of 40 ms from 150 ms after touchdown (development
     seed 260, recording 1 of a clean / hold corpus) is answered unexplained, and the sensor scan finds
