@@ -44,7 +44,7 @@ from scipy.spatial.transform import Rotation
 
 from mars_lander_sim.diagnose.boxterm import EDGE_S as EDGE_S  # re-exported: the term lives in boxterm.py
 from mars_lander_sim.diagnose.boxterm import NAME, BodyForceBoxTerm
-from mars_lander_sim.diagnose.propose import noise_ratio
+from mars_lander_sim.diagnose.propose import noise_ratio, not_proposed, wrench_label
 
 FloatArray = NDArray[np.float64]
 
@@ -261,15 +261,10 @@ def _result(d: Any, x: FloatArray, sd: FloatArray, share: float | None, share_in
             "note": "a box of force on the main body (world axes) with a moment (body axes), fitted by "
                     "re-simulation (least_squares); share = out-of-sample fraction of the scoring window's "
                     "excess over its noise, each channel held out"}
-    if share is None:
-        return {**base, "status": f"the window's excess over its noise ({excess:.0f} over n = {n:.0f}) is within the "
-                                  "noise's own spread: nothing to regress", "terms": []}
-    label = (f"body force ({vals['F_x']:.4g}, {vals['F_y']:.4g}, {vals['F_z']:.4g}) N (world) with moment "
-             f"({vals['M_x']:.4g}, {vals['M_y']:.4g}, {vals['M_z']:.4g}) N m (body) on [{1e3 * a:.0f}, {1e3 * b:.0f}] ms "
-             "after touchdown")
-    if share < min_share:
-        return {**base, "status": f"nothing sensible found: a body-force box reproduces {100 * share:.0f} % of the "
-                                  f"window's excess out of sample (< {100 * min_share:.0f} %)", "terms": []}
+    stop = not_proposed(base, share, excess, n, min_share, "a body-force box")
+    if stop is not None:
+        return stop
+    label = f"{wrench_label(vals)} on [{1e3 * a:.0f}, {1e3 * b:.0f}] ms after touchdown"
     term = {"kind": "body_force_box", "label": label, "equation": label, "unit": "N",
             "weight": float(np.linalg.norm(x[:3])), "rms_force_N": float(np.linalg.norm(x[:3])),  # |F| on the box
             "t0_after_touchdown_s": float(a), "t1_after_touchdown_s": float(b),

@@ -182,15 +182,13 @@ def result(x: FloatArray, sd: FloatArray, share: float | None, share_in: float |
             "note": "a body force (world axes) with a moment (body axes) rising linearly over T from t_0, then "
                     "held to the end of the record, fitted by re-simulation; share = out-of-sample fraction of "
                     "the window's excess [t_0 - 50 ms, end] over its noise, each channel held out"}
-    if share is None:
-        return {**base, "status": f"the window's excess over its noise ({excess:.0f} over n = {n:.0f}) is within the "
-                                  "noise's own spread: nothing to regress", "terms": []}
-    label = (f"body force ({vals['F_x']:.4g}, {vals['F_y']:.4g}, {vals['F_z']:.4g}) N (world) with moment "
-             f"({vals['M_x']:.4g}, {vals['M_y']:.4g}, {vals['M_z']:.4g}) N m (body), rising over "
-             f"{1e3 * vals['T']:.0f} ms from {1e3 * vals['t_0']:.0f} ms after touchdown, then held")
-    if share < min_share:
-        return {**base, "status": f"nothing sensible found: a held body force reproduces {100 * share:.0f} % of the "
-                                  f"window's excess out of sample (< {100 * min_share:.0f} %)", "terms": []}
+    from mars_lander_sim.diagnose.propose import not_proposed, wrench_label
+
+    stop = not_proposed(base, share, excess, n, min_share, "a held body force")
+    if stop is not None:
+        return stop
+    label = (f"{wrench_label(vals)}, rising over {1e3 * vals['T']:.0f} ms from {1e3 * vals['t_0']:.0f} ms after "
+             "touchdown, then held")
     term = {"kind": "body_force_hold", "label": label, "equation": label, "unit": "N",
             "weight": float(np.linalg.norm(x[:3])), "rms_force_N": float(np.linalg.norm(x[:3])),
             "t0_after_touchdown_s": vals["t_0"], "onset_after_touchdown_s": onset, "share_out_of_sample": share}
