@@ -38,6 +38,7 @@ import numpy as np
 import yaml
 
 from mars_lander_sim.diagnose import forcescan as fs
+from mars_lander_sim.diagnose.detect import gumbel_quantile
 
 
 def cmd_stats(dirs: list[str], clean_only: bool = False, tag: str = "", vertical_only: bool = False) -> None:
@@ -98,14 +99,6 @@ def _rounded(data: dict) -> dict:
         out["s2_accel"] = _g4(data["s2_accel"])
         out["threshold_accel"] = round(data["threshold_accel"], 3)
     return out
-
-
-def gumbel_quantile(x: np.ndarray, p: float) -> float:
-    """The p-quantile of a Gumbel law fitted by moments to maxima x (the clean recordings' largest
-    Z: a maximum over many nearly independent boxes): mu - beta ln(-ln p), beta = s sqrt(6) / pi,
-    mu = mean - 0.5772 beta."""
-    beta = float(np.std(x, ddof=1)) * np.sqrt(6.0) / np.pi
-    return float(np.mean(x)) - 0.5772 * beta - beta * float(np.log(-np.log(p)))
 
 
 def _branch(cal: list[dict], lo: int, hi: int, accel: bool, quantile: float, margin: float

@@ -137,10 +137,9 @@ LATE_CELLS = (("accel", "ramp"), ("pose_pos", "ramp"), ("pose_att", "ramp"))
 
 def _gumbel_quantile(x: np.ndarray, p: float) -> float:
     """The p quantile of a Gumbel law fitted to log max(x, 1) by the method of moments (Frechet in x)."""
-    L = np.log(np.maximum(x, 1.0))
-    beta = float(L.std(ddof=1)) * math.sqrt(6.0) / math.pi
-    mu = float(L.mean()) - 0.5772 * beta
-    return float(math.exp(mu - beta * math.log(-math.log(p))))
+    from mars_lander_sim.diagnose.detect import gumbel_quantile
+
+    return float(math.exp(gumbel_quantile(np.log(np.maximum(x, 1.0)), p)))
 
 
 def shape_thresholds(C: np.ndarray, margin: float, alpha: float) -> np.ndarray:

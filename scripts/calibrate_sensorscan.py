@@ -31,6 +31,7 @@ import numpy as np
 import yaml
 
 from mars_lander_sim.diagnose import sensorscan as ss
+from mars_lander_sim.diagnose.detect import gumbel_quantile
 
 
 def cmd_stats(dirs: list[str], clean_only: bool = False, only: str | None = None) -> None:
@@ -85,13 +86,6 @@ def class_max(rec: dict, n_bins: int) -> dict[str, np.ndarray]:
             if h.get("sensor_side") is not False:  # a glitch a body wrench explains is not a sensor alarm
                 a[h["bin"]] = max(a[h["bin"]], abs(h["z"]))
     return out
-
-
-def gumbel_quantile(x: np.ndarray, p: float) -> float:
-    """The p-quantile of a Gumbel (maximum) law fitted to x by moments: beta = sd sqrt(6) / pi,
-    mu = mean - 0.5772 beta, q = mu - beta ln(-ln p) (the law of a maximum of many near-Gaussian tests)."""
-    beta = float(np.std(x, ddof=1)) * np.sqrt(6.0) / np.pi
-    return float(np.mean(x) - 0.5772 * beta - beta * np.log(-np.log(p)))
 
 
 def thresholds(recs: list[dict], margin: float, n_bins: int, rate: float = 0.01) -> dict[str, list[float]]:

@@ -6,6 +6,7 @@ import pytest
 
 from mars_lander_sim.common.errors import ConfigError
 from mars_lander_sim.diagnose import sensorscan as ss
+from mars_lander_sim.diagnose.boxsums import Stacked
 from mars_lander_sim.diagnose.detect import SignalSeries
 
 
@@ -85,7 +86,7 @@ def test_side_test_separates_one_signal_from_a_wrench() -> None:
     r_force = np.concatenate([s.r for s in ser]) + 1.5 * F[:, 0]
     for r, side in ((r_glitch, True), (r_force, False)):
         ser2 = [SignalSeries(s.channel, s.signal, s.t, r[j * T:(j + 1) * T], s.var, s.U) for j, s in enumerate(ser)]
-        test = ss.side_test(ser2, g, F)
+        test = ss.side_test(Stacked.of(ser2), g, F)
         assert ss.sensor_side(test) is side
         # the glitch's own |Z| is the scan's (the same Sigma^-1): 1.5 / 0.3 sqrt(30) = 27 plus noise
         Minv, w = ss.woodbury(ser2)

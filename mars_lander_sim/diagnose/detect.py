@@ -120,6 +120,14 @@ def _group_key(s: SignalSeries) -> str:
     return f"{s.channel}.{s.signal}"
 
 
+def gumbel_quantile(x: FloatArray, p: float) -> float:
+    """The p-quantile of a Gumbel (maximum) law fitted by moments to maxima x (clean recordings' largest
+    statistics: a maximum over many nearly independent tests): mu - beta ln(-ln p), beta = s sqrt(6) / pi,
+    mu = mean - 0.5772 beta. The calibration scripts' floors (scripts/calibrate_*.py)."""
+    beta = float(np.std(x, ddof=1)) * np.sqrt(6.0) / np.pi
+    return float(np.mean(x)) - 0.5772 * beta - beta * float(np.log(-np.log(p)))
+
+
 def _z_equivalent(q: FloatArray, dof: int) -> FloatArray:
     """The two-sided-normal equivalent |Z| of a chi^2_dof statistic q (same tail probability),
     computed in log space: log P = log Q(dof/2, q/2), and where scipy's chi2.logsf underflows

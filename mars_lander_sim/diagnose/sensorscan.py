@@ -233,19 +233,21 @@ def profile_max(series: list[SignalSeries], ys: list[FloatArray], t_td: float,
     return out
 
 
+def scored(hits: list[GlitchHit], null: SensorNull) -> list[GlitchHit]:
+    """The hits with a calibrated floor, each with its score |Z| / threshold(class, bin) set."""
+    out = []
+    for h in hits:
+        thr = null.threshold.get(signal_class(h.channel, h.signal))
+        if thr is not None and h.bin < len(thr):
+            h.score = abs(h.z) / thr[h.bin]
+            out.append(h)
+    return out
+
+
 def best_glitch(prof: dict[str, list[GlitchHit]], null: SensorNull) -> GlitchHit | None:
     """The glitch of largest score |Z| / threshold(class, bin) over every signal and bin (None when
     no signal has a calibrated floor)."""
-    best: GlitchHit | None = None
-    for hits in prof.values():
-        for h in hits:
-            thr = null.threshold.get(signal_class(h.channel, h.signal))
-            if thr is None or h.bin >= len(thr):
-                continue
-            h.score = abs(h.z) / thr[h.bin]
-            if best is None or h.score > best.score:
-                best = h
-    return best
+    return max((h for hits in prof.values() for h in scored(hits, null)), key=lambda h: h.score, default=None)
 
 
 class GlitchRival(Term):
@@ -253,7 +255,7 @@ class GlitchRival(Term):
     sharp edges, F_W = (F_x, F_y, F_z) (N, world) and M_B = (M_x, M_y, M_z) (N m, body) for
     t_0 <= t < t_0 + T (sim clock, s), else 0 - the glitch's own window (boxterm's smoothed edges,
     5 ms, cannot follow a 2 ms spike: a clean 3-axis 2 ms impulse then looked sensor-side). No
-    compiled law: the generic term path (six runs per glitch)."""
+    compiled law: the generic term path (twelve runs per glitch: ``rival_columns``)."""
 
     name = "sensor_glitch_rival"
     params = (Param("F_x", "N", -5000.0, 5000.0, 100.0), Param("F_y", "N", -5000.0, 5000.0, 100.0),
@@ -328,13 +330,7 @@ def candidates(prof: dict[str, list[GlitchHit]], null: SensorNull, min_score: fl
     threshold, the one of largest |Z|), strongest score first, at most ``most``."""
     out = []
     for hits in prof.values():
-        scored = []
-        for h in hits:
-            thr = null.threshold.get(signal_class(h.channel, h.signal))
-            if thr is not None and h.bin < len(thr):
-                h.score = abs(h.z) / thr[h.bin]
-                scored.append(h)
-        over = [g for g in scored if g.score > min_score]
+        over = [g for g in scored(hits, null) if g.score > min_score]
         if over:  # detected by its score; located by |Z| among the bins over their threshold (a hold from
             # 225 ms was placed at 195 ms, in the bin before, whose threshold is lower)
             out.append(max(over, key=lambda g: abs(g.z)))
@@ -372,7 +368,7 @@ def judge(d: Any, series: list[SignalSeries], ys: list[FloatArray], hits: list[G
     st = Stacked.of(series)
     for h, F in zip(hits, rival_columns(d, series, hits)):
         g = glitch_template(series, ys, h)
-        test = side_test(series, g, np.column_stack([F, timing_column(series, ys, h)]))
+        test = side_test(st, g, np.column_stack([F, timing_column(series, ys, h)]))
         test["z_sibling"] = sibling_z(series, st, g, h)
         h.extra = {**test, "sensor_side": bool(sensor_side(test))}
 
@@ -412,12 +408,10 @@ def sibling_z(series: list[SignalSeries], st: Any, g: FloatArray, h: GlitchHit) 
     return float(best)
 
 
-def side_test(series: list[SignalSeries], g: FloatArray, F: FloatArray) -> dict[str, float]:
-    """The sensor-side test (module doc) of a glitch template g (n,) against rival columns F (n, k):
+def side_test(st: Any, g: FloatArray, F: FloatArray) -> dict[str, float]:
+    """The sensor-side test (module doc) of a glitch template g (n,) against rival columns F (n, k) under
+    the stacked residual and covariance ``st`` (boxsums.Stacked of the series):
     {"z_glitch", "z_glitch_given_rival", "z_rival_given_glitch"}."""
-    from mars_lander_sim.diagnose.boxsums import Stacked
-
-    st = Stacked.of(series)
     X = np.column_stack([g, F])
     SX = st.solve(X)
     b, A = SX.T @ st.r, X.T @ SX
