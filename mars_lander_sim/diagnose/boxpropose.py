@@ -43,8 +43,8 @@ from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
 from mars_lander_sim.diagnose.boxterm import EDGE_S as EDGE_S  # re-exported: the term lives in boxterm.py
-from mars_lander_sim.diagnose.boxterm import NAME, BodyForceBoxTerm
-from mars_lander_sim.diagnose.propose import noise_ratio, not_proposed, wrench_label
+from mars_lander_sim.diagnose.boxterm import NAME, BodyForceBoxTerm, not_proposed, wrench_label
+from mars_lander_sim.diagnose.propose import noise_ratio
 
 FloatArray = NDArray[np.float64]
 

@@ -1,7 +1,8 @@
 """The body-force box term: the late body-force box's form (boxpropose.py's proposal, acceptance's
 box rivals) and the force scan's vertical elements (forcevert.VerticalBoxes) share it; kept here,
 below both, so that neither has to import the other (forcescan -> forcevert -> boxpropose -> latebody
--> forcescan was an import cycle)."""
+-> forcescan was an import cycle). Also the two body-force proposal families' (boxpropose.py, holdpropose.py)
+shared result pieces: the wrench's label and the not-proposed result."""
 from __future__ import annotations
 
 from typing import Any
@@ -54,3 +55,23 @@ class BodyForceHoldTerm(Term):
     def body_wrench(self, t: float, s: dict[str, Any]) -> tuple[FloatArray, FloatArray]:
         w = np.clip((t - self.theta[:, 6]) / np.maximum(self.theta[:, 7], EDGE_S), 0.0, 1.0)
         return self.theta[:, 0:3] * w[:, None], self.theta[:, 3:6] * w[:, None]
+
+
+def wrench_label(vals: dict[str, Any]) -> str:
+    """"body force (F_x, F_y, F_z) N (world) with moment (M_x, M_y, M_z) N m (body)" of a fitted body-force row."""
+    return (f"body force ({vals['F_x']:.4g}, {vals['F_y']:.4g}, {vals['F_z']:.4g}) N (world) with moment "
+            f"({vals['M_x']:.4g}, {vals['M_y']:.4g}, {vals['M_z']:.4g}) N m (body)")
+
+
+def not_proposed(base: dict[str, Any], share: float | None, excess: float, n: float, min_share: float,
+                 what: str) -> dict[str, Any] | None:
+    """A fitted family's result ``base`` when it is not proposed: the window's excess within the noise's own
+    spread (``share`` None), or ``what`` (e.g. "a body-force box") reproducing less than ``min_share`` of it
+    out of sample; None when it is proposed (boxpropose.py, holdpropose.py)."""
+    if share is None:
+        return {**base, "status": f"the window's excess over its noise ({excess:.0f} over n = {n:.0f}) is within the "
+                                  "noise's own spread: nothing to regress", "terms": []}
+    if share < min_share:
+        return {**base, "status": f"nothing sensible found: {what} reproduces {100 * share:.0f} % of the "
+                                  f"window's excess out of sample (< {100 * min_share:.0f} %)", "terms": []}
+    return None

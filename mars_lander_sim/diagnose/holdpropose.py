@@ -39,7 +39,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from mars_lander_sim.diagnose.boxterm import HOLD_NAME, BodyForceHoldTerm
+from mars_lander_sim.diagnose.boxterm import HOLD_NAME, BodyForceHoldTerm, not_proposed, wrench_label
 
 FloatArray = NDArray[np.float64]
 
@@ -182,8 +182,6 @@ def result(x: FloatArray, sd: FloatArray, share: float | None, share_in: float |
             "note": "a body force (world axes) with a moment (body axes) rising linearly over T from t_0, then "
                     "held to the end of the record, fitted by re-simulation; share = out-of-sample fraction of "
                     "the window's excess [t_0 - 50 ms, end] over its noise, each channel held out"}
-    from mars_lander_sim.diagnose.propose import not_proposed, wrench_label
-
     stop = not_proposed(base, share, excess, n, min_share, "a held body force")
     if stop is not None:
         return stop

@@ -313,26 +313,6 @@ def noise_ratio(d: Any) -> FloatArray:
     return np.concatenate(parts)
 
 
-def wrench_label(vals: dict[str, Any]) -> str:
-    """"body force (F_x, F_y, F_z) N (world) with moment (M_x, M_y, M_z) N m (body)" of a fitted body-force row."""
-    return (f"body force ({vals['F_x']:.4g}, {vals['F_y']:.4g}, {vals['F_z']:.4g}) N (world) with moment "
-            f"({vals['M_x']:.4g}, {vals['M_y']:.4g}, {vals['M_z']:.4g}) N m (body)")
-
-
-def not_proposed(base: dict[str, Any], share: float | None, excess: float, n: float, min_share: float,
-                 what: str) -> dict[str, Any] | None:
-    """A fitted family's result ``base`` when it is not proposed: the window's excess within the noise's own
-    spread (``share`` None), or ``what`` (e.g. "a body-force box") reproducing less than ``min_share`` of it
-    out of sample; None when it is proposed (boxpropose.py, holdpropose.py)."""
-    if share is None:
-        return {**base, "status": f"the window's excess over its noise ({excess:.0f} over n = {n:.0f}) is within the "
-                                  "noise's own spread: nothing to regress", "terms": []}
-    if share < min_share:
-        return {**base, "status": f"nothing sensible found: {what} reproduces {100 * share:.0f} % of the "
-                                  f"window's excess out of sample (< {100 * min_share:.0f} %)", "terms": []}
-    return None
-
-
 def whitened(d: Any, sel: BoolArray, z: FloatArray, J: FloatArray) -> tuple[FloatArray, FloatArray]:
     """(z, J) over the elements ``sel`` whitened by the residual's covariance where the model is right,
     Sigma = D + U U^T (D the white sensor noise, U the model's own correlated uncertainty: the touchdown
