@@ -10,7 +10,10 @@ inside the thruster window of near-tip) the node:
 - ``silent``: stops answering (the process stays up);
 - ``crash``: exits at once with code 3 (``os._exit``: no clean-up, as a crash);
 - ``nan`` / ``inf`` / ``negative`` / ``huge``: answers every Imu on time, but with NaN, +inf,
-  -50 N or 1e7 N on every thruster.
+  -50 N or 1e7 N on every thruster;
+- ``deaf-first``: never sees the first Imu it is sent (``fault_at_s`` unused), as when its reader
+  matches the dynamics' writer a moment after the dynamics' writer matched it (DDS discovery on
+  a loaded machine); answers every later one as gnc_node does.
 """
 
 from __future__ import annotations
@@ -25,7 +28,7 @@ from rclpy.executors import ExternalShutdownException
 from mars_lander_gnc.law import PaperAttitudeLaw
 from mars_lander_sim.ros.nodes.gnc_node import GncNode
 
-MODES = ("wrong-sign", "silent", "crash", "nan", "inf", "negative", "huge")
+MODES = ("wrong-sign", "silent", "crash", "nan", "inf", "negative", "huge", "deaf-first")
 VALUES = {"nan": float("nan"), "inf": float("inf"), "negative": -50.0, "huge": 1.0e7}
 CRASH_CODE = 3
 
@@ -69,6 +72,9 @@ class BrokenGnc(GncNode):
 
     def _on_imu(self, msg) -> None:  # type: ignore[no-untyped-def]
         t_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        if self.mode == "deaf-first" and not getattr(self, "_heard", False):
+            self._heard = True  # lost on the wire: nothing answered
+            return
         if t_ns >= self.fault_at_ns and self.mode == "silent":
             return
         if t_ns >= self.fault_at_ns and self.mode == "crash":

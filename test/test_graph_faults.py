@@ -51,6 +51,24 @@ def test_silent_gnc_exits_3_and_says_so(tmp_path: Path, ros_env: dict[str, str])
         assert reader.counts["/gnc/thrust_cmd"] == 30  # 0.00 .. 0.29 s: the first commands are all there
 
 
+def test_a_first_imu_lost_to_discovery_is_sent_again(tmp_path: Path, ros_env: dict[str, str]) -> None:
+    """The first Imu never reaches the GNC (its reader matched late): the dynamics sends the first
+    instant again until answered, nothing is missed, and the bag keeps one message per instant."""
+    res, out = _graph(tmp_path, ros_env, "--gnc", _gnc(tmp_path), "--gnc-set", "mode=deaf-first",
+                      "--gnc-timeout", "2.0")
+    assert res.returncode == 0, res.stderr[-1500:]
+    assert out["status"]["missed"] == 0 and out["status"]["rejected"] == 0
+    assert "late command" not in (tmp_path / "rec" / "log" / "dynamics_node.log").read_text()
+    with bagio.BagReader(tmp_path / "rec" / "bag") as reader:
+        stamps = {topic: [t for _, _, t, _ in reader.raw_messages([topic])]
+                  for topic in ("/clock", "/lander/imu", "/gnc/thrust_cmd")}
+    for topic, got in stamps.items():
+        assert len(got) == len(set(got)), topic  # one per instant
+    assert stamps["/gnc/thrust_cmd"] == stamps["/lander/imu"] == stamps["/clock"]  # each Imu answered once
+    assert len(stamps["/lander/imu"]) == round(float(T_END) / 0.01)
+    assert " repeats of an instant not kept)" in (tmp_path / "rec" / "log" / "recorder.log").read_text()
+
+
 @pytest.mark.parametrize("mode, word", [("nan", "non-finite thrust"), ("negative", "negative thrust"),
                                         ("huge", "over-limit thrust")])
 def test_bad_thrusts_are_rejected_exit_4(mode: str, word: str, tmp_path: Path, ros_env: dict[str, str]) -> None:

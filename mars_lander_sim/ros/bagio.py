@@ -59,6 +59,13 @@ TOPIC_TYPES: dict[str, str] = {
     "/terrain/description": f"{MSGS_PACKAGE}/msg/TerrainDescription",
 }
 
+#: Topics with exactly one message per control instant (docs/icd.md 9). The dynamics node sends
+#: the first instant's sensor messages again while no GNC has answered them (the GNC's reader or
+#: writer can match ours a moment after ours matched it: a message sent before is lost), and a GNC
+#: answers each copy; a message on one of these topics stamped as the previous one on its topic is
+#: such a repeat, and the recorder keeps the first.
+ONE_PER_INSTANT: frozenset[str] = frozenset({"/clock", "/lander/imu", "/lander/pose", "/gnc/thrust_cmd"})
+
 _STAMP_TYPES = ("std_msgs/msg/Header", "builtin_interfaces/msg/Time")
 
 

@@ -15,8 +15,9 @@ import json
 import math
 import sys
 import time
+from functools import partial
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 from mars_lander_msgs.msg import ThrusterCommand
@@ -42,6 +43,8 @@ POLICIES = ("zero", "hold", "abort")
 READY_TOPIC = "/recorder/ready"
 CMD_TOPIC = "/gnc/thrust_cmd"
 DESCRIPTION_TOPIC = "/terrain/description"
+#: wall s between sends of the first instant's sensor messages while no command answered them
+RESEND_S = 0.2
 
 
 class DynamicsNode(Node):
@@ -90,6 +93,7 @@ class DynamicsNode(Node):
         self.executor_ = make_executor()  # one executor: rclpy.spin_once re-adds the node
         self.executor_.add_node(self)
         self.cmds: dict[int, np.ndarray] = {}
+        self.resent: set[int] = set()  # instants whose sensor messages were sent again (command())
         # raw: the command's CDR bytes decoded field by field (cdrpack), no rclpy message object
         self.cmd_sub = self.create_subscription(ThrusterCommand, CMD_TOPIC, self._on_cmd, SUB_QOS, raw=True)
         self.inbox: Inbox | None = None  # the loop's wait set on cmd_sub (loop())
@@ -122,9 +126,10 @@ class DynamicsNode(Node):
         else:
             t_ns, _, thrust = got
         if t_ns < self.run.t_ns:
-            self.get_logger().warning(f"late command for t={t_ns * 1e-9:.3f} s ignored")
+            if t_ns not in self.resent:  # a GNC answering a repeat of the first instant: expected
+                self.get_logger().warning(f"late command for t={t_ns * 1e-9:.3f} s ignored")
             return
-        self.cmds[t_ns] = thrust
+        self.cmds.setdefault(t_ns, thrust)  # the first answer counts (as in the recorder's bag)
 
     def _on_ready(self, msg: String) -> None:
         try:
@@ -193,8 +198,12 @@ class DynamicsNode(Node):
         self.get_logger().warning(f"no GNC matched /lander/imu and {CMD_TOPIC} within "
                                   f"{self.discovery_s:g} s; starting anyway (policy '{self.policy}')")
 
-    def command(self, t_ns: int) -> tuple[np.ndarray | None, str, str]:
-        """(command answering t_ns, '', '') or (None, 'missed' | 'rejected', why)."""
+    def command(self, t_ns: int, resend: Callable[[], None] | None = None) -> tuple[np.ndarray | None, str, str]:
+        """(command answering t_ns, '', '') or (None, 'missed' | 'rejected', why). ``resend``
+        (the first instant only) publishes this instant's sensor messages again every RESEND_S
+        while no answer came: DDS matches each side of a topic on its own, so the GNC's reader
+        (or its writer) can match ours a moment after ours matched it, and a message sent in
+        between is lost to it (seen as a missed t=0 on a loaded machine: docs/icd.md 9)."""
         if not self.expect:
             self._poll(0.0)
             thr = self.cmds.pop(t_ns, None)
@@ -206,7 +215,12 @@ class DynamicsNode(Node):
         deadline = time.monotonic() + (0.0 if lost else self.timeout_s)
         if lost:
             self._poll(0.0)  # take what has arrived (a rejoining GNC)
+        next_send = time.monotonic() + RESEND_S
         while t_ns not in self.cmds:
+            if resend is not None and time.monotonic() >= next_send:
+                self.resent.add(t_ns)
+                resend()
+                next_send = time.monotonic() + RESEND_S
             left = deadline - time.monotonic()
             if left <= 0:
                 # a last take of what has arrived: this process may have been descheduled past
@@ -215,7 +229,7 @@ class DynamicsNode(Node):
                 if t_ns in self.cmds:
                     break
                 return None, "missed", "GNC lost" if lost else f"no command within {self.timeout_s:g} s"
-            self._poll(min(left, 0.1))
+            self._poll(min(left, 0.1 if resend is None else RESEND_S / 2))
         thr = self.cmds.pop(t_ns)
         for old in [k for k in self.cmds if k < t_ns]:
             del self.cmds[old]
@@ -246,6 +260,7 @@ class DynamicsNode(Node):
         self.inbox = Inbox(self, [(self.cmd_sub, self._on_cmd)])
         st, t0, cpu0 = self.status, time.monotonic(), time.process_time()
         sensed = False  # this instant's sensor messages went out at the end of the last period
+        first = True  # the first instant: its sensor messages are sent again until answered
         done = self.run.done
         try:
             while not done:
@@ -255,7 +270,8 @@ class DynamicsNode(Node):
                 c1 = time.perf_counter()
                 self.publish(msgs)
                 c2 = time.perf_counter()
-                thr, kind, why = self.command(t_ns)
+                thr, kind, why = self.command(t_ns, partial(self.publish, msgs) if first else None)
+                first = False
                 c3 = time.perf_counter()
                 self.timing["sense_s"] += c1 - c0
                 self.timing["publish_s"] += c2 - c1

@@ -91,6 +91,8 @@ class Recorder(Node):
         self.pending: list[tuple[str, int, bytes]] = []  # (topic, log time ns, CDR) not yet written
         self.last_rx = time.monotonic()
         self.count = 0
+        self.last_stamp: dict[str, int] = {}  # per topic of bagio.ONE_PER_INSTANT: the last stamp kept
+        self.repeats = 0  # repeats of an instant not recorded (the dynamics' first-instant handshake)
         self.ready_pub = self.create_publisher(String, "/recorder/ready", LATCHED_QOS)
         for topic in topics:
             msgtype = bagio.TOPIC_TYPES[topic]
@@ -107,8 +109,16 @@ class Recorder(Node):
         self._report(force=True)
 
     def _callback(self, topic: str, stamped: bool):  # noqa: ANN202 - closure
+        once = stamped and topic in bagio.ONE_PER_INSTANT
+
         def on_message(data: bytes) -> None:
             t_ns = bagio.cdr_stamp_ns(data) if stamped else self.get_clock().now().nanoseconds
+            if once:
+                if self.last_stamp.get(topic) == t_ns:  # the first instant sent again (bagio.ONE_PER_INSTANT)
+                    self.repeats += 1
+                    self.last_rx = time.monotonic()
+                    return
+                self.last_stamp[topic] = t_ns
             self.pending.append((topic, t_ns, data))
             self.count += 1
             self.last_rx = time.monotonic()
@@ -189,7 +199,8 @@ class Recorder(Node):
         if not self.writer.closed:
             self.flush()
             self.writer.close()
-            self.get_logger().info(f"bag closed: {self.count} messages")
+            again = f" ({self.repeats} repeats of an instant not kept)" if self.repeats else ""
+            self.get_logger().info(f"bag closed: {self.count} messages{again}")
 
 
 def main(args: list[str] | None = None) -> int:
