@@ -158,7 +158,14 @@ class DynamicsNode(Node):
         received (lockstep.recorder_missing: it is published once, before the run, and a
         recorder that discovers terrain_node late would otherwise stop before it arrives)."""
         need = set(self.pubs) | ({CMD_TOPIC} if self.wait_gnc and self._gnc_matched() else set())
-        return recorder_missing(self.ready, need, [DESCRIPTION_TOPIC] if self.spec.terrain == "service" else [])
+        why = recorder_missing(self.ready, need, [DESCRIPTION_TOPIC] if self.spec.terrain == "service" else [])
+        if why:
+            return why
+        # the recorder's report is its readers' side; each side matches on its own (docs/icd.md 9),
+        # and our writer sends only to readers it has matched itself
+        unmatched = sorted(t for t in set(self.pubs) & set(self.ready.get("topics", []))
+                           if self.pubs[t].get_subscription_count() == 0)
+        return f"our publisher has not matched it yet on {unmatched}" if unmatched else ""
 
     def _recorder_ready(self) -> bool:
         return not self._recorder_missing()
