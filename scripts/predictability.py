@@ -13,7 +13,7 @@ cannot read a departure there as a missing effect (docs/diagnose.md, "Predictabi
 
     python scripts/predictability.py CORPUS [--rec 0 4 8] [--json OUT]
 
-Cost: about 30-60 CPU s per recording (three samples of 1 s at 1.25e-5 s).
+Cost: three samples of 1 s at 1.25e-5 s per recording; 12 recordings took about 4 min wall at load 5-7.
 """
 from __future__ import annotations
 
