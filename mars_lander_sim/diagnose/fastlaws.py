@@ -248,6 +248,30 @@ def _body_box(t: float, th: Any, edge: float, outF: Any, outM: Any) -> None:
             outM[n, k] += th[n, 3 + k] * w
 
 
+@_jit
+def _body_hold(t: float, th: Any, edge: float, outF: Any, outM: Any) -> None:
+    """boxterm.BodyForceHoldTerm: F_W = (F_x, F_y, F_z) h (N, world), M_B = (M_x, M_y, M_z) h
+    (N m, body), h = clip((t - t_0) / max(T, edge), 0, 1) (s); theta (n, 8); the hook's arithmetic
+    (np.maximum, a true division, np.clip as min(max(., 0), 1)), so the same forces to the bit."""
+    for n in range(th.shape[0]):
+        w = min(max((t - th[n, 6]) / max(th[n, 7], edge), 0.0), 1.0)
+        for k in range(3):
+            outF[n, k] += th[n, k] * w
+            outM[n, k] += th[n, 3 + k] * w
+
+
+@_jit
+def _glitch_box(t: float, th: Any, outF: Any, outM: Any) -> None:
+    """sensorscan.GlitchRival: F_W = (F_x, F_y, F_z) on (N, world), M_B = (M_x, M_y, M_z) on (N m,
+    body), on = 1 for t_0 <= t < t_0 + T (s), else 0 (sharp edges); theta (n, 8); the hook's product
+    by 0.0 / 1.0, so the same forces to the bit."""
+    for n in range(th.shape[0]):
+        on = 1.0 if (t >= th[n, 6] and t < th[n, 6] + th[n, 7]) else 0.0
+        for k in range(3):
+            outF[n, k] += th[n, k] * on
+            outM[n, k] += th[n, 3 + k] * on
+
+
 class _Law:
     """One extension's compiled law: ``apply(st, t, acc)`` adds its forces into the Stepper ``st``'s
     extension inputs (``acc``: the snapshot's specific force, world m/s^2, for the body terms)."""
@@ -261,6 +285,9 @@ class _Law:
         self.pad = _PAD_KIND.get(kind, -1)
         self.body = kind in ("slosh", "mass")  # reads the specific force
         self.quiet = math.inf  # s: from this time on the law adds exact zeros (inf: not known)
+        #: s: from this time on the law adds the same forces on every interval (inf: not known); the
+        #: held force's rise is over: h = 1 exactly, so F h = F to the bit
+        self.steady = math.inf
         self.state: tuple[Any, ...] = ()
         if kind in ("strut_friction", "strut_bind"):
             self.state = self._hist("stroke", (n, 4, 2))
@@ -274,6 +301,11 @@ class _Law:
             self.quiet = float(np.max(self.th[:, 0] + _ELEM_S)) if n else -math.inf  # every box over
         elif kind == "body_box":  # w = 0 from tau >= T on
             self.quiet = float(np.max(self.th[:, 6] + self.th[:, 7])) if n else -math.inf
+        elif kind == "glitch_box":  # on = 0 from t >= t_0 + T on
+            self.quiet = float(np.max(self.th[:, 6] + self.th[:, 7])) if n else -math.inf
+        elif kind == "body_hold":  # h = 1 from tau >= max(T, edge) on (the rise over, held)
+            self.steady = float(np.max(self.th[:, 6] + np.maximum(self.th[:, 7], _EDGE_S))) if n else -math.inf
+        self.steady = min(self.steady, self.quiet)  # adding exact zeros is adding the same forces
 
     def _hist(self, key: str, shape: tuple[int, ...]) -> tuple[Any, Any, Any]:
         """The term's Term.rate history of ``key`` as arrays ([t_prev, known], prev value, rate)."""
@@ -302,6 +334,10 @@ class _Law:
             _misalignment(s.q, s.out["engine"][:, s.k_out - 1], self.th, s.ext_F, s.ext_M)
         elif kind == "body_box":
             _body_box(t, self.th, _EDGE_S, s.ext_F, s.ext_M)
+        elif kind == "glitch_box":
+            _glitch_box(t, self.th, s.ext_F, s.ext_M)
+        elif kind == "body_hold":
+            _body_hold(t, self.th, _EDGE_S, s.ext_F, s.ext_M)
         elif kind == "gear_spring":
             _gear_spring(s.dmax, self.th, self.leg, s.ext_strut)
         else:
@@ -315,12 +351,16 @@ _EDGE_S = 0.005  # s, boxterm.EDGE_S (test_diagnose_simcount15.py checks it)
 #: forcescan.py set it on the library's classes; read from the class itself, so a subclass, whose
 #: hooks may differ, takes the generic path unless it sets it again)
 KINDS = ("strut_friction", "soil_no_rebound", "slosh", "com", "misalignment", "springback", "pad_friction",
-         "soil_stiffness", "mass", "gear_spring", "strut_bind", "box", "body_box")
+         "soil_stiffness", "mass", "gear_spring", "strut_bind", "box", "body_box", "body_hold",
+         "glitch_box")
 #: classes of the decision's own modules given a law here, by their exact module and qualified name
 #: (the same rule as the class dict's: a subclass, e.g. onset.probed's, keeps the generic path); the
 #: proposal's late body-force box took 34.6 of rec_006's 126 CPU s on the hooks (docs/diagnose.md,
-#: "Diagnosis speed, session 15")
-EXTERNAL = {("mars_lander_sim.diagnose.boxterm", "BodyForceBoxTerm"): "body_box"}
+#: "Diagnosis speed, session 15"); the held-force family's ~360 runs and the sensor scan's rival
+#: boxes (twelve per glitch) are on laws since session 18 ("Diagnosis speed, session 18")
+EXTERNAL = {("mars_lander_sim.diagnose.boxterm", "BodyForceBoxTerm"): "body_box",
+            ("mars_lander_sim.diagnose.boxterm", "BodyForceHoldTerm"): "body_hold",
+            ("mars_lander_sim.diagnose.sensorscan", "GlitchRival"): "glitch_box"}
 
 
 def _kind(cls: type) -> Any:
@@ -364,3 +404,11 @@ def quiet_from(laws: list[_Law] | None) -> float:
     if not laws:
         return math.inf
     return max(law.quiet for law in laws)
+
+
+def steady_from(laws: list[_Law] | None) -> float:
+    """The time (s, sim clock) from which every law of a run adds the same forces on every output
+    interval (exact zeros, or a held force's constant; inf: never known)."""
+    if not laws:
+        return math.inf
+    return max(law.steady for law in laws)

@@ -254,8 +254,9 @@ class GlitchRival(Term):
     """The physical rival of a glitch (module doc; not a candidate): a body force and moment box with
     sharp edges, F_W = (F_x, F_y, F_z) (N, world) and M_B = (M_x, M_y, M_z) (N m, body) for
     t_0 <= t < t_0 + T (sim clock, s), else 0 - the glitch's own window (boxterm's smoothed edges,
-    5 ms, cannot follow a 2 ms spike: a clean 3-axis 2 ms impulse then looked sensor-side). No
-    compiled law: the generic term path (twelve runs per glitch: ``rival_columns``)."""
+    5 ms, cannot follow a 2 ms spike: a clean 3-axis 2 ms impulse then looked sensor-side). Its
+    compiled law: fastlaws' ``glitch_box`` (its forces to the bit, its tail after t_0 + T per control
+    period; twelve runs per glitch: ``rival_columns``)."""
 
     name = "sensor_glitch_rival"
     params = (Param("F_x", "N", -5000.0, 5000.0, 100.0), Param("F_y", "N", -5000.0, 5000.0, 100.0),

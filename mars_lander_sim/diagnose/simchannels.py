@@ -163,21 +163,22 @@ def _stepper_class() -> type:
                 super()._refresh_all_patches()
 
         def advance(self, thrusts: Any) -> None:
-            """As the Stepper's; once every compiled law of the run adds exact zeros from now on
-            (fastlaws.quiet_from: the force scan's boxes after the last one ended), the rest is
-            stepped per control period (one kernel call for its output intervals, as a run without
-            extensions, settled steps still off): the same kernel on the same inputs (zero
-            extension forces), the trajectory of per-interval stepping (test_diagnose_fastlaws.py)."""
+            """As the Stepper's; once every compiled law of the run adds the same forces on every
+            interval from now on (fastlaws.steady_from: exact zeros once the force scan's boxes are
+            over, a held force's constant once its rise is), the rest is stepped per control period
+            (one kernel call for its output intervals, as a run without extensions, settled steps
+            still off), the laws applied once before: the same kernel on the same inputs, the
+            trajectory of per-interval stepping (test_diagnose_fastlaws.py, test_diagnose_hold18.py)."""
             quiet = getattr(self, "_quiet_from", None)
             if quiet is None:
                 if getattr(self, "_laws", self) is self:
                     self._find_laws()
-                quiet = self._quiet_from = fastlaws.quiet_from(self._laws)
+                quiet = self._quiet_from = fastlaws.steady_from(self._laws)
             if self.t < quiet or self.interval % self.n_ctrl or self.done:
                 super().advance(thrusts)
                 return
             if not getattr(self, "_quiet", False):
-                self._zero_forces()
+                self._apply_laws(self._laws or [])  # (not None: steady_from is inf without laws)
                 self._quiet = True
             self._kernel(self.n_ctrl, self._thrusts(thrusts))
 

@@ -1,0 +1,130 @@
+"""The held body force's and the glitch rival's compiled laws (fastlaws ``body_hold``, ``glitch_box``;
+session 18, dspeed18): their forces are their numpy hooks' (boxterm.BodyForceHoldTerm,
+sensorscan.GlitchRival) to the bit, interval by interval, and a whole run on the law, the tail after
+every row's rise (box) stepped per control period with the held (zero) force applied once, is the
+generic (hook, per output interval) run to the bit.
+
+    python -m pytest test/test_diagnose_hold18.py -q --noconftest
+"""
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import pytest
+
+from mars_lander_sim.core.conditions import LandingConditions
+from mars_lander_sim.core.config import load_lander_config
+from mars_lander_sim.diagnose import boxterm, fastlaws
+from mars_lander_sim.diagnose import simchannels as sc
+from mars_lander_sim.diagnose.boxterm import BodyForceHoldTerm
+from mars_lander_sim.diagnose.simcount import SimCount
+from mars_lander_sim.diagnose.sensorscan import GlitchRival
+
+ENV = {"environment": {"gravity": 9.81, "engine": False}}
+KEYS = ("pos", "quat", "vel", "omega", "stroke", "accel", "pad_force", "alpha_e", "shift_e", "pad_pos",
+        "t_contact", "status", "engine")
+PLANE = (0.05, 0.3)  # rad: a tilted plane
+#: rows (F_x, F_y, F_z N, M_x, M_y, M_z N m, t_0 s sim clock, T s): a ramp, a step (T below the edge:
+#: the hook's max(T, EDGE_S)), a null row, a late slow rise
+ROWS = np.array([[300.0, -120.0, 80.0, 10.0, 50.0, -5.0, 0.021, 0.03],
+                 [-250.0, 0.0, 100.0, 0.0, -40.0, 20.0, 0.043, 0.002],
+                 [0.0] * 6 + [0.0, 0.1],
+                 [0.0, 400.0, -300.0, -60.0, 0.0, 0.0, 0.0123, 0.0817]])
+#: the glitch rival's: a 2 ms box, a 50 ms one, a null row (t_0 -1 s, T 0), a late long one
+GLITCH = np.array([[400.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.021, 0.002],
+                   [0.0, -400.0, 0.0, 0.0, 400.0, 0.0, 0.043, 0.05],
+                   [0.0] * 6 + [-1.0, 0.0],
+                   [0.0, 400.0, -300.0, -60.0, 0.0, 0.0, 0.0123, 0.0817]])
+CASES = [(BodyForceHoldTerm, ROWS, "body_hold"), (GlitchRival, GLITCH, "glitch_box")]
+
+
+def _cfg(t_end: float) -> Any:
+    return sc.rig_config(load_lander_config(), ENV, 5e-5, 5e-4, t_end, 5e-4)
+
+
+def _cond() -> LandingConditions:
+    return LandingConditions(v_x=3.0, v_h=0.8, theta_y_deg=3.0, omega_x_dps=4.0)
+
+
+@pytest.mark.parametrize("cls", [BodyForceHoldTerm, GlitchRival], ids=lambda c: c.__name__)
+def test_the_law_is_known_and_a_subclass_keeps_the_hooks(cls: type) -> None:
+    from mars_lander_sim.diagnose.onset import probed
+
+    assert fastlaws._EDGE_S == boxterm.EDGE_S
+    assert fastlaws.has_law(cls) and not fastlaws.has_law(probed(cls))
+
+
+@pytest.mark.parametrize("cls, rows, kind", CASES, ids=lambda c: getattr(c, "__name__", "_"))
+def test_the_law_equals_its_hook_interval_by_interval(cls: type, rows: np.ndarray, kind: str) -> None:
+    """The hook stepped on the generic path; at every output interval the compiled law of a second
+    copy applied to the same state into arrays of its own: the largest difference (N, N m) is 0."""
+    cfg = _cfg(0.2)
+    n = len(rows)
+    ctx = sc.make_context(cfg, PLANE, n)
+    st = sc._stepper_class()(cfg, sc._batch_of([_cond()] * n), sc._plane_surface(PLANE), np.zeros((n, 2)),
+                             thrusters_on=False, extensions=[cls(rows, ctx)], t_end=cfg.sim.t_end)
+    st._laws = None  # the generic path
+    law = fastlaws._make(cls(rows.copy(), ctx), st)
+    assert law is not None and law.kind == kind
+    generic = st._apply_extensions
+    worst, peak, seen = [0.0], [0.0], [0]
+
+    class _Out:
+        ext_F = np.zeros((n, 3))
+        ext_M = np.zeros((n, 3))
+
+    def both() -> None:
+        generic()
+        px = _Out()
+        px.ext_F, px.ext_M = np.zeros((n, 3)), np.zeros((n, 3))
+        law.apply(px, st.t, None)
+        for a, b in ((px.ext_F, st.ext_F), (px.ext_M, st.ext_M)):
+            worst[0] = max(worst[0], float(np.max(np.abs(a - b))))
+            peak[0] = max(peak[0], float(np.max(np.abs(b))))
+        seen[0] += 1
+
+    st._apply_extensions = both
+    while not st.done:
+        st.advance(np.zeros((n, 10)))
+    assert seen[0] == 400 and peak[0] == 400.0  # every interval; row 3's F_y reached (its rise over)
+    assert worst[0] == 0.0
+
+
+def test_a_changed_held_law_is_caught(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The whole-run comparison below sees a law 1e-9 relative off (the edge moved by that much)."""
+    monkeypatch.setattr(fastlaws, "_EDGE_S", boxterm.EDGE_S * (1.0 + 1e-9))
+    hooks, law = _runs(monkeypatch, 0.12, BodyForceHoldTerm, ROWS)
+    assert any(not np.array_equal(getattr(hooks[0].traj, k), getattr(law[0].traj, k)) for k in KEYS)
+
+
+def _runs(mp: pytest.MonkeyPatch, t_end: float, cls: type, rows: np.ndarray, chunk: int = 0) -> tuple[Any, Any]:
+    cfg = _cfg(t_end)
+    out = []
+    for on in (False, True):
+        mp.setattr(fastlaws, "ENABLED", on)
+        with SimCount() as cnt:
+            out.append((sc.run_terms(cfg, _cond(), PLANE, [(cls, rows)], len(rows), chunk=chunk,
+                                     parallel=False), cnt.tally["all"]))
+    mp.setattr(fastlaws, "ENABLED", True)
+    return out[0], out[1]
+
+
+@pytest.mark.parametrize("chunk", [0, 2])
+@pytest.mark.parametrize("cls, rows, kind", CASES, ids=lambda c: getattr(c, "__name__", "_"))
+def test_a_run_on_the_law_is_the_hooks_run_to_the_bit(monkeypatch: pytest.MonkeyPatch, cls: type, rows: np.ndarray,
+                                                      kind: str, chunk: int) -> None:
+    """Every trajectory field equal to the bit, on the law with the held (zero) tail per control period
+    (one batch from t = 0, ``chunk`` 0; or chunks of 2 from the nominal's prefix), fewer kernel calls."""
+    hooks, law = _runs(monkeypatch, 0.2, cls, rows, chunk)
+    for key in KEYS:
+        np.testing.assert_array_equal(getattr(law[0].traj, key), getattr(hooks[0].traj, key), err_msg=key)
+    assert hooks[1].generic_samples == 4 and law[1].generic_samples == 0
+    if chunk == 0:
+        # per output interval up to the last rise's (box's) end (0.0123 + 0.0817 = 0.094 s, the hold's null
+        # row 0 + 0.1: the period from 0.10 s), per control period after it; the hooks: 400 intervals
+        assert hooks[1].kernel_calls == 400 and law[1].kernel_calls == 200 + 10
+    else:
+        assert law[1].kernel_calls < hooks[1].kernel_calls
+    pos = np.asarray(law[0].traj.pos)
+    assert np.max(np.abs(pos[0] - pos[2])) > 1e-5 and np.max(np.abs(pos[3] - pos[2])) > 1e-4  # the forces acted
