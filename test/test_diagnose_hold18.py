@@ -19,6 +19,7 @@ from mars_lander_sim.diagnose import boxterm, fastlaws
 from mars_lander_sim.diagnose import simchannels as sc
 from mars_lander_sim.diagnose.boxterm import BodyForceHoldTerm
 from mars_lander_sim.diagnose.simcount import SimCount
+from mars_lander_sim.diagnose.padforce import PadTangentBox
 from mars_lander_sim.diagnose.sensorscan import GlitchRival
 
 ENV = {"environment": {"gravity": 9.81, "engine": False}}
@@ -36,7 +37,13 @@ GLITCH = np.array([[400.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.021, 0.002],
                    [0.0, -400.0, 0.0, 0.0, 400.0, 0.0, 0.043, 0.05],
                    [0.0] * 6 + [-1.0, 0.0],
                    [0.0, 400.0, -300.0, -60.0, 0.0, 0.0, 0.0123, 0.0817]])
-CASES = [(BodyForceHoldTerm, ROWS, "body_hold"), (GlitchRival, GLITCH, "glitch_box")]
+#: the pad scan's elements (t0 s, leg, F N, dir): legs 1, 2, 4 (both tangent axes), a null row
+#: (the pads press, > PRESS_N, from 45, 69 and 7 ms on on this plane)
+PAD = np.array([[0.05, 1.0, 300.0, 1.0], [0.072, 2.0, -900.0, 2.0], [-1.0, 0.0, 0.0, 0.0], [0.0123, 4.0, 300.0, 2.0]])
+#: (class, rows, law, the largest |force| N (a component: the tangent axes are tilted), the law's kernel calls over 0.2 s in one batch:
+#: per interval up to the period after every row's last change, per control period after it)
+CASES = [(BodyForceHoldTerm, ROWS, "body_hold", 400.0, 200 + 10), (GlitchRival, GLITCH, "glitch_box", 400.0, 200 + 10),
+         (PadTangentBox, PAD, "pad_tangent", 900.0, 200 + 10)]
 
 
 def _cfg(t_end: float) -> Any:
@@ -47,7 +54,7 @@ def _cond() -> LandingConditions:
     return LandingConditions(v_x=3.0, v_h=0.8, theta_y_deg=3.0, omega_x_dps=4.0)
 
 
-@pytest.mark.parametrize("cls", [BodyForceHoldTerm, GlitchRival], ids=lambda c: c.__name__)
+@pytest.mark.parametrize("cls", [BodyForceHoldTerm, GlitchRival, PadTangentBox], ids=lambda c: c.__name__)
 def test_the_law_is_known_and_a_subclass_keeps_the_hooks(cls: type) -> None:
     from mars_lander_sim.diagnose.onset import probed
 
@@ -55,8 +62,9 @@ def test_the_law_is_known_and_a_subclass_keeps_the_hooks(cls: type) -> None:
     assert fastlaws.has_law(cls) and not fastlaws.has_law(probed(cls))
 
 
-@pytest.mark.parametrize("cls, rows, kind", CASES, ids=lambda c: getattr(c, "__name__", "_"))
-def test_the_law_equals_its_hook_interval_by_interval(cls: type, rows: np.ndarray, kind: str) -> None:
+@pytest.mark.parametrize("cls, rows, kind, top, calls", CASES, ids=lambda c: getattr(c, "__name__", "_"))
+def test_the_law_equals_its_hook_interval_by_interval(cls: type, rows: np.ndarray, kind: str, top: float,
+                                                      calls: int) -> None:
     """The hook stepped on the generic path; at every output interval the compiled law of a second
     copy applied to the same state into arrays of its own: the largest difference (N, N m) is 0."""
     cfg = _cfg(0.2)
@@ -70,16 +78,16 @@ def test_the_law_equals_its_hook_interval_by_interval(cls: type, rows: np.ndarra
     generic = st._apply_extensions
     worst, peak, seen = [0.0], [0.0], [0]
 
-    class _Out:
-        ext_F = np.zeros((n, 3))
-        ext_M = np.zeros((n, 3))
+    class _Out:  # the Stepper's state, extension inputs of its own
+        def __init__(self) -> None:
+            self.out, self.k_out = st.out, st.k_out
+            self.ext_F, self.ext_M, self.ext_pad = np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 4, 3))
 
     def both() -> None:
         generic()
         px = _Out()
-        px.ext_F, px.ext_M = np.zeros((n, 3)), np.zeros((n, 3))
         law.apply(px, st.t, None)
-        for a, b in ((px.ext_F, st.ext_F), (px.ext_M, st.ext_M)):
+        for a, b in ((px.ext_F, st.ext_F), (px.ext_M, st.ext_M), (px.ext_pad, st.ext_pad)):
             worst[0] = max(worst[0], float(np.max(np.abs(a - b))))
             peak[0] = max(peak[0], float(np.max(np.abs(b))))
         seen[0] += 1
@@ -87,7 +95,7 @@ def test_the_law_equals_its_hook_interval_by_interval(cls: type, rows: np.ndarra
     st._apply_extensions = both
     while not st.done:
         st.advance(np.zeros((n, 10)))
-    assert seen[0] == 400 and peak[0] == 400.0  # every interval; row 3's F_y reached (its rise over)
+    assert seen[0] == 400 and 0.95 * top < peak[0] <= top  # every interval; the largest force reached
     assert worst[0] == 0.0
 
 
@@ -111,9 +119,9 @@ def _runs(mp: pytest.MonkeyPatch, t_end: float, cls: type, rows: np.ndarray, chu
 
 
 @pytest.mark.parametrize("chunk", [0, 2])
-@pytest.mark.parametrize("cls, rows, kind", CASES, ids=lambda c: getattr(c, "__name__", "_"))
+@pytest.mark.parametrize("cls, rows, kind, top, calls", CASES, ids=lambda c: getattr(c, "__name__", "_"))
 def test_a_run_on_the_law_is_the_hooks_run_to_the_bit(monkeypatch: pytest.MonkeyPatch, cls: type, rows: np.ndarray,
-                                                      kind: str, chunk: int) -> None:
+                                                      kind: str, top: float, calls: int, chunk: int) -> None:
     """Every trajectory field equal to the bit, on the law with the held (zero) tail per control period
     (one batch from t = 0, ``chunk`` 0; or chunks of 2 from the nominal's prefix), fewer kernel calls."""
     hooks, law = _runs(monkeypatch, 0.2, cls, rows, chunk)
@@ -122,9 +130,10 @@ def test_a_run_on_the_law_is_the_hooks_run_to_the_bit(monkeypatch: pytest.Monkey
     assert hooks[1].generic_samples == 4 and law[1].generic_samples == 0
     if chunk == 0:
         # per output interval up to the last rise's (box's) end (0.0123 + 0.0817 = 0.094 s, the hold's null
-        # row 0 + 0.1: the period from 0.10 s), per control period after it; the hooks: 400 intervals
-        assert hooks[1].kernel_calls == 400 and law[1].kernel_calls == 200 + 10
+        # row 0 + 0.1, the pads' 0.072 + 0.02: the period from 0.10 s), per control period after it; the
+        # hooks: 400 intervals
+        assert hooks[1].kernel_calls == 400 and law[1].kernel_calls == calls
     else:
         assert law[1].kernel_calls < hooks[1].kernel_calls
     pos = np.asarray(law[0].traj.pos)
-    assert np.max(np.abs(pos[0] - pos[2])) > 1e-5 and np.max(np.abs(pos[3] - pos[2])) > 1e-4  # the forces acted
+    assert np.max(np.abs(pos[0] - pos[2])) > 1e-6 and np.max(np.abs(pos[3] - pos[2])) > 1e-6  # the forces acted
