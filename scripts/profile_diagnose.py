@@ -36,6 +36,7 @@ STAGES = (  # (module, attribute, label); a missing one is skipped
     ("mars_lander_sim.diagnose.fitting", "uncertainty_basis", "uncertainty basis"),
     ("mars_lander_sim.diagnose.fitting", "Diagnoser._scan", "whitened box scan"),
     ("mars_lander_sim.diagnose.forcescan", "detect", "force scan (82 templates + scan)"),
+    ("mars_lander_sim.diagnose.padforce", "detect", "pad scan (padforce.py)"),
     ("mars_lander_sim.diagnose.fitting", "effect_onset", "effect onset"),
     ("mars_lander_sim.diagnose.fitting", "linear_starts", "linear starts (finite differences)"),
     ("mars_lander_sim.diagnose.sensorscan", "detect", "sensor glitch scan (sensorscan.py)"),
@@ -47,6 +48,7 @@ STAGES = (  # (module, attribute, label); a missing one is skipped
     ("mars_lander_sim.diagnose.acceptance", "separation", "decide: separation"),
     ("mars_lander_sim.diagnose.sparse", "propose_term", "decide: proposal"),
     ("mars_lander_sim.diagnose.holdpropose", "fit_hold", "decide: held-force proposal (holdpropose.py)"),
+    ("mars_lander_sim.diagnose.padlocal", "refine", "decide: pad-local evidence (padlocal.py)"),
     ("mars_lander_sim.diagnose.fitting", "Diagnoser._decide", "decide: the rest"),
 )
 
