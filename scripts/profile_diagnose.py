@@ -171,7 +171,7 @@ def main() -> int:
             kern[0] += time.process_time() - c0
             kern[1] += 1
 
-    K.advance = advance
+    K.advance = advance  # type: ignore[assignment]  # (a timing wrapper of the compiled step)
 
     from mars_lander_sim.diagnose.simcount import SimCount
 
