@@ -292,6 +292,8 @@ def decide(d: Any) -> None:
         from mars_lander_sim.diagnose.sparse import propose_term
         from mars_lander_sim.diagnose.boxpropose import with_box  # a late body-force box (session 11, box11)
         d.sparse_ = with_box(d, propose_term(d))
+        from mars_lander_sim.diagnose.padnormal import refine as pad_normal  # a pad's ground-normal force (session 18)
+        pad_normal(d)  # the leg order, onset and reason only, after the proposal (which stays the located one's)
 
 
 def reason(d: Any, name: str, ratio: float, worst_left: float, worst_before: float) -> str:

@@ -277,7 +277,7 @@ def detect(d: Any, found: list[Any], body: tuple[Any, ...] | None = None) -> lis
     from mars_lander_sim.diagnose.locate import SignalMismatch, corroborated
 
     d.pad_scan_ = None
-    d.legs_ = d.pad_local_ = None  # a previous fit's pad-local leg order and evidence (padlocal.refine)
+    d.legs_ = d.pad_local_ = d.pad_normal_ = None  # a previous fit's pad-local leg order and evidence (padlocal, padnormal)
     fs = getattr(d, "force_scan_", None)
     if not getattr(d, "pad_scan", True) or not isinstance(fs, dict) or "z" not in fs:
         return found  # switched off, or no calibrated force scan for this profile

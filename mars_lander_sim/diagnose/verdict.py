@@ -98,6 +98,9 @@ def to_dict(d: Any) -> dict[str, Any]:
         "sensor_scan": getattr(d, "sensor_scan_", None),
         # an unexplained verdict's pad-local leg and onset (padlocal.refine, session 15): the pad scan's evidence
         "pad_local": getattr(d, "pad_local_", None),
+        # an unexplained verdict's ground-normal pad evidence (padnormal.refine, session 18): per model its q, the best
+        # pad, its margin over the CoM / moment / other pads and whether it took the leg order and onset
+        "pad_normal": getattr(d, "pad_normal_", None),
         # the near rivals under the detector's joint covariance (decide.joint_order): their joint
         # chi^2 and whether the diagonal best was moved behind the joint one
         "joint_order": getattr(d, "joint_order_", None),
