@@ -128,3 +128,28 @@ def test_dev_effects_act_at_one_pad_along_the_normal_with_their_sign() -> None:
         assert np.allclose(F[0, [0, 2, 3]], 0.0) and np.allclose(F[1, :3], 0.0) and np.allclose(F[..., :2], 0.0)
         lifted = {"pad_force": np.zeros((2, 4, 3))}
         assert np.allclose(term.pad_force(tmid, lifted), 0.0)
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(1800)
+def test_a_buried_stone_under_pad_3_is_unexplained_with_pad_3_first(tmp_path: Path) -> None:
+    """One whole diagnosis of development seed 272 rec_002 (a 727 N, 31 ms push at pad 3, 32 ms after that pad's
+    contact; `mars-lander corpus --n 3 --seed 272` with this session's effects): measured before this
+    module `unexplained` with legs [] and the onset -6 ms from the truth's 5 % point; with it pad 3 first
+    (score 254.6 against the calibrated threshold), the onset unchanged, the verdict unchanged."""
+    import yaml
+
+    import outside_dev_effects18p as e
+    from mars_lander_sim.diagnose.corpus import generate
+    from mars_lander_sim.diagnose.fitting import Diagnoser
+
+    generate(3, 272, tmp_path, effects=[e.PadRockCrush, e.PadBuriedStone, e.PadSoftPocket])
+    key = yaml.safe_load((tmp_path / "key.yaml").read_text())["recordings"][2]
+    assert key["effect"] == "pad_buried_stone" and key["leg"] == 3
+    d = Diagnoser()
+    d.fit(tmp_path / key["bag"])
+    v = d.to_dict()
+    assert v["verdict"] == "unexplained"
+    assert v["pad_normal"]["taken"] and v["legs"][0] == 3 and "pad 3: ground-normal force profile" in v["reason"]
+    assert v["onset_s"] == v["pad_normal"]["onset_located_s"]
+    assert abs(v["onset_s"] - key["onset_recording_s"]) <= 0.010
