@@ -84,7 +84,8 @@ def threshold(m: np.ndarray, target: float) -> float:
 
 
 def cmd_fit(cal: list[str], held: list[str], target: float, write: bool) -> None:
-    rc = [r for r in rows_of(cal) if r["effect"] in (None, "no_effect") and "score" in r]
+    cal_rows, held_rows = rows_of(cal), rows_of(held)  # read and judged once
+    rc = [r for r in cal_rows if r["effect"] in (None, "no_effect") and "score" in r]
     m = np.array([r["score"] for r in rc])
     if m.size < 3:
         sys.exit(f"only {m.size} clean recordings with stats in {cal}")
@@ -93,11 +94,11 @@ def cmd_fit(cal: list[str], held: list[str], target: float, write: bool) -> None
     print(f"clean cal: n = {m.size}, scores {m.min():.1f} .. {m.max():.1f} (median {np.median(m):.1f}); "
           f"T = {T:.2f} (max x 1.1, or x 0.9 when negative: {(1.1 if m.max() > 0 else 0.9) * m.max():.2f}; Gumbel Q{1 - target:g} {gumbel_quantile(m, 1 - target):.2f})")
     print(f"leave-one-out: {sum(loo)} of {m.size} clean recordings clear the others' T")
-    for r in rows_of(cal) + rows_of(held):
+    for r in cal_rows + held_rows:
         if r["effect"] not in (None, "no_effect") and "score" in r:
             print(f"  {r['_dir']} {r['bag']} {r['effect']} leg {r['leg']}: best pad {r['best_pad']}, "
                   f"score {r['score']:.1f}, significant {r['score'] >= T}, right {r['best_pad'] == r['leg']}")
-    hc = [r for r in rows_of(held) if r["effect"] in (None, "no_effect") and "score" in r]
+    hc = [r for r in held_rows if r["effect"] in (None, "no_effect") and "score" in r]
     if hc:
         fa = sum(r["score"] >= T for r in hc)
         print(f"held-out clean: {fa} of {len(hc)} clear T (scores {min(r['score'] for r in hc):.1f} .. "

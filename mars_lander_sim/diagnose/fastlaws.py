@@ -429,13 +429,6 @@ def laws_for(st: Any) -> list[_Law] | None:
     return out
 
 
-def quiet_from(laws: list[_Law] | None) -> float:
-    """The time (s, sim clock) from which every law of a run adds exact zeros (inf: never known)."""
-    if not laws:
-        return math.inf
-    return max(law.quiet for law in laws)
-
-
 def steady_from(laws: list[_Law] | None) -> float:
     """The time (s, sim clock) from which every law of a run adds the same forces on every output
     interval (exact zeros, or a held force's constant; inf: never known)."""

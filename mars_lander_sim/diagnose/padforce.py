@@ -151,20 +151,27 @@ class PadHit:
         return max(self.z.values())
 
 
-def element_columns(tm: dict[str, Any], leg: int, grid: FloatArray, series: list[SignalSeries]) -> FloatArray:
-    """(n, G, 2) stacked responses (per newton) of an element starting at each grid time (s, recording
-    clock) along e_1, e_2 at pad ``leg``: the nearest earlier reference's, delayed."""
+def delayed_columns(tm: dict[str, Any], keys: list[tuple[Any, ...]], grid: FloatArray,
+                    series: list[SignalSeries]) -> FloatArray:
+    """(n, G, len(keys)) stacked responses of the elements ``tm["H"][(*key, j)]`` starting at each grid
+    time (s, recording clock): per grid time the nearest earlier reference j's response, delayed."""
     refs = tm["refs"]
     sel = [(s, np.isin(tm["times"][s.channel], s.t), tm["names"][s.channel].index(s.signal)) for s in series]
     n = sum(len(s.t) for s in series)
-    out = np.zeros((n, grid.size, 2))
+    out = np.zeros((n, grid.size, len(keys)))
     for gi, t0 in enumerate(grid):
         j = max(0, int(np.searchsorted(refs, t0, side="right")) - 1)
         delta = float(t0 - refs[j])
-        for dr in (1, 2):
-            h = tm["H"][(leg, dr, j)]
-            out[:, gi, dr - 1] = np.concatenate([_shifted(h[s.channel][w, c], s.t, delta) for s, w, c in sel])
+        for col, key in enumerate(keys):
+            h = tm["H"][(*key, j)]
+            out[:, gi, col] = np.concatenate([_shifted(h[s.channel][w, c], s.t, delta) for s, w, c in sel])
     return out
+
+
+def element_columns(tm: dict[str, Any], leg: int, grid: FloatArray, series: list[SignalSeries]) -> FloatArray:
+    """(n, G, 2) stacked responses (per newton) of an element starting at each grid time (s, recording
+    clock) along e_1, e_2 at pad ``leg``: the nearest earlier reference's, delayed."""
+    return delayed_columns(tm, [(leg, 1), (leg, 2)], grid, series)
 
 
 def scan(tm: dict[str, Any], start_s: tuple[float, float] = START_S, lengths_s: tuple[float, ...] = LENGTHS_S,

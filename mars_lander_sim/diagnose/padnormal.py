@@ -16,7 +16,7 @@ one elementary box of ``ELEM_N`` newtons along n at pad p, ``ELEM_S`` long, acti
 presses (normal force > ``PRESS_N``); and the two rivals, on the same references: a box of ``ELEM_N``
 along n on the main body (forcevert.py's rival: no moment; the CoM) and boxes of ``ELEM_M`` N m about
 the body's x and y axes (a pure moment: no preferred pad). An element at any start t_0 is the nearest
-earlier reference's response, delayed (padforce.element_columns). A profile w over L consecutive
+earlier reference's response, delayed (padforce.delayed_columns). A profile w over L consecutive
 elements (``SHAPES``: a box, a half-sine, a step held to the references' end; 20-200 ms) of model m
 with k_m free amplitudes (pad or CoM: 1; moment: 2) gives
     q_m = max over (t_0, L, shape) of b^T A^-1 b,  b = H^T Sigma^-1 r,  A = H^T Sigma^-1 H,
@@ -98,10 +98,11 @@ class PadNormalElements(Term):
         n = np.asarray(self.ctx.normal, dtype=float)
         kind = self.theta[:, 1].astype(int)
         F = np.zeros((self.ctx.n_samples, 4, 3))
-        idx = np.flatnonzero((kind >= 1) & (kind <= 4) & (self._on(t) != 0.0))
+        on = self._on(t)
+        idx = np.flatnonzero((kind >= 1) & (kind <= 4) & (on != 0.0))
         if idx.size:
             fn = np.asarray(s["pad_force"], dtype=float)[idx, kind[idx] - 1] @ n
-            F[idx, kind[idx] - 1, :] = ((self._on(t)[idx]) * (fn > PRESS_N))[:, None] * n[None, :]
+            F[idx, kind[idx] - 1, :] = (on[idx] * (fn > PRESS_N))[:, None] * n[None, :]
         return F
 
     def body_wrench(self, t: float, s: dict[str, Any]) -> tuple[FloatArray, FloatArray]:
@@ -162,20 +163,10 @@ def templates(d: Any) -> dict[str, Any]:
 
 def columns(tm: dict[str, Any], model: str, grid: FloatArray, series: list[Any]) -> FloatArray:
     """(n, G, k) stacked responses of model ``model``'s element starting at each grid time (s, recording
-    clock): the nearest earlier reference's, delayed (padforce.element_columns)."""
-    from mars_lander_sim.diagnose.padforce import _shifted
+    clock): the nearest earlier reference's, delayed (padforce.delayed_columns)."""
+    from mars_lander_sim.diagnose.padforce import delayed_columns
 
-    k = 2 if model == "moment" else 1
-    refs = tm["refs"]
-    sel = [(s, np.isin(tm["times"][s.channel], s.t), tm["names"][s.channel].index(s.signal)) for s in series]
-    out = np.zeros((sum(len(s.t) for s in series), grid.size, k))
-    for gi, t0 in enumerate(grid):
-        j = max(0, int(np.searchsorted(refs, t0, side="right")) - 1)
-        delta = float(t0 - refs[j])
-        for ax in range(k):
-            h = tm["H"][(model, ax, j)]
-            out[:, gi, ax] = np.concatenate([_shifted(h[s.channel][w, c], s.t, delta) for s, w, c in sel])
-    return out
+    return delayed_columns(tm, [(model, ax) for ax in range(2 if model == "moment" else 1)], grid, series)
 
 
 def profile_scan(tm: dict[str, Any], model: str, t_range: tuple[float, float],
