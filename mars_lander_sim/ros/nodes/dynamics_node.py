@@ -267,7 +267,6 @@ class DynamicsNode(Node):
         self.inbox = Inbox(self, [(self.cmd_sub, self._on_cmd)])
         st, t0, cpu0 = self.status, time.monotonic(), time.process_time()
         sensed = False  # this instant's sensor messages went out at the end of the last period
-        first = True  # the first instant: its sensor messages are sent again until answered
         done = self.run.done
         try:
             while not done:
@@ -277,8 +276,8 @@ class DynamicsNode(Node):
                 c1 = time.perf_counter()
                 self.publish(msgs)
                 c2 = time.perf_counter()
-                thr, kind, why = self.command(t_ns, partial(self.publish, msgs) if first else None)
-                first = False
+                # the first instant's sensor messages are sent again until answered (command())
+                thr, kind, why = self.command(t_ns, partial(self.publish, msgs) if self.run.seq == 0 else None)
                 c3 = time.perf_counter()
                 self.timing["sense_s"] += c1 - c0
                 self.timing["publish_s"] += c2 - c1

@@ -113,15 +113,14 @@ class Recorder(Node):
 
         def on_message(data: bytes) -> None:
             t_ns = bagio.cdr_stamp_ns(data) if stamped else self.get_clock().now().nanoseconds
+            self.last_rx = time.monotonic()
             if once:
                 if self.last_stamp.get(topic) == t_ns:  # the first instant sent again (bagio.ONE_PER_INSTANT)
                     self.repeats += 1
-                    self.last_rx = time.monotonic()
                     return
                 self.last_stamp[topic] = t_ns
             self.pending.append((topic, t_ns, data))
             self.count += 1
-            self.last_rx = time.monotonic()
             if len(self.pending) >= self.buffer_messages:
                 self.flush()
             if topic == self.stop_topic:
