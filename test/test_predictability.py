@@ -28,6 +28,14 @@ def test_a_corpus_without_key_is_one_line_exit_2(tmp_path: Path, capsys: pytest.
     assert capsys.readouterr().err.strip() == f"predictability: no key.yaml in {tmp_path}"
 
 
+@pytest.mark.parametrize("bad", ["x", "5e-5/", "0", "1e-5/2e-4/3", "nan"])
+def test_a_malformed_step_is_one_line_exit_2(bad: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    (tmp_path / "key.yaml").write_text("recordings: []\n")
+    assert P.main([str(tmp_path), "--steps", bad]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == f"predictability: --steps: {bad!r} is not DT or DT/DT_AFTER with positive steps in s"
+
+
 @pytest.mark.slow
 @pytest.mark.timeout(1800)
 def test_level_ground_is_predictable_and_the_slope_is_not() -> None:
