@@ -44,6 +44,15 @@ def test_wrong_sign_gnc_fails_naming_the_violation(ros_env: dict[str, str]) -> N
     assert "[attitude_Y+] theta_Y = +5 deg" in out.stdout
 
 
+def test_a_first_imu_lost_to_discovery_is_sent_again(ros_env: dict[str, str]) -> None:
+    """A GNC whose reader matched a moment late never sees the check's first Imu: the checker
+    sends it again (RESEND_S) instead of failing a conforming GNC with 'no reply' at t = 0."""
+    gnc = str(REPO / "test" / "broken_gnc_node.py")
+    out = _check(["--quick", gnc, "--ros-args", "-p", "mode:=deaf-first"], ros_env)
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert out.stdout.startswith("PASS broken_gnc_node.py: 14 scenarios"), out.stdout
+
+
 def test_cli_gnc_check_and_a_gnc_that_never_starts(ros_env: dict[str, str], tmp_path: Path) -> None:
     cli = [sys.executable, "-m", "mars_lander_sim.cli.main", "gnc-check"]
     out = subprocess.run([*cli, "--quick", "--domain", ros_env["ROS_DOMAIN_ID"], "gnc_node"],

@@ -19,6 +19,8 @@ from mars_lander_gnc.errors import GncError
 from mars_lander_gnc.law import load_gnc_config
 
 QOS_DEPTH = 100
+#: wall s between sends of the check's first Imu while no reply answered it (as dynamics_node.RESEND_S)
+RESEND_S = 0.2
 
 
 class _Driver:
@@ -44,6 +46,7 @@ class _Driver:
         self.imu_pub = self.node.create_publisher(Imu, "/lander/imu", pub_qos)
         self.node.create_subscription(ThrusterCommand, "/gnc/thrust_cmd", self._on_cmd, sub_qos)
         self.sent: dict[int, float] = {}
+        self.resent: set[int] = set()
         self.current: cf.StepResult | None = None
         self.all_replies: list[cf.Reply] = []
 
@@ -52,8 +55,9 @@ class _Driver:
         lat = time.perf_counter() - self.sent.get(stamp, time.perf_counter())
         r = cf.Reply(stamp, int(msg.sequence), tuple(float(f) for f in msg.thrust), lat)  # type: ignore[attr-defined]
         self.all_replies.append(r)
-        if self.current is not None:
-            self.current.replies.append(r)
+        if self.current is not None and not (stamp in self.resent and any(
+                q.stamp_ns == stamp for q in self.current.replies)):
+            self.current.replies.append(r)  # a resent Imu's first answer counts, as in dynamics_node
 
     def _stamp(self, t_ns: int) -> object:
         return self.Time(sec=t_ns // cf.NS_PER_S, nanosec=t_ns % cf.NS_PER_S)
@@ -91,8 +95,17 @@ class _Driver:
             w.x, w.y, w.z = st.omega
             self.sent[st.t_ns] = time.perf_counter()
             self.imu_pub.publish(imu)
+            first = not self.all_replies and not self.resent  # the check's first Imu (docs/icd.md 9)
             end = time.monotonic() + timeout_s
+            next_send = time.monotonic() + RESEND_S
             while time.monotonic() < end and not any(r.stamp_ns == st.t_ns for r in res.replies):
+                if first and time.monotonic() >= next_send:
+                    # DDS matches each side on its own: the GNC's reader may not have matched ours
+                    # when the first Imu went out. Send it again, latency from the copy sent last.
+                    self.resent.add(st.t_ns)
+                    self.sent[st.t_ns] = time.perf_counter()
+                    self.imu_pub.publish(imu)
+                    next_send = time.monotonic() + RESEND_S
                 self.rclpy.spin_once(self.node, timeout_sec=0.01)
             misses = 0 if any(r.stamp_ns == st.t_ns for r in res.replies) else misses + 1
             if misses >= 2 or proc.poll() is not None:  # type: ignore[attr-defined]
