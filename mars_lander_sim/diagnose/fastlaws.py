@@ -289,6 +289,34 @@ def _pad_tangent(t: float, F: Any, nrm: Any, e1: Any, e2: Any, th: Any, elem: fl
             out[n, i, k] += a * (e2[k] if th[n, 3] == 2 else e1[k])
 
 
+@_jit
+def _pad_normal(t: float, F: Any, nrm: Any, th: Any, elem: float, press: float, outF: Any, outM: Any,
+                outP: Any) -> None:
+    """padnormal.PadNormalElements, on t0 <= t < t0 + elem (s), else 0; theta (n, 3) = (t0, kind, F):
+    kind 1-4 F n at pad ``kind`` while it presses (its last recorded contact force along the plane
+    normal n > press, N; pad force, N world); 5 F n on the main body (N, world); 6, 7 a moment F about
+    the body's x, y axis (N m, body). The hook's arithmetic ((1.0 F) press n_k, press 0.0 / 1.0), so
+    the same forces to the bit."""
+    for n in range(th.shape[0]):
+        if not (t >= th[n, 0] and t < th[n, 0] + elem):
+            continue
+        kind = int(th[n, 1])
+        a = th[n, 2]
+        if kind >= 1 and kind <= 4:
+            i = kind - 1
+            fdn = F[n, i, 0] * nrm[0] + F[n, i, 1] * nrm[1] + F[n, i, 2] * nrm[2]
+            a = a * (1.0 if fdn > press else 0.0)
+            for k in range(3):
+                outP[n, i, k] += a * nrm[k]
+        elif kind == 5:
+            for k in range(3):
+                outF[n, k] += a * nrm[k]
+        elif kind == 6:
+            outM[n, 0] += a
+        elif kind == 7:
+            outM[n, 1] += a
+
+
 class _Law:
     """One extension's compiled law: ``apply(st, t, acc)`` adds its forces into the Stepper ``st``'s
     extension inputs (``acc``: the snapshot's specific force, world m/s^2, for the body terms)."""
@@ -306,7 +334,7 @@ class _Law:
         #: held force's rise is over: h = 1 exactly, so F h = F to the bit
         self.steady = math.inf
         self.state: tuple[Any, ...] = ()
-        self.pad_consts = (0.0, 0.0)  # padforce's (ELEM_S s, PRESS_N N), for "pad_tangent"
+        self.pad_consts = (0.0, 0.0)  # padforce's / padnormal's (ELEM_S s, PRESS_N N), "pad_tangent" / "pad_normal"
         self.axes: tuple[Any, ...] = ()  # the plane's tangent axes e_1, e_2, for "pad_tangent"
         if kind in ("strut_friction", "strut_bind"):
             self.state = self._hist("stroke", (n, 4, 2))
@@ -325,6 +353,10 @@ class _Law:
             self.pad_consts = (float(pf.ELEM_S), float(pf.PRESS_N))
             self.axes = tuple(np.ascontiguousarray(e, dtype=np.float64) for e in pf.tangent_axes(self.nrm))
             self.quiet = float(np.max(self.th[:, 0] + pf.ELEM_S)) if n else -math.inf
+        elif kind == "pad_normal":  # F = 0 from t >= t0 + ELEM_S on
+            from mars_lander_sim.diagnose import padnormal as pn
+            self.pad_consts = (float(pn.ELEM_S), float(pn.PRESS_N))
+            self.quiet = float(np.max(self.th[:, 0] + pn.ELEM_S)) if n else -math.inf
         elif kind == "glitch_box":  # on = 0 from t >= t_0 + T on
             self.quiet = float(np.max(self.th[:, 6] + self.th[:, 7])) if n else -math.inf
         elif kind == "body_hold":  # h = 1 from tau >= max(T, edge) on (the rise over, held)
@@ -361,6 +393,9 @@ class _Law:
         elif kind == "pad_tangent":
             _pad_tangent(t, s.out["pad_force"][:, s.k_out - 1], self.nrm, self.axes[0], self.axes[1], self.th,
                          self.pad_consts[0], self.pad_consts[1], s.ext_pad)
+        elif kind == "pad_normal":
+            _pad_normal(t, s.out["pad_force"][:, s.k_out - 1], self.nrm, self.th, self.pad_consts[0], self.pad_consts[1],
+                        s.ext_F, s.ext_M, s.ext_pad)
         elif kind == "glitch_box":
             _glitch_box(t, self.th, s.ext_F, s.ext_M)
         elif kind == "body_hold":
@@ -379,18 +414,21 @@ _EDGE_S = 0.005  # s, boxterm.EDGE_S (test_diagnose_simcount15.py checks it)
 #: hooks may differ, takes the generic path unless it sets it again)
 KINDS = ("strut_friction", "soil_no_rebound", "slosh", "com", "misalignment", "springback", "pad_friction",
          "soil_stiffness", "mass", "gear_spring", "strut_bind", "box", "body_box", "body_hold",
-         "glitch_box", "pad_tangent")
+         "glitch_box", "pad_tangent", "pad_normal")
 #: classes of the decision's own modules given a law here, by their exact module and qualified name
 #: (the same rule as the class dict's: a subclass, e.g. onset.probed's, keeps the generic path); the
 #: proposal's late body-force box took 34.6 of rec_006's 126 CPU s on the hooks (docs/diagnose.md,
 #: "Diagnosis speed, session 15"); the held-force family's ~360 runs and the sensor scan's rival
 #: boxes (twelve per glitch) and the pad scan's templates (192 per set, on a clean recording too) are
 #: on laws since session 18 ("Diagnosis speed, session 18"; test_diagnose_hold18.py checks each law
-#: against its hook to the bit: a change of the hook fails there)
+#: against its hook to the bit: a change of the hook fails there); the pad-normal scan's template batch
+#: (padnormal.PadNormalElements, 168 runs per unexplained diagnosis) since session 19
+#: (test_diagnose_padnormal19.py)
 EXTERNAL = {("mars_lander_sim.diagnose.boxterm", "BodyForceBoxTerm"): "body_box",
             ("mars_lander_sim.diagnose.boxterm", "BodyForceHoldTerm"): "body_hold",
             ("mars_lander_sim.diagnose.sensorscan", "GlitchRival"): "glitch_box",
-            ("mars_lander_sim.diagnose.padforce", "PadTangentBox"): "pad_tangent"}
+            ("mars_lander_sim.diagnose.padforce", "PadTangentBox"): "pad_tangent",
+            ("mars_lander_sim.diagnose.padnormal", "PadNormalElements"): "pad_normal"}
 
 
 def _kind(cls: type) -> Any:

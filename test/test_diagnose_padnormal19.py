@@ -1,0 +1,127 @@
+"""The pad-normal scan's template law (fastlaws ``pad_normal``; session 19, dspeed19): its forces are its
+numpy hooks' (padnormal.PadNormalElements: a ground-normal box at one pad while it presses, at the CoM,
+a body moment about x or y) to the bit, interval by interval, and a whole run on the law, the tail after
+every box stepped per control period, is the generic (hook, per output interval) run to the bit.
+
+    python -m pytest test/test_diagnose_padnormal19.py -q --noconftest
+"""
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import pytest
+
+from mars_lander_sim.core.conditions import LandingConditions
+from mars_lander_sim.core.config import load_lander_config
+from mars_lander_sim.diagnose import fastlaws, padnormal
+from mars_lander_sim.diagnose import simchannels as sc
+from mars_lander_sim.diagnose.padnormal import PadNormalElements
+from mars_lander_sim.diagnose.simcount import SimCount
+
+ENV = {"environment": {"gravity": 9.81, "engine": False}}
+KEYS = ("pos", "quat", "vel", "omega", "stroke", "accel", "pad_force", "alpha_e", "shift_e", "pad_pos",
+        "t_contact", "status", "engine")
+PLANE = (0.05, 0.3)  # rad: a tilted plane (n not along any axis)
+#: rows (t0 s sim clock, kind, F N or N m): pads 1, 2, 3, 4 (pads 1, 2, 4 press from 45, 69, 7 ms on on this
+#: plane; pad 3's box partly before its contact), the CoM force, the two moments, a null row; the last box
+#: ends at 0.1075 s (per output interval up to the control period from 0.11 s)
+ROWS = np.array([[0.05, 1.0, 500.0], [0.072, 2.0, -900.0], [0.0875, 3.0, 500.0], [0.0123, 4.0, 500.0],
+                 [0.03, 5.0, 700.0], [0.04, 6.0, 500.0], [0.061, 7.0, -400.0], [-1.0, 0.0, 0.0]])
+
+
+def _cfg(t_end: float) -> Any:
+    return sc.rig_config(load_lander_config(), ENV, 5e-5, 5e-4, t_end, 5e-4)
+
+
+def _cond() -> LandingConditions:
+    return LandingConditions(v_x=3.0, v_h=0.8, theta_y_deg=3.0, omega_x_dps=4.0)
+
+
+def test_the_law_is_known_and_a_subclass_keeps_the_hooks() -> None:
+    from mars_lander_sim.diagnose.onset import probed
+
+    assert fastlaws.has_law(PadNormalElements) and not fastlaws.has_law(probed(PadNormalElements))
+
+
+def test_the_law_equals_its_hook_interval_by_interval() -> None:
+    """The hooks stepped on the generic path; at every output interval the compiled law of a second copy
+    applied to the same state into arrays of its own: the largest difference (N, N m) is 0, and every
+    kind of row reached its full force (the pads only while they press)."""
+    cfg = _cfg(0.2)
+    n = len(ROWS)
+    ctx = sc.make_context(cfg, PLANE, n)
+    st = sc._stepper_class()(cfg, sc._batch_of([_cond()] * n), sc._plane_surface(PLANE), np.zeros((n, 2)),
+                             thrusters_on=False, extensions=[PadNormalElements(ROWS, ctx)], t_end=cfg.sim.t_end)
+    st._laws = None  # the generic path
+    law = fastlaws._make(PadNormalElements(ROWS.copy(), ctx), st)
+    assert law is not None and law.kind == "pad_normal" and law.pad_consts == (padnormal.ELEM_S, padnormal.PRESS_N)
+    generic = st._apply_extensions
+    worst, seen = [0.0], [0]
+    peak = np.zeros(n)  # per row, the largest |force| (N) or |moment| (N m) the hooks applied
+
+    class _Out:  # the Stepper's state, extension inputs of its own
+        def __init__(self) -> None:
+            self.out, self.k_out = st.out, st.k_out
+            self.ext_F, self.ext_M, self.ext_pad = np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 4, 3))
+
+    def both() -> None:
+        generic()
+        px = _Out()
+        law.apply(px, st.t, None)
+        for a, b in ((px.ext_F, st.ext_F), (px.ext_M, st.ext_M), (px.ext_pad, st.ext_pad)):
+            worst[0] = max(worst[0], float(np.max(np.abs(a - b))))
+        mag = np.maximum(np.linalg.norm(st.ext_F, axis=1), np.linalg.norm(st.ext_M, axis=1))
+        np.maximum(peak, np.maximum(mag, np.linalg.norm(st.ext_pad, axis=2).max(axis=1)), out=peak)
+        seen[0] += 1
+
+    st._apply_extensions = both
+    while not st.done:
+        st.advance(np.zeros((n, 10)))
+    assert seen[0] == 400
+    np.testing.assert_allclose(peak[:7], np.abs(ROWS[:7, 2]), rtol=1e-12)  # |F n| = |F|: every row acted
+    assert peak[7] == 0.0
+    assert worst[0] == 0.0
+
+
+def _runs(mp: pytest.MonkeyPatch, t_end: float, chunk: int = 0) -> tuple[Any, Any]:
+    cfg = _cfg(t_end)
+    out = []
+    for on in (False, True):
+        mp.setattr(fastlaws, "ENABLED", on)
+        with SimCount() as cnt:
+            out.append((sc.run_terms(cfg, _cond(), PLANE, [(PadNormalElements, ROWS)], len(ROWS), chunk=chunk,
+                                     parallel=False), cnt.tally["all"]))
+    mp.setattr(fastlaws, "ENABLED", True)
+    return out[0], out[1]
+
+
+@pytest.mark.parametrize("chunk", [0, 3])
+def test_a_run_on_the_law_is_the_hooks_run_to_the_bit(monkeypatch: pytest.MonkeyPatch, chunk: int) -> None:
+    """Every trajectory field equal to the bit, on the law with the zero tail per control period (one
+    batch from t = 0, ``chunk`` 0; or chunks of 3 from the nominal's prefix), fewer kernel calls."""
+    hooks, law = _runs(monkeypatch, 0.2, chunk)
+    for key in KEYS:
+        np.testing.assert_array_equal(getattr(law[0].traj, key), getattr(hooks[0].traj, key), err_msg=key)
+    assert hooks[1].generic_samples == len(ROWS) and law[1].generic_samples == 0
+    if chunk == 0:  # per output interval up to the period from 0.11 s (220 intervals), then 9 periods
+        assert hooks[1].kernel_calls == 400 and law[1].kernel_calls == 220 + 9
+    else:
+        assert law[1].kernel_calls < hooks[1].kernel_calls
+    pos = np.asarray(law[0].traj.pos)
+    for k in range(7):  # every row moved the lander off the null row's path
+        assert np.max(np.abs(pos[k] - pos[7])) > 1e-7, k
+
+
+def test_a_changed_law_is_caught(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The whole-run comparison sees a law whose amplitudes are 1e-9 relative off."""
+    real = fastlaws._pad_normal
+
+    def off(t: float, F: Any, nrm: Any, th: Any, *a: Any) -> None:
+        th2 = th.copy()
+        th2[:, 2] *= 1.0 + 1e-9
+        real(t, F, nrm, th2, *a)
+
+    monkeypatch.setattr(fastlaws, "_pad_normal", off)
+    hooks, law = _runs(monkeypatch, 0.12)
+    assert any(not np.array_equal(getattr(hooks[0].traj, k), getattr(law[0].traj, k)) for k in KEYS)
