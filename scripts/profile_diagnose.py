@@ -49,6 +49,7 @@ STAGES = (  # (module, attribute, label); a missing one is skipped
     ("mars_lander_sim.diagnose.sparse", "propose_term", "decide: proposal"),
     ("mars_lander_sim.diagnose.holdpropose", "fit_hold", "decide: held-force proposal (holdpropose.py)"),
     ("mars_lander_sim.diagnose.padlocal", "refine", "decide: pad-local evidence (padlocal.py)"),
+    ("mars_lander_sim.diagnose.padnormal", "refine", "decide: pad-normal scan (padnormal.py)"),
     ("mars_lander_sim.diagnose.fitting", "Diagnoser._decide", "decide: the rest"),
 )
 

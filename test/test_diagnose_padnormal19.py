@@ -125,3 +125,33 @@ def test_a_changed_law_is_caught(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(fastlaws, "_pad_normal", off)
     hooks, law = _runs(monkeypatch, 0.12)
     assert any(not np.array_equal(getattr(hooks[0].traj, k), getattr(law[0].traj, k)) for k in KEYS)
+
+
+def test_a_stateless_chunk_is_not_fed_and_its_run_is_the_same(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A late-starting chunk on stateless laws skips the feed of the nominal's snapshots (fastlaws.unfed;
+    simchannels.FEED_STATELESS) and steps the same run to the bit; a stateful law or a subclass is fed."""
+    from mars_lander_sim.diagnose import prefix
+    from mars_lander_sim.diagnose.candidates import StrutFriction
+    from mars_lander_sim.diagnose.onset import probed
+
+    cfg = _cfg(0.2)
+    ctx = sc.make_context(cfg, PLANE, len(ROWS))
+    assert fastlaws.unfed([PadNormalElements(ROWS, ctx)], len(ROWS))
+    assert not fastlaws.unfed([probed(PadNormalElements)(ROWS, ctx)], len(ROWS))
+    assert not fastlaws.unfed([StrutFriction(np.array([[300.0, 1000.0]] * len(ROWS)), ctx)], len(ROWS))
+    real, feeds = prefix.first_active, [0]
+
+    def counted(*a: Any, **k: Any) -> int:
+        feeds[0] += 1
+        return real(*a, **k)
+
+    monkeypatch.setattr(prefix, "first_active", counted)
+    out = []
+    for fed in (True, False):
+        monkeypatch.setattr(sc, "FEED_STATELESS", fed)
+        feeds[0] = 0
+        out.append((sc.run_terms(cfg, _cond(), PLANE, [(PadNormalElements, ROWS)], len(ROWS), chunk=3,
+                                 parallel=False).traj, feeds[0]))
+    assert out[0][1] > 0 and out[1][1] == 0  # chunks started late (fed), and not fed at all
+    for key in KEYS:
+        np.testing.assert_array_equal(getattr(out[1][0], key), getattr(out[0][0], key), err_msg=key)

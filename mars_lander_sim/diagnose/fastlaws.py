@@ -467,6 +467,25 @@ def laws_for(st: Any) -> list[_Law] | None:
     return out
 
 
+#: the kinds whose law reads no state of its term object (_Law reads a rate's history or the slosh mode
+#: of the others when the fast path starts): their run does not depend on what the term was fed before
+STATELESS = tuple(k for k in KINDS if k not in ("strut_friction", "strut_bind", "com", "slosh"))
+
+
+def unfed(exts: list[Any], n: int) -> bool:
+    """Whether a run of the extensions ``exts`` (n rows each) takes the fast path on laws that read no
+    term state (``STATELESS``): feeding the terms the nominal's snapshots before a late start (prefix.py,
+    simchannels._simulate) then changes nothing of the run (the hooks are never called on the fast path,
+    and the laws read theta and the context only), so it can be left out."""
+    if not ENABLED or not exts:
+        return False
+    for ext in exts:
+        th = getattr(ext, "theta", None)
+        if _kind(type(ext)) not in STATELESS or not isinstance(th, np.ndarray) or th.ndim != 2 or th.shape[0] != n:
+            return False
+    return True
+
+
 def steady_from(laws: list[_Law] | None) -> float:
     """The time (s, sim clock) from which every law of a run adds the same forces on every output
     interval (exact zeros, or a held force's constant; inf: never known)."""

@@ -53,6 +53,10 @@ PREFIX = True
 #: them, a probed term's log, is a full run's); False: from t = 0.
 PREFIX_SMALL = True
 
+#: A late-starting chunk's terms are fed the nominal's snapshots before its start even where its laws read
+#: no term state (fastlaws.unfed); False: not fed then (the same run; session 19).
+FEED_STATELESS = False
+
 #: Rows of terms without a compiled law in chunks of their own (_chunks); False: packed with any.
 SEPARATE_GENERIC = True
 
@@ -260,12 +264,16 @@ def _simulate(cfg: Any, batch: Any, surface: Surface, n: int, exts: list[Any], s
               nominal: Any = None) -> Any:
     """Run the thruster-free touchdown (the rig has none; flight thrusters are not modelled here);
     from output interval ``start`` (a control period's) of ``nominal`` (prefix.py) when > 0."""
-    from mars_lander_sim.diagnose import prefix
+    from mars_lander_sim.diagnose import fastlaws, prefix
 
     st = _stepper_class()(cfg, batch, surface, np.zeros((n, 2)), thrusters_on=False,
                           extensions=exts, t_end=cfg.sim.t_end)
     if start > 0 and nominal is not None and prefix.start_from(nominal, st, start):
-        if prefix.first_active(nominal, exts, n, start) < start:  # cannot be: the probe was the same
+        # the terms fed the nominal's snapshots up to the start (their own state, a probed term's log), and
+        # checked not to act before it (cannot be: the probe was the same); left out where the run's laws
+        # read no term state (fastlaws.unfed: the same run; it took ~6 of rec_000's 56 CPU s, session 19)
+        fed = FEED_STATELESS or not fastlaws.unfed(exts, n)
+        if fed and prefix.first_active(nominal, exts, n, start) < start:
             raise DiagnoseError("the shared prefix of a batch acted before its start (prefix.py)")
     zero = np.zeros((n, 10))
     count = COUNT

@@ -30,6 +30,7 @@ class Tally:
     pre_contact_s: float = 0.0  # of them before each sample's first contact, s
     fine_steps: int = 0  # physics steps at sim.dt_impact (summed over samples)
     coarse_steps: int = 0  # physics steps after the impact (sim.dt and the settled ones)
+    settled_steps: int = 0  # of them settled steps (one step over several output intervals; off with terms)
     kernel_calls: int = 0
     kernel_s: float = 0.0  # CPU s inside the Stepper's kernel calls (with their Python: patches, checks)
     forces_s: float = 0.0  # CPU s of the extensions' forces per output interval (laws or hooks)
@@ -91,6 +92,7 @@ class SimCount:
         ta.pre_contact_s += float(np.clip(tc - t0, 0.0, None).sum())
         ta.fine_steps += int(steps[:, 0].sum())
         ta.coarse_steps += int(steps[:, 1].sum() + steps[:, 2].sum() + steps[:, 3].sum())
+        ta.settled_steps += int(steps[:, 2].sum())
         ta.kernel_calls += int(calls)
         ta.kernel_s += kernel_s
         ta.forces_s += forces_s
