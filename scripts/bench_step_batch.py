@@ -2,7 +2,7 @@
 """What a fine step costs in a diagnosis' batch: batch size, per-interval kernel calls, settled steps.
 
     python scripts/bench_step_batch.py BAG [--sizes 1 4 16 34 64] [--t-end 1.2] [--repeat 1] [--modes none steady interval]
-                                       [--lander]
+                                       [--lander] [--env '{"gravity": 3.71, "engine": false}']
 
 Simulates the touchdown of recording BAG (its planned conditions and ground plane; the diagnosis' numerics:
 ``sim.dt_impact`` 5e-5 s, output step 5e-4 s, the step after the impact 5e-4 s, the rig's gravity) with N
@@ -22,6 +22,7 @@ prints it) and the CPU ms per sample; then the marginal cost of a per-interval k
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
 from pathlib import Path
@@ -32,9 +33,10 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def setup(bag: Path, t_end: float, rig: bool = True) -> tuple[Any, Any, tuple[float, float]]:
+def setup(bag: Path, t_end: float, rig: bool = True, env: dict[str, Any] | None = None) -> tuple[Any, Any, tuple[float, float]]:
     """(config, LandingConditions, plane (rad)) of recording ``bag``'s touchdown for ``t_end`` s; ``rig``
-    False: the lander config's own planet and engine (the campaign's physics) instead of the rig's."""
+    False: the lander config's own planet and engine (the campaign's physics) instead of the rig's;
+    ``env``: this environment instead (rig_config's ``environment``: gravity m/s^2, engine true/false)."""
     from mars_lander_sim.core.conditions import LandingConditions
     from mars_lander_sim.core.config import load_lander_config
     from mars_lander_sim.diagnose.recording import read_bag
@@ -45,7 +47,8 @@ def setup(bag: Path, t_end: float, rig: bool = True) -> tuple[Any, Any, tuple[fl
     terr = rec.setup.get("terrain", {}) or {}
     planned["alpha_s_deg"] = float(terr.get("alpha_s_deg", 0.0))
     planned["beta_s_deg"] = float(terr.get("beta_s_deg", 0.0))
-    cfg = rig_config(load_lander_config(), rec.setup if rig else {}, 5e-5, 5e-4, t_end, 5e-4)
+    setup_ = {"environment": env} if env is not None else (rec.setup if rig else {})
+    cfg = rig_config(load_lander_config(), setup_, 5e-5, 5e-4, t_end, 5e-4)
     return cfg, LandingConditions(**planned), rec.plane()
 
 
@@ -79,9 +82,11 @@ def main() -> int:
     ap.add_argument("--lander", action="store_true",
                     help="the lander config's planet (gravity) and main engine instead of the rig's (the campaign's physics)")
     ap.add_argument("--modes", nargs="+", default=["none", "steady", "interval"], choices=["none", "steady", "interval"])
+    ap.add_argument("--env", type=json.loads, default=None,
+                    help='an environment instead of the recording\'s, e.g. \'{"gravity": 3.71, "engine": false}\'')
     args = ap.parse_args()
     sys.path.insert(0, str(ROOT))
-    cfg, cond, plane = setup(args.bag, args.t_end, not args.lander)
+    cfg, cond, plane = setup(args.bag, args.t_end, not args.lander, args.env)
     one(cfg, cond, plane, 1, "interval")  # load the kernel and the law (untimed)
     print(f"{args.bag}: {cond}, plane {plane} rad, t_end {args.t_end} s")
     print("| mode | N | CPU s | fine steps / sample | coarse / sample | of them settled | kernel calls | kernel CPU s | forces CPU s "

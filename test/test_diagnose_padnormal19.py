@@ -1,7 +1,8 @@
 """The pad-normal scan's template law (fastlaws ``pad_normal``; session 19, dspeed19): its forces are its
 numpy hooks' (padnormal.PadNormalElements: a ground-normal box at one pad while it presses, at the CoM,
 a body moment about x or y) to the bit, interval by interval, and a whole run on the law, the tail after
-every box stepped per control period, is the generic (hook, per output interval) run to the bit.
+every box stepped per control period, is the generic (hook, per output interval) run to the bit; and a
+late-starting chunk on such laws, no longer fed the nominal's snapshots (fastlaws.unfed), steps the same run.
 
     python -m pytest test/test_diagnose_padnormal19.py -q --noconftest
 """
