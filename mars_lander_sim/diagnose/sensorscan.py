@@ -140,6 +140,13 @@ def woodbury(series: list[SignalSeries]) -> tuple[FloatArray, FloatArray]:
     return Minv, Minv @ b
 
 
+def _quad(a: FloatArray, Mi: FloatArray) -> FloatArray:
+    """Per row i of ``a`` (n, c) the quadratic form a_i^T Mi a_i: (a Mi) . a row by row, the product on
+    BLAS (np.einsum("ij,jk,ik->i") summed it in one loop: 2.2 of rec_000's 2.7 CPU s of the scan, session
+    19); equal to round-off (test_diagnose_speed19.py: within 1e-12 of the largest form)."""
+    return np.einsum("ij,ij->i", a @ Mi, a)
+
+
 def scan_signal(s: SignalSeries, y: FloatArray, Minv: FloatArray, w: FloatArray, t_from: float, t_to: float,
                 lengths_s: tuple[float, ...] = LENGTHS_S) -> dict[str, tuple[FloatArray, FloatArray, FloatArray, FloatArray]]:
     """Per shape, (Z, amplitude, start s, length s) of every glitch of signal ``s`` starting in
@@ -180,7 +187,7 @@ def scan_signal(s: SignalSeries, y: FloatArray, Minv: FloatArray, w: FloatArray,
         }
         for shape, (hr, hh, a) in parts.items():
             num = hr - a @ wc
-            den = hh - np.einsum("ij,jk,ik->i", a, Mi, a)
+            den = hh - _quad(a, Mi)
             good = den > 1e-12 * np.maximum(hh, 1e-300)
             z = np.where(good, num / np.sqrt(np.where(good, den, 1.0)), 0.0)
             amp = np.where(good, num / np.where(good, den, 1.0), 0.0) * (1.0 if shape == "hold" else sc)
