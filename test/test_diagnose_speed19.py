@@ -24,7 +24,7 @@ def test_the_form_is_the_einsum_to_round_off() -> None:
     for n, c in ((1, 1), (7, 3), (900, 60)):
         a = rng.normal(size=(n, c)) * 10.0 ** rng.uniform(-3, 3, size=(n, 1))
         B = rng.normal(size=(c, c))
-        Mi = np.linalg.inv(np.eye(c) + B @ B.T)
+        Mi: Any = np.linalg.inv(np.eye(c) + B @ B.T)
         new, old = ss._quad(a, Mi), _old(a, Mi)
         assert new.shape == (n,)
         np.testing.assert_allclose(new, old, rtol=1e-12, atol=1e-12 * float(np.max(np.abs(old))))
@@ -36,7 +36,7 @@ def test_the_scan_is_the_einsum_scan(monkeypatch: pytest.MonkeyPatch) -> None:
     strongest box where the glitch is."""
     rng = np.random.default_rng(2)
     T, dt, sigma = 800, 1e-3, 0.3
-    t = np.arange(T) * dt
+    t: Any = np.arange(T) * dt
     U = rng.normal(size=(T, 8)) * 0.05
     ser = []
     for j in range(3):
