@@ -1,7 +1,7 @@
 """The pad-normal scan's template law (fastlaws ``pad_normal``; session 19, dspeed19): its forces are its
 numpy hooks' (padnormal.PadNormalElements: a ground-normal box at one pad while it presses, at the CoM,
-a body moment about x or y) to the bit, interval by interval, and a whole run on the law, the tail after
-every box stepped per control period, is the generic (hook, per output interval) run to the bit; and a
+a body moment about x or y) to the bit, interval by interval, and a whole run on the law (per output interval, no
+tail per control period) is the generic (hook, per output interval) run to the bit; and a
 late-starting chunk on such laws, no longer fed the nominal's snapshots (fastlaws.unfed), steps the same run.
 
     python -m pytest test/test_diagnose_padnormal19.py -q --noconftest
@@ -99,16 +99,17 @@ def _runs(mp: pytest.MonkeyPatch, t_end: float, chunk: int = 0) -> tuple[Any, An
 
 @pytest.mark.parametrize("chunk", [0, 3])
 def test_a_run_on_the_law_is_the_hooks_run_to_the_bit(monkeypatch: pytest.MonkeyPatch, chunk: int) -> None:
-    """Every trajectory field equal to the bit, on the law with the zero tail per control period (one
-    batch from t = 0, ``chunk`` 0; or chunks of 3 from the nominal's prefix), fewer kernel calls."""
+    """Every trajectory field equal to the bit, on the law (one batch from t = 0, ``chunk`` 0; or chunks of
+    3 from the nominal's prefix), the same kernel calls, none of the samples on the hooks."""
     hooks, law = _runs(monkeypatch, 0.2, chunk)
     for key in KEYS:
         np.testing.assert_array_equal(getattr(law[0].traj, key), getattr(hooks[0].traj, key), err_msg=key)
     assert hooks[1].generic_samples == len(ROWS) and law[1].generic_samples == 0
-    if chunk == 0:  # per output interval up to the period from 0.11 s (220 intervals), then 9 periods
-        assert hooks[1].kernel_calls == 400 and law[1].kernel_calls == 220 + 9
-    else:
-        assert law[1].kernel_calls < hooks[1].kernel_calls
+    # per output interval throughout: no tail per control period for this law (fastlaws: a tail moved a
+    # template by 1.5 % on seed 294 rec_003 through the kernel's time rounding)
+    assert law[1].kernel_calls == hooks[1].kernel_calls
+    if chunk == 0:
+        assert hooks[1].kernel_calls == 400
     pos = np.asarray(law[0].traj.pos)
     for k in range(7):  # every row moved the lander off the null row's path
         assert np.max(np.abs(pos[k] - pos[7])) > 1e-7, k

@@ -353,10 +353,11 @@ class _Law:
             self.pad_consts = (float(pf.ELEM_S), float(pf.PRESS_N))
             self.axes = tuple(np.ascontiguousarray(e, dtype=np.float64) for e in pf.tangent_axes(self.nrm))
             self.quiet = float(np.max(self.th[:, 0] + pf.ELEM_S)) if n else -math.inf
-        elif kind == "pad_normal":  # F = 0 from t >= t0 + ELEM_S on
+        elif kind == "pad_normal":  # F = 0 from t >= t0 + ELEM_S on, but no tail per control period:
+            # stepped so, seed 294 rec_003's pad-4 template moved by 1.5 % (the kernel's times t0 + j dt
+            # within one call against (i + j) dt per interval round apart; docs/diagnose.md, session 19)
             from mars_lander_sim.diagnose import padnormal as pn
             self.pad_consts = (float(pn.ELEM_S), float(pn.PRESS_N))
-            self.quiet = float(np.max(self.th[:, 0] + pn.ELEM_S)) if n else -math.inf
         elif kind == "glitch_box":  # on = 0 from t >= t_0 + T on
             self.quiet = float(np.max(self.th[:, 6] + self.th[:, 7])) if n else -math.inf
         elif kind == "body_hold":  # h = 1 from tau >= max(T, edge) on (the rise over, held)
