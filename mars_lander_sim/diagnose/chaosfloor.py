@@ -14,7 +14,7 @@ moves the CoM by > 0.3 mm from ~0.7 s on, docs/diagnose.md "Predictability, sess
 draw departs in its own direction: E(z) = D(z) - D_lin(z) is no longer small, and the recording,
 one more such draw, has a residual outside the span of the K draws. Its per-sample variance
 
-    v_u(t) = mean_j E(z_j)^2          (per signal, signal unit^2)
+    v_u(t) = min(mean_j E(z_j)^2, mean_j D(z_j)^2)     (per signal, signal unit^2)
 
 is the spread the linear basis does not explain. From the first time the landing stops being
 predictable (``horizon``: the unexplained share of the ensemble's whitened spread over
@@ -76,8 +76,10 @@ def split_spread(plus: FloatArray, minus: FloatArray, draws: FloatArray, z: Floa
     """(v_u, v_d): the ensemble's unexplained and total mean-square deviation per sample.
 
     plus, minus: (n_fields, ...) the deviations for c_i +- sigma_i; draws: (K, ...) the joint draws'
-    deviations; z: (K, n_fields) their coefficients. v_d = mean_j D_j^2, v_u = mean_j (D_j - D_lin_j)^2
-    with D_lin the pairs' second-order prediction without cross terms (module docstring)."""
+    deviations; z: (K, n_fields) their coefficients. v_d = mean_j D_j^2, v_u = min(mean_j (D_j - D_lin_j)^2, v_d)
+    with D_lin the pairs' second-order prediction without cross terms (module docstring): where the pairs are
+    chaotic too, D_lin is itself a random combination of ~2 n_fields chaotic responses and mean E^2 ~ (1 + 2
+    n_fields) v_d; the draws' own spread is the most the recording can be unpredictably off by."""
     if plus.shape != minus.shape or plus.shape[0] != z.shape[1] or draws.shape[0] != z.shape[0]:
         raise DiagnoseError(f"split_spread: pairs {plus.shape}/{minus.shape}, draws {draws.shape}, coefficients {z.shape} differ")
     if z.shape[0] == 0:
@@ -85,7 +87,10 @@ def split_spread(plus: FloatArray, minus: FloatArray, draws: FloatArray, z: Floa
         return zero, zero
     odd, even = (plus - minus) / 2.0, (plus + minus) / 2.0
     lin = np.tensordot(z, odd, axes=(1, 0)) + np.tensordot(z ** 2, even, axes=(1, 0))
-    return np.mean((draws - lin) ** 2, axis=0), np.mean(draws ** 2, axis=0)
+    v_d = np.mean(draws ** 2, axis=0)
+    # where the pairs are themselves chaotic their "prediction" adds its own spread (about 2 n_fields
+    # times the draws' in the limit): the unpredictable part is never more than the spread itself
+    return np.minimum(np.mean((draws - lin) ** 2, axis=0), v_d), v_d
 
 
 def _moving_mean(x: FloatArray, n: int) -> FloatArray:
@@ -129,7 +134,8 @@ def chaos_floor(d: Any, cfg: FloorConfig | None = None) -> dict[str, FloatArray]
     from mars_lander_sim.diagnose.uncertainty import ENSEMBLE_SEED, local_max
 
     cfg = cfg or load_floor()
-    scale = float(getattr(d, "chaos_scale", None) if getattr(d, "chaos_scale", None) is not None else cfg.scale)
+    override = getattr(d, "chaos_scale", None)
+    scale = float(cfg.scale if override is None else override)
     preds, n_fields = d._perturbed[0], d._perturbed[1]
     rec, al = d.recording_, d.alignment_
     K = len(preds) - 1 - 2 * n_fields

@@ -39,6 +39,7 @@ from mars_lander_sim.diagnose.onset import effect_onset
 from mars_lander_sim.core.extensions.plugins import Term, is_sensor_only, load_term
 from mars_lander_sim.diagnose.recording import Recording, read_bag
 from mars_lander_sim.diagnose.simchannels import SimRun, make_context, predicted_signals, rig_config, run_terms
+from mars_lander_sim.diagnose.chaosfloor import add_floor
 from mars_lander_sim.diagnose.uncertainty import (
     interpolation_variance, sigma_model_at, step_uncertainty, uncertainty_basis,
 )
@@ -370,6 +371,7 @@ class Diagnoser:
                                                                        for n in self.residuals_before_})
         self.basis_ = uncertainty_basis(rec, self.alignment_.offset, self.alignment_.t_touch_rec, self.nominal_pred_,
                                         preds, n_fields, self.ensemble, coarse, step_batch)
+        self.interp_var_ = add_floor(self, self.interp_var_)  # the chaotic landing's unpredictable spread (chaosfloor.py)
         self.scan_before_ = self._scan(self.residuals_before_)
         found = merge_scan(self._locate(self.residuals_before_), self.scan_before_, self.alignment_.t_touch_rec,
                            rec.profile.scan_threshold)
