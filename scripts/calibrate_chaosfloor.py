@@ -7,22 +7,25 @@
 
 ``stats`` runs the diagnosis up to its located mismatches (``Diagnoser`` with ``_locate_only``) with
 the floor off (scale 0, the code before the floor), then, where the landing has a predictability
-horizon (chaosfloor.horizon), re-runs the detection stage (the scan, the force scan, the pad scan,
-the sensor scan and the corroboration, as Diagnoser.fit runs them) with the floor at each scale of
-``GRID`` and stores per recording DIR/stats_<corpus>_rec_XXX.json: the key's kind and slope, the
+horizon and a detection at scale 0, re-runs the detection stage (the scan, the force scan, the pad
+scan, the sensor scan and the corroboration, as Diagnoser.fit runs them) with the floor at the scales of
+``GRID`` by bisection for the first scale at which nothing is detected (a larger floor only lowers every
+statistic: detection is taken as monotone in the scale, so 3-4 re-runs, not 9) and stores per recording DIR/stats_<corpus>_rec_XXX.json: the key's kind and slope, the
 horizon, the detection at each scale. Before any scale the stage is checked against the fit's own
 mismatches (the same signals at scale 0), so the re-run is the fit's.
 
 ``fit`` takes the clean recordings (key kind None or NoEffect): per recording the smallest grid scale at
 which it is not flagged (k_min; 0 when clean without a floor, inf when flagged at every scale); the
-target is **no false alarm on the development clean recordings**: scale = margin x max k_min. Then
-leave-one-out: recording i is a false alarm when its k_min exceeds the scale the others set. ``--write``
+target is **no false alarm on the development clean recordings that have a horizon** (the floor acts only
+from one; a clean recording flagged without a horizon is beyond its reach and reported): scale = margin x
+their max k_min. Then leave-one-out: recording i is a false alarm when its k_min exceeds the scale the
+others set. ``--write``
 replaces ``scale`` and ``calibration`` in config/diagnose_chaos_floor.yaml. ``summary`` prints, per
 recording, its kind, slope, horizon and whether it is detected at scale 0 and at ``--scale`` (default:
 the shipped one).
 
-Cost: one located diagnosis (~10-20 s CPU) per recording, plus one detection stage (~2-6 s) per grid
-scale on a recording with a horizon.
+Cost: one located diagnosis (~10-20 s CPU) per recording, plus 4 detection stages (each ~20-60 s CPU at
+load 5: the force scan simulates its templates) on a detected recording with a horizon.
 """
 from __future__ import annotations
 
@@ -58,6 +61,14 @@ def _sig(found: list) -> list[str]:
     return sorted(f"{m.channel}.{m.signal}" for m in found)
 
 
+def _flagged(d, base: dict, unit: dict, row: dict, k: float) -> bool:
+    """Whether the detection stage flags ``d`` with the floor at scale k (its signals kept in ``row``)."""
+    d.interp_var_ = {n: v + k * unit[n] if n in unit and unit[n].shape == v.shape else v for n, v in base.items()}
+    found = detect_stage(d)
+    row["signals"][str(k)] = _sig(found)
+    return bool(found)
+
+
 def stats(corpora: list[Path], out: Path, which: str | None) -> None:
     from mars_lander_sim.diagnose.chaosfloor import chaos_floor
     from mars_lander_sim.diagnose.fitting import Diagnoser
@@ -82,14 +93,16 @@ def stats(corpora: list[Path], out: Path, which: str | None) -> None:
                    "predictability": d.predictability_, "flagged": {}, "signals": {}}
             if d.predictability_["predictable_until_s"] is None:
                 row["flagged"] = {str(k): bool(d.mismatches_) for k in GRID}
+            elif not d.mismatches_:
+                row["flagged"] = {str(k): False for k in GRID}  # clean at scale 0: a floor only lowers every Z
             else:
-                for k in GRID:
-                    d.interp_var_ = {n: v + k * unit[n] if n in unit and unit[n].shape == v.shape else v for n, v in base.items()}
-                    found = detect_stage(d)
-                    if k == 0.0 and _sig(found) != _sig(d.mismatches_):
-                        sys.exit(f"{p.name}: the re-run detection stage ({_sig(found)}) is not the fit's ({_sig(d.mismatches_)})")
-                    row["flagged"][str(k)] = bool(found)
-                    row["signals"][str(k)] = _sig(found)
+                if _flagged(d, base, unit, row, 0.0) != bool(d.mismatches_) or row["signals"]["0.0"] != _sig(d.mismatches_):
+                    sys.exit(f"{p.name}: the re-run detection stage ({row['signals']['0.0']}) is not the fit's ({_sig(d.mismatches_)})")
+                lo, hi = 0, len(GRID)  # bisection for the first grid scale not flagged (flagged(GRID[lo]) is True)
+                while hi - lo > 1:
+                    mid = (lo + hi) // 2
+                    lo, hi = (mid, hi) if _flagged(d, base, unit, row, GRID[mid]) else (lo, mid)
+                row["flagged"] = {str(k): j < hi for j, k in enumerate(GRID)}
             p.write_text(json.dumps(row, indent=1, default=float))
             h = d.predictability_["predictable_after_touchdown_s"]
             print(f"{corpus.name} {Path(e['bag']).name} {str(row['kind']):<18} slope {row['slope_deg']:.0f} "
@@ -112,14 +125,19 @@ def fit(dirs: list[Path], margin: float, write: bool) -> None:
         h = r["predictability"]["predictable_after_touchdown_s"]
         print(f"{Path(r['corpus']).name} {Path(r['bag']).name} slope {r['slope_deg']:.0f} horizon "
               f"{'-' if h is None else f'{h:.3f}'} k_min {k}")
-    scale = margin * max(ks)
-    loo = sum(1 for i, k in enumerate(ks) if k > margin * max([0.0] + ks[:i] + ks[i + 1:]))
+    # the floor acts only from a horizon: a clean recording flagged without one is beyond its reach
+    # (reported, not calibrated on)
+    reach = [k for r, k in zip(clean, ks) if r["predictability"]["predictable_until_s"] is not None]
+    beyond = sum(1 for r, k in zip(clean, ks) if r["predictability"]["predictable_until_s"] is None and k > 0)
+    scale = margin * max(reach, default=0.0)
+    loo = sum(1 for i, k in enumerate(reach) if k > margin * max([0.0] + reach[:i] + reach[i + 1:]))
     n_slope = sum(1 for r in clean if r["slope_deg"] > 0)
-    n_h = sum(1 for r in clean if r["predictability"]["predictable_until_s"] is not None)
     before = sum(1 for r in clean if r["flagged"]["0.0"])
+    after = sum(1 for r in clean if any(r["flagged"][str(g)] for g in GRID if abs(g - scale) < 1e-12))
     msg = (f"scripts/calibrate_chaosfloor.py fit {' '.join(map(str, dirs))} --margin {margin}: {len(clean)} clean recordings "
-           f"({n_slope} on the slope, {n_h} with a horizon), {before} flagged without the floor; target no false alarm: "
-           f"scale = {margin} x the largest k_min = {scale}; leave-one-out {loo} of {len(clean)}")
+           f"({n_slope} on the slope, {len(reach)} with a horizon), {before} flagged without the floor; target no false alarm "
+           f"among those with a horizon: scale = {margin} x their largest k_min = {scale}; leave-one-out {loo} of "
+           f"{len(reach)}; flagged at that scale {after} of {len(clean)} ({beyond} without a horizon: beyond the floor)")
     print(msg)
     if write and math.isfinite(scale):
         from mars_lander_sim.common.paths import config_file

@@ -162,7 +162,6 @@ def chaos_floor(d: Any, cfg: FloorConfig | None = None) -> dict[str, FloatArray]
         "predictable_until_s": t_h,
         "predictable_after_touchdown_s": None if t_h is None else t_h - al.t_touch_rec,
         "floor_scale": scale, "draws": K,
-        "unexplained_share_max": float(max((np.max(u[n] / np.maximum(dtot[n], 1e-300)) for n in u), default=0.0)),
         "floor_noise_units_max": {n: float(np.max(f / np.maximum(np.asarray(al.sigma[n], dtype=float) ** 2, 1e-300)))
                                   for n, f in floor.items()} if t_h is not None else {},
     }
