@@ -91,8 +91,8 @@ def test_split_spread_refuses_mismatched_shapes():
 
 def test_shipped_config_present_and_valid():
     c = cf.load_floor()
-    assert c.scale >= 0 and 0 < c.frac < 1 and c.hold_s > 0
-    assert "calibrat" in c.calibration
+    assert c.scale > 0 and 0 < c.frac < 1 and c.hold_s > 0 and isinstance(c.enabled, bool)
+    assert "calibrate_chaosfloor.py fit" in c.calibration
 
 
 def test_bad_config_is_one_line_naming_the_field(tmp_path):

@@ -48,6 +48,9 @@ class FloorConfig(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
     #: the floor variance is scale x v_u (1: the ensemble's own unexplained spread); 0 disables it
     scale: float = Field(ge=0)
+    #: add the floor to the detectors' noise (False: the horizon and the floor's size are still computed and
+    #: reported in the verdict, the detectors see no floor; docs/diagnose.md "Chaotic landings, session 19")
+    enabled: bool = True
     #: the unexplained share of the ensemble's whitened spread above which a sample is unpredictable, 1
     frac: float = Field(gt=0, lt=1)
     #: and the unexplained spread's whitened size (mean over a channel's signals of v_u / sigma^2) above it
@@ -135,7 +138,7 @@ def chaos_floor(d: Any, cfg: FloorConfig | None = None) -> dict[str, FloatArray]
 
     cfg = cfg or load_floor()
     override = getattr(d, "chaos_scale", None)
-    scale = float(cfg.scale if override is None else override)
+    scale = float((cfg.scale if cfg.enabled else 0.0) if override is None else override)
     preds, n_fields = d._perturbed[0], d._perturbed[1]
     rec, al = d.recording_, d.alignment_
     K = len(preds) - 1 - 2 * n_fields
@@ -161,7 +164,7 @@ def chaos_floor(d: Any, cfg: FloorConfig | None = None) -> dict[str, FloatArray]
     d.predictability_ = {
         "predictable_until_s": t_h,
         "predictable_after_touchdown_s": None if t_h is None else t_h - al.t_touch_rec,
-        "floor_scale": scale, "draws": K,
+        "floor_scale": scale, "calibrated_scale": cfg.scale, "draws": K,
         "floor_noise_units_max": {n: float(np.max(f / np.maximum(np.asarray(al.sigma[n], dtype=float) ** 2, 1e-300)))
                                   for n, f in floor.items()} if t_h is not None else {},
     }
