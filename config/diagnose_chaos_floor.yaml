@@ -4,8 +4,8 @@
 # scripts/calibrate_chaosfloor.py fit --write (development seeds 286-290 of session 19; the grid's
 # first non-zero scale: the true smallest scale lies in (0, 0.25]); frac, noise_units, hold_s and
 # smooth_s are set by reasoning, not fitted (docs/assumptions.md, "Chaotic landings, session 19").
-# enabled: false until the horizon is specific to chaos: on, the floor changes three verdict JSONs of the
-# library generate(9, 1) (rec_003's and rec_005's mismatch sets, rec_008's located onset; the named
+# enabled: false until the horizon is specific to chaos: on, the floor changes four verdict JSONs of the
+# library generate(9, 1) (rec_003's, rec_005's, rec_006's mismatch sets, rec_008's located onset; the named
 # verdicts and parameters stay), docs/diagnose.md "Chaotic landings, session 19". Off, the horizon and the
 # floor's size are still in the verdict's `predictability`.
 enabled: false
