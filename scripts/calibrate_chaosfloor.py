@@ -91,7 +91,7 @@ def stats(corpora: list[Path], out: Path, which: str | None) -> None:
             unit = chaos_floor(d)
             row = {"corpus": str(corpus), "bag": e["bag"], "kind": e.get("effect"), "slope_deg": e["conditions"]["alpha_s_deg"],
                    "predictability": d.predictability_, "flagged": {}, "signals": {}}
-            if d.predictability_["predictable_until_s"] is None:
+            if d.predictability_["nonlinear_from_s"] is None:
                 row["flagged"] = {str(k): bool(d.mismatches_) for k in GRID}
             elif not d.mismatches_:
                 row["flagged"] = {str(k): False for k in GRID}  # clean at scale 0: a floor only lowers every Z
@@ -104,7 +104,7 @@ def stats(corpora: list[Path], out: Path, which: str | None) -> None:
                     lo, hi = (mid, hi) if _flagged(d, base, unit, row, GRID[mid]) else (lo, mid)
                 row["flagged"] = {str(k): j < hi for j, k in enumerate(GRID)}
             p.write_text(json.dumps(row, indent=1, default=float))
-            h = d.predictability_["predictable_after_touchdown_s"]
+            h = d.predictability_["nonlinear_after_touchdown_s"]
             print(f"{corpus.name} {Path(e['bag']).name} {str(row['kind']):<18} slope {row['slope_deg']:.0f} "
                   f"horizon {'-' if h is None else f'{h:.3f} s'} flagged {[k for k in GRID if row['flagged'][str(k)]]}", flush=True)
 
@@ -122,13 +122,13 @@ def fit(dirs: list[Path], margin: float, write: bool) -> None:
     clean = [r for r in _rows(dirs) if r["kind"] in CLEAN]
     ks = [k_min(r) for r in clean]
     for r, k in zip(clean, ks):
-        h = r["predictability"]["predictable_after_touchdown_s"]
+        h = r["predictability"]["nonlinear_after_touchdown_s"]
         print(f"{Path(r['corpus']).name} {Path(r['bag']).name} slope {r['slope_deg']:.0f} horizon "
               f"{'-' if h is None else f'{h:.3f}'} k_min {k}")
     # the floor acts only from a horizon: a clean recording flagged without one is beyond its reach
     # (reported, not calibrated on)
-    reach = [k for r, k in zip(clean, ks) if r["predictability"]["predictable_until_s"] is not None]
-    beyond = sum(1 for r, k in zip(clean, ks) if r["predictability"]["predictable_until_s"] is None and k > 0)
+    reach = [k for r, k in zip(clean, ks) if r["predictability"]["nonlinear_from_s"] is not None]
+    beyond = sum(1 for r, k in zip(clean, ks) if r["predictability"]["nonlinear_from_s"] is None and k > 0)
     scale = margin * max(reach, default=0.0)
     loo = sum(1 for i, k in enumerate(reach) if k > margin * max([0.0] + reach[:i] + reach[i + 1:]))
     n_slope = sum(1 for r in clean if r["slope_deg"] > 0)
@@ -155,7 +155,7 @@ def summary(dirs: list[Path], scale: float | None) -> None:
     kk = min(GRID, key=lambda g: abs(g - k))
     counts: dict[str, list[int]] = {}
     for r in _rows(dirs):
-        h = r["predictability"]["predictable_after_touchdown_s"]
+        h = r["predictability"]["nonlinear_after_touchdown_s"]
         f0, fk = r["flagged"]["0.0"], r["flagged"][str(kk)]
         print(f"{Path(r['corpus']).name} {Path(r['bag']).name} {str(r['kind']):<18} slope {r['slope_deg']:.0f} "
               f"horizon {'-' if h is None else f'{h:.3f}'} detected@0 {f0} detected@{kk} {fk}")

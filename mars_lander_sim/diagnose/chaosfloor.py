@@ -162,8 +162,8 @@ def chaos_floor(d: Any, cfg: FloorConfig | None = None) -> dict[str, FloatArray]
         floor[n] = scale * local_max(tn, v_u) * on[:, None] if len(tn) > 1 else np.zeros_like(v_u)
     d.chaos_spread_ = spread
     d.predictability_ = {
-        "predictable_until_s": t_h,
-        "predictable_after_touchdown_s": None if t_h is None else t_h - al.t_touch_rec,
+        "nonlinear_from_s": t_h,
+        "nonlinear_after_touchdown_s": None if t_h is None else t_h - al.t_touch_rec,
         "floor_scale": scale, "calibrated_scale": cfg.scale, "draws": K,
         "floor_noise_units_max": {n: float(np.max(f / np.maximum(np.asarray(al.sigma[n], dtype=float) ** 2, 1e-300)))
                                   for n, f in floor.items()} if t_h is not None else {},

@@ -93,10 +93,10 @@ def to_dict(d: Any) -> dict[str, Any]:
         # why the verdict (decide.reason): what the best candidate explains, or which check it failed
         "reason": getattr(d, "reason_", None),
         "force_scan": getattr(d, "force_scan_", None),
-        # where the landing stops being predictable from its estimated conditions (chaosfloor.py, session 19): the
-        # recording-clock time from which the conditions' ensemble departs in directions its pairs do not predict
-        # (null: predictable to the end of the record), and the floor added to the noise from then on
-        "predictable_until_s": (getattr(d, "predictability_", None) or {}).get("predictable_until_s"),
+        # the conditions' ensemble against its single-axis pairs (chaosfloor.py, session 19): the recording-clock
+        # time from which the draws depart in directions the pairs do not predict (null: never within the record),
+        # and the floor added to the noise from then on (0 while the floor is off). Not specific to chaos yet:
+        # level landings get one in the crush too (docs/diagnose.md "Chaotic landings, session 19")
         "predictability": getattr(d, "predictability_", None),
         # the sensor-local glitch scan (sensorscan.py, session 17): the strongest one-signal glitch, its score
         # against the clean floor and, when detected, whether a body wrench over its window explains it
