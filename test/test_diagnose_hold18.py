@@ -8,24 +8,16 @@ generic (hook, per output interval) run to the bit.
 """
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 import pytest
 
-from mars_lander_sim.core.conditions import LandingConditions
-from mars_lander_sim.core.config import load_lander_config
 from mars_lander_sim.diagnose import boxterm, fastlaws
 from mars_lander_sim.diagnose import simchannels as sc
 from mars_lander_sim.diagnose.boxterm import BodyForceHoldTerm
-from mars_lander_sim.diagnose.simcount import SimCount
+from lawruns import KEYS, PLANE, cond, rig_cfg, runs
 from mars_lander_sim.diagnose.padforce import PadTangentBox
 from mars_lander_sim.diagnose.sensorscan import GlitchRival
 
-ENV = {"environment": {"gravity": 9.81, "engine": False}}
-KEYS = ("pos", "quat", "vel", "omega", "stroke", "accel", "pad_force", "alpha_e", "shift_e", "pad_pos",
-        "t_contact", "status", "engine")
-PLANE = (0.05, 0.3)  # rad: a tilted plane
 #: rows (F_x, F_y, F_z N, M_x, M_y, M_z N m, t_0 s sim clock, T s): a ramp, a step (T below the edge:
 #: the hook's max(T, EDGE_S)), a null row, a late slow rise
 ROWS = np.array([[300.0, -120.0, 80.0, 10.0, 50.0, -5.0, 0.021, 0.03],
@@ -46,14 +38,6 @@ CASES = [(BodyForceHoldTerm, ROWS, "body_hold", 400.0, 200 + 10), (GlitchRival, 
          (PadTangentBox, PAD, "pad_tangent", 900.0, 200 + 10)]
 
 
-def _cfg(t_end: float) -> Any:
-    return sc.rig_config(load_lander_config(), ENV, 5e-5, 5e-4, t_end, 5e-4)
-
-
-def _cond() -> LandingConditions:
-    return LandingConditions(v_x=3.0, v_h=0.8, theta_y_deg=3.0, omega_x_dps=4.0)
-
-
 @pytest.mark.parametrize("cls", [BodyForceHoldTerm, GlitchRival, PadTangentBox], ids=lambda c: c.__name__)
 def test_the_law_is_known_and_a_subclass_keeps_the_hooks(cls: type) -> None:
     from mars_lander_sim.diagnose.onset import probed
@@ -67,10 +51,10 @@ def test_the_law_equals_its_hook_interval_by_interval(cls: type, rows: np.ndarra
                                                       calls: int) -> None:
     """The hook stepped on the generic path; at every output interval the compiled law of a second
     copy applied to the same state into arrays of its own: the largest difference (N, N m) is 0."""
-    cfg = _cfg(0.2)
+    cfg = rig_cfg(0.2)
     n = len(rows)
     ctx = sc.make_context(cfg, PLANE, n)
-    st = sc._stepper_class()(cfg, sc._batch_of([_cond()] * n), sc._plane_surface(PLANE), np.zeros((n, 2)),
+    st = sc._stepper_class()(cfg, sc._batch_of([cond()] * n), sc._plane_surface(PLANE), np.zeros((n, 2)),
                              thrusters_on=False, extensions=[cls(rows, ctx)], t_end=cfg.sim.t_end)
     st._laws = None  # the generic path
     law = fastlaws._make(cls(rows.copy(), ctx), st)
@@ -102,20 +86,8 @@ def test_the_law_equals_its_hook_interval_by_interval(cls: type, rows: np.ndarra
 def test_a_changed_held_law_is_caught(monkeypatch: pytest.MonkeyPatch) -> None:
     """The whole-run comparison below sees a law 1e-9 relative off (the edge moved by that much)."""
     monkeypatch.setattr(fastlaws, "_EDGE_S", boxterm.EDGE_S * (1.0 + 1e-9))
-    hooks, law = _runs(monkeypatch, 0.12, BodyForceHoldTerm, ROWS)
+    hooks, law = runs(monkeypatch, 0.12, BodyForceHoldTerm, ROWS)
     assert any(not np.array_equal(getattr(hooks[0].traj, k), getattr(law[0].traj, k)) for k in KEYS)
-
-
-def _runs(mp: pytest.MonkeyPatch, t_end: float, cls: type, rows: np.ndarray, chunk: int = 0) -> tuple[Any, Any]:
-    cfg = _cfg(t_end)
-    out = []
-    for on in (False, True):
-        mp.setattr(fastlaws, "ENABLED", on)
-        with SimCount() as cnt:
-            out.append((sc.run_terms(cfg, _cond(), PLANE, [(cls, rows)], len(rows), chunk=chunk,
-                                     parallel=False), cnt.tally["all"]))
-    mp.setattr(fastlaws, "ENABLED", True)
-    return out[0], out[1]
 
 
 @pytest.mark.parametrize("chunk", [0, 2])
@@ -124,7 +96,7 @@ def test_a_run_on_the_law_is_the_hooks_run_to_the_bit(monkeypatch: pytest.Monkey
                                                       kind: str, top: float, calls: int, chunk: int) -> None:
     """Every trajectory field equal to the bit, on the law with the held (zero) tail per control period
     (one batch from t = 0, ``chunk`` 0; or chunks of 2 from the nominal's prefix), fewer kernel calls."""
-    hooks, law = _runs(monkeypatch, 0.2, cls, rows, chunk)
+    hooks, law = runs(monkeypatch, 0.2, cls, rows, chunk)
     for key in KEYS:
         np.testing.assert_array_equal(getattr(law[0].traj, key), getattr(hooks[0].traj, key), err_msg=key)
     assert hooks[1].generic_samples == 4 and law[1].generic_samples == 0

@@ -13,30 +13,16 @@ from typing import Any
 import numpy as np
 import pytest
 
-from mars_lander_sim.core.conditions import LandingConditions
-from mars_lander_sim.core.config import load_lander_config
 from mars_lander_sim.diagnose import fastlaws, padnormal
 from mars_lander_sim.diagnose import simchannels as sc
 from mars_lander_sim.diagnose.padnormal import PadNormalElements
-from mars_lander_sim.diagnose.simcount import SimCount
+from lawruns import KEYS, PLANE, cond, rig_cfg, runs
 
-ENV = {"environment": {"gravity": 9.81, "engine": False}}
-KEYS = ("pos", "quat", "vel", "omega", "stroke", "accel", "pad_force", "alpha_e", "shift_e", "pad_pos",
-        "t_contact", "status", "engine")
-PLANE = (0.05, 0.3)  # rad: a tilted plane (n not along any axis)
 #: rows (t0 s sim clock, kind, F N or N m): pads 1, 2, 3, 4 (pads 1, 2, 4 press from 45, 69, 7 ms on on this
 #: plane; pad 3's box partly before its contact), the CoM force, the two moments, a null row; the last box
 #: ends at 0.1075 s (per output interval up to the control period from 0.11 s)
 ROWS = np.array([[0.05, 1.0, 500.0], [0.072, 2.0, -900.0], [0.0875, 3.0, 500.0], [0.0123, 4.0, 500.0],
                  [0.03, 5.0, 700.0], [0.04, 6.0, 500.0], [0.061, 7.0, -400.0], [-1.0, 0.0, 0.0]])
-
-
-def _cfg(t_end: float) -> Any:
-    return sc.rig_config(load_lander_config(), ENV, 5e-5, 5e-4, t_end, 5e-4)
-
-
-def _cond() -> LandingConditions:
-    return LandingConditions(v_x=3.0, v_h=0.8, theta_y_deg=3.0, omega_x_dps=4.0)
 
 
 def test_the_law_is_known_and_a_subclass_keeps_the_hooks() -> None:
@@ -49,10 +35,10 @@ def test_the_law_equals_its_hook_interval_by_interval() -> None:
     """The hooks stepped on the generic path; at every output interval the compiled law of a second copy
     applied to the same state into arrays of its own: the largest difference (N, N m) is 0, and every
     kind of row reached its full force (the pads only while they press)."""
-    cfg = _cfg(0.2)
+    cfg = rig_cfg(0.2)
     n = len(ROWS)
     ctx = sc.make_context(cfg, PLANE, n)
-    st = sc._stepper_class()(cfg, sc._batch_of([_cond()] * n), sc._plane_surface(PLANE), np.zeros((n, 2)),
+    st = sc._stepper_class()(cfg, sc._batch_of([cond()] * n), sc._plane_surface(PLANE), np.zeros((n, 2)),
                              thrusters_on=False, extensions=[PadNormalElements(ROWS, ctx)], t_end=cfg.sim.t_end)
     st._laws = None  # the generic path
     law = fastlaws._make(PadNormalElements(ROWS.copy(), ctx), st)
@@ -85,23 +71,11 @@ def test_the_law_equals_its_hook_interval_by_interval() -> None:
     assert worst[0] == 0.0
 
 
-def _runs(mp: pytest.MonkeyPatch, t_end: float, chunk: int = 0) -> tuple[Any, Any]:
-    cfg = _cfg(t_end)
-    out = []
-    for on in (False, True):
-        mp.setattr(fastlaws, "ENABLED", on)
-        with SimCount() as cnt:
-            out.append((sc.run_terms(cfg, _cond(), PLANE, [(PadNormalElements, ROWS)], len(ROWS), chunk=chunk,
-                                     parallel=False), cnt.tally["all"]))
-    mp.setattr(fastlaws, "ENABLED", True)
-    return out[0], out[1]
-
-
 @pytest.mark.parametrize("chunk", [0, 3])
 def test_a_run_on_the_law_is_the_hooks_run_to_the_bit(monkeypatch: pytest.MonkeyPatch, chunk: int) -> None:
     """Every trajectory field equal to the bit, on the law (one batch from t = 0, ``chunk`` 0; or chunks of
     3 from the nominal's prefix), the same kernel calls, none of the samples on the hooks."""
-    hooks, law = _runs(monkeypatch, 0.2, chunk)
+    hooks, law = runs(monkeypatch, 0.2, PadNormalElements, ROWS, chunk)
     for key in KEYS:
         np.testing.assert_array_equal(getattr(law[0].traj, key), getattr(hooks[0].traj, key), err_msg=key)
     assert hooks[1].generic_samples == len(ROWS) and law[1].generic_samples == 0
@@ -125,7 +99,7 @@ def test_a_changed_law_is_caught(monkeypatch: pytest.MonkeyPatch) -> None:
         real(t, F, nrm, th2, *a)
 
     monkeypatch.setattr(fastlaws, "_pad_normal", off)
-    hooks, law = _runs(monkeypatch, 0.12)
+    hooks, law = runs(monkeypatch, 0.12, PadNormalElements, ROWS)
     assert any(not np.array_equal(getattr(hooks[0].traj, k), getattr(law[0].traj, k)) for k in KEYS)
 
 
@@ -136,7 +110,7 @@ def test_a_stateless_chunk_is_not_fed_and_its_run_is_the_same(monkeypatch: pytes
     from mars_lander_sim.diagnose.candidates import StrutFriction
     from mars_lander_sim.diagnose.onset import probed
 
-    cfg = _cfg(0.2)
+    cfg = rig_cfg(0.2)
     ctx = sc.make_context(cfg, PLANE, len(ROWS))
     assert fastlaws.unfed([PadNormalElements(ROWS, ctx)], len(ROWS))
     assert not fastlaws.unfed([probed(PadNormalElements)(ROWS, ctx)], len(ROWS))
@@ -152,7 +126,7 @@ def test_a_stateless_chunk_is_not_fed_and_its_run_is_the_same(monkeypatch: pytes
     for fed in (True, False):
         monkeypatch.setattr(sc, "FEED_STATELESS", fed)
         feeds[0] = 0
-        out.append((sc.run_terms(cfg, _cond(), PLANE, [(PadNormalElements, ROWS)], len(ROWS), chunk=3,
+        out.append((sc.run_terms(cfg, cond(), PLANE, [(PadNormalElements, ROWS)], len(ROWS), chunk=3,
                                  parallel=False).traj, feeds[0]))
     assert out[0][1] > 0 and out[1][1] == 0  # chunks started late (fed), and not fed at all
     for key in KEYS:
