@@ -8,13 +8,14 @@ generic (hook, per output interval) run to the bit.
 """
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import pytest
 
 from mars_lander_sim.diagnose import boxterm, fastlaws
-from mars_lander_sim.diagnose import simchannels as sc
 from mars_lander_sim.diagnose.boxterm import BodyForceHoldTerm
-from lawruns import KEYS, PLANE, cond, rig_cfg, runs
+from lawruns import KEYS, runs, step_both
 from mars_lander_sim.diagnose.padforce import PadTangentBox
 from mars_lander_sim.diagnose.sensorscan import GlitchRival
 
@@ -51,36 +52,15 @@ def test_the_law_equals_its_hook_interval_by_interval(cls: type, rows: np.ndarra
                                                       calls: int) -> None:
     """The hook stepped on the generic path; at every output interval the compiled law of a second
     copy applied to the same state into arrays of its own: the largest difference (N, N m) is 0."""
-    cfg = rig_cfg(0.2)
-    n = len(rows)
-    ctx = sc.make_context(cfg, PLANE, n)
-    st = sc._stepper_class()(cfg, sc._batch_of([cond()] * n), sc._plane_surface(PLANE), np.zeros((n, 2)),
-                             thrusters_on=False, extensions=[cls(rows, ctx)], t_end=cfg.sim.t_end)
-    st._laws = None  # the generic path
-    law = fastlaws._make(cls(rows.copy(), ctx), st)
+    peak = [0.0]
+
+    def largest(st: Any) -> None:
+        peak[0] = max(peak[0], *(float(np.max(np.abs(b))) for b in (st.ext_F, st.ext_M, st.ext_pad)))
+
+    law, worst, seen = step_both(cls, rows, largest)
     assert law is not None and law.kind == kind
-    generic = st._apply_extensions
-    worst, peak, seen = [0.0], [0.0], [0]
-
-    class _Out:  # the Stepper's state, extension inputs of its own
-        def __init__(self) -> None:
-            self.out, self.k_out = st.out, st.k_out
-            self.ext_F, self.ext_M, self.ext_pad = np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 4, 3))
-
-    def both() -> None:
-        generic()
-        px = _Out()
-        law.apply(px, st.t, None)
-        for a, b in ((px.ext_F, st.ext_F), (px.ext_M, st.ext_M), (px.ext_pad, st.ext_pad)):
-            worst[0] = max(worst[0], float(np.max(np.abs(a - b))))
-            peak[0] = max(peak[0], float(np.max(np.abs(b))))
-        seen[0] += 1
-
-    st._apply_extensions = both
-    while not st.done:
-        st.advance(np.zeros((n, 10)))
-    assert seen[0] == 400 and 0.95 * top < peak[0] <= top  # every interval; the largest force reached
-    assert worst[0] == 0.0
+    assert seen == 400 and 0.95 * top < peak[0] <= top  # every interval; the largest force reached
+    assert worst == 0.0
 
 
 def test_a_changed_held_law_is_caught(monkeypatch: pytest.MonkeyPatch) -> None:

@@ -16,7 +16,7 @@ import pytest
 from mars_lander_sim.diagnose import fastlaws, padnormal
 from mars_lander_sim.diagnose import simchannels as sc
 from mars_lander_sim.diagnose.padnormal import PadNormalElements
-from lawruns import KEYS, PLANE, cond, rig_cfg, runs
+from lawruns import KEYS, PLANE, cond, rig_cfg, runs, step_both
 
 #: rows (t0 s sim clock, kind, F N or N m): pads 1, 2, 3, 4 (pads 1, 2, 4 press from 45, 69, 7 ms on on this
 #: plane; pad 3's box partly before its contact), the CoM force, the two moments, a null row; the last box
@@ -35,40 +35,18 @@ def test_the_law_equals_its_hook_interval_by_interval() -> None:
     """The hooks stepped on the generic path; at every output interval the compiled law of a second copy
     applied to the same state into arrays of its own: the largest difference (N, N m) is 0, and every
     kind of row reached its full force (the pads only while they press)."""
-    cfg = rig_cfg(0.2)
-    n = len(ROWS)
-    ctx = sc.make_context(cfg, PLANE, n)
-    st = sc._stepper_class()(cfg, sc._batch_of([cond()] * n), sc._plane_surface(PLANE), np.zeros((n, 2)),
-                             thrusters_on=False, extensions=[PadNormalElements(ROWS, ctx)], t_end=cfg.sim.t_end)
-    st._laws = None  # the generic path
-    law = fastlaws._make(PadNormalElements(ROWS.copy(), ctx), st)
-    assert law is not None and law.kind == "pad_normal" and law.pad_consts == (padnormal.ELEM_S, padnormal.PRESS_N)
-    generic = st._apply_extensions
-    worst, seen = [0.0], [0]
-    peak = np.zeros(n)  # per row, the largest |force| (N) or |moment| (N m) the hooks applied
+    peak = np.zeros(len(ROWS))  # per row, the largest |force| (N) or |moment| (N m) the hooks applied
 
-    class _Out:  # the Stepper's state, extension inputs of its own
-        def __init__(self) -> None:
-            self.out, self.k_out = st.out, st.k_out
-            self.ext_F, self.ext_M, self.ext_pad = np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 4, 3))
-
-    def both() -> None:
-        generic()
-        px = _Out()
-        law.apply(px, st.t, None)
-        for a, b in ((px.ext_F, st.ext_F), (px.ext_M, st.ext_M), (px.ext_pad, st.ext_pad)):
-            worst[0] = max(worst[0], float(np.max(np.abs(a - b))))
+    def largest(st: Any) -> None:
         mag = np.maximum(np.linalg.norm(st.ext_F, axis=1), np.linalg.norm(st.ext_M, axis=1))
         np.maximum(peak, np.maximum(mag, np.linalg.norm(st.ext_pad, axis=2).max(axis=1)), out=peak)
-        seen[0] += 1
 
-    st._apply_extensions = both
-    while not st.done:
-        st.advance(np.zeros((n, 10)))
-    assert seen[0] == 400
+    law, worst, seen = step_both(PadNormalElements, ROWS, largest)
+    assert law is not None and law.kind == "pad_normal" and law.pad_consts == (padnormal.ELEM_S, padnormal.PRESS_N)
+    assert seen == 400
     np.testing.assert_allclose(peak[:7], np.abs(ROWS[:7, 2]), rtol=1e-12)  # |F n| = |F|: every row acted
     assert peak[7] == 0.0
-    assert worst[0] == 0.0
+    assert worst == 0.0
 
 
 @pytest.mark.parametrize("chunk", [0, 3])
