@@ -61,8 +61,9 @@ def run(k: int, on: bool, dt: float, eps: tuple[float, ...]) -> tuple[np.ndarray
     vals = {f: np.repeat(np.asarray(d.values[f], dtype=float), rel.size) for f in CONDITION_FIELDS}
     vals["v_h"] = vals["v_h"] * (1.0 + rel)
     site = np.repeat(np.atleast_2d(d.site_xy), rel.size, axis=0)
-    tr = simulate(lander, ConditionsBatch(**vals), build_terrain(cfg), site, thrusters_on=on, t_end=cfg.t_end_s)
-    o = observations(tr, build_terrain(cfg), lander)
+    surface = build_terrain(cfg)
+    tr = simulate(lander, ConditionsBatch(**vals), surface, site, thrusters_on=on, t_end=cfg.t_end_s)
+    o = observations(tr, surface, lander)
     return EP._obs_row(o), [str(f) for f in np.asarray(o.failure)]
 
 
