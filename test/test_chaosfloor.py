@@ -13,7 +13,7 @@ import pytest
 from mars_lander_sim.common.errors import ConfigError, DiagnoseError
 from mars_lander_sim.core.conditions import LandingConditions
 from mars_lander_sim.diagnose import chaosfloor as cf
-from mars_lander_sim.diagnose.uncertainty import ENSEMBLE_SEED, perturbed_conditions
+from mars_lander_sim.diagnose.uncertainty import ENSEMBLE_SEED, ensemble_coefficients, perturbed_conditions
 
 CFG = cf.FloorConfig(scale=1.0, frac=0.5, noise_units=1.0, hold_s=0.1, smooth_s=0.02)
 
@@ -77,7 +77,7 @@ def test_ensemble_coefficients_are_the_draws_of_perturbed_conditions():
     cond = LandingConditions(v_x=2.8, v_h=1.0, theta_x_deg=45.0)
     std = {"v_x": 0.05, "v_h": 0.03, "theta_x_deg": 0.3, "omega_x_dps": 0.0}
     conds, n_fields = perturbed_conditions(cond, std, 5)
-    z = cf.ensemble_coefficients(n_fields, 5, ENSEMBLE_SEED)
+    z = ensemble_coefficients(n_fields, 5, ENSEMBLE_SEED)
     fields = [f for f in std if std[f] > 0]
     base = asdict(cond)
     got = np.array([[(asdict(c)[f] - base[f]) / std[f] for f in fields] for c in conds[1 + 2 * n_fields:]])

@@ -68,13 +68,6 @@ def load_floor(path: str | Path | None = None) -> FloorConfig:
     return validate(FloorConfig, read_mapping(p, ConfigError, "chaotic floor"), str(p), ConfigError)
 
 
-def ensemble_coefficients(n_fields: int, ensemble: int, seed: int) -> FloatArray:
-    """(ensemble, n_fields) standard-normal coefficients of the joint draws, in the order
-    uncertainty.perturbed_conditions draws them (one generator, draw by draw, field by field)."""
-    rng = np.random.default_rng(seed)
-    return np.array([[rng.standard_normal() for _ in range(n_fields)] for _ in range(ensemble)]).reshape(ensemble, n_fields)
-
-
 def split_spread(plus: FloatArray, minus: FloatArray, draws: FloatArray, z: FloatArray) -> tuple[FloatArray, FloatArray]:
     """(v_u, v_d): the ensemble's unexplained and total mean-square deviation per sample.
 
@@ -134,7 +127,7 @@ def chaos_floor(d: Any, cfg: FloorConfig | None = None) -> dict[str, FloatArray]
     ``d.chaos_spread_`` (v_u, v_d per channel, for calibration). ``d.chaos_scale`` (if set) overrides
     the config's scale."""
     from mars_lander_sim.diagnose.align import residuals
-    from mars_lander_sim.diagnose.uncertainty import ENSEMBLE_SEED, local_max
+    from mars_lander_sim.diagnose.uncertainty import ensemble_coefficients, local_max
 
     cfg = cfg or load_floor()
     override = getattr(d, "chaos_scale", None)
@@ -142,7 +135,7 @@ def chaos_floor(d: Any, cfg: FloorConfig | None = None) -> dict[str, FloatArray]
     preds, n_fields = d._perturbed[0], d._perturbed[1]
     rec, al = d.recording_, d.alignment_
     K = len(preds) - 1 - 2 * n_fields
-    z = ensemble_coefficients(n_fields, K, ENSEMBLE_SEED)
+    z = ensemble_coefficients(n_fields, K)
     res = [residuals(rec, p, al.offset, al.t_touch_rec) for p in preds]
     t_grid = np.arange(al.t_touch_rec - 0.01, max(float(rec.channels[n].t[-1]) for n in res[0]), 1e-3)
     spread, u, dtot = {}, {}, {}

@@ -35,10 +35,17 @@ def perturbed_conditions(cond: LandingConditions, std: dict[str, float],
     base = asdict(cond)
     conds = [cond] + [LandingConditions(**{**base, f: base[f] + sgn * std[f]})
                       for f in fields for sgn in (1.0, -1.0)]
-    rng = np.random.default_rng(ENSEMBLE_SEED)
-    conds += [LandingConditions(**{**base, **{f: base[f] + std[f] * rng.standard_normal() for f in fields}})
-              for _ in range(ensemble)]
+    z = ensemble_coefficients(len(fields), ensemble)
+    conds += [LandingConditions(**{**base, **{f: base[f] + std[f] * z[j, i] for i, f in enumerate(fields)}})
+              for j in range(ensemble)]
     return conds, len(fields)
+
+
+def ensemble_coefficients(n_fields: int, ensemble: int, seed: int = ENSEMBLE_SEED) -> FloatArray:
+    """(ensemble, n_fields) standard-normal coefficients of the joint draws of :func:`perturbed_conditions`
+    (one generator, draw by draw, field by field; chaosfloor.py predicts each draw from the pairs with them)."""
+    rng = np.random.default_rng(seed)
+    return np.array([[rng.standard_normal() for _ in range(n_fields)] for _ in range(ensemble)]).reshape(ensemble, n_fields)
 
 
 def fine_step_config(cfg: Any) -> Any:
