@@ -7,14 +7,13 @@
 cases 1 and 2) with its own generator, so recording k is the same whatever N is. This writes only
 the recordings k < N whose drawn slope is not zero, under their own names (rec_XXX, k), with the
 same truth, noise and key as ``mars-lander corpus --n N --seed SEED`` would (the plan filtered, nothing
-else changed). With ``--truth-effect test.outside_dev_effects:NoEffect`` (test/ on PYTHONPATH) every
+else changed: ``corpus.generate(..., keep=...)``). With ``--truth-effect test.outside_dev_effects:NoEffect`` (test/ on PYTHONPATH) every
 recording is clean. Cost: one truth simulation (1 s at 1.25e-5 s) per slope recording, ~10 s CPU each.
 """
 from __future__ import annotations
 
 import argparse
 import sys
-from unittest import mock
 
 from mars_lander_sim.core.extensions.plugins import load_term
 from mars_lander_sim.diagnose import corpus
@@ -28,13 +27,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--truth-effect", action="append", default=None)
     a = ap.parse_args(argv)
     effects = None if a.truth_effect is None else [load_term(e) for e in a.truth_effect]
-    plan = corpus.plan
-
-    def slope_plan(n: int, seed: int, eff=None):  # type: ignore[no-untyped-def]
-        return [it for it in plan(n, seed, eff) if it.true["alpha_s_deg"] != 0.0]
-
-    with mock.patch.object(corpus, "plan", slope_plan):
-        key = corpus.generate(a.n, a.seed, a.out, effects=effects)
+    key = corpus.generate(a.n, a.seed, a.out, effects=effects, keep=lambda it: it.true["alpha_s_deg"] != 0.0)
     print(f"wrote the slope recordings of generate({a.n}, {a.seed}): {key}")
     return 0
 

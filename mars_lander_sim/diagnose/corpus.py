@@ -15,6 +15,7 @@ the answer); the key (``key.yaml``) sits next to the ``bags/`` directory, never 
 """
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -163,15 +164,16 @@ def _crush_speed(scored: dict[str, Any], run: Any, k: int, t_touch: float, leg: 
 
 
 def generate(n: int, seed: int, out_dir: str | Path, cfg: Any = None, profile: RecordingProfile = DROP_RIG,
-             effects: list[type[Term]] | None = None) -> Path:
-    """Write ``out_dir/bags/rec_XXX`` and the answer key ``out_dir/key.yaml``; returns the key path."""
+             effects: list[type[Term]] | None = None, keep: Callable[[CorpusItem], bool] | None = None) -> Path:
+    """Write ``out_dir/bags/rec_XXX`` and the answer key ``out_dir/key.yaml``; returns the key path.
+    ``keep``: only the planned recordings it accepts (each keeps its own name and draws)."""
     from mars_lander_sim.core.config import load_lander_config
 
     out = Path(out_dir)
     if (out / "key.yaml").exists() or (out / "bags").exists():
         raise DiagnoseError(f"{out} already holds a corpus; not overwriting (choose another --out)")
     cfg = cfg if cfg is not None else load_lander_config()
-    items = plan(n, seed, effects)
+    items = [it for it in plan(n, seed, effects) if keep is None or keep(it)]
     (out / "bags").mkdir(parents=True)
     env = {"environment": ENVIRONMENT}
     base = rig_config(cfg, env, DT_TRUTH, OUT_DT_TRUTH, SIM_SPAN)
