@@ -63,7 +63,9 @@ def _sig(found: list) -> list[str]:
 
 def _flagged(d, base: dict, unit: dict, row: dict, k: float) -> bool:
     """Whether the detection stage flags ``d`` with the floor at scale k (its signals kept in ``row``)."""
-    d.interp_var_ = {n: v + k * unit[n] if n in unit and unit[n].shape == v.shape else v for n, v in base.items()}
+    from mars_lander_sim.diagnose.chaosfloor import plus_floor
+
+    d.interp_var_ = plus_floor(base, unit, k)
     found = detect_stage(d)
     row["signals"][str(k)] = _sig(found)
     return bool(found)

@@ -167,5 +167,9 @@ def chaos_floor(d: Any, cfg: FloorConfig | None = None) -> dict[str, FloatArray]
 def add_floor(d: Any, extra_var: dict[str, FloatArray]) -> dict[str, FloatArray]:
     """``extra_var`` (channel -> (T, n) variance added to the noise, e.g. the interpolation error)
     plus the chaotic floor of ``d`` (:func:`chaos_floor`)."""
-    floor = chaos_floor(d)
-    return {n: (v + floor[n] if n in floor and floor[n].shape == v.shape else v) for n, v in extra_var.items()}
+    return plus_floor(extra_var, chaos_floor(d))
+
+
+def plus_floor(extra_var: dict[str, FloatArray], floor: dict[str, FloatArray], k: float = 1.0) -> dict[str, FloatArray]:
+    """``extra_var`` plus k x ``floor`` on every channel where both are (T, n) of one shape."""
+    return {n: (v + k * floor[n] if n in floor and floor[n].shape == v.shape else v) for n, v in extra_var.items()}
