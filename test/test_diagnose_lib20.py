@@ -30,6 +30,13 @@ def _diagnoser(t: np.ndarray, z0: np.ndarray, groups: list[str]) -> NS:
                   ("strokes", "stroke_1_1") if g == "strokes leg 1" else ("accel", "f_x") for g in groups])
 
 
+def _check4(d: NS, z_term: np.ndarray) -> dict:
+    """Check 4 as acceptance.acceptance runs it: timeholdout.before_onset, then the clause."""
+    out = timeholdout.before_onset(d, z_term, "strut_friction_leg1", np.zeros(2))
+    hookstep.rejudge_holdout(d, out, "strut_friction_leg1", np.zeros(2))
+    return out
+
+
 def test_only_terms_with_hooks_held_over_an_interval_are_rejudged() -> None:
     """A leg's strut friction acts through a hook held over the output interval: re-judged; a sensor-only
     term (a drift on the accelerometer) and a term fitted in its exact config form are not."""
@@ -71,16 +78,16 @@ def test_a_rise_that_vanishes_at_the_finer_interval_no_longer_refuses(monkeypatc
     monkeypatch.setattr(zvector, "ztimes", lambda d: t)
     monkeypatch.setattr(timeholdout, "_refit_after", lambda *a: None)
     monkeypatch.setattr(hookstep, "refined_z", lambda d, name, theta: (z0, noise.copy()))  # the rise vanishes
-    out = timeholdout.before_onset(d, z_term, "strut_friction_leg1", np.zeros(2))
+    out = _check4(d, z_term)
     assert out["ok"] and out["worse"] == []
     assert out["refined"]["still_worse"] == [] and [r["group"] for r in out["refined"]["groups"]] == ["strokes leg 1"]
     monkeypatch.setattr(hookstep, "refined_z", lambda d, name, theta: (z0, z_term))  # the rise stays
-    out = timeholdout.before_onset(d, z_term, "strut_friction_leg1", np.zeros(2))
+    out = _check4(d, z_term)
     assert not out["ok"] and [w["group"] for w in out["worse"]] == ["strokes leg 1"]
     assert out["refined"]["still_worse"] == ["strokes leg 1"]
     monkeypatch.setattr(hookstep, "refined_z", lambda d, name, theta: (z0, noise.copy()))
     monkeypatch.setattr(hookstep, "ENABLED", False)
-    out = timeholdout.before_onset(d, z_term, "strut_friction_leg1", np.zeros(2))
+    out = _check4(d, z_term)
     assert not out["ok"] and "refined" not in out
 
 
@@ -97,5 +104,5 @@ def test_a_group_only_the_finer_interval_finds_worse_does_not_refuse(monkeypatch
     monkeypatch.setattr(timeholdout, "_refit_after", lambda *a: None)
     z_fine = noise - np.where(acc & (t >= 300.0) & (t < 300.1), 1.5, 0.0)
     monkeypatch.setattr(hookstep, "refined_z", lambda d, name, theta: (z0, z_fine))
-    out = timeholdout.before_onset(d, z_term, "strut_friction_leg1", np.zeros(2))
+    out = _check4(d, z_term)
     assert out["ok"] and out["refined"]["still_worse"] == []

@@ -147,6 +147,8 @@ def acceptance(d: Any, z_term: np.ndarray, name: str, theta: np.ndarray) -> dict
                            "chi2_gain": gain, "chi2_gain_joint": gain_joint, "supported": bool(supported)}
     from mars_lander_sim.diagnose.timeholdout import before_onset
     out["time_holdout"] = before_onset(d, z_term, name, theta)  # check 4: the time before the onset
+    from mars_lander_sim.diagnose import hookstep  # ... a rise its hook interval makes, re-judged (session 20)
+    hookstep.rejudge_holdout(d, out["time_holdout"], name, theta)
     out["ok"] = out["ok"] and out["time_holdout"]["ok"]
     flagged = sorted({m.channel for m in d.mismatches_})
     st = getattr(d, "fit_state_", {}).get(name)

@@ -26,7 +26,7 @@ both as fitted and with the touchdown conditions re-estimated (timeholdout.judge
 So the clause can only lift a refusal, and only where the rise is a numerical artefact of the hook
 interval: a term that acts before the effect starts because its physics is wrong there (a from-
 touchdown term for a late effect) moves the prediction there at every interval and is still refused.
-Terms without hooks held over an interval are not re-judged: an exact config form (configfit.py) and a
+Called by acceptance.acceptance right after check 4 (:func:`rejudge_holdout`). Terms without hooks held over an interval are not re-judged: an exact config form (configfit.py) and a
 sensor-only term (plugins.is_sensor_only) act on no interval. Cost: one batch of two samples at half
 the output interval, only where check 4 fails (~3-6 CPU s).
 """
@@ -105,3 +105,18 @@ def rejudge(d: Any, name: str, theta: np.ndarray, t: np.ndarray, groups: list[st
     still = [r["group"] for r in bad if r["group"] in names]
     return {"output_dt_s": float(d.cfg_run_.sim.output_dt) / REFINE, "still_worse": still,
             "groups": [r for r in rows if r["group"] in names]}
+
+
+def rejudge_holdout(d: Any, out: dict[str, Any], name: str, theta: np.ndarray) -> None:
+    """Apply the clause to check 4's result ``out`` (timeholdout.before_onset's dict) in place: when it
+    found groups worse and the clause applies (``ENABLED``, :func:`applies`), ``out["refined"]`` gets
+    :func:`rejudge`'s result, ``out["worse"]`` keeps only the groups still worse and ``out["ok"]`` follows."""
+    from mars_lander_sim.diagnose import zvector
+    from mars_lander_sim.diagnose.timeholdout import group_names
+
+    if not out.get("worse") or not ENABLED or not applies(d, name):
+        return
+    out["refined"] = rf = rejudge(d, name, theta, zvector.ztimes(d), group_names(d), float(out["t_split_s"]),
+                                  out["worse"])
+    out["worse"] = [w for w in out["worse"] if w["group"] in rf["still_worse"]]
+    out["ok"] = not out["worse"]

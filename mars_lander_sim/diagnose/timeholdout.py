@@ -133,10 +133,6 @@ def before_onset(d: Any, z_term: np.ndarray, name: str, theta: np.ndarray) -> di
         return out
     groups = group_names(d)
     out["groups"], out["worse"] = judge(d._z_nominal, z_term, d._zbasis(), t, groups, float(t_on))
-    from mars_lander_sim.diagnose import hookstep  # a rise the hook interval makes (session 20)
-    if out["worse"] and hookstep.ENABLED and hookstep.applies(d, name):
-        out["refined"] = rf = hookstep.rejudge(d, name, theta, t, groups, float(t_on), out["worse"])
-        out["worse"] = [w for w in out["worse"] if w["group"] in rf["still_worse"]]
     out["ok"] = not out["worse"]
     out["refit"] = _refit_after(d, name, theta, pre, groups)
     return out
