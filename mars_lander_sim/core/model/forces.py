@@ -16,6 +16,9 @@ from numba import njit
 from mars_lander_sim.core.model.params import SLOT
 from mars_lander_sim.core.model.patch import FASTMATH as FASTMATH  # re-exported: the kernel's flags
 from mars_lander_sim.core.model.patch import _patch_grad, _patch_grad_at, _patch_h, _patch_h_at, disc_clear
+from mars_lander_sim.core.model.wrench import add_pad_damping as add_pad_damping  # re-exported (kernel, gears)
+from mars_lander_sim.core.model.wrench import solve_spd as solve_spd  # re-exported
+from mars_lander_sim.core.model.wrench import thruster_wrench as thruster_wrench  # re-exported
 
 #: array arguments of the compiled functions (float64 or int64, any shape)
 Arr = npt.NDArray[Any]
@@ -119,19 +122,31 @@ def _rot_at(q: Arr, n: int, R: Arr) -> None:
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
+def rod_tip_at(a: float, e0: float, e1: float, p0: float, p1: float, p2: float, L2: float, S: float,
+               dS: float) -> tuple[Vec3, Vec3]:
+    """`rod_tip` from scalars: link angle a (rad), the gear's radial direction (e0, e1) and rod pivot
+    p (m, body frame), l2 (m), the prismatic shift S = S_E(a) (m) and its slope dS (m/rad). No
+    array argument: the kernel's step calls this once per gear and step, and an inlined helper
+    that takes arrays and calls another with branches (`_table`) costs reference-count calls
+    (NRT_incref / NRT_decref) numba does not prune (session 20)."""
+    ca = math.cos(a); sa = math.sin(a)
+    Lr = L2 + S
+    u0 = ca * e0; u1 = ca * e1; u2 = sa
+    d0 = -sa * e0; d1 = -sa * e1; d2 = ca
+    dE0 = Lr * d0 + dS * u0; dE1 = Lr * d1 + dS * u1; dE2 = Lr * d2 + dS * u2
+    return (p0 + Lr * u0, p1 + Lr * u1, p2 + Lr * u2), (dE0, dE1, dE2)
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH)
 def rod_tip(a: float, e_r: Arr, pivot: Arr, i: int, L2: float, shift_tab: Arr, xmax: float) -> tuple[Vec3, Vec3]:
     """Rod tip E of gear i in the body frame and dE/dalpha_E (m, m/rad) at link angle a (rad),
     Section 3.3 (e_r, pivot: the (4, 3) radial directions and rod pivots, indexed in place).
 
-    E = pivot + (l2 + S_E(a)) u2(a), u2 = (cos a e_r, sin a) rotated about e_r x e_z."""
+    E = pivot + (l2 + S_E(a)) u2(a), u2 = (cos a e_r, sin a) rotated about e_r x e_z; dS/da by a
+    forward difference of 1e-5 rad on the shift table (`rod_tip_at` does the geometry)."""
     S = _table(shift_tab, xmax, a)
     dS = (_table(shift_tab, xmax, a + 1e-5) - S) / 1e-5
-    ca = math.cos(a); sa = math.sin(a)
-    Lr = L2 + S
-    u0 = ca * e_r[i, 0]; u1 = ca * e_r[i, 1]; u2 = sa
-    d0 = -sa * e_r[i, 0]; d1 = -sa * e_r[i, 1]; d2 = ca
-    dE0 = Lr * d0 + dS * u0; dE1 = Lr * d1 + dS * u1; dE2 = Lr * d2 + dS * u2
-    return (pivot[i, 0] + Lr * u0, pivot[i, 1] + Lr * u1, pivot[i, 2] + Lr * u2), (dE0, dE1, dE2)
+    return rod_tip_at(a, e_r[i, 0], e_r[i, 1], pivot[i, 0], pivot[i, 1], pivot[i, 2], L2, S, dS)
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
@@ -222,13 +237,27 @@ def secondary_strut(D: float, dmax: float, Lsd: float, ext: float, ks: float, cs
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
+def soil_ramp(ramp: float, delta: float) -> float:
+    """Eq. 2's damping ramp s(delta) in [0, 1] at a penetration delta (m) > 0: smoothstep over the
+    ramp depth (m), 1.0 past it (nearly every touching point: no division). Scalars only: an
+    inlined helper with array arguments and branches costs a reference-count increment and
+    decrement per call (NRT_incref / NRT_decref, atomic) that numba does not prune, and this one
+    runs once per touching disc point (session 20, docs/performance.md "The in-contact step")."""
+    if delta >= ramp:
+        return 1.0
+    sr = delta / ramp
+    return 1.0 if sr >= 1.0 else sr * sr * (3.0 - 2.0 * sr)
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH)
 def soil_normal(par: Arr, pow_tab: Arr, eps: float, use_tab: bool, delta: float) -> tuple[float, float]:
     """Eq. 2's normal law at a penetration delta (m) > 0, the two factors its callers scale by
     the point's weight: delta^eps (m^eps; from the table below POW_XMAX if use_tab, linear
-    interpolation, by pow otherwise) and the damping ramp s(delta) in [0, 1] (smoothstep over
-    the ramp depth). The elastic force is then wm K delta^eps (N), the damping coefficient
-    wm C_n s (N s/m); the callers form those products themselves, so their compiled
-    arithmetic (fast-math reassociation, fused multiply-adds) stays what it was."""
+    interpolation, by pow otherwise) and the damping ramp s(delta) in [0, 1] (`soil_ramp`).
+    The elastic force is then wm K delta^eps (N), the damping coefficient wm C_n s (N s/m).
+    The kernel's disc loops do not call this (they index the table in place, `contact_disc`,
+    to avoid the reference counting of an array argument per point); it is the law's
+    reference form for tests and scripts."""
     if use_tab and delta < POW_XMAX:
         u = delta * ((POW_POINTS - 1) / POW_XMAX)
         iu = int(u)
@@ -236,17 +265,14 @@ def soil_normal(par: Arr, pow_tab: Arr, eps: float, use_tab: bool, delta: float)
         dpow = pow_tab[iu] * (1.0 - fu) + pow_tab[iu + 1] * fu
     else:
         dpow = delta ** eps
-    if delta >= par[P_RAMP]:
-        return dpow, 1.0  # past the ramp (nearly every touching point): the same 1.0, no division
-    sr = delta / par[P_RAMP]
-    return dpow, 1.0 if sr >= 1.0 else sr * sr * (3.0 - 2.0 * sr)
+    return dpow, soil_ramp(par[P_RAMP], delta)
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
-def contact_disc(par: Arr, pow_tab: Arr, disc_off: Arr, disc_w: Arr, H: Arr, GX: Arr, GY: Arr, Hb: Arr, org: Arr,
+def disc_forces(par: Arr, pow_tab: Arr, disc_off: Arr, disc_w: Arr, H: Arr, GX: Arr, GY: Arr, Hb: Arr, org: Arr,
                  n: int, ip: int, res: float, disc_r: float, px: float, py: float, pz: float, a0: float, a1: float, a2: float,
-                 b0: float, b1: float, b2: float, vx: float, vy: float, vz: float, C: Arr, status_flags: Arr,
-                 track: bool, pts: Arr, store: bool) -> tuple[float, float, float, Sym6, float, float, int]:
+                b0: float, b1: float, b2: float, vx: float, vy: float, vz: float, C: Arr, status_flags: Arr, pts: Arr,
+                opts: tuple[bool, bool, bool]) -> tuple[float, float, float, Sym6, float, float, int]:
     """Eq. 2 over the disc of footpad ip of sample n (H, GX, GY, Hb, org: the (N, 4, ...) patch
     stacks, indexed in place): elastic soil force F (N, world), the damping-friction matrix C
     (3 x 3, N s/m, written into C), the normal tangent stiffness matrix (6 unique entries,
@@ -256,10 +282,14 @@ def contact_disc(par: Arr, pow_tab: Arr, disc_off: Arr, disc_w: Arr, H: Arr, GX:
     status_flags[0]: out-of-patch / runaway bits, [1]: 1 if any point touches.
     store: each point that carries load is written to a row of pts (normal n, elastic force fk N,
     normal damping cn N s/m, weight wm, penetration delta m), their number returned last (0 if
-    not store), for `implicit_friction`.
+    not store), for `implicit_friction`. opts: (track, store, need_s), one tuple (a call of more than
+    30 arguments compiles to CALL_FUNCTION_EX, which numba cannot inline); need_s False: the
+    tangent stiffness is not accumulated (all six zeros; the explicit gear does not read it;
+    every other output the same).
     Hb, disc_r: the patch's block maxima (`block_max`, m) and the disc radius (m): a disc that
     `disc_clear` shows off the ground returns no force without visiting its points (exact: the
     same zeros; not while track, which needs the smallest gap)."""
+    track, store, need_s = opts
     if not track and disc_clear(disc_r, Hb, n, ip, org[n, ip, 0], org[n, ip, 1], res, H.shape[3], H.shape[2], px, py, pz,
                                     a0, a1, a2, b0, b1, b2):
         for k in range(3):
@@ -269,7 +299,7 @@ def contact_disc(par: Arr, pow_tab: Arr, disc_off: Arr, disc_w: Arr, H: Arr, GX:
     F0 = 0.0; F1 = 0.0; F2 = 0.0
     S00 = 0.0; S01 = 0.0; S02 = 0.0; S11 = 0.0; S12 = 0.0; S22 = 0.0
     C00 = 0.0; C01 = 0.0; C02 = 0.0; C11 = 0.0; C12 = 0.0; C22 = 0.0; cfs = 0.0
-    K = par[P_K]; eps = par[P_EPS]; use_tab = par[P_POW_TABLE] > 0.5
+    K = par[P_K]; eps = par[P_EPS]; use_tab = par[P_POW_TABLE] > 0.5; ramp = par[P_RAMP]
     n_load = 0
     gmin = 1e300
     lw0 = 0.0; lw1 = 0.0; lw2 = 0.0; lw3 = 0.0; li = 0; lj = 0
@@ -296,7 +326,14 @@ def contact_disc(par: Arr, pow_tab: Arr, disc_off: Arr, disc_w: Arr, H: Arr, GX:
         status_flags[1] = 1
         wm = disc_w[m]
         vn = vx * n0 + vy * n1 + vz * n2
-        dpow, sramp = soil_normal(par, pow_tab, eps, use_tab, delta)
+        if use_tab and delta < POW_XMAX:  # delta^eps (`soil_normal`), the table indexed in place
+            u = delta * ((POW_POINTS - 1) / POW_XMAX)
+            iu = int(u)
+            fu = u - iu
+            dpow = pow_tab[iu] * (1.0 - fu) + pow_tab[iu + 1] * fu
+        else:
+            dpow = delta ** eps
+        sramp = soil_ramp(ramp, delta)
         fk = wm * K * dpow
         cn = wm * par[P_CN] * sramp
         fn_old = fk - cn * vn
@@ -319,9 +356,10 @@ def contact_disc(par: Arr, pow_tab: Arr, disc_off: Arr, disc_w: Arr, H: Arr, GX:
         C00 += dc * n0 * n0; C01 += dc * n0 * n1; C02 += dc * n0 * n2
         C11 += dc * n1 * n1; C12 += dc * n1 * n2; C22 += dc * n2 * n2
         F0 += fk * n0; F1 += fk * n1; F2 += fk * n2
-        kn = eps * fk / delta  # d(K delta^eps)/d delta, along the normal
-        S00 += kn * n0 * n0; S01 += kn * n0 * n1; S02 += kn * n0 * n2
-        S11 += kn * n1 * n1; S12 += kn * n1 * n2; S22 += kn * n2 * n2
+        if need_s:  # the tangent stiffness: only the stiff-implicit gears read it
+            kn = eps * fk / delta  # d(K delta^eps)/d delta, along the normal
+            S00 += kn * n0 * n0; S01 += kn * n0 * n1; S02 += kn * n0 * n2
+            S11 += kn * n1 * n1; S12 += kn * n1 * n2; S22 += kn * n2 * n2
     C[0, 0] = C00 + cfs; C[0, 1] = C01; C[0, 2] = C02
     C[1, 0] = C01; C[1, 1] = C11 + cfs; C[1, 2] = C12
     C[2, 0] = C02; C[2, 1] = C12; C[2, 2] = C22 + cfs
@@ -330,6 +368,18 @@ def contact_disc(par: Arr, pow_tab: Arr, disc_off: Arr, disc_w: Arr, H: Arr, GX:
     gx = _patch_grad_at(GX, n, ip, li, lj, lw0, lw1, lw2, lw3)
     gy = _patch_grad_at(GY, n, ip, li, lj, lw0, lw1, lw2, lw3)
     return F0, F1, F2, (S00, S01, S02, S11, S12, S22), gmin, gx * vx + gy * vy - vz, n_load
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH)
+def contact_disc(par: Arr, pow_tab: Arr, disc_off: Arr, disc_w: Arr, H: Arr, GX: Arr, GY: Arr, Hb: Arr, org: Arr,
+                 n: int, ip: int, res: float, disc_r: float, px: float, py: float, pz: float, a0: float, a1: float, a2: float,
+                 b0: float, b1: float, b2: float, vx: float, vy: float, vz: float, C: Arr, status_flags: Arr,
+                 track: bool, pts: Arr, store: bool) -> tuple[float, float, float, Sym6, float, float, int]:
+    """`disc_forces` with the tangent stiffness (need_s True): Eq. 2 over a footpad disc, every output
+    (scripts and tests call this; the kernel calls `disc_forces` with need_s False on its explicit
+    steps)."""
+    return disc_forces(par, pow_tab, disc_off, disc_w, H, GX, GY, Hb, org, n, ip, res, disc_r, px, py, pz, a0, a1, a2,
+                       b0, b1, b2, vx, vy, vz, C, status_flags, pts, (track, store, True))
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
@@ -342,7 +392,7 @@ def nozzle_contact(par: Arr, pow_tab: Arr, noz_pts: Arr, H: Arr, GX: Arr, GY: Ar
     (m/s, an impact). Explicit in the body state r (m), v (m/s), w (rad/s, body), R (world from body)."""
     F0 = 0.0; F1 = 0.0; F2 = 0.0; M0 = 0.0; M1 = 0.0; M2 = 0.0; pw = 0.0
     fast = False
-    K = par[P_K]; eps = par[P_EPS]; use_tab = par[P_POW_TABLE] > 0.5
+    K = par[P_K]; eps = par[P_EPS]; use_tab = par[P_POW_TABLE] > 0.5; ramp = par[P_RAMP]
     P = noz_pts.shape[0]
     wm = 1.0 / P
     for m in range(P):
@@ -368,7 +418,14 @@ def nozzle_contact(par: Arr, pow_tab: Arr, noz_pts: Arr, H: Arr, GX: Arr, GY: Ar
         vy = v1 + R[1, 0] * c0 + R[1, 1] * c1 + R[1, 2] * c2
         vz = v2 + R[2, 0] * c0 + R[2, 1] * c1 + R[2, 2] * c2
         vn = vx * n0 + vy * n1 + vz * n2
-        dpow, sramp = soil_normal(par, pow_tab, eps, use_tab, delta)
+        if use_tab and delta < POW_XMAX:  # delta^eps (`soil_normal`), the table indexed in place
+            u = delta * ((POW_POINTS - 1) / POW_XMAX)
+            iu = int(u)
+            fu = u - iu
+            dpow = pow_tab[iu] * (1.0 - fu) + pow_tab[iu + 1] * fu
+        else:
+            dpow = delta ** eps
+        sramp = soil_ramp(ramp, delta)
         fk = wm * K * dpow
         fn = fk - wm * par[P_CN] * sramp * vn
         if fn <= 0.0:
@@ -488,91 +545,3 @@ def solve4_spd(A: Arr, b: Arr) -> None:
     b[2] = (y2 - l32 * b[3]) / l22
     b[1] = (y1 - l21 * b[2] - l31 * b[3]) / l11
     b[0] = (y0 - l10 * b[1] - l20 * b[2] - l30 * b[3]) / l00
-
-
-@njit(cache=True, inline="always", fastmath=FASTMATH)
-def solve_spd(A: Arr, b: Arr) -> None:
-    """Solve A x = b for a symmetric positive definite n x n A (Cholesky; A and b overwritten, x in b)."""
-    n = b.shape[0]
-    for j in range(n):
-        d = A[j, j]
-        for k in range(j):
-            d -= A[j, k] * A[j, k]
-        d = math.sqrt(d)
-        A[j, j] = d
-        for i in range(j + 1, n):
-            x = A[i, j]
-            for k in range(j):
-                x -= A[i, k] * A[j, k]
-            A[i, j] = x / d
-    for i in range(n):
-        x = b[i]
-        for k in range(i):
-            x -= A[i, k] * b[k]
-        b[i] = x / A[i, i]
-    for i in range(n - 1, -1, -1):
-        x = b[i]
-        for k in range(i + 1, n):
-            x -= A[k, i] * b[k]
-        b[i] = x / A[i, i]
-
-
-@njit(cache=True, inline="always", fastmath=FASTMATH)
-def add_pad_damping(D6: Arr, R: Arr, C: Arr, Sc: Sym6, dt: float, r0: float, r1: float, r2: float) -> None:
-    """Add to the body's 6 x 6 damping matrix D6 (body frame, (v_B, w_B), N s/m ...) one footpad's
-    soil damping C + dt S (world, 3 x 3) as if the pad at the world offset r (m) from the CoM were
-    rigidly fixed to the body: G^T R^T (C + dt S) R G with G = [I, -[rho]x], rho = R^T r."""
-    X = np.empty((3, 3))
-    Y = np.empty((3, 3))
-    for k in range(3):  # C + dt S, world
-        for c in range(3):
-            Y[k, c] = C[k, c]
-    Y[0, 0] += dt * Sc[0]; Y[0, 1] += dt * Sc[1]; Y[0, 2] += dt * Sc[2]
-    Y[1, 0] += dt * Sc[1]; Y[1, 1] += dt * Sc[3]; Y[1, 2] += dt * Sc[4]
-    Y[2, 0] += dt * Sc[2]; Y[2, 1] += dt * Sc[4]; Y[2, 2] += dt * Sc[5]
-    for k in range(3):  # X = R^T Y R (body frame)
-        for c in range(3):
-            x = 0.0
-            for a in range(3):
-                for b in range(3):
-                    x += R[a, k] * Y[a, b] * R[b, c]
-            X[k, c] = x
-    p0 = R[0, 0] * r0 + R[1, 0] * r1 + R[2, 0] * r2
-    p1 = R[0, 1] * r0 + R[1, 1] * r1 + R[2, 1] * r2
-    p2 = R[0, 2] * r0 + R[1, 2] * r1 + R[2, 2] * r2
-    # G = [I, -P] with P = [rho]x; D += [[X, -X P], [-P^T X, P^T X P]] = [[X, -X P], [P X, -P X P]]
-    P = np.empty((3, 3))
-    P[0, 0] = 0.0; P[0, 1] = -p2; P[0, 2] = p1
-    P[1, 0] = p2; P[1, 1] = 0.0; P[1, 2] = -p0
-    P[2, 0] = -p1; P[2, 1] = p0; P[2, 2] = 0.0
-    XP = np.empty((3, 3))
-    for k in range(3):
-        for c in range(3):
-            XP[k, c] = X[k, 0] * P[0, c] + X[k, 1] * P[1, c] + X[k, 2] * P[2, c]
-    for k in range(3):
-        for c in range(3):
-            D6[k, c] += X[k, c]
-            D6[k, 3 + c] -= XP[k, c]
-            D6[3 + c, k] -= XP[k, c]
-            D6[3 + k, 3 + c] -= P[k, 0] * XP[0, c] + P[k, 1] * XP[1, c] + P[k, 2] * XP[2, c]
-
-
-@njit(cache=True, inline="always", fastmath=FASTMATH)
-def thruster_wrench(R: Arr, thrust_n: Arr, thr_pos: Arr,
-                    thr_dir: Arr) -> tuple[float, float, float, float, float, float]:
-    """World force (N) and body-frame moment (N m) of the ten attitude thrusters."""
-    Ft0 = 0.0; Ft1 = 0.0; Ft2 = 0.0; Mt0 = 0.0; Mt1 = 0.0; Mt2 = 0.0
-    for k in range(10):
-        f = thrust_n[k]
-        if f <= 0.0:
-            continue
-        fx = f * thr_dir[k, 0]; fy = f * thr_dir[k, 1]; fz = f * thr_dir[k, 2]
-        Ft0 += R[0, 0] * fx + R[0, 1] * fy + R[0, 2] * fz
-        Ft1 += R[1, 0] * fx + R[1, 1] * fy + R[1, 2] * fz
-        Ft2 += R[2, 0] * fx + R[2, 1] * fy + R[2, 2] * fz
-        Mt0 += thr_pos[k, 1] * fz - thr_pos[k, 2] * fy
-        Mt1 += thr_pos[k, 2] * fx - thr_pos[k, 0] * fz
-        Mt2 += thr_pos[k, 0] * fy - thr_pos[k, 1] * fx
-    return Ft0, Ft1, Ft2, Mt0, Mt1, Mt2
-
-

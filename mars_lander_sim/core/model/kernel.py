@@ -47,8 +47,8 @@ from mars_lander_sim.core.model.forces import (  # noqa: F401  (slots and flags 
     P_KP, P_KR, P_KS, P_L2, P_MB, P_MP, P_MU, P_PEN_MAX, P_POW_TABLE, P_RAMP, P_REST_T, P_REST_V, P_REV,
     P_DT_SET, P_IMPL_FINE, P_LOOKAHEAD, P_SET_V, P_NOZ_R, P_NOZZLE, P_ROD_RIGID, P_ROD_XMAX, P_STOP_K, P_STOP_REST, P_STRUT_UNL, P_ROD_UNL, P_STRUT_RIGID, P_STRUT_XMAX, P_T0, P_TAIL, P_THR_ON, P_TIPCOS,
     P_FRIC_IMPL, P_VERLET, P_HOLD_TOL, P_CRUSH_HOLD, P_SINK_FINE, P_FRIC_HOLD, P_FINE_WIN2, P_DT_HOLD, P_IMPL_HOLD, P_V0, P_WIN, POW_POINTS, POW_XMAX, ST_DIVERGED, ST_REST, ST_RUNNING, ST_TIPPED, W_ENGINE, W_EXT,
-    W_PRIMARY, W_ROD, W_SOIL, W_STRUT, W_THRUSTERS, _rot, _rot_at, _table, contact_disc, engine_thrust,
-    add_pad_damping, implicit_friction, nozzle_contact, power_table, solve_spd, primary_strut, rod_moment, rod_tip, secondary_strut, solve3, solve4_spd, thruster_wrench)
+    W_PRIMARY, W_ROD, W_SOIL, W_STRUT, W_THRUSTERS, _rot, _rot_at, _table, contact_disc, disc_forces, engine_thrust,
+    add_pad_damping, implicit_friction, nozzle_contact, power_table, solve_spd, primary_strut, rod_moment, rod_tip, rod_tip_at, secondary_strut, solve3, solve4_spd, thruster_wrench)
 from mars_lander_sim.core.model.gears import explicit_gear, stiff_gear
 from mars_lander_sim.core.model.kick import KICK_HIST, extrapolate, limit_pads, w_gear_step
 from mars_lander_sim.core.model.record import record_interval
@@ -250,7 +250,11 @@ def _advance(
                             sf[1] = 0
                             # --- buffer rod tip E (body frame) and its velocity, world
                             a = al[n, i]
-                            Eb, dE = rod_tip(a, e_r, rod_pivot, i, par[P_L2], shift_tab, par[P_ROD_XMAX])
+                            # (`rod_tip`, its table lookups here: no reference counting per gear and step)
+                            S_E = _table(shift_tab, par[P_ROD_XMAX], a)
+                            dS_E = (_table(shift_tab, par[P_ROD_XMAX], a + 1e-5) - S_E) / 1e-5
+                            Eb, dE = rod_tip_at(a, e_r[i, 0], e_r[i, 1], rod_pivot[i, 0], rod_pivot[i, 1], rod_pivot[i, 2],
+                                                par[P_L2], S_E, dS_E)
                             ad = ald[n, i]
                             vrel0 = dE[0] * ad; vrel1 = dE[1] * ad; vrel2 = dE[2] * ad
                             vb0 = wy * Eb[2] - wz * Eb[1] + vrel0
@@ -328,9 +332,10 @@ def _advance(
                             a0 /= na; a1 /= na; a2 /= na
                             b0 = ax1 * a2 - ax2 * a1; b1 = ax2 * a0 - ax0 * a2; b2 = ax0 * a1 - ax1 * a0
                             store = (fric_impl or (held and fric_hold)) and not implicit
-                            Fs0, Fs1, Fs2, Sc, gap_min, v_app, n_load = contact_disc(
+                            need_s = implicit or (w_scheme and kick2)  # Sc: read by the stiff gears only
+                            Fs0, Fs1, Fs2, Sc, gap_min, v_app, n_load = disc_forces(
                                 par, pow_tab, disc_off, disc_w, H, GX, GY, Hb, org, n, i, res, disc_r, px, py, pz,
-                                a0, a1, a2, b0, b1, b2, vx_, vy_, vz_, Ceff, sf, new_rule, cpts, store)
+                                a0, a1, a2, b0, b1, b2, vx_, vy_, vz_, Ceff, sf, cpts, (new_rule, store, need_s))
                             if sf[1] != 0:
                                 touched = True
                                 if sink_fine and vz_ < -par[P_HOLD_V]:
