@@ -95,9 +95,10 @@ def test_disc_force_is_eq2_with_soil_normal_per_point(cases: list[dict[str, Any]
         C = np.zeros((3, 3))
         sf = np.zeros(2, dtype=np.int64)
         disc_r = float(np.max(np.hypot(st.geo.disc_offsets[:, 0], st.geo.disc_offsets[:, 1])))
-        F.contact_disc(st.par, st.pow_tab, np.ascontiguousarray(st.geo.disc_offsets),
-                       np.ascontiguousarray(st.geo.disc_weights), st.H, st.GX, st.GY, st.Hb, st.org, 0, c["i"],
-                       float(st.res), disc_r, *c["p"], *c["a"], *c["b"], *c["v"], C, sf, False, pts, True)
+        disc: Any = F.contact_disc
+        disc(st.par, st.pow_tab, np.ascontiguousarray(st.geo.disc_offsets),
+             np.ascontiguousarray(st.geo.disc_weights), st.H, st.GX, st.GY, st.Hb, st.org, 0, c["i"],
+             float(st.res), disc_r, *c["p"], *c["a"], *c["b"], *c["v"], C, sf, False, pts, True)
         ref = np.zeros(3)
         for m in range(nl):
             dpow, _s = F.soil_normal(st.par, st.pow_tab, st.par[F.P_EPS], st.par[F.P_POW_TABLE] > 0.5, pts[m, 6])
