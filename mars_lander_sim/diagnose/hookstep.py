@@ -28,7 +28,8 @@ interval: a term that acts before the effect starts because its physics is wrong
 touchdown term for a late effect) moves the prediction there at every interval and is still refused.
 Called by acceptance.acceptance right after check 4 (:func:`rejudge_holdout`). Terms without hooks held over an interval are not re-judged: an exact config form (configfit.py) and a
 sensor-only term (plugins.is_sensor_only) act on no interval. Cost: one batch of two samples at half
-the output interval, only where check 4 fails (~3-6 CPU s).
+the output interval, only where check 4 fails (0.9-1.5 CPU s measured on seed 49 rec_006; docs/diagnose.md
+"Library misses, session 20").
 """
 from __future__ import annotations
 
