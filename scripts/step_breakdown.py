@@ -137,17 +137,29 @@ def time_disc(npz: Path, reps: int) -> tuple[float, int]:
     return 1e9 * best / (5 * n), n
 
 
-def main() -> int:
+def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("bag", type=Path)
     ap.add_argument("--t-end", type=float, default=0.5)
     ap.add_argument("--reps", type=int, default=5)
     ap.add_argument("--child", nargs=2, help=argparse.SUPPRESS)
-    args = ap.parse_args()
+    args = ap.parse_args(argv)
     if args.child:
         _child(str(args.bag), args.child[0], args.t_end, args.child[1])
         return 0
     sys.path.insert(0, str(ROOT))
+    from mars_lander_sim.common.errors import LanderError
+    from mars_lander_sim.diagnose.recording import read_bag
+
+    try:  # bad input: one line before the two children start
+        if not (np.isfinite(args.t_end) and 0.0 < args.t_end <= 10.0):
+            raise ValueError(f"--t-end {args.t_end}: expected a duration in (0, 10] s")
+        if args.reps < 1:
+            raise ValueError(f"--reps {args.reps}: expected at least 1")
+        read_bag(args.bag)
+    except (ValueError, LanderError) as err:
+        print(f"step_breakdown: error: {err}", file=sys.stderr)
+        return 2
     with tempfile.TemporaryDirectory() as tmp:
         res: dict[str, dict[str, int]] = {}
         for name in ("rig", "lander"):
